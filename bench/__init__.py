@@ -1,0 +1,1 @@
+"""Benchmarks of fusionnav against named peers (``make bench``); figures, not tests."""

@@ -1,0 +1,24 @@
+"""Run every benchmark in one process and print their tables: ``python -m bench [NAME ...]``."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+BENCHES = ("planners", "dwa", "paper", "http", "zenoh")
+
+
+def main(argv: list[str]) -> int:
+    names = argv or list(BENCHES)
+    unknown = sorted(set(names) - set(BENCHES))
+    if unknown:
+        print(f"unknown benchmark(s): {', '.join(unknown)}; choose from {', '.join(BENCHES)}")
+        return 2
+    for name in names:
+        print(f"\n=== bench.{name} ===", flush=True)
+        importlib.import_module(f"bench.{name}").main()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

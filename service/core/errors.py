@@ -1,0 +1,71 @@
+"""Typed errors raised by the planning core.
+
+The transport layers map each class to a stable code (``code`` attribute), modelled on Nav2's
+``ComputePathToPose`` result codes; the core itself never prints and never returns ``None``.
+"""
+
+from __future__ import annotations
+
+
+class PlanningError(Exception):
+    """Base class of every error the core raises on purpose.
+
+    ``field`` names the offending input (``"start"``, ``"goal"``, ``"map.resolution"``...) and
+    ``value`` holds the value at fault, so that an edge can report both.
+    """
+
+    code = "PLANNING_ERROR"
+
+    def __init__(self, message: str, *, field: str | None = None, value: object = None) -> None:
+        super().__init__(message)
+        self.message = message
+        self.field = field
+        self.value = value
+
+
+class InvalidMap(PlanningError):
+    """The map is malformed: wrong shape or dtype, bad resolution, unreadable file, bad line..."""
+
+    code = "INVALID_MAP"
+
+
+class InvalidOptions(PlanningError):
+    """A planner or controller option is out of range."""
+
+    code = "VALIDATION_ERROR"
+
+
+class StartOutsideMap(PlanningError):
+    code = "START_OUTSIDE_MAP"
+
+
+class GoalOutsideMap(PlanningError):
+    code = "GOAL_OUTSIDE_MAP"
+
+
+class StartOccupied(PlanningError):
+    """The start cell is an obstacle or inside the inflation radius of one."""
+
+    code = "START_OCCUPIED"
+
+
+class GoalOccupied(PlanningError):
+    """The goal cell is an obstacle or inside the inflation radius of one."""
+
+    code = "GOAL_OCCUPIED"
+
+
+class NoPathFound(PlanningError):
+    code = "NO_VALID_PATH"
+
+
+class PlanningTimeout(PlanningError):
+    """The search ran past its time budget or was cancelled."""
+
+    code = "TIMEOUT"
+
+
+class PlanningCancelled(PlanningTimeout):
+    """The caller cancelled the search (a cancel token was set)."""
+
+    code = "CANCELLED"

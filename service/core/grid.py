@@ -1,0 +1,218 @@
+"""Occupancy grid following ``nav_msgs/OccupancyGrid`` semantics.
+
+* ``data`` is an ``int8`` array of shape ``(height, width)``; row 0 is the *bottom* row, so cell
+  ``(x, y)`` is ``data[y, x]``; ``-1`` is unknown and ``0..100`` the occupancy probability.
+* ``resolution`` [m/cell]; ``origin`` = world ``(x [m], y [m], yaw [rad])`` of the lower-left
+  corner of cell ``(0, 0)``. Only ``yaw == 0`` is supported for now.
+* A cell is an obstacle when ``data >= occupied_thresh`` (map_server's 0.65 -> 65) or when it is
+  unknown and ``unknown_is_occupied`` (the default).
+
+Clearance convention (used by inflation, the planners and the controller): an obstacle is the
+square of its cell. The clearance of a cell is the exact Euclidean distance (scipy EDT) from its
+centre to the nearest obstacle cell centre minus half a cell, i.e. the distance to the obstacle's
+nearest face. It is exact against faces and at most ``(sqrt(2) - 1) / 2`` cell optimistic next to
+a lone corner. Inflation blocks every free cell whose clearance is below the inflation radius
+``robot_radius + safety_margin`` [m]; a radius of at most half a cell therefore blocks nothing
+but the obstacles themselves.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import numpy as np
+from scipy import ndimage
+
+from .errors import InvalidMap
+
+MAX_CELLS = 64_000_000
+
+
+class GridMap:
+    """An occupancy grid with cached distance fields. Treat instances as immutable."""
+
+    def __init__(
+        self,
+        data: np.ndarray,
+        resolution: float = 1.0,
+        origin: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        *,
+        occupied_thresh: int = 65,
+        unknown_is_occupied: bool = True,
+    ) -> None:
+        arr = np.asarray(data)
+        if arr.dtype != np.int8:
+            raise InvalidMap(f"map data must be int8, got {arr.dtype}", field="data", value=str(arr.dtype))
+        if arr.ndim != 2:
+            raise InvalidMap(f"map data must be 2-D (height, width), got shape {arr.shape}",
+                             field="data", value=arr.shape)
+        if arr.shape[0] == 0 or arr.shape[1] == 0:
+            raise InvalidMap(f"map is empty: shape {arr.shape}", field="data", value=arr.shape)
+        if arr.size > MAX_CELLS:
+            raise InvalidMap(f"map has {arr.size} cells, more than {MAX_CELLS}", field="data", value=arr.size)
+        if arr.min() < -1 or arr.max() > 100:
+            raise InvalidMap("map values must be -1 (unknown) or 0..100", field="data",
+                             value=(int(arr.min()), int(arr.max())))
+        res = float(resolution)
+        if not np.isfinite(res) or res <= 0:
+            raise InvalidMap(f"resolution must be a positive finite number, got {resolution!r}",
+                             field="resolution", value=resolution)
+        if len(origin) != 3 or not all(np.isfinite(float(v)) for v in origin):
+            raise InvalidMap(f"origin must be three finite numbers (x, y, yaw), got {origin!r}",
+                             field="origin", value=origin)
+        if float(origin[2]) != 0.0:
+            raise InvalidMap("only origin yaw 0 is supported", field="origin.yaw", value=origin[2])
+        if not 0 <= int(occupied_thresh) <= 101:
+            raise InvalidMap("occupied_thresh must be in 0..101", field="occupied_thresh",
+                             value=occupied_thresh)
+        self.data = np.ascontiguousarray(arr)
+        self.data.setflags(write=False)
+        self.resolution = res
+        self.origin = (float(origin[0]), float(origin[1]), float(origin[2]))
+        self.occupied_thresh = int(occupied_thresh)
+        self.unknown_is_occupied = bool(unknown_is_occupied)
+        self._blocked_cache: dict[float, np.ndarray] = {}
+
+    # ----------------------------------------------------------------- shape
+    @property
+    def height(self) -> int:
+        return int(self.data.shape[0])
+
+    @property
+    def width(self) -> int:
+        return int(self.data.shape[1])
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.height, self.width
+
+    @property
+    def size_m(self) -> tuple[float, float]:
+        """World extent ``(width [m], height [m])``."""
+        return self.width * self.resolution, self.height * self.resolution
+
+    # ------------------------------------------------------------ frames
+    def world_to_cell(self, x: float | np.ndarray, y: float | np.ndarray) -> tuple:
+        """World ``(x, y)`` [m] -> cell indices ``(cx, cy)`` (may lie outside the map)."""
+        cx = np.floor((np.asarray(x, dtype=float) - self.origin[0]) / self.resolution).astype(np.int64)
+        cy = np.floor((np.asarray(y, dtype=float) - self.origin[1]) / self.resolution).astype(np.int64)
+        if cx.ndim == 0:
+            return int(cx), int(cy)
+        return cx, cy
+
+    def cell_to_world(self, cx: int | np.ndarray, cy: int | np.ndarray) -> tuple:
+        """Cell indices -> world ``(x, y)`` [m] of the cell centre (floats accepted)."""
+        x = self.origin[0] + (np.asarray(cx, dtype=float) + 0.5) * self.resolution
+        y = self.origin[1] + (np.asarray(cy, dtype=float) + 0.5) * self.resolution
+        if x.ndim == 0:
+            return float(x), float(y)
+        return x, y
+
+    def cells_to_world(self, cells: np.ndarray) -> np.ndarray:
+        """``(N, 2)`` array of ``(cx, cy)`` (ints or floats) -> ``(N, 2)`` world points [m]."""
+        c = np.asarray(cells, dtype=float).reshape(-1, 2)
+        return np.column_stack(self.cell_to_world(c[:, 0], c[:, 1]))
+
+    def world_to_grid(self, points: np.ndarray) -> np.ndarray:
+        """``(N, 2)`` world points [m] -> continuous grid coordinates (cell centres are integers)."""
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        return (p - np.array(self.origin[:2])) / self.resolution - 0.5
+
+    def contains_cell(self, cx: int, cy: int) -> bool:
+        return 0 <= cx < self.width and 0 <= cy < self.height
+
+    # ------------------------------------------------------- occupancy
+    @cached_property
+    def occupied(self) -> np.ndarray:
+        """Boolean ``(height, width)`` array of obstacle cells (before inflation)."""
+        occ = self.data >= self.occupied_thresh
+        if self.unknown_is_occupied:
+            occ |= self.data < 0
+        occ.setflags(write=False)
+        return occ
+
+    @cached_property
+    def centre_distance(self) -> np.ndarray:
+        """Exact EDT [m] from each cell centre to the nearest obstacle cell centre (0 on obstacles,
+        ``inf`` everywhere when the map has no obstacle)."""
+        occ = self.occupied
+        if not occ.any():
+            dist = np.full(occ.shape, np.inf)
+        else:
+            dist = ndimage.distance_transform_edt(~occ) * self.resolution
+        dist.setflags(write=False)
+        return dist
+
+    @cached_property
+    def clearance(self) -> np.ndarray:
+        """Clearance [m] of each cell centre: distance to the nearest obstacle face (0 on obstacles)."""
+        clr = np.where(self.occupied, 0.0, self.centre_distance - 0.5 * self.resolution)
+        clr.setflags(write=False)
+        return clr
+
+    def blocked(self, radius: float = 0.0) -> np.ndarray:
+        """Cells a robot centre may not occupy: obstacles plus every cell with clearance < ``radius`` [m]."""
+        r = float(radius)
+        if not np.isfinite(r) or r < 0:
+            raise ValueError(f"inflation radius must be finite and >= 0, got {radius!r}")
+        cached = self._blocked_cache.get(r)
+        if cached is None:
+            cached = self.occupied | (self.clearance < r) if r > 0 else self.occupied
+            cached = np.ascontiguousarray(cached)
+            cached.setflags(write=False)
+            if len(self._blocked_cache) >= 8:
+                self._blocked_cache.pop(next(iter(self._blocked_cache)))
+            self._blocked_cache[r] = cached
+        return cached
+
+    def clearance_at(self, points: np.ndarray) -> np.ndarray:
+        """Clearance [m] at world points ``(N, 2)``: bilinear interpolation of the cell clearance,
+        0 inside obstacle cells and outside the map."""
+        g = self.world_to_grid(points)
+        clr = self.clearance
+        h, w = clr.shape
+        finite = np.where(np.isfinite(clr), clr, 1e9)
+        x = np.clip(g[:, 0], 0.0, w - 1.0)
+        y = np.clip(g[:, 1], 0.0, h - 1.0)
+        x0 = np.minimum(np.floor(x).astype(np.int64), max(w - 2, 0))
+        y0 = np.minimum(np.floor(y).astype(np.int64), max(h - 2, 0))
+        x1 = np.minimum(x0 + 1, w - 1)
+        y1 = np.minimum(y0 + 1, h - 1)
+        fx, fy = x - x0, y - y0
+        val = (finite[y0, x0] * (1 - fx) * (1 - fy) + finite[y0, x1] * fx * (1 - fy)
+               + finite[y1, x0] * (1 - fx) * fy + finite[y1, x1] * fx * fy)
+        cx, cy = self.world_to_cell(points[:, 0], points[:, 1])
+        inside = (cx >= 0) & (cx < w) & (cy >= 0) & (cy < h)
+        out = np.zeros(len(g))
+        occ = np.ones(len(g), dtype=bool)
+        occ[inside] = self.occupied[cy[inside], cx[inside]]
+        out[~occ] = val[~occ]
+        return out
+
+    # ------------------------------------------------------- derived maps
+    def with_discs(self, discs: np.ndarray) -> GridMap:
+        """A copy with extra obstacles: ``discs`` is ``(N, 3)`` of world ``x, y, radius`` [m];
+        every cell whose square meets a disc becomes occupied (100)."""
+        d = np.asarray(discs, dtype=float).reshape(-1, 3)
+        data = self.data.copy()
+        res = self.resolution
+        for x, y, r in d:
+            c0x, c0y = self.world_to_cell(x - r, y - r)
+            c1x, c1y = self.world_to_cell(x + r, y + r)
+            xs = np.arange(max(c0x, 0), min(c1x, self.width - 1) + 1)
+            ys = np.arange(max(c0y, 0), min(c1y, self.height - 1) + 1)
+            if xs.size == 0 or ys.size == 0:
+                continue
+            gx, gy = np.meshgrid(xs, ys)
+            lo_x = self.origin[0] + gx * res
+            lo_y = self.origin[1] + gy * res
+            nx = np.clip(x, lo_x, lo_x + res)
+            ny = np.clip(y, lo_y, lo_y + res)
+            hit = (nx - x) ** 2 + (ny - y) ** 2 <= r * r
+            data[gy[hit], gx[hit]] = 100
+        return GridMap(data, self.resolution, self.origin, occupied_thresh=self.occupied_thresh,
+                       unknown_is_occupied=self.unknown_is_occupied)
+
+    def __repr__(self) -> str:
+        return (f"GridMap({self.width}x{self.height}, resolution={self.resolution}, "
+                f"origin={self.origin})")

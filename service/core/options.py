@@ -1,0 +1,67 @@
+"""Options of the global planners (frozen, with units)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+
+from .errors import InvalidOptions
+
+DIRECTION_MODES = (8, 5, 3)
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    """Options shared by the planners.
+
+    robot_radius: robot footprint radius [m].
+    safety_margin: extra distance kept from obstacles [m]; the inflation radius (and the safe
+        distance of key-point and Floyd segments) is ``robot_radius + safety_margin``.
+    direction_mode: improved A* only: expand the 5 directions within 90 degrees of the bearing to
+        the goal (paper's default), 3 within 45 degrees, or all 8.
+    heuristic_factor: improved A* only: ``k`` in the adaptive weight ``w(n) = 1 + k r(n) / R``
+        (``r``: distance from n to the goal, ``R``: start-goal distance). 0 gives plain A*.
+    fallback: improved A* only: when the pruned search exhausts, re-open the pruned directions.
+    key_points: run key-point selection (paper 2.3) on the raw path.
+    floyd: run Floyd shortening (paper 2.5) on the key points.
+    time_budget: search time budget [s]; ``None`` means no limit.
+    """
+
+    robot_radius: float = 0.0
+    safety_margin: float = 0.0
+    direction_mode: int = 5
+    heuristic_factor: float = 1.0
+    fallback: bool = True
+    key_points: bool = True
+    floyd: bool = True
+    time_budget: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("robot_radius", "safety_margin", "heuristic_factor"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+                raise InvalidOptions(f"{name} must be a finite number >= 0, got {value!r}",
+                                     field=name, value=value)
+        if self.direction_mode not in DIRECTION_MODES:
+            raise InvalidOptions(f"direction_mode must be one of {DIRECTION_MODES}, got "
+                                 f"{self.direction_mode!r}", field="direction_mode",
+                                 value=self.direction_mode)
+        tb = self.time_budget
+        if tb is not None and (not isinstance(tb, (int, float)) or not math.isfinite(tb) or tb <= 0):
+            raise InvalidOptions(f"time_budget must be a positive number of seconds, got {tb!r}",
+                                 field="time_budget", value=tb)
+
+    @property
+    def inflation_radius(self) -> float:
+        """``robot_radius + safety_margin`` [m]."""
+        return self.robot_radius + self.safety_margin
+
+    @classmethod
+    def from_kwargs(cls, **options: object) -> PlannerOptions:
+        """Build from keyword options, rejecting unknown names."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise InvalidOptions(f"unknown planner option(s): {', '.join(unknown)}",
+                                 field=unknown[0], value=None)
+        return replace(cls(), **options)  # type: ignore[arg-type]
