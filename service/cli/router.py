@@ -1,0 +1,16 @@
+"""``fusionnav router``: placeholder until its owner lands the real command."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("router", help="run a local Zenoh router (not implemented yet)")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    print("fusionnav router: not implemented yet", file=sys.stderr)
+    return 2
