@@ -1,16 +1,73 @@
-"""``fusionnav router``: placeholder until its owner lands the real command."""
+"""``fusionnav router``: a Zenoh router for deployments with many robots and services.
+
+The Python wheel ships no ``zenohd``; a session opened in router mode routes between the client
+and peer sessions connected to it. Runs until SIGINT or SIGTERM. Also home of the Zenoh options
+shared by ``fusionnav router`` and ``fusionnav sim``.
+"""
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from client.transport.config import Mode, ZenohSettings
+
+DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
+
+
+def add_zenoh_arguments(parser: argparse.ArgumentParser, *, listen: str, connect: str) -> None:
+    """Add ``--listen``/``--connect`` (comma-separated endpoints), ``--multicast`` and
+    ``--zenoh-config``."""
+    parser.add_argument("--listen", default=listen, metavar="EPS",
+                        help=f"endpoints to listen on, comma-separated (default: {listen or '-'})")
+    parser.add_argument("--connect", default=connect, metavar="EPS",
+                        help=f"endpoints to connect to, comma-separated "
+                             f"(default: {connect or '-'})")
+    parser.add_argument("--multicast", action="store_true",
+                        help="enable multicast scouting (off by default)")
+    parser.add_argument("--zenoh-config", default=None, metavar="FILE",
+                        help="JSON5 zenoh configuration applied first (TLS, access control...)")
+
+
+def zenoh_settings(args: argparse.Namespace, mode: Mode) -> ZenohSettings:
+    """The ``ZenohSettings`` of the options added by :func:`add_zenoh_arguments`."""
+    from client.transport.config import ZenohSettings
+
+    return ZenohSettings(mode=mode, listen=args.listen, connect=args.connect,
+                         multicast=args.multicast, config_file=args.zenoh_config)
+
+
+def shutdown_event() -> threading.Event:
+    """An event set on SIGINT or SIGTERM (call from the main thread)."""
+    event = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: event.set())
+    return event
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("router", help="run a local Zenoh router (not implemented yet)")
+    parser = sub.add_parser("router", help="run a Zenoh router (routes between sessions)",
+                            description=__doc__.splitlines()[0])
+    add_zenoh_arguments(parser, listen=DEFAULT_LISTEN, connect="")
     parser.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    print("fusionnav router: not implemented yet", file=sys.stderr)
-    return 2
+    from client.transport.config import open_session
+
+    stop = shutdown_event()
+    try:
+        settings = zenoh_settings(args, "router")
+        session = open_session(settings)
+    except ValueError as exc:
+        print(f"fusionnav router: {exc}", file=sys.stderr)
+        return 2
+    with session:
+        print(f"fusionnav router {session.zid()} listening on {', '.join(settings.listen)}",
+              flush=True)
+        stop.wait()
+    return 0

@@ -1,0 +1,57 @@
+"""Payload encodings of the robot link.
+
+* JSON: the ``schemas.robot`` models as UTF-8 JSON, sent with the ``application/json`` encoding.
+* ROS 2 (optional): ``geometry_msgs/msg/Twist`` serialised as CDR, the bytes
+  ``zenoh-bridge-ros2dds`` forwards unchanged to a ROS 2 robot: the 4-byte encapsulation header
+  ``00 01 00 00`` (CDR, little endian) then six little-endian float64 (linear x, y, z and
+  angular x, y, z), 52 bytes. Float64 needs no padding after the 4-byte header because CDR
+  alignment counts from the end of the header.
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import TypeVar
+
+import zenoh
+from pydantic import BaseModel, ValidationError
+
+JSON = zenoh.Encoding.APPLICATION_JSON
+CDR = zenoh.Encoding.APPLICATION_CDR
+CDR_LE_HEADER = b"\x00\x01\x00\x00"
+TWIST = struct.Struct("<6d")
+TWIST_CDR_SIZE = len(CDR_LE_HEADER) + TWIST.size
+
+M = TypeVar("M", bound=BaseModel)
+
+
+class CodecError(ValueError):
+    """A payload that does not decode to the expected message."""
+
+
+def encode(message: BaseModel) -> bytes:
+    """``message`` as JSON bytes (publish them with ``encoding=JSON``)."""
+    return message.model_dump_json().encode()
+
+
+def decode(payload: bytes | bytearray | memoryview, model: type[M]) -> M:
+    """Parse and validate JSON ``payload`` as ``model``; raises ``CodecError`` with the reason."""
+    try:
+        return model.model_validate_json(bytes(payload))
+    except ValidationError as exc:
+        raise CodecError(f"bad {model.__name__} payload: {exc.errors(include_url=False)}") from exc
+
+
+def twist_to_cdr(linear: tuple[float, float, float], angular: tuple[float, float, float]) -> bytes:
+    """A ``geometry_msgs/msg/Twist`` as little-endian CDR (52 bytes)."""
+    return CDR_LE_HEADER + TWIST.pack(*linear, *angular)
+
+
+def twist_from_cdr(payload: bytes | bytearray | memoryview) -> tuple[tuple[float, ...], ...]:
+    """``(linear (x, y, z), angular (x, y, z))`` from CDR bytes of a ``Twist`` (little endian
+    only); raises ``CodecError`` on anything else."""
+    data = bytes(payload)
+    if len(data) != TWIST_CDR_SIZE or data[:4] != CDR_LE_HEADER:
+        raise CodecError(f"not a little-endian CDR Twist: {len(data)} bytes, header {data[:4]!r}")
+    values = TWIST.unpack(data[4:])
+    return values[:3], values[3:]

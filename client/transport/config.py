@@ -1,0 +1,106 @@
+"""The one place that builds a ``zenoh.Config`` from fusionnav settings.
+
+Defaults suit a robot fleet on one site and reconnect fast: peer mode (no router needed), a
+1 s link lease (a frozen peer's liveliness tokens vanish after about 1 s instead of 10 s) and a
+connect retry of 100 ms doubling up to 500 ms (a restarted peer is back within about a second
+instead of about 3 s). A JSON5 file, when given, is the base for everything else (TLS, access
+control...); the settings below are applied on top of it, endpoints only when given.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import zenoh
+
+Mode = Literal["peer", "client", "router"]
+MODES: tuple[Mode, ...] = ("peer", "client", "router")
+RETRY = {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 2}
+
+
+def split_endpoints(value: str | Iterable[str] | None) -> tuple[str, ...]:
+    """Endpoints from a comma-separated string or an iterable, blanks dropped."""
+    if value is None:
+        return ()
+    items = value.split(",") if isinstance(value, str) else value
+    return tuple(e.strip() for e in items if e.strip())
+
+
+@dataclass(frozen=True)
+class ZenohSettings:
+    """How to open a Zenoh session.
+
+    mode: ``peer`` (default), ``client`` (needs a router or peer to connect to) or ``router``.
+    listen, connect: endpoints such as ``tcp/127.0.0.1:7447`` (``tls/...``, ``udp/...``).
+    multicast: multicast scouting (discovers peers on the LAN); gossip: gossip scouting (peers
+        learn each other through the ones they are connected to).
+    lease_ms: link lease [ms]; a silent peer is dropped (and its liveliness tokens deleted)
+        after it.
+    config_file: optional JSON5 zenoh configuration applied first.
+    """
+
+    mode: Mode = "peer"
+    listen: tuple[str, ...] = ()
+    connect: tuple[str, ...] = ()
+    multicast: bool = False
+    gossip: bool = False
+    lease_ms: int = 1000
+    config_file: Path | None = None
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"zenoh mode must be one of {MODES}, got {self.mode!r}")
+        if self.lease_ms < 100:
+            raise ValueError(f"zenoh lease_ms must be >= 100, got {self.lease_ms}")
+        object.__setattr__(self, "listen", split_endpoints(self.listen))
+        object.__setattr__(self, "connect", split_endpoints(self.connect))
+
+
+def build_config(settings: ZenohSettings) -> zenoh.Config:
+    """A ``zenoh.Config`` for ``settings`` (raises ``ValueError`` naming the bad setting)."""
+    if settings.config_file is not None:
+        path = Path(settings.config_file)
+        if not path.is_file():
+            raise ValueError(f"zenoh config file not found: {path}")
+        try:
+            config = zenoh.Config.from_file(str(path))
+        except zenoh.ZError as exc:
+            raise ValueError(f"zenoh config file {path} is invalid: {exc}") from exc
+    else:
+        config = zenoh.Config()
+    values: dict[str, object] = {
+        "mode": settings.mode,
+        "scouting/multicast/enabled": settings.multicast,
+        "scouting/gossip/enabled": settings.gossip,
+        "transport/link/tx/lease": settings.lease_ms,
+        "connect/retry": RETRY,
+        "listen/retry": RETRY,
+        "connect/exit_on_failure": False,
+    }
+    if settings.listen:
+        values["listen/endpoints"] = list(settings.listen)
+    if settings.connect:
+        values["connect/endpoints"] = list(settings.connect)
+    for key, value in values.items():
+        try:
+            config.insert_json5(key, json.dumps(value))
+        except zenoh.ZError as exc:
+            raise ValueError(f"zenoh setting {key}={value!r} rejected: {exc}") from exc
+    return config
+
+
+def open_session(settings: ZenohSettings) -> zenoh.Session:
+    """Open a session (use it as a context manager so that it is closed)."""
+    return zenoh.open(build_config(settings))
+
+
+def free_tcp_port() -> int:
+    """A TCP port on 127.0.0.1 free at the time of the call (for loopback endpoints)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])

@@ -1,0 +1,144 @@
+"""RobotLink over real Zenoh sessions on a loopback endpoint: the command watchdog, the dropping
+of stale and out-of-order commands, the controller's liveliness, odometry out."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+
+import pytest
+import zenoh
+
+from client.robot_link import COMMAND_TIMEOUT, CONTROLLER_LOST, NO_COMMAND, RobotLink
+from client.transport.codec import JSON, decode, encode
+from client.transport.config import ZenohSettings, free_tcp_port, open_session
+from client.transport.keys import KeySpace
+from schemas.robot import Odometry, SensedObstacle, SensedObstacles, Vector3, VelocityCommand
+
+KEYS = KeySpace()
+
+
+def wait_until(predicate: Callable[[], bool], timeout: float = 3.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.005)
+    return predicate()
+
+
+class FakeClock:
+    """A monotonic clock the test moves by hand."""
+
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+@pytest.fixture
+def sessions() -> Iterator[tuple[zenoh.Session, zenoh.Session]]:
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    with open_session(ZenohSettings(listen=endpoint)) as robot, \
+            open_session(ZenohSettings(connect=endpoint)) as service:
+        assert wait_until(lambda: len(robot.info.peers_zid()) == 1)
+        yield robot, service
+
+
+def command(seq: int, vx: float = 0.3, wz: float = 0.1, source: str = "svc",
+            stamp: float | None = None) -> bytes:
+    return encode(VelocityCommand(seq=seq, stamp=time.time() if stamp is None else stamp,
+                                  source=source, linear=Vector3(x=vx), angular=Vector3(z=wz)))
+
+
+def send_when_matched(service: zenoh.Session, payloads: list[bytes]) -> None:
+    pub = service.declare_publisher(KEYS.cmd_vel("r1"), encoding=JSON)
+    assert wait_until(lambda: pub.matching_status.matching)
+    for payload in payloads:
+        pub.put(payload)
+
+
+def test_no_command_means_stop(sessions) -> None:
+    robot, _ = sessions
+    with RobotLink(robot, "r1") as link:
+        cmd = link.command()
+    assert (cmd.linear_x, cmd.angular_z, cmd.stop_reason) == (0.0, 0.0, NO_COMMAND)
+
+
+def test_fresh_command_then_watchdog_timeout(sessions) -> None:
+    robot, service = sessions
+    clock = FakeClock()
+    with RobotLink(robot, "r1", command_timeout=0.5, clock=clock) as link:
+        send_when_matched(service, [command(1, 0.3, 0.1)])
+        assert wait_until(lambda: link.counters.accepted == 1)
+        clock.now += 0.4
+        cmd = link.command()
+        assert (cmd.linear_x, cmd.angular_z, cmd.stop_reason, cmd.seq) == (0.3, 0.1, None, 1)
+        clock.now += 0.2
+        cmd = link.command()
+        assert (cmd.linear_x, cmd.angular_z, cmd.stop_reason) == (0.0, 0.0, COMMAND_TIMEOUT)
+
+
+def test_out_of_order_stale_and_invalid_commands_are_dropped(sessions) -> None:
+    robot, service = sessions
+    with RobotLink(robot, "r1", max_age=0.5) as link:
+        send_when_matched(service, [
+            command(5, 0.2), command(3, 0.4), command(5, 0.4),   # older / repeated seq
+            command(6, 0.4, stamp=time.time() - 2.0),            # stale
+            b'{"seq": 7}',                                       # invalid
+            command(0, 0.1, source="other"),                     # a new controller
+        ])
+        assert wait_until(lambda: link.counters.accepted == 2 and link.counters.invalid == 1)
+        assert link.counters.out_of_order == 2
+        assert link.counters.stale == 1
+        cmd = link.command()
+        assert (cmd.linear_x, cmd.seq) == (0.1, 0)
+
+
+def test_controller_liveliness_loss_stops_the_robot(sessions) -> None:
+    robot, service = sessions
+    clock = FakeClock()  # frozen: only the liveliness loss can stop the robot
+    token = service.liveliness().declare_token(KEYS.service_alive("svc"))
+    with RobotLink(robot, "r1", clock=clock) as link:
+        send_when_matched(service, [command(1, 0.3)])
+        assert wait_until(lambda: link.counters.accepted == 1)
+        assert link.command().stop_reason is None
+        token.undeclare()
+        assert wait_until(lambda: link.command().stop_reason == CONTROLLER_LOST)
+        assert link.command().linear_x == 0.0
+        # late commands from the lost controller are ignored
+        send_when_matched(service, [command(2, 0.3)])
+        assert wait_until(lambda: link.counters.orphaned == 1)
+        assert link.command().stop_reason == CONTROLLER_LOST
+
+
+def test_odometry_obstacles_and_liveliness_are_published(sessions) -> None:
+    robot, service = sessions
+    odoms: list[Odometry] = []
+    seen: list[SensedObstacles] = []
+    alive: list[str] = []
+    service.declare_subscriber(KEYS.odom("*"),
+                               lambda s: odoms.append(decode(s.payload.to_bytes(), Odometry)))
+    service.declare_subscriber(KEYS.obstacles("r1"), lambda s: seen.append(
+        decode(s.payload.to_bytes(), SensedObstacles)))
+    service.liveliness().declare_subscriber(
+        KEYS.robot_alive("*"),
+        lambda s: alive.append(f"{s.kind == zenoh.SampleKind.PUT}:{s.key_expr}"))
+    with RobotLink(robot, "r1") as link:
+        assert wait_until(lambda: "True:fusionnav/robots/r1" in alive)
+        sent = link.publish_odometry(1.0, 2.0, 0.5, 0.2, -0.1)
+        link.publish_obstacles([SensedObstacle(x=3.0, y=4.0, radius=0.25)])
+        assert wait_until(lambda: odoms and seen)
+    assert wait_until(lambda: "False:fusionnav/robots/r1" in alive)
+    assert odoms[0] == sent
+    assert (odoms[0].pose.x, odoms[0].pose.theta, odoms[0].omega) == (1.0, 0.5, -0.1)
+    assert seen[0].obstacles == [SensedObstacle(x=3.0, y=4.0, radius=0.25)]
+
+
+def test_bad_watchdog_settings_are_rejected(sessions) -> None:
+    robot, _ = sessions
+    with pytest.raises(ValueError, match="command_timeout"):
+        RobotLink(robot, "r1", command_timeout=0)
+    with pytest.raises(ValueError, match="robot id"):
+        RobotLink(robot, "r/1")
