@@ -223,7 +223,11 @@ def load_ros_map_bytes(yaml_data: bytes | str, image_data: bytes, *,
                        resolution: float | None = None, origin: Origin | None = None,
                        source: str = "<yaml>") -> GridMap:
     """A map_server YAML plus the bytes of its image; ``resolution`` / ``origin`` override."""
-    doc = parse_ros_yaml(yaml_data, source)
+    return _ros_grid(parse_ros_yaml(yaml_data, source), image_data, resolution, origin, source)
+
+
+def _ros_grid(doc: RosMapYaml, image_data: bytes, resolution: float | None,
+              origin: Origin | None, source: str) -> GridMap:
     return image_to_grid(image_data, doc.params.overridden(resolution, origin),
                          f"{source} -> {doc.image}")
 
@@ -397,9 +401,7 @@ def load_map(path: str | Path, *, resolution: float | None = None,
     data = _read(p)
     if kind == "yaml":
         doc = parse_ros_yaml(data, str(p))
-        image_path = p.parent / doc.image
-        return image_to_grid(_read(image_path), doc.params.overridden(resolution, origin),
-                             str(image_path))
+        return _ros_grid(doc, _read(p.parent / doc.image), resolution, origin, str(p))
     return load_map_bytes(data, p.suffix, resolution=resolution, origin=origin, source=str(p))
 
 
