@@ -1,0 +1,199 @@
+"""The Dynamic Window Approach controller (paper section 3) following key points (section 4).
+
+One control step:
+
+1. Advance the local goal along the key points (:mod:`.tracking`).
+2. The dynamic window ``Vm ∩ Vd`` (:mod:`.window`); on the last key point its upper speed is
+   capped by ``sqrt(2 goal_decel d_goal)`` (never below the braking speed) to arrive smoothly.
+3. Roll out ``v_samples x w_samples`` pairs over the horizon at once (:mod:`.rollout`).
+4. Obstacle distance of every rollout point: the static lower bound and the sensed (moving)
+   circles (:mod:`.costmap`), less half the distance between consecutive points (the 1-Lipschitz
+   bound between them), so the clearance is conservative along the whole arc.
+5. ``Va``: the collision time ``t_c`` is the time of the last point before the first one nearer
+   than ``robot_radius`` (``inf`` for collision-free rollouts). A sample is admissible when it
+   can stop before: ``|v| <= sqrt(2 dist_v v_b)`` with the arc length ``dist_v = |v| t_c`` and
+   ``|omega| <= sqrt(2 dist_w omega_b)`` with the turned angle ``dist_w = |omega| t_c`` (the
+   paper's formula with ``dist`` read per axis so that the units agree).
+6. Score the admissible samples with the critics (:mod:`.critics`); the highest ``E`` wins, the
+   first in sample order (``v`` then ``omega`` ascending) on ties. With no admissible sample
+   the command is the maximal braking inside the window and ``last.n_admissible == 0``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..grid import GridMap
+from ..types import Obstacle, RobotState, Twist
+from .costmap import (
+    StaticClearance,
+    obstacle_array,
+    obstacle_clearance,
+    relevant_obstacles,
+    segment_is_clear,
+)
+from .critics import Critic, CriticBatch, default_critics, normalised
+from .options import DWAOptions
+from .rollout import Rollouts, horizon_times, rollout
+from .tracking import KeyPointTracker
+from .window import DynamicWindow, dynamic_window, sample_velocities
+
+
+@dataclass(frozen=True)
+class DWADiagnostics:
+    """What one :meth:`DWAController.compute_command` did.
+
+    window: ``(v_lo, v_hi, w_lo, w_hi)`` of ``Vm ∩ Vd`` [m/s, rad/s] (before the goal cap);
+    sampled_window: the window actually sampled (goal cap applied); n_samples, n_admissible;
+    command: chosen ``(v, omega)``; trajectory: its rollout ``(T, 3)`` of ``x, y, theta``;
+    scores: raw critic scores in [0, 1] of the chosen sample (empty when braking);
+    min_clearance: conservative smallest distance [m] of the chosen trajectory to any obstacle
+    (``inf`` without any); key_index, local_goal: the key point tracked.
+    """
+
+    window: tuple[float, float, float, float]
+    sampled_window: tuple[float, float, float, float]
+    n_samples: int
+    n_admissible: int
+    command: tuple[float, float]
+    trajectory: np.ndarray
+    scores: dict[str, float]
+    min_clearance: float
+    key_index: int
+    local_goal: tuple[float, float]
+
+
+_DEFAULT_OPTIONS = DWAOptions()
+
+
+def _finite_state(state: RobotState) -> None:
+    for name in ("x", "y", "theta", "v", "omega"):
+        value = getattr(state, name)
+        if not np.isfinite(value):
+            raise ValueError(f"state.{name} must be finite, got {value!r}")
+
+
+class DWAController:
+    """Implements :class:`service.core.interfaces.Controller` with the Dynamic Window Approach."""
+
+    def __init__(self, grid: GridMap, options: DWAOptions = _DEFAULT_OPTIONS,
+                 critics: Sequence[Critic] | None = None) -> None:
+        self.options = options
+        self.critics = tuple(default_critics(options) if critics is None else critics)
+        self._times = horizon_times(options)
+        self.set_grid(grid)
+        self._tracker: KeyPointTracker | None = None
+        self.last: DWADiagnostics | None = None
+
+    # ----------------------------------------------------------- inputs
+    def set_grid(self, grid: GridMap) -> None:
+        """Use a new static map (e.g. after a replan with sensed obstacles baked in)."""
+        self.grid = grid
+        self._static = StaticClearance(grid)
+
+    def new_path(self, path: np.ndarray) -> None:
+        """Follow new world key points ``(N, 2)``, start..goal; tracking restarts at the first
+        one and moves to the first key point ahead on the next command."""
+        p = np.array(path, dtype=float)
+        if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] == 0:
+            raise ValueError(f"path must be an (N, 2) array of world points, got shape {p.shape}")
+        if not np.isfinite(p).all():
+            raise ValueError("path must contain finite coordinates only")
+        self._tracker = KeyPointTracker(p)
+        self.last = None
+
+    @property
+    def current_index(self) -> int:
+        """Index of the key point that is the local goal now (0 before any path)."""
+        return 0 if self._tracker is None else self._tracker.index
+
+    @property
+    def path(self) -> np.ndarray | None:
+        return None if self._tracker is None else self._tracker.path
+
+    # ----------------------------------------------------------- control
+    def compute_command(self, state: RobotState, obstacles: Sequence[Obstacle]) -> Twist:
+        """One velocity command for ``state`` given the sensed ``obstacles``."""
+        if self._tracker is None:
+            raise RuntimeError("compute_command called before new_path")
+        _finite_state(state)
+        o = self.options
+        tracker = self._tracker
+        obs = obstacle_array(obstacles)
+        position = np.array([state.x, state.y])
+        sight_radius = o.robot_radius + o.safety_margin
+        tracker.advance(position, o.switching_radius,
+                        lambda a, b: segment_is_clear(self._static, obs, a, b, sight_radius))
+
+        window = dynamic_window(state.v, state.omega, o)
+        sampled = self._goal_capped(window, position, tracker)
+        v, w = sample_velocities(sampled, o)
+        rolls = rollout(state.x, state.y, state.theta, v, w, self._times)
+        clearance = self._clearance(rolls, obs, state, sampled)
+        admissible = self._admissible(rolls, clearance)
+
+        n_adm = int(admissible.sum())
+        scores: dict[str, float] = {}
+        if n_adm:
+            batch = CriticBatch(rolls, clearance, tracker.goal, tracker.anchor, o)
+            raw = {c.name: c.score(batch) for c in self.critics}
+            total = np.zeros(rolls.n)
+            for c in self.critics:
+                total[admissible] += c.weight * normalised(raw[c.name][admissible])
+            total[~admissible] = -np.inf
+            best = int(np.argmax(total))
+            cmd = (float(v[best]), float(w[best]))
+            trajectory = rolls.trajectory(best)
+            scores = {name: float(s[best]) for name, s in raw.items()}
+        else:
+            cmd = window.braking()
+            braking = rollout(state.x, state.y, state.theta, np.array([cmd[0]]),
+                              np.array([cmd[1]]), self._times)
+            trajectory = braking.trajectory(0)
+        self.last = DWADiagnostics(
+            window=window.as_tuple(), sampled_window=sampled.as_tuple(), n_samples=rolls.n,
+            n_admissible=n_adm, command=cmd, trajectory=trajectory,
+            scores=scores, min_clearance=self._trajectory_clearance(trajectory, obs, cmd[0]),
+            key_index=tracker.index, local_goal=(float(tracker.goal[0]), float(tracker.goal[1])))
+        return Twist(linear_x=cmd[0], angular_z=cmd[1])
+
+    # ----------------------------------------------------------- steps
+    def _goal_capped(self, window: DynamicWindow, position: np.ndarray,
+                     tracker: KeyPointTracker) -> DynamicWindow:
+        if not tracker.on_last:
+            return window
+        cap = float(np.sqrt(2.0 * self.options.goal_decel * np.hypot(*(tracker.goal - position))))
+        return replace(window, v_hi=max(min(window.v_hi, cap), window.v_lo))
+
+    def _clearance(self, rolls: Rollouts, obs: np.ndarray, state: RobotState,
+                   window: DynamicWindow) -> np.ndarray:
+        """Conservative clearance ``(n, T)`` [m] of every rollout point (see module doc)."""
+        o = self.options
+        clearance = self._static.at(rolls.x, rolls.y)
+        reach = (max(abs(window.v_lo), abs(window.v_hi)) * o.predict_time + o.robot_radius
+                 + o.safety_margin + o.clearance_cap)
+        near = relevant_obstacles(obs, state.x, state.y, reach, o.predict_time)
+        if near.shape[0]:
+            np.minimum(clearance, obstacle_clearance(near, rolls.x, rolls.y, rolls.t),
+                       out=clearance)
+        clearance -= (0.5 * o.sim_step) * np.abs(rolls.v)[:, None]
+        return clearance
+
+    def _admissible(self, rolls: Rollouts, clearance: np.ndarray) -> np.ndarray:
+        """``Va``: mask ``(n,)`` of the samples that can stop before their first contact."""
+        o = self.options
+        hit = clearance < o.robot_radius
+        collides = hit.any(axis=1)
+        t_c = np.argmax(hit, axis=1) * o.sim_step
+        speed, turn = np.abs(rolls.v), np.abs(rolls.w)
+        stops = ((speed <= np.sqrt(2.0 * speed * t_c * o.max_decel))
+                 & (turn <= np.sqrt(2.0 * turn * t_c * o.max_yaw_decel)))
+        return ~collides | stops
+
+    def _trajectory_clearance(self, trajectory: np.ndarray, obs: np.ndarray, v: float) -> float:
+        x, y = trajectory[None, :, 0], trajectory[None, :, 1]
+        clearance = np.minimum(self._static.at(x, y), obstacle_clearance(obs, x, y, self._times))
+        return float(clearance.min() - 0.5 * self.options.sim_step * abs(v))

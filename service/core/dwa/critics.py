@@ -1,0 +1,112 @@
+"""The critics of ``E = alpha PHead + beta Dist + gamma Vel + delta PathAlign`` (paper 3.3).
+
+Each critic scores every sample in ``[0, 1]`` (higher is better); the controller normalises
+each critic's scores over the admissible samples by their sum (the DWA literature's
+``normal(i) = score(i) / sum_j score(j)``) and adds them with the critics' weights.
+
+Readings of the paper chosen here:
+* PHead: the angle between the trajectory's end heading and the bearing from its end point to
+  the current key point (PythonRobotics' reading), scored ``1 - |angle| / pi``.
+* Dist: the mean of two parts in [0, 1]: the fraction of the horizon the trajectory stays
+  clear of the band ``robot_radius + safety_margin`` (Fox et al.'s free distance along the
+  arc: a later contact beats an earlier one, so arcs that dodge win even when every sample
+  ends in the band), and its smallest clearance beyond that band, capped at ``clearance_cap``
+  and divided by it (so far obstacles do not matter).
+* Vel: forward speed ``v / max_speed`` (reversing scores 0).
+* PathAlign (added, keeps to the global path's contour): the distance of the trajectory's end
+  point to the tracked segment (from the previous key point, or the point where the robot got
+  clear sight, to the current key point), scored ``1 - min(d, cap) / cap``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from .costmap import point_segment_distance
+from .options import DWAOptions
+from .rollout import Rollouts
+
+
+@dataclass(frozen=True, slots=True)
+class CriticBatch:
+    """What the critics see: the rollouts, the conservative clearance [m] of every rollout point
+    ``(n, T)``, the local goal (current key point) and the tracked segment ``anchor -> goal`` (world
+    ``(2,)`` arrays), and the options."""
+
+    rollouts: Rollouts
+    clearance: np.ndarray
+    goal: np.ndarray
+    anchor: np.ndarray
+    options: DWAOptions
+
+
+class Critic(Protocol):
+    name: str
+    weight: float
+
+    def score(self, batch: CriticBatch) -> np.ndarray: ...
+
+
+@dataclass(frozen=True, slots=True)
+class HeadingCritic:
+    weight: float
+    name: str = "heading"
+
+    def score(self, batch: CriticBatch) -> np.ndarray:
+        r = batch.rollouts
+        bearing = np.arctan2(batch.goal[1] - r.y[:, -1], batch.goal[0] - r.x[:, -1])
+        diff = np.mod(bearing - r.theta[:, -1] + np.pi, 2.0 * np.pi) - np.pi
+        return 1.0 - np.abs(diff) / np.pi
+
+
+@dataclass(frozen=True, slots=True)
+class ClearanceCritic:
+    weight: float
+    name: str = "clearance"
+
+    def score(self, batch: CriticBatch) -> np.ndarray:
+        o = batch.options
+        room = batch.clearance - (o.robot_radius + o.safety_margin)
+        inside = room < 0.0
+        free = np.where(inside.any(axis=1), np.argmax(inside, axis=1), room.shape[1])
+        capped = np.clip(room.min(axis=1), 0.0, o.clearance_cap) / o.clearance_cap
+        return 0.5 * (free / room.shape[1] + capped)
+
+
+@dataclass(frozen=True, slots=True)
+class VelocityCritic:
+    weight: float
+    name: str = "velocity"
+
+    def score(self, batch: CriticBatch) -> np.ndarray:
+        return np.clip(batch.rollouts.v / batch.options.max_speed, 0.0, 1.0)
+
+
+@dataclass(frozen=True, slots=True)
+class PathAlignCritic:
+    weight: float
+    name: str = "path_align"
+
+    def score(self, batch: CriticBatch) -> np.ndarray:
+        r = batch.rollouts
+        ends = np.column_stack((r.x[:, -1], r.y[:, -1]))
+        d = point_segment_distance(ends, batch.anchor, batch.goal - batch.anchor)
+        cap = batch.options.path_distance_cap
+        return 1.0 - np.minimum(d, cap) / cap
+
+
+def default_critics(options: DWAOptions) -> tuple[Critic, ...]:
+    """The four critics with the weights of ``options`` (zero-weight critics left out)."""
+    critics: tuple[Critic, ...] = (
+        HeadingCritic(options.heading_weight), ClearanceCritic(options.clearance_weight),
+        VelocityCritic(options.velocity_weight), PathAlignCritic(options.path_weight))
+    return tuple(c for c in critics if c.weight > 0)
+
+
+def normalised(scores: np.ndarray) -> np.ndarray:
+    """``scores / sum(scores)``; all zero when the sum is zero (the critic cannot tell)."""
+    total = float(scores.sum())
+    return scores / total if total > 0 else np.zeros_like(scores)

@@ -1,0 +1,111 @@
+"""Options of the Dynamic Window Approach controller (frozen, SI units)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..errors import InvalidOptions
+
+_POSITIVE = ("max_speed", "max_yaw_rate", "max_accel", "max_decel", "max_yaw_accel",
+             "max_yaw_decel", "dt", "predict_time", "sim_step", "clearance_cap",
+             "path_distance_cap", "goal_decel")
+_NON_NEGATIVE = ("robot_radius", "safety_margin", "switching_radius", "heading_weight",
+                 "clearance_weight", "velocity_weight", "path_weight")
+
+
+@dataclass(frozen=True)
+class DWAOptions:
+    """Every limit and weight of :class:`~service.core.dwa.DWAController`.
+
+    Robot limits ``Vm`` (paper 3.2; defaults from the paper's experiments):
+        max_speed: ``v_max`` [m/s]. min_speed: ``v_min`` [m/s], ``<= 0`` (negative allows reverse).
+        max_yaw_rate: ``|omega|`` limit [rad/s] (paper: 72 deg/s).
+    Dynamic window ``Vd``:
+        max_accel / max_decel: linear acceleration / braking deceleration [m/s^2] (``v_a``,
+            ``v_b``); max_yaw_accel / max_yaw_decel: angular ones [rad/s^2] (``omega_a``,
+            ``omega_b``). "Decel" means reducing ``|v|`` (``|omega|``), "accel" increasing it.
+        dt: control period [s]; the window is what is reachable within one ``dt``.
+    Rollout:
+        predict_time: prediction horizon [s]; sim_step: rollout step [s] (points at
+            ``sim_step, 2 sim_step, ..., predict_time``); v_samples x w_samples velocity pairs.
+    Geometry:
+        robot_radius: circular footprint radius [m]; a rollout point nearer than this to an
+            obstacle is a collision (defines ``dist`` of ``Va``).
+        safety_margin: extra distance [m]: clearance below ``robot_radius + safety_margin``
+            scores zero, and clear sight to a key point needs that much room.
+    Critics (``E = alpha PHead + beta Dist + gamma Vel + delta PathAlign``, paper 3.3):
+        heading_weight (alpha), clearance_weight (beta), velocity_weight (gamma), path_weight.
+        clearance_cap: clearance beyond ``robot_radius + safety_margin + clearance_cap`` [m]
+            scores the same. path_distance_cap: distance [m] from the tracked segment at which
+            path alignment scores zero.
+    Key points:
+        switching_radius: the current key point is passed when the robot is this close [m].
+        goal_decel: on the last key point ``v <= sqrt(2 goal_decel d_goal)`` [m/s^2].
+    """
+
+    max_speed: float = 0.5
+    min_speed: float = 0.0
+    max_yaw_rate: float = math.radians(72.0)
+    max_accel: float = 0.5
+    max_decel: float = 1.0
+    max_yaw_accel: float = 2.0
+    max_yaw_decel: float = 3.0
+    dt: float = 0.1
+    predict_time: float = 2.5
+    sim_step: float = 0.1
+    v_samples: int = 20
+    w_samples: int = 20
+    robot_radius: float = 0.2
+    safety_margin: float = 0.05
+    heading_weight: float = 1.0
+    clearance_weight: float = 0.6
+    velocity_weight: float = 0.8
+    path_weight: float = 0.4
+    clearance_cap: float = 0.5
+    path_distance_cap: float = 0.5
+    switching_radius: float = 0.4
+    goal_decel: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in _POSITIVE + _NON_NEGATIVE + ("min_speed",):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value):
+                raise InvalidOptions(f"{name} must be a finite number, got {value!r}",
+                                     field=name, value=value)
+        for name in _POSITIVE:
+            if getattr(self, name) <= 0:
+                raise InvalidOptions(f"{name} must be > 0, got {getattr(self, name)!r}",
+                                     field=name, value=getattr(self, name))
+        for name in _NON_NEGATIVE:
+            if getattr(self, name) < 0:
+                raise InvalidOptions(f"{name} must be >= 0, got {getattr(self, name)!r}",
+                                     field=name, value=getattr(self, name))
+        if self.min_speed > 0:
+            raise InvalidOptions(f"min_speed must be <= 0 so that the robot can stop, got "
+                                 f"{self.min_speed!r}", field="min_speed", value=self.min_speed)
+        for name in ("v_samples", "w_samples"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 1000:
+                raise InvalidOptions(f"{name} must be an integer in 1..1000, got {value!r}",
+                                     field=name, value=value)
+        if self.sim_step > self.predict_time:
+            raise InvalidOptions(f"sim_step ({self.sim_step} s) must not exceed predict_time "
+                                 f"({self.predict_time} s)", field="sim_step", value=self.sim_step)
+        if self.horizon_steps > 1000:
+            raise InvalidOptions("predict_time / sim_step must be at most 1000 steps",
+                                 field="sim_step", value=self.sim_step)
+        if self.heading_weight + self.clearance_weight + self.velocity_weight \
+                + self.path_weight <= 0:
+            raise InvalidOptions("at least one critic weight must be > 0",
+                                 field="heading_weight", value=self.heading_weight)
+
+    @property
+    def horizon_steps(self) -> int:
+        """Number of rollout points ``T = round(predict_time / sim_step)``."""
+        return max(1, round(self.predict_time / self.sim_step))
+
+    @property
+    def n_samples(self) -> int:
+        return self.v_samples * self.w_samples
