@@ -1,16 +1,130 @@
-"""``fusionnav plan``: placeholder, replaced shortly by the real command."""
+"""``fusionnav plan``: plan on a map file and print the result (``--json``) or draw it (``--png``).
+
+Exit codes: 0 on success, 2 on a planning or map error (one line on stderr naming the field).
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import sys
+from dataclasses import asdict
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from service.core import GridMap, PlanResult
+
+
+def point(text: str) -> tuple[float, float]:
+    """argparse type for ``X,Y`` [m]."""
+    parts = text.split(",")
+    try:
+        x, y = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y in metres, got {text!r}") from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise argparse.ArgumentTypeError(f"X,Y must be finite, got {text!r}")
+    return x, y
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("plan", help="plan a path on a map file (not implemented yet)")
+    parser = sub.add_parser(
+        "plan", help="plan a path on a map file and print or draw it",
+        description="Plan on MAPFILE (.yaml/.yml map_server, .png/.pgm, .map MovingAI) from "
+                    "--start to --goal (world metres; write negative values as --start=-1,2).")
+    parser.add_argument("mapfile", metavar="MAPFILE")
+    parser.add_argument("--start", type=point, required=True, metavar="X,Y", help="start [m]")
+    parser.add_argument("--goal", type=point, required=True, metavar="X,Y", help="goal [m]")
+    parser.add_argument("--planner", choices=("improved_astar", "astar"), default="improved_astar")
+    parser.add_argument("--robot-radius", type=float, default=0.0, metavar="R",
+                        help="robot radius [m] (default 0)")
+    parser.add_argument("--safety-margin", type=float, default=0.0, metavar="M",
+                        help="extra clearance [m] (default 0)")
+    parser.add_argument("--resolution", type=float, default=None, metavar="R",
+                        help="map resolution [m/cell]; overrides the file's (images, .map: 1.0)")
+    parser.add_argument("--direction-mode", type=int, choices=(8, 5, 3), default=5,
+                        help="improved A* search directions (default 5)")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    parser.add_argument("--png", metavar="OUT.png", default=None,
+                        help="also draw the map and the paths into this PNG")
     parser.set_defaults(handler=run)
 
 
+def _finite(value: float) -> float | None:
+    return value if math.isfinite(value) else None
+
+
+def result_dict(grid: GridMap, result: PlanResult, args: argparse.Namespace) -> dict:
+    """The JSON document of ``--json`` (points as ``[x, y]`` lists, ``null`` for infinity)."""
+    stats = {name: {k: _finite(v) if isinstance(v, float) else v for k, v in asdict(s).items()}
+             for name, s in (("path", result.path_stats), ("key_points", result.key_points_stats),
+                             ("smoothed", result.smoothed_stats))}
+    return {
+        "map": {"file": args.mapfile, "width": grid.width, "height": grid.height,
+                "resolution": grid.resolution, "origin": list(grid.origin)},
+        "planner": result.planner,
+        "start": list(args.start),
+        "goal": list(args.goal),
+        "path": result.path.tolist(),
+        "key_points": result.key_points.tolist(),
+        "smoothed": result.smoothed.tolist(),
+        "stats": stats,
+        "length": result.length,
+        "expanded": result.expanded,
+        "fallback": result.fallback,
+        "search_time": result.search_time,
+        "postprocess_time": result.postprocess_time,
+        "planning_time": result.planning_time,
+    }
+
+
+def summary(grid: GridMap, result: PlanResult, args: argparse.Namespace) -> str:
+    """The human-readable report."""
+    directions = args.direction_mode if result.planner == "improved_astar" else 8
+    lines = [
+        f"map       {args.mapfile}: {grid.width}x{grid.height} cells, {grid.resolution:g} m/cell, "
+        f"origin ({grid.origin[0]:g}, {grid.origin[1]:g})",
+        f"planner   {result.planner} ({directions} directions), inflation "
+        f"{args.robot_radius + args.safety_margin:g} m",
+        f"{'':12}{'length [m]':>11}{'points':>8}{'turns':>7}{'turning [deg]':>15}"
+        f"{'min clearance [m]':>19}",
+    ]
+    for name, points, s in (("raw path", result.path, result.path_stats),
+                            ("key points", result.key_points, result.key_points_stats),
+                            ("smoothed", result.smoothed, result.smoothed_stats)):
+        lines.append(f"{name:12}{s.length:11.3f}{len(points):8d}{s.turns:7d}"
+                     f"{math.degrees(s.turning_angle):15.1f}{s.min_clearance:19.3f}")
+    lines.append(f"expanded  {result.expanded} nodes; search {1e3 * result.search_time:.1f} ms, "
+                 f"key points + Floyd {1e3 * result.postprocess_time:.1f} ms; "
+                 f"fallback {'yes' if result.fallback else 'no'}")
+    return "\n".join(lines)
+
+
 def run(args: argparse.Namespace) -> int:
-    print("fusionnav plan: not implemented yet", file=sys.stderr)
-    return 2
+    from service.core import PlanningError, load_map, plan
+
+    try:
+        grid = load_map(args.mapfile, resolution=args.resolution)
+        result = plan(grid, args.start, args.goal, planner=args.planner,
+                      robot_radius=args.robot_radius, safety_margin=args.safety_margin,
+                      direction_mode=args.direction_mode)
+    except PlanningError as exc:
+        print(f"fusionnav plan: error [{exc.code}] {exc.field}: {exc.message}", file=sys.stderr)
+        return 2
+    if args.png:
+        try:
+            from service.plotting import plot_plan
+        except ImportError as exc:
+            print(f"fusionnav plan: --png needs matplotlib (pip install 'fusionnav[viz]'): {exc}",
+                  file=sys.stderr)
+            return 2
+        plot_plan(grid, result, args.png, title=f"{args.mapfile} ({result.planner})",
+                  inflation_radius=args.robot_radius + args.safety_margin)
+    if args.json:
+        print(json.dumps(result_dict(grid, result, args)))
+    else:
+        print(summary(grid, result, args))
+        if args.png:
+            print(f"picture   {args.png}")
+    return 0
