@@ -1,0 +1,91 @@
+"""Plan requests and responses of ``POST /v1/plan``."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from .base import NonNegative, Point2D, WireModel
+from .maps import MapId, OccupancyGrid
+
+PlannerName = Literal["improved_astar", "astar"]
+
+
+class PlanOptions(WireModel):
+    """Planner options (the defaults are those of the core's ``PlannerOptions``).
+
+    The inflation radius is ``robot_radius + safety_margin``; the service bounds it and the time
+    budget (``422`` beyond the bounds).
+    """
+
+    robot_radius: NonNegative = Field(0.0, description="robot footprint radius [m]")
+    safety_margin: NonNegative = Field(0.0, description="extra distance kept from obstacles [m]")
+    direction_mode: Literal[8, 5, 3] = Field(
+        5, description="improved A* only: expand the 5 (or 3) directions within 90 (45) degrees "
+                       "of the bearing to the goal, or all 8")
+    heuristic_factor: NonNegative = Field(
+        1.0, description="improved A* only: k in the adaptive weight w(n) = 1 + k r(n) / R")
+    fallback: bool = Field(True, description="improved A* only: re-open pruned directions when "
+                                             "the pruned search exhausts")
+    key_points: bool = Field(True, description="run key-point selection on the raw path")
+    floyd: bool = Field(True, description="run Floyd shortening on the key points")
+    time_budget_ms: float | None = Field(
+        None, gt=0, allow_inf_nan=False,
+        description="search time budget [ms], counted from the request's arrival; omitted: the "
+                    "service default")
+
+
+class PlanRequest(WireModel):
+    """Plan from ``start`` to ``goal`` [m, map frame] on a stored map (``map_id``) or on a map
+    given inline (``map``): exactly one of the two."""
+
+    map_id: MapId | None = None
+    map: OccupancyGrid | None = None
+    start: Point2D
+    goal: Point2D
+    planner: PlannerName = "improved_astar"
+    options: PlanOptions = PlanOptions()
+
+    @model_validator(mode="after")
+    def _one_map(self) -> PlanRequest:
+        if (self.map_id is None) == (self.map is None):
+            raise ValueError("give exactly one of map_id or map")
+        return self
+
+
+class PathStats(WireModel):
+    """Geometry of one polyline."""
+
+    length: float = Field(description="[m]")
+    turns: int = Field(description="vertices where the heading changes")
+    turning_angle: float = Field(description="sum of absolute heading changes [rad]")
+    min_clearance: float = Field(description="distance to the nearest obstacle face [m]")
+
+
+class PlanStats(WireModel):
+    """Statistics of the raw path, the key points and the smoothed (Floyd-shortened) path."""
+
+    path: PathStats
+    key_points: PathStats
+    smoothed: PathStats
+
+
+class PlanResponse(WireModel):
+    """A successful plan. ``path`` is the raw search path through cell centres, ``key_points``
+    its key points and ``smoothed`` the Floyd-shortened key points (the path to follow)."""
+
+    planner: PlannerName
+    map_id: MapId | None = Field(description="the stored map planned on; null for an inline map")
+    path: list[Point2D]
+    key_points: list[Point2D]
+    smoothed: list[Point2D]
+    length: float = Field(description="length of the raw path [m]")
+    smoothed_length: float = Field(description="length of the smoothed path [m]")
+    min_clearance: float = Field(description="minimum clearance of the smoothed path [m]")
+    stats: PlanStats
+    expanded: int = Field(description="nodes expanded by the search")
+    fallback: bool = Field(description="the pruned search had to re-open pruned directions")
+    planning_time_ms: float = Field(description="search plus post-processing [ms]")
+    search_time_ms: float = Field(description="[ms]")
+    postprocess_time_ms: float = Field(description="key points, Floyd and statistics [ms]")

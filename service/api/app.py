@@ -1,0 +1,67 @@
+"""The FastAPI app factory of the planning service."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import AsyncIterator, Callable, Sequence
+from contextlib import AbstractAsyncContextManager
+
+from fastapi import APIRouter, FastAPI
+
+from service.settings import Settings
+from service.store import MapStore, MemoryMapStore, SqliteMapStore
+
+from .errors import install_error_handlers
+from .limits import BodyLimitMiddleware
+from .metrics import Metrics, MetricsMiddleware
+from .routes import health, maps, plan
+from .runtime import PlanningRuntime
+
+LifespanHook = Callable[[FastAPI], AbstractAsyncContextManager[object]]
+"""Extra startup/shutdown work: entered after the runtime started (``app.state.runtime`` is
+there), exited before it stops, in reverse order."""
+
+
+def make_store(settings: Settings) -> MapStore:
+    """The store ``settings.store`` names (SQLite under ``settings.data_dir`` by default)."""
+    if settings.store == "memory":
+        return MemoryMapStore()
+    return SqliteMapStore(settings.store_path)
+
+
+def create_app(settings: Settings | None = None, *, store: MapStore | None = None,
+               extra_routers: Sequence[APIRouter] = (),
+               lifespan_hooks: Sequence[LifespanHook] = ()) -> FastAPI:
+    """Build the service. ``store`` replaces the one the settings name; ``extra_routers`` are
+    mounted next to ``/v1/maps`` and ``/v1/plan`` (their errors use the same problem bodies)."""
+    settings = settings or Settings()
+    metrics = Metrics()
+    runtime = PlanningRuntime(settings, store or make_store(settings), metrics)
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        await runtime.start()
+        try:
+            async with contextlib.AsyncExitStack() as hooks:
+                for hook in lifespan_hooks:
+                    await hooks.enter_async_context(hook(app))
+                yield
+        finally:
+            await runtime.stop()
+
+    app = FastAPI(
+        title="fusionnav planning service",
+        version="0.1.0",
+        summary="Improved A* path planning over HTTP",
+        description="Upload occupancy grids, then plan collision-free paths on them. SI units, "
+                    "REP-103 frames, nav_msgs/OccupancyGrid semantics. Every error is an "
+                    "application/problem+json body with a stable `code`.",
+        lifespan=lifespan,
+    )
+    app.state.runtime = runtime
+    install_error_handlers(app)
+    for router in (health.router, maps.router, plan.router, *extra_routers):
+        app.include_router(router)
+    app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
+    app.add_middleware(MetricsMiddleware, metrics=metrics)
+    return app

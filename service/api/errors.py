@@ -1,0 +1,180 @@
+"""Every error the service answers, as ``application/problem+json`` (:class:`schemas.Problem`).
+
+One handler maps the core's typed errors (:class:`~service.core.PlanningError`, whose ``code``
+is already a stable :class:`~schemas.ErrorCode`) to statuses; the others cover the store,
+request validation, Starlette's HTTP errors and, as a last resort, bugs (500).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from schemas import PROBLEM_MEDIA_TYPE, ErrorCode, FieldError, Problem
+from schemas.errors import problem_type
+from service.core import PlanningError
+from service.store import MapNotFound
+
+log = logging.getLogger(__name__)
+
+STATUS: dict[ErrorCode, int] = {
+    ErrorCode.START_OUTSIDE_MAP: 422,
+    ErrorCode.GOAL_OUTSIDE_MAP: 422,
+    ErrorCode.START_OCCUPIED: 422,
+    ErrorCode.GOAL_OCCUPIED: 422,
+    ErrorCode.NO_VALID_PATH: 422,
+    ErrorCode.TIMEOUT: 504,  # gRPC DEADLINE_EXCEEDED
+    ErrorCode.CANCELLED: 499,  # client closed the request (gRPC CANCELLED)
+    ErrorCode.INVALID_MAP: 422,
+    ErrorCode.MAP_NOT_FOUND: 404,
+    ErrorCode.MAP_TOO_LARGE: 413,
+    ErrorCode.VALIDATION_ERROR: 422,
+    ErrorCode.PAYLOAD_TOO_LARGE: 413,
+    ErrorCode.UNSUPPORTED_MEDIA_TYPE: 415,
+    ErrorCode.NOT_FOUND: 404,
+    ErrorCode.METHOD_NOT_ALLOWED: 405,
+    ErrorCode.NOT_READY: 503,
+    ErrorCode.INTERNAL_ERROR: 500,
+}
+
+TITLE: dict[ErrorCode, str] = {
+    ErrorCode.START_OUTSIDE_MAP: "Start outside the map",
+    ErrorCode.GOAL_OUTSIDE_MAP: "Goal outside the map",
+    ErrorCode.START_OCCUPIED: "Start occupied",
+    ErrorCode.GOAL_OCCUPIED: "Goal occupied",
+    ErrorCode.NO_VALID_PATH: "No valid path",
+    ErrorCode.TIMEOUT: "Time budget exceeded",
+    ErrorCode.CANCELLED: "Plan cancelled",
+    ErrorCode.INVALID_MAP: "Invalid map",
+    ErrorCode.MAP_NOT_FOUND: "Map not found",
+    ErrorCode.MAP_TOO_LARGE: "Map too large",
+    ErrorCode.VALIDATION_ERROR: "Invalid request",
+    ErrorCode.PAYLOAD_TOO_LARGE: "Request body too large",
+    ErrorCode.UNSUPPORTED_MEDIA_TYPE: "Unsupported media type",
+    ErrorCode.NOT_FOUND: "Not found",
+    ErrorCode.METHOD_NOT_ALLOWED: "Method not allowed",
+    ErrorCode.NOT_READY: "Not ready",
+    ErrorCode.INTERNAL_ERROR: "Internal error",
+}
+
+_HTTP_CODES = {404: ErrorCode.NOT_FOUND, 405: ErrorCode.METHOD_NOT_ALLOWED,
+               413: ErrorCode.PAYLOAD_TOO_LARGE, 415: ErrorCode.UNSUPPORTED_MEDIA_TYPE}
+_LOCATIONS = ("body", "query", "path", "header", "cookie")
+
+
+class ServiceError(Exception):
+    """An error of the service layer itself (limits, media types, ...)."""
+
+    def __init__(self, code: ErrorCode, detail: str, *, field: str | None = None) -> None:
+        super().__init__(detail)
+        self.code = code
+        self.detail = detail
+        self.field = field
+
+
+def problem_response(code: ErrorCode, detail: str, *, field: str | None = None,
+                     errors: Sequence[FieldError] | None = None,
+                     headers: dict[str, str] | None = None,
+                     status: int | None = None) -> JSONResponse:
+    """The ``application/problem+json`` response of ``code`` (``status``: its usual one)."""
+    status = STATUS[code] if status is None else status
+    body = Problem(type=problem_type(code), title=TITLE[code], status=status, detail=detail,
+                   code=code, field=field, errors=list(errors) if errors is not None else None)
+    return JSONResponse(body.model_dump(mode="json", exclude_none=True), status_code=status,
+                        media_type=PROBLEM_MEDIA_TYPE, headers=headers)
+
+
+def field_path(loc: Iterable[Any]) -> str:
+    """``("body", "options", "robot_radius")`` -> ``"options.robot_radius"`` (``"body"`` for the
+    whole body)."""
+    parts = [str(p) for p in loc]
+    if len(parts) > 1 and parts[0] in _LOCATIONS:
+        parts = parts[1:]
+    return ".".join(parts)
+
+
+def _field_error(error: dict[str, Any]) -> FieldError:
+    kind = str(error.get("type", "invalid"))
+    message = str(error.get("msg", ""))
+    if kind == "json_invalid":  # loc is ("body", character offset)
+        pos = list(error.get("loc", ()))[-1:]
+        reason = (error.get("ctx") or {}).get("error", "")
+        return FieldError(field="body", type=kind,
+                          message=f"{message}: {reason} at character {pos[0] if pos else '?'}")
+    return FieldError(field=field_path(error.get("loc", ())), message=message, type=kind)
+
+
+def validation_problem(errors: Sequence[dict[str, Any]]) -> JSONResponse:
+    """422 ``VALIDATION_ERROR`` listing every invalid field (never echoing the input)."""
+    fields = [_field_error(e) for e in errors]
+    first = fields[0] if fields else None
+    detail = "; ".join(f"{f.field}: {f.message}" for f in fields[:5]) or "invalid request"
+    if len(fields) > 5:
+        detail += f"; and {len(fields) - 5} more"
+    return problem_response(ErrorCode.VALIDATION_ERROR, detail,
+                            field=first.field if first else None, errors=fields)
+
+
+async def _planning_error(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, PlanningError)
+    try:
+        code = ErrorCode(exc.code)
+    except ValueError:  # a core error without a wire code yet: still the client's input
+        code = ErrorCode.VALIDATION_ERROR
+    return problem_response(code, exc.message, field=exc.field)
+
+
+async def _service_error(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, ServiceError)
+    return problem_response(exc.code, exc.detail, field=exc.field)
+
+
+async def _map_not_found(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, MapNotFound)
+    return problem_response(ErrorCode.MAP_NOT_FOUND, str(exc.args[0]), field="map_id")
+
+
+async def _request_validation(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, RequestValidationError)
+    return validation_problem(exc.errors())
+
+
+async def _http_error(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, StarletteHTTPException)
+    code = _HTTP_CODES.get(exc.status_code, ErrorCode.VALIDATION_ERROR)
+    return problem_response(code, str(exc.detail), headers=exc.headers, status=exc.status_code)
+
+
+async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
+    log.exception("unhandled error on %s %s", request.method, request.url.path, exc_info=exc)
+    return problem_response(ErrorCode.INTERNAL_ERROR, "internal error (see the service log)")
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    app.add_exception_handler(PlanningError, _planning_error)
+    app.add_exception_handler(ServiceError, _service_error)
+    app.add_exception_handler(MapNotFound, _map_not_found)
+    app.add_exception_handler(RequestValidationError, _request_validation)
+    app.add_exception_handler(StarletteHTTPException, _http_error)
+    app.add_exception_handler(Exception, _unexpected)
+
+
+def problem_responses(*codes: ErrorCode) -> dict[int | str, dict[str, Any]]:
+    """OpenAPI ``responses=`` entries for ``codes``, grouped by status."""
+    by_status: dict[int, list[ErrorCode]] = {}
+    for code in codes:
+        by_status.setdefault(STATUS[code], []).append(code)
+    return {
+        status: {
+            "model": Problem,
+            "content": {PROBLEM_MEDIA_TYPE: {"schema": {"$ref": "#/components/schemas/Problem"}}},
+            "description": "problem: " + ", ".join(c.value for c in group),
+        }
+        for status, group in sorted(by_status.items())
+    }

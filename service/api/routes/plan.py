@@ -1,0 +1,77 @@
+"""``POST /v1/plan``: plan on a stored or an inline map."""
+
+from __future__ import annotations
+
+import time
+
+from fastapi import APIRouter, Request, Response
+
+from schemas import ErrorCode, PlanRequest, PlanResponse
+from service import convert
+from service.core import GridMap, InvalidMap
+from service.store import content_id
+
+from ..deps import Runtime
+from ..errors import ServiceError, problem_responses
+from ..responses import model_response
+from ..runtime import PlanningRuntime
+from .maps import check_cells
+
+router = APIRouter(prefix="/v1", tags=["planning"])
+
+_PLAN_ERRORS = problem_responses(
+    ErrorCode.START_OUTSIDE_MAP, ErrorCode.GOAL_OUTSIDE_MAP, ErrorCode.START_OCCUPIED,
+    ErrorCode.GOAL_OCCUPIED, ErrorCode.NO_VALID_PATH, ErrorCode.VALIDATION_ERROR,
+    ErrorCode.INVALID_MAP, ErrorCode.MAP_NOT_FOUND, ErrorCode.MAP_TOO_LARGE,
+    ErrorCode.PAYLOAD_TOO_LARGE, ErrorCode.TIMEOUT, ErrorCode.CANCELLED)
+
+
+def _budget_s(req: PlanRequest, runtime: PlanningRuntime) -> float:
+    """The request's time budget [s], checked against the service's bounds."""
+    settings = runtime.settings
+    opts = req.options
+    budget_ms = opts.time_budget_ms or settings.default_time_budget_ms
+    if budget_ms > settings.max_time_budget_ms:
+        raise ServiceError(ErrorCode.VALIDATION_ERROR,
+                           f"time_budget_ms is {budget_ms:g}, more than the limit of "
+                           f"{settings.max_time_budget_ms:g}", field="options.time_budget_ms")
+    radius = opts.robot_radius + opts.safety_margin
+    if radius > settings.max_inflation_radius:
+        raise ServiceError(ErrorCode.VALIDATION_ERROR,
+                           f"the inflation radius robot_radius + safety_margin is {radius:g} m, "
+                           f"more than the limit of {settings.max_inflation_radius:g} m",
+                           field="options.robot_radius")
+    return budget_ms / 1e3
+
+
+def _inline_grid(req: PlanRequest, runtime: PlanningRuntime) -> GridMap:
+    """The request's inline map, parsed once and cached by content id (its EDT is reused)."""
+    assert req.map is not None
+    check_cells(runtime.settings, req.map.width, req.map.height, field="map.data")
+    try:
+        grid = convert.grid_from_occupancy(req.map)
+    except InvalidMap as exc:
+        raise InvalidMap(exc.message, field=f"map.{exc.field}" if exc.field else "map",
+                         value=exc.value) from exc
+    map_id = content_id(grid)
+    cached = runtime.cache.get(map_id)
+    if cached is not None:
+        return cached
+    runtime.cache.put(map_id, grid)
+    return grid
+
+
+@router.post("/plan", response_model=PlanResponse, responses=_PLAN_ERRORS,
+             summary="Plan a path from start to goal")
+async def plan(req: PlanRequest, request: Request, runtime: Runtime) -> Response:
+    """Runs the chosen planner in the worker pool. The time budget counts from the request's
+    arrival, so time spent waiting for a free worker is part of it; a client that disconnects
+    cancels its search."""
+    arrival = time.monotonic()
+    budget = _budget_s(req, runtime)
+    grid = await runtime.grid(req.map_id) if req.map_id is not None else _inline_grid(req,
+                                                                                       runtime)
+    result = await runtime.plan(grid, convert.point(req.start), convert.point(req.goal),
+                                req.planner, convert.planner_options(req.options),
+                                arrival + budget, request.receive)
+    return model_response(convert.plan_response(result, req.map_id))

@@ -1,0 +1,151 @@
+"""What the HTTP service holds while it runs: the map store, the parsed-map cache, the planning
+worker pool and the metrics. The app keeps one :class:`PlanningRuntime` in ``app.state.runtime``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import functools
+import logging
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from typing import TypeVar
+
+import numpy as np
+from anyio import to_thread
+from starlette.types import Receive
+
+from service.core import PLANNERS, CancelToken, GridMap, PlanningError, PlanResult, plan
+from service.settings import Settings
+from service.store import MapCache, MapRecord, MapStore
+
+from .metrics import Metrics
+
+log = logging.getLogger(__name__)
+T = TypeVar("T")
+
+
+def warm_up() -> None:
+    """Plan once with every planner on a tiny grid, compiling (or loading from numba's on-disk
+    cache) the search, key-point and Floyd kernels, so no request pays for a JIT compile."""
+    data = np.zeros((8, 8), dtype=np.int8)
+    data[2:6, 4] = 100
+    grid = GridMap(data, 1.0)
+    for name in PLANNERS:
+        plan(grid, (0.5, 0.5), (7.5, 6.5), planner=name)
+
+
+async def _cancel_on_disconnect(receive: Receive, token: CancelToken) -> None:
+    """Cancel ``token`` when the client goes away (the request body has been read already)."""
+    while (await receive())["type"] != "http.disconnect":
+        pass
+    token.cancel()
+
+
+class PlanningRuntime:
+    """The running service's resources; :meth:`start` / :meth:`stop` bracket its life."""
+
+    def __init__(self, settings: Settings, store: MapStore, metrics: Metrics) -> None:
+        self.settings = settings
+        self.store = store
+        self.metrics = metrics
+        self.cache = MapCache(settings.map_cache_cells)
+        self.planner_warm = False
+        self._pool: ThreadPoolExecutor | None = None
+        self._warming: asyncio.Task[None] | None = None
+        metrics.gauge("fusionnav_map_cache_maps", "Parsed maps held in memory.",
+                      lambda: len(self.cache))
+        metrics.gauge("fusionnav_map_cache_cells", "Cells of the parsed maps held in memory.",
+                      lambda: self.cache.cells)
+        metrics.gauge("fusionnav_planner_warm", "1 once the planner kernels are compiled.",
+                      lambda: int(self.planner_warm))
+
+    # ------------------------------------------------------------------ life
+    async def start(self) -> None:
+        """Open the store and start warming the planner in the pool (``/readyz`` waits for it)."""
+        await to_thread.run_sync(self.store.open)
+        self._pool = ThreadPoolExecutor(self.settings.workers, thread_name_prefix="plan")
+        self._warming = asyncio.create_task(self._warm())
+
+    async def _warm(self) -> None:
+        started = time.perf_counter()
+        await self._in_pool(warm_up)
+        self.planner_warm = True
+        log.info("planner warm in %.2f s", time.perf_counter() - started)
+
+    async def stop(self) -> None:
+        if self._warming is not None and not self._warming.done():
+            self._warming.cancel()
+        if self._pool is not None:
+            pool, self._pool = self._pool, None
+            await to_thread.run_sync(functools.partial(pool.shutdown, wait=True,
+                                                       cancel_futures=True))
+        await to_thread.run_sync(self.store.close)
+
+    @property
+    def ready(self) -> bool:
+        return self.store.is_open and self.planner_warm
+
+    async def _in_pool(self, fn: Callable[[], T]) -> T:
+        if self._pool is None:
+            raise RuntimeError("the planning runtime is not started")
+        return await asyncio.get_running_loop().run_in_executor(self._pool, fn)
+
+    # ------------------------------------------------------------------ maps
+    async def add_map(self, build: Callable[[], GridMap], name: str | None,
+                      check: Callable[[GridMap], None]) -> tuple[MapRecord, bool]:
+        """Build a map off the loop (parse, validate with ``check``), store it and cache it."""
+        def work() -> tuple[MapRecord, bool, GridMap]:
+            grid = build()
+            check(grid)
+            record, created = self.store.put(grid, name)
+            return record, created, grid
+
+        record, created, grid = await to_thread.run_sync(work)
+        if self.cache.get(record.id) is None:
+            self.cache.put(record.id, grid)
+        return record, created
+
+    async def grid(self, map_id: str) -> GridMap:
+        """The parsed map ``map_id``, from the cache or the store (raises ``MapNotFound``)."""
+        grid = self.cache.get(map_id)
+        if grid is None:
+            grid = await to_thread.run_sync(self.store.load, map_id)
+            self.cache.put(map_id, grid)
+        return grid
+
+    async def record(self, map_id: str) -> MapRecord:
+        return await to_thread.run_sync(self.store.get, map_id)
+
+    async def records(self) -> list[MapRecord]:
+        return await to_thread.run_sync(self.store.list)
+
+    async def delete_map(self, map_id: str) -> None:
+        await to_thread.run_sync(self.store.delete, map_id)
+        self.cache.discard(map_id)
+
+    # ---------------------------------------------------------------- planning
+    async def plan(self, grid: GridMap, start: tuple[float, float], goal: tuple[float, float],
+                   planner: str, options: dict[str, object], deadline: float,
+                   receive: Receive | None = None) -> PlanResult:
+        """Plan in the worker pool; the search stops at ``deadline`` (``time.monotonic``) or when
+        the client disconnects (``receive`` given). Counts the outcome in the metrics."""
+        token = CancelToken(deadline)
+        call = functools.partial(plan, grid, start, goal, planner=planner, cancel=token,
+                                 **options)
+        watcher = (asyncio.create_task(_cancel_on_disconnect(receive, token))
+                   if receive is not None else None)
+        try:
+            result = await self._in_pool(call)
+        except PlanningError as exc:
+            self.metrics.observe_plan(planner, exc.code)
+            raise
+        except asyncio.CancelledError:
+            token.cancel()
+            raise
+        finally:
+            if watcher is not None:
+                watcher.cancel()
+        self.metrics.observe_plan(planner, "ok", result.planning_time)
+        return result

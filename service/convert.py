@@ -1,0 +1,114 @@
+"""The one place converting between the wire schemas (``schemas``) and the core's types.
+
+Maps: :class:`schemas.OccupancyGrid` <-> :class:`~service.core.GridMap`, raw int8 uploads, store
+records -> :class:`schemas.MapInfo`. Plans: :class:`schemas.PlanOptions` -> the core's keyword
+options, :class:`~service.core.PlanResult` -> :class:`schemas.PlanResponse`.
+"""
+
+from __future__ import annotations
+
+import base64
+from datetime import UTC, datetime
+
+import numpy as np
+
+from schemas import (
+    MapInfo,
+    MapOrigin,
+    OccupancyGrid,
+    PathStats,
+    PlanOptions,
+    PlanResponse,
+    PlanStats,
+    Point2D,
+)
+from service.core import GridMap, InvalidMap, PlanResult
+from service.core import PathStats as CorePathStats
+from service.store import MapRecord
+
+# ------------------------------------------------------------------------------- maps
+
+
+def grid_from_raw(raw: bytes, width: int, height: int, resolution: float,
+                  origin: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> GridMap:
+    """``width * height`` int8 cells, row-major from the bottom-left -> :class:`GridMap`."""
+    if len(raw) != width * height:
+        raise InvalidMap(f"the body has {len(raw)} bytes, expected width*height = "
+                         f"{width * height} int8 cells", field="data", value=len(raw))
+    data = np.frombuffer(raw, dtype=np.int8).reshape(height, width)
+    return GridMap(data, resolution, origin)
+
+
+def grid_from_occupancy(msg: OccupancyGrid) -> GridMap:
+    """A validated :class:`schemas.OccupancyGrid` -> :class:`GridMap`."""
+    origin = (msg.origin.x, msg.origin.y, msg.origin.yaw)
+    if msg.data_base64 is not None:
+        return grid_from_raw(msg.data_base64, msg.width, msg.height, msg.resolution, origin)
+    data = np.asarray(msg.data, dtype=np.int8).reshape(msg.height, msg.width)
+    return GridMap(data, msg.resolution, origin)
+
+
+def occupancy_from_grid(grid: GridMap, *, name: str | None = None,
+                        compact: bool = True) -> OccupancyGrid:
+    """:class:`GridMap` -> :class:`schemas.OccupancyGrid`, cells as ``data_base64`` when
+    ``compact`` (fast) else as the ``data`` list."""
+    raw = grid.data.tobytes()
+    cells = {"data_base64": base64.b64encode(raw).decode("ascii")} if compact else {
+        "data": grid.data.ravel().tolist()}
+    ox, oy, oyaw = grid.origin
+    return OccupancyGrid.model_validate({
+        "width": grid.width, "height": grid.height, "resolution": grid.resolution,
+        "origin": {"x": ox, "y": oy, "yaw": oyaw}, "name": name, **cells})
+
+
+def map_info(record: MapRecord) -> MapInfo:
+    """A store record -> :class:`schemas.MapInfo`."""
+    ox, oy, oyaw = record.origin
+    return MapInfo(id=record.id, name=record.name, width=record.width, height=record.height,
+                   resolution=record.resolution, origin=MapOrigin(x=ox, y=oy, yaw=oyaw),
+                   created_at=datetime.fromtimestamp(record.created_at, UTC),
+                   stored_bytes=record.stored_bytes)
+
+
+# ------------------------------------------------------------------------------ plans
+
+
+def planner_options(options: PlanOptions) -> dict[str, object]:
+    """Wire options -> keyword options of :func:`service.core.plan` (the time budget becomes the
+    request's cancel-token deadline instead)."""
+    return options.model_dump(exclude={"time_budget_ms"})
+
+
+def point(p: Point2D) -> tuple[float, float]:
+    return p.x, p.y
+
+
+def _points(points: np.ndarray) -> list[Point2D]:
+    return [Point2D(x=x, y=y) for x, y in points.tolist()]
+
+
+def _stats(stats: CorePathStats) -> PathStats:
+    return PathStats(length=stats.length, turns=stats.turns, turning_angle=stats.turning_angle,
+                     min_clearance=stats.min_clearance)
+
+
+def plan_response(result: PlanResult, map_id: str | None) -> PlanResponse:
+    """A core :class:`PlanResult` -> :class:`schemas.PlanResponse` (times in ms)."""
+    return PlanResponse(
+        planner=result.planner,  # type: ignore[arg-type]
+        map_id=map_id,
+        path=_points(result.path),
+        key_points=_points(result.key_points),
+        smoothed=_points(result.smoothed),
+        length=result.length,
+        smoothed_length=result.smoothed_stats.length,
+        min_clearance=result.min_clearance,
+        stats=PlanStats(path=_stats(result.path_stats),
+                        key_points=_stats(result.key_points_stats),
+                        smoothed=_stats(result.smoothed_stats)),
+        expanded=result.expanded,
+        fallback=result.fallback,
+        planning_time_ms=result.planning_time * 1e3,
+        search_time_ms=result.search_time * 1e3,
+        postprocess_time_ms=result.postprocess_time * 1e3,
+    )

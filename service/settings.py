@@ -1,0 +1,49 @@
+"""Service settings, from ``FUSIONNAV_*`` environment variables (pydantic-settings).
+
+Add a group of settings as plain fields with a common prefix (``zenoh_*``, ...) and units in the
+description; every field is read from ``FUSIONNAV_<NAME>``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    """Settings of ``fusionnav serve`` and of :func:`service.api.app.create_app`."""
+
+    model_config = SettingsConfigDict(env_prefix="FUSIONNAV_", extra="ignore", frozen=True)
+
+    # -- server
+    host: str = Field("127.0.0.1", description="listen address")
+    port: int = Field(8080, ge=0, le=65535, description="listen port (0: any free port)")
+    log_level: Literal["critical", "error", "warning", "info", "debug", "trace"] = "info"
+
+    # -- map store
+    data_dir: Path = Field(Path("data"), description="directory of the SQLite map store")
+    store: Literal["sqlite", "memory"] = Field("sqlite", description="map store backend")
+    map_cache_cells: int = Field(
+        64_000_000, ge=0, description="parsed maps kept in memory, bounded by total cells")
+
+    # -- planning
+    workers: int = Field(2, ge=1, le=64, description="planning worker threads")
+    default_time_budget_ms: float = Field(
+        5_000.0, gt=0, description="time budget of a plan that gives none [ms]")
+    max_time_budget_ms: float = Field(60_000.0, gt=0, description="largest time budget [ms]")
+    max_inflation_radius: float = Field(
+        10.0, ge=0, description="largest robot_radius + safety_margin [m]")
+
+    # -- request limits
+    max_map_cells: int = Field(16_000_000, ge=1, description="largest map (width*height) [cells]")
+    max_body_bytes: int = Field(
+        96 * 1024 * 1024, ge=1024,
+        description="largest request body [bytes] (a JSON list of 16M cells is ~35-70 MB)")
+
+    @property
+    def store_path(self) -> Path:
+        """The SQLite file of the map store."""
+        return self.data_dir / "maps.sqlite3"
