@@ -1,0 +1,270 @@
+"""Exact line of sight on a blocked grid (supercover rule).
+
+Points are continuous GRID coordinates: cell ``(cx, cy)`` is the closed square
+``[cx - 1/2, cx + 1/2] x [cy - 1/2, cy + 1/2]`` (centres are integers) and ``blocked[cy, cx]``.
+A segment is *free* when every cell whose closed square it touches is free, including cells met
+only at a corner or along an edge, and cells outside the map count as blocked. This is the
+search's "no corner cutting" rule: every 8-connected step whose two orthogonal neighbours are free
+is a free segment, so a raw search path is free by construction. With the inflation radius baked
+into ``blocked`` (see :meth:`GridMap.blocked`), "free" is the paper's "no obstacle within the safe
+distance" (sections 2.3 and 2.5).
+
+Exactness: the only decisions are comparisons of coordinates with cell boundaries (exact in
+floating point) and the sign of the orientation determinant of a segment and a cell corner, which
+is computed with an adaptive exact predicate (a floating-point filter, then error-free
+transformations, after Shewchuk 1997). The column sweep only *proposes* candidate cells from
+rounded line equations; every blocked candidate near the line's border is decided exactly, so the
+answer is exact for any finite endpoints, not only for cell centres. No sampling anywhere.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+_SPLITTER = 134217729.0  # 2**27 + 1, Dekker's split of a float64
+_ERRBOUND = 3.3306690738754716e-16  # (3 + 16 eps) eps, Shewchuk's ccwerrboundA
+
+
+@njit(cache=True, inline="always")
+def _two_sum(a: float, b: float) -> tuple[float, float]:
+    x = a + b
+    bv = x - a
+    av = x - bv
+    return x, (a - av) + (b - bv)
+
+
+@njit(cache=True, inline="always")
+def _two_diff(a: float, b: float) -> tuple[float, float]:
+    x = a - b
+    bv = a - x
+    av = x + bv
+    return x, (a - av) + (bv - b)
+
+
+@njit(cache=True, inline="always")
+def _split(a: float) -> tuple[float, float]:
+    c = _SPLITTER * a
+    hi = c - (c - a)
+    return hi, a - hi
+
+
+@njit(cache=True, inline="always")
+def _two_product(a: float, b: float) -> tuple[float, float]:
+    x = a * b
+    ahi, alo = _split(a)
+    bhi, blo = _split(b)
+    err = ((x - ahi * bhi) - alo * bhi) - ahi * blo
+    return x, alo * blo - err
+
+
+@njit(cache=True)
+def _grow(e: np.ndarray, n: int, b: float) -> int:
+    """Add ``b`` to the nonoverlapping expansion ``e[:n]`` in place (Shewchuk's Grow-Expansion)."""
+    q = b
+    for i in range(n):
+        q, t = _two_sum(q, e[i])
+        e[i] = t
+    e[n] = q
+    return n + 1
+
+
+@njit(cache=True)
+def _orient_exact(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> int:
+    """Exact sign of ``(b - a) x (c - a)`` for any finite floats."""
+    ux, uxl = _two_diff(bx, ax)
+    vy, vyl = _two_diff(cy, ay)
+    uy, uyl = _two_diff(by, ay)
+    vx, vxl = _two_diff(cx, ax)
+    if uxl == 0.0 and vyl == 0.0 and uyl == 0.0 and vxl == 0.0:
+        p, pl = _two_product(ux, vy)
+        q, ql = _two_product(uy, vx)
+        if pl == 0.0 and ql == 0.0:  # both products exact: compare them
+            return 1 if p > q else (-1 if p < q else 0)
+    e = np.empty(16)
+    n = 0
+    left = (ux, uxl)
+    right = (vy, vyl)
+    for i in range(2):
+        for j in range(2):
+            hi, lo = _two_product(left[i], right[j])
+            n = _grow(e, n, lo)
+            n = _grow(e, n, hi)
+    left = (uy, uyl)
+    right = (vx, vxl)
+    for i in range(2):
+        for j in range(2):
+            hi, lo = _two_product(left[i], right[j])
+            n = _grow(e, n, -lo)
+            n = _grow(e, n, -hi)
+    for i in range(n - 1, -1, -1):
+        if e[i] != 0.0:
+            return 1 if e[i] > 0.0 else -1
+    return 0
+
+
+@njit(cache=True)
+def orient_sign(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> int:
+    """Exact sign (+1 left, -1 right, 0 on the line) of point c against the line a -> b."""
+    left = (bx - ax) * (cy - ay)
+    right = (by - ay) * (cx - ax)
+    det = left - right
+    if left > 0.0:
+        if right <= 0.0:
+            return 1 if det > 0.0 else (-1 if det < 0.0 else 0)
+        total = left + right
+    elif left < 0.0:
+        if right >= 0.0:
+            return 1 if det > 0.0 else (-1 if det < 0.0 else 0)
+        total = -left - right
+    else:
+        return _orient_exact(ax, ay, bx, by, cx, cy)
+    bound = _ERRBOUND * total
+    if det > bound:
+        return 1
+    if det < -bound:
+        return -1
+    return _orient_exact(ax, ay, bx, by, cx, cy)
+
+
+@njit(cache=True)
+def segment_touches_cell(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> bool:
+    """Exactly: does the closed segment a-b meet the closed square of the cell centred at
+    ``(cx, cy)`` (side 1)? Separating axes: x, y and the segment's normal."""
+    x0 = cx - 0.5
+    x1 = cx + 0.5
+    y0 = cy - 0.5
+    y1 = cy + 0.5
+    if max(ax, bx) < x0 or min(ax, bx) > x1 or max(ay, by) < y0 or min(ay, by) > y1:
+        return False
+    s = orient_sign(ax, ay, bx, by, x0, y0)
+    if s == 0:
+        return True
+    for qx, qy in ((x1, y0), (x1, y1), (x0, y1)):
+        if orient_sign(ax, ay, bx, by, qx, qy) != s:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _blocked_touched(blocked: np.ndarray, swap: bool, ax: float, ay: float, bx: float, by: float,
+                     c: int, r: int, ncols: int, nrows: int) -> bool:
+    """Cell (c, r) of the (possibly transposed) frame is blocked and exactly touched."""
+    if 0 <= c < ncols and 0 <= r < nrows:
+        if not (blocked[c, r] if swap else blocked[r, c]):
+            return False
+    return segment_touches_cell(ax, ay, bx, by, float(c), float(r))
+
+
+@njit(cache=True)
+def segment_free_xy(blocked: np.ndarray, ax: float, ay: float, bx: float, by: float) -> bool:
+    """Kernel of :func:`segment_is_free` on scalars (callable from other numba kernels)."""
+    h, w = blocked.shape
+    # Outside the map is blocked: with both endpoints strictly inside the map rectangle the whole
+    # segment is, so it touches no outside cell; an endpoint on or beyond the border touches one.
+    # (Written so that NaN endpoints are refused too.)
+    if not (-0.5 < ax < w - 0.5 and -0.5 < bx < w - 0.5
+            and -0.5 < ay < h - 0.5 and -0.5 < by < h - 0.5):
+        return False
+    swap = abs(by - ay) > abs(bx - ax)
+    if swap:  # sweep along the major axis: transpose the frame (the touch test is symmetric)
+        ax, ay = ay, ax
+        bx, by = by, bx
+        ncols, nrows = h, w
+    else:
+        ncols, nrows = w, h
+    dx = bx - ax
+    slope = (by - ay) / dx if dx != 0.0 else 0.0
+    xmin = min(ax, bx)
+    xmax = max(ax, bx)
+    c_first = int(np.ceil(xmin - 0.5))
+    c_last = int(np.floor(xmax + 0.5))
+    step = 1
+    if ax > bx:  # walk from a towards b
+        c_first, c_last = c_last, c_first
+        step = -1
+    c = c_first
+    while True:
+        xa = max(xmin, c - 0.5)
+        xb = min(xmax, c + 0.5)
+        if dx != 0.0:
+            ya = ay + (xa - ax) * slope
+            yb = ay + (xb - ax) * slope
+            ylo = min(ya, yb)
+            yhi = max(ya, yb)
+        else:
+            ylo = min(ay, by)
+            yhi = max(ay, by)
+        # rows touched per the rounded line: [lo, hi]; rows strictly inside are touched for sure
+        # (rounding error << 1/2 cell), the two rows at each border are decided exactly.
+        lo = int(np.ceil(ylo - 0.5))
+        hi = int(np.floor(yhi + 0.5))
+        for r in range(lo + 1, hi):
+            if blocked[c, r] if swap else blocked[r, c]:
+                return False
+        for r in (lo - 1, lo, hi, hi + 1):
+            if _blocked_touched(blocked, swap, ax, ay, bx, by, c, r, ncols, nrows):
+                return False
+        if c == c_last:
+            return True
+        c += step
+
+
+@njit(cache=True)
+def segments_free_kernel(blocked: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    out = np.empty(a.shape[0], dtype=np.bool_)
+    for i in range(a.shape[0]):
+        out[i] = segment_free_xy(blocked, a[i, 0], a[i, 1], b[i, 0], b[i, 1])
+    return out
+
+
+def frozen(arr: np.ndarray, dtype: type) -> np.ndarray:
+    """A read-only C-contiguous view (or copy) of ``arr``: every kernel is compiled (and warmed
+    up) once, for read-only arrays, whether callers pass writable arrays or a GridMap's."""
+    out = np.ascontiguousarray(arr, dtype=dtype).view()
+    out.flags.writeable = False
+    return out
+
+
+def as_blocked(blocked: np.ndarray) -> np.ndarray:
+    arr = frozen(blocked, np.bool_)
+    if arr.ndim != 2:
+        raise ValueError(f"blocked must be a 2-D boolean grid, got shape {arr.shape}")
+    return arr
+
+
+def as_points(points: np.ndarray) -> np.ndarray:
+    """``(N, 2)`` float64 read-only points for the kernels."""
+    return frozen(np.asarray(points, dtype=np.float64).reshape(-1, 2), np.float64)
+
+
+def segment_is_free(blocked: np.ndarray, a: tuple[float, float] | np.ndarray,
+                    b: tuple[float, float] | np.ndarray) -> bool:
+    """True when the segment a -> b (grid coordinates) touches no blocked or outside cell."""
+    return bool(segment_free_xy(as_blocked(blocked), float(a[0]), float(a[1]),
+                                float(b[0]), float(b[1])))
+
+
+def segments_are_free(blocked: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Batch :func:`segment_is_free`: ``a``, ``b`` are ``(N, 2)``; returns ``(N,)`` bool."""
+    pa = as_points(a)
+    pb = as_points(b)
+    if pa.shape != pb.shape:
+        raise ValueError(f"a and b must have the same shape, got {pa.shape} and {pb.shape}")
+    return segments_free_kernel(as_blocked(blocked), pa, pb)
+
+
+def polyline_is_free(blocked: np.ndarray, points: np.ndarray) -> bool:
+    """Every segment of the polyline ``points`` ``(N, 2)`` is free (a single point: its cells)."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(p) == 1:
+        return segment_is_free(blocked, p[0], p[0])
+    return bool(segments_are_free(blocked, p[:-1], p[1:]).all())
+
+
+def warmup() -> None:
+    """Compile (or load from cache) the kernels on a tiny input."""
+    grid = np.zeros((3, 3), dtype=np.bool_)
+    grid[1, 1] = True
+    segments_are_free(grid, np.array([[0.0, 0.0], [0.0, 0.0]]), np.array([[2.0, 0.0], [0.3, 1.7]]))
+    orient_sign(0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
