@@ -5,13 +5,14 @@ from __future__ import annotations
 import contextlib
 from collections.abc import AsyncIterator, Callable, Sequence
 from contextlib import AbstractAsyncContextManager
+from typing import Any
 
 from fastapi import APIRouter, FastAPI
 
 from service.settings import Settings
 from service.store import MapStore, MemoryMapStore, SqliteMapStore
 
-from .errors import install_error_handlers
+from .errors import install_error_handlers, problem_openapi
 from .limits import BodyLimitMiddleware
 from .metrics import Metrics, MetricsMiddleware
 from .routes import health, maps, plan
@@ -62,6 +63,12 @@ def create_app(settings: Settings | None = None, *, store: MapStore | None = Non
     install_error_handlers(app)
     for router in (health.router, maps.router, plan.router, *extra_routers):
         app.include_router(router)
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            app.openapi_schema = problem_openapi(FastAPI.openapi(app))
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     app.add_middleware(MetricsMiddleware, metrics=metrics)
     return app

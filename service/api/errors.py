@@ -178,3 +178,28 @@ def problem_responses(*codes: ErrorCode) -> dict[int | str, dict[str, Any]]:
         }
         for status, group in sorted(by_status.items())
     }
+
+
+def problem_openapi(doc: dict[str, Any]) -> dict[str, Any]:
+    """Make every error response of an OpenAPI document a problem body: drop the duplicate
+    ``application/json`` entries FastAPI adds next to ``application/problem+json``, replace its
+    default ``HTTPValidationError`` 422 and add the 500 ``INTERNAL_ERROR`` to each operation."""
+    ref = {"$ref": "#/components/schemas/Problem"}
+    validation = problem_responses(ErrorCode.VALIDATION_ERROR)[422]
+    internal = problem_responses(ErrorCode.INTERNAL_ERROR)[500]
+    for operations in doc.get("paths", {}).values():
+        for operation in operations.values():
+            responses = operation.get("responses", {})
+            for status, response in list(responses.items()):
+                content = response.get("content", {})
+                if PROBLEM_MEDIA_TYPE in content:
+                    content.pop("application/json", None)
+                elif "HTTPValidationError" in str(content):
+                    responses[status] = {"description": validation["description"],
+                                         "content": {PROBLEM_MEDIA_TYPE: {"schema": ref}}}
+            responses.setdefault("500", {"description": internal["description"],
+                                         "content": {PROBLEM_MEDIA_TYPE: {"schema": ref}}})
+    schemas = doc.get("components", {}).get("schemas", {})
+    for unused in ("HTTPValidationError", "ValidationError"):
+        schemas.pop(unused, None)
+    return doc

@@ -1,16 +1,51 @@
-"""``fusionnav serve``: placeholder until its owner lands the real command."""
+"""``fusionnav serve``: run the HTTP planning service with uvicorn.
+
+Every option falls back to its ``FUSIONNAV_*`` environment variable, then to the default
+(``127.0.0.1:8080``, store under ``./data``).
+"""
 
 from __future__ import annotations
 
 import argparse
-import sys
+from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("serve", help="run the HTTP planning service (not implemented yet)")
+    parser = sub.add_parser(
+        "serve", help="run the HTTP planning service",
+        description="Run the HTTP planning service with uvicorn. Every option falls back to its "
+                    "FUSIONNAV_* environment variable, then to its default.")
+    parser.add_argument("--host", help="listen address (FUSIONNAV_HOST, default 127.0.0.1)")
+    parser.add_argument("--port", type=int, help="listen port (FUSIONNAV_PORT, default 8080)")
+    parser.add_argument("--data-dir", type=Path,
+                        help="map store directory (FUSIONNAV_DATA_DIR, default ./data)")
+    parser.add_argument("--store", choices=("sqlite", "memory"),
+                        help="map store backend (FUSIONNAV_STORE, default sqlite)")
+    parser.add_argument("--workers", type=int,
+                        help="planning worker threads (FUSIONNAV_WORKERS, default 2)")
+    parser.add_argument("--log-level",
+                        choices=("critical", "error", "warning", "info", "debug", "trace"),
+                        help="log level (FUSIONNAV_LOG_LEVEL, default info)")
     parser.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    print("fusionnav serve: not implemented yet", file=sys.stderr)
-    return 2
+    import uvicorn
+    from pydantic import ValidationError
+
+    from service.api import create_app
+    from service.settings import Settings
+
+    overrides = {key: value for key, value in (
+        ("host", args.host), ("port", args.port), ("data_dir", args.data_dir),
+        ("store", args.store), ("workers", args.workers), ("log_level", args.log_level),
+    ) if value is not None}
+    try:
+        settings = Settings(**overrides)
+    except ValidationError as exc:
+        for error in exc.errors(include_url=False):
+            print(f"fusionnav serve: {'.'.join(map(str, error['loc']))}: {error['msg']}")
+        return 2
+    uvicorn.run(create_app(settings), host=settings.host, port=settings.port,
+                log_level=settings.log_level, proxy_headers=False, server_header=False)
+    return 0

@@ -1,0 +1,373 @@
+"""Typed HTTP clients of the planning service: :class:`PlannerClient` (sync) and
+:class:`AsyncPlannerClient`, built on httpx and the wire models of :mod:`schemas`.
+
+Both take a ``base_url`` and optionally a ``transport`` (``httpx.MockTransport``,
+``httpx.ASGITransport`` for the async client, :class:`client.inprocess.InProcessTransport` for
+the sync one) or a ready ``httpx`` client. Every error answer raises :class:`PlanRejected`;
+network failures raise httpx's own errors.
+
+Maps go up in their most compact form: a grid (:class:`service.core.GridMap`, or anything with
+``data`` (int8, ``(height, width)``), ``resolution`` and ``origin``) as raw int8 bytes
+(``application/octet-stream``), a :class:`schemas.OccupancyGrid` as JSON, a file as multipart.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Generic, Protocol, TypeVar
+
+import httpx
+import numpy as np
+import yaml
+from pydantic import ValidationError
+
+from schemas import (
+    PROBLEM_MEDIA_TYPE,
+    Health,
+    MapInfo,
+    MapList,
+    OccupancyGrid,
+    PlannerName,
+    PlanOptions,
+    PlanResponse,
+    Point2D,
+    Problem,
+    Readiness,
+)
+
+from .errors import PlanRejected
+
+DEFAULT_URL = "http://127.0.0.1:8080"
+T = TypeVar("T")
+
+
+class GridLike(Protocol):
+    """What the client needs of a grid (:class:`service.core.GridMap` fits)."""
+
+    data: np.ndarray
+    resolution: float
+    origin: tuple[float, float, float]
+
+
+PointLike = Point2D | tuple[float, float] | Mapping[str, float]
+MapSource = GridLike | OccupancyGrid | str | os.PathLike[str]
+
+
+def _point(p: PointLike) -> dict[str, Any]:
+    if isinstance(p, Point2D):
+        return p.model_dump()
+    if isinstance(p, Mapping):
+        return dict(p)
+    x, y = p
+    return {"x": x, "y": y}
+
+
+def _is_grid(obj: object) -> bool:
+    return all(hasattr(obj, a) for a in ("data", "resolution", "origin"))
+
+
+def occupancy_of(grid: GridLike, name: str | None = None) -> OccupancyGrid:
+    """A grid as a compact (``data_base64``) :class:`schemas.OccupancyGrid`."""
+    data = np.ascontiguousarray(grid.data, dtype=np.int8)
+    ox, oy, oyaw = (float(v) for v in grid.origin)
+    return OccupancyGrid(width=data.shape[1], height=data.shape[0], resolution=grid.resolution,
+                         origin={"x": ox, "y": oy, "yaw": oyaw}, name=name,
+                         data_base64=base64.b64encode(data.tobytes()).decode("ascii"))
+
+
+def _origin_params(origin: tuple[float, float] | tuple[float, float, float] | None
+                   ) -> dict[str, float]:
+    return {} if origin is None else {"origin_x": float(origin[0]), "origin_y": float(origin[1])}
+
+
+def _raise_for_problem(response: httpx.Response) -> None:
+    if response.is_success:
+        return
+    media = response.headers.get("content-type", "").split(";")[0].strip()
+    problem = None
+    if media in (PROBLEM_MEDIA_TYPE, "application/json"):
+        try:
+            problem = Problem.model_validate_json(response.content)
+        except ValidationError:
+            problem = None
+    if problem is not None:
+        raise PlanRejected(problem.code.value, response.status_code, problem.detail,
+                           problem.field, problem)
+    text = response.text[:200] or response.reason_phrase
+    raise PlanRejected(f"HTTP_{response.status_code}", response.status_code, text)
+
+
+@dataclass
+class _Call(Generic[T]):
+    """One request and how to read its answer; shared by the sync and the async client."""
+
+    method: str
+    url: str
+    parse: Callable[[httpx.Response], T]
+    kwargs: dict[str, Any] = field(default_factory=dict)
+    ok_statuses: tuple[int, ...] = ()
+
+    def result(self, response: httpx.Response) -> T:
+        if response.status_code not in self.ok_statuses:
+            _raise_for_problem(response)
+        return self.parse(response)
+
+
+def _model(cls: type[T]) -> Callable[[httpx.Response], T]:
+    return lambda r: cls.model_validate_json(r.content)  # type: ignore[attr-defined]
+
+
+# ------------------------------------------------------------------ request builders
+def _health() -> _Call[Health]:
+    return _Call("GET", "/healthz", _model(Health))
+
+
+def _ready() -> _Call[Readiness]:
+    return _Call("GET", "/readyz", _model(Readiness), ok_statuses=(503,))
+
+
+def _metrics() -> _Call[str]:
+    return _Call("GET", "/metrics", lambda r: r.text)
+
+
+def _upload_grid(grid: GridLike, name: str | None) -> _Call[MapInfo]:
+    data = np.ascontiguousarray(grid.data, dtype=np.int8)
+    params: dict[str, Any] = {"width": data.shape[1], "height": data.shape[0],
+                              "resolution": float(grid.resolution),
+                              **_origin_params(tuple(grid.origin))}  # type: ignore[arg-type]
+    if name is not None:
+        params["name"] = name
+    return _Call("POST", "/v1/maps", _model(MapInfo), {
+        "content": data.tobytes(), "params": params,
+        "headers": {"content-type": "application/octet-stream"}})
+
+
+def _upload_json(msg: OccupancyGrid) -> _Call[MapInfo]:
+    return _Call("POST", "/v1/maps", _model(MapInfo), {
+        "content": msg.model_dump_json(exclude_none=True),
+        "headers": {"content-type": "application/json"}})
+
+
+def _upload_file(path: str | os.PathLike[str], image: str | os.PathLike[str] | None,
+                 resolution: float | None, origin: tuple[float, float] | None,
+                 name: str | None) -> _Call[MapInfo]:
+    p = Path(path)
+    files = {"file": (p.name, p.read_bytes())}
+    if image is None and p.suffix.lower() in (".yaml", ".yml"):
+        image = _yaml_image(p)
+    if image is not None:
+        img = Path(image)
+        files["image"] = (img.name, img.read_bytes())
+    params: dict[str, Any] = _origin_params(origin)
+    if resolution is not None:
+        params["resolution"] = resolution
+    if name is not None:
+        params["name"] = name
+    return _Call("POST", "/v1/maps", _model(MapInfo), {"files": files, "params": params})
+
+
+def _yaml_image(path: Path) -> Path | None:
+    """The image a map_server YAML names, next to it (``None`` when unreadable: the service
+    then reports what is wrong with the YAML)."""
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError, UnicodeDecodeError):
+        return None
+    image = doc.get("image") if isinstance(doc, dict) else None
+    if not isinstance(image, str):
+        return None
+    candidate = path.parent / image.strip()
+    return candidate if candidate.is_file() else None
+
+
+def _upload(source: MapSource, name: str | None, resolution: float | None,
+            origin: tuple[float, float] | None) -> _Call[MapInfo]:
+    if isinstance(source, OccupancyGrid):
+        return _upload_json(source if name is None else source.model_copy(update={"name": name}))
+    if isinstance(source, (str, os.PathLike)):
+        return _upload_file(source, None, resolution, origin, name)
+    if _is_grid(source):
+        return _upload_grid(source, name)
+    raise TypeError(f"cannot upload a {type(source).__name__}: give a grid, an OccupancyGrid "
+                    "or a file path")
+
+
+def _list_maps() -> _Call[list[MapInfo]]:
+    return _Call("GET", "/v1/maps", lambda r: MapList.model_validate_json(r.content).maps)
+
+
+def _get_map(map_id: str) -> _Call[MapInfo]:
+    return _Call("GET", f"/v1/maps/{map_id}", _model(MapInfo))
+
+
+def _delete_map(map_id: str) -> _Call[None]:
+    return _Call("DELETE", f"/v1/maps/{map_id}", lambda r: None)
+
+
+def _map_png(map_id: str) -> _Call[bytes]:
+    return _Call("GET", f"/v1/maps/{map_id}.png", lambda r: r.content)
+
+
+def _plan(start: PointLike, goal: PointLike, map_id: str | None,
+          map: GridLike | OccupancyGrid | None, planner: str,
+          options: PlanOptions | Mapping[str, Any] | None,
+          option_fields: dict[str, Any]) -> _Call[PlanResponse]:
+    """The service validates the request (the client sends what it is given, so every invalid
+    input gets the service's 422 with the field at fault)."""
+    opts = dict(options.model_dump(exclude_unset=True) if isinstance(options, PlanOptions)
+                else (options or {}))
+    opts.update(option_fields)
+    body: dict[str, Any] = {"start": _point(start), "goal": _point(goal), "planner": planner}
+    if opts:
+        body["options"] = opts
+    if map_id is not None:
+        body["map_id"] = map_id
+    if map is not None:
+        inline = map if isinstance(map, OccupancyGrid) else occupancy_of(map)
+        body["map"] = inline.model_dump(mode="json", exclude_none=True)
+    return _Call("POST", "/v1/plan", _model(PlanResponse), {
+        "content": json.dumps(body), "headers": {"content-type": "application/json"}})
+
+
+# --------------------------------------------------------------------------- clients
+class PlannerClient:
+    """Synchronous client. Use as a context manager or call :meth:`close`."""
+
+    def __init__(self, base_url: str = DEFAULT_URL, *,
+                 transport: httpx.BaseTransport | None = None,
+                 http: httpx.Client | None = None, timeout: float = 60.0) -> None:
+        self._owns = http is None
+        self._http = http if http is not None else httpx.Client(
+            base_url=base_url, transport=transport, timeout=timeout)
+
+    def _run(self, call: _Call[T]) -> T:
+        return call.result(self._http.request(call.method, call.url, **call.kwargs))
+
+    def close(self) -> None:
+        if self._owns:
+            self._http.close()
+
+    def __enter__(self) -> PlannerClient:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def health(self) -> Health:
+        """``GET /healthz``."""
+        return self._run(_health())
+
+    def ready(self) -> Readiness:
+        """``GET /readyz`` (a not-ready service answers ``ready=False``, no exception)."""
+        return self._run(_ready())
+
+    def metrics(self) -> str:
+        """``GET /metrics``: the Prometheus text."""
+        return self._run(_metrics())
+
+    def upload_map(self, source: MapSource, *, name: str | None = None,
+                   resolution: float | None = None,
+                   origin: tuple[float, float] | None = None) -> MapInfo:
+        """Store a map (grid, :class:`OccupancyGrid` or file path); ``resolution`` [m/cell] and
+        ``origin`` ``(x, y)`` [m] apply to files only. Returns its metadata (same map, same id)."""
+        return self._run(_upload(source, name, resolution, origin))
+
+    def upload_map_file(self, path: str | os.PathLike[str], *,
+                        image: str | os.PathLike[str] | None = None,
+                        resolution: float | None = None,
+                        origin: tuple[float, float] | None = None,
+                        name: str | None = None) -> MapInfo:
+        """Upload a ROS YAML (its image is found next to it unless ``image`` is given), a PGM/PNG
+        or a MovingAI ``.map``."""
+        return self._run(_upload_file(path, image, resolution, origin, name))
+
+    def list_maps(self) -> list[MapInfo]:
+        return self._run(_list_maps())
+
+    def get_map(self, map_id: str) -> MapInfo:
+        return self._run(_get_map(map_id))
+
+    def delete_map(self, map_id: str) -> None:
+        return self._run(_delete_map(map_id))
+
+    def map_png(self, map_id: str) -> bytes:
+        """The map as a PNG image."""
+        return self._run(_map_png(map_id))
+
+    def plan(self, start: PointLike, goal: PointLike, *, map_id: str | None = None,
+             map: GridLike | OccupancyGrid | None = None,
+             planner: PlannerName = "improved_astar",
+             options: PlanOptions | Mapping[str, Any] | None = None,
+             **option_fields: Any) -> PlanResponse:
+        """Plan from ``start`` to ``goal`` [m] on the stored ``map_id`` or an inline ``map``;
+        options as a :class:`PlanOptions`, a mapping or keywords (``robot_radius=0.2``)."""
+        return self._run(_plan(start, goal, map_id, map, planner, options, option_fields))
+
+
+class AsyncPlannerClient:
+    """Asynchronous client with the methods of :class:`PlannerClient`, awaited."""
+
+    def __init__(self, base_url: str = DEFAULT_URL, *,
+                 transport: httpx.AsyncBaseTransport | None = None,
+                 http: httpx.AsyncClient | None = None, timeout: float = 60.0) -> None:
+        self._owns = http is None
+        self._http = http if http is not None else httpx.AsyncClient(
+            base_url=base_url, transport=transport, timeout=timeout)
+
+    async def _run(self, call: _Call[T]) -> T:
+        return call.result(await self._http.request(call.method, call.url, **call.kwargs))
+
+    async def aclose(self) -> None:
+        if self._owns:
+            await self._http.aclose()
+
+    async def __aenter__(self) -> AsyncPlannerClient:
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.aclose()
+
+    async def health(self) -> Health:
+        return await self._run(_health())
+
+    async def ready(self) -> Readiness:
+        return await self._run(_ready())
+
+    async def metrics(self) -> str:
+        return await self._run(_metrics())
+
+    async def upload_map(self, source: MapSource, *, name: str | None = None,
+                         resolution: float | None = None,
+                         origin: tuple[float, float] | None = None) -> MapInfo:
+        return await self._run(_upload(source, name, resolution, origin))
+
+    async def upload_map_file(self, path: str | os.PathLike[str], *,
+                              image: str | os.PathLike[str] | None = None,
+                              resolution: float | None = None,
+                              origin: tuple[float, float] | None = None,
+                              name: str | None = None) -> MapInfo:
+        return await self._run(_upload_file(path, image, resolution, origin, name))
+
+    async def list_maps(self) -> list[MapInfo]:
+        return await self._run(_list_maps())
+
+    async def get_map(self, map_id: str) -> MapInfo:
+        return await self._run(_get_map(map_id))
+
+    async def delete_map(self, map_id: str) -> None:
+        return await self._run(_delete_map(map_id))
+
+    async def map_png(self, map_id: str) -> bytes:
+        return await self._run(_map_png(map_id))
+
+    async def plan(self, start: PointLike, goal: PointLike, *, map_id: str | None = None,
+                   map: GridLike | OccupancyGrid | None = None,
+                   planner: PlannerName = "improved_astar",
+                   options: PlanOptions | Mapping[str, Any] | None = None,
+                   **option_fields: Any) -> PlanResponse:
+        return await self._run(_plan(start, goal, map_id, map, planner, options, option_fields))
