@@ -1,0 +1,176 @@
+"""``fusionnav plan`` through ``service.cli.main``, the pictures it draws and the v1 demo."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+from PIL import Image
+
+from service import demo
+from service.cli import SUBCOMMANDS, main
+from service.core import GridMap, load_map, plan
+from service.core.mapfiles import save_map
+from service.plotting import draw_map, draw_obstacles, map_extent
+
+WALL_MAP = """type octile
+height 6
+width 8
+map
+........
+...@....
+...@....
+...@....
+...@....
+........
+"""
+
+
+@pytest.fixture
+def wall_map(tmp_path: Path) -> Path:
+    path = tmp_path / "wall.map"
+    path.write_text(WALL_MAP)
+    return path
+
+
+def run_cli(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
+    rc = main(list(argv))
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_help_lists_every_subcommand(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    assert all(name in out for name in SUBCOMMANDS)
+
+
+def test_json_matches_the_core(capsys: pytest.CaptureFixture[str], wall_map: Path) -> None:
+    rc, out, err = run_cli(capsys, "plan", str(wall_map), "--start", "0.5,2.5", "--goal",
+                           "7.5,2.5", "--planner", "astar", "--json")
+    assert rc == 0 and err == ""
+    doc = json.loads(out)
+    want = plan(load_map(wall_map), (0.5, 2.5), (7.5, 2.5), planner="astar")
+    assert doc["planner"] == "astar" and doc["expanded"] == want.expanded
+    assert doc["length"] == pytest.approx(want.length)
+    # round the wall's lower end: 4 diagonal and 3 straight moves, no corner cutting
+    assert doc["length"] == pytest.approx(3 + 4 * math.sqrt(2))
+    for key in ("path", "key_points", "smoothed"):
+        np.testing.assert_allclose(np.array(doc[key]), getattr(want, key))
+    assert doc["stats"]["smoothed"]["length"] == pytest.approx(want.smoothed_stats.length)
+    assert doc["map"] == {"file": str(wall_map), "width": 8, "height": 6, "resolution": 1.0,
+                          "origin": [0.0, 0.0, 0.0]}
+    assert isinstance(doc["fallback"], bool)
+
+
+def test_summary_reports_the_three_paths(capsys: pytest.CaptureFixture[str],
+                                         wall_map: Path) -> None:
+    rc, out, _ = run_cli(capsys, "plan", str(wall_map), "--start", "0.5,2.5", "--goal",
+                         "7.5,2.5", "--direction-mode", "3")
+    assert rc == 0
+    want = plan(load_map(wall_map), (0.5, 2.5), (7.5, 2.5), direction_mode=3)
+    lines = {line.split()[0] + (" " + line.split()[1] if line.startswith(("raw", "key")) else ""):
+             line for line in out.splitlines() if line.strip()}
+    assert f"{want.length:.3f}" in lines["raw path"]
+    assert f"{want.key_points_stats.length:.3f}" in lines["key points"]
+    assert f"{want.smoothed_stats.length:.3f}" in lines["smoothed"]
+    assert f"{want.expanded} nodes" in lines["expanded"]
+    assert "(3 directions)" in lines["planner"]
+
+
+def test_resolution_and_negative_coordinates(capsys: pytest.CaptureFixture[str],
+                                             tmp_path: Path) -> None:
+    grid = GridMap(np.zeros((10, 10), dtype=np.int8), 0.1, (-1.0, -1.0, 0.0))
+    save_map(grid, tmp_path / "m.yaml")
+    rc, out, _ = run_cli(capsys, "plan", str(tmp_path / "m.yaml"), "--start=-0.95,-0.95",
+                         "--goal=-0.05,-0.95", "--json")
+    assert rc == 0
+    doc = json.loads(out)
+    assert doc["length"] == pytest.approx(0.9)
+    assert doc["path"][0] == pytest.approx([-0.95, -0.95])
+    rc, out, _ = run_cli(capsys, "plan", str(tmp_path / "m.yaml"), "--resolution", "0.2",
+                         "--start=-0.95,-0.95", "--goal=0.9,-0.95", "--json")
+    assert rc == 0 and json.loads(out)["map"]["resolution"] == 0.2
+    assert json.loads(out)["length"] == pytest.approx(1.8)
+
+
+def test_png_is_written(capsys: pytest.CaptureFixture[str], wall_map: Path,
+                        tmp_path: Path) -> None:
+    out_png = tmp_path / "pics" / "plan.png"
+    rc, out, _ = run_cli(capsys, "plan", str(wall_map), "--start", "0.5,2.5", "--goal",
+                         "7.5,2.5", "--png", str(out_png))
+    assert rc == 0 and str(out_png) in out
+    with Image.open(out_png) as img:
+        assert img.format == "PNG" and img.width > 300 and img.height > 200
+
+
+@pytest.mark.parametrize(("args", "code", "field"), [
+    (["--start", "3.5,2.5", "--goal", "7.5,2.5"], "START_OCCUPIED", "start"),
+    (["--start", "0.5,2.5", "--goal", "9.5,2.5"], "GOAL_OUTSIDE_MAP", "goal"),
+    (["--start", "0.5,2.5", "--goal", "7.5,2.5", "--robot-radius", "-1"], "VALIDATION_ERROR",
+     "robot_radius"),
+    (["--start", "0.5,2.5", "--goal", "7.5,2.5", "--resolution", "nan"], "INVALID_MAP",
+     "resolution"),
+    (["--start", "0.5,0.5", "--goal", "2.5,2.5", "--robot-radius", "0.6"], "GOAL_OCCUPIED",
+     "goal"),
+])
+def test_planning_errors_exit_2(capsys: pytest.CaptureFixture[str], wall_map: Path,
+                                args: list[str], code: str, field: str) -> None:
+    rc, out, err = run_cli(capsys, "plan", str(wall_map), *args)
+    assert rc == 2 and out == ""
+    assert f"[{code}] {field}:" in err and "Traceback" not in err
+
+
+def test_bad_map_file_exits_2(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    bad = tmp_path / "bad.map"
+    bad.write_text("type octile\nheight 2\nwidth 3\nmap\n...\n..\n")
+    rc, _, err = run_cli(capsys, "plan", str(bad), "--start", "0.5,0.5", "--goal", "1.5,0.5")
+    assert rc == 2 and "line 6" in err and str(bad) in err
+    rc, _, err = run_cli(capsys, "plan", str(tmp_path / "none.yaml"), "--start", "0,0",
+                         "--goal", "1,1")
+    assert rc == 2 and "none.yaml" in err
+
+
+@pytest.mark.parametrize("value", ["1.5", "a,b", "1,2,3", "nan,1"])
+def test_bad_point_is_an_argparse_error(capsys: pytest.CaptureFixture[str], wall_map: Path,
+                                        value: str) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["plan", str(wall_map), "--start", value, "--goal", "7.5,2.5"])
+    assert exc.value.code == 2
+    assert "--start" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- pictures
+def test_draw_map_colours_cells_in_world_coordinates() -> None:
+    data = np.zeros((10, 12), dtype=np.int8)
+    data[2, 3] = 100
+    data[8, 0] = -1
+    grid = GridMap(data, 0.5, (-1.0, 2.0, 0.0))
+    ax = Figure().subplots()
+    draw_map(ax, grid, inflation_radius=0.3)
+    codes = np.asarray(ax.images[0].get_array())
+    assert ax.images[0].origin == "lower"
+    assert tuple(ax.images[0].get_extent()) == map_extent(grid) == (-1.0, 5.0, 2.0, 7.0)
+    assert codes[2, 3] == 3 and codes[8, 0] == 2
+    assert codes[2, 4] == 1 and codes[3, 4] == 0  # clearance 0.25 m < 0.3, 0.457 m >= 0.3
+    assert (codes == 1).sum() == 4 + 3  # the obstacle's and the unknown cell's face neighbours
+    draw_obstacles(ax, np.array([[0.0, 3.0, 0.4], [1.0, 4.0, 0.2]]))
+    assert [p.radius for p in ax.patches] == [0.4, 0.2]
+
+
+def test_demo_writes_the_picture(capsys: pytest.CaptureFixture[str], tmp_path: Path,
+                                 movingai_dir: Path) -> None:
+    assert demo.main([str(movingai_dir / "den312d.map"), "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "den312d" in out and "improved_astar" in out
+    (gap,) = re.findall(r"A\* raw length - optimal = (\S+) m", out)
+    assert abs(float(gap)) < 1e-6  # A* hits the scenario's optimal length
+    with Image.open(tmp_path / "demo_plan.png") as img:
+        assert img.width > img.height > 300
