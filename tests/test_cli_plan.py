@@ -111,6 +111,13 @@ def test_png_is_written(capsys: pytest.CaptureFixture[str], wall_map: Path,
         assert img.format == "PNG" and img.width > 300 and img.height > 200
 
 
+def test_unwritable_png_exits_2(capsys: pytest.CaptureFixture[str], wall_map: Path) -> None:
+    target = wall_map  # a file, so "wall.map/plan.png" cannot be created
+    rc, out, err = run_cli(capsys, "plan", str(wall_map), "--start", "0.5,2.5", "--goal",
+                           "7.5,2.5", "--png", str(target / "plan.png"))
+    assert rc == 2 and out == "" and "--png" in err and "Traceback" not in err
+
+
 @pytest.mark.parametrize(("args", "code", "field"), [
     (["--start", "3.5,2.5", "--goal", "7.5,2.5"], "START_OCCUPIED", "start"),
     (["--start", "0.5,2.5", "--goal", "9.5,2.5"], "GOAL_OUTSIDE_MAP", "goal"),

@@ -110,7 +110,8 @@ def run(args: argparse.Namespace) -> int:
                       robot_radius=args.robot_radius, safety_margin=args.safety_margin,
                       direction_mode=args.direction_mode)
     except PlanningError as exc:
-        print(f"fusionnav plan: error [{exc.code}] {exc.field}: {exc.message}", file=sys.stderr)
+        where = f" {exc.field}:" if exc.field else ""
+        print(f"fusionnav plan: error [{exc.code}]{where} {exc.message}", file=sys.stderr)
         return 2
     if args.png:
         try:
@@ -119,8 +120,13 @@ def run(args: argparse.Namespace) -> int:
             print(f"fusionnav plan: --png needs matplotlib (pip install 'fusionnav[viz]'): {exc}",
                   file=sys.stderr)
             return 2
-        plot_plan(grid, result, args.png, title=f"{args.mapfile} ({result.planner})",
-                  inflation_radius=args.robot_radius + args.safety_margin)
+        try:
+            plot_plan(grid, result, args.png, title=f"{args.mapfile} ({result.planner})",
+                      inflation_radius=args.robot_radius + args.safety_margin)
+        except OSError as exc:
+            print(f"fusionnav plan: error: --png: cannot write {args.png}: {exc}",
+                  file=sys.stderr)
+            return 2
     if args.json:
         print(json.dumps(result_dict(grid, result, args)))
     else:
