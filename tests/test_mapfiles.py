@@ -139,6 +139,47 @@ def test_grey_alpha_and_palette_images(tmp_path: Path) -> None:
     np.testing.assert_array_equal(grid.data[0], [0, 100])
 
 
+def map_server_pixel(channels: list[int], has_alpha: bool, mode: str, negate: bool,
+                     occ_th: float, free_th: float) -> int:
+    """ROS 1 map_server's per-pixel rule, transcribed loop for loop (the reference)."""
+    averaged = channels if (mode == "trinary" or not has_alpha) else channels[:-1]
+    color_avg = sum(averaged) / len(averaged)
+    alpha = channels[-1] if has_alpha else 1
+    if negate:
+        color_avg = 255 - color_avg
+    if mode == "raw":
+        return int(color_avg) if int(color_avg) <= 100 else -1
+    occ = (255 - color_avg) / 255.0
+    if occ > occ_th:
+        return 100
+    if occ < free_th:
+        return 0
+    if mode == "trinary" or alpha < 1.0:
+        return -1
+    return int(1 + 98 * (occ - free_th) / (occ_th - free_th))
+
+
+@pytest.mark.parametrize("channels", [1, 3, 4])
+@pytest.mark.parametrize("mode", ["trinary", "scale", "raw"])
+@pytest.mark.parametrize("negate", [0, 1])
+def test_pixels_match_map_server_reference(tmp_path: Path, channels: int, mode: str,
+                                           negate: int) -> None:
+    rng = np.random.default_rng(channels * 10 + negate)
+    shape = (9, 11) if channels == 1 else (9, 11, channels)
+    pixels = rng.integers(0, 256, shape, dtype=np.uint8)
+    flat = pixels.reshape(shape[0], shape[1], -1)  # a view
+    flat[0, :8] = np.array([102, 204, 0, 255, 101, 205, 100, 153])[:, None]  # p = 0.6, 0.2...
+    if channels == 4:
+        flat[..., 3][rng.random(shape[:2]) < 0.3] = 0
+    for occ_th, free_th in ((0.65, 0.25), (0.6, 0.2)):
+        grid = ros_map(tmp_path, pixels, mode=mode, negate=negate, occupied_thresh=occ_th,
+                       free_thresh=free_th)
+        want = [[map_server_pixel(flat[r, c].tolist(), channels == 4, mode, bool(negate),
+                                  occ_th, free_th) for c in range(shape[1])]
+                for r in range(shape[0])]
+        np.testing.assert_array_equal(grid.data, np.array(want)[::-1])
+
+
 # ------------------------------------------------------------------- round trips
 def sample_grid(values: tuple[int, ...] = (-1, 0, 100), seed: int = 3) -> GridMap:
     rng = np.random.default_rng(seed)

@@ -81,7 +81,7 @@ class ImageParams:
 
 
 def _decode_image(data: bytes, source: str) -> np.ndarray:
-    """Decode to float pixels ``(h, w)`` (grey) or ``(h, w, 3|4)`` (RGB / RGBA), top row first."""
+    """Decode to ``uint8`` pixels ``(h, w)`` (grey) or ``(h, w, 3|4)`` (RGB/RGBA), top row first."""
     try:
         img = Image.open(io.BytesIO(data))
         width, height = img.size
@@ -101,7 +101,27 @@ def _decode_image(data: bytes, source: str) -> np.ndarray:
     else:
         has_alpha = "A" in img.mode or "transparency" in img.info
         img = img.convert("RGBA" if has_alpha else "RGB")
-    return np.asarray(img, dtype=np.float64)
+    return np.asarray(img, dtype=np.uint8)
+
+
+def _lookup_tables(channels: int, params: ImageParams) -> tuple[np.ndarray, np.ndarray]:
+    """Cell value and "between the thresholds" flag for every channel sum ``0..255 channels``,
+    computed in float64 exactly as map_server does per pixel (``shade = sum / channels``)."""
+    shade = np.arange(255 * channels + 1) / channels
+    if params.negate:
+        shade = 255.0 - shade
+    if params.mode == "raw":
+        value = np.floor(shade)
+        return np.where(value <= 100, value, -1).astype(np.int8), np.zeros(shade.shape, bool)
+    occ = (255.0 - shade) / 255.0
+    occ_th, free_th = params.occupied_thresh, params.free_thresh
+    between = ~(occ > occ_th) & ~(occ < free_th)
+    if params.mode == "scale":
+        middle = np.floor(1.0 + 98.0 * (occ - free_th) / (occ_th - free_th))
+    else:
+        middle = np.full(occ.shape, -1.0)
+    value = np.select([occ > occ_th, occ < free_th], [100, 0], middle)
+    return value.astype(np.int8), between
 
 
 def image_to_grid(data: bytes, params: ImageParams, source: str = "<image>") -> GridMap:
@@ -109,28 +129,17 @@ def image_to_grid(data: bytes, params: ImageParams, source: str = "<image>") -> 
     px = _decode_image(data, source)
     alpha = px[..., 3] if px.ndim == 3 and px.shape[2] == 4 else None
     if px.ndim == 2:
-        shade = px
+        averaged = px[..., None]
     elif alpha is not None and params.mode == "trinary":
-        shade = px.mean(axis=2)
+        averaged = px
     else:
-        shade = px[..., :3].mean(axis=2)
-    if params.negate:
-        shade = 255.0 - shade
-    if params.mode == "raw":
-        value = np.floor(shade)
-        cells = np.where(value <= 100, value, -1)
-    else:
-        occ = (255.0 - shade) / 255.0
-        occ_th, free_th = params.occupied_thresh, params.free_thresh
-        if params.mode == "scale":
-            middle = np.floor(1.0 + 98.0 * (occ - free_th) / (occ_th - free_th))
-            if alpha is not None:
-                middle = np.where(alpha < 1.0, -1, middle)
-        else:
-            middle = np.full(occ.shape, -1.0)
-        cells = np.select([occ > occ_th, occ < free_th], [100, 0], middle)
-    return _grid(np.ascontiguousarray(cells[::-1]).astype(np.int8), params.resolution,
-                 params.origin, source)
+        averaged = px[..., :3]
+    value, between = _lookup_tables(averaged.shape[2], params)
+    total = averaged.sum(axis=2, dtype=np.uint16)
+    cells = value[total]
+    if alpha is not None and params.mode == "scale":
+        cells[(alpha == 0) & between[total]] = -1
+    return _grid(np.ascontiguousarray(cells[::-1]), params.resolution, params.origin, source)
 
 
 def _grid(data: np.ndarray, resolution: float, origin: Origin, source: str) -> GridMap:
