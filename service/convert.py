@@ -2,7 +2,9 @@
 
 Maps: :class:`schemas.OccupancyGrid` <-> :class:`~service.core.GridMap`, raw int8 uploads, store
 records -> :class:`schemas.MapInfo`. Plans: :class:`schemas.PlanOptions` -> the core's keyword
-options, :class:`~service.core.PlanResult` -> :class:`schemas.PlanResponse`.
+options, :class:`~service.core.PlanResult` -> :class:`schemas.PlanResponse`. Robots
+(``schemas.robot``): odometry and obstacle reports -> core states and obstacles, controller and
+navigation options -> the core's option objects, navigator events -> wire events.
 """
 
 from __future__ import annotations
@@ -22,8 +24,19 @@ from schemas import (
     PlanStats,
     Point2D,
 )
-from service.core import GridMap, InvalidMap, PlanResult
+from schemas.base import WireModel
+from schemas.robot import (
+    ControllerOptions,
+    NavEvent,
+    NavigationOptions,
+    Odometry,
+    SensedObstacles,
+)
+from service.core import GridMap, InvalidMap, Obstacle, PlannerOptions, PlanResult, RobotState
 from service.core import PathStats as CorePathStats
+from service.core.dwa import DWAOptions
+from service.core.navigator import NavEvent as CoreNavEvent
+from service.core.navigator import NavigatorOptions
 from service.store import MapRecord
 
 # ------------------------------------------------------------------------------- maps
@@ -79,6 +92,16 @@ def planner_options(options: PlanOptions) -> dict[str, object]:
     return options.model_dump(exclude={"time_budget_ms"})
 
 
+def wire_field(field: str | None) -> str | None:
+    """The request field a core error names: option names become ``options.<name>`` and the
+    core's ``time_budget`` [s] the wire's ``options.time_budget_ms``."""
+    if field == "time_budget":
+        return "options.time_budget_ms"
+    if field in PlanOptions.model_fields:
+        return f"options.{field}"
+    return field
+
+
 def point(p: Point2D) -> tuple[float, float]:
     return p.x, p.y
 
@@ -112,3 +135,46 @@ def plan_response(result: PlanResult, map_id: str | None) -> PlanResponse:
         search_time_ms=result.search_time * 1e3,
         postprocess_time_ms=result.postprocess_time * 1e3,
     )
+
+
+# ------------------------------------------------------------------------------ robots
+
+
+def robot_state(odom: Odometry, stamp: float) -> RobotState:
+    """Wire odometry -> core :class:`RobotState` stamped ``stamp`` [s] (the caller's clock)."""
+    p = odom.pose
+    return RobotState(p.x, p.y, p.theta, odom.v, odom.omega, stamp)
+
+
+def sensed_obstacles(msg: SensedObstacles) -> list[Obstacle]:
+    """Wire obstacle report -> core :class:`Obstacle` list."""
+    return [Obstacle(o.x, o.y, o.radius, o.vx, o.vy) for o in msg.obstacles]
+
+
+def _set_fields(options: WireModel) -> dict[str, object]:
+    return options.model_dump(exclude_none=True)
+
+
+def dwa_options(options: ControllerOptions, dt: float) -> DWAOptions:
+    """Wire controller options -> :class:`DWAOptions` with the service's control period ``dt``
+    [s] (omitted fields keep the core defaults; raises ``InvalidOptions``)."""
+    return DWAOptions(**_set_fields(options), dt=dt)  # type: ignore[arg-type]
+
+
+def navigator_options(options: NavigationOptions, planner: str) -> NavigatorOptions:
+    """Wire navigation options -> :class:`NavigatorOptions` (raises ``InvalidOptions``)."""
+    return NavigatorOptions(planner=planner, **_set_fields(options))  # type: ignore[arg-type]
+
+
+def navigation_planner_options(options: PlanOptions | None, dwa: DWAOptions) -> PlannerOptions:
+    """The global planner's options of a navigation: the request's, or an inflation of the
+    controller's ``robot_radius + safety_margin`` when it gives none."""
+    if options is None:
+        return PlannerOptions(robot_radius=dwa.robot_radius, safety_margin=dwa.safety_margin)
+    return PlannerOptions.from_kwargs(**planner_options(options))
+
+
+def nav_event(event: CoreNavEvent, stamp: float) -> NavEvent:
+    """A navigator event -> wire event stamped ``stamp`` [s, wall clock]."""
+    return NavEvent(stamp=stamp, kind=event.kind, message=event.message, reason=event.reason,
+                    key_point=event.key_point)

@@ -18,6 +18,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from schemas import PROBLEM_MEDIA_TYPE, ErrorCode, FieldError, Problem
 from schemas.errors import problem_type
+from service.convert import wire_field
 from service.core import PlanningError
 from service.store import MapNotFound
 
@@ -127,12 +128,15 @@ async def _planning_error(request: Request, exc: Exception) -> JSONResponse:
         code = ErrorCode(exc.code)
     except ValueError:  # a core error without a wire code yet: still the client's input
         code = ErrorCode.VALIDATION_ERROR
-    return problem_response(code, exc.message, field=exc.field)
+    return problem_response(code, exc.message, field=wire_field(exc.field))
 
 
 async def _service_error(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, ServiceError)
-    return problem_response(exc.code, exc.detail, field=exc.field)
+    errors = None
+    if exc.code == ErrorCode.VALIDATION_ERROR and exc.field is not None:
+        errors = [FieldError(field=exc.field, message=exc.detail, type="value_error")]
+    return problem_response(exc.code, exc.detail, field=exc.field, errors=errors)
 
 
 async def _map_not_found(request: Request, exc: Exception) -> JSONResponse:
