@@ -92,7 +92,7 @@ class DWAController:
     def set_grid(self, grid: GridMap) -> None:
         """Use a new static map (e.g. after a replan with sensed obstacles baked in)."""
         self.grid = grid
-        self._static = StaticClearance(grid)
+        self._static = StaticClearance(grid, self.options.lookup_resolution)
 
     def new_path(self, path: np.ndarray) -> None:
         """Follow new world key points ``(N, 2)``, start..goal; tracking restarts at the first
@@ -130,8 +130,8 @@ class DWAController:
 
         window = dynamic_window(state.v, state.omega, o)
         sampled = self._goal_capped(window, position, tracker)
-        v, w = sample_velocities(sampled, o)
-        rolls = rollout(state.x, state.y, state.theta, v, w, self._times)
+        rolls = rollout(state.x, state.y, state.theta, *sample_velocities(sampled, o), self._times)
+        v, w = rolls.v, rolls.w
         clearance = self._clearance(rolls, obs, state, sampled)
         admissible = self._admissible(rolls, clearance)
 
@@ -170,14 +170,20 @@ class DWAController:
 
     def _clearance(self, rolls: Rollouts, obs: np.ndarray, state: RobotState,
                    window: DynamicWindow) -> np.ndarray:
-        """Conservative clearance ``(n, T)`` [m] of every rollout point (see module doc)."""
+        """Conservative clearance ``(n, T)`` [m] of every rollout point (see module doc).
+
+        A sensed obstacle is measured only while it can matter: at rollout time ``t`` all
+        points lie within ``max|v| t`` of the robot, and clearance beyond ``robot_radius +
+        safety_margin + clearance_cap`` changes neither ``Va`` nor any score."""
         o = self.options
         clearance = self._static.at(rolls.x, rolls.y)
-        reach = (max(abs(window.v_lo), abs(window.v_hi)) * o.predict_time + o.robot_radius
-                 + o.safety_margin + o.clearance_cap)
-        near = relevant_obstacles(obs, state.x, state.y, reach, o.predict_time)
+        speed = max(abs(window.v_lo), abs(window.v_hi))
+        band = o.robot_radius + o.safety_margin + o.clearance_cap
+        near = relevant_obstacles(obs, state.x, state.y, speed * o.predict_time + band,
+                                  o.predict_time)
         if near.shape[0]:
-            np.minimum(clearance, obstacle_clearance(near, rolls.x, rolls.y, rolls.t),
+            np.minimum(clearance, obstacle_clearance(near, rolls.x, rolls.y, rolls.t,
+                                                     speed * rolls.t + band, state.x, state.y),
                        out=clearance)
         clearance -= (0.5 * o.sim_step) * np.abs(rolls.v)[:, None]
         return clearance

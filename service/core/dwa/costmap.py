@@ -1,14 +1,18 @@
 """Conservative obstacle distance of rollout points: static map plus sensed circles.
 
 Static map: a lower bound of the true distance from a point to the nearest obstacle *square*
-(the simulated robot's collision model), from :attr:`GridMap.clearance` looked up at the nearest
-cell centre ``c`` once per grid. The cell clearance is exact against faces and at most
-``(sqrt(2) - 1) / 2 * resolution`` optimistic next to a lone corner (see ``grid.py``), and the
+(the simulated robot's collision model). The occupancy is supersampled ``k`` times (``k`` the
+smallest factor that brings the cells to at most ``lookup_resolution``; the obstacle squares
+are the same union) and its :attr:`GridMap.clearance` is looked up at the nearest fine cell
+centre ``c``, once per grid. The cell clearance is exact against faces and at most
+``(sqrt(2) - 1) / 2`` fine cell optimistic next to a lone corner (see ``grid.py``), and the
 true distance is 1-Lipschitz, so
 
-    d(p) >= clearance(c) - (sqrt(2) - 1) / 2 * resolution - |p - c|.
+    d(p) >= clearance(c) - (sqrt(2) - 1) / 2 * fine_resolution - |p - c|,
 
-Points outside the map get clearance 0 (like :meth:`GridMap.clearance_at`).
+at most ``(sqrt(2) - 1/2) * fine_resolution`` pessimistic. Points outside the map get
+clearance 0 (like :meth:`GridMap.clearance_at`). Coarse maps (the paper's 1 m cells) need the
+supersampling: the bound at their own cells would be up to 0.9 m pessimistic.
 
 Sensed obstacles: the exact distance from the point to the circle, the circle moved to the
 rollout time with its constant velocity.
@@ -16,6 +20,7 @@ rollout time with its constant velocity.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -24,32 +29,52 @@ from ..grid import GridMap
 from ..types import Obstacle
 
 CORNER_ERROR = (np.sqrt(2.0) - 1.0) / 2.0  # cells
+MAX_LOOKUP_CELLS = 8_000_000
+
+
+def supersampling(grid: GridMap, lookup_resolution: float) -> int:
+    """Factor ``k >= 1`` of the fine lookup grid: ``resolution / k <= lookup_resolution`` when
+    the fine grid stays within ``MAX_LOOKUP_CELLS`` cells (else the largest ``k`` that does)."""
+    k = max(1, math.ceil(grid.resolution / lookup_resolution - 1e-9))
+    limit = max(1, math.isqrt(MAX_LOOKUP_CELLS // (grid.height * grid.width)))
+    return min(k, limit)
 
 
 class StaticClearance:
-    """Lower bound of the distance [m] to the static obstacles, built once per grid."""
+    """Lower bound of the distance [m] to the static obstacles of ``grid``, built once."""
 
-    def __init__(self, grid: GridMap) -> None:
+    def __init__(self, grid: GridMap, lookup_resolution: float) -> None:
         self.grid = grid
-        res = grid.resolution
-        padded = np.zeros((grid.height + 2, grid.width + 2))
+        k = supersampling(grid, lookup_resolution)
+        fine = grid
+        if k > 1:
+            occupied = np.repeat(np.repeat(grid.occupied, k, axis=0), k, axis=1)
+            fine = GridMap(occupied.astype(np.int8) * 100, grid.resolution / k, grid.origin)
+        self.resolution = res = fine.resolution
+        padded = np.zeros((fine.height + 2, fine.width + 2))
         # ``inf`` (no obstacle at all) stays inf; every bound is reduced by the corner error.
-        padded[1:-1, 1:-1] = np.maximum(grid.clearance - CORNER_ERROR * res, 0.0)
-        padded[1:-1, 1:-1][grid.occupied] = 0.0
+        padded[1:-1, 1:-1] = np.maximum(fine.clearance - CORNER_ERROR * res, 0.0)
+        padded[1:-1, 1:-1][fine.occupied] = 0.0
         self._values = padded.ravel()
-        self._stride = grid.width + 2
+        self._stride = fine.width + 2
+        self._height = fine.height
         self._origin = np.array(grid.origin[:2])
-        self._res = res
 
     def at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Lower bound [m] at world points ``x``, ``y`` (any equal shapes)."""
-        res = self._res
+        res = self.resolution
         gx = (x - self._origin[0]) / res - 0.5
         gy = (y - self._origin[1]) / res - 0.5
         ix = np.clip(np.rint(gx), -1, self._stride - 2)
-        iy = np.clip(np.rint(gy), -1, self.grid.height)
-        offset = np.hypot(gx - ix, gy - iy) * res
+        iy = np.clip(np.rint(gy), -1, self._height)
         flat = (iy.astype(np.intp) + 1) * self._stride + (ix.astype(np.intp) + 1)
+        gx -= ix
+        gy -= iy
+        gx *= gx
+        gy *= gy
+        gx += gy
+        offset = np.sqrt(gx, out=gx)
+        offset *= res
         return self._values[flat] - offset
 
 
@@ -79,14 +104,35 @@ def relevant_obstacles(obs: np.ndarray, x0: float, y0: float, reach: float,
     return obs[gap - obs[:, 2] <= reach]
 
 
-def obstacle_clearance(obs: np.ndarray, x: np.ndarray, y: np.ndarray,
-                       t: np.ndarray) -> np.ndarray:
+def obstacle_clearance(obs: np.ndarray, x: np.ndarray, y: np.ndarray, t: np.ndarray,
+                       reach: np.ndarray | None = None, x0: float = 0.0,
+                       y0: float = 0.0) -> np.ndarray:
     """Distance [m] from points ``x, y`` ``(n, T)`` at times ``t`` ``(T,)`` to the nearest
-    (moving) circle of ``obs`` ``(m, 5)``; ``inf`` without obstacles."""
+    (moving) circle of ``obs`` ``(m, 5)``; ``inf`` without obstacles.
+
+    With ``reach`` ``(T,)`` [m], an obstacle is only measured at the times when it is within
+    ``reach[k]`` of ``(x0, y0)`` (the caller knows nothing nearer matters); elsewhere the result
+    is a distance to another obstacle or ``inf``."""
     best = np.full(x.shape, np.inf)
+    dx, dy = np.empty_like(x), np.empty_like(x)
     for ox, oy, r, vx, vy in obs:
-        d = np.hypot(x - (ox + vx * t), y - (oy + vy * t)) - r
-        np.minimum(best, d, out=best)
+        cx, cy = ox + vx * t, oy + vy * t
+        if reach is None:
+            k0, k1 = 0, t.size
+        else:
+            near = np.flatnonzero(np.hypot(cx - x0, cy - y0) - r <= reach)
+            if near.size == 0:
+                continue
+            k0, k1 = int(near[0]), int(near[-1]) + 1
+        ax, ay = dx[:, k0:k1], dy[:, k0:k1]
+        np.subtract(x[:, k0:k1], cx[k0:k1], out=ax)
+        np.subtract(y[:, k0:k1], cy[k0:k1], out=ay)
+        ax *= ax
+        ay *= ay
+        ax += ay
+        np.sqrt(ax, out=ax)
+        ax -= r
+        np.minimum(best[:, k0:k1], ax, out=best[:, k0:k1])
     return best
 
 
@@ -96,7 +142,7 @@ def segment_is_clear(static: StaticClearance, obs: np.ndarray, a: np.ndarray, b:
     clear of the static obstacles (points every half cell, the half spacing subtracted) and of
     the sensed circles at their current positions (exact segment-circle distance)."""
     length = float(np.hypot(*(b - a)))
-    n = max(2, int(np.ceil(length / (0.5 * static.grid.resolution))) + 1)
+    n = max(2, int(np.ceil(length / (0.5 * static.resolution))) + 1)
     s = np.linspace(0.0, 1.0, n)
     px, py = a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])
     spacing = length / (n - 1)

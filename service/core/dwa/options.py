@@ -9,7 +9,7 @@ from ..errors import InvalidOptions
 
 _POSITIVE = ("max_speed", "max_yaw_rate", "max_accel", "max_decel", "max_yaw_accel",
              "max_yaw_decel", "dt", "predict_time", "sim_step", "clearance_cap",
-             "path_distance_cap", "goal_decel")
+             "path_distance_cap", "goal_decel", "lookup_resolution")
 _NON_NEGATIVE = ("robot_radius", "safety_margin", "switching_radius", "heading_weight",
                  "clearance_weight", "velocity_weight", "path_weight")
 
@@ -42,6 +42,9 @@ class DWAOptions:
     Key points:
         switching_radius: the current key point is passed when the robot is this close [m].
         goal_decel: on the last key point ``v <= sqrt(2 goal_decel d_goal)`` [m/s^2].
+    Static map lookup:
+        lookup_resolution: the map is supersampled to cells of at most this size [m] for the
+            conservative distance lookup (whose worst-case pessimism is 0.91 fine cells).
     """
 
     max_speed: float = 0.5
@@ -52,20 +55,21 @@ class DWAOptions:
     max_yaw_accel: float = 2.0
     max_yaw_decel: float = 3.0
     dt: float = 0.1
-    predict_time: float = 2.5
+    predict_time: float = 3.0
     sim_step: float = 0.1
     v_samples: int = 20
     w_samples: int = 20
     robot_radius: float = 0.2
     safety_margin: float = 0.05
-    heading_weight: float = 1.0
-    clearance_weight: float = 0.6
-    velocity_weight: float = 0.8
-    path_weight: float = 0.4
+    heading_weight: float = 0.2
+    clearance_weight: float = 1.0
+    velocity_weight: float = 1.0
+    path_weight: float = 0.1
     clearance_cap: float = 0.5
     path_distance_cap: float = 0.5
     switching_radius: float = 0.4
     goal_decel: float = 0.5
+    lookup_resolution: float = 0.025
 
     def __post_init__(self) -> None:
         for name in _POSITIVE + _NON_NEGATIVE + ("min_speed",):

@@ -8,7 +8,10 @@ matches the simulated robot:
     theta(t) = theta0 + omega t
     x(t) = x0 + v t sinc(omega t / 2) cos(theta0 + omega t / 2)   (likewise y with sin)
 
-with ``sinc(u) = sin(u) / u`` (chord length of the arc), finite for ``omega = 0``.
+with ``sinc(u) = sin(u) / u`` (chord length of the arc), finite for ``omega = 0``. The samples
+form a grid ``v_i x omega_j``, and everything but the factor ``v`` depends on ``omega`` only, so
+the trigonometry is evaluated for the ``omega`` values once and the ``(n, T)`` arrays are one
+outer product each.
 """
 
 from __future__ import annotations
@@ -46,11 +49,17 @@ def horizon_times(options: DWAOptions) -> np.ndarray:
     return options.sim_step * np.arange(1, options.horizon_steps + 1)
 
 
-def rollout(x0: float, y0: float, theta0: float, v: np.ndarray, w: np.ndarray,
+def rollout(x0: float, y0: float, theta0: float, vs: np.ndarray, ws: np.ndarray,
             t: np.ndarray) -> Rollouts:
-    """Exact unicycle arcs of every ``(v[i], w[i])`` from the pose ``(x0, y0, theta0)``."""
-    wt = w[:, None] * t[None, :]
+    """Exact unicycle arcs of the sample grid ``vs x ws`` (``v`` major) from the pose
+    ``(x0, y0, theta0)``."""
+    wt = ws[:, None] * t[None, :]
     half = theta0 + 0.5 * wt
-    chord = (v[:, None] * t[None, :]) * np.sinc(wt / (2.0 * np.pi))
-    return Rollouts(v=v, w=w, t=t, x=x0 + chord * np.cos(half), y=y0 + chord * np.sin(half),
-                    theta=theta0 + wt)
+    chord = t[None, :] * np.sinc(wt / (2.0 * np.pi))
+    shape = (vs.size * ws.size, t.size)
+    v_col = vs[:, None, None]
+    return Rollouts(
+        v=np.repeat(vs, ws.size), w=np.tile(ws, vs.size), t=t,
+        x=(x0 + v_col * (chord * np.cos(half))[None]).reshape(shape),
+        y=(y0 + v_col * (chord * np.sin(half))[None]).reshape(shape),
+        theta=np.broadcast_to(theta0 + wt, (vs.size,) + wt.shape).reshape(shape))

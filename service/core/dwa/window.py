@@ -78,7 +78,7 @@ def _axis(lo: float, hi: float, n: int) -> np.ndarray:
 
 
 def sample_velocities(window: DynamicWindow, options: DWAOptions) -> tuple[np.ndarray, np.ndarray]:
-    """Flat arrays ``(v, w)`` of ``v_samples * w_samples`` pairs, ``v`` major, both ascending."""
-    vs = _axis(window.v_lo, window.v_hi, options.v_samples)
-    ws = _axis(window.w_lo, window.w_hi, options.w_samples)
-    return np.repeat(vs, ws.size), np.tile(ws, vs.size)
+    """The sample axes: ``v_samples`` speeds and ``w_samples`` yaw rates, ascending (the samples
+    are their grid, ``v`` major)."""
+    return (_axis(window.v_lo, window.v_hi, options.v_samples),
+            _axis(window.w_lo, window.w_hi, options.w_samples))
