@@ -9,21 +9,18 @@ a differential-drive robot.
 
 from __future__ import annotations
 
-from typing import Annotated
+from enum import StrEnum
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+from .base import Finite, NonNegative, Point2D, WireModel
+from .maps import MapId
+from .planning import PlannerName, PlanOptions, PlanResponse
+
 RobotId = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_-]+$",
                                description="robot id: letters, digits, '_' and '-' (a Zenoh key "
                                            "chunk, so no '/', '*', '$' or '?')")]
-
-
-class WireModel(BaseModel):
-    """Base of the robot-link models: strict about unknown fields, immutable."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 class Vector3(WireModel):
@@ -88,3 +85,164 @@ class SensedObstacles(WireModel):
     stamp: Finite
     frame_id: str = Field(default="map", max_length=64)
     obstacles: list[SensedObstacle] = Field(default_factory=list, max_length=10_000)
+
+
+# ----------------------------------------------------------------------------- navigation
+class NavState(StrEnum):
+    """State of a navigation session. ``succeeded``, ``failed`` and ``cancelled`` are final."""
+
+    PLANNING = "planning"
+    FOLLOWING = "following"
+    RECOVERING = "recovering"
+    SUCCEEDED = "succeeded"
+    FAILED = "failed"
+    CANCELLED = "cancelled"
+
+
+class NavEvent(WireModel):
+    """Something that happened at ``stamp`` [s]: ``kind`` is ``planned``, ``key_point``,
+    ``blocked``, ``recovery``, ``replan``, ``succeeded``, ``failed``, ``cancelled`` or
+    ``robot_lost``; ``reason`` a code (blocked/failed)."""
+
+    stamp: float
+    kind: str
+    message: str
+    reason: str | None = None
+    key_point: int = -1
+
+
+class Goal(WireModel):
+    """Goal position ``x``, ``y`` [m, map frame]; optional final heading ``theta`` [rad]."""
+
+    x: Finite
+    y: Finite
+    theta: Finite | None = None
+
+
+class NavigationStatus(WireModel):
+    """Service -> anyone on ``{prefix}/robots/{id}/status``, once per control period, and the
+    ``navigation`` of ``GET /v1/robots/{id}``.
+
+    ``reason`` is the failure code when ``failed`` (the planner's ``NO_VALID_PATH``...,
+    the navigator's ``TOO_MANY_REPLANS``..., or ``ROBOT_LOST`` when odometry went stale or the
+    robot's liveliness token disappeared), the blocked code while ``recovering``, ``CANCELLED``
+    or ``REPLACED`` (by a new goal) when ``cancelled``. ``current_key_point`` indexes the
+    ``waypoints`` being followed; ``events`` are those of this period on the stream, all of the
+    session's (bounded) in ``GET``.
+    """
+
+    robot_id: RobotId
+    session_id: str
+    seq: int = Field(ge=0)
+    stamp: float = Field(description="wall-clock time of this status [s]")
+    state: NavState
+    reason: str | None = None
+    message: str | None = None
+    goal: Goal
+    current_key_point: int = Field(description="index of the local goal in the waypoints")
+    waypoints: int = Field(description="number of waypoints of the followed path")
+    key_point: Point2D | None = Field(None, description="the local goal now")
+    distance_remaining: float | None = Field(None, description="along the path [m]; null "
+                                                               "before the first plan")
+    elapsed: float = Field(description="since the session started [s]")
+    travelled: float = Field(description="odometer since the session started [m]")
+    min_clearance: float | None = Field(
+        None, description="smallest distance [m] between the footprint (controller "
+                          "robot_radius) and the map or the sensed obstacles so far")
+    replans: int = 0
+    recoveries: int = 0
+    missed_periods: int = Field(0, description="control periods without a command")
+    events: list[NavEvent] = Field(default_factory=list)
+
+
+class ControllerOptions(WireModel):
+    """DWA controller options; an omitted field keeps the core default (see
+    ``service.core.dwa.DWAOptions``). The control period is the service's, not the request's."""
+
+    max_speed: Finite | None = Field(None, gt=0, description="[m/s]")
+    min_speed: Finite | None = Field(None, le=0, description="[m/s]; < 0 allows reversing")
+    max_yaw_rate: Finite | None = Field(None, gt=0, description="[rad/s]")
+    max_accel: Finite | None = Field(None, gt=0, description="[m/s^2]")
+    max_decel: Finite | None = Field(None, gt=0, description="[m/s^2]")
+    max_yaw_accel: Finite | None = Field(None, gt=0, description="[rad/s^2]")
+    max_yaw_decel: Finite | None = Field(None, gt=0, description="[rad/s^2]")
+    predict_time: Finite | None = Field(None, gt=0, le=10, description="horizon [s]")
+    v_samples: int | None = Field(None, ge=1, le=100)
+    w_samples: int | None = Field(None, ge=1, le=100)
+    robot_radius: NonNegative | None = Field(None, description="footprint radius [m]")
+    safety_margin: NonNegative | None = Field(None, description="[m]")
+    heading_weight: NonNegative | None = None
+    clearance_weight: NonNegative | None = None
+    velocity_weight: NonNegative | None = None
+    path_weight: NonNegative | None = None
+    switching_radius: NonNegative | None = Field(None, description="[m]")
+
+
+class NavigationOptions(WireModel):
+    """Fusion navigator options; an omitted field keeps the core default (see
+    ``service.core.navigator.NavigatorOptions``)."""
+
+    waypoints: Literal["smoothed", "key_points", "path"] | None = Field(
+        None, description="the polyline of the plan DWA follows (default: smoothed)")
+    xy_goal_tolerance: Finite | None = Field(None, gt=0, description="[m]")
+    yaw_goal_tolerance: Finite | None = Field(None, gt=0, description="[rad]")
+    progress_timeout: Finite | None = Field(None, gt=0, description="[s]")
+    max_recoveries: int | None = Field(None, ge=0, le=100)
+    max_replans: int | None = Field(None, ge=0, le=100)
+
+
+class NavigateRequest(WireModel):
+    """``POST /v1/robots/{id}/navigate``: drive the robot from its latest odometry to ``goal`` on
+    the stored map ``map_id``. ``options`` are the global planner's; omitted, the inflation
+    follows the controller's ``robot_radius`` and ``safety_margin``."""
+
+    map_id: MapId
+    goal: Goal
+    planner: PlannerName = "improved_astar"
+    options: PlanOptions | None = None
+    controller: ControllerOptions = ControllerOptions()
+    navigation: NavigationOptions = NavigationOptions()
+
+
+class TrajectoryPoint(WireModel):
+    """The robot's odometry as the session saw it: ``t`` [s since the session started]."""
+
+    t: float
+    x: float
+    y: float
+    theta: float
+    v: float
+    omega: float
+
+
+class RobotSummary(WireModel):
+    """A robot the service has heard of: ``online`` while its liveliness token is there."""
+
+    robot_id: RobotId
+    online: bool
+    odometry: Odometry | None = None
+    odometry_age: float | None = Field(None, description="since the last odometry [s]")
+    navigation: NavigationStatus | None = Field(None, description="the latest session")
+
+
+class RobotDetail(RobotSummary):
+    """``GET /v1/robots/{id}``: the summary plus the latest session's global ``plan``, the
+    ``path`` followed (waypoints, after re-plans) and the ``trajectory`` (one point per control
+    period, bounded)."""
+
+    plan: PlanResponse | None = None
+    path: list[Point2D] = Field(default_factory=list)
+    trajectory: list[TrajectoryPoint] = Field(default_factory=list)
+
+
+class RobotList(WireModel):
+    robots: list[RobotSummary]
+
+
+class NavigateResponse(WireModel):
+    """The session started by ``POST /v1/robots/{id}/navigate`` (``202``)."""
+
+    robot_id: RobotId
+    session_id: str
+    status: NavigationStatus
+    plan: PlanResponse

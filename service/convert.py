@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import base64
 from datetime import UTC, datetime
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -35,9 +36,11 @@ from schemas.robot import (
 from service.core import GridMap, InvalidMap, Obstacle, PlannerOptions, PlanResult, RobotState
 from service.core import PathStats as CorePathStats
 from service.core.dwa import DWAOptions
-from service.core.navigator import NavEvent as CoreNavEvent
-from service.core.navigator import NavigatorOptions
 from service.store import MapRecord
+
+if TYPE_CHECKING:
+    from service.core.navigator import NavEvent as CoreNavEvent
+    from service.core.navigator import NavigatorOptions
 
 # ------------------------------------------------------------------------------- maps
 
@@ -163,6 +166,8 @@ def dwa_options(options: ControllerOptions, dt: float) -> DWAOptions:
 
 def navigator_options(options: NavigationOptions, planner: str) -> NavigatorOptions:
     """Wire navigation options -> :class:`NavigatorOptions` (raises ``InvalidOptions``)."""
+    from service.core.navigator import NavigatorOptions
+
     return NavigatorOptions(planner=planner, **_set_fields(options))  # type: ignore[arg-type]
 
 
