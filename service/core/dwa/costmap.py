@@ -43,9 +43,11 @@ def supersampling(grid: GridMap, lookup_resolution: float) -> int:
 class StaticClearance:
     """Lower bound of the distance [m] to the static obstacles of ``grid``, built once."""
 
-    def __init__(self, grid: GridMap, lookup_resolution: float) -> None:
+    def __init__(self, grid: GridMap, lookup_resolution: float | None = None) -> None:
+        """``lookup_resolution`` [m]: supersample to cells of at most this size (``None``: the
+        grid's own cells)."""
         self.grid = grid
-        k = supersampling(grid, lookup_resolution)
+        k = 1 if lookup_resolution is None else supersampling(grid, lookup_resolution)
         fine = grid
         if k > 1:
             occupied = np.repeat(np.repeat(grid.occupied, k, axis=0), k, axis=1)
