@@ -43,6 +43,23 @@ class Settings(BaseSettings):
         96 * 1024 * 1024, ge=1024,
         description="largest request body [bytes] (a JSON list of 16M cells is ~35-70 MB)")
 
+    # -- robot link (Zenoh) and navigation sessions
+    zenoh_mode: Literal["peer", "client", "router"] = Field(
+        "peer", description="Zenoh session mode (peer: no router needed)")
+    zenoh_listen: str = Field("tcp/127.0.0.1:7447",
+                              description="comma-separated Zenoh endpoints to listen on")
+    zenoh_connect: str = Field("", description="comma-separated Zenoh endpoints to connect to")
+    zenoh_multicast: bool = Field(False, description="Zenoh multicast scouting")
+    zenoh_config_file: Path | None = Field(
+        None, description="JSON5 Zenoh configuration applied first (TLS, access control...)")
+    zenoh_prefix: str = Field("fusionnav", description="key space prefix")
+    control_rate: float = Field(10.0, ge=0.5, le=100, description="navigation steps [Hz]")
+    odom_timeout: float = Field(
+        0.5, gt=0, le=10, description="odometry older than this means the robot is lost [s]")
+    ros2_namespace: str | None = Field(
+        None, description="also publish commands as ROS 2 Twist CDR on {namespace}/cmd_vel "
+                          "(the zenoh-bridge-ros2dds key); empty string: cmd_vel; unset: off")
+
     @property
     def store_path(self) -> Path:
         """The SQLite file of the map store."""

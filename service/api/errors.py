@@ -41,6 +41,8 @@ STATUS: dict[ErrorCode, int] = {
     ErrorCode.NOT_FOUND: 404,
     ErrorCode.METHOD_NOT_ALLOWED: 405,
     ErrorCode.NOT_READY: 503,
+    ErrorCode.ROBOT_NOT_FOUND: 404,
+    ErrorCode.NO_ODOMETRY: 409,
     ErrorCode.INTERNAL_ERROR: 500,
 }
 
@@ -61,6 +63,8 @@ TITLE: dict[ErrorCode, str] = {
     ErrorCode.NOT_FOUND: "Not found",
     ErrorCode.METHOD_NOT_ALLOWED: "Method not allowed",
     ErrorCode.NOT_READY: "Not ready",
+    ErrorCode.ROBOT_NOT_FOUND: "Robot not found",
+    ErrorCode.NO_ODOMETRY: "No odometry from the robot",
     ErrorCode.INTERNAL_ERROR: "Internal error",
 }
 

@@ -1,0 +1,99 @@
+"""The simulated diff-drive robot of ``client.sim`` as a real-time robot on a :class:`RobotLink`:
+a drop-in for a real robot, used by ``fusionnav sim``, the end-to-end tests and the demo.
+
+Every ``tick`` [s] of wall-clock time it applies the link's command (a zero command when the
+watchdog says stop), advances the simulation by ``tick`` and publishes the odometry; every
+``scan_every`` ticks it publishes what its range sensor sees. When the loop falls behind by more
+than a tick (the machine was busy) it skips ahead rather than running the simulation faster
+than real time.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from client.robot_link import RobotLink
+from client.sim import Collision, DiffDriveSim, RangeSensor
+from schemas.robot import SensedObstacle
+from service.core import Twist
+
+DRIVING = "DRIVING"
+
+
+@dataclass
+class SimReport:
+    """What a run did: ``ticks`` simulated, ``late`` ticks skipped, the link's ``states`` in
+    order of change (``DRIVING`` or the watchdog's stop reason), the ``collision`` if any, and
+    ``travelled`` [m]."""
+
+    ticks: int = 0
+    late: int = 0
+    states: list[str] = field(default_factory=list)
+    collision: Collision | None = None
+    travelled: float = 0.0
+
+
+class SimRobot:
+    """Runs ``sim`` and ``sensor`` on ``link`` in real time until :meth:`run`'s ``stop`` is set."""
+
+    def __init__(self, link: RobotLink, sim: DiffDriveSim, sensor: RangeSensor, *,
+                 tick: float = 0.05, scan_every: int = 2,
+                 on_event: Callable[[str], None] | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        if not tick > 0:
+            raise ValueError(f"tick must be > 0 s, got {tick!r}")
+        if scan_every < 1:
+            raise ValueError(f"scan_every must be >= 1, got {scan_every!r}")
+        self.link = link
+        self.sim = sim
+        self.sensor = sensor
+        self.tick = float(tick)
+        self.scan_every = int(scan_every)
+        self.on_event = on_event or (lambda _message: None)
+        self.clock = clock
+        self.report = SimReport()
+
+    def publish(self) -> None:
+        """Publish the current odometry, and the sensor's view every ``scan_every`` ticks."""
+        s = self.sim.state
+        self.link.publish_odometry(s.x, s.y, s.theta, s.v, s.omega)
+        if self.report.ticks % self.scan_every == 0:
+            scan = self.sensor.scan(self.sim.grid, (s.x, s.y, s.theta), self.sim.obstacles_now())
+            self.link.publish_obstacles([SensedObstacle(x=float(x), y=float(y))
+                                         for x, y in scan.points])
+
+    def step(self) -> None:
+        """Apply the link's command for one tick and publish."""
+        cmd = self.link.command()
+        report = self.report
+        state = cmd.stop_reason or DRIVING
+        if not report.states or report.states[-1] != state:
+            report.states.append(state)
+            self.on_event(f"{state} (command {cmd.seq})")
+        before = self.sim.state
+        result = self.sim.step(Twist(cmd.linear_x, cmd.angular_z), self.tick)
+        report.travelled += math.hypot(result.state.x - before.x, result.state.y - before.y)
+        if result.collision is not None and report.collision is None:
+            report.collision = result.collision
+            c = result.collision
+            self.on_event(f"COLLISION with {c.what} at ({c.x:.2f}, {c.y:.2f}) t={c.t:.2f} s")
+        report.ticks += 1
+        self.publish()
+
+    def run(self, stop: threading.Event) -> SimReport:
+        """Step in real time until ``stop`` is set; returns the report."""
+        self.publish()
+        deadline = self.clock() + self.tick
+        while not stop.wait(max(0.0, deadline - self.clock())):
+            self.step()
+            deadline += self.tick
+            behind = self.clock() - deadline
+            if behind > self.tick:
+                skipped = int(behind // self.tick)
+                self.report.late += skipped
+                deadline += skipped * self.tick
+        return self.report
