@@ -1,21 +1,353 @@
-"""STUB - replaced by the search helper."""
+"""Grid A*: the exact classic search and the paper's improved A* (section 2), in one numba kernel.
+
+Move model (both modes): 8-connected over the free cells of ``blocked[cy, cx]`` (True = not
+traversable, already inflated); an orthogonal step costs 1 cell, a diagonal step sqrt(2); a
+diagonal step is allowed only when both orthogonal cells it passes between are free (no corner
+cutting), which is the MovingAI ``octile`` model.
+
+Costs are exact fixed-point integers: ``1 -> 2**36``, ``sqrt(2) -> round(sqrt(2) * 2**36)``.
+Two paths of equal true length ``a + b sqrt(2)`` have equal integer cost (same ``a``, ``b``), and
+the rounding error (< 1e-11 cell per step) is far below the smallest gap between distinct lengths
+of paths shorter than ~10^5 steps, so the integer order is the true order: classic A* is exactly
+optimal and its ties are exact ties (float sums would break them by rounding noise).
+
+Classic A* (``directions=8, heuristic_factor=0``): octile heuristic ``H`` (admissible and
+consistent), no node re-opening. Tie-breaking (deterministic): the open node with the lowest ``F``
+is expanded first; among equal ``F``, the one with the lowest ``H`` (the deepest, closest to the
+goal); remaining exact ties go in the (input-determined) order of the binary heap.
+
+Improved A* (paper 2.2 and 2.4; readings chosen here):
+
+* Reduced directions. The bearing from node ``n`` to the goal is snapped to the nearest of the
+  8 grid directions (``k * 45`` degrees, counter-clockwise from +x); ``directions=5`` expands that
+  direction and the two on each side (the 5 directions nearest to the bearing by angle, i.e.
+  every direction within 90 degrees of the snapped bearing), ``directions=3`` that direction and
+  its two neighbours (within 45 degrees). The bearing of two integer offsets can never lie
+  exactly halfway between two grid directions (``tan(22.5 deg)`` is irrational), so no tie rule
+  is needed.
+* Completeness fallback. Every node expanded with pruned directions is kept in a deferred list.
+  When the open list empties before the goal is reached, the pruned-away directions of every
+  deferred node are generated (relaxed like ordinary successors), the deferred list is cleared and
+  the pruned search resumes; the outcome reports ``fallback=True``. The search fails only when the
+  open list is empty and nothing is deferred, i.e. after every reachable cell has been closed with
+  all 8 directions generated. With ``fallback=False`` an empty open list raises ``NoPathFound``.
+* Adaptive weight. ``F = G + w(n) H`` with the paper's ``w = |(d + r) / R|`` (``d`` and ``R`` are
+  both the start-goal distance) read as ``w(n) = 1 + k r(n) / R``: ``r(n)`` the Euclidean distance
+  from ``n`` to the goal, ``R`` the Euclidean start-goal distance, ``k = heuristic_factor``
+  (paper: 1), ``w = 1`` when ``R = 0``. ``H`` is the octile distance. Ties as in classic A*
+  (lowest ``F``, then lowest ``H``). Closed nodes are never re-opened.
+
+Cancellation: the kernel is resumable. It runs at most ``CHUNK`` units of work (expansions, or
+deferred nodes re-opened) per call, keeping its whole state (heap, counters) in arrays owned by
+:func:`astar_grid`, which checks the :class:`CancelToken` before every call. A cancelled token
+raises :class:`PlanningCancelled`, an expired one :class:`PlanningTimeout`; the reaction time is
+one chunk (a few milliseconds).
+
+Memory: one padded ``uint8`` cell-state array (blocked / free / open / closed) is built per call;
+``g`` and the parent directions are ``np.empty`` and only written where the search goes, so a
+short search on a large map touches few pages.
+"""
+
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .cancel import CancelToken
+from .errors import InvalidOptions, NoPathFound, PlanningCancelled, PlanningTimeout
+
+DIRECTION_COUNTS = (8, 5, 3)
+CHUNK = 1 << 16
+"""Units of work per kernel call between two cancel-token checks."""
+
+_ORTHO = 195025  # 275807 / 195025 is a convergent of sqrt(2): error 9.3e-12
+_DIAG = 275807
+_TAN_22_5 = math.sqrt(2.0) - 1.0
+
+# direction k points at k * 45 degrees counter-clockwise from +x (cy grows upwards)
+_DX = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
+_DY = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
+_COST = np.array([_ORTHO, _DIAG] * 4, dtype=np.int64)
+_MASK5 = np.array([sum(1 << ((k + d) % 8) for d in range(-2, 3)) for k in range(8)], dtype=np.int64)
+_MASK3 = np.array([sum(1 << ((k + d) % 8) for d in range(-1, 2)) for k in range(8)], dtype=np.int64)
+
+_BLOCKED, _FREE, _OPEN, _CLOSED = 0, 1, 2, 3
+_FOUND, _EXHAUSTED, _CONTINUE, _GROW = 0, 1, 2, 3
+# slots of the int64 state vector shared by the kernel calls
+_SIZE, _NLANE, _EXPANDED, _NDEFERRED, _DPTR, _FALLBACK = range(6)
+_u = np.uint64  # unsigned indices spare numba the negative-index wrap-around
 
 
 @dataclass(frozen=True)
 class SearchOutcome:
+    """``cells``: ``(N, 2)`` int64 ``(cx, cy)``, start first, goal last; ``expanded``: nodes
+    popped and closed; ``fallback``: the pruned search had to re-open pruned directions."""
+
     cells: np.ndarray
     expanded: int
     fallback: bool
 
 
+@njit(cache=True, nogil=True)
+def _nearest_direction(dx: int, dy: int) -> int:
+    """Index of the grid direction nearest by angle to the offset ``(dx, dy) != (0, 0)``."""
+    ax, ay = abs(dx), abs(dy)
+    if ay <= _TAN_22_5 * ax:
+        return 0 if dx > 0 else 4
+    if ax <= _TAN_22_5 * ay:
+        return 2 if dy > 0 else 6
+    if dx > 0:
+        return 1 if dy > 0 else 7
+    return 3 if dy > 0 else 5
+
+
+@njit(cache=True, nogil=True)
+def _sector_mask(dx: int, dy: int, directions: int) -> int:
+    """Bit mask of the directions kept towards the goal offset ``(dx, dy)``."""
+    k = _nearest_direction(dx, dy)
+    return _MASK5[k] if directions == 5 else _MASK3[k]
+
+
+@njit(cache=True, nogil=True)
+def _push(heap, size: int, key: int) -> int:
+    """Insert ``key`` into the 4-ary min-heap ``heap[:size]``; returns the new size."""
+    pos = size
+    while pos > 0:
+        up = (pos - 1) >> 2
+        if key >= heap[_u(up)]:
+            break
+        heap[_u(pos)] = heap[_u(up)]
+        pos = up
+    heap[_u(pos)] = key
+    return size + 1
+
+
+@njit(cache=True, nogil=True)
+def _pop(heap, size: int) -> int:
+    """Remove the root of the 4-ary min-heap (read ``heap[0]`` first); returns the new size."""
+    size -= 1
+    if size == 0:
+        return 0
+    last = heap[_u(size)]
+    pos = 0
+    while True:
+        c = 4 * pos + 1
+        if c >= size:
+            break
+        m = c
+        mv = heap[_u(c)]
+        for q in range(c + 1, min(c + 4, size)):
+            if heap[_u(q)] < mv:
+                mv = heap[_u(q)]
+                m = q
+        if mv >= last:
+            break
+        heap[_u(pos)] = mv
+        pos = m
+    heap[_u(pos)] = last
+    return size
+
+
+@njit(cache=True, nogil=True)
+def _octile(adx: int, ady: int) -> int:
+    if adx > ady:
+        return adx * _ORTHO + ady * (_DIAG - _ORTHO)
+    return ady * _ORTHO + adx * (_DIAG - _ORTHO)
+
+
+@njit(cache=True, nogil=True)
+def _search_chunk(state, g, parent, heap, lane, deferred, st, off, goal, wp, directions,
+                  hfac, inv_r, allow_fallback, budget, ibits):
+    """Run at most ``budget`` units of work; returns a status code (found, exhausted, continue,
+    grow the heap). The search state lives in the arrays; its counters in ``st``.
+
+    Each unit of work picks a closed node ``i`` and a direction mask: either the next expansion
+    (lane first, then the heap) with its pruned mask, or, once both are empty, a deferred node
+    with the complement of its mask (the fallback). Successors that keep ``i``'s plain F go onto
+    the LIFO lane, the others into the heap."""
+    gy = goal // wp
+    gx = goal - gy * wp
+    cap = heap.shape[0]
+    imask = (1 << ibits) - 1
+    fmax = (1 << (63 - ibits)) - 1
+    size, nl, expanded = st[_SIZE], st[_NLANE], st[_EXPANDED]
+    nd, dptr = st[_NDEFERRED], st[_DPTR]
+    done = 0
+    status = _CONTINUE
+    while done < budget:
+        if size + 8 > cap:
+            status = _GROW
+            break
+        if nl > 0 or size > 0:
+            if nl > 0:
+                nl -= 1
+                i = lane[_u(nl)]
+            else:
+                i = heap[0] & imask
+                size = _pop(heap, size)
+            if state[_u(i)] == _CLOSED:
+                continue  # stale entry (lazy deletion)
+            state[_u(i)] = _CLOSED
+            expanded += 1
+            done += 1
+            if i == goal:
+                status = _FOUND
+                break
+            y = i // wp
+            x = i - y * wp
+            if directions == 8:
+                mask = 255
+            else:
+                mask = _sector_mask(gx - x, gy - y, directions)
+                deferred[nd] = i
+                nd += 1
+        elif directions != 8 and allow_fallback and dptr < nd:
+            # the pruned search exhausted: re-open the pruned directions of a deferred node
+            st[_FALLBACK] = 1
+            i = deferred[dptr]
+            dptr += 1
+            if dptr == nd:
+                dptr = nd = 0
+            done += 1
+            y = i // wp
+            x = i - y * wp
+            mask = 255 ^ _sector_mask(gx - x, gy - y, directions)
+        else:
+            status = _EXHAUSTED
+            break
+        nb = 0
+        for k in range(8):
+            if state[_u(i + off[k])] != _BLOCKED:
+                nb |= 1 << k
+        ok = nb & mask
+        gi = g[_u(i)]
+        fi = gi + _octile(abs(gx - x), abs(gy - y))
+        for k in range(8):
+            if not (ok >> k) & 1:
+                continue
+            if k & 1 and not ((nb >> ((k + 1) & 7)) & 1 and (nb >> (k - 1)) & 1):
+                continue  # no corner cutting
+            j = i + off[k]
+            s = state[_u(j)]
+            if s == _CLOSED:
+                continue
+            ng = gi + _COST[k]
+            if s == _OPEN and ng >= g[_u(j)]:
+                continue
+            g[_u(j)] = ng
+            parent[_u(j)] = k
+            state[_u(j)] = _OPEN
+            adx = abs(gx - x - _DX[k])
+            ady = abs(gy - y - _DY[k])
+            h = _octile(adx, ady)
+            if hfac == 0.0:
+                f = ng + h
+                if f == fi:
+                    lane[_u(nl)] = j
+                    nl += 1
+                    continue
+            else:
+                w = 1.0 + hfac * math.sqrt(float(adx * adx + ady * ady)) * inv_r
+                f = ng + np.int64(min(w * float(h), float(fmax)))
+            size = _push(heap, size, (min(f, fmax) << ibits) | j)
+    st[_SIZE], st[_NLANE], st[_EXPANDED] = size, nl, expanded
+    st[_NDEFERRED], st[_DPTR] = nd, dptr
+    return status
+
+
+@njit(cache=True, nogil=True)
+def _trace(parent, off, start, goal, wp):
+    """Cells ``(cx, cy)`` (unpadded) from start to goal, following the parent directions."""
+    n = 1
+    i = goal
+    while i != start:
+        i -= off[parent[i]]
+        n += 1
+    out = np.empty((n, 2), dtype=np.int64)
+    i = goal
+    for m in range(n - 1, -1, -1):
+        y = i // wp
+        out[m, 0] = i - y * wp - 1
+        out[m, 1] = y - 1
+        if m > 0:
+            i -= off[parent[i]]
+    return out
+
+
+def _check_token(cancel: CancelToken | None, expanded: int) -> None:
+    if cancel is None:
+        return
+    if cancel.cancelled:
+        raise PlanningCancelled(f"search cancelled after {expanded} expansions", field="cancel")
+    if cancel.expired:
+        raise PlanningTimeout(f"search ran past its time budget after {expanded} expansions",
+                              field="time_budget")
+
+
 def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int], *,
                directions: int = 8, heuristic_factor: float = 0.0, fallback: bool = True,
                cancel: CancelToken | None = None) -> SearchOutcome:
-    raise NotImplementedError
+    """A* over ``blocked[cy, cx]`` from cell ``start`` to cell ``goal`` (``(cx, cy)``, both free
+    and inside; checked by the caller). ``directions`` 8 / 5 / 3 and ``heuristic_factor`` ``k`` as
+    in the module docstring (8 and 0: classic exact A*). Raises :class:`NoPathFound`,
+    :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
+    if directions not in DIRECTION_COUNTS:
+        raise InvalidOptions(f"directions must be one of {DIRECTION_COUNTS}, got {directions!r}",
+                             field="direction_mode", value=directions)
+    k = float(heuristic_factor)
+    if not math.isfinite(k) or k < 0:
+        raise InvalidOptions(f"heuristic_factor must be a finite number >= 0, got "
+                             f"{heuristic_factor!r}", field="heuristic_factor",
+                             value=heuristic_factor)
+    height, width = blocked.shape
+    wp = width + 2
+    grid = np.zeros((height + 2, wp), dtype=np.uint8)
+    np.logical_not(blocked, out=grid[1:-1, 1:-1], casting="unsafe")
+    state = grid.reshape(-1)
+    n = state.size
+    s = (int(start[1]) + 1) * wp + int(start[0]) + 1
+    t = (int(goal[1]) + 1) * wp + int(goal[0]) + 1
+    off = _DY * wp + _DX
+    g = np.empty(n, dtype=np.int64)
+    parent = np.empty(n, dtype=np.int8)
+    deferred = np.empty(n if directions != 8 else 1, dtype=np.int32)
+    cap = 1 << 12
+    heap = np.empty(cap, dtype=np.int64)
+    ibits = max(1, int(n - 1).bit_length())
+    lane = np.empty(n, dtype=np.int32)
+    g[s] = 0
+    state[s] = _OPEN
+    lane[0] = s
+    st = np.zeros(6, dtype=np.int64)
+    st[_NLANE] = 1
+    dist = math.hypot(goal[0] - start[0], goal[1] - start[1])
+    inv_r = 1.0 / dist if dist > 0 else 0.0
+    while True:
+        _check_token(cancel, int(st[_EXPANDED]))
+        status = _search_chunk(state, g, parent, heap, lane, deferred, st, off, t, wp,
+                               directions, k, inv_r, bool(fallback), CHUNK, ibits)
+        if status == _FOUND:
+            break
+        if status == _EXHAUSTED:
+            detail = (" (the pruned search exhausted; fallback is off)"
+                      if directions != 8 and not fallback else "")
+            raise NoPathFound(f"no path from cell {tuple(start)} to cell {tuple(goal)}{detail}",
+                              field="goal", value=(tuple(start), tuple(goal)))
+        if status == _GROW:
+            size = int(st[_SIZE])
+            heap = np.concatenate([heap[:size], np.empty(size, heap.dtype)])
+    cells = _trace(parent, off, s, t, wp)
+    return SearchOutcome(cells=cells, expanded=int(st[_EXPANDED]), fallback=bool(st[_FALLBACK]))
+
+
+def warmup() -> None:
+    """Compile (or load from the numba cache) every kernel on a tiny grid, exercising all modes
+    and the fallback, so that the first real plan pays no JIT."""
+    trap = np.zeros((5, 5), dtype=bool)
+    trap[1:4, 3] = True
+    trap[3, 1:4] = True
+    for directions, k in ((8, 0.0), (5, 1.0), (3, 1.0)):
+        astar_grid(trap, (2, 2), (4, 4), directions=directions, heuristic_factor=k)
