@@ -5,8 +5,11 @@ circle when ``fov`` is 2 pi, without a duplicated beam) are cast exactly against
 squares of the grid (every crossing of a cell boundary along the ray is visited, no sampling) and
 against the circular obstacles, up to ``max_range``. Beyond the map there is nothing to hit.
 
-The sensor reports every hit, known walls included, as a point :class:`Obstacle` (radius 0): the
-controller and the navigator learn of the obstacles the map does not have only this way.
+The sensor reports every return, known walls included, as a small circular :class:`Obstacle`
+centred on the return, of radius ``range * sin(spacing / 2)`` (``spacing``: the angle between
+neighbouring beams), so that the circles of neighbouring returns on one surface meet and nothing
+slips between two beams; the controller and the navigator learn of the obstacles the map does not
+have only this way.
 """
 
 from __future__ import annotations
@@ -49,15 +52,18 @@ class SensorOptions:
 @dataclass(frozen=True)
 class Scan:
     """One sweep: beam ``angles`` [rad] in the world frame, ``ranges`` [m] (``inf`` = no return
-    within range) and the world ``points`` ``(K, 2)`` of the returns."""
+    within range), the world ``points`` ``(K, 2)`` of the returns and their ``radii`` ``(K,)``
+    [m] (see the module docstring)."""
 
     angles: np.ndarray
     ranges: np.ndarray
     points: np.ndarray
+    radii: np.ndarray
 
     def obstacles(self) -> list[Obstacle]:
-        """The returns as point obstacles."""
-        return [Obstacle(float(x), float(y)) for x, y in self.points]
+        """The returns as small circular obstacles."""
+        return [Obstacle(float(x), float(y), float(r))
+                for (x, y), r in zip(self.points, self.radii, strict=True)]
 
 
 def cast_grid(grid: GridMap, origin: tuple[float, float], angles: np.ndarray,
@@ -122,6 +128,8 @@ class RangeSensor:
                          else np.linspace(-o.fov / 2, o.fov / 2, o.n_beams)
                          if o.n_beams > 1 else np.zeros(1))
         self._rng = np.random.default_rng(o.seed)
+        self.spacing = (math.tau / o.n_beams if full
+                        else o.fov / (o.n_beams - 1) if o.n_beams > 1 else 0.0)
 
     def scan(self, grid: GridMap, pose: tuple[float, float, float],
              obstacles: Sequence[Obstacle] = ()) -> Scan:
@@ -140,4 +148,4 @@ class RangeSensor:
         hit = np.isfinite(ranges)
         points = np.column_stack([origin[0] + ranges[hit] * np.cos(angles[hit]),
                                   origin[1] + ranges[hit] * np.sin(angles[hit])])
-        return Scan(angles, ranges, points)
+        return Scan(angles, ranges, points, ranges[hit] * math.sin(0.5 * self.spacing))

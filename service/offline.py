@@ -1,0 +1,180 @@
+"""The whole robot in one process: global planner + fusion navigator + simulated robot and
+range sensor, in simulated time (no transport, no sleeping). Used by ``fusionnav simulate``, the
+paper bench and the tests.
+
+One control period: the sensor scans from the true pose among the true obstacles, the navigator
+steps on the robot's state and the returns, and the robot executes the command for ``dwa.dt``.
+The run ends when the navigator succeeds or fails, on a collision, or after ``max_time``
+simulated seconds.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from client.sim import Collision, DiffDriveSim, RangeSensor, SensorOptions, SimOptions
+from service.core import GridMap, InvalidOptions, Obstacle, PlannerOptions, PlanResult
+from service.core.dwa import DWAOptions
+from service.core.navigator import FusionNavigator, NavEvent, NavigatorOptions
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """Everything a simulated run needs besides the map, endpoints and obstacles.
+
+    sim: the robot; ``None`` derives it from ``dwa`` (same radius and acceleration limits,
+    reverse speed = the navigator's back-off speed), see :func:`sim_options_for`.
+    max_time: simulated time limit [s]. seed: seeds the robot's and the sensor's noise.
+    """
+
+    planner: PlannerOptions = PlannerOptions(robot_radius=0.2, safety_margin=0.05)
+    dwa: DWAOptions = DWAOptions()
+    nav: NavigatorOptions = NavigatorOptions()
+    sensor: SensorOptions = SensorOptions()
+    sim: SimOptions | None = None
+    max_time: float = 600.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.max_time) and self.max_time > 0):
+            raise InvalidOptions(f"max_time must be > 0 s, got {self.max_time!r}",
+                                 field="max_time", value=self.max_time)
+
+
+def sim_options_for(dwa: DWAOptions, nav: NavigatorOptions, **overrides: object) -> SimOptions:
+    """A simulated robot matching the controller's limits (``overrides`` are SimOptions fields)."""
+    base = dict(radius=dwa.robot_radius, max_speed=dwa.max_speed,
+                max_reverse_speed=max(-dwa.min_speed, nav.backoff_speed),
+                max_yaw_rate=dwa.max_yaw_rate, max_accel=dwa.max_accel, max_decel=dwa.max_decel,
+                max_yaw_accel=dwa.max_yaw_accel, max_yaw_decel=dwa.max_yaw_decel)
+    base.update(overrides)
+    return SimOptions(**base)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """Result of :func:`run_simulation`.
+
+    success: the navigator succeeded without collision. state: ``"succeeded"``/``"failed"``;
+    reason: failure code (the navigator's, ``"COLLISION"`` or ``"MAX_TIME"``); message.
+    travel_time: simulated time until the end [s]; travelled_length [m] (odometer);
+    min_clearance: smallest gap [m] between the footprint and any true obstacle (map cell
+    squares, map boundary, obstacle circles) over the run, capped at the sim's clearance reach.
+    replans, recoveries, collisions (0 or 1: the robot stops at a collision) and the collision.
+    trajectory ``(N + 1, 6)``: ``t, x, y, theta, v, omega`` at each control period (the last row
+    after the last command); commands ``(N, 2)``: ``v, omega`` sent at the first N rows.
+    plan: the first global plan; final_plan: the one followed at the end; events.
+    planning_time: wall time of the first global plan [s]; wall_time: of the whole run [s].
+    """
+
+    success: bool
+    state: str
+    reason: str | None
+    message: str | None
+    travel_time: float
+    travelled_length: float
+    min_clearance: float
+    replans: int
+    recoveries: int
+    collisions: int
+    collision: Collision | None
+    trajectory: np.ndarray
+    commands: np.ndarray
+    plan: PlanResult | None
+    final_plan: PlanResult | None
+    events: list[NavEvent] = field(default_factory=list)
+    obstacles: list[Obstacle] = field(default_factory=list)
+    planning_time: float = 0.0
+    wall_time: float = 0.0
+
+    def summary(self) -> dict:
+        """The scalar figures as a JSON-ready dict."""
+        c = self.collision
+        return {
+            "success": self.success, "state": self.state, "reason": self.reason,
+            "message": self.message, "travel_time": round(self.travel_time, 3),
+            "travelled_length": round(self.travelled_length, 3),
+            "min_clearance": round(self.min_clearance, 4), "replans": self.replans,
+            "recoveries": self.recoveries, "collisions": self.collisions,
+            "collision": None if c is None else {"t": c.t, "x": c.x, "y": c.y,
+                                                 "point": list(c.point), "what": c.what,
+                                                 "index": c.index},
+            "planning_time": round(self.planning_time, 6),
+            "plan_length": None if self.plan is None else round(self.plan.smoothed_stats.length, 3),
+            "key_points": None if self.plan is None else len(self.plan.key_points),
+            "smoothed_points": None if self.plan is None else len(self.plan.smoothed),
+            "events": [{"t": round(e.t, 3), "kind": e.kind, "reason": e.reason,
+                        "message": e.message} for e in self.events if e.kind != "key_point"],
+        }
+
+    def to_dict(self) -> dict:
+        """:meth:`summary` plus the trajectory and the commands."""
+        out = self.summary()
+        out["trajectory"] = [dict(zip(("t", "x", "y", "theta", "v", "omega"),
+                                      (round(float(v), 5) for v in row), strict=True))
+                             for row in self.trajectory]
+        out["commands"] = [{"linear_x": round(float(v), 5), "angular_z": round(float(w), 5)}
+                           for v, w in self.commands]
+        return out
+
+
+def run_simulation(grid: GridMap, start: tuple[float, float, float], goal: tuple[float, float],
+                   obstacles: Sequence[Obstacle] = (), *, goal_yaw: float | None = None,
+                   options: RunOptions | None = None) -> Outcome:
+    """Drive the simulated robot from ``start`` (x, y [m], theta [rad]) to ``goal`` among the
+    obstacles of ``grid`` (known) and ``obstacles`` (unknown to the planner, sensed only)."""
+    opts = options or RunOptions()
+    wall0 = time.perf_counter()
+    sim_opts = opts.sim or sim_options_for(opts.dwa, opts.nav, seed=opts.seed)
+    sim = DiffDriveSim(grid, start, obstacles, sim_opts)
+    sensor = RangeSensor(replace(opts.sensor, seed=opts.seed + 1))
+    nav = FusionNavigator(grid, goal, goal_yaw=goal_yaw, planner_options=opts.planner,
+                          dwa_options=opts.dwa, nav_options=opts.nav)
+    dt = opts.dwa.dt
+    rows: list[tuple[float, ...]] = []
+    commands: list[tuple[float, float]] = []
+    events: list[NavEvent] = []
+    min_clearance = sim.clearance
+    first_plan: PlanResult | None = None
+    final_state, reason, message = "failed", "MAX_TIME", f"no arrival within {opts.max_time} s"
+    steps = int(math.ceil(opts.max_time / dt - 1e-9))
+    for _ in range(steps):
+        s = sim.state
+        rows.append((s.stamp, s.x, s.y, s.theta, s.v, s.omega))
+        if sim.collision is not None:
+            break
+        scan = sensor.scan(grid, (s.x, s.y, s.theta), sim.obstacles_now())
+        out = nav.step(s, scan.obstacles(), sim.time)
+        if first_plan is None:
+            first_plan = out.plan
+        events.extend(out.status.events)
+        commands.append((out.command.linear_x, out.command.angular_z))
+        step = sim.step(out.command, dt)
+        min_clearance = min(min_clearance, step.clearance)
+        if nav.done:
+            final_state = out.status.state
+            reason, message = out.status.reason, out.status.message
+            break
+    s = sim.state
+    if len(rows) == len(commands):
+        rows.append((s.stamp, s.x, s.y, s.theta, s.v, s.omega))
+    if sim.collision is not None:
+        c = sim.collision
+        final_state, reason = "failed", "COLLISION"
+        message = (f"collision with the {c.what} at ({c.point[0]:.3f}, {c.point[1]:.3f}), "
+                   f"t={c.t:.2f} s")
+    return Outcome(
+        success=final_state == "succeeded", state=final_state, reason=reason, message=message,
+        travel_time=s.stamp, travelled_length=sim.odometer, min_clearance=float(min_clearance),
+        replans=nav.replans, recoveries=nav.recoveries,
+        collisions=int(sim.collision is not None), collision=sim.collision,
+        trajectory=np.array(rows, dtype=float).reshape(-1, 6),
+        commands=np.array(commands, dtype=float).reshape(-1, 2), plan=first_plan,
+        final_plan=nav.plan, events=events, obstacles=list(obstacles),
+        planning_time=0.0 if first_plan is None else first_plan.planning_time,
+        wall_time=time.perf_counter() - wall0)
