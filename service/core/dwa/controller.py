@@ -48,6 +48,7 @@ class DWADiagnostics:
 
     window: ``(v_lo, v_hi, w_lo, w_hi)`` of ``Vm ∩ Vd`` [m/s, rad/s] (before the goal cap);
     sampled_window: the window actually sampled (goal cap applied); n_samples, n_admissible;
+    samples: the sampled ``(v, omega)`` pairs ``(n, 2)``; admissible: their ``Va`` mask ``(n,)``;
     command: chosen ``(v, omega)``; trajectory: its rollout ``(T, 3)`` of ``x, y, theta``;
     scores: raw critic scores in [0, 1] of the chosen sample (empty when braking);
     min_clearance: conservative smallest distance [m] of the chosen trajectory to any obstacle
@@ -58,6 +59,8 @@ class DWADiagnostics:
     sampled_window: tuple[float, float, float, float]
     n_samples: int
     n_admissible: int
+    samples: np.ndarray
+    admissible: np.ndarray
     command: tuple[float, float]
     trajectory: np.ndarray
     scores: dict[str, float]
@@ -155,7 +158,8 @@ class DWAController:
             trajectory = braking.trajectory(0)
         self.last = DWADiagnostics(
             window=window.as_tuple(), sampled_window=sampled.as_tuple(), n_samples=rolls.n,
-            n_admissible=n_adm, command=cmd, trajectory=trajectory,
+            n_admissible=n_adm, samples=np.column_stack((v, w)), admissible=admissible,
+            command=cmd, trajectory=trajectory,
             scores=scores, min_clearance=self._trajectory_clearance(trajectory, obs, cmd[0]),
             key_index=tracker.index, local_goal=(float(tracker.goal[0]), float(tracker.goal[1])))
         return Twist(linear_x=cmd[0], angular_z=cmd[1])

@@ -6,12 +6,15 @@ smallest factor that brings the cells to at most ``lookup_resolution``; the obst
 are the same union) and its :attr:`GridMap.clearance` is looked up at the nearest fine cell
 centre ``c``, once per grid. The cell clearance is exact against faces and at most
 ``(sqrt(2) - 1) / 2`` fine cell optimistic next to a lone corner (see ``grid.py``), and the
-true distance is 1-Lipschitz, so
+true distance ``d`` is 1-Lipschitz, so
 
     d(p) >= clearance(c) - (sqrt(2) - 1) / 2 * fine_resolution - |p - c|,
 
-at most ``(sqrt(2) - 1/2) * fine_resolution`` pessimistic. Points outside the map get
-clearance 0 (like :meth:`GridMap.clearance_at`). Coarse maps (the paper's 1 m cells) need the
+which is at most ``2 |p - c| + (sqrt(2) - 1) / 2`` fine cells, i.e. ``(3 sqrt(2) - 1) / 2 =
+1.62`` fine cells (4 cm at the default 0.025 m), pessimistic; about 0.9 fine cells on average.
+The map boundary counts as an obstacle (as for the simulated robot): the field is also capped by
+each cell centre's distance to the map edge, and points outside the map get clearance 0 (like
+:meth:`GridMap.clearance_at`). Coarse maps (the paper's 1 m cells) need the
 supersampling: the bound at their own cells would be up to 0.9 m pessimistic.
 
 Sensed obstacles: the exact distance from the point to the circle, the circle moved to the
@@ -53,9 +56,12 @@ class StaticClearance:
             occupied = np.repeat(np.repeat(grid.occupied, k, axis=0), k, axis=1)
             fine = GridMap(occupied.astype(np.int8) * 100, grid.resolution / k, grid.origin)
         self.resolution = res = fine.resolution
-        padded = np.zeros((fine.height + 2, fine.width + 2))
-        # ``inf`` (no obstacle at all) stays inf; every bound is reduced by the corner error.
-        padded[1:-1, 1:-1] = np.maximum(fine.clearance - CORNER_ERROR * res, 0.0)
+        h, w = fine.shape
+        to_edge = np.minimum.outer(np.minimum(np.arange(h), np.arange(h)[::-1]),
+                                   np.minimum(np.arange(w), np.arange(w)[::-1])) + 0.5
+        padded = np.zeros((h + 2, w + 2))
+        padded[1:-1, 1:-1] = np.maximum(
+            np.minimum(fine.clearance, to_edge * res) - CORNER_ERROR * res, 0.0)
         padded[1:-1, 1:-1][fine.occupied] = 0.0
         self._values = padded.ravel()
         self._stride = fine.width + 2

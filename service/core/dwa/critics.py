@@ -6,7 +6,11 @@ each critic's scores over the admissible samples by their sum (the DWA literatur
 
 Readings of the paper chosen here:
 * PHead: the angle between the trajectory's end heading and the bearing from its end point to
-  the current key point (PythonRobotics' reading), scored ``1 - |angle| / pi``.
+  the current key point (PythonRobotics' reading), scored ``1 - |angle| / pi``. A trajectory
+  that passes within ``switching_radius`` of the key point is judged where it comes nearest to
+  it instead (else a trajectory running through a key point 1 m ahead would be judged from
+  beyond it, looking back), its angle weighted by that distance over ``switching_radius``
+  (running through the key point scores 1).
 * Dist: the mean of two parts in [0, 1]: the fraction of the horizon the trajectory stays
   clear of the band ``robot_radius + safety_margin`` (Fox et al.'s free distance along the
   arc: a later contact beats an earlier one, so arcs that dodge win even when every sample
@@ -57,9 +61,17 @@ class HeadingCritic:
 
     def score(self, batch: CriticBatch) -> np.ndarray:
         r = batch.rollouts
-        bearing = np.arctan2(batch.goal[1] - r.y[:, -1], batch.goal[0] - r.x[:, -1])
-        diff = np.mod(bearing - r.theta[:, -1] + np.pi, 2.0 * np.pi) - np.pi
-        return 1.0 - np.abs(diff) / np.pi
+        dx, dy = batch.goal[0] - r.x, batch.goal[1] - r.y
+        dist = np.hypot(dx, dy)
+        rows = np.arange(r.n)
+        nearest = np.argmin(dist, axis=1)
+        scale = batch.options.switching_radius
+        passes = dist[rows, nearest] < scale
+        k = np.where(passes, nearest, r.x.shape[1] - 1)
+        bearing = np.arctan2(dy[rows, k], dx[rows, k])
+        diff = np.mod(bearing - r.theta[rows, k] + np.pi, 2.0 * np.pi) - np.pi
+        weight = np.where(passes, dist[rows, k] / scale if scale > 0 else 1.0, 1.0)
+        return 1.0 - weight * np.abs(diff) / np.pi
 
 
 @dataclass(frozen=True, slots=True)

@@ -44,7 +44,7 @@ class DWAOptions:
         goal_decel: on the last key point ``v <= sqrt(2 goal_decel d_goal)`` [m/s^2].
     Static map lookup:
         lookup_resolution: the map is supersampled to cells of at most this size [m] for the
-            conservative distance lookup (whose worst-case pessimism is 0.91 fine cells).
+            conservative distance lookup (pessimistic by at most 1.62 fine cells).
     """
 
     max_speed: float = 0.5
@@ -65,7 +65,7 @@ class DWAOptions:
     clearance_weight: float = 1.0
     velocity_weight: float = 1.0
     path_weight: float = 0.1
-    clearance_cap: float = 0.5
+    clearance_cap: float = 0.3
     path_distance_cap: float = 0.5
     switching_radius: float = 0.4
     goal_decel: float = 0.5
