@@ -240,9 +240,12 @@ class RobotList(WireModel):
 
 
 class NavigateResponse(WireModel):
-    """The session started by ``POST /v1/robots/{id}/navigate`` (``202``)."""
+    """The session started by ``POST /v1/robots/{id}/navigate`` (``202``): its first status, the
+    global ``plan`` (cell centres) and the ``path`` followed: the plan's waypoints from the robot's
+    exact position to the exact goal."""
 
     robot_id: RobotId
     session_id: str
     status: NavigationStatus
     plan: PlanResponse
+    path: list[Point2D]

@@ -26,6 +26,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--log-level",
                         choices=("critical", "error", "warning", "info", "debug", "trace"),
                         help="log level (FUSIONNAV_LOG_LEVEL, default info)")
+    parser.add_argument("--zenoh-mode", choices=("peer", "client", "router"),
+                        help="Zenoh session mode (FUSIONNAV_ZENOH_MODE, default peer)")
+    parser.add_argument("--zenoh-listen", metavar="EPS",
+                        help="comma-separated Zenoh endpoints to listen on "
+                             "(FUSIONNAV_ZENOH_LISTEN, default tcp/127.0.0.1:7447)")
+    parser.add_argument("--zenoh-connect", metavar="EPS",
+                        help="comma-separated Zenoh endpoints to connect to "
+                             "(FUSIONNAV_ZENOH_CONNECT)")
+    parser.add_argument("--zenoh-multicast", action=argparse.BooleanOptionalAction, default=None,
+                        help="Zenoh multicast scouting (FUSIONNAV_ZENOH_MULTICAST, default off)")
     parser.set_defaults(handler=run)
 
 
@@ -33,12 +43,14 @@ def run(args: argparse.Namespace) -> int:
     import uvicorn
     from pydantic import ValidationError
 
-    from service.api import create_app
+    from service.api.robots import create_robot_app
     from service.settings import Settings
 
     overrides = {key: value for key, value in (
         ("host", args.host), ("port", args.port), ("data_dir", args.data_dir),
         ("store", args.store), ("workers", args.workers), ("log_level", args.log_level),
+        ("zenoh_mode", args.zenoh_mode), ("zenoh_listen", args.zenoh_listen),
+        ("zenoh_connect", args.zenoh_connect), ("zenoh_multicast", args.zenoh_multicast),
     ) if value is not None}
     try:
         settings = Settings(**overrides)
@@ -46,6 +58,6 @@ def run(args: argparse.Namespace) -> int:
         for error in exc.errors(include_url=False):
             print(f"fusionnav serve: {'.'.join(map(str, error['loc']))}: {error['msg']}")
         return 2
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.port,
+    uvicorn.run(create_robot_app(settings), host=settings.host, port=settings.port,
                 log_level=settings.log_level, proxy_headers=False, server_header=False)
     return 0

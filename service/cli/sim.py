@@ -1,16 +1,139 @@
-"""``fusionnav sim``: placeholder until its owner lands the real command."""
+"""``fusionnav sim``: the simulated diff-drive robot as a process on the Zenoh link, a drop-in
+for a real robot: it publishes odometry and what its range sensor sees, and drives by the
+commands it gets, stopping when they stop (the command watchdog).
+
+The true obstacles the planner does not know come from ``--obstacles FILE`` (the JSON list
+``[{"x": .., "y": .., "radius": .., "vx": .., "vy": ..}, ...]`` of ``fusionnav simulate``;
+``vx``, ``vy`` optional) or are placed at random on the global path to ``--goal`` with
+``--unknown-obstacles N --seed S``. By default the robot matches the controller's default
+limits. Runs until SIGINT or SIGTERM; prints one line per link state change.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import sys
+from pathlib import Path
+
+from .router import add_zenoh_arguments, shutdown_event, zenoh_settings
+
+DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
+
+
+def floats(text: str, n: int, what: str) -> tuple[float, ...]:
+    """``"1,2,3"`` -> ``(1.0, 2.0, 3.0)``; ``n`` finite numbers or an ``ArgumentTypeError``."""
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"{what} must be {n} comma-separated numbers, "
+                                         f"got {text!r}")
+    return values
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("sim", help="run the Zenoh robot simulator (not implemented yet)")
+    parser = sub.add_parser("sim", help="run a simulated robot on the Zenoh link",
+                            description=__doc__.splitlines()[0])
+    parser.add_argument("--robot-id", default="r1", help="robot id (default r1)")
+    parser.add_argument("--map", required=True, type=Path, help="map file (.yaml, .png, .pgm, "
+                                                                 ".map)")
+    parser.add_argument("--resolution", type=float, help="override the map's resolution [m]")
+    parser.add_argument("--start", required=True, metavar="X,Y,THETA",
+                        type=lambda t: floats(t, 3, "--start"), help="start pose [m, m, rad]")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--obstacles", type=Path, metavar="FILE",
+                       help="JSON list of true obstacles unknown to the planner")
+    group.add_argument("--unknown-obstacles", type=int, metavar="N",
+                       help="place N random obstacles on the path to --goal")
+    parser.add_argument("--goal", metavar="X,Y", type=lambda t: floats(t, 2, "--goal"),
+                        help="goal whose path --unknown-obstacles are placed on [m]")
+    parser.add_argument("--seed", type=int, default=0, help="seed of --unknown-obstacles")
+    parser.add_argument("--radius", type=float, help="footprint radius [m]")
+    parser.add_argument("--max-speed", type=float, help="forward speed limit [m/s]")
+    parser.add_argument("--sensor-range", type=float, default=3.0, help="[m] (default 3)")
+    parser.add_argument("--tick", type=float, default=0.05,
+                        help="simulation and odometry period [s] (default 0.05)")
+    parser.add_argument("--command-timeout", type=float, default=0.5,
+                        help="watchdog: stop without a fresh command for this long [s]")
+    parser.add_argument("--prefix", default="fusionnav", help="Zenoh key space prefix")
+    add_zenoh_arguments(parser, listen="", connect=DEFAULT_CONNECT)
     parser.set_defaults(handler=run)
 
 
+def read_obstacles(path: Path) -> list:  # -> list[Obstacle]
+    """The obstacles of a ``--obstacles`` JSON file (raises ``ValueError`` with the reason)."""
+    from pydantic import TypeAdapter, ValidationError
+
+    from schemas.robot import SensedObstacle
+    from service.core import Obstacle
+
+    try:
+        items = TypeAdapter(list[SensedObstacle]).validate_json(path.read_bytes())
+    except (OSError, ValidationError) as exc:
+        raise ValueError(f"{path}: not a JSON list of obstacles: {exc}") from exc
+    return [Obstacle(o.x, o.y, o.radius, o.vx, o.vy) for o in items]
+
+
 def run(args: argparse.Namespace) -> int:
-    print("fusionnav sim: not implemented yet", file=sys.stderr)
-    return 2
+    try:
+        return _run(args)
+    except ValueError as exc:
+        print(f"fusionnav sim: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from client.robot_link import RobotLink
+    from client.sim import DiffDriveSim, RangeSensor, SensorOptions
+    from client.sim_robot import SimRobot
+    from client.transport.config import open_session
+    from client.transport.keys import KeySpace
+    from service.core import PlanningError, load_map, plan
+    from service.core.dwa import DWAOptions
+    from service.core.navigator import NavigatorOptions
+    from service.core.scenes import place_unknown_obstacles
+    from service.offline import sim_options_for
+
+    stop = shutdown_event()
+    try:
+        grid = load_map(args.map, resolution=args.resolution)
+        sim_options = sim_options_for(DWAOptions(), NavigatorOptions())
+        overrides = {k: v for k, v in (("radius", args.radius), ("max_speed", args.max_speed))
+                     if v is not None}
+        sim_options = replace(sim_options, **overrides)
+        obstacles = []
+        if args.obstacles is not None:
+            obstacles = read_obstacles(args.obstacles)
+        elif args.unknown_obstacles:
+            if args.goal is None:
+                raise ValueError("--unknown-obstacles needs --goal X,Y")
+            path = plan(grid, args.start[:2], args.goal, robot_radius=sim_options.radius,
+                        safety_margin=0.05).smoothed
+            obstacles = place_unknown_obstacles(grid, path, args.unknown_obstacles,
+                                                seed=args.seed, robot_radius=sim_options.radius)
+        sim = DiffDriveSim(grid, args.start, obstacles, sim_options)
+        sensor = RangeSensor(SensorOptions(max_range=args.sensor_range))
+        session = open_session(zenoh_settings(args, "peer"))
+    except PlanningError as exc:
+        raise ValueError(exc.message) from exc
+    rid = args.robot_id
+    with session, RobotLink(session, rid, keys=KeySpace(args.prefix),
+                            command_timeout=args.command_timeout) as link:
+        robot = SimRobot(link, sim, sensor, tick=args.tick,
+                         on_event=lambda msg: print(f"sim {rid} t={sim.time:.2f} s: {msg}",
+                                                    flush=True))
+        print(f"sim {rid} ready at {tuple(round(v, 3) for v in args.start)} with "
+              f"{len(obstacles)} unknown obstacles: "
+              f"{json.dumps([[o.x, o.y, o.radius] for o in obstacles])}", flush=True)
+        report = robot.run(stop)
+    collision = "none" if report.collision is None else report.collision.what
+    s = sim.state
+    print(f"sim {rid} stopped at ({s.x:.3f}, {s.y:.3f}, {s.theta:.3f}): {report.ticks} ticks "
+          f"({report.late} late), travelled {report.travelled:.2f} m, collision {collision}",
+          flush=True)
+    return 0

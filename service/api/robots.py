@@ -1,0 +1,182 @@
+"""``/v1/robots``: robots heard of over Zenoh and their navigation sessions.
+
+Mount with ``create_app(settings, extra_routers=[router], lifespan_hooks=[lifespan])``
+(:func:`create_robot_app` does). The lifespan opens the :class:`~service.control.ControlPlane`
+(the Zenoh session); when Zenoh cannot open (e.g. its listen port is taken) the HTTP service
+still runs and these endpoints answer ``503 NOT_READY`` with the reason.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import functools
+import logging
+from collections.abc import AsyncIterator
+from typing import Annotated
+
+import zenoh
+from anyio import to_thread
+from fastapi import APIRouter, Depends, FastAPI, Path, Request, Response
+
+from client.transport.config import ZenohSettings
+from client.transport.keys import KeySpace
+from schemas import ErrorCode
+from schemas.robot import NavigateRequest, NavigateResponse, RobotDetail, RobotList, RobotSummary
+from service import convert
+from service.control import ControlError, ControlOptions, ControlPlane
+from service.core import InvalidOptions
+from service.settings import Settings
+
+from .deps import Runtime
+from .errors import ServiceError, problem_responses
+from .responses import model_response
+
+log = logging.getLogger(__name__)
+
+router = APIRouter(prefix="/v1/robots", tags=["robots"])
+
+RobotIdPath = Annotated[str, Path(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_-]+$",
+                                  description="robot id (letters, digits, '_', '-')")]
+
+
+def zenoh_settings(settings: Settings) -> ZenohSettings:
+    """The service settings' ``zenoh_*`` fields as :class:`ZenohSettings`."""
+    return ZenohSettings(mode=settings.zenoh_mode, listen=settings.zenoh_listen,
+                         connect=settings.zenoh_connect, multicast=settings.zenoh_multicast,
+                         config_file=settings.zenoh_config_file)
+
+
+def control_plane(settings: Settings) -> ControlPlane:
+    return ControlPlane(zenoh_settings(settings), keys=KeySpace(settings.zenoh_prefix),
+                        options=ControlOptions(control_rate=settings.control_rate,
+                                               odom_timeout=settings.odom_timeout,
+                                               ros2_namespace=settings.ros2_namespace))
+
+
+@contextlib.asynccontextmanager
+async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+    """Open the control plane for the app's life (``app.state.control``); close it (zero
+    commands to every driven robot) at shutdown."""
+    app.state.control, app.state.control_error = None, None
+    try:
+        plane = control_plane(app.state.runtime.settings)
+        await to_thread.run_sync(plane.open)
+    except (ValueError, zenoh.ZError) as exc:
+        log.error("robot control is off: zenoh could not open: %s", exc)
+        app.state.control_error = str(exc)
+        yield
+        return
+    app.state.control = plane
+    try:
+        yield
+    finally:
+        app.state.control = None
+        await to_thread.run_sync(plane.close)
+
+
+def create_robot_app(settings: Settings | None = None) -> FastAPI:
+    """The planning service with the robot endpoints and the Zenoh control plane."""
+    from .app import create_app
+
+    return create_app(settings, extra_routers=[router], lifespan_hooks=[lifespan])
+
+
+def get_control(request: Request) -> ControlPlane:
+    plane = getattr(request.app.state, "control", None)
+    if plane is None:
+        reason = getattr(request.app.state, "control_error", None) or "not started"
+        raise ServiceError(ErrorCode.NOT_READY, f"robot control is not available: {reason}")
+    return plane
+
+
+Control = Annotated[ControlPlane, Depends(get_control)]
+
+
+def _problem(exc: ControlError) -> ServiceError:
+    """A control-plane error as the problem the client gets."""
+    try:
+        code = ErrorCode(exc.code)
+    except ValueError:
+        code = ErrorCode.VALIDATION_ERROR
+    return ServiceError(code, exc.message, field=exc.field)
+
+
+_ERRORS = problem_responses(ErrorCode.ROBOT_NOT_FOUND, ErrorCode.NOT_READY)
+_NAVIGATE_ERRORS = problem_responses(
+    ErrorCode.ROBOT_NOT_FOUND, ErrorCode.NO_ODOMETRY, ErrorCode.MAP_NOT_FOUND,
+    ErrorCode.START_OUTSIDE_MAP, ErrorCode.GOAL_OUTSIDE_MAP, ErrorCode.START_OCCUPIED,
+    ErrorCode.GOAL_OCCUPIED, ErrorCode.NO_VALID_PATH, ErrorCode.TIMEOUT,
+    ErrorCode.VALIDATION_ERROR, ErrorCode.NOT_READY)
+
+
+@router.get("", response_model=RobotList, responses=_ERRORS, summary="List the robots")
+async def list_robots(plane: Control) -> Response:
+    """Every robot heard of (odometry or liveliness), with its latest navigation status."""
+    return model_response(RobotList(robots=plane.summaries()))
+
+
+@router.get("/{robot_id}", response_model=RobotDetail, responses=_ERRORS,
+            summary="A robot, its navigation, plan and trajectory")
+async def get_robot(robot_id: RobotIdPath, plane: Control) -> Response:
+    try:
+        return model_response(plane.detail(robot_id))
+    except ControlError as exc:
+        raise _problem(exc) from exc
+
+
+@router.post("/{robot_id}/navigate", status_code=202, response_model=NavigateResponse,
+             responses=_NAVIGATE_ERRORS, summary="Drive the robot to a goal")
+async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime,
+                   plane: Control) -> Response:
+    """Plans from the robot's latest odometry on the stored map, then streams one command per
+    control period until the goal is reached, the navigation fails, it is cancelled or a new
+    goal replaces it. Planning errors answer like ``POST /v1/plan``; ``409 NO_ODOMETRY`` when
+    the robot's odometry is missing or stale."""
+    settings = runtime.settings
+    grid = await runtime.grid(req.map_id)
+    try:
+        dwa = convert.dwa_options(req.controller, plane.options.timing.period)
+    except InvalidOptions as exc:
+        raise ServiceError(ErrorCode.VALIDATION_ERROR, exc.message,
+                           field=f"controller.{exc.field}") from exc
+    try:
+        nav = convert.navigator_options(req.navigation, req.planner)
+    except InvalidOptions as exc:
+        raise ServiceError(ErrorCode.VALIDATION_ERROR, exc.message,
+                           field=f"navigation.{exc.field}") from exc
+    planner = convert.navigation_planner_options(req.options, dwa)
+    if planner.inflation_radius > settings.max_inflation_radius:
+        raise ServiceError(ErrorCode.VALIDATION_ERROR,
+                           f"the inflation radius is {planner.inflation_radius:g} m, more than "
+                           f"the limit of {settings.max_inflation_radius:g} m",
+                           field="options.robot_radius")
+    budget_ms = (req.options.time_budget_ms if req.options is not None else None) \
+        or settings.default_time_budget_ms
+    planner = dataclasses.replace(planner, time_budget=min(budget_ms,
+                                                           settings.max_time_budget_ms) / 1e3)
+    call = functools.partial(plane.navigate, robot_id, grid, (req.goal.x, req.goal.y),
+                             goal_yaw=req.goal.theta, map_id=req.map_id,
+                             planner_options=planner, dwa_options=dwa, nav_options=nav)
+    try:
+        session = await to_thread.run_sync(call)
+    except ControlError as exc:
+        raise _problem(exc) from exc
+    assert session.navigator.plan is not None
+    body = NavigateResponse(robot_id=robot_id, session_id=session.session_id,
+                            status=session.status,
+                            plan=convert.plan_response(session.navigator.plan, req.map_id),
+                            path=session.path())
+    return model_response(body, status_code=202)
+
+
+@router.post("/{robot_id}/cancel", response_model=RobotSummary, responses=_ERRORS,
+             summary="Stop the robot")
+async def cancel(robot_id: RobotIdPath, plane: Control) -> Response:
+    """Ends the robot's navigation (``cancelled``) and sends a zero command, also when no
+    navigation runs (an idempotent stop)."""
+    try:
+        summary = await to_thread.run_sync(plane.cancel, robot_id)
+    except ControlError as exc:
+        raise _problem(exc) from exc
+    return model_response(summary)

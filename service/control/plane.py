@@ -1,0 +1,217 @@
+"""The service's side of the robot link: one Zenoh session, the robot registry, one navigation
+session per robot and a liveliness token that tells the robots this service is alive.
+
+Open it with ``with ControlPlane(settings) as plane:``. :meth:`ControlPlane.navigate` plans on
+the caller's thread (run it off the event loop) and only then replaces the robot's running
+session, so a rejected goal leaves the old one driving.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass
+from types import TracebackType
+
+import zenoh
+
+from client.transport.config import ZenohSettings, open_session
+from client.transport.keys import KeySpace, check_chunk
+from schemas.robot import NavigationStatus, RobotDetail, RobotSummary
+from service import convert
+from service.core import GridMap, PlannerOptions, Twist
+from service.core.dwa import DWAOptions
+from service.core.navigator import FusionNavigator, NavigatorOptions
+
+from .errors import NavigationRejected, NoOdometry, RobotNotFound
+from .registry import RobotRecord, RobotRegistry
+from .session import CANCELLED, REPLACED, CommandChannel, NavigationSession, SessionTiming
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ControlOptions:
+    """control_rate: navigation steps per second [Hz]; odom_timeout: odometry older than this
+    [s] makes a robot lost; ros2_namespace: also publish commands as ROS 2 ``Twist`` CDR on
+    ``{ros2_namespace}/cmd_vel`` (``""``: ``cmd_vel``), ``None`` (default) to not."""
+
+    control_rate: float = 10.0
+    odom_timeout: float = 0.5
+    ros2_namespace: str | None = None
+
+    def __post_init__(self) -> None:
+        if not 0.5 <= self.control_rate <= 100:
+            raise ValueError(f"control_rate must be in [0.5, 100] Hz, got {self.control_rate!r}")
+        if not self.odom_timeout > 1.0 / self.control_rate:
+            raise ValueError(f"odom_timeout ({self.odom_timeout} s) must exceed the control "
+                             f"period ({1.0 / self.control_rate} s)")
+
+    @property
+    def timing(self) -> SessionTiming:
+        return SessionTiming(period=1.0 / self.control_rate, odom_timeout=self.odom_timeout)
+
+
+class ControlPlane:
+    """Robots and their navigation sessions, over one Zenoh session."""
+
+    def __init__(self, zenoh_settings: ZenohSettings, *, keys: KeySpace | None = None,
+                 options: ControlOptions | None = None, service_id: str | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.zenoh_settings = zenoh_settings
+        self.keys = keys or KeySpace()
+        self.options = options or ControlOptions()
+        self.service_id = check_chunk(service_id or f"svc-{uuid.uuid4().hex[:12]}", "service id")
+        self.clock = clock
+        self.registry = RobotRegistry(self.keys, clock)
+        self.session: zenoh.Session | None = None
+        self._sessions: dict[str, NavigationSession] = {}
+        self._channels: dict[str, CommandChannel] = {}
+        self._map_ids: dict[str, str | None] = {}
+        self._lock = threading.Lock()
+        self._declared: list[object] = []
+
+    # ------------------------------------------------------------------ life
+    def __enter__(self) -> ControlPlane:
+        self.open()
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+    def open(self) -> None:
+        """Open the Zenoh session, watch the robots and declare this service's token."""
+        self.session = open_session(self.zenoh_settings)
+        self._declared = self.registry.attach(self.session)
+        self._declared.append(
+            self.session.liveliness().declare_token(self.keys.service_alive(self.service_id)))
+        log.info("control plane %s open (zenoh %s)", self.service_id, self.session.zid())
+
+    def close(self) -> None:
+        """Stop every session (zero commands), then leave the Zenoh network."""
+        with self._lock:
+            for session in self._sessions.values():
+                if not session.final:
+                    session.stop(CANCELLED)
+            for channel in self._channels.values():
+                channel.close()
+            self._channels.clear()
+        for entity in reversed(self._declared):
+            entity.undeclare()  # type: ignore[attr-defined]
+        self._declared = []
+        if self.session is not None:
+            self.session.close()
+            self.session = None
+
+    # ------------------------------------------------------------------ commands
+    def navigate(self, robot_id: str, grid: GridMap, goal: tuple[float, float], *,
+                 goal_yaw: float | None = None, map_id: str | None = None,
+                 planner_options: PlannerOptions | None = None,
+                 dwa_options: DWAOptions | None = None,
+                 nav_options: NavigatorOptions | None = None) -> NavigationSession:
+        """Plan from the robot's latest odometry and start driving it to ``goal`` [m].
+
+        Raises ``RobotNotFound``, ``NoOdometry`` (none, older than ``odom_timeout``, or the
+        robot's liveliness token disappeared),
+        ``NavigationRejected`` (the plan failed) or the core's ``InvalidOptions``.
+        """
+        rec = self._record(robot_id)
+        now = self.clock()
+        odom = rec.odometry()
+        if odom is None:
+            raise NoOdometry(f"no odometry has been heard from robot {robot_id}",
+                             field="robot_id")
+        if rec.gone:
+            raise NoOdometry(f"robot {robot_id} is offline: its liveliness token disappeared",
+                             field="robot_id")
+        if now - rec.odom_at > self.options.odom_timeout:
+            raise NoOdometry(f"the odometry of robot {robot_id} is {now - rec.odom_at:.1f} s "
+                             f"old (limit {self.options.odom_timeout} s)", field="robot_id")
+        dwa = dwa_options or DWAOptions(dt=self.options.timing.period)
+        navigator = FusionNavigator(grid, goal, goal_yaw=goal_yaw,
+                                    planner_options=planner_options, dwa_options=dwa,
+                                    nav_options=nav_options)
+        state = convert.robot_state(odom, now)
+        report = rec.obstacles()
+        obstacles = convert.sensed_obstacles(report) if report is not None else []
+        first = navigator.step(state, obstacles, now)
+        if first.status.state == "failed":
+            field = "goal" if first.status.reason and "GOAL" in first.status.reason else None
+            raise NavigationRejected(first.status.reason or "NAVIGATION_FAILED",
+                                     first.status.message or "navigation failed", field=field)
+        with self._lock:
+            old = self._sessions.get(robot_id)
+            if old is not None and not old.final:
+                old.stop(REPLACED)
+            session = NavigationSession(rec, navigator, first, state, self._channel(robot_id),
+                                        self.options.timing, clock=self.clock)
+            self._sessions[robot_id] = session
+            self._map_ids[robot_id] = map_id
+            session.start()
+        log.info("robot %s: session %s to (%.2f, %.2f)", robot_id, session.session_id, *goal)
+        return session
+
+    def cancel(self, robot_id: str) -> RobotSummary:
+        """End the robot's session, if any, and command a stop (always, even without one)."""
+        self._record(robot_id)
+        with self._lock:
+            session = self._sessions.get(robot_id)
+            if session is not None and not session.final:
+                session.stop(CANCELLED)
+            else:
+                self._channel(robot_id).send(Twist())
+        return self.summary(robot_id)
+
+    # ------------------------------------------------------------------ state
+    def summaries(self) -> list[RobotSummary]:
+        return [self._summary(rec) for rec in self.registry.all()]
+
+    def summary(self, robot_id: str) -> RobotSummary:
+        return self._summary(self._record(robot_id))
+
+    def detail(self, robot_id: str) -> RobotDetail:
+        """The summary plus the latest session's plan, followed path and trajectory."""
+        rec = self._record(robot_id)
+        summary = self._summary(rec)
+        session = self._sessions.get(robot_id)
+        if session is None:
+            return RobotDetail(**dict(summary))
+        nav = session.navigator
+        plan = (convert.plan_response(nav.plan, self._map_ids.get(robot_id))
+                if nav.plan is not None else None)
+        status = session.status.model_copy(update={"events": list(session.events)})
+        return RobotDetail(**{**dict(summary), "navigation": status}, plan=plan,
+                           path=session.path(), trajectory=list(session.trajectory))
+
+    def session_of(self, robot_id: str) -> NavigationSession | None:
+        return self._sessions.get(robot_id)
+
+    # ------------------------------------------------------------------ helpers
+    def _record(self, robot_id: str) -> RobotRecord:
+        rec = self.registry.get(robot_id)
+        if rec is None:
+            raise RobotNotFound(f"robot {robot_id!r} has not been heard of (no odometry, no "
+                                f"liveliness token under {self.keys.prefix}/robots/)",
+                                field="robot_id")
+        return rec
+
+    def _channel(self, robot_id: str) -> CommandChannel:
+        channel = self._channels.get(robot_id)
+        if channel is None:
+            assert self.session is not None, "the control plane is not open"
+            channel = CommandChannel(self.session, self.keys, robot_id, self.service_id,
+                                     self.options.ros2_namespace)
+            self._channels[robot_id] = channel
+        return channel
+
+    def _summary(self, rec: RobotRecord) -> RobotSummary:
+        odom = rec.odometry()
+        session = self._sessions.get(rec.robot_id)
+        status: NavigationStatus | None = session.status if session is not None else None
+        return RobotSummary(robot_id=rec.robot_id, online=rec.online, odometry=odom,
+                            odometry_age=self.clock() - rec.odom_at if odom is not None else None,
+                            navigation=status)

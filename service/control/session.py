@@ -1,0 +1,299 @@
+"""One robot's navigation session: the fusion navigator stepped at the control rate on its own
+thread, one velocity command and one status per control period.
+
+Timing. The session steps as soon as fresh odometry arrives, at most once per period: after a
+step, odometry arriving within the next ``0.8 * period`` is left for later; when none arrives
+within ``1.5 * period`` of the last step, it steps on the latest odometry it has (so commands
+keep flowing at about the control rate even if odometry is slower). A period with no command
+(the gap between two commands above ``1.5 * period``) counts as missed.
+
+Safety. When the odometry is older than ``odom_timeout`` or the robot's liveliness token is gone,
+the session publishes a zero command and ends ``failed`` with reason ``ROBOT_LOST``. Every end
+(goal reached, failure, cancel) publishes a zero command, except a replacement by a new goal,
+whose session takes over the command stream at once.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+import uuid
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import zenoh
+
+from client.transport.codec import JSON, encode, twist_to_cdr
+from client.transport.keys import KeySpace, ros2_cmd_vel
+from schemas.base import Point2D
+from schemas.robot import (
+    Goal,
+    NavEvent,
+    NavigationStatus,
+    NavState,
+    TrajectoryPoint,
+    Vector3,
+    VelocityCommand,
+)
+from service import convert
+from service.core import RobotState, Twist
+from service.core.navigator import FusionNavigator, NavStep
+
+from .registry import RobotRecord
+
+log = logging.getLogger(__name__)
+
+ROBOT_LOST = "ROBOT_LOST"
+CANCELLED = "CANCELLED"
+REPLACED = "REPLACED"
+MAX_EVENTS = 200
+MAX_TRAJECTORY = 20_000
+MAX_REACTIONS = 10_000
+
+
+@dataclass(frozen=True)
+class SessionTiming:
+    """period: control period [s]; odom_timeout: odometry older than this [s] means the robot
+    is lost."""
+
+    period: float = 0.1
+    odom_timeout: float = 0.5
+
+
+class CommandChannel:
+    """The velocity command stream to one robot: JSON ``VelocityCommand`` on its ``cmd_vel``
+    key with one ``seq`` per robot across sessions, and optionally the same command as a ROS 2
+    ``Twist`` (CDR) on ``{ros2_namespace}/cmd_vel``."""
+
+    def __init__(self, session: zenoh.Session, keys: KeySpace, robot_id: str, source: str,
+                 ros2_namespace: str | None = None) -> None:
+        self.source = source
+        self.seq = 0
+        self._lock = threading.Lock()
+        options = dict(express=True, congestion_control=zenoh.CongestionControl.DROP,
+                       priority=zenoh.Priority.REAL_TIME)
+        self._json = session.declare_publisher(keys.cmd_vel(robot_id), encoding=JSON, **options)
+        self._cdr = (None if ros2_namespace is None else session.declare_publisher(
+            ros2_cmd_vel(ros2_namespace), encoding=zenoh.Encoding.APPLICATION_CDR, **options))
+        self._status = session.declare_publisher(keys.status(robot_id), encoding=JSON,
+                                                 express=True)
+
+    def send(self, command: Twist) -> VelocityCommand:
+        """Publish ``command`` with the next sequence number."""
+        with self._lock:
+            self.seq += 1
+            msg = VelocityCommand(seq=self.seq, stamp=time.time(), source=self.source,
+                                  linear=Vector3(x=command.linear_x),
+                                  angular=Vector3(z=command.angular_z))
+            self._json.put(encode(msg))
+            if self._cdr is not None:
+                self._cdr.put(twist_to_cdr((command.linear_x, 0.0, 0.0),
+                                           (0.0, 0.0, command.angular_z)))
+        return msg
+
+    def publish_status(self, status: NavigationStatus) -> None:
+        self._status.put(encode(status))
+
+    def close(self) -> None:
+        for pub in (self._json, self._cdr, self._status):
+            if pub is not None:
+                pub.undeclare()
+
+
+class NavigationSession:
+    """Drives ``record``'s robot with ``navigator`` through ``channel``. Construct with the
+    result of the navigator's first step (the plan, made by the caller), then :meth:`start`.
+
+    ``reaction`` holds the latest odometry-in -> command-out delays [s] of the steps that fresh
+    odometry triggered.
+    """
+
+    def __init__(self, record: RobotRecord, navigator: FusionNavigator, first: NavStep,
+                 state: RobotState, channel: CommandChannel, timing: SessionTiming, *,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.record = record
+        self.robot_id = record.robot_id
+        self.session_id = uuid.uuid4().hex[:12]
+        self.navigator = navigator
+        self.channel = channel
+        self.timing = timing
+        self.clock = clock
+        self.reaction: deque[float] = deque(maxlen=MAX_REACTIONS)
+        self.radius = navigator.dwa_options.robot_radius
+        self.started = state.stamp
+        g = navigator.goal
+        self.goal = Goal(x=g[0], y=g[1], theta=navigator.goal_yaw)
+        self.events: list[NavEvent] = []
+        self.trajectory: list[TrajectoryPoint] = []
+        self._stride = 1
+        self._steps = 0
+        self.travelled = 0.0
+        self.min_clearance = math.inf
+        self.missed = 0
+        self.seq = 0
+        self._last: RobotState | None = None
+        self._last_command_at: float | None = None
+        self._stop = threading.Event()
+        self._stop_reason = CANCELLED
+        self._thread = threading.Thread(target=self._run, name=f"nav-{self.robot_id}",
+                                        daemon=True)
+        self.status = self._apply(first, state)
+
+    # ------------------------------------------------------------------ control
+    def start(self) -> None:
+        self._thread.start()
+
+    @property
+    def final(self) -> bool:
+        return self.status.state in (NavState.SUCCEEDED, NavState.FAILED, NavState.CANCELLED)
+
+    def stop(self, reason: str = CANCELLED, timeout: float = 5.0) -> NavigationStatus:
+        """End the session (``CANCELLED`` or ``REPLACED``) and wait for its thread."""
+        self._stop_reason = reason
+        self._stop.set()
+        self.record.wake.set()
+        if self._thread.ident:
+            self._thread.join(timeout)
+        if not self.final:  # never started
+            self._finish(NavState.CANCELLED, reason, self._stop_message(reason))
+        return self.status
+
+    def path(self) -> list[Point2D]:
+        """The waypoints being followed (after the latest re-plan)."""
+        waypoints = self.navigator.waypoints
+        return [] if waypoints is None else [Point2D(x=x, y=y) for x, y in waypoints.tolist()]
+
+    # ------------------------------------------------------------------ loop
+    def _run(self) -> None:
+        period, timeout = self.timing.period, self.timing.odom_timeout
+        last_step = self.clock()
+        rec = self.record
+        try:
+            while not self.final:
+                wait = last_step + 1.5 * period - self.clock()
+                rec.wake.wait(max(0.0, wait))
+                now = self.clock()
+                if self._stop.is_set():
+                    self._finish(NavState.CANCELLED, self._stop_reason,
+                                 self._stop_message(self._stop_reason))
+                    break
+                if rec.gone or now - rec.odom_at > timeout:
+                    why = ("its liveliness token disappeared" if rec.gone else
+                           f"no odometry for {now - rec.odom_at:.2f} s")
+                    self._finish(NavState.FAILED, ROBOT_LOST, f"robot {self.robot_id} lost: {why}")
+                    break
+                if now - last_step < 0.8 * period:
+                    rec.wake.clear()
+                    continue
+                fresh, arrived = rec.wake.is_set(), rec.odom_at
+                rec.wake.clear()
+                last_step = now
+                self.step(now)
+                if fresh:
+                    self.reaction.append(self.clock() - arrived)
+        except Exception:  # a bug must still stop the robot
+            log.exception("navigation session of robot %s crashed", self.robot_id)
+            self._finish(NavState.FAILED, "INTERNAL_ERROR", "the navigation session crashed")
+
+    def step(self, now: float) -> None:
+        """One control period at ``now`` [s, session clock]: step, publish command and status."""
+        odom = self.record.odometry()
+        if odom is None:
+            return
+        state = convert.robot_state(odom, now)
+        report = self.record.obstacles()
+        fresh = report is not None and now - self.record.obstacles_at <= self.timing.odom_timeout
+        obstacles = convert.sensed_obstacles(report) if fresh else []  # type: ignore[arg-type]
+        result = self.navigator.step(state, obstacles, now)
+        self._note_obstacles(obstacles)
+        self.status = self._apply(result, state)
+        if self.navigator.done:
+            self._finish(self.status.state, self.status.reason, self.status.message)
+
+    # ------------------------------------------------------------------ helpers
+    def _apply(self, result: NavStep, state: RobotState) -> NavigationStatus:
+        """Publish ``result``'s command, record the state, publish and return the status."""
+        now = state.stamp
+        if self._last_command_at is not None:
+            gap = now - self._last_command_at
+            if gap > 1.5 * self.timing.period:
+                self.missed += max(1, round(gap / self.timing.period) - 1)
+        self._last_command_at = now
+        self.channel.send(result.command)
+        self._record_state(state)
+        wall = time.time()
+        new_events = [convert.nav_event(e, wall) for e in result.status.events]
+        self.events = (self.events + new_events)[-MAX_EVENTS:]
+        status = self._status(NavState(result.status.state), result.status.reason,
+                              result.status.message, new_events, result.status.current_key_point,
+                              result.status.distance_remaining)
+        self.channel.publish_status(status)
+        return status
+
+    def _record_state(self, state: RobotState) -> None:
+        if self._last is not None:
+            self.travelled += math.hypot(state.x - self._last.x, state.y - self._last.y)
+        self._last = state
+        clearance = float(self.navigator.grid.clearance_at(np.array([[state.x, state.y]]))[0])
+        self.min_clearance = min(self.min_clearance, clearance - self.radius)
+        if self._steps % self._stride == 0:
+            self.trajectory.append(TrajectoryPoint(t=state.stamp - self.started, x=state.x,
+                                                   y=state.y, theta=state.theta, v=state.v,
+                                                   omega=state.omega))
+            if len(self.trajectory) >= MAX_TRAJECTORY:
+                self.trajectory = self.trajectory[::2]
+                self._stride *= 2
+        self._steps += 1
+
+    def _note_obstacles(self, obstacles: list) -> None:
+        if obstacles and self._last is not None:
+            pts = np.array([(o.x, o.y, o.radius) for o in obstacles])
+            gap = np.hypot(pts[:, 0] - self._last.x, pts[:, 1] - self._last.y) - pts[:, 2]
+            self.min_clearance = min(self.min_clearance, float(gap.min()) - self.radius)
+
+    def _status(self, state: NavState, reason: str | None, message: str | None,
+                events: list[NavEvent], index: int | None = None,
+                remaining: float | None = None) -> NavigationStatus:
+        nav = self.navigator
+        waypoints = nav.waypoints if nav.waypoints is not None else np.zeros((0, 2))
+        prev = getattr(self, "status", None)
+        index = prev.current_key_point if index is None and prev is not None else (index or 0)
+        if remaining is None and prev is not None:
+            remaining = prev.distance_remaining
+        key_point = (Point2D(x=float(waypoints[index][0]), y=float(waypoints[index][1]))
+                     if 0 <= index < len(waypoints) else None)
+        self.seq += 1
+        elapsed = (self._last.stamp - self.started) if self._last is not None else 0.0
+        return NavigationStatus(
+            robot_id=self.robot_id, session_id=self.session_id, seq=self.seq, stamp=time.time(),
+            state=state, reason=reason, message=message, goal=self.goal,
+            current_key_point=index, waypoints=len(waypoints), key_point=key_point,
+            distance_remaining=(remaining if remaining is not None and math.isfinite(remaining)
+                                else None),
+            elapsed=elapsed, travelled=self.travelled,
+            min_clearance=self.min_clearance if math.isfinite(self.min_clearance) else None,
+            replans=nav.replans, recoveries=nav.recoveries, missed_periods=self.missed,
+            events=events)
+
+    def _finish(self, state: NavState, reason: str | None, message: str | None) -> None:
+        """Final status; a zero command unless replaced by a new goal's session."""
+        if reason != REPLACED:
+            self.channel.send(Twist())
+        kind = {NavState.SUCCEEDED: "succeeded", NavState.CANCELLED: "cancelled"}.get(
+            state, "robot_lost" if reason == ROBOT_LOST else "failed")
+        already = self.events and self.events[-1].kind == kind
+        events = [] if already else [NavEvent(stamp=time.time(), kind=kind,
+                                              message=message or kind, reason=reason)]
+        self.events = (self.events + events)[-MAX_EVENTS:]
+        self.status = self._status(state, reason, message, events)
+        self.channel.publish_status(self.status)
+        log.info("robot %s session %s ended %s (%s)", self.robot_id, self.session_id,
+                 state.value, reason)
+
+    @staticmethod
+    def _stop_message(reason: str) -> str:
+        return "replaced by a new goal" if reason == REPLACED else "cancelled"

@@ -1,0 +1,277 @@
+"""End to end, in separate processes on loopback: ``fusionnav serve`` (HTTP + Zenoh control
+plane) and ``fusionnav sim`` robots. HTTP navigate -> commands over Zenoh -> the simulated robot
+drives around obstacles only it knows of; cancel stops it; a killed robot is ``ROBOT_LOST``; a
+killed service leaves the robot stopped by its watchdog; two robots drive at once.
+
+Every wait is bounded; every process is killed in a fixture finaliser.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pytest
+
+from client.http import PlannerClient
+from client.transport.codec import decode
+from client.transport.config import ZenohSettings, free_tcp_port, open_session
+from client.transport.keys import KeySpace
+from schemas.robot import Odometry
+from service.core import GridMap
+from service.core.mapfiles import save_map
+
+pytestmark = pytest.mark.timeout(240)
+
+SPEED = 1.0  # [m/s] controller and robot, to keep the runs short
+RADIUS = 0.2  # [m] robot footprint (the controller's default)
+GOAL_TOLERANCE = 0.25  # [m] the navigator's default xy_goal_tolerance
+
+
+def wait_for(predicate: Callable[[], object], timeout: float, what: str) -> object:
+    """Poll ``predicate`` until it returns a truthy value; fail naming ``what`` on timeout."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            pytest.fail(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(0.05)
+
+
+class Proc:
+    """A child process whose output lines are collected by a thread (the pipe never fills)."""
+
+    def __init__(self, args: list[str]) -> None:
+        self.popen = subprocess.Popen([sys.executable, "-m", "service.cli", *args],
+                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                      env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        self.lines: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.popen.stdout is not None
+        for line in self.popen.stdout:
+            self.lines.append(line.rstrip())
+
+    def output(self) -> str:
+        return "\n".join(self.lines)
+
+    def kill(self, sig: int = signal.SIGKILL) -> None:
+        if self.popen.poll() is None:
+            self.popen.send_signal(sig)
+        try:
+            self.popen.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            self.popen.kill()
+            self.popen.wait(timeout=5)
+        self._reader.join(timeout=5)
+
+
+class Service:
+    """``fusionnav serve`` on free loopback ports."""
+
+    def __init__(self) -> None:
+        self.port = free_tcp_port()
+        self.zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.proc = Proc(["serve", "--port", str(self.port), "--store", "memory",
+                          "--zenoh-listen", self.zenoh, "--no-zenoh-multicast",
+                          "--log-level", "warning"])
+        self.http = httpx.Client(base_url=self.url, timeout=30)
+        wait_for(self._ready, 90, f"the service to be ready:\n{self.proc.output()}")
+
+    def _ready(self) -> bool:
+        if self.proc.popen.poll() is not None:
+            pytest.fail(f"the service exited:\n{self.proc.output()}")
+        try:
+            return self.http.get("/readyz").status_code == 200
+        except httpx.TransportError:
+            return False
+
+    def robot(self, robot_id: str) -> dict:
+        response = self.http.get(f"/v1/robots/{robot_id}")
+        return response.json() if response.status_code == 200 else {}
+
+    def navigate(self, robot_id: str, map_id: str, goal: tuple[float, float]) -> httpx.Response:
+        return self.http.post(f"/v1/robots/{robot_id}/navigate", json={
+            "map_id": map_id, "goal": {"x": goal[0], "y": goal[1]},
+            "controller": {"max_speed": SPEED}})
+
+    def close(self) -> None:
+        self.http.close()
+        self.proc.kill(signal.SIGTERM)
+
+
+class Fleet:
+    """Simulated robots started for one test."""
+
+    def __init__(self, map_file: Path, tmp: Path) -> None:
+        self.map_file = map_file
+        self.tmp = tmp
+        self.robots: dict[str, Proc] = {}
+
+    def start(self, robot_id: str, start: tuple[float, float, float], connect: str,
+              obstacles: list[tuple[float, float, float]] = (), listen: str = "") -> Proc:
+        obstacles_file = self.tmp / f"{robot_id}-obstacles.json"
+        obstacles_file.write_text(json.dumps([{"x": x, "y": y, "radius": r}
+                                              for x, y, r in obstacles]))
+        args = ["sim", "--robot-id", robot_id, "--map", str(self.map_file),
+                "--start", ",".join(map(str, start)), "--obstacles", str(obstacles_file),
+                "--max-speed", str(SPEED), "--connect", connect, "--listen", listen]
+        proc = Proc(args)
+        self.robots[robot_id] = proc
+        wait_for(lambda: any("ready" in line for line in proc.lines) or proc.popen.poll()
+                 is not None, 60, f"robot {robot_id} to start")
+        assert proc.popen.poll() is None, proc.output()
+        return proc
+
+    def close(self) -> None:
+        for proc in self.robots.values():
+            proc.kill(signal.SIGTERM)
+
+
+def room() -> GridMap:
+    """A 12 m x 6 m room of 0.5 m cells inside a one-cell wall."""
+    data = np.zeros((12, 24), dtype=np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
+    return GridMap(data, 0.5)
+
+
+@pytest.fixture(scope="module")
+def map_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("maps") / "room.yaml"
+    save_map(room(), path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def service() -> Iterator[Service]:
+    svc = Service()
+    try:
+        yield svc
+    finally:
+        svc.close()
+
+
+@pytest.fixture(scope="module")
+def map_id(service: Service) -> str:
+    with PlannerClient(service.url) as client:
+        return client.upload_map(room(), name="room").id
+
+
+@pytest.fixture
+def fleet(map_file: Path, tmp_path: Path) -> Iterator[Fleet]:
+    robots = Fleet(map_file, tmp_path)
+    try:
+        yield robots
+    finally:
+        robots.close()
+
+
+def heard(service: Service, robot_id: str) -> bool:
+    return bool(service.robot(robot_id).get("odometry"))
+
+
+def moving(service: Service, robot_id: str) -> bool:
+    odom = service.robot(robot_id).get("odometry") or {}
+    return odom.get("v", 0.0) > 0.3
+
+
+def test_two_robots_reach_their_goals_around_unknown_obstacles(service, map_id, fleet) -> None:
+    missions = {"r1": ((1.5, 2.0, 0.0), (10.5, 2.0), (6.0, 2.0, 0.4)),
+                "r2": ((1.5, 4.0, 0.0), (10.5, 4.0), (6.0, 4.1, 0.4))}
+    procs = {rid: fleet.start(rid, start, service.zenoh, [obstacle])
+             for rid, (start, _, obstacle) in missions.items()}
+    for rid in missions:
+        wait_for(lambda rid=rid: heard(service, rid), 30, f"odometry of {rid}")
+    for rid, (_, goal, _) in missions.items():
+        response = service.navigate(rid, map_id, goal)
+        assert response.status_code == 202, f"{response.text}\n{service.proc.output()}"
+        assert response.json()["path"][-1] == {"x": goal[0], "y": goal[1]}
+
+    def finished() -> bool:
+        return all(service.robot(rid)["navigation"]["state"] in ("succeeded", "failed")
+                   for rid in missions)
+
+    wait_for(finished, 120, "both navigations to finish")
+    for rid, (_, goal, (ox, oy, orad)) in missions.items():
+        detail = service.robot(rid)
+        nav = detail["navigation"]
+        assert nav["state"] == "succeeded", nav
+        pose = detail["odometry"]["pose"]
+        assert math.hypot(pose["x"] - goal[0], pose["y"] - goal[1]) <= GOAL_TOLERANCE + 0.05
+        # it went around the obstacle it alone knew of, never through it
+        gaps = [math.hypot(p["x"] - ox, p["y"] - oy) - orad - RADIUS for p in detail["trajectory"]]
+        assert min(gaps) > 0.0
+        assert any(abs(p["y"] - oy) > orad for p in detail["trajectory"] if abs(p["x"] - ox) < 0.1)
+        assert "COLLISION" not in procs[rid].output()
+
+
+def test_cancel_stops_the_robot(service, map_id, fleet) -> None:
+    fleet.start("r3", (1.5, 3.0, 0.0), service.zenoh)
+    wait_for(lambda: heard(service, "r3"), 30, "odometry of r3")
+    assert service.navigate("r3", map_id, (10.5, 3.0)).status_code == 202
+    wait_for(lambda: moving(service, "r3"), 30, "r3 to drive")
+    response = service.http.post("/v1/robots/r3/cancel")
+    assert response.status_code == 200
+    assert response.json()["navigation"]["state"] == "cancelled"
+    wait_for(lambda: service.robot("r3")["odometry"]["v"] == 0.0, 10, "r3 to stop")
+    x = service.robot("r3")["odometry"]["pose"]["x"]
+    assert x < 10.0  # stopped on the way, not at the goal
+    time.sleep(0.3)
+    assert service.robot("r3")["odometry"]["pose"]["x"] == x
+
+
+def test_killed_robot_is_robot_lost_and_the_service_carries_on(service, map_id, fleet) -> None:
+    proc = fleet.start("r4", (1.5, 3.0, 0.0), service.zenoh)
+    wait_for(lambda: heard(service, "r4"), 30, "odometry of r4")
+    assert service.navigate("r4", map_id, (10.5, 3.0)).status_code == 202
+    wait_for(lambda: moving(service, "r4"), 30, "r4 to drive")
+    proc.kill(signal.SIGKILL)
+    wait_for(lambda: service.robot("r4")["navigation"]["state"] == "failed", 5, "ROBOT_LOST")
+    detail = service.robot("r4")
+    assert detail["navigation"]["reason"] == "ROBOT_LOST"
+    assert detail["online"] is False
+    assert service.http.get("/healthz").status_code == 200
+    # a new goal for the lost robot is refused clearly
+    response = service.navigate("r4", map_id, (10.5, 3.0))
+    assert response.status_code == 409
+    assert response.json()["code"] == "NO_ODOMETRY"
+
+
+def test_killed_service_leaves_the_robot_stopped(map_file, fleet) -> None:
+    svc = Service()
+    try:
+        with PlannerClient(svc.url) as client:
+            mid = client.upload_map(room(), name="room").id
+        robot_ep = f"tcp/127.0.0.1:{free_tcp_port()}"
+        proc = fleet.start("r5", (1.5, 3.0, 0.0), svc.zenoh, listen=robot_ep)
+        wait_for(lambda: heard(svc, "r5"), 30, "odometry of r5")
+        assert svc.navigate("r5", mid, (10.5, 3.0)).status_code == 202
+        wait_for(lambda: moving(svc, "r5"), 30, "r5 to drive")
+        odoms: list[Odometry] = []
+        with open_session(ZenohSettings(connect=robot_ep)) as watcher:
+            watcher.declare_subscriber(KeySpace().odom("r5"), lambda s: odoms.append(
+                decode(s.payload.to_bytes(), Odometry)))
+            wait_for(lambda: odoms, 10, "odometry on the watcher")
+            svc.proc.kill(signal.SIGKILL)
+            wait_for(lambda: odoms[-1].v == 0.0 and odoms[-1].omega == 0.0, 10, "r5 to stop")
+            stopped = odoms[-1].pose
+            time.sleep(0.3)
+            assert odoms[-1].pose == stopped
+        assert "CONTROLLER_LOST" in proc.output()
+    finally:
+        svc.close()
