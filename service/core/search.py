@@ -5,16 +5,22 @@ traversable, already inflated); an orthogonal step costs 1 cell, a diagonal step
 diagonal step is allowed only when both orthogonal cells it passes between are free (no corner
 cutting), which is the MovingAI ``octile`` model.
 
-Costs are exact fixed-point integers: ``1 -> 2**36``, ``sqrt(2) -> round(sqrt(2) * 2**36)``.
-Two paths of equal true length ``a + b sqrt(2)`` have equal integer cost (same ``a``, ``b``), and
-the rounding error (< 1e-11 cell per step) is far below the smallest gap between distinct lengths
-of paths shorter than ~10^5 steps, so the integer order is the true order: classic A* is exactly
-optimal and its ties are exact ties (float sums would break them by rounding noise).
+Costs are fixed-point integers: an orthogonal step costs 195025, a diagonal one 275807
+(275807 / 195025 is a continued-fraction convergent of sqrt(2), off by 9.3e-12). Two paths of
+equal true length ``a + b sqrt(2)`` have equal integer costs (same ``a`` and ``b``), and the
+approximation error is far below the smallest gap between distinct lengths of paths shorter than
+~10^5 diagonal steps, so the integer order is the true order: classic A* is exactly optimal and
+its ties are exact ties (float sums would break them by rounding noise).
 
 Classic A* (``directions=8, heuristic_factor=0``): octile heuristic ``H`` (admissible and
-consistent), no node re-opening. Tie-breaking (deterministic): the open node with the lowest ``F``
-is expanded first; among equal ``F``, the one with the lowest ``H`` (the deepest, closest to the
-goal); remaining exact ties go in the (input-determined) order of the binary heap.
+consistent), no node re-opening. Open list: a 4-ary min-heap of int64 keys ``F << b | index``
+(``b`` = bits of the padded cell count), with lazy deletion (stale entries skipped when popped),
+plus a LIFO "lane". Tie-breaking (deterministic): the node with the lowest ``F`` is expanded
+first; a successor whose ``F`` equals that of the node being expanded goes onto the lane and is
+expanded before anything in the heap (depth-first along equal ``F``, last generated first);
+heap ties go to the lowest padded index (row-major: lowest ``cy``, then lowest ``cx``). Keys
+saturate at ``2**(63 - b)``, i.e. exactness holds for ``F`` below ~45 million cells on a 1000x1000
+map (~170 thousand cells on a 64-million-cell map).
 
 Improved A* (paper 2.2 and 2.4; readings chosen here):
 
@@ -25,17 +31,20 @@ Improved A* (paper 2.2 and 2.4; readings chosen here):
   its two neighbours (within 45 degrees). The bearing of two integer offsets can never lie
   exactly halfway between two grid directions (``tan(22.5 deg)`` is irrational), so no tie rule
   is needed.
-* Completeness fallback. Every node expanded with pruned directions is kept in a deferred list.
-  When the open list empties before the goal is reached, the pruned-away directions of every
-  deferred node are generated (relaxed like ordinary successors), the deferred list is cleared and
-  the pruned search resumes; the outcome reports ``fallback=True``. The search fails only when the
-  open list is empty and nothing is deferred, i.e. after every reachable cell has been closed with
-  all 8 directions generated. With ``fallback=False`` an empty open list raises ``NoPathFound``.
+* Completeness fallback. Every node expanded with pruned directions joins a FIFO deferred list.
+  Whenever the open list (heap and lane) is empty before the goal is reached, the oldest deferred
+  node has its pruned-away directions generated (relaxed like ordinary successors) and leaves the
+  list, and the pruned search resumes; the outcome then reports ``fallback=True``. The search fails
+  only when the open list and the deferred list are both empty, i.e. after every reachable cell
+  was closed with all 8 directions generated, so it is complete. With ``fallback=False`` an empty
+  open list raises ``NoPathFound``.
 * Adaptive weight. ``F = G + w(n) H`` with the paper's ``w = |(d + r) / R|`` (``d`` and ``R`` are
   both the start-goal distance) read as ``w(n) = 1 + k r(n) / R``: ``r(n)`` the Euclidean distance
   from ``n`` to the goal, ``R`` the Euclidean start-goal distance, ``k = heuristic_factor``
-  (paper: 1), ``w = 1`` when ``R = 0``. ``H`` is the octile distance. Ties as in classic A*
-  (lowest ``F``, then lowest ``H``). Closed nodes are never re-opened.
+  (paper: 1), ``w = 1`` when ``R = 0``. ``H`` is the octile distance; ``w H`` is rounded to the
+  integer cost unit. Heap ties as in classic A*; the lane is used only with ``k = 0`` (with
+  ``k > 0`` successors may have a lower ``F`` than their parent). Closed nodes are never
+  re-opened, so neither pruning nor ``k > 0`` guarantees the optimal length.
 
 Cancellation: the kernel is resumable. It runs at most ``CHUNK`` units of work (expansions, or
 deferred nodes re-opened) per call, keeping its whole state (heap, counters) in arrays owned by
@@ -43,9 +52,10 @@ deferred nodes re-opened) per call, keeping its whole state (heap, counters) in 
 raises :class:`PlanningCancelled`, an expired one :class:`PlanningTimeout`; the reaction time is
 one chunk (a few milliseconds).
 
-Memory: one padded ``uint8`` cell-state array (blocked / free / open / closed) is built per call;
-``g`` and the parent directions are ``np.empty`` and only written where the search goes, so a
-short search on a large map touches few pages.
+Memory: one padded ``uint8`` cell-state array (blocked / free / open / closed) is built per call
+(a border of blocked cells spares bounds checks); ``g``, the parent directions, the lane and the
+deferred list are ``np.empty`` and only written where the search goes, so a short search on a
+large map touches few pages. The heap starts small and doubles when needed.
 """
 
 from __future__ import annotations
@@ -73,6 +83,12 @@ _DY = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
 _COST = np.array([_ORTHO, _DIAG] * 4, dtype=np.int64)
 _MASK5 = np.array([sum(1 << ((k + d) % 8) for d in range(-2, 3)) for k in range(8)], dtype=np.int64)
 _MASK3 = np.array([sum(1 << ((k + d) % 8) for d in range(-1, 2)) for k in range(8)], dtype=np.int64)
+
+# moves allowed by the free-neighbour bits: a diagonal needs both orthogonal neighbours free
+_MOVES = np.array([sum(1 << k for k in range(8) if nb >> k & 1 and
+                       (k % 2 == 0 or (nb >> ((k + 1) % 8) & 1 and nb >> (k - 1) & 1)))
+                   for nb in range(256)], dtype=np.int64)
+_LOWEST = np.array([0] + [(m & -m).bit_length() - 1 for m in range(1, 256)], dtype=np.int64)
 
 _BLOCKED, _FREE, _OPEN, _CLOSED = 0, 1, 2, 3
 _FOUND, _EXHAUSTED, _CONTINUE, _GROW = 0, 1, 2, 3
@@ -171,6 +187,7 @@ def _search_chunk(state, g, parent, heap, lane, deferred, st, off, goal, wp, dir
     gy = goal // wp
     gx = goal - gy * wp
     cap = heap.shape[0]
+    lcap = lane.shape[0]
     imask = (1 << ibits) - 1
     fmax = (1 << (63 - ibits)) - 1
     size, nl, expanded = st[_SIZE], st[_NLANE], st[_EXPANDED]
@@ -178,7 +195,7 @@ def _search_chunk(state, g, parent, heap, lane, deferred, st, off, goal, wp, dir
     done = 0
     status = _CONTINUE
     while done < budget:
-        if size + 8 > cap:
+        if size + 8 > cap or nl + 8 > lcap:
             status = _GROW
             break
         if nl > 0 or size > 0:
@@ -222,14 +239,12 @@ def _search_chunk(state, g, parent, heap, lane, deferred, st, off, goal, wp, dir
         for k in range(8):
             if state[_u(i + off[k])] != _BLOCKED:
                 nb |= 1 << k
-        ok = nb & mask
+        ok = _MOVES[nb] & mask
         gi = g[_u(i)]
         fi = gi + _octile(abs(gx - x), abs(gy - y))
-        for k in range(8):
-            if not (ok >> k) & 1:
-                continue
-            if k & 1 and not ((nb >> ((k + 1) & 7)) & 1 and (nb >> (k - 1)) & 1):
-                continue  # no corner cutting
+        while ok:
+            k = _LOWEST[ok]
+            ok &= ok - 1
             j = i + off[k]
             s = state[_u(j)]
             if s == _CLOSED:
@@ -277,6 +292,13 @@ def _trace(parent, off, start, goal, wp):
     return out
 
 
+def _grown(stack: np.ndarray, used: int) -> np.ndarray:
+    """``stack`` with room for at least 8 more entries (doubled when nearly full)."""
+    if used + 8 <= stack.size:
+        return stack
+    return np.concatenate([stack[:used], np.empty(max(used, 8), stack.dtype)])
+
+
 def _check_token(cancel: CancelToken | None, expanded: int) -> None:
     if cancel is None:
         return
@@ -314,10 +336,9 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
     g = np.empty(n, dtype=np.int64)
     parent = np.empty(n, dtype=np.int8)
     deferred = np.empty(n if directions != 8 else 1, dtype=np.int32)
-    cap = 1 << 12
-    heap = np.empty(cap, dtype=np.int64)
+    heap = np.empty(1 << 10, dtype=np.int64)
     ibits = max(1, int(n - 1).bit_length())
-    lane = np.empty(n, dtype=np.int32)
+    lane = np.empty(n + 8, dtype=np.int32)
     g[s] = 0
     state[s] = _OPEN
     lane[0] = s
@@ -337,8 +358,7 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
             raise NoPathFound(f"no path from cell {tuple(start)} to cell {tuple(goal)}{detail}",
                               field="goal", value=(tuple(start), tuple(goal)))
         if status == _GROW:
-            size = int(st[_SIZE])
-            heap = np.concatenate([heap[:size], np.empty(size, heap.dtype)])
+            heap, lane = _grown(heap, int(st[_SIZE])), _grown(lane, int(st[_NLANE]))
     cells = _trace(parent, off, s, t, wp)
     return SearchOutcome(cells=cells, expanded=int(st[_EXPANDED]), fallback=bool(st[_FALLBACK]))
 
