@@ -1,0 +1,259 @@
+#!/usr/bin/env bash
+# `make docker-check`: build the image and really run it. A Zenoh router and the service run in
+# containers on the host network, bound to loopback on free ports; the check waits for the image's
+# HEALTHCHECK, uploads the shipped map, plans with both planners (and checks that the numba cache
+# baked into the image was used), then runs `fusionnav sim` on the host against the router and
+# navigates the robot to a goal through the service. Exits non-zero on any failure; containers,
+# the volume, the simulator and a daemon it started are cleaned up on every exit.
+#
+# Environment (all optional):
+#   BASE_IMAGE    base image; default python:3.12-slim when present or pullable, else a local
+#                 Debian bookworm image made with debootstrap (LOCAL_BASE, built once, reused)
+#   LOCAL_BASE    name of that local base (fusionnav-base:bookworm)
+#   IMAGE         tag of the image built (fusionnav:check)
+#   DOCKER_STATE  data root of a daemon this script starts (/var/tmp/fusionnav-docker), kept so
+#                 that the base image and the build cache survive between runs
+#   BUILD_CA_BUNDLE  CA bundle pip trusts in the build (default: PIP_CERT or the host's bundle)
+#   DEBIAN_MIRROR debootstrap mirror (http://deb.debian.org/debian)
+set -euo pipefail
+
+cd "$(dirname "$0")/.."
+REPO=$PWD
+VENV_BIN=${VENV_BIN:-$REPO/.venv/bin}
+DEFAULT_BASE=python:3.12-slim
+LOCAL_BASE=${LOCAL_BASE:-fusionnav-base:bookworm}
+IMAGE=${IMAGE:-fusionnav:check}
+DOCKER_STATE=${DOCKER_STATE:-/var/tmp/fusionnav-docker}
+DEBIAN_MIRROR=${DEBIAN_MIRROR:-http://deb.debian.org/debian}
+BUILD_CA_BUNDLE=${BUILD_CA_BUNDLE:-${PIP_CERT:-/etc/ssl/certs/ca-certificates.crt}}
+MAP=maps/scene2.yaml          # the paper's scene 2, 1 m cells
+START_XY='30.5,1.5' GOAL_XY='1.5,30.5' START_THETA=2.356
+ROBOT=r1
+NAME=fusionnav-check-$$
+VOLUME=$NAME-data
+
+WORK=$(mktemp -d /tmp/fusionnav-check.XXXXXX)
+T0=$SECONDS
+DOCKERD_PID=
+SIM_PID=
+STARTED=()
+TIMINGS=()
+
+log() { printf '[docker-check %3ds] %s\n' "$((SECONDS - T0))" "$*" >&2; }
+die() { log "FAILED: $*"; exit 1; }
+step_done() { TIMINGS+=("$(printf '%-34s %4ds' "$1" "$((SECONDS - $2))")"); }
+
+cleanup() {
+    local rc=$?
+    set +e
+    if [ -n "$SIM_PID" ] && kill -0 "$SIM_PID" 2>/dev/null; then
+        kill "$SIM_PID"; wait "$SIM_PID" 2>/dev/null
+    fi
+    if [ "$rc" -ne 0 ]; then
+        for c in "${STARTED[@]}"; do
+            log "last log lines of $c:"; docker logs --tail 30 "$c" 2>&1 | sed 's/^/    /' >&2
+        done
+        [ -f "$WORK/sim.log" ] && { log "last sim lines:"; tail -n 30 "$WORK/sim.log" >&2; }
+    fi
+    for c in "${STARTED[@]}"; do docker rm -f "$c" >/dev/null 2>&1; done
+    docker volume rm "$VOLUME" >/dev/null 2>&1
+    if [ -n "$DOCKERD_PID" ]; then
+        log "stopping the docker daemon this check started (pid $DOCKERD_PID)"
+        kill "$DOCKERD_PID" 2>/dev/null
+        for _ in $(seq 1 30); do kill -0 "$DOCKERD_PID" 2>/dev/null || break; sleep 1; done
+        kill -9 "$DOCKERD_PID" 2>/dev/null
+        wait "$DOCKERD_PID" 2>/dev/null
+    fi
+    rm -rf "$WORK"
+    if [ "$rc" -eq 0 ]; then log "PASSED in $((SECONDS - T0)) s"; else log "exit $rc"; fi
+    exit "$rc"
+}
+trap cleanup EXIT
+trap 'exit 130' INT TERM
+
+apt_install() {
+    log "installing $* with apt-get"
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$@" >/dev/null
+}
+
+free_port() { python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'; }
+
+# ----------------------------------------------------------------------------- daemon
+ensure_daemon() {
+    local t=$SECONDS
+    command -v docker >/dev/null || apt_install docker.io
+    if docker info >/dev/null 2>&1; then
+        log "using the running docker daemon"
+        return
+    fi
+    command -v dockerd >/dev/null || apt_install docker.io
+    mkdir -p "$DOCKER_STATE/data"
+    exec 9>"$DOCKER_STATE/lock"
+    flock -n 9 || die "another docker-check uses $DOCKER_STATE (lock held)"
+    export DOCKER_HOST="unix://$WORK/docker.sock"
+    log "starting dockerd (vfs, no iptables, no bridge; data root $DOCKER_STATE/data)"
+    dockerd --storage-driver=vfs --iptables=false --ip6tables=false --bridge=none \
+        --data-root "$DOCKER_STATE/data" --exec-root "$WORK/exec" \
+        --pidfile "$WORK/dockerd.pid" -H "$DOCKER_HOST" >"$WORK/dockerd.log" 2>&1 &
+    DOCKERD_PID=$!
+    for _ in $(seq 1 60); do
+        docker info >/dev/null 2>&1 && { step_done "start dockerd" "$t"; return; }
+        kill -0 "$DOCKERD_PID" 2>/dev/null || { tail -n 20 "$WORK/dockerd.log" >&2; DOCKERD_PID=; die "dockerd exited"; }
+        sleep 1
+    done
+    tail -n 20 "$WORK/dockerd.log" >&2
+    die "dockerd did not answer within 60 s"
+}
+
+# ----------------------------------------------------------------------------- base image
+build_local_base() {
+    local t=$SECONDS root=$WORK/rootfs
+    command -v debootstrap >/dev/null || apt_install debootstrap
+    log "making $LOCAL_BASE with debootstrap (Debian bookworm minbase + python3)"
+    debootstrap --variant=minbase --include=python3,python3-venv,python3-pip,ca-certificates \
+        bookworm "$root" "$DEBIAN_MIRROR" >"$WORK/debootstrap.log" 2>&1 \
+        || { tail -n 20 "$WORK/debootstrap.log" >&2; die "debootstrap failed"; }
+    rm -rf "$root"/var/cache/apt/archives/*.deb "$root"/var/lib/apt/lists/*
+    tar -C "$root" -c . | docker import -c 'ENV LANG=C.UTF-8' \
+        -m "debootstrap bookworm minbase + python3 (scripts/docker-check.sh)" - "$LOCAL_BASE" >/dev/null
+    rm -rf "$root"
+    step_done "debootstrap base image" "$t"
+}
+
+resolve_base() {
+    if [ -n "${BASE_IMAGE:-}" ]; then
+        docker image inspect "$BASE_IMAGE" >/dev/null 2>&1 || docker pull "$BASE_IMAGE" >/dev/null \
+            || die "BASE_IMAGE=$BASE_IMAGE is neither present nor pullable"
+    elif docker image inspect "$DEFAULT_BASE" >/dev/null 2>&1 \
+            || timeout 120 docker pull "$DEFAULT_BASE" >/dev/null 2>&1; then
+        BASE_IMAGE=$DEFAULT_BASE
+    else
+        log "$DEFAULT_BASE cannot be pulled; using the local base $LOCAL_BASE"
+        docker image inspect "$LOCAL_BASE" >/dev/null 2>&1 || build_local_base
+        BASE_IMAGE=$LOCAL_BASE
+    fi
+    log "base image: $BASE_IMAGE"
+}
+
+# ----------------------------------------------------------------------------- build
+build_image() {
+    local t=$SECONDS ctx=$WORK/context
+    # The build context is a copy of the work tree (the .dockerignore still filters it) plus the
+    # CA bundle pip needs behind a TLS-intercepting proxy; the bundle stays in the builder stage.
+    mkdir -p "$ctx"
+    tar -C "$REPO" -c --exclude=./.venv --exclude=./.git --exclude=__pycache__ . | tar -x -C "$ctx"
+    if [ -r "$BUILD_CA_BUNDLE" ]; then cp "$BUILD_CA_BUNDLE" "$ctx/build-ca.crt"; fi
+    # Without buildx the docker CLI needs the classic builder asked for explicitly.
+    docker buildx version >/dev/null 2>&1 || export DOCKER_BUILDKIT=0
+    log "building $IMAGE (log: docker build output on failure)"
+    docker build --network host --build-arg "BASE_IMAGE=$BASE_IMAGE" -t "$IMAGE" "$ctx" \
+        >"$WORK/build.log" 2>&1 || { tail -n 40 "$WORK/build.log" >&2; die "docker build failed"; }
+    step_done "docker build" "$t"
+    log "image $IMAGE: $(docker image inspect -f '{{.Size}}' "$IMAGE" | awk '{printf "%.0f MB", $1/1e6}')"
+}
+
+# ----------------------------------------------------------------------------- run
+HTTP_PORT=$(free_port)
+ZENOH_PORT=$(free_port)
+API=http://127.0.0.1:$HTTP_PORT
+ROUTER_EP=tcp/127.0.0.1:$ZENOH_PORT
+
+api() { # METHOD PATH [curl args...]: the response body; fails on an HTTP error
+    local method=$1 path=$2; shift 2
+    curl -sS --fail-with-body --max-time 60 -X "$method" "$API$path" "$@"
+}
+
+start_containers() {
+    local t=$SECONDS
+    docker volume create "$VOLUME" >/dev/null
+    STARTED+=("$NAME-router")
+    docker run -d --name "$NAME-router" --network host "$IMAGE" \
+        router --listen "$ROUTER_EP" >/dev/null
+    STARTED+=("$NAME-service")
+    docker run -d --name "$NAME-service" --network host -v "$VOLUME:/data" \
+        -e FUSIONNAV_HOST=127.0.0.1 -e FUSIONNAV_PORT="$HTTP_PORT" \
+        -e FUSIONNAV_ZENOH_MODE=client -e FUSIONNAV_ZENOH_CONNECT="$ROUTER_EP" \
+        -e FUSIONNAV_ZENOH_LISTEN= -e FUSIONNAV_ZENOH_MULTICAST=false \
+        "$IMAGE" >/dev/null
+    [ "$(docker exec "$NAME-service" id -u)" = 10001 ] || die "the service does not run as uid 10001"
+    log "waiting for the HEALTHCHECK of $NAME-service ($API/healthz)"
+    local status=
+    for _ in $(seq 1 90); do
+        status=$(docker inspect -f '{{.State.Status}} {{.State.Health.Status}}' "$NAME-service")
+        case $status in
+            "running healthy") break ;;
+            running*) sleep 1 ;;
+            *) die "the service container stopped: $status" ;;
+        esac
+    done
+    [ "$status" = "running healthy" ] || die "the service did not become healthy: $status"
+    api GET /healthz >/dev/null
+    step_done "containers up, service healthy" "$t"
+}
+
+upload_and_plan() {
+    local t=$SECONDS
+    MAP_ID=$(api POST /v1/maps -F "file=@$MAP" -F "image=@${MAP%.yaml}.pgm" | jq -er .id) \
+        || die "map upload failed"
+    log "uploaded $MAP as map $MAP_ID"
+    api GET "/v1/maps/$MAP_ID" | jq -e --arg id "$MAP_ID" '.id == $id and .width == 32' >/dev/null \
+        || die "GET /v1/maps/$MAP_ID does not describe the uploaded map"
+    local planner body
+    for planner in astar improved_astar; do
+        body=$(jq -n --arg m "$MAP_ID" --arg p "$planner" --argjson s "[$START_XY]" --argjson g "[$GOAL_XY]" \
+            '{map_id: $m, planner: $p, start: {x: $s[0], y: $s[1]}, goal: {x: $g[0], y: $g[1]}}')
+        api POST /v1/plan -H 'content-type: application/json' -d "$body" -o "$WORK/plan-$planner.json" \
+            -w "%{time_total}" > "$WORK/plan-$planner.time" || die "plan with $planner failed"
+        jq -e '.smoothed | length >= 2' "$WORK/plan-$planner.json" >/dev/null \
+            || die "the $planner plan has no path"
+        log "$planner: $(jq -r '"smoothed \(.smoothed_length) m, planning \(.planning_time_ms) ms"' \
+            "$WORK/plan-$planner.json"), request $(cat "$WORK/plan-$planner.time") s"
+    done
+    # A cache hit reads the kernels baked into the image; a miss writes new .nbi/.nbc files.
+    if docker diff "$NAME-service" | grep -E '\.nb[ic]$' >&2; then
+        die "numba compiled at run time: the cache warmed at build time was not used"
+    fi
+    log "numba cache: the image's kernels were used (no cache file written)"
+    step_done "upload + plan (both planners)" "$t"
+}
+
+navigate() {
+    local t=$SECONDS
+    log "starting fusionnav sim ($ROBOT) on the host against $ROUTER_EP"
+    "$VENV_BIN/fusionnav" sim --robot-id "$ROBOT" --map "$MAP" --start "$START_XY,$START_THETA" \
+        --connect "$ROUTER_EP" >"$WORK/sim.log" 2>&1 &
+    SIM_PID=$!
+    local body state=
+    body=$(jq -n --arg m "$MAP_ID" --argjson g "[$GOAL_XY]" '{map_id: $m, goal: {x: $g[0], y: $g[1]}}')
+    for _ in $(seq 1 30); do  # the robot's link comes up within a few seconds
+        kill -0 "$SIM_PID" 2>/dev/null || die "fusionnav sim exited"
+        if api POST "/v1/robots/$ROBOT/navigate" -H 'content-type: application/json' -d "$body" \
+                >"$WORK/navigate.json" 2>&1; then
+            state=posted; break
+        fi
+        sleep 1
+    done
+    [ "$state" = posted ] || { cat "$WORK/navigate.json" >&2; die "POST /v1/robots/$ROBOT/navigate failed"; }
+    log "goal posted; waiting for the robot to arrive"
+    for _ in $(seq 1 300); do
+        kill -0 "$SIM_PID" 2>/dev/null || die "fusionnav sim exited"
+        state=$(api GET "/v1/robots/$ROBOT/navigation" | jq -r .state) || die "navigation status failed"
+        case $state in
+            succeeded) break ;;
+            failed|aborted|cancelled|canceled) die "navigation ended with state $state" ;;
+        esac
+        sleep 1
+    done
+    [ "$state" = succeeded ] || die "the robot did not arrive within 300 s (state $state)"
+    log "navigation succeeded"
+    step_done "sim + navigate to the goal" "$t"
+}
+
+ensure_daemon
+resolve_base
+build_image
+start_containers
+upload_and_plan
+navigate
+log "timings:"
+printf '    %s\n' "${TIMINGS[@]}" >&2
