@@ -5,14 +5,20 @@ is free on the inflated grid (:func:`~service.core.lineofsight.segment_is_free`,
 the safe distance), weighted by its Euclidean length; the answer is the shortest start -> goal
 path (first -> last node).
 
-Choice of method: the paper runs Floyd-Warshall, which needs all ``K(K-1)/2`` visibility checks up
-front and ``O(K^3)`` relaxations to answer all pairs, while only the start -> goal pair is used.
-We compute the same shortest path (same length; ties broken towards lower node indices) with a
-single-pair A* on that graph: Euclidean distance to the goal is a consistent heuristic, and an
-edge is checked for visibility only when it could improve its end node and could still beat the
-best start -> goal length known so far (initially the input polyline's). Skipping those checks
-cannot change the result, so the method is exact; it costs ``O(K^2)`` arithmetic and a fraction of
-the checks.
+Choice of method: the paper runs Floyd-Warshall, which needs all ``K(K-1)/2`` visibility checks
+up front and ``O(K^3)`` relaxations to answer all pairs, while only the start -> goal pair is
+used. We compute the same shortest path (same length) with a single-pair A* on that graph:
+Euclidean distance to the goal is a consistent heuristic, and an edge is checked only when it
+could improve its end node and still beat the best start -> goal length known so far (initially
+the input polyline's). Skipping those checks cannot change the result, so the method is exact.
+
+Most candidate edges are long and blocked. When a node u is expanded its candidates are visited
+nearest-in-path-order first, and each blocked walk leaves a *shadow*: the first blocked cell it
+met, grown into its blocked row and column runs, is cached per angular bin around u. A later
+segment from u that points into a cached box's closed view cone and is at least as long as the
+box's farthest corner must touch the box, so it is rejected without a walk. The test is exact
+(integer and half-integer arithmetic; used only when every key point is a cell centre, as search
+output is) and only ever rejects blocked segments; every accepted edge is walked exactly.
 
 The output is never longer than the input (the input's own edges are in the graph when the input
 is free), keeps the first and last points and every segment is free. If the input is not free
@@ -21,13 +27,121 @@ end to end, it is returned unchanged.
 
 from __future__ import annotations
 
+import heapq
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
 from .keypoints import select_key_points
-from .lineofsight import as_blocked, as_points, segment_free_xy
+from .lineofsight import as_blocked, as_points, first_blocked_cell
+
+_BINS = 64  # angular bins of the per-node blocker cache
+_RUN_CAP = 32  # [cells] how far a blocker is grown along its row or column
+_EXACT_LIMIT = 2.0**24  # integral coordinates below this make every product below exact
+
+
+@njit(cache=True, inline="always")
+def _bin(dx: float, dy: float) -> int:
+    """Angular bin of the direction (dx, dy) (a monotone pseudo-angle; only picks a candidate)."""
+    s = abs(dx) + abs(dy)
+    if dy >= 0.0:
+        p = dy / s if dx >= 0.0 else 1.0 - dx / s
+    else:
+        p = 2.0 - dy / s if dx < 0.0 else 3.0 + dx / s
+    return min(int(p * (_BINS / 4.0)), _BINS - 1)
+
+
+@njit(cache=True)
+def _view_cone(ux: float, uy: float, x0: float, y0: float, x1: float,
+               y1: float) -> tuple[bool, float, float, float, float, float]:
+    """Cone under which u sees the box [x0, x1] x [y0, y1]: (u outside the box, the clockwise-most
+    and counter-clockwise-most corners relative to u, squared distance of the farthest corner)."""
+    if ux < x0:
+        if uy < y0:
+            r, l_ = (x1, y0), (x0, y1)
+        elif uy > y1:
+            r, l_ = (x0, y0), (x1, y1)
+        else:
+            r, l_ = (x0, y0), (x0, y1)
+    elif ux > x1:
+        if uy < y0:
+            r, l_ = (x1, y1), (x0, y0)
+        elif uy > y1:
+            r, l_ = (x0, y1), (x1, y0)
+        else:
+            r, l_ = (x1, y1), (x1, y0)
+    elif uy < y0:
+        r, l_ = (x1, y0), (x0, y0)
+    elif uy > y1:
+        r, l_ = (x0, y1), (x1, y1)
+    else:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0
+    fx = max(abs(x0 - ux), abs(x1 - ux))
+    fy = max(abs(y0 - uy), abs(y1 - uy))
+    return True, r[0] - ux, r[1] - uy, l_[0] - ux, l_[1] - uy, fx * fx + fy * fy
+
+
+@njit(cache=True, inline="always")
+def _in_cone(rx: float, ry: float, lx: float, ly: float, dx: float, dy: float) -> bool:
+    """Direction (dx, dy) lies in the closed cone from (rx, ry) counter-clockwise to (lx, ly)."""
+    return rx * dy - ry * dx >= 0.0 and dx * ly - dy * lx >= 0.0
+
+
+@njit(cache=True)
+def _cache_box(cache: np.ndarray, ux: float, uy: float, own_bin: int,
+               x0: float, y0: float, x1: float, y1: float) -> None:
+    """Store the blocked box in the bins its view cone spans (and in ``own_bin``, the bin of the
+    segment that found it) where it is nearer than the cached one. ``cache[b]`` holds (right x,
+    right y, left x, left y, far distance squared) of that box."""
+    ok, rx, ry, lx, ly, far2 = _view_cone(ux, uy, x0, y0, x1, y1)
+    if not ok:
+        return
+    b = _bin(rx, ry)
+    last = _bin(lx, ly)
+    while True:
+        if far2 < cache[b, 4] or b == own_bin:
+            cache[b, 0] = rx
+            cache[b, 1] = ry
+            cache[b, 2] = lx
+            cache[b, 3] = ly
+            cache[b, 4] = far2
+        if b == last:
+            break
+        b = (b + 1) % _BINS
+
+
+@njit(cache=True, inline="always")
+def _shadowed(cache: np.ndarray, b: int, dx: float, dy: float, d2: float) -> bool:
+    """The segment from u along (dx, dy) (squared length d2, angular bin b) touches the box
+    cached in bin b: it points into the box's closed view cone and is at least as long as the
+    box's farthest corner (so the ray has met the box). Exact: integral dx, dy and
+    half-integral corners."""
+    return d2 >= cache[b, 4] and _in_cone(cache[b, 0], cache[b, 1], cache[b, 2], cache[b, 3],
+                                          dx, dy)
+
+
+@njit(cache=True)
+def _record_blocker(blocked: np.ndarray, cache: np.ndarray, ux: float, uy: float, own_bin: int,
+                    cx: int, cy: int) -> None:
+    """Grow the blocked cell (cx, cy) into its blocked row run and column run (up to _RUN_CAP
+    cells each way) and cache both boxes."""
+    h, w = blocked.shape
+    inside = 0 <= cy < h and 0 <= cx < w
+    lo = cx
+    hi = cx
+    while inside and lo > 0 and cx - lo < _RUN_CAP and blocked[cy, lo - 1]:
+        lo -= 1
+    while inside and hi < w - 1 and hi - cx < _RUN_CAP and blocked[cy, hi + 1]:
+        hi += 1
+    _cache_box(cache, ux, uy, own_bin, lo - 0.5, cy - 0.5, hi + 0.5, cy + 0.5)
+    lo = cy
+    hi = cy
+    while inside and lo > 0 and cy - lo < _RUN_CAP and blocked[lo - 1, cx]:
+        lo -= 1
+    while inside and hi < h - 1 and hi - cy < _RUN_CAP and blocked[hi + 1, cx]:
+        hi += 1
+    _cache_box(cache, ux, uy, own_bin, cx - 0.5, lo - 0.5, cx + 0.5, hi + 0.5)
 
 
 @njit(cache=True)
@@ -36,9 +150,12 @@ def shortest_visible_chain(blocked: np.ndarray, pts: np.ndarray) -> np.ndarray:
     (empty when the last node is not reached below the input length)."""
     k = pts.shape[0]
     goal = k - 1
+    integral = True
     h = np.empty(k)
     for i in range(k):
         h[i] = np.hypot(pts[i, 0] - pts[goal, 0], pts[i, 1] - pts[goal, 1])
+        for j in range(2):
+            integral &= pts[i, j] == np.floor(pts[i, j]) and abs(pts[i, j]) < _EXACT_LIMIT
     upper = 0.0
     for i in range(goal):
         upper += np.hypot(pts[i + 1, 0] - pts[i, 0], pts[i + 1, 1] - pts[i, 1])
@@ -46,30 +163,44 @@ def shortest_visible_chain(blocked: np.ndarray, pts: np.ndarray) -> np.ndarray:
     g = np.full(k, np.inf)
     parent = np.full(k, -1, dtype=np.int64)
     closed = np.zeros(k, dtype=np.bool_)
+    cache = np.empty((_BINS, 5))
     g[0] = 0.0
+    heap = [(h[0], 0)]
     while True:
-        u = -1
-        best_f = np.inf
-        for i in range(k):
-            if not closed[i] and g[i] + h[i] < best_f:
-                best_f = g[i] + h[i]
-                u = i
-        if u < 0:
+        if not heap:
             return np.empty(0, dtype=np.int64)
+        _, u = heapq.heappop(heap)
+        if closed[u]:
+            continue
         if u == goal:
             break
         closed[u] = True
-        bound = min(upper, g[goal])
-        for v in range(k):
-            if closed[v]:
-                continue
-            cand = g[u] + np.hypot(pts[v, 0] - pts[u, 0], pts[v, 1] - pts[u, 1])
-            if cand < g[v] and cand + h[v] < bound and segment_free_xy(
-                    blocked, pts[u, 0], pts[u, 1], pts[v, 0], pts[v, 1]):
-                g[v] = cand
-                parent[v] = u
-                if v == goal:
-                    bound = min(bound, cand)
+        ux = pts[u, 0]
+        uy = pts[u, 1]
+        cache[:, 4] = np.inf
+        # nearest path neighbours first: their walks record the blockers that shadow the rest
+        for off in range(1, k):
+            if u - off < 0 and u + off >= k:
+                break
+            for v in (u - off, u + off):
+                if v < 0 or v >= k or closed[v]:
+                    continue
+                dx = pts[v, 0] - ux
+                dy = pts[v, 1] - uy
+                d2 = dx * dx + dy * dy
+                b = _bin(dx, dy) if integral and d2 > 0.0 else 0
+                if integral and d2 > 0.0 and _shadowed(cache, b, dx, dy, d2):
+                    continue
+                cand = g[u] + np.sqrt(d2)
+                if not (cand < g[v] and cand + h[v] < min(upper, g[goal])):
+                    continue
+                status, cx, cy = first_blocked_cell(blocked, ux, uy, pts[v, 0], pts[v, 1])
+                if status == 0:
+                    g[v] = cand
+                    parent[v] = u
+                    heapq.heappush(heap, (cand + h[v], v))
+                elif status == 1 and integral:
+                    _record_blocker(blocked, cache, ux, uy, b, cx, cy)
     n = 1
     v = goal
     while v != 0:

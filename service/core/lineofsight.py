@@ -24,6 +24,7 @@ from numba import njit
 
 _SPLITTER = 134217729.0  # 2**27 + 1, Dekker's split of a float64
 _ERRBOUND = 3.3306690738754716e-16  # (3 + 16 eps) eps, Shewchuk's ccwerrboundA
+_MARGIN = 1e-6  # [cells] > rounding error of the line equation for coordinates below 2**26
 
 
 @njit(cache=True, inline="always")
@@ -149,7 +150,7 @@ def segment_touches_cell(ax: float, ay: float, bx: float, by: float, cx: float, 
 @njit(cache=True)
 def _blocked_touched(blocked: np.ndarray, swap: bool, ax: float, ay: float, bx: float, by: float,
                      c: int, r: int, ncols: int, nrows: int) -> bool:
-    """Cell (c, r) of the (possibly transposed) frame is blocked and exactly touched."""
+    """Cell (c, r) of the (possibly transposed) frame is blocked or outside, and exactly touched."""
     if 0 <= c < ncols and 0 <= r < nrows:
         if not (blocked[c, r] if swap else blocked[r, c]):
             return False
@@ -157,15 +158,17 @@ def _blocked_touched(blocked: np.ndarray, swap: bool, ax: float, ay: float, bx: 
 
 
 @njit(cache=True)
-def segment_free_xy(blocked: np.ndarray, ax: float, ay: float, bx: float, by: float) -> bool:
-    """Kernel of :func:`segment_is_free` on scalars (callable from other numba kernels)."""
+def first_blocked_cell(blocked: np.ndarray, ax: float, ay: float, bx: float,
+                       by: float) -> tuple[int, int, int]:
+    """Walk the segment from a to b: ``(0, 0, 0)`` when it is free, ``(1, cx, cy)`` with the
+    first blocked cell it touches (in walking order), ``(2, 0, 0)`` when an endpoint is not
+    strictly inside the map (the segment then touches an outside cell) or is NaN."""
     h, w = blocked.shape
-    # Outside the map is blocked: with both endpoints strictly inside the map rectangle the whole
-    # segment is, so it touches no outside cell; an endpoint on or beyond the border touches one.
-    # (Written so that NaN endpoints are refused too.)
+    # With both endpoints strictly inside the map rectangle the whole segment is, so it touches
+    # no outside cell; an endpoint on or beyond the border touches one.
     if not (-0.5 < ax < w - 0.5 and -0.5 < bx < w - 0.5
             and -0.5 < ay < h - 0.5 and -0.5 < by < h - 0.5):
-        return False
+        return 2, 0, 0
     swap = abs(by - ay) > abs(bx - ax)
     if swap:  # sweep along the major axis: transpose the frame (the touch test is symmetric)
         ax, ay = ay, ax
@@ -195,19 +198,32 @@ def segment_free_xy(blocked: np.ndarray, ax: float, ay: float, bx: float, by: fl
         else:
             ylo = min(ay, by)
             yhi = max(ay, by)
-        # rows touched per the rounded line: [lo, hi]; rows strictly inside are touched for sure
-        # (rounding error << 1/2 cell), the two rows at each border are decided exactly.
-        lo = int(np.ceil(ylo - 0.5))
-        hi = int(np.floor(yhi + 0.5))
-        for r in range(lo + 1, hi):
+        # Row r is touched iff ylo - 1/2 <= r <= yhi + 1/2. The rounded ylo, yhi are off by less
+        # than _MARGIN (coordinates are inside the map, below 2**26), so only a row whose limit
+        # lies within _MARGIN of an integer is ambiguous; it is decided exactly, if blocked.
+        t = ylo - 0.5
+        k_lo = int(np.floor(t + 0.5))
+        amb_lo = abs(t - k_lo) <= _MARGIN
+        first = k_lo + 1 if amb_lo else int(np.ceil(t))
+        t = yhi + 0.5
+        k_hi = int(np.floor(t + 0.5))
+        amb_hi = abs(t - k_hi) <= _MARGIN
+        last = k_hi - 1 if amb_hi else int(np.floor(t))
+        for r in range(first, last + 1):
             if blocked[c, r] if swap else blocked[r, c]:
-                return False
-        for r in (lo - 1, lo, hi, hi + 1):
-            if _blocked_touched(blocked, swap, ax, ay, bx, by, c, r, ncols, nrows):
-                return False
+                return (1, r, c) if swap else (1, c, r)
+        for r, amb in ((k_lo, amb_lo), (k_hi, amb_hi)):
+            if amb and _blocked_touched(blocked, swap, ax, ay, bx, by, c, r, ncols, nrows):
+                return (1, r, c) if swap else (1, c, r)
         if c == c_last:
-            return True
+            return 0, 0, 0
         c += step
+
+
+@njit(cache=True)
+def segment_free_xy(blocked: np.ndarray, ax: float, ay: float, bx: float, by: float) -> bool:
+    """Kernel of :func:`segment_is_free` on scalars (callable from other numba kernels)."""
+    return first_blocked_cell(blocked, ax, ay, bx, by)[0] == 0
 
 
 @njit(cache=True)
