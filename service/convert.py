@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import base64
 from datetime import UTC, datetime
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,10 +19,8 @@ from schemas import (
     MapInfo,
     MapOrigin,
     OccupancyGrid,
-    PathStats,
     PlanOptions,
     PlanResponse,
-    PlanStats,
     Point2D,
 )
 from schemas.base import WireModel
@@ -109,35 +107,42 @@ def point(p: Point2D) -> tuple[float, float]:
     return p.x, p.y
 
 
-def _points(points: np.ndarray) -> list[Point2D]:
-    return [Point2D(x=x, y=y) for x, y in points.tolist()]
+def _points(points: np.ndarray) -> list[dict[str, float]]:
+    return [{"x": x, "y": y} for x, y in points.tolist()]
 
 
-def _stats(stats: CorePathStats) -> PathStats:
-    return PathStats(length=stats.length, turns=stats.turns, turning_angle=stats.turning_angle,
-                     min_clearance=stats.min_clearance)
+def _stats(stats: CorePathStats) -> dict[str, float | int]:
+    return {"length": stats.length, "turns": stats.turns, "turning_angle": stats.turning_angle,
+            "min_clearance": stats.min_clearance}
+
+
+def plan_response_body(result: PlanResult, map_id: str | None) -> dict[str, Any]:
+    """A core :class:`PlanResult` -> the JSON-ready body of a :class:`schemas.PlanResponse`
+    (times in ms). Plain dicts, because building a model per path point costs more than the
+    rest of the request; :func:`plan_response` validates the same body into the model."""
+    return {
+        "planner": result.planner,
+        "map_id": map_id,
+        "path": _points(result.path),
+        "key_points": _points(result.key_points),
+        "smoothed": _points(result.smoothed),
+        "length": result.length,
+        "smoothed_length": result.smoothed_stats.length,
+        "min_clearance": result.min_clearance,
+        "stats": {"path": _stats(result.path_stats),
+                  "key_points": _stats(result.key_points_stats),
+                  "smoothed": _stats(result.smoothed_stats)},
+        "expanded": result.expanded,
+        "fallback": result.fallback,
+        "planning_time_ms": result.planning_time * 1e3,
+        "search_time_ms": result.search_time * 1e3,
+        "postprocess_time_ms": result.postprocess_time * 1e3,
+    }
 
 
 def plan_response(result: PlanResult, map_id: str | None) -> PlanResponse:
-    """A core :class:`PlanResult` -> :class:`schemas.PlanResponse` (times in ms)."""
-    return PlanResponse(
-        planner=result.planner,  # type: ignore[arg-type]
-        map_id=map_id,
-        path=_points(result.path),
-        key_points=_points(result.key_points),
-        smoothed=_points(result.smoothed),
-        length=result.length,
-        smoothed_length=result.smoothed_stats.length,
-        min_clearance=result.min_clearance,
-        stats=PlanStats(path=_stats(result.path_stats),
-                        key_points=_stats(result.key_points_stats),
-                        smoothed=_stats(result.smoothed_stats)),
-        expanded=result.expanded,
-        fallback=result.fallback,
-        planning_time_ms=result.planning_time * 1e3,
-        search_time_ms=result.search_time * 1e3,
-        postprocess_time_ms=result.postprocess_time * 1e3,
-    )
+    """A core :class:`PlanResult` -> :class:`schemas.PlanResponse`."""
+    return PlanResponse.model_validate(plan_response_body(result, map_id))
 
 
 # ------------------------------------------------------------------------------ robots

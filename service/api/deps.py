@@ -1,4 +1,5 @@
-"""FastAPI dependencies: the running :class:`PlanningRuntime` and the settings."""
+"""FastAPI dependencies: the running :class:`PlanningRuntime` (its ``settings``, ``store``,
+``cache``, ``metrics``); extra routers use them too."""
 
 from __future__ import annotations
 
@@ -6,18 +7,11 @@ from typing import Annotated
 
 from fastapi import Depends, Request
 
-from service.settings import Settings
-
 from .runtime import PlanningRuntime
 
 
-def get_runtime(request: Request) -> PlanningRuntime:
+async def get_runtime(request: Request) -> PlanningRuntime:
     return request.app.state.runtime
 
 
-def get_settings(request: Request) -> Settings:
-    return request.app.state.runtime.settings
-
-
 Runtime = Annotated[PlanningRuntime, Depends(get_runtime)]
-AppSettings = Annotated[Settings, Depends(get_settings)]

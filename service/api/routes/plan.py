@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 from fastapi import APIRouter, Request, Response
+from pydantic_core import to_json
 
 from schemas import ErrorCode, PlanRequest, PlanResponse
 from service import convert
@@ -13,7 +14,6 @@ from service.store import content_id
 
 from ..deps import Runtime
 from ..errors import ServiceError, problem_responses
-from ..responses import model_response
 from ..runtime import PlanningRuntime
 from .maps import check_cells
 
@@ -74,4 +74,5 @@ async def plan(req: PlanRequest, request: Request, runtime: Runtime) -> Response
     result = await runtime.plan(grid, convert.point(req.start), convert.point(req.goal),
                                 req.planner, convert.planner_options(req.options),
                                 arrival + budget, request.receive)
-    return model_response(convert.plan_response(result, req.map_id))
+    body = convert.plan_response_body(result, req.map_id)
+    return Response(to_json(body), media_type="application/json")

@@ -1,0 +1,239 @@
+"""HTTP service benchmark: ``fusionnav serve`` (uvicorn, separate process, loopback) against the
+same plans in process.
+
+1. HTTP overhead: the same plans on the stored 512x512 MovingAI map ``random512-40-5`` (bucket
+   100 scenarios), sequentially, through the typed client and in process; target: p50 overhead
+   at most 3 ms.
+2. Sustained plans per second with 1, 8 and 32 concurrent clients (threads with keep-alive
+   stdlib connections, bounded 5 s runs, bucket 50 scenarios round-robin), p50/p99 latency.
+3. Upload and store of a 2048x2048 map: compact binary (target < 0.5 s), JSON base64 and JSON
+   list bodies for comparison.
+"""
+
+from __future__ import annotations
+
+import http.client
+import json
+import os
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
+from pathlib import Path
+
+import httpx
+import numpy as np
+
+from client.http import PlannerClient, occupancy_of
+from service.core import GridMap, load_map, plan
+from service.core.mapfiles import read_scen
+
+MOVINGAI = Path(__file__).resolve().parent.parent / "tests" / "data" / "movingai"
+MAP = MOVINGAI / "random512-40-5.map"
+OVERHEAD_BUCKET, OVERHEAD_ROUNDS = 100, 5
+LOAD_BUCKET, LOAD_SECONDS, CONCURRENCY = 50, 5.0, (1, 8, 32)
+UPLOAD_SIDE, UPLOAD_RUNS = 2048, 3
+WORKERS = 2
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextmanager
+def _server(data_dir: str) -> Iterator[str]:
+    port = _free_port()
+    env = {**os.environ, "FUSIONNAV_DATA_DIR": data_dir, "FUSIONNAV_LOG_LEVEL": "warning",
+           "FUSIONNAV_WORKERS": str(WORKERS), "FUSIONNAV_MAX_BODY_BYTES": str(256 << 20)}
+    proc = subprocess.Popen([sys.executable, "-m", "service.cli", "serve", "--port", str(port)],
+                            env=env)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 180
+        with PlannerClient(url, timeout=5) as client:
+            while True:
+                try:
+                    if client.ready().ready:
+                        break
+                except httpx.TransportError:
+                    pass
+                if proc.poll() is not None or time.monotonic() > deadline:
+                    raise RuntimeError("fusionnav serve did not become ready")
+                time.sleep(0.1)
+        yield url
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+def _endpoints(bucket: int) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """World start/goal [m] of the scenarios of ``bucket`` (1 m cells, origin 0: cell centres)."""
+    return [((s.start_cell[0] + 0.5, s.start_cell[1] + 0.5),
+             (s.goal_cell[0] + 0.5, s.goal_cell[1] + 0.5))
+            for s in read_scen(f"{MAP}.scen") if s.bucket == bucket]
+
+
+def _pct(values: list[float], q: float) -> float:
+    return float(np.percentile(values, q))
+
+
+def _overhead(url: str, grid: GridMap) -> list[tuple[str, str, str, str]]:
+    pairs = _endpoints(OVERHEAD_BUCKET)
+    inproc, typed, raw = [], [], []
+    with PlannerClient(url) as client:
+        map_id = client.upload_map_file(MAP).id
+        raw_bodies = dict(zip(pairs, _plan_bodies(map_id, OVERHEAD_BUCKET), strict=True))
+        conn = _Connection(url)
+        for start, goal in pairs:  # warm both paths (EDT, caches, connections)
+            plan(grid, start, goal)
+            client.plan(start, goal, map_id=map_id)
+        for _ in range(OVERHEAD_ROUNDS):
+            for start, goal in pairs:
+                t0 = time.perf_counter()
+                plan(grid, start, goal)
+                t1 = time.perf_counter()
+                client.plan(start, goal, map_id=map_id)
+                t2 = time.perf_counter()
+                conn.post("/v1/plan", raw_bodies[(start, goal)])
+                t3 = time.perf_counter()
+                inproc.append(t1 - t0)
+                typed.append(t2 - t1)
+                raw.append(t3 - t2)
+        conn.close()
+    base = statistics.median(inproc) * 1e3
+    rows = [("in-process plan p50 (peer)", f"{base:.2f} ms", "", "1.00x")]
+    for name, times in (("typed client", typed), ("stdlib http.client, bytes", raw)):
+        p50 = statistics.median(times) * 1e3
+        over = p50 - base
+        rows.append((f"HTTP plan p50, {name}", f"{p50:.2f} ms",
+                     f"overhead {over:.2f} ms ({'ok' if over <= 3 else 'OVER'} <= 3 ms)",
+                     f"{p50 / base:.2f}x"))
+    return rows
+
+
+class _Connection:
+    """A keep-alive HTTP/1.1 connection from the standard library: a load generator much lighter
+    than httpx, so the figures are the service's rather than the client's."""
+
+    def __init__(self, url: str) -> None:
+        host, port = url.removeprefix("http://").split(":")
+        self._conn = http.client.HTTPConnection(host, int(port), timeout=60)
+
+    def post(self, path: str, body: bytes) -> int:
+        self._conn.request("POST", path, body, {"Content-Type": "application/json"})
+        response = self._conn.getresponse()
+        response.read()
+        return response.status
+
+    def close(self) -> None:
+        self._conn.close()
+
+
+def _plan_bodies(map_id: str, bucket: int) -> list[bytes]:
+    return [json.dumps({"map_id": map_id, "start": {"x": s[0], "y": s[1]},
+                        "goal": {"x": g[0], "y": g[1]}}).encode() for s, g in _endpoints(bucket)]
+
+
+def _load(url: str, map_id: str, clients: int) -> tuple[float, float, float, int]:
+    """``clients`` threads, each on its own connection, post plans back to back for
+    ``LOAD_SECONDS``; returns plans/s, p50 and p99 latency [ms] and failures."""
+    bodies = _plan_bodies(map_id, LOAD_BUCKET)
+    stop = time.monotonic() + LOAD_SECONDS
+
+    def worker(offset: int) -> tuple[list[float], int]:
+        conn, latencies, failures, i = _Connection(url), [], 0, offset
+        try:
+            while time.monotonic() < stop:
+                body = bodies[i % len(bodies)]
+                i += clients
+                t0 = time.perf_counter()
+                if conn.post("/v1/plan", body) == 200:
+                    latencies.append(time.perf_counter() - t0)
+                else:
+                    failures += 1
+        finally:
+            conn.close()
+        return latencies, failures
+
+    t0 = time.perf_counter()
+    with ThreadPoolExecutor(clients) as pool:
+        results = list(pool.map(worker, range(clients)))
+    elapsed = time.perf_counter() - t0
+    latencies = [t for lat, _ in results for t in lat]
+    failures = sum(f for _, f in results)
+    return (len(latencies) / elapsed, _pct(latencies, 50) * 1e3, _pct(latencies, 99) * 1e3,
+            failures)
+
+
+def _throughput(url: str, grid: GridMap) -> list[tuple[str, str, str, str]]:
+    pairs = _endpoints(LOAD_BUCKET)
+    t0 = time.perf_counter()
+    for start, goal in pairs * 3:
+        plan(grid, start, goal)
+    inproc_rate = 3 * len(pairs) / (time.perf_counter() - t0)
+    rows = [("in-process plans/s, 1 thread (peer)", f"{inproc_rate:.0f}/s", "", "1.00x")]
+    with PlannerClient(url) as client:
+        map_id = client.upload_map_file(MAP).id
+    for clients in CONCURRENCY:
+        rate, p50, p99, failures = _load(url, map_id, clients)
+        note = f"p50 {p50:.1f} ms, p99 {p99:.1f} ms" + (f", {failures} failed" if failures
+                                                         else "")
+        rows.append((f"HTTP plans/s, {clients} clients", f"{rate:.0f}/s", note,
+                     f"{rate / inproc_rate:.2f}x"))
+    return rows
+
+
+def _uploads(url: str) -> list[tuple[str, str, str, str]]:
+    rng = np.random.default_rng(7)
+    rows = []
+    with PlannerClient(url, timeout=120) as client:
+        def timed(body_kind: str, seed: int) -> float:
+            data = np.where(rng.random((UPLOAD_SIDE, UPLOAD_SIDE)) < 0.2, 100, 0)
+            data[seed % UPLOAD_SIDE, 0] = -1  # a new map, a new id: really stored
+            grid = GridMap(data.astype(np.int8), 0.05)
+            source = grid if body_kind == "binary" else occupancy_of(grid)
+            if body_kind == "JSON list":
+                source = source.model_copy(update={"data": grid.data.ravel().tolist(),
+                                                   "data_base64": None})
+            t0 = time.perf_counter()
+            client.upload_map(source)
+            return time.perf_counter() - t0
+
+        binary = [timed("binary", k) for k in range(UPLOAD_RUNS)]
+        best = statistics.median(binary)
+        rows.append((f"upload {UPLOAD_SIDE}x{UPLOAD_SIDE}, binary (median of {UPLOAD_RUNS})",
+                     f"{best * 1e3:.0f} ms",
+                     f"max {max(binary) * 1e3:.0f} ms ({'ok' if max(binary) < 0.5 else 'OVER'}"
+                     " < 500 ms)", "1.00x"))
+        for kind, seed in (("JSON base64", 100), ("JSON list", 200)):
+            t = timed(kind, seed)
+            rows.append((f"upload {UPLOAD_SIDE}x{UPLOAD_SIDE}, {kind}", f"{t * 1e3:.0f} ms", "",
+                         f"{t / best:.2f}x"))
+    return rows
+
+
+def _print(rows: list[tuple[str, str, str, str]]) -> None:
+    header = ("measure", "value", "note", "vs peer")
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(4)]
+    for row in [header, tuple("-" * w for w in widths), *rows]:
+        print("  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip())
+
+
+def main() -> None:
+    grid = load_map(MAP)
+    print(f"fusionnav serve (uvicorn, {WORKERS} planning workers) on loopback vs in process; "
+          f"map {MAP.name} {grid.width}x{grid.height}")
+    with tempfile.TemporaryDirectory() as data_dir, _server(data_dir) as url:
+        rows = _overhead(url, grid) + _throughput(url, grid) + _uploads(url)
+    _print(rows)
+
+
+if __name__ == "__main__":
+    main()
