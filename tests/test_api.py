@@ -2,25 +2,29 @@
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import math
-from collections.abc import Iterator
+from collections.abc import AsyncIterator, Iterator
 from pathlib import Path
 
 import httpx
 import numpy as np
 import pytest
+from fastapi import APIRouter, FastAPI
 from PIL import Image
 
 from client.errors import PlanRejected
 from client.http import PlannerClient
+from client.inprocess import InProcessTransport
 from schemas import PROBLEM_MEDIA_TYPE, ErrorCode
 from service.api import create_app
+from service.core import GridMap, NoPathFound
 from service.core import plan as core_plan
 from service.settings import Settings
 from service.store import SqliteMapStore, content_id
-from tests.apikit import app_client, boxed_grid, walled_grid
+from tests.apikit import app_client, boxed_grid, wait_ready, walled_grid
 
 START, GOAL = (0.05, 0.05), (2.55, 1.55)
 
@@ -294,8 +298,6 @@ def test_plan_on_an_unknown_map(client: PlannerClient) -> None:
 
 def test_inline_map_limits_and_validity(client: PlannerClient) -> None:
     big = np.zeros((80, 80), dtype=np.int8)  # 6400 cells > the 5000-cell test limit
-    from service.core import GridMap
-
     err = _rejected(client.plan, START, GOAL, map=GridMap(big, 0.1))
     assert (err.code, err.status, err.field) == ("MAP_TOO_LARGE", 413, "map.data")
     response = _raw(client, "POST", "/v1/plan", json={
@@ -342,3 +344,45 @@ def test_openapi_describes_every_body_and_error(client: PlannerClient) -> None:
     assert "PlanResponse" in doc["components"]["schemas"]
     docs = _raw(client, "GET", "/docs")
     assert docs.status_code == 200 and "swagger" in docs.text.lower()
+
+
+# ------------------------------------------------------------------- app factory
+def test_readiness_is_503_when_the_store_is_closed() -> None:
+    app = create_app(Settings(store="memory"))
+    transport = InProcessTransport(app)
+    try:
+        client = PlannerClient("http://t", transport=transport)
+        wait_ready(client)
+        app.state.runtime.store.close()
+        response = _raw(client, "GET", "/readyz")
+        assert response.status_code == 503
+        assert response.json() == {"ready": False, "store_open": False, "planner_warm": True}
+    finally:
+        transport.close()
+
+
+def test_extra_routers_and_lifespan_hooks() -> None:
+    """What the robot endpoints plug in: their routes share the problem bodies, their hooks run
+    inside the service's life with the runtime available."""
+    events: list[str] = []
+    router = APIRouter(prefix="/v1/robots")
+
+    @router.get("/{robot_id}")
+    async def robot(robot_id: str) -> dict:
+        raise NoPathFound(f"robot {robot_id} is boxed in", field="goal")
+
+    @contextlib.asynccontextmanager
+    async def hook(app: FastAPI) -> AsyncIterator[None]:
+        events.append(f"start store_open={app.state.runtime.store.is_open}")
+        yield
+        events.append("stop")
+
+    app = create_app(Settings(store="memory"), extra_routers=[router], lifespan_hooks=[hook])
+    transport = InProcessTransport(app)
+    try:
+        response = httpx.Client(transport=transport, base_url="http://t").get("/v1/robots/r1")
+        assert response.status_code == 422 and _problem(response)["code"] == "NO_VALID_PATH"
+        assert "/v1/robots/{robot_id}" in app.openapi()["paths"]
+    finally:
+        transport.close()
+    assert events == ["start store_open=True", "stop"]
