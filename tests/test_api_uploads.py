@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from client.errors import PlanRejected
-from client.http import PlannerClient
+from client.http import PlannerClient, occupancy_of
 from schemas import PROBLEM_MEDIA_TYPE
 from service.core import GridMap
 from service.core.mapfiles import read_scen, save_map
@@ -101,6 +101,9 @@ def test_file_name_is_the_default_name_and_name_overrides(client: PlannerClient,
                                   origin=ORIGIN).name == "depot.map"
     other = binary_grid(seed=10)
     assert client.upload_map(other, name="yard").name == "yard"
+    json_named = occupancy_of(binary_grid(seed=11), name="from json")
+    assert client.upload_map(json_named).name == "from json"
+    assert client.upload_map(occupancy_of(binary_grid(seed=12), name="a"), name="b").name == "b"
 
 
 # ----------------------------------------------------------------------- malformed

@@ -93,11 +93,12 @@ class PlanningRuntime:
         return await asyncio.get_running_loop().run_in_executor(self._pool, fn)
 
     # ------------------------------------------------------------------ maps
-    async def add_map(self, build: Callable[[], GridMap], name: str | None,
+    async def add_map(self, build: Callable[[], tuple[GridMap, str | None]],
                       check: Callable[[GridMap], None]) -> tuple[MapRecord, bool]:
-        """Build a map off the loop (parse, validate with ``check``), store it and cache it."""
+        """Build a map and its name off the loop (parse, validate with ``check``), store it and
+        cache it."""
         def work() -> tuple[MapRecord, bool, GridMap]:
-            grid = build()
+            grid, name = build()
             check(grid)
             record, created = self.store.put(grid, name)
             return record, created, grid

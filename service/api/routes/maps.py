@@ -14,7 +14,6 @@ Uploads choose their decoder by ``Content-Type``:
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable
 from typing import Annotated, Any
 
@@ -91,8 +90,8 @@ def _media_type(request: Request) -> str:
 
 
 async def _multipart_builder(request: Request, resolution: float | None,
-                             origin: tuple[float, float, float] | None
-                             ) -> tuple[Callable[[], GridMap], str | None]:
+                             origin: tuple[float, float, float] | None, name: str | None
+                             ) -> Callable[[], tuple[GridMap, str | None]]:
     async with request.form(max_files=2, max_fields=1) as form:
         unknown = sorted(set(form.keys()) - {"file", "image", "format"})
         if unknown:
@@ -113,9 +112,13 @@ async def _multipart_builder(request: Request, resolution: float | None,
         data = await upload.read()
         image_data = await image.read() if image is not None else None
         source = upload.filename or f"<upload {fmt}>"
-    build = functools.partial(load_map_bytes, data, fmt, image=image_data, resolution=resolution,
-                              origin=origin, source=source)
-    return build, upload.filename
+    label = name or upload.filename
+
+    def build() -> tuple[GridMap, str | None]:
+        return load_map_bytes(data, fmt, image=image_data, resolution=resolution, origin=origin,
+                              source=source), label
+
+    return build
 
 
 @router.post(
@@ -147,10 +150,9 @@ async def upload_map(
                                "used with a JSON body (put it in the body)", field=given[0])
         raw = await request.body()
 
-        def build() -> GridMap:
-            return convert.grid_from_occupancy(parse_json(OccupancyGrid, raw))
-
-        msg_name = None
+        def build() -> tuple[GridMap, str | None]:
+            msg = parse_json(OccupancyGrid, raw)
+            return convert.grid_from_occupancy(msg), name or msg.name
     elif media == "application/octet-stream":
         missing = [k for k, v in (("width", width), ("height", height),
                                   ("resolution", resolution)) if v is None]
@@ -161,11 +163,12 @@ async def upload_map(
         assert width is not None and height is not None and resolution is not None
         check_cells(settings, width, height, field="width")
         raw = await request.body()
-        build = functools.partial(convert.grid_from_raw, raw, width, height, resolution,
-                                  origin or (0.0, 0.0, 0.0))
-        msg_name = None
+        cells = (raw, width, height, resolution, origin or (0.0, 0.0, 0.0))
+
+        def build() -> tuple[GridMap, str | None]:
+            return convert.grid_from_raw(*cells), name
     elif media == "multipart/form-data":
-        build, msg_name = await _multipart_builder(request, resolution, origin)
+        build = await _multipart_builder(request, resolution, origin, name)
     else:
         raise ServiceError(ErrorCode.UNSUPPORTED_MEDIA_TYPE,
                            f"unsupported Content-Type {media or '(none)'!r}; use "
@@ -175,7 +178,7 @@ async def upload_map(
     def check(grid: GridMap) -> None:
         check_cells(settings, grid.width, grid.height)
 
-    record, _ = await runtime.add_map(build, name or msg_name, check)
+    record, _ = await runtime.add_map(build, check)
     return model_response(convert.map_info(record), 201,
                           headers={"Location": f"/v1/maps/{record.id}"})
 
