@@ -228,8 +228,11 @@ def _print(rows: list[tuple[str, str, str, str]]) -> None:
 
 def main() -> None:
     grid = load_map(MAP)
+    load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
     print(f"fusionnav serve (uvicorn, {WORKERS} planning workers) on loopback vs in process; "
-          f"map {MAP.name} {grid.width}x{grid.height}")
+          f"map {MAP.name} {grid.width}x{grid.height}; load average {load} on "
+          f"{os.cpu_count()} CPUs (HTTP latency includes every wake-up of client, event loop "
+          "and worker: it grows with the machine's load)")
     with tempfile.TemporaryDirectory() as data_dir, _server(data_dir) as url:
         rows = _overhead(url, grid) + _throughput(url, grid) + _uploads(url)
     _print(rows)
