@@ -1,25 +1,37 @@
-"""``make demo`` (v1): classic A* against the paper's improved A* on shipped MovingAI maps.
+"""``make demo``: a goal posted over HTTP makes a simulated robot drive, over Zenoh.
 
-For each map the longest problem of its ``.scen`` file is planned with both planners; the table
-compares lengths (raw, key points, Floyd-smoothed; raw against the scenario's optimal length),
-turns, expansions and times, and ``out/demo_plan.png`` shows both plans on the first map. The
-JIT compile is paid once by a warm-up plan and reported separately.
+On a fresh clone it starts the service (``fusionnav serve``: peer mode on loopback, SQLite store
+in a temporary directory) and a simulated robot (``fusionnav sim``) as separate processes,
+uploads the paper's scene 2 map, places 3 obstacles on the global path that only the robot
+knows of, posts the goal, shows the distance remaining while the robot drives, prints the
+outcome (reached, path length, travel time, minimum clearance, replans) and writes
+``out/demo_navigation.png`` (map, global path, key points, trajectory, obstacles). Ctrl-C stops
+everything cleanly. About 1.5 minutes.
+
+With MovingAI ``.map`` files as arguments it runs the planning comparison instead (v1): classic
+A* against the paper's improved A* on the longest problem of each map's ``.scen`` file, a table
+and ``out/demo_plan.png``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import subprocess
+import sys
+import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 
-from service.core import PLANNERS, GridMap, PlanResult, load_map, plan
+from schemas import PlanResponse
+from service.core import PLANNERS, GridMap, Obstacle, PlanResult, load_map, plan
 from service.core.mapfiles import Scenario, read_scen
+from service.core.scenes import make_scene
 
-MOVINGAI = Path(__file__).resolve().parents[1] / "tests" / "data" / "movingai"
-DEFAULT_MAPS = ("den312d.map", "Boston_0_256.map", "64room_005.map")
+# ------------------------------------------------------------- planning comparison (v1)
 HEADER = (f"{'map':18}{'planner':16}{'raw [m]':>9}{'/opt':>7}{'key':>5}{'key [m]':>9}"
           f"{'smooth [m]':>11}{'turns':>6}{'expanded':>10}{'search [ms]':>12}{'post [ms]':>10}"
           f"{'fallback':>9}")
@@ -75,15 +87,201 @@ def run(maps: Sequence[Path], out_dir: Path) -> Path:
     return out
 
 
+
+# ------------------------------------------------------------------------ live navigation
+ROBOT = "demo"
+SPEED = 1.0  # [m/s] robot and controller; the paper's 0.5 m/s doubles the demo's length
+
+
+class Children:
+    """The demo's child processes (their output to log files); :meth:`stop` ends them."""
+
+    def __init__(self, logs: Path) -> None:
+        self.logs = logs
+        self.procs: dict[str, subprocess.Popen[bytes]] = {}
+
+    def start(self, name: str, *args: str) -> subprocess.Popen[bytes]:
+        with open(self.logs / f"{name}.log", "wb") as log:  # the child keeps its own copy
+            proc = subprocess.Popen([sys.executable, "-m", "service.cli", *args], stdout=log,
+                                    stderr=subprocess.STDOUT, start_new_session=True)
+        self.procs[name] = proc
+        return proc
+
+    def log(self, name: str) -> str:
+        return (self.logs / f"{name}.log").read_text(errors="replace")
+
+    def check(self) -> None:
+        for name, proc in self.procs.items():
+            if proc.poll() is not None:
+                raise RuntimeError(f"{name} exited with {proc.returncode}:\n{self.log(name)}")
+
+    def stop(self) -> None:
+        """SIGTERM each (robot first), then SIGKILL what is still there after 10 s."""
+        for proc in reversed(list(self.procs.values())):
+            if proc.poll() is None:
+                proc.terminate()
+        for proc in self.procs.values():
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+def wait_until(predicate: Callable[[], object], timeout: float, what: str,
+               children: Children) -> object:
+    deadline = time.monotonic() + timeout
+    while not (value := predicate()):
+        children.check()
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"timed out after {timeout:.0f} s waiting for {what}")
+        time.sleep(0.1)
+    return value
+
+
+def progress(nav: dict, total: float, tty: bool) -> str:
+    """One line: a bar of the distance covered, the distance remaining, time and state."""
+    remaining = nav.get("distance_remaining")
+    done = 0.0 if remaining is None or total <= 0 else min(max(1 - remaining / total, 0.0), 1.0)
+    width = 30
+    bar = "#" * round(done * width) + "-" * (width - round(done * width))
+    left = "?" if remaining is None else f"{remaining:5.1f} m"
+    return (f"{chr(13) if tty else ''}[{bar}] {100 * done:3.0f}%  {left} to go  "
+            f"t={nav.get('elapsed', 0.0):5.1f} s  {nav.get('state', '?'):<10}")
+
+
+def navigation_demo(out_dir: Path, seed: int) -> int:
+    import httpx
+
+    from client.http import PlannerClient
+    from client.transport.config import free_tcp_port
+    from service.core.mapfiles import save_map
+    from service.core.scenes import place_unknown_obstacles
+    from service.plotting.session import plot_session
+
+    scene = make_scene(2)
+    tty = sys.stdout.isatty()
+    with tempfile.TemporaryDirectory(prefix="fusionnav-demo-") as tmp:
+        work = Path(tmp)
+        map_file = save_map(scene.grid, work / "scene2.yaml")[0]
+        port, zenoh_ep = free_tcp_port(), f"tcp/127.0.0.1:{free_tcp_port()}"
+        url = f"http://127.0.0.1:{port}"
+        children = Children(work)
+        try:
+            print(f"starting the service on {url} (zenoh {zenoh_ep}, store in {work})")
+            children.start("service", "serve", "--port", str(port), "--data-dir",
+                           str(work / "data"), "--zenoh-listen", zenoh_ep,
+                           "--no-zenoh-multicast", "--log-level", "warning")
+            http = httpx.Client(base_url=url, timeout=60)
+            client = PlannerClient(url, http=http)
+
+            def ready() -> bool:
+                try:
+                    return http.get("/readyz").status_code == 200
+                except httpx.TransportError:
+                    return False
+
+            wait_until(ready, 120, "the service", children)
+            info = client.upload_map_file(map_file, name="paper scene 2")
+            print(f"uploaded scene 2: {info.width}x{info.height} cells of {info.resolution} m, "
+                  f"id {info.id}")
+            radius, margin = 0.2, 0.05
+            planned = client.plan(scene.start[:2], scene.goal, map_id=info.id,
+                                  robot_radius=radius, safety_margin=margin)
+            path = np.array([(p.x, p.y) for p in planned.smoothed])
+            obstacles = place_unknown_obstacles(scene.grid, path, 3, seed=seed)
+            obstacle_file = work / "obstacles.json"
+            obstacle_file.write_text(json.dumps([{"x": o.x, "y": o.y, "radius": o.radius}
+                                                 for o in obstacles]))
+            print("3 obstacles on the global path, known to the robot only: " + ", ".join(
+                f"({o.x:.1f}, {o.y:.1f}) r={o.radius:g} m" for o in obstacles))
+            x, y, theta = scene.start
+            children.start("robot", "sim", "--robot-id", ROBOT, "--map", str(map_file),
+                           "--start", f"{x},{y},{theta}", "--obstacles", str(obstacle_file),
+                           "--max-speed", str(SPEED), "--radius", str(radius),
+                           "--connect", zenoh_ep)
+
+            def robot() -> dict:
+                response = http.get(f"/v1/robots/{ROBOT}")
+                return response.json() if response.status_code == 200 else {}
+
+            wait_until(lambda: robot().get("odometry"), 60, "the robot's odometry", children)
+            response = http.post(f"/v1/robots/{ROBOT}/navigate", json={
+                "map_id": info.id, "goal": {"x": scene.goal[0], "y": scene.goal[1]},
+                "options": {"robot_radius": radius, "safety_margin": margin},
+                "controller": {"max_speed": SPEED, "robot_radius": radius,
+                               "safety_margin": margin}})
+            if response.status_code != 202:
+                print(f"navigate refused: {response.status_code} {response.text}")
+                return 1
+            started = response.json()
+            total = started["status"]["distance_remaining"] or 1.0
+            print(f"goal ({scene.goal[0]}, {scene.goal[1]}) posted: {len(started['path'])} "
+                  f"waypoints, {total:.1f} m to go")
+            nav: dict = started["status"]
+            last_line = 0.0
+            while nav["state"] not in ("succeeded", "failed", "cancelled"):
+                children.check()
+                time.sleep(0.25)
+                nav = robot().get("navigation") or nav
+                if tty or time.monotonic() - last_line > 5:
+                    print(progress(nav, total, tty), end="" if tty else "\n", flush=True)
+                    last_line = time.monotonic()
+            print(progress(nav, total, tty))
+            detail = robot()
+        except KeyboardInterrupt:
+            print("\ninterrupted: stopping the robot and the service")
+            return 130
+        finally:
+            children.stop()
+        report(detail, planned, obstacles, children.log("robot"))
+        out = plot_session(
+            scene.grid, global_path=path,
+            key_points=np.array([(p.x, p.y) for p in planned.key_points]),
+            followed=np.array([(p["x"], p["y"]) for p in detail["path"]]),
+            trajectory=np.array([(p["x"], p["y"]) for p in detail["trajectory"]]),
+            obstacles=np.array([(o.x, o.y, o.radius) for o in obstacles]),
+            path=out_dir / "demo_navigation.png",
+            title=f"paper scene 2 over Zenoh: {detail['navigation']['state']}")
+        print(f"wrote {out}")
+        return 0 if detail["navigation"]["state"] == "succeeded" else 1
+
+
+def report(detail: dict, planned: PlanResponse, obstacles: Sequence[Obstacle],
+           robot_log: str) -> None:
+    """Print the outcome of the run."""
+    nav = detail["navigation"]
+    verdict = "reached the goal" if nav["state"] == "succeeded" else (
+        f"{nav['state']}: {nav.get('reason')} {nav.get('message') or ''}")
+    stopped = [line for line in robot_log.splitlines() if "stopped at" in line]
+    collision = stopped[-1].rsplit("collision ", 1)[-1] if stopped else "unknown"
+    speed = nav["travelled"] / nav["elapsed"] if nav["elapsed"] > 0 else 0.0
+    clearance = nav.get("min_clearance")
+    print(f"outcome:        {verdict}")
+    print(f"global path:    {planned.smoothed_length:.2f} m ({len(planned.key_points)} key "
+          f"points, planned in {planned.planning_time_ms:.1f} ms)")
+    print(f"travelled:      {nav['travelled']:.2f} m in {nav['elapsed']:.1f} s "
+          f"(mean {speed:.2f} m/s)")
+    print(f"min clearance:  {'-' if clearance is None else f'{clearance:.3f} m'} "
+          f"(footprint to map and sensed obstacles); collisions: {collision}")
+    print(f"replans:        {nav['replans']}, recoveries: {nav['recoveries']}, missed control "
+          f"periods: {nav['missed_periods']} of {len(detail['trajectory'])}")
+    print(f"unknown obstacles: {len(obstacles)}")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m service.demo", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m service.demo", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("maps", nargs="*", type=Path,
-                        default=[MOVINGAI / name for name in DEFAULT_MAPS],
-                        help="MovingAI .map files with a .map.scen next to them")
+                        help="MovingAI .map files with a .map.scen next to them: run the "
+                             "planning comparison instead")
     parser.add_argument("--out", type=Path, default=Path("out"), help="output directory")
+    parser.add_argument("--seed", type=int, default=2, help="seed of the unknown obstacles")
     args = parser.parse_args(argv)
-    run(args.maps, args.out)
-    return 0
+    if args.maps:
+        run(args.maps, args.out)
+        return 0
+    return navigation_demo(args.out, args.seed)
 
 
 if __name__ == "__main__":
