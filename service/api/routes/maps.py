@@ -89,9 +89,47 @@ def _media_type(request: Request) -> str:
     return request.headers.get("content-type", "").split(";")[0].strip().lower()
 
 
-async def _multipart_builder(request: Request, resolution: float | None,
-                             origin: tuple[float, float, float] | None, name: str | None
-                             ) -> Callable[[], tuple[GridMap, str | None]]:
+Builder = Callable[[], tuple[GridMap, str | None]]
+"""Parses an upload off the event loop: the map and its name."""
+Origin = tuple[float, float, float]
+
+
+def _json_builder(raw: bytes, name: str | None, query: dict[str, float | None]) -> Builder:
+    """A :class:`schemas.OccupancyGrid` body; its geometry is in the body, not the query."""
+    given = [k for k, v in query.items() if v is not None]
+    if given:
+        raise ServiceError(ErrorCode.VALIDATION_ERROR, f"query parameter {given[0]} is not "
+                           "used with a JSON body (put it in the body)", field=given[0])
+
+    def build() -> tuple[GridMap, str | None]:
+        msg = parse_json(OccupancyGrid, raw)
+        return convert.grid_from_occupancy(msg), name or msg.name
+
+    return build
+
+
+def _binary_builder(raw: bytes, settings: Settings, width: int | None, height: int | None,
+                    resolution: float | None, origin: Origin | None,
+                    name: str | None) -> Builder:
+    """Raw int8 cells; the geometry comes from the query."""
+    if width is None or height is None or resolution is None:
+        missing = [k for k, v in (("width", width), ("height", height),
+                                  ("resolution", resolution)) if v is None]
+        raise ServiceError(ErrorCode.VALIDATION_ERROR, "a binary upload needs the query "
+                           f"parameters width, height and resolution; missing {missing}",
+                           field=missing[0])
+    check_cells(settings, width, height, field="width")
+
+    def build() -> tuple[GridMap, str | None]:
+        return convert.grid_from_raw(raw, width, height, resolution,
+                                     origin or (0.0, 0.0, 0.0)), name
+
+    return build
+
+
+async def _multipart_builder(request: Request, resolution: float | None, origin: Origin | None,
+                             name: str | None) -> Builder:
+    """A map file in part ``file`` (and a YAML's image in part ``image``)."""
     async with request.form(max_files=2, max_fields=1) as form:
         unknown = sorted(set(form.keys()) - {"file", "image", "format"})
         if unknown:
@@ -143,30 +181,12 @@ async def upload_map(
     origin = None if origin_x is None and origin_y is None else (origin_x or 0.0,
                                                                  origin_y or 0.0, 0.0)
     if media == "application/json" or media.endswith("+json"):
-        given = [k for k, v in (("width", width), ("height", height), ("resolution", resolution),
-                                ("origin_x", origin_x), ("origin_y", origin_y)) if v is not None]
-        if given:
-            raise ServiceError(ErrorCode.VALIDATION_ERROR, f"query parameter {given[0]} is not "
-                               "used with a JSON body (put it in the body)", field=given[0])
-        raw = await request.body()
-
-        def build() -> tuple[GridMap, str | None]:
-            msg = parse_json(OccupancyGrid, raw)
-            return convert.grid_from_occupancy(msg), name or msg.name
+        query = {"width": width, "height": height, "resolution": resolution,
+                 "origin_x": origin_x, "origin_y": origin_y}
+        build = _json_builder(await request.body(), name, query)
     elif media == "application/octet-stream":
-        missing = [k for k, v in (("width", width), ("height", height),
-                                  ("resolution", resolution)) if v is None]
-        if missing:
-            raise ServiceError(ErrorCode.VALIDATION_ERROR, "a binary upload needs the query "
-                               f"parameters width, height and resolution; missing {missing}",
-                               field=missing[0])
-        assert width is not None and height is not None and resolution is not None
-        check_cells(settings, width, height, field="width")
-        raw = await request.body()
-        cells = (raw, width, height, resolution, origin or (0.0, 0.0, 0.0))
-
-        def build() -> tuple[GridMap, str | None]:
-            return convert.grid_from_raw(*cells), name
+        build = _binary_builder(await request.body(), settings, width, height, resolution,
+                                origin, name)
     elif media == "multipart/form-data":
         build = await _multipart_builder(request, resolution, origin, name)
     else:
