@@ -31,13 +31,14 @@ Improved A* (paper 2.2 and 2.4; readings chosen here):
   its two neighbours (within 45 degrees). The bearing of two integer offsets can never lie
   exactly halfway between two grid directions (``tan(22.5 deg)`` is irrational), so no tie rule
   is needed.
-* Completeness fallback. Every node expanded with pruned directions joins a FIFO deferred list.
-  Whenever the open list (heap and lane) is empty before the goal is reached, the oldest deferred
-  node has its pruned-away directions generated (relaxed like ordinary successors) and leaves the
-  list, and the pruned search resumes; the outcome then reports ``fallback=True``. The search fails
-  only when the open list and the deferred list are both empty, i.e. after every reachable cell
-  was closed with all 8 directions generated, so it is complete. With ``fallback=False`` an empty
-  open list raises ``NoPathFound``.
+* Completeness fallback. Every node expanded with pruned directions is deferred: it joins a
+  second 4-ary heap keyed by its own ``F`` (same key packing). Whenever the open list (heap and
+  lane) is empty before the goal is reached, the deferred node with the lowest ``F`` has its
+  pruned-away directions generated (relaxed like ordinary successors) and leaves the deferred
+  heap, and the pruned search resumes; the outcome then reports ``fallback=True``. The search
+  fails only when both heaps are empty, i.e. after every reachable cell was closed with all 8
+  directions generated, so it is complete. With ``fallback=False`` an empty open list raises
+  ``NoPathFound``.
 * Adaptive weight. ``F = G + w(n) H`` with the paper's ``w = |(d + r) / R|`` (``d`` and ``R`` are
   both the start-goal distance) read as ``w(n) = 1 + k r(n) / R``: ``r(n)`` the Euclidean distance
   from ``n`` to the goal, ``R`` the Euclidean start-goal distance, ``k = heuristic_factor``
@@ -54,7 +55,7 @@ one chunk (a few milliseconds).
 
 Memory: one padded ``uint8`` cell-state array (blocked / free / open / closed) is built per call
 (a border of blocked cells spares bounds checks); ``g``, the parent directions, the lane and the
-deferred list are ``np.empty`` and only written where the search goes, so a short search on a
+deferred heap are ``np.empty`` and only written where the search goes, so a short search on a
 large map touches few pages. The heap starts small and doubles when needed.
 """
 
@@ -93,7 +94,7 @@ _LOWEST = np.array([0] + [(m & -m).bit_length() - 1 for m in range(1, 256)], dty
 _BLOCKED, _FREE, _OPEN, _CLOSED = 0, 1, 2, 3
 _FOUND, _EXHAUSTED, _CONTINUE, _GROW = 0, 1, 2, 3
 # slots of the int64 state vector shared by the kernel calls
-_SIZE, _NLANE, _EXPANDED, _NDEFERRED, _DPTR, _FALLBACK = range(6)
+_SIZE, _NLANE, _EXPANDED, _NDEFERRED, _FALLBACK = range(5)
 _u = np.uint64  # unsigned indices spare numba the negative-index wrap-around
 
 
@@ -175,6 +176,16 @@ def _octile(adx: int, ady: int) -> int:
 
 
 @njit(cache=True, nogil=True)
+def _priority(g: int, adx: int, ady: int, hfac: float, inv_r: float, fmax: int) -> int:
+    """``F = G + w H`` in cost units, ``w = 1 + hfac r / R`` (``inv_r = 1 / R``), saturated."""
+    h = _octile(adx, ady)
+    if hfac == 0.0:
+        return min(g + h, fmax)
+    w = 1.0 + hfac * math.sqrt(float(adx * adx + ady * ady)) * inv_r
+    return min(g + np.int64(min(w * float(h), float(fmax))), fmax)
+
+
+@njit(cache=True, nogil=True)
 def _search_chunk(state, g, parent, heap, lane, deferred, st, off, goal, wp, directions,
                   hfac, inv_r, allow_fallback, budget, ibits):
     """Run at most ``budget`` units of work; returns a status code (found, exhausted, continue,
@@ -190,8 +201,7 @@ def _search_chunk(state, g, parent, heap, lane, deferred, st, off, goal, wp, dir
     lcap = lane.shape[0]
     imask = (1 << ibits) - 1
     fmax = (1 << (63 - ibits)) - 1
-    size, nl, expanded = st[_SIZE], st[_NLANE], st[_EXPANDED]
-    nd, dptr = st[_NDEFERRED], st[_DPTR]
+    size, nl, expanded, nd = st[_SIZE], st[_NLANE], st[_EXPANDED], st[_NDEFERRED]
     done = 0
     status = _CONTINUE
     while done < budget:
@@ -219,15 +229,14 @@ def _search_chunk(state, g, parent, heap, lane, deferred, st, off, goal, wp, dir
                 mask = 255
             else:
                 mask = _sector_mask(gx - x, gy - y, directions)
-                deferred[nd] = i
-                nd += 1
-        elif directions != 8 and allow_fallback and dptr < nd:
-            # the pruned search exhausted: re-open the pruned directions of a deferred node
+                fi = _priority(g[_u(i)], abs(gx - x), abs(gy - y), hfac, inv_r, fmax)
+                nd = _push(deferred, nd, (fi << ibits) | i)
+        elif directions != 8 and allow_fallback and nd > 0:
+            # the pruned search exhausted: re-open the pruned directions of the deferred node
+            # with the lowest F
             st[_FALLBACK] = 1
-            i = deferred[dptr]
-            dptr += 1
-            if dptr == nd:
-                dptr = nd = 0
+            i = deferred[0] & imask
+            nd = _pop(deferred, nd)
             done += 1
             y = i // wp
             x = i - y * wp
@@ -255,21 +264,13 @@ def _search_chunk(state, g, parent, heap, lane, deferred, st, off, goal, wp, dir
             g[_u(j)] = ng
             parent[_u(j)] = k
             state[_u(j)] = _OPEN
-            adx = abs(gx - x - _DX[k])
-            ady = abs(gy - y - _DY[k])
-            h = _octile(adx, ady)
-            if hfac == 0.0:
-                f = ng + h
-                if f == fi:
-                    lane[_u(nl)] = j
-                    nl += 1
-                    continue
+            f = _priority(ng, abs(gx - x - _DX[k]), abs(gy - y - _DY[k]), hfac, inv_r, fmax)
+            if f == fi and hfac == 0.0:
+                lane[_u(nl)] = j
+                nl += 1
             else:
-                w = 1.0 + hfac * math.sqrt(float(adx * adx + ady * ady)) * inv_r
-                f = ng + np.int64(min(w * float(h), float(fmax)))
-            size = _push(heap, size, (min(f, fmax) << ibits) | j)
-    st[_SIZE], st[_NLANE], st[_EXPANDED] = size, nl, expanded
-    st[_NDEFERRED], st[_DPTR] = nd, dptr
+                size = _push(heap, size, (f << ibits) | j)
+    st[_SIZE], st[_NLANE], st[_EXPANDED], st[_NDEFERRED] = size, nl, expanded, nd
     return status
 
 
@@ -335,14 +336,14 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
     off = _DY * wp + _DX
     g = np.empty(n, dtype=np.int64)
     parent = np.empty(n, dtype=np.int8)
-    deferred = np.empty(n if directions != 8 else 1, dtype=np.int32)
+    deferred = np.empty(n if directions != 8 else 1, dtype=np.int64)
     heap = np.empty(1 << 10, dtype=np.int64)
     ibits = max(1, int(n - 1).bit_length())
     lane = np.empty(n + 8, dtype=np.int32)
     g[s] = 0
     state[s] = _OPEN
     lane[0] = s
-    st = np.zeros(6, dtype=np.int64)
+    st = np.zeros(5, dtype=np.int64)
     st[_NLANE] = 1
     dist = math.hypot(goal[0] - start[0], goal[1] - start[1])
     inv_r = 1.0 / dist if dist > 0 else 0.0

@@ -1,0 +1,488 @@
+"""Global planner benchmark: ``python -m bench planners``.
+
+Maps (fixed seeds): random grids with 30 % blocked cells and room-like grids (square rooms with
+one-cell walls and random doors) at 100, 500, 1000 and 2000 cells a side, start and goal the free
+cells of the largest component nearest the lower-left and upper-right corners (so always
+connected), plus the two longest scenarios of every shipped MovingAI map.
+
+Planners on the same maps and endpoints: ours through ``service.core.plan`` (``astar``: exact,
+no corner cutting; ``improved_astar``: 5 directions and the adaptive weight k = 1, the service
+default; ``improved_astar/3``: 3 directions), ``pyastar2d`` (C++), ``pathfinding`` (pure Python,
+the same move model), scikit-image ``MCP_Geometric`` (Cython Dijkstra) and a plain-Python heapq
+A* written here. Our times are ``PlanResult.search_time`` (inflation lookup, endpoint checks and
+the search); ``kp+F`` is ``postprocess_time`` (key points + Floyd) as a percentage of it.
+Wall-clock medians of >= 5 runs, the planners taking turns run by run so that a shared machine
+disturbs them alike; pure-Python peers stop after one run when it exceeds 2 s (marked ``1x``).
+
+Then: the JIT compile time (cold numba cache, in a subprocess) and the cache-hit start-up, once;
+classic A* on every MovingAI scenario (lengths against the files' optimal lengths); the targets.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy import ndimage
+
+from service.core import GridMap, plan
+from service.core.mapfiles import load_map, read_scen
+from service.core.search import astar_grid
+
+SIZES = (100, 500, 1000, 2000)
+SEED = 20240
+MOVINGAI_DIR = Path(__file__).resolve().parent.parent / "tests" / "data" / "movingai"
+REPS = 5
+MAX_REPS = 15        # fast planners repeat until ~REP_BUDGET seconds, at most this often
+REP_BUDGET = 0.6     # [s] per planner and map
+SLOW_RUN = 2.0       # [s] a pure-Python peer slower than this runs once
+PATHFINDING_LIMIT = 20.0  # [s] estimated run time above which pathfinding is skipped
+SQRT2 = math.sqrt(2.0)
+Cells = np.ndarray  # (N, 2) int (x, y)
+
+
+# ------------------------------------------------------------------------------ maps
+def random_map(n: int, seed: int, density: float = 0.3) -> np.ndarray:
+    """``blocked[y, x]``: each cell blocked with probability ``density``."""
+    return np.random.default_rng(seed).random((n, n)) < density
+
+
+def rooms_map(n: int, seed: int) -> np.ndarray:
+    """Square rooms of ``n // 10`` cells (at least 8) with one-cell walls; each wall between
+    two rooms has a door (a fifth of the room wide) with probability 0.8."""
+    rng = np.random.default_rng(seed)
+    r = max(8, n // 10)
+    door = max(2, r // 5)
+    b = np.zeros((n, n), dtype=bool)
+    b[r::r, :] = True
+    b[:, r::r] = True
+    for wall in range(r, n, r):
+        for lo in range(0, n, r):
+            hi = min(lo + r, n)
+            for vertical in (True, False):
+                if hi - lo - 1 < door or rng.random() >= 0.8:
+                    continue
+                d = int(rng.integers(lo + 1, hi - door + 1))
+                if vertical:
+                    b[d:d + door, wall] = False
+                else:
+                    b[wall, d:d + door] = False
+    return b
+
+
+def corner_endpoints(blocked: np.ndarray) -> tuple[tuple[int, int], tuple[int, int]]:
+    """Free cells of the largest 4-connected component (= reachability without corner cutting)
+    nearest the lower-left and the upper-right corners."""
+    labels, _ = ndimage.label(~blocked)
+    sizes = np.bincount(labels.ravel())
+    sizes[0] = 0
+    ys, xs = np.nonzero(labels == sizes.argmax())
+    lo, hi = np.argmin(xs + ys), np.argmax(xs + ys)
+    return (int(xs[lo]), int(ys[lo])), (int(xs[hi]), int(ys[hi]))
+
+
+@dataclass
+class Problem:
+    name: str
+    blocked: np.ndarray
+    start: tuple[int, int]
+    goal: tuple[int, int]
+    optimal: float | None = None  # [cells]; from the .scen file or our exact A*
+    grid: GridMap = field(init=False)
+    _inputs: dict[str, object] = field(default_factory=dict, repr=False)
+
+    def __post_init__(self) -> None:
+        self.grid = GridMap(np.where(self.blocked, 100, 0).astype(np.int8))
+
+    def prepared(self, key: str, make: Callable[[], object]) -> object:
+        """A peer's input built once per map (outside its timing), like our ``GridMap``."""
+        if key not in self._inputs:
+            self._inputs[key] = make()
+        return self._inputs[key]
+
+
+def problems() -> list[Problem]:
+    out = []
+    for kind, make in (("random", random_map), ("rooms", rooms_map)):
+        for n in SIZES:
+            blocked = make(n, SEED + n)
+            out.append(Problem(f"{kind}-{n}", blocked, *corner_endpoints(blocked)))
+    for map_path in sorted(MOVINGAI_DIR.glob("*.map")):
+        grid = load_map(map_path)
+        scenarios = sorted(read_scen(map_path.with_name(map_path.name + ".scen")),
+                           key=lambda s: s.optimal_length)
+        for sc in scenarios[-2:]:
+            out.append(Problem(f"{map_path.stem}#{scenarios.index(sc)}", grid.occupied,
+                               sc.start_cell, sc.goal_cell, sc.optimal_length))
+    return out
+
+
+# -------------------------------------------------------------------------- planners
+@dataclass
+class Run:
+    cells: Cells
+    expanded: int | None
+    search: float            # [s]
+    post: float | None = None  # [s] key points + Floyd
+
+
+def length_of(cells: Cells) -> float:
+    """Length [cells] of an 8-connected cell path (steps 1 or sqrt 2)."""
+    steps = np.abs(np.diff(np.asarray(cells, dtype=np.int64), axis=0)).sum(axis=1)
+    return float(np.where(steps == 2, SQRT2, 1.0).sum())
+
+
+def ours(planner: str, **options: object) -> Callable[[Problem], Run]:
+    def run(p: Problem) -> Run:
+        g = p.grid
+        res = plan(g, g.cell_to_world(*p.start), g.cell_to_world(*p.goal), planner=planner,
+                   **options)
+        return Run(res.cells, res.expanded, res.search_time, res.postprocess_time)
+    return run
+
+
+def pyastar2d_run(p: Problem) -> Run:
+    import pyastar2d
+
+    weights = p.prepared("pyastar2d", lambda: np.where(p.blocked, np.inf, 1).astype(np.float32))
+    t0 = time.perf_counter()
+    path = pyastar2d.astar_path(weights, (p.start[1], p.start[0]), (p.goal[1], p.goal[0]),
+                                allow_diagonal=True)
+    t = time.perf_counter() - t0
+    return Run(path[:, ::-1], None, t)
+
+
+def mcp_run(p: Problem) -> Run:
+    from skimage.graph import MCP_Geometric
+
+    costs = p.prepared("mcp", lambda: np.where(p.blocked, np.inf, 1.0))
+    t0 = time.perf_counter()
+    mcp = MCP_Geometric(costs, fully_connected=True)
+    mcp.find_costs([(p.start[1], p.start[0])], [(p.goal[1], p.goal[0])])
+    path = mcp.traceback((p.goal[1], p.goal[0]))
+    t = time.perf_counter() - t0
+    return Run(np.asarray(path)[:, ::-1], None, t)
+
+
+def pathfinding_run(p: Problem) -> Run:
+    from pathfinding.core.diagonal_movement import DiagonalMovement
+    from pathfinding.core.grid import Grid
+    from pathfinding.finder.a_star import AStarFinder
+
+    grid = p.prepared("pathfinding", lambda: Grid(matrix=(~p.blocked).astype(int).tolist()))
+    finder = AStarFinder(diagonal_movement=DiagonalMovement.only_when_no_obstacle,
+                         time_limit=math.inf)
+    t0 = time.perf_counter()
+    path, runs = finder.find_path(grid.node(*p.start), grid.node(*p.goal), grid)
+    t = time.perf_counter() - t0
+    return Run(np.array([(n.x, n.y) for n in path]), runs, t)
+
+
+def heapq_astar(blocked: np.ndarray, start: tuple[int, int],
+                goal: tuple[int, int]) -> tuple[list[tuple[int, int]], int]:
+    """Plain-Python A*: 8-connected, no corner cutting, octile heuristic, flat lists."""
+    h, w = blocked.shape
+    wp = w + 2
+    free = bytearray(np.pad(~blocked, 1).astype(np.uint8).tobytes())
+    n = len(free)
+    s = (start[1] + 1) * wp + start[0] + 1
+    t = (goal[1] + 1) * wp + goal[0] + 1
+    gx, gy = goal[0] + 1, goal[1] + 1
+    moves = []
+    for dx, dy in ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)):
+        sides = (dy * wp, dx) if dx and dy else None
+        moves.append((dy * wp + dx, SQRT2 if dx and dy else 1.0, sides))
+    g = [math.inf] * n
+    parent = [-1] * n
+    closed = bytearray(n)
+    g[s] = 0.0
+    heap = [(0.0, s)]
+    expanded = 0
+    k = SQRT2 - 1.0
+    while heap:
+        _, i = heapq.heappop(heap)
+        if closed[i]:
+            continue
+        closed[i] = 1
+        expanded += 1
+        if i == t:
+            break
+        gi = g[i]
+        for off, cost, sides in moves:
+            j = i + off
+            if not free[j] or closed[j]:
+                continue
+            if sides and not (free[i + sides[0]] and free[i + sides[1]]):
+                continue
+            ng = gi + cost
+            if ng < g[j]:
+                g[j] = ng
+                parent[j] = i
+                y, x = divmod(j, wp)
+                ax, ay = abs(x - gx), abs(y - gy)
+                heapq.heappush(heap, (ng + (ax + k * ay if ax > ay else ay + k * ax), j))
+    path = []
+    i = t
+    while i != -1:
+        y, x = divmod(i, wp)
+        path.append((x - 1, y - 1))
+        i = parent[i]
+    return path[::-1], expanded
+
+
+def heapq_run(p: Problem) -> Run:
+    t0 = time.perf_counter()
+    path, expanded = heapq_astar(p.blocked, p.start, p.goal)
+    return Run(np.array(path), expanded, time.perf_counter() - t0)
+
+
+OURS = ("astar", "improved_astar", "improved_astar/3")
+PLANNERS: dict[str, Callable[[Problem], Run]] = {
+    "astar": ours("astar"),
+    "improved_astar": ours("improved_astar"),
+    "improved_astar/3": ours("improved_astar", direction_mode=3),
+    "pyastar2d": pyastar2d_run,
+    "MCP_Geometric": mcp_run,
+    "pathfinding": pathfinding_run,
+    "heapq A*": heapq_run,
+}
+FAST = ("astar", "improved_astar", "improved_astar/3", "pyastar2d", "MCP_Geometric")
+SLOW = ("heapq A*", "pathfinding")
+NOTES = {
+    "pyastar2d": "a",
+    "MCP_Geometric": "b",
+    "pathfinding": "c",
+}
+
+
+# ---------------------------------------------------------------------------- timing
+@dataclass
+class Result:
+    planner: str
+    runs: list[Run]
+    note: str = ""
+
+    @property
+    def time(self) -> float:
+        return statistics.median(r.search for r in self.runs)
+
+    @property
+    def post(self) -> float | None:
+        posts = [r.post for r in self.runs if r.post is not None]
+        return statistics.median(posts) if posts else None
+
+
+def bench_problem(p: Problem, pathfinding_rate: float | None) -> dict[str, Result]:
+    results = {name: Result(name, []) for name in FAST}
+    spent = dict.fromkeys(FAST, 0.0)
+    for rep in range(MAX_REPS):  # the fast planners take turns
+        for name in FAST:
+            if rep < REPS or spent[name] < REP_BUDGET:
+                t0 = time.perf_counter()
+                results[name].runs.append(PLANNERS[name](p))
+                spent[name] += time.perf_counter() - t0
+        if rep >= REPS - 1 and all(v >= REP_BUDGET for v in spent.values()):
+            break
+    if p.optimal is None:
+        p.optimal = length_of(results["astar"].runs[0].cells)
+    classic_expanded = results["astar"].runs[0].expanded or 0
+    for name in SLOW:
+        if name == "pathfinding" and pathfinding_rate is not None:
+            estimate = classic_expanded / pathfinding_rate
+            if estimate > PATHFINDING_LIMIT:
+                results[name] = Result(name, [], f"skipped (~{estimate:.0f} s per run)")
+                continue
+        res = results[name] = Result(name, [])
+        for _ in range(REPS):
+            res.runs.append(PLANNERS[name](p))
+            if res.runs[-1].search > SLOW_RUN:
+                res.note = "1x"
+                break
+    return results
+
+
+# ---------------------------------------------------------------------------- output
+HEADER = (f"{'planner':<17} {'map':<20} {'time ms':>9} {'x pyastar':>9} {'length':>9} "
+          f"{'len/opt':>8} {'expanded':>9} {'exp/s':>7} {'kp+F %':>7}")
+
+
+def _si(v: float) -> str:
+    for unit, scale in (("G", 1e9), ("M", 1e6), ("k", 1e3)):
+        if v >= scale:
+            return f"{v / scale:.1f}{unit}"
+    return f"{v:.0f}"
+
+
+def row(p: Problem, res: Result, ref: float) -> str:
+    name = res.planner + (f" ({NOTES[res.planner]})" if res.planner in NOTES else "")
+    if not res.runs:
+        return f"{name:<17} {p.name:<20} {res.note}"
+    run = res.runs[0]
+    t = res.time
+    length = length_of(run.cells)
+    exp = "-" if run.expanded is None else str(run.expanded)
+    rate = "-" if run.expanded is None else _si(run.expanded / t)
+    post = res.post
+    kp = f"{100 * post / t:.1f}" if post is not None else ""
+    mark = f" {res.note}" if res.note else ""
+    return (f"{name:<17} {p.name:<20} {t * 1e3:>9.2f} {t / ref:>9.2f} {length:>9.2f} "
+            f"{length / p.optimal:>8.4f} {exp:>9} {rate:>7} {kp:>7}{mark}")
+
+
+# ------------------------------------------------------------------------- JIT cost
+_JIT_SCRIPT = """
+import time
+t0 = time.perf_counter()
+from service.core import search
+t1 = time.perf_counter()
+search.warmup()
+t2 = time.perf_counter()
+import numpy as np
+from service.core import GridMap, plan
+g = GridMap(np.zeros((8, 8), dtype=np.int8))
+for planner in ("astar", "improved_astar"):
+    plan(g, (0.5, 0.5), (6.5, 7.5), planner=planner)
+t3 = time.perf_counter()
+data = np.where(np.random.default_rng(1).random((1000, 1000)) < 0.3, 100, 0).astype(np.int8)
+data[0, :] = data[:, -1] = 0  # a free border row and column: always connected
+big = GridMap(data)
+big.blocked(0.0)
+s, e = (0.5, 0.5), (999.5, 999.5)
+firsts = []
+for _ in range(3):
+    r = plan(big, s, e, planner="improved_astar")
+    firsts.append(r.search_time)
+print(t2 - t1, t3 - t2, firsts[0], min(firsts[1:]))
+"""
+
+
+def jit_times() -> str:
+    """Cold-cache compile (fresh NUMBA_CACHE_DIR) and cache-hit start-up, each in a subprocess."""
+    lines = []
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        for label in ("cold cache (compile)", "warm cache (load)"):
+            out = subprocess.run([sys.executable, "-c", _JIT_SCRIPT], env=env, check=True,
+                                 capture_output=True, text=True).stdout.split()
+            search_s, pipeline_s, first, later = (float(v) for v in out)
+            lines.append(f"  {label:<22} search.warmup() {search_s:6.2f} s, rest of the plan() "
+                         f"pipeline {pipeline_s:6.2f} s; then improved_astar search on a "
+                         f"1000x1000 map: first {first * 1e3:.1f} ms, later {later * 1e3:.1f} ms")
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------- MovingAI sweep
+def _sweep_map(map_path: Path) -> tuple[int, int, float, int, list[str]]:
+    blocked = load_map(map_path).blocked(0.0)
+    ok = total = expanded = 0
+    worst = 0.0
+    bad = []
+    for sc in read_scen(map_path.with_name(map_path.name + ".scen")):
+        out = astar_grid(blocked, sc.start_cell, sc.goal_cell)
+        err = abs(length_of(out.cells) - sc.optimal_length)
+        total += 1
+        expanded += out.expanded
+        worst = max(worst, err)
+        if err <= 1e-6:
+            ok += 1
+        elif len(bad) < 3:
+            bad.append(f"{map_path.name}: {sc} -> {length_of(out.cells):.8f}")
+    return ok, total, worst, expanded, bad
+
+
+def movingai_sweep() -> tuple[str, bool]:
+    maps = sorted(MOVINGAI_DIR.glob("*.map"), key=lambda m: -m.stat().st_size)
+    threads = min(2, os.cpu_count() or 1)
+    t0 = time.perf_counter()
+    with ThreadPoolExecutor(threads) as pool:  # the kernel releases the GIL
+        parts = list(pool.map(_sweep_map, maps))
+    dt = time.perf_counter() - t0
+    ok = sum(p[0] for p in parts)
+    total = sum(p[1] for p in parts)
+    worst = max(p[2] for p in parts)
+    expanded = sum(p[3] for p in parts)
+    lines = [f"classic A* on every MovingAI scenario ({len(maps)} maps): {ok}/{total} optimal "
+             f"within 1e-6 (worst |error| {worst:.1e}); {dt:.1f} s on {threads} threads, "
+             f"{_si(expanded)} expansions"]
+    lines += [f"  NOT optimal: {b}" for p in parts for b in p[4]]
+    return "\n".join(lines), ok == total
+
+
+# ----------------------------------------------------------------------------- main
+def _targets(table: dict[str, dict[str, Result]], probs: dict[str, Problem]) -> list[str]:
+    out = []
+
+    def verdict(ok: bool) -> str:
+        return "met    " if ok else "NOT met"
+
+    for m in ("random-1000", "rooms-1000"):
+        res, p = table[m], probs[m]
+        ref = res["pyastar2d"].time
+        a, imp = res["astar"], res["improved_astar"]
+        r_a, r_i = a.time / ref, imp.time / ref
+        fewer = a.runs[0].expanded / max(1, imp.runs[0].expanded)
+        kp = imp.post / imp.time if imp.post is not None else float("nan")
+        ratio = length_of(imp.runs[0].cells) / p.optimal
+        out += [
+            f"  {verdict(r_a <= 2.0)} {m}: classic A* {r_a:.2f}x pyastar2d time (target <= 2x)",
+            f"  {verdict(r_i <= 0.5)} {m}: improved A* {r_i:.2f}x pyastar2d time (target <= 0.5x)",
+            f"  {verdict(fewer >= 3.0)} {m}: improved A* expands {fewer:.1f}x fewer nodes than "
+            f"classic (target >= 3x); its length is {ratio:.4f} x optimal",
+            f"  {verdict(kp < 0.10)} {m}: key points + Floyd {100 * kp:.1f} % of the improved "
+            f"search time (target < 10 %)",
+        ]
+    return out
+
+
+def main() -> None:
+    t_start = time.perf_counter()
+    print(f"load average at start: {os.getloadavg()[0]:.2f} ({os.cpu_count()} CPUs)")
+    from service.core import floyd, keypoints, metrics, search
+    for module in (search, keypoints, floyd, metrics):
+        module.warmup()
+    probs = problems()
+    pf_probe = probs[0]  # random-100: measure pathfinding's expansion rate once
+    probe = pathfinding_run(pf_probe)
+    pathfinding_rate = probe.expanded / probe.search
+    table: dict[str, dict[str, Result]] = {}
+    print(HEADER)
+    for p in probs:
+        table[p.name] = res = bench_problem(p, pathfinding_rate)
+        ref = res["pyastar2d"].time
+        for name in PLANNERS:
+            print(row(p, res[name], ref), flush=True)
+        print()
+    print("(a) pyastar2d lets diagonals cut corners and costs them 1: an easier problem (its "
+          "length is measured here with diagonal sqrt 2).\n"
+          "(b) MCP_Geometric is a Dijkstra over 8 neighbours that also cuts corners; no "
+          "expansion count.\n"
+          f"(c) pathfinding (same move model as ours) is skipped where its run would take more "
+          f"than ~{PATHFINDING_LIMIT:.0f} s (estimated from its {_si(pathfinding_rate)} "
+          "expansions/s on random-100 and our A*'s expansions); '1x' = a single run (> "
+          f"{SLOW_RUN:.0f} s).\n"
+          "Ours: time = PlanResult.search_time; kp+F % = key points + Floyd time / search time."
+          " len/opt against the .scen optimum (MovingAI) or our exact A*.")
+    print("\nJIT (numba), once:")
+    print(jit_times())
+    sweep, _ = movingai_sweep()
+    print(sweep)
+    print("\nTargets (issue 2), this run:")
+    for line in _targets(table, {p.name: p for p in probs}):
+        print(line)
+    print(f"load average at end: {os.getloadavg()[0]:.2f}; planners bench took "
+          f"{time.perf_counter() - t_start:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
