@@ -7,8 +7,10 @@ One control step:
    capped by ``sqrt(2 goal_decel d_goal)`` (never below the braking speed) to arrive smoothly.
 3. Roll out ``v_samples x w_samples`` pairs over the horizon at once (:mod:`.rollout`).
 4. Obstacle distance of every rollout point: the static lower bound and the sensed (moving)
-   circles (:mod:`.costmap`), less half the distance between consecutive points (the 1-Lipschitz
-   bound between them), so the clearance is conservative along the whole arc.
+   circles (:mod:`.costmap`; circles farther than ``robot_radius + safety_margin +
+   clearance_cap`` are culled, exactly, per ``omega`` column and time), less half the distance
+   between consecutive points (the 1-Lipschitz bound between them), so the clearance is
+   conservative along the whole arc.
 5. ``Va``: the collision time ``t_c`` is the time of the last point before the first one nearer
    than ``robot_radius`` (``inf`` for collision-free rollouts). A sample is admissible when it
    can stop before: ``|v| <= sqrt(2 dist_v v_b)`` with the arc length ``dist_v = |v| t_c`` and
@@ -28,13 +30,7 @@ import numpy as np
 
 from ..grid import GridMap
 from ..types import Obstacle, RobotState, Twist
-from .costmap import (
-    StaticClearance,
-    obstacle_array,
-    obstacle_clearance,
-    relevant_obstacles,
-    segment_is_clear,
-)
+from .costmap import StaticClearance, obstacle_array, obstacle_clearance, segment_is_clear
 from .critics import Critic, CriticBatch, default_critics, normalised
 from .options import DWAOptions
 from .rollout import Rollouts, horizon_times, rollout
@@ -51,8 +47,10 @@ class DWADiagnostics:
     samples: the sampled ``(v, omega)`` pairs ``(n, 2)``; admissible: their ``Va`` mask ``(n,)``;
     command: chosen ``(v, omega)``; trajectory: its rollout ``(T, 3)`` of ``x, y, theta``;
     scores: raw critic scores in [0, 1] of the chosen sample (empty when braking);
-    min_clearance: conservative smallest distance [m] of the chosen trajectory to any obstacle
-    (``inf`` without any); key_index, local_goal: the key point tracked.
+    min_clearance: smallest clearance [m] of the chosen trajectory, conservative (a lower bound,
+    less half a rollout step) up to ``robot_radius + safety_margin + clearance_cap``; farther
+    sensed obstacles are not measured, so beyond that it only says "at least that much" (``inf``
+    without any obstacle); key_index, local_goal: the key point tracked.
     """
 
     window: tuple[float, float, float, float]
@@ -135,7 +133,7 @@ class DWAController:
         sampled = self._goal_capped(window, position, tracker)
         rolls = rollout(state.x, state.y, state.theta, *sample_velocities(sampled, o), self._times)
         v, w = rolls.v, rolls.w
-        clearance = self._clearance(rolls, obs, state, sampled)
+        clearance = self._clearance(rolls, obs, state)
         admissible = self._admissible(rolls, clearance)
 
         n_adm = int(admissible.sum())
@@ -148,20 +146,17 @@ class DWAController:
                 total[admissible] += c.weight * normalised(raw[c.name][admissible])
             total[~admissible] = -np.inf
             best = int(np.argmax(total))
-            cmd = (float(v[best]), float(w[best]))
-            trajectory = rolls.trajectory(best)
             scores = {name: float(s[best]) for name, s in raw.items()}
-        else:
-            cmd = window.braking()
-            braking = rollout(state.x, state.y, state.theta, np.array([cmd[0]]),
-                              np.array([cmd[1]]), self._times)
-            trajectory = braking.trajectory(0)
+        else:  # maximal braking; always a sample (see window._axis), and the goal cap keeps it
+            v_brake, w_brake = sampled.braking()
+            best = int(np.flatnonzero((v == v_brake) & (w == w_brake))[0])
+        cmd = (float(v[best]), float(w[best]))
         self.last = DWADiagnostics(
             window=window.as_tuple(), sampled_window=sampled.as_tuple(), n_samples=rolls.n,
             n_admissible=n_adm, samples=np.column_stack((v, w)), admissible=admissible,
-            command=cmd, trajectory=trajectory,
-            scores=scores, min_clearance=self._trajectory_clearance(trajectory, obs, cmd[0]),
-            key_index=tracker.index, local_goal=(float(tracker.goal[0]), float(tracker.goal[1])))
+            command=cmd, trajectory=rolls.trajectory(best), scores=scores,
+            min_clearance=float(clearance[best].min()), key_index=tracker.index,
+            local_goal=(float(tracker.goal[0]), float(tracker.goal[1])))
         return Twist(linear_x=cmd[0], angular_z=cmd[1])
 
     # ----------------------------------------------------------- steps
@@ -172,23 +167,16 @@ class DWAController:
         cap = float(np.sqrt(2.0 * self.options.goal_decel * np.hypot(*(tracker.goal - position))))
         return replace(window, v_hi=max(min(window.v_hi, cap), window.v_lo))
 
-    def _clearance(self, rolls: Rollouts, obs: np.ndarray, state: RobotState,
-                   window: DynamicWindow) -> np.ndarray:
+    def _clearance(self, rolls: Rollouts, obs: np.ndarray, state: RobotState) -> np.ndarray:
         """Conservative clearance ``(n, T)`` [m] of every rollout point (see module doc).
 
-        A sensed obstacle is measured only while it can matter: at rollout time ``t`` all
-        points lie within ``max|v| t`` of the robot, and clearance beyond ``robot_radius +
-        safety_margin + clearance_cap`` changes neither ``Va`` nor any score."""
+        Sensed obstacles farther than ``robot_radius + safety_margin + clearance_cap`` from a
+        point are left out there: beyond that, clearance changes neither ``Va`` nor any score."""
         o = self.options
         clearance = self._static.at(rolls.x, rolls.y)
-        speed = max(abs(window.v_lo), abs(window.v_hi))
         band = o.robot_radius + o.safety_margin + o.clearance_cap
-        near = relevant_obstacles(obs, state.x, state.y, speed * o.predict_time + band,
-                                  o.predict_time)
-        if near.shape[0]:
-            np.minimum(clearance, obstacle_clearance(near, rolls.x, rolls.y, rolls.t,
-                                                     speed * rolls.t + band, state.x, state.y),
-                       out=clearance)
+        np.minimum(clearance, obstacle_clearance(obs, rolls, state.x, state.y, band),
+                   out=clearance)
         clearance -= (0.5 * o.sim_step) * np.abs(rolls.v)[:, None]
         return clearance
 
@@ -202,8 +190,3 @@ class DWAController:
         stops = ((speed <= np.sqrt(2.0 * speed * t_c * o.max_decel))
                  & (turn <= np.sqrt(2.0 * turn * t_c * o.max_yaw_decel)))
         return ~collides | stops
-
-    def _trajectory_clearance(self, trajectory: np.ndarray, obs: np.ndarray, v: float) -> float:
-        x, y = trajectory[None, :, 0], trajectory[None, :, 1]
-        clearance = np.minimum(self._static.at(x, y), obstacle_clearance(obs, x, y, self._times))
-        return float(clearance.min() - 0.5 * self.options.sim_step * abs(v))

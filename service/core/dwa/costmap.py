@@ -30,6 +30,7 @@ import numpy as np
 
 from ..grid import GridMap
 from ..types import Obstacle
+from .rollout import Rollouts
 
 CORNER_ERROR = (np.sqrt(2.0) - 1.0) / 2.0  # cells
 MAX_LOOKUP_CELLS = 8_000_000
@@ -98,50 +99,58 @@ def obstacle_array(obstacles: Sequence[Obstacle]) -> np.ndarray:
 def point_segment_distance(p: np.ndarray, a: np.ndarray, d: np.ndarray) -> np.ndarray:
     """Distance from points ``p`` ``(m, 2)`` to segments ``a -> a + d`` (broadcast ``(m, 2)`` or
     ``(2,)``)."""
-    rel = p - a
-    dd = np.sum(d * d, axis=-1)
-    s = np.clip(np.sum(rel * d, axis=-1) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
-    return np.hypot(*np.moveaxis(rel - s[..., None] * d, -1, 0))
+    rx, ry = p[..., 0] - a[..., 0], p[..., 1] - a[..., 1]
+    dx, dy = d[..., 0], d[..., 1]
+    dd = dx * dx + dy * dy
+    s = np.clip((rx * dx + ry * dy) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    return np.sqrt((rx - s * dx) ** 2 + (ry - s * dy) ** 2)
 
 
-def relevant_obstacles(obs: np.ndarray, x0: float, y0: float, reach: float,
-                       horizon: float) -> np.ndarray:
-    """Obstacles that can come within ``reach`` [m] of ``(x0, y0)`` within ``horizon`` [s]:
-    the distance from the robot to the segment the obstacle sweeps, less its radius."""
-    gap = point_segment_distance(np.array([x0, y0]), obs[:, :2], obs[:, 3:5] * horizon)
-    return obs[gap - obs[:, 2] <= reach]
+def obstacle_clearance(obs: np.ndarray, rolls: Rollouts, x0: float, y0: float,
+                       band: float = np.inf) -> np.ndarray:
+    """Distance [m] from every rollout point ``(n, T)`` (from ``(x0, y0)``) to the nearest
+    sensed circle of ``obs`` ``(m, 5)`` at that point's time; ``inf`` where none is nearer
+    than ``band`` [m] (the caller's "far enough": beyond it the value is only an upper bound).
 
-
-def obstacle_clearance(obs: np.ndarray, x: np.ndarray, y: np.ndarray, t: np.ndarray,
-                       reach: np.ndarray | None = None, x0: float = 0.0,
-                       y0: float = 0.0) -> np.ndarray:
-    """Distance [m] from points ``x, y`` ``(n, T)`` at times ``t`` ``(T,)`` to the nearest
-    (moving) circle of ``obs`` ``(m, 5)``; ``inf`` without obstacles.
-
-    With ``reach`` ``(T,)`` [m], an obstacle is only measured at the times when it is within
-    ``reach[k]`` of ``(x0, y0)`` (the caller knows nothing nearer matters); elsewhere the result
-    is a distance to another obstacle or ``inf``."""
-    best = np.full(x.shape, np.inf)
-    dx, dy = np.empty_like(x), np.empty_like(x)
-    for ox, oy, r, vx, vy in obs:
-        cx, cy = ox + vx * t, oy + vy * t
-        if reach is None:
-            k0, k1 = 0, t.size
-        else:
-            near = np.flatnonzero(np.hypot(cx - x0, cy - y0) - r <= reach)
-            if near.size == 0:
-                continue
-            k0, k1 = int(near[0]), int(near[-1]) + 1
-        ax, ay = dx[:, k0:k1], dy[:, k0:k1]
-        np.subtract(x[:, k0:k1], cx[k0:k1], out=ax)
-        np.subtract(y[:, k0:k1], cy[k0:k1], out=ay)
-        ax *= ax
-        ay *= ay
-        ax += ay
-        np.sqrt(ax, out=ax)
-        ax -= r
-        np.minimum(best[:, k0:k1], ax, out=best[:, k0:k1])
-    return best
+    Culling is exact and in two stages. An obstacle whose swept segment over the horizon stays
+    farther than ``band`` plus the farthest rollout point from the robot is left out. Then, the
+    points of one ``omega`` column ``j`` at one time ``t_k`` lie on the segment ``v u_jk``,
+    ``v`` in ``[vs[0], vs[-1]]`` (relative to the robot), so with the obstacle centre ``q``
+    relative to the robot the squared distance is ``v^2 |u|^2 - 2 v u.q + |q|^2``: an obstacle
+    farther than ``band`` from the whole segment is left out for that column, and the remaining
+    (column, obstacle) pairs are evaluated at once and reduced per column."""
+    nv, nw, nt = rolls.vs.size, rolls.ws.size, rolls.t.size
+    best = np.full((nv, nw * nt), np.inf)
+    uu = rolls.ux * rolls.ux + rolls.uy * rolls.uy  # (nw, T)
+    speed = max(abs(rolls.vs[0]), abs(rolls.vs[-1]))
+    horizon = float(rolls.t[-1])
+    sweep = point_segment_distance(np.array([x0, y0]), obs[:, :2], obs[:, 3:5] * horizon)
+    obs = obs[sweep - obs[:, 2] <= band + speed * float(np.sqrt(uu.max(initial=0.0)))]
+    m = obs.shape[0]
+    if m == 0:
+        return best.reshape(nv * nw, nt)
+    ux, uy = rolls.ux[:, :, None], rolls.uy[:, :, None]  # (nw, T, 1): obstacles last
+    qx = (obs[:, 0] - x0 + rolls.t[:, None] * obs[:, 3])[None]  # (1, T, m)
+    qy = (obs[:, 1] - y0 + rolls.t[:, None] * obs[:, 4])[None]
+    dot = qx * ux + qy * uy  # (nw, T, m)
+    inv_uu = np.divide(1.0, uu, out=np.zeros_like(uu), where=uu > 0)[:, :, None]
+    s = np.minimum(np.maximum(dot * inv_uu, rolls.vs[0]), rolls.vs[-1])
+    ex, ey = qx - s * ux, qy - s * uy
+    reach = band + obs[:, 2]
+    flat = np.flatnonzero(ex * ex + ey * ey <= reach * reach)  # sorted by column
+    if flat.size == 0:
+        return best.reshape(nv * nw, nt)
+    col, ob = np.divmod(flat, m)
+    v = rolls.vs[:, None]
+    qq = (qx * qx + qy * qy).ravel()[(col % nt) * m + ob]
+    d2 = v * v * uu.ravel()[col] - 2.0 * v * dot.ravel()[flat] + qq
+    d = np.sqrt(np.maximum(d2, 0.0)) - obs[ob, 2]
+    if np.any(col[1:] == col[:-1]):
+        starts = np.flatnonzero(np.diff(col, prepend=-1))
+        best[:, col[starts]] = np.minimum.reduceat(d, starts, axis=1)
+    else:
+        best[:, col] = d
+    return best.reshape(nv * nw, nt)
 
 
 def segment_is_clear(static: StaticClearance, obs: np.ndarray, a: np.ndarray, b: np.ndarray,

@@ -62,15 +62,15 @@ class HeadingCritic:
     def score(self, batch: CriticBatch) -> np.ndarray:
         r = batch.rollouts
         dx, dy = batch.goal[0] - r.x, batch.goal[1] - r.y
-        dist = np.hypot(dx, dy)
+        dist2 = dx * dx + dy * dy
         rows = np.arange(r.n)
-        nearest = np.argmin(dist, axis=1)
+        nearest = np.argmin(dist2, axis=1)
         scale = batch.options.switching_radius
-        passes = dist[rows, nearest] < scale
+        passes = dist2[rows, nearest] < scale * scale
         k = np.where(passes, nearest, r.x.shape[1] - 1)
         bearing = np.arctan2(dy[rows, k], dx[rows, k])
         diff = np.mod(bearing - r.theta[rows, k] + np.pi, 2.0 * np.pi) - np.pi
-        weight = np.where(passes, dist[rows, k] / scale if scale > 0 else 1.0, 1.0)
+        weight = np.where(passes, np.sqrt(dist2[rows, k]) / scale if scale > 0 else 1.0, 1.0)
         return 1.0 - weight * np.abs(diff) / np.pi
 
 

@@ -25,12 +25,20 @@ from .options import DWAOptions
 
 @dataclass(frozen=True, slots=True)
 class Rollouts:
-    """``n`` sampled trajectories of ``T`` points at times ``t`` (``(T,)`` [s], first point one
-    ``sim_step`` ahead): ``v``, ``w`` ``(n,)``; ``x``, ``y``, ``theta`` ``(n, T)``."""
+    """The sample grid ``vs x ws`` (``n = vs.size * ws.size`` samples, ``v`` major) rolled out
+    to ``T`` points at times ``t`` (``(T,)`` [s], the first one ``sim_step`` ahead).
 
+    ``v``, ``w`` ``(n,)``: each sample's velocities; ``x``, ``y``, ``theta`` ``(n, T)``;
+    ``ux``, ``uy`` ``(ws.size, T)``: the displacement at unit speed, so that sample ``(i, j)`` is
+    at ``(x0 + vs[i] ux[j], y0 + vs[i] uy[j])`` (every ``omega`` column is a segment in ``v``)."""
+
+    vs: np.ndarray
+    ws: np.ndarray
+    t: np.ndarray
+    ux: np.ndarray
+    uy: np.ndarray
     v: np.ndarray
     w: np.ndarray
-    t: np.ndarray
     x: np.ndarray
     y: np.ndarray
     theta: np.ndarray
@@ -56,10 +64,10 @@ def rollout(x0: float, y0: float, theta0: float, vs: np.ndarray, ws: np.ndarray,
     wt = ws[:, None] * t[None, :]
     half = theta0 + 0.5 * wt
     chord = t[None, :] * np.sinc(wt / (2.0 * np.pi))
+    ux, uy = chord * np.cos(half), chord * np.sin(half)
     shape = (vs.size * ws.size, t.size)
     v_col = vs[:, None, None]
     return Rollouts(
-        v=np.repeat(vs, ws.size), w=np.tile(ws, vs.size), t=t,
-        x=(x0 + v_col * (chord * np.cos(half))[None]).reshape(shape),
-        y=(y0 + v_col * (chord * np.sin(half))[None]).reshape(shape),
+        vs=vs, ws=ws, t=t, ux=ux, uy=uy, v=np.repeat(vs, ws.size), w=np.tile(ws, vs.size),
+        x=(x0 + v_col * ux[None]).reshape(shape), y=(y0 + v_col * uy[None]).reshape(shape),
         theta=np.broadcast_to(theta0 + wt, (vs.size,) + wt.shape).reshape(shape))

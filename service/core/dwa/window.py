@@ -69,9 +69,12 @@ def dynamic_window(v: float, w: float, options: DWAOptions) -> DynamicWindow:
 
 
 def _axis(lo: float, hi: float, n: int) -> np.ndarray:
-    """``n`` evenly spaced values over ``[lo, hi]`` (the midpoint when ``n == 1``), with the one
-    nearest to zero snapped to exactly zero when zero lies inside (straight driving, stopping)."""
-    values = np.linspace(lo, hi, n) if n > 1 else np.array([0.5 * (lo + hi)])
+    """``n`` evenly spaced values over ``[lo, hi]``, the one nearest to zero snapped to exactly
+    zero when zero lies inside (straight driving, stopping); with ``n == 1`` the value nearest
+    to zero. Either way the braking value ``clip(0, lo, hi)`` is a sample."""
+    if n == 1:
+        return np.array([min(max(0.0, lo), hi)])
+    values = np.linspace(lo, hi, n)
     if lo <= 0.0 <= hi:
         values[np.argmin(np.abs(values))] = 0.0
     return values
