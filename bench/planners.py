@@ -175,12 +175,17 @@ def mcp_run(p: Problem) -> Run:
     return Run(np.asarray(path)[:, ::-1], None, t)
 
 
+def pathfinding_grid(p: Problem) -> object:
+    from pathfinding.core.grid import Grid
+
+    return p.prepared("pathfinding", lambda: Grid(matrix=(~p.blocked).astype(int).tolist()))
+
+
 def pathfinding_run(p: Problem) -> Run:
     from pathfinding.core.diagonal_movement import DiagonalMovement
-    from pathfinding.core.grid import Grid
     from pathfinding.finder.a_star import AStarFinder
 
-    grid = p.prepared("pathfinding", lambda: Grid(matrix=(~p.blocked).astype(int).tolist()))
+    grid = pathfinding_grid(p)
     finder = AStarFinder(diagonal_movement=DiagonalMovement.only_when_no_obstacle,
                          time_limit=math.inf)
     t0 = time.perf_counter()
@@ -283,7 +288,26 @@ class Result:
         return statistics.median(posts) if posts else None
 
 
-def bench_problem(p: Problem, pathfinding_rate: float | None) -> dict[str, Result]:
+@dataclass(frozen=True)
+class PathfindingCost:
+    """pathfinding's speed on a small map, to skip the maps where it would take too long."""
+
+    per_cell: float       # [s] to build its Grid, per cell
+    per_expansion: float  # [s] per expansion (including its per-run grid clean-up)
+
+    @classmethod
+    def probe(cls, p: Problem) -> PathfindingCost:
+        t0 = time.perf_counter()
+        pathfinding_grid(p)
+        build = time.perf_counter() - t0
+        run = pathfinding_run(p)
+        return cls(build / p.blocked.size, run.search / max(1, run.expanded or 0))
+
+    def estimate(self, p: Problem, expansions: int) -> float:
+        return self.per_cell * p.blocked.size + self.per_expansion * expansions
+
+
+def bench_problem(p: Problem, pathfinding: PathfindingCost) -> dict[str, Result]:
     results = {name: Result(name, []) for name in FAST}
     spent = dict.fromkeys(FAST, 0.0)
     for rep in range(MAX_REPS):  # the fast planners take turns
@@ -298,10 +322,11 @@ def bench_problem(p: Problem, pathfinding_rate: float | None) -> dict[str, Resul
         p.optimal = length_of(results["astar"].runs[0].cells)
     classic_expanded = results["astar"].runs[0].expanded or 0
     for name in SLOW:
-        if name == "pathfinding" and pathfinding_rate is not None:
-            estimate = classic_expanded / pathfinding_rate
+        if name == "pathfinding":
+            estimate = pathfinding.estimate(p, classic_expanded)
             if estimate > PATHFINDING_LIMIT:
-                results[name] = Result(name, [], f"skipped (~{estimate:.0f} s per run)")
+                results[name] = Result(name, [], f"skipped (estimated {estimate:.0f} s: grid "
+                                                 "build + one run)")
                 continue
         res = results[name] = Result(name, [])
         for _ in range(REPS):
@@ -452,13 +477,11 @@ def main() -> None:
     for module in (search, keypoints, floyd, metrics):
         module.warmup()
     probs = problems()
-    pf_probe = probs[0]  # random-100: measure pathfinding's expansion rate once
-    probe = pathfinding_run(pf_probe)
-    pathfinding_rate = probe.expanded / probe.search
+    pathfinding = PathfindingCost.probe(probs[0])  # on random-100
     table: dict[str, dict[str, Result]] = {}
     print(HEADER)
     for p in probs:
-        table[p.name] = res = bench_problem(p, pathfinding_rate)
+        table[p.name] = res = bench_problem(p, pathfinding)
         ref = res["pyastar2d"].time
         for name in PLANNERS:
             print(row(p, res[name], ref), flush=True)
@@ -467,10 +490,11 @@ def main() -> None:
           "length is measured here with diagonal sqrt 2).\n"
           "(b) MCP_Geometric is a Dijkstra over 8 neighbours that also cuts corners; no "
           "expansion count.\n"
-          f"(c) pathfinding (same move model as ours) is skipped where its run would take more "
-          f"than ~{PATHFINDING_LIMIT:.0f} s (estimated from its {_si(pathfinding_rate)} "
-          "expansions/s on random-100 and our A*'s expansions); '1x' = a single run (> "
-          f"{SLOW_RUN:.0f} s).\n"
+          "(c) pathfinding (same move model as ours) is skipped where building its grid and one "
+          f"run would take more than ~{PATHFINDING_LIMIT:.0f} s (estimated from random-100: "
+          f"{pathfinding.per_cell * 1e6:.1f} us per cell, {_si(1 / pathfinding.per_expansion)} "
+          "expansions/s, times our A*'s expansions); '1x' = a single run (> "
+          f"{SLOW_RUN:.0f} s), also for the heapq A*.\n"
           "Ours: time = PlanResult.search_time; kp+F % = key points + Floyd time / search time."
           " len/opt against the .scen optimum (MovingAI) or our exact A*.")
     print("\nJIT (numba), once:")

@@ -19,8 +19,8 @@ plus a LIFO "lane". Tie-breaking (deterministic): the node with the lowest ``F``
 first; a successor whose ``F`` equals that of the node being expanded goes onto the lane and is
 expanded before anything in the heap (depth-first along equal ``F``, last generated first);
 heap ties go to the lowest padded index (row-major: lowest ``cy``, then lowest ``cx``). Keys
-saturate at ``2**(63 - b)``, i.e. exactness holds for ``F`` below ~45 million cells on a 1000x1000
-map (~170 thousand cells on a 64-million-cell map).
+saturate at ``2**(63 - b)`` cost units, so exactness holds for ``F`` below ~45 million cells on a
+1000x1000 map and at least ~170 thousand cells on the largest maps (64 million cells).
 
 Improved A* (paper 2.2 and 2.4; readings chosen here):
 
