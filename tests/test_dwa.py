@@ -79,7 +79,7 @@ def test_rollout_matches_fine_euler_integration() -> None:
         x, y, th, h = 1.0, 2.0, 0.3, 1e-4
         for _ in range(round(t[-1] / h)):
             x, y, th = x + 0.4 * h * math.cos(th), y + 0.4 * h * math.sin(th), th + w * h
-        assert (r.x[i, -1], r.y[i, -1], r.theta[i, -1]) == pytest.approx((x, y, th), abs=1e-4)
+        assert tuple(r.trajectory(i)[-1]) == pytest.approx((x, y, th), abs=1e-4)
 
 
 # ------------------------------------------------------------------ static clearance

@@ -14,8 +14,8 @@ which is at most ``2 |p - c| + (sqrt(2) - 1) / 2`` fine cells, i.e. ``(3 sqrt(2)
 1.62`` fine cells (4 cm at the default 0.025 m), pessimistic; about 0.9 fine cells on average.
 The map boundary counts as an obstacle (as for the simulated robot): the field is also capped by
 each cell centre's distance to the map edge, and points outside the map get clearance 0 (like
-:meth:`GridMap.clearance_at`). Coarse maps (the paper's 1 m cells) need the
-supersampling: the bound at their own cells would be up to 0.9 m pessimistic.
+:meth:`GridMap.clearance_at`). Coarse maps (the paper's 1 m cells) need the supersampling:
+the bound at their own cells would be up to 1.6 m pessimistic.
 
 Sensed obstacles: the exact distance from the point to the circle, the circle moved to the
 rollout time with its constant velocity.

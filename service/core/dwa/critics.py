@@ -69,7 +69,7 @@ class HeadingCritic:
         passes = dist2[rows, nearest] < scale * scale
         k = np.where(passes, nearest, r.x.shape[1] - 1)
         bearing = np.arctan2(dy[rows, k], dx[rows, k])
-        diff = np.mod(bearing - r.theta[rows, k] + np.pi, 2.0 * np.pi) - np.pi
+        diff = np.mod(bearing - r.theta_at(k) + np.pi, 2.0 * np.pi) - np.pi
         weight = np.where(passes, np.sqrt(dist2[rows, k]) / scale if scale > 0 else 1.0, 1.0)
         return 1.0 - weight * np.abs(diff) / np.pi
 

@@ -8,7 +8,7 @@ matches the simulated robot:
     theta(t) = theta0 + omega t
     x(t) = x0 + v t sinc(omega t / 2) cos(theta0 + omega t / 2)   (likewise y with sin)
 
-with ``sinc(u) = sin(u) / u`` (chord length of the arc), finite for ``omega = 0``. The samples
+with ``sinc(u) = sin(u) / u`` (chord length of the arc, ``t`` for ``omega = 0``). The samples
 form a grid ``v_i x omega_j``, and everything but the factor ``v`` depends on ``omega`` only, so
 the trigonometry is evaluated for the ``omega`` values once and the ``(n, T)`` arrays are one
 outer product each.
@@ -26,11 +26,13 @@ from .options import DWAOptions
 @dataclass(frozen=True, slots=True)
 class Rollouts:
     """The sample grid ``vs x ws`` (``n = vs.size * ws.size`` samples, ``v`` major) rolled out
-    to ``T`` points at times ``t`` (``(T,)`` [s], the first one ``sim_step`` ahead).
+    to ``T`` points at times ``t`` (``(T,)`` [s], the first one ``sim_step`` ahead) from the
+    heading ``theta0`` [rad].
 
-    ``v``, ``w`` ``(n,)``: each sample's velocities; ``x``, ``y``, ``theta`` ``(n, T)``;
-    ``ux``, ``uy`` ``(ws.size, T)``: the displacement at unit speed, so that sample ``(i, j)`` is
-    at ``(x0 + vs[i] ux[j], y0 + vs[i] uy[j])`` (every ``omega`` column is a segment in ``v``)."""
+    ``v``, ``w`` ``(n,)``: each sample's velocities; ``x``, ``y`` ``(n, T)``; ``ux``, ``uy``
+    ``(ws.size, T)``: the displacement at unit speed, so that sample ``(i, j)`` is at
+    ``(x0 + vs[i] ux[j], y0 + vs[i] uy[j])`` (every ``omega`` column is a segment in ``v``).
+    Headings ``theta0 + w t`` are computed on demand (:meth:`theta_at`)."""
 
     vs: np.ndarray
     ws: np.ndarray
@@ -41,15 +43,19 @@ class Rollouts:
     w: np.ndarray
     x: np.ndarray
     y: np.ndarray
-    theta: np.ndarray
+    theta0: float
 
     @property
     def n(self) -> int:
         return int(self.v.size)
 
+    def theta_at(self, k: np.ndarray) -> np.ndarray:
+        """Heading [rad] of every sample at its rollout point ``k[i]`` (or ``k`` for all)."""
+        return self.theta0 + self.w * self.t[k]
+
     def trajectory(self, i: int) -> np.ndarray:
         """Sample ``i`` as a ``(T, 3)`` array of ``x, y, theta``."""
-        return np.column_stack((self.x[i], self.y[i], self.theta[i]))
+        return np.column_stack((self.x[i], self.y[i], self.theta0 + self.w[i] * self.t))
 
 
 def horizon_times(options: DWAOptions) -> np.ndarray:
@@ -61,13 +67,16 @@ def rollout(x0: float, y0: float, theta0: float, vs: np.ndarray, ws: np.ndarray,
             t: np.ndarray) -> Rollouts:
     """Exact unicycle arcs of the sample grid ``vs x ws`` (``v`` major) from the pose
     ``(x0, y0, theta0)``."""
-    wt = ws[:, None] * t[None, :]
-    half = theta0 + 0.5 * wt
-    chord = t[None, :] * np.sinc(wt / (2.0 * np.pi))
-    ux, uy = chord * np.cos(half), chord * np.sin(half)
+    half = 0.5 * ws[:, None] * t  # (nw, T)
+    sin_h, cos_h = np.sin(half), np.cos(half)
+    turning = ws != 0.0
+    # chord at unit speed: t sinc(w t / 2) = 2 sin(w t / 2) / w, and t when w = 0
+    chord = np.where(turning[:, None], sin_h * (2.0 / np.where(turning, ws, 1.0))[:, None], t)
+    c0, s0 = np.cos(theta0), np.sin(theta0)  # mean heading theta0 + half, by the sum formulas
+    ux, uy = chord * (c0 * cos_h - s0 * sin_h), chord * (s0 * cos_h + c0 * sin_h)
     shape = (vs.size * ws.size, t.size)
     v_col = vs[:, None, None]
     return Rollouts(
         vs=vs, ws=ws, t=t, ux=ux, uy=uy, v=np.repeat(vs, ws.size), w=np.tile(ws, vs.size),
         x=(x0 + v_col * ux[None]).reshape(shape), y=(y0 + v_col * uy[None]).reshape(shape),
-        theta=np.broadcast_to(theta0 + wt, (vs.size,) + wt.shape).reshape(shape))
+        theta0=float(theta0))
