@@ -26,6 +26,7 @@ from scipy import ndimage
 from .errors import InvalidMap
 
 MAX_CELLS = 64_000_000
+_FAR = float(2**62)
 
 
 class GridMap:
@@ -94,8 +95,12 @@ class GridMap:
     # ------------------------------------------------------------ frames
     def world_to_cell(self, x: float | np.ndarray, y: float | np.ndarray) -> tuple:
         """World ``(x, y)`` [m] -> cell indices ``(cx, cy)`` (may lie outside the map)."""
-        cx = np.floor((np.asarray(x, dtype=float) - self.origin[0]) / self.resolution).astype(np.int64)
-        cy = np.floor((np.asarray(y, dtype=float) - self.origin[1]) / self.resolution).astype(np.int64)
+        with np.errstate(over="ignore", invalid="ignore"):
+            fx = np.floor((np.asarray(x, dtype=float) - self.origin[0]) / self.resolution)
+            fy = np.floor((np.asarray(y, dtype=float) - self.origin[1]) / self.resolution)
+        # Far-away or non-finite points map to a sentinel far outside any map, never wrap around.
+        cx = np.nan_to_num(np.clip(fx, -_FAR, _FAR), nan=-_FAR).astype(np.int64)
+        cy = np.nan_to_num(np.clip(fy, -_FAR, _FAR), nan=-_FAR).astype(np.int64)
         if cx.ndim == 0:
             return int(cx), int(cy)
         return cx, cy
