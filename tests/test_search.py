@@ -174,9 +174,11 @@ def test_disconnected_map_raises_no_path_found_naming_the_endpoints() -> None:
     blocked = np.zeros((20, 30), dtype=bool)
     blocked[:, 15] = True
     for directions, k in [(8, 0.0), *IMPROVED]:
-        with pytest.raises(NoPathFound) as err:
-            astar_grid(blocked, (2, 3), (27, 18), directions=directions, heuristic_factor=k)
-        assert "(2, 3)" in str(err.value) and "(27, 18)" in str(err.value)
+        with pytest.raises(NoPathFound) as err:  # numpy integers are fine too
+            astar_grid(blocked, (np.int64(2), 3), (27, np.int32(18)), directions=directions,
+                       heuristic_factor=k)
+        assert "from cell (2, 3) to cell (27, 18)" in str(err.value)
+        assert err.value.value == ((2, 3), (27, 18))
         assert err.value.code == "NO_VALID_PATH"
 
 

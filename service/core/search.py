@@ -325,14 +325,16 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
         raise InvalidOptions(f"heuristic_factor must be a finite number >= 0, got "
                              f"{heuristic_factor!r}", field="heuristic_factor",
                              value=heuristic_factor)
+    s_cell = (int(start[0]), int(start[1]))
+    t_cell = (int(goal[0]), int(goal[1]))
     height, width = blocked.shape
     wp = width + 2
     grid = np.zeros((height + 2, wp), dtype=np.uint8)
     np.logical_not(blocked, out=grid[1:-1, 1:-1], casting="unsafe")
     state = grid.reshape(-1)
     n = state.size
-    s = (int(start[1]) + 1) * wp + int(start[0]) + 1
-    t = (int(goal[1]) + 1) * wp + int(goal[0]) + 1
+    s = (s_cell[1] + 1) * wp + s_cell[0] + 1
+    t = (t_cell[1] + 1) * wp + t_cell[0] + 1
     off = _DY * wp + _DX
     g = np.empty(n, dtype=np.int64)
     parent = np.empty(n, dtype=np.int8)
@@ -345,19 +347,19 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
     lane[0] = s
     st = np.zeros(5, dtype=np.int64)
     st[_NLANE] = 1
-    dist = math.hypot(goal[0] - start[0], goal[1] - start[1])
+    dist = math.hypot(t_cell[0] - s_cell[0], t_cell[1] - s_cell[1])
     inv_r = 1.0 / dist if dist > 0 else 0.0
     while True:
         _check_token(cancel, int(st[_EXPANDED]))
         status = _search_chunk(state, g, parent, heap, lane, deferred, st, off, t, wp,
-                               directions, k, inv_r, bool(fallback), CHUNK, ibits)
+                               int(directions), k, inv_r, bool(fallback), CHUNK, ibits)
         if status == _FOUND:
             break
         if status == _EXHAUSTED:
             detail = (" (the pruned search exhausted; fallback is off)"
                       if directions != 8 and not fallback else "")
-            raise NoPathFound(f"no path from cell {tuple(start)} to cell {tuple(goal)}{detail}",
-                              field="goal", value=(tuple(start), tuple(goal)))
+            raise NoPathFound(f"no path from cell {s_cell} to cell {t_cell}{detail}",
+                              field="goal", value=(s_cell, t_cell))
         if status == _GROW:
             heap, lane = _grown(heap, int(st[_SIZE])), _grown(lane, int(st[_NLANE]))
     cells = _trace(parent, off, s, t, wp)
