@@ -12,6 +12,7 @@ same plans in process.
 
 from __future__ import annotations
 
+import functools
 import http.client
 import json
 import os
@@ -21,7 +22,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
@@ -35,7 +36,7 @@ from service.core.mapfiles import read_scen
 
 MOVINGAI = Path(__file__).resolve().parent.parent / "tests" / "data" / "movingai"
 MAP = MOVINGAI / "random512-40-5.map"
-OVERHEAD_BUCKET, OVERHEAD_ROUNDS = 100, 5
+OVERHEAD_BUCKET, OVERHEAD_ROUNDS = 100, 10
 LOAD_BUCKET, LOAD_SECONDS, CONCURRENCY = 50, 5.0, (1, 8, 32)
 UPLOAD_SIDE, UPLOAD_RUNS = 2048, 3
 WORKERS = 2
@@ -47,8 +48,15 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of process ``pid`` [s] (Linux ``/proc``, clock-tick resolution)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 @contextmanager
-def _server(data_dir: str) -> Iterator[str]:
+def _server(data_dir: str) -> Iterator[tuple[str, int]]:
+    """The service in its own process; yields its URL and process id."""
     port = _free_port()
     env = {**os.environ, "FUSIONNAV_DATA_DIR": data_dir, "FUSIONNAV_LOG_LEVEL": "warning",
            "FUSIONNAV_WORKERS": str(WORKERS), "FUSIONNAV_MAX_BODY_BYTES": str(256 << 20)}
@@ -67,7 +75,7 @@ def _server(data_dir: str) -> Iterator[str]:
                 if proc.poll() is not None or time.monotonic() > deadline:
                     raise RuntimeError("fusionnav serve did not become ready")
                 time.sleep(0.1)
-        yield url
+        yield url, proc.pid
     finally:
         proc.terminate()
         proc.wait(timeout=30)
@@ -84,37 +92,52 @@ def _pct(values: list[float], q: float) -> float:
     return float(np.percentile(values, q))
 
 
-def _overhead(url: str, grid: GridMap) -> list[tuple[str, str, str, str]]:
+def _timed(call: Callable[[], object], rounds: int) -> list[float]:
+    times = []
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        call()
+        times.append(time.perf_counter() - t0)
+    return times
+
+
+def _overhead(url: str, pid: int, grid: GridMap) -> list[tuple[str, str, str, str]]:
+    """Each way runs its plans back to back (as a caller would), ``OVERHEAD_ROUNDS`` times."""
     pairs = _endpoints(OVERHEAD_BUCKET)
-    inproc, typed, raw = [], [], []
     with PlannerClient(url) as client:
         map_id = client.upload_map_file(MAP).id
-        raw_bodies = dict(zip(pairs, _plan_bodies(map_id, OVERHEAD_BUCKET), strict=True))
+        bodies = _plan_bodies(map_id, OVERHEAD_BUCKET)
         conn = _Connection(url)
-        for start, goal in pairs:  # warm both paths (EDT, caches, connections)
-            plan(grid, start, goal)
-            client.plan(start, goal, map_id=map_id)
-        for _ in range(OVERHEAD_ROUNDS):
-            for start, goal in pairs:
-                t0 = time.perf_counter()
-                plan(grid, start, goal)
-                t1 = time.perf_counter()
-                client.plan(start, goal, map_id=map_id)
-                t2 = time.perf_counter()
-                conn.post("/v1/plan", raw_bodies[(start, goal)])
-                t3 = time.perf_counter()
-                inproc.append(t1 - t0)
-                typed.append(t2 - t1)
-                raw.append(t3 - t2)
+        ways: dict[str, list[Callable[[], object]]] = {
+            "in process": [functools.partial(plan, grid, s, g) for s, g in pairs],
+            "typed client": [functools.partial(client.plan, s, g, map_id=map_id)
+                             for s, g in pairs],
+            "stdlib http.client, bytes": [functools.partial(conn.post, "/v1/plan", body)
+                                          for body in bodies],
+        }
+        for calls in ways.values():  # warm (EDT, caches, connections)
+            for call in calls:
+                call()
+        times, cpu = {}, {}
+        for name, calls in ways.items():
+            c0, s0 = time.process_time(), _cpu_seconds(pid)
+            times[name] = [t for call in calls for t in _timed(call, OVERHEAD_ROUNDS)]
+            cpu[name] = (time.process_time() - c0 if name == "in process"
+                         else _cpu_seconds(pid) - s0) / len(times[name]) * 1e3
         conn.close()
-    base = statistics.median(inproc) * 1e3
+    base = statistics.median(times["in process"]) * 1e3
     rows = [("in-process plan p50 (peer)", f"{base:.2f} ms", "", "1.00x")]
-    for name, times in (("typed client", typed), ("stdlib http.client, bytes", raw)):
-        p50 = statistics.median(times) * 1e3
+    for name in ("typed client", "stdlib http.client, bytes"):
+        p50 = statistics.median(times[name]) * 1e3
         over = p50 - base
         rows.append((f"HTTP plan p50, {name}", f"{p50:.2f} ms",
                      f"overhead {over:.2f} ms ({'ok' if over <= 3 else 'OVER'} <= 3 ms)",
                      f"{p50 / base:.2f}x"))
+    per_plan, per_request = cpu["in process"], cpu["stdlib http.client, bytes"]
+    rows.append(("CPU per plan, in process (peer)", f"{per_plan:.2f} ms", "", "1.00x"))
+    rows.append(("CPU per plan request, server process", f"{per_request:.2f} ms",
+                 f"overhead {per_request - per_plan:.2f} ms of CPU (load-independent)",
+                 f"{per_request / per_plan:.2f}x"))
     return rows
 
 
@@ -233,8 +256,8 @@ def main() -> None:
           f"map {MAP.name} {grid.width}x{grid.height}; load average {load} on "
           f"{os.cpu_count()} CPUs (HTTP latency includes every wake-up of client, event loop "
           "and worker: it grows with the machine's load)")
-    with tempfile.TemporaryDirectory() as data_dir, _server(data_dir) as url:
-        rows = _overhead(url, grid) + _throughput(url, grid) + _uploads(url)
+    with tempfile.TemporaryDirectory() as data_dir, _server(data_dir) as (url, pid):
+        rows = _overhead(url, pid, grid) + _throughput(url, grid) + _uploads(url)
     _print(rows)
 
 
