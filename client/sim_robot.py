@@ -58,13 +58,15 @@ class SimRobot:
         self.report = SimReport()
 
     def publish(self) -> None:
-        """Publish the current odometry, and the sensor's view every ``scan_every`` ticks."""
+        """Publish the sensor's view every ``scan_every`` ticks, then the odometry (last: the
+        service steps when odometry arrives, so it finds the fresh scan, and its command comes
+        back while this loop sleeps)."""
         s = self.sim.state
-        self.link.publish_odometry(s.x, s.y, s.theta, s.v, s.omega)
         if self.report.ticks % self.scan_every == 0:
             scan = self.sensor.scan(self.sim.grid, (s.x, s.y, s.theta), self.sim.obstacles_now())
-            self.link.publish_obstacles([SensedObstacle(x=float(x), y=float(y))
-                                         for x, y in scan.points])
+            self.link.publish_obstacles([SensedObstacle(x=o.x, y=o.y, radius=o.radius)
+                                         for o in scan.obstacles()])
+        self.link.publish_odometry(s.x, s.y, s.theta, s.v, s.omega)
 
     def step(self) -> None:
         """Apply the link's command for one tick and publish."""

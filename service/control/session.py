@@ -2,9 +2,10 @@
 thread, one velocity command and one status per control period.
 
 Timing. The session steps as soon as fresh odometry arrives, at most once per period: after a
-step, odometry arriving within the next ``0.8 * period`` is left for later; when none arrives
-within ``1.5 * period`` of the last step, it steps on the latest odometry it has (so commands
-keep flowing at about the control rate even if odometry is slower). A period with no command
+step, odometry arriving within the next ``0.8 * period`` is left for later (odometry faster than
+the control rate); when none arrives within ``1.2 * period`` of the last step, it steps on the
+latest odometry it has (so commands keep flowing at the control rate even if odometry is late or
+slower). A period with no command
 (the gap between two commands above ``1.5 * period``) counts as missed.
 
 Safety. When the odometry is older than ``odom_timeout`` or the robot's liveliness token is gone,
@@ -174,7 +175,7 @@ class NavigationSession:
         rec = self.record
         try:
             while not self.final:
-                wait = last_step + 1.5 * period - self.clock()
+                wait = last_step + 1.2 * period - self.clock()
                 rec.wake.wait(max(0.0, wait))
                 now = self.clock()
                 if self._stop.is_set():
@@ -192,15 +193,14 @@ class NavigationSession:
                 fresh, arrived = rec.wake.is_set(), rec.odom_at
                 rec.wake.clear()
                 last_step = now
-                self.step(now)
-                if fresh:
-                    self.reaction.append(self.clock() - arrived)
+                self.step(now, arrived if fresh else None)
         except Exception:  # a bug must still stop the robot
             log.exception("navigation session of robot %s crashed", self.robot_id)
             self._finish(NavState.FAILED, "INTERNAL_ERROR", "the navigation session crashed")
 
-    def step(self, now: float) -> None:
-        """One control period at ``now`` [s, session clock]: step, publish command and status."""
+    def step(self, now: float, arrived: float | None = None) -> None:
+        """One control period at ``now`` [s, session clock]: step, publish command and status;
+        ``arrived``: when the odometry that triggered the step came in."""
         odom = self.record.odometry()
         if odom is None:
             return
@@ -210,20 +210,23 @@ class NavigationSession:
         obstacles = convert.sensed_obstacles(report) if fresh else []  # type: ignore[arg-type]
         result = self.navigator.step(state, obstacles, now)
         self._note_obstacles(obstacles)
-        self.status = self._apply(result, state)
+        self.status = self._apply(result, state, arrived)
         if self.navigator.done:
             self._finish(self.status.state, self.status.reason, self.status.message)
 
     # ------------------------------------------------------------------ helpers
-    def _apply(self, result: NavStep, state: RobotState) -> NavigationStatus:
+    def _apply(self, result: NavStep, state: RobotState,
+               arrived: float | None = None) -> NavigationStatus:
         """Publish ``result``'s command, record the state, publish and return the status."""
-        now = state.stamp
+        self.channel.send(result.command)
+        sent = self.clock()
+        if arrived is not None:
+            self.reaction.append(sent - arrived)
         if self._last_command_at is not None:
-            gap = now - self._last_command_at
+            gap = sent - self._last_command_at
             if gap > 1.5 * self.timing.period:
                 self.missed += max(1, round(gap / self.timing.period) - 1)
-        self._last_command_at = now
-        self.channel.send(result.command)
+        self._last_command_at = sent
         self._record_state(state)
         wall = time.time()
         new_events = [convert.nav_event(e, wall) for e in result.status.events]

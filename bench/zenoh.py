@@ -1,0 +1,206 @@
+"""Zenoh robot-link benchmark: the service's control plane in this process, simulated robots in a
+separate process (``python -m bench.zenoh fleet``), peer to peer on loopback.
+
+1. Command latency, service publish -> robot receive, at 10 Hz with one robot driving scene 2
+   (wall-clock stamps, same host); target p99 <= 2 ms. Peer: a bare Zenoh ``put`` -> callback
+   of the same JSON size at the same rate between the same two sessions.
+2. Odometry in -> command out inside the service (receive callback to command published, the
+   navigator step included), with 1 and with ``FLEET`` robots; target p99 <= 5 ms at 1 robot.
+3. Robots per service process at 10 Hz: ``FLEET`` simulated robots navigating at once; target
+   under 1 % of control periods missed (a period is missed when no command went out in it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+
+import numpy as np
+import zenoh
+
+from client.robot_link import RobotLink
+from client.sim import DiffDriveSim, RangeSensor
+from client.transport.codec import JSON, decode, encode
+from client.transport.config import ZenohSettings, free_tcp_port, open_session
+from client.transport.keys import KeySpace
+from schemas.robot import SensedObstacle, Vector3, VelocityCommand
+from service.control import ControlPlane
+from service.core import Twist
+from service.core.dwa import DWAOptions
+from service.core.navigator import NavigatorOptions
+from service.core.scenes import make_scene
+from service.offline import sim_options_for
+
+RATE = 10.0  # [Hz] control rate and robot odometry rate
+FLEET = 50
+LATENCY_SECONDS = 30.0
+FLEET_SECONDS = 20.0
+RAW_KEY = "bench/raw"
+KEYS = KeySpace()
+
+
+# ---------------------------------------------------------------------------- robot process
+def run_fleet(count: int, connect: str, seed: int) -> None:
+    """The robot side: ``count`` simulated robots ``b0..`` on one session, stepped in one loop
+    at ``RATE``; records the one-way delay of every command and raw message; prints the delays
+    as JSON on SIGTERM."""
+    scene = make_scene(2)
+    options = sim_options_for(DWAOptions(), NavigatorOptions())
+    delays: dict[str, list[float]] = {"cmd": [], "raw": []}
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+
+    def on_command(sample: zenoh.Sample) -> None:
+        received = time.time()
+        delays["cmd"].append(received - decode(sample.payload.to_bytes(), VelocityCommand).stamp)
+
+    def on_raw(sample: zenoh.Sample) -> None:
+        received = time.time()
+        delays["raw"].append(received - json.loads(sample.payload.to_bytes())["stamp"])
+
+    with open_session(ZenohSettings(connect=connect)) as session:
+        session.declare_subscriber(KEYS.cmd_vel("*"), on_command)
+        session.declare_subscriber(RAW_KEY, on_raw)
+        robots = []
+        for i in range(count):
+            link = RobotLink(session, f"b{i}").__enter__()
+            sim = DiffDriveSim(scene.grid, scene.start, (),
+                               replace(options, seed=seed + i, linear_noise_std=0.01))
+            robots.append((link, sim, RangeSensor()))
+        print("ready", flush=True)
+        period, deadline = 1.0 / RATE, time.monotonic()
+        while not stop.wait(max(0.0, deadline - time.monotonic())):
+            deadline += period
+            for link, sim, sensor in robots:
+                cmd = link.command()
+                s = sim.step(Twist(cmd.linear_x, cmd.angular_z), period).state
+                scan = sensor.scan(sim.grid, (s.x, s.y, s.theta))
+                link.publish_obstacles([SensedObstacle(x=o.x, y=o.y, radius=o.radius)
+                                        for o in scan.obstacles()])
+                link.publish_odometry(s.x, s.y, s.theta, s.v, s.omega)
+            deadline = max(deadline, time.monotonic() - period)
+        for link, _, _ in robots:
+            link.close()
+    print(json.dumps(delays), flush=True)
+
+
+# ---------------------------------------------------------------------------- service side
+def start_fleet(count: int, endpoint: str) -> subprocess.Popen[str]:
+    proc = subprocess.Popen([sys.executable, "-m", "bench.zenoh", "fleet", "--count", str(count),
+                             "--connect", endpoint], stdout=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    assert proc.stdout is not None
+    if proc.stdout.readline().strip() != "ready":
+        proc.kill()
+        raise RuntimeError("the robot fleet did not start")
+    return proc
+
+
+def stop_fleet(proc: subprocess.Popen[str]) -> dict[str, list[float]]:
+    proc.terminate()
+    out, _ = proc.communicate(timeout=60)
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def drive(count: int, seconds: float, raw: bool) -> tuple[dict, list]:
+    """Navigate ``count`` robots on scene 2 for ``seconds``; returns the robot side's delays and
+    the sessions."""
+    scene = make_scene(2)
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    with ControlPlane(ZenohSettings(listen=endpoint)) as plane:
+        fleet = start_fleet(count, endpoint)
+        try:
+            deadline = time.monotonic() + 60
+            while not all((rec := plane.registry.get(f"b{i}")) is not None and rec.odometry()
+                          for i in range(count)):
+                if time.monotonic() > deadline:
+                    raise RuntimeError("the robots' odometry did not arrive")
+                time.sleep(0.05)
+            sessions = [plane.navigate(f"b{i}", scene.grid, scene.goal) for i in range(count)]
+            _publish_raw(plane.session, seconds) if raw else time.sleep(seconds)
+            for i in range(count):
+                plane.cancel(f"b{i}")
+        finally:
+            delays = stop_fleet(fleet)
+    return delays, sessions
+
+
+def _publish_raw(session: zenoh.Session | None, seconds: float) -> None:
+    """The peer: a bare put of a command-sized JSON payload at ``RATE``."""
+    assert session is not None
+    pub = session.declare_publisher(RAW_KEY, encoding=JSON, express=True)
+    size = len(encode(VelocityCommand(seq=1, stamp=time.time(), source="svc-0123456789ab",
+                                      linear=Vector3(x=0.5), angular=Vector3(z=0.1))))
+    end, deadline = time.monotonic() + seconds, time.monotonic()
+    while deadline < end:
+        time.sleep(max(0.0, deadline - time.monotonic()))
+        body = json.dumps({"stamp": time.time()}).encode()
+        pub.put(body + b" " * max(0, size - len(body)))
+        deadline += 1.0 / RATE
+    pub.undeclare()
+
+
+def pct(values: Sequence[float]) -> tuple[float, float]:
+    a = np.asarray(values, dtype=float) * 1e3
+    return (float(np.percentile(a, 50)), float(np.percentile(a, 99))) if a.size else (math.nan,
+                                                                                      math.nan)
+
+
+def missed(sessions: list) -> tuple[int, int]:
+    """Missed control periods and all periods of the sessions."""
+    miss = sum(s.missed for s in sessions)
+    periods = sum(max(1, round(s.status.elapsed * RATE)) for s in sessions)
+    return miss, periods
+
+
+def main() -> None:
+    print(f"scene 2, {RATE:g} Hz, peer to peer on loopback; load average "
+          f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs", flush=True)
+    delays, sessions = drive(1, LATENCY_SECONDS, raw=True)
+    cmd, raw = pct(delays["cmd"]), pct(delays["raw"])
+    react1 = pct([r for s in sessions for r in s.reaction])
+    miss1 = missed(sessions)
+    fleet_delays, fleet_sessions = drive(FLEET, FLEET_SECONDS, raw=False)
+    react_n = pct([r for s in fleet_sessions for r in s.reaction])
+    cmd_n = pct(fleet_delays["cmd"])
+    miss_n = missed(fleet_sessions)
+    rows = [
+        ("command publish -> robot receive", 1, len(delays["cmd"]), *cmd, "p99 <= 2 ms",
+         f"{cmd[1] / raw[1]:.2f}x"),
+        ("  peer: bare zenoh put -> callback", 1, len(delays["raw"]), *raw, "", "1.00x"),
+        ("odometry in -> command out (service)", 1, sum(len(s.reaction) for s in sessions),
+         *react1, "p99 <= 5 ms", ""),
+        ("command publish -> robot receive", FLEET, len(fleet_delays["cmd"]), *cmd_n, "", ""),
+        ("odometry in -> command out (service)", FLEET,
+         sum(len(s.reaction) for s in fleet_sessions), *react_n, "", ""),
+    ]
+    print(f"{'measure':40}{'robots':>7}{'samples':>9}{'p50 [ms]':>10}{'p99 [ms]':>10}"
+          f"{'target':>14}{'p99/peer':>10}")
+    for name, n, samples, p50, p99, target, ratio in rows:
+        print(f"{name:40}{n:>7}{samples:>9}{p50:>10.3f}{p99:>10.3f}{target:>14}{ratio:>10}")
+    for n, (miss, periods) in ((1, miss1), (FLEET, miss_n)):
+        print(f"{'control periods missed':40}{n:>7}{periods:>9}{'':>10}"
+              f"{100 * miss / periods:>9.2f}%{'< 1 %':>14}")
+
+
+if __name__ == "__main__":
+    cli = argparse.ArgumentParser(prog="python -m bench.zenoh")
+    sub = cli.add_subparsers(dest="command")
+    fleet_cli = sub.add_parser("fleet", help="the robot side (started by the benchmark)")
+    fleet_cli.add_argument("--count", type=int, required=True)
+    fleet_cli.add_argument("--connect", required=True)
+    fleet_cli.add_argument("--seed", type=int, default=0)
+    args = cli.parse_args()
+    if args.command == "fleet":
+        run_fleet(args.count, args.connect, args.seed)
+    else:
+        main()
