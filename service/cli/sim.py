@@ -92,15 +92,15 @@ def _run(args: argparse.Namespace) -> int:
     from client.sim import DiffDriveSim, RangeSensor, SensorOptions
     from client.sim_robot import SimRobot
     from client.transport.config import open_session
-    from client.transport.keys import KeySpace
+    from client.transport.keys import KeySpace, check_chunk
     from service.core import PlanningError, load_map, plan
     from service.core.dwa import DWAOptions
     from service.core.navigator import NavigatorOptions
     from service.core.scenes import place_unknown_obstacles
     from service.offline import sim_options_for
 
-    stop = shutdown_event()
     try:
+        rid = check_chunk(args.robot_id, "robot id")
         grid = load_map(args.map, resolution=args.resolution)
         sim_options = sim_options_for(DWAOptions(), NavigatorOptions())
         overrides = {k: v for k, v in (("radius", args.radius), ("max_speed", args.max_speed))
@@ -121,7 +121,7 @@ def _run(args: argparse.Namespace) -> int:
         session = open_session(zenoh_settings(args, "peer"))
     except PlanningError as exc:
         raise ValueError(exc.message) from exc
-    rid = args.robot_id
+    stop = shutdown_event()
     with session, RobotLink(session, rid, keys=KeySpace(args.prefix),
                             command_timeout=args.command_timeout) as link:
         robot = SimRobot(link, sim, sensor, tick=args.tick,
