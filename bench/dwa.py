@@ -6,9 +6,10 @@
    worst case where all 20 obstacles are within reach of the horizon. Target: median <= 1 ms.
 2. Against PythonRobotics' ``dwa_control`` on its own default scenario (its obstacle list, start,
    goal, circle robot, config) at the same samples per step: the peer drives its own closed loop
-   and both controllers are timed on the very same states. The peer is not a package: it is
-   imported from ``$PYTHONROBOTICS_DIR/PathPlanning/DynamicWindowApproach`` and skipped with a
-   note when absent. Target: >= 50x faster.
+   and both controllers are timed on the very same states, each call repeated ``REPEATS`` times
+   and the best kept (both sides alike, against the noise of a shared machine). The peer is not
+   a package: it is imported from ``$PYTHONROBOTICS_DIR/PathPlanning/DynamicWindowApproach`` and
+   skipped with a note when absent. Target: >= 50x faster.
 
 Times are wall clock (``perf_counter``) and, in brackets, CPU time of this process
 (``process_time``), which is less disturbed when the machine is shared.
@@ -33,6 +34,7 @@ from service.core.dwa import DWAController, DWAOptions
 PEER_ENV = "PYTHONROBOTICS_DIR"
 PEER_SUBDIR = Path("PathPlanning") / "DynamicWindowApproach"
 PEER_STEPS = 80
+REPEATS = 3
 
 
 class Timer:
@@ -42,11 +44,16 @@ class Timer:
         self.wall: list[float] = []
         self.cpu: list[float] = []
 
-    def __call__(self, fn: Callable[[], object]) -> object:
-        w0, c0 = time.perf_counter(), time.process_time()
-        out = fn()
-        self.cpu.append((time.process_time() - c0) * 1e3)
-        self.wall.append((time.perf_counter() - w0) * 1e3)
+    def __call__(self, fn: Callable[[], object], repeats: int = 1) -> object:
+        """Call ``fn`` ``repeats`` times; record the best wall and CPU time; return its result."""
+        walls, cpus = [], []
+        for _ in range(repeats):
+            w0, c0 = time.perf_counter(), time.process_time()
+            out = fn()
+            cpus.append((time.process_time() - c0) * 1e3)
+            walls.append((time.perf_counter() - w0) * 1e3)
+        self.wall.append(min(walls))
+        self.cpu.append(min(cpus))
         return out
 
     def median(self) -> tuple[float, float]:
@@ -186,7 +193,7 @@ def peer_states(peer: ModuleType, goal: np.ndarray, steps: int,
     x = np.array([0.0, 0.0, math.pi / 8.0, 0.0, 0.0])
     for _ in range(steps):
         yield x.copy()
-        u, _ = timer(lambda s=x: peer.dwa_control(s, cfg, goal, cfg.ob))
+        u, _ = timer(lambda s=x: peer.dwa_control(s.copy(), cfg, goal, cfg.ob), REPEATS)
         x = peer.motion(x, u, cfg.dt)
         if math.hypot(x[0] - goal[0], x[1] - goal[1]) <= cfg.robot_radius:
             return
@@ -208,14 +215,15 @@ def bench_peer(peer: ModuleType) -> tuple[list[tuple[str, ...]], str]:
             ctl = controllers[(nv, nw)] = DWAController(grid, peer_options(peer, nv, nw))
             ctl.new_path(goal[None])
         state = RobotState(*(float(c) for c in s))
-        ours(lambda c=ctl, st=state: c.compute_command(st, obstacles))
+        ours(lambda c=ctl, st=state: c.compute_command(st, obstacles), REPEATS)
     samples = f"{np.mean(counts):.0f} (mean)"
     n = len(theirs.wall)
     ratio_wall = theirs.median()[0] / ours.median()[0]
     ratio_cpu = theirs.median()[1] / ours.median()[1]
-    rows = [("PythonRobotics dwa_control", samples, str(n), *fmt_ms(theirs), "peer", ""),
+    best = f"best of {REPEATS}"
+    rows = [("PythonRobotics dwa_control", samples, str(n), *fmt_ms(theirs), "peer", best),
             ("fusionnav DWAController", samples, str(n), *fmt_ms(ours), ">= 50x",
-             f"{ratio_wall:.0f}x faster [{ratio_cpu:.0f}x CPU]")]
+             f"{best}; {ratio_wall:.0f}x faster [{ratio_cpu:.0f}x CPU]")]
     return rows, closed_loop_on_peer_scenario(peer, goal, obstacles, grid)
 
 

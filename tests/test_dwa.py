@@ -346,3 +346,14 @@ def test_bad_inputs_are_clear_errors() -> None:
     # non-finite sensed obstacles are ignored, not propagated
     cmd = ctl.compute_command(RobotState(1.0, 1.0, 0.0), [Obstacle(math.nan, 1.0, 0.2)])
     assert math.isfinite(cmd.linear_x) and math.isfinite(cmd.angular_z)
+
+
+def test_set_grid_takes_new_obstacles_into_account() -> None:
+    ctl = DWAController(empty_grid())
+    ctl.new_path(np.array([(1.0, 5.0), (9.0, 5.0)]))
+    state = RobotState(1.0, 5.0, 0.0, 0.5, 0.0)
+    ctl.compute_command(state, [])
+    assert ctl.last is not None and ctl.last.n_admissible == ctl.last.n_samples
+    ctl.set_grid(grid_with([(1.0 + OPTS.robot_radius + 0.005, 0.0, 10.0, 10.0)]))
+    ctl.compute_command(state, [])
+    assert ctl.last.n_admissible == 0 and ctl.current_index == 1
