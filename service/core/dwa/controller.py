@@ -49,8 +49,8 @@ class DWADiagnostics:
     scores: raw critic scores in [0, 1] of the chosen sample (empty when braking);
     min_clearance: smallest clearance [m] of the chosen trajectory, conservative (a lower bound,
     less half a rollout step) up to ``robot_radius + safety_margin + clearance_cap``; farther
-    sensed obstacles are not measured, so beyond that it only says "at least that much" (``inf``
-    without any obstacle); key_index, local_goal: the key point tracked.
+    sensed obstacles are not measured, so beyond that it only says "at least that much" (the
+    map edge counts as an obstacle); key_index, local_goal: the key point tracked.
     """
 
     window: tuple[float, float, float, float]
