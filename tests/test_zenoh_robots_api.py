@@ -219,3 +219,21 @@ def test_robot_endpoints_answer_503_when_zenoh_cannot_open() -> None:
         problem(client.get("/v1/robots"), 503, "NOT_READY")
         assert "zenoh" in client.get("/v1/robots").json()["detail"]
         assert client.get("/healthz").status_code == 200
+
+
+def test_a_robot_already_at_its_goal_succeeds_and_stays_stopped(http, map_id,
+                                                                 robot_session) -> None:
+    robot = ScriptedRobot(robot_session, "home", pose=(3.5, 0.5, 0.0))
+    try:
+        wait_for(lambda: http.get("/v1/robots/home").json().get("odometry"))
+        response = navigate(http, "home", map_id, goal=(3.5, 0.5))
+        assert response.status_code == 202, response.text
+        wait_for(lambda: http.get("/v1/robots/home").json()["navigation"]["state"]
+                 == "succeeded")
+        wait_for(lambda: robot.commands)
+        n = len(robot.commands)
+        time.sleep(0.3)
+        assert len(robot.commands) == n  # the session has ended: no more commands
+        assert all((c.linear.x, c.angular.z) == (0.0, 0.0) for c in robot.commands)
+    finally:
+        robot.close()

@@ -41,7 +41,7 @@ from schemas.robot import (
     VelocityCommand,
 )
 from service import convert
-from service.core import RobotState, Twist
+from service.core import Obstacle, RobotState, Twist
 from service.core.navigator import FusionNavigator, NavStep
 
 from .registry import RobotRecord
@@ -110,7 +110,8 @@ class NavigationSession:
     result of the navigator's first step (the plan, made by the caller), then :meth:`start`.
 
     ``reaction`` holds the latest odometry-in -> command-out delays [s] of the steps that fresh
-    odometry triggered.
+    odometry triggered. Publishing is serialised with the end of the session, so no command
+    ever follows the final zero command.
     """
 
     def __init__(self, record: RobotRecord, navigator: FusionNavigator, first: NavStep,
@@ -130,19 +131,25 @@ class NavigationSession:
         self.goal = Goal(x=g[0], y=g[1], theta=navigator.goal_yaw)
         self.events: list[NavEvent] = []
         self.trajectory: list[TrajectoryPoint] = []
-        self._stride = 1
-        self._steps = 0
         self.travelled = 0.0
         self.min_clearance = math.inf
         self.missed = 0
-        self.seq = 0
+        self._seq = 0
+        self._stride = 1
+        self._steps = 0
+        self._index = 0
+        self._remaining = math.inf
         self._last: RobotState | None = None
         self._last_command_at: float | None = None
+        self._final = False
+        self._publish = threading.Lock()
         self._stop = threading.Event()
         self._stop_reason = CANCELLED
         self._thread = threading.Thread(target=self._run, name=f"nav-{self.robot_id}",
                                         daemon=True)
-        self.status = self._apply(first, state)
+        self.status = self._apply(first, state, [])  # type: ignore[assignment]
+        if navigator.done:  # e.g. already at the goal
+            self._finish(self.status.state, self.status.reason, self.status.message)
 
     # ------------------------------------------------------------------ control
     def start(self) -> None:
@@ -150,17 +157,17 @@ class NavigationSession:
 
     @property
     def final(self) -> bool:
-        return self.status.state in (NavState.SUCCEEDED, NavState.FAILED, NavState.CANCELLED)
+        return self._final
 
     def stop(self, reason: str = CANCELLED, timeout: float = 5.0) -> NavigationStatus:
-        """End the session (``CANCELLED`` or ``REPLACED``) and wait for its thread."""
+        """End the session (``CANCELLED`` or ``REPLACED``) and wait for its thread (at most
+        ``timeout`` s; a step still running then publishes nothing more)."""
         self._stop_reason = reason
         self._stop.set()
         self.record.wake.set()
         if self._thread.ident:
             self._thread.join(timeout)
-        if not self.final:  # never started
-            self._finish(NavState.CANCELLED, reason, self._stop_message(reason))
+        self._finish(NavState.CANCELLED, reason, _stop_message(reason))
         return self.status
 
     def path(self) -> list[Point2D]:
@@ -174,26 +181,23 @@ class NavigationSession:
         last_step = self.clock()
         rec = self.record
         try:
-            while not self.final:
-                wait = last_step + 1.2 * period - self.clock()
-                rec.wake.wait(max(0.0, wait))
+            while not self._final:
+                rec.wake.wait(max(0.0, last_step + 1.2 * period - self.clock()))
                 now = self.clock()
                 if self._stop.is_set():
                     self._finish(NavState.CANCELLED, self._stop_reason,
-                                 self._stop_message(self._stop_reason))
-                    break
-                if rec.gone or now - rec.odom_at > timeout:
+                                 _stop_message(self._stop_reason))
+                elif rec.gone or now - rec.odom_at > timeout:
                     why = ("its liveliness token disappeared" if rec.gone else
                            f"no odometry for {now - rec.odom_at:.2f} s")
                     self._finish(NavState.FAILED, ROBOT_LOST, f"robot {self.robot_id} lost: {why}")
-                    break
-                if now - last_step < 0.8 * period:
+                elif now - last_step < 0.8 * period:
                     rec.wake.clear()
-                    continue
-                fresh, arrived = rec.wake.is_set(), rec.odom_at
-                rec.wake.clear()
-                last_step = now
-                self.step(now, arrived if fresh else None)
+                else:
+                    fresh, arrived = rec.wake.is_set(), rec.odom_at
+                    rec.wake.clear()
+                    last_step = now
+                    self.step(now, arrived if fresh else None)
         except Exception:  # a bug must still stop the robot
             log.exception("navigation session of robot %s crashed", self.robot_id)
             self._finish(NavState.FAILED, "INTERNAL_ERROR", "the navigation session crashed")
@@ -209,17 +213,22 @@ class NavigationSession:
         fresh = report is not None and now - self.record.obstacles_at <= self.timing.odom_timeout
         obstacles = convert.sensed_obstacles(report) if fresh else []  # type: ignore[arg-type]
         result = self.navigator.step(state, obstacles, now)
-        self._note_obstacles(obstacles)
-        self.status = self._apply(result, state, arrived)
-        if self.navigator.done:
-            self._finish(self.status.state, self.status.reason, self.status.message)
+        status = self._apply(result, state, obstacles, arrived)
+        if status is not None:
+            self.status = status
+            if self.navigator.done:
+                self._finish(status.state, status.reason, status.message)
 
     # ------------------------------------------------------------------ helpers
-    def _apply(self, result: NavStep, state: RobotState,
-               arrived: float | None = None) -> NavigationStatus:
-        """Publish ``result``'s command, record the state, publish and return the status."""
-        self.channel.send(result.command)
-        sent = self.clock()
+    def _apply(self, result: NavStep, state: RobotState, obstacles: list[Obstacle],
+               arrived: float | None = None) -> NavigationStatus | None:
+        """Publish ``result``'s command, record the state, publish and return the status
+        (``None``, publishing nothing, once the session has ended)."""
+        with self._publish:
+            if self._final:
+                return None
+            self.channel.send(result.command)
+            sent = self.clock()
         if arrived is not None:
             self.reaction.append(sent - arrived)
         if self._last_command_at is not None:
@@ -227,21 +236,27 @@ class NavigationSession:
             if gap > 1.5 * self.timing.period:
                 self.missed += max(1, round(gap / self.timing.period) - 1)
         self._last_command_at = sent
-        self._record_state(state)
+        self._record_state(state, obstacles)
+        self._index = result.status.current_key_point
+        self._remaining = result.status.distance_remaining
         wall = time.time()
         new_events = [convert.nav_event(e, wall) for e in result.status.events]
         self.events = (self.events + new_events)[-MAX_EVENTS:]
         status = self._status(NavState(result.status.state), result.status.reason,
-                              result.status.message, new_events, result.status.current_key_point,
-                              result.status.distance_remaining)
+                              result.status.message, new_events)
         self.channel.publish_status(status)
         return status
 
-    def _record_state(self, state: RobotState) -> None:
+    def _record_state(self, state: RobotState, obstacles: list[Obstacle]) -> None:
+        """Odometer, clearance (map and sensed obstacles) and the decimated trajectory."""
         if self._last is not None:
             self.travelled += math.hypot(state.x - self._last.x, state.y - self._last.y)
         self._last = state
         clearance = float(self.navigator.grid.clearance_at(np.array([[state.x, state.y]]))[0])
+        if obstacles:
+            pts = np.array([(o.x, o.y, o.radius) for o in obstacles])
+            gaps = np.hypot(pts[:, 0] - state.x, pts[:, 1] - state.y) - pts[:, 2]
+            clearance = min(clearance, float(gaps.min()))
         self.min_clearance = min(self.min_clearance, clearance - self.radius)
         if self._steps % self._stride == 0:
             self.trajectory.append(TrajectoryPoint(t=state.stamp - self.started, x=state.x,
@@ -252,43 +267,37 @@ class NavigationSession:
                 self._stride *= 2
         self._steps += 1
 
-    def _note_obstacles(self, obstacles: list) -> None:
-        if obstacles and self._last is not None:
-            pts = np.array([(o.x, o.y, o.radius) for o in obstacles])
-            gap = np.hypot(pts[:, 0] - self._last.x, pts[:, 1] - self._last.y) - pts[:, 2]
-            self.min_clearance = min(self.min_clearance, float(gap.min()) - self.radius)
-
     def _status(self, state: NavState, reason: str | None, message: str | None,
-                events: list[NavEvent], index: int | None = None,
-                remaining: float | None = None) -> NavigationStatus:
+                events: list[NavEvent]) -> NavigationStatus:
         nav = self.navigator
         waypoints = nav.waypoints if nav.waypoints is not None else np.zeros((0, 2))
-        prev = getattr(self, "status", None)
-        index = prev.current_key_point if index is None and prev is not None else (index or 0)
-        if remaining is None and prev is not None:
-            remaining = prev.distance_remaining
-        key_point = (Point2D(x=float(waypoints[index][0]), y=float(waypoints[index][1]))
-                     if 0 <= index < len(waypoints) else None)
-        self.seq += 1
-        elapsed = (self._last.stamp - self.started) if self._last is not None else 0.0
+        i = self._index
+        key_point = (Point2D(x=float(waypoints[i][0]), y=float(waypoints[i][1]))
+                     if 0 <= i < len(waypoints) else None)
+        self._seq += 1
         return NavigationStatus(
-            robot_id=self.robot_id, session_id=self.session_id, seq=self.seq, stamp=time.time(),
+            robot_id=self.robot_id, session_id=self.session_id, seq=self._seq, stamp=time.time(),
             state=state, reason=reason, message=message, goal=self.goal,
-            current_key_point=index, waypoints=len(waypoints), key_point=key_point,
-            distance_remaining=(remaining if remaining is not None and math.isfinite(remaining)
-                                else None),
-            elapsed=elapsed, travelled=self.travelled,
+            current_key_point=i, waypoints=len(waypoints), key_point=key_point,
+            distance_remaining=self._remaining if math.isfinite(self._remaining) else None,
+            elapsed=(self._last.stamp - self.started) if self._last is not None else 0.0,
+            travelled=self.travelled,
             min_clearance=self.min_clearance if math.isfinite(self.min_clearance) else None,
             replans=nav.replans, recoveries=nav.recoveries, missed_periods=self.missed,
             events=events)
 
     def _finish(self, state: NavState, reason: str | None, message: str | None) -> None:
-        """Final status; a zero command unless replaced by a new goal's session."""
-        if reason != REPLACED:
-            self.channel.send(Twist())
+        """The final zero command (unless replaced by a new goal's session, which takes over
+        the command stream) and status; only the first call acts."""
+        with self._publish:
+            if self._final:
+                return
+            self._final = True
+            if reason != REPLACED:
+                self.channel.send(Twist())
         kind = {NavState.SUCCEEDED: "succeeded", NavState.CANCELLED: "cancelled"}.get(
             state, "robot_lost" if reason == ROBOT_LOST else "failed")
-        already = self.events and self.events[-1].kind == kind
+        already = bool(self.events) and self.events[-1].kind == kind
         events = [] if already else [NavEvent(stamp=time.time(), kind=kind,
                                               message=message or kind, reason=reason)]
         self.events = (self.events + events)[-MAX_EVENTS:]
@@ -297,6 +306,6 @@ class NavigationSession:
         log.info("robot %s session %s ended %s (%s)", self.robot_id, self.session_id,
                  state.value, reason)
 
-    @staticmethod
-    def _stop_message(reason: str) -> str:
-        return "replaced by a new goal" if reason == REPLACED else "cancelled"
+
+def _stop_message(reason: str) -> str:
+    return "replaced by a new goal" if reason == REPLACED else "cancelled"
