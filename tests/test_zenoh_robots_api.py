@@ -230,10 +230,9 @@ def test_a_robot_already_at_its_goal_succeeds_and_stays_stopped(http, map_id,
         assert response.status_code == 202, response.text
         wait_for(lambda: http.get("/v1/robots/home").json()["navigation"]["state"]
                  == "succeeded")
-        wait_for(lambda: robot.commands)
-        n = len(robot.commands)
+        wait_for(lambda: len(robot.commands) >= 2)  # the first step's and the final stop
         time.sleep(0.3)
-        assert len(robot.commands) == n  # the session has ended: no more commands
+        assert len(robot.commands) == 2  # the session has ended: no more commands
         assert all((c.linear.x, c.angular.z) == (0.0, 0.0) for c in robot.commands)
     finally:
         robot.close()
