@@ -145,10 +145,18 @@ build_image() {
     if [ -r "$BUILD_CA_BUNDLE" ]; then cp "$BUILD_CA_BUNDLE" "$ctx/build-ca.crt"; fi
     # Without buildx the docker CLI needs the classic builder asked for explicitly.
     docker buildx version >/dev/null 2>&1 || export DOCKER_BUILDKIT=0
-    log "building $IMAGE (log: docker build output on failure)"
-    docker build --network host --build-arg "BASE_IMAGE=$BASE_IMAGE" -t "$IMAGE" "$ctx" \
-        >"$WORK/build.log" 2>&1 || { tail -n 40 "$WORK/build.log" >&2; die "docker build failed"; }
+    log "building $IMAGE"
+    # The builder stage gets a tag of its own so that pruning dangling images (below) keeps it:
+    # it holds the dependency layer, the slow part of a build.
+    docker build --network host --build-arg "BASE_IMAGE=$BASE_IMAGE" --target builder \
+        -t "$IMAGE-builder" "$ctx" >"$WORK/build.log" 2>&1 \
+        && docker build --network host --build-arg "BASE_IMAGE=$BASE_IMAGE" -t "$IMAGE" "$ctx" \
+        >>"$WORK/build.log" 2>&1 || { tail -n 40 "$WORK/build.log" >&2; die "docker build failed"; }
+    if [ -n "$DOCKERD_PID" ]; then  # our own daemon: drop the layers of earlier builds (vfs copies)
+        docker image prune -f >/dev/null
+    fi
     step_done "docker build" "$t"
+    log "build steps taken from the cache: $(grep -c 'Using cache' "$WORK/build.log" || true)"
     log "image $IMAGE: $(docker image inspect -f '{{.Size}}' "$IMAGE" | awk '{printf "%.0f MB", $1/1e6}')"
 }
 
@@ -167,7 +175,7 @@ start_containers() {
     local t=$SECONDS
     docker volume create "$VOLUME" >/dev/null
     STARTED+=("$NAME-router")
-    docker run -d --name "$NAME-router" --network host "$IMAGE" \
+    docker run -d --name "$NAME-router" --network host --no-healthcheck "$IMAGE" \
         router --listen "$ROUTER_EP" >/dev/null
     STARTED+=("$NAME-service")
     docker run -d --name "$NAME-service" --network host -v "$VOLUME:/data" \
@@ -188,6 +196,7 @@ start_containers() {
     done
     [ "$status" = "running healthy" ] || die "the service did not become healthy: $status"
     api GET /healthz >/dev/null
+    api GET /readyz >/dev/null || die "/readyz: the service is healthy but not ready"
     step_done "containers up, service healthy" "$t"
 }
 
@@ -237,23 +246,33 @@ navigate() {
     log "goal posted; waiting for the robot to arrive"
     for _ in $(seq 1 300); do
         kill -0 "$SIM_PID" 2>/dev/null || die "fusionnav sim exited"
-        state=$(api GET "/v1/robots/$ROBOT/navigation" | jq -r .state) || die "navigation status failed"
+        state=$(api GET "/v1/robots/$ROBOT" | jq -r '.navigation.state // "none"') \
+            || die "GET /v1/robots/$ROBOT failed"
         case $state in
             succeeded) break ;;
-            failed|aborted|cancelled|canceled) die "navigation ended with state $state" ;;
+            failed|cancelled) api GET "/v1/robots/$ROBOT" | jq -c '.navigation | {state, reason, message}' >&2
+                die "navigation ended with state $state" ;;
         esac
         sleep 1
     done
     [ "$state" = succeeded ] || die "the robot did not arrive within 300 s (state $state)"
-    log "navigation succeeded"
+    api GET "/v1/robots/$ROBOT" >"$WORK/robot.json"
+    log "navigation succeeded: $(jq -r '.navigation | "travelled \(.travelled) m in \(.elapsed) s, replans \(.replans), min clearance \(.min_clearance) m"' "$WORK/robot.json")"
+    if docker diff "$NAME-service" | grep -E '\.nb[ic]$' >&2; then
+        die "numba compiled at run time during navigation: extend the build-time warm-up"
+    fi
     step_done "sim + navigate to the goal" "$t"
 }
 
-ensure_daemon
-resolve_base
-build_image
-start_containers
-upload_and_plan
-navigate
-log "timings:"
-printf '    %s\n' "${TIMINGS[@]}" >&2
+main() {
+    ensure_daemon
+    resolve_base
+    build_image
+    start_containers
+    upload_and_plan
+    navigate
+    log "timings:"
+    printf '    %s\n' "${TIMINGS[@]}" >&2
+}
+
+main "$@"; exit  # on one line: bash has read the whole file before main runs

@@ -1,0 +1,63 @@
+# fusionnav on one host: a Zenoh router, the planning service (Zenoh client of the router) and two
+# simulated robots on the paper's scene 2. See docs/deployment.md.
+#
+#   docker compose up --build -d
+#   curl -F file=@maps/scene2.yaml -F image=@maps/scene2.pgm http://127.0.0.1:8080/v1/maps
+#   curl -H 'content-type: application/json' -d '{"map_id": "<id>", "goal": {"x": 1.5, "y": 30.5}}' \
+#        http://127.0.0.1:8080/v1/robots/r1/navigate
+#   curl http://127.0.0.1:8080/v1/robots/r1
+name: fusionnav
+
+x-fusionnav: &fusionnav
+  image: fusionnav:latest
+  build:
+    context: .
+    args:
+      BASE_IMAGE: ${BASE_IMAGE:-python:3.12-slim}
+  restart: unless-stopped
+  init: true
+
+services:
+  router:
+    <<: *fusionnav
+    command: ["router", "--listen", "tcp/0.0.0.0:7447"]
+    ports:
+      - "7447:7447"          # real robots (or their zenoh-bridge-ros2dds) connect here
+    healthcheck:
+      disable: true          # the image's check is the service's /healthz
+
+  service:
+    <<: *fusionnav
+    command: ["serve"]
+    environment:
+      FUSIONNAV_ZENOH_MODE: client
+      FUSIONNAV_ZENOH_CONNECT: tcp/router:7447
+      FUSIONNAV_ZENOH_LISTEN: ""
+      FUSIONNAV_LOG_LEVEL: info
+    ports:
+      - "8080:8080"
+    volumes:
+      - map-store:/data
+    depends_on:
+      - router
+
+  robot-r1:
+    <<: *fusionnav
+    command: ["sim", "--robot-id", "r1", "--map", "/opt/fusionnav/maps/scene2.yaml",
+              "--start", "30.5,1.5,2.356", "--connect", "tcp/router:7447"]
+    healthcheck:
+      disable: true
+    depends_on:
+      - router
+
+  robot-r2:
+    <<: *fusionnav
+    command: ["sim", "--robot-id", "r2", "--map", "/opt/fusionnav/maps/scene2.yaml",
+              "--start", "1.5,30.5,-0.785", "--connect", "tcp/router:7447"]
+    healthcheck:
+      disable: true
+    depends_on:
+      - router
+
+volumes:
+  map-store:
