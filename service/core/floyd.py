@@ -178,19 +178,27 @@ def shortest_visible_chain(blocked: np.ndarray, pts: np.ndarray) -> np.ndarray:
         ux = pts[u, 0]
         uy = pts[u, 1]
         cache[:, 4] = np.inf
-        # nearest path neighbours first: their walks record the blockers that shadow the rest
+        # nearest path neighbours first: their walks record the blockers that shadow the rest;
+        # consecutive far nodes on one side mostly share a bin, so try the side's last bin first
+        last_bin = [0, 0]
         for off in range(1, k):
             if u - off < 0 and u + off >= k:
                 break
-            for v in (u - off, u + off):
+            for side in range(2):
+                v = u + off if side else u - off
                 if v < 0 or v >= k or closed[v]:
                     continue
                 dx = pts[v, 0] - ux
                 dy = pts[v, 1] - uy
                 d2 = dx * dx + dy * dy
-                b = _bin(dx, dy) if integral and d2 > 0.0 else 0
-                if integral and d2 > 0.0 and _shadowed(cache, b, dx, dy, d2):
-                    continue
+                b = 0
+                if integral and d2 > 0.0:
+                    if _shadowed(cache, last_bin[side], dx, dy, d2):
+                        continue
+                    b = _bin(dx, dy)
+                    last_bin[side] = b
+                    if _shadowed(cache, b, dx, dy, d2):
+                        continue
                 cand = g[u] + np.sqrt(d2)
                 if not (cand < g[v] and cand + h[v] < min(upper, g[goal])):
                     continue

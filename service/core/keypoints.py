@@ -13,7 +13,8 @@ Readings of the paper chosen here:
   with anchor A (initially the start) and the next two remaining nodes B, C, drop B when the
   segment A-C is free (the anchor stays and C's successor is tried next), otherwise keep B and
   make it the anchor. The collinear rule is applied once more to the kept nodes (a kept node can
-  become collinear with its new neighbours).
+  become collinear with its new neighbours). Each check walks from C back towards A: a cut
+  corner is usually met near B, i.e. near C's end, so blocked checks stop early.
 
 Output: a subsequence of the input (first and last kept). When the input polyline is free, as
 every search path is, every output segment is free: each is either a checked segment or a union
@@ -78,7 +79,7 @@ def _drop_turning_points(blocked: np.ndarray, pts: np.ndarray, idx: np.ndarray) 
     anchor = idx[0]
     for j in range(1, m - 1):
         nxt = idx[j + 1]
-        if not segment_free_xy(blocked, pts[anchor, 0], pts[anchor, 1], pts[nxt, 0], pts[nxt, 1]):
+        if not segment_free_xy(blocked, pts[nxt, 0], pts[nxt, 1], pts[anchor, 0], pts[anchor, 1]):
             anchor = idx[j]
             out[k] = anchor
             k += 1

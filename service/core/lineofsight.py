@@ -158,6 +158,52 @@ def _blocked_touched(blocked: np.ndarray, swap: bool, ax: float, ay: float, bx: 
 
 
 @njit(cache=True)
+def _walk_integral(blocked: np.ndarray, ax: int, ay: int, bx: int,
+                   by: int) -> tuple[int, int, int]:
+    """:func:`first_blocked_cell` for cell-centre endpoints inside the map, in integers only.
+
+    Mirrored so that the major axis runs along +x' and the minor along +y' (0 <= Y <= X),
+    column c' = 0..X covers x' in [c' - 1/2, c' + 1/2] clipped to [0, X], over which the line
+    rises from ylo to yhi; rows ceil(ylo - 1/2) .. floor(yhi + 1/2) are touched. With the
+    numerators L = 2X ylo - X and U = 2X yhi + X (non-decreasing along the walk), the first
+    row is the least r with 2X r >= L and the last the greatest with 2X r <= U.
+    """
+    if ax == bx and ay == by:  # a cell centre touches its own cell only
+        return (1, ax, ay) if blocked[ay, ax] else (0, 0, 0)
+    swap = abs(by - ay) > abs(bx - ax)
+    if swap:
+        ax, ay = ay, ax
+        bx, by = by, bx
+    sx = 1 if bx >= ax else -1
+    sy = 1 if by >= ay else -1
+    big_x = (bx - ax) * sx
+    big_y = (by - ay) * sy
+    two_x = 2 * big_x
+    two_y = 2 * big_y
+    t = big_y  # (2c + 1) Y
+    r_lo = 0
+    lo_thr = 0  # 2X r_lo
+    r_hi = 0
+    hi_thr = two_x  # 2X (r_hi + 1)
+    for c in range(big_x + 1):
+        lo_num = t - two_y - big_x if c > 0 else -big_x
+        hi_num = t + big_x if c < big_x else two_x * big_y + big_x
+        t += two_y
+        while lo_thr < lo_num:
+            r_lo += 1
+            lo_thr += two_x
+        while hi_thr <= hi_num:
+            r_hi += 1
+            hi_thr += two_x
+        x = ax + sx * c
+        for r in range(r_lo, r_hi + 1):
+            y = ay + sy * r
+            if blocked[x, y] if swap else blocked[y, x]:
+                return (1, y, x) if swap else (1, x, y)
+    return 0, 0, 0
+
+
+@njit(cache=True)
 def first_blocked_cell(blocked: np.ndarray, ax: float, ay: float, bx: float,
                        by: float) -> tuple[int, int, int]:
     """Walk the segment from a to b: ``(0, 0, 0)`` when it is free, ``(1, cx, cy)`` with the
@@ -169,6 +215,8 @@ def first_blocked_cell(blocked: np.ndarray, ax: float, ay: float, bx: float,
     if not (-0.5 < ax < w - 0.5 and -0.5 < bx < w - 0.5
             and -0.5 < ay < h - 0.5 and -0.5 < by < h - 0.5):
         return 2, 0, 0
+    if ax == np.floor(ax) and ay == np.floor(ay) and bx == np.floor(bx) and by == np.floor(by):
+        return _walk_integral(blocked, int(ax), int(ay), int(bx), int(by))
     swap = abs(by - ay) > abs(bx - ax)
     if swap:  # sweep along the major axis: transpose the frame (the touch test is symmetric)
         ax, ay = ay, ax
