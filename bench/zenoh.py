@@ -5,8 +5,9 @@ separate process (``python -m bench.zenoh fleet``), peer to peer on loopback.
    (wall-clock stamps, same host); target p99 <= 2 ms. Peer: a bare Zenoh ``put`` -> callback
    of the same JSON size at the same rate between the same two sessions.
 2. Odometry in -> command out inside the service (receive callback to command published, the
-   navigator step included), with 1 and with ``FLEET`` robots; target p99 <= 5 ms at 1 robot.
-3. Robots per service process at 10 Hz: ``FLEET`` simulated robots navigating at once; target
+   navigator step included), with 1 and with ``FLEETS`` robots; target p99 <= 5 ms at 1 robot.
+3. Robots per service process at 10 Hz: ``FLEETS`` simulated robots navigating at once (all in
+   one robot process, so the two processes share the host's cores); target: 50 robots with
    under 1 % of control periods missed (a period is missed when no command went out in it).
 """
 
@@ -41,9 +42,9 @@ from service.core.scenes import make_scene
 from service.offline import sim_options_for
 
 RATE = 10.0  # [Hz] control rate and robot odometry rate
-FLEET = 50
+FLEETS = (10, 25, 50)
 LATENCY_SECONDS = 30.0
-FLEET_SECONDS = 20.0
+FLEET_SECONDS = 15.0
 RAW_KEY = "bench/raw"
 KEYS = KeySpace()
 
@@ -167,29 +168,31 @@ def main() -> None:
           f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs", flush=True)
     delays, sessions = drive(1, LATENCY_SECONDS, raw=True)
     cmd, raw = pct(delays["cmd"]), pct(delays["raw"])
-    react1 = pct([r for s in sessions for r in s.reaction])
-    miss1 = missed(sessions)
-    fleet_delays, fleet_sessions = drive(FLEET, FLEET_SECONDS, raw=False)
-    react_n = pct([r for s in fleet_sessions for r in s.reaction])
-    cmd_n = pct(fleet_delays["cmd"])
-    miss_n = missed(fleet_sessions)
     rows = [
         ("command publish -> robot receive", 1, len(delays["cmd"]), *cmd, "p99 <= 2 ms",
          f"{cmd[1] / raw[1]:.2f}x"),
         ("  peer: bare zenoh put -> callback", 1, len(delays["raw"]), *raw, "", "1.00x"),
         ("odometry in -> command out (service)", 1, sum(len(s.reaction) for s in sessions),
-         *react1, "p99 <= 5 ms", ""),
-        ("command publish -> robot receive", FLEET, len(fleet_delays["cmd"]), *cmd_n, "", ""),
-        ("odometry in -> command out (service)", FLEET,
-         sum(len(s.reaction) for s in fleet_sessions), *react_n, "", ""),
+         *pct([r for s in sessions for r in s.reaction]), "p99 <= 5 ms", ""),
     ]
+    misses = [(1, *missed(sessions), "")]
+    for n in FLEETS:
+        fleet_delays, fleet_sessions = drive(n, FLEET_SECONDS, raw=False)
+        rows += [("command publish -> robot receive", n, len(fleet_delays["cmd"]),
+                  *pct(fleet_delays["cmd"]), "", ""),
+                 ("odometry in -> command out (service)", n,
+                  sum(len(s.reaction) for s in fleet_sessions),
+                  *pct([r for s in fleet_sessions for r in s.reaction]), "", "")]
+        misses.append((n, *missed(fleet_sessions), "< 1 % at 50" if n == max(FLEETS) else ""))
     print(f"{'measure':40}{'robots':>7}{'samples':>9}{'p50 [ms]':>10}{'p99 [ms]':>10}"
           f"{'target':>14}{'p99/peer':>10}")
     for name, n, samples, p50, p99, target, ratio in rows:
         print(f"{name:40}{n:>7}{samples:>9}{p50:>10.3f}{p99:>10.3f}{target:>14}{ratio:>10}")
-    for n, (miss, periods) in ((1, miss1), (FLEET, miss_n)):
-        print(f"{'control periods missed':40}{n:>7}{periods:>9}{'':>10}"
-              f"{100 * miss / periods:>9.2f}%{'< 1 %':>14}")
+    print(f"{'measure':40}{'robots':>7}{'periods':>9}{'missed':>10}{'share':>10}{'target':>14}")
+    for n, miss, periods, target in misses:
+        print(f"{'control periods missed':40}{n:>7}{periods:>9}{miss:>10}"
+              f"{100 * miss / periods:>9.2f}%{target:>14}")
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":
