@@ -14,10 +14,12 @@ Readings of the paper and of the issue chosen here:
 * Sensed obstacles. The sensor reports every return, known walls included. A return (the
   centre of a reported circle) belongs to the map when it lies within 1 % of a cell of an
   occupied cell (or outside the map); such returns are dropped (the controller has the map
-  already). The others go to the controller and into a memory of cells (the cell of each return
-  nudged a hair further along its ray from the robot, i.e. the obstacle's cell; forgotten after
-  ``obstacle_memory`` seconds) that is added to the map when re-planning
-  (:meth:`GridMap.with_discs`, one disc of ``obstacle_inflation`` per remembered return).
+  already). The others go to the controller and into a memory (one return per control-grid
+  cell, the return nudged a hair further along its ray from the robot so that it lies in the
+  obstacle; forgotten after ``obstacle_memory`` seconds, or as soon as a ray from the robot to
+  a current return passes through it: the obstacle has moved) that is added to the maps when
+  re-planning (:meth:`GridMap.with_discs`): to the planning grid as discs of
+  ``obstacle_inflation``, to the controller's grid as the returns' own circles.
 * Goal. Reached when the robot is within ``xy_goal_tolerance`` of it: the navigator brakes inside
   the dynamic window (and, with ``goal_yaw`` and a ``yaw_goal_tolerance``, rotates in place to the
   goal yaw); ``succeeded`` once the command is zero.
@@ -44,8 +46,9 @@ Readings of the paper and of the issue chosen here:
 * Collision guard (a safety layer after the controller, like Nav2's collision monitor): the
   controller's command is executed for one period and then the robot brakes at the deceleration
   limits; when that motion would bring the footprint nearer than ``robot_radius + guard_margin``
-  (or than it is now, if nearer already) to the map or a sensed obstacle, the command is replaced
-  by the hardest braking the window allows (keeping its turn rate).
+  (or than it is now, if nearer already) to a sensed obstacle, the command is replaced by the
+  hardest braking the window allows (keeping its turn rate). It covers the sensed obstacles only,
+  whose returns move as the robot approaches (the controller's static map bound is exact enough).
 """
 
 from __future__ import annotations
@@ -57,7 +60,6 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from .dwa import DWAController, DWAOptions
-from .dwa.costmap import StaticClearance
 from .dwa.window import reachable
 from .errors import InvalidOptions, PlanningError, StartOccupied
 from .grid import GridMap
@@ -129,9 +131,9 @@ class NavigatorOptions:
     recovery_timeout: float = 8.0
     max_recoveries: int = 8
     max_replans: int = 8
-    obstacle_memory: float | None = 60.0
+    obstacle_memory: float | None = None
     obstacle_inflation: float = 0.0
-    start_search_radius: float = 1.0
+    start_search_radius: float = 1.5
     control_cell: float | None = 0.05
     rotate_threshold: float | None = 1.2
     guard_margin: float | None = 0.02
@@ -221,6 +223,7 @@ class FusionNavigator:
         self.options = nav_options or NavigatorOptions()
         self.planner = GridPlanner(self.options.planner, self.planner_options)
         self.control_grid = refined(grid, self.options.control_cell)
+        self._base_control = self.control_grid
         self.controller = controller or DWAController(self.control_grid, self.dwa_options)
         self.plan: PlanResult | None = None
         self.waypoints: np.ndarray | None = None
@@ -230,8 +233,7 @@ class FusionNavigator:
         self._reason: str | None = None
         self._message: str | None = None
         self._events: list[NavEvent] = []
-        self._memory: dict[tuple[int, int], tuple[float, float, float]] = {}
-        self._static = StaticClearance(self.control_grid)
+        self._memory: dict[tuple[int, int], tuple[float, float, float, float]] = {}
         self._suffix = np.zeros(1)
         self._index = 0
         self._remaining = math.inf
@@ -339,16 +341,15 @@ class FusionNavigator:
                        f"the way is still blocked after {self.replans} re-plans")
             return
         self.replans += 1
-        grid = self._grid_with_memory(state, now)
+        grid, control_grid = self._grids_with_memory(state, now)
         try:
             result, waypoints = self._plan_from(grid, state, relocate=True)
         except PlanningError as exc:
             self._fail(now, exc.code, f"re-planning with the sensed obstacles failed: "
                                       f"{exc.message}")
             return
-        self.control_grid = refined(grid, self.options.control_cell)
+        self.control_grid = control_grid
         self.controller.set_grid(self.control_grid)
-        self._static = StaticClearance(self.control_grid)
         self._adopt(result, waypoints, grid, state, now)
         self._event(now, "replan", f"re-plan {self.replans} with {len(self._memory)} remembered "
                                    f"obstacle cells: {len(waypoints)} waypoints")
@@ -400,15 +401,21 @@ class FusionNavigator:
         self._update_remaining(state)
         self._reset_progress(state, now)
 
-    def _grid_with_memory(self, state: RobotState, now: float) -> GridMap:
+    def _grids_with_memory(self, state: RobotState, now: float) -> tuple[GridMap, GridMap]:
+        """The planning and the control grid with the remembered returns (none within the
+        footprint): discs of ``obstacle_inflation`` on the planning grid, of each return's own
+        radius on the control grid."""
         o = self.options
         if o.obstacle_memory is not None:
             self._memory = {k: v for k, v in self._memory.items()
-                            if now - v[2] <= o.obstacle_memory}
+                            if now - v[3] <= o.obstacle_memory}
         keep_out = self.dwa_options.robot_radius
-        discs = [(x, y, o.obstacle_inflation) for x, y, _ in self._memory.values()
-                 if math.hypot(x - state.x, y - state.y) > keep_out]
-        return self.grid.with_discs(np.array(discs)) if discs else self.grid
+        kept = np.array([v[:3] for v in self._memory.values()
+                         if math.hypot(v[0] - state.x, v[1] - state.y) > keep_out]).reshape(-1, 3)
+        if len(kept) == 0:
+            return self.grid, self._base_control
+        plan_discs = np.column_stack([kept[:, :2], np.full(len(kept), o.obstacle_inflation)])
+        return self.grid.with_discs(plan_discs), self._base_control.with_discs(kept)
 
     # ------------------------------------------------------------ checks
     def _sense(self, state: RobotState, obstacles: Sequence[Obstacle],
@@ -424,15 +431,34 @@ class FusionNavigator:
         with np.errstate(invalid="ignore", divide="ignore"):
             step = np.where((dist > 0)[:, None], rel / dist[:, None] * nudge, 0.0)
         probe = np.where(finite[:, None], arr[:, :2] + step, 0.0)
-        known = np.zeros(len(arr), dtype=bool)
-        for dx, dy in ((0, 0), (-1, -1), (-1, 1), (1, -1), (1, 1)):
-            known |= self._occupied_at(probe + (dx * _NEAR * self.grid.resolution,
-                                                dy * _NEAR * self.grid.resolution))
-        cx, cy = self.grid.world_to_cell(probe[:, 0], probe[:, 1])
+        near = _NEAR * self.grid.resolution * np.array([(0, 0), (-1, -1), (-1, 1), (1, -1), (1, 1)])
+        known = self._occupied_at((probe[None, :, :] + near[:, None, :]).reshape(-1, 2))
+        known = known.reshape(len(near), -1).any(axis=0)
+        self._clear_seen_through(state, probe[finite])
+        cx, cy = self._base_control.world_to_cell(probe[:, 0], probe[:, 1])
         unknown = np.nonzero(finite & ~known)[0]
         for i in unknown:
-            self._memory[(int(cx[i]), int(cy[i]))] = (float(probe[i, 0]), float(probe[i, 1]), now)
+            self._memory[(int(cx[i]), int(cy[i]))] = (float(probe[i, 0]), float(probe[i, 1]),
+                                                      float(arr[i, 2]), now)
         return [obstacles[i] for i in unknown]
+
+    def _clear_seen_through(self, state: RobotState, returns: np.ndarray) -> None:
+        """Forget remembered returns that a ray from the robot to a current return passes (more
+        than a control cell before its end): whatever was there has moved away."""
+        if not self._memory or len(returns) == 0:
+            return
+        keys = list(self._memory)
+        mem = np.array([self._memory[k][:2] for k in keys])
+        cell = self._base_control.resolution
+        ray = returns - (state.x, state.y)
+        length = np.hypot(ray[:, 0], ray[:, 1])
+        rel = mem - (state.x, state.y)
+        along = (rel @ ray.T) / np.maximum(length, 1e-12)
+        across = np.abs(rel[:, :1] * ray[:, 1] - rel[:, 1:] * ray[:, 0]) / np.maximum(length,
+                                                                                      1e-12)
+        passed = (across < 0.5 * cell) & (along > 0) & (along < length - cell)
+        for i in np.nonzero(passed.any(axis=1))[0]:
+            del self._memory[keys[i]]
 
     def _occupied_at(self, points: np.ndarray) -> np.ndarray:
         """Whether each world point lies in an obstacle cell of the map (or outside it)."""
@@ -488,7 +514,7 @@ class FusionNavigator:
     def _guard(self, state: RobotState, command: Twist, sensed: list[Obstacle]) -> Twist:
         """``command``, or the hardest braking when it cannot stop clear (module docstring)."""
         margin = self.options.guard_margin
-        if margin is None or (command.linear_x == 0.0 and state.v == 0.0):
+        if margin is None or not sensed or (command.linear_x == 0.0 and state.v == 0.0):
             return command
         o = self.dwa_options
         h = 0.5 * o.dt
@@ -506,7 +532,7 @@ class FusionNavigator:
         chord = va * h * np.sinc(half / np.pi)
         x = state.x + np.concatenate([[0.0], np.cumsum(chord * np.cos(theta + half))])
         y = state.y + np.concatenate([[0.0], np.cumsum(chord * np.sin(theta + half))])
-        clearance = self._static.at(x, y)
+        clearance = np.full(len(x), np.inf)
         for ob in sensed:
             np.minimum(clearance, np.hypot(x - ob.x, y - ob.y) - ob.radius, out=clearance)
         limit = min(o.robot_radius + margin, float(clearance[0]))
@@ -527,7 +553,7 @@ class FusionNavigator:
         px = state.x - s * math.cos(state.theta)
         py = state.y - s * math.sin(state.theta)
         need = o.robot_radius + 0.5 * o.safety_margin
-        if np.any(self._static.at(px, py) < need):
+        if np.any(self.control_grid.clearance_at(np.column_stack([px, py])) < need):
             return False
         return all(np.min(np.hypot(px - ob.x, py - ob.y)) - ob.radius >= need for ob in sensed)
 

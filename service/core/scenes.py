@@ -17,7 +17,9 @@ Readings of the paper chosen here:
   Blocks rather than single cells: the paper's path lengths (34.67 m for a 33.9 m diagonal) need
   open stretches that uniformly scattered single cells at 30-38 % do not leave. The draw is
   repeated with the next seed (``1000 * number``, ``+ 1``...) until both classic and improved A*
-  find a path for the scene's robot radius (the seed used is recorded).
+  find a path for the scene's robot radius and the shortest (classic A*) path is at most
+  ``max_detour`` (1.12) times the start-goal distance, since the paper's lengths are 1.02-1.04
+  times it (the seed used is recorded).
 * The robot starts facing the goal (the paper does not say).
 * "Random obstacles": discs of ``radius`` unknown to the planner, centred on or near the global
   path (a uniform arc-length position, shifted sideways by at most ``max_offset``), in a free cell,
@@ -30,6 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -87,9 +90,10 @@ def paper_cell_to_world(i: int, j: int) -> tuple[float, float]:
     return i - 0.5, j - 0.5
 
 
+@lru_cache(maxsize=16)
 def make_scene(number: int, *, robot_radius: float = SCENE_ROBOT_RADIUS,
                safety_margin: float = SCENE_SAFETY_MARGIN, max_block: int = 3,
-               max_attempts: int = 500) -> Scene:
+               max_detour: float = 1.12, max_attempts: int = 1000) -> Scene:
     """Paper scene ``number`` (1, 2 or 3), connected for a robot of ``robot_radius`` [m]."""
     specs = {s.number: s for s in PAPER_SCENES}
     if number not in specs:
@@ -109,11 +113,14 @@ def make_scene(number: int, *, robot_radius: float = SCENE_ROBOT_RADIUS,
         data[1:-1, 1:-1] = 100 * _blocks(n, count, max_block, np.random.default_rng(seed),
                                          (start_cell, goal_cell))
         grid = GridMap(data, 1.0)
-        if all(_connected(grid, start_xy, goal_xy, planner, robot_radius, safety_margin)
-               for planner in ("improved_astar", "astar")):
+        shortest = _path_length(grid, start_xy, goal_xy, "astar", robot_radius, safety_margin)
+        if shortest <= max_detour * math.dist(start_xy, goal_xy) and math.isfinite(
+                _path_length(grid, start_xy, goal_xy, "improved_astar", robot_radius,
+                             safety_margin)):
             yaw = math.atan2(goal_xy[1] - start_xy[1], goal_xy[0] - start_xy[0])
             return Scene(spec, grid, (*start_xy, yaw), goal_xy, seed, count / (n * n))
-    raise PlanningError(f"no connected scene {number} in {max_attempts} attempts",
+    raise PlanningError(f"no connected scene {number} within the detour in {max_attempts} "
+                        "attempts",
                         field="scene", value=number)
 
 
@@ -134,14 +141,14 @@ def _blocks(n: int, count: int, max_block: int, rng: np.random.Generator,
     return inner
 
 
-def _connected(grid: GridMap, start: tuple[float, float], goal: tuple[float, float],
-               planner: str, robot_radius: float, safety_margin: float) -> bool:
+def _path_length(grid: GridMap, start: tuple[float, float], goal: tuple[float, float],
+                 planner: str, robot_radius: float, safety_margin: float) -> float:
+    """Raw path length [m] of ``planner``, ``inf`` when there is no path."""
     try:
-        plan(grid, start, goal, planner=planner, robot_radius=robot_radius,
-             safety_margin=safety_margin)
+        return plan(grid, start, goal, planner=planner, robot_radius=robot_radius,
+                    safety_margin=safety_margin).length
     except PlanningError:
-        return False
-    return True
+        return math.inf
 
 
 def place_unknown_obstacles(grid: GridMap, path: np.ndarray, k: int, *, seed: int,
@@ -180,8 +187,8 @@ def place_unknown_obstacles(grid: GridMap, path: np.ndarray, k: int, *, seed: in
         if any(np.hypot(*(centre - q)) < 2 * radius for q in placed):
             continue
         discs = np.array([(*q, radius) for q in [*placed, centre]])
-        if _connected(grid.with_discs(discs), tuple(start), tuple(goal), "improved_astar",
-                      robot_radius, safety_margin):
+        if math.isfinite(_path_length(grid.with_discs(discs), tuple(start), tuple(goal),
+                                      "improved_astar", robot_radius, safety_margin)):
             placed.append(centre)
     if len(placed) < k:
         raise PlanningError(f"could place only {len(placed)} of {k} obstacles keeping a path",
