@@ -275,3 +275,33 @@ def test_killed_service_leaves_the_robot_stopped(map_file, fleet) -> None:
         assert "CONTROLLER_LOST" in proc.output()
     finally:
         svc.close()
+
+
+def test_frozen_service_stops_the_robot_by_its_command_timeout(map_file, fleet) -> None:
+    svc = Service()
+    try:
+        with PlannerClient(svc.url) as client:
+            mid = client.upload_map(room(), name="room").id
+        robot_ep = f"tcp/127.0.0.1:{free_tcp_port()}"
+        proc = fleet.start("r6", (1.5, 3.0, 0.0), svc.zenoh, listen=robot_ep)
+        wait_for(lambda: heard(svc, "r6"), 30, "odometry of r6")
+        assert svc.navigate("r6", mid, (10.5, 3.0)).status_code == 202
+        wait_for(lambda: moving(svc, "r6"), 30, "r6 to drive")
+        odoms: list[Odometry] = []
+        with open_session(ZenohSettings(connect=robot_ep)) as watcher:
+            watcher.declare_subscriber(KeySpace().odom("r6"), lambda s: odoms.append(
+                decode(s.payload.to_bytes(), Odometry)))
+            svc.proc.popen.send_signal(signal.SIGSTOP)  # mute; its token stays until the lease
+            try:
+                wait_for(lambda: any("COMMAND_TIMEOUT" in line for line in proc.lines), 5,
+                         "the command watchdog")
+                wait_for(lambda: odoms and odoms[-1].v == 0.0, 10, "r6 to stop")
+                wait_for(lambda: any("CONTROLLER_LOST" in line for line in proc.lines), 10,
+                         "the service's lease to expire")
+            finally:
+                svc.proc.popen.send_signal(signal.SIGCONT)
+        states = [line.split(": ", 1)[1].split(" ")[0] for line in proc.lines
+                  if line.startswith("sim r6 t=")]
+        assert states[states.index("DRIVING"):][1] == "COMMAND_TIMEOUT"  # driving, then watchdog
+    finally:
+        svc.close()
