@@ -116,9 +116,11 @@ def test_batch_matches_scalar(cases: list, n: int) -> None:
     assert batch.tolist() == [segment_is_free(grid, p, q) for p, q in zip(a, b, strict=True)]
 
 
+NO_UNDERFLOW = st.floats(-1e6, 1e6, allow_nan=False).filter(lambda x: x == 0 or abs(x) > 1e-30)
+
+
 @SETTINGS
-@given(st.lists(st.floats(-1e6, 1e6, allow_nan=False, allow_subnormal=False), min_size=6,
-                max_size=6), st.floats(0, 1))
+@given(st.lists(NO_UNDERFLOW, min_size=6, max_size=6), st.floats(0, 1))
 def test_orient_sign_is_exact(v: list[float], t: float) -> None:
     ax, ay, bx, by, cx, cy = v
     # also a point rounded onto the line a-b: the near-degenerate case a float filter gets wrong

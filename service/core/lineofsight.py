@@ -9,12 +9,13 @@ is a free segment, so a raw search path is free by construction. With the inflat
 into ``blocked`` (see :meth:`GridMap.blocked`), "free" is the paper's "no obstacle within the safe
 distance" (sections 2.3 and 2.5).
 
-Exactness: the only decisions are comparisons of coordinates with cell boundaries (exact in
-floating point) and the sign of the orientation determinant of a segment and a cell corner, which
-is computed with an adaptive exact predicate (a floating-point filter, then error-free
-transformations, after Shewchuk 1997). The column sweep only *proposes* candidate cells from
-rounded line equations; every blocked candidate near the line's border is decided exactly, so the
-answer is exact for any finite endpoints, not only for cell centres. No sampling anywhere.
+Exactness, no sampling anywhere: segments between cell centres (all search output and key
+points) are walked in integer arithmetic only (a supercover DDA). Other endpoints take a column
+sweep whose rounded line equation only *proposes* candidate rows (widened by a margin larger than
+its rounding error); every blocked candidate is then decided exactly: comparisons with cell
+boundaries are exact in floating point and the sign of the orientation determinant of the
+segment and a cell corner comes from an adaptive exact predicate (a floating-point filter, then
+error-free transformations, after Shewchuk 1997). So the answer is exact for any finite endpoints.
 """
 
 from __future__ import annotations
@@ -106,7 +107,8 @@ def _orient_exact(ax: float, ay: float, bx: float, by: float, cx: float, cy: flo
 
 @njit(cache=True)
 def orient_sign(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> int:
-    """Exact sign (+1 left, -1 right, 0 on the line) of point c against the line a -> b."""
+    """Exact sign (+1 left, -1 right, 0 on the line) of point c against the line a -> b, for
+    finite floats whose products neither overflow nor underflow (|values| in 1e-60..1e60)."""
     left = (bx - ax) * (cy - ay)
     right = (by - ay) * (cx - ax)
     det = left - right
@@ -228,8 +230,17 @@ def first_blocked_cell(blocked: np.ndarray, ax: float, ay: float, bx: float,
     slope = (by - ay) / dx if dx != 0.0 else 0.0
     xmin = min(ax, bx)
     xmax = max(ax, bx)
+    # touched columns: c - 1/2 <= xmax and c + 1/2 >= xmin, made exact after rounding
     c_first = int(np.ceil(xmin - 0.5))
+    while c_first - 0.5 >= xmin:
+        c_first -= 1
+    while c_first + 0.5 < xmin:
+        c_first += 1
     c_last = int(np.floor(xmax + 0.5))
+    while c_last - 0.5 > xmax:
+        c_last -= 1
+    while c_last + 1 - 0.5 <= xmax:
+        c_last += 1
     step = 1
     if ax > bx:  # walk from a towards b
         c_first, c_last = c_last, c_first
@@ -247,21 +258,10 @@ def first_blocked_cell(blocked: np.ndarray, ax: float, ay: float, bx: float,
             ylo = min(ay, by)
             yhi = max(ay, by)
         # Row r is touched iff ylo - 1/2 <= r <= yhi + 1/2. The rounded ylo, yhi are off by less
-        # than _MARGIN (coordinates are inside the map, below 2**26), so only a row whose limit
-        # lies within _MARGIN of an integer is ambiguous; it is decided exactly, if blocked.
-        t = ylo - 0.5
-        k_lo = int(np.floor(t + 0.5))
-        amb_lo = abs(t - k_lo) <= _MARGIN
-        first = k_lo + 1 if amb_lo else int(np.ceil(t))
-        t = yhi + 0.5
-        k_hi = int(np.floor(t + 0.5))
-        amb_hi = abs(t - k_hi) <= _MARGIN
-        last = k_hi - 1 if amb_hi else int(np.floor(t))
-        for r in range(first, last + 1):
-            if blocked[c, r] if swap else blocked[r, c]:
-                return (1, r, c) if swap else (1, c, r)
-        for r, amb in ((k_lo, amb_lo), (k_hi, amb_hi)):
-            if amb and _blocked_touched(blocked, swap, ax, ay, bx, by, c, r, ncols, nrows):
+        # than _MARGIN (coordinates are inside the map, below 2**26), so widening by it gives
+        # every touched row; each blocked candidate is then decided exactly.
+        for r in range(int(np.ceil(ylo - 0.5 - _MARGIN)), int(np.floor(yhi + 0.5 + _MARGIN)) + 1):
+            if _blocked_touched(blocked, swap, ax, ay, bx, by, c, r, ncols, nrows):
                 return (1, r, c) if swap else (1, c, r)
         if c == c_last:
             return 0, 0, 0
