@@ -21,19 +21,29 @@ from client.sim import Collision, DiffDriveSim, RangeSensor, SensorOptions, SimO
 from service.core import GridMap, InvalidOptions, Obstacle, PlannerOptions, PlanResult
 from service.core.dwa import DWAOptions
 from service.core.navigator import FusionNavigator, NavEvent, NavigatorOptions
+from service.core.scenes import SCENE_ROBOT_RADIUS, SCENE_SAFETY_MARGIN
+
+PAPER_PLANNER = PlannerOptions(robot_radius=SCENE_ROBOT_RADIUS, safety_margin=SCENE_SAFETY_MARGIN)
+"""The paper experiments' planner: the scenes' robot radius and margin."""
+PAPER_DWA = DWAOptions(robot_radius=SCENE_ROBOT_RADIUS, switching_radius=0.25)
+"""The paper experiments' controller: DWA defaults (the paper's speed limits), the scenes' robot
+radius, and a switching radius of a quarter cell, so that the robot gets near a turning key point
+before heading for the next one through a 1 m corridor."""
 
 
 @dataclass(frozen=True)
 class RunOptions:
     """Everything a simulated run needs besides the map, endpoints and obstacles.
 
-    sim: the robot; ``None`` derives it from ``dwa`` (same radius and acceleration limits,
-    reverse speed = the navigator's back-off speed), see :func:`sim_options_for`.
-    max_time: simulated time limit [s]. seed: seeds the robot's and the sensor's noise.
+    Defaults: the paper configuration (:data:`PAPER_PLANNER`, :data:`PAPER_DWA`, navigator and
+    sensor defaults). sim: the robot; ``None`` derives it from ``dwa`` (same radius and
+    acceleration limits, reverse speed = the navigator's back-off speed), see
+    :func:`sim_options_for`. max_time: simulated time limit [s]. seed: seeds the robot's and the
+    sensor's noise.
     """
 
-    planner: PlannerOptions = PlannerOptions(robot_radius=0.2, safety_margin=0.05)
-    dwa: DWAOptions = DWAOptions()
+    planner: PlannerOptions = PAPER_PLANNER
+    dwa: DWAOptions = PAPER_DWA
     nav: NavigatorOptions = NavigatorOptions()
     sensor: SensorOptions = SensorOptions()
     sim: SimOptions | None = None
@@ -44,6 +54,12 @@ class RunOptions:
         if not (math.isfinite(self.max_time) and self.max_time > 0):
             raise InvalidOptions(f"max_time must be > 0 s, got {self.max_time!r}",
                                  field="max_time", value=self.max_time)
+
+    def with_robot_radius(self, radius: float) -> RunOptions:
+        """The same options for a robot of ``radius`` [m] (planner, controller and sim)."""
+        sim = None if self.sim is None else replace(self.sim, radius=radius)
+        return replace(self, planner=replace(self.planner, robot_radius=radius),
+                       dwa=replace(self.dwa, robot_radius=radius), sim=sim)
 
 
 def sim_options_for(dwa: DWAOptions, nav: NavigatorOptions, **overrides: object) -> SimOptions:
@@ -61,7 +77,8 @@ class Outcome:
     """Result of :func:`run_simulation`.
 
     success: the navigator succeeded without collision. state: ``"succeeded"``/``"failed"``;
-    reason: failure code (the navigator's, ``"COLLISION"`` or ``"MAX_TIME"``); message.
+    reason: failure code (the navigator's, ``"COLLISION"``, ``"MAX_TIME"``, or
+    ``"START_OCCUPIED"`` when the footprint overlaps an obstacle at the start); message.
     travel_time: simulated time until the end [s]; travelled_length [m] (odometer);
     min_clearance: smallest gap [m] between the footprint and any true obstacle (map cell
     squares, map boundary, obstacle circles) over the run, capped at the sim's clearance reach.
@@ -163,7 +180,13 @@ def run_simulation(grid: GridMap, start: tuple[float, float, float], goal: tuple
     s = sim.state
     if len(rows) == len(commands):
         rows.append((s.stamp, s.x, s.y, s.theta, s.v, s.omega))
-    if sim.collision is not None:
+    start_overlap = sim.collision is not None and not commands
+    if start_overlap:
+        c = sim.collision
+        final_state, reason = "failed", "START_OCCUPIED"
+        message = (f"the footprint at the start overlaps the {c.what} at ({c.point[0]:.3f}, "
+                   f"{c.point[1]:.3f})")
+    elif sim.collision is not None:
         c = sim.collision
         final_state, reason = "failed", "COLLISION"
         message = (f"collision with the {c.what} at ({c.point[0]:.3f}, {c.point[1]:.3f}), "
@@ -172,7 +195,8 @@ def run_simulation(grid: GridMap, start: tuple[float, float, float], goal: tuple
         success=final_state == "succeeded", state=final_state, reason=reason, message=message,
         travel_time=s.stamp, travelled_length=sim.odometer, min_clearance=float(min_clearance),
         replans=nav.replans, recoveries=nav.recoveries,
-        collisions=int(sim.collision is not None), collision=sim.collision,
+        collisions=int(sim.collision is not None and not start_overlap),
+        collision=None if start_overlap else sim.collision,
         trajectory=np.array(rows, dtype=float).reshape(-1, 6),
         commands=np.array(commands, dtype=float).reshape(-1, 2), plan=first_plan,
         final_plan=nav.plan, events=events, obstacles=list(obstacles),

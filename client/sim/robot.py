@@ -102,17 +102,19 @@ class SimStep:
     collision: Collision | None
 
 
-def approach(current: float, target: float, accel: float, decel: float, dt: float) -> float:
-    """The velocity after ``dt`` [s] moving from ``current`` toward ``target`` with ``|v|`` growing
-    at most at ``accel`` and shrinking at most at ``decel`` (through zero when the sign flips)."""
+def approach_profile(current: float, target: float, accel: float, decel: float,
+                     t: np.ndarray) -> np.ndarray:
+    """The velocity at times ``t`` [s] (>= 0) moving from ``current`` toward ``target`` as fast as
+    allowed: ``|v|`` grows at most at ``accel`` and shrinks at most at ``decel`` (through zero
+    at ``decel`` first when the sign flips)."""
+    t = np.asarray(t, dtype=float)
     if current * target < 0 or (target == 0.0 and current != 0.0):
         stop_time = abs(current) / decel
-        if stop_time >= dt:
-            return current - math.copysign(decel * dt, current)
-        current, dt = 0.0, dt - stop_time
-    if abs(target) >= abs(current):
-        return current + max(min(target - current, accel * dt), -accel * dt)
-    return current + max(min(target - current, decel * dt), -decel * dt)
+        braking = current - math.copysign(decel, current) * t
+        reach = accel * np.maximum(t - stop_time, 0.0)
+        return np.where(t < stop_time, braking, np.clip(target, -reach, reach))
+    rate = accel if abs(target) >= abs(current) else decel
+    return current + np.clip(target - current, -rate * t, rate * t)
 
 
 def arc_displacement(v: np.ndarray, omega: np.ndarray, theta: np.ndarray,
@@ -169,17 +171,7 @@ class DiffDriveSim:
         if self.collision is not None:
             self.time += duration
             return SimStep(self.state, self.clearance, self.collision)
-        vel = np.empty((n, 2))
-        v, w = self._vel
-        for k in range(n):
-            t = self.time + k * h
-            while self._queue and self._queue[0][0] <= t + 1e-9:
-                self._active = self._queue.popleft()[1]
-            target_v = min(max(self._active.linear_x, -opts.max_reverse_speed), opts.max_speed)
-            target_w = min(max(self._active.angular_z, -opts.max_yaw_rate), opts.max_yaw_rate)
-            v = approach(v, target_v, opts.max_accel, opts.max_decel, h)
-            w = approach(w, target_w, opts.max_yaw_accel, opts.max_yaw_decel, h)
-            vel[k] = v, w
+        vel = self._velocities(n, h)
         executed = vel
         if opts.linear_noise_std > 0 or opts.angular_noise_std > 0:
             executed = vel + self._rng.normal(size=(n, 2)) * (opts.linear_noise_std,
@@ -206,6 +198,29 @@ class DiffDriveSim:
         self.time += duration
         self.clearance = float(np.min(clearance))
         return SimStep(self.state, self.clearance, self.collision)
+
+    def _velocities(self, n: int, h: float) -> np.ndarray:
+        """Motor velocities ``(n, 2)`` at the ends of the next ``n`` steps of ``h`` [s], each run
+        of steps under one (latency-delayed) command in closed form."""
+        opts = self.options
+        starts = self.time + h * np.arange(n)
+        vel = np.empty((n, 2))
+        v, w = self._vel
+        k = 0
+        while k < n:
+            while self._queue and self._queue[0][0] <= starts[k] + 1e-9:
+                self._active = self._queue.popleft()[1]
+            end = n if not self._queue else max(k + 1, int(np.searchsorted(
+                starts, self._queue[0][0] - 1e-9)))
+            t = h * np.arange(1, end - k + 1)
+            target_v = min(max(self._active.linear_x, -opts.max_reverse_speed), opts.max_speed)
+            target_w = min(max(self._active.angular_z, -opts.max_yaw_rate), opts.max_yaw_rate)
+            vel[k:end, 0] = approach_profile(v, target_v, opts.max_accel, opts.max_decel, t)
+            vel[k:end, 1] = approach_profile(w, target_w, opts.max_yaw_accel, opts.max_yaw_decel,
+                                             t)
+            v, w = vel[end - 1]
+            k = end
+        return vel
 
     def _check(self, points: np.ndarray,
                times: np.ndarray) -> tuple[np.ndarray, int, Collision | None]:

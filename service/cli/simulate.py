@@ -1,16 +1,166 @@
-"""``fusionnav simulate``: placeholder until its owner lands the real command."""
+"""``fusionnav simulate``: planner + fusion navigator + simulated robot in one process.
+
+Simulated time, no transport, no sleeping. Prints the outcome (reached / failed with a reason,
+travel time, travelled length, minimum clearance, replans, recoveries, collisions), or with
+``--json`` the outcome with the trajectory and the commands; ``--png`` draws the run.
+Exit codes: 0 when the robot reached the goal, 1 when the run failed, 2 on bad input (one line
+on stderr naming the field).
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from .plan import point
+
+if TYPE_CHECKING:
+    from service.core import Obstacle
+
+
+def pose(text: str) -> tuple[float, float, float]:
+    """argparse type for ``X,Y,THETA`` ([m], [m], [rad])."""
+    try:
+        x, y, theta = (float(p) for p in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y,THETA (m, m, rad), got {text!r}") from None
+    if not all(math.isfinite(v) for v in (x, y, theta)):
+        raise argparse.ArgumentTypeError(f"X,Y,THETA must be finite, got {text!r}")
+    return x, y, theta
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("simulate", help="simulate the DWA robot (not implemented yet)")
+    parser = sub.add_parser(
+        "simulate", help="simulate planner + DWA navigator + robot on a map file",
+        description="Drive a simulated differential-drive robot on MAPFILE from --start to --goal "
+                    "with the improved A* + DWA fusion navigator (world metres; write negative "
+                    "values as --start=-1,2,0).")
+    parser.add_argument("mapfile", metavar="MAPFILE")
+    parser.add_argument("--start", type=pose, required=True, metavar="X,Y,THETA",
+                        help="start pose [m, m, rad]")
+    parser.add_argument("--goal", type=point, required=True, metavar="X,Y", help="goal [m]")
+    parser.add_argument("--goal-yaw", type=float, default=None, metavar="RAD",
+                        help="rotate in place to this yaw [rad] at the goal")
+    parser.add_argument("--obstacles", metavar="FILE", default=None,
+                        help='JSON list of obstacles unknown to the planner: [{"x":..,"y":..,'
+                             '"radius":..[,"vx":..,"vy":..]}, ...] (m, m/s)')
+    parser.add_argument("--robot-radius", type=float, default=None, metavar="R",
+                        help="robot radius [m] (default 0.2)")
+    parser.add_argument("--resolution", type=float, default=None, metavar="R",
+                        help="map resolution [m/cell]; overrides the file's (images, .map: 1.0)")
+    parser.add_argument("--max-time", type=float, default=600.0, metavar="S",
+                        help="simulated time limit [s] (default 600)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the sim's noise")
+    parser.add_argument("--json", action="store_true",
+                        help="print the outcome with trajectory and commands as JSON")
+    parser.add_argument("--png", metavar="OUT.png", default=None, help="draw the run into a PNG")
     parser.set_defaults(handler=run)
 
 
+class InputError(ValueError):
+    """A bad command-line input: ``field`` and a message."""
+
+    def __init__(self, field: str, message: str) -> None:
+        super().__init__(message)
+        self.field = field
+
+
+def load_obstacles(path: str) -> list[Obstacle]:
+    """Parse the ``--obstacles`` file; raises :class:`InputError` naming the entry at fault."""
+    from service.core import Obstacle
+
+    try:
+        doc = json.loads(Path(path).read_text())
+    except OSError as exc:
+        raise InputError("obstacles", f"cannot read {path}: {exc.strerror or exc}") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError("obstacles", f"{path} is not valid JSON: {exc}") from None
+    if not isinstance(doc, list):
+        raise InputError("obstacles", f"{path} must hold a JSON list of obstacles")
+    out = []
+    for i, item in enumerate(doc):
+        where = f"obstacles[{i}]"
+        if not isinstance(item, dict):
+            raise InputError(where, "must be an object with x, y, radius [, vx, vy]")
+        unknown = sorted(set(item) - {"x", "y", "radius", "vx", "vy"})
+        if unknown:
+            raise InputError(f"{where}.{unknown[0]}", "unknown key")
+        values = {}
+        for key in ("x", "y", "radius", "vx", "vy"):
+            value = item.get(key, 0.0 if key in ("vx", "vy") else None)
+            if value is None:
+                raise InputError(f"{where}.{key}", "is required")
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value):
+                raise InputError(f"{where}.{key}", f"must be a finite number, got {value!r}")
+            values[key] = float(value)
+        if values["radius"] < 0:
+            raise InputError(f"{where}.radius", f"must be >= 0 m, got {values['radius']}")
+        out.append(Obstacle(**values))
+    return out
+
+
+def summary(outcome) -> str:
+    """The human-readable report of a run."""
+    verdict = "reached the goal" if outcome.success else \
+        f"FAILED [{outcome.reason}]: {outcome.message}"
+    lines = [
+        f"outcome           {verdict}",
+        f"travel time       {outcome.travel_time:.1f} s (simulated)",
+        f"travelled length  {outcome.travelled_length:.2f} m",
+        f"min clearance     {outcome.min_clearance:.3f} m",
+        f"replans           {outcome.replans}",
+        f"recoveries        {outcome.recoveries}",
+        f"collisions        {outcome.collisions}",
+    ]
+    if outcome.plan is not None:
+        p = outcome.plan
+        lines.append(f"global plan       {p.planner}: {p.smoothed_stats.length:.2f} m, "
+                     f"{len(p.key_points)} key points, {len(p.smoothed)} after Floyd, "
+                     f"{1e3 * p.planning_time:.1f} ms")
+    return "\n".join(lines)
+
+
 def run(args: argparse.Namespace) -> int:
-    print("fusionnav simulate: not implemented yet", file=sys.stderr)
-    return 2
+    from service.core import PlanningError, load_map
+    from service.offline import RunOptions, run_simulation
+
+    prog = "fusionnav simulate"
+    try:
+        obstacles = load_obstacles(args.obstacles) if args.obstacles else []
+        for name in ("robot_radius", "max_time"):
+            value = getattr(args, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise InputError(name.replace("_", "-"), f"must be > 0, got {value}")
+        grid = load_map(args.mapfile, resolution=args.resolution)
+        options = RunOptions(max_time=args.max_time, seed=args.seed)
+        if args.robot_radius is not None:
+            options = options.with_robot_radius(args.robot_radius)
+        outcome = run_simulation(grid, args.start, args.goal, obstacles, goal_yaw=args.goal_yaw,
+                                 options=options)
+    except InputError as exc:
+        print(f"{prog}: error [VALIDATION_ERROR] {exc.field}: {exc}", file=sys.stderr)
+        return 2
+    except PlanningError as exc:
+        where = f" {exc.field}:" if exc.field else ""
+        print(f"{prog}: error [{exc.code}]{where} {exc.message}", file=sys.stderr)
+        return 2
+    if args.png:
+        try:
+            from service.plotting.navigation import plot_run
+
+            plot_run(grid, outcome, args.png)
+        except ImportError as exc:
+            print(f"{prog}: --png needs matplotlib (pip install 'fusionnav[viz]'): {exc}",
+                  file=sys.stderr)
+            return 2
+        except OSError as exc:
+            print(f"{prog}: error [VALIDATION_ERROR] png: cannot write {args.png}: {exc}",
+                  file=sys.stderr)
+            return 2
+    print(json.dumps(outcome.to_dict()) if args.json else summary(outcome))
+    return 0 if outcome.success else 1

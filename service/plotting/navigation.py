@@ -53,6 +53,11 @@ def draw_run(ax: Axes, grid: GridMap, outcome: Outcome, label: str = "robot") ->
     if outcome.obstacles:
         draw_obstacles(ax, np.array([(o.x, o.y, o.radius) for o in outcome.obstacles]),
                        "unknown obstacles")
+        t = outcome.travel_time
+        for o in outcome.obstacles:
+            if o.vx or o.vy:
+                draw_path(ax, np.array([(o.x, o.y), (o.x + o.vx * t, o.y + o.vy * t)]),
+                          color="#4b2d73", linewidth=0.8, linestyle=":")
     traj = outcome.trajectory
     draw_path(ax, traj[:, 1:3], f"{label} {outcome.travelled_length:.2f} m, "
               f"{outcome.travel_time:.1f} s", **TRAJECTORY_STYLE)
