@@ -191,8 +191,9 @@ def moving(service: Service, robot_id: str) -> bool:
 
 
 def test_two_robots_reach_their_goals_around_unknown_obstacles(service, map_id, fleet) -> None:
-    missions = {"r1": ((1.5, 2.0, 0.0), (10.5, 2.0), (6.0, 2.0, 0.4)),
-                "r2": ((1.5, 4.0, 0.0), (10.5, 4.0), (6.0, 4.1, 0.4))}
+    # each obstacle blocks its robot's straight global path (0.3 m off its line, 0.4 m radius)
+    missions = {"r1": ((1.5, 2.0, 0.0), (10.5, 2.0), (6.0, 2.3, 0.4)),
+                "r2": ((1.5, 4.0, 0.0), (10.5, 4.0), (6.0, 3.7, 0.4))}
     procs = {rid: fleet.start(rid, start, service.zenoh, [obstacle])
              for rid, (start, _, obstacle) in missions.items()}
     for rid in missions:
