@@ -129,7 +129,7 @@ def arc_displacement(v: np.ndarray, omega: np.ndarray, theta: np.ndarray,
 class DiffDriveSim:
     """The simulated robot in a world of ``grid`` plus true circular ``obstacles`` (unknown to the
     planner). Time starts at 0; :meth:`step` advances it. ``odometer``: distance travelled [m]
-    (sum of the integration steps' chords); ``clearance``: footprint clearance [m] of the last
+    (arc length); ``clearance``: footprint clearance [m] of the last
     step (smallest over its poses)."""
 
     def __init__(self, grid: GridMap, start: tuple[float, float, float],
@@ -182,7 +182,7 @@ class DiffDriveSim:
                                  theta_start + executed[:, 1] * h])
         times = self.time + h * np.arange(1, n + 1)
         clearance, k, hit = self._check(poses[:, :2], times)
-        moved = np.hypot(dx, dy)
+        moved = np.abs(executed[:, 0]) * h
         if hit is None:
             self._pose, self._vel = poses[-1], vel[-1]
             self.odometer += float(moved.sum())
