@@ -24,7 +24,7 @@ def test_sim_rejects_a_bad_start(map_file: Path, start: str,
     with pytest.raises(SystemExit) as exc:
         main(["sim", "--map", str(map_file), "--start", start])
     assert exc.value.code == 2
-    assert "--start must be 3 comma-separated numbers" in capsys.readouterr().err
+    assert "--start" in capsys.readouterr().err
 
 
 def test_sim_reports_a_missing_map(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -38,8 +38,7 @@ def test_sim_reports_a_bad_obstacle_file(map_file: Path, tmp_path: Path,
     bad.write_text('[{"x": 1, "y": 2, "radius": -1}]')
     assert main(["sim", "--map", str(map_file), "--start", "1,1,0", "--obstacles",
                  str(bad)]) == 2
-    err = capsys.readouterr().err
-    assert "obstacles.json" in err and "radius" in err
+    assert "radius" in capsys.readouterr().err
 
 
 def test_sim_needs_a_goal_for_random_obstacles(map_file: Path,

@@ -13,25 +13,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
+from .plan import point
 from .router import add_zenoh_arguments, shutdown_event, zenoh_settings
+from .simulate import load_obstacles, pose
 
 DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
-
-
-def floats(text: str, n: int, what: str) -> tuple[float, ...]:
-    """``"1,2,3"`` -> ``(1.0, 2.0, 3.0)``; ``n`` finite numbers or an ``ArgumentTypeError``."""
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        values = ()
-    if len(values) != n or not all(math.isfinite(v) for v in values):
-        raise argparse.ArgumentTypeError(f"{what} must be {n} comma-separated numbers, "
-                                         f"got {text!r}")
-    return values
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -41,14 +30,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--map", required=True, type=Path, help="map file (.yaml, .png, .pgm, "
                                                                  ".map)")
     parser.add_argument("--resolution", type=float, help="override the map's resolution [m]")
-    parser.add_argument("--start", required=True, metavar="X,Y,THETA",
-                        type=lambda t: floats(t, 3, "--start"), help="start pose [m, m, rad]")
+    parser.add_argument("--start", required=True, metavar="X,Y,THETA", type=pose,
+                        help="start pose [m, m, rad]")
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--obstacles", type=Path, metavar="FILE",
                        help="JSON list of true obstacles unknown to the planner")
     group.add_argument("--unknown-obstacles", type=int, metavar="N",
                        help="place N random obstacles on the path to --goal")
-    parser.add_argument("--goal", metavar="X,Y", type=lambda t: floats(t, 2, "--goal"),
+    parser.add_argument("--goal", metavar="X,Y", type=point,
                         help="goal whose path --unknown-obstacles are placed on [m]")
     parser.add_argument("--seed", type=int, default=0, help="seed of --unknown-obstacles")
     parser.add_argument("--radius", type=float, help="footprint radius [m]")
@@ -63,25 +52,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run)
 
 
-def read_obstacles(path: Path) -> list:  # -> list[Obstacle]
-    """The obstacles of a ``--obstacles`` JSON file (raises ``ValueError`` with the reason)."""
-    from pydantic import TypeAdapter, ValidationError
-
-    from schemas.robot import SensedObstacle
-    from service.core import Obstacle
-
-    try:
-        items = TypeAdapter(list[SensedObstacle]).validate_json(path.read_bytes())
-    except (OSError, ValidationError) as exc:
-        raise ValueError(f"{path}: not a JSON list of obstacles: {exc}") from exc
-    return [Obstacle(o.x, o.y, o.radius, o.vx, o.vy) for o in items]
-
-
 def run(args: argparse.Namespace) -> int:
     try:
         return _run(args)
-    except ValueError as exc:
-        print(f"fusionnav sim: {exc}", file=sys.stderr)
+    except ValueError as exc:  # also the InputError of load_obstacles, naming its field
+        field = getattr(exc, "field", None)
+        print(f"fusionnav sim: {f'{field}: ' if field else ''}{exc}", file=sys.stderr)
         return 2
 
 
@@ -108,7 +84,7 @@ def _run(args: argparse.Namespace) -> int:
         sim_options = replace(sim_options, **overrides)
         obstacles = []
         if args.obstacles is not None:
-            obstacles = read_obstacles(args.obstacles)
+            obstacles = load_obstacles(args.obstacles)
         elif args.unknown_obstacles:
             if args.goal is None:
                 raise ValueError("--unknown-obstacles needs --goal X,Y")
