@@ -20,6 +20,7 @@ import numpy as np
 from client.sim import Collision, DiffDriveSim, RangeSensor, SensorOptions, SimOptions
 from service.core import GridMap, InvalidOptions, Obstacle, PlannerOptions, PlanResult
 from service.core.dwa import DWAOptions
+from service.core.dwa.window import reachable
 from service.core.navigator import FusionNavigator, NavEvent, NavigatorOptions
 from service.core.scenes import SCENE_ROBOT_RADIUS, SCENE_SAFETY_MARGIN
 
@@ -138,6 +139,28 @@ class Outcome:
         out["commands"] = [{"linear_x": round(float(v), 5), "angular_z": round(float(w), 5)}
                            for v, w in self.commands]
         return out
+
+
+def command_violations(outcome: Outcome, options: RunOptions | None = None,
+                       tol: float = 1e-9) -> list[str]:
+    """Every command of ``outcome`` outside the robot's limits (``v`` in ``[-reverse,
+    max_speed]``, ``|omega| <= max_yaw_rate``) or outside the dynamic window of the previous
+    command (the first: of the start velocities) under the acceleration limits; empty when all
+    are inside."""
+    o = (options or RunOptions()).dwa
+    reverse = max(-o.min_speed, (options or RunOptions()).nav.backoff_speed)
+    bad = []
+    prev_v, prev_w = outcome.trajectory[0, 4], outcome.trajectory[0, 5]
+    for k, (v, w) in enumerate(outcome.commands):
+        v_lo, v_hi = reachable(prev_v, o.max_accel, o.max_decel, o.dt)
+        w_lo, w_hi = reachable(prev_w, o.max_yaw_accel, o.max_yaw_decel, o.dt)
+        if not -reverse - tol <= v <= o.max_speed + tol or abs(w) > o.max_yaw_rate + tol:
+            bad.append(f"command {k} ({v:.4f}, {w:.4f}) outside the limits")
+        if not (v_lo - tol <= v <= v_hi + tol and w_lo - tol <= w <= w_hi + tol):
+            bad.append(f"command {k} ({v:.4f}, {w:.4f}) outside the window "
+                       f"[{v_lo:.4f}, {v_hi:.4f}] x [{w_lo:.4f}, {w_hi:.4f}]")
+        prev_v, prev_w = v, w
+    return bad
 
 
 def run_simulation(grid: GridMap, start: tuple[float, float, float], goal: tuple[float, float],
