@@ -89,7 +89,6 @@ _MASK3 = np.array([sum(1 << ((k + d) % 8) for d in range(-1, 2)) for k in range(
 _MOVES = np.array([sum(1 << k for k in range(8) if nb >> k & 1 and
                        (k % 2 == 0 or (nb >> ((k + 1) % 8) & 1 and nb >> (k - 1) & 1)))
                    for nb in range(256)], dtype=np.int64)
-_LOWEST = np.array([0] + [(m & -m).bit_length() - 1 for m in range(1, 256)], dtype=np.int64)
 
 _BLOCKED, _FREE, _OPEN, _CLOSED = 0, 1, 2, 3
 _FOUND, _EXHAUSTED, _CONTINUE, _GROW = 0, 1, 2, 3
@@ -128,7 +127,7 @@ def _sector_mask(dx: int, dy: int, directions: int) -> int:
     return _MASK5[k] if directions == 5 else _MASK3[k]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _push(heap, size: int, key: int) -> int:
     """Insert ``key`` into the 4-ary min-heap ``heap[:size]``; returns the new size."""
     pos = size
@@ -142,7 +141,7 @@ def _push(heap, size: int, key: int) -> int:
     return size + 1
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _pop(heap, size: int) -> int:
     """Remove the root of the 4-ary min-heap (read ``heap[0]`` first); returns the new size."""
     size -= 1
@@ -251,9 +250,9 @@ def _search_chunk(state, g, parent, heap, lane, deferred, st, off, goal, wp, dir
         ok = _MOVES[nb] & mask
         gi = g[_u(i)]
         fi = gi + _octile(abs(gx - x), abs(gy - y))
-        while ok:
-            k = _LOWEST[ok]
-            ok &= ok - 1
+        for k in range(8):
+            if not (ok >> k) & 1:
+                continue
             j = i + off[k]
             s = state[_u(j)]
             if s == _CLOSED:
