@@ -64,6 +64,8 @@ cleanup() {
         kill -9 "$DOCKERD_PID" 2>/dev/null
         wait "$DOCKERD_PID" 2>/dev/null
     fi
+    # dockerd leaves its network namespace mounted under the exec root
+    awk -v w="$WORK/" 'index($2, w) == 1 {print $2}' /proc/mounts | sort -r | xargs -r umount
     rm -rf "$WORK"
     if [ "$rc" -eq 0 ]; then log "PASSED in $((SECONDS - T0)) s"; else log "exit $rc"; fi
     exit "$rc"

@@ -1,0 +1,180 @@
+"""Static checks of the deployment files: the compose file, the Dockerfile's settings and commands,
+the shipped map and the deployment docs agree with the code. Building and running the image is
+``make docker-check`` (scripts/docker-check.sh)."""
+
+from __future__ import annotations
+
+import re
+import shlex
+import subprocess
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from service.cli import build_parser
+from service.core import load_map
+from service.core.scenes import make_scene
+from service.settings import Settings
+
+ROOT = Path(__file__).resolve().parents[1]
+IMAGE_MAPS = "/opt/fusionnav/maps/"
+ENV_NAME = re.compile(r"\bFUSIONNAV_[A-Z0-9_]+")
+
+
+@pytest.fixture(scope="module")
+def compose() -> dict:
+    return yaml.safe_load((ROOT / "docker-compose.yml").read_text())
+
+
+@pytest.fixture(scope="module")
+def dockerfile() -> str:
+    return (ROOT / "Dockerfile").read_text()
+
+
+def dockerfile_env(text: str) -> dict[str, str]:
+    """The ``FUSIONNAV_*`` values of the Dockerfile's ENV instructions."""
+    joined = text.replace("\\\n", " ")
+    env: dict[str, str] = {}
+    for line in joined.splitlines():
+        if line.startswith("ENV "):
+            for item in shlex.split(line[4:]):
+                key, _, value = item.partition("=")
+                if key.startswith("FUSIONNAV_"):
+                    env[key] = value
+    return env
+
+
+def instruction(text: str, name: str) -> list[str]:
+    return [line.split(None, 1)[1] for line in text.replace("\\\n", " ").splitlines()
+            if line.startswith(name + " ")]
+
+
+def settings_names() -> set[str]:
+    return {f"FUSIONNAV_{name.upper()}" for name in Settings.model_fields}
+
+
+def test_compose_has_router_service_and_simulated_robots(compose: dict) -> None:
+    services = compose["services"]
+    assert {"router", "service"} <= set(services)
+    robots = [s for s in services.values() if s["command"][0] == "sim"]
+    assert len(robots) >= 1
+    for svc in services.values():
+        assert svc["image"] == "fusionnav:latest"
+        assert svc["build"]["context"] == "."
+
+
+def test_compose_commands_parse_with_the_real_cli(compose: dict) -> None:
+    parser = build_parser()
+    for name, svc in compose["services"].items():
+        args = parser.parse_args(svc["command"])
+        assert args.command in {"router", "serve", "sim"}, name
+
+
+def test_compose_service_is_a_zenoh_client_of_the_router(compose: dict,
+                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    services = compose["services"]
+    router = build_parser().parse_args(services["router"]["command"])
+    port = router.listen.rsplit(":", 1)[1]
+    env = services["service"]["environment"]
+    for key, value in env.items():
+        monkeypatch.setenv(key, str(value))
+    settings = Settings()
+    assert settings.zenoh_mode == "client"
+    assert settings.zenoh_connect == f"tcp/router:{port}"
+    assert settings.zenoh_listen == ""
+    published = {p.split(":")[-1] for p in services["router"]["ports"]}
+    assert port in published
+
+
+def test_compose_robots_connect_to_the_router_and_use_a_shipped_map(compose: dict) -> None:
+    services = compose["services"]
+    port = build_parser().parse_args(services["router"]["command"]).listen.rsplit(":", 1)[1]
+    sims = [build_parser().parse_args(s["command"]) for s in services.values()
+            if s["command"][0] == "sim"]
+    assert len({a.robot_id for a in sims}) == len(sims), "robot ids must differ"
+    for args in sims:
+        assert args.connect == f"tcp/router:{port}"
+        path = str(args.map)
+        assert path.startswith(IMAGE_MAPS)
+        grid = load_map(ROOT / "maps" / path.removeprefix(IMAGE_MAPS))
+        cx, cy = grid.world_to_cell(args.start[0], args.start[1])
+        assert grid.data[cy, cx] == 0, f"{args.robot_id} starts on an obstacle"
+
+
+def test_compose_store_is_a_named_volume_on_data(compose: dict, dockerfile: str) -> None:
+    volumes = compose["services"]["service"]["volumes"]
+    named = [v.split(":")[0] for v in volumes if v.split(":")[1] == "/data"]
+    assert named and named[0] in compose["volumes"]
+    assert dockerfile_env(dockerfile)["FUSIONNAV_DATA_DIR"] == "/data"
+    assert '"/data"' in instruction(dockerfile, "VOLUME")[0]
+
+
+def test_every_fusionnav_variable_used_is_a_setting(compose: dict, dockerfile: str) -> None:
+    used = set(ENV_NAME.findall(dockerfile))
+    for svc in compose["services"].values():
+        used |= set(svc.get("environment", {}))
+    used |= set(ENV_NAME.findall((ROOT / "scripts" / "docker-check.sh").read_text()))
+    unknown = used - settings_names()
+    assert not unknown, f"not settings of service/settings.py: {sorted(unknown)}"
+
+
+def test_image_env_values_are_valid_settings(dockerfile: str,
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    env = dockerfile_env(dockerfile)
+    for key, value in env.items():
+        monkeypatch.setenv(key, value)
+    settings = Settings()
+    assert settings.host == "0.0.0.0"
+    assert settings.port == 8080
+    assert settings.zenoh_listen.endswith(":7447")
+    exposed = instruction(dockerfile, "EXPOSE")[0].split()
+    assert {str(settings.port), "7447"} <= set(exposed)
+
+
+def test_dockerfile_shape(dockerfile: str) -> None:
+    assert "ARG BASE_IMAGE=python:3.12-slim" in dockerfile
+    assert len(instruction(dockerfile, "FROM")) >= 2, "multi-stage"
+    user = instruction(dockerfile, "USER")[-1]
+    assert user.split(":")[0] not in {"0", "root"}
+    health = instruction(dockerfile, "HEALTHCHECK")[0]
+    assert "/healthz" in health and "FUSIONNAV_PORT" in health
+    assert instruction(dockerfile, "ENTRYPOINT") == ['["fusionnav"]']
+    assert instruction(dockerfile, "CMD")[-1] == '["serve"]'
+    assert "NUMBA_CACHE_DIR=/opt/numba-cache" in dockerfile
+    # the deps layer comes before the code is copied
+    lines = dockerfile.splitlines()
+    deps = next(i for i, ln in enumerate(lines) if "pip install -r requirements.txt" in ln)
+    code = next(i for i, ln in enumerate(lines) if ln.startswith("COPY . "))
+    assert deps < code
+
+
+def test_dockerignore_lets_in_the_packages_and_maps() -> None:
+    allowed = {ln[1:].rstrip("/") for ln in (ROOT / ".dockerignore").read_text().splitlines()
+               if ln.startswith("!")}
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    packages = project["tool"]["hatch"]["build"]["targets"]["wheel"]["packages"]
+    assert set(packages) | {"pyproject.toml", "README.md", "maps"} <= allowed
+
+
+def test_shipped_map_is_paper_scene_2() -> None:
+    """When the generator changes, regenerate the files: ``python -c "from service.core.scenes
+    import make_scene; from service.core.mapfiles import save_map;
+    save_map(make_scene(2).grid, 'maps/scene2.yaml')"``."""
+    scene = make_scene(2)
+    grid = load_map(ROOT / "maps" / "scene2.yaml")
+    assert grid.resolution == scene.grid.resolution
+    assert grid.origin == scene.grid.origin
+    np.testing.assert_array_equal(grid.data, scene.grid.data)
+
+
+def test_docs_list_every_setting() -> None:
+    docs = (ROOT / "docs" / "deployment.md").read_text()
+    rows = set(re.findall(r"^\| `(FUSIONNAV_[A-Z0-9_]+)` \|", docs, flags=re.M))
+    assert rows == settings_names()
+
+
+def test_docker_check_script_is_valid_bash() -> None:
+    subprocess.run(["bash", "-n", str(ROOT / "scripts" / "docker-check.sh")], check=True)
