@@ -145,24 +145,32 @@ def _push(heap, size: int, key: int) -> int:
 def _pop(heap, size: int) -> int:
     """Remove the root of the 4-ary min-heap (read ``heap[0]`` first); returns the new size."""
     size -= 1
-    if size == 0:
-        return 0
     last = heap[_u(size)]
     pos = 0
-    while True:
-        c = 4 * pos + 1
-        if c >= size:
-            break
+    c = 1
+    while c < size:
         m = c
         mv = heap[_u(c)]
-        for q in range(c + 1, min(c + 4, size)):
-            if heap[_u(q)] < mv:
-                mv = heap[_u(q)]
-                m = q
+        if c + 3 < size:  # a full family: select the minimum without branches
+            v = heap[_u(c + 1)]
+            m = c + 1 if v < mv else m
+            mv = min(v, mv)
+            v = heap[_u(c + 2)]
+            m = c + 2 if v < mv else m
+            mv = min(v, mv)
+            v = heap[_u(c + 3)]
+            m = c + 3 if v < mv else m
+            mv = min(v, mv)
+        else:
+            for q in range(c + 1, size):
+                v = heap[_u(q)]
+                m = q if v < mv else m
+                mv = min(v, mv)
         if mv >= last:
             break
         heap[_u(pos)] = mv
         pos = m
+        c = 4 * m + 1
     heap[_u(pos)] = last
     return size
 
