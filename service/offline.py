@@ -18,11 +18,17 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from client.sim import Collision, DiffDriveSim, RangeSensor, SensorOptions, SimOptions
-from service.core import GridMap, InvalidOptions, Obstacle, PlannerOptions, PlanResult
+from service.core import GridMap, InvalidOptions, Obstacle, PlannerOptions, PlanResult, plan
 from service.core.dwa import DWAOptions
 from service.core.dwa.window import reachable
 from service.core.navigator import FusionNavigator, NavEvent, NavigatorOptions
-from service.core.scenes import SCENE_ROBOT_RADIUS, SCENE_SAFETY_MARGIN
+from service.core.scenes import (
+    SCENE_ROBOT_RADIUS,
+    SCENE_SAFETY_MARGIN,
+    Scene,
+    make_scene,
+    place_unknown_obstacles,
+)
 
 PAPER_PLANNER = PlannerOptions(robot_radius=SCENE_ROBOT_RADIUS, safety_margin=SCENE_SAFETY_MARGIN)
 """The paper experiments' planner: the scenes' robot radius and margin."""
@@ -225,3 +231,35 @@ def run_simulation(grid: GridMap, start: tuple[float, float, float], goal: tuple
         final_plan=nav.plan, events=events, obstacles=list(obstacles),
         planning_time=0.0 if first_plan is None else first_plan.planning_time,
         wall_time=time.perf_counter() - wall0)
+
+
+@dataclass(frozen=True)
+class PaperRun:
+    """One paper configuration: the ``scene``, the unknown ``obstacles`` placed on its improved
+    A* path (from ``obstacle_seed``) and the run's ``outcome``."""
+
+    scene: Scene
+    obstacles: list[Obstacle]
+    obstacle_seed: int
+    outcome: Outcome
+
+
+def paper_run(scene_number: int, n_obstacles: int, seed: int = 0, *,
+              nav: NavigatorOptions | None = None, options: RunOptions | None = None) -> PaperRun:
+    """Run paper scene ``scene_number`` with ``n_obstacles`` unknown obstacles placed from the
+    seed ``100 seed + 10 scene + n`` on the improved A* path, with the paper configuration
+    (``nav`` replaces the navigator options, e.g. for the classic A* baseline)."""
+    opts = options or RunOptions()
+    if nav is not None:
+        opts = replace(opts, nav=nav)
+    scene = make_scene(scene_number, robot_radius=opts.planner.robot_radius,
+                       safety_margin=opts.planner.safety_margin)
+    path = plan(scene.grid, scene.start[:2], scene.goal, planner="improved_astar",
+                robot_radius=opts.planner.robot_radius,
+                safety_margin=opts.planner.safety_margin).smoothed
+    obstacle_seed = 100 * seed + 10 * scene_number + n_obstacles
+    obstacles = place_unknown_obstacles(scene.grid, path, n_obstacles, seed=obstacle_seed,
+                                        robot_radius=opts.planner.robot_radius,
+                                        safety_margin=opts.planner.safety_margin)
+    outcome = run_simulation(scene.grid, scene.start, scene.goal, obstacles, options=opts)
+    return PaperRun(scene, obstacles, obstacle_seed, outcome)

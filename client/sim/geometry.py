@@ -53,10 +53,10 @@ def square_distance(grid: GridMap, points: np.ndarray,
     nearest[use & (side == 2), 1] = y0
     nearest[use & (side == 3), 1] = y1
     # Occupied squares within the bounding box of the points grown by ``reach``.
-    c0x, c0y = grid.world_to_cell(p[:, 0].min() - reach, p[:, 1].min() - reach)
-    c1x, c1y = grid.world_to_cell(p[:, 0].max() + reach, p[:, 1].max() + reach)
-    c0x, c0y = max(c0x, 0), max(c0y, 0)
-    c1x, c1y = min(c1x, grid.width - 1), min(c1y, grid.height - 1)
+    lo = np.floor((p.min(axis=0) - reach - (x0, y0)) / res)
+    hi = np.floor((p.max(axis=0) + reach - (x0, y0)) / res)
+    c0x, c0y = max(int(lo[0]), 0), max(int(lo[1]), 0)
+    c1x, c1y = min(int(hi[0]), grid.width - 1), min(int(hi[1]), grid.height - 1)
     if c0x > c1x or c0y > c1y:
         return dist, nearest
     cy, cx = np.nonzero(grid.occupied[c0y:c1y + 1, c0x:c1x + 1])

@@ -435,7 +435,7 @@ class FusionNavigator:
         known = self._occupied_at((probe[None, :, :] + near[:, None, :]).reshape(-1, 2))
         known = known.reshape(len(near), -1).any(axis=0)
         self._clear_seen_through(state, probe[finite])
-        cx, cy = self._base_control.world_to_cell(probe[:, 0], probe[:, 1])
+        cx, cy = _cells(self._base_control, probe)
         unknown = np.nonzero(finite & ~known)[0]
         for i in unknown:
             self._memory[(int(cx[i]), int(cy[i]))] = (float(probe[i, 0]), float(probe[i, 1]),
@@ -462,7 +462,7 @@ class FusionNavigator:
 
     def _occupied_at(self, points: np.ndarray) -> np.ndarray:
         """Whether each world point lies in an obstacle cell of the map (or outside it)."""
-        cx, cy = self.grid.world_to_cell(points[:, 0], points[:, 1])
+        cx, cy = _cells(self.grid, points)
         inside = (cx >= 0) & (cx < self.grid.width) & (cy >= 0) & (cy < self.grid.height)
         occ = np.ones(len(points), dtype=bool)
         occ[inside] = self.grid.occupied[cy[inside], cx[inside]]
@@ -620,6 +620,12 @@ class FusionNavigator:
 
     def _result(self, command: Twist) -> NavStep:
         return NavStep(command, self.status, self.plan)
+
+
+def _cells(grid: GridMap, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cell indices of finite world points ``(N, 2)`` (the fast path of ``world_to_cell``)."""
+    c = np.floor((points - grid.origin[:2]) / grid.resolution).astype(np.int64)
+    return c[:, 0], c[:, 1]
 
 
 def _wrap(angle: float) -> float:
