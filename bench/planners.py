@@ -12,7 +12,8 @@ the same move model), scikit-image ``MCP_Geometric`` (Cython Dijkstra) and a pla
 A* written here. Our times are ``PlanResult.search_time`` (inflation lookup, endpoint checks and
 the search); ``kp+F`` is ``postprocess_time`` (key points + Floyd) as a percentage of it.
 Wall-clock medians of >= 5 runs, the planners taking turns run by run so that a shared machine
-disturbs them alike; pure-Python peers stop after one run when it exceeds 2 s (marked ``1x``).
+disturbs them alike; a planner whose first run exceeds 1 s runs only once (marked ``1x``; in
+practice the pure-Python peers and MCP_Geometric on the largest maps).
 
 Then: the JIT compile time (cold numba cache, in a subprocess) and the cache-hit start-up, once;
 classic A* on every MovingAI scenario (lengths against the files' optimal lengths); the targets.
@@ -46,7 +47,7 @@ MOVINGAI_DIR = Path(__file__).resolve().parent.parent / "tests" / "data" / "movi
 REPS = 5
 MAX_REPS = 15        # fast planners repeat until ~REP_BUDGET seconds, at most this often
 REP_BUDGET = 0.6     # [s] per planner and map
-SLOW_RUN = 2.0       # [s] a pure-Python peer slower than this runs once
+SLOW_RUN = 1.0       # [s] a planner whose first run is slower than this runs once
 PATHFINDING_LIMIT = 20.0  # [s] estimated run time above which pathfinding is skipped
 SQRT2 = math.sqrt(2.0)
 Cells = np.ndarray  # (N, 2) int (x, y)
@@ -252,7 +253,6 @@ def heapq_run(p: Problem) -> Run:
     return Run(np.array(path), expanded, time.perf_counter() - t0)
 
 
-OURS = ("astar", "improved_astar", "improved_astar/3")
 PLANNERS: dict[str, Callable[[Problem], Run]] = {
     "astar": ours("astar"),
     "improved_astar": ours("improved_astar"),
@@ -262,8 +262,6 @@ PLANNERS: dict[str, Callable[[Problem], Run]] = {
     "pathfinding": pathfinding_run,
     "heapq A*": heapq_run,
 }
-FAST = ("astar", "improved_astar", "improved_astar/3", "pyastar2d", "MCP_Geometric")
-SLOW = ("heapq A*", "pathfinding")
 NOTES = {
     "pyastar2d": "a",
     "MCP_Geometric": "b",
@@ -308,32 +306,40 @@ class PathfindingCost:
 
 
 def bench_problem(p: Problem, pathfinding: PathfindingCost) -> dict[str, Result]:
-    results = {name: Result(name, []) for name in FAST}
-    spent = dict.fromkeys(FAST, 0.0)
-    for rep in range(MAX_REPS):  # the fast planners take turns
-        for name in FAST:
-            if rep < REPS or spent[name] < REP_BUDGET:
-                t0 = time.perf_counter()
-                results[name].runs.append(PLANNERS[name](p))
-                spent[name] += time.perf_counter() - t0
-        if rep >= REPS - 1 and all(v >= REP_BUDGET for v in spent.values()):
-            break
+    """Every planner on ``p``, taking turns run by run. A planner stops once it has >= REPS runs
+    and spent REP_BUDGET seconds (at most MAX_REPS runs), or after a first run slower than
+    SLOW_RUN. Classic A* runs first: the optimum and the pathfinding estimate need it."""
+    results = {name: Result(name, []) for name in PLANNERS}
+    spent = dict.fromkeys(PLANNERS, 0.0)
+
+    def run_once(name: str) -> bool:
+        """One more run; True when the planner is done."""
+        res = results[name]
+        t0 = time.perf_counter()
+        res.runs.append(PLANNERS[name](p))
+        dt = time.perf_counter() - t0
+        spent[name] += dt
+        if len(res.runs) == 1 and dt > SLOW_RUN:
+            res.note = "1x"
+            return True
+        return len(res.runs) >= MAX_REPS or (len(res.runs) >= REPS and spent[name] >= REP_BUDGET)
+
+    active = [name for name in PLANNERS if name != "astar"]
+    if not run_once("astar"):
+        active.insert(0, "astar")
+    classic = results["astar"].runs[0]
     if p.optimal is None:
-        p.optimal = length_of(results["astar"].runs[0].cells)
-    classic_expanded = results["astar"].runs[0].expanded or 0
-    for name in SLOW:
-        if name == "pathfinding":
-            estimate = pathfinding.estimate(p, classic_expanded)
-            if estimate > PATHFINDING_LIMIT:
-                results[name] = Result(name, [], f"skipped (estimated {estimate:.0f} s: grid "
-                                                 "build + one run)")
-                continue
-        res = results[name] = Result(name, [])
-        for _ in range(REPS):
-            res.runs.append(PLANNERS[name](p))
-            if res.runs[-1].search > SLOW_RUN:
-                res.note = "1x"
-                break
+        p.optimal = length_of(classic.cells)
+    estimate = pathfinding.estimate(p, classic.expanded or 0)
+    if estimate > PATHFINDING_LIMIT:
+        active.remove("pathfinding")
+        results["pathfinding"].note = f"skipped (estimated {estimate:.0f} s: grid build + one run)"
+    else:
+        pathfinding_grid(p)  # its input is built outside the timing, like our GridMap
+    while active:
+        for name in list(active):
+            if run_once(name):
+                active.remove(name)
     return results
 
 
@@ -486,15 +492,16 @@ def main() -> None:
         for name in PLANNERS:
             print(row(p, res[name], ref), flush=True)
         print()
-    print("(a) pyastar2d lets diagonals cut corners and costs them 1: an easier problem (its "
-          "length is measured here with diagonal sqrt 2).\n"
+    print("(a) pyastar2d lets diagonals cut corners and costs them 1: an easier problem; it also "
+          "slips through diagonal gaps, so on dense maps (random512-40) its route is another "
+          "one altogether. Its length is measured here with diagonal sqrt 2.\n"
           "(b) MCP_Geometric is a Dijkstra over 8 neighbours that also cuts corners; no "
           "expansion count.\n"
           "(c) pathfinding (same move model as ours) is skipped where building its grid and one "
           f"run would take more than ~{PATHFINDING_LIMIT:.0f} s (estimated from random-100: "
           f"{pathfinding.per_cell * 1e6:.1f} us per cell, {_si(1 / pathfinding.per_expansion)} "
-          "expansions/s, times our A*'s expansions); '1x' = a single run (> "
-          f"{SLOW_RUN:.0f} s), also for the heapq A*.\n"
+          "expansions/s, times our A*'s expansions).\n"
+          f"'1x': a single run (the first took > {SLOW_RUN:.0f} s).\n"
           "Ours: time = PlanResult.search_time; kp+F % = key points + Floyd time / search time."
           " len/opt against the .scen optimum (MovingAI) or our exact A*.")
     print("\nJIT (numba), once:")
