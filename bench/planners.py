@@ -398,8 +398,9 @@ print(t2 - t1, t3 - t2, firsts[0], min(firsts[1:]))
 """
 
 
-def jit_times() -> str:
-    """Cold-cache compile (fresh NUMBA_CACHE_DIR) and cache-hit start-up, each in a subprocess."""
+def jit_times() -> tuple[str, float, float]:
+    """Cold-cache compile (fresh NUMBA_CACHE_DIR) and cache-hit start-up, each in a subprocess;
+    also the first and a later search time [s] after the cache-hit start-up."""
     lines = []
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
@@ -410,7 +411,7 @@ def jit_times() -> str:
             lines.append(f"  {label:<22} search.warmup() {search_s:6.2f} s, rest of the plan() "
                          f"pipeline {pipeline_s:6.2f} s; then improved_astar search on a "
                          f"1000x1000 map: first {first * 1e3:.1f} ms, later {later * 1e3:.1f} ms")
-    return "\n".join(lines)
+    return "\n".join(lines), first, later
 
 
 # --------------------------------------------------------------------- MovingAI sweep
@@ -451,11 +452,12 @@ def movingai_sweep() -> tuple[str, bool]:
 
 
 # ----------------------------------------------------------------------------- main
+def verdict(ok: bool) -> str:
+    return "met    " if ok else "NOT met"
+
+
 def _targets(table: dict[str, dict[str, Result]], probs: dict[str, Problem]) -> list[str]:
     out = []
-
-    def verdict(ok: bool) -> str:
-        return "met    " if ok else "NOT met"
 
     for m in ("random-1000", "rooms-1000"):
         res, p = table[m], probs[m]
@@ -505,12 +507,16 @@ def main() -> None:
           "Ours: time = PlanResult.search_time; kp+F % = key points + Floyd time / search time."
           " len/opt against the .scen optimum (MovingAI) or our exact A*.")
     print("\nJIT (numba), once:")
-    print(jit_times())
-    sweep, _ = movingai_sweep()
+    jit, first, later = jit_times()
+    print(jit)
+    sweep, all_optimal = movingai_sweep()
     print(sweep)
     print("\nTargets (issue 2), this run:")
     for line in _targets(table, {p.name: p for p in probs}):
         print(line)
+    print(f"  {verdict(first < 0.25)} the first plan after warmup() pays no JIT: first search "
+          f"{first * 1e3:.1f} ms, later {later * 1e3:.1f} ms (a compile takes seconds)")
+    print(f"  {verdict(all_optimal)} classic A* optimal on every MovingAI scenario")
     print(f"load average at end: {os.getloadavg()[0]:.2f}; planners bench took "
           f"{time.perf_counter() - t_start:.0f} s")
 
