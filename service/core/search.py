@@ -236,8 +236,8 @@ def _search_chunk(state, g, parent, heap, lane, deferred, st, off, goal, wp, dir
                 mask = 255
             else:
                 mask = _sector_mask(gx - x, gy - y, directions)
-                fi = _priority(g[_u(i)], abs(gx - x), abs(gy - y), hfac, inv_r, fmax)
-                nd = _push(deferred, nd, (fi << ibits) | i)
+                fd = _priority(g[_u(i)], abs(gx - x), abs(gy - y), hfac, inv_r, fmax)
+                nd = _push(deferred, nd, (fd << ibits) | i)
         elif directions != 8 and allow_fallback and nd > 0:
             # the pruned search exhausted: re-open the pruned directions of the deferred node
             # with the lowest F
@@ -272,7 +272,7 @@ def _search_chunk(state, g, parent, heap, lane, deferred, st, off, goal, wp, dir
             parent[_u(j)] = k
             state[_u(j)] = _OPEN
             f = _priority(ng, abs(gx - x - _DX[k]), abs(gy - y - _DY[k]), hfac, inv_r, fmax)
-            if f == fi and hfac == 0.0:
+            if hfac == 0.0 and f == fi:
                 lane[_u(nl)] = j
                 nl += 1
             else:
