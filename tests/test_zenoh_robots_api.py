@@ -141,6 +141,8 @@ def test_bad_requests_name_the_field(http, map_id, robot_session) -> None:
         problem(navigate(http, "picky", map_id, goal=(2.05, 0.5)), 422, "GOAL_OCCUPIED", "goal")
         problem(navigate(http, "picky", map_id, goal=(9.0, 0.5)), 422, "GOAL_OUTSIDE_MAP")
         problem(navigate(http, "picky", "no-such-map"), 404, "MAP_NOT_FOUND")
+        problem(navigate(http, "picky", map_id, options={"time_budget_ms": 1e9}), 422,
+                "VALIDATION_ERROR", "options.time_budget_ms")
         assert robot.commands == []  # nothing rejected ever moved the robot
     finally:
         robot.close()
@@ -236,3 +238,15 @@ def test_a_robot_already_at_its_goal_succeeds_and_stays_stopped(http, map_id,
         assert all((c.linear.x, c.angular.z) == (0.0, 0.0) for c in robot.commands)
     finally:
         robot.close()
+
+
+def test_wire_options_name_core_options() -> None:
+    """Every controller / navigation option of the wire exists in the core's option objects."""
+    from dataclasses import fields
+
+    from schemas.robot import ControllerOptions, NavigationOptions
+    from service.core.dwa import DWAOptions
+    from service.core.navigator import NavigatorOptions
+
+    assert set(ControllerOptions.model_fields) <= {f.name for f in fields(DWAOptions)}
+    assert set(NavigationOptions.model_fields) <= {f.name for f in fields(NavigatorOptions)}

@@ -153,8 +153,11 @@ async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime
                            field="options.robot_radius")
     budget_ms = (req.options.time_budget_ms if req.options is not None else None) \
         or settings.default_time_budget_ms
-    planner = dataclasses.replace(planner, time_budget=min(budget_ms,
-                                                           settings.max_time_budget_ms) / 1e3)
+    if budget_ms > settings.max_time_budget_ms:
+        raise ServiceError(ErrorCode.VALIDATION_ERROR,
+                           f"time_budget_ms is {budget_ms:g}, more than the limit of "
+                           f"{settings.max_time_budget_ms:g}", field="options.time_budget_ms")
+    planner = dataclasses.replace(planner, time_budget=budget_ms / 1e3)
     call = functools.partial(plane.navigate, robot_id, grid, (req.goal.x, req.goal.y),
                              goal_yaw=req.goal.theta, map_id=req.map_id,
                              planner_options=planner, dwa_options=dwa, nav_options=nav)

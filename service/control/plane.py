@@ -71,7 +71,8 @@ class ControlPlane:
         self._sessions: dict[str, NavigationSession] = {}
         self._channels: dict[str, CommandChannel] = {}
         self._map_ids: dict[str, str | None] = {}
-        self._lock = threading.Lock()
+        self._locks: dict[str, threading.Lock] = {}
+        self._lock = threading.Lock()  # guards the dictionaries
         self._declared: list[object] = []
 
     # ------------------------------------------------------------------ life
@@ -93,10 +94,10 @@ class ControlPlane:
 
     def close(self) -> None:
         """Stop every session (zero commands), then leave the Zenoh network."""
+        for session in list(self._sessions.values()):
+            if not session.final:
+                session.stop(CANCELLED)
         with self._lock:
-            for session in self._sessions.values():
-                if not session.final:
-                    session.stop(CANCELLED)
             for channel in self._channels.values():
                 channel.close()
             self._channels.clear()
@@ -143,7 +144,7 @@ class ControlPlane:
             field = "goal" if first.status.reason and "GOAL" in first.status.reason else None
             raise NavigationRejected(first.status.reason or "NAVIGATION_FAILED",
                                      first.status.message or "navigation failed", field=field)
-        with self._lock:
+        with self._robot_lock(robot_id):
             old = self._sessions.get(robot_id)
             if old is not None and not old.final:
                 old.stop(REPLACED)
@@ -158,7 +159,7 @@ class ControlPlane:
     def cancel(self, robot_id: str) -> RobotSummary:
         """End the robot's session, if any, and command a stop (always, even without one)."""
         self._record(robot_id)
-        with self._lock:
+        with self._robot_lock(robot_id):
             session = self._sessions.get(robot_id)
             if session is not None and not session.final:
                 session.stop(CANCELLED)
@@ -199,14 +200,21 @@ class ControlPlane:
                                 field="robot_id")
         return rec
 
+    def _robot_lock(self, robot_id: str) -> threading.Lock:
+        """The lock serialising one robot's session changes (robots never wait for each
+        other)."""
+        with self._lock:
+            return self._locks.setdefault(robot_id, threading.Lock())
+
     def _channel(self, robot_id: str) -> CommandChannel:
-        channel = self._channels.get(robot_id)
-        if channel is None:
-            assert self.session is not None, "the control plane is not open"
-            channel = CommandChannel(self.session, self.keys, robot_id, self.service_id,
-                                     self.options.ros2_namespace)
-            self._channels[robot_id] = channel
-        return channel
+        with self._lock:
+            channel = self._channels.get(robot_id)
+            if channel is None:
+                assert self.session is not None, "the control plane is not open"
+                channel = CommandChannel(self.session, self.keys, robot_id, self.service_id,
+                                         self.options.ros2_namespace)
+                self._channels[robot_id] = channel
+            return channel
 
     def _summary(self, rec: RobotRecord) -> RobotSummary:
         odom = rec.odometry()
