@@ -47,6 +47,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="simulation and odometry period [s] (default 0.05)")
     parser.add_argument("--command-timeout", type=float, default=0.5,
                         help="watchdog: stop without a fresh command for this long [s]")
+    parser.add_argument("--max-command-age", type=float, default=0.5,
+                        help="drop commands stamped longer ago than this [s] (wall clocks of "
+                             "robot and service must agree; 0 disables the check)")
     parser.add_argument("--prefix", default="fusionnav", help="Zenoh key space prefix")
     add_zenoh_arguments(parser, listen="", connect=DEFAULT_CONNECT)
     parser.set_defaults(handler=run)
@@ -99,7 +102,8 @@ def _run(args: argparse.Namespace) -> int:
         raise ValueError(exc.message) from exc
     stop = shutdown_event()
     with session, RobotLink(session, rid, keys=KeySpace(args.prefix),
-                            command_timeout=args.command_timeout) as link:
+                            command_timeout=args.command_timeout,
+                            max_age=args.max_command_age or None) as link:
         robot = SimRobot(link, sim, sensor, tick=args.tick,
                          on_event=lambda msg: print(f"sim {rid} t={sim.time:.2f} s: {msg}",
                                                     flush=True))
