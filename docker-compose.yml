@@ -6,7 +6,10 @@
 #   curl -H 'content-type: application/json' -d '{"map_id": "<id>", "goal": {"x": 1.5, "y": 30.5}}' \
 #        http://127.0.0.1:8080/v1/robots/r1/navigate
 #   curl http://127.0.0.1:8080/v1/robots/r1
-name: fusionnav
+#
+# HTTP_PUBLISH / ZENOH_PUBLISH choose the published host ports (e.g. 127.0.0.1:18080).
+# `version` is ignored by docker compose v2 and needed by docker-compose v1 (Debian's package).
+version: "3.8"
 
 x-fusionnav: &fusionnav
   image: fusionnav:latest
@@ -22,7 +25,7 @@ services:
     <<: *fusionnav
     command: ["router", "--listen", "tcp/0.0.0.0:7447"]
     ports:
-      - "7447:7447"          # real robots (or their zenoh-bridge-ros2dds) connect here
+      - "${ZENOH_PUBLISH:-7447}:7447"   # real robots (or their zenoh-bridge-ros2dds) connect here
     healthcheck:
       disable: true          # the image's check is the service's /healthz
 
@@ -35,7 +38,7 @@ services:
       FUSIONNAV_ZENOH_LISTEN: ""
       FUSIONNAV_LOG_LEVEL: info
     ports:
-      - "8080:8080"
+      - "${HTTP_PUBLISH:-8080}:8080"
     volumes:
       - map-store:/data
     depends_on:

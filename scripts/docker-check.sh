@@ -3,7 +3,9 @@
 # containers on the host network, bound to loopback on free ports; the check waits for the image's
 # HEALTHCHECK, uploads the shipped map, plans with both planners (and checks that the numba cache
 # baked into the image was used), then runs `fusionnav sim` on the host against the router and
-# navigates the robot to a goal through the service. Exits non-zero on any failure; containers,
+# navigates the robot to a goal through the service. With DOCKER_CHECK_COMPOSE=1 it then brings up
+# docker-compose.yml with that image (published on loopback) and drives its robot r1 the way
+# docs/deployment.md shows. Exits non-zero on any failure; containers,
 # the volume, the simulator and a daemon it started are cleaned up on every exit.
 #
 # Environment (all optional):
@@ -15,6 +17,7 @@
 #                 that the base image and the build cache survive between runs
 #   BUILD_CA_BUNDLE  CA bundle pip trusts in the build (default: PIP_CERT or the host's bundle)
 #   DEBIAN_MIRROR debootstrap mirror (http://deb.debian.org/debian)
+#   DOCKER_CHECK_COMPOSE=1  also run the compose stage (docker compose or docker-compose)
 set -euo pipefail
 
 cd "$(dirname "$0")/.."
@@ -37,6 +40,8 @@ T0=$SECONDS
 DOCKERD_PID=
 SIM_PID=
 STARTED=()
+COMPOSE=()
+COMPOSE_UP=
 TIMINGS=()
 
 log() { printf '[docker-check %3ds] %s\n' "$((SECONDS - T0))" "$*" >&2; }
@@ -54,6 +59,10 @@ cleanup() {
             log "last log lines of $c:"; docker logs --tail 30 "$c" 2>&1 | sed 's/^/    /' >&2
         done
         [ -f "$WORK/sim.log" ] && { log "last sim lines:"; tail -n 30 "$WORK/sim.log" >&2; }
+    fi
+    if [ -n "$COMPOSE_UP" ]; then
+        [ "$rc" -eq 0 ] || "${COMPOSE[@]}" logs --tail 20 >&2
+        "${COMPOSE[@]}" down -v >/dev/null 2>&1
     fi
     for c in "${STARTED[@]}"; do docker rm -f "$c" >/dev/null 2>&1; done
     docker volume rm "$VOLUME" >/dev/null 2>&1
@@ -202,30 +211,69 @@ start_containers() {
     step_done "containers up, service healthy" "$t"
 }
 
-upload_and_plan() {
-    local t=$SECONDS
+upload_map() { # sets MAP_ID: the shipped scene uploaded to the service at $API
     MAP_ID=$(api POST /v1/maps -F "file=@$MAP" -F "image=@${MAP%.yaml}.pgm" | jq -er .id) \
-        || die "map upload failed"
-    log "uploaded $MAP as map $MAP_ID"
+        || die "map upload to $API failed"
     api GET "/v1/maps/$MAP_ID" | jq -e --arg id "$MAP_ID" '.id == $id and .width == 32' >/dev/null \
         || die "GET /v1/maps/$MAP_ID does not describe the uploaded map"
-    local planner body
+    log "uploaded $MAP as map $MAP_ID"
+}
+
+no_runtime_compile() { # CONTAINER WHEN: a cache hit reads the image's kernels, a miss writes files
+    if docker diff "$1" | grep -E '\.nb[ic]$' >&2; then
+        die "numba compiled at run time ($2): the cache warmed at build time was not used"
+    fi
+}
+
+plan_both() {
+    local t=$SECONDS planner body
+    upload_map
     for planner in astar improved_astar; do
-        body=$(jq -n --arg m "$MAP_ID" --arg p "$planner" --argjson s "[$START_XY]" --argjson g "[$GOAL_XY]" \
+        body=$(jq -n --arg m "$MAP_ID" --arg p "$planner" --argjson s "[$START_XY]" \
+            --argjson g "[$GOAL_XY]" \
             '{map_id: $m, planner: $p, start: {x: $s[0], y: $s[1]}, goal: {x: $g[0], y: $g[1]}}')
-        api POST /v1/plan -H 'content-type: application/json' -d "$body" -o "$WORK/plan-$planner.json" \
-            -w "%{time_total}" > "$WORK/plan-$planner.time" || die "plan with $planner failed"
+        api POST /v1/plan -H 'content-type: application/json' -d "$body" \
+            -o "$WORK/plan-$planner.json" -w "%{time_total}" >"$WORK/plan-$planner.time" \
+            || die "plan with $planner failed"
         jq -e '.smoothed | length >= 2' "$WORK/plan-$planner.json" >/dev/null \
             || die "the $planner plan has no path"
         log "$planner: $(jq -r '"smoothed \(.smoothed_length) m, planning \(.planning_time_ms) ms"' \
-            "$WORK/plan-$planner.json"), request $(cat "$WORK/plan-$planner.time") s"
+            "$WORK/plan-$planner.json"), first request $(cat "$WORK/plan-$planner.time") s"
     done
-    # A cache hit reads the kernels baked into the image; a miss writes new .nbi/.nbc files.
-    if docker diff "$NAME-service" | grep -E '\.nb[ic]$' >&2; then
-        die "numba compiled at run time: the cache warmed at build time was not used"
-    fi
+    no_runtime_compile "$NAME-service" "first plans"
     log "numba cache: the image's kernels were used (no cache file written)"
     step_done "upload + plan (both planners)" "$t"
+}
+
+drive() { # ROBOT: post the goal to $API (retrying until the robot's odometry is there), then
+          # poll until the navigation succeeds; SIM_PID, when set, must stay alive
+    local robot=$1 body state= i
+    body=$(jq -n --arg m "$MAP_ID" --argjson g "[$GOAL_XY]" '{map_id: $m, goal: {x: $g[0], y: $g[1]}}')
+    for i in $(seq 1 30); do
+        [ -z "$SIM_PID" ] || kill -0 "$SIM_PID" 2>/dev/null || die "fusionnav sim exited"
+        if api POST "/v1/robots/$robot/navigate" -H 'content-type: application/json' -d "$body" \
+                >"$WORK/navigate.json" 2>&1; then
+            state=posted; break
+        fi
+        sleep 1
+    done
+    [ "$state" = posted ] || { cat "$WORK/navigate.json" >&2; die "POST /v1/robots/$robot/navigate failed"; }
+    log "goal ($GOAL_XY) posted to $robot after $i attempt(s); waiting for the robot to arrive"
+    for _ in $(seq 1 400); do
+        [ -z "$SIM_PID" ] || kill -0 "$SIM_PID" 2>/dev/null || die "fusionnav sim exited"
+        state=$(api GET "/v1/robots/$robot" | jq -r '.navigation.state // "none"') \
+            || die "GET /v1/robots/$robot failed"
+        case $state in
+            succeeded) break ;;
+            failed|cancelled)
+                api GET "/v1/robots/$robot" | jq -c '.navigation | {state, reason, message}' >&2
+                die "navigation of $robot ended with state $state" ;;
+        esac
+        sleep 1
+    done
+    [ "$state" = succeeded ] || die "$robot did not arrive within 400 s (state $state)"
+    log "$robot arrived: $(api GET "/v1/robots/$robot" | jq -r '.navigation |
+        "travelled \(.travelled) m in \(.elapsed) s, replans \(.replans), min clearance \(.min_clearance) m"')"
 }
 
 navigate() {
@@ -234,36 +282,35 @@ navigate() {
     "$VENV_BIN/fusionnav" sim --robot-id "$ROBOT" --map "$MAP" --start "$START_XY,$START_THETA" \
         --connect "$ROUTER_EP" >"$WORK/sim.log" 2>&1 &
     SIM_PID=$!
-    local body state=
-    body=$(jq -n --arg m "$MAP_ID" --argjson g "[$GOAL_XY]" '{map_id: $m, goal: {x: $g[0], y: $g[1]}}')
-    for _ in $(seq 1 30); do  # the robot's link comes up within a few seconds
-        kill -0 "$SIM_PID" 2>/dev/null || die "fusionnav sim exited"
-        if api POST "/v1/robots/$ROBOT/navigate" -H 'content-type: application/json' -d "$body" \
-                >"$WORK/navigate.json" 2>&1; then
-            state=posted; break
-        fi
-        sleep 1
-    done
-    [ "$state" = posted ] || { cat "$WORK/navigate.json" >&2; die "POST /v1/robots/$ROBOT/navigate failed"; }
-    log "goal posted; waiting for the robot to arrive"
-    for _ in $(seq 1 300); do
-        kill -0 "$SIM_PID" 2>/dev/null || die "fusionnav sim exited"
-        state=$(api GET "/v1/robots/$ROBOT" | jq -r '.navigation.state // "none"') \
-            || die "GET /v1/robots/$ROBOT failed"
-        case $state in
-            succeeded) break ;;
-            failed|cancelled) api GET "/v1/robots/$ROBOT" | jq -c '.navigation | {state, reason, message}' >&2
-                die "navigation ended with state $state" ;;
-        esac
-        sleep 1
-    done
-    [ "$state" = succeeded ] || die "the robot did not arrive within 300 s (state $state)"
-    api GET "/v1/robots/$ROBOT" >"$WORK/robot.json"
-    log "navigation succeeded: $(jq -r '.navigation | "travelled \(.travelled) m in \(.elapsed) s, replans \(.replans), min clearance \(.min_clearance) m"' "$WORK/robot.json")"
-    if docker diff "$NAME-service" | grep -E '\.nb[ic]$' >&2; then
-        die "numba compiled at run time during navigation: extend the build-time warm-up"
-    fi
+    drive "$ROBOT"
+    no_runtime_compile "$NAME-service" "navigation"
     step_done "sim + navigate to the goal" "$t"
+}
+
+compose_stack() { # optional: the compose file itself, with the image just built
+    if [ "${DOCKER_CHECK_COMPOSE:-0}" != 1 ]; then
+        log "compose stage skipped (DOCKER_CHECK_COMPOSE=1 runs docker-compose.yml too)"
+        return
+    fi
+    local t=$SECONDS
+    if docker compose version >/dev/null 2>&1; then COMPOSE=(docker compose)
+    else command -v docker-compose >/dev/null || apt_install docker-compose; COMPOSE=(docker-compose); fi
+    COMPOSE+=(-p "$NAME" -f "$REPO/docker-compose.yml")
+    docker tag "$IMAGE" fusionnav:latest
+    HTTP_PUBLISH=127.0.0.1:$(free_port) ZENOH_PUBLISH=127.0.0.1:$(free_port)
+    export HTTP_PUBLISH ZENOH_PUBLISH
+    API=http://$HTTP_PUBLISH
+    log "compose up (${COMPOSE[*]}; HTTP on $HTTP_PUBLISH, router on $ZENOH_PUBLISH)"
+    COMPOSE_UP=1
+    "${COMPOSE[@]}" up -d --no-build >"$WORK/compose.log" 2>&1 \
+        || { cat "$WORK/compose.log" >&2; die "compose up failed"; }
+    local i
+    for i in $(seq 1 90); do api GET /readyz >/dev/null 2>&1 && break; sleep 1; done
+    api GET /readyz >/dev/null || die "the compose service did not get ready"
+    SIM_PID=
+    upload_map
+    drive r1
+    step_done "compose: up, upload, drive r1" "$t"
 }
 
 main() {
@@ -271,8 +318,9 @@ main() {
     resolve_base
     build_image
     start_containers
-    upload_and_plan
+    plan_both
     navigate
+    compose_stack
     log "timings:"
     printf '    %s\n' "${TIMINGS[@]}" >&2
 }
