@@ -255,6 +255,22 @@ def test_min_clearance_of_long_segments_in_a_large_open_map() -> None:
     assert path_stats(GridMap(np.zeros((5, 5), np.int8)), world[:1]).min_clearance == math.inf
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_min_clearance_of_long_staircases_and_straight_runs(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    occ = rng.random((40, 40)) < 0.05
+    occ[:, 0] = True  # a wall the straight run below is parallel to
+    grid = GridMap(np.where(occ, 100, 0).astype(np.int8), resolution=0.1)
+    steps = rng.choice([[1, 0], [1, 1], [0, 1]], size=40)
+    cells = np.vstack([[[8, 0]], [8, 0] + np.cumsum(steps, axis=0) % 38])  # wraps: long jumps
+    straight = np.column_stack([np.full(30, 20.0), np.arange(5.0, 35.0)])
+    for pts in (cells, straight):
+        world = grid.cells_to_world(pts)
+        expected = reference_clearance(grid.occupied, grid.world_to_grid(world)) * 0.1
+        assert path_stats(grid, world).min_clearance == pytest.approx(expected, rel=1e-9,
+                                                                      abs=1e-12)
+
+
 def test_min_clearance_is_zero_when_touching_a_face_or_corner() -> None:
     data = np.zeros((4, 4), dtype=np.int8)
     data[2, 2] = 100

@@ -35,7 +35,7 @@ def _sign(v: float) -> int:
 
 
 @njit(cache=True)
-def _drop_collinear(pts: np.ndarray, idx: np.ndarray) -> np.ndarray:
+def drop_collinear(pts: np.ndarray, idx: np.ndarray) -> np.ndarray:
     """Indices ``idx`` (into ``pts``) without repeated points and without interior nodes lying
     straight on (same direction) between the last kept node and their successor."""
     n = idx.shape[0]
@@ -90,9 +90,9 @@ def _drop_turning_points(blocked: np.ndarray, pts: np.ndarray, idx: np.ndarray) 
 @njit(cache=True)
 def key_point_indices(blocked: np.ndarray, pts: np.ndarray) -> np.ndarray:
     """Indices into ``pts`` of the key points (see the module docstring)."""
-    idx = _drop_collinear(pts, np.arange(pts.shape[0]))
+    idx = drop_collinear(pts, np.arange(pts.shape[0]))
     idx = _drop_turning_points(blocked, pts, idx)
-    return _drop_collinear(pts, idx)
+    return drop_collinear(pts, idx)
 
 
 def select_key_points(blocked: np.ndarray, points: np.ndarray) -> np.ndarray:

@@ -131,13 +131,10 @@ def orient_sign(ax: float, ay: float, bx: float, by: float, cx: float, cy: float
 
 
 @njit(cache=True)
-def segment_touches_cell(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> bool:
-    """Exactly: does the closed segment a-b meet the closed square of the cell centred at
-    ``(cx, cy)`` (side 1)? Separating axes: x, y and the segment's normal."""
-    x0 = cx - 0.5
-    x1 = cx + 0.5
-    y0 = cy - 0.5
-    y1 = cy + 0.5
+def segment_touches_box(ax: float, ay: float, bx: float, by: float,
+                        x0: float, y0: float, x1: float, y1: float) -> bool:
+    """Exactly: does the closed segment a-b meet the closed box [x0, x1] x [y0, y1]?
+    Separating axes: x, y and the segment's normal."""
     if max(ax, bx) < x0 or min(ax, bx) > x1 or max(ay, by) < y0 or min(ay, by) > y1:
         return False
     s = orient_sign(ax, ay, bx, by, x0, y0)
@@ -147,6 +144,13 @@ def segment_touches_cell(ax: float, ay: float, bx: float, by: float, cx: float, 
         if orient_sign(ax, ay, bx, by, qx, qy) != s:
             return True
     return False
+
+
+@njit(cache=True)
+def segment_touches_cell(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> bool:
+    """Exactly: does the closed segment a-b meet the closed square of the cell centred at
+    ``(cx, cy)`` (side 1)?"""
+    return segment_touches_box(ax, ay, bx, by, cx - 0.5, cy - 0.5, cx + 0.5, cy + 0.5)
 
 
 @njit(cache=True)

@@ -7,12 +7,15 @@
   square (``GridMap.occupied``, squares of side ``resolution``; 0 when it touches one, ``inf``
   when the map has no obstacle). Space outside the map is not an obstacle here.
 
-Exact but pruned with the EDT (``GridMap.centre_distance``, D): the polyline is cut into pieces
-no longer than one cell; a piece within rho of the centre c of its nearest cell has every point
-at least ``D(c) - rho - sqrt(2)/2`` and at most ``rho + max(D(c) - 1/2, 0)`` (cell units) from an
-obstacle square. Pieces are visited by increasing lower bound until it exceeds the best distance
-found; for each, only obstacle cells whose centre lies in the annulus ``D(c) <= |o - c| <= best +
-rho + sqrt(2)/2`` can matter, and their segment-to-square distances are computed exactly.
+Exact, and pruned with the EDT D (``GridMap.centre_distance``, in cells): the polyline, its
+straight runs merged, is cut into pieces no longer than ``max(1, D/4)`` cells (D where the piece
+starts). A piece within rho of the centre c of its nearest cell has every point at least
+``D(c) - rho - sqrt(2)/2`` and at most ``rho + max(D(c) - 1/2, 0)`` from an obstacle square.
+Pieces are visited by increasing lower bound until it reaches the best distance found. Each visit
+is a branch-and-bound over cell blocks: a block is skipped when its box is farther from the piece
+than the cutoff, or when the EDT at its centre cell exceeds the block's radius (then it holds no
+obstacle); small blocks are scanned and every obstacle square's distance is computed exactly (0
+if the piece touches it).
 """
 
 from __future__ import annotations
@@ -23,7 +26,8 @@ import numpy as np
 from numba import njit
 
 from .grid import GridMap
-from .lineofsight import as_points, frozen, segment_touches_cell
+from .keypoints import drop_collinear
+from .lineofsight import as_points, frozen, segment_touches_box
 from .result import PathStats
 
 _HEADING_TOL = 1e-9  # [rad]
@@ -42,49 +46,124 @@ def _point_segment(px: float, py: float, ax: float, ay: float, bx: float, by: fl
 
 
 @njit(cache=True, inline="always")
-def _point_cell(px: float, py: float, cx: float, cy: float) -> float:
-    ex = max(abs(px - cx) - 0.5, 0.0)
-    ey = max(abs(py - cy) - 0.5, 0.0)
-    return np.hypot(ex, ey)
+def _point_box(px: float, py: float, x0: float, y0: float, x1: float, y1: float) -> float:
+    return np.hypot(max(x0 - px, 0.0, px - x1), max(y0 - py, 0.0, py - y1))
 
 
 @njit(cache=True)
-def segment_cell_distance(ax: float, ay: float, bx: float, by: float,
-                          cx: float, cy: float) -> float:
-    """Euclidean distance (cell units) from segment a-b to the square of the cell centred at c."""
-    if segment_touches_cell(ax, ay, bx, by, cx, cy):
+def segment_box_distance(ax: float, ay: float, bx: float, by: float,
+                         x0: float, y0: float, x1: float, y1: float) -> float:
+    """Euclidean distance from segment a-b to the closed box [x0, x1] x [y0, y1]: 0 when they
+    touch (exact test), else the least vertex-to-other-set distance of the two convex sets."""
+    if segment_touches_box(ax, ay, bx, by, x0, y0, x1, y1):
         return 0.0
-    d = min(_point_cell(ax, ay, cx, cy), _point_cell(bx, by, cx, cy))
-    for qx in (cx - 0.5, cx + 0.5):
-        for qy in (cy - 0.5, cy + 0.5):
+    d = min(_point_box(ax, ay, x0, y0, x1, y1), _point_box(bx, by, x0, y0, x1, y1))
+    for qx in (x0, x1):
+        for qy in (y0, y1):
             d = min(d, _point_segment(qx, qy, ax, ay, bx, by))
     return d
 
 
+_LEAF_CELLS = 16
+_STACK = 256  # > twice the depth of the block bisection of any allowed map
+
+
 @njit(cache=True)
-def _piece_distance(occ: np.ndarray, d2: float, ax: float, ay: float, bx: float, by: float,
-                    cx: int, cy: int, r_out: float) -> float:
-    """Min distance from the piece to obstacle cells with centre in the annulus around c."""
+def _piece_distance(occ: np.ndarray, dist: np.ndarray, res: float, ax: float, ay: float,
+                    bx: float, by: float, cutoff: float) -> float:
+    """Least distance (cells) from the piece a-b to an obstacle square, among those no farther
+    than ``cutoff``; ``inf`` when there is none."""
     h, w = occ.shape
     best = np.inf
-    reach = int(np.floor(r_out)) + 1
-    for dy in range(-reach, reach + 1):
-        y = cy + dy
-        if y < 0 or y >= h:
+    stack = np.empty((_STACK, 4), dtype=np.int64)
+    stack[0, 0] = max(int(np.ceil(min(ax, bx) - cutoff - 0.5)), 0)
+    stack[0, 1] = max(int(np.ceil(min(ay, by) - cutoff - 0.5)), 0)
+    stack[0, 2] = min(int(np.floor(max(ax, bx) + cutoff + 0.5)), w - 1)
+    stack[0, 3] = min(int(np.floor(max(ay, by) + cutoff + 0.5)), h - 1)
+    top = 1 if stack[0, 0] <= stack[0, 2] and stack[0, 1] <= stack[0, 3] else 0
+    mx = 0.5 * (ax + bx)
+    my = 0.5 * (ay + by)
+    while top > 0:
+        top -= 1
+        x0, y0, x1, y1 = stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3]
+        if segment_box_distance(ax, ay, bx, by, x0 - 0.5, y0 - 0.5, x1 + 0.5, y1 + 0.5) > cutoff:
             continue
-        rem = r_out * r_out - dy * dy
-        if rem < 0.0:
+        qx = (x0 + x1) // 2
+        qy = (y0 + y1) // 2
+        rx = max(qx - x0, x1 - qx)
+        ry = max(qy - y0, y1 - qy)
+        dq = dist[qy, qx] / res
+        if dq * dq > rx * rx + ry * ry + 0.5:  # EDT: no obstacle centre within dq of q
             continue
-        x_out = int(np.floor(np.sqrt(rem))) + 1
-        inner = d2 - dy * dy
-        x_in = max(int(np.ceil(np.sqrt(inner))) - 1, 0) if inner > 0.0 else 0
-        for dx in range(x_in, x_out + 1):
-            for x in (cx - dx, cx + dx):
-                if 0 <= x < w and occ[y, x]:
-                    best = min(best, segment_cell_distance(ax, ay, bx, by, float(x), float(y)))
+        if (x1 - x0 + 1) * (y1 - y0 + 1) <= _LEAF_CELLS:
+            for y in range(y0, y1 + 1):
+                for x in range(x0, x1 + 1):
+                    if occ[y, x]:
+                        d = segment_box_distance(ax, ay, bx, by, x - 0.5, y - 0.5, x + 0.5, y + 0.5)
+                        if d < best:
+                            best = d
+                            cutoff = min(cutoff, d)
             if best == 0.0:
                 return 0.0
+            continue
+        # bisect the longer side; push the half farther from the piece first (popped last)
+        if x1 - x0 >= y1 - y0:
+            lo = (x0, y0, qx, y1)
+            hi = (qx + 1, y0, x1, y1)
+            near_lo = mx <= qx + 0.5
+        else:
+            lo = (x0, y0, x1, qy)
+            hi = (x0, qy + 1, x1, y1)
+            near_lo = my <= qy + 0.5
+        first, second = (hi, lo) if near_lo else (lo, hi)
+        for blk in (first, second):
+            for j in range(4):
+                stack[top, j] = blk[j]
+            top += 1
     return best
+
+
+@njit(cache=True)
+def _cut_pieces(dist: np.ndarray, res: float, pts: np.ndarray) -> np.ndarray:
+    """Pieces ``(P, 4)`` (ax, ay, bx, by) of the polyline, each at most ``max(1, D/4)`` cells
+    long with D the EDT where it starts; one point makes one zero-length piece."""
+    h, w = dist.shape
+    n = pts.shape[0]
+    if n == 1:
+        out = np.empty((1, 4))
+        out[0, 0] = out[0, 2] = pts[0, 0]
+        out[0, 1] = out[0, 3] = pts[0, 1]
+        return out
+    cap = n
+    for i in range(n - 1):
+        cap += int(np.ceil(np.hypot(pts[i + 1, 0] - pts[i, 0], pts[i + 1, 1] - pts[i, 1])))
+    out = np.empty((cap, 4))
+    k = 0
+    for i in range(n - 1):
+        ex = pts[i + 1, 0] - pts[i, 0]
+        ey = pts[i + 1, 1] - pts[i, 1]
+        seg = np.hypot(ex, ey)
+        t = 0.0
+        x = pts[i, 0]
+        y = pts[i, 1]
+        while True:
+            cx = min(max(int(np.floor(x + 0.5)), 0), w - 1)
+            cy = min(max(int(np.floor(y + 0.5)), 0), h - 1)
+            t_next = t + max(1.0, 0.25 * dist[cy, cx] / res) / seg if seg > 0.0 else 1.0
+            out[k, 0] = x
+            out[k, 1] = y
+            if t_next >= 1.0:
+                out[k, 2] = pts[i + 1, 0]
+                out[k, 3] = pts[i + 1, 1]
+                k += 1
+                break
+            x = pts[i, 0] + t_next * ex
+            y = pts[i, 1] + t_next * ey
+            out[k, 2] = x
+            out[k, 3] = y
+            k += 1
+            t = t_next
+    return out[:k]
 
 
 @njit(cache=True)
@@ -92,30 +171,9 @@ def min_clearance_cells(occ: np.ndarray, dist: np.ndarray, res: float, pts: np.n
     """Exact distance (cell units) from the grid-coordinate polyline ``pts`` to the nearest
     occupied square; ``dist`` is the centre EDT [m], ``res`` [m/cell]. See the module docstring."""
     h, w = occ.shape
-    n = pts.shape[0]
-    counts = np.ones(max(n - 1, 1), dtype=np.int64)
-    for i in range(n - 1):
-        seg = np.hypot(pts[i + 1, 0] - pts[i, 0], pts[i + 1, 1] - pts[i, 1])
-        counts[i] = max(1, int(np.ceil(seg)))
-    total = counts.sum()
-    piece = np.empty((total, 4))
-    k = 0
-    for i in range(max(n - 1, 1)):
-        j = min(i + 1, n - 1)
-        ex = pts[j, 0] - pts[i, 0]
-        ey = pts[j, 1] - pts[i, 1]
-        for s in range(counts[i]):
-            t0 = s / counts[i]
-            piece[k, 0] = pts[i, 0] + t0 * ex
-            piece[k, 1] = pts[i, 1] + t0 * ey
-            if k > 0 and s > 0:  # pieces of one segment share their cut points exactly
-                piece[k - 1, 2] = piece[k, 0]
-                piece[k - 1, 3] = piece[k, 1]
-            k += 1
-        piece[k - 1, 2] = pts[j, 0]
-        piece[k - 1, 3] = pts[j, 1]
-    cell = np.empty((total, 2), dtype=np.int64)
-    rho = np.empty(total)
+    # the same point set with straight runs merged: longer pieces where the EDT allows
+    piece = _cut_pieces(dist, res, pts[drop_collinear(pts, np.arange(pts.shape[0]))])
+    total = piece.shape[0]
     lower = np.empty(total)
     bound = np.inf
     for k in range(total):
@@ -123,25 +181,19 @@ def min_clearance_cells(occ: np.ndarray, dist: np.ndarray, res: float, pts: np.n
         my = 0.5 * (piece[k, 1] + piece[k, 3])
         cx = min(max(int(np.floor(mx + 0.5)), 0), w - 1)
         cy = min(max(int(np.floor(my + 0.5)), 0), h - 1)
-        half = 0.5 * np.hypot(piece[k, 2] - piece[k, 0], piece[k, 3] - piece[k, 1])
-        cell[k, 0] = cx
-        cell[k, 1] = cy
-        rho[k] = np.hypot(mx - cx, my - cy) + half
+        rho = (np.hypot(mx - cx, my - cy)
+               + 0.5 * np.hypot(piece[k, 2] - piece[k, 0], piece[k, 3] - piece[k, 1]))
         dc = dist[cy, cx] / res
-        lower[k] = max(dc - rho[k] - _HALF_DIAG, 0.0)
-        bound = min(bound, rho[k] + max(dc - 0.5, 0.0))
+        lower[k] = max(dc - rho - _HALF_DIAG, 0.0)
+        bound = min(bound, rho + max(dc - 0.5, 0.0))
     best = np.inf
     for k in np.argsort(lower):
-        if lower[k] > bound or lower[k] >= best:
+        if lower[k] >= best or lower[k] > bound:
             break
-        dc = dist[cell[k, 1], cell[k, 0]] / res
-        d2 = np.floor(dc * dc + 0.5)  # the EDT is the square root of an integer
-        r_out = bound + rho[k] + _HALF_DIAG + 1e-9
-        d = _piece_distance(occ, d2, piece[k, 0], piece[k, 1], piece[k, 2], piece[k, 3],
-                            cell[k, 0], cell[k, 1], r_out)
+        d = _piece_distance(occ, dist, res, piece[k, 0], piece[k, 1], piece[k, 2], piece[k, 3],
+                            min(best, bound))
         if d < best:
             best = d
-            bound = min(bound, d)
             if best == 0.0:
                 break
     return best
