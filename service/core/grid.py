@@ -172,11 +172,10 @@ class GridMap:
 
     def clearance_at(self, points: np.ndarray) -> np.ndarray:
         """Clearance [m] at world points ``(N, 2)``: bilinear interpolation of the cell clearance,
-        0 inside obstacle cells and outside the map."""
+        0 inside obstacle cells and outside the map, 1e9 on a map without obstacles."""
         g = self.world_to_grid(points)
         clr = self.clearance
         h, w = clr.shape
-        finite = np.where(np.isfinite(clr), clr, 1e9)
         x = np.clip(g[:, 0], 0.0, w - 1.0)
         y = np.clip(g[:, 1], 0.0, h - 1.0)
         x0 = np.minimum(np.floor(x).astype(np.int64), max(w - 2, 0))
@@ -184,8 +183,10 @@ class GridMap:
         x1 = np.minimum(x0 + 1, w - 1)
         y1 = np.minimum(y0 + 1, h - 1)
         fx, fy = x - x0, y - y0
-        val = (finite[y0, x0] * (1 - fx) * (1 - fy) + finite[y0, x1] * fx * (1 - fy)
-               + finite[y1, x0] * (1 - fx) * fy + finite[y1, x1] * fx * fy)
+        corners = np.stack([clr[y0, x0], clr[y0, x1], clr[y1, x0], clr[y1, x1]])
+        corners = np.minimum(corners, 1e9)  # an obstacle-free map has infinite clearance
+        val = (corners[0] * (1 - fx) * (1 - fy) + corners[1] * fx * (1 - fy)
+               + corners[2] * (1 - fx) * fy + corners[3] * fx * fy)
         cx, cy = self.world_to_cell(points[:, 0], points[:, 1])
         inside = (cx >= 0) & (cx < w) & (cy >= 0) & (cy < h)
         out = np.zeros(len(g))
