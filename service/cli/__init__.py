@@ -12,7 +12,9 @@ SUBCOMMANDS = ("plan", "simulate", "serve", "sim", "router")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="fusionnav", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="fusionnav",
+        description="fusionnav: improved A* planning over HTTP, DWA control over Zenoh.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in SUBCOMMANDS:
         importlib.import_module(f"{__name__}.{name}").register(sub)
