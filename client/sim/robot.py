@@ -57,7 +57,7 @@ class SimOptions:
     linear_noise_std: float = 0.0
     angular_noise_std: float = 0.0
     latency: float = 0.0
-    clearance_reach: float = 2.0
+    clearance_reach: float = 0.5
     seed: int = 0
 
     def __post_init__(self) -> None:

@@ -239,6 +239,7 @@ class FusionNavigator:
         self._remaining = math.inf
         self._blocked_since: float | None = None
         self._rotating = False
+        self._sensed = np.zeros((0, 3))  # x, y, radius of this step's unknown returns
         self._ref = (0.0, 0.0, 0.0)
         self._best = (math.inf, 0.0)
         self._phase_start = 0.0
@@ -421,6 +422,7 @@ class FusionNavigator:
     def _sense(self, state: RobotState, obstacles: Sequence[Obstacle],
                now: float) -> list[Obstacle]:
         """The obstacles the map does not have; remembers their cells."""
+        self._sensed = np.zeros((0, 3))
         if not obstacles:
             return []
         arr = np.array([(o.x, o.y, o.radius) for o in obstacles], dtype=float)
@@ -440,6 +442,7 @@ class FusionNavigator:
         for i in unknown:
             self._memory[(int(cx[i]), int(cy[i]))] = (float(probe[i, 0]), float(probe[i, 1]),
                                                       float(arr[i, 2]), now)
+        self._sensed = arr[unknown]
         return [obstacles[i] for i in unknown]
 
     def _clear_seen_through(self, state: RobotState, returns: np.ndarray) -> None:
@@ -518,23 +521,20 @@ class FusionNavigator:
             return command
         o = self.dwa_options
         h = 0.5 * o.dt
-        v = [0.5 * (state.v + command.linear_x)] * 2
-        w = [0.5 * (state.omega + command.angular_z)] * 2
-        vk, wk = command.linear_x, command.angular_z
-        while vk != 0.0:
-            vk = math.copysign(max(abs(vk) - o.max_decel * h, 0.0), vk)
-            wk = math.copysign(max(abs(wk) - o.max_yaw_decel * h, 0.0), wk)
-            v.append(vk)
-            w.append(wk)
-        va, wa = np.array(v), np.array(w)
+        vc, wc = command.linear_x, command.angular_z
+        k = np.arange(1, math.ceil(abs(vc) / (o.max_decel * h) - 1e-9) + 1)
+        va = np.concatenate([[0.5 * (state.v + vc)] * 2,
+                             np.sign(vc) * np.maximum(abs(vc) - o.max_decel * h * k, 0.0)])
+        wa = np.concatenate([[0.5 * (state.omega + wc)] * 2,
+                             np.sign(wc) * np.maximum(abs(wc) - o.max_yaw_decel * h * k, 0.0)])
         theta = state.theta + np.concatenate([[0.0], np.cumsum(wa[:-1] * h)])
         half = 0.5 * wa * h
         chord = va * h * np.sinc(half / np.pi)
         x = state.x + np.concatenate([[0.0], np.cumsum(chord * np.cos(theta + half))])
         y = state.y + np.concatenate([[0.0], np.cumsum(chord * np.sin(theta + half))])
-        clearance = np.full(len(x), np.inf)
-        for ob in sensed:
-            np.minimum(clearance, np.hypot(x - ob.x, y - ob.y) - ob.radius, out=clearance)
+        obs = self._sensed
+        clearance = (np.hypot(x[:, None] - obs[:, 0], y[:, None] - obs[:, 1])
+                     - obs[:, 2]).min(axis=1)
         limit = min(o.robot_radius + margin, float(clearance[0]))
         if float(clearance[1:].min()) >= limit - 1e-9:
             return command
