@@ -164,3 +164,61 @@ def test_navigator_options_are_validated() -> None:
         with pytest.raises(InvalidOptions) as err:
             NavigatorOptions(**kwargs)
         assert err.value.field == field
+
+
+# --------------------------------------------------------------- fusionnav simulate
+@pytest.fixture(scope="module")
+def map_file(tmp_path_factory) -> str:
+    from service.core.mapfiles import save_map
+
+    path = tmp_path_factory.mktemp("maps") / "room.yaml"
+    save_map(GridMap(walled(12, 12), 1.0), path)
+    return str(path)
+
+
+def test_cli_simulate_prints_the_outcome_as_json(map_file, tmp_path, capsys) -> None:
+    import json
+
+    from service.cli import main
+
+    obstacles = tmp_path / "obstacles.json"
+    obstacles.write_text(json.dumps([{"x": 5.5, "y": 5.0, "radius": 0.3, "vx": 0.0, "vy": 0.1}]))
+    png = tmp_path / "run.png"
+    code = main(["simulate", map_file, "--start", "2.5,2.5,0", "--goal", "9.5,9.5",
+                 "--obstacles", str(obstacles), "--json", "--png", str(png), "--max-time", "120"])
+    doc = json.loads(capsys.readouterr().out)
+    assert code == 0 and doc["success"] and doc["collisions"] == 0
+    assert set(doc["trajectory"][0]) == {"t", "x", "y", "theta", "v", "omega"}
+    assert len(doc["commands"]) == len(doc["trajectory"]) - 1
+    assert math.dist((doc["trajectory"][-1]["x"], doc["trajectory"][-1]["y"]), (9.5, 9.5)) <= 0.25
+    assert doc["travelled_length"] > math.dist((2.5, 2.5), (9.5, 9.5)) - 0.3
+    assert png.stat().st_size > 0
+
+
+@pytest.mark.parametrize("content, field", [
+    ("not json", "obstacles"),
+    ('{"x": 1}', "obstacles"),
+    ('[{"x": 1, "y": 2}]', "obstacles[0].radius"),
+    ('[{"x": 1, "y": 2, "radius": -1}]', "obstacles[0].radius"),
+    ('[{"x": 1, "y": 2, "radius": 0.2, "z": 3}]', "obstacles[0].z"),
+    ('[{"x": "a", "y": 2, "radius": 0.2}]', "obstacles[0].x"),
+])
+def test_cli_simulate_rejects_bad_obstacle_files(map_file, tmp_path, capsys, content,
+                                                 field) -> None:
+    from service.cli import main
+
+    bad = tmp_path / "bad.json"
+    bad.write_text(content)
+    code = main(["simulate", map_file, "--start", "2.5,2.5,0", "--goal", "9.5,9.5",
+                 "--obstacles", str(bad)])
+    err = capsys.readouterr().err
+    assert code == 2 and f" {field}:" in err
+
+
+def test_cli_simulate_reports_a_failure_with_its_reason(map_file, capsys) -> None:
+    from service.cli import main
+
+    code = main(["simulate", map_file, "--start", "2.5,2.5,0", "--goal", "0.5,9.5"])
+    out = capsys.readouterr().out
+    assert code == 1 and "FAILED [GOAL_OCCUPIED]" in out
+    assert main(["simulate", map_file + ".missing", "--start", "2.5,2.5,0", "--goal", "5,5"]) == 2
