@@ -79,3 +79,14 @@ def test_fusion_reaches_the_goal_in_every_paper_configuration(scene: int, k: int
     assert out.collisions == 0 and out.min_clearance > 0.0
     assert math.dist(out.trajectory[-1, 1:3], run.scene.goal) <= 0.25
     assert command_violations(out) == []
+
+
+def test_fusion_copes_with_command_latency_and_actuation_noise() -> None:
+    from service.core.navigator import NavigatorOptions
+    from service.offline import PAPER_DWA, RunOptions, sim_options_for
+
+    sim = sim_options_for(PAPER_DWA, NavigatorOptions(), latency=0.1, linear_noise_std=0.02,
+                          angular_noise_std=0.05, seed=3)
+    out = paper_run(2, 3, 0, options=RunOptions(sim=sim)).outcome
+    assert out.success, f"{out.reason}: {out.message}"
+    assert out.collisions == 0 and out.min_clearance > 0.0
