@@ -11,6 +11,9 @@ Readings of the paper and of the issue chosen here:
   ``"path"`` (every cell: the paper's baseline of A* + DWA without key points). The first
   waypoint is replaced by the robot's exact position and the last by the exact goal. The
   controller switches key points itself (:class:`~service.core.dwa.DWAController`).
+* Control grid. The controller sees the planning grid re-rendered into cells of at most
+  ``control_cell`` (the same obstacle squares), like a local costmap finer than the global one:
+  remembered returns then block small cells instead of whole planning cells (1 m in the paper).
 * Sensed obstacles. The sensor reports every return, known walls included. A return (the
   centre of a reported circle) belongs to the map when it lies within 1 % of a cell of an
   occupied cell (or outside the map); such returns are dropped (the controller has the map
