@@ -165,6 +165,7 @@ def shortest_visible_chain(blocked: np.ndarray, pts: np.ndarray) -> np.ndarray:
     closed = np.zeros(k, dtype=np.bool_)
     cache = np.empty((_BINS, 5))
     g[0] = 0.0
+    first_open = 0  # every node below it is closed: A* closes them roughly in path order
     heap = [(h[0], 0)]
     while True:
         if not heap:
@@ -175,6 +176,8 @@ def shortest_visible_chain(blocked: np.ndarray, pts: np.ndarray) -> np.ndarray:
         if u == goal:
             break
         closed[u] = True
+        while closed[first_open]:  # the goal is never closed here
+            first_open += 1
         ux = pts[u, 0]
         uy = pts[u, 1]
         cache[:, 4] = np.inf
@@ -182,11 +185,11 @@ def shortest_visible_chain(blocked: np.ndarray, pts: np.ndarray) -> np.ndarray:
         # consecutive far nodes on one side mostly share a bin, so try the side's last bin first
         last_bin = [0, 0]
         for off in range(1, k):
-            if u - off < 0 and u + off >= k:
+            if u - off < first_open and u + off >= k:
                 break
             for side in range(2):
                 v = u + off if side else u - off
-                if v < 0 or v >= k or closed[v]:
+                if v < first_open or v >= k or closed[v]:
                     continue
                 dx = pts[v, 0] - ux
                 dy = pts[v, 1] - uy
