@@ -225,3 +225,17 @@ def test_floyd_on_larger_random_maps_equals_floyd_warshall() -> None:
             assert polyline_is_free(blocked, short)
             assert math.isclose(length(short), floyd_warshall_length(blocked, pts), rel_tol=1e-12)
     assert solved >= 3
+
+
+@SETTINGS
+@given(grid_paths(max_side=12), st.integers(0, 2**32 - 1))
+def test_floyd_on_off_centre_points_equals_floyd_warshall(case: tuple, seed: int) -> None:
+    # points off the cell centres take the exact float sweep and no shadow cache
+    blocked, path = case
+    pts = path.copy()
+    pts[1:-1] += np.random.default_rng(seed).uniform(-0.3, 0.3, size=pts[1:-1].shape)
+    short = floyd_shorten(blocked, pts)
+    if not polyline_is_free(blocked, pts):
+        return
+    assert polyline_is_free(blocked, short)
+    assert math.isclose(length(short), floyd_warshall_length(blocked, pts), rel_tol=1e-12)
