@@ -97,6 +97,7 @@ ensure_daemon() {
         log "using the running docker daemon"
         return
     fi
+    [ "$(id -u)" = 0 ] || die "no docker daemon answers, and starting one needs root"
     command -v dockerd >/dev/null || apt_install docker.io
     mkdir -p "$DOCKER_STATE/data"
     exec 9>"$DOCKER_STATE/lock"
@@ -314,6 +315,9 @@ compose_stack() { # optional: the compose file itself, with the image just built
 }
 
 main() {
+    local tool
+    for tool in curl jq; do command -v "$tool" >/dev/null || apt_install "$tool"; done
+    [ -x "$VENV_BIN/fusionnav" ] || die "no $VENV_BIN/fusionnav: run make setup first"
     ensure_daemon
     resolve_base
     build_image
