@@ -24,7 +24,7 @@ from schemas.robot import NavigationStatus, RobotDetail, RobotSummary
 from service import convert
 from service.core import GridMap, PlannerOptions, Twist
 from service.core.dwa import DWAOptions
-from service.core.navigator import FusionNavigator, NavigatorOptions
+from service.core.navigator import ControlMaps, FusionNavigator, NavigatorOptions
 
 from .errors import NavigationRejected, NoOdometry, RobotNotFound
 from .registry import RobotRecord, RobotRegistry
@@ -74,6 +74,7 @@ class ControlPlane:
         self._locks: dict[str, threading.Lock] = {}
         self._lock = threading.Lock()  # guards the dictionaries
         self._declared: list[object] = []
+        self.maps = ControlMaps()  # the control grids, shared by the robots on one map
 
     # ------------------------------------------------------------------ life
     def __enter__(self) -> ControlPlane:
@@ -135,7 +136,7 @@ class ControlPlane:
         dwa = dwa_options or DWAOptions(dt=self.options.timing.period)
         navigator = FusionNavigator(grid, goal, goal_yaw=goal_yaw,
                                     planner_options=planner_options, dwa_options=dwa,
-                                    nav_options=nav_options)
+                                    nav_options=nav_options, maps=self.maps)
         state = convert.robot_state(odom, now)
         report = rec.obstacles()
         obstacles = convert.sensed_obstacles(report) if report is not None else []

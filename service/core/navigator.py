@@ -57,12 +57,15 @@ Readings of the paper and of the issue chosen here:
 from __future__ import annotations
 
 import math
+import threading
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 
 import numpy as np
 
 from .dwa import DWAController, DWAOptions
+from .dwa.costmap import StaticClearance
 from .dwa.window import reachable
 from .errors import InvalidOptions, PlanningError, StartOccupied
 from .grid import GridMap
@@ -91,6 +94,35 @@ def refined(grid: GridMap, cell: float | None) -> GridMap:
     data = np.repeat(np.repeat(grid.data, k, axis=0), k, axis=1)
     return GridMap(data, grid.resolution / k, grid.origin, occupied_thresh=grid.occupied_thresh,
                    unknown_is_occupied=grid.unknown_is_occupied)
+
+
+class ControlMaps:
+    """What the controller derives from a planning grid, built once and shared: the control
+    grid (:func:`refined`) and its :class:`StaticClearance`, for the last ``capacity`` distinct
+    ``(grid, control_cell, lookup_resolution)`` (grids compared by identity; thread-safe). Many
+    robots navigating on one map then share one lookup (about 13 MB and 0.1 s of distance
+    transform each for a 640 x 640 control grid) instead of building their own."""
+
+    def __init__(self, capacity: int = 8) -> None:
+        self.capacity = capacity
+        self._entries: OrderedDict[tuple[int, float | None, float],
+                                   tuple[GridMap, GridMap, StaticClearance]] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, grid: GridMap, control_cell: float | None,
+            lookup_resolution: float) -> tuple[GridMap, StaticClearance]:
+        """The control grid of ``grid`` and its lookup at ``lookup_resolution`` [m]."""
+        key = (id(grid), control_cell, lookup_resolution)
+        with self._lock:
+            entry = self._entries.get(key)
+            if entry is None or entry[0] is not grid:
+                control = refined(grid, control_cell)
+                entry = (grid, control, StaticClearance(control, lookup_resolution))
+                self._entries[key] = entry
+                while len(self._entries) > self.capacity:
+                    self._entries.popitem(last=False)
+            self._entries.move_to_end(key)
+            return entry[1], entry[2]
 
 
 @dataclass(frozen=True)
@@ -209,7 +241,8 @@ class FusionNavigator:
     """Drives a robot from where its first :meth:`step` finds it to ``goal_xy`` on ``grid``.
 
     ``controller`` replaces the :class:`DWAController` (it must also offer ``set_grid``,
-    ``current_index`` and ``last.n_admissible``).
+    ``current_index`` and ``last.n_admissible``). ``maps``: a cache of control grids shared with
+    other navigators (default: this navigator builds its own).
     """
 
     def __init__(self, grid: GridMap, goal_xy: tuple[float, float], *,
@@ -217,7 +250,8 @@ class FusionNavigator:
                  planner_options: PlannerOptions | None = None,
                  dwa_options: DWAOptions | None = None,
                  nav_options: NavigatorOptions | None = None,
-                 controller: Controller | None = None) -> None:
+                 controller: Controller | None = None,
+                 maps: ControlMaps | None = None) -> None:
         self.grid = grid
         self.goal = (float(goal_xy[0]), float(goal_xy[1]))
         self.goal_yaw = None if goal_yaw is None else float(goal_yaw)
@@ -225,9 +259,14 @@ class FusionNavigator:
         self.dwa_options = dwa_options or DWAOptions()
         self.options = nav_options or NavigatorOptions()
         self.planner = GridPlanner(self.options.planner, self.planner_options)
-        self.control_grid = refined(grid, self.options.control_cell)
+        if controller is None:
+            self.control_grid, static = (maps or ControlMaps(1)).get(
+                grid, self.options.control_cell, self.dwa_options.lookup_resolution)
+            controller = DWAController(self.control_grid, self.dwa_options, static=static)
+        else:
+            self.control_grid = refined(grid, self.options.control_cell)
         self._base_control = self.control_grid
-        self.controller = controller or DWAController(self.control_grid, self.dwa_options)
+        self.controller = controller
         self.plan: PlanResult | None = None
         self.waypoints: np.ndarray | None = None
         self.replans = 0

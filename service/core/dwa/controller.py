@@ -81,19 +81,26 @@ class DWAController:
     """Implements :class:`service.core.interfaces.Controller` with the Dynamic Window Approach."""
 
     def __init__(self, grid: GridMap, options: DWAOptions = _DEFAULT_OPTIONS,
-                 critics: Sequence[Critic] | None = None) -> None:
+                 critics: Sequence[Critic] | None = None, *,
+                 static: StaticClearance | None = None) -> None:
         self.options = options
         self.critics = tuple(default_critics(options) if critics is None else critics)
         self._times = horizon_times(options)
-        self.set_grid(grid)
+        self.set_grid(grid, static)
         self._tracker: KeyPointTracker | None = None
         self.last: DWADiagnostics | None = None
 
     # ----------------------------------------------------------- inputs
-    def set_grid(self, grid: GridMap) -> None:
-        """Use a new static map (e.g. after a replan with sensed obstacles baked in)."""
+    def set_grid(self, grid: GridMap, static: StaticClearance | None = None) -> None:
+        """Use a new static map (e.g. after a replan with sensed obstacles baked in);
+        ``static``: its lookup already built (``StaticClearance(grid,
+        options.lookup_resolution)``, e.g. shared by the controllers of many robots)."""
+        if static is not None and (static.grid is not grid or static.lookup_resolution
+                                   != self.options.lookup_resolution):
+            raise ValueError("static must be the StaticClearance of grid at the options' "
+                             "lookup_resolution")
         self.grid = grid
-        self._static = StaticClearance(grid, self.options.lookup_resolution)
+        self._static = static or StaticClearance(grid, self.options.lookup_resolution)
 
     def new_path(self, path: np.ndarray) -> None:
         """Follow new world key points ``(N, 2)``, start..goal; tracking restarts at the first

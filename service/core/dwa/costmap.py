@@ -51,6 +51,7 @@ class StaticClearance:
         """``lookup_resolution`` [m]: supersample to cells of at most this size (``None``: the
         grid's own cells)."""
         self.grid = grid
+        self.lookup_resolution = lookup_resolution
         k = 1 if lookup_resolution is None else supersampling(grid, lookup_resolution)
         fine = grid
         if k > 1:
