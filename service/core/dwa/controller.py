@@ -32,6 +32,7 @@ from ..grid import GridMap
 from ..types import Obstacle, RobotState, Twist
 from .costmap import StaticClearance, obstacle_array, obstacle_clearance, segment_is_clear
 from .critics import Critic, CriticBatch, default_critics, normalised
+from .kernels import first_below
 from .options import DWAOptions
 from .rollout import Rollouts, horizon_times, rollout
 from .tracking import KeyPointTracker
@@ -190,9 +191,9 @@ class DWAController:
     def _admissible(self, rolls: Rollouts, clearance: np.ndarray) -> np.ndarray:
         """``Va``: mask ``(n,)`` of the samples that can stop before their first contact."""
         o = self.options
-        hit = clearance < o.robot_radius
-        collides = hit.any(axis=1)
-        t_c = np.argmax(hit, axis=1) * o.sim_step
+        first_hit = first_below(clearance, o.robot_radius)
+        collides = first_hit < clearance.shape[1]
+        t_c = first_hit * o.sim_step  # (only used where it collides)
         speed, turn = np.abs(rolls.v), np.abs(rolls.w)
         stops = ((speed <= np.sqrt(2.0 * speed * t_c * o.max_decel))
                  & (turn <= np.sqrt(2.0 * turn * t_c * o.max_yaw_decel)))

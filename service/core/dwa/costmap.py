@@ -30,6 +30,7 @@ import numpy as np
 
 from ..grid import GridMap
 from ..types import Obstacle
+from .kernels import lookup
 from .rollout import Rollouts
 
 CORNER_ERROR = (np.sqrt(2.0) - 1.0) / 2.0  # cells
@@ -68,24 +69,15 @@ class StaticClearance:
         self._values = padded.ravel()
         self._stride = fine.width + 2
         self._height = fine.height
-        self._origin = np.array(grid.origin[:2])
+        self._origin = (float(grid.origin[0]), float(grid.origin[1]))
 
     def at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Lower bound [m] at world points ``x``, ``y`` (any equal shapes)."""
-        res = self.resolution
-        gx = (x - self._origin[0]) / res - 0.5
-        gy = (y - self._origin[1]) / res - 0.5
-        ix = np.clip(np.rint(gx), -1, self._stride - 2)
-        iy = np.clip(np.rint(gy), -1, self._height)
-        flat = (iy.astype(np.intp) + 1) * self._stride + (ix.astype(np.intp) + 1)
-        gx -= ix
-        gy -= iy
-        gx *= gx
-        gy *= gy
-        gx += gy
-        offset = np.sqrt(gx, out=gx)
-        offset *= res
-        return self._values[flat] - offset
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        out = np.empty(x.shape)
+        lookup(self._values, self._stride, self._height, self._origin[0], self._origin[1],
+               self.resolution, x.ravel(), y.ravel(), out.reshape(-1))
+        return out
 
 
 def obstacle_array(obstacles: Sequence[Obstacle]) -> np.ndarray:

@@ -30,6 +30,7 @@ from typing import Protocol
 import numpy as np
 
 from .costmap import point_segment_distance
+from .kernels import first_below, nearest, row_min
 from .options import DWAOptions
 from .rollout import Rollouts
 
@@ -61,16 +62,15 @@ class HeadingCritic:
 
     def score(self, batch: CriticBatch) -> np.ndarray:
         r = batch.rollouts
-        dx, dy = batch.goal[0] - r.x, batch.goal[1] - r.y
-        dist2 = dx * dx + dy * dy
+        gx, gy = float(batch.goal[0]), float(batch.goal[1])
+        nearest_k, dist2 = nearest(r.x, r.y, gx, gy)
         rows = np.arange(r.n)
-        nearest = np.argmin(dist2, axis=1)
         scale = batch.options.switching_radius
-        passes = dist2[rows, nearest] < scale * scale
-        k = np.where(passes, nearest, r.x.shape[1] - 1)
-        bearing = np.arctan2(dy[rows, k], dx[rows, k])
+        passes = dist2 < scale * scale
+        k = np.where(passes, nearest_k, r.x.shape[1] - 1)
+        bearing = np.arctan2(gy - r.y[rows, k], gx - r.x[rows, k])
         diff = np.mod(bearing - r.theta_at(k) + np.pi, 2.0 * np.pi) - np.pi
-        weight = np.where(passes, np.sqrt(dist2[rows, k]) / scale if scale > 0 else 1.0, 1.0)
+        weight = np.where(passes, np.sqrt(dist2) / scale if scale > 0 else 1.0, 1.0)
         return 1.0 - weight * np.abs(diff) / np.pi
 
 
@@ -81,11 +81,10 @@ class ClearanceCritic:
 
     def score(self, batch: CriticBatch) -> np.ndarray:
         o = batch.options
-        room = batch.clearance - (o.robot_radius + o.safety_margin)
-        inside = room < 0.0
-        free = np.where(inside.any(axis=1), np.argmax(inside, axis=1), room.shape[1])
-        capped = np.clip(room.min(axis=1), 0.0, o.clearance_cap) / o.clearance_cap
-        return 0.5 * (free / room.shape[1] + capped)
+        band = o.robot_radius + o.safety_margin
+        free = first_below(batch.clearance, band)  # the first point with room < 0
+        capped = np.clip(row_min(batch.clearance) - band, 0.0, o.clearance_cap) / o.clearance_cap
+        return 0.5 * (free / batch.clearance.shape[1] + capped)
 
 
 @dataclass(frozen=True, slots=True)
