@@ -23,6 +23,7 @@ velocity of fusion and baseline with 3 obstacles: Figure 11).
 from __future__ import annotations
 
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -76,8 +77,7 @@ def _figures(runs: dict, baselines: dict) -> list[Path]:
     for s in SCENES:
         first = runs[(s, 1)]
         grid, scene = first.scene.grid, first.scene
-        opts = {"robot_radius": PAPER_PLANNER.robot_radius,
-                "safety_margin": PAPER_PLANNER.safety_margin}
+        opts = asdict(PAPER_PLANNER)
         classic = plan(grid, scene.start[:2], scene.goal, planner="astar", **opts)
         improved = plan(grid, scene.start[:2], scene.goal, **opts)
         discs = np.array([(o.x, o.y, o.radius) for o in first.obstacles])

@@ -30,6 +30,10 @@ class PlanOptions(WireModel):
                                              "the pruned search exhausts")
     key_points: bool = Field(True, description="run key-point selection on the raw path")
     floyd: bool = Field(True, description="run Floyd shortening on the key points")
+    exact_safe_distance: bool = Field(
+        True, description="key-point and Floyd shortcuts keep robot_radius + safety_margin from "
+                          "every obstacle square, measured exactly (off: line of sight on the "
+                          "inflated grid only)")
     time_budget_ms: float | None = Field(
         None, gt=0, allow_inf_nan=False,
         description="search time budget [ms], counted from the request's arrival; omitted: the "

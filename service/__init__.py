@@ -1,1 +1,2 @@
-"""fusionnav service: HTTP planning API, Zenoh control loop and the pure algorithms in ``service.core``."""
+"""fusionnav service: HTTP planning API, Zenoh control loop and the pure algorithms in
+``service.core``."""

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -30,7 +30,11 @@ from service.core.scenes import (
     place_unknown_obstacles,
 )
 
-PAPER_PLANNER = PlannerOptions(robot_radius=SCENE_ROBOT_RADIUS, safety_margin=SCENE_SAFETY_MARGIN)
+# The paper's key-point rule: line of sight on the inflated 1 m grid. With the exact safe
+# distance, shortcuts keep to the middle of 1 m corridors, where the seeded unknown obstacles
+# then block them and the navigator fails in 2 of the 18 paper runs (scene 1).
+PAPER_PLANNER = PlannerOptions(robot_radius=SCENE_ROBOT_RADIUS,
+                               safety_margin=SCENE_SAFETY_MARGIN, exact_safe_distance=False)
 """The paper experiments' planner: the scenes' robot radius and margin."""
 PAPER_DWA = DWAOptions(robot_radius=SCENE_ROBOT_RADIUS, switching_radius=0.25)
 """The paper experiments' controller: DWA defaults (the paper's speed limits), the scenes' robot
@@ -255,8 +259,7 @@ def paper_run(scene_number: int, n_obstacles: int, seed: int = 0, *,
     scene = make_scene(scene_number, robot_radius=opts.planner.robot_radius,
                        safety_margin=opts.planner.safety_margin)
     path = plan(scene.grid, scene.start[:2], scene.goal, planner="improved_astar",
-                robot_radius=opts.planner.robot_radius,
-                safety_margin=opts.planner.safety_margin).smoothed
+                **asdict(opts.planner)).smoothed
     obstacle_seed = 100 * seed + 10 * scene_number + n_obstacles
     obstacles = place_unknown_obstacles(scene.grid, path, n_obstacles, seed=obstacle_seed,
                                         robot_radius=opts.planner.robot_radius,

@@ -7,7 +7,8 @@ import time
 
 
 class CancelToken:
-    """Set by another thread with :meth:`cancel`, or expires at ``deadline`` (``time.monotonic``)."""
+    """Set by another thread with :meth:`cancel`, or expires at ``deadline``
+    (``time.monotonic`` seconds)."""
 
     def __init__(self, deadline: float | None = None) -> None:
         self._event = threading.Event()

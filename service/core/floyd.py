@@ -1,9 +1,10 @@
 """Floyd shortening (paper section 2.5): the shortest polyline through the key points.
 
 The graph: nodes are the key points in path order, an edge joins *any* two of them whose segment
-is free on the inflated grid (:func:`~service.core.lineofsight.segment_is_free`, i.e. it keeps
-the safe distance), weighted by its Euclidean length; the answer is the shortest start -> goal
-path (first -> last node).
+is free on the inflated grid (:func:`~service.core.lineofsight.segment_is_free`) and keeps the
+exact safe distance from every obstacle square (:class:`~service.core.metrics.SafeDistance`, the
+same test as key-point selection), weighted by its Euclidean length; the answer is the shortest
+start -> goal path (first -> last node).
 
 Choice of method: the paper runs Floyd-Warshall, which needs all ``K(K-1)/2`` visibility checks
 up front and ``O(K^3)`` relaxations to answer all pairs, while only the start -> goal pair is
@@ -35,6 +36,7 @@ from numba import njit
 
 from .keypoints import select_key_points
 from .lineofsight import as_blocked, as_points, first_blocked_cell
+from .metrics import NO_SAFETY, SafeDistance, keeps_distance
 
 _BINS = 64  # angular bins of the per-node blocker cache
 _RUN_CAP = 32  # [cells] how far a blocker is grown along its row or column
@@ -145,7 +147,8 @@ def _record_blocker(blocked: np.ndarray, cache: np.ndarray, ux: float, uy: float
 
 
 @njit(cache=True)
-def shortest_visible_chain(blocked: np.ndarray, pts: np.ndarray) -> np.ndarray:
+def shortest_visible_chain(blocked: np.ndarray, pts: np.ndarray, occ: np.ndarray,
+                           dist: np.ndarray, res: float, radius: float) -> np.ndarray:
     """Node indices of the shortest first -> last path over the visibility graph of ``pts``
     (empty when the last node is not reached below the input length)."""
     k = pts.shape[0]
@@ -206,7 +209,8 @@ def shortest_visible_chain(blocked: np.ndarray, pts: np.ndarray) -> np.ndarray:
                 if not (cand < g[v] and cand + h[v] < min(upper, g[goal])):
                     continue
                 status, cx, cy = first_blocked_cell(blocked, ux, uy, pts[v, 0], pts[v, 1])
-                if status == 0:
+                if status == 0 and keeps_distance(occ, dist, res, radius, ux, uy,
+                                                  pts[v, 0], pts[v, 1]):
                     g[v] = cand
                     parent[v] = u
                     heapq.heappush(heap, (cand + h[v], v))
@@ -225,13 +229,15 @@ def shortest_visible_chain(blocked: np.ndarray, pts: np.ndarray) -> np.ndarray:
     return chain
 
 
-def floyd_shorten(blocked: np.ndarray, points: np.ndarray) -> np.ndarray:
+def floyd_shorten(blocked: np.ndarray, points: np.ndarray,
+                  safety: SafeDistance = NO_SAFETY) -> np.ndarray:
     """Shortest polyline ``(M, 2)`` through the key points ``points`` ``(K, 2)`` (grid
-    coordinates) whose segments are all free on ``blocked``; see the module docstring."""
+    coordinates) whose segments are all free on ``blocked`` and keep ``safety``; see the module
+    docstring."""
     pts = as_points(points)
     if len(pts) <= 2:
         return pts.copy()
-    chain = shortest_visible_chain(as_blocked(blocked), pts)
+    chain = shortest_visible_chain(as_blocked(blocked), pts, *safety.kernel_args())
     return pts[chain] if len(chain) else pts.copy()
 
 
@@ -241,10 +247,12 @@ class FloydSmoother:
     ``select_key_points_first``) then Floyd shortening (paper 2.5) of a grid-coordinate path."""
 
     select_key_points_first: bool = True
+    safety: SafeDistance = NO_SAFETY
 
     def smooth(self, blocked: np.ndarray, points: np.ndarray) -> np.ndarray:
-        key = select_key_points(blocked, points) if self.select_key_points_first else points
-        return floyd_shorten(blocked, key)
+        key = (select_key_points(blocked, points, self.safety) if self.select_key_points_first
+               else points)
+        return floyd_shorten(blocked, key, self.safety)
 
 
 def warmup() -> None:

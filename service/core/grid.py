@@ -7,13 +7,22 @@
 * A cell is an obstacle when ``data >= occupied_thresh`` (map_server's 0.65 -> 65) or when it is
   unknown and ``unknown_is_occupied`` (the default).
 
-Clearance convention (used by inflation, the planners and the controller): an obstacle is the
-square of its cell. The clearance of a cell is the exact Euclidean distance (scipy EDT) from its
-centre to the nearest obstacle cell centre minus half a cell, i.e. the distance to the obstacle's
-nearest face. It is exact against faces and at most ``(sqrt(2) - 1) / 2`` cell optimistic next to
-a lone corner. Inflation blocks every free cell whose clearance is below the inflation radius
-``robot_radius + safety_margin`` [m]; a radius of at most half a cell therefore blocks nothing
-but the obstacles themselves.
+Clearance: an obstacle is the square of its cell.
+
+* ``exact_clearance`` is the exact Euclidean distance from each cell centre to the nearest
+  obstacle square: the nearest point of a square to a cell centre has integer or half-integer
+  coordinates, so an EDT on the half-cell lattice is exact there.
+* Inflation (``blocked(radius)``) blocks every cell whose exact clearance is below the inflation
+  radius ``robot_radius + safety_margin`` [m]. A free cell is always at least half a cell from
+  any square, so a radius of at most half a cell blocks nothing but the obstacles themselves
+  (and then needs no distance transform at all).
+* Why exact matters: a search step joins two cell centres, and with no corner cutting it lies in
+  the box of at most four free cells. The distance to an axis-aligned square is smallest over
+  such a box at one of its corners, so every step of a search path keeps the inflation radius
+  exactly, not just its cell centres.
+* ``clearance`` is the cheaper face distance used by the controller's lookups: centre EDT minus
+  half a cell, exact against faces and at most ``(sqrt(2) - 1) / 2`` cell optimistic next to a
+  lone corner.
 """
 
 from __future__ import annotations
@@ -43,14 +52,16 @@ class GridMap:
     ) -> None:
         arr = np.asarray(data)
         if arr.dtype != np.int8:
-            raise InvalidMap(f"map data must be int8, got {arr.dtype}", field="data", value=str(arr.dtype))
+            raise InvalidMap(f"map data must be int8, got {arr.dtype}", field="data",
+                             value=str(arr.dtype))
         if arr.ndim != 2:
             raise InvalidMap(f"map data must be 2-D (height, width), got shape {arr.shape}",
                              field="data", value=arr.shape)
         if arr.shape[0] == 0 or arr.shape[1] == 0:
             raise InvalidMap(f"map is empty: shape {arr.shape}", field="data", value=arr.shape)
         if arr.size > MAX_CELLS:
-            raise InvalidMap(f"map has {arr.size} cells, more than {MAX_CELLS}", field="data", value=arr.size)
+            raise InvalidMap(f"map has {arr.size} cells, more than {MAX_CELLS}", field="data",
+                             value=arr.size)
         if arr.min() < -1 or arr.max() > 100:
             raise InvalidMap("map values must be -1 (unknown) or 0..100", field="data",
                              value=(int(arr.min()), int(arr.max())))
@@ -119,7 +130,8 @@ class GridMap:
         return np.column_stack(self.cell_to_world(c[:, 0], c[:, 1]))
 
     def world_to_grid(self, points: np.ndarray) -> np.ndarray:
-        """``(N, 2)`` world points [m] -> continuous grid coordinates (cell centres are integers)."""
+        """``(N, 2)`` world points [m] -> continuous grid coordinates (cell centres are
+        integers)."""
         p = np.asarray(points, dtype=float).reshape(-1, 2)
         return (p - np.array(self.origin[:2])) / self.resolution - 0.5
 
@@ -150,19 +162,39 @@ class GridMap:
 
     @cached_property
     def clearance(self) -> np.ndarray:
-        """Clearance [m] of each cell centre: distance to the nearest obstacle face (0 on obstacles)."""
+        """Clearance [m] of each cell centre: distance to the nearest obstacle face (0 on
+        obstacles)."""
         clr = np.where(self.occupied, 0.0, self.centre_distance - 0.5 * self.resolution)
         clr.setflags(write=False)
         return clr
 
+    @cached_property
+    def exact_clearance(self) -> np.ndarray:
+        """Exact distance [m] from each cell centre to the nearest obstacle square (0 on
+        obstacles, ``inf`` when the map has none): an EDT on the half-cell lattice."""
+        occ = self.occupied
+        if not occ.any():
+            clr = np.full(occ.shape, np.inf)
+        else:
+            h, w = occ.shape
+            lattice = np.zeros((2 * h + 1, 2 * w + 1), dtype=bool)
+            for dy in range(3):  # a square covers the 3x3 lattice points around its centre
+                for dx in range(3):
+                    lattice[dy:dy + 2 * h:2, dx:dx + 2 * w:2] |= occ
+            clr = ndimage.distance_transform_edt(~lattice)[1::2, 1::2] * (0.5 * self.resolution)
+        clr.setflags(write=False)
+        return clr
+
     def blocked(self, radius: float = 0.0) -> np.ndarray:
-        """Cells a robot centre may not occupy: obstacles plus every cell with clearance < ``radius`` [m]."""
+        """Cells a robot centre may not occupy: obstacles plus every cell whose exact clearance
+        is below ``radius`` [m]."""
         r = float(radius)
         if not np.isfinite(r) or r < 0:
             raise ValueError(f"inflation radius must be finite and >= 0, got {radius!r}")
         cached = self._blocked_cache.get(r)
         if cached is None:
-            cached = self.occupied | (self.clearance < r) if r > 0 else self.occupied
+            inflates = r > 0.5 * self.resolution
+            cached = self.occupied | (self.exact_clearance < r) if inflates else self.occupied
             cached = np.ascontiguousarray(cached)
             cached.setflags(write=False)
             if len(self._blocked_cache) >= 8:

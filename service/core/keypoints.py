@@ -2,10 +2,12 @@
 
 Readings of the paper chosen here:
 
-* "No obstacle within the preset safe distance of the segment L(P1, P3)" is
-  :func:`~service.core.lineofsight.segment_is_free` on the *inflated* grid: the safe distance is
-  the inflation radius ``robot_radius + safety_margin``, already baked into ``blocked``. The test
-  is exact (supercover, corners included), never sampled.
+* "No obstacle within the preset safe distance of the segment L(P1, P3)": the segment is free
+  on the *inflated* grid (:func:`~service.core.lineofsight.segment_is_free`: exact supercover,
+  corners included) *and* its exact distance to every obstacle square is at least the safe
+  distance ``robot_radius + safety_margin`` (:class:`~service.core.metrics.SafeDistance`). The
+  first alone is not enough on coarse grids, where a segment through free cells can still graze
+  an obstacle corner. Both tests are exact, never sampled.
 * Collinear nodes ("the angle is zero") are removed first with an exact test: P2 goes when P1, P2,
   P3 are collinear *and* P1 -> P2, P2 -> P3 point the same way (a reversal is a turn). Repeated
   points are dropped as well.
@@ -16,9 +18,10 @@ Readings of the paper chosen here:
   become collinear with its new neighbours). Each check walks from C back towards A: a cut
   corner is usually met near B, i.e. near C's end, so blocked checks stop early.
 
-Output: a subsequence of the input (first and last kept). When the input polyline is free, as
-every search path is, every output segment is free: each is either a checked segment or a union
-of input segments on one line.
+Output: a subsequence of the input (first and last kept). When the input polyline is free and
+keeps the safe distance, as every search path on the exactly inflated grid does (see
+:mod:`service.core.grid`), so does every output segment: each is either a checked segment or a
+union of input segments on one line.
 """
 
 from __future__ import annotations
@@ -26,49 +29,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .lineofsight import as_blocked, as_points, orient_sign, segment_free_xy
-
-
-@njit(cache=True, inline="always")
-def _sign(v: float) -> int:
-    return 1 if v > 0.0 else (-1 if v < 0.0 else 0)
+from .lineofsight import as_blocked, as_points, drop_collinear, segment_free_xy
+from .metrics import NO_SAFETY, SafeDistance, keeps_distance
 
 
 @njit(cache=True)
-def drop_collinear(pts: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """Indices ``idx`` (into ``pts``) without repeated points and without interior nodes lying
-    straight on (same direction) between the last kept node and their successor."""
-    n = idx.shape[0]
-    dedup = np.empty(n, dtype=np.int64)
-    m = 0
-    for k in range(n):
-        i = idx[k]
-        if m == 0 or pts[i, 0] != pts[dedup[m - 1], 0] or pts[i, 1] != pts[dedup[m - 1], 1]:
-            dedup[m] = i
-            m += 1
-    if m <= 2:
-        return dedup[:m].copy()
-    out = np.empty(m, dtype=np.int64)
-    out[0] = dedup[0]
-    k = 1
-    for j in range(1, m - 1):
-        a = out[k - 1]
-        b = dedup[j]
-        c = dedup[j + 1]
-        straight = (
-            orient_sign(pts[a, 0], pts[a, 1], pts[b, 0], pts[b, 1], pts[c, 0], pts[c, 1]) == 0
-            and _sign(pts[b, 0] - pts[a, 0]) == _sign(pts[c, 0] - pts[b, 0])
-            and _sign(pts[b, 1] - pts[a, 1]) == _sign(pts[c, 1] - pts[b, 1])
-        )
-        if not straight:
-            out[k] = b
-            k += 1
-    out[k] = dedup[m - 1]
-    return out[: k + 1].copy()
-
-
-@njit(cache=True)
-def _drop_turning_points(blocked: np.ndarray, pts: np.ndarray, idx: np.ndarray) -> np.ndarray:
+def _drop_turning_points(blocked: np.ndarray, pts: np.ndarray, idx: np.ndarray,
+                         occ: np.ndarray, dist: np.ndarray, res: float,
+                         radius: float) -> np.ndarray:
     """Anchor-based greedy of the module docstring over the nodes ``idx``."""
     m = idx.shape[0]
     if m <= 2:
@@ -79,7 +47,9 @@ def _drop_turning_points(blocked: np.ndarray, pts: np.ndarray, idx: np.ndarray) 
     anchor = idx[0]
     for j in range(1, m - 1):
         nxt = idx[j + 1]
-        if not segment_free_xy(blocked, pts[nxt, 0], pts[nxt, 1], pts[anchor, 0], pts[anchor, 1]):
+        ax, ay, bx, by = pts[nxt, 0], pts[nxt, 1], pts[anchor, 0], pts[anchor, 1]
+        if not (segment_free_xy(blocked, ax, ay, bx, by)
+                and keeps_distance(occ, dist, res, radius, ax, ay, bx, by)):
             anchor = idx[j]
             out[k] = anchor
             k += 1
@@ -88,19 +58,22 @@ def _drop_turning_points(blocked: np.ndarray, pts: np.ndarray, idx: np.ndarray) 
 
 
 @njit(cache=True)
-def key_point_indices(blocked: np.ndarray, pts: np.ndarray) -> np.ndarray:
+def key_point_indices(blocked: np.ndarray, pts: np.ndarray, occ: np.ndarray, dist: np.ndarray,
+                      res: float, radius: float) -> np.ndarray:
     """Indices into ``pts`` of the key points (see the module docstring)."""
     idx = drop_collinear(pts, np.arange(pts.shape[0]))
-    idx = _drop_turning_points(blocked, pts, idx)
+    idx = _drop_turning_points(blocked, pts, idx, occ, dist, res, radius)
     return drop_collinear(pts, idx)
 
 
-def select_key_points(blocked: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Key points ``(K, 2)`` of the grid-coordinate path ``points`` ``(N, 2)`` on ``blocked``."""
+def select_key_points(blocked: np.ndarray, points: np.ndarray,
+                      safety: SafeDistance = NO_SAFETY) -> np.ndarray:
+    """Key points ``(K, 2)`` of the grid-coordinate path ``points`` ``(N, 2)`` on ``blocked``;
+    a turning point is dropped only when the new segment is free and keeps ``safety``."""
     pts = as_points(points)
     if len(pts) <= 2:
         return pts.copy()
-    return pts[key_point_indices(as_blocked(blocked), pts)]
+    return pts[key_point_indices(as_blocked(blocked), pts, *safety.kernel_args())]
 
 
 def warmup() -> None:

@@ -330,6 +330,44 @@ def polyline_is_free(blocked: np.ndarray, points: np.ndarray) -> bool:
     return bool(segments_are_free(blocked, p[:-1], p[1:]).all())
 
 
+@njit(cache=True, inline="always")
+def _sign(v: float) -> int:
+    return 1 if v > 0.0 else (-1 if v < 0.0 else 0)
+
+
+@njit(cache=True)
+def drop_collinear(pts: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Indices ``idx`` (into ``pts``) without repeated points and without interior nodes lying
+    straight on (same direction) between the last kept node and their successor."""
+    n = idx.shape[0]
+    dedup = np.empty(n, dtype=np.int64)
+    m = 0
+    for k in range(n):
+        i = idx[k]
+        if m == 0 or pts[i, 0] != pts[dedup[m - 1], 0] or pts[i, 1] != pts[dedup[m - 1], 1]:
+            dedup[m] = i
+            m += 1
+    if m <= 2:
+        return dedup[:m].copy()
+    out = np.empty(m, dtype=np.int64)
+    out[0] = dedup[0]
+    k = 1
+    for j in range(1, m - 1):
+        a = out[k - 1]
+        b = dedup[j]
+        c = dedup[j + 1]
+        straight = (
+            orient_sign(pts[a, 0], pts[a, 1], pts[b, 0], pts[b, 1], pts[c, 0], pts[c, 1]) == 0
+            and _sign(pts[b, 0] - pts[a, 0]) == _sign(pts[c, 0] - pts[b, 0])
+            and _sign(pts[b, 1] - pts[a, 1]) == _sign(pts[c, 1] - pts[b, 1])
+        )
+        if not straight:
+            out[k] = b
+            k += 1
+    out[k] = dedup[m - 1]
+    return out[: k + 1].copy()
+
+
 def warmup() -> None:
     """Compile (or load from cache) the kernels on a tiny input."""
     grid = np.zeros((3, 3), dtype=np.bool_)

@@ -21,13 +21,13 @@ if the piece touches it).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
 from .grid import GridMap
-from .keypoints import drop_collinear
-from .lineofsight import as_points, frozen, segment_touches_box
+from .lineofsight import as_points, drop_collinear, frozen, segment_touches_box
 from .result import PathStats
 
 _HEADING_TOL = 1e-9  # [rad]
@@ -199,6 +199,46 @@ def min_clearance_cells(occ: np.ndarray, dist: np.ndarray, res: float, pts: np.n
     return best
 
 
+_DISTANCE_TOL = 1e-9  # [cells] a segment exactly at the safe distance keeps it
+
+
+@njit(cache=True)
+def keeps_distance(occ: np.ndarray, dist: np.ndarray, res: float, radius: float,
+                   ax: float, ay: float, bx: float, by: float) -> bool:
+    """True when the grid-coordinate segment a-b is at least ``radius`` cells from every
+    occupied square (exact; always true for ``radius <= 0``)."""
+    if radius <= 0.0:
+        return True
+    seg = np.empty((2, 2))
+    seg[0, 0] = ax
+    seg[0, 1] = ay
+    seg[1, 0] = bx
+    seg[1, 1] = by
+    return min_clearance_cells(occ, dist, res, seg) >= radius - _DISTANCE_TOL
+
+
+@dataclass(frozen=True, eq=False)
+class SafeDistance:
+    """The safe distance that key-point and Floyd segments must keep: ``radius`` [m] from every
+    obstacle square of ``grid`` (``None`` or radius 0: no distance test, only line of sight)."""
+
+    grid: GridMap | None = None
+    radius: float = 0.0
+
+    def kernel_args(self) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """``(occupied, centre_distance [m], resolution [m], radius [cells])`` for the kernels."""
+        g = self.grid
+        if g is None or self.radius <= 0.0 or not g.occupied.any():
+            return _NO_OCC, _NO_DIST, 1.0, 0.0
+        return (frozen(g.occupied, np.bool_), frozen(g.centre_distance, np.float64),
+                g.resolution, self.radius / g.resolution)
+
+
+_NO_OCC = frozen(np.zeros((1, 1)), np.bool_)
+_NO_DIST = frozen(np.full((1, 1), np.inf), np.float64)
+NO_SAFETY = SafeDistance()
+
+
 def _headings_changes(points: np.ndarray) -> np.ndarray:
     seg = np.diff(points, axis=0)
     seg = seg[np.hypot(seg[:, 0], seg[:, 1]) > 0.0]
@@ -233,4 +273,6 @@ def warmup() -> None:
     """Compile (or load from cache) the kernels on a tiny input."""
     data = np.zeros((3, 3), dtype=np.int8)
     data[1, 1] = 100
-    path_stats(GridMap(data), np.array([[0.5, 0.5], [2.5, 0.5], [2.5, 2.5]]))
+    grid = GridMap(data)
+    path_stats(grid, np.array([[0.5, 0.5], [2.5, 0.5], [2.5, 2.5]]))
+    keeps_distance(*SafeDistance(grid, 0.1).kernel_args(), 0.0, 0.0, 2.0, 0.0)

@@ -24,6 +24,10 @@ class PlannerOptions:
     fallback: improved A* only: when the pruned search exhausts, re-open the pruned directions.
     key_points: run key-point selection (paper 2.3) on the raw path.
     floyd: run Floyd shortening (paper 2.5) on the key points.
+    exact_safe_distance: a key-point or Floyd shortcut must also keep the inflation radius
+        from every obstacle square, measured exactly; off, only its line of sight on the
+        inflated grid is checked (the paper's grid reading), which on grids coarser than twice
+        the inflation radius lets a shortcut graze an obstacle corner.
     time_budget: search time budget [s]; ``None`` means no limit.
     """
 
@@ -34,6 +38,7 @@ class PlannerOptions:
     fallback: bool = True
     key_points: bool = True
     floyd: bool = True
+    exact_safe_distance: bool = True
     time_budget: float | None = None
 
     def __post_init__(self) -> None:
@@ -47,7 +52,8 @@ class PlannerOptions:
                                  f"{self.direction_mode!r}", field="direction_mode",
                                  value=self.direction_mode)
         tb = self.time_budget
-        if tb is not None and (not isinstance(tb, (int, float)) or not math.isfinite(tb) or tb <= 0):
+        bad = not isinstance(tb, (int, float)) or not math.isfinite(tb) or tb <= 0
+        if tb is not None and bad:
             raise InvalidOptions(f"time_budget must be a positive number of seconds, got {tb!r}",
                                  field="time_budget", value=tb)
 

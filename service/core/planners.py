@@ -2,7 +2,10 @@
 
 Both share one pipeline: inflate the grid by ``robot_radius + safety_margin``, check the
 endpoints, search, then key-point selection and Floyd shortening (both optional), and measure
-every polyline. Only the search step differs.
+every polyline. Only the search step differs. Every segment of the three polylines keeps the
+inflation radius from every obstacle square, exactly: the search's steps by the exact inflation
+(:mod:`service.core.grid`), the shortcuts by the test of
+:class:`~service.core.metrics.SafeDistance` (``exact_safe_distance``, on by default).
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from .errors import (
 from .floyd import floyd_shorten
 from .grid import GridMap
 from .keypoints import select_key_points
-from .metrics import path_stats
+from .metrics import SafeDistance, path_stats
 from .options import PlannerOptions
 from .result import PlanResult
 from .search import astar_grid
@@ -48,7 +51,8 @@ def _endpoint_cell(grid: GridMap, blocked: np.ndarray, point: tuple[float, float
                   f"{grid.width}x{grid.height})", field=which, value=(x, y))
     if blocked[cy, cx]:
         err = StartOccupied if which == "start" else GoalOccupied
-        what = "an obstacle" if grid.occupied[cy, cx] else "within the inflation radius of an obstacle"
+        what = ("an obstacle" if grid.occupied[cy, cx]
+                else "within the inflation radius of an obstacle")
         raise err(f"{which} ({x:.3f}, {y:.3f}) is {what} (cell ({cx}, {cy}))",
                   field=which, value=(x, y))
     return cx, cy
@@ -92,8 +96,9 @@ class GridPlanner:
         )
         t1 = time.perf_counter()
         raw = outcome.cells.astype(float)
-        key = select_key_points(blocked, raw) if opts.key_points else raw
-        smooth = floyd_shorten(blocked, key) if opts.floyd else key
+        safety = SafeDistance(grid, opts.inflation_radius if opts.exact_safe_distance else 0.0)
+        key = select_key_points(blocked, raw, safety) if opts.key_points else raw
+        smooth = floyd_shorten(blocked, key, safety) if opts.floyd else key
         path_w, key_w, smooth_w = (grid.cells_to_world(p) for p in (raw, key, smooth))
         t2 = time.perf_counter()
         return PlanResult(
@@ -119,4 +124,5 @@ def plan(grid: GridMap, start: tuple[float, float], goal: tuple[float, float],
     :class:`PlannerOptions` fields. Raises a :class:`~service.core.errors.PlanningError`."""
     if not isinstance(grid, GridMap):
         raise PlanningError(f"grid must be a GridMap, got {type(grid).__name__}", field="grid")
-    return GridPlanner(planner, PlannerOptions.from_kwargs(**options)).plan(grid, start, goal, cancel)
+    planner_ = GridPlanner(planner, PlannerOptions.from_kwargs(**options))
+    return planner_.plan(grid, start, goal, cancel)
