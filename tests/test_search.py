@@ -12,6 +12,7 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from bench.planners import corner_endpoints
 from service.core.cancel import CancelToken
 from service.core.errors import InvalidOptions, NoPathFound, PlanningCancelled, PlanningTimeout
 from service.core.search import CHUNK, _nearest_direction, _sector_mask, astar_grid, warmup
@@ -76,17 +77,6 @@ def free_cell(rng: np.random.Generator, blocked: np.ndarray) -> tuple[int, int]:
     ys, xs = np.nonzero(~blocked)
     k = rng.integers(len(xs))
     return int(xs[k]), int(ys[k])
-
-
-def corner_endpoints(blocked: np.ndarray) -> tuple[tuple[int, int], tuple[int, int]]:
-    """The cells of the largest 4-connected free component nearest the lower-left and
-    upper-right corners (without corner cutting, 8-connected reachability is 4-connectivity)."""
-    labels, _ = ndimage.label(~blocked)
-    sizes = np.bincount(labels.ravel())
-    sizes[0] = 0
-    ys, xs = np.nonzero(labels == sizes.argmax())
-    lo, hi = np.argmin(xs + ys), np.argmax(xs + ys)
-    return (int(xs[lo]), int(ys[lo])), (int(xs[hi]), int(ys[hi]))
 
 
 def u_trap(n: int = 40) -> tuple[np.ndarray, tuple[int, int], tuple[int, int]]:
