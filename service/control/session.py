@@ -41,7 +41,7 @@ from schemas.robot import (
     VelocityCommand,
 )
 from service import convert
-from service.core import Obstacle, RobotState, Twist
+from service.core import GridMap, Obstacle, RobotState, Twist
 from service.core.navigator import FusionNavigator, NavStep
 
 from .registry import RobotRecord
@@ -252,11 +252,9 @@ class NavigationSession:
         if self._last is not None:
             self.travelled += math.hypot(state.x - self._last.x, state.y - self._last.y)
         self._last = state
-        clearance = float(self.navigator.grid.clearance_at(np.array([[state.x, state.y]]))[0])
-        if obstacles:
-            pts = np.array([(o.x, o.y, o.radius) for o in obstacles])
-            gaps = np.hypot(pts[:, 0] - state.x, pts[:, 1] - state.y) - pts[:, 2]
-            clearance = min(clearance, float(gaps.min()))
+        clearance = _map_clearance(self.navigator.grid, state.x, state.y)
+        for o in obstacles:
+            clearance = min(clearance, math.hypot(o.x - state.x, o.y - state.y) - o.radius)
         self.min_clearance = min(self.min_clearance, clearance - self.radius)
         if self._steps % self._stride == 0:
             self.trajectory.append(TrajectoryPoint(t=state.stamp - self.started, x=state.x,
@@ -305,6 +303,28 @@ class NavigationSession:
         self.channel.publish_status(self.status)
         log.info("robot %s session %s ended %s (%s)", self.robot_id, self.session_id,
                  state.value, reason)
+
+
+def _map_clearance(grid: GridMap, x: float, y: float) -> float:
+    """:meth:`GridMap.clearance_at` of the one point ``(x, y)`` [m] in plain Python, the same
+    operations in the same order (the array version spends ~50 us on numpy call overhead for a
+    single point, once per robot and control period)."""
+    clr = grid.clearance
+    h, w = clr.shape
+    ox, oy = grid.origin[0], grid.origin[1]
+    res = grid.resolution
+    cx, cy = math.floor((x - ox) / res), math.floor((y - oy) / res)
+    if not (0 <= cx < w and 0 <= cy < h) or grid.occupied[cy, cx]:
+        return 0.0
+    gx = min(max((x - ox) / res - 0.5, 0.0), w - 1.0)
+    gy = min(max((y - oy) / res - 0.5, 0.0), h - 1.0)
+    x0, y0 = min(math.floor(gx), max(w - 2, 0)), min(math.floor(gy), max(h - 2, 0))
+    x1, y1 = min(x0 + 1, w - 1), min(y0 + 1, h - 1)
+    fx, fy = gx - x0, gy - y0
+    c00, c10 = min(float(clr[y0, x0]), 1e9), min(float(clr[y0, x1]), 1e9)
+    c01, c11 = min(float(clr[y1, x0]), 1e9), min(float(clr[y1, x1]), 1e9)
+    return (c00 * (1 - fx) * (1 - fy) + c10 * fx * (1 - fy)
+            + c01 * (1 - fx) * fy + c11 * fx * fy)
 
 
 def _stop_message(reason: str) -> str:

@@ -183,8 +183,7 @@ class DWAController:
         o = self.options
         clearance = self._static.at(rolls.x, rolls.y)
         band = o.robot_radius + o.safety_margin + o.clearance_cap
-        np.minimum(clearance, obstacle_clearance(obs, rolls, state.x, state.y, band),
-                   out=clearance)
+        obstacle_clearance(obs, rolls, state.x, state.y, band, out=clearance)
         clearance -= (0.5 * o.sim_step) * np.abs(rolls.v)[:, None]
         return clearance
 

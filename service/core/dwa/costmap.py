@@ -100,10 +100,11 @@ def point_segment_distance(p: np.ndarray, a: np.ndarray, d: np.ndarray) -> np.nd
 
 
 def obstacle_clearance(obs: np.ndarray, rolls: Rollouts, x0: float, y0: float,
-                       band: float = np.inf) -> np.ndarray:
+                       band: float = np.inf, out: np.ndarray | None = None) -> np.ndarray:
     """Distance [m] from every rollout point ``(n, T)`` (from ``(x0, y0)``) to the nearest
     sensed circle of ``obs`` ``(m, 5)`` at that point's time; ``inf`` where none is nearer
     than ``band`` [m] (the caller's "far enough": beyond it the value is only an upper bound).
+    With ``out`` ``(n, T)``, its values are lowered to these distances in place (and returned).
 
     Culling is exact and in two stages. An obstacle whose swept segment over the horizon stays
     farther than ``band`` plus the farthest rollout point from the robot is left out. Then, the
@@ -113,7 +114,10 @@ def obstacle_clearance(obs: np.ndarray, rolls: Rollouts, x0: float, y0: float,
     farther than ``band`` from the whole segment is left out for that column, and the remaining
     (column, obstacle) pairs are evaluated at once and reduced per column."""
     nv, nw, nt = rolls.vs.size, rolls.ws.size, rolls.t.size
-    best = np.full((nv, nw * nt), np.inf)
+    result = np.full((nv * nw, nt), np.inf) if out is None else out
+    if obs.shape[0] == 0:
+        return result
+    best = result.reshape(nv, nw * nt)  # a view
     uu = rolls.ux * rolls.ux + rolls.uy * rolls.uy  # (nw, T)
     speed = max(abs(rolls.vs[0]), abs(rolls.vs[-1]))
     horizon = float(rolls.t[-1])
@@ -121,7 +125,7 @@ def obstacle_clearance(obs: np.ndarray, rolls: Rollouts, x0: float, y0: float,
     obs = obs[sweep - obs[:, 2] <= band + speed * float(np.sqrt(uu.max(initial=0.0)))]
     m = obs.shape[0]
     if m == 0:
-        return best.reshape(nv * nw, nt)
+        return result
     ux, uy = rolls.ux[:, :, None], rolls.uy[:, :, None]  # (nw, T, 1): obstacles last
     qx = (obs[:, 0] - x0 + rolls.t[:, None] * obs[:, 3])[None]  # (1, T, m)
     qy = (obs[:, 1] - y0 + rolls.t[:, None] * obs[:, 4])[None]
@@ -132,7 +136,7 @@ def obstacle_clearance(obs: np.ndarray, rolls: Rollouts, x0: float, y0: float,
     reach = band + obs[:, 2]
     flat = np.flatnonzero(ex * ex + ey * ey <= reach * reach)  # sorted by column
     if flat.size == 0:
-        return best.reshape(nv * nw, nt)
+        return result
     col, ob = np.divmod(flat, m)
     v = rolls.vs[:, None]
     qq = (qx * qx + qy * qy).ravel()[(col % nt) * m + ob]
@@ -140,10 +144,9 @@ def obstacle_clearance(obs: np.ndarray, rolls: Rollouts, x0: float, y0: float,
     d = np.sqrt(np.maximum(d2, 0.0)) - obs[ob, 2]
     if np.any(col[1:] == col[:-1]):
         starts = np.flatnonzero(np.diff(col, prepend=-1))
-        best[:, col[starts]] = np.minimum.reduceat(d, starts, axis=1)
-    else:
-        best[:, col] = d
-    return best.reshape(nv * nw, nt)
+        col, d = col[starts], np.minimum.reduceat(d, starts, axis=1)
+    best[:, col] = np.minimum(best[:, col], d)
+    return result
 
 
 def segment_is_clear(static: StaticClearance, obs: np.ndarray, a: np.ndarray, b: np.ndarray,
@@ -158,5 +161,7 @@ def segment_is_clear(static: StaticClearance, obs: np.ndarray, a: np.ndarray, b:
     spacing = length / (n - 1)
     if np.any(static.at(px, py) - 0.5 * spacing < radius):
         return False
+    if obs.shape[0] == 0:
+        return True
     gap = point_segment_distance(obs[:, :2], a, b - a) - obs[:, 2]
     return bool(np.all(gap >= radius))

@@ -75,8 +75,8 @@ def rollout(x0: float, y0: float, theta0: float, vs: np.ndarray, ws: np.ndarray,
     c0, s0 = np.cos(theta0), np.sin(theta0)  # mean heading theta0 + half, by the sum formulas
     ux, uy = chord * (c0 * cos_h - s0 * sin_h), chord * (s0 * cos_h + c0 * sin_h)
     shape = (vs.size * ws.size, t.size)
-    v_col = vs[:, None, None]
-    return Rollouts(
-        vs=vs, ws=ws, t=t, ux=ux, uy=uy, v=np.repeat(vs, ws.size), w=np.tile(ws, vs.size),
-        x=(x0 + v_col * ux[None]).reshape(shape), y=(y0 + v_col * uy[None]).reshape(shape),
-        theta0=float(theta0))
+    x, y = np.multiply.outer(vs, ux).reshape(shape), np.multiply.outer(vs, uy).reshape(shape)
+    x += x0
+    y += y0
+    return Rollouts(vs=vs, ws=ws, t=t, ux=ux, uy=uy, v=np.repeat(vs, ws.size),
+                    w=np.tile(ws, vs.size), x=x, y=y, theta0=float(theta0))
