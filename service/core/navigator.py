@@ -282,6 +282,8 @@ class FusionNavigator:
         self._blocked_since: float | None = None
         self._rotating = False
         self._sensed = np.zeros((0, 3))  # x, y, radius of this step's unknown returns
+        self._near = _NEAR * grid.resolution * np.array([(0, 0), (-1, -1), (-1, 1), (1, -1),
+                                                         (1, 1)])  # probes around a return
         self._ref = (0.0, 0.0, 0.0)
         self._best = (math.inf, 0.0)
         self._phase_start = 0.0
@@ -475,12 +477,14 @@ class FusionNavigator:
         with np.errstate(invalid="ignore", divide="ignore"):
             step = np.where((dist > 0)[:, None], rel / dist[:, None] * nudge, 0.0)
         probe = np.where(finite[:, None], arr[:, :2] + step, 0.0)
-        near = _NEAR * self.grid.resolution * np.array([(0, 0), (-1, -1), (-1, 1), (1, -1), (1, 1)])
+        near = self._near
         known = self._occupied_at((probe[None, :, :] + near[:, None, :]).reshape(-1, 2))
         known = known.reshape(len(near), -1).any(axis=0)
         self._clear_seen_through(state, probe[finite])
-        cx, cy = _cells(self._base_control, probe)
         unknown = np.nonzero(finite & ~known)[0]
+        if unknown.size == 0:
+            return []
+        cx, cy = _cells(self._base_control, probe)
         for i in unknown:
             self._memory[(int(cx[i]), int(cy[i]))] = (float(probe[i, 0]), float(probe[i, 1]),
                                                       float(arr[i, 2]), now)

@@ -150,8 +150,9 @@ class DWAController:
             batch = CriticBatch(rolls, clearance, tracker.goal, tracker.anchor, o)
             raw = {c.name: c.score(batch) for c in self.critics}
             total = np.zeros(rolls.n)
+            chosen = slice(None) if n_adm == rolls.n else admissible  # (same sums either way)
             for c in self.critics:
-                total[admissible] += c.weight * normalised(raw[c.name][admissible])
+                total[chosen] += c.weight * normalised(raw[c.name][chosen])
             total[~admissible] = -np.inf
             best = int(np.argmax(total))
             scores = {name: float(s[best]) for name, s in raw.items()}

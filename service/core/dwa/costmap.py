@@ -30,7 +30,7 @@ import numpy as np
 
 from ..grid import GridMap
 from ..types import Obstacle
-from .kernels import lookup
+from .kernels import lookup, segment_clear
 from .rollout import Rollouts
 
 CORNER_ERROR = (np.sqrt(2.0) - 1.0) / 2.0  # cells
@@ -78,6 +78,15 @@ class StaticClearance:
         lookup(self._values, self._stride, self._height, self._origin[0], self._origin[1],
                self.resolution, x.ravel(), y.ravel(), out.reshape(-1))
         return out
+
+
+    def segment_clear(self, a: np.ndarray, b: np.ndarray, n: int, margin: float,
+                      radius: float) -> bool:
+        """Whether the bound less ``margin`` [m] is at least ``radius`` [m] at ``n >= 2`` evenly
+        spaced points from world ``a`` to ``b`` (``(2,)``)."""
+        return segment_clear(self._values, self._stride, self._height, *self._origin,
+                             self.resolution, float(a[0]), float(a[1]), float(b[0]),
+                             float(b[1]), n, margin, radius)
 
 
 def obstacle_array(obstacles: Sequence[Obstacle]) -> np.ndarray:
@@ -156,10 +165,8 @@ def segment_is_clear(static: StaticClearance, obs: np.ndarray, a: np.ndarray, b:
     the sensed circles at their current positions (exact segment-circle distance)."""
     length = float(np.hypot(*(b - a)))
     n = max(2, int(np.ceil(length / (0.5 * static.resolution))) + 1)
-    s = np.linspace(0.0, 1.0, n)
-    px, py = a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])
     spacing = length / (n - 1)
-    if np.any(static.at(px, py) - 0.5 * spacing < radius):
+    if not static.segment_clear(a, b, n, 0.5 * spacing, radius):
         return False
     if obs.shape[0] == 0:
         return True

@@ -10,26 +10,49 @@ import numpy as np
 from numba import njit
 
 
+@njit(cache=True, inline="always")
+def _cell(stride: int, height: int, ox: float, oy: float, res: float, x: float,
+          y: float) -> tuple[int, float]:
+    """Flat index in the padded lookup of the cell centre nearest to world ``(x, y)`` and the
+    distance [m] to it: ``g = (p - origin) / res - 0.5`` the continuous cell coordinates, the
+    nearest centre clipped to the one-cell padding (``stride`` columns, ``height`` rows without
+    the padding)."""
+    gx = (x - ox) / res - 0.5
+    gy = (y - oy) / res - 0.5
+    ix = min(max(np.rint(gx), -1.0), stride - 2.0)
+    iy = min(max(np.rint(gy), -1.0), float(height))
+    dx = gx - ix
+    dy = gy - iy
+    return (int(iy) + 1) * stride + int(ix) + 1, math.sqrt(dx * dx + dy * dy) * res
+
+
 @njit(cache=True)
 def lookup(values: np.ndarray, stride: int, height: int, ox: float, oy: float, res: float,
            x: np.ndarray, y: np.ndarray, out: np.ndarray) -> None:
-    """``out[i] = values[cell(i)] - res * |g_i - cell(i)|`` for the 1-D world points ``x``,
-    ``y``: ``g = (p - origin) / res - 0.5`` the continuous cell coordinates, ``cell`` the
-    nearest cell centre clipped to the one-cell padding of ``values`` (flat, ``stride`` columns,
-    ``height`` rows without the padding)."""
+    """``out[i] = values[cell(i)] - |p_i - cell(i)|`` for the 1-D world points ``x``, ``y``
+    (``values``: the flat padded lookup, see :func:`_cell`)."""
     n = x.size
     flat = np.empty(n, dtype=np.int64)
     for i in range(n):  # vectorises: no gather in this loop
-        gx = (x[i] - ox) / res - 0.5
-        gy = (y[i] - oy) / res - 0.5
-        ix = min(max(np.rint(gx), -1.0), stride - 2.0)
-        iy = min(max(np.rint(gy), -1.0), float(height))
-        dx = gx - ix
-        dy = gy - iy
-        out[i] = math.sqrt(dx * dx + dy * dy) * res
-        flat[i] = (int(iy) + 1) * stride + int(ix) + 1
+        flat[i], out[i] = _cell(stride, height, ox, oy, res, x[i], y[i])
     for i in range(n):
         out[i] = values[flat[i]] - out[i]
+
+
+@njit(cache=True)
+def segment_clear(values: np.ndarray, stride: int, height: int, ox: float, oy: float,
+                  res: float, ax: float, ay: float, bx: float, by: float, n: int,
+                  margin: float, radius: float) -> bool:
+    """Whether :func:`lookup` less ``margin`` stays at least ``radius`` at the ``n >= 2``
+    evenly spaced points from ``a`` to ``b`` (``numpy.linspace``'s points), stopping at the
+    first that does not."""
+    step = 1.0 / (n - 1)
+    for i in range(n):
+        s = 1.0 if i == n - 1 else i * step + 0.0
+        flat, offset = _cell(stride, height, ox, oy, res, ax + s * (bx - ax), ay + s * (by - ay))
+        if values[flat] - offset - margin < radius:
+            return False
+    return True
 
 
 @njit(cache=True)
