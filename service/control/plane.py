@@ -27,6 +27,7 @@ from service.core.dwa import DWAOptions
 from service.core.navigator import ControlMaps, FusionNavigator, NavigatorOptions
 
 from .errors import NavigationRejected, NoOdometry, RobotNotFound
+from .gate import StepGate
 from .registry import RobotRecord, RobotRegistry
 from .session import CANCELLED, REPLACED, CommandChannel, NavigationSession, SessionTiming
 
@@ -75,6 +76,7 @@ class ControlPlane:
         self._lock = threading.Lock()  # guards the dictionaries
         self._declared: list[object] = []
         self.maps = ControlMaps()  # the control grids, shared by the robots on one map
+        self.gate = StepGate()  # the sessions step one at a time (see gate.py)
 
     # ------------------------------------------------------------------ life
     def __enter__(self) -> ControlPlane:
@@ -150,7 +152,7 @@ class ControlPlane:
             if old is not None and not old.final:
                 old.stop(REPLACED)
             session = NavigationSession(rec, navigator, first, state, self._channel(robot_id),
-                                        self.options.timing, clock=self.clock)
+                                        self.options.timing, clock=self.clock, gate=self.gate)
             self._sessions[robot_id] = session
             self._map_ids[robot_id] = map_id
             session.start()

@@ -1,5 +1,7 @@
 """One robot's navigation session: the fusion navigator stepped at the control rate on its own
-thread, one velocity command and one status per control period.
+thread, one velocity command and one status per control period. The sessions of one control
+plane step through one :class:`~service.control.gate.StepGate`: one at a time in arrival order,
+a slow step (a re-plan) delaying the others by at most the gate's ``patience``.
 
 Timing. The session steps as soon as fresh odometry arrives, at most once per period: after a
 step, odometry arriving within the next ``0.8 * period`` is left for later (odometry faster than
@@ -44,6 +46,7 @@ from service import convert
 from service.core import GridMap, Obstacle, RobotState, Twist
 from service.core.navigator import FusionNavigator, NavStep
 
+from .gate import StepGate
 from .registry import RobotRecord
 
 log = logging.getLogger(__name__)
@@ -116,7 +119,8 @@ class NavigationSession:
 
     def __init__(self, record: RobotRecord, navigator: FusionNavigator, first: NavStep,
                  state: RobotState, channel: CommandChannel, timing: SessionTiming, *,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 gate: StepGate | None = None) -> None:
         self.record = record
         self.robot_id = record.robot_id
         self.session_id = uuid.uuid4().hex[:12]
@@ -124,6 +128,7 @@ class NavigationSession:
         self.channel = channel
         self.timing = timing
         self.clock = clock
+        self.gate = gate or StepGate()
         self.reaction: deque[float] = deque(maxlen=MAX_REACTIONS)
         self.radius = navigator.dwa_options.robot_radius
         self.started = state.stamp
@@ -196,8 +201,9 @@ class NavigationSession:
                 else:
                     fresh, arrived = rec.wake.is_set(), rec.odom_at
                     rec.wake.clear()
-                    last_step = now
-                    self.step(now, arrived if fresh else None)
+                    with self.gate.step():  # the period counts from when the step starts
+                        last_step = self.clock()
+                        self.step(last_step, arrived if fresh else None)
         except Exception:  # a bug must still stop the robot
             log.exception("navigation session of robot %s crashed", self.robot_id)
             self._finish(NavState.FAILED, "INTERNAL_ERROR", "the navigation session crashed")
