@@ -4,11 +4,11 @@ plane step through one :class:`~service.control.gate.StepGate`: one at a time in
 a slow step (a re-plan) delaying the others by at most the gate's ``patience``.
 
 Timing. The session steps as soon as fresh odometry arrives, at most once per period: after a
-step, odometry arriving within the next ``0.8 * period`` is left for later (odometry faster than
-the control rate); when none arrives within ``1.2 * period`` of the last step, it steps on the
-latest odometry it has (so commands keep flowing at the control rate even if odometry is late or
-slower). A period with no command
-(the gap between two commands above ``1.5 * period``) counts as missed.
+step, odometry arriving within the next ``0.8 * period`` is stepped on when they have passed
+(odometry faster than the control rate, or a step that started late at the gate); when none
+arrives within ``1.2 * period`` of the last step, it steps on the latest odometry it has (so
+commands keep flowing at the control rate even if odometry is late or slower). A period with no
+command (the gap between two commands above ``1.5 * period``) counts as missed.
 
 Safety. When the odometry is older than ``odom_timeout`` or the robot's liveliness token is gone,
 the session publishes a zero command and ends ``failed`` with reason ``ROBOT_LOST``. Every end
@@ -196,8 +196,8 @@ class NavigationSession:
                     why = ("its liveliness token disappeared" if rec.gone else
                            f"no odometry for {now - rec.odom_at:.2f} s")
                     self._finish(NavState.FAILED, ROBOT_LOST, f"robot {self.robot_id} lost: {why}")
-                elif now - last_step < 0.8 * period:
-                    rec.wake.clear()
+                elif now - last_step < 0.8 * period:  # early odometry waits its turn
+                    self._stop.wait(last_step + 0.8 * period - now)
                 else:
                     fresh, arrived = rec.wake.is_set(), rec.odom_at
                     rec.wake.clear()
