@@ -113,8 +113,8 @@ class NavigationSession:
     result of the navigator's first step (the plan, made by the caller), then :meth:`start`.
 
     ``reaction`` holds the latest odometry-in -> command-out delays [s] of the steps that fresh
-    odometry triggered. Publishing is serialised with the end of the session, so no command
-    ever follows the final zero command.
+    odometry triggered (not those of early odometry held for its period). Publishing is
+    serialised with the end of the session, so no command ever follows the final zero command.
     """
 
     def __init__(self, record: RobotRecord, navigator: FusionNavigator, first: NavStep,
@@ -184,6 +184,7 @@ class NavigationSession:
     def _run(self) -> None:
         period, timeout = self.timing.period, self.timing.odom_timeout
         last_step = self.clock()
+        held = False  # early odometry waiting for its step (not a reaction to it)
         rec = self.record
         try:
             while not self._final:
@@ -198,12 +199,14 @@ class NavigationSession:
                     self._finish(NavState.FAILED, ROBOT_LOST, f"robot {self.robot_id} lost: {why}")
                 elif now - last_step < 0.8 * period:  # early odometry waits its turn
                     self._stop.wait(last_step + 0.8 * period - now)
+                    held = True
                 else:
-                    fresh, arrived = rec.wake.is_set(), rec.odom_at
+                    triggered, arrived = rec.wake.is_set() and not held, rec.odom_at
                     rec.wake.clear()
+                    held = False
                     with self.gate.step():  # the period counts from when the step starts
                         last_step = self.clock()
-                        self.step(last_step, arrived if fresh else None)
+                        self.step(last_step, arrived if triggered else None)
         except Exception:  # a bug must still stop the robot
             log.exception("navigation session of robot %s crashed", self.robot_id)
             self._finish(NavState.FAILED, "INTERNAL_ERROR", "the navigation session crashed")
