@@ -13,7 +13,7 @@ from dataclasses import asdict
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from service.core import GridMap, PlanResult
+    from service.core import GridMap, PlanningError, PlanResult
 
 
 def point(text: str) -> tuple[float, float]:
@@ -26,6 +26,13 @@ def point(text: str) -> tuple[float, float]:
     if not (math.isfinite(x) and math.isfinite(y)):
         raise argparse.ArgumentTypeError(f"X,Y must be finite, got {text!r}")
     return x, y
+
+
+def report_error(prog: str, exc: PlanningError) -> int:
+    """Print a core error as one line naming its code and field; the exit code for bad input."""
+    where = f" {exc.field}:" if exc.field else ""
+    print(f"{prog}: error [{exc.code}]{where} {exc.message}", file=sys.stderr)
+    return 2
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -110,9 +117,7 @@ def run(args: argparse.Namespace) -> int:
                       robot_radius=args.robot_radius, safety_margin=args.safety_margin,
                       direction_mode=args.direction_mode)
     except PlanningError as exc:
-        where = f" {exc.field}:" if exc.field else ""
-        print(f"fusionnav plan: error [{exc.code}]{where} {exc.message}", file=sys.stderr)
-        return 2
+        return report_error("fusionnav plan", exc)
     if args.png:
         try:
             from service.plotting import plot_plan

@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .plan import point
+from .plan import point, report_error
 
 if TYPE_CHECKING:
     from service.core import Obstacle
@@ -146,9 +146,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"{prog}: error [VALIDATION_ERROR] {exc.field}: {exc}", file=sys.stderr)
         return 2
     except PlanningError as exc:
-        where = f" {exc.field}:" if exc.field else ""
-        print(f"{prog}: error [{exc.code}]{where} {exc.message}", file=sys.stderr)
-        return 2
+        return report_error(prog, exc)
     if args.png:
         try:
             from service.plotting.navigation import plot_run
