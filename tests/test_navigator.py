@@ -222,3 +222,18 @@ def test_cli_simulate_reports_a_failure_with_its_reason(map_file, capsys) -> Non
     out = capsys.readouterr().out
     assert code == 1 and "FAILED [GOAL_OCCUPIED]" in out
     assert main(["simulate", map_file + ".missing", "--start", "2.5,2.5,0", "--goal", "5,5"]) == 2
+
+
+# --------------------------------------------------------------- shared control grids
+def test_control_maps_share_one_lookup_per_grid_and_evict_the_oldest() -> None:
+    from service.core.navigator import ControlMaps
+
+    maps = ControlMaps(capacity=2)
+    a, b, c = (GridMap(np.zeros((8, 8), dtype=np.int8), resolution=1.0) for _ in range(3))
+    first = maps.get(a, 0.25, 0.05)
+    assert maps.get(a, 0.25, 0.05)[1] is first[1]  # the same lookup object, not a rebuild
+    assert first[0].resolution == 0.25 and first[0].width == 32
+    assert maps.get(a, 0.5, 0.05)[1] is not first[1]  # another control cell is another entry
+    maps.get(b, 0.25, 0.05)
+    maps.get(c, 0.25, 0.05)  # capacity 2: the entries of a are gone
+    assert maps.get(a, 0.25, 0.05)[1] is not first[1]
