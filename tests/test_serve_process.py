@@ -30,7 +30,8 @@ def _free_port() -> int:
 def _serve(data_dir: Path, port: int) -> Iterator[subprocess.Popen[bytes]]:
     """Run the service with the port from the command line and the rest from FUSIONNAV_*."""
     env = {**os.environ, "FUSIONNAV_DATA_DIR": str(data_dir), "FUSIONNAV_WORKERS": "1",
-           "FUSIONNAV_LOG_LEVEL": "warning"}
+           "FUSIONNAV_LOG_LEVEL": "warning", "FUSIONNAV_ZENOH_MULTICAST": "false",
+           "FUSIONNAV_ZENOH_LISTEN": f"tcp/127.0.0.1:{_free_port()}"}
     proc = subprocess.Popen([sys.executable, "-m", "service.cli", "serve", "--port", str(port)],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
