@@ -22,7 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from service.core import GridMap, InvalidOptions, Obstacle, RobotState, Twist
+from service.core import GridMap, Obstacle, RobotState, Twist
+from service.core.options import check_number
 
 from .geometry import circle_distance, obstacle_arrays, obstacles_at, square_distance
 
@@ -63,19 +64,10 @@ class SimOptions:
     def __post_init__(self) -> None:
         for name in ("radius", "max_speed", "max_reverse_speed", "max_yaw_rate",
                      "linear_noise_std", "angular_noise_std", "latency"):
-            _check(self, name, positive=False)
+            check_number(self, name, positive=False)
         for name in ("max_accel", "max_decel", "max_yaw_accel", "max_yaw_decel", "sim_dt",
                      "clearance_reach"):
-            _check(self, name, positive=True)
-
-
-def _check(opts: object, name: str, *, positive: bool) -> None:
-    value = getattr(opts, name)
-    ok = isinstance(value, (int, float)) and math.isfinite(value) and (
-        value > 0 if positive else value >= 0)
-    if not ok:
-        raise InvalidOptions(f"{name} must be a finite number {'> 0' if positive else '>= 0'}, "
-                             f"got {value!r}", field=name, value=value)
+            check_number(self, name, positive=True)
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,17 @@ from .errors import InvalidOptions
 DIRECTION_MODES = (8, 5, 3)
 
 
+def check_number(owner: object, name: str, *, positive: bool) -> None:
+    """Raise :class:`InvalidOptions` naming ``name`` unless ``owner.name`` is a finite number
+    (not a bool), ``> 0`` when ``positive`` else ``>= 0``: the one check of every options class."""
+    value = getattr(owner, name)
+    ok = (not isinstance(value, bool) and isinstance(value, (int, float))
+          and math.isfinite(value) and (value > 0 if positive else value >= 0))
+    if not ok:
+        raise InvalidOptions(f"{name} must be a finite number {'> 0' if positive else '>= 0'}, "
+                             f"got {value!r}", field=name, value=value)
+
+
 @dataclass(frozen=True)
 class PlannerOptions:
     """Options shared by the planners.
@@ -43,19 +54,13 @@ class PlannerOptions:
 
     def __post_init__(self) -> None:
         for name in ("robot_radius", "safety_margin", "heuristic_factor"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise InvalidOptions(f"{name} must be a finite number >= 0, got {value!r}",
-                                     field=name, value=value)
+            check_number(self, name, positive=False)
         if self.direction_mode not in DIRECTION_MODES:
             raise InvalidOptions(f"direction_mode must be one of {DIRECTION_MODES}, got "
                                  f"{self.direction_mode!r}", field="direction_mode",
                                  value=self.direction_mode)
-        tb = self.time_budget
-        bad = not isinstance(tb, (int, float)) or not math.isfinite(tb) or tb <= 0
-        if tb is not None and bad:
-            raise InvalidOptions(f"time_budget must be a positive number of seconds, got {tb!r}",
-                                 field="time_budget", value=tb)
+        if self.time_budget is not None:
+            check_number(self, "time_budget", positive=True)
 
     @property
     def inflation_radius(self) -> float:

@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 
 from ..errors import InvalidOptions
+from ..options import check_number
 
 _POSITIVE = ("max_speed", "max_yaw_rate", "max_accel", "max_decel", "max_yaw_accel",
              "max_yaw_decel", "dt", "predict_time", "sim_step", "clearance_cap",
@@ -72,20 +73,15 @@ class DWAOptions:
     lookup_resolution: float = 0.025
 
     def __post_init__(self) -> None:
-        for name in _POSITIVE + _NON_NEGATIVE + ("min_speed",):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value):
-                raise InvalidOptions(f"{name} must be a finite number, got {value!r}",
-                                     field=name, value=value)
         for name in _POSITIVE:
-            if getattr(self, name) <= 0:
-                raise InvalidOptions(f"{name} must be > 0, got {getattr(self, name)!r}",
-                                     field=name, value=getattr(self, name))
+            check_number(self, name, positive=True)
         for name in _NON_NEGATIVE:
-            if getattr(self, name) < 0:
-                raise InvalidOptions(f"{name} must be >= 0, got {getattr(self, name)!r}",
-                                     field=name, value=getattr(self, name))
+            check_number(self, name, positive=False)
+        speed = self.min_speed
+        if isinstance(speed, bool) or not isinstance(speed, (int, float)) \
+                or not math.isfinite(speed):
+            raise InvalidOptions(f"min_speed must be a finite number, got {speed!r}",
+                                 field="min_speed", value=speed)
         if self.min_speed > 0:
             raise InvalidOptions(f"min_speed must be <= 0 so that the robot can stop, got "
                                  f"{self.min_speed!r}", field="min_speed", value=self.min_speed)
