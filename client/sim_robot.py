@@ -3,9 +3,12 @@ a drop-in for a real robot, used by ``fusionnav sim``, the end-to-end tests and 
 
 Every ``tick`` [s] of wall-clock time it applies the link's command (a zero command when the
 watchdog says stop), advances the simulation by ``tick`` and publishes the odometry; every
-``scan_every`` ticks it publishes what its range sensor sees. When the loop falls behind by more
-than a tick (the machine was busy) it skips ahead rather than running the simulation faster
-than real time.
+``scan_every`` ticks it publishes what its range sensor sees, except during its sensor
+``dropouts`` (:class:`~client.sim.Dropout`, timed from the first non-zero command it applies, so
+that a dropout falls at the same point of a navigation whenever the navigation is started; the
+odometry keeps coming, as when a sensor driver dies on a live robot). When the loop falls behind
+by more than a tick (the machine was busy) it skips ahead rather than running the simulation
+faster than real time.
 """
 
 from __future__ import annotations
@@ -13,11 +16,11 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 from client.robot_link import RobotLink
-from client.sim import Collision, DiffDriveSim, RangeSensor
+from client.sim import Collision, DiffDriveSim, Dropout, RangeSensor, silent
 from schemas.robot import SensedObstacle
 from service.core import Twist
 
@@ -41,7 +44,7 @@ class SimRobot:
     """Runs ``sim`` and ``sensor`` on ``link`` in real time until :meth:`run`'s ``stop`` is set."""
 
     def __init__(self, link: RobotLink, sim: DiffDriveSim, sensor: RangeSensor, *,
-                 tick: float = 0.05, scan_every: int = 2,
+                 tick: float = 0.05, scan_every: int = 2, dropouts: Sequence[Dropout] = (),
                  on_event: Callable[[str], None] | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
         if not tick > 0:
@@ -53,6 +56,9 @@ class SimRobot:
         self.sensor = sensor
         self.tick = float(tick)
         self.scan_every = int(scan_every)
+        self.dropouts = tuple(dropouts)
+        self._moving_since: float | None = None  # sim time of the first non-zero command
+        self._silent = False
         self.on_event = on_event or (lambda _message: None)
         self.clock = clock
         self.report = SimReport()
@@ -62,7 +68,7 @@ class SimRobot:
         service steps when odometry arrives, so it finds the fresh scan, and its command comes
         back while this loop sleeps)."""
         s = self.sim.state
-        if self.report.ticks % self.scan_every == 0:
+        if self.report.ticks % self.scan_every == 0 and not self._sensor_silent():
             scan = self.sensor.scan(self.sim.grid, (s.x, s.y, s.theta), self.sim.obstacles_now())
             self.link.publish_obstacles([SensedObstacle(x=o.x, y=o.y, radius=o.radius)
                                          for o in scan.obstacles()])
@@ -76,6 +82,8 @@ class SimRobot:
         if not report.states or report.states[-1] != state:
             report.states.append(state)
             self.on_event(f"{state} (command {cmd.seq})")
+        if self._moving_since is None and (cmd.linear_x, cmd.angular_z) != (0.0, 0.0):
+            self._moving_since = self.sim.time
         before = self.sim.state
         result = self.sim.step(Twist(cmd.linear_x, cmd.angular_z), self.tick)
         report.travelled += math.hypot(result.state.x - before.x, result.state.y - before.y)
@@ -85,6 +93,17 @@ class SimRobot:
             self.on_event(f"COLLISION with {c.what} at ({c.x:.2f}, {c.y:.2f}) t={c.t:.2f} s")
         report.ticks += 1
         self.publish()
+
+    def _sensor_silent(self) -> bool:
+        """Whether a dropout covers now; reports each dropout's start and end as an event."""
+        since = self._moving_since
+        now = since is not None and silent(self.dropouts, self.sim.time - since)
+        if now != self._silent:
+            self._silent = now
+            s = self.sim.state
+            self.on_event(f"SENSOR_DROPOUT {'begins' if now else 'ends'} at ({s.x:.3f}, "
+                          f"{s.y:.3f}) v={s.v:.3f}")
+        return now
 
     def run(self, stop: threading.Event) -> SimReport:
         """Step in real time until ``stop`` is set; returns the report."""

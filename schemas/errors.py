@@ -33,6 +33,8 @@ class ErrorCode(StrEnum):
     ROBOT_NOT_FOUND = "ROBOT_NOT_FOUND"
     NO_ODOMETRY = "NO_ODOMETRY"
     INTERNAL_ERROR = "INTERNAL_ERROR"
+    # -- fail-safe control (issue 14): the robot's obstacle stream is gone
+    SENSOR_LOST = "SENSOR_LOST"
 
 
 def problem_type(code: str) -> str:

@@ -89,20 +89,35 @@ class SensedObstacles(WireModel):
 
 # ----------------------------------------------------------------------------- navigation
 class NavState(StrEnum):
-    """State of a navigation session. ``succeeded``, ``failed`` and ``cancelled`` are final."""
+    """State of a navigation session. ``paused``: braked and holding while the robot's obstacle
+    stream is stale (reason ``SENSOR_STALE``). ``succeeded``, ``failed`` and ``cancelled`` are
+    final."""
 
     PLANNING = "planning"
     FOLLOWING = "following"
+    PAUSED = "paused"
     RECOVERING = "recovering"
     SUCCEEDED = "succeeded"
     FAILED = "failed"
     CANCELLED = "cancelled"
 
 
+class SensingState(StrEnum):
+    """The robot's obstacle stream: ``fresh``, ``stale`` (the robot is held), ``lost`` (the
+    navigation failed) or ``none`` (the robot declared no obstacle sensor)."""
+
+    FRESH = "fresh"
+    STALE = "stale"
+    LOST = "lost"
+    NONE = "none"
+
+
 class NavEvent(WireModel):
     """Something that happened at ``stamp`` [s]: ``kind`` is ``planned``, ``key_point``,
-    ``blocked``, ``recovery``, ``replan``, ``succeeded``, ``failed``, ``cancelled`` or
-    ``robot_lost``; ``reason`` a code (blocked/failed)."""
+    ``blocked``, ``recovery``, ``replan``, ``guard`` (the collision guard replaced commands),
+    ``rotate`` (the rotation shim took over), ``sensor_stale``, ``sensor_fresh``, ``succeeded``,
+    ``failed``, ``cancelled`` or ``robot_lost``; ``reason`` a code (blocked, paused, failed).
+    Guard and rotation events are rate-limited (their counts in the status are complete)."""
 
     stamp: float
     kind: str
@@ -124,11 +139,15 @@ class NavigationStatus(WireModel):
     ``navigation`` of ``GET /v1/robots/{id}``.
 
     ``reason`` is the failure code when ``failed`` (the planner's ``NO_VALID_PATH``...,
-    the navigator's ``TOO_MANY_REPLANS``..., or ``ROBOT_LOST`` when odometry went stale or the
-    robot's liveliness token disappeared), the blocked code while ``recovering``, ``CANCELLED``
-    or ``REPLACED`` (by a new goal) when ``cancelled``. ``current_key_point`` indexes the
-    ``waypoints`` being followed; ``events`` are those of this period on the stream, all of the
-    session's (bounded) in ``GET``.
+    the navigator's ``TOO_MANY_REPLANS``..., ``SENSOR_LOST`` when the obstacle stream stayed
+    away longer than ``sensor_lost_timeout``, or ``ROBOT_LOST`` when odometry went stale or the
+    robot's liveliness token disappeared), the blocked code while ``recovering``,
+    ``SENSOR_STALE`` while ``paused``, ``CANCELLED`` or ``REPLACED`` (by a new goal) when
+    ``cancelled``; ``field`` the request field at fault of a failure, if any.
+    ``current_key_point`` indexes the ``waypoints`` being followed; ``events`` are those of this
+    period on the stream, all of the session's (bounded) in ``GET``. The intervention counts
+    (``guard_interventions``, ``rotations``, ``recoveries``, ``sensor_stale_seconds``) are the
+    session's; ``sensing`` and ``warning`` tell how the robot's obstacle stream stands.
     """
 
     robot_id: RobotId
@@ -138,6 +157,9 @@ class NavigationStatus(WireModel):
     state: NavState
     reason: str | None = None
     message: str | None = None
+    field: str | None = Field(None, description="request field at fault of a failure")
+    sensing: SensingState = SensingState.FRESH
+    warning: str | None = Field(None, description="a standing caveat, e.g. no obstacle sensor")
     goal: Goal
     current_key_point: int = Field(description="index of the local goal in the waypoints")
     waypoints: int = Field(description="number of waypoints of the followed path")
@@ -151,6 +173,10 @@ class NavigationStatus(WireModel):
                           "robot_radius) and the map or the sensed obstacles so far")
     replans: int = 0
     recoveries: int = 0
+    guard_interventions: int = Field(0, description="commands replaced by the collision guard")
+    rotations: int = Field(0, description="takeovers of the rotation shim")
+    sensor_stale_seconds: float = Field(0.0, description="time held on a stale obstacle "
+                                                         "stream [s]")
     missed_periods: int = Field(0, description="control periods without a command")
     events: list[NavEvent] = Field(default_factory=list)
 
@@ -189,6 +215,16 @@ class NavigationOptions(WireModel):
     progress_timeout: Finite | None = Field(None, gt=0, description="[s]")
     max_recoveries: int | None = Field(None, ge=0, le=100)
     max_replans: int | None = Field(None, ge=0, le=100)
+    sensing: Literal["required", "none"] | None = Field(
+        None, description="required (default): the robot reports obstacles and is held when "
+                          "they go stale; none: it has no obstacle sensor and is driven on the "
+                          "map alone")
+    sensor_timeout: Finite | None = Field(
+        None, gt=0, le=60, description="obstacle reports older than this hold the robot [s] "
+                                       "(default: the service's FUSIONNAV_SENSOR_TIMEOUT)")
+    sensor_lost_timeout: Finite | None = Field(
+        None, gt=0, le=600, description="older than this fail the navigation with SENSOR_LOST "
+                                        "[s] (default: FUSIONNAV_SENSOR_LOST_TIMEOUT)")
 
 
 class NavigateRequest(WireModel):

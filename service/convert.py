@@ -28,8 +28,10 @@ from schemas.robot import (
     ControllerOptions,
     NavEvent,
     NavigationOptions,
+    NavState,
     Odometry,
     SensedObstacles,
+    SensingState,
 )
 from service.core import GridMap, InvalidMap, Obstacle, PlannerOptions, PlanResult, RobotState
 from service.core import PathStats as CorePathStats
@@ -37,8 +39,9 @@ from service.core.dwa import DWAOptions
 from service.store import MapRecord
 
 if TYPE_CHECKING:
+    from service.core.nav.codes import NavState as CoreNavState
     from service.core.navigator import NavEvent as CoreNavEvent
-    from service.core.navigator import NavigatorOptions
+    from service.core.navigator import NavigatorOptions, NavStatus
 
 # ------------------------------------------------------------------------------- maps
 
@@ -169,11 +172,15 @@ def dwa_options(options: ControllerOptions, dt: float) -> DWAOptions:
     return DWAOptions(**_set_fields(options), dt=dt)  # type: ignore[arg-type]
 
 
-def navigator_options(options: NavigationOptions, planner: str) -> NavigatorOptions:
-    """Wire navigation options -> :class:`NavigatorOptions` (raises ``InvalidOptions``)."""
+def navigator_options(options: NavigationOptions, planner: str,
+                      **defaults: object) -> NavigatorOptions:
+    """Wire navigation options -> :class:`NavigatorOptions`; ``defaults`` (the service's
+    settings, e.g. ``sensor_timeout``) apply to the fields the request leaves out (raises
+    ``InvalidOptions``)."""
     from service.core.navigator import NavigatorOptions
 
-    return NavigatorOptions(planner=planner, **_set_fields(options))  # type: ignore[arg-type]
+    fields = {**defaults, **_set_fields(options)}
+    return NavigatorOptions(planner=planner, **fields)  # type: ignore[arg-type]
 
 
 def navigation_planner_options(options: PlanOptions | None, dwa: DWAOptions) -> PlannerOptions:
@@ -186,5 +193,31 @@ def navigation_planner_options(options: PlanOptions | None, dwa: DWAOptions) -> 
 
 def nav_event(event: CoreNavEvent, stamp: float) -> NavEvent:
     """A navigator event -> wire event stamped ``stamp`` [s, wall clock]."""
-    return NavEvent(stamp=stamp, kind=event.kind, message=event.message, reason=event.reason,
+    reason = None if event.reason is None else event.reason.value
+    return NavEvent(stamp=stamp, kind=event.kind.value, message=event.message, reason=reason,
                     key_point=event.key_point)
+
+
+def nav_state(state: CoreNavState) -> NavState:
+    """The core's navigation state -> the wire's (the same values; the wire adds
+    ``cancelled``)."""
+    return NavState(state.value)
+
+
+def navigation_field(field: str | None) -> str | None:
+    """The navigate request's field at fault for a core error's ``field``: the goal is the
+    request's ``goal``, options are ``options.<name>``; the start is the robot's own pose (no
+    request field)."""
+    return None if field in (None, "start") else wire_field(field)
+
+
+def status_fields(status: NavStatus) -> dict[str, Any]:
+    """The navigator's part of a :class:`schemas.robot.NavigationStatus`: state, reason,
+    message, field at fault, sensing, warning and the intervention counts."""
+    counts = status.interventions
+    return {"state": nav_state(status.state),
+            "reason": None if status.reason is None else status.reason.value,
+            "message": status.message, "field": navigation_field(status.field),
+            "sensing": SensingState(status.sensing.value), "warning": status.warning,
+            "guard_interventions": counts.guard, "rotations": counts.rotations,
+            "sensor_stale_seconds": counts.sensor_stale_seconds}

@@ -4,6 +4,8 @@ paper bench and the tests.
 
 One control period: the sensor scans from the true pose among the true obstacles, the navigator
 steps on the robot's state and the returns, and the robot executes the command for ``dwa.dt``.
+During a sensor dropout (:class:`~client.sim.Dropout`, simulated time) the sensor reports nothing
+and the navigator gets the last report with its time, as a session does from a silent robot.
 The run ends when the navigator succeeds or fails, on a collision, or after ``max_time``
 simulated seconds.
 """
@@ -17,10 +19,19 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from client.sim import Collision, DiffDriveSim, RangeSensor, SensorOptions, SimOptions
+from client.sim import (
+    Collision,
+    DiffDriveSim,
+    Dropout,
+    RangeSensor,
+    SensorOptions,
+    SimOptions,
+    silent,
+)
 from service.core import GridMap, InvalidOptions, Obstacle, PlannerOptions, PlanResult, plan
 from service.core.dwa import DWAOptions
 from service.core.dwa.window import reachable
+from service.core.nav.interventions import Interventions
 from service.core.navigator import FusionNavigator, NavEvent, NavigatorOptions
 from service.core.scenes import (
     SCENE_ROBOT_RADIUS,
@@ -50,7 +61,7 @@ class RunOptions:
     sensor defaults). sim: the robot; ``None`` derives it from ``dwa`` (same radius and
     acceleration limits, reverse speed = the navigator's back-off speed), see
     :func:`sim_options_for`. max_time: simulated time limit [s]. seed: seeds the robot's and the
-    sensor's noise.
+    sensor's noise. sensor_dropouts: windows of simulated time without obstacle reports.
     """
 
     planner: PlannerOptions = PAPER_PLANNER
@@ -60,6 +71,7 @@ class RunOptions:
     sim: SimOptions | None = None
     max_time: float = 600.0
     seed: int = 0
+    sensor_dropouts: tuple[Dropout, ...] = ()
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.max_time) and self.max_time > 0):
@@ -94,6 +106,8 @@ class Outcome:
     min_clearance: smallest gap [m] between the footprint and any true obstacle (map cell
     squares, map boundary, obstacle circles) over the run, capped at the sim's clearance reach.
     replans, recoveries, collisions (0 or 1: the robot stops at a collision) and the collision.
+    interventions: the safety layers' counts (collision guard, rotation shim, recoveries, time
+    held on a stale obstacle stream).
     trajectory ``(N + 1, 6)``: ``t, x, y, theta, v, omega`` at each control period (the last row
     after the last command); commands ``(N, 2)``: ``v, omega`` sent at the first N rows.
     plan: the first global plan; final_plan: the one followed at the end; events.
@@ -117,6 +131,7 @@ class Outcome:
     final_plan: PlanResult | None
     events: list[NavEvent] = field(default_factory=list)
     obstacles: list[Obstacle] = field(default_factory=list)
+    interventions: Interventions = Interventions()
     planning_time: float = 0.0
     wall_time: float = 0.0
 
@@ -129,6 +144,9 @@ class Outcome:
             "travelled_length": round(self.travelled_length, 3),
             "min_clearance": round(self.min_clearance, 4), "replans": self.replans,
             "recoveries": self.recoveries, "collisions": self.collisions,
+            "guard_interventions": self.interventions.guard,
+            "rotations": self.interventions.rotations,
+            "sensor_stale_seconds": round(self.interventions.sensor_stale_seconds, 3),
             "collision": None if c is None else {"t": c.t, "x": c.x, "y": c.y,
                                                  "point": list(c.point), "what": c.what,
                                                  "index": c.index},
@@ -190,6 +208,8 @@ def run_simulation(grid: GridMap, start: tuple[float, float, float], goal: tuple
     commands: list[tuple[float, float]] = []
     events: list[NavEvent] = []
     min_clearance = sim.clearance
+    report: list[Obstacle] = []
+    report_at: float | None = None
     first_plan: PlanResult | None = None
     final_state, reason, message = "failed", "MAX_TIME", f"no arrival within {opts.max_time} s"
     steps = int(math.ceil(opts.max_time / dt - 1e-9))
@@ -198,8 +218,10 @@ def run_simulation(grid: GridMap, start: tuple[float, float, float], goal: tuple
         rows.append((s.stamp, s.x, s.y, s.theta, s.v, s.omega))
         if sim.collision is not None:
             break
-        scan = sensor.scan(grid, (s.x, s.y, s.theta), sim.obstacles_now())
-        out = nav.step(s, scan.obstacles(), sim.time)
+        if not silent(opts.sensor_dropouts, sim.time):
+            scan = sensor.scan(grid, (s.x, s.y, s.theta), sim.obstacles_now())
+            report, report_at = scan.obstacles(), sim.time
+        out = nav.step(s, report, sim.time, report_at)
         if first_plan is None:
             first_plan = out.plan
         events.extend(out.status.events)
@@ -233,6 +255,7 @@ def run_simulation(grid: GridMap, start: tuple[float, float, float], goal: tuple
         trajectory=np.array(rows, dtype=float).reshape(-1, 6),
         commands=np.array(commands, dtype=float).reshape(-1, 2), plan=first_plan,
         final_plan=nav.plan, events=events, obstacles=list(obstacles),
+        interventions=nav.status.interventions,
         planning_time=0.0 if first_plan is None else first_plan.planning_time,
         wall_time=time.perf_counter() - wall0)
 

@@ -60,6 +60,14 @@ class Settings(BaseSettings):
         None, description="also publish commands as ROS 2 Twist CDR on {namespace}/cmd_vel "
                           "(the zenoh-bridge-ros2dds key); empty string: cmd_vel; unset: off")
 
+    # -- fail-safe control (issue 14): defaults of the navigate request's navigation options
+    sensor_timeout: float = Field(
+        0.5, gt=0, le=60, description="obstacle reports older than this brake and hold the "
+                                      "robot [s]")
+    sensor_lost_timeout: float = Field(
+        5.0, gt=0, le=600, description="obstacle reports older than this fail the navigation "
+                                       "with SENSOR_LOST [s]")
+
     @property
     def store_path(self) -> Path:
         """The SQLite file of the map store."""

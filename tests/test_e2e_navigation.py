@@ -124,13 +124,14 @@ class Fleet:
         self.robots: dict[str, Proc] = {}
 
     def start(self, robot_id: str, start: tuple[float, float, float], connect: str,
-              obstacles: list[tuple[float, float, float]] = (), listen: str = "") -> Proc:
+              obstacles: list[tuple[float, float, float]] = (), listen: str = "",
+              extra: tuple[str, ...] = ()) -> Proc:
         obstacles_file = self.tmp / f"{robot_id}-obstacles.json"
         obstacles_file.write_text(json.dumps([{"x": x, "y": y, "radius": r}
                                               for x, y, r in obstacles]))
         args = ["sim", "--robot-id", robot_id, "--map", str(self.map_file),
                 "--start", ",".join(map(str, start)), "--obstacles", str(obstacles_file),
-                "--max-speed", str(SPEED), "--connect", connect, "--listen", listen]
+                "--max-speed", str(SPEED), "--connect", connect, "--listen", listen, *extra]
         proc = Proc(args)
         self.robots[robot_id] = proc
         wait_for(lambda: any("ready" in line for line in proc.lines) or proc.popen.poll()

@@ -37,7 +37,8 @@ def wait_for(predicate: Callable[[], object], timeout: float = 10.0) -> object:
 
 
 class ScriptedRobot:
-    """A robot link that publishes a fixed pose at 20 Hz and records what it is sent."""
+    """A robot link that publishes a fixed pose and an empty obstacle report (its sensor sees
+    nothing) at 20 Hz and records what it is sent."""
 
     def __init__(self, session, robot_id: str, pose=(0.5, 0.5, 0.0), odometry: bool = True):
         self.link = RobotLink(session, robot_id).__enter__()
@@ -51,6 +52,7 @@ class ScriptedRobot:
 
     def _run(self, odometry: bool) -> None:
         while odometry and not self._stop.wait(0.05):
+            self.link.publish_obstacles([])
             self.link.publish_odometry(*self.pose, 0.0, 0.0)
 
     def close(self) -> None:

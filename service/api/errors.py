@@ -44,6 +44,7 @@ STATUS: dict[ErrorCode, int] = {
     ErrorCode.ROBOT_NOT_FOUND: 404,
     ErrorCode.NO_ODOMETRY: 409,
     ErrorCode.INTERNAL_ERROR: 500,
+    ErrorCode.SENSOR_LOST: 409,
 }
 
 TITLE: dict[ErrorCode, str] = {
@@ -66,6 +67,7 @@ TITLE: dict[ErrorCode, str] = {
     ErrorCode.ROBOT_NOT_FOUND: "Robot not found",
     ErrorCode.NO_ODOMETRY: "No odometry from the robot",
     ErrorCode.INTERNAL_ERROR: "Internal error",
+    ErrorCode.SENSOR_LOST: "No obstacle reports from the robot",
 }
 
 _HTTP_CODES = {404: ErrorCode.NOT_FOUND, 405: ErrorCode.METHOD_NOT_ALLOWED,

@@ -71,6 +71,7 @@ class Metrics:
         self._plans: dict[Labels, int] = defaultdict(int)
         self._plan_time: dict[Labels, _Histogram] = {}
         self._gauges: dict[str, tuple[str, Callable[[], float]]] = {}
+        self._families: dict[str, tuple[str, str, Callable[[], dict[Labels, float]]]] = {}
 
     def observe_request(self, method: str, route: str, status: int, seconds: float) -> None:
         with self._lock:
@@ -93,6 +94,12 @@ class Metrics:
     def gauge(self, name: str, help_text: str, read: Callable[[], float]) -> None:
         """Register a gauge read at render time."""
         self._gauges[name] = (help_text, read)
+
+    def family(self, name: str, kind: str, help_text: str,
+               read: Callable[[], dict[Labels, float]]) -> None:
+        """Register a labelled ``kind`` (``counter`` or ``gauge``) family read at render time,
+        e.g. per-robot counts kept by another component."""
+        self._families[name] = (kind, help_text, read)
 
     def render(self) -> str:
         lines: list[str] = []
@@ -118,9 +125,13 @@ class Metrics:
             for k, h in sorted(self._plan_time.items()):
                 lines += h.lines("fusionnav_plan_duration_seconds", k)
             gauges = sorted(self._gauges.items())
+            families = sorted(self._families.items())
         for name, (help_text, read) in gauges:
             header(name, "gauge", help_text)
             lines.append(f"{name} {_number(read())}")
+        for name, (kind, help_text, read_family) in families:
+            header(name, kind, help_text)
+            lines += [f"{name}{_labels(k)} {_number(v)}" for k, v in sorted(read_family().items())]
         return "\n".join(lines) + "\n"
 
 

@@ -12,7 +12,7 @@ import contextlib
 import dataclasses
 import functools
 import logging
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from typing import Annotated
 
 import zenoh
@@ -68,11 +68,35 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         yield
         return
     app.state.control = plane
+    register_metrics(app)
     try:
         yield
     finally:
         app.state.control = None
         await to_thread.run_sync(plane.close)
+
+
+INTERVENTION_METRICS = (
+    ("fusionnav_guard_interventions_total", "guard",
+     "Commands replaced by the collision guard, per robot."),
+    ("fusionnav_rotation_shim_total", "rotations", "Takeovers of the rotation shim, per robot."),
+    ("fusionnav_recoveries_total", "recoveries", "Recoveries started, per robot."),
+    ("fusionnav_sensor_stale_seconds_total", "sensor_stale_seconds",
+     "Time held because the obstacle stream was stale [s], per robot."),
+)
+
+
+def register_metrics(app: FastAPI) -> None:
+    """The per-robot intervention counters of the control plane on ``/metrics``."""
+    def reader(attribute: str) -> Callable[[], dict]:
+        def read() -> dict:
+            plane = getattr(app.state, "control", None)
+            counts = plane.interventions() if plane is not None else {}
+            return {(("robot", rid),): getattr(c, attribute) for rid, c in counts.items()}
+        return read
+
+    for name, attribute, help_text in INTERVENTION_METRICS:
+        app.state.runtime.metrics.family(name, "counter", help_text, reader(attribute))
 
 
 def create_robot_app(settings: Settings | None = None) -> FastAPI:
@@ -107,7 +131,7 @@ _NAVIGATE_ERRORS = problem_responses(
     ErrorCode.ROBOT_NOT_FOUND, ErrorCode.NO_ODOMETRY, ErrorCode.MAP_NOT_FOUND,
     ErrorCode.START_OUTSIDE_MAP, ErrorCode.GOAL_OUTSIDE_MAP, ErrorCode.START_OCCUPIED,
     ErrorCode.GOAL_OCCUPIED, ErrorCode.NO_VALID_PATH, ErrorCode.TIMEOUT,
-    ErrorCode.VALIDATION_ERROR, ErrorCode.NOT_READY)
+    ErrorCode.VALIDATION_ERROR, ErrorCode.SENSOR_LOST, ErrorCode.NOT_READY)
 
 
 @router.get("", response_model=RobotList, responses=_ERRORS, summary="List the robots")
@@ -141,7 +165,9 @@ async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime
         raise ServiceError(ErrorCode.VALIDATION_ERROR, exc.message,
                            field=f"controller.{exc.field}") from exc
     try:
-        nav = convert.navigator_options(req.navigation, req.planner)
+        nav = convert.navigator_options(req.navigation, req.planner,
+                                        sensor_timeout=settings.sensor_timeout,
+                                        sensor_lost_timeout=settings.sensor_lost_timeout)
     except InvalidOptions as exc:
         raise ServiceError(ErrorCode.VALIDATION_ERROR, exc.message,
                            field=f"navigation.{exc.field}") from exc

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from .plan import point
 from .router import add_zenoh_arguments, shutdown_event, zenoh_settings
-from .simulate import load_obstacles, pose
+from .simulate import add_dropout_argument, dropouts, load_obstacles, pose
 
 DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
 
@@ -50,6 +50,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--max-command-age", type=float, default=0.5,
                         help="drop commands stamped longer ago than this [s] (wall clocks of "
                              "robot and service must agree; 0 disables the check)")
+    add_dropout_argument(parser, "seconds since the first motion command")
     parser.add_argument("--prefix", default="fusionnav", help="Zenoh key space prefix")
     add_zenoh_arguments(parser, listen="", connect=DEFAULT_CONNECT)
     parser.set_defaults(handler=run)
@@ -95,6 +96,7 @@ def _run(args: argparse.Namespace) -> int:
                         safety_margin=0.05).smoothed
             obstacles = place_unknown_obstacles(grid, path, args.unknown_obstacles,
                                                 seed=args.seed, robot_radius=sim_options.radius)
+        sensor_dropouts = dropouts(args.sensor_dropout)
         sim = DiffDriveSim(grid, args.start, obstacles, sim_options)
         sensor = RangeSensor(SensorOptions(max_range=args.sensor_range))
         session = open_session(zenoh_settings(args, "peer"))
@@ -104,7 +106,7 @@ def _run(args: argparse.Namespace) -> int:
     with session, RobotLink(session, rid, keys=KeySpace(args.prefix),
                             command_timeout=args.command_timeout,
                             max_age=args.max_command_age or None) as link:
-        robot = SimRobot(link, sim, sensor, tick=args.tick,
+        robot = SimRobot(link, sim, sensor, tick=args.tick, dropouts=sensor_dropouts,
                          on_event=lambda msg: print(f"sim {rid} t={sim.time:.2f} s: {msg}",
                                                     flush=True))
         print(f"sim {rid} ready at {tuple(round(v, 3) for v in args.start)} with "

@@ -55,10 +55,29 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--max-time", type=float, default=600.0, metavar="S",
                         help="simulated time limit [s] (default 600)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sim's noise")
+    add_dropout_argument(parser, "simulated time since the start")
     parser.add_argument("--json", action="store_true",
                         help="print the outcome with trajectory and commands as JSON")
     parser.add_argument("--png", metavar="OUT.png", default=None, help="draw the run into a PNG")
     parser.set_defaults(handler=run)
+
+
+def add_dropout_argument(parser: argparse.ArgumentParser, clock: str) -> None:
+    """The repeatable ``--sensor-dropout START:DURATION`` option (``clock``: what START counts)."""
+    parser.add_argument("--sensor-dropout", action="append", default=[], metavar="START:DURATION",
+                        help=f"no obstacle reports for DURATION s from START s ({clock}); "
+                             f"repeatable")
+
+
+def dropouts(texts: list[str]) -> tuple:
+    """The parsed ``--sensor-dropout`` values; raises :class:`InputError`."""
+    from client.sim import Dropout
+    from service.core import InvalidOptions
+
+    try:
+        return tuple(Dropout.parse(text) for text in texts)
+    except InvalidOptions as exc:
+        raise InputError("sensor-dropout", exc.message) from None
 
 
 class InputError(ValueError):
@@ -116,6 +135,9 @@ def summary(outcome) -> str:
         f"replans           {outcome.replans}",
         f"recoveries        {outcome.recoveries}",
         f"collisions        {outcome.collisions}",
+        f"interventions     guard {outcome.interventions.guard}, rotation shim "
+        f"{outcome.interventions.rotations}, held on stale sensing "
+        f"{outcome.interventions.sensor_stale_seconds:.1f} s",
     ]
     if outcome.plan is not None:
         p = outcome.plan
@@ -137,7 +159,8 @@ def run(args: argparse.Namespace) -> int:
             if value is not None and not (math.isfinite(value) and value > 0):
                 raise InputError(name.replace("_", "-"), f"must be > 0, got {value}")
         grid = load_map(args.mapfile, resolution=args.resolution)
-        options = RunOptions(max_time=args.max_time, seed=args.seed)
+        options = RunOptions(max_time=args.max_time, seed=args.seed,
+                             sensor_dropouts=dropouts(args.sensor_dropout))
         if args.robot_radius is not None:
             options = options.with_robot_radius(args.robot_radius)
         outcome = run_simulation(grid, args.start, args.goal, obstacles, goal_yaw=args.goal_yaw,

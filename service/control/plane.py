@@ -24,6 +24,8 @@ from schemas.robot import NavigationStatus, RobotDetail, RobotSummary
 from service import convert
 from service.core import GridMap, PlannerOptions, Twist
 from service.core.dwa import DWAOptions
+from service.core.nav.codes import NavState
+from service.core.nav.interventions import Interventions
 from service.core.navigator import ControlMaps, FusionNavigator, NavigatorOptions
 
 from .errors import NavigationRejected, NoOdometry, RobotNotFound
@@ -72,6 +74,7 @@ class ControlPlane:
         self._sessions: dict[str, NavigationSession] = {}
         self._channels: dict[str, CommandChannel] = {}
         self._map_ids: dict[str, str | None] = {}
+        self._past: dict[str, Interventions] = {}  # counts of each robot's ended sessions
         self._locks: dict[str, threading.Lock] = {}
         self._lock = threading.Lock()  # guards the dictionaries
         self._declared: list[object] = []
@@ -142,18 +145,23 @@ class ControlPlane:
         state = convert.robot_state(odom, now)
         report = rec.obstacles()
         obstacles = convert.sensed_obstacles(report) if report is not None else []
-        first = navigator.step(state, obstacles, now)
-        if first.status.state == "failed":
-            field = "goal" if first.status.reason and "GOAL" in first.status.reason else None
-            raise NavigationRejected(first.status.reason or "NAVIGATION_FAILED",
-                                     first.status.message or "navigation failed", field=field)
+        first = navigator.step(state, obstacles, now, None if report is None else rec.obstacles_at)
+        if first.status.state is NavState.FAILED:
+            reason = first.status.reason
+            raise NavigationRejected(reason.value if reason else "NAVIGATION_FAILED",
+                                     first.status.message or "navigation failed",
+                                     field=convert.navigation_field(first.status.field))
         with self._robot_lock(robot_id):
             old = self._sessions.get(robot_id)
             if old is not None and not old.final:
                 old.stop(REPLACED)
             session = NavigationSession(rec, navigator, first, state, self._channel(robot_id),
                                         self.options.timing, clock=self.clock, gate=self.gate)
-            self._sessions[robot_id] = session
+            with self._lock:  # the counts move from the old session to the past at once
+                if old is not None:
+                    self._past[robot_id] = self._past.get(robot_id, Interventions()) + \
+                        old.interventions
+                self._sessions[robot_id] = session
             self._map_ids[robot_id] = map_id
             session.start()
         log.info("robot %s: session %s to (%.2f, %.2f)", robot_id, session.session_id, *goal)
@@ -193,6 +201,14 @@ class ControlPlane:
 
     def session_of(self, robot_id: str) -> NavigationSession | None:
         return self._sessions.get(robot_id)
+
+    def interventions(self) -> dict[str, Interventions]:
+        """Per robot, the safety layers' counts over all its sessions (for ``/metrics``)."""
+        with self._lock:
+            robots = sorted(set(self._sessions) | set(self._past))
+            return {rid: self._past.get(rid, Interventions()) + (
+                self._sessions[rid].interventions if rid in self._sessions else Interventions())
+                for rid in robots}
 
     # ------------------------------------------------------------------ helpers
     def _record(self, robot_id: str) -> RobotRecord:

@@ -13,7 +13,11 @@ command (the gap between two commands above ``1.5 * period``) counts as missed.
 Safety. When the odometry is older than ``odom_timeout`` or the robot's liveliness token is gone,
 the session publishes a zero command and ends ``failed`` with reason ``ROBOT_LOST``. Every end
 (goal reached, failure, cancel) publishes a zero command, except a replacement by a new goal,
-whose session takes over the command stream at once.
+whose session takes over the command stream at once. The navigator gets the latest obstacle
+report with its receive time and applies the stale-sensing rule itself
+(:mod:`service.core.nav.sensing`: a stale stream brakes and holds the robot, ``paused`` with
+``SENSOR_STALE``; a lost one fails the navigation with ``SENSOR_LOST``), as the offline
+simulation does.
 """
 
 from __future__ import annotations
@@ -44,7 +48,8 @@ from schemas.robot import (
 )
 from service import convert
 from service.core import GridMap, Obstacle, RobotState, Twist
-from service.core.navigator import FusionNavigator, NavStep
+from service.core.nav.interventions import Interventions
+from service.core.navigator import FusionNavigator, NavStatus, NavStep
 
 from .gate import StepGate
 from .registry import RobotRecord
@@ -152,9 +157,10 @@ class NavigationSession:
         self._stop_reason = CANCELLED
         self._thread = threading.Thread(target=self._run, name=f"nav-{self.robot_id}",
                                         daemon=True)
+        self._nav_status: NavStatus = first.status
         self.status = self._apply(first, state, [])  # type: ignore[assignment]
         if navigator.done:  # e.g. already at the goal
-            self._finish(self.status.state, self.status.reason, self.status.message)
+            self._finish_as_navigator()
 
     # ------------------------------------------------------------------ control
     def start(self) -> None:
@@ -174,6 +180,12 @@ class NavigationSession:
             self._thread.join(timeout)
         self._finish(NavState.CANCELLED, reason, _stop_message(reason))
         return self.status
+
+    @property
+    def interventions(self) -> Interventions:
+        """The safety layers' counts so far (collision guard, rotation shim, recoveries, time
+        held on a stale obstacle stream)."""
+        return self._nav_status.interventions
 
     def path(self) -> list[Point2D]:
         """The waypoints being followed (after the latest re-plan)."""
@@ -218,15 +230,22 @@ class NavigationSession:
         if odom is None:
             return
         state = convert.robot_state(odom, now)
-        report = self.record.obstacles()
-        fresh = report is not None and now - self.record.obstacles_at <= self.timing.odom_timeout
-        obstacles = convert.sensed_obstacles(report) if fresh else []  # type: ignore[arg-type]
-        result = self.navigator.step(state, obstacles, now)
-        status = self._apply(result, state, obstacles, arrived)
+        obstacles, sensed_at = self._sensed()
+        result = self.navigator.step(state, obstacles, now, sensed_at)
+        usable = obstacles if self.navigator.sensor.usable(now, sensed_at) else []
+        status = self._apply(result, state, usable, arrived)
         if status is not None:
             self.status = status
             if self.navigator.done:
-                self._finish(status.state, status.reason, status.message)
+                self._finish_as_navigator()
+
+    def _sensed(self) -> tuple[list[Obstacle], float | None]:
+        """The robot's latest obstacle report and when it arrived [s, session clock] (``None``
+        before any)."""
+        report = self.record.obstacles()
+        if report is None:
+            return [], None
+        return convert.sensed_obstacles(report), self.record.obstacles_at
 
     # ------------------------------------------------------------------ helpers
     def _apply(self, result: NavStep, state: RobotState, obstacles: list[Obstacle],
@@ -251,8 +270,8 @@ class NavigationSession:
         wall = time.time()
         new_events = [convert.nav_event(e, wall) for e in result.status.events]
         self.events = (self.events + new_events)[-MAX_EVENTS:]
-        status = self._status(NavState(result.status.state), result.status.reason,
-                              result.status.message, new_events)
+        self._nav_status = result.status
+        status = self._status(new_events)
         self.channel.publish_status(status)
         return status
 
@@ -274,8 +293,9 @@ class NavigationSession:
                 self._stride *= 2
         self._steps += 1
 
-    def _status(self, state: NavState, reason: str | None, message: str | None,
-                events: list[NavEvent]) -> NavigationStatus:
+    def _status(self, events: list[NavEvent], **override: object) -> NavigationStatus:
+        """The status: the navigator's part (:func:`convert.status_fields`, with ``override``
+        of the session's own ends), the session's figures and ``events``."""
         nav = self.navigator
         waypoints = nav.waypoints if nav.waypoints is not None else np.zeros((0, 2))
         i = self._index
@@ -284,7 +304,7 @@ class NavigationSession:
         self._seq += 1
         return NavigationStatus(
             robot_id=self.robot_id, session_id=self.session_id, seq=self._seq, stamp=time.time(),
-            state=state, reason=reason, message=message, goal=self.goal,
+            **{**convert.status_fields(self._nav_status), **override}, goal=self.goal,
             current_key_point=i, waypoints=len(waypoints), key_point=key_point,
             distance_remaining=self._remaining if math.isfinite(self._remaining) else None,
             elapsed=(self._last.stamp - self.started) if self._last is not None else 0.0,
@@ -293,7 +313,13 @@ class NavigationSession:
             replans=nav.replans, recoveries=nav.recoveries, missed_periods=self.missed,
             events=events)
 
-    def _finish(self, state: NavState, reason: str | None, message: str | None) -> None:
+    def _finish_as_navigator(self) -> None:
+        """End as the navigator did (succeeded or failed, with its reason and field)."""
+        status = convert.status_fields(self._nav_status)
+        self._finish(status["state"], status["reason"], status["message"], status["field"])
+
+    def _finish(self, state: NavState, reason: str | None, message: str | None,
+                field: str | None = None) -> None:
         """The final zero command (unless replaced by a new goal's session, which takes over
         the command stream) and status; only the first call acts."""
         with self._publish:
@@ -308,7 +334,8 @@ class NavigationSession:
         events = [] if already else [NavEvent(stamp=time.time(), kind=kind,
                                               message=message or kind, reason=reason)]
         self.events = (self.events + events)[-MAX_EVENTS:]
-        self.status = self._status(state, reason, message, events)
+        self.status = self._status(events, state=state, reason=reason, message=message,
+                                   field=field)
         self.channel.publish_status(self.status)
         log.info("robot %s session %s ended %s (%s)", self.robot_id, self.session_id,
                  state.value, reason)

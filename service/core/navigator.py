@@ -70,12 +70,17 @@ from .dwa.window import reachable
 from .errors import InvalidOptions, PlanningError, StartOccupied
 from .grid import GridMap
 from .interfaces import Controller
+from .nav.codes import EventKind, NavReason, NavState
+from .nav.interventions import EventThrottle, Interventions
+from .nav.sensing import NO_SENSOR_WARNING, Freshness, Sensing, SensorWatch
 from .options import PlannerOptions
 from .planners import PLANNERS, GridPlanner
 from .result import PlanResult
 from .types import Obstacle, RobotState, Twist
 
-NAV_STATES = ("planning", "following", "recovering", "succeeded", "failed")
+NAV_STATES = tuple(NavState)
+SENSED_NOW = float("nan")
+"""``sensed_at`` of a report sensed at the step's own time (the default of :meth:`step`)."""
 WAYPOINTS = ("smoothed", "key_points", "path")
 _NUDGE = 1e-3  # cells: how far past a return its cell is looked up
 _NEAR = 1e-2  # cells: a return this close to an obstacle cell belongs to the map
@@ -149,6 +154,11 @@ class NavigatorOptions:
     guard_margin [m] or ``None`` (no guard): the collision guard's margin.
     rotate_threshold [rad] or ``None`` (never): rotate in place when the local goal is further
         off the heading than this, until it is within ``align_tolerance``.
+    sensing: ``"required"`` (the robot reports its sensor's view) or ``"none"`` (no obstacle
+        sensor); sensor_timeout [s]: a stream older than this holds the robot;
+        sensor_lost_timeout [s]: older than this fails the navigation (``SENSOR_LOST``); see
+        :mod:`service.core.nav.sensing`.
+    event_interval [s]: at most one guard / rotation event per this interval (all are counted).
     """
 
     planner: str = "improved_astar"
@@ -172,8 +182,15 @@ class NavigatorOptions:
     control_cell: float | None = 0.05
     rotate_threshold: float | None = 1.2
     guard_margin: float | None = 0.02
+    sensing: str = Sensing.REQUIRED
+    sensor_timeout: float = 0.5
+    sensor_lost_timeout: float = 5.0
+    event_interval: float = 1.0
 
     def __post_init__(self) -> None:
+        if self.sensing not in tuple(Sensing):
+            raise InvalidOptions(f"sensing must be one of {tuple(map(str, Sensing))}, got "
+                                 f"{self.sensing!r}", field="sensing", value=self.sensing)
         if self.planner not in PLANNERS:
             raise InvalidOptions(f"planner must be one of {PLANNERS}, got {self.planner!r}",
                                  field="planner", value=self.planner)
@@ -183,10 +200,11 @@ class NavigatorOptions:
         positive = {"xy_goal_tolerance", "progress_timeout", "progress_distance",
                     "oscillation_timeout", "recovery_yaw_rate", "align_tolerance",
                     "recovery_timeout", "yaw_goal_tolerance", "obstacle_memory",
-                    "control_cell", "rotate_threshold"}
+                    "control_cell", "rotate_threshold", "sensor_timeout",
+                    "sensor_lost_timeout", "event_interval"}
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in ("planner", "waypoints") or value is None:
+            if f.name in ("planner", "waypoints", "sensing") or value is None:
                 continue
             if f.name in ("max_recoveries", "max_replans"):
                 if isinstance(value, bool) or not isinstance(value, int) or value < 0:
@@ -199,33 +217,43 @@ class NavigatorOptions:
                 bound = "> 0" if f.name in positive else ">= 0"
                 raise InvalidOptions(f"{f.name} must be a finite number {bound}, got {value!r}",
                                      field=f.name, value=value)
+        if not self.sensor_lost_timeout > self.sensor_timeout:
+            raise InvalidOptions(f"sensor_lost_timeout ({self.sensor_lost_timeout} s) must exceed "
+                                 f"sensor_timeout ({self.sensor_timeout} s)",
+                                 field="sensor_lost_timeout", value=self.sensor_lost_timeout)
 
 
 @dataclass(frozen=True)
 class NavEvent:
-    """Something that happened at time ``t`` [s]: ``kind`` is ``"planned"``, ``"key_point"``
-    (``key_point`` reached), ``"blocked"``, ``"recovery"``, ``"replan"``, ``"succeeded"`` or
-    ``"failed"``; ``reason`` a code (blocked/failed) and ``message`` a sentence."""
+    """Something that happened at time ``t`` [s] (:class:`EventKind`; ``key_point``: the key
+    point reached); ``reason`` a code (blocked, paused, failed) and ``message`` a sentence."""
 
     t: float
-    kind: str
+    kind: EventKind
     message: str
-    reason: str | None = None
+    reason: NavReason | None = None
     key_point: int = -1
 
 
 @dataclass(frozen=True)
 class NavStatus:
-    """``state`` (one of :data:`NAV_STATES`); ``reason``: failure code when failed, blocked code
-    while recovering, else ``None``; ``current_key_point``: index of DWA's local goal in the
-    waypoints; ``distance_remaining`` [m] along them; ``events`` of this step."""
+    """``state``; ``reason``: failure code when failed, blocked code while recovering,
+    ``SENSOR_STALE`` while paused, else ``None``; ``field``: the input at fault of a failure
+    (``"goal"`` for ``GOAL_OCCUPIED``...), if any; ``current_key_point``: index of DWA's local
+    goal in the waypoints; ``distance_remaining`` [m] along them; ``events`` of this step;
+    ``sensing``: the obstacle stream's freshness; ``warning``: a standing caveat (no sensor);
+    ``interventions`` so far."""
 
-    state: str
-    reason: str | None
+    state: NavState
+    reason: NavReason | None
     current_key_point: int
     distance_remaining: float
     events: list[NavEvent] = field(default_factory=list)
     message: str | None = None
+    field: str | None = None
+    sensing: Freshness = Freshness.FRESH
+    warning: str | None = None
+    interventions: Interventions = Interventions()
 
 
 @dataclass(frozen=True)
@@ -271,9 +299,18 @@ class FusionNavigator:
         self.waypoints: np.ndarray | None = None
         self.replans = 0
         self.recoveries = 0
+        self.guard_interventions = 0
+        self.rotations = 0
+        o = self.options
+        self.sensor = SensorWatch(Sensing(o.sensing), o.sensor_timeout, o.sensor_lost_timeout)
+        self._freshness = Freshness.NONE if o.sensing == Sensing.NONE else Freshness.FRESH
+        self._paused_at: float | None = None
+        self._pause_message = ""
+        self._throttle = EventThrottle(o.event_interval)
         self._mode = "planning"
-        self._reason: str | None = None
+        self._reason: NavReason | None = None
         self._message: str | None = None
+        self._field: str | None = None
         self._events: list[NavEvent] = []
         self._memory: dict[tuple[int, int], tuple[float, float, float, float]] = {}
         self._suffix = np.zeros(1)
@@ -292,31 +329,81 @@ class FusionNavigator:
     # ------------------------------------------------------------ public
     @property
     def status(self) -> NavStatus:
-        state = {"arriving": "following", "backoff": "recovering",
-                 "align": "recovering"}.get(self._mode, self._mode)
-        reason = self._reason if state in ("failed", "recovering") else None
+        if self._paused_at is not None and not self.done:
+            state = NavState.PAUSED
+            reason, message = NavReason.SENSOR_STALE, self._pause_message
+        else:
+            state = NavState({"arriving": "following", "backoff": "recovering",
+                              "align": "recovering"}.get(self._mode, self._mode))
+            keep = state in (NavState.FAILED, NavState.RECOVERING)
+            reason, message = (self._reason, self._message) if keep else (None, None)
+        counts = Interventions(self.guard_interventions, self.rotations, self.recoveries,
+                               self.sensor.stale_seconds)
+        warning = NO_SENSOR_WARNING if self._freshness is Freshness.NONE else None
         return NavStatus(state, reason, self._index, self._remaining, list(self._events),
-                         self._message if state in ("failed", "recovering") else None)
+                         message, self._field if state is NavState.FAILED else None,
+                         self._freshness, warning, counts)
 
     @property
     def done(self) -> bool:
         return self._mode in ("succeeded", "failed")
 
-    def step(self, state: RobotState, obstacles: Sequence[Obstacle], now: float) -> NavStep:
-        """One control period: the command for ``state`` seeing ``obstacles`` at ``now`` [s]."""
+    def step(self, state: RobotState, obstacles: Sequence[Obstacle], now: float,
+             sensed_at: float | None = SENSED_NOW) -> NavStep:
+        """One control period: the command for ``state`` seeing ``obstacles`` at ``now`` [s].
+
+        ``sensed_at``: when the robot reported ``obstacles`` [s, the clock of ``now``]; ``None``
+        when it has reported nothing yet; default: at ``now``. A stale report holds the robot
+        (see :mod:`service.core.nav.sensing`)."""
         self._events = []
         if not all(math.isfinite(v) for v in (state.x, state.y, state.theta, state.v,
                                               state.omega, now)):
-            self._fail(now, "INVALID_STATE", f"robot state or time is not finite: {state}, {now}")
+            self._fail(now, NavReason.INVALID_STATE,
+                       f"robot state or time is not finite: {state}, {now}")
             return self._result(Twist())
-        sensed = self._sense(state, obstacles, now)
+        if self.done:
+            return self._result(self._ramp(state, 0.0, 0.0))
+        if sensed_at is not None and math.isnan(sensed_at):
+            sensed_at = now
+        held = self._check_sensing(state, now, sensed_at)
+        usable = self.sensor.usable(now, sensed_at)
+        sensed = self._sense(state, obstacles if usable else (), now)
         if self._mode == "planning":
             self._start_plan(state, now)
+        if held:
+            return self._result(self._ramp(state, 0.0, 0.0))
         handler = {"following": self._follow, "arriving": self._arrive,
                    "backoff": self._backoff, "align": self._align}.get(self._mode)
         command = handler(state, sensed, now) if handler else self._ramp(state, 0.0, 0.0)
         self._update_remaining(state)
         return self._result(command)
+
+    # ------------------------------------------------------------ sensing
+    def _check_sensing(self, state: RobotState, now: float, sensed_at: float | None) -> bool:
+        """Whether the robot must brake and hold because the obstacle stream is stale (paused)
+        or lost (failed); resumes a pause when it is fresh again."""
+        self._freshness = self.sensor.check(now, sensed_at)
+        if self._freshness in (Freshness.FRESH, Freshness.NONE):
+            if self._paused_at is not None:
+                held = now - self._paused_at
+                self._event(now, EventKind.SENSOR_FRESH,
+                            f"obstacle reports are fresh again after {held:.2f} s: driving on")
+                self._paused_at = None
+                self._phase_start += held
+                self._reset_progress(state, now)
+            return False
+        age = self.sensor.age(now, sensed_at)
+        if self._freshness is Freshness.LOST:
+            self._fail(now, NavReason.SENSOR_LOST,
+                       f"no obstacle report for {age:.2f} s (sensor_lost_timeout "
+                       f"{self.sensor.lost_timeout} s)")
+            return True
+        if self._paused_at is None:
+            self._paused_at = now
+            self._pause_message = (f"no obstacle report for {age:.2f} s (sensor_timeout "
+                                   f"{self.sensor.timeout} s): braking and holding")
+            self._event(now, EventKind.SENSOR_STALE, self._pause_message, NavReason.SENSOR_STALE)
+        return True
 
     # ------------------------------------------------------------ modes
     def _follow(self, state: RobotState, sensed: list[Obstacle], now: float) -> Twist:
@@ -325,7 +412,7 @@ class FusionNavigator:
             return self._arrive(state, sensed, now)
         command = self.controller.compute_command(state, sensed)
         self._track_key_points(now)
-        command = self._guard(state, self._rotation_shim(state, command), sensed)
+        command = self._guard(state, self._rotation_shim(state, command, now), sensed, now)
         self._update_remaining(state)
         reason = self._blocked_reason(state, now)
         if reason is not None:
@@ -346,7 +433,7 @@ class FusionNavigator:
         command = self._ramp(state, 0.0, omega)
         if command.linear_x == 0.0 and command.angular_z == 0.0:
             self._mode = "succeeded"
-            self._event(now, "succeeded", f"goal reached at ({state.x:.2f}, {state.y:.2f})")
+            self._event(now, EventKind.SUCCEEDED, f"goal reached at ({state.x:.2f}, {state.y:.2f})")
         return command
 
     def _backoff(self, state: RobotState, sensed: list[Obstacle], now: float) -> Twist:
@@ -373,16 +460,16 @@ class FusionNavigator:
         try:
             result, waypoints = self._plan_from(self.grid, state, relocate=False)
         except PlanningError as exc:
-            self._fail(now, exc.code, exc.message)
+            self._fail(now, NavReason.of_error(exc), exc.message, exc.field)
             return
         self._adopt(result, waypoints, self.grid, state, now)
-        self._event(now, "planned", f"global path with {len(waypoints)} waypoints, "
+        self._event(now, EventKind.PLANNED, f"global path with {len(waypoints)} waypoints, "
                                     f"{result.smoothed_stats.length:.2f} m")
         self._mode = "following"
 
     def _replan(self, state: RobotState, now: float) -> None:
         if self.replans >= self.options.max_replans:
-            self._fail(now, "TOO_MANY_REPLANS",
+            self._fail(now, NavReason.TOO_MANY_REPLANS,
                        f"the way is still blocked after {self.replans} re-plans")
             return
         self.replans += 1
@@ -390,14 +477,14 @@ class FusionNavigator:
         try:
             result, waypoints = self._plan_from(grid, state, relocate=True)
         except PlanningError as exc:
-            self._fail(now, exc.code, f"re-planning with the sensed obstacles failed: "
-                                      f"{exc.message}")
+            self._fail(now, NavReason.of_error(exc),
+                       f"re-planning with the sensed obstacles failed: {exc.message}", exc.field)
             return
         self.control_grid = control_grid
         self.controller.set_grid(self.control_grid)
         self._adopt(result, waypoints, grid, state, now)
-        self._event(now, "replan", f"re-plan {self.replans} with {len(self._memory)} remembered "
-                                   f"obstacle cells: {len(waypoints)} waypoints")
+        self._event(now, EventKind.REPLAN, f"re-plan {self.replans} with {len(self._memory)} "
+                    f"remembered obstacle cells: {len(waypoints)} waypoints")
         self._mode = "align"
         self._phase_start = now
 
@@ -521,14 +608,14 @@ class FusionNavigator:
         return math.hypot(state.x - self.goal[0], state.y - self.goal[1]) <= \
             self.options.xy_goal_tolerance
 
-    def _blocked_reason(self, state: RobotState, now: float) -> tuple[str, str] | None:
+    def _blocked_reason(self, state: RobotState, now: float) -> tuple[NavReason, str] | None:
         o = self.options
         last = getattr(self.controller, "last", None)
         if last is not None and last.n_admissible == 0:
             if self._blocked_since is None:
                 self._blocked_since = now
             if now - self._blocked_since >= o.blocked_timeout:
-                return "NO_ADMISSIBLE_COMMAND", (f"no admissible command for "
+                return NavReason.NO_ADMISSIBLE_COMMAND, (f"no admissible command for "
                                                  f"{now - self._blocked_since:.1f} s")
         else:
             self._blocked_since = None
@@ -536,18 +623,19 @@ class FusionNavigator:
         if math.hypot(state.x - rx, state.y - ry) >= o.progress_distance:
             self._ref = (state.x, state.y, now)
         elif now - rt >= o.progress_timeout:
-            return "NO_PROGRESS", (f"moved less than {o.progress_distance} m in "
+            return NavReason.NO_PROGRESS, (f"moved less than {o.progress_distance} m in "
                                    f"{now - rt:.1f} s")
         best, best_t = self._best
         if self._remaining <= best - o.progress_distance:
             self._best = (self._remaining, now)
         elif now - best_t >= o.oscillation_timeout:
-            return "OSCILLATION", (f"the distance remaining did not shrink by "
+            return NavReason.OSCILLATION, (f"the distance remaining did not shrink by "
                                    f"{o.progress_distance} m in {now - best_t:.1f} s")
         return None
 
-    def _rotation_shim(self, state: RobotState, command: Twist) -> Twist:
-        """Rotate in place while the local goal is too far off the heading (module docstring)."""
+    def _rotation_shim(self, state: RobotState, command: Twist, now: float) -> Twist:
+        """Rotate in place while the local goal is too far off the heading (module docstring);
+        each takeover is counted and (rate-limited) reported."""
         threshold = self.options.rotate_threshold
         if threshold is None or self.waypoints is None:
             return command
@@ -556,12 +644,19 @@ class FusionNavigator:
             self._rotating = False
             return command
         err = _wrap(math.atan2(gy - state.y, gx - state.x) - state.theta)
-        limit = self.options.align_tolerance if self._rotating else threshold
+        was = self._rotating
+        limit = self.options.align_tolerance if was else threshold
         self._rotating = abs(err) > limit
+        if self._rotating and not was:
+            self.rotations += 1
+            self._intervened(now, EventKind.ROTATE, f"rotation shim: turning in place "
+                                                    f"{math.degrees(err):.0f} deg to the key point")
         return self._ramp(state, 0.0, self._turn_rate(err)) if self._rotating else command
 
-    def _guard(self, state: RobotState, command: Twist, sensed: list[Obstacle]) -> Twist:
-        """``command``, or the hardest braking when it cannot stop clear (module docstring)."""
+    def _guard(self, state: RobotState, command: Twist, sensed: list[Obstacle],
+               now: float) -> Twist:
+        """``command``, or the hardest braking when it cannot stop clear (module docstring);
+        each replaced command is counted and (rate-limited) reported."""
         margin = self.options.guard_margin
         if margin is None or not sensed or (command.linear_x == 0.0 and state.v == 0.0):
             return command
@@ -584,6 +679,9 @@ class FusionNavigator:
         limit = min(o.robot_radius + margin, float(clearance[0]))
         if float(clearance[1:].min()) >= limit - 1e-9:
             return command
+        self.guard_interventions += 1
+        self._intervened(now, EventKind.GUARD, f"collision guard: braking, ({vc:.2f} m/s, "
+                                               f"{wc:.2f} rad/s) would not stop clear")
         return self._ramp(state, 0.0, command.angular_z)
 
     def _reset_progress(self, state: RobotState, now: float) -> None:
@@ -603,17 +701,17 @@ class FusionNavigator:
             return False
         return all(np.min(np.hypot(px - ob.x, py - ob.y)) - ob.radius >= need for ob in sensed)
 
-    def _start_recovery(self, state: RobotState, sensed: list[Obstacle], now: float, reason: str,
-                        message: str) -> Twist:
-        self._event(now, "blocked", message, reason)
+    def _start_recovery(self, state: RobotState, sensed: list[Obstacle], now: float,
+                        reason: NavReason, message: str) -> Twist:
+        self._event(now, EventKind.BLOCKED, message, reason)
         if self.recoveries >= self.options.max_recoveries:
-            self._fail(now, "TOO_MANY_RECOVERIES",
+            self._fail(now, NavReason.TOO_MANY_RECOVERIES,
                        f"blocked again ({message}) after {self.recoveries} recoveries")
             return self._ramp(state, 0.0, 0.0)
         self.recoveries += 1
         self._reason, self._message = reason, message
-        self._event(now, "recovery", f"recovery {self.recoveries}: back off, re-plan, rotate",
-                    reason)
+        self._event(now, EventKind.RECOVERY,
+                    f"recovery {self.recoveries}: back off, re-plan, rotate", reason)
         self._mode = "backoff"
         self._phase_start = now
         self._backoff_from = (state.x, state.y)
@@ -623,7 +721,8 @@ class FusionNavigator:
     def _track_key_points(self, now: float) -> None:
         index = self.controller.current_index
         for k in range(self._index + 1, index + 1):
-            self._event(now, "key_point", f"key point {k} is the local goal now", key_point=k)
+            self._event(now, EventKind.KEY_POINT, f"key point {k} is the local goal now",
+                        key_point=k)
         self._index = index
 
     def _update_remaining(self, state: RobotState) -> None:
@@ -655,14 +754,22 @@ class FusionNavigator:
         w_lo, w_hi = reachable(state.omega, o.max_yaw_accel, o.max_yaw_decel, o.dt)
         return Twist(float(np.clip(v, v_lo, v_hi)), float(np.clip(omega, w_lo, w_hi)))
 
-    def _event(self, now: float, kind: str, message: str, reason: str | None = None,
+    def _event(self, now: float, kind: EventKind, message: str, reason: NavReason | None = None,
                key_point: int = -1) -> None:
         self._events.append(NavEvent(now, kind, message, reason, key_point))
 
-    def _fail(self, now: float, reason: str, message: str) -> None:
+    def _intervened(self, now: float, kind: EventKind, message: str) -> None:
+        """An event for a safety layer's takeover, at most one per ``event_interval``."""
+        count = self._throttle.due(kind, now)
+        if count:
+            self._event(now, kind, message if count == 1 else f"{message} ({count} times "
+                                                              f"since the last event)")
+
+    def _fail(self, now: float, reason: NavReason, message: str,
+              field: str | None = None) -> None:
         self._mode = "failed"
-        self._reason, self._message = reason, message
-        self._event(now, "failed", message, reason)
+        self._reason, self._message, self._field = reason, message, field
+        self._event(now, EventKind.FAILED, message, reason)
 
     def _result(self, command: Twist) -> NavStep:
         return NavStep(command, self.status, self.plan)
