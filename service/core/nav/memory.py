@@ -1,0 +1,122 @@
+"""What the robot has seen that the map does not have.
+
+The sensor reports every return, known walls included. A return (the centre of a reported
+circle) belongs to the map when it lies within 1 % of a cell of an occupied cell (or outside the
+map); such returns are dropped (the controller has the map already). The others go to the
+controller and into the memory: one return per control-grid cell, the return nudged a hair
+further along its ray from the robot so that it lies in the obstacle; forgotten after
+``obstacle_memory`` seconds, or as soon as a ray from the robot to a current return passes
+through it (the obstacle has moved), or when a recovery clears the memory. Re-planning adds the
+memory to the maps (:meth:`GridMap.with_discs`): to the planning grid as discs of
+``obstacle_inflation``, to the controller's grid as the returns' own circles.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..grid import GridMap
+from ..types import Obstacle, RobotState
+
+_NUDGE = 1e-3  # cells: how far past a return its cell is looked up
+_NEAR = 1e-2  # cells: a return this close to an obstacle cell belongs to the map
+
+
+class ObstacleMemory:
+    """The sensed-return filter and memory of one navigation on ``grid`` (planning) and
+    ``control`` (the controller's base grid)."""
+
+    def __init__(self, grid: GridMap, control: GridMap, forget_after: float | None,
+                 inflation: float) -> None:
+        self.grid = grid
+        self.control = control
+        self.forget_after = forget_after
+        self.inflation = inflation
+        self.cells: dict[tuple[int, int], tuple[float, float, float, float]] = {}
+        self.sensed = np.zeros((0, 3))  # x, y, radius of the latest step's unknown returns
+        self._near = _NEAR * grid.resolution * np.array([(0, 0), (-1, -1), (-1, 1), (1, -1),
+                                                         (1, 1)])  # probes around a return
+
+    def __len__(self) -> int:
+        return len(self.cells)
+
+    def sense(self, state: RobotState, obstacles: Sequence[Obstacle],
+              now: float) -> list[Obstacle]:
+        """The obstacles the map does not have; remembers their cells."""
+        self.sensed = np.zeros((0, 3))
+        if not obstacles:
+            return []
+        arr = np.array([(o.x, o.y, o.radius) for o in obstacles], dtype=float)
+        finite = np.isfinite(arr).all(axis=1)
+        rel = arr[:, :2] - (state.x, state.y)
+        dist = np.hypot(rel[:, 0], rel[:, 1])
+        nudge = _NUDGE * self.grid.resolution
+        with np.errstate(invalid="ignore", divide="ignore"):
+            step = np.where((dist > 0)[:, None], rel / dist[:, None] * nudge, 0.0)
+        probe = np.where(finite[:, None], arr[:, :2] + step, 0.0)
+        near = self._near
+        known = self._occupied_at((probe[None, :, :] + near[:, None, :]).reshape(-1, 2))
+        known = known.reshape(len(near), -1).any(axis=0)
+        self._clear_seen_through(state, probe[finite])
+        unknown = np.nonzero(finite & ~known)[0]
+        if unknown.size == 0:
+            return []
+        cx, cy = cells(self.control, probe)
+        for i in unknown:
+            self.cells[(int(cx[i]), int(cy[i]))] = (float(probe[i, 0]), float(probe[i, 1]),
+                                                    float(arr[i, 2]), now)
+        self.sensed = arr[unknown]
+        return [obstacles[i] for i in unknown]
+
+    def clear(self) -> int:
+        """Forget every remembered return; how many were forgotten."""
+        n = len(self.cells)
+        self.cells.clear()
+        return n
+
+    def grids(self, state: RobotState, now: float, keep_out: float) -> tuple[GridMap, GridMap]:
+        """The planning and the control grid with the remembered returns (none within
+        ``keep_out`` [m] of the robot, the footprint)."""
+        if self.forget_after is not None:
+            self.cells = {k: v for k, v in self.cells.items() if now - v[3] <= self.forget_after}
+        kept = np.array([v[:3] for v in self.cells.values()
+                         if math.hypot(v[0] - state.x, v[1] - state.y) > keep_out]).reshape(-1, 3)
+        if len(kept) == 0:
+            return self.grid, self.control
+        plan_discs = np.column_stack([kept[:, :2], np.full(len(kept), self.inflation)])
+        return self.grid.with_discs(plan_discs), self.control.with_discs(kept)
+
+    def _clear_seen_through(self, state: RobotState, returns: np.ndarray) -> None:
+        """Forget remembered returns that a ray from the robot to a current return passes (more
+        than a control cell before its end): whatever was there has moved away."""
+        if not self.cells or len(returns) == 0:
+            return
+        keys = list(self.cells)
+        mem = np.array([self.cells[k][:2] for k in keys])
+        cell = self.control.resolution
+        ray = returns - (state.x, state.y)
+        length = np.hypot(ray[:, 0], ray[:, 1])
+        rel = mem - (state.x, state.y)
+        along = (rel @ ray.T) / np.maximum(length, 1e-12)
+        across = np.abs(rel[:, :1] * ray[:, 1] - rel[:, 1:] * ray[:, 0]) / np.maximum(length,
+                                                                                      1e-12)
+        passed = (across < 0.5 * cell) & (along > 0) & (along < length - cell)
+        for i in np.nonzero(passed.any(axis=1))[0]:
+            del self.cells[keys[i]]
+
+    def _occupied_at(self, points: np.ndarray) -> np.ndarray:
+        """Whether each world point lies in an obstacle cell of the map (or outside it)."""
+        cx, cy = cells(self.grid, points)
+        inside = (cx >= 0) & (cx < self.grid.width) & (cy >= 0) & (cy < self.grid.height)
+        occ = np.ones(len(points), dtype=bool)
+        occ[inside] = self.grid.occupied[cy[inside], cx[inside]]
+        return occ
+
+
+def cells(grid: GridMap, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cell indices of finite world points ``(N, 2)`` (the fast path of ``world_to_cell``)."""
+    c = np.floor((points - grid.origin[:2]) / grid.resolution).astype(np.int64)
+    return c[:, 0], c[:, 1]

@@ -1,0 +1,498 @@
+"""The fusion navigator (paper section 4): the improved A* global path followed by DWA.
+
+A steppable state machine with no loop and no clock of its own: call :meth:`FusionNavigator.step`
+once per control period with the robot's state, what its sensor sees (and when) and the time.
+Its parts have their own modules: following (:mod:`.follow`: route, rotation shim, blocked
+checks), recovering (:mod:`.recovery`), guarding (:mod:`.guard`), the sensed-obstacle memory
+(:mod:`.memory`), the stale-sensing rule (:mod:`.sensing`) and the intervention counts
+(:mod:`.interventions`).
+
+Readings of the paper and of the issues chosen here:
+
+* Global path. The first step plans from the robot's position with ``nav_options.planner``
+  (improved A* by default). DWA follows ``nav_options.waypoints`` of the plan: ``"smoothed"``
+  (the Floyd-shortened key points, the paper's final global path; default), ``"key_points"`` or
+  ``"path"`` (every cell: the paper's baseline of A* + DWA without key points). The first
+  waypoint is replaced by the robot's exact position and the last by the exact goal. The
+  controller switches key points itself (:class:`~service.core.dwa.DWAController`).
+* Control grid. The controller sees the planning grid re-rendered into cells of at most
+  ``control_cell`` (the same obstacle squares, :mod:`.maps`), like a local costmap finer than the
+  global one: remembered returns then block small cells instead of whole planning cells.
+* Goal. Reached when the robot is within ``xy_goal_tolerance`` of it: the navigator brakes inside
+  the dynamic window (and, with ``goal_yaw`` and a ``yaw_goal_tolerance``, rotates in place to the
+  goal yaw); ``succeeded`` once the command is zero.
+* Blocked (:mod:`.follow`): then a recovery, a sequence of behaviours (:mod:`.recovery`). When
+  the robot's cell is blocked in the re-planning map, the plan starts from the nearest free cell
+  within ``start_search_radius``. After ``max_recoveries`` the navigator checks whether the goal
+  is still reachable around what it has seen: ``NO_VALID_PATH`` when not, else
+  ``TOO_MANY_RECOVERIES``.
+* Failure, with a reason code instead of spinning forever: the planner's error code
+  (``NO_VALID_PATH``, ``START_OCCUPIED``, ``GOAL_OCCUPIED``, ``TIMEOUT``...),
+  ``TOO_MANY_RECOVERIES``, ``TOO_MANY_REPLANS``, ``SENSOR_LOST`` or ``INVALID_STATE``.
+* Every command the navigator makes itself (braking, backing up, rotating) is clipped into the
+  dynamic window of the current velocities under the controller's acceleration limits
+  (:mod:`.motion`); the controller's command passes the rotation shim and the collision guard.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..dwa import DWAController, DWAOptions
+from ..errors import PlanningError, StartOccupied
+from ..grid import GridMap
+from ..interfaces import Controller
+from ..options import PlannerOptions
+from ..planners import GridPlanner
+from ..result import PlanResult
+from ..types import Obstacle, RobotState, Twist
+from .codes import EventKind, NavReason, NavState
+from .follow import ProgressMonitor, RotationShim, Route
+from .guard import stops_clear
+from .interventions import EventThrottle, Interventions
+from .maps import ControlMaps, refined
+from .memory import ObstacleMemory
+from .motion import brake, ramp, turn_rate, wrap
+from .options import NavigatorOptions
+from .recovery import Recovery, sequence
+from .sensing import NO_SENSOR_WARNING, Freshness, Sensing, SensorWatch
+
+NAV_STATES = tuple(NavState)
+SENSED_NOW = float("nan")
+"""``sensed_at`` of a report sensed at the step's own time (the default of :meth:`step`)."""
+
+
+@dataclass(frozen=True)
+class NavEvent:
+    """Something that happened at time ``t`` [s] (:class:`EventKind`; ``key_point``: the key
+    point reached); ``reason`` a code (blocked, paused, failed) and ``message`` a sentence."""
+
+    t: float
+    kind: EventKind
+    message: str
+    reason: NavReason | None = None
+    key_point: int = -1
+
+
+@dataclass(frozen=True)
+class NavStatus:
+    """``state``; ``reason``: failure code when failed, blocked code while recovering,
+    ``SENSOR_STALE`` while paused, else ``None``; ``field``: the input at fault of a failure
+    (``"goal"`` for ``GOAL_OCCUPIED``...), if any; ``current_key_point``: index of DWA's local
+    goal in the waypoints; ``distance_remaining`` [m] along them; ``events`` of this step;
+    ``sensing``: the obstacle stream's freshness; ``warning``: a standing caveat (no sensor);
+    ``interventions`` so far."""
+
+    state: NavState
+    reason: NavReason | None
+    current_key_point: int
+    distance_remaining: float
+    events: list[NavEvent] = field(default_factory=list)
+    message: str | None = None
+    field: str | None = None
+    sensing: Freshness = Freshness.FRESH
+    warning: str | None = None
+    interventions: Interventions = Interventions()
+
+
+@dataclass(frozen=True)
+class NavStep:
+    """One step's ``command``, ``status`` and the current global ``plan``."""
+
+    command: Twist
+    status: NavStatus
+    plan: PlanResult | None
+
+
+class FusionNavigator:
+    """Drives a robot from where its first :meth:`step` finds it to ``goal_xy`` on ``grid``.
+
+    ``controller`` replaces the :class:`DWAController` (it must also offer ``set_grid``,
+    ``current_index`` and ``last.n_admissible``). ``maps``: a cache of control grids shared with
+    other navigators (default: this navigator builds its own).
+    """
+
+    def __init__(self, grid: GridMap, goal_xy: tuple[float, float], *,
+                 goal_yaw: float | None = None,
+                 planner_options: PlannerOptions | None = None,
+                 dwa_options: DWAOptions | None = None,
+                 nav_options: NavigatorOptions | None = None,
+                 controller: Controller | None = None,
+                 maps: ControlMaps | None = None) -> None:
+        self.grid = grid
+        self.goal = (float(goal_xy[0]), float(goal_xy[1]))
+        self.goal_yaw = None if goal_yaw is None else float(goal_yaw)
+        self.planner_options = planner_options or PlannerOptions()
+        self.dwa_options = dwa_options or DWAOptions()
+        self.options = o = nav_options or NavigatorOptions()
+        self.planner = GridPlanner(o.planner, self.planner_options)
+        if controller is None:
+            self.control_grid, static = (maps or ControlMaps(1)).get(
+                grid, o.control_cell, self.dwa_options.lookup_resolution)
+            controller = DWAController(self.control_grid, self.dwa_options, static=static)
+        else:
+            self.control_grid = refined(grid, o.control_cell)
+        self.controller = controller
+        self.memory = ObstacleMemory(grid, self.control_grid, o.obstacle_memory,
+                                     o.obstacle_inflation)
+        self.shim = RotationShim(o.rotate_threshold, o.align_tolerance,
+                                 self.dwa_options.switching_radius)
+        self.progress = ProgressMonitor(o.progress_distance, o.progress_timeout,
+                                        o.oscillation_timeout, o.blocked_timeout)
+        self.sensor = SensorWatch(Sensing(o.sensing), o.sensor_timeout, o.sensor_lost_timeout)
+        self.plan: PlanResult | None = None
+        self.route: Route | None = None
+        self.replans = 0
+        self.recoveries = 0
+        self.guard_interventions = 0
+        self._attempt = 0  # recoveries since the last progress
+        self._recovery: Recovery | None = None
+        self._freshness = Freshness.NONE if o.sensing == Sensing.NONE else Freshness.FRESH
+        self._paused_at: float | None = None
+        self._pause_message = ""
+        self._throttle = EventThrottle(o.event_interval)
+        self._mode = "planning"  # planning, following, arriving, recovering, succeeded, failed
+        self._reason: NavReason | None = None
+        self._message: str | None = None
+        self._field: str | None = None
+        self._events: list[NavEvent] = []
+        self._index = 0
+        self._remaining = math.inf
+        self._progress_mark = math.inf  # distance remaining when the recoveries last restarted
+
+    # ------------------------------------------------------------ public
+    @property
+    def waypoints(self) -> np.ndarray | None:
+        """The waypoints ``(N, 2)`` being followed (``None`` before the first plan)."""
+        return None if self.route is None else self.route.waypoints
+
+    @property
+    def rotations(self) -> int:
+        return self.shim.takeovers
+
+    @property
+    def status(self) -> NavStatus:
+        if self._paused_at is not None and not self.done:
+            state = NavState.PAUSED
+            reason, message = NavReason.SENSOR_STALE, self._pause_message
+        else:
+            state = NavState({"arriving": "following"}.get(self._mode, self._mode))
+            keep = state in (NavState.FAILED, NavState.RECOVERING)
+            reason, message = (self._reason, self._message) if keep else (None, None)
+        counts = Interventions(self.guard_interventions, self.rotations, self.recoveries,
+                               self.sensor.stale_seconds)
+        warning = NO_SENSOR_WARNING if self._freshness is Freshness.NONE else None
+        return NavStatus(state, reason, self._index, self._remaining, list(self._events),
+                         message, self._field if state is NavState.FAILED else None,
+                         self._freshness, warning, counts)
+
+    @property
+    def done(self) -> bool:
+        return self._mode in ("succeeded", "failed")
+
+    def step(self, state: RobotState, obstacles: Sequence[Obstacle], now: float,
+             sensed_at: float | None = SENSED_NOW) -> NavStep:
+        """One control period: the command for ``state`` seeing ``obstacles`` at ``now`` [s].
+
+        ``sensed_at``: when the robot reported ``obstacles`` [s, the clock of ``now``]; ``None``
+        when it has reported nothing yet; default: at ``now``. A stale report holds the robot
+        (see :mod:`service.core.nav.sensing`)."""
+        self._events = []
+        if not all(math.isfinite(v) for v in (state.x, state.y, state.theta, state.v,
+                                              state.omega, now)):
+            self._fail(now, NavReason.INVALID_STATE,
+                       f"robot state or time is not finite: {state}, {now}")
+            return self._result(Twist())
+        if self.done:
+            return self._result(brake(state, self.dwa_options))
+        if sensed_at is not None and math.isnan(sensed_at):
+            sensed_at = now
+        held = self._check_sensing(state, now, sensed_at)
+        usable = self.sensor.usable(now, sensed_at)
+        sensed = self.memory.sense(state, obstacles if usable else (), now)
+        if self._mode == "planning":
+            self._start_plan(state, now)
+        if held or self.done:
+            return self._result(brake(state, self.dwa_options))
+        handler = {"following": self._follow, "arriving": self._arrive,
+                   "recovering": self._recover}[self._mode]
+        command = handler(state, sensed, now)
+        self._update_remaining(state)
+        return self._result(command)
+
+    # ------------------------------------------------------------ the recovery host
+    def rear_clear(self, state: RobotState, sensed: Sequence[Obstacle]) -> bool:
+        """Whether the footprint can move ``backoff_speed`` x 1 s (at least 5 cm) backwards."""
+        o = self.dwa_options
+        reach = max(0.05, self.options.backoff_speed)
+        s = np.linspace(0.0, reach, 4)
+        px = state.x - s * math.cos(state.theta)
+        py = state.y - s * math.sin(state.theta)
+        need = o.robot_radius + 0.5 * o.safety_margin
+        if np.any(self.control_grid.clearance_at(np.column_stack([px, py])) < need):
+            return False
+        return all(np.min(np.hypot(px - ob.x, py - ob.y)) - ob.radius >= need for ob in sensed)
+
+    def replan(self, state: RobotState, now: float) -> bool:
+        """Plan again from ``state`` around the remembered returns and follow the new path;
+        ``False`` (and failed) when that is impossible."""
+        if self.replans >= self.options.max_replans:
+            self._fail(now, NavReason.TOO_MANY_REPLANS,
+                       f"the way is still blocked after {self.replans} re-plans")
+            return False
+        self.replans += 1
+        grid, control_grid = self.memory.grids(state, now, self.dwa_options.robot_radius)
+        try:
+            result, waypoints = self._plan_from(grid, state, relocate=True)
+        except PlanningError as exc:
+            self._fail(now, NavReason.of_error(exc),
+                       f"no way left around the {len(self.memory)} sensed obstacle cells: "
+                       f"{exc.message}", exc.field)
+            return False
+        self.control_grid = control_grid
+        self.controller.set_grid(control_grid)
+        self._adopt(result, waypoints, state, now)
+        self._event(now, EventKind.REPLAN, f"re-plan {self.replans} with {len(self.memory)} "
+                    f"remembered obstacle cells: {len(waypoints)} waypoints")
+        return True
+
+    def clear_memory(self, now: float) -> None:
+        n = self.memory.clear()
+        self._event(now, EventKind.RECOVERY, f"cleared {n} remembered obstacle cells")
+
+    def path_heading(self, state: RobotState) -> float:
+        assert self.route is not None
+        return self.route.heading(state, self.dwa_options.switching_radius)
+
+    # ------------------------------------------------------------ sensing
+    def _check_sensing(self, state: RobotState, now: float, sensed_at: float | None) -> bool:
+        """Whether the robot must brake and hold because the obstacle stream is stale (paused)
+        or lost (failed); resumes a pause when it is fresh again."""
+        self._freshness = self.sensor.check(now, sensed_at)
+        if self._freshness in (Freshness.FRESH, Freshness.NONE):
+            if self._paused_at is not None:
+                held = now - self._paused_at
+                self._event(now, EventKind.SENSOR_FRESH,
+                            f"obstacle reports are fresh again after {held:.2f} s: driving on")
+                self._paused_at = None
+                if self._recovery is not None:
+                    for b in self._recovery.behaviours:  # the hold does not count
+                        b.started = getattr(b, "started", now) + held
+                self.progress.reset(state, self._remaining, now)
+            return False
+        age = self.sensor.age(now, sensed_at)
+        if self._freshness is Freshness.LOST:
+            self._fail(now, NavReason.SENSOR_LOST,
+                       f"no obstacle report for {age:.2f} s (sensor_lost_timeout "
+                       f"{self.sensor.lost_timeout} s)")
+            return True
+        if self._paused_at is None:
+            self._paused_at = now
+            self._pause_message = (f"no obstacle report for {age:.2f} s (sensor_timeout "
+                                   f"{self.sensor.timeout} s): braking and holding")
+            self._event(now, EventKind.SENSOR_STALE, self._pause_message, NavReason.SENSOR_STALE)
+        return True
+
+    # ------------------------------------------------------------ modes
+    def _follow(self, state: RobotState, sensed: list[Obstacle], now: float) -> Twist:
+        if self._near_goal(state):
+            self._mode = "arriving"
+            return self._arrive(state, sensed, now)
+        command = self.controller.compute_command(state, sensed)
+        self._track_key_points(now)
+        command = self._guard(state, self._rotation_shim(state, command, now), now)
+        self._update_remaining(state)
+        if self._remaining < self._progress_mark - 1.0:  # real progress: recoveries start over
+            self._attempt = 0
+            self._progress_mark = self._remaining
+        last = getattr(self.controller, "last", None)
+        reason = self.progress.check(state, self._remaining,
+                                     last is None or last.n_admissible > 0, now)
+        if reason is not None:
+            return self._start_recovery(state, sensed, now, *reason)
+        return command
+
+    def _arrive(self, state: RobotState, sensed: list[Obstacle], now: float) -> Twist:
+        if not self._near_goal(state):
+            self._mode = "following"
+            return self._follow(state, sensed, now)
+        omega = 0.0
+        yaw_tol = self.options.yaw_goal_tolerance
+        err = 0.0
+        if self.goal_yaw is not None and yaw_tol is not None:
+            err = wrap(self.goal_yaw - state.theta)
+        if abs(err) > (yaw_tol or 0.0):
+            omega = turn_rate(err, self.options.recovery_yaw_rate, self.dwa_options)
+        command = ramp(state, 0.0, omega, self.dwa_options)
+        if command.linear_x == 0.0 and command.angular_z == 0.0:
+            self._mode = "succeeded"
+            self._event(now, EventKind.SUCCEEDED, f"goal reached at ({state.x:.2f}, "
+                                                  f"{state.y:.2f})")
+        return command
+
+    def _recover(self, state: RobotState, sensed: list[Obstacle], now: float) -> Twist:
+        assert self._recovery is not None
+        command = self._recovery.tick(self, state, sensed, now)
+        if self.done:
+            return brake(state, self.dwa_options)
+        if command is not None:
+            return command
+        self._recovery = None
+        self._mode = "following"
+        self.progress.reset(state, self._remaining, now)
+        return self._follow(state, sensed, now)
+
+    def _start_recovery(self, state: RobotState, sensed: list[Obstacle], now: float,
+                        reason: NavReason, message: str) -> Twist:
+        self._event(now, EventKind.BLOCKED, message, reason)
+        if self.recoveries >= self.options.max_recoveries:
+            self._give_up(state, now, message)
+            return brake(state, self.dwa_options)
+        self.recoveries += 1
+        self._attempt += 1
+        self._progress_mark = self._remaining
+        self._reason, self._message = reason, message
+        self._recovery = Recovery(sequence(self._attempt))
+        self._event(now, EventKind.RECOVERY,
+                    f"recovery {self.recoveries}: {self._recovery.names}", reason)
+        self._mode = "recovering"
+        return self._recover(state, sensed, now)
+
+    def _give_up(self, state: RobotState, now: float, message: str) -> None:
+        """Fail: ``NO_VALID_PATH`` when no way is left around what was seen, else
+        ``TOO_MANY_RECOVERIES``."""
+        grid, _ = self.memory.grids(state, now, self.dwa_options.robot_radius)
+        try:
+            self._plan_from(grid, state, relocate=True)
+        except PlanningError as exc:
+            self._fail(now, NavReason.of_error(exc),
+                       f"blocked again ({message}) and no way is left around the "
+                       f"{len(self.memory)} sensed obstacle cells: {exc.message}", exc.field)
+            return
+        self._fail(now, NavReason.TOO_MANY_RECOVERIES,
+                   f"blocked again ({message}) after {self.recoveries} recoveries")
+
+    # ------------------------------------------------------------ planning
+    def _start_plan(self, state: RobotState, now: float) -> None:
+        try:
+            result, waypoints = self._plan_from(self.grid, state, relocate=False)
+        except PlanningError as exc:
+            self._fail(now, NavReason.of_error(exc), exc.message, exc.field)
+            return
+        self._adopt(result, waypoints, state, now)
+        self._event(now, EventKind.PLANNED, f"global path with {len(waypoints)} waypoints, "
+                                            f"{result.smoothed_stats.length:.2f} m")
+        self._mode = "following"
+
+    def _plan_from(self, grid: GridMap, state: RobotState,
+                   relocate: bool) -> tuple[PlanResult, np.ndarray]:
+        here = np.array([state.x, state.y])
+        try:
+            result = self.planner.plan(grid, (state.x, state.y), self.goal)
+            prefix = np.empty((0, 2))
+        except StartOccupied:
+            start = self._free_start(grid, here) if relocate else None
+            if start is None:
+                raise
+            result = self.planner.plan(grid, start, self.goal)
+            prefix = here[None, :]
+        points = np.array(getattr(result, self.options.waypoints), dtype=float)
+        if len(prefix) == 0:
+            points[0] = here
+        points[-1] = self.goal
+        return result, np.vstack([prefix, points])
+
+    def _free_start(self, grid: GridMap, here: np.ndarray) -> tuple[float, float] | None:
+        """Centre of the nearest cell free in the inflated ``grid`` within the search radius."""
+        res = grid.resolution
+        r = self.options.start_search_radius
+        cx, cy = grid.world_to_cell(here[0], here[1])
+        k = int(math.ceil(r / res))
+        x0, y0 = max(cx - k, 0), max(cy - k, 0)
+        window = grid.blocked(self.planner_options.inflation_radius)[y0:cy + k + 1, x0:cx + k + 1]
+        fy, fx = np.nonzero(~window)
+        if fx.size == 0:
+            return None
+        centres = grid.cells_to_world(np.column_stack([fx + x0, fy + y0]))
+        d = np.hypot(*(centres - here).T)
+        best = int(np.argmin(d))
+        return (float(centres[best, 0]), float(centres[best, 1])) if d[best] <= r else None
+
+    def _adopt(self, result: PlanResult, waypoints: np.ndarray, state: RobotState,
+               now: float) -> None:
+        self.plan = result
+        self.route = Route(waypoints)
+        self.controller.new_path(waypoints)
+        self._index = self.controller.current_index
+        self._update_remaining(state)
+        self.progress.reset(state, self._remaining, now)
+
+    # ------------------------------------------------------------ safety layers
+    def _rotation_shim(self, state: RobotState, command: Twist, now: float) -> Twist:
+        """Rotate in place while the local goal is too far off the heading (:mod:`.follow`);
+        each takeover is counted and (rate-limited) reported."""
+        assert self.route is not None
+        waypoints = self.route.waypoints
+        target = waypoints[min(self._index, len(waypoints) - 1)]
+        before = self.shim.takeovers
+        err = self.shim.error(state, (float(target[0]), float(target[1])))
+        if err is None:
+            return command
+        if self.shim.takeovers > before:
+            self._intervened(now, EventKind.ROTATE, f"rotation shim: turning in place "
+                                                    f"{math.degrees(err):.0f} deg to the key point")
+        rate = turn_rate(err, self.options.recovery_yaw_rate, self.dwa_options)
+        return ramp(state, 0.0, rate, self.dwa_options)
+
+    def _guard(self, state: RobotState, command: Twist, now: float) -> Twist:
+        """``command``, or the hardest braking when it cannot stop clear (:mod:`.guard`); each
+        replaced command is counted and (rate-limited) reported."""
+        margin = self.options.guard_margin
+        if margin is None or stops_clear(state, command, self.memory.sensed, self.dwa_options,
+                                         margin):
+            return command
+        self.guard_interventions += 1
+        self._intervened(now, EventKind.GUARD,
+                         f"collision guard: braking, ({command.linear_x:.2f} m/s, "
+                         f"{command.angular_z:.2f} rad/s) would not stop clear")
+        return ramp(state, 0.0, command.angular_z, self.dwa_options)
+
+    # ------------------------------------------------------------ helpers
+    def _near_goal(self, state: RobotState) -> bool:
+        return math.hypot(state.x - self.goal[0], state.y - self.goal[1]) <= \
+            self.options.xy_goal_tolerance
+
+    def _track_key_points(self, now: float) -> None:
+        index = self.controller.current_index
+        for k in range(self._index + 1, index + 1):
+            self._event(now, EventKind.KEY_POINT, f"key point {k} is the local goal now",
+                        key_point=k)
+        self._index = index
+
+    def _update_remaining(self, state: RobotState) -> None:
+        if self.route is not None:
+            self._remaining = self.route.remaining(state, self._index)
+
+    def _event(self, now: float, kind: EventKind, message: str, reason: NavReason | None = None,
+               key_point: int = -1) -> None:
+        self._events.append(NavEvent(now, kind, message, reason, key_point))
+
+    def _intervened(self, now: float, kind: EventKind, message: str) -> None:
+        """An event for a safety layer's takeover, at most one per ``event_interval``."""
+        count = self._throttle.due(kind, now)
+        if count:
+            self._event(now, kind, message if count == 1 else f"{message} ({count} times "
+                                                              f"since the last event)")
+
+    def _fail(self, now: float, reason: NavReason, message: str,
+              field: str | None = None) -> None:
+        self._mode = "failed"
+        self._reason, self._message, self._field = reason, message, field
+        self._event(now, EventKind.FAILED, message, reason)
+
+    def _result(self, command: Twist) -> NavStep:
+        return NavStep(command, self.status, self.plan)

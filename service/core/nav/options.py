@@ -1,0 +1,109 @@
+"""Options of the fusion navigator (frozen; SI units)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from ..errors import InvalidOptions
+from ..planners import PLANNERS
+from .sensing import Sensing
+
+WAYPOINTS = ("smoothed", "key_points", "path")
+
+
+@dataclass(frozen=True)
+class NavigatorOptions:
+    """Options of :class:`FusionNavigator` (see the module docstring for how they act).
+
+    planner: global planner name (``"improved_astar"`` or ``"astar"``).
+    waypoints: which polyline of the plan DWA follows: ``"smoothed"``, ``"key_points"``, ``"path"``.
+    xy_goal_tolerance [m]; yaw_goal_tolerance [rad] or ``None`` (ignore the goal yaw).
+    progress_timeout [s], progress_distance [m]: the stuck check.
+    oscillation_timeout [s]: the no-improvement check of the distance remaining.
+    blocked_timeout [s]: how long no admissible command is tolerated.
+    backoff_distance [m], backoff_speed [m/s]: the back-up of a recovery (0 disables it).
+    wait_time [s]: how long the wait recovery holds still.
+    recovery_yaw_rate [rad/s]: rotation speed in place; align_tolerance [rad].
+    recovery_timeout [s]: bound of each recovery phase.
+    max_recoveries, max_replans: the run fails when one more would be needed (with
+        ``NO_VALID_PATH`` when no way is left around what was seen, see
+        :mod:`service.core.nav.recovery`).
+    obstacle_memory [s] or ``None`` (forever): how long a sensed return is remembered.
+    obstacle_inflation [m]: disc radius of each remembered return in the re-planning map.
+    start_search_radius [m]: search radius for a free re-planning start.
+    control_cell [m] or ``None``: the controller sees the planning grid re-rendered into cells of
+        at most this size (the same obstacle squares; like a local costmap finer than the global
+        one, it keeps DWA's conservative distance bound tight on coarse maps), at most
+        ``CONTROL_GRID_CELLS`` cells; ``None`` gives it the planning grid itself.
+    guard_margin [m] or ``None`` (no guard): the collision guard's margin.
+    rotate_threshold [rad] or ``None`` (never): rotate in place when the local goal is further
+        off the heading than this, until it is within ``align_tolerance``.
+    sensing: ``"required"`` (the robot reports its sensor's view) or ``"none"`` (no obstacle
+        sensor); sensor_timeout [s]: a stream older than this holds the robot;
+        sensor_lost_timeout [s]: older than this fails the navigation (``SENSOR_LOST``); see
+        :mod:`service.core.nav.sensing`.
+    event_interval [s]: at most one guard / rotation event per this interval (all are counted).
+    """
+
+    planner: str = "improved_astar"
+    waypoints: str = "smoothed"
+    xy_goal_tolerance: float = 0.25
+    yaw_goal_tolerance: float | None = 0.1
+    progress_timeout: float = 5.0
+    progress_distance: float = 0.2
+    oscillation_timeout: float = 20.0
+    blocked_timeout: float = 1.0
+    backoff_distance: float = 0.25
+    backoff_speed: float = 0.1
+    recovery_yaw_rate: float = 1.0
+    align_tolerance: float = 0.35
+    recovery_timeout: float = 8.0
+    wait_time: float = 2.0
+    max_recoveries: int = 12
+    max_replans: int = 12
+    obstacle_memory: float | None = None
+    obstacle_inflation: float = 0.0
+    start_search_radius: float = 1.5
+    control_cell: float | None = 0.05
+    rotate_threshold: float | None = 1.2
+    guard_margin: float | None = 0.02
+    sensing: str = Sensing.REQUIRED
+    sensor_timeout: float = 0.5
+    sensor_lost_timeout: float = 5.0
+    event_interval: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.sensing not in tuple(Sensing):
+            raise InvalidOptions(f"sensing must be one of {tuple(map(str, Sensing))}, got "
+                                 f"{self.sensing!r}", field="sensing", value=self.sensing)
+        if self.planner not in PLANNERS:
+            raise InvalidOptions(f"planner must be one of {PLANNERS}, got {self.planner!r}",
+                                 field="planner", value=self.planner)
+        if self.waypoints not in WAYPOINTS:
+            raise InvalidOptions(f"waypoints must be one of {WAYPOINTS}, got {self.waypoints!r}",
+                                 field="waypoints", value=self.waypoints)
+        positive = {"xy_goal_tolerance", "progress_timeout", "progress_distance",
+                    "oscillation_timeout", "recovery_yaw_rate", "align_tolerance",
+                    "recovery_timeout", "wait_time", "yaw_goal_tolerance", "obstacle_memory",
+                    "control_cell", "rotate_threshold", "sensor_timeout",
+                    "sensor_lost_timeout", "event_interval"}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name in ("planner", "waypoints", "sensing") or value is None:
+                continue
+            if f.name in ("max_recoveries", "max_replans"):
+                if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                    raise InvalidOptions(f"{f.name} must be an integer >= 0, got {value!r}",
+                                         field=f.name, value=value)
+                continue
+            ok = (not isinstance(value, bool) and isinstance(value, (int, float))
+                  and math.isfinite(value) and (value > 0 if f.name in positive else value >= 0))
+            if not ok:
+                bound = "> 0" if f.name in positive else ">= 0"
+                raise InvalidOptions(f"{f.name} must be a finite number {bound}, got {value!r}",
+                                     field=f.name, value=value)
+        if not self.sensor_lost_timeout > self.sensor_timeout:
+            raise InvalidOptions(f"sensor_lost_timeout ({self.sensor_lost_timeout} s) must exceed "
+                                 f"sensor_timeout ({self.sensor_timeout} s)",
+                                 field="sensor_lost_timeout", value=self.sensor_lost_timeout)

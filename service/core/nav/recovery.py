@@ -1,0 +1,156 @@
+"""Recovery behaviours, after Nav2's behaviour server: small steppable behaviours the navigator
+runs in sequence when the way is blocked.
+
+* :class:`BackUp`: reverse up to ``backoff_distance`` at ``backoff_speed`` while the space
+  behind is clear (even when DWA's own ``min_speed`` is 0).
+* :class:`Wait`: brake and hold for ``wait_time`` (something moving may clear the way).
+* :class:`ClearMemory`: forget the remembered obstacle returns (a return that was a moving
+  obstacle, or noise, may block a way that is open now); the sensor fills the memory again.
+* :class:`Replan`: plan again from here with the remembered returns in the map (around what was
+  seen); when no path is left, the navigation fails with ``NO_VALID_PATH``.
+* :class:`Spin`: rotate in place towards the (new) path until within ``align_tolerance``. A
+  circular footprint always fits to turn where it stands, so this is how the robot turns around
+  in a dead end of a corridor as wide as the robot plus its margin.
+
+Each behaviour is bounded by ``recovery_timeout``. The sequence escalates with the number of
+recoveries since the robot last made progress (:func:`sequence`): first back up, re-plan and
+spin (a new obstacle blocks the way); then wait, re-plan and spin (it may move); then back up,
+clear the memory, re-plan and spin (the memory may be wrong); and over again.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Protocol
+
+from ..dwa import DWAOptions
+from ..types import Obstacle, RobotState, Twist
+from .motion import brake, ramp, turn_rate, wrap
+from .options import NavigatorOptions
+
+
+class Host(Protocol):
+    """What the behaviours use of the navigator."""
+
+    dwa_options: DWAOptions
+    options: NavigatorOptions
+
+    def rear_clear(self, state: RobotState, sensed: Sequence[Obstacle]) -> bool: ...
+
+    def replan(self, state: RobotState, now: float) -> bool: ...
+
+    def clear_memory(self, now: float) -> None: ...
+
+    def path_heading(self, state: RobotState) -> float: ...
+
+    @property
+    def done(self) -> bool: ...
+
+
+class Behaviour:
+    """One recovery behaviour: :meth:`begin`, then :meth:`tick` once per period until it returns
+    ``None`` (done; the next behaviour takes over in the same period)."""
+
+    name = "behaviour"
+
+    def begin(self, host: Host, state: RobotState, now: float) -> None:
+        self.started = now
+        self.origin = (state.x, state.y)
+
+    def tick(self, host: Host, state: RobotState, sensed: Sequence[Obstacle],
+             now: float) -> Twist | None:
+        raise NotImplementedError
+
+    def timed_out(self, host: Host, now: float) -> bool:
+        return now - self.started >= host.options.recovery_timeout
+
+
+class BackUp(Behaviour):
+    name = "back up"
+
+    def tick(self, host: Host, state: RobotState, sensed: Sequence[Obstacle],
+             now: float) -> Twist | None:
+        o = host.options
+        moved = math.hypot(state.x - self.origin[0], state.y - self.origin[1])
+        if moved >= o.backoff_distance or self.timed_out(host, now) or \
+                not host.rear_clear(state, sensed):
+            return None
+        return ramp(state, -o.backoff_speed, 0.0, host.dwa_options)
+
+
+class Wait(Behaviour):
+    name = "wait"
+
+    def tick(self, host: Host, state: RobotState, sensed: Sequence[Obstacle],
+             now: float) -> Twist | None:
+        if now - self.started >= min(host.options.wait_time, host.options.recovery_timeout):
+            return None
+        return brake(state, host.dwa_options)
+
+
+class ClearMemory(Behaviour):
+    name = "clear memory"
+
+    def tick(self, host: Host, state: RobotState, sensed: Sequence[Obstacle],
+             now: float) -> Twist | None:
+        host.clear_memory(now)
+        return None
+
+
+class Replan(Behaviour):
+    name = "re-plan"
+
+    def tick(self, host: Host, state: RobotState, sensed: Sequence[Obstacle],
+             now: float) -> Twist | None:
+        host.replan(state, now)
+        return None
+
+
+class Spin(Behaviour):
+    name = "spin"
+
+    def tick(self, host: Host, state: RobotState, sensed: Sequence[Obstacle],
+             now: float) -> Twist | None:
+        err = wrap(host.path_heading(state) - state.theta)
+        if abs(err) <= host.options.align_tolerance or self.timed_out(host, now):
+            return None
+        return ramp(state, 0.0, turn_rate(err, host.options.recovery_yaw_rate, host.dwa_options),
+                    host.dwa_options)
+
+
+def sequence(attempt: int) -> list[Behaviour]:
+    """The behaviours of the ``attempt``-th recovery (1-based) since the last progress."""
+    level = (attempt - 1) % 3
+    if level == 0:
+        return [BackUp(), Replan(), Spin()]
+    if level == 1:
+        return [Wait(), Replan(), Spin()]
+    return [BackUp(), ClearMemory(), Replan(), Spin()]
+
+
+class Recovery:
+    """A running sequence of behaviours; :meth:`tick` gives the command, ``None`` when all are
+    done (or the navigation failed inside one)."""
+
+    def __init__(self, behaviours: list[Behaviour]) -> None:
+        self.behaviours = behaviours
+        self._i = -1
+
+    @property
+    def names(self) -> str:
+        return ", ".join(b.name for b in self.behaviours)
+
+    def tick(self, host: Host, state: RobotState, sensed: Sequence[Obstacle],
+             now: float) -> Twist | None:
+        while self._i < len(self.behaviours):
+            if self._i >= 0:
+                command = self.behaviours[self._i].tick(host, state, sensed, now)
+                if command is not None:
+                    return command
+            if host.done:
+                return None
+            self._i += 1
+            if self._i < len(self.behaviours):
+                self.behaviours[self._i].begin(host, state, now)
+        return None
