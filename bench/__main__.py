@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 import sys
 
-BENCHES = ("planners", "dwa", "paper", "http", "zenoh")
+BENCHES = ("planners", "dwa", "paper", "navigation", "http", "zenoh")
 
 
 def main(argv: list[str]) -> int:

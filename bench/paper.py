@@ -7,7 +7,9 @@ on the improved A* path), the simulated robot runs twice with the same DWA and s
 * baseline: classic 8-connected A*, every cell of its path a waypoint (A* + DWA without key
   points, the paper's comparison).
 
-Printed: the paper's Table 1 (path length) and Table 2 (time) next to ours, every run's details,
+Printed: the paper's Table 1 (path length, with the known-obstacle optimum of the same scene
+and obstacles: how much of a length is the placement and how much the navigator) and Table 2
+(time) next to ours, every run's details,
 and the fusion/baseline ratios. Our "length" is the distance the robot travelled (odometer) and
 our "time" the simulated travel time from the start until the robot stopped at the goal, at the
 paper's limits (v <= 0.5 m/s, |omega| <= 72 deg/s). The paper's times (400-860 s for 35-49 m) do
@@ -30,7 +32,13 @@ import numpy as np
 
 from service.core import plan
 from service.core.navigator import NavigatorOptions
-from service.offline import PAPER_PLANNER, PaperRun, command_violations, paper_run
+from service.offline import (
+    PAPER_PLANNER,
+    PaperRun,
+    command_violations,
+    known_optimum,
+    paper_run,
+)
 
 OUT = Path(__file__).resolve().parent.parent / "out" / "paper"
 SCENES = (1, 2, 3)
@@ -40,15 +48,20 @@ PAPER_TIME = {1: (420.0, 392.8, 809.9), 3: (432.9, 396.5, 858.8), 6: (413.4, 424
 BASELINE = NavigatorOptions(planner="astar", waypoints="path")
 
 
-def _table(title: str, ours: dict, paper: dict, unit: str) -> list[str]:
-    """Rows RANDOM k, per scene our figure (``fail`` when the run failed) and the paper's."""
-    lines = [title, f"{'':10}" + "".join(f"{f'scene {s} ours':>16}{'paper':>9}" for s in SCENES)]
+def _table(title: str, ours: dict, paper: dict, unit: str,
+           optimum: dict | None = None) -> list[str]:
+    """Rows RANDOM k, per scene our figure (``fail`` when the run failed), the paper's and,
+    with ``optimum``, the known-obstacle optimum of the same scene and obstacles."""
+    extra = f"{'optimum':>9}" if optimum is not None else ""
+    lines = [title, f"{'':10}" + "".join(f"{f'scene {s} ours':>16}{'paper':>9}{extra}"
+                                         for s in SCENES)]
     for k in COUNTS:
         cells = []
         for i, s in enumerate(SCENES):
             run = ours[(s, k)]
             mine = f"{run:.2f}" if run is not None else "fail"
-            cells.append(f"{mine:>16}{paper[k][i]:>9.2f}")
+            best = f"{optimum[(s, k)]:>9.2f}" if optimum is not None else ""
+            cells.append(f"{mine:>16}{paper[k][i]:>9.2f}{best}")
         lines.append(f"{f'RANDOM {k}':10}" + "".join(cells))
     lines.append(f"({unit})")
     return lines
@@ -112,8 +125,11 @@ def main() -> None:
               for key, r in runs.items()}
     travel = {key: r.outcome.travel_time if r.outcome.success else None
               for key, r in runs.items()}
+    optimum = {key: known_optimum(r.scene.grid, r.scene.start[:2], r.scene.goal, r.obstacles)
+               for key, r in runs.items()}
     lines = _table("Table 1: path length, ours = distance the robot travelled", length,
-                   PAPER_LENGTH, "m")
+                   PAPER_LENGTH, "m; optimum: the shortest safe path had the unknown obstacles "
+                   "been on the map (service.offline.known_optimum)", optimum)
     lines += [""] + _table("Table 2: time, ours = simulated travel time to the goal", travel,
                            PAPER_TIME, "s; the paper does not say what its times measure")
     lines += ["", "Global plans (improved A*): raw / key points / Floyd length [m]"]

@@ -28,11 +28,19 @@ from client.sim import (
     SimOptions,
     silent,
 )
-from service.core import GridMap, InvalidOptions, Obstacle, PlannerOptions, PlanResult, plan
+from service.core import (
+    GridMap,
+    InvalidOptions,
+    Obstacle,
+    PlannerOptions,
+    PlanningError,
+    PlanResult,
+    plan,
+)
 from service.core.dwa import DWAOptions
 from service.core.dwa.window import reachable
 from service.core.nav.interventions import Interventions
-from service.core.navigator import FusionNavigator, NavEvent, NavigatorOptions
+from service.core.navigator import FusionNavigator, NavEvent, NavigatorOptions, refined
 from service.core.scenes import (
     SCENE_ROBOT_RADIUS,
     SCENE_SAFETY_MARGIN,
@@ -258,6 +266,24 @@ def run_simulation(grid: GridMap, start: tuple[float, float, float], goal: tuple
         interventions=nav.status.interventions,
         planning_time=0.0 if first_plan is None else first_plan.planning_time,
         wall_time=time.perf_counter() - wall0)
+
+
+def known_optimum(grid: GridMap, start: tuple[float, float], goal: tuple[float, float],
+                  obstacles: Sequence[Obstacle], *, robot_radius: float = SCENE_ROBOT_RADIUS,
+                  clearance: float = PAPER_DWA.safety_margin, cell: float = 0.25) -> float:
+    """Length [m] of the shortest safe path had the ``obstacles`` been on the map: exact classic
+    A* on ``grid`` re-rendered into cells of at most ``cell`` [m] with the obstacles' discs,
+    shortened by key points and Floyd, keeping ``robot_radius + clearance`` [m] (the
+    controller's footprint and margin) exactly; ``inf`` when the goal is unreachable then."""
+    discs = np.array([(o.x, o.y, o.radius) for o in obstacles]).reshape(-1, 3)
+    known = refined(grid, cell)
+    known = known.with_discs(discs) if len(discs) else known
+    try:
+        result = plan(known, start, goal, planner="astar", robot_radius=robot_radius,
+                      safety_margin=clearance)
+    except PlanningError:
+        return math.inf
+    return float(result.smoothed_stats.length)
 
 
 @dataclass(frozen=True)

@@ -151,3 +151,15 @@ def test_a_goal_made_unreachable_by_sensed_obstacles_fails_with_no_valid_path() 
     assert "sensed obstacle" in out.message
     assert out.travel_time < 180.0 and out.collisions == 0
     assert command_violations(out) == []
+
+
+def test_the_known_obstacle_optimum_goes_around_the_obstacles_or_is_infinite() -> None:
+    from service.offline import known_optimum
+
+    grid = two_corridors()
+    free = known_optimum(grid, (1.5, 5.5), (17.5, 5.5), [])
+    around = known_optimum(grid, (1.5, 5.5), (17.5, 5.5), [Obstacle(10.5, 5.5, 0.35)])
+    assert free == pytest.approx(16.0, abs=0.05)
+    assert around > 20.0  # through the long corridor
+    blocked = [Obstacle(10.5, 5.5, 0.35), Obstacle(10.5, 9.5, 0.35)]
+    assert known_optimum(grid, (1.5, 5.5), (17.5, 5.5), blocked) == math.inf

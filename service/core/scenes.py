@@ -99,7 +99,16 @@ def make_scene(number: int, *, robot_radius: float = SCENE_ROBOT_RADIUS,
     if number not in specs:
         raise InvalidOptions(f"scene must be one of {sorted(specs)}, got {number!r}",
                              field="scene", value=number)
-    spec = specs[number]
+    return generate_scene(specs[number], robot_radius=robot_radius, safety_margin=safety_margin,
+                          max_block=max_block, max_detour=max_detour, max_attempts=max_attempts)
+
+
+def generate_scene(spec: SceneSpec, *, robot_radius: float = SCENE_ROBOT_RADIUS,
+                   safety_margin: float = SCENE_SAFETY_MARGIN, max_block: int = 3,
+                   max_detour: float = 1.12, max_attempts: int = 1000) -> Scene:
+    """A scene in the paper's style from ``spec`` (its size, obstacle fraction and seed; the
+    start in the bottom-right and the goal in the top-left corner cell), connected for a robot
+    of ``robot_radius`` [m] with a shortest path at most ``max_detour`` times the straight line."""
     n, size = spec.interior, spec.size
     start_cell = (spec.start_paper[0] - 1, spec.start_paper[1] - 1)
     goal_cell = (spec.goal_paper[0] - 1, spec.goal_paper[1] - 1)
@@ -119,9 +128,8 @@ def make_scene(number: int, *, robot_radius: float = SCENE_ROBOT_RADIUS,
                              safety_margin)):
             yaw = math.atan2(goal_xy[1] - start_xy[1], goal_xy[0] - start_xy[0])
             return Scene(spec, grid, (*start_xy, yaw), goal_xy, seed, count / (n * n))
-    raise PlanningError(f"no connected scene {number} within the detour in {max_attempts} "
-                        "attempts",
-                        field="scene", value=number)
+    raise PlanningError(f"no connected scene {spec.number} within the detour in {max_attempts} "
+                        "attempts", field="scene", value=spec.number)
 
 
 def _blocks(n: int, count: int, max_block: int, rng: np.random.Generator,

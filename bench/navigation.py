@@ -1,0 +1,140 @@
+"""Navigation benchmark: ``python -m bench navigation``.
+
+Generated scenes in the paper's style (:func:`service.core.scenes.generate_scene`: 25 x 25 cells
+with 30 % obstacles, 30 x 30 with 35 %, 35 x 35 with 38 %, start and goal in opposite corners,
+seeds of this benchmark's own) with 1, 3 and 6 unknown obstacles of radius 0.35 m placed on the
+improved A* path (:func:`~service.core.scenes.place_unknown_obstacles`), driven offline by the
+fusion navigator in the paper configuration (:data:`service.offline.PAPER_PLANNER`, ``PAPER_DWA``).
+
+Per configuration (scene class x obstacle count, ``SEEDS`` scenes each): arrival rate among the
+reachable scenes (the known-obstacle optimum is finite: :func:`service.offline.known_optimum`,
+exact A* + key points + Floyd with the obstacles on the map), travelled length / that optimum
+(median, max, over the arrivals), simulated travel time (median), re-plans and recoveries
+(mean), the smallest clearance, collisions. Targets: 100 % arrival where reachable, 0 collisions,
+ratio median <= 1.10 and max <= 1.5; each is printed met or NOT MET.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from dataclasses import asdict, dataclass
+
+from service.core import PlanningError, plan
+from service.core.scenes import SceneSpec, generate_scene, place_unknown_obstacles
+from service.offline import PAPER_PLANNER, Outcome, RunOptions, known_optimum, run_simulation
+
+CLASSES = ((25, 0.30), (30, 0.35), (35, 0.38))
+COUNTS = (1, 3, 6)
+SEEDS = 7
+OBSTACLE_RADIUS = 0.35  # [m]
+BASE_SEED = 7100  # this benchmark's own seeds (the paper bench uses 1, 2, 3)
+TARGETS = {"arrival": 1.0, "collisions": 0, "median": 1.10, "max": 1.5}
+
+
+@dataclass(frozen=True)
+class Result:
+    size: int
+    fraction: float
+    count: int
+    seed: int
+    optimum: float
+    outcome: Outcome
+    wall: float
+
+    @property
+    def reachable(self) -> bool:
+        return math.isfinite(self.optimum)
+
+    @property
+    def ratio(self) -> float:
+        return self.outcome.travelled_length / self.optimum
+
+
+def run_scene(size: int, fraction: float, count: int, seed: int) -> Result | None:
+    """One scene and run; ``None`` when the obstacles cannot be placed on this scene."""
+    spec = SceneSpec(number=size, interior=size, fraction=fraction, seed=BASE_SEED + seed)
+    scene = generate_scene(spec, robot_radius=PAPER_PLANNER.robot_radius,
+                           safety_margin=PAPER_PLANNER.safety_margin)
+    path = plan(scene.grid, scene.start[:2], scene.goal, **asdict(PAPER_PLANNER)).smoothed
+    try:
+        obstacles = place_unknown_obstacles(scene.grid, path, count, seed=1000 * seed + count,
+                                            radius=OBSTACLE_RADIUS,
+                                            robot_radius=PAPER_PLANNER.robot_radius,
+                                            safety_margin=PAPER_PLANNER.safety_margin)
+    except PlanningError:
+        return None
+    optimum = known_optimum(scene.grid, scene.start[:2], scene.goal, obstacles)
+    t0 = time.perf_counter()
+    outcome = run_simulation(scene.grid, scene.start, scene.goal, obstacles,
+                             options=RunOptions(max_time=600.0, seed=seed))
+    return Result(size, fraction, count, seed, optimum, outcome, time.perf_counter() - t0)
+
+
+def _row(name: str, results: list[Result]) -> tuple[str, dict]:
+    reachable = [r for r in results if r.reachable]
+    arrived = [r for r in reachable if r.outcome.success]
+    ratios = [r.ratio for r in arrived]
+    figures = {
+        "arrival": len(arrived) / len(reachable) if reachable else 1.0,
+        "collisions": sum(r.outcome.collisions for r in results),
+        "median": statistics.median(ratios) if ratios else math.nan,
+        "max": max(ratios) if ratios else math.nan,
+    }
+    times = [r.outcome.travel_time for r in arrived]
+    line = (f"{name:14}{len(results):>4}{len(reachable):>6}{len(arrived):>5}"
+            f"{100 * figures['arrival']:>8.0f}%{figures['median']:>8.3f}{figures['max']:>7.3f}"
+            f"{statistics.median(times) if times else math.nan:>8.1f}"
+            f"{statistics.mean(r.outcome.replans for r in results):>7.2f}"
+            f"{statistics.mean(r.outcome.recoveries for r in results):>7.2f}"
+            f"{min(r.outcome.min_clearance for r in results):>8.3f}{figures['collisions']:>5}"
+            f"{statistics.mean(r.wall for r in results):>7.1f}")
+    return line, figures
+
+
+def main() -> None:
+    results: list[Result] = []
+    for size, fraction in CLASSES:
+        for count in COUNTS:
+            seed = 0
+            found = 0
+            while found < SEEDS and seed < 3 * SEEDS:
+                result = run_scene(size, fraction, count, seed)
+                seed += 1
+                if result is not None:
+                    results.append(result)
+                    found += 1
+    lines = ["Fusion navigator on generated paper-style scenes (unknown obstacles of radius "
+             f"{OBSTACLE_RADIUS} m on the global path; ratio = travelled / known-obstacle "
+             "optimum)",
+             f"{'configuration':14}{'n':>4}{'reach':>6}{'arr':>5}{'arrival':>9}{'median':>8}"
+             f"{'max':>7}{'time s':>8}{'replan':>7}{'recov':>7}{'clear m':>8}{'coll':>5}"
+             f"{'wall s':>7}"]
+    for size, fraction in CLASSES:
+        for count in COUNTS:
+            group = [r for r in results if (r.size, r.count) == (size, count)]
+            lines.append(_row(f"{size}/{round(100 * fraction)}% k={count}", group)[0])
+    line, overall = _row("all", results)
+    lines += [line, ""]
+    checks = [("arrival where reachable = 100 %", overall["arrival"] >= TARGETS["arrival"]),
+              ("collisions = 0", overall["collisions"] == TARGETS["collisions"]),
+              (f"ratio median <= {TARGETS['median']}", overall["median"] <= TARGETS["median"]),
+              (f"ratio max <= {TARGETS['max']}", overall["max"] <= TARGETS["max"])]
+    lines += [f"  {'met    ' if ok else 'NOT MET'}  {what}" for what, ok in checks]
+    failures = [r for r in results if r.reachable and not r.outcome.success]
+    for r in failures:
+        lines.append(f"  failed: {r.size}/{round(100 * r.fraction)}% k={r.count} seed {r.seed}: "
+                     f"{r.outcome.reason}: {r.outcome.message}")
+    worst = sorted((r for r in results if r.reachable and r.outcome.success),
+                   key=lambda r: -r.ratio)[:3]
+    for r in worst:
+        lines.append(f"  longest: {r.size}/{round(100 * r.fraction)}% k={r.count} seed {r.seed}: "
+                     f"{r.outcome.travelled_length:.2f} m / optimum {r.optimum:.2f} m = "
+                     f"{r.ratio:.3f}, {r.outcome.recoveries} recoveries, {r.outcome.replans} "
+                     f"re-plans")
+    print("\n".join(lines), flush=True)
+
+
+if __name__ == "__main__":
+    main()
