@@ -46,8 +46,9 @@ class Settings(BaseSettings):
     # -- robot link (Zenoh) and navigation sessions
     zenoh_mode: Literal["peer", "client", "router"] = Field(
         "peer", description="Zenoh session mode (peer: no router needed)")
-    zenoh_listen: str = Field("tcp/127.0.0.1:7447",
-                              description="comma-separated Zenoh endpoints to listen on")
+    zenoh_listen: str | None = Field(
+        None, description="comma-separated Zenoh endpoints to listen on (unset: "
+                          "tcp/127.0.0.1:7447, or those of zenoh_config_file when it is set)")
     zenoh_connect: str = Field("", description="comma-separated Zenoh endpoints to connect to")
     zenoh_multicast: bool = Field(False, description="Zenoh multicast scouting")
     zenoh_config_file: Path | None = Field(

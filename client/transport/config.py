@@ -21,6 +21,7 @@ import zenoh
 Mode = Literal["peer", "client", "router"]
 MODES: tuple[Mode, ...] = ("peer", "client", "router")
 RETRY = {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 2}
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
 
 def split_endpoints(value: str | Iterable[str] | None) -> tuple[str, ...]:
@@ -29,6 +30,14 @@ def split_endpoints(value: str | Iterable[str] | None) -> tuple[str, ...]:
         return ()
     items = value.split(",") if isinstance(value, str) else value
     return tuple(e.strip() for e in items if e.strip())
+
+
+def endpoints_or_default(value: str | None, default: str, config_file: Path | None) -> str:
+    """``value`` when given (``""``: none); else ``default`` without a config file and none with
+    one, so that the file's own endpoints (e.g. ``tls/...`` ones) apply."""
+    if value is not None:
+        return value
+    return "" if config_file is not None else default
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ import zenoh
 from anyio import to_thread
 from fastapi import APIRouter, Depends, FastAPI, Path, Request, Response
 
-from client.transport.config import ZenohSettings
+from client.transport.config import DEFAULT_ENDPOINT, ZenohSettings, endpoints_or_default
 from client.transport.keys import KeySpace
 from schemas import ErrorCode
 from schemas.robot import NavigateRequest, NavigateResponse, RobotDetail, RobotList, RobotSummary
@@ -42,7 +42,9 @@ RobotIdPath = Annotated[str, Path(min_length=1, max_length=64, pattern=r"^[A-Za-
 
 def zenoh_settings(settings: Settings) -> ZenohSettings:
     """The service settings' ``zenoh_*`` fields as :class:`ZenohSettings`."""
-    return ZenohSettings(mode=settings.zenoh_mode, listen=settings.zenoh_listen,
+    listen = endpoints_or_default(settings.zenoh_listen, DEFAULT_ENDPOINT,
+                                  settings.zenoh_config_file)
+    return ZenohSettings(mode=settings.zenoh_mode, listen=listen,
                          connect=settings.zenoh_connect, multicast=settings.zenoh_multicast,
                          config_file=settings.zenoh_config_file)
 

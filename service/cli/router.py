@@ -22,11 +22,13 @@ DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 def add_zenoh_arguments(parser: argparse.ArgumentParser, *, listen: str, connect: str) -> None:
     """Add ``--listen``/``--connect`` (comma-separated endpoints), ``--multicast`` and
     ``--zenoh-config``."""
-    parser.add_argument("--listen", default=listen, metavar="EPS",
-                        help=f"endpoints to listen on, comma-separated (default: {listen or '-'})")
-    parser.add_argument("--connect", default=connect, metavar="EPS",
-                        help=f"endpoints to connect to, comma-separated "
-                             f"(default: {connect or '-'})")
+    parser.add_argument("--listen", default=None, metavar="EPS",
+                        help=f"endpoints to listen on, comma-separated (default: {listen or '-'}; "
+                             f"with --zenoh-config: the file's)")
+    parser.add_argument("--connect", default=None, metavar="EPS",
+                        help=f"endpoints to connect to, comma-separated (default: "
+                             f"{connect or '-'}; with --zenoh-config: the file's)")
+    parser.set_defaults(default_listen=listen, default_connect=connect)
     parser.add_argument("--multicast", action="store_true",
                         help="enable multicast scouting (off by default)")
     parser.add_argument("--zenoh-config", default=None, metavar="FILE",
@@ -35,10 +37,13 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser, *, listen: str, connect
 
 def zenoh_settings(args: argparse.Namespace, mode: Mode) -> ZenohSettings:
     """The ``ZenohSettings`` of the options added by :func:`add_zenoh_arguments`."""
-    from client.transport.config import ZenohSettings
+    from client.transport.config import ZenohSettings, endpoints_or_default
 
-    return ZenohSettings(mode=mode, listen=args.listen, connect=args.connect,
-                         multicast=args.multicast, config_file=args.zenoh_config)
+    file = args.zenoh_config
+    return ZenohSettings(mode=mode,
+                         listen=endpoints_or_default(args.listen, args.default_listen, file),
+                         connect=endpoints_or_default(args.connect, args.default_connect, file),
+                         multicast=args.multicast, config_file=file)
 
 
 def shutdown_event() -> threading.Event:
@@ -57,17 +62,24 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from client.transport.config import open_session
+    import json
+
+    import zenoh
+
+    from client.transport.config import build_config
 
     stop = shutdown_event()
     try:
-        settings = zenoh_settings(args, "router")
-        session = open_session(settings)
-    except ValueError as exc:
+        config = build_config(zenoh_settings(args, "router"))
+        session = zenoh.open(config)
+    except (ValueError, zenoh.ZError) as exc:
         print(f"fusionnav router: {exc}", file=sys.stderr)
         return 2
+    endpoints = json.loads(config.get_json("listen/endpoints"))
+    if isinstance(endpoints, dict):  # per-mode lists of a config file
+        endpoints = endpoints.get("router", [])
     with session:
-        print(f"fusionnav router {session.zid()} listening on {', '.join(settings.listen)}",
+        print(f"fusionnav router {session.zid()} listening on {', '.join(endpoints)}",
               flush=True)
         stop.wait()
     return 0
