@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -25,7 +25,8 @@ class Settings(BaseSettings):
 
     # -- map store
     data_dir: Path = Field(Path("data"), description="directory of the SQLite map store")
-    store: Literal["sqlite", "memory"] = Field("sqlite", description="map store backend")
+    store: Literal["sqlite", "memory", "postgres"] = Field(
+        "sqlite", description="store backend (postgres: shared by replicas, needs database_url)")
     map_cache_cells: int = Field(
         64_000_000, ge=0, description="parsed maps kept in memory, bounded by total cells")
 
@@ -59,6 +60,22 @@ class Settings(BaseSettings):
     ros2_namespace: str | None = Field(
         None, description="also publish commands as ROS 2 Twist CDR on {namespace}/cmd_vel "
                           "(the zenoh-bridge-ros2dds key); empty string: cmd_vel; unset: off")
+
+    # -- scale-out: the PostgreSQL store shared by the replicas, controller leases
+    database_url: str | None = Field(
+        None, description="PostgreSQL URL of FUSIONNAV_STORE=postgres, "
+                          "postgresql://user[:password]@host:port/db")
+    database_pool_size: int = Field(4, ge=1, le=64, description="database connections at most")
+    replica_id: str | None = Field(
+        None, description="this replica's id (service id on Zenoh); default: svc-<random>")
+    lease_ttl: float = Field(1.0, gt=0.2, le=30,
+                             description="a robot's controller lease lasts this long unrenewed [s]")
+
+    @model_validator(mode="after")
+    def _database_url_for_postgres(self) -> Settings:
+        if self.store == "postgres" and not self.database_url:
+            raise ValueError("FUSIONNAV_STORE=postgres needs FUSIONNAV_DATABASE_URL")
+        return self
 
     @property
     def store_path(self) -> Path:

@@ -1,4 +1,5 @@
-"""Map stores (SQLite and in memory), content-hash ids and the parsed-map cache."""
+"""Map stores (SQLite, PostgreSQL and in memory), their migrations, content-hash ids and the
+parsed-map cache. Every store test runs on each backend."""
 
 from __future__ import annotations
 
@@ -6,21 +7,26 @@ import sqlite3
 import subprocess
 import sys
 import textwrap
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from client.transport.config import free_tcp_port
 from service.core import GridMap
 from service.store import (
     MapCache,
     MapNotFound,
-    MapStore,
     MemoryMapStore,
+    SchemaTooNew,
     SqliteMapStore,
+    StoreUnavailable,
     content_id,
 )
+from service.store.migrations import LATEST
+from service.store.postgres import PostgresMapStore
+from service.store.sql import SqlMapStore
 
 
 def _grid(seed: int = 0, shape: tuple[int, int] = (30, 40), **kw: object) -> GridMap:
@@ -30,16 +36,40 @@ def _grid(seed: int = 0, shape: tuple[int, int] = (30, 40), **kw: object) -> Gri
     return GridMap(data, kw.pop("resolution", 0.05), kw.pop("origin", (1.0, -2.0, 0.0)), **kw)
 
 
-@pytest.fixture(params=["sqlite", "memory"])
-def store(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[MapStore]:
-    s: MapStore = (SqliteMapStore(tmp_path / "maps.sqlite3") if request.param == "sqlite"
-                   else MemoryMapStore())
+def _opened(backend: str, request: pytest.FixtureRequest, tmp_path: Path) -> SqlMapStore:
+    """A new store of ``backend`` (the same database for every call in one test)."""
+    if backend == "sqlite":
+        s: SqlMapStore = SqliteMapStore(tmp_path / "maps.sqlite3")
+    elif backend == "postgres":
+        s = PostgresMapStore(request.getfixturevalue("pg_url"))
+    else:
+        s = MemoryMapStore()
     s.open()
+    return s
+
+
+@pytest.fixture(params=["sqlite", "postgres", "memory"])
+def store(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[SqlMapStore]:
+    s = _opened(request.param, request, tmp_path)
     yield s
     s.close()
 
 
-def test_put_get_load_list_delete(store: MapStore) -> None:
+@pytest.fixture(params=["sqlite", "postgres"])
+def durable(request: pytest.FixtureRequest, tmp_path: Path) -> Callable[[], SqlMapStore]:
+    """Opens stores on one persistent database (SQLite file or PostgreSQL database)."""
+    opened: list[SqlMapStore] = []
+
+    def open_one() -> SqlMapStore:
+        opened.append(_opened(request.param, request, tmp_path))
+        return opened[-1]
+
+    yield open_one  # type: ignore[misc]
+    for s in opened:
+        s.close()
+
+
+def test_put_get_load_list_delete(store: SqlMapStore) -> None:
     grid = _grid()
     record, created = store.put(grid, "warehouse")
     assert created and record.id == content_id(grid)
@@ -58,7 +88,7 @@ def test_put_get_load_list_delete(store: MapStore) -> None:
             call(record.id)
 
 
-def test_same_map_twice_keeps_one_record(store: MapStore) -> None:
+def test_same_map_twice_keeps_one_record(store: SqlMapStore) -> None:
     first, created = store.put(_grid(), "first")
     again, created_again = store.put(_grid(), "second")
     assert created and not created_again
@@ -84,59 +114,98 @@ def test_content_id_depends_on_every_part_of_the_map() -> None:
     assert content_id(base) not in ids and len(ids) == len(variants)
 
 
-def test_sqlite_store_survives_a_restart_and_compresses(tmp_path: Path) -> None:
-    path = tmp_path / "nested" / "maps.sqlite3"
+def test_store_survives_a_restart_and_compresses(durable: Callable[[], SqlMapStore]) -> None:
     grid = GridMap(np.zeros((500, 400), dtype=np.int8), 0.05)
-    store = SqliteMapStore(path)
-    store.open()
+    store = durable()
     record, _ = store.put(grid, "empty hall")
     store.close()
     assert not store.is_open
-    reopened = SqliteMapStore(path)
-    reopened.open()
+    reopened = durable()
     assert reopened.get(record.id) == record
     assert record.stored_bytes < grid.data.nbytes / 50
     np.testing.assert_array_equal(reopened.load(record.id).data, grid.data)
-    mode = sqlite3.connect(path).execute("PRAGMA journal_mode").fetchone()[0]
-    assert mode == "wal"
-    reopened.close()
 
 
-def test_a_crash_before_the_commit_leaves_no_half_map(tmp_path: Path) -> None:
+def test_sqlite_store_uses_wal(tmp_path: Path) -> None:
+    path = tmp_path / "nested" / "maps.sqlite3"
+    SqliteMapStore(path).open()
+    assert sqlite3.connect(path).execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+
+
+def test_a_crash_before_the_commit_leaves_no_half_map(durable: Callable[[], SqlMapStore]) -> None:
     """A process that dies inside the upload transaction (after the INSERT, before the commit)
     leaves the store without the map and intact."""
-    path = tmp_path / "maps.sqlite3"
-    kept = SqliteMapStore(path)
-    kept.open()
+    kept = durable()
     kept_record, _ = kept.put(_grid(7))
+    target = (repr(str(kept.path)) if isinstance(kept, SqliteMapStore) else repr(kept.url))
+    kind = type(kept).__name__
     kept.close()
     script = textwrap.dedent(f"""
-        import os
+        import contextlib, os
         import numpy as np
         from service.core import GridMap
         from service.store import SqliteMapStore
+        from service.store.postgres import PostgresMapStore
 
-        class DieOnCommit:
-            def __init__(self, conn):
-                self.conn = conn
-            def __enter__(self):
-                return self.conn.__enter__()
-            def __exit__(self, *exc):
-                os._exit(3)
-
-        store = SqliteMapStore({str(path)!r})
+        store = {kind}({target})
         store.open()
-        real = store._db()
-        store._db = lambda: DieOnCommit(real)
+        real = store._transaction
+
+        @contextlib.contextmanager
+        def dying():
+            with real() as tx:
+                yield tx
+                os._exit(3)  # the INSERT ran, the COMMIT never comes
+
+        store._transaction = dying
         store.put(GridMap(np.zeros((300, 300), dtype=np.int8), 0.1))
     """)
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, timeout=120)
     assert proc.returncode == 3, proc.stderr.decode()[-2000:]
+    store = durable()
+    assert [r.id for r in store.list()] == [kept_record.id]
+    if isinstance(store, SqliteMapStore):
+        assert sqlite3.connect(store.path).execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+
+
+def test_migrations_record_the_version_and_refuse_a_newer_schema(
+        durable: Callable[[], SqlMapStore]) -> None:
+    store = durable()
+    with store._transaction() as tx:
+        assert tx.execute("SELECT max(version) FROM schema_version").fetchone()[0] == LATEST
+        tx.execute("INSERT INTO schema_version (version, applied_at) VALUES (?, 0)",
+                   (LATEST + 1,))
+    store.close()
+    with pytest.raises(SchemaTooNew, match=f"version {LATEST + 1}, newer than the {LATEST}"):
+        durable()
+
+
+def test_a_version_1_sqlite_file_is_upgraded(tmp_path: Path) -> None:
+    """Files of the first release have no schema_version table, only ``user_version`` 1."""
+    path = tmp_path / "maps.sqlite3"
     store = SqliteMapStore(path)
     store.open()
-    assert [r.id for r in store.list()] == [kept_record.id]
-    assert sqlite3.connect(path).execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    record, _ = store.put(_grid(3))
     store.close()
+    old = sqlite3.connect(path)
+    for table in ("schema_version", "navigations", "leases", "replicas"):
+        old.execute(f"DROP TABLE {table}")
+    old.execute("PRAGMA user_version=1")
+    old.commit()
+    old.close()
+    store.open()
+    assert store.get(record.id) == record
+    with store._transaction() as tx:
+        assert tx.execute("SELECT count(*) FROM navigations").fetchone()[0] == 0
+    store.close()
+
+
+def test_unreachable_database_is_one_clear_error() -> None:
+    url = f"postgresql://fusionnav:secret@127.0.0.1:{free_tcp_port()}/postgres"
+    with pytest.raises(StoreUnavailable, match=r"cannot use the database "
+                                               r"postgresql://fusionnav:\*\*\*@127") as info:
+        PostgresMapStore(url, timeout=1).open()
+    assert "secret" not in str(info.value)
 
 
 def test_closed_sqlite_store_refuses_work(tmp_path: Path) -> None:

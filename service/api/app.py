@@ -24,9 +24,15 @@ there), exited before it stops, in reverse order."""
 
 
 def make_store(settings: Settings) -> MapStore:
-    """The store ``settings.store`` names (SQLite under ``settings.data_dir`` by default)."""
+    """The store ``settings.store`` names (SQLite under ``settings.data_dir`` by default,
+    PostgreSQL at ``settings.database_url``)."""
     if settings.store == "memory":
         return MemoryMapStore()
+    if settings.store == "postgres":
+        from service.store.postgres import PostgresMapStore
+
+        assert settings.database_url is not None  # the settings check it
+        return PostgresMapStore(settings.database_url, pool_size=settings.database_pool_size)
     return SqliteMapStore(settings.store_path)
 
 

@@ -20,7 +20,7 @@ from schemas import PROBLEM_MEDIA_TYPE, ErrorCode, FieldError, Problem
 from schemas.errors import problem_type
 from service.convert import wire_field
 from service.core import PlanningError
-from service.store import MapNotFound
+from service.store import MapNotFound, StoreUnavailable
 
 log = logging.getLogger(__name__)
 
@@ -148,6 +148,10 @@ async def _map_not_found(request: Request, exc: Exception) -> JSONResponse:
     return problem_response(ErrorCode.MAP_NOT_FOUND, str(exc.args[0]), field="map_id")
 
 
+async def _store_unavailable(request: Request, exc: Exception) -> JSONResponse:
+    return problem_response(ErrorCode.NOT_READY, f"the store is not available: {exc}")
+
+
 async def _request_validation(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, RequestValidationError)
     return validation_problem(exc.errors())
@@ -168,6 +172,7 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(PlanningError, _planning_error)
     app.add_exception_handler(ServiceError, _service_error)
     app.add_exception_handler(MapNotFound, _map_not_found)
+    app.add_exception_handler(StoreUnavailable, _store_unavailable)
     app.add_exception_handler(RequestValidationError, _request_validation)
     app.add_exception_handler(StarletteHTTPException, _http_error)
     app.add_exception_handler(Exception, _unexpected)

@@ -7,7 +7,12 @@ Every option falls back to its ``FUSIONNAV_*`` environment variable, then to the
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from service.settings import Settings
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,8 +24,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--port", type=int, help="listen port (FUSIONNAV_PORT, default 8080)")
     parser.add_argument("--data-dir", type=Path,
                         help="map store directory (FUSIONNAV_DATA_DIR, default ./data)")
-    parser.add_argument("--store", choices=("sqlite", "memory"),
-                        help="map store backend (FUSIONNAV_STORE, default sqlite)")
+    parser.add_argument("--store", choices=("sqlite", "memory", "postgres"),
+                        help="store backend (FUSIONNAV_STORE, default sqlite)")
+    parser.add_argument("--database-url", metavar="URL",
+                        help="PostgreSQL URL of --store postgres (FUSIONNAV_DATABASE_URL)")
+    parser.add_argument("--replica-id", metavar="ID",
+                        help="this replica's id (FUSIONNAV_REPLICA_ID, default svc-<random>)")
     parser.add_argument("--workers", type=int,
                         help="planning worker threads (FUSIONNAV_WORKERS, default 2)")
     parser.add_argument("--log-level",
@@ -39,6 +48,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run)
 
 
+def check_store(settings: Settings) -> str | None:
+    """Open and close the store once before serving: an unreachable database or a schema
+    newer than this code is one line and exit status 1, not a traceback from the lifespan."""
+    from service.api.app import make_store
+    from service.store import SchemaTooNew, StoreUnavailable
+
+    store = make_store(settings)
+    try:
+        store.open()
+    except (StoreUnavailable, SchemaTooNew, OSError) as exc:
+        return str(exc)
+    store.close()
+    return None
+
+
 def run(args: argparse.Namespace) -> int:
     import uvicorn
     from pydantic import ValidationError
@@ -51,13 +75,19 @@ def run(args: argparse.Namespace) -> int:
         ("store", args.store), ("workers", args.workers), ("log_level", args.log_level),
         ("zenoh_mode", args.zenoh_mode), ("zenoh_listen", args.zenoh_listen),
         ("zenoh_connect", args.zenoh_connect), ("zenoh_multicast", args.zenoh_multicast),
+        ("database_url", args.database_url), ("replica_id", args.replica_id),
     ) if value is not None}
     try:
         settings = Settings(**overrides)
     except ValidationError as exc:
         for error in exc.errors(include_url=False):
-            print(f"fusionnav serve: {'.'.join(map(str, error['loc']))}: {error['msg']}")
+            where = ".".join(map(str, error["loc"]))
+            print(f"fusionnav serve: {where + ': ' if where else ''}{error['msg']}")
         return 2
+    problem = check_store(settings)
+    if problem is not None:
+        print(f"fusionnav serve: {problem}", file=sys.stderr, flush=True)
+        return 1
     uvicorn.run(create_robot_app(settings), host=settings.host, port=settings.port,
                 log_level=settings.log_level, proxy_headers=False, server_header=False)
     return 0

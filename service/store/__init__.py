@@ -1,8 +1,10 @@
-"""Map stores (SQLite by default, in memory for tests) and the parsed-map cache."""
+"""Map stores (SQLite by default, PostgreSQL for replicas, in memory for tests) and the
+parsed-map cache."""
 
-from .base import MapNotFound, MapRecord, MapStore, content_id
+from .base import MapNotFound, MapRecord, MapStore, StoreUnavailable, content_id
 from .cache import MapCache
 from .memory import MemoryMapStore
+from .migrations import SchemaTooNew
 from .sqlite import SqliteMapStore
 
 __all__ = [
@@ -11,6 +13,8 @@ __all__ = [
     "MapRecord",
     "MapStore",
     "MemoryMapStore",
+    "SchemaTooNew",
     "SqliteMapStore",
+    "StoreUnavailable",
     "content_id",
 ]

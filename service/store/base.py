@@ -55,6 +55,10 @@ class MapRecord:
                    grid.occupied_thresh, grid.unknown_is_occupied, created_at, stored_bytes)
 
 
+class StoreUnavailable(RuntimeError):
+    """The store's database cannot be reached (the HTTP edge answers ``503 NOT_READY``)."""
+
+
 class MapStore(Protocol):
     """Where uploaded maps live. Implementations are thread-safe; ``put`` is atomic (a crash
     never leaves half a map) and idempotent (the same map twice keeps the first record)."""
