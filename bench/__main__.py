@@ -1,4 +1,9 @@
-"""Run every benchmark in one process and print their tables: ``python -m bench [NAME ...]``."""
+"""Run every benchmark in one process and print their tables: ``python -m bench [NAME ...]``.
+
+Each bench's ``main()`` returns its exit status (:mod:`bench.targets`: 1 when a target was not
+met; ``None`` counts as 0); this command ends with one summary line and exits with the worst
+status, so a missed target fails it.
+"""
 
 from __future__ import annotations
 
@@ -14,9 +19,15 @@ def main(argv: list[str]) -> int:
     if unknown:
         print(f"unknown benchmark(s): {', '.join(unknown)}; choose from {', '.join(BENCHES)}")
         return 2
+    failed = []
     for name in names:
         print(f"\n=== bench.{name} ===", flush=True)
-        importlib.import_module(f"bench.{name}").main()
+        if importlib.import_module(f"bench.{name}").main():
+            failed.append(name)
+    if failed:
+        print(f"\nNOT MET: targets missed in {', '.join(failed)}")
+        return 1
+    print(f"\nall measured targets met ({', '.join(names)})")
     return 0
 
 
