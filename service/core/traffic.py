@@ -1,0 +1,325 @@
+"""Fleet traffic: the other robots as moving obstacles, and a yield rule for paths that conflict.
+
+Pure functions and one small stateful scheduler over plain values; the control plane gathers the
+robots of one map once per control period and asks :meth:`TrafficScheduler.update` for every
+robot's :class:`Decision`.
+
+The rule, chosen to be explainable in one paragraph (Open-RMF-like traffic negotiation is out of
+scope):
+
+* **Prediction.** Every other robot is a circle of its footprint radius moving at its current
+  velocity (``v`` along its heading), which the DWA critics already predict at constant velocity
+  over their horizon. A robot whose odometry is stale is kept at its last pose with zero velocity,
+  never dropped.
+* **Stretches.** A navigating robot's next stretch is its remaining path from where it stands,
+  ``lookahead`` seconds long at its nominal speed, extended to the end of any *narrow passage* it
+  enters: a stretch of path whose clearance (distance to the nearest static obstacle) leaves no
+  room for two footprints side by side (``clearance < r_a + 2 r_b + margin``).
+* **Conflicts** between two navigating robots ``a`` and ``b``: points of their stretches closer
+  than ``r_a + r_b + margin``.
+  - In a narrow passage that they traverse in opposite directions: a *passage* conflict, whatever
+    the times (they cannot pass each other in there).
+  - Otherwise, when they travel roughly in opposite directions (``cos < -0.7``), *head-on* in open
+    space: no one yields, the DWA passes the other moving circle; when they travel the same way,
+    following: no one yields either (the DWA keeps the distance).
+  - Otherwise a *crossing*, when both reach the common points within ``crossing_window`` seconds
+    of each other.
+* **Priority** (stable): the robot already inside the conflict zone, then the one with more
+  distance remaining, then the smaller id. The other one *yields*: it holds (brakes to zero in
+  its dynamic window) before the first point of its stretch that conflicts (``hold_at`` [m] along
+  its path) until the conflict is gone.
+* **Deadlock.** Robot ``a`` waits for ``b`` when it yields to ``b``, or when it has been standing
+  still with ``b``'s footprint on its stretch (a robot standing in its way, navigating or not).
+  A cycle in this wait-for graph, or a robot waiting longer than ``deadlock_timeout``, is a
+  deadlock; the lowest-priority robot in it re-plans around the robots it waits for
+  (``replan_around``), and its yields are suspended for ``deadlock_timeout`` so that it can
+  drive its new way.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .options import check_number
+from .types import Obstacle
+
+Clearance = Callable[[np.ndarray], np.ndarray]
+"""Distance [m] from world points ``(k, 2)`` to the nearest static obstacle."""
+
+PASSAGE, CROSSING = "passage", "crossing"
+
+
+@dataclass(frozen=True, slots=True)
+class TrafficOptions:
+    """lookahead: how far ahead a stretch reaches [s at the robot's speed]; margin: gap kept
+    between two footprints [m]; crossing_window: two robots reaching a common point within this
+    of each other conflict [s]; deadlock_timeout: waiting longer than this is a deadlock [s];
+    spacing: sample spacing of the stretches [m]; max_passage: longest narrow passage a stretch
+    is extended through [m]; still_speed: below this a robot counts as standing [m/s]."""
+
+    lookahead: float = 6.0
+    margin: float = 0.15
+    crossing_window: float = 3.0
+    deadlock_timeout: float = 8.0
+    spacing: float = 0.1
+    max_passage: float = 30.0
+    still_speed: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in ("lookahead", "crossing_window", "deadlock_timeout", "spacing",
+                     "max_passage", "still_speed"):
+            check_number(self, name, positive=True)
+        check_number(self, "margin", positive=False)
+
+
+@dataclass(frozen=True, slots=True)
+class Agent:
+    """One robot as the fleet sees it: pose ``x, y`` [m], heading ``theta`` [rad], speed ``v``
+    [m/s], footprint ``radius`` [m]; when navigating, ``path`` ``(k, 2)`` the waypoints still
+    ahead [m], ``speed`` its nominal speed [m/s] and ``distance_remaining`` [m]; ``stale``: its
+    odometry is older than the timeout (kept at its last pose, zero velocity)."""
+
+    robot_id: str
+    x: float
+    y: float
+    theta: float = 0.0
+    v: float = 0.0
+    radius: float = 0.2
+    path: np.ndarray | None = None
+    speed: float = 0.5
+    distance_remaining: float = 0.0
+    stale: bool = False
+
+    @property
+    def navigating(self) -> bool:
+        return self.path is not None and len(self.path) > 0 and not self.stale
+
+
+def as_obstacle(agent: Agent) -> Obstacle:
+    """``agent`` as a moving circle at its constant velocity (a stale one standing still)."""
+    v = 0.0 if agent.stale else agent.v
+    return Obstacle(agent.x, agent.y, agent.radius, v * math.cos(agent.theta),
+                    v * math.sin(agent.theta))
+
+
+@dataclass(frozen=True, slots=True)
+class Stretch:
+    """Samples ``points`` ``(k, 2)`` of a robot's next stretch, their distance ``s`` along it
+    [m], arrival time ``t`` [s], unit tangent ``tangent`` ``(k, 2)`` and clearance [m]."""
+
+    points: np.ndarray
+    s: np.ndarray
+    t: np.ndarray
+    tangent: np.ndarray
+    clearance: np.ndarray
+
+
+def _resample(polyline: np.ndarray, spacing: float, length: float) -> tuple[np.ndarray, ...]:
+    seg = np.diff(polyline, axis=0)
+    seg_len = np.hypot(seg[:, 0], seg[:, 1])
+    keep = seg_len > 1e-9
+    seg, seg_len = seg[keep], seg_len[keep]
+    starts = np.concatenate([[0.0], np.cumsum(seg_len)])
+    total = min(length, float(starts[-1]))
+    s = np.arange(0.0, total + 1e-9, spacing)
+    if seg_len.size == 0:
+        return polyline[:1].copy(), np.zeros(1), np.array([[1.0, 0.0]])
+    i = np.clip(np.searchsorted(starts, s, side="right") - 1, 0, seg_len.size - 1)
+    u = seg / seg_len[:, None]
+    points = polyline[:-1][keep][i] + u[i] * (s - starts[i])[:, None]
+    return points, s, u[i]
+
+
+def stretch(agent: Agent, clearance: Clearance, other_radius: float,
+            options: TrafficOptions) -> Stretch:
+    """``agent``'s next stretch (see the module docstring), sampled every ``options.spacing``:
+    ``lookahead`` seconds of its path, extended through a narrow passage (for a partner of
+    ``other_radius`` [m]) it has entered by then."""
+    assert agent.path is not None
+    polyline = np.vstack([[agent.x, agent.y], np.asarray(agent.path, dtype=float)])
+    speed = max(agent.speed, 1e-3)
+    reach = options.lookahead * speed
+    points, s, tangent = _resample(polyline, options.spacing, reach + options.max_passage)
+    clr = clearance(points)
+    narrow = clr < agent.radius + 2.0 * other_radius + options.margin
+    end = int(np.searchsorted(s, reach, side="right"))
+    while end < s.size and narrow[end - 1]:
+        end += 1
+    end = max(end, 1)
+    return Stretch(points[:end], s[:end], s[:end] / speed, tangent[:end], clr[:end])
+
+
+@dataclass(frozen=True, slots=True)
+class Conflict:
+    """Robots ``a`` and ``b`` conflict: ``kind`` (``passage`` or ``crossing``), and the distance
+    along each one's stretch to its first conflicting point, ``s_a`` and ``s_b`` [m]."""
+
+    a: str
+    b: str
+    kind: str
+    s_a: float
+    s_b: float
+
+
+def find_conflict(a: Agent, b: Agent, clearance: Clearance,
+                  options: TrafficOptions = TrafficOptions()) -> Conflict | None:
+    """The conflict between two navigating robots' next stretches, if any (module docstring)."""
+    if not (a.navigating and b.navigating):
+        return None
+    sa = stretch(a, clearance, b.radius, options)
+    sb = stretch(b, clearance, a.radius, options)
+    gap = a.radius + b.radius + options.margin
+    d = np.hypot(sa.points[:, None, 0] - sb.points[None, :, 0],
+                 sa.points[:, None, 1] - sb.points[None, :, 1])
+    close = d < gap
+    if not close.any():
+        return None
+    ia, ib = np.nonzero(close)
+    cos = np.einsum("ij,ij->i", sa.tangent[ia], sb.tangent[ib])
+    narrow = sa.clearance[ia] < a.radius + 2.0 * b.radius + options.margin
+    passage = narrow & (cos < 0.0)
+    if passage.any():
+        k = np.flatnonzero(passage)
+        return Conflict(a.robot_id, b.robot_id, PASSAGE, float(sa.s[ia[k]].min()),
+                        float(sb.s[ib[k]].min()))
+    crossing = (np.abs(cos) <= 0.7) & (np.abs(sa.t[ia] - sb.t[ib]) <= options.crossing_window)
+    if not crossing.any():
+        return None
+    k = np.flatnonzero(crossing)
+    return Conflict(a.robot_id, b.robot_id, CROSSING, float(sa.s[ia[k]].min()),
+                    float(sb.s[ib[k]].min()))
+
+
+def priority(agent: Agent, s_conflict: float) -> tuple[bool, float, str]:
+    """Sort key of the stable priority, smallest first: inside the conflict zone already
+    (``s_conflict`` [m] along its stretch is 0), then more distance remaining, then the id."""
+    return (s_conflict > 0.0, -agent.distance_remaining, agent.robot_id)
+
+
+def yielder(a: Agent, b: Agent, conflict: Conflict) -> str:
+    """The id of the robot of ``conflict`` that yields (the one without priority)."""
+    ka, kb = priority(a, conflict.s_a), priority(b, conflict.s_b)
+    return b.robot_id if ka < kb else a.robot_id
+
+
+@dataclass(frozen=True, slots=True)
+class Decision:
+    """What one robot should do: ``yield_to`` the robot it gives way to (``None``: drive on),
+    ``hold_at`` [m] along its path, the point to stop before, ``kind`` of the conflict, and
+    ``replan_around``: ids of the robots to re-plan around (a deadlock is being broken)."""
+
+    yield_to: str | None = None
+    hold_at: float = math.inf
+    kind: str | None = None
+    replan_around: tuple[str, ...] = ()
+
+    @property
+    def yielding(self) -> bool:
+        return self.yield_to is not None
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One cycle of the directed ``graph`` (node -> successors), or ``None``."""
+    colour: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(node: str) -> list[str] | None:
+        colour[node] = 1
+        stack.append(node)
+        for nxt in sorted(graph.get(node, ())):
+            if colour.get(nxt) == 1:
+                return stack[stack.index(nxt):]
+            if nxt not in colour:
+                found = visit(nxt)
+                if found is not None:
+                    return found
+        stack.pop()
+        colour[node] = 2
+        return None
+
+    for node in sorted(graph):
+        if node not in colour:
+            found = visit(node)
+            if found is not None:
+                return found
+    return None
+
+
+@dataclass
+class TrafficScheduler:
+    """The yield decisions of the robots on one map; call :meth:`update` once per control
+    period with every robot on the map (navigating or not) and the time [s]."""
+
+    clearance: Clearance
+    options: TrafficOptions = TrafficOptions()
+    _waiting_since: dict[str, float] = field(default_factory=dict)
+    _suspended_until: dict[str, float] = field(default_factory=dict)
+
+    def update(self, agents: Sequence[Agent], now: float) -> dict[str, Decision]:
+        """Every navigating robot's decision (module docstring)."""
+        by_id = {a.robot_id: a for a in agents}
+        moving = [a for a in agents if a.navigating]
+        holds: dict[str, tuple[float, str, str]] = {}
+        waits: dict[str, set[str]] = {a.robot_id: set() for a in moving}
+        for i, a in enumerate(moving):
+            for b in moving[i + 1:]:
+                conflict = find_conflict(a, b, self.clearance, self.options)
+                if conflict is None:
+                    continue
+                loser = yielder(a, b, conflict)
+                if self._suspended_until.get(loser, -math.inf) > now:
+                    continue
+                winner = b.robot_id if loser == a.robot_id else a.robot_id
+                s_hold = conflict.s_a if loser == a.robot_id else conflict.s_b
+                if loser not in holds or s_hold < holds[loser][0]:
+                    holds[loser] = (s_hold, winner, conflict.kind)
+                waits[loser].add(winner)
+        for a in moving:
+            waits[a.robot_id] |= self._obstructions(a, agents)
+        decisions = {a.robot_id: Decision() for a in moving}
+        for rid, (s_hold, winner, kind) in holds.items():
+            decisions[rid] = Decision(winner, s_hold, kind)
+        for rid, targets in waits.items():
+            if targets:
+                self._waiting_since.setdefault(rid, now)
+            else:
+                self._waiting_since.pop(rid, None)
+        self._break_deadlock(waits, by_id, decisions, now)
+        return decisions
+
+    def _obstructions(self, a: Agent, agents: Sequence[Agent]) -> set[str]:
+        """Robots whose footprint stands on the next stretch of ``a`` while ``a`` stands still."""
+        if abs(a.v) > self.options.still_speed:
+            return set()
+        found = set()
+        for b in agents:
+            if b.robot_id == a.robot_id:
+                continue
+            sa = stretch(a, self.clearance, b.radius, self.options)
+            d = np.hypot(sa.points[:, 0] - b.x, sa.points[:, 1] - b.y)
+            if (d < a.radius + b.radius + self.options.margin).any():
+                found.add(b.robot_id)
+        return found
+
+    def _break_deadlock(self, waits: dict[str, set[str]], by_id: dict[str, Agent],
+                        decisions: dict[str, Decision], now: float) -> None:
+        cycle = find_cycle(waits)
+        if cycle is None:
+            overdue = [rid for rid, since in self._waiting_since.items()
+                       if now - since > self.options.deadlock_timeout and rid in decisions]
+            if not overdue:
+                return
+            cycle = overdue
+        members = [by_id[rid] for rid in cycle if rid in decisions
+                   and self._suspended_until.get(rid, -math.inf) <= now]
+        if not members:
+            return
+        loser = max(members, key=lambda a: priority(a, 1.0))
+        around = tuple(sorted(waits.get(loser.robot_id, set()) - {loser.robot_id}))
+        decisions[loser.robot_id] = Decision(replan_around=around)
+        self._suspended_until[loser.robot_id] = now + self.options.deadlock_timeout
+        self._waiting_since.pop(loser.robot_id, None)
