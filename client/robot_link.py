@@ -63,7 +63,9 @@ class LinkCounters:
 class RobotLink:
     """Open with ``with RobotLink(session, "r1") as link:``; declares the robot's liveliness
     token, the ``cmd_vel`` subscriber, the odometry and obstacle publishers and the watch of the
-    controlling services' liveliness."""
+    controlling services' liveliness. Every odometry carries ``footprint`` (radius [m], for the
+    other robots' navigation) and ``map_id`` (set the attribute when the robot knows its map)
+    when they are set."""
 
     def __init__(
         self,
@@ -73,6 +75,7 @@ class RobotLink:
         keys: KeySpace | None = None,
         command_timeout: float = 0.5,
         max_age: float | None = 0.5,
+        footprint: float | None = None,
         clock: Callable[[], float] = time.monotonic,
         wall_clock: Callable[[], float] = time.time,
     ) -> None:
@@ -85,6 +88,8 @@ class RobotLink:
         self.keys = keys or KeySpace()
         self.command_timeout = float(command_timeout)
         self.max_age = max_age
+        self.footprint = footprint
+        self.map_id: str | None = None
         self.clock = clock
         self.wall_clock = wall_clock
         self.counters = LinkCounters()
@@ -143,7 +148,8 @@ class RobotLink:
         """Publish the robot's pose [m, rad] and velocity [m/s, rad/s] (stamp defaults to now)."""
         self._odom_seq += 1
         msg = Odometry(seq=self._odom_seq, stamp=self.wall_clock() if stamp is None else stamp,
-                       frame_id=frame_id, pose=Pose2D(x=x, y=y, theta=theta), v=v, omega=omega)
+                       frame_id=frame_id, pose=Pose2D(x=x, y=y, theta=theta), v=v, omega=omega,
+                       footprint=self.footprint, map_id=self.map_id)
         self._odom_pub.put(encode(msg))
         return msg
 

@@ -13,13 +13,13 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 from client.robot_link import RobotLink
 from client.sim import Collision, DiffDriveSim, RangeSensor
 from schemas.robot import SensedObstacle
-from service.core import Twist
+from service.core import Obstacle, Twist
 
 DRIVING = "DRIVING"
 
@@ -38,11 +38,15 @@ class SimReport:
 
 
 class SimRobot:
-    """Runs ``sim`` and ``sensor`` on ``link`` in real time until :meth:`run`'s ``stop`` is set."""
+    """Runs ``sim`` and ``sensor`` on ``link`` in real time until :meth:`run`'s ``stop`` is set.
+
+    ``peers`` gives the other robots' footprints now (e.g. :meth:`client.peers.PeerWatch.circles`):
+    the sensor sees them and touching one is a collision."""
 
     def __init__(self, link: RobotLink, sim: DiffDriveSim, sensor: RangeSensor, *,
                  tick: float = 0.05, scan_every: int = 2,
                  on_event: Callable[[str], None] | None = None,
+                 peers: Callable[[], Sequence[Obstacle]] | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
         if not tick > 0:
             raise ValueError(f"tick must be > 0 s, got {tick!r}")
@@ -54,16 +58,18 @@ class SimRobot:
         self.tick = float(tick)
         self.scan_every = int(scan_every)
         self.on_event = on_event or (lambda _message: None)
+        self.peers = peers or (lambda: ())
         self.clock = clock
         self.report = SimReport()
 
-    def publish(self) -> None:
+    def publish(self, peers: Sequence[Obstacle] = ()) -> None:
         """Publish the sensor's view every ``scan_every`` ticks, then the odometry (last: the
         service steps when odometry arrives, so it finds the fresh scan, and its command comes
         back while this loop sleeps)."""
         s = self.sim.state
         if self.report.ticks % self.scan_every == 0:
-            scan = self.sensor.scan(self.sim.grid, (s.x, s.y, s.theta), self.sim.obstacles_now())
+            scan = self.sensor.scan(self.sim.grid, (s.x, s.y, s.theta),
+                                    [*self.sim.obstacles_now(), *peers])
             self.link.publish_obstacles([SensedObstacle(x=o.x, y=o.y, radius=o.radius)
                                          for o in scan.obstacles()])
         self.link.publish_odometry(s.x, s.y, s.theta, s.v, s.omega)
@@ -77,14 +83,15 @@ class SimRobot:
             report.states.append(state)
             self.on_event(f"{state} (command {cmd.seq})")
         before = self.sim.state
-        result = self.sim.step(Twist(cmd.linear_x, cmd.angular_z), self.tick)
+        peers = self.peers()
+        result = self.sim.step(Twist(cmd.linear_x, cmd.angular_z), self.tick, peers)
         report.travelled += math.hypot(result.state.x - before.x, result.state.y - before.y)
         if result.collision is not None and report.collision is None:
             report.collision = result.collision
             c = result.collision
             self.on_event(f"COLLISION with {c.what} at ({c.x:.2f}, {c.y:.2f}) t={c.t:.2f} s")
         report.ticks += 1
-        self.publish()
+        self.publish(peers)
 
     def run(self, stop: threading.Event) -> SimReport:
         """Step in real time until ``stop`` is set; returns the report."""

@@ -64,6 +64,12 @@ class Odometry(WireModel):
     pose: Pose2D
     v: Finite = 0.0
     omega: Finite = 0.0
+    footprint: NonNegative | None = Field(
+        None, le=100.0, description="footprint radius [m], for the other robots' navigation "
+                                    "(unset: the service assumes its default robot radius)")
+    map_id: MapId | None = Field(
+        None, description="the stored map the pose is on, when the robot knows it (unset: the "
+                          "map of its latest navigation)")
 
 
 class SensedObstacle(WireModel):

@@ -74,7 +74,8 @@ class SimOptions:
 class Collision:
     """Contact of the footprint with an obstacle at sim time ``t`` [s]: robot centre ``x, y`` [m]
     at its last free pose, contact ``point`` [m], and ``what``: ``"map"`` (an occupied cell
-    square or the map boundary) or ``"obstacle"`` (``index`` into the sim's obstacles)."""
+    square or the map boundary), ``"obstacle"`` (``index`` into the sim's obstacles) or
+    ``"robot"`` (``index`` into the step's ``peers``)."""
 
     t: float
     x: float
@@ -154,8 +155,11 @@ class DiffDriveSim:
                 for (x, y, r), o in zip(obstacles_at(self._obs, self.time), self.obstacles,
                                         strict=True)]
 
-    def step(self, command: Twist, duration: float) -> SimStep:
-        """Send ``command`` now and advance the world by ``duration`` [s]."""
+    def step(self, command: Twist, duration: float,
+             peers: Sequence[Obstacle] = ()) -> SimStep:
+        """Send ``command`` now and advance the world by ``duration`` [s]; ``peers``: the other
+        robots' footprints now, moving at their constant velocities over the step (contact with
+        one is a collision with ``what="robot"`` and ``index`` into ``peers``)."""
         opts = self.options
         self._queue.append((self.time + opts.latency, command))
         n = max(1, math.ceil(duration / opts.sim_dt - 1e-9))
@@ -173,7 +177,7 @@ class DiffDriveSim:
         poses = np.column_stack([self._pose[0] + np.cumsum(dx), self._pose[1] + np.cumsum(dy),
                                  theta_start + executed[:, 1] * h])
         times = self.time + h * np.arange(1, n + 1)
-        clearance, k, hit = self._check(poses[:, :2], times)
+        clearance, k, hit = self._check(poses[:, :2], times, peers)
         moved = np.abs(executed[:, 0]) * h
         if hit is None:
             self._pose, self._vel = poses[-1], vel[-1]
@@ -214,13 +218,18 @@ class DiffDriveSim:
             k = end
         return vel
 
-    def _check(self, points: np.ndarray,
-               times: np.ndarray) -> tuple[np.ndarray, int, Collision | None]:
+    def _check(self, points: np.ndarray, times: np.ndarray,
+               peers: Sequence[Obstacle] = ()) -> tuple[np.ndarray, int, Collision | None]:
         """Footprint clearance at each point/time, and the index and description of the first
         collision among them (``-1, None`` when there is none)."""
         r = self.options.radius
         wall_d, wall_p = square_distance(self.grid, points, r + self.options.clearance_reach)
-        circle_d, circle_i = circle_distance(points, self._obs, times)
+        obs = self._obs
+        if peers:  # moving from their positions now: shift them back to time 0
+            moving = obstacle_arrays(peers)
+            moving[:, :2] -= moving[:, 3:5] * self.time
+            obs = np.vstack([obs, moving])
+        circle_d, circle_i = circle_distance(points, obs, times)
         clearance = np.minimum(wall_d, circle_d) - r
         bad = np.nonzero(clearance <= 0.0)[0]
         if bad.size == 0:
@@ -230,8 +239,11 @@ class DiffDriveSim:
         if wall_d[k] <= circle_d[k]:
             return clearance, k, Collision(t, *points[k], (float(wall_p[k, 0]),
                                                            float(wall_p[k, 1])), "map")
-        c = obstacles_at(self._obs, t)[circle_i[k]]
+        i = int(circle_i[k])
+        c = obstacles_at(obs, t)[i]
         u = points[k] - c[:2]
         contact = c[:2] + u / max(float(np.hypot(*u)), 1e-12) * c[2]
+        n = len(self.obstacles)
+        what, index = ("obstacle", i) if i < n else ("robot", i - n)
         return clearance, k, Collision(t, *points[k], (float(contact[0]), float(contact[1])),
-                                       "obstacle", int(circle_i[k]))
+                                       what, index)

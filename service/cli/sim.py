@@ -51,6 +51,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="drop commands stamped longer ago than this [s] (wall clocks of "
                              "robot and service must agree; 0 disables the check)")
     parser.add_argument("--prefix", default="fusionnav", help="Zenoh key space prefix")
+    parser.add_argument("--ignore-peers", action="store_true",
+                        help="do not sense the other robots on the prefix (by default their "
+                             "odometry makes them moving circles for the sensor and for "
+                             "collisions)")
     add_zenoh_arguments(parser, listen="", connect=DEFAULT_CONNECT)
     parser.set_defaults(handler=run)
 
@@ -67,6 +71,7 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
+    from client.peers import PeerWatch
     from client.robot_link import RobotLink
     from client.sim import DiffDriveSim, RangeSensor, SensorOptions
     from client.sim_robot import SimRobot
@@ -101,12 +106,15 @@ def _run(args: argparse.Namespace) -> int:
     except PlanningError as exc:
         raise ValueError(exc.message) from exc
     stop = shutdown_event()
-    with session, RobotLink(session, rid, keys=KeySpace(args.prefix),
-                            command_timeout=args.command_timeout,
-                            max_age=args.max_command_age or None) as link:
+    keys = KeySpace(args.prefix)
+    with session, RobotLink(session, rid, keys=keys, command_timeout=args.command_timeout,
+                            max_age=args.max_command_age or None,
+                            footprint=sim_options.radius) as link, \
+            PeerWatch(session, rid, keys=keys, default_radius=sim_options.radius) as peers:
         robot = SimRobot(link, sim, sensor, tick=args.tick,
                          on_event=lambda msg: print(f"sim {rid} t={sim.time:.2f} s: {msg}",
-                                                    flush=True))
+                                                    flush=True),
+                         peers=None if args.ignore_peers else peers.circles)
         print(f"sim {rid} ready at {tuple(round(v, 3) for v in args.start)} with "
               f"{len(obstacles)} unknown obstacles: "
               f"{json.dumps([[o.x, o.y, o.radius] for o in obstacles])}", flush=True)
