@@ -43,6 +43,8 @@ from schemas import (
 from .errors import PlanRejected
 
 DEFAULT_URL = "http://127.0.0.1:8080"
+TOKEN_ENV = "FUSIONNAV_TOKEN"
+"""The environment variable a client reads its bearer token from when given none."""
 T = TypeVar("T")
 
 
@@ -111,6 +113,12 @@ class _Call(Generic[T]):
     parse: Callable[[httpx.Response], T]
     kwargs: dict[str, Any] = field(default_factory=dict)
     ok_statuses: tuple[int, ...] = ()
+
+    def request_kwargs(self, auth: dict[str, str]) -> dict[str, Any]:
+        """httpx keywords of the request, with the ``auth`` headers."""
+        if not auth:
+            return self.kwargs
+        return {**self.kwargs, "headers": {**auth, **self.kwargs.get("headers", {})}}
 
     def result(self, response: httpx.Response) -> T:
         if response.status_code not in self.ok_statuses:
@@ -234,19 +242,28 @@ def _plan(start: PointLike, goal: PointLike, map_id: str | None,
         "content": json.dumps(body), "headers": {"content-type": "application/json"}})
 
 
+def auth_headers(token: str | None) -> dict[str, str]:
+    """``Authorization: Bearer`` of ``token``, else of ``$FUSIONNAV_TOKEN`` (``""``: none)."""
+    token = os.environ.get(TOKEN_ENV, "") if token is None else token
+    return {"Authorization": f"Bearer {token}"} if token else {}
+
+
 # --------------------------------------------------------------------------- clients
 class PlannerClient:
     """Synchronous client. Use as a context manager or call :meth:`close`."""
 
     def __init__(self, base_url: str = DEFAULT_URL, *,
                  transport: httpx.BaseTransport | None = None,
-                 http: httpx.Client | None = None, timeout: float = 60.0) -> None:
+                 http: httpx.Client | None = None, timeout: float = 60.0,
+                 token: str | None = None) -> None:
         self._owns = http is None
         self._http = http if http is not None else httpx.Client(
             base_url=base_url, transport=transport, timeout=timeout)
+        self._auth = auth_headers(token)
 
     def _run(self, call: _Call[T]) -> T:
-        return call.result(self._http.request(call.method, call.url, **call.kwargs))
+        return call.result(self._http.request(call.method, call.url,
+                                              **call.request_kwargs(self._auth)))
 
     def close(self) -> None:
         if self._owns:
@@ -314,13 +331,16 @@ class AsyncPlannerClient:
 
     def __init__(self, base_url: str = DEFAULT_URL, *,
                  transport: httpx.AsyncBaseTransport | None = None,
-                 http: httpx.AsyncClient | None = None, timeout: float = 60.0) -> None:
+                 http: httpx.AsyncClient | None = None, timeout: float = 60.0,
+                 token: str | None = None) -> None:
         self._owns = http is None
         self._http = http if http is not None else httpx.AsyncClient(
             base_url=base_url, transport=transport, timeout=timeout)
+        self._auth = auth_headers(token)
 
     async def _run(self, call: _Call[T]) -> T:
-        return call.result(await self._http.request(call.method, call.url, **call.kwargs))
+        return call.result(await self._http.request(call.method, call.url,
+                                                    **call.request_kwargs(self._auth)))
 
     async def aclose(self) -> None:
         if self._owns:

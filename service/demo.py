@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -100,10 +101,12 @@ class Children:
         self.logs = logs
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
 
-    def start(self, name: str, *args: str) -> subprocess.Popen[bytes]:
+    def start(self, name: str, *args: str,
+              env: dict[str, str] | None = None) -> subprocess.Popen[bytes]:
         with open(self.logs / f"{name}.log", "wb") as log:  # the child keeps its own copy
             proc = subprocess.Popen([sys.executable, "-m", "service.cli", *args], stdout=log,
-                                    stderr=subprocess.STDOUT, start_new_session=True)
+                                    stderr=subprocess.STDOUT, start_new_session=True,
+                                    env=None if env is None else {**os.environ, **env})
         self.procs[name] = proc
         return proc
 
@@ -153,11 +156,12 @@ def progress(nav: dict, total: float, tty: bool) -> str:
 def navigation_demo(out_dir: Path, seed: int) -> int:
     import httpx
 
-    from client.http import PlannerClient
+    from client.http import PlannerClient, auth_headers
     from client.transport.config import free_tcp_port
     from service.core.mapfiles import save_map
     from service.core.scenes import place_unknown_obstacles
     from service.plotting.session import plot_session
+    from service.tokens import append_token
 
     scene = make_scene(2)
     tty = sys.stdout.isatty()
@@ -168,11 +172,15 @@ def navigation_demo(out_dir: Path, seed: int) -> int:
         url = f"http://127.0.0.1:{port}"
         children = Children(work)
         try:
-            print(f"starting the service on {url} (zenoh {zenoh_ep}, store in {work})")
+            token_file = work / "tokens"
+            token = append_token(token_file, "demo", ["all"])  # auth on, as in production
+            print(f"starting the service on {url} (zenoh {zenoh_ep}, store in {work}, "
+                  f"API token file {token_file})")
             children.start("service", "serve", "--port", str(port), "--data-dir",
                            str(work / "data"), "--zenoh-listen", zenoh_ep,
-                           "--no-zenoh-multicast", "--log-level", "warning")
-            http = httpx.Client(base_url=url, timeout=60)
+                           "--no-zenoh-multicast", "--log-level", "warning",
+                           env={"FUSIONNAV_API_TOKENS_FILE": str(token_file)})
+            http = httpx.Client(base_url=url, timeout=60, headers=auth_headers(token))
             client = PlannerClient(url, http=http)
 
             def ready() -> bool:

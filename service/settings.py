@@ -60,6 +60,18 @@ class Settings(BaseSettings):
         None, description="also publish commands as ROS 2 Twist CDR on {namespace}/cmd_vel "
                           "(the zenoh-bridge-ros2dds key); empty string: cmd_vel; unset: off")
 
+    # -- HTTP authentication (docs/security.md) and load shedding
+    auth: Literal["auto", "on", "off"] = Field(
+        "auto", description="auto: bearer tokens required when a token file is set, open on "
+                            "loopback without one, refuse to start on any other address "
+                            "without one; on: tokens required; off: open on any address")
+    api_tokens_file: Path | None = Field(
+        None, description="token file: one 'name:sha256hex:scope,scope' line per token "
+                          "(fusionnav token create appends to it)")
+    plan_queue: int = Field(
+        4, ge=0, le=10_000, description="plans that may wait for a free worker; beyond that "
+                                        "POST /v1/plan answers 429 TOO_MANY_REQUESTS")
+
     @property
     def store_path(self) -> Path:
         """The SQLite file of the map store."""

@@ -12,6 +12,7 @@ from fastapi import APIRouter, FastAPI
 from service.settings import Settings
 from service.store import MapStore, MemoryMapStore, SqliteMapStore
 
+from .auth import AuthMiddleware, authenticator_for
 from .errors import install_error_handlers, problem_openapi
 from .limits import BodyLimitMiddleware
 from .metrics import Metrics, MetricsMiddleware
@@ -34,8 +35,11 @@ def create_app(settings: Settings | None = None, *, store: MapStore | None = Non
                extra_routers: Sequence[APIRouter] = (),
                lifespan_hooks: Sequence[LifespanHook] = ()) -> FastAPI:
     """Build the service. ``store`` replaces the one the settings name; ``extra_routers`` are
-    mounted next to ``/v1/maps`` and ``/v1/plan`` (their errors use the same problem bodies)."""
+    mounted next to ``/v1/maps`` and ``/v1/plan`` (their errors use the same problem bodies).
+    Raises :class:`~service.api.auth.AuthConfigError` when the settings forbid starting
+    (protected mode: a non-loopback ``host`` without API tokens)."""
     settings = settings or Settings()
+    auth = authenticator_for(settings)
     metrics = Metrics()
     runtime = PlanningRuntime(settings, store or make_store(settings), metrics)
 
@@ -60,6 +64,7 @@ def create_app(settings: Settings | None = None, *, store: MapStore | None = Non
         lifespan=lifespan,
     )
     app.state.runtime = runtime
+    app.state.auth = auth
     install_error_handlers(app)
     for router in (health.router, maps.router, plan.router, *extra_routers):
         app.include_router(router)
@@ -70,5 +75,6 @@ def create_app(settings: Settings | None = None, *, store: MapStore | None = Non
 
     app.openapi = openapi  # type: ignore[method-assign]
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
+    app.add_middleware(AuthMiddleware, auth=auth)  # outside the body limit: 401 before reading
     app.add_middleware(MetricsMiddleware, metrics=metrics)
     return app

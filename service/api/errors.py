@@ -44,6 +44,9 @@ STATUS: dict[ErrorCode, int] = {
     ErrorCode.ROBOT_NOT_FOUND: 404,
     ErrorCode.NO_ODOMETRY: 409,
     ErrorCode.INTERNAL_ERROR: 500,
+    ErrorCode.UNAUTHORIZED: 401,
+    ErrorCode.FORBIDDEN: 403,
+    ErrorCode.TOO_MANY_REQUESTS: 429,
 }
 
 TITLE: dict[ErrorCode, str] = {
@@ -66,6 +69,9 @@ TITLE: dict[ErrorCode, str] = {
     ErrorCode.ROBOT_NOT_FOUND: "Robot not found",
     ErrorCode.NO_ODOMETRY: "No odometry from the robot",
     ErrorCode.INTERNAL_ERROR: "Internal error",
+    ErrorCode.UNAUTHORIZED: "Authentication required",
+    ErrorCode.FORBIDDEN: "Scope missing",
+    ErrorCode.TOO_MANY_REQUESTS: "Too many requests",
 }
 
 _HTTP_CODES = {404: ErrorCode.NOT_FOUND, 405: ErrorCode.METHOD_NOT_ALLOWED,
@@ -74,13 +80,16 @@ _LOCATIONS = ("body", "query", "path", "header", "cookie")
 
 
 class ServiceError(Exception):
-    """An error of the service layer itself (limits, media types, ...)."""
+    """An error of the service layer itself (limits, media types, auth, ...); ``headers`` go
+    into the response (``WWW-Authenticate``, ``Retry-After``)."""
 
-    def __init__(self, code: ErrorCode, detail: str, *, field: str | None = None) -> None:
+    def __init__(self, code: ErrorCode, detail: str, *, field: str | None = None,
+                 headers: dict[str, str] | None = None) -> None:
         super().__init__(detail)
         self.code = code
         self.detail = detail
         self.field = field
+        self.headers = headers or {}
 
 
 def problem_response(code: ErrorCode, detail: str, *, field: str | None = None,
@@ -140,7 +149,8 @@ async def _service_error(request: Request, exc: Exception) -> JSONResponse:
     errors = None
     if exc.code == ErrorCode.VALIDATION_ERROR and exc.field is not None:
         errors = [FieldError(field=exc.field, message=exc.detail, type="value_error")]
-    return problem_response(exc.code, exc.detail, field=exc.field, errors=errors)
+    return problem_response(exc.code, exc.detail, field=exc.field, errors=errors,
+                            headers=exc.headers or None)
 
 
 async def _map_not_found(request: Request, exc: Exception) -> JSONResponse:
@@ -155,6 +165,11 @@ async def _request_validation(request: Request, exc: Exception) -> JSONResponse:
 
 async def _http_error(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, StarletteHTTPException)
+    if exc.status_code == 400:  # FastAPI / Starlette could not parse the body (bad UTF-8, too
+        # deep or too long a number for JSON, too many multipart parts): a validation error
+        reason = str(exc.__cause__ or exc.detail)
+        return validation_problem([{"loc": ("body",), "type": "body_unparsable",
+                                    "msg": f"the request body cannot be parsed: {reason}"}])
     code = _HTTP_CODES.get(exc.status_code, ErrorCode.VALIDATION_ERROR)
     return problem_response(code, str(exc.detail), headers=exc.headers, status=exc.status_code)
 
@@ -191,10 +206,13 @@ def problem_responses(*codes: ErrorCode) -> dict[int | str, dict[str, Any]]:
 def problem_openapi(doc: dict[str, Any]) -> dict[str, Any]:
     """Make every error response of an OpenAPI document a problem body: drop the duplicate
     ``application/json`` entries FastAPI adds next to ``application/problem+json``, replace its
-    default ``HTTPValidationError`` 422 and add the 500 ``INTERNAL_ERROR`` to each operation."""
+    default ``HTTPValidationError`` 422, add the 500 ``INTERNAL_ERROR`` to each operation and
+    the 401 ``UNAUTHORIZED`` / 403 ``FORBIDDEN`` to each one that declares a security
+    requirement."""
     ref = {"$ref": "#/components/schemas/Problem"}
     validation = problem_responses(ErrorCode.VALIDATION_ERROR)[422]
     internal = problem_responses(ErrorCode.INTERNAL_ERROR)[500]
+    auth = problem_responses(ErrorCode.UNAUTHORIZED, ErrorCode.FORBIDDEN)
     for operations in doc.get("paths", {}).values():
         for operation in operations.values():
             responses = operation.get("responses", {})
@@ -205,6 +223,11 @@ def problem_openapi(doc: dict[str, Any]) -> dict[str, Any]:
                 elif "HTTPValidationError" in str(content):
                     responses[status] = {"description": validation["description"],
                                          "content": {PROBLEM_MEDIA_TYPE: {"schema": ref}}}
+            if operation.get("security"):
+                for status, entry in auth.items():
+                    responses.setdefault(str(status), {
+                        "description": entry["description"],
+                        "content": {PROBLEM_MEDIA_TYPE: {"schema": ref}}})
             responses.setdefault("500", {"description": internal["description"],
                                          "content": {PROBLEM_MEDIA_TYPE: {"schema": ref}}})
     schemas = doc.get("components", {}).get("schemas", {})

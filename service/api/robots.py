@@ -28,6 +28,7 @@ from service.control import ControlError, ControlOptions, ControlPlane
 from service.core import InvalidOptions
 from service.settings import Settings
 
+from .auth import require
 from .deps import Runtime
 from .errors import ServiceError, problem_responses
 from .responses import model_response
@@ -110,14 +111,16 @@ _NAVIGATE_ERRORS = problem_responses(
     ErrorCode.VALIDATION_ERROR, ErrorCode.NOT_READY)
 
 
-@router.get("", response_model=RobotList, responses=_ERRORS, summary="List the robots")
+@router.get("", response_model=RobotList, responses=_ERRORS, summary="List the robots",
+            dependencies=[require("robots:read")])
 async def list_robots(plane: Control) -> Response:
     """Every robot heard of (odometry or liveliness), with its latest navigation status."""
     return model_response(RobotList(robots=plane.summaries()))
 
 
 @router.get("/{robot_id}", response_model=RobotDetail, responses=_ERRORS,
-            summary="A robot, its navigation, plan and trajectory")
+            summary="A robot, its navigation, plan and trajectory",
+            dependencies=[require("robots:read")])
 async def get_robot(robot_id: RobotIdPath, plane: Control) -> Response:
     try:
         return model_response(plane.detail(robot_id))
@@ -126,7 +129,8 @@ async def get_robot(robot_id: RobotIdPath, plane: Control) -> Response:
 
 
 @router.post("/{robot_id}/navigate", status_code=202, response_model=NavigateResponse,
-             responses=_NAVIGATE_ERRORS, summary="Drive the robot to a goal")
+             responses=_NAVIGATE_ERRORS, summary="Drive the robot to a goal",
+             dependencies=[require("robots:drive")])
 async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime,
                    plane: Control) -> Response:
     """Plans from the robot's latest odometry on the stored map, then streams one command per
@@ -174,7 +178,7 @@ async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime
 
 
 @router.post("/{robot_id}/cancel", response_model=RobotSummary, responses=_ERRORS,
-             summary="Stop the robot")
+             summary="Stop the robot", dependencies=[require("robots:drive")])
 async def cancel(robot_id: RobotIdPath, plane: Control) -> Response:
     """Ends the robot's navigation (``cancelled``) and sends a zero command, also when no
     navigation runs (an idempotent stop)."""

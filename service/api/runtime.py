@@ -16,14 +16,18 @@ import numpy as np
 from anyio import to_thread
 from starlette.types import Receive
 
+from schemas import ErrorCode
 from service.core import PLANNERS, CancelToken, GridMap, PlanningError, PlanResult, plan
 from service.settings import Settings
 from service.store import MapCache, MapRecord, MapStore
 
+from .errors import ServiceError
 from .metrics import Metrics
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
+RETRY_AFTER_S = 1
+"""``Retry-After`` of a shed plan [s]: plans take milliseconds, so a second drains the queue."""
 
 
 def warm_up() -> None:
@@ -54,12 +58,16 @@ class PlanningRuntime:
         self.planner_warm = False
         self._pool: ThreadPoolExecutor | None = None
         self._warming: asyncio.Task[None] | None = None
+        self.pending_plans = 0
+        """Plans admitted and not finished (running or waiting for a worker); event loop only."""
         metrics.gauge("fusionnav_map_cache_maps", "Parsed maps held in memory.",
                       lambda: len(self.cache))
         metrics.gauge("fusionnav_map_cache_cells", "Cells of the parsed maps held in memory.",
                       lambda: self.cache.cells)
         metrics.gauge("fusionnav_planner_warm", "1 once the planner kernels are compiled.",
                       lambda: int(self.planner_warm))
+        metrics.gauge("fusionnav_plans_pending", "Plans running or waiting for a worker.",
+                      lambda: self.pending_plans)
 
     # ------------------------------------------------------------------ life
     async def start(self) -> None:
@@ -131,12 +139,22 @@ class PlanningRuntime:
                    planner: str, options: dict[str, object], deadline: float,
                    receive: Receive | None = None) -> PlanResult:
         """Plan in the worker pool; the search stops at ``deadline`` (``time.monotonic``) or when
-        the client disconnects (``receive`` given). Counts the outcome in the metrics."""
+        the client disconnects (``receive`` given). Counts the outcome in the metrics. Sheds the
+        plan (``429 TOO_MANY_REQUESTS``) when every worker is busy and ``plan_queue`` plans
+        already wait."""
+        capacity = self.settings.workers + self.settings.plan_queue
+        if self.pending_plans >= capacity:
+            self.metrics.observe_plan(planner, ErrorCode.TOO_MANY_REQUESTS.value)
+            raise ServiceError(ErrorCode.TOO_MANY_REQUESTS,
+                               f"the planner is busy: {self.settings.workers} plan(s) running "
+                               f"and {self.settings.plan_queue} waiting; retry after "
+                               f"{RETRY_AFTER_S} s", headers={"Retry-After": str(RETRY_AFTER_S)})
         token = CancelToken(deadline)
         call = functools.partial(plan, grid, start, goal, planner=planner, cancel=token,
                                  **options)
         watcher = (asyncio.create_task(_cancel_on_disconnect(receive, token))
                    if receive is not None else None)
+        self.pending_plans += 1
         try:
             result = await self._in_pool(call)
         except PlanningError as exc:
@@ -146,6 +164,7 @@ class PlanningRuntime:
             token.cancel()
             raise
         finally:
+            self.pending_plans -= 1
             if watcher is not None:
                 watcher.cancel()
         self.metrics.observe_plan(planner, "ok", result.planning_time)

@@ -8,7 +8,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-SUBCOMMANDS = ("plan", "simulate", "serve", "sim", "router")
+SUBCOMMANDS = ("plan", "simulate", "serve", "sim", "router", "token")
 
 
 def build_parser() -> argparse.ArgumentParser:

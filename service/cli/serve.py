@@ -7,6 +7,7 @@ Every option falls back to its ``FUSIONNAV_*`` environment variable, then to the
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 
@@ -43,6 +44,7 @@ def run(args: argparse.Namespace) -> int:
     import uvicorn
     from pydantic import ValidationError
 
+    from service.api.auth import AuthConfigError
     from service.api.robots import create_robot_app
     from service.settings import Settings
 
@@ -58,6 +60,11 @@ def run(args: argparse.Namespace) -> int:
         for error in exc.errors(include_url=False):
             print(f"fusionnav serve: {'.'.join(map(str, error['loc']))}: {error['msg']}")
         return 2
-    uvicorn.run(create_robot_app(settings), host=settings.host, port=settings.port,
+    try:
+        app = create_robot_app(settings)
+    except AuthConfigError as exc:  # protected mode: one line, no traceback
+        print(f"fusionnav serve: {exc}", file=sys.stderr)
+        return 2
+    uvicorn.run(app, host=settings.host, port=settings.port,
                 log_level=settings.log_level, proxy_headers=False, server_header=False)
     return 0

@@ -6,6 +6,7 @@ from fastapi import APIRouter, Response
 
 from schemas import Health, Readiness
 
+from ..auth import require
 from ..deps import Runtime
 from ..metrics import CONTENT_TYPE
 from ..responses import model_response
@@ -29,6 +30,7 @@ async def readyz(runtime: Runtime) -> Response:
 @router.get("/metrics", summary="Prometheus metrics (text format 0.0.4)",
             response_class=Response,
             responses={200: {"content": {CONTENT_TYPE: {"schema": {"type": "string"}}},
-                             "description": "request counts and latencies, plans by outcome"}})
+                             "description": "request counts and latencies, plans by outcome"}},
+            dependencies=[require("metrics")])
 async def metrics(runtime: Runtime) -> Response:
     return Response(runtime.metrics.render(), media_type=CONTENT_TYPE)

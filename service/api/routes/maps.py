@@ -30,6 +30,7 @@ from service.core import GridMap
 from service.core.mapfiles import FORMATS, load_map_bytes
 from service.settings import Settings
 
+from ..auth import require
 from ..deps import Runtime
 from ..errors import ServiceError, problem_responses
 from ..render import map_png
@@ -162,6 +163,7 @@ async def _multipart_builder(request: Request, resolution: float | None, origin:
 @router.post(
     "", status_code=201, response_model=MapInfo, openapi_extra=UPLOAD_BODY,
     responses=_UPLOAD_ERRORS, summary="Upload a map (the id is a content hash)",
+    dependencies=[require("maps:write")],
     description=__doc__.split("\n\n", 1)[1])
 async def upload_map(
     request: Request,
@@ -203,7 +205,8 @@ async def upload_map(
                           headers={"Location": f"/v1/maps/{record.id}"})
 
 
-@router.get("", response_model=MapList, summary="List the stored maps")
+@router.get("", response_model=MapList, summary="List the stored maps",
+            dependencies=[require("maps:read")])
 async def list_maps(runtime: Runtime) -> Response:
     records = await runtime.records()
     return model_response(MapList(maps=[convert.map_info(r) for r in records]))
@@ -212,7 +215,7 @@ async def list_maps(runtime: Runtime) -> Response:
 @router.get("/{map_id}.png", response_class=Response, summary="The map as a PNG",
             responses={200: {"content": {"image/png": {"schema": _FILE_PART}},
                              "description": "free white, obstacles black, unknown grey"},
-                       **_NOT_FOUND})
+                       **_NOT_FOUND}, dependencies=[require("maps:read")])
 async def get_map_png(map_id: MapIdPath, runtime: Runtime) -> Response:
     grid = await runtime.grid(map_id)
     png = await to_thread.run_sync(map_png, grid)
@@ -220,13 +223,13 @@ async def get_map_png(map_id: MapIdPath, runtime: Runtime) -> Response:
 
 
 @router.get("/{map_id}", response_model=MapInfo, responses=_NOT_FOUND,
-            summary="Metadata of a map")
+            summary="Metadata of a map", dependencies=[require("maps:read")])
 async def get_map(map_id: MapIdPath, runtime: Runtime) -> Response:
     return model_response(convert.map_info(await runtime.record(map_id)))
 
 
 @router.delete("/{map_id}", status_code=204, response_class=Response, responses=_NOT_FOUND,
-               summary="Delete a map")
+               summary="Delete a map", dependencies=[require("maps:write")])
 async def delete_map(map_id: MapIdPath, runtime: Runtime) -> Response:
     await runtime.delete_map(map_id)
     return Response(status_code=204)

@@ -12,6 +12,7 @@ from service import convert
 from service.core import GridMap, InvalidMap
 from service.store import content_id
 
+from ..auth import require
 from ..deps import Runtime
 from ..errors import ServiceError, problem_responses
 from ..runtime import PlanningRuntime
@@ -23,7 +24,8 @@ _PLAN_ERRORS = problem_responses(
     ErrorCode.START_OUTSIDE_MAP, ErrorCode.GOAL_OUTSIDE_MAP, ErrorCode.START_OCCUPIED,
     ErrorCode.GOAL_OCCUPIED, ErrorCode.NO_VALID_PATH, ErrorCode.VALIDATION_ERROR,
     ErrorCode.INVALID_MAP, ErrorCode.MAP_NOT_FOUND, ErrorCode.MAP_TOO_LARGE,
-    ErrorCode.PAYLOAD_TOO_LARGE, ErrorCode.TIMEOUT, ErrorCode.CANCELLED)
+    ErrorCode.PAYLOAD_TOO_LARGE, ErrorCode.TIMEOUT, ErrorCode.CANCELLED,
+    ErrorCode.TOO_MANY_REQUESTS)
 
 
 def _budget_s(req: PlanRequest, runtime: PlanningRuntime) -> float:
@@ -62,11 +64,12 @@ def _inline_grid(req: PlanRequest, runtime: PlanningRuntime) -> GridMap:
 
 
 @router.post("/plan", response_model=PlanResponse, responses=_PLAN_ERRORS,
-             summary="Plan a path from start to goal")
+             summary="Plan a path from start to goal", dependencies=[require("plan")])
 async def plan(req: PlanRequest, request: Request, runtime: Runtime) -> Response:
     """Runs the chosen planner in the worker pool. The time budget counts from the request's
     arrival, so time spent waiting for a free worker is part of it; a client that disconnects
-    cancels its search."""
+    cancels its search. When ``plan_queue`` plans already wait for a worker it answers
+    ``429 TOO_MANY_REQUESTS`` with ``Retry-After`` at once instead of queuing without bound."""
     arrival = time.monotonic()
     budget = _budget_s(req, runtime)
     grid = await runtime.grid(req.map_id) if req.map_id is not None else _inline_grid(req,
