@@ -72,6 +72,18 @@ class Settings(BaseSettings):
     lease_ttl: float = Field(1.0, gt=0.2, le=30,
                              description="a robot's controller lease lasts this long unrenewed [s]")
 
+    # -- HTTP authentication (docs/security.md) and load shedding
+    auth: Literal["auto", "on", "off"] = Field(
+        "auto", description="auto: bearer tokens required when a token file is set, open on "
+                            "loopback without one, refuse to start on any other address "
+                            "without one; on: tokens required; off: open on any address")
+    api_tokens_file: Path | None = Field(
+        None, description="token file: one 'name:sha256hex:scope,scope' line per token "
+                          "(fusionnav token create appends to it)")
+    plan_queue: int = Field(
+        4, ge=0, le=10_000, description="plans that may wait for a free worker; beyond that "
+                                        "POST /v1/plan answers 429 TOO_MANY_REQUESTS")
+
     @model_validator(mode="after")
     def _database_url_for_postgres(self) -> Settings:
         if self.store == "postgres" and not self.database_url:

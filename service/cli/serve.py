@@ -67,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
     import uvicorn
     from pydantic import ValidationError
 
+    from service.api.auth import AuthConfigError
     from service.api.robots import create_robot_app
     from service.settings import Settings
 
@@ -88,6 +89,11 @@ def run(args: argparse.Namespace) -> int:
     if problem is not None:
         print(f"fusionnav serve: {problem}", file=sys.stderr, flush=True)
         return 1
-    uvicorn.run(create_robot_app(settings), host=settings.host, port=settings.port,
+    try:
+        app = create_robot_app(settings)
+    except AuthConfigError as exc:  # protected mode: one line, no traceback
+        print(f"fusionnav serve: {exc}", file=sys.stderr)
+        return 2
+    uvicorn.run(app, host=settings.host, port=settings.port,
                 log_level=settings.log_level, proxy_headers=False, server_header=False)
     return 0
