@@ -18,11 +18,14 @@ robot ``R``              egress     put                                    ``P/r
 every robot              ingress    declare_liveliness_subscriber,         ``P/services/*``
                                     liveliness_query
 every robot              egress     liveliness_token                       ``P/services/*``
+every robot              egress     declare_subscriber                     ``P/robots/*/odom``,
+                                                                           ``P/robots/*/obstacles``
 every service            ingress    put                                    ``P/robots/*/cmd_vel``,
                                                                            ``P/robots/*/status``
 every service            ingress    declare_subscriber                     ``P/robots/*/odom``,
                                                                            ``P/robots/*/obstacles``
 every service            egress     put                                    the same
+every service            egress     declare_subscriber                     ``P/robots/*/cmd_vel``
 every service            ingress    liveliness_token                       ``P/services/*``
 every service            ingress    declare_liveliness_subscriber,         ``P/robots/*``
                                     liveliness_query
@@ -30,12 +33,15 @@ every service            egress     liveliness_token                       ``P/r
 every router             both       every message                          ``P/**``
 =======================  =========  =====================================  ======================
 
-(``P`` is the key space prefix, ``fusionnav`` by default.) So robot ``R`` may publish only its
-own odometry and obstacles, declare only its own liveliness token, subscribe only to its own
-commands and learn which services are alive; only services may command robots and publish
-their status. The robots are the certificates of role ``robot`` found in the directory: a new
-robot needs its certificate issued, the router's and service's files written again and those
-nodes restarted (Zenoh reads access control only at start).
+(``P`` is the key space prefix, ``fusionnav`` by default.) The egress ``declare_subscriber``
+rules forward the subscriptions of the other side: a Zenoh publisher stops sending once it
+learns that nothing matches its key, so without them a robot's odometry publisher, or the
+service's command publisher, falls silent after its first message. So robot ``R`` may publish
+only its own odometry and obstacles, declare only its own liveliness token, subscribe only to
+its own commands and learn which services are alive; only services may command robots and
+publish their status. The robots are the certificates of role ``robot`` found in the
+directory: a new robot needs its certificate issued, the router's and service's files written
+again and those nodes restarted (Zenoh reads access control only at start).
 """
 
 from __future__ import annotations
@@ -90,15 +96,17 @@ def access_control(identities: Sequence[Identity], keys: KeySpace | None = None)
                   [keys.cmd_vel(rid)]),
             _rule(f"robot-{rid}-commanded", "egress", ["put"], [keys.cmd_vel(rid)]),
         ])
+    sensed = [keys.odom("*"), keys.obstacles("*")]
     policy("robots", robots, [
         _rule("robots-watch-services", "ingress", WATCH, [keys.service_alive("*")]),
         _rule("robots-see-services", "egress", ["liveliness_token"], [keys.service_alive("*")]),
+        _rule("robots-see-listeners", "egress", ["declare_subscriber"], sensed),
     ])
-    sensed = [keys.odom("*"), keys.obstacles("*")]
     policy("services", services, [
         _rule("services-command", "ingress", ["put"], [keys.cmd_vel("*"), keys.status("*")]),
         _rule("services-subscribe", "ingress", ["declare_subscriber"], sensed),
         _rule("services-sense", "egress", ["put"], sensed),
+        _rule("services-see-listeners", "egress", ["declare_subscriber"], [keys.cmd_vel("*")]),
         _rule("services-token", "ingress", ["liveliness_token"], [keys.service_alive("*")]),
         _rule("services-watch-robots", "ingress", WATCH, [keys.robot_alive("*")]),
         _rule("services-see-robots", "egress", ["liveliness_token"], [keys.robot_alive("*")]),
