@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import uuid
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
 
+from service.store import MemoryMapStore, SqliteMapStore
+from service.store.postgres import PostgresMapStore
+from service.store.sql import SqlMapStore
 from tests.pgcluster import PgCluster
 
 DATA = Path(__file__).parent / "data"
@@ -40,3 +43,36 @@ def pg_url(pg_cluster: PgCluster) -> str:
     """The URL of a fresh, empty database of the session's cluster."""
     name = "t_" + uuid.uuid4().hex[:12]
     return pg_cluster.new_database(name)
+
+
+def _opened(backend: str, request: pytest.FixtureRequest, tmp_path: Path) -> SqlMapStore:
+    """A new store of ``backend`` (the same database for every call in one test)."""
+    if backend == "sqlite":
+        s: SqlMapStore = SqliteMapStore(tmp_path / "maps.sqlite3")
+    elif backend == "postgres":
+        s = PostgresMapStore(request.getfixturevalue("pg_url"))
+    else:
+        s = MemoryMapStore()
+    s.open()
+    return s
+
+
+@pytest.fixture(params=["sqlite", "postgres", "memory"])
+def store(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[SqlMapStore]:
+    s = _opened(request.param, request, tmp_path)
+    yield s
+    s.close()
+
+
+@pytest.fixture(params=["sqlite", "postgres"])
+def durable(request: pytest.FixtureRequest, tmp_path: Path) -> Callable[[], SqlMapStore]:
+    """Opens stores on one persistent database (SQLite file or PostgreSQL database)."""
+    opened: list[SqlMapStore] = []
+
+    def open_one() -> SqlMapStore:
+        opened.append(_opened(request.param, request, tmp_path))
+        return opened[-1]
+
+    yield open_one  # type: ignore[misc]
+    for s in opened:
+        s.close()

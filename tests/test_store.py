@@ -7,7 +7,7 @@ import sqlite3
 import subprocess
 import sys
 import textwrap
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +18,6 @@ from service.core import GridMap
 from service.store import (
     MapCache,
     MapNotFound,
-    MemoryMapStore,
     SchemaTooNew,
     SqliteMapStore,
     StoreUnavailable,
@@ -34,39 +33,6 @@ def _grid(seed: int = 0, shape: tuple[int, int] = (30, 40), **kw: object) -> Gri
     data = np.where(rng.random(shape) < 0.3, 100, 0).astype(np.int8)
     data[0, 0] = -1
     return GridMap(data, kw.pop("resolution", 0.05), kw.pop("origin", (1.0, -2.0, 0.0)), **kw)
-
-
-def _opened(backend: str, request: pytest.FixtureRequest, tmp_path: Path) -> SqlMapStore:
-    """A new store of ``backend`` (the same database for every call in one test)."""
-    if backend == "sqlite":
-        s: SqlMapStore = SqliteMapStore(tmp_path / "maps.sqlite3")
-    elif backend == "postgres":
-        s = PostgresMapStore(request.getfixturevalue("pg_url"))
-    else:
-        s = MemoryMapStore()
-    s.open()
-    return s
-
-
-@pytest.fixture(params=["sqlite", "postgres", "memory"])
-def store(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[SqlMapStore]:
-    s = _opened(request.param, request, tmp_path)
-    yield s
-    s.close()
-
-
-@pytest.fixture(params=["sqlite", "postgres"])
-def durable(request: pytest.FixtureRequest, tmp_path: Path) -> Callable[[], SqlMapStore]:
-    """Opens stores on one persistent database (SQLite file or PostgreSQL database)."""
-    opened: list[SqlMapStore] = []
-
-    def open_one() -> SqlMapStore:
-        opened.append(_opened(request.param, request, tmp_path))
-        return opened[-1]
-
-    yield open_one  # type: ignore[misc]
-    for s in opened:
-        s.close()
 
 
 def test_put_get_load_list_delete(store: SqlMapStore) -> None:

@@ -47,6 +47,8 @@ class PostgresMapStore(SqlMapStore):
     """The store in the database at ``url`` (``postgresql://user[:password]@host:port/db``);
     ``pool_size`` connections at most; an operation waits at most ``timeout`` [s] for one."""
 
+    _now = "extract(epoch from clock_timestamp())::double precision"
+
     def __init__(self, url: str, *, pool_size: int = 4, timeout: float = 2.0,
                  ping_interval: float = 0.5) -> None:
         self.url = url

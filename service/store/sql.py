@@ -18,6 +18,7 @@ from service.core import GridMap
 
 from .base import MapNotFound, MapRecord, content_id
 from .migrations import Transaction
+from .navigations import NavigationSql
 
 ZLIB_LEVEL = 1
 """Fast compression: occupancy grids are long runs, so level 1 is already small."""
@@ -32,8 +33,9 @@ def _record(row: tuple) -> MapRecord:
                      created, stored)
 
 
-class SqlMapStore:
-    """The :class:`~service.store.MapStore` operations in SQL; subclasses open and close."""
+class SqlMapStore(NavigationSql):
+    """The :class:`~service.store.MapStore` operations and the navigations in SQL; subclasses
+    open and close and give ``_now``, the SQL of the database's clock [s since the epoch]."""
 
     def _transaction(self) -> AbstractContextManager[Transaction]:
         raise NotImplementedError

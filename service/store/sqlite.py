@@ -19,6 +19,8 @@ class SqliteMapStore(SqlMapStore):
     database in memory, gone at ``close``). One connection shared by the threads under a lock:
     uploads are rare next to plans, which read the in-memory cache."""
 
+    _now = "((julianday('now') - 2440587.5) * 86400.0)"
+
     def __init__(self, path: str | Path) -> None:
         self.path = path if path == MEMORY else Path(path)
         self._conn: sqlite3.Connection | None = None
