@@ -9,7 +9,10 @@ Safety rules (the robot stops, i.e. gets a zero command, unless all hold):
 * the command is newer than the last one applied from the same source (``seq``) and its stamp
   is at most ``max_age`` [s] old (wall clock; ``None`` disables the check when the two clocks
   are not synchronised). Other commands are dropped and counted. A command from another source
-  is accepted as a change of controller.
+  is accepted as a change of controller;
+* its ``epoch`` (the controller lease of a replicated service) is not lower than the highest
+  seen: a replica that lost the robot to another (it froze, or was cut off) and wakes up cannot
+  steer it. Such commands are dropped and counted as ``fenced``.
 
 The zenoh callbacks only validate and store; the robot's own loop calls :meth:`RobotLink.command`
 at its own rate and applies what it returns.
@@ -50,14 +53,15 @@ class LinkCommand:
 
 @dataclass
 class LinkCounters:
-    """Commands ``accepted``, dropped as ``out_of_order``, ``stale``, ``invalid`` or from a lost
-    controller (``orphaned``)."""
+    """Commands ``accepted``, dropped as ``out_of_order``, ``stale``, ``invalid``, from a lost
+    controller (``orphaned``) or of an old epoch (``fenced``)."""
 
     accepted: int = 0
     out_of_order: int = 0
     stale: int = 0
     invalid: int = 0
     orphaned: int = 0
+    fenced: int = 0
 
 
 class RobotLink:
@@ -99,6 +103,7 @@ class RobotLink:
         self._last_seq: dict[str, int] = {}
         self._lost_sources: set[str] = set()
         self._controller_lost = False
+        self.epoch = 0  # the highest command epoch seen
         self._odom_seq = 0
         self._obstacles_seq = 0
         self._declared: list[object] = []
@@ -176,12 +181,16 @@ class RobotLink:
             if cmd.source in self._lost_sources:
                 self.counters.orphaned += 1
                 return
+            if cmd.epoch < self.epoch:
+                self.counters.fenced += 1
+                return
             if cmd.seq <= self._last_seq.get(cmd.source, -1):
                 self.counters.out_of_order += 1
                 return
             if self.max_age is not None and self.wall_clock() - cmd.stamp > self.max_age:
                 self.counters.stale += 1
                 return
+            self.epoch = cmd.epoch
             self._last_seq[cmd.source] = cmd.seq
             self._latest, self._received_at = cmd, now
             self._controller_lost = False

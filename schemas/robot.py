@@ -44,12 +44,16 @@ class VelocityCommand(WireModel):
 
     ``seq`` increases by one per command of one controlling ``source`` (the service id whose
     liveliness token the robot watches); the robot drops a command whose ``seq`` is not newer than
-    the last one it applied from the same source, or whose ``stamp`` [s] is too old.
+    the last one it applied from the same source, or whose ``stamp`` [s] is too old, or whose
+    ``epoch`` is lower than the highest it has seen.
     """
 
     seq: int = Field(ge=0)
     stamp: Finite
     source: str = Field(default="", max_length=64, description="controlling service id")
+    epoch: int = Field(default=0, ge=0, description="the controller lease's epoch: the robot "
+                       "drops commands of an epoch lower than the highest it has seen (a "
+                       "replica that lost the robot); 0 for a controller without leases")
     linear: Vector3 = Vector3()
     angular: Vector3 = Vector3()
 

@@ -27,11 +27,20 @@ from schemas.base import WireModel
 from schemas.robot import (
     ControllerOptions,
     NavEvent,
+    NavigateRequest,
     NavigationOptions,
     Odometry,
     SensedObstacles,
 )
-from service.core import GridMap, InvalidMap, Obstacle, PlannerOptions, PlanResult, RobotState
+from service.core import (
+    GridMap,
+    InvalidMap,
+    InvalidOptions,
+    Obstacle,
+    PlannerOptions,
+    PlanResult,
+    RobotState,
+)
 from service.core import PathStats as CorePathStats
 from service.core.dwa import DWAOptions
 from service.store import MapRecord
@@ -188,3 +197,29 @@ def nav_event(event: CoreNavEvent, stamp: float) -> NavEvent:
     """A navigator event -> wire event stamped ``stamp`` [s, wall clock]."""
     return NavEvent(stamp=stamp, kind=event.kind, message=event.message, reason=event.reason,
                     key_point=event.key_point)
+
+
+def navigate_options(req: NavigateRequest, period: float, default_budget_ms: float
+                     ) -> tuple[PlannerOptions, DWAOptions, NavigatorOptions]:
+    """The global planner, controller and navigator options of a navigate request, with the
+    service's control ``period`` [s] and, when the request gives none, ``default_budget_ms``
+    [ms] as the planner's time budget. Raises ``InvalidOptions`` naming the request's field
+    (``controller.max_speed``, ``navigation.max_replans``...)."""
+    from dataclasses import replace
+
+    def prefixed(name: str, exc: InvalidOptions) -> InvalidOptions:
+        return InvalidOptions(exc.message, field=f"{name}.{exc.field}", value=exc.value)
+
+    try:
+        dwa = dwa_options(req.controller, period)
+    except InvalidOptions as exc:
+        raise prefixed("controller", exc) from exc
+    try:
+        nav = navigator_options(req.navigation, req.planner)
+    except InvalidOptions as exc:
+        raise prefixed("navigation", exc) from exc
+    planner = navigation_planner_options(req.options, dwa)
+    budget_ms = (req.options.time_budget_ms if req.options is not None else None) \
+        or default_budget_ms
+    return replace(planner, time_budget=budget_ms / 1e3), dwa, nav
+

@@ -75,6 +75,11 @@ class KeySpace:
         sid = service_id if service_id == "*" else check_chunk(service_id, "service id")
         return f"{self.prefix}/services/{sid}"
 
+    def lease_alive(self, robot_id: str, service_id: str) -> str:
+        """Liveliness ``{prefix}/leases/{robot_id}/{service_id}``: declared by the replica that
+        holds the robot's controller lease (``"*"`` for every robot or service)."""
+        return f"{self.prefix}/leases/{robot_id}/{service_id}"
+
     def robot_id_of(self, key: str) -> str | None:
         """The robot id in a robot topic key or robot liveliness key, else ``None``."""
         head = f"{self.prefix}/robots/"

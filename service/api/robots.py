@@ -9,7 +9,6 @@ still runs and these endpoints answer ``503 NOT_READY`` with the reason.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import functools
 import logging
 from collections.abc import AsyncIterator
@@ -25,12 +24,14 @@ from schemas import ErrorCode
 from schemas.robot import NavigateRequest, NavigateResponse, RobotDetail, RobotList, RobotSummary
 from service import convert
 from service.control import ControlError, ControlOptions, ControlPlane
-from service.core import InvalidOptions
+from service.control.coordination import CoordinationOptions, Coordinator
+from service.core import GridMap, InvalidOptions
 from service.settings import Settings
 
 from .deps import Runtime
 from .errors import ServiceError, problem_responses
 from .responses import model_response
+from .runtime import PlanningRuntime
 
 log = logging.getLogger(__name__)
 
@@ -53,13 +54,32 @@ def control_plane(settings: Settings) -> ControlPlane:
     return ControlPlane(zenoh_settings(settings), keys=KeySpace(settings.zenoh_prefix),
                         options=ControlOptions(control_rate=settings.control_rate,
                                                odom_timeout=settings.odom_timeout,
-                                               ros2_namespace=settings.ros2_namespace))
+                                               ros2_namespace=settings.ros2_namespace),
+                        service_id=settings.replica_id)
+
+
+def coordinator(plane: ControlPlane, runtime: PlanningRuntime) -> Coordinator:
+    """The plane's coordinator on the runtime's store: navigations and leases in the store,
+    maps through the runtime's cache."""
+    def load_grid(map_id: str) -> GridMap:
+        grid = runtime.cache.get(map_id)
+        if grid is None:
+            grid = runtime.store.load(map_id)
+            runtime.cache.put(map_id, grid)
+        return grid
+
+    settings = runtime.settings
+    tick = min(0.1, 1.0 / settings.control_rate)
+    return Coordinator(plane, runtime.store, load_grid,  # type: ignore[arg-type]
+                       default_budget_ms=settings.default_time_budget_ms,
+                       options=CoordinationOptions(lease_ttl=settings.lease_ttl, tick=tick))
 
 
 @contextlib.asynccontextmanager
 async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-    """Open the control plane for the app's life (``app.state.control``); close it (zero
-    commands to every driven robot) at shutdown."""
+    """Open the control plane and its coordinator for the app's life (``app.state.control``,
+    ``app.state.coordinator``); at shutdown hand the driven robots over to the other replicas
+    (a zero command first), then close."""
     app.state.control, app.state.control_error = None, None
     try:
         plane = control_plane(app.state.runtime.settings)
@@ -69,11 +89,18 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         app.state.control_error = str(exc)
         yield
         return
-    app.state.control = plane
+    coord = coordinator(plane, app.state.runtime)
+    try:
+        await to_thread.run_sync(coord.open)
+    except BaseException:
+        await to_thread.run_sync(plane.close)
+        raise
+    app.state.control, app.state.coordinator = plane, coord
     try:
         yield
     finally:
         app.state.control = None
+        await to_thread.run_sync(coord.close)  # hands the robots over to the other replicas
         await to_thread.run_sync(plane.close)
 
 
@@ -93,6 +120,13 @@ def get_control(request: Request) -> ControlPlane:
 
 
 Control = Annotated[ControlPlane, Depends(get_control)]
+
+
+def get_coordinator(request: Request, plane: Control) -> Coordinator:
+    return request.app.state.coordinator
+
+
+Coordination = Annotated[Coordinator, Depends(get_coordinator)]
 
 
 def _problem(exc: ControlError) -> ServiceError:
@@ -130,43 +164,37 @@ async def get_robot(robot_id: RobotIdPath, plane: Control) -> Response:
 @router.post("/{robot_id}/navigate", status_code=202, response_model=NavigateResponse,
              responses=_NAVIGATE_ERRORS, summary="Drive the robot to a goal")
 async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime,
-                   plane: Control) -> Response:
+                   plane: Control, coord: Coordination) -> Response:
     """Plans from the robot's latest odometry on the stored map, then streams one command per
     control period until the goal is reached, the navigation fails, it is cancelled or a new
     goal replaces it. Planning errors answer like ``POST /v1/plan``; ``409 NO_ODOMETRY`` when
-    the robot's odometry is missing or stale."""
+    the robot's odometry is missing or stale. Any replica takes the request: it plans here to
+    check the goal, then the robot's owner (or the least-loaded live replica) drives it."""
     settings = runtime.settings
     grid = await runtime.grid(req.map_id)
     try:
-        dwa = convert.dwa_options(req.controller, plane.options.timing.period)
+        planner, dwa, nav = convert.navigate_options(req, plane.options.timing.period,
+                                                     settings.default_time_budget_ms)
     except InvalidOptions as exc:
-        raise ServiceError(ErrorCode.VALIDATION_ERROR, exc.message,
-                           field=f"controller.{exc.field}") from exc
-    try:
-        nav = convert.navigator_options(req.navigation, req.planner)
-    except InvalidOptions as exc:
-        raise ServiceError(ErrorCode.VALIDATION_ERROR, exc.message,
-                           field=f"navigation.{exc.field}") from exc
-    planner = convert.navigation_planner_options(req.options, dwa)
+        raise ServiceError(ErrorCode.VALIDATION_ERROR, exc.message, field=exc.field) from exc
     if planner.inflation_radius > settings.max_inflation_radius:
         raise ServiceError(ErrorCode.VALIDATION_ERROR,
                            f"the inflation radius is {planner.inflation_radius:g} m, more than "
                            f"the limit of {settings.max_inflation_radius:g} m",
                            field="options.robot_radius")
-    budget_ms = (req.options.time_budget_ms if req.options is not None else None) \
-        or settings.default_time_budget_ms
+    budget_ms = planner.time_budget * 1e3
     if budget_ms > settings.max_time_budget_ms:
         raise ServiceError(ErrorCode.VALIDATION_ERROR,
                            f"time_budget_ms is {budget_ms:g}, more than the limit of "
                            f"{settings.max_time_budget_ms:g}", field="options.time_budget_ms")
-    planner = dataclasses.replace(planner, time_budget=budget_ms / 1e3)
-    call = functools.partial(plane.navigate, robot_id, grid, (req.goal.x, req.goal.y),
-                             goal_yaw=req.goal.theta, map_id=req.map_id,
-                             planner_options=planner, dwa_options=dwa, nav_options=nav)
+    call = functools.partial(plane.prepare, robot_id, grid, (req.goal.x, req.goal.y),
+                             goal_yaw=req.goal.theta, planner_options=planner, dwa_options=dwa,
+                             nav_options=nav)
     try:
-        session = await to_thread.run_sync(call)
+        prepared = await to_thread.run_sync(call)
     except ControlError as exc:
         raise _problem(exc) from exc
+    session = await to_thread.run_sync(coord.submit, prepared, req)
     assert session.navigator.plan is not None
     body = NavigateResponse(robot_id=robot_id, session_id=session.session_id,
                             status=session.status,
@@ -177,11 +205,13 @@ async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime
 
 @router.post("/{robot_id}/cancel", response_model=RobotSummary, responses=_ERRORS,
              summary="Stop the robot")
-async def cancel(robot_id: RobotIdPath, plane: Control) -> Response:
-    """Ends the robot's navigation (``cancelled``) and sends a zero command, also when no
-    navigation runs (an idempotent stop)."""
+async def cancel(robot_id: RobotIdPath, plane: Control, coord: Coordination) -> Response:
+    """Ends the robot's navigation (``cancelled``) on whichever replica drives it (within one
+    control period) and sends a zero command, also when no navigation runs (an idempotent
+    stop)."""
     try:
-        summary = await to_thread.run_sync(plane.cancel, robot_id)
+        plane.summary(robot_id)  # ROBOT_NOT_FOUND first
+        await to_thread.run_sync(coord.cancel, robot_id)
+        return model_response(plane.summary(robot_id))
     except ControlError as exc:
         raise _problem(exc) from exc
-    return model_response(summary)

@@ -9,6 +9,7 @@ session, so a rejected goal leaves the old one driving.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 import uuid
@@ -22,9 +23,9 @@ from client.transport.config import ZenohSettings, open_session
 from client.transport.keys import KeySpace, check_chunk
 from schemas.robot import NavigationStatus, RobotDetail, RobotSummary
 from service import convert
-from service.core import GridMap, PlannerOptions, Twist
+from service.core import GridMap, PlannerOptions, RobotState, Twist
 from service.core.dwa import DWAOptions
-from service.core.navigator import ControlMaps, FusionNavigator, NavigatorOptions
+from service.core.navigator import ControlMaps, FusionNavigator, NavigatorOptions, NavStep
 
 from .errors import NavigationRejected, NoOdometry, RobotNotFound
 from .gate import StepGate
@@ -56,8 +57,21 @@ class ControlOptions:
         return SessionTiming(period=1.0 / self.control_rate, odom_timeout=self.odom_timeout)
 
 
+@dataclass(frozen=True)
+class Prepared:
+    """A navigation planned but not started: the robot, the navigator after its first step
+    (``first``, the plan) and the state it stepped on."""
+
+    record: RobotRecord
+    navigator: FusionNavigator
+    first: NavStep
+    state: RobotState
+
+
 class ControlPlane:
-    """Robots and their navigation sessions, over one Zenoh session."""
+    """Robots and their navigation sessions, over one Zenoh session. ``status_of``, when set
+    (by the coordinator of a replicated service), gives the navigation status of a robot this
+    plane does not drive."""
 
     def __init__(self, zenoh_settings: ZenohSettings, *, keys: KeySpace | None = None,
                  options: ControlOptions | None = None, service_id: str | None = None,
@@ -77,6 +91,7 @@ class ControlPlane:
         self._declared: list[object] = []
         self.maps = ControlMaps()  # the control grids, shared by the robots on one map
         self.gate = StepGate()  # the sessions step one at a time (see gate.py)
+        self.status_of: Callable[[str], NavigationStatus | None] | None = None
 
     # ------------------------------------------------------------------ life
     def __enter__(self) -> ControlPlane:
@@ -117,7 +132,18 @@ class ControlPlane:
                  planner_options: PlannerOptions | None = None,
                  dwa_options: DWAOptions | None = None,
                  nav_options: NavigatorOptions | None = None) -> NavigationSession:
-        """Plan from the robot's latest odometry and start driving it to ``goal`` [m].
+        """Plan from the robot's latest odometry and start driving it to ``goal`` [m]
+        (:meth:`prepare` then :meth:`start`)."""
+        prepared = self.prepare(robot_id, grid, goal, goal_yaw=goal_yaw,
+                                planner_options=planner_options, dwa_options=dwa_options,
+                                nav_options=nav_options)
+        return self.start(prepared, map_id=map_id)
+
+    def prepare(self, robot_id: str, grid: GridMap, goal: tuple[float, float], *,
+                goal_yaw: float | None = None, planner_options: PlannerOptions | None = None,
+                dwa_options: DWAOptions | None = None,
+                nav_options: NavigatorOptions | None = None) -> Prepared:
+        """Plan from the robot's latest odometry: the navigator after its first step.
 
         Raises ``RobotNotFound``, ``NoOdometry`` (none, older than ``odom_timeout``, or the
         robot's liveliness token disappeared),
@@ -147,16 +173,29 @@ class ControlPlane:
             field = "goal" if first.status.reason and "GOAL" in first.status.reason else None
             raise NavigationRejected(first.status.reason or "NAVIGATION_FAILED",
                                      first.status.message or "navigation failed", field=field)
+        return Prepared(rec, navigator, first, state)
+
+    def start(self, prepared: Prepared, *, map_id: str | None = None,
+              session_id: str | None = None, epoch: int = 0,
+              valid_until: float = math.inf) -> NavigationSession:
+        """Replace the robot's running session by one driving ``prepared``, commanding under
+        the lease ``epoch`` until ``valid_until`` [``clock`` s] unless renewed."""
+        robot_id = prepared.record.robot_id
         with self._robot_lock(robot_id):
             old = self._sessions.get(robot_id)
             if old is not None and not old.final:
                 old.stop(REPLACED)
-            session = NavigationSession(rec, navigator, first, state, self._channel(robot_id),
-                                        self.options.timing, clock=self.clock, gate=self.gate)
+            channel = self.channel(robot_id)
+            channel.epoch, channel.valid_until = epoch, valid_until
+            session = NavigationSession(prepared.record, prepared.navigator, prepared.first,
+                                        prepared.state, channel, self.options.timing,
+                                        clock=self.clock, gate=self.gate, session_id=session_id)
             self._sessions[robot_id] = session
             self._map_ids[robot_id] = map_id
             session.start()
-        log.info("robot %s: session %s to (%.2f, %.2f)", robot_id, session.session_id, *goal)
+        goal = prepared.navigator.goal
+        log.info("robot %s: session %s to (%.2f, %.2f), epoch %d", robot_id, session.session_id,
+                 goal[0], goal[1], epoch)
         return session
 
     def cancel(self, robot_id: str) -> RobotSummary:
@@ -167,7 +206,7 @@ class ControlPlane:
             if session is not None and not session.final:
                 session.stop(CANCELLED)
             else:
-                self._channel(robot_id).send(Twist())
+                self.channel(robot_id).send(Twist())
         return self.summary(robot_id)
 
     # ------------------------------------------------------------------ state
@@ -178,18 +217,33 @@ class ControlPlane:
         return self._summary(self._record(robot_id))
 
     def detail(self, robot_id: str) -> RobotDetail:
-        """The summary plus the latest session's plan, followed path and trajectory."""
+        """The summary plus, when this plane drives the robot's current navigation, the plan,
+        followed path and trajectory."""
         rec = self._record(robot_id)
         summary = self._summary(rec)
         session = self._sessions.get(robot_id)
-        if session is None:
-            return RobotDetail(**dict(summary))
+        current = summary.navigation
+        if session is None or current is None or current.session_id != session.session_id:
+            return RobotDetail(**dict(summary))  # not driven here: the status only
         nav = session.navigator
         plan = (convert.plan_response(nav.plan, self._map_ids.get(robot_id))
                 if nav.plan is not None else None)
         status = session.status.model_copy(update={"events": list(session.events)})
         return RobotDetail(**{**dict(summary), "navigation": status}, plan=plan,
                            path=session.path(), trajectory=list(session.trajectory))
+
+    def navigation_status(self, robot_id: str) -> NavigationStatus | None:
+        """The status of the robot's navigation: ``status_of``'s when set, else the latest
+        session's here."""
+        if self.status_of is not None:
+            return self.status_of(robot_id)
+        session = self._sessions.get(robot_id)
+        return session.status if session is not None else None
+
+    def sessions(self) -> list[NavigationSession]:
+        """The latest session of every robot driven here."""
+        with self._lock:
+            return list(self._sessions.values())
 
     def session_of(self, robot_id: str) -> NavigationSession | None:
         return self._sessions.get(robot_id)
@@ -209,7 +263,8 @@ class ControlPlane:
         with self._lock:
             return self._locks.setdefault(robot_id, threading.Lock())
 
-    def _channel(self, robot_id: str) -> CommandChannel:
+    def channel(self, robot_id: str) -> CommandChannel:
+        """The robot's command channel (one per robot, shared by its sessions)."""
         with self._lock:
             channel = self._channels.get(robot_id)
             if channel is None:
@@ -221,8 +276,7 @@ class ControlPlane:
 
     def _summary(self, rec: RobotRecord) -> RobotSummary:
         odom = rec.odometry()
-        session = self._sessions.get(rec.robot_id)
-        status: NavigationStatus | None = session.status if session is not None else None
+        status = self.navigation_status(rec.robot_id)
         return RobotSummary(robot_id=rec.robot_id, online=rec.online, odometry=odom,
                             odometry_age=self.clock() - rec.odom_at if odom is not None else None,
                             navigation=status)

@@ -71,12 +71,18 @@ class SessionTiming:
 class CommandChannel:
     """The velocity command stream to one robot: JSON ``VelocityCommand`` on its ``cmd_vel``
     key with one ``seq`` per robot across sessions, and optionally the same command as a ROS 2
-    ``Twist`` (CDR) on ``{ros2_namespace}/cmd_vel``."""
+    ``Twist`` (CDR) on ``{ros2_namespace}/cmd_vel``. Each command carries ``epoch``, the robot's
+    controller lease; past ``valid_until`` [``clock`` s] the channel is fenced and publishes
+    nothing (the coordinator moves it on with every lease renewal)."""
 
     def __init__(self, session: zenoh.Session, keys: KeySpace, robot_id: str, source: str,
-                 ros2_namespace: str | None = None) -> None:
+                 ros2_namespace: str | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.source = source
         self.seq = 0
+        self.epoch = 0
+        self.valid_until = math.inf
+        self.clock = clock
         self._lock = threading.Lock()
         options = dict(express=True, congestion_control=zenoh.CongestionControl.DROP,
                        priority=zenoh.Priority.REAL_TIME)
@@ -86,12 +92,21 @@ class CommandChannel:
         self._status = session.declare_publisher(keys.status(robot_id), encoding=JSON,
                                                  express=True)
 
-    def send(self, command: Twist) -> VelocityCommand:
-        """Publish ``command`` with the next sequence number."""
+    @property
+    def fenced(self) -> bool:
+        """Past ``valid_until`` (the ``clock`` time the controller lease may have expired by):
+        this replica may have lost the robot, so it publishes nothing."""
+        return self.clock() > self.valid_until
+
+    def send(self, command: Twist) -> VelocityCommand | None:
+        """Publish ``command`` with the next sequence number and the lease ``epoch``; nothing
+        (``None``) when :attr:`fenced`."""
         with self._lock:
+            if self.fenced:
+                return None
             self.seq += 1
             msg = VelocityCommand(seq=self.seq, stamp=time.time(), source=self.source,
-                                  linear=Vector3(x=command.linear_x),
+                                  epoch=self.epoch, linear=Vector3(x=command.linear_x),
                                   angular=Vector3(z=command.angular_z))
             self._json.put(encode(msg))
             if self._cdr is not None:
@@ -100,7 +115,8 @@ class CommandChannel:
         return msg
 
     def publish_status(self, status: NavigationStatus) -> None:
-        self._status.put(encode(status))
+        if not self.fenced:
+            self._status.put(encode(status))
 
     def close(self) -> None:
         for pub in (self._json, self._cdr, self._status):
@@ -120,10 +136,10 @@ class NavigationSession:
     def __init__(self, record: RobotRecord, navigator: FusionNavigator, first: NavStep,
                  state: RobotState, channel: CommandChannel, timing: SessionTiming, *,
                  clock: Callable[[], float] = time.monotonic,
-                 gate: StepGate | None = None) -> None:
+                 gate: StepGate | None = None, session_id: str | None = None) -> None:
         self.record = record
         self.robot_id = record.robot_id
-        self.session_id = uuid.uuid4().hex[:12]
+        self.session_id = session_id or uuid.uuid4().hex[:12]
         self.navigator = navigator
         self.channel = channel
         self.timing = timing

@@ -169,6 +169,11 @@ class NavigationSql:
                              "WHERE robot_id = ?", (robot_id,)).fetchone()
         return None if row is None else Lease(row[0], row[1], int(row[2]), row[3])
 
+    def now(self) -> float:
+        """The database's clock [s since the Unix epoch]."""
+        with self._transaction() as tx:
+            return float(tx.execute(f"SELECT {self._now}").fetchone()[0])
+
     # ------------------------------------------------------------------ replicas
     def heartbeat(self, replica_id: str, ttl: float) -> None:
         """``replica_id`` is live for ``ttl`` [s] more."""

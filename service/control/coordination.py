@@ -1,0 +1,394 @@
+"""Replicas sharing robots through the store: one controller per robot, fenced, with failover.
+
+The :class:`Coordinator` of a replica runs one loop every ``tick`` [s] (default 0.1 s, one
+control period):
+
+1. heartbeat its replica row and renew, in one statement, the leases of the robots it drives;
+   a renewed lease moves each channel's fence (``valid_until``) to ``renewal start + ttl -
+   margin``, so a replica that cannot renew (frozen, cut off from the database) stops
+   publishing before the lease can expire in the database and another replica take it;
+2. read the active navigations: a robot it drives whose navigation was cancelled or replaced
+   on any replica is stopped or re-planned; a session that ended by itself (goal reached,
+   failure, robot lost) writes its final state and releases the lease;
+3. take the navigations assigned to it, and the orphans (owner not live: killed, frozen,
+   handed over) when it is the least-loaded live replica (or the orphan waited
+   ``orphan_grace``): acquire the lease (a new epoch), re-plan from the robot's current
+   odometry with the remembered goal and options, drive on.
+
+A navigate request, on any replica, plans once to validate the goal (the caller's 4xx), then
+goes to the robot's current owner if it has a live one, else to the live replica with the
+fewest active navigations (ties: the receiving replica). A navigation whose last lease expired
+more than ``resume_window`` ago (a service restarted after a long stop) is failed with
+``OWNER_LOST`` instead of resumed: a robot must not start moving on an old goal.
+The lease is also announced on Zenoh as the liveliness token
+``{prefix}/leases/{robot}/{replica}``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import zenoh
+
+from client.transport.codec import CodecError, decode, encode
+from schemas.robot import NavigateRequest, NavigationStatus
+from service import convert
+from service.core import GridMap, PlanningError, Twist
+from service.store import StoreUnavailable
+from service.store.navigations import NavigationRecord
+from service.store.sql import SqlMapStore
+
+from .errors import ControlError
+from .plane import ControlPlane, Prepared
+from .session import CANCELLED, NavigationSession
+
+log = logging.getLogger(__name__)
+
+HANDOVER = "HANDOVER"
+LEASE_LOST = "LEASE_LOST"
+OWNER_LOST = "OWNER_LOST"
+
+
+@dataclass(frozen=True)
+class CoordinationOptions:
+    """lease_ttl: a lease lasts this long unrenewed [s]; tick: the loop's period [s] (renewals,
+    new goals and cancels are seen within one); margin: the fence closes this long before the
+    lease can expire [s]; orphan_grace: any live replica takes an orphan after this long [s];
+    resume_window: an orphan whose lease expired longer ago is failed, not resumed [s]."""
+
+    lease_ttl: float = 1.0
+    tick: float = 0.1
+    margin: float = 0.15
+    orphan_grace: float = 0.3
+    resume_window: float = 30.0
+
+    def __post_init__(self) -> None:
+        if not 0 < self.tick < self.lease_ttl / 3:
+            raise ValueError(f"tick ({self.tick} s) must be under a third of lease_ttl "
+                             f"({self.lease_ttl} s): a lease is renewed several times")
+        if not 0 < self.margin < self.lease_ttl - self.tick:
+            raise ValueError(f"margin must be in (0, lease_ttl - tick), got {self.margin}")
+
+
+class DryChannel:
+    """A channel that publishes nothing: the receiving replica's validation of a navigation
+    another replica will drive."""
+
+    epoch = 0
+
+    def send(self, command: object) -> None:
+        return None
+
+    def publish_status(self, status: NavigationStatus) -> None:
+        return None
+
+
+def _json(status: NavigationStatus) -> str:
+    return encode(status).decode()
+
+
+class Coordinator:
+    """The replica ``plane.service_id`` of the robots in ``store``; ``load_grid(map_id)`` gives
+    a stored map (cached), ``default_budget_ms`` the planner's time budget when a request
+    gives none. ``open()`` after the plane, ``close()`` before it."""
+
+    def __init__(self, plane: ControlPlane, store: SqlMapStore,
+                 load_grid: Callable[[str], GridMap], *, default_budget_ms: float = 5000.0,
+                 options: CoordinationOptions | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.plane = plane
+        self.store = store
+        self.load_grid = load_grid
+        self.default_budget_ms = default_budget_ms
+        self.options = options or CoordinationOptions()
+        self.clock = clock
+        self.id = plane.service_id
+        self._held: dict[str, int] = {}  # robot -> the epoch this replica drives it under
+        self._tokens: dict[str, object] = {}
+        self._orphans: dict[str, float] = {}  # navigation id -> first seen orphaned
+        self._active: dict[str, NavigationRecord] = {}  # the latest tick's snapshot
+        self._heard: dict[str, bytes] = {}  # robot -> latest status payload on Zenoh
+        self._lock = threading.RLock()  # one tick or one request at a time
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._subscriber: object | None = None
+        self._store_ok = True
+
+    # ------------------------------------------------------------------ life
+    def open(self) -> None:
+        assert self.plane.session is not None, "open the control plane first"
+        self.store.heartbeat(self.id, self.options.lease_ttl)
+        self._subscriber = self.plane.session.declare_subscriber(
+            self.plane.keys.status("*"), self._on_status)
+        self.plane.status_of = self.status_of
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="coordinator", daemon=True)
+        self._thread.start()
+
+    def close(self, handover: bool = True) -> None:
+        """Stop the loop; with ``handover``, stop driving and give every robot up at once (its
+        navigation stays active with no owner: another replica takes it within a tick)."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+        with self._lock:
+            for robot_id in list(self._held):
+                session = self.plane.session_of(robot_id)
+                if session is not None and not session.final:
+                    session.stop(HANDOVER if handover else CANCELLED)
+                try:
+                    if handover and session is not None:
+                        self.store.update_navigation(session.session_id, owner="")
+                    self._release(robot_id)
+                except StoreUnavailable:
+                    self._drop(robot_id)
+            try:
+                self.store.remove_replica(self.id)
+            except StoreUnavailable:
+                log.warning("could not remove replica %s from the store", self.id)
+        if self._subscriber is not None:
+            self._subscriber.undeclare()  # type: ignore[attr-defined]
+            self._subscriber = None
+        self.plane.status_of = None
+
+    # ------------------------------------------------------------------ requests
+    def submit(self, prepared: Prepared, request: NavigateRequest) -> NavigationSession:
+        """Record a validated navigation and hand it to its owner (this replica when it is the
+        one: driving at once). The session returned drives the robot here, or is a dry one
+        holding the validation's plan and first status."""
+        robot_id = prepared.record.robot_id
+        nav_id = uuid.uuid4().hex[:12]
+        with self._lock:
+            loads = self.store.replica_loads()
+            current = self._active.get(robot_id) or self.store.latest_navigation(robot_id)
+            if current is not None and current.active and current.owner in loads:
+                owner = current.owner
+            else:
+                owner = min(loads, key=lambda r: (loads[r], r != self.id, r), default=self.id)
+            dry = NavigationSession(prepared.record, prepared.navigator, prepared.first,
+                                    prepared.state, DryChannel(),  # type: ignore[arg-type]
+                                    self.plane.options.timing, session_id=nav_id)
+            goal = prepared.navigator.goal
+            nav = self.store.add_navigation(NavigationRecord(
+                id=nav_id, robot_id=robot_id, map_id=request.map_id, goal_x=goal[0],
+                goal_y=goal[1], goal_yaw=prepared.navigator.goal_yaw,
+                request=request.model_dump_json(), state=dry.status.state.value,
+                owner=owner, status=_json(dry.status)))
+            self._active[robot_id] = nav
+            if owner != self.id:
+                log.info("robot %s: navigation %s goes to replica %s", robot_id, nav_id, owner)
+                return dry
+            session = self._drive(nav, prepared)
+            return session if session is not None else dry
+
+    def cancel(self, robot_id: str) -> None:
+        """Cancel the robot's navigation wherever it runs (its owner stops it within a tick);
+        with nothing to stop here, command a stop under the robot's current epoch."""
+        with self._lock:
+            self.store.cancel_navigation(robot_id)
+            self._active.pop(robot_id, None)
+            session = self.plane.session_of(robot_id)
+            if robot_id in self._held and session is not None and not session.final:
+                session.stop(CANCELLED)
+                self._release(robot_id)
+                return
+            lease = self.store.lease(robot_id)
+            channel = self.plane.channel(robot_id)
+            if lease is not None and lease.owner != self.id:
+                channel.epoch = lease.epoch
+            channel.valid_until = self.clock() + self.options.lease_ttl
+            channel.send(Twist())
+
+    def status_of(self, robot_id: str) -> NavigationStatus | None:
+        """The robot's current navigation status: this replica's session when it drives it,
+        else the owner's latest status heard on Zenoh, else the stored one."""
+        session = self.plane.session_of(robot_id)
+        nav = self._active.get(robot_id)
+        if nav is None:
+            try:
+                nav = self.store.latest_navigation(robot_id)
+            except StoreUnavailable:
+                nav = None
+        if session is not None and (nav is None or nav.id == session.session_id):
+            return session.status
+        if nav is None:
+            return None
+        heard = self._heard_status(robot_id)
+        if heard is not None and heard.session_id == nav.id and nav.active:
+            return heard
+        status = heard if heard is not None and heard.session_id == nav.id else (
+            NavigationStatus.model_validate_json(nav.status) if nav.status else None)
+        if status is not None and status.state.value != nav.state:
+            status = status.model_copy(update={"state": nav.state, "reason": nav.reason})
+        return status
+
+    @property
+    def robots(self) -> list[str]:
+        """The robots this replica drives now."""
+        return sorted(self._held)
+
+    # ------------------------------------------------------------------ the loop
+    def _run(self) -> None:
+        while not self._stop.wait(self.options.tick):
+            try:
+                with self._lock:
+                    self._tick()
+                if not self._store_ok:
+                    log.info("coordinator %s: the store is back", self.id)
+                self._store_ok = True
+            except StoreUnavailable as exc:
+                if self._store_ok:
+                    log.error("coordinator %s: the store is unavailable, robots stop when "
+                              "their fence closes: %s", self.id, exc)
+                self._store_ok = False
+            except Exception:  # a bug must not end the loop: the fences would close for good
+                log.exception("coordinator %s: tick failed", self.id)
+
+    def _tick(self) -> None:
+        opts = self.options
+        started = self.clock()
+        self.store.heartbeat(self.id, opts.lease_ttl)
+        kept = self.store.renew_leases(self.id, self._held, opts.lease_ttl)
+        for robot_id in list(self._held):
+            if robot_id in kept:
+                self.plane.channel(robot_id).valid_until = started + opts.lease_ttl - opts.margin
+            else:
+                self._lose(robot_id)
+        active = {nav.robot_id: nav for nav in self.store.active_navigations()}
+        self._active = active
+        for robot_id in list(self._held):
+            if not self._follow(robot_id, active.get(robot_id)):
+                active.pop(robot_id, None)
+        loads = self.store.replica_loads()
+        for nav in active.values():
+            if nav.robot_id in self._held:
+                continue
+            if nav.owner == self.id:
+                self._take(nav)
+            elif nav.owner not in loads:
+                first_seen = self._orphans.setdefault(nav.id, started)
+                least = min(loads, key=lambda r: (loads[r], r), default=self.id)
+                if least == self.id or started - first_seen >= opts.orphan_grace:
+                    self._take(nav)
+        self._orphans = {k: v for k, v in self._orphans.items()
+                         if any(n.id == k for n in active.values())}
+
+    def _follow(self, robot_id: str, nav: NavigationRecord | None) -> bool:
+        """Keep a driven robot in line with its active navigation ``nav``; ``False`` when
+        ``nav`` ended here (not to be taken again)."""
+        session = self.plane.session_of(robot_id)
+        if session is None:
+            self._release(robot_id)
+            return True
+        if session.final:
+            self.store.update_navigation(session.session_id, state=session.status.state.value,
+                                         reason=session.status.reason,
+                                         status=_json(session.status))
+        if nav is None or nav.id == session.session_id:
+            if nav is None and not session.final:
+                session.stop(CANCELLED)  # cancelled on another replica
+            if nav is None or session.final:
+                self._release(robot_id)
+            return nav is None or not session.final
+        if nav.owner in (self.id, "", None):
+            self._take(nav)  # a new goal for a robot this replica drives
+        else:
+            session.stop(CANCELLED)
+            self._release(robot_id)
+        return True
+
+    def _take(self, nav: NavigationRecord) -> None:
+        """Drive ``nav``: lease, re-plan from the current odometry, start."""
+        lease = self.store.lease(nav.robot_id)
+        last = lease.expires_at if lease is not None else nav.updated_at
+        if nav.owner != self.id and self.store.now() - last > self.options.resume_window:
+            self.store.update_navigation(nav.id, state="failed", reason=OWNER_LOST)
+            log.warning("robot %s: navigation %s failed: its owner %s was lost %.0f s ago",
+                        nav.robot_id, nav.id, nav.owner, self.store.now() - last)
+            return
+        request = NavigateRequest.model_validate_json(nav.request)
+        try:
+            grid = self.load_grid(nav.map_id)
+            planner, dwa, nav_options = convert.navigate_options(
+                request, self.plane.options.timing.period, self.default_budget_ms)
+            prepared = self.plane.prepare(nav.robot_id, grid, (nav.goal_x, nav.goal_y),
+                                          goal_yaw=nav.goal_yaw, planner_options=planner,
+                                          dwa_options=dwa, nav_options=nav_options)
+        except (ControlError, PlanningError, LookupError) as exc:
+            code = getattr(exc, "code", "MAP_NOT_FOUND")
+            self.store.update_navigation(nav.id, state="failed", reason=code)
+            log.warning("robot %s: navigation %s failed on takeover: %s", nav.robot_id, nav.id,
+                        exc)
+            return
+        self._drive(nav, prepared)
+
+    def _drive(self, nav: NavigationRecord, prepared: Prepared) -> NavigationSession | None:
+        """Take the lease and start driving ``prepared`` as ``nav``; ``None`` while another
+        replica still holds the lease."""
+        robot_id = nav.robot_id
+        started = self.clock()
+        epoch = self.store.acquire_lease(robot_id, self.id, self.options.lease_ttl)
+        if epoch is None:
+            return None
+        took_over = nav.owner != self.id
+        session = self.plane.start(prepared, map_id=nav.map_id, session_id=nav.id, epoch=epoch,
+                                   valid_until=started + self.options.lease_ttl
+                                   - self.options.margin)
+        self._held[robot_id] = epoch
+        if robot_id not in self._tokens:
+            assert self.plane.session is not None
+            self._tokens[robot_id] = self.plane.session.liveliness().declare_token(
+                self.plane.keys.lease_alive(robot_id, self.id))
+        if not self.store.update_navigation(nav.id, owner=self.id, epoch=epoch,
+                                            state=session.status.state.value,
+                                            status=_json(session.status)):
+            session.stop(CANCELLED)  # cancelled while it was planned
+            self._release(robot_id)
+            return session
+        if took_over:
+            log.info("robot %s: took navigation %s over from %s (epoch %d)", robot_id, nav.id,
+                     nav.owner or "a handover", epoch)
+        return session
+
+    # ------------------------------------------------------------------ helpers
+    def _lose(self, robot_id: str) -> None:
+        """The lease expired under this replica: fence at once, end the session silently."""
+        channel = self.plane.channel(robot_id)
+        channel.valid_until = -math.inf
+        session = self.plane.session_of(robot_id)
+        if session is not None and not session.final:
+            session.stop(LEASE_LOST)
+        log.warning("robot %s: lease lost by replica %s", robot_id, self.id)
+        self._drop(robot_id)
+
+    def _release(self, robot_id: str) -> None:
+        self.store.release_lease(robot_id, self.id)
+        self._drop(robot_id)
+
+    def _drop(self, robot_id: str) -> None:
+        self._held.pop(robot_id, None)
+        token = self._tokens.pop(robot_id, None)
+        if token is not None:
+            token.undeclare()  # type: ignore[attr-defined]
+
+    def _on_status(self, sample: zenoh.Sample) -> None:
+        rid = self.plane.keys.robot_id_of(str(sample.key_expr))
+        if rid is not None:
+            self._heard[rid] = sample.payload.to_bytes()
+
+    def _heard_status(self, robot_id: str) -> NavigationStatus | None:
+        payload = self._heard.get(robot_id)
+        if payload is None:
+            return None
+        try:
+            return decode(payload, NavigationStatus)
+        except CodecError:
+            return None
+
