@@ -33,6 +33,7 @@ class ErrorCode(StrEnum):
     ROBOT_NOT_FOUND = "ROBOT_NOT_FOUND"
     NO_ODOMETRY = "NO_ODOMETRY"
     INTERNAL_ERROR = "INTERNAL_ERROR"
+    RECORDING_NOT_FOUND = "RECORDING_NOT_FOUND"
 
 
 def problem_type(code: str) -> str:

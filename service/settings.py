@@ -60,6 +60,17 @@ class Settings(BaseSettings):
         None, description="also publish commands as ROS 2 Twist CDR on {namespace}/cmd_vel "
                           "(the zenoh-bridge-ros2dds key); empty string: cmd_vel; unset: off")
 
+    # -- live viewer, Foxglove and recordings (service/api/routes/viewer.py, service/foxglove/)
+    feed_rate: float = Field(10.0, ge=0.5, le=50,
+                             description="live feed frames per second (viewer, Foxglove) [Hz]")
+    foxglove_port: int | None = Field(
+        None, ge=0, le=65535, description="run a Foxglove WebSocket server on this port "
+                                          "(0: any free port); unset: off")
+    foxglove_host: str = Field("127.0.0.1", description="listen address of the Foxglove server")
+    record_dir: Path | None = Field(
+        None, description="write every navigation session as an MCAP file under this "
+                          "directory; unset: off")
+
     @property
     def store_path(self) -> Path:
         """The SQLite file of the map store."""

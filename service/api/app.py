@@ -12,10 +12,11 @@ from fastapi import APIRouter, FastAPI
 from service.settings import Settings
 from service.store import MapStore, MemoryMapStore, SqliteMapStore
 
+from .docs import install_docs
 from .errors import install_error_handlers, problem_openapi
 from .limits import BodyLimitMiddleware
 from .metrics import Metrics, MetricsMiddleware
-from .routes import health, maps, plan
+from .routes import health, maps, plan, viewer
 from .runtime import PlanningRuntime
 
 LifespanHook = Callable[[FastAPI], AbstractAsyncContextManager[object]]
@@ -58,11 +59,14 @@ def create_app(settings: Settings | None = None, *, store: MapStore | None = Non
                     "REP-103 frames, nav_msgs/OccupancyGrid semantics. Every error is an "
                     "application/problem+json body with a stable `code`.",
         lifespan=lifespan,
+        docs_url=None, redoc_url=None,  # self-hosted below (install_docs)
     )
     app.state.runtime = runtime
     install_error_handlers(app)
     for router in (health.router, maps.router, plan.router, *extra_routers):
         app.include_router(router)
+    install_docs(app)
+    viewer.install_page(app)
     def openapi() -> dict[str, Any]:
         if app.openapi_schema is None:
             app.openapi_schema = problem_openapi(FastAPI.openapi(app))

@@ -43,6 +43,7 @@ STATUS: dict[ErrorCode, int] = {
     ErrorCode.NOT_READY: 503,
     ErrorCode.ROBOT_NOT_FOUND: 404,
     ErrorCode.NO_ODOMETRY: 409,
+    ErrorCode.RECORDING_NOT_FOUND: 404,
     ErrorCode.INTERNAL_ERROR: 500,
 }
 
@@ -65,6 +66,7 @@ TITLE: dict[ErrorCode, str] = {
     ErrorCode.NOT_READY: "Not ready",
     ErrorCode.ROBOT_NOT_FOUND: "Robot not found",
     ErrorCode.NO_ODOMETRY: "No odometry from the robot",
+    ErrorCode.RECORDING_NOT_FOUND: "Recording not found",
     ErrorCode.INTERNAL_ERROR: "Internal error",
 }
 

@@ -78,8 +78,11 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
 def create_robot_app(settings: Settings | None = None) -> FastAPI:
     """The planning service with the robot endpoints and the Zenoh control plane."""
     from .app import create_app
+    from .routes import viewer
 
-    return create_app(settings, extra_routers=[router], lifespan_hooks=[lifespan])
+    return create_app(settings,
+                      extra_routers=[router, viewer.recordings_router, viewer.live_router],
+                      lifespan_hooks=[lifespan, viewer.live_lifespan])
 
 
 def get_control(request: Request) -> ControlPlane:

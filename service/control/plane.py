@@ -194,6 +194,11 @@ class ControlPlane:
     def session_of(self, robot_id: str) -> NavigationSession | None:
         return self._sessions.get(robot_id)
 
+    def map_id_of(self, robot_id: str) -> str | None:
+        """The stored map the robot's latest session navigates on (``None``: none, or a map
+        given inline)."""
+        return self._map_ids.get(robot_id)
+
     # ------------------------------------------------------------------ helpers
     def _record(self, robot_id: str) -> RobotRecord:
         rec = self.registry.get(robot_id)

@@ -77,6 +77,7 @@ class CommandChannel:
                  ros2_namespace: str | None = None) -> None:
         self.source = source
         self.seq = 0
+        self.last: VelocityCommand | None = None  # read by the live feed
         self._lock = threading.Lock()
         options = dict(express=True, congestion_control=zenoh.CongestionControl.DROP,
                        priority=zenoh.Priority.REAL_TIME)
@@ -94,6 +95,7 @@ class CommandChannel:
                                   linear=Vector3(x=command.linear_x),
                                   angular=Vector3(z=command.angular_z))
             self._json.put(encode(msg))
+            self.last = msg
             if self._cdr is not None:
                 self._cdr.put(twist_to_cdr((command.linear_x, 0.0, 0.0),
                                            (0.0, 0.0, command.angular_z)))

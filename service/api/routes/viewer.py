@@ -1,0 +1,171 @@
+"""The browser viewer and what feeds it.
+
+* ``GET /viewer``: the viewer page (static files of :mod:`service.viewer`, plain ES modules, no
+  CDN); ``GET /`` redirects to it.
+* ``GET /v1/live``: the live feed as Server-Sent Events, one ``frame`` event (a
+  :class:`~schemas.live.LiveFrame`) per feed period (``FUSIONNAV_FEED_RATE``, 10 Hz); a client
+  that reads too slowly loses the oldest frames (a gap in ``seq``), never slowing the control
+  loop. The page reads it with ``fetch`` so that it can send ``Authorization``.
+* ``GET /v1/robots/{id}/recordings`` and ``.../recordings/{name}``: the MCAP recordings of the
+  robot's navigation sessions (``FUSIONNAV_RECORD_DIR``).
+
+:func:`live_lifespan` starts the live feed over the control plane, the Foxglove server
+(``FUSIONNAV_FOXGLOVE_PORT``) and the recorder (``FUSIONNAV_RECORD_DIR``) for the app's life.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+from collections.abc import AsyncIterator
+from importlib.resources import files
+from typing import TYPE_CHECKING, Annotated
+
+from anyio import to_thread
+from fastapi import APIRouter, FastAPI, Path, Request
+from fastapi.responses import FileResponse, RedirectResponse, Response, StreamingResponse
+from fastapi.staticfiles import StaticFiles
+
+from schemas import ErrorCode
+from schemas.live import RecordingList
+
+if TYPE_CHECKING:
+    from service.control.feed import LiveFeed, Subscription
+    from service.foxglove import Recorder
+
+from ..errors import ServiceError, problem_responses
+from ..responses import model_response
+
+log = logging.getLogger(__name__)
+
+STATIC = files("service.viewer") / "static"
+HEARTBEAT = 15.0  # [s] an SSE comment when no frame came (keeps proxies from closing)
+QUEUE_FRAMES = 4  # frames queued per viewer before the oldest are dropped
+
+live_router = APIRouter(tags=["viewer"])
+recordings_router = APIRouter(prefix="/v1/robots", tags=["robots"])
+
+RobotIdPath = Annotated[str, Path(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_-]+$",
+                                  description="robot id (letters, digits, '_', '-')")]
+
+
+def install_page(app: FastAPI) -> None:
+    """``/viewer``, its static files under ``/viewer/static`` and ``/`` -> ``/viewer``."""
+    app.mount("/viewer/static", StaticFiles(directory=str(STATIC)), name="viewer-static")
+
+    @app.get("/viewer", include_in_schema=False)
+    async def viewer_page() -> FileResponse:
+        return FileResponse(str(STATIC / "index.html"), media_type="text/html",
+                            headers={"Cache-Control": "no-cache"})
+
+    @app.get("/", include_in_schema=False)
+    async def root() -> RedirectResponse:
+        return RedirectResponse("viewer", status_code=307)
+
+
+@contextlib.asynccontextmanager
+async def live_lifespan(app: FastAPI) -> AsyncIterator[None]:
+    """The live feed over ``app.state.control`` (none when robot control is off) and its
+    Foxglove and recorder sinks; after the robots' lifespan, stopped before it."""
+    from service.control.feed import LiveFeed
+    from service.foxglove import FoxgloveLive, Recorder
+
+    settings = app.state.runtime.settings
+    plane = getattr(app.state, "control", None)
+    app.state.feed = app.state.foxglove = app.state.recorder = None
+    if plane is None:
+        yield
+        return
+    feed = LiveFeed(plane, settings.feed_rate)
+    fox = recorder = None
+    try:
+        if settings.foxglove_port is not None:
+            fox = await to_thread.run_sync(lambda: FoxgloveLive(settings.foxglove_host,
+                                                                settings.foxglove_port))
+            feed.add_sink(fox)
+        if settings.record_dir is not None:
+            recorder = Recorder(settings.record_dir)
+            feed.add_sink(recorder)
+        app.state.feed, app.state.foxglove, app.state.recorder = feed.start(), fox, recorder
+        yield
+    finally:
+        app.state.feed = None
+        await to_thread.run_sync(feed.stop)
+        if recorder is not None:
+            recorder.close()
+        if fox is not None:
+            await to_thread.run_sync(fox.stop)
+
+
+def _feed(request: Request) -> LiveFeed:
+    feed = getattr(request.app.state, "feed", None)
+    if feed is None:
+        reason = getattr(request.app.state, "control_error", None) or "not started"
+        raise ServiceError(ErrorCode.NOT_READY, f"the live feed is not available: {reason}")
+    return feed
+
+
+async def _events(feed: LiveFeed, sub: Subscription) -> AsyncIterator[bytes]:
+    try:
+        yield b"retry: 1000\n\n"
+        while not sub.closed:
+            data = await sub.get(HEARTBEAT)
+            yield b": heartbeat\n\n" if data is None else b"event: frame\ndata: " + data + b"\n\n"
+    finally:
+        feed.unsubscribe(sub)
+
+
+@live_router.get(
+    "/v1/live", summary="Every robot, live (Server-Sent Events)", response_class=Response,
+    responses={200: {"content": {"text/event-stream": {"schema": {"type": "string"}}},
+                     "description": "`event: frame` with a LiveFrame JSON body (schemas.live) "
+                                    "per feed period"},
+               **problem_responses(ErrorCode.NOT_READY)})
+async def live(request: Request) -> StreamingResponse:
+    """Poses, footprints, paths, key points, sensed obstacles, states and commands of every
+    robot the service knows, at the feed rate. Frames a slow client cannot take are dropped
+    (oldest first)."""
+    feed = _feed(request)
+    sub = feed.subscribe(QUEUE_FRAMES)
+    return StreamingResponse(_events(feed, sub), media_type="text/event-stream",
+                             headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
+
+
+def _recorder(request: Request) -> Recorder | None:
+    return getattr(request.app.state, "recorder", None)
+
+
+@recordings_router.get("/{robot_id}/recordings", response_model=RecordingList,
+                       summary="The MCAP recordings of the robot's sessions")
+async def list_recordings(robot_id: RobotIdPath, request: Request) -> Response:
+    """One file per navigation session (``FUSIONNAV_RECORD_DIR``; ``enabled: false`` and no
+    recordings when it is unset). The robot need not be connected."""
+    recorder = _recorder(request)
+    if recorder is None:
+        return model_response(RecordingList(enabled=False, recordings=[]))
+    found = await to_thread.run_sync(recorder.recordings, robot_id)
+    return model_response(RecordingList(enabled=True, recordings=found))
+
+
+@recordings_router.get(
+    "/{robot_id}/recordings/{name}", response_class=FileResponse,
+    summary="Download a recording (MCAP)",
+    responses={200: {"content": {"application/octet-stream": {"schema": {
+        "type": "string", "format": "binary"}}}, "description": "the MCAP file"},
+        **problem_responses(ErrorCode.RECORDING_NOT_FOUND, ErrorCode.VALIDATION_ERROR)})
+async def get_recording(robot_id: RobotIdPath, request: Request,
+                        name: Annotated[str, Path(max_length=128)]) -> FileResponse:
+    """The MCAP file (one still being recorded has no index yet: Foxglove still opens it)."""
+    recorder = _recorder(request)
+    if recorder is None:
+        raise ServiceError(ErrorCode.RECORDING_NOT_FOUND,
+                           "this service records nothing (FUSIONNAV_RECORD_DIR is unset)",
+                           field="name")
+    try:
+        path = recorder.path(robot_id, name)
+    except ValueError as exc:
+        raise ServiceError(ErrorCode.VALIDATION_ERROR, str(exc), field="name") from exc
+    if path is None:
+        raise ServiceError(ErrorCode.RECORDING_NOT_FOUND,
+                           f"robot {robot_id} has no recording {name!r}", field="name")
+    return FileResponse(str(path), media_type="application/octet-stream", filename=name)

@@ -1,0 +1,1 @@
+"""The browser viewer: static files (``static/``) served at ``/viewer``."""
