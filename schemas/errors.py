@@ -36,6 +36,7 @@ class ErrorCode(StrEnum):
     UNAUTHORIZED = "UNAUTHORIZED"
     FORBIDDEN = "FORBIDDEN"
     TOO_MANY_REQUESTS = "TOO_MANY_REQUESTS"
+    RECORDING_NOT_FOUND = "RECORDING_NOT_FOUND"
 
 
 def problem_type(code: str) -> str:

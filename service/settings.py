@@ -84,6 +84,17 @@ class Settings(BaseSettings):
         4, ge=0, le=10_000, description="plans that may wait for a free worker; beyond that "
                                         "POST /v1/plan answers 429 TOO_MANY_REQUESTS")
 
+    # -- live viewer, Foxglove and recordings (service/api/routes/viewer.py, service/foxglove/)
+    feed_rate: float = Field(10.0, ge=0.5, le=50,
+                             description="live feed frames per second (viewer, Foxglove) [Hz]")
+    foxglove_port: int | None = Field(
+        None, ge=0, le=65535, description="run a Foxglove WebSocket server on this port "
+                                          "(0: any free port); unset: off")
+    foxglove_host: str = Field("127.0.0.1", description="listen address of the Foxglove server")
+    record_dir: Path | None = Field(
+        None, description="write every navigation session as an MCAP file under this "
+                          "directory; unset: off")
+
     @model_validator(mode="after")
     def _database_url_for_postgres(self) -> Settings:
         if self.store == "postgres" and not self.database_url:

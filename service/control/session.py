@@ -83,6 +83,7 @@ class CommandChannel:
         self.epoch = 0
         self.valid_until = math.inf
         self.clock = clock
+        self.last: VelocityCommand | None = None  # read by the live feed
         self._lock = threading.Lock()
         options = dict(express=True, congestion_control=zenoh.CongestionControl.DROP,
                        priority=zenoh.Priority.REAL_TIME)
@@ -109,6 +110,7 @@ class CommandChannel:
                                   epoch=self.epoch, linear=Vector3(x=command.linear_x),
                                   angular=Vector3(z=command.angular_z))
             self._json.put(encode(msg))
+            self.last = msg
             if self._cdr is not None:
                 self._cdr.put(twist_to_cdr((command.linear_x, 0.0, 0.0),
                                            (0.0, 0.0, command.angular_z)))
