@@ -43,6 +43,7 @@ ENV PATH=/opt/venv/bin:$PATH \
     FUSIONNAV_ZENOH_MODE=peer \
     FUSIONNAV_ZENOH_LISTEN=tcp/0.0.0.0:7447 \
     FUSIONNAV_ZENOH_CONNECT= \
+    FUSIONNAV_ZENOH_REQUIRED=true \
     FUSIONNAV_ZENOH_MULTICAST=false
 RUN useradd --system --uid 10001 --user-group --create-home --home-dir /home/fusionnav fusionnav \
     && mkdir -p /data /opt/numba-cache \

@@ -3,11 +3,14 @@ same plans in process.
 
 1. HTTP overhead: the same plans on the stored 512x512 MovingAI map ``random512-40-5`` (bucket
    100 scenarios), sequentially, through the typed client and in process; target: p50 overhead
-   at most 3 ms.
+   of the typed client at most 3 ms (a bare stdlib connection is shown for comparison).
 2. Sustained plans per second with 1, 8 and 32 concurrent clients (threads with keep-alive
    stdlib connections, bounded 5 s runs, bucket 50 scenarios round-robin), p50/p99 latency.
-3. Upload and store of a 2048x2048 map: compact binary (target < 0.5 s), JSON base64 and JSON
-   list bodies for comparison.
+3. Upload and store of a 2048x2048 map: compact binary (target: slowest of 3 < 0.5 s), JSON
+   base64 and JSON list bodies for comparison.
+
+The targets are printed after the table (:mod:`bench.targets`); the exit status is 1 when one
+is not met.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from pathlib import Path
 import httpx
 import numpy as np
 
+from bench.targets import Targets
 from client.http import PlannerClient, occupancy_of
 from service.core import GridMap, load_map, plan
 from service.core.mapfiles import read_scen
@@ -40,6 +44,7 @@ OVERHEAD_BUCKET, OVERHEAD_ROUNDS = 100, 10
 LOAD_BUCKET, LOAD_SECONDS, CONCURRENCY = 50, 5.0, (1, 8, 32)
 UPLOAD_SIDE, UPLOAD_RUNS = 2048, 3
 WORKERS = 2
+OVERHEAD_TARGET_MS, UPLOAD_TARGET_MS = 3.0, 500.0
 
 
 def _free_port() -> int:
@@ -59,7 +64,8 @@ def _server(data_dir: str) -> Iterator[tuple[str, int]]:
     """The service in its own process; yields its URL and process id."""
     port = _free_port()
     env = {**os.environ, "FUSIONNAV_DATA_DIR": data_dir, "FUSIONNAV_LOG_LEVEL": "warning",
-           "FUSIONNAV_WORKERS": str(WORKERS), "FUSIONNAV_MAX_BODY_BYTES": str(256 << 20)}
+           "FUSIONNAV_WORKERS": str(WORKERS), "FUSIONNAV_MAX_BODY_BYTES": str(256 << 20),
+           "FUSIONNAV_ZENOH_LISTEN": f"tcp/127.0.0.1:{_free_port()}"}
     proc = subprocess.Popen([sys.executable, "-m", "service.cli", "serve", "--port", str(port)],
                             env=env)
     url = f"http://127.0.0.1:{port}"
@@ -101,7 +107,8 @@ def _timed(call: Callable[[], object], rounds: int) -> list[float]:
     return times
 
 
-def _overhead(url: str, pid: int, grid: GridMap) -> list[tuple[str, str, str, str]]:
+def _overhead(url: str, pid: int, grid: GridMap,
+              targets: Targets) -> list[tuple[str, str, str, str]]:
     """Each way runs its plans back to back (as a caller would), ``OVERHEAD_ROUNDS`` times."""
     pairs = _endpoints(OVERHEAD_BUCKET)
     with PlannerClient(url) as client:
@@ -130,9 +137,12 @@ def _overhead(url: str, pid: int, grid: GridMap) -> list[tuple[str, str, str, st
     for name in ("typed client", "stdlib http.client, bytes"):
         p50 = statistics.median(times[name]) * 1e3
         over = p50 - base
-        rows.append((f"HTTP plan p50, {name}", f"{p50:.2f} ms",
-                     f"overhead {over:.2f} ms ({'ok' if over <= 3 else 'OVER'} <= 3 ms)",
-                     f"{p50 / base:.2f}x"))
+        note = f"overhead {over:.2f} ms"
+        if name == "typed client":  # the target: what a user of the client gets
+            target = targets.check("HTTP plan p50 overhead, typed client", over, "<=",
+                                   OVERHEAD_TARGET_MS, "ms")
+            note += f" ({target.verdict})"
+        rows.append((f"HTTP plan p50, {name}", f"{p50:.2f} ms", note, f"{p50 / base:.2f}x"))
     per_plan, per_request = cpu["in process"], cpu["stdlib http.client, bytes"]
     rows.append(("CPU per plan, in process (peer)", f"{per_plan:.2f} ms", "", "1.00x"))
     rows.append(("CPU per plan request, server process", f"{per_request:.2f} ms",
@@ -213,7 +223,7 @@ def _throughput(url: str, grid: GridMap) -> list[tuple[str, str, str, str]]:
     return rows
 
 
-def _uploads(url: str) -> list[tuple[str, str, str, str]]:
+def _uploads(url: str, targets: Targets) -> list[tuple[str, str, str, str]]:
     rng = np.random.default_rng(7)
     rows = []
     with PlannerClient(url, timeout=120) as client:
@@ -231,10 +241,11 @@ def _uploads(url: str) -> list[tuple[str, str, str, str]]:
 
         binary = [timed("binary", k) for k in range(UPLOAD_RUNS)]
         best = statistics.median(binary)
+        target = targets.check(f"upload {UPLOAD_SIDE}x{UPLOAD_SIDE} binary, slowest of "
+                               f"{UPLOAD_RUNS}", max(binary) * 1e3, "<", UPLOAD_TARGET_MS, "ms")
         rows.append((f"upload {UPLOAD_SIDE}x{UPLOAD_SIDE}, binary (median of {UPLOAD_RUNS})",
-                     f"{best * 1e3:.0f} ms",
-                     f"max {max(binary) * 1e3:.0f} ms ({'ok' if max(binary) < 0.5 else 'OVER'}"
-                     " < 500 ms)", "1.00x"))
+                     f"{best * 1e3:.0f} ms", f"max {max(binary) * 1e3:.0f} ms ({target.verdict})",
+                     "1.00x"))
         for kind, seed in (("JSON base64", 100), ("JSON list", 200)):
             t = timed(kind, seed)
             rows.append((f"upload {UPLOAD_SIDE}x{UPLOAD_SIDE}, {kind}", f"{t * 1e3:.0f} ms", "",
@@ -249,17 +260,22 @@ def _print(rows: list[tuple[str, str, str, str]]) -> None:
         print("  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip())
 
 
-def main() -> None:
+def main() -> int:
+    """Print the table and the targets; 1 when a target is missed."""
     grid = load_map(MAP)
     load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
     print(f"fusionnav serve (uvicorn, {WORKERS} planning workers) on loopback vs in process; "
           f"map {MAP.name} {grid.width}x{grid.height}; load average {load} on "
           f"{os.cpu_count()} CPUs (HTTP latency includes every wake-up of client, event loop "
           "and worker: it grows with the machine's load)")
+    targets = Targets()
     with tempfile.TemporaryDirectory() as data_dir, _server(data_dir) as (url, pid):
-        rows = _overhead(url, pid, grid) + _throughput(url, grid) + _uploads(url)
+        rows = (_overhead(url, pid, grid, targets) + _throughput(url, grid)
+                + _uploads(url, targets))
     _print(rows)
+    targets.print()
+    return targets.exit_code()
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -6,7 +6,7 @@ robot-link models (Zenoh payloads and ``/v1/robots``).
 
 from .base import Finite, NonNegative, Point2D, WireModel
 from .errors import PROBLEM_MEDIA_TYPE, ErrorCode, FieldError, Problem
-from .health import Health, Readiness
+from .health import Health, Readiness, ZenohReadiness
 from .maps import MapId, MapInfo, MapList, MapOrigin, OccupancyGrid
 from .planning import PathStats, PlannerName, PlanOptions, PlanRequest, PlanResponse, PlanStats
 
@@ -32,4 +32,5 @@ __all__ = [
     "Problem",
     "Readiness",
     "WireModel",
+    "ZenohReadiness",
 ]

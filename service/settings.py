@@ -60,6 +60,12 @@ class Settings(BaseSettings):
         None, description="also publish commands as ROS 2 Twist CDR on {namespace}/cmd_vel "
                           "(the zenoh-bridge-ros2dds key); empty string: cmd_vel; unset: off")
 
+    # -- readiness of the robot control plane (issue 15)
+    zenoh_required: bool = Field(
+        False, description="a Zenoh session that cannot open (e.g. its listen port is taken) "
+                           "stops the service at start-up; off: the service runs without robot "
+                           "control and /readyz answers 503 with the reason (the image sets it on)")
+
     @property
     def store_path(self) -> Path:
         """The SQLite file of the map store."""

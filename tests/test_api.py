@@ -356,7 +356,8 @@ def test_readiness_is_503_when_the_store_is_closed() -> None:
         app.state.runtime.store.close()
         response = _raw(client, "GET", "/readyz")
         assert response.status_code == 503
-        assert response.json() == {"ready": False, "store_open": False, "planner_warm": True}
+        assert response.json() == {"ready": False, "store_open": False, "planner_warm": True,
+                                   "zenoh": None, "reasons": ["the map store is not open"]}
     finally:
         transport.close()
 

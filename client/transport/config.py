@@ -10,6 +10,7 @@ control...); the settings below are applied on top of it, endpoints only when gi
 from __future__ import annotations
 
 import json
+import re
 import socket
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -21,6 +22,8 @@ import zenoh
 Mode = Literal["peer", "client", "router"]
 MODES: tuple[Mode, ...] = ("peer", "client", "router")
 RETRY = {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 2}
+SOURCE_LOCATION = re.compile(r"\s*\bat \S+\.rs:\d+(?::\d+)?\.?")
+"""`` at /root/.cargo/.../unicast.rs:338.``: where in its Rust sources zenoh raised an error."""
 
 
 def split_endpoints(value: str | Iterable[str] | None) -> tuple[str, ...]:
@@ -94,9 +97,27 @@ def build_config(settings: ZenohSettings) -> zenoh.Config:
     return config
 
 
+class ZenohOpenError(ValueError):
+    """Zenoh could not open a session; the message names the mode and endpoints and the cause,
+    without the library's source locations."""
+
+
+def zenoh_cause(exc: Exception) -> str:
+    """A zenoh error's text without the Rust source locations it carries."""
+    return SOURCE_LOCATION.sub("", str(exc)).strip()
+
+
 def open_session(settings: ZenohSettings) -> zenoh.Session:
-    """Open a session (use it as a context manager so that it is closed)."""
-    return zenoh.open(build_config(settings))
+    """Open a session (use it as a context manager so that it is closed); raises
+    :class:`ZenohOpenError` (a ``ValueError``) when zenoh cannot, e.g. its listen port is taken."""
+    config = build_config(settings)
+    try:
+        return zenoh.open(config)
+    except zenoh.ZError as exc:
+        where = ", ".join([*(f"listen {e}" for e in settings.listen),
+                           *(f"connect {e}" for e in settings.connect)]) or "no endpoints"
+        raise ZenohOpenError(f"zenoh could not open a {settings.mode} session ({where}): "
+                             f"{zenoh_cause(exc)}") from exc
 
 
 def free_tcp_port() -> int:

@@ -2,8 +2,10 @@
 
 Mount with ``create_app(settings, extra_routers=[router], lifespan_hooks=[lifespan])``
 (:func:`create_robot_app` does). The lifespan opens the :class:`~service.control.ControlPlane`
-(the Zenoh session); when Zenoh cannot open (e.g. its listen port is taken) the HTTP service
-still runs and these endpoints answer ``503 NOT_READY`` with the reason.
+(the Zenoh session) and keeps its state in ``app.state.zenoh_readiness`` for ``/readyz``. When
+Zenoh cannot open (e.g. its listen port is taken) it logs one line naming the endpoints and the
+cause; with ``FUSIONNAV_ZENOH_REQUIRED`` the start-up then fails, otherwise the HTTP service runs,
+``/readyz`` answers 503 with the reason and these endpoints answer ``503 NOT_READY``.
 """
 
 from __future__ import annotations
@@ -19,9 +21,9 @@ import zenoh
 from anyio import to_thread
 from fastapi import APIRouter, Depends, FastAPI, Path, Request, Response
 
-from client.transport.config import ZenohSettings
+from client.transport.config import ZenohOpenError, ZenohSettings, zenoh_cause
 from client.transport.keys import KeySpace
-from schemas import ErrorCode
+from schemas import ErrorCode, ZenohReadiness
 from schemas.robot import NavigateRequest, NavigateResponse, RobotDetail, RobotList, RobotSummary
 from service import convert
 from service.control import ControlError, ControlOptions, ControlPlane
@@ -54,24 +56,50 @@ def control_plane(settings: Settings) -> ControlPlane:
                                                ros2_namespace=settings.ros2_namespace))
 
 
+def zenoh_readiness(settings: Settings, *, open: bool, error: str | None = None
+                    ) -> ZenohReadiness:
+    """The control plane's part of ``/readyz``."""
+    zs = zenoh_settings(settings)
+    return ZenohReadiness(open=open, required=settings.zenoh_required, mode=zs.mode,
+                          listen=list(zs.listen), connect=list(zs.connect), error=error)
+
+
+def _endpoints(readiness: ZenohReadiness) -> str:
+    return (f"zenoh {readiness.mode}, listening on {', '.join(readiness.listen) or '-'}, "
+            f"connecting to {', '.join(readiness.connect) or '-'}")
+
+
 @contextlib.asynccontextmanager
 async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     """Open the control plane for the app's life (``app.state.control``); close it (zero
-    commands to every driven robot) at shutdown."""
+    commands to every driven robot) at shutdown. Raises :class:`ZenohOpenError` when it cannot
+    open and ``settings.zenoh_required``."""
+    settings = app.state.runtime.settings
     app.state.control, app.state.control_error = None, None
+    app.state.zenoh_readiness = zenoh_readiness(settings, open=False, error="not started")
     try:
-        plane = control_plane(app.state.runtime.settings)
+        plane = control_plane(settings)
         await to_thread.run_sync(plane.open)
     except (ValueError, zenoh.ZError) as exc:
-        log.error("robot control is off: zenoh could not open: %s", exc)
-        app.state.control_error = str(exc)
+        reason = zenoh_cause(exc)
+        app.state.control_error = reason
+        app.state.zenoh_readiness = zenoh_readiness(settings, open=False, error=reason)
+        if settings.zenoh_required:
+            log.error("%s; stopping (FUSIONNAV_ZENOH_REQUIRED is on)", reason)
+            raise ZenohOpenError(reason) from None
+        log.error("robot control is off: %s (FUSIONNAV_ZENOH_REQUIRED is off: the HTTP service "
+                  "runs and /readyz answers 503)", reason)
         yield
         return
     app.state.control = plane
+    app.state.zenoh_readiness = zenoh_readiness(settings, open=True)
+    log.info("robot control on %s (key prefix %s)", _endpoints(app.state.zenoh_readiness),
+             plane.keys.prefix)
     try:
         yield
     finally:
         app.state.control = None
+        app.state.zenoh_readiness = zenoh_readiness(settings, open=False, error="shut down")
         await to_thread.run_sync(plane.close)
 
 

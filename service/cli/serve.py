@@ -58,6 +58,9 @@ def run(args: argparse.Namespace) -> int:
         for error in exc.errors(include_url=False):
             print(f"fusionnav serve: {'.'.join(map(str, error['loc']))}: {error['msg']}")
         return 2
+    from service.api.logs import log_config
+
     uvicorn.run(create_robot_app(settings), host=settings.host, port=settings.port,
-                log_level=settings.log_level, proxy_headers=False, server_header=False)
+                log_level=settings.log_level, log_config=log_config(settings.log_level),
+                proxy_headers=False, server_header=False)
     return 0

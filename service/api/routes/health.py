@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Response
+from fastapi import APIRouter, Request, Response
 
-from schemas import Health, Readiness
+from schemas import Health, Readiness, ZenohReadiness
 
 from ..deps import Runtime
 from ..metrics import CONTENT_TYPE
@@ -18,11 +18,30 @@ async def healthz() -> Response:
     return model_response(Health())
 
 
-@router.get("/readyz", response_model=Readiness, summary="Store open and planner warm",
-            responses={503: {"model": Readiness, "description": "not ready yet"}})
-async def readyz(runtime: Runtime) -> Response:
-    body = Readiness(ready=runtime.ready, store_open=runtime.store.is_open,
-                     planner_warm=runtime.planner_warm)
+def readiness(store_open: bool, planner_warm: bool, zenoh: ZenohReadiness | None) -> Readiness:
+    """The parts' states -> :class:`Readiness`: ready when every part is, with one reason per
+    part that is not."""
+    reasons = [reason for ok, reason in (
+        (store_open, "the map store is not open"),
+        (planner_warm, "the planner kernels are still warming up (compiling or loading numba's "
+                       "cache)"),
+        (zenoh is None or zenoh.open,
+         f"robot control is down: {zenoh.error if zenoh is not None else ''}"),
+    ) if not ok]
+    return Readiness(ready=not reasons, store_open=store_open, planner_warm=planner_warm,
+                     zenoh=zenoh, reasons=reasons)
+
+
+@router.get("/readyz", response_model=Readiness,
+            summary="Store open, planner warm and, with robot control, Zenoh open",
+            responses={503: {"model": Readiness,
+                             "description": "not ready: reasons says which part and why"}})
+async def readyz(request: Request, runtime: Runtime) -> Response:
+    """200 when every part the service runs is ready, else 503; the body says which parts are
+    ready (the Zenoh session with its endpoints, when the service has robot control) and, in
+    reasons, why the others are not."""
+    body = readiness(runtime.store.is_open, runtime.planner_warm,
+                     getattr(request.app.state, "zenoh_readiness", None))
     return model_response(body, 200 if body.ready else 503)
 
 
