@@ -12,7 +12,9 @@
    skipped with a note when absent. Target: >= 50x faster.
 
 Times are wall clock (``perf_counter``) and, in brackets, CPU time of this process
-(``process_time``), which is less disturbed when the machine is shared.
+(``process_time``), which is less disturbed when the machine is shared. The targets (on wall
+clock) are printed after the table (:mod:`bench.targets`); the exit status is 1 when one is not
+met, and the peer's target is "skipped" when PythonRobotics is absent.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from types import ModuleType
 
 import numpy as np
 
+from bench.targets import Targets
 from service.core import GridMap, Obstacle, RobotState, plan
 from service.core.dwa import DWAController, DWAOptions
 
@@ -35,6 +38,7 @@ PEER_ENV = "PYTHONROBOTICS_DIR"
 PEER_SUBDIR = Path("PathPlanning") / "DynamicWindowApproach"
 PEER_STEPS = 80
 REPEATS = 3
+STEP_TARGET_MS, SPEEDUP_TARGET = 1.0, 50.0
 
 
 class Timer:
@@ -105,7 +109,7 @@ def sensed(world: list[Obstacle], t: float, x: float, y: float, k: int = 20) -> 
     return [now[i] for i in np.argsort(d)[:k]]
 
 
-def bench_large_map(steps: int = 300) -> list[tuple[str, ...]]:
+def bench_large_map(targets: Targets, steps: int = 300) -> list[tuple[str, ...]]:
     grid = large_map()
     options = DWAOptions()
     path = plan(grid, (1.0, 1.0), (24.0, 24.0), robot_radius=options.robot_radius,
@@ -139,7 +143,10 @@ def bench_large_map(steps: int = 300) -> list[tuple[str, ...]]:
     rows = [("closed loop, 20 nearest of 200", n, steps, loop,
              f"admissible median {int(np.median(admissible))}"),
             ("worst case, 20 within reach", n, steps, worst, "")]
-    return [(name, str(samples), str(k), *fmt_ms(tm), "<= 1 ms", note)
+    for name, _, _, tm, _ in rows:
+        targets.check(f"median control step, {name}", tm.median()[0], "<=",
+                      STEP_TARGET_MS, "ms")
+    return [(name, str(samples), str(k), *fmt_ms(tm), f"<= {STEP_TARGET_MS:g} ms", note)
             for name, samples, k, tm, note in rows]
 
 
@@ -199,7 +206,7 @@ def peer_states(peer: ModuleType, goal: np.ndarray, steps: int,
             return
 
 
-def bench_peer(peer: ModuleType) -> tuple[list[tuple[str, ...]], str]:
+def bench_peer(peer: ModuleType, targets: Targets) -> tuple[list[tuple[str, ...]], str]:
     goal = np.array([10.0, 10.0])
     obstacles = [Obstacle(float(ox), float(oy)) for ox, oy in peer.config.ob]
     # an empty map much larger than the scenario: only the peer's point obstacles matter
@@ -221,8 +228,11 @@ def bench_peer(peer: ModuleType) -> tuple[list[tuple[str, ...]], str]:
     ratio_wall = theirs.median()[0] / ours.median()[0]
     ratio_cpu = theirs.median()[1] / ours.median()[1]
     best = f"best of {REPEATS}"
+    targets.check("DWAController vs PythonRobotics dwa_control, same states", ratio_wall, ">=",
+                  SPEEDUP_TARGET, "x")
     rows = [("PythonRobotics dwa_control", samples, str(n), *fmt_ms(theirs), "peer", best),
-            ("fusionnav DWAController", samples, str(n), *fmt_ms(ours), ">= 50x",
+            ("fusionnav DWAController", samples, str(n), *fmt_ms(ours),
+             f">= {SPEEDUP_TARGET:g}x",
              f"{best}; {ratio_wall:.0f}x faster [{ratio_cpu:.0f}x CPU]")]
     return rows, closed_loop_on_peer_scenario(peer, goal, obstacles, grid)
 
@@ -260,18 +270,25 @@ def print_table(rows: list[tuple[str, ...]]) -> None:
             print("  ".join("-" * width for width in widths))
 
 
-def main() -> None:
-    rows = bench_large_map()
+def main() -> int:
+    """Print the table and the targets; 1 when a target is missed."""
+    targets = Targets()
+    rows = bench_large_map(targets)
     peer = load_peer()
     note = (f"PythonRobotics skipped: set {PEER_ENV} to a checkout containing "
             f"{PEER_SUBDIR}/dynamic_window_approach.py")
     if peer is not None:
-        peer_rows, note = bench_peer(peer)
+        peer_rows, note = bench_peer(peer, targets)
         rows += peer_rows
+    else:
+        targets.check("DWAController vs PythonRobotics dwa_control, same states", None, ">=",
+                      SPEEDUP_TARGET, "x")
     print("DWA control step (500x500 map at 0.05 m; default 20x20 samples, 3 s horizon)")
     print_table(rows)
     print(note)
+    targets.print()
+    return targets.exit_code()
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

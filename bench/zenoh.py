@@ -9,6 +9,9 @@ separate process (``python -m bench.zenoh fleet``), peer to peer on loopback.
 3. Robots per service process at 10 Hz: ``FLEETS`` simulated robots navigating at once (all in
    one robot process, so the two processes share the host's cores); target: 50 robots with
    under 1 % of control periods missed (a period is missed when no command went out in it).
+
+The targets are printed after the tables (:mod:`bench.targets`); the exit status is 1 when one
+is not met.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from dataclasses import replace
 import numpy as np
 import zenoh
 
+from bench.targets import Targets
 from client.robot_link import RobotLink
 from client.sim import DiffDriveSim, RangeSensor
 from client.transport.codec import JSON, decode, encode
@@ -163,17 +167,19 @@ def missed(sessions: list) -> tuple[int, int]:
     return miss, periods
 
 
-def main() -> None:
+def main() -> int:
+    """Print the tables and the targets; 1 when a target is missed."""
     print(f"scene 2, {RATE:g} Hz, peer to peer on loopback; load average "
           f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs", flush=True)
     delays, sessions = drive(1, LATENCY_SECONDS, raw=True)
     cmd, raw = pct(delays["cmd"]), pct(delays["raw"])
+    reaction = pct([r for s in sessions for r in s.reaction])
     rows = [
         ("command publish -> robot receive", 1, len(delays["cmd"]), *cmd, "p99 <= 2 ms",
          f"{cmd[1] / raw[1]:.2f}x"),
         ("  peer: bare zenoh put -> callback", 1, len(delays["raw"]), *raw, "", "1.00x"),
         ("odometry in -> command out (service)", 1, sum(len(s.reaction) for s in sessions),
-         *pct([r for s in sessions for r in s.reaction]), "p99 <= 5 ms", ""),
+         *reaction, "p99 <= 5 ms", ""),
     ]
     misses = [(1, *missed(sessions), "")]
     for n in FLEETS:
@@ -193,6 +199,13 @@ def main() -> None:
         print(f"{'control periods missed':40}{n:>7}{periods:>9}{miss:>10}"
               f"{100 * miss / periods:>9.2f}%{target:>14}")
     print(f"load average after: {os.getloadavg()[0]:.2f}")
+    targets = Targets()
+    targets.check("command publish -> robot receive p99, 1 robot", cmd[1], "<=", 2, "ms")
+    targets.check("odometry in -> command out p99, 1 robot", reaction[1], "<=", 5, "ms")
+    n, miss, periods, _ = next(m for m in misses if m[0] == max(FLEETS))
+    targets.check(f"control periods missed at {n} robots", 100 * miss / periods, "<", 1, "%")
+    targets.print()
+    return targets.exit_code()
 
 
 if __name__ == "__main__":
@@ -206,4 +219,4 @@ if __name__ == "__main__":
     if args.command == "fleet":
         run_fleet(args.count, args.connect, args.seed)
     else:
-        main()
+        sys.exit(main())
