@@ -21,7 +21,13 @@ import zenoh
 from anyio import to_thread
 from fastapi import APIRouter, Depends, FastAPI, Path, Request, Response
 
-from client.transport.config import ZenohOpenError, ZenohSettings, zenoh_cause
+from client.transport.config import (
+    DEFAULT_ENDPOINT,
+    ZenohOpenError,
+    ZenohSettings,
+    endpoints_or_default,
+    zenoh_cause,
+)
 from client.transport.keys import KeySpace
 from schemas import ErrorCode, ZenohReadiness
 from schemas.robot import NavigateRequest, NavigateResponse, RobotDetail, RobotList, RobotSummary
@@ -44,7 +50,9 @@ RobotIdPath = Annotated[str, Path(min_length=1, max_length=64, pattern=r"^[A-Za-
 
 def zenoh_settings(settings: Settings) -> ZenohSettings:
     """The service settings' ``zenoh_*`` fields as :class:`ZenohSettings`."""
-    return ZenohSettings(mode=settings.zenoh_mode, listen=settings.zenoh_listen,
+    listen = endpoints_or_default(settings.zenoh_listen, DEFAULT_ENDPOINT,
+                                  settings.zenoh_config_file)
+    return ZenohSettings(mode=settings.zenoh_mode, listen=listen,
                          connect=settings.zenoh_connect, multicast=settings.zenoh_multicast,
                          config_file=settings.zenoh_config_file)
 
