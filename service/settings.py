@@ -101,6 +101,12 @@ class Settings(BaseSettings):
             raise ValueError("FUSIONNAV_STORE=postgres needs FUSIONNAV_DATABASE_URL")
         return self
 
+    # -- readiness of the robot control plane (issue 15)
+    zenoh_required: bool = Field(
+        False, description="a Zenoh session that cannot open (e.g. its listen port is taken) "
+                           "stops the service at start-up; off: the service runs without robot "
+                           "control and /readyz answers 503 with the reason (the image sets it on)")
+
     @property
     def store_path(self) -> Path:
         """The SQLite file of the map store."""

@@ -94,6 +94,9 @@ def run(args: argparse.Namespace) -> int:
     except AuthConfigError as exc:  # protected mode: one line, no traceback
         print(f"fusionnav serve: {exc}", file=sys.stderr)
         return 2
+    from service.api.logs import log_config
+
     uvicorn.run(app, host=settings.host, port=settings.port,
-                log_level=settings.log_level, proxy_headers=False, server_header=False)
+                log_level=settings.log_level, log_config=log_config(settings.log_level),
+                proxy_headers=False, server_header=False)
     return 0
