@@ -1,5 +1,7 @@
-# fusionnav service image (docs/deployment.md). Entrypoint `fusionnav`, default command `serve`;
-# the same image runs `fusionnav router` and `fusionnav sim`.
+# fusionnav service image (docs/deployment.md). Entrypoint `fusionnav` (through
+# scripts/docker-entrypoint.sh, which seeds numba's cache), default command `serve`; the same image
+# runs `fusionnav router` and `fusionnav sim`. It runs with a read-only root file system and no
+# capabilities given a tmpfs on /tmp (docker-compose.yml).
 #
 #   docker build -t fusionnav .
 #   docker build --build-arg BASE_IMAGE=my-python:3.11 -t fusionnav .
@@ -15,15 +17,17 @@ ENV PIP_DISABLE_PIP_VERSION_CHECK=1 \
     PYTHONDONTWRITEBYTECODE=1
 WORKDIR /src
 RUN python3 -m venv /opt/venv
-# Dependencies first, read from pyproject, in a layer of their own: code edits reuse it.
-COPY pyproject.toml build-ca.cr[t] ./
+# Dependencies first, exactly as locked (requirements.lock: versions and hashes, `make lock`),
+# in a layer of their own: code edits reuse it.
+COPY requirements.lock build-ca.cr[t] ./
 RUN if [ -f build-ca.crt ]; then export PIP_CERT=/src/build-ca.crt; fi \
-    && python3 -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['project']['dependencies']))" > requirements.txt \
-    && /opt/venv/bin/pip install -r requirements.txt
+    && /opt/venv/bin/pip install --require-hashes --no-deps -r requirements.lock
 # The code: the whole context in one step (.dockerignore lets in only the package sources).
+# `pip check` fails the build when pyproject.toml requires a package the lock lacks.
 COPY . ./
 RUN if [ -f build-ca.crt ]; then export PIP_CERT=/src/build-ca.crt; fi \
     && /opt/venv/bin/pip install --no-deps --no-compile . \
+    && /opt/venv/bin/pip check \
     && /opt/venv/bin/python -m compileall -q /opt/venv/lib
 
 # ------------------------------------------------------------------ runtime
@@ -35,7 +39,7 @@ ARG NUMBA_CPU_NAME=generic
 ENV PATH=/opt/venv/bin:$PATH \
     PYTHONUNBUFFERED=1 \
     PYTHONDONTWRITEBYTECODE=1 \
-    NUMBA_CACHE_DIR=/opt/numba-cache \
+    NUMBA_CACHE_DIR=/tmp/numba-cache \
     NUMBA_CPU_NAME=${NUMBA_CPU_NAME} \
     FUSIONNAV_HOST=0.0.0.0 \
     FUSIONNAV_PORT=8080 \
@@ -51,13 +55,17 @@ VOLUME ["/data"]
 EXPOSE 8080 7447
 HEALTHCHECK --interval=10s --timeout=3s --start-period=30s --retries=3 \
     CMD ["python", "-c", "import os, urllib.request; urllib.request.urlopen(f\"http://127.0.0.1:{os.environ.get('FUSIONNAV_PORT', '8080')}/healthz\", timeout=2)"]
-ENTRYPOINT ["fusionnav"]
+ENTRYPOINT ["fusionnav-entrypoint"]
 CMD ["serve"]
 WORKDIR /home/fusionnav
 USER 10001:10001
+COPY scripts/docker-entrypoint.sh /usr/local/bin/fusionnav-entrypoint
 COPY --from=builder /opt/venv /opt/venv
 COPY maps /opt/fusionnav/maps
-# Warm the numba cache: both planners on the shipped scene (same install path and CPU name as at
-# run time, so the kernels load from the cache instead of compiling on the first request).
-RUN python -c "from service.core import load_map, plan; g = load_map('/opt/fusionnav/maps/scene2.yaml'); [plan(g, (30.5, 1.5), (1.5, 30.5), planner=p) for p in ('astar', 'improved_astar')]" \
+# Warm the numba cache: every kernel the service and the navigator run (service/warmup.py, the
+# same warm-up as the service's start-up), with the install path and CPU name of run time, into
+# /opt/numba-cache. The entrypoint copies it to NUMBA_CACHE_DIR (on /tmp: numba needs its cache
+# directory writable, and the root file system may be read-only), so the first plan and the
+# first robot load the kernels instead of compiling them.
+RUN NUMBA_CACHE_DIR=/opt/numba-cache python -m service.warmup \
     && test -n "$(find /opt/numba-cache -name '*.nbc')"

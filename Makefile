@@ -1,21 +1,46 @@
-# Every target creates .venv/ when it is missing and installs the project into it.
+# Every target creates .venv/ when it is missing and installs the project into it, exactly as
+# locked: requirements-dev.lock (runtime + dev + bench) here and in CI, requirements.lock (runtime)
+# in the Docker image. pyproject.toml keeps the ranges; `make lock` re-resolves them into the
+# locks (after changing dependencies in pyproject.toml; README "Dependencies and the lock").
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+LOCK := requirements.lock
+DEV_LOCK := requirements-dev.lock
+EXTRAS := dev bench
+UV := $(BIN)/uv
+# One resolution for every platform and Python >= 3.11 (the image may use another Python).
+COMPILE = $(UV) pip compile --quiet --universal --python-version 3.11 --generate-hashes \
+	--custom-compile-command "make lock" $(if $(UPGRADE),--upgrade) pyproject.toml
 
-.PHONY: setup test bench demo lint docker-check clean
+.PHONY: setup lock test bench demo lint docker-check clean
 
-$(STAMP): pyproject.toml
+# Strict: only what the lock lists, with its hashes; check_install then fails, naming it, when
+# pyproject.toml requires something the lock lacks (run `make lock`).
+$(STAMP): pyproject.toml $(DEV_LOCK)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev,bench]'
+	$(BIN)/python -m pip install --quiet --require-hashes --no-deps -r $(DEV_LOCK)
+	$(BIN)/python -m pip install --quiet --no-deps -e .
+	$(BIN)/python scripts/check_install.py $(EXTRAS)
+	$(BIN)/python -m pip check
 	touch $(STAMP)
 
 setup: $(STAMP)
 
+# Resolve pyproject.toml's ranges, keeping the versions already locked where they still fit
+# (`make lock UPGRADE=1`: the newest releases instead): the runtime lock first, then
+# the dev lock constrained to it (the image and CI get the same versions of what they share).
+lock:
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	test -x $(UV) || $(BIN)/python -m pip install --quiet 'uv>=0.9,<1'
+	$(COMPILE) -o $(LOCK)
+	$(COMPILE) $(addprefix --extra ,$(EXTRAS)) -c $(LOCK) -o $(DEV_LOCK)
+	rm -f $(STAMP)
+
 test: $(STAMP)
-	$(BIN)/ruff check schemas service client tests bench
+	$(BIN)/ruff check schemas service client tests bench scripts
 	$(BIN)/hadolint Dockerfile
 	$(BIN)/python -m pytest -q
 

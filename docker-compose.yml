@@ -19,6 +19,14 @@ x-fusionnav: &fusionnav
       BASE_IMAGE: ${BASE_IMAGE:-python:3.12-slim}
   restart: unless-stopped
   init: true
+  # Hardening: nothing writable but /tmp (a tmpfs: numba's cache, see the Dockerfile) and the
+  # service's /data volume; no capabilities; set-uid binaries gain nothing.
+  read_only: true
+  tmpfs:
+    - /tmp
+  cap_drop: [ALL]
+  security_opt:
+    - no-new-privileges:true
 
 services:
   router:

@@ -1,12 +1,16 @@
 #!/usr/bin/env bash
 # `make docker-check`: build the image and really run it. A Zenoh router and the service run in
-# containers on the host network, bound to loopback on free ports; the check waits for the image's
-# HEALTHCHECK, uploads the shipped map, plans with both planners (and checks that the numba cache
-# baked into the image was used), then runs `fusionnav sim` on the host against the router and
-# navigates the robot to a goal through the service. With DOCKER_CHECK_COMPOSE=1 it then brings up
-# docker-compose.yml with that image (published on loopback) and drives its robot r1 the way
-# docs/deployment.md shows. Exits non-zero on any failure; containers,
-# the volume, the simulator and a daemon it started are cleaned up on every exit.
+# containers on the host network, bound to loopback on free ports, as compose runs them: read-only
+# root file system, a tmpfs on /tmp, all capabilities dropped, no new privileges. The check waits
+# for the image's HEALTHCHECK, checks that hardening, uploads the shipped map, plans with both
+# planners, runs `fusionnav sim` on the host against the router and navigates the robot to a goal
+# through the service; after the plans and after the navigation it checks that no numba kernel was
+# compiled at run time (all came from the cache warmed at build time by service/warmup.py) and
+# names any that was. Then `docker stop` must end the service promptly and cleanly (SIGTERM).
+# With DOCKER_CHECK_COMPOSE=1 it then brings up docker-compose.yml with that image (published on
+# loopback) and drives its robot r1 the way docs/deployment.md shows. Exits non-zero on any
+# failure; containers, the volume, the simulator and a daemon it started are cleaned up on every
+# exit.
 #
 # Environment (all optional):
 #   BASE_IMAGE    base image; default python:3.12-slim when present or pullable, else a local
@@ -15,6 +19,9 @@
 #   IMAGE         tag of the image built (fusionnav:check)
 #   DOCKER_STATE  data root of a daemon this script starts (/var/tmp/fusionnav-docker), kept so
 #                 that the base image and the build cache survive between runs
+#   DOCKER_STATE_REMOVE=1  remove DOCKER_STATE at the end instead (CI: a cold build every run)
+#   DOCKER_STORAGE_DRIVER  storage driver of that daemon: overlay2 (default; vfs when overlay2
+#                 does not start here) or vfs (works everywhere, copies every layer in full)
 #   BUILD_CA_BUNDLE  CA bundle pip trusts in the build (default: PIP_CERT or the host's bundle)
 #   DEBIAN_MIRROR debootstrap mirror (http://deb.debian.org/debian)
 #   DOCKER_CHECK_COMPOSE=1  also run the compose stage (docker compose or docker-compose)
@@ -27,6 +34,7 @@ DEFAULT_BASE=python:3.12-slim
 LOCAL_BASE=${LOCAL_BASE:-fusionnav-base:bookworm}
 IMAGE=${IMAGE:-fusionnav:check}
 DOCKER_STATE=${DOCKER_STATE:-/var/tmp/fusionnav-docker}
+DOCKER_STORAGE_DRIVER=${DOCKER_STORAGE_DRIVER:-}
 DEBIAN_MIRROR=${DEBIAN_MIRROR:-http://deb.debian.org/debian}
 BUILD_CA_BUNDLE=${BUILD_CA_BUNDLE:-${PIP_CERT:-/etc/ssl/certs/ca-certificates.crt}}
 MAP=maps/scene2.yaml          # the paper's scene 2, 1 m cells
@@ -72,13 +80,15 @@ cleanup() {
         for _ in $(seq 1 30); do kill -0 "$DOCKERD_PID" 2>/dev/null || break; sleep 1; done
         kill -9 "$DOCKERD_PID" 2>/dev/null
         wait "$DOCKERD_PID" 2>/dev/null
+        umount_under "$DOCKER_STATE/"
+        if [ "${DOCKER_STATE_REMOVE:-0}" = 1 ]; then rm -rf "$DOCKER_STATE"; fi
     fi
-    # dockerd leaves its network namespace mounted under the exec root
-    awk -v w="$WORK/" 'index($2, w) == 1 {print $2}' /proc/mounts | sort -r | xargs -r umount
+    umount_under "$WORK/"  # dockerd leaves its network namespace mounted under the exec root
     rm -rf "$WORK"
     if [ "$rc" -eq 0 ]; then log "PASSED in $((SECONDS - T0)) s"; else log "exit $rc"; fi
     exit "$rc"
 }
+umount_under() { awk -v w="$1" 'index($2, w) == 1 {print $2}' /proc/mounts | sort -r | xargs -r umount; }
 trap cleanup EXIT
 trap 'exit 130' INT TERM
 
@@ -103,18 +113,32 @@ ensure_daemon() {
     exec 9>"$DOCKER_STATE/lock"
     flock -n 9 || die "another docker-check uses $DOCKER_STATE (lock held)"
     export DOCKER_HOST="unix://$WORK/docker.sock"
-    log "starting dockerd (vfs, no iptables, no bridge; data root $DOCKER_STATE/data)"
-    dockerd --storage-driver=vfs --iptables=false --ip6tables=false --bridge=none \
+    local driver
+    for driver in ${DOCKER_STORAGE_DRIVER:-overlay2 vfs}; do
+        start_dockerd "$driver" && { step_done "start dockerd ($driver)" "$t"; return; }
+    done
+    die "dockerd did not start (storage drivers tried: ${DOCKER_STORAGE_DRIVER:-overlay2 vfs})"
+}
+
+start_dockerd() { # DRIVER: start dockerd with it; fails (daemon stopped) when it does not answer
+    log "starting dockerd ($1, no iptables, no bridge; data root $DOCKER_STATE/data)"
+    dockerd --storage-driver="$1" --iptables=false --ip6tables=false --bridge=none \
         --data-root "$DOCKER_STATE/data" --exec-root "$WORK/exec" \
         --pidfile "$WORK/dockerd.pid" -H "$DOCKER_HOST" >"$WORK/dockerd.log" 2>&1 &
     DOCKERD_PID=$!
     for _ in $(seq 1 60); do
-        docker info >/dev/null 2>&1 && { step_done "start dockerd" "$t"; return; }
-        kill -0 "$DOCKERD_PID" 2>/dev/null || { tail -n 20 "$WORK/dockerd.log" >&2; DOCKERD_PID=; die "dockerd exited"; }
+        if docker info >/dev/null 2>&1; then
+            [ "$(docker info -f '{{.Driver}}')" = "$1" ] && return 0
+            break
+        fi
+        kill -0 "$DOCKERD_PID" 2>/dev/null || break
         sleep 1
     done
-    tail -n 20 "$WORK/dockerd.log" >&2
-    die "dockerd did not answer within 60 s"
+    log "dockerd with $1 failed; its last log lines:"
+    tail -n 5 "$WORK/dockerd.log" >&2
+    kill "$DOCKERD_PID" 2>/dev/null; wait "$DOCKERD_PID" 2>/dev/null
+    DOCKERD_PID=
+    return 1
 }
 
 # ----------------------------------------------------------------------------- base image
@@ -178,6 +202,23 @@ ZENOH_PORT=$(free_port)
 API=http://127.0.0.1:$HTTP_PORT
 ROUTER_EP=tcp/127.0.0.1:$ZENOH_PORT
 
+# As docker-compose.yml runs the containers: nothing but /tmp (and the volume) writable, no
+# capabilities, no privilege gain through set-uid binaries.
+HARDENED=(--read-only --tmpfs /tmp --cap-drop ALL --security-opt no-new-privileges)
+
+check_hardened() { # CONTAINER: runs as 10001 on a read-only root with no capabilities
+    local c=$1
+    [ "$(docker exec "$c" id -u)" = 10001 ] || die "$c does not run as uid 10001"
+    [ "$(docker inspect -f '{{.HostConfig.ReadonlyRootfs}}' "$c")" = true ] \
+        || die "$c: the root file system is not read-only"
+    if docker exec "$c" touch /opt/fusionnav/written 2>/dev/null; then
+        die "$c could write to its root file system"
+    fi
+    docker exec "$c" grep -q '^CapBnd:[[:space:]]*0*$' /proc/1/status \
+        || die "$c keeps capabilities: $(docker exec "$c" grep Cap /proc/1/status | tr '\n' ' ')"
+    log "$c: uid 10001, read-only root, no capabilities"
+}
+
 api() { # METHOD PATH [curl args...]: the response body; fails on an HTTP error
     local method=$1 path=$2; shift 2
     curl -sS --fail-with-body --max-time 60 -X "$method" "$API$path" "$@"
@@ -187,15 +228,15 @@ start_containers() {
     local t=$SECONDS
     docker volume create "$VOLUME" >/dev/null
     STARTED+=("$NAME-router")
-    docker run -d --name "$NAME-router" --network host --no-healthcheck "$IMAGE" \
-        router --listen "$ROUTER_EP" >/dev/null
+    docker run -d --name "$NAME-router" --network host --no-healthcheck "${HARDENED[@]}" \
+        "$IMAGE" router --listen "$ROUTER_EP" >/dev/null
     STARTED+=("$NAME-service")
-    docker run -d --name "$NAME-service" --network host -v "$VOLUME:/data" \
+    docker run -d --name "$NAME-service" --network host -v "$VOLUME:/data" "${HARDENED[@]}" \
         -e FUSIONNAV_HOST=127.0.0.1 -e FUSIONNAV_PORT="$HTTP_PORT" \
         -e FUSIONNAV_ZENOH_MODE=client -e FUSIONNAV_ZENOH_CONNECT="$ROUTER_EP" \
         -e FUSIONNAV_ZENOH_LISTEN= -e FUSIONNAV_ZENOH_MULTICAST=false \
         "$IMAGE" >/dev/null
-    [ "$(docker exec "$NAME-service" id -u)" = 10001 ] || die "the service does not run as uid 10001"
+    check_hardened "$NAME-service"
     log "waiting for the HEALTHCHECK of $NAME-service ($API/healthz)"
     local status=
     for _ in $(seq 1 90); do
@@ -220,8 +261,21 @@ upload_map() { # sets MAP_ID: the shipped scene uploaded to the service at $API
     log "uploaded $MAP as map $MAP_ID"
 }
 
-no_runtime_compile() { # CONTAINER WHEN: a cache hit reads the image's kernels, a miss writes files
-    if docker diff "$1" | grep -E '\.nb[ic]$' >&2; then
+runtime_kernels() { # CONTAINER: the numba kernels it compiled at run time, "file.py: function
+    # (line N)": the cache files in its NUMBA_CACHE_DIR that the image's warmed cache (copied
+    # there at start) lacks or has differently (an index gains an entry per new compilation)
+    docker exec "$1" sh -c 'cd "$NUMBA_CACHE_DIR" && find . -name "*.nb[ic]" |
+        while read -r f; do cmp -s "$f" "/opt/numba-cache/$f" || echo "$f"; done' \
+        | sed -E 's#^\./(.*)_[0-9a-f]{40}/([^./]+)\.(.+)-([0-9]+)\.py[0-9]+[^.]*(\.[0-9]+)?\.nb[ic]$#\1/\2.py: \3 (line \4)#' \
+        | sort -u
+}
+
+no_runtime_compile() { # CONTAINER WHEN
+    local kernels
+    kernels=$(runtime_kernels "$1") || die "cannot read the numba cache of $1"
+    if [ -n "$kernels" ]; then
+        log "numba kernels compiled at run time ($2), missing from service/warmup.py:"
+        printf '%s\n' "$kernels" | sed 's/^/    /' >&2
         die "numba compiled at run time ($2): the cache warmed at build time was not used"
     fi
 }
@@ -242,7 +296,7 @@ plan_both() {
             "$WORK/plan-$planner.json"), first request $(cat "$WORK/plan-$planner.time") s"
     done
     no_runtime_compile "$NAME-service" "first plans"
-    log "numba cache: the image's kernels were used (no cache file written)"
+    log "numba cache: the image's kernels were used (no kernel compiled at run time)"
     step_done "upload + plan (both planners)" "$t"
 }
 
@@ -288,6 +342,15 @@ navigate() {
     step_done "sim + navigate to the goal" "$t"
 }
 
+stop_service() { # SIGTERM (docker stop): the service must exit cleanly within its grace period
+    local t=$SECONDS code
+    docker stop -t 10 "$NAME-service" >/dev/null
+    code=$(docker inspect -f '{{.State.ExitCode}}' "$NAME-service")
+    [ "$code" = 0 ] || die "the service exited with $code on SIGTERM"
+    [ $((SECONDS - t)) -lt 10 ] || die "the service needed the SIGKILL of docker stop"
+    log "docker stop: the service exited with 0 after $((SECONDS - t)) s"
+}
+
 compose_stack() { # optional: the compose file itself, with the image just built
     if [ "${DOCKER_CHECK_COMPOSE:-0}" != 1 ]; then
         log "compose stage skipped (DOCKER_CHECK_COMPOSE=1 runs docker-compose.yml too)"
@@ -324,6 +387,7 @@ main() {
     start_containers
     plan_both
     navigate
+    stop_service
     compose_stack
     log "timings:"
     printf '    %s\n' "${TIMINGS[@]}" >&2

@@ -141,14 +141,28 @@ def test_dockerfile_shape(dockerfile: str) -> None:
     assert user.split(":")[0] not in {"0", "root"}
     health = instruction(dockerfile, "HEALTHCHECK")[0]
     assert "/healthz" in health and "FUSIONNAV_PORT" in health
-    assert instruction(dockerfile, "ENTRYPOINT") == ['["fusionnav"]']
+    assert instruction(dockerfile, "ENTRYPOINT") == ['["fusionnav-entrypoint"]']
     assert instruction(dockerfile, "CMD")[-1] == '["serve"]'
-    assert "NUMBA_CACHE_DIR=/opt/numba-cache" in dockerfile
-    # the deps layer comes before the code is copied
+    # the kernels are warmed into /opt/numba-cache and used from a copy on /tmp (read-only root)
+    assert "NUMBA_CACHE_DIR=/tmp/numba-cache" in dockerfile
+    assert "NUMBA_CACHE_DIR=/opt/numba-cache python -m service.warmup" in dockerfile
+    entrypoint = (ROOT / "scripts" / "docker-entrypoint.sh").read_text()
+    assert "/opt/numba-cache/." in entrypoint and 'exec fusionnav "$@"' in entrypoint
+    # the deps layer, strictly from the lock, comes before the code is copied
     lines = dockerfile.splitlines()
-    deps = next(i for i, ln in enumerate(lines) if "pip install -r requirements.txt" in ln)
+    deps = next(i for i, ln in enumerate(lines)
+                if "pip install --require-hashes --no-deps -r requirements.lock" in ln)
     code = next(i for i, ln in enumerate(lines) if ln.startswith("COPY . "))
     assert deps < code
+    assert "pip check" in dockerfile
+
+
+def test_compose_runs_every_container_hardened(compose: dict) -> None:
+    for name, svc in compose["services"].items():
+        assert svc["read_only"] is True, name
+        assert svc["cap_drop"] == ["ALL"], name
+        assert "/tmp" in svc["tmpfs"], name
+        assert "no-new-privileges:true" in svc["security_opt"], name
 
 
 def test_dockerignore_lets_in_the_packages_and_maps() -> None:
@@ -156,7 +170,8 @@ def test_dockerignore_lets_in_the_packages_and_maps() -> None:
                if ln.startswith("!")}
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())
     packages = project["tool"]["hatch"]["build"]["targets"]["wheel"]["packages"]
-    assert set(packages) | {"pyproject.toml", "README.md", "maps"} <= allowed
+    assert set(packages) | {"pyproject.toml", "requirements.lock", "README.md", "maps",
+                            "scripts/docker-entrypoint.sh"} <= allowed
 
 
 def test_shipped_map_is_paper_scene_2() -> None:
@@ -176,5 +191,7 @@ def test_docs_list_every_setting() -> None:
     assert rows == settings_names()
 
 
-def test_docker_check_script_is_valid_bash() -> None:
+def test_docker_scripts_are_valid_shell() -> None:
     subprocess.run(["bash", "-n", str(ROOT / "scripts" / "docker-check.sh")], check=True)
+    subprocess.run(["sh", "-n", str(ROOT / "scripts" / "docker-entrypoint.sh")], check=True)
+    subprocess.run(["bash", "-n", str(ROOT / ".ci" / "run")], check=True)

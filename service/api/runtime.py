@@ -12,28 +12,18 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from typing import TypeVar
 
-import numpy as np
 from anyio import to_thread
 from starlette.types import Receive
 
-from service.core import PLANNERS, CancelToken, GridMap, PlanningError, PlanResult, plan
+from service.core import CancelToken, GridMap, PlanningError, PlanResult, plan
 from service.settings import Settings
 from service.store import MapCache, MapRecord, MapStore
+from service.warmup import warm_up
 
 from .metrics import Metrics
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
-
-
-def warm_up() -> None:
-    """Plan once with every planner on a tiny grid, compiling (or loading from numba's on-disk
-    cache) the search, key-point and Floyd kernels, so no request pays for a JIT compile."""
-    data = np.zeros((8, 8), dtype=np.int8)
-    data[2:6, 4] = 100
-    grid = GridMap(data, 1.0)
-    for name in PLANNERS:
-        plan(grid, (0.5, 0.5), (7.5, 6.5), planner=name)
 
 
 async def _cancel_on_disconnect(receive: Receive, token: CancelToken) -> None:

@@ -25,7 +25,11 @@ DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("sim", help="run a simulated robot on the Zenoh link",
-                            description=__doc__.splitlines()[0])
+                            description="Run a simulated diff-drive robot as a process on "
+                                        "the Zenoh link, a drop-in for a real robot: it "
+                                        "publishes odometry and what its range sensor sees, and "
+                                        "drives by the commands it gets, stopping when they "
+                                        "stop (the command watchdog).")
     parser.add_argument("--robot-id", default="r1", help="robot id (default r1)")
     parser.add_argument("--map", required=True, type=Path, help="map file (.yaml, .png, .pgm, "
                                                                  ".map)")

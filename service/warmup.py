@@ -1,0 +1,75 @@
+"""Compile (or load from numba's on-disk cache) every numba kernel the service runs, once.
+
+One warm-up for both users: the HTTP service runs it in its planning pool at start-up
+(``/readyz`` waits for it, :mod:`service.api.runtime`), and the Docker build runs
+``python -m service.warmup`` so that the image ships the compiled kernels (``NUMBA_CACHE_DIR``)
+and a container's first plan or first robot loads them instead of compiling.
+
+What it runs, on a 12 m x 8 m grid with a wall: every planner, with the exact and the grid safe
+distance (different kernels check the shortcuts); then a navigation as the control plane runs it
+(:class:`FusionNavigator` with the default DWA controller and a control grid finer than the map)
+for a few control periods while the sensor reports an obstacle the map does not have, so the
+rollout, costmap, critic and collision-guard kernels are compiled for the argument types of a
+real session. Numba compiles per argument type, so these are the service's own types, not a
+stand-in. ``tests/test_warmup.py`` checks that a full navigation with re-planning and plans on
+the shipped map compile nothing more after this.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from service.core import (
+    PLANNERS,
+    CancelToken,
+    GridMap,
+    GridPlanner,
+    Obstacle,
+    PlannerOptions,
+    RobotState,
+)
+from service.core.dwa import DWAOptions
+from service.core.navigator import FusionNavigator
+
+START = (1.5, 1.5)
+GOAL = (10.5, 6.5)
+STEPS = 5  # control periods of the warm-up navigation
+
+
+def warm_grid() -> GridMap:
+    """12 x 8 cells of 1 m with a wall across the middle, open at the top."""
+    data = np.zeros((8, 12), dtype=np.int8)
+    data[0:5, 6] = 100
+    return GridMap(data, 1.0)
+
+
+def warm_up() -> None:
+    """Plan with every planner and drive a few periods with a sensed obstacle (see the module)."""
+    grid = warm_grid()
+    for exact in (True, False):
+        options = PlannerOptions(robot_radius=0.2, safety_margin=0.05, exact_safe_distance=exact)
+        for name in PLANNERS:  # with a deadline, as the HTTP service plans
+            GridPlanner(name, options).plan(grid, START, GOAL, CancelToken(math.inf))
+    navigate(grid)
+
+
+def navigate(grid: GridMap) -> None:
+    """A few control periods of a navigation from ``START`` towards ``GOAL``, the robot moved by
+    each command (unicycle), an unmapped obstacle 1 m ahead of it in the sensor's returns."""
+    dwa = DWAOptions(dt=0.1)
+    navigator = FusionNavigator(grid, GOAL, dwa_options=dwa)
+    state = RobotState(*START, theta=math.atan2(GOAL[1] - START[1], GOAL[0] - START[0]))
+    sensed = [Obstacle(START[0] + 1.0, START[1] + 0.6, radius=0.15)]
+    for k in range(STEPS):
+        t = k * dwa.dt
+        command = navigator.step(state, sensed, t).command
+        v, w = command.linear_x, command.angular_z
+        theta = state.theta + w * dwa.dt
+        state = RobotState(state.x + v * math.cos(theta) * dwa.dt,
+                           state.y + v * math.sin(theta) * dwa.dt, theta, v, w, t + dwa.dt)
+
+
+if __name__ == "__main__":
+    warm_up()
