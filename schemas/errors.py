@@ -33,6 +33,7 @@ class ErrorCode(StrEnum):
     ROBOT_NOT_FOUND = "ROBOT_NOT_FOUND"
     NO_ODOMETRY = "NO_ODOMETRY"
     INTERNAL_ERROR = "INTERNAL_ERROR"
+    INSUFFICIENT_STORAGE = "INSUFFICIENT_STORAGE"
 
 
 def problem_type(code: str) -> str:

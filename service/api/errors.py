@@ -20,7 +20,7 @@ from schemas import PROBLEM_MEDIA_TYPE, ErrorCode, FieldError, Problem
 from schemas.errors import problem_type
 from service.convert import wire_field
 from service.core import PlanningError
-from service.store import MapNotFound
+from service.store import MapNotFound, StorageFull
 
 log = logging.getLogger(__name__)
 
@@ -44,6 +44,7 @@ STATUS: dict[ErrorCode, int] = {
     ErrorCode.ROBOT_NOT_FOUND: 404,
     ErrorCode.NO_ODOMETRY: 409,
     ErrorCode.INTERNAL_ERROR: 500,
+    ErrorCode.INSUFFICIENT_STORAGE: 507,  # WebDAV's: the store's disk is full
 }
 
 TITLE: dict[ErrorCode, str] = {
@@ -66,6 +67,7 @@ TITLE: dict[ErrorCode, str] = {
     ErrorCode.ROBOT_NOT_FOUND: "Robot not found",
     ErrorCode.NO_ODOMETRY: "No odometry from the robot",
     ErrorCode.INTERNAL_ERROR: "Internal error",
+    ErrorCode.INSUFFICIENT_STORAGE: "Insufficient storage",
 }
 
 _HTTP_CODES = {404: ErrorCode.NOT_FOUND, 405: ErrorCode.METHOD_NOT_ALLOWED,
@@ -148,6 +150,11 @@ async def _map_not_found(request: Request, exc: Exception) -> JSONResponse:
     return problem_response(ErrorCode.MAP_NOT_FOUND, str(exc.args[0]), field="map_id")
 
 
+async def _storage_full(request: Request, exc: Exception) -> JSONResponse:
+    log.error("%s", exc)
+    return problem_response(ErrorCode.INSUFFICIENT_STORAGE, str(exc))
+
+
 async def _request_validation(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, RequestValidationError)
     return validation_problem(exc.errors())
@@ -168,6 +175,7 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(PlanningError, _planning_error)
     app.add_exception_handler(ServiceError, _service_error)
     app.add_exception_handler(MapNotFound, _map_not_found)
+    app.add_exception_handler(StorageFull, _storage_full)
     app.add_exception_handler(RequestValidationError, _request_validation)
     app.add_exception_handler(StarletteHTTPException, _http_error)
     app.add_exception_handler(Exception, _unexpected)

@@ -1,6 +1,6 @@
 """Map stores (SQLite by default, in memory for tests) and the parsed-map cache."""
 
-from .base import MapNotFound, MapRecord, MapStore, content_id
+from .base import MapNotFound, MapRecord, MapStore, StorageFull, content_id
 from .cache import MapCache
 from .memory import MemoryMapStore
 from .sqlite import SqliteMapStore
@@ -12,5 +12,6 @@ __all__ = [
     "MapStore",
     "MemoryMapStore",
     "SqliteMapStore",
+    "StorageFull",
     "content_id",
 ]

@@ -21,6 +21,14 @@ class MapNotFound(LookupError):
         self.map_id = map_id
 
 
+class StorageFull(OSError):
+    """The store's disk (or its quota) is full: the write was rolled back, nothing half-stored;
+    what was stored before stays readable."""
+
+    def __init__(self, what: str) -> None:
+        super().__init__(f"the map store is out of disk space: {what}")
+
+
 def content_id(grid: GridMap) -> str:
     """The id of a map: a SHA-256 over a canonical encoding of its shape, resolution, origin,
     obstacle thresholds and cells, so the same map has the same id whatever file it came from."""

@@ -2,17 +2,20 @@
 
 from __future__ import annotations
 
+import errno
 import sqlite3
 import threading
 import time
 import zlib
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
 from service.core import GridMap
 
-from .base import MapNotFound, MapRecord, content_id
+from .base import MapNotFound, MapRecord, StorageFull, content_id
 
 SCHEMA_VERSION = 1
 ZLIB_LEVEL = 1
@@ -38,6 +41,22 @@ CREATE TABLE IF NOT EXISTS maps (
     cells BLOB NOT NULL
 )
 """
+
+
+@contextmanager
+def _disk_space(what: str) -> Iterator[None]:
+    """Turn SQLite's "database or disk is full" (``SQLITE_FULL``) and ``ENOSPC`` into
+    :class:`StorageFull` (the transaction inside has been rolled back by then)."""
+    try:
+        yield
+    except sqlite3.OperationalError as exc:
+        if getattr(exc, "sqlite_errorcode", None) == sqlite3.SQLITE_FULL:
+            raise StorageFull(what) from exc
+        raise
+    except OSError as exc:
+        if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            raise StorageFull(what) from exc
+        raise
 
 
 def _record(row: tuple) -> MapRecord:
@@ -87,7 +106,8 @@ class SqliteMapStore:
         cells = zlib.compress(memoryview(grid.data).cast("B"), ZLIB_LEVEL)
         record = MapRecord.of(grid, map_id, name, time.time(), len(cells))
         ox, oy, oyaw = record.origin
-        with self._lock, self._db() as db:  # one transaction: all of the map or nothing
+        with self._lock, _disk_space(f"map {map_id} was not stored"), self._db() as db:
+            # one transaction: all of the map or nothing
             cur = db.execute(
                 f"INSERT INTO maps ({_COLUMNS}, cells) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?) "
                 "ON CONFLICT(id) DO NOTHING",
@@ -127,6 +147,6 @@ class SqliteMapStore:
         return [_record(row) for row in rows]
 
     def delete(self, map_id: str) -> None:
-        with self._lock, self._db() as db:
+        with self._lock, _disk_space(f"map {map_id} was not deleted"), self._db() as db:
             if db.execute("DELETE FROM maps WHERE id = ?", (map_id,)).rowcount == 0:
                 raise MapNotFound(map_id)

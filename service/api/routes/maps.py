@@ -64,7 +64,8 @@ UPLOAD_BODY: dict[str, Any] = {
 }
 _UPLOAD_ERRORS = problem_responses(ErrorCode.VALIDATION_ERROR, ErrorCode.INVALID_MAP,
                                    ErrorCode.MAP_TOO_LARGE, ErrorCode.PAYLOAD_TOO_LARGE,
-                                   ErrorCode.UNSUPPORTED_MEDIA_TYPE)
+                                   ErrorCode.UNSUPPORTED_MEDIA_TYPE,
+                                   ErrorCode.INSUFFICIENT_STORAGE)
 _NOT_FOUND = problem_responses(ErrorCode.MAP_NOT_FOUND)
 
 
