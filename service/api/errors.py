@@ -20,7 +20,7 @@ from schemas import PROBLEM_MEDIA_TYPE, ErrorCode, FieldError, Problem
 from schemas.errors import problem_type
 from service.convert import wire_field
 from service.core import PlanningError
-from service.store import MapNotFound, StoreUnavailable
+from service.store import MapNotFound, StorageFull, StoreUnavailable
 
 log = logging.getLogger(__name__)
 
@@ -48,6 +48,7 @@ STATUS: dict[ErrorCode, int] = {
     ErrorCode.UNAUTHORIZED: 401,
     ErrorCode.FORBIDDEN: 403,
     ErrorCode.TOO_MANY_REQUESTS: 429,
+    ErrorCode.INSUFFICIENT_STORAGE: 507,  # WebDAV's: the store's disk is full
 }
 
 TITLE: dict[ErrorCode, str] = {
@@ -74,6 +75,7 @@ TITLE: dict[ErrorCode, str] = {
     ErrorCode.UNAUTHORIZED: "Authentication required",
     ErrorCode.FORBIDDEN: "Scope missing",
     ErrorCode.TOO_MANY_REQUESTS: "Too many requests",
+    ErrorCode.INSUFFICIENT_STORAGE: "Insufficient storage",
 }
 
 _HTTP_CODES = {404: ErrorCode.NOT_FOUND, 405: ErrorCode.METHOD_NOT_ALLOWED,
@@ -164,6 +166,11 @@ async def _store_unavailable(request: Request, exc: Exception) -> JSONResponse:
     return problem_response(ErrorCode.NOT_READY, f"the store is not available: {exc}")
 
 
+async def _storage_full(request: Request, exc: Exception) -> JSONResponse:
+    log.error("%s", exc)
+    return problem_response(ErrorCode.INSUFFICIENT_STORAGE, str(exc))
+
+
 async def _request_validation(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, RequestValidationError)
     return validation_problem(exc.errors())
@@ -190,6 +197,7 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(ServiceError, _service_error)
     app.add_exception_handler(MapNotFound, _map_not_found)
     app.add_exception_handler(StoreUnavailable, _store_unavailable)
+    app.add_exception_handler(StorageFull, _storage_full)
     app.add_exception_handler(RequestValidationError, _request_validation)
     app.add_exception_handler(StarletteHTTPException, _http_error)
     app.add_exception_handler(Exception, _unexpected)

@@ -2,16 +2,34 @@
 
 from __future__ import annotations
 
+import errno
 import sqlite3
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from .base import StorageFull
 from .migrations import Transaction, migrate
 from .sql import SqlMapStore
 
 MEMORY = ":memory:"
+
+
+@contextmanager
+def _disk_space() -> Iterator[None]:
+    """Turn SQLite's "database or disk is full" (``SQLITE_FULL``) and ``ENOSPC`` into
+    :class:`StorageFull` (the transaction inside has been rolled back by then)."""
+    try:
+        yield
+    except sqlite3.OperationalError as exc:
+        if getattr(exc, "sqlite_errorcode", None) == sqlite3.SQLITE_FULL:
+            raise StorageFull("the change was rolled back") from exc
+        raise
+    except OSError as exc:
+        if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            raise StorageFull("the change was rolled back") from exc
+        raise
 
 
 class SqliteMapStore(SqlMapStore):
@@ -60,9 +78,8 @@ class SqliteMapStore(SqlMapStore):
 
     @contextmanager
     def _transaction(self) -> Iterator[Transaction]:
-        with self._lock:
-            with self._begin(self._db()) as tx:
-                yield tx
+        with self._lock, _disk_space(), self._begin(self._db()) as tx:
+            yield tx
 
     @staticmethod
     @contextmanager
