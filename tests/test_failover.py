@@ -1,0 +1,282 @@
+"""Scale-out end to end with real processes: a Zenoh router, two ``fusionnav serve`` replicas on
+one PostgreSQL database, four ``fusionnav sim`` robots. The replica that drives two of the
+robots is killed (``kill -9``) or frozen (``SIGSTOP``) mid-navigation: the other takes its
+robots over after the lease expires and every robot reaches its goal; an independent Zenoh
+watcher sees, per robot, one replica at a time with non-decreasing epochs.
+
+Every wait is bounded; every process is killed in a finaliser.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pytest
+import zenoh
+
+from client.http import PlannerClient
+from client.transport.codec import decode, encode
+from client.transport.config import ZenohSettings, free_tcp_port, open_session
+from client.transport.keys import KeySpace
+from schemas.robot import Vector3, VelocityCommand
+from service.core import GridMap
+from service.core.mapfiles import save_map
+from tests.test_e2e_navigation import Fleet, Proc, wait_for
+
+pytestmark = pytest.mark.timeout(240)
+
+SPEED = 1.0  # [m/s] controller and robots
+LEASE_TTL = 1.0  # [s] the replicas' default
+KEYS = KeySpace()
+# robot -> start pose and goal: four lanes 2 m apart, 7 m each
+MISSIONS = {f"r{i + 1}": ((2.0, 1.5 + 2.0 * i, 0.0), (9.0, 1.5 + 2.0 * i)) for i in range(4)}
+
+
+def lanes() -> GridMap:
+    """An 11 m x 9 m room of 0.5 m cells inside a one-cell wall."""
+    data = np.zeros((18, 22), dtype=np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
+    return GridMap(data, 0.5)
+
+
+@dataclass
+class Heard:
+    """A command the watcher received: when (monotonic), from which replica, its epoch."""
+
+    at: float
+    source: str
+    epoch: int
+    stamp: float
+
+
+class Replica:
+    """``fusionnav serve`` on the shared database, a Zenoh client of the router."""
+
+    def __init__(self, replica_id: str, database_url: str, router: str) -> None:
+        self.id = replica_id
+        port = free_tcp_port()
+        self.url = f"http://127.0.0.1:{port}"
+        self.proc = Proc(["serve", "--port", str(port), "--store", "postgres",
+                          "--database-url", database_url, "--replica-id", replica_id,
+                          "--zenoh-mode", "client", "--zenoh-connect", router,
+                          "--zenoh-listen", "", "--no-zenoh-multicast", "--workers", "1",
+                          "--log-level", "warning"])
+        self.http = httpx.Client(base_url=self.url, timeout=30)
+
+    def ready(self) -> bool:
+        if self.proc.popen.poll() is not None:
+            pytest.fail(f"replica {self.id} exited:\n{self.proc.output()}")
+        try:
+            return self.http.get("/readyz").status_code == 200
+        except httpx.TransportError:
+            return False
+
+    def robot(self, robot_id: str) -> dict:
+        response = self.http.get(f"/v1/robots/{robot_id}")
+        return response.json() if response.status_code == 200 else {}
+
+    def close(self) -> None:
+        self.http.close()
+        self.proc.kill(signal.SIGTERM)
+
+
+@dataclass
+class System:
+    replicas: dict[str, Replica]
+    fleet: Fleet
+    sims: dict[str, Proc]
+    watcher: zenoh.Session
+    heard: dict[str, list[Heard]] = field(default_factory=dict)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def on_command(self, sample: zenoh.Sample) -> None:
+        rid = KEYS.robot_id_of(str(sample.key_expr))
+        cmd = decode(sample.payload.to_bytes(), VelocityCommand)
+        with self.lock:
+            self.heard.setdefault(rid, []).append(
+                Heard(time.monotonic(), cmd.source, cmd.epoch, cmd.stamp))
+
+    def commands(self, robot_id: str) -> list[Heard]:
+        with self.lock:
+            return list(self.heard.get(robot_id, []))
+
+    def owner(self, robot_id: str) -> str | None:
+        heard = self.commands(robot_id)
+        return heard[-1].source if heard else None
+
+
+@pytest.fixture
+def system(pg_url: str, tmp_path: Path) -> Iterator[System]:
+    router = f"tcp/127.0.0.1:{free_tcp_port()}"
+    procs: list[Proc] = []
+    replicas: dict[str, Replica] = {}
+    map_file = save_map(lanes(), tmp_path / "lanes.yaml")[0]
+    fleet = Fleet(map_file, tmp_path)
+    watcher = None
+    try:
+        procs.append(Proc(["router", "--listen", router]))
+        wait_for(lambda: any("listening" in line for line in procs[0].lines), 30, "the router")
+        for rid in ("svc-a", "svc-b"):
+            replicas[rid] = Replica(rid, pg_url, router)
+        for replica in replicas.values():
+            wait_for(replica.ready, 90, f"replica {replica.id} to be ready")
+        watcher = open_session(ZenohSettings(mode="client", connect=router, listen=""))
+        sims = {rid: fleet.start(rid, start, router) for rid, (start, _) in MISSIONS.items()}
+        system = System(replicas, fleet, sims, watcher)
+        watcher.declare_subscriber(KEYS.cmd_vel("*"), system.on_command)
+        yield system
+    finally:
+        fleet.close()
+        for replica in replicas.values():
+            replica.close()
+        if watcher is not None:
+            watcher.close()
+        for proc in procs:
+            proc.kill(signal.SIGTERM)
+
+
+def _start_navigations(system: System) -> str:
+    """Upload the map, send the four goals alternately to the two replicas, wait until every
+    robot drives; returns the replica that drives ``r1`` (and one other robot)."""
+    a, b = system.replicas.values()
+    with PlannerClient(a.url) as client:
+        map_id = client.upload_map(lanes(), name="lanes").id
+    for rid in MISSIONS:
+        for replica in (a, b):
+            wait_for(lambda rid=rid, r=replica: r.robot(rid).get("odometry"), 30,
+                     f"odometry of {rid} on {replica.id}")
+    for i, (rid, (_, goal)) in enumerate(MISSIONS.items()):
+        replica = (a, b)[i % 2]
+        response = replica.http.post(f"/v1/robots/{rid}/navigate", json={
+            "map_id": map_id, "goal": {"x": goal[0], "y": goal[1]},
+            "controller": {"max_speed": SPEED}})
+        assert response.status_code == 202, response.text
+    for rid in MISSIONS:
+        wait_for(lambda rid=rid: (a.robot(rid).get("odometry") or {}).get("v", 0) > 0.3, 30,
+                 f"{rid} to drive")
+    owners = {rid: system.owner(rid) for rid in MISSIONS}
+    victim = owners["r1"]
+    assert victim is not None
+    assert sorted(owners.values()) == ["svc-a", "svc-a", "svc-b", "svc-b"], owners  # 2 each
+    return victim
+
+
+def _wait_goals(replica: Replica) -> None:
+    def finished() -> bool:
+        return all((replica.robot(rid).get("navigation") or {}).get("state")
+                   in ("succeeded", "failed", "cancelled") for rid in MISSIONS)
+
+    wait_for(finished, 90, f"every navigation to finish (seen from {replica.id})")
+    for rid, (_, goal) in MISSIONS.items():
+        detail = replica.robot(rid)
+        assert detail["navigation"]["state"] == "succeeded", (rid, detail["navigation"])
+        pose = detail["odometry"]["pose"]
+        assert math.hypot(pose["x"] - goal[0], pose["y"] - goal[1]) <= 0.3
+
+
+def _takeover(system: System, victim: str, since: float) -> dict[str, Heard]:
+    """Wait until the survivor commands every robot the victim drove; its first command each."""
+    taken = [rid for rid in MISSIONS if system.owner(rid) == victim]
+    assert len(taken) == 2
+
+    def first_new() -> dict[str, Heard] | None:
+        firsts = {}
+        for rid in taken:
+            new = [h for h in system.commands(rid) if h.at > since and h.source != victim]
+            if not new:
+                return None
+            firsts[rid] = new[0]
+        return firsts
+
+    return wait_for(first_new, 15, f"the takeover of {taken}")  # type: ignore[return-value]
+
+
+def _check_one_controller_at_a_time(system: System) -> None:
+    """Per robot: epochs never decrease and each replica has one contiguous run of commands
+    under one epoch of its own."""
+    for rid in MISSIONS:
+        heard = system.commands(rid)
+        assert heard, rid
+        epochs = [h.epoch for h in heard]
+        assert epochs == sorted(epochs), (rid, epochs)
+        runs: list[tuple[str, int]] = []
+        for h in heard:
+            if not runs or runs[-1] != (h.source, h.epoch):
+                runs.append((h.source, h.epoch))
+        sources = [s for s, _ in runs]
+        assert len(sources) == len(set(sources)), (rid, runs)  # no replica came back
+        assert len({e for _, e in runs}) == len(runs), (rid, runs)  # one replica per epoch
+
+
+def test_killed_owner_its_robots_are_taken_over_and_reach_their_goals(system: System) -> None:
+    victim = _start_navigations(system)
+    survivor = next(r for r in system.replicas.values() if r.id != victim)
+    killed_at = time.monotonic()
+    system.replicas[victim].proc.kill(signal.SIGKILL)
+    firsts = _takeover(system, victim, killed_at)
+    for rid, first in firsts.items():
+        # the lease expired at most LEASE_TTL after the kill; the takeover follows within 1.5 s
+        assert first.at - killed_at <= LEASE_TTL + 1.5, (rid, first.at - killed_at)
+        old_epoch = max(h.epoch for h in system.commands(rid) if h.source == victim)
+        assert first.epoch > old_epoch
+        # meanwhile the robot's watchdog stopped it
+        assert any(s in system.sims[rid].output() for s in ("CONTROLLER_LOST", "COMMAND_TIMEOUT"))
+    _wait_goals(survivor)
+    _check_one_controller_at_a_time(system)
+    _old_epoch_is_ignored(system, "r1", survivor)
+
+
+def _odom(replica: Replica, robot_id: str) -> dict:
+    return replica.robot(robot_id)["odometry"]
+
+
+def _old_epoch_is_ignored(system: System, robot_id: str, replica: Replica) -> None:
+    """A command of an older epoch than the robot's, sent by hand, does not move it; the same
+    command under the current epoch does."""
+    current = system.commands(robot_id)[-1].epoch
+    pub = system.watcher.declare_publisher(KEYS.cmd_vel(robot_id))
+    start = _odom(replica, robot_id)["pose"]
+
+    def push(epoch: int, seq0: int) -> None:
+        for i in range(10):
+            pub.put(encode(VelocityCommand(seq=seq0 + i, stamp=time.time(), source="by-hand",
+                                           epoch=epoch, linear=Vector3(x=0.5))))
+            time.sleep(0.05)
+
+    push(current - 1, 1)
+    time.sleep(0.2)
+    after = _odom(replica, robot_id)
+    assert after["pose"] == start and after["v"] == 0.0
+    push(current, 100)
+    wait_for(lambda: _odom(replica, robot_id)["v"] > 0.05, 5, "the current epoch's command")
+    pub.undeclare()
+
+
+def test_frozen_owner_loses_its_robots_and_sends_nothing_after_waking(system: System) -> None:
+    victim = _start_navigations(system)
+    survivor = next(r for r in system.replicas.values() if r.id != victim)
+    frozen = system.replicas[victim].proc.popen
+    stopped_at = time.monotonic()
+    frozen.send_signal(signal.SIGSTOP)
+    try:
+        firsts = _takeover(system, victim, stopped_at)
+        for rid, first in firsts.items():
+            assert first.at - stopped_at <= LEASE_TTL + 1.5, (rid, first.at - stopped_at)
+            assert "COMMAND_TIMEOUT" in system.sims[rid].output()
+    finally:
+        woke_wall = time.time()
+        frozen.send_signal(signal.SIGCONT)
+    _wait_goals(survivor)
+    for rid in firsts:
+        late = [h for h in system.commands(rid) if h.source == victim and h.stamp >= woke_wall]
+        assert late == [], (rid, late)  # it found it lost the lease: nothing more
+    _check_one_controller_at_a_time(system)
+    assert system.replicas[victim].ready()  # awake and serving, with no robot
