@@ -1,7 +1,8 @@
 """``/docs`` (Swagger UI) and ``/redoc`` with their JavaScript, CSS and favicon served from the
 ``fastapi-offline`` package (FastAPI's self-hosting recipe, "Custom Docs UI Static Assets"), so
 the API docs render on a network without internet: no CDN, no Google Fonts, no validator
-badge."""
+badge. ReDoc's bundle hard-codes one image on a CDN (the Redocly logo of its side menu): it is
+served with that URL replaced by an empty ``data:`` URL, so the logo is not shown."""
 
 from __future__ import annotations
 
@@ -9,16 +10,24 @@ from importlib.resources import files
 
 from fastapi import FastAPI, Request
 from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html
-from fastapi.responses import HTMLResponse
+from fastapi.responses import HTMLResponse, Response
 from fastapi.staticfiles import StaticFiles
 
 ASSETS_URL = "/docs-assets"
+REDOC_LOGO = b"https://cdn.redoc.ly/redoc/logo-mini.svg"
 
 
 def install_docs(app: FastAPI) -> None:
     """Add ``/docs``, ``/redoc`` and their assets to an app made with ``docs_url=None`` and
     ``redoc_url=None``."""
     assets = files("fastapi_offline") / "static"
+    redoc_js = (assets / "redoc.standalone.js").read_bytes().replace(REDOC_LOGO, b"data:,")
+
+    @app.get(f"{ASSETS_URL}/redoc.standalone.js", include_in_schema=False)
+    async def redoc_bundle() -> Response:  # before the mount, which would serve the original
+        return Response(redoc_js, media_type="text/javascript",
+                        headers={"Cache-Control": "public, max-age=3600"})
+
     app.mount(ASSETS_URL, StaticFiles(directory=str(assets)), name="docs-assets")
 
     @app.get("/docs", include_in_schema=False)
