@@ -85,15 +85,15 @@ def run(args: argparse.Namespace) -> int:
             where = ".".join(map(str, error["loc"]))
             print(f"fusionnav serve: {where + ': ' if where else ''}{error['msg']}")
         return 2
+    try:
+        app = create_robot_app(settings)
+    except AuthConfigError as exc:  # protected mode: one line, no traceback, nothing opened
+        print(f"fusionnav serve: {exc}", file=sys.stderr)
+        return 2
     problem = check_store(settings)
     if problem is not None:
         print(f"fusionnav serve: {problem}", file=sys.stderr, flush=True)
         return 1
-    try:
-        app = create_robot_app(settings)
-    except AuthConfigError as exc:  # protected mode: one line, no traceback
-        print(f"fusionnav serve: {exc}", file=sys.stderr)
-        return 2
     from service.api.logs import log_config
 
     uvicorn.run(app, host=settings.host, port=settings.port,
