@@ -38,6 +38,8 @@ class ErrorCode(StrEnum):
     TOO_MANY_REQUESTS = "TOO_MANY_REQUESTS"
     RECORDING_NOT_FOUND = "RECORDING_NOT_FOUND"
     INSUFFICIENT_STORAGE = "INSUFFICIENT_STORAGE"
+    # -- fail-safe control (issue 14): the robot's obstacle stream is gone
+    SENSOR_LOST = "SENSOR_LOST"
 
 
 def problem_type(code: str) -> str:

@@ -95,17 +95,24 @@ class Settings(BaseSettings):
         None, description="write every navigation session as an MCAP file under this "
                           "directory; unset: off")
 
-    @model_validator(mode="after")
-    def _database_url_for_postgres(self) -> Settings:
-        if self.store == "postgres" and not self.database_url:
-            raise ValueError("FUSIONNAV_STORE=postgres needs FUSIONNAV_DATABASE_URL")
-        return self
-
     # -- readiness of the robot control plane (issue 15)
     zenoh_required: bool = Field(
         False, description="a Zenoh session that cannot open (e.g. its listen port is taken) "
                            "stops the service at start-up; off: the service runs without robot "
                            "control and /readyz answers 503 with the reason (the image sets it on)")
+    # -- fail-safe control (issue 14): defaults of the navigate request's navigation options
+    sensor_timeout: float = Field(
+        0.5, gt=0, le=60, description="obstacle reports older than this brake and hold the "
+                                      "robot [s]")
+    sensor_lost_timeout: float = Field(
+        5.0, gt=0, le=600, description="obstacle reports older than this fail the navigation "
+                                       "with SENSOR_LOST [s]")
+
+    @model_validator(mode="after")
+    def _database_url_for_postgres(self) -> Settings:
+        if self.store == "postgres" and not self.database_url:
+            raise ValueError("FUSIONNAV_STORE=postgres needs FUSIONNAV_DATABASE_URL")
+        return self
 
     @property
     def store_path(self) -> Path:

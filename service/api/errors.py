@@ -49,6 +49,7 @@ STATUS: dict[ErrorCode, int] = {
     ErrorCode.FORBIDDEN: 403,
     ErrorCode.TOO_MANY_REQUESTS: 429,
     ErrorCode.INSUFFICIENT_STORAGE: 507,  # WebDAV's: the store's disk is full
+    ErrorCode.SENSOR_LOST: 409,
 }
 
 TITLE: dict[ErrorCode, str] = {
@@ -76,6 +77,7 @@ TITLE: dict[ErrorCode, str] = {
     ErrorCode.FORBIDDEN: "Scope missing",
     ErrorCode.TOO_MANY_REQUESTS: "Too many requests",
     ErrorCode.INSUFFICIENT_STORAGE: "Insufficient storage",
+    ErrorCode.SENSOR_LOST: "No obstacle reports from the robot",
 }
 
 _HTTP_CODES = {404: ErrorCode.NOT_FOUND, 405: ErrorCode.METHOD_NOT_ALLOWED,

@@ -13,7 +13,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import logging
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from typing import Annotated
 
 import zenoh
@@ -130,6 +130,7 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     app.state.zenoh_readiness = zenoh_readiness(settings, open=True)
     log.info("robot control on %s (key prefix %s)", _endpoints(app.state.zenoh_readiness),
              plane.keys.prefix)
+    register_metrics(app)
     try:
         yield
     finally:
@@ -137,6 +138,29 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         app.state.zenoh_readiness = zenoh_readiness(settings, open=False, error="shut down")
         await to_thread.run_sync(coord.close)  # hands the robots over to the other replicas
         await to_thread.run_sync(plane.close)
+
+
+INTERVENTION_METRICS = (
+    ("fusionnav_guard_interventions_total", "guard",
+     "Commands replaced by the collision guard, per robot."),
+    ("fusionnav_rotation_shim_total", "rotations", "Takeovers of the rotation shim, per robot."),
+    ("fusionnav_recoveries_total", "recoveries", "Recoveries started, per robot."),
+    ("fusionnav_sensor_stale_seconds_total", "sensor_stale_seconds",
+     "Time held because the obstacle stream was stale [s], per robot."),
+)
+
+
+def register_metrics(app: FastAPI) -> None:
+    """The per-robot intervention counters of the control plane on ``/metrics``."""
+    def reader(attribute: str) -> Callable[[], dict]:
+        def read() -> dict:
+            plane = getattr(app.state, "control", None)
+            counts = plane.interventions() if plane is not None else {}
+            return {(("robot", rid),): getattr(c, attribute) for rid, c in counts.items()}
+        return read
+
+    for name, attribute, help_text in INTERVENTION_METRICS:
+        app.state.runtime.metrics.family(name, "counter", help_text, reader(attribute))
 
 
 def create_robot_app(settings: Settings | None = None) -> FastAPI:
@@ -181,7 +205,7 @@ _NAVIGATE_ERRORS = problem_responses(
     ErrorCode.ROBOT_NOT_FOUND, ErrorCode.NO_ODOMETRY, ErrorCode.MAP_NOT_FOUND,
     ErrorCode.START_OUTSIDE_MAP, ErrorCode.GOAL_OUTSIDE_MAP, ErrorCode.START_OCCUPIED,
     ErrorCode.GOAL_OCCUPIED, ErrorCode.NO_VALID_PATH, ErrorCode.TIMEOUT,
-    ErrorCode.VALIDATION_ERROR, ErrorCode.NOT_READY)
+    ErrorCode.VALIDATION_ERROR, ErrorCode.SENSOR_LOST, ErrorCode.NOT_READY)
 
 
 @router.get("", response_model=RobotList, responses=_ERRORS, summary="List the robots",
@@ -214,8 +238,10 @@ async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime
     settings = runtime.settings
     grid = await runtime.grid(req.map_id)
     try:
-        planner, dwa, nav = convert.navigate_options(req, plane.options.timing.period,
-                                                     settings.default_time_budget_ms)
+        planner, dwa, nav = convert.navigate_options(
+            req, plane.options.timing.period, settings.default_time_budget_ms,
+            sensor_timeout=settings.sensor_timeout,
+            sensor_lost_timeout=settings.sensor_lost_timeout)
     except InvalidOptions as exc:
         raise ServiceError(ErrorCode.VALIDATION_ERROR, exc.message, field=exc.field) from exc
     if planner.inflation_radius > settings.max_inflation_radius:

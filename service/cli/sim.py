@@ -18,7 +18,7 @@ from pathlib import Path
 
 from .plan import point
 from .router import add_zenoh_arguments, shutdown_event, zenoh_settings
-from .simulate import load_obstacles, pose
+from .simulate import add_dropout_argument, dropouts, load_obstacles, pose
 
 DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
 
@@ -54,6 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--max-command-age", type=float, default=0.5,
                         help="drop commands stamped longer ago than this [s] (wall clocks of "
                              "robot and service must agree; 0 disables the check)")
+    add_dropout_argument(parser, "seconds since the first motion command")
     parser.add_argument("--prefix", default="fusionnav", help="Zenoh key space prefix")
     parser.add_argument("--ignore-peers", action="store_true",
                         help="do not sense the other robots on the prefix (by default their "
@@ -104,6 +105,7 @@ def _run(args: argparse.Namespace) -> int:
                         safety_margin=0.05).smoothed
             obstacles = place_unknown_obstacles(grid, path, args.unknown_obstacles,
                                                 seed=args.seed, robot_radius=sim_options.radius)
+        sensor_dropouts = dropouts(args.sensor_dropout)
         sim = DiffDriveSim(grid, args.start, obstacles, sim_options)
         sensor = RangeSensor(SensorOptions(max_range=args.sensor_range))
         session = open_session(zenoh_settings(args, "peer"))
@@ -115,7 +117,7 @@ def _run(args: argparse.Namespace) -> int:
                             max_age=args.max_command_age or None,
                             footprint=sim_options.radius) as link, \
             PeerWatch(session, rid, keys=keys, default_radius=sim_options.radius) as peers:
-        robot = SimRobot(link, sim, sensor, tick=args.tick,
+        robot = SimRobot(link, sim, sensor, tick=args.tick, dropouts=sensor_dropouts,
                          on_event=lambda msg: print(f"sim {rid} t={sim.time:.2f} s: {msg}",
                                                     flush=True),
                          peers=None if args.ignore_peers else peers.circles)
