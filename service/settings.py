@@ -61,6 +61,14 @@ class Settings(BaseSettings):
         None, description="also publish commands as ROS 2 Twist CDR on {namespace}/cmd_vel "
                           "(the zenoh-bridge-ros2dds key); empty string: cmd_vel; unset: off")
 
+    # -- robot link input bounds (what Zenoh peers can make the service hold)
+    max_robots: int = Field(
+        1000, ge=1, description="robot records kept; samples of further new ids are ignored")
+    max_payload_bytes: int = Field(
+        2 * 1024 * 1024, ge=1024,
+        description="odometry/obstacle payloads larger than this are dropped unread [bytes] "
+                    "(the largest obstacle report, 10,000 circles, is ~1.5 MB)")
+
     @property
     def store_path(self) -> Path:
         """The SQLite file of the map store."""

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 CHUNK = re.compile(r"^[A-Za-z0-9_-]+$")
 PREFIX = re.compile(r"^[A-Za-z0-9_-]+(/[A-Za-z0-9_-]+)*$")
 TOPICS = ("cmd_vel", "odom", "obstacles", "status")
+MAX_ID_LENGTH = 64
+"""Longest robot id the service accepts (``schemas.robot.RobotId``)."""
 
 
 def check_chunk(value: str, what: str) -> str:
@@ -76,12 +78,13 @@ class KeySpace:
         return f"{self.prefix}/services/{sid}"
 
     def robot_id_of(self, key: str) -> str | None:
-        """The robot id in a robot topic key or robot liveliness key, else ``None``."""
+        """The robot id in a robot topic key or robot liveliness key, else ``None`` (also for
+        an id that is not one safe chunk of at most ``MAX_ID_LENGTH`` characters)."""
         head = f"{self.prefix}/robots/"
         if not key.startswith(head):
             return None
         rid = key[len(head):].split("/", 1)[0]
-        return rid if CHUNK.match(rid) else None
+        return rid if len(rid) <= MAX_ID_LENGTH and CHUNK.match(rid) else None
 
     def service_id_of(self, key: str) -> str | None:
         """The service id of a service liveliness key, else ``None``."""

@@ -12,7 +12,7 @@ import bisect
 import threading
 import time
 from collections import defaultdict
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
@@ -37,6 +37,12 @@ def _labels(labels: Labels, extra: str = "") -> str:
 
 def _number(value: float) -> str:
     return repr(float(value)) if isinstance(value, float) else str(value)
+
+
+def counter_lines(name: str, help_text: str, samples: Mapping[Labels, float]) -> list[str]:
+    """A counter family in the text format (its header, then one line per label set)."""
+    return [f"# HELP {name} {help_text}", f"# TYPE {name} counter",
+            *(f"{name}{_labels(k)} {_number(v)}" for k, v in sorted(samples.items()))]
 
 
 class _Histogram:
@@ -71,6 +77,7 @@ class Metrics:
         self._plans: dict[Labels, int] = defaultdict(int)
         self._plan_time: dict[Labels, _Histogram] = {}
         self._gauges: dict[str, tuple[str, Callable[[], float]]] = {}
+        self._collectors: dict[str, Callable[[], Iterable[str]]] = {}
 
     def observe_request(self, method: str, route: str, status: int, seconds: float) -> None:
         with self._lock:
@@ -93,6 +100,11 @@ class Metrics:
     def gauge(self, name: str, help_text: str, read: Callable[[], float]) -> None:
         """Register a gauge read at render time."""
         self._gauges[name] = (help_text, read)
+
+    def collector(self, name: str, collect: Callable[[], Iterable[str]]) -> None:
+        """Register (or replace) ``collect``, whose lines (e.g. :func:`counter_lines`) are
+        appended at render time."""
+        self._collectors[name] = collect
 
     def render(self) -> str:
         lines: list[str] = []
@@ -118,9 +130,12 @@ class Metrics:
             for k, h in sorted(self._plan_time.items()):
                 lines += h.lines("fusionnav_plan_duration_seconds", k)
             gauges = sorted(self._gauges.items())
+            collectors = sorted(self._collectors.items())
         for name, (help_text, read) in gauges:
             header(name, "gauge", help_text)
             lines.append(f"{name} {_number(read())}")
+        for _, collect in collectors:
+            lines.extend(collect())
         return "\n".join(lines) + "\n"
 
 

@@ -25,11 +25,13 @@ from schemas import ErrorCode
 from schemas.robot import NavigateRequest, NavigateResponse, RobotDetail, RobotList, RobotSummary
 from service import convert
 from service.control import ControlError, ControlOptions, ControlPlane
+from service.control.registry import RegistryLimits, RobotRegistry
 from service.core import InvalidOptions
 from service.settings import Settings
 
 from .deps import Runtime
 from .errors import ServiceError, problem_responses
+from .metrics import counter_lines
 from .responses import model_response
 
 log = logging.getLogger(__name__)
@@ -53,7 +55,26 @@ def control_plane(settings: Settings) -> ControlPlane:
     return ControlPlane(zenoh_settings(settings), keys=KeySpace(settings.zenoh_prefix),
                         options=ControlOptions(control_rate=settings.control_rate,
                                                odom_timeout=settings.odom_timeout,
-                                               ros2_namespace=settings.ros2_namespace))
+                                               ros2_namespace=settings.ros2_namespace),
+                        limits=RegistryLimits(max_robots=settings.max_robots,
+                                              max_payload_bytes=settings.max_payload_bytes))
+
+
+def link_metrics(registry: RobotRegistry) -> list[str]:
+    """The registry's refusals as Prometheus counters (see service/control/registry.py)."""
+    bad, oversized, ignored = registry.faults.snapshot()
+    return [
+        *counter_lines("fusionnav_zenoh_bad_payloads_total",
+                       "Robot-link payloads that did not decode, by robot ('*': no record) "
+                       "and key.", {(("robot", r), ("key", k)): n for (r, k), n in bad.items()}),
+        *counter_lines("fusionnav_zenoh_oversized_payloads_total",
+                       "Robot-link payloads over FUSIONNAV_MAX_PAYLOAD_BYTES, dropped unread.",
+                       {(("key", k),): n for k, n in oversized.items()}),
+        *counter_lines("fusionnav_zenoh_ignored_robots_total",
+                       "Samples of robots given no record, by reason (limit: "
+                       "FUSIONNAV_MAX_ROBOTS reached, invalid_id, unknown: obstacles first).",
+                       {(("reason", k),): n for k, n in ignored.items()}),
+    ]
 
 
 @contextlib.asynccontextmanager
@@ -70,6 +91,9 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         yield
         return
     app.state.control = plane
+    metrics = app.state.runtime.metrics
+    metrics.gauge("fusionnav_zenoh_robots", "Robot records held.", lambda: len(plane.registry))
+    metrics.collector("zenoh_link", functools.partial(link_metrics, plane.registry))
     try:
         yield
     finally:

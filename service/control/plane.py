@@ -28,7 +28,7 @@ from service.core.navigator import ControlMaps, FusionNavigator, NavigatorOption
 
 from .errors import NavigationRejected, NoOdometry, RobotNotFound
 from .gate import StepGate
-from .registry import RobotRecord, RobotRegistry
+from .registry import RegistryLimits, RobotRecord, RobotRegistry
 from .session import CANCELLED, REPLACED, CommandChannel, NavigationSession, SessionTiming
 
 log = logging.getLogger(__name__)
@@ -61,13 +61,14 @@ class ControlPlane:
 
     def __init__(self, zenoh_settings: ZenohSettings, *, keys: KeySpace | None = None,
                  options: ControlOptions | None = None, service_id: str | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 limits: RegistryLimits | None = None) -> None:
         self.zenoh_settings = zenoh_settings
         self.keys = keys or KeySpace()
         self.options = options or ControlOptions()
         self.service_id = check_chunk(service_id or f"svc-{uuid.uuid4().hex[:12]}", "service id")
         self.clock = clock
-        self.registry = RobotRegistry(self.keys, clock)
+        self.registry = RobotRegistry(self.keys, clock, limits)
         self.session: zenoh.Session | None = None
         self._sessions: dict[str, NavigationSession] = {}
         self._channels: dict[str, CommandChannel] = {}

@@ -1,8 +1,22 @@
-"""What the service knows of each robot, fed by Zenoh callbacks.
+"""What the service knows of each robot, fed by Zenoh callbacks, with bounded inputs.
 
 The callbacks only store (the raw payload and the receive time) and wake the robot's session;
 decoding happens on the reader's thread, so a burst of odometry never delays the session's
 receive thread, and only the latest value of each stream is kept.
+
+What a peer on the key space can make the service hold is bounded:
+
+* a record exists only for a robot that declared its liveliness token or published odometry
+  that decodes (the first payload of an unknown robot is decoded in the callback: rare and
+  cheap); obstacle reports of robots without a record are dropped;
+* at most ``max_robots`` records; samples of further new ids are ignored and counted, records
+  are never evicted (a robot whose token went stays listed as gone);
+* robot ids that are not one safe key chunk of at most 64 characters are ignored and counted;
+* payloads over ``max_payload_bytes`` are dropped before they are copied or decoded;
+* payloads that do not decode are counted per robot and key (robots without a record share the
+  robot label ``*``) and logged at most once per robot per ``log_interval`` (with the number of
+  lines held back). A bad odometry payload does not refresh the odometry's age: the age stays
+  the one of the last good payload, so a robot sending garbage is lost after ``odom_timeout``.
 """
 
 from __future__ import annotations
@@ -10,6 +24,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections import defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -21,6 +36,85 @@ from schemas.robot import Odometry, SensedObstacles
 
 log = logging.getLogger(__name__)
 
+UNKNOWN = "*"
+"""The robot label of bad payloads from ids without a record."""
+
+
+@dataclass(frozen=True)
+class RegistryLimits:
+    """max_robots: robot records kept; max_payload_bytes: larger odometry and obstacle payloads
+    are dropped unread [bytes] (2 MiB holds the largest obstacle report, 10,000 circles, ~1.5 MB
+    as JSON); log_interval: at most one warning per robot per this long [s]."""
+
+    max_robots: int = 1000
+    max_payload_bytes: int = 2 * 1024 * 1024
+    log_interval: float = 10.0
+
+    def __post_init__(self) -> None:
+        if self.max_robots < 1:
+            raise ValueError(f"max_robots must be >= 1, got {self.max_robots}")
+        if self.max_payload_bytes < 1024:
+            raise ValueError(f"max_payload_bytes must be >= 1024, got {self.max_payload_bytes}")
+        if not self.log_interval >= 0:
+            raise ValueError(f"log_interval must be >= 0 s, got {self.log_interval}")
+
+
+class LinkFaults:
+    """Counts of what the registry refused, and the per-robot rate limit of its warnings."""
+
+    def __init__(self, log_interval: float, clock: Callable[[], float]) -> None:
+        self.log_interval = log_interval
+        self.clock = clock
+        self.bad_payloads: dict[tuple[str, str], int] = defaultdict(int)
+        """(robot id or ``*``, key) -> payloads that did not decode."""
+        self.oversized: dict[str, int] = defaultdict(int)
+        """key -> payloads over the size limit."""
+        self.ignored: dict[str, int] = defaultdict(int)
+        """reason (``limit``, ``invalid_id``, ``unknown``) -> samples of robots that get no
+        record (``unknown``: obstacle reports of a robot without a record)."""
+        self._lock = threading.Lock()
+        self._last_log: dict[str, tuple[float, int]] = {}  # robot -> (logged at, held back)
+
+    def bad(self, robot: str, key: str, error: CodecError, robot_id: str) -> None:
+        """Count a bad ``key`` payload of ``robot`` (``*`` for one without a record) sent by
+        ``robot_id``."""
+        with self._lock:
+            self.bad_payloads[(robot, key)] += 1
+        self.warn(robot, "robot %s: ignoring a bad %s payload: %s", robot_id, key, error)
+
+    def too_big(self, robot: str, key: str, size: int, limit: int) -> None:
+        with self._lock:
+            self.oversized[key] += 1
+        self.warn(robot, "robot %s: dropped a %d-byte %s payload (limit %d bytes)", robot, size,
+                  key, limit)
+
+    def ignore(self, reason: str, message: str, *args: object) -> None:
+        """Count a sample of a robot that gets no record (warnings share the ``*`` limit)."""
+        with self._lock:
+            self.ignored[reason] += 1
+        self.warn(UNKNOWN, message, *args)
+
+    def warn(self, robot: str, message: str, *args: object) -> None:
+        """Log a warning unless one was logged for ``robot`` less than ``log_interval`` ago."""
+        now = self.clock()
+        with self._lock:
+            last, held = self._last_log.get(robot, (float("-inf"), 0))
+            if now - last < self.log_interval:
+                self._last_log[robot] = (last, held + 1)
+                return
+            self._last_log[robot] = (now, 0)
+        suffix = f" ({held} similar lines held back)" if held else ""
+        log.warning(message + suffix, *args)
+
+    def snapshot(self) -> tuple[dict[tuple[str, str], int], dict[str, int], dict[str, int]]:
+        """Copies of ``(bad_payloads, oversized, ignored)``."""
+        with self._lock:
+            return dict(self.bad_payloads), dict(self.oversized), dict(self.ignored)
+
+
+Stamped = tuple[bytes | None, float]
+"""A raw payload and its monotonic receive time [s]."""
+
 
 @dataclass
 class RobotRecord:
@@ -30,43 +124,77 @@ class RobotRecord:
     and on liveliness changes."""
 
     robot_id: str
-    odom_payload: bytes | None = None
-    odom_at: float = 0.0
-    obstacles_payload: bytes | None = None
-    obstacles_at: float = 0.0
     online: bool = False
     gone: bool = False
     wake: threading.Event = field(default_factory=threading.Event)
-    _decoded: dict[str, tuple[bytes, object]] = field(default_factory=dict)
+    faults: LinkFaults | None = None
+    _odom: Stamped = (None, 0.0)
+    _obstacles: Stamped = (None, 0.0)
+    _decoded: dict[str, tuple[bytes, object | None, float]] = field(default_factory=dict)
+
+    @property
+    def odom_payload(self) -> bytes | None:
+        return self._odom[0]
+
+    @property
+    def odom_at(self) -> float:
+        return self._odom[1]
+
+    @property
+    def obstacles_payload(self) -> bytes | None:
+        return self._obstacles[0]
+
+    @property
+    def obstacles_at(self) -> float:
+        return self._obstacles[1]
 
     def odometry(self) -> Odometry | None:
         """The latest valid odometry (``None`` before any)."""
-        return self._decode("odom", self.odom_payload, Odometry)  # type: ignore[return-value]
+        return self._decode("odom", Odometry)  # type: ignore[return-value]
 
     def obstacles(self) -> SensedObstacles | None:
         """The latest valid obstacle report (``None`` before any)."""
-        return self._decode("obstacles", self.obstacles_payload,  # type: ignore[return-value]
-                            SensedObstacles)
+        return self._decode("obstacles", SensedObstacles)  # type: ignore[return-value]
 
-    def _decode(self, name: str, payload: bytes | None, model: type) -> object | None:
+    def _decode(self, name: str, model: type) -> object | None:
+        """Decode the stream's latest payload once; on a bad one keep the last good value and
+        put the stream's receive time back to that value's."""
+        attr = f"_{name}"
+        stamped: Stamped = getattr(self, attr)
+        payload, at = stamped
         cached = self._decoded.get(name)
         if payload is None or (cached is not None and cached[0] is payload):
             return None if cached is None else cached[1]
         try:
-            value = decode(payload, model)
+            value: object | None = decode(payload, model)
         except CodecError as exc:
-            log.warning("robot %s: ignoring a bad %s payload: %s", self.robot_id, name, exc)
-            return None if cached is None else cached[1]
-        self._decoded[name] = (payload, value)
+            good, good_at = (None, 0.0) if cached is None else (cached[1], cached[2])
+            self._decoded[name] = (payload, good, good_at)
+            if getattr(self, attr) is stamped:  # unless a newer payload came meanwhile
+                setattr(self, attr, (payload, good_at))
+            if self.faults is not None:
+                self.faults.bad(self.robot_id, name, exc, self.robot_id)
+            return good
+        self._decoded[name] = (payload, value, at)
         return value
+
+    def store(self, name: str, payload: bytes, at: float, value: object | None = None) -> None:
+        """The stream ``name``'s (``odom``, ``obstacles``) new payload received at ``at`` [s];
+        ``value``: its decoded message when already known."""
+        if value is not None:
+            self._decoded[name] = (payload, value, at)
+        setattr(self, f"_{name}", (payload, at))
 
 
 class RobotRegistry:
     """Every robot heard of on the key space; declare its subscriptions with :meth:`attach`."""
 
-    def __init__(self, keys: KeySpace, clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(self, keys: KeySpace, clock: Callable[[], float] = time.monotonic,
+                 limits: RegistryLimits | None = None) -> None:
         self.keys = keys
         self.clock = clock
+        self.limits = limits or RegistryLimits()
+        self.faults = LinkFaults(self.limits.log_interval, clock)
         self._robots: dict[str, RobotRecord] = {}
         self._lock = threading.Lock()
 
@@ -87,34 +215,83 @@ class RobotRegistry:
         with self._lock:
             return sorted(self._robots.values(), key=lambda r: r.robot_id)
 
-    def record(self, robot_id: str) -> RobotRecord:
-        """The record of ``robot_id``, created when first heard of."""
+    def __len__(self) -> int:
+        return len(self._robots)
+
+    def record(self, robot_id: str) -> RobotRecord | None:
+        """The record of ``robot_id``, created if there is room (else counted, ``None``)."""
         rec = self._robots.get(robot_id)
+        if rec is not None:
+            return rec
+        with self._lock:
+            rec = self._robots.get(robot_id)
+            if rec is None and len(self._robots) < self.limits.max_robots:
+                rec = self._robots[robot_id] = RobotRecord(robot_id, faults=self.faults)
         if rec is None:
-            with self._lock:
-                rec = self._robots.setdefault(robot_id, RobotRecord(robot_id))
+            self.faults.ignore("limit", "robot %s ignored: the registry holds its "
+                               "limit of %d robots (FUSIONNAV_MAX_ROBOTS)", robot_id,
+                               self.limits.max_robots)
         return rec
 
     # ------------------------------------------------------------------ zenoh callbacks
-    def _robot(self, sample: zenoh.Sample) -> RobotRecord | None:
-        rid = self.keys.robot_id_of(str(sample.key_expr))
-        return None if rid is None else self.record(rid)
+    def _robot_id(self, sample: zenoh.Sample) -> str | None:
+        key = str(sample.key_expr)
+        rid = self.keys.robot_id_of(key)
+        if rid is None:
+            self.faults.ignore("invalid_id", "ignored a sample on %r: not a valid robot "
+                               "id", key[:200])
+        return rid
+
+    def _payload(self, sample: zenoh.Sample, rid: str, key: str) -> bytes | None:
+        size = len(sample.payload)
+        if size > self.limits.max_payload_bytes:
+            self.faults.too_big(rid if rid in self._robots else UNKNOWN, key, size,
+                                self.limits.max_payload_bytes)
+            return None
+        return sample.payload.to_bytes()
 
     def _on_odom(self, sample: zenoh.Sample) -> None:
-        rec = self._robot(sample)
-        if rec is not None:
-            rec.odom_payload, rec.odom_at = sample.payload.to_bytes(), self.clock()
-            rec.wake.set()
+        rid = self._robot_id(sample)
+        payload = None if rid is None else self._payload(sample, rid, "odom")
+        if rid is None or payload is None:
+            return
+        at = self.clock()
+        rec = self._robots.get(rid)
+        if rec is None:  # an unknown robot: only valid odometry makes it known
+            try:
+                value = decode(payload, Odometry)
+            except CodecError as exc:
+                self.faults.bad(UNKNOWN, "odom", exc, rid)
+                return
+            rec = self.record(rid)
+            if rec is None:
+                return
+            rec.store("odom", payload, at, value)
+        else:
+            rec.store("odom", payload, at)
+        rec.wake.set()
 
     def _on_obstacles(self, sample: zenoh.Sample) -> None:
-        rec = self._robot(sample)
-        if rec is not None:
-            rec.obstacles_payload, rec.obstacles_at = sample.payload.to_bytes(), self.clock()
+        rid = self._robot_id(sample)
+        if rid is None:
+            return
+        rec = self._robots.get(rid)
+        if rec is None:  # obstacle reports alone make no record
+            self.faults.ignore("unknown", "robot %s: ignored obstacles before its odometry or "
+                               "liveliness token", rid)
+            return
+        payload = self._payload(sample, rid, "obstacles")
+        if payload is not None:
+            rec.store("obstacles", payload, self.clock())
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
-        rec = self._robot(sample)
-        if rec is not None:
-            rec.online = sample.kind == zenoh.SampleKind.PUT
-            rec.gone = not rec.online
-            rec.wake.set()
-            log.info("robot %s is %s", rec.robot_id, "online" if rec.online else "gone")
+        rid = self._robot_id(sample)
+        if rid is None:
+            return
+        online = sample.kind == zenoh.SampleKind.PUT
+        rec = self._robots.get(rid) if not online else self.record(rid)
+        if rec is None:
+            return
+        rec.online, rec.gone = online, not online
+        rec.wake.set()
+        log.info("robot %s is %s", rec.robot_id, "online" if online else "gone")

@@ -1,0 +1,185 @@
+"""What a Zenoh peer can make the service hold is bounded (service/control/registry.py), on real
+sessions over loopback: a flood of random payloads for random robot ids leaves no robot record,
+a few log lines and exact counters in ``/metrics``; records need a liveliness token or valid
+odometry and stop at ``FUSIONNAV_MAX_ROBOTS``; oversized payloads are dropped unread."""
+
+from __future__ import annotations
+
+import logging
+import random
+import re
+import time
+from collections.abc import Iterator
+
+import httpx
+import pytest
+import zenoh
+
+from client.inprocess import InProcessTransport
+from client.transport.codec import CodecError, encode
+from client.transport.config import ZenohSettings, free_tcp_port, open_session
+from client.transport.keys import KeySpace
+from schemas.robot import Odometry, Pose2D, SensedObstacles
+from service.api.robots import create_robot_app
+from service.control import ControlPlane
+from service.control.registry import LinkFaults, RegistryLimits
+from service.settings import Settings
+
+from .tlskit import wait_until
+
+KEYS = KeySpace()
+LIMIT = 4096
+BLOCK = zenoh.CongestionControl.BLOCK
+
+
+def odometry(seq: int = 1, x: float = 1.0) -> bytes:
+    return encode(Odometry(seq=seq, stamp=time.time(), pose=Pose2D(x=x, y=1.0, theta=0.0)))
+
+
+def metric(text: str, name: str, **labels: str) -> float:
+    """The value of sample ``name{labels}`` in a text exposition (0 when absent)."""
+    want = ",".join(f'{k}="{v}"' for k, v in sorted(labels.items()))
+    for line in text.splitlines():
+        match = re.fullmatch(rf"{name}(?:\{{(.*)\}})? (\S+)", line)
+        if match and ",".join(sorted((match.group(1) or "").split(","))) == want:
+            return float(match.group(2))
+    return 0.0
+
+
+@pytest.fixture
+def endpoint() -> str:
+    return f"tcp/127.0.0.1:{free_tcp_port()}"
+
+
+@pytest.fixture
+def http(endpoint: str) -> Iterator[httpx.Client]:
+    settings = Settings(store="memory", zenoh_listen=endpoint, max_payload_bytes=LIMIT,
+                        max_robots=3)
+    transport = InProcessTransport(create_robot_app(settings))
+    try:
+        with httpx.Client(transport=transport, base_url="http://fusionnav.test") as client:
+            yield client
+    finally:
+        transport.close()
+
+
+@pytest.fixture
+def peer(endpoint: str) -> Iterator[zenoh.Session]:
+    with open_session(ZenohSettings(connect=endpoint)) as session:
+        yield session
+
+
+def test_a_flood_of_random_payloads_leaves_no_robot(http: httpx.Client, peer: zenoh.Session,
+                                                    caplog: pytest.LogCaptureFixture) -> None:
+    rng = random.Random(7)
+    caplog.set_level(logging.WARNING, logger="service.control.registry")
+    expected = {"bad": 0, "oversized": 0, "invalid_id": 0, "unknown": 0}
+    kinds = [
+        ("bad", lambda: bytes(rng.randrange(256) for _ in range(rng.randrange(1, 200)))),
+        ("bad", lambda: b'{"seq": 1, "stamp": "NaN", "pose": {}}'),
+        ("bad", lambda: odometry()[:-1]),
+        ("oversized", lambda: odometry() + b" " * LIMIT),
+        ("invalid_id", odometry),
+        ("unknown", lambda: encode(SensedObstacles(stamp=time.time()))),
+    ]
+    for n in range(2000):
+        kind, make = rng.choice(kinds)
+        rid = f"r{rng.randrange(10**6)}"
+        key = {"invalid_id": f"fusionnav/robots/{'x' * 65}{n}/odom",
+               "unknown": KEYS.obstacles(rid)}.get(kind, KEYS.odom(rid))
+        peer.put(key, make(), congestion_control=BLOCK)
+        expected[kind] += 1
+
+    def counted() -> dict[str, float]:
+        text = http.get("/metrics").text
+        return {"bad": metric(text, "fusionnav_zenoh_bad_payloads_total", robot="*", key="odom"),
+                "oversized": metric(text, "fusionnav_zenoh_oversized_payloads_total",
+                                    key="odom"),
+                "invalid_id": metric(text, "fusionnav_zenoh_ignored_robots_total",
+                                     reason="invalid_id"),
+                "unknown": metric(text, "fusionnav_zenoh_ignored_robots_total",
+                                  reason="unknown")}
+
+    assert wait_until(lambda: counted() == expected, 30), (counted(), expected)
+    assert http.get("/v1/robots").json()["robots"] == []
+    assert metric(http.get("/metrics").text, "fusionnav_zenoh_robots") == 0
+    lines = [r for r in caplog.records if r.name == "service.control.registry"]
+    assert 1 <= len(lines) <= 5, [r.getMessage() for r in lines]
+
+
+def test_records_need_a_token_or_valid_odometry_and_are_capped(
+        http: httpx.Client, peer: zenoh.Session) -> None:
+    peer.put(KEYS.odom("r1"), odometry(), congestion_control=BLOCK)
+    token = peer.liveliness().declare_token(KEYS.robot_alive("r2"))
+    peer.put(KEYS.odom("r3"), b"not json", congestion_control=BLOCK)
+    assert wait_until(lambda: len(http.get("/v1/robots").json()["robots"]) == 2)
+    robots = {r["robot_id"]: r for r in http.get("/v1/robots").json()["robots"]}
+    assert robots["r1"]["odometry"]["pose"]["x"] == 1.0 and not robots["r1"]["online"]
+    assert robots["r2"]["online"] and robots["r2"]["odometry"] is None
+    def ignored() -> float:
+        return metric(http.get("/metrics").text, "fusionnav_zenoh_ignored_robots_total",
+                      reason="limit")
+
+    for rid in ("r4", "r5", "r6"):
+        peer.put(KEYS.odom(rid), odometry(), congestion_control=BLOCK)
+    assert wait_until(lambda: ignored() == 2)
+    tokens = [peer.liveliness().declare_token(KEYS.robot_alive(rid)) for rid in ("r7", "r8")]
+    assert wait_until(lambda: ignored() == 4)
+    assert sorted(r["robot_id"] for r in http.get("/v1/robots").json()["robots"]) == [
+        "r1", "r2", "r4"]
+    for t in (token, *tokens):
+        t.undeclare()
+
+
+def test_a_known_robots_bad_payloads_are_counted_and_do_not_refresh_its_odometry(
+        endpoint: str, peer: zenoh.Session, caplog: pytest.LogCaptureFixture) -> None:
+    caplog.set_level(logging.WARNING, logger="service.control.registry")
+    with ControlPlane(ZenohSettings(listen=endpoint),
+                      limits=RegistryLimits(max_payload_bytes=LIMIT)) as plane:
+        good = odometry(x=2.0)
+        assert wait_until(lambda: (peer.put(KEYS.odom("r1"), good, congestion_control=BLOCK),
+                                   plane.registry.get("r1"))[1])
+        rec = plane.registry.get("r1")
+        assert rec is not None and rec.odometry() is not None
+        good_at = rec.odom_at
+        for n in range(20):
+            peer.put(KEYS.odom("r1"), b"garbage %d" % n, congestion_control=BLOCK)
+            peer.put(KEYS.obstacles("r1"), b"[]", congestion_control=BLOCK)
+        peer.put(KEYS.obstacles("r1"), b"x" * (LIMIT + 1), congestion_control=BLOCK)
+        assert wait_until(lambda: rec.odom_payload == b"garbage 19"
+                          and plane.registry.faults.snapshot()[1] == {"obstacles": 1})
+        assert rec.odometry().pose.x == 2.0  # the last good one
+        assert rec.odom_at == good_at  # its age is the good payload's
+        assert rec.obstacles() is None
+        bad = plane.registry.faults.snapshot()[0]
+        assert bad == {("r1", "odom"): 1, ("r1", "obstacles"): 1}  # the latest, decoded once
+    lines = [r.getMessage() for r in caplog.records if "robot r1" in r.getMessage()]
+    assert len(lines) == 1, lines  # one line per robot per 10 s
+
+
+def test_warnings_are_rate_limited_per_robot() -> None:
+    now = [0.0]
+    faults = LinkFaults(10.0, lambda: now[0])
+    logged: list[str] = []
+    handler = logging.Handler()
+    handler.emit = lambda record: logged.append(record.getMessage())  # type: ignore[method-assign]
+    logger = logging.getLogger("service.control.registry")
+    logger.addHandler(handler)
+    try:
+        for t in (0.0, 1.0, 9.9, 10.0, 10.5, 25.0):
+            now[0] = t
+            faults.bad("r1", "odom", CodecError("bad"), "r1")
+            faults.bad("r2", "odom", CodecError("bad"), "r2")
+    finally:
+        logger.removeHandler(handler)
+    r1 = [line for line in logged if "robot r1" in line]
+    assert len(r1) == 3 and len(logged) == 6
+    assert "2 similar lines held back" in r1[1] and "1 similar lines held back" in r1[2]
+    assert faults.snapshot()[0] == {("r1", "odom"): 6, ("r2", "odom"): 6}
+
+
+@pytest.mark.parametrize("kwargs", [{"max_robots": 0}, {"max_payload_bytes": 10},
+                                    {"log_interval": -1.0}])
+def test_limits_are_checked(kwargs: dict) -> None:
+    with pytest.raises(ValueError, match=next(iter(kwargs))):
+        RegistryLimits(**kwargs)
