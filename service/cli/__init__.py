@@ -8,7 +8,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-SUBCOMMANDS = ("plan", "simulate", "serve", "sim", "router", "certs")
+SUBCOMMANDS = ("plan", "simulate", "serve", "sim", "router", "certs", "token")
 
 
 def build_parser() -> argparse.ArgumentParser:
