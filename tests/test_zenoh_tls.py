@@ -11,7 +11,6 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-import zenoh
 from cryptography import x509
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
@@ -163,7 +162,9 @@ def intrudes(settings: ZenohSettings, what: str) -> bool:
     odometry all along); a session that fails to open does not."""
     try:
         intruder = open_session(settings)
-    except zenoh.ZError:
+    except ValueError as exc:  # ZenohOpenError
+        assert "zenoh could not open a client session (connect tls/localhost:" in str(exc) \
+            or "(connect tcp/127.0.0.1:" in str(exc)
         return False
     with intruder:
         for _ in range(20):

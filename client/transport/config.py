@@ -116,6 +116,14 @@ def zenoh_cause(exc: Exception) -> str:
     return SOURCE_LOCATION.sub("", str(exc)).strip()
 
 
+def endpoints_of(config: zenoh.Config, which: Literal["listen", "connect"],
+                 mode: Mode) -> list[str]:
+    """The ``which`` endpoints ``config`` gives a session in ``mode`` (those of the settings or
+    of the config file)."""
+    value = json.loads(config.get_json(f"{which}/endpoints"))
+    return list(value.get(mode, []) if isinstance(value, dict) else value)
+
+
 def open_session(settings: ZenohSettings) -> zenoh.Session:
     """Open a session (use it as a context manager so that it is closed); raises
     :class:`ZenohOpenError` (a ``ValueError``) when zenoh cannot, e.g. its listen port is taken."""
@@ -123,8 +131,9 @@ def open_session(settings: ZenohSettings) -> zenoh.Session:
     try:
         return zenoh.open(config)
     except zenoh.ZError as exc:
-        where = ", ".join([*(f"listen {e}" for e in settings.listen),
-                           *(f"connect {e}" for e in settings.connect)]) or "no endpoints"
+        where = ", ".join([*(f"{which} {e}" for which in ("listen", "connect")
+                             for e in endpoints_of(config, which, settings.mode))]) \
+            or "no endpoints"
         raise ZenohOpenError(f"zenoh could not open a {settings.mode} session ({where}): "
                              f"{zenoh_cause(exc)}") from exc
 

@@ -62,22 +62,16 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import json
-
-    import zenoh
-
-    from client.transport.config import build_config
+    from client.transport.config import build_config, endpoints_of, open_session
 
     stop = shutdown_event()
     try:
-        config = build_config(zenoh_settings(args, "router"))
-        session = zenoh.open(config)
-    except (ValueError, zenoh.ZError) as exc:
+        settings = zenoh_settings(args, "router")
+        session = open_session(settings)
+    except ValueError as exc:
         print(f"fusionnav router: {exc}", file=sys.stderr)
         return 2
-    endpoints = json.loads(config.get_json("listen/endpoints"))
-    if isinstance(endpoints, dict):  # per-mode lists of a config file
-        endpoints = endpoints.get("router", [])
+    endpoints = endpoints_of(build_config(settings), "listen", "router")
     with session:
         print(f"fusionnav router {session.zid()} listening on {', '.join(endpoints)}",
               flush=True)
