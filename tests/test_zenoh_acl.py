@@ -94,7 +94,8 @@ def router(pki: Path) -> Iterator[str]:
 
 @pytest.fixture(scope="module")
 def configs(pki: Path, router: str) -> dict[str, Path]:
-    return {name: write_config(pki, name, connect=[router]) for name in ("svc", "r1", "r2")}
+    return {name: write_config(pki, name, connect=[router])
+            for name in ("svc", "svc2", "r1", "r2")}
 
 
 @pytest.fixture
@@ -122,13 +123,16 @@ def test_the_block_lists_each_robot_and_loads(pki: Path) -> None:
     assert block["enabled"] is True and block["default_permission"] == "deny"
     subjects = {s["id"]: s["cert_common_names"] for s in block["subjects"]}
     assert subjects == {"robot-r1": ["r1"], "robot-r2": ["r2"], "robots": ["r1", "r2"],
-                        "services": ["svc"], "routers": ["router"]}
+                        "services": ["svc", "svc2"], "routers": ["router"]}
     r1_rules = {r["id"]: r for r in block["rules"] if r["id"].startswith("robot-r1-")}
     assert r1_rules["robot-r1-publishes"]["key_exprs"] == ["fusionnav/robots/r1/odom",
                                                           "fusionnav/robots/r1/obstacles"]
     assert r1_rules["robot-r1-subscribes"]["key_exprs"] == ["fusionnav/robots/r1/cmd_vel"]
     assert all(r["permission"] == "allow" for r in block["rules"])
     zenoh.Config().insert_json5("access_control", json.dumps(block))
+    sims = access_control(identities(pki), robots_see_odometry=True)
+    extra = {r["id"] for r in sims["rules"]} - {r["id"] for r in block["rules"]}
+    assert extra == {"robots-subscribe-odometry", "robots-receive-odometry"}
 
 
 def test_the_service_drives_r1_through_the_router(plane: ControlPlane, r1: Robot) -> None:
@@ -201,6 +205,23 @@ def test_fusionnav_sim_gets_in_with_its_certificate_only_as_itself(
             proc.terminate()
         for proc in sims:
             assert proc.wait(timeout=10) == 0
+
+
+def test_replicas_hear_each_others_status_and_leases(plane: ControlPlane,
+                                                     configs: dict[str, Path]) -> None:
+    statuses: list[str] = []
+    leases: list[str] = []
+    with open_session(ZenohSettings(mode="client", config_file=configs["svc2"])) as other:
+        other.declare_subscriber(KEYS.status("*"), lambda s: statuses.append(str(s.key_expr)))
+        other.liveliness().declare_subscriber(KEYS.lease_alive("*", "*"), lambda s: leases.append(
+            str(s.key_expr)), history=True)
+        assert plane.session is not None
+        token = plane.session.liveliness().declare_token(KEYS.lease_alive("r1", plane.service_id))
+        publisher = plane.session.declare_publisher(KEYS.status("r1"))
+        assert wait_until(lambda: (publisher.put(b"{}"), statuses)[1])
+        assert wait_until(lambda: leases == [KEYS.lease_alive("r1", plane.service_id)])
+        publisher.undeclare()
+        token.undeclare()
 
 
 def test_local_delivery_is_not_filtered(configs: dict[str, Path]) -> None:

@@ -55,7 +55,8 @@ def test_identities_lists_the_nodes_of_this_authority_only(tmp_path: Path) -> No
     (tmp_path / "junk.crt").write_text("not a certificate")
     (tmp_path / "junk.key").write_text("")
     assert [(i.name, i.role) for i in identities(tmp_path)] == [
-        ("r1", "robot"), ("r2", "robot"), ("router", "router"), ("svc", "service")]
+        ("r1", "robot"), ("r2", "robot"), ("router", "router"), ("svc", "service"),
+        ("svc2", "service")]
 
 
 @pytest.mark.parametrize(("name", "role", "reason"), [

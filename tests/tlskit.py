@@ -9,7 +9,8 @@ from pathlib import Path
 from service.security.certs import identities, identity, init_ca, issue
 from service.security.zenoh_acl import dumps, node_config
 
-NODES = (("router", "router"), ("svc", "service"), ("r1", "robot"), ("r2", "robot"))
+NODES = (("router", "router"), ("svc", "service"), ("svc2", "service"), ("r1", "robot"),
+         ("r2", "robot"))
 
 
 def make_pki(directory: Path, nodes: Sequence[tuple[str, str]] = NODES) -> Path:

@@ -55,6 +55,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     config.add_argument("--prefix", default="fusionnav", help="Zenoh key space prefix")
     config.add_argument("--certs-path", type=Path, metavar="PATH",
                         help="where the node sees DIR (e.g. a container mount); default DIR")
+    config.add_argument("--robots-see-odometry", action="store_true",
+                        help="let every robot read every robot's odometry (router/service "
+                             "access control; fusionnav sim senses other robots that way)")
     config.add_argument("--output", "-o", type=Path, metavar="FILE",
                         help="where to write (default DIR/NAME.json5; '-' for stdout)")
     config.set_defaults(handler=run_zenoh_config)
@@ -106,7 +109,8 @@ def run_zenoh_config(args: argparse.Namespace) -> int:
             raise ValueError(f"certificate {name!r} is of role {node.role}, not {args.role}")
         config = node_config(args.dir, node, identities(args.dir), listen=listen,
                              connect=connect, keys=KeySpace(args.prefix),
-                             certs_path=args.certs_path)
+                             certs_path=args.certs_path,
+                             robots_see_odometry=args.robots_see_odometry)
     except ValueError as exc:
         return _fail(exc)
     text = dumps(config, node)

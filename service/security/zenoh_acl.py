@@ -7,9 +7,9 @@ side, and mutual TLS on. The router's and the service's files also hold the
 messages that cross that node's links; subjects are matched by the common name of the
 certificate the other side presented), with everything not allowed denied:
 
-=======================  =========  =====================================  ======================
+=======================  =========  =====================================  ========================
 subject (common names)   flow       messages                               key expressions
-=======================  =========  =====================================  ======================
+=======================  =========  =====================================  ========================
 robot ``R``              ingress    put                                    ``P/robots/R/odom``,
                                                                            ``P/robots/R/obstacles``
 robot ``R``              ingress    liveliness_token                       ``P/robots/R``
@@ -23,25 +23,34 @@ every robot              egress     declare_subscriber                     ``P/r
 every service            ingress    put                                    ``P/robots/*/cmd_vel``,
                                                                            ``P/robots/*/status``
 every service            ingress    declare_subscriber                     ``P/robots/*/odom``,
-                                                                           ``P/robots/*/obstacles``
+                                                                           ``P/robots/*/obstacles``,
+                                                                           ``P/robots/*/status``
 every service            egress     put                                    the same
-every service            egress     declare_subscriber                     ``P/robots/*/cmd_vel``
-every service            ingress    liveliness_token                       ``P/services/*``
-every service            ingress    declare_liveliness_subscriber,         ``P/robots/*``
-                                    liveliness_query
-every service            egress     liveliness_token                       ``P/robots/*``
+every service            egress     declare_subscriber                     ``P/robots/*/cmd_vel``,
+                                                                           ``P/robots/*/status``
+every service            ingress    liveliness_token                       ``P/services/*``,
+                                                                           ``P/leases/*/*``
+every service            ingress    declare_liveliness_subscriber,         ``P/robots/*``,
+                                    liveliness_query                       ``P/services/*``,
+                                                                           ``P/leases/*/*``
+every service            egress     liveliness_token                       the same
 every router             both       every message                          ``P/**``
-=======================  =========  =====================================  ======================
+=======================  =========  =====================================  ========================
 
-(``P`` is the key space prefix, ``fusionnav`` by default.) The egress ``declare_subscriber``
-rules forward the subscriptions of the other side: a Zenoh publisher stops sending once it
-learns that nothing matches its key, so without them a robot's odometry publisher, or the
-service's command publisher, falls silent after its first message. So robot ``R`` may publish
-only its own odometry and obstacles, declare only its own liveliness token, subscribe only to
-its own commands and learn which services are alive; only services may command robots and
-publish their status. The robots are the certificates of role ``robot`` found in the
-directory: a new robot needs its certificate issued, the router's and service's files written
-again and those nodes restarted (Zenoh reads access control only at start).
+(``P`` is the key space prefix, ``fusionnav`` by default.) So robot ``R`` may publish only
+its own odometry and obstacles, declare only its own liveliness token, subscribe only to its
+own commands and learn which services are alive; only services may command robots and publish
+their status; replicas of the service hear each other's statuses and lease tokens (scale-out).
+The egress ``declare_subscriber`` rules forward the subscriptions of the other side: a Zenoh
+publisher stops sending once it learns that nothing matches its key, so without them a robot's
+odometry publisher, or the service's command publisher, falls silent after its first message.
+With ``robots_see_odometry`` every robot may also subscribe to ``P/robots/*/odom`` and receive
+it (``fusionnav sim`` senses the other simulated robots from their odometry; real robots have
+sensors and do not need it).
+
+The robots are the certificates of role ``robot`` found in the directory: a new robot needs
+its certificate issued, the router's and service's files written again and those nodes
+restarted (Zenoh reads access control only at start).
 """
 
 from __future__ import annotations
@@ -68,9 +77,11 @@ def _rule(rule_id: str, flow: str, messages: Sequence[str], key_exprs: Sequence[
             "key_exprs": list(key_exprs)}
 
 
-def access_control(identities: Sequence[Identity], keys: KeySpace | None = None) -> dict:
+def access_control(identities: Sequence[Identity], keys: KeySpace | None = None, *,
+                   robots_see_odometry: bool = False) -> dict:
     """The ``access_control`` block for the certificates ``identities`` (deny by default; see
-    the module's table)."""
+    the module's table); ``robots_see_odometry`` lets every robot read every robot's odometry
+    (``fusionnav sim`` senses the other simulated robots that way)."""
     keys = keys or KeySpace()
     robots = [i.name for i in identities if i.role == "robot"]
     services = [i.name for i in identities if i.role == "service"]
@@ -97,19 +108,30 @@ def access_control(identities: Sequence[Identity], keys: KeySpace | None = None)
             _rule(f"robot-{rid}-commanded", "egress", ["put"], [keys.cmd_vel(rid)]),
         ])
     sensed = [keys.odom("*"), keys.obstacles("*")]
-    policy("robots", robots, [
+    robot_rules = [
         _rule("robots-watch-services", "ingress", WATCH, [keys.service_alive("*")]),
         _rule("robots-see-services", "egress", ["liveliness_token"], [keys.service_alive("*")]),
         _rule("robots-see-listeners", "egress", ["declare_subscriber"], sensed),
-    ])
+    ]
+    if robots_see_odometry:
+        robot_rules += [
+            _rule("robots-subscribe-odometry", "ingress", ["declare_subscriber"],
+                  [keys.odom("*")]),
+            _rule("robots-receive-odometry", "egress", ["put"], [keys.odom("*")]),
+        ]
+    policy("robots", robots, robot_rules)
+    status = keys.status("*")
+    tokens = [keys.robot_alive("*"), keys.service_alive("*"), keys.lease_alive("*", "*")]
+    own_tokens = [keys.service_alive("*"), keys.lease_alive("*", "*")]
     policy("services", services, [
-        _rule("services-command", "ingress", ["put"], [keys.cmd_vel("*"), keys.status("*")]),
-        _rule("services-subscribe", "ingress", ["declare_subscriber"], sensed),
-        _rule("services-sense", "egress", ["put"], sensed),
-        _rule("services-see-listeners", "egress", ["declare_subscriber"], [keys.cmd_vel("*")]),
-        _rule("services-token", "ingress", ["liveliness_token"], [keys.service_alive("*")]),
-        _rule("services-watch-robots", "ingress", WATCH, [keys.robot_alive("*")]),
-        _rule("services-see-robots", "egress", ["liveliness_token"], [keys.robot_alive("*")]),
+        _rule("services-publish", "ingress", ["put"], [keys.cmd_vel("*"), status]),
+        _rule("services-subscribe", "ingress", ["declare_subscriber"], [*sensed, status]),
+        _rule("services-receive", "egress", ["put"], [*sensed, status]),
+        _rule("services-see-listeners", "egress", ["declare_subscriber"],
+              [keys.cmd_vel("*"), status]),
+        _rule("services-tokens", "ingress", ["liveliness_token"], own_tokens),
+        _rule("services-watch", "ingress", WATCH, tokens),
+        _rule("services-see-tokens", "egress", ["liveliness_token"], tokens),
     ])
     policy("routers", routers, [
         _rule("routers-route", "both", ALL_MESSAGES, [f"{keys.prefix}/**"]),
@@ -120,12 +142,14 @@ def access_control(identities: Sequence[Identity], keys: KeySpace | None = None)
 
 def node_config(directory: Path, node: Identity, identities: Sequence[Identity], *,
                 listen: Sequence[str] = (), connect: Sequence[str] = (),
-                keys: KeySpace | None = None, certs_path: Path | None = None) -> dict:
+                keys: KeySpace | None = None, certs_path: Path | None = None,
+                robots_see_odometry: bool = False) -> dict:
     """The Zenoh configuration of ``node`` (one of ``identities``, all from ``directory``).
 
     listen, connect: ``tls/host:port`` endpoints (other protocols are refused).
     certs_path: where ``directory`` is seen by the node (e.g. a container's mount), default
         ``directory`` itself (absolute).
+    robots_see_odometry: see :func:`access_control`.
     """
     for endpoint in (*listen, *connect):
         if not endpoint.startswith("tls/"):
@@ -147,7 +171,8 @@ def node_config(directory: Path, node: Identity, identities: Sequence[Identity],
         "transport": {"link": {"protocols": ["tls"], "tls": tls}},
     }
     if node.role in ("router", "service"):
-        config["access_control"] = access_control(identities, keys)
+        config["access_control"] = access_control(identities, keys,
+                                                  robots_see_odometry=robots_see_odometry)
     return config
 
 
