@@ -11,7 +11,6 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-import zenoh
 from cryptography import x509
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
@@ -56,7 +55,8 @@ def test_identities_lists_the_nodes_of_this_authority_only(tmp_path: Path) -> No
     (tmp_path / "junk.crt").write_text("not a certificate")
     (tmp_path / "junk.key").write_text("")
     assert [(i.name, i.role) for i in identities(tmp_path)] == [
-        ("r1", "robot"), ("r2", "robot"), ("router", "router"), ("svc", "service")]
+        ("r1", "robot"), ("r2", "robot"), ("router", "router"), ("svc", "service"),
+        ("svc2", "service")]
 
 
 @pytest.mark.parametrize(("name", "role", "reason"), [
@@ -163,7 +163,9 @@ def intrudes(settings: ZenohSettings, what: str) -> bool:
     odometry all along); a session that fails to open does not."""
     try:
         intruder = open_session(settings)
-    except zenoh.ZError:
+    except ValueError as exc:  # ZenohOpenError
+        assert "zenoh could not open a client session (connect tls/localhost:" in str(exc) \
+            or "(connect tcp/127.0.0.1:" in str(exc)
         return False
     with intruder:
         for _ in range(20):

@@ -33,12 +33,14 @@ from schemas.robot import NavigateRequest, NavigateResponse, RobotDetail, RobotL
 from service import convert
 from service.control import ControlError, ControlOptions, ControlPlane
 from service.control.coordination import CoordinationOptions, Coordinator
+from service.control.registry import RegistryLimits, RobotRegistry
 from service.core import GridMap, InvalidOptions
 from service.settings import Settings
 
 from .auth import require
 from .deps import Runtime
 from .errors import ServiceError, problem_responses
+from .metrics import counter_lines
 from .responses import model_response
 from .runtime import PlanningRuntime
 
@@ -64,7 +66,9 @@ def control_plane(settings: Settings) -> ControlPlane:
                         options=ControlOptions(control_rate=settings.control_rate,
                                                odom_timeout=settings.odom_timeout,
                                                ros2_namespace=settings.ros2_namespace),
-                        service_id=settings.replica_id)
+                        service_id=settings.replica_id,
+                        limits=RegistryLimits(max_robots=settings.max_robots,
+                                              max_payload_bytes=settings.max_payload_bytes))
 
 
 def coordinator(plane: ControlPlane, runtime: PlanningRuntime) -> Coordinator:
@@ -95,6 +99,23 @@ def zenoh_readiness(settings: Settings, *, open: bool, error: str | None = None
 def _endpoints(readiness: ZenohReadiness) -> str:
     return (f"zenoh {readiness.mode}, listening on {', '.join(readiness.listen) or '-'}, "
             f"connecting to {', '.join(readiness.connect) or '-'}")
+
+
+def link_metrics(registry: RobotRegistry) -> list[str]:
+    """The registry's refusals as Prometheus counters (see service/control/registry.py)."""
+    bad, oversized, ignored = registry.faults.snapshot()
+    return [
+        *counter_lines("fusionnav_zenoh_bad_payloads_total",
+                       "Robot-link payloads that did not decode, by robot ('*': no record) "
+                       "and key.", {(("robot", r), ("key", k)): n for (r, k), n in bad.items()}),
+        *counter_lines("fusionnav_zenoh_oversized_payloads_total",
+                       "Robot-link payloads over FUSIONNAV_MAX_PAYLOAD_BYTES, dropped unread.",
+                       {(("key", k),): n for k, n in oversized.items()}),
+        *counter_lines("fusionnav_zenoh_ignored_robots_total",
+                       "Samples of robots given no record, by reason (limit: "
+                       "FUSIONNAV_MAX_ROBOTS reached, invalid_id, unknown: obstacles first).",
+                       {(("reason", k),): n for k, n in ignored.items()}),
+    ]
 
 
 @contextlib.asynccontextmanager
@@ -131,6 +152,9 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     log.info("robot control on %s (key prefix %s)", _endpoints(app.state.zenoh_readiness),
              plane.keys.prefix)
     register_metrics(app)
+    metrics = app.state.runtime.metrics
+    metrics.gauge("fusionnav_zenoh_robots", "Robot records held.", lambda: len(plane.registry))
+    metrics.collector("zenoh_link", functools.partial(link_metrics, plane.registry))
     try:
         yield
     finally:
