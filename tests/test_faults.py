@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import socket
 import sqlite3
 import subprocess
 import threading
@@ -223,6 +224,7 @@ def test_full_disk_is_507_and_the_stored_maps_stay_readable(tmp_path: Path) -> N
 
 # ----------------------------------------------------------------------------- SIGTERM
 def test_sigterm_while_driving_stops_the_robot_and_exits_within_2_s() -> None:
+    """Even with an HTTP request still open (``SHUTDOWN_GRACE`` of service/cli/serve.py)."""
     service = Service()
     robot = None
     statuses: list[NavigationStatus] = []
@@ -238,12 +240,19 @@ def test_sigterm_while_driving_stops_the_robot_and_exits_within_2_s() -> None:
             assert response.status_code == 202, response.text
             wait_for(lambda: any(c.linear.x or c.angular.z for c in robot.commands), 30,
                      "a driving command")
+            # an upload that never ends must not hold the shutdown up
+            stalled = socket.create_connection(("127.0.0.1", service.port))
+            stalled.sendall(b"POST /v1/maps?width=1000&height=1000 HTTP/1.1\r\n"
+                            b"host: x\r\ncontent-type: application/octet-stream\r\n"
+                            b"content-length: 1000000\r\n\r\n" + bytes(1000))
+            time.sleep(0.2)
             before = len(robot.commands)
             signalled = time.monotonic()
             service.proc.popen.send_signal(signal.SIGTERM)
             code = service.proc.popen.wait(30)
             exited = time.monotonic() - signalled
             time.sleep(0.3)  # the last messages in flight
+            stalled.close()
             assert code in (0, -signal.SIGTERM), service.proc.output()
             assert exited < 2.0, f"exited {exited:.2f} s after SIGTERM"
             after = robot.commands[before:]

@@ -9,6 +9,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+SHUTDOWN_GRACE = 1.0
+"""[s] after SIGTERM (or SIGINT), how long open HTTP requests may still finish before they are
+cut off; then the lifespan ends: every driven robot gets its zero command and final status, and
+the process exits (within 2 s of the signal, well inside ``docker stop``'s 10 s)."""
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
@@ -59,5 +64,6 @@ def run(args: argparse.Namespace) -> int:
             print(f"fusionnav serve: {'.'.join(map(str, error['loc']))}: {error['msg']}")
         return 2
     uvicorn.run(create_robot_app(settings), host=settings.host, port=settings.port,
-                log_level=settings.log_level, proxy_headers=False, server_header=False)
+                log_level=settings.log_level, proxy_headers=False, server_header=False,
+                timeout_graceful_shutdown=SHUTDOWN_GRACE)
     return 0
