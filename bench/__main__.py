@@ -10,7 +10,7 @@ from __future__ import annotations
 import importlib
 import sys
 
-BENCHES = ("planners", "dwa", "paper", "http", "zenoh")
+BENCHES = ("planners", "dwa", "paper", "http", "zenoh", "fleet")
 
 
 def main(argv: list[str]) -> int:

@@ -29,7 +29,7 @@ from client.transport.keys import KeySpace
 from schemas.robot import Vector3, VelocityCommand
 from service.core import GridMap
 from service.core.mapfiles import save_map
-from tests.test_e2e_navigation import Fleet, Proc, wait_for
+from tests.test_e2e_navigation import Proc, wait_for
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -91,7 +91,6 @@ class Replica:
 @dataclass
 class System:
     replicas: dict[str, Replica]
-    fleet: Fleet
     sims: dict[str, Proc]
     watcher: zenoh.Session
     heard: dict[str, list[Heard]] = field(default_factory=dict)
@@ -119,28 +118,38 @@ def system(pg_url: str, tmp_path: Path) -> Iterator[System]:
     procs: list[Proc] = []
     replicas: dict[str, Replica] = {}
     map_file = save_map(lanes(), tmp_path / "lanes.yaml")[0]
-    fleet = Fleet(map_file, tmp_path)
+    sims: dict[str, Proc] = {}
     watcher = None
-    try:
+    try:  # everything starts at once (the robots and replicas connect when the router is up)
         procs.append(Proc(["router", "--listen", router]))
-        wait_for(lambda: any("listening" in line for line in procs[0].lines), 30, "the router")
         for rid in ("svc-a", "svc-b"):
             replicas[rid] = Replica(rid, pg_url, router)
+        for rid, (start, _) in MISSIONS.items():
+            sims[rid] = Proc(["sim", "--robot-id", rid, "--map", str(map_file), "--start",
+                              ",".join(map(str, start)), "--max-speed", str(SPEED),
+                              "--connect", router, "--listen", "", "--ignore-peers"])
+        for rid, sim in sims.items():
+            wait_for(lambda sim=sim: any("ready" in line for line in sim.lines)
+                     or sim.popen.poll() is not None, 60, f"robot {rid} to start")
+            assert sim.popen.poll() is None, sim.output()
         for replica in replicas.values():
             wait_for(replica.ready, 90, f"replica {replica.id} to be ready")
         watcher = open_session(ZenohSettings(mode="client", connect=router, listen=""))
-        sims = {rid: fleet.start(rid, start, router) for rid, (start, _) in MISSIONS.items()}
-        system = System(replicas, fleet, sims, watcher)
+        system = System(replicas, sims, watcher)
         watcher.declare_subscriber(KEYS.cmd_vel("*"), system.on_command)
         yield system
     finally:
-        fleet.close()
+        everything = [*sims.values(), *(r.proc for r in replicas.values()), *procs]
+        for proc in everything:  # signal all, then wait for each
+            if proc.popen.poll() is None:
+                proc.popen.send_signal(signal.SIGCONT)
+                proc.popen.send_signal(signal.SIGTERM)
         for replica in replicas.values():
-            replica.close()
+            replica.http.close()
+        for proc in everything:
+            proc.kill(signal.SIGTERM)
         if watcher is not None:
             watcher.close()
-        for proc in procs:
-            proc.kill(signal.SIGTERM)
 
 
 def _start_navigations(system: System) -> str:
@@ -177,7 +186,8 @@ def _wait_goals(replica: Replica) -> None:
     wait_for(finished, 90, f"every navigation to finish (seen from {replica.id})")
     for rid, (_, goal) in MISSIONS.items():
         detail = replica.robot(rid)
-        assert detail["navigation"]["state"] == "succeeded", (rid, detail["navigation"])
+        nav = detail["navigation"]
+        assert nav["state"] == "succeeded", (rid, nav["reason"], nav["message"], nav["events"])
         pose = detail["odometry"]["pose"]
         assert math.hypot(pose["x"] - goal[0], pose["y"] - goal[1]) <= 0.3
 
