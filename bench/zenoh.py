@@ -9,11 +9,16 @@ separate process (``python -m bench.zenoh fleet``), peer to peer on loopback.
 3. Robots per service process at 10 Hz: ``FLEETS`` simulated robots navigating at once (all in
    one robot process, so the two processes share the host's cores); target: 50 robots with
    under 1 % of control periods missed (a period is missed when no command went out in it).
+4. The live feed's cost: 10 robots with ``VIEWERS`` viewers on ``GET /v1/live`` (uvicorn in the
+   service process, as in ``fusionnav serve``; each viewer an HTTP client reading and parsing
+   every frame); target: under 0.5 % of control periods missed. ``python -m bench.zenoh
+   viewers --count 10 --viewers 3`` runs only this, with and without viewers.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -22,7 +27,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -45,6 +50,7 @@ RATE = 10.0  # [Hz] control rate and robot odometry rate
 FLEETS = (10, 25, 50)
 LATENCY_SECONDS = 30.0
 FLEET_SECONDS = 15.0
+VIEWERS = 3
 RAW_KEY = "bench/raw"
 KEYS = KeySpace()
 
@@ -112,12 +118,65 @@ def stop_fleet(proc: subprocess.Popen[str]) -> dict[str, list[float]]:
     return json.loads(out.strip().splitlines()[-1])
 
 
-def drive(count: int, seconds: float, raw: bool) -> tuple[dict, list]:
-    """Navigate ``count`` robots on scene 2 for ``seconds``; returns the robot side's delays and
-    the sessions."""
+@contextlib.contextmanager
+def viewers(plane: ControlPlane, count: int) -> Iterator[list[int]]:
+    """The live feed over ``plane`` served by uvicorn at ``/v1/live`` with ``count`` viewers
+    reading it; yields the frames each viewer got so far."""
+    if count == 0:
+        yield []
+        return
+    import httpx
+    import uvicorn
+    from fastapi import FastAPI
+
+    from service.api.routes.viewer import live_router
+    from service.control.feed import LiveFeed
+
+    feed = LiveFeed(plane).start()
+    app = FastAPI()
+    app.include_router(live_router)
+    app.state.feed = feed
+    port = free_tcp_port()
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port,
+                                           log_level="warning"))
+    threads = [threading.Thread(target=server.run, daemon=True)]
+    frames = [0] * count
+    stop = threading.Event()
+
+    def watch(i: int) -> None:
+        while not stop.is_set():
+            try:
+                with httpx.stream("GET", f"http://127.0.0.1:{port}/v1/live", timeout=10) as r:
+                    for line in r.iter_lines():
+                        if line.startswith("data:"):
+                            json.loads(line[5:])
+                            frames[i] += 1
+                        if stop.is_set():
+                            return
+            except httpx.HTTPError:
+                time.sleep(0.1)
+
+    threads += [threading.Thread(target=watch, args=(i,), daemon=True) for i in range(count)]
+    for thread in threads:
+        thread.start()
+    try:
+        yield frames
+    finally:
+        stop.set()
+        server.should_exit = True
+        feed.stop()
+        for thread in threads:
+            thread.join(10)
+
+
+def drive(count: int, seconds: float, raw: bool,
+          viewer_count: int = 0) -> tuple[dict, list, list[int]]:
+    """Navigate ``count`` robots on scene 2 for ``seconds`` (with ``viewer_count`` viewers on
+    the live feed); returns the robot side's delays, the sessions and the frames per viewer."""
     scene = make_scene(2)
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    with ControlPlane(ZenohSettings(listen=endpoint)) as plane:
+    with ControlPlane(ZenohSettings(listen=endpoint)) as plane, \
+            viewers(plane, viewer_count) as frames:
         fleet = start_fleet(count, endpoint)
         try:
             deadline = time.monotonic() + 60
@@ -132,7 +191,8 @@ def drive(count: int, seconds: float, raw: bool) -> tuple[dict, list]:
                 plane.cancel(f"b{i}")
         finally:
             delays = stop_fleet(fleet)
-    return delays, sessions
+        frames = list(frames)
+    return delays, sessions, frames
 
 
 def _publish_raw(session: zenoh.Session | None, seconds: float) -> None:
@@ -166,7 +226,7 @@ def missed(sessions: list) -> tuple[int, int]:
 def main() -> None:
     print(f"scene 2, {RATE:g} Hz, peer to peer on loopback; load average "
           f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs", flush=True)
-    delays, sessions = drive(1, LATENCY_SECONDS, raw=True)
+    delays, sessions, _ = drive(1, LATENCY_SECONDS, raw=True)
     cmd, raw = pct(delays["cmd"]), pct(delays["raw"])
     rows = [
         ("command publish -> robot receive", 1, len(delays["cmd"]), *cmd, "p99 <= 2 ms",
@@ -177,7 +237,7 @@ def main() -> None:
     ]
     misses = [(1, *missed(sessions), "")]
     for n in FLEETS:
-        fleet_delays, fleet_sessions = drive(n, FLEET_SECONDS, raw=False)
+        fleet_delays, fleet_sessions, _ = drive(n, FLEET_SECONDS, raw=False)
         rows += [("command publish -> robot receive", n, len(fleet_delays["cmd"]),
                   *pct(fleet_delays["cmd"]), "", ""),
                  ("odometry in -> command out (service)", n,
@@ -192,7 +252,22 @@ def main() -> None:
     for n, miss, periods, target in misses:
         print(f"{'control periods missed':40}{n:>7}{periods:>9}{miss:>10}"
               f"{100 * miss / periods:>9.2f}%{target:>14}")
+    viewer_table(10, VIEWERS, with_baseline=False)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
+
+
+def viewer_table(count: int, viewer_count: int, with_baseline: bool = True) -> None:
+    """Control periods missed with ``viewer_count`` viewers on the live feed (and without)."""
+    runs = [0, viewer_count] if with_baseline else [viewer_count]
+    print(f"{'measure':40}{'robots':>7}{'viewers':>8}{'periods':>9}{'missed':>8}{'share':>9}"
+          f"{'frames/s/viewer':>17}{'target':>10}")
+    for v in runs:
+        _, sessions, frames = drive(count, FLEET_SECONDS, raw=False, viewer_count=v)
+        miss, periods = missed(sessions)
+        rate = f"{sum(frames) / len(frames) / FLEET_SECONDS:.1f}" if frames else "-"
+        print(f"{'control periods missed, live feed':40}{count:>7}{v:>8}{periods:>9}{miss:>8}"
+              f"{100 * miss / periods:>8.2f}%{rate:>17}{'< 0.5 %' if v else '':>10}",
+              flush=True)
 
 
 if __name__ == "__main__":
@@ -202,8 +277,14 @@ if __name__ == "__main__":
     fleet_cli.add_argument("--count", type=int, required=True)
     fleet_cli.add_argument("--connect", required=True)
     fleet_cli.add_argument("--seed", type=int, default=0)
+    viewers_cli = sub.add_parser("viewers", help="only the live-feed measurement")
+    viewers_cli.add_argument("--count", type=int, default=10, help="robots (default 10)")
+    viewers_cli.add_argument("--viewers", type=int, default=VIEWERS,
+                             help=f"viewers on /v1/live (default {VIEWERS})")
     args = cli.parse_args()
     if args.command == "fleet":
         run_fleet(args.count, args.connect, args.seed)
+    elif args.command == "viewers":
+        viewer_table(args.count, args.viewers)
     else:
         main()

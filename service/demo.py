@@ -5,8 +5,12 @@ in a temporary directory) and a simulated robot (``fusionnav sim``) as separate 
 uploads the paper's scene 2 map, places 3 obstacles on the global path that only the robot
 knows of, posts the goal, shows the distance remaining while the robot drives, prints the
 outcome (reached, path length, travel time, minimum clearance, replans) and writes
-``out/demo_navigation.png`` (map, global path, key points, trajectory, obstacles). Ctrl-C stops
-everything cleanly. About 1.5 minutes.
+``out/demo_navigation.png`` (map, global path, key points, trajectory, obstacles) and
+``out/demo_navigation.mcap`` (the session as the service recorded it: open it in Foxglove).
+Watch it live in the browser at the viewer URL it prints (``/viewer``); after arrival the
+service stays up for ``--hold`` seconds (``FUSIONNAV_DEMO_HOLD``, default 60; 0: exit at once)
+so the run can be looked at, or until Ctrl-C. Ctrl-C stops everything cleanly. About 1.5 minutes
+plus the hold.
 
 With MovingAI ``.map`` files as arguments it runs the planning comparison instead (v1): classic
 A* against the paper's improved A* on the longest problem of each map's ``.scen`` file, a table
@@ -17,12 +21,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,6 +36,9 @@ from schemas import PlanResponse
 from service.core import PLANNERS, GridMap, Obstacle, PlanResult, load_map, plan
 from service.core.mapfiles import Scenario, read_scen
 from service.core.scenes import make_scene
+
+if TYPE_CHECKING:
+    import httpx
 
 # ------------------------------------------------------------- planning comparison (v1)
 HEADER = (f"{'map':18}{'planner':16}{'raw [m]':>9}{'/opt':>7}{'key':>5}{'key [m]':>9}"
@@ -100,10 +109,12 @@ class Children:
         self.logs = logs
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
 
-    def start(self, name: str, *args: str) -> subprocess.Popen[bytes]:
+    def start(self, name: str, *args: str,
+              env: dict[str, str] | None = None) -> subprocess.Popen[bytes]:
         with open(self.logs / f"{name}.log", "wb") as log:  # the child keeps its own copy
             proc = subprocess.Popen([sys.executable, "-m", "service.cli", *args], stdout=log,
-                                    stderr=subprocess.STDOUT, start_new_session=True)
+                                    stderr=subprocess.STDOUT, start_new_session=True,
+                                    env={**os.environ, **(env or {})})
         self.procs[name] = proc
         return proc
 
@@ -150,7 +161,36 @@ def progress(nav: dict, total: float, tty: bool) -> str:
             f"t={nav.get('elapsed', 0.0):5.1f} s  {nav.get('state', '?'):<10}")
 
 
-def navigation_demo(out_dir: Path, seed: int) -> int:
+def save_recording(http: httpx.Client, out: Path, children: Children) -> Path | None:
+    """Download the robot's latest complete recording to ``out`` (``None`` when there is
+    none within 10 s)."""
+    def complete() -> list[dict]:
+        body = http.get(f"/v1/robots/{ROBOT}/recordings").json()
+        return [r for r in body["recordings"] if r["complete"]]
+
+    try:
+        found = wait_until(complete, 10, "the recording", children)
+    except RuntimeError:
+        return None
+    name = found[-1]["name"]  # type: ignore[index]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_bytes(http.get(f"/v1/robots/{ROBOT}/recordings/{name}").content)
+    return out
+
+
+def hold(seconds: float, url: str, children: Children) -> None:
+    """Keep the service (and the robot) up for ``seconds`` so the run can be watched."""
+    if seconds <= 0:
+        return
+    print(f"the service stays up for {seconds:g} s: {url}/viewer (Ctrl-C to stop now)",
+          flush=True)
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        children.check()
+        time.sleep(0.25)
+
+
+def navigation_demo(out_dir: Path, seed: int, hold_seconds: float = 0.0) -> int:
     import httpx
 
     from client.http import PlannerClient
@@ -171,7 +211,8 @@ def navigation_demo(out_dir: Path, seed: int) -> int:
             print(f"starting the service on {url} (zenoh {zenoh_ep}, store in {work})")
             children.start("service", "serve", "--port", str(port), "--data-dir",
                            str(work / "data"), "--zenoh-listen", zenoh_ep,
-                           "--no-zenoh-multicast", "--log-level", "warning")
+                           "--no-zenoh-multicast", "--log-level", "warning",
+                           env={"FUSIONNAV_RECORD_DIR": str(work / "recordings")})
             http = httpx.Client(base_url=url, timeout=60)
             client = PlannerClient(url, http=http)
 
@@ -182,6 +223,7 @@ def navigation_demo(out_dir: Path, seed: int) -> int:
                     return False
 
             wait_until(ready, 120, "the service", children)
+            print(f"viewer: {url}/viewer  (API docs: {url}/docs)", flush=True)
             info = client.upload_map_file(map_file, name="paper scene 2")
             print(f"uploaded scene 2: {info.width}x{info.height} cells of {info.resolution} m, "
                   f"id {info.id}")
@@ -229,6 +271,8 @@ def navigation_demo(out_dir: Path, seed: int) -> int:
                     last_line = time.monotonic()
             print(progress(nav, total, tty))
             detail = robot()
+            recording = save_recording(http, out_dir / "demo_navigation.mcap", children)
+            hold(hold_seconds, url, children)
         except KeyboardInterrupt:
             print("\ninterrupted: stopping the robot and the service")
             return 130
@@ -244,6 +288,7 @@ def navigation_demo(out_dir: Path, seed: int) -> int:
             path=out_dir / "demo_navigation.png",
             title=f"paper scene 2 over Zenoh: {detail['navigation']['state']}")
         print(f"wrote {out}")
+        print(f"wrote {recording}" if recording else "no recording was written")
         return 0 if detail["navigation"]["state"] == "succeeded" else 1
 
 
@@ -277,11 +322,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                              "planning comparison instead")
     parser.add_argument("--out", type=Path, default=Path("out"), help="output directory")
     parser.add_argument("--seed", type=int, default=2, help="seed of the unknown obstacles")
+    parser.add_argument("--hold", type=float,
+                        default=float(os.environ.get("FUSIONNAV_DEMO_HOLD", "60")),
+                        help="seconds the service stays up after the run, for the viewer "
+                             "(FUSIONNAV_DEMO_HOLD, default 60; 0: exit at once)")
     args = parser.parse_args(argv)
     if args.maps:
         run(args.maps, args.out)
         return 0
-    return navigation_demo(args.out, args.seed)
+    return navigation_demo(args.out, args.seed, args.hold)
 
 
 if __name__ == "__main__":

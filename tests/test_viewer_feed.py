@@ -1,0 +1,128 @@
+"""The live feed over a real control plane (its own Zenoh session on a loopback port) and a
+robot link on a second session: drop-oldest queues, idle without consumers, failing sinks
+dropped, and what a frame holds before and during a navigation session."""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+import time
+from collections.abc import Callable, Iterator
+
+import numpy as np
+import pytest
+
+from client.robot_link import RobotLink
+from client.transport.config import ZenohSettings, free_tcp_port, open_session
+from schemas.live import LiveFrame
+from schemas.robot import SensedObstacle
+from service.control import ControlPlane
+from service.control.feed import Frame, LiveFeed, Subscription
+from service.core import GridMap
+
+
+def wait_for(predicate: Callable[[], object], timeout: float = 10.0) -> object:
+    deadline = time.monotonic() + timeout
+    while not (value := predicate()):
+        if time.monotonic() > deadline:
+            pytest.fail(f"timed out after {timeout} s")
+        time.sleep(0.02)
+    return value
+
+
+@pytest.fixture(scope="module")
+def plane() -> Iterator[tuple[ControlPlane, RobotLink]]:
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    with ControlPlane(ZenohSettings(listen=endpoint)) as control, \
+            open_session(ZenohSettings(connect=endpoint)) as session, \
+            RobotLink(session, "f1") as link:
+        stop = threading.Event()
+
+        def publish() -> None:  # odometry at 20 Hz, standing still
+            while not stop.wait(0.05):
+                link.publish_odometry(0.5, 0.5, 0.1, 0.2, 0.3)
+
+        thread = threading.Thread(target=publish, daemon=True)
+        thread.start()
+        try:
+            wait_for(lambda: (r := control.registry.get("f1")) is not None and r.odometry())
+            yield control, link
+        finally:
+            stop.set()
+            thread.join()
+
+
+def test_subscription_keeps_the_newest_frames() -> None:
+    async def run() -> tuple[list[bytes | None], int]:
+        sub = Subscription(4, asyncio.get_running_loop())
+        for i in range(10):
+            sub.push(b"%d" % i)  # never blocks, however many
+        got = [await sub.get(0.1) for _ in range(5)]
+        return got, sub.dropped
+
+    got, dropped = asyncio.run(run())
+    assert got == [b"6", b"7", b"8", b"9", None] and dropped == 6
+
+
+def test_subscription_wakes_its_reader_from_another_thread() -> None:
+    async def run() -> bytes | None:
+        loop = asyncio.get_running_loop()
+        sub = Subscription(2, loop)
+        loop.call_later(0.05, lambda: loop.run_in_executor(None, sub.push, b"x"))
+        return await sub.get(5.0)
+
+    assert asyncio.run(run()) == b"x"
+
+
+def test_feed_idles_without_consumers_and_drops_failing_sinks(plane) -> None:
+    control, _ = plane
+    feed = LiveFeed(control, rate=20.0).start()
+    try:
+        time.sleep(0.3)
+        assert feed.seq == 0  # nobody listens: no snapshot taken
+        seen: list[Frame] = []
+
+        def broken(frame: Frame) -> None:
+            raise RuntimeError("a bug in a sink")
+
+        feed.add_sink(broken)
+        feed.add_sink(seen.append)
+        wait_for(lambda: len(seen) >= 3)
+        assert broken not in feed._sinks
+        assert [f.wire.seq for f in seen[:3]] == sorted(f.wire.seq for f in seen[:3])
+    finally:
+        feed.stop()
+
+
+def test_frame_before_and_during_a_session(plane) -> None:
+    control, link = plane
+    feed = LiveFeed(control)
+    link.publish_obstacles([SensedObstacle(x=2.0, y=0.5, radius=0.1)])
+    wait_for(lambda: control.registry.get("f1").obstacles() is not None)
+    robot = next(r for r in feed.snapshot().wire.robots if r.robot_id == "f1")
+    assert robot.online and robot.session_id is None and robot.path == []
+    assert (robot.pose.x, robot.pose.theta, robot.pose.v, robot.pose.omega) == (
+        0.5, 0.1, 0.2, 0.3)
+    assert robot.obstacles == [(2.0, 0.5, 0.1)]
+    grid = GridMap(np.zeros((20, 40), dtype=np.int8), 0.1)
+    session = control.navigate("f1", grid, (3.5, 1.5), map_id="m1")
+    try:
+        frame = feed.snapshot()
+        robot = next(r for r in frame.wire.robots if r.robot_id == "f1")
+        assert robot.session_id == session.session_id and robot.map_id == "m1"
+        assert robot.goal == (3.5, 1.5) and robot.path[-1] == pytest.approx((3.5, 1.5))
+        assert robot.state in {"planning", "following", "recovering"}
+        assert robot.command is not None and robot.radius == session.radius
+        assert robot.limits.max_speed == session.navigator.dwa_options.max_speed
+        assert frame.grid_of("f1") is grid
+        assert LiveFrame.model_validate_json(frame.to_json()) == frame.wire
+    finally:
+        control.cancel("f1")
+    robot = next(r for r in feed.snapshot().wire.robots if r.robot_id == "f1")
+    assert robot.state == "cancelled"
+
+
+def test_feed_rate_is_checked(plane) -> None:
+    control, _ = plane
+    with pytest.raises(ValueError, match="feed rate"):
+        LiveFeed(control, rate=0.0)
