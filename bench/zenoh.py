@@ -27,7 +27,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -118,14 +118,43 @@ def stop_fleet(proc: subprocess.Popen[str]) -> dict[str, list[float]]:
     return json.loads(out.strip().splitlines()[-1])
 
 
-@contextlib.contextmanager
-def viewers(plane: ControlPlane, count: int) -> Iterator[list[int]]:
-    """The live feed over ``plane`` served by uvicorn at ``/v1/live`` with ``count`` viewers
-    reading it; yields the frames each viewer got so far."""
-    if count == 0:
-        yield []
-        return
+def run_viewers(url: str, count: int) -> None:
+    """The viewer side: ``count`` HTTP clients reading and parsing every frame of ``url``
+    (``/v1/live``) in threads; prints the frames each got as JSON on SIGTERM."""
     import httpx
+
+    frames = [0] * count
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+
+    def watch(i: int) -> None:
+        while not stop.is_set():
+            try:
+                with httpx.stream("GET", url, timeout=10) as response:
+                    for line in response.iter_lines():
+                        if line.startswith("data:"):
+                            json.loads(line[5:])
+                            frames[i] += 1
+                        if stop.is_set():
+                            return
+            except httpx.HTTPError:
+                time.sleep(0.1)
+
+    for i in range(count):
+        threading.Thread(target=watch, args=(i,), daemon=True).start()
+    print("ready", flush=True)
+    stop.wait()
+    print(json.dumps(frames), flush=True)
+
+
+@contextlib.contextmanager
+def viewers(plane: ControlPlane, count: int) -> Iterator[Callable[[], list[float]]]:
+    """The live feed over ``plane`` served by uvicorn at ``/v1/live`` in this process, with
+    ``count`` viewers reading it from another process; yields a function that stops the
+    viewers and returns the frames per second each got."""
+    if count == 0:
+        yield list
+        return
     import uvicorn
     from fastapi import FastAPI
 
@@ -139,44 +168,42 @@ def viewers(plane: ControlPlane, count: int) -> Iterator[list[int]]:
     port = free_tcp_port()
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port,
                                            log_level="warning"))
-    threads = [threading.Thread(target=server.run, daemon=True)]
-    frames = [0] * count
-    stop = threading.Event()
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    proc = subprocess.Popen([sys.executable, "-m", "bench.zenoh", "watch", "--count", str(count),
+                             "--url", f"http://127.0.0.1:{port}/v1/live"],
+                            stdout=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    assert proc.stdout is not None
+    proc.stdout.readline()
+    started = time.monotonic()
 
-    def watch(i: int) -> None:
-        while not stop.is_set():
-            try:
-                with httpx.stream("GET", f"http://127.0.0.1:{port}/v1/live", timeout=10) as r:
-                    for line in r.iter_lines():
-                        if line.startswith("data:"):
-                            json.loads(line[5:])
-                            frames[i] += 1
-                        if stop.is_set():
-                            return
-            except httpx.HTTPError:
-                time.sleep(0.1)
+    def finish() -> list[float]:
+        proc.terminate()
+        out, _ = proc.communicate(timeout=30)
+        seconds = time.monotonic() - started
+        return [n / seconds for n in json.loads(out.strip().splitlines()[-1])]
 
-    threads += [threading.Thread(target=watch, args=(i,), daemon=True) for i in range(count)]
-    for thread in threads:
-        thread.start()
     try:
-        yield frames
+        yield finish
     finally:
-        stop.set()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
         server.should_exit = True
         feed.stop()
-        for thread in threads:
-            thread.join(10)
+        thread.join(10)
 
 
 def drive(count: int, seconds: float, raw: bool,
-          viewer_count: int = 0) -> tuple[dict, list, list[int]]:
+          viewer_count: int = 0) -> tuple[dict, list, list[float]]:
     """Navigate ``count`` robots on scene 2 for ``seconds`` (with ``viewer_count`` viewers on
-    the live feed); returns the robot side's delays, the sessions and the frames per viewer."""
+    the live feed); returns the robot side's delays, the sessions and the frames per second
+    each viewer got."""
     scene = make_scene(2)
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     with ControlPlane(ZenohSettings(listen=endpoint)) as plane, \
-            viewers(plane, viewer_count) as frames:
+            viewers(plane, viewer_count) as finish:
         fleet = start_fleet(count, endpoint)
         try:
             deadline = time.monotonic() + 60
@@ -187,11 +214,11 @@ def drive(count: int, seconds: float, raw: bool,
                 time.sleep(0.05)
             sessions = [plane.navigate(f"b{i}", scene.grid, scene.goal) for i in range(count)]
             _publish_raw(plane.session, seconds) if raw else time.sleep(seconds)
+            frames = finish()
             for i in range(count):
                 plane.cancel(f"b{i}")
         finally:
             delays = stop_fleet(fleet)
-        frames = list(frames)
     return delays, sessions, frames
 
 
@@ -260,13 +287,13 @@ def viewer_table(count: int, viewer_count: int, with_baseline: bool = True) -> N
     """Control periods missed with ``viewer_count`` viewers on the live feed (and without)."""
     runs = [0, viewer_count] if with_baseline else [viewer_count]
     print(f"{'measure':40}{'robots':>7}{'viewers':>8}{'periods':>9}{'missed':>8}{'share':>9}"
-          f"{'frames/s/viewer':>17}{'target':>10}")
+          f"{'min frames/s':>14}{'target':>10}")
     for v in runs:
         _, sessions, frames = drive(count, FLEET_SECONDS, raw=False, viewer_count=v)
         miss, periods = missed(sessions)
-        rate = f"{sum(frames) / len(frames) / FLEET_SECONDS:.1f}" if frames else "-"
+        rate = f"{min(frames):.1f}" if frames else "-"
         print(f"{'control periods missed, live feed':40}{count:>7}{v:>8}{periods:>9}{miss:>8}"
-              f"{100 * miss / periods:>8.2f}%{rate:>17}{'< 0.5 %' if v else '':>10}",
+              f"{100 * miss / periods:>8.2f}%{rate:>14}{'< 0.5 %' if v else '':>10}",
               flush=True)
 
 
@@ -277,6 +304,9 @@ if __name__ == "__main__":
     fleet_cli.add_argument("--count", type=int, required=True)
     fleet_cli.add_argument("--connect", required=True)
     fleet_cli.add_argument("--seed", type=int, default=0)
+    watch_cli = sub.add_parser("watch", help="the viewer side (started by the benchmark)")
+    watch_cli.add_argument("--count", type=int, required=True)
+    watch_cli.add_argument("--url", required=True)
     viewers_cli = sub.add_parser("viewers", help="only the live-feed measurement")
     viewers_cli.add_argument("--count", type=int, default=10, help="robots (default 10)")
     viewers_cli.add_argument("--viewers", type=int, default=VIEWERS,
@@ -284,6 +314,8 @@ if __name__ == "__main__":
     args = cli.parse_args()
     if args.command == "fleet":
         run_fleet(args.count, args.connect, args.seed)
+    elif args.command == "watch":
+        run_viewers(args.url, args.count)
     elif args.command == "viewers":
         viewer_table(args.count, args.viewers)
     else:
