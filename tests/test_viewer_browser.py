@@ -9,9 +9,12 @@ from collections.abc import Iterator
 from pathlib import Path
 from urllib.parse import urlparse
 
+import numpy as np
 import pytest
 
+from service.core import GridMap
 from service.core.dwa import DWAOptions
+from service.core.mapfiles import save_map
 from tests.livekit import LiveService
 
 pytestmark = pytest.mark.timeout(300)
@@ -97,8 +100,9 @@ class Watched:
 def viewer(service: LiveService, browser: object) -> Iterator[Watched]:
     watched = Watched(browser)
     watched.page.goto(service.url + "/")  # redirects to /viewer
-    watched.page.wait_for_function(
-        f"window.fusionnav && window.fusionnav.state.mapId === {service.map_id!r}")
+    watched.page.wait_for_function("window.fusionnav && window.fusionnav.state.mapId")
+    watched.page.select_option("#map-select", service.map_id)
+    watched.page.wait_for_function(f"window.fusionnav.state.mapId === {service.map_id!r}")
     watched.page.wait_for_function("window.fusionnav.state.robots.size >= 2", timeout=20_000)
     yield watched
     watched.close()
@@ -171,6 +175,23 @@ def test_a_sim_robot_moves_on_the_page_and_cancels(service: LiveService,
     page.wait_for_function(
         "window.fusionnav.state.robots.get('r1').robot.state === 'cancelled'", timeout=20_000)
     assert service.robot("r1")["navigation"]["state"] == "cancelled"
+    assert viewer.close() == []
+
+
+def test_upload_a_map_file_from_the_page(service: LiveService, viewer: Watched,
+                                         tmp_path: Path) -> None:
+    data = np.zeros((30, 50), dtype=np.int8)
+    data[10:20, 20:30] = 100
+    files = save_map(GridMap(data, 0.05), tmp_path / "box.yaml")  # YAML + its PGM
+    page = viewer.page
+    page.set_input_files("#upload-file", [str(f) for f in files])
+    page.locator("#upload button[type=submit]").click()
+    page.wait_for_function(f"window.fusionnav.state.mapId !== {service.map_id!r}")
+    info = page.evaluate("window.fusionnav.state.maps.find("
+                         "m => m.id === window.fusionnav.state.mapId)")
+    assert (info["width"], info["height"], info["resolution"]) == (50, 30, 0.05)
+    assert "uploaded" in page.locator("#message").inner_text()
+    assert min(viewer.pixel(0.2, 0.2)[:3]) > 240 and max(viewer.pixel(1.25, 0.75)[:3]) < 30
     assert viewer.close() == []
 
 
