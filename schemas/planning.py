@@ -64,7 +64,8 @@ class PathStats(WireModel):
     length: float = Field(description="[m]")
     turns: int = Field(description="vertices where the heading changes")
     turning_angle: float = Field(description="sum of absolute heading changes [rad]")
-    min_clearance: float = Field(description="distance to the nearest obstacle face [m]")
+    min_clearance: float | None = Field(
+        description="distance to the nearest obstacle face [m]; null: the map has no obstacle")
 
 
 class PlanStats(WireModel):
@@ -76,17 +77,27 @@ class PlanStats(WireModel):
 
 
 class PlanResponse(WireModel):
-    """A successful plan. ``path`` is the raw search path through cell centres, ``key_points``
-    its key points and ``smoothed`` the Floyd-shortened key points (the path to follow)."""
+    """A successful plan, the same document from ``POST /v1/plan``, ``fusionnav plan --json`` and
+    a robot's ``plan``. ``path`` is the raw search path through cell centres, ``key_points`` its
+    key points and ``smoothed`` the Floyd-shortened key points: **the path to follow**. Lengths
+    in metres, angles in radians, times in milliseconds."""
 
     planner: PlannerName
-    map_id: MapId | None = Field(description="the stored map planned on; null for an inline map")
+    map_id: MapId | None = Field(
+        description="the stored map planned on; null for an inline map or a map file")
     path: list[Point2D]
     key_points: list[Point2D]
     smoothed: list[Point2D]
-    length: float = Field(description="length of the raw path [m]")
-    smoothed_length: float = Field(description="length of the smoothed path [m]")
-    min_clearance: float = Field(description="minimum clearance of the smoothed path [m]")
+    raw_length: float = Field(description="length of the raw search path [m]")
+    smoothed_length: float = Field(description="length of the smoothed path, the one to follow "
+                                               "[m]")
+    length: float = Field(
+        description="deprecated alias of raw_length [m] (removed in 0.2): read raw_length, or "
+                    "smoothed_length for the path to follow",
+        deprecated="length is raw_length (the raw search path); read raw_length or "
+                   "smoothed_length (the path to follow)")
+    min_clearance: float | None = Field(
+        description="minimum clearance of the smoothed path [m]; null: the map has no obstacle")
     stats: PlanStats
     expanded: int = Field(description="nodes expanded by the search")
     fallback: bool = Field(description="the pruned search had to re-open pruned directions")

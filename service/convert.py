@@ -4,12 +4,14 @@ Maps: :class:`schemas.OccupancyGrid` <-> :class:`~service.core.GridMap`, raw int
 records -> :class:`schemas.MapInfo`. Plans: :class:`schemas.PlanOptions` -> the core's keyword
 options, :class:`~service.core.PlanResult` -> :class:`schemas.PlanResponse`. Robots
 (``schemas.robot``): odometry and obstacle reports -> core states and obstacles, controller and
-navigation options -> the core's option objects, navigator events -> wire events.
+navigation options -> the core's option objects, navigator events -> wire events. Simulations:
+an offline run's outcome -> :class:`schemas.simulation.SimulationReport`.
 """
 
 from __future__ import annotations
 
 import base64
+import math
 from datetime import UTC, datetime
 from typing import TYPE_CHECKING, Any
 
@@ -26,11 +28,18 @@ from schemas import (
 from schemas.base import WireModel
 from schemas.robot import (
     ControllerOptions,
+    Goal,
     NavEvent,
     NavigationOptions,
+    NavigationStatus,
     Odometry,
+    SensedObstacle,
     SensedObstacles,
+    TrajectoryPoint,
+    Vector3,
+    VelocityCommand,
 )
+from schemas.simulation import SimulatedCollision, SimulationReport
 from service.core import GridMap, InvalidMap, Obstacle, PlannerOptions, PlanResult, RobotState
 from service.core import PathStats as CorePathStats
 from service.core.dwa import DWAOptions
@@ -39,6 +48,7 @@ from service.store import MapRecord
 if TYPE_CHECKING:
     from service.core.navigator import NavEvent as CoreNavEvent
     from service.core.navigator import NavigatorOptions
+    from service.offline import Outcome
 
 # ------------------------------------------------------------------------------- maps
 
@@ -111,24 +121,31 @@ def _points(points: np.ndarray) -> list[dict[str, float]]:
     return [{"x": x, "y": y} for x, y in points.tolist()]
 
 
-def _stats(stats: CorePathStats) -> dict[str, float | int]:
+def _finite(value: float) -> float | None:
+    """``None`` for an infinite clearance (no obstacle): JSON has no infinity."""
+    return value if math.isfinite(value) else None
+
+
+def _stats(stats: CorePathStats) -> dict[str, float | int | None]:
     return {"length": stats.length, "turns": stats.turns, "turning_angle": stats.turning_angle,
-            "min_clearance": stats.min_clearance}
+            "min_clearance": _finite(stats.min_clearance)}
 
 
 def plan_response_body(result: PlanResult, map_id: str | None) -> dict[str, Any]:
     """A core :class:`PlanResult` -> the JSON-ready body of a :class:`schemas.PlanResponse`
-    (times in ms). Plain dicts, because building a model per path point costs more than the
-    rest of the request; :func:`plan_response` validates the same body into the model."""
+    (lengths [m], angles [rad], times [ms]; an infinite clearance as ``None``). Plain dicts,
+    because building a model per path point costs more than the rest of the request;
+    :func:`plan_response` validates the same body into the model."""
     return {
         "planner": result.planner,
         "map_id": map_id,
         "path": _points(result.path),
         "key_points": _points(result.key_points),
         "smoothed": _points(result.smoothed),
-        "length": result.length,
-        "smoothed_length": result.smoothed_stats.length,
-        "min_clearance": result.min_clearance,
+        "raw_length": result.raw_length,
+        "smoothed_length": result.smoothed_length,
+        "length": result.raw_length,  # deprecated alias, removed in 0.2
+        "min_clearance": _finite(result.min_clearance),
         "stats": {"path": _stats(result.path_stats),
                   "key_points": _stats(result.key_points_stats),
                   "smoothed": _stats(result.smoothed_stats)},
@@ -143,6 +160,45 @@ def plan_response_body(result: PlanResult, map_id: str | None) -> dict[str, Any]
 def plan_response(result: PlanResult, map_id: str | None) -> PlanResponse:
     """A core :class:`PlanResult` -> :class:`schemas.PlanResponse`."""
     return PlanResponse.model_validate(plan_response_body(result, map_id))
+
+
+# -------------------------------------------------------------------------- simulation
+
+
+def simulation_report(outcome: Outcome, goal: tuple[float, float], goal_yaw: float | None,
+                      waypoints: str = "smoothed") -> SimulationReport:
+    """A :func:`service.offline.run_simulation` outcome -> :class:`SimulationReport` (the robot
+    API's models; times are simulated seconds). ``waypoints``: the plan's polyline the navigator
+    followed (``NavigatorOptions.waypoints``)."""
+    followed = (np.empty((0, 2)) if outcome.final_plan is None
+                else getattr(outcome.final_plan, waypoints))
+    reached = max((e.key_point for e in outcome.events if e.kind == "key_point"), default=-1)
+    status = NavigationStatus(
+        robot_id="sim", session_id="simulate", seq=len(outcome.commands),
+        stamp=outcome.travel_time, state=outcome.state, reason=outcome.reason,
+        message=outcome.message, goal=Goal(x=goal[0], y=goal[1], theta=goal_yaw),
+        current_key_point=max(0, min(reached + 1, len(followed) - 1)), waypoints=len(followed),
+        distance_remaining=0.0 if outcome.success else None, elapsed=outcome.travel_time,
+        travelled=outcome.travelled_length, min_clearance=_finite(outcome.min_clearance),
+        replans=outcome.replans, recoveries=outcome.recoveries,
+        events=[nav_event(e, e.t) for e in outcome.events])
+    c = outcome.collision
+    collision = None if c is None else SimulatedCollision(
+        t=c.t, x=c.x, y=c.y, point=Point2D(x=c.point[0], y=c.point[1]), what=c.what,
+        index=c.index)
+    rows = outcome.trajectory.tolist()
+    return SimulationReport(
+        navigation=status,
+        plan=None if outcome.plan is None else plan_response(outcome.plan, None),
+        path=[Point2D(x=x, y=y) for x, y in followed.tolist()],
+        trajectory=[TrajectoryPoint(t=t, x=x, y=y, theta=th, v=v, omega=w)
+                    for t, x, y, th, v, w in rows],
+        commands=[VelocityCommand(seq=k, stamp=rows[k][0], source="simulate",
+                                  linear=Vector3(x=v), angular=Vector3(z=w))
+                  for k, (v, w) in enumerate(outcome.commands.tolist())],
+        obstacles=[SensedObstacle(x=o.x, y=o.y, radius=o.radius, vx=o.vx, vy=o.vy)
+                   for o in outcome.obstacles],
+        collision=collision, wall_time_ms=outcome.wall_time * 1e3)
 
 
 # ------------------------------------------------------------------------------ robots

@@ -120,36 +120,6 @@ class Outcome:
     planning_time: float = 0.0
     wall_time: float = 0.0
 
-    def summary(self) -> dict:
-        """The scalar figures as a JSON-ready dict."""
-        c = self.collision
-        return {
-            "success": self.success, "state": self.state, "reason": self.reason,
-            "message": self.message, "travel_time": round(self.travel_time, 3),
-            "travelled_length": round(self.travelled_length, 3),
-            "min_clearance": round(self.min_clearance, 4), "replans": self.replans,
-            "recoveries": self.recoveries, "collisions": self.collisions,
-            "collision": None if c is None else {"t": c.t, "x": c.x, "y": c.y,
-                                                 "point": list(c.point), "what": c.what,
-                                                 "index": c.index},
-            "planning_time": round(self.planning_time, 6),
-            "plan_length": None if self.plan is None else round(self.plan.smoothed_stats.length, 3),
-            "key_points": None if self.plan is None else len(self.plan.key_points),
-            "smoothed_points": None if self.plan is None else len(self.plan.smoothed),
-            "events": [{"t": round(e.t, 3), "kind": e.kind, "reason": e.reason,
-                        "message": e.message} for e in self.events if e.kind != "key_point"],
-        }
-
-    def to_dict(self) -> dict:
-        """:meth:`summary` plus the trajectory and the commands."""
-        out = self.summary()
-        out["trajectory"] = [dict(zip(("t", "x", "y", "theta", "v", "omega"),
-                                      (round(float(v), 5) for v in row), strict=True))
-                             for row in self.trajectory]
-        out["commands"] = [{"linear_x": round(float(v), 5), "angular_z": round(float(w), 5)}
-                           for v, w in self.commands]
-        return out
-
 
 def command_violations(outcome: Outcome, options: RunOptions | None = None,
                        tol: float = 1e-9) -> list[str]:

@@ -4,19 +4,32 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
+import httpx
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
 from PIL import Image
 
+from client.http import PlannerClient
+from client.inprocess import InProcessTransport
+from schemas import PlanResponse
 from service import demo
+from service.api import create_app
 from service.cli import SUBCOMMANDS, main
+from service.cli.kernels import KernelLoad, cache_is_cold
 from service.core import GridMap, load_map, plan
 from service.core.mapfiles import save_map
 from service.plotting import draw_map, draw_obstacles, map_extent
+from service.settings import Settings
+from tests.apikit import wait_ready
+
+SQRT2 = math.sqrt(2)
 
 WALL_MAP = """type octile
 height 6
@@ -52,22 +65,52 @@ def test_help_lists_every_subcommand(capsys: pytest.CaptureFixture[str]) -> None
     assert all(name in out for name in SUBCOMMANDS)
 
 
-def test_json_matches_the_core(capsys: pytest.CaptureFixture[str], wall_map: Path) -> None:
+def test_json_is_the_http_plan_response(capsys: pytest.CaptureFixture[str],
+                                        wall_map: Path) -> None:
     rc, out, err = run_cli(capsys, "plan", str(wall_map), "--start", "0.5,2.5", "--goal",
                            "7.5,2.5", "--planner", "astar", "--json")
     assert rc == 0 and err == ""
     doc = json.loads(out)
+    assert set(doc) == set(PlanResponse.model_fields)
+    with pytest.warns(DeprecationWarning):  # the deprecated alias of raw_length
+        assert PlanResponse.model_validate(doc).length == doc["raw_length"]
     want = plan(load_map(wall_map), (0.5, 2.5), (7.5, 2.5), planner="astar")
-    assert doc["planner"] == "astar" and doc["expanded"] == want.expanded
-    assert doc["length"] == pytest.approx(want.length)
+    assert doc["planner"] == "astar" and doc["map_id"] is None
+    assert doc["expanded"] == want.expanded
     # round the wall's lower end: 4 diagonal and 3 straight moves, no corner cutting
-    assert doc["length"] == pytest.approx(3 + 4 * math.sqrt(2))
+    assert doc["raw_length"] == pytest.approx(want.raw_length) == pytest.approx(3 + 4 * SQRT2)
+    assert doc["smoothed_length"] == pytest.approx(want.smoothed_length)
+    assert doc["smoothed_length"] < doc["raw_length"]
     for key in ("path", "key_points", "smoothed"):
-        np.testing.assert_allclose(np.array(doc[key]), getattr(want, key))
-    assert doc["stats"]["smoothed"]["length"] == pytest.approx(want.smoothed_stats.length)
-    assert doc["map"] == {"file": str(wall_map), "width": 8, "height": 6, "resolution": 1.0,
-                          "origin": [0.0, 0.0, 0.0]}
+        np.testing.assert_allclose([[p["x"], p["y"]] for p in doc[key]], getattr(want, key))
+    assert doc["stats"]["smoothed"]["turning_angle"] == pytest.approx(
+        want.smoothed_stats.turning_angle)  # radians
+    assert doc["planning_time_ms"] == pytest.approx(
+        doc["search_time_ms"] + doc["postprocess_time_ms"])
     assert isinstance(doc["fallback"], bool)
+
+
+def test_cli_and_http_answer_the_same_document(capsys: pytest.CaptureFixture[str],
+                                               wall_map: Path) -> None:
+    rc, out, _ = run_cli(capsys, "plan", str(wall_map), "--start", "0.5,2.5", "--goal",
+                         "7.5,2.5", "--robot-radius", "0.2", "--json")
+    assert rc == 0
+    cli = json.loads(out)
+    transport = InProcessTransport(create_app(Settings(store="memory")))
+    try:
+        client = PlannerClient("http://fusionnav.test", transport=transport)
+        wait_ready(client)
+        map_id = client.upload_map_file(wall_map).id
+        body = {"map_id": map_id, "start": {"x": 0.5, "y": 2.5}, "goal": {"x": 7.5, "y": 2.5},
+                "options": {"robot_radius": 0.2}}
+        with httpx.Client(transport=transport, base_url="http://fusionnav.test") as raw:
+            http = raw.post("/v1/plan", json=body).json()
+    finally:
+        transport.close()
+    timings = ("planning_time_ms", "search_time_ms", "postprocess_time_ms")
+    assert http["map_id"] == map_id
+    assert {k: v for k, v in cli.items() if k not in (*timings, "map_id")} == \
+        {k: v for k, v in http.items() if k not in (*timings, "map_id")}
 
 
 def test_summary_reports_the_three_paths(capsys: pytest.CaptureFixture[str],
@@ -78,11 +121,26 @@ def test_summary_reports_the_three_paths(capsys: pytest.CaptureFixture[str],
     want = plan(load_map(wall_map), (0.5, 2.5), (7.5, 2.5), direction_mode=3)
     lines = {line.split()[0] + (" " + line.split()[1] if line.startswith(("raw", "key")) else ""):
              line for line in out.splitlines() if line.strip()}
-    assert f"{want.length:.3f}" in lines["raw path"]
+    assert f"{want.raw_length:.3f}" in lines["raw path"]
     assert f"{want.key_points_stats.length:.3f}" in lines["key points"]
-    assert f"{want.smoothed_stats.length:.3f}" in lines["smoothed"]
+    assert f"{want.smoothed_length:.3f}" in lines["smoothed"]
+    degrees = math.degrees(want.smoothed_stats.turning_angle)
+    assert "turning [deg]" in out and f"{degrees:.1f}" in lines["smoothed"]
     assert f"{want.expanded} nodes" in lines["expanded"]
     assert "(3 directions)" in lines["planner"]
+    assert "smoothed path" in lines["follow"]
+    assert "not part of the planning time" in lines["kernels"]
+    assert re.search(r"loaded from numba's cache in [\d.]+ s|compiled in", lines["kernels"])
+
+
+def test_kernel_load_is_reported_apart_and_a_cold_cache_is_announced(tmp_path: Path) -> None:
+    assert "compiled in 12.00 s (3 kernels; first run only" in KernelLoad(12.0, 3).describe()
+    assert KernelLoad(0.2, 0).describe() == "loaded from numba's cache in 0.20 s"
+    assert not cache_is_cold()  # this process loaded the kernels from the project's cache
+    probe = "from service.cli.kernels import cache_is_cold; print(cache_is_cold())"
+    cold = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}, check=True)
+    assert cold.stdout.strip() == "True"
 
 
 def test_resolution_and_negative_coordinates(capsys: pytest.CaptureFixture[str],
@@ -93,12 +151,12 @@ def test_resolution_and_negative_coordinates(capsys: pytest.CaptureFixture[str],
                          "--goal=-0.05,-0.95", "--json")
     assert rc == 0
     doc = json.loads(out)
-    assert doc["length"] == pytest.approx(0.9)
-    assert doc["path"][0] == pytest.approx([-0.95, -0.95])
+    assert doc["raw_length"] == pytest.approx(0.9)
+    assert doc["path"][0] == pytest.approx({"x": -0.95, "y": -0.95})
+    assert doc["min_clearance"] is None  # no obstacle on the map: no infinity in JSON
     rc, out, _ = run_cli(capsys, "plan", str(tmp_path / "m.yaml"), "--resolution", "0.2",
                          "--start=-0.95,-0.95", "--goal=0.9,-0.95", "--json")
-    assert rc == 0 and json.loads(out)["map"]["resolution"] == 0.2
-    assert json.loads(out)["length"] == pytest.approx(1.8)
+    assert rc == 0 and json.loads(out)["raw_length"] == pytest.approx(1.8)
 
 
 def test_png_is_written(capsys: pytest.CaptureFixture[str], wall_map: Path,

@@ -22,7 +22,7 @@ from tests.apikit import walled_grid
 PLAN_ANSWER = {
     "planner": "astar", "map_id": "m1", "path": [{"x": 0.5, "y": 0.5}, {"x": 1.5, "y": 0.5}],
     "key_points": [{"x": 0.5, "y": 0.5}, {"x": 1.5, "y": 0.5}],
-    "smoothed": [{"x": 0.5, "y": 0.5}, {"x": 1.5, "y": 0.5}], "length": 1.0,
+    "smoothed": [{"x": 0.5, "y": 0.5}, {"x": 1.5, "y": 0.5}], "raw_length": 1.0, "length": 1.0,
     "smoothed_length": 1.0, "min_clearance": 0.5,
     "stats": {k: {"length": 1.0, "turns": 0, "turning_angle": 0.0, "min_clearance": 0.5}
               for k in ("path", "key_points", "smoothed")},

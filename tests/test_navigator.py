@@ -186,12 +186,20 @@ def test_cli_simulate_prints_the_outcome_as_json(map_file, tmp_path, capsys) -> 
     png = tmp_path / "run.png"
     code = main(["simulate", map_file, "--start", "2.5,2.5,0", "--goal", "9.5,9.5",
                  "--obstacles", str(obstacles), "--json", "--png", str(png), "--max-time", "120"])
+    from schemas.simulation import SimulationReport
+
     doc = json.loads(capsys.readouterr().out)
-    assert code == 0 and doc["success"] and doc["collisions"] == 0
+    report = SimulationReport.model_validate(doc)  # the robot API's models
+    assert code == 0 and report.navigation.state == "succeeded" and report.collision is None
     assert set(doc["trajectory"][0]) == {"t", "x", "y", "theta", "v", "omega"}
-    assert len(doc["commands"]) == len(doc["trajectory"]) - 1
-    assert math.dist((doc["trajectory"][-1]["x"], doc["trajectory"][-1]["y"]), (9.5, 9.5)) <= 0.25
-    assert doc["travelled_length"] > math.dist((2.5, 2.5), (9.5, 9.5)) - 0.3
+    assert len(report.commands) == len(report.trajectory) - 1
+    assert [c.seq for c in report.commands] == list(range(len(report.commands)))
+    last = report.trajectory[-1]
+    assert math.dist((last.x, last.y), (9.5, 9.5)) <= 0.25
+    assert report.navigation.travelled > math.dist((2.5, 2.5), (9.5, 9.5)) - 0.3
+    assert report.navigation.elapsed == pytest.approx(last.t)
+    assert report.plan is not None and report.plan.raw_length >= report.plan.smoothed_length
+    assert report.obstacles[0].vy == 0.1
     assert png.stat().st_size > 0
 
 

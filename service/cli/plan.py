@@ -1,16 +1,20 @@
-"""``fusionnav plan``: plan on a map file and print the result (``--json``) or draw it (``--png``).
+"""``fusionnav plan``: plan on a map file and print the result or draw it (``--png``).
 
+``--json`` prints exactly the :class:`schemas.PlanResponse` body of ``POST /v1/plan`` (``map_id``
+null: a map file is not a stored map). The times it reports are the planning times; loading the
+numba kernels (from numba's on-disk cache, or compiling them on the very first run) happens
+before and is reported apart (:mod:`service.cli.kernels`).
 Exit codes: 0 on success, 2 on a planning or map error (one line on stderr naming the field).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
-from dataclasses import asdict
 from typing import TYPE_CHECKING
+
+from .kernels import KernelLoad, load_kernels
 
 if TYPE_CHECKING:
     from service.core import GridMap, PlanningError, PlanResult
@@ -39,55 +43,34 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
         "plan", help="plan a path on a map file and print or draw it",
         description="Plan on MAPFILE (.yaml/.yml map_server, .png/.pgm, .map MovingAI) from "
-                    "--start to --goal (world metres; write negative values as --start=-1,2).")
+                    "--start to --goal (world metres; write negative values as --start=-1,2). "
+                    "--json prints the PlanResponse document of POST /v1/plan (lengths in m, "
+                    "angles in rad, times in ms).")
     parser.add_argument("mapfile", metavar="MAPFILE")
     parser.add_argument("--start", type=point, required=True, metavar="X,Y", help="start [m]")
     parser.add_argument("--goal", type=point, required=True, metavar="X,Y", help="goal [m]")
-    parser.add_argument("--planner", choices=("improved_astar", "astar"), default="improved_astar")
+    parser.add_argument("--planner", choices=("improved_astar", "astar"), default="improved_astar",
+                        help="global planner")
     parser.add_argument("--robot-radius", type=float, default=0.0, metavar="R",
-                        help="robot radius [m] (default 0)")
+                        help="robot radius [m]")
     parser.add_argument("--safety-margin", type=float, default=0.0, metavar="M",
-                        help="extra clearance [m] (default 0)")
+                        help="extra clearance [m]")
     parser.add_argument("--resolution", type=float, default=None, metavar="R",
-                        help="map resolution [m/cell]; overrides the file's (images, .map: 1.0)")
+                        help="map resolution [m/cell]; overrides the file's (default: the "
+                             "file's; images and .map: 1.0)")
     parser.add_argument("--direction-mode", type=int, choices=(8, 5, 3), default=5,
-                        help="improved A* search directions (default 5)")
-    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+                        help="improved A* search directions")
+    parser.add_argument("--json", action="store_true",
+                        help="print the PlanResponse JSON of POST /v1/plan")
     parser.add_argument("--png", metavar="OUT.png", default=None,
                         help="also draw the map and the paths into this PNG")
     parser.set_defaults(handler=run)
 
 
-def _finite(value: float) -> float | None:
-    return value if math.isfinite(value) else None
-
-
-def result_dict(grid: GridMap, result: PlanResult, args: argparse.Namespace) -> dict:
-    """The JSON document of ``--json`` (points as ``[x, y]`` lists, ``null`` for infinity)."""
-    stats = {name: {k: _finite(v) if isinstance(v, float) else v for k, v in asdict(s).items()}
-             for name, s in (("path", result.path_stats), ("key_points", result.key_points_stats),
-                             ("smoothed", result.smoothed_stats))}
-    return {
-        "map": {"file": args.mapfile, "width": grid.width, "height": grid.height,
-                "resolution": grid.resolution, "origin": list(grid.origin)},
-        "planner": result.planner,
-        "start": list(args.start),
-        "goal": list(args.goal),
-        "path": result.path.tolist(),
-        "key_points": result.key_points.tolist(),
-        "smoothed": result.smoothed.tolist(),
-        "stats": stats,
-        "length": result.length,
-        "expanded": result.expanded,
-        "fallback": result.fallback,
-        "search_time": result.search_time,
-        "postprocess_time": result.postprocess_time,
-        "planning_time": result.planning_time,
-    }
-
-
-def summary(grid: GridMap, result: PlanResult, args: argparse.Namespace) -> str:
-    """The human-readable report."""
+def summary(grid: GridMap, result: PlanResult, args: argparse.Namespace,
+            kernels: KernelLoad) -> str:
+    """The human-readable report: the three polylines (turning angles converted to degrees),
+    the planning times and, apart, the time the planner kernels took to load."""
     directions = args.direction_mode if result.planner == "improved_astar" else 8
     lines = [
         f"map       {args.mapfile}: {grid.width}x{grid.height} cells, {grid.resolution:g} m/cell, "
@@ -102,20 +85,25 @@ def summary(grid: GridMap, result: PlanResult, args: argparse.Namespace) -> str:
                             ("smoothed", result.smoothed, result.smoothed_stats)):
         lines.append(f"{name:12}{s.length:11.3f}{len(points):8d}{s.turns:7d}"
                      f"{math.degrees(s.turning_angle):15.1f}{s.min_clearance:19.3f}")
-    lines.append(f"expanded  {result.expanded} nodes; search {1e3 * result.search_time:.1f} ms, "
-                 f"key points + Floyd {1e3 * result.postprocess_time:.1f} ms; "
+    lines.append("follow    the smoothed path (raw_length is the search path's, smoothed_length "
+                 "the one to follow)")
+    lines.append(f"expanded  {result.expanded} nodes; planning {1e3 * result.planning_time:.1f} ms "
+                 f"= search {1e3 * result.search_time:.1f} ms + key points + Floyd "
+                 f"{1e3 * result.postprocess_time:.1f} ms; "
                  f"fallback {'yes' if result.fallback else 'no'}")
+    lines.append(f"kernels   {kernels.describe()} (not part of the planning time)")
     return "\n".join(lines)
 
 
 def run(args: argparse.Namespace) -> int:
     from service.core import PlanningError, load_map, plan
 
+    options = {"planner": args.planner, "robot_radius": args.robot_radius,
+               "safety_margin": args.safety_margin, "direction_mode": args.direction_mode}
     try:
         grid = load_map(args.mapfile, resolution=args.resolution)
-        result = plan(grid, args.start, args.goal, planner=args.planner,
-                      robot_radius=args.robot_radius, safety_margin=args.safety_margin,
-                      direction_mode=args.direction_mode)
+        kernels = load_kernels(options)
+        result = plan(grid, args.start, args.goal, **options)
     except PlanningError as exc:
         return report_error("fusionnav plan", exc)
     if args.png:
@@ -133,9 +121,13 @@ def run(args: argparse.Namespace) -> int:
                   file=sys.stderr)
             return 2
     if args.json:
-        print(json.dumps(result_dict(grid, result, args)))
+        from pydantic_core import to_json
+
+        from service.convert import plan_response_body
+
+        print(to_json(plan_response_body(result, None)).decode())
     else:
-        print(summary(grid, result, args))
+        print(summary(grid, result, args, kernels))
         if args.png:
             print(f"picture   {args.png}")
     return 0

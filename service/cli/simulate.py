@@ -2,7 +2,9 @@
 
 Simulated time, no transport, no sleeping. Prints the outcome (reached / failed with a reason,
 travel time, travelled length, minimum clearance, replans, recoveries, collisions), or with
-``--json`` the outcome with the trajectory and the commands; ``--png`` draws the run.
+``--json`` a :class:`schemas.simulation.SimulationReport`: the robot API's documents (the final
+navigation status, the plan, the path, the trajectory, the commands) in simulated time;
+``--png`` draws the run.
 Exit codes: 0 when the robot reached the goal, 1 when the run failed, 2 on bad input (one line
 on stderr naming the field).
 """
@@ -56,7 +58,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="simulated time limit [s] (default 600)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sim's noise")
     parser.add_argument("--json", action="store_true",
-                        help="print the outcome with trajectory and commands as JSON")
+                        help="print the run as JSON in the robot API's schemas (navigation "
+                             "status, plan, path, trajectory, commands; simulated time)")
     parser.add_argument("--png", metavar="OUT.png", default=None, help="draw the run into a PNG")
     parser.set_defaults(handler=run)
 
@@ -160,5 +163,11 @@ def run(args: argparse.Namespace) -> int:
             print(f"{prog}: error [VALIDATION_ERROR] png: cannot write {args.png}: {exc}",
                   file=sys.stderr)
             return 2
-    print(json.dumps(outcome.to_dict()) if args.json else summary(outcome))
+    if args.json:
+        from service.convert import simulation_report
+
+        report = simulation_report(outcome, args.goal, args.goal_yaw, options.nav.waypoints)
+        print(report.model_dump_json())
+    else:
+        print(summary(outcome))
     return 0 if outcome.success else 1

@@ -44,8 +44,19 @@ class PlanResult:
     postprocess_time: float
 
     @property
+    def raw_length(self) -> float:
+        """Length of the raw search path [m]."""
+        return self.path_stats.length
+
+    @property
+    def smoothed_length(self) -> float:
+        """Length of the smoothed path, the one to follow [m]."""
+        return self.smoothed_stats.length
+
+    @property
     def length(self) -> float:
-        """Length of the raw path [m]."""
+        """Deprecated alias of :attr:`raw_length` [m] (removed in 0.2): read ``raw_length``, or
+        ``smoothed_length`` for the path to follow."""
         return self.path_stats.length
 
     @property
