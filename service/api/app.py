@@ -15,6 +15,7 @@ from service.store import MapStore, MemoryMapStore, SqliteMapStore
 from .errors import install_error_handlers, problem_openapi
 from .limits import BodyLimitMiddleware
 from .metrics import Metrics, MetricsMiddleware
+from .openapi_text import markdown_descriptions
 from .routes import health, maps, plan
 from .runtime import PlanningRuntime
 
@@ -71,7 +72,7 @@ def create_app(settings: Settings | None = None, *, store: MapStore | None = Non
         app.include_router(router)
     def openapi() -> dict[str, Any]:
         if app.openapi_schema is None:
-            app.openapi_schema = problem_openapi(FastAPI.openapi(app))
+            app.openapi_schema = problem_openapi(markdown_descriptions(FastAPI.openapi(app)))
         return app.openapi_schema
 
     app.openapi = openapi  # type: ignore[method-assign]

@@ -213,7 +213,7 @@ async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime
              summary="Stop the robot")
 async def cancel(robot_id: RobotIdPath, plane: Control) -> Response:
     """Ends the robot's navigation (``cancelled``) and sends a zero command, also when no
-    navigation runs (an idempotent stop)."""
+    navigation runs; it can be repeated. A robot never heard of is ``404 ROBOT_NOT_FOUND``."""
     try:
         summary = await to_thread.run_sync(plane.cancel, robot_id)
     except ControlError as exc:

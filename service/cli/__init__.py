@@ -11,6 +11,32 @@ from collections.abc import Sequence
 SUBCOMMANDS = ("plan", "simulate", "serve", "sim", "router", "certs")
 
 
+class DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows each option's default, ``(default: X)``, unless its help already says what the
+    default is (``default`` in the text) or there is nothing to show (``None``, a flag's
+    ``False``)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        if "default" in text.lower() or any(action.default is nothing for nothing in (
+                None, False, argparse.SUPPRESS)):
+            return text
+        return super()._get_help_string(action)
+
+
+def show_defaults(parser: argparse.ArgumentParser) -> None:
+    """Give ``parser`` and its subcommands, at any depth, the :class:`DefaultsFormatter` (mixed
+    into a formatter of their own, e.g. ``RawTextHelpFormatter``)."""
+    own = parser.formatter_class
+    if not issubclass(own, DefaultsFormatter):
+        parser.formatter_class = (DefaultsFormatter if own is argparse.HelpFormatter else
+                                  type(f"Defaults{own.__name__}", (DefaultsFormatter, own), {}))
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for command in action.choices.values():
+                show_defaults(command)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="fusionnav",
@@ -18,6 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in SUBCOMMANDS:
         importlib.import_module(f"{__name__}.{name}").register(sub)
+    show_defaults(parser)  # every --help shows the defaults
     return parser
 
 

@@ -1,4 +1,4 @@
-"""``fusionnav certs``: the certificates and Zenoh configurations of an authenticated robot link.
+"""fusionnav certs: the certificates and Zenoh configurations of an authenticated robot link.
 
   fusionnav certs init DIR                                  a certificate authority in DIR
   fusionnav certs issue DIR --name r1 --role robot          a node certificate (robot, service,
@@ -6,8 +6,8 @@
   fusionnav certs zenoh-config DIR --role robot --name r1   its Zenoh JSON5 (mutual TLS; access
                                                             control for router and service)
 
-Give the JSON5 to ``fusionnav router`` / ``fusionnav sim`` as ``--zenoh-config FILE`` and to the
-service as ``FUSIONNAV_ZENOH_CONFIG_FILE``. See docs/security.md.
+Give the JSON5 to fusionnav router / fusionnav sim as --zenoh-config FILE and to the
+service as FUSIONNAV_ZENOH_CONFIG_FILE. See docs/security.md.
 """
 
 from __future__ import annotations

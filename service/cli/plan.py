@@ -63,7 +63,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--json", action="store_true",
                         help="print the PlanResponse JSON of POST /v1/plan")
     parser.add_argument("--png", metavar="OUT.png", default=None,
-                        help="also draw the map and the paths into this PNG")
+                        help="also draw the map and the paths into this PNG (default: no "
+                             "picture)")
     parser.set_defaults(handler=run)
 
 

@@ -32,7 +32,8 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser, *, listen: str, connect
     parser.add_argument("--multicast", action="store_true",
                         help="enable multicast scouting (off by default)")
     parser.add_argument("--zenoh-config", default=None, metavar="FILE",
-                        help="JSON5 zenoh configuration applied first (TLS, access control...)")
+                        help="JSON5 zenoh configuration applied first (TLS, access control...; "
+                             "default: none)")
 
 
 def zenoh_settings(args: argparse.Namespace, mode: Mode) -> ZenohSettings:
@@ -56,7 +57,9 @@ def shutdown_event() -> threading.Event:
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("router", help="run a Zenoh router (routes between sessions)",
-                            description=__doc__.splitlines()[0])
+                            description="A Zenoh router for deployments with many robots and "
+                                        "services: it routes between the sessions connected to "
+                                        "it.")
     add_zenoh_arguments(parser, listen=DEFAULT_LISTEN, connect="")
     parser.set_defaults(handler=run)
 

@@ -27,7 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--store", choices=("sqlite", "memory", "postgres"),
                         help="store backend (FUSIONNAV_STORE, default sqlite)")
     parser.add_argument("--database-url", metavar="URL",
-                        help="PostgreSQL URL of --store postgres (FUSIONNAV_DATABASE_URL)")
+                        help="PostgreSQL URL of --store postgres (FUSIONNAV_DATABASE_URL, "
+                             "default none)")
     parser.add_argument("--replica-id", metavar="ID",
                         help="this replica's id (FUSIONNAV_REPLICA_ID, default svc-<random>)")
     parser.add_argument("--workers", type=int,
@@ -42,7 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                              "(FUSIONNAV_ZENOH_LISTEN, default tcp/127.0.0.1:7447)")
     parser.add_argument("--zenoh-connect", metavar="EPS",
                         help="comma-separated Zenoh endpoints to connect to "
-                             "(FUSIONNAV_ZENOH_CONNECT)")
+                             "(FUSIONNAV_ZENOH_CONNECT, default none)")
     parser.add_argument("--zenoh-multicast", action=argparse.BooleanOptionalAction, default=None,
                         help="Zenoh multicast scouting (FUSIONNAV_ZENOH_MULTICAST, default off)")
     parser.set_defaults(handler=run)

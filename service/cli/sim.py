@@ -25,23 +25,29 @@ DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("sim", help="run a simulated robot on the Zenoh link",
-                            description=__doc__.splitlines()[0])
+                            description="The simulated diff-drive robot as a process on the "
+                                        "Zenoh link, a drop-in for a real robot.")
     parser.add_argument("--robot-id", default="r1", help="robot id (default r1)")
     parser.add_argument("--map", required=True, type=Path, help="map file (.yaml, .png, .pgm, "
                                                                  ".map)")
-    parser.add_argument("--resolution", type=float, help="override the map's resolution [m]")
+    parser.add_argument("--resolution", type=float,
+                        help="override the map's resolution [m] (default: the file's)")
     parser.add_argument("--start", required=True, metavar="X,Y,THETA", type=pose,
                         help="start pose [m, m, rad]")
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--obstacles", type=Path, metavar="FILE",
-                       help="JSON list of true obstacles unknown to the planner")
+                       help="JSON list of true obstacles unknown to the planner, e.g. "
+                            "examples/obstacles.json (default: none)")
     group.add_argument("--unknown-obstacles", type=int, metavar="N",
-                       help="place N random obstacles on the path to --goal")
+                       help="place N random obstacles on the path to --goal (default: none)")
     parser.add_argument("--goal", metavar="X,Y", type=point,
-                        help="goal whose path --unknown-obstacles are placed on [m]")
+                        help="goal whose path --unknown-obstacles are placed on [m] "
+                             "(default: none)")
     parser.add_argument("--seed", type=int, default=0, help="seed of --unknown-obstacles")
-    parser.add_argument("--radius", type=float, help="footprint radius [m]")
-    parser.add_argument("--max-speed", type=float, help="forward speed limit [m/s]")
+    parser.add_argument("--radius", type=float,
+                        help="footprint radius [m] (default: the controller's, 0.2)")
+    parser.add_argument("--max-speed", type=float,
+                        help="forward speed limit [m/s] (default: the controller's, 0.5)")
     parser.add_argument("--sensor-range", type=float, default=3.0, help="[m] (default 3)")
     parser.add_argument("--tick", type=float, default=0.05,
                         help="simulation and odometry period [s] (default 0.05)")

@@ -46,21 +46,25 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="start pose [m, m, rad]")
     parser.add_argument("--goal", type=point, required=True, metavar="X,Y", help="goal [m]")
     parser.add_argument("--goal-yaw", type=float, default=None, metavar="RAD",
-                        help="rotate in place to this yaw [rad] at the goal")
+                        help="rotate in place to this yaw [rad] at the goal (default: any "
+                             "heading)")
     parser.add_argument("--obstacles", metavar="FILE", default=None,
                         help='JSON list of obstacles unknown to the planner: [{"x":..,"y":..,'
-                             '"radius":..[,"vx":..,"vy":..]}, ...] (m, m/s)')
+                             '"radius":..[,"vx":..,"vy":..]}, ...] (m, m/s), e.g. '
+                             'examples/obstacles.json (default: none)')
     parser.add_argument("--robot-radius", type=float, default=None, metavar="R",
                         help="robot radius [m] (default 0.2)")
     parser.add_argument("--resolution", type=float, default=None, metavar="R",
-                        help="map resolution [m/cell]; overrides the file's (images, .map: 1.0)")
+                        help="map resolution [m/cell]; overrides the file's (default: the "
+                             "file's; images and .map: 1.0)")
     parser.add_argument("--max-time", type=float, default=600.0, metavar="S",
                         help="simulated time limit [s] (default 600)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sim's noise")
     parser.add_argument("--json", action="store_true",
                         help="print the run as JSON in the robot API's schemas (navigation "
                              "status, plan, path, trajectory, commands; simulated time)")
-    parser.add_argument("--png", metavar="OUT.png", default=None, help="draw the run into a PNG")
+    parser.add_argument("--png", metavar="OUT.png", default=None,
+                        help="draw the run into a PNG (default: no picture)")
     parser.set_defaults(handler=run)
 
 
