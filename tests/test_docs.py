@@ -44,7 +44,8 @@ def test_the_error_table_is_generated_from_the_enum() -> None:
 
 def test_a_stale_error_table_is_detected() -> None:
     script = docs_script()
-    stale = f"intro\n{script.BEGIN}\n| `START_OCCUPIED` | 422 | Start occupied | x |\n{script.END}\n"
+    row = "| `START_OCCUPIED` | 422 | Start occupied | x |"
+    stale = f"intro\n{script.BEGIN}\n{row}\n{script.END}\n"
     fresh = script.render(stale)
     assert fresh != stale and fresh.startswith("intro\n")
     assert len(re.findall(r"^\| `", fresh, flags=re.MULTILINE)) == len(ErrorCode)

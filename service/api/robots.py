@@ -11,7 +11,6 @@ cause; with ``FUSIONNAV_ZENOH_REQUIRED`` the start-up then fails, otherwise the 
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import functools
 import logging
 from collections.abc import AsyncIterator
@@ -33,12 +32,15 @@ from schemas import ErrorCode, ZenohReadiness
 from schemas.robot import NavigateRequest, NavigateResponse, RobotDetail, RobotList, RobotSummary
 from service import convert
 from service.control import ControlError, ControlOptions, ControlPlane
-from service.core import InvalidOptions
+from service.control.coordination import CoordinationOptions, Coordinator
+from service.core import GridMap, InvalidOptions
 from service.settings import Settings
 
+from .auth import require
 from .deps import Runtime
 from .errors import ServiceError, problem_responses
 from .responses import model_response
+from .runtime import PlanningRuntime
 
 log = logging.getLogger(__name__)
 
@@ -61,7 +63,25 @@ def control_plane(settings: Settings) -> ControlPlane:
     return ControlPlane(zenoh_settings(settings), keys=KeySpace(settings.zenoh_prefix),
                         options=ControlOptions(control_rate=settings.control_rate,
                                                odom_timeout=settings.odom_timeout,
-                                               ros2_namespace=settings.ros2_namespace))
+                                               ros2_namespace=settings.ros2_namespace),
+                        service_id=settings.replica_id)
+
+
+def coordinator(plane: ControlPlane, runtime: PlanningRuntime) -> Coordinator:
+    """The plane's coordinator on the runtime's store: navigations and leases in the store,
+    maps through the runtime's cache."""
+    def load_grid(map_id: str) -> GridMap:
+        grid = runtime.cache.get(map_id)
+        if grid is None:
+            grid = runtime.store.load(map_id)
+            runtime.cache.put(map_id, grid)
+        return grid
+
+    settings = runtime.settings
+    tick = min(0.1, 1.0 / settings.control_rate)
+    return Coordinator(plane, runtime.store, load_grid,  # type: ignore[arg-type]
+                       default_budget_ms=settings.default_time_budget_ms,
+                       options=CoordinationOptions(lease_ttl=settings.lease_ttl, tick=tick))
 
 
 def zenoh_readiness(settings: Settings, *, open: bool, error: str | None = None
@@ -79,8 +99,9 @@ def _endpoints(readiness: ZenohReadiness) -> str:
 
 @contextlib.asynccontextmanager
 async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-    """Open the control plane for the app's life (``app.state.control``); close it (zero
-    commands to every driven robot) at shutdown. Raises :class:`ZenohOpenError` when it cannot
+    """Open the control plane and its coordinator for the app's life (``app.state.control``,
+    ``app.state.coordinator``); at shutdown hand the driven robots over to the other replicas
+    (a zero command first), then close. Raises :class:`ZenohOpenError` when the plane cannot
     open and ``settings.zenoh_required``."""
     settings = app.state.runtime.settings
     app.state.control, app.state.control_error = None, None
@@ -99,7 +120,13 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
                   "runs and /readyz answers 503)", reason)
         yield
         return
-    app.state.control = plane
+    coord = coordinator(plane, app.state.runtime)
+    try:
+        await to_thread.run_sync(coord.open)
+    except BaseException:
+        await to_thread.run_sync(plane.close)
+        raise
+    app.state.control, app.state.coordinator = plane, coord
     app.state.zenoh_readiness = zenoh_readiness(settings, open=True)
     log.info("robot control on %s (key prefix %s)", _endpoints(app.state.zenoh_readiness),
              plane.keys.prefix)
@@ -108,14 +135,18 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     finally:
         app.state.control = None
         app.state.zenoh_readiness = zenoh_readiness(settings, open=False, error="shut down")
+        await to_thread.run_sync(coord.close)  # hands the robots over to the other replicas
         await to_thread.run_sync(plane.close)
 
 
 def create_robot_app(settings: Settings | None = None) -> FastAPI:
     """The planning service with the robot endpoints and the Zenoh control plane."""
     from .app import create_app
+    from .routes import viewer
 
-    return create_app(settings, extra_routers=[router], lifespan_hooks=[lifespan])
+    return create_app(settings,
+                      extra_routers=[router, viewer.recordings_router, viewer.live_router],
+                      lifespan_hooks=[lifespan, viewer.live_lifespan])
 
 
 def get_control(request: Request) -> ControlPlane:
@@ -127,6 +158,13 @@ def get_control(request: Request) -> ControlPlane:
 
 
 Control = Annotated[ControlPlane, Depends(get_control)]
+
+
+def get_coordinator(request: Request, plane: Control) -> Coordinator:
+    return request.app.state.coordinator
+
+
+Coordination = Annotated[Coordinator, Depends(get_coordinator)]
 
 
 def _problem(exc: ControlError) -> ServiceError:
@@ -146,14 +184,16 @@ _NAVIGATE_ERRORS = problem_responses(
     ErrorCode.VALIDATION_ERROR, ErrorCode.NOT_READY)
 
 
-@router.get("", response_model=RobotList, responses=_ERRORS, summary="List the robots")
+@router.get("", response_model=RobotList, responses=_ERRORS, summary="List the robots",
+            dependencies=[require("robots:read")])
 async def list_robots(plane: Control) -> Response:
     """Every robot heard of (odometry or liveliness), with its latest navigation status."""
     return model_response(RobotList(robots=plane.summaries()))
 
 
 @router.get("/{robot_id}", response_model=RobotDetail, responses=_ERRORS,
-            summary="A robot, its navigation, plan and trajectory")
+            summary="A robot, its navigation, plan and trajectory",
+            dependencies=[require("robots:read")])
 async def get_robot(robot_id: RobotIdPath, plane: Control) -> Response:
     try:
         return model_response(plane.detail(robot_id))
@@ -162,45 +202,40 @@ async def get_robot(robot_id: RobotIdPath, plane: Control) -> Response:
 
 
 @router.post("/{robot_id}/navigate", status_code=202, response_model=NavigateResponse,
-             responses=_NAVIGATE_ERRORS, summary="Drive the robot to a goal")
+             responses=_NAVIGATE_ERRORS, summary="Drive the robot to a goal",
+             dependencies=[require("robots:drive")])
 async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime,
-                   plane: Control) -> Response:
+                   plane: Control, coord: Coordination) -> Response:
     """Plans from the robot's latest odometry on the stored map, then streams one command per
     control period until the goal is reached, the navigation fails, it is cancelled or a new
     goal replaces it. Planning errors answer like ``POST /v1/plan``; ``409 NO_ODOMETRY`` when
-    the robot's odometry is missing or stale."""
+    the robot's odometry is missing or stale. Any replica takes the request: it plans here to
+    check the goal, then the robot's owner (or the least-loaded live replica) drives it."""
     settings = runtime.settings
     grid = await runtime.grid(req.map_id)
     try:
-        dwa = convert.dwa_options(req.controller, plane.options.timing.period)
+        planner, dwa, nav = convert.navigate_options(req, plane.options.timing.period,
+                                                     settings.default_time_budget_ms)
     except InvalidOptions as exc:
-        raise ServiceError(ErrorCode.VALIDATION_ERROR, exc.message,
-                           field=f"controller.{exc.field}") from exc
-    try:
-        nav = convert.navigator_options(req.navigation, req.planner)
-    except InvalidOptions as exc:
-        raise ServiceError(ErrorCode.VALIDATION_ERROR, exc.message,
-                           field=f"navigation.{exc.field}") from exc
-    planner = convert.navigation_planner_options(req.options, dwa)
+        raise ServiceError(ErrorCode.VALIDATION_ERROR, exc.message, field=exc.field) from exc
     if planner.inflation_radius > settings.max_inflation_radius:
         raise ServiceError(ErrorCode.VALIDATION_ERROR,
                            f"the inflation radius is {planner.inflation_radius:g} m, more than "
                            f"the limit of {settings.max_inflation_radius:g} m",
                            field="options.robot_radius")
-    budget_ms = (req.options.time_budget_ms if req.options is not None else None) \
-        or settings.default_time_budget_ms
+    budget_ms = planner.time_budget * 1e3
     if budget_ms > settings.max_time_budget_ms:
         raise ServiceError(ErrorCode.VALIDATION_ERROR,
                            f"time_budget_ms is {budget_ms:g}, more than the limit of "
                            f"{settings.max_time_budget_ms:g}", field="options.time_budget_ms")
-    planner = dataclasses.replace(planner, time_budget=budget_ms / 1e3)
-    call = functools.partial(plane.navigate, robot_id, grid, (req.goal.x, req.goal.y),
-                             goal_yaw=req.goal.theta, map_id=req.map_id,
-                             planner_options=planner, dwa_options=dwa, nav_options=nav)
+    call = functools.partial(plane.prepare, robot_id, grid, (req.goal.x, req.goal.y),
+                             goal_yaw=req.goal.theta, planner_options=planner, dwa_options=dwa,
+                             nav_options=nav)
     try:
-        session = await to_thread.run_sync(call)
+        prepared = await to_thread.run_sync(call)
     except ControlError as exc:
         raise _problem(exc) from exc
+    session = await to_thread.run_sync(coord.submit, prepared, req)
     assert session.navigator.plan is not None
     body = NavigateResponse(robot_id=robot_id, session_id=session.session_id,
                             status=session.status,
@@ -210,12 +245,14 @@ async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime
 
 
 @router.post("/{robot_id}/cancel", response_model=RobotSummary, responses=_ERRORS,
-             summary="Stop the robot")
-async def cancel(robot_id: RobotIdPath, plane: Control) -> Response:
-    """Ends the robot's navigation (``cancelled``) and sends a zero command, also when no
-    navigation runs; it can be repeated. A robot never heard of is ``404 ROBOT_NOT_FOUND``."""
+             summary="Stop the robot", dependencies=[require("robots:drive")])
+async def cancel(robot_id: RobotIdPath, plane: Control, coord: Coordination) -> Response:
+    """Ends the robot's navigation (``cancelled``) on whichever replica drives it (within one
+    control period) and sends a zero command, also when no navigation runs; it can be
+    repeated. A robot never heard of is ``404 ROBOT_NOT_FOUND``."""
     try:
-        summary = await to_thread.run_sync(plane.cancel, robot_id)
+        plane.summary(robot_id)  # ROBOT_NOT_FOUND first
+        await to_thread.run_sync(coord.cancel, robot_id)
+        return model_response(plane.summary(robot_id))
     except ControlError as exc:
         raise _problem(exc) from exc
-    return model_response(summary)

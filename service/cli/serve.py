@@ -68,6 +68,7 @@ def run(args: argparse.Namespace) -> int:
     import uvicorn
     from pydantic import ValidationError
 
+    from service.api.auth import AuthConfigError
     from service.api.robots import create_robot_app
     from service.settings import Settings
 
@@ -85,13 +86,18 @@ def run(args: argparse.Namespace) -> int:
             where = ".".join(map(str, error["loc"]))
             print(f"fusionnav serve: {where + ': ' if where else ''}{error['msg']}")
         return 2
+    try:
+        app = create_robot_app(settings)
+    except AuthConfigError as exc:  # protected mode: one line, no traceback, nothing opened
+        print(f"fusionnav serve: {exc}", file=sys.stderr)
+        return 2
     problem = check_store(settings)
     if problem is not None:
         print(f"fusionnav serve: {problem}", file=sys.stderr, flush=True)
         return 1
     from service.api.logs import log_config
 
-    uvicorn.run(create_robot_app(settings), host=settings.host, port=settings.port,
+    uvicorn.run(app, host=settings.host, port=settings.port,
                 log_level=settings.log_level, log_config=log_config(settings.log_level),
                 proxy_headers=False, server_header=False)
     return 0
