@@ -17,6 +17,7 @@ from .docs import install_docs
 from .errors import install_error_handlers, problem_openapi
 from .limits import BodyLimitMiddleware
 from .metrics import Metrics, MetricsMiddleware
+from .openapi_text import markdown_descriptions
 from .routes import health, maps, plan, viewer
 from .runtime import PlanningRuntime
 
@@ -80,7 +81,7 @@ def create_app(settings: Settings | None = None, *, store: MapStore | None = Non
     viewer.install_page(app)
     def openapi() -> dict[str, Any]:
         if app.openapi_schema is None:
-            app.openapi_schema = problem_openapi(FastAPI.openapi(app))
+            app.openapi_schema = problem_openapi(markdown_descriptions(FastAPI.openapi(app)))
         return app.openapi_schema
 
     app.openapi = openapi  # type: ignore[method-assign]

@@ -298,8 +298,8 @@ async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime
              summary="Stop the robot", dependencies=[require("robots:drive")])
 async def cancel(robot_id: RobotIdPath, plane: Control, coord: Coordination) -> Response:
     """Ends the robot's navigation (``cancelled``) on whichever replica drives it (within one
-    control period) and sends a zero command, also when no navigation runs (an idempotent
-    stop)."""
+    control period) and sends a zero command, also when no navigation runs; it can be
+    repeated. A robot never heard of is ``404 ROBOT_NOT_FOUND``."""
     try:
         plane.summary(robot_id)  # ROBOT_NOT_FOUND first
         await to_thread.run_sync(coord.cancel, robot_id)
