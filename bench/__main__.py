@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 import sys
 
-BENCHES = ("planners", "dwa", "paper", "http", "zenoh")
+BENCHES = ("planners", "dwa", "paper", "http", "zenoh", "load")
 
 
 def main(argv: list[str]) -> int:
@@ -14,10 +14,11 @@ def main(argv: list[str]) -> int:
     if unknown:
         print(f"unknown benchmark(s): {', '.join(unknown)}; choose from {', '.join(BENCHES)}")
         return 2
+    status = 0
     for name in names:
         print(f"\n=== bench.{name} ===", flush=True)
-        importlib.import_module(f"bench.{name}").main()
-    return 0
+        status = max(status, int(importlib.import_module(f"bench.{name}").main() or 0))
+    return status
 
 
 if __name__ == "__main__":

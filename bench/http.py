@@ -55,11 +55,14 @@ def _cpu_seconds(pid: int) -> float:
 
 
 @contextmanager
-def _server(data_dir: str) -> Iterator[tuple[str, int]]:
-    """The service in its own process; yields its URL and process id."""
+def _server(data_dir: str, extra_env: dict[str, str] | None = None
+            ) -> Iterator[tuple[str, int]]:
+    """The service in its own process (``extra_env``: more settings); yields its URL and
+    process id."""
     port = _free_port()
     env = {**os.environ, "FUSIONNAV_DATA_DIR": data_dir, "FUSIONNAV_LOG_LEVEL": "warning",
-           "FUSIONNAV_WORKERS": str(WORKERS), "FUSIONNAV_MAX_BODY_BYTES": str(256 << 20)}
+           "FUSIONNAV_WORKERS": str(WORKERS), "FUSIONNAV_MAX_BODY_BYTES": str(256 << 20),
+           **(extra_env or {})}
     proc = subprocess.Popen([sys.executable, "-m", "service.cli", "serve", "--port", str(port)],
                             env=env)
     url = f"http://127.0.0.1:{port}"

@@ -56,8 +56,8 @@ async def test_a_full_queue_sheds_plans_with_retry_after() -> None:
             assert runtime.pending_plans == 0
             assert (await http.post("/v1/plan", json=body)).status_code == 200
             metrics = (await http.get("/metrics")).text
-            assert ('fusionnav_plans_total{planner="improved_astar",'
-                    'outcome="TOO_MANY_REQUESTS"} 1') in metrics
+            assert "# TYPE fusionnav_plans_shed_total counter" in metrics
+            assert "\nfusionnav_plans_shed_total 1\n" in metrics
             doc = (await http.get("/openapi.json")).json()
             assert "429" in doc["paths"]["/v1/plan"]["post"]["responses"]
 
@@ -93,3 +93,17 @@ async def test_too_many_form_parts_are_a_validation_error() -> None:
             problem = response.json()
             assert (problem["code"], problem["field"]) == ("VALIDATION_ERROR", "body")
             assert "Too many fields" in problem["detail"]
+
+
+@pytest.mark.anyio
+async def test_method_not_allowed_lists_every_method_of_the_path() -> None:
+    app = _app()
+    async with app.router.lifespan_context(app):
+        async with httpx.AsyncClient(transport=httpx.ASGITransport(app),
+                                     base_url="http://t") as http:
+            for path, allowed in (("/v1/maps", "GET, POST"), ("/v1/maps/m1", "DELETE, GET"),
+                                  ("/v1/maps/m1.png", "GET"),
+                                  ("/v1/plan", "POST")):
+                response = await http.request("OPTIONS", path)
+                assert response.status_code == 405
+                assert response.headers["allow"] == allowed

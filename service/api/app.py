@@ -14,7 +14,7 @@ from service.store import MapStore, MemoryMapStore, SqliteMapStore
 
 from .auth import AuthMiddleware, authenticator_for
 from .errors import install_error_handlers, problem_openapi
-from .limits import BodyLimitMiddleware
+from .limits import BodyLimitMiddleware, PlanAdmissionMiddleware
 from .metrics import Metrics, MetricsMiddleware
 from .routes import health, maps, plan
 from .runtime import PlanningRuntime
@@ -75,6 +75,7 @@ def create_app(settings: Settings | None = None, *, store: MapStore | None = Non
 
     app.openapi = openapi  # type: ignore[method-assign]
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
+    app.add_middleware(PlanAdmissionMiddleware, runtime=runtime)  # shed before reading
     app.add_middleware(AuthMiddleware, auth=auth)  # outside the body limit: 401 before reading
     app.add_middleware(MetricsMiddleware, metrics=metrics)
     return app

@@ -15,6 +15,7 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import compile_path
 
 from schemas import PROBLEM_MEDIA_TYPE, ErrorCode, FieldError, Problem
 from schemas.errors import problem_type
@@ -171,7 +172,21 @@ async def _http_error(request: Request, exc: Exception) -> JSONResponse:
         return validation_problem([{"loc": ("body",), "type": "body_unparsable",
                                     "msg": f"the request body cannot be parsed: {reason}"}])
     code = _HTTP_CODES.get(exc.status_code, ErrorCode.VALIDATION_ERROR)
-    return problem_response(code, str(exc.detail), headers=exc.headers, status=exc.status_code)
+    headers = dict(exc.headers or {})
+    allowed = _allowed_methods(request) if exc.status_code == 405 else []
+    if allowed:  # Starlette names the methods of one route; a path may have several
+        headers["Allow"] = ", ".join(allowed)
+    return problem_response(code, str(exc.detail), headers=headers or None,
+                            status=exc.status_code)
+
+
+def _allowed_methods(request: Request) -> list[str]:
+    """The methods of the first OpenAPI path matching the request's (``Allow`` of a 405):
+    ``/v1/maps`` has GET and POST, which Starlette's own 405 (one route's methods) misses."""
+    for template, operations in request.app.openapi().get("paths", {}).items():
+        if compile_path(template)[0].match(request.url.path):
+            return sorted(m.upper() for m in operations)
+    return []
 
 
 async def _unexpected(request: Request, exc: Exception) -> JSONResponse:

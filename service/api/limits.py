@@ -1,4 +1,5 @@
-"""Request body size limit (``413 PAYLOAD_TOO_LARGE`` as a problem body)."""
+"""Request limits: body size (``413 PAYLOAD_TOO_LARGE``) and planning load shedding (``429
+TOO_MANY_REQUESTS``), as problem bodies."""
 
 from __future__ import annotations
 
@@ -8,8 +9,11 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from schemas import ErrorCode
 
 from .errors import problem_response
+from .runtime import PlanningRuntime
 
 _BODY_METHODS = frozenset({"POST", "PUT", "PATCH"})
+RETRY_AFTER_S = 1
+"""``Retry-After`` of a shed plan [s]: plans take milliseconds, so a second drains the queue."""
 
 
 class BodyLimitMiddleware:
@@ -61,3 +65,33 @@ class BodyLimitMiddleware:
             return {"type": "http.request", "body": body, "more_body": False}
 
         await self.app(scope, replay, send)
+
+
+class PlanAdmissionMiddleware:
+    """Load shedding of ``POST /v1/plan``: a request takes one of ``workers + plan_queue``
+    planning slots (:meth:`PlanningRuntime.admit`) for its whole life, or is answered
+    ``429 TOO_MANY_REQUESTS`` with ``Retry-After`` at once, before its body is read or parsed,
+    so shedding costs the service almost nothing. Other routes are not bounded here."""
+
+    def __init__(self, app: ASGIApp, runtime: PlanningRuntime, path: str = "/v1/plan") -> None:
+        self.app = app
+        self.runtime = runtime
+        self.path = path
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http" or scope["method"] != "POST" or scope["path"] != self.path:
+            await self.app(scope, receive, send)
+            return
+        if not self.runtime.admit():
+            settings = self.runtime.settings
+            response = problem_response(
+                ErrorCode.TOO_MANY_REQUESTS,
+                f"the planner is busy: {settings.workers} plan(s) running and "
+                f"{settings.plan_queue} waiting; retry after {RETRY_AFTER_S} s",
+                headers={"Retry-After": str(RETRY_AFTER_S)})
+            await response(scope, receive, send)
+            return
+        try:
+            await self.app(scope, receive, send)
+        finally:
+            self.runtime.release()

@@ -70,7 +70,7 @@ class Metrics:
         self._latency: dict[Labels, _Histogram] = {}
         self._plans: dict[Labels, int] = defaultdict(int)
         self._plan_time: dict[Labels, _Histogram] = {}
-        self._gauges: dict[str, tuple[str, Callable[[], float]]] = {}
+        self._gauges: dict[str, tuple[str, Callable[[], float], str]] = {}
 
     def observe_request(self, method: str, route: str, status: int, seconds: float) -> None:
         with self._lock:
@@ -90,9 +90,11 @@ class Metrics:
                     key, _Histogram(LATENCY_BUCKETS))
                 hist.observe(seconds)
 
-    def gauge(self, name: str, help_text: str, read: Callable[[], float]) -> None:
-        """Register a gauge read at render time."""
-        self._gauges[name] = (help_text, read)
+    def gauge(self, name: str, help_text: str, read: Callable[[], float],
+              kind: str = "gauge") -> None:
+        """Register a value read at render time (``kind="counter"`` for a count kept
+        elsewhere)."""
+        self._gauges[name] = (help_text, read, kind)
 
     def render(self) -> str:
         lines: list[str] = []
@@ -118,8 +120,8 @@ class Metrics:
             for k, h in sorted(self._plan_time.items()):
                 lines += h.lines("fusionnav_plan_duration_seconds", k)
             gauges = sorted(self._gauges.items())
-        for name, (help_text, read) in gauges:
-            header(name, "gauge", help_text)
+        for name, (help_text, read, kind) in gauges:
+            header(name, kind, help_text)
             lines.append(f"{name} {_number(read())}")
         return "\n".join(lines) + "\n"
 

@@ -16,18 +16,14 @@ import numpy as np
 from anyio import to_thread
 from starlette.types import Receive
 
-from schemas import ErrorCode
 from service.core import PLANNERS, CancelToken, GridMap, PlanningError, PlanResult, plan
 from service.settings import Settings
 from service.store import MapCache, MapRecord, MapStore
 
-from .errors import ServiceError
 from .metrics import Metrics
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
-RETRY_AFTER_S = 1
-"""``Retry-After`` of a shed plan [s]: plans take milliseconds, so a second drains the queue."""
 
 
 def warm_up() -> None:
@@ -59,15 +55,18 @@ class PlanningRuntime:
         self._pool: ThreadPoolExecutor | None = None
         self._warming: asyncio.Task[None] | None = None
         self.pending_plans = 0
-        """Plans admitted and not finished (running or waiting for a worker); event loop only."""
+        """Plan requests admitted and not answered (:meth:`admit`); event loop only."""
+        self.shed_plans = 0
         metrics.gauge("fusionnav_map_cache_maps", "Parsed maps held in memory.",
                       lambda: len(self.cache))
         metrics.gauge("fusionnav_map_cache_cells", "Cells of the parsed maps held in memory.",
                       lambda: self.cache.cells)
         metrics.gauge("fusionnav_planner_warm", "1 once the planner kernels are compiled.",
                       lambda: int(self.planner_warm))
-        metrics.gauge("fusionnav_plans_pending", "Plans running or waiting for a worker.",
+        metrics.gauge("fusionnav_plans_pending", "Plan requests admitted and not answered.",
                       lambda: self.pending_plans)
+        metrics.gauge("fusionnav_plans_shed_total", "Plan requests answered 429 (queue full).",
+                      lambda: self.shed_plans, kind="counter")
 
     # ------------------------------------------------------------------ life
     async def start(self) -> None:
@@ -135,26 +134,28 @@ class PlanningRuntime:
         self.cache.discard(map_id)
 
     # ---------------------------------------------------------------- planning
+    def admit(self) -> bool:
+        """Take a planning slot: ``workers`` running plus ``plan_queue`` waiting; ``False``
+        (counted as shed) when all are taken. :meth:`release` gives it back."""
+        if self.pending_plans >= self.settings.workers + self.settings.plan_queue:
+            self.shed_plans += 1
+            return False
+        self.pending_plans += 1
+        return True
+
+    def release(self) -> None:
+        self.pending_plans -= 1
+
     async def plan(self, grid: GridMap, start: tuple[float, float], goal: tuple[float, float],
                    planner: str, options: dict[str, object], deadline: float,
                    receive: Receive | None = None) -> PlanResult:
         """Plan in the worker pool; the search stops at ``deadline`` (``time.monotonic``) or when
-        the client disconnects (``receive`` given). Counts the outcome in the metrics. Sheds the
-        plan (``429 TOO_MANY_REQUESTS``) when every worker is busy and ``plan_queue`` plans
-        already wait."""
-        capacity = self.settings.workers + self.settings.plan_queue
-        if self.pending_plans >= capacity:
-            self.metrics.observe_plan(planner, ErrorCode.TOO_MANY_REQUESTS.value)
-            raise ServiceError(ErrorCode.TOO_MANY_REQUESTS,
-                               f"the planner is busy: {self.settings.workers} plan(s) running "
-                               f"and {self.settings.plan_queue} waiting; retry after "
-                               f"{RETRY_AFTER_S} s", headers={"Retry-After": str(RETRY_AFTER_S)})
+        the client disconnects (``receive`` given). Counts the outcome in the metrics."""
         token = CancelToken(deadline)
         call = functools.partial(plan, grid, start, goal, planner=planner, cancel=token,
                                  **options)
         watcher = (asyncio.create_task(_cancel_on_disconnect(receive, token))
                    if receive is not None else None)
-        self.pending_plans += 1
         try:
             result = await self._in_pool(call)
         except PlanningError as exc:
@@ -164,7 +165,6 @@ class PlanningRuntime:
             token.cancel()
             raise
         finally:
-            self.pending_plans -= 1
             if watcher is not None:
                 watcher.cancel()
         self.metrics.observe_plan(planner, "ok", result.planning_time)
