@@ -76,7 +76,7 @@ class Metrics:
         self._latency: dict[Labels, _Histogram] = {}
         self._plans: dict[Labels, int] = defaultdict(int)
         self._plan_time: dict[Labels, _Histogram] = {}
-        self._gauges: dict[str, tuple[str, Callable[[], float]]] = {}
+        self._gauges: dict[str, tuple[str, Callable[[], float], str]] = {}
         self._families: dict[str, tuple[str, str, Callable[[], dict[Labels, float]]]] = {}
         self._collectors: dict[str, Callable[[], Iterable[str]]] = {}
 
@@ -98,9 +98,11 @@ class Metrics:
                     key, _Histogram(LATENCY_BUCKETS))
                 hist.observe(seconds)
 
-    def gauge(self, name: str, help_text: str, read: Callable[[], float]) -> None:
-        """Register a gauge read at render time."""
-        self._gauges[name] = (help_text, read)
+    def gauge(self, name: str, help_text: str, read: Callable[[], float],
+              kind: str = "gauge") -> None:
+        """Register a value read at render time (``kind="counter"`` for a count kept
+        elsewhere)."""
+        self._gauges[name] = (help_text, read, kind)
 
     def family(self, name: str, kind: str, help_text: str,
                read: Callable[[], dict[Labels, float]]) -> None:
@@ -139,8 +141,8 @@ class Metrics:
             gauges = sorted(self._gauges.items())
             families = sorted(self._families.items())
             collectors = sorted(self._collectors.items())
-        for name, (help_text, read) in gauges:
-            header(name, "gauge", help_text)
+        for name, (help_text, read, kind) in gauges:
+            header(name, kind, help_text)
             lines.append(f"{name} {_number(read())}")
         for name, (kind, help_text, read_family) in families:
             header(name, kind, help_text)
