@@ -185,8 +185,11 @@ class Coordinator:
             if owner != self.id:
                 log.info("robot %s: navigation %s goes to replica %s", robot_id, nav_id, owner)
                 return dry
-            session = self._drive(nav, prepared)
-            return session if session is not None else dry
+            started = self.clock()
+            epoch = self.store.acquire_lease(robot_id, self.id, self.options.lease_ttl)
+            if epoch is None:  # the previous owner's lease is still running: the loop waits
+                return dry
+            return self._drive(nav, prepared, epoch, started)
 
     def cancel(self, robot_id: str) -> None:
         """Cancel the robot's navigation wherever it runs (its owner stops it within a tick);
@@ -313,6 +316,10 @@ class Coordinator:
             log.warning("robot %s: navigation %s failed: its owner %s was lost %.0f s ago",
                         nav.robot_id, nav.id, nav.owner, self.store.now() - last)
             return
+        started = self.clock()
+        epoch = self.store.acquire_lease(nav.robot_id, self.id, self.options.lease_ttl)
+        if epoch is None:
+            return  # another replica still holds it: try again next tick
         request = NavigateRequest.model_validate_json(nav.request)
         try:
             grid = self.load_grid(nav.map_id)
@@ -326,20 +333,19 @@ class Coordinator:
             self.store.update_navigation(nav.id, state="failed", reason=code)
             log.warning("robot %s: navigation %s failed on takeover: %s", nav.robot_id, nav.id,
                         exc)
+            if nav.robot_id not in self._held:
+                self.store.release_lease(nav.robot_id, self.id)
             return
-        self._drive(nav, prepared)
+        self._drive(nav, prepared, epoch, started)
 
-    def _drive(self, nav: NavigationRecord, prepared: Prepared) -> NavigationSession | None:
-        """Take the lease and start driving ``prepared`` as ``nav``; ``None`` while another
-        replica still holds the lease."""
+    def _drive(self, nav: NavigationRecord, prepared: Prepared, epoch: int,
+               leased_at: float) -> NavigationSession:
+        """Start driving ``prepared`` as ``nav`` under the lease ``epoch`` taken (or renewed)
+        at ``leased_at`` [``clock`` s]."""
         robot_id = nav.robot_id
-        started = self.clock()
-        epoch = self.store.acquire_lease(robot_id, self.id, self.options.lease_ttl)
-        if epoch is None:
-            return None
         took_over = nav.owner != self.id
         session = self.plane.start(prepared, map_id=nav.map_id, session_id=nav.id, epoch=epoch,
-                                   valid_until=started + self.options.lease_ttl
+                                   valid_until=leased_at + self.options.lease_ttl
                                    - self.options.margin)
         self._held[robot_id] = epoch
         if robot_id not in self._tokens:

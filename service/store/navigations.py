@@ -158,10 +158,11 @@ class NavigationSql:
         return {r[0] for r in rows}
 
     def release_lease(self, robot_id: str, owner: str) -> None:
-        """Give the lease up now (the next owner takes it at once, with the next epoch)."""
+        """Give the lease up now: it expires now (the next owner takes it at once, with the
+        next epoch; ``expires_at`` keeps the time the robot was last driven)."""
         with self._transaction() as tx:
-            tx.execute("UPDATE leases SET expires_at = 0 WHERE robot_id = ? AND owner = ?",
-                       (robot_id, owner))
+            tx.execute(f"UPDATE leases SET expires_at = {self._now} WHERE robot_id = ? AND "
+                       f"owner = ? AND expires_at > {self._now}", (robot_id, owner))
 
     def lease(self, robot_id: str) -> Lease | None:
         with self._transaction() as tx:
