@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from client.robot_link import RobotLink
 from client.sim import Collision, DiffDriveSim, Dropout, RangeSensor, silent
 from schemas.robot import SensedObstacle
-from service.core import Twist
+from service.core import Obstacle, Twist
 
 DRIVING = "DRIVING"
 
@@ -41,11 +41,15 @@ class SimReport:
 
 
 class SimRobot:
-    """Runs ``sim`` and ``sensor`` on ``link`` in real time until :meth:`run`'s ``stop`` is set."""
+    """Runs ``sim`` and ``sensor`` on ``link`` in real time until :meth:`run`'s ``stop`` is set.
+
+    ``peers`` gives the other robots' footprints now (e.g. :meth:`client.peers.PeerWatch.circles`):
+    the sensor sees them and touching one is a collision."""
 
     def __init__(self, link: RobotLink, sim: DiffDriveSim, sensor: RangeSensor, *,
                  tick: float = 0.05, scan_every: int = 2, dropouts: Sequence[Dropout] = (),
                  on_event: Callable[[str], None] | None = None,
+                 peers: Callable[[], Sequence[Obstacle]] | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
         if not tick > 0:
             raise ValueError(f"tick must be > 0 s, got {tick!r}")
@@ -60,16 +64,18 @@ class SimRobot:
         self._moving_since: float | None = None  # sim time of the first non-zero command
         self._silent = False
         self.on_event = on_event or (lambda _message: None)
+        self.peers = peers or (lambda: ())
         self.clock = clock
         self.report = SimReport()
 
-    def publish(self) -> None:
+    def publish(self, peers: Sequence[Obstacle] = ()) -> None:
         """Publish the sensor's view every ``scan_every`` ticks, then the odometry (last: the
         service steps when odometry arrives, so it finds the fresh scan, and its command comes
         back while this loop sleeps)."""
         s = self.sim.state
         if self.report.ticks % self.scan_every == 0 and not self._sensor_silent():
-            scan = self.sensor.scan(self.sim.grid, (s.x, s.y, s.theta), self.sim.obstacles_now())
+            scan = self.sensor.scan(self.sim.grid, (s.x, s.y, s.theta),
+                                    [*self.sim.obstacles_now(), *peers])
             self.link.publish_obstacles([SensedObstacle(x=o.x, y=o.y, radius=o.radius)
                                          for o in scan.obstacles()])
         self.link.publish_odometry(s.x, s.y, s.theta, s.v, s.omega)
@@ -85,14 +91,15 @@ class SimRobot:
         if self._moving_since is None and (cmd.linear_x, cmd.angular_z) != (0.0, 0.0):
             self._moving_since = self.sim.time
         before = self.sim.state
-        result = self.sim.step(Twist(cmd.linear_x, cmd.angular_z), self.tick)
+        peers = self.peers()
+        result = self.sim.step(Twist(cmd.linear_x, cmd.angular_z), self.tick, peers)
         report.travelled += math.hypot(result.state.x - before.x, result.state.y - before.y)
         if result.collision is not None and report.collision is None:
             report.collision = result.collision
             c = result.collision
             self.on_event(f"COLLISION with {c.what} at ({c.x:.2f}, {c.y:.2f}) t={c.t:.2f} s")
         report.ticks += 1
-        self.publish()
+        self.publish(peers)
 
     def _sensor_silent(self) -> bool:
         """Whether a dropout covers now; reports each dropout's start and end as an event."""

@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -25,7 +25,8 @@ class Settings(BaseSettings):
 
     # -- map store
     data_dir: Path = Field(Path("data"), description="directory of the SQLite map store")
-    store: Literal["sqlite", "memory"] = Field("sqlite", description="map store backend")
+    store: Literal["sqlite", "memory", "postgres"] = Field(
+        "sqlite", description="store backend (postgres: shared by replicas, needs database_url)")
     map_cache_cells: int = Field(
         64_000_000, ge=0, description="parsed maps kept in memory, bounded by total cells")
 
@@ -46,8 +47,9 @@ class Settings(BaseSettings):
     # -- robot link (Zenoh) and navigation sessions
     zenoh_mode: Literal["peer", "client", "router"] = Field(
         "peer", description="Zenoh session mode (peer: no router needed)")
-    zenoh_listen: str = Field("tcp/127.0.0.1:7447",
-                              description="comma-separated Zenoh endpoints to listen on")
+    zenoh_listen: str | None = Field(
+        None, description="comma-separated Zenoh endpoints to listen on (unset: "
+                          "tcp/127.0.0.1:7447, or those of zenoh_config_file when it is set)")
     zenoh_connect: str = Field("", description="comma-separated Zenoh endpoints to connect to")
     zenoh_multicast: bool = Field(False, description="Zenoh multicast scouting")
     zenoh_config_file: Path | None = Field(
@@ -60,6 +62,52 @@ class Settings(BaseSettings):
         None, description="also publish commands as ROS 2 Twist CDR on {namespace}/cmd_vel "
                           "(the zenoh-bridge-ros2dds key); empty string: cmd_vel; unset: off")
 
+    # -- robot link input bounds (what Zenoh peers can make the service hold)
+    max_robots: int = Field(
+        1000, ge=1, description="robot records kept; samples of further new ids are ignored")
+    max_payload_bytes: int = Field(
+        2 * 1024 * 1024, ge=1024,
+        description="odometry/obstacle payloads larger than this are dropped unread [bytes] "
+                    "(the largest obstacle report, 10,000 circles, is ~1.5 MB)")
+
+    # -- scale-out: the PostgreSQL store shared by the replicas, controller leases
+    database_url: str | None = Field(
+        None, description="PostgreSQL URL of FUSIONNAV_STORE=postgres, "
+                          "postgresql://user[:password]@host:port/db")
+    database_pool_size: int = Field(4, ge=1, le=64, description="database connections at most")
+    replica_id: str | None = Field(
+        None, description="this replica's id (service id on Zenoh); default: svc-<random>")
+    lease_ttl: float = Field(1.0, gt=0.2, le=30,
+                             description="a robot's controller lease lasts this long unrenewed [s]")
+
+    # -- HTTP authentication (docs/security.md) and load shedding
+    auth: Literal["auto", "on", "off"] = Field(
+        "auto", description="auto: bearer tokens required when a token file is set, open on "
+                            "loopback without one, refuse to start on any other address "
+                            "without one; on: tokens required; off: open on any address")
+    api_tokens_file: Path | None = Field(
+        None, description="token file: one 'name:sha256hex:scope,scope' line per token "
+                          "(fusionnav token create appends to it)")
+    plan_queue: int = Field(
+        4, ge=0, le=10_000, description="plans that may wait for a free worker; beyond that "
+                                        "POST /v1/plan answers 429 TOO_MANY_REQUESTS")
+
+    # -- live viewer, Foxglove and recordings (service/api/routes/viewer.py, service/foxglove/)
+    feed_rate: float = Field(10.0, ge=0.5, le=50,
+                             description="live feed frames per second (viewer, Foxglove) [Hz]")
+    foxglove_port: int | None = Field(
+        None, ge=0, le=65535, description="run a Foxglove WebSocket server on this port "
+                                          "(0: any free port); unset: off")
+    foxglove_host: str = Field("127.0.0.1", description="listen address of the Foxglove server")
+    record_dir: Path | None = Field(
+        None, description="write every navigation session as an MCAP file under this "
+                          "directory; unset: off")
+
+    # -- readiness of the robot control plane (issue 15)
+    zenoh_required: bool = Field(
+        False, description="a Zenoh session that cannot open (e.g. its listen port is taken) "
+                           "stops the service at start-up; off: the service runs without robot "
+                           "control and /readyz answers 503 with the reason (the image sets it on)")
     # -- fail-safe control (issue 14): defaults of the navigate request's navigation options
     sensor_timeout: float = Field(
         0.5, gt=0, le=60, description="obstacle reports older than this brake and hold the "
@@ -67,6 +115,12 @@ class Settings(BaseSettings):
     sensor_lost_timeout: float = Field(
         5.0, gt=0, le=600, description="obstacle reports older than this fail the navigation "
                                        "with SENSOR_LOST [s]")
+
+    @model_validator(mode="after")
+    def _database_url_for_postgres(self) -> Settings:
+        if self.store == "postgres" and not self.database_url:
+            raise ValueError("FUSIONNAV_STORE=postgres needs FUSIONNAV_DATABASE_URL")
+        return self
 
     @property
     def store_path(self) -> Path:
