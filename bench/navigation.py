@@ -11,7 +11,8 @@ reachable scenes (the known-obstacle optimum is finite: :func:`service.offline.k
 exact A* + key points + Floyd with the obstacles on the map), travelled length / that optimum
 (median, max, over the arrivals), simulated travel time (median), re-plans and recoveries
 (mean), the smallest clearance, collisions. Targets: 100 % arrival where reachable, 0 collisions,
-ratio median <= 1.10 and max <= 1.5; each is printed met or NOT MET.
+ratio median <= 1.10 and max <= 1.5; each is printed met or NOT MET (:mod:`bench.targets`; the
+exit status is 1 when one is missed).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import statistics
 import time
 from dataclasses import asdict, dataclass
 
+from bench.targets import Targets
 from service.core import PlanningError, plan
 from service.core.scenes import SceneSpec, generate_scene, place_unknown_obstacles
 from service.offline import PAPER_PLANNER, Outcome, RunOptions, known_optimum, run_simulation
@@ -30,7 +32,6 @@ COUNTS = (1, 3, 6)
 SEEDS = 7
 OBSTACLE_RADIUS = 0.35  # [m]
 BASE_SEED = 7100  # this benchmark's own seeds (the paper bench uses 1, 2, 3)
-TARGETS = {"arrival": 1.0, "collisions": 0, "median": 1.10, "max": 1.5}
 
 
 @dataclass(frozen=True)
@@ -93,7 +94,7 @@ def _row(name: str, results: list[Result]) -> tuple[str, dict]:
     return line, figures
 
 
-def main() -> None:
+def main() -> int:
     results: list[Result] = []
     for size, fraction in CLASSES:
         for count in COUNTS:
@@ -117,11 +118,11 @@ def main() -> None:
             lines.append(_row(f"{size}/{round(100 * fraction)}% k={count}", group)[0])
     line, overall = _row("all", results)
     lines += [line, ""]
-    checks = [("arrival where reachable = 100 %", overall["arrival"] >= TARGETS["arrival"]),
-              ("collisions = 0", overall["collisions"] == TARGETS["collisions"]),
-              (f"ratio median <= {TARGETS['median']}", overall["median"] <= TARGETS["median"]),
-              (f"ratio max <= {TARGETS['max']}", overall["max"] <= TARGETS["max"])]
-    lines += [f"  {'met    ' if ok else 'NOT MET'}  {what}" for what, ok in checks]
+    targets = Targets()
+    targets.check("arrival among reachable scenes", 100 * overall["arrival"], ">=", 100, "%")
+    targets.check("collisions", overall["collisions"], "<=", 0)
+    targets.check("travelled / known-obstacle optimum, median", overall["median"], "<=", 1.10)
+    targets.check("travelled / known-obstacle optimum, max", overall["max"], "<=", 1.5)
     failures = [r for r in results if r.reachable and not r.outcome.success]
     for r in failures:
         lines.append(f"  failed: {r.size}/{round(100 * r.fraction)}% k={r.count} seed {r.seed}: "
@@ -134,6 +135,8 @@ def main() -> None:
                      f"{r.ratio:.3f}, {r.outcome.recoveries} recoveries, {r.outcome.replans} "
                      f"re-plans")
     print("\n".join(lines), flush=True)
+    targets.print()
+    return targets.exit_code()
 
 
 if __name__ == "__main__":
