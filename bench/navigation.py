@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import statistics
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 
 from bench.targets import Targets
@@ -31,6 +32,7 @@ CLASSES = ((25, 0.30), (30, 0.35), (35, 0.38))
 COUNTS = (1, 3, 6)
 SEEDS = 7
 OBSTACLE_RADIUS = 0.35  # [m]
+WORKERS = 2  # processes (the machines have two cores)
 BASE_SEED = 7100  # this benchmark's own seeds (the paper bench uses 1, 2, 3)
 
 
@@ -54,12 +56,13 @@ class Result:
 
 
 def run_scene(size: int, fraction: float, count: int, seed: int) -> Result | None:
-    """One scene and run; ``None`` when the obstacles cannot be placed on this scene."""
+    """One scene and run; ``None`` when no such scene can be generated from ``seed`` or the
+    obstacles cannot be placed on it."""
     spec = SceneSpec(number=size, interior=size, fraction=fraction, seed=BASE_SEED + seed)
-    scene = generate_scene(spec, robot_radius=PAPER_PLANNER.robot_radius,
-                           safety_margin=PAPER_PLANNER.safety_margin)
-    path = plan(scene.grid, scene.start[:2], scene.goal, **asdict(PAPER_PLANNER)).smoothed
     try:
+        scene = generate_scene(spec, robot_radius=PAPER_PLANNER.robot_radius,
+                               safety_margin=PAPER_PLANNER.safety_margin, max_attempts=200)
+        path = plan(scene.grid, scene.start[:2], scene.goal, **asdict(PAPER_PLANNER)).smoothed
         obstacles = place_unknown_obstacles(scene.grid, path, count, seed=1000 * seed + count,
                                             radius=OBSTACLE_RADIUS,
                                             robot_radius=PAPER_PLANNER.robot_radius,
@@ -94,18 +97,27 @@ def _row(name: str, results: list[Result]) -> tuple[str, dict]:
     return line, figures
 
 
-def main() -> int:
+def _configuration(size: int, fraction: float, count: int) -> list[Result]:
+    """``SEEDS`` runs of one configuration (seeds that give no scene are skipped)."""
     results: list[Result] = []
-    for size, fraction in CLASSES:
-        for count in COUNTS:
-            seed = 0
-            found = 0
-            while found < SEEDS and seed < 3 * SEEDS:
-                result = run_scene(size, fraction, count, seed)
-                seed += 1
-                if result is not None:
-                    results.append(result)
-                    found += 1
+    seed = 0
+    while len(results) < SEEDS and seed < 4 * SEEDS:
+        result = run_scene(size, fraction, count, seed)
+        seed += 1
+        if result is not None:
+            results.append(result)
+            o = result.outcome
+            print(f"  {size}/{round(100 * fraction)}% k={count} seed {result.seed}: "
+                  f"{'arrived' if o.success else o.reason}, ratio "
+                  f"{result.ratio:.3f}, {result.wall:.1f} s", flush=True)
+    return results
+
+
+def main() -> int:
+    configurations = [(size, fraction, count) for size, fraction in CLASSES for count in COUNTS]
+    with ProcessPoolExecutor(max_workers=WORKERS) as pool:
+        runs = pool.map(_configuration, *zip(*configurations, strict=True))
+        results = [r for group in runs for r in group]
     lines = ["Fusion navigator on generated paper-style scenes (unknown obstacles of radius "
              f"{OBSTACLE_RADIUS} m on the global path; ratio = travelled / known-obstacle "
              "optimum)",
