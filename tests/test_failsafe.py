@@ -141,7 +141,7 @@ def test_sensing_options_are_validated() -> None:
 
 
 def test_the_collision_guard_replaces_commands_counts_them_and_reports_rate_limited() -> None:
-    d = Drive()
+    d = Drive(replan_interval=None)  # no re-plan around it: the guard alone holds the robot
     ahead = Obstacle(4.2, 5.5, 0.3)  # not on the map; the fake controller drives at it
     while d.t < 5.0:  # the guard steps in from t = 2.5 s on
         out = d.step(d.t, [ahead])

@@ -32,9 +32,24 @@ def two_corridors() -> GridMap:
 
 @pytest.fixture(scope="module")
 def blocked_corridor_run():
+    """The robot drives up to the blocked corridor (no re-planning ahead) and recovers."""
     grid = two_corridors()
-    outcome = run_simulation(grid, (1.5, 5.5, 0.0), (17.5, 5.5), [Obstacle(10.5, 5.5, 0.35)])
+    options = RunOptions(nav=NavigatorOptions(replan_interval=None))
+    outcome = run_simulation(grid, (1.5, 5.5, 0.0), (17.5, 5.5), [Obstacle(10.5, 5.5, 0.35)],
+                             options=options)
     return grid, outcome
+
+
+def test_a_blocked_path_seen_ahead_is_replanned_before_the_robot_gets_stuck(
+        blocked_corridor_run) -> None:
+    grid = two_corridors()
+    out = run_simulation(grid, (1.5, 5.5, 0.0), (17.5, 5.5), [Obstacle(10.5, 5.5, 0.35)])
+    assert out.success and out.collisions == 0, out.message
+    assert out.replans >= 1 and out.recoveries == 0
+    kinds = [e.kind for e in out.events]
+    assert "replan" in kinds and "blocked" not in kinds
+    assert out.final_plan.smoothed_stats.length > 20.0  # the long corridor
+    assert out.travelled_length < blocked_corridor_run[1].travelled_length  # no drive up to it
 
 
 def test_blocked_corridor_forces_a_replan_and_the_robot_still_arrives(blocked_corridor_run):

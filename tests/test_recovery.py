@@ -21,7 +21,7 @@ from service.core.nav.recovery import (
     sequence,
 )
 from service.core.navigator import FusionNavigator, NavigatorOptions
-from service.offline import command_violations, run_simulation
+from service.offline import RunOptions, command_violations, run_simulation
 from tests.test_navigator import two_corridors, walled
 
 DT = 0.1
@@ -130,12 +130,18 @@ def test_recoveries_escalate_and_run_in_sequence() -> None:
 
 
 # ------------------------------------------------------------------ whole runs, simulated
-def test_a_robot_in_a_dead_end_of_a_1m_corridor_turns_around_and_arrives() -> None:
+@pytest.mark.parametrize("replan_interval", [None, 1.0])
+def test_a_robot_in_a_dead_end_of_a_1m_corridor_turns_around_and_arrives(replan_interval) -> None:
+    """Without re-planning ahead the robot drives up to the obstacle and recovers; with it
+    (the default) it re-plans as soon as it sees the way blocked; either way it turns around."""
     grid = two_corridors()
-    out = run_simulation(grid, (6.5, 5.5, 0.0), (17.5, 5.5), [Obstacle(10.5, 5.5, 0.35)])
+    options = RunOptions(nav=NavigatorOptions(replan_interval=replan_interval))
+    out = run_simulation(grid, (6.5, 5.5, 0.0), (17.5, 5.5), [Obstacle(10.5, 5.5, 0.35)],
+                         options=options)
     assert out.success, out.message
     assert out.collisions == 0 and out.min_clearance > 0.0
-    assert out.recoveries >= 1
+    assert out.replans >= 1
+    assert (out.recoveries >= 1) if replan_interval is None else (out.recoveries == 0)
     in_corridor = (out.trajectory[:, 2] > 5.0) & (out.trajectory[:, 2] < 6.0)
     headings = np.abs(np.remainder(out.trajectory[in_corridor, 3] + math.pi, math.tau) - math.pi)
     assert headings.max() > 0.9 * math.pi  # it turned around in the corridor

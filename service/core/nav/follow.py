@@ -36,6 +36,23 @@ class Route:
         wx, wy = self.waypoints[i]
         return math.hypot(wx - state.x, wy - state.y) + float(self._suffix[i])
 
+    def blocked_by(self, state: RobotState, index: int, circles: np.ndarray,
+                   clearance: float) -> bool:
+        """Whether a circle ``(x, y, radius)`` of ``circles`` ``(N, 3)`` comes nearer than
+        ``clearance`` [m] to the rest of the route (from ``state`` through waypoint ``index``
+        to the end)."""
+        if len(circles) == 0:
+            return False
+        rest = np.vstack([[state.x, state.y], self.waypoints[min(index, len(self.waypoints) - 1):]])
+        a, b = rest[:-1], rest[1:]
+        ab = b - a
+        length2 = np.maximum((ab ** 2).sum(axis=1), 1e-12)
+        rel = circles[:, None, :2] - a[None, :, :]
+        t = np.clip((rel * ab[None]).sum(axis=2) / length2, 0.0, 1.0)
+        nearest = a[None] + t[..., None] * ab[None]
+        gap = np.hypot(*(circles[:, None, :2] - nearest).transpose(2, 0, 1)) - circles[:, 2:3]
+        return bool((gap < clearance).any())
+
     def heading(self, state: RobotState, radius: float) -> float:
         """Bearing to the first waypoint farther than ``radius`` [m] (the goal at the end)."""
         d = np.hypot(self.waypoints[:, 0] - state.x, self.waypoints[:, 1] - state.y)

@@ -150,6 +150,9 @@ class FusionNavigator:
         self.recoveries = 0
         self.guard_interventions = 0
         self._attempt = 0  # recoveries since the last progress
+        self._recovery_replans = 0
+        self._last_replan = -math.inf
+        self._memory_seen = 0  # remembered cells when the path was last checked
         self._recovery: Recovery | None = None
         self._freshness = Freshness.NONE if o.sensing == Sensing.NONE else Freshness.FRESH
         self._paused_at: float | None = None
@@ -237,22 +240,26 @@ class FusionNavigator:
             return False
         return all(np.min(np.hypot(px - ob.x, py - ob.y)) - ob.radius >= need for ob in sensed)
 
-    def replan(self, state: RobotState, now: float) -> bool:
+    def replan(self, state: RobotState, now: float, ahead: bool = False) -> bool:
         """Plan again from ``state`` around the remembered returns and follow the new path;
-        ``False`` (and failed) when that is impossible."""
-        if self.replans >= self.options.max_replans:
+        ``False`` (and failed, unless re-planning ``ahead`` of a blocked path while following)
+        when that is impossible."""
+        if not ahead and self._recovery_replans >= self.options.max_replans:
             self._fail(now, NavReason.TOO_MANY_REPLANS,
-                       f"the way is still blocked after {self.replans} re-plans")
+                       f"the way is still blocked after {self._recovery_replans} re-plans")
             return False
-        self.replans += 1
+        self._last_replan = now
         grid, control_grid = self.memory.grids(state, now, self.dwa_options.robot_radius)
         try:
             result, waypoints = self._plan_from(grid, state, relocate=True)
         except PlanningError as exc:
-            self._fail(now, NavReason.of_error(exc),
-                       f"no way left around the {len(self.memory)} sensed obstacle cells: "
-                       f"{exc.message}", exc.field)
+            if not ahead:
+                self._fail(now, NavReason.of_error(exc),
+                           f"no way left around the {len(self.memory)} sensed obstacle cells: "
+                           f"{exc.message}", exc.field)
             return False
+        self.replans += 1
+        self._recovery_replans += not ahead
         self.control_grid = control_grid
         self.controller.set_grid(control_grid)
         self._adopt(result, waypoints, state, now)
@@ -302,6 +309,8 @@ class FusionNavigator:
         if self._near_goal(state):
             self._mode = "arriving"
             return self._arrive(state, sensed, now)
+        if self._path_blocked(state, now):
+            self.replan(state, now, ahead=True)
         command = self.controller.compute_command(state, sensed)
         self._track_key_points(now)
         command = self._guard(state, self._rotation_shim(state, command, now), now)
@@ -375,6 +384,18 @@ class FusionNavigator:
             return
         self._fail(now, NavReason.TOO_MANY_RECOVERIES,
                    f"blocked again ({message}) after {self.recoveries} recoveries")
+
+    def _path_blocked(self, state: RobotState, now: float) -> bool:
+        """Whether remembered returns (new since the last check) lie on the rest of the path,
+        at most once per ``replan_interval``."""
+        interval = self.options.replan_interval
+        if interval is None or now - self._last_replan < interval or \
+                len(self.memory) == self._memory_seen or self.route is None:
+            return False
+        self._memory_seen = len(self.memory)
+        circles = np.array([v[:3] for v in self.memory.cells.values()]).reshape(-1, 3)
+        o = self.dwa_options
+        return self.route.blocked_by(state, self._index, circles, o.robot_radius + o.safety_margin)
 
     # ------------------------------------------------------------ planning
     def _start_plan(self, state: RobotState, now: float) -> None:

@@ -24,6 +24,10 @@ class NavigatorOptions:
     blocked_timeout [s]: how long no admissible command is tolerated.
     backoff_distance [m], backoff_speed [m/s]: the back-up of a recovery (0 disables it).
     wait_time [s]: how long the wait recovery holds still.
+    replan_interval [s] or ``None`` (never): while following, re-plan at most this often when
+        remembered returns lie on the rest of the path (nearer than the footprint and margin),
+        so that the robot takes another way as soon as it sees the way blocked instead of
+        driving up to the obstacle (these re-plans do not count towards ``max_replans``).
     recovery_yaw_rate [rad/s]: rotation speed in place; align_tolerance [rad].
     recovery_timeout [s]: bound of each recovery phase.
     max_recoveries, max_replans: the run fails when one more would be needed (with
@@ -60,6 +64,7 @@ class NavigatorOptions:
     align_tolerance: float = 0.35
     recovery_timeout: float = 8.0
     wait_time: float = 2.0
+    replan_interval: float | None = 1.0
     max_recoveries: int = 12
     max_replans: int = 12
     obstacle_memory: float | None = None
@@ -85,7 +90,8 @@ class NavigatorOptions:
                                  field="waypoints", value=self.waypoints)
         positive = {"xy_goal_tolerance", "progress_timeout", "progress_distance",
                     "oscillation_timeout", "recovery_yaw_rate", "align_tolerance",
-                    "recovery_timeout", "wait_time", "yaw_goal_tolerance", "obstacle_memory",
+                    "recovery_timeout", "wait_time", "replan_interval", "yaw_goal_tolerance",
+                    "obstacle_memory",
                     "control_cell", "rotate_threshold", "sensor_timeout",
                     "sensor_lost_timeout", "event_interval"}
         for f in fields(self):
