@@ -222,6 +222,14 @@ class Decision:
         return self.yield_to is not None
 
 
+def must_hold(v: float, max_decel: float, dt: float, hold_at: float,
+              buffer: float = 0.05) -> bool:
+    """Whether a robot at speed ``v`` [m/s] must brake now to stop before ``hold_at`` [m] along
+    its path: within its braking distance at ``max_decel`` [m/s^2], plus one control period
+    ``dt`` [s] of travel and ``buffer`` [m]."""
+    return hold_at <= v * v / (2.0 * max_decel) + abs(v) * dt + buffer
+
+
 def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
     """One cycle of the directed ``graph`` (node -> successors), or ``None``."""
     colour: dict[str, int] = {}

@@ -1,0 +1,125 @@
+"""Fleet awareness in the control plane: the other robots on a robot's map as moving obstacles,
+and the traffic rule's decision for it (:mod:`service.core.traffic`).
+
+Which map a robot is on: the ``map_id`` it publishes in its odometry, else the map of its latest
+navigation on this service, else unknown. A robot of unknown map counts as present on every map
+(an idle robot that never said where it is could stand in anyone's way); robots known to be on
+different maps never interact.
+
+The robots this service drives take part in the yield rule with their remaining waypoints; the
+others (idle, or driven by another replica) are moving obstacles that navigating robots avoid
+and, when one stands in the way, re-plan around (the deadlock rule). The agents and decisions
+of a map are computed at most once per control period and shared by its sessions.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from schemas.robot import Odometry
+from service.core import GridMap, Obstacle
+from service.core.traffic import Agent, Decision, TrafficOptions, TrafficScheduler, as_obstacle
+
+from .registry import RobotRecord, RobotRegistry
+from .session import NavigationSession
+
+
+@dataclass(frozen=True)
+class FleetView:
+    """What one robot's session gets each period: the other robots on its map as moving
+    ``obstacles``, and its traffic ``decision``."""
+
+    obstacles: list[Obstacle] = field(default_factory=list)
+    decision: Decision = Decision()
+
+
+@dataclass
+class _MapState:
+    grid: GridMap
+    scheduler: TrafficScheduler
+    computed_at: float = -math.inf
+    agents: dict[str, Agent] = field(default_factory=dict)
+    decisions: dict[str, Decision] = field(default_factory=dict)
+
+
+class FleetTraffic:
+    """The robots of ``registry`` per map, for the sessions of ``sessions()`` (robot id ->
+    latest session on this service) and the maps of ``map_of`` (robot id -> map id of its
+    latest navigation here). ``period`` [s]: how long one computation is reused;
+    ``odom_timeout`` [s]: older odometry is stale (its robot stands at its last pose);
+    ``default_radius`` [m]: footprint of a robot that publishes none."""
+
+    def __init__(self, registry: RobotRegistry,
+                 sessions: Callable[[], Mapping[str, NavigationSession]],
+                 map_of: Callable[[str], str | None], *, period: float = 0.1,
+                 odom_timeout: float = 0.5, default_radius: float = 0.2,
+                 options: TrafficOptions | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.registry = registry
+        self.sessions = sessions
+        self.map_of = map_of
+        self.period = period
+        self.odom_timeout = odom_timeout
+        self.default_radius = default_radius
+        self.options = options or TrafficOptions()
+        self.clock = clock
+        self._maps: dict[str, _MapState] = {}
+        self._lock = threading.Lock()
+
+    def robot_map(self, rec: RobotRecord, odom: Odometry | None = None) -> str | None:
+        """The map ``rec``'s robot is on (module docstring), ``None`` when unknown."""
+        odom = odom if odom is not None else rec.odometry()
+        if odom is not None and odom.map_id is not None:
+            return odom.map_id
+        return self.map_of(rec.robot_id)
+
+    def view(self, robot_id: str, map_id: str | None, grid: GridMap) -> FleetView:
+        """The other robots on ``map_id`` (``grid``) and ``robot_id``'s decision, now."""
+        key = map_id or ""
+        now = self.clock()
+        with self._lock:
+            state = self._maps.get(key)
+            if state is None or state.grid is not grid:
+                scheduler = TrafficScheduler(grid.clearance_at, self.options)
+                state = self._maps[key] = _MapState(grid, scheduler)
+            if now - state.computed_at >= self.period * 0.5:
+                state.agents = self._agents(map_id, now)
+                state.decisions = state.scheduler.update(list(state.agents.values()), now)
+                state.computed_at = now
+            others = [as_obstacle(a) for rid, a in state.agents.items() if rid != robot_id]
+            return FleetView(others, state.decisions.get(robot_id, Decision()))
+
+    def _agents(self, map_id: str | None, now: float) -> dict[str, Agent]:
+        sessions = self.sessions()
+        agents: dict[str, Agent] = {}
+        for rec in self.registry.all():
+            odom = rec.odometry()
+            if odom is None:
+                continue
+            where = self.robot_map(rec, odom)
+            if where is not None and map_id is not None and where != map_id:
+                continue
+            agents[rec.robot_id] = self._agent(rec, odom, sessions.get(rec.robot_id), now)
+        return agents
+
+    def _agent(self, rec: RobotRecord, odom: Odometry, session: NavigationSession | None,
+               now: float) -> Agent:
+        radius = self.default_radius if odom.footprint is None else odom.footprint
+        stale = rec.gone or now - rec.odom_at > self.odom_timeout
+        path, speed, remaining = None, 0.5, 0.0
+        if session is not None and not session.final:
+            nav = session.navigator
+            waypoints = nav.waypoints
+            i = session.status.current_key_point
+            if waypoints is not None and 0 <= i < len(waypoints):
+                path = np.asarray(waypoints[i:], dtype=float)
+                speed = nav.dwa_options.max_speed
+                remaining = session.status.distance_remaining or 0.0
+        return Agent(rec.robot_id, odom.pose.x, odom.pose.y, odom.pose.theta, odom.v, radius,
+                     path, speed, remaining, stale)
