@@ -4,12 +4,14 @@ Maps: :class:`schemas.OccupancyGrid` <-> :class:`~service.core.GridMap`, raw int
 records -> :class:`schemas.MapInfo`. Plans: :class:`schemas.PlanOptions` -> the core's keyword
 options, :class:`~service.core.PlanResult` -> :class:`schemas.PlanResponse`. Robots
 (``schemas.robot``): odometry and obstacle reports -> core states and obstacles, controller and
-navigation options -> the core's option objects, navigator events -> wire events.
+navigation options -> the core's option objects, navigator events -> wire events. Simulations:
+an offline run's outcome -> :class:`schemas.simulation.SimulationReport`.
 """
 
 from __future__ import annotations
 
 import base64
+import math
 from datetime import UTC, datetime
 from typing import TYPE_CHECKING, Any
 
@@ -26,19 +28,39 @@ from schemas import (
 from schemas.base import WireModel
 from schemas.robot import (
     ControllerOptions,
+    Goal,
     NavEvent,
+    NavigateRequest,
     NavigationOptions,
+    NavigationStatus,
+    NavState,
     Odometry,
+    SensedObstacle,
     SensedObstacles,
+    SensingState,
+    TrajectoryPoint,
+    Vector3,
+    VelocityCommand,
 )
-from service.core import GridMap, InvalidMap, Obstacle, PlannerOptions, PlanResult, RobotState
+from schemas.simulation import SimulatedCollision, SimulationReport
+from service.core import (
+    GridMap,
+    InvalidMap,
+    InvalidOptions,
+    Obstacle,
+    PlannerOptions,
+    PlanResult,
+    RobotState,
+)
 from service.core import PathStats as CorePathStats
 from service.core.dwa import DWAOptions
 from service.store import MapRecord
 
 if TYPE_CHECKING:
+    from service.core.nav.codes import NavState as CoreNavState
     from service.core.navigator import NavEvent as CoreNavEvent
-    from service.core.navigator import NavigatorOptions
+    from service.core.navigator import NavigatorOptions, NavStatus
+    from service.offline import Outcome
 
 # ------------------------------------------------------------------------------- maps
 
@@ -111,24 +133,31 @@ def _points(points: np.ndarray) -> list[dict[str, float]]:
     return [{"x": x, "y": y} for x, y in points.tolist()]
 
 
-def _stats(stats: CorePathStats) -> dict[str, float | int]:
+def _finite(value: float) -> float | None:
+    """``None`` for an infinite clearance (no obstacle): JSON has no infinity."""
+    return value if math.isfinite(value) else None
+
+
+def _stats(stats: CorePathStats) -> dict[str, float | int | None]:
     return {"length": stats.length, "turns": stats.turns, "turning_angle": stats.turning_angle,
-            "min_clearance": stats.min_clearance}
+            "min_clearance": _finite(stats.min_clearance)}
 
 
 def plan_response_body(result: PlanResult, map_id: str | None) -> dict[str, Any]:
     """A core :class:`PlanResult` -> the JSON-ready body of a :class:`schemas.PlanResponse`
-    (times in ms). Plain dicts, because building a model per path point costs more than the
-    rest of the request; :func:`plan_response` validates the same body into the model."""
+    (lengths [m], angles [rad], times [ms]; an infinite clearance as ``None``). Plain dicts,
+    because building a model per path point costs more than the rest of the request;
+    :func:`plan_response` validates the same body into the model."""
     return {
         "planner": result.planner,
         "map_id": map_id,
         "path": _points(result.path),
         "key_points": _points(result.key_points),
         "smoothed": _points(result.smoothed),
-        "length": result.length,
-        "smoothed_length": result.smoothed_stats.length,
-        "min_clearance": result.min_clearance,
+        "raw_length": result.raw_length,
+        "smoothed_length": result.smoothed_length,
+        "length": result.raw_length,  # deprecated alias, removed in 0.2
+        "min_clearance": _finite(result.min_clearance),
         "stats": {"path": _stats(result.path_stats),
                   "key_points": _stats(result.key_points_stats),
                   "smoothed": _stats(result.smoothed_stats)},
@@ -143,6 +172,48 @@ def plan_response_body(result: PlanResult, map_id: str | None) -> dict[str, Any]
 def plan_response(result: PlanResult, map_id: str | None) -> PlanResponse:
     """A core :class:`PlanResult` -> :class:`schemas.PlanResponse`."""
     return PlanResponse.model_validate(plan_response_body(result, map_id))
+
+
+# -------------------------------------------------------------------------- simulation
+
+
+def simulation_report(outcome: Outcome, goal: tuple[float, float], goal_yaw: float | None,
+                      waypoints: str = "smoothed") -> SimulationReport:
+    """A :func:`service.offline.run_simulation` outcome -> :class:`SimulationReport` (the robot
+    API's models; times are simulated seconds). ``waypoints``: the plan's polyline the navigator
+    followed (``NavigatorOptions.waypoints``)."""
+    followed = (np.empty((0, 2)) if outcome.final_plan is None
+                else getattr(outcome.final_plan, waypoints))
+    reached = max((e.key_point for e in outcome.events if e.kind == "key_point"), default=-1)
+    status = NavigationStatus(
+        robot_id="sim", session_id="simulate", seq=len(outcome.commands),
+        stamp=outcome.travel_time, state=outcome.state, reason=outcome.reason,
+        message=outcome.message, goal=Goal(x=goal[0], y=goal[1], theta=goal_yaw),
+        current_key_point=max(0, min(reached + 1, len(followed) - 1)), waypoints=len(followed),
+        distance_remaining=0.0 if outcome.success else None, elapsed=outcome.travel_time,
+        travelled=outcome.travelled_length, min_clearance=_finite(outcome.min_clearance),
+        replans=outcome.replans, recoveries=outcome.recoveries,
+        guard_interventions=outcome.interventions.guard,
+        rotations=outcome.interventions.rotations,
+        sensor_stale_seconds=outcome.interventions.sensor_stale_seconds,
+        events=[nav_event(e, e.t) for e in outcome.events])
+    c = outcome.collision
+    collision = None if c is None else SimulatedCollision(
+        t=c.t, x=c.x, y=c.y, point=Point2D(x=c.point[0], y=c.point[1]), what=c.what,
+        index=c.index)
+    rows = outcome.trajectory.tolist()
+    return SimulationReport(
+        navigation=status,
+        plan=None if outcome.plan is None else plan_response(outcome.plan, None),
+        path=[Point2D(x=x, y=y) for x, y in followed.tolist()],
+        trajectory=[TrajectoryPoint(t=t, x=x, y=y, theta=th, v=v, omega=w)
+                    for t, x, y, th, v, w in rows],
+        commands=[VelocityCommand(seq=k, stamp=rows[k][0], source="simulate",
+                                  linear=Vector3(x=v), angular=Vector3(z=w))
+                  for k, (v, w) in enumerate(outcome.commands.tolist())],
+        obstacles=[SensedObstacle(x=o.x, y=o.y, radius=o.radius, vx=o.vx, vy=o.vy)
+                   for o in outcome.obstacles],
+        collision=collision, wall_time_ms=outcome.wall_time * 1e3)
 
 
 # ------------------------------------------------------------------------------ robots
@@ -169,11 +240,15 @@ def dwa_options(options: ControllerOptions, dt: float) -> DWAOptions:
     return DWAOptions(**_set_fields(options), dt=dt)  # type: ignore[arg-type]
 
 
-def navigator_options(options: NavigationOptions, planner: str) -> NavigatorOptions:
-    """Wire navigation options -> :class:`NavigatorOptions` (raises ``InvalidOptions``)."""
+def navigator_options(options: NavigationOptions, planner: str,
+                      **defaults: object) -> NavigatorOptions:
+    """Wire navigation options -> :class:`NavigatorOptions`; ``defaults`` (the service's
+    settings, e.g. ``sensor_timeout``) apply to the fields the request leaves out (raises
+    ``InvalidOptions``)."""
     from service.core.navigator import NavigatorOptions
 
-    return NavigatorOptions(planner=planner, **_set_fields(options))  # type: ignore[arg-type]
+    fields = {**defaults, **_set_fields(options)}
+    return NavigatorOptions(planner=planner, **fields)  # type: ignore[arg-type]
 
 
 def navigation_planner_options(options: PlanOptions | None, dwa: DWAOptions) -> PlannerOptions:
@@ -186,5 +261,59 @@ def navigation_planner_options(options: PlanOptions | None, dwa: DWAOptions) -> 
 
 def nav_event(event: CoreNavEvent, stamp: float) -> NavEvent:
     """A navigator event -> wire event stamped ``stamp`` [s, wall clock]."""
-    return NavEvent(stamp=stamp, kind=event.kind, message=event.message, reason=event.reason,
+    reason = None if event.reason is None else event.reason.value
+    return NavEvent(stamp=stamp, kind=event.kind.value, message=event.message, reason=reason,
                     key_point=event.key_point)
+
+
+def navigate_options(req: NavigateRequest, period: float, default_budget_ms: float, *,
+                     sensor_timeout: float = 0.5, sensor_lost_timeout: float = 5.0
+                     ) -> tuple[PlannerOptions, DWAOptions, NavigatorOptions]:
+    """The global planner, controller and navigator options of a navigate request, with the
+    service's control ``period`` [s], its sensor timeouts [s] where the request gives none and,
+    when the request gives none, ``default_budget_ms`` [ms] as the planner's time budget.
+    Raises ``InvalidOptions`` naming the request's field (``controller.max_speed``,
+    ``navigation.max_replans``...)."""
+    from dataclasses import replace
+
+    def prefixed(name: str, exc: InvalidOptions) -> InvalidOptions:
+        return InvalidOptions(exc.message, field=f"{name}.{exc.field}", value=exc.value)
+
+    try:
+        dwa = dwa_options(req.controller, period)
+    except InvalidOptions as exc:
+        raise prefixed("controller", exc) from exc
+    try:
+        nav = navigator_options(req.navigation, req.planner, sensor_timeout=sensor_timeout,
+                                sensor_lost_timeout=sensor_lost_timeout)
+    except InvalidOptions as exc:
+        raise prefixed("navigation", exc) from exc
+    planner = navigation_planner_options(req.options, dwa)
+    budget_ms = (req.options.time_budget_ms if req.options is not None else None) \
+        or default_budget_ms
+    return replace(planner, time_budget=budget_ms / 1e3), dwa, nav
+
+
+def nav_state(state: CoreNavState) -> NavState:
+    """The core's navigation state -> the wire's (the same values; the wire adds
+    ``cancelled``)."""
+    return NavState(state.value)
+
+
+def navigation_field(field: str | None) -> str | None:
+    """The navigate request's field at fault for a core error's ``field``: the goal is the
+    request's ``goal``, options are ``options.<name>``; the start is the robot's own pose (no
+    request field)."""
+    return None if field in (None, "start") else wire_field(field)
+
+
+def status_fields(status: NavStatus) -> dict[str, Any]:
+    """The navigator's part of a :class:`schemas.robot.NavigationStatus`: state, reason,
+    message, field at fault, sensing, warning and the intervention counts."""
+    counts = status.interventions
+    return {"state": nav_state(status.state),
+            "reason": None if status.reason is None else status.reason.value,
+            "message": status.message, "field": navigation_field(status.field),
+            "sensing": SensingState(status.sensing.value), "warning": status.warning,
+            "guard_interventions": counts.guard, "rotations": counts.rotations,
+            "sensor_stale_seconds": counts.sensor_stale_seconds}

@@ -12,10 +12,13 @@ from fastapi import APIRouter, FastAPI
 from service.settings import Settings
 from service.store import MapStore, MemoryMapStore, SqliteMapStore
 
+from .auth import AuthMiddleware, authenticator_for
+from .docs import install_docs
 from .errors import install_error_handlers, problem_openapi
-from .limits import BodyLimitMiddleware
+from .limits import BodyLimitMiddleware, PlanAdmissionMiddleware
 from .metrics import Metrics, MetricsMiddleware
-from .routes import health, maps, plan
+from .openapi_text import markdown_descriptions
+from .routes import health, maps, plan, viewer
 from .runtime import PlanningRuntime
 
 LifespanHook = Callable[[FastAPI], AbstractAsyncContextManager[object]]
@@ -24,9 +27,15 @@ there), exited before it stops, in reverse order."""
 
 
 def make_store(settings: Settings) -> MapStore:
-    """The store ``settings.store`` names (SQLite under ``settings.data_dir`` by default)."""
+    """The store ``settings.store`` names (SQLite under ``settings.data_dir`` by default,
+    PostgreSQL at ``settings.database_url``)."""
     if settings.store == "memory":
         return MemoryMapStore()
+    if settings.store == "postgres":
+        from service.store.postgres import PostgresMapStore
+
+        assert settings.database_url is not None  # the settings check it
+        return PostgresMapStore(settings.database_url, pool_size=settings.database_pool_size)
     return SqliteMapStore(settings.store_path)
 
 
@@ -34,8 +43,11 @@ def create_app(settings: Settings | None = None, *, store: MapStore | None = Non
                extra_routers: Sequence[APIRouter] = (),
                lifespan_hooks: Sequence[LifespanHook] = ()) -> FastAPI:
     """Build the service. ``store`` replaces the one the settings name; ``extra_routers`` are
-    mounted next to ``/v1/maps`` and ``/v1/plan`` (their errors use the same problem bodies)."""
+    mounted next to ``/v1/maps`` and ``/v1/plan`` (their errors use the same problem bodies).
+    Raises :class:`~service.api.auth.AuthConfigError` when the settings forbid starting
+    (protected mode: a non-loopback ``host`` without API tokens)."""
     settings = settings or Settings()
+    auth = authenticator_for(settings)
     metrics = Metrics()
     runtime = PlanningRuntime(settings, store or make_store(settings), metrics)
 
@@ -58,17 +70,23 @@ def create_app(settings: Settings | None = None, *, store: MapStore | None = Non
                     "REP-103 frames, nav_msgs/OccupancyGrid semantics. Every error is an "
                     "application/problem+json body with a stable `code`.",
         lifespan=lifespan,
+        docs_url=None, redoc_url=None,  # self-hosted below (install_docs)
     )
     app.state.runtime = runtime
+    app.state.auth = auth
     install_error_handlers(app)
     for router in (health.router, maps.router, plan.router, *extra_routers):
         app.include_router(router)
+    install_docs(app)
+    viewer.install_page(app)
     def openapi() -> dict[str, Any]:
         if app.openapi_schema is None:
-            app.openapi_schema = problem_openapi(FastAPI.openapi(app))
+            app.openapi_schema = problem_openapi(markdown_descriptions(FastAPI.openapi(app)))
         return app.openapi_schema
 
     app.openapi = openapi  # type: ignore[method-assign]
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
+    app.add_middleware(PlanAdmissionMiddleware, runtime=runtime)  # shed before reading
+    app.add_middleware(AuthMiddleware, auth=auth)  # outside the body limit: 401 before reading
     app.add_middleware(MetricsMiddleware, metrics=metrics)
     return app

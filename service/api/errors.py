@@ -15,12 +15,13 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import compile_path
 
 from schemas import PROBLEM_MEDIA_TYPE, ErrorCode, FieldError, Problem
 from schemas.errors import problem_type
 from service.convert import wire_field
 from service.core import PlanningError
-from service.store import MapNotFound
+from service.store import MapNotFound, StorageFull, StoreUnavailable
 
 log = logging.getLogger(__name__)
 
@@ -43,7 +44,13 @@ STATUS: dict[ErrorCode, int] = {
     ErrorCode.NOT_READY: 503,
     ErrorCode.ROBOT_NOT_FOUND: 404,
     ErrorCode.NO_ODOMETRY: 409,
+    ErrorCode.RECORDING_NOT_FOUND: 404,
     ErrorCode.INTERNAL_ERROR: 500,
+    ErrorCode.UNAUTHORIZED: 401,
+    ErrorCode.FORBIDDEN: 403,
+    ErrorCode.TOO_MANY_REQUESTS: 429,
+    ErrorCode.INSUFFICIENT_STORAGE: 507,  # WebDAV's: the store's disk is full
+    ErrorCode.SENSOR_LOST: 409,
 }
 
 TITLE: dict[ErrorCode, str] = {
@@ -65,7 +72,13 @@ TITLE: dict[ErrorCode, str] = {
     ErrorCode.NOT_READY: "Not ready",
     ErrorCode.ROBOT_NOT_FOUND: "Robot not found",
     ErrorCode.NO_ODOMETRY: "No odometry from the robot",
+    ErrorCode.RECORDING_NOT_FOUND: "Recording not found",
     ErrorCode.INTERNAL_ERROR: "Internal error",
+    ErrorCode.UNAUTHORIZED: "Authentication required",
+    ErrorCode.FORBIDDEN: "Scope missing",
+    ErrorCode.TOO_MANY_REQUESTS: "Too many requests",
+    ErrorCode.INSUFFICIENT_STORAGE: "Insufficient storage",
+    ErrorCode.SENSOR_LOST: "No obstacle reports from the robot",
 }
 
 _HTTP_CODES = {404: ErrorCode.NOT_FOUND, 405: ErrorCode.METHOD_NOT_ALLOWED,
@@ -74,13 +87,16 @@ _LOCATIONS = ("body", "query", "path", "header", "cookie")
 
 
 class ServiceError(Exception):
-    """An error of the service layer itself (limits, media types, ...)."""
+    """An error of the service layer itself (limits, media types, auth, ...); ``headers`` go
+    into the response (``WWW-Authenticate``, ``Retry-After``)."""
 
-    def __init__(self, code: ErrorCode, detail: str, *, field: str | None = None) -> None:
+    def __init__(self, code: ErrorCode, detail: str, *, field: str | None = None,
+                 headers: dict[str, str] | None = None) -> None:
         super().__init__(detail)
         self.code = code
         self.detail = detail
         self.field = field
+        self.headers = headers or {}
 
 
 def problem_response(code: ErrorCode, detail: str, *, field: str | None = None,
@@ -140,12 +156,22 @@ async def _service_error(request: Request, exc: Exception) -> JSONResponse:
     errors = None
     if exc.code == ErrorCode.VALIDATION_ERROR and exc.field is not None:
         errors = [FieldError(field=exc.field, message=exc.detail, type="value_error")]
-    return problem_response(exc.code, exc.detail, field=exc.field, errors=errors)
+    return problem_response(exc.code, exc.detail, field=exc.field, errors=errors,
+                            headers=exc.headers or None)
 
 
 async def _map_not_found(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, MapNotFound)
     return problem_response(ErrorCode.MAP_NOT_FOUND, str(exc.args[0]), field="map_id")
+
+
+async def _store_unavailable(request: Request, exc: Exception) -> JSONResponse:
+    return problem_response(ErrorCode.NOT_READY, f"the store is not available: {exc}")
+
+
+async def _storage_full(request: Request, exc: Exception) -> JSONResponse:
+    log.error("%s", exc)
+    return problem_response(ErrorCode.INSUFFICIENT_STORAGE, str(exc))
 
 
 async def _request_validation(request: Request, exc: Exception) -> JSONResponse:
@@ -155,8 +181,27 @@ async def _request_validation(request: Request, exc: Exception) -> JSONResponse:
 
 async def _http_error(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, StarletteHTTPException)
+    if exc.status_code == 400:  # FastAPI / Starlette could not parse the body (bad UTF-8, too
+        # deep or too long a number for JSON, too many multipart parts): a validation error
+        reason = str(exc.__cause__ or exc.detail)
+        return validation_problem([{"loc": ("body",), "type": "body_unparsable",
+                                    "msg": f"the request body cannot be parsed: {reason}"}])
     code = _HTTP_CODES.get(exc.status_code, ErrorCode.VALIDATION_ERROR)
-    return problem_response(code, str(exc.detail), headers=exc.headers, status=exc.status_code)
+    headers = dict(exc.headers or {})
+    allowed = _allowed_methods(request) if exc.status_code == 405 else []
+    if allowed:  # Starlette names the methods of one route; a path may have several
+        headers["Allow"] = ", ".join(allowed)
+    return problem_response(code, str(exc.detail), headers=headers or None,
+                            status=exc.status_code)
+
+
+def _allowed_methods(request: Request) -> list[str]:
+    """The methods of the first OpenAPI path matching the request's (``Allow`` of a 405):
+    ``/v1/maps`` has GET and POST, which Starlette's own 405 (one route's methods) misses."""
+    for template, operations in request.app.openapi().get("paths", {}).items():
+        if compile_path(template)[0].match(request.url.path):
+            return sorted(m.upper() for m in operations)
+    return []
 
 
 async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
@@ -168,6 +213,8 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(PlanningError, _planning_error)
     app.add_exception_handler(ServiceError, _service_error)
     app.add_exception_handler(MapNotFound, _map_not_found)
+    app.add_exception_handler(StoreUnavailable, _store_unavailable)
+    app.add_exception_handler(StorageFull, _storage_full)
     app.add_exception_handler(RequestValidationError, _request_validation)
     app.add_exception_handler(StarletteHTTPException, _http_error)
     app.add_exception_handler(Exception, _unexpected)
@@ -191,10 +238,13 @@ def problem_responses(*codes: ErrorCode) -> dict[int | str, dict[str, Any]]:
 def problem_openapi(doc: dict[str, Any]) -> dict[str, Any]:
     """Make every error response of an OpenAPI document a problem body: drop the duplicate
     ``application/json`` entries FastAPI adds next to ``application/problem+json``, replace its
-    default ``HTTPValidationError`` 422 and add the 500 ``INTERNAL_ERROR`` to each operation."""
+    default ``HTTPValidationError`` 422, add the 500 ``INTERNAL_ERROR`` to each operation and
+    the 401 ``UNAUTHORIZED`` / 403 ``FORBIDDEN`` to each one that declares a security
+    requirement."""
     ref = {"$ref": "#/components/schemas/Problem"}
     validation = problem_responses(ErrorCode.VALIDATION_ERROR)[422]
     internal = problem_responses(ErrorCode.INTERNAL_ERROR)[500]
+    auth = problem_responses(ErrorCode.UNAUTHORIZED, ErrorCode.FORBIDDEN)
     for operations in doc.get("paths", {}).values():
         for operation in operations.values():
             responses = operation.get("responses", {})
@@ -205,6 +255,11 @@ def problem_openapi(doc: dict[str, Any]) -> dict[str, Any]:
                 elif "HTTPValidationError" in str(content):
                     responses[status] = {"description": validation["description"],
                                          "content": {PROBLEM_MEDIA_TYPE: {"schema": ref}}}
+            if operation.get("security"):
+                for status, entry in auth.items():
+                    responses.setdefault(str(status), {
+                        "description": entry["description"],
+                        "content": {PROBLEM_MEDIA_TYPE: {"schema": ref}}})
             responses.setdefault("500", {"description": internal["description"],
                                          "content": {PROBLEM_MEDIA_TYPE: {"schema": ref}}})
     schemas = doc.get("components", {}).get("schemas", {})
