@@ -125,8 +125,10 @@ class SensingState(StrEnum):
 class NavEvent(WireModel):
     """Something that happened at ``stamp`` [s]: ``kind`` is ``planned``, ``key_point``,
     ``blocked``, ``recovery``, ``replan``, ``guard`` (the collision guard replaced commands),
-    ``rotate`` (the rotation shim took over), ``sensor_stale``, ``sensor_fresh``, ``succeeded``,
-    ``failed``, ``cancelled`` or ``robot_lost``; ``reason`` a code (blocked, paused, failed).
+    ``rotate`` (the rotation shim took over), ``sensor_stale``, ``sensor_fresh``, ``yielding``
+    (holding for another robot, named in ``message``), ``yield_end``, ``deadlock`` (re-planning
+    around the robots it waited for), ``succeeded``, ``failed``, ``cancelled`` or
+    ``robot_lost``; ``reason`` a code (blocked, paused, failed).
     Guard and rotation events are rate-limited (their counts in the status are complete)."""
 
     stamp: float
@@ -152,7 +154,8 @@ class NavigationStatus(WireModel):
     the navigator's ``TOO_MANY_REPLANS``..., ``SENSOR_LOST`` when the obstacle stream stayed
     away longer than ``sensor_lost_timeout``, or ``ROBOT_LOST`` when odometry went stale or the
     robot's liveliness token disappeared), the blocked code while ``recovering``,
-    ``SENSOR_STALE`` while ``paused``, ``CANCELLED`` or ``REPLACED`` (by a new goal) when
+    ``SENSOR_STALE`` or ``YIELDING`` (to the robot ``message`` names) while ``paused``,
+    ``CANCELLED`` or ``REPLACED`` (by a new goal) when
     ``cancelled``; ``field`` the request field at fault of a failure, if any.
     ``current_key_point`` indexes the ``waypoints`` being followed; ``events`` are those of this
     period on the stream, all of the session's (bounded) in ``GET``. The intervention counts
@@ -266,6 +269,9 @@ class RobotSummary(WireModel):
 
     robot_id: RobotId
     online: bool
+    map_id: MapId | None = Field(
+        None, description="the map the robot is on: the one its odometry names, else the map of "
+                          "its latest navigation here; robots on different maps never interact")
     odometry: Odometry | None = None
     odometry_age: float | None = Field(None, description="since the last odometry [s]")
     navigation: NavigationStatus | None = Field(None, description="the latest session")

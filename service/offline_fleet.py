@@ -26,6 +26,7 @@ from service.core.traffic import (
     TrafficScheduler,
     as_obstacle,
     must_hold,
+    outside,
 )
 
 from .offline import RunOptions, sim_options_for
@@ -123,12 +124,13 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
             hold = None
             if decision is not None and decision.replan_around:
                 deadlocks += 1
-                nav.replan(s, now, "DEADLOCK")
+                nav.replan_around(s, now, "deadlock with " + ", ".join(decision.replan_around),
+                                  [as_obstacle(agents[a]) for a in decision.replan_around])
             elif decision is not None and decision.yielding and must_hold(
                     s.v, nav.dwa_options.max_decel, dt, decision.hold_at):
                 hold = f"yielding to {decision.yield_to} ({decision.kind})"
                 result.yield_time += dt
-            out = nav.step(s, [*scan.obstacles(), *others], now, hold=hold)
+            out = nav.step(s, outside(scan.obstacles(), others), now, hold=hold, agents=others)
             commands[rid] = out.command
             if nav.done:
                 result.state, result.reason = str(out.status.state), out.status.reason

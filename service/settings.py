@@ -116,6 +116,11 @@ class Settings(BaseSettings):
         5.0, gt=0, le=600, description="obstacle reports older than this fail the navigation "
                                        "with SENSOR_LOST [s]")
 
+    # -- fleet awareness (issue 13): the other robots as moving obstacles, the yield rule
+    fleet_awareness: bool = Field(
+        True, description="every robot sees the others on its map as moving obstacles and "
+                          "yields by the traffic rule (docs/deployment.md, Fleet traffic)")
+
     @model_validator(mode="after")
     def _database_url_for_postgres(self) -> Settings:
         if self.store == "postgres" and not self.database_url:

@@ -16,7 +16,6 @@ from service.core.traffic import (
     TrafficScheduler,
     as_obstacle,
     find_conflict,
-    find_cycle,
     stretch,
     yielder,
 )
@@ -108,12 +107,6 @@ def test_priority_falls_back_to_distance_then_id() -> None:
     assert c is not None and yielder(a, b_far, c) == "a"
 
 
-def test_find_cycle() -> None:
-    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": set()}) is None
-    cycle = find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}})
-    assert cycle is not None and sorted(cycle) == ["a", "b", "c"]
-
-
 def test_scheduler_holds_the_yielder_before_the_conflict_then_releases() -> None:
     sched = TrafficScheduler(open_space)
     a = agent("a", -3.0, 0.0, (6.0, 0.0))
@@ -136,13 +129,14 @@ def test_a_robot_standing_in_the_way_triggers_a_replan_after_the_timeout() -> No
     assert sched.update([a, idle], 2.6)["a"].replan_around == ()  # suspended while it re-plans
 
 
-def test_a_wait_cycle_is_broken_at_once_by_the_lowest_priority_robot() -> None:
-    sched = TrafficScheduler(open_space)
+def test_two_robots_stuck_nose_to_nose_the_one_with_less_to_go_replans() -> None:
+    sched = TrafficScheduler(open_space, TrafficOptions(deadlock_timeout=2.0))
     # both stopped nose to nose on each other's path: each one is obstructed by the other
     a = agent("a", 0.0, 0.0, (6.0, 0.0), v=0.0, remaining=6.0)
     b = agent("b", 0.5, 0.0, (-6.0, 0.0), v=0.0, remaining=9.0)
-    d = sched.update([a, b], 0.0)
-    assert d["a"].replan_around == ("b",)  # less distance remaining: lower priority
+    assert sched.update([a, b], 0.0)["a"].replan_around == ()  # short waits are traffic
+    d = sched.update([a, b], 2.5)
+    assert d["a"].replan_around == ("b",)  # less distance remaining: it gives way
     assert d["b"].replan_around == ()
 
 

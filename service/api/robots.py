@@ -65,7 +65,8 @@ def control_plane(settings: Settings) -> ControlPlane:
     return ControlPlane(zenoh_settings(settings), keys=KeySpace(settings.zenoh_prefix),
                         options=ControlOptions(control_rate=settings.control_rate,
                                                odom_timeout=settings.odom_timeout,
-                                               ros2_namespace=settings.ros2_namespace),
+                                               ros2_namespace=settings.ros2_namespace,
+                                               fleet_awareness=settings.fleet_awareness),
                         service_id=settings.replica_id,
                         limits=RegistryLimits(max_robots=settings.max_robots,
                                               max_payload_bytes=settings.max_payload_bytes))

@@ -19,6 +19,7 @@ import threading
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -27,16 +28,20 @@ from service.core import GridMap, Obstacle
 from service.core.traffic import Agent, Decision, TrafficOptions, TrafficScheduler, as_obstacle
 
 from .registry import RobotRecord, RobotRegistry
-from .session import NavigationSession
+
+if TYPE_CHECKING:
+    from .session import NavigationSession
 
 
 @dataclass(frozen=True)
 class FleetView:
     """What one robot's session gets each period: the other robots on its map as moving
-    ``obstacles``, and its traffic ``decision``."""
+    ``obstacles``, its traffic ``decision``, and ``around``: the circles of the robots of
+    ``decision.replan_around``."""
 
     obstacles: list[Obstacle] = field(default_factory=list)
     decision: Decision = Decision()
+    around: list[Obstacle] = field(default_factory=list)
 
 
 @dataclass
@@ -79,7 +84,7 @@ class FleetTraffic:
             return odom.map_id
         return self.map_of(rec.robot_id)
 
-    def view(self, robot_id: str, map_id: str | None, grid: GridMap) -> FleetView:
+    def view(self, robot_id: str, *, map_id: str | None, grid: GridMap) -> FleetView:
         """The other robots on ``map_id`` (``grid``) and ``robot_id``'s decision, now."""
         key = map_id or ""
         now = self.clock()
@@ -93,7 +98,10 @@ class FleetTraffic:
                 state.decisions = state.scheduler.update(list(state.agents.values()), now)
                 state.computed_at = now
             others = [as_obstacle(a) for rid, a in state.agents.items() if rid != robot_id]
-            return FleetView(others, state.decisions.get(robot_id, Decision()))
+            decision = state.decisions.get(robot_id, Decision())
+            around = [as_obstacle(state.agents[rid]) for rid in decision.replan_around
+                      if rid in state.agents]
+            return FleetView(others, decision, around)
 
     def _agents(self, map_id: str | None, now: float) -> dict[str, Agent]:
         sessions = self.sessions()

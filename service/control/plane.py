@@ -8,6 +8,7 @@ session, so a rejected goal leaves the old one driving.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import threading
@@ -30,6 +31,7 @@ from service.core.nav.interventions import Interventions
 from service.core.navigator import ControlMaps, FusionNavigator, NavigatorOptions, NavStep
 
 from .errors import NavigationRejected, NoOdometry, RobotNotFound
+from .fleet import FleetTraffic
 from .gate import StepGate
 from .registry import RegistryLimits, RobotRecord, RobotRegistry
 from .session import CANCELLED, REPLACED, CommandChannel, NavigationSession, SessionTiming
@@ -41,11 +43,14 @@ log = logging.getLogger(__name__)
 class ControlOptions:
     """control_rate: navigation steps per second [Hz]; odom_timeout: odometry older than this
     [s] makes a robot lost; ros2_namespace: also publish commands as ROS 2 ``Twist`` CDR on
-    ``{ros2_namespace}/cmd_vel`` (``""``: ``cmd_vel``), ``None`` (default) to not."""
+    ``{ros2_namespace}/cmd_vel`` (``""``: ``cmd_vel``), ``None`` (default) to not;
+    fleet_awareness: the other robots on a robot's map are moving obstacles for it and the
+    traffic rule makes robots yield (:mod:`service.control.fleet`)."""
 
     control_rate: float = 10.0
     odom_timeout: float = 0.5
     ros2_namespace: str | None = None
+    fleet_awareness: bool = True
 
     def __post_init__(self) -> None:
         if not 0.5 <= self.control_rate <= 100:
@@ -96,6 +101,9 @@ class ControlPlane:
         self.maps = ControlMaps()  # the control grids, shared by the robots on one map
         self.gate = StepGate()  # the sessions step one at a time (see gate.py)
         self.status_of: Callable[[str], NavigationStatus | None] | None = None
+        self.fleet = FleetTraffic(self.registry, self._sessions_by_robot, self.map_id_of,
+                                  period=self.options.timing.period,
+                                  odom_timeout=self.options.odom_timeout, clock=clock)
 
     # ------------------------------------------------------------------ life
     def __enter__(self) -> ControlPlane:
@@ -192,9 +200,13 @@ class ControlPlane:
                 old.stop(REPLACED)
             channel = self.channel(robot_id)
             channel.epoch, channel.valid_until = epoch, valid_until
+            grid = prepared.navigator.grid
+            fleet = (functools.partial(self.fleet.view, map_id=map_id, grid=grid)
+                     if self.options.fleet_awareness else None)
             session = NavigationSession(prepared.record, prepared.navigator, prepared.first,
                                         prepared.state, channel, self.options.timing,
-                                        clock=self.clock, gate=self.gate, session_id=session_id)
+                                        clock=self.clock, gate=self.gate, session_id=session_id,
+                                        fleet=fleet)
             with self._lock:  # the counts move from the old session to the past at once
                 if old is not None:
                     self._past[robot_id] = self._past.get(robot_id, Interventions()) + \
@@ -262,6 +274,10 @@ class ControlPlane:
         given inline)."""
         return self._map_ids.get(robot_id)
 
+    def _sessions_by_robot(self) -> dict[str, NavigationSession]:
+        with self._lock:
+            return dict(self._sessions)
+
     def interventions(self) -> dict[str, Interventions]:
         """Per robot, the safety layers' counts over all its sessions (for ``/metrics``)."""
         with self._lock:
@@ -299,6 +315,7 @@ class ControlPlane:
     def _summary(self, rec: RobotRecord) -> RobotSummary:
         odom = rec.odometry()
         status = self.navigation_status(rec.robot_id)
-        return RobotSummary(robot_id=rec.robot_id, online=rec.online, odometry=odom,
+        return RobotSummary(robot_id=rec.robot_id, online=rec.online,
+                            map_id=self.fleet.robot_map(rec, odom), odometry=odom,
                             odometry_age=self.clock() - rec.odom_at if odom is not None else None,
                             navigation=status)

@@ -30,6 +30,7 @@ import uuid
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import zenoh
@@ -50,9 +51,13 @@ from service import convert
 from service.core import GridMap, Obstacle, RobotState, Twist
 from service.core.nav.interventions import Interventions
 from service.core.navigator import FusionNavigator, NavStatus, NavStep
+from service.core.traffic import must_hold, outside
 
 from .gate import StepGate
 from .registry import RobotRecord
+
+if TYPE_CHECKING:
+    from .fleet import FleetView
 
 log = logging.getLogger(__name__)
 
@@ -143,7 +148,8 @@ class NavigationSession:
     def __init__(self, record: RobotRecord, navigator: FusionNavigator, first: NavStep,
                  state: RobotState, channel: CommandChannel, timing: SessionTiming, *,
                  clock: Callable[[], float] = time.monotonic,
-                 gate: StepGate | None = None, session_id: str | None = None) -> None:
+                 gate: StepGate | None = None, session_id: str | None = None,
+                 fleet: Callable[[str], FleetView] | None = None) -> None:
         self.record = record
         self.robot_id = record.robot_id
         self.session_id = session_id or uuid.uuid4().hex[:12]
@@ -152,6 +158,7 @@ class NavigationSession:
         self.timing = timing
         self.clock = clock
         self.gate = gate or StepGate()
+        self.fleet = fleet
         self.reaction: deque[float] = deque(maxlen=MAX_REACTIONS)
         self.radius = navigator.dwa_options.robot_radius
         self.started = state.stamp
@@ -249,13 +256,32 @@ class NavigationSession:
             return
         state = convert.robot_state(odom, now)
         obstacles, sensed_at = self._sensed()
-        result = self.navigator.step(state, obstacles, now, sensed_at)
+        others, hold = self._traffic(state, now)
+        obstacles = outside(obstacles, others)
+        result = self.navigator.step(state, obstacles, now, sensed_at, hold=hold, agents=others)
         usable = obstacles if self.navigator.sensor.usable(now, sensed_at) else []
         status = self._apply(result, state, usable, arrived)
         if status is not None:
             self.status = status
             if self.navigator.done:
                 self._finish_as_navigator()
+
+    def _traffic(self, state: RobotState, now: float) -> tuple[list[Obstacle], str | None]:
+        """The other robots on the map as moving obstacles, and the reason to hold (yielding)
+        when the traffic rule says so and the robot is within braking distance of its hold
+        point; a deadlock decision re-plans around the robots it waited for."""
+        if self.fleet is None:
+            return [], None
+        view = self.fleet(self.robot_id)
+        decision = view.decision
+        if decision.replan_around:
+            self.navigator.replan_around(state, now, "deadlock with " + ", ".join(
+                decision.replan_around) + ": re-planning around them", view.around)
+            return view.obstacles, None
+        if decision.yielding and must_hold(state.v, self.navigator.dwa_options.max_decel,
+                                           self.timing.period, decision.hold_at):
+            return view.obstacles, f"yielding to {decision.yield_to} ({decision.kind})"
+        return view.obstacles, None
 
     def _sensed(self) -> tuple[list[Obstacle], float | None]:
         """The robot's latest obstacle report and when it arrived [s, session clock] (``None``

@@ -305,6 +305,8 @@ class FusionNavigator:
         self.sensor = SensorWatch(Sensing(o.sensing), o.sensor_timeout, o.sensor_lost_timeout)
         self._freshness = Freshness.NONE if o.sensing == Sensing.NONE else Freshness.FRESH
         self._paused_at: float | None = None
+        self._yield_at: float | None = None  # holding for another robot (the traffic rule)
+        self._yield_message = ""
         self._pause_message = ""
         self._throttle = EventThrottle(o.event_interval)
         self._mode = "planning"
@@ -332,6 +334,9 @@ class FusionNavigator:
         if self._paused_at is not None and not self.done:
             state = NavState.PAUSED
             reason, message = NavReason.SENSOR_STALE, self._pause_message
+        elif self._yield_at is not None and not self.done:
+            state = NavState.PAUSED
+            reason, message = NavReason.YIELDING, self._yield_message
         else:
             state = NavState({"arriving": "following", "backoff": "recovering",
                               "align": "recovering"}.get(self._mode, self._mode))
@@ -349,12 +354,17 @@ class FusionNavigator:
         return self._mode in ("succeeded", "failed")
 
     def step(self, state: RobotState, obstacles: Sequence[Obstacle], now: float,
-             sensed_at: float | None = SENSED_NOW) -> NavStep:
+             sensed_at: float | None = SENSED_NOW, hold: str | None = None,
+             agents: Sequence[Obstacle] = ()) -> NavStep:
         """One control period: the command for ``state`` seeing ``obstacles`` at ``now`` [s].
 
         ``sensed_at``: when the robot reported ``obstacles`` [s, the clock of ``now``]; ``None``
         when it has reported nothing yet; default: at ``now``. A stale report holds the robot
-        (see :mod:`service.core.nav.sensing`)."""
+        (see :mod:`service.core.nav.sensing`). ``hold``: a reason to brake and hold now, e.g.
+        ``"yielding to r2 (crossing)"`` from the fleet's traffic rule (``paused``, reason
+        ``YIELDING``; the progress timers do not run while held). ``agents``: the other robots
+        as moving circles; the controller and the guard avoid them like sensed obstacles, but
+        they are not remembered (they move) and they do not need a fresh sensor."""
         self._events = []
         if not all(math.isfinite(v) for v in (state.x, state.y, state.theta, state.v,
                                               state.omega, now)):
@@ -368,9 +378,12 @@ class FusionNavigator:
         held = self._check_sensing(state, now, sensed_at)
         usable = self.sensor.usable(now, sensed_at)
         sensed = self._sense(state, obstacles if usable else (), now)
+        if agents:
+            sensed = [*sensed, *agents]
+            self._sensed = np.vstack([self._sensed, [(a.x, a.y, a.radius) for a in agents]])
         if self._mode == "planning":
             self._start_plan(state, now)
-        if held:
+        if held or self._yield(state, now, hold):
             return self._result(self._ramp(state, 0.0, 0.0))
         handler = {"following": self._follow, "arriving": self._arrive,
                    "backoff": self._backoff, "align": self._align}.get(self._mode)
@@ -404,6 +417,37 @@ class FusionNavigator:
                                    f"{self.sensor.timeout} s): braking and holding")
             self._event(now, EventKind.SENSOR_STALE, self._pause_message, NavReason.SENSOR_STALE)
         return True
+
+    def _yield(self, state: RobotState, now: float, hold: str | None) -> bool:
+        """Whether to brake and hold for ``hold`` (another robot's right of way); reports the
+        start and the end of each hold, and resumes with fresh progress timers."""
+        if hold is not None:
+            if self._yield_at is None:
+                self._yield_at = now
+                self._event(now, EventKind.YIELDING, hold, NavReason.YIELDING)
+            self._yield_message = hold
+            return True
+        if self._yield_at is not None:
+            held = now - self._yield_at
+            self._event(now, EventKind.YIELD_END, f"right of way after {held:.2f} s: driving on")
+            self._yield_at = None
+            self._phase_start += held
+            self._reset_progress(state, now)
+        return False
+
+    def replan_around(self, state: RobotState, now: float, message: str,
+                      around: Sequence[Obstacle]) -> None:
+        """Re-plan now around the circles ``around`` (the robots it waited for, remembered like
+        sensed returns until they move or ``obstacle_memory`` passes): the traffic rule's way
+        out of a deadlock."""
+        if self.done or self._mode == "planning":
+            return
+        self._event(now, EventKind.DEADLOCK, message, NavReason.DEADLOCK)
+        self._yield_at = None
+        for o in around:
+            cx, cy = self._base_control.world_to_cell(o.x, o.y)
+            self._memory[(int(cx), int(cy))] = (o.x, o.y, o.radius, now)
+        self._replan(state, now)
 
     # ------------------------------------------------------------ modes
     def _follow(self, state: RobotState, sensed: list[Obstacle], now: float) -> Twist:
@@ -535,15 +579,20 @@ class FusionNavigator:
 
     def _grids_with_memory(self, state: RobotState, now: float) -> tuple[GridMap, GridMap]:
         """The planning and the control grid with the remembered returns (none within the
-        footprint): discs of ``obstacle_inflation`` on the planning grid, of each return's own
-        radius on the control grid."""
+        footprint, none that would block the goal: a return there is most likely something that
+        moves, such as another robot, and the controller avoids it when the robot gets there):
+        discs of ``obstacle_inflation`` on the planning grid, of each return's own radius on the
+        control grid."""
         o = self.options
         if o.obstacle_memory is not None:
             self._memory = {k: v for k, v in self._memory.items()
                             if now - v[3] <= o.obstacle_memory}
         keep_out = self.dwa_options.robot_radius
+        goal_room = o.obstacle_inflation + self.planner_options.inflation_radius
+        gx, gy = self.goal
         kept = np.array([v[:3] for v in self._memory.values()
-                         if math.hypot(v[0] - state.x, v[1] - state.y) > keep_out]).reshape(-1, 3)
+                         if math.hypot(v[0] - state.x, v[1] - state.y) > keep_out
+                         and math.hypot(v[0] - gx, v[1] - gy) > goal_room + v[2]]).reshape(-1, 3)
         if len(kept) == 0:
             return self.grid, self._base_control
         plan_discs = np.column_stack([kept[:, :2], np.full(len(kept), o.obstacle_inflation)])

@@ -27,13 +27,15 @@ scope):
 * **Priority** (stable): the robot already inside the conflict zone, then the one with more
   distance remaining, then the smaller id. The other one *yields*: it holds (brakes to zero in
   its dynamic window) before the first point of its stretch that conflicts (``hold_at`` [m] along
-  its path) until the conflict is gone.
-* **Deadlock.** Robot ``a`` waits for ``b`` when it yields to ``b``, or when it has been standing
-  still with ``b``'s footprint on its stretch (a robot standing in its way, navigating or not).
-  A cycle in this wait-for graph, or a robot waiting longer than ``deadlock_timeout``, is a
-  deadlock; the lowest-priority robot in it re-plans around the robots it waits for
-  (``replan_around``), and its yields are suspended for ``deadlock_timeout`` so that it can
-  drive its new way.
+  its path; for a passage ``passage_standoff`` further back, so that the robot coming out has
+  room to pass it) until the conflict is gone.
+* **Deadlock.** Robot ``a`` waits for ``b`` when it yields to ``b``, or when it stands still
+  with ``b``'s footprint on its stretch (a robot standing in its way, navigating or not). Waiting
+  continuously for longer than ``deadlock_timeout`` is a deadlock (a cycle of such waits is the
+  usual case, but a short wait is normal traffic, so only the duration counts): the
+  lowest-priority robot of the waiting one and those it waits for (less distance remaining,
+  then the larger id) re-plans around the others (``replan_around``), and its yields are
+  suspended for ``deadlock_timeout`` so that it can drive its new way.
 """
 
 from __future__ import annotations
@@ -59,7 +61,9 @@ class TrafficOptions:
     between two footprints [m]; crossing_window: two robots reaching a common point within this
     of each other conflict [s]; deadlock_timeout: waiting longer than this is a deadlock [s];
     spacing: sample spacing of the stretches [m]; max_passage: longest narrow passage a stretch
-    is extended through [m]; still_speed: below this a robot counts as standing [m/s]."""
+    is extended through [m]; still_speed: below this a robot counts as standing [m/s];
+    passage_standoff: how much further back than the conflict a robot yielding at a passage
+    holds [m]."""
 
     lookahead: float = 6.0
     margin: float = 0.15
@@ -68,12 +72,14 @@ class TrafficOptions:
     spacing: float = 0.1
     max_passage: float = 30.0
     still_speed: float = 0.05
+    passage_standoff: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("lookahead", "crossing_window", "deadlock_timeout", "spacing",
                      "max_passage", "still_speed"):
             check_number(self, name, positive=True)
         check_number(self, "margin", positive=False)
+        check_number(self, "passage_standoff", positive=False)
 
 
 @dataclass(frozen=True, slots=True)
@@ -230,31 +236,18 @@ def must_hold(v: float, max_decel: float, dt: float, hold_at: float,
     return hold_at <= v * v / (2.0 * max_decel) + abs(v) * dt + buffer
 
 
-def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
-    """One cycle of the directed ``graph`` (node -> successors), or ``None``."""
-    colour: dict[str, int] = {}
-    stack: list[str] = []
-
-    def visit(node: str) -> list[str] | None:
-        colour[node] = 1
-        stack.append(node)
-        for nxt in sorted(graph.get(node, ())):
-            if colour.get(nxt) == 1:
-                return stack[stack.index(nxt):]
-            if nxt not in colour:
-                found = visit(nxt)
-                if found is not None:
-                    return found
-        stack.pop()
-        colour[node] = 2
-        return None
-
-    for node in sorted(graph):
-        if node not in colour:
-            found = visit(node)
-            if found is not None:
-                return found
-    return None
+def outside(obstacles: Sequence[Obstacle], agents: Sequence[Obstacle],
+            margin: float = 0.1) -> list[Obstacle]:
+    """The sensed ``obstacles`` that are not the ``agents`` (robots) themselves: returns within
+    ``margin`` [m] of a robot's footprint are that robot, which the fleet gives as a moving
+    circle instead (and which must not be remembered as a static obstacle)."""
+    if not agents or not obstacles:
+        return list(obstacles)
+    a = np.array([(o.x, o.y, o.radius) for o in agents], dtype=float)
+    p = np.array([(o.x, o.y) for o in obstacles], dtype=float)
+    d = np.hypot(p[:, None, 0] - a[None, :, 0], p[:, None, 1] - a[None, :, 1]) - a[None, :, 2]
+    keep = (d > margin).all(axis=1)
+    return [o for o, k in zip(obstacles, keep, strict=True) if k]
 
 
 @dataclass
@@ -283,6 +276,8 @@ class TrafficScheduler:
                     continue
                 winner = b.robot_id if loser == a.robot_id else a.robot_id
                 s_hold = conflict.s_a if loser == a.robot_id else conflict.s_b
+                if conflict.kind == PASSAGE:
+                    s_hold -= self.options.passage_standoff
                 if loser not in holds or s_hold < holds[loser][0]:
                     holds[loser] = (s_hold, winner, conflict.kind)
                 waits[loser].add(winner)
@@ -315,19 +310,24 @@ class TrafficScheduler:
 
     def _break_deadlock(self, waits: dict[str, set[str]], by_id: dict[str, Agent],
                         decisions: dict[str, Decision], now: float) -> None:
-        cycle = find_cycle(waits)
-        if cycle is None:
-            overdue = [rid for rid, since in self._waiting_since.items()
-                       if now - since > self.options.deadlock_timeout and rid in decisions]
-            if not overdue:
-                return
-            cycle = overdue
-        members = [by_id[rid] for rid in cycle if rid in decisions
-                   and self._suspended_until.get(rid, -math.inf) <= now]
-        if not members:
+        overdue = sorted(rid for rid, since in self._waiting_since.items()
+                         if now - since > self.options.deadlock_timeout and rid in decisions)
+        for rid in overdue:
+            group = {rid, *waits.get(rid, ())}
+            members = [by_id[m] for m in sorted(group) if m in decisions
+                       and self._suspended_until.get(m, -math.inf) <= now]
+            if not members:
+                continue
+            loser = min(members, key=lambda a: (a.distance_remaining, _descending(a.robot_id)))
+            around = tuple(sorted(g for g in group | waits.get(loser.robot_id, set())
+                                  if g != loser.robot_id and g in by_id))
+            decisions[loser.robot_id] = Decision(replan_around=around)
+            self._suspended_until[loser.robot_id] = now + self.options.deadlock_timeout
+            for m in group:
+                self._waiting_since.pop(m, None)
             return
-        loser = max(members, key=lambda a: priority(a, 1.0))
-        around = tuple(sorted(waits.get(loser.robot_id, set()) - {loser.robot_id}))
-        decisions[loser.robot_id] = Decision(replan_around=around)
-        self._suspended_until[loser.robot_id] = now + self.options.deadlock_timeout
-        self._waiting_since.pop(loser.robot_id, None)
+
+
+def _descending(text: str) -> tuple[int, ...]:
+    """A sort key ordering strings in reverse (the larger id first)."""
+    return tuple(-ord(c) for c in text) + (0,)
