@@ -1,0 +1,112 @@
+"""Several robots in one simulated world (service.offline_fleet): they see each other, yield by
+the traffic rule and arrive without touching; the navigator's hold and deadlock hooks."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from service.core import GridMap, Obstacle, RobotState
+from service.core.dwa import DWAOptions
+from service.core.nav.codes import EventKind, NavReason, NavState
+from service.core.navigator import FusionNavigator
+from service.core.options import PlannerOptions
+from service.offline import RunOptions
+from service.offline_fleet import FleetRobot, run_fleet
+
+pytestmark = pytest.mark.timeout(300)
+
+OPTIONS = RunOptions(planner=PlannerOptions(robot_radius=0.2, safety_margin=0.1),
+                     dwa=DWAOptions(robot_radius=0.2, max_speed=0.5))
+
+
+def world(corridor_width: float | None = None, size: float = 20.0, res: float = 0.1) -> GridMap:
+    """An open ``size`` square with a wall border; with ``corridor_width``, a wall across the
+    middle (x in [6, 14]) pierced by one corridor of that width along y = 10."""
+    n = int(round(size / res))
+    data = np.zeros((n, n), dtype=np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
+    if corridor_width is not None:
+        x0, x1 = int(6 / res), int(14 / res)
+        y0, y1 = int(round((10 - corridor_width / 2) / res)), int(round((10 + corridor_width / 2)
+                                                                        / res))
+        data[:y0, x0:x1] = 100
+        data[y1:, x0:x1] = 100
+    return GridMap(data, res)
+
+
+def arrived_without_contact(out, n: int) -> None:
+    states = {rid: (r.state, r.reason, r.collision) for rid, r in out.robots.items()}
+    assert out.arrived == n, states
+    assert out.contacts == 0 and out.min_separation > 0.0, states
+
+
+def test_crossing_robots_arrive_without_touching_and_one_yields() -> None:
+    out = run_fleet(world(), [FleetRobot("a", (2.0, 10.0, 0.0), (18.0, 10.0)),
+                              FleetRobot("b", (10.0, 2.0, math.pi / 2), (10.0, 18.0))],
+                    options=OPTIONS)
+    arrived_without_contact(out, 2)
+    assert out.robots["a"].yield_time + out.robots["b"].yield_time > 0.0
+
+
+def test_head_on_in_a_two_metre_corridor_they_pass_each_other() -> None:
+    out = run_fleet(world(2.0), [FleetRobot("a", (3.0, 10.0, 0.0), (17.0, 10.0)),
+                                 FleetRobot("b", (17.0, 10.0, math.pi), (3.0, 10.0))],
+                    options=OPTIONS)
+    arrived_without_contact(out, 2)
+
+
+def test_a_robot_standing_in_the_way_is_driven_around() -> None:
+    out = run_fleet(world(), [FleetRobot("a", (2.0, 10.0, 0.0), (18.0, 10.0)),
+                              FleetRobot("idle", (10.0, 10.0, 0.0))], options=OPTIONS)
+    arrived_without_contact(out, 1)
+    assert out.robots["idle"].state == "standing"
+
+
+def test_blind_robots_on_crossing_paths_collide() -> None:
+    """The same crossing without fleet awareness: the baseline the rule is for."""
+    out = run_fleet(world(), [FleetRobot("a", (2.0, 10.0, 0.0), (18.0, 10.0)),
+                              FleetRobot("b", (10.0, 2.0, math.pi / 2), (10.0, 18.0))],
+                    options=OPTIONS, aware=False, max_time=60)
+    assert out.min_separation < 0.0
+
+
+def open_navigator() -> tuple[FusionNavigator, RobotState]:
+    nav = FusionNavigator(world(), (18.0, 10.0), planner_options=OPTIONS.planner,
+                          dwa_options=OPTIONS.dwa)
+    state = RobotState(2.0, 10.0, 0.0, 0.5, 0.0, 0.0)
+    nav.step(state, [], 0.0)
+    return nav, state
+
+
+def test_a_hold_brakes_inside_the_window_pauses_and_resumes() -> None:
+    nav, state = open_navigator()
+    out = nav.step(state, [], 0.1, hold="yielding to r2 (crossing)")
+    assert out.status.state is NavState.PAUSED and out.status.reason is NavReason.YIELDING
+    assert out.status.message == "yielding to r2 (crossing)"
+    assert [e.kind for e in out.status.events] == [EventKind.YIELDING]
+    d = OPTIONS.dwa
+    assert out.command.linear_x == pytest.approx(max(0.0, 0.5 - d.max_decel * d.dt))
+    out = nav.step(RobotState(2.0, 10.0, 0.0, 0.0, 0.0, 0.2), [], 0.2)
+    assert out.status.state is NavState.FOLLOWING
+    assert EventKind.YIELD_END in [e.kind for e in out.status.events]
+
+
+def test_agents_are_avoided_but_not_remembered() -> None:
+    nav, state = open_navigator()
+    robot = Obstacle(3.0, 10.0, 0.25, -0.5, 0.0)
+    nav.step(state, [], 0.1, agents=[robot])
+    assert nav._memory == {}  # a robot moves: nothing of it is kept for re-planning
+
+
+def test_replan_around_adds_the_robots_and_reports_the_deadlock() -> None:
+    nav, state = open_navigator()
+    before = nav.replans
+    nav.replan_around(state, 0.1, "deadlock with r2", [Obstacle(6.0, 10.0, 0.25)])
+    assert nav.replans == before + 1
+    assert EventKind.DEADLOCK in [e.kind for e in nav.status.events]
+    assert nav.waypoints is not None
+    d = np.hypot(nav.waypoints[:, 0] - 6.0, nav.waypoints[:, 1] - 10.0)
+    assert d.min() > 0.25  # the new way does not run through the robot
