@@ -1,10 +1,15 @@
 """Typed HTTP clients of the planning service: :class:`PlannerClient` (sync) and
 :class:`AsyncPlannerClient`, built on httpx and the wire models of :mod:`schemas`.
 
-Both take a ``base_url`` and optionally a ``transport`` (``httpx.MockTransport``,
-``httpx.ASGITransport`` for the async client, :class:`client.inprocess.InProcessTransport` for
-the sync one) or a ready ``httpx`` client. Every error answer raises :class:`PlanRejected`;
-network failures raise httpx's own errors.
+Both take a ``base_url``, a bearer ``token`` (default ``$FUSIONNAV_TOKEN``) and optionally a
+``transport`` (``httpx.MockTransport``, ``httpx.ASGITransport`` for the async client,
+:class:`client.inprocess.InProcessTransport` for the sync one) or a ready ``httpx`` client. They
+have the same methods (the async ones awaited): health, maps, plans and robots (list, get,
+navigate, cancel, :meth:`PlannerClient.wait` for the end of a navigation). Results are the wire
+models of :mod:`schemas`. Errors follow the tree of :mod:`client.errors`: an error answer raises
+a :class:`~client.errors.ProblemError` subclass chosen by its code, no answer raises
+:class:`~client.errors.ServiceUnreachable`, a malformed success body
+:class:`~client.errors.InvalidResponse`.
 
 Maps go up in their most compact form: a grid (:class:`service.core.GridMap`, or anything with
 ``data`` (int8, ``(height, width)``), ``resolution`` and ``origin``) as raw int8 bytes
@@ -14,13 +19,18 @@ Maps go up in their most compact form: a grid (:class:`service.core.GridMap`, or
 from __future__ import annotations
 
 import base64
+import functools
+import inspect
 import json
 import os
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Generic, Protocol, TypeVar
+from urllib.parse import quote
 
+import anyio
 import httpx
 import numpy as np
 import yaml
@@ -39,8 +49,19 @@ from schemas import (
     Problem,
     Readiness,
 )
+from schemas.robot import (
+    ControllerOptions,
+    Goal,
+    NavigateResponse,
+    NavigationOptions,
+    NavigationStatus,
+    NavState,
+    RobotDetail,
+    RobotList,
+    RobotSummary,
+)
 
-from .errors import PlanRejected
+from .errors import InvalidResponse, ServiceUnreachable, WaitTimeout, problem_error
 
 DEFAULT_URL = "http://127.0.0.1:8080"
 TOKEN_ENV = "FUSIONNAV_TOKEN"
@@ -57,7 +78,13 @@ class GridLike(Protocol):
 
 
 PointLike = Point2D | tuple[float, float] | Mapping[str, float]
+GoalLike = Goal | PointLike | tuple[float, float, float]
 MapSource = GridLike | OccupancyGrid | str | os.PathLike[str]
+Options = PlanOptions | ControllerOptions | NavigationOptions | Mapping[str, Any]
+StatusCallback = Callable[[NavigationStatus], object]
+"""Called with each new status :meth:`PlannerClient.wait` sees (awaited if it returns an
+awaitable, in the async client)."""
+FINAL_STATES = frozenset({NavState.SUCCEEDED, NavState.FAILED, NavState.CANCELLED})
 
 
 def _point(p: PointLike) -> dict[str, Any]:
@@ -67,6 +94,28 @@ def _point(p: PointLike) -> dict[str, Any]:
         return dict(p)
     x, y = p
     return {"x": x, "y": y}
+
+
+def _goal(g: GoalLike) -> dict[str, Any]:
+    if isinstance(g, (Goal, Point2D)):
+        return g.model_dump(exclude_none=True)
+    if isinstance(g, Mapping):
+        return dict(g)
+    x, y, *theta = g
+    return {"x": x, "y": y, **({"theta": theta[0]} if theta else {})}
+
+
+def _options(options: Options | None) -> dict[str, Any]:
+    if options is None:
+        return {}
+    if isinstance(options, Mapping):
+        return dict(options)
+    return options.model_dump(exclude_unset=True)
+
+
+def _segment(value: str) -> str:
+    """One URL path segment (ids are quoted, so a bad id gets the service's own answer)."""
+    return quote(value, safe="")
 
 
 def _is_grid(obj: object) -> bool:
@@ -97,11 +146,14 @@ def _raise_for_problem(response: httpx.Response) -> None:
             problem = Problem.model_validate_json(response.content)
         except ValidationError:
             problem = None
+    retry = response.headers.get("retry-after", "")
+    retry_after = float(retry) if retry.strip().isdigit() else None  # not an HTTP-date
     if problem is not None:
-        raise PlanRejected(problem.code.value, response.status_code, problem.detail,
-                           problem.field, problem)
+        raise problem_error(problem.code.value, response.status_code, problem.detail,
+                            problem.field, problem, retry_after)
     text = response.text[:200] or response.reason_phrase
-    raise PlanRejected(f"HTTP_{response.status_code}", response.status_code, text)
+    raise problem_error(f"HTTP_{response.status_code}", response.status_code, text,
+                        retry_after=retry_after)
 
 
 @dataclass
@@ -123,7 +175,14 @@ class _Call(Generic[T]):
     def result(self, response: httpx.Response) -> T:
         if response.status_code not in self.ok_statuses:
             _raise_for_problem(response)
-        return self.parse(response)
+        try:
+            return self.parse(response)
+        except ValueError as exc:  # pydantic's ValidationError is a ValueError
+            raise InvalidResponse(response.status_code, str(exc)[:500]) from exc
+
+    def unreachable(self, exc: httpx.TransportError) -> ServiceUnreachable:
+        return ServiceUnreachable(f"{self.method} {self.url}: no answer from the service: "
+                                  f"{type(exc).__name__}: {exc}")
 
 
 def _model(cls: type[T]) -> Callable[[httpx.Response], T]:
@@ -210,15 +269,15 @@ def _list_maps() -> _Call[list[MapInfo]]:
 
 
 def _get_map(map_id: str) -> _Call[MapInfo]:
-    return _Call("GET", f"/v1/maps/{map_id}", _model(MapInfo))
+    return _Call("GET", f"/v1/maps/{_segment(map_id)}", _model(MapInfo))
 
 
 def _delete_map(map_id: str) -> _Call[None]:
-    return _Call("DELETE", f"/v1/maps/{map_id}", lambda r: None)
+    return _Call("DELETE", f"/v1/maps/{_segment(map_id)}", lambda r: None)
 
 
 def _map_png(map_id: str) -> _Call[bytes]:
-    return _Call("GET", f"/v1/maps/{map_id}.png", lambda r: r.content)
+    return _Call("GET", f"/v1/maps/{_segment(map_id)}.png", lambda r: r.content)
 
 
 def _plan(start: PointLike, goal: PointLike, map_id: str | None,
@@ -242,6 +301,64 @@ def _plan(start: PointLike, goal: PointLike, map_id: str | None,
         "content": json.dumps(body), "headers": {"content-type": "application/json"}})
 
 
+def _list_robots() -> _Call[list[RobotSummary]]:
+    return _Call("GET", "/v1/robots", lambda r: RobotList.model_validate_json(r.content).robots)
+
+
+def _get_robot(robot_id: str) -> _Call[RobotDetail]:
+    return _Call("GET", f"/v1/robots/{_segment(robot_id)}", _model(RobotDetail))
+
+
+def _navigate(robot_id: str, goal: GoalLike, map_id: str, planner: str,
+              options: Options | None, controller: Options | None,
+              navigation: Options | None) -> _Call[NavigateResponse]:
+    """Sent as given: the service names any invalid field (422)."""
+    body: dict[str, Any] = {"map_id": map_id, "goal": _goal(goal), "planner": planner}
+    for key, value in (("options", options), ("controller", controller),
+                       ("navigation", navigation)):
+        if value is not None:
+            body[key] = _options(value)
+    return _Call("POST", f"/v1/robots/{_segment(robot_id)}/navigate", _model(NavigateResponse),
+                 {"content": json.dumps(body), "headers": {"content-type": "application/json"}})
+
+
+def _cancel(robot_id: str) -> _Call[RobotSummary]:
+    return _Call("POST", f"/v1/robots/{_segment(robot_id)}/cancel", _model(RobotSummary))
+
+
+class _Follower:
+    """One :meth:`PlannerClient.wait`: follows the robot's latest navigation session (a new
+    goal's session replaces the one followed) until its state is final."""
+
+    def __init__(self, robot_id: str, timeout: float) -> None:
+        self.robot_id = robot_id
+        self.timeout = timeout
+        self.deadline = time.monotonic() + timeout
+        self.last: NavigationStatus | None = None
+
+    def update(self, detail: RobotDetail) -> NavigationStatus | None:
+        """The robot's status if it is new (to report), else ``None``."""
+        nav = detail.navigation
+        if nav is None or (self.last is not None and (nav.session_id, nav.seq) == (
+                self.last.session_id, self.last.seq)):
+            return None
+        self.last = nav
+        return nav
+
+    @property
+    def done(self) -> bool:
+        return self.last is not None and self.last.state in FINAL_STATES
+
+    def pause(self, interval: float) -> float:
+        """Seconds to sleep before the next look; :class:`WaitTimeout` past the deadline."""
+        left = self.deadline - time.monotonic()
+        if left <= 0:
+            state = "no navigation" if self.last is None else f"still {self.last.state}"
+            raise WaitTimeout(f"robot {self.robot_id!r}: {state} after {self.timeout:g} s",
+                              self.last)
+        return min(interval, left)
+
+
 def auth_headers(token: str | None) -> dict[str, str]:
     """``Authorization: Bearer`` of ``token``, else of ``$FUSIONNAV_TOKEN`` (``""``: none)."""
     token = os.environ.get(TOKEN_ENV, "") if token is None else token
@@ -262,8 +379,12 @@ class PlannerClient:
         self._auth = auth_headers(token)
 
     def _run(self, call: _Call[T]) -> T:
-        return call.result(self._http.request(call.method, call.url,
-                                              **call.request_kwargs(self._auth)))
+        try:
+            response = self._http.request(call.method, call.url,
+                                          **call.request_kwargs(self._auth))
+        except httpx.TransportError as exc:
+            raise call.unreachable(exc) from exc
+        return call.result(response)
 
     def close(self) -> None:
         if self._owns:
@@ -325,6 +446,46 @@ class PlannerClient:
         options as a :class:`PlanOptions`, a mapping or keywords (``robot_radius=0.2``)."""
         return self._run(_plan(start, goal, map_id, map, planner, options, option_fields))
 
+    def list_robots(self) -> list[RobotSummary]:
+        """Every robot the service has heard of, with its latest navigation status."""
+        return self._run(_list_robots())
+
+    def get_robot(self, robot_id: str) -> RobotDetail:
+        """A robot, its latest navigation, its global plan, path and trajectory."""
+        return self._run(_get_robot(robot_id))
+
+    def navigate(self, robot_id: str, goal: GoalLike, *, map_id: str,
+                 planner: PlannerName = "improved_astar", options: Options | None = None,
+                 controller: Options | None = None,
+                 navigation: Options | None = None) -> NavigateResponse:
+        """Drive the robot from its latest odometry to ``goal`` (``(x, y)``, ``(x, y, theta)``
+        [m, rad] or a :class:`schemas.robot.Goal`) on the stored map ``map_id``; ``options``
+        are the global planner's, ``controller`` the DWA's, ``navigation`` the navigator's
+        (models or mappings). Returns the started session (its first status and the plan)."""
+        return self._run(_navigate(robot_id, goal, map_id, planner, options, controller,
+                                   navigation))
+
+    def cancel(self, robot_id: str) -> RobotSummary:
+        """Stop the robot (its navigation ends ``cancelled``); stopping again is harmless."""
+        return self._run(_cancel(robot_id))
+
+    def wait(self, robot_id: str, timeout: float = 300.0, *,
+             on_status: StatusCallback | None = None,
+             poll_interval: float = 0.2) -> NavigationStatus:
+        """Follow the robot's navigation until it ends (``succeeded``, ``failed`` or
+        ``cancelled``) and return its final status; ``on_status`` gets each new status seen
+        (polled every ``poll_interval`` s). A new goal's session replaces the one followed.
+        Raises :class:`~client.errors.WaitTimeout` after ``timeout`` s."""
+        follower = _Follower(robot_id, timeout)
+        while True:
+            status = follower.update(self.get_robot(robot_id))
+            if status is not None and on_status is not None:
+                on_status(status)
+            if follower.done:
+                assert follower.last is not None
+                return follower.last
+            time.sleep(follower.pause(poll_interval))
+
 
 class AsyncPlannerClient:
     """Asynchronous client with the methods of :class:`PlannerClient`, awaited."""
@@ -339,8 +500,17 @@ class AsyncPlannerClient:
         self._auth = auth_headers(token)
 
     async def _run(self, call: _Call[T]) -> T:
-        return call.result(await self._http.request(call.method, call.url,
-                                                    **call.request_kwargs(self._auth)))
+        try:
+            response = await self._http.request(call.method, call.url,
+                                                **call.request_kwargs(self._auth))
+        except httpx.TransportError as exc:
+            raise call.unreachable(exc) from exc
+        return call.result(response)
+
+    async def _run_built(self, build: Callable[[], _Call[T]]) -> T:
+        """Build the request in a worker thread (file reads, encoding), then send it: the
+        event loop never waits for a disk or a large encode."""
+        return await self._run(await anyio.to_thread.run_sync(build))
 
     async def aclose(self) -> None:
         if self._owns:
@@ -364,14 +534,18 @@ class AsyncPlannerClient:
     async def upload_map(self, source: MapSource, *, name: str | None = None,
                          resolution: float | None = None,
                          origin: tuple[float, float] | None = None) -> MapInfo:
-        return await self._run(_upload(source, name, resolution, origin))
+        """Like :meth:`PlannerClient.upload_map`; files are read and grids encoded off the
+        event loop."""
+        return await self._run_built(functools.partial(_upload, source, name, resolution,
+                                                       origin))
 
     async def upload_map_file(self, path: str | os.PathLike[str], *,
                               image: str | os.PathLike[str] | None = None,
                               resolution: float | None = None,
                               origin: tuple[float, float] | None = None,
                               name: str | None = None) -> MapInfo:
-        return await self._run(_upload_file(path, image, resolution, origin, name))
+        return await self._run_built(functools.partial(_upload_file, path, image, resolution,
+                                                       origin, name))
 
     async def list_maps(self) -> list[MapInfo]:
         return await self._run(_list_maps())
@@ -390,4 +564,40 @@ class AsyncPlannerClient:
                    planner: PlannerName = "improved_astar",
                    options: PlanOptions | Mapping[str, Any] | None = None,
                    **option_fields: Any) -> PlanResponse:
-        return await self._run(_plan(start, goal, map_id, map, planner, options, option_fields))
+        build = functools.partial(_plan, start, goal, map_id, map, planner, options,
+                                  option_fields)
+        if map is None:
+            return await self._run(build())
+        return await self._run_built(build)  # an inline map is encoded off the event loop
+
+    async def list_robots(self) -> list[RobotSummary]:
+        return await self._run(_list_robots())
+
+    async def get_robot(self, robot_id: str) -> RobotDetail:
+        return await self._run(_get_robot(robot_id))
+
+    async def navigate(self, robot_id: str, goal: GoalLike, *, map_id: str,
+                       planner: PlannerName = "improved_astar", options: Options | None = None,
+                       controller: Options | None = None,
+                       navigation: Options | None = None) -> NavigateResponse:
+        return await self._run(_navigate(robot_id, goal, map_id, planner, options, controller,
+                                         navigation))
+
+    async def cancel(self, robot_id: str) -> RobotSummary:
+        return await self._run(_cancel(robot_id))
+
+    async def wait(self, robot_id: str, timeout: float = 300.0, *,
+                   on_status: StatusCallback | None = None,
+                   poll_interval: float = 0.2) -> NavigationStatus:
+        """Like :meth:`PlannerClient.wait`; ``on_status`` may be a coroutine function."""
+        follower = _Follower(robot_id, timeout)
+        while True:
+            status = follower.update(await self.get_robot(robot_id))
+            if status is not None and on_status is not None:
+                reported = on_status(status)
+                if inspect.isawaitable(reported):
+                    await reported
+            if follower.done:
+                assert follower.last is not None
+                return follower.last
+            await anyio.sleep(follower.pause(poll_interval))
