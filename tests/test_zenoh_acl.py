@@ -29,7 +29,7 @@ from client.transport.keys import KeySpace
 from schemas.robot import Odometry, Pose2D, SensedObstacles, Vector3, VelocityCommand
 from service.control import ControlPlane
 from service.core import GridMap
-from service.security.certs import identities
+from service.security.certs import identities, issue
 from service.security.zenoh_acl import access_control
 
 from .tlskit import make_pki, wait_until, write_config
@@ -222,6 +222,27 @@ def test_replicas_hear_each_others_status_and_leases(plane: ControlPlane,
         assert wait_until(lambda: leases == [KEYS.lease_alive("r1", plane.service_id)])
         publisher.undeclare()
         token.undeclare()
+
+
+def test_a_certificate_missing_from_the_routers_block_can_do_nothing(
+        plane: ControlPlane, pki: Path, router: str) -> None:
+    """How a robot is revoked: delete its certificate, write the router's (and service's)
+    files again and restart them. Here r9 is issued after the router's file was written."""
+    node = issue(pki, "r9", "robot")
+    try:
+        config = write_config(pki, "r9", connect=[router])
+        with open_session(ZenohSettings(mode="client", config_file=config)) as r9:
+            assert wait_until(lambda: r9.info.routers_zid())  # its TLS handshake is fine
+            token = r9.liveliness().declare_token(KEYS.robot_alive("r9"))
+            for seq in range(1, 6):
+                r9.put(KEYS.odom("r9"), odometry(seq=seq))
+                time.sleep(0.05)
+            time.sleep(0.3)
+            assert plane.registry.get("r9") is None
+            token.undeclare()
+    finally:
+        for path in (node.certificate, node.private_key, pki / "r9.json5"):
+            path.unlink()
 
 
 def test_local_delivery_is_not_filtered(configs: dict[str, Path]) -> None:

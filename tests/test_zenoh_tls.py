@@ -6,19 +6,23 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+import shlex
 import stat
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+import yaml
 from cryptography import x509
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from client.transport.config import ZenohSettings, build_config, free_tcp_port, open_session
-from service.cli import main
+from service.cli import build_parser, main
 from service.security.certs import CertError, identities, init_ca, issue, parse_san
 
 from .tlskit import make_pki, wait_until, write_config
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def load(path: Path) -> x509.Certificate:
@@ -192,3 +196,54 @@ def test_only_certificates_of_the_authority_get_in(pki: Path, router: str,
         r1.put("fusionnav/robots/r1/odom", b"last")
         assert wait_until(lambda: got[-1] == b"last")
     assert set(got) == {b"r1", b"last"}
+
+
+# ----------------------------------------------------------------------------- compose
+def documented_steps(heading: str) -> list[list[str]]:
+    """The ``fusionnav certs`` command lines of the first sh block after ``heading`` in
+    docs/security.md."""
+    text = (ROOT / "docs" / "security.md").read_text()
+    block = text[text.index(heading):].split("```sh\n", 1)[1].split("```", 1)[0]
+    return [shlex.split(line)[1:] for line in block.splitlines()
+            if line.startswith("fusionnav certs ")]
+
+
+def test_compose_tls_override_uses_what_the_documented_steps_make(tmp_path: Path) -> None:
+    certs = tmp_path / "certs"
+    for argv in documented_steps("### Compose with TLS"):
+        assert argv[2] == "certs"
+        assert main([*argv[:2], str(certs), *argv[3:]]) == 0, argv
+    base = yaml.safe_load((ROOT / "docker-compose.yml").read_text())["services"]
+    tls = yaml.safe_load((ROOT / "docker-compose.tls.yml").read_text())["services"]
+    assert set(tls) == set(base)
+    parser = build_parser()
+
+    def on_host(path: str) -> Path:
+        assert path.startswith("/certs/"), path
+        return certs / path.removeprefix("/certs/")
+
+    files: dict[str, Path] = {}
+    for name, svc in tls.items():
+        assert any(v.endswith(":/certs:ro") for v in svc["volumes"]), name
+        if "command" in svc:
+            args = parser.parse_args(svc["command"])
+            files[name] = on_host(args.zenoh_config)
+            if args.command == "sim":
+                assert args.connect is None and args.robot_id in name
+                assert base[name]["command"][:3] == svc["command"][:3]
+            else:
+                assert args.listen == "tls/0.0.0.0:7447"
+        else:
+            env = {**base[name]["environment"], **svc["environment"]}
+            files[name] = on_host(env["FUSIONNAV_ZENOH_CONFIG_FILE"])
+            assert env["FUSIONNAV_ZENOH_CONNECT"] == "tls/router:7447"
+    for name, path in files.items():
+        config = build_config(ZenohSettings(config_file=path))
+        tls_files = json.loads(config.get_json("transport/link/tls"))
+        for key in ("root_ca_certificate", "connect_certificate", "connect_private_key"):
+            assert on_host(tls_files[key]).is_file(), (name, key)
+        if name.startswith("robot-"):
+            assert json.loads(config.get_json("connect/endpoints")) == ["tls/router:7447"]
+    router = load(certs / "router.crt").extensions.get_extension_for_class(
+        x509.SubjectAlternativeName).value
+    assert "router" in router.get_values_for_type(x509.DNSName)  # what the robots verify
