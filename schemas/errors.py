@@ -37,6 +37,9 @@ class ErrorCode(StrEnum):
     FORBIDDEN = "FORBIDDEN"
     TOO_MANY_REQUESTS = "TOO_MANY_REQUESTS"
     RECORDING_NOT_FOUND = "RECORDING_NOT_FOUND"
+    INSUFFICIENT_STORAGE = "INSUFFICIENT_STORAGE"
+    # -- fail-safe control (issue 14): the robot's obstacle stream is gone
+    SENSOR_LOST = "SENSOR_LOST"
 
 
 def problem_type(code: str) -> str:

@@ -15,12 +15,13 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import compile_path
 
 from schemas import PROBLEM_MEDIA_TYPE, ErrorCode, FieldError, Problem
 from schemas.errors import problem_type
 from service.convert import wire_field
 from service.core import PlanningError
-from service.store import MapNotFound, StoreUnavailable
+from service.store import MapNotFound, StorageFull, StoreUnavailable
 
 log = logging.getLogger(__name__)
 
@@ -48,6 +49,8 @@ STATUS: dict[ErrorCode, int] = {
     ErrorCode.UNAUTHORIZED: 401,
     ErrorCode.FORBIDDEN: 403,
     ErrorCode.TOO_MANY_REQUESTS: 429,
+    ErrorCode.INSUFFICIENT_STORAGE: 507,  # WebDAV's: the store's disk is full
+    ErrorCode.SENSOR_LOST: 409,
 }
 
 TITLE: dict[ErrorCode, str] = {
@@ -74,6 +77,8 @@ TITLE: dict[ErrorCode, str] = {
     ErrorCode.UNAUTHORIZED: "Authentication required",
     ErrorCode.FORBIDDEN: "Scope missing",
     ErrorCode.TOO_MANY_REQUESTS: "Too many requests",
+    ErrorCode.INSUFFICIENT_STORAGE: "Insufficient storage",
+    ErrorCode.SENSOR_LOST: "No obstacle reports from the robot",
 }
 
 _HTTP_CODES = {404: ErrorCode.NOT_FOUND, 405: ErrorCode.METHOD_NOT_ALLOWED,
@@ -164,6 +169,11 @@ async def _store_unavailable(request: Request, exc: Exception) -> JSONResponse:
     return problem_response(ErrorCode.NOT_READY, f"the store is not available: {exc}")
 
 
+async def _storage_full(request: Request, exc: Exception) -> JSONResponse:
+    log.error("%s", exc)
+    return problem_response(ErrorCode.INSUFFICIENT_STORAGE, str(exc))
+
+
 async def _request_validation(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, RequestValidationError)
     return validation_problem(exc.errors())
@@ -177,7 +187,21 @@ async def _http_error(request: Request, exc: Exception) -> JSONResponse:
         return validation_problem([{"loc": ("body",), "type": "body_unparsable",
                                     "msg": f"the request body cannot be parsed: {reason}"}])
     code = _HTTP_CODES.get(exc.status_code, ErrorCode.VALIDATION_ERROR)
-    return problem_response(code, str(exc.detail), headers=exc.headers, status=exc.status_code)
+    headers = dict(exc.headers or {})
+    allowed = _allowed_methods(request) if exc.status_code == 405 else []
+    if allowed:  # Starlette names the methods of one route; a path may have several
+        headers["Allow"] = ", ".join(allowed)
+    return problem_response(code, str(exc.detail), headers=headers or None,
+                            status=exc.status_code)
+
+
+def _allowed_methods(request: Request) -> list[str]:
+    """The methods of the first OpenAPI path matching the request's (``Allow`` of a 405):
+    ``/v1/maps`` has GET and POST, which Starlette's own 405 (one route's methods) misses."""
+    for template, operations in request.app.openapi().get("paths", {}).items():
+        if compile_path(template)[0].match(request.url.path):
+            return sorted(m.upper() for m in operations)
+    return []
 
 
 async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
@@ -190,6 +214,7 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(ServiceError, _service_error)
     app.add_exception_handler(MapNotFound, _map_not_found)
     app.add_exception_handler(StoreUnavailable, _store_unavailable)
+    app.add_exception_handler(StorageFull, _storage_full)
     app.add_exception_handler(RequestValidationError, _request_validation)
     app.add_exception_handler(StarletteHTTPException, _http_error)
     app.add_exception_handler(Exception, _unexpected)

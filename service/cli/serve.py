@@ -14,6 +14,11 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from service.settings import Settings
 
+SHUTDOWN_GRACE = 1.0
+"""[s] after SIGTERM (or SIGINT), how long open HTTP requests may still finish before they are
+cut off; then the lifespan ends: every driven robot gets its zero command and final status, and
+the process exits (within 2 s of the signal, well inside ``docker stop``'s 10 s)."""
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
@@ -27,7 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--store", choices=("sqlite", "memory", "postgres"),
                         help="store backend (FUSIONNAV_STORE, default sqlite)")
     parser.add_argument("--database-url", metavar="URL",
-                        help="PostgreSQL URL of --store postgres (FUSIONNAV_DATABASE_URL)")
+                        help="PostgreSQL URL of --store postgres (FUSIONNAV_DATABASE_URL, "
+                             "default none)")
     parser.add_argument("--replica-id", metavar="ID",
                         help="this replica's id (FUSIONNAV_REPLICA_ID, default svc-<random>)")
     parser.add_argument("--workers", type=int,
@@ -42,7 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                              "(FUSIONNAV_ZENOH_LISTEN, default tcp/127.0.0.1:7447)")
     parser.add_argument("--zenoh-connect", metavar="EPS",
                         help="comma-separated Zenoh endpoints to connect to "
-                             "(FUSIONNAV_ZENOH_CONNECT)")
+                             "(FUSIONNAV_ZENOH_CONNECT, default none)")
     parser.add_argument("--zenoh-multicast", action=argparse.BooleanOptionalAction, default=None,
                         help="Zenoh multicast scouting (FUSIONNAV_ZENOH_MULTICAST, default off)")
     parser.set_defaults(handler=run)
@@ -85,18 +91,19 @@ def run(args: argparse.Namespace) -> int:
             where = ".".join(map(str, error["loc"]))
             print(f"fusionnav serve: {where + ': ' if where else ''}{error['msg']}")
         return 2
+    try:
+        app = create_robot_app(settings)
+    except AuthConfigError as exc:  # protected mode: one line, no traceback, nothing opened
+        print(f"fusionnav serve: {exc}", file=sys.stderr)
+        return 2
     problem = check_store(settings)
     if problem is not None:
         print(f"fusionnav serve: {problem}", file=sys.stderr, flush=True)
         return 1
-    try:
-        app = create_robot_app(settings)
-    except AuthConfigError as exc:  # protected mode: one line, no traceback
-        print(f"fusionnav serve: {exc}", file=sys.stderr)
-        return 2
     from service.api.logs import log_config
 
     uvicorn.run(app, host=settings.host, port=settings.port,
                 log_level=settings.log_level, log_config=log_config(settings.log_level),
-                proxy_headers=False, server_header=False)
+                proxy_headers=False, server_header=False,
+                timeout_graceful_shutdown=SHUTDOWN_GRACE)
     return 0

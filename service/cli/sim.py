@@ -18,30 +18,39 @@ from pathlib import Path
 
 from .plan import point
 from .router import add_zenoh_arguments, shutdown_event, zenoh_settings
-from .simulate import load_obstacles, pose
+from .simulate import add_dropout_argument, dropouts, load_obstacles, pose
 
 DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("sim", help="run a simulated robot on the Zenoh link",
-                            description=__doc__.splitlines()[0])
+                            description="Run a simulated diff-drive robot as a process on "
+                                        "the Zenoh link, a drop-in for a real robot: it "
+                                        "publishes odometry and what its range sensor sees, and "
+                                        "drives by the commands it gets, stopping when they "
+                                        "stop (the command watchdog).")
     parser.add_argument("--robot-id", default="r1", help="robot id (default r1)")
     parser.add_argument("--map", required=True, type=Path, help="map file (.yaml, .png, .pgm, "
                                                                  ".map)")
-    parser.add_argument("--resolution", type=float, help="override the map's resolution [m]")
+    parser.add_argument("--resolution", type=float,
+                        help="override the map's resolution [m] (default: the file's)")
     parser.add_argument("--start", required=True, metavar="X,Y,THETA", type=pose,
                         help="start pose [m, m, rad]")
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--obstacles", type=Path, metavar="FILE",
-                       help="JSON list of true obstacles unknown to the planner")
+                       help="JSON list of true obstacles unknown to the planner, e.g. "
+                            "examples/obstacles.json (default: none)")
     group.add_argument("--unknown-obstacles", type=int, metavar="N",
-                       help="place N random obstacles on the path to --goal")
+                       help="place N random obstacles on the path to --goal (default: none)")
     parser.add_argument("--goal", metavar="X,Y", type=point,
-                        help="goal whose path --unknown-obstacles are placed on [m]")
+                        help="goal whose path --unknown-obstacles are placed on [m] "
+                             "(default: none)")
     parser.add_argument("--seed", type=int, default=0, help="seed of --unknown-obstacles")
-    parser.add_argument("--radius", type=float, help="footprint radius [m]")
-    parser.add_argument("--max-speed", type=float, help="forward speed limit [m/s]")
+    parser.add_argument("--radius", type=float,
+                        help="footprint radius [m] (default: the controller's, 0.2)")
+    parser.add_argument("--max-speed", type=float,
+                        help="forward speed limit [m/s] (default: the controller's, 0.5)")
     parser.add_argument("--sensor-range", type=float, default=3.0, help="[m] (default 3)")
     parser.add_argument("--tick", type=float, default=0.05,
                         help="simulation and odometry period [s] (default 0.05)")
@@ -50,6 +59,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--max-command-age", type=float, default=0.5,
                         help="drop commands stamped longer ago than this [s] (wall clocks of "
                              "robot and service must agree; 0 disables the check)")
+    add_dropout_argument(parser, "seconds since the first motion command")
     parser.add_argument("--prefix", default="fusionnav", help="Zenoh key space prefix")
     parser.add_argument("--ignore-peers", action="store_true",
                         help="do not sense the other robots on the prefix (by default their "
@@ -100,6 +110,7 @@ def _run(args: argparse.Namespace) -> int:
                         safety_margin=0.05).smoothed
             obstacles = place_unknown_obstacles(grid, path, args.unknown_obstacles,
                                                 seed=args.seed, robot_radius=sim_options.radius)
+        sensor_dropouts = dropouts(args.sensor_dropout)
         sim = DiffDriveSim(grid, args.start, obstacles, sim_options)
         sensor = RangeSensor(SensorOptions(max_range=args.sensor_range))
         session = open_session(zenoh_settings(args, "peer"))
@@ -111,7 +122,7 @@ def _run(args: argparse.Namespace) -> int:
                             max_age=args.max_command_age or None,
                             footprint=sim_options.radius) as link, \
             PeerWatch(session, rid, keys=keys, default_radius=sim_options.radius) as peers:
-        robot = SimRobot(link, sim, sensor, tick=args.tick,
+        robot = SimRobot(link, sim, sensor, tick=args.tick, dropouts=sensor_dropouts,
                          on_event=lambda msg: print(f"sim {rid} t={sim.time:.2f} s: {msg}",
                                                     flush=True),
                          peers=None if args.ignore_peers else peers.circles)

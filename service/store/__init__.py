@@ -1,7 +1,7 @@
 """Map stores (SQLite by default, PostgreSQL for replicas, in memory for tests) and the
 parsed-map cache."""
 
-from .base import MapNotFound, MapRecord, MapStore, StoreUnavailable, content_id
+from .base import MapNotFound, MapRecord, MapStore, StorageFull, StoreUnavailable, content_id
 from .cache import MapCache
 from .memory import MemoryMapStore
 from .migrations import SchemaTooNew
@@ -15,6 +15,7 @@ __all__ = [
     "MemoryMapStore",
     "SchemaTooNew",
     "SqliteMapStore",
+    "StorageFull",
     "StoreUnavailable",
     "content_id",
 ]
