@@ -17,8 +17,10 @@ from cryptography import x509
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from client.transport.config import ZenohSettings, build_config, free_tcp_port, open_session
+from service.api.robots import zenoh_readiness
 from service.cli import build_parser, main
 from service.security.certs import CertError, identities, init_ca, issue, parse_san
+from service.settings import Settings
 
 from .tlskit import make_pki, wait_until, write_config
 
@@ -247,3 +249,12 @@ def test_compose_tls_override_uses_what_the_documented_steps_make(tmp_path: Path
     router = load(certs / "router.crt").extensions.get_extension_for_class(
         x509.SubjectAlternativeName).value
     assert "router" in router.get_values_for_type(x509.DNSName)  # what the robots verify
+
+
+def test_readiness_names_the_config_files_endpoints(pki: Path) -> None:
+    config = write_config(pki, "svc", listen=["tls/localhost:7999"], connect=["tls/router:7447"])
+    readiness = zenoh_readiness(Settings(zenoh_config_file=config), open=False)
+    assert (readiness.listen, readiness.connect) == (["tls/localhost:7999"], ["tls/router:7447"])
+    given = Settings(zenoh_config_file=config, zenoh_listen="", zenoh_connect="tls/other:7447")
+    readiness = zenoh_readiness(given, open=False)  # empty: the file's; given: replaced
+    assert (readiness.listen, readiness.connect) == (["tls/localhost:7999"], ["tls/other:7447"])

@@ -36,8 +36,9 @@ def split_endpoints(value: str | Iterable[str] | None) -> tuple[str, ...]:
 
 
 def endpoints_or_default(value: str | None, default: str, config_file: Path | None) -> str:
-    """``value`` when given (``""``: none); else ``default`` without a config file and none with
-    one, so that the file's own endpoints (e.g. ``tls/...`` ones) apply."""
+    """``value`` when given; else ``default`` without a config file and none with one, so that
+    the file's own endpoints (e.g. ``tls/...`` ones) apply (as they do when ``value`` is ``""``:
+    empty endpoints replace nothing)."""
     if value is not None:
         return value
     return "" if config_file is not None else default
@@ -122,6 +123,19 @@ def endpoints_of(config: zenoh.Config, which: Literal["listen", "connect"],
     of the config file)."""
     value = json.loads(config.get_json(f"{which}/endpoints"))
     return list(value.get(mode, []) if isinstance(value, dict) else value)
+
+
+def session_endpoints(settings: ZenohSettings) -> tuple[list[str], list[str]]:
+    """``(listen, connect)``: the endpoints a session of ``settings`` uses, the config file's
+    where the settings give none (the settings' own when the file cannot be read)."""
+    if settings.config_file is None:
+        return list(settings.listen), list(settings.connect)
+    try:
+        config = build_config(settings)
+    except ValueError:
+        return list(settings.listen), list(settings.connect)
+    return (endpoints_of(config, "listen", settings.mode),
+            endpoints_of(config, "connect", settings.mode))
 
 
 def open_session(settings: ZenohSettings) -> zenoh.Session:

@@ -25,6 +25,7 @@ from client.transport.config import (
     ZenohOpenError,
     ZenohSettings,
     endpoints_or_default,
+    session_endpoints,
     zenoh_cause,
 )
 from client.transport.keys import KeySpace
@@ -92,8 +93,9 @@ def zenoh_readiness(settings: Settings, *, open: bool, error: str | None = None
                     ) -> ZenohReadiness:
     """The control plane's part of ``/readyz``."""
     zs = zenoh_settings(settings)
+    listen, connect = session_endpoints(zs)
     return ZenohReadiness(open=open, required=settings.zenoh_required, mode=zs.mode,
-                          listen=list(zs.listen), connect=list(zs.connect), error=error)
+                          listen=listen, connect=connect, error=error)
 
 
 def _endpoints(readiness: ZenohReadiness) -> str:
