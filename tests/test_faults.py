@@ -38,33 +38,22 @@ pytestmark = pytest.mark.timeout(240)
 BIG_SIDE = 2000  # cells: a 4 MB map of incompressible cells (random occupancy values)
 
 
-class StoreService:
+class StoreService(Service):
     """``fusionnav serve`` with the SQLite store in ``data_dir``, on free loopback ports."""
 
     def __init__(self, data_dir: Path) -> None:
         self.port = free_tcp_port()
+        self.zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
+        self.url = f"http://127.0.0.1:{self.port}"
         self.proc = Proc(["serve", "--port", str(self.port), "--data-dir", str(data_dir),
                           "--workers", "1", "--log-level", "warning", "--no-zenoh-multicast",
-                          "--zenoh-listen", f"tcp/127.0.0.1:{free_tcp_port()}"])
-        self.url = f"http://127.0.0.1:{self.port}"
+                          "--zenoh-listen", self.zenoh])
         self.http = httpx.Client(base_url=self.url, timeout=60)
         wait_for(self._ready, 90, "the service to be ready")
-
-    def _ready(self) -> bool:
-        if self.proc.popen.poll() is not None:
-            pytest.fail(f"the service exited:\n{self.proc.output()}")
-        try:
-            return self.http.get("/readyz").status_code == 200
-        except httpx.TransportError:
-            return False
 
     def upload(self, grid: GridMap) -> httpx.Response:
         return self.http.post("/v1/maps", content=raw_cells(grid), params=raw_params(grid),
                               headers={"content-type": "application/octet-stream"})
-
-    def close(self) -> None:
-        self.http.close()
-        self.proc.kill(signal.SIGKILL)
 
 
 @contextlib.contextmanager
