@@ -39,6 +39,7 @@ DEBIAN_MIRROR=${DEBIAN_MIRROR:-http://deb.debian.org/debian}
 BUILD_CA_BUNDLE=${BUILD_CA_BUNDLE:-${PIP_CERT:-/etc/ssl/certs/ca-certificates.crt}}
 MAP=maps/scene2.yaml          # the paper's scene 2, 1 m cells
 START_XY='30.5,1.5' GOAL_XY='1.5,30.5' START_THETA=2.356
+NEAR_GOAL_XY='24.5,5.5'       # 7 m from the start: the compose stage only shows that r1 drives
 ROBOT=r1
 NAME=fusionnav-check-$$
 VOLUME=$NAME-data
@@ -76,10 +77,18 @@ cleanup() {
     docker volume rm "$VOLUME" >/dev/null 2>&1
     if [ -n "$DOCKERD_PID" ]; then
         log "stopping the docker daemon this check started (pid $DOCKERD_PID)"
+        local containerd
+        containerd=$(cat "$WORK/exec/containerd/containerd.pid" 2>/dev/null)
         kill "$DOCKERD_PID" 2>/dev/null
         for _ in $(seq 1 30); do kill -0 "$DOCKERD_PID" 2>/dev/null || break; sleep 1; done
-        kill -9 "$DOCKERD_PID" 2>/dev/null
+        if kill -0 "$DOCKERD_PID" 2>/dev/null; then
+            log "dockerd did not stop within 30 s; killing it. Its last log lines:"
+            tail -n 5 "$WORK/dockerd.log" >&2
+            kill -9 "$DOCKERD_PID" 2>/dev/null
+        fi
         wait "$DOCKERD_PID" 2>/dev/null
+        # the containerd it started, if it outlived it
+        if [ -n "$containerd" ] && kill -0 "$containerd" 2>/dev/null; then kill -9 "$containerd"; fi
         umount_under "$DOCKER_STATE/"
         if [ "${DOCKER_STATE_REMOVE:-0}" = 1 ]; then rm -rf "$DOCKER_STATE"; fi
     fi
@@ -300,10 +309,10 @@ plan_both() {
     step_done "upload + plan (both planners)" "$t"
 }
 
-drive() { # ROBOT: post the goal to $API (retrying until the robot's odometry is there), then
+drive() { # ROBOT GOAL_XY: post the goal to $API (retrying until the robot's odometry is there), then
           # poll until the navigation succeeds; SIM_PID, when set, must stay alive
-    local robot=$1 body state= i
-    body=$(jq -n --arg m "$MAP_ID" --argjson g "[$GOAL_XY]" '{map_id: $m, goal: {x: $g[0], y: $g[1]}}')
+    local robot=$1 goal=$2 body state= i
+    body=$(jq -n --arg m "$MAP_ID" --argjson g "[$goal]" '{map_id: $m, goal: {x: $g[0], y: $g[1]}}')
     for i in $(seq 1 30); do
         [ -z "$SIM_PID" ] || kill -0 "$SIM_PID" 2>/dev/null || die "fusionnav sim exited"
         if api POST "/v1/robots/$robot/navigate" -H 'content-type: application/json' -d "$body" \
@@ -313,7 +322,7 @@ drive() { # ROBOT: post the goal to $API (retrying until the robot's odometry is
         sleep 1
     done
     [ "$state" = posted ] || { cat "$WORK/navigate.json" >&2; die "POST /v1/robots/$robot/navigate failed"; }
-    log "goal ($GOAL_XY) posted to $robot after $i attempt(s); waiting for the robot to arrive"
+    log "goal ($goal) posted to $robot after $i attempt(s); waiting for the robot to arrive"
     for _ in $(seq 1 400); do
         [ -z "$SIM_PID" ] || kill -0 "$SIM_PID" 2>/dev/null || die "fusionnav sim exited"
         state=$(api GET "/v1/robots/$robot" | jq -r '.navigation.state // "none"') \
@@ -337,7 +346,7 @@ navigate() {
     "$VENV_BIN/fusionnav" sim --robot-id "$ROBOT" --map "$MAP" --start "$START_XY,$START_THETA" \
         --connect "$ROUTER_EP" >"$WORK/sim.log" 2>&1 &
     SIM_PID=$!
-    drive "$ROBOT"
+    drive "$ROBOT" "$GOAL_XY"
     no_runtime_compile "$NAME-service" "navigation"
     step_done "sim + navigate to the goal" "$t"
 }
@@ -373,7 +382,7 @@ compose_stack() { # optional: the compose file itself, with the image just built
     api GET /readyz >/dev/null || die "the compose service did not get ready"
     SIM_PID=
     upload_map
-    drive r1
+    drive r1 "$NEAR_GOAL_XY"
     step_done "compose: up, upload, drive r1" "$t"
 }
 
