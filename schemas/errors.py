@@ -33,7 +33,13 @@ class ErrorCode(StrEnum):
     ROBOT_NOT_FOUND = "ROBOT_NOT_FOUND"
     NO_ODOMETRY = "NO_ODOMETRY"
     INTERNAL_ERROR = "INTERNAL_ERROR"
+    UNAUTHORIZED = "UNAUTHORIZED"
+    FORBIDDEN = "FORBIDDEN"
+    TOO_MANY_REQUESTS = "TOO_MANY_REQUESTS"
+    RECORDING_NOT_FOUND = "RECORDING_NOT_FOUND"
     INSUFFICIENT_STORAGE = "INSUFFICIENT_STORAGE"
+    # -- fail-safe control (issue 14): the robot's obstacle stream is gone
+    SENSOR_LOST = "SENSOR_LOST"
 
 
 def problem_type(code: str) -> str:

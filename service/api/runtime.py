@@ -44,12 +44,19 @@ class PlanningRuntime:
         self.planner_warm = False
         self._pool: ThreadPoolExecutor | None = None
         self._warming: asyncio.Task[None] | None = None
+        self.pending_plans = 0
+        """Plan requests admitted and not answered (:meth:`admit`); event loop only."""
+        self.shed_plans = 0
         metrics.gauge("fusionnav_map_cache_maps", "Parsed maps held in memory.",
                       lambda: len(self.cache))
         metrics.gauge("fusionnav_map_cache_cells", "Cells of the parsed maps held in memory.",
                       lambda: self.cache.cells)
         metrics.gauge("fusionnav_planner_warm", "1 once the planner kernels are compiled.",
                       lambda: int(self.planner_warm))
+        metrics.gauge("fusionnav_plans_pending", "Plan requests admitted and not answered.",
+                      lambda: self.pending_plans)
+        metrics.gauge("fusionnav_plans_shed_total", "Plan requests answered 429 (queue full).",
+                      lambda: self.shed_plans, kind="counter")
 
     # ------------------------------------------------------------------ life
     async def start(self) -> None:
@@ -117,6 +124,18 @@ class PlanningRuntime:
         self.cache.discard(map_id)
 
     # ---------------------------------------------------------------- planning
+    def admit(self) -> bool:
+        """Take a planning slot: ``workers`` running plus ``plan_queue`` waiting; ``False``
+        (counted as shed) when all are taken. :meth:`release` gives it back."""
+        if self.pending_plans >= self.settings.workers + self.settings.plan_queue:
+            self.shed_plans += 1
+            return False
+        self.pending_plans += 1
+        return True
+
+    def release(self) -> None:
+        self.pending_plans -= 1
+
     async def plan(self, grid: GridMap, start: tuple[float, float], goal: tuple[float, float],
                    planner: str, options: dict[str, object], deadline: float,
                    receive: Receive | None = None) -> PlanResult:
