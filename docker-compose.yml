@@ -1,12 +1,18 @@
 # fusionnav on one host: a Zenoh router, the planning service (Zenoh client of the router) and two
 # simulated robots on the paper's scene 2. See docs/deployment.md.
 #
+#   fusionnav token create --name ops --scopes all --file tokens.txt   # prints the token once
+#   sudo chown 10001 tokens.txt     # the image's user must read it (or chmod 0644: hashes only)
 #   docker compose up --build -d
-#   curl -F file=@maps/scene2.yaml -F image=@maps/scene2.pgm http://127.0.0.1:8080/v1/maps
-#   curl -H 'content-type: application/json' -d '{"map_id": "<id>", "goal": {"x": 1.5, "y": 30.5}}' \
-#        http://127.0.0.1:8080/v1/robots/r1/navigate
-#   curl http://127.0.0.1:8080/v1/robots/r1
+#   AUTH="Authorization: Bearer <the token>"
+#   curl -H "$AUTH" -F file=@maps/scene2.yaml -F image=@maps/scene2.pgm http://127.0.0.1:8080/v1/maps
+#   curl -H "$AUTH" -H 'content-type: application/json' \
+#        -d '{"map_id": "<id>", "goal": {"x": 1.5, "y": 30.5}}' http://127.0.0.1:8080/v1/robots/r1/navigate
+#   curl -H "$AUTH" http://127.0.0.1:8080/v1/robots/r1
 #
+# The service listens on all interfaces, so it needs API tokens (docs/security.md): it reads the
+# token file (name, hash, scopes; no token in clear) from the secret fusionnav_tokens, the host
+# file TOKENS_FILE (default ./tokens.txt).
 # HTTP_PUBLISH / ZENOH_PUBLISH choose the published host ports (e.g. 127.0.0.1:18080).
 # `version` is ignored by docker compose v2 and needed by docker-compose v1 (Debian's package).
 version: "3.8"
@@ -45,6 +51,9 @@ services:
       FUSIONNAV_ZENOH_CONNECT: tcp/router:7447
       FUSIONNAV_ZENOH_LISTEN: ""
       FUSIONNAV_LOG_LEVEL: info
+      FUSIONNAV_API_TOKENS_FILE: /run/secrets/fusionnav_tokens
+    secrets:
+      - fusionnav_tokens
     ports:
       - "${HTTP_PUBLISH:-8080}:8080"
     volumes:
@@ -72,3 +81,7 @@ services:
 
 volumes:
   map-store:
+
+secrets:
+  fusionnav_tokens:
+    file: ${TOKENS_FILE:-./tokens.txt}

@@ -1,16 +1,17 @@
 #!/usr/bin/env bash
 # `make docker-check`: build the image and really run it. A Zenoh router and the service run in
 # containers on the host network, bound to loopback on free ports, as compose runs them: read-only
-# root file system, a tmpfs on /tmp, all capabilities dropped, no new privileges. The check waits
-# for the image's HEALTHCHECK, checks that hardening, uploads the shipped map, plans with both
-# planners, runs `fusionnav sim` on the host against the router and navigates the robot to a goal
-# through the service; after the plans and after the navigation it checks that no numba kernel was
-# compiled at run time (all came from the cache warmed at build time by service/warmup.py) and
-# names any that was. Then `docker stop` must end the service promptly and cleanly (SIGTERM).
-# With DOCKER_CHECK_COMPOSE=1 it then brings up docker-compose.yml with that image (published on
-# loopback) and drives its robot r1 the way docs/deployment.md shows. Exits non-zero on any
-# failure; containers, the volume, the simulator and a daemon it started are cleaned up on every
-# exit.
+# root file system, a tmpfs on /tmp, all capabilities dropped, no new privileges, an API token
+# file (made with `fusionnav token create`) mounted read-only. The check waits for the image's
+# HEALTHCHECK, checks that hardening and the token (401 without it), uploads the shipped map,
+# plans with both planners, runs `fusionnav sim` on the host against the router and navigates the
+# robot to a goal through the service; after the plans and after the navigation it checks that
+# no numba kernel was compiled at run time (all came from the cache warmed at build time by
+# service/warmup.py) and names any that was. Then `docker stop` must end the service promptly
+# and cleanly (SIGTERM). With DOCKER_CHECK_COMPOSE=1 it then brings up docker-compose.yml with
+# that image (published on loopback, the token file as its secret) and drives its robot r1 the
+# way docs/deployment.md shows. Exits non-zero on any failure; containers, the volume, the
+# simulator and a daemon it started are cleaned up on every exit.
 #
 # Environment (all optional):
 #   BASE_IMAGE    base image; default python:3.12-slim when present or pullable, else a local
@@ -228,9 +229,27 @@ check_hardened() { # CONTAINER: runs as 10001 on a read-only root with no capabi
     log "$c: uid 10001, read-only root, no capabilities"
 }
 
-api() { # METHOD PATH [curl args...]: the response body; fails on an HTTP error
+api() { # METHOD PATH [curl args...]: the response body, with the check's token; fails on an
+         # HTTP error
     local method=$1 path=$2; shift 2
-    curl -sS --fail-with-body --max-time 60 -X "$method" "$API$path" "$@"
+    curl -sS --fail-with-body --max-time 60 -H "Authorization: Bearer $TOKEN" -X "$method" \
+        "$API$path" "$@"
+}
+
+make_token() { # sets TOKEN: a token of every scope in $TOKENS, readable by the image's user
+    TOKENS=$WORK/tokens.txt
+    TOKEN=$("$VENV_BIN/fusionnav" token create --name docker-check --scopes all --file "$TOKENS" \
+        2>/dev/null | head -n 1)
+    [ -n "$TOKEN" ] || die "fusionnav token create failed"
+    chown 10001:10001 "$TOKENS" 2>/dev/null || chmod 0644 "$TOKENS"  # hashes only
+}
+
+check_auth() { # the API refuses a request without the token, and accepts it with the token
+    local code
+    code=$(curl -s -o /dev/null -w '%{http_code}' --max-time 30 "$API/v1/maps")
+    [ "$code" = 401 ] || die "GET /v1/maps without a token answered $code, not 401"
+    api GET /v1/maps >/dev/null || die "GET /v1/maps with the token failed"
+    log "API tokens: 401 without, 200 with the token (the token file mounted read-only)"
 }
 
 start_containers() {
@@ -241,6 +260,8 @@ start_containers() {
         "$IMAGE" router --listen "$ROUTER_EP" >/dev/null
     STARTED+=("$NAME-service")
     docker run -d --name "$NAME-service" --network host -v "$VOLUME:/data" "${HARDENED[@]}" \
+        -v "$TOKENS:/run/secrets/fusionnav_tokens:ro" \
+        -e FUSIONNAV_API_TOKENS_FILE=/run/secrets/fusionnav_tokens \
         -e FUSIONNAV_HOST=127.0.0.1 -e FUSIONNAV_PORT="$HTTP_PORT" \
         -e FUSIONNAV_ZENOH_MODE=client -e FUSIONNAV_ZENOH_CONNECT="$ROUTER_EP" \
         -e FUSIONNAV_ZENOH_LISTEN= -e FUSIONNAV_ZENOH_MULTICAST=false \
@@ -259,6 +280,7 @@ start_containers() {
     [ "$status" = "running healthy" ] || die "the service did not become healthy: $status"
     api GET /healthz >/dev/null
     api GET /readyz >/dev/null || die "/readyz: the service is healthy but not ready"
+    check_auth
     step_done "containers up, service healthy" "$t"
 }
 
@@ -370,8 +392,8 @@ compose_stack() { # optional: the compose file itself, with the image just built
     else command -v docker-compose >/dev/null || apt_install docker-compose; COMPOSE=(docker-compose); fi
     COMPOSE+=(-p "$NAME" -f "$REPO/docker-compose.yml")
     docker tag "$IMAGE" fusionnav:latest
-    HTTP_PUBLISH=127.0.0.1:$(free_port) ZENOH_PUBLISH=127.0.0.1:$(free_port)
-    export HTTP_PUBLISH ZENOH_PUBLISH
+    HTTP_PUBLISH=127.0.0.1:$(free_port) ZENOH_PUBLISH=127.0.0.1:$(free_port) TOKENS_FILE=$TOKENS
+    export HTTP_PUBLISH ZENOH_PUBLISH TOKENS_FILE
     API=http://$HTTP_PUBLISH
     log "compose up (${COMPOSE[*]}; HTTP on $HTTP_PUBLISH, router on $ZENOH_PUBLISH)"
     COMPOSE_UP=1
@@ -380,6 +402,7 @@ compose_stack() { # optional: the compose file itself, with the image just built
     local i
     for i in $(seq 1 90); do api GET /readyz >/dev/null 2>&1 && break; sleep 1; done
     api GET /readyz >/dev/null || die "the compose service did not get ready"
+    check_auth
     SIM_PID=
     upload_map
     drive r1 "$NEAR_GOAL_XY"
@@ -390,6 +413,7 @@ main() {
     local tool
     for tool in curl jq; do command -v "$tool" >/dev/null || apt_install "$tool"; done
     [ -x "$VENV_BIN/fusionnav" ] || die "no $VENV_BIN/fusionnav: run make setup first"
+    make_token
     ensure_daemon
     resolve_base
     build_image

@@ -157,6 +157,14 @@ def test_dockerfile_shape(dockerfile: str) -> None:
     assert "pip check" in dockerfile
 
 
+def test_compose_service_reads_its_tokens_from_a_secret(compose: dict) -> None:
+    """It listens on all interfaces: without a token file it would refuse to start."""
+    service = compose["services"]["service"]
+    assert service["secrets"] == ["fusionnav_tokens"]
+    assert service["environment"]["FUSIONNAV_API_TOKENS_FILE"] == "/run/secrets/fusionnav_tokens"
+    assert compose["secrets"]["fusionnav_tokens"]["file"].endswith("tokens.txt}")
+
+
 def test_compose_runs_every_container_hardened(compose: dict) -> None:
     for name, svc in compose["services"].items():
         assert svc["read_only"] is True, name
