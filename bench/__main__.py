@@ -14,10 +14,14 @@ def main(argv: list[str]) -> int:
     if unknown:
         print(f"unknown benchmark(s): {', '.join(unknown)}; choose from {', '.join(BENCHES)}")
         return 2
+    missed = []
     for name in names:
         print(f"\n=== bench.{name} ===", flush=True)
-        importlib.import_module(f"bench.{name}").main()
-    return 0
+        if importlib.import_module(f"bench.{name}").main() is False:  # a target was missed
+            missed.append(name)
+    if missed:
+        print(f"\nNOT MET: targets missed in {', '.join(missed)}")
+    return 1 if missed else 0
 
 
 if __name__ == "__main__":

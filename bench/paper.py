@@ -79,7 +79,7 @@ def _figures(runs: dict, baselines: dict) -> list[Path]:
         grid, scene = first.scene.grid, first.scene
         opts = asdict(PAPER_PLANNER)
         classic = plan(grid, scene.start[:2], scene.goal, planner="astar", **opts)
-        improved = plan(grid, scene.start[:2], scene.goal, **opts)
+        improved = plan(grid, scene.start[:2], scene.goal, planner="improved_astar", **opts)
         discs = np.array([(o.x, o.y, o.radius) for o in first.obstacles])
         written.append(plot_paper_paths(grid, [
             ("classic A* (8 directions)", classic.path, "raw"),

@@ -3,20 +3,29 @@
 Maps (fixed seeds): random grids with 30 % blocked cells and room-like grids (square rooms with
 one-cell walls and random doors) at 100, 500, 1000 and 2000 cells a side, start and goal the free
 cells of the largest component nearest the lower-left and upper-right corners (so always
-connected), plus the two longest scenarios of every shipped MovingAI map.
+connected), plus six scenarios of every shipped MovingAI map: the two longest (every peer runs
+on them) and four more spread over the longer half of the file (ours and pyastar2d only).
 
-Planners on the same maps and endpoints: ours through ``service.core.plan`` (``astar``: exact,
-no corner cutting; ``improved_astar``: 5 directions and the adaptive weight k = 1, the service
-default; ``improved_astar/3``: 3 directions), ``pyastar2d`` (C++), ``pathfinding`` (pure Python,
-the same move model), scikit-image ``MCP_Geometric`` (Cython Dijkstra) and a plain-Python heapq
-A* written here. Our times are ``PlanResult.search_time`` (inflation lookup, endpoint checks and
-the search); ``kp+F`` is ``postprocess_time`` (key points + Floyd) as a percentage of it.
-Wall-clock medians of >= 5 runs, the planners taking turns run by run so that a shared machine
-disturbs them alike; a planner whose first run exceeds 1 s runs only once (marked ``1x``; in
-practice the pure-Python peers and MCP_Geometric on the largest maps).
+Planners on the same maps and endpoints: ours through ``service.core.plan`` (``astar``: classic
+exact A*, key points + Floyd, the reference; ``improved_astar``: the paper's pipeline, 5
+directions and the adaptive weight k = 1; ``improved_astar/3``: 3 directions; ``jps``: the
+service default, jump point search with its default weight and the any-angle shortening;
+``jps w=1``: exact jump point search), ``pyastar2d`` (C++), ``pathfinding`` (pure Python, the
+same move model), scikit-image ``MCP_Geometric`` (Cython Dijkstra) and a plain-Python heapq A*
+written here. Our times are ``PlanResult.search_time`` (inflation lookup, endpoint checks and the
+search); ``post %`` is ``postprocess_time`` (key points, Floyd and, for jps, the any-angle
+shortening) as a percentage of it. ``sm/A*F``: smoothed length / that of classic A* + key points
++ Floyd; ``sm/aa``: smoothed length / the exact any-angle optimum
+(:func:`service.core.anyangle.any_angle_length`), computed where the map has at most
+``AA_CORNERS`` convex corners. Wall-clock medians of >= 5 runs, the planners taking turns run by
+run so that a shared machine disturbs them alike; a planner whose first run exceeds 1 s runs only
+once (marked ``1x``; in practice the pure-Python peers and MCP_Geometric on the largest maps).
 
-Then: the JIT compile time (cold numba cache, in a subprocess) and the cache-hit start-up, once;
-classic A* on every MovingAI scenario (lengths against the files' optimal lengths); the targets.
+Then: one summary row per map class and planner (medians over the class's problems), the JIT
+compile time (cold numba cache, in a subprocess) and the cache-hit start-up, once; classic A* and
+exact jps on every MovingAI scenario (lengths against the files' optimal lengths); every target
+with met / NOT MET. ``main`` returns False when a target is missed (``python -m bench`` then
+exits with status 1).
 """
 
 from __future__ import annotations
@@ -38,6 +47,8 @@ import numpy as np
 from scipy import ndimage
 
 from service.core import GridMap, plan
+from service.core.anyangle import any_angle_length, convex_corners
+from service.core.jps import jps_grid
 from service.core.mapfiles import load_map, read_scen
 from service.core.search import astar_grid
 
@@ -49,6 +60,8 @@ MAX_REPS = 15        # fast planners repeat until ~REP_BUDGET seconds, at most t
 REP_BUDGET = 0.6     # [s] per planner and map
 SLOW_RUN = 1.0       # [s] a planner whose first run is slower than this runs once
 PATHFINDING_LIMIT = 20.0  # [s] estimated run time above which pathfinding is skipped
+AA_CORNERS = 10_000  # the any-angle reference only on maps with at most this many corners
+MOVINGAI_EXTRA = 4   # scenarios per MovingAI map beyond the two longest (ours + pyastar2d)
 SQRT2 = math.sqrt(2.0)
 Cells = np.ndarray  # (N, 2) int (x, y)
 
@@ -100,11 +113,18 @@ class Problem:
     start: tuple[int, int]
     goal: tuple[int, int]
     optimal: float | None = None  # [cells]; from the .scen file or our exact A*
+    full: bool = True  # every peer runs (else ours and pyastar2d only)
+    any_angle: float | None = None  # [cells] the exact any-angle optimum, where computed
     grid: GridMap = field(init=False)
     _inputs: dict[str, object] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         self.grid = GridMap(np.where(self.blocked, 100, 0).astype(np.int8))
+
+    @property
+    def map_class(self) -> str:
+        """``random``, ``rooms`` or the MovingAI map's name."""
+        return self.name.split("#")[0] if "#" in self.name else self.name.split("-")[0]
 
     def prepared(self, key: str, make: Callable[[], object]) -> object:
         """A peer's input built once per map (outside its timing), like our ``GridMap``."""
@@ -123,9 +143,12 @@ def problems() -> list[Problem]:
         grid = load_map(map_path)
         scenarios = sorted(read_scen(map_path.with_name(map_path.name + ".scen")),
                            key=lambda s: s.optimal_length)
-        for sc in scenarios[-2:]:
-            out.append(Problem(f"{map_path.stem}#{scenarios.index(sc)}", grid.occupied,
-                               sc.start_cell, sc.goal_cell, sc.optimal_length))
+        n = len(scenarios)
+        extra = np.linspace(n // 2, n - 3, MOVINGAI_EXTRA).round().astype(int).tolist()
+        for k in sorted(set(extra)) + [n - 2, n - 1]:
+            sc = scenarios[k]
+            out.append(Problem(f"{map_path.stem}#{k}", grid.occupied, sc.start_cell,
+                               sc.goal_cell, sc.optimal_length, full=k >= n - 2))
     return out
 
 
@@ -135,7 +158,8 @@ class Run:
     cells: Cells
     expanded: int | None
     search: float            # [s]
-    post: float | None = None  # [s] key points + Floyd
+    post: float | None = None  # [s] key points + Floyd (+ any-angle shortening)
+    smoothed: float | None = None  # [cells] length of the smoothed path
 
 
 def length_of(cells: Cells) -> float:
@@ -149,7 +173,8 @@ def ours(planner: str, **options: object) -> Callable[[Problem], Run]:
         g = p.grid
         res = plan(g, g.cell_to_world(*p.start), g.cell_to_world(*p.goal), planner=planner,
                    **options)
-        return Run(res.cells, res.expanded, res.search_time, res.postprocess_time)
+        return Run(res.cells, res.expanded, res.search_time, res.postprocess_time,
+                   res.smoothed_stats.length / g.resolution)
     return run
 
 
@@ -257,11 +282,15 @@ PLANNERS: dict[str, Callable[[Problem], Run]] = {
     "astar": ours("astar"),
     "improved_astar": ours("improved_astar"),
     "improved_astar/3": ours("improved_astar", direction_mode=3),
+    "jps": ours("jps"),
+    "jps w=1": ours("jps", weight=1.0),
     "pyastar2d": pyastar2d_run,
     "MCP_Geometric": mcp_run,
     "pathfinding": pathfinding_run,
     "heapq A*": heapq_run,
 }
+OURS = ("astar", "improved_astar", "improved_astar/3", "jps", "jps w=1")
+LIGHT = OURS + ("pyastar2d",)  # the planners of the problems that are not ``full``
 NOTES = {
     "pyastar2d": "a",
     "MCP_Geometric": "b",
@@ -309,8 +338,9 @@ def bench_problem(p: Problem, pathfinding: PathfindingCost) -> dict[str, Result]
     """Every planner on ``p``, taking turns run by run. A planner stops once it has >= REPS runs
     and spent REP_BUDGET seconds (at most MAX_REPS runs), or after a first run slower than
     SLOW_RUN. Classic A* runs first: the optimum and the pathfinding estimate need it."""
-    results = {name: Result(name, []) for name in PLANNERS}
-    spent = dict.fromkeys(PLANNERS, 0.0)
+    names = list(PLANNERS) if p.full else list(LIGHT)
+    results = {name: Result(name, []) for name in names}
+    spent = dict.fromkeys(names, 0.0)
 
     def run_once(name: str) -> bool:
         """One more run; True when the planner is done."""
@@ -324,18 +354,20 @@ def bench_problem(p: Problem, pathfinding: PathfindingCost) -> dict[str, Result]
             return True
         return len(res.runs) >= MAX_REPS or (len(res.runs) >= REPS and spent[name] >= REP_BUDGET)
 
-    active = [name for name in PLANNERS if name != "astar"]
+    active = [name for name in names if name != "astar"]
     if not run_once("astar"):
         active.insert(0, "astar")
     classic = results["astar"].runs[0]
     if p.optimal is None:
         p.optimal = length_of(classic.cells)
-    estimate = pathfinding.estimate(p, classic.expanded or 0)
-    if estimate > PATHFINDING_LIMIT:
-        active.remove("pathfinding")
-        results["pathfinding"].note = f"skipped (estimated {estimate:.0f} s: grid build + one run)"
-    else:
-        pathfinding_grid(p)  # its input is built outside the timing, like our GridMap
+    if "pathfinding" in active:
+        estimate = pathfinding.estimate(p, classic.expanded or 0)
+        if estimate > PATHFINDING_LIMIT:
+            active.remove("pathfinding")
+            results["pathfinding"].note = (f"skipped (estimated {estimate:.0f} s: grid build + "
+                                           "one run)")
+        else:
+            pathfinding_grid(p)  # its input is built outside the timing, like our GridMap
     while active:
         for name in list(active):
             if run_once(name):
@@ -345,7 +377,8 @@ def bench_problem(p: Problem, pathfinding: PathfindingCost) -> dict[str, Result]
 
 # ---------------------------------------------------------------------------- output
 HEADER = (f"{'planner':<17} {'map':<20} {'time ms':>9} {'x pyastar':>9} {'length':>9} "
-          f"{'len/opt':>8} {'expanded':>9} {'exp/s':>7} {'kp+F %':>7}")
+          f"{'len/opt':>8} {'sm/A*F':>7} {'sm/aa':>7} {'expanded':>9} {'exp/s':>7} "
+          f"{'post %':>7}")
 
 
 def _si(v: float) -> str:
@@ -355,20 +388,95 @@ def _si(v: float) -> str:
     return f"{v:.0f}"
 
 
-def row(p: Problem, res: Result, ref: float) -> str:
-    name = res.planner + (f" ({NOTES[res.planner]})" if res.planner in NOTES else "")
-    if not res.runs:
-        return f"{name:<17} {p.name:<20} {res.note}"
-    run = res.runs[0]
-    t = res.time
+def smoothed_ratios(p: Problem, res: dict[str, Result], name: str) -> tuple[float, float]:
+    """(smoothed / classic A* + key points + Floyd, smoothed / any-angle optimum; nan where
+    there is no reference) of planner ``name`` on ``p``."""
+    sm = res[name].runs[0].smoothed
+    ref = res["astar"].runs[0].smoothed
+    if sm is None or ref is None:
+        return math.nan, math.nan
+    return sm / ref, (sm / p.any_angle if p.any_angle else math.nan)
+
+
+def row(p: Problem, res: dict[str, Result], name: str) -> str:
+    r = res[name]
+    label = name + (f" ({NOTES[name]})" if name in NOTES else "")
+    if not r.runs:
+        return f"{label:<17} {p.name:<20} {r.note}"
+    run = r.runs[0]
+    t = r.time
     length = length_of(run.cells)
     exp = "-" if run.expanded is None else str(run.expanded)
     rate = "-" if run.expanded is None else _si(run.expanded / t)
-    post = res.post
+    post = r.post
     kp = f"{100 * post / t:.1f}" if post is not None else ""
-    mark = f" {res.note}" if res.note else ""
-    return (f"{name:<17} {p.name:<20} {t * 1e3:>9.2f} {t / ref:>9.2f} {length:>9.2f} "
-            f"{length / p.optimal:>8.4f} {exp:>9} {rate:>7} {kp:>7}{mark}")
+    to_f, to_aa = smoothed_ratios(p, res, name)
+    ratios = "".join(" " * 8 if math.isnan(v) else f" {v:>7.4f}" for v in (to_f, to_aa))
+    mark = f" {r.note}" if r.note else ""
+    return (f"{label:<17} {p.name:<20} {t * 1e3:>9.2f} {t / res['pyastar2d'].time:>9.2f} "
+            f"{length:>9.2f} {length / p.optimal:>8.4f}{ratios} {exp:>9} {rate:>7} "
+            f"{kp:>7}{mark}")
+
+
+def reference_length(p: Problem, res: dict[str, Result]) -> float | None:
+    """The exact any-angle optimum [cells] where the map is small enough, bounded by the shortest
+    smoothed path of ours (every one is free)."""
+    if len(convex_corners(p.blocked)) > AA_CORNERS:
+        return None
+    upper = min(r.runs[0].smoothed for n, r in res.items() if n in OURS and r.runs)
+    return any_angle_length(p.blocked, p.start, p.goal, upper=upper)
+
+
+@dataclass(frozen=True)
+class ClassRow:
+    """Medians over the problems of one map class for one of our planners."""
+
+    planner: str
+    map_class: str
+    problems: int
+    to_classic: float    # search time / classic A*'s
+    to_pyastar: float    # search time / pyastar2d's
+    total_to_classic: float  # (search + post) / classic A*'s
+    sm_to_f: float       # smoothed length / classic A* + key points + Floyd
+    sm_to_f_max: float
+    sm_to_aa: float      # smoothed length / any-angle optimum (nan: no reference)
+    with_aa: int         # problems with a reference
+
+
+def _median(values: list[float]) -> float:
+    vals = [v for v in values if not math.isnan(v)]
+    return statistics.median(vals) if vals else math.nan
+
+
+def class_rows(table: dict[str, dict[str, Result]],
+               probs: list[Problem]) -> list[ClassRow]:
+    out = []
+    for cls in dict.fromkeys(p.map_class for p in probs):
+        members = [p for p in probs if p.map_class == cls]
+        for name in OURS:
+            ratios = [smoothed_ratios(p, table[p.name], name) for p in members]
+            classic = [table[p.name]["astar"] for p in members]
+            mine = [table[p.name][name] for p in members]
+            out.append(ClassRow(
+                name, cls, len(members),
+                _median([m.time / c.time for m, c in zip(mine, classic, strict=True)]),
+                _median([m.time / table[p.name]["pyastar2d"].time
+                         for m, p in zip(mine, members, strict=True)]),
+                _median([(m.time + (m.post or 0)) / (c.time + (c.post or 0))
+                         for m, c in zip(mine, classic, strict=True)]),
+                _median([r[0] for r in ratios]), max(r[0] for r in ratios),
+                _median([r[1] for r in ratios]), sum(not math.isnan(r[1]) for r in ratios)))
+    return out
+
+
+def print_class_rows(rows: list[ClassRow]) -> None:
+    print(f"{'planner':<17} {'map class':<16} {'n':>2} {'t/A*':>6} {'t/pyastar':>9} "
+          f"{'total/A*':>8} {'sm/A*F':>7} {'max':>7} {'sm/aa':>7} {'n aa':>4}")
+    for r in rows:
+        aa = "       " if math.isnan(r.sm_to_aa) else f"{r.sm_to_aa:>7.4f}"
+        print(f"{r.planner:<17} {r.map_class:<16} {r.problems:>2} {r.to_classic:>6.3f} "
+              f"{r.to_pyastar:>9.3f} {r.total_to_classic:>8.3f} {r.sm_to_f:>7.4f} "
+              f"{r.sm_to_f_max:>7.4f} {aa} {r.with_aa:>4}")
 
 
 # ------------------------------------------------------------------------- JIT cost
@@ -382,7 +490,7 @@ t2 = time.perf_counter()
 import numpy as np
 from service.core import GridMap, plan
 g = GridMap(np.zeros((8, 8), dtype=np.int8))
-for planner in ("astar", "improved_astar"):
+for planner in ("astar", "improved_astar", "jps"):
     plan(g, (0.5, 0.5), (6.5, 7.5), planner=planner)
 t3 = time.perf_counter()
 data = np.where(np.random.default_rng(1).random((1000, 1000)) < 0.3, 100, 0).astype(np.int8)
@@ -392,7 +500,7 @@ big.blocked(0.0)
 s, e = (0.5, 0.5), (999.5, 999.5)
 firsts = []
 for _ in range(3):
-    r = plan(big, s, e, planner="improved_astar")
+    r = plan(big, s, e)
     firsts.append(r.search_time)
 print(t2 - t1, t3 - t2, firsts[0], min(firsts[1:]))
 """
@@ -409,56 +517,129 @@ def jit_times() -> tuple[str, float, float]:
                                  capture_output=True, text=True).stdout.split()
             search_s, pipeline_s, first, later = (float(v) for v in out)
             lines.append(f"  {label:<22} search.warmup() {search_s:6.2f} s, rest of the plan() "
-                         f"pipeline {pipeline_s:6.2f} s; then improved_astar search on a "
+                         f"pipeline {pipeline_s:6.2f} s; then a default search on a "
                          f"1000x1000 map: first {first * 1e3:.1f} ms, later {later * 1e3:.1f} ms")
     return "\n".join(lines), first, later
 
 
 # --------------------------------------------------------------------- MovingAI sweep
-def _sweep_map(map_path: Path) -> tuple[int, int, float, int, list[str]]:
+SEARCHES: dict[str, Callable[[np.ndarray, tuple[int, int], tuple[int, int]], object]] = {
+    "classic A*": astar_grid,
+    "jps w=1": jps_grid,
+}
+
+
+def _sweep_map(map_path: Path) -> dict[str, tuple[int, int, float, int, list[str]]]:
     blocked = load_map(map_path).blocked(0.0)
-    ok = total = expanded = 0
-    worst = 0.0
-    bad = []
-    for sc in read_scen(map_path.with_name(map_path.name + ".scen")):
-        out = astar_grid(blocked, sc.start_cell, sc.goal_cell)
-        err = abs(length_of(out.cells) - sc.optimal_length)
-        total += 1
-        expanded += out.expanded
-        worst = max(worst, err)
-        if err <= 1e-6:
-            ok += 1
-        elif len(bad) < 3:
-            bad.append(f"{map_path.name}: {sc} -> {length_of(out.cells):.8f}")
-    return ok, total, worst, expanded, bad
+    scenarios = read_scen(map_path.with_name(map_path.name + ".scen"))
+    out = {}
+    for name, search in SEARCHES.items():
+        ok = expanded = 0
+        worst = 0.0
+        bad = []
+        for sc in scenarios:
+            res = search(blocked, sc.start_cell, sc.goal_cell)
+            err = abs(length_of(res.cells) - sc.optimal_length)
+            expanded += res.expanded
+            worst = max(worst, err)
+            if err <= 1e-6:
+                ok += 1
+            elif len(bad) < 3:
+                bad.append(f"{map_path.name}: {sc} -> {length_of(res.cells):.8f}")
+        out[name] = (ok, len(scenarios), worst, expanded, bad)
+    return out
 
 
-def movingai_sweep() -> tuple[str, bool]:
+def movingai_sweep() -> tuple[list[str], dict[str, bool]]:
+    """Every MovingAI scenario with classic A* and exact jps: report lines and, per search,
+    whether every length was optimal."""
     maps = sorted(MOVINGAI_DIR.glob("*.map"), key=lambda m: -m.stat().st_size)
     threads = min(2, os.cpu_count() or 1)
     t0 = time.perf_counter()
-    with ThreadPoolExecutor(threads) as pool:  # the kernel releases the GIL
+    with ThreadPoolExecutor(threads) as pool:  # the kernels release the GIL
         parts = list(pool.map(_sweep_map, maps))
     dt = time.perf_counter() - t0
-    ok = sum(p[0] for p in parts)
-    total = sum(p[1] for p in parts)
-    worst = max(p[2] for p in parts)
-    expanded = sum(p[3] for p in parts)
-    lines = [f"classic A* on every MovingAI scenario ({len(maps)} maps): {ok}/{total} optimal "
-             f"within 1e-6 (worst |error| {worst:.1e}); {dt:.1f} s on {threads} threads, "
-             f"{_si(expanded)} expansions"]
-    lines += [f"  NOT optimal: {b}" for p in parts for b in p[4]]
-    return "\n".join(lines), ok == total
+    lines = [f"every MovingAI scenario ({len(maps)} maps), {dt:.1f} s on {threads} threads:"]
+    optimal = {}
+    for name in SEARCHES:
+        ok = sum(p[name][0] for p in parts)
+        total = sum(p[name][1] for p in parts)
+        worst = max(p[name][2] for p in parts)
+        expanded = sum(p[name][3] for p in parts)
+        lines.append(f"  {name}: {ok}/{total} optimal within 1e-6 (worst |error| {worst:.1e}), "
+                     f"{_si(expanded)} expansions")
+        lines += [f"    NOT optimal: {b}" for p in parts for b in p[name][4]]
+        optimal[name] = ok == total
+    return lines, optimal
 
 
 # ----------------------------------------------------------------------------- main
 def verdict(ok: bool) -> str:
-    return "met    " if ok else "NOT met"
+    return "met    " if ok else "NOT MET"
 
 
-def _targets(table: dict[str, dict[str, Result]], probs: dict[str, Problem]) -> list[str]:
-    out = []
+class Targets:
+    """Collects target lines and whether all were met."""
 
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+        self.all_met = True
+
+    def add(self, ok: bool, text: str) -> None:
+        self.all_met &= ok
+        self.lines.append(f"  {verdict(ok)} {text}")
+
+
+DEFAULT = "jps"
+
+
+def default_planner_targets(t: Targets, table: dict[str, dict[str, Result]],
+                            probs: list[Problem], rows: list[ClassRow]) -> None:
+    """The service default against classic A* (+ key points + Floyd)."""
+    for r in rows:
+        if r.planner == DEFAULT:
+            t.add(r.to_classic <= 1.0, f"{r.map_class}: default ({DEFAULT}) median search time "
+                  f"{r.to_classic:.3f}x classic A* (target <= 1; with post-processing "
+                  f"{r.total_to_classic:.3f}x)")
+    classic = sum(table[p.name]["astar"].time for p in probs)
+    mine = sum(table[p.name][DEFAULT].time for p in probs)
+    geo = math.exp(statistics.mean(math.log(table[p.name]["astar"].time
+                                            / table[p.name][DEFAULT].time) for p in probs))
+    t.add(classic / mine >= 3.0, f"all {len(probs)} problems: default {classic / mine:.1f}x "
+          f"faster than classic A* in total search time (target >= 3x; geometric mean of the "
+          f"per-problem speed-ups {geo:.1f}x)")
+    for r in rows:
+        if r.planner == DEFAULT:
+            t.add(r.sm_to_f <= 1.01, f"{r.map_class}: default smoothed length {r.sm_to_f:.4f}x "
+                  "classic A* + key points + Floyd on the median (target <= 1.01)")
+    worst = max(r.sm_to_f_max for r in rows if r.planner == DEFAULT)
+    t.add(worst <= 1.05, f"all problems: default smoothed length at worst {worst:.4f}x classic "
+          "A* + key points + Floyd (target <= 1.05)")
+
+
+def exact_search_targets(t: Targets, table: dict[str, dict[str, Result]]) -> None:
+    for m in ("random-1000", "rooms-1000"):
+        res = table[m]
+        ref = res["pyastar2d"].time
+        t.add(res["jps w=1"].time <= ref, f"{m}: exact search (jps w=1) "
+              f"{res['jps w=1'].time / ref:.2f}x pyastar2d time (target <= 1; classic A* "
+              f"expanding cell by cell {res['astar'].time / ref:.2f}x)")
+
+
+def any_angle_targets(t: Targets, table: dict[str, dict[str, Result]],
+                      probs: list[Problem]) -> None:
+    with_ref = [p for p in probs if p.any_angle]
+    ratios = [smoothed_ratios(p, table[p.name], DEFAULT)[1] for p in with_ref]
+    classic = [smoothed_ratios(p, table[p.name], "astar")[1] for p in with_ref]
+    med = statistics.median(ratios)
+    t.add(med <= 1.02, f"default smoothed length {med:.4f}x the exact any-angle optimum on the "
+          f"median of the {len(with_ref)} problems small enough for it (target <= 1.02; max "
+          f"{max(ratios):.4f}; classic A* + key points + Floyd {statistics.median(classic):.4f})")
+
+
+def paper_targets(t: Targets, table: dict[str, dict[str, Result]],
+                  probs: dict[str, Problem]) -> None:
+    """The paper pipeline's targets (classic against pyastar2d, improved A* speed)."""
     for m in ("random-1000", "rooms-1000"):
         res, p = table[m], probs[m]
         ref = res["pyastar2d"].time
@@ -467,22 +648,19 @@ def _targets(table: dict[str, dict[str, Result]], probs: dict[str, Problem]) -> 
         fewer = a.runs[0].expanded / max(1, imp.runs[0].expanded)
         kp = imp.post / imp.time if imp.post is not None else float("nan")
         ratio = length_of(imp.runs[0].cells) / p.optimal
-        out += [
-            f"  {verdict(r_a <= 2.0)} {m}: classic A* {r_a:.2f}x pyastar2d time (target <= 2x)",
-            f"  {verdict(r_i <= 0.5)} {m}: improved A* {r_i:.2f}x pyastar2d time (target <= 0.5x)",
-            f"  {verdict(fewer >= 3.0)} {m}: improved A* expands {fewer:.1f}x fewer nodes than "
-            f"classic (target >= 3x); its length is {ratio:.4f} x optimal",
-            f"  {verdict(kp < 0.10)} {m}: key points + Floyd {100 * kp:.1f} % of the improved "
-            f"search time (target < 10 %)",
-        ]
-    return out
+        t.add(r_a <= 2.0, f"{m}: classic A* {r_a:.2f}x pyastar2d time (target <= 2x)")
+        t.add(r_i <= 0.5, f"{m}: improved A* {r_i:.2f}x pyastar2d time (target <= 0.5x)")
+        t.add(fewer >= 3.0, f"{m}: improved A* expands {fewer:.1f}x fewer nodes than classic "
+              f"(target >= 3x); its length is {ratio:.4f} x optimal")
+        t.add(kp < 0.10, f"{m}: key points + Floyd {100 * kp:.1f} % of the improved search "
+              "time (target < 10 %)")
 
 
-def main() -> None:
+def main() -> bool:
     t_start = time.perf_counter()
     print(f"load average at start: {os.getloadavg()[0]:.2f} ({os.cpu_count()} CPUs)")
-    from service.core import floyd, keypoints, metrics, search
-    for module in (search, keypoints, floyd, metrics):
+    from service.core import anyangle, floyd, jps, keypoints, metrics, search
+    for module in (search, jps, keypoints, floyd, anyangle, metrics):
         module.warmup()
     probs = problems()
     pathfinding = PathfindingCost.probe(probs[0])  # on random-100
@@ -490,9 +668,9 @@ def main() -> None:
     print(HEADER)
     for p in probs:
         table[p.name] = res = bench_problem(p, pathfinding)
-        ref = res["pyastar2d"].time
-        for name in PLANNERS:
-            print(row(p, res[name], ref), flush=True)
+        p.any_angle = reference_length(p, res)
+        for name in res:
+            print(row(p, res, name), flush=True)
         print()
     print("(a) pyastar2d lets diagonals cut corners and costs them 1: an easier problem; it also "
           "slips through diagonal gaps, so on dense maps (random512-40) its route is another "
@@ -504,22 +682,35 @@ def main() -> None:
           f"{pathfinding.per_cell * 1e6:.1f} us per cell, {_si(1 / pathfinding.per_expansion)} "
           "expansions/s, times our A*'s expansions).\n"
           f"'1x': a single run (the first took > {SLOW_RUN:.0f} s).\n"
-          "Ours: time = PlanResult.search_time; kp+F % = key points + Floyd time / search time."
-          " len/opt against the .scen optimum (MovingAI) or our exact A*.")
+          "Ours: time = PlanResult.search_time; post % = post-processing time / search time; "
+          "len/opt (raw path) against the .scen optimum (MovingAI) or our exact A*.")
+    rows = class_rows(table, probs)
+    print("\nPer map class (medians over its problems; t = search time; total = search + "
+          "post-processing; sm = smoothed length; A*F = classic A* + key points + Floyd; "
+          "aa = exact any-angle optimum, on the 'n aa' problems small enough):")
+    print_class_rows(rows)
     print("\nJIT (numba), once:")
     jit, first, later = jit_times()
     print(jit)
-    sweep, all_optimal = movingai_sweep()
-    print(sweep)
-    print("\nTargets (issue 2), this run:")
-    for line in _targets(table, {p.name: p for p in probs}):
-        print(line)
-    print(f"  {verdict(first < 0.25)} the first plan after warmup() pays no JIT: first search "
+    sweep, optimal = movingai_sweep()
+    print("\n".join(sweep))
+    t = Targets()
+    default_planner_targets(t, table, probs, rows)
+    exact_search_targets(t, table)
+    any_angle_targets(t, table, probs)
+    paper_targets(t, table, {p.name: p for p in probs})
+    t.add(first < 0.25, f"the first plan after warmup() pays no JIT: first search "
           f"{first * 1e3:.1f} ms, later {later * 1e3:.1f} ms (a compile takes seconds)")
-    print(f"  {verdict(all_optimal)} classic A* optimal on every MovingAI scenario")
+    for name, ok in optimal.items():
+        t.add(ok, f"{name} optimal on every MovingAI scenario")
+    print("\nTargets, this run:")
+    print("\n".join(t.lines))
     print(f"load average at end: {os.getloadavg()[0]:.2f}; planners bench took "
           f"{time.perf_counter() - t_start:.0f} s")
+    if not t.all_met:
+        print("NOT MET: at least one target above was missed")
+    return t.all_met
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(0 if main() else 1)

@@ -301,7 +301,7 @@ class PlannerClient:
 
     def plan(self, start: PointLike, goal: PointLike, *, map_id: str | None = None,
              map: GridLike | OccupancyGrid | None = None,
-             planner: PlannerName = "improved_astar",
+             planner: PlannerName = "jps",
              options: PlanOptions | Mapping[str, Any] | None = None,
              **option_fields: Any) -> PlanResponse:
         """Plan from ``start`` to ``goal`` [m] on the stored ``map_id`` or an inline ``map``;
@@ -367,7 +367,7 @@ class AsyncPlannerClient:
 
     async def plan(self, start: PointLike, goal: PointLike, *, map_id: str | None = None,
                    map: GridLike | OccupancyGrid | None = None,
-                   planner: PlannerName = "improved_astar",
+                   planner: PlannerName = "jps",
                    options: PlanOptions | Mapping[str, Any] | None = None,
                    **option_fields: Any) -> PlanResponse:
         return await self._run(_plan(start, goal, map_id, map, planner, options, option_fields))

@@ -9,7 +9,9 @@ from pydantic import Field, model_validator
 from .base import NonNegative, Point2D, WireModel
 from .maps import MapId, OccupancyGrid
 
-PlannerName = Literal["improved_astar", "astar"]
+PlannerName = Literal["jps", "improved_astar", "astar"]
+"""``jps`` (the default): jump point search, key points, Floyd, any-angle shortening;
+``improved_astar``: the paper's pipeline; ``astar``: classic exact A* + key points + Floyd."""
 
 
 class PlanOptions(WireModel):
@@ -28,12 +30,19 @@ class PlanOptions(WireModel):
         1.0, description="improved A* only: k in the adaptive weight w(n) = 1 + k r(n) / R")
     fallback: bool = Field(True, description="improved A* only: re-open pruned directions when "
                                              "the pruned search exhausts")
+    weight: float = Field(
+        1.2, ge=1.0, allow_inf_nan=False,
+        description="jps only: heuristic weight w >= 1; the raw path costs at most w times the "
+                    "optimum (1: exact)")
     key_points: bool = Field(True, description="run key-point selection on the raw path")
     floyd: bool = Field(True, description="run Floyd shortening on the key points")
     exact_safe_distance: bool = Field(
         True, description="key-point and Floyd shortcuts keep robot_radius + safety_margin from "
                           "every obstacle square, measured exactly (off: line of sight on the "
                           "inflated grid only)")
+    any_angle: bool = Field(
+        True, description="jps only: pull the smoothed path's bends tight (exact free and "
+                          "safe-distance tests)")
     time_budget_ms: float | None = Field(
         None, gt=0, allow_inf_nan=False,
         description="search time budget [ms], counted from the request's arrival; omitted: the "
@@ -48,7 +57,7 @@ class PlanRequest(WireModel):
     map: OccupancyGrid | None = None
     start: Point2D
     goal: Point2D
-    planner: PlannerName = "improved_astar"
+    planner: PlannerName = "jps"
     options: PlanOptions = PlanOptions()
 
     @model_validator(mode="after")

@@ -73,7 +73,7 @@ def run(maps: Sequence[Path], out_dir: Path) -> Path:
         results = [plan(grid, start, goal, planner=name) for name in PLANNERS]
         for result in results:
             print(row(map_path.stem, result, scen.optimal_length))
-        astar, improved = results
+        astar, improved = results[:2]
         print(f"{'':18}improved A* expands {improved.expanded / astar.expanded:.2f}x the nodes of "
               f"A* in {improved.search_time / astar.search_time:.2f}x its search time; A* raw "
               f"length - optimal = {astar.length - scen.optimal_length:+.1e} m")

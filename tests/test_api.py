@@ -74,7 +74,7 @@ def test_metrics_count_requests_and_plans_by_outcome(client: PlannerClient,
     lines = text.splitlines()
     assert "# TYPE fusionnav_http_requests_total counter" in lines
     for outcome in ("ok", "GOAL_OCCUPIED"):
-        prefix = f'fusionnav_plans_total{{planner="improved_astar",outcome="{outcome}"}} '
+        prefix = f'fusionnav_plans_total{{planner="jps",outcome="{outcome}"}} '
         assert any(line.startswith(prefix) for line in lines), outcome
     get_map = [line for line in lines if line.startswith(
         'fusionnav_http_requests_total{method="GET",route="/v1/maps/{map_id}",status="200"}')]
@@ -133,7 +133,7 @@ def _free(grid, points: list) -> bool:  # noqa: ANN001
     return not grid.occupied[cy, cx].any()
 
 
-@pytest.mark.parametrize("planner", ["improved_astar", "astar"])
+@pytest.mark.parametrize("planner", ["jps", "improved_astar", "astar"])
 def test_plan_on_stored_map_equals_the_in_process_plan(client: PlannerClient, walled_id: str,
                                                        planner: str) -> None:
     got = client.plan(START, GOAL, map_id=walled_id, planner=planner)
@@ -198,7 +198,7 @@ def test_goal_within_the_inflation_radius_is_occupied(client: PlannerClient,
 
 def test_no_valid_path(client: PlannerClient) -> None:
     map_id = client.upload_map(boxed_grid()).id
-    for planner in ("improved_astar", "astar"):
+    for planner in ("jps", "improved_astar", "astar"):
         err = _rejected(client.plan, START, (1.55, 1.05), map_id=map_id, planner=planner)
         assert (err.code, err.status) == ("NO_VALID_PATH", 422)
 
@@ -240,7 +240,7 @@ async def test_client_disconnect_cancels_the_search() -> None:
         problem = json.loads(b"".join(m.get("body", b"") for m in sent[1:]))
         assert (sent[0]["status"], problem["code"]) == (499, "CANCELLED")
         metrics = app.state.runtime.metrics.render()
-        assert 'fusionnav_plans_total{planner="improved_astar",outcome="CANCELLED"} 1' in metrics
+        assert 'fusionnav_plans_total{planner="jps",outcome="CANCELLED"} 1' in metrics
 
 
 # ---------------------------------------------------------------------- validation

@@ -73,9 +73,10 @@ def test_json_matches_the_core(capsys: pytest.CaptureFixture[str], wall_map: Pat
 def test_summary_reports_the_three_paths(capsys: pytest.CaptureFixture[str],
                                          wall_map: Path) -> None:
     rc, out, _ = run_cli(capsys, "plan", str(wall_map), "--start", "0.5,2.5", "--goal",
-                         "7.5,2.5", "--direction-mode", "3")
+                         "7.5,2.5", "--planner", "improved_astar", "--direction-mode", "3")
     assert rc == 0
-    want = plan(load_map(wall_map), (0.5, 2.5), (7.5, 2.5), direction_mode=3)
+    want = plan(load_map(wall_map), (0.5, 2.5), (7.5, 2.5), planner="improved_astar",
+                direction_mode=3)
     lines = {line.split()[0] + (" " + line.split()[1] if line.startswith(("raw", "key")) else ""):
              line for line in out.splitlines() if line.strip()}
     assert f"{want.length:.3f}" in lines["raw path"]

@@ -98,7 +98,7 @@ def test_plan_request_body_merges_options_and_keywords() -> None:
     assert first == {"start": {"x": 0.5, "y": 0.5}, "goal": {"x": 1.5, "y": 0.5},
                      "planner": "astar", "map_id": "m1",
                      "options": {"robot_radius": 0.2, "floyd": False}}
-    assert second["options"] == {"direction_mode": 3} and second["planner"] == "improved_astar"
+    assert second["options"] == {"direction_mode": 3} and second["planner"] == "jps"
     assert "options" not in third and third["map"]["data_base64"] == "AAAAAAAA"
     assert (third["map"]["width"], third["map"]["height"], third["map"]["resolution"]) == (
         3, 2, 0.5)

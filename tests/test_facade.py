@@ -23,7 +23,7 @@ from service.core import (
     plan,
 )
 
-PLANNER_NAMES = ("astar", "improved_astar")
+PLANNER_NAMES = ("astar", "improved_astar", "jps")
 
 
 def open_grid(h: int = 20, w: int = 30, resolution: float = 0.1,
@@ -86,10 +86,11 @@ def test_plan_in_world_frame(planner: str) -> None:
     for pts in (result.path, result.key_points, result.smoothed):
         assert pts.ndim == 2 and pts.shape[1] == 2
         np.testing.assert_allclose(pts[[0, -1]], result.path[[0, -1]])
-    if planner == "astar":  # 4 diagonal + 5 straight steps is optimal
+    if planner in ("astar", "jps"):  # 4 diagonal + 5 straight steps is optimal
         assert result.length == pytest.approx((4 * math.sqrt(2) + 5) * 0.05)
     assert result.smoothed_stats.length == pytest.approx(math.hypot(9, 4) * 0.05)
-    assert result.expanded >= 9
+    # A* closes every cell of the path; jump point search only the start, the bend and the goal
+    assert result.expanded >= (3 if planner == "jps" else 9)
 
 
 # ----------------------------------------------------------------------- errors

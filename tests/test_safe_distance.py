@@ -44,7 +44,7 @@ def test_inflation_is_exact_against_corners() -> None:
 
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 10_000), radius=st.floats(0.05, 1.6), res=st.sampled_from([1.0, 0.25]),
-       planner=st.sampled_from(["astar", "improved_astar"]))
+       planner=st.sampled_from(["astar", "improved_astar", "jps"]))
 def test_every_polyline_keeps_the_safe_distance(seed: int, radius: float, res: float,
                                                 planner: str) -> None:
     rng = np.random.default_rng(seed)

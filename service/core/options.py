@@ -33,12 +33,18 @@ class PlannerOptions:
     heuristic_factor: improved A* only: ``k`` in the adaptive weight ``w(n) = 1 + k r(n) / R``
         (``r``: distance from n to the goal, ``R``: start-goal distance). 0 gives plain A*.
     fallback: improved A* only: when the pruned search exhausts, re-open the pruned directions.
+    weight: jps only: heuristic weight w >= 1 (F = G + w H, no re-opening): the raw path costs
+        at most w times the optimum; 1 is exact. The default 1.2 is the benchmark's choice: on
+        random maps it expands several times fewer nodes, and the smoothed path stays shorter
+        than classic A* + key points + Floyd (``python -m bench planners``).
     key_points: run key-point selection (paper 2.3) on the raw path.
     floyd: run Floyd shortening (paper 2.5) on the key points.
     exact_safe_distance: a key-point or Floyd shortcut must also keep the inflation radius
         from every obstacle square, measured exactly; off, only its line of sight on the
         inflated grid is checked (the paper's grid reading), which on grids coarser than twice
         the inflation radius lets a shortcut graze an obstacle corner.
+    any_angle: jps only: after Floyd, pull every bend tight towards its neighbours' chord as far
+        as the exact free and safe-distance tests allow (:mod:`service.core.anyangle`).
     time_budget: search time budget [s]; ``None`` means no limit.
     """
 
@@ -47,14 +53,20 @@ class PlannerOptions:
     direction_mode: int = 5
     heuristic_factor: float = 1.0
     fallback: bool = True
+    weight: float = 1.2
     key_points: bool = True
     floyd: bool = True
     exact_safe_distance: bool = True
+    any_angle: bool = True
     time_budget: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("robot_radius", "safety_margin", "heuristic_factor"):
             check_number(self, name, positive=False)
+        check_number(self, "weight", positive=True)
+        if self.weight < 1.0:
+            raise InvalidOptions(f"weight must be >= 1, got {self.weight!r}", field="weight",
+                                 value=self.weight)
         if self.direction_mode not in DIRECTION_MODES:
             raise InvalidOptions(f"direction_mode must be one of {DIRECTION_MODES}, got "
                                  f"{self.direction_mode!r}", field="direction_mode",

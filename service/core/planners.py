@@ -1,10 +1,18 @@
-"""Global planners: classic 8-connected A* (the reference) and the paper's improved A*.
+"""Global planners: classic 8-connected A* (the reference), the paper's improved A* and the
+default, jump point search with any-angle shortening.
 
-Both share one pipeline: inflate the grid by ``robot_radius + safety_margin``, check the
-endpoints, search, then key-point selection and Floyd shortening (both optional), and measure
-every polyline. Only the search step differs. Every segment of the three polylines keeps the
-inflation radius from every obstacle square, exactly: the search's steps by the exact inflation
-(:mod:`service.core.grid`), the shortcuts by the test of
+* ``astar``: exact A* (:func:`~service.core.search.astar_grid`), key points, Floyd.
+* ``improved_astar``: the paper's pipeline (reduced directions, adaptive weight, key points,
+  Floyd), reproducible as published.
+* ``jps`` (the default): jump point search (:func:`~service.core.jps.jps_grid`, exact with
+  ``weight`` 1; with ``weight`` w > 1 its raw path costs at most w times the optimum), key
+  points, Floyd, then the bends pulled tight (:func:`~service.core.anyangle.tauten`,
+  ``any_angle``).
+
+All share one pipeline: inflate the grid by ``robot_radius + safety_margin``, check the
+endpoints, search, then the optional post-processing, and measure every polyline. Every segment
+of the three polylines keeps the inflation radius from every obstacle square, exactly: the
+search's steps by the exact inflation (:mod:`service.core.grid`), the shortcuts by the test of
 :class:`~service.core.metrics.SafeDistance` (``exact_safe_distance``, on by default).
 """
 
@@ -15,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .anyangle import tauten
 from .cancel import CancelToken
 from .errors import (
     GoalOccupied,
@@ -26,13 +35,15 @@ from .errors import (
 )
 from .floyd import floyd_shorten
 from .grid import GridMap
+from .jps import jps_grid
 from .keypoints import select_key_points
 from .metrics import SafeDistance, path_stats
 from .options import PlannerOptions
 from .result import PlanResult
 from .search import astar_grid
 
-PLANNERS = ("astar", "improved_astar")
+PLANNERS = ("astar", "improved_astar", "jps")
+DEFAULT_PLANNER = "jps"
 
 
 def _endpoint_cell(grid: GridMap, blocked: np.ndarray, point: tuple[float, float],
@@ -62,8 +73,7 @@ def _endpoint_cell(grid: GridMap, blocked: np.ndarray, point: tuple[float, float
 class GridPlanner:
     """A :class:`~service.core.interfaces.GlobalPlanner` over the inflated grid.
 
-    ``name`` is ``"astar"`` (8 directions, plain octile heuristic: exact) or
-    ``"improved_astar"`` (``options.direction_mode`` directions and the adaptive weight).
+    ``name`` is one of :data:`PLANNERS` (module docstring).
     """
 
     name: str
@@ -86,19 +96,24 @@ class GridPlanner:
         blocked = grid.blocked(opts.inflation_radius)
         s = _endpoint_cell(grid, blocked, start, "start")
         g = _endpoint_cell(grid, blocked, goal, "goal")
-        improved = self.name == "improved_astar"
-        outcome = astar_grid(
-            blocked, s, g,
-            directions=opts.direction_mode if improved else 8,
-            heuristic_factor=opts.heuristic_factor if improved else 0.0,
-            fallback=opts.fallback,
-            cancel=token,
-        )
+        if self.name == "jps":
+            outcome = jps_grid(blocked, s, g, weight=opts.weight, cancel=token)
+        else:
+            improved = self.name == "improved_astar"
+            outcome = astar_grid(
+                blocked, s, g,
+                directions=opts.direction_mode if improved else 8,
+                heuristic_factor=opts.heuristic_factor if improved else 0.0,
+                fallback=opts.fallback,
+                cancel=token,
+            )
         t1 = time.perf_counter()
         raw = outcome.cells.astype(float)
         safety = SafeDistance(grid, opts.inflation_radius if opts.exact_safe_distance else 0.0)
         key = select_key_points(blocked, raw, safety) if opts.key_points else raw
         smooth = floyd_shorten(blocked, key, safety) if opts.floyd else key
+        if self.name == "jps" and opts.any_angle:
+            smooth = tauten(blocked, smooth, safety)
         path_w, key_w, smooth_w = (grid.cells_to_world(p) for p in (raw, key, smooth))
         t2 = time.perf_counter()
         return PlanResult(
@@ -118,7 +133,7 @@ class GridPlanner:
 
 
 def plan(grid: GridMap, start: tuple[float, float], goal: tuple[float, float],
-         planner: str = "improved_astar", cancel: CancelToken | None = None,
+         planner: str = DEFAULT_PLANNER, cancel: CancelToken | None = None,
          **options: object) -> PlanResult:
     """Plan on ``grid`` from world ``start`` to ``goal`` [m]; ``options`` are
     :class:`PlannerOptions` fields. Raises a :class:`~service.core.errors.PlanningError`."""

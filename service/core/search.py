@@ -307,6 +307,16 @@ def _grown(stack: np.ndarray, used: int) -> np.ndarray:
     return np.concatenate([stack[:used], np.empty(max(used, 8), stack.dtype)])
 
 
+def padded_state(blocked: np.ndarray) -> tuple[np.ndarray, int]:
+    """The flat cell-state array (free / blocked) of ``blocked[cy, cx]`` with a one-cell border
+    of blocked cells, and its row width."""
+    height, width = blocked.shape
+    wp = width + 2
+    grid = np.zeros((height + 2, wp), dtype=np.uint8)
+    np.logical_not(blocked, out=grid[1:-1, 1:-1], casting="unsafe")
+    return grid.reshape(-1), wp
+
+
 def _check_token(cancel: CancelToken | None, expanded: int) -> None:
     if cancel is None:
         return
@@ -334,11 +344,7 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
                              value=heuristic_factor)
     s_cell = (int(start[0]), int(start[1]))
     t_cell = (int(goal[0]), int(goal[1]))
-    height, width = blocked.shape
-    wp = width + 2
-    grid = np.zeros((height + 2, wp), dtype=np.uint8)
-    np.logical_not(blocked, out=grid[1:-1, 1:-1], casting="unsafe")
-    state = grid.reshape(-1)
+    state, wp = padded_state(blocked)
     n = state.size
     s = (s_cell[1] + 1) * wp + s_cell[0] + 1
     t = (t_cell[1] + 1) * wp + t_cell[0] + 1

@@ -1,0 +1,265 @@
+"""Jump point search (Harabor & Grastien 2011) with the no-corner-cutting rules: exact grid A*.
+
+The move model and costs are those of :mod:`service.core.search` (8-connected, a diagonal step
+only between two free orthogonal cells, fixed-point octile costs), so the length found is the
+classic A* optimum; JPS only skips the symmetric orderings of equal-cost paths. Rules (the
+no-corner-cutting variant of Harabor & Grastien 2014, "Improving jump point search"):
+
+* A node reached by a straight step along ``d`` has the natural successor ``d``; the side ``s``
+  (perpendicular) is *forced* when the cell behind on that side (``n - d + s``) is blocked and
+  ``n + s`` is free: then ``s`` and the diagonal ``d + s`` are successors too. A node reached
+  diagonally along ``(dx, dy)`` has the successors ``dx``, ``dy`` and ``(dx, dy)`` (no forced
+  ones: the two orthogonal cells of every diagonal step are free).
+* A straight jump stops at the goal or at a node with a forced side, and gives up at a blocked
+  cell. A diagonal jump stops at the goal or at a node from which a straight jump along either
+  of its components finds a jump point, and gives up where the diagonal step is not allowed.
+* The start expands all 8 allowed moves. A successor is the node its jump stops at; its cost is
+  the number of steps times the step cost (every jump is one straight or one diagonal run).
+
+Open list: the 4-ary heap of :mod:`service.core.search` (``F << b | index``, lazy deletion, ties
+to the lowest padded index); heuristic: octile (consistent), closed nodes never re-opened. The
+path is the chain of jump points with the cells between them filled in. ``expanded`` counts the
+jump points expanded. Resumable in chunks between cancel-token checks, like the A* kernel.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .cancel import CancelToken
+from .errors import NoPathFound
+from .search import (
+    _BLOCKED,
+    _CLOSED,
+    _CONTINUE,
+    _COST,
+    _DX,
+    _DY,
+    _EXHAUSTED,
+    _EXPANDED,
+    _FOUND,
+    _GROW,
+    _MOVES,
+    _OPEN,
+    _SIZE,
+    CHUNK,
+    SearchOutcome,
+    _check_token,
+    _grown,
+    _octile,
+    _pop,
+    _push,
+    _u,
+    padded_state,
+)
+
+# direction index k of the unit offset (dx, dy), at (dy + 1) * 3 + dx + 1
+_DIRECTION = np.full(9, -1, dtype=np.int64)
+for _k in range(8):
+    _DIRECTION[(_DY[_k] + 1) * 3 + _DX[_k] + 1] = _k
+
+
+@njit(cache=True, nogil=True)
+def _jump_straight(state, i: int, step: int, side: int, goal: int) -> tuple[int, int]:
+    """Straight jump from ``i`` by ``step`` (``side``: the perpendicular offset): the jump point
+    (or -1) and the number of steps taken."""
+    n = 0
+    while True:
+        i += step
+        n += 1
+        if state[_u(i)] == _BLOCKED:
+            return -1, n
+        if i == goal:
+            return i, n
+        b = i - step
+        if ((state[_u(b + side)] == _BLOCKED and state[_u(i + side)] != _BLOCKED)
+                or (state[_u(b - side)] == _BLOCKED and state[_u(i - side)] != _BLOCKED)):
+            return i, n
+
+
+@njit(cache=True, nogil=True)
+def _jump_diagonal(state, i: int, h: int, v: int, wp: int, goal: int) -> tuple[int, int]:
+    """Diagonal jump from ``i`` by ``h + v`` (``h`` = +-1, ``v`` = +-wp)."""
+    n = 0
+    while True:
+        if (state[_u(i + h)] == _BLOCKED or state[_u(i + v)] == _BLOCKED
+                or state[_u(i + h + v)] == _BLOCKED):
+            return -1, n
+        i += h + v
+        n += 1
+        if i == goal:
+            return i, n
+        if _jump_straight(state, i, h, wp, goal)[0] >= 0:
+            return i, n
+        if _jump_straight(state, i, v, 1, goal)[0] >= 0:
+            return i, n
+
+
+@njit(cache=True, nogil=True)
+def _successor_mask(state, i: int, parent: int, start: int, wp: int) -> int:
+    """Directions (bit k for direction k of :mod:`service.core.search`) to jump along from
+    ``i``, reached from ``parent``; see the module docstring. Only the start's moves are
+    checked here: every jump checks its own first step."""
+    if i == start:
+        nb = 0
+        for k in range(8):
+            if state[_u(i + _DY[k] * wp + _DX[k])] != _BLOCKED:
+                nb |= 1 << k
+        return _MOVES[nb]
+    py = parent // wp
+    y = i // wp
+    dx = np.sign((i - y * wp) - (parent - py * wp))
+    dy = np.sign(y - py)
+    k = _DIRECTION[(dy + 1) * 3 + dx + 1]
+    if dx != 0 and dy != 0:
+        return (1 << k) | (1 << ((k + 1) & 7)) | (1 << ((k + 7) & 7))
+    mask = 1 << k
+    step = dy * wp + dx
+    for turn in (2, 6):  # the two sides: 90 degrees left and right of k
+        s = (k + turn) & 7
+        side = _DY[s] * wp + _DX[s]
+        if state[_u(i - step + side)] == _BLOCKED and state[_u(i + side)] != _BLOCKED:
+            mask |= (1 << s) | (1 << ((k + (1 if turn == 2 else 7)) & 7))
+    return mask
+
+
+@njit(cache=True, nogil=True)
+def _jps_chunk(state, g, parent, heap, st, start, goal, wp, weight, budget, ibits):
+    """At most ``budget`` expansions; returns found / exhausted / continue / grow."""
+    gy = goal // wp
+    gx = goal - gy * wp
+    cap = heap.shape[0]
+    imask = (1 << ibits) - 1
+    fmax = (1 << (63 - ibits)) - 1
+    size, expanded = st[_SIZE], st[_EXPANDED]
+    done = 0
+    status = _CONTINUE
+    while done < budget:
+        if size + 8 > cap:
+            status = _GROW
+            break
+        if size == 0:
+            status = _EXHAUSTED
+            break
+        i = heap[0] & imask
+        size = _pop(heap, size)
+        if state[_u(i)] == _CLOSED:
+            continue
+        state[_u(i)] = _CLOSED
+        expanded += 1
+        done += 1
+        if i == goal:
+            status = _FOUND
+            break
+        mask = _successor_mask(state, i, parent[_u(i)], start, wp)
+        gi = g[_u(i)]
+        for k in range(8):
+            if not (mask >> k) & 1:
+                continue
+            h = _DX[k]
+            v = _DY[k] * wp
+            if h != 0 and v != 0:
+                j, n = _jump_diagonal(state, i, h, v, wp, goal)
+            elif h != 0:
+                j, n = _jump_straight(state, i, h, wp, goal)
+            else:
+                j, n = _jump_straight(state, i, v, 1, goal)
+            if j < 0:
+                continue
+            s = state[_u(j)]
+            if s == _CLOSED:
+                continue
+            ng = gi + n * _COST[k]
+            if s == _OPEN and ng >= g[_u(j)]:
+                continue
+            g[_u(j)] = ng
+            parent[_u(j)] = i
+            state[_u(j)] = _OPEN
+            jy = j // wp
+            h_j = _octile(abs(gx - (j - jy * wp)), abs(gy - jy))
+            if weight != 1.0:
+                h_j = np.int64(min(weight * float(h_j), float(fmax)))
+            f = min(ng + h_j, fmax)
+            size = _push(heap, size, (f << ibits) | j)
+    st[_SIZE], st[_EXPANDED] = size, expanded
+    return status
+
+
+@njit(cache=True, nogil=True)
+def _trace_jumps(parent, start, goal, wp):
+    """Cells ``(cx, cy)`` (unpadded) from start to goal: the jump points and the runs between."""
+    n = 1
+    i = goal
+    while i != start:
+        p = parent[_u(i)]
+        py = p // wp
+        y = i // wp
+        n += max(abs((i - y * wp) - (p - py * wp)), abs(y - py))
+        i = p
+    out = np.empty((n, 2), dtype=np.int64)
+    m = n - 1
+    i = goal
+    y = i // wp
+    out[m, 0] = i - y * wp - 1
+    out[m, 1] = y - 1
+    while i != start:
+        p = parent[_u(i)]
+        py = p // wp
+        px = p - py * wp
+        y = i // wp
+        x = i - y * wp
+        sx = np.sign(px - x)
+        sy = np.sign(py - y)
+        while x != px or y != py:
+            x += sx
+            y += sy
+            m -= 1
+            out[m, 0] = x - 1
+            out[m, 1] = y - 1
+        i = p
+    return out
+
+
+def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int], *,
+             weight: float = 1.0, cancel: CancelToken | None = None) -> SearchOutcome:
+    """Exact jump point search over ``blocked[cy, cx]`` from cell ``start`` to cell ``goal``
+    (``(cx, cy)``, both free and inside; checked by the caller): an optimal path of the move
+    model of :func:`~service.core.search.astar_grid`. Raises :class:`NoPathFound`,
+    :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
+    s_cell = (int(start[0]), int(start[1]))
+    t_cell = (int(goal[0]), int(goal[1]))
+    state, wp = padded_state(blocked)
+    n = state.size
+    s = (s_cell[1] + 1) * wp + s_cell[0] + 1
+    t = (t_cell[1] + 1) * wp + t_cell[0] + 1
+    g = np.empty(n, dtype=np.int64)
+    parent = np.empty(n, dtype=np.int64)
+    heap = np.empty(1 << 10, dtype=np.int64)
+    ibits = max(1, int(n - 1).bit_length())
+    g[s] = 0
+    parent[s] = s
+    state[s] = _OPEN
+    heap[0] = s  # F of the start only orders it against nothing
+    st = np.zeros(5, dtype=np.int64)
+    st[_SIZE] = 1
+    while True:
+        _check_token(cancel, int(st[_EXPANDED]))
+        status = _jps_chunk(state, g, parent, heap, st, s, t, wp, float(weight), CHUNK, ibits)
+        if status == _FOUND:
+            break
+        if status == _EXHAUSTED:
+            raise NoPathFound(f"no path from cell {s_cell} to cell {t_cell}", field="goal",
+                              value=(s_cell, t_cell))
+        if status == _GROW:
+            heap = _grown(heap, int(st[_SIZE]))
+    return SearchOutcome(cells=_trace_jumps(parent, s, t, wp), expanded=int(st[_EXPANDED]),
+                         fallback=False)
+
+
+def warmup() -> None:
+    """Compile (or load from the numba cache) the kernels on a tiny grid."""
+    trap = np.zeros((5, 5), dtype=bool)
+    trap[1:4, 3] = True
+    trap[3, 1:4] = True
+    jps_grid(trap, (2, 2), (4, 4))
