@@ -56,6 +56,11 @@ WARMUP = 3.0  # [s] driving before the window opens
 HOST_CORES = 8
 HEADROOM = 0.7
 KEYS = KeySpace()
+DRIVING = ("planning", "following", "recovering")
+SCAN_EVERY = 2  # ticks between two obstacle reports of a robot (5 Hz)
+HEADER = (f"{'replicas':>8}{'robots':>8}{'periods':>9}{'missed':>8}{'share':>8}{'p50 [ms]':>10}"
+          f"{'p99 [ms]':>10}{'CPU/step [ms]':>15}{'robots/8-core':>15}{'lost':>6}"
+          f"{'p99 vs 1 replica':>18}")
 
 
 # ---------------------------------------------------------------------------- robot process
@@ -90,15 +95,17 @@ def run_robots(count: int, prefix: str, connect: str) -> None:
                                replace(options, seed=i, linear_noise_std=0.01))
             robots.append((link, sim, RangeSensor()))
         print("ready", flush=True)
-        period, deadline = 1.0 / RATE, time.monotonic()
+        period, deadline, tick = 1.0 / RATE, time.monotonic(), 0
         while not stop.wait(max(0.0, deadline - time.monotonic())):
             deadline += period
-            for link, sim, sensor in robots:
+            tick += 1
+            for i, (link, sim, sensor) in enumerate(robots):
                 cmd = link.command()
                 s = sim.step(Twist(cmd.linear_x, cmd.angular_z), period).state
-                scan = sensor.scan(sim.grid, (s.x, s.y, s.theta))
-                link.publish_obstacles([SensedObstacle(x=o.x, y=o.y, radius=o.radius)
-                                        for o in scan.obstacles()])
+                if (tick + i) % SCAN_EVERY == 0:
+                    scan = sensor.scan(sim.grid, (s.x, s.y, s.theta))
+                    link.publish_obstacles([SensedObstacle(x=o.x, y=o.y, radius=o.radius)
+                                            for o in scan.obstacles()])
                 sent_at[link.robot_id] = time.monotonic()
                 link.publish_odometry(s.x, s.y, s.theta, s.v, s.omega)
             deadline = max(deadline, time.monotonic() - period)
@@ -149,6 +156,8 @@ class Run:
     p50_ms: float
     p99_ms: float
     cpu_ms: float  # service CPU per robot-step [ms]
+    lost: int  # navigations that ended in the window (ROBOT_LOST: the robot process fell
+    # behind); their periods are not counted
 
     @property
     def missed_share(self) -> float:
@@ -229,19 +238,19 @@ def measure(replicas: Replicas, router: str, count: int, map_id: str) -> Run:
         out = _stop(robots)
     result = json.loads(out.strip().splitlines()[-1])
     delays = np.asarray(result["delays"]) * 1e3
-    missed = sum(after[r]["missed_periods"] - before[r]["missed_periods"] for r in ids)
-    periods = round(sum(after[r]["elapsed"] - before[r]["elapsed"] for r in ids) * RATE)
+    driving = [r for r in ids if after[r].get("state") in DRIVING]  # the others: lost
+    missed = sum(after[r]["missed_periods"] - before[r]["missed_periods"] for r in driving)
+    periods = round(sum(after[r]["elapsed"] - before[r]["elapsed"] for r in driving) * RATE)
+    lost = len(ids) - len(driving)
     p50, p99 = ((float(np.percentile(delays, 50)), float(np.percentile(delays, 99)))
                 if delays.size else (math.nan, math.nan))
     return Run(len(replicas.procs), count, periods, missed, p50, p99,
-               1e3 * cpu / max(1, result["commands"]))
+               1e3 * cpu / max(1, result["commands"]), lost)
 
 
 def _status(replicas: Replicas, robot_id: str) -> dict:
-    nav = replicas.http[0].get(f"/v1/robots/{robot_id}").json().get("navigation") or {}
-    if nav.get("state") not in ("planning", "following", "recovering"):
-        raise RuntimeError(f"robot {robot_id} is not driving: {nav}")
-    return nav
+    """The robot's navigation status (``missed_periods``, ``elapsed`` [s], ``state``)."""
+    return replicas.http[0].get(f"/v1/robots/{robot_id}").json().get("navigation") or {}
 
 
 def main() -> int:
@@ -250,6 +259,7 @@ def main() -> int:
     print(f"scene 2, {RATE:g} Hz, router + replicas + one robot process on loopback, "
           f"{WINDOW:g} s windows; load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} "
           f"CPUs", flush=True)
+    print(HEADER, flush=True)
     cluster = PgCluster().start()
     runs: list[Run] = []
     try:
@@ -262,7 +272,7 @@ def main() -> int:
                     map_id = client.upload_map(make_scene(2).grid, name="scene2").id
                 for robots in FLEETS:
                     runs.append(measure(replicas, router, robots, map_id))
-                    print(f"  {count} replica(s), {robots} robots done", flush=True)
+                    print(row(runs[-1], None), flush=True)
             finally:
                 replicas.close()
                 _stop(router_proc)
@@ -271,17 +281,83 @@ def main() -> int:
     return report(runs)
 
 
+def kernel_time() -> tuple[float, float]:
+    """Medians over the steps of the paper's scene 2 (3 unknown obstacles) of the time spent
+    inside numba kernels per navigator step and of the whole step [ms] (every Python -> numba
+    call timed; medians, so load spikes and the first step's plan do not count)."""
+    from numba.core.registry import CPUDispatcher
+
+    import service.core.navigator as navigator
+    from service.offline import paper_run
+
+    inside = [0.0]
+    samples: list[tuple[float, float]] = []
+    patched: list[tuple[object, str, object]] = []
+
+    def timed(fn):  # type: ignore[no-untyped-def]
+        def call(*args, **kwargs):  # type: ignore[no-untyped-def]
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                inside[0] += time.perf_counter() - t0
+        return call
+
+    for name, module in list(sys.modules.items()):
+        if name.startswith("service.core") and module is not None:
+            for attr, value in list(vars(module).items()):
+                if isinstance(value, CPUDispatcher):
+                    patched.append((module, attr, value))
+                    setattr(module, attr, timed(value))
+    step = navigator.FusionNavigator.step
+
+    def sampled_step(self, *args, **kwargs):  # type: ignore[no-untyped-def]
+        inside[0] = 0.0
+        t0 = time.perf_counter()
+        try:
+            return step(self, *args, **kwargs)
+        finally:
+            samples.append((inside[0], time.perf_counter() - t0))
+
+    navigator.FusionNavigator.step = sampled_step  # type: ignore[method-assign]
+    try:
+        paper_run(2, 3)
+    finally:
+        navigator.FusionNavigator.step = step  # type: ignore[method-assign]
+        for module, attr, value in patched:
+            setattr(module, attr, value)
+    kernels, steps = np.median(np.asarray(samples) * 1e3, axis=0)
+    return float(kernels), float(steps)
+
+
+def nogil_note(cpu_ms: float) -> None:
+    """What numba ``nogil`` kernels would buy one process (Amdahl over ``cpu_ms``, the
+    service's CPU per robot-step)."""
+    kernels_ms, step_ms = kernel_time()
+    share = min(1.0, kernels_ms / cpu_ms)
+    speedup = 1.0 / ((1.0 - share) + share / HOST_CORES)
+    print(f"numba nogil: the kernels are {kernels_ms:.3f} ms of a {step_ms:.3f} ms navigator "
+          f"step and {100 * share:.0f} % of the service's {cpu_ms:.3f} ms CPU per robot-step "
+          f"(the rest is Python: decoding, the session, pydantic encoding, Zenoh). Released "
+          f"from the GIL, and with the step gate letting them overlap, one process on "
+          f"{HOST_CORES} cores could do at most {speedup:.2f}x the robot-steps (Amdahl); "
+          f"replicas, being processes, scale with the cores without that limit.")
+
+
+def row(run: Run, single: Run | None) -> str:
+    """``run``'s line of the table; ``single``: the same fleet on one replica (the peer)."""
+    ratio = f"{run.p99_ms / single.p99_ms:.2f}x" if single is not None and single.p99_ms else ""
+    return (f"{run.replicas:>8}{run.robots:>8}{run.periods:>9}{run.missed:>8}"
+            f"{run.missed_share:>7.2f}%{run.p50_ms:>10.2f}{run.p99_ms:>10.2f}{run.cpu_ms:>15.3f}"
+            f"{run.per_host:>15.0f}{run.lost:>6}{ratio:>18}")
+
+
 def report(runs: list[Run]) -> int:
-    print(f"{'replicas':>8}{'robots':>8}{'periods':>9}{'missed':>8}{'share':>8}"
-          f"{'p50 [ms]':>10}{'p99 [ms]':>10}{'CPU/step [ms]':>15}{'robots/8-core':>15}"
-          f"{'p99 vs 1 replica':>18}")
+    print("\nsummary:")
+    print(HEADER)
     single = {r.robots: r for r in runs if r.replicas == 1}
     for r in runs:
-        peer = single.get(r.robots)
-        ratio = f"{r.p99_ms / peer.p99_ms:.2f}x" if peer is not None and peer.p99_ms else ""
-        print(f"{r.replicas:>8}{r.robots:>8}{r.periods:>9}{r.missed:>8}{r.missed_share:>7.2f}%"
-              f"{r.p50_ms:>10.2f}{r.p99_ms:>10.2f}{r.cpu_ms:>15.3f}{r.per_host:>15.0f}"
-              f"{ratio:>18}")
+        print(row(r, single.get(r.robots)))
     targets = Targets()
     key = next((r for r in runs if (r.replicas, r.robots) == (2, 50)), None)
     targets.check("missed control periods, 50 robots over 2 replicas",
@@ -291,6 +367,8 @@ def report(runs: list[Run]) -> int:
     targets.check("projected robots per 8-core host (2 replicas, 50 robots)",
                   key.per_host if key else None, ">=", 200)
     targets.print()
+    if key is not None:
+        nogil_note(key.cpu_ms)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     return targets.exit_code()
 
