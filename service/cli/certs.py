@@ -1,4 +1,4 @@
-"""``fusionnav certs``: the certificates and Zenoh configurations of an authenticated robot link.
+"""fusionnav certs: the certificates and Zenoh configurations of an authenticated robot link.
 
   fusionnav certs init DIR                                  a certificate authority in DIR
   fusionnav certs issue DIR --name r1 --role robot          a node certificate (robot, service,
@@ -6,8 +6,8 @@
   fusionnav certs zenoh-config DIR --role robot --name r1   its Zenoh JSON5 (mutual TLS; access
                                                             control for router and service)
 
-Give the JSON5 to ``fusionnav router`` / ``fusionnav sim`` as ``--zenoh-config FILE`` and to the
-service as ``FUSIONNAV_ZENOH_CONFIG_FILE``. See docs/security.md.
+Give the JSON5 to fusionnav router / fusionnav sim as --zenoh-config FILE and to the
+service as FUSIONNAV_ZENOH_CONFIG_FILE. See docs/security.md.
 """
 
 from __future__ import annotations
@@ -55,6 +55,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     config.add_argument("--prefix", default="fusionnav", help="Zenoh key space prefix")
     config.add_argument("--certs-path", type=Path, metavar="PATH",
                         help="where the node sees DIR (e.g. a container mount); default DIR")
+    config.add_argument("--robots-see-odometry", action="store_true",
+                        help="let every robot read every robot's odometry (router/service "
+                             "access control; fusionnav sim senses other robots that way)")
     config.add_argument("--output", "-o", type=Path, metavar="FILE",
                         help="where to write (default DIR/NAME.json5; '-' for stdout)")
     config.set_defaults(handler=run_zenoh_config)
@@ -106,7 +109,8 @@ def run_zenoh_config(args: argparse.Namespace) -> int:
             raise ValueError(f"certificate {name!r} is of role {node.role}, not {args.role}")
         config = node_config(args.dir, node, identities(args.dir), listen=listen,
                              connect=connect, keys=KeySpace(args.prefix),
-                             certs_path=args.certs_path)
+                             certs_path=args.certs_path,
+                             robots_see_odometry=args.robots_see_odometry)
     except ValueError as exc:
         return _fail(exc)
     text = dumps(config, node)

@@ -32,7 +32,8 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser, *, listen: str, connect
     parser.add_argument("--multicast", action="store_true",
                         help="enable multicast scouting (off by default)")
     parser.add_argument("--zenoh-config", default=None, metavar="FILE",
-                        help="JSON5 zenoh configuration applied first (TLS, access control...)")
+                        help="JSON5 zenoh configuration applied first (TLS, access control...; "
+                             "default: none)")
 
 
 def zenoh_settings(args: argparse.Namespace, mode: Mode) -> ZenohSettings:
@@ -56,28 +57,24 @@ def shutdown_event() -> threading.Event:
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("router", help="run a Zenoh router (routes between sessions)",
-                            description=__doc__.splitlines()[0])
+                            description="A Zenoh router for deployments with many robots and "
+                                        "services: it routes between the sessions connected to "
+                                        "it.")
     add_zenoh_arguments(parser, listen=DEFAULT_LISTEN, connect="")
     parser.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    import json
-
-    import zenoh
-
-    from client.transport.config import build_config
+    from client.transport.config import build_config, endpoints_of, open_session
 
     stop = shutdown_event()
     try:
-        config = build_config(zenoh_settings(args, "router"))
-        session = zenoh.open(config)
-    except (ValueError, zenoh.ZError) as exc:
+        settings = zenoh_settings(args, "router")
+        session = open_session(settings)
+    except ValueError as exc:
         print(f"fusionnav router: {exc}", file=sys.stderr)
         return 2
-    endpoints = json.loads(config.get_json("listen/endpoints"))
-    if isinstance(endpoints, dict):  # per-mode lists of a config file
-        endpoints = endpoints.get("router", [])
+    endpoints = endpoints_of(build_config(settings), "listen", "router")
     with session:
         print(f"fusionnav router {session.zid()} listening on {', '.join(endpoints)}",
               flush=True)

@@ -2,7 +2,9 @@
 
 Simulated time, no transport, no sleeping. Prints the outcome (reached / failed with a reason,
 travel time, travelled length, minimum clearance, replans, recoveries, collisions), or with
-``--json`` the outcome with the trajectory and the commands; ``--png`` draws the run.
+``--json`` a :class:`schemas.simulation.SimulationReport`: the robot API's documents (the final
+navigation status, the plan, the path, the trajectory, the commands) in simulated time;
+``--png`` draws the run.
 Exit codes: 0 when the robot reached the goal, 1 when the run failed, 2 on bad input (one line
 on stderr naming the field).
 """
@@ -44,21 +46,45 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="start pose [m, m, rad]")
     parser.add_argument("--goal", type=point, required=True, metavar="X,Y", help="goal [m]")
     parser.add_argument("--goal-yaw", type=float, default=None, metavar="RAD",
-                        help="rotate in place to this yaw [rad] at the goal")
+                        help="rotate in place to this yaw [rad] at the goal (default: any "
+                             "heading)")
     parser.add_argument("--obstacles", metavar="FILE", default=None,
                         help='JSON list of obstacles unknown to the planner: [{"x":..,"y":..,'
-                             '"radius":..[,"vx":..,"vy":..]}, ...] (m, m/s)')
+                             '"radius":..[,"vx":..,"vy":..]}, ...] (m, m/s), e.g. '
+                             'examples/obstacles.json (default: none)')
     parser.add_argument("--robot-radius", type=float, default=None, metavar="R",
                         help="robot radius [m] (default 0.2)")
     parser.add_argument("--resolution", type=float, default=None, metavar="R",
-                        help="map resolution [m/cell]; overrides the file's (images, .map: 1.0)")
+                        help="map resolution [m/cell]; overrides the file's (default: the "
+                             "file's; images and .map: 1.0)")
     parser.add_argument("--max-time", type=float, default=600.0, metavar="S",
                         help="simulated time limit [s] (default 600)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sim's noise")
+    add_dropout_argument(parser, "simulated time since the start")
     parser.add_argument("--json", action="store_true",
-                        help="print the outcome with trajectory and commands as JSON")
-    parser.add_argument("--png", metavar="OUT.png", default=None, help="draw the run into a PNG")
+                        help="print the run as JSON in the robot API's schemas (navigation "
+                             "status, plan, path, trajectory, commands; simulated time)")
+    parser.add_argument("--png", metavar="OUT.png", default=None,
+                        help="draw the run into a PNG (default: no picture)")
     parser.set_defaults(handler=run)
+
+
+def add_dropout_argument(parser: argparse.ArgumentParser, clock: str) -> None:
+    """The repeatable ``--sensor-dropout START:DURATION`` option (``clock``: what START counts)."""
+    parser.add_argument("--sensor-dropout", action="append", default=[], metavar="START:DURATION",
+                        help=f"no obstacle reports for DURATION s from START s ({clock}); "
+                             f"repeatable")
+
+
+def dropouts(texts: list[str]) -> tuple:
+    """The parsed ``--sensor-dropout`` values; raises :class:`InputError`."""
+    from client.sim import Dropout
+    from service.core import InvalidOptions
+
+    try:
+        return tuple(Dropout.parse(text) for text in texts)
+    except InvalidOptions as exc:
+        raise InputError("sensor-dropout", exc.message) from None
 
 
 class InputError(ValueError):
@@ -116,6 +142,9 @@ def summary(outcome) -> str:
         f"replans           {outcome.replans}",
         f"recoveries        {outcome.recoveries}",
         f"collisions        {outcome.collisions}",
+        f"interventions     guard {outcome.interventions.guard}, rotation shim "
+        f"{outcome.interventions.rotations}, held on stale sensing "
+        f"{outcome.interventions.sensor_stale_seconds:.1f} s",
     ]
     if outcome.plan is not None:
         p = outcome.plan
@@ -137,7 +166,8 @@ def run(args: argparse.Namespace) -> int:
             if value is not None and not (math.isfinite(value) and value > 0):
                 raise InputError(name.replace("_", "-"), f"must be > 0, got {value}")
         grid = load_map(args.mapfile, resolution=args.resolution)
-        options = RunOptions(max_time=args.max_time, seed=args.seed)
+        options = RunOptions(max_time=args.max_time, seed=args.seed,
+                             sensor_dropouts=dropouts(args.sensor_dropout))
         if args.robot_radius is not None:
             options = options.with_robot_radius(args.robot_radius)
         outcome = run_simulation(grid, args.start, args.goal, obstacles, goal_yaw=args.goal_yaw,
@@ -160,5 +190,11 @@ def run(args: argparse.Namespace) -> int:
             print(f"{prog}: error [VALIDATION_ERROR] png: cannot write {args.png}: {exc}",
                   file=sys.stderr)
             return 2
-    print(json.dumps(outcome.to_dict()) if args.json else summary(outcome))
+    if args.json:
+        from service.convert import simulation_report
+
+        report = simulation_report(outcome, args.goal, args.goal_yaw, options.nav.waypoints)
+        print(report.model_dump_json())
+    else:
+        print(summary(outcome))
     return 0 if outcome.success else 1
