@@ -1,5 +1,6 @@
-# fusionnav on one host: a Zenoh router, the planning service (Zenoh client of the router) and two
-# simulated robots on the paper's scene 2. See docs/deployment.md.
+# fusionnav on one host: a Zenoh router, two planning service replicas (Zenoh clients of the
+# router) on a PostgreSQL store behind an HAProxy entry, and two simulated robots on the paper's
+# scene 2. See docs/deployment.md.
 #
 #   docker compose up --build -d
 #   curl -F file=@maps/scene2.yaml -F image=@maps/scene2.pgm http://127.0.0.1:8080/v1/maps
@@ -37,20 +38,69 @@ services:
     healthcheck:
       disable: true          # the image's check is the service's /healthz
 
+  # Two service replicas on one PostgreSQL store (scale-out, docs/deployment.md): any replica
+  # answers any request, each robot has one controller (a lease), a replica's robots fail over
+  # to the other. Only the load balancer `lb` publishes HTTP. Add a replica: copy `service-b`
+  # with a new FUSIONNAV_REPLICA_ID and add its `server` line to docker/haproxy.cfg.
   service:
     <<: *fusionnav
     command: ["serve"]
-    environment:
+    environment: &replica-env
       FUSIONNAV_ZENOH_MODE: client
       FUSIONNAV_ZENOH_CONNECT: tcp/router:7447
       FUSIONNAV_ZENOH_LISTEN: ""
       FUSIONNAV_LOG_LEVEL: info
-    ports:
-      - "${HTTP_PUBLISH:-8080}:8080"
+      FUSIONNAV_STORE: postgres
+      FUSIONNAV_DATABASE_URL: postgresql://fusionnav:${POSTGRES_PASSWORD:-fusionnav}@db:5432/fusionnav
+      FUSIONNAV_REPLICA_ID: svc-a
+    volumes:
+      - map-store:/data
+    depends_on:   # a replica exits (1) while the database is not up yet; `restart` retries
+      - router
+      - db
+
+  service-b:
+    <<: *fusionnav
+    command: ["serve"]
+    environment:
+      <<: *replica-env
+      FUSIONNAV_REPLICA_ID: svc-b
     volumes:
       - map-store:/data
     depends_on:
       - router
+      - db
+
+  db:   # PostgreSQL from Debian's package on the same base image (docker/infra.Dockerfile)
+    <<: *fusionnav
+    image: fusionnav-postgres:latest
+    build:
+      context: .
+      dockerfile: docker/infra.Dockerfile
+      target: postgres
+      args:
+        BASE_IMAGE: ${BASE_IMAGE:-python:3.12-slim}
+    environment:
+      POSTGRES_PASSWORD: ${POSTGRES_PASSWORD:-fusionnav}
+    volumes:
+      - db-data:/var/lib/fusionnav-db
+
+  lb:   # the one HTTP entry: HAProxy from Debian's package, round robin over the ready replicas
+    <<: *fusionnav
+    image: fusionnav-haproxy:latest
+    build:
+      context: .
+      dockerfile: docker/infra.Dockerfile
+      target: haproxy
+      args:
+        BASE_IMAGE: ${BASE_IMAGE:-python:3.12-slim}
+    ports:
+      - "${HTTP_PUBLISH:-8080}:8080"
+    healthcheck:
+      disable: true
+    depends_on:
+      - service
+      - service-b
 
   robot-r1:
     <<: *fusionnav
@@ -72,3 +122,4 @@ services:
 
 volumes:
   map-store:
+  db-data:

@@ -52,23 +52,28 @@ def instruction(text: str, name: str) -> list[str]:
             if line.startswith(name + " ")]
 
 
+def fusionnav_services(compose: dict) -> dict[str, dict]:
+    """The services that run the fusionnav image (the others: the database, the balancer)."""
+    return {name: svc for name, svc in compose["services"].items()
+            if svc["image"] == "fusionnav:latest"}
+
+
 def settings_names() -> set[str]:
     return {f"FUSIONNAV_{name.upper()}" for name in Settings.model_fields}
 
 
 def test_compose_has_router_service_and_simulated_robots(compose: dict) -> None:
-    services = compose["services"]
+    services = fusionnav_services(compose)
     assert {"router", "service"} <= set(services)
     robots = [s for s in services.values() if s["command"][0] == "sim"]
     assert len(robots) >= 1
-    for svc in services.values():
-        assert svc["image"] == "fusionnav:latest"
+    for svc in compose["services"].values():
         assert svc["build"]["context"] == "."
 
 
 def test_compose_commands_parse_with_the_real_cli(compose: dict) -> None:
     parser = build_parser()
-    for name, svc in compose["services"].items():
+    for name, svc in fusionnav_services(compose).items():
         args = parser.parse_args(svc["command"])
         assert args.command in {"router", "serve", "sim"}, name
 
@@ -92,7 +97,7 @@ def test_compose_service_is_a_zenoh_client_of_the_router(compose: dict,
 def test_compose_robots_connect_to_the_router_and_use_a_shipped_map(compose: dict) -> None:
     services = compose["services"]
     port = build_parser().parse_args(services["router"]["command"]).listen.rsplit(":", 1)[1]
-    sims = [build_parser().parse_args(s["command"]) for s in services.values()
+    sims = [build_parser().parse_args(s["command"]) for s in fusionnav_services(compose).values()
             if s["command"][0] == "sim"]
     assert len({a.robot_id for a in sims}) == len(sims), "robot ids must differ"
     for args in sims:
@@ -115,7 +120,7 @@ def test_compose_store_is_a_named_volume_on_data(compose: dict, dockerfile: str)
 def test_every_fusionnav_variable_used_is_a_setting(compose: dict, dockerfile: str) -> None:
     used = set(ENV_NAME.findall(dockerfile))
     for svc in compose["services"].values():
-        used |= set(svc.get("environment", {}))
+        used |= {k for k in svc.get("environment", {}) if k.startswith("FUSIONNAV_")}
     used |= set(ENV_NAME.findall((ROOT / "scripts" / "docker-check.sh").read_text()))
     unknown = used - settings_names()
     assert not unknown, f"not settings of service/settings.py: {sorted(unknown)}"
@@ -195,3 +200,33 @@ def test_docker_scripts_are_valid_shell() -> None:
     subprocess.run(["bash", "-n", str(ROOT / "scripts" / "docker-check.sh")], check=True)
     subprocess.run(["sh", "-n", str(ROOT / "scripts" / "docker-entrypoint.sh")], check=True)
     subprocess.run(["bash", "-n", str(ROOT / ".ci" / "run")], check=True)
+
+
+def test_compose_replicas_share_one_postgres_store_behind_the_balancer(
+        compose: dict, monkeypatch: pytest.MonkeyPatch) -> None:
+    services = compose["services"]
+    replicas = {name: svc for name, svc in fusionnav_services(compose).items()
+                if svc["command"][0] == "serve"}
+    assert len(replicas) >= 2
+    ids = set()
+    for svc in replicas.values():
+        for key, value in svc["environment"].items():
+            monkeypatch.setenv(key, str(value))
+        settings = Settings()
+        assert settings.store == "postgres"
+        assert settings.database_url is not None and "@db:5432/" in settings.database_url
+        ids.add(settings.replica_id)
+        assert "ports" not in svc  # only the balancer publishes HTTP
+        assert "db" in svc["depends_on"]
+    assert len(ids) == len(replicas)
+    for name in ("db", "lb"):
+        assert services[name]["build"]["dockerfile"] == "docker/infra.Dockerfile"
+        assert services[name]["build"]["target"] in ("postgres", "haproxy")
+    haproxy = (ROOT / "docker" / "haproxy.cfg").read_text()
+    servers = set(re.findall(r"^\s*server \S+ (\S+):8080", haproxy, flags=re.M))
+    assert servers == set(replicas)
+    assert services["lb"]["ports"] == ["${HTTP_PUBLISH:-8080}:8080"]
+    stages = re.findall(r"^FROM \S+ AS (\S+)", (ROOT / "docker" / "infra.Dockerfile").read_text(),
+                        flags=re.M)
+    assert {"postgres", "haproxy"} <= set(stages)
+
