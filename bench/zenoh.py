@@ -10,9 +10,13 @@ separate process (``python -m bench.zenoh fleet``), peer to peer on loopback.
    one robot process, so the two processes share the host's cores); target: 50 robots with
    under 1 % of control periods missed (a period is missed when no command went out in it).
 4. The live feed's cost: 10 robots with ``VIEWERS`` viewers on ``GET /v1/live`` (uvicorn in the
-   service process, as in ``fusionnav serve``; each viewer an HTTP client reading and parsing
-   every frame); target: under 0.5 % of control periods missed. ``python -m bench.zenoh
-   viewers --count 10 --viewers 3`` runs only this, with and without viewers.
+   service process, as in ``fusionnav serve``; the viewers, HTTP clients reading and parsing
+   every frame, in a process of their own as browsers would be); target: under 0.5 % of control
+   periods missed. ``python -m bench.zenoh viewers --count 10 --viewers 3`` runs only this,
+   with and without viewers.
+
+The targets are printed after the tables (:mod:`bench.targets`); the exit status is 1 when one
+is not met.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ from dataclasses import replace
 import numpy as np
 import zenoh
 
+from bench.targets import Targets
 from client.robot_link import RobotLink
 from client.sim import DiffDriveSim, RangeSensor
 from client.transport.codec import JSON, decode, encode
@@ -250,17 +255,19 @@ def missed(sessions: list) -> tuple[int, int]:
     return miss, periods
 
 
-def main() -> None:
+def main() -> int:
+    """Print the tables and the targets; 1 when a target is missed."""
     print(f"scene 2, {RATE:g} Hz, peer to peer on loopback; load average "
           f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs", flush=True)
     delays, sessions, _ = drive(1, LATENCY_SECONDS, raw=True)
     cmd, raw = pct(delays["cmd"]), pct(delays["raw"])
+    reaction = pct([r for s in sessions for r in s.reaction])
     rows = [
         ("command publish -> robot receive", 1, len(delays["cmd"]), *cmd, "p99 <= 2 ms",
          f"{cmd[1] / raw[1]:.2f}x"),
         ("  peer: bare zenoh put -> callback", 1, len(delays["raw"]), *raw, "", "1.00x"),
         ("odometry in -> command out (service)", 1, sum(len(s.reaction) for s in sessions),
-         *pct([r for s in sessions for r in s.reaction]), "p99 <= 5 ms", ""),
+         *reaction, "p99 <= 5 ms", ""),
     ]
     misses = [(1, *missed(sessions), "")]
     for n in FLEETS:
@@ -279,12 +286,22 @@ def main() -> None:
     for n, miss, periods, target in misses:
         print(f"{'control periods missed':40}{n:>7}{periods:>9}{miss:>10}"
               f"{100 * miss / periods:>9.2f}%{target:>14}")
-    viewer_table(10, VIEWERS, with_baseline=False)
+    viewer_share = viewer_table(10, VIEWERS, with_baseline=False)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
+    targets = Targets()
+    targets.check("command publish -> robot receive p99, 1 robot", cmd[1], "<=", 2, "ms")
+    targets.check("odometry in -> command out p99, 1 robot", reaction[1], "<=", 5, "ms")
+    n, miss, periods, _ = next(m for m in misses if m[0] == max(FLEETS))
+    targets.check(f"control periods missed at {n} robots", 100 * miss / periods, "<", 1, "%")
+    targets.check(f"control periods missed, 10 robots + {VIEWERS} viewers", viewer_share, "<",
+                  0.5, "%")
+    targets.print()
+    return targets.exit_code()
 
 
-def viewer_table(count: int, viewer_count: int, with_baseline: bool = True) -> None:
-    """Control periods missed with ``viewer_count`` viewers on the live feed (and without)."""
+def viewer_table(count: int, viewer_count: int, with_baseline: bool = True) -> float:
+    """Print the control periods missed with ``viewer_count`` viewers on the live feed (and
+    without); returns the share missed with them [%]."""
     runs = [0, viewer_count] if with_baseline else [viewer_count]
     print(f"{'measure':40}{'robots':>7}{'viewers':>8}{'periods':>9}{'missed':>8}{'share':>9}"
           f"{'min frames/s':>14}{'target':>10}")
@@ -292,9 +309,10 @@ def viewer_table(count: int, viewer_count: int, with_baseline: bool = True) -> N
         _, sessions, frames = drive(count, FLEET_SECONDS, raw=False, viewer_count=v)
         miss, periods = missed(sessions)
         rate = f"{min(frames):.1f}" if frames else "-"
+        share = 100 * miss / periods
         print(f"{'control periods missed, live feed':40}{count:>7}{v:>8}{periods:>9}{miss:>8}"
-              f"{100 * miss / periods:>8.2f}%{rate:>14}{'< 0.5 %' if v else '':>10}",
-              flush=True)
+              f"{share:>8.2f}%{rate:>14}{'< 0.5 %' if v else '':>10}", flush=True)
+    return share
 
 
 if __name__ == "__main__":
@@ -319,4 +337,4 @@ if __name__ == "__main__":
     elif args.command == "viewers":
         viewer_table(args.count, args.viewers)
     else:
-        main()
+        sys.exit(main())

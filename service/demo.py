@@ -114,7 +114,7 @@ class Children:
         with open(self.logs / f"{name}.log", "wb") as log:  # the child keeps its own copy
             proc = subprocess.Popen([sys.executable, "-m", "service.cli", *args], stdout=log,
                                     stderr=subprocess.STDOUT, start_new_session=True,
-                                    env={**os.environ, **(env or {})})
+                                    env=None if env is None else {**os.environ, **env})
         self.procs[name] = proc
         return proc
 
@@ -193,11 +193,12 @@ def hold(seconds: float, url: str, children: Children) -> None:
 def navigation_demo(out_dir: Path, seed: int, hold_seconds: float = 0.0) -> int:
     import httpx
 
-    from client.http import PlannerClient
+    from client.http import PlannerClient, auth_headers
     from client.transport.config import free_tcp_port
     from service.core.mapfiles import save_map
     from service.core.scenes import place_unknown_obstacles
     from service.plotting.session import plot_session
+    from service.tokens import append_token
 
     scene = make_scene(2)
     tty = sys.stdout.isatty()
@@ -208,12 +209,15 @@ def navigation_demo(out_dir: Path, seed: int, hold_seconds: float = 0.0) -> int:
         url = f"http://127.0.0.1:{port}"
         children = Children(work)
         try:
-            print(f"starting the service on {url} (zenoh {zenoh_ep}, store in {work})")
+            token_file = work / "tokens"
+            token = append_token(token_file, "demo", ["all"])  # auth on, as in production
+            print(f"starting the service on {url} (zenoh {zenoh_ep}, store in {work}, "
+                  f"API token file {token_file})")
             children.start("service", "serve", "--port", str(port), "--data-dir",
                            str(work / "data"), "--zenoh-listen", zenoh_ep,
                            "--no-zenoh-multicast", "--log-level", "warning",
-                           env={"FUSIONNAV_RECORD_DIR": str(work / "recordings")})
-            http = httpx.Client(base_url=url, timeout=60)
+                           env={"FUSIONNAV_API_TOKENS_FILE": str(token_file)})
+            http = httpx.Client(base_url=url, timeout=60, headers=auth_headers(token))
             client = PlannerClient(url, http=http)
 
             def ready() -> bool:
@@ -223,7 +227,7 @@ def navigation_demo(out_dir: Path, seed: int, hold_seconds: float = 0.0) -> int:
                     return False
 
             wait_until(ready, 120, "the service", children)
-            print(f"viewer: {url}/viewer  (API docs: {url}/docs)", flush=True)
+            print(f"viewer: {url}/viewer#token={token}  (API docs: {url}/docs)", flush=True)
             info = client.upload_map_file(map_file, name="paper scene 2")
             print(f"uploaded scene 2: {info.width}x{info.height} cells of {info.resolution} m, "
                   f"id {info.id}")

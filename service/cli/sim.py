@@ -18,14 +18,18 @@ from pathlib import Path
 
 from .plan import point
 from .router import add_zenoh_arguments, shutdown_event, zenoh_settings
-from .simulate import load_obstacles, pose
+from .simulate import add_dropout_argument, dropouts, load_obstacles, pose
 
 DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("sim", help="run a simulated robot on the Zenoh link",
-                            description=__doc__.splitlines()[0])
+                            description="Run a simulated diff-drive robot as a process on "
+                                        "the Zenoh link, a drop-in for a real robot: it "
+                                        "publishes odometry and what its range sensor sees, and "
+                                        "drives by the commands it gets, stopping when they "
+                                        "stop (the command watchdog).")
     parser.add_argument("--robot-id", default="r1", help="robot id (default r1)")
     parser.add_argument("--map", required=True, type=Path, help="map file (.yaml, .png, .pgm, "
                                                                  ".map)")
@@ -50,7 +54,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--max-command-age", type=float, default=0.5,
                         help="drop commands stamped longer ago than this [s] (wall clocks of "
                              "robot and service must agree; 0 disables the check)")
+    add_dropout_argument(parser, "seconds since the first motion command")
     parser.add_argument("--prefix", default="fusionnav", help="Zenoh key space prefix")
+    parser.add_argument("--ignore-peers", action="store_true",
+                        help="do not sense the other robots on the prefix (by default their "
+                             "odometry makes them moving circles for the sensor and for "
+                             "collisions)")
     add_zenoh_arguments(parser, listen="", connect=DEFAULT_CONNECT)
     parser.set_defaults(handler=run)
 
@@ -67,6 +76,7 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
+    from client.peers import PeerWatch
     from client.robot_link import RobotLink
     from client.sim import DiffDriveSim, RangeSensor, SensorOptions
     from client.sim_robot import SimRobot
@@ -95,18 +105,22 @@ def _run(args: argparse.Namespace) -> int:
                         safety_margin=0.05).smoothed
             obstacles = place_unknown_obstacles(grid, path, args.unknown_obstacles,
                                                 seed=args.seed, robot_radius=sim_options.radius)
+        sensor_dropouts = dropouts(args.sensor_dropout)
         sim = DiffDriveSim(grid, args.start, obstacles, sim_options)
         sensor = RangeSensor(SensorOptions(max_range=args.sensor_range))
         session = open_session(zenoh_settings(args, "peer"))
     except PlanningError as exc:
         raise ValueError(exc.message) from exc
     stop = shutdown_event()
-    with session, RobotLink(session, rid, keys=KeySpace(args.prefix),
-                            command_timeout=args.command_timeout,
-                            max_age=args.max_command_age or None) as link:
-        robot = SimRobot(link, sim, sensor, tick=args.tick,
+    keys = KeySpace(args.prefix)
+    with session, RobotLink(session, rid, keys=keys, command_timeout=args.command_timeout,
+                            max_age=args.max_command_age or None,
+                            footprint=sim_options.radius) as link, \
+            PeerWatch(session, rid, keys=keys, default_radius=sim_options.radius) as peers:
+        robot = SimRobot(link, sim, sensor, tick=args.tick, dropouts=sensor_dropouts,
                          on_event=lambda msg: print(f"sim {rid} t={sim.time:.2f} s: {msg}",
-                                                    flush=True))
+                                                    flush=True),
+                         peers=None if args.ignore_peers else peers.circles)
         print(f"sim {rid} ready at {tuple(round(v, 3) for v in args.start)} with "
               f"{len(obstacles)} unknown obstacles: "
               f"{json.dumps([[o.x, o.y, o.radius] for o in obstacles])}", flush=True)

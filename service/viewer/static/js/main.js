@@ -347,6 +347,11 @@ $("mode-plan").addEventListener("click", () => setMode("plan"));
 $("mode-goal").addEventListener("click", () => setMode("goal"));
 $("clear-plan").addEventListener("click", clearPlan);
 $("cancel").addEventListener("click", cancel);
+const fromUrl = new URLSearchParams(location.hash.slice(1)).get("token");
+if (fromUrl) { // /viewer#token=...: keep it for this tab only, out of the address bar
+  setToken(fromUrl);
+  history.replaceState(null, "", location.pathname + location.search);
+}
 $("token").value = token();
 let restart = null;
 function connect() {
