@@ -20,6 +20,7 @@ from client.http import PlannerClient
 from client.transport.config import free_tcp_port
 from service.core import GridMap
 from service.core.mapfiles import save_map
+from service.tokens import append_token
 
 SPEED = 1.0  # [m/s] robot and controller, short runs
 RADIUS = 0.2  # [m]
@@ -75,7 +76,10 @@ class LiveService:
     """``fusionnav serve`` on free loopback ports (HTTP, Zenoh and, when asked, Foxglove),
     with the room map uploaded (:attr:`map_id`); :meth:`add_robot` starts a simulated robot."""
 
-    def __init__(self, work: Path, *, foxglove: bool = False, record: bool = False) -> None:
+    def __init__(self, work: Path, *, foxglove: bool = False, record: bool = False,
+                 tokens: dict[str, list[str]] | None = None) -> None:
+        """``tokens``: auth on, with a token per name and its scopes (:attr:`tokens` holds
+        them in clear, the client uses the first)."""
         self.work = work
         self.port = free_tcp_port()
         self.url = f"http://127.0.0.1:{self.port}"
@@ -89,9 +93,17 @@ class LiveService:
             env["FUSIONNAV_FOXGLOVE_PORT"] = str(self.foxglove_port)
         if self.record_dir is not None:
             env["FUSIONNAV_RECORD_DIR"] = str(self.record_dir)
+        self.tokens: dict[str, str] = {}
+        headers = {}
+        if tokens:
+            token_file = work / "tokens"
+            self.tokens = {name: append_token(token_file, name, scopes)
+                           for name, scopes in tokens.items()}
+            env["FUSIONNAV_API_TOKENS_FILE"] = str(token_file)
+            headers["Authorization"] = f"Bearer {next(iter(self.tokens.values()))}"
         self.robots: dict[str, Proc] = {}
         self.server = Proc(["serve", "--port", str(self.port)], env)
-        self.http = httpx.Client(base_url=self.url, timeout=30)
+        self.http = httpx.Client(base_url=self.url, timeout=30, headers=headers)
         try:
             wait_for(self._ready, 120, "fusionnav serve")
             self.grid = room_grid()

@@ -9,9 +9,11 @@ from collections.abc import Iterator
 from pathlib import Path
 from urllib.parse import urlparse
 
+import httpx
 import numpy as np
 import pytest
 
+from schemas.live import LiveFrame
 from service.core import GridMap
 from service.core.dwa import DWAOptions
 from service.core.mapfiles import save_map
@@ -220,3 +222,58 @@ def test_docs_render_without_internet(service: LiveService, browser: object) -> 
     assert outside == []
     assert watched.close() == []
 
+
+
+@pytest.fixture(scope="module")
+def secured(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveService]:
+    svc = LiveService(tmp_path_factory.mktemp("viewer-auth"),
+                      tokens={"viewer": ["all"], "mapper": ["maps:read"]})
+    try:
+        yield svc
+    finally:
+        svc.close()
+
+
+def test_live_feed_needs_robots_read(secured: LiveService) -> None:
+    anonymous = httpx.get(secured.url + "/v1/live", timeout=10)
+    assert anonymous.status_code == 401 and anonymous.json()["code"] == "UNAUTHORIZED"
+    mapper = httpx.get(secured.url + "/v1/live", timeout=10,
+                       headers={"Authorization": f"Bearer {secured.tokens['mapper']}"})
+    assert mapper.status_code == 403 and "robots:read" in mapper.json()["detail"]
+    assert httpx.get(secured.url + "/v1/robots/r1/recordings", timeout=10).status_code == 401
+    with secured.http.stream("GET", "/v1/live") as stream:  # the "viewer" token
+        assert stream.status_code == 200
+        assert stream.headers["content-type"].startswith("text/event-stream")
+        frame = next(line for line in stream.iter_lines() if line.startswith("data:"))
+    assert LiveFrame.model_validate_json(frame[5:]).robots == []
+
+
+def test_viewer_sends_its_token(secured: LiveService, browser: object) -> None:
+    watched = Watched(browser)
+    page, sent = watched.page, []
+    page.on("request", lambda r: "/v1/" in r.url and sent.append(
+        (urlparse(r.url).path, r.headers.get("authorization"))))
+    token = secured.tokens["viewer"]
+    page.goto(f"{secured.url}/viewer#token={token}")
+    page.wait_for_function(f"window.fusionnav.state.mapId === {secured.map_id!r}")
+    page.wait_for_function("window.fusionnav.state.seq > 0")  # frames over the stream
+    assert urlparse(page.url).fragment == ""  # the token left the address bar
+    assert page.evaluate("sessionStorage.getItem('fusionnav.token')") == token
+    assert page.locator("#token").input_value() == token
+    assert {"/v1/maps", "/v1/live"} <= {path for path, _ in sent}
+    assert {auth for _, auth in sent} == {f"Bearer {token}"}
+    assert watched.problems == []
+    page.reload()  # the tab keeps its token (the reload aborts the old page's stream)
+    page.wait_for_function("window.fusionnav.state.seq > 0")
+    assert all("/v1/live net::ERR_ABORTED" in p for p in watched.close())
+    anonymous = Watched(browser)  # another tab: no token, the page says so
+    anonymous.page.goto(f"{secured.url}/viewer")
+    anonymous.page.wait_for_function(
+        "document.getElementById('message').textContent.startsWith('401')")
+    assert "error" in anonymous.page.locator("#live-status").inner_text()
+    anonymous.page.fill("#token", token)
+    anonymous.page.locator("#token").dispatch_event("change")
+    anonymous.page.wait_for_function(f"window.fusionnav.state.mapId === {secured.map_id!r}")
+    anonymous.page.wait_for_function("window.fusionnav.state.seq > 0")
+    problems = anonymous.close()
+    assert problems and all("401" in p for p in problems)  # only the calls before the token
