@@ -136,13 +136,16 @@ def run_viewers(url: str, count: int) -> None:
         while not stop.is_set():
             try:
                 with httpx.stream("GET", url, timeout=10) as response:
+                    if response.status_code != 200:  # a bug, not a hiccup: no retry storm
+                        print(f"viewer {i}: HTTP {response.status_code}", file=sys.stderr)
+                        return
                     for line in response.iter_lines():
                         if line.startswith("data:"):
                             json.loads(line[5:])
                             frames[i] += 1
                         if stop.is_set():
                             return
-            except httpx.HTTPError:
+            except httpx.TransportError:
                 time.sleep(0.1)
 
     for i in range(count):
@@ -163,13 +166,14 @@ def viewers(plane: ControlPlane, count: int) -> Iterator[Callable[[], list[float
     import uvicorn
     from fastapi import FastAPI
 
+    from service.api.auth import Authenticator
     from service.api.routes.viewer import live_router
     from service.control.feed import LiveFeed
 
     feed = LiveFeed(plane).start()
     app = FastAPI()
     app.include_router(live_router)
-    app.state.feed = feed
+    app.state.feed, app.state.auth = feed, Authenticator(None)  # open, as on loopback
     port = free_tcp_port()
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port,
                                            log_level="warning"))

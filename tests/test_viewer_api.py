@@ -12,6 +12,7 @@ import httpx
 import pytest
 
 from client.inprocess import InProcessTransport
+from client.transport.config import free_tcp_port
 from service.api import create_app
 from service.api.robots import create_robot_app
 from service.settings import Settings
@@ -86,6 +87,27 @@ def test_live_feed_and_recordings_when_off() -> None:
             paths = client.get("/openapi.json").json()["paths"]
             assert {"/v1/live", "/v1/robots/{robot_id}/recordings",
                     "/v1/robots/{robot_id}/recordings/{name}"} <= set(paths)
+    finally:
+        transport.close()
+        taken.close()
+
+
+def test_a_taken_foxglove_port_leaves_the_service_running(tmp_path: Path) -> None:
+    taken = socket.socket()
+    taken.bind(("127.0.0.1", 0))
+    taken.listen()
+    blocked = tmp_path / "file"
+    blocked.write_text("a file, not a directory")
+    settings = Settings(store="memory", zenoh_listen=f"tcp/127.0.0.1:{free_tcp_port()}",
+                        foxglove_port=taken.getsockname()[1], record_dir=blocked / "rec")
+    app = create_robot_app(settings)
+    transport = InProcessTransport(app)
+    try:
+        with httpx.Client(transport=transport, base_url="http://fusionnav.test") as client:
+            assert client.get("/v1/robots").status_code == 200
+            assert app.state.feed is not None
+            assert app.state.foxglove is None and app.state.recorder is None
+            assert client.get("/v1/robots/r1/recordings").json()["enabled"] is False
     finally:
         transport.close()
         taken.close()

@@ -7,7 +7,7 @@ from __future__ import annotations
 import asyncio
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -19,15 +19,7 @@ from schemas.robot import SensedObstacle
 from service.control import ControlPlane
 from service.control.feed import Frame, LiveFeed, Subscription
 from service.core import GridMap
-
-
-def wait_for(predicate: Callable[[], object], timeout: float = 10.0) -> object:
-    deadline = time.monotonic() + timeout
-    while not (value := predicate()):
-        if time.monotonic() > deadline:
-            pytest.fail(f"timed out after {timeout} s")
-        time.sleep(0.02)
-    return value
+from tests.livekit import wait_for
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +37,8 @@ def plane() -> Iterator[tuple[ControlPlane, RobotLink]]:
         thread = threading.Thread(target=publish, daemon=True)
         thread.start()
         try:
-            wait_for(lambda: (r := control.registry.get("f1")) is not None and r.odometry())
+            wait_for(lambda: (r := control.registry.get("f1")) is not None and r.odometry(), 10,
+                 "the robot's odometry")
             yield control, link
         finally:
             stop.set()
@@ -87,7 +80,7 @@ def test_feed_idles_without_consumers_and_drops_failing_sinks(plane) -> None:
 
         feed.add_sink(broken)
         feed.add_sink(seen.append)
-        wait_for(lambda: len(seen) >= 3)
+        wait_for(lambda: len(seen) >= 3, 10, "three frames")
         assert broken not in feed._sinks
         assert [f.wire.seq for f in seen[:3]] == sorted(f.wire.seq for f in seen[:3])
     finally:
@@ -98,7 +91,7 @@ def test_frame_before_and_during_a_session(plane) -> None:
     control, link = plane
     feed = LiveFeed(control)
     link.publish_obstacles([SensedObstacle(x=2.0, y=0.5, radius=0.1)])
-    wait_for(lambda: control.registry.get("f1").obstacles() is not None)
+    wait_for(lambda: control.registry.get("f1").obstacles() is not None, 10, "obstacles")
     robot = next(r for r in feed.snapshot().wire.robots if r.robot_id == "f1")
     assert robot.online and robot.session_id is None and robot.path == []
     assert (robot.pose.x, robot.pose.theta, robot.pose.v, robot.pose.omega) == (

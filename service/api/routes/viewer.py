@@ -15,7 +15,9 @@ scope ``robots:read`` when auth is on. The page keeps its token in the tab's ses
 ``Authorization: Bearer`` on every call, the stream included.
 
 :func:`live_lifespan` starts the live feed over the control plane, the Foxglove server
-(``FUSIONNAV_FOXGLOVE_PORT``) and the recorder (``FUSIONNAV_RECORD_DIR``) for the app's life.
+(``FUSIONNAV_FOXGLOVE_PORT``) and the recorder (``FUSIONNAV_RECORD_DIR``) for the app's life. As
+with Zenoh, a Foxglove port that is taken or a recording directory that cannot be made is logged
+as an error and the service runs without them.
 """
 
 from __future__ import annotations
@@ -86,12 +88,19 @@ async def live_lifespan(app: FastAPI) -> AsyncIterator[None]:
     fox = recorder = None
     try:
         if settings.foxglove_port is not None:
-            fox = await to_thread.run_sync(lambda: FoxgloveLive(settings.foxglove_host,
-                                                                settings.foxglove_port))
-            feed.add_sink(fox)
+            try:
+                fox = await to_thread.run_sync(lambda: FoxgloveLive(settings.foxglove_host,
+                                                                    settings.foxglove_port))
+                feed.add_sink(fox)
+            except Exception as exc:  # e.g. the port is taken: the service runs without
+                log.error("the Foxglove server is off: it could not start on %s:%s: %s",
+                          settings.foxglove_host, settings.foxglove_port, exc)
         if settings.record_dir is not None:
-            recorder = Recorder(settings.record_dir)
-            feed.add_sink(recorder)
+            try:
+                recorder = Recorder(settings.record_dir)
+                feed.add_sink(recorder)
+            except OSError as exc:
+                log.error("recording is off: %s", exc)
         app.state.feed, app.state.foxglove, app.state.recorder = feed.start(), fox, recorder
         yield
     finally:
