@@ -9,6 +9,7 @@ from __future__ import annotations
 import base64
 import json
 import math
+import re
 import socket
 import struct
 import time
@@ -228,11 +229,16 @@ def test_slow_and_vanished_viewers_do_not_disturb_control(service: LiveService,
                 {"id": i + 1, "channelId": c["id"]} for i, c in enumerate(advertised)]}))
             service.navigate("r1", START[:2])
             detail = service.wait_state("r1", {"succeeded", "failed"})
+            metrics = service.http.get("/metrics").text
     finally:
         for s in stalled:
             s.close()
     nav = detail["navigation"]
     assert nav["state"] == "succeeded"
     assert nav["missed_periods"] == 0
+    assert "fusionnav_live_viewers 3\n" in metrics  # the stalled ones; the one that left not
+    assert re.search(r"^fusionnav_live_frames_dropped \d+$", metrics, re.M)
+    wait_for(lambda: "fusionnav_live_viewers 0\n" in service.http.get("/metrics").text, 10,
+             "the viewers that left to be unsubscribed")
     assert len(detail["trajectory"]) > 20
     assert math.isfinite(nav["travelled"]) and nav["travelled"] > 8

@@ -132,7 +132,13 @@ class LiveFeed:
 
     @property
     def subscribers(self) -> int:
+        """Viewers connected now."""
         return len(self._subscribers)
+
+    @property
+    def dropped(self) -> int:
+        """Frames dropped so far for the viewers connected now (too slow to take them)."""
+        return sum(sub.dropped for sub in list(self._subscribers))
 
     def add_sink(self, sink: Sink) -> None:
         with self._lock:

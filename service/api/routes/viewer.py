@@ -101,6 +101,11 @@ async def live_lifespan(app: FastAPI) -> AsyncIterator[None]:
                 feed.add_sink(recorder)
             except OSError as exc:
                 log.error("recording is off: %s", exc)
+        metrics = app.state.runtime.metrics
+        metrics.gauge("fusionnav_live_viewers", "Viewers connected to /v1/live.",
+                      lambda: feed.subscribers)
+        metrics.gauge("fusionnav_live_frames_dropped", "Live frames dropped for the viewers "
+                      "connected now (too slow to take them).", lambda: feed.dropped)
         app.state.feed, app.state.foxglove, app.state.recorder = feed.start(), fox, recorder
         yield
     finally:
