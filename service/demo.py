@@ -114,7 +114,7 @@ class Children:
         with open(self.logs / f"{name}.log", "wb") as log:  # the child keeps its own copy
             proc = subprocess.Popen([sys.executable, "-m", "service.cli", *args], stdout=log,
                                     stderr=subprocess.STDOUT, start_new_session=True,
-                                    env=None if env is None else {**os.environ, **env})
+                                    env={**os.environ, **(env or {})})
         self.procs[name] = proc
         return proc
 
@@ -216,7 +216,8 @@ def navigation_demo(out_dir: Path, seed: int, hold_seconds: float = 0.0) -> int:
             children.start("service", "serve", "--port", str(port), "--data-dir",
                            str(work / "data"), "--zenoh-listen", zenoh_ep,
                            "--no-zenoh-multicast", "--log-level", "warning",
-                           env={"FUSIONNAV_API_TOKENS_FILE": str(token_file)})
+                           env={"FUSIONNAV_API_TOKENS_FILE": str(token_file),
+                                "FUSIONNAV_RECORD_DIR": str(work / "recordings")})
             http = httpx.Client(base_url=url, timeout=60, headers=auth_headers(token))
             client = PlannerClient(url, http=http)
 

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from client.sim import Dropout
+from service import convert
 from service.core import GridMap, InvalidOptions, Obstacle, RobotState
 from service.core.nav.sensing import Freshness
 from service.core.navigator import FusionNavigator, NavigatorOptions
@@ -181,8 +182,8 @@ def test_offline_dropout_holds_the_robot_then_it_arrives() -> None:
     assert held.any() and np.all(out.trajectory[held, 4] == 0.0)  # stopped while stale
     # stale from the last report before the dropout + sensor_timeout to the first one after it
     assert out.interventions.sensor_stale_seconds == pytest.approx(3.0 + DT - 0.5, abs=1.5 * DT)
-    assert out.summary()["sensor_stale_seconds"] == round(out.interventions.sensor_stale_seconds,
-                                                          3)
+    report = convert.simulation_report(out, (17.5, 5.5), None)
+    assert report.navigation.sensor_stale_seconds == out.interventions.sensor_stale_seconds
     assert command_violations(out) == []
 
 
@@ -220,11 +221,11 @@ def test_cli_simulate_injects_dropouts_and_reports_the_interventions(tmp_path, c
     args = ["simulate", str(path), "--start", "2.5,5.5,0", "--goal", "17.5,5.5", "--json",
             "--max-time", "120"]
     code = main([*args, "--sensor-dropout", "4:2", "--sensor-dropout", "10:1.5"])
-    doc = json.loads(capsys.readouterr().out)
-    assert code == 0 and doc["success"]
-    assert doc["sensor_stale_seconds"] == pytest.approx(2 + 1.5 + 2 * (DT - 0.5), abs=2 * DT)
-    assert {"guard_interventions", "rotations", "recoveries"} <= set(doc)
-    assert [e["kind"] for e in doc["events"]].count("sensor_stale") == 2
+    nav = json.loads(capsys.readouterr().out)["navigation"]
+    assert code == 0 and nav["state"] == "succeeded"
+    assert nav["sensor_stale_seconds"] == pytest.approx(2 + 1.5 + 2 * (DT - 0.5), abs=2 * DT)
+    assert {"guard_interventions", "rotations", "recoveries"} <= set(nav)
+    assert [e["kind"] for e in nav["events"]].count("sensor_stale") == 2
     for bad in ("4", "a:1", "4:0", "-1:2"):
         assert main([*args, f"--sensor-dropout={bad}"]) == 2
         assert " sensor-dropout:" in capsys.readouterr().err
