@@ -40,7 +40,7 @@ if TYPE_CHECKING:
     from service.control.feed import LiveFeed, Subscription
     from service.foxglove import Recorder
 
-from ..auth import require
+from ..auth import is_loopback, require
 from ..errors import ServiceError, problem_responses
 from ..responses import model_response
 
@@ -88,6 +88,10 @@ async def live_lifespan(app: FastAPI) -> AsyncIterator[None]:
     fox = recorder = None
     try:
         if settings.foxglove_port is not None:
+            if app.state.auth.enabled and not is_loopback(settings.foxglove_host):
+                log.warning("the Foxglove server on %s has no authentication, while the HTTP "
+                            "API requires tokens: anyone who reaches the port sees every "
+                            "robot", settings.foxglove_host)
             try:
                 fox = await to_thread.run_sync(lambda: FoxgloveLive(settings.foxglove_host,
                                                                     settings.foxglove_port))
