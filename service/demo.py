@@ -228,7 +228,7 @@ def navigation_demo(out_dir: Path, seed: int, hold_seconds: float = 0.0) -> int:
                     return False
 
             wait_until(ready, 120, "the service", children)
-            print(f"viewer: {url}/viewer  (API docs: {url}/docs)", flush=True)
+            print(f"viewer: {url}/viewer#token={token}  (API docs: {url}/docs)", flush=True)
             info = client.upload_map_file(map_file, name="paper scene 2")
             print(f"uploaded scene 2: {info.width}x{info.height} cells of {info.resolution} m, "
                   f"id {info.id}")

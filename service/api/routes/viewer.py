@@ -9,8 +9,15 @@
 * ``GET /v1/robots/{id}/recordings`` and ``.../recordings/{name}``: the MCAP recordings of the
   robot's navigation sessions (``FUSIONNAV_RECORD_DIR``).
 
+The page and its files are open (they hold no data); the feed and the recordings need the
+scope ``robots:read`` when auth is on. The page keeps its token in the tab's session storage
+(``/viewer#token=...`` stores one and drops it from the address bar) and sends it as
+``Authorization: Bearer`` on every call, the stream included.
+
 :func:`live_lifespan` starts the live feed over the control plane, the Foxglove server
-(``FUSIONNAV_FOXGLOVE_PORT``) and the recorder (``FUSIONNAV_RECORD_DIR``) for the app's life.
+(``FUSIONNAV_FOXGLOVE_PORT``) and the recorder (``FUSIONNAV_RECORD_DIR``) for the app's life. As
+with Zenoh, a Foxglove port that is taken or a recording directory that cannot be made is logged
+as an error and the service runs without them.
 """
 
 from __future__ import annotations
@@ -33,6 +40,7 @@ if TYPE_CHECKING:
     from service.control.feed import LiveFeed, Subscription
     from service.foxglove import Recorder
 
+from ..auth import is_loopback, require
 from ..errors import ServiceError, problem_responses
 from ..responses import model_response
 
@@ -80,12 +88,28 @@ async def live_lifespan(app: FastAPI) -> AsyncIterator[None]:
     fox = recorder = None
     try:
         if settings.foxglove_port is not None:
-            fox = await to_thread.run_sync(lambda: FoxgloveLive(settings.foxglove_host,
-                                                                settings.foxglove_port))
-            feed.add_sink(fox)
+            if app.state.auth.enabled and not is_loopback(settings.foxglove_host):
+                log.warning("the Foxglove server on %s has no authentication, while the HTTP "
+                            "API requires tokens: anyone who reaches the port sees every "
+                            "robot", settings.foxglove_host)
+            try:
+                fox = await to_thread.run_sync(lambda: FoxgloveLive(settings.foxglove_host,
+                                                                    settings.foxglove_port))
+                feed.add_sink(fox)
+            except Exception as exc:  # e.g. the port is taken: the service runs without
+                log.error("the Foxglove server is off: it could not start on %s:%s: %s",
+                          settings.foxglove_host, settings.foxglove_port, exc)
         if settings.record_dir is not None:
-            recorder = Recorder(settings.record_dir)
-            feed.add_sink(recorder)
+            try:
+                recorder = Recorder(settings.record_dir)
+                feed.add_sink(recorder)
+            except OSError as exc:
+                log.error("recording is off: %s", exc)
+        metrics = app.state.runtime.metrics
+        metrics.gauge("fusionnav_live_viewers", "Viewers connected to /v1/live.",
+                      lambda: feed.subscribers)
+        metrics.gauge("fusionnav_live_frames_dropped", "Live frames dropped for the viewers "
+                      "connected now (too slow to take them).", lambda: feed.dropped)
         app.state.feed, app.state.foxglove, app.state.recorder = feed.start(), fox, recorder
         yield
     finally:
@@ -120,7 +144,8 @@ async def _events(feed: LiveFeed, sub: Subscription) -> AsyncIterator[bytes]:
     responses={200: {"content": {"text/event-stream": {"schema": {"type": "string"}}},
                      "description": "`event: frame` with a LiveFrame JSON body (schemas.live) "
                                     "per feed period"},
-               **problem_responses(ErrorCode.NOT_READY)})
+               **problem_responses(ErrorCode.NOT_READY)},
+    dependencies=[require("robots:read")])
 async def live(request: Request) -> StreamingResponse:
     """Poses, footprints, paths, key points, sensed obstacles, states and commands of every
     robot the service knows, at the feed rate. Frames a slow client cannot take are dropped
@@ -136,7 +161,8 @@ def _recorder(request: Request) -> Recorder | None:
 
 
 @recordings_router.get("/{robot_id}/recordings", response_model=RecordingList,
-                       summary="The MCAP recordings of the robot's sessions")
+                       summary="The MCAP recordings of the robot's sessions",
+                       dependencies=[require("robots:read")])
 async def list_recordings(robot_id: RobotIdPath, request: Request) -> Response:
     """One file per navigation session (``FUSIONNAV_RECORD_DIR``; ``enabled: false`` and no
     recordings when it is unset). The robot need not be connected."""
@@ -152,7 +178,8 @@ async def list_recordings(robot_id: RobotIdPath, request: Request) -> Response:
     summary="Download a recording (MCAP)",
     responses={200: {"content": {"application/octet-stream": {"schema": {
         "type": "string", "format": "binary"}}}, "description": "the MCAP file"},
-        **problem_responses(ErrorCode.RECORDING_NOT_FOUND, ErrorCode.VALIDATION_ERROR)})
+        **problem_responses(ErrorCode.RECORDING_NOT_FOUND, ErrorCode.VALIDATION_ERROR)},
+    dependencies=[require("robots:read")])
 async def get_recording(robot_id: RobotIdPath, request: Request,
                         name: Annotated[str, Path(max_length=128)]) -> FileResponse:
     """The MCAP file (one still being recorded has no index yet: Foxglove still opens it)."""

@@ -96,6 +96,7 @@ export function streamEvents(url, onFrame, onState, retryMs = 1000) {
       } catch (err) {
         if (stopped) break;
         onState(`error: ${err.message}`);
+        if (err.status === 401 || err.status === 403) break; // until the token changes
       }
       await new Promise((resolve) => setTimeout(resolve, retryMs));
     }
