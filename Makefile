@@ -14,7 +14,7 @@ UV := $(BIN)/uv
 COMPILE = $(UV) pip compile --quiet --universal --python-version 3.11 --generate-hashes \
 	--custom-compile-command "make lock" $(if $(UPGRADE),--upgrade) pyproject.toml
 
-.PHONY: setup lock test bench demo lint docker-check clean
+.PHONY: setup lock test bench demo docs lint docker-check clean
 
 # Strict: only what the lock lists, with its hashes; check_install then fails, naming it, when
 # pyproject.toml requires something the lock lacks (run `make lock`).
@@ -25,6 +25,7 @@ $(STAMP): pyproject.toml $(DEV_LOCK)
 	$(BIN)/python -m pip install --quiet --no-deps -e .
 	$(BIN)/python scripts/check_install.py $(EXTRAS)
 	$(BIN)/python -m pip check
+	$(BIN)/python -m service.warmup  # numba's cache: the CLI's first plan loads, not compiles
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -38,6 +39,10 @@ lock:
 	$(COMPILE) -o $(LOCK)
 	$(COMPILE) $(addprefix --extra ,$(EXTRAS)) -c $(LOCK) -o $(DEV_LOCK)
 	rm -f $(STAMP)
+
+# The generated parts of the docs (docs/errors.md's error table from schemas.ErrorCode).
+docs: $(STAMP)
+	$(BIN)/python scripts/docs.py
 
 test: $(STAMP)
 	$(BIN)/ruff check schemas service client tests bench scripts

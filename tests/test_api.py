@@ -141,7 +141,7 @@ def test_plan_on_stored_map_equals_the_in_process_plan(client: PlannerClient, wa
     assert got.planner == planner and got.map_id == walled_id
     np.testing.assert_allclose([[p.x, p.y] for p in got.path], want.path)
     np.testing.assert_allclose([[p.x, p.y] for p in got.smoothed], want.smoothed)
-    assert got.length == pytest.approx(want.length)
+    assert got.raw_length == pytest.approx(want.raw_length)
     assert got.smoothed_length == pytest.approx(want.smoothed_stats.length)
     assert got.stats.key_points.length == pytest.approx(want.key_points_stats.length)
     assert got.expanded == want.expanded and got.fallback == want.fallback
@@ -159,19 +159,19 @@ def test_plan_with_robot_radius_keeps_clear_of_obstacles(client: PlannerClient,
     cx, cy = grid.world_to_cell(xy[:, 0], xy[:, 1])
     assert (grid.clearance[cy, cx] >= 0.25 - 1e-9).all()
     narrow = client.plan(START, GOAL, map_id=walled_id)
-    assert got.length > narrow.length
+    assert got.raw_length > narrow.raw_length
 
 
 def test_plan_on_an_inline_map(client: PlannerClient) -> None:
     got = client.plan(START, GOAL, map=walled_grid(), direction_mode=8, heuristic_factor=0.0)
     want = core_plan(walled_grid(), START, GOAL, direction_mode=8, heuristic_factor=0.0)
-    assert got.map_id is None and got.length == pytest.approx(want.length)
+    assert got.map_id is None and got.raw_length == pytest.approx(want.raw_length)
     as_list = _raw(client, "POST", "/v1/plan", json={
         "map": {"width": 30, "height": 20, "resolution": 0.1,
                 "data": walled_grid().data.ravel().tolist()},
         "start": {"x": START[0], "y": START[1]}, "goal": {"x": GOAL[0], "y": GOAL[1]},
         "options": {"direction_mode": 8, "heuristic_factor": 0.0}})
-    assert as_list.status_code == 200 and as_list.json()["length"] == pytest.approx(want.length)
+    assert as_list.status_code == 200 and as_list.json()["length"] == pytest.approx(want.raw_length)
 
 
 @pytest.mark.parametrize(("start", "goal", "code", "field"), [

@@ -90,7 +90,7 @@ def test_shipped_movingai_map_plans_to_the_optimal_length(movingai_dir: Path) ->
         (sx, sy), (gx, gy) = scenario.start_cell, scenario.goal_cell
         got = big.plan((sx + 0.5, sy + 0.5), (gx + 0.5, gy + 0.5), map_id=info.id,
                        planner="astar")
-    assert got.length == pytest.approx(scenario.optimal_length, rel=1e-6)
+    assert got.raw_length == pytest.approx(scenario.optimal_length, rel=1e-6)
 
 
 def test_file_name_is_the_default_name_and_name_overrides(client: PlannerClient,

@@ -91,7 +91,7 @@ def test_plan_request_body_merges_options_and_keywords() -> None:
     client = _mock(answer)
     result = client.plan((0.5, 0.5), {"x": 1.5, "y": 0.5}, map_id="m1", planner="astar",
                          options=PlanOptions(robot_radius=0.2), floyd=False)
-    assert result.length == 1.0 and result.stats.path.turns == 0
+    assert result.raw_length == 1.0 and result.stats.path.turns == 0
     client.plan((0.5, 0.5), (1.5, 0.5), map_id="m1", options={"direction_mode": 3})
     client.plan((0.5, 0.5), (1.5, 0.5), map=GridMap(np.zeros((2, 3), dtype=np.int8), 0.5))
     first, second, third = seen

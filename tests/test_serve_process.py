@@ -81,6 +81,6 @@ def test_serve_process_plans_and_keeps_maps_across_a_restart(tmp_path: Path) -> 
         client = _client(port, proc)
         assert [m.id for m in client.list_maps()] == [info.id]
         again = client.plan((0.05, 0.05), (2.55, 1.55), map_id=info.id)
-        assert again.length == pytest.approx(plan.length)
+        assert again.raw_length == pytest.approx(plan.raw_length)
         assert "fusionnav_http_requests_total" in client.metrics()
         client.close()
