@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from .kernels import load_kernels
 from .plan import point, report_error
 
 if TYPE_CHECKING:
@@ -147,6 +148,8 @@ def run(args: argparse.Namespace) -> int:
         options = RunOptions(max_time=args.max_time, seed=args.seed)
         if args.robot_radius is not None:
             options = options.with_robot_radius(args.robot_radius)
+        kernels = load_kernels({"robot_radius": options.planner.robot_radius,
+                                "safety_margin": options.planner.safety_margin}, prog)
         outcome = run_simulation(grid, args.start, args.goal, obstacles, goal_yaw=args.goal_yaw,
                                  options=options)
     except InputError as exc:
@@ -174,4 +177,5 @@ def run(args: argparse.Namespace) -> int:
         print(report.model_dump_json())
     else:
         print(summary(outcome))
+        print(f"kernels           {kernels.describe()} (not part of the planning time)")
     return 0 if outcome.success else 1
