@@ -21,13 +21,13 @@ from .robot import NavigationStatus, SensedObstacle, TrajectoryPoint, VelocityCo
 class SimulatedCollision(WireModel):
     """The footprint touched an obstacle at ``t`` [s]: robot centre ``x``, ``y`` [m] at its last
     free pose, the contact ``point``, and ``what``: ``map`` (an occupied cell or the map's edge)
-    or ``obstacle`` (``index`` into ``obstacles``)."""
+    or ``obstacle`` (``index`` into ``obstacles``) or ``robot`` (another robot)."""
 
     t: float
     x: float
     y: float
     point: Point2D
-    what: Literal["map", "obstacle"]
+    what: Literal["map", "obstacle", "robot"]
     index: int = -1
 
 

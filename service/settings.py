@@ -62,6 +62,14 @@ class Settings(BaseSettings):
         None, description="also publish commands as ROS 2 Twist CDR on {namespace}/cmd_vel "
                           "(the zenoh-bridge-ros2dds key); empty string: cmd_vel; unset: off")
 
+    # -- robot link input bounds (what Zenoh peers can make the service hold)
+    max_robots: int = Field(
+        1000, ge=1, description="robot records kept; samples of further new ids are ignored")
+    max_payload_bytes: int = Field(
+        2 * 1024 * 1024, ge=1024,
+        description="odometry/obstacle payloads larger than this are dropped unread [bytes] "
+                    "(the largest obstacle report, 10,000 circles, is ~1.5 MB)")
+
     # -- scale-out: the PostgreSQL store shared by the replicas, controller leases
     database_url: str | None = Field(
         None, description="PostgreSQL URL of FUSIONNAV_STORE=postgres, "
@@ -95,17 +103,24 @@ class Settings(BaseSettings):
         None, description="write every navigation session as an MCAP file under this "
                           "directory; unset: off")
 
-    @model_validator(mode="after")
-    def _database_url_for_postgres(self) -> Settings:
-        if self.store == "postgres" and not self.database_url:
-            raise ValueError("FUSIONNAV_STORE=postgres needs FUSIONNAV_DATABASE_URL")
-        return self
-
     # -- readiness of the robot control plane (issue 15)
     zenoh_required: bool = Field(
         False, description="a Zenoh session that cannot open (e.g. its listen port is taken) "
                            "stops the service at start-up; off: the service runs without robot "
                            "control and /readyz answers 503 with the reason (the image sets it on)")
+    # -- fail-safe control (issue 14): defaults of the navigate request's navigation options
+    sensor_timeout: float = Field(
+        0.5, gt=0, le=60, description="obstacle reports older than this brake and hold the "
+                                      "robot [s]")
+    sensor_lost_timeout: float = Field(
+        5.0, gt=0, le=600, description="obstacle reports older than this fail the navigation "
+                                       "with SENSOR_LOST [s]")
+
+    @model_validator(mode="after")
+    def _database_url_for_postgres(self) -> Settings:
+        if self.store == "postgres" and not self.database_url:
+            raise ValueError("FUSIONNAV_STORE=postgres needs FUSIONNAV_DATABASE_URL")
+        return self
 
     @property
     def store_path(self) -> Path:

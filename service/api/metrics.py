@@ -12,7 +12,7 @@ import bisect
 import threading
 import time
 from collections import defaultdict
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
@@ -37,6 +37,12 @@ def _labels(labels: Labels, extra: str = "") -> str:
 
 def _number(value: float) -> str:
     return repr(float(value)) if isinstance(value, float) else str(value)
+
+
+def counter_lines(name: str, help_text: str, samples: Mapping[Labels, float]) -> list[str]:
+    """A counter family in the text format (its header, then one line per label set)."""
+    return [f"# HELP {name} {help_text}", f"# TYPE {name} counter",
+            *(f"{name}{_labels(k)} {_number(v)}" for k, v in sorted(samples.items()))]
 
 
 class _Histogram:
@@ -70,7 +76,9 @@ class Metrics:
         self._latency: dict[Labels, _Histogram] = {}
         self._plans: dict[Labels, int] = defaultdict(int)
         self._plan_time: dict[Labels, _Histogram] = {}
-        self._gauges: dict[str, tuple[str, Callable[[], float]]] = {}
+        self._gauges: dict[str, tuple[str, Callable[[], float], str]] = {}
+        self._families: dict[str, tuple[str, str, Callable[[], dict[Labels, float]]]] = {}
+        self._collectors: dict[str, Callable[[], Iterable[str]]] = {}
 
     def observe_request(self, method: str, route: str, status: int, seconds: float) -> None:
         with self._lock:
@@ -90,9 +98,22 @@ class Metrics:
                     key, _Histogram(LATENCY_BUCKETS))
                 hist.observe(seconds)
 
-    def gauge(self, name: str, help_text: str, read: Callable[[], float]) -> None:
-        """Register a gauge read at render time."""
-        self._gauges[name] = (help_text, read)
+    def gauge(self, name: str, help_text: str, read: Callable[[], float],
+              kind: str = "gauge") -> None:
+        """Register a value read at render time (``kind="counter"`` for a count kept
+        elsewhere)."""
+        self._gauges[name] = (help_text, read, kind)
+
+    def family(self, name: str, kind: str, help_text: str,
+               read: Callable[[], dict[Labels, float]]) -> None:
+        """Register a labelled ``kind`` (``counter`` or ``gauge``) family read at render time,
+        e.g. per-robot counts kept by another component."""
+        self._families[name] = (kind, help_text, read)
+
+    def collector(self, name: str, collect: Callable[[], Iterable[str]]) -> None:
+        """Register (or replace) ``collect``, whose lines (e.g. :func:`counter_lines`) are
+        appended at render time."""
+        self._collectors[name] = collect
 
     def render(self) -> str:
         lines: list[str] = []
@@ -118,9 +139,16 @@ class Metrics:
             for k, h in sorted(self._plan_time.items()):
                 lines += h.lines("fusionnav_plan_duration_seconds", k)
             gauges = sorted(self._gauges.items())
-        for name, (help_text, read) in gauges:
-            header(name, "gauge", help_text)
+            families = sorted(self._families.items())
+            collectors = sorted(self._collectors.items())
+        for name, (help_text, read, kind) in gauges:
+            header(name, kind, help_text)
             lines.append(f"{name} {_number(read())}")
+        for name, (kind, help_text, read_family) in families:
+            header(name, kind, help_text)
+            lines += [f"{name}{_labels(k)} {_number(v)}" for k, v in sorted(read_family().items())]
+        for _, collect in collectors:
+            lines.extend(collect())
         return "\n".join(lines) + "\n"
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import logging
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from typing import Annotated
 
 import zenoh
@@ -33,12 +33,14 @@ from schemas.robot import NavigateRequest, NavigateResponse, RobotDetail, RobotL
 from service import convert
 from service.control import ControlError, ControlOptions, ControlPlane
 from service.control.coordination import CoordinationOptions, Coordinator
+from service.control.registry import RegistryLimits, RobotRegistry
 from service.core import GridMap, InvalidOptions
 from service.settings import Settings
 
 from .auth import require
 from .deps import Runtime
 from .errors import ServiceError, problem_responses
+from .metrics import counter_lines
 from .responses import model_response
 from .runtime import PlanningRuntime
 
@@ -64,7 +66,9 @@ def control_plane(settings: Settings) -> ControlPlane:
                         options=ControlOptions(control_rate=settings.control_rate,
                                                odom_timeout=settings.odom_timeout,
                                                ros2_namespace=settings.ros2_namespace),
-                        service_id=settings.replica_id)
+                        service_id=settings.replica_id,
+                        limits=RegistryLimits(max_robots=settings.max_robots,
+                                              max_payload_bytes=settings.max_payload_bytes))
 
 
 def coordinator(plane: ControlPlane, runtime: PlanningRuntime) -> Coordinator:
@@ -95,6 +99,23 @@ def zenoh_readiness(settings: Settings, *, open: bool, error: str | None = None
 def _endpoints(readiness: ZenohReadiness) -> str:
     return (f"zenoh {readiness.mode}, listening on {', '.join(readiness.listen) or '-'}, "
             f"connecting to {', '.join(readiness.connect) or '-'}")
+
+
+def link_metrics(registry: RobotRegistry) -> list[str]:
+    """The registry's refusals as Prometheus counters (see service/control/registry.py)."""
+    bad, oversized, ignored = registry.faults.snapshot()
+    return [
+        *counter_lines("fusionnav_zenoh_bad_payloads_total",
+                       "Robot-link payloads that did not decode, by robot ('*': no record) "
+                       "and key.", {(("robot", r), ("key", k)): n for (r, k), n in bad.items()}),
+        *counter_lines("fusionnav_zenoh_oversized_payloads_total",
+                       "Robot-link payloads over FUSIONNAV_MAX_PAYLOAD_BYTES, dropped unread.",
+                       {(("key", k),): n for k, n in oversized.items()}),
+        *counter_lines("fusionnav_zenoh_ignored_robots_total",
+                       "Samples of robots given no record, by reason (limit: "
+                       "FUSIONNAV_MAX_ROBOTS reached, invalid_id, unknown: obstacles first).",
+                       {(("reason", k),): n for k, n in ignored.items()}),
+    ]
 
 
 @contextlib.asynccontextmanager
@@ -130,6 +151,10 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     app.state.zenoh_readiness = zenoh_readiness(settings, open=True)
     log.info("robot control on %s (key prefix %s)", _endpoints(app.state.zenoh_readiness),
              plane.keys.prefix)
+    register_metrics(app)
+    metrics = app.state.runtime.metrics
+    metrics.gauge("fusionnav_zenoh_robots", "Robot records held.", lambda: len(plane.registry))
+    metrics.collector("zenoh_link", functools.partial(link_metrics, plane.registry))
     try:
         yield
     finally:
@@ -137,6 +162,29 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         app.state.zenoh_readiness = zenoh_readiness(settings, open=False, error="shut down")
         await to_thread.run_sync(coord.close)  # hands the robots over to the other replicas
         await to_thread.run_sync(plane.close)
+
+
+INTERVENTION_METRICS = (
+    ("fusionnav_guard_interventions_total", "guard",
+     "Commands replaced by the collision guard, per robot."),
+    ("fusionnav_rotation_shim_total", "rotations", "Takeovers of the rotation shim, per robot."),
+    ("fusionnav_recoveries_total", "recoveries", "Recoveries started, per robot."),
+    ("fusionnav_sensor_stale_seconds_total", "sensor_stale_seconds",
+     "Time held because the obstacle stream was stale [s], per robot."),
+)
+
+
+def register_metrics(app: FastAPI) -> None:
+    """The per-robot intervention counters of the control plane on ``/metrics``."""
+    def reader(attribute: str) -> Callable[[], dict]:
+        def read() -> dict:
+            plane = getattr(app.state, "control", None)
+            counts = plane.interventions() if plane is not None else {}
+            return {(("robot", rid),): getattr(c, attribute) for rid, c in counts.items()}
+        return read
+
+    for name, attribute, help_text in INTERVENTION_METRICS:
+        app.state.runtime.metrics.family(name, "counter", help_text, reader(attribute))
 
 
 def create_robot_app(settings: Settings | None = None) -> FastAPI:
@@ -181,7 +229,7 @@ _NAVIGATE_ERRORS = problem_responses(
     ErrorCode.ROBOT_NOT_FOUND, ErrorCode.NO_ODOMETRY, ErrorCode.MAP_NOT_FOUND,
     ErrorCode.START_OUTSIDE_MAP, ErrorCode.GOAL_OUTSIDE_MAP, ErrorCode.START_OCCUPIED,
     ErrorCode.GOAL_OCCUPIED, ErrorCode.NO_VALID_PATH, ErrorCode.TIMEOUT,
-    ErrorCode.VALIDATION_ERROR, ErrorCode.NOT_READY)
+    ErrorCode.VALIDATION_ERROR, ErrorCode.SENSOR_LOST, ErrorCode.NOT_READY)
 
 
 @router.get("", response_model=RobotList, responses=_ERRORS, summary="List the robots",
@@ -214,8 +262,10 @@ async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime
     settings = runtime.settings
     grid = await runtime.grid(req.map_id)
     try:
-        planner, dwa, nav = convert.navigate_options(req, plane.options.timing.period,
-                                                     settings.default_time_budget_ms)
+        planner, dwa, nav = convert.navigate_options(
+            req, plane.options.timing.period, settings.default_time_budget_ms,
+            sensor_timeout=settings.sensor_timeout,
+            sensor_lost_timeout=settings.sensor_lost_timeout)
     except InvalidOptions as exc:
         raise ServiceError(ErrorCode.VALIDATION_ERROR, exc.message, field=exc.field) from exc
     if planner.inflation_radius > settings.max_inflation_radius:

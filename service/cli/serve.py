@@ -14,6 +14,11 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from service.settings import Settings
 
+SHUTDOWN_GRACE = 1.0
+"""[s] after SIGTERM (or SIGINT), how long open HTTP requests may still finish before they are
+cut off; then the lifespan ends: every driven robot gets its zero command and final status, and
+the process exits (within 2 s of the signal, well inside ``docker stop``'s 10 s)."""
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
@@ -99,5 +104,6 @@ def run(args: argparse.Namespace) -> int:
 
     uvicorn.run(app, host=settings.host, port=settings.port,
                 log_level=settings.log_level, log_config=log_config(settings.log_level),
-                proxy_headers=False, server_header=False)
+                proxy_headers=False, server_header=False,
+                timeout_graceful_shutdown=SHUTDOWN_GRACE)
     return 0
