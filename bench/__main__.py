@@ -8,6 +8,7 @@ status, so a missed target fails it.
 from __future__ import annotations
 
 import importlib
+import inspect
 import sys
 
 BENCHES = ("planners", "dwa", "paper", "http", "zenoh", "fleet", "load")
@@ -22,7 +23,10 @@ def main(argv: list[str]) -> int:
     failed = []
     for name in names:
         print(f"\n=== bench.{name} ===", flush=True)
-        if importlib.import_module(f"bench.{name}").main():
+        bench_main = importlib.import_module(f"bench.{name}").main
+        # a bench with options of its own gets none here (its defaults), not this command's
+        status = bench_main([]) if inspect.signature(bench_main).parameters else bench_main()
+        if status:
             failed.append(name)
     if failed:
         print(f"\nNOT MET: targets missed in {', '.join(failed)}")
