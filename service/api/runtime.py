@@ -80,10 +80,6 @@ class PlanningRuntime:
                                                        cancel_futures=True))
         await to_thread.run_sync(self.store.close)
 
-    @property
-    def ready(self) -> bool:
-        return self.store.is_open and self.planner_warm
-
     async def _in_pool(self, fn: Callable[[], T]) -> T:
         if self._pool is None:
             raise RuntimeError("the planning runtime is not started")
