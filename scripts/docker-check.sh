@@ -1,16 +1,17 @@
 #!/usr/bin/env bash
 # `make docker-check`: build the image and really run it. A Zenoh router and the service run in
 # containers on the host network, bound to loopback on free ports, as compose runs them: read-only
-# root file system, a tmpfs on /tmp, all capabilities dropped, no new privileges. The check waits
-# for the image's HEALTHCHECK, checks that hardening, uploads the shipped map, plans with both
-# planners, runs `fusionnav sim` on the host against the router and navigates the robot to a goal
-# through the service; after the plans and after the navigation it checks that no numba kernel was
-# compiled at run time (all came from the cache warmed at build time by service/warmup.py) and
-# names any that was. Then `docker stop` must end the service promptly and cleanly (SIGTERM).
-# With DOCKER_CHECK_COMPOSE=1 it then brings up docker-compose.yml with that image (published on
-# loopback) and drives its robot r1 the way docs/deployment.md shows. Exits non-zero on any
-# failure; containers, the volume, the simulator and a daemon it started are cleaned up on every
-# exit.
+# root file system, a tmpfs on /tmp, all capabilities dropped, no new privileges, an API token
+# file (made with `fusionnav token create`) mounted read-only. The check waits for the image's
+# HEALTHCHECK, checks that hardening and the token (401 without it), uploads the shipped map,
+# plans with both planners, runs `fusionnav sim` on the host against the router and navigates the
+# robot to a goal through the service; after the plans and after the navigation it checks that
+# no numba kernel was compiled at run time (all came from the cache warmed at build time by
+# service/warmup.py) and names any that was. Then `docker stop` must end the service promptly
+# and cleanly (SIGTERM). With DOCKER_CHECK_COMPOSE=1 it then brings up docker-compose.yml with
+# that image (published on loopback, the token file as its secret) and drives its robot r1 the
+# way docs/deployment.md shows. Exits non-zero on any failure; containers, the volume, the
+# simulator and a daemon it started are cleaned up on every exit.
 #
 # Environment (all optional):
 #   BASE_IMAGE    base image; default python:3.12-slim when present or pullable, else a local
@@ -39,6 +40,7 @@ DEBIAN_MIRROR=${DEBIAN_MIRROR:-http://deb.debian.org/debian}
 BUILD_CA_BUNDLE=${BUILD_CA_BUNDLE:-${PIP_CERT:-/etc/ssl/certs/ca-certificates.crt}}
 MAP=maps/scene2.yaml          # the paper's scene 2, 1 m cells
 START_XY='30.5,1.5' GOAL_XY='1.5,30.5' START_THETA=2.356
+NEAR_GOAL_XY='24.5,5.5'       # 7 m from the start: the compose stage only shows that r1 drives
 ROBOT=r1
 NAME=fusionnav-check-$$
 VOLUME=$NAME-data
@@ -76,10 +78,18 @@ cleanup() {
     docker volume rm "$VOLUME" >/dev/null 2>&1
     if [ -n "$DOCKERD_PID" ]; then
         log "stopping the docker daemon this check started (pid $DOCKERD_PID)"
+        local containerd
+        containerd=$(cat "$WORK/exec/containerd/containerd.pid" 2>/dev/null)
         kill "$DOCKERD_PID" 2>/dev/null
         for _ in $(seq 1 30); do kill -0 "$DOCKERD_PID" 2>/dev/null || break; sleep 1; done
-        kill -9 "$DOCKERD_PID" 2>/dev/null
+        if kill -0 "$DOCKERD_PID" 2>/dev/null; then
+            log "dockerd did not stop within 30 s; killing it. Its last log lines:"
+            tail -n 5 "$WORK/dockerd.log" >&2
+            kill -9 "$DOCKERD_PID" 2>/dev/null
+        fi
         wait "$DOCKERD_PID" 2>/dev/null
+        # the containerd it started, if it outlived it
+        if [ -n "$containerd" ] && kill -0 "$containerd" 2>/dev/null; then kill -9 "$containerd"; fi
         umount_under "$DOCKER_STATE/"
         if [ "${DOCKER_STATE_REMOVE:-0}" = 1 ]; then rm -rf "$DOCKER_STATE"; fi
     fi
@@ -219,9 +229,27 @@ check_hardened() { # CONTAINER: runs as 10001 on a read-only root with no capabi
     log "$c: uid 10001, read-only root, no capabilities"
 }
 
-api() { # METHOD PATH [curl args...]: the response body; fails on an HTTP error
+api() { # METHOD PATH [curl args...]: the response body, with the check's token; fails on an
+         # HTTP error
     local method=$1 path=$2; shift 2
-    curl -sS --fail-with-body --max-time 60 -X "$method" "$API$path" "$@"
+    curl -sS --fail-with-body --max-time 60 -H "Authorization: Bearer $TOKEN" -X "$method" \
+        "$API$path" "$@"
+}
+
+make_token() { # sets TOKEN: a token of every scope in $TOKENS, readable by the image's user
+    TOKENS=$WORK/tokens.txt
+    TOKEN=$("$VENV_BIN/fusionnav" token create --name docker-check --scopes all --file "$TOKENS" \
+        2>/dev/null | head -n 1)
+    [ -n "$TOKEN" ] || die "fusionnav token create failed"
+    chown 10001:10001 "$TOKENS" 2>/dev/null || chmod 0644 "$TOKENS"  # hashes only
+}
+
+check_auth() { # the API refuses a request without the token, and accepts it with the token
+    local code
+    code=$(curl -s -o /dev/null -w '%{http_code}' --max-time 30 "$API/v1/maps")
+    [ "$code" = 401 ] || die "GET /v1/maps without a token answered $code, not 401"
+    api GET /v1/maps >/dev/null || die "GET /v1/maps with the token failed"
+    log "API tokens: 401 without, 200 with the token (the token file mounted read-only)"
 }
 
 start_containers() {
@@ -232,6 +260,8 @@ start_containers() {
         "$IMAGE" router --listen "$ROUTER_EP" >/dev/null
     STARTED+=("$NAME-service")
     docker run -d --name "$NAME-service" --network host -v "$VOLUME:/data" "${HARDENED[@]}" \
+        -v "$TOKENS:/run/secrets/fusionnav_tokens:ro" \
+        -e FUSIONNAV_API_TOKENS_FILE=/run/secrets/fusionnav_tokens \
         -e FUSIONNAV_HOST=127.0.0.1 -e FUSIONNAV_PORT="$HTTP_PORT" \
         -e FUSIONNAV_ZENOH_MODE=client -e FUSIONNAV_ZENOH_CONNECT="$ROUTER_EP" \
         -e FUSIONNAV_ZENOH_LISTEN= -e FUSIONNAV_ZENOH_MULTICAST=false \
@@ -250,6 +280,7 @@ start_containers() {
     [ "$status" = "running healthy" ] || die "the service did not become healthy: $status"
     api GET /healthz >/dev/null
     api GET /readyz >/dev/null || die "/readyz: the service is healthy but not ready"
+    check_auth
     step_done "containers up, service healthy" "$t"
 }
 
@@ -300,10 +331,10 @@ plan_both() {
     step_done "upload + plan (both planners)" "$t"
 }
 
-drive() { # ROBOT: post the goal to $API (retrying until the robot's odometry is there), then
+drive() { # ROBOT GOAL_XY: post the goal to $API (retrying until the robot's odometry is there), then
           # poll until the navigation succeeds; SIM_PID, when set, must stay alive
-    local robot=$1 body state= i
-    body=$(jq -n --arg m "$MAP_ID" --argjson g "[$GOAL_XY]" '{map_id: $m, goal: {x: $g[0], y: $g[1]}}')
+    local robot=$1 goal=$2 body state= i
+    body=$(jq -n --arg m "$MAP_ID" --argjson g "[$goal]" '{map_id: $m, goal: {x: $g[0], y: $g[1]}}')
     for i in $(seq 1 30); do
         [ -z "$SIM_PID" ] || kill -0 "$SIM_PID" 2>/dev/null || die "fusionnav sim exited"
         if api POST "/v1/robots/$robot/navigate" -H 'content-type: application/json' -d "$body" \
@@ -313,7 +344,7 @@ drive() { # ROBOT: post the goal to $API (retrying until the robot's odometry is
         sleep 1
     done
     [ "$state" = posted ] || { cat "$WORK/navigate.json" >&2; die "POST /v1/robots/$robot/navigate failed"; }
-    log "goal ($GOAL_XY) posted to $robot after $i attempt(s); waiting for the robot to arrive"
+    log "goal ($goal) posted to $robot after $i attempt(s); waiting for the robot to arrive"
     for _ in $(seq 1 400); do
         [ -z "$SIM_PID" ] || kill -0 "$SIM_PID" 2>/dev/null || die "fusionnav sim exited"
         state=$(api GET "/v1/robots/$robot" | jq -r '.navigation.state // "none"') \
@@ -337,7 +368,7 @@ navigate() {
     "$VENV_BIN/fusionnav" sim --robot-id "$ROBOT" --map "$MAP" --start "$START_XY,$START_THETA" \
         --connect "$ROUTER_EP" >"$WORK/sim.log" 2>&1 &
     SIM_PID=$!
-    drive "$ROBOT"
+    drive "$ROBOT" "$GOAL_XY"
     no_runtime_compile "$NAME-service" "navigation"
     step_done "sim + navigate to the goal" "$t"
 }
@@ -361,8 +392,8 @@ compose_stack() { # optional: the compose file itself, with the image just built
     else command -v docker-compose >/dev/null || apt_install docker-compose; COMPOSE=(docker-compose); fi
     COMPOSE+=(-p "$NAME" -f "$REPO/docker-compose.yml")
     docker tag "$IMAGE" fusionnav:latest
-    HTTP_PUBLISH=127.0.0.1:$(free_port) ZENOH_PUBLISH=127.0.0.1:$(free_port)
-    export HTTP_PUBLISH ZENOH_PUBLISH
+    HTTP_PUBLISH=127.0.0.1:$(free_port) ZENOH_PUBLISH=127.0.0.1:$(free_port) TOKENS_FILE=$TOKENS
+    export HTTP_PUBLISH ZENOH_PUBLISH TOKENS_FILE
     API=http://$HTTP_PUBLISH
     log "compose up (${COMPOSE[*]}; HTTP on $HTTP_PUBLISH, router on $ZENOH_PUBLISH)"
     COMPOSE_UP=1
@@ -371,9 +402,10 @@ compose_stack() { # optional: the compose file itself, with the image just built
     local i
     for i in $(seq 1 90); do api GET /readyz >/dev/null 2>&1 && break; sleep 1; done
     api GET /readyz >/dev/null || die "the compose service did not get ready"
+    check_auth
     SIM_PID=
     upload_map
-    drive r1
+    drive r1 "$NEAR_GOAL_XY"
     step_done "compose: up, upload, drive r1" "$t"
 }
 
@@ -381,6 +413,7 @@ main() {
     local tool
     for tool in curl jq; do command -v "$tool" >/dev/null || apt_install "$tool"; done
     [ -x "$VENV_BIN/fusionnav" ] || die "no $VENV_BIN/fusionnav: run make setup first"
+    make_token
     ensure_daemon
     resolve_base
     build_image
