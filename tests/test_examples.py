@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
 
+import httpx
 import numpy as np
 import pytest
 from PIL import Image
@@ -98,3 +100,42 @@ def test_own_robot_drives_to_the_goal_and_its_watchdog_stops_it() -> None:
 def test_every_example_has_a_help(name: str) -> None:
     done = run_example(name, "--help", timeout=120)
     assert done.returncode == 0 and "usage:" in done.stdout
+
+
+def test_drive_three_goals_uploads_the_map_and_reports_each_goal(tmp_path: Path) -> None:
+    """The service and ``fusionnav sim`` as processes; three goals a few metres apart."""
+    port, zenoh = free_tcp_port(), f"tcp/127.0.0.1:{free_tcp_port()}"
+    env = {**os.environ, "FUSIONNAV_STORE": "memory", "FUSIONNAV_WORKERS": "1",
+           "FUSIONNAV_ZENOH_LISTEN": zenoh, "FUSIONNAV_LOG_LEVEL": "warning"}
+    cli = [sys.executable, "-m", "service.cli"]
+    serve = subprocess.Popen([*cli, "serve", "--port", str(port)], env=env,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    sim = subprocess.Popen([*cli, "sim", "--robot-id", "r1", "--map", "maps/scene2.yaml",
+                            "--start", "30.5,1.5,2.356", "--connect", zenoh], cwd=ROOT,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        def robot_seen() -> bool:
+            try:
+                ready = httpx.get(f"{url}/readyz", timeout=5).status_code == 200
+                robots = httpx.get(f"{url}/v1/robots", timeout=5).json()["robots"]
+            except (httpx.TransportError, KeyError, ValueError):
+                return False
+            return ready and any(r["robot_id"] == "r1" and r["odometry"] for r in robots)
+
+        wait_for(robot_seen, 120, "the service and the simulated robot")
+        done = run_example("drive_three_goals.py", "--url", url, "--goal", "28.5,2.5",
+                           "--goal", "27.5,3.5", "--goal", "29.5,1.5", "--timeout", "120")
+    finally:
+        for proc in (sim, serve):
+            proc.terminate()
+        for proc in (sim, serve):
+            proc.wait(timeout=30)
+    assert done.returncode == 0, done.stdout + done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0].startswith("map ") and "(32x32 cells of 1 m)" in lines[0]
+    for k, goal in enumerate(("28.5, 2.5", "27.5, 3.5", "29.5, 1.5"), 1):
+        label = f"goal {k}/3 ({goal})"
+        assert any(line.startswith(f"{label}: planned") for line in lines), done.stdout
+        assert any(line.startswith(f"{label}: succeeded") for line in lines), done.stdout
+        assert any(line.startswith(f"  {label}: following") for line in lines), done.stdout
