@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from schemas import PlanResponse
+from schemas.robot import NavigationStatus, RobotDetail
 from service.core import PLANNERS, GridMap, Obstacle, PlanResult, load_map, plan
 from service.core.mapfiles import Scenario, read_scen
 from service.core.scenes import make_scene
@@ -142,21 +143,20 @@ def wait_until(predicate: Callable[[], object], timeout: float, what: str,
     return value
 
 
-def progress(nav: dict, total: float, tty: bool) -> str:
+def progress(nav: NavigationStatus, total: float, tty: bool) -> str:
     """One line: a bar of the distance covered, the distance remaining, time and state."""
-    remaining = nav.get("distance_remaining")
+    remaining = nav.distance_remaining
     done = 0.0 if remaining is None or total <= 0 else min(max(1 - remaining / total, 0.0), 1.0)
     width = 30
     bar = "#" * round(done * width) + "-" * (width - round(done * width))
     left = "?" if remaining is None else f"{remaining:5.1f} m"
     return (f"{chr(13) if tty else ''}[{bar}] {100 * done:3.0f}%  {left} to go  "
-            f"t={nav.get('elapsed', 0.0):5.1f} s  {nav.get('state', '?'):<10}")
+            f"t={nav.elapsed:5.1f} s  {nav.state:<10}")
 
 
 def navigation_demo(out_dir: Path, seed: int) -> int:
-    import httpx
-
-    from client.http import PlannerClient, auth_headers
+    from client.errors import NotFound, ProblemError, ServiceUnreachable
+    from client.http import PlannerClient
     from client.transport.config import free_tcp_port
     from service.core.mapfiles import save_map
     from service.core.scenes import place_unknown_obstacles
@@ -180,13 +180,12 @@ def navigation_demo(out_dir: Path, seed: int) -> int:
                            str(work / "data"), "--zenoh-listen", zenoh_ep,
                            "--no-zenoh-multicast", "--log-level", "warning",
                            env={"FUSIONNAV_API_TOKENS_FILE": str(token_file)})
-            http = httpx.Client(base_url=url, timeout=60, headers=auth_headers(token))
-            client = PlannerClient(url, http=http)
+            client = PlannerClient(url, token=token)
 
             def ready() -> bool:
                 try:
-                    return http.get("/readyz").status_code == 200
-                except httpx.TransportError:
+                    return client.ready().ready
+                except ServiceUnreachable:
                     return False
 
             wait_until(ready, 120, "the service", children)
@@ -209,34 +208,37 @@ def navigation_demo(out_dir: Path, seed: int) -> int:
                            "--max-speed", str(SPEED), "--radius", str(radius),
                            "--connect", zenoh_ep)
 
-            def robot() -> dict:
-                response = http.get(f"/v1/robots/{ROBOT}")
-                return response.json() if response.status_code == 200 else {}
+            def heard() -> bool:
+                try:
+                    return client.get_robot(ROBOT).odometry is not None
+                except NotFound:
+                    return False
 
-            wait_until(lambda: robot().get("odometry"), 60, "the robot's odometry", children)
-            response = http.post(f"/v1/robots/{ROBOT}/navigate", json={
-                "map_id": info.id, "goal": {"x": scene.goal[0], "y": scene.goal[1]},
-                "options": {"robot_radius": radius, "safety_margin": margin},
-                "controller": {"max_speed": SPEED, "robot_radius": radius,
-                               "safety_margin": margin}})
-            if response.status_code != 202:
-                print(f"navigate refused: {response.status_code} {response.text}")
+            wait_until(heard, 60, "the robot's odometry", children)
+            try:
+                started = client.navigate(
+                    ROBOT, scene.goal, map_id=info.id,
+                    options={"robot_radius": radius, "safety_margin": margin},
+                    controller={"max_speed": SPEED, "robot_radius": radius,
+                                "safety_margin": margin})
+            except ProblemError as exc:
+                print(f"navigate refused: {exc}")
                 return 1
-            started = response.json()
-            total = started["status"]["distance_remaining"] or 1.0
-            print(f"goal ({scene.goal[0]}, {scene.goal[1]}) posted: {len(started['path'])} "
+            total = started.status.distance_remaining or 1.0
+            print(f"goal ({scene.goal[0]}, {scene.goal[1]}) posted: {len(started.path)} "
                   f"waypoints, {total:.1f} m to go")
-            nav: dict = started["status"]
             last_line = 0.0
-            while nav["state"] not in ("succeeded", "failed", "cancelled"):
+
+            def show(nav: NavigationStatus) -> None:
+                nonlocal last_line
                 children.check()
-                time.sleep(0.25)
-                nav = robot().get("navigation") or nav
                 if tty or time.monotonic() - last_line > 5:
                     print(progress(nav, total, tty), end="" if tty else "\n", flush=True)
                     last_line = time.monotonic()
-            print(progress(nav, total, tty))
-            detail = robot()
+
+            final = client.wait(ROBOT, timeout=600, on_status=show, poll_interval=0.25)
+            print(progress(final, total, tty))
+            detail = client.get_robot(ROBOT)
         except KeyboardInterrupt:
             print("\ninterrupted: stopping the robot and the service")
             return 130
@@ -246,34 +248,35 @@ def navigation_demo(out_dir: Path, seed: int) -> int:
         out = plot_session(
             scene.grid, global_path=path,
             key_points=np.array([(p.x, p.y) for p in planned.key_points]),
-            followed=np.array([(p["x"], p["y"]) for p in detail["path"]]),
-            trajectory=np.array([(p["x"], p["y"]) for p in detail["trajectory"]]),
+            followed=np.array([(p.x, p.y) for p in detail.path]),
+            trajectory=np.array([(p.x, p.y) for p in detail.trajectory]),
             obstacles=np.array([(o.x, o.y, o.radius) for o in obstacles]),
             path=out_dir / "demo_navigation.png",
-            title=f"paper scene 2 over Zenoh: {detail['navigation']['state']}")
+            title=f"paper scene 2 over Zenoh: {final.state}")
         print(f"wrote {out}")
-        return 0 if detail["navigation"]["state"] == "succeeded" else 1
+        return 0 if final.state == "succeeded" else 1
 
 
-def report(detail: dict, planned: PlanResponse, obstacles: Sequence[Obstacle],
+def report(detail: RobotDetail, planned: PlanResponse, obstacles: Sequence[Obstacle],
            robot_log: str) -> None:
     """Print the outcome of the run."""
-    nav = detail["navigation"]
-    verdict = "reached the goal" if nav["state"] == "succeeded" else (
-        f"{nav['state']}: {nav.get('reason')} {nav.get('message') or ''}")
+    nav = detail.navigation
+    assert nav is not None
+    verdict = "reached the goal" if nav.state == "succeeded" else (
+        f"{nav.state}: {nav.reason} {nav.message or ''}")
     stopped = [line for line in robot_log.splitlines() if "stopped at" in line]
     collision = stopped[-1].rsplit("collision ", 1)[-1] if stopped else "unknown"
-    speed = nav["travelled"] / nav["elapsed"] if nav["elapsed"] > 0 else 0.0
-    clearance = nav.get("min_clearance")
+    speed = nav.travelled / nav.elapsed if nav.elapsed > 0 else 0.0
+    clearance = nav.min_clearance
     print(f"outcome:        {verdict}")
     print(f"global path:    {planned.smoothed_length:.2f} m ({len(planned.key_points)} key "
           f"points, planned in {planned.planning_time_ms:.1f} ms)")
-    print(f"travelled:      {nav['travelled']:.2f} m in {nav['elapsed']:.1f} s "
+    print(f"travelled:      {nav.travelled:.2f} m in {nav.elapsed:.1f} s "
           f"(mean {speed:.2f} m/s)")
     print(f"min clearance:  {'-' if clearance is None else f'{clearance:.3f} m'} "
           f"(footprint to map and sensed obstacles); collisions: {collision}")
-    print(f"replans:        {nav['replans']}, recoveries: {nav['recoveries']}, missed control "
-          f"periods: {nav['missed_periods']} of {len(detail['trajectory'])}")
+    print(f"replans:        {nav.replans}, recoveries: {nav.recoveries}, missed control "
+          f"periods: {nav.missed_periods} of {len(detail.trajectory)}")
     print(f"unknown obstacles: {len(obstacles)}")
 
 

@@ -19,15 +19,15 @@ import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-import httpx
 import numpy as np
 import pytest
 
+from client.errors import NotFound, NotReady, ServiceUnreachable
 from client.http import PlannerClient
 from client.transport.codec import decode
 from client.transport.config import ZenohSettings, free_tcp_port, open_session
 from client.transport.keys import KeySpace
-from schemas.robot import Odometry
+from schemas.robot import NavigateResponse, Odometry, RobotDetail
 from service.core import GridMap
 from service.core.mapfiles import save_map
 
@@ -90,28 +90,30 @@ class Service:
         self.proc = Proc(["serve", "--port", str(self.port), "--store", "memory",
                           "--zenoh-listen", self.zenoh, "--no-zenoh-multicast",
                           "--log-level", "warning"])
-        self.http = httpx.Client(base_url=self.url, timeout=30)
+        self.client = PlannerClient(self.url, timeout=30)
         wait_for(self._ready, 90, f"the service to be ready:\n{self.proc.output()}")
 
     def _ready(self) -> bool:
         if self.proc.popen.poll() is not None:
             pytest.fail(f"the service exited:\n{self.proc.output()}")
         try:
-            return self.http.get("/readyz").status_code == 200
-        except httpx.TransportError:
+            return self.client.ready().ready
+        except ServiceUnreachable:
             return False
 
-    def robot(self, robot_id: str) -> dict:
-        response = self.http.get(f"/v1/robots/{robot_id}")
-        return response.json() if response.status_code == 200 else {}
+    def robot(self, robot_id: str) -> RobotDetail | None:
+        try:
+            return self.client.get_robot(robot_id)
+        except NotFound:
+            return None
 
-    def navigate(self, robot_id: str, map_id: str, goal: tuple[float, float]) -> httpx.Response:
-        return self.http.post(f"/v1/robots/{robot_id}/navigate", json={
-            "map_id": map_id, "goal": {"x": goal[0], "y": goal[1]},
-            "controller": {"max_speed": SPEED}})
+    def navigate(self, robot_id: str, map_id: str,
+                 goal: tuple[float, float]) -> NavigateResponse:
+        return self.client.navigate(robot_id, goal, map_id=map_id,
+                                    controller={"max_speed": SPEED})
 
     def close(self) -> None:
-        self.http.close()
+        self.client.close()
         self.proc.kill(signal.SIGTERM)
 
 
@@ -182,12 +184,13 @@ def fleet(map_file: Path, tmp_path: Path) -> Iterator[Fleet]:
 
 
 def heard(service: Service, robot_id: str) -> bool:
-    return bool(service.robot(robot_id).get("odometry"))
+    robot = service.robot(robot_id)
+    return robot is not None and robot.odometry is not None
 
 
 def moving(service: Service, robot_id: str) -> bool:
-    odom = service.robot(robot_id).get("odometry") or {}
-    return odom.get("v", 0.0) > 0.3
+    robot = service.robot(robot_id)
+    return robot is not None and robot.odometry is not None and robot.odometry.v > 0.3
 
 
 def test_two_robots_reach_their_goals_around_unknown_obstacles(service, map_id, fleet) -> None:
@@ -199,58 +202,59 @@ def test_two_robots_reach_their_goals_around_unknown_obstacles(service, map_id, 
     for rid in missions:
         wait_for(lambda rid=rid: heard(service, rid), 30, f"odometry of {rid}")
     for rid, (_, goal, _) in missions.items():
-        response = service.navigate(rid, map_id, goal)
-        assert response.status_code == 202, f"{response.text}\n{service.proc.output()}"
-        assert response.json()["path"][-1] == {"x": goal[0], "y": goal[1]}
+        started = service.navigate(rid, map_id, goal)
+        assert (started.path[-1].x, started.path[-1].y) == goal
 
-    def finished() -> bool:
-        return all(service.robot(rid)["navigation"]["state"] in ("succeeded", "failed")
-                   for rid in missions)
-
-    wait_for(finished, 120, "both navigations to finish")
+    finals = {rid: service.client.wait(rid, timeout=120) for rid in missions}
     for rid, (_, goal, (ox, oy, orad)) in missions.items():
+        assert finals[rid].state == "succeeded", finals[rid]
         detail = service.robot(rid)
-        nav = detail["navigation"]
-        assert nav["state"] == "succeeded", nav
-        pose = detail["odometry"]["pose"]
-        assert math.hypot(pose["x"] - goal[0], pose["y"] - goal[1]) <= GOAL_TOLERANCE + 0.05
+        assert detail is not None and detail.odometry is not None
+        pose = detail.odometry.pose
+        assert math.hypot(pose.x - goal[0], pose.y - goal[1]) <= GOAL_TOLERANCE + 0.05
         # it went around the obstacle it alone knew of, never through it
-        gaps = [math.hypot(p["x"] - ox, p["y"] - oy) - orad - RADIUS for p in detail["trajectory"]]
+        gaps = [math.hypot(p.x - ox, p.y - oy) - orad - RADIUS for p in detail.trajectory]
         assert min(gaps) > 0.0
-        assert any(abs(p["y"] - oy) > orad for p in detail["trajectory"] if abs(p["x"] - ox) < 0.1)
+        assert any(abs(p.y - oy) > orad for p in detail.trajectory if abs(p.x - ox) < 0.1)
         assert "COLLISION" not in procs[rid].output()
 
 
 def test_cancel_stops_the_robot(service, map_id, fleet) -> None:
     fleet.start("r3", (1.5, 3.0, 0.0), service.zenoh)
     wait_for(lambda: heard(service, "r3"), 30, "odometry of r3")
-    assert service.navigate("r3", map_id, (10.5, 3.0)).status_code == 202
+    service.navigate("r3", map_id, (10.5, 3.0))
     wait_for(lambda: moving(service, "r3"), 30, "r3 to drive")
-    response = service.http.post("/v1/robots/r3/cancel")
-    assert response.status_code == 200
-    assert response.json()["navigation"]["state"] == "cancelled"
-    wait_for(lambda: service.robot("r3")["odometry"]["v"] == 0.0, 10, "r3 to stop")
-    x = service.robot("r3")["odometry"]["pose"]["x"]
+    summary = service.client.cancel("r3")
+    assert summary.navigation is not None and summary.navigation.state == "cancelled"
+    assert service.client.wait("r3", timeout=5).state == "cancelled"
+
+    def odometry() -> Odometry:
+        robot = service.robot("r3")
+        assert robot is not None and robot.odometry is not None
+        return robot.odometry
+
+    wait_for(lambda: odometry().v == 0.0, 10, "r3 to stop")
+    x = odometry().pose.x
     assert x < 10.0  # stopped on the way, not at the goal
     time.sleep(0.3)
-    assert service.robot("r3")["odometry"]["pose"]["x"] == x
+    assert odometry().pose.x == x
 
 
 def test_killed_robot_is_robot_lost_and_the_service_carries_on(service, map_id, fleet) -> None:
     proc = fleet.start("r4", (1.5, 3.0, 0.0), service.zenoh)
     wait_for(lambda: heard(service, "r4"), 30, "odometry of r4")
-    assert service.navigate("r4", map_id, (10.5, 3.0)).status_code == 202
+    service.navigate("r4", map_id, (10.5, 3.0))
     wait_for(lambda: moving(service, "r4"), 30, "r4 to drive")
     proc.kill(signal.SIGKILL)
-    wait_for(lambda: service.robot("r4")["navigation"]["state"] == "failed", 5, "ROBOT_LOST")
+    final = service.client.wait("r4", timeout=5)
+    assert (final.state, final.reason) == ("failed", "ROBOT_LOST")
     detail = service.robot("r4")
-    assert detail["navigation"]["reason"] == "ROBOT_LOST"
-    assert detail["online"] is False
-    assert service.http.get("/healthz").status_code == 200
+    assert detail is not None and detail.online is False
+    assert service.client.health().status == "ok"
     # a new goal for the lost robot is refused clearly
-    response = service.navigate("r4", map_id, (10.5, 3.0))
-    assert response.status_code == 409
-    assert response.json()["code"] == "NO_ODOMETRY"
+    with pytest.raises(NotReady) as refused:
+        service.navigate("r4", map_id, (10.5, 3.0))
+    assert (refused.value.status, refused.value.code) == (409, "NO_ODOMETRY")
 
 
 def test_killed_service_leaves_the_robot_stopped(map_file, fleet) -> None:
@@ -261,7 +265,7 @@ def test_killed_service_leaves_the_robot_stopped(map_file, fleet) -> None:
         robot_ep = f"tcp/127.0.0.1:{free_tcp_port()}"
         proc = fleet.start("r5", (1.5, 3.0, 0.0), svc.zenoh, listen=robot_ep)
         wait_for(lambda: heard(svc, "r5"), 30, "odometry of r5")
-        assert svc.navigate("r5", mid, (10.5, 3.0)).status_code == 202
+        svc.navigate("r5", mid, (10.5, 3.0))
         wait_for(lambda: moving(svc, "r5"), 30, "r5 to drive")
         odoms: list[Odometry] = []
         with open_session(ZenohSettings(connect=robot_ep)) as watcher:
@@ -286,7 +290,7 @@ def test_frozen_service_stops_the_robot_by_its_command_timeout(map_file, fleet) 
         robot_ep = f"tcp/127.0.0.1:{free_tcp_port()}"
         proc = fleet.start("r6", (1.5, 3.0, 0.0), svc.zenoh, listen=robot_ep)
         wait_for(lambda: heard(svc, "r6"), 30, "odometry of r6")
-        assert svc.navigate("r6", mid, (10.5, 3.0)).status_code == 202
+        svc.navigate("r6", mid, (10.5, 3.0))
         wait_for(lambda: moving(svc, "r6"), 30, "r6 to drive")
         odoms: list[Odometry] = []
         with open_session(ZenohSettings(connect=robot_ep)) as watcher:

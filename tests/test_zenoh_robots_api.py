@@ -9,16 +9,17 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 
-import httpx
 import numpy as np
 import pytest
 
+from client.errors import InvalidRequest, NotFound, NotReady, PlanningFailed, ProblemError
+from client.http import PlannerClient
 from client.inprocess import InProcessTransport
 from client.robot_link import RobotLink
 from client.transport.codec import decode, twist_from_cdr
 from client.transport.config import ZenohSettings, free_tcp_port, open_session
 from client.transport.keys import KeySpace
-from schemas.robot import NavigationStatus, VelocityCommand
+from schemas.robot import NavigateResponse, NavigationStatus, VelocityCommand
 from service.api.robots import create_robot_app
 from service.convert import occupancy_from_grid
 from service.core import GridMap
@@ -60,11 +61,11 @@ class ScriptedRobot:
 
 
 @contextlib.contextmanager
-def app_http(settings: Settings) -> Iterator[httpx.Client]:
-    """An httpx client on the robot app in-process (its lifespan runs)."""
+def app_client(settings: Settings) -> Iterator[PlannerClient]:
+    """The typed client on the robot app in-process (its lifespan runs)."""
     transport = InProcessTransport(create_robot_app(settings))
     try:
-        with httpx.Client(transport=transport, base_url="http://fusionnav.test") as client:
+        with PlannerClient("http://fusionnav.test", transport=transport) as client:
             yield client
     finally:
         transport.close()
@@ -76,22 +77,19 @@ def endpoint() -> str:
 
 
 @pytest.fixture(scope="module")
-def http(endpoint: str) -> Iterator[httpx.Client]:
+def api(endpoint: str) -> Iterator[PlannerClient]:
     settings = Settings(store="memory", zenoh_listen=endpoint, ros2_namespace="bot1")
-    with app_http(settings) as client:
-        wait_for(lambda: client.get("/readyz").status_code == 200, 120)
+    with app_client(settings) as client:
+        wait_for(lambda: client.ready().ready, 120)
         yield client
 
 
 @pytest.fixture(scope="module")
-def map_id(http: httpx.Client) -> str:
+def map_id(api: PlannerClient) -> str:
     data = np.zeros((20, 40), dtype=np.int8)
     data[:, 20] = 100
     data[15:, 20] = 0  # a wall at x = 2.0-2.1 m with a gap at the top
-    grid = GridMap(data, 0.1)
-    response = http.post("/v1/maps", json=occupancy_from_grid(grid).model_dump(mode="json"))
-    assert response.status_code == 201, response.text
-    return response.json()["id"]
+    return api.upload_map(occupancy_from_grid(GridMap(data, 0.1))).id
 
 
 @pytest.fixture
@@ -100,55 +98,68 @@ def robot_session(endpoint: str) -> Iterator:
         yield session
 
 
-def navigate(http: httpx.Client, robot_id: str, map_id: str, goal=(3.5, 0.5), **extra):
-    return http.post(f"/v1/robots/{robot_id}/navigate",
-                     json={"map_id": map_id, "goal": {"x": goal[0], "y": goal[1]}, **extra})
+def navigate(api: PlannerClient, robot_id: str, map_id: str, goal=(3.5, 0.5),
+             **extra) -> NavigateResponse:
+    return api.navigate(robot_id, goal, map_id=map_id, **extra)
 
 
-def problem(response, status: int, code: str, field: str | None = None) -> None:
-    assert response.status_code == status, response.text
-    body = response.json()
-    assert body["code"] == code
+def problem(call: Callable[[], object], cls: type[ProblemError], status: int, code: str,
+            field: str | None = None) -> None:
+    with pytest.raises(cls) as exc:
+        call()
+    assert (exc.value.status, exc.value.code) == (status, code), exc.value
     if field is not None:
-        assert body["field"] == field
+        assert exc.value.field == field
 
 
-def test_unknown_robot_is_404(http, map_id) -> None:
-    problem(http.get("/v1/robots/nobody"), 404, "ROBOT_NOT_FOUND")
-    problem(navigate(http, "nobody", map_id), 404, "ROBOT_NOT_FOUND")
-    problem(http.post("/v1/robots/nobody/cancel"), 404, "ROBOT_NOT_FOUND")
-    problem(http.get("/v1/robots/bad%2Fid"), 404, "NOT_FOUND")
+def odometry(api: PlannerClient, robot_id: str) -> bool:
+    try:
+        return api.get_robot(robot_id).odometry is not None
+    except NotFound:
+        return False
 
 
-def test_no_odometry_is_409(http, map_id, robot_session) -> None:
+def test_unknown_robot_is_404(api, map_id) -> None:
+    problem(lambda: api.get_robot("nobody"), NotFound, 404, "ROBOT_NOT_FOUND")
+    problem(lambda: navigate(api, "nobody", map_id), NotFound, 404, "ROBOT_NOT_FOUND")
+    problem(lambda: api.cancel("nobody"), NotFound, 404, "ROBOT_NOT_FOUND")
+    problem(lambda: api.get_robot("bad/id"), NotFound, 404, "NOT_FOUND")
+
+
+def test_no_odometry_is_409(api, map_id, robot_session) -> None:
     robot = ScriptedRobot(robot_session, "mute", odometry=False)
     try:
-        wait_for(lambda: http.get("/v1/robots/mute").status_code == 200)
-        assert http.get("/v1/robots/mute").json()["online"] is True
-        problem(navigate(http, "mute", map_id), 409, "NO_ODOMETRY", "robot_id")
+        wait_for(lambda: "mute" in [r.robot_id for r in api.list_robots()])
+        assert api.get_robot("mute").online is True
+        problem(lambda: navigate(api, "mute", map_id), NotReady, 409, "NO_ODOMETRY",
+                "robot_id")
     finally:
         robot.close()
 
 
-def test_bad_requests_name_the_field(http, map_id, robot_session) -> None:
+def test_bad_requests_name_the_field(api, map_id, robot_session) -> None:
     robot = ScriptedRobot(robot_session, "picky")
     try:
-        wait_for(lambda: http.get("/v1/robots/picky").json().get("odometry"))
-        problem(navigate(http, "picky", map_id, controller={"max_speed": -1}), 422,
-                "VALIDATION_ERROR", "controller.max_speed")
-        problem(navigate(http, "picky", map_id, controller={"predict_time": 0.05}), 422,
-                "VALIDATION_ERROR", "controller.sim_step")
-        problem(navigate(http, "picky", map_id, goal=(2.05, 0.5)), 422, "GOAL_OCCUPIED", "goal")
-        problem(navigate(http, "picky", map_id, goal=(9.0, 0.5)), 422, "GOAL_OUTSIDE_MAP")
-        problem(navigate(http, "picky", "no-such-map"), 404, "MAP_NOT_FOUND")
-        problem(navigate(http, "picky", map_id, options={"time_budget_ms": 1e9}), 422,
-                "VALIDATION_ERROR", "options.time_budget_ms")
+        wait_for(lambda: odometry(api, "picky"))
+        for extra, cls, status, code, field in [
+            ({"controller": {"max_speed": -1}}, InvalidRequest, 422, "VALIDATION_ERROR",
+             "controller.max_speed"),
+            ({"controller": {"predict_time": 0.05}}, InvalidRequest, 422, "VALIDATION_ERROR",
+             "controller.sim_step"),
+            ({"goal": (2.05, 0.5)}, PlanningFailed, 422, "GOAL_OCCUPIED", "goal"),
+            ({"goal": (9.0, 0.5)}, PlanningFailed, 422, "GOAL_OUTSIDE_MAP", None),
+            ({"map_id": "no-such-map"}, NotFound, 404, "MAP_NOT_FOUND", None),
+            ({"options": {"time_budget_ms": 1e9}}, InvalidRequest, 422, "VALIDATION_ERROR",
+             "options.time_budget_ms"),
+        ]:
+            problem(lambda extra=extra: navigate(api, "picky", **{"map_id": map_id, **extra}),
+                    cls, status, code, field)
         assert robot.commands == []  # nothing rejected ever moved the robot
     finally:
         robot.close()
 
 
-def test_navigate_streams_commands_status_and_cdr_then_robot_lost(http, map_id,
+def test_navigate_streams_commands_status_and_cdr_then_robot_lost(api, map_id,
                                                                    robot_session) -> None:
     statuses: list[NavigationStatus] = []
     cdr: list[tuple] = []
@@ -158,57 +169,53 @@ def test_navigate_streams_commands_status_and_cdr_then_robot_lost(http, map_id,
         twist_from_cdr(s.payload.to_bytes())))
     robot = ScriptedRobot(robot_session, "r1")
     try:
-        wait_for(lambda: http.get("/v1/robots/r1").json().get("odometry"))
-        response = navigate(http, "r1", map_id, goal=(3.5, 0.5))
-        assert response.status_code == 202, response.text
-        body = response.json()
-        assert body["path"][0] == {"x": 0.5, "y": 0.5} and body["path"][-1] == {"x": 3.5, "y": 0.5}
-        assert max(p["y"] for p in body["plan"]["smoothed"]) > 1.5  # through the gap
+        wait_for(lambda: odometry(api, "r1"))
+        started = navigate(api, "r1", map_id, goal=(3.5, 0.5))
+        assert [(p.x, p.y) for p in (started.path[0], started.path[-1])] == [(0.5, 0.5),
+                                                                            (3.5, 0.5)]
+        assert max(p.y for p in started.plan.smoothed) > 1.5  # through the gap
         wait_for(lambda: len(robot.commands) >= 5 and len(statuses) >= 5 and len(cdr) >= 5)
         assert robot.link.counters.accepted >= 5
         assert [c.seq for c in robot.commands] == sorted({c.seq for c in robot.commands})
         first = robot.commands[0]
         assert ((first.linear.x, 0.0, 0.0), (0.0, 0.0, first.angular.z)) in cdr
-        assert {s.session_id for s in statuses} == {body["session_id"]}
+        assert {s.session_id for s in statuses} == {started.session_id}
         assert statuses[-1].state in ("following", "recovering")
-        assert statuses[-1].waypoints == len(body["path"])
+        assert statuses[-1].waypoints == len(started.path)
         robot.close()  # the robot's liveliness token goes
-        wait_for(lambda: http.get("/v1/robots/r1").json()["navigation"]["state"] == "failed")
-        detail = http.get("/v1/robots/r1").json()
-        assert detail["navigation"]["reason"] == "ROBOT_LOST"
-        assert detail["navigation"]["events"][-1]["kind"] == "robot_lost"
-        assert detail["online"] is False
+        final = api.wait("r1", timeout=10, poll_interval=0.02)
+        assert (final.state, final.reason) == ("failed", "ROBOT_LOST")
+        assert final.events[-1].kind == "robot_lost"
+        assert api.get_robot("r1").online is False
         assert statuses[-1].reason == "ROBOT_LOST"
     finally:
         robot.close()
 
 
-def test_new_goal_replaces_the_session_and_cancel_stops(http, map_id, robot_session) -> None:
+def test_new_goal_replaces_the_session_and_cancel_stops(api, map_id, robot_session) -> None:
     robot = ScriptedRobot(robot_session, "r2")
     try:
-        wait_for(lambda: http.get("/v1/robots/r2").json().get("odometry"))
-        first = navigate(http, "r2", map_id, goal=(3.5, 0.5)).json()["session_id"]
+        wait_for(lambda: odometry(api, "r2"))
+        first = navigate(api, "r2", map_id, goal=(3.5, 0.5)).session_id
         wait_for(lambda: len(robot.commands) >= 3)
-        second = navigate(http, "r2", map_id, goal=(1.5, 1.0))
-        assert second.status_code == 202
-        assert second.json()["session_id"] != first
-        listed = http.get("/v1/robots").json()["robots"]
-        r2 = next(r for r in listed if r["robot_id"] == "r2")
-        assert r2["navigation"]["session_id"] == second.json()["session_id"]
-        assert r2["navigation"]["goal"] == {"x": 1.5, "y": 1.0, "theta": None}
+        second = navigate(api, "r2", map_id, goal=(1.5, 1.0))
+        assert second.session_id != first
+        r2 = next(r for r in api.list_robots() if r.robot_id == "r2")
+        assert r2.navigation is not None and r2.navigation.session_id == second.session_id
+        assert (r2.navigation.goal.x, r2.navigation.goal.y, r2.navigation.goal.theta) == (
+            1.5, 1.0, None)
         n = len(robot.commands)
         wait_for(lambda: len(robot.commands) >= n + 3)
-        response = http.post("/v1/robots/r2/cancel")
-        assert response.status_code == 200
-        assert response.json()["navigation"]["state"] == "cancelled"
-        assert response.json()["navigation"]["reason"] == "CANCELLED"
+        cancelled = api.cancel("r2").navigation
+        assert cancelled is not None
+        assert (cancelled.state, cancelled.reason) == ("cancelled", "CANCELLED")
         wait_for(lambda: robot.link.counters.accepted == len(robot.commands))
         last = robot.commands[-1]
         assert (last.linear.x, last.angular.z) == (0.0, 0.0)
         assert robot.link.command().linear_x == 0.0
         # cancelling again is an idempotent stop: one more zero command
         n = len(robot.commands)
-        assert http.post("/v1/robots/r2/cancel").status_code == 200
+        api.cancel("r2")
         wait_for(lambda: len(robot.commands) == n + 1)
         assert robot.commands[-1].linear.x == 0.0
     finally:
@@ -217,21 +224,20 @@ def test_new_goal_replaces_the_session_and_cancel_stops(http, map_id, robot_sess
 
 def test_robot_endpoints_answer_503_when_zenoh_cannot_open() -> None:
     settings = Settings(store="memory", zenoh_listen="bogus-endpoint")
-    with app_http(settings) as client:
-        problem(client.get("/v1/robots"), 503, "NOT_READY")
-        assert "zenoh" in client.get("/v1/robots").json()["detail"]
-        assert client.get("/healthz").status_code == 200
+    with app_client(settings) as client:
+        problem(client.list_robots, NotReady, 503, "NOT_READY")
+        with pytest.raises(NotReady, match="zenoh"):
+            client.list_robots()
+        assert client.health().status == "ok"
 
 
-def test_a_robot_already_at_its_goal_succeeds_and_stays_stopped(http, map_id,
+def test_a_robot_already_at_its_goal_succeeds_and_stays_stopped(api, map_id,
                                                                  robot_session) -> None:
     robot = ScriptedRobot(robot_session, "home", pose=(3.5, 0.5, 0.0))
     try:
-        wait_for(lambda: http.get("/v1/robots/home").json().get("odometry"))
-        response = navigate(http, "home", map_id, goal=(3.5, 0.5))
-        assert response.status_code == 202, response.text
-        wait_for(lambda: http.get("/v1/robots/home").json()["navigation"]["state"]
-                 == "succeeded")
+        wait_for(lambda: odometry(api, "home"))
+        navigate(api, "home", map_id, goal=(3.5, 0.5))
+        assert api.wait("home", timeout=10, poll_interval=0.02).state == "succeeded"
         wait_for(lambda: len(robot.commands) >= 2)  # the first step's and the final stop
         time.sleep(0.3)
         assert len(robot.commands) == 2  # the session has ended: no more commands
