@@ -1,12 +1,17 @@
 #!/usr/bin/env bash
 # `make docker-check`: build the image and really run it. A Zenoh router and the service run in
-# containers on the host network, bound to loopback on free ports; the check waits for the image's
-# HEALTHCHECK, uploads the shipped map, plans with both planners (and checks that the numba cache
-# baked into the image was used), then runs `fusionnav sim` on the host against the router and
-# navigates the robot to a goal through the service. With DOCKER_CHECK_COMPOSE=1 it then brings up
-# docker-compose.yml with that image (published on loopback) and drives its robot r1 the way
-# docs/deployment.md shows. Exits non-zero on any failure; containers,
-# the volume, the simulator and a daemon it started are cleaned up on every exit.
+# containers on the host network, bound to loopback on free ports, as compose runs them: read-only
+# root file system, a tmpfs on /tmp, all capabilities dropped, no new privileges, an API token
+# file (made with `fusionnav token create`) mounted read-only. The check waits for the image's
+# HEALTHCHECK, checks that hardening and the token (401 without it), uploads the shipped map,
+# plans with both planners, runs `fusionnav sim` on the host against the router and navigates the
+# robot to a goal through the service; after the plans and after the navigation it checks that
+# no numba kernel was compiled at run time (all came from the cache warmed at build time by
+# service/warmup.py) and names any that was. Then `docker stop` must end the service promptly
+# and cleanly (SIGTERM). With DOCKER_CHECK_COMPOSE=1 it then brings up docker-compose.yml with
+# that image (published on loopback, the token file as its secret) and drives its robot r1 the
+# way docs/deployment.md shows. Exits non-zero on any failure; containers, the volume, the
+# simulator and a daemon it started are cleaned up on every exit.
 #
 # Environment (all optional):
 #   BASE_IMAGE    base image; default python:3.12-slim when present or pullable, else a local
@@ -15,6 +20,9 @@
 #   IMAGE         tag of the image built (fusionnav:check)
 #   DOCKER_STATE  data root of a daemon this script starts (/var/tmp/fusionnav-docker), kept so
 #                 that the base image and the build cache survive between runs
+#   DOCKER_STATE_REMOVE=1  remove DOCKER_STATE at the end instead (CI: a cold build every run)
+#   DOCKER_STORAGE_DRIVER  storage driver of that daemon: overlay2 (default; vfs when overlay2
+#                 does not start here) or vfs (works everywhere, copies every layer in full)
 #   BUILD_CA_BUNDLE  CA bundle pip trusts in the build (default: PIP_CERT or the host's bundle)
 #   DEBIAN_MIRROR debootstrap mirror (http://deb.debian.org/debian)
 #   DOCKER_CHECK_COMPOSE=1  also run the compose stage (docker compose or docker-compose)
@@ -27,10 +35,12 @@ DEFAULT_BASE=python:3.12-slim
 LOCAL_BASE=${LOCAL_BASE:-fusionnav-base:bookworm}
 IMAGE=${IMAGE:-fusionnav:check}
 DOCKER_STATE=${DOCKER_STATE:-/var/tmp/fusionnav-docker}
+DOCKER_STORAGE_DRIVER=${DOCKER_STORAGE_DRIVER:-}
 DEBIAN_MIRROR=${DEBIAN_MIRROR:-http://deb.debian.org/debian}
 BUILD_CA_BUNDLE=${BUILD_CA_BUNDLE:-${PIP_CERT:-/etc/ssl/certs/ca-certificates.crt}}
 MAP=maps/scene2.yaml          # the paper's scene 2, 1 m cells
 START_XY='30.5,1.5' GOAL_XY='1.5,30.5' START_THETA=2.356
+NEAR_GOAL_XY='24.5,5.5'       # 7 m from the start: the compose stage only shows that r1 drives
 ROBOT=r1
 NAME=fusionnav-check-$$
 VOLUME=$NAME-data
@@ -68,17 +78,27 @@ cleanup() {
     docker volume rm "$VOLUME" >/dev/null 2>&1
     if [ -n "$DOCKERD_PID" ]; then
         log "stopping the docker daemon this check started (pid $DOCKERD_PID)"
+        local containerd
+        containerd=$(cat "$WORK/exec/containerd/containerd.pid" 2>/dev/null)
         kill "$DOCKERD_PID" 2>/dev/null
         for _ in $(seq 1 30); do kill -0 "$DOCKERD_PID" 2>/dev/null || break; sleep 1; done
-        kill -9 "$DOCKERD_PID" 2>/dev/null
+        if kill -0 "$DOCKERD_PID" 2>/dev/null; then
+            log "dockerd did not stop within 30 s; killing it. Its last log lines:"
+            tail -n 5 "$WORK/dockerd.log" >&2
+            kill -9 "$DOCKERD_PID" 2>/dev/null
+        fi
         wait "$DOCKERD_PID" 2>/dev/null
+        # the containerd it started, if it outlived it
+        if [ -n "$containerd" ] && kill -0 "$containerd" 2>/dev/null; then kill -9 "$containerd"; fi
+        umount_under "$DOCKER_STATE/"
+        if [ "${DOCKER_STATE_REMOVE:-0}" = 1 ]; then rm -rf "$DOCKER_STATE"; fi
     fi
-    # dockerd leaves its network namespace mounted under the exec root
-    awk -v w="$WORK/" 'index($2, w) == 1 {print $2}' /proc/mounts | sort -r | xargs -r umount
+    umount_under "$WORK/"  # dockerd leaves its network namespace mounted under the exec root
     rm -rf "$WORK"
     if [ "$rc" -eq 0 ]; then log "PASSED in $((SECONDS - T0)) s"; else log "exit $rc"; fi
     exit "$rc"
 }
+umount_under() { awk -v w="$1" 'index($2, w) == 1 {print $2}' /proc/mounts | sort -r | xargs -r umount; }
 trap cleanup EXIT
 trap 'exit 130' INT TERM
 
@@ -103,18 +123,32 @@ ensure_daemon() {
     exec 9>"$DOCKER_STATE/lock"
     flock -n 9 || die "another docker-check uses $DOCKER_STATE (lock held)"
     export DOCKER_HOST="unix://$WORK/docker.sock"
-    log "starting dockerd (vfs, no iptables, no bridge; data root $DOCKER_STATE/data)"
-    dockerd --storage-driver=vfs --iptables=false --ip6tables=false --bridge=none \
+    local driver
+    for driver in ${DOCKER_STORAGE_DRIVER:-overlay2 vfs}; do
+        start_dockerd "$driver" && { step_done "start dockerd ($driver)" "$t"; return; }
+    done
+    die "dockerd did not start (storage drivers tried: ${DOCKER_STORAGE_DRIVER:-overlay2 vfs})"
+}
+
+start_dockerd() { # DRIVER: start dockerd with it; fails (daemon stopped) when it does not answer
+    log "starting dockerd ($1, no iptables, no bridge; data root $DOCKER_STATE/data)"
+    dockerd --storage-driver="$1" --iptables=false --ip6tables=false --bridge=none \
         --data-root "$DOCKER_STATE/data" --exec-root "$WORK/exec" \
         --pidfile "$WORK/dockerd.pid" -H "$DOCKER_HOST" >"$WORK/dockerd.log" 2>&1 &
     DOCKERD_PID=$!
     for _ in $(seq 1 60); do
-        docker info >/dev/null 2>&1 && { step_done "start dockerd" "$t"; return; }
-        kill -0 "$DOCKERD_PID" 2>/dev/null || { tail -n 20 "$WORK/dockerd.log" >&2; DOCKERD_PID=; die "dockerd exited"; }
+        if docker info >/dev/null 2>&1; then
+            [ "$(docker info -f '{{.Driver}}')" = "$1" ] && return 0
+            break
+        fi
+        kill -0 "$DOCKERD_PID" 2>/dev/null || break
         sleep 1
     done
-    tail -n 20 "$WORK/dockerd.log" >&2
-    die "dockerd did not answer within 60 s"
+    log "dockerd with $1 failed; its last log lines:"
+    tail -n 5 "$WORK/dockerd.log" >&2
+    kill "$DOCKERD_PID" 2>/dev/null; wait "$DOCKERD_PID" 2>/dev/null
+    DOCKERD_PID=
+    return 1
 }
 
 # ----------------------------------------------------------------------------- base image
@@ -178,24 +212,61 @@ ZENOH_PORT=$(free_port)
 API=http://127.0.0.1:$HTTP_PORT
 ROUTER_EP=tcp/127.0.0.1:$ZENOH_PORT
 
-api() { # METHOD PATH [curl args...]: the response body; fails on an HTTP error
+# As docker-compose.yml runs the containers: nothing but /tmp (and the volume) writable, no
+# capabilities, no privilege gain through set-uid binaries.
+HARDENED=(--read-only --tmpfs /tmp --cap-drop ALL --security-opt no-new-privileges)
+
+check_hardened() { # CONTAINER: runs as 10001 on a read-only root with no capabilities
+    local c=$1
+    [ "$(docker exec "$c" id -u)" = 10001 ] || die "$c does not run as uid 10001"
+    [ "$(docker inspect -f '{{.HostConfig.ReadonlyRootfs}}' "$c")" = true ] \
+        || die "$c: the root file system is not read-only"
+    if docker exec "$c" touch /opt/fusionnav/written 2>/dev/null; then
+        die "$c could write to its root file system"
+    fi
+    docker exec "$c" grep -q '^CapBnd:[[:space:]]*0*$' /proc/1/status \
+        || die "$c keeps capabilities: $(docker exec "$c" grep Cap /proc/1/status | tr '\n' ' ')"
+    log "$c: uid 10001, read-only root, no capabilities"
+}
+
+api() { # METHOD PATH [curl args...]: the response body, with the check's token; fails on an
+         # HTTP error
     local method=$1 path=$2; shift 2
-    curl -sS --fail-with-body --max-time 60 -X "$method" "$API$path" "$@"
+    curl -sS --fail-with-body --max-time 60 -H "Authorization: Bearer $TOKEN" -X "$method" \
+        "$API$path" "$@"
+}
+
+make_token() { # sets TOKEN: a token of every scope in $TOKENS, readable by the image's user
+    TOKENS=$WORK/tokens.txt
+    TOKEN=$("$VENV_BIN/fusionnav" token create --name docker-check --scopes all --file "$TOKENS" \
+        2>/dev/null | head -n 1)
+    [ -n "$TOKEN" ] || die "fusionnav token create failed"
+    chown 10001:10001 "$TOKENS" 2>/dev/null || chmod 0644 "$TOKENS"  # hashes only
+}
+
+check_auth() { # the API refuses a request without the token, and accepts it with the token
+    local code
+    code=$(curl -s -o /dev/null -w '%{http_code}' --max-time 30 "$API/v1/maps")
+    [ "$code" = 401 ] || die "GET /v1/maps without a token answered $code, not 401"
+    api GET /v1/maps >/dev/null || die "GET /v1/maps with the token failed"
+    log "API tokens: 401 without, 200 with the token (the token file mounted read-only)"
 }
 
 start_containers() {
     local t=$SECONDS
     docker volume create "$VOLUME" >/dev/null
     STARTED+=("$NAME-router")
-    docker run -d --name "$NAME-router" --network host --no-healthcheck "$IMAGE" \
-        router --listen "$ROUTER_EP" >/dev/null
+    docker run -d --name "$NAME-router" --network host --no-healthcheck "${HARDENED[@]}" \
+        "$IMAGE" router --listen "$ROUTER_EP" >/dev/null
     STARTED+=("$NAME-service")
-    docker run -d --name "$NAME-service" --network host -v "$VOLUME:/data" \
+    docker run -d --name "$NAME-service" --network host -v "$VOLUME:/data" "${HARDENED[@]}" \
+        -v "$TOKENS:/run/secrets/fusionnav_tokens:ro" \
+        -e FUSIONNAV_API_TOKENS_FILE=/run/secrets/fusionnav_tokens \
         -e FUSIONNAV_HOST=127.0.0.1 -e FUSIONNAV_PORT="$HTTP_PORT" \
         -e FUSIONNAV_ZENOH_MODE=client -e FUSIONNAV_ZENOH_CONNECT="$ROUTER_EP" \
         -e FUSIONNAV_ZENOH_LISTEN= -e FUSIONNAV_ZENOH_MULTICAST=false \
         "$IMAGE" >/dev/null
-    [ "$(docker exec "$NAME-service" id -u)" = 10001 ] || die "the service does not run as uid 10001"
+    check_hardened "$NAME-service"
     log "waiting for the HEALTHCHECK of $NAME-service ($API/healthz)"
     local status=
     for _ in $(seq 1 90); do
@@ -209,6 +280,7 @@ start_containers() {
     [ "$status" = "running healthy" ] || die "the service did not become healthy: $status"
     api GET /healthz >/dev/null
     api GET /readyz >/dev/null || die "/readyz: the service is healthy but not ready"
+    check_auth
     step_done "containers up, service healthy" "$t"
 }
 
@@ -220,8 +292,21 @@ upload_map() { # sets MAP_ID: the shipped scene uploaded to the service at $API
     log "uploaded $MAP as map $MAP_ID"
 }
 
-no_runtime_compile() { # CONTAINER WHEN: a cache hit reads the image's kernels, a miss writes files
-    if docker diff "$1" | grep -E '\.nb[ic]$' >&2; then
+runtime_kernels() { # CONTAINER: the numba kernels it compiled at run time, "file.py: function
+    # (line N)": the cache files in its NUMBA_CACHE_DIR that the image's warmed cache (copied
+    # there at start) lacks or has differently (an index gains an entry per new compilation)
+    docker exec "$1" sh -c 'cd "$NUMBA_CACHE_DIR" && find . -name "*.nb[ic]" |
+        while read -r f; do cmp -s "$f" "/opt/numba-cache/$f" || echo "$f"; done' \
+        | sed -E 's#^\./(.*)_[0-9a-f]{40}/([^./]+)\.(.+)-([0-9]+)\.py[0-9]+[^.]*(\.[0-9]+)?\.nb[ic]$#\1/\2.py: \3 (line \4)#' \
+        | sort -u
+}
+
+no_runtime_compile() { # CONTAINER WHEN
+    local kernels
+    kernels=$(runtime_kernels "$1") || die "cannot read the numba cache of $1"
+    if [ -n "$kernels" ]; then
+        log "numba kernels compiled at run time ($2), missing from service/warmup.py:"
+        printf '%s\n' "$kernels" | sed 's/^/    /' >&2
         die "numba compiled at run time ($2): the cache warmed at build time was not used"
     fi
 }
@@ -242,14 +327,14 @@ plan_both() {
             "$WORK/plan-$planner.json"), first request $(cat "$WORK/plan-$planner.time") s"
     done
     no_runtime_compile "$NAME-service" "first plans"
-    log "numba cache: the image's kernels were used (no cache file written)"
+    log "numba cache: the image's kernels were used (no kernel compiled at run time)"
     step_done "upload + plan (both planners)" "$t"
 }
 
-drive() { # ROBOT: post the goal to $API (retrying until the robot's odometry is there), then
+drive() { # ROBOT GOAL_XY: post the goal to $API (retrying until the robot's odometry is there), then
           # poll until the navigation succeeds; SIM_PID, when set, must stay alive
-    local robot=$1 body state= i
-    body=$(jq -n --arg m "$MAP_ID" --argjson g "[$GOAL_XY]" '{map_id: $m, goal: {x: $g[0], y: $g[1]}}')
+    local robot=$1 goal=$2 body state= i
+    body=$(jq -n --arg m "$MAP_ID" --argjson g "[$goal]" '{map_id: $m, goal: {x: $g[0], y: $g[1]}}')
     for i in $(seq 1 30); do
         [ -z "$SIM_PID" ] || kill -0 "$SIM_PID" 2>/dev/null || die "fusionnav sim exited"
         if api POST "/v1/robots/$robot/navigate" -H 'content-type: application/json' -d "$body" \
@@ -259,7 +344,7 @@ drive() { # ROBOT: post the goal to $API (retrying until the robot's odometry is
         sleep 1
     done
     [ "$state" = posted ] || { cat "$WORK/navigate.json" >&2; die "POST /v1/robots/$robot/navigate failed"; }
-    log "goal ($GOAL_XY) posted to $robot after $i attempt(s); waiting for the robot to arrive"
+    log "goal ($goal) posted to $robot after $i attempt(s); waiting for the robot to arrive"
     for _ in $(seq 1 400); do
         [ -z "$SIM_PID" ] || kill -0 "$SIM_PID" 2>/dev/null || die "fusionnav sim exited"
         state=$(api GET "/v1/robots/$robot" | jq -r '.navigation.state // "none"') \
@@ -283,9 +368,18 @@ navigate() {
     "$VENV_BIN/fusionnav" sim --robot-id "$ROBOT" --map "$MAP" --start "$START_XY,$START_THETA" \
         --connect "$ROUTER_EP" >"$WORK/sim.log" 2>&1 &
     SIM_PID=$!
-    drive "$ROBOT"
+    drive "$ROBOT" "$GOAL_XY"
     no_runtime_compile "$NAME-service" "navigation"
     step_done "sim + navigate to the goal" "$t"
+}
+
+stop_service() { # SIGTERM (docker stop): the service must exit cleanly within its grace period
+    local t=$SECONDS code
+    docker stop -t 10 "$NAME-service" >/dev/null
+    code=$(docker inspect -f '{{.State.ExitCode}}' "$NAME-service")
+    [ "$code" = 0 ] || die "the service exited with $code on SIGTERM"
+    [ $((SECONDS - t)) -lt 10 ] || die "the service needed the SIGKILL of docker stop"
+    log "docker stop: the service exited with 0 after $((SECONDS - t)) s"
 }
 
 compose_stack() { # optional: the compose file itself, with the image just built
@@ -298,8 +392,8 @@ compose_stack() { # optional: the compose file itself, with the image just built
     else command -v docker-compose >/dev/null || apt_install docker-compose; COMPOSE=(docker-compose); fi
     COMPOSE+=(-p "$NAME" -f "$REPO/docker-compose.yml")
     docker tag "$IMAGE" fusionnav:latest
-    HTTP_PUBLISH=127.0.0.1:$(free_port) ZENOH_PUBLISH=127.0.0.1:$(free_port)
-    export HTTP_PUBLISH ZENOH_PUBLISH
+    HTTP_PUBLISH=127.0.0.1:$(free_port) ZENOH_PUBLISH=127.0.0.1:$(free_port) TOKENS_FILE=$TOKENS
+    export HTTP_PUBLISH ZENOH_PUBLISH TOKENS_FILE
     API=http://$HTTP_PUBLISH
     log "compose up (${COMPOSE[*]}; HTTP on $HTTP_PUBLISH, router on $ZENOH_PUBLISH)"
     COMPOSE_UP=1
@@ -308,9 +402,10 @@ compose_stack() { # optional: the compose file itself, with the image just built
     local i
     for i in $(seq 1 90); do api GET /readyz >/dev/null 2>&1 && break; sleep 1; done
     api GET /readyz >/dev/null || die "the compose service did not get ready"
+    check_auth
     SIM_PID=
     upload_map
-    drive r1
+    drive r1 "$NEAR_GOAL_XY"
     step_done "compose: up, upload, drive r1" "$t"
 }
 
@@ -318,12 +413,14 @@ main() {
     local tool
     for tool in curl jq; do command -v "$tool" >/dev/null || apt_install "$tool"; done
     [ -x "$VENV_BIN/fusionnav" ] || die "no $VENV_BIN/fusionnav: run make setup first"
+    make_token
     ensure_daemon
     resolve_base
     build_image
     start_containers
     plan_both
     navigate
+    stop_service
     compose_stack
     log "timings:"
     printf '    %s\n' "${TIMINGS[@]}" >&2

@@ -13,10 +13,12 @@ from service.settings import Settings
 from service.store import MapStore, MemoryMapStore, SqliteMapStore
 
 from .auth import AuthMiddleware, authenticator_for
+from .docs import install_docs
 from .errors import install_error_handlers, problem_openapi
 from .limits import BodyLimitMiddleware, PlanAdmissionMiddleware
 from .metrics import Metrics, MetricsMiddleware
-from .routes import health, maps, plan
+from .openapi_text import markdown_descriptions
+from .routes import health, maps, plan, viewer
 from .runtime import PlanningRuntime
 
 LifespanHook = Callable[[FastAPI], AbstractAsyncContextManager[object]]
@@ -25,9 +27,15 @@ there), exited before it stops, in reverse order."""
 
 
 def make_store(settings: Settings) -> MapStore:
-    """The store ``settings.store`` names (SQLite under ``settings.data_dir`` by default)."""
+    """The store ``settings.store`` names (SQLite under ``settings.data_dir`` by default,
+    PostgreSQL at ``settings.database_url``)."""
     if settings.store == "memory":
         return MemoryMapStore()
+    if settings.store == "postgres":
+        from service.store.postgres import PostgresMapStore
+
+        assert settings.database_url is not None  # the settings check it
+        return PostgresMapStore(settings.database_url, pool_size=settings.database_pool_size)
     return SqliteMapStore(settings.store_path)
 
 
@@ -62,15 +70,18 @@ def create_app(settings: Settings | None = None, *, store: MapStore | None = Non
                     "REP-103 frames, nav_msgs/OccupancyGrid semantics. Every error is an "
                     "application/problem+json body with a stable `code`.",
         lifespan=lifespan,
+        docs_url=None, redoc_url=None,  # self-hosted below (install_docs)
     )
     app.state.runtime = runtime
     app.state.auth = auth
     install_error_handlers(app)
     for router in (health.router, maps.router, plan.router, *extra_routers):
         app.include_router(router)
+    install_docs(app)
+    viewer.install_page(app)
     def openapi() -> dict[str, Any]:
         if app.openapi_schema is None:
-            app.openapi_schema = problem_openapi(FastAPI.openapi(app))
+            app.openapi_schema = problem_openapi(markdown_descriptions(FastAPI.openapi(app)))
         return app.openapi_schema
 
     app.openapi = openapi  # type: ignore[method-assign]

@@ -21,7 +21,7 @@ from schemas import PROBLEM_MEDIA_TYPE, ErrorCode, FieldError, Problem
 from schemas.errors import problem_type
 from service.convert import wire_field
 from service.core import PlanningError
-from service.store import MapNotFound
+from service.store import MapNotFound, StorageFull, StoreUnavailable
 
 log = logging.getLogger(__name__)
 
@@ -44,10 +44,13 @@ STATUS: dict[ErrorCode, int] = {
     ErrorCode.NOT_READY: 503,
     ErrorCode.ROBOT_NOT_FOUND: 404,
     ErrorCode.NO_ODOMETRY: 409,
+    ErrorCode.RECORDING_NOT_FOUND: 404,
     ErrorCode.INTERNAL_ERROR: 500,
     ErrorCode.UNAUTHORIZED: 401,
     ErrorCode.FORBIDDEN: 403,
     ErrorCode.TOO_MANY_REQUESTS: 429,
+    ErrorCode.INSUFFICIENT_STORAGE: 507,  # WebDAV's: the store's disk is full
+    ErrorCode.SENSOR_LOST: 409,
 }
 
 TITLE: dict[ErrorCode, str] = {
@@ -69,10 +72,13 @@ TITLE: dict[ErrorCode, str] = {
     ErrorCode.NOT_READY: "Not ready",
     ErrorCode.ROBOT_NOT_FOUND: "Robot not found",
     ErrorCode.NO_ODOMETRY: "No odometry from the robot",
+    ErrorCode.RECORDING_NOT_FOUND: "Recording not found",
     ErrorCode.INTERNAL_ERROR: "Internal error",
     ErrorCode.UNAUTHORIZED: "Authentication required",
     ErrorCode.FORBIDDEN: "Scope missing",
     ErrorCode.TOO_MANY_REQUESTS: "Too many requests",
+    ErrorCode.INSUFFICIENT_STORAGE: "Insufficient storage",
+    ErrorCode.SENSOR_LOST: "No obstacle reports from the robot",
 }
 
 _HTTP_CODES = {404: ErrorCode.NOT_FOUND, 405: ErrorCode.METHOD_NOT_ALLOWED,
@@ -159,6 +165,15 @@ async def _map_not_found(request: Request, exc: Exception) -> JSONResponse:
     return problem_response(ErrorCode.MAP_NOT_FOUND, str(exc.args[0]), field="map_id")
 
 
+async def _store_unavailable(request: Request, exc: Exception) -> JSONResponse:
+    return problem_response(ErrorCode.NOT_READY, f"the store is not available: {exc}")
+
+
+async def _storage_full(request: Request, exc: Exception) -> JSONResponse:
+    log.error("%s", exc)
+    return problem_response(ErrorCode.INSUFFICIENT_STORAGE, str(exc))
+
+
 async def _request_validation(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, RequestValidationError)
     return validation_problem(exc.errors())
@@ -198,6 +213,8 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(PlanningError, _planning_error)
     app.add_exception_handler(ServiceError, _service_error)
     app.add_exception_handler(MapNotFound, _map_not_found)
+    app.add_exception_handler(StoreUnavailable, _store_unavailable)
+    app.add_exception_handler(StorageFull, _storage_full)
     app.add_exception_handler(RequestValidationError, _request_validation)
     app.add_exception_handler(StarletteHTTPException, _http_error)
     app.add_exception_handler(Exception, _unexpected)

@@ -2,36 +2,48 @@
 
 Mount with ``create_app(settings, extra_routers=[router], lifespan_hooks=[lifespan])``
 (:func:`create_robot_app` does). The lifespan opens the :class:`~service.control.ControlPlane`
-(the Zenoh session); when Zenoh cannot open (e.g. its listen port is taken) the HTTP service
-still runs and these endpoints answer ``503 NOT_READY`` with the reason.
+(the Zenoh session) and keeps its state in ``app.state.zenoh_readiness`` for ``/readyz``. When
+Zenoh cannot open (e.g. its listen port is taken) it logs one line naming the endpoints and the
+cause; with ``FUSIONNAV_ZENOH_REQUIRED`` the start-up then fails, otherwise the HTTP service runs,
+``/readyz`` answers 503 with the reason and these endpoints answer ``503 NOT_READY``.
 """
 
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import functools
 import logging
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from typing import Annotated
 
 import zenoh
 from anyio import to_thread
 from fastapi import APIRouter, Depends, FastAPI, Path, Request, Response
 
-from client.transport.config import ZenohSettings
+from client.transport.config import (
+    DEFAULT_ENDPOINT,
+    ZenohOpenError,
+    ZenohSettings,
+    endpoints_or_default,
+    session_endpoints,
+    zenoh_cause,
+)
 from client.transport.keys import KeySpace
-from schemas import ErrorCode
+from schemas import ErrorCode, ZenohReadiness
 from schemas.robot import NavigateRequest, NavigateResponse, RobotDetail, RobotList, RobotSummary
 from service import convert
 from service.control import ControlError, ControlOptions, ControlPlane
-from service.core import InvalidOptions
+from service.control.coordination import CoordinationOptions, Coordinator
+from service.control.registry import RegistryLimits, RobotRegistry
+from service.core import GridMap, InvalidOptions
 from service.settings import Settings
 
 from .auth import require
 from .deps import Runtime
 from .errors import ServiceError, problem_responses
+from .metrics import counter_lines
 from .responses import model_response
+from .runtime import PlanningRuntime
 
 log = logging.getLogger(__name__)
 
@@ -43,7 +55,9 @@ RobotIdPath = Annotated[str, Path(min_length=1, max_length=64, pattern=r"^[A-Za-
 
 def zenoh_settings(settings: Settings) -> ZenohSettings:
     """The service settings' ``zenoh_*`` fields as :class:`ZenohSettings`."""
-    return ZenohSettings(mode=settings.zenoh_mode, listen=settings.zenoh_listen,
+    listen = endpoints_or_default(settings.zenoh_listen, DEFAULT_ENDPOINT,
+                                  settings.zenoh_config_file)
+    return ZenohSettings(mode=settings.zenoh_mode, listen=listen,
                          connect=settings.zenoh_connect, multicast=settings.zenoh_multicast,
                          config_file=settings.zenoh_config_file)
 
@@ -52,35 +66,138 @@ def control_plane(settings: Settings) -> ControlPlane:
     return ControlPlane(zenoh_settings(settings), keys=KeySpace(settings.zenoh_prefix),
                         options=ControlOptions(control_rate=settings.control_rate,
                                                odom_timeout=settings.odom_timeout,
-                                               ros2_namespace=settings.ros2_namespace))
+                                               ros2_namespace=settings.ros2_namespace,
+                                               fleet_awareness=settings.fleet_awareness),
+                        service_id=settings.replica_id,
+                        limits=RegistryLimits(max_robots=settings.max_robots,
+                                              max_payload_bytes=settings.max_payload_bytes))
+
+
+def coordinator(plane: ControlPlane, runtime: PlanningRuntime) -> Coordinator:
+    """The plane's coordinator on the runtime's store: navigations and leases in the store,
+    maps through the runtime's cache."""
+    def load_grid(map_id: str) -> GridMap:
+        grid = runtime.cache.get(map_id)
+        if grid is None:
+            grid = runtime.store.load(map_id)
+            runtime.cache.put(map_id, grid)
+        return grid
+
+    settings = runtime.settings
+    tick = min(0.1, 1.0 / settings.control_rate)
+    return Coordinator(plane, runtime.store, load_grid,  # type: ignore[arg-type]
+                       default_budget_ms=settings.default_time_budget_ms,
+                       options=CoordinationOptions(lease_ttl=settings.lease_ttl, tick=tick))
+
+
+def zenoh_readiness(settings: Settings, *, open: bool, error: str | None = None
+                    ) -> ZenohReadiness:
+    """The control plane's part of ``/readyz``."""
+    zs = zenoh_settings(settings)
+    listen, connect = session_endpoints(zs)
+    return ZenohReadiness(open=open, required=settings.zenoh_required, mode=zs.mode,
+                          listen=listen, connect=connect, error=error)
+
+
+def _endpoints(readiness: ZenohReadiness) -> str:
+    return (f"zenoh {readiness.mode}, listening on {', '.join(readiness.listen) or '-'}, "
+            f"connecting to {', '.join(readiness.connect) or '-'}")
+
+
+def link_metrics(registry: RobotRegistry) -> list[str]:
+    """The registry's refusals as Prometheus counters (see service/control/registry.py)."""
+    bad, oversized, ignored = registry.faults.snapshot()
+    return [
+        *counter_lines("fusionnav_zenoh_bad_payloads_total",
+                       "Robot-link payloads that did not decode, by robot ('*': no record) "
+                       "and key.", {(("robot", r), ("key", k)): n for (r, k), n in bad.items()}),
+        *counter_lines("fusionnav_zenoh_oversized_payloads_total",
+                       "Robot-link payloads over FUSIONNAV_MAX_PAYLOAD_BYTES, dropped unread.",
+                       {(("key", k),): n for k, n in oversized.items()}),
+        *counter_lines("fusionnav_zenoh_ignored_robots_total",
+                       "Samples of robots given no record, by reason (limit: "
+                       "FUSIONNAV_MAX_ROBOTS reached, invalid_id, unknown: obstacles first).",
+                       {(("reason", k),): n for k, n in ignored.items()}),
+    ]
 
 
 @contextlib.asynccontextmanager
 async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-    """Open the control plane for the app's life (``app.state.control``); close it (zero
-    commands to every driven robot) at shutdown."""
+    """Open the control plane and its coordinator for the app's life (``app.state.control``,
+    ``app.state.coordinator``); at shutdown hand the driven robots over to the other replicas
+    (a zero command first), then close. Raises :class:`ZenohOpenError` when the plane cannot
+    open and ``settings.zenoh_required``."""
+    settings = app.state.runtime.settings
     app.state.control, app.state.control_error = None, None
+    app.state.zenoh_readiness = zenoh_readiness(settings, open=False, error="not started")
     try:
-        plane = control_plane(app.state.runtime.settings)
+        plane = control_plane(settings)
         await to_thread.run_sync(plane.open)
     except (ValueError, zenoh.ZError) as exc:
-        log.error("robot control is off: zenoh could not open: %s", exc)
-        app.state.control_error = str(exc)
+        reason = zenoh_cause(exc)
+        app.state.control_error = reason
+        app.state.zenoh_readiness = zenoh_readiness(settings, open=False, error=reason)
+        if settings.zenoh_required:
+            log.error("%s; stopping (FUSIONNAV_ZENOH_REQUIRED is on)", reason)
+            raise ZenohOpenError(reason) from None
+        log.error("robot control is off: %s (FUSIONNAV_ZENOH_REQUIRED is off: the HTTP service "
+                  "runs and /readyz answers 503)", reason)
         yield
         return
-    app.state.control = plane
+    coord = coordinator(plane, app.state.runtime)
+    try:
+        await to_thread.run_sync(coord.open)
+    except BaseException:
+        await to_thread.run_sync(plane.close)
+        raise
+    app.state.control, app.state.coordinator = plane, coord
+    app.state.zenoh_readiness = zenoh_readiness(settings, open=True)
+    log.info("robot control on %s (key prefix %s)", _endpoints(app.state.zenoh_readiness),
+             plane.keys.prefix)
+    register_metrics(app)
+    metrics = app.state.runtime.metrics
+    metrics.gauge("fusionnav_zenoh_robots", "Robot records held.", lambda: len(plane.registry))
+    metrics.collector("zenoh_link", functools.partial(link_metrics, plane.registry))
     try:
         yield
     finally:
         app.state.control = None
+        app.state.zenoh_readiness = zenoh_readiness(settings, open=False, error="shut down")
+        await to_thread.run_sync(coord.close)  # hands the robots over to the other replicas
         await to_thread.run_sync(plane.close)
+
+
+INTERVENTION_METRICS = (
+    ("fusionnav_guard_interventions_total", "guard",
+     "Commands replaced by the collision guard, per robot."),
+    ("fusionnav_rotation_shim_total", "rotations", "Takeovers of the rotation shim, per robot."),
+    ("fusionnav_recoveries_total", "recoveries", "Recoveries started, per robot."),
+    ("fusionnav_sensor_stale_seconds_total", "sensor_stale_seconds",
+     "Time held because the obstacle stream was stale [s], per robot."),
+)
+
+
+def register_metrics(app: FastAPI) -> None:
+    """The per-robot intervention counters of the control plane on ``/metrics``."""
+    def reader(attribute: str) -> Callable[[], dict]:
+        def read() -> dict:
+            plane = getattr(app.state, "control", None)
+            counts = plane.interventions() if plane is not None else {}
+            return {(("robot", rid),): getattr(c, attribute) for rid, c in counts.items()}
+        return read
+
+    for name, attribute, help_text in INTERVENTION_METRICS:
+        app.state.runtime.metrics.family(name, "counter", help_text, reader(attribute))
 
 
 def create_robot_app(settings: Settings | None = None) -> FastAPI:
     """The planning service with the robot endpoints and the Zenoh control plane."""
     from .app import create_app
+    from .routes import viewer
 
-    return create_app(settings, extra_routers=[router], lifespan_hooks=[lifespan])
+    return create_app(settings,
+                      extra_routers=[router, viewer.recordings_router, viewer.live_router],
+                      lifespan_hooks=[lifespan, viewer.live_lifespan])
 
 
 def get_control(request: Request) -> ControlPlane:
@@ -92,6 +209,13 @@ def get_control(request: Request) -> ControlPlane:
 
 
 Control = Annotated[ControlPlane, Depends(get_control)]
+
+
+def get_coordinator(request: Request, plane: Control) -> Coordinator:
+    return request.app.state.coordinator
+
+
+Coordination = Annotated[Coordinator, Depends(get_coordinator)]
 
 
 def _problem(exc: ControlError) -> ServiceError:
@@ -108,7 +232,7 @@ _NAVIGATE_ERRORS = problem_responses(
     ErrorCode.ROBOT_NOT_FOUND, ErrorCode.NO_ODOMETRY, ErrorCode.MAP_NOT_FOUND,
     ErrorCode.START_OUTSIDE_MAP, ErrorCode.GOAL_OUTSIDE_MAP, ErrorCode.START_OCCUPIED,
     ErrorCode.GOAL_OCCUPIED, ErrorCode.NO_VALID_PATH, ErrorCode.TIMEOUT,
-    ErrorCode.VALIDATION_ERROR, ErrorCode.NOT_READY)
+    ErrorCode.VALIDATION_ERROR, ErrorCode.SENSOR_LOST, ErrorCode.NOT_READY)
 
 
 @router.get("", response_model=RobotList, responses=_ERRORS, summary="List the robots",
@@ -132,43 +256,39 @@ async def get_robot(robot_id: RobotIdPath, plane: Control) -> Response:
              responses=_NAVIGATE_ERRORS, summary="Drive the robot to a goal",
              dependencies=[require("robots:drive")])
 async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime,
-                   plane: Control) -> Response:
+                   plane: Control, coord: Coordination) -> Response:
     """Plans from the robot's latest odometry on the stored map, then streams one command per
     control period until the goal is reached, the navigation fails, it is cancelled or a new
     goal replaces it. Planning errors answer like ``POST /v1/plan``; ``409 NO_ODOMETRY`` when
-    the robot's odometry is missing or stale."""
+    the robot's odometry is missing or stale. Any replica takes the request: it plans here to
+    check the goal, then the robot's owner (or the least-loaded live replica) drives it."""
     settings = runtime.settings
     grid = await runtime.grid(req.map_id)
     try:
-        dwa = convert.dwa_options(req.controller, plane.options.timing.period)
+        planner, dwa, nav = convert.navigate_options(
+            req, plane.options.timing.period, settings.default_time_budget_ms,
+            sensor_timeout=settings.sensor_timeout,
+            sensor_lost_timeout=settings.sensor_lost_timeout)
     except InvalidOptions as exc:
-        raise ServiceError(ErrorCode.VALIDATION_ERROR, exc.message,
-                           field=f"controller.{exc.field}") from exc
-    try:
-        nav = convert.navigator_options(req.navigation, req.planner)
-    except InvalidOptions as exc:
-        raise ServiceError(ErrorCode.VALIDATION_ERROR, exc.message,
-                           field=f"navigation.{exc.field}") from exc
-    planner = convert.navigation_planner_options(req.options, dwa)
+        raise ServiceError(ErrorCode.VALIDATION_ERROR, exc.message, field=exc.field) from exc
     if planner.inflation_radius > settings.max_inflation_radius:
         raise ServiceError(ErrorCode.VALIDATION_ERROR,
                            f"the inflation radius is {planner.inflation_radius:g} m, more than "
                            f"the limit of {settings.max_inflation_radius:g} m",
                            field="options.robot_radius")
-    budget_ms = (req.options.time_budget_ms if req.options is not None else None) \
-        or settings.default_time_budget_ms
+    budget_ms = planner.time_budget * 1e3
     if budget_ms > settings.max_time_budget_ms:
         raise ServiceError(ErrorCode.VALIDATION_ERROR,
                            f"time_budget_ms is {budget_ms:g}, more than the limit of "
                            f"{settings.max_time_budget_ms:g}", field="options.time_budget_ms")
-    planner = dataclasses.replace(planner, time_budget=budget_ms / 1e3)
-    call = functools.partial(plane.navigate, robot_id, grid, (req.goal.x, req.goal.y),
-                             goal_yaw=req.goal.theta, map_id=req.map_id,
-                             planner_options=planner, dwa_options=dwa, nav_options=nav)
+    call = functools.partial(plane.prepare, robot_id, grid, (req.goal.x, req.goal.y),
+                             goal_yaw=req.goal.theta, planner_options=planner, dwa_options=dwa,
+                             nav_options=nav)
     try:
-        session = await to_thread.run_sync(call)
+        prepared = await to_thread.run_sync(call)
     except ControlError as exc:
         raise _problem(exc) from exc
+    session = await to_thread.run_sync(coord.submit, prepared, req)
     assert session.navigator.plan is not None
     body = NavigateResponse(robot_id=robot_id, session_id=session.session_id,
                             status=session.status,
@@ -179,11 +299,13 @@ async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime
 
 @router.post("/{robot_id}/cancel", response_model=RobotSummary, responses=_ERRORS,
              summary="Stop the robot", dependencies=[require("robots:drive")])
-async def cancel(robot_id: RobotIdPath, plane: Control) -> Response:
-    """Ends the robot's navigation (``cancelled``) and sends a zero command, also when no
-    navigation runs (an idempotent stop)."""
+async def cancel(robot_id: RobotIdPath, plane: Control, coord: Coordination) -> Response:
+    """Ends the robot's navigation (``cancelled``) on whichever replica drives it (within one
+    control period) and sends a zero command, also when no navigation runs; it can be
+    repeated. A robot never heard of is ``404 ROBOT_NOT_FOUND``."""
     try:
-        summary = await to_thread.run_sync(plane.cancel, robot_id)
+        plane.summary(robot_id)  # ROBOT_NOT_FOUND first
+        await to_thread.run_sync(coord.cancel, robot_id)
+        return model_response(plane.summary(robot_id))
     except ControlError as exc:
         raise _problem(exc) from exc
-    return model_response(summary)
