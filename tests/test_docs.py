@@ -76,7 +76,7 @@ def test_every_help_is_plain_text_and_shows_the_defaults(name: str) -> None:
 
 def test_defaults_are_shown_once() -> None:
     plan = dict(commands(build_parser()))["fusionnav plan"].format_help()
-    assert "(default: improved_astar)" in plan and "(default: 5)" in plan
+    assert "(default: jps)" in plan and "(default: 5)" in plan
     sim = dict(commands(build_parser()))["fusionnav sim"].format_help()
     assert "(default: the controller's, 0.2)" in sim and "(default: 3.0)" not in sim
 
