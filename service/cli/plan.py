@@ -50,7 +50,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--start", type=point, required=True, metavar="X,Y", help="start [m]")
     parser.add_argument("--goal", type=point, required=True, metavar="X,Y", help="goal [m]")
     parser.add_argument("--planner", choices=("jps", "improved_astar", "astar"), default="jps",
-                        help="global planner (improved_astar: the paper's)")
+                        help="global planner")
     parser.add_argument("--robot-radius", type=float, default=0.0, metavar="R",
                         help="robot radius [m]")
     parser.add_argument("--safety-margin", type=float, default=0.0, metavar="M",
