@@ -6,6 +6,10 @@ navigation on this service, else unknown. A robot of unknown map counts as prese
 (an idle robot that never said where it is could stand in anyone's way); robots known to be on
 different maps never interact.
 
+A robot whose odometry is stale stands at its last pose (it may well still be there), unless
+it overlaps the footprint of the robot asking (then it cannot be there: two robots do not
+overlap) or it has been silent for ``forget_after`` seconds (it left the fleet).
+
 The robots this service drives take part in the yield rule with their remaining waypoints; the
 others (idle, or driven by another replica) are moving obstacles that navigating robots avoid
 and, when one stands in the way, re-plan around (the deadlock rule). The agents and decisions
@@ -58,13 +62,14 @@ class FleetTraffic:
     latest session on this service) and the maps of ``map_of`` (robot id -> map id of its
     latest navigation here). ``period`` [s]: how long one computation is reused;
     ``odom_timeout`` [s]: older odometry is stale (its robot stands at its last pose);
-    ``default_radius`` [m]: footprint of a robot that publishes none."""
+    ``forget_after`` [s]: older odometry is forgotten; ``default_radius`` [m]: footprint of a
+    robot that publishes none."""
 
     def __init__(self, registry: RobotRegistry,
                  sessions: Callable[[], Mapping[str, NavigationSession]],
                  map_of: Callable[[str], str | None], *, period: float = 0.1,
                  odom_timeout: float = 0.5, default_radius: float = 0.2,
-                 options: TrafficOptions | None = None,
+                 options: TrafficOptions | None = None, forget_after: float = 60.0,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.registry = registry
         self.sessions = sessions
@@ -72,6 +77,7 @@ class FleetTraffic:
         self.period = period
         self.odom_timeout = odom_timeout
         self.default_radius = default_radius
+        self.forget_after = forget_after
         self.options = options or TrafficOptions()
         self.clock = clock
         self._maps: dict[str, _MapState] = {}
@@ -97,7 +103,9 @@ class FleetTraffic:
                 state.agents = self._agents(map_id, now)
                 state.decisions = state.scheduler.update(list(state.agents.values()), now)
                 state.computed_at = now
-            others = [as_obstacle(a) for rid, a in state.agents.items() if rid != robot_id]
+            me = state.agents.get(robot_id)
+            others = [as_obstacle(a) for rid, a in state.agents.items()
+                      if rid != robot_id and not (a.stale and me is not None and _overlap(a, me))]
             decision = state.decisions.get(robot_id, Decision())
             around = [as_obstacle(state.agents[rid]) for rid in decision.replan_around
                       if rid in state.agents]
@@ -108,7 +116,7 @@ class FleetTraffic:
         agents: dict[str, Agent] = {}
         for rec in self.registry.all():
             odom = rec.odometry()
-            if odom is None:
+            if odom is None or now - rec.odom_at > self.forget_after:
                 continue
             where = self.robot_map(rec, odom)
             if where is not None and map_id is not None and where != map_id:
@@ -131,3 +139,7 @@ class FleetTraffic:
                 remaining = session.status.distance_remaining or 0.0
         return Agent(rec.robot_id, odom.pose.x, odom.pose.y, odom.pose.theta, odom.v, radius,
                      path, speed, remaining, stale)
+
+
+def _overlap(a: Agent, b: Agent) -> bool:
+    return math.hypot(a.x - b.x, a.y - b.y) < a.radius + b.radius
