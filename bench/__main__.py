@@ -11,7 +11,8 @@ import importlib
 import inspect
 import sys
 
-BENCHES = ("planners", "dwa", "paper", "navigation", "http", "zenoh", "fleet", "load")
+BENCHES = ("planners", "dwa", "paper", "navigation", "http", "zenoh", "fleet", "fleet-traffic",
+           "load")
 
 
 def main(argv: list[str]) -> int:
@@ -23,7 +24,7 @@ def main(argv: list[str]) -> int:
     failed = []
     for name in names:
         print(f"\n=== bench.{name} ===", flush=True)
-        bench_main = importlib.import_module(f"bench.{name}").main
+        bench_main = importlib.import_module(f"bench.{name.replace('-', '_')}").main
         # a bench with options of its own gets none here (its defaults), not this command's
         status = bench_main([]) if inspect.signature(bench_main).parameters else bench_main()
         if status:
