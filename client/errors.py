@@ -3,11 +3,13 @@
 ::
 
     FusionNavError
-    ├── ServiceUnreachable        the request did not get an answer (raised from httpx's error)
+    ├── ServiceUnreachable        no answer (raised from httpx's error; also an
+    │                             httpx.TransportError)
     ├── InvalidResponse           a 2xx answer whose body is not what the API documents
     ├── WaitTimeout               wait() ran out of time (also a TimeoutError)
     └── ProblemError              an error answer (PlanRejected is the same class)
-        ├── NotFound              MAP_NOT_FOUND, ROBOT_NOT_FOUND, NOT_FOUND
+        ├── NotFound              MAP_NOT_FOUND, ROBOT_NOT_FOUND, RECORDING_NOT_FOUND,
+        │                         NOT_FOUND
         ├── InvalidRequest        VALIDATION_ERROR, INVALID_MAP, MAP_TOO_LARGE,
         │                         PAYLOAD_TOO_LARGE, UNSUPPORTED_MEDIA_TYPE, METHOD_NOT_ALLOWED
         ├── PlanningFailed        START_/GOAL_OUTSIDE_MAP, START_/GOAL_OCCUPIED, NO_VALID_PATH,
@@ -15,14 +17,17 @@
         ├── Unauthorized          UNAUTHORIZED (401)
         ├── Forbidden             FORBIDDEN (403)
         ├── TooManyRequests       TOO_MANY_REQUESTS (429), with retry_after [s]
-        └── NotReady              NOT_READY (503), NO_ODOMETRY (409: the robot is not
-                                  publishing fresh odometry yet), INSUFFICIENT_STORAGE (507)
+        └── NotReady              NOT_READY (503), NO_ODOMETRY and SENSOR_LOST (409: the
+                                  robot is not publishing fresh odometry or obstacle reports),
+                                  INSUFFICIENT_STORAGE (507)
 
 Codes not listed (``INTERNAL_ERROR``, an answer that is not a problem body such as a proxy's
 502) raise :class:`ProblemError` itself; a non-problem answer picks its class by status.
 """
 
 from __future__ import annotations
+
+import httpx
 
 from schemas import Problem
 
@@ -31,8 +36,10 @@ class FusionNavError(Exception):
     """Root of every error the clients raise."""
 
 
-class ServiceUnreachable(FusionNavError):
-    """No answer: connection refused, DNS, TLS or timeout (``__cause__`` is httpx's error)."""
+class ServiceUnreachable(FusionNavError, httpx.TransportError):
+    """No answer: connection refused, DNS, TLS or timeout (``__cause__`` is httpx's error). It
+    is also an ``httpx.TransportError``, so code written for the clients before this tree (which
+    let httpx's errors through) keeps working."""
 
 
 class InvalidResponse(FusionNavError):
@@ -112,7 +119,8 @@ class NotReady(ProblemError):
 
 
 BY_CODE: dict[str, type[ProblemError]] = {
-    **dict.fromkeys(("MAP_NOT_FOUND", "ROBOT_NOT_FOUND", "NOT_FOUND"), NotFound),
+    **dict.fromkeys(("MAP_NOT_FOUND", "ROBOT_NOT_FOUND", "RECORDING_NOT_FOUND", "NOT_FOUND"),
+                    NotFound),
     **dict.fromkeys(("VALIDATION_ERROR", "INVALID_MAP", "MAP_TOO_LARGE", "PAYLOAD_TOO_LARGE",
                      "UNSUPPORTED_MEDIA_TYPE", "METHOD_NOT_ALLOWED"), InvalidRequest),
     **dict.fromkeys(("START_OUTSIDE_MAP", "GOAL_OUTSIDE_MAP", "START_OCCUPIED", "GOAL_OCCUPIED",
@@ -120,7 +128,8 @@ BY_CODE: dict[str, type[ProblemError]] = {
     "UNAUTHORIZED": Unauthorized,
     "FORBIDDEN": Forbidden,
     "TOO_MANY_REQUESTS": TooManyRequests,
-    **dict.fromkeys(("NOT_READY", "NO_ODOMETRY", "INSUFFICIENT_STORAGE"), NotReady),
+    **dict.fromkeys(("NOT_READY", "NO_ODOMETRY", "SENSOR_LOST", "INSUFFICIENT_STORAGE"),
+                    NotReady),
 }
 """The class raised for each problem code."""
 

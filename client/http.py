@@ -181,8 +181,12 @@ class _Call(Generic[T]):
             raise InvalidResponse(response.status_code, str(exc)[:500]) from exc
 
     def unreachable(self, exc: httpx.TransportError) -> ServiceUnreachable:
+        try:
+            request: httpx.Request | None = exc.request
+        except RuntimeError:  # httpx raises when the error has no request
+            request = None
         return ServiceUnreachable(f"{self.method} {self.url}: no answer from the service: "
-                                  f"{type(exc).__name__}: {exc}")
+                                  f"{type(exc).__name__}: {exc}", request=request)
 
 
 def _model(cls: type[T]) -> Callable[[httpx.Response], T]:

@@ -22,6 +22,7 @@ from service.api import auth as auth_module
 from service.api import create_app
 from service.api.auth import AuthConfigError, authenticator_for, is_loopback
 from service.api.robots import router as robots_router
+from service.api.routes import viewer
 from service.cli import main as cli_main
 from service.settings import Settings
 from service.tokens import (
@@ -43,6 +44,9 @@ ROUTE_SCOPES = {
     ("get", "/v1/robots/{robot_id}"): "robots:read",
     ("post", "/v1/robots/{robot_id}/navigate"): "robots:drive",
     ("post", "/v1/robots/{robot_id}/cancel"): "robots:drive",
+    ("get", "/v1/live"): "robots:read",
+    ("get", "/v1/robots/{robot_id}/recordings"): "robots:read",
+    ("get", "/v1/robots/{robot_id}/recordings/{name}"): "robots:read",
 }
 
 
@@ -60,9 +64,10 @@ def tokens(token_file: Path) -> dict[str, str]:
 
 @pytest.fixture(scope="module")
 def http(token_file: Path, tokens: dict[str, str]) -> Iterator[httpx.Client]:
-    """The app with the robot routes (no Zenoh: they answer 503 once authorised)."""
+    """The app with the robot and viewer routes (no Zenoh: they answer 503 once authorised)."""
     settings = Settings(store="memory", api_tokens_file=token_file, **TEST_LIMITS)
-    transport = InProcessTransport(create_app(settings, extra_routers=[robots_router]))
+    routers = [robots_router, viewer.recordings_router, viewer.live_router]
+    transport = InProcessTransport(create_app(settings, extra_routers=routers))
     client = httpx.Client(transport=transport, base_url="http://t")
     try:
         wait_ready(PlannerClient("http://t", http=client))
@@ -186,7 +191,7 @@ def test_health_readiness_and_openapi_stay_open(http: httpx.Client) -> None:
 @pytest.mark.parametrize(("method", "path"), sorted(ROUTE_SCOPES))
 def test_every_protected_route_needs_a_token(http: httpx.Client, method: str,
                                               path: str) -> None:
-    url = path.format(map_id="m1", robot_id="r1")
+    url = path.format(map_id="m1", robot_id="r1", name="n.mcap")
     missing = http.request(method, url)
     body = _problem(missing, 401, "UNAUTHORIZED")
     assert missing.headers["www-authenticate"] == 'Bearer realm="fusionnav"'
@@ -204,13 +209,13 @@ def test_a_token_without_the_scope_is_forbidden(http: httpx.Client, tokens: dict
     scope = ROUTE_SCOPES[(method, path)]
     holder = {"maps:read": "reader", "robots:read": "robots"}.get(scope)
     other = "robots" if holder == "reader" or holder is None else "reader"
-    response = http.request(method, path.format(map_id="m1", robot_id="r1"),
+    response = http.request(method, path.format(map_id="m1", robot_id="r1", name="n.mcap"),
                             headers=_bearer(tokens[other]))
     body = _problem(response, 403, "FORBIDDEN")
     assert f"lacks the scope {scope}" in body["detail"] and repr(other) in body["detail"]
     assert f'scope="{scope}"' in response.headers["www-authenticate"]
     if holder is not None:  # the holder of exactly this scope gets past auth
-        allowed = http.request(method, path.format(map_id="m1", robot_id="r1"),
+        allowed = http.request(method, path.format(map_id="m1", robot_id="r1", name="n.mcap"),
                                headers=_bearer(tokens[holder]))
         assert allowed.status_code not in (401, 403)
 
@@ -221,7 +226,7 @@ def test_a_full_scope_token_uses_every_map_and_plan_call(http: httpx.Client,
     info = client.upload_map(walled_grid())
     assert info.id in [m.id for m in client.list_maps()]
     plan = client.plan((0.05, 0.05), (2.55, 1.55), map_id=info.id)
-    assert plan.length > 0
+    assert plan.smoothed_length > 0
     assert "fusionnav_plans_total" in client.metrics()
     robots = http.get("/v1/robots", headers=_bearer(tokens["full"]))
     _problem(robots, 503, "NOT_READY")  # authorised; Zenoh is not part of this app

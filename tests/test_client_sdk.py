@@ -127,6 +127,8 @@ def test_no_service_is_service_unreachable() -> None:
         sync.health()
     assert isinstance(exc.value.__cause__, httpx.ConnectError)
     assert "GET /healthz" in str(exc.value)
+    assert isinstance(exc.value, httpx.TransportError)  # what callers caught before
+    assert exc.value.request.url.path == "/healthz"
 
     async def main() -> None:
         async with AsyncPlannerClient(url, timeout=5) as c:
@@ -220,13 +222,15 @@ def test_async_wait_awaits_a_coroutine_callback() -> None:
 
 # ---------------------------------------------------------------- uploads off the loop
 @pytest.fixture
-def reads(monkeypatch: pytest.MonkeyPatch) -> Iterator[list[threading.Thread]]:
-    """The threads that read files with ``Path.read_bytes``."""
+def reads(monkeypatch: pytest.MonkeyPatch,
+          tmp_path: Path) -> Iterator[list[threading.Thread]]:
+    """The threads that read files under ``tmp_path`` with ``Path.read_bytes``."""
     threads: list[threading.Thread] = []
     original = Path.read_bytes
 
     def read_bytes(self: Path) -> bytes:
-        threads.append(threading.current_thread())
+        if self.is_relative_to(tmp_path):
+            threads.append(threading.current_thread())
         return original(self)
 
     monkeypatch.setattr(Path, "read_bytes", read_bytes)

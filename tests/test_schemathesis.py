@@ -43,8 +43,11 @@ def test_every_answer_is_documented(token_and_schema: tuple[str, object]) -> Non
     operations = [result.ok() for result in api.get_all_operations()]
     assert len(operations) >= 13
     for operation in operations:
+        streams = operation.path == "/v1/live"  # each call reads a stream of frames at 10 Hz
+
         @given(case=operation.as_strategy())
-        @settings(max_examples=12, deadline=None, phases=[Phase.explicit, Phase.generate],
+        @settings(max_examples=2 if streams else 12, deadline=None,
+                  phases=[Phase.explicit, Phase.generate],
                   suppress_health_check=list(HealthCheck), database=None)
         def check(case: schemathesis.Case) -> None:
             case.call_and_validate(headers=headers)

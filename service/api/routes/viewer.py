@@ -27,12 +27,13 @@ from fastapi.responses import FileResponse, RedirectResponse, Response, Streamin
 from fastapi.staticfiles import StaticFiles
 
 from schemas import ErrorCode
-from schemas.live import RecordingList
+from schemas.live import LiveFrame, RecordingList
 
 if TYPE_CHECKING:
     from service.control.feed import LiveFeed, Subscription
     from service.foxglove import Recorder
 
+from ..auth import require
 from ..errors import ServiceError, problem_responses
 from ..responses import model_response
 
@@ -42,6 +43,11 @@ STATIC = files("service.viewer") / "static"
 HEARTBEAT = 15.0  # [s] an SSE comment when no frame came (keeps proxies from closing)
 QUEUE_FRAMES = 4  # frames queued per viewer before the oldest are dropped
 
+SSE_FRAME = {"type": "object", "description": "one server-sent event (OpenAPI 3.2 style)",
+             "properties": {
+                 "event": {"type": "string", "enum": ["frame"]},
+                 "data": {"type": "string", "contentMediaType": "application/json",
+                          "contentSchema": {"$ref": "#/components/schemas/LiveFrame"}}}}
 live_router = APIRouter(tags=["viewer"])
 recordings_router = APIRouter(prefix="/v1/robots", tags=["robots"])
 
@@ -117,7 +123,9 @@ async def _events(feed: LiveFeed, sub: Subscription) -> AsyncIterator[bytes]:
 
 @live_router.get(
     "/v1/live", summary="Every robot, live (Server-Sent Events)", response_class=Response,
-    responses={200: {"content": {"text/event-stream": {"schema": {"type": "string"}}},
+    dependencies=[require("robots:read")],
+    responses={200: {"model": LiveFrame,  # puts LiveFrame in the document's components
+                     "content": {"text/event-stream": {"schema": SSE_FRAME}},
                      "description": "`event: frame` with a LiveFrame JSON body (schemas.live) "
                                     "per feed period"},
                **problem_responses(ErrorCode.NOT_READY)})
@@ -136,7 +144,8 @@ def _recorder(request: Request) -> Recorder | None:
 
 
 @recordings_router.get("/{robot_id}/recordings", response_model=RecordingList,
-                       summary="The MCAP recordings of the robot's sessions")
+                       summary="The MCAP recordings of the robot's sessions",
+                       dependencies=[require("robots:read")])
 async def list_recordings(robot_id: RobotIdPath, request: Request) -> Response:
     """One file per navigation session (``FUSIONNAV_RECORD_DIR``; ``enabled: false`` and no
     recordings when it is unset). The robot need not be connected."""
@@ -149,7 +158,7 @@ async def list_recordings(robot_id: RobotIdPath, request: Request) -> Response:
 
 @recordings_router.get(
     "/{robot_id}/recordings/{name}", response_class=FileResponse,
-    summary="Download a recording (MCAP)",
+    summary="Download a recording (MCAP)", dependencies=[require("robots:read")],
     responses={200: {"content": {"application/octet-stream": {"schema": {
         "type": "string", "format": "binary"}}}, "description": "the MCAP file"},
         **problem_responses(ErrorCode.RECORDING_NOT_FOUND, ErrorCode.VALIDATION_ERROR)})
