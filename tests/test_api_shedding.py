@@ -4,11 +4,14 @@ parse (a documented 422, never an undocumented 400)."""
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import threading
+from collections.abc import AsyncIterator
 
 import anyio
 import httpx
 import pytest
+from fastapi import FastAPI
 
 from schemas import PROBLEM_MEDIA_TYPE
 from service.api import create_app
@@ -20,90 +23,84 @@ UNPARSABLE = [b'{"start": "\xff"}', b"[" * 100_000 + b"]" * 100_000,
               b'{"start": {"x": ' + b"9" * 5000 + b', "y": 0}}']
 
 
-def _app(**settings: object):  # noqa: ANN202
-    return create_app(Settings(**{"store": "memory", **TEST_LIMITS, **settings}),
-                      extra_routers=[robots_router])
+@contextlib.asynccontextmanager
+async def serving(**settings: object) -> AsyncIterator[tuple[FastAPI, httpx.AsyncClient]]:
+    """The app (with the robot routes, no Zenoh) running, and an async client on it."""
+    app = create_app(Settings(**{"store": "memory", **TEST_LIMITS, **settings}),
+                     extra_routers=[robots_router])
+    async with app.router.lifespan_context(app):
+        async with httpx.AsyncClient(transport=httpx.ASGITransport(app),
+                                     base_url="http://t") as http:
+            yield app, http
 
 
 @pytest.mark.anyio
 async def test_a_full_queue_sheds_plans_with_retry_after() -> None:
-    app = _app(workers=1, plan_queue=1)
-    async with app.router.lifespan_context(app):
+    async with serving(workers=1, plan_queue=1) as (app, http):
         runtime = app.state.runtime
-        async with httpx.AsyncClient(transport=httpx.ASGITransport(app),
-                                     base_url="http://t") as http:
-            while (await http.get("/readyz")).status_code != 200:
-                await anyio.sleep(0.02)
-            grid = walled_grid()
-            stored = await http.post("/v1/maps", content=grid.data.tobytes(), params={
-                "width": grid.width, "height": grid.height, "resolution": grid.resolution},
-                headers={"content-type": "application/octet-stream"})
-            body = {"map_id": stored.json()["id"], "start": {"x": 0.05, "y": 0.05},
-                    "goal": {"x": 2.55, "y": 1.55}}
-            gate = threading.Event()
-            blocker = asyncio.ensure_future(runtime._in_pool(gate.wait))  # the one worker
-            admitted = [asyncio.ensure_future(http.post("/v1/plan", json=body))
-                        for _ in range(2)]  # one for the worker, one for the queue of 1
-            while runtime.pending_plans < 2:
-                await anyio.sleep(0.01)
-            shed = await http.post("/v1/plan", json=body)
-            assert shed.status_code == 429 and shed.headers["retry-after"] == "1"
-            assert shed.headers["content-type"] == PROBLEM_MEDIA_TYPE
-            assert shed.json()["code"] == "TOO_MANY_REQUESTS"
-            gate.set()
-            await blocker
-            assert [r.status_code for r in await asyncio.gather(*admitted)] == [200, 200]
-            assert runtime.pending_plans == 0
-            assert (await http.post("/v1/plan", json=body)).status_code == 200
-            metrics = (await http.get("/metrics")).text
-            assert "# TYPE fusionnav_plans_shed_total counter" in metrics
-            assert "\nfusionnav_plans_shed_total 1\n" in metrics
-            doc = (await http.get("/openapi.json")).json()
-            assert "429" in doc["paths"]["/v1/plan"]["post"]["responses"]
+        while (await http.get("/readyz")).status_code != 200:
+            await anyio.sleep(0.02)
+        grid = walled_grid()
+        stored = await http.post("/v1/maps", content=grid.data.tobytes(), params={
+            "width": grid.width, "height": grid.height, "resolution": grid.resolution},
+            headers={"content-type": "application/octet-stream"})
+        body = {"map_id": stored.json()["id"], "start": {"x": 0.05, "y": 0.05},
+                "goal": {"x": 2.55, "y": 1.55}}
+        gate = threading.Event()
+        blocker = asyncio.ensure_future(runtime._in_pool(gate.wait))  # the one worker
+        admitted = [asyncio.ensure_future(http.post("/v1/plan", json=body))
+                    for _ in range(2)]  # one for the worker, one for the queue of 1
+        while runtime.pending_plans < 2:
+            await anyio.sleep(0.01)
+        shed = await http.post("/v1/plan", json=body)
+        assert shed.status_code == 429 and shed.headers["retry-after"] == "1"
+        assert shed.headers["content-type"] == PROBLEM_MEDIA_TYPE
+        assert shed.json()["code"] == "TOO_MANY_REQUESTS"
+        gate.set()
+        await blocker
+        assert [r.status_code for r in await asyncio.gather(*admitted)] == [200, 200]
+        assert runtime.pending_plans == 0
+        assert (await http.post("/v1/plan", json=body)).status_code == 200
+        metrics = (await http.get("/metrics")).text
+        assert "# TYPE fusionnav_plans_shed_total counter" in metrics
+        assert "\nfusionnav_plans_shed_total 1\n" in metrics
+        doc = (await http.get("/openapi.json")).json()
+        assert "429" in doc["paths"]["/v1/plan"]["post"]["responses"]
 
 
 @pytest.mark.anyio
 @pytest.mark.parametrize("path", ["/v1/plan", "/v1/robots/r1/navigate"])
 async def test_unparsable_json_bodies_are_documented_validation_errors(path: str) -> None:
-    app = _app(max_body_bytes=1 << 20)
-    async with app.router.lifespan_context(app):
-        async with httpx.AsyncClient(transport=httpx.ASGITransport(app),
-                                     base_url="http://t") as http:
-            documented = (await http.get("/openapi.json")).json()["paths"]
-            operation = documented[path.replace("r1", "{robot_id}")]["post"]
-            for content in UNPARSABLE:
-                response = await http.post(path, content=content,
-                                           headers={"content-type": "application/json"})
-                assert response.status_code == 422, (content[:20], response.text)
-                assert str(response.status_code) in operation["responses"]
-                problem = response.json()
-                assert (problem["code"], problem["field"]) == ("VALIDATION_ERROR", "body")
-                assert "cannot be parsed" in problem["detail"]
+    async with serving(max_body_bytes=1 << 20) as (_, http):
+        documented = (await http.get("/openapi.json")).json()["paths"]
+        operation = documented[path.replace("r1", "{robot_id}")]["post"]
+        for content in UNPARSABLE:
+            response = await http.post(path, content=content,
+                                       headers={"content-type": "application/json"})
+            assert response.status_code == 422, (content[:20], response.text)
+            assert str(response.status_code) in operation["responses"]
+            problem = response.json()
+            assert (problem["code"], problem["field"]) == ("VALIDATION_ERROR", "body")
+            assert "cannot be parsed" in problem["detail"]
 
 
 @pytest.mark.anyio
 async def test_too_many_form_parts_are_a_validation_error() -> None:
-    app = _app()
-    async with app.router.lifespan_context(app):
-        async with httpx.AsyncClient(transport=httpx.ASGITransport(app),
-                                     base_url="http://t") as http:
-            response = await http.post("/v1/maps", files={"file": ("m.map", b"type octile\n")},
-                                       data={"format": "map", "colour": "red"})
-            assert response.status_code == 422
-            problem = response.json()
-            assert (problem["code"], problem["field"]) == ("VALIDATION_ERROR", "body")
-            assert "Too many fields" in problem["detail"]
+    async with serving() as (_, http):
+        response = await http.post("/v1/maps", files={"file": ("m.map", b"type octile\n")},
+                                   data={"format": "map", "colour": "red"})
+        assert response.status_code == 422
+        problem = response.json()
+        assert (problem["code"], problem["field"]) == ("VALIDATION_ERROR", "body")
+        assert "Too many fields" in problem["detail"]
 
 
 @pytest.mark.anyio
 async def test_method_not_allowed_lists_every_method_of_the_path() -> None:
-    app = _app()
-    async with app.router.lifespan_context(app):
-        async with httpx.AsyncClient(transport=httpx.ASGITransport(app),
-                                     base_url="http://t") as http:
-            for path, allowed in (("/v1/maps", "GET, POST"), ("/v1/maps/m1", "DELETE, GET"),
-                                  ("/v1/maps/m1.png", "GET"),
-                                  ("/v1/plan", "POST")):
-                response = await http.request("OPTIONS", path)
-                assert response.status_code == 405
-                assert response.headers["allow"] == allowed
+    async with serving() as (_, http):
+        for path, allowed in (("/v1/maps", "GET, POST"), ("/v1/maps/m1", "DELETE, GET"),
+                              ("/v1/maps/m1.png", "GET"),
+                              ("/v1/plan", "POST")):
+            response = await http.request("OPTIONS", path)
+            assert response.status_code == 405
+            assert response.headers["allow"] == allowed
