@@ -9,6 +9,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 
+import httpx
 import numpy as np
 import pytest
 
@@ -63,14 +64,21 @@ class ScriptedRobot:
 
 
 @contextlib.contextmanager
-def app_client(settings: Settings) -> Iterator[PlannerClient]:
-    """The typed client on the robot app in-process (its lifespan runs)."""
+def app_http(settings: Settings) -> Iterator[httpx.Client]:
+    """An httpx client on the robot app in-process (its lifespan runs)."""
     transport = InProcessTransport(create_robot_app(settings))
     try:
-        with PlannerClient("http://fusionnav.test", transport=transport) as client:
+        with httpx.Client(transport=transport, base_url="http://fusionnav.test") as client:
             yield client
     finally:
         transport.close()
+
+
+@contextlib.contextmanager
+def app_client(settings: Settings) -> Iterator[PlannerClient]:
+    """The typed client on the robot app in-process."""
+    with app_http(settings) as http:
+        yield PlannerClient("http://fusionnav.test", http=http)
 
 
 @pytest.fixture(scope="module")
