@@ -172,6 +172,17 @@ def test_protected_mode_refuses_an_exposed_service_without_tokens(tmp_path: Path
     assert authenticator_for(Settings(api_tokens_file=empty)).enabled
 
 
+def test_the_log_says_whether_authentication_is_on(tmp_path: Path,
+                                                   caplog: pytest.LogCaptureFixture) -> None:
+    tokens = tmp_path / "tokens"
+    append_token(tokens, "ops", ["all"])
+    with caplog.at_level(logging.INFO, logger="service.api.auth"):
+        authenticator_for(Settings())
+        authenticator_for(Settings(api_tokens_file=tokens))
+    assert "authentication off: open on loopback 127.0.0.1" in caplog.text
+    assert f"authentication on: 1 bearer token(s) from {tokens}" in caplog.text
+
+
 def test_serve_refuses_to_start_exposed_without_tokens(tmp_path: Path) -> None:
     env = {k: v for k, v in os.environ.items() if not k.startswith("FUSIONNAV_")}
     done = subprocess.run(

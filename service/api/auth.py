@@ -162,6 +162,8 @@ def authenticator_for(settings: Settings) -> Authenticator:
             raise AuthConfigError(f"FUSIONNAV_AUTH=on but no FUSIONNAV_API_TOKENS_FILE: {how}")
         if exposed:
             raise AuthConfigError(f"refusing to listen on {host} without API tokens: {how}")
+        log.info("HTTP authentication off: open on loopback %s (no FUSIONNAV_API_TOKENS_FILE)",
+                 host)
         return Authenticator(None)
     try:
         auth = Authenticator(path)
@@ -173,6 +175,7 @@ def authenticator_for(settings: Settings) -> Authenticator:
                                   f"tokens; {how}")
         log.warning("the token file %s has no tokens: every protected endpoint answers 401 "
                     "until one is added", path)
+    log.info("HTTP authentication on: %d bearer token(s) from %s", len(auth.names), path)
     return auth
 
 
