@@ -34,7 +34,7 @@ from fastapi.responses import FileResponse, RedirectResponse, Response, Streamin
 from fastapi.staticfiles import StaticFiles
 
 from schemas import ErrorCode
-from schemas.live import RecordingList
+from schemas.live import LiveFrame, RecordingList
 
 if TYPE_CHECKING:
     from service.control.feed import LiveFeed, Subscription
@@ -50,6 +50,11 @@ STATIC = files("service.viewer") / "static"
 HEARTBEAT = 15.0  # [s] an SSE comment when no frame came (keeps proxies from closing)
 QUEUE_FRAMES = 4  # frames queued per viewer before the oldest are dropped
 
+SSE_FRAME = {"type": "object", "description": "one server-sent event (OpenAPI 3.2 style)",
+             "properties": {
+                 "event": {"type": "string", "enum": ["frame"]},
+                 "data": {"type": "string", "contentMediaType": "application/json",
+                          "contentSchema": {"$ref": "#/components/schemas/LiveFrame"}}}}
 live_router = APIRouter(tags=["viewer"])
 recordings_router = APIRouter(prefix="/v1/robots", tags=["robots"])
 
@@ -141,7 +146,9 @@ async def _events(feed: LiveFeed, sub: Subscription) -> AsyncIterator[bytes]:
 
 @live_router.get(
     "/v1/live", summary="Every robot, live (Server-Sent Events)", response_class=Response,
-    responses={200: {"content": {"text/event-stream": {"schema": {"type": "string"}}},
+    dependencies=[require("robots:read")],
+    responses={200: {"model": LiveFrame,  # puts LiveFrame in the document's components
+                     "content": {"text/event-stream": {"schema": SSE_FRAME}},
                      "description": "`event: frame` with a LiveFrame JSON body (schemas.live) "
                                     "per feed period"},
                **problem_responses(ErrorCode.NOT_READY)},
@@ -175,7 +182,7 @@ async def list_recordings(robot_id: RobotIdPath, request: Request) -> Response:
 
 @recordings_router.get(
     "/{robot_id}/recordings/{name}", response_class=FileResponse,
-    summary="Download a recording (MCAP)",
+    summary="Download a recording (MCAP)", dependencies=[require("robots:read")],
     responses={200: {"content": {"application/octet-stream": {"schema": {
         "type": "string", "format": "binary"}}}, "description": "the MCAP file"},
         **problem_responses(ErrorCode.RECORDING_NOT_FOUND, ErrorCode.VALIDATION_ERROR)},
