@@ -10,9 +10,10 @@ separate process (``python -m bench.zenoh fleet``), peer to peer on loopback.
    one robot process, so the two processes share the host's cores); target: 50 robots with
    under 1 % of control periods missed (a period is missed when no command went out in it).
 4. The live feed's cost: 10 robots with ``VIEWERS`` viewers on ``GET /v1/live`` (uvicorn in the
-   service process, as in ``fusionnav serve``; each viewer an HTTP client reading and parsing
-   every frame); target: under 0.5 % of control periods missed. ``python -m bench.zenoh
-   viewers --count 10 --viewers 3`` runs only this, with and without viewers.
+   service process, as in ``fusionnav serve``; the viewers, HTTP clients reading and parsing
+   every frame, in a process of their own as browsers would be); target: under 0.5 % of control
+   periods missed. ``python -m bench.zenoh viewers --count 10 --viewers 3`` runs only this,
+   with and without viewers.
 
 The targets are printed after the tables (:mod:`bench.targets`); the exit status is 1 when one
 is not met.
@@ -135,13 +136,16 @@ def run_viewers(url: str, count: int) -> None:
         while not stop.is_set():
             try:
                 with httpx.stream("GET", url, timeout=10) as response:
+                    if response.status_code != 200:  # a bug, not a hiccup: no retry storm
+                        print(f"viewer {i}: HTTP {response.status_code}", file=sys.stderr)
+                        return
                     for line in response.iter_lines():
                         if line.startswith("data:"):
                             json.loads(line[5:])
                             frames[i] += 1
                         if stop.is_set():
                             return
-            except httpx.HTTPError:
+            except httpx.TransportError:
                 time.sleep(0.1)
 
     for i in range(count):
@@ -162,13 +166,14 @@ def viewers(plane: ControlPlane, count: int) -> Iterator[Callable[[], list[float
     import uvicorn
     from fastapi import FastAPI
 
+    from service.api.auth import Authenticator
     from service.api.routes.viewer import live_router
     from service.control.feed import LiveFeed
 
     feed = LiveFeed(plane).start()
     app = FastAPI()
     app.include_router(live_router)
-    app.state.feed = feed
+    app.state.feed, app.state.auth = feed, Authenticator(None)  # open, as on loopback
     port = free_tcp_port()
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port,
                                            log_level="warning"))
@@ -285,19 +290,22 @@ def main() -> int:
     for n, miss, periods, target in misses:
         print(f"{'control periods missed':40}{n:>7}{periods:>9}{miss:>10}"
               f"{100 * miss / periods:>9.2f}%{target:>14}")
-    viewer_table(10, VIEWERS, with_baseline=False)
+    viewer_share = viewer_table(10, VIEWERS, with_baseline=False)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     targets = Targets()
     targets.check("command publish -> robot receive p99, 1 robot", cmd[1], "<=", 2, "ms")
     targets.check("odometry in -> command out p99, 1 robot", reaction[1], "<=", 5, "ms")
     n, miss, periods, _ = next(m for m in misses if m[0] == max(FLEETS))
     targets.check(f"control periods missed at {n} robots", 100 * miss / periods, "<", 1, "%")
+    targets.check(f"control periods missed, 10 robots + {VIEWERS} viewers", viewer_share, "<",
+                  0.5, "%")
     targets.print()
     return targets.exit_code()
 
 
-def viewer_table(count: int, viewer_count: int, with_baseline: bool = True) -> None:
-    """Control periods missed with ``viewer_count`` viewers on the live feed (and without)."""
+def viewer_table(count: int, viewer_count: int, with_baseline: bool = True) -> float:
+    """Print the control periods missed with ``viewer_count`` viewers on the live feed (and
+    without); returns the share missed with them [%]."""
     runs = [0, viewer_count] if with_baseline else [viewer_count]
     print(f"{'measure':40}{'robots':>7}{'viewers':>8}{'periods':>9}{'missed':>8}{'share':>9}"
           f"{'min frames/s':>14}{'target':>10}")
@@ -305,9 +313,10 @@ def viewer_table(count: int, viewer_count: int, with_baseline: bool = True) -> N
         _, sessions, frames = drive(count, FLEET_SECONDS, raw=False, viewer_count=v)
         miss, periods = missed(sessions)
         rate = f"{min(frames):.1f}" if frames else "-"
+        share = 100 * miss / periods
         print(f"{'control periods missed, live feed':40}{count:>7}{v:>8}{periods:>9}{miss:>8}"
-              f"{100 * miss / periods:>8.2f}%{rate:>14}{'< 0.5 %' if v else '':>10}",
-              flush=True)
+              f"{share:>8.2f}%{rate:>14}{'< 0.5 %' if v else '':>10}", flush=True)
+    return share
 
 
 if __name__ == "__main__":
