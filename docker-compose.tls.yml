@@ -16,9 +16,17 @@ services:
     command: ["router", "--zenoh-config", "/certs/router.json5", "--listen", "tls/0.0.0.0:7447"]
     volumes: *certs
 
-  service:
+  service:   # each replica has its own certificate
     environment:
       FUSIONNAV_ZENOH_CONFIG_FILE: /certs/service.json5
+      FUSIONNAV_ZENOH_CONNECT: tls/router:7447
+    volumes:
+      - map-store:/data
+      - "${ZENOH_CERTS:-./certs}:/certs:ro"
+
+  service-b:
+    environment:
+      FUSIONNAV_ZENOH_CONFIG_FILE: /certs/service-b.json5
       FUSIONNAV_ZENOH_CONNECT: tls/router:7447
     volumes:
       - map-store:/data

@@ -217,8 +217,11 @@ def test_compose_tls_override_uses_what_the_documented_steps_make(tmp_path: Path
         assert main([*argv[:2], str(certs), *argv[3:]]) == 0, argv
     base = yaml.safe_load((ROOT / "docker-compose.yml").read_text())["services"]
     tls = yaml.safe_load((ROOT / "docker-compose.tls.yml").read_text())["services"]
-    assert set(tls) == set(base)
     parser = build_parser()
+    zenoh_nodes = {name for name, svc in base.items()  # not the database nor the balancer
+                   if "command" in svc and parser.parse_args(svc["command"]).command in (
+                       "router", "serve", "sim")}
+    assert set(tls) == zenoh_nodes
 
     def on_host(path: str) -> Path:
         assert path.startswith("/certs/"), path
