@@ -46,6 +46,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
+from bench.targets import Targets
 from service.core import GridMap, plan
 from service.core.anyangle import any_angle_length, convex_corners
 from service.core.jps import jps_grid
@@ -574,56 +575,41 @@ def movingai_sweep() -> tuple[list[str], dict[str, bool]]:
 
 
 # ----------------------------------------------------------------------------- main
-def verdict(ok: bool) -> str:
-    return "met    " if ok else "NOT MET"
-
-
-class Targets:
-    """Collects target lines and whether all were met."""
-
-    def __init__(self) -> None:
-        self.lines: list[str] = []
-        self.all_met = True
-
-    def add(self, ok: bool, text: str) -> None:
-        self.all_met &= ok
-        self.lines.append(f"  {verdict(ok)} {text}")
-
-
 DEFAULT = "jps"
 
 
 def default_planner_targets(t: Targets, table: dict[str, dict[str, Result]],
                             probs: list[Problem], rows: list[ClassRow]) -> None:
-    """The service default against classic A* (+ key points + Floyd)."""
+    """The service default against classic A* (+ key points + Floyd); print the geometric mean
+    and the time with post-processing beside."""
     for r in rows:
         if r.planner == DEFAULT:
-            t.add(r.to_classic <= 1.0, f"{r.map_class}: default ({DEFAULT}) median search time "
-                  f"{r.to_classic:.3f}x classic A* (target <= 1; with post-processing "
-                  f"{r.total_to_classic:.3f}x)")
+            t.check(f"{r.map_class}: default ({DEFAULT}) median search time / classic A*'s "
+                    f"(with post-processing {r.total_to_classic:.3f}x)", r.to_classic, "<=", 1,
+                    "x")
     classic = sum(table[p.name]["astar"].time for p in probs)
     mine = sum(table[p.name][DEFAULT].time for p in probs)
     geo = math.exp(statistics.mean(math.log(table[p.name]["astar"].time
                                             / table[p.name][DEFAULT].time) for p in probs))
-    t.add(classic / mine >= 3.0, f"all {len(probs)} problems: default {classic / mine:.1f}x "
-          f"faster than classic A* in total search time (target >= 3x; geometric mean of the "
-          f"per-problem speed-ups {geo:.1f}x)")
+    t.check(f"all {len(probs)} problems: classic A*'s total search time / the default's "
+            f"(geometric mean of the per-problem speed-ups {geo:.1f}x)", classic / mine, ">=",
+            3, "x")
     for r in rows:
         if r.planner == DEFAULT:
-            t.add(r.sm_to_f <= 1.01, f"{r.map_class}: default smoothed length {r.sm_to_f:.4f}x "
-                  "classic A* + key points + Floyd on the median (target <= 1.01)")
+            t.check(f"{r.map_class}: default smoothed length / classic A* + key points + "
+                    "Floyd, median", r.sm_to_f, "<=", 1.01, "x")
     worst = max(r.sm_to_f_max for r in rows if r.planner == DEFAULT)
-    t.add(worst <= 1.05, f"all problems: default smoothed length at worst {worst:.4f}x classic "
-          "A* + key points + Floyd (target <= 1.05)")
+    t.check("all problems: default smoothed length / classic A* + key points + Floyd, worst",
+            worst, "<=", 1.05, "x")
 
 
 def exact_search_targets(t: Targets, table: dict[str, dict[str, Result]]) -> None:
     for m in ("random-1000", "rooms-1000"):
         res = table[m]
         ref = res["pyastar2d"].time
-        t.add(res["jps w=1"].time <= ref, f"{m}: exact search (jps w=1) "
-              f"{res['jps w=1'].time / ref:.2f}x pyastar2d time (target <= 1; classic A* "
-              f"expanding cell by cell {res['astar'].time / ref:.2f}x)")
+        t.check(f"{m}: exact search (jps w=1) time / pyastar2d's (classic A* expanding cell by "
+                f"cell: {res['astar'].time / ref:.2f}x)", res["jps w=1"].time / ref, "<=", 1,
+                "x")
 
 
 def any_angle_targets(t: Targets, table: dict[str, dict[str, Result]],
@@ -631,10 +617,9 @@ def any_angle_targets(t: Targets, table: dict[str, dict[str, Result]],
     with_ref = [p for p in probs if p.any_angle]
     ratios = [smoothed_ratios(p, table[p.name], DEFAULT)[1] for p in with_ref]
     classic = [smoothed_ratios(p, table[p.name], "astar")[1] for p in with_ref]
-    med = statistics.median(ratios)
-    t.add(med <= 1.02, f"default smoothed length {med:.4f}x the exact any-angle optimum on the "
-          f"median of the {len(with_ref)} problems small enough for it (target <= 1.02; max "
-          f"{max(ratios):.4f}; classic A* + key points + Floyd {statistics.median(classic):.4f})")
+    t.check(f"default smoothed length / exact any-angle optimum, median of the {len(with_ref)} "
+            f"problems small enough (max {max(ratios):.4f}; classic A* + key points + Floyd "
+            f"{statistics.median(classic):.4f})", statistics.median(ratios), "<=", 1.02, "x")
 
 
 def paper_targets(t: Targets, table: dict[str, dict[str, Result]],
@@ -644,16 +629,14 @@ def paper_targets(t: Targets, table: dict[str, dict[str, Result]],
         res, p = table[m], probs[m]
         ref = res["pyastar2d"].time
         a, imp = res["astar"], res["improved_astar"]
-        r_a, r_i = a.time / ref, imp.time / ref
         fewer = a.runs[0].expanded / max(1, imp.runs[0].expanded)
         kp = imp.post / imp.time if imp.post is not None else float("nan")
         ratio = length_of(imp.runs[0].cells) / p.optimal
-        t.add(r_a <= 2.0, f"{m}: classic A* {r_a:.2f}x pyastar2d time (target <= 2x)")
-        t.add(r_i <= 0.5, f"{m}: improved A* {r_i:.2f}x pyastar2d time (target <= 0.5x)")
-        t.add(fewer >= 3.0, f"{m}: improved A* expands {fewer:.1f}x fewer nodes than classic "
-              f"(target >= 3x); its length is {ratio:.4f} x optimal")
-        t.add(kp < 0.10, f"{m}: key points + Floyd {100 * kp:.1f} % of the improved search "
-              "time (target < 10 %)")
+        t.check(f"{m}: classic A* time / pyastar2d's", a.time / ref, "<=", 2, "x")
+        t.check(f"{m}: improved A* time / pyastar2d's", imp.time / ref, "<=", 0.5, "x")
+        t.check(f"{m}: classic A* expansions / improved A*'s (its length {ratio:.4f} x "
+                "optimal)", fewer, ">=", 3, "x")
+        t.check(f"{m}: key points + Floyd / improved search time", 100 * kp, "<", 10, "%")
 
 
 def main() -> int:
@@ -700,17 +683,15 @@ def main() -> int:
     exact_search_targets(t, table)
     any_angle_targets(t, table, probs)
     paper_targets(t, table, {p.name: p for p in probs})
-    t.add(first < 0.25, f"the first plan after warmup() pays no JIT: first search "
-          f"{first * 1e3:.1f} ms, later {later * 1e3:.1f} ms (a compile takes seconds)")
+    t.check(f"first default search after warmup(), pays no JIT (later {later * 1e3:.1f} ms; a "
+            "compile takes seconds)", first * 1e3, "<", 250, "ms")
     for name, ok in optimal.items():
-        t.add(ok, f"{name} optimal on every MovingAI scenario")
-    print("\nTargets, this run:")
-    print("\n".join(t.lines))
+        t.check(f"{name}: MovingAI scenarios not optimal", 0 if ok else 1, "<=", 0)
+    print()
+    t.print()
     print(f"load average at end: {os.getloadavg()[0]:.2f}; planners bench took "
           f"{time.perf_counter() - t_start:.0f} s")
-    if not t.all_met:
-        print("NOT MET: at least one target above was missed")
-    return 0 if t.all_met else 1
+    return t.exit_code()
 
 
 if __name__ == "__main__":
