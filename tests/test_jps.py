@@ -18,9 +18,8 @@ from service.core.search import astar_grid
 from tests.test_movingai import MAPS, spread
 from tests.test_search import (
     _hard_problem,
+    assert_exact_on_a_random_map,
     assert_valid_path,
-    dijkstra_lengths,
-    free_cell,
     path_length,
     random_map,
 )
@@ -28,21 +27,7 @@ from tests.test_search import (
 
 @pytest.mark.parametrize("seed", range(40))
 def test_jps_matches_dijkstra_on_random_maps(seed: int) -> None:
-    rng = np.random.default_rng(2000 + seed)
-    size = (int(rng.integers(3, 60)), int(rng.integers(3, 60)))
-    blocked = random_map(seed, size, float(rng.uniform(0.0, 0.45)))
-    start = free_cell(rng, blocked)
-    ref = dijkstra_lengths(blocked, start)
-    for _ in range(6):
-        goal = free_cell(rng, blocked)
-        if np.isinf(ref[goal[1], goal[0]]):
-            with pytest.raises(NoPathFound):
-                jps_grid(blocked, start, goal)
-            continue
-        out = jps_grid(blocked, start, goal)
-        assert_valid_path(blocked, out.cells, start, goal)
-        assert path_length(out.cells) == pytest.approx(ref[goal[1], goal[0]], abs=1e-9)
-        assert not out.fallback
+    assert_exact_on_a_random_map(jps_grid, 2000 + seed, goals=6, sides=(3, 60))
 
 
 def test_jps_is_exact_on_movingai_maps(movingai_dir: Path) -> None:

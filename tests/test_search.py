@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import threading
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -15,7 +16,14 @@ from scipy.sparse.csgraph import dijkstra
 from bench.planners import corner_endpoints
 from service.core.cancel import CancelToken
 from service.core.errors import InvalidOptions, NoPathFound, PlanningCancelled, PlanningTimeout
-from service.core.search import CHUNK, _nearest_direction, _sector_mask, astar_grid, warmup
+from service.core.search import (
+    CHUNK,
+    SearchOutcome,
+    _nearest_direction,
+    _sector_mask,
+    astar_grid,
+    warmup,
+)
 
 SQRT2 = math.sqrt(2.0)
 MOVES = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)]
@@ -93,18 +101,25 @@ def u_trap(n: int = 40) -> tuple[np.ndarray, tuple[int, int], tuple[int, int]]:
 # ------------------------------------------------------------------ classic A*: exactness
 @pytest.mark.parametrize("seed", range(24))
 def test_classic_matches_dijkstra_on_random_maps(seed: int) -> None:
-    rng = np.random.default_rng(1000 + seed)
-    size = (int(rng.integers(5, 70)), int(rng.integers(5, 70)))
+    assert_exact_on_a_random_map(astar_grid, 1000 + seed, goals=4, sides=(5, 70))
+
+
+def assert_exact_on_a_random_map(search: Callable[..., SearchOutcome], seed: int, goals: int,
+                                 sides: tuple[int, int]) -> None:
+    """``search`` against Dijkstra on a random map (seeded size and density), ``goals`` goals
+    from one start: optimal lengths, valid paths, ``NoPathFound`` where unreachable."""
+    rng = np.random.default_rng(seed)
+    size = (int(rng.integers(*sides)), int(rng.integers(*sides)))
     blocked = random_map(seed, size, float(rng.uniform(0.0, 0.45)))
     start = free_cell(rng, blocked)
     ref = dijkstra_lengths(blocked, start)
-    for _ in range(4):
+    for _ in range(goals):
         goal = free_cell(rng, blocked)
         if np.isinf(ref[goal[1], goal[0]]):
             with pytest.raises(NoPathFound):
-                astar_grid(blocked, start, goal)
+                search(blocked, start, goal)
             continue
-        out = astar_grid(blocked, start, goal)
+        out = search(blocked, start, goal)
         assert_valid_path(blocked, out.cells, start, goal)
         assert path_length(out.cells) == pytest.approx(ref[goal[1], goal[0]], abs=1e-9)
         assert not out.fallback
