@@ -1,8 +1,11 @@
-"""Scale-out end to end with real processes: a Zenoh router, two ``fusionnav serve`` replicas on
-one PostgreSQL database, four ``fusionnav sim`` robots. The replica that drives two of the
-robots is killed (``kill -9``) or frozen (``SIGSTOP``) mid-navigation: the other takes its
-robots over after the lease expires and every robot reaches its goal; an independent Zenoh
-watcher sees, per robot, one replica at a time with non-decreasing epochs.
+"""Scale-out end to end with real processes: a Zenoh router, three ``fusionnav serve`` replicas
+on one PostgreSQL database, four ``fusionnav sim`` robots, in one run (one start-up for both
+failures, to keep CI short). Mid-navigation the replica that drives two of the robots is frozen
+(``SIGSTOP``): the others take its robots over after the lease expires; woken (``SIGCONT``) it
+finds it lost them and sends them nothing more. Then a replica that drives two robots is killed
+(``kill -9``): the same. Every robot reaches its goal; an independent Zenoh watcher sees, per
+robot, one replica at a time with increasing epochs; a command of an old epoch sent by hand is
+ignored by the robot.
 
 Every wait is bounded; every process is killed in a finaliser.
 """
@@ -36,13 +39,14 @@ pytestmark = pytest.mark.timeout(240)
 SPEED = 1.0  # [m/s] controller and robots
 LEASE_TTL = 1.0  # [s] the replicas' default
 KEYS = KeySpace()
-# robot -> start pose and goal: four lanes 2 m apart, 7 m each
-MISSIONS = {f"r{i + 1}": ((2.0, 1.5 + 2.0 * i, 0.0), (9.0, 1.5 + 2.0 * i)) for i in range(4)}
+# robot -> start pose and goal: four lanes 2 m apart, 9 m each
+MISSIONS = {f"r{i + 1}": ((1.5, 1.5 + 2.0 * i, 0.0), (10.5, 1.5 + 2.0 * i)) for i in range(4)}
+REPLICAS = ("svc-a", "svc-b", "svc-c")
 
 
 def lanes() -> GridMap:
-    """An 11 m x 9 m room of 0.5 m cells inside a one-cell wall."""
-    data = np.zeros((18, 22), dtype=np.int8)
+    """A 12 m x 9 m room of 0.5 m cells inside a one-cell wall."""
+    data = np.zeros((18, 24), dtype=np.int8)
     data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
     return GridMap(data, 0.5)
 
@@ -122,7 +126,7 @@ def system(pg_url: str, tmp_path: Path) -> Iterator[System]:
     watcher = None
     try:  # everything starts at once (the robots and replicas connect when the router is up)
         procs.append(Proc(["router", "--listen", router]))
-        for rid in ("svc-a", "svc-b"):
+        for rid in REPLICAS:
             replicas[rid] = Replica(rid, pg_url, router)
         for rid, (start, _) in MISSIONS.items():
             sims[rid] = Proc(["sim", "--robot-id", rid, "--map", str(map_file), "--start",
@@ -152,30 +156,32 @@ def system(pg_url: str, tmp_path: Path) -> Iterator[System]:
             watcher.close()
 
 
-def _start_navigations(system: System) -> str:
-    """Upload the map, send the four goals alternately to the two replicas, wait until every
-    robot drives; returns the replica that drives ``r1`` (and one other robot)."""
-    a, b = system.replicas.values()
-    with PlannerClient(a.url) as client:
+def _start_navigations(system: System) -> dict[str, str]:
+    """Upload the map, send the four goals to the replicas in turn (svc-a gets two), wait until
+    every robot drives; the owner of each robot."""
+    replicas = list(system.replicas.values())
+    with PlannerClient(replicas[0].url) as client:
         map_id = client.upload_map(lanes(), name="lanes").id
     for rid in MISSIONS:
-        for replica in (a, b):
+        for replica in replicas:
             wait_for(lambda rid=rid, r=replica: r.robot(rid).get("odometry"), 30,
                      f"odometry of {rid} on {replica.id}")
     for i, (rid, (_, goal)) in enumerate(MISSIONS.items()):
-        replica = (a, b)[i % 2]
+        replica = replicas[i % len(replicas)]
         response = replica.http.post(f"/v1/robots/{rid}/navigate", json={
             "map_id": map_id, "goal": {"x": goal[0], "y": goal[1]},
             "controller": {"max_speed": SPEED}})
         assert response.status_code == 202, response.text
     for rid in MISSIONS:
-        wait_for(lambda rid=rid: (a.robot(rid).get("odometry") or {}).get("v", 0) > 0.3, 30,
-                 f"{rid} to drive")
+        wait_for(lambda rid=rid: (replicas[0].robot(rid).get("odometry") or {}).get("v", 0)
+                 > 0.3, 30, f"{rid} to drive")
+    return _owners(system)
+
+
+def _owners(system: System) -> dict[str, str]:
     owners = {rid: system.owner(rid) for rid in MISSIONS}
-    victim = owners["r1"]
-    assert victim is not None
-    assert sorted(owners.values()) == ["svc-a", "svc-a", "svc-b", "svc-b"], owners  # 2 each
-    return victim
+    assert None not in owners.values(), owners
+    return owners  # type: ignore[return-value]
 
 
 def _wait_goals(replica: Replica) -> None:
@@ -193,9 +199,11 @@ def _wait_goals(replica: Replica) -> None:
 
 
 def _takeover(system: System, victim: str, since: float) -> dict[str, Heard]:
-    """Wait until the survivor commands every robot the victim drove; its first command each."""
-    taken = [rid for rid in MISSIONS if system.owner(rid) == victim]
-    assert len(taken) == 2
+    """The victim drives two robots: wait until other replicas command both; their first
+    command each. Each came within 1.5 s of the lease expiry (at most LEASE_TTL after
+    ``since``), under a higher epoch, while the robot's watchdog kept it stopped."""
+    taken = [rid for rid, owner in _owners(system).items() if owner == victim]
+    assert len(taken) == 2, _owners(system)
 
     def first_new() -> dict[str, Heard] | None:
         firsts = {}
@@ -206,40 +214,61 @@ def _takeover(system: System, victim: str, since: float) -> dict[str, Heard]:
             firsts[rid] = new[0]
         return firsts
 
-    return wait_for(first_new, 15, f"the takeover of {taken}")  # type: ignore[return-value]
+    try:
+        firsts: dict[str, Heard] = wait_for(first_new, 15,  # type: ignore[assignment]
+                                            f"the takeover of {taken}")
+    except pytest.fail.Exception:
+        logs = "\n".join(f"--- {r.id}\n{r.proc.output()[-3000:]}"
+                         for r in system.replicas.values())
+        pytest.fail(f"no takeover of {taken} from {victim}:\n{logs}")
+    for rid, first in firsts.items():
+        assert first.at - since <= LEASE_TTL + 1.5, (rid, first.at - since)
+        old_epoch = max(h.epoch for h in system.commands(rid) if h.source == victim)
+        assert first.epoch > old_epoch
+        assert any(s in system.sims[rid].output() for s in ("CONTROLLER_LOST", "COMMAND_TIMEOUT"))
+    return firsts
 
 
 def _check_one_controller_at_a_time(system: System) -> None:
-    """Per robot: epochs never decrease and each replica has one contiguous run of commands
-    under one epoch of its own."""
+    """Per robot, in arrival order: runs of commands of one replica under one epoch, each run's
+    epoch higher than the one before (so epochs never decrease and no two replicas share an
+    epoch or interleave)."""
     for rid in MISSIONS:
         heard = system.commands(rid)
         assert heard, rid
-        epochs = [h.epoch for h in heard]
-        assert epochs == sorted(epochs), (rid, epochs)
         runs: list[tuple[str, int]] = []
         for h in heard:
             if not runs or runs[-1] != (h.source, h.epoch):
                 runs.append((h.source, h.epoch))
-        sources = [s for s, _ in runs]
-        assert len(sources) == len(set(sources)), (rid, runs)  # no replica came back
-        assert len({e for _, e in runs}) == len(runs), (rid, runs)  # one replica per epoch
+        epochs = [e for _, e in runs]
+        assert epochs == sorted(set(epochs)), (rid, runs)
 
 
-def test_killed_owner_its_robots_are_taken_over_and_reach_their_goals(system: System) -> None:
-    victim = _start_navigations(system)
-    survivor = next(r for r in system.replicas.values() if r.id != victim)
+def test_frozen_then_killed_owner_its_robots_are_taken_over_and_reach_their_goals(
+        system: System) -> None:
+    owners = _start_navigations(system)
+    frozen_id = owners["r1"]
+    frozen = system.replicas[frozen_id].proc.popen
+    stopped_at = time.monotonic()
+    frozen.send_signal(signal.SIGSTOP)
+    try:
+        thawed = _takeover(system, frozen_id, stopped_at)
+    finally:
+        woke_wall = time.time()
+        frozen.send_signal(signal.SIGCONT)
+    owners = _owners(system)
+    assert frozen_id not in owners.values()
+    killed_id = next(r for r in REPLICAS if list(owners.values()).count(r) == 2)
+    time.sleep(0.5)
     killed_at = time.monotonic()
-    system.replicas[victim].proc.kill(signal.SIGKILL)
-    firsts = _takeover(system, victim, killed_at)
-    for rid, first in firsts.items():
-        # the lease expired at most LEASE_TTL after the kill; the takeover follows within 1.5 s
-        assert first.at - killed_at <= LEASE_TTL + 1.5, (rid, first.at - killed_at)
-        old_epoch = max(h.epoch for h in system.commands(rid) if h.source == victim)
-        assert first.epoch > old_epoch
-        # meanwhile the robot's watchdog stopped it
-        assert any(s in system.sims[rid].output() for s in ("CONTROLLER_LOST", "COMMAND_TIMEOUT"))
+    system.replicas[killed_id].proc.kill(signal.SIGKILL)
+    _takeover(system, killed_id, killed_at)
+    survivor = next(r for r in system.replicas.values() if r.id != killed_id)
     _wait_goals(survivor)
+    for rid in thawed:  # the woken replica found it lost them: nothing more from before
+        late = [h for h in system.commands(rid) if h.source == frozen_id
+                and h.stamp >= woke_wall and h.epoch <= thawed[rid].epoch]
+        assert late == [], (rid, late)
     _check_one_controller_at_a_time(system)
     _old_epoch_is_ignored(system, "r1", survivor)
 
@@ -268,25 +297,3 @@ def _old_epoch_is_ignored(system: System, robot_id: str, replica: Replica) -> No
     push(current, 100)
     wait_for(lambda: _odom(replica, robot_id)["v"] > 0.05, 5, "the current epoch's command")
     pub.undeclare()
-
-
-def test_frozen_owner_loses_its_robots_and_sends_nothing_after_waking(system: System) -> None:
-    victim = _start_navigations(system)
-    survivor = next(r for r in system.replicas.values() if r.id != victim)
-    frozen = system.replicas[victim].proc.popen
-    stopped_at = time.monotonic()
-    frozen.send_signal(signal.SIGSTOP)
-    try:
-        firsts = _takeover(system, victim, stopped_at)
-        for rid, first in firsts.items():
-            assert first.at - stopped_at <= LEASE_TTL + 1.5, (rid, first.at - stopped_at)
-            assert "COMMAND_TIMEOUT" in system.sims[rid].output()
-    finally:
-        woke_wall = time.time()
-        frozen.send_signal(signal.SIGCONT)
-    _wait_goals(survivor)
-    for rid in firsts:
-        late = [h for h in system.commands(rid) if h.source == victim and h.stamp >= woke_wall]
-        assert late == [], (rid, late)  # it found it lost the lease: nothing more
-    _check_one_controller_at_a_time(system)
-    assert system.replicas[victim].ready()  # awake and serving, with no robot

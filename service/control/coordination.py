@@ -12,7 +12,8 @@ control period):
    failure, robot lost) writes its final state and releases the lease;
 3. take the navigations assigned to it, and the orphans (owner not live: killed, frozen,
    handed over) when it is the least-loaded live replica (or the orphan waited
-   ``orphan_grace``): acquire the lease (a new epoch), re-plan from the robot's current
+   ``orphan_grace``) and it hears the robot's odometry (a replica whose Zenoh link is down
+   leaves it to the others): acquire the lease (a new epoch), re-plan from the robot's current
    odometry with the remembered goal and options, drive on.
 
 A navigate request, on any replica, plans once to validate the goal (the caller's 4xx), then
@@ -145,7 +146,8 @@ class Coordinator:
                     session.stop(HANDOVER if handover else CANCELLED)
                 try:
                     if handover and session is not None:
-                        self.store.update_navigation(session.session_id, owner="")
+                        self.store.update_navigation(session.session_id, owner="",
+                                                     fence=(self.id, self._held[robot_id]))
                     self._release(robot_id)
                 except StoreUnavailable:
                     self._drop(robot_id)
@@ -210,8 +212,9 @@ class Coordinator:
             channel.send(Twist())
 
     def status_of(self, robot_id: str) -> NavigationStatus | None:
-        """The robot's current navigation status: this replica's session when it drives it,
-        else the owner's latest status heard on Zenoh, else the stored one."""
+        """The robot's current navigation status: this replica's session when it drives it
+        (not an old session of the same navigation, which another replica took over), else
+        the owner's latest status heard on Zenoh, else the stored one."""
         session = self.plane.session_of(robot_id)
         nav = self._active.get(robot_id)
         if nav is None:
@@ -219,8 +222,9 @@ class Coordinator:
                 nav = self.store.latest_navigation(robot_id)
             except StoreUnavailable:
                 nav = None
-        if session is not None and (nav is None or nav.id == session.session_id):
-            return session.status
+        if session is not None and (nav is None or (nav.id == session.session_id
+                                                    and robot_id in self._held)):
+            return session.status  # driven here (or only ever known here)
         if nav is None:
             return None
         heard = self._heard_status(robot_id)
@@ -280,6 +284,8 @@ class Coordinator:
                 least = min(loads, key=lambda r: (loads[r], r), default=self.id)
                 if least == self.id or started - first_seen >= opts.orphan_grace:
                     self._take(nav)
+                    if nav.robot_id in self._held:  # the next orphan may suit another better
+                        loads[self.id] = loads.get(self.id, 0) + 1
         self._orphans = {k: v for k, v in self._orphans.items()
                          if any(n.id == k for n in active.values())}
 
@@ -293,7 +299,8 @@ class Coordinator:
         if session.final:
             self.store.update_navigation(session.session_id, state=session.status.state.value,
                                          reason=session.status.reason,
-                                         status=_json(session.status))
+                                         status=_json(session.status),
+                                         fence=(self.id, self._held[robot_id]))
         if nav is None or nav.id == session.session_id:
             if nav is None and not session.final:
                 session.stop(CANCELLED)  # cancelled on another replica
@@ -316,6 +323,8 @@ class Coordinator:
             log.warning("robot %s: navigation %s failed: its owner %s was lost %.0f s ago",
                         nav.robot_id, nav.id, nav.owner, self.store.now() - last)
             return
+        if not self._hears(nav.robot_id):
+            return  # no fresh odometry here (the robot, or this replica's link, is down)
         started = self.clock()
         epoch = self.store.acquire_lease(nav.robot_id, self.id, self.options.lease_ttl)
         if epoch is None:
@@ -330,7 +339,8 @@ class Coordinator:
                                           dwa_options=dwa, nav_options=nav_options)
         except (ControlError, PlanningError, LookupError) as exc:
             code = getattr(exc, "code", "MAP_NOT_FOUND")
-            self.store.update_navigation(nav.id, state="failed", reason=code)
+            self.store.update_navigation(nav.id, state="failed", reason=code,
+                                         fence=(self.id, epoch))
             log.warning("robot %s: navigation %s failed on takeover: %s", nav.robot_id, nav.id,
                         exc)
             if nav.robot_id not in self._held:
@@ -354,7 +364,8 @@ class Coordinator:
                 self.plane.keys.lease_alive(robot_id, self.id))
         if not self.store.update_navigation(nav.id, owner=self.id, epoch=epoch,
                                             state=session.status.state.value,
-                                            status=_json(session.status)):
+                                            status=_json(session.status),
+                                            fence=(self.id, epoch)):
             session.stop(CANCELLED)  # cancelled while it was planned
             self._release(robot_id)
             return session
@@ -364,6 +375,12 @@ class Coordinator:
         return session
 
     # ------------------------------------------------------------------ helpers
+    def _hears(self, robot_id: str) -> bool:
+        """Fresh odometry of the robot has reached this replica."""
+        rec = self.plane.registry.get(robot_id)
+        return (rec is not None and not rec.gone and rec.odom_payload is not None
+                and self.clock() - rec.odom_at <= self.plane.options.odom_timeout)
+
     def _lose(self, robot_id: str) -> None:
         """The lease expired under this replica: fence at once, end the session silently."""
         channel = self.plane.channel(robot_id)

@@ -232,7 +232,7 @@ class ControlPlane:
         summary = self._summary(rec)
         session = self._sessions.get(robot_id)
         current = summary.navigation
-        if session is None or current is None or current.session_id != session.session_id:
+        if session is None or current is not session.status:
             return RobotDetail(**dict(summary))  # not driven here: the status only
         nav = session.navigator
         plan = (convert.plan_response(nav.plan, self._map_ids.get(robot_id))

@@ -91,10 +91,10 @@ class NavigationSql:
         return found[0] if found else None
 
     def latest_navigation(self, robot_id: str) -> NavigationRecord | None:
-        """The robot's newest navigation, active or not."""
+        """The robot's active navigation, else its newest one."""
         with self._transaction() as tx:
-            found = _nav(tx, "WHERE robot_id = ? ORDER BY created_at DESC, id LIMIT 1",
-                         (robot_id,))
+            found = _nav(tx, f"WHERE robot_id = ? ORDER BY state IN {_ACTIVE_SQL} DESC, "
+                             f"created_at DESC, updated_at DESC LIMIT 1", (robot_id,))
         return found[0] if found else None
 
     def active_navigations(self) -> list[NavigationRecord]:
@@ -103,19 +103,25 @@ class NavigationSql:
 
     def update_navigation(self, nav_id: str, *, state: str | None = None,
                           reason: str | None = None, status: str | None = None,
-                          owner: str | None = None, epoch: int | None = None) -> bool:
+                          owner: str | None = None, epoch: int | None = None,
+                          fence: tuple[str, int] | None = None) -> bool:
         """Set the given fields of an *active* navigation; ``False`` when it is not active
-        any more (cancelled or replaced meanwhile: the caller must stop driving it)."""
+        any more (cancelled or replaced meanwhile: the caller must stop driving it) or, with
+        ``fence=(owner, epoch)``, when that owner no longer holds the robot's unexpired lease
+        of that epoch (a replica that froze and woke up must not overwrite its successor)."""
         sets = [(name, value) for name, value in (("state", state), ("status", status),
                                                   ("owner", owner), ("epoch", epoch))
                 if value is not None]
         if state is not None:
             sets.append(("reason", reason))
         assignments = "".join(f"{name} = ?, " for name, _ in sets)
+        fenced = "" if fence is None else (
+            f" AND EXISTS (SELECT 1 FROM leases l WHERE l.robot_id = navigations.robot_id AND "
+            f"l.owner = ? AND l.epoch = ? AND l.expires_at > {self._now})")
         with self._transaction() as tx:
             cur = tx.execute(f"UPDATE navigations SET {assignments}updated_at = {self._now} "
-                             f"WHERE id = ? AND state IN {_ACTIVE_SQL}",
-                             (*[value for _, value in sets], nav_id))
+                             f"WHERE id = ? AND state IN {_ACTIVE_SQL}{fenced}",
+                             (*[value for _, value in sets], nav_id, *(fence or ())))
             return cur.rowcount == 1
 
     def cancel_navigation(self, robot_id: str) -> NavigationRecord | None:
