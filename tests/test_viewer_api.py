@@ -4,7 +4,9 @@ self-hosted docs, and the live feed and recordings when robot control or recordi
 from __future__ import annotations
 
 import re
+import signal
 import socket
+import time
 from importlib.resources import files
 from pathlib import Path
 
@@ -16,6 +18,7 @@ from client.transport.config import free_tcp_port
 from service.api import create_app
 from service.api.robots import create_robot_app
 from service.settings import Settings
+from tests.livekit import LiveService
 
 STATIC = Path(str(files("service.viewer") / "static"))
 ABSOLUTE_URL = re.compile(r"""["'(]\s*(https?:)?//""")
@@ -111,3 +114,21 @@ def test_a_taken_foxglove_port_leaves_the_service_running(tmp_path: Path) -> Non
     finally:
         transport.close()
         taken.close()
+
+
+def test_an_open_stream_does_not_hold_up_shutdown(tmp_path: Path) -> None:
+    """SIGTERM with a viewer connected: ``fusionnav serve`` still exits, and promptly."""
+    svc = LiveService(tmp_path)
+    try:
+        viewer = socket.create_connection(("127.0.0.1", svc.port), timeout=10)
+        viewer.sendall(b"GET /v1/live HTTP/1.1\r\nHost: x\r\n\r\n")
+        assert viewer.recv(4096).startswith(b"HTTP/1.1 200")
+        started = time.monotonic()
+        svc.server.popen.send_signal(signal.SIGTERM)
+        code = svc.server.popen.wait(timeout=30)
+        assert time.monotonic() - started < 15
+        assert code in (0, -signal.SIGTERM)  # uvicorn re-raises the signal once it shut down
+        assert "Traceback" not in svc.server.output()
+        viewer.close()
+    finally:
+        svc.close()

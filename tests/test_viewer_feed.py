@@ -119,3 +119,18 @@ def test_feed_rate_is_checked(plane) -> None:
     control, _ = plane
     with pytest.raises(ValueError, match="feed rate"):
         LiveFeed(control, rate=0.0)
+
+
+def test_close_streams_ends_every_stream(plane) -> None:
+    control, _ = plane
+    feed = LiveFeed(control)
+
+    async def run() -> tuple[bool, bytes | None, bool]:
+        sub = feed.subscribe()
+        waiting = asyncio.ensure_future(sub.get(30.0))
+        await asyncio.sleep(0.05)
+        feed.close_streams()  # e.g. from the SIGTERM handler
+        got = await asyncio.wait_for(waiting, 5.0)  # woken at once, not after 30 s
+        return sub.closed, got, feed.subscribe().closed
+
+    assert asyncio.run(run()) == (True, None, True)

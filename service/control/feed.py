@@ -14,6 +14,7 @@ With no subscriber and no sink the thread only sleeps.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 import threading
 import time
@@ -74,6 +75,12 @@ class Subscription:
         except RuntimeError:  # the loop is closed: the consumer is gone
             self.closed = True
 
+    def close(self) -> None:
+        """End the stream: the reader wakes up and finds it closed (any thread)."""
+        self.closed = True
+        with contextlib.suppress(RuntimeError):  # a closed loop: nobody waits
+            self._loop.call_soon_threadsafe(self._ready.set)
+
     async def get(self, timeout: float) -> bytes | None:
         """The oldest queued frame, waiting at most ``timeout`` [s] (``None`` then)."""
         if not self.frames:
@@ -97,6 +104,7 @@ class LiveFeed:
         self.plane = plane
         self.period = 1.0 / rate
         self.seq = 0
+        self.closing = False
         self._subscribers: list[Subscription] = []
         self._sinks: list[Sink] = []
         self._lock = threading.Lock()
@@ -120,9 +128,19 @@ class LiveFeed:
     def subscribe(self, size: int = 4) -> Subscription:
         """A queue of encoded frames for the calling asyncio loop."""
         sub = Subscription(size, asyncio.get_running_loop())
+        sub.closed = self.closing
         with self._lock:
             self._subscribers.append(sub)
         return sub
+
+    def close_streams(self) -> None:
+        """End every viewer's stream (the process is stopping); later subscriptions start
+        closed."""
+        self.closing = True
+        with self._lock:
+            subscribers = list(self._subscribers)
+        for sub in subscribers:
+            sub.close()
 
     def unsubscribe(self, sub: Subscription) -> None:
         sub.closed = True

@@ -24,8 +24,11 @@ from __future__ import annotations
 
 import contextlib
 import logging
-from collections.abc import AsyncIterator
+import signal
+import threading
+from collections.abc import AsyncIterator, Callable, Iterator
 from importlib.resources import files
+from types import FrameType
 from typing import TYPE_CHECKING, Annotated
 
 from anyio import to_thread
@@ -111,7 +114,8 @@ async def live_lifespan(app: FastAPI) -> AsyncIterator[None]:
         metrics.gauge("fusionnav_live_frames_dropped", "Live frames dropped for the viewers "
                       "connected now (too slow to take them).", lambda: feed.dropped)
         app.state.feed, app.state.foxglove, app.state.recorder = feed.start(), fox, recorder
-        yield
+        with _before_exit_signals(feed.close_streams):
+            yield
     finally:
         app.state.feed = None
         await to_thread.run_sync(feed.stop)
@@ -119,6 +123,37 @@ async def live_lifespan(app: FastAPI) -> AsyncIterator[None]:
             recorder.close()
         if fox is not None:
             await to_thread.run_sync(fox.stop)
+
+
+@contextlib.contextmanager
+def _before_exit_signals(action: Callable[[], None]) -> Iterator[None]:
+    """Run ``action`` first when SIGINT or SIGTERM arrives, then the handler that was there
+    (uvicorn's, which starts the graceful shutdown). The live streams never end by themselves:
+    closed by ``action``, they end before uvicorn waits for the open requests, so a viewer
+    neither holds up a shutdown nor is cut off by its grace timeout. Main thread only (where
+    signals are handled); elsewhere it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def handler(sig: int, frame: FrameType | None) -> None:
+        action()
+        old = previous[sig]
+        if callable(old):
+            old(sig, frame)
+        elif old == signal.SIG_DFL:
+            signal.signal(sig, old)
+            signal.raise_signal(sig)
+
+    for sig in previous:
+        signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            if signal.getsignal(sig) is handler:  # unless someone replaced it since
+                signal.signal(sig, old)  # type: ignore[arg-type]
 
 
 def _feed(request: Request) -> LiveFeed:
@@ -134,7 +169,10 @@ async def _events(feed: LiveFeed, sub: Subscription) -> AsyncIterator[bytes]:
         yield b"retry: 1000\n\n"
         while not sub.closed:
             data = await sub.get(HEARTBEAT)
-            yield b": heartbeat\n\n" if data is None else b"event: frame\ndata: " + data + b"\n\n"
+            if data is not None:
+                yield b"event: frame\ndata: " + data + b"\n\n"
+            elif not sub.closed:
+                yield b": heartbeat\n\n"
     finally:
         feed.unsubscribe(sub)
 

@@ -217,7 +217,6 @@ function renderRobots() {
     const cells = [robot.robot_id + (robot.online ? "" : " (offline)"), robot.state || "idle",
       fmt(robot.distance_remaining), robot.pose ? fmt(robot.pose.v) : "–"];
     for (const v of cells) tr.append(Object.assign(document.createElement("td"), { textContent: v }));
-    tr.addEventListener("click", () => select(robot.robot_id));
     return tr;
   });
   body.replaceChildren(...rows);
@@ -347,6 +346,12 @@ $("mode-plan").addEventListener("click", () => setMode("plan"));
 $("mode-goal").addEventListener("click", () => setMode("goal"));
 $("clear-plan").addEventListener("click", clearPlan);
 $("cancel").addEventListener("click", cancel);
+// pointerdown on the table body: its rows are rebuilt with every frame, so a click (down and up
+// on the same element) could miss
+$("robots").tBodies[0].addEventListener("pointerdown", (e) => {
+  const row = e.target.closest("tr[data-robot]");
+  if (row) select(row.dataset.robot);
+});
 const fromUrl = new URLSearchParams(location.hash.slice(1)).get("token");
 if (fromUrl) { // /viewer#token=...: keep it for this tab only, out of the address bar
   setToken(fromUrl);
