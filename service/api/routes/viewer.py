@@ -189,8 +189,7 @@ async def _events(feed: LiveFeed, sub: Subscription) -> AsyncIterator[bytes]:
                      "content": {"text/event-stream": {"schema": SSE_FRAME}},
                      "description": "`event: frame` with a LiveFrame JSON body (schemas.live) "
                                     "per feed period"},
-               **problem_responses(ErrorCode.NOT_READY)},
-    dependencies=[require("robots:read")])
+               **problem_responses(ErrorCode.NOT_READY)})
 async def live(request: Request) -> StreamingResponse:
     """Poses, footprints, paths, key points, sensed obstacles, states and commands of every
     robot the service knows, at the feed rate. Frames a slow client cannot take are dropped
@@ -223,8 +222,7 @@ async def list_recordings(robot_id: RobotIdPath, request: Request) -> Response:
     summary="Download a recording (MCAP)", dependencies=[require("robots:read")],
     responses={200: {"content": {"application/octet-stream": {"schema": {
         "type": "string", "format": "binary"}}}, "description": "the MCAP file"},
-        **problem_responses(ErrorCode.RECORDING_NOT_FOUND, ErrorCode.VALIDATION_ERROR)},
-    dependencies=[require("robots:read")])
+        **problem_responses(ErrorCode.RECORDING_NOT_FOUND, ErrorCode.VALIDATION_ERROR)})
 async def get_recording(robot_id: RobotIdPath, request: Request,
                         name: Annotated[str, Path(max_length=128)]) -> FileResponse:
     """The MCAP file (one still being recorded has no index yet: Foxglove still opens it)."""
