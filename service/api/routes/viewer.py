@@ -24,8 +24,11 @@ from __future__ import annotations
 
 import contextlib
 import logging
-from collections.abc import AsyncIterator
+import signal
+import threading
+from collections.abc import AsyncIterator, Callable, Iterator
 from importlib.resources import files
+from types import FrameType
 from typing import TYPE_CHECKING, Annotated
 
 from anyio import to_thread
@@ -34,7 +37,7 @@ from fastapi.responses import FileResponse, RedirectResponse, Response, Streamin
 from fastapi.staticfiles import StaticFiles
 
 from schemas import ErrorCode
-from schemas.live import RecordingList
+from schemas.live import LiveFrame, RecordingList
 
 if TYPE_CHECKING:
     from service.control.feed import LiveFeed, Subscription
@@ -50,6 +53,11 @@ STATIC = files("service.viewer") / "static"
 HEARTBEAT = 15.0  # [s] an SSE comment when no frame came (keeps proxies from closing)
 QUEUE_FRAMES = 4  # frames queued per viewer before the oldest are dropped
 
+SSE_FRAME = {"type": "object", "description": "one server-sent event (OpenAPI 3.2 style)",
+             "properties": {
+                 "event": {"type": "string", "enum": ["frame"]},
+                 "data": {"type": "string", "contentMediaType": "application/json",
+                          "contentSchema": {"$ref": "#/components/schemas/LiveFrame"}}}}
 live_router = APIRouter(tags=["viewer"])
 recordings_router = APIRouter(prefix="/v1/robots", tags=["robots"])
 
@@ -111,7 +119,8 @@ async def live_lifespan(app: FastAPI) -> AsyncIterator[None]:
         metrics.gauge("fusionnav_live_frames_dropped", "Live frames dropped for the viewers "
                       "connected now (too slow to take them).", lambda: feed.dropped)
         app.state.feed, app.state.foxglove, app.state.recorder = feed.start(), fox, recorder
-        yield
+        with _before_exit_signals(feed.close_streams):
+            yield
     finally:
         app.state.feed = None
         await to_thread.run_sync(feed.stop)
@@ -119,6 +128,37 @@ async def live_lifespan(app: FastAPI) -> AsyncIterator[None]:
             recorder.close()
         if fox is not None:
             await to_thread.run_sync(fox.stop)
+
+
+@contextlib.contextmanager
+def _before_exit_signals(action: Callable[[], None]) -> Iterator[None]:
+    """Run ``action`` first when SIGINT or SIGTERM arrives, then the handler that was there
+    (uvicorn's, which starts the graceful shutdown). The live streams never end by themselves:
+    closed by ``action``, they end before uvicorn waits for the open requests, so a viewer
+    neither holds up a shutdown nor is cut off by its grace timeout. Main thread only (where
+    signals are handled); elsewhere it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def handler(sig: int, frame: FrameType | None) -> None:
+        action()
+        old = previous[sig]
+        if callable(old):
+            old(sig, frame)
+        elif old == signal.SIG_DFL:
+            signal.signal(sig, old)
+            signal.raise_signal(sig)
+
+    for sig in previous:
+        signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            if signal.getsignal(sig) is handler:  # unless someone replaced it since
+                signal.signal(sig, old)  # type: ignore[arg-type]
 
 
 def _feed(request: Request) -> LiveFeed:
@@ -134,18 +174,22 @@ async def _events(feed: LiveFeed, sub: Subscription) -> AsyncIterator[bytes]:
         yield b"retry: 1000\n\n"
         while not sub.closed:
             data = await sub.get(HEARTBEAT)
-            yield b": heartbeat\n\n" if data is None else b"event: frame\ndata: " + data + b"\n\n"
+            if data is not None:
+                yield b"event: frame\ndata: " + data + b"\n\n"
+            elif not sub.closed:
+                yield b": heartbeat\n\n"
     finally:
         feed.unsubscribe(sub)
 
 
 @live_router.get(
     "/v1/live", summary="Every robot, live (Server-Sent Events)", response_class=Response,
-    responses={200: {"content": {"text/event-stream": {"schema": {"type": "string"}}},
+    dependencies=[require("robots:read")],
+    responses={200: {"model": LiveFrame,  # puts LiveFrame in the document's components
+                     "content": {"text/event-stream": {"schema": SSE_FRAME}},
                      "description": "`event: frame` with a LiveFrame JSON body (schemas.live) "
                                     "per feed period"},
-               **problem_responses(ErrorCode.NOT_READY)},
-    dependencies=[require("robots:read")])
+               **problem_responses(ErrorCode.NOT_READY)})
 async def live(request: Request) -> StreamingResponse:
     """Poses, footprints, paths, key points, sensed obstacles, states and commands of every
     robot the service knows, at the feed rate. Frames a slow client cannot take are dropped
@@ -175,11 +219,10 @@ async def list_recordings(robot_id: RobotIdPath, request: Request) -> Response:
 
 @recordings_router.get(
     "/{robot_id}/recordings/{name}", response_class=FileResponse,
-    summary="Download a recording (MCAP)",
+    summary="Download a recording (MCAP)", dependencies=[require("robots:read")],
     responses={200: {"content": {"application/octet-stream": {"schema": {
         "type": "string", "format": "binary"}}}, "description": "the MCAP file"},
-        **problem_responses(ErrorCode.RECORDING_NOT_FOUND, ErrorCode.VALIDATION_ERROR)},
-    dependencies=[require("robots:read")])
+        **problem_responses(ErrorCode.RECORDING_NOT_FOUND, ErrorCode.VALIDATION_ERROR)})
 async def get_recording(robot_id: RobotIdPath, request: Request,
                         name: Annotated[str, Path(max_length=128)]) -> FileResponse:
     """The MCAP file (one still being recorded has no index yet: Foxglove still opens it)."""
