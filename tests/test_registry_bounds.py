@@ -103,8 +103,9 @@ def test_a_flood_of_random_payloads_leaves_no_robot(http: httpx.Client, peer: ze
     assert wait_until(lambda: counted() == expected, 30), (counted(), expected)
     assert http.get("/v1/robots").json()["robots"] == []
     assert metric(http.get("/metrics").text, "fusionnav_zenoh_robots") == 0
-    lines = [r for r in caplog.records if r.name == "service.control.registry"]
-    assert 1 <= len(lines) <= 5, [r.getMessage() for r in lines]
+    lines = [r.getMessage() for r in caplog.records if r.name == "service.control.registry"]
+    assert 1 <= len(lines) <= 5, lines
+    assert all(len(line) < 600 for line in lines)
 
 
 def test_records_need_a_token_or_valid_odometry_and_are_capped(

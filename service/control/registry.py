@@ -38,6 +38,8 @@ log = logging.getLogger(__name__)
 
 UNKNOWN = "*"
 """The robot label of bad payloads from ids without a record."""
+MAX_REASON = 300
+"""Longest decoding error quoted in a warning [characters] (a report can hold 10,000 errors)."""
 
 
 @dataclass(frozen=True)
@@ -80,13 +82,16 @@ class LinkFaults:
         ``robot_id``."""
         with self._lock:
             self.bad_payloads[(robot, key)] += 1
-        self.warn(robot, "robot %s: ignoring a bad %s payload: %s", robot_id, key, error)
+        text = str(error)
+        self.warn(robot, "robot %s: ignoring a bad %s payload: %s", robot_id, key,
+                  text if len(text) <= MAX_REASON else text[:MAX_REASON] + "...")
 
-    def too_big(self, robot: str, key: str, size: int, limit: int) -> None:
+    def too_big(self, robot: str, key: str, size: int, limit: int, robot_id: str) -> None:
+        """Count a ``key`` payload over ``limit`` bytes (warnings as in :meth:`bad`)."""
         with self._lock:
             self.oversized[key] += 1
-        self.warn(robot, "robot %s: dropped a %d-byte %s payload (limit %d bytes)", robot, size,
-                  key, limit)
+        self.warn(robot, "robot %s: dropped a %d-byte %s payload (limit %d bytes)", robot_id,
+                  size, key, limit)
 
     def ignore(self, reason: str, message: str, *args: object) -> None:
         """Count a sample of a robot that gets no record (warnings share the ``*`` limit)."""
@@ -246,7 +251,7 @@ class RobotRegistry:
         size = len(sample.payload)
         if size > self.limits.max_payload_bytes:
             self.faults.too_big(rid if rid in self._robots else UNKNOWN, key, size,
-                                self.limits.max_payload_bytes)
+                                self.limits.max_payload_bytes, rid)
             return None
         return sample.payload.to_bytes()
 
