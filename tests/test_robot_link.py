@@ -47,9 +47,10 @@ def sessions() -> Iterator[tuple[zenoh.Session, zenoh.Session]]:
 
 
 def command(seq: int, vx: float = 0.3, wz: float = 0.1, source: str = "svc",
-            stamp: float | None = None) -> bytes:
+            stamp: float | None = None, epoch: int = 0) -> bytes:
     return encode(VelocityCommand(seq=seq, stamp=time.time() if stamp is None else stamp,
-                                  source=source, linear=Vector3(x=vx), angular=Vector3(z=wz)))
+                                  source=source, epoch=epoch, linear=Vector3(x=vx),
+                                  angular=Vector3(z=wz)))
 
 
 def send_when_matched(service: zenoh.Session, payloads: list[bytes]) -> None:
@@ -94,6 +95,26 @@ def test_out_of_order_stale_and_invalid_commands_are_dropped(sessions) -> None:
         assert link.counters.stale == 1
         cmd = link.command()
         assert (cmd.linear_x, cmd.seq) == (0.1, 0)
+
+
+def test_commands_of_an_older_lease_epoch_are_dropped(sessions) -> None:
+    """A replica that lost the robot's lease (epoch 1) cannot steer it once the new owner's
+    epoch 2 was seen; the new owner's commands and later epochs are accepted."""
+    robot, service = sessions
+    with RobotLink(robot, "r1") as link:
+        send_when_matched(service, [
+            command(1, 0.1, source="svc-a", epoch=1),
+            command(1, 0.2, source="svc-b", epoch=2),   # the new owner
+            command(2, 0.9, source="svc-a", epoch=1),   # the old owner woke up
+            command(2, 0.3, source="svc-b", epoch=2),
+        ])
+        assert wait_until(lambda: link.counters.accepted == 3 and link.counters.fenced == 1)
+        assert (link.command().linear_x, link.epoch) == (0.3, 2)
+        send_when_matched(service, [command(9, 0.9, source="hand", epoch=0),
+                                    command(3, 0.4, source="svc-a", epoch=3)])
+        assert wait_until(lambda: link.counters.accepted == 4)
+        assert link.counters.fenced == 2
+        assert (link.command().linear_x, link.epoch) == (0.4, 3)
 
 
 def test_controller_liveliness_loss_stops_the_robot(sessions) -> None:
