@@ -220,9 +220,13 @@ def measure(replicas: Replicas, router: str, count: int, map_id: str) -> Run:
             _wait(lambda rid=rid: all(c.get(f"/v1/robots/{rid}").status_code == 200
                                       for c in replicas.http), 60, f"odometry of {rid}")
         for i, rid in enumerate(ids):
-            response = replicas.http[i % len(replicas.http)].post(
-                f"/v1/robots/{rid}/navigate",
-                json={"map_id": map_id, "goal": {"x": scene.goal[0], "y": scene.goal[1]}})
+            for _ in range(20):  # a loaded robot process may be late with its odometry: 409
+                response = replicas.http[i % len(replicas.http)].post(
+                    f"/v1/robots/{rid}/navigate",
+                    json={"map_id": map_id, "goal": {"x": scene.goal[0], "y": scene.goal[1]}})
+                if response.status_code != 409:
+                    break
+                time.sleep(0.2)
             if response.status_code != 202:
                 raise RuntimeError(f"navigate {rid}: {response.status_code} {response.text}")
         time.sleep(WARMUP)
@@ -239,6 +243,9 @@ def measure(replicas: Replicas, router: str, count: int, map_id: str) -> Run:
     result = json.loads(out.strip().splitlines()[-1])
     delays = np.asarray(result["delays"]) * 1e3
     driving = [r for r in ids if after[r].get("state") in DRIVING]  # the others: lost
+    for r in driving:  # a session restarted by a takeover counts from its start
+        if after[r]["elapsed"] < before[r]["elapsed"]:
+            before[r] = {"missed_periods": 0, "elapsed": 0.0}
     missed = sum(after[r]["missed_periods"] - before[r]["missed_periods"] for r in driving)
     periods = round(sum(after[r]["elapsed"] - before[r]["elapsed"] for r in driving) * RATE)
     lost = len(ids) - len(driving)
