@@ -2,12 +2,18 @@
 # router) on a PostgreSQL store behind an HAProxy entry, and two simulated robots on the paper's
 # scene 2. See docs/deployment.md.
 #
+#   fusionnav token create --name ops --scopes all --file tokens.txt   # prints the token once
+#   sudo chown 10001 tokens.txt     # the image's user must read it (or chmod 0644: hashes only)
 #   docker compose up --build -d
-#   curl -F file=@maps/scene2.yaml -F image=@maps/scene2.pgm http://127.0.0.1:8080/v1/maps
-#   curl -H 'content-type: application/json' -d '{"map_id": "<id>", "goal": {"x": 1.5, "y": 30.5}}' \
-#        http://127.0.0.1:8080/v1/robots/r1/navigate
-#   curl http://127.0.0.1:8080/v1/robots/r1
+#   AUTH="Authorization: Bearer <the token>"
+#   curl -H "$AUTH" -F file=@maps/scene2.yaml -F image=@maps/scene2.pgm http://127.0.0.1:8080/v1/maps
+#   curl -H "$AUTH" -H 'content-type: application/json' \
+#        -d '{"map_id": "<id>", "goal": {"x": 1.5, "y": 30.5}}' http://127.0.0.1:8080/v1/robots/r1/navigate
+#   curl -H "$AUTH" http://127.0.0.1:8080/v1/robots/r1
 #
+# The replicas listen on all interfaces, so they need API tokens (docs/security.md): they read
+# the token file (name, hash, scopes; no token in clear) from the secret fusionnav_tokens, the
+# host file TOKENS_FILE (default ./tokens.txt).
 # HTTP_PUBLISH / ZENOH_PUBLISH choose the published host ports (e.g. 127.0.0.1:18080).
 # `version` is ignored by docker compose v2 and needed by docker-compose v1 (Debian's package).
 version: "3.8"
@@ -53,6 +59,9 @@ services:
       FUSIONNAV_STORE: postgres
       FUSIONNAV_DATABASE_URL: postgresql://fusionnav:${POSTGRES_PASSWORD:-fusionnav}@db:5432/fusionnav
       FUSIONNAV_REPLICA_ID: svc-a
+      FUSIONNAV_API_TOKENS_FILE: /run/secrets/fusionnav_tokens
+    secrets:
+      - fusionnav_tokens
     volumes:
       - map-store:/data
     depends_on:   # a replica exits (1) while the database is not up yet; `restart` retries
@@ -65,6 +74,8 @@ services:
     environment:
       <<: *replica-env
       FUSIONNAV_REPLICA_ID: svc-b
+    secrets:
+      - fusionnav_tokens
     volumes:
       - map-store:/data
     depends_on:
@@ -123,3 +134,7 @@ services:
 volumes:
   map-store:
   db-data:
+
+secrets:
+  fusionnav_tokens:
+    file: ${TOKENS_FILE:-./tokens.txt}

@@ -9,16 +9,26 @@
 * ``GET /v1/robots/{id}/recordings`` and ``.../recordings/{name}``: the MCAP recordings of the
   robot's navigation sessions (``FUSIONNAV_RECORD_DIR``).
 
+The page and its files are open (they hold no data); the feed and the recordings need the
+scope ``robots:read`` when auth is on. The page keeps its token in the tab's session storage
+(``/viewer#token=...`` stores one and drops it from the address bar) and sends it as
+``Authorization: Bearer`` on every call, the stream included.
+
 :func:`live_lifespan` starts the live feed over the control plane, the Foxglove server
-(``FUSIONNAV_FOXGLOVE_PORT``) and the recorder (``FUSIONNAV_RECORD_DIR``) for the app's life.
+(``FUSIONNAV_FOXGLOVE_PORT``) and the recorder (``FUSIONNAV_RECORD_DIR``) for the app's life. As
+with Zenoh, a Foxglove port that is taken or a recording directory that cannot be made is logged
+as an error and the service runs without them.
 """
 
 from __future__ import annotations
 
 import contextlib
 import logging
-from collections.abc import AsyncIterator
+import signal
+import threading
+from collections.abc import AsyncIterator, Callable, Iterator
 from importlib.resources import files
+from types import FrameType
 from typing import TYPE_CHECKING, Annotated
 
 from anyio import to_thread
@@ -27,12 +37,13 @@ from fastapi.responses import FileResponse, RedirectResponse, Response, Streamin
 from fastapi.staticfiles import StaticFiles
 
 from schemas import ErrorCode
-from schemas.live import RecordingList
+from schemas.live import LiveFrame, RecordingList
 
 if TYPE_CHECKING:
     from service.control.feed import LiveFeed, Subscription
     from service.foxglove import Recorder
 
+from ..auth import is_loopback, require
 from ..errors import ServiceError, problem_responses
 from ..responses import model_response
 
@@ -42,6 +53,11 @@ STATIC = files("service.viewer") / "static"
 HEARTBEAT = 15.0  # [s] an SSE comment when no frame came (keeps proxies from closing)
 QUEUE_FRAMES = 4  # frames queued per viewer before the oldest are dropped
 
+SSE_FRAME = {"type": "object", "description": "one server-sent event (OpenAPI 3.2 style)",
+             "properties": {
+                 "event": {"type": "string", "enum": ["frame"]},
+                 "data": {"type": "string", "contentMediaType": "application/json",
+                          "contentSchema": {"$ref": "#/components/schemas/LiveFrame"}}}}
 live_router = APIRouter(tags=["viewer"])
 recordings_router = APIRouter(prefix="/v1/robots", tags=["robots"])
 
@@ -80,14 +96,31 @@ async def live_lifespan(app: FastAPI) -> AsyncIterator[None]:
     fox = recorder = None
     try:
         if settings.foxglove_port is not None:
-            fox = await to_thread.run_sync(lambda: FoxgloveLive(settings.foxglove_host,
-                                                                settings.foxglove_port))
-            feed.add_sink(fox)
+            if app.state.auth.enabled and not is_loopback(settings.foxglove_host):
+                log.warning("the Foxglove server on %s has no authentication, while the HTTP "
+                            "API requires tokens: anyone who reaches the port sees every "
+                            "robot", settings.foxglove_host)
+            try:
+                fox = await to_thread.run_sync(lambda: FoxgloveLive(settings.foxglove_host,
+                                                                    settings.foxglove_port))
+                feed.add_sink(fox)
+            except Exception as exc:  # e.g. the port is taken: the service runs without
+                log.error("the Foxglove server is off: it could not start on %s:%s: %s",
+                          settings.foxglove_host, settings.foxglove_port, exc)
         if settings.record_dir is not None:
-            recorder = Recorder(settings.record_dir)
-            feed.add_sink(recorder)
+            try:
+                recorder = Recorder(settings.record_dir)
+                feed.add_sink(recorder)
+            except OSError as exc:
+                log.error("recording is off: %s", exc)
+        metrics = app.state.runtime.metrics
+        metrics.gauge("fusionnav_live_viewers", "Viewers connected to /v1/live.",
+                      lambda: feed.subscribers)
+        metrics.gauge("fusionnav_live_frames_dropped", "Live frames dropped for the viewers "
+                      "connected now (too slow to take them).", lambda: feed.dropped)
         app.state.feed, app.state.foxglove, app.state.recorder = feed.start(), fox, recorder
-        yield
+        with _before_exit_signals(feed.close_streams):
+            yield
     finally:
         app.state.feed = None
         await to_thread.run_sync(feed.stop)
@@ -95,6 +128,37 @@ async def live_lifespan(app: FastAPI) -> AsyncIterator[None]:
             recorder.close()
         if fox is not None:
             await to_thread.run_sync(fox.stop)
+
+
+@contextlib.contextmanager
+def _before_exit_signals(action: Callable[[], None]) -> Iterator[None]:
+    """Run ``action`` first when SIGINT or SIGTERM arrives, then the handler that was there
+    (uvicorn's, which starts the graceful shutdown). The live streams never end by themselves:
+    closed by ``action``, they end before uvicorn waits for the open requests, so a viewer
+    neither holds up a shutdown nor is cut off by its grace timeout. Main thread only (where
+    signals are handled); elsewhere it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def handler(sig: int, frame: FrameType | None) -> None:
+        action()
+        old = previous[sig]
+        if callable(old):
+            old(sig, frame)
+        elif old == signal.SIG_DFL:
+            signal.signal(sig, old)
+            signal.raise_signal(sig)
+
+    for sig in previous:
+        signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            if signal.getsignal(sig) is handler:  # unless someone replaced it since
+                signal.signal(sig, old)  # type: ignore[arg-type]
 
 
 def _feed(request: Request) -> LiveFeed:
@@ -110,14 +174,19 @@ async def _events(feed: LiveFeed, sub: Subscription) -> AsyncIterator[bytes]:
         yield b"retry: 1000\n\n"
         while not sub.closed:
             data = await sub.get(HEARTBEAT)
-            yield b": heartbeat\n\n" if data is None else b"event: frame\ndata: " + data + b"\n\n"
+            if data is not None:
+                yield b"event: frame\ndata: " + data + b"\n\n"
+            elif not sub.closed:
+                yield b": heartbeat\n\n"
     finally:
         feed.unsubscribe(sub)
 
 
 @live_router.get(
     "/v1/live", summary="Every robot, live (Server-Sent Events)", response_class=Response,
-    responses={200: {"content": {"text/event-stream": {"schema": {"type": "string"}}},
+    dependencies=[require("robots:read")],
+    responses={200: {"model": LiveFrame,  # puts LiveFrame in the document's components
+                     "content": {"text/event-stream": {"schema": SSE_FRAME}},
                      "description": "`event: frame` with a LiveFrame JSON body (schemas.live) "
                                     "per feed period"},
                **problem_responses(ErrorCode.NOT_READY)})
@@ -136,7 +205,8 @@ def _recorder(request: Request) -> Recorder | None:
 
 
 @recordings_router.get("/{robot_id}/recordings", response_model=RecordingList,
-                       summary="The MCAP recordings of the robot's sessions")
+                       summary="The MCAP recordings of the robot's sessions",
+                       dependencies=[require("robots:read")])
 async def list_recordings(robot_id: RobotIdPath, request: Request) -> Response:
     """One file per navigation session (``FUSIONNAV_RECORD_DIR``; ``enabled: false`` and no
     recordings when it is unset). The robot need not be connected."""
@@ -149,7 +219,7 @@ async def list_recordings(robot_id: RobotIdPath, request: Request) -> Response:
 
 @recordings_router.get(
     "/{robot_id}/recordings/{name}", response_class=FileResponse,
-    summary="Download a recording (MCAP)",
+    summary="Download a recording (MCAP)", dependencies=[require("robots:read")],
     responses={200: {"content": {"application/octet-stream": {"schema": {
         "type": "string", "format": "binary"}}}, "description": "the MCAP file"},
         **problem_responses(ErrorCode.RECORDING_NOT_FOUND, ErrorCode.VALIDATION_ERROR)})
