@@ -11,7 +11,7 @@ RUN apt-get update \
     && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends postgresql \
     && rm -rf /var/lib/apt/lists/* \
     && install -d -o postgres -g postgres -m 0700 /var/lib/fusionnav-db
-COPY --chmod=0755 docker/postgres-entrypoint.sh /usr/local/bin/postgres-entrypoint
+COPY docker/postgres-entrypoint.sh /usr/local/bin/postgres-entrypoint
 # hadolint ignore=DL3066
 USER postgres
 ENV PGDATA=/var/lib/fusionnav-db/data

@@ -395,6 +395,15 @@ compose_stack() { # optional: the compose file itself, with the image just built
     HTTP_PUBLISH=127.0.0.1:$(free_port) ZENOH_PUBLISH=127.0.0.1:$(free_port) TOKENS_FILE=$TOKENS
     export HTTP_PUBLISH ZENOH_PUBLISH TOKENS_FILE
     API=http://$HTTP_PUBLISH
+    # scale-out: the PostgreSQL and HAProxy images of docker/infra.Dockerfile, on the same base
+    local target
+    for target in postgres haproxy; do
+        log "building fusionnav-$target:latest"
+        docker build --network host --build-arg "BASE_IMAGE=$BASE_IMAGE" --target "$target" \
+            -f "$WORK/context/docker/infra.Dockerfile" -t "fusionnav-$target:latest" \
+            "$WORK/context" >>"$WORK/build.log" 2>&1 \
+            || { tail -n 40 "$WORK/build.log" >&2; die "docker build of fusionnav-$target failed"; }
+    done
     log "compose up (${COMPOSE[*]}; HTTP on $HTTP_PUBLISH, router on $ZENOH_PUBLISH)"
     COMPOSE_UP=1
     "${COMPOSE[@]}" up -d --no-build >"$WORK/compose.log" 2>&1 \
