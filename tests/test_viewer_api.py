@@ -4,7 +4,9 @@ self-hosted docs, and the live feed and recordings when robot control or recordi
 from __future__ import annotations
 
 import re
+import signal
 import socket
+import time
 from importlib.resources import files
 from pathlib import Path
 
@@ -12,9 +14,11 @@ import httpx
 import pytest
 
 from client.inprocess import InProcessTransport
+from client.transport.config import free_tcp_port
 from service.api import create_app
 from service.api.robots import create_robot_app
 from service.settings import Settings
+from tests.livekit import LiveService
 
 STATIC = Path(str(files("service.viewer") / "static"))
 ABSOLUTE_URL = re.compile(r"""["'(]\s*(https?:)?//""")
@@ -89,3 +93,42 @@ def test_live_feed_and_recordings_when_off() -> None:
     finally:
         transport.close()
         taken.close()
+
+
+def test_a_taken_foxglove_port_leaves_the_service_running(tmp_path: Path) -> None:
+    taken = socket.socket()
+    taken.bind(("127.0.0.1", 0))
+    taken.listen()
+    blocked = tmp_path / "file"
+    blocked.write_text("a file, not a directory")
+    settings = Settings(store="memory", zenoh_listen=f"tcp/127.0.0.1:{free_tcp_port()}",
+                        foxglove_port=taken.getsockname()[1], record_dir=blocked / "rec")
+    app = create_robot_app(settings)
+    transport = InProcessTransport(app)
+    try:
+        with httpx.Client(transport=transport, base_url="http://fusionnav.test") as client:
+            assert client.get("/v1/robots").status_code == 200
+            assert app.state.feed is not None
+            assert app.state.foxglove is None and app.state.recorder is None
+            assert client.get("/v1/robots/r1/recordings").json()["enabled"] is False
+    finally:
+        transport.close()
+        taken.close()
+
+
+def test_an_open_stream_does_not_hold_up_shutdown(tmp_path: Path) -> None:
+    """SIGTERM with a viewer connected: ``fusionnav serve`` still exits, and promptly."""
+    svc = LiveService(tmp_path)
+    try:
+        viewer = socket.create_connection(("127.0.0.1", svc.port), timeout=10)
+        viewer.sendall(b"GET /v1/live HTTP/1.1\r\nHost: x\r\n\r\n")
+        assert viewer.recv(4096).startswith(b"HTTP/1.1 200")
+        started = time.monotonic()
+        svc.server.popen.send_signal(signal.SIGTERM)
+        code = svc.server.popen.wait(timeout=30)
+        assert time.monotonic() - started < 15
+        assert code in (0, -signal.SIGTERM)  # uvicorn re-raises the signal once it shut down
+        assert "Traceback" not in svc.server.output()
+        viewer.close()
+    finally:
+        svc.close()

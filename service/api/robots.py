@@ -25,6 +25,7 @@ from client.transport.config import (
     ZenohOpenError,
     ZenohSettings,
     endpoints_or_default,
+    session_endpoints,
     zenoh_cause,
 )
 from client.transport.keys import KeySpace
@@ -65,7 +66,8 @@ def control_plane(settings: Settings) -> ControlPlane:
     return ControlPlane(zenoh_settings(settings), keys=KeySpace(settings.zenoh_prefix),
                         options=ControlOptions(control_rate=settings.control_rate,
                                                odom_timeout=settings.odom_timeout,
-                                               ros2_namespace=settings.ros2_namespace),
+                                               ros2_namespace=settings.ros2_namespace,
+                                               fleet_awareness=settings.fleet_awareness),
                         service_id=settings.replica_id,
                         limits=RegistryLimits(max_robots=settings.max_robots,
                                               max_payload_bytes=settings.max_payload_bytes))
@@ -92,8 +94,9 @@ def zenoh_readiness(settings: Settings, *, open: bool, error: str | None = None
                     ) -> ZenohReadiness:
     """The control plane's part of ``/readyz``."""
     zs = zenoh_settings(settings)
+    listen, connect = session_endpoints(zs)
     return ZenohReadiness(open=open, required=settings.zenoh_required, mode=zs.mode,
-                          listen=list(zs.listen), connect=list(zs.connect), error=error)
+                          listen=listen, connect=connect, error=error)
 
 
 def _endpoints(readiness: ZenohReadiness) -> str:

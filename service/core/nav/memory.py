@@ -77,13 +77,26 @@ class ObstacleMemory:
         self.cells.clear()
         return n
 
-    def grids(self, state: RobotState, now: float, keep_out: float) -> tuple[GridMap, GridMap]:
-        """The planning and the control grid with the remembered returns (none within
-        ``keep_out`` [m] of the robot, the footprint)."""
+    def remember(self, circles: Sequence[Obstacle], now: float) -> None:
+        """Remember ``circles`` (e.g. other robots to re-plan around) like sensed returns."""
+        for o in circles:
+            cx, cy = cells(self.control, np.array([[o.x, o.y]]))
+            self.cells[(int(cx[0]), int(cy[0]))] = (o.x, o.y, o.radius, now)
+
+    def grids(self, state: RobotState, now: float, keep_out: float,
+              goal: tuple[float, float] | None = None,
+              goal_room: float = 0.0) -> tuple[GridMap, GridMap]:
+        """The planning and the control grid with the remembered returns: none within
+        ``keep_out`` [m] of the robot (the footprint), and none whose disc would come within
+        ``goal_room`` [m] of ``goal`` (a return there is most likely something that moves, such
+        as another robot, and the controller avoids it when the robot gets there)."""
         if self.forget_after is not None:
             self.cells = {k: v for k, v in self.cells.items() if now - v[3] <= self.forget_after}
+        gx, gy = goal if goal is not None else (math.inf, math.inf)
+        room = goal_room + self.inflation
         kept = np.array([v[:3] for v in self.cells.values()
-                         if math.hypot(v[0] - state.x, v[1] - state.y) > keep_out]).reshape(-1, 3)
+                         if math.hypot(v[0] - state.x, v[1] - state.y) > keep_out
+                         and math.hypot(v[0] - gx, v[1] - gy) > room + v[2]]).reshape(-1, 3)
         if len(kept) == 0:
             return self.grid, self.control
         plan_discs = np.column_stack([kept[:, :2], np.full(len(kept), self.inflation)])

@@ -157,6 +157,8 @@ class FusionNavigator:
         self._freshness = Freshness.NONE if o.sensing == Sensing.NONE else Freshness.FRESH
         self._paused_at: float | None = None
         self._pause_message = ""
+        self._yield_at: float | None = None  # holding for another robot (the traffic rule)
+        self._yield_message = ""
         self._throttle = EventThrottle(o.event_interval)
         self._mode = "planning"  # planning, following, arriving, recovering, succeeded, failed
         self._reason: NavReason | None = None
@@ -182,6 +184,9 @@ class FusionNavigator:
         if self._paused_at is not None and not self.done:
             state = NavState.PAUSED
             reason, message = NavReason.SENSOR_STALE, self._pause_message
+        elif self._yield_at is not None and not self.done:
+            state = NavState.PAUSED
+            reason, message = NavReason.YIELDING, self._yield_message
         else:
             state = NavState({"arriving": "following"}.get(self._mode, self._mode))
             keep = state in (NavState.FAILED, NavState.RECOVERING)
@@ -198,12 +203,17 @@ class FusionNavigator:
         return self._mode in ("succeeded", "failed")
 
     def step(self, state: RobotState, obstacles: Sequence[Obstacle], now: float,
-             sensed_at: float | None = SENSED_NOW) -> NavStep:
+             sensed_at: float | None = SENSED_NOW, hold: str | None = None,
+             agents: Sequence[Obstacle] = ()) -> NavStep:
         """One control period: the command for ``state`` seeing ``obstacles`` at ``now`` [s].
 
         ``sensed_at``: when the robot reported ``obstacles`` [s, the clock of ``now``]; ``None``
         when it has reported nothing yet; default: at ``now``. A stale report holds the robot
-        (see :mod:`service.core.nav.sensing`)."""
+        (see :mod:`service.core.nav.sensing`). ``hold``: a reason to brake and hold now, e.g.
+        ``"yielding to r2 (crossing)"`` from the fleet's traffic rule (``paused``, reason
+        ``YIELDING``; the progress timers do not run while held). ``agents``: the other robots
+        as moving circles; the controller and the guard avoid them like sensed obstacles, but
+        they are not remembered (they move) and they do not need a fresh sensor."""
         self._events = []
         if not all(math.isfinite(v) for v in (state.x, state.y, state.theta, state.v,
                                               state.omega, now)):
@@ -217,9 +227,13 @@ class FusionNavigator:
         held = self._check_sensing(state, now, sensed_at)
         usable = self.sensor.usable(now, sensed_at)
         sensed = self.memory.sense(state, obstacles if usable else (), now)
+        if agents:
+            sensed = [*sensed, *agents]
+            self.memory.sensed = np.vstack([self.memory.sensed,
+                                            [(a.x, a.y, a.radius) for a in agents]])
         if self._mode == "planning":
             self._start_plan(state, now)
-        if held or self.done:
+        if held or self.done or self._yield(state, now, hold):
             return self._result(brake(state, self.dwa_options))
         handler = {"following": self._follow, "arriving": self._arrive,
                    "recovering": self._recover}[self._mode]
@@ -249,7 +263,8 @@ class FusionNavigator:
                        f"the way is still blocked after {self._recovery_replans} re-plans")
             return False
         self._last_replan = now
-        grid, control_grid = self.memory.grids(state, now, self.dwa_options.robot_radius)
+        grid, control_grid = self.memory.grids(state, now, self.dwa_options.robot_radius,
+                                               self.goal, self.planner_options.inflation_radius)
         try:
             result, waypoints = self._plan_from(grid, state, relocate=True)
         except PlanningError as exc:
@@ -275,7 +290,42 @@ class FusionNavigator:
         assert self.route is not None
         return self.route.heading(state, self.dwa_options.switching_radius)
 
+    def replan_around(self, state: RobotState, now: float, message: str,
+                      around: Sequence[Obstacle]) -> None:
+        """Re-plan now around the circles ``around`` (the robots it waited for, remembered like
+        sensed returns until they move or ``obstacle_memory`` passes): the traffic rule's way
+        out of a deadlock."""
+        if self.done or self._mode == "planning":
+            return
+        self._event(now, EventKind.DEADLOCK, message, NavReason.DEADLOCK)
+        self._yield_at = None
+        self.memory.remember(around, now)
+        self.replan(state, now)
+
     # ------------------------------------------------------------ sensing
+    def _yield(self, state: RobotState, now: float, hold: str | None) -> bool:
+        """Whether to brake and hold for ``hold`` (another robot's right of way); reports the
+        start and the end of each hold, and resumes with fresh progress timers."""
+        if hold is not None:
+            if self._yield_at is None:
+                self._yield_at = now
+                self._event(now, EventKind.YIELDING, hold, NavReason.YIELDING)
+            self._yield_message = hold
+            return True
+        if self._yield_at is not None:
+            held = now - self._yield_at
+            self._event(now, EventKind.YIELD_END, f"right of way after {held:.2f} s: driving on")
+            self._yield_at = None
+            self._shift_recovery(held, now)
+            self.progress.reset(state, self._remaining, now)
+        return False
+
+    def _shift_recovery(self, held: float, now: float) -> None:
+        """A hold does not count against the running recovery's behaviours' time limits."""
+        if self._recovery is not None:
+            for b in self._recovery.behaviours:
+                b.started = getattr(b, "started", now) + held
+
     def _check_sensing(self, state: RobotState, now: float, sensed_at: float | None) -> bool:
         """Whether the robot must brake and hold because the obstacle stream is stale (paused)
         or lost (failed); resumes a pause when it is fresh again."""
@@ -286,9 +336,7 @@ class FusionNavigator:
                 self._event(now, EventKind.SENSOR_FRESH,
                             f"obstacle reports are fresh again after {held:.2f} s: driving on")
                 self._paused_at = None
-                if self._recovery is not None:
-                    for b in self._recovery.behaviours:  # the hold does not count
-                        b.started = getattr(b, "started", now) + held
+                self._shift_recovery(held, now)
                 self.progress.reset(state, self._remaining, now)
             return False
         age = self.sensor.age(now, sensed_at)
