@@ -12,7 +12,7 @@ with one full-scope token), 2 planning workers and the default planning queue. T
    64x64 map. A client answered ``429`` waits the ``Retry-After`` it was given plus a random
    jitter of up to as much again, as well-behaved clients do (no synchronised retries).
 
-Targets (issue 9): no answer other than 2xx and 429, and the p99 of the accepted plans at most
+Targets: no answer other than 2xx and 429, and the p99 of the accepted plans at most
 3x the single-client p99. Prints NOT MET and exits 1 when a target is missed.
 """
 
