@@ -19,6 +19,7 @@ import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+import httpx
 import numpy as np
 import pytest
 
@@ -81,16 +82,19 @@ class Proc:
 
 
 class Service:
-    """``fusionnav serve`` on free loopback ports."""
+    """``fusionnav serve`` on free loopback ports (``store``: its store arguments): the typed
+    ``client`` and, for requests the client does not make, the raw ``http`` client."""
 
-    def __init__(self) -> None:
+    def __init__(self, store: tuple[str, ...] = ("--store", "memory"),
+                 extra: tuple[str, ...] = ()) -> None:
         self.port = free_tcp_port()
         self.zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
         self.url = f"http://127.0.0.1:{self.port}"
-        self.proc = Proc(["serve", "--port", str(self.port), "--store", "memory",
+        self.proc = Proc(["serve", "--port", str(self.port), *store,
                           "--zenoh-listen", self.zenoh, "--no-zenoh-multicast",
-                          "--log-level", "warning"])
+                          "--log-level", "warning", *extra])
         self.client = PlannerClient(self.url, timeout=30)
+        self.http = httpx.Client(base_url=self.url, timeout=60)
         wait_for(self._ready, 90, f"the service to be ready:\n{self.proc.output()}")
 
     def _ready(self) -> bool:
@@ -114,6 +118,7 @@ class Service:
 
     def close(self) -> None:
         self.client.close()
+        self.http.close()
         self.proc.kill(signal.SIGTERM)
 
 

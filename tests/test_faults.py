@@ -24,13 +24,13 @@ import numpy as np
 import pytest
 
 from client.transport.codec import decode
-from client.transport.config import ZenohSettings, free_tcp_port, open_session
+from client.transport.config import ZenohSettings, open_session
 from schemas.robot import NavigationStatus
 from service.convert import occupancy_from_grid
 from service.core import GridMap
 from service.store import SqliteMapStore, content_id
 from tests.apikit import walled_grid
-from tests.test_e2e_navigation import Proc, Service, room, wait_for
+from tests.test_e2e_navigation import Service, room, wait_for
 from tests.test_zenoh_robots_api import KEYS, ScriptedRobot
 
 pytestmark = pytest.mark.timeout(240)
@@ -42,14 +42,7 @@ class StoreService(Service):
     """``fusionnav serve`` with the SQLite store in ``data_dir``, on free loopback ports."""
 
     def __init__(self, data_dir: Path) -> None:
-        self.port = free_tcp_port()
-        self.zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
-        self.url = f"http://127.0.0.1:{self.port}"
-        self.proc = Proc(["serve", "--port", str(self.port), "--data-dir", str(data_dir),
-                          "--workers", "1", "--log-level", "warning", "--no-zenoh-multicast",
-                          "--zenoh-listen", self.zenoh])
-        self.http = httpx.Client(base_url=self.url, timeout=60)
-        wait_for(self._ready, 90, "the service to be ready")
+        super().__init__(("--data-dir", str(data_dir)), ("--workers", "1"))
 
     def upload(self, grid: GridMap) -> httpx.Response:
         return self.http.post("/v1/maps", content=raw_cells(grid), params=raw_params(grid),
