@@ -221,7 +221,8 @@ async def test_client_disconnect_cancels_the_search() -> None:
                                      params={"width": 1000, "height": 1000, "resolution": 1},
                                      headers={"content-type": "application/octet-stream"})
         body = json.dumps({"map_id": stored.json()["id"], "start": {"x": 5, "y": 5},
-                           "goal": {"x": 500.5, "y": 500.5}}).encode()
+                           "goal": {"x": 500.5, "y": 500.5},  # boxed in: the search is long
+                           "planner": "astar"}).encode()
         messages = [{"type": "http.request", "body": body, "more_body": False}]
         sent: list[dict] = []
 
@@ -240,7 +241,7 @@ async def test_client_disconnect_cancels_the_search() -> None:
         problem = json.loads(b"".join(m.get("body", b"") for m in sent[1:]))
         assert (sent[0]["status"], problem["code"]) == (499, "CANCELLED")
         metrics = app.state.runtime.metrics.render()
-        assert 'fusionnav_plans_total{planner="jps",outcome="CANCELLED"} 1' in metrics
+        assert 'fusionnav_plans_total{planner="astar",outcome="CANCELLED"} 1' in metrics
 
 
 # ---------------------------------------------------------------------- validation
