@@ -19,6 +19,7 @@ import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+import httpx
 import numpy as np
 import pytest
 
@@ -90,8 +91,13 @@ class Service:
         self.proc = Proc(["serve", "--port", str(self.port), "--store", "memory",
                           "--zenoh-listen", self.zenoh, "--no-zenoh-multicast",
                           "--log-level", "warning"])
-        self.client = PlannerClient(self.url, timeout=30)
+        self.http = httpx.Client(base_url=self.url, timeout=30)
         wait_for(self._ready, 90, f"the service to be ready:\n{self.proc.output()}")
+
+    @property
+    def client(self) -> PlannerClient:
+        """The typed client on :attr:`http` (subclasses set only ``http``)."""
+        return PlannerClient(self.url, http=self.http)
 
     def _ready(self) -> bool:
         if self.proc.popen.poll() is not None:
@@ -101,19 +107,19 @@ class Service:
         except ServiceUnreachable:
             return False
 
-    def robot(self, robot_id: str) -> RobotDetail | None:
-        try:
-            return self.client.get_robot(robot_id)
-        except NotFound:
-            return None
+    def robot(self, robot_id: str) -> dict:
+        """The robot as JSON (``{}`` when unknown), for the tests that read it raw."""
+        response = self.http.get(f"/v1/robots/{robot_id}")
+        return response.json() if response.status_code == 200 else {}
 
-    def navigate(self, robot_id: str, map_id: str,
-                 goal: tuple[float, float]) -> NavigateResponse:
-        return self.client.navigate(robot_id, goal, map_id=map_id,
-                                    controller={"max_speed": SPEED})
+    def navigate(self, robot_id: str, map_id: str, goal: tuple[float, float]) -> httpx.Response:
+        """The raw answer, for the tests that read it raw; :func:`drive` is the typed call."""
+        return self.http.post(f"/v1/robots/{robot_id}/navigate", json={
+            "map_id": map_id, "goal": {"x": goal[0], "y": goal[1]},
+            "controller": {"max_speed": SPEED}})
 
     def close(self) -> None:
-        self.client.close()
+        self.http.close()
         self.proc.kill(signal.SIGTERM)
 
 
@@ -184,13 +190,26 @@ def fleet(map_file: Path, tmp_path: Path) -> Iterator[Fleet]:
         robots.close()
 
 
+def robot_detail(service: Service, robot_id: str) -> RobotDetail | None:
+    try:
+        return service.client.get_robot(robot_id)
+    except NotFound:
+        return None
+
+
+def drive(service: Service, robot_id: str, map_id: str,
+          goal: tuple[float, float]) -> NavigateResponse:
+    return service.client.navigate(robot_id, goal, map_id=map_id,
+                                   controller={"max_speed": SPEED})
+
+
 def heard(service: Service, robot_id: str) -> bool:
-    robot = service.robot(robot_id)
+    robot = robot_detail(service, robot_id)
     return robot is not None and robot.odometry is not None
 
 
 def moving(service: Service, robot_id: str) -> bool:
-    robot = service.robot(robot_id)
+    robot = robot_detail(service, robot_id)
     return robot is not None and robot.odometry is not None and robot.odometry.v > 0.3
 
 
@@ -203,13 +222,13 @@ def test_two_robots_reach_their_goals_around_unknown_obstacles(service, map_id, 
     for rid in missions:
         wait_for(lambda rid=rid: heard(service, rid), 30, f"odometry of {rid}")
     for rid, (_, goal, _) in missions.items():
-        started = service.navigate(rid, map_id, goal)
+        started = drive(service, rid, map_id, goal)
         assert (started.path[-1].x, started.path[-1].y) == goal
 
     finals = {rid: service.client.wait(rid, timeout=120) for rid in missions}
     for rid, (_, goal, (ox, oy, orad)) in missions.items():
         assert finals[rid].state == "succeeded", finals[rid]
-        detail = service.robot(rid)
+        detail = robot_detail(service, rid)
         assert detail is not None and detail.odometry is not None
         pose = detail.odometry.pose
         assert math.hypot(pose.x - goal[0], pose.y - goal[1]) <= GOAL_TOLERANCE + 0.05
@@ -223,14 +242,14 @@ def test_two_robots_reach_their_goals_around_unknown_obstacles(service, map_id, 
 def test_cancel_stops_the_robot(service, map_id, fleet) -> None:
     fleet.start("r3", (1.5, 3.0, 0.0), service.zenoh)
     wait_for(lambda: heard(service, "r3"), 30, "odometry of r3")
-    service.navigate("r3", map_id, (10.5, 3.0))
+    drive(service, "r3", map_id, (10.5, 3.0))
     wait_for(lambda: moving(service, "r3"), 30, "r3 to drive")
     summary = service.client.cancel("r3")
     assert summary.navigation is not None and summary.navigation.state == "cancelled"
     assert service.client.wait("r3", timeout=5).state == "cancelled"
 
     def odometry() -> Odometry:
-        robot = service.robot("r3")
+        robot = robot_detail(service, "r3")
         assert robot is not None and robot.odometry is not None
         return robot.odometry
 
@@ -244,17 +263,17 @@ def test_cancel_stops_the_robot(service, map_id, fleet) -> None:
 def test_killed_robot_is_robot_lost_and_the_service_carries_on(service, map_id, fleet) -> None:
     proc = fleet.start("r4", (1.5, 3.0, 0.0), service.zenoh)
     wait_for(lambda: heard(service, "r4"), 30, "odometry of r4")
-    service.navigate("r4", map_id, (10.5, 3.0))
+    drive(service, "r4", map_id, (10.5, 3.0))
     wait_for(lambda: moving(service, "r4"), 30, "r4 to drive")
     proc.kill(signal.SIGKILL)
     final = service.client.wait("r4", timeout=5)
     assert (final.state, final.reason) == ("failed", "ROBOT_LOST")
-    detail = service.robot("r4")
+    detail = robot_detail(service, "r4")
     assert detail is not None and detail.online is False
     assert service.client.health().status == "ok"
     # a new goal for the lost robot is refused clearly
     with pytest.raises(NotReady) as refused:
-        service.navigate("r4", map_id, (10.5, 3.0))
+        drive(service, "r4", map_id, (10.5, 3.0))
     assert (refused.value.status, refused.value.code) == (409, "NO_ODOMETRY")
 
 
@@ -266,7 +285,7 @@ def test_killed_service_leaves_the_robot_stopped(map_file, fleet) -> None:
         robot_ep = f"tcp/127.0.0.1:{free_tcp_port()}"
         proc = fleet.start("r5", (1.5, 3.0, 0.0), svc.zenoh, listen=robot_ep)
         wait_for(lambda: heard(svc, "r5"), 30, "odometry of r5")
-        svc.navigate("r5", mid, (10.5, 3.0))
+        drive(svc, "r5", mid, (10.5, 3.0))
         wait_for(lambda: moving(svc, "r5"), 30, "r5 to drive")
         odoms: list[Odometry] = []
         with open_session(ZenohSettings(connect=robot_ep)) as watcher:
@@ -291,7 +310,7 @@ def test_frozen_service_stops_the_robot_by_its_command_timeout(map_file, fleet) 
         robot_ep = f"tcp/127.0.0.1:{free_tcp_port()}"
         proc = fleet.start("r6", (1.5, 3.0, 0.0), svc.zenoh, listen=robot_ep)
         wait_for(lambda: heard(svc, "r6"), 30, "odometry of r6")
-        svc.navigate("r6", mid, (10.5, 3.0))
+        drive(svc, "r6", mid, (10.5, 3.0))
         wait_for(lambda: moving(svc, "r6"), 30, "r6 to drive")
         odoms: list[Odometry] = []
         with open_session(ZenohSettings(connect=robot_ep)) as watcher:
