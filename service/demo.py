@@ -83,7 +83,7 @@ def run(maps: Sequence[Path], out_dir: Path) -> Path:
         results = [plan(grid, start, goal, planner=name) for name in PLANNERS]
         for result in results:
             print(row(map_path.stem, result, scen.optimal_length))
-        astar, improved = results
+        astar, improved = results[:2]
         print(f"{'':18}improved A* expands {improved.expanded / astar.expanded:.2f}x the nodes of "
               f"A* in {improved.search_time / astar.search_time:.2f}x its search time; A* raw "
               f"length - optimal = {astar.length - scen.optimal_length:+.1e} m")
@@ -230,7 +230,7 @@ def navigation_demo(out_dir: Path, seed: int, hold_seconds: float = 0.0) -> int:
                     return False
 
             wait_until(ready, 120, "the service", children)
-            print(f"viewer: {url}/viewer  (API docs: {url}/docs)", flush=True)
+            print(f"viewer: {url}/viewer#token={token}  (API docs: {url}/docs)", flush=True)
             info = client.upload_map_file(map_file, name="paper scene 2")
             print(f"uploaded scene 2: {info.width}x{info.height} cells of {info.resolution} m, "
                   f"id {info.id}")

@@ -98,7 +98,7 @@ def test_agents_are_avoided_but_not_remembered() -> None:
     nav, state = open_navigator()
     robot = Obstacle(3.0, 10.0, 0.25, -0.5, 0.0)
     nav.step(state, [], 0.1, agents=[robot])
-    assert nav._memory == {}  # a robot moves: nothing of it is kept for re-planning
+    assert len(nav.memory) == 0  # a robot moves: nothing of it is kept for re-planning
 
 
 def test_replan_around_adds_the_robots_and_reports_the_deadlock() -> None:
