@@ -53,6 +53,14 @@ STATIC = files("service.viewer") / "static"
 HEARTBEAT = 15.0  # [s] an SSE comment when no frame came (keeps proxies from closing)
 QUEUE_FRAMES = 4  # frames queued per viewer before the oldest are dropped
 
+SSE_EVENT = {
+    "type": "object", "required": ["event", "data"],
+    "properties": {"event": {"type": "string", "enum": ["frame"]},
+                   "data": {"type": "string", "contentMediaType": "application/json",
+                            "description": "a LiveFrame (schemas.live)"}}}
+"""The OpenAPI schema of one event of ``/v1/live`` (the ``retry`` field and heartbeat comments
+carry no event)."""
+
 live_router = APIRouter(tags=["viewer"])
 recordings_router = APIRouter(prefix="/v1/robots", tags=["robots"])
 
@@ -179,9 +187,9 @@ async def _events(feed: LiveFeed, sub: Subscription) -> AsyncIterator[bytes]:
 
 @live_router.get(
     "/v1/live", summary="Every robot, live (Server-Sent Events)", response_class=Response,
-    responses={200: {"content": {"text/event-stream": {"schema": {"type": "string"}}},
-                     "description": "`event: frame` with a LiveFrame JSON body (schemas.live) "
-                                    "per feed period"},
+    responses={200: {"content": {"text/event-stream": {"schema": SSE_EVENT}},
+                     "description": "one `frame` event per feed period, its data a LiveFrame "
+                                    "(schemas.live) as JSON"},
                **problem_responses(ErrorCode.NOT_READY)},
     dependencies=[require("robots:read")])
 async def live(request: Request) -> StreamingResponse:
