@@ -143,10 +143,10 @@ class LiveService:
         return response.json()
 
     def wait_state(self, robot_id: str, states: set[str], timeout: float = 90) -> dict:
-        def done() -> dict | None:
-            detail = self.robot(robot_id)
+        def done() -> dict | None:  # a detail read while the status changes has no
+            detail = self.robot(robot_id)  # trajectory (ControlPlane.detail): read again
             nav = detail.get("navigation") or {}
-            return detail if nav.get("state") in states else None
+            return detail if nav.get("state") in states and detail.get("trajectory") else None
 
         return wait_for(done, timeout, f"{robot_id} in {states}")  # type: ignore[return-value]
 
