@@ -14,7 +14,6 @@ from pathlib import Path
 
 import pytest
 
-from client.http import PlannerClient
 from service.core.mapfiles import save_map
 from tests.test_e2e_navigation import RADIUS, Fleet, Service, heard, room, wait_for
 
@@ -41,8 +40,7 @@ def service() -> Iterator[Service]:
 
 @pytest.fixture(scope="module")
 def map_id(service: Service) -> str:
-    with PlannerClient(service.url) as client:
-        return client.upload_map(room(), name="room").id
+    return service.client.upload_map(room(), name="room").id
 
 
 @pytest.fixture
@@ -56,10 +54,21 @@ def fleet(tmp_path: Path) -> Iterator[Fleet]:
 
 
 def navigate(service: Service, robot_id: str, map_id: str, **navigation) -> None:
-    response = service.http.post(f"/v1/robots/{robot_id}/navigate", json={
-        "map_id": map_id, "goal": {"x": GOAL[0], "y": GOAL[1]},
-        "controller": {"max_speed": SPEED}, "navigation": navigation})
-    assert response.status_code == 202, response.text
+    service.client.navigate(robot_id, GOAL, map_id=map_id, controller={"max_speed": SPEED},
+                            navigation=navigation)
+
+
+def navigation(service: Service, robot_id: str) -> dict:
+    """The robot's navigation status as JSON (``{}`` before one)."""
+    robot = service.robot(robot_id)
+    nav = robot.navigation if robot is not None else None
+    return nav.model_dump(mode="json") if nav is not None else {}
+
+
+def detail(service: Service, robot_id: str) -> dict:
+    robot = service.robot(robot_id)
+    assert robot is not None
+    return robot.model_dump(mode="json")
 
 
 def dropout_pose(lines: list[str]) -> tuple[float, float, float]:
@@ -83,13 +92,13 @@ def test_a_dropout_short_of_an_obstacle_stops_the_robot_clear_and_it_drives_on(
                        extra=("--max-speed", str(SPEED), "--sensor-dropout", f"{DROPOUT_AT}:3"))
     wait_for(lambda: heard(service, "f1"), 30, "odometry of f1")
     navigate(service, "f1", map_id)
-    paused = wait_for(lambda: (nav := service.robot("f1")["navigation"])["state"] == "paused"
+    paused = wait_for(lambda: (nav := navigation(service, "f1")).get("state") == "paused"
                       and nav, 60, "the robot to be held")
     assert paused["reason"] == "SENSOR_STALE" and paused["sensing"] == "stale"
-    wait_for(lambda: service.robot("f1")["navigation"]["state"] in ("succeeded", "failed"), 90,
+    wait_for(lambda: navigation(service, "f1")["state"] in ("succeeded", "failed"), 90,
              "the navigation to end")
-    detail = service.robot("f1")
-    nav = detail["navigation"]
+    robot = detail(service, "f1")
+    nav = robot["navigation"]
     assert nav["state"] == "succeeded", nav
     kinds = [e["kind"] for e in nav["events"]]
     assert kinds.index("sensor_stale") < kinds.index("sensor_fresh") < kinds.index("succeeded")
@@ -97,7 +106,7 @@ def test_a_dropout_short_of_an_obstacle_stops_the_robot_clear_and_it_drives_on(
 
     x0, y0, v0 = dropout_pose(proc.lines)
     assert 0.5 < gap(x0, y0) < 1.8, (x0, y0)  # the stream went silent about 1 m before it
-    trajectory = detail["trajectory"]
+    trajectory = robot["trajectory"]
     assert min(gap(p["x"], p["y"]) for p in trajectory) > 0.0  # never touched it
     first = min(range(len(trajectory)), key=lambda i: math.hypot(trajectory[i]["x"] - x0,
                                                                  trajectory[i]["y"] - y0))
@@ -112,7 +121,7 @@ def test_a_dropout_short_of_an_obstacle_stops_the_robot_clear_and_it_drives_on(
     held = [p for p in trajectory[stop:] if p["t"] < trajectory[stop]["t"] + 1.5]
     assert all(p["v"] == 0.0 for p in held)  # holding until the stream came back
     assert "COLLISION" not in proc.output()
-    metrics = service.http.get("/metrics").text
+    metrics = service.client.metrics()
     stale = re.search(r'fusionnav_sensor_stale_seconds_total\{robot="f1"\} (\S+)', metrics)
     assert stale and float(stale.group(1)) == pytest.approx(nav["sensor_stale_seconds"])
     assert 'fusionnav_guard_interventions_total{robot="f1"}' in metrics
@@ -124,14 +133,14 @@ def test_a_dropout_longer_than_the_lost_timeout_fails_with_the_robot_stopped(
                        extra=("--max-speed", str(SPEED), "--sensor-dropout", "2:60"))
     wait_for(lambda: heard(service, "f2"), 30, "odometry of f2")
     navigate(service, "f2", map_id, sensor_lost_timeout=2.0)
-    wait_for(lambda: service.robot("f2")["navigation"]["state"] == "failed", 60,
+    wait_for(lambda: navigation(service, "f2").get("state") == "failed", 60,
              "the navigation to fail")
-    detail = service.robot("f2")
-    assert detail["navigation"]["reason"] == "SENSOR_LOST", detail["navigation"]
-    assert detail["navigation"]["events"][-1]["kind"] == "failed"
-    assert detail["trajectory"][-1]["v"] == 0.0  # held still before it gave up
-    wait_for(lambda: service.robot("f2")["odometry"]["v"] == 0.0, 10, "f2 to be stopped")
-    pose = service.robot("f2")["odometry"]["pose"]
+    robot = detail(service, "f2")
+    assert robot["navigation"]["reason"] == "SENSOR_LOST", robot["navigation"]
+    assert robot["navigation"]["events"][-1]["kind"] == "failed"
+    assert robot["trajectory"][-1]["v"] == 0.0  # held still before it gave up
+    wait_for(lambda: detail(service, "f2")["odometry"]["v"] == 0.0, 10, "f2 to be stopped")
+    pose = detail(service, "f2")["odometry"]["pose"]
     time.sleep(0.3)
-    assert service.robot("f2")["odometry"]["pose"] == pose  # and it stays where it stopped
+    assert detail(service, "f2")["odometry"]["pose"] == pose  # and it stays where it stopped
     assert "COLLISION" not in proc.output()
