@@ -212,9 +212,9 @@ class Coordinator:
             channel.send(Twist())
 
     def status_of(self, robot_id: str) -> NavigationStatus | None:
-        """The robot's current navigation status: this replica's session when it drives it
-        (not an old session of the same navigation, which another replica took over), else
-        the owner's latest status heard on Zenoh, else the stored one."""
+        """The robot's current navigation status: this replica's session when it drives it or
+        the navigation ended under it (not an old session of a navigation another replica took
+        over), else the owner's latest status heard on Zenoh, else the stored one."""
         session = self.plane.session_of(robot_id)
         nav = self._active.get(robot_id)
         if nav is None:
@@ -222,9 +222,9 @@ class Coordinator:
                 nav = self.store.latest_navigation(robot_id)
             except StoreUnavailable:
                 nav = None
-        if session is not None and (nav is None or (nav.id == session.session_id
-                                                    and robot_id in self._held)):
-            return session.status  # driven here (or only ever known here)
+        if session is not None and (nav is None or (nav.id == session.session_id and (
+                robot_id in self._held or (not nav.active and nav.owner == self.id)))):
+            return session.status  # driven here, or it ended here (or only known here)
         if nav is None:
             return None
         heard = self._heard_status(robot_id)
