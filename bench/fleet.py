@@ -27,9 +27,11 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import httpx
 import numpy as np
@@ -56,6 +58,7 @@ WARMUP = 3.0  # [s] driving before the window opens
 HOST_CORES = 8
 HEADROOM = 0.7
 KEYS = KeySpace()
+LOGS = Path(tempfile.gettempdir()) / "fusionnav-bench-fleet"  # the services' logs
 DRIVING = ("planning", "following", "recovering")
 SCAN_EVERY = 2  # ticks between two obstacle reports of a robot (5 Hz)
 HEADER = (f"{'replicas':>8}{'robots':>8}{'periods':>9}{'missed':>8}{'share':>8}{'p50 [ms]':>10}"
@@ -115,10 +118,12 @@ def run_robots(count: int, prefix: str, connect: str) -> None:
 
 
 # ---------------------------------------------------------------------------- service side
-def _start(args: list[str], env: dict[str, str] | None = None) -> subprocess.Popen[str]:
-    return subprocess.Popen([sys.executable, *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True,
-                            env={**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})})
+def _start(args: list[str], log: Path | None = None) -> subprocess.Popen[str]:
+    """``python ARGS``; its output to the file ``log`` (a service's logs must never fill a pipe
+    nobody reads: the service would block), else to a pipe."""
+    out = subprocess.PIPE if log is None else log.open("w")
+    return subprocess.Popen([sys.executable, *args], stdout=out, stderr=subprocess.STDOUT,
+                            text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
 
 
 def _stop(proc: subprocess.Popen[str]) -> str:
@@ -181,7 +186,7 @@ class Replicas:
                 ["-m", "service.cli", "serve", "--port", str(port), "--store", "postgres",
                  "--database-url", database_url, "--replica-id", f"bench-{i}",
                  "--zenoh-mode", "client", "--zenoh-connect", router, "--zenoh-listen", "",
-                 "--workers", "1", "--log-level", "warning"]))
+                 "--workers", "1", "--log-level", "warning"], LOGS / f"replica-{count}-{i}.log"))
         self.http = [httpx.Client(base_url=url, timeout=60) for url in self.urls]
         for client, proc in zip(self.http, self.procs, strict=True):
             _wait(lambda c=client, p=proc: _ready(c, p), 180, "a replica to be ready")
@@ -198,7 +203,7 @@ class Replicas:
 
 def _ready(client: httpx.Client, proc: subprocess.Popen[str]) -> bool:
     if proc.poll() is not None:
-        raise RuntimeError(f"a replica exited:\n{proc.communicate()[0]}")
+        raise RuntimeError(f"a replica exited (its log is in {LOGS})")
     try:
         return client.get("/readyz").status_code == 200
     except httpx.TransportError:
@@ -267,12 +272,14 @@ def main() -> int:
           f"{WINDOW:g} s windows; load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} "
           f"CPUs", flush=True)
     print(HEADER, flush=True)
+    LOGS.mkdir(exist_ok=True)
     cluster = PgCluster().start()
     runs: list[Run] = []
     try:
         for count in REPLICAS:
             router = f"tcp/127.0.0.1:{free_tcp_port()}"
-            router_proc = _start(["-m", "service.cli", "router", "--listen", router])
+            router_proc = _start(["-m", "service.cli", "router", "--listen", router],
+                                 LOGS / f"router-{count}.log")
             replicas = Replicas(count, cluster.new_database(f"bench{count}"), router)
             try:
                 with PlannerClient(replicas.urls[0]) as client:
