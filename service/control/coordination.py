@@ -200,10 +200,15 @@ class Coordinator:
             self.store.cancel_navigation(robot_id)
             self._active.pop(robot_id, None)
             session = self.plane.session_of(robot_id)
-            if robot_id in self._held and session is not None and not session.final:
-                session.stop(CANCELLED)
-                self._release(robot_id)
-                return
+            driven = robot_id in self._held and session is not None and not session.final
+        if driven:  # stopped outside the lock: the loop keeps renewing the other leases
+            assert session is not None
+            session.stop(CANCELLED)
+            with self._lock:
+                if self.plane.session_of(robot_id) is session:
+                    self._release(robot_id)
+            return
+        with self._lock:
             lease = self.store.lease(robot_id)
             channel = self.plane.channel(robot_id)
             if lease is not None and lease.owner != self.id:
