@@ -199,11 +199,11 @@ def _wait_goals(replica: Replica) -> None:
 
 
 def _takeover(system: System, victim: str, since: float) -> dict[str, Heard]:
-    """The victim drives two robots: wait until other replicas command both; their first
-    command each. Each came within 1.5 s of the lease expiry (at most LEASE_TTL after
+    """The victim drives two robots or more: wait until other replicas command them all; their
+    first command each. Each came within 1.5 s of the lease expiry (at most LEASE_TTL after
     ``since``), under a higher epoch, while the robot's watchdog kept it stopped."""
     taken = [rid for rid, owner in _owners(system).items() if owner == victim]
-    assert len(taken) == 2, _owners(system)
+    assert len(taken) >= 2, _owners(system)
 
     def first_new() -> dict[str, Heard] | None:
         firsts = {}
@@ -258,7 +258,9 @@ def test_frozen_then_killed_owner_its_robots_are_taken_over_and_reach_their_goal
         frozen.send_signal(signal.SIGCONT)
     owners = _owners(system)
     assert frozen_id not in owners.values()
-    killed_id = next(r for r in REPLICAS if list(owners.values()).count(r) == 2)
+    # the replica that now drives the most robots (two, or three when one replica was quicker to
+    # take both orphans than the other to take its share)
+    killed_id = max(REPLICAS, key=lambda r: list(owners.values()).count(r))
     time.sleep(0.5)
     killed_at = time.monotonic()
     system.replicas[killed_id].proc.kill(signal.SIGKILL)
