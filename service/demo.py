@@ -48,14 +48,11 @@ HEADER = (f"{'map':18}{'planner':16}{'raw [m]':>9}{'/opt':>7}{'key':>5}{'key [m]
 
 
 def warm_up() -> float:
-    """Plan once around a wall on a tiny grid with each planner (search, key points and Floyd
-    all run); returns the seconds it took (the JIT compile or cache load)."""
+    """:func:`service.warmup.warm_up` (the JIT compile or cache load); the seconds it took."""
+    from service.warmup import warm_up as warm_kernels
+
     t0 = time.perf_counter()
-    data = np.zeros((6, 6), dtype=np.int8)
-    data[1:6, 2] = 100
-    tiny = GridMap(data)
-    for name in PLANNERS:
-        plan(tiny, (0.5, 5.5), (5.5, 5.5), planner=name)
+    warm_kernels()
     return time.perf_counter() - t0
 
 

@@ -60,15 +60,13 @@ def navigate(service: Service, robot_id: str, map_id: str, **navigation) -> None
 
 def navigation(service: Service, robot_id: str) -> dict:
     """The robot's navigation status as JSON (``{}`` before one)."""
-    robot = service.robot(robot_id)
-    nav = robot.navigation if robot is not None else None
-    return nav.model_dump(mode="json") if nav is not None else {}
+    return service.robot(robot_id).get("navigation") or {}
 
 
 def detail(service: Service, robot_id: str) -> dict:
     robot = service.robot(robot_id)
-    assert robot is not None
-    return robot.model_dump(mode="json")
+    assert robot
+    return robot
 
 
 def dropout_pose(lines: list[str]) -> tuple[float, float, float]:
