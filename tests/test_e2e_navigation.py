@@ -54,10 +54,10 @@ def wait_for(predicate: Callable[[], object], timeout: float, what: str) -> obje
 class Proc:
     """A child process whose output lines are collected by a thread (the pipe never fills)."""
 
-    def __init__(self, args: list[str]) -> None:
+    def __init__(self, args: list[str], env: dict[str, str] | None = None) -> None:
         self.popen = subprocess.Popen([sys.executable, "-m", "service.cli", *args],
                                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                      env={**os.environ, "PYTHONUNBUFFERED": "1"})
+                                      env={**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})})
         self.lines: list[str] = []
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
