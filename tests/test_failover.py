@@ -248,10 +248,6 @@ def _check_one_controller_at_a_time(system: System) -> None:
         assert epochs == sorted(set(epochs)), (rid, runs)
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "known bug, open: on the merged main one robot (r4) of this double failure ends ROBOT_LOST "
-    "('its liveliness token disappeared') on the replica that holds its lease, on a quiet "
-    "machine too; the takeover, fencing and epoch assertions before it pass"))
 def test_frozen_then_killed_owner_its_robots_are_taken_over_and_reach_their_goals(
         system: System) -> None:
     owners = _start_navigations(system)

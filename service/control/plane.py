@@ -238,16 +238,13 @@ class ControlPlane:
         return self._summary(self._record(robot_id))
 
     def detail(self, robot_id: str) -> RobotDetail:
-        """The summary plus, when this plane drives the robot's current navigation (or drove
-        it to its end), the plan, followed path and trajectory."""
+        """The summary plus, when this plane drives the robot's current navigation, the plan,
+        followed path and trajectory."""
         rec = self._record(robot_id)
         summary = self._summary(rec)
         session = self._sessions.get(robot_id)
         current = summary.navigation
-        here = session is not None and current is not None and (
-            current is session.status  # driving it now
-            or (session.final and current.session_id == session.session_id))  # it ended here
-        if not here:
+        if session is None or current is not session.status:
             return RobotDetail(**dict(summary))  # not driven here: the status only
         nav = session.navigator
         plan = (convert.plan_response(nav.plan, self._map_ids.get(robot_id))
