@@ -27,6 +27,7 @@ from service.core.traffic import (
     as_obstacle,
     must_hold,
     outside,
+    route_of,
 )
 
 from .offline import RunOptions, sim_options_for
@@ -157,12 +158,8 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
 def _agent(rid: str, s: RobotState, radius: float, nav: FusionNavigator | None,
            result: RobotResult) -> Agent:
     path, speed, remaining = None, 0.5, 0.0
-    if nav is not None and result.state == "following" and nav.waypoints is not None:
-        status = nav.status
-        i = status.current_key_point
-        if 0 <= i < len(nav.waypoints):
-            path = np.asarray(nav.waypoints[i:], dtype=float)
-            speed, remaining = nav.dwa_options.max_speed, status.distance_remaining
+    if nav is not None and result.state == "following":
+        path, speed, remaining = route_of(nav)
     return Agent(rid, s.x, s.y, s.theta, s.v, radius, path, speed, remaining)
 
 

@@ -25,11 +25,16 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from schemas.robot import Odometry
 from service.core import GridMap, Obstacle
-from service.core.traffic import Agent, Decision, TrafficOptions, TrafficScheduler, as_obstacle
+from service.core.traffic import (
+    Agent,
+    Decision,
+    TrafficOptions,
+    TrafficScheduler,
+    as_obstacle,
+    route_of,
+)
 
 from .registry import RobotRecord, RobotRegistry
 
@@ -130,13 +135,7 @@ class FleetTraffic:
         stale = rec.gone or now - rec.odom_at > self.odom_timeout
         path, speed, remaining = None, 0.5, 0.0
         if session is not None and not session.final:
-            nav = session.navigator
-            waypoints = nav.waypoints
-            i = session.status.current_key_point
-            if waypoints is not None and 0 <= i < len(waypoints):
-                path = np.asarray(waypoints[i:], dtype=float)
-                speed = nav.dwa_options.max_speed
-                remaining = session.status.distance_remaining or 0.0
+            path, speed, remaining = route_of(session.navigator)
         return Agent(rec.robot_id, odom.pose.x, odom.pose.y, odom.pose.theta, odom.v, radius,
                      path, speed, remaining, stale)
 

@@ -105,6 +105,20 @@ class Agent:
         return self.path is not None and len(self.path) > 0 and not self.stale
 
 
+def route_of(navigator: object) -> tuple[np.ndarray | None, float, float]:
+    """What the traffic rule needs of a navigator (a ``FusionNavigator``): its waypoints still
+    ahead (from its current key point; ``None`` before it has a plan), its nominal speed [m/s]
+    and the distance remaining [m]."""
+    waypoints = navigator.waypoints  # type: ignore[attr-defined]
+    status = navigator.status  # type: ignore[attr-defined]
+    i = status.current_key_point
+    if waypoints is None or not 0 <= i < len(waypoints):
+        return None, 0.5, 0.0
+    return (np.asarray(waypoints[i:], dtype=float),
+            navigator.dwa_options.max_speed,  # type: ignore[attr-defined]
+            status.distance_remaining)
+
+
 def as_obstacle(agent: Agent) -> Obstacle:
     """``agent`` as a moving circle at its constant velocity (a stale one standing still)."""
     v = 0.0 if agent.stale else agent.v
