@@ -25,6 +25,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 
 from bench.targets import Targets
 from service.core import GridMap
@@ -69,9 +70,19 @@ def corridor_map() -> GridMap:
     return GridMap(data, 0.1)
 
 
+def main_region(grid: GridMap, clearance: float = 0.5) -> np.ndarray:
+    """The cells of the largest 4-connected region with at least ``clearance`` [m]: a robot
+    there can reach every other cell of it."""
+    labels, n = ndimage.label(grid.exact_clearance >= clearance)
+    if n == 0:
+        return labels > 0
+    return labels == 1 + int(np.argmax(np.bincount(labels.ravel())[1:]))
+
+
 def free_near(grid: GridMap, x: float, y: float, clearance: float = 0.5) -> tuple[float, float]:
-    """The free cell centre with at least ``clearance`` [m] nearest to ``(x, y)``."""
-    ok = grid.exact_clearance >= clearance
+    """The cell centre of :func:`main_region` nearest to ``(x, y)`` (the corners of the paper's
+    scene 2 can lie in pockets walled off from the rest)."""
+    ok = main_region(grid, clearance)
     cy, cx = np.nonzero(ok)
     centres = grid.cells_to_world(np.column_stack([cx, cy]))
     best = int(np.argmin(np.hypot(centres[:, 0] - x, centres[:, 1] - y)))
@@ -113,7 +124,7 @@ def random_goals(grid: GridMap, n: int, seed: int) -> list[FleetRobot]:
     """``n`` robots with random free starts and goals, at least 1 m apart from each other and
     their goals at least 6 m from their starts."""
     rng = np.random.default_rng(seed)
-    ok = grid.exact_clearance >= 0.5
+    ok = main_region(grid)
     cy, cx = np.nonzero(ok)
     free = grid.cells_to_world(np.column_stack([cx, cy]))
     starts: list[np.ndarray] = []
