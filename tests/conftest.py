@@ -5,6 +5,7 @@ from __future__ import annotations
 import uuid
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
 
@@ -12,6 +13,9 @@ from service.store import MemoryMapStore, SqliteMapStore
 from service.store.postgres import PostgresMapStore
 from service.store.sql import SqlMapStore
 from tests.pgcluster import PgCluster
+
+if TYPE_CHECKING:
+    from tests.test_e2e_navigation import Service
 
 DATA = Path(__file__).parent / "data"
 MOVINGAI = DATA / "movingai"
@@ -36,6 +40,19 @@ def pg_cluster() -> Iterator[PgCluster]:
         yield cluster
     finally:
         cluster.stop()
+
+
+@pytest.fixture(scope="module")
+def service() -> Iterator[Service]:
+    """``fusionnav serve`` with a memory store on free loopback ports, one per test module (the
+    end-to-end tests of robots; modules that need another service define their own)."""
+    from tests.test_e2e_navigation import Service
+
+    svc = Service()
+    try:
+        yield svc
+    finally:
+        svc.close()
 
 
 @pytest.fixture

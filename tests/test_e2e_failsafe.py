@@ -30,15 +30,6 @@ DROPOUT_AT = 4.0  # [s after the first motion command]: about 1 m before the obs
 
 
 @pytest.fixture(scope="module")
-def service() -> Iterator[Service]:
-    svc = Service()
-    try:
-        yield svc
-    finally:
-        svc.close()
-
-
-@pytest.fixture(scope="module")
 def map_id(service: Service) -> str:
     return service.client.upload_map(room(), name="room").id
 

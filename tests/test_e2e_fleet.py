@@ -1,138 +1,358 @@
 """Fleet awareness end to end, in separate processes on loopback: ``fusionnav serve`` and
-``fusionnav sim`` robots that sense each other; an independent Zenoh watcher of the odometry
-checks that no two footprints ever overlap while every robot reaches its goal."""
+``fusionnav sim`` robots that sense each other, in the scenarios of issue 13 (those of
+``bench.fleet_traffic``): two robots head-on in a 2 m x 10 m corridor, one robot standing in
+the corridor, 4 robots swapping the diagonal corners of the paper's scene 2, 8 robots crossing
+an open 20 m x 20 m map to the opposite side of a circle.
+
+An independent Zenoh watcher (:class:`FleetWatch`) records every robot's odometry and the
+navigation statuses; from its record, not from what the service or the sims report, the tests
+assert that every robot with a goal arrives, that no two footprints ever overlap, that no robot
+touches a wall and that no robot stands still on its way for longer than the traffic rule's
+deadlock timeout allows (:data:`STILL_GRACE`).
+
+The sims form a full mesh (each listens on its own port and connects to the ones started
+before it, to the service and to the watcher): Zenoh peers do not forward each other's samples,
+and a sim senses the others (and collides with them) through their odometry.
+"""
 
 from __future__ import annotations
 
 import math
 import threading
+import time
 from collections.abc import Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
-from client.transport.codec import decode
+from bench.fleet_traffic import circle_crossing, corridor_map, swap_corners
+from client.transport.codec import CodecError, decode
 from client.transport.config import ZenohSettings, free_tcp_port, open_session
 from client.transport.keys import KeySpace
-from schemas.robot import Odometry
+from schemas.robot import NavigationStatus, Odometry
 from service.core import GridMap
 from service.core.mapfiles import save_map
+from service.core.traffic import TrafficOptions
 
-from .test_e2e_navigation import Fleet, Service, heard, wait_for
+from .test_e2e_navigation import GOAL_TOLERANCE, SPEED, Fleet, Service, heard, wait_for
 
 pytestmark = pytest.mark.timeout(300)
 
+Pose = tuple[float, float, float]
+Mission = tuple[Pose, tuple[float, float] | None]
+"""A robot's start pose [m, m, rad] and its goal [m] (``None``: it stands, no navigation)."""
 
-class Separation:
-    """Subscribes to every robot's odometry and keeps the smallest gap between two footprints
-    (each robot's latest pose against the others' latest, when both are fresh). It listens on
-    its own loopback endpoint, which the robots connect to besides the service's (peers do not
-    forward each other's samples)."""
+STILL_SPEED = 0.02  # [m/s] slower than this, and turning slower than STILL_TURN, is standing
+STILL_TURN = 0.1  # [rad/s] a robot turning in place (the rotation shim) is not waiting
+STILL_GRACE = 6.0
+"""[s] how much longer than ``TrafficOptions().deadlock_timeout`` a robot may stand still on its
+way. A deadlock is declared once the wait has lasted the timeout, measured by the service from
+its own (up to a control period late) odometry; the robot chosen re-plans (up to about 1 s of
+planning on a loaded 2-core machine) and must accelerate and drive out of the stretch of the
+robots waiting for it before they move again: at 1 m/s with 0.2 m footprints and the rule's
+0.15 m margin, leaving a crossing takes 2-4 s. A wait this much longer than the timeout is a
+deadlock the rule failed to break."""
+ARRIVED = GOAL_TOLERANCE + 0.05  # [m] nearer than this to its goal, a robot has arrived
+RUN_TIMEOUT = 200.0  # [s] for every navigation of a scenario to end
+FINAL = ("succeeded", "failed", "cancelled")
 
-    def __init__(self) -> None:
+
+@dataclass
+class Track:
+    """One robot's odometry as the watcher received it: rows of stamp [s], x, y [m], v [m/s],
+    omega [rad/s]; ``radius`` [m] its footprint."""
+
+    rows: list[tuple[float, float, float, float, float]] = field(default_factory=list)
+    radius: float = 0.2
+
+    def array(self) -> np.ndarray:
+        """The rows sorted by stamp, ``(k, 5)``."""
+        return np.array(sorted(self.rows), dtype=float).reshape(-1, 5)
+
+
+class FleetWatch:
+    """An independent observer: subscribes to every robot's odometry and navigation status and
+    answers, after the run, how close two footprints came, how close a footprint came to a wall
+    and how long a robot stood still on its way.
+
+    It listens on its own loopback endpoint, which the robots connect to besides the service's,
+    and connects to the service's to hear the statuses (peers do not forward each other's
+    samples). Poses of two robots are compared at the same stamps (the other's pose interpolated
+    between its two samples around the stamp), so publication jitter and the robots' different
+    start times do not matter."""
+
+    def __init__(self, service: Service) -> None:
         self.endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-        self.session = open_session(ZenohSettings(listen=self.endpoint))
-        self.latest: dict[str, tuple[float, float, float, float]] = {}
-        self.min_gap = math.inf
+        self.session = open_session(ZenohSettings(listen=self.endpoint, connect=service.zenoh))
+        self.tracks: dict[str, Track] = {}
+        self.events: dict[str, dict[tuple[float, str], str]] = {}
         self._lock = threading.Lock()
-        self._sub = self.session.declare_subscriber(KeySpace().odom("*"), self._on_odom)
+        keys = KeySpace()
+        self._subs = [self.session.declare_subscriber(keys.odom("*"), self._on_odom),
+                      self.session.declare_subscriber(keys.status("*"), self._on_status)]
 
     def _on_odom(self, sample) -> None:
         rid = KeySpace().robot_id_of(str(sample.key_expr))
-        odom = decode(sample.payload.to_bytes(), Odometry)
-        radius = odom.footprint if odom.footprint is not None else 0.2
+        try:
+            odom = decode(sample.payload.to_bytes(), Odometry)
+        except CodecError:
+            return
         with self._lock:
-            self.latest[rid] = (odom.pose.x, odom.pose.y, radius, odom.stamp)
-            x, y = odom.pose.x, odom.pose.y
-            for other, (ox, oy, orad, stamp) in self.latest.items():
-                if other != rid and abs(stamp - odom.stamp) < 0.2:
-                    self.min_gap = min(self.min_gap, math.hypot(x - ox, y - oy) - radius - orad)
+            track = self.tracks.setdefault(rid, Track())
+            track.rows.append((odom.stamp, odom.pose.x, odom.pose.y, odom.v, odom.omega))
+            if odom.footprint is not None:
+                track.radius = odom.footprint
+
+    def _on_status(self, sample) -> None:
+        rid = KeySpace().robot_id_of(str(sample.key_expr))
+        try:
+            status = decode(sample.payload.to_bytes(), NavigationStatus)
+        except CodecError:
+            return
+        with self._lock:
+            seen = self.events.setdefault(rid, {})
+            for event in status.events:
+                seen[(event.stamp, event.kind)] = event.message
+
+    def snapshot(self) -> dict[str, tuple[np.ndarray, float]]:
+        """Every robot's sorted odometry rows and its footprint radius."""
+        with self._lock:
+            return {rid: (t.array(), t.radius) for rid, t in self.tracks.items()}
+
+    def min_gap(self) -> tuple[float, str]:
+        """The smallest gap [m] between two footprints at the same stamp, and where it was."""
+        tracks = self.snapshot()
+        best, where = math.inf, "no two robots at the same time"
+        ids = sorted(tracks)
+        for i, a in enumerate(ids):
+            for b in ids[i + 1:]:
+                (ta, ra), (tb, rb) = tracks[a], tracks[b]
+                if len(ta) < 2 or len(tb) < 2:
+                    continue
+                both = (ta[:, 0] >= tb[0, 0]) & (ta[:, 0] <= tb[-1, 0])
+                t = ta[both, 0]
+                if not len(t):
+                    continue
+                bx, by = np.interp(t, tb[:, 0], tb[:, 1]), np.interp(t, tb[:, 0], tb[:, 2])
+                gaps = np.hypot(ta[both, 1] - bx, ta[both, 2] - by) - ra - rb
+                k = int(np.argmin(gaps))
+                if gaps[k] < best:
+                    best = float(gaps[k])
+                    where = (f"{a} at ({ta[both][k, 1]:.2f}, {ta[both][k, 2]:.2f}) and {b} at "
+                             f"({bx[k]:.2f}, {by[k]:.2f}), stamp {t[k]:.2f}")
+        return best, where
+
+    def wall_clearance(self, grid: GridMap) -> dict[str, float]:
+        """Per robot, the smallest distance [m] between its footprint and an occupied cell."""
+        return {rid: float(np.min(wall_distance(grid, rows[:, 1:3]) - radius))
+                for rid, (rows, radius) in self.snapshot().items() if len(rows)}
+
+    def longest_still(self, rid: str, since: float, goal: tuple[float, float]) -> float:
+        """The longest time [s] ``rid`` stood still (slower than :data:`STILL_SPEED` and turning
+        slower than :data:`STILL_TURN`) between the stamp ``since`` (its goal was sent) and its
+        arrival within :data:`ARRIVED` of ``goal`` (the end of the record if it never did)."""
+        rows = self.snapshot()[rid][0]
+        rows = rows[rows[:, 0] >= since]
+        at_goal = np.hypot(rows[:, 1] - goal[0], rows[:, 2] - goal[1]) < ARRIVED
+        if at_goal.any():
+            rows = rows[:int(np.argmax(at_goal)) + 1]
+        still = (np.abs(rows[:, 3]) < STILL_SPEED) & (np.abs(rows[:, 4]) < STILL_TURN)
+        longest, began = 0.0, None
+        for stamp, is_still in zip(rows[:, 0], still, strict=True):
+            if is_still and began is None:
+                began = stamp
+            elif not is_still and began is not None:
+                longest, began = max(longest, stamp - began), None
+        if began is not None:
+            longest = max(longest, float(rows[-1, 0]) - began)
+        return float(longest)
+
+    def kinds(self, rid: str) -> list[str]:
+        """The kinds of ``rid``'s navigation events heard, in order."""
+        with self._lock:
+            return [kind for _, kind in sorted(self.events.get(rid, {}))]
 
     def close(self) -> None:
-        self._sub.undeclare()
+        for sub in self._subs:
+            sub.undeclare()
         self.session.close()
 
 
-def corridor_world() -> GridMap:
-    """16 m x 6 m at 0.1 m: open ends joined by a 2 m wide, 10 m long corridor along y = 3."""
-    data = np.zeros((60, 160), dtype=np.int8)
-    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
-    data[:20, 30:130] = 100
-    data[40:, 30:130] = 100
-    return GridMap(data, 0.1)
+def wall_distance(grid: GridMap, points: np.ndarray) -> np.ndarray:
+    """Exact distance [m] from each point ``(k, 2)`` to the nearest occupied cell square (its
+    own computation, independent of the sim's collision test and of the map's clearance
+    fields): a point in free space is nearest to a square on the surface of the obstacles."""
+    occ = grid.occupied
+    surface = occ & ~ndimage.binary_erosion(occ, border_value=1)
+    cy, cx = np.nonzero(surface)
+    centres = grid.cells_to_world(np.column_stack([cx, cy]))
+    half = 0.5 * grid.resolution
+    out = np.empty(len(points))
+    for lo in range(0, len(points), 256):
+        p = points[lo:lo + 256]
+        dx = np.maximum(np.abs(p[:, None, 0] - centres[None, :, 0]) - half, 0.0)
+        dy = np.maximum(np.abs(p[:, None, 1] - centres[None, :, 1]) - half, 0.0)
+        out[lo:lo + 256] = np.hypot(dx, dy).min(axis=1)
+    return out
 
 
-@pytest.fixture(scope="module")
-def service() -> Iterator[Service]:
-    svc = Service()
-    try:
-        yield svc
-    finally:
-        svc.close()
-
-
-@pytest.fixture(scope="module")
-def corridor(service: Service, tmp_path_factory: pytest.TempPathFactory) -> tuple[str, Path]:
-    grid = corridor_world()
-    path = tmp_path_factory.mktemp("maps") / "corridor.yaml"
+def world(service: Service, grid: GridMap, name: str,
+          tmp_path_factory: pytest.TempPathFactory) -> tuple[str, Path, GridMap]:
+    """``grid`` uploaded (its map id) and saved as YAML + PGM for the sims."""
+    path = tmp_path_factory.mktemp("maps") / f"{name}.yaml"
     save_map(grid, path)
-    return service.client.upload_map(grid, name="corridor").id, path
+    return service.client.upload_map(grid, name=name).id, path, grid
+
+
+@pytest.fixture(scope="module")
+def corridor(service: Service, tmp_path_factory: pytest.TempPathFactory
+             ) -> tuple[str, Path, GridMap]:
+    """16 m x 6 m at 0.1 m: open ends joined by a 2 m wide, 10 m long corridor along y = 3."""
+    return world(service, corridor_map(), "corridor", tmp_path_factory)
 
 
 @pytest.fixture
-def watcher() -> Iterator[Separation]:
-    sep = Separation()
+def watcher(service: Service) -> Iterator[FleetWatch]:
+    watch = FleetWatch(service)
     try:
-        yield sep
+        yield watch
     finally:
-        sep.close()
+        watch.close()
 
 
-def drive(service: Service, fleet: Fleet, watcher: Separation, map_id: str,
-          missions: dict[str, tuple[tuple[float, float, float], tuple[float, float] | None]]
-          ) -> dict[str, str]:
-    """Start every robot, then send the ones with a goal there at once; their final states."""
+def bench_missions(robots) -> dict[str, Mission]:
+    """The robots of a ``bench.fleet_traffic`` scenario as missions."""
+    return {r.robot_id: (r.start, r.goal) for r in robots}
+
+
+def drive(service: Service, fleet: Fleet, watcher: FleetWatch, map_id: str,
+          missions: dict[str, Mission]) -> tuple[dict[str, NavigationStatus], dict[str, float]]:
+    """Start every robot (at once, in a full mesh), then send the ones with a goal there and
+    wait until each navigation has ended (or a sim reports a collision: then the robots it hit
+    stand for good); the final statuses and the wall-clock time each goal was sent."""
+    ports = {rid: f"tcp/127.0.0.1:{free_tcp_port()}" for rid in missions}
+    earlier: list[str] = []
     for rid, (start, _) in missions.items():
-        fleet.start(rid, start, f"{service.zenoh},{watcher.endpoint}")
+        fleet.launch(rid, start, ",".join([service.zenoh, watcher.endpoint, *earlier]),
+                     listen=ports[rid])
+        earlier.append(ports[rid])
+    for rid in missions:
+        fleet.ready(rid)
     for rid in missions:
         wait_for(lambda rid=rid: heard(service, rid), 30, f"odometry of {rid}")
     goals = {rid: goal for rid, (_, goal) in missions.items() if goal is not None}
+    sent = {}
     for rid, goal in goals.items():
-        service.navigate(rid, map_id, goal)
-    return {rid: str(service.client.wait(rid, timeout=150).state) for rid in goals}
+        sent[rid] = time.time()
+        service.client.navigate(rid, goal, map_id=map_id, controller={"max_speed": SPEED})
+    finals: dict[str, NavigationStatus] = {}
+    deadline = time.monotonic() + RUN_TIMEOUT
+    while len(finals) < len(goals) and time.monotonic() < deadline:
+        time.sleep(0.5)
+        for robot in service.client.list_robots():
+            nav = robot.navigation
+            if robot.robot_id in goals and nav is not None and nav.state in FINAL:
+                finals[robot.robot_id] = nav
+        if any("COLLISION" in line for proc in fleet.robots.values() for line in proc.lines):
+            time.sleep(1.0)  # the other party's report
+            break
+    for robot in service.client.list_robots():
+        if robot.robot_id in goals and robot.robot_id not in finals and robot.navigation:
+            finals[robot.robot_id] = robot.navigation
+    return finals, sent
 
 
-def no_collision(fleet: Fleet) -> None:
-    for rid, proc in fleet.robots.items():
-        assert not any("COLLISION" in line for line in proc.lines), f"{rid}:\n{proc.output()}"
+@dataclass
+class Outcome:
+    """What one scenario did: the final navigation statuses, and from the watcher the smallest
+    gap between two footprints (and where), each robot's smallest clearance to a wall and the
+    longest time each robot with a goal stood still on its way; ``sims``: each sim's output."""
+
+    finals: dict[str, NavigationStatus]
+    gap: float
+    where: str
+    walls: dict[str, float]
+    still: dict[str, float]
+    events: dict[str, list[str]]
+    sims: dict[str, str]
+
+    def __str__(self) -> str:
+        lines = []
+        for rid, nav in sorted(self.finals.items()):
+            kinds = self.events.get(rid, [])
+            lines.append(f"{rid}: {nav.state}{f' {nav.reason}' if nav.reason else ''}, still "
+                         f"{self.still.get(rid, math.nan):.1f} s, wall "
+                         f"{self.walls.get(rid, math.nan):.3f} m, travelled "
+                         f"{nav.travelled:.1f} m in {nav.elapsed:.1f} s; events "
+                         + ", ".join(f"{k} x{kinds.count(k)}" for k in sorted(set(kinds))))
+        lines.append(f"min gap {self.gap:.3f} m: {self.where}")
+        lines += [line for out in self.sims.values() for line in out.splitlines()
+                  if "COLLISION" in line or "stopped at" in line]
+        return "\n".join(lines)
+
+
+def run_fleet(service: Service, fleet: Fleet, watcher: FleetWatch, map_id: str,
+              grid: GridMap, missions: dict[str, Mission]) -> Outcome:
+    """Drive ``missions``; what the watcher saw."""
+    try:
+        finals, sent = drive(service, fleet, watcher, map_id, missions)
+        time.sleep(0.3)  # the last odometry reaches the watcher
+    finally:
+        fleet.close()
+    gap, where = watcher.min_gap()
+    still = {rid: watcher.longest_still(rid, sent[rid], goal)
+             for rid, (_, goal) in missions.items() if goal is not None and rid in sent}
+    outcome = Outcome(finals, gap, where, watcher.wall_clearance(grid), still,
+                      {rid: watcher.kinds(rid) for rid in finals},
+                      {rid: proc.output() for rid, proc in fleet.robots.items()})
+    print(outcome)
+    return outcome
+
+
+def check_fleet(service: Service, fleet: Fleet, watcher: FleetWatch, map_id: str,
+                grid: GridMap, missions: dict[str, Mission]) -> Outcome:
+    """Drive ``missions`` and assert, from the watcher, what issue 13 asks."""
+    out = run_fleet(service, fleet, watcher, map_id, grid, missions)
+    goals = {rid for rid, (_, goal) in missions.items() if goal is not None}
+    assert {rid: str(out.finals[rid].state) if rid in out.finals else None for rid in goals} \
+        == dict.fromkeys(goals, "succeeded"), out
+    assert 0.0 < out.gap < math.inf, f"footprints overlap by {-out.gap:.3f} m\n{out}"
+    assert set(out.walls) == set(missions), out  # the watcher heard every robot
+    assert min(out.walls.values()) > 0.0, out
+    assert max(out.still.values()) < TrafficOptions().deadlock_timeout + STILL_GRACE, out
+    for output in out.sims.values():
+        assert "collision none" in output, output  # the sims agree: no contact
+    return out
 
 
 def test_head_on_in_a_corridor_both_arrive_and_never_touch(service, corridor, watcher,
                                                            tmp_path) -> None:
-    map_id, path = corridor
-    fleet = Fleet(path, tmp_path)
-    try:
-        states = drive(service, fleet, watcher, map_id, {"a": ((1.0, 3.0, 0.0), (15.0, 3.0)),
-                                                "b": ((15.0, 3.0, math.pi), (1.0, 3.0))})
-        assert states == {"a": "succeeded", "b": "succeeded"}, states
-        no_collision(fleet)
-    finally:
-        fleet.close()
-    assert 0.0 < watcher.min_gap < math.inf
+    map_id, path, grid = corridor
+    check_fleet(service, Fleet(path, tmp_path), watcher, map_id, grid,
+                {"a": ((1.0, 3.0, 0.0), (15.0, 3.0)), "b": ((15.0, 3.0, math.pi), (1.0, 3.0))})
 
 
 def test_a_robot_standing_in_the_corridor_is_passed(service, corridor, watcher,
                                                     tmp_path) -> None:
-    map_id, path = corridor
-    fleet = Fleet(path, tmp_path)
-    try:
-        states = drive(service, fleet, watcher, map_id, {"idle": ((8.0, 2.6, 0.0), None),
-                                                "a": ((1.0, 3.0, 0.0), (15.0, 3.0))})
-        assert states == {"a": "succeeded"}, states
-        no_collision(fleet)
-        listed = {r.robot_id: r.map_id for r in service.client.list_robots()}
-        assert listed["a"] == map_id  # the map of its navigation
-    finally:
-        fleet.close()
-    assert 0.0 < watcher.min_gap < math.inf
+    map_id, path, grid = corridor
+    check_fleet(service, Fleet(path, tmp_path), watcher, map_id, grid,
+                {"idle": ((8.0, 2.6, 0.0), None), "a": ((1.0, 3.0, 0.0), (15.0, 3.0))})
+    listed = {r.robot_id: r.map_id for r in service.client.list_robots()}
+    assert listed["a"] == map_id  # the map of its navigation
+
+
+def test_four_robots_swap_the_diagonal_corners_of_scene_2(service, watcher, tmp_path,
+                                                          tmp_path_factory) -> None:
+    grid, robots = swap_corners()
+    map_id, path, grid = world(service, grid, "scene2", tmp_path_factory)
+    check_fleet(service, Fleet(path, tmp_path), watcher, map_id, grid, bench_missions(robots))
+
+
+def test_eight_robots_cross_an_open_map_to_the_opposite_side(service, watcher, tmp_path,
+                                                             tmp_path_factory) -> None:
+    grid, robots = circle_crossing(8)
+    map_id, path, grid = world(service, grid, "open20", tmp_path_factory)
+    check_fleet(service, Fleet(path, tmp_path), watcher, map_id, grid, bench_missions(robots))

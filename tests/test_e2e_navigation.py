@@ -136,6 +136,15 @@ class Fleet:
     def start(self, robot_id: str, start: tuple[float, float, float], connect: str,
               obstacles: list[tuple[float, float, float]] = (), listen: str = "",
               extra: tuple[str, ...] = ()) -> Proc:
+        """Launch the robot and wait until it is ready."""
+        self.launch(robot_id, start, connect, obstacles, listen, extra)
+        return self.ready(robot_id)
+
+    def launch(self, robot_id: str, start: tuple[float, float, float], connect: str,
+               obstacles: list[tuple[float, float, float]] = (), listen: str = "",
+               extra: tuple[str, ...] = ()) -> Proc:
+        """Launch the robot without waiting (:meth:`ready` waits), so that several start at
+        once."""
         obstacles_file = self.tmp / f"{robot_id}-obstacles.json"
         obstacles_file.write_text(json.dumps([{"x": x, "y": y, "radius": r}
                                               for x, y, r in obstacles]))
@@ -144,12 +153,21 @@ class Fleet:
                 "--max-speed", str(SPEED), "--connect", connect, "--listen", listen, *extra]
         proc = Proc(args)
         self.robots[robot_id] = proc
+        return proc
+
+    def ready(self, robot_id: str) -> Proc:
+        """Wait until the launched robot says it is ready (fails when it exits)."""
+        proc = self.robots[robot_id]
         wait_for(lambda: any("ready" in line for line in proc.lines) or proc.popen.poll()
                  is not None, 60, f"robot {robot_id} to start")
         assert proc.popen.poll() is None, proc.output()
         return proc
 
     def close(self) -> None:
+        """Stop every robot: all signalled at once, then each waited for."""
+        for proc in self.robots.values():
+            if proc.popen.poll() is None:
+                proc.popen.send_signal(signal.SIGTERM)
         for proc in self.robots.values():
             proc.kill(signal.SIGTERM)
 
@@ -166,15 +184,6 @@ def map_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("maps") / "room.yaml"
     save_map(room(), path)
     return path
-
-
-@pytest.fixture(scope="module")
-def service() -> Iterator[Service]:
-    svc = Service()
-    try:
-        yield svc
-    finally:
-        svc.close()
 
 
 @pytest.fixture(scope="module")
