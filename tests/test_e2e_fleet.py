@@ -286,7 +286,8 @@ class Outcome:
             lines.append(f"{rid}: {nav.state}{f' {nav.reason}' if nav.reason else ''}, still "
                          f"{self.still.get(rid, math.nan):.1f} s, wall "
                          f"{self.walls.get(rid, math.nan):.3f} m, travelled "
-                         f"{nav.travelled:.1f} m in {nav.elapsed:.1f} s; events "
+                         f"{nav.travelled:.1f} m in {nav.elapsed:.1f} s, "
+                         f"{nav.missed_periods} control periods missed; events "
                          + ", ".join(f"{k} x{kinds.count(k)}" for k in sorted(set(kinds))))
         lines.append(f"min gap {self.gap:.3f} m: {self.where}")
         lines += [line for out in self.sims.values() for line in out.splitlines()
