@@ -110,3 +110,14 @@ def test_replan_around_adds_the_robots_and_reports_the_deadlock() -> None:
     assert nav.waypoints is not None
     d = np.hypot(nav.waypoints[:, 0] - 6.0, nav.waypoints[:, 1] - 10.0)
     assert d.min() > 0.25  # the new way does not run through the robot
+
+
+def test_deadlock_replans_are_counted_apart_and_bounded() -> None:
+    nav, state = open_navigator()
+    limit = nav.options.max_replans
+    for k in range(limit):
+        nav.replan_around(state, 0.1 + k, "deadlock with r2", [Obstacle(6.0, 10.0, 0.25)])
+    assert nav.status.state is not NavState.FAILED  # the recoveries' re-plans are untouched
+    assert nav.deadlocks == limit
+    nav.replan_around(state, 99.0, "deadlock with r2", [Obstacle(6.0, 10.0, 0.25)])
+    assert nav.status.state is NavState.FAILED and nav.status.reason is NavReason.DEADLOCK

@@ -16,6 +16,7 @@ from service.core.traffic import (
     TrafficScheduler,
     as_obstacle,
     find_conflict,
+    hold_distance,
     stretch,
     yielder,
 )
@@ -77,10 +78,32 @@ def test_crossing_far_apart_in_time_is_no_conflict() -> None:
     assert find_conflict(a, b, open_space, TrafficOptions(crossing_window=1.0)) is None
 
 
-def test_head_on_and_following_in_open_space_need_no_yield() -> None:
+def test_following_at_a_safe_headway_needs_no_yield_but_merging_does() -> None:
     a = agent("a", -3.0, 0.0, (6.0, 0.0))
-    assert find_conflict(a, agent("b", 3.0, 0.0, (-6.0, 0.0)), open_space) is None
     assert find_conflict(a, agent("b", -1.0, 0.0, (8.0, 0.0)), open_space) is None
+    # 40 degrees apart, both reaching the merge at (0, 0) at the same time
+    b = agent("b", -3.0 * math.cos(0.7), -3.0 * math.sin(0.7), (0.0, 0.0))
+    b = Agent("b", b.x, b.y, b.theta, 0.5, 0.2, np.array([[0.0, 0.0], [6.0, 0.0]]), 0.5, 9.0)
+    c = find_conflict(a, b, open_space)
+    assert c is not None and c.kind == CROSSING
+
+
+def test_head_on_in_open_space_one_holds_off_the_others_route() -> None:
+    a = agent("a", -3.0, 0.0, (6.0, 0.0), remaining=9.0)
+    b = agent("b", 3.0, 0.0, (-6.0, 0.0), remaining=4.0)
+    c = find_conflict(a, b, open_space)
+    assert c is not None and yielder(a, b, c) == "b"
+    # b stands on a's route already: it holds where it is and a passes it
+    assert hold_distance(b, a, open_space) == 0.0
+
+
+def test_a_yielding_robot_holds_off_the_winners_whole_route() -> None:
+    # a crosses at x = 0 and turns back along y = 1.5 towards b: b must not wait there
+    a = Agent("a", -3.0, 0.0, 0.0, 0.5, 0.2, np.array([[0.0, 0.0], [0.0, 1.5], [-6.0, 1.5]]),
+              0.5, 12.0)
+    b = agent("b", 0.0, -3.0, (0.0, 4.0), remaining=7.0)
+    gap = 0.2 + 0.2 + TrafficOptions().margin
+    assert hold_distance(b, a, open_space) == pytest.approx(3.0 - gap, abs=0.11)
 
 
 def test_opposite_robots_in_a_narrow_passage_conflict_and_the_one_inside_goes_first() -> None:
@@ -145,3 +168,49 @@ def test_options_are_checked() -> None:
         TrafficOptions(lookahead=0.0)
     with pytest.raises(InvalidOptions, match="margin"):
         TrafficOptions(margin=-1.0)
+
+
+def test_the_winner_of_a_pair_is_kept_while_their_conflict_lasts() -> None:
+    sched = TrafficScheduler(open_space)
+    a = agent("a", -3.0, 0.0, (6.0, 0.0), remaining=9.0)
+    b = agent("b", 0.0, -3.0, (0.0, 4.0), remaining=7.0)
+    assert sched.update([a, b], 0.0)["b"].yield_to == "a"
+    b_far = agent("b", 0.0, -3.0, (0.0, 4.0), remaining=20.0)  # b's way got longer
+    assert sched.update([a, b_far], 0.1)["b"].yield_to == "a"  # no flip while it lasts
+    fresh = TrafficScheduler(open_space)
+    assert fresh.update([a, b_far], 0.1)["a"].yield_to == "b"
+
+
+def test_the_robot_breaking_a_deadlock_gets_the_right_of_way() -> None:
+    opts = TrafficOptions(deadlock_timeout=2.0)
+    sched = TrafficScheduler(open_space, opts)
+    a = agent("a", -3.0, 0.0, (6.0, 0.0), remaining=9.0, v=0.0)
+    b = agent("b", 0.0, -3.0, (0.0, 4.0), remaining=7.0, v=0.0)
+    assert sched.update([a, b], 0.0)["b"].yield_to == "a"
+    d = sched.update([a, b], 2.5)  # b waited too long: it re-plans and goes first
+    assert d["b"].replan_around == ("a",)
+    d = sched.update([a, b], 2.6)
+    assert d["a"].yield_to == "b" and not d["b"].yielding
+    # the right of way has run out, and b keeps the pair's priority while their conflict lasts
+    d = sched.update([a, b], 4.55)
+    assert d["a"].yield_to == "b" and not d["b"].replan_around
+
+
+def test_a_robot_already_on_the_others_route_goes_first() -> None:
+    sched = TrafficScheduler(open_space)
+    a = agent("a", -1.5, 0.0, (6.0, 0.0), remaining=20.0)
+    b = agent("b", -0.3, -0.2, (-0.3, 4.0), remaining=2.0)  # on a's route, little to go
+    d = sched.update([a, b], 0.0)
+    assert d["a"].yield_to == "b" and not d["b"].yielding  # b clears the way rather than block
+
+
+def test_only_standing_still_counts_as_waiting() -> None:
+    sched = TrafficScheduler(open_space, TrafficOptions(deadlock_timeout=2.0))
+    a = agent("a", -2.5, 0.0, (6.0, 0.0), remaining=14.0)
+    b = agent("b", 0.0, -2.5, (0.0, 4.0), remaining=12.0)  # yields, still driving to its hold
+    for t in (0.0, 1.0, 2.5, 3.0):
+        assert not sched.update([a, b], t)["b"].replan_around
+    assert sched.update([a, b], 3.0)["b"].yield_to == "a"
+    stopped = agent("b", 0.0, -2.5, (0.0, 4.0), remaining=12.0, v=0.0)
+    assert not sched.update([a, stopped], 3.1)["b"].replan_around
+    assert sched.update([a, stopped], 5.2)["b"].replan_around == ("a",)

@@ -4,8 +4,8 @@ Pure functions and one small stateful scheduler over plain values; the control p
 robots of one map once per control period and asks :meth:`TrafficScheduler.update` for every
 robot's :class:`Decision`.
 
-The rule, chosen to be explainable in one paragraph (Open-RMF-like traffic negotiation is out of
-scope):
+The rule, chosen to be explainable in a few sentences (Open-RMF-like negotiation of whole
+schedules is out of scope):
 
 * **Prediction.** Every other robot is a circle of its footprint radius moving at its current
   velocity (``v`` along its heading), which the DWA critics already predict at constant velocity
@@ -14,33 +14,42 @@ scope):
 * **Stretches.** A navigating robot's next stretch is its remaining path from where it stands,
   ``lookahead`` seconds long at its nominal speed, extended to the end of any *narrow passage* it
   enters: a stretch of path whose clearance (distance to the nearest static obstacle) leaves no
-  room for two footprints side by side (``clearance < r_a + 2 r_b + margin``).
+  room for two footprints side by side (``clearance < r_a + 2 r_b + margin``). Each sample has
+  the time the robot reaches it at its nominal speed.
 * **Conflicts** between two navigating robots ``a`` and ``b``: points of their stretches closer
   than ``r_a + r_b + margin``.
   - In a narrow passage that they traverse in opposite directions: a *passage* conflict, whatever
     the times (they cannot pass each other in there).
-  - Otherwise, when they travel roughly in opposite directions (``cos < -0.7``), *head-on* in open
-    space: no one yields, the DWA passes the other moving circle; when they travel the same way,
-    following: no one yields either (the DWA keeps the distance).
-  - Otherwise a *crossing*, when both reach the common points within ``crossing_window`` seconds
-    of each other.
-* **Priority** (stable): the robot already inside the conflict zone, then the one with more
-  distance remaining, then the smaller id. The other one *yields*: it holds (brakes to zero in
-  its dynamic window) before the first point of its stretch that conflicts (``hold_at`` [m] along
-  its path; for a passage ``passage_standoff`` further back, so that the robot coming out has
-  room to pass it) until the conflict is gone.
-* **Deadlock.** Robot ``a`` waits for ``b`` when it yields to ``b``, or when it stands still
-  with ``b``'s footprint on its stretch (a robot standing in its way, navigating or not). Waiting
-  continuously for longer than ``deadlock_timeout`` is a deadlock (a cycle of such waits is the
-  usual case, but a short wait is normal traffic, so only the duration counts): the
-  lowest-priority robot of the waiting one and those it waits for (less distance remaining,
-  then the larger id) re-plans around the others (``replan_around``), and its yields are
-  suspended for ``deadlock_timeout`` so that it can drive its new way.
+  - Otherwise only when both reach those points within ``crossing_window`` seconds of each
+    other; robots going the same way (``cos > 0.7``) only when they would be there together
+    (merging; a robot following another at a safe headway is no conflict: the DWA keeps the
+    distance). Meeting within about 18 degrees of opposite directions is *head-on*, any other
+    angle a *crossing*.
+  - Two robots meeting head-on in open space with no other conflict pass each other (the DWA
+    avoids the other moving circle); in a crowd, head-on is handled like a crossing.
+* **Priority** (stable): the robot already inside the conflict zone (in the passage; for a
+  crossing, on the other's route, where standing would block it), then the one with more
+  distance remaining, then the smaller id. The winner of a pair is kept while their conflict
+  lasts (and ``memory`` seconds after), so that it does not flip as their distances change.
+  The other one *yields*: it holds (brakes to zero in its dynamic window) before ``hold_at``
+  [m] along its path until the conflict is gone: ``passage_standoff`` before the passage (the
+  robot coming out has room to pass it there), or ``crossing_standoff`` before its footprint
+  would touch the winner's *whole* remaining route (so that it never waits where the winner
+  is going to pass later; a robot already on it holds where it stands).
+* **Deadlock.** Robot ``a`` waits for ``b`` when it stands still (below ``still_speed``) and
+  yields to ``b`` or has ``b``'s footprint on its stretch (a robot standing in its way,
+  navigating or not). Waiting continuously for longer than ``deadlock_timeout`` is a deadlock
+  (a cycle of such waits is the usual case, but a short wait is normal traffic, so only the
+  duration counts): the lowest-priority robot of the waiting one and those it waits for (less
+  distance remaining, then the larger id) re-plans around the others (``replan_around``) and
+  has the *right of way* for ``deadlock_timeout``: everybody yields to it while it drives its
+  new way.
 """
 
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -52,7 +61,9 @@ from .types import Obstacle
 Clearance = Callable[[np.ndarray], np.ndarray]
 """Distance [m] from world points ``(k, 2)`` to the nearest static obstacle."""
 
-PASSAGE, CROSSING = "passage", "crossing"
+PASSAGE, CROSSING, HEAD_ON = "passage", "crossing", "head-on"
+_SAME_WAY = 0.7  # cosine between two directions above which they are the same way
+_HEAD_ON = -0.95  # cosine below which they meet head-on (within about 18 degrees)
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,8 +73,8 @@ class TrafficOptions:
     of each other conflict [s]; deadlock_timeout: waiting longer than this is a deadlock [s];
     spacing: sample spacing of the stretches [m]; max_passage: longest narrow passage a stretch
     is extended through [m]; still_speed: below this a robot counts as standing [m/s];
-    passage_standoff: how much further back than the conflict a robot yielding at a passage
-    holds [m]."""
+    passage_standoff, crossing_standoff: how much further back than the conflict a robot
+    yielding at a passage, at a crossing, holds [m]."""
 
     lookahead: float = 6.0
     margin: float = 0.15
@@ -73,6 +84,7 @@ class TrafficOptions:
     max_passage: float = 30.0
     still_speed: float = 0.05
     passage_standoff: float = 1.0
+    crossing_standoff: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("lookahead", "crossing_window", "deadlock_timeout", "spacing",
@@ -80,6 +92,7 @@ class TrafficOptions:
             check_number(self, name, positive=True)
         check_number(self, "margin", positive=False)
         check_number(self, "passage_standoff", positive=False)
+        check_number(self, "crossing_standoff", positive=False)
 
 
 @dataclass(frozen=True, slots=True)
@@ -206,23 +219,44 @@ def find_conflict(a: Agent, b: Agent, clearance: Clearance,
         k = np.flatnonzero(passage)
         return Conflict(a.robot_id, b.robot_id, PASSAGE, float(sa.s[ia[k]].min()),
                         float(sb.s[ib[k]].min()))
-    crossing = (np.abs(cos) <= 0.7) & (np.abs(sa.t[ia] - sb.t[ib]) <= options.crossing_window)
-    if not crossing.any():
+    dt = np.abs(sa.t[ia] - sb.t[ib])
+    window = np.where(cos > _SAME_WAY, 0.5 * gap / max(a.speed, b.speed, 1e-3),
+                      options.crossing_window)
+    k = np.flatnonzero(dt <= window)
+    if k.size == 0:
         return None
-    k = np.flatnonzero(crossing)
-    return Conflict(a.robot_id, b.robot_id, CROSSING, float(sa.s[ia[k]].min()),
+    kind = HEAD_ON if (cos[k] < _HEAD_ON).all() else CROSSING
+    return Conflict(a.robot_id, b.robot_id, kind, float(sa.s[ia[k]].min()),
                     float(sb.s[ib[k]].min()))
 
 
-def priority(agent: Agent, s_conflict: float) -> tuple[bool, float, str]:
-    """Sort key of the stable priority, smallest first: inside the conflict zone already
-    (``s_conflict`` [m] along its stretch is 0), then more distance remaining, then the id."""
-    return (s_conflict > 0.0, -agent.distance_remaining, agent.robot_id)
+def hold_distance(loser: Agent, winner: Agent, clearance: Clearance,
+                  options: TrafficOptions = TrafficOptions()) -> float:
+    """How far [m] ``loser`` may drive along its stretch before its footprint would touch
+    ``winner``'s route: the whole of the winner's remaining path (up to ``max_passage``), not
+    only its stretch, so that a robot yielding never waits where the winner is going to pass
+    later; 0 when it touches it where it stands."""
+    sa = stretch(loser, clearance, winner.radius, options)
+    assert winner.path is not None
+    polyline = np.vstack([[winner.x, winner.y], np.asarray(winner.path, dtype=float)])
+    route, _, _ = _resample(polyline, options.spacing, options.max_passage)
+    gap = loser.radius + winner.radius + options.margin
+    d = np.hypot(sa.points[:, None, 0] - route[None, :, 0],
+                 sa.points[:, None, 1] - route[None, :, 1]).min(axis=1)
+    touch = np.flatnonzero(d < gap)
+    return float(sa.s[touch[0]]) if touch.size else float(sa.s[-1])
+
+
+def priority(agent: Agent, inside: bool) -> tuple[bool, float, str]:
+    """Sort key of the stable priority, smallest first: ``inside`` the conflict zone already,
+    then more distance remaining, then the id."""
+    return (not inside, -agent.distance_remaining, agent.robot_id)
 
 
 def yielder(a: Agent, b: Agent, conflict: Conflict) -> str:
-    """The id of the robot of ``conflict`` that yields (the one without priority)."""
-    ka, kb = priority(a, conflict.s_a), priority(b, conflict.s_b)
+    """The id of the robot of ``conflict`` that yields when neither has a standing priority
+    (inside: at the start of the conflict along its stretch)."""
+    ka, kb = priority(a, conflict.s_a == 0.0), priority(b, conflict.s_b == 0.0)
     return b.robot_id if ka < kb else a.robot_id
 
 
@@ -267,12 +301,19 @@ def outside(obstacles: Sequence[Obstacle], agents: Sequence[Obstacle],
 @dataclass
 class TrafficScheduler:
     """The yield decisions of the robots on one map; call :meth:`update` once per control
-    period with every robot on the map (navigating or not) and the time [s]."""
+    period with every robot on the map (navigating or not) and the time [s].
+
+    State kept between periods: the winner of every pair in conflict (the priority is decided
+    when their conflict appears and kept while it lasts, ``memory`` [s] after it was last seen,
+    so that it does not flip as their distances remaining change), how long each robot has been
+    waiting, and the robots given the right of way to break a deadlock."""
 
     clearance: Clearance
     options: TrafficOptions = TrafficOptions()
+    memory: float = 2.0
     _waiting_since: dict[str, float] = field(default_factory=dict)
-    _suspended_until: dict[str, float] = field(default_factory=dict)
+    _right_of_way: dict[str, float] = field(default_factory=dict)
+    _winners: dict[tuple[str, str], tuple[str, float]] = field(default_factory=dict)
 
     def update(self, agents: Sequence[Agent], now: float) -> dict[str, Decision]:
         """Every navigating robot's decision (module docstring)."""
@@ -280,33 +321,66 @@ class TrafficScheduler:
         moving = [a for a in agents if a.navigating]
         holds: dict[str, tuple[float, str, str]] = {}
         waits: dict[str, set[str]] = {a.robot_id: set() for a in moving}
-        for i, a in enumerate(moving):
-            for b in moving[i + 1:]:
-                conflict = find_conflict(a, b, self.clearance, self.options)
-                if conflict is None:
-                    continue
-                loser = yielder(a, b, conflict)
-                if self._suspended_until.get(loser, -math.inf) > now:
-                    continue
-                winner = b.robot_id if loser == a.robot_id else a.robot_id
-                s_hold = conflict.s_a if loser == a.robot_id else conflict.s_b
-                if conflict.kind == PASSAGE:
-                    s_hold -= self.options.passage_standoff
-                if loser not in holds or s_hold < holds[loser][0]:
-                    holds[loser] = (s_hold, winner, conflict.kind)
-                waits[loser].add(winner)
+        conflicts = [c for i, a in enumerate(moving) for b in moving[i + 1:]
+                     if (c := find_conflict(a, b, self.clearance, self.options)) is not None]
+        involved = Counter(r for c in conflicts for r in (c.a, c.b))
+        for conflict in conflicts:
+            if conflict.kind == HEAD_ON and involved[conflict.a] == involved[conflict.b] == 1:
+                continue  # two robots alone in open space pass each other (the DWA)
+            a, b = by_id[conflict.a], by_id[conflict.b]
+            if conflict.kind == PASSAGE:  # inside: in the passage; hold before the passage
+                inside = (conflict.s_a == 0.0, conflict.s_b == 0.0)
+                room = (conflict.s_a - self.options.passage_standoff,
+                        conflict.s_b - self.options.passage_standoff)
+            else:  # inside: on the other's route already; hold off the other's route
+                clear = (hold_distance(a, b, self.clearance, self.options),
+                         hold_distance(b, a, self.clearance, self.options))
+                inside = (clear[0] == 0.0, clear[1] == 0.0)
+                room = (clear[0] - self.options.crossing_standoff,
+                        clear[1] - self.options.crossing_standoff)
+            winner = self._winner(a, b, inside, now)
+            if winner is None:
+                continue
+            loser = b.robot_id if winner == a.robot_id else a.robot_id
+            s_hold = room[0] if loser == a.robot_id else room[1]
+            if loser not in holds or s_hold < holds[loser][0]:
+                holds[loser] = (s_hold, winner, conflict.kind)
+            waits[loser].add(winner)
+        self._winners = {k: v for k, v in self._winners.items() if now - v[1] <= self.memory}
+        self._right_of_way = {k: t for k, t in self._right_of_way.items() if t > now}
         for a in moving:
             waits[a.robot_id] |= self._obstructions(a, agents)
         decisions = {a.robot_id: Decision() for a in moving}
         for rid, (s_hold, winner, kind) in holds.items():
             decisions[rid] = Decision(winner, s_hold, kind)
         for rid, targets in waits.items():
-            if targets:
+            standing = abs(by_id[rid].v) <= self.options.still_speed
+            if targets and standing and rid not in self._right_of_way:
                 self._waiting_since.setdefault(rid, now)
             else:
                 self._waiting_since.pop(rid, None)
         self._break_deadlock(waits, by_id, decisions, now)
         return decisions
+
+    def _winner(self, a: Agent, b: Agent, inside: tuple[bool, bool], now: float) -> str | None:
+        """Who of ``a`` and ``b`` goes first (``None``: both go, each having the right of way
+        to break a deadlock): the one with the right of way, else the only one ``inside`` the
+        conflict zone already (it is in the other's way: it goes to clear it), else the pair's
+        winner while their conflict lasts, else :func:`priority` (distance remaining, id)."""
+        ids = (a.robot_id, b.robot_id)
+        ahead = [r for r in ids if r in self._right_of_way]
+        key = (min(ids), max(ids))
+        if len(ahead) == 2:
+            return None
+        if ahead:
+            winner = ahead[0]
+        elif inside[0] == inside[1] and key in self._winners:
+            winner = self._winners[key][0]
+        else:
+            first = priority(a, inside[0]) < priority(b, inside[1])
+            winner = a.robot_id if first else b.robot_id
+        self._winners[key] = (winner, now)
+        return winner
 
     def _obstructions(self, a: Agent, agents: Sequence[Agent]) -> set[str]:
         """Robots whose footprint stands on the next stretch of ``a`` while ``a`` stands still."""
@@ -324,19 +398,22 @@ class TrafficScheduler:
 
     def _break_deadlock(self, waits: dict[str, set[str]], by_id: dict[str, Agent],
                         decisions: dict[str, Decision], now: float) -> None:
+        """The first robot waiting longer than ``deadlock_timeout``: of it and those it waits
+        for, the one with less distance remaining (then the larger id) re-plans around the
+        others and has the right of way for ``deadlock_timeout`` (everybody yields to it)."""
         overdue = sorted(rid for rid, since in self._waiting_since.items()
                          if now - since > self.options.deadlock_timeout and rid in decisions)
         for rid in overdue:
             group = {rid, *waits.get(rid, ())}
             members = [by_id[m] for m in sorted(group) if m in decisions
-                       and self._suspended_until.get(m, -math.inf) <= now]
+                       and m not in self._right_of_way]
             if not members:
                 continue
             loser = min(members, key=lambda a: (a.distance_remaining, _descending(a.robot_id)))
             around = tuple(sorted(g for g in group | waits.get(loser.robot_id, set())
                                   if g != loser.robot_id and g in by_id))
             decisions[loser.robot_id] = Decision(replan_around=around)
-            self._suspended_until[loser.robot_id] = now + self.options.deadlock_timeout
+            self._right_of_way[loser.robot_id] = now + self.options.deadlock_timeout
             for m in group:
                 self._waiting_since.pop(m, None)
             return

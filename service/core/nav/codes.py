@@ -25,7 +25,8 @@ class NavReason(StrEnum):
 
     Blocked (while recovering): ``NO_ADMISSIBLE_COMMAND``, ``NO_PROGRESS``, ``OSCILLATION``.
     Sensing: ``SENSOR_STALE`` (paused), ``SENSOR_LOST`` (failed). The navigator's failures:
-    ``TOO_MANY_RECOVERIES``, ``TOO_MANY_REPLANS``, ``INVALID_STATE``. The planner's error codes
+    ``TOO_MANY_RECOVERIES``, ``TOO_MANY_REPLANS``, ``INVALID_STATE``, ``DEADLOCK`` (the fleet's
+    traffic rule broke more than ``max_replans`` deadlocks of this robot). The planner's codes
     (``PlanningError.code``) when a (re-)plan fails.
     """
 

@@ -84,12 +84,14 @@ class ObstacleMemory:
             self.cells[(int(cx[0]), int(cy[0]))] = (o.x, o.y, o.radius, now)
 
     def grids(self, state: RobotState, now: float, keep_out: float,
-              goal: tuple[float, float] | None = None,
-              goal_room: float = 0.0) -> tuple[GridMap, GridMap]:
+              goal: tuple[float, float] | None = None, goal_room: float = 0.0,
+              extra: Sequence[Obstacle] = ()) -> tuple[GridMap, GridMap]:
         """The planning and the control grid with the remembered returns: none within
         ``keep_out`` [m] of the robot (the footprint), and none whose disc would come within
         ``goal_room`` [m] of ``goal`` (a return there is most likely something that moves, such
-        as another robot, and the controller avoids it when the robot gets there)."""
+        as another robot, and the controller avoids it when the robot gets there). ``extra``:
+        circles added for this plan only, not remembered (other robots to plan around; in the
+        planning grid each one's disc is its radius plus ``inflation``)."""
         if self.forget_after is not None:
             self.cells = {k: v for k, v in self.cells.items() if now - v[3] <= self.forget_after}
         gx, gy = goal if goal is not None else (math.inf, math.inf)
@@ -97,9 +99,13 @@ class ObstacleMemory:
         kept = np.array([v[:3] for v in self.cells.values()
                          if math.hypot(v[0] - state.x, v[1] - state.y) > keep_out
                          and math.hypot(v[0] - gx, v[1] - gy) > room + v[2]]).reshape(-1, 3)
+        plan_discs = np.column_stack([kept[:, :2], np.full(len(kept), self.inflation)])
+        if extra:
+            more = np.array([(o.x, o.y, o.radius) for o in extra], dtype=float)
+            kept = np.vstack([kept, more])
+            plan_discs = np.vstack([plan_discs, more + (0.0, 0.0, self.inflation)])
         if len(kept) == 0:
             return self.grid, self.control
-        plan_discs = np.column_stack([kept[:, :2], np.full(len(kept), self.inflation)])
         return self.grid.with_discs(plan_discs), self.control.with_discs(kept)
 
     def _clear_seen_through(self, state: RobotState, returns: np.ndarray) -> None:

@@ -147,6 +147,7 @@ class FusionNavigator:
         self.plan: PlanResult | None = None
         self.route: Route | None = None
         self.replans = 0
+        self.deadlocks = 0  # re-plans around other robots (the traffic rule's deadlocks)
         self.recoveries = 0
         self.guard_interventions = 0
         self._attempt = 0  # recoveries since the last progress
@@ -254,17 +255,19 @@ class FusionNavigator:
             return False
         return all(np.min(np.hypot(px - ob.x, py - ob.y)) - ob.radius >= need for ob in sensed)
 
-    def replan(self, state: RobotState, now: float, ahead: bool = False) -> bool:
-        """Plan again from ``state`` around the remembered returns and follow the new path;
-        ``False`` (and failed, unless re-planning ``ahead`` of a blocked path while following)
-        when that is impossible."""
+    def replan(self, state: RobotState, now: float, ahead: bool = False,
+               around: Sequence[Obstacle] = ()) -> bool:
+        """Plan again from ``state`` around the remembered returns (and, for this plan only,
+        the circles ``around``) and follow the new path; ``False`` (and failed, unless
+        re-planning ``ahead`` of a blocked path while following) when that is impossible."""
         if not ahead and self._recovery_replans >= self.options.max_replans:
             self._fail(now, NavReason.TOO_MANY_REPLANS,
                        f"the way is still blocked after {self._recovery_replans} re-plans")
             return False
         self._last_replan = now
         grid, control_grid = self.memory.grids(state, now, self.dwa_options.robot_radius,
-                                               self.goal, self.planner_options.inflation_radius)
+                                               self.goal, self.planner_options.inflation_radius,
+                                               around)
         try:
             result, waypoints = self._plan_from(grid, state, relocate=True)
         except PlanningError as exc:
@@ -292,15 +295,21 @@ class FusionNavigator:
 
     def replan_around(self, state: RobotState, now: float, message: str,
                       around: Sequence[Obstacle]) -> None:
-        """Re-plan now around the circles ``around`` (the robots it waited for, remembered like
-        sensed returns until they move or ``obstacle_memory`` passes): the traffic rule's way
-        out of a deadlock."""
+        """The traffic rule's way out of a deadlock: re-plan now around the circles ``around``
+        (the robots it waited for, as they stand now; they are not remembered, since they move
+        on). Keeps the current path when there is no way around them. These re-plans do not
+        count towards ``max_replans``; one more than ``max_replans`` of them fails the
+        navigation with ``DEADLOCK``."""
         if self.done or self._mode == "planning":
             return
+        if self.deadlocks >= self.options.max_replans:
+            self._fail(now, NavReason.DEADLOCK, f"{message}: still deadlocked after "
+                                                f"{self.deadlocks} re-plans around the others")
+            return
+        self.deadlocks += 1
         self._event(now, EventKind.DEADLOCK, message, NavReason.DEADLOCK)
         self._yield_at = None
-        self.memory.remember(around, now)
-        self.replan(state, now)
+        self.replan(state, now, ahead=True, around=around)
 
     # ------------------------------------------------------------ sensing
     def _yield(self, state: RobotState, now: float, hold: str | None) -> bool:
