@@ -7,8 +7,16 @@ an open 20 m x 20 m map to the opposite side of a circle.
 An independent Zenoh watcher (:class:`FleetWatch`) records every robot's odometry and the
 navigation statuses; from its record, not from what the service or the sims report, the tests
 assert that every robot with a goal arrives, that no two footprints ever overlap, that no robot
-touches a wall and that no robot stands still on its way for longer than the traffic rule's
-deadlock timeout allows (:data:`STILL_GRACE`).
+touches a wall and that no deadlock lasts beyond the traffic rule's timeout (plus
+:data:`DEADLOCK_GRACE`).
+
+A deadlock, as the watcher sees it: a robot on its way stands still and none of the robots it
+waits for (transitively) moves. It waits for the robot its status says it yields to (the
+service's ``YIELDING`` message names it) or, when standing still without yielding, for the robots
+within :data:`NEAR` of its footprint (what can block it). So a robot holding while the winner of
+its conflict drives past is not deadlocked, however long the queue at a crossing; robots
+standing still waiting on each other (a cycle), on an idle or arrived robot, or on nothing at
+all are. The plain longest standstill of each robot is printed with the outcome, for reference.
 
 The sims form a full mesh (each listens on its own port and connects to the ones started
 before it, to the service and to the watcher): Zenoh peers do not forward each other's samples,
@@ -18,6 +26,7 @@ and a sim senses the others (and collides with them) through their odometry.
 from __future__ import annotations
 
 import math
+import re
 import threading
 import time
 from collections.abc import Iterator
@@ -47,14 +56,16 @@ Mission = tuple[Pose, tuple[float, float] | None]
 
 STILL_SPEED = 0.02  # [m/s] slower than this, and turning slower than STILL_TURN, is standing
 STILL_TURN = 0.1  # [rad/s] a robot turning in place (the rotation shim) is not waiting
-STILL_GRACE = 6.0
-"""[s] how much longer than ``TrafficOptions().deadlock_timeout`` a robot may stand still on its
-way. A deadlock is declared once the wait has lasted the timeout, measured by the service from
-its own (up to a control period late) odometry; the robot chosen re-plans (up to about 1 s of
-planning on a loaded 2-core machine) and must accelerate and drive out of the stretch of the
-robots waiting for it before they move again: at 1 m/s with 0.2 m footprints and the rule's
-0.15 m margin, leaving a crossing takes 2-4 s. A wait this much longer than the timeout is a
-deadlock the rule failed to break."""
+NEAR = 1.0  # [m] a still robot not yielding waits for the robots this close to its footprint
+STEP = 0.1  # [s] the time step of the deadlock analysis (the service's control period)
+DEADLOCK_GRACE = 4.0
+"""[s] how much longer than ``TrafficOptions().deadlock_timeout`` a deadlock may last as the
+watcher sees it. The service counts a robot's wait from its own odometry, which it reads once per
+control period and which is up to a period old (and on this loaded 2-core machine a tenth of the
+periods may be missed); once the timeout has passed, the robot chosen re-plans (up to about 1 s
+of planning under load) and its first command must reach the sim (one more period) before it
+moves, which ends the deadlock for every robot waiting on it. A deadlock lasting this much
+longer than the timeout is one the rule failed to break."""
 ARRIVED = GOAL_TOLERANCE + 0.05  # [m] nearer than this to its goal, a robot has arrived
 RUN_TIMEOUT = 200.0  # [s] for every navigation of a scenario to end
 FINAL = ("succeeded", "failed", "cancelled")
@@ -89,6 +100,7 @@ class FleetWatch:
         self.session = open_session(ZenohSettings(listen=self.endpoint, connect=service.zenoh))
         self.tracks: dict[str, Track] = {}
         self.events: dict[str, dict[tuple[float, str], str]] = {}
+        self.yields: dict[str, list[tuple[float, str]]] = {}  # status stamp, yielding to
         self._lock = threading.Lock()
         keys = KeySpace()
         self._subs = [self.session.declare_subscriber(keys.odom("*"), self._on_odom),
@@ -112,10 +124,15 @@ class FleetWatch:
             status = decode(sample.payload.to_bytes(), NavigationStatus)
         except CodecError:
             return
+        waits_for = ""
+        if status.state == "paused" and status.reason == "YIELDING":
+            found = re.search(r"yielding to (\S+)", status.message or "")
+            waits_for = found.group(1) if found else ""
         with self._lock:
             seen = self.events.setdefault(rid, {})
             for event in status.events:
                 seen[(event.stamp, event.kind)] = event.message
+            self.yields.setdefault(rid, []).append((status.stamp, waits_for))
 
     def snapshot(self) -> dict[str, tuple[np.ndarray, float]]:
         """Every robot's sorted odometry rows and its footprint radius."""
@@ -170,6 +187,13 @@ class FleetWatch:
             longest = max(longest, float(rows[-1, 0]) - began)
         return float(longest)
 
+    def longest_deadlocks(self, sent: dict[str, float],
+                          goals: dict[str, tuple[float, float]]) -> dict[str, float]:
+        """:func:`deadlock_times` of what the watcher heard."""
+        with self._lock:
+            yields = {rid: sorted(rows) for rid, rows in self.yields.items()}
+        return deadlock_times(self.snapshot(), yields, sent, goals)
+
     def kinds(self, rid: str) -> list[str]:
         """The kinds of ``rid``'s navigation events heard, in order."""
         with self._lock:
@@ -179,6 +203,64 @@ class FleetWatch:
         for sub in self._subs:
             sub.undeclare()
         self.session.close()
+
+
+def deadlock_times(tracks: dict[str, tuple[np.ndarray, float]],
+                   yields: dict[str, list[tuple[float, str]]], sent: dict[str, float],
+                   goals: dict[str, tuple[float, float]]) -> dict[str, float]:
+    """Per robot of ``goals`` (sent at the stamps ``sent``), the longest time [s] it was
+    deadlocked (module docstring) between its goal being sent and its arrival, on a grid of
+    :data:`STEP` from the first goal sent to the last odometry. ``tracks``: each robot's sorted
+    odometry rows (:meth:`Track.array`) and footprint radius; ``yields``: each robot's sorted
+    status stamps and the robot it was yielding to then (``""``: none)."""
+    ids = sorted(tracks)
+    ts = np.arange(min(sent.values()), max(rows[-1, 0] for rows, _ in tracks.values()), STEP)
+    pos = {r: np.column_stack([np.interp(ts, rows[:, 0], rows[:, k]) for k in (1, 2)])
+           for r, (rows, _) in tracks.items()}
+    still = {r: (np.abs(np.interp(ts, rows[:, 0], rows[:, 3])) < STILL_SPEED)
+             & (np.abs(np.interp(ts, rows[:, 0], rows[:, 4])) < STILL_TURN)
+             for r, (rows, _) in tracks.items()}
+    on_way = {}
+    for r, goal in goals.items():
+        at_goal = np.hypot(*(pos[r] - goal).T) < ARRIVED
+        on_way[r] = (ts >= sent[r]) & ~np.maximum.accumulate(at_goal)
+    yielding = {r: _latest(yields.get(r, []), ts) for r in goals}
+    stuck = {r: np.zeros(len(ts), dtype=bool) for r in goals}
+    for k in range(len(ts)):
+        waits: dict[str, list[str]] = {}
+        for r in goals:
+            if not (on_way[r][k] and still[r][k]):
+                continue
+            target = yielding[r][k]
+            waits[r] = [target] if target in tracks else [
+                o for o in ids if o != r and np.hypot(*(pos[o][k] - pos[r][k]))
+                - tracks[o][1] - tracks[r][1] < NEAR]
+        progressing = {r for r in ids if not still[r][k]}
+        grew = True
+        while grew:  # the robots from which a moving one can be reached
+            more = {r for r, targets in waits.items() if progressing & set(targets)}
+            grew = bool(more - progressing)
+            progressing |= more
+        for r in waits:
+            stuck[r][k] = r not in progressing
+    return {r: _longest_run(flags) * STEP for r, flags in stuck.items()}
+
+
+def _latest(rows: list[tuple[float, str]], ts: np.ndarray) -> list[str]:
+    """The value of the latest of ``rows`` (stamp, value; sorted) at or before each of ``ts``
+    (``""`` before the first)."""
+    stamps = np.array([stamp for stamp, _ in rows])
+    at = np.searchsorted(stamps, ts, side="right") - 1
+    return [rows[i][1] if i >= 0 else "" for i in at]
+
+
+def _longest_run(flags: np.ndarray) -> int:
+    """The length of the longest run of ``True`` in ``flags``."""
+    longest = run = 0
+    for flag in flags:
+        run = run + 1 if flag else 0
+        longest = max(longest, run)
+    return longest
 
 
 def wall_distance(grid: GridMap, points: np.ndarray) -> np.ndarray:
@@ -268,14 +350,16 @@ def drive(service: Service, fleet: Fleet, watcher: FleetWatch, map_id: str,
 @dataclass
 class Outcome:
     """What one scenario did: the final navigation statuses, and from the watcher the smallest
-    gap between two footprints (and where), each robot's smallest clearance to a wall and the
-    longest time each robot with a goal stood still on its way; ``sims``: each sim's output."""
+    gap between two footprints (and where), each robot's smallest clearance to a wall, and for
+    each robot with a goal the longest time it stood still on its way and the longest time it
+    was deadlocked (module docstring); ``sims``: each sim's output."""
 
     finals: dict[str, NavigationStatus]
     gap: float
     where: str
     walls: dict[str, float]
     still: dict[str, float]
+    deadlocked: dict[str, float]
     events: dict[str, list[str]]
     sims: dict[str, str]
 
@@ -284,7 +368,8 @@ class Outcome:
         for rid, nav in sorted(self.finals.items()):
             kinds = self.events.get(rid, [])
             lines.append(f"{rid}: {nav.state}{f' {nav.reason}' if nav.reason else ''}, still "
-                         f"{self.still.get(rid, math.nan):.1f} s, wall "
+                         f"{self.still.get(rid, math.nan):.1f} s, deadlocked "
+                         f"{self.deadlocked.get(rid, math.nan):.1f} s, wall "
                          f"{self.walls.get(rid, math.nan):.3f} m, travelled "
                          f"{nav.travelled:.1f} m in {nav.elapsed:.1f} s, "
                          f"{nav.missed_periods} control periods missed; events "
@@ -304,9 +389,10 @@ def run_fleet(service: Service, fleet: Fleet, watcher: FleetWatch, map_id: str,
     finally:
         fleet.close()
     gap, where = watcher.min_gap()
-    still = {rid: watcher.longest_still(rid, sent[rid], goal)
-             for rid, (_, goal) in missions.items() if goal is not None and rid in sent}
+    goals = {rid: goal for rid, (_, goal) in missions.items() if goal is not None}
+    still = {rid: watcher.longest_still(rid, sent[rid], goal) for rid, goal in goals.items()}
     outcome = Outcome(finals, gap, where, watcher.wall_clearance(grid), still,
+                      watcher.longest_deadlocks(sent, goals),
                       {rid: watcher.kinds(rid) for rid in finals},
                       {rid: proc.output() for rid, proc in fleet.robots.items()})
     print(outcome)
@@ -323,7 +409,8 @@ def check_fleet(service: Service, fleet: Fleet, watcher: FleetWatch, map_id: str
     assert 0.0 < out.gap < math.inf, f"footprints overlap by {-out.gap:.3f} m\n{out}"
     assert set(out.walls) == set(missions), out  # the watcher heard every robot
     assert min(out.walls.values()) > 0.0, out
-    assert max(out.still.values()) < TrafficOptions().deadlock_timeout + STILL_GRACE, out
+    assert max(out.deadlocked.values()) < TrafficOptions().deadlock_timeout + DEADLOCK_GRACE, \
+        out
     for output in out.sims.values():
         assert "collision none" in output, output  # the sims agree: no contact
     return out
@@ -357,3 +444,28 @@ def test_eight_robots_cross_an_open_map_to_the_opposite_side(service, watcher, t
     grid, robots = circle_crossing(8)
     map_id, path, grid = world(service, grid, "open20", tmp_path_factory)
     check_fleet(service, Fleet(path, tmp_path), watcher, map_id, grid, bench_missions(robots))
+
+
+def standing(x: float, y: float, v: float = 0.0, seconds: float = 20.0) -> tuple[np.ndarray, float]:
+    """A synthetic odometry track for :func:`deadlock_times`: at ``(x, y)`` moving at ``v``
+    (along x) for ``seconds`` at 20 Hz, radius 0.2 m."""
+    t = np.arange(0.0, seconds, 0.05)
+    return np.column_stack([t, x + v * t, np.full_like(t, y), np.full_like(t, v),
+                            np.zeros_like(t)]), 0.2
+
+
+def test_the_deadlock_measure_tells_waiting_on_a_mover_from_waiting_on_each_other() -> None:
+    far = (50.0, 50.0)
+    tracks = {"a": standing(0.0, 0.0), "b": standing(1.0, 0.0), "c": standing(5.0, 5.0, 0.5),
+              "d": standing(10.0, 0.0), "e": standing(20.0, 0.0), "f": standing(20.8, 0.0)}
+    yields = {"a": [(0.0, "b")], "b": [(0.0, "a")],  # a cycle of two standing robots
+              "d": [(0.0, "c")],  # holding for a robot driving past
+              "f": [(0.0, "c")]}  # e stands next to f, which waits for a mover: e is not stuck
+    goals = dict.fromkeys(tracks, far)
+    times = deadlock_times(tracks, yields, dict.fromkeys(tracks, 0.0), goals)
+    assert times["a"] == times["b"] == pytest.approx(19.9, abs=0.15)
+    assert times["c"] == times["d"] == times["e"] == times["f"] == 0.0
+    alone = deadlock_times({"g": standing(0.0, 0.0)}, {}, {"g": 0.0}, {"g": far})
+    assert alone["g"] == pytest.approx(19.9, abs=0.15)  # standing for nothing at all
+    arrived = deadlock_times({"h": standing(0.0, 0.0)}, {}, {"h": 0.0}, {"h": (0.1, 0.0)})
+    assert arrived["h"] == 0.0  # at its goal
