@@ -61,10 +61,10 @@ STEP = 0.1  # [s] the time step of the deadlock analysis (the service's control 
 DEADLOCK_GRACE = 4.0
 """[s] how much longer than ``TrafficOptions().deadlock_timeout`` a deadlock may last as the
 watcher sees it. The service counts a robot's wait from its own odometry, which it reads once per
-control period and which is up to a period old (and on this loaded 2-core machine a tenth of the
-periods may be missed); once the timeout has passed, the robot chosen re-plans (up to about 1 s
-of planning under load) and its first command must reach the sim (one more period) before it
-moves, which ends the deadlock for every robot waiting on it. A deadlock lasting this much
+control period and which is up to a period old (with 8 robots on this loaded 2-core machine a
+fifth of the periods were missed); once the timeout has passed, the robot chosen re-plans (up to
+about 1 s of planning under load) and its first command must reach the sim (one more period)
+before it moves, which ends the deadlock for every robot waiting on it. A deadlock lasting this much
 longer than the timeout is one the rule failed to break."""
 ARRIVED = GOAL_TOLERANCE + 0.05  # [m] nearer than this to its goal, a robot has arrived
 RUN_TIMEOUT = 200.0  # [s] for every navigation of a scenario to end
@@ -86,8 +86,8 @@ class Track:
 
 class FleetWatch:
     """An independent observer: subscribes to every robot's odometry and navigation status and
-    answers, after the run, how close two footprints came, how close a footprint came to a wall
-    and how long a robot stood still on its way.
+    answers, after the run, how close two footprints came, how close a footprint came to a wall,
+    how long a robot stood still on its way and how long it was deadlocked.
 
     It listens on its own loopback endpoint, which the robots connect to besides the service's,
     and connects to the service's to hear the statuses (peers do not forward each other's
