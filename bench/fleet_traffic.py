@@ -10,8 +10,11 @@ the smallest gap between two footprints, the mean travel time against the solo o
 spent yielding and the deadlocks broken.
 
 Targets: 100 % arrival, 0 contacts, mean travel time at most 1.3x the solo time for N = 8 (the
-8-robot crossing and the random 8-robot runs). The control periods missed by a real-time
-service are measured by ``bench fleet`` and ``bench zenoh`` (this one runs in simulated time).
+random 8-robot runs, and the 8-robot crossing, checked apart). In simulated time no period can
+be missed; ``over budget`` is the share of control periods whose service work (the traffic rule
+and every navigator's step) took longer than the period of wall time, which one replica
+driving these robots in real time would miss. ``bench fleet`` and ``bench zenoh`` measure the
+periods missed by the real service.
 """
 
 from __future__ import annotations
@@ -186,9 +189,10 @@ def run(name: str, grid: GridMap, robots: list[FleetRobot]) -> Row:
     t0 = time.perf_counter()
     outcome = run_fleet(grid, robots, options=OPTIONS, max_time=MAX_TIME)
     row = Row(name, len(robots), outcome, solo_times(grid, robots))
+    over = 100 * outcome.over_budget / max(outcome.periods, 1)
     print(f"{name:28}{row.n:>4}{100 * row.arrival:>9.0f}%{outcome.contacts:>9}"
           f"{outcome.min_separation:>10.3f}{row.time_ratio:>11.2f}{row.yield_time:>10.1f}"
-          f"{outcome.deadlocks:>10}{time.perf_counter() - t0:>9.0f}", flush=True)
+          f"{outcome.deadlocks:>10}{over:>11.2f}%{time.perf_counter() - t0:>8.0f}", flush=True)
     return row
 
 
@@ -201,7 +205,7 @@ def main(argv: Sequence[str] = ()) -> int:
     print(f"fleet traffic in simulated time; robot radius {RADIUS} m, 0.5 m/s; load average "
           f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs", flush=True)
     print(f"{'scenario':28}{'N':>4}{'arrived':>10}{'contacts':>9}{'min gap m':>10}"
-          f"{'time/solo':>11}{'yield s':>10}{'deadlocks':>10}{'wall s':>9}")
+          f"{'time/solo':>11}{'yield s':>10}{'deadlocks':>10}{'over budget':>12}{'wall s':>8}")
     rows = [run("scene 2, swap corners", *swap_corners()),
             run("open 20 m, circle crossing", *circle_crossing(8)),
             run("corridor 2 m, head-on", *corridor_head_on()),
@@ -215,8 +219,11 @@ def main(argv: Sequence[str] = ()) -> int:
     targets.check("arrival, every scenario", 100 * min(r.arrival for r in rows), ">=", 100, "%")
     targets.check("robot-robot contacts, every scenario",
                   sum(r.outcome.contacts for r in rows), "<=", 0)
-    eight = [r.time_ratio for r in rows if r.n == 8]
-    targets.check("mean travel time / solo, N = 8 (worst run)", max(eight), "<=", 1.3, "x")
+    eight = [r.time_ratio for r in rows if r.n == 8 and "random" in r.name]
+    targets.check("mean travel time / solo, N = 8 random goals (worst map)", max(eight), "<=",
+                  1.3, "x")
+    targets.check("mean travel time / solo, N = 8 circle crossing", rows[1].time_ratio, "<=",
+                  1.3, "x")
     targets.print()
     return targets.exit_code()
 

@@ -60,8 +60,11 @@ class RobotResult:
 @dataclass
 class FleetOutcome:
     """The run: per robot results, the smallest distance between two footprints [m] (negative
-    when they overlapped), the number of deadlocks broken, simulated ``time`` [s] and
-    ``trajectories`` (robot id -> ``(N, 3)`` of ``t, x, y``)."""
+    when they overlapped), the number of deadlocks broken, simulated ``time`` [s],
+    ``trajectories`` (robot id -> ``(N, 3)`` of ``t, x, y``), the control ``periods`` and how
+    many of them were ``over_budget``: the service's share of the period (the traffic rule and
+    every navigator's step, not the simulated robots and sensors) took longer than ``dt`` of
+    wall time, which a replica driving these robots in real time would miss."""
 
     robots: dict[str, RobotResult]
     min_separation: float
@@ -69,6 +72,8 @@ class FleetOutcome:
     time: float
     wall_time: float
     trajectories: dict[str, np.ndarray] = field(default_factory=dict)
+    periods: int = 0
+    over_budget: int = 0
 
     @property
     def arrived(self) -> int:
@@ -101,16 +106,18 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
     radius = {rid: sim.options.radius for rid, sim in sims.items()}
     tracks: dict[str, list[tuple[float, float, float]]] = {rid: [] for rid in sims}
     min_sep = math.inf
-    deadlocks = 0
+    deadlocks = periods = over_budget = 0
     now = 0.0
     while now < max_time and any(r.state == "following" for r in results.values()):
         states = {rid: sim.state for rid, sim in sims.items()}
         for rid, s in states.items():
             tracks[rid].append((now, s.x, s.y))
         min_sep = min(min_sep, _min_separation(states, radius))
+        t0 = time.perf_counter()
         agents = {rid: _agent(rid, states[rid], radius[rid], navs.get(rid), results[rid])
                   for rid in sims}
         decisions = scheduler.update(list(agents.values()), now) if aware else {}
+        service_time = time.perf_counter() - t0
         commands = {}
         for rid in sims:
             nav = navs.get(rid)
@@ -121,6 +128,7 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
                 continue
             s = states[rid]
             scan = sensors[rid].scan(grid, (s.x, s.y, s.theta), others)
+            t0 = time.perf_counter()
             decision = decisions.get(rid)
             hold = None
             if decision is not None and decision.replan_around:
@@ -133,9 +141,12 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
                 result.yield_time += dt
             out = nav.step(s, outside(scan.obstacles(), others), now, hold=hold, agents=others)
             commands[rid] = out.command
+            service_time += time.perf_counter() - t0
             if nav.done:
                 result.state, result.reason = str(out.status.state), out.status.reason
                 result.travel_time = now
+        periods += 1
+        over_budget += service_time > dt
         for rid, sim in sims.items():
             command = commands[rid]
             peers = [as_obstacle(agents[oid]) for oid in sims if oid != rid] if aware else []
@@ -152,7 +163,7 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
             results[rid].state, results[rid].reason = "failed", "MAX_TIME"
             results[rid].travel_time = now
     return FleetOutcome(results, min_sep, deadlocks, now, time.perf_counter() - wall0,
-                        {rid: np.array(t) for rid, t in tracks.items()})
+                        {rid: np.array(t) for rid, t in tracks.items()}, periods, over_budget)
 
 
 def _agent(rid: str, s: RobotState, radius: float, nav: FusionNavigator | None,

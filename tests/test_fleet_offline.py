@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from bench.fleet_traffic import circle_crossing
 from service.core import GridMap, Obstacle, RobotState
 from service.core.dwa import DWAOptions
 from service.core.nav.codes import EventKind, NavReason, NavState
@@ -121,3 +122,10 @@ def test_deadlock_replans_are_counted_apart_and_bounded() -> None:
     assert nav.deadlocks == limit
     nav.replan_around(state, 99.0, "deadlock with r2", [Obstacle(6.0, 10.0, 0.25)])
     assert nav.status.state is NavState.FAILED and nav.status.reason is NavReason.DEADLOCK
+
+
+def test_robots_crossing_at_one_point_all_arrive_without_touching() -> None:
+    grid, robots = circle_crossing(8)  # all through the centre at once
+    out = run_fleet(grid, robots, options=OPTIONS, max_time=150.0)
+    arrived_without_contact(out, 8)
+    assert out.periods == pytest.approx(out.time / OPTIONS.dwa.dt, abs=1.0)
