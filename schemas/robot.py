@@ -151,9 +151,10 @@ class NavigationStatus(WireModel):
     ``navigation`` of ``GET /v1/robots/{id}``.
 
     ``reason`` is the failure code when ``failed`` (the planner's ``NO_VALID_PATH``...,
-    the navigator's ``TOO_MANY_REPLANS``..., ``SENSOR_LOST`` when the obstacle stream stayed
-    away longer than ``sensor_lost_timeout``, or ``ROBOT_LOST`` when odometry went stale or the
-    robot's liveliness token disappeared), the blocked code while ``recovering``,
+    the navigator's ``TOO_MANY_REPLANS``..., ``DEADLOCK`` when the fleet's traffic rule had to
+    break more than ``max_replans`` of its deadlocks, ``SENSOR_LOST`` when the obstacle stream
+    stayed away longer than ``sensor_lost_timeout``, or ``ROBOT_LOST`` when odometry went stale
+    or the robot's liveliness token disappeared), the blocked code while ``recovering``,
     ``SENSOR_STALE`` or ``YIELDING`` (to the robot ``message`` names) while ``paused``,
     ``CANCELLED`` or ``REPLACED`` (by a new goal) when
     ``cancelled``; ``field`` the request field at fault of a failure, if any.
