@@ -9,7 +9,9 @@ navigate, cancel, :meth:`PlannerClient.wait` for the end of a navigation). Resul
 models of :mod:`schemas`. Errors follow the tree of :mod:`client.errors`: an error answer raises
 a :class:`~client.errors.ProblemError` subclass chosen by its code, no answer raises
 :class:`~client.errors.ServiceUnreachable`, a malformed success body
-:class:`~client.errors.InvalidResponse`.
+:class:`~client.errors.InvalidResponse`. Answers are read with
+:meth:`schemas.WireModel.from_json`: fields a newer service added are ignored (a missing or
+invalid known field is still an ``InvalidResponse``).
 
 Maps go up in their most compact form: a grid (:class:`service.core.GridMap`, or anything with
 ``data`` (int8, ``(height, width)``), ``resolution`` and ``origin``) as raw int8 bytes
@@ -48,6 +50,7 @@ from schemas import (
     Point2D,
     Problem,
     Readiness,
+    WireModel,
 )
 from schemas.robot import (
     ControllerOptions,
@@ -67,6 +70,7 @@ DEFAULT_URL = "http://127.0.0.1:8080"
 TOKEN_ENV = "FUSIONNAV_TOKEN"
 """The environment variable a client reads its bearer token from when given none."""
 T = TypeVar("T")
+W = TypeVar("W", bound=WireModel)
 
 
 class GridLike(Protocol):
@@ -136,21 +140,39 @@ def _origin_params(origin: tuple[float, float] | tuple[float, float, float] | No
     return {} if origin is None else {"origin_x": float(origin[0]), "origin_y": float(origin[1])}
 
 
+def _newer_problem(content: bytes) -> tuple[str, str, str | None] | None:
+    """``code``, ``detail`` and ``field`` of a problem body that is not a :class:`Problem` of
+    this version (a newer service's error code); ``None`` if it is no problem body at all."""
+    try:
+        body = json.loads(content)
+    except ValueError:
+        return None
+    if not (isinstance(body, dict) and isinstance(body.get("code"), str)
+            and isinstance(body.get("detail"), str)):
+        return None
+    field = body.get("field")
+    return body["code"], body["detail"], field if isinstance(field, str) else None
+
+
 def _raise_for_problem(response: httpx.Response) -> None:
     if response.is_success:
         return
     media = response.headers.get("content-type", "").split(";")[0].strip()
-    problem = None
-    if media in (PROBLEM_MEDIA_TYPE, "application/json"):
-        try:
-            problem = Problem.model_validate_json(response.content)
-        except ValidationError:
-            problem = None
     retry = response.headers.get("retry-after", "")
     retry_after = float(retry) if retry.strip().isdigit() else None  # not an HTTP-date
-    if problem is not None:
-        raise problem_error(problem.code.value, response.status_code, problem.detail,
-                            problem.field, problem, retry_after)
+    if media in (PROBLEM_MEDIA_TYPE, "application/json"):
+        try:
+            problem = Problem.from_json(response.content)
+        except ValidationError:
+            pass
+        else:
+            raise problem_error(problem.code.value, response.status_code, problem.detail,
+                                problem.field, problem, retry_after)
+        newer = _newer_problem(response.content)
+        if newer is not None:  # a code this client does not know: its class goes by status
+            code, detail, field = newer
+            raise problem_error(code, response.status_code, detail, field,
+                                retry_after=retry_after)
     text = response.text[:200] or response.reason_phrase
     raise problem_error(f"HTTP_{response.status_code}", response.status_code, text,
                         retry_after=retry_after)
@@ -189,8 +211,10 @@ class _Call(Generic[T]):
                                   f"{type(exc).__name__}: {exc}", request=request)
 
 
-def _model(cls: type[T]) -> Callable[[httpx.Response], T]:
-    return lambda r: cls.model_validate_json(r.content)  # type: ignore[attr-defined]
+def _model(cls: type[W]) -> Callable[[httpx.Response], W]:
+    """Read an answer as ``cls``, ignoring fields a newer service added (see
+    :meth:`schemas.WireModel.from_json`)."""
+    return lambda r: cls.from_json(r.content)
 
 
 # ------------------------------------------------------------------ request builders
@@ -269,7 +293,7 @@ def _upload(source: MapSource, name: str | None, resolution: float | None,
 
 
 def _list_maps() -> _Call[list[MapInfo]]:
-    return _Call("GET", "/v1/maps", lambda r: MapList.model_validate_json(r.content).maps)
+    return _Call("GET", "/v1/maps", lambda r: MapList.from_json(r.content).maps)
 
 
 def _get_map(map_id: str) -> _Call[MapInfo]:
@@ -306,7 +330,7 @@ def _plan(start: PointLike, goal: PointLike, map_id: str | None,
 
 
 def _list_robots() -> _Call[list[RobotSummary]]:
-    return _Call("GET", "/v1/robots", lambda r: RobotList.model_validate_json(r.content).robots)
+    return _Call("GET", "/v1/robots", lambda r: RobotList.from_json(r.content).robots)
 
 
 def _get_robot(robot_id: str) -> _Call[RobotDetail]:

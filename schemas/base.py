@@ -1,8 +1,8 @@
-"""Shared building blocks of the wire models: the strict base model and constrained numbers."""
+"""Shared building blocks of the wire models: the base model and constrained numbers."""
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal, Self
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -12,11 +12,31 @@ Finite = Annotated[float, Field(allow_inf_nan=False)]
 NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 """A finite float >= 0."""
 
+Unknown = Literal["forbid", "ignore"]
+"""What validation does with a field the model does not know: reject it or drop it."""
+
 
 class WireModel(BaseModel):
-    """Base of every fusionnav wire model: unknown fields are rejected, instances are immutable."""
+    """Base of every fusionnav wire model; instances are immutable.
+
+    Unknown fields follow the direction of the message (forward compatibility):
+
+    * what the service receives (HTTP bodies, robot payloads over Zenoh) is validated as the
+      models are, ``extra="forbid"``: an unknown field is a 422 (or a rejected payload) naming
+      it, so a misspelt option is caught instead of silently ignored;
+    * what is read back from the service (HTTP answers, Zenoh status and commands, the live
+      feed, records a replica stored) goes through :meth:`from_json`, which drops unknown fields
+      at every level, so a newer service that adds a field does not break an older reader.
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+    @classmethod
+    def from_json(cls, data: str | bytes | bytearray, *, unknown: Unknown = "ignore") -> Self:
+        """Validate JSON ``data``, ignoring unknown fields (nested ones too) unless ``unknown``
+        is ``"forbid"``; every known field is validated as usual (pydantic's per-call
+        ``extra``, pydantic >= 2.12)."""
+        return cls.model_validate_json(data, extra=unknown)
 
 
 class Point2D(WireModel):

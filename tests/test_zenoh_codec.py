@@ -57,8 +57,9 @@ def test_command_json_is_twist_like() -> None:
     b'{"seq": 1, "stamp": 0, "extra": 1}',
 ])
 def test_bad_command_payloads_are_rejected(payload: bytes) -> None:
+    """(An unknown field only with ``unknown="forbid"``; tests/test_compat.py has the rest.)"""
     with pytest.raises(CodecError, match="VelocityCommand"):
-        decode(payload, VelocityCommand)
+        decode(payload, VelocityCommand, unknown="forbid")
 
 
 def test_twist_cdr_matches_ros2_bytes() -> None:

@@ -1,6 +1,8 @@
 """Payload encodings of the robot link.
 
 * JSON: the ``schemas.robot`` models as UTF-8 JSON, sent with the ``application/json`` encoding.
+  :func:`decode` ignores unknown fields (a reader of what the service or a newer peer sends);
+  the service passes ``unknown="forbid"`` for what robots send it (see :class:`schemas.WireModel`).
 * ROS 2 (optional): ``geometry_msgs/msg/Twist`` serialised as CDR, the bytes
   ``zenoh-bridge-ros2dds`` forwards unchanged to a ROS 2 robot: the 4-byte encapsulation header
   ``00 01 00 00`` (CDR, little endian) then six little-endian float64 (linear x, y, z and
@@ -16,13 +18,15 @@ from typing import TypeVar
 import zenoh
 from pydantic import BaseModel, ValidationError
 
+from schemas.base import Unknown, WireModel
+
 JSON = zenoh.Encoding.APPLICATION_JSON
 CDR = zenoh.Encoding.APPLICATION_CDR
 CDR_LE_HEADER = b"\x00\x01\x00\x00"
 TWIST = struct.Struct("<6d")
 TWIST_CDR_SIZE = len(CDR_LE_HEADER) + TWIST.size
 
-M = TypeVar("M", bound=BaseModel)
+M = TypeVar("M", bound=WireModel)
 
 
 class CodecError(ValueError):
@@ -34,10 +38,12 @@ def encode(message: BaseModel) -> bytes:
     return message.model_dump_json().encode()
 
 
-def decode(payload: bytes | bytearray | memoryview, model: type[M]) -> M:
-    """Parse and validate JSON ``payload`` as ``model``; raises ``CodecError`` with the reason."""
+def decode(payload: bytes | bytearray | memoryview, model: type[M], *,
+           unknown: Unknown = "ignore") -> M:
+    """Parse and validate JSON ``payload`` as ``model``, dropping unknown fields unless
+    ``unknown="forbid"``; raises ``CodecError`` with the reason."""
     try:
-        return model.model_validate_json(bytes(payload))
+        return model.from_json(bytes(payload), unknown=unknown)
     except ValidationError as exc:
         raise CodecError(f"bad {model.__name__} payload: {exc.errors(include_url=False)}") from exc
 

@@ -236,7 +236,7 @@ class Coordinator:
         if heard is not None and heard.session_id == nav.id and nav.active:
             return heard
         status = heard if heard is not None and heard.session_id == nav.id else (
-            NavigationStatus.model_validate_json(nav.status) if nav.status else None)
+            NavigationStatus.from_json(nav.status) if nav.status else None)
         if status is not None and status.state.value != nav.state:
             status = status.model_copy(update={"state": nav.state, "reason": nav.reason})
         return status
@@ -334,7 +334,7 @@ class Coordinator:
         epoch = self.store.acquire_lease(nav.robot_id, self.id, self.options.lease_ttl)
         if epoch is None:
             return  # another replica still holds it: try again next tick
-        request = NavigateRequest.model_validate_json(nav.request)
+        request = NavigateRequest.from_json(nav.request)
         try:
             grid = self.load_grid(nav.map_id)
             planner, dwa, nav_options = convert.navigate_options(

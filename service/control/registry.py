@@ -13,10 +13,11 @@ What a peer on the key space can make the service hold is bounded:
   are never evicted (a robot whose token went stays listed as gone);
 * robot ids that are not one safe key chunk of at most 64 characters are ignored and counted;
 * payloads over ``max_payload_bytes`` are dropped before they are copied or decoded;
-* payloads that do not decode are counted per robot and key (robots without a record share the
-  robot label ``*``) and logged at most once per robot per ``log_interval`` (with the number of
-  lines held back). A bad odometry payload does not refresh the odometry's age: the age stays
-  the one of the last good payload, so a robot sending garbage is lost after ``odom_timeout``.
+* payloads that do not decode (an unknown field included: robots' payloads are read strictly)
+  are counted per robot and key (robots without a record share the robot label ``*``) and
+  logged at most once per robot per ``log_interval`` (with the number of lines held back). A
+  bad odometry payload does not refresh the odometry's age: the age stays the one of the last
+  good payload, so a robot sending garbage is lost after ``odom_timeout``.
 """
 
 from __future__ import annotations
@@ -171,7 +172,7 @@ class RobotRecord:
         if payload is None or (cached is not None and cached[0] is payload):
             return None if cached is None else cached[1]
         try:
-            value: object | None = decode(payload, model)
+            value: object | None = decode(payload, model, unknown="forbid")
         except CodecError as exc:
             good, good_at = (None, 0.0) if cached is None else (cached[1], cached[2])
             self._decoded[name] = (payload, good, good_at)
@@ -264,7 +265,7 @@ class RobotRegistry:
         rec = self._robots.get(rid)
         if rec is None:  # an unknown robot: only valid odometry makes it known
             try:
-                value = decode(payload, Odometry)
+                value = decode(payload, Odometry, unknown="forbid")
             except CodecError as exc:
                 self.faults.bad(UNKNOWN, "odom", exc, rid)
                 return
