@@ -12,7 +12,7 @@ import bisect
 import threading
 import time
 from collections import defaultdict
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
@@ -39,9 +39,11 @@ def _number(value: float) -> str:
     return repr(float(value)) if isinstance(value, float) else str(value)
 
 
-def counter_lines(name: str, help_text: str, samples: Mapping[Labels, float]) -> list[str]:
-    """A counter family in the text format (its header, then one line per label set)."""
-    return [f"# HELP {name} {help_text}", f"# TYPE {name} counter",
+def family_lines(name: str, kind: str, help_text: str,
+                 samples: Mapping[Labels, float]) -> list[str]:
+    """A ``kind`` (``counter`` or ``gauge``) family in the text format: its header, then one
+    line per label set (the empty label set: an unlabelled value)."""
+    return [f"# HELP {name} {help_text}", f"# TYPE {name} {kind}",
             *(f"{name}{_labels(k)} {_number(v)}" for k, v in sorted(samples.items()))]
 
 
@@ -76,9 +78,7 @@ class Metrics:
         self._latency: dict[Labels, _Histogram] = {}
         self._plans: dict[Labels, int] = defaultdict(int)
         self._plan_time: dict[Labels, _Histogram] = {}
-        self._gauges: dict[str, tuple[str, Callable[[], float], str]] = {}
-        self._families: dict[str, tuple[str, str, Callable[[], dict[Labels, float]]]] = {}
-        self._collectors: dict[str, Callable[[], Iterable[str]]] = {}
+        self._families: dict[str, tuple[str, str, Callable[[], Mapping[Labels, float]]]] = {}
 
     def observe_request(self, method: str, route: str, status: int, seconds: float) -> None:
         with self._lock:
@@ -100,55 +100,37 @@ class Metrics:
 
     def gauge(self, name: str, help_text: str, read: Callable[[], float],
               kind: str = "gauge") -> None:
-        """Register a value read at render time (``kind="counter"`` for a count kept
-        elsewhere)."""
-        self._gauges[name] = (help_text, read, kind)
+        """Register an unlabelled value read at render time (``kind="counter"`` for a count
+        kept elsewhere)."""
+        self.family(name, kind, help_text, lambda: {(): read()})
 
     def family(self, name: str, kind: str, help_text: str,
-               read: Callable[[], dict[Labels, float]]) -> None:
-        """Register a labelled ``kind`` (``counter`` or ``gauge``) family read at render time,
-        e.g. per-robot counts kept by another component."""
+               read: Callable[[], Mapping[Labels, float]]) -> None:
+        """Register (or replace) a labelled ``kind`` (``counter`` or ``gauge``) family read at
+        render time, e.g. per-robot counts kept by another component."""
         self._families[name] = (kind, help_text, read)
 
-    def collector(self, name: str, collect: Callable[[], Iterable[str]]) -> None:
-        """Register (or replace) ``collect``, whose lines (e.g. :func:`counter_lines`) are
-        appended at render time."""
-        self._collectors[name] = collect
-
     def render(self) -> str:
-        lines: list[str] = []
-
-        def header(name: str, kind: str, help_text: str) -> None:
-            lines.append(f"# HELP {name} {help_text}")
-            lines.append(f"# TYPE {name} {kind}")
+        def histogram(name: str, help_text: str, hists: dict[Labels, _Histogram]) -> list[str]:
+            out = [f"# HELP {name} {help_text}", f"# TYPE {name} histogram"]
+            for k, h in sorted(hists.items()):
+                out += h.lines(name, k)
+            return out
 
         with self._lock:
-            header("fusionnav_http_requests_total", "counter",
-                   "HTTP requests by method, route and status.")
-            lines += [f"fusionnav_http_requests_total{_labels(k)} {v}"
-                      for k, v in sorted(self._requests.items())]
-            header("fusionnav_http_request_duration_seconds", "histogram",
-                   "HTTP request latency by route [s].")
-            for k, h in sorted(self._latency.items()):
-                lines += h.lines("fusionnav_http_request_duration_seconds", k)
-            header("fusionnav_plans_total", "counter", "Plans by planner and outcome code.")
-            lines += [f"fusionnav_plans_total{_labels(k)} {v}"
-                      for k, v in sorted(self._plans.items())]
-            header("fusionnav_plan_duration_seconds", "histogram",
-                   "Planning time of successful plans by planner [s].")
-            for k, h in sorted(self._plan_time.items()):
-                lines += h.lines("fusionnav_plan_duration_seconds", k)
-            gauges = sorted(self._gauges.items())
+            lines = [
+                *family_lines("fusionnav_http_requests_total", "counter",
+                              "HTTP requests by method, route and status.", self._requests),
+                *histogram("fusionnav_http_request_duration_seconds",
+                           "HTTP request latency by route [s].", self._latency),
+                *family_lines("fusionnav_plans_total", "counter",
+                              "Plans by planner and outcome code.", self._plans),
+                *histogram("fusionnav_plan_duration_seconds",
+                           "Planning time of successful plans by planner [s].", self._plan_time),
+            ]
             families = sorted(self._families.items())
-            collectors = sorted(self._collectors.items())
-        for name, (help_text, read, kind) in gauges:
-            header(name, kind, help_text)
-            lines.append(f"{name} {_number(read())}")
-        for name, (kind, help_text, read_family) in families:
-            header(name, kind, help_text)
-            lines += [f"{name}{_labels(k)} {_number(v)}" for k, v in sorted(read_family().items())]
-        for _, collect in collectors:
-            lines.extend(collect())
+        for name, (kind, help_text, read) in families:
+            lines += family_lines(name, kind, help_text, read())
         return "\n".join(lines) + "\n"
 
 

@@ -41,7 +41,7 @@ from service.settings import Settings
 from .auth import require
 from .deps import Runtime
 from .errors import ServiceError, problem_responses
-from .metrics import counter_lines
+from .metrics import Metrics
 from .responses import model_response
 from .runtime import PlanningRuntime
 
@@ -104,21 +104,19 @@ def _endpoints(readiness: ZenohReadiness) -> str:
             f"connecting to {', '.join(readiness.connect) or '-'}")
 
 
-def link_metrics(registry: RobotRegistry) -> list[str]:
+def register_link_metrics(metrics: Metrics, registry: RobotRegistry) -> None:
     """The registry's refusals as Prometheus counters (see service/control/registry.py)."""
-    bad, oversized, ignored = registry.faults.snapshot()
-    return [
-        *counter_lines("fusionnav_zenoh_bad_payloads_total",
-                       "Robot-link payloads that did not decode, by robot ('*': no record) "
-                       "and key.", {(("robot", r), ("key", k)): n for (r, k), n in bad.items()}),
-        *counter_lines("fusionnav_zenoh_oversized_payloads_total",
-                       "Robot-link payloads over FUSIONNAV_MAX_PAYLOAD_BYTES, dropped unread.",
-                       {(("key", k),): n for k, n in oversized.items()}),
-        *counter_lines("fusionnav_zenoh_ignored_robots_total",
-                       "Samples of robots given no record, by reason (limit: "
-                       "FUSIONNAV_MAX_ROBOTS reached, invalid_id, unknown: obstacles first).",
-                       {(("reason", k),): n for k, n in ignored.items()}),
-    ]
+    snapshot = registry.faults.snapshot
+    metrics.family("fusionnav_zenoh_bad_payloads_total", "counter",
+                   "Robot-link payloads that did not decode, by robot ('*': no record) and key.",
+                   lambda: {(("robot", r), ("key", k)): n for (r, k), n in snapshot()[0].items()})
+    metrics.family("fusionnav_zenoh_oversized_payloads_total", "counter",
+                   "Robot-link payloads over FUSIONNAV_MAX_PAYLOAD_BYTES, dropped unread.",
+                   lambda: {(("key", k),): n for k, n in snapshot()[1].items()})
+    metrics.family("fusionnav_zenoh_ignored_robots_total", "counter",
+                   "Samples of robots given no record, by reason (limit: FUSIONNAV_MAX_ROBOTS "
+                   "reached, invalid_id, unknown: obstacles first).",
+                   lambda: {(("reason", k),): n for k, n in snapshot()[2].items()})
 
 
 @contextlib.asynccontextmanager
@@ -157,7 +155,7 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     register_metrics(app)
     metrics = app.state.runtime.metrics
     metrics.gauge("fusionnav_zenoh_robots", "Robot records held.", lambda: len(plane.registry))
-    metrics.collector("zenoh_link", functools.partial(link_metrics, plane.registry))
+    register_link_metrics(metrics, plane.registry)
     try:
         yield
     finally:
