@@ -30,27 +30,21 @@ import sys
 import tempfile
 import threading
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import httpx
 import numpy as np
 import zenoh
 
+from bench import processes
+from bench.simfleet import RATE, drive_robots
 from bench.targets import Targets
 from client.http import PlannerClient
-from client.robot_link import RobotLink
-from client.sim import DiffDriveSim, RangeSensor
 from client.transport.config import ZenohSettings, free_tcp_port, open_session
 from client.transport.keys import KeySpace
-from schemas.robot import SensedObstacle
-from service.core import Twist
-from service.core.dwa import DWAOptions
-from service.core.navigator import NavigatorOptions
 from service.core.scenes import make_scene
-from service.offline import sim_options_for
 
-RATE = 10.0  # [Hz] control rate and odometry rate
 FLEETS = (25, 50, 100)
 REPLICAS = (1, 2)
 WINDOW = 15.0  # [s] measured driving per run
@@ -71,8 +65,6 @@ def run_robots(count: int, prefix: str, connect: str) -> None:
     """``count`` simulated robots ``{prefix}0..`` in one loop at ``RATE``; on SIGTERM prints
     the odometry -> command delays [s] and the commands received in the window (opened by
     SIGUSR1) as JSON."""
-    scene = make_scene(2)
-    options = sim_options_for(DWAOptions(), NavigatorOptions())
     stop, window = threading.Event(), threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGUSR1, lambda *_: window.set())
@@ -89,61 +81,17 @@ def run_robots(count: int, prefix: str, connect: str) -> None:
             if odom is not None:
                 delays.append(now - odom)
 
+    def on_odometry(robot_id: str) -> None:
+        sent_at[robot_id] = time.monotonic()
+
     with open_session(ZenohSettings(mode="client", connect=connect, listen="")) as session:
         session.declare_subscriber(KEYS.cmd_vel("*"), on_command)
-        robots = []
-        for i in range(count):
-            link = RobotLink(session, f"{prefix}{i}").__enter__()
-            sim = DiffDriveSim(scene.grid, scene.start, (),
-                               replace(options, seed=i, linear_noise_std=0.01))
-            robots.append((link, sim, RangeSensor()))
-        print("ready", flush=True)
-        period, deadline, tick = 1.0 / RATE, time.monotonic(), 0
-        while not stop.wait(max(0.0, deadline - time.monotonic())):
-            deadline += period
-            tick += 1
-            for i, (link, sim, sensor) in enumerate(robots):
-                cmd = link.command()
-                s = sim.step(Twist(cmd.linear_x, cmd.angular_z), period).state
-                if (tick + i) % SCAN_EVERY == 0:
-                    scan = sensor.scan(sim.grid, (s.x, s.y, s.theta))
-                    link.publish_obstacles([SensedObstacle(x=o.x, y=o.y, radius=o.radius)
-                                            for o in scan.obstacles()])
-                sent_at[link.robot_id] = time.monotonic()
-                link.publish_odometry(s.x, s.y, s.theta, s.v, s.omega)
-            deadline = max(deadline, time.monotonic() - period)
-        for link, _, _ in robots:
-            link.close()
+        drive_robots(session, [f"{prefix}{i}" for i in range(count)], stop,
+                     scan_every=SCAN_EVERY, on_odometry=on_odometry)
     print(json.dumps({"delays": delays, "commands": counted[0]}), flush=True)
 
 
 # ---------------------------------------------------------------------------- service side
-def _start(args: list[str], log: Path | None = None) -> subprocess.Popen[str]:
-    """``python ARGS``; its output to the file ``log`` (a service's logs must never fill a pipe
-    nobody reads: the service would block), else to a pipe."""
-    out = subprocess.PIPE if log is None else log.open("w")
-    return subprocess.Popen([sys.executable, *args], stdout=out, stderr=subprocess.STDOUT,
-                            text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
-
-
-def _stop(proc: subprocess.Popen[str]) -> str:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-    try:
-        out, _ = proc.communicate(timeout=60)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        out, _ = proc.communicate()
-    return out or ""
-
-
-def _cpu_seconds(pid: int) -> float:
-    """User + system CPU time of ``pid`` [s]."""
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
 def _wait(predicate, timeout: float, what: str) -> None:  # type: ignore[no-untyped-def]
     deadline = time.monotonic() + timeout
     while not predicate():
@@ -182,7 +130,7 @@ class Replicas:
         for i in range(count):
             port = free_tcp_port()
             self.urls.append(f"http://127.0.0.1:{port}")
-            self.procs.append(_start(
+            self.procs.append(processes.start(
                 ["-m", "service.cli", "serve", "--port", str(port), "--store", "postgres",
                  "--database-url", database_url, "--replica-id", f"bench-{i}",
                  "--zenoh-mode", "client", "--zenoh-connect", router, "--zenoh-listen", "",
@@ -192,13 +140,13 @@ class Replicas:
             _wait(lambda c=client, p=proc: _ready(c, p), 180, "a replica to be ready")
 
     def cpu(self) -> float:
-        return sum(_cpu_seconds(p.pid) for p in self.procs)
+        return sum(processes.cpu_seconds(p.pid) for p in self.procs)
 
     def close(self) -> None:
         for client in self.http:
             client.close()
         for proc in self.procs:
-            _stop(proc)
+            processes.stop(proc)
 
 
 def _ready(client: httpx.Client, proc: subprocess.Popen[str]) -> bool:
@@ -214,12 +162,9 @@ def measure(replicas: Replicas, router: str, count: int, map_id: str) -> Run:
     """One run: ``count`` robots driving scene 2, goals posted to the replicas in turn."""
     scene = make_scene(2)
     prefix = f"f{count}x{len(replicas.procs)}-"
-    robots = _start(["-m", "bench.fleet", "robots", "--count", str(count), "--prefix", prefix,
-                     "--connect", router])
+    robots = processes.start_ready(["-m", "bench.fleet", "robots", "--count", str(count),
+                                    "--prefix", prefix, "--connect", router], "the robot process")
     try:
-        assert robots.stdout is not None
-        if robots.stdout.readline().strip() != "ready":
-            raise RuntimeError("the robot process did not start")
         ids = [f"{prefix}{i}" for i in range(count)]
         for rid in ids:
             _wait(lambda rid=rid: all(c.get(f"/v1/robots/{rid}").status_code == 200
@@ -244,8 +189,8 @@ def measure(replicas: Replicas, router: str, count: int, map_id: str) -> Run:
         for rid in ids:
             replicas.http[0].post(f"/v1/robots/{rid}/cancel")
     finally:
-        out = _stop(robots)
-    result = json.loads(out.strip().splitlines()[-1])
+        out = processes.stop(robots)
+    result = processes.last_json(out)
     delays = np.asarray(result["delays"]) * 1e3
     driving = [r for r in ids if after[r].get("state") in DRIVING]  # the others: lost
     for r in driving:  # a session restarted by a takeover counts from its start
@@ -278,7 +223,7 @@ def main() -> int:
     try:
         for count in REPLICAS:
             router = f"tcp/127.0.0.1:{free_tcp_port()}"
-            router_proc = _start(["-m", "service.cli", "router", "--listen", router],
+            router_proc = processes.start(["-m", "service.cli", "router", "--listen", router],
                                  LOGS / f"router-{count}.log")
             replicas = Replicas(count, cluster.new_database(f"bench{count}"), router)
             try:
@@ -289,7 +234,7 @@ def main() -> int:
                     print(row(runs[-1], None), flush=True)
             finally:
                 replicas.close()
-                _stop(router_proc)
+                processes.stop(router_proc)
     finally:
         cluster.stop()
     return report(runs)

@@ -19,7 +19,6 @@ import functools
 import http.client
 import json
 import os
-import socket
 import statistics
 import subprocess
 import sys
@@ -33,8 +32,10 @@ from pathlib import Path
 import httpx
 import numpy as np
 
+from bench import processes
 from bench.targets import Targets
 from client.http import PlannerClient, occupancy_of
+from client.transport.config import free_tcp_port
 from service.core import GridMap, load_map, plan
 from service.core.mapfiles import read_scen
 
@@ -47,27 +48,15 @@ WORKERS = 2
 OVERHEAD_TARGET_MS, UPLOAD_TARGET_MS = 3.0, 500.0
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _cpu_seconds(pid: int) -> float:
-    """User + system CPU time of process ``pid`` [s] (Linux ``/proc``, clock-tick resolution)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
 @contextmanager
 def _server(data_dir: str, extra_env: dict[str, str] | None = None
             ) -> Iterator[tuple[str, int]]:
     """The service in its own process (``extra_env``: more settings); yields its URL and
     process id."""
-    port = _free_port()
+    port = free_tcp_port()
     env = {**os.environ, "FUSIONNAV_DATA_DIR": data_dir, "FUSIONNAV_LOG_LEVEL": "warning",
            "FUSIONNAV_WORKERS": str(WORKERS), "FUSIONNAV_MAX_BODY_BYTES": str(256 << 20),
-           "FUSIONNAV_ZENOH_LISTEN": f"tcp/127.0.0.1:{_free_port()}", **(extra_env or {})}
+           "FUSIONNAV_ZENOH_LISTEN": f"tcp/127.0.0.1:{free_tcp_port()}", **(extra_env or {})}
     proc = subprocess.Popen([sys.executable, "-m", "service.cli", "serve", "--port", str(port)],
                             env=env)
     url = f"http://127.0.0.1:{port}"
@@ -129,10 +118,10 @@ def _overhead(url: str, pid: int, grid: GridMap,
                 call()
         times, cpu = {}, {}
         for name, calls in ways.items():
-            c0, s0 = time.process_time(), _cpu_seconds(pid)
+            c0, s0 = time.process_time(), processes.cpu_seconds(pid)
             times[name] = [t for call in calls for t in _timed(call, OVERHEAD_ROUNDS)]
             cpu[name] = (time.process_time() - c0 if name == "in process"
-                         else _cpu_seconds(pid) - s0) / len(times[name]) * 1e3
+                         else processes.cpu_seconds(pid) - s0) / len(times[name]) * 1e3
         conn.close()
     base = statistics.median(times["in process"]) * 1e3
     rows = [("in-process plan p50 (peer)", f"{base:.2f} ms", "", "1.00x")]

@@ -32,26 +32,20 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import replace
 
 import numpy as np
 import zenoh
 
+from bench import processes
+from bench.simfleet import RATE, drive_robots
 from bench.targets import Targets
-from client.robot_link import RobotLink
-from client.sim import DiffDriveSim, RangeSensor
 from client.transport.codec import JSON, decode, encode
 from client.transport.config import ZenohSettings, free_tcp_port, open_session
 from client.transport.keys import KeySpace
-from schemas.robot import SensedObstacle, Vector3, VelocityCommand
+from schemas.robot import Vector3, VelocityCommand
 from service.control import ControlPlane
-from service.core import Twist
-from service.core.dwa import DWAOptions
-from service.core.navigator import NavigatorOptions
 from service.core.scenes import make_scene
-from service.offline import sim_options_for
 
-RATE = 10.0  # [Hz] control rate and robot odometry rate
 FLEETS = (10, 25, 50)
 LATENCY_SECONDS = 30.0
 FLEET_SECONDS = 15.0
@@ -65,8 +59,6 @@ def run_fleet(count: int, connect: str, seed: int) -> None:
     """The robot side: ``count`` simulated robots ``b0..`` on one session, stepped in one loop
     at ``RATE``; records the one-way delay of every command and raw message; prints the delays
     as JSON on SIGTERM."""
-    scene = make_scene(2)
-    options = sim_options_for(DWAOptions(), NavigatorOptions())
     delays: dict[str, list[float]] = {"cmd": [], "raw": []}
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
@@ -82,45 +74,18 @@ def run_fleet(count: int, connect: str, seed: int) -> None:
     with open_session(ZenohSettings(connect=connect)) as session:
         session.declare_subscriber(KEYS.cmd_vel("*"), on_command)
         session.declare_subscriber(RAW_KEY, on_raw)
-        robots = []
-        for i in range(count):
-            link = RobotLink(session, f"b{i}").__enter__()
-            sim = DiffDriveSim(scene.grid, scene.start, (),
-                               replace(options, seed=seed + i, linear_noise_std=0.01))
-            robots.append((link, sim, RangeSensor()))
-        print("ready", flush=True)
-        period, deadline = 1.0 / RATE, time.monotonic()
-        while not stop.wait(max(0.0, deadline - time.monotonic())):
-            deadline += period
-            for link, sim, sensor in robots:
-                cmd = link.command()
-                s = sim.step(Twist(cmd.linear_x, cmd.angular_z), period).state
-                scan = sensor.scan(sim.grid, (s.x, s.y, s.theta))
-                link.publish_obstacles([SensedObstacle(x=o.x, y=o.y, radius=o.radius)
-                                        for o in scan.obstacles()])
-                link.publish_odometry(s.x, s.y, s.theta, s.v, s.omega)
-            deadline = max(deadline, time.monotonic() - period)
-        for link, _, _ in robots:
-            link.close()
+        drive_robots(session, [f"b{i}" for i in range(count)], stop, seed=seed)
     print(json.dumps(delays), flush=True)
 
 
 # ---------------------------------------------------------------------------- service side
 def start_fleet(count: int, endpoint: str) -> subprocess.Popen[str]:
-    proc = subprocess.Popen([sys.executable, "-m", "bench.zenoh", "fleet", "--count", str(count),
-                             "--connect", endpoint], stdout=subprocess.PIPE, text=True,
-                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
-    assert proc.stdout is not None
-    if proc.stdout.readline().strip() != "ready":
-        proc.kill()
-        raise RuntimeError("the robot fleet did not start")
-    return proc
+    return processes.start_ready(["-m", "bench.zenoh", "fleet", "--count", str(count),
+                                  "--connect", endpoint], "the robot fleet")
 
 
 def stop_fleet(proc: subprocess.Popen[str]) -> dict[str, list[float]]:
-    proc.terminate()
-    out, _ = proc.communicate(timeout=60)
-    return json.loads(out.strip().splitlines()[-1])
+    return processes.last_json(processes.stop(proc))
 
 
 def run_viewers(url: str, count: int) -> None:
@@ -179,19 +144,14 @@ def viewers(plane: ControlPlane, count: int) -> Iterator[Callable[[], list[float
                                            log_level="warning"))
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
-    proc = subprocess.Popen([sys.executable, "-m", "bench.zenoh", "watch", "--count", str(count),
-                             "--url", f"http://127.0.0.1:{port}/v1/live"],
-                            stdout=subprocess.PIPE, text=True,
-                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
-    assert proc.stdout is not None
-    proc.stdout.readline()
+    proc = processes.start_ready(["-m", "bench.zenoh", "watch", "--count", str(count), "--url",
+                                  f"http://127.0.0.1:{port}/v1/live"], "the viewers")
     started = time.monotonic()
 
     def finish() -> list[float]:
-        proc.terminate()
-        out, _ = proc.communicate(timeout=30)
+        out = processes.stop(proc, timeout=30)
         seconds = time.monotonic() - started
-        return [n / seconds for n in json.loads(out.strip().splitlines()[-1])]
+        return [n / seconds for n in processes.last_json(out)]
 
     try:
         yield finish
