@@ -7,14 +7,28 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
+import zenoh
 
+from client.transport.config import ZenohSettings, free_tcp_port, open_session
 from service.store import MemoryMapStore, SqliteMapStore
 from service.store.postgres import PostgresMapStore
 from service.store.sql import SqlMapStore
 from tests.pgcluster import PgCluster
+from tests.tlskit import wait_until
 
 DATA = Path(__file__).parent / "data"
 MOVINGAI = DATA / "movingai"
+
+
+@pytest.fixture
+def sessions() -> Iterator[tuple[zenoh.Session, zenoh.Session]]:
+    """Two Zenoh peer sessions connected over loopback (a free port, no scouting): the first
+    listens, the second connects."""
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    with open_session(ZenohSettings(listen=endpoint)) as first, \
+            open_session(ZenohSettings(connect=endpoint)) as second:
+        assert wait_until(lambda: len(first.info.peers_zid()) == 1)
+        yield first, second
 
 
 @pytest.fixture(scope="session")

@@ -26,7 +26,10 @@ SPEED = 1.0  # [m/s] robot and controller, short runs
 RADIUS = 0.2  # [m]
 
 
-def wait_for(predicate: Callable[[], object], timeout: float, what: str) -> object:
+def wait_for(predicate: Callable[[], object], timeout: float = 10.0,
+             what: str = "the condition") -> object:
+    """Poll ``predicate`` until it returns a truthy value (returned); fail naming ``what`` after
+    ``timeout`` s."""
     deadline = time.monotonic() + timeout
     while not (value := predicate()):
         if time.monotonic() > deadline:

@@ -12,7 +12,6 @@ from typing import Any
 
 import httpx
 import pytest
-import zenoh
 
 from client.errors import InvalidResponse, PlanRejected, ProblemError
 from client.http import PlannerClient
@@ -188,15 +187,6 @@ def test_a_live_frame_of_a_newer_service_is_read() -> None:
                       limits=LiveLimits(max_speed=0.5, min_speed=0.0, max_yaw_rate=1.0))
     frame = LiveFrame(seq=4, stamp=1.0, robots=[robot])
     assert LiveFrame.from_json(newer_json(frame)) == frame
-
-
-@pytest.fixture
-def sessions() -> Iterator[tuple[zenoh.Session, zenoh.Session]]:
-    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    with open_session(ZenohSettings(listen=endpoint)) as robot, \
-            open_session(ZenohSettings(connect=endpoint)) as service:
-        assert wait_until(lambda: len(robot.info.peers_zid()) == 1)
-        yield robot, service
 
 
 def test_an_old_robot_follows_a_newer_services_commands(sessions) -> None:

@@ -8,6 +8,7 @@ Every wait is bounded; every process is killed in a fixture finaliser.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -16,7 +17,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
@@ -31,24 +32,13 @@ from client.transport.keys import KeySpace
 from schemas.robot import NavigateResponse, Odometry, RobotDetail
 from service.core import GridMap
 from service.core.mapfiles import save_map
+from tests.livekit import wait_for
 
 pytestmark = pytest.mark.timeout(240)
 
 SPEED = 1.0  # [m/s] controller and robot, to keep the runs short
 RADIUS = 0.2  # [m] robot footprint (the controller's default)
 GOAL_TOLERANCE = 0.25  # [m] the navigator's default xy_goal_tolerance
-
-
-def wait_for(predicate: Callable[[], object], timeout: float, what: str) -> object:
-    """Poll ``predicate`` until it returns a truthy value; fail naming ``what`` on timeout."""
-    deadline = time.monotonic() + timeout
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            pytest.fail(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(0.05)
 
 
 class Proc:
@@ -279,56 +269,52 @@ def test_killed_robot_is_robot_lost_and_the_service_carries_on(service, map_id, 
     assert (refused.value.status, refused.value.code) == (409, "NO_ODOMETRY")
 
 
-def test_killed_service_leaves_the_robot_stopped(map_file, fleet) -> None:
+@contextlib.contextmanager
+def driven_by_its_own_service(fleet: Fleet, robot_id: str
+                              ) -> Iterator[tuple[Service, Proc, list[Odometry]]]:
+    """A service of the test's own driving ``robot_id`` across the room, the robot's process,
+    and its odometry as a watcher on the robot's own endpoint receives it (so it outlives the
+    service); the service is closed at the end."""
     svc = Service()
     try:
         with PlannerClient(svc.url) as client:
             mid = client.upload_map(room(), name="room").id
         robot_ep = f"tcp/127.0.0.1:{free_tcp_port()}"
-        proc = fleet.start("r5", (1.5, 3.0, 0.0), svc.zenoh, listen=robot_ep)
-        wait_for(lambda: heard(svc, "r5"), 30, "odometry of r5")
-        drive(svc, "r5", mid, (10.5, 3.0))
-        wait_for(lambda: moving(svc, "r5"), 30, "r5 to drive")
+        proc = fleet.start(robot_id, (1.5, 3.0, 0.0), svc.zenoh, listen=robot_ep)
+        wait_for(lambda: heard(svc, robot_id), 30, f"odometry of {robot_id}")
+        drive(svc, robot_id, mid, (10.5, 3.0))
+        wait_for(lambda: moving(svc, robot_id), 30, f"{robot_id} to drive")
         odoms: list[Odometry] = []
         with open_session(ZenohSettings(connect=robot_ep)) as watcher:
-            watcher.declare_subscriber(KeySpace().odom("r5"), lambda s: odoms.append(
+            watcher.declare_subscriber(KeySpace().odom(robot_id), lambda s: odoms.append(
                 decode(s.payload.to_bytes(), Odometry)))
-            wait_for(lambda: odoms, 10, "odometry on the watcher")
-            svc.proc.kill(signal.SIGKILL)
-            wait_for(lambda: odoms[-1].v == 0.0 and odoms[-1].omega == 0.0, 10, "r5 to stop")
-            stopped = odoms[-1].pose
-            time.sleep(0.3)
-            assert odoms[-1].pose == stopped
-        assert "CONTROLLER_LOST" in proc.output()
+            yield svc, proc, odoms
     finally:
         svc.close()
+
+
+def test_killed_service_leaves_the_robot_stopped(map_file, fleet) -> None:
+    with driven_by_its_own_service(fleet, "r5") as (svc, proc, odoms):
+        wait_for(lambda: odoms, 10, "odometry on the watcher")
+        svc.proc.kill(signal.SIGKILL)
+        wait_for(lambda: odoms[-1].v == 0.0 and odoms[-1].omega == 0.0, 10, "r5 to stop")
+        stopped = odoms[-1].pose
+        time.sleep(0.3)
+        assert odoms[-1].pose == stopped
+    assert "CONTROLLER_LOST" in proc.output()
 
 
 def test_frozen_service_stops_the_robot_by_its_command_timeout(map_file, fleet) -> None:
-    svc = Service()
-    try:
-        with PlannerClient(svc.url) as client:
-            mid = client.upload_map(room(), name="room").id
-        robot_ep = f"tcp/127.0.0.1:{free_tcp_port()}"
-        proc = fleet.start("r6", (1.5, 3.0, 0.0), svc.zenoh, listen=robot_ep)
-        wait_for(lambda: heard(svc, "r6"), 30, "odometry of r6")
-        drive(svc, "r6", mid, (10.5, 3.0))
-        wait_for(lambda: moving(svc, "r6"), 30, "r6 to drive")
-        odoms: list[Odometry] = []
-        with open_session(ZenohSettings(connect=robot_ep)) as watcher:
-            watcher.declare_subscriber(KeySpace().odom("r6"), lambda s: odoms.append(
-                decode(s.payload.to_bytes(), Odometry)))
-            svc.proc.popen.send_signal(signal.SIGSTOP)  # mute; its token stays until the lease
-            try:
-                wait_for(lambda: any("COMMAND_TIMEOUT" in line for line in proc.lines), 5,
-                         "the command watchdog")
-                wait_for(lambda: odoms and odoms[-1].v == 0.0, 10, "r6 to stop")
-                wait_for(lambda: any("CONTROLLER_LOST" in line for line in proc.lines), 10,
-                         "the service's lease to expire")
-            finally:
-                svc.proc.popen.send_signal(signal.SIGCONT)
-        states = [line.split(": ", 1)[1].split(" ")[0] for line in proc.lines
-                  if line.startswith("sim r6 t=")]
-        assert states[states.index("DRIVING"):][1] == "COMMAND_TIMEOUT"  # driving, then watchdog
-    finally:
-        svc.close()
+    with driven_by_its_own_service(fleet, "r6") as (svc, proc, odoms):
+        svc.proc.popen.send_signal(signal.SIGSTOP)  # mute; its token stays until the lease
+        try:
+            wait_for(lambda: any("COMMAND_TIMEOUT" in line for line in proc.lines), 5,
+                     "the command watchdog")
+            wait_for(lambda: odoms and odoms[-1].v == 0.0, 10, "r6 to stop")
+            wait_for(lambda: any("CONTROLLER_LOST" in line for line in proc.lines), 10,
+                     "the service's lease to expire")
+        finally:
+            svc.proc.popen.send_signal(signal.SIGCONT)
+    states = [line.split(": ", 1)[1].split(" ")[0] for line in proc.lines
+              if line.startswith("sim r6 t=")]
+    assert states[states.index("DRIVING"):][1] == "COMMAND_TIMEOUT"  # driving, then watchdog

@@ -8,7 +8,6 @@ import os
 import subprocess
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import httpx
@@ -21,6 +20,7 @@ from schemas.robot import SensedObstacle
 from service.cli.simulate import load_obstacles
 from service.control import ControlPlane
 from service.core import GridMap
+from tests.livekit import wait_for
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
@@ -29,14 +29,6 @@ EXAMPLES = ROOT / "examples"
 def run_example(name: str, *args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, str(EXAMPLES / name), *args], capture_output=True,
                           text=True, timeout=timeout, cwd=ROOT)
-
-
-def wait_for(check: Callable[[], object], timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not check():
-        if time.monotonic() > deadline:
-            raise TimeoutError(what)
-        time.sleep(0.05)
 
 
 def test_plan_on_a_ros_map_prints_both_planners_and_draws_them(tmp_path: Path) -> None:

@@ -4,7 +4,6 @@ of a peer, and robot-robot contact as a collision."""
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -15,25 +14,16 @@ from client.robot_link import RobotLink
 from client.sim import DiffDriveSim, RangeSensor, SensorOptions, SimOptions
 from client.sim_robot import SimRobot
 from client.transport.codec import decode
-from client.transport.config import ZenohSettings, free_tcp_port, open_session
 from client.transport.keys import KeySpace
 from schemas.robot import SensedObstacles
 from service.core import GridMap, Obstacle, Twist
 
-from .test_robot_link import FakeClock, wait_until
+from .test_robot_link import FakeClock
+from .tlskit import wait_until
 
 
 def open_grid(size: int = 20) -> GridMap:
     return GridMap(np.zeros((size, size), dtype=np.int8), 1.0)
-
-
-@pytest.fixture
-def sessions() -> Iterator[tuple[zenoh.Session, zenoh.Session]]:
-    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    with open_session(ZenohSettings(listen=endpoint)) as a, \
-            open_session(ZenohSettings(connect=endpoint)) as b:
-        assert wait_until(lambda: len(a.info.peers_zid()) == 1)
-        yield a, b
 
 
 def test_driving_into_a_peer_is_a_robot_collision() -> None:

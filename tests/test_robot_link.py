@@ -4,27 +4,18 @@ of stale and out-of-order commands, the controller's liveliness, odometry out.""
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
 
 import pytest
 import zenoh
 
 from client.robot_link import COMMAND_TIMEOUT, CONTROLLER_LOST, NO_COMMAND, RobotLink
 from client.transport.codec import JSON, decode, encode
-from client.transport.config import ZenohSettings, free_tcp_port, open_session
 from client.transport.keys import KeySpace
 from schemas.robot import Odometry, SensedObstacle, SensedObstacles, Vector3, VelocityCommand
 
+from .tlskit import wait_until
+
 KEYS = KeySpace()
-
-
-def wait_until(predicate: Callable[[], bool], timeout: float = 3.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.005)
-    return predicate()
 
 
 class FakeClock:
@@ -35,15 +26,6 @@ class FakeClock:
 
     def __call__(self) -> float:
         return self.now
-
-
-@pytest.fixture
-def sessions() -> Iterator[tuple[zenoh.Session, zenoh.Session]]:
-    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    with open_session(ZenohSettings(listen=endpoint)) as robot, \
-            open_session(ZenohSettings(connect=endpoint)) as service:
-        assert wait_until(lambda: len(robot.info.peers_zid()) == 1)
-        yield robot, service
 
 
 def command(seq: int, vx: float = 0.3, wz: float = 0.1, source: str = "svc",

@@ -25,17 +25,9 @@ from service.api.robots import create_robot_app
 from service.convert import occupancy_from_grid
 from service.core import GridMap
 from service.settings import Settings
+from tests.livekit import wait_for
 
 KEYS = KeySpace()
-
-
-def wait_for(predicate: Callable[[], object], timeout: float = 10.0) -> object:
-    deadline = time.monotonic() + timeout
-    while not (value := predicate()):
-        if time.monotonic() > deadline:
-            pytest.fail(f"timed out after {timeout} s")
-        time.sleep(0.02)
-    return value
 
 
 class ScriptedRobot:

@@ -1,12 +1,16 @@
 """FastAPI dependencies: the running :class:`PlanningRuntime` (its ``settings``, ``store``,
-``cache``, ``metrics``); extra routers use them too."""
+``cache``, ``metrics``) and the parts the control plane's lifespan puts on ``app.state``;
+extra routers use them too."""
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import Depends, Request
 
+from schemas import ErrorCode
+
+from .errors import ServiceError
 from .runtime import PlanningRuntime
 
 
@@ -15,3 +19,13 @@ async def get_runtime(request: Request) -> PlanningRuntime:
 
 
 Runtime = Annotated[PlanningRuntime, Depends(get_runtime)]
+
+
+def control_part(request: Request, name: str, what: str) -> Any:
+    """``app.state.<name>``, set while the control plane runs; else ``503 NOT_READY`` saying
+    why ``what`` is not available (the plane's open error, or ``not started``)."""
+    part = getattr(request.app.state, name, None)
+    if part is None:
+        reason = getattr(request.app.state, "control_error", None) or "not started"
+        raise ServiceError(ErrorCode.NOT_READY, f"{what} is not available: {reason}")
+    return part

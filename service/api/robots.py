@@ -39,7 +39,7 @@ from service.core import GridMap, InvalidOptions
 from service.settings import Settings
 
 from .auth import require
-from .deps import Runtime
+from .deps import Runtime, control_part
 from .errors import ServiceError, problem_responses
 from .metrics import Metrics
 from .responses import model_response
@@ -199,11 +199,7 @@ def create_robot_app(settings: Settings | None = None) -> FastAPI:
 
 
 def get_control(request: Request) -> ControlPlane:
-    plane = getattr(request.app.state, "control", None)
-    if plane is None:
-        reason = getattr(request.app.state, "control_error", None) or "not started"
-        raise ServiceError(ErrorCode.NOT_READY, f"robot control is not available: {reason}")
-    return plane
+    return control_part(request, "control", "robot control")
 
 
 Control = Annotated[ControlPlane, Depends(get_control)]

@@ -44,6 +44,7 @@ if TYPE_CHECKING:
     from service.foxglove import Recorder
 
 from ..auth import is_loopback, require
+from ..deps import control_part
 from ..errors import ServiceError, problem_responses
 from ..responses import model_response
 
@@ -162,11 +163,7 @@ def _before_exit_signals(action: Callable[[], None]) -> Iterator[None]:
 
 
 def _feed(request: Request) -> LiveFeed:
-    feed = getattr(request.app.state, "feed", None)
-    if feed is None:
-        reason = getattr(request.app.state, "control_error", None) or "not started"
-        raise ServiceError(ErrorCode.NOT_READY, f"the live feed is not available: {reason}")
-    return feed
+    return control_part(request, "feed", "the live feed")
 
 
 async def _events(feed: LiveFeed, sub: Subscription) -> AsyncIterator[bytes]:
