@@ -15,16 +15,15 @@ import httpx
 import pytest
 import zenoh
 
-from client.inprocess import InProcessTransport
 from client.transport.codec import CodecError, encode
 from client.transport.config import ZenohSettings, free_tcp_port, open_session
 from client.transport.keys import KeySpace
 from schemas.robot import Odometry, Pose2D, SensedObstacles
-from service.api.robots import create_robot_app
 from service.control import ControlPlane
 from service.control.registry import LinkFaults, RegistryLimits
 from service.settings import Settings
 
+from .test_zenoh_robots_api import app_http
 from .tlskit import wait_until
 
 KEYS = KeySpace()
@@ -53,14 +52,9 @@ def endpoint() -> str:
 
 @pytest.fixture
 def http(endpoint: str) -> Iterator[httpx.Client]:
-    settings = Settings(store="memory", zenoh_listen=endpoint, max_payload_bytes=LIMIT,
-                        max_robots=3)
-    transport = InProcessTransport(create_robot_app(settings))
-    try:
-        with httpx.Client(transport=transport, base_url="http://fusionnav.test") as client:
-            yield client
-    finally:
-        transport.close()
+    with app_http(Settings(store="memory", zenoh_listen=endpoint, max_payload_bytes=LIMIT,
+                           max_robots=3)) as client:
+        yield client
 
 
 @pytest.fixture
