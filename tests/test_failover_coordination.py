@@ -2,7 +2,7 @@
 and a robot that stands still publishing odometry: a new goal or a cancel sent to the replica
 that does not drive the robot reaches the one that does; a closing replica hands its robot over
 at once (well before its lease would expire); an orphan whose owner was lost long ago is failed,
-not resumed."""
+not resumed; what a newer replica stored is read."""
 
 from __future__ import annotations
 
@@ -16,12 +16,13 @@ import pytest
 
 from client.robot_link import RobotLink
 from client.transport.config import ZenohSettings, free_tcp_port, open_session
-from schemas.robot import Goal, NavigateRequest
+from schemas.robot import Goal, NavigateRequest, NavigationStatus, NavState
 from service.control import ControlPlane
 from service.control.coordination import OWNER_LOST, CoordinationOptions, Coordinator
 from service.core import GridMap
 from service.store.navigations import NavigationRecord
 from service.store.postgres import PostgresMapStore
+from tests.test_compat import newer_json
 from tests.test_e2e_navigation import wait_for
 
 pytestmark = pytest.mark.timeout(120)
@@ -156,3 +157,34 @@ def test_an_orphan_whose_owner_was_lost_long_ago_is_failed_not_resumed(world: Wo
         assert a.robots == [] and world.link.command().stop_reason == "NO_COMMAND"
     finally:
         a.close()
+
+
+def test_a_navigation_a_newer_replica_stored_is_resumed_and_its_status_read(
+        world: World) -> None:
+    """Mixed versions (a rolling upgrade): the request and the status a newer replica stored
+    carry fields this version does not know, at every depth; they are ignored."""
+    store = world.stores[0]
+    status = NavigationStatus(robot_id="r1", session_id="done-v2", seq=9, stamp=1.0,
+                              state=NavState.SUCCEEDED, goal=Goal(x=2.0, y=2.0),
+                              current_key_point=2, waypoints=3, elapsed=4.0, travelled=1.4)
+    store.add_navigation(NavigationRecord(
+        id="done-v2", robot_id="r1", map_id=world.map_id, goal_x=2.0, goal_y=2.0,
+        goal_yaw=None, request=newer_json(world.request((2.0, 2.0))).decode(),
+        state="succeeded", owner="svc-v2", status=newer_json(status).decode()))
+    a = world.coordinator(0)
+    try:
+        assert a.status_of("r1") == status
+    finally:
+        a.close()
+    assert store.acquire_lease("r1", "svc-v2", ttl=0.01) == 1
+    nav = store.add_navigation(NavigationRecord(
+        id="from-v2", robot_id="r1", map_id=world.map_id, goal_x=8.0, goal_y=8.0,
+        goal_yaw=None, request=newer_json(world.request((8.0, 8.0))).decode(),
+        state="following", owner="svc-v2"))
+    b = world.coordinator(1)
+    try:
+        wait_for(lambda: b.robots == ["r1"], 10, "the orphan to be resumed")
+        assert b.plane.session_of("r1").session_id == nav.id
+        wait_for(lambda: world.link.command().stop_reason is None, 5, "the robot to be driven")
+    finally:
+        b.close()
