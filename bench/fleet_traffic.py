@@ -7,7 +7,8 @@ long corridor; one robot standing still in the middle of another's path; and ran
 N = 2, 4, 8, 16 robots on an open and on a room map (seeded). Each robot is also driven alone
 on the same map (its solo time). Reported per scenario: arrival rate, robot-robot contacts and
 the smallest gap between two footprints, the mean travel time against the solo one, the time
-spent yielding and the deadlocks broken.
+spent yielding, the longest any robot stood still on its way (``wait``) and the deadlocks
+broken.
 
 Targets: 100 % arrival, 0 contacts, mean travel time at most 1.3x the solo time for N = 8 (the
 random 8-robot runs, and the 8-robot crossing, checked apart). In simulated time no period can
@@ -190,9 +191,11 @@ def run(name: str, grid: GridMap, robots: list[FleetRobot]) -> Row:
     outcome = run_fleet(grid, robots, options=OPTIONS, max_time=MAX_TIME)
     row = Row(name, len(robots), outcome, solo_times(grid, robots))
     over = 100 * outcome.over_budget / max(outcome.periods, 1)
+    wait = max(outcome.robots[r].longest_wait for r in row.navigating)
     print(f"{name:28}{row.n:>4}{100 * row.arrival:>9.0f}%{outcome.contacts:>9}"
           f"{outcome.min_separation:>10.3f}{row.time_ratio:>11.2f}{row.yield_time:>10.1f}"
-          f"{outcome.deadlocks:>10}{over:>11.2f}%{time.perf_counter() - t0:>8.0f}", flush=True)
+          f"{wait:>10.1f}{outcome.deadlocks:>10}{over:>11.2f}%{time.perf_counter() - t0:>8.0f}",
+          flush=True)
     return row
 
 
@@ -205,7 +208,8 @@ def main(argv: Sequence[str] = ()) -> int:
     print(f"fleet traffic in simulated time; robot radius {RADIUS} m, 0.5 m/s; load average "
           f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs", flush=True)
     print(f"{'scenario':28}{'N':>4}{'arrived':>10}{'contacts':>9}{'min gap m':>10}"
-          f"{'time/solo':>11}{'yield s':>10}{'deadlocks':>10}{'over budget':>12}{'wall s':>8}")
+          f"{'time/solo':>11}{'yield s':>10}{'wait s':>10}{'deadlocks':>10}{'over budget':>12}"
+          f"{'wall s':>8}")
     rows = [run("scene 2, swap corners", *swap_corners()),
             run("open 20 m, circle crossing", *circle_crossing(8)),
             run("corridor 2 m, head-on", *corridor_head_on()),

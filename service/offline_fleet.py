@@ -45,14 +45,17 @@ class FleetRobot:
 @dataclass
 class RobotResult:
     """How one robot's run ended: ``state`` (``succeeded``, ``failed``, ``standing``), reason,
-    ``travel_time`` [s] until it ended, ``yield_time`` [s] spent yielding, ``collision``
-    (``what`` it touched, if anything)."""
+    ``travel_time`` [s] until it ended, ``yield_time`` [s] spent yielding, ``longest_wait`` [s]:
+    the longest it stood still (below the traffic rule's ``still_speed``, not turning) before it
+    ended,
+    ``collision`` (``what`` it touched, if anything)."""
 
     robot_id: str
     state: str = "following"
     reason: str | None = None
     travel_time: float = 0.0
     yield_time: float = 0.0
+    longest_wait: float = 0.0
     replans: int = 0
     collision: str | None = None
 
@@ -102,6 +105,7 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
     results = {r.robot_id: RobotResult(r.robot_id, "following" if r.goal else "standing")
                for r in robots}
     scheduler = TrafficScheduler(grid.clearance_at, traffic or TrafficOptions())
+    still_since: dict[str, float] = {}
     dt = opts.dwa.dt
     radius = {rid: sim.options.radius for rid, sim in sims.items()}
     tracks: dict[str, list[tuple[float, float, float]]] = {rid: [] for rid in sims}
@@ -127,6 +131,9 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
                 commands[rid] = None
                 continue
             s = states[rid]
+            if abs(s.v) > scheduler.options.still_speed or abs(s.omega) > 0.1:
+                still_since.pop(rid, None)
+            result.longest_wait = max(result.longest_wait, now - still_since.setdefault(rid, now))
             scan = sensors[rid].scan(grid, (s.x, s.y, s.theta), others)
             t0 = time.perf_counter()
             decision = decisions.get(rid)
