@@ -46,7 +46,8 @@ from service.core import GridMap
 from service.core.mapfiles import save_map
 from service.core.traffic import TrafficOptions
 
-from .test_e2e_navigation import GOAL_TOLERANCE, SPEED, Fleet, Service, heard, wait_for
+from .livekit import wait_for
+from .test_e2e_navigation import GOAL_TOLERANCE, SPEED, Fleet, Service, heard
 
 pytestmark = pytest.mark.timeout(300)
 
