@@ -196,10 +196,13 @@ def test_an_old_robot_follows_a_newer_services_commands(sessions) -> None:
         watch = robot.declare_subscriber(KEYS.status("r1"), lambda s: status.append(
             decode(s.payload.to_bytes(), NavigationStatus)))
         pub = service.declare_publisher(KEYS.cmd_vel("r1"), encoding=JSON)
-        assert wait_until(lambda: pub.matching_status.matching)
+        status_pub = service.declare_publisher(KEYS.status("r1"), encoding=JSON)
+        # both subscribers must be known to the service's session before it puts
+        assert wait_until(lambda: pub.matching_status.matching
+                          and status_pub.matching_status.matching)
         pub.put(newer_json(VelocityCommand(seq=1, stamp=time.time(), source="svc",
                                            linear=Vector3(x=0.3), angular=Vector3(z=-0.2))))
-        service.put(KEYS.status("r1"), newer_json(_status()), encoding=JSON)
+        status_pub.put(newer_json(_status()))
         assert wait_until(lambda: link.counters.accepted == 1 and len(status) == 1)
         watch.undeclare()
         cmd = link.command()
