@@ -177,13 +177,42 @@ def stretch(agent: Agent, clearance: Clearance, other_radius: float,
     speed = max(agent.speed, 1e-3)
     reach = options.lookahead * speed
     points, s, tangent = _resample(polyline, options.spacing, reach + options.max_passage)
-    clr = clearance(points)
-    narrow = clr < agent.radius + 2.0 * other_radius + options.margin
-    end = int(np.searchsorted(s, reach, side="right"))
-    while end < s.size and narrow[end - 1]:
-        end += 1
-    end = max(end, 1)
-    return Stretch(points[:end], s[:end], s[:end] / speed, tangent[:end], clr[:end])
+    end = max(int(np.searchsorted(s, reach, side="right")), 1)
+    clr = clearance(points[:end])
+    need = agent.radius + 2.0 * other_radius + options.margin
+    if clr[-1] < need and end < s.size:  # in a narrow passage at the end: through to its end
+        rest = clearance(points[end:])
+        wide = np.flatnonzero(rest >= need)
+        more = int(wide[0]) + 1 if wide.size else rest.size
+        clr = np.concatenate([clr, rest[:more]])
+        end += more
+    return Stretch(points[:end], s[:end], s[:end] / speed, tangent[:end], clr)
+
+
+class Geometry:
+    """The stretches and routes of the robots of one traffic update, each computed once."""
+
+    def __init__(self, clearance: Clearance, options: TrafficOptions) -> None:
+        self.clearance = clearance
+        self.options = options
+        self._stretches: dict[tuple[str, float], Stretch] = {}
+        self._routes: dict[str, np.ndarray] = {}
+
+    def stretch(self, agent: Agent, other_radius: float) -> Stretch:
+        key = (agent.robot_id, other_radius)
+        if key not in self._stretches:
+            self._stretches[key] = stretch(agent, self.clearance, other_radius, self.options)
+        return self._stretches[key]
+
+    def route(self, agent: Agent) -> np.ndarray:
+        """``agent``'s remaining path from where it stands, sampled every ``spacing`` up to
+        ``max_passage`` [m]."""
+        if agent.robot_id not in self._routes:
+            assert agent.path is not None
+            polyline = np.vstack([[agent.x, agent.y], np.asarray(agent.path, dtype=float)])
+            self._routes[agent.robot_id] = _resample(polyline, self.options.spacing,
+                                                     self.options.max_passage)[0]
+        return self._routes[agent.robot_id]
 
 
 @dataclass(frozen=True, slots=True)
@@ -199,13 +228,17 @@ class Conflict:
 
 
 def find_conflict(a: Agent, b: Agent, clearance: Clearance,
-                  options: TrafficOptions = TrafficOptions()) -> Conflict | None:
-    """The conflict between two navigating robots' next stretches, if any (module docstring)."""
+                  options: TrafficOptions = TrafficOptions(),
+                  geometry: Geometry | None = None) -> Conflict | None:
+    """The conflict between two navigating robots' next stretches, if any (module docstring);
+    ``geometry``: the update's shared stretches."""
     if not (a.navigating and b.navigating):
         return None
-    sa = stretch(a, clearance, b.radius, options)
-    sb = stretch(b, clearance, a.radius, options)
+    geometry = geometry or Geometry(clearance, options)
+    sa, sb = geometry.stretch(a, b.radius), geometry.stretch(b, a.radius)
     gap = a.radius + b.radius + options.margin
+    if math.hypot(a.x - b.x, a.y - b.y) >= sa.s[-1] + sb.s[-1] + gap:
+        return None  # too far apart for their stretches to meet
     d = np.hypot(sa.points[:, None, 0] - sb.points[None, :, 0],
                  sa.points[:, None, 1] - sb.points[None, :, 1])
     close = d < gap
@@ -231,15 +264,14 @@ def find_conflict(a: Agent, b: Agent, clearance: Clearance,
 
 
 def hold_distance(loser: Agent, winner: Agent, clearance: Clearance,
-                  options: TrafficOptions = TrafficOptions()) -> float:
+                  options: TrafficOptions = TrafficOptions(),
+                  geometry: Geometry | None = None) -> float:
     """How far [m] ``loser`` may drive along its stretch before its footprint would touch
     ``winner``'s route: the whole of the winner's remaining path (up to ``max_passage``), not
     only its stretch, so that a robot yielding never waits where the winner is going to pass
     later; 0 when it touches it where it stands."""
-    sa = stretch(loser, clearance, winner.radius, options)
-    assert winner.path is not None
-    polyline = np.vstack([[winner.x, winner.y], np.asarray(winner.path, dtype=float)])
-    route, _, _ = _resample(polyline, options.spacing, options.max_passage)
+    geometry = geometry or Geometry(clearance, options)
+    sa, route = geometry.stretch(loser, winner.radius), geometry.route(winner)
     gap = loser.radius + winner.radius + options.margin
     d = np.hypot(sa.points[:, None, 0] - route[None, :, 0],
                  sa.points[:, None, 1] - route[None, :, 1]).min(axis=1)
@@ -321,8 +353,9 @@ class TrafficScheduler:
         moving = [a for a in agents if a.navigating]
         holds: dict[str, tuple[float, str, str]] = {}
         waits: dict[str, set[str]] = {a.robot_id: set() for a in moving}
-        conflicts = [c for i, a in enumerate(moving) for b in moving[i + 1:]
-                     if (c := find_conflict(a, b, self.clearance, self.options)) is not None]
+        geometry = Geometry(self.clearance, self.options)
+        conflicts = [c for i, a in enumerate(moving) for b in moving[i + 1:] if (
+            c := find_conflict(a, b, self.clearance, self.options, geometry)) is not None]
         involved = Counter(r for c in conflicts for r in (c.a, c.b))
         for conflict in conflicts:
             if conflict.kind == HEAD_ON and involved[conflict.a] == involved[conflict.b] == 1:
@@ -333,8 +366,8 @@ class TrafficScheduler:
                 room = (conflict.s_a - self.options.passage_standoff,
                         conflict.s_b - self.options.passage_standoff)
             else:  # inside: on the other's route already; hold off the other's route
-                clear = (hold_distance(a, b, self.clearance, self.options),
-                         hold_distance(b, a, self.clearance, self.options))
+                clear = (hold_distance(a, b, self.clearance, self.options, geometry),
+                         hold_distance(b, a, self.clearance, self.options, geometry))
                 inside = (clear[0] == 0.0, clear[1] == 0.0)
                 room = (clear[0] - self.options.crossing_standoff,
                         clear[1] - self.options.crossing_standoff)
@@ -349,7 +382,7 @@ class TrafficScheduler:
         self._winners = {k: v for k, v in self._winners.items() if now - v[1] <= self.memory}
         self._right_of_way = {k: t for k, t in self._right_of_way.items() if t > now}
         for a in moving:
-            waits[a.robot_id] |= self._obstructions(a, agents)
+            waits[a.robot_id] |= self._obstructions(a, agents, geometry)
         decisions = {a.robot_id: Decision() for a in moving}
         for rid, (s_hold, winner, kind) in holds.items():
             decisions[rid] = Decision(winner, s_hold, kind)
@@ -382,7 +415,7 @@ class TrafficScheduler:
         self._winners[key] = (winner, now)
         return winner
 
-    def _obstructions(self, a: Agent, agents: Sequence[Agent]) -> set[str]:
+    def _obstructions(self, a: Agent, agents: Sequence[Agent], geometry: Geometry) -> set[str]:
         """Robots whose footprint stands on the next stretch of ``a`` while ``a`` stands still."""
         if abs(a.v) > self.options.still_speed:
             return set()
@@ -390,7 +423,7 @@ class TrafficScheduler:
         for b in agents:
             if b.robot_id == a.robot_id:
                 continue
-            sa = stretch(a, self.clearance, b.radius, self.options)
+            sa = geometry.stretch(a, b.radius)
             d = np.hypot(sa.points[:, 0] - b.x, sa.points[:, 1] - b.y)
             if (d < a.radius + b.radius + self.options.margin).any():
                 found.add(b.robot_id)
