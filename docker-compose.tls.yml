@@ -34,10 +34,12 @@ services:
 
   robot-r1:
     command: ["sim", "--robot-id", "r1", "--map", "/opt/fusionnav/maps/scene2.yaml",
-              "--start", "30.5,1.5,2.356", "--zenoh-config", "/certs/r1.json5"]
+              "--start", "30.5,1.5,2.356", "--zenoh-config", "/certs/r1.json5",
+              "--mode", "client"]
     volumes: *certs
 
   robot-r2:
     command: ["sim", "--robot-id", "r2", "--map", "/opt/fusionnav/maps/scene2.yaml",
-              "--start", "1.5,30.5,-0.785", "--zenoh-config", "/certs/r2.json5"]
+              "--start", "1.5,30.5,-0.785", "--zenoh-config", "/certs/r2.json5",
+              "--mode", "client"]
     volumes: *certs

@@ -116,7 +116,7 @@ services:
   robot-r1:
     <<: *fusionnav
     command: ["sim", "--robot-id", "r1", "--map", "/opt/fusionnav/maps/scene2.yaml",
-              "--start", "30.5,1.5,2.356", "--connect", "tcp/router:7447"]
+              "--start", "30.5,1.5,2.356", "--connect", "tcp/router:7447", "--mode", "client"]
     healthcheck:
       disable: true
     depends_on:
@@ -125,7 +125,7 @@ services:
   robot-r2:
     <<: *fusionnav
     command: ["sim", "--robot-id", "r2", "--map", "/opt/fusionnav/maps/scene2.yaml",
-              "--start", "1.5,30.5,-0.785", "--connect", "tcp/router:7447"]
+              "--start", "1.5,30.5,-0.785", "--connect", "tcp/router:7447", "--mode", "client"]
     healthcheck:
       disable: true
     depends_on:

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 import re
+import signal
 import threading
 import time
 from collections.abc import Iterator
@@ -47,7 +48,7 @@ from service.core.mapfiles import save_map
 from service.core.traffic import TrafficOptions
 
 from .livekit import wait_for
-from .test_e2e_navigation import GOAL_TOLERANCE, SPEED, Fleet, Service, heard
+from .test_e2e_navigation import GOAL_TOLERANCE, SPEED, Fleet, Proc, Service, heard
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -470,3 +471,35 @@ def test_the_deadlock_measure_tells_waiting_on_a_mover_from_waiting_on_each_othe
     assert alone["g"] == pytest.approx(19.9, abs=0.15)  # standing for nothing at all
     arrived = deadlock_times({"h": standing(0.0, 0.0)}, {}, {"h": 0.0}, {"h": (0.1, 0.0)})
     assert arrived["h"] == 0.0  # at its goal
+
+
+@pytest.mark.parametrize(("mode", "sensed"), [("client", True), ("peer", False)])
+def test_sims_behind_a_router_sense_each_other_only_in_client_mode(mode: str, sensed: bool,
+                                                                   tmp_path: Path) -> None:
+    """Two robots placed 0.3 m apart (their 0.2 m footprints overlap) behind a real
+    ``fusionnav router``: in client mode each one hears the other's odometry through the router
+    and reports the contact; two peer-mode sessions are not routed to each other (Zenoh 1.x),
+    which is why the compose file runs its sims with ``--mode client``."""
+    router_at = f"tcp/127.0.0.1:{free_tcp_port()}"
+    map_file = tmp_path / "open.yaml"
+    save_map(GridMap(np.zeros((50, 50), dtype=np.int8), 0.1), map_file)
+    fleet = Fleet(map_file, tmp_path)
+    router = Proc(["router", "--listen", router_at])
+    try:
+        for rid, x in (("a", 2.0), ("b", 2.3)):
+            fleet.launch(rid, (x, 2.5, 0.0), router_at, extra=("--mode", mode))
+        for rid in ("a", "b"):
+            fleet.ready(rid)
+        def reported() -> list[bool]:
+            return [any("robot" in line for line in p.lines) for p in fleet.robots.values()]
+
+        if sensed:
+            wait_for(lambda: all(reported()), 20, "both robots to report the contact")
+        else:
+            time.sleep(3.0)  # ample for odometry at 20 Hz to arrive, had it been routed
+            assert not any(reported())
+    finally:
+        fleet.close()
+        router.kill(signal.SIGTERM)
+    if sensed:
+        assert all("collision robot" in proc.output() for proc in fleet.robots.values())

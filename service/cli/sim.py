@@ -65,6 +65,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="do not sense the other robots on the prefix (by default their "
                              "odometry makes them moving circles for the sensor and for "
                              "collisions)")
+    parser.add_argument("--mode", choices=("peer", "client"), default="peer",
+                        help="Zenoh session mode (default peer: straight to the service; "
+                             "client: through a router, which routes samples between clients "
+                             "but not between peers, so robots that must sense each other "
+                             "through a router run as clients)")
     add_zenoh_arguments(parser, listen="", connect=DEFAULT_CONNECT)
     parser.set_defaults(handler=run)
 
@@ -113,7 +118,7 @@ def _run(args: argparse.Namespace) -> int:
         sensor_dropouts = dropouts(args.sensor_dropout)
         sim = DiffDriveSim(grid, args.start, obstacles, sim_options)
         sensor = RangeSensor(SensorOptions(max_range=args.sensor_range))
-        session = open_session(zenoh_settings(args, "peer"))
+        session = open_session(zenoh_settings(args, args.mode))
     except PlanningError as exc:
         raise ValueError(exc.message) from exc
     stop = shutdown_event()
