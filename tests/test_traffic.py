@@ -214,3 +214,23 @@ def test_only_standing_still_counts_as_waiting() -> None:
     stopped = agent("b", 0.0, -2.5, (0.0, 4.0), remaining=12.0, v=0.0)
     assert not sched.update([a, stopped], 3.1)["b"].replan_around
     assert sched.update([a, stopped], 5.2)["b"].replan_around == ("a",)
+
+
+def test_a_deadlock_that_comes_back_is_broken_by_another_robot() -> None:
+    sched = TrafficScheduler(open_space, TrafficOptions(deadlock_timeout=2.0))
+    a = agent("a", 0.0, 0.0, (6.0, 0.0), v=0.0, remaining=6.0)
+    b = agent("b", 0.5, 0.0, (-6.0, 0.0), v=0.0, remaining=9.0)  # nose to nose, both stuck
+    sched.update([a, b], 0.0)
+    assert sched.update([a, b], 2.5)["a"].replan_around == ("b",)  # less to go: a first
+    sched.update([a, b], 4.6)  # a's right of way is over and nothing has moved
+    assert sched.update([a, b], 6.7)["b"].replan_around == ("a",)  # now b tries
+
+
+def test_a_wall_ahead_is_no_passage_but_walls_beside_are() -> None:
+    def end_wall(points: np.ndarray) -> np.ndarray:  # a wall across the way at x = 5
+        return 5.0 - points[:, 0]
+
+    a = agent("a", 0.0, 0.0, (4.6, 0.0))
+    assert not stretch(a, end_wall, 0.2, TrafficOptions()).narrow.any()
+    inside = agent("a", -4.0, 0.0, (4.0, 0.0))
+    assert stretch(inside, corridor(0.4), 0.2, TrafficOptions()).narrow.all()

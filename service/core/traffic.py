@@ -14,8 +14,10 @@ schedules is out of scope):
 * **Stretches.** A navigating robot's next stretch is its remaining path from where it stands,
   ``lookahead`` seconds long at its nominal speed, extended to the end of any *narrow passage* it
   enters: a stretch of path whose clearance (distance to the nearest static obstacle) leaves no
-  room for two footprints side by side (``clearance < r_a + 2 r_b + margin``). Each sample has
-  the time the robot reaches it at its nominal speed.
+  room for two footprints side by side (``clearance < r_a + 2 r_b + margin``), unless the other
+  robot finds room on both sides across the path (the obstacle is ahead, such as the wall at
+  the end of a room, where a robot may wait at its goal). Each sample has the time the robot
+  reaches it at its nominal speed.
 * **Conflicts** between two navigating robots ``a`` and ``b``: points of their stretches closer
   than ``r_a + r_b + margin``.
   - In a narrow passage that they traverse in opposite directions: a *passage* conflict, whatever
@@ -40,10 +42,13 @@ schedules is out of scope):
   yields to ``b`` or has ``b``'s footprint on its stretch (a robot standing in its way,
   navigating or not). Waiting continuously for longer than ``deadlock_timeout`` is a deadlock
   (a cycle of such waits is the usual case, but a short wait is normal traffic, so only the
-  duration counts): the lowest-priority robot of the waiting one and those it waits for (less
-  distance remaining, then the larger id) re-plans around the others (``replan_around``) and
-  has the *right of way* for ``deadlock_timeout``: everybody yields to it while it drives its
-  new way.
+  duration counts; a robot queueing that long for one that drives slowly by is re-planned
+  too, which in the benchmark's crowds pays off): of the waiting robot and those it waits
+  for, the one that broke the fewest deadlocks so far, then with less distance remaining, then
+  the larger id, re-plans around the others
+  (``replan_around``) and has the *right of way* for ``deadlock_timeout``: everybody yields to
+  it while it drives its new way. When that does not help (it cannot move either: say, the
+  other stands on its goal), the next deadlock is broken by another robot of the group.
 """
 
 from __future__ import annotations
@@ -142,13 +147,14 @@ def as_obstacle(agent: Agent) -> Obstacle:
 @dataclass(frozen=True, slots=True)
 class Stretch:
     """Samples ``points`` ``(k, 2)`` of a robot's next stretch, their distance ``s`` along it
-    [m], arrival time ``t`` [s], unit tangent ``tangent`` ``(k, 2)`` and clearance [m]."""
+    [m], arrival time ``t`` [s], unit tangent ``tangent`` ``(k, 2)`` and whether each lies in a
+    ``narrow`` passage (no room there for the partner beside the robot)."""
 
     points: np.ndarray
     s: np.ndarray
     t: np.ndarray
     tangent: np.ndarray
-    clearance: np.ndarray
+    narrow: np.ndarray
 
 
 def _resample(polyline: np.ndarray, spacing: float, length: float) -> tuple[np.ndarray, ...]:
@@ -178,15 +184,32 @@ def stretch(agent: Agent, clearance: Clearance, other_radius: float,
     reach = options.lookahead * speed
     points, s, tangent = _resample(polyline, options.spacing, reach + options.max_passage)
     end = max(int(np.searchsorted(s, reach, side="right")), 1)
-    clr = clearance(points[:end])
-    need = agent.radius + 2.0 * other_radius + options.margin
-    if clr[-1] < need and end < s.size:  # in a narrow passage at the end: through to its end
-        rest = clearance(points[end:])
-        wide = np.flatnonzero(rest >= need)
+    narrow = _narrow(points[:end], tangent[:end], agent.radius, other_radius, clearance,
+                     options.margin)
+    if narrow[-1] and end < s.size:  # in a narrow passage at the end: through to its end
+        rest = _narrow(points[end:], tangent[end:], agent.radius, other_radius, clearance,
+                       options.margin)
+        wide = np.flatnonzero(~rest)
         more = int(wide[0]) + 1 if wide.size else rest.size
-        clr = np.concatenate([clr, rest[:more]])
+        narrow = np.concatenate([narrow, rest[:more]])
         end += more
-    return Stretch(points[:end], s[:end], s[:end] / speed, tangent[:end], clr)
+    return Stretch(points[:end], s[:end], s[:end] / speed, tangent[:end], narrow)
+
+
+def _narrow(points: np.ndarray, tangent: np.ndarray, radius: float, other_radius: float,
+            clearance: Clearance, margin: float) -> np.ndarray:
+    """Whether a partner of ``other_radius`` [m] lacks the room to pass a robot of ``radius`` at
+    each of ``points`` (heading along ``tangent``): closer than ``radius + 2 other_radius +
+    margin`` to a static obstacle, unless the partner finds ``other_radius`` of clearance on
+    both sides, ``radius + other_radius + margin`` across the path (then the obstacle is
+    ahead, such as the wall at the end of a room, and the partner can pass on either side)."""
+    if len(points) == 0:
+        return np.zeros(0, dtype=bool)
+    close = clearance(points) < radius + 2.0 * other_radius + margin
+    normal = np.column_stack([-tangent[:, 1], tangent[:, 0]]) * (radius + other_radius + margin)
+    both = (clearance(points + normal) >= other_radius) & \
+        (clearance(points - normal) >= other_radius)
+    return close & ~both
 
 
 class Geometry:
@@ -246,8 +269,7 @@ def find_conflict(a: Agent, b: Agent, clearance: Clearance,
         return None
     ia, ib = np.nonzero(close)
     cos = np.einsum("ij,ij->i", sa.tangent[ia], sb.tangent[ib])
-    narrow = sa.clearance[ia] < a.radius + 2.0 * b.radius + options.margin
-    passage = narrow & (cos < 0.0)
+    passage = sa.narrow[ia] & (cos < 0.0)
     if passage.any():
         k = np.flatnonzero(passage)
         return Conflict(a.robot_id, b.robot_id, PASSAGE, float(sa.s[ia[k]].min()),
@@ -346,6 +368,7 @@ class TrafficScheduler:
     _waiting_since: dict[str, float] = field(default_factory=dict)
     _right_of_way: dict[str, float] = field(default_factory=dict)
     _winners: dict[tuple[str, str], tuple[str, float]] = field(default_factory=dict)
+    _breaks: Counter[str] = field(default_factory=Counter)
 
     def update(self, agents: Sequence[Agent], now: float) -> dict[str, Decision]:
         """Every navigating robot's decision (module docstring)."""
@@ -386,9 +409,9 @@ class TrafficScheduler:
         decisions = {a.robot_id: Decision() for a in moving}
         for rid, (s_hold, winner, kind) in holds.items():
             decisions[rid] = Decision(winner, s_hold, kind)
+        still = self.options.still_speed
         for rid, targets in waits.items():
-            standing = abs(by_id[rid].v) <= self.options.still_speed
-            if targets and standing and rid not in self._right_of_way:
+            if targets and abs(by_id[rid].v) <= still and rid not in self._right_of_way:
                 self._waiting_since.setdefault(rid, now)
             else:
                 self._waiting_since.pop(rid, None)
@@ -432,8 +455,10 @@ class TrafficScheduler:
     def _break_deadlock(self, waits: dict[str, set[str]], by_id: dict[str, Agent],
                         decisions: dict[str, Decision], now: float) -> None:
         """The first robot waiting longer than ``deadlock_timeout``: of it and those it waits
-        for, the one with less distance remaining (then the larger id) re-plans around the
-        others and has the right of way for ``deadlock_timeout`` (everybody yields to it)."""
+        for, the one that broke the fewest deadlocks so far (so that a break that did not help
+        is followed by another robot's), then with less distance remaining, then the larger id,
+        re-plans around the others and has the right of way for ``deadlock_timeout``
+        (everybody yields to it)."""
         overdue = sorted(rid for rid, since in self._waiting_since.items()
                          if now - since > self.options.deadlock_timeout and rid in decisions)
         for rid in overdue:
@@ -442,7 +467,9 @@ class TrafficScheduler:
                        and m not in self._right_of_way]
             if not members:
                 continue
-            loser = min(members, key=lambda a: (a.distance_remaining, _descending(a.robot_id)))
+            loser = min(members, key=lambda a: (self._breaks[a.robot_id], a.distance_remaining,
+                                                _descending(a.robot_id)))
+            self._breaks[loser.robot_id] += 1
             around = tuple(sorted(g for g in group | waits.get(loser.robot_id, set())
                                   if g != loser.robot_id and g in by_id))
             decisions[loser.robot_id] = Decision(replan_around=around)
