@@ -14,10 +14,10 @@ schedules is out of scope):
 * **Stretches.** A navigating robot's next stretch is its remaining path from where it stands,
   ``lookahead`` seconds long at its nominal speed, extended to the end of any *narrow passage* it
   enters: a stretch of path whose clearance (distance to the nearest static obstacle) leaves no
-  room for two footprints side by side (``clearance < r_a + 2 r_b + margin``), unless the other
-  robot finds room on both sides across the path (the obstacle is ahead, such as the wall at
-  the end of a room, where a robot may wait at its goal). Each sample has the time the robot
-  reaches it at its nominal speed.
+  room for two footprints side by side (``clearance < r_a + 2 r_b + margin``); near its goal
+  only when the other robot does not find room on both sides across the path (a goal before a
+  wall, such as the end of a room, is where a robot stops, not a passage). Each sample has the
+  time the robot reaches it at its nominal speed.
 * **Conflicts** between two navigating robots ``a`` and ``b``: points of their stretches closer
   than ``r_a + r_b + margin``.
   - In a narrow passage that they traverse in opposite directions: a *passage* conflict, whatever
@@ -184,11 +184,12 @@ def stretch(agent: Agent, clearance: Clearance, other_radius: float,
     reach = options.lookahead * speed
     points, s, tangent = _resample(polyline, options.spacing, reach + options.max_passage)
     end = max(int(np.searchsorted(s, reach, side="right")), 1)
+    goal = polyline[-1]
     narrow = _narrow(points[:end], tangent[:end], agent.radius, other_radius, clearance,
-                     options.margin)
+                     options.margin, goal)
     if narrow[-1] and end < s.size:  # in a narrow passage at the end: through to its end
         rest = _narrow(points[end:], tangent[end:], agent.radius, other_radius, clearance,
-                       options.margin)
+                       options.margin, goal)
         wide = np.flatnonzero(~rest)
         more = int(wide[0]) + 1 if wide.size else rest.size
         narrow = np.concatenate([narrow, rest[:more]])
@@ -197,19 +198,24 @@ def stretch(agent: Agent, clearance: Clearance, other_radius: float,
 
 
 def _narrow(points: np.ndarray, tangent: np.ndarray, radius: float, other_radius: float,
-            clearance: Clearance, margin: float) -> np.ndarray:
+            clearance: Clearance, margin: float, goal: np.ndarray) -> np.ndarray:
     """Whether a partner of ``other_radius`` [m] lacks the room to pass a robot of ``radius`` at
     each of ``points`` (heading along ``tangent``): closer than ``radius + 2 other_radius +
-    margin`` to a static obstacle, unless the partner finds ``other_radius`` of clearance on
-    both sides, ``radius + other_radius + margin`` across the path (then the obstacle is
-    ahead, such as the wall at the end of a room, and the partner can pass on either side)."""
+    margin`` to a static obstacle. Near the robot's ``goal`` (within twice ``radius +
+    other_radius + margin``) only when the partner does not find ``other_radius`` of clearance
+    on both sides across the path: a goal before a wall, such as the end of a room, is where
+    the robot stops, with room to pass it on either side, not a passage it traverses."""
     if len(points) == 0:
         return np.zeros(0, dtype=bool)
     close = clearance(points) < radius + 2.0 * other_radius + margin
-    normal = np.column_stack([-tangent[:, 1], tangent[:, 0]]) * (radius + other_radius + margin)
+    side = radius + other_radius + margin
+    near_goal = np.hypot(points[:, 0] - goal[0], points[:, 1] - goal[1]) < 2.0 * side
+    if not (close & near_goal).any():
+        return close
+    normal = np.column_stack([-tangent[:, 1], tangent[:, 0]]) * side
     both = (clearance(points + normal) >= other_radius) & \
         (clearance(points - normal) >= other_radius)
-    return close & ~both
+    return close & ~(both & near_goal)
 
 
 class Geometry:
