@@ -194,6 +194,29 @@ class NavigationStatus(WireModel):
     events: list[NavEvent] = Field(default_factory=list)
 
 
+MAX_ROUTE_POINTS = 1000
+"""Most waypoints a :class:`RouteAhead` carries (a longer route is cut after them)."""
+
+
+class RouteAhead(WireModel):
+    """Service -> services on ``{prefix}/robots/{id}/route``, once per control period by the
+    replica that drives the robot (the ``source`` service id, under its controller lease
+    ``epoch``), so that every replica's traffic rule sees the same route for it: the
+    ``waypoints`` still ahead (from the current key point; empty once the navigation has ended),
+    the nominal ``speed`` [m/s] and the ``distance_remaining`` along the path [m], on the stored
+    map ``map_id`` (``None``: a map given inline). The pose comes from the robot's odometry."""
+
+    seq: int = Field(ge=0)
+    stamp: Finite = Field(description="wall-clock time of this route [s]")
+    source: str = Field(min_length=1, max_length=64, description="the driving service's id")
+    epoch: int = Field(default=0, ge=0, description="its controller lease's epoch")
+    session_id: str = Field(max_length=64, description="the navigation it drives")
+    map_id: MapId | None = None
+    waypoints: list[Point2D] = Field(default_factory=list, max_length=MAX_ROUTE_POINTS)
+    speed: Finite = Field(gt=0, le=100, description="nominal speed [m/s]")
+    distance_remaining: NonNegative = Field(description="along the path [m]")
+
+
 class ControllerOptions(WireModel):
     """DWA controller options; an omitted field keeps the core default (see
     ``service.core.dwa.DWAOptions``). The control period is the service's, not the request's."""

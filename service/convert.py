@@ -4,8 +4,9 @@ Maps: :class:`schemas.OccupancyGrid` <-> :class:`~service.core.GridMap`, raw int
 records -> :class:`schemas.MapInfo`. Plans: :class:`schemas.PlanOptions` -> the core's keyword
 options, :class:`~service.core.PlanResult` -> :class:`schemas.PlanResponse`. Robots
 (``schemas.robot``): odometry and obstacle reports -> core states and obstacles, controller and
-navigation options -> the core's option objects, navigator events -> wire events. Simulations:
-an offline run's outcome -> :class:`schemas.simulation.SimulationReport`.
+navigation options -> the core's option objects, navigator events -> wire events, a robot's
+route ahead (the traffic rule's waypoints, speed, distance remaining) <-> ``RouteAhead``.
+Simulations: an offline run's outcome -> :class:`schemas.simulation.SimulationReport`.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from schemas import (
 )
 from schemas.base import WireModel
 from schemas.robot import (
+    MAX_ROUTE_POINTS,
     ControllerOptions,
     Goal,
     NavEvent,
@@ -35,6 +37,7 @@ from schemas.robot import (
     NavigationStatus,
     NavState,
     Odometry,
+    RouteAhead,
     SensedObstacle,
     SensedObstacles,
     SensingState,
@@ -228,6 +231,26 @@ def robot_state(odom: Odometry, stamp: float) -> RobotState:
 def sensed_obstacles(msg: SensedObstacles) -> list[Obstacle]:
     """Wire obstacle report -> core :class:`Obstacle` list."""
     return [Obstacle(o.x, o.y, o.radius, o.vx, o.vy) for o in msg.obstacles]
+
+
+def route_ahead(path: np.ndarray | None, speed: float, remaining: float, **fields: Any
+                ) -> RouteAhead:
+    """The traffic rule's view of a navigation (:func:`service.core.traffic.route_of`: the
+    waypoints ahead, or ``None`` for none) -> ``RouteAhead`` with ``fields`` (``seq``, ``stamp``,
+    ``source``, ``epoch``, ``session_id``, ``map_id``); waypoints beyond ``MAX_ROUTE_POINTS``
+    are cut, a non-finite distance remaining is sent as 0."""
+    points = [] if path is None else _points(np.asarray(path)[:MAX_ROUTE_POINTS])
+    return RouteAhead(waypoints=points, speed=speed,
+                      distance_remaining=remaining if math.isfinite(remaining) else 0.0,
+                      **fields)
+
+
+def route_path(route: RouteAhead) -> tuple[np.ndarray | None, float, float]:
+    """``RouteAhead`` -> the traffic rule's ``(path (k, 2) or None, speed, distance
+    remaining)``, as :func:`service.core.traffic.route_of` gives them for a local navigation."""
+    path = (np.array([(p.x, p.y) for p in route.waypoints], dtype=float)
+            if route.waypoints else None)
+    return path, route.speed, route.distance_remaining
 
 
 def _set_fields(options: WireModel) -> dict[str, object]:

@@ -9,6 +9,7 @@ key                                           direction         payload (``schem
 ``{prefix}/robots/{id}/odom``                 robot -> service  ``Odometry``
 ``{prefix}/robots/{id}/obstacles``            robot -> service  ``SensedObstacles``
 ``{prefix}/robots/{id}/status``               service -> any    ``NavigationStatus``
+``{prefix}/robots/{id}/route``                service -> svcs   ``RouteAhead``
 ============================================  ================  ===============================
 
 Liveliness tokens (a separate Zenoh namespace, no payload): ``{prefix}/robots/{id}`` while the
@@ -24,7 +25,7 @@ from dataclasses import dataclass
 
 CHUNK = re.compile(r"^[A-Za-z0-9_-]+$")
 PREFIX = re.compile(r"^[A-Za-z0-9_-]+(/[A-Za-z0-9_-]+)*$")
-TOPICS = ("cmd_vel", "odom", "obstacles", "status")
+TOPICS = ("cmd_vel", "odom", "obstacles", "status", "route")
 MAX_ID_LENGTH = 64
 """Longest robot id the service accepts (``schemas.robot.RobotId``)."""
 
@@ -66,6 +67,11 @@ class KeySpace:
 
     def status(self, robot_id: str) -> str:
         return self.robot_topic(robot_id, "status")
+
+    def route(self, robot_id: str) -> str:
+        """The route ahead of a robot, published by the replica driving it for the others'
+        traffic rule (``schemas.robot.RouteAhead``)."""
+        return self.robot_topic(robot_id, "route")
 
     def robot_alive(self, robot_id: str) -> str:
         """Liveliness token of a robot; ``"*"`` matches every robot."""

@@ -116,7 +116,8 @@ def link_metrics(registry: RobotRegistry) -> list[str]:
                        {(("key", k),): n for k, n in oversized.items()}),
         *counter_lines("fusionnav_zenoh_ignored_robots_total",
                        "Samples of robots given no record, by reason (limit: "
-                       "FUSIONNAV_MAX_ROBOTS reached, invalid_id, unknown: obstacles first).",
+                       "FUSIONNAV_MAX_ROBOTS reached, invalid_id, unknown: obstacles or a "
+                       "route first).",
                        {(("reason", k),): n for k, n in ignored.items()}),
     ]
 

@@ -89,6 +89,9 @@ class DryChannel:
     def publish_status(self, status: NavigationStatus) -> None:
         return None
 
+    def publish_route(self, *args: object) -> None:
+        return None
+
 
 def _json(status: NavigationStatus) -> str:
     return encode(status).decode()

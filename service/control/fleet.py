@@ -1,8 +1,9 @@
 """Fleet awareness in the control plane: the other robots on a robot's map as moving obstacles,
 and the traffic rule's decision for it (:mod:`service.core.traffic`).
 
-Which map a robot is on: the ``map_id`` it publishes in its odometry, else the map of its latest
-navigation on this service, else unknown. A robot of unknown map counts as present on every map
+Which map a robot is on: the ``map_id`` it publishes in its odometry, else the map of the route
+another replica publishes for it, else the map of its latest navigation on this service, else
+unknown. A robot of unknown map counts as present on every map
 (an idle robot that never said where it is could stand in anyone's way); robots known to be on
 different maps never interact.
 
@@ -10,10 +11,19 @@ A robot whose odometry is stale stands at its last pose (it may well still be th
 it overlaps the footprint of the robot asking (then it cannot be there: two robots do not
 overlap) or it has been silent for ``forget_after`` seconds (it left the fleet).
 
-The robots this service drives take part in the yield rule with their remaining waypoints; the
-others (idle, or driven by another replica) are moving obstacles that navigating robots avoid
-and, when one stands in the way, re-plan around (the deadlock rule). The agents and decisions
-of a map are computed at most once per control period and shared by its sessions.
+The robots this service drives take part in the yield rule with their remaining waypoints
+(:func:`~service.core.traffic.route_of` of their navigator). So do the robots another replica
+drives: that replica publishes each one's route ahead every control period (``RouteAhead`` on
+``{prefix}/robots/{id}/route``: waypoints from the current key point, nominal speed, distance
+remaining, map, its service id and lease epoch), and a route counts while it is fresh (received
+within ``odom_timeout``), comes from another service (this one's own sessions are read
+directly, and a live session here wins over any route heard) and is not of a lower epoch than
+a fresh route heard before (a replica that lost the robot). So every replica's scheduler sees
+the same agents and, the rule being deterministic, reaches the same decisions; each replica
+acts on those of the robots it drives. The others (idle robots, and robots whose route is
+stale or missing) are moving obstacles that navigating robots avoid and, when one stands in
+the way, re-plan around (the deadlock rule). The agents and decisions of a map are computed at
+most once per control period and shared by its sessions.
 """
 
 from __future__ import annotations
@@ -25,7 +35,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-from schemas.robot import Odometry
+from schemas.robot import Odometry, RouteAhead
+from service import convert
 from service.core import GridMap, Obstacle
 from service.core.traffic import (
     Agent,
@@ -65,20 +76,22 @@ class _MapState:
 class FleetTraffic:
     """The robots of ``registry`` per map, for the sessions of ``sessions()`` (robot id ->
     latest session on this service) and the maps of ``map_of`` (robot id -> map id of its
-    latest navigation here). ``period`` [s]: how long one computation is reused;
-    ``odom_timeout`` [s]: older odometry is stale (its robot stands at its last pose);
+    latest navigation here), on the service ``service_id`` (its own routes are ignored).
+    ``period`` [s]: how long one computation is reused; ``odom_timeout`` [s]: older odometry
+    is stale (its robot stands at its last pose), an older route is no route;
     ``forget_after`` [s]: older odometry is forgotten; ``default_radius`` [m]: footprint of a
     robot that publishes none."""
 
     def __init__(self, registry: RobotRegistry,
                  sessions: Callable[[], Mapping[str, NavigationSession]],
-                 map_of: Callable[[str], str | None], *, period: float = 0.1,
-                 odom_timeout: float = 0.5, default_radius: float = 0.2,
+                 map_of: Callable[[str], str | None], *, service_id: str = "",
+                 period: float = 0.1, odom_timeout: float = 0.5, default_radius: float = 0.2,
                  options: TrafficOptions | None = None, forget_after: float = 60.0,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.registry = registry
         self.sessions = sessions
         self.map_of = map_of
+        self.service_id = service_id
         self.period = period
         self.odom_timeout = odom_timeout
         self.default_radius = default_radius
@@ -86,14 +99,32 @@ class FleetTraffic:
         self.options = options or TrafficOptions()
         self.clock = clock
         self._maps: dict[str, _MapState] = {}
+        self._epochs: dict[str, tuple[int, float]] = {}  # robot -> highest route epoch, heard at
         self._lock = threading.Lock()
 
-    def robot_map(self, rec: RobotRecord, odom: Odometry | None = None) -> str | None:
-        """The map ``rec``'s robot is on (module docstring), ``None`` when unknown."""
+    def robot_map(self, rec: RobotRecord, odom: Odometry | None = None,
+                  route: RouteAhead | None = None) -> str | None:
+        """The map ``rec``'s robot is on (module docstring), ``None`` when unknown; ``route``:
+        its remote route when already read (:meth:`remote_route`)."""
         odom = odom if odom is not None else rec.odometry()
         if odom is not None and odom.map_id is not None:
             return odom.map_id
+        route = route if route is not None else self.remote_route(rec, self.clock())
+        if route is not None and route.map_id is not None:
+            return route.map_id
         return self.map_of(rec.robot_id)
+
+    def remote_route(self, rec: RobotRecord, now: float) -> RouteAhead | None:
+        """The route ahead another service publishes for ``rec``'s robot, when it counts at
+        ``now`` [s] (module docstring), else ``None``."""
+        route = rec.route()  # first: a bad payload puts ``route_at`` back to the last good one
+        if route is None or route.source == self.service_id or \
+                now - rec.route_at > self.odom_timeout:
+            return None
+        best = self._epochs.get(rec.robot_id)
+        if best is not None and route.epoch < best[0] and now - best[1] <= self.odom_timeout:
+            return None
+        return route
 
     def view(self, robot_id: str, *, map_id: str | None, grid: GridMap) -> FleetView:
         """The other robots on ``map_id`` (``grid``) and ``robot_id``'s decision, now."""
@@ -116,6 +147,13 @@ class FleetTraffic:
                       if rid in state.agents]
             return FleetView(others, decision, around)
 
+    def agents(self, map_id: str | None) -> dict[str, Agent]:
+        """The robots of ``map_id`` as the latest :meth:`view` of it saw them (the traffic
+        rule's input; empty before any)."""
+        with self._lock:
+            state = self._maps.get(map_id or "")
+            return dict(state.agents) if state is not None else {}
+
     def _agents(self, map_id: str | None, now: float) -> dict[str, Agent]:
         sessions = self.sessions()
         agents: dict[str, Agent] = {}
@@ -123,19 +161,27 @@ class FleetTraffic:
             odom = rec.odometry()
             if odom is None or now - rec.odom_at > self.forget_after:
                 continue
-            where = self.robot_map(rec, odom)
+            route = self.remote_route(rec, now)
+            if route is not None:  # counted: its epoch is the one to beat while it is fresh
+                self._epochs[rec.robot_id] = (route.epoch, now)
+            where = self.robot_map(rec, odom, route)
             if where is not None and map_id is not None and where != map_id:
                 continue
-            agents[rec.robot_id] = self._agent(rec, odom, sessions.get(rec.robot_id), now)
+            agents[rec.robot_id] = self._agent(rec, odom, sessions.get(rec.robot_id), route,
+                                               now)
         return agents
 
     def _agent(self, rec: RobotRecord, odom: Odometry, session: NavigationSession | None,
-               now: float) -> Agent:
+               route: RouteAhead | None, now: float) -> Agent:
+        """The robot as an agent: with the route of its session here when it has a live one,
+        else with the route another replica publishes for it, else without a route."""
         radius = self.default_radius if odom.footprint is None else odom.footprint
         stale = rec.gone or now - rec.odom_at > self.odom_timeout
         path, speed, remaining = None, 0.5, 0.0
         if session is not None and not session.final:
             path, speed, remaining = route_of(session.navigator)
+        elif route is not None:
+            path, speed, remaining = convert.route_path(route)
         return Agent(rec.robot_id, odom.pose.x, odom.pose.y, odom.pose.theta, odom.v, radius,
                      path, speed, remaining, stale)
 

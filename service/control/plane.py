@@ -102,7 +102,7 @@ class ControlPlane:
         self.gate = StepGate()  # the sessions step one at a time (see gate.py)
         self.status_of: Callable[[str], NavigationStatus | None] | None = None
         self.fleet = FleetTraffic(self.registry, self._sessions_by_robot, self.map_id_of,
-                                  period=self.options.timing.period,
+                                  service_id=self.service_id, period=self.options.timing.period,
                                   odom_timeout=self.options.odom_timeout, clock=clock)
 
     # ------------------------------------------------------------------ life
@@ -206,7 +206,7 @@ class ControlPlane:
             session = NavigationSession(prepared.record, prepared.navigator, prepared.first,
                                         prepared.state, channel, self.options.timing,
                                         clock=self.clock, gate=self.gate, session_id=session_id,
-                                        fleet=fleet)
+                                        fleet=fleet, map_id=map_id)
             with self._lock:  # the counts move from the old session to the past at once
                 if old is not None:
                     self._past[robot_id] = self._past.get(robot_id, Interventions()) + \

@@ -8,7 +8,8 @@ What a peer on the key space can make the service hold is bounded:
 
 * a record exists only for a robot that declared its liveliness token or published odometry
   that decodes (the first payload of an unknown robot is decoded in the callback: rare and
-  cheap); obstacle reports of robots without a record are dropped;
+  cheap); obstacle reports and routes (another replica's, ``RouteAhead``) of robots without a
+  record are dropped;
 * at most ``max_robots`` records; samples of further new ids are ignored and counted, records
   are never evicted (a robot whose token went stays listed as gone);
 * robot ids that are not one safe key chunk of at most 64 characters are ignored and counted;
@@ -32,7 +33,7 @@ import zenoh
 
 from client.transport.codec import CodecError, decode
 from client.transport.keys import KeySpace
-from schemas.robot import Odometry, SensedObstacles
+from schemas.robot import Odometry, RouteAhead, SensedObstacles
 
 log = logging.getLogger(__name__)
 
@@ -44,9 +45,9 @@ MAX_REASON = 300
 
 @dataclass(frozen=True)
 class RegistryLimits:
-    """max_robots: robot records kept; max_payload_bytes: larger odometry and obstacle payloads
-    are dropped unread [bytes] (2 MiB holds the largest obstacle report, 10,000 circles, ~1.5 MB
-    as JSON); log_interval: at most one warning per robot per this long [s]."""
+    """max_robots: robot records kept; max_payload_bytes: larger odometry, obstacle and route
+    payloads are dropped unread [bytes] (2 MiB holds the largest obstacle report, 10,000
+    circles, ~1.5 MB as JSON); log_interval: at most one warning per robot per this long [s]."""
 
     max_robots: int = 1000
     max_payload_bytes: int = 2 * 1024 * 1024
@@ -73,7 +74,7 @@ class LinkFaults:
         """key -> payloads over the size limit."""
         self.ignored: dict[str, int] = defaultdict(int)
         """reason (``limit``, ``invalid_id``, ``unknown``) -> samples of robots that get no
-        record (``unknown``: obstacle reports of a robot without a record)."""
+        record (``unknown``: obstacle reports or routes of a robot without a record)."""
         self._lock = threading.Lock()
         self._last_log: dict[str, tuple[float, int]] = {}  # robot -> (logged at, held back)
 
@@ -123,10 +124,10 @@ Stamped = tuple[bytes | None, float]
 
 @dataclass
 class RobotRecord:
-    """Latest odometry and obstacle payloads of one robot, their monotonic receive times
-    [s], whether its liveliness token is there (``online``) or was there and disappeared
-    (``gone``; a robot that never declared one is neither), and ``wake``, set on new odometry
-    and on liveliness changes."""
+    """Latest odometry, obstacle and route payloads of one robot (the route: published by the
+    replica that drives it), their monotonic receive times [s], whether its liveliness token
+    is there (``online``) or was there and disappeared (``gone``; a robot that never declared
+    one is neither), and ``wake``, set on new odometry and on liveliness changes."""
 
     robot_id: str
     online: bool = False
@@ -135,6 +136,7 @@ class RobotRecord:
     faults: LinkFaults | None = None
     _odom: Stamped = (None, 0.0)
     _obstacles: Stamped = (None, 0.0)
+    _route: Stamped = (None, 0.0)
     _decoded: dict[str, tuple[bytes, object | None, float]] = field(default_factory=dict)
 
     @property
@@ -153,6 +155,10 @@ class RobotRecord:
     def obstacles_at(self) -> float:
         return self._obstacles[1]
 
+    @property
+    def route_at(self) -> float:
+        return self._route[1]
+
     def odometry(self) -> Odometry | None:
         """The latest valid odometry (``None`` before any)."""
         return self._decode("odom", Odometry)  # type: ignore[return-value]
@@ -160,6 +166,10 @@ class RobotRecord:
     def obstacles(self) -> SensedObstacles | None:
         """The latest valid obstacle report (``None`` before any)."""
         return self._decode("obstacles", SensedObstacles)  # type: ignore[return-value]
+
+    def route(self) -> RouteAhead | None:
+        """The latest valid route ahead another service published (``None`` before any)."""
+        return self._decode("route", RouteAhead)  # type: ignore[return-value]
 
     def _decode(self, name: str, model: type) -> object | None:
         """Decode the stream's latest payload once; on a bad one keep the last good value and
@@ -184,8 +194,8 @@ class RobotRecord:
         return value
 
     def store(self, name: str, payload: bytes, at: float, value: object | None = None) -> None:
-        """The stream ``name``'s (``odom``, ``obstacles``) new payload received at ``at`` [s];
-        ``value``: its decoded message when already known."""
+        """The stream ``name``'s (``odom``, ``obstacles``, ``route``) new payload received at
+        ``at`` [s]; ``value``: its decoded message when already known."""
         if value is not None:
             self._decoded[name] = (payload, value, at)
         setattr(self, f"_{name}", (payload, at))
@@ -204,11 +214,13 @@ class RobotRegistry:
         self._lock = threading.Lock()
 
     def attach(self, session: zenoh.Session) -> list[object]:
-        """Declare the odometry, obstacle and robot-liveliness subscribers on ``session``."""
+        """Declare the odometry, obstacle, route and robot-liveliness subscribers on
+        ``session``."""
         k = self.keys
         return [
             session.declare_subscriber(k.odom("*"), self._on_odom),
             session.declare_subscriber(k.obstacles("*"), self._on_obstacles),
+            session.declare_subscriber(k.route("*"), self._on_route),
             session.liveliness().declare_subscriber(k.robot_alive("*"), self._on_liveliness,
                                                     history=True),
         ]
@@ -277,17 +289,24 @@ class RobotRegistry:
         rec.wake.set()
 
     def _on_obstacles(self, sample: zenoh.Sample) -> None:
+        self._on_known(sample, "obstacles")
+
+    def _on_route(self, sample: zenoh.Sample) -> None:
+        self._on_known(sample, "route")
+
+    def _on_known(self, sample: zenoh.Sample, name: str) -> None:
+        """Store a ``name`` payload (``obstacles``, ``route``) of a robot with a record."""
         rid = self._robot_id(sample)
         if rid is None:
             return
         rec = self._robots.get(rid)
-        if rec is None:  # obstacle reports alone make no record
-            self.faults.ignore("unknown", "robot %s: ignored obstacles before its odometry or "
-                               "liveliness token", rid)
+        if rec is None:  # obstacle reports and routes alone make no record
+            self.faults.ignore("unknown", "robot %s: ignored %s before its odometry or "
+                               "liveliness token", rid, name)
             return
-        payload = self._payload(sample, rid, "obstacles")
+        payload = self._payload(sample, rid, name)
         if payload is not None:
-            rec.store("obstacles", payload, self.clock())
+            rec.store(name, payload, self.clock())
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         rid = self._robot_id(sample)

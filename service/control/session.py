@@ -1,5 +1,6 @@
 """One robot's navigation session: the fusion navigator stepped at the control rate on its own
-thread, one velocity command and one status per control period. The sessions of one control
+thread, one velocity command, one status and one route ahead (for the traffic rule of the
+other replicas, :mod:`service.control.fleet`) per control period. The sessions of one control
 plane step through one :class:`~service.control.gate.StepGate`: one at a time in arrival order,
 a slow step (a re-plan) delaying the others by at most the gate's ``patience``.
 
@@ -51,7 +52,7 @@ from service import convert
 from service.core import GridMap, Obstacle, RobotState, Twist
 from service.core.nav.interventions import Interventions
 from service.core.navigator import FusionNavigator, NavStatus, NavStep
-from service.core.traffic import must_hold, outside
+from service.core.traffic import must_hold, outside, route_of
 
 from .gate import StepGate
 from .registry import RobotRecord
@@ -81,9 +82,11 @@ class SessionTiming:
 class CommandChannel:
     """The velocity command stream to one robot: JSON ``VelocityCommand`` on its ``cmd_vel``
     key with one ``seq`` per robot across sessions, and optionally the same command as a ROS 2
-    ``Twist`` (CDR) on ``{ros2_namespace}/cmd_vel``. Each command carries ``epoch``, the robot's
-    controller lease; past ``valid_until`` [``clock`` s] the channel is fenced and publishes
-    nothing (the coordinator moves it on with every lease renewal)."""
+    ``Twist`` (CDR) on ``{ros2_namespace}/cmd_vel``; next to it the robot's status and its
+    route ahead (``RouteAhead``, for the other replicas' traffic rule). Each command and route
+    carries ``epoch``, the robot's controller lease; past ``valid_until`` [``clock`` s] the
+    channel is fenced and publishes nothing (the coordinator moves it on with every lease
+    renewal)."""
 
     def __init__(self, session: zenoh.Session, keys: KeySpace, robot_id: str, source: str,
                  ros2_namespace: str | None = None,
@@ -102,6 +105,9 @@ class CommandChannel:
             ros2_cmd_vel(ros2_namespace), encoding=zenoh.Encoding.APPLICATION_CDR, **options))
         self._status = session.declare_publisher(keys.status(robot_id), encoding=JSON,
                                                  express=True)
+        self._route = session.declare_publisher(keys.route(robot_id), encoding=JSON,
+                                                express=True)
+        self._route_seq = 0
 
     @property
     def fenced(self) -> bool:
@@ -130,8 +136,20 @@ class CommandChannel:
         if not self.fenced:
             self._status.put(encode(status))
 
+    def publish_route(self, route: tuple[np.ndarray | None, float, float], session_id: str,
+                      map_id: str | None) -> None:
+        """Publish the route ahead (:func:`~service.core.traffic.route_of`'s ``(path or None,
+        speed, distance remaining)``) of the navigation ``session_id`` on ``map_id``, unless
+        :attr:`fenced`."""
+        if self.fenced:
+            return
+        self._route_seq += 1
+        self._route.put(encode(convert.route_ahead(
+            *route, seq=self._route_seq, stamp=time.time(), source=self.source,
+            epoch=self.epoch, session_id=session_id, map_id=map_id)))
+
     def close(self) -> None:
-        for pub in (self._json, self._cdr, self._status):
+        for pub in (self._json, self._cdr, self._status, self._route):
             if pub is not None:
                 pub.undeclare()
 
@@ -149,8 +167,10 @@ class NavigationSession:
                  state: RobotState, channel: CommandChannel, timing: SessionTiming, *,
                  clock: Callable[[], float] = time.monotonic,
                  gate: StepGate | None = None, session_id: str | None = None,
-                 fleet: Callable[[str], FleetView] | None = None) -> None:
+                 fleet: Callable[[str], FleetView] | None = None,
+                 map_id: str | None = None) -> None:
         self.record = record
+        self.map_id = map_id
         self.robot_id = record.robot_id
         self.session_id = session_id or uuid.uuid4().hex[:12]
         self.navigator = navigator
@@ -317,6 +337,7 @@ class NavigationSession:
         self._nav_status = result.status
         status = self._status(new_events)
         self.channel.publish_status(status)
+        self.channel.publish_route(route_of(self.navigator), self.session_id, self.map_id)
         return status
 
     def _record_state(self, state: RobotState, obstacles: list[Obstacle]) -> None:
@@ -381,6 +402,9 @@ class NavigationSession:
         self.status = self._status(events, state=state, reason=reason, message=message,
                                    field=field)
         self.channel.publish_status(self.status)
+        if reason != REPLACED:  # no route ahead any more (a new goal's session sends its own)
+            self.channel.publish_route((None, self.navigator.dwa_options.max_speed, 0.0),
+                                       self.session_id, self.map_id)
         log.info("robot %s session %s ended %s (%s)", self.robot_id, self.session_id,
                  state.value, reason)
 

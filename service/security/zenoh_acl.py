@@ -21,13 +21,16 @@ every robot              egress     liveliness_token                       ``P/s
 every robot              egress     declare_subscriber                     ``P/robots/*/odom``,
                                                                            ``P/robots/*/obstacles``
 every service            ingress    put                                    ``P/robots/*/cmd_vel``,
-                                                                           ``P/robots/*/status``
+                                                                           ``P/robots/*/status``,
+                                                                           ``P/robots/*/route``
 every service            ingress    declare_subscriber                     ``P/robots/*/odom``,
                                                                            ``P/robots/*/obstacles``,
-                                                                           ``P/robots/*/status``
+                                                                           ``P/robots/*/status``,
+                                                                           ``P/robots/*/route``
 every service            egress     put                                    the same
 every service            egress     declare_subscriber                     ``P/robots/*/cmd_vel``,
-                                                                           ``P/robots/*/status``
+                                                                           ``P/robots/*/status``,
+                                                                           ``P/robots/*/route``
 every service            ingress    liveliness_token                       ``P/services/*``,
                                                                            ``P/leases/*/*``
 every service            ingress    declare_liveliness_subscriber,         ``P/robots/*``,
@@ -40,7 +43,9 @@ every router             both       every message                          ``P/*
 (``P`` is the key space prefix, ``fusionnav`` by default.) So robot ``R`` may publish only
 its own odometry and obstacles, declare only its own liveliness token, subscribe only to its
 own commands and learn which services are alive; only services may command robots and publish
-their status; replicas of the service hear each other's statuses and lease tokens (scale-out).
+their status and route ahead; replicas of the service hear each other's statuses, routes and
+lease tokens (scale-out: every replica's traffic rule sees the routes of the robots the others
+drive). Robots do not receive the routes.
 The egress ``declare_subscriber`` rules forward the subscriptions of the other side: a Zenoh
 publisher stops sending once it learns that nothing matches its key, so without them a robot's
 odometry publisher, or the service's command publisher, falls silent after its first message.
@@ -120,15 +125,15 @@ def access_control(identities: Sequence[Identity], keys: KeySpace | None = None,
             _rule("robots-receive-odometry", "egress", ["put"], [keys.odom("*")]),
         ]
     policy("robots", robots, robot_rules)
-    status = keys.status("*")
+    status, route = keys.status("*"), keys.route("*")
     tokens = [keys.robot_alive("*"), keys.service_alive("*"), keys.lease_alive("*", "*")]
     own_tokens = [keys.service_alive("*"), keys.lease_alive("*", "*")]
     policy("services", services, [
-        _rule("services-publish", "ingress", ["put"], [keys.cmd_vel("*"), status]),
-        _rule("services-subscribe", "ingress", ["declare_subscriber"], [*sensed, status]),
-        _rule("services-receive", "egress", ["put"], [*sensed, status]),
+        _rule("services-publish", "ingress", ["put"], [keys.cmd_vel("*"), status, route]),
+        _rule("services-subscribe", "ingress", ["declare_subscriber"], [*sensed, status, route]),
+        _rule("services-receive", "egress", ["put"], [*sensed, status, route]),
         _rule("services-see-listeners", "egress", ["declare_subscriber"],
-              [keys.cmd_vel("*"), status]),
+              [keys.cmd_vel("*"), status, route]),
         _rule("services-tokens", "ingress", ["liveliness_token"], own_tokens),
         _rule("services-watch", "ingress", WATCH, tokens),
         _rule("services-see-tokens", "egress", ["liveliness_token"], tokens),
