@@ -294,7 +294,8 @@ class RobotSummary(WireModel):
     online: bool
     map_id: MapId | None = Field(
         None, description="the map the robot is on: the one its odometry names, else the map of "
-                          "its latest navigation here; robots on different maps never interact")
+                          "the route another replica publishes for it, else the map of its "
+                          "latest navigation here; robots on different maps never interact")
     odometry: Odometry | None = None
     odometry_age: float | None = Field(None, description="since the last odometry [s]")
     navigation: NavigationStatus | None = Field(None, description="the latest session")

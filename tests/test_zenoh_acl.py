@@ -167,7 +167,8 @@ def test_r1_cannot_receive_or_forge_r2s_commands(plane: ControlPlane, r2: Robot,
     spied: list[str] = []
     settings = ZenohSettings(mode="client", config_file=configs["r1"])
     with open_session(settings) as spy, open_session(settings) as forger:
-        for key in (KEYS.cmd_vel("r2"), KEYS.cmd_vel("*"), KEYS.status("r2"), "fusionnav/**"):
+        for key in (KEYS.cmd_vel("r2"), KEYS.cmd_vel("*"), KEYS.status("r2"), KEYS.route("r2"),
+                    "fusionnav/**"):
             spy.declare_subscriber(key, lambda s: spied.append(str(s.key_expr)))
         assert wait_until(lambda: plane.registry.get("r2") is not None)
         forged = VelocityCommand(seq=10**6, stamp=time.time(), source="forger",
@@ -175,12 +176,15 @@ def test_r1_cannot_receive_or_forge_r2s_commands(plane: ControlPlane, r2: Robot,
         for _ in range(5):
             forger.put(KEYS.cmd_vel("r2"), encode(forged))
             forger.put(KEYS.status("r2"), b"{}")
+            forger.put(KEYS.route("r2"), b"{}")  # a robot cannot pose as a replica's route
             plane.cancel("r2")  # the service's zero command to r2
             time.sleep(0.05)
         assert wait_until(lambda: len(r2.commands) >= 5)
         time.sleep(0.3)
     assert {c.source for c in r2.commands} == {plane.service_id}
     assert spied == []
+    rec = plane.registry.get("r2")
+    assert rec is not None and rec.route_at == 0.0  # no forged route reached the service
 
 
 def start_sim(robot_id: str, config: Path) -> subprocess.Popen[str]:
@@ -207,20 +211,25 @@ def test_fusionnav_sim_gets_in_with_its_certificate_only_as_itself(
             assert proc.wait(timeout=10) == 0
 
 
-def test_replicas_hear_each_others_status_and_leases(plane: ControlPlane,
-                                                     configs: dict[str, Path]) -> None:
+def test_replicas_hear_each_others_status_routes_and_leases(plane: ControlPlane,
+                                                            configs: dict[str, Path]) -> None:
     statuses: list[str] = []
+    routes: list[str] = []
     leases: list[str] = []
     with open_session(ZenohSettings(mode="client", config_file=configs["svc2"])) as other:
         other.declare_subscriber(KEYS.status("*"), lambda s: statuses.append(str(s.key_expr)))
+        other.declare_subscriber(KEYS.route("*"), lambda s: routes.append(str(s.key_expr)))
         other.liveliness().declare_subscriber(KEYS.lease_alive("*", "*"), lambda s: leases.append(
             str(s.key_expr)), history=True)
         assert plane.session is not None
         token = plane.session.liveliness().declare_token(KEYS.lease_alive("r1", plane.service_id))
         publisher = plane.session.declare_publisher(KEYS.status("r1"))
+        route = plane.session.declare_publisher(KEYS.route("r1"))
         assert wait_until(lambda: (publisher.put(b"{}"), statuses)[1])
+        assert wait_until(lambda: (route.put(b"{}"), routes)[1])
         assert wait_until(lambda: leases == [KEYS.lease_alive("r1", plane.service_id)])
         publisher.undeclare()
+        route.undeclare()
         token.undeclare()
 
 

@@ -1,0 +1,159 @@
+"""Yield negotiation across replicas, end to end with real processes on loopback: a Zenoh
+router, two ``fusionnav serve`` replicas on one PostgreSQL database and two ``fusionnav sim``
+robots head-on in the 2 m wide, 10 m long corridor, each robot driven by a DIFFERENT replica
+(each goal is sent to the replica that should drive it: the least-loaded live replica, ties to
+the receiving one). Each replica hears the other's route ahead for its robot, so both yield
+rules agree: one robot yields, both arrive, and an independent watcher of the odometry sees
+the footprints never overlap.
+
+Every wait is bounded; every process is killed in a finaliser.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import threading
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from client.http import PlannerClient
+from client.transport.codec import decode
+from client.transport.config import ZenohSettings, free_tcp_port, open_session
+from client.transport.keys import KeySpace
+from schemas.robot import NavigationStatus, RouteAhead
+from service.core.mapfiles import save_map
+
+from .test_e2e_fleet import Separation, corridor_world
+from .test_e2e_navigation import Proc, wait_for
+from .test_failover import Replica
+
+pytestmark = pytest.mark.timeout(240)
+
+KEYS = KeySpace()
+SPEED = 1.0  # [m/s] controller and robots
+RADIUS = 0.3  # [m] footprint: two robots cannot pass each other in the 2 m corridor
+MISSIONS = {"a": ((1.0, 3.0, 0.0), (15.0, 3.0)), "b": ((15.0, 3.0, math.pi), (1.0, 3.0))}
+DRIVER = {"a": "svc-a", "b": "svc-b"}
+FINAL = ("succeeded", "failed", "cancelled")
+
+
+@dataclass
+class Heard:
+    """What a Zenoh client of the router hears: the sources of each robot's routes, and the
+    yields its statuses report (state ``paused`` with ``YIELDING``, or a ``yielding`` event)."""
+
+    routes: dict[str, set[str]] = field(default_factory=dict)
+    yields: dict[str, list[str]] = field(default_factory=dict)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def on_route(self, sample: zenoh.Sample) -> None:
+        route = decode(sample.payload.to_bytes(), RouteAhead)
+        with self.lock:
+            self.routes.setdefault(KEYS.robot_id_of(str(sample.key_expr)) or "?",
+                                   set()).add(route.source)
+
+    def on_status(self, sample: zenoh.Sample) -> None:
+        status = decode(sample.payload.to_bytes(), NavigationStatus)
+        found = [e.message for e in status.events if e.kind == "yielding"]
+        if status.reason == "YIELDING":
+            found.append(status.message or "")
+        if found:
+            with self.lock:
+                self.yields.setdefault(status.robot_id, []).extend(found)
+
+
+@dataclass
+class System:
+    replicas: dict[str, Replica]
+    sims: dict[str, Proc]
+    separation: Separation
+    heard: Heard
+
+
+@pytest.fixture
+def system(pg_url: str, tmp_path: Path) -> Iterator[System]:
+    router = f"tcp/127.0.0.1:{free_tcp_port()}"
+    map_file = save_map(corridor_world(), tmp_path / "corridor.yaml")[0]
+    procs: list[Proc] = []
+    replicas: dict[str, Replica] = {}
+    sims: dict[str, Proc] = {}
+    separation = watcher = None
+    try:  # everything starts at once (the robots and replicas connect when the router is up)
+        procs.append(Proc(["router", "--listen", router]))
+        for rid in DRIVER.values():
+            replicas[rid] = Replica(rid, pg_url, router)
+        separation = Separation()
+        for rid, (start, _) in MISSIONS.items():
+            sims[rid] = Proc(["sim", "--robot-id", rid, "--map", str(map_file), "--start",
+                              ",".join(map(str, start)), "--max-speed", str(SPEED),
+                              "--radius", str(RADIUS), "--connect",
+                              f"{router},{separation.endpoint}", "--listen", ""])
+        for rid, sim in sims.items():
+            wait_for(lambda sim=sim: any("ready" in line for line in sim.lines)
+                     or sim.popen.poll() is not None, 60, f"robot {rid} to start")
+            assert sim.popen.poll() is None, sim.output()
+        for replica in replicas.values():
+            wait_for(replica.ready, 90, f"replica {replica.id} to be ready")
+        heard = Heard()
+        watcher = open_session(ZenohSettings(mode="client", connect=router, listen=""))
+        watcher.declare_subscriber(KEYS.route("*"), heard.on_route)
+        watcher.declare_subscriber(KEYS.status("*"), heard.on_status)
+        yield System(replicas, sims, separation, heard)
+    finally:
+        everything = [*sims.values(), *(r.proc for r in replicas.values()), *procs]
+        for proc in everything:  # signal all, then wait for each
+            if proc.popen.poll() is None:
+                proc.popen.send_signal(signal.SIGTERM)
+        for replica in replicas.values():
+            replica.close()
+        for proc in everything:
+            proc.kill(signal.SIGTERM)
+        if watcher is not None:
+            watcher.close()
+        if separation is not None:
+            separation.close()
+
+
+def test_robots_driven_by_different_replicas_yield_to_each_other_in_a_corridor(
+        system: System) -> None:
+    replicas = system.replicas
+    with PlannerClient(replicas["svc-a"].url) as client:
+        map_id = client.upload_map(corridor_world(), name="corridor").id
+    for rid in MISSIONS:
+        for replica in replicas.values():
+            wait_for(lambda rid=rid, r=replica: r.robot(rid).get("odometry"), 30,
+                     f"odometry of {rid} on {replica.id}")
+    for rid, (_, goal) in MISSIONS.items():  # a to svc-a (a tie: the receiving replica), then
+        response = replicas[DRIVER[rid]].http.post(  # b to svc-b (the one with fewer)
+            f"/v1/robots/{rid}/navigate", json={
+                "map_id": map_id, "goal": {"x": goal[0], "y": goal[1]},
+                "controller": {"max_speed": SPEED, "robot_radius": RADIUS}})
+        assert response.status_code == 202, response.text
+
+    def finished() -> bool:
+        return all((replicas[DRIVER[rid]].robot(rid).get("navigation") or {}).get("state")
+                   in FINAL for rid in MISSIONS)
+
+    wait_for(finished, 150, "both navigations to end")
+    for rid, (_, goal) in MISSIONS.items():
+        detail = replicas[DRIVER[rid]].robot(rid)
+        nav = detail["navigation"]
+        assert nav["state"] == "succeeded", (rid, nav["reason"], nav["message"])
+        pose = detail["odometry"]["pose"]
+        assert math.hypot(pose["x"] - goal[0], pose["y"] - goal[1]) <= 0.3
+    for rid, sim in system.sims.items():
+        assert not any("COLLISION" in line for line in sim.lines), f"{rid}:\n{sim.output()}"
+    assert 0.0 < system.separation.min_gap < math.inf, system.separation.min_gap
+    with system.heard.lock:
+        routes = {rid: set(sources) for rid, sources in system.heard.routes.items()}
+        yields = {rid: list(found) for rid, found in system.heard.yields.items()}
+    assert routes == {rid: {DRIVER[rid]} for rid in MISSIONS}, routes  # one driver each
+    assert yields, "no robot yielded"
+    other = {"a": "b", "b": "a"}
+    assert all(f"yielding to {other[rid]}" in message for rid, found in yields.items()
+               for message in found), yields
