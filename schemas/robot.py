@@ -204,7 +204,10 @@ class RouteAhead(WireModel):
     ``epoch``), so that every replica's traffic rule sees the same route for it: the
     ``waypoints`` still ahead (from the current key point; empty once the navigation has ended),
     the nominal ``speed`` [m/s] and the ``distance_remaining`` along the path [m], on the stored
-    map ``map_id`` (``None``: a map given inline). The pose comes from the robot's odometry."""
+    map ``map_id`` (``None``: a map given inline). The pose comes from the robot's odometry.
+    Waypoints are ``[x, y]`` pairs [m], not ``Point2D`` objects: the message goes out every
+    control period for every driven robot and is read by every other replica, and pairs cost
+    about a third as much to encode and validate."""
 
     seq: int = Field(ge=0)
     stamp: Finite = Field(description="wall-clock time of this route [s]")
@@ -212,7 +215,8 @@ class RouteAhead(WireModel):
     epoch: int = Field(default=0, ge=0, description="its controller lease's epoch")
     session_id: str = Field(max_length=64, description="the navigation it drives")
     map_id: MapId | None = None
-    waypoints: list[Point2D] = Field(default_factory=list, max_length=MAX_ROUTE_POINTS)
+    waypoints: list[tuple[Finite, Finite]] = Field(default_factory=list,
+                                                   max_length=MAX_ROUTE_POINTS)
     speed: Finite = Field(gt=0, le=100, description="nominal speed [m/s]")
     distance_remaining: NonNegative = Field(description="along the path [m]")
 

@@ -239,7 +239,7 @@ def route_ahead(path: np.ndarray | None, speed: float, remaining: float, **field
     waypoints ahead, or ``None`` for none) -> ``RouteAhead`` with ``fields`` (``seq``, ``stamp``,
     ``source``, ``epoch``, ``session_id``, ``map_id``); waypoints beyond ``MAX_ROUTE_POINTS``
     are cut, a non-finite distance remaining is sent as 0."""
-    points = [] if path is None else _points(np.asarray(path)[:MAX_ROUTE_POINTS])
+    points = [] if path is None else np.asarray(path, dtype=float)[:MAX_ROUTE_POINTS].tolist()
     return RouteAhead(waypoints=points, speed=speed,
                       distance_remaining=remaining if math.isfinite(remaining) else 0.0,
                       **fields)
@@ -248,8 +248,7 @@ def route_ahead(path: np.ndarray | None, speed: float, remaining: float, **field
 def route_path(route: RouteAhead) -> tuple[np.ndarray | None, float, float]:
     """``RouteAhead`` -> the traffic rule's ``(path (k, 2) or None, speed, distance
     remaining)``, as :func:`service.core.traffic.route_of` gives them for a local navigation."""
-    path = (np.array([(p.x, p.y) for p in route.waypoints], dtype=float)
-            if route.waypoints else None)
+    path = np.array(route.waypoints, dtype=float) if route.waypoints else None
     return path, route.speed, route.distance_remaining
 
 
