@@ -27,6 +27,7 @@ from client.transport.config import ZenohSettings, free_tcp_port, open_session
 from client.transport.keys import KeySpace
 from schemas.robot import NavigationStatus, RouteAhead
 from service.core.mapfiles import save_map
+from service.core.traffic import TrafficOptions
 
 from .test_e2e_fleet import Separation, corridor_world
 from .test_e2e_navigation import Proc, wait_for
@@ -121,6 +122,8 @@ def system(pg_url: str, tmp_path: Path) -> Iterator[System]:
 
 def test_robots_driven_by_different_replicas_yield_to_each_other_in_a_corridor(
         system: System) -> None:
+    half_width = 1.0  # [m] the corridor's clearance on its centre line
+    assert half_width < 3 * RADIUS + TrafficOptions().margin, "not a narrow passage: no yield"
     replicas = system.replicas
     with PlannerClient(replicas["svc-a"].url) as client:
         map_id = client.upload_map(corridor_world(), name="corridor").id
