@@ -70,6 +70,13 @@ class Proc:
     def output(self) -> str:
         return "\n".join(self.lines)
 
+    def started(self, what: str, timeout: float = 60) -> None:
+        """Wait until the process prints its ``ready`` line; fail with its output if it exits
+        first."""
+        wait_for(lambda: any("ready" in line for line in self.lines)
+                 or self.popen.poll() is not None, timeout, what)
+        assert self.popen.poll() is None, self.output()
+
     def kill(self, sig: int = signal.SIGKILL) -> None:
         if self.popen.poll() is None:
             self.popen.send_signal(sig)
@@ -144,9 +151,7 @@ class Fleet:
                 "--max-speed", str(SPEED), "--connect", connect, "--listen", listen, *extra]
         proc = Proc(args)
         self.robots[robot_id] = proc
-        wait_for(lambda: any("ready" in line for line in proc.lines) or proc.popen.poll()
-                 is not None, 60, f"robot {robot_id} to start")
-        assert proc.popen.poll() is None, proc.output()
+        proc.started(f"robot {robot_id} to start")
         return proc
 
     def close(self) -> None:

@@ -95,9 +95,7 @@ def system(pg_url: str, tmp_path: Path) -> Iterator[System]:
                               "--radius", str(RADIUS), "--connect",
                               f"{router},{separation.endpoint}", "--listen", ""])
         for rid, sim in sims.items():
-            wait_for(lambda sim=sim: any("ready" in line for line in sim.lines)
-                     or sim.popen.poll() is not None, 60, f"robot {rid} to start")
-            assert sim.popen.poll() is None, sim.output()
+            sim.started(f"robot {rid} to start")
         for replica in replicas.values():
             wait_for(replica.ready, 90, f"replica {replica.id} to be ready")
         heard = Heard()
