@@ -200,6 +200,15 @@ def test_the_route_names_the_map_and_robots_on_other_maps_do_not_interact(navs) 
     assert len(side.fleet.view("a", map_id="corridor", grid=GRID).obstacles) == 1
 
 
+def test_a_newer_replicas_route_with_fields_unknown_here_still_counts(navs) -> None:
+    side = Replica("svc-a", {"a": navs["a"]})
+    side.tick()
+    newer = route(navs["b"])[:-1] + b', "reservations": [[1, 2]]}'
+    side.hear("b", "route", newer)
+    assert side.agent("b").navigating
+    assert side.registry.faults.snapshot()[0] == {}
+
+
 def test_a_long_route_is_cut_to_the_schema_limit() -> None:
     path = np.column_stack([np.linspace(0, 100, MAX_ROUTE_POINTS + 50), np.zeros(
         MAX_ROUTE_POINTS + 50)])
