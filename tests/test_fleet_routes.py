@@ -21,7 +21,7 @@ from client.transport.config import ZenohSettings, free_tcp_port, open_session
 from client.transport.keys import KeySpace
 from schemas.robot import MAX_ROUTE_POINTS, Odometry, Pose2D, RouteAhead
 from service import convert
-from service.control import ControlPlane
+from service.control import ControlOptions, ControlPlane
 from service.control.fleet import FleetTraffic
 from service.control.registry import RegistryLimits, RobotRegistry
 from service.core import RobotState
@@ -312,3 +312,25 @@ def test_two_planes_each_driving_one_robot_reach_the_same_decisions(endpoint: st
             session.close()
         for plane in planes.values():
             plane.close()
+
+
+def test_a_plane_without_fleet_awareness_publishes_no_routes(endpoint: str) -> None:
+    """Its robots do not follow the rule, so they must not look to the others as if they did
+    (they stay moving obstacles); its statuses are the positive control."""
+    heard: dict[str, int] = {"status": 0, "route": 0}
+    options = ControlOptions(fleet_awareness=False)
+    with ControlPlane(ZenohSettings(listen=endpoint), options=options) as plane, \
+            open_session(ZenohSettings(connect=endpoint)) as robot:
+        for topic in heard:
+            robot.declare_subscriber(KEYS.robot_topic("a", topic), lambda s, t=topic: heard.
+                                     __setitem__(t, heard[t] + 1))
+        link = RobotLink(robot, "a", footprint=RADIUS).__enter__()
+        (x, y, theta), goal = STARTS["a"]
+        assert wait_until(lambda: (link.publish_odometry(x, y, theta, 0.0, 0.0),
+                                   plane.registry.get("a"))[1])
+        plane.navigate("a", GRID, goal)
+        assert wait_until(lambda: (link.publish_odometry(x, y, theta, 0.0, 0.0),
+                                   heard["status"] >= 5)[1], 10)
+        plane.cancel("a")
+        link.close()
+    assert heard["route"] == 0

@@ -3,9 +3,8 @@ and the traffic rule's decision for it (:mod:`service.core.traffic`).
 
 Which map a robot is on: the ``map_id`` it publishes in its odometry, else the map of the route
 another replica publishes for it, else the map of its latest navigation on this service, else
-unknown. A robot of unknown map counts as present on every map
-(an idle robot that never said where it is could stand in anyone's way); robots known to be on
-different maps never interact.
+unknown. A robot of unknown map counts as present on every map (an idle robot that never said
+where it is could stand in anyone's way); robots known to be on different maps never interact.
 
 A robot whose odometry is stale stands at its last pose (it may well still be there), unless
 it overlaps the footprint of the robot asking (then it cannot be there: two robots do not
@@ -20,7 +19,8 @@ within ``odom_timeout``), comes from another service (this one's own sessions ar
 directly, and a live session here wins over any route heard) and is not of a lower epoch than
 a fresh route heard before (a replica that lost the robot). So every replica's scheduler sees
 the same agents and, the rule being deterministic, reaches the same decisions; each replica
-acts on those of the robots it drives. The others (idle robots, and robots whose route is
+acts on those of the robots it drives (a replica without fleet awareness publishes no routes:
+its robots do not follow the rule). The others (idle robots, and robots whose route is
 stale or missing) are moving obstacles that navigating robots avoid and, when one stands in
 the way, re-plan around (the deadlock rule). The agents and decisions of a map are computed at
 most once per control period and shared by its sessions.

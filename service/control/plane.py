@@ -308,7 +308,8 @@ class ControlPlane:
             if channel is None:
                 assert self.session is not None, "the control plane is not open"
                 channel = CommandChannel(self.session, self.keys, robot_id, self.service_id,
-                                         self.options.ros2_namespace)
+                                         self.options.ros2_namespace,
+                                         routes=self.options.fleet_awareness)
                 self._channels[robot_id] = channel
             return channel
 

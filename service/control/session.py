@@ -83,13 +83,14 @@ class CommandChannel:
     """The velocity command stream to one robot: JSON ``VelocityCommand`` on its ``cmd_vel``
     key with one ``seq`` per robot across sessions, and optionally the same command as a ROS 2
     ``Twist`` (CDR) on ``{ros2_namespace}/cmd_vel``; next to it the robot's status and its
-    route ahead (``RouteAhead``, for the other replicas' traffic rule). Each command and route
+    route ahead (``RouteAhead``, for the other replicas' traffic rule; only with ``routes``: a
+    robot that does not follow the rule must not look as if it did). Each command and route
     carries ``epoch``, the robot's controller lease; past ``valid_until`` [``clock`` s] the
     channel is fenced and publishes nothing (the coordinator moves it on with every lease
     renewal)."""
 
     def __init__(self, session: zenoh.Session, keys: KeySpace, robot_id: str, source: str,
-                 ros2_namespace: str | None = None,
+                 ros2_namespace: str | None = None, *, routes: bool = True,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.source = source
         self.seq = 0
@@ -105,8 +106,8 @@ class CommandChannel:
             ros2_cmd_vel(ros2_namespace), encoding=zenoh.Encoding.APPLICATION_CDR, **options))
         self._status = session.declare_publisher(keys.status(robot_id), encoding=JSON,
                                                  express=True)
-        self._route = session.declare_publisher(keys.route(robot_id), encoding=JSON,
-                                                express=True)
+        self._route = (session.declare_publisher(keys.route(robot_id), encoding=JSON,
+                                                 express=True) if routes else None)
         self._route_seq = 0
 
     @property
@@ -140,8 +141,8 @@ class CommandChannel:
                       map_id: str | None) -> None:
         """Publish the route ahead (:func:`~service.core.traffic.route_of`'s ``(path or None,
         speed, distance remaining)``) of the navigation ``session_id`` on ``map_id``, unless
-        :attr:`fenced`."""
-        if self.fenced:
+        :attr:`fenced` (or made without ``routes``)."""
+        if self._route is None or self.fenced:
             return
         self._route_seq += 1
         self._route.put(encode(convert.route_ahead(
