@@ -226,6 +226,34 @@ def endpoint() -> str:
     return f"tcp/127.0.0.1:{free_tcp_port()}"
 
 
+class StandingRobot:
+    """Robot ``robot_id`` of :data:`STARTS` on its own client session of ``endpoint``,
+    publishing odometry at its start at 20 Hz from a thread (nothing executes the commands)."""
+
+    def __init__(self, robot_id: str, endpoint: str, mode: str = "client") -> None:
+        self.session = open_session(ZenohSettings(mode=mode, connect=(endpoint,)))
+        self.link = RobotLink(self.session, robot_id, footprint=RADIUS).__enter__()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, args=STARTS[robot_id][0], daemon=True)
+        self._thread.start()
+
+    def _run(self, x: float, y: float, theta: float) -> None:
+        while not self._stop.wait(0.05):
+            self.link.publish_odometry(x, y, theta, 0.0, 0.0)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
+        self.link.close()
+        self.session.close()
+
+
+def heard_of(plane: ControlPlane, robots: list[str]) -> bool:
+    """The plane has odometry of every robot of ``robots``."""
+    return all((rec := plane.registry.get(rid)) is not None and rec.odometry() is not None
+               for rid in robots)
+
+
 def test_routes_are_bounded_like_the_other_robot_inputs(endpoint: str, navs) -> None:
     limit = 4096
     with ControlPlane(ZenohSettings(listen=endpoint), service_id="svc-a",
@@ -251,37 +279,23 @@ def test_routes_are_bounded_like_the_other_robot_inputs(endpoint: str, navs) -> 
 
 def test_two_planes_each_driving_one_robot_reach_the_same_decisions(endpoint: str) -> None:
     """Replica a drives robot a, replica b robot b, through one Zenoh network; the robots
-    stand still (nothing executes the commands), so both planes judge the same scene."""
+    stand still, so both planes judge the same scene."""
     planes = {"a": ControlPlane(ZenohSettings(mode="router", listen=(endpoint,)),
                                 service_id="svc-a"),
               "b": ControlPlane(ZenohSettings(mode="client", connect=(endpoint,)),
                                 service_id="svc-b")}
-    stop = threading.Event()
-    threads: list[threading.Thread] = []
-    robots: list[tuple[zenoh.Session, RobotLink]] = []
+    robots: list[StandingRobot] = []
     routes: list[RouteAhead] = []
+    watcher = None
     try:
         for plane in planes.values():
             plane.open()
         watcher = open_session(ZenohSettings(mode="client", connect=(endpoint,)))
-        robots.append((watcher, None))  # type: ignore[arg-type]
         watcher.declare_subscriber(KEYS.route("a"), lambda s: routes.append(
             decode(s.payload.to_bytes(), RouteAhead)))
-        for rid, ((x, y, theta), _) in STARTS.items():
-            session = open_session(ZenohSettings(mode="client", connect=(endpoint,)))
-            link = RobotLink(session, rid, footprint=RADIUS).__enter__()
-            robots.append((session, link))
-
-            def publish(link=link, x=x, y=y, theta=theta) -> None:
-                while not stop.wait(0.05):
-                    link.publish_odometry(x, y, theta, 0.0, 0.0)
-
-            threads.append(threading.Thread(target=publish, daemon=True))
-            threads[-1].start()
+        robots.extend(StandingRobot(rid, endpoint) for rid in STARTS)
         for plane in planes.values():
-            assert wait_until(lambda p=plane: all(
-                (r := p.registry.get(rid)) is not None and r.odometry() is not None
-                for rid in STARTS), 10)
+            assert wait_until(lambda p=plane: heard_of(p, list(STARTS)), 10)
         dwa = DWAOptions(robot_radius=RADIUS, max_speed=1.0, dt=0.1)
         planner = PlannerOptions(robot_radius=RADIUS, safety_margin=0.1)
         for rid, plane in planes.items():
@@ -303,13 +317,10 @@ def test_two_planes_each_driving_one_robot_reach_the_same_decisions(endpoint: st
         planes["a"].cancel("a")
         assert wait_until(lambda: routes[-1].waypoints == [], 5)  # the navigation ended
     finally:
-        stop.set()
-        for thread in threads:
-            thread.join()
-        for session, link in robots:
-            if link is not None:
-                link.close()
-            session.close()
+        for robot in robots:
+            robot.close()
+        if watcher is not None:
+            watcher.close()
         for plane in planes.values():
             plane.close()
 
@@ -320,17 +331,17 @@ def test_a_plane_without_fleet_awareness_publishes_no_routes(endpoint: str) -> N
     heard: dict[str, int] = {"status": 0, "route": 0}
     options = ControlOptions(fleet_awareness=False)
     with ControlPlane(ZenohSettings(listen=endpoint), options=options) as plane, \
-            open_session(ZenohSettings(connect=endpoint)) as robot:
+            open_session(ZenohSettings(connect=endpoint)) as watcher:
         for topic in heard:
-            robot.declare_subscriber(KEYS.robot_topic("a", topic), lambda s, t=topic: heard.
-                                     __setitem__(t, heard[t] + 1))
-        link = RobotLink(robot, "a", footprint=RADIUS).__enter__()
-        (x, y, theta), goal = STARTS["a"]
-        assert wait_until(lambda: (link.publish_odometry(x, y, theta, 0.0, 0.0),
-                                   plane.registry.get("a"))[1])
-        plane.navigate("a", GRID, goal)
-        assert wait_until(lambda: (link.publish_odometry(x, y, theta, 0.0, 0.0),
-                                   heard["status"] >= 5)[1], 10)
-        plane.cancel("a")
-        link.close()
+            watcher.declare_subscriber(KEYS.robot_topic("a", topic), lambda s, t=topic: heard.
+                                       __setitem__(t, heard[t] + 1))
+        robot = StandingRobot("a", endpoint, mode="peer")
+        try:
+            assert wait_until(lambda: heard_of(plane, ["a"]), 10)
+            plane.navigate("a", GRID, STARTS["a"][1])
+            assert wait_until(lambda: heard["status"] >= 5, 10), (
+                heard, plane.session_of("a").status)
+            plane.cancel("a")
+        finally:
+            robot.close()
     assert heard["route"] == 0
