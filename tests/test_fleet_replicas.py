@@ -38,7 +38,10 @@ pytestmark = pytest.mark.timeout(240)
 KEYS = KeySpace()
 SPEED = 1.0  # [m/s] controller and robots
 RADIUS = 0.3  # [m] footprint: two robots cannot pass each other in the 2 m corridor
-MISSIONS = {"a": ((1.0, 3.0, 0.0), (15.0, 3.0)), "b": ((15.0, 3.0, math.pi), (1.0, 3.0))}
+# head-on through the corridor, from the lower corners of its open ends to the upper ones, so
+# that the robot that yields waits off the other's way (with starts and goals on the centre
+# line each one's goal is where the other stands, and only deadlock re-plans untangle them)
+MISSIONS = {"a": ((1.0, 1.5, 0.0), (15.0, 4.5)), "b": ((15.0, 1.5, math.pi), (1.0, 4.5))}
 DRIVER = {"a": "svc-a", "b": "svc-b"}
 FINAL = ("succeeded", "failed", "cancelled")
 
