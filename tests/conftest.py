@@ -5,6 +5,7 @@ from __future__ import annotations
 import uuid
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
 import zenoh
@@ -15,6 +16,9 @@ from service.store.postgres import PostgresMapStore
 from service.store.sql import SqlMapStore
 from tests.pgcluster import PgCluster
 from tests.tlskit import wait_until
+
+if TYPE_CHECKING:
+    from tests.test_e2e_navigation import Service
 
 DATA = Path(__file__).parent / "data"
 MOVINGAI = DATA / "movingai"
@@ -50,6 +54,19 @@ def pg_cluster() -> Iterator[PgCluster]:
         yield cluster
     finally:
         cluster.stop()
+
+
+@pytest.fixture(scope="module")
+def service() -> Iterator[Service]:
+    """``fusionnav serve`` with a memory store on free loopback ports, one per test module (the
+    end-to-end tests of robots; modules that need another service define their own)."""
+    from tests.test_e2e_navigation import Service
+
+    svc = Service()
+    try:
+        yield svc
+    finally:
+        svc.close()
 
 
 @pytest.fixture

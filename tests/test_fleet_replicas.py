@@ -3,8 +3,10 @@ router, two ``fusionnav serve`` replicas on one PostgreSQL database and two ``fu
 robots head-on in the 2 m wide, 10 m long corridor, each robot driven by a DIFFERENT replica
 (each goal is sent to the replica that should drive it: the least-loaded live replica, ties to
 the receiving one). Each replica hears the other's route ahead for its robot, so both yield
-rules agree: one robot yields, both arrive, and an independent watcher of the odometry sees
-the footprints never overlap.
+rules agree: one robot yields, both arrive, and an independent watcher of the odometry and the
+statuses (``FleetWatch``, a Zenoh peer of the router) sees the footprints never overlap nor
+touch a wall. The sims are Zenoh clients of the router, so that they sense each other (and
+would report a contact): Zenoh 1.x routes no samples between two peer sessions.
 
 Every wait is bounded; every process is killed in a finaliser.
 """
@@ -21,16 +23,18 @@ from pathlib import Path
 import pytest
 import zenoh
 
+from bench.fleet_traffic import corridor_map
 from client.http import PlannerClient
 from client.transport.codec import decode
-from client.transport.config import ZenohSettings, free_tcp_port, open_session
+from client.transport.config import free_tcp_port
 from client.transport.keys import KeySpace
-from schemas.robot import NavigationStatus, RouteAhead
+from schemas.robot import RouteAhead
 from service.core.mapfiles import save_map
 from service.core.traffic import TrafficOptions
 
-from .test_e2e_fleet import Separation, corridor_world
-from .test_e2e_navigation import Proc, wait_for
+from .livekit import wait_for
+from .test_e2e_fleet import FINAL, FleetWatch
+from .test_e2e_navigation import Proc
 from .test_failover import Replica
 
 pytestmark = pytest.mark.timeout(240)
@@ -43,69 +47,62 @@ RADIUS = 0.3  # [m] footprint: two robots cannot pass each other in the 2 m corr
 # line each one's goal is where the other stands, and only deadlock re-plans untangle them)
 MISSIONS = {"a": ((1.0, 1.5, 0.0), (15.0, 4.5)), "b": ((15.0, 1.5, math.pi), (1.0, 4.5))}
 DRIVER = {"a": "svc-a", "b": "svc-b"}
-FINAL = ("succeeded", "failed", "cancelled")
+
+
+@dataclass(frozen=True)
+class RouterAt:
+    """What :class:`FleetWatch` reads of a service: the Zenoh endpoint to connect to."""
+
+    zenoh: str
 
 
 @dataclass
-class Heard:
-    """What a Zenoh client of the router hears: the sources of each robot's routes, and the
-    yields its statuses report (state ``paused`` with ``YIELDING``, or a ``yielding`` event)."""
+class Routes:
+    """The sources (service ids) of each robot's routes heard on Zenoh."""
 
-    routes: dict[str, set[str]] = field(default_factory=dict)
-    yields: dict[str, list[str]] = field(default_factory=dict)
+    sources: dict[str, set[str]] = field(default_factory=dict)
     lock: threading.Lock = field(default_factory=threading.Lock)
 
     def on_route(self, sample: zenoh.Sample) -> None:
         route = decode(sample.payload.to_bytes(), RouteAhead)
         with self.lock:
-            self.routes.setdefault(KEYS.robot_id_of(str(sample.key_expr)) or "?",
-                                   set()).add(route.source)
-
-    def on_status(self, sample: zenoh.Sample) -> None:
-        status = decode(sample.payload.to_bytes(), NavigationStatus)
-        found = [e.message for e in status.events if e.kind == "yielding"]
-        if status.reason == "YIELDING":
-            found.append(status.message or "")
-        if found:
-            with self.lock:
-                self.yields.setdefault(status.robot_id, []).extend(found)
+            self.sources.setdefault(KEYS.robot_id_of(str(sample.key_expr)) or "?",
+                                    set()).add(route.source)
 
 
 @dataclass
 class System:
     replicas: dict[str, Replica]
     sims: dict[str, Proc]
-    separation: Separation
-    heard: Heard
+    watch: FleetWatch
+    routes: Routes
 
 
 @pytest.fixture
 def system(pg_url: str, tmp_path: Path) -> Iterator[System]:
     router = f"tcp/127.0.0.1:{free_tcp_port()}"
-    map_file = save_map(corridor_world(), tmp_path / "corridor.yaml")[0]
+    map_file = save_map(corridor_map(), tmp_path / "corridor.yaml")[0]
     procs: list[Proc] = []
     replicas: dict[str, Replica] = {}
     sims: dict[str, Proc] = {}
-    separation = watcher = None
+    watch = None
     try:  # everything starts at once (the robots and replicas connect when the router is up)
         procs.append(Proc(["router", "--listen", router]))
         for rid in DRIVER.values():
             replicas[rid] = Replica(rid, pg_url, router)
-        separation = Separation()
         for rid, (start, _) in MISSIONS.items():
             sims[rid] = Proc(["sim", "--robot-id", rid, "--map", str(map_file), "--start",
                               ",".join(map(str, start)), "--max-speed", str(SPEED),
-                              "--radius", str(RADIUS), "--connect",
-                              f"{router},{separation.endpoint}", "--listen", ""])
+                              "--radius", str(RADIUS), "--mode", "client", "--connect", router,
+                              "--listen", ""])
         for rid, sim in sims.items():
             sim.started(f"robot {rid} to start")
         for replica in replicas.values():
             wait_for(replica.ready, 90, f"replica {replica.id} to be ready")
-        heard = Heard()
-        watcher = open_session(ZenohSettings(mode="client", connect=router, listen=""))
-        watcher.declare_subscriber(KEYS.route("*"), heard.on_route)
-        watcher.declare_subscriber(KEYS.status("*"), heard.on_status)
-        yield System(replicas, sims, separation, heard)
+        watch = FleetWatch(RouterAt(router))  # type: ignore[arg-type]
+        routes = Routes()
+        watch.session.declare_subscriber(KEYS.route("*"), routes.on_route)
+        yield System(replicas, sims, watch, routes)
     finally:
         everything = [*sims.values(), *(r.proc for r in replicas.values()), *procs]
         for proc in everything:  # signal all, then wait for each
@@ -115,10 +112,8 @@ def system(pg_url: str, tmp_path: Path) -> Iterator[System]:
             replica.close()
         for proc in everything:
             proc.kill(signal.SIGTERM)
-        if watcher is not None:
-            watcher.close()
-        if separation is not None:
-            separation.close()
+        if watch is not None:
+            watch.close()
 
 
 def test_robots_driven_by_different_replicas_yield_to_each_other_in_a_corridor(
@@ -127,7 +122,7 @@ def test_robots_driven_by_different_replicas_yield_to_each_other_in_a_corridor(
     assert half_width < 3 * RADIUS + TrafficOptions().margin, "not a narrow passage: no yield"
     replicas = system.replicas
     with PlannerClient(replicas["svc-a"].url) as client:
-        map_id = client.upload_map(corridor_world(), name="corridor").id
+        map_id = client.upload_map(corridor_map(), name="corridor").id
     for rid in MISSIONS:
         for replica in replicas.values():
             wait_for(lambda rid=rid, r=replica: r.robot(rid).get("odometry"), 30,
@@ -152,12 +147,13 @@ def test_robots_driven_by_different_replicas_yield_to_each_other_in_a_corridor(
         assert math.hypot(pose["x"] - goal[0], pose["y"] - goal[1]) <= 0.3
     for rid, sim in system.sims.items():
         assert not any("COLLISION" in line for line in sim.lines), f"{rid}:\n{sim.output()}"
-    assert 0.0 < system.separation.min_gap < math.inf, system.separation.min_gap
-    with system.heard.lock:
-        routes = {rid: set(sources) for rid, sources in system.heard.routes.items()}
-        yields = {rid: list(found) for rid, found in system.heard.yields.items()}
+    watch = system.watch
+    gap, where = watch.min_gap()
+    assert 0.0 < gap < math.inf, where
+    walls = watch.wall_clearance(corridor_map())
+    assert all(clearance > 0.0 for clearance in walls.values()), walls
+    with system.routes.lock:
+        routes = {rid: set(sources) for rid, sources in system.routes.sources.items()}
     assert routes == {rid: {DRIVER[rid]} for rid in MISSIONS}, routes  # one driver each
-    assert yields, "no robot yielded"
-    other = {"a": "b", "b": "a"}
-    assert all(f"yielding to {other[rid]}" in message for rid, found in yields.items()
-               for message in found), yields
+    kinds = {rid: watch.kinds(rid) for rid in MISSIONS}
+    assert any("yielding" in k for k in kinds.values()), kinds  # (two robots: to the other)

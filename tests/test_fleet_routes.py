@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import zenoh
 
+from bench.fleet_traffic import corridor_map
 from client.robot_link import RobotLink
 from client.transport.codec import decode, encode
 from client.transport.config import ZenohSettings, free_tcp_port, open_session
@@ -30,13 +31,12 @@ from service.core.navigator import FusionNavigator
 from service.core.options import PlannerOptions
 from service.core.traffic import PASSAGE, Agent, route_of
 
-from .test_e2e_fleet import corridor_world
 from .tlskit import wait_until
 
 KEYS = KeySpace()
 RADIUS = 0.3  # [m]: two robots cannot pass each other in the 2 m corridor (a passage)
 STARTS = {"a": ((1.0, 3.0, 0.0), (15.0, 3.0)), "b": ((15.0, 3.0, math.pi), (1.0, 3.0))}
-GRID = corridor_world()
+GRID = corridor_map()
 BLOCK = zenoh.CongestionControl.BLOCK
 
 
