@@ -195,6 +195,33 @@ class NavigationStatus(WireModel):
     events: list[NavEvent] = Field(default_factory=list)
 
 
+MAX_ROUTE_POINTS = 1000
+"""Most waypoints a :class:`RouteAhead` carries (a longer route is cut after them)."""
+
+
+class RouteAhead(WireModel):
+    """Service -> services on ``{prefix}/robots/{id}/route``, once per control period by the
+    replica that drives the robot (the ``source`` service id, under its controller lease
+    ``epoch``), so that every replica's traffic rule sees the same route for it: the
+    ``waypoints`` still ahead (from the current key point; empty once the navigation has ended),
+    the nominal ``speed`` [m/s] and the ``distance_remaining`` along the path [m], on the stored
+    map ``map_id`` (``None``: a map given inline). The pose comes from the robot's odometry.
+    Waypoints are ``[x, y]`` pairs [m], not ``Point2D`` objects: the message goes out every
+    control period for every driven robot and is read by every other replica, and pairs cost
+    about a third as much to encode and validate."""
+
+    seq: int = Field(ge=0)
+    stamp: Finite = Field(description="wall-clock time of this route [s]")
+    source: str = Field(min_length=1, max_length=64, description="the driving service's id")
+    epoch: int = Field(default=0, ge=0, description="its controller lease's epoch")
+    session_id: str = Field(max_length=64, description="the navigation it drives")
+    map_id: MapId | None = None
+    waypoints: list[tuple[Finite, Finite]] = Field(default_factory=list,
+                                                   max_length=MAX_ROUTE_POINTS)
+    speed: Finite = Field(gt=0, le=100, description="nominal speed [m/s]")
+    distance_remaining: NonNegative = Field(description="along the path [m]")
+
+
 class ControllerOptions(WireModel):
     """DWA controller options; an omitted field keeps the core default (see
     ``service.core.dwa.DWAOptions``). The control period is the service's, not the request's."""
@@ -272,7 +299,8 @@ class RobotSummary(WireModel):
     online: bool
     map_id: MapId | None = Field(
         None, description="the map the robot is on: the one its odometry names, else the map of "
-                          "its latest navigation here; robots on different maps never interact")
+                          "the route another replica publishes for it, else the map of its "
+                          "latest navigation here; robots on different maps never interact")
     odometry: Odometry | None = None
     odometry_age: float | None = Field(None, description="since the last odometry [s]")
     navigation: NavigationStatus | None = Field(None, description="the latest session")

@@ -115,7 +115,7 @@ def register_link_metrics(metrics: Metrics, registry: RobotRegistry) -> None:
                    lambda: {(("key", k),): n for k, n in snapshot()[1].items()})
     metrics.family("fusionnav_zenoh_ignored_robots_total", "counter",
                    "Samples of robots given no record, by reason (limit: FUSIONNAV_MAX_ROBOTS "
-                   "reached, invalid_id, unknown: obstacles first).",
+                   "reached, invalid_id, unknown: obstacles or a route first).",
                    lambda: {(("reason", k),): n for k, n in snapshot()[2].items()})
 
 
