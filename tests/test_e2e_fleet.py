@@ -414,7 +414,11 @@ def check_fleet(service: Service, fleet: Fleet, watcher: FleetWatch, map_id: str
     assert max(out.deadlocked.values()) < TrafficOptions().deadlock_timeout + DEADLOCK_GRACE, \
         out
     for output in out.sims.values():
-        assert "collision none" in output, output  # the sims agree: no contact
+        # the sims agree: no contact. A sim prints COLLISION the moment it touches; its final
+        # line ("stopped at ..., collision none") is missing when it had to be killed on close
+        assert "COLLISION" not in output, output
+        final = [line for line in output.splitlines() if "stopped at" in line]
+        assert not final or "collision none" in final[-1], output
     return out
 
 
