@@ -22,8 +22,12 @@ the same agents and, the rule being deterministic, reaches the same decisions; e
 acts on those of the robots it drives (a replica without fleet awareness publishes no routes:
 its robots do not follow the rule). The others (idle robots, and robots whose route is
 stale or missing) are moving obstacles that navigating robots avoid and, when one stands in
-the way, re-plan around (the deadlock rule). The agents and decisions of a map are computed at
-most once per control period and shared by its sessions.
+the way, re-plan around (the deadlock rule). The agents of a map are gathered at most once per
+control period and shared by its sessions; its traffic decisions too, but at most every
+``SHARE`` times the wall time the latest update took, so that in a crowd (the rule's cost grows
+with the square of the robots near each other) the rule takes at most about a third of the
+time and the decisions are a few periods old (a yielding robot holds ``crossing_standoff``
+before the conflict, more than it travels meanwhile).
 """
 
 from __future__ import annotations
@@ -49,6 +53,10 @@ from service.core.traffic import (
 
 from .registry import RobotRecord, RobotRegistry
 
+SHARE = 3.0
+"""The traffic decisions of a map are reused for at least this many times the latest update's
+wall time (the rule then takes at most about 1 / SHARE of the time)."""
+
 if TYPE_CHECKING:
     from .session import NavigationSession
 
@@ -69,6 +77,8 @@ class _MapState:
     grid: GridMap
     scheduler: TrafficScheduler
     computed_at: float = -math.inf
+    decided_at: float = -math.inf
+    cost: float = 0.0  # [s] wall time of the latest traffic update
     agents: dict[str, Agent] = field(default_factory=dict)
     decisions: dict[str, Decision] = field(default_factory=dict)
 
@@ -137,12 +147,17 @@ class FleetTraffic:
                 state = self._maps[key] = _MapState(grid, scheduler)
             if now - state.computed_at >= self.period * 0.5:
                 state.agents = self._agents(map_id, now)
-                state.decisions = state.scheduler.update(list(state.agents.values()), now)
                 state.computed_at = now
+            if now - state.decided_at >= max(self.period * 0.5, SHARE * state.cost):
+                started = time.perf_counter()
+                state.decisions = state.scheduler.update(list(state.agents.values()), now)
+                state.decided_at, state.cost = now, time.perf_counter() - started
             me = state.agents.get(robot_id)
             others = [as_obstacle(a) for rid, a in state.agents.items()
                       if rid != robot_id and not (a.stale and me is not None and _overlap(a, me))]
             decision = state.decisions.get(robot_id, Decision())
+            if decision.replan_around:  # handed over once, though the decisions are reused
+                state.decisions[robot_id] = Decision()
             around = [as_obstacle(state.agents[rid]) for rid in decision.replan_around
                       if rid in state.agents]
             return FleetView(others, decision, around)

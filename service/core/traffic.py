@@ -301,6 +301,12 @@ def hold_distance(loser: Agent, winner: Agent, clearance: Clearance,
     geometry = geometry or Geometry(clearance, options)
     sa, route = geometry.stretch(loser, winner.radius), geometry.route(winner)
     gap = loser.radius + winner.radius + options.margin
+    lo, hi = sa.points.min(axis=0) - gap, sa.points.max(axis=0) + gap
+    route = route[((route >= lo) & (route <= hi)).all(axis=1)]  # the part it could touch
+    if len(route) == 0:
+        return float(sa.s[-1])
+    if np.hypot(*(route - sa.points[0]).T).min() < gap:
+        return 0.0  # on the winner's route where it stands (the usual case in a crowd)
     d = np.hypot(sa.points[:, None, 0] - route[None, :, 0],
                  sa.points[:, None, 1] - route[None, :, 1]).min(axis=1)
     touch = np.flatnonzero(d < gap)
