@@ -47,8 +47,7 @@ class RobotResult:
     """How one robot's run ended: ``state`` (``succeeded``, ``failed``, ``standing``), reason,
     ``travel_time`` [s] until it ended, ``yield_time`` [s] spent yielding, ``longest_wait`` [s]:
     the longest it stood still (below the traffic rule's ``still_speed``, not turning) before it
-    ended,
-    ``collision`` (``what`` it touched, if anything)."""
+    ended, ``collision`` (``what`` it touched, if anything)."""
 
     robot_id: str
     state: str = "following"

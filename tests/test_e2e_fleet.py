@@ -33,6 +33,7 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 import pytest
@@ -42,6 +43,7 @@ from bench.fleet_traffic import circle_crossing, corridor_map, swap_corners
 from client.transport.codec import CodecError, decode
 from client.transport.config import ZenohSettings, free_tcp_port, open_session
 from client.transport.keys import KeySpace
+from schemas.base import WireModel
 from schemas.robot import NavigationStatus, Odometry
 from service.core import GridMap
 from service.core.mapfiles import save_map
@@ -86,6 +88,18 @@ class Track:
         return np.array(sorted(self.rows), dtype=float).reshape(-1, 5)
 
 
+M = TypeVar("M", bound=WireModel)
+
+
+def _decoded(sample, model: type[M]) -> tuple[str, M | None]:
+    """The robot id of ``sample``'s key and its payload as ``model`` (``None``: undecodable)."""
+    rid = KeySpace().robot_id_of(str(sample.key_expr))
+    try:
+        return rid, decode(sample.payload.to_bytes(), model)
+    except CodecError:
+        return rid, None
+
+
 class FleetWatch:
     """An independent observer: subscribes to every robot's odometry and navigation status and
     answers, after the run, how close two footprints came, how close a footprint came to a wall,
@@ -109,10 +123,8 @@ class FleetWatch:
                       self.session.declare_subscriber(keys.status("*"), self._on_status)]
 
     def _on_odom(self, sample) -> None:
-        rid = KeySpace().robot_id_of(str(sample.key_expr))
-        try:
-            odom = decode(sample.payload.to_bytes(), Odometry)
-        except CodecError:
+        rid, odom = _decoded(sample, Odometry)
+        if odom is None:
             return
         with self._lock:
             track = self.tracks.setdefault(rid, Track())
@@ -121,10 +133,8 @@ class FleetWatch:
                 track.radius = odom.footprint
 
     def _on_status(self, sample) -> None:
-        rid = KeySpace().robot_id_of(str(sample.key_expr))
-        try:
-            status = decode(sample.payload.to_bytes(), NavigationStatus)
-        except CodecError:
+        rid, status = _decoded(sample, NavigationStatus)
+        if status is None:
             return
         waits_for = ""
         if status.state == "paused" and status.reason == "YIELDING":

@@ -45,10 +45,10 @@ schedules is out of scope):
   duration counts; a robot queueing that long for one that drives slowly by is re-planned
   too, which in the benchmark's crowds pays off): of the waiting robot and those it waits
   for, the one that broke the fewest deadlocks so far, then with less distance remaining, then
-  the larger id, re-plans around the others
-  (``replan_around``) and has the *right of way* for ``deadlock_timeout``: everybody yields to
-  it while it drives its new way. When that does not help (it cannot move either: say, the
-  other stands on its goal), the next deadlock is broken by another robot of the group.
+  the larger id, re-plans around the others (``replan_around``) and has the *right of way* for
+  ``deadlock_timeout``: everybody yields to it while it drives its new way. When that does not
+  help (it cannot move either: say, the other stands on its goal), the next deadlock is broken
+  by another robot of the group.
 """
 
 from __future__ import annotations
@@ -59,6 +59,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial.distance import cdist
 
 from .options import check_number
 from .types import Obstacle
@@ -173,13 +174,18 @@ def _resample(polyline: np.ndarray, spacing: float, length: float) -> tuple[np.n
     return points, s, u[i]
 
 
+def _polyline(agent: Agent) -> np.ndarray:
+    """``agent``'s remaining path from where it stands, ``(k + 1, 2)``."""
+    assert agent.path is not None
+    return np.vstack([[agent.x, agent.y], np.asarray(agent.path, dtype=float)])
+
+
 def stretch(agent: Agent, clearance: Clearance, other_radius: float,
             options: TrafficOptions) -> Stretch:
     """``agent``'s next stretch (see the module docstring), sampled every ``options.spacing``:
     ``lookahead`` seconds of its path, extended through a narrow passage (for a partner of
     ``other_radius`` [m]) it has entered by then."""
-    assert agent.path is not None
-    polyline = np.vstack([[agent.x, agent.y], np.asarray(agent.path, dtype=float)])
+    polyline = _polyline(agent)
     speed = max(agent.speed, 1e-3)
     reach = options.lookahead * speed
     points, s, tangent = _resample(polyline, options.spacing, reach + options.max_passage)
@@ -237,9 +243,7 @@ class Geometry:
         """``agent``'s remaining path from where it stands, sampled every ``spacing`` up to
         ``max_passage`` [m]."""
         if agent.robot_id not in self._routes:
-            assert agent.path is not None
-            polyline = np.vstack([[agent.x, agent.y], np.asarray(agent.path, dtype=float)])
-            self._routes[agent.robot_id] = _resample(polyline, self.options.spacing,
+            self._routes[agent.robot_id] = _resample(_polyline(agent), self.options.spacing,
                                                      self.options.max_passage)[0]
         return self._routes[agent.robot_id]
 
@@ -268,9 +272,7 @@ def find_conflict(a: Agent, b: Agent, clearance: Clearance,
     gap = a.radius + b.radius + options.margin
     if math.hypot(a.x - b.x, a.y - b.y) >= sa.s[-1] + sb.s[-1] + gap:
         return None  # too far apart for their stretches to meet
-    d = np.hypot(sa.points[:, None, 0] - sb.points[None, :, 0],
-                 sa.points[:, None, 1] - sb.points[None, :, 1])
-    close = d < gap
+    close = cdist(sa.points, sb.points) < gap
     if not close.any():
         return None
     ia, ib = np.nonzero(close)
@@ -307,8 +309,7 @@ def hold_distance(loser: Agent, winner: Agent, clearance: Clearance,
         return float(sa.s[-1])
     if np.hypot(*(route - sa.points[0]).T).min() < gap:
         return 0.0  # on the winner's route where it stands (the usual case in a crowd)
-    d = np.hypot(sa.points[:, None, 0] - route[None, :, 0],
-                 sa.points[:, None, 1] - route[None, :, 1]).min(axis=1)
+    d = cdist(sa.points, route).min(axis=1)
     touch = np.flatnonzero(d < gap)
     return float(sa.s[touch[0]]) if touch.size else float(sa.s[-1])
 
@@ -359,7 +360,7 @@ def outside(obstacles: Sequence[Obstacle], agents: Sequence[Obstacle],
         return list(obstacles)
     a = np.array([(o.x, o.y, o.radius) for o in agents], dtype=float)
     p = np.array([(o.x, o.y) for o in obstacles], dtype=float)
-    d = np.hypot(p[:, None, 0] - a[None, :, 0], p[:, None, 1] - a[None, :, 1]) - a[None, :, 2]
+    d = cdist(p, a[:, :2]) - a[None, :, 2]
     keep = (d > margin).all(axis=1)
     return [o for o, k in zip(obstacles, keep, strict=True) if k]
 

@@ -77,12 +77,6 @@ class ObstacleMemory:
         self.cells.clear()
         return n
 
-    def remember(self, circles: Sequence[Obstacle], now: float) -> None:
-        """Remember ``circles`` (e.g. other robots to re-plan around) like sensed returns."""
-        for o in circles:
-            cx, cy = cells(self.control, np.array([[o.x, o.y]]))
-            self.cells[(int(cx[0]), int(cy[0]))] = (o.x, o.y, o.radius, now)
-
     def grids(self, state: RobotState, now: float, keep_out: float,
               goal: tuple[float, float] | None = None, goal_room: float = 0.0,
               extra: Sequence[Obstacle] = ()) -> tuple[GridMap, GridMap]:
