@@ -21,17 +21,18 @@ class PlanOptions(WireModel):
     budget (``422`` beyond the bounds).
     """
 
-    robot_radius: NonNegative = Field(0.0, description="robot footprint radius [m]")
-    safety_margin: NonNegative = Field(0.0, description="extra distance kept from obstacles [m]")
+    robot_radius: NonNegative = Field(0.0, le=10, description="robot footprint radius [m]")
+    safety_margin: NonNegative = Field(0.0, le=10,
+                                       description="extra distance kept from obstacles [m]")
     direction_mode: Literal[8, 5, 3] = Field(
         5, description="improved A* only: expand the 5 (or 3) directions within 90 (45) degrees "
                        "of the bearing to the goal, or all 8")
     heuristic_factor: NonNegative = Field(
-        1.0, description="improved A* only: k in the adaptive weight w(n) = 1 + k r(n) / R")
+        1.0, le=100, description="improved A* only: k in the adaptive weight w(n) = 1 + k r(n) / R")
     fallback: bool = Field(True, description="improved A* only: re-open pruned directions when "
                                              "the pruned search exhausts")
     weight: float = Field(
-        1.2, ge=1.0, allow_inf_nan=False,
+        1.2, ge=1.0, le=100, allow_inf_nan=False,
         description="jps only: heuristic weight w >= 1; the raw path costs at most w times the "
                     "optimum (1: exact)")
     key_points: bool = Field(True, description="run key-point selection on the raw path")

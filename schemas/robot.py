@@ -224,25 +224,29 @@ class RouteAhead(WireModel):
 
 class ControllerOptions(WireModel):
     """DWA controller options; an omitted field keeps the core default (see
-    ``service.core.dwa.DWAOptions``). The control period is the service's, not the request's."""
+    ``service.core.dwa.DWAOptions``). The control period is the service's, not the request's.
+    Every option is bounded (what a wheeled mobile robot does; the same bounds as the core's),
+    and ``v_samples x w_samples x predict_time / 0.1 s`` is at most 50,000 rollout points per
+    control step (422 beyond)."""
 
-    max_speed: Finite | None = Field(None, gt=0, description="[m/s]")
-    min_speed: Finite | None = Field(None, le=0, description="[m/s]; < 0 allows reversing")
-    max_yaw_rate: Finite | None = Field(None, gt=0, description="[rad/s]")
-    max_accel: Finite | None = Field(None, gt=0, description="[m/s^2]")
-    max_decel: Finite | None = Field(None, gt=0, description="[m/s^2]")
-    max_yaw_accel: Finite | None = Field(None, gt=0, description="[rad/s^2]")
-    max_yaw_decel: Finite | None = Field(None, gt=0, description="[rad/s^2]")
+    max_speed: Finite | None = Field(None, gt=0, le=5, description="[m/s], at most 5")
+    min_speed: Finite | None = Field(None, ge=-5, le=0,
+                                     description="[m/s], -5..0; < 0 allows reversing")
+    max_yaw_rate: Finite | None = Field(None, gt=0, le=10, description="[rad/s], at most 10")
+    max_accel: Finite | None = Field(None, gt=0, le=20, description="[m/s^2], at most 20")
+    max_decel: Finite | None = Field(None, gt=0, le=20, description="[m/s^2], at most 20")
+    max_yaw_accel: Finite | None = Field(None, gt=0, le=50, description="[rad/s^2], at most 50")
+    max_yaw_decel: Finite | None = Field(None, gt=0, le=50, description="[rad/s^2], at most 50")
     predict_time: Finite | None = Field(None, gt=0, le=10, description="horizon [s]")
     v_samples: int | None = Field(None, ge=1, le=100)
     w_samples: int | None = Field(None, ge=1, le=100)
-    robot_radius: NonNegative | None = Field(None, description="footprint radius [m]")
-    safety_margin: NonNegative | None = Field(None, description="[m]")
-    heading_weight: NonNegative | None = None
-    clearance_weight: NonNegative | None = None
-    velocity_weight: NonNegative | None = None
-    path_weight: NonNegative | None = None
-    switching_radius: NonNegative | None = Field(None, description="[m]")
+    robot_radius: NonNegative | None = Field(None, le=10, description="footprint radius [m]")
+    safety_margin: NonNegative | None = Field(None, le=10, description="[m]")
+    heading_weight: NonNegative | None = Field(None, le=1000)
+    clearance_weight: NonNegative | None = Field(None, le=1000)
+    velocity_weight: NonNegative | None = Field(None, le=1000)
+    path_weight: NonNegative | None = Field(None, le=1000)
+    switching_radius: NonNegative | None = Field(None, le=10, description="[m]")
 
 
 class NavigationOptions(WireModel):

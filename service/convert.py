@@ -256,10 +256,22 @@ def _set_fields(options: WireModel) -> dict[str, object]:
     return options.model_dump(exclude_none=True)
 
 
+MAX_ROLLOUT_POINTS = 50_000
+"""What one control step of a driven robot may roll out and score
+(:attr:`DWAOptions.rollout_points`): what a control period affords with a fleet to drive."""
+
+
 def dwa_options(options: ControllerOptions, dt: float) -> DWAOptions:
     """Wire controller options -> :class:`DWAOptions` with the service's control period ``dt``
-    [s] (omitted fields keep the core defaults; raises ``InvalidOptions``)."""
-    return DWAOptions(**_set_fields(options), dt=dt)  # type: ignore[arg-type]
+    [s] (omitted fields keep the core defaults; raises ``InvalidOptions``, also beyond
+    ``MAX_ROLLOUT_POINTS``)."""
+    dwa = DWAOptions(**_set_fields(options), dt=dt)  # type: ignore[arg-type]
+    if dwa.rollout_points > MAX_ROLLOUT_POINTS:
+        raise InvalidOptions(
+            f"v_samples x w_samples x (predict_time / sim_step) is {dwa.rollout_points}, more "
+            f"than {MAX_ROLLOUT_POINTS} rollout points per control step", field="v_samples",
+            value=dwa.v_samples)
+    return dwa
 
 
 def navigator_options(options: NavigationOptions, planner: str,

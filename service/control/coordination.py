@@ -194,7 +194,22 @@ class Coordinator:
             epoch = self.store.acquire_lease(robot_id, self.id, self.options.lease_ttl)
             if epoch is None:  # the previous owner's lease is still running: the loop waits
                 return dry
-            return self._drive(nav, prepared, epoch, started)
+            try:
+                return self._drive(nav, prepared, epoch, started)
+            except Exception:
+                self._abandon(nav)
+                raise
+
+    def _abandon(self, nav: NavigationRecord) -> None:
+        """A navigation that could not start (a defect: validation is over by then): recorded
+        failed, its lease released, the robot commanded to stop, so that a request answered 5xx
+        drives nothing."""
+        log.exception("robot %s: navigation %s could not start; stopping the robot",
+                      nav.robot_id, nav.id)
+        self.store.update_navigation(nav.id, state="failed", reason="INTERNAL_ERROR")
+        self._active.pop(nav.robot_id, None)
+        self._release(nav.robot_id)
+        self.plane.cancel(nav.robot_id)
 
     def cancel(self, robot_id: str) -> None:
         """Cancel the robot's navigation wherever it runs (its owner stops it within a tick);

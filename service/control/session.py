@@ -50,6 +50,7 @@ from schemas.robot import (
 )
 from service import convert
 from service.core import GridMap, Obstacle, RobotState, Twist
+from service.core.dwa import clip_command
 from service.core.nav.interventions import Interventions
 from service.core.navigator import FusionNavigator, NavStatus, NavStep
 from service.core.traffic import must_hold, outside, route_of
@@ -320,7 +321,7 @@ class NavigationSession:
         with self._publish:
             if self._final:
                 return None
-            self.channel.send(result.command)
+            self.channel.send(clip_command(result.command, self.navigator.dwa_options))
             sent = self.clock()
         if arrived is not None:
             self.reaction.append(sent - arrived)

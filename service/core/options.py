@@ -10,15 +10,19 @@ from .errors import InvalidOptions
 DIRECTION_MODES = (8, 5, 3)
 
 
-def check_number(owner: object, name: str, *, positive: bool) -> None:
+def check_number(owner: object, name: str, *, positive: bool,
+                 upper: float = math.inf) -> None:
     """Raise :class:`InvalidOptions` naming ``name`` unless ``owner.name`` is a finite number
-    (not a bool), ``> 0`` when ``positive`` else ``>= 0``: the one check of every options class."""
+    (not a bool), ``> 0`` when ``positive`` else ``>= 0``, and ``<= upper``: the one check of
+    every options class."""
     value = getattr(owner, name)
     ok = (not isinstance(value, bool) and isinstance(value, (int, float))
-          and math.isfinite(value) and (value > 0 if positive else value >= 0))
+          and math.isfinite(value) and (value > 0 if positive else value >= 0)
+          and value <= upper)
     if not ok:
-        raise InvalidOptions(f"{name} must be a finite number {'> 0' if positive else '>= 0'}, "
-                             f"got {value!r}", field=name, value=value)
+        bound = f" and <= {upper:g}" if math.isfinite(upper) else ""
+        raise InvalidOptions(f"{name} must be a finite number {'> 0' if positive else '>= 0'}"
+                             f"{bound}, got {value!r}", field=name, value=value)
 
 
 @dataclass(frozen=True)

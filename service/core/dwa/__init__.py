@@ -9,7 +9,7 @@ from .critics import (
     PathAlignCritic,
     VelocityCritic,
 )
-from .options import DWAOptions
+from .options import DWAOptions, clip_command
 from .window import DynamicWindow, dynamic_window
 
 __all__ = [
@@ -23,5 +23,6 @@ __all__ = [
     "HeadingCritic",
     "PathAlignCritic",
     "VelocityCritic",
+    "clip_command",
     "dynamic_window",
 ]

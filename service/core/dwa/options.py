@@ -7,12 +7,27 @@ from dataclasses import dataclass
 
 from ..errors import InvalidOptions
 from ..options import check_number
+from ..types import Twist
 
-_POSITIVE = ("max_speed", "max_yaw_rate", "max_accel", "max_decel", "max_yaw_accel",
-             "max_yaw_decel", "dt", "predict_time", "sim_step", "clearance_cap",
-             "path_distance_cap", "goal_decel", "lookup_resolution")
-_NON_NEGATIVE = ("robot_radius", "safety_margin", "switching_radius", "heading_weight",
-                 "clearance_weight", "velocity_weight", "path_weight")
+# Upper bounds: what any wheeled mobile robot does (a fast AMR drives 2-3 m/s), and what one
+# control period affords. schemas.robot.ControllerOptions states the same bounds on the wire.
+MAX_SPEED = 5.0  # [m/s], also the bound of -min_speed
+MAX_YAW_RATE = 10.0  # [rad/s]
+MAX_ACCEL = 20.0  # [m/s^2]
+MAX_YAW_ACCEL = 50.0  # [rad/s^2]
+MAX_PREDICT_TIME = 10.0  # [s]
+MAX_LENGTH = 10.0  # radius, margin, caps, switching radius [m]
+MAX_WEIGHT = 1000.0
+
+_POSITIVE = {"max_speed": MAX_SPEED, "max_yaw_rate": MAX_YAW_RATE, "max_accel": MAX_ACCEL,
+             "max_decel": MAX_ACCEL, "max_yaw_accel": MAX_YAW_ACCEL,
+             "max_yaw_decel": MAX_YAW_ACCEL, "dt": 1.0, "predict_time": MAX_PREDICT_TIME,
+             "sim_step": 1.0, "clearance_cap": MAX_LENGTH, "path_distance_cap": MAX_LENGTH,
+             "goal_decel": MAX_ACCEL, "lookup_resolution": 1.0}
+_NON_NEGATIVE = {"robot_radius": MAX_LENGTH, "safety_margin": MAX_LENGTH,
+                 "switching_radius": MAX_LENGTH, "heading_weight": MAX_WEIGHT,
+                 "clearance_weight": MAX_WEIGHT, "velocity_weight": MAX_WEIGHT,
+                 "path_weight": MAX_WEIGHT}
 
 
 @dataclass(frozen=True)
@@ -73,15 +88,15 @@ class DWAOptions:
     lookup_resolution: float = 0.025
 
     def __post_init__(self) -> None:
-        for name in _POSITIVE:
-            check_number(self, name, positive=True)
-        for name in _NON_NEGATIVE:
-            check_number(self, name, positive=False)
+        for name, upper in _POSITIVE.items():
+            check_number(self, name, positive=True, upper=upper)
+        for name, upper in _NON_NEGATIVE.items():
+            check_number(self, name, positive=False, upper=upper)
         speed = self.min_speed
         if isinstance(speed, bool) or not isinstance(speed, (int, float)) \
-                or not math.isfinite(speed):
-            raise InvalidOptions(f"min_speed must be a finite number, got {speed!r}",
-                                 field="min_speed", value=speed)
+                or not math.isfinite(speed) or speed < -MAX_SPEED:
+            raise InvalidOptions(f"min_speed must be a finite number >= {-MAX_SPEED:g}, got "
+                                 f"{speed!r}", field="min_speed", value=speed)
         if self.min_speed > 0:
             raise InvalidOptions(f"min_speed must be <= 0 so that the robot can stop, got "
                                  f"{self.min_speed!r}", field="min_speed", value=self.min_speed)
@@ -109,3 +124,21 @@ class DWAOptions:
     @property
     def n_samples(self) -> int:
         return self.v_samples * self.w_samples
+
+    @property
+    def rollout_points(self) -> int:
+        """Points one control step rolls out and scores: ``n_samples x horizon_steps``
+        (default 20 x 20 x 30 = 12,000, about 0.6 ms per robot-step)."""
+        return self.n_samples * self.horizon_steps
+
+
+def clip_command(command: Twist, options: DWAOptions) -> Twist:
+    """``command`` inside the robot's declared limits: ``linear_x`` in ``[min_speed,
+    max_speed]``, ``|angular_z| <= max_yaw_rate``, a non-finite component 0. The last check
+    before a command leaves the service, whatever produced it."""
+    v, w = command.linear_x, command.angular_z
+    v = min(max(v, options.min_speed), options.max_speed) if math.isfinite(v) else 0.0
+    w = min(max(w, -options.max_yaw_rate), options.max_yaw_rate) if math.isfinite(w) else 0.0
+    if v == command.linear_x and w == command.angular_z:
+        return command
+    return Twist(v, w)
