@@ -9,8 +9,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from client.transport.keys import ros2_cmd_vel, ros2_robot_namespace
 
 
 class Settings(BaseSettings):
@@ -59,8 +61,10 @@ class Settings(BaseSettings):
     odom_timeout: float = Field(
         0.5, gt=0, le=10, description="odometry older than this means the robot is lost [s]")
     ros2_namespace: str | None = Field(
-        None, description="also publish commands as ROS 2 Twist CDR on {namespace}/cmd_vel "
-                          "(the zenoh-bridge-ros2dds key); empty string: cmd_vel; unset: off")
+        None, description="also publish each robot's commands as ROS 2 Twist CDR on "
+                          "{namespace}/cmd_vel (the zenoh-bridge-ros2dds key), the namespace "
+                          "made per robot from this template, which must contain {robot_id} "
+                          "(e.g. '{robot_id}': r1/cmd_vel); unset: off")
 
     # -- robot link input bounds (what Zenoh peers can make the service hold)
     max_robots: int = Field(
@@ -120,6 +124,13 @@ class Settings(BaseSettings):
     fleet_awareness: bool = Field(
         True, description="every robot sees the others on its map as moving obstacles and "
                           "yields by the traffic rule (docs/deployment.md, Fleet traffic)")
+
+    @field_validator("ros2_namespace")
+    @classmethod
+    def _one_namespace_per_robot(cls, value: str | None) -> str | None:
+        if value is not None:
+            ros2_cmd_vel(ros2_robot_namespace(value, "robot"))  # ValueError names the rule
+        return value
 
     @model_validator(mode="after")
     def _database_url_for_postgres(self) -> Settings:

@@ -80,7 +80,7 @@ def endpoint() -> str:
 
 @pytest.fixture(scope="module")
 def api(endpoint: str) -> Iterator[PlannerClient]:
-    settings = Settings(store="memory", zenoh_listen=endpoint, ros2_namespace="bot1")
+    settings = Settings(store="memory", zenoh_listen=endpoint, ros2_namespace="fleet/{robot_id}")
     with app_client(settings) as client:
         wait_for(lambda: client.ready().ready, 120)
         yield client
@@ -167,7 +167,7 @@ def test_navigate_streams_commands_status_and_cdr_then_robot_lost(api, map_id,
     cdr: list[tuple] = []
     robot_session.declare_subscriber(KEYS.status("r1"), lambda s: statuses.append(
         decode(s.payload.to_bytes(), NavigationStatus)))
-    robot_session.declare_subscriber("bot1/cmd_vel", lambda s: cdr.append(
+    robot_session.declare_subscriber("fleet/r1/cmd_vel", lambda s: cdr.append(
         twist_from_cdr(s.payload.to_bytes())))
     robot = ScriptedRobot(robot_session, "r1")
     try:
@@ -222,6 +222,41 @@ def test_new_goal_replaces_the_session_and_cancel_stops(api, map_id, robot_sessi
         assert robot.commands[-1].linear.x == 0.0
     finally:
         robot.close()
+
+
+def test_each_robots_ros2_commands_go_to_its_own_namespace(api, map_id, robot_session) -> None:
+    """Two robots driven at once: each ``fleet/{id}/cmd_vel`` carries exactly that robot's
+    commands, in order (one namespace for the service sent both to one key, interleaved)."""
+    cdr: dict[str, list[tuple]] = {}
+    robot_session.declare_subscriber("fleet/*/cmd_vel", lambda s: cdr.setdefault(
+        str(s.key_expr), []).append(twist_from_cdr(s.payload.to_bytes())))
+    robots = {rid: ScriptedRobot(robot_session, rid, pose=pose)
+              for rid, pose in (("ns_a", (0.5, 0.5, 0.0)), ("ns_b", (0.5, 1.5, 0.0)))}
+    try:
+        for rid in robots:
+            wait_for(lambda rid=rid: odometry(api, rid))
+        for rid in robots:
+            navigate(api, rid, map_id, goal=(3.5, 0.5))
+        wait_for(lambda: all(len(r.commands) >= 5 for r in robots.values()))
+        for rid in robots:
+            api.cancel(rid)
+        for rid, robot in robots.items():
+            wait_for(lambda rid=rid, robot=robot: len(cdr.get(f"fleet/{rid}/cmd_vel", []))
+                     >= len(robot.commands) and robot.commands[-1].linear.x == 0.0)
+        assert set(cdr) == {"fleet/ns_a/cmd_vel", "fleet/ns_b/cmd_vel"}
+        for rid, robot in robots.items():
+            json_cmds = [((c.linear.x, 0.0, 0.0), (0.0, 0.0, c.angular.z))
+                         for c in robot.commands]
+            assert cdr[f"fleet/{rid}/cmd_vel"][:len(json_cmds)] == json_cmds
+    finally:
+        for robot in robots.values():
+            robot.close()
+
+
+def test_one_ros2_namespace_for_every_robot_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"must contain \{robot_id\}"):
+        Settings(store="memory", ros2_namespace="bot1")
+    assert Settings(store="memory", ros2_namespace="{robot_id}").ros2_namespace == "{robot_id}"
 
 
 def test_robot_endpoints_answer_503_when_zenoh_cannot_open() -> None:

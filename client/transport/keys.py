@@ -104,6 +104,21 @@ class KeySpace:
         return sid if CHUNK.match(sid) else None
 
 
+ROBOT_ID_FIELD = "{robot_id}"
+
+
+def ros2_robot_namespace(template: str, robot_id: str) -> str:
+    """The ROS 2 namespace of robot ``robot_id``: ``template`` with ``{robot_id}`` replaced
+    (``"{robot_id}"`` -> ``r1``, ``"fleet/{robot_id}"`` -> ``fleet/r1``). Raises ``ValueError``
+    when ``template`` lacks ``{robot_id}``: one namespace for every robot would send every
+    robot's commands to one key."""
+    if ROBOT_ID_FIELD not in template:
+        raise ValueError(f"the ROS 2 namespace must contain {ROBOT_ID_FIELD} (one namespace per "
+                         f"robot, e.g. '{ROBOT_ID_FIELD}' or 'fleet/{ROBOT_ID_FIELD}'), got "
+                         f"{template!r}")
+    return template.replace(ROBOT_ID_FIELD, robot_id)
+
+
 def ros2_cmd_vel(namespace: str = "") -> str:
     """``{namespace}/cmd_vel`` (``cmd_vel`` without a namespace), leading/trailing ``/`` ignored."""
     ns = namespace.strip("/")

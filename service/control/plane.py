@@ -21,7 +21,7 @@ from types import TracebackType
 import zenoh
 
 from client.transport.config import ZenohSettings, open_session
-from client.transport.keys import KeySpace, check_chunk
+from client.transport.keys import KeySpace, check_chunk, ros2_robot_namespace
 from schemas.robot import NavigationStatus, RobotDetail, RobotSummary
 from service import convert
 from service.core import GridMap, PlannerOptions, RobotState, Twist
@@ -42,8 +42,9 @@ log = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class ControlOptions:
     """control_rate: navigation steps per second [Hz]; odom_timeout: odometry older than this
-    [s] makes a robot lost; ros2_namespace: also publish commands as ROS 2 ``Twist`` CDR on
-    ``{ros2_namespace}/cmd_vel`` (``""``: ``cmd_vel``), ``None`` (default) to not;
+    [s] makes a robot lost; ros2_namespace: also publish each robot's commands as ROS 2
+    ``Twist`` CDR on ``{namespace}/cmd_vel``, the namespace this template with ``{robot_id}``
+    replaced (one key per robot), ``None`` (default) to not;
     fleet_awareness: the other robots on a robot's map are moving obstacles for it and the
     traffic rule makes robots yield (:mod:`service.control.fleet`)."""
 
@@ -58,6 +59,8 @@ class ControlOptions:
         if not self.odom_timeout > 1.0 / self.control_rate:
             raise ValueError(f"odom_timeout ({self.odom_timeout} s) must exceed the control "
                              f"period ({1.0 / self.control_rate} s)")
+        if self.ros2_namespace is not None:
+            ros2_robot_namespace(self.ros2_namespace, "robot")
 
     @property
     def timing(self) -> SessionTiming:
@@ -307,9 +310,11 @@ class ControlPlane:
             channel = self._channels.get(robot_id)
             if channel is None:
                 assert self.session is not None, "the control plane is not open"
-                channel = CommandChannel(self.session, self.keys, robot_id, self.service_id,
-                                         self.options.ros2_namespace,
-                                         routes=self.options.fleet_awareness)
+                template = self.options.ros2_namespace
+                channel = CommandChannel(
+                    self.session, self.keys, robot_id, self.service_id,
+                    None if template is None else ros2_robot_namespace(template, robot_id),
+                    routes=self.options.fleet_awareness)
                 self._channels[robot_id] = channel
             return channel
 
