@@ -45,7 +45,7 @@ docs: $(STAMP)
 	$(BIN)/python scripts/docs.py
 
 test: $(STAMP)
-	$(BIN)/ruff check schemas service client tests bench scripts
+	$(BIN)/ruff check schemas link service client tests bench scripts
 	$(BIN)/hadolint Dockerfile
 	$(BIN)/python -m pytest -q
 

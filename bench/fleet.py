@@ -41,8 +41,8 @@ from bench import processes
 from bench.simfleet import RATE, drive_robots
 from bench.targets import Targets
 from client.http import PlannerClient
-from client.transport.config import ZenohSettings, free_tcp_port, open_session
-from client.transport.keys import KeySpace
+from link.config import ZenohSettings, free_tcp_port, open_session
+from link.keys import KeySpace
 from service.core.scenes import make_scene
 
 FLEETS = (25, 50, 100)

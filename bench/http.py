@@ -35,7 +35,7 @@ import numpy as np
 from bench import processes
 from bench.targets import Targets
 from client.http import PlannerClient, occupancy_of
-from client.transport.config import free_tcp_port
+from link.config import free_tcp_port
 from service.core import GridMap, load_map, plan
 from service.core.mapfiles import read_scen
 

@@ -13,13 +13,13 @@ from dataclasses import replace
 import zenoh
 
 from client.robot_link import RobotLink
-from client.sim import DiffDriveSim, RangeSensor
 from schemas.robot import SensedObstacle
 from service.core import Twist
 from service.core.dwa import DWAOptions
 from service.core.navigator import NavigatorOptions
 from service.core.scenes import make_scene
 from service.offline import sim_options_for
+from service.sim import DiffDriveSim, RangeSensor
 
 RATE = 10.0
 """[Hz] the robots' step and odometry rate (the service's control rate)."""

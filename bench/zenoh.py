@@ -39,9 +39,9 @@ import zenoh
 from bench import processes
 from bench.simfleet import RATE, drive_robots
 from bench.targets import Targets
-from client.transport.codec import JSON, decode, encode
-from client.transport.config import ZenohSettings, free_tcp_port, open_session
-from client.transport.keys import KeySpace
+from link.codec import JSON, decode, encode
+from link.config import ZenohSettings, free_tcp_port, open_session
+from link.keys import KeySpace
 from schemas.robot import Vector3, VelocityCommand
 from service.control import ControlPlane
 from service.core.scenes import make_scene

@@ -1,5 +1,5 @@
-"""fusionnav clients: the typed HTTP clients, their errors, the Zenoh robot link and the simulated
-diff-drive robot.
+"""fusionnav clients: the typed HTTP clients, their errors and the Zenoh robot link (the simulated
+robot is ``service.sim``: it runs the service's algorithms).
 
 ``from client import PlannerClient, NotFound, RobotLink`` works; each name is imported on first
 use (PEP 562), so a robot that only needs :class:`RobotLink` does not import httpx, and the HTTP
@@ -20,7 +20,6 @@ _HOME = {
                      "NotReady"), "client.errors"),
     "InProcessTransport": "client.inprocess",
     "RobotLink": "client.robot_link",
-    "SimRobot": "client.sim_robot",
 }
 
 __all__ = sorted(_HOME)

@@ -29,8 +29,8 @@ from types import TracebackType
 
 import zenoh
 
-from client.transport.codec import JSON, CodecError, decode, encode
-from client.transport.keys import KeySpace, check_chunk
+from link.codec import JSON, CodecError, decode, encode
+from link.keys import KeySpace, check_chunk
 from schemas.robot import Odometry, Pose2D, SensedObstacle, SensedObstacles, VelocityCommand
 
 log = logging.getLogger(__name__)

@@ -33,7 +33,7 @@ import time
 from pathlib import Path
 
 from client.robot_link import RobotLink
-from client.transport.config import ZenohSettings, open_session
+from link.config import ZenohSettings, open_session
 from schemas.robot import SensedObstacle
 
 

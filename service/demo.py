@@ -193,7 +193,7 @@ def navigation_demo(out_dir: Path, seed: int, hold_seconds: float = 0.0) -> int:
 
     from client.errors import NotFound, ProblemError, ServiceUnreachable
     from client.http import PlannerClient, auth_headers
-    from client.transport.config import free_tcp_port
+    from link.config import free_tcp_port
     from service.core.mapfiles import save_map
     from service.core.scenes import place_unknown_obstacles
     from service.plotting.session import plot_session

@@ -4,7 +4,7 @@ paper bench and the tests.
 
 One control period: the sensor scans from the true pose among the true obstacles, the navigator
 steps on the robot's state and the returns, and the robot executes the command for ``dwa.dt``.
-During a sensor dropout (:class:`~client.sim.Dropout`, simulated time) the sensor reports nothing
+During a sensor dropout (:class:`~service.sim.Dropout`, simulated time) the sensor reports nothing
 and the navigator gets the last report with its time, as a session does from a silent robot.
 The run ends when the navigator succeeds or fails, on a collision, or after ``max_time``
 simulated seconds.
@@ -19,15 +19,6 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from client.sim import (
-    Collision,
-    DiffDriveSim,
-    Dropout,
-    RangeSensor,
-    SensorOptions,
-    SimOptions,
-    silent,
-)
 from service.core import (
     GridMap,
     InvalidOptions,
@@ -47,6 +38,15 @@ from service.core.scenes import (
     Scene,
     make_scene,
     place_unknown_obstacles,
+)
+from service.sim import (
+    Collision,
+    DiffDriveSim,
+    Dropout,
+    RangeSensor,
+    SensorOptions,
+    SimOptions,
+    silent,
 )
 
 # The paper's key-point rule: line of sight on the inflated 1 m grid. With the exact safe

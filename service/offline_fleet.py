@@ -17,7 +17,6 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from client.sim import DiffDriveSim, RangeSensor
 from service.core import GridMap, RobotState, Twist
 from service.core.navigator import FusionNavigator
 from service.core.traffic import (
@@ -29,6 +28,7 @@ from service.core.traffic import (
     outside,
     route_of,
 )
+from service.sim import DiffDriveSim, RangeSensor
 
 from .offline import RunOptions, sim_options_for
 

@@ -12,7 +12,7 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from client.transport.keys import ros2_cmd_vel, ros2_robot_namespace
+from link.keys import ros2_cmd_vel, ros2_robot_namespace
 
 
 class Settings(BaseSettings):

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 import pytest
 import zenoh
 
-from client.transport.config import ZenohSettings, free_tcp_port, open_session
+from link.config import ZenohSettings, free_tcp_port, open_session
 from service.store import MemoryMapStore, SqliteMapStore
 from service.store.postgres import PostgresMapStore
 from service.store.sql import SqlMapStore

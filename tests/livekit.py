@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from client.http import PlannerClient
-from client.transport.config import free_tcp_port
+from link.config import free_tcp_port
 from service.core import GridMap
 from service.core.mapfiles import save_map
 from service.tokens import append_token

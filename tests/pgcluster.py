@@ -12,7 +12,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from client.transport.config import free_tcp_port
+from link.config import free_tcp_port
 
 USER = "fusionnav"
 

@@ -16,7 +16,7 @@ import pytest
 import client
 from client import errors
 from client.http import AsyncPlannerClient, PlannerClient
-from client.transport.config import free_tcp_port
+from link.config import free_tcp_port
 from schemas import ErrorCode
 from schemas.errors import problem_type
 from schemas.robot import NavigationStatus, RobotDetail, RobotSummary

@@ -17,9 +17,9 @@ from client.errors import InvalidResponse, PlanRejected, ProblemError
 from client.http import PlannerClient
 from client.inprocess import InProcessTransport
 from client.robot_link import RobotLink
-from client.transport.codec import JSON, CodecError, decode, encode
-from client.transport.config import ZenohSettings, free_tcp_port, open_session
-from client.transport.keys import KeySpace
+from link.codec import JSON, CodecError, decode, encode
+from link.config import ZenohSettings, free_tcp_port, open_session
+from link.keys import KeySpace
 from schemas import PROBLEM_MEDIA_TYPE, PlanResponse, Point2D
 from schemas.live import LiveFrame, LiveLimits, LivePose, LiveRobot
 from schemas.robot import (

@@ -8,12 +8,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from client.sim import DiffDriveSim, SimOptions
 from service.core import GridMap, InvalidOptions, Obstacle, RobotState
 from service.core.dwa import DWAController, DWADiagnostics, DWAOptions, dynamic_window
 from service.core.dwa.costmap import StaticClearance, segment_is_clear
 from service.core.dwa.rollout import horizon_times, rollout
 from service.core.dwa.window import reachable, sample_velocities
+from service.sim import DiffDriveSim, SimOptions
 
 OPTS = DWAOptions()
 

@@ -40,9 +40,9 @@ import pytest
 from scipy import ndimage
 
 from bench.fleet_traffic import circle_crossing, corridor_map, swap_corners
-from client.transport.codec import CodecError, decode
-from client.transport.config import ZenohSettings, free_tcp_port, open_session
-from client.transport.keys import KeySpace
+from link.codec import CodecError, decode
+from link.config import ZenohSettings, free_tcp_port, open_session
+from link.keys import KeySpace
 from schemas.base import WireModel
 from schemas.robot import NavigationStatus, Odometry
 from service.core import GridMap

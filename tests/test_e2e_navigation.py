@@ -26,9 +26,9 @@ import pytest
 
 from client.errors import NotFound, NotReady, ServiceUnreachable
 from client.http import PlannerClient
-from client.transport.codec import decode
-from client.transport.config import ZenohSettings, free_tcp_port, open_session
-from client.transport.keys import KeySpace
+from link.codec import decode
+from link.config import ZenohSettings, free_tcp_port, open_session
+from link.keys import KeySpace
 from schemas.robot import NavigateResponse, Odometry, RobotDetail
 from service.core import GridMap
 from service.core.mapfiles import save_map

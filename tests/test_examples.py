@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from client.transport.config import ZenohSettings, free_tcp_port
+from link.config import ZenohSettings, free_tcp_port
 from schemas.robot import SensedObstacle
 from service.cli.simulate import load_obstacles
 from service.control import ControlPlane

@@ -26,9 +26,9 @@ import pytest
 import zenoh
 
 from client.http import PlannerClient
-from client.transport.codec import decode, encode
-from client.transport.config import ZenohSettings, free_tcp_port, open_session
-from client.transport.keys import KeySpace
+from link.codec import decode, encode
+from link.config import ZenohSettings, free_tcp_port, open_session
+from link.keys import KeySpace
 from schemas.robot import Vector3, VelocityCommand
 from service.core import GridMap
 from service.core.mapfiles import save_map

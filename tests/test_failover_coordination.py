@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from client.robot_link import RobotLink
-from client.transport.config import ZenohSettings, free_tcp_port, open_session
+from link.config import ZenohSettings, free_tcp_port, open_session
 from schemas.robot import Goal, NavigateRequest, NavigationStatus, NavState
 from service.control import ControlPlane
 from service.control.coordination import OWNER_LOST, CoordinationOptions, Coordinator

@@ -13,7 +13,7 @@ import pytest
 
 from client.errors import PlanRejected
 from client.http import PlannerClient
-from client.transport.config import free_tcp_port
+from link.config import free_tcp_port
 from tests.apikit import walled_grid
 from tests.pgcluster import PgCluster
 from tests.test_e2e_navigation import Proc, wait_for

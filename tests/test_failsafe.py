@@ -10,12 +10,12 @@ import math
 import numpy as np
 import pytest
 
-from client.sim import Dropout
 from service import convert
 from service.core import GridMap, InvalidOptions, Obstacle, RobotState
 from service.core.nav.sensing import Freshness
 from service.core.navigator import FusionNavigator, NavigatorOptions
 from service.offline import RunOptions, command_violations, run_simulation
+from service.sim import Dropout
 from tests.test_navigator import RecordingController, walled
 
 DT = 0.1

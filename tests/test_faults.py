@@ -23,8 +23,8 @@ import httpx
 import numpy as np
 import pytest
 
-from client.transport.codec import decode
-from client.transport.config import ZenohSettings, open_session
+from link.codec import decode
+from link.config import ZenohSettings, open_session
 from schemas.robot import NavigationStatus
 from service.convert import occupancy_from_grid
 from service.core import GridMap

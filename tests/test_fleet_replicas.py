@@ -25,9 +25,9 @@ import zenoh
 
 from bench.fleet_traffic import corridor_map
 from client.http import PlannerClient
-from client.transport.codec import decode
-from client.transport.config import free_tcp_port
-from client.transport.keys import KeySpace
+from link.codec import decode
+from link.config import free_tcp_port
+from link.keys import KeySpace
 from schemas.robot import RouteAhead
 from service.core.mapfiles import save_map
 from service.core.traffic import TrafficOptions

@@ -17,9 +17,9 @@ import zenoh
 
 from bench.fleet_traffic import corridor_map
 from client.robot_link import RobotLink
-from client.transport.codec import decode, encode
-from client.transport.config import ZenohSettings, free_tcp_port, open_session
-from client.transport.keys import KeySpace
+from link.codec import decode, encode
+from link.config import ZenohSettings, free_tcp_port, open_session
+from link.keys import KeySpace
 from schemas.robot import MAX_ROUTE_POINTS, Odometry, Pose2D, RouteAhead
 from service import convert
 from service.control import ControlOptions, ControlPlane

@@ -12,7 +12,7 @@ import httpx
 import pytest
 
 from client.inprocess import InProcessTransport
-from client.transport.config import ZenohOpenError, ZenohSettings, free_tcp_port, open_session
+from link.config import ZenohOpenError, ZenohSettings, free_tcp_port, open_session
 from schemas import Readiness, ZenohReadiness
 from service.api.robots import create_robot_app
 from service.api.routes.health import readiness

@@ -11,7 +11,7 @@ import time
 
 import httpx
 
-from client.transport.config import free_tcp_port
+from link.config import free_tcp_port
 
 
 def serve(port: int, zenoh_endpoint: str, **env: str) -> subprocess.Popen[str]:

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from client.errors import ProblemError
 from client.http import PlannerClient
-from client.transport.config import ZenohSettings, free_tcp_port, open_session
+from link.config import ZenohSettings, free_tcp_port, open_session
 from schemas.robot import VelocityCommand
 from service.convert import occupancy_from_grid
 from service.core import GridMap

@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 import zenoh
 
-from client.peers import PeerWatch
 from client.robot_link import RobotLink
-from client.sim import DiffDriveSim, RangeSensor, SensorOptions, SimOptions
-from client.sim_robot import SimRobot
-from client.transport.codec import decode
-from client.transport.keys import KeySpace
+from link.codec import decode
+from link.keys import KeySpace
 from schemas.robot import SensedObstacles
 from service.core import GridMap, Obstacle, Twist
+from service.sim import DiffDriveSim, RangeSensor, SensorOptions, SimOptions
+from service.sim.peers import PeerWatch
+from service.sim.process import SimRobot
 
 from .test_robot_link import FakeClock
 from .tlskit import wait_until

@@ -15,9 +15,9 @@ import httpx
 import pytest
 import zenoh
 
-from client.transport.codec import CodecError, encode
-from client.transport.config import ZenohSettings, free_tcp_port, open_session
-from client.transport.keys import KeySpace
+from link.codec import CodecError, encode
+from link.config import ZenohSettings, free_tcp_port, open_session
+from link.keys import KeySpace
 from schemas.robot import Odometry, Pose2D, SensedObstacles
 from service.control import ControlPlane
 from service.control.registry import LinkFaults, RegistryLimits

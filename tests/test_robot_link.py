@@ -9,8 +9,8 @@ import pytest
 import zenoh
 
 from client.robot_link import COMMAND_TIMEOUT, CONTROLLER_LOST, NO_COMMAND, RobotLink
-from client.transport.codec import JSON, decode, encode
-from client.transport.keys import KeySpace
+from link.codec import JSON, decode, encode
+from link.keys import KeySpace
 from schemas.robot import Odometry, SensedObstacle, SensedObstacles, Vector3, VelocityCommand
 
 from .tlskit import wait_until

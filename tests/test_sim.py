@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from client.sim import DiffDriveSim, RangeSensor, SensorOptions, SimOptions
-from client.sim.robot import approach_profile
 from service.core import GridMap, InvalidOptions, Obstacle, Twist
+from service.sim import DiffDriveSim, RangeSensor, SensorOptions, SimOptions
+from service.sim.robot import approach_profile
 
 INSTANT = dict(max_accel=1e9, max_decel=1e9, max_yaw_accel=1e9, max_yaw_decel=1e9,
                max_speed=2.0, max_yaw_rate=10.0)

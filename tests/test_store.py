@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from client.transport.config import free_tcp_port
+from link.config import free_tcp_port
 from service.core import GridMap
 from service.store import (
     MapCache,

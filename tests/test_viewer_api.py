@@ -14,7 +14,7 @@ import httpx
 import pytest
 
 from client.inprocess import InProcessTransport
-from client.transport.config import free_tcp_port
+from link.config import free_tcp_port
 from service.api import create_app
 from service.api.robots import create_robot_app
 from service.settings import Settings

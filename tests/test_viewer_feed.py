@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from client.robot_link import RobotLink
-from client.transport.config import ZenohSettings, free_tcp_port, open_session
+from link.config import ZenohSettings, free_tcp_port, open_session
 from schemas.live import LiveFrame
 from schemas.robot import SensedObstacle
 from service.control import ControlPlane

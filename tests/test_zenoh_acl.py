@@ -23,9 +23,9 @@ import pytest
 import zenoh
 
 from client.robot_link import CONTROLLER_LOST, RobotLink
-from client.transport.codec import decode, encode
-from client.transport.config import ZenohSettings, free_tcp_port, open_session
-from client.transport.keys import KeySpace
+from link.codec import decode, encode
+from link.config import ZenohSettings, free_tcp_port, open_session
+from link.keys import KeySpace
 from schemas.robot import Odometry, Pose2D, SensedObstacles, Vector3, VelocityCommand
 from service.control import ControlPlane
 from service.core import GridMap

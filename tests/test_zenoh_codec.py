@@ -6,15 +6,15 @@ import json
 
 import pytest
 
-from client.transport.codec import (
+from link.codec import (
     CodecError,
     decode,
     encode,
     twist_from_cdr,
     twist_to_cdr,
 )
-from client.transport.config import ZenohSettings, build_config
-from client.transport.keys import KeySpace, ros2_cmd_vel
+from link.config import ZenohSettings, build_config
+from link.keys import KeySpace, ros2_cmd_vel
 from schemas.robot import (
     Odometry,
     Pose2D,

@@ -17,9 +17,9 @@ from client.errors import InvalidRequest, NotFound, NotReady, PlanningFailed, Pr
 from client.http import PlannerClient
 from client.inprocess import InProcessTransport
 from client.robot_link import RobotLink
-from client.transport.codec import decode, twist_from_cdr
-from client.transport.config import ZenohSettings, free_tcp_port, open_session
-from client.transport.keys import KeySpace
+from link.codec import decode, twist_from_cdr
+from link.config import ZenohSettings, free_tcp_port, open_session
+from link.keys import KeySpace
 from schemas.robot import NavigateResponse, NavigationStatus, VelocityCommand
 from service.api.robots import create_robot_app
 from service.convert import occupancy_from_grid

@@ -9,7 +9,7 @@ from collections.abc import Iterator
 
 import pytest
 
-from client.transport.config import ZenohSettings, free_tcp_port, open_session
+from link.config import ZenohSettings, free_tcp_port, open_session
 
 from .tlskit import wait_until
 

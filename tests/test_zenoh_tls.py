@@ -16,7 +16,7 @@ import yaml
 from cryptography import x509
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
-from client.transport.config import ZenohSettings, build_config, free_tcp_port, open_session
+from link.config import ZenohSettings, build_config, free_tcp_port, open_session
 from service.api.robots import zenoh_readiness
 from service.cli import build_parser, main
 from service.security.certs import CertError, identities, init_ca, issue, parse_san

@@ -20,7 +20,7 @@ import zenoh
 from anyio import to_thread
 from fastapi import APIRouter, Depends, FastAPI, Path, Request, Response
 
-from client.transport.config import (
+from link.config import (
     DEFAULT_ENDPOINT,
     ZenohOpenError,
     ZenohSettings,
@@ -28,7 +28,7 @@ from client.transport.config import (
     session_endpoints,
     zenoh_cause,
 )
-from client.transport.keys import KeySpace
+from link.keys import KeySpace
 from schemas import ErrorCode, ZenohReadiness
 from schemas.robot import NavigateRequest, NavigateResponse, RobotDetail, RobotList, RobotSummary
 from service import convert

@@ -92,8 +92,8 @@ def run_issue(args: argparse.Namespace) -> int:
 
 
 def run_zenoh_config(args: argparse.Namespace) -> int:
-    from client.transport.config import split_endpoints
-    from client.transport.keys import KeySpace
+    from link.config import split_endpoints
+    from link.keys import KeySpace
     from service.security.certs import identities, identity
     from service.security.zenoh_acl import DEFAULT_ENDPOINT, dumps, node_config
 

@@ -14,7 +14,7 @@ import threading
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from client.transport.config import Mode, ZenohSettings
+    from link.config import Mode, ZenohSettings
 
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 
@@ -38,7 +38,7 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser, *, listen: str, connect
 
 def zenoh_settings(args: argparse.Namespace, mode: Mode) -> ZenohSettings:
     """The ``ZenohSettings`` of the options added by :func:`add_zenoh_arguments`."""
-    from client.transport.config import ZenohSettings, endpoints_or_default
+    from link.config import ZenohSettings, endpoints_or_default
 
     file = args.zenoh_config
     return ZenohSettings(mode=mode,
@@ -65,7 +65,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from client.transport.config import build_config, endpoints_of, open_session
+    from link.config import build_config, endpoints_of, open_session
 
     stop = shutdown_event()
     try:

@@ -86,17 +86,17 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from client.peers import PeerWatch
     from client.robot_link import RobotLink
-    from client.sim import DiffDriveSim, RangeSensor, SensorOptions
-    from client.sim_robot import SimRobot
-    from client.transport.config import open_session
-    from client.transport.keys import KeySpace, check_chunk
+    from link.config import open_session
+    from link.keys import KeySpace, check_chunk
     from service.core import PlanningError, load_map, plan
     from service.core.dwa import DWAOptions
     from service.core.navigator import NavigatorOptions
     from service.core.scenes import place_unknown_obstacles
     from service.offline import sim_options_for
+    from service.sim import DiffDriveSim, RangeSensor, SensorOptions
+    from service.sim.peers import PeerWatch
+    from service.sim.process import SimRobot
 
     try:
         rid = check_chunk(args.robot_id, "robot id")

@@ -79,8 +79,8 @@ def add_dropout_argument(parser: argparse.ArgumentParser, clock: str) -> None:
 
 def dropouts(texts: list[str]) -> tuple:
     """The parsed ``--sensor-dropout`` values; raises :class:`InputError`."""
-    from client.sim import Dropout
     from service.core import InvalidOptions
+    from service.sim import Dropout
 
     try:
         return tuple(Dropout.parse(text) for text in texts)

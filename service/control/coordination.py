@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import zenoh
 
-from client.transport.codec import CodecError, decode, encode
+from link.codec import CodecError, decode, encode
 from schemas.robot import NavigateRequest, NavigationStatus
 from service import convert
 from service.core import GridMap, PlanningError, Twist

@@ -37,11 +37,12 @@ import threading
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from schemas.robot import Odometry, RouteAhead
 from service import convert
 from service.core import GridMap, Obstacle
+from service.core.nav.navigator import FusionNavigator
 from service.core.traffic import (
     Agent,
     Decision,
@@ -57,8 +58,17 @@ SHARE = 3.0
 """The traffic decisions of a map are reused for at least this many times the latest update's
 wall time (the rule then takes at most about 1 / SHARE of the time)."""
 
-if TYPE_CHECKING:
-    from .session import NavigationSession
+
+
+class DrivenSession(Protocol):
+    """What the fleet view reads of a navigation session driven here (a
+    :class:`~service.control.session.DrivenSession`)."""
+
+    @property
+    def final(self) -> bool: ...
+
+    @property
+    def navigator(self) -> FusionNavigator: ...
 
 
 @dataclass(frozen=True)
@@ -93,7 +103,7 @@ class FleetTraffic:
     robot that publishes none."""
 
     def __init__(self, registry: RobotRegistry,
-                 sessions: Callable[[], Mapping[str, NavigationSession]],
+                 sessions: Callable[[], Mapping[str, DrivenSession]],
                  map_of: Callable[[str], str | None], *, service_id: str = "",
                  period: float = 0.1, odom_timeout: float = 0.5, default_radius: float = 0.2,
                  options: TrafficOptions | None = None, forget_after: float = 60.0,
@@ -186,7 +196,7 @@ class FleetTraffic:
                                                now)
         return agents
 
-    def _agent(self, rec: RobotRecord, odom: Odometry, session: NavigationSession | None,
+    def _agent(self, rec: RobotRecord, odom: Odometry, session: DrivenSession | None,
                route: RouteAhead | None, now: float) -> Agent:
         """The robot as an agent: with the route of its session here when it has a live one,
         else with the route another replica publishes for it, else without a route."""

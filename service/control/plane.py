@@ -20,8 +20,8 @@ from types import TracebackType
 
 import zenoh
 
-from client.transport.config import ZenohSettings, open_session
-from client.transport.keys import KeySpace, check_chunk, ros2_robot_namespace
+from link.config import ZenohSettings, open_session
+from link.keys import KeySpace, check_chunk, ros2_robot_namespace
 from schemas.robot import NavigationStatus, RobotDetail, RobotSummary
 from service import convert
 from service.core import GridMap, PlannerOptions, RobotState, Twist

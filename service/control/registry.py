@@ -32,8 +32,8 @@ from dataclasses import dataclass, field
 
 import zenoh
 
-from client.transport.codec import CodecError, decode
-from client.transport.keys import KeySpace
+from link.codec import CodecError, decode
+from link.keys import KeySpace
 from schemas.base import Unknown
 from schemas.robot import Odometry, RouteAhead, SensedObstacles
 

@@ -36,8 +36,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import zenoh
 
-from client.transport.codec import JSON, encode, twist_to_cdr
-from client.transport.keys import KeySpace, ros2_cmd_vel
+from link.codec import JSON, encode, twist_to_cdr
+from link.keys import KeySpace, ros2_cmd_vel
 from schemas.base import Point2D
 from schemas.robot import (
     Goal,

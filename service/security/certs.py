@@ -26,7 +26,7 @@ from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
-from client.transport.keys import check_chunk
+from link.keys import check_chunk
 
 Role = Literal["robot", "service", "router"]
 ROLES: tuple[Role, ...] = ("robot", "service", "router")

@@ -64,7 +64,7 @@ import json
 from collections.abc import Sequence
 from pathlib import Path
 
-from client.transport.keys import KeySpace
+from link.keys import KeySpace
 
 from .certs import CertError, Identity, Role, ca_files
 

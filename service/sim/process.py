@@ -1,10 +1,10 @@
-"""The simulated diff-drive robot of ``client.sim`` as a real-time robot on a :class:`RobotLink`:
+"""The simulated diff-drive robot of ``service.sim`` as a real-time robot on a :class:`RobotLink`:
 a drop-in for a real robot, used by ``fusionnav sim``, the end-to-end tests and the demo.
 
 Every ``tick`` [s] of wall-clock time it applies the link's command (a zero command when the
 watchdog says stop), advances the simulation by ``tick`` and publishes the odometry; every
 ``scan_every`` ticks it publishes what its range sensor sees, except during its sensor
-``dropouts`` (:class:`~client.sim.Dropout`, timed from the first non-zero command it applies, so
+``dropouts`` (:class:`~service.sim.Dropout`, timed from the first non-zero command it applies, so
 that a dropout falls at the same point of a navigation whenever the navigation is started; the
 odometry keeps coming, as when a sensor driver dies on a live robot). When the loop falls behind
 by more than a tick (the machine was busy) it skips ahead rather than running the simulation
@@ -20,9 +20,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 from client.robot_link import RobotLink
-from client.sim import Collision, DiffDriveSim, Dropout, RangeSensor, silent
 from schemas.robot import SensedObstacle
 from service.core import Obstacle, Twist
+from service.sim import Collision, DiffDriveSim, Dropout, RangeSensor, silent
 
 DRIVING = "DRIVING"
 
@@ -43,8 +43,9 @@ class SimReport:
 class SimRobot:
     """Runs ``sim`` and ``sensor`` on ``link`` in real time until :meth:`run`'s ``stop`` is set.
 
-    ``peers`` gives the other robots' footprints now (e.g. :meth:`client.peers.PeerWatch.circles`):
-    the sensor sees them and touching one is a collision."""
+    ``peers`` gives the other robots' footprints now (e.g.
+    :meth:`service.sim.peers.PeerWatch.circles`): the sensor sees them and touching one is a
+    collision."""
 
     def __init__(self, link: RobotLink, sim: DiffDriveSim, sensor: RangeSensor, *,
                  tick: float = 0.05, scan_every: int = 2, dropouts: Sequence[Dropout] = (),

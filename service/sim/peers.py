@@ -15,8 +15,8 @@ from types import TracebackType
 
 import zenoh
 
-from client.transport.codec import CodecError, decode
-from client.transport.keys import KeySpace
+from link.codec import CodecError, decode
+from link.keys import KeySpace
 from schemas.robot import Odometry
 from service.core import Obstacle
 
