@@ -11,8 +11,8 @@ import importlib
 import inspect
 import sys
 
-BENCHES = ("planners", "dwa", "paper", "navigation", "http", "zenoh", "fleet", "fleet-traffic",
-           "load")
+BENCHES = ("planners", "dwa", "tracking", "paper", "navigation", "http", "zenoh", "fleet",
+           "fleet-traffic", "load")
 
 
 def main(argv: list[str]) -> int:

@@ -2,8 +2,9 @@
 collision detection, and a planar range sensor."""
 
 from .dropout import Dropout, silent
+from .movers import Mover, pacer, random_walker, through
 from .robot import Collision, DiffDriveSim, SimOptions, SimStep
 from .sensor import RangeSensor, Scan, SensorOptions
 
-__all__ = ["Collision", "DiffDriveSim", "Dropout", "RangeSensor", "Scan", "SensorOptions",
-           "SimOptions", "SimStep", "silent"]
+__all__ = ["Collision", "DiffDriveSim", "Dropout", "Mover", "RangeSensor", "Scan", "SensorOptions",
+           "SimOptions", "SimStep", "pacer", "random_walker", "silent", "through"]

@@ -7,8 +7,9 @@
   ``max_accel`` and shrinks at most at ``max_decel`` (likewise ``omega``), and are clipped to the
   hardware limits. Optional Gaussian actuation noise on the executed velocities and a command
   latency (a command acts ``latency`` seconds after it was sent), from a seeded RNG.
-* Collisions of the footprint with the true occupied cell squares, the map boundary and the
-  (possibly moving) circular obstacles are checked after every integration step; on contact the
+* Collisions of the footprint with the true occupied cell squares, the map boundary, the
+  (possibly moving) circular obstacles and the movers (:mod:`.movers`, which go their own way
+  whether the robot stands or not) are checked after every integration step; on contact the
   robot is stopped at its last free pose and stays stopped, and :attr:`DiffDriveSim.collision` says
   when, where and with what.
 """
@@ -26,6 +27,7 @@ from service.core import GridMap, Obstacle, RobotState, Twist
 from service.core.options import check_number
 
 from .geometry import circle_distance, obstacle_arrays, obstacles_at, square_distance
+from .movers import Mover, mover_distance
 
 
 @dataclass(frozen=True)
@@ -121,15 +123,17 @@ def arc_displacement(v: np.ndarray, omega: np.ndarray, theta: np.ndarray,
 
 class DiffDriveSim:
     """The simulated robot in a world of ``grid`` plus true circular ``obstacles`` (unknown to the
-    planner). Time starts at 0; :meth:`step` advances it. ``odometer``: distance travelled [m]
-    (arc length); ``clearance``: footprint clearance [m] of the last
-    step (smallest over its poses)."""
+    planner) and ``movers``. Time starts at 0; :meth:`step` advances it. ``odometer``: distance
+    travelled [m] (arc length); ``clearance``: footprint clearance [m] of the last step
+    (smallest over its poses)."""
 
     def __init__(self, grid: GridMap, start: tuple[float, float, float],
-                 obstacles: Sequence[Obstacle] = (), options: SimOptions | None = None) -> None:
+                 obstacles: Sequence[Obstacle] = (), options: SimOptions | None = None,
+                 movers: Sequence[Mover] = ()) -> None:
         self.grid = grid
         self.options = options or SimOptions()
         self.obstacles = list(obstacles)
+        self.movers = list(movers)
         self._obs = obstacle_arrays(self.obstacles)
         self._rng = np.random.default_rng(self.options.seed)
         x, y, theta = (float(v) for v in start)
@@ -150,10 +154,11 @@ class DiffDriveSim:
                           float(self._vel[1]), self.time)
 
     def obstacles_now(self) -> list[Obstacle]:
-        """The true obstacles at the current time (moved along their velocities)."""
-        return [Obstacle(float(x), float(y), float(r), o.vx, o.vy)
-                for (x, y, r), o in zip(obstacles_at(self._obs, self.time), self.obstacles,
-                                        strict=True)]
+        """The true obstacles and movers at the current time (moved along their velocities)."""
+        return [*(Obstacle(float(x), float(y), float(r), o.vx, o.vy)
+                  for (x, y, r), o in zip(obstacles_at(self._obs, self.time), self.obstacles,
+                                          strict=True)),
+                *(m.obstacle(self.time) for m in self.movers)]
 
     def step(self, command: Twist, duration: float,
              peers: Sequence[Obstacle] = ()) -> SimStep:
@@ -230,15 +235,24 @@ class DiffDriveSim:
             moving[:, :2] -= moving[:, 3:5] * self.time
             obs = np.vstack([obs, moving])
         circle_d, circle_i = circle_distance(points, obs, times)
-        clearance = np.minimum(wall_d, circle_d) - r
+        mover_d, mover_i = mover_distance(points, times, self.movers)
+        clearance = np.minimum(np.minimum(wall_d, circle_d), mover_d) - r
         bad = np.nonzero(clearance <= 0.0)[0]
         if bad.size == 0:
             return clearance, -1, None
         k = int(bad[0])
         t = float(times[k])
-        if wall_d[k] <= circle_d[k]:
+        if wall_d[k] <= min(circle_d[k], mover_d[k]):
             return clearance, k, Collision(t, *points[k], (float(wall_p[k, 0]),
                                                            float(wall_p[k, 1])), "map")
+        if mover_d[k] < circle_d[k]:
+            i = int(mover_i[k])
+            m = self.movers[i]
+            centre = m.at(np.array([t]))[0][0]
+            u = points[k] - centre
+            contact = centre + u / max(float(np.hypot(*u)), 1e-12) * m.radius
+            return clearance, k, Collision(t, *points[k], (float(contact[0]),
+                                                           float(contact[1])), "mover", i)
         i = int(circle_i[k])
         c = obstacles_at(obs, t)[i]
         u = points[k] - c[:2]

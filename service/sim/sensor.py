@@ -9,7 +9,8 @@ The sensor reports every return, known walls included, as a small circular :clas
 centred on the return, of radius ``range * sin(spacing / 2)`` (``spacing``: the angle between
 neighbouring beams), so that the circles of neighbouring returns on one surface meet and nothing
 slips between two beams; the controller and the navigator learn of the obstacles the map does not
-have only this way.
+have only this way. With ``velocities`` it also reports the velocity of what each beam hit (zero
+for the map), as a tracking LiDAR or a simulator's ground truth would; a plain scan reports none.
 """
 
 from __future__ import annotations
@@ -26,13 +27,15 @@ from service.core import GridMap, InvalidOptions, Obstacle
 @dataclass(frozen=True)
 class SensorOptions:
     """max_range: [m]; fov: field of view [rad] in (0, 2 pi]; n_beams: number of rays;
-    range_noise_std: Gaussian noise on each measured range [m]; seed: of the noise RNG."""
+    range_noise_std: Gaussian noise on each measured range [m]; seed: of the noise RNG;
+    velocities: report the velocity [m/s] of what each beam hit (module docstring)."""
 
     max_range: float = 3.0
     fov: float = math.tau
     n_beams: int = 90
     range_noise_std: float = 0.0
     seed: int = 0
+    velocities: bool = False
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.max_range) and self.max_range > 0):
@@ -53,17 +56,20 @@ class SensorOptions:
 class Scan:
     """One sweep: beam ``angles`` [rad] in the world frame, ``ranges`` [m] (``inf`` = no return
     within range), the world ``points`` ``(K, 2)`` of the returns and their ``radii`` ``(K,)``
-    [m] (see the module docstring)."""
+    [m] (see the module docstring) and their ``velocities`` ``(K, 2)`` [m/s] (zero unless the
+    sensor reports them)."""
 
     angles: np.ndarray
     ranges: np.ndarray
     points: np.ndarray
     radii: np.ndarray
+    velocities: np.ndarray
 
     def obstacles(self) -> list[Obstacle]:
-        """The returns as small circular obstacles."""
-        return [Obstacle(float(x), float(y), float(r))
-                for (x, y), r in zip(self.points, self.radii, strict=True)]
+        """The returns as small circular obstacles (with their velocities)."""
+        return [Obstacle(float(x), float(y), float(r), float(vx), float(vy))
+                for (x, y), r, (vx, vy) in zip(self.points, self.radii, self.velocities,
+                                               strict=True)]
 
 
 def cast_grid(grid: GridMap, origin: tuple[float, float], angles: np.ndarray,
@@ -101,11 +107,11 @@ def cast_grid(grid: GridMap, origin: tuple[float, float], angles: np.ndarray,
 
 
 def cast_circles(origin: tuple[float, float], angles: np.ndarray,
-                 circles: np.ndarray) -> np.ndarray:
+                 circles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Distance [m] along each ray to the first circle ``(M, 3)`` ``x, y, radius`` it meets
-    (``inf`` when none; 0 when the origin is inside one)."""
+    (``inf`` when none; 0 when the origin is inside one) and that circle's index."""
     if len(circles) == 0:
-        return np.full(len(angles), np.inf)
+        return np.full(len(angles), np.inf), np.zeros(len(angles), dtype=np.int64)
     d = np.column_stack([np.cos(angles), np.sin(angles)])
     rel = circles[:, :2] - np.asarray(origin, dtype=float)
     b = d @ rel.T
@@ -114,7 +120,8 @@ def cast_circles(origin: tuple[float, float], angles: np.ndarray,
     with np.errstate(invalid="ignore"):
         near = b - np.sqrt(disc)
     t = np.where(c <= 0, 0.0, np.where((disc >= 0) & (near >= 0), near, np.inf))
-    return t.min(axis=1)
+    first = np.argmin(t, axis=1)
+    return t[np.arange(len(angles)), first], first
 
 
 class RangeSensor:
@@ -138,14 +145,20 @@ class RangeSensor:
         o = self.options
         origin = (float(pose[0]), float(pose[1]))
         angles = float(pose[2]) + self._offsets
-        circles = np.array([(ob.x, ob.y, ob.radius) for ob in obstacles],
-                           dtype=float).reshape(-1, 3)
-        ranges = np.minimum(cast_grid(grid, origin, angles, o.max_range),
-                            cast_circles(origin, angles, circles))
+        circles = np.array([(ob.x, ob.y, ob.radius, ob.vx, ob.vy) for ob in obstacles],
+                           dtype=float).reshape(-1, 5)
+        to_grid = cast_grid(grid, origin, angles, o.max_range)
+        to_circle, which = cast_circles(origin, angles, circles[:, :3])
+        ranges = np.minimum(to_grid, to_circle)
+        velocities = np.zeros((len(angles), 2))
+        if o.velocities and len(circles):
+            on_circle = to_circle < to_grid
+            velocities[on_circle] = circles[which[on_circle], 3:5]
         if o.range_noise_std > 0:
             ranges = np.maximum(ranges + self._rng.normal(0.0, o.range_noise_std, len(ranges)), 0.0)
         ranges = np.where(ranges <= o.max_range, ranges, np.inf)
         hit = np.isfinite(ranges)
         points = np.column_stack([origin[0] + ranges[hit] * np.cos(angles[hit]),
                                   origin[1] + ranges[hit] * np.sin(angles[hit])])
-        return Scan(angles, ranges, points, ranges[hit] * math.sin(0.5 * self.spacing))
+        return Scan(angles, ranges, points, ranges[hit] * math.sin(0.5 * self.spacing),
+                    velocities[hit])

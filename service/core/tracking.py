@@ -1,0 +1,460 @@
+"""Tracking moving obstacles in a stream of obstacle reports (points or small circles in the
+map frame, e.g. the returns of a LiDAR), after the obstacle trackers Nav2 users add.
+
+One :meth:`Tracker.update` per report, all in arrays:
+
+1. Cluster: returns whose circles come within ``cluster_gap`` [m] of each other belong to one
+   cluster (connected components of a k-d tree's pair query, by union-find). A cluster's measured
+   position is the centre of the circle fitted to its returns (Kasa's algebraic least squares),
+   which stays put as the robot walks round a round obstacle, where the centroid of the side it
+   sees would follow it; when that fit is not a small circle seen well (fewer than ``fit_returns``
+   returns, a radius above ``max_mover_extent``, or returns less deep than ``fit_depth``: the
+   standard deviation across the cluster's main axis, which a short or straight row of noisy
+   returns lacks) the centroid is used instead. Its extent is the fitted radius, or the radius of
+   the circle about the centroid that covers the returns' circles. A track whose measurement
+   changes kind (centroid to fitted centre or back) is moved to the new position, so the step
+   between the two points is not taken for motion; a moving track keeps its velocity, a static one
+   starts its velocity over (the centroid's drift as more of an obstacle came into view was no
+   motion either).
+2. Associate: every track is predicted to the report's time and the clusters are assigned to the
+   tracks by the smallest total centroid distance (``scipy.optimize.linear_sum_assignment``), a
+   pair farther apart than ``gate`` [m] (plus the distance the track's speed covers since it was
+   last seen, at most ``gate`` more) being no match. An unmatched cluster starts a track; an
+   unmatched track coasts on its prediction and is dropped after ``expire_after`` [s] unseen. Two
+   tracks whose predictions both fall on one cluster (two movers passing close, a mover by a box)
+   are merged there: neither takes that cluster's centroid, which is neither's, both coast through
+   it (counted as seen) and each of its returns belongs to the nearer one.
+3. Filter: a constant-velocity Kalman filter per track (state ``x, y, vx, vy``, white-noise
+   acceleration of ``acceleration_std``). The measurement is the cluster's position, of standard
+   deviation ``position_std`` plus (in quadrature) how much its extent changed since the track's
+   last cluster (an obstacle coming into view or partly hidden shifts its centroid without moving)
+   and, when the report carries velocities (any return with a non-zero ``vx, vy``: a report whose
+   velocities are all zero is taken to be a plain scan that has none), also the mean velocity of
+   the cluster's returns (``velocity_std``): a measurement like the position, weighed against the
+   track's own motion, not copied. Each track also keeps a second filter on the positions alone; a
+   reported velocity that disagrees with that one's (squared Mahalanobis distance above
+   ``velocity_gate``) is left out of the update, so the positions overrule a report that lies.
+4. Classify with hysteresis: a track turns *moving* once its estimated speed has stayed above
+   ``moving_speed`` [m/s] (and above twice its standard deviation) for ``confirm_time`` [s], and
+   *static* again once it has stayed below ``static_speed`` for ``release_time``. A track whose
+   radius exceeds ``max_mover_extent`` [m] is a structure (a wall the map does not have, seen from
+   another side as the robot moves) and is never moving.
+
+Choices: ids are integers counting up from 0 per tracker; a track's ``radius`` is the largest
+extent of its last ``extent_memory`` clusters (a mover seen from one side shows a smaller arc
+than it is).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+from numba import njit
+from scipy.optimize import linear_sum_assignment
+from scipy.spatial import cKDTree
+
+from .errors import InvalidOptions
+
+_NO_MATCH = 1e9  # cost of a gated-out pair (linear_sum_assignment needs finite costs)
+
+
+@dataclass(frozen=True)
+class TrackerOptions:
+    """Options of :class:`Tracker` (see the module docstring for how they act).
+
+    cluster_gap [m]: returns whose circles come this close join one cluster.
+    gate [m]: largest distance between a track's predicted position and a cluster's centroid
+        for them to match (grown by the track's speed times its time unseen, at most twice).
+    position_std [m]: noise of a cluster centroid; velocity_std [m/s]: of a reported velocity.
+    acceleration_std [m/s^2]: the process noise (how fast a tracked velocity may change).
+    initial_speed_std [m/s]: velocity uncertainty of a new track without a reported velocity.
+    velocity_gate: squared Mahalanobis distance beyond which a reported velocity is left out
+        (9.21: the 99 % quantile of chi-square with 2 degrees of freedom).
+    moving_speed / static_speed [m/s]: the hysteresis thresholds; confirm_time / release_time
+        [s]: how long a speed must stay beyond them before the class changes.
+    max_mover_extent [m]: a cluster with a larger extent radius is a structure, never moving.
+    fit_returns: the fewest returns a circle is fitted to; fit_depth [m]: the least depth.
+    expire_after [s]: a track unseen this long is dropped.
+    extent_memory: clusters over which a track's radius is the largest extent.
+    """
+
+    cluster_gap: float = 0.25
+    gate: float = 0.6
+    position_std: float = 0.04
+    velocity_std: float = 0.15
+    acceleration_std: float = 0.5
+    initial_speed_std: float = 1.0
+    velocity_gate: float = 9.21
+    moving_speed: float = 0.2
+    static_speed: float = 0.1
+    confirm_time: float = 0.5
+    release_time: float = 1.0
+    max_mover_extent: float = 0.75
+    fit_returns: int = 4
+    fit_depth: float = 0.03
+    expire_after: float = 1.0
+    extent_memory: int = 10
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            ok = (not isinstance(value, bool) and isinstance(value, (int, float))
+                  and math.isfinite(value) and value > 0)
+            if f.name in ("extent_memory", "fit_returns"):
+                ok = isinstance(value, int) and not isinstance(value, bool) and value >= 1
+            if not ok:
+                raise InvalidOptions(f"{f.name} must be a finite number > 0, got {value!r}",
+                                     field=f.name, value=value)
+        if not self.static_speed < self.moving_speed:
+            raise InvalidOptions(f"static_speed ({self.static_speed} m/s) must be below "
+                                 f"moving_speed ({self.moving_speed} m/s)",
+                                 field="static_speed", value=self.static_speed)
+
+
+@dataclass(frozen=True)
+class Clusters:
+    """The clusters of one report: ``label`` ``(N,)`` of every return, and per cluster its
+    measured position ``centroid`` ``(K, 2)`` [m] (the fitted centre where ``fitted``),
+    ``extent`` ``(K,)`` [m] and mean ``velocity`` ``(K, 2)`` [m/s]."""
+
+    label: np.ndarray
+    centroid: np.ndarray
+    extent: np.ndarray
+    velocity: np.ndarray
+    fitted: np.ndarray
+    tree: cKDTree | None = None
+
+
+def cluster(returns: np.ndarray, gap: float, max_radius: float = math.inf,
+            fit_returns: int = 4, fit_depth: float = 0.03) -> Clusters:
+    """Cluster ``returns`` ``(N, 5)`` (``x, y, radius, vx, vy``) as the module docstring says
+    (circles of at most ``max_radius`` [m] fitted to at least ``fit_returns`` returns at least
+    ``fit_depth`` [m] deep)."""
+    n = len(returns)
+    if n == 0:
+        return Clusters(np.zeros(0, dtype=np.int64), np.zeros((0, 2)), np.zeros(0),
+                        np.zeros((0, 2)), np.zeros(0, dtype=bool))
+    xy, r = returns[:, :2], returns[:, 2]
+    tree = cKDTree(xy)
+    pairs = tree.query_pairs(gap + 2.0 * float(r.max()), output_type="ndarray")
+    if len(pairs):
+        i, j = pairs[:, 0], pairs[:, 1]
+        near = np.hypot(*(xy[i] - xy[j]).T) - r[i] - r[j] <= gap
+        k, label = _components(n, i[near], j[near])
+    else:
+        k, label = n, np.arange(n)
+    count = np.bincount(label, minlength=k)
+    centroid = np.column_stack([np.bincount(label, xy[:, 0], k),
+                                np.bincount(label, xy[:, 1], k)]) / count[:, None]
+    velocity = np.column_stack([np.bincount(label, returns[:, 3], k),
+                                np.bincount(label, returns[:, 4], k)]) / count[:, None]
+    reach = np.hypot(*(xy - centroid[label]).T) + r
+    order = np.argsort(label, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(count)[:-1]])
+    extent = np.maximum.reduceat(reach[order], starts)
+    centre, radius = _fit_circles(xy - centroid[label], label, count, max_radius, fit_returns,
+                                  fit_depth)
+    fitted = np.isfinite(radius)
+    centroid[fitted] += centre[fitted]
+    extent[fitted] = radius[fitted]
+    return Clusters(label, centroid, extent, velocity, fitted, tree)
+
+
+@njit(cache=True)
+def _components(n: int, i: np.ndarray, j: np.ndarray) -> tuple[int, np.ndarray]:
+    """Connected components of ``n`` nodes joined by the edges ``i[e] - j[e]`` (union-find with
+    path halving): their number and each node's label, numbered in order of first node."""
+    parent = np.arange(n)
+    for e in range(i.size):
+        a, b = i[e], j[e]
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        while parent[b] != b:
+            parent[b] = parent[parent[b]]
+            b = parent[b]
+        if a != b:
+            parent[max(a, b)] = min(a, b)
+    label = np.empty(n, dtype=np.int64)
+    k = 0
+    for v in range(n):
+        root = v
+        while parent[root] != root:
+            root = parent[root]
+        if root == v:
+            label[v] = k
+            k += 1
+        else:
+            label[v] = label[root]
+    return k, label
+
+
+def _fit_circles(rel: np.ndarray, label: np.ndarray, count: np.ndarray, max_radius: float,
+                 fewest: int, depth: float) -> tuple[np.ndarray, np.ndarray]:
+    """Kasa's fit per cluster of the points ``rel`` (relative to their cluster's centroid):
+    centres ``(K, 2)`` (relative) and radii ``(K,)``, ``nan`` where the fit is rejected (module
+    docstring). Minimises ``sum (x^2 + y^2 + a x + b y + c)^2``; with centred points the normal
+    equations are ``[[Sxx Sxy 0] [Sxy Syy 0] [0 0 n]] (a b c) = -(Sxz, Syz, Sz)``."""
+    k = len(count)
+    x, y = rel[:, 0], rel[:, 1]
+    z = x * x + y * y
+    sxx, syy, sxy = (np.bincount(label, w, k) for w in (x * x, y * y, x * y))
+    sxz, syz, sz = (np.bincount(label, w, k) for w in (x * z, y * z, z))
+    det = sxx * syy - sxy * sxy
+    trace = sxx + syy
+    minor = 0.5 * (trace - np.sqrt(np.maximum(trace * trace - 4.0 * det, 0.0)))  # eigenvalue
+    ok = (count >= fewest) & (minor >= depth * depth * count) & (det > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = -(syy * sxz - sxy * syz) / det
+        b = -(sxx * syz - sxy * sxz) / det
+        c = -sz / count
+        radius = np.sqrt(0.25 * (a * a + b * b) - c)
+    centre = np.column_stack([-0.5 * a, -0.5 * b])
+    ok &= np.isfinite(radius) & (radius <= max_radius)
+    return np.where(ok[:, None], centre, np.nan), np.where(ok, radius, np.nan)
+
+
+@dataclass(frozen=True)
+class Tracks:
+    """The tracks after an update, at the report's time ``t`` [s]: ``id`` ``(M,)``, estimated
+    ``position`` ``(M, 2)`` [m] and ``velocity`` ``(M, 2)`` [m/s], ``speed_std`` ``(M,)`` [m/s],
+    ``radius`` ``(M,)`` [m], ``moving`` ``(M,)``, ``seen`` ``(M,)`` (time last matched [s]) and,
+    per return of the report, the index into these arrays of its track (``track_of``)."""
+
+    t: float
+    id: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    speed_std: np.ndarray
+    radius: np.ndarray
+    moving: np.ndarray
+    seen: np.ndarray
+    track_of: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.id)
+
+    def circles_at(self, t: float, moving_only: bool = True) -> np.ndarray:
+        """``(K, 5)`` ``x, y, radius, vx, vy`` of the (moving) tracks predicted to ``t`` [s]."""
+        keep = self.moving if moving_only else np.ones(len(self), dtype=bool)
+        p = self.position[keep] + self.velocity[keep] * (t - self.t)
+        return np.column_stack([p, self.radius[keep], self.velocity[keep]])
+
+
+def _q(dt: float, sigma: float) -> np.ndarray:
+    """Process noise ``(4, 4)`` of white acceleration ``sigma`` over ``dt`` (state x, y, vx,
+    vy)."""
+    a, b, c = dt ** 4 / 4.0, dt ** 3 / 2.0, dt ** 2
+    q = np.array([[a, 0, b, 0], [0, a, 0, b], [b, 0, c, 0], [0, b, 0, c]])
+    return q * sigma * sigma
+
+
+class Tracker:
+    """Tracks the obstacles of successive reports (module docstring); one per obstacle stream."""
+
+    def __init__(self, options: TrackerOptions | None = None) -> None:
+        self.options = o = options or TrackerOptions()
+        self._next_id = 0
+        self._t: float | None = None
+        self._id = np.zeros(0, dtype=np.int64)
+        self._x = np.zeros((0, 4))
+        self._p = np.zeros((0, 4, 4))
+        self._xp = np.zeros((0, 4))  # the positions-only filter (the check of reported velocities)
+        self._pp = np.zeros((0, 4, 4))
+        self._extents = np.zeros((0, o.extent_memory))
+        self._moving = np.zeros(0, dtype=bool)
+        self._since = np.zeros(0)  # when the speed last crossed to the other side of the class
+        self._seen = np.zeros(0)
+        self._fitted = np.zeros(0, dtype=bool)  # whether the last measurement was a fitted centre
+        self.tracks = self._tracks(np.zeros(0, dtype=np.int64))
+
+    def update(self, returns: np.ndarray, t: float) -> Tracks:
+        """Take the report ``returns`` ``(N, 5)`` (``x, y, radius, vx, vy`` [m, m/s], finite)
+        sensed at ``t`` [s] (not before the previous report's time) and return the tracks."""
+        o = self.options
+        returns = np.asarray(returns, dtype=float).reshape(-1, 5)
+        dt = 0.0 if self._t is None else max(0.0, t - self._t)
+        self._t = t
+        self._predict(dt)
+        c = cluster(returns, o.cluster_gap, o.max_mover_extent, o.fit_returns, o.fit_depth)
+        has_velocity = bool(np.any(returns[:, 3:5] != 0.0))
+        merged, claim = self._merges(returns, c)
+        coasting = claim >= 0  # the tracks in a merged cluster
+        coasting[coasting] = merged[claim[coasting]]
+        rows, cols = self._associate(c.centroid, t, merged, coasting)
+        changed = self._fitted[rows] != c.fitted[cols]
+        self._reanchor(rows[changed], c.centroid[cols[changed]])
+        self._fitted[rows] = c.fitted[cols]
+        agree = self._agrees(rows, c.velocity[cols]) if has_velocity else np.zeros(len(rows), bool)
+        var = o.position_std ** 2 + (c.extent[cols] - self._extents[rows, -1]) ** 2
+        for use, vel in ((agree, c.velocity[cols]), (~agree, None)):
+            r = rows[use]
+            self._x[r], self._p[r] = self._correct(self._x[r], self._p[r], c.centroid[cols[use]],
+                                                   var[use], None if vel is None else vel[use])
+        self._xp[rows], self._pp[rows] = self._correct(self._xp[rows], self._pp[rows],
+                                                       c.centroid[cols], var, None)
+        self._extents[rows] = np.column_stack([self._extents[rows, 1:], c.extent[cols]])
+        self._seen[rows] = t
+        self._seen[coasting] = t
+        new = np.setdiff1d(np.flatnonzero(~merged), cols)
+        track_of_cluster = np.full(len(c.extent), -1, dtype=np.int64)
+        track_of_cluster[cols] = rows
+        track_of_cluster[new] = len(self._id) + np.arange(len(new))
+        self._birth(c.centroid[new], c.velocity[new] if has_velocity else None, c.extent[new], t)
+        self._fitted = np.concatenate([self._fitted, c.fitted[new]])
+        self._classify(t)
+        track_of = track_of_cluster[c.label]
+        inside = merged[c.label]
+        if inside.any():  # each return of a merged cluster to the nearest track claiming it
+            mine = np.flatnonzero(claim >= 0)
+            d = np.hypot(*(returns[inside, None, :2] - self._x[None, mine, :2]).transpose(2, 0, 1))
+            d[claim[mine][None, :] != c.label[inside][:, None]] = np.inf
+            track_of[inside] = mine[np.argmin(d, axis=1)]
+        keep = t - self._seen <= o.expire_after
+        if not keep.all():
+            index = np.cumsum(keep) - 1
+            track_of = index[track_of]
+            self._drop(keep)
+        self.tracks = self._tracks(track_of)
+        return self.tracks
+
+    # ------------------------------------------------------------ filter
+    def _predict(self, dt: float) -> None:
+        if dt == 0.0 or len(self._id) == 0:
+            return
+        f = np.eye(4)
+        f[0, 2] = f[1, 3] = dt
+        q = _q(dt, self.options.acceleration_std)
+        self._x, self._p = self._x @ f.T, f @ self._p @ f.T + q
+        self._xp, self._pp = self._xp @ f.T, f @ self._pp @ f.T + q
+
+    def _merges(self, returns: np.ndarray, c: Clusters) -> tuple[np.ndarray, np.ndarray]:
+        """Which clusters ``(K,)`` are merged (claimed by two tracks or more), and the cluster
+        each track claims ``(M,)`` (``-1``: none): the one of the return nearest to its
+        predicted position, when that return is within the track's radius plus
+        ``cluster_gap``."""
+        merged = np.zeros(len(c.extent), dtype=bool)
+        claim = np.full(len(self._id), -1, dtype=np.int64)
+        if len(self._id) == 0 or c.tree is None:
+            return merged, claim
+        d, nearest = c.tree.query(self._x[:, :2])
+        near = d - returns[nearest, 2] <= self._extents.max(axis=1) + self.options.cluster_gap
+        claim[near] = c.label[nearest[near]]
+        merged = np.bincount(claim[near], minlength=len(c.extent)) >= 2
+        return merged, claim
+
+    def _associate(self, centroid: np.ndarray, t: float, merged: np.ndarray,
+                   coasting: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Matched track rows and cluster columns (gated minimal-sum assignment); the
+        ``merged`` clusters and the ``coasting`` tracks that claim them are left out."""
+        if len(self._id) == 0 or len(centroid) == 0:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        d = np.hypot(self._x[:, None, 0] - centroid[None, :, 0],
+                     self._x[:, None, 1] - centroid[None, :, 1])
+        speed = np.hypot(self._x[:, 2], self._x[:, 3])
+        gate = self.options.gate
+        gate = gate + np.minimum(speed * (t - self._seen), gate)
+        d = np.where(d <= gate[:, None], d, _NO_MATCH)
+        d[:, merged] = _NO_MATCH
+        d[coasting] = _NO_MATCH
+        rows, cols = linear_sum_assignment(d)
+        ok = d[rows, cols] < _NO_MATCH
+        return rows[ok], cols[ok]
+
+    def _reanchor(self, rows: np.ndarray, z: np.ndarray) -> None:
+        """Move the tracks ``rows`` to the positions ``z`` ``(k, 2)`` (a measurement that
+        changed kind, see the module docstring); the static ones start their velocity over."""
+        self._x[rows, :2] = z
+        self._xp[rows, :2] = z
+        restart = rows[~self._moving[rows]]
+        o = self.options
+        p = np.diag([o.position_std ** 2] * 2 + [o.initial_speed_std ** 2] * 2)
+        for x, cov in ((self._x, self._p), (self._xp, self._pp)):
+            x[restart, 2:] = 0.0
+            cov[restart] = p
+        self._since[restart] = self._t
+
+    def _agrees(self, rows: np.ndarray, z_vel: np.ndarray) -> np.ndarray:
+        """Whether each reported velocity passes the ``velocity_gate`` of its track's
+        positions-only filter."""
+        innovation = z_vel - self._xp[rows, 2:]
+        s = self._pp[rows, 2:, 2:] + np.eye(2) * self.options.velocity_std ** 2
+        d2 = np.einsum("ki,ki->k", innovation, np.linalg.solve(s, innovation[:, :, None])[..., 0])
+        return d2 <= self.options.velocity_gate
+
+    def _correct(self, x: np.ndarray, p: np.ndarray, z_pos: np.ndarray, var: np.ndarray,
+                 z_vel: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """The Kalman update of states ``x`` ``(k, 4)``, covariances ``p`` ``(k, 4, 4)`` with
+        the positions ``z_pos`` of variances ``var`` ``(k,)`` [m^2] and, if given, the
+        velocities ``z_vel``."""
+        if len(x) == 0:
+            return x, p
+        o = self.options
+        if z_vel is None:  # H = [I 0]: S is the 2 x 2 corner of P plus R, inverted in closed form
+            innovation = z_pos - x[:, :2]
+            s = p[:, :2, :2] + np.eye(2) * var[:, None, None]
+            det = s[:, 0, 0] * s[:, 1, 1] - s[:, 0, 1] * s[:, 1, 0]
+            inv = np.stack([s[:, 1, 1], -s[:, 0, 1], -s[:, 1, 0], s[:, 0, 0]], axis=1)
+            inv = (inv / det[:, None]).reshape(-1, 2, 2)
+            gain = p[:, :, :2] @ inv  # P H^T S^-1
+            return (x + np.einsum("kij,kj->ki", gain, innovation),
+                    p - gain @ p[:, :2, :])
+        z = np.column_stack([z_pos, z_vel])
+        r = np.zeros((len(x), 4, 4))
+        r[:, 0, 0] = r[:, 1, 1] = var
+        r[:, 2, 2] = r[:, 3, 3] = o.velocity_std ** 2
+        gain = np.linalg.solve(p + r, p).transpose(0, 2, 1)  # H = I: P S^-1 (both symmetric)
+        return x + np.einsum("kij,kj->ki", gain, z - x), p - gain @ p
+
+    def _birth(self, centroid: np.ndarray, velocity: np.ndarray | None, extent: np.ndarray,
+               t: float) -> None:
+        o = self.options
+        k = len(centroid)
+        if k == 0:
+            return
+        v = np.zeros((k, 2)) if velocity is None else velocity
+        v_std = o.initial_speed_std if velocity is None else o.velocity_std
+        p = np.diag([o.position_std ** 2] * 2 + [v_std ** 2] * 2)
+        self._id = np.concatenate([self._id, self._next_id + np.arange(k)])
+        self._next_id += k
+        self._x = np.vstack([self._x, np.column_stack([centroid, v])])
+        self._p = np.concatenate([self._p, np.broadcast_to(p, (k, 4, 4))])
+        self._xp = np.vstack([self._xp, np.column_stack([centroid, np.zeros((k, 2))])])
+        pp = np.diag([o.position_std ** 2] * 2 + [o.initial_speed_std ** 2] * 2)
+        self._pp = np.concatenate([self._pp, np.broadcast_to(pp, (k, 4, 4))])
+        extents = np.zeros((k, o.extent_memory))
+        extents[:, -1] = extent
+        self._extents = np.vstack([self._extents, extents])
+        self._moving = np.concatenate([self._moving, np.zeros(k, dtype=bool)])
+        self._since = np.concatenate([self._since, np.full(k, t)])
+        self._seen = np.concatenate([self._seen, np.full(k, t)])
+
+    def _classify(self, t: float) -> None:
+        """The hysteresis of the module docstring, for every track."""
+        o = self.options
+        speed = np.hypot(self._x[:, 2], self._x[:, 3])
+        std = np.sqrt(np.maximum(0.5 * (self._p[:, 2, 2] + self._p[:, 3, 3]), 0.0))
+        wide = self._extents.max(axis=1) > o.max_mover_extent
+        fast = (speed > o.moving_speed) & (speed > 2.0 * std) & ~wide
+        slow = (speed < o.static_speed) | wide
+        crossing = np.where(self._moving, ~slow, ~fast)  # still on the side of the class
+        self._since[crossing] = t
+        held = t - self._since
+        self._moving = np.where(self._moving, ~(slow & (held >= o.release_time)),
+                                fast & (held >= o.confirm_time))
+        self._moving &= ~wide
+
+    def _drop(self, keep: np.ndarray) -> None:
+        self._id, self._x, self._p = self._id[keep], self._x[keep], self._p[keep]
+        self._xp, self._pp = self._xp[keep], self._pp[keep]
+        self._extents, self._moving = self._extents[keep], self._moving[keep]
+        self._since, self._seen = self._since[keep], self._seen[keep]
+
+    def _tracks(self, track_of: np.ndarray) -> Tracks:
+        std = np.sqrt(np.maximum(0.5 * (self._p[:, 2, 2] + self._p[:, 3, 3]), 0.0))
+        return Tracks(t=-math.inf if self._t is None else self._t, id=self._id.copy(),
+                      position=self._x[:, :2].copy(), velocity=self._x[:, 2:].copy(),
+                      speed_std=std, radius=self._extents.max(axis=1), moving=self._moving.copy(),
+                      seen=self._seen.copy(), track_of=track_of)

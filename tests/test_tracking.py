@@ -1,0 +1,146 @@
+"""The obstacle tracker on synthetic report sequences: velocity estimates, association through
+crossings, expiry, static obstacles staying static (reports at 10 Hz, simulated time)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from service.core import GridMap, InvalidOptions, Obstacle
+from service.core.tracking import Tracker, TrackerOptions, cluster
+from service.sim import RangeSensor, SensorOptions
+
+DT = 0.1  # [s] between reports
+
+
+def arc_returns(centre: tuple[float, float], radius: float, viewer: tuple[float, float] = (0, 0),
+                n: int = 9, velocity: tuple[float, float] | None = None) -> np.ndarray:
+    """Returns ``(n, 5)`` on the half of a circle that faces ``viewer`` (what a LiDAR there
+    sees), each a 2 cm circle, with ``velocity`` (else zero)."""
+    cx, cy = centre
+    facing = math.atan2(viewer[1] - cy, viewer[0] - cx)
+    a = facing + np.linspace(-0.5 * math.pi, 0.5 * math.pi, n)
+    out = np.zeros((n, 5))
+    out[:, 0], out[:, 1], out[:, 2] = cx + radius * np.cos(a), cy + radius * np.sin(a), 0.02
+    if velocity is not None:
+        out[:, 3:5] = velocity
+    return out
+
+
+def track_nearest(tracks, point) -> int:
+    return int(np.argmin(np.hypot(*(tracks.position - point).T)))
+
+
+def test_clusters_split_by_gap_and_measure_extent():
+    returns = np.vstack([arc_returns((2.0, 0.0), 0.25), arc_returns((2.0, 1.5), 0.25)])
+    c = cluster(returns, 0.25)
+    assert len(c.centroid) == 2
+    assert len(set(c.label[:9])) == 1 and len(set(c.label[9:])) == 1
+    assert np.all(c.extent >= 0.25)
+
+
+@pytest.mark.parametrize("with_velocity", [False, True])
+def test_velocity_converges_within_a_second(with_velocity):
+    tracker = Tracker()
+    v = np.array([0.4, -0.3])
+    start = np.array([2.0, 1.0])
+    for k in range(11):  # 0 .. 1 s
+        p = start + v * k * DT
+        reported = tuple(v) if with_velocity else None
+        tracks = tracker.update(arc_returns(tuple(p), 0.25, velocity=reported), k * DT)
+    assert len(tracks) == 1
+    assert np.hypot(*(tracks.velocity[0] - v)) <= 0.1
+    assert tracks.moving[0]
+
+
+def test_reported_velocities_are_measurements_not_truth():
+    """A report claiming 0.6 m/s for an obstacle that stands: the positions win, the track is
+    static at the end; noisy reported velocities of a mover are averaged below their noise."""
+    tracker = Tracker()
+    for k in range(30):
+        tracks = tracker.update(arc_returns((2.0, 0.0), 0.25, velocity=(0.6, 0.0)), k * DT)
+    assert np.hypot(*tracks.velocity[0]) < 0.1
+    assert not tracks.moving[0]
+    tracker = Tracker()
+    rng = np.random.default_rng(3)
+    v = np.array([0.3, 0.2])
+    errors, noise = [], []
+    for k in range(30):
+        noisy = v + rng.normal(0.0, 0.15, 2)
+        tracks = tracker.update(arc_returns(tuple(v * k * DT + 2.0), 0.25, velocity=tuple(noisy)),
+                                k * DT)
+        errors.append(np.hypot(*(tracks.velocity[0] - v)))
+        noise.append(np.hypot(*(noisy - v)))
+    assert np.mean(errors[10:]) < 0.5 * np.mean(noise[10:])
+    assert np.mean(errors[10:]) < 0.1
+
+
+def test_two_crossing_movers_keep_their_tracks():
+    tracker = Tracker()
+    a0, va = np.array([0.0, 2.0]), np.array([0.4, 0.0])
+    b0, vb = np.array([2.0, 0.0]), np.array([0.0, 0.4])  # both at (2, 2) at t = 5 s
+    viewer = (2.0, -2.0)
+    ids = None
+    for k in range(101):
+        t = k * DT
+        pa, pb = a0 + va * t, b0 + vb * t
+        tracks = tracker.update(np.vstack([arc_returns(tuple(pa), 0.25, viewer),
+                                           arc_returns(tuple(pb), 0.25, viewer)]), t)
+        now = (int(tracks.id[track_nearest(tracks, pa)]), int(tracks.id[track_nearest(tracks, pb)]))
+        if t < 3.0:
+            ids = now
+        elif t > 7.0:
+            assert now == ids, f"tracks swapped or lost at t = {t:.1f} s"
+    ia, ib = track_nearest(tracks, pa), track_nearest(tracks, pb)
+    assert np.hypot(*(tracks.velocity[ia] - va)) <= 0.1
+    assert np.hypot(*(tracks.velocity[ib] - vb)) <= 0.1
+
+
+def test_unseen_tracks_expire():
+    o = TrackerOptions(expire_after=0.5)
+    tracker = Tracker(o)
+    for k in range(5):
+        tracker.update(arc_returns((2.0, 0.0), 0.25), k * DT)
+    first = int(tracker.tracks.id[0])
+    for k in range(5, 10):  # gone for 0.4 s: still coasting
+        tracks = tracker.update(np.zeros((0, 5)), k * DT)
+    assert list(tracks.id) == [first]
+    for k in range(10, 12):
+        tracks = tracker.update(np.zeros((0, 5)), k * DT)
+    assert len(tracks) == 0
+    tracks = tracker.update(arc_returns((2.0, 0.0), 0.25), 1.2)
+    assert len(tracks) == 1 and int(tracks.id[0]) != first
+    assert tracks.track_of.tolist() == [0] * 9
+
+
+def test_static_obstacles_seen_by_a_moving_lidar_are_never_moving_long():
+    """A LiDAR (the simulator's) driving past a box and a pillar at 0.5 m/s, turning on the
+    way: no static track is moving for more than 0.5 s in a row."""
+    grid = GridMap(np.zeros((200, 200), np.int8), 0.05)
+    sensor = RangeSensor(SensorOptions(n_beams=360, max_range=3.0, range_noise_std=0.01))
+    pillars = [Obstacle(4.0, 5.9, 0.35), Obstacle(6.0, 4.2, 0.15), Obstacle(7.0, 6.0, 0.5)]
+    tracker = Tracker()
+    moving_since: dict[int, float] = {}
+    longest = 0.0
+    for k in range(120):
+        t = k * DT
+        pose = (2.0 + 0.5 * t, 5.0 + 0.3 * math.sin(0.5 * t), 0.25 * math.cos(0.5 * t))
+        scan = sensor.scan(grid, pose, pillars)
+        returns = np.column_stack([scan.points, scan.radii, np.zeros((len(scan.radii), 2))])
+        tracks = tracker.update(returns, t)
+        for i, track in enumerate(tracks.id):
+            if tracks.moving[i]:
+                longest = max(longest, t - moving_since.setdefault(int(track), t) + DT)
+            else:
+                moving_since.pop(int(track), None)
+    assert longest <= 0.5
+
+
+def test_options_are_checked():
+    with pytest.raises(InvalidOptions) as err:
+        TrackerOptions(static_speed=0.3, moving_speed=0.2)
+    assert err.value.field == "static_speed"
+    with pytest.raises(InvalidOptions):
+        TrackerOptions(gate=-1.0)
