@@ -13,16 +13,22 @@ exact A* + key points + Floyd with the obstacles on the map), travelled length /
 (mean), the smallest clearance, collisions. Targets: 100 % arrival where reachable, 0 collisions,
 ratio median <= 1.10 and max <= 1.5; each is printed met or NOT MET (:mod:`bench.targets`; the
 exit status is 1 when one is missed).
+
+Then the mover scenarios (:mod:`bench.navigation_movers`: crossings, pacers, random walkers, a
+head-on mover in a corridor, with and without velocities in the report) with their own rows and
+targets; ``python -m bench.navigation --movers`` runs those alone.
 """
 
 from __future__ import annotations
 
 import math
 import statistics
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 
+from bench import navigation_movers as movers
 from bench.targets import Targets
 from service.core import PlanningError, plan
 from service.core.scenes import SceneSpec, generate_scene, place_unknown_obstacles
@@ -113,11 +119,24 @@ def _configuration(size: int, fraction: float, count: int) -> list[Result]:
     return results
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
+    only_movers = "--movers" in (argv or [])
     configurations = [(size, fraction, count) for size, fraction in CLASSES for count in COUNTS]
+    if only_movers:
+        configurations = []
     with ProcessPoolExecutor(max_workers=WORKERS) as pool:
-        runs = pool.map(_configuration, *zip(*configurations, strict=True))
+        runs = pool.map(_configuration, *zip(*configurations, strict=True)) \
+            if configurations else []
+        mover_runs = list(pool.map(movers.run_job, movers.jobs()))
+        alone = dict(zip(movers.SCENARIOS, pool.map(movers.alone, movers.SCENARIOS),
+                         strict=True))
         results = [r for group in runs for r in group]
+    targets = Targets()
+    mover_lines = movers.report(mover_runs, alone, targets)
+    if only_movers:
+        print("\n".join(mover_lines), flush=True)
+        targets.print()
+        return targets.exit_code()
     lines = ["Fusion navigator on generated paper-style scenes (unknown obstacles of radius "
              f"{OBSTACLE_RADIUS} m on the global path; ratio = travelled / known-obstacle "
              "optimum)",
@@ -130,7 +149,6 @@ def main() -> int:
             lines.append(_row(f"{size}/{round(100 * fraction)}% k={count}", group)[0])
     line, overall = _row("all", results)
     lines += [line, ""]
-    targets = Targets()
     targets.check("arrival among reachable scenes", 100 * overall["arrival"], ">=", 100, "%")
     targets.check("collisions", overall["collisions"], "<=", 0)
     targets.check("travelled / known-obstacle optimum, median", overall["median"], "<=", 1.10)
@@ -146,10 +164,10 @@ def main() -> int:
                      f"{r.outcome.travelled_length:.2f} m / optimum {r.optimum:.2f} m = "
                      f"{r.ratio:.3f}, {r.outcome.recoveries} recoveries, {r.outcome.replans} "
                      f"re-plans")
-    print("\n".join(lines), flush=True)
+    print("\n".join([*lines, "", *mover_lines]), flush=True)
     targets.print()
     return targets.exit_code()
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main(sys.argv[1:]))

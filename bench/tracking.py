@@ -11,10 +11,10 @@ Rows: time per report of every return (median, p90; wall clock and this process'
 machine may be shared); then, on the returns the map does not have (the navigator's filter,
 :class:`~service.core.nav.memory.ObstacleMemory`, which drops the walls' returns) as the navigator
 feeds them: the movers' velocity error at the reports where a mover has kept its velocity for the
-last second (median, p90, max over movers and reports: each mover's nearest track seen in that
-report), and the longest time a track away from every mover (a pillar) was classified moving in a
-row. Targets: median <= 1 ms per report of 400 returns; velocity error <= 0.1 m/s (p90); no static
-obstacle moving for more than 0.5 s.
+last second and its track is at least 1 s old (median, p90, max over movers and reports: each
+mover's nearest track seen in that report), and the longest time a track away from every mover (a
+pillar) was classified moving in a row. Targets: median <= 1 ms per report of 400 returns; velocity
+error <= 0.1 m/s (p90); no static obstacle moving for more than 0.5 s.
 """
 
 from __future__ import annotations
@@ -74,6 +74,7 @@ def main() -> int:
     Tracker().update(np.array([(0, 0, 0.01, 0, 0), (0.01, 0, 0.01, 0, 0)]), 0.0)  # compiles
     wall, cpu, errors, sizes = [], [], [], []
     moving_since: dict[int, float] = {}
+    born: dict[int, float] = {}  # when each track was first seen
     longest = 0.0
     for k in range(round(DURATION / DT)):
         t = k * DT
@@ -89,11 +90,15 @@ def main() -> int:
         state = RobotState(pose[0], pose[1], pose[2], 0.4, 0.3, t)
         tracks = unknown.update(_returns(memory.sense(state, scan.obstacles(), t)), t)
         truth = np.array([(o.x, o.y) for o in now])
+        for track in tracks.id:
+            born.setdefault(int(track), t)
         for j, o in enumerate(now):
             d = np.hypot(*(tracks.position - truth[j]).T)
-            if len(d) and d.min() <= 0.3 + o.radius and t >= 1.0 and _constant(movers[j], t) \
-                    and np.all(np.abs(tracks.seen[np.argmin(d)] - t) < 1e-9):
-                i = int(np.argmin(d))
+            if not len(d) or d.min() > 0.3 + o.radius:
+                continue
+            i = int(np.argmin(d))
+            if t - born[int(tracks.id[i])] >= 1.0 and _constant(movers[j], t) \
+                    and tracks.seen[i] == t:
                 errors.append(float(np.hypot(tracks.velocity[i, 0] - o.vx,
                                              tracks.velocity[i, 1] - o.vy)))
         for i, track in enumerate(tracks.id):

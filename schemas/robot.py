@@ -127,8 +127,10 @@ class NavEvent(WireModel):
     ``blocked``, ``recovery``, ``replan``, ``guard`` (the collision guard replaced commands),
     ``rotate`` (the rotation shim took over), ``sensor_stale``, ``sensor_fresh``, ``yielding``
     (holding for another robot, named in ``message``), ``yield_end``, ``deadlock`` (re-planning
-    around the robots it waited for), ``succeeded``, ``failed``, ``cancelled`` or
-    ``robot_lost``; ``reason`` a code (blocked, paused, failed).
+    around the robots it waited for), ``evade`` (moving out of a mover's way, the track named
+    in ``message``), ``evade_end``, ``no_escape`` (braking in a mover's way: no escape is
+    clear), ``succeeded``, ``failed``, ``cancelled`` or ``robot_lost``; ``reason`` a code
+    (blocked, paused, failed).
     Guard and rotation events are rate-limited (their counts in the status are complete)."""
 
     stamp: float

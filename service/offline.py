@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
@@ -43,6 +43,7 @@ from service.sim import (
     Collision,
     DiffDriveSim,
     Dropout,
+    Mover,
     RangeSensor,
     SensorOptions,
     SimOptions,
@@ -168,13 +169,18 @@ def command_violations(outcome: Outcome, options: RunOptions | None = None,
 
 def run_simulation(grid: GridMap, start: tuple[float, float, float], goal: tuple[float, float],
                    obstacles: Sequence[Obstacle] = (), *, goal_yaw: float | None = None,
-                   options: RunOptions | None = None) -> Outcome:
+                   options: RunOptions | None = None, movers: Sequence[Mover] = (),
+                   observe: Callable[[FusionNavigator, DiffDriveSim], None] | None = None
+                   ) -> Outcome:
     """Drive the simulated robot from ``start`` (x, y [m], theta [rad]) to ``goal`` among the
-    obstacles of ``grid`` (known) and ``obstacles`` (unknown to the planner, sensed only)."""
+    obstacles of ``grid`` (known), ``obstacles`` (unknown to the planner, sensed only) and the
+    ``movers`` (sensed only; they do not avoid the robot, a contact is a collision whether the
+    robot moves or stands). ``observe`` is called after every navigator step (e.g. a bench
+    comparing the navigator's tracks with the sim's truth)."""
     opts = options or RunOptions()
     wall0 = time.perf_counter()
     sim_opts = opts.sim or sim_options_for(opts.dwa, opts.nav, seed=opts.seed)
-    sim = DiffDriveSim(grid, start, obstacles, sim_opts)
+    sim = DiffDriveSim(grid, start, obstacles, sim_opts, movers)
     sensor = RangeSensor(replace(opts.sensor, seed=opts.seed + 1))
     nav = FusionNavigator(grid, goal, goal_yaw=goal_yaw, planner_options=opts.planner,
                           dwa_options=opts.dwa, nav_options=opts.nav)
@@ -197,6 +203,8 @@ def run_simulation(grid: GridMap, start: tuple[float, float, float], goal: tuple
             scan = sensor.scan(grid, (s.x, s.y, s.theta), sim.obstacles_now())
             report, report_at = scan.obstacles(), sim.time
         out = nav.step(s, report, sim.time, report_at)
+        if observe is not None:
+            observe(nav, sim)
         if first_plan is None:
             first_plan = out.plan
         events.extend(out.status.events)

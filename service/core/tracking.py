@@ -11,11 +11,12 @@ One :meth:`Tracker.update` per report, all in arrays:
    returns, a radius above ``max_mover_extent``, or returns less deep than ``fit_depth``: the
    standard deviation across the cluster's main axis, which a short or straight row of noisy
    returns lacks) the centroid is used instead. Its extent is the fitted radius, or the radius of
-   the circle about the centroid that covers the returns' circles. A track whose measurement
-   changes kind (centroid to fitted centre or back) is moved to the new position, so the step
-   between the two points is not taken for motion; a moving track keeps its velocity, a static one
-   starts its velocity over (the centroid's drift as more of an obstacle came into view was no
-   motion either).
+   the circle about the centroid that covers the returns' circles. A track measured by centroids
+   whose cluster gets its first fit is moved to the fitted centre, so the step between the two
+   points is not taken for motion (a moving track keeps its velocity, a static one starts its
+   velocity over: the centroid's drift as more of an obstacle came into view was no motion
+   either); once fitted, a centroid (the fit failed this once) is a measurement of half its
+   extent's uncertainty more, since it lies on the side the sensor sees.
 2. Associate: every track is predicted to the report's time and the clusters are assigned to the
    tracks by the smallest total centroid distance (``scipy.optimize.linear_sum_assignment``), a
    pair farther apart than ``gate`` [m] (plus the distance the track's speed covers since it was
@@ -284,11 +285,12 @@ class Tracker:
         coasting = claim >= 0  # the tracks in a merged cluster
         coasting[coasting] = merged[claim[coasting]]
         rows, cols = self._associate(c.centroid, t, merged, coasting)
-        changed = self._fitted[rows] != c.fitted[cols]
-        self._reanchor(rows[changed], c.centroid[cols[changed]])
-        self._fitted[rows] = c.fitted[cols]
+        better = ~self._fitted[rows] & c.fitted[cols]  # a fit after centroids
+        self._reanchor(rows[better], c.centroid[cols[better]])
+        self._fitted[rows] |= c.fitted[cols]
         agree = self._agrees(rows, c.velocity[cols]) if has_velocity else np.zeros(len(rows), bool)
         var = o.position_std ** 2 + (c.extent[cols] - self._extents[rows, -1]) ** 2
+        var += np.where(c.fitted[cols] | ~self._fitted[rows], 0.0, (0.5 * c.extent[cols]) ** 2)
         for use, vel in ((agree, c.velocity[cols]), (~agree, None)):
             r = rows[use]
             self._x[r], self._p[r] = self._correct(self._x[r], self._p[r], c.centroid[cols[use]],

@@ -15,7 +15,10 @@ One control step:
    than ``robot_radius`` (``inf`` for collision-free rollouts). A sample is admissible when it
    can stop before: ``|v| <= sqrt(2 dist_v v_b)`` with the arc length ``dist_v = |v| t_c`` and
    ``|omega| <= sqrt(2 dist_w omega_b)`` with the turned angle ``dist_w = |omega| t_c`` (the
-   paper's formula with ``dist`` read per axis so that the units agree).
+   paper's formula with ``dist`` read per axis so that the units agree). Stopping does not
+   avoid an obstacle that moves (a circle with a velocity, e.g. a tracked mover): a sample whose
+   rollout comes nearer than ``robot_radius`` to one, where it will be then, is not admissible
+   at all (with none admissible the robot brakes, and the navigator's evasion takes over).
 6. Score the admissible samples with the critics (:mod:`.critics`); the highest ``E`` wins, the
    first in sample order (``v`` then ``omega`` ascending) on ties. With no admissible sample
    the command is the maximal braking inside the window and ``last.n_admissible == 0``.
@@ -141,8 +144,8 @@ class DWAController:
         sampled = self._goal_capped(window, position, tracker)
         rolls = rollout(state.x, state.y, state.theta, *sample_velocities(sampled, o), self._times)
         v, w = rolls.v, rolls.w
-        clearance = self._clearance(rolls, obs, state)
-        admissible = self._admissible(rolls, clearance)
+        clearance, movers = self._clearance(rolls, obs, state)
+        admissible = self._admissible(rolls, clearance, movers)
 
         n_adm = int(admissible.sum())
         scores: dict[str, float] = {}
@@ -176,20 +179,33 @@ class DWAController:
         cap = float(np.sqrt(2.0 * self.options.goal_decel * np.hypot(*(tracker.goal - position))))
         return replace(window, v_hi=max(min(window.v_hi, cap), window.v_lo))
 
-    def _clearance(self, rolls: Rollouts, obs: np.ndarray, state: RobotState) -> np.ndarray:
-        """Conservative clearance ``(n, T)`` [m] of every rollout point (see module doc).
+    def _clearance(self, rolls: Rollouts, obs: np.ndarray,
+                   state: RobotState) -> tuple[np.ndarray, np.ndarray | None]:
+        """Conservative clearance ``(n, T)`` [m] of every rollout point (see module doc), and
+        the part of it to the moving circles alone (``None`` when none moves).
 
         Sensed obstacles farther than ``robot_radius + safety_margin + clearance_cap`` from a
         point are left out there: beyond that, clearance changes neither ``Va`` nor any score."""
         o = self.options
         clearance = self._static.at(rolls.x, rolls.y)
         band = o.robot_radius + o.safety_margin + o.clearance_cap
-        obstacle_clearance(obs, rolls, state.x, state.y, band, out=clearance)
-        clearance -= (0.5 * o.sim_step) * np.abs(rolls.v)[:, None]
-        return clearance
+        half_step = (0.5 * o.sim_step) * np.abs(rolls.v)[:, None]
+        moving = np.any(obs[:, 3:5] != 0.0, axis=1)
+        movers = None
+        if moving.any():
+            obstacle_clearance(obs[~moving], rolls, state.x, state.y, band, out=clearance)
+            movers = obstacle_clearance(obs[moving], rolls, state.x, state.y, band)
+            movers -= half_step
+            np.minimum(clearance, movers + half_step, out=clearance)
+        else:
+            obstacle_clearance(obs, rolls, state.x, state.y, band, out=clearance)
+        clearance -= half_step
+        return clearance, movers
 
-    def _admissible(self, rolls: Rollouts, clearance: np.ndarray) -> np.ndarray:
-        """``Va``: mask ``(n,)`` of the samples that can stop before their first contact."""
+    def _admissible(self, rolls: Rollouts, clearance: np.ndarray,
+                    movers: np.ndarray | None) -> np.ndarray:
+        """``Va``: mask ``(n,)`` of the samples that can stop before their first contact and
+        keep clear of the moving circles (``movers``: their clearance, see the module doc)."""
         o = self.options
         first_hit = first_below(clearance, o.robot_radius)
         collides = first_hit < clearance.shape[1]
@@ -197,4 +213,7 @@ class DWAController:
         speed, turn = np.abs(rolls.v), np.abs(rolls.w)
         stops = ((speed <= np.sqrt(2.0 * speed * t_c * o.max_decel))
                  & (turn <= np.sqrt(2.0 * turn * t_c * o.max_yaw_decel)))
-        return ~collides | stops
+        admissible = ~collides | stops
+        if movers is not None:
+            admissible &= first_below(movers, o.robot_radius) == movers.shape[1]
+        return admissible

@@ -75,5 +75,8 @@ class EventKind(StrEnum):
     YIELDING = "yielding"
     YIELD_END = "yield_end"
     DEADLOCK = "deadlock"
+    EVADE = "evade"
+    EVADE_END = "evade_end"
+    NO_ESCAPE = "no_escape"
     SUCCEEDED = "succeeded"
     FAILED = "failed"

@@ -6,7 +6,9 @@ map); such returns are dropped (the controller has the map already). The others 
 controller and into the memory: one return per control-grid cell, the return nudged a hair
 further along its ray from the robot so that it lies in the obstacle; forgotten after
 ``obstacle_memory`` seconds, or as soon as a ray from the robot to a current return passes
-through it (the obstacle has moved), or when a recovery clears the memory. Re-planning adds the
+through it (the obstacle has moved), when the track it belongs to turns out to be moving
+(:mod:`.movers`: moving returns are never remembered, and those remembered before their track
+was known to move are forgotten then), or when a recovery clears the memory. Re-planning adds the
 memory to the maps (:meth:`GridMap.with_discs`): to the planning grid as discs of
 ``obstacle_inflation``, to the controller's grid as the returns' own circles.
 """
@@ -35,8 +37,9 @@ class ObstacleMemory:
         self.control = control
         self.forget_after = forget_after
         self.inflation = inflation
-        self.cells: dict[tuple[int, int], tuple[float, float, float, float]] = {}
-        self.sensed = np.zeros((0, 3))  # x, y, radius of the latest step's unknown returns
+        # cell -> x, y, radius, time remembered, id of the return's track (-1: none)
+        self.cells: dict[tuple[int, int], tuple[float, float, float, float, int]] = {}
+        self.sensed = np.zeros((0, 5))  # x, y, radius, vx, vy: the latest step's sensed circles
         self._near = _NEAR * grid.resolution * np.array([(0, 0), (-1, -1), (-1, 1), (1, -1),
                                                          (1, 1)])  # probes around a return
 
@@ -46,10 +49,20 @@ class ObstacleMemory:
     def sense(self, state: RobotState, obstacles: Sequence[Obstacle],
               now: float) -> list[Obstacle]:
         """The obstacles the map does not have; remembers their cells."""
-        self.sensed = np.zeros((0, 3))
+        arr, probe, unknown = self.unknown(state, obstacles)
+        self.remember(probe[unknown], arr[unknown, 2], now)
+        self.sensed = np.column_stack([arr[unknown, :3], np.zeros((unknown.size, 2))])
+        return [obstacles[i] for i in unknown]
+
+    def unknown(self, state: RobotState,
+                obstacles: Sequence[Obstacle]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The report as an array ``(N, 5)`` (``x, y, radius, vx, vy``), its probe points
+        ``(N, 2)`` (nudged along their rays) and the indices of the returns the map does not
+        have (finite ones only); forgets remembered returns that a ray passes through."""
+        arr = np.array([(o.x, o.y, o.radius, o.vx, o.vy) for o in obstacles],
+                       dtype=float).reshape(-1, 5)
         if not obstacles:
-            return []
-        arr = np.array([(o.x, o.y, o.radius) for o in obstacles], dtype=float)
+            return arr, np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
         finite = np.isfinite(arr).all(axis=1)
         rel = arr[:, :2] - (state.x, state.y)
         dist = np.hypot(rel[:, 0], rel[:, 1])
@@ -61,15 +74,28 @@ class ObstacleMemory:
         known = self._occupied_at((probe[None, :, :] + near[:, None, :]).reshape(-1, 2))
         known = known.reshape(len(near), -1).any(axis=0)
         self._clear_seen_through(state, probe[finite])
-        unknown = np.nonzero(finite & ~known)[0]
-        if unknown.size == 0:
-            return []
+        return arr, probe, np.nonzero(finite & ~known)[0]
+
+    def remember(self, probe: np.ndarray, radius: np.ndarray, now: float,
+                 track: np.ndarray | None = None) -> None:
+        """Remember the returns at the probe points ``(k, 2)`` (radii ``(k,)``; ``track``: the
+        id of each one's track, if known), one per control cell."""
+        if len(probe) == 0:
+            return
         cx, cy = cells(self.control, probe)
-        for i in unknown:
+        ids = np.full(len(probe), -1) if track is None else track
+        for i in range(len(probe)):
             self.cells[(int(cx[i]), int(cy[i]))] = (float(probe[i, 0]), float(probe[i, 1]),
-                                                    float(arr[i, 2]), now)
-        self.sensed = arr[unknown]
-        return [obstacles[i] for i in unknown]
+                                                    float(radius[i]), now, int(ids[i]))
+
+    def forget_tracks(self, ids: np.ndarray) -> int:
+        """Forget the remembered returns of the tracks ``ids``; how many were forgotten."""
+        if len(ids) == 0 or not self.cells:
+            return 0
+        gone = set(int(i) for i in ids)
+        before = len(self.cells)
+        self.cells = {k: v for k, v in self.cells.items() if v[4] not in gone}
+        return before - len(self.cells)
 
     def clear(self) -> int:
         """Forget every remembered return; how many were forgotten."""

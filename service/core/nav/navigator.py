@@ -57,12 +57,14 @@ from .interventions import EventThrottle, Interventions
 from .maps import ControlMaps, refined
 from .memory import ObstacleMemory
 from .motion import brake, ramp, turn_rate, wrap
+from .movers import MoverWatch, escape, stop_hit
 from .options import NavigatorOptions
 from .recovery import Recovery, sequence
 from .sensing import NO_SENSOR_WARNING, Freshness, Sensing, SensorWatch
 
 NAV_STATES = tuple(NavState)
 SENSED_NOW = float("nan")
+EVADE_RELEASE = 0.1  # [m] more room to the movers' sweep than needed to start an escape
 """``sensed_at`` of a report sensed at the step's own time (the default of :meth:`step`)."""
 
 
@@ -144,6 +146,9 @@ class FusionNavigator:
         self.progress = ProgressMonitor(o.progress_distance, o.progress_timeout,
                                         o.oscillation_timeout, o.blocked_timeout)
         self.sensor = SensorWatch(Sensing(o.sensing), o.sensor_timeout, o.sensor_lost_timeout)
+        self.movers = MoverWatch() if o.tracking else None
+        self.evasions = 0  # escapes started out of a mover's way
+        self._evading: int | None = None  # the track being evaded
         self.plan: PlanResult | None = None
         self.route: Route | None = None
         self.replans = 0
@@ -227,18 +232,22 @@ class FusionNavigator:
             sensed_at = now
         held = self._check_sensing(state, now, sensed_at)
         usable = self.sensor.usable(now, sensed_at)
-        sensed = self.memory.sense(state, obstacles if usable else (), now)
+        sensed = self._sense(state, obstacles if usable else (), now, sensed_at if usable else None)
         if agents:
             sensed = [*sensed, *agents]
             self.memory.sensed = np.vstack([self.memory.sensed,
-                                            [(a.x, a.y, a.radius) for a in agents]])
+                                            [(a.x, a.y, a.radius, 0.0, 0.0) for a in agents]])
         if self._mode == "planning":
             self._start_plan(state, now)
-        if held or self.done or self._yield(state, now, hold):
+        if held or self.done:
             return self._result(brake(state, self.dwa_options))
+        if self._yield(state, now, hold):  # held for another robot, but not in a mover's way
+            return self._result(self._evade(state, brake(state, self.dwa_options), now))
         handler = {"following": self._follow, "arriving": self._arrive,
                    "recovering": self._recover}[self._mode]
         command = handler(state, sensed, now)
+        if not self.done:
+            command = self._evade(state, command, now)
         self._update_remaining(state)
         return self._result(command)
 
@@ -312,6 +321,17 @@ class FusionNavigator:
         self.replan(state, now, ahead=True, around=around)
 
     # ------------------------------------------------------------ sensing
+    def _sense(self, state: RobotState, obstacles: Sequence[Obstacle], now: float,
+               report_at: float | None) -> list[Obstacle]:
+        """What the controller sees of the report (:mod:`.memory`, and :mod:`.movers` when
+        tracking); sets ``memory.sensed`` for the guard."""
+        if self.movers is None:
+            return self.memory.sense(state, obstacles, now)
+        arr, probe, unknown = self.memory.unknown(state, obstacles)
+        sensed, self.memory.sensed = self.movers.sense(arr[unknown], probe[unknown], report_at,
+                                                       now, self.memory)
+        return sensed
+
     def _yield(self, state: RobotState, now: float, hold: str | None) -> bool:
         """Whether to brake and hold for ``hold`` (another robot's right of way); reports the
         start and the end of each hold, and resumes with fresh progress timers."""
@@ -538,6 +558,47 @@ class FusionNavigator:
                          f"collision guard: braking, ({command.linear_x:.2f} m/s, "
                          f"{command.angular_z:.2f} rad/s) would not stop clear")
         return ramp(state, 0.0, command.angular_z, self.dwa_options)
+
+    def _evade(self, state: RobotState, command: Twist, now: float) -> Twist:
+        """``command``, or an escape when stopping after it lies in a mover's predicted sweep
+        (nearer than ``robot_radius + safety_margin``; once evading, until the stop point is
+        ``EVADE_RELEASE`` clearer: :mod:`.movers`), or the hardest braking when no escape is
+        clear (reported, with the track)."""
+        horizon = self.options.evade_horizon
+        if self.movers is None or horizon is None:
+            return command
+        tracks = self.movers.tracks
+        movers, ids = self.movers.circles(now), tracks.id[tracks.moving]
+        o, margin = self.dwa_options, self.options.guard_margin or 0.0
+        room = o.safety_margin + (EVADE_RELEASE if self._evading is not None else 0.0)
+        hit = stop_hit(state, command, movers, ids, o, max(margin, room), horizon)
+        if hit is None:
+            if self._evading is not None:
+                self._event(now, EventKind.EVADE_END, f"out of track {self._evading}'s way: "
+                                                      f"driving on")
+                self._evading = None
+                self.progress.reset(state, self._remaining, now)
+            return command
+        track, contact = hit
+        still = self.memory.sensed[np.all(self.memory.sensed[:, 3:5] == 0.0, axis=1)]
+        remembered = np.array([v[:3] for v in self.memory.cells.values()]).reshape(-1, 3)
+        static = np.vstack([still[:, :3], remembered])
+        heading = self.path_heading(state) if self.route is not None else state.theta
+        target, gap = escape(state, movers, ids, self.control_grid, static, heading, o, margin,
+                             horizon, self.options.backoff_speed)
+        if target is None:
+            self._intervened(now, EventKind.NO_ESCAPE,
+                             f"track {track} would reach the robot in {contact:.1f} s and no "
+                             f"escape is clear: braking")
+            return brake(state, o)
+        if self._evading != track:
+            self.evasions += 1
+            self._event(now, EventKind.EVADE,
+                        f"evading track {track} (it would reach the robot in {contact:.1f} s): "
+                        f"({target.linear_x:.2f} m/s, {target.angular_z:.2f} rad/s), "
+                        f"{gap:.2f} m clear")
+        self._evading = track
+        return ramp(state, target.linear_x, target.angular_z, o)
 
     # ------------------------------------------------------------ helpers
     def _near_goal(self, state: RobotState) -> bool:

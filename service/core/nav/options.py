@@ -48,6 +48,11 @@ class NavigatorOptions:
         sensor_lost_timeout [s]: older than this fails the navigation (``SENSOR_LOST``); see
         :mod:`service.core.nav.sensing`.
     event_interval [s]: at most one guard / rotation event per this interval (all are counted).
+    tracking: track the sensed returns (:mod:`.movers`): moving tracks are not remembered and the
+        controller and the guard see them where they will be; ``False``: every return is taken
+        as it is reported (its velocity as given), as before the tracker.
+    evade_horizon [s] or ``None`` (never evade): how far ahead standing still is checked
+        against the movers' predicted sweep, and escapes are predicted (:mod:`.movers`).
     """
 
     planner: str = "improved_astar"
@@ -77,6 +82,8 @@ class NavigatorOptions:
     sensor_timeout: float = 0.5
     sensor_lost_timeout: float = 5.0
     event_interval: float = 1.0
+    tracking: bool = True
+    evade_horizon: float | None = 3.0
 
     def __post_init__(self) -> None:
         if self.sensing not in tuple(Sensing):
@@ -93,10 +100,15 @@ class NavigatorOptions:
                     "recovery_timeout", "wait_time", "replan_interval", "yaw_goal_tolerance",
                     "obstacle_memory",
                     "control_cell", "rotate_threshold", "sensor_timeout",
-                    "sensor_lost_timeout", "event_interval"}
+                    "sensor_lost_timeout", "event_interval", "evade_horizon"}
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name in ("planner", "waypoints", "sensing") or value is None:
+                continue
+            if f.name == "tracking":
+                if not isinstance(value, bool):
+                    raise InvalidOptions(f"tracking must be true or false, got {value!r}",
+                                         field=f.name, value=value)
                 continue
             if f.name in ("max_recoveries", "max_replans"):
                 if isinstance(value, bool) or not isinstance(value, int) or value < 0:

@@ -1,0 +1,188 @@
+"""Moving obstacles in the navigator: the tracker of the sensed returns and the evasive choice.
+
+Tracking (:class:`MoverWatch`). The returns the map does not have go to a
+:class:`~service.core.tracking.Tracker`, once per report (a report repeated over several
+control periods is tracked once, at its own time). A return within ``radius + cluster_gap`` of a
+moving track (at the report's time) is a moving return: it is not remembered (the memory is for
+what stands), and the returns remembered for a track before it was known to move are forgotten.
+The controller and the guard see each moving track as one circle of the track's radius at its
+position predicted to the step's time, with its estimated velocity (so DWA scores every rollout
+point against where the mover will be then, :mod:`service.core.dwa.costmap`); the static
+returns they see as before, at rest (a velocity in the report is the tracker's measurement, not
+the controller's truth).
+
+Evading (:func:`escape`). Standing still is no safe state when a mover's predicted sweep runs
+through the robot: the mover does not avoid it. The navigator's last layer checks where the
+command leads (one period, then the hardest braking, then standing until ``evade_horizon``
+[s]); when a mover's predicted circle comes within ``robot_radius + margin`` of that, it looks
+for an escape among a few motions held over the horizon (forwards on arcs, turning away either
+side, backing up at ``backoff_speed``), ramped at the acceleration limits: clear of the map,
+the remembered and the static sensed returns, and of every mover's predicted circle by
+``robot_radius + margin``. The clearest escape (the largest least clearance to the movers,
+capped at ``clearance_cap``; ties: the one heading most towards the path) replaces the
+command, and the navigator resumes following once standing is safe again; without one it brakes
+and reports which track it cannot escape.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..dwa import DWAOptions
+from ..grid import GridMap
+from ..tracking import Tracker, TrackerOptions, Tracks
+from ..types import Obstacle, RobotState, Twist
+from .memory import ObstacleMemory
+
+EVADE_STEP = 0.1  # [s] between the points of an escape's prediction
+
+
+class MoverWatch:
+    """Tracks one navigation's sensed returns (module docstring)."""
+
+    def __init__(self, options: TrackerOptions | None = None) -> None:
+        self.tracker = Tracker(options)
+        self._report_at: float | None = None
+
+    @property
+    def tracks(self) -> Tracks:
+        return self.tracker.tracks
+
+    def sense(self, returns: np.ndarray, probe: np.ndarray, report_at: float | None,
+              now: float, memory: ObstacleMemory) -> tuple[list[Obstacle], np.ndarray]:
+        """Track the unknown ``returns`` ``(N, 5)`` of the report sensed at ``report_at`` [s]
+        (``None``: no usable report), remember the static ones (``probe``: their probe points)
+        and return what the controller sees (static returns at rest, then the moving tracks
+        predicted to ``now``) with the same as circles ``(K, 5)`` for the guard."""
+        if report_at is not None and report_at != self._report_at and \
+                (self._report_at is None or report_at > self._report_at):
+            self._report_at = report_at
+            self.tracker.update(returns, report_at)
+            tracks = self.tracks
+            memory.forget_tracks(tracks.id[tracks.moving])
+            moving = self._moving(returns)
+            track = tracks.id[tracks.track_of] if len(tracks) else np.full(len(returns), -1)
+            memory.remember(probe[~moving], returns[~moving, 2], now, track[~moving])
+        else:
+            moving = self._moving(returns)
+        static = np.column_stack([returns[~moving, :3], np.zeros((int((~moving).sum()), 2))])
+        circles = np.vstack([static, self.circles(now)])
+        return [Obstacle(*map(float, c)) for c in circles], circles
+
+    def circles(self, now: float) -> np.ndarray:
+        """The moving tracks as circles ``(K, 5)`` predicted to ``now`` [s]."""
+        tracks = self.tracks
+        if len(tracks) == 0:
+            return np.zeros((0, 5))
+        return tracks.circles_at(now)
+
+    def _moving(self, returns: np.ndarray) -> np.ndarray:
+        """Which ``returns`` lie on a moving track (at the report's time)."""
+        tracks = self.tracks
+        if len(returns) == 0 or not tracks.moving.any():
+            return np.zeros(len(returns), dtype=bool)
+        centre = tracks.position[tracks.moving]
+        reach = tracks.radius[tracks.moving] + self.tracker.options.cluster_gap
+        d = np.hypot(returns[:, None, 0] - centre[None, :, 0],
+                     returns[:, None, 1] - centre[None, :, 1])
+        return (d - returns[:, 2:3] <= reach[None, :]).any(axis=1)
+
+
+def stop_hit(state: RobotState, command: Twist, movers: np.ndarray, ids: np.ndarray,
+             o: DWAOptions, margin: float, horizon: float) -> tuple[int, float] | None:
+    """The track id and time [s] of the first mover circle ``(K, 5)`` coming within
+    ``robot_radius + margin`` of the robot doing ``command`` for one period, braking hardest
+    and standing until ``horizon`` [s]; ``None`` when none does."""
+    if len(movers) == 0:
+        return None
+    t, x, y = _trajectory(state, command.linear_x, command.angular_z, o, horizon, hold=o.dt)
+    gap = _mover_gap(t, x, y, movers)
+    need = o.robot_radius + margin
+    hit = gap < need
+    if not hit.any():
+        return None
+    k, j = np.unravel_index(np.argmax(hit), hit.shape)  # first time, then first mover
+    return int(ids[j]), float(t[k])
+
+
+def escape(state: RobotState, movers: np.ndarray, ids: np.ndarray, grid: GridMap,
+           static: np.ndarray, heading: float, o: DWAOptions, margin: float, horizon: float,
+           backoff_speed: float) -> tuple[Twist | None, float]:
+    """The clearest escape (module docstring) and its least clearance [m] to the movers, or
+    ``(None, clearance of standing)`` when none is clear. ``static``: sensed circles ``(N, 3+)``
+    at rest; ``heading``: the path's bearing [rad]."""
+    need = o.robot_radius + margin
+    best: tuple[float, float, Twist] | None = None
+    for v, w in _candidates(o, backoff_speed):
+        t, x, y = _trajectory(state, v, w, o, horizon)
+        points = np.column_stack([x, y])
+        if np.any(grid.clearance_at(points) < need):
+            continue
+        if len(static) and np.any(np.hypot(x[:, None] - static[:, 0], y[:, None] - static[:, 1])
+                                  - static[:, 2] < need):
+            continue
+        gap = float(_mover_gap(t, x, y, movers).min())
+        if gap < need:
+            continue
+        score = min(gap, need + o.clearance_cap)
+        towards = math.cos(math.remainder(state.theta + w * horizon - heading, math.tau))
+        key = (score, towards)
+        if best is None or key > best[:2]:
+            best = (score, towards, Twist(v, w))
+    if best is None:
+        t, x, y = _trajectory(state, 0.0, 0.0, o, horizon)
+        return None, float(_mover_gap(t, x, y, movers).min())
+    return best[2], best[0]
+
+
+def _candidates(o: DWAOptions, backoff_speed: float) -> list[tuple[float, float]]:
+    """Target velocities ``(v, omega)``: forwards at full and half speed on five arcs, and
+    backing up straight and on two arcs."""
+    turns = (-o.max_yaw_rate, -0.5 * o.max_yaw_rate, 0.0, 0.5 * o.max_yaw_rate, o.max_yaw_rate)
+    out = [(v, w) for v in (o.max_speed, 0.5 * o.max_speed) for w in turns]
+    back = -max(backoff_speed, -o.min_speed)
+    if back < 0:
+        out += [(back, w) for w in turns[::2]]
+    return out
+
+
+def _trajectory(state: RobotState, v: float, w: float, o: DWAOptions, horizon: float,
+                hold: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Times ``(T,)`` and centres of the robot ramping at its acceleration limits towards
+    ``(v, w)`` (held for ``hold`` [s] and then braked to rest, when given) until ``horizon``."""
+    t = EVADE_STEP * np.arange(0, math.ceil(horizon / EVADE_STEP - 1e-9) + 1)
+    hold = math.inf if hold is None else hold
+    vs = _profile(state.v, v, o.max_accel, o.max_decel, t, hold)
+    ws = _profile(state.omega, w, o.max_yaw_accel, o.max_yaw_decel, t, hold)
+    h = EVADE_STEP
+    theta = state.theta + np.concatenate([[0.0], np.cumsum(0.5 * (ws[1:] + ws[:-1]) * h)])
+    mid = 0.5 * (theta[1:] + theta[:-1])
+    step = 0.5 * (vs[1:] + vs[:-1]) * h
+    x = state.x + np.concatenate([[0.0], np.cumsum(step * np.cos(mid))])
+    y = state.y + np.concatenate([[0.0], np.cumsum(step * np.sin(mid))])
+    return t, x, y
+
+
+def _profile(c: float, target: float, accel: float, decel: float, t: np.ndarray,
+             hold: float) -> np.ndarray:
+    """Velocity at times ``t`` ramping from ``c`` to ``target`` until ``hold``, then to 0."""
+    def towards(start: np.ndarray | float, goal: float, dt: np.ndarray) -> np.ndarray:
+        rate = np.where(np.abs(goal) >= np.abs(start), accel, decel)
+        return start + np.clip(goal - start, -rate * dt, rate * dt)
+
+    first = towards(c, target, np.minimum(t, hold))
+    if not math.isfinite(hold):
+        return first
+    at_hold = float(towards(c, target, np.array([hold]))[0])
+    after = np.maximum(t - hold, 0.0)
+    return np.where(t <= hold, first, towards(at_hold, 0.0, after))
+
+
+def _mover_gap(t: np.ndarray, x: np.ndarray, y: np.ndarray, movers: np.ndarray) -> np.ndarray:
+    """Distance ``(T, K)`` [m] from the robot's centres at times ``t`` to each mover's surface,
+    the movers ``(K, 5)`` moved at their velocities."""
+    mx = movers[None, :, 0] + movers[None, :, 3] * t[:, None]
+    my = movers[None, :, 1] + movers[None, :, 4] * t[:, None]
+    return np.hypot(x[:, None] - mx, y[:, None] - my) - movers[None, :, 2]

@@ -1,0 +1,100 @@
+"""Moving obstacles in the navigator (simulated time): a mover aimed at a standing robot, the
+evasive choice, no escape, the guard's predicted positions, a head-on mover in a full run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from service.core import GridMap, RobotState, Twist
+from service.core.dwa import DWAOptions
+from service.core.nav.codes import EventKind
+from service.core.nav.guard import stops_clear
+from service.core.navigator import FusionNavigator, NavigatorOptions
+from service.offline import RunOptions, run_simulation, sim_options_for
+from service.sim import DiffDriveSim, RangeSensor, SensorOptions, through
+
+DWA = DWAOptions(robot_radius=0.2)
+
+
+def open_room(size: float = 10.0) -> GridMap:
+    return GridMap(np.zeros((round(size / 0.05), round(size / 0.05)), np.int8), 0.05)
+
+
+def held_run(grid: GridMap, start, mover, nav: NavigatorOptions, velocities: bool,
+             seconds: float = 15.0):
+    """A robot held (yielding to another robot) while ``mover`` goes its way; the events, the
+    commands, the sim and the navigator at the end."""
+    sim = DiffDriveSim(grid, start, (), sim_options_for(DWA, nav), [mover])
+    sensor = RangeSensor(SensorOptions(velocities=velocities))
+    navigator = FusionNavigator(grid, (start[0] + 3.0, start[1]), dwa_options=DWA,
+                                nav_options=nav)
+    events, commands = [], []
+    for _ in range(round(seconds / DWA.dt)):
+        s = sim.state
+        scan = sensor.scan(grid, (s.x, s.y, s.theta), sim.obstacles_now())
+        out = navigator.step(s, scan.obstacles(), sim.time, sim.time, hold="yielding to r2")
+        events += out.status.events
+        commands.append((out.command.linear_x, out.command.angular_z))
+        if sim.step(out.command, DWA.dt).collision is not None:
+            break
+    return events, np.array(commands), sim, navigator
+
+
+@pytest.mark.parametrize("velocities", [False, True])
+def test_a_standing_robot_moves_out_of_a_movers_way(velocities):
+    mover = through([(5.0, 9.5), (5.0, 0.5)], 0.4, 0.25)  # straight through the robot
+    events, commands, sim, navigator = held_run(open_room(), (5.0, 5.0, 0.0), mover,
+                                                NavigatorOptions(), velocities)
+    assert sim.collision is None
+    assert sim.time >= 14.9  # the mover has long passed the robot's place
+    evades = [e for e in events if e.kind is EventKind.EVADE]
+    assert evades and "track" in evades[0].message
+    assert any(e.kind is EventKind.EVADE_END for e in events)
+    assert abs(sim.state.x - 5.0) > 0.45  # out of the sweep of the mover's line
+    assert np.all(commands[-10:] == 0.0)  # held again once out of the way
+    # the mover's returns are not remembered: nothing blocks the mover's line in the memory
+    cells = np.array([v[:2] for v in navigator.memory.cells.values()]).reshape(-1, 2)
+    assert not np.any(np.abs(cells[:, 0] - 5.0) < 0.3)
+
+
+def test_without_tracking_the_standing_robot_is_hit():
+    """The failure of the issue: every return at rest, the robot holds and is run into."""
+    mover = through([(5.0, 9.5), (5.0, 0.5)], 0.4, 0.25)
+    _, _, sim, _ = held_run(open_room(), (5.0, 5.0, 0.0), mover,
+                         NavigatorOptions(tracking=False), velocities=False)
+    assert sim.collision is not None and sim.collision.what == "mover"
+
+
+def test_no_escape_brakes_and_names_the_track():
+    """In a dead end as wide as the robot and its margins, a mover coming in: no escape is
+    clear, the navigator brakes and says which track it cannot escape."""
+    data = np.zeros((200, 200), np.int8)
+    data[:, :] = 100
+    data[90:110, 20:160] = 0  # a corridor 1 m wide from x = 1 to 8 m, closed at x = 1
+    grid = GridMap(data, 0.05)
+    mover = through([(7.5, 5.0), (1.3, 5.0)], 0.4, 0.25)
+    events, _, sim, _ = held_run(grid, (1.35, 5.0, 0.0), mover, NavigatorOptions(),
+                                 velocities=False, seconds=20.0)
+    blocked = [e for e in events if e.kind is EventKind.NO_ESCAPE]
+    assert blocked and "track" in blocked[0].message
+    assert sim.collision is not None and sim.collision.what == "mover"
+    assert abs(sim.state.v) < 1e-9
+
+
+def test_guard_checks_moving_circles_where_they_will_be():
+    state = RobotState(0.0, 0.0, 0.0, 0.3, 0.0)
+    command = Twist(0.3, 0.0)
+    crossing = np.array([[0.4, -0.6, 0.2, 0.0, 1.0]])  # reaches the robot's way in 0.4 s
+    assert stops_clear(state, command, crossing[:, :3], DWA, 0.02)  # where it is now: clear
+    assert not stops_clear(state, command, crossing, DWA, 0.02)
+
+
+@pytest.mark.parametrize("velocities", [False, True])
+def test_head_on_mover_in_an_open_room(velocities):
+    grid = open_room()
+    mover = through([(9.0, 5.0), (0.5, 5.0)], 0.4, 0.25, start=1.0)
+    options = RunOptions(dwa=DWA, sensor=SensorOptions(velocities=velocities), max_time=120.0)
+    out = run_simulation(grid, (1.0, 5.0, 0.0), (9.0, 5.0), movers=[mover], options=options)
+    assert out.collisions == 0, out.message
+    assert out.success, out.message
