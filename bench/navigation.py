@@ -16,7 +16,8 @@ exit status is 1 when one is missed).
 
 Then the mover scenarios (:mod:`bench.navigation_movers`: crossings, pacers, random walkers, a
 head-on mover in a corridor, with and without velocities in the report) with their own rows and
-targets; ``python -m bench.navigation --movers`` runs those alone.
+targets; ``python -m bench.navigation --movers`` runs those alone, ``--static`` the generated
+scenes alone.
 """
 
 from __future__ import annotations
@@ -120,19 +121,19 @@ def _configuration(size: int, fraction: float, count: int) -> list[Result]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    only_movers = "--movers" in (argv or [])
+    only_movers, only_static = "--movers" in (argv or []), "--static" in (argv or [])
     configurations = [(size, fraction, count) for size, fraction in CLASSES for count in COUNTS]
     if only_movers:
         configurations = []
     with ProcessPoolExecutor(max_workers=WORKERS) as pool:
         runs = pool.map(_configuration, *zip(*configurations, strict=True)) \
             if configurations else []
-        mover_runs = list(pool.map(movers.run_job, movers.jobs()))
-        alone = dict(zip(movers.SCENARIOS, pool.map(movers.alone, movers.SCENARIOS),
-                         strict=True))
+        mover_runs = [] if only_static else list(pool.map(movers.run_job, movers.jobs()))
+        alone = {} if only_static else dict(zip(
+            movers.SCENARIOS, pool.map(movers.alone, movers.SCENARIOS), strict=True))
         results = [r for group in runs for r in group]
     targets = Targets()
-    mover_lines = movers.report(mover_runs, alone, targets)
+    mover_lines = [] if only_static else movers.report(mover_runs, alone, targets)
     if only_movers:
         print("\n".join(mover_lines), flush=True)
         targets.print()

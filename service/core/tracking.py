@@ -12,11 +12,12 @@ One :meth:`Tracker.update` per report, all in arrays:
    standard deviation across the cluster's main axis, which a short or straight row of noisy
    returns lacks) the centroid is used instead. Its extent is the fitted radius, or the radius of
    the circle about the centroid that covers the returns' circles. A track measured by centroids
-   whose cluster gets its first fit is moved to the fitted centre, so the step between the two
-   points is not taken for motion (a moving track keeps its velocity, a static one starts its
-   velocity over: the centroid's drift as more of an obstacle came into view was no motion
-   either); once fitted, a centroid (the fit failed this once) is a measurement of half its
-   extent's uncertainty more, since it lies on the side the sensor sees.
+   whose cluster gets a fit is moved to the fitted centre, so the step between the two points is
+   not taken for motion (a moving track keeps its velocity, a static one starts its velocity over:
+   the centroid's drift as more of an obstacle came into view was no motion either; likewise
+   whenever a fit follows centroids). A centroid is the less certain the less of the track's radius
+   its cluster covers (partly hidden), and by half the radius more once the track has had fits (it
+   lies on the side the sensor sees).
 2. Associate: every track is predicted to the report's time and the clusters are assigned to the
    tracks by the smallest total centroid distance (``scipy.optimize.linear_sum_assignment``), a
    pair farther apart than ``gate`` [m] (plus the distance the track's speed covers since it was
@@ -36,10 +37,12 @@ One :meth:`Tracker.update` per report, all in arrays:
    reported velocity that disagrees with that one's (squared Mahalanobis distance above
    ``velocity_gate``) is left out of the update, so the positions overrule a report that lies.
 4. Classify with hysteresis: a track turns *moving* once its estimated speed has stayed above
-   ``moving_speed`` [m/s] (and above twice its standard deviation) for ``confirm_time`` [s], and
-   *static* again once it has stayed below ``static_speed`` for ``release_time``. A track whose
-   radius exceeds ``max_mover_extent`` [m] is a structure (a wall the map does not have, seen from
-   another side as the robot moves) and is never moving.
+   ``moving_speed`` [m/s] (and above twice its standard deviation) for ``confirm_time`` [s] and it
+   has gone ``moving_distance`` [m] from where it was last slow (a standing obstacle's estimate
+   wanders less: its visible side changes, it is partly hidden), and *static* again once it has
+   stayed below ``static_speed`` for ``release_time``. A track whose radius exceeds
+   ``max_mover_extent`` [m] is a structure (a wall the map does not have, seen from another side as
+   the robot moves) and is never moving.
 
 Choices: ids are integers counting up from 0 per tracker; a track's ``radius`` is the largest
 extent of its last ``extent_memory`` clusters (a mover seen from one side shows a smaller arc
@@ -74,7 +77,8 @@ class TrackerOptions:
     velocity_gate: squared Mahalanobis distance beyond which a reported velocity is left out
         (9.21: the 99 % quantile of chi-square with 2 degrees of freedom).
     moving_speed / static_speed [m/s]: the hysteresis thresholds; confirm_time / release_time
-        [s]: how long a speed must stay beyond them before the class changes.
+        [s]: how long a speed must stay beyond them before the class changes; moving_distance
+        [m]: how far a track must have gone to turn moving.
     max_mover_extent [m]: a cluster with a larger extent radius is a structure, never moving.
     fit_returns: the fewest returns a circle is fitted to; fit_depth [m]: the least depth.
     expire_after [s]: a track unseen this long is dropped.
@@ -91,6 +95,7 @@ class TrackerOptions:
     moving_speed: float = 0.2
     static_speed: float = 0.1
     confirm_time: float = 0.5
+    moving_distance: float = 0.3
     release_time: float = 1.0
     max_mover_extent: float = 0.75
     fit_returns: int = 4
@@ -267,8 +272,10 @@ class Tracker:
         self._extents = np.zeros((0, o.extent_memory))
         self._moving = np.zeros(0, dtype=bool)
         self._since = np.zeros(0)  # when the speed last crossed to the other side of the class
+        self._anchor = np.zeros((0, 2))  # a static track's position when it was last slow
         self._seen = np.zeros(0)
         self._fitted = np.zeros(0, dtype=bool)  # whether the last measurement was a fitted centre
+        self._ever_fitted = np.zeros(0, dtype=bool)
         self.tracks = self._tracks(np.zeros(0, dtype=np.int64))
 
     def update(self, returns: np.ndarray, t: float) -> Tracks:
@@ -287,10 +294,14 @@ class Tracker:
         rows, cols = self._associate(c.centroid, t, merged, coasting)
         better = ~self._fitted[rows] & c.fitted[cols]  # a fit after centroids
         self._reanchor(rows[better], c.centroid[cols[better]])
-        self._fitted[rows] |= c.fitted[cols]
         agree = self._agrees(rows, c.velocity[cols]) if has_velocity else np.zeros(len(rows), bool)
         var = o.position_std ** 2 + (c.extent[cols] - self._extents[rows, -1]) ** 2
-        var += np.where(c.fitted[cols] | ~self._fitted[rows], 0.0, (0.5 * c.extent[cols]) ** 2)
+        radius = self._extents[rows].max(axis=1)
+        unseen = np.maximum(radius - c.extent[cols], 0.0) ** 2 \
+            + np.where(self._ever_fitted[rows], (0.5 * radius) ** 2, 0.0)
+        var += np.where(c.fitted[cols], 0.0, unseen)
+        self._ever_fitted[rows] |= c.fitted[cols]
+        self._fitted[rows] = c.fitted[cols]
         for use, vel in ((agree, c.velocity[cols]), (~agree, None)):
             r = rows[use]
             self._x[r], self._p[r] = self._correct(self._x[r], self._p[r], c.centroid[cols[use]],
@@ -306,6 +317,7 @@ class Tracker:
         track_of_cluster[new] = len(self._id) + np.arange(len(new))
         self._birth(c.centroid[new], c.velocity[new] if has_velocity else None, c.extent[new], t)
         self._fitted = np.concatenate([self._fitted, c.fitted[new]])
+        self._ever_fitted = np.concatenate([self._ever_fitted, c.fitted[new]])
         self._classify(t)
         track_of = track_of_cluster[c.label]
         inside = merged[c.label]
@@ -377,6 +389,7 @@ class Tracker:
             x[restart, 2:] = 0.0
             cov[restart] = p
         self._since[restart] = self._t
+        self._anchor[restart] = self._x[restart, :2]
 
     def _agrees(self, rows: np.ndarray, z_vel: np.ndarray) -> np.ndarray:
         """Whether each reported velocity passes the ``velocity_gate`` of its track's
@@ -431,6 +444,7 @@ class Tracker:
         self._extents = np.vstack([self._extents, extents])
         self._moving = np.concatenate([self._moving, np.zeros(k, dtype=bool)])
         self._since = np.concatenate([self._since, np.full(k, t)])
+        self._anchor = np.vstack([self._anchor, centroid])
         self._seen = np.concatenate([self._seen, np.full(k, t)])
 
     def _classify(self, t: float) -> None:
@@ -444,15 +458,23 @@ class Tracker:
         crossing = np.where(self._moving, ~slow, ~fast)  # still on the side of the class
         self._since[crossing] = t
         held = t - self._since
-        self._moving = np.where(self._moving, ~(slow & (held >= o.release_time)),
-                                fast & (held >= o.confirm_time))
+        resting = ~self._moving & ~fast
+        self._anchor[resting] = self._x[resting, :2]
+        travelled = np.hypot(*(self._x[:, :2] - self._anchor).T)
+        was = self._moving
+        self._moving = np.where(was, ~(slow & (held >= o.release_time)),
+                                fast & (held >= o.confirm_time) & (travelled >= o.moving_distance))
         self._moving &= ~wide
+        stopped = was & ~self._moving
+        self._anchor[stopped] = self._x[stopped, :2]
 
     def _drop(self, keep: np.ndarray) -> None:
         self._id, self._x, self._p = self._id[keep], self._x[keep], self._p[keep]
         self._xp, self._pp = self._xp[keep], self._pp[keep]
         self._extents, self._moving = self._extents[keep], self._moving[keep]
         self._since, self._seen = self._since[keep], self._seen[keep]
+        self._anchor = self._anchor[keep]
+        self._fitted, self._ever_fitted = self._fitted[keep], self._ever_fitted[keep]
 
     def _tracks(self, track_of: np.ndarray) -> Tracks:
         std = np.sqrt(np.maximum(0.5 * (self._p[:, 2, 2] + self._p[:, 3, 3]), 0.0))

@@ -5,7 +5,8 @@ Tracking (:class:`MoverWatch`). The returns the map does not have go to a
 control periods is tracked once, at its own time). A return within ``radius + cluster_gap`` of a
 moving track (at the report's time) is a moving return: it is not remembered (the memory is for
 what stands), and the returns remembered for a track before it was known to move are forgotten.
-The controller and the guard see each moving track as one circle of the track's radius at its
+The controller and the guard see each moving track as one circle of the track's radius plus
+``mover_margin`` [m] (a person may turn towards the robot; a wider berth than to a wall) at its
 position predicted to the step's time, with its estimated velocity (so DWA scores every rollout
 point against where the mover will be then, :mod:`service.core.dwa.costmap`); the static
 returns they see as before, at rest (a velocity in the report is the tracker's measurement, not
@@ -42,8 +43,9 @@ EVADE_STEP = 0.1  # [s] between the points of an escape's prediction
 class MoverWatch:
     """Tracks one navigation's sensed returns (module docstring)."""
 
-    def __init__(self, options: TrackerOptions | None = None) -> None:
+    def __init__(self, options: TrackerOptions | None = None, margin: float = 0.0) -> None:
         self.tracker = Tracker(options)
+        self.margin = margin
         self._report_at: float | None = None
 
     @property
@@ -72,11 +74,14 @@ class MoverWatch:
         return [Obstacle(*map(float, c)) for c in circles], circles
 
     def circles(self, now: float) -> np.ndarray:
-        """The moving tracks as circles ``(K, 5)`` predicted to ``now`` [s]."""
+        """The moving tracks as circles ``(K, 5)`` predicted to ``now`` [s], grown by the
+        margin."""
         tracks = self.tracks
         if len(tracks) == 0:
             return np.zeros((0, 5))
-        return tracks.circles_at(now)
+        circles = tracks.circles_at(now)
+        circles[:, 2] += self.margin
+        return circles
 
     def _moving(self, returns: np.ndarray) -> np.ndarray:
         """Which ``returns`` lie on a moving track (at the report's time)."""

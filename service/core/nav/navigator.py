@@ -146,7 +146,7 @@ class FusionNavigator:
         self.progress = ProgressMonitor(o.progress_distance, o.progress_timeout,
                                         o.oscillation_timeout, o.blocked_timeout)
         self.sensor = SensorWatch(Sensing(o.sensing), o.sensor_timeout, o.sensor_lost_timeout)
-        self.movers = MoverWatch() if o.tracking else None
+        self.movers = MoverWatch(margin=o.mover_margin) if o.tracking else None
         self.evasions = 0  # escapes started out of a mover's way
         self._evading: int | None = None  # the track being evaded
         self.plan: PlanResult | None = None

@@ -53,6 +53,8 @@ class NavigatorOptions:
         as it is reported (its velocity as given), as before the tracker.
     evade_horizon [s] or ``None`` (never evade): how far ahead standing still is checked
         against the movers' predicted sweep, and escapes are predicted (:mod:`.movers`).
+    mover_margin [m]: how much wider a berth the controller, the guard and the escapes give a
+        moving track than its radius (it may turn towards the robot).
     """
 
     planner: str = "improved_astar"
@@ -84,6 +86,7 @@ class NavigatorOptions:
     event_interval: float = 1.0
     tracking: bool = True
     evade_horizon: float | None = 3.0
+    mover_margin: float = 0.15
 
     def __post_init__(self) -> None:
         if self.sensing not in tuple(Sensing):
