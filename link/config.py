@@ -55,6 +55,8 @@ class ZenohSettings:
     lease_ms: link lease [ms]; a silent peer is dropped (and its liveliness tokens deleted)
         after it.
     config_file: optional JSON5 zenoh configuration applied first.
+    timestamping: stamp every sample with the session's hybrid logical clock (needed by an
+        advanced publisher with a cache, e.g. a latched ROS 2 topic as the bridge serves it).
     """
 
     mode: Mode = "peer"
@@ -64,6 +66,7 @@ class ZenohSettings:
     gossip: bool = False
     lease_ms: int = 1000
     config_file: Path | None = None
+    timestamping: bool = False
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -95,6 +98,8 @@ def build_config(settings: ZenohSettings) -> zenoh.Config:
         "listen/retry": RETRY,
         "connect/exit_on_failure": False,
     }
+    if settings.timestamping:
+        values["timestamping/enabled"] = True
     if settings.listen:
         values["listen/endpoints"] = list(settings.listen)
     if settings.connect:

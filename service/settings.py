@@ -13,6 +13,7 @@ from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from link.keys import ros2_cmd_vel, ros2_robot_namespace
+from service.ros2.options import Ros2Robot, Ros2Robots, load_robots
 
 
 class Settings(BaseSettings):
@@ -65,6 +66,15 @@ class Settings(BaseSettings):
                           "{namespace}/cmd_vel (the zenoh-bridge-ros2dds key), the namespace "
                           "made per robot from this template, which must contain {robot_id} "
                           "(e.g. '{robot_id}': r1/cmd_vel); unset: off")
+    ros2_robots: list[Ros2Robot] = Field(
+        default_factory=list, description="ROS 2 robots behind zenoh-bridge-ros2dds, a JSON "
+                                          "list of robot settings (docs/ros2.md), e.g. "
+                                          "'[{\"robot_id\": \"tb3\"}]'")
+    ros2_robots_file: Path | None = Field(
+        None, description="YAML or JSON file of more ROS 2 robots (a list, or {robots: [...]})")
+    ros2_liveliness_timeout: float = Field(
+        1.0, gt=0, le=60, description="a ROS 2 robot without usable odometry for this long is "
+                                      "shown offline [s]")
 
     # -- robot link input bounds (what Zenoh peers can make the service hold)
     max_robots: int = Field(
@@ -131,6 +141,22 @@ class Settings(BaseSettings):
         if value is not None:
             ros2_cmd_vel(ros2_robot_namespace(value, "robot"))  # ValueError names the rule
         return value
+
+    def ros2_robot_set(self) -> Ros2Robots:
+        """``ros2_robots`` and those of ``ros2_robots_file``, checked together."""
+        return Ros2Robots(robots=(*self.ros2_robots,
+                                  *load_robots(path=self.ros2_robots_file).robots))
+
+    @model_validator(mode="after")
+    def _ros2_robots_valid(self) -> Settings:
+        robots = self.ros2_robot_set()  # a ValueError names what is wrong
+        if self.ros2_namespace is not None:
+            for robot in robots.robots:
+                copy = ros2_cmd_vel(ros2_robot_namespace(self.ros2_namespace, robot.robot_id))
+                if copy == robot.key("cmd_vel"):
+                    raise ValueError(f"ROS 2 robot {robot.robot_id}'s commands already go to "
+                                     f"{copy!r}; FUSIONNAV_ROS2_NAMESPACE would send them twice")
+        return self
 
     @model_validator(mode="after")
     def _database_url_for_postgres(self) -> Settings:

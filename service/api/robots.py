@@ -43,6 +43,7 @@ from .deps import Runtime, control_part
 from .errors import ServiceError, problem_responses
 from .metrics import Metrics
 from .responses import model_response
+from .ros2 import register_ros2_metrics, ros2_bridge
 from .runtime import PlanningRuntime
 
 log = logging.getLogger(__name__)
@@ -148,6 +149,12 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     except BaseException:
         await to_thread.run_sync(plane.close)
         raise
+    try:
+        ros2 = await to_thread.run_sync(ros2_bridge, settings, plane)
+    except BaseException:
+        await to_thread.run_sync(coord.close)
+        await to_thread.run_sync(plane.close)
+        raise
     app.state.control, app.state.coordinator = plane, coord
     app.state.zenoh_readiness = zenoh_readiness(settings, open=True)
     log.info("robot control on %s (key prefix %s)", _endpoints(app.state.zenoh_readiness),
@@ -156,11 +163,15 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     metrics = app.state.runtime.metrics
     metrics.gauge("fusionnav_zenoh_robots", "Robot records held.", lambda: len(plane.registry))
     register_link_metrics(metrics, plane.registry)
+    if ros2 is not None:
+        register_ros2_metrics(metrics, ros2)
     try:
         yield
     finally:
         app.state.control = None
         app.state.zenoh_readiness = zenoh_readiness(settings, open=False, error="shut down")
+        if ros2 is not None:
+            await to_thread.run_sync(ros2.close)
         await to_thread.run_sync(coord.close)  # hands the robots over to the other replicas
         await to_thread.run_sync(plane.close)
 
