@@ -221,6 +221,21 @@ def decode_pose_with_covariance(payload: bytes | bytearray | memoryview) -> Pose
                   _pose(msg.pose.pose.position, msg.pose.pose.orientation, "pose"))
 
 
+def _twist_values(twist: Any) -> tuple[float, float]:
+    _finite("twist", twist.linear.x, twist.angular.z)
+    return float(twist.linear.x), float(twist.angular.z)
+
+
+def decode_twist(payload: bytes | bytearray | memoryview) -> tuple[float, float]:
+    """``geometry_msgs/msg/Twist`` CDR -> ``(linear.x [m/s], angular.z [rad/s])``."""
+    return _twist_values(_deserialize(payload, TWIST))
+
+
+def decode_twist_stamped(payload: bytes | bytearray | memoryview) -> tuple[float, float]:
+    """``geometry_msgs/msg/TwistStamped`` CDR -> ``(linear.x [m/s], angular.z [rad/s])``."""
+    return _twist_values(_deserialize(payload, TWIST_STAMPED).twist)
+
+
 # ------------------------------------------------------------------------------- encoding
 def _time(stamp: float) -> Any:
     sec = math.floor(stamp)

@@ -7,6 +7,12 @@ The true obstacles the planner does not know come from ``--obstacles FILE`` (the
 ``vx``, ``vy`` optional) or are placed at random on the global path to ``--goal`` with
 ``--unknown-obstacles N --seed S``. By default the robot matches the controller's default
 limits. Runs until SIGINT or SIGTERM; prints one line per link state change.
+
+``--ros2 --namespace NS``: the robot speaks what ``zenoh-bridge-ros2dds`` puts on Zenoh for a
+ROS 2 robot in namespace ``NS`` (:mod:`service.sim.ros2`: CDR odometry, tf with a drifting
+``map -> odom``, a latched ``tf_static`` with the laser ``--laser-x`` ahead of the base, a
+full-circle ``LaserScan``; Twist or, with ``--twist-stamped``, TwistStamped commands in),
+without any fusionnav key: no liveliness token, no sensing of the other robots.
 """
 
 from __future__ import annotations
@@ -70,6 +76,19 @@ def register(sub: argparse._SubParsersAction) -> None:
                              "client: through a router, which routes samples between clients "
                              "but not between peers, so robots that must sense each other "
                              "through a router run as clients)")
+    ros2 = parser.add_argument_group("ROS 2 (what zenoh-bridge-ros2dds would publish)")
+    ros2.add_argument("--ros2", action="store_true",
+                      help="speak ROS 2 CDR on the bridge's keys {namespace}/odom, scan, tf, "
+                           "tf_static, cmd_vel instead of the fusionnav keys")
+    ros2.add_argument("--namespace", metavar="NS",
+                      help="the ROS 2 namespace (default: the robot id; '' for none)")
+    ros2.add_argument("--laser-x", type=float, default=0.1,
+                      help="laser mounted this far ahead of the base [m] (default 0.1)")
+    ros2.add_argument("--twist-stamped", action="store_true",
+                      help="commands are TwistStamped (Nav2 from Jazzy on), not Twist")
+    ros2.add_argument("--no-drift", action="store_true",
+                      help="a fixed map -> odom of (0.3, -0.2, 0.05 rad) instead of one that "
+                           "drifts at 1 cm/s, 0.5 cm/s and 0.002 rad/s")
     add_zenoh_arguments(parser, listen="", connect=DEFAULT_CONNECT)
     parser.set_defaults(handler=run)
 
@@ -97,6 +116,7 @@ def _run(args: argparse.Namespace) -> int:
     from service.sim import DiffDriveSim, RangeSensor, SensorOptions
     from service.sim.peers import PeerWatch
     from service.sim.process import SimRobot
+    from service.sim.ros2 import Drift, Ros2SimLink, Ros2SimRobot
 
     try:
         rid = check_chunk(args.robot_id, "robot id")
@@ -118,23 +138,37 @@ def _run(args: argparse.Namespace) -> int:
         sensor_dropouts = dropouts(args.sensor_dropout)
         sim = DiffDriveSim(grid, args.start, obstacles, sim_options)
         sensor = RangeSensor(SensorOptions(max_range=args.sensor_range))
-        session = open_session(zenoh_settings(args, args.mode))
+        zs = replace(zenoh_settings(args, args.mode), timestamping=args.ros2)
+        session = open_session(zs)
     except PlanningError as exc:
         raise ValueError(exc.message) from exc
     stop = shutdown_event()
     keys = KeySpace(args.prefix)
-    with session, RobotLink(session, rid, keys=keys, command_timeout=args.command_timeout,
-                            max_age=args.max_command_age or None,
-                            footprint=sim_options.radius) as link, \
-            PeerWatch(session, rid, keys=keys, default_radius=sim_options.radius) as peers:
-        robot = SimRobot(link, sim, sensor, tick=args.tick, dropouts=sensor_dropouts,
-                         on_event=lambda msg: print(f"sim {rid} t={sim.time:.2f} s: {msg}",
-                                                    flush=True),
-                         peers=None if args.ignore_peers else peers.circles)
-        print(f"sim {rid} ready at {tuple(round(v, 3) for v in args.start)} with "
-              f"{len(obstacles)} unknown obstacles: "
-              f"{json.dumps([[o.x, o.y, o.radius] for o in obstacles])}", flush=True)
-        report = robot.run(stop)
+
+    def on_event(message: str) -> None:
+        print(f"sim {rid} t={sim.time:.2f} s: {message}", flush=True)
+
+    ready = (f"sim {rid} ready at {tuple(round(v, 3) for v in args.start)} with "
+             f"{len(obstacles)} unknown obstacles: "
+             f"{json.dumps([[o.x, o.y, o.radius] for o in obstacles])}")
+    if args.ros2:
+        namespace = rid if args.namespace is None else args.namespace
+        drift = Drift(vx=0.0, vy=0.0, w=0.0) if args.no_drift else Drift()
+        with session, Ros2SimLink(session, namespace, laser_x=args.laser_x, drift=drift,
+                                  command_timeout=args.command_timeout,
+                                  twist_stamped=args.twist_stamped) as ros2_link:
+            print(f"{ready} (ROS 2, keys {ros2_link.key('*')})", flush=True)
+            report = Ros2SimRobot(ros2_link, sim, sensor, tick=args.tick,
+                                  dropouts=sensor_dropouts, on_event=on_event).run(stop)
+    else:
+        with session, RobotLink(session, rid, keys=keys, command_timeout=args.command_timeout,
+                                max_age=args.max_command_age or None,
+                                footprint=sim_options.radius) as link, \
+                PeerWatch(session, rid, keys=keys, default_radius=sim_options.radius) as peers:
+            robot = SimRobot(link, sim, sensor, tick=args.tick, dropouts=sensor_dropouts,
+                             on_event=on_event, peers=None if args.ignore_peers else peers.circles)
+            print(ready, flush=True)
+            report = robot.run(stop)
     collision = "none" if report.collision is None else report.collision.what
     s = sim.state
     print(f"sim {rid} stopped at ({s.x:.3f}, {s.y:.3f}, {s.theta:.3f}): {report.ticks} ticks "

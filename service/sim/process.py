@@ -1,5 +1,7 @@
-"""The simulated diff-drive robot of ``service.sim`` as a real-time robot on a :class:`RobotLink`:
-a drop-in for a real robot, used by ``fusionnav sim``, the end-to-end tests and the demo.
+"""The simulated diff-drive robot of ``service.sim`` as a real-time robot on the Zenoh link, a
+drop-in for a real robot, used by ``fusionnav sim``, the end-to-end tests and the demo: on the
+native key space (:class:`SimRobot`, a :class:`RobotLink`) or as a ROS 2 robot behind
+zenoh-bridge-ros2dds (:class:`service.sim.ros2.Ros2SimRobot`).
 
 Every ``tick`` [s] of wall-clock time it applies the link's command (a zero command when the
 watchdog says stop), advances the simulation by ``tick`` and publishes the odometry; every
@@ -18,11 +20,13 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
-from client.robot_link import RobotLink
+from client.robot_link import LinkCommand, RobotLink
 from schemas.robot import SensedObstacle
-from service.core import Obstacle, Twist
+from service.core import Obstacle, RobotState, Twist
 from service.sim import Collision, DiffDriveSim, Dropout, RangeSensor, silent
+from service.sim.sensor import Scan
 
 DRIVING = "DRIVING"
 
@@ -40,14 +44,21 @@ class SimReport:
     travelled: float = 0.0
 
 
-class SimRobot:
-    """Runs ``sim`` and ``sensor`` on ``link`` in real time until :meth:`run`'s ``stop`` is set.
+class CommandSource(Protocol):
+    """Where a simulated robot takes its command from (its end of the link)."""
+
+    def command(self) -> LinkCommand: ...
+
+
+class SimLoop:
+    """Runs ``sim`` and ``sensor`` on ``link`` in real time until :meth:`run`'s ``stop`` is set;
+    a subclass publishes (:meth:`emit`) on its link's key space.
 
     ``peers`` gives the other robots' footprints now (e.g.
     :meth:`service.sim.peers.PeerWatch.circles`): the sensor sees them and touching one is a
     collision."""
 
-    def __init__(self, link: RobotLink, sim: DiffDriveSim, sensor: RangeSensor, *,
+    def __init__(self, link: CommandSource, sim: DiffDriveSim, sensor: RangeSensor, *,
                  tick: float = 0.05, scan_every: int = 2, dropouts: Sequence[Dropout] = (),
                  on_event: Callable[[str], None] | None = None,
                  peers: Callable[[], Sequence[Obstacle]] | None = None,
@@ -69,17 +80,24 @@ class SimRobot:
         self.clock = clock
         self.report = SimReport()
 
+    def sensor_pose(self, state: RobotState) -> tuple[float, float, float]:
+        """Where the sensor is (x, y [m], heading [rad]) when the robot is at ``state``: its
+        centre."""
+        return state.x, state.y, state.theta
+
+    def emit(self, state: RobotState, scan: Scan | None) -> None:
+        """Publish the robot's ``state`` and, when not ``None``, the sensor's ``scan``."""
+        raise NotImplementedError
+
     def publish(self, peers: Sequence[Obstacle] = ()) -> None:
-        """Publish the sensor's view every ``scan_every`` ticks, then the odometry (last: the
-        service steps when odometry arrives, so it finds the fresh scan, and its command comes
-        back while this loop sleeps)."""
+        """Publish the sensor's view every ``scan_every`` ticks (except in a dropout) and the
+        odometry (:meth:`emit`)."""
         s = self.sim.state
+        scan = None
         if self.report.ticks % self.scan_every == 0 and not self._sensor_silent():
-            scan = self.sensor.scan(self.sim.grid, (s.x, s.y, s.theta),
+            scan = self.sensor.scan(self.sim.grid, self.sensor_pose(s),
                                     [*self.sim.obstacles_now(), *peers])
-            self.link.publish_obstacles([SensedObstacle(x=o.x, y=o.y, radius=o.radius)
-                                         for o in scan.obstacles()])
-        self.link.publish_odometry(s.x, s.y, s.theta, s.v, s.omega)
+        self.emit(s, scan)
 
     def step(self) -> None:
         """Apply the link's command for one tick and publish."""
@@ -126,3 +144,17 @@ class SimRobot:
                 self.report.late += skipped
                 deadline += skipped * self.tick
         return self.report
+
+
+class SimRobot(SimLoop):
+    """The simulated robot on the native key space: its :class:`RobotLink` publishes the scan's
+    returns as obstacle circles, then the odometry (last: the service steps when odometry
+    arrives, so it finds the fresh scan, and its command comes back while this loop sleeps)."""
+
+    link: RobotLink
+
+    def emit(self, state: RobotState, scan: Scan | None) -> None:
+        if scan is not None:
+            self.link.publish_obstacles([SensedObstacle(x=o.x, y=o.y, radius=o.radius)
+                                         for o in scan.obstacles()])
+        self.link.publish_odometry(state.x, state.y, state.theta, state.v, state.omega)
