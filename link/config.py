@@ -15,7 +15,7 @@ import socket
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Literal, Protocol
 
 import zenoh
 
@@ -75,6 +75,18 @@ class ZenohSettings:
             raise ValueError(f"zenoh lease_ms must be >= 100, got {self.lease_ms}")
         object.__setattr__(self, "listen", split_endpoints(self.listen))
         object.__setattr__(self, "connect", split_endpoints(self.connect))
+
+
+class Declared(Protocol):
+    """Anything declared on a session (publisher, subscriber, token...): undeclare it."""
+
+    def undeclare(self) -> None: ...
+
+
+class Publishing(Declared, Protocol):
+    """A publisher, plain or advanced."""
+
+    def put(self, payload: bytes) -> None: ...
 
 
 def build_config(settings: ZenohSettings) -> zenoh.Config:

@@ -20,7 +20,7 @@ messages a robot publishes (``Odometry``, ``LaserScan``, ``TFMessage``,
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -234,6 +234,26 @@ def decode_twist(payload: bytes | bytearray | memoryview) -> tuple[float, float]
 def decode_twist_stamped(payload: bytes | bytearray | memoryview) -> tuple[float, float]:
     """``geometry_msgs/msg/TwistStamped`` CDR -> ``(linear.x [m/s], angular.z [rad/s])``."""
     return _twist_values(_deserialize(payload, TWIST_STAMPED).twist)
+
+
+# ------------------------------------------------------------------------------- re-stamping
+def _headers(msg: Any) -> list[Any]:
+    """Every ``std_msgs/Header`` of ``msg``: its own, and those of a ``TFMessage``'s
+    transforms."""
+    out = [msg.header] if hasattr(msg, "header") else []
+    return out + [t.header for t in getattr(msg, "transforms", ())]
+
+
+def restamp(payload: bytes | bytearray | memoryview, typename: str,
+            to_ns: Callable[[int], int]) -> bytes:
+    """The ``typename`` CDR ``payload`` with every header stamp ``t`` [ns] replaced by
+    ``to_ns(t)`` (a replay in today's time); raises :class:`CodecError` when it does not
+    decode."""
+    msg = _deserialize(payload, typename)
+    for header in _headers(msg):
+        ns = to_ns(header.stamp.sec * 1_000_000_000 + header.stamp.nanosec)
+        header.stamp.sec, header.stamp.nanosec = divmod(max(ns, 0), 1_000_000_000)
+    return _serialize(msg, typename)
 
 
 # ------------------------------------------------------------------------------- encoding

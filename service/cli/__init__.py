@@ -8,7 +8,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-SUBCOMMANDS = ("plan", "simulate", "serve", "sim", "router", "certs", "token")
+SUBCOMMANDS = ("plan", "simulate", "serve", "sim", "replay", "router", "certs", "token")
 
 
 class DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):

@@ -39,6 +39,7 @@ import zenoh
 import zenoh.ext
 
 from link.codec import CDR, CodecError, decode
+from link.config import Declared
 from link.keys import KeySpace
 from link.ros2 import encode_twist, encode_twist_stamped
 from schemas.robot import VelocityCommand
@@ -79,7 +80,7 @@ class Ros2Bridge:
         self.rejected: dict[tuple[str, str, str], int] = defaultdict(int)
         """(robot id, topic, reason) -> messages not used."""
         self._count_lock = threading.Lock()
-        self._declared: list[object] = []
+        self._declared: list[Declared] = []
         self._stop = threading.Event()
         self._watch: threading.Thread | None = None
 
@@ -122,7 +123,7 @@ class Ros2Bridge:
             self._watch.join(5)
             self._watch = None
         for entity in reversed(self._declared):
-            entity.undeclare()  # type: ignore[attr-defined]
+            entity.undeclare()
         self._declared = []
 
     # ------------------------------------------------------------------ inputs

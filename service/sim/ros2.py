@@ -30,6 +30,7 @@ import zenoh.ext
 
 from client.robot_link import COMMAND_TIMEOUT, NO_COMMAND, LinkCommand
 from link.codec import CDR, CodecError
+from link.config import Declared
 from link.ros2 import (
     Pose2,
     TransformIn,
@@ -95,7 +96,7 @@ class Ros2SimLink:
         self._lock = threading.Lock()
         self._latest: tuple[float, float, float] | None = None  # (received at, v, omega)
         self._seq = 0
-        self._declared: list[object] = []
+        self._declared: list[Declared] = []
 
     def key(self, topic: str) -> str:
         return f"{self.ns}/{topic}" if self.ns else topic
@@ -119,7 +120,7 @@ class Ros2SimLink:
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
         for entity in reversed(self._declared):
-            entity.undeclare()  # type: ignore[attr-defined]
+            entity.undeclare()
         self._declared = []
 
     def _on_command(self, sample: zenoh.Sample) -> None:
