@@ -15,7 +15,7 @@ from fastapi import FastAPI
 
 from schemas import PROBLEM_MEDIA_TYPE
 from service.api import create_app
-from service.api.robots import router as robots_router
+from service.api.routes.robots import router as robots_router
 from service.settings import Settings
 from tests.apikit import TEST_LIMITS, walled_grid
 

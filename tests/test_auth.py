@@ -21,7 +21,7 @@ from schemas import PROBLEM_MEDIA_TYPE
 from service.api import auth as auth_module
 from service.api import create_app
 from service.api.auth import AuthConfigError, authenticator_for, is_loopback
-from service.api.robots import router as robots_router
+from service.api.routes.robots import router as robots_router
 from service.api.routes import viewer
 from service.cli import main as cli_main
 from service.settings import Settings

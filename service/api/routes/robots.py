@@ -38,12 +38,12 @@ from service.control.registry import RegistryLimits, RobotRegistry
 from service.core import GridMap, InvalidOptions
 from service.settings import Settings
 
-from .auth import require
-from .deps import Runtime, control_part
-from .errors import ServiceError, problem_responses
-from .metrics import Metrics
-from .responses import model_response
-from .runtime import PlanningRuntime
+from ..auth import require
+from ..deps import Runtime, control_part
+from ..errors import ServiceError, problem_responses
+from ..metrics import Metrics
+from ..responses import model_response
+from ..runtime import PlanningRuntime
 
 log = logging.getLogger(__name__)
 
@@ -190,8 +190,8 @@ def register_metrics(app: FastAPI) -> None:
 
 def create_robot_app(settings: Settings | None = None) -> FastAPI:
     """The planning service with the robot endpoints and the Zenoh control plane."""
-    from .app import create_app
-    from .routes import viewer
+    from ..app import create_app
+    from . import viewer
 
     return create_app(settings,
                       extra_routers=[router, viewer.recordings_router, viewer.live_router],
