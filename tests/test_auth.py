@@ -21,8 +21,8 @@ from schemas import PROBLEM_MEDIA_TYPE
 from service.api import auth as auth_module
 from service.api import create_app
 from service.api.auth import AuthConfigError, authenticator_for, is_loopback
-from service.api.routes.robots import router as robots_router
 from service.api.routes import viewer
+from service.api.routes.robots import router as robots_router
 from service.cli import main as cli_main
 from service.settings import Settings
 from service.tokens import (
