@@ -57,6 +57,7 @@ from service.core import (
 )
 from service.core import PathStats as CorePathStats
 from service.core.dwa import DWAOptions
+from service.core.traffic import Route
 from service.store import MapRecord
 
 if TYPE_CHECKING:
@@ -235,21 +236,21 @@ def sensed_obstacles(msg: SensedObstacles) -> list[Obstacle]:
 
 def route_ahead(path: np.ndarray | None, speed: float, remaining: float, **fields: Any
                 ) -> RouteAhead:
-    """The traffic rule's view of a navigation (:func:`service.core.traffic.route_of`: the
-    waypoints ahead, or ``None`` for none) -> ``RouteAhead`` with ``fields`` (``seq``, ``stamp``,
-    ``source``, ``epoch``, ``session_id``, ``map_id``); waypoints beyond ``MAX_ROUTE_POINTS``
-    are cut, a non-finite distance remaining is sent as 0."""
+    """The traffic rule's view of a navigation (a :class:`service.core.traffic.Route`,
+    unpacked: the waypoints ahead, or ``None`` for none) -> ``RouteAhead`` with ``fields``
+    (``seq``, ``stamp``, ``source``, ``epoch``, ``session_id``, ``map_id``); waypoints beyond
+    ``MAX_ROUTE_POINTS`` are cut, a non-finite distance remaining is sent as 0."""
     points = [] if path is None else np.asarray(path, dtype=float)[:MAX_ROUTE_POINTS].tolist()
     return RouteAhead(waypoints=points, speed=speed,
                       distance_remaining=remaining if math.isfinite(remaining) else 0.0,
                       **fields)
 
 
-def route_path(route: RouteAhead) -> tuple[np.ndarray | None, float, float]:
-    """``RouteAhead`` -> the traffic rule's ``(path (k, 2) or None, speed, distance
-    remaining)``, as :func:`service.core.traffic.route_of` gives them for a local navigation."""
+def route_path(route: RouteAhead) -> Route:
+    """``RouteAhead`` -> the traffic rule's :class:`~service.core.traffic.Route`, as
+    :func:`service.core.traffic.route_of` gives it for a local navigation."""
     path = np.array(route.waypoints, dtype=float) if route.waypoints else None
-    return path, route.speed, route.distance_remaining
+    return Route(path, route.speed, route.distance_remaining)
 
 
 def _set_fields(options: WireModel) -> dict[str, object]:

@@ -20,6 +20,7 @@ import numpy as np
 from service.core import GridMap, RobotState, Twist
 from service.core.navigator import FusionNavigator
 from service.core.traffic import (
+    NO_ROUTE,
     Agent,
     TrafficOptions,
     TrafficScheduler,
@@ -174,10 +175,8 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
 
 def _agent(rid: str, s: RobotState, radius: float, nav: FusionNavigator | None,
            result: RobotResult) -> Agent:
-    path, speed, remaining = None, 0.5, 0.0
-    if nav is not None and result.state == "following":
-        path, speed, remaining = route_of(nav)
-    return Agent(rid, s.x, s.y, s.theta, s.v, radius, path, speed, remaining)
+    ahead = route_of(nav) if nav is not None and result.state == "following" else NO_ROUTE
+    return Agent(rid, s.x, s.y, s.theta, s.v, radius, *ahead)
 
 
 def _min_separation(states: dict[str, RobotState], radius: dict[str, float]) -> float:

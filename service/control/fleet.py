@@ -44,6 +44,7 @@ from service import convert
 from service.core import GridMap, Obstacle
 from service.core.nav.navigator import FusionNavigator
 from service.core.traffic import (
+    NO_ROUTE,
     Agent,
     Decision,
     TrafficOptions,
@@ -202,13 +203,13 @@ class FleetTraffic:
         else with the route another replica publishes for it, else without a route."""
         radius = self.default_radius if odom.footprint is None else odom.footprint
         stale = rec.gone or now - rec.odom_at > self.odom_timeout
-        path, speed, remaining = None, 0.5, 0.0
+        ahead = NO_ROUTE
         if session is not None and not session.final:
-            path, speed, remaining = route_of(session.navigator)
+            ahead = route_of(session.navigator)
         elif route is not None:
-            path, speed, remaining = convert.route_path(route)
+            ahead = convert.route_path(route)
         return Agent(rec.robot_id, odom.pose.x, odom.pose.y, odom.pose.theta, odom.v, radius,
-                     path, speed, remaining, stale)
+                     *ahead, stale)
 
 
 def _overlap(a: Agent, b: Agent) -> bool:

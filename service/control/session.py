@@ -53,7 +53,7 @@ from service.core import GridMap, Obstacle, RobotState, Twist
 from service.core.dwa import clip_command
 from service.core.nav.interventions import Interventions
 from service.core.navigator import FusionNavigator, NavStatus, NavStep
-from service.core.traffic import must_hold, outside, route_of
+from service.core.traffic import Route, must_hold, outside, route_of
 
 from .gate import StepGate
 from .registry import RobotRecord
@@ -138,10 +138,9 @@ class CommandChannel:
         if not self.fenced:
             self._status.put(encode(status))
 
-    def publish_route(self, route: tuple[np.ndarray | None, float, float], session_id: str,
-                      map_id: str | None) -> None:
-        """Publish the route ahead (:func:`~service.core.traffic.route_of`'s ``(path or None,
-        speed, distance remaining)``) of the navigation ``session_id`` on ``map_id``, unless
+    def publish_route(self, route: Route, session_id: str, map_id: str | None) -> None:
+        """Publish the route ahead (:func:`~service.core.traffic.route_of`) of the navigation
+        ``session_id`` on ``map_id``, unless
         :attr:`fenced` (or made without ``routes``)."""
         if self._route is None or self.fenced:
             return

@@ -57,10 +57,12 @@ import math
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from scipy.spatial.distance import cdist
 
+from .nav.navigator import FusionNavigator
 from .options import check_number
 from .types import Obstacle
 
@@ -124,18 +126,30 @@ class Agent:
         return self.path is not None and len(self.path) > 0 and not self.stale
 
 
-def route_of(navigator: object) -> tuple[np.ndarray | None, float, float]:
-    """What the traffic rule needs of a navigator (a ``FusionNavigator``): its waypoints still
-    ahead (from its current key point; ``None`` before it has a plan), its nominal speed [m/s]
-    and the distance remaining [m]."""
-    waypoints = navigator.waypoints  # type: ignore[attr-defined]
-    status = navigator.status  # type: ignore[attr-defined]
+class Route(NamedTuple):
+    """What the traffic rule needs of a navigation: ``path`` ``(k, 2)`` its waypoints still ahead
+    [m] (``None`` for none), its nominal ``speed`` [m/s] and ``distance_remaining`` [m]. A named
+    tuple (immutable, and it unpacks as ``path, speed, remaining``)."""
+
+    path: np.ndarray | None
+    speed: float
+    distance_remaining: float
+
+
+NO_ROUTE = Route(None, 0.5, 0.0)
+"""The route of a robot that is not navigating (``Agent``'s defaults)."""
+
+
+def route_of(navigator: FusionNavigator) -> Route:
+    """``navigator``'s route: its waypoints still ahead (from its current key point; none before
+    it has a plan), its nominal speed (``max_speed``) and the distance remaining."""
+    waypoints = navigator.waypoints
+    status = navigator.status
     i = status.current_key_point
     if waypoints is None or not 0 <= i < len(waypoints):
-        return None, 0.5, 0.0
-    return (np.asarray(waypoints[i:], dtype=float),
-            navigator.dwa_options.max_speed,  # type: ignore[attr-defined]
-            status.distance_remaining)
+        return NO_ROUTE
+    return Route(np.asarray(waypoints[i:], dtype=float), navigator.dwa_options.max_speed,
+                 status.distance_remaining)
 
 
 def as_obstacle(agent: Agent) -> Obstacle:
