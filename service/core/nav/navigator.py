@@ -60,22 +60,11 @@ from .motion import brake, ramp, turn_rate, wrap
 from .options import NavigatorOptions
 from .recovery import Recovery, sequence
 from .sensing import NO_SENSOR_WARNING, Freshness, Sensing, SensorWatch
+from .state import Counts, Course, Holds, Mode, NavEvent, Phase, Recovering
 
 NAV_STATES = tuple(NavState)
 SENSED_NOW = float("nan")
 """``sensed_at`` of a report sensed at the step's own time (the default of :meth:`step`)."""
-
-
-@dataclass(frozen=True)
-class NavEvent:
-    """Something that happened at time ``t`` [s] (:class:`EventKind`; ``key_point``: the key
-    point reached); ``reason`` a code (blocked, paused, failed) and ``message`` a sentence."""
-
-    t: float
-    kind: EventKind
-    message: str
-    reason: NavReason | None = None
-    key_point: int = -1
 
 
 @dataclass(frozen=True)
@@ -144,31 +133,12 @@ class FusionNavigator:
         self.progress = ProgressMonitor(o.progress_distance, o.progress_timeout,
                                         o.oscillation_timeout, o.blocked_timeout)
         self.sensor = SensorWatch(Sensing(o.sensing), o.sensor_timeout, o.sensor_lost_timeout)
-        self.plan: PlanResult | None = None
-        self.route: Route | None = None
-        self.replans = 0
-        self.deadlocks = 0  # re-plans around other robots (the traffic rule's deadlocks)
-        self.recoveries = 0
-        self.guard_interventions = 0
-        self._attempt = 0  # recoveries since the last progress
-        self._recovery_replans = 0
-        self._last_replan = -math.inf
-        self._memory_seen = 0  # remembered cells when the path was last checked
-        self._recovery: Recovery | None = None
-        self._freshness = Freshness.NONE if o.sensing == Sensing.NONE else Freshness.FRESH
-        self._paused_at: float | None = None
-        self._pause_message = ""
-        self._yield_at: float | None = None  # holding for another robot (the traffic rule)
-        self._yield_message = ""
+        self.counts = Counts()
+        self._course = Course()
+        self._rec = Recovering()
+        self._hold = Holds(Freshness.NONE if o.sensing == Sensing.NONE else Freshness.FRESH)
+        self._phase = Phase()
         self._throttle = EventThrottle(o.event_interval)
-        self._mode = "planning"  # planning, following, arriving, recovering, succeeded, failed
-        self._reason: NavReason | None = None
-        self._message: str | None = None
-        self._field: str | None = None
-        self._events: list[NavEvent] = []
-        self._index = 0
-        self._remaining = math.inf
-        self._progress_mark = math.inf  # distance remaining when the recoveries last restarted
 
     # ------------------------------------------------------------ public
     @property
@@ -177,31 +147,60 @@ class FusionNavigator:
         return None if self.route is None else self.route.waypoints
 
     @property
+    def plan(self) -> PlanResult | None:
+        """The current global plan (``None`` before the first)."""
+        return self._course.plan
+
+    @property
+    def route(self) -> Route | None:
+        """The route being followed (``None`` before the first plan)."""
+        return self._course.route
+
+    @property
+    def replans(self) -> int:
+        return self.counts.replans
+
+    @property
+    def deadlocks(self) -> int:
+        """Re-plans around other robots (the traffic rule's deadlocks)."""
+        return self.counts.deadlocks
+
+    @property
+    def recoveries(self) -> int:
+        return self.counts.recoveries
+
+    @property
+    def guard_interventions(self) -> int:
+        return self.counts.guard_interventions
+
+    @property
     def rotations(self) -> int:
         return self.shim.takeovers
 
     @property
     def status(self) -> NavStatus:
-        if self._paused_at is not None and not self.done:
+        if self._hold.paused_at is not None and not self.done:
             state = NavState.PAUSED
-            reason, message = NavReason.SENSOR_STALE, self._pause_message
-        elif self._yield_at is not None and not self.done:
+            reason, message = NavReason.SENSOR_STALE, self._hold.pause_message
+        elif self._hold.yield_at is not None and not self.done:
             state = NavState.PAUSED
-            reason, message = NavReason.YIELDING, self._yield_message
+            reason, message = NavReason.YIELDING, self._hold.yield_message
         else:
-            state = NavState({"arriving": "following"}.get(self._mode, self._mode))
+            mode = self._phase.mode
+            state = NavState.FOLLOWING if mode is Mode.ARRIVING else NavState(mode)
             keep = state in (NavState.FAILED, NavState.RECOVERING)
-            reason, message = (self._reason, self._message) if keep else (None, None)
+            reason, message = (self._phase.reason, self._phase.message) if keep else (None, None)
         counts = Interventions(self.guard_interventions, self.rotations, self.recoveries,
                                self.sensor.stale_seconds)
-        warning = NO_SENSOR_WARNING if self._freshness is Freshness.NONE else None
-        return NavStatus(state, reason, self._index, self._remaining, list(self._events),
-                         message, self._field if state is NavState.FAILED else None,
-                         self._freshness, warning, counts)
+        warning = NO_SENSOR_WARNING if self._hold.freshness is Freshness.NONE else None
+        course = self._course
+        return NavStatus(state, reason, course.index, course.remaining, list(self._phase.events),
+                         message, self._phase.field if state is NavState.FAILED else None,
+                         self._hold.freshness, warning, counts)
 
     @property
     def done(self) -> bool:
-        return self._mode in ("succeeded", "failed")
+        return self._phase.mode in (Mode.SUCCEEDED, Mode.FAILED)
 
     def step(self, state: RobotState, obstacles: Sequence[Obstacle], now: float,
              sensed_at: float | None = SENSED_NOW, hold: str | None = None,
@@ -215,7 +214,7 @@ class FusionNavigator:
         ``YIELDING``; the progress timers do not run while held). ``agents``: the other robots
         as moving circles; the controller and the guard avoid them like sensed obstacles, but
         they are not remembered (they move) and they do not need a fresh sensor."""
-        self._events = []
+        self._phase.events = []
         if not all(math.isfinite(v) for v in (state.x, state.y, state.theta, state.v,
                                               state.omega, now)):
             self._fail(now, NavReason.INVALID_STATE,
@@ -232,12 +231,12 @@ class FusionNavigator:
             sensed = [*sensed, *agents]
             self.memory.sensed = np.vstack([self.memory.sensed,
                                             [(a.x, a.y, a.radius) for a in agents]])
-        if self._mode == "planning":
+        if self._phase.mode is Mode.PLANNING:
             self._start_plan(state, now)
         if held or self.done or self._yield(state, now, hold):
             return self._result(brake(state, self.dwa_options))
-        handler = {"following": self._follow, "arriving": self._arrive,
-                   "recovering": self._recover}[self._mode]
+        handler = {Mode.FOLLOWING: self._follow, Mode.ARRIVING: self._arrive,
+                   Mode.RECOVERING: self._recover}[self._phase.mode]
         command = handler(state, sensed, now)
         self._update_remaining(state)
         return self._result(command)
@@ -260,11 +259,11 @@ class FusionNavigator:
         """Plan again from ``state`` around the remembered returns (and, for this plan only,
         the circles ``around``) and follow the new path; ``False`` (and failed, unless
         re-planning ``ahead`` of a blocked path while following) when that is impossible."""
-        if not ahead and self._recovery_replans >= self.options.max_replans:
+        if not ahead and self._rec.replans >= self.options.max_replans:
             self._fail(now, NavReason.TOO_MANY_REPLANS,
-                       f"the way is still blocked after {self._recovery_replans} re-plans")
+                       f"the way is still blocked after {self._rec.replans} re-plans")
             return False
-        self._last_replan = now
+        self._rec.last_replan = now
         grid, control_grid = self.memory.grids(state, now, self.dwa_options.robot_radius,
                                                self.goal, self.planner_options.inflation_radius,
                                                around)
@@ -276,8 +275,8 @@ class FusionNavigator:
                            f"no way left around the {len(self.memory)} sensed obstacle cells: "
                            f"{exc.message}", exc.field)
             return False
-        self.replans += 1
-        self._recovery_replans += not ahead
+        self.counts.replans += 1
+        self._rec.replans += not ahead
         self.control_grid = control_grid
         self.controller.set_grid(control_grid)
         self._adopt(result, waypoints, state, now)
@@ -300,15 +299,15 @@ class FusionNavigator:
         on). Keeps the current path when there is no way around them. These re-plans do not
         count towards ``max_replans``; one more than ``max_replans`` of them fails the
         navigation with ``DEADLOCK``."""
-        if self.done or self._mode == "planning":
+        if self.done or self._phase.mode is Mode.PLANNING:
             return
         if self.deadlocks >= self.options.max_replans:
             self._fail(now, NavReason.DEADLOCK, f"{message}: still deadlocked after "
                                                 f"{self.deadlocks} re-plans around the others")
             return
-        self.deadlocks += 1
+        self.counts.deadlocks += 1
         self._event(now, EventKind.DEADLOCK, message, NavReason.DEADLOCK)
-        self._yield_at = None
+        self._hold.yield_at = None
         self.replan(state, now, ahead=True, around=around)
 
     # ------------------------------------------------------------ sensing
@@ -316,55 +315,56 @@ class FusionNavigator:
         """Whether to brake and hold for ``hold`` (another robot's right of way); reports the
         start and the end of each hold, and resumes with fresh progress timers."""
         if hold is not None:
-            if self._yield_at is None:
-                self._yield_at = now
+            if self._hold.yield_at is None:
+                self._hold.yield_at = now
                 self._event(now, EventKind.YIELDING, hold, NavReason.YIELDING)
-            self._yield_message = hold
+            self._hold.yield_message = hold
             return True
-        if self._yield_at is not None:
-            held = now - self._yield_at
+        if self._hold.yield_at is not None:
+            held = now - self._hold.yield_at
             self._event(now, EventKind.YIELD_END, f"right of way after {held:.2f} s: driving on")
-            self._yield_at = None
+            self._hold.yield_at = None
             self._shift_recovery(held, now)
-            self.progress.reset(state, self._remaining, now)
+            self.progress.reset(state, self._course.remaining, now)
         return False
 
     def _shift_recovery(self, held: float, now: float) -> None:
         """A hold does not count against the running recovery's behaviours' time limits."""
-        if self._recovery is not None:
-            for b in self._recovery.behaviours:
+        if self._rec.recovery is not None:
+            for b in self._rec.recovery.behaviours:
                 b.started = getattr(b, "started", now) + held
 
     def _check_sensing(self, state: RobotState, now: float, sensed_at: float | None) -> bool:
         """Whether the robot must brake and hold because the obstacle stream is stale (paused)
         or lost (failed); resumes a pause when it is fresh again."""
-        self._freshness = self.sensor.check(now, sensed_at)
-        if self._freshness in (Freshness.FRESH, Freshness.NONE):
-            if self._paused_at is not None:
-                held = now - self._paused_at
+        self._hold.freshness = self.sensor.check(now, sensed_at)
+        if self._hold.freshness in (Freshness.FRESH, Freshness.NONE):
+            if self._hold.paused_at is not None:
+                held = now - self._hold.paused_at
                 self._event(now, EventKind.SENSOR_FRESH,
                             f"obstacle reports are fresh again after {held:.2f} s: driving on")
-                self._paused_at = None
+                self._hold.paused_at = None
                 self._shift_recovery(held, now)
-                self.progress.reset(state, self._remaining, now)
+                self.progress.reset(state, self._course.remaining, now)
             return False
         age = self.sensor.age(now, sensed_at)
-        if self._freshness is Freshness.LOST:
+        if self._hold.freshness is Freshness.LOST:
             self._fail(now, NavReason.SENSOR_LOST,
                        f"no obstacle report for {age:.2f} s (sensor_lost_timeout "
                        f"{self.sensor.lost_timeout} s)")
             return True
-        if self._paused_at is None:
-            self._paused_at = now
-            self._pause_message = (f"no obstacle report for {age:.2f} s (sensor_timeout "
+        if self._hold.paused_at is None:
+            self._hold.paused_at = now
+            self._hold.pause_message = (f"no obstacle report for {age:.2f} s (sensor_timeout "
                                    f"{self.sensor.timeout} s): braking and holding")
-            self._event(now, EventKind.SENSOR_STALE, self._pause_message, NavReason.SENSOR_STALE)
+            self._event(now, EventKind.SENSOR_STALE, self._hold.pause_message,
+                        NavReason.SENSOR_STALE)
         return True
 
     # ------------------------------------------------------------ modes
     def _follow(self, state: RobotState, sensed: list[Obstacle], now: float) -> Twist:
         if self._near_goal(state):
-            self._mode = "arriving"
+            self._phase.mode = Mode.ARRIVING
             return self._arrive(state, sensed, now)
         if self._path_blocked(state, now):
             self.replan(state, now, ahead=True)
@@ -372,11 +372,11 @@ class FusionNavigator:
         self._track_key_points(now)
         command = self._guard(state, self._rotation_shim(state, command, now), now)
         self._update_remaining(state)
-        if self._remaining < self._progress_mark - 1.0:  # real progress: recoveries start over
-            self._attempt = 0
-            self._progress_mark = self._remaining
+        if self._course.remaining < self._rec.progress_mark - 1.0:  # progress: recoveries anew
+            self._rec.attempt = 0
+            self._rec.progress_mark = self._course.remaining
         last = getattr(self.controller, "last", None)
-        reason = self.progress.check(state, self._remaining,
+        reason = self.progress.check(state, self._course.remaining,
                                      last is None or last.n_admissible > 0, now)
         if reason is not None:
             return self._start_recovery(state, sensed, now, *reason)
@@ -384,7 +384,7 @@ class FusionNavigator:
 
     def _arrive(self, state: RobotState, sensed: list[Obstacle], now: float) -> Twist:
         if not self._near_goal(state):
-            self._mode = "following"
+            self._phase.mode = Mode.FOLLOWING
             return self._follow(state, sensed, now)
         omega = 0.0
         yaw_tol = self.options.yaw_goal_tolerance
@@ -395,21 +395,21 @@ class FusionNavigator:
             omega = turn_rate(err, self.options.recovery_yaw_rate, self.dwa_options)
         command = ramp(state, 0.0, omega, self.dwa_options)
         if command.linear_x == 0.0 and command.angular_z == 0.0:
-            self._mode = "succeeded"
+            self._phase.mode = Mode.SUCCEEDED
             self._event(now, EventKind.SUCCEEDED, f"goal reached at ({state.x:.2f}, "
                                                   f"{state.y:.2f})")
         return command
 
     def _recover(self, state: RobotState, sensed: list[Obstacle], now: float) -> Twist:
-        assert self._recovery is not None
-        command = self._recovery.tick(self, state, sensed, now)
+        assert self._rec.recovery is not None
+        command = self._rec.recovery.tick(self, state, sensed, now)
         if self.done:
             return brake(state, self.dwa_options)
         if command is not None:
             return command
-        self._recovery = None
-        self._mode = "following"
-        self.progress.reset(state, self._remaining, now)
+        self._rec.recovery = None
+        self._phase.mode = Mode.FOLLOWING
+        self.progress.reset(state, self._course.remaining, now)
         return self._follow(state, sensed, now)
 
     def _start_recovery(self, state: RobotState, sensed: list[Obstacle], now: float,
@@ -418,14 +418,14 @@ class FusionNavigator:
         if self.recoveries >= self.options.max_recoveries:
             self._give_up(state, now, message)
             return brake(state, self.dwa_options)
-        self.recoveries += 1
-        self._attempt += 1
-        self._progress_mark = self._remaining
-        self._reason, self._message = reason, message
-        self._recovery = Recovery(sequence(self._attempt))
+        self.counts.recoveries += 1
+        self._rec.attempt += 1
+        self._rec.progress_mark = self._course.remaining
+        self._phase.reason, self._phase.message = reason, message
+        self._rec.recovery = Recovery(sequence(self._rec.attempt))
         self._event(now, EventKind.RECOVERY,
-                    f"recovery {self.recoveries}: {self._recovery.names}", reason)
-        self._mode = "recovering"
+                    f"recovery {self.recoveries}: {self._rec.recovery.names}", reason)
+        self._phase.mode = Mode.RECOVERING
         return self._recover(state, sensed, now)
 
     def _give_up(self, state: RobotState, now: float, message: str) -> None:
@@ -446,13 +446,14 @@ class FusionNavigator:
         """Whether remembered returns (new since the last check) lie on the rest of the path,
         at most once per ``replan_interval``."""
         interval = self.options.replan_interval
-        if interval is None or now - self._last_replan < interval or \
-                len(self.memory) == self._memory_seen or self.route is None:
+        if interval is None or now - self._rec.last_replan < interval or \
+                len(self.memory) == self._rec.memory_seen or self.route is None:
             return False
-        self._memory_seen = len(self.memory)
+        self._rec.memory_seen = len(self.memory)
         circles = np.array([v[:3] for v in self.memory.cells.values()]).reshape(-1, 3)
         o = self.dwa_options
-        return self.route.blocked_by(state, self._index, circles, o.robot_radius + o.safety_margin)
+        return self.route.blocked_by(state, self._course.index, circles,
+                                     o.robot_radius + o.safety_margin)
 
     # ------------------------------------------------------------ planning
     def _start_plan(self, state: RobotState, now: float) -> None:
@@ -464,7 +465,7 @@ class FusionNavigator:
         self._adopt(result, waypoints, state, now)
         self._event(now, EventKind.PLANNED, f"global path with {len(waypoints)} waypoints, "
                                             f"{result.smoothed_stats.length:.2f} m")
-        self._mode = "following"
+        self._phase.mode = Mode.FOLLOWING
 
     def _plan_from(self, grid: GridMap, state: RobotState,
                    relocate: bool) -> tuple[PlanResult, np.ndarray]:
@@ -502,12 +503,12 @@ class FusionNavigator:
 
     def _adopt(self, result: PlanResult, waypoints: np.ndarray, state: RobotState,
                now: float) -> None:
-        self.plan = result
-        self.route = Route(waypoints)
+        self._course.plan = result
+        self._course.route = Route(waypoints)
         self.controller.new_path(waypoints)
-        self._index = self.controller.current_index
+        self._course.index = self.controller.current_index
         self._update_remaining(state)
-        self.progress.reset(state, self._remaining, now)
+        self.progress.reset(state, self._course.remaining, now)
 
     # ------------------------------------------------------------ safety layers
     def _rotation_shim(self, state: RobotState, command: Twist, now: float) -> Twist:
@@ -515,7 +516,7 @@ class FusionNavigator:
         each takeover is counted and (rate-limited) reported."""
         assert self.route is not None
         waypoints = self.route.waypoints
-        target = waypoints[min(self._index, len(waypoints) - 1)]
+        target = waypoints[min(self._course.index, len(waypoints) - 1)]
         before = self.shim.takeovers
         err = self.shim.error(state, (float(target[0]), float(target[1])))
         if err is None:
@@ -533,7 +534,7 @@ class FusionNavigator:
         if margin is None or stops_clear(state, command, self.memory.sensed, self.dwa_options,
                                          margin):
             return command
-        self.guard_interventions += 1
+        self.counts.guard_interventions += 1
         self._intervened(now, EventKind.GUARD,
                          f"collision guard: braking, ({command.linear_x:.2f} m/s, "
                          f"{command.angular_z:.2f} rad/s) would not stop clear")
@@ -546,18 +547,18 @@ class FusionNavigator:
 
     def _track_key_points(self, now: float) -> None:
         index = self.controller.current_index
-        for k in range(self._index + 1, index + 1):
+        for k in range(self._course.index + 1, index + 1):
             self._event(now, EventKind.KEY_POINT, f"key point {k} is the local goal now",
                         key_point=k)
-        self._index = index
+        self._course.index = index
 
     def _update_remaining(self, state: RobotState) -> None:
         if self.route is not None:
-            self._remaining = self.route.remaining(state, self._index)
+            self._course.remaining = self.route.remaining(state, self._course.index)
 
     def _event(self, now: float, kind: EventKind, message: str, reason: NavReason | None = None,
                key_point: int = -1) -> None:
-        self._events.append(NavEvent(now, kind, message, reason, key_point))
+        self._phase.events.append(NavEvent(now, kind, message, reason, key_point))
 
     def _intervened(self, now: float, kind: EventKind, message: str) -> None:
         """An event for a safety layer's takeover, at most one per ``event_interval``."""
@@ -568,8 +569,8 @@ class FusionNavigator:
 
     def _fail(self, now: float, reason: NavReason, message: str,
               field: str | None = None) -> None:
-        self._mode = "failed"
-        self._reason, self._message, self._field = reason, message, field
+        self._phase.mode = Mode.FAILED
+        self._phase.reason, self._phase.message, self._phase.field = reason, message, field
         self._event(now, EventKind.FAILED, message, reason)
 
     def _result(self, command: Twist) -> NavStep:
