@@ -10,19 +10,20 @@ from .errors import InvalidOptions
 DIRECTION_MODES = (8, 5, 3)
 
 
-def check_number(owner: object, name: str, *, positive: bool,
-                 upper: float = math.inf) -> None:
+def check_number(owner: object, name: str, *, positive: bool, upper: float = math.inf,
+                 integer: bool = False) -> None:
     """Raise :class:`InvalidOptions` naming ``name`` unless ``owner.name`` is a finite number
-    (not a bool), ``> 0`` when ``positive`` else ``>= 0``, and ``<= upper``: the one check of
-    every options class."""
+    (an ``int`` when ``integer``; never a bool), ``> 0`` when ``positive`` else ``>= 0``, and
+    ``<= upper``: the one check of every options class."""
     value = getattr(owner, name)
-    ok = (not isinstance(value, bool) and isinstance(value, (int, float))
+    ok = (not isinstance(value, bool) and isinstance(value, int if integer else (int, float))
           and math.isfinite(value) and (value > 0 if positive else value >= 0)
           and value <= upper)
     if not ok:
+        kind = "an integer" if integer else "a finite number"
         bound = f" and <= {upper:g}" if math.isfinite(upper) else ""
-        raise InvalidOptions(f"{name} must be a finite number {'> 0' if positive else '>= 0'}"
-                             f"{bound}, got {value!r}", field=name, value=value)
+        raise InvalidOptions(f"{name} must be {kind} {'> 0' if positive else '>= 0'}{bound}, "
+                             f"got {value!r}", field=name, value=value)
 
 
 @dataclass(frozen=True)

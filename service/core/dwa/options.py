@@ -101,10 +101,7 @@ class DWAOptions:
             raise InvalidOptions(f"min_speed must be <= 0 so that the robot can stop, got "
                                  f"{self.min_speed!r}", field="min_speed", value=self.min_speed)
         for name in ("v_samples", "w_samples"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 1000:
-                raise InvalidOptions(f"{name} must be an integer in 1..1000, got {value!r}",
-                                     field=name, value=value)
+            check_number(self, name, positive=True, upper=1000, integer=True)
         if self.sim_step > self.predict_time:
             raise InvalidOptions(f"sim_step ({self.sim_step} s) must not exceed predict_time "
                                  f"({self.predict_time} s)", field="sim_step", value=self.sim_step)

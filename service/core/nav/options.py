@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 
 from ..errors import InvalidOptions
+from ..options import check_number
 from ..planners import PLANNERS
 from .sensing import Sensing
 
 WAYPOINTS = ("smoothed", "key_points", "path")
+_NAMES = {"planner", "waypoints", "sensing"}  # the options that are not numbers
+_COUNTS = {"max_recoveries", "max_replans"}  # integers >= 0
+_POSITIVE = {"xy_goal_tolerance", "yaw_goal_tolerance", "progress_timeout", "progress_distance",
+             "oscillation_timeout", "recovery_yaw_rate", "align_tolerance", "recovery_timeout",
+             "wait_time", "replan_interval", "obstacle_memory", "control_cell",
+             "rotate_threshold", "sensor_timeout", "sensor_lost_timeout", "event_interval"}
+"""The options that must be > 0 (the other numbers >= 0; ``None`` is checked by no rule)."""
 
 
 @dataclass(frozen=True)
@@ -88,27 +95,10 @@ class NavigatorOptions:
         if self.waypoints not in WAYPOINTS:
             raise InvalidOptions(f"waypoints must be one of {WAYPOINTS}, got {self.waypoints!r}",
                                  field="waypoints", value=self.waypoints)
-        positive = {"xy_goal_tolerance", "progress_timeout", "progress_distance",
-                    "oscillation_timeout", "recovery_yaw_rate", "align_tolerance",
-                    "recovery_timeout", "wait_time", "replan_interval", "yaw_goal_tolerance",
-                    "obstacle_memory",
-                    "control_cell", "rotate_threshold", "sensor_timeout",
-                    "sensor_lost_timeout", "event_interval"}
         for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name in ("planner", "waypoints", "sensing") or value is None:
-                continue
-            if f.name in ("max_recoveries", "max_replans"):
-                if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                    raise InvalidOptions(f"{f.name} must be an integer >= 0, got {value!r}",
-                                         field=f.name, value=value)
-                continue
-            ok = (not isinstance(value, bool) and isinstance(value, (int, float))
-                  and math.isfinite(value) and (value > 0 if f.name in positive else value >= 0))
-            if not ok:
-                bound = "> 0" if f.name in positive else ">= 0"
-                raise InvalidOptions(f"{f.name} must be a finite number {bound}, got {value!r}",
-                                     field=f.name, value=value)
+            if f.name not in _NAMES and getattr(self, f.name) is not None:
+                check_number(self, f.name, positive=f.name in _POSITIVE,
+                             integer=f.name in _COUNTS)
         if not self.sensor_lost_timeout > self.sensor_timeout:
             raise InvalidOptions(f"sensor_lost_timeout ({self.sensor_lost_timeout} s) must exceed "
                                  f"sensor_timeout ({self.sensor_timeout} s)",
