@@ -246,7 +246,7 @@ def kernel_time() -> tuple[float, float]:
     call timed; medians, so load spikes and the first step's plan do not count)."""
     from numba.core.registry import CPUDispatcher
 
-    import service.core.navigator as navigator
+    from service.core.nav import navigator
     from service.offline import paper_run
 
     inside = [0.0]

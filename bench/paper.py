@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from service.core import plan
-from service.core.navigator import NavigatorOptions
+from service.core.nav.options import NavigatorOptions
 from service.offline import (
     PAPER_PLANNER,
     PaperRun,

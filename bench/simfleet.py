@@ -16,7 +16,7 @@ from client.robot_link import RobotLink
 from schemas.robot import SensedObstacle
 from service.core import Twist
 from service.core.dwa import DWAOptions
-from service.core.navigator import NavigatorOptions
+from service.core.nav.options import NavigatorOptions
 from service.core.scenes import make_scene
 from service.offline import sim_options_for
 from service.sim import DiffDriveSim, RangeSensor

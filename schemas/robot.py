@@ -251,7 +251,7 @@ class ControllerOptions(WireModel):
 
 class NavigationOptions(WireModel):
     """Fusion navigator options; an omitted field keeps the core default (see
-    ``service.core.navigator.NavigatorOptions``)."""
+    ``service.core.nav.options.NavigatorOptions``)."""
 
     waypoints: Literal["smoothed", "key_points", "path"] | None = Field(
         None, description="the polyline of the plan DWA follows (default: smoothed)")

@@ -62,8 +62,9 @@ from service.store import MapRecord
 
 if TYPE_CHECKING:
     from service.core.nav.codes import NavState as CoreNavState
-    from service.core.navigator import NavEvent as CoreNavEvent
-    from service.core.navigator import NavigatorOptions, NavStatus
+    from service.core.nav.navigator import NavEvent as CoreNavEvent
+    from service.core.nav.navigator import NavStatus
+    from service.core.nav.options import NavigatorOptions
     from service.offline import Outcome
 
 # ------------------------------------------------------------------------------- maps
@@ -280,7 +281,7 @@ def navigator_options(options: NavigationOptions, planner: str,
     """Wire navigation options -> :class:`NavigatorOptions`; ``defaults`` (the service's
     settings, e.g. ``sensor_timeout``) apply to the fields the request leaves out (raises
     ``InvalidOptions``)."""
-    from service.core.navigator import NavigatorOptions
+    from service.core.nav.options import NavigatorOptions
 
     fields = {**defaults, **_set_fields(options)}
     return NavigatorOptions(planner=planner, **fields)  # type: ignore[arg-type]

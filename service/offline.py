@@ -31,7 +31,9 @@ from service.core import (
 from service.core.dwa import DWAOptions
 from service.core.dwa.window import reachable
 from service.core.nav.interventions import Interventions
-from service.core.navigator import FusionNavigator, NavEvent, NavigatorOptions, refined
+from service.core.nav.maps import refined
+from service.core.nav.navigator import FusionNavigator, NavEvent
+from service.core.nav.options import NavigatorOptions
 from service.core.scenes import (
     SCENE_ROBOT_RADIUS,
     SCENE_SAFETY_MARGIN,

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from service.core import GridMap, RobotState, Twist
-from service.core.navigator import FusionNavigator
+from service.core.nav.navigator import FusionNavigator
 from service.core.traffic import (
     NO_ROUTE,
     Agent,

@@ -31,7 +31,7 @@ from service.core import (
     RobotState,
 )
 from service.core.dwa import DWAOptions
-from service.core.navigator import FusionNavigator
+from service.core.nav.navigator import FusionNavigator
 
 START = (1.5, 1.5)
 GOAL = (10.5, 6.5)

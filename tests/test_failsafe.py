@@ -12,8 +12,9 @@ import pytest
 
 from service import convert
 from service.core import GridMap, InvalidOptions, Obstacle, RobotState
+from service.core.nav.navigator import FusionNavigator
+from service.core.nav.options import NavigatorOptions
 from service.core.nav.sensing import Freshness
-from service.core.navigator import FusionNavigator, NavigatorOptions
 from service.offline import RunOptions, command_violations, run_simulation
 from service.sim import Dropout
 from tests.test_navigator import RecordingController, walled

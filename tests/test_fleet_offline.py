@@ -12,7 +12,7 @@ from bench.fleet_traffic import circle_crossing
 from service.core import GridMap, Obstacle, RobotState
 from service.core.dwa import DWAOptions
 from service.core.nav.codes import EventKind, NavReason, NavState
-from service.core.navigator import FusionNavigator
+from service.core.nav.navigator import FusionNavigator
 from service.core.options import PlannerOptions
 from service.offline import RunOptions
 from service.offline_fleet import FleetRobot, run_fleet

@@ -27,7 +27,7 @@ from service.control.fleet import FleetTraffic
 from service.control.registry import RegistryLimits, RobotRegistry
 from service.core import RobotState
 from service.core.dwa import DWAOptions
-from service.core.navigator import FusionNavigator
+from service.core.nav.navigator import FusionNavigator
 from service.core.options import PlannerOptions
 from service.core.traffic import PASSAGE, Agent, route_of
 

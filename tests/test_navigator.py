@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from service.core import GridMap, InvalidOptions, Obstacle, RobotState, Twist
-from service.core.navigator import FusionNavigator, NavigatorOptions
+from service.core.nav.navigator import FusionNavigator
+from service.core.nav.options import NavigatorOptions
 from service.offline import RunOptions, command_violations, run_simulation
 
 
@@ -249,7 +250,7 @@ def test_cli_simulate_reports_a_failure_with_its_reason(map_file, capsys) -> Non
 
 # --------------------------------------------------------------- shared control grids
 def test_control_maps_share_one_lookup_per_grid_and_evict_the_oldest() -> None:
-    from service.core.navigator import ControlMaps
+    from service.core.nav.maps import ControlMaps
 
     maps = ControlMaps(capacity=2)
     a, b, c = (GridMap(np.zeros((8, 8), dtype=np.int8), resolution=1.0) for _ in range(3))

@@ -82,7 +82,7 @@ def test_fusion_reaches_the_goal_in_every_paper_configuration(scene: int, k: int
 
 
 def test_fusion_copes_with_command_latency_and_actuation_noise() -> None:
-    from service.core.navigator import NavigatorOptions
+    from service.core.nav.options import NavigatorOptions
     from service.offline import PAPER_DWA, RunOptions, sim_options_for
 
     sim = sim_options_for(PAPER_DWA, NavigatorOptions(), latency=0.1, linear_noise_std=0.02,

@@ -11,6 +11,8 @@ import pytest
 
 from service.core import GridMap, Obstacle, RobotState
 from service.core.dwa import DWAOptions
+from service.core.nav.navigator import FusionNavigator
+from service.core.nav.options import NavigatorOptions
 from service.core.nav.recovery import (
     BackUp,
     ClearMemory,
@@ -20,7 +22,6 @@ from service.core.nav.recovery import (
     Wait,
     sequence,
 )
-from service.core.navigator import FusionNavigator, NavigatorOptions
 from service.offline import RunOptions, command_violations, run_simulation
 from tests.test_navigator import two_corridors, walled
 

@@ -289,7 +289,7 @@ def test_wire_options_name_core_options() -> None:
 
     from schemas.robot import ControllerOptions, NavigationOptions
     from service.core.dwa import DWAOptions
-    from service.core.navigator import NavigatorOptions
+    from service.core.nav.options import NavigatorOptions
 
     assert set(ControllerOptions.model_fields) <= {f.name for f in fields(DWAOptions)}
     assert set(NavigationOptions.model_fields) <= {f.name for f in fields(NavigatorOptions)}

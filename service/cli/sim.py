@@ -91,7 +91,7 @@ def _run(args: argparse.Namespace) -> int:
     from link.keys import KeySpace, check_chunk
     from service.core import PlanningError, load_map, plan
     from service.core.dwa import DWAOptions
-    from service.core.navigator import NavigatorOptions
+    from service.core.nav.options import NavigatorOptions
     from service.core.scenes import place_unknown_obstacles
     from service.offline import sim_options_for
     from service.sim import DiffDriveSim, RangeSensor, SensorOptions

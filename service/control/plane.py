@@ -28,7 +28,9 @@ from service.core import GridMap, PlannerOptions, RobotState, Twist
 from service.core.dwa import DWAOptions
 from service.core.nav.codes import NavState
 from service.core.nav.interventions import Interventions
-from service.core.navigator import ControlMaps, FusionNavigator, NavigatorOptions, NavStep
+from service.core.nav.maps import ControlMaps
+from service.core.nav.navigator import FusionNavigator, NavStep
+from service.core.nav.options import NavigatorOptions
 
 from .errors import NavigationRejected, NoOdometry, RobotNotFound
 from .fleet import FleetTraffic

@@ -52,7 +52,7 @@ from service import convert
 from service.core import GridMap, Obstacle, RobotState, Twist
 from service.core.dwa import clip_command
 from service.core.nav.interventions import Interventions
-from service.core.navigator import FusionNavigator, NavStatus, NavStep
+from service.core.nav.navigator import FusionNavigator, NavStatus, NavStep
 from service.core.traffic import Route, must_hold, outside, route_of
 
 from .gate import StepGate

@@ -61,7 +61,7 @@ class NavReason(StrEnum):
 
 
 class EventKind(StrEnum):
-    """What a :class:`~service.core.navigator.NavEvent` reports."""
+    """What a :class:`~service.core.nav.state.NavEvent` reports."""
 
     PLANNED = "planned"
     KEY_POINT = "key_point"
