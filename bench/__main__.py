@@ -12,7 +12,7 @@ import inspect
 import sys
 
 BENCHES = ("planners", "dwa", "paper", "navigation", "http", "zenoh", "fleet", "fleet-traffic",
-           "load")
+           "load", "bombs")
 
 
 def main(argv: list[str]) -> int:

@@ -45,6 +45,9 @@ class Settings(BaseSettings):
     max_body_bytes: int = Field(
         96 * 1024 * 1024, ge=1024,
         description="largest request body [bytes] (a JSON list of 16M cells is ~35-70 MB)")
+    max_concurrent_uploads: int = Field(
+        2, ge=1, le=64, description="map uploads read, decoded and stored at once; beyond that "
+                                    "POST /v1/maps answers 429 TOO_MANY_REQUESTS")
 
     # -- robot link (Zenoh) and navigation sessions
     zenoh_mode: Literal["peer", "client", "router"] = Field(

@@ -50,7 +50,7 @@ async def test_a_full_queue_sheds_plans_with_retry_after() -> None:
         blocker = asyncio.ensure_future(runtime._in_pool(gate.wait))  # the one worker
         admitted = [asyncio.ensure_future(http.post("/v1/plan", json=body))
                     for _ in range(2)]  # one for the worker, one for the queue of 1
-        while runtime.pending_plans < 2:
+        while runtime.plans.taken < 2:
             await anyio.sleep(0.01)
         shed = await http.post("/v1/plan", json=body)
         assert shed.status_code == 429 and shed.headers["retry-after"] == "1"
@@ -59,13 +59,48 @@ async def test_a_full_queue_sheds_plans_with_retry_after() -> None:
         gate.set()
         await blocker
         assert [r.status_code for r in await asyncio.gather(*admitted)] == [200, 200]
-        assert runtime.pending_plans == 0
+        assert runtime.plans.taken == 0
         assert (await http.post("/v1/plan", json=body)).status_code == 200
         metrics = (await http.get("/metrics")).text
         assert "# TYPE fusionnav_plans_shed_total counter" in metrics
         assert "\nfusionnav_plans_shed_total 1\n" in metrics
         doc = (await http.get("/openapi.json")).json()
         assert "429" in doc["paths"]["/v1/plan"]["post"]["responses"]
+
+
+@pytest.mark.anyio
+async def test_uploads_beyond_the_concurrency_bound_are_shed_before_their_body_is_read() -> None:
+    """With ``max_concurrent_uploads=1``, an upload whose body is still arriving holds the one
+    slot: a second one is answered 429 with Retry-After at once (its body unread), the first
+    then completes and the slot is free again."""
+    async with serving(max_concurrent_uploads=1) as (app, http):
+        uploads = app.state.runtime.uploads
+        grid = walled_grid()
+        cells = grid.data.tobytes()
+        params = {"width": grid.width, "height": grid.height, "resolution": grid.resolution}
+        headers = {"content-type": "application/octet-stream"}
+        more = asyncio.Event()
+
+        async def slow_body() -> AsyncIterator[bytes]:
+            yield cells[:100]
+            await more.wait()
+            yield cells[100:]
+
+        first = asyncio.ensure_future(http.post("/v1/maps", content=slow_body(), params=params,
+                                                headers=headers))
+        while uploads.taken < 1:
+            await anyio.sleep(0.01)
+        shed = await http.post("/v1/maps", content=cells, params=params, headers=headers)
+        assert shed.status_code == 429 and shed.headers["retry-after"] == "1"
+        assert shed.json()["code"] == "TOO_MANY_REQUESTS"
+        more.set()
+        assert (await first).status_code == 201
+        assert uploads.taken == 0
+        again = await http.post("/v1/maps", content=cells, params=params, headers=headers)
+        assert again.status_code == 201
+        assert "\nfusionnav_uploads_shed_total 1\n" in (await http.get("/metrics")).text
+        doc = (await http.get("/openapi.json")).json()
+        assert "429" in doc["paths"]["/v1/maps"]["post"]["responses"]
 
 
 @pytest.mark.anyio

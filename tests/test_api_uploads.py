@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import base64
 import json
+import struct
+import zlib
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -213,7 +215,47 @@ def test_maps_above_the_cell_limit_are_413(client: PlannerClient, tmp_path: Path
     save_map(grid, tmp_path / "wide.png")
     with pytest.raises(PlanRejected) as exc:
         client.upload_map_file(tmp_path / "wide.png")
-    assert (exc.value.code, exc.value.field) == ("MAP_TOO_LARGE", "data")
+    assert (exc.value.code, exc.value.field) == ("MAP_TOO_LARGE", "image")  # from its header
     body = {"width": 80, "height": 80, "resolution": 1,
             "data_base64": base64.b64encode(bytes(6400)).decode()}
     _problem(_post(client, json=body), 413, "MAP_TOO_LARGE", "data")
+
+
+def png_declaring(width: int, height: int) -> bytes:
+    """A PNG whose header declares ``width x height`` RGBA pixels, with one short IDAT: a bomb's
+    header without the bomb (decoding it would fail on the missing rows)."""
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return (struct.pack(">I", len(data)) + kind + data
+                + struct.pack(">I", zlib.crc32(kind + data)))
+
+    header = struct.pack(">IIBBBBB", width, height, 8, 6, 0, 0, 0)
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
+            + chunk(b"IDAT", zlib.compress(bytes(1000))) + chunk(b"IEND", b""))
+
+
+def test_a_png_bomb_is_refused_from_its_header_before_any_decoding(
+        client: PlannerClient, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """7990 x 7990 pixels (62 M: under Pillow's limit and the core's 64 M, over the service's
+    max_map_cells) are 413 naming the part's header field, and no pixel is decoded: Pillow's
+    ``load`` is never called (the attack's 248 KB PNG cost ~700 MB and 3 s to decode)."""
+    from PIL import ImageFile
+
+    loads: list[object] = []
+    real_load = ImageFile.ImageFile.load
+    monkeypatch.setattr(ImageFile.ImageFile, "load",
+                        lambda img: (loads.append(img), real_load(img))[1])
+    save_map(binary_grid(), tmp_path / "m.yaml")
+    bombs = [
+        ({"file": ("bomb.png", png_declaring(7990, 7990))}, "image"),
+        ({"file": ("bomb.pgm", b"P5\n7990 7990\n255\n" + bytes(100))}, "image"),
+        ({"file": ("m.yaml", (tmp_path / "m.yaml").read_bytes()),
+          "image": ("m.pgm", png_declaring(7990, 7990))}, "image"),
+        ({"file": ("bomb.map", b"type octile\nheight 7990\nwidth 7990\nmap\n..\n")}, "height"),
+    ]
+    for files, field in bombs:
+        problem = _problem(_post(client, files=files), 413, "MAP_TOO_LARGE", field)
+        assert "7990x7990" in problem["detail"] and "header" in problem["detail"], problem
+    assert loads == []
+    ok = _post(client, files={"file": ("m.yaml", (tmp_path / "m.yaml").read_bytes()),
+                              "image": ("m.pgm", (tmp_path / "m.pgm").read_bytes())})
+    assert ok.status_code == 201 and loads  # the spy sees real decodes

@@ -15,7 +15,7 @@ from service.store import MapStore, MemoryMapStore, SqliteMapStore
 from .auth import AuthMiddleware, authenticator_for
 from .docs import install_docs
 from .errors import install_error_handlers, problem_openapi
-from .limits import BodyLimitMiddleware, PlanAdmissionMiddleware
+from .limits import AdmissionMiddleware, BodyLimitMiddleware
 from .metrics import Metrics, MetricsMiddleware
 from .openapi_text import markdown_descriptions
 from .routes import health, maps, plan, viewer
@@ -86,7 +86,13 @@ def create_app(settings: Settings | None = None, *, store: MapStore | None = Non
 
     app.openapi = openapi  # type: ignore[method-assign]
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
-    app.add_middleware(PlanAdmissionMiddleware, runtime=runtime)  # shed before reading
+    # shed before reading the body
+    app.add_middleware(AdmissionMiddleware, slots=runtime.plans, path="/v1/plan",
+                       busy=f"the planner is busy: {settings.workers} plan(s) running and "
+                            f"{settings.plan_queue} waiting")
+    app.add_middleware(AdmissionMiddleware, slots=runtime.uploads, path="/v1/maps",
+                       busy=f"{settings.max_concurrent_uploads} map upload(s) are being read "
+                            "and decoded (FUSIONNAV_MAX_CONCURRENT_UPLOADS)")
     app.add_middleware(AuthMiddleware, auth=auth)  # outside the body limit: 401 before reading
     app.add_middleware(MetricsMiddleware, metrics=metrics)
     return app

@@ -1,5 +1,5 @@
-"""Request limits: body size (``413 PAYLOAD_TOO_LARGE``) and planning load shedding (``429
-TOO_MANY_REQUESTS``), as problem bodies."""
+"""Request limits: body size (``413 PAYLOAD_TOO_LARGE``) and load shedding of plans and map
+uploads (``429 TOO_MANY_REQUESTS``), as problem bodies."""
 
 from __future__ import annotations
 
@@ -9,11 +9,12 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from schemas import ErrorCode
 
 from .errors import problem_response
-from .runtime import PlanningRuntime
+from .runtime import Slots
 
 _BODY_METHODS = frozenset({"POST", "PUT", "PATCH"})
 RETRY_AFTER_S = 1
-"""``Retry-After`` of a shed plan [s]: plans take milliseconds, so a second drains the queue."""
+"""``Retry-After`` of a shed request [s]: plans take milliseconds and uploads well under a
+second, so a second drains the queue."""
 
 
 class BodyLimitMiddleware:
@@ -67,31 +68,29 @@ class BodyLimitMiddleware:
         await self.app(scope, replay, send)
 
 
-class PlanAdmissionMiddleware:
-    """Load shedding of ``POST /v1/plan``: a request takes one of ``workers + plan_queue``
-    planning slots (:meth:`PlanningRuntime.admit`) for its whole life, or is answered
-    ``429 TOO_MANY_REQUESTS`` with ``Retry-After`` at once, before its body is read or parsed,
-    so shedding costs the service almost nothing. Other routes are not bounded here."""
+class AdmissionMiddleware:
+    """Load shedding of ``POST path``: a request takes one of ``slots`` for its whole life
+    (body, parsing, work, answer), or is answered ``429 TOO_MANY_REQUESTS`` with ``Retry-After``
+    at once, before its body is read or parsed, so shedding costs the service almost nothing.
+    ``busy`` says why (the detail of the 429). Other routes are not bounded here."""
 
-    def __init__(self, app: ASGIApp, runtime: PlanningRuntime, path: str = "/v1/plan") -> None:
+    def __init__(self, app: ASGIApp, slots: Slots, path: str, busy: str) -> None:
         self.app = app
-        self.runtime = runtime
+        self.slots = slots
         self.path = path
+        self.busy = busy
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http" or scope["method"] != "POST" or scope["path"] != self.path:
             await self.app(scope, receive, send)
             return
-        if not self.runtime.admit():
-            settings = self.runtime.settings
+        if not self.slots.take():
             response = problem_response(
-                ErrorCode.TOO_MANY_REQUESTS,
-                f"the planner is busy: {settings.workers} plan(s) running and "
-                f"{settings.plan_queue} waiting; retry after {RETRY_AFTER_S} s",
+                ErrorCode.TOO_MANY_REQUESTS, f"{self.busy}; retry after {RETRY_AFTER_S} s",
                 headers={"Retry-After": str(RETRY_AFTER_S)})
             await response(scope, receive, send)
             return
         try:
             await self.app(scope, receive, send)
         finally:
-            self.runtime.release()
+            self.slots.give()

@@ -33,6 +33,26 @@ async def _cancel_on_disconnect(receive: Receive, token: CancelToken) -> None:
     token.cancel()
 
 
+class Slots:
+    """At most ``size`` requests at once (event loop only): :meth:`take` answers ``False`` and
+    counts the request in ``shed`` when all are taken; :meth:`give` returns one."""
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self.taken = 0
+        self.shed = 0
+
+    def take(self) -> bool:
+        if self.taken >= self.size:
+            self.shed += 1
+            return False
+        self.taken += 1
+        return True
+
+    def give(self) -> None:
+        self.taken -= 1
+
+
 class PlanningRuntime:
     """The running service's resources; :meth:`start` / :meth:`stop` bracket its life."""
 
@@ -44,9 +64,10 @@ class PlanningRuntime:
         self.planner_warm = False
         self._pool: ThreadPoolExecutor | None = None
         self._warming: asyncio.Task[None] | None = None
-        self.pending_plans = 0
-        """Plan requests admitted and not answered (:meth:`admit`); event loop only."""
-        self.shed_plans = 0
+        self.plans = Slots(settings.workers + settings.plan_queue)
+        """Plan requests: ``workers`` running plus ``plan_queue`` waiting."""
+        self.uploads = Slots(settings.max_concurrent_uploads)
+        """Map uploads being read, decoded and stored."""
         metrics.gauge("fusionnav_map_cache_maps", "Parsed maps held in memory.",
                       lambda: len(self.cache))
         metrics.gauge("fusionnav_map_cache_cells", "Cells of the parsed maps held in memory.",
@@ -54,9 +75,13 @@ class PlanningRuntime:
         metrics.gauge("fusionnav_planner_warm", "1 once the planner kernels are compiled.",
                       lambda: int(self.planner_warm))
         metrics.gauge("fusionnav_plans_pending", "Plan requests admitted and not answered.",
-                      lambda: self.pending_plans)
+                      lambda: self.plans.taken)
         metrics.gauge("fusionnav_plans_shed_total", "Plan requests answered 429 (queue full).",
-                      lambda: self.shed_plans, kind="counter")
+                      lambda: self.plans.shed, kind="counter")
+        metrics.gauge("fusionnav_uploads_pending", "Map uploads admitted and not answered.",
+                      lambda: self.uploads.taken)
+        metrics.gauge("fusionnav_uploads_shed_total", "Map uploads answered 429 (too many at "
+                      "once).", lambda: self.uploads.shed, kind="counter")
 
     # ------------------------------------------------------------------ life
     async def start(self) -> None:
@@ -120,18 +145,6 @@ class PlanningRuntime:
         self.cache.discard(map_id)
 
     # ---------------------------------------------------------------- planning
-    def admit(self) -> bool:
-        """Take a planning slot: ``workers`` running plus ``plan_queue`` waiting; ``False``
-        (counted as shed) when all are taken. :meth:`release` gives it back."""
-        if self.pending_plans >= self.settings.workers + self.settings.plan_queue:
-            self.shed_plans += 1
-            return False
-        self.pending_plans += 1
-        return True
-
-    def release(self) -> None:
-        self.pending_plans -= 1
-
     async def plan(self, grid: GridMap, start: tuple[float, float], goal: tuple[float, float],
                    planner: str, options: dict[str, object], deadline: float,
                    receive: Receive | None = None) -> PlanResult:

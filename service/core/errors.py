@@ -29,6 +29,12 @@ class InvalidMap(PlanningError):
     code = "INVALID_MAP"
 
 
+class MapTooLarge(InvalidMap):
+    """The map has (or its file's header declares) more cells than the caller's limit."""
+
+    code = "MAP_TOO_LARGE"
+
+
 class InvalidOptions(PlanningError):
     """A planner or controller option is out of range."""
 

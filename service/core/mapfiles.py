@@ -41,7 +41,7 @@ import numpy as np
 import yaml
 from PIL import Image
 
-from .errors import InvalidMap
+from .errors import InvalidMap, MapTooLarge
 from .grid import MAX_CELLS, GridMap
 
 FORMATS = {".yaml": "yaml", ".yml": "yaml", ".pgm": "image", ".png": "image", ".map": "movingai"}
@@ -80,14 +80,22 @@ class ImageParams:
         )
 
 
-def _decode_image(data: bytes, source: str) -> np.ndarray:
-    """Decode to ``uint8`` pixels ``(h, w)`` (grey) or ``(h, w, 3|4)`` (RGB/RGBA), top row first."""
+def _too_large(source: str, where: str, width: int, height: int, max_cells: int) -> MapTooLarge:
+    return MapTooLarge(f"{source}: {where}: the header declares {width}x{height} = "
+                       f"{width * height} cells, more than the limit of {max_cells}",
+                       field=where, value=(width, height))
+
+
+def _decode_image(data: bytes, source: str, max_cells: int) -> np.ndarray:
+    """Decode to ``uint8`` pixels ``(h, w)`` (grey) or ``(h, w, 3|4)`` (RGB/RGBA), top row first.
+
+    Pillow opens lazily: the size comes from the header, and an image of more than
+    ``max_cells`` pixels is refused (:class:`MapTooLarge`) before a pixel is decoded."""
     try:
         img = Image.open(io.BytesIO(data))
         width, height = img.size
-        if width * height > MAX_CELLS:
-            raise _invalid(source, "image", f"{width}x{height} pixels is more than {MAX_CELLS} "
-                           "cells", (width, height))
+        if width * height > max_cells:
+            raise _too_large(source, "image", width, height, max_cells)
         img.load()
     except InvalidMap:
         raise
@@ -124,9 +132,11 @@ def _lookup_tables(channels: int, params: ImageParams) -> tuple[np.ndarray, np.n
     return value.astype(np.int8), between
 
 
-def image_to_grid(data: bytes, params: ImageParams, source: str = "<image>") -> GridMap:
-    """Image bytes (any format Pillow reads) -> :class:`GridMap` following ``params``."""
-    px = _decode_image(data, source)
+def image_to_grid(data: bytes, params: ImageParams, source: str = "<image>", *,
+                  max_cells: int = MAX_CELLS) -> GridMap:
+    """Image bytes (any format Pillow reads) -> :class:`GridMap` following ``params``; more
+    than ``max_cells`` pixels is :class:`MapTooLarge`, found from the header alone."""
+    px = _decode_image(data, source, max_cells)
     alpha = px[..., 3] if px.ndim == 3 and px.shape[2] == 4 else None
     if px.ndim == 2:
         averaged = px[..., None]
@@ -150,9 +160,10 @@ def _grid(data: np.ndarray, resolution: float, origin: Origin, source: str) -> G
 
 
 def load_image_bytes(data: bytes, *, resolution: float | None = None, origin: Origin | None = None,
-                     source: str = "<image>") -> GridMap:
+                     source: str = "<image>", max_cells: int = MAX_CELLS) -> GridMap:
     """A plain PGM/PNG (trinary, thresholds 0.65 / 0.25); ``resolution`` [m/cell] default 1."""
-    return image_to_grid(data, ImageParams().overridden(resolution, origin), source)
+    return image_to_grid(data, ImageParams().overridden(resolution, origin), source,
+                         max_cells=max_cells)
 
 
 # -------------------------------------------------------------------------- ROS YAML
@@ -230,19 +241,20 @@ def parse_ros_yaml(data: bytes | str, source: str = "<yaml>") -> RosMapYaml:
 
 def load_ros_map_bytes(yaml_data: bytes | str, image_data: bytes, *,
                        resolution: float | None = None, origin: Origin | None = None,
-                       source: str = "<yaml>") -> GridMap:
+                       source: str = "<yaml>", max_cells: int = MAX_CELLS) -> GridMap:
     """A map_server YAML plus the bytes of its image; ``resolution`` / ``origin`` override."""
-    return _ros_grid(parse_ros_yaml(yaml_data, source), image_data, resolution, origin, source)
+    return _ros_grid(parse_ros_yaml(yaml_data, source), image_data, resolution, origin, source,
+                     max_cells)
 
 
 def _ros_grid(doc: RosMapYaml, image_data: bytes, resolution: float | None,
-              origin: Origin | None, source: str) -> GridMap:
+              origin: Origin | None, source: str, max_cells: int = MAX_CELLS) -> GridMap:
     return image_to_grid(image_data, doc.params.overridden(resolution, origin),
-                         f"{source} -> {doc.image}")
+                         f"{source} -> {doc.image}", max_cells=max_cells)
 
 
 # --------------------------------------------------------------------------- MovingAI
-def _movingai_header(lines: list[str], source: str) -> tuple[int, int, int]:
+def _movingai_header(lines: list[str], source: str, max_cells: int) -> tuple[int, int, int]:
     """Parse ``type octile``, ``height H``, ``width W``, ``map`` -> ``(H, W, first row index)``."""
     fields: dict[str, str] = {}
     for n, line in enumerate(lines, start=1):
@@ -269,21 +281,23 @@ def _movingai_header(lines: list[str], source: str) -> tuple[int, int, int]:
         if key not in fields:
             raise _invalid(source, key, "missing from the header")
     height, width = int(fields["height"]), int(fields["width"])
-    if height * width > MAX_CELLS:
-        raise _invalid(source, "height", f"{width}x{height} is more than {MAX_CELLS} cells",
-                       (width, height))
+    if height * width > max_cells:
+        raise _too_large(source, "height", width, height, max_cells)
     return height, width, n
 
 
 def load_movingai_bytes(data: bytes | str, *, resolution: float | None = None,
-                        origin: Origin | None = None, source: str = "<map>") -> GridMap:
-    """A MovingAI ``.map``; ``resolution`` [m/cell] default 1, ``origin`` default (0, 0, 0)."""
+                        origin: Origin | None = None, source: str = "<map>",
+                        max_cells: int = MAX_CELLS) -> GridMap:
+    """A MovingAI ``.map``; ``resolution`` [m/cell] default 1, ``origin`` default (0, 0, 0); a
+    header declaring more than ``max_cells`` cells is :class:`MapTooLarge` before any row is
+    read."""
     try:
         text = data.decode("ascii") if isinstance(data, bytes) else data
     except UnicodeDecodeError as exc:
         raise _invalid(source, "file", f"not ASCII text (byte {exc.start})") from exc
     lines = text.splitlines()
-    height, width, n = _movingai_header(lines, source)
+    height, width, n = _movingai_header(lines, source, max_cells)
     rows = [line.rstrip() for line in lines[n:n + height]]
     if len(rows) < height:
         raise _invalid(source, f"line {len(lines) + 1}",
@@ -383,11 +397,13 @@ def map_format(suffix: str, source: str | None = None) -> str:
 
 def load_map_bytes(data: bytes, fmt: str, *, image: bytes | None = None,
                    resolution: float | None = None, origin: Origin | None = None,
-                   source: str | None = None) -> GridMap:
+                   source: str | None = None, max_cells: int = MAX_CELLS) -> GridMap:
     """Load an upload: ``fmt`` is a suffix or file name (``"yaml"``, ``"map.png"``, ``".map"``).
 
     YAML needs the image bytes in ``image``; ``resolution`` [m/cell] and ``origin`` override the
-    file's values (or the defaults 1.0 and (0, 0, 0) for images and MovingAI maps).
+    file's values (or the defaults 1.0 and (0, 0, 0) for images and MovingAI maps). A map whose
+    header (image size, MovingAI ``height``/``width``) declares more than ``max_cells`` cells is
+    :class:`MapTooLarge`, raised before its cells are decoded.
     """
     suffix = Path(fmt).suffix or fmt
     name = source or f"<upload {fmt}>"
@@ -395,10 +411,13 @@ def load_map_bytes(data: bytes, fmt: str, *, image: bytes | None = None,
     if kind == "yaml":
         if image is None:
             raise InvalidMap(f"{name}: a ROS YAML map needs its image", field="image")
-        return load_ros_map_bytes(data, image, resolution=resolution, origin=origin, source=name)
+        return load_ros_map_bytes(data, image, resolution=resolution, origin=origin, source=name,
+                                  max_cells=max_cells)
     if kind == "image":
-        return load_image_bytes(data, resolution=resolution, origin=origin, source=name)
-    return load_movingai_bytes(data, resolution=resolution, origin=origin, source=name)
+        return load_image_bytes(data, resolution=resolution, origin=origin, source=name,
+                                max_cells=max_cells)
+    return load_movingai_bytes(data, resolution=resolution, origin=origin, source=name,
+                               max_cells=max_cells)
 
 
 def load_map(path: str | Path, *, resolution: float | None = None,

@@ -66,6 +66,7 @@ UPLOAD_BODY: dict[str, Any] = {
 _UPLOAD_ERRORS = problem_responses(ErrorCode.VALIDATION_ERROR, ErrorCode.INVALID_MAP,
                                    ErrorCode.MAP_TOO_LARGE, ErrorCode.PAYLOAD_TOO_LARGE,
                                    ErrorCode.UNSUPPORTED_MEDIA_TYPE,
+                                   ErrorCode.TOO_MANY_REQUESTS,
                                    ErrorCode.INSUFFICIENT_STORAGE)
 _NOT_FOUND = problem_responses(ErrorCode.MAP_NOT_FOUND)
 
@@ -129,9 +130,10 @@ def _binary_builder(raw: bytes, settings: Settings, width: int | None, height: i
     return build
 
 
-async def _multipart_builder(request: Request, resolution: float | None, origin: Origin | None,
-                             name: str | None) -> Builder:
-    """A map file in part ``file`` (and a YAML's image in part ``image``)."""
+async def _multipart_builder(request: Request, settings: Settings, resolution: float | None,
+                             origin: Origin | None, name: str | None) -> Builder:
+    """A map file in part ``file`` (and a YAML's image in part ``image``); one whose header
+    declares more than ``settings.max_map_cells`` cells is refused before it is decoded."""
     async with request.form(max_files=2, max_fields=1) as form:
         unknown = sorted(set(form.keys()) - {"file", "image", "format"})
         if unknown:
@@ -156,7 +158,7 @@ async def _multipart_builder(request: Request, resolution: float | None, origin:
 
     def build() -> tuple[GridMap, str | None]:
         return load_map_bytes(data, fmt, image=image_data, resolution=resolution, origin=origin,
-                              source=source), label
+                              source=source, max_cells=settings.max_map_cells), label
 
     return build
 
@@ -191,7 +193,7 @@ async def upload_map(
         build = _binary_builder(await request.body(), settings, width, height, resolution,
                                 origin, name)
     elif media == "multipart/form-data":
-        build = await _multipart_builder(request, resolution, origin, name)
+        build = await _multipart_builder(request, settings, resolution, origin, name)
     else:
         raise ServiceError(ErrorCode.UNSUPPORTED_MEDIA_TYPE,
                            f"unsupported Content-Type {media or '(none)'!r}; use "
