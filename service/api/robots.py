@@ -35,7 +35,7 @@ from service import convert
 from service.control import ControlError, ControlOptions, ControlPlane
 from service.control.coordination import CoordinationOptions, Coordinator
 from service.control.registry import RegistryLimits, RobotRegistry
-from service.core import GridMap, InvalidOptions
+from service.core import InvalidOptions
 from service.settings import Settings
 
 from .auth import require
@@ -75,17 +75,10 @@ def control_plane(settings: Settings) -> ControlPlane:
 
 def coordinator(plane: ControlPlane, runtime: PlanningRuntime) -> Coordinator:
     """The plane's coordinator on the runtime's store: navigations and leases in the store,
-    maps through the runtime's cache."""
-    def load_grid(map_id: str) -> GridMap:
-        grid = runtime.cache.get(map_id)
-        if grid is None:
-            grid = runtime.store.load(map_id)
-            runtime.cache.put(map_id, grid)
-        return grid
-
+    maps through the runtime's cache (validated against the store on use)."""
     settings = runtime.settings
     tick = min(0.1, 1.0 / settings.control_rate)
-    return Coordinator(plane, runtime.store, load_grid,  # type: ignore[arg-type]
+    return Coordinator(plane, runtime.store, runtime.load_grid,  # type: ignore[arg-type]
                        default_budget_ms=settings.default_time_budget_ms,
                        options=CoordinationOptions(lease_ttl=settings.lease_ttl, tick=tick))
 

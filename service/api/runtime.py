@@ -17,7 +17,7 @@ from starlette.types import Receive
 
 from service.core import CancelToken, GridMap, PlanningError, PlanResult, plan
 from service.settings import Settings
-from service.store import MapCache, MapRecord, MapStore
+from service.store import MapCache, MapNotFound, MapRecord, MapStore, StoreUnavailable
 from service.warmup import warm_up
 
 from .metrics import Metrics
@@ -126,13 +126,34 @@ class PlanningRuntime:
             self.cache.put(record.id, grid)
         return record, created
 
-    async def grid(self, map_id: str) -> GridMap:
-        """The parsed map ``map_id``, from the cache or the store (raises ``MapNotFound``)."""
+    def load_grid(self, map_id: str) -> GridMap:
+        """The parsed map ``map_id`` (raises ``MapNotFound``), from the cache when the store
+        still holds it, else from the store; blocking (call it off the event loop).
+
+        The cache is validated against the store on every use: other instances (processes on
+        one SQLite file, PostgreSQL replicas) delete maps without telling this one, so a cached
+        map is served only after one indexed existence query (:meth:`MapStore.exists`). An id
+        is a hash of the map's content, so an id that exists names the very map cached: "is it
+        still stored" is the whole check (a replacement is a new id). While the store is
+        unreachable (a PostgreSQL outage) cached maps are served unchecked: a deletion made
+        meanwhile is seen once the store answers again."""
         grid = self.cache.get(map_id)
         if grid is None:
-            grid = await to_thread.run_sync(self.store.load, map_id)
+            grid = self.store.load(map_id)
             self.cache.put(map_id, grid)
+            return grid
+        try:
+            stored = self.store.exists(map_id)
+        except StoreUnavailable:
+            return grid
+        if not stored:
+            self.cache.discard(map_id)
+            raise MapNotFound(map_id)
         return grid
+
+    async def grid(self, map_id: str) -> GridMap:
+        """:meth:`load_grid` in a worker thread."""
+        return await to_thread.run_sync(self.load_grid, map_id)
 
     async def record(self, map_id: str) -> MapRecord:
         return await to_thread.run_sync(self.store.get, map_id)
@@ -145,14 +166,20 @@ class PlanningRuntime:
         self.cache.discard(map_id)
 
     # ---------------------------------------------------------------- planning
-    async def plan(self, grid: GridMap, start: tuple[float, float], goal: tuple[float, float],
-                   planner: str, options: dict[str, object], deadline: float,
-                   receive: Receive | None = None) -> PlanResult:
-        """Plan in the worker pool; the search stops at ``deadline`` (``time.monotonic``) or when
-        the client disconnects (``receive`` given). Counts the outcome in the metrics."""
+    async def plan(self, grid: GridMap | str, start: tuple[float, float],
+                   goal: tuple[float, float], planner: str, options: dict[str, object],
+                   deadline: float, receive: Receive | None = None) -> PlanResult:
+        """Plan in the worker pool on ``grid``, a map or the id of a stored one (then
+        :meth:`load_grid` runs in the same worker: no extra thread hop for the store check);
+        the search stops at ``deadline`` (``time.monotonic``) or when the client disconnects
+        (``receive`` given). Counts the outcome in the metrics."""
         token = CancelToken(deadline)
-        call = functools.partial(plan, grid, start, goal, planner=planner, cancel=token,
-                                 **options)
+
+        search = functools.partial(plan, planner=planner, cancel=token, **options)
+
+        def call() -> PlanResult:
+            return search(self.load_grid(grid) if isinstance(grid, str) else grid, start, goal)
+
         watcher = (asyncio.create_task(_cancel_on_disconnect(receive, token))
                    if receive is not None else None)
         try:

@@ -90,6 +90,10 @@ class MapStore(Protocol):
         """The map itself; raises :class:`MapNotFound`."""
         ...
 
+    def exists(self, map_id: str) -> bool:
+        """Whether ``map_id`` is stored now (one indexed query, no cells read)."""
+        ...
+
     def list(self) -> list[MapRecord]:
         """Every record, oldest first."""
         ...

@@ -77,6 +77,10 @@ class SqlMapStore(NavigationSql):
                        occupied_thresh=rec.occupied_thresh,
                        unknown_is_occupied=rec.unknown_is_occupied)
 
+    def exists(self, map_id: str) -> bool:
+        with self._transaction() as tx:
+            return tx.execute("SELECT 1 FROM maps WHERE id = ?", (map_id,)).fetchone() is not None
+
     def list(self) -> list[MapRecord]:
         with self._transaction() as tx:
             rows = tx.execute(f"SELECT {_COLUMNS} FROM maps ORDER BY created_at, id").fetchall()

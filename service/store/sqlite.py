@@ -76,6 +76,13 @@ class SqliteMapStore(SqlMapStore):
             raise RuntimeError("the map store is closed")
         return self._conn
 
+    def exists(self, map_id: str) -> bool:
+        """One autocommit read (no ``BEGIN IMMEDIATE``): asked before every use of a cached
+        map, it must not take the write lock other processes on the file wait for."""
+        with self._lock:
+            return self._db().execute("SELECT 1 FROM maps WHERE id = ?",
+                                      (map_id,)).fetchone() is not None
+
     @contextmanager
     def _transaction(self) -> Iterator[Transaction]:
         with self._lock, _disk_space(), self._begin(self._db()) as tx:

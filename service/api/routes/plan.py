@@ -72,8 +72,7 @@ async def plan(req: PlanRequest, request: Request, runtime: Runtime) -> Response
     ``429 TOO_MANY_REQUESTS`` with ``Retry-After`` at once instead of queuing without bound."""
     arrival = time.monotonic()
     budget = _budget_s(req, runtime)
-    grid = await runtime.grid(req.map_id) if req.map_id is not None else _inline_grid(req,
-                                                                                       runtime)
+    grid = req.map_id if req.map_id is not None else _inline_grid(req, runtime)
     result = await runtime.plan(grid, convert.point(req.start), convert.point(req.goal),
                                 req.planner, convert.planner_options(req.options),
                                 arrival + budget, request.receive)
