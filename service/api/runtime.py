@@ -17,7 +17,7 @@ from starlette.types import Receive
 
 from service.core import CancelToken, GridMap, PlanningError, PlanResult, plan
 from service.settings import Settings
-from service.store import MapCache, MapRecord, MapStore
+from service.store import MapCache, MapNotFound, MapRecord, MapStore, StoreUnavailable
 from service.warmup import warm_up
 
 from .metrics import Metrics
@@ -33,6 +33,26 @@ async def _cancel_on_disconnect(receive: Receive, token: CancelToken) -> None:
     token.cancel()
 
 
+class Slots:
+    """At most ``size`` requests at once (event loop only): :meth:`take` answers ``False`` and
+    counts the request in ``shed`` when all are taken; :meth:`give` returns one."""
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self.taken = 0
+        self.shed = 0
+
+    def take(self) -> bool:
+        if self.taken >= self.size:
+            self.shed += 1
+            return False
+        self.taken += 1
+        return True
+
+    def give(self) -> None:
+        self.taken -= 1
+
+
 class PlanningRuntime:
     """The running service's resources; :meth:`start` / :meth:`stop` bracket its life."""
 
@@ -44,9 +64,10 @@ class PlanningRuntime:
         self.planner_warm = False
         self._pool: ThreadPoolExecutor | None = None
         self._warming: asyncio.Task[None] | None = None
-        self.pending_plans = 0
-        """Plan requests admitted and not answered (:meth:`admit`); event loop only."""
-        self.shed_plans = 0
+        self.plans = Slots(settings.workers + settings.plan_queue)
+        """Plan requests: ``workers`` running plus ``plan_queue`` waiting."""
+        self.uploads = Slots(settings.max_concurrent_uploads)
+        """Map uploads being read, decoded and stored."""
         metrics.gauge("fusionnav_map_cache_maps", "Parsed maps held in memory.",
                       lambda: len(self.cache))
         metrics.gauge("fusionnav_map_cache_cells", "Cells of the parsed maps held in memory.",
@@ -54,9 +75,13 @@ class PlanningRuntime:
         metrics.gauge("fusionnav_planner_warm", "1 once the planner kernels are compiled.",
                       lambda: int(self.planner_warm))
         metrics.gauge("fusionnav_plans_pending", "Plan requests admitted and not answered.",
-                      lambda: self.pending_plans)
+                      lambda: self.plans.taken)
         metrics.gauge("fusionnav_plans_shed_total", "Plan requests answered 429 (queue full).",
-                      lambda: self.shed_plans, kind="counter")
+                      lambda: self.plans.shed, kind="counter")
+        metrics.gauge("fusionnav_uploads_pending", "Map uploads admitted and not answered.",
+                      lambda: self.uploads.taken)
+        metrics.gauge("fusionnav_uploads_shed_total", "Map uploads answered 429 (too many at "
+                      "once).", lambda: self.uploads.shed, kind="counter")
 
     # ------------------------------------------------------------------ life
     async def start(self) -> None:
@@ -101,13 +126,34 @@ class PlanningRuntime:
             self.cache.put(record.id, grid)
         return record, created
 
-    async def grid(self, map_id: str) -> GridMap:
-        """The parsed map ``map_id``, from the cache or the store (raises ``MapNotFound``)."""
+    def load_grid(self, map_id: str) -> GridMap:
+        """The parsed map ``map_id`` (raises ``MapNotFound``), from the cache when the store
+        still holds it, else from the store; blocking (call it off the event loop).
+
+        The cache is validated against the store on every use: other instances (processes on
+        one SQLite file, PostgreSQL replicas) delete maps without telling this one, so a cached
+        map is served only after one indexed existence query (:meth:`MapStore.exists`). An id
+        is a hash of the map's content, so an id that exists names the very map cached: "is it
+        still stored" is the whole check (a replacement is a new id). While the store is
+        unreachable (a PostgreSQL outage) cached maps are served unchecked: a deletion made
+        meanwhile is seen once the store answers again."""
         grid = self.cache.get(map_id)
         if grid is None:
-            grid = await to_thread.run_sync(self.store.load, map_id)
+            grid = self.store.load(map_id)
             self.cache.put(map_id, grid)
+            return grid
+        try:
+            stored = self.store.exists(map_id)
+        except StoreUnavailable:
+            return grid
+        if not stored:
+            self.cache.discard(map_id)
+            raise MapNotFound(map_id)
         return grid
+
+    async def grid(self, map_id: str) -> GridMap:
+        """:meth:`load_grid` in a worker thread."""
+        return await to_thread.run_sync(self.load_grid, map_id)
 
     async def record(self, map_id: str) -> MapRecord:
         return await to_thread.run_sync(self.store.get, map_id)
@@ -120,26 +166,20 @@ class PlanningRuntime:
         self.cache.discard(map_id)
 
     # ---------------------------------------------------------------- planning
-    def admit(self) -> bool:
-        """Take a planning slot: ``workers`` running plus ``plan_queue`` waiting; ``False``
-        (counted as shed) when all are taken. :meth:`release` gives it back."""
-        if self.pending_plans >= self.settings.workers + self.settings.plan_queue:
-            self.shed_plans += 1
-            return False
-        self.pending_plans += 1
-        return True
-
-    def release(self) -> None:
-        self.pending_plans -= 1
-
-    async def plan(self, grid: GridMap, start: tuple[float, float], goal: tuple[float, float],
-                   planner: str, options: dict[str, object], deadline: float,
-                   receive: Receive | None = None) -> PlanResult:
-        """Plan in the worker pool; the search stops at ``deadline`` (``time.monotonic``) or when
-        the client disconnects (``receive`` given). Counts the outcome in the metrics."""
+    async def plan(self, grid: GridMap | str, start: tuple[float, float],
+                   goal: tuple[float, float], planner: str, options: dict[str, object],
+                   deadline: float, receive: Receive | None = None) -> PlanResult:
+        """Plan in the worker pool on ``grid``, a map or the id of a stored one (then
+        :meth:`load_grid` runs in the same worker: no extra thread hop for the store check);
+        the search stops at ``deadline`` (``time.monotonic``) or when the client disconnects
+        (``receive`` given). Counts the outcome in the metrics."""
         token = CancelToken(deadline)
-        call = functools.partial(plan, grid, start, goal, planner=planner, cancel=token,
-                                 **options)
+
+        search = functools.partial(plan, planner=planner, cancel=token, **options)
+
+        def call() -> PlanResult:
+            return search(self.load_grid(grid) if isinstance(grid, str) else grid, start, goal)
+
         watcher = (asyncio.create_task(_cancel_on_disconnect(receive, token))
                    if receive is not None else None)
         try:
