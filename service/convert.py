@@ -57,12 +57,14 @@ from service.core import (
 )
 from service.core import PathStats as CorePathStats
 from service.core.dwa import DWAOptions
+from service.core.traffic import Route
 from service.store import MapRecord
 
 if TYPE_CHECKING:
     from service.core.nav.codes import NavState as CoreNavState
-    from service.core.navigator import NavEvent as CoreNavEvent
-    from service.core.navigator import NavigatorOptions, NavStatus
+    from service.core.nav.navigator import NavEvent as CoreNavEvent
+    from service.core.nav.navigator import NavStatus
+    from service.core.nav.options import NavigatorOptions
     from service.offline import Outcome
 
 # ------------------------------------------------------------------------------- maps
@@ -235,21 +237,21 @@ def sensed_obstacles(msg: SensedObstacles) -> list[Obstacle]:
 
 def route_ahead(path: np.ndarray | None, speed: float, remaining: float, **fields: Any
                 ) -> RouteAhead:
-    """The traffic rule's view of a navigation (:func:`service.core.traffic.route_of`: the
-    waypoints ahead, or ``None`` for none) -> ``RouteAhead`` with ``fields`` (``seq``, ``stamp``,
-    ``source``, ``epoch``, ``session_id``, ``map_id``); waypoints beyond ``MAX_ROUTE_POINTS``
-    are cut, a non-finite distance remaining is sent as 0."""
+    """The traffic rule's view of a navigation (a :class:`service.core.traffic.Route`,
+    unpacked: the waypoints ahead, or ``None`` for none) -> ``RouteAhead`` with ``fields``
+    (``seq``, ``stamp``, ``source``, ``epoch``, ``session_id``, ``map_id``); waypoints beyond
+    ``MAX_ROUTE_POINTS`` are cut, a non-finite distance remaining is sent as 0."""
     points = [] if path is None else np.asarray(path, dtype=float)[:MAX_ROUTE_POINTS].tolist()
     return RouteAhead(waypoints=points, speed=speed,
                       distance_remaining=remaining if math.isfinite(remaining) else 0.0,
                       **fields)
 
 
-def route_path(route: RouteAhead) -> tuple[np.ndarray | None, float, float]:
-    """``RouteAhead`` -> the traffic rule's ``(path (k, 2) or None, speed, distance
-    remaining)``, as :func:`service.core.traffic.route_of` gives them for a local navigation."""
+def route_path(route: RouteAhead) -> Route:
+    """``RouteAhead`` -> the traffic rule's :class:`~service.core.traffic.Route`, as
+    :func:`service.core.traffic.route_of` gives it for a local navigation."""
     path = np.array(route.waypoints, dtype=float) if route.waypoints else None
-    return path, route.speed, route.distance_remaining
+    return Route(path, route.speed, route.distance_remaining)
 
 
 def _set_fields(options: WireModel) -> dict[str, object]:
@@ -279,7 +281,7 @@ def navigator_options(options: NavigationOptions, planner: str,
     """Wire navigation options -> :class:`NavigatorOptions`; ``defaults`` (the service's
     settings, e.g. ``sensor_timeout``) apply to the fields the request leaves out (raises
     ``InvalidOptions``)."""
-    from service.core.navigator import NavigatorOptions
+    from service.core.nav.options import NavigatorOptions
 
     fields = {**defaults, **_set_fields(options)}
     return NavigatorOptions(planner=planner, **fields)  # type: ignore[arg-type]
