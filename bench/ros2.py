@@ -5,7 +5,8 @@ simulated sensor in a 12 m x 8 m room from a laser 0.1 m ahead of the base (abou
 beams see nothing: ``inf``), turned into obstacle circles in the map frame:
 
 * ``decode``: CDR -> the scan's values (``link.ros2.decode_scan``, rosbags);
-* ``convert``: ranges -> circles (``ScanConverter.convert``: filter, transform, voxel grid, cap);
+* ``convert``: ranges -> circles (``ScanConverter.convert``: filter, transform, voxel grid, one
+  circle per cell, cap);
 * ``scan -> obstacles``: the whole path the service runs per scan (``Ros2RobotState.on_scan``:
   decode, frame checks, the mount from ``tf_static``, the pose at the scan's stamp from the
   odometry history, convert) and the first read of the report's obstacle list (what the
@@ -16,29 +17,45 @@ beams see nothing: ``inf``), turned into obstacle circles in the map frame:
 Also ``odometry -> map frame`` (``Ros2RobotState.on_odometry``), what each odometry message
 costs before the session steps on it (no target). Times are wall clock, median and p95 over
 ``REPEATS`` calls after a warm-up.
+
+Then the paper scenes (1-3 with 3 unknown obstacles, :func:`service.offline.paper_run`, simulated
+time) driven twice: on the native link (the true state, the sensor's returns at the robot's
+centre) and through the ROS 2 path (:class:`service.sim.ros2.Ros2Perception`: odometry in an
+``odom`` frame 0.3 m off the map, tf, the laser 0.1 m ahead of the base, every message CDR read
+back by the service's code), with the laser at the base's centre (the same sensor input as
+native: the path must change nothing) and 0.1 m ahead (another viewpoint: another run). Targets:
+the ROS 2 runs arrive wherever the native ones do; with the laser at the centre they match the
+native ones (clearance within 1 mm, travel time within 10 ms); no run touches anything
+(``--no-paper`` skips them, a few minutes).
 """
 
 from __future__ import annotations
 
+import argparse
+import functools
 import math
 import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from bench.targets import Targets
 from link.ros2 import Pose2, TransformIn, decode_scan, encode_odometry, encode_scan, encode_tf
 from service.core import GridMap
+from service.offline import RunOptions, paper_run
 from service.ros2.options import Ros2Robot
 from service.ros2.robot import Ros2RobotState
 from service.ros2.scan import ScanConverter
 from service.sim import RangeSensor, SensorOptions
+from service.sim.ros2 import Drift, Ros2Perception
 
 REPEATS = 2000
 BEAMS = 360
 TARGET_MS = 0.5
 NOW = 1_800_000_000.0
+PAPER_RUNS = ((1, 3), (2, 3), (3, 3))  # (scene, unknown obstacles)
+OFFSET = Drift(0.3, 0.0, 0.0, 0.0, 0.0, 0.0)  # map -> odom 0.3 m along x
 
 
 def room() -> GridMap:
@@ -62,22 +79,61 @@ def timed(fn: Callable[[], object], repeats: int = REPEATS) -> list[float]:
 
 
 def per_beam(scan, laser: Pose2, voxel: float, cap: int) -> list[tuple[float, float, float]]:
-    """The peer: the conversion one beam at a time in plain Python."""
-    cells: dict[tuple[int, int], float] = {}
+    """The peer: the conversion one beam at a time in plain Python (a dict as the voxel
+    grid)."""
+    cells: dict[tuple[int, int], list[tuple[float, float, float]]] = {}
     for i, r in enumerate(scan.ranges.tolist()):
         if not scan.range_min <= r <= scan.range_max:
             continue
         a = laser.yaw + scan.angle_min + i * scan.angle_increment
-        key = (math.floor((laser.x + r * math.cos(a)) / voxel),
-               math.floor((laser.y + r * math.sin(a)) / voxel))
-        if r < cells.get(key, math.inf):
-            cells[key] = r
-    nearest = sorted(cells, key=cells.__getitem__)[:cap]
-    radius = voxel * math.sqrt(0.5)
-    return [((ix + 0.5) * voxel, (iy + 0.5) * voxel, radius) for ix, iy in nearest]
+        x, y = laser.x + r * math.cos(a), laser.y + r * math.sin(a)
+        cells.setdefault((math.floor(x / voxel), math.floor(y / voxel)), []).append((x, y, r))
+    half = math.sin(0.5 * abs(scan.angle_increment))
+    out = []
+    for returns in sorted(cells.values(), key=lambda rs: min(r for _, _, r in rs))[:cap]:
+        cx = sum(x for x, _, _ in returns) / len(returns)
+        cy = sum(y for _, y, _ in returns) / len(returns)
+        spread = max(math.hypot(x - cx, y - cy) for x, y, _ in returns)
+        out.append((cx, cy, max(spread, min(r for _, _, r in returns) * half)))
+    return out
 
 
-def main() -> int:
+def paper_rows(targets: Targets) -> None:
+    """The paper scenes on the native link and through the ROS 2 path, the laser at the base's
+    centre (the same sensor input: the path itself must change nothing) and 0.1 m ahead."""
+    modes = {"native": RunOptions()}
+    for laser_x in (0.0, 0.1):
+        modes[f"ROS 2, laser +{laser_x} m"] = RunOptions(perception=functools.partial(
+            Ros2Perception, laser_x=laser_x, drift=OFFSET))
+    print(f"\npaper scenes, map -> odom {OFFSET.x0} m: arrived, travel time [s], min clearance [m]")
+    print(f"{'scene':<12}" + "".join(f"{name:>26}" for name in modes))
+    same = {name: True for name in modes}
+    centred_delta, contact = 0.0, math.inf
+    for scene, k in PAPER_RUNS:
+        runs = {name: paper_run(scene, k, 0, options=o).outcome for name, o in modes.items()}
+        print(f"{scene} ({k} obst.)  " + "".join(
+            f"{str(o.success):>9} {o.travel_time:>7.1f} {o.min_clearance:>8.3f}"
+            for o in runs.values()))
+        native = runs["native"]
+        for name, o in runs.items():
+            same[name] &= o.success or not native.success
+            contact = min(contact, o.min_clearance)
+        centred = runs["ROS 2, laser +0.0 m"]
+        centred_delta = max(centred_delta, abs(centred.min_clearance - native.min_clearance),
+                            abs(centred.travel_time - native.travel_time) / 10)
+    for name in list(modes)[1:]:
+        targets.check(f"paper scenes, {name}: arrives wherever native does",
+                      float(same[name]), ">=", 1)
+    targets.check("paper scenes, ROS 2 laser at the centre vs native: largest difference "
+                  "(clearance [m], travel time / 10 [s])", centred_delta, "<=", 0.001)
+    targets.check("paper scenes, every run: min clearance", contact, ">", 0, "m")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m bench ros2")
+    parser.add_argument("--no-paper", action="store_true",
+                        help="skip the paper scenes (a few minutes)")
+    args = parser.parse_args(argv)
     base = Pose2(3.0, 3.0, 0.4)
     laser = Pose2(base.x + 0.1 * math.cos(base.yaw), base.y + 0.1 * math.sin(base.yaw), base.yaw)
     sensor = RangeSensor(SensorOptions(max_range=3.5, n_beams=BEAMS))
@@ -126,6 +182,8 @@ def main() -> int:
     print(f"numpy conversion vs the per-beam peer: {peer / conversion:.1f}x faster")
     targets = Targets()
     targets.check(f"{BEAMS}-beam scan -> obstacles, median", path, "<=", TARGET_MS, "ms")
+    if not args.no_paper:
+        paper_rows(targets)
     targets.print()
     return targets.exit_code()
 

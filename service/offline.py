@@ -6,6 +6,9 @@ One control period: the sensor scans from the true pose among the true obstacles
 steps on the robot's state and the returns, and the robot executes the command for ``dwa.dt``.
 During a sensor dropout (:class:`~service.sim.Dropout`, simulated time) the sensor reports nothing
 and the navigator gets the last report with its time, as a session does from a silent robot.
+How the navigator perceives the robot is a :class:`Perception` (default: the true state and the
+scan's returns, as on the native link; :class:`service.sim.ros2.Ros2Perception`: through the ROS 2
+messages and frames a bridged robot sends).
 The run ends when the navigator succeeds or fails, on a collision, or after ``max_time``
 simulated seconds.
 """
@@ -14,8 +17,9 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
+from typing import Protocol
 
 import numpy as np
 
@@ -26,6 +30,7 @@ from service.core import (
     PlannerOptions,
     PlanningError,
     PlanResult,
+    RobotState,
     plan,
 )
 from service.core.dwa import DWAOptions
@@ -46,6 +51,7 @@ from service.sim import (
     DiffDriveSim,
     Dropout,
     RangeSensor,
+    Scan,
     SensorOptions,
     SimOptions,
     silent,
@@ -63,6 +69,33 @@ radius, and a switching radius of a quarter cell, so that the robot gets near a 
 before heading for the next one through a 1 m corridor."""
 
 
+class Perception(Protocol):
+    """How the navigator perceives the simulated robot."""
+
+    def sensor_pose(self, state: RobotState) -> tuple[float, float, float]:
+        """Where the range sensor is (x, y [m], heading [rad]) with the robot at ``state``."""
+        ...
+
+    def perceive(self, state: RobotState, scan: Scan | None,
+                 t: float) -> tuple[RobotState, list[Obstacle] | None]:
+        """The state the navigator steps on and the new obstacle report (``None``: none) at
+        simulated time ``t`` [s], from the true ``state`` and the ``scan`` (``None`` during a
+        dropout)."""
+        ...
+
+
+class DirectPerception:
+    """The native link: the true state, the scan's returns as they are, the sensor at the
+    robot's centre."""
+
+    def sensor_pose(self, state: RobotState) -> tuple[float, float, float]:
+        return state.x, state.y, state.theta
+
+    def perceive(self, state: RobotState, scan: Scan | None,
+                 t: float) -> tuple[RobotState, list[Obstacle] | None]:
+        return state, None if scan is None else scan.obstacles()
+
+
 @dataclass(frozen=True)
 class RunOptions:
     """Everything a simulated run needs besides the map, endpoints and obstacles.
@@ -72,6 +105,7 @@ class RunOptions:
     acceleration limits, reverse speed = the navigator's back-off speed), see
     :func:`sim_options_for`. max_time: simulated time limit [s]. seed: seeds the robot's and the
     sensor's noise. sensor_dropouts: windows of simulated time without obstacle reports.
+    perception: makes each run's :class:`Perception` (default :class:`DirectPerception`).
     """
 
     planner: PlannerOptions = PAPER_PLANNER
@@ -82,6 +116,7 @@ class RunOptions:
     max_time: float = 600.0
     seed: int = 0
     sensor_dropouts: tuple[Dropout, ...] = ()
+    perception: Callable[[], Perception] = DirectPerception
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.max_time) and self.max_time > 0):
@@ -178,6 +213,7 @@ def run_simulation(grid: GridMap, start: tuple[float, float, float], goal: tuple
     sim_opts = opts.sim or sim_options_for(opts.dwa, opts.nav, seed=opts.seed)
     sim = DiffDriveSim(grid, start, obstacles, sim_opts)
     sensor = RangeSensor(replace(opts.sensor, seed=opts.seed + 1))
+    perception = opts.perception()
     nav = FusionNavigator(grid, goal, goal_yaw=goal_yaw, planner_options=opts.planner,
                           dwa_options=opts.dwa, nav_options=opts.nav)
     dt = opts.dwa.dt
@@ -195,10 +231,12 @@ def run_simulation(grid: GridMap, start: tuple[float, float, float], goal: tuple
         rows.append((s.stamp, s.x, s.y, s.theta, s.v, s.omega))
         if sim.collision is not None:
             break
-        if not silent(opts.sensor_dropouts, sim.time):
-            scan = sensor.scan(grid, (s.x, s.y, s.theta), sim.obstacles_now())
-            report, report_at = scan.obstacles(), sim.time
-        out = nav.step(s, report, sim.time, report_at)
+        scan = (None if silent(opts.sensor_dropouts, sim.time) else
+                sensor.scan(grid, perception.sensor_pose(s), sim.obstacles_now()))
+        seen, sensed = perception.perceive(s, scan, sim.time)
+        if sensed is not None:
+            report, report_at = sensed, sim.time
+        out = nav.step(seen, report, sim.time, report_at)
         if first_plan is None:
             first_plan = out.plan
         events.extend(out.status.events)

@@ -84,15 +84,38 @@ def test_history_interpolates_extrapolates_and_refuses() -> None:
         h.at(7.5)  # older than the 4 samples kept
 
 
+def reference(ranges, angles, laser: Pose2, voxel: float, cap: int) -> np.ndarray:
+    """The circles of the module docstring, return by return in plain Python."""
+    cells: dict[tuple[int, int], list[tuple[float, float, float]]] = {}
+    for r, a in zip(ranges, angles, strict=True):
+        if not (0.05 <= r <= 3.5):
+            continue
+        x, y = laser.x + r * math.cos(laser.yaw + a), laser.y + r * math.sin(laser.yaw + a)
+        cells.setdefault((math.floor(x / voxel), math.floor(y / voxel)), []).append((x, y, r))
+    out = []
+    for returns in sorted(cells.values(), key=lambda rs: min(r for _, _, r in rs))[:cap]:
+        cx = sum(x for x, _, _ in returns) / len(returns)
+        cy = sum(y for _, y, _ in returns) / len(returns)
+        spread = max(math.hypot(x - cx, y - cy) for x, y, _ in returns)
+        gap = min(r for _, _, r in returns) * math.sin(abs(angles[1] - angles[0]) / 2)
+        out.append((cx, cy, max(spread, gap)))
+    return np.array(out)
+
+
 def test_scan_drops_bad_ranges_and_bins_on_a_voxel_grid() -> None:
     conv = ScanConverter(voxel_size=0.1, max_obstacles=100)
     ranges = np.array([1.0, np.nan, np.inf, -np.inf, 0.01, 9.0, 1.02, 2.01], dtype=np.float32)
     scan = decode_scan(encode_scan(NOW, "laser", 0.0, 0.001, 0.05, 3.5, ranges))
     out = conv.convert(scan, Pose2(0.0, 0.0, 0.0))
     assert out.returns == 3 and out.beams == 8
-    # 1.0 and 1.02 (0.001 rad apart) share the cell [1.0, 1.1) x [0, 0.1); 2.01 is its own
-    np.testing.assert_allclose(out.circles[:, :2], [[1.05, 0.05], [2.05, 0.05]])
-    np.testing.assert_allclose(out.circles[:, 2], 0.1 * math.sqrt(0.5))
+    # 1.0 and 1.02 (0.006 rad apart) share the cell [1.0, 1.1) x [0, 0.1): one circle on
+    # their mean covering both; 2.01 gets its own, of half the gap between two beams there
+    angles = 0.001 * np.arange(8)
+    np.testing.assert_allclose(out.circles, reference(ranges.astype(float), angles,
+                                                      Pose2(0, 0, 0), 0.1, 100), rtol=1e-6)
+    assert out.circles[0, 2] == pytest.approx(math.hypot(1.02 * math.cos(0.006) - 1.0,
+                                                         1.02 * math.sin(0.006)) / 2, rel=1e-5)
+    assert out.circles[1, 2] == pytest.approx(2.01 * math.sin(0.0005), rel=1e-5)
     for r, a in ((1.0, 0.0), (1.02, 0.006), (2.01, 0.007)):  # each return inside a circle
         p = np.array([r * math.cos(a), r * math.sin(a)])
         assert np.min(np.hypot(*(out.circles[:, :2] - p).T) - out.circles[:, 2]) <= 1e-6
@@ -106,15 +129,9 @@ def test_scan_keeps_the_nearest_cells_and_moves_with_the_laser() -> None:
     laser = Pose2(2.01, 3.01, math.pi / 2)
     out = conv.convert(scan, laser)
     assert len(out.circles) == 10
-    # the cells of the nearest returns, computed return by return
-    angles = math.pi / 2 - math.pi + 2 * math.pi / n * np.arange(n)
-    cells: list[tuple[int, int]] = []
-    for r, a in zip(ranges.astype(float), angles, strict=True):
-        cell = (math.floor((2.01 + r * math.cos(a)) / 0.05),
-                math.floor((3.01 + r * math.sin(a)) / 0.05))
-        if cell not in cells:
-            cells.append(cell)
-    np.testing.assert_allclose(out.circles[:, :2], (np.array(cells[:10]) + 0.5) * 0.05)
+    angles = -math.pi + 2 * math.pi / n * np.arange(n)
+    np.testing.assert_allclose(out.circles, reference(ranges.astype(float), angles, laser,
+                                                      0.05, 10), rtol=1e-6, atol=1e-9)
     # beam 0 points backwards from a laser facing +y: the nearest return is below the laser
     assert out.circles[0, 1] < 3.01 - 0.4 and abs(out.circles[0, 0] - 2.01) < 0.05
 
@@ -250,3 +267,36 @@ def test_settings_defaults_keys_and_uniqueness(tmp_path) -> None:
     loaded = load_robots('[{"robot_id": "r2", "command": "twist_stamped"}]', path)
     assert [x.robot_id for x in loaded.robots] == ["r2", "tb3"]
     assert loaded.robots[1].frames.base == "base_footprint"
+
+
+# ------------------------------------------------------------------ the offline ROS 2 path
+def test_offline_run_through_the_ros2_path_arrives_clear_of_a_sensed_obstacle() -> None:
+    from service.core import GridMap, Obstacle, RobotState
+    from service.offline import RunOptions, run_simulation
+    from service.sim import RangeSensor
+    from service.sim.ros2 import Drift, Ros2Perception
+
+    seen = Ros2Perception(laser_x=0.1, drift=Drift(0.3, -0.2, 0.05, 0.01, 0.0, 0.002))
+    truth = RobotState(2.0, 1.0, 0.5, 0.3, 0.1, 0.0)
+    state, none = seen.perceive(truth, None, 4.0)
+    assert none is None
+    assert (state.x, state.y, state.theta) == pytest.approx((2.0, 1.0, 0.5))
+    assert seen.sensor_pose(truth)[:2] == pytest.approx((2.0 + 0.1 * math.cos(0.5),
+                                                         1.0 + 0.1 * math.sin(0.5)))
+    data = np.zeros((12, 24), dtype=np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
+    grid = GridMap(data, 0.5)
+    scan = RangeSensor().scan(grid, seen.sensor_pose(truth))
+    _, report = seen.perceive(truth, scan, 4.05)
+    hits = scan.points
+    centres = np.array([(o.x, o.y) for o in report])
+    radii = np.array([o.radius for o in report])
+    assert (np.hypot(*(hits[:, None, :] - centres[None]).transpose(2, 0, 1)) - radii).min(
+        axis=1).max() \
+        <= 1e-9  # every return inside a circle, at its true place
+
+    options = RunOptions(perception=lambda: Ros2Perception(laser_x=0.1), max_time=120)
+    out = run_simulation(grid, (3.0, 3.0, 0.0), (10.5, 3.0), [Obstacle(6.5, 3.0, 0.3)],
+                         options=options)
+    assert out.success and out.collisions == 0, out.message
+    assert out.min_clearance > 0.0

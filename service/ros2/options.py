@@ -81,9 +81,9 @@ class Topics(_Frozen):
 
 
 class ScanOptions(_Frozen):
-    """Scan -> obstacles: returns are binned on a ``voxel_size`` [m] grid in the map frame, one
-    circle per occupied cell (centred on the cell, radius half its diagonal, so it covers every
-    return in the cell), at most ``max_obstacles`` of them, the nearest to the laser kept."""
+    """Scan -> obstacles (:mod:`service.ros2.scan`): returns are binned on a ``voxel_size`` [m]
+    grid in the map frame, one circle per occupied cell covering its returns, at most
+    ``max_obstacles`` of them, the nearest to the laser kept."""
 
     voxel_size: float = Field(0.05, ge=0.01, le=1.0, description="[m]")
     max_obstacles: int = Field(300, ge=1, le=10_000)

@@ -3,10 +3,13 @@
 Beam ``i`` points at ``angle_min + i * angle_increment`` in the laser frame. A return counts
 when ``range_min <= range <= range_max``: ``nan`` (no valid measurement), ``+inf`` (nothing
 within range) and ``-inf`` (too close, REP-117) are dropped with the rest. The returns are
-moved to the map frame with ``T_map_laser``, binned on a ``voxel_size`` grid there, and each
-occupied cell becomes one circle centred on the cell with radius half its diagonal (it covers
-every return in the cell; neighbouring cells' circles overlap, so nothing slips between them).
-When more than ``max_obstacles`` cells are occupied, those nearest to the laser are kept.
+moved to the map frame with ``T_map_laser`` and binned on a ``voxel_size`` grid there; the
+returns of each occupied cell become one circle: centred on their mean, its radius the larger
+of their farthest distance from it (the circle covers every return of the cell) and
+``range * sin(angle_increment / 2)`` at the cell's nearest return (half the gap between two
+beams there, as the simulated sensor reports a return, so that the circles of neighbouring
+beams on one surface meet and nothing slips between them). When more than ``max_obstacles``
+cells are occupied, those whose nearest return is nearest to the laser are kept, nearest first.
 """
 
 from __future__ import annotations
@@ -43,7 +46,6 @@ class ScanConverter:
             raise ValueError(f"max_obstacles must be >= 1, got {max_obstacles!r}")
         self.voxel_size = float(voxel_size)
         self.max_obstacles = int(max_obstacles)
-        self.radius = voxel_size * math.sqrt(0.5)
         self._layout: tuple[float, float, int] | None = None
         self._cos = self._sin = np.empty(0)
 
@@ -68,16 +70,21 @@ class ScanConverter:
         r = ranges[valid].astype(np.float64)
         lx, ly = r * cos[valid], r * sin[valid]
         c, s = math.cos(map_laser.yaw), math.sin(map_laser.yaw)
+        x = map_laser.x + c * lx - s * ly
+        y = map_laser.y + s * lx + c * ly
         v = self.voxel_size
-        ix = np.floor((map_laser.x + c * lx - s * ly) / v).astype(np.int64)
-        iy = np.floor((map_laser.y + s * lx + c * ly) / v).astype(np.int64)
-        order = np.argsort(r, kind="stable")  # nearest first: a cell's first return is its nearest
-        cells = (ix[order] << 32) + (iy[order] & 0xFFFFFFFF)
-        _, first = np.unique(cells, return_index=True)
-        first.sort()  # the cells in order of their nearest return
-        keep = order[first[:self.max_obstacles]]
-        circles = np.empty((len(keep), 3))
-        circles[:, 0] = (ix[keep] + 0.5) * v
-        circles[:, 1] = (iy[keep] + 0.5) * v
-        circles[:, 2] = self.radius
+        cells = (np.floor(x / v).astype(np.int64) << 32) + (
+            np.floor(y / v).astype(np.int64) & 0xFFFFFFFF)
+        order = np.argsort(cells, kind="stable")
+        x, y, r, cells = x[order], y[order], r[order], cells[order]
+        starts = np.flatnonzero(np.r_[True, cells[1:] != cells[:-1]])
+        count = np.diff(np.r_[starts, len(cells)])
+        cx = np.add.reduceat(x, starts) / count
+        cy = np.add.reduceat(y, starts) / count
+        group = np.repeat(np.arange(len(starts)), count)
+        spread = np.maximum.reduceat(np.hypot(x - cx[group], y - cy[group]), starts)
+        nearest = np.minimum.reduceat(r, starts)
+        radius = np.maximum(spread, nearest * math.sin(0.5 * abs(scan.angle_increment)))
+        keep = np.argsort(nearest, kind="stable")[:self.max_obstacles]
+        circles = np.column_stack([cx[keep], cy[keep], radius[keep]])
         return ScanObstacles(circles, k, len(ranges))

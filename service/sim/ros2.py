@@ -40,8 +40,10 @@ from link.ros2 import (
     encode_scan,
     encode_tf,
 )
-from service.core import RobotState
+from service.core import Obstacle, RobotState
 from service.ros2.frames import compose, inverse
+from service.ros2.options import Ros2Robot
+from service.ros2.robot import Ros2RobotState
 
 from .process import SimLoop
 from .sensor import Scan
@@ -180,3 +182,46 @@ class Ros2SimRobot(SimLoop):
         if scan is not None:
             self.link.publish_scan(scan, self.sensor.options.max_range)
         self.link.publish_state(state, self.sim.time)
+
+
+class Ros2Perception:
+    """The offline run's robot seen through the ROS 2 path (:class:`service.offline.Perception`,
+    simulated time): its odometry in a drifting ``odom`` frame, ``tf`` with the drift and
+    ``tf_static`` with the laser ``laser_x`` [m] ahead of the base, the scan (full circle,
+    ``max_range`` [m]) cast from that laser; each encoded as CDR and read back by the service's
+    :class:`~service.ros2.robot.Ros2RobotState`, as a bridged robot's messages are. Stamps are
+    ``epoch`` [s] plus the simulated time."""
+
+    def __init__(self, laser_x: float = 0.1, drift: Drift = Drift(), max_range: float = 3.0,
+                 frames: Ros2Frames = Ros2Frames(), epoch: float = 1_800_000_000.0) -> None:
+        self.frames, self.drift, self.epoch = frames, drift, epoch
+        self.max_range = max_range
+        self.mount = Pose2(laser_x, 0.0, 0.0)
+        self.now = epoch
+        self.state = Ros2RobotState(
+            Ros2Robot(robot_id="sim", frames={"map": frames.map, "odom": frames.odom,
+                                              "base": frames.base, "laser": frames.laser}),
+            wall_clock=lambda: self.now)
+        self.state.on_tf(encode_tf([TransformIn(epoch, frames.base, frames.laser, self.mount)]),
+                         static=True)
+
+    def sensor_pose(self, state: RobotState) -> tuple[float, float, float]:
+        p = compose(Pose2(state.x, state.y, state.theta), self.mount)
+        return p.x, p.y, p.yaw
+
+    def perceive(self, state: RobotState, scan: Scan | None,
+                 t: float) -> tuple[RobotState, list[Obstacle] | None]:
+        self.now = stamp = self.epoch + t
+        f, map_odom = self.frames, self.drift.at(t)
+        base = compose(inverse(map_odom), Pose2(state.x, state.y, state.theta))
+        self.state.on_tf(encode_tf([TransformIn(stamp, f.map, f.odom, map_odom)]), static=False)
+        odom = self.state.on_odometry(encode_odometry(stamp, f.odom, f.base, base, state.v,
+                                                      state.omega))
+        seen = RobotState(odom.pose.x, odom.pose.y, odom.pose.theta, odom.v, odom.omega,
+                          state.stamp)
+        if scan is None:
+            return seen, None
+        n = len(scan.ranges)
+        payload = encode_scan(stamp, f.laser, -np.pi, 2 * np.pi / n, 0.0, self.max_range,
+                              scan.ranges)
+        return seen, self.state.on_scan(payload).obstacles
