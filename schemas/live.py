@@ -55,6 +55,8 @@ class LiveRobot(WireModel):
     command: tuple[float, float] | None = None
     radius: float | None = Field(None, description="footprint radius [m]")
     limits: LiveLimits | None = None
+    warnings: list[str] = Field(default_factory=list, description="the robot's link warnings "
+                                "as 'key: reason' (details in GET /v1/robots/{id})")
 
 
 class LiveFrame(WireModel):

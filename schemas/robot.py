@@ -34,9 +34,9 @@ class Vector3(WireModel):
 class Pose2D(WireModel):
     """Planar pose: ``x``, ``y`` [m] and heading ``theta`` [rad, CCW from +x]."""
 
-    x: Finite
-    y: Finite
-    theta: Finite = 0.0
+    x: Finite = Field(description="[m], map frame")
+    y: Finite = Field(description="[m], map frame")
+    theta: Finite = Field(0.0, description="heading [rad], counter-clockwise from +x")
 
 
 class VelocityCommand(WireModel):
@@ -48,26 +48,29 @@ class VelocityCommand(WireModel):
     ``epoch`` is lower than the highest it has seen.
     """
 
-    seq: int = Field(ge=0)
-    stamp: Finite
+    seq: int = Field(ge=0, description="+1 per command of one source")
+    stamp: Finite = Field(description="when the service sent it: wall-clock UNIX time [s]")
     source: str = Field(default="", max_length=64, description="controlling service id")
     epoch: int = Field(default=0, ge=0, description="the controller lease's epoch: the robot "
                        "drops commands of an epoch lower than the highest it has seen (a "
                        "replica that lost the robot); 0 for a controller without leases")
-    linear: Vector3 = Vector3()
-    angular: Vector3 = Vector3()
+    linear: Vector3 = Field(Vector3(), description="linear.x: forward speed [m/s] (y, z: 0)")
+    angular: Vector3 = Field(Vector3(), description="angular.z: yaw rate [rad/s], "
+                                                    "counter-clockwise (x, y: 0)")
 
 
 class Odometry(WireModel):
     """Robot -> service on ``{prefix}/robots/{id}/odom``: pose in ``frame_id``, forward speed
     ``v`` [m/s], yaw rate ``omega`` [rad/s], ``stamp`` [s] of the measurement."""
 
-    seq: int = Field(default=0, ge=0)
-    stamp: Finite
-    frame_id: str = Field(default="map", max_length=64)
-    pose: Pose2D
-    v: Finite = 0.0
-    omega: Finite = 0.0
+    seq: int = Field(default=0, ge=0, description="+1 per message (informational)")
+    stamp: Finite = Field(description="when the pose was measured: wall-clock UNIX time [s] "
+                                      "(time.time()), not a monotonic clock")
+    frame_id: str = Field(default="map", max_length=64,
+                          description="frame of the pose: the service's map frame, 'map'")
+    pose: Pose2D = Field(description="the robot's pose in the map frame")
+    v: Finite = Field(0.0, description="forward speed [m/s]")
+    omega: Finite = Field(0.0, description="yaw rate [rad/s], counter-clockwise")
     footprint: NonNegative | None = Field(
         None, le=100.0, description="footprint radius [m], for the other robots' navigation "
                                     "(unset: the service assumes its default robot radius)")
@@ -80,21 +83,24 @@ class SensedObstacle(WireModel):
     """A circular obstacle seen by the robot: centre ``x``, ``y`` [m], ``radius`` [m] (0 for a
     point, e.g. one range return) and its velocity ``vx``, ``vy`` [m/s] when known."""
 
-    x: Finite
-    y: Finite
-    radius: NonNegative = 0.0
-    vx: Finite = 0.0
-    vy: Finite = 0.0
+    x: Finite = Field(description="centre [m], map frame")
+    y: Finite = Field(description="centre [m], map frame")
+    radius: NonNegative = Field(0.0, description="[m]; 0 for a point (one range return)")
+    vx: Finite = Field(0.0, description="velocity [m/s], map frame (0 when unknown)")
+    vy: Finite = Field(0.0, description="velocity [m/s], map frame (0 when unknown)")
 
 
 class SensedObstacles(WireModel):
     """Robot -> service on ``{prefix}/robots/{id}/obstacles``: everything the sensor sees now
     (an empty list means nothing in range), in ``frame_id``."""
 
-    seq: int = Field(default=0, ge=0)
-    stamp: Finite
-    frame_id: str = Field(default="map", max_length=64)
-    obstacles: list[SensedObstacle] = Field(default_factory=list, max_length=10_000)
+    seq: int = Field(default=0, ge=0, description="+1 per message (informational)")
+    stamp: Finite = Field(description="when the sensor saw them: wall-clock UNIX time [s]")
+    frame_id: str = Field(default="map", max_length=64,
+                          description="frame of the circles: the service's map frame, 'map'")
+    obstacles: list[SensedObstacle] = Field(
+        default_factory=list, max_length=10_000,
+        description="everything in range now, at most 10,000 circles (empty: nothing in range)")
 
 
 # ----------------------------------------------------------------------------- navigation
@@ -113,9 +119,11 @@ class NavState(StrEnum):
 
 
 class SensingState(StrEnum):
-    """The robot's obstacle stream: ``fresh``, ``stale`` (the robot is held), ``lost`` (the
+    """The robot's obstacle stream: ``waiting`` (no report yet, within ``sensor_timeout`` of the
+    start: driven on the map alone), ``fresh``, ``stale`` (the robot is held), ``lost`` (the
     navigation failed) or ``none`` (the robot declared no obstacle sensor)."""
 
+    WAITING = "waiting"
     FRESH = "fresh"
     STALE = "stale"
     LOST = "lost"
@@ -296,8 +304,38 @@ class TrajectoryPoint(WireModel):
     omega: float
 
 
+class LinkFault(StrEnum):
+    """Why the service could not use (or only warns about) a payload on the robot link:
+    ``undecodable`` (not JSON, or not the message's schema: a bare list, an unknown or missing
+    field), ``unknown_frame`` (``frame_id`` is not ``map``), ``clock_skew`` (``stamp`` far off the
+    service's wall clock; the payload is used), ``oversized`` (over the payload limit),
+    ``invalid_id`` (the key's robot id breaks the id rule), ``unknown_robot`` (obstacles before
+    the robot's odometry or token), ``limit`` (the registry is full)."""
+
+    UNDECODABLE = "undecodable"
+    UNKNOWN_FRAME = "unknown_frame"
+    CLOCK_SKEW = "clock_skew"
+    OVERSIZED = "oversized"
+    INVALID_ID = "invalid_id"
+    UNKNOWN_ROBOT = "unknown_robot"
+    LIMIT = "limit"
+
+
+class LinkWarning(WireModel):
+    """A standing problem with what a robot publishes on ``key``: it stays until a payload on
+    that key is used without it (docs/robots.md, Mistakes)."""
+
+    key: str = Field(description="the Zenoh key the payloads came on")
+    reason: LinkFault
+    message: str = Field(description="what is wrong, e.g. the first validation error")
+    count: int = Field(description="payloads with this fault so far")
+    last_seen: float = Field(description="when the latest came: wall-clock UNIX time [s]")
+
+
 class RobotSummary(WireModel):
-    """A robot the service has heard of: ``online`` while its liveliness token is there."""
+    """A robot the service has heard of: ``online`` while its liveliness token is there (a
+    robot that declares none is listed ``online: false``); ``warnings``: what it publishes that
+    the service cannot use (or only with a caveat)."""
 
     robot_id: RobotId
     online: bool
@@ -308,6 +346,7 @@ class RobotSummary(WireModel):
     odometry: Odometry | None = None
     odometry_age: float | None = Field(None, description="since the last odometry [s]")
     navigation: NavigationStatus | None = Field(None, description="the latest session")
+    warnings: list[LinkWarning] = Field(default_factory=list)
 
 
 class RobotDetail(RobotSummary):
@@ -321,7 +360,11 @@ class RobotDetail(RobotSummary):
 
 
 class RobotList(WireModel):
+    """Every robot heard of; ``warnings``: recent samples of robots that got no record (an id
+    that breaks the id rule, obstacles before odometry), the latest per key, bounded."""
+
     robots: list[RobotSummary]
+    warnings: list[LinkWarning] = Field(default_factory=list)
 
 
 class NavigateResponse(WireModel):

@@ -113,6 +113,11 @@ def register_link_metrics(metrics: Metrics, registry: RobotRegistry) -> None:
     metrics.family("fusionnav_zenoh_oversized_payloads_total", "counter",
                    "Robot-link payloads over FUSIONNAV_MAX_PAYLOAD_BYTES, dropped unread.",
                    lambda: {(("key", k),): n for k, n in snapshot()[1].items()})
+    metrics.family("fusionnav_zenoh_link_faults_total", "counter",
+                   "Robot-link payloads the service could not use (or, clock_skew, only with a "
+                   "caveat), by robot ('*': no record), key and reason (docs/robots.md).",
+                   lambda: {(("robot", r), ("key", k), ("reason", f.value)): n
+                            for (r, k, f), n in registry.faults.reasons().items()})
     metrics.family("fusionnav_zenoh_ignored_robots_total", "counter",
                    "Samples of robots given no record, by reason (limit: FUSIONNAV_MAX_ROBOTS "
                    "reached, invalid_id, unknown: obstacles or a route first).",
@@ -232,8 +237,11 @@ _NAVIGATE_ERRORS = problem_responses(
 @router.get("", response_model=RobotList, responses=_ERRORS, summary="List the robots",
             dependencies=[require("robots:read")])
 async def list_robots(plane: Control) -> Response:
-    """Every robot heard of (odometry or liveliness), with its latest navigation status."""
-    return model_response(RobotList(robots=plane.summaries()))
+    """Every robot heard of (odometry or liveliness), with its latest navigation status and its
+    link ``warnings``; the list's own ``warnings`` are recent samples of ids that got no record
+    (an id breaking the rule, obstacles before odometry)."""
+    return model_response(RobotList(robots=plane.summaries(),
+                                    warnings=plane.registry.faults.recent_warnings()))
 
 
 @router.get("/{robot_id}", response_model=RobotDetail, responses=_ERRORS,

@@ -182,7 +182,9 @@ class LiveFeed:
                              omega=odom.omega) if odom is not None else None)
             robot = LiveRobot(robot_id=rec.robot_id, online=rec.online and not rec.gone,
                                pose=pose, odom_age=now - rec.odom_at if odom else None,
-                               obstacles=obstacles)
+                               obstacles=obstacles,
+                               warnings=[f"{w.key.rsplit('/', 1)[-1]}: {w.reason.value}"
+                                         for w in rec.warnings(plane.keys)])
             session = plane.session_of(rec.robot_id)
             if session is not None:
                 sessions[rec.robot_id] = session

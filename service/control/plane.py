@@ -324,4 +324,4 @@ class ControlPlane:
         return RobotSummary(robot_id=rec.robot_id, online=rec.online,
                             map_id=self.fleet.robot_map(rec, odom), odometry=odom,
                             odometry_age=self.clock() - rec.odom_at if odom is not None else None,
-                            navigation=status)
+                            navigation=status, warnings=rec.warnings(self.keys))

@@ -19,6 +19,14 @@ What a peer on the key space can make the service hold is bounded:
   logged at most once per robot per ``log_interval`` (with the number of lines held back). A
   bad odometry payload does not refresh the odometry's age: the age stays the one of the last
   good payload, so a robot sending garbage is lost after ``odom_timeout``.
+* a decoded odometry or obstacle report whose ``frame_id`` is not ``map`` is not used either
+  (the service cannot transform it); one whose ``stamp`` is more than ``max_stamp_skew`` off the
+  service's wall clock at receipt (a monotonic clock) is used, with a warning.
+
+Every such fault is also counted by (robot, key, reason) and, for a robot with a record, kept as
+a standing warning of the record (:meth:`RobotRecord.warnings`, ``GET /v1/robots/{id}``) until
+a payload on that key is used without it; faults of robots without a record are kept, the
+latest per key, in :attr:`LinkFaults.recent` (at most ``MAX_RECENT``).
 """
 
 from __future__ import annotations
@@ -26,16 +34,16 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections import defaultdict
+from collections import OrderedDict, defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import zenoh
 
 from link.codec import CodecError, decode
-from link.keys import KeySpace
+from link.keys import MAX_ID_LENGTH, TOPICS, KeySpace
 from schemas.base import Unknown
-from schemas.robot import Odometry, RouteAhead, SensedObstacles
+from schemas.robot import LinkFault, LinkWarning, Odometry, RouteAhead, SensedObstacles
 
 log = logging.getLogger(__name__)
 
@@ -43,6 +51,12 @@ UNKNOWN = "*"
 """The robot label of bad payloads from ids without a record."""
 MAX_REASON = 300
 """Longest decoding error quoted in a warning [characters] (a report can hold 10,000 errors)."""
+MAX_RECENT = 50
+"""Faults of robots without a record kept for ``GET /v1/robots`` (the latest per key)."""
+FRAMES = ("map",)
+"""The ``frame_id`` values the service uses odometry and obstacles in (its map frame)."""
+UNUSABLE = (LinkFault.UNDECODABLE, LinkFault.UNKNOWN_FRAME, LinkFault.OVERSIZED)
+"""Faults that make the service drop the payload (``clock_skew`` only warns)."""
 
 
 @dataclass(frozen=True)
@@ -54,6 +68,8 @@ class RegistryLimits:
     max_robots: int = 1000
     max_payload_bytes: int = 2 * 1024 * 1024
     log_interval: float = 10.0
+    max_stamp_skew: float = 5.0
+    """stamps further than this off the service's wall clock get a ``clock_skew`` warning [s]"""
 
     def __post_init__(self) -> None:
         if self.max_robots < 1:
@@ -67,9 +83,11 @@ class RegistryLimits:
 class LinkFaults:
     """Counts of what the registry refused, and the per-robot rate limit of its warnings."""
 
-    def __init__(self, log_interval: float, clock: Callable[[], float]) -> None:
+    def __init__(self, log_interval: float, clock: Callable[[], float],
+                 keys: KeySpace | None = None) -> None:
         self.log_interval = log_interval
         self.clock = clock
+        self.keys = keys or KeySpace()
         self.bad_payloads: dict[tuple[str, str], int] = defaultdict(int)
         """(robot id or ``*``, key) -> payloads that did not decode."""
         self.oversized: dict[str, int] = defaultdict(int)
@@ -77,30 +95,70 @@ class LinkFaults:
         self.ignored: dict[str, int] = defaultdict(int)
         """reason (``limit``, ``invalid_id``, ``unknown``) -> samples of robots that get no
         record (``unknown``: obstacle reports or routes of a robot without a record)."""
+        self.by_reason: dict[tuple[str, str, LinkFault], int] = defaultdict(int)
+        """(robot id or ``*``, key, reason) -> faults (every kind, ``clock_skew`` included)."""
+        self.recent: OrderedDict[str, LinkWarning] = OrderedDict()
+        """Zenoh key -> the latest fault of a robot without a record (at most MAX_RECENT)."""
         self._lock = threading.Lock()
         self._last_log: dict[str, tuple[float, int]] = {}  # robot -> (logged at, held back)
 
-    def bad(self, robot: str, key: str, error: CodecError, robot_id: str) -> None:
+    def bad(self, robot: str, key: str, error: CodecError, robot_id: str) -> str:
         """Count a bad ``key`` payload of ``robot`` (``*`` for one without a record) sent by
-        ``robot_id``."""
+        ``robot_id``; the reason quoted in the warning."""
         with self._lock:
             self.bad_payloads[(robot, key)] += 1
         text = str(error)
-        self.warn(robot, "robot %s: ignoring a bad %s payload: %s", robot_id, key,
-                  text if len(text) <= MAX_REASON else text[:MAX_REASON] + "...")
+        reason = text if len(text) <= MAX_REASON else text[:MAX_REASON] + "..."
+        self.fault(robot, key, LinkFault.UNDECODABLE, self.key_of(robot_id, key), reason)
+        self.warn(robot, "robot %s: ignoring a bad %s payload: %s", robot_id, key, reason)
+        return reason
 
     def too_big(self, robot: str, key: str, size: int, limit: int, robot_id: str) -> None:
         """Count a ``key`` payload over ``limit`` bytes (warnings as in :meth:`bad`)."""
         with self._lock:
             self.oversized[key] += 1
+        self.fault(robot, key, LinkFault.OVERSIZED, self.key_of(robot_id, key),
+                   f"a {size}-byte payload, over the limit of {limit} bytes")
         self.warn(robot, "robot %s: dropped a %d-byte %s payload (limit %d bytes)", robot_id,
                   size, key, limit)
 
-    def ignore(self, reason: str, message: str, *args: object) -> None:
-        """Count a sample of a robot that gets no record (warnings share the ``*`` limit)."""
+    def ignore(self, reason: str, message: str, *args: object, key: str = "",
+               fault: LinkFault | None = None) -> None:
+        """Count a sample of a robot that gets no record (warnings share the ``*`` limit);
+        ``key``, ``fault``: remember it in :attr:`recent`."""
         with self._lock:
             self.ignored[reason] += 1
+        if fault is not None:
+            topic = key.rsplit("/", 1)[-1]
+            self.fault(UNKNOWN, topic if topic in TOPICS else "liveliness", fault, key,
+                       message % args)
         self.warn(UNKNOWN, message, *args)
+
+    def key_of(self, robot_id: str, key: str) -> str:
+        """The Zenoh key of ``robot_id``'s stream ``key`` (``odom``, ``obstacles``...)."""
+        return f"{self.keys.prefix}/robots/{robot_id}/{key}"
+
+    def fault(self, robot: str, key: str, reason: LinkFault, where: str,
+              message: str | None = None) -> None:
+        """Count a ``reason`` fault of ``robot`` (``*``) on the stream ``key``; for ``*`` with a
+        ``message``, keep it in :attr:`recent` under the Zenoh key ``where`` (a record keeps
+        its own, :meth:`RobotRecord.flag`)."""
+        with self._lock:
+            self.by_reason[(robot, key, reason)] += 1
+            if robot != UNKNOWN or message is None:
+                return
+            where = where[:200]
+            old = self.recent.pop(where, None)
+            self.recent[where] = LinkWarning(key=where, reason=reason, message=message,
+                                             count=1 if old is None else old.count + 1,
+                                             last_seen=time.time())
+            while len(self.recent) > MAX_RECENT:
+                self.recent.popitem(last=False)
+
+    def recent_warnings(self) -> list[LinkWarning]:
+        """The latest faults of robots without a record, newest first."""
+        with self._lock:
+            return list(reversed(self.recent.values()))
 
     def warn(self, robot: str, message: str, *args: object) -> None:
         """Log a warning unless one was logged for ``robot`` less than ``log_interval`` ago."""
@@ -118,6 +176,11 @@ class LinkFaults:
         """Copies of ``(bad_payloads, oversized, ignored)``."""
         with self._lock:
             return dict(self.bad_payloads), dict(self.oversized), dict(self.ignored)
+
+    def reasons(self) -> dict[tuple[str, str, LinkFault], int]:
+        """A copy of :attr:`by_reason`."""
+        with self._lock:
+            return dict(self.by_reason)
 
 
 Stamped = tuple[bytes | None, float]
@@ -140,6 +203,8 @@ class RobotRecord:
     _obstacles: Stamped = (None, 0.0)
     _route: Stamped = (None, 0.0)
     _decoded: dict[str, tuple[bytes, object | None, float]] = field(default_factory=dict)
+    _flags: dict[tuple[str, LinkFault], tuple[int, str, float]] = field(default_factory=dict)
+    max_stamp_skew: float = 5.0
 
     @property
     def odom_payload(self) -> bytes | None:
@@ -187,21 +252,85 @@ class RobotRecord:
         try:
             value: object | None = decode(payload, model, unknown=unknown)
         except CodecError as exc:
-            good, good_at = (None, 0.0) if cached is None else (cached[1], cached[2])
-            self._decoded[name] = (payload, good, good_at)
-            if getattr(self, attr) is stamped:  # unless a newer payload came meanwhile
-                setattr(self, attr, (payload, good_at))
             if self.faults is not None:
-                self.faults.bad(self.robot_id, name, exc, self.robot_id)
-            return good
+                reason = self.faults.bad(self.robot_id, name, exc, self.robot_id)
+                self.flag(name, LinkFault.UNDECODABLE, reason)
+            return self._keep_good(name, stamped, cached)
+        frame = getattr(value, "frame_id", FRAMES[0])
+        if frame not in FRAMES:
+            self._fault(name, LinkFault.UNKNOWN_FRAME, f"frame_id {frame!r} is not the map "
+                        f"frame ({', '.join(FRAMES)}): obstacles and poses must be in the "
+                        f"map frame")
+            return self._keep_good(name, stamped, cached)
+        for reason in UNUSABLE:
+            self._flags.pop((name, reason), None)
+        self._check_stamp(name, value, at)
         self._decoded[name] = (payload, value, at)
         return value
 
-    def store(self, name: str, payload: bytes, at: float, value: object | None = None) -> None:
+    def _keep_good(self, name: str, stamped: Stamped,
+                   cached: tuple[bytes, object | None, float] | None) -> object | None:
+        """A payload that cannot be used: keep the last good value and its receive time."""
+        payload = stamped[0]
+        good, good_at = (None, 0.0) if cached is None else (cached[1], cached[2])
+        self._decoded[name] = (payload, good, good_at)  # type: ignore[assignment]
+        if getattr(self, f"_{name}") is stamped:  # unless a newer payload came meanwhile
+            setattr(self, f"_{name}", (payload, good_at))
+        return good
+
+    def _check_stamp(self, name: str, value: object, at: float) -> None:
+        """Warn (``clock_skew``) when a stamp is far off the wall clock at receipt (``at`` on
+        the registry's clock); the payload is used all the same."""
+        stamp = getattr(value, "stamp", None)
+        if stamp is None or self.faults is None or name == "route":
+            return
+        received = time.time() - (self.faults.clock() - at)
+        skew = stamp - received
+        if abs(skew) <= self.max_stamp_skew:
+            self._flags.pop((name, LinkFault.CLOCK_SKEW), None)
+            return
+        self._fault(name, LinkFault.CLOCK_SKEW,
+                    f"stamp {stamp:.3f} is {skew:+.1f} s off the service's wall clock (limit "
+                    f"{self.max_stamp_skew:g} s): stamps must be wall-clock UNIX time "
+                    f"(time.time()), not a monotonic clock; ages are measured on receipt")
+
+    def _fault(self, name: str, reason: LinkFault, message: str) -> None:
+        """Count, log (rate-limited) and flag a fault of this robot's stream ``name``."""
+        self.flag(name, reason, message)
+        if self.faults is not None:
+            self.faults.fault(self.robot_id, name, reason, "")
+            self.faults.warn(self.robot_id, "robot %s: %s payload: %s: %s", self.robot_id,
+                             name, reason.value, message)
+
+    def flag(self, name: str, reason: LinkFault, message: str) -> None:
+        """A standing warning on the stream ``name`` (counted, with the latest message)."""
+        count = self._flags.get((name, reason), (0, "", 0.0))[0]
+        self._flags[(name, reason)] = (count + 1, message, time.time())
+
+    def warnings(self, keys: KeySpace) -> list[LinkWarning]:
+        """The standing warnings of the robot's streams (the latest payloads decoded first)."""
+        self.odometry()
+        self.obstacles()
+        return [LinkWarning(key=keys.robot_topic(self.robot_id, name), reason=reason,
+                            message=message, count=count, last_seen=seen)
+                for (name, reason), (count, message, seen) in sorted(dict(self._flags).items())]
+
+    def explain(self, reason: str | None, message: str | None) -> str | None:
+        """``message`` of a navigation held or ended with ``reason``, plus why the robot's own
+        payloads could not be used when that is the cause (``SENSOR_STALE``/``SENSOR_LOST``:
+        obstacle reports, ``ROBOT_LOST``: odometry)."""
+        name = {"SENSOR_STALE": "obstacles", "SENSOR_LOST": "obstacles",
+                "ROBOT_LOST": "odom"}.get(reason or "")
+        flags = dict(self._flags)
+        causes = [f"{r.value}: {flags[(name, r)][1]}" for r in UNUSABLE if (name, r) in flags]
+        if not causes:
+            return message
+        what = "obstacle reports" if name == "obstacles" else "odometry payloads"
+        return f"{message or reason}; {what} arrive but cannot be used: {'; '.join(causes)}"
+
+    def store(self, name: str, payload: bytes, at: float) -> None:
         """The stream ``name``'s (``odom``, ``obstacles``, ``route``) new payload received at
-        ``at`` [s]; ``value``: its decoded message when already known."""
-        if value is not None:
-            self._decoded[name] = (payload, value, at)
+        ``at`` [s]."""
         setattr(self, f"_{name}", (payload, at))
 
 
@@ -213,7 +342,7 @@ class RobotRegistry:
         self.keys = keys
         self.clock = clock
         self.limits = limits or RegistryLimits()
-        self.faults = LinkFaults(self.limits.log_interval, clock)
+        self.faults = LinkFaults(self.limits.log_interval, clock, keys)
         self._robots: dict[str, RobotRecord] = {}
         self._lock = threading.Lock()
 
@@ -247,11 +376,13 @@ class RobotRegistry:
         with self._lock:
             rec = self._robots.get(robot_id)
             if rec is None and len(self._robots) < self.limits.max_robots:
-                rec = self._robots[robot_id] = RobotRecord(robot_id, faults=self.faults)
+                rec = self._robots[robot_id] = RobotRecord(
+                    robot_id, faults=self.faults, max_stamp_skew=self.limits.max_stamp_skew)
         if rec is None:
             self.faults.ignore("limit", "robot %s ignored: the registry holds its "
                                "limit of %d robots (FUSIONNAV_MAX_ROBOTS)", robot_id,
-                               self.limits.max_robots)
+                               self.limits.max_robots, key=self.keys.robot_alive(robot_id),
+                               fault=LinkFault.LIMIT)
         return rec
 
     # ------------------------------------------------------------------ zenoh callbacks
@@ -259,15 +390,20 @@ class RobotRegistry:
         key = str(sample.key_expr)
         rid = self.keys.robot_id_of(key)
         if rid is None:
-            self.faults.ignore("invalid_id", "ignored a sample on %r: not a valid robot "
-                               "id", key[:200])
+            self.faults.ignore("invalid_id", "ignored a sample on %r: not a valid robot id "
+                               "(1 to %d letters, digits, '_' or '-'; no '.', '/', '*')",
+                               key[:200], MAX_ID_LENGTH, key=key, fault=LinkFault.INVALID_ID)
         return rid
 
     def _payload(self, sample: zenoh.Sample, rid: str, key: str) -> bytes | None:
         size = len(sample.payload)
         if size > self.limits.max_payload_bytes:
-            self.faults.too_big(rid if rid in self._robots else UNKNOWN, key, size,
+            rec = self._robots.get(rid)
+            self.faults.too_big(rid if rec is not None else UNKNOWN, key, size,
                                 self.limits.max_payload_bytes, rid)
+            if rec is not None:
+                rec.flag(key, LinkFault.OVERSIZED, f"a {size}-byte payload, over the limit of "
+                         f"{self.limits.max_payload_bytes} bytes (FUSIONNAV_MAX_PAYLOAD_BYTES)")
             return None
         return sample.payload.to_bytes()
 
@@ -280,14 +416,14 @@ class RobotRegistry:
         rec = self._robots.get(rid)
         if rec is None:  # an unknown robot: only valid odometry makes it known
             try:
-                value = decode(payload, Odometry, unknown="forbid")
+                decode(payload, Odometry, unknown="forbid")
             except CodecError as exc:
                 self.faults.bad(UNKNOWN, "odom", exc, rid)
                 return
             rec = self.record(rid)
             if rec is None:
                 return
-            rec.store("odom", payload, at, value)
+            rec.store("odom", payload, at)  # decoded again by the reader, which checks it
         else:
             rec.store("odom", payload, at)
         rec.wake.set()
@@ -306,7 +442,8 @@ class RobotRegistry:
         rec = self._robots.get(rid)
         if rec is None:  # obstacle reports and routes alone make no record
             self.faults.ignore("unknown", "robot %s: ignored %s before its odometry or "
-                               "liveliness token", rid, name)
+                               "liveliness token", rid, name, key=self.faults.key_of(rid, name),
+                               fault=LinkFault.UNKNOWN_ROBOT)
             return
         payload = self._payload(sample, rid, name)
         if payload is not None:

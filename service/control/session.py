@@ -362,16 +362,20 @@ class NavigationSession:
 
     def _status(self, events: list[NavEvent], **override: object) -> NavigationStatus:
         """The status: the navigator's part (:func:`convert.status_fields`, with ``override``
-        of the session's own ends), the session's figures and ``events``."""
+        of the session's own ends, the message completed by the robot record's
+        :meth:`~service.control.registry.RobotRecord.explain`), the session's figures and
+        ``events``."""
         nav = self.navigator
         waypoints = nav.waypoints if nav.waypoints is not None else np.zeros((0, 2))
         i = self._index
         key_point = (Point2D(x=float(waypoints[i][0]), y=float(waypoints[i][1]))
                      if 0 <= i < len(waypoints) else None)
         self._seq += 1
+        fields = {**convert.status_fields(self._nav_status), **override}
+        fields["message"] = self.record.explain(fields["reason"], fields["message"])
         return NavigationStatus(
             robot_id=self.robot_id, session_id=self.session_id, seq=self._seq, stamp=time.time(),
-            **{**convert.status_fields(self._nav_status), **override}, goal=self.goal,
+            **fields, goal=self.goal,
             current_key_point=i, waypoints=len(waypoints), key_point=key_point,
             distance_remaining=self._remaining if math.isfinite(self._remaining) else None,
             elapsed=(self._last.stamp - self.started) if self._last is not None else 0.0,

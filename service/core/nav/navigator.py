@@ -155,7 +155,7 @@ class FusionNavigator:
         self._last_replan = -math.inf
         self._memory_seen = 0  # remembered cells when the path was last checked
         self._recovery: Recovery | None = None
-        self._freshness = Freshness.NONE if o.sensing == Sensing.NONE else Freshness.FRESH
+        self._freshness = Freshness.NONE if o.sensing == Sensing.NONE else Freshness.WAITING
         self._paused_at: float | None = None
         self._pause_message = ""
         self._yield_at: float | None = None  # holding for another robot (the traffic rule)
@@ -339,7 +339,7 @@ class FusionNavigator:
         """Whether the robot must brake and hold because the obstacle stream is stale (paused)
         or lost (failed); resumes a pause when it is fresh again."""
         self._freshness = self.sensor.check(now, sensed_at)
-        if self._freshness in (Freshness.FRESH, Freshness.NONE):
+        if self._freshness in (Freshness.WAITING, Freshness.FRESH, Freshness.NONE):
             if self._paused_at is not None:
                 held = now - self._paused_at
                 self._event(now, EventKind.SENSOR_FRESH,

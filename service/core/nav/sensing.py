@@ -5,7 +5,9 @@ Chosen here (a safety engineer's reading of "stale"):
 
 * ``sensing="required"`` (default): the robot is expected to report what its sensor sees. The
   age of the stream is the time since its latest report or, before any report, since the
-  navigation started. Age ``<= sensor_timeout``: fresh, the navigator drives on the report.
+  navigation started. Age ``<= sensor_timeout``: fresh, the navigator drives on the report
+  (before any report: ``waiting``, driven on the map alone; a status never says fresh before a
+  report came).
   Older: stale, the navigator brakes to zero inside the dynamic window and holds (``paused``,
   reason ``SENSOR_STALE``) until a fresh report comes; older than ``sensor_lost_timeout``: the
   navigation fails with ``SENSOR_LOST``. So a robot that never reports gets ``sensor_timeout``
@@ -32,6 +34,7 @@ class Sensing(StrEnum):
 class Freshness(StrEnum):
     """The obstacle stream's state at one step."""
 
+    WAITING = "waiting"  # no report yet, within the timeout of the start (driven on the map)
     FRESH = "fresh"
     STALE = "stale"
     LOST = "lost"
@@ -78,7 +81,7 @@ class SensorWatch:
             if self._stale and report_at is not None:  # stale until this report came
                 self.stale_seconds += max(0.0, report_at - last)
             self._stale = False
-            return Freshness.FRESH
+            return Freshness.FRESH if report_at is not None else Freshness.WAITING
         onset = now - age + self.timeout  # when the stream turned stale
         self.stale_seconds += max(0.0, now - max(last, onset))
         self._stale = True
