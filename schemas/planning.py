@@ -15,15 +15,22 @@ PlannerName = Literal["jps", "improved_astar", "astar"]
 
 
 class PlanOptions(WireModel):
-    """Planner options (the defaults are those of the core's ``PlannerOptions``).
+    """Planner options (the defaults are those of the core's ``PlannerOptions``, except the
+    footprint).
 
     The inflation radius is ``robot_radius + safety_margin``; the service bounds it and the time
-    budget (``422`` beyond the bounds).
+    budget (``422`` beyond the bounds). Omitted, ``robot_radius`` and ``safety_margin`` are the
+    service's default footprint and margin, the ones ``navigate`` drives a robot with
+    (``GET /v1/defaults``; 0.2 m and 0.05 m), not a point robot: give ``0`` for a point. The
+    response states the values planned for.
     """
 
-    robot_radius: NonNegative = Field(0.0, le=10, description="robot footprint radius [m]")
-    safety_margin: NonNegative = Field(0.0, le=10,
-                                       description="extra distance kept from obstacles [m]")
+    robot_radius: NonNegative | None = Field(
+        None, le=10, description="robot footprint radius [m]; omitted: the service's default "
+                                 "(GET /v1/defaults, the footprint navigate drives)")
+    safety_margin: NonNegative | None = Field(
+        None, le=10, description="extra distance kept from obstacles [m]; omitted: the "
+                                 "service's default (GET /v1/defaults)")
     direction_mode: Literal[8, 5, 3] = Field(
         5, description="improved A* only: expand the 5 (or 3) directions within 90 (45) degrees "
                        "of the bearing to the goal, or all 8")
@@ -114,3 +121,7 @@ class PlanResponse(WireModel):
     planning_time_ms: float = Field(description="search plus post-processing [ms]")
     search_time_ms: float = Field(description="[ms]")
     postprocess_time_ms: float = Field(description="key points, Floyd and statistics [ms]")
+    robot_radius: float | None = Field(
+        None, description="the footprint radius planned for [m] (the request's, else the "
+                          "service's default)")
+    safety_margin: float | None = Field(None, description="the margin planned for [m]")

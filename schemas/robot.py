@@ -280,6 +280,30 @@ class NavigationOptions(WireModel):
                                         "[s] (default: FUSIONNAV_SENSOR_LOST_TIMEOUT)")
 
 
+class RobotConfig(WireModel):
+    """``PUT /v1/robots/{id}/config``: a robot's own settings, stored once: its footprint and
+    limits (``controller``: ``robot_radius``, ``safety_margin``, ``max_speed``...) and its
+    sensing (``navigation``: ``sensing``, ``sensor_timeout``...). A navigate request uses them
+    for every field it leaves out: the request's field, else the robot's config, else the
+    service's default (``GET /v1/defaults``)."""
+
+    controller: ControllerOptions = ControllerOptions()
+    navigation: NavigationOptions = NavigationOptions()
+
+
+class ServiceDefaults(WireModel):
+    """``GET /v1/defaults``: what applies to a field that neither the request nor the robot's
+    config gives: the global ``planner`` options of ``POST /v1/plan`` (and of a navigation that
+    gives ``options``), the DWA ``controller`` and the ``navigation`` options of
+    ``POST /v1/robots/{id}/navigate``, and the service's control loop."""
+
+    planner: PlanOptions
+    controller: ControllerOptions
+    navigation: NavigationOptions
+    control_rate: float = Field(description="navigation steps and commands per second [Hz]")
+    odom_timeout: float = Field(description="odometry older than this makes a robot lost [s]")
+
+
 class NavigateRequest(WireModel):
     """``POST /v1/robots/{id}/navigate``: drive the robot from its latest odometry to ``goal`` on
     the stored map ``map_id``. ``options`` are the global planner's; omitted, the inflation

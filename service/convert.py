@@ -112,10 +112,27 @@ def map_info(record: MapRecord) -> MapInfo:
 # ------------------------------------------------------------------------------ plans
 
 
-def planner_options(options: PlanOptions) -> dict[str, object]:
+DEFAULT_FOOTPRINT = (DWAOptions.robot_radius, DWAOptions.safety_margin)
+"""``(robot_radius, safety_margin)`` [m] of a request that gives none: the controller's
+defaults, the footprint a navigation drives with."""
+
+
+def footprint(options: PlanOptions | None,
+              default: tuple[float, float] = DEFAULT_FOOTPRINT) -> tuple[float, float]:
+    """``(robot_radius, safety_margin)`` [m] of ``options``, ``default`` where omitted."""
+    if options is None:
+        return default
+    radius, margin = options.robot_radius, options.safety_margin
+    return (default[0] if radius is None else radius, default[1] if margin is None else margin)
+
+
+def planner_options(options: PlanOptions,
+                    default: tuple[float, float] = DEFAULT_FOOTPRINT) -> dict[str, object]:
     """Wire options -> keyword options of :func:`service.core.plan` (the time budget becomes the
-    request's cancel-token deadline instead)."""
-    return options.model_dump(exclude={"time_budget_ms"})
+    request's cancel-token deadline instead; an omitted footprint is ``default``)."""
+    radius, margin = footprint(options, default)
+    return {**options.model_dump(exclude={"time_budget_ms"}), "robot_radius": radius,
+            "safety_margin": margin}
 
 
 def wire_field(field: str | None) -> str | None:
@@ -146,12 +163,17 @@ def _stats(stats: CorePathStats) -> dict[str, float | int | None]:
             "min_clearance": _finite(stats.min_clearance)}
 
 
-def plan_response_body(result: PlanResult, map_id: str | None) -> dict[str, Any]:
+def plan_response_body(result: PlanResult, map_id: str | None,
+                       planned_for: tuple[float, float] | None = None) -> dict[str, Any]:
     """A core :class:`PlanResult` -> the JSON-ready body of a :class:`schemas.PlanResponse`
-    (lengths [m], angles [rad], times [ms]; an infinite clearance as ``None``). Plain dicts,
+    (lengths [m], angles [rad], times [ms]; an infinite clearance as ``None``;
+    ``planned_for``: the ``(robot_radius, safety_margin)`` [m] it was planned for). Plain dicts,
     because building a model per path point costs more than the rest of the request;
     :func:`plan_response` validates the same body into the model."""
+    radius, margin = planned_for if planned_for is not None else (None, None)
     return {
+        "robot_radius": radius,
+        "safety_margin": margin,
         "planner": result.planner,
         "map_id": map_id,
         "path": _points(result.path),
@@ -172,9 +194,10 @@ def plan_response_body(result: PlanResult, map_id: str | None) -> dict[str, Any]
     }
 
 
-def plan_response(result: PlanResult, map_id: str | None) -> PlanResponse:
+def plan_response(result: PlanResult, map_id: str | None,
+                  planned_for: tuple[float, float] | None = None) -> PlanResponse:
     """A core :class:`PlanResult` -> :class:`schemas.PlanResponse`."""
-    return PlanResponse.model_validate(plan_response_body(result, map_id))
+    return PlanResponse.model_validate(plan_response_body(result, map_id, planned_for))
 
 
 # -------------------------------------------------------------------------- simulation
@@ -287,10 +310,11 @@ def navigator_options(options: NavigationOptions, planner: str,
 
 def navigation_planner_options(options: PlanOptions | None, dwa: DWAOptions) -> PlannerOptions:
     """The global planner's options of a navigation: the request's, or an inflation of the
-    controller's ``robot_radius + safety_margin`` when it gives none."""
+    controller's ``robot_radius + safety_margin`` when it gives none (or omits them)."""
     if options is None:
         return PlannerOptions(robot_radius=dwa.robot_radius, safety_margin=dwa.safety_margin)
-    return PlannerOptions.from_kwargs(**planner_options(options))
+    return PlannerOptions.from_kwargs(**planner_options(options, (dwa.robot_radius,
+                                                                  dwa.safety_margin)))
 
 
 def nav_event(event: CoreNavEvent, stamp: float) -> NavEvent:

@@ -137,8 +137,10 @@ def _free(grid, points: list) -> bool:  # noqa: ANN001
 def test_plan_on_stored_map_equals_the_in_process_plan(client: PlannerClient, walled_id: str,
                                                        planner: str) -> None:
     got = client.plan(START, GOAL, map_id=walled_id, planner=planner)
-    want = core_plan(walled_grid(), START, GOAL, planner=planner)
+    want = core_plan(walled_grid(), START, GOAL, planner=planner, robot_radius=0.2,
+                     safety_margin=0.05)  # the service's default footprint (GET /v1/defaults)
     assert got.planner == planner and got.map_id == walled_id
+    assert (got.robot_radius, got.safety_margin) == (0.2, 0.05)
     np.testing.assert_allclose([[p.x, p.y] for p in got.path], want.path)
     np.testing.assert_allclose([[p.x, p.y] for p in got.smoothed], want.smoothed)
     assert got.raw_length == pytest.approx(want.raw_length)
@@ -158,13 +160,29 @@ def test_plan_with_robot_radius_keeps_clear_of_obstacles(client: PlannerClient,
     xy = np.array([[p.x, p.y] for p in got.path])
     cx, cy = grid.world_to_cell(xy[:, 0], xy[:, 1])
     assert (grid.clearance[cy, cx] >= 0.25 - 1e-9).all()
-    narrow = client.plan(START, GOAL, map_id=walled_id)
+    narrow = client.plan(START, GOAL, map_id=walled_id, robot_radius=0, safety_margin=0)
     assert got.raw_length > narrow.raw_length
+    assert (narrow.robot_radius, narrow.safety_margin) == (0, 0)
+
+
+def test_a_plan_without_options_keeps_the_default_footprint_clear(client: PlannerClient,
+                                                                   walled_id: str) -> None:
+    """Not a point robot: the footprint navigate drives (0.2 m + 0.05 m), stated in the
+    response."""
+    got = client.plan(START, GOAL, map_id=walled_id)
+    assert (got.robot_radius, got.safety_margin) == (0.2, 0.05)
+    grid = walled_grid()
+    xy = np.array([[p.x, p.y] for p in got.path])
+    cx, cy = grid.world_to_cell(xy[:, 0], xy[:, 1])
+    assert (grid.clearance[cy, cx] >= 0.25 - 1e-9).all()
+    point = client.plan(START, GOAL, map_id=walled_id, robot_radius=0, safety_margin=0)
+    assert point.min_clearance < got.min_clearance
 
 
 def test_plan_on_an_inline_map(client: PlannerClient) -> None:
     got = client.plan(START, GOAL, map=walled_grid(), direction_mode=8, heuristic_factor=0.0)
-    want = core_plan(walled_grid(), START, GOAL, direction_mode=8, heuristic_factor=0.0)
+    want = core_plan(walled_grid(), START, GOAL, direction_mode=8, heuristic_factor=0.0,
+                     robot_radius=0.2, safety_margin=0.05)
     assert got.map_id is None and got.raw_length == pytest.approx(want.raw_length)
     as_list = _raw(client, "POST", "/v1/plan", json={
         "map": {"width": 30, "height": 20, "resolution": 0.1,
@@ -199,7 +217,8 @@ def test_goal_within_the_inflation_radius_is_occupied(client: PlannerClient,
 def test_no_valid_path(client: PlannerClient) -> None:
     map_id = client.upload_map(boxed_grid()).id
     for planner in ("jps", "improved_astar", "astar"):
-        err = _rejected(client.plan, START, (1.55, 1.05), map_id=map_id, planner=planner)
+        err = _rejected(client.plan, START, (1.55, 1.05), map_id=map_id, planner=planner,
+                        robot_radius=0, safety_margin=0)
         assert (err.code, err.status) == ("NO_VALID_PATH", 422)
 
 

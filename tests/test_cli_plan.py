@@ -102,7 +102,7 @@ def test_cli_and_http_answer_the_same_document(capsys: pytest.CaptureFixture[str
         wait_ready(client)
         map_id = client.upload_map_file(wall_map).id
         body = {"map_id": map_id, "start": {"x": 0.5, "y": 2.5}, "goal": {"x": 7.5, "y": 2.5},
-                "options": {"robot_radius": 0.2}}
+                "options": {"robot_radius": 0.2, "safety_margin": 0.0}}
         with httpx.Client(transport=transport, base_url="http://fusionnav.test") as raw:
             http = raw.post("/v1/plan", json=body).json()
     finally:

@@ -18,7 +18,7 @@ from .errors import install_error_handlers, problem_openapi
 from .limits import BodyLimitMiddleware, PlanAdmissionMiddleware
 from .metrics import Metrics, MetricsMiddleware
 from .openapi_text import markdown_descriptions
-from .routes import health, maps, plan, schemas, viewer
+from .routes import defaults, health, maps, plan, schemas, viewer
 from .runtime import PlanningRuntime
 
 LifespanHook = Callable[[FastAPI], AbstractAsyncContextManager[object]]
@@ -75,14 +75,16 @@ def create_app(settings: Settings | None = None, *, store: MapStore | None = Non
     app.state.runtime = runtime
     app.state.auth = auth
     install_error_handlers(app)
-    for router in (health.router, maps.router, plan.router, schemas.router, *extra_routers):
+    for router in (health.router, maps.router, plan.router, defaults.router, schemas.router,
+                   *extra_routers):
         app.include_router(router)
     install_docs(app)
     viewer.install_page(app)
     def openapi() -> dict[str, Any]:
         if app.openapi_schema is None:
-            app.openapi_schema = problem_openapi(markdown_descriptions(
-                schemas.add_message_schemas(FastAPI.openapi(app))))
+            doc = schemas.add_message_schemas(FastAPI.openapi(app))
+            doc = defaults.add_defaults(doc, settings)
+            app.openapi_schema = problem_openapi(markdown_descriptions(doc))
         return app.openapi_schema
 
     app.openapi = openapi  # type: ignore[method-assign]

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import Depends, Request
+from fastapi import Depends, Path, Request
 
 from schemas import ErrorCode
 
@@ -19,6 +19,8 @@ async def get_runtime(request: Request) -> PlanningRuntime:
 
 
 Runtime = Annotated[PlanningRuntime, Depends(get_runtime)]
+RobotIdPath = Annotated[str, Path(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_-]+$",
+                                  description="robot id (letters, digits, '_', '-')")]
 
 
 def control_part(request: Request, name: str, what: str) -> Any:

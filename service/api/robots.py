@@ -18,7 +18,7 @@ from typing import Annotated
 
 import zenoh
 from anyio import to_thread
-from fastapi import APIRouter, Depends, FastAPI, Path, Request, Response
+from fastapi import APIRouter, Depends, FastAPI, Request, Response
 
 from link.config import (
     DEFAULT_ENDPOINT,
@@ -38,20 +38,18 @@ from service.control.registry import RegistryLimits, RobotRegistry
 from service.core import GridMap, InvalidOptions
 from service.settings import Settings
 
+from . import robot_config
 from .auth import require
-from .deps import Runtime, control_part
+from .deps import RobotIdPath, Runtime, control_part
 from .errors import ServiceError, problem_responses
 from .metrics import Metrics
 from .responses import model_response
+from .robot_config import Configs, RobotConfigs
 from .runtime import PlanningRuntime
 
 log = logging.getLogger(__name__)
 
 router = APIRouter(prefix="/v1/robots", tags=["robots"])
-
-RobotIdPath = Annotated[str, Path(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_-]+$",
-                                  description="robot id (letters, digits, '_', '-')")]
-
 
 def zenoh_settings(settings: Settings) -> ZenohSettings:
     """The service settings' ``zenoh_*`` fields as :class:`ZenohSettings`."""
@@ -198,9 +196,11 @@ def create_robot_app(settings: Settings | None = None) -> FastAPI:
     from .app import create_app
     from .routes import viewer
 
-    return create_app(settings,
-                      extra_routers=[router, viewer.recordings_router, viewer.live_router],
-                      lifespan_hooks=[lifespan, viewer.live_lifespan])
+    app = create_app(settings, extra_routers=[router, robot_config.router,
+                                              viewer.recordings_router, viewer.live_router],
+                     lifespan_hooks=[lifespan, viewer.live_lifespan])
+    app.state.robot_configs = RobotConfigs(app.state.runtime.settings.max_robots)
+    return app
 
 
 def get_control(request: Request) -> ControlPlane:
@@ -258,13 +258,16 @@ async def get_robot(robot_id: RobotIdPath, plane: Control) -> Response:
              responses=_NAVIGATE_ERRORS, summary="Drive the robot to a goal",
              dependencies=[require("robots:drive")])
 async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime,
-                   plane: Control, coord: Coordination) -> Response:
+                   plane: Control, coord: Coordination, configs: Configs) -> Response:
     """Plans from the robot's latest odometry on the stored map, then streams one command per
     control period until the goal is reached, the navigation fails, it is cancelled or a new
     goal replaces it. Planning errors answer like ``POST /v1/plan``; ``409 NO_ODOMETRY`` when
     the robot's odometry is missing or stale. Any replica takes the request: it plans here to
-    check the goal, then the robot's owner (or the least-loaded live replica) drives it."""
+    check the goal, then the robot's owner (or the least-loaded live replica) drives it.
+    Options the request leaves out come from the robot's stored config
+    (``PUT /v1/robots/{id}/config``), else the service defaults (``GET /v1/defaults``)."""
     settings = runtime.settings
+    req = configs.apply(robot_id, req)
     grid = await runtime.grid(req.map_id)
     try:
         planner, dwa, nav = convert.navigate_options(
@@ -294,7 +297,9 @@ async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime
     assert session.navigator.plan is not None
     body = NavigateResponse(robot_id=robot_id, session_id=session.session_id,
                             status=session.status,
-                            plan=convert.plan_response(session.navigator.plan, req.map_id),
+                            plan=convert.plan_response(
+                                session.navigator.plan, req.map_id,
+                                (planner.robot_radius, planner.safety_margin)),
                             path=session.path())
     return model_response(body, status_code=202)
 

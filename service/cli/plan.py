@@ -126,7 +126,8 @@ def run(args: argparse.Namespace) -> int:
 
         from service.convert import plan_response_body
 
-        print(to_json(plan_response_body(result, None)).decode())
+        print(to_json(plan_response_body(result, None, (args.robot_radius,
+                                                        args.safety_margin))).decode())
     else:
         print(summary(grid, result, args, kernels))
         if args.png:

@@ -37,7 +37,7 @@ def _budget_s(req: PlanRequest, runtime: PlanningRuntime) -> float:
         raise ServiceError(ErrorCode.VALIDATION_ERROR,
                            f"time_budget_ms is {budget_ms:g}, more than the limit of "
                            f"{settings.max_time_budget_ms:g}", field="options.time_budget_ms")
-    radius = opts.robot_radius + opts.safety_margin
+    radius = sum(convert.footprint(opts))
     if radius > settings.max_inflation_radius:
         raise ServiceError(ErrorCode.VALIDATION_ERROR,
                            f"the inflation radius robot_radius + safety_margin is {radius:g} m, "
@@ -68,7 +68,10 @@ def _inline_grid(req: PlanRequest, runtime: PlanningRuntime) -> GridMap:
 async def plan(req: PlanRequest, request: Request, runtime: Runtime) -> Response:
     """Runs the chosen planner in the worker pool. The time budget counts from the request's
     arrival, so time spent waiting for a free worker is part of it; a client that disconnects
-    cancels its search. When ``plan_queue`` plans already wait for a worker it answers
+    cancels its search. Without ``robot_radius`` / ``safety_margin`` it plans for the service's
+    default footprint and margin (those navigate drives with, ``GET /v1/defaults``), stated in
+    the response's ``robot_radius`` and ``safety_margin``. When ``plan_queue`` plans already
+    wait for a worker it answers
     ``429 TOO_MANY_REQUESTS`` with ``Retry-After`` at once instead of queuing without bound."""
     arrival = time.monotonic()
     budget = _budget_s(req, runtime)
@@ -77,5 +80,5 @@ async def plan(req: PlanRequest, request: Request, runtime: Runtime) -> Response
     result = await runtime.plan(grid, convert.point(req.start), convert.point(req.goal),
                                 req.planner, convert.planner_options(req.options),
                                 arrival + budget, request.receive)
-    body = convert.plan_response_body(result, req.map_id)
+    body = convert.plan_response_body(result, req.map_id, convert.footprint(req.options))
     return Response(to_json(body), media_type="application/json")
