@@ -18,7 +18,7 @@ from typing import Annotated
 
 import zenoh
 from anyio import to_thread
-from fastapi import APIRouter, Depends, FastAPI, Path, Request, Response
+from fastapi import APIRouter, Depends, FastAPI, Request, Response
 
 from link.config import (
     DEFAULT_ENDPOINT,
@@ -38,6 +38,7 @@ from service.control.registry import RegistryLimits, RobotRegistry
 from service.core import InvalidOptions
 from service.settings import Settings
 
+<<<<<<< HEAD:service/api/routes/robots.py
 from ..auth import require
 from ..deps import Runtime, control_part
 from ..errors import ServiceError, problem_responses
@@ -45,14 +46,20 @@ from ..metrics import Metrics
 from ..responses import model_response
 from ..ros2 import register_ros2_metrics, ros2_bridge
 from ..runtime import PlanningRuntime
+=======
+from . import robot_config
+from .auth import require
+from .deps import RobotIdPath, Runtime, control_part
+from .errors import ServiceError, problem_responses
+from .metrics import Metrics
+from .responses import model_response
+from .robot_config import Configs, RobotConfigs
+from .runtime import PlanningRuntime
+>>>>>>> h-robots:service/api/robots.py
 
 log = logging.getLogger(__name__)
 
 router = APIRouter(prefix="/v1/robots", tags=["robots"])
-
-RobotIdPath = Annotated[str, Path(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_-]+$",
-                                  description="robot id (letters, digits, '_', '-')")]
-
 
 def zenoh_settings(settings: Settings) -> ZenohSettings:
     """The service settings' ``zenoh_*`` fields as :class:`ZenohSettings`."""
@@ -107,6 +114,11 @@ def register_link_metrics(metrics: Metrics, registry: RobotRegistry) -> None:
     metrics.family("fusionnav_zenoh_oversized_payloads_total", "counter",
                    "Robot-link payloads over FUSIONNAV_MAX_PAYLOAD_BYTES, dropped unread.",
                    lambda: {(("key", k),): n for k, n in snapshot()[1].items()})
+    metrics.family("fusionnav_zenoh_link_faults_total", "counter",
+                   "Robot-link payloads the service could not use (or, clock_skew, only with a "
+                   "caveat), by robot ('*': no record), key and reason (docs/robots.md).",
+                   lambda: {(("robot", r), ("key", k), ("reason", f.value)): n
+                            for (r, k, f), n in registry.faults.reasons().items()})
     metrics.family("fusionnav_zenoh_ignored_robots_total", "counter",
                    "Samples of robots given no record, by reason (limit: FUSIONNAV_MAX_ROBOTS "
                    "reached, invalid_id, unknown: obstacles or a route first).",
@@ -197,9 +209,11 @@ def create_robot_app(settings: Settings | None = None) -> FastAPI:
     from ..app import create_app
     from . import viewer
 
-    return create_app(settings,
-                      extra_routers=[router, viewer.recordings_router, viewer.live_router],
-                      lifespan_hooks=[lifespan, viewer.live_lifespan])
+    app = create_app(settings, extra_routers=[router, robot_config.router,
+                                              viewer.recordings_router, viewer.live_router],
+                     lifespan_hooks=[lifespan, viewer.live_lifespan])
+    app.state.robot_configs = RobotConfigs(app.state.runtime.settings.max_robots)
+    return app
 
 
 def get_control(request: Request) -> ControlPlane:
@@ -236,8 +250,11 @@ _NAVIGATE_ERRORS = problem_responses(
 @router.get("", response_model=RobotList, responses=_ERRORS, summary="List the robots",
             dependencies=[require("robots:read")])
 async def list_robots(plane: Control) -> Response:
-    """Every robot heard of (odometry or liveliness), with its latest navigation status."""
-    return model_response(RobotList(robots=plane.summaries()))
+    """Every robot heard of (odometry or liveliness), with its latest navigation status and its
+    link ``warnings``; the list's own ``warnings`` are recent samples of ids that got no record
+    (an id breaking the rule, obstacles before odometry)."""
+    return model_response(RobotList(robots=plane.summaries(),
+                                    warnings=plane.registry.faults.recent_warnings()))
 
 
 @router.get("/{robot_id}", response_model=RobotDetail, responses=_ERRORS,
@@ -254,13 +271,16 @@ async def get_robot(robot_id: RobotIdPath, plane: Control) -> Response:
              responses=_NAVIGATE_ERRORS, summary="Drive the robot to a goal",
              dependencies=[require("robots:drive")])
 async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime,
-                   plane: Control, coord: Coordination) -> Response:
+                   plane: Control, coord: Coordination, configs: Configs) -> Response:
     """Plans from the robot's latest odometry on the stored map, then streams one command per
     control period until the goal is reached, the navigation fails, it is cancelled or a new
     goal replaces it. Planning errors answer like ``POST /v1/plan``; ``409 NO_ODOMETRY`` when
     the robot's odometry is missing or stale. Any replica takes the request: it plans here to
-    check the goal, then the robot's owner (or the least-loaded live replica) drives it."""
+    check the goal, then the robot's owner (or the least-loaded live replica) drives it.
+    Options the request leaves out come from the robot's stored config
+    (``PUT /v1/robots/{id}/config``), else the service defaults (``GET /v1/defaults``)."""
     settings = runtime.settings
+    req = configs.apply(robot_id, req)
     grid = await runtime.grid(req.map_id)
     try:
         planner, dwa, nav = convert.navigate_options(
@@ -290,7 +310,9 @@ async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime
     assert session.navigator.plan is not None
     body = NavigateResponse(robot_id=robot_id, session_id=session.session_id,
                             status=session.status,
-                            plan=convert.plan_response(session.navigator.plan, req.map_id),
+                            plan=convert.plan_response(
+                                session.navigator.plan, req.map_id,
+                                (planner.robot_radius, planner.safety_margin)),
                             path=session.path())
     return model_response(body, status_code=202)
 
