@@ -124,15 +124,16 @@ class LinkFaults:
 
     def ignore(self, reason: str, message: str, *args: object, key: str = "",
                fault: LinkFault | None = None) -> None:
-        """Count a sample of a robot that gets no record (warnings share the ``*`` limit);
-        ``key``, ``fault``: remember it in :attr:`recent`."""
+        """Count a sample of a robot that gets no record (its warning rate-limited per
+        ``reason``, so that one kind of mistake does not hide another); ``key``, ``fault``:
+        remember it in :attr:`recent`."""
         with self._lock:
             self.ignored[reason] += 1
         if fault is not None:
             topic = key.rsplit("/", 1)[-1]
             self.fault(UNKNOWN, topic if topic in TOPICS else "liveliness", fault, key,
                        message % args)
-        self.warn(UNKNOWN, message, *args)
+        self.warn(f"{UNKNOWN}:{reason}", message, *args)
 
     def key_of(self, robot_id: str, key: str) -> str:
         """The Zenoh key of ``robot_id``'s stream ``key`` (``odom``, ``obstacles``...)."""
