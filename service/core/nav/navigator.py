@@ -136,7 +136,7 @@ class FusionNavigator:
         self.counts = Counts()
         self._course = Course()
         self._rec = Recovering()
-        self._hold = Holds(Freshness.NONE if o.sensing == Sensing.NONE else Freshness.FRESH)
+        self._hold = Holds(Freshness.NONE if o.sensing == Sensing.NONE else Freshness.WAITING)
         self._phase = Phase()
         self._throttle = EventThrottle(o.event_interval)
 
@@ -338,7 +338,7 @@ class FusionNavigator:
         """Whether the robot must brake and hold because the obstacle stream is stale (paused)
         or lost (failed); resumes a pause when it is fresh again."""
         self._hold.freshness = self.sensor.check(now, sensed_at)
-        if self._hold.freshness in (Freshness.FRESH, Freshness.NONE):
+        if self._hold.freshness in (Freshness.WAITING, Freshness.FRESH, Freshness.NONE):
             if self._hold.paused_at is not None:
                 held = now - self._hold.paused_at
                 self._event(now, EventKind.SENSOR_FRESH,
