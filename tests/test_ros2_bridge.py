@@ -158,6 +158,14 @@ def test_bad_messages_are_counted_logged_and_not_used(robot, plane, caplog) -> N
     wait_for(lambda: all(bridge.snapshot().get(k, 0) >= n for k, n in expected.items()),
              what=f"the refusals counted: {expected}")
     assert rec.odom_at == good_at and rec.obstacles() is None  # nothing bad was used
+    warnings = {(w.reason.value, w.key.rsplit("/", 1)[-1]): w.message
+                for w in rec.warnings(control.keys)}
+    assert "fleet/nav2/scan" in warnings[("undecodable", "obstacles")]
+    assert "'odom'" in warnings[("unknown_frame", "odom")]  # the odometry in 'map'
+    feed(robot, "fleet/nav2/odom", odometry(0.0, child="base_link"))
+    wait_for(lambda: ("unknown_frame", "odom") not in {
+        (w.reason.value, w.key.rsplit("/", 1)[-1]) for w in rec.warnings(control.keys)},
+        what="the odometry warnings cleared by a usable odometry")
     assert rec.odometry().pose.x == pytest.approx(1.0)
     lines = [r.getMessage() for r in caplog.records if "nav2" in r.getMessage()]
     assert 1 <= len(lines) < 9, lines  # rate-limited

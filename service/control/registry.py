@@ -184,6 +184,13 @@ class LinkFaults:
             return dict(self.by_reason)
 
 
+class Decoded(bytes):
+    """A payload its sender has decoded and checked already (the ROS 2 bridge's CDR): ``value``
+    is its message."""
+
+    value: object
+
+
 Stamped = tuple[bytes | None, float]
 """A raw payload and its monotonic receive time [s]."""
 
@@ -250,6 +257,11 @@ class RobotRecord:
         cached = self._decoded.get(name)
         if payload is None or (cached is not None and cached[0] is payload):
             return None if cached is None else cached[1]
+        if isinstance(payload, Decoded):
+            for flag in [f for f in self._flags if f[0] == name]:
+                self._flags.pop(flag, None)
+            self._decoded[name] = (payload, payload.value, at)
+            return payload.value
         try:
             value: object | None = decode(payload, model, unknown=unknown)
         except CodecError as exc:
@@ -329,9 +341,15 @@ class RobotRecord:
         what = "obstacle reports" if name == "obstacles" else "odometry payloads"
         return f"{message or reason}; {what} arrive but cannot be used: {'; '.join(causes)}"
 
-    def store(self, name: str, payload: bytes, at: float) -> None:
+    def store(self, name: str, payload: bytes, at: float, value: object | None = None) -> None:
         """The stream ``name``'s (``odom``, ``obstacles``, ``route``) new payload received at
-        ``at`` [s]."""
+        ``at`` [s]; ``value``: its message, already decoded and checked by the caller (the ROS 2
+        bridge, :mod:`service.ros2.bridge`), used as it is (it travels with the payload, one
+        assignment: a reader never pairs it with another payload), clearing the stream's
+        warnings."""
+        if value is not None:
+            payload = Decoded(payload)
+            payload.value = value
         setattr(self, f"_{name}", (payload, at))
 
 

@@ -13,8 +13,10 @@ one fails it ``SENSOR_LOST``, stale odometry ``ROBOT_LOST``) are the same.
 A message that cannot be used (bad CDR, another message type, a frame with no transform to the
 map frame, a stamp too old or ahead, a TF loop, an all-NaN scan...) is counted per robot, topic
 and :class:`~service.ros2.robot.Rejection` reason and logged at most once per robot per the
-registry's ``log_interval``; the stream's age is not refreshed, so a robot sending only garbage
-goes stale as if silent.
+registry's ``log_interval``, and kept as a standing warning of the robot's record (``warnings``
+of ``GET /v1/robots/{id}``, and the reason a held or failed navigation gives) until a message of
+that stream is used; the stream's age is not refreshed, so a robot sending only garbage goes
+stale as if silent.
 
 Liveliness: the bridge declares no token per robot, so a ROS 2 robot is ``online`` while its
 messages arrive: set on every usable odometry, cleared after ``liveliness_timeout`` [s]
@@ -42,7 +44,7 @@ from link.codec import CDR, CodecError, decode
 from link.config import Declared
 from link.keys import KeySpace
 from link.ros2 import encode_twist, encode_twist_stamped
-from schemas.robot import VelocityCommand
+from schemas.robot import LinkFault, VelocityCommand
 from service.control.registry import RobotRecord, RobotRegistry
 
 from .options import CommandType, Localisation, Ros2Robot, Ros2Robots
@@ -51,6 +53,15 @@ from .robot import Rejected, Rejection, Ros2RobotState
 log = logging.getLogger(__name__)
 
 INPUTS = ("odom", "scan", "tf", "tf_static", "amcl_pose")
+STREAM = {"odom": "odom", "tf": "odom", "amcl_pose": "odom", "scan": "obstacles",
+          "tf_static": "obstacles"}
+"""The record's stream a topic's refusal is a warning of (what it keeps from being used)."""
+FAULT = {Rejection.DECODE: LinkFault.UNDECODABLE, Rejection.ALL_NAN: LinkFault.UNDECODABLE,
+         Rejection.OUT_OF_ORDER: LinkFault.UNDECODABLE, Rejection.STAMP_OLD: LinkFault.CLOCK_SKEW,
+         Rejection.STAMP_AHEAD: LinkFault.CLOCK_SKEW}
+"""The record's warning reason of a refusal (the message names the ROS 2 reason); the others
+(frame, no localisation, no pose at the stamp, TF loop) are ``unknown_frame``: the data cannot
+be put in the map frame."""
 
 
 @dataclass
@@ -175,6 +186,11 @@ class Ros2Bridge:
         with self._count_lock:
             self.rejected[(rid, topic, reason.value)] += 1
         robot.last_rejection = f"{topic}: {message}"
+        rec = self.registry.get(rid)
+        if rec is not None:
+            rec.flag(STREAM[topic], FAULT.get(reason, LinkFault.UNKNOWN_FRAME),
+                     f"ROS 2 {topic} on {robot.config.key(topic)!r} not used ({reason.value}): "
+                     f"{message[:300]}")
         self.registry.faults.warn(rid, "robot %s: ROS 2 %s message on %r not used (%s): %s",
                                   rid, topic, robot.config.key(topic), reason.value,
                                   message[:300])
