@@ -95,10 +95,6 @@ class Ros2Bridge:
         self._stop = threading.Event()
         self._watch: threading.Thread | None = None
 
-    @property
-    def robot_ids(self) -> list[str]:
-        return sorted(self._robots)
-
     def last_rejection(self, robot_id: str) -> str | None:
         """Why the robot's latest refused message was refused (``None``: none so far)."""
         robot = self._robots.get(robot_id)
@@ -120,7 +116,7 @@ class Ros2Bridge:
                     self._declared.append(session.declare_subscriber(cfg.key(topic), callback))
             self._declared.append(self._relay(session, cfg))
             log.info("ROS 2 robot %s on keys %s (localisation %s, commands %s on %s)",
-                     cfg.robot_id, cfg.key("odom").rsplit("/", 1)[0] + "/*" if cfg.ns else "*",
+                     cfg.robot_id, f"{cfg.ns}/*" if cfg.ns else "*",
                      cfg.localisation.value, cfg.command.value, cfg.key("cmd_vel"))
         self._stop.clear()
         self._watch = threading.Thread(target=self._watch_liveliness, name="ros2-liveliness",

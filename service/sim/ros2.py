@@ -64,6 +64,18 @@ class Drift:
         return Pose2(self.x0 + self.vx * t, self.y0 + self.vy * t, self.yaw0 + self.w * t)
 
 
+def odom_pose(drift: Drift, state: RobotState, t: float) -> Pose2:
+    """The base at the true ``state`` in the odometry frame, ``map -> odom`` being the drift at
+    sim time ``t`` [s]."""
+    return compose(inverse(drift.at(t)), Pose2(state.x, state.y, state.theta))
+
+
+def mounted(state: RobotState, mount: Pose2) -> tuple[float, float, float]:
+    """The laser's pose (x, y [m], heading [rad]) in the map with the base at ``state``."""
+    p = compose(Pose2(state.x, state.y, state.theta), mount)
+    return p.x, p.y, p.yaw
+
+
 @dataclass(frozen=True)
 class Ros2Frames:
     """Frame ids the simulated robot uses."""
@@ -146,18 +158,10 @@ class Ros2SimLink:
             return LinkCommand(0.0, 0.0, COMMAND_TIMEOUT, seq)
         return LinkCommand(v, omega, None, seq)
 
-    def odom_pose(self, state: RobotState, t: float) -> Pose2:
-        """The base in the odometry frame when the map -> odom is the drift at ``t``."""
-        return compose(inverse(self.drift.at(t)), Pose2(state.x, state.y, state.theta))
-
-    def laser_pose(self, state: RobotState) -> tuple[float, float, float]:
-        p = compose(Pose2(state.x, state.y, state.theta), self.mount)
-        return p.x, p.y, p.yaw
-
     def publish_state(self, state: RobotState, sim_time: float) -> None:
         """tf (``map -> odom``, ``odom -> base``), then the odometry."""
         now, f = self.wall_clock(), self.frames
-        base = self.odom_pose(state, sim_time)
+        base = odom_pose(self.drift, state, sim_time)
         self._tf.put(encode_tf([TransformIn(now, f.map, f.odom, self.drift.at(sim_time)),
                                 TransformIn(now, f.odom, f.base, base)]))
         self._odom.put(encode_odometry(now, f.odom, f.base, base, state.v, state.omega))
@@ -176,7 +180,7 @@ class Ros2SimRobot(SimLoop):
     link: Ros2SimLink
 
     def sensor_pose(self, state: RobotState) -> tuple[float, float, float]:
-        return self.link.laser_pose(state)
+        return mounted(state, self.link.mount)
 
     def emit(self, state: RobotState, scan: Scan | None) -> None:
         if scan is not None:
@@ -206,14 +210,13 @@ class Ros2Perception:
                          static=True)
 
     def sensor_pose(self, state: RobotState) -> tuple[float, float, float]:
-        p = compose(Pose2(state.x, state.y, state.theta), self.mount)
-        return p.x, p.y, p.yaw
+        return mounted(state, self.mount)
 
     def perceive(self, state: RobotState, scan: Scan | None,
                  t: float) -> tuple[RobotState, list[Obstacle] | None]:
         self.now = stamp = self.epoch + t
         f, map_odom = self.frames, self.drift.at(t)
-        base = compose(inverse(map_odom), Pose2(state.x, state.y, state.theta))
+        base = odom_pose(self.drift, state, t)
         self.state.on_tf(encode_tf([TransformIn(stamp, f.map, f.odom, map_odom)]), static=False)
         odom = self.state.on_odometry(encode_odometry(stamp, f.odom, f.base, base, state.v,
                                                       state.omega))
