@@ -46,6 +46,7 @@ docs: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check schemas link service client tests bench scripts
+	$(BIN)/mypy  # [tool.mypy] in pyproject.toml; incremental, cached in .mypy_cache/
 	$(BIN)/hadolint Dockerfile
 	$(BIN)/python -m pytest -q
 
@@ -59,4 +60,4 @@ docker-check: $(STAMP)
 	bash scripts/docker-check.sh
 
 clean:
-	rm -rf $(VENV) .pytest_cache build dist *.egg-info
+	rm -rf $(VENV) .pytest_cache .mypy_cache build dist *.egg-info

@@ -234,7 +234,7 @@ def _upload_grid(grid: GridLike, name: str | None) -> _Call[MapInfo]:
     data = np.ascontiguousarray(grid.data, dtype=np.int8)
     params: dict[str, Any] = {"width": data.shape[1], "height": data.shape[0],
                               "resolution": float(grid.resolution),
-                              **_origin_params(tuple(grid.origin))}  # type: ignore[arg-type]
+                              **_origin_params(grid.origin)}
     if name is not None:
         params["name"] = name
     return _Call("POST", "/v1/maps", _model(MapInfo), {

@@ -30,6 +30,7 @@ from types import TracebackType
 import zenoh
 
 from link.codec import JSON, CodecError, decode, encode
+from link.config import Declared
 from link.keys import KeySpace, check_chunk
 from schemas.robot import Odometry, Pose2D, SensedObstacle, SensedObstacles, VelocityCommand
 
@@ -106,7 +107,7 @@ class RobotLink:
         self.epoch = 0  # the highest command epoch seen
         self._odom_seq = 0
         self._obstacles_seq = 0
-        self._declared: list[object] = []
+        self._declared: list[Declared] = []
 
     # ------------------------------------------------------------------ lifecycle
     def __enter__(self) -> RobotLink:
@@ -131,7 +132,7 @@ class RobotLink:
     def close(self) -> None:
         """Undeclare everything (the robot's liveliness token disappears)."""
         for entity in reversed(self._declared):
-            entity.undeclare()  # type: ignore[attr-defined]
+            entity.undeclare()
         self._declared = []
 
     # ------------------------------------------------------------------ robot side API

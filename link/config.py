@@ -15,7 +15,7 @@ import socket
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Literal, Protocol
 
 import zenoh
 
@@ -27,6 +27,13 @@ SOURCE_LOCATION = re.compile(r"\s*\bat \S+\.rs:\d+(?::\d+)?\.?")
 """`` at /root/.cargo/.../unicast.rs:338.``: where in its Rust sources zenoh raised an error."""
 
 
+class Declared(Protocol):
+    """What a session declared (publisher, subscriber, queryable, liveliness token): undeclare
+    it to take it off the network."""
+
+    def undeclare(self) -> None: ...
+
+
 def split_endpoints(value: str | Iterable[str] | None) -> tuple[str, ...]:
     """Endpoints from a comma-separated string or an iterable, blanks dropped."""
     if value is None:
@@ -35,13 +42,14 @@ def split_endpoints(value: str | Iterable[str] | None) -> tuple[str, ...]:
     return tuple(e.strip() for e in items if e.strip())
 
 
-def endpoints_or_default(value: str | None, default: str, config_file: Path | None) -> str:
+def endpoints_or_default(value: str | None, default: str,
+                         config_file: Path | None) -> tuple[str, ...]:
     """``value`` when given; else ``default`` without a config file and none with one, so that
     the file's own endpoints (e.g. ``tls/...`` ones) apply (as they do when ``value`` is ``""``:
     empty endpoints replace nothing)."""
     if value is not None:
-        return value
-    return "" if config_file is not None else default
+        return split_endpoints(value)
+    return () if config_file is not None else split_endpoints(default)
 
 
 @dataclass(frozen=True)

@@ -77,7 +77,8 @@ class OccupancyGrid(WireModel):
 
     @field_validator("data", "data_base64")
     @classmethod
-    def _check_count(cls, cells: list[int] | bytes | None, info: ValidationInfo):
+    def _check_count(cls, cells: list[int] | bytes | None,
+                     info: ValidationInfo) -> list[int] | bytes | None:
         width, height = info.data.get("width"), info.data.get("height")
         if cells is not None and width is not None and height is not None:
             if len(cells) != width * height:

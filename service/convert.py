@@ -62,9 +62,9 @@ from service.store import MapRecord
 
 if TYPE_CHECKING:
     from service.core.nav.codes import NavState as CoreNavState
-    from service.core.nav.navigator import NavEvent as CoreNavEvent
     from service.core.nav.navigator import NavStatus
     from service.core.nav.options import NavigatorOptions
+    from service.core.nav.state import NavEvent as CoreNavEvent
     from service.offline import Outcome
 
 # ------------------------------------------------------------------------------- maps
@@ -254,7 +254,7 @@ def route_path(route: RouteAhead) -> Route:
     return Route(path, route.speed, route.distance_remaining)
 
 
-def _set_fields(options: WireModel) -> dict[str, object]:
+def _set_fields(options: WireModel) -> dict[str, Any]:
     return options.model_dump(exclude_none=True)
 
 
@@ -267,7 +267,7 @@ def dwa_options(options: ControllerOptions, dt: float) -> DWAOptions:
     """Wire controller options -> :class:`DWAOptions` with the service's control period ``dt``
     [s] (omitted fields keep the core defaults; raises ``InvalidOptions``, also beyond
     ``MAX_ROLLOUT_POINTS``)."""
-    dwa = DWAOptions(**_set_fields(options), dt=dt)  # type: ignore[arg-type]
+    dwa = DWAOptions(**_set_fields(options), dt=dt)
     if dwa.rollout_points > MAX_ROLLOUT_POINTS:
         raise InvalidOptions(
             f"v_samples x w_samples x (predict_time / sim_step) is {dwa.rollout_points}, more "
@@ -277,14 +277,14 @@ def dwa_options(options: ControllerOptions, dt: float) -> DWAOptions:
 
 
 def navigator_options(options: NavigationOptions, planner: str,
-                      **defaults: object) -> NavigatorOptions:
+                      **defaults: Any) -> NavigatorOptions:
     """Wire navigation options -> :class:`NavigatorOptions`; ``defaults`` (the service's
     settings, e.g. ``sensor_timeout``) apply to the fields the request leaves out (raises
     ``InvalidOptions``)."""
     from service.core.nav.options import NavigatorOptions
 
     fields = {**defaults, **_set_fields(options)}
-    return NavigatorOptions(planner=planner, **fields)  # type: ignore[arg-type]
+    return NavigatorOptions(planner=planner, **fields)
 
 
 def navigation_planner_options(options: PlanOptions | None, dwa: DWAOptions) -> PlannerOptions:

@@ -28,7 +28,7 @@ import tempfile
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
@@ -137,8 +137,11 @@ class Children:
                 proc.wait()
 
 
-def wait_until(predicate: Callable[[], object], timeout: float, what: str,
-               children: Children) -> object:
+T = TypeVar("T")
+
+
+def wait_until(predicate: Callable[[], T], timeout: float, what: str,
+               children: Children) -> T:
     deadline = time.monotonic() + timeout
     while not (value := predicate()):
         children.check()
@@ -170,7 +173,7 @@ def save_recording(http: httpx.Client, out: Path, children: Children) -> Path | 
         found = wait_until(complete, 10, "the recording", children)
     except RuntimeError:
         return None
-    name = found[-1]["name"]  # type: ignore[index]
+    name = found[-1]["name"]
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_bytes(http.get(f"/v1/robots/{ROBOT}/recordings/{name}").content)
     return out

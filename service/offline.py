@@ -16,6 +16,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -32,8 +33,9 @@ from service.core.dwa import DWAOptions
 from service.core.dwa.window import reachable
 from service.core.nav.interventions import Interventions
 from service.core.nav.maps import refined
-from service.core.nav.navigator import FusionNavigator, NavEvent
+from service.core.nav.navigator import FusionNavigator
 from service.core.nav.options import NavigatorOptions
+from service.core.nav.state import NavEvent
 from service.core.scenes import (
     SCENE_ROBOT_RADIUS,
     SCENE_SAFETY_MARGIN,
@@ -95,14 +97,14 @@ class RunOptions:
                        dwa=replace(self.dwa, robot_radius=radius), sim=sim)
 
 
-def sim_options_for(dwa: DWAOptions, nav: NavigatorOptions, **overrides: object) -> SimOptions:
+def sim_options_for(dwa: DWAOptions, nav: NavigatorOptions, **overrides: Any) -> SimOptions:
     """A simulated robot matching the controller's limits (``overrides`` are SimOptions fields)."""
-    base = dict(radius=dwa.robot_radius, max_speed=dwa.max_speed,
+    base: dict[str, Any] = dict(radius=dwa.robot_radius, max_speed=dwa.max_speed,
                 max_reverse_speed=max(-dwa.min_speed, nav.backoff_speed),
                 max_yaw_rate=dwa.max_yaw_rate, max_accel=dwa.max_accel, max_decel=dwa.max_decel,
                 max_yaw_accel=dwa.max_yaw_accel, max_yaw_decel=dwa.max_yaw_decel)
     base.update(overrides)
-    return SimOptions(**base)  # type: ignore[arg-type]
+    return SimOptions(**base)
 
 
 @dataclass(frozen=True)
@@ -188,6 +190,8 @@ def run_simulation(grid: GridMap, start: tuple[float, float, float], goal: tuple
     report: list[Obstacle] = []
     report_at: float | None = None
     first_plan: PlanResult | None = None
+    reason: str | None
+    message: str | None
     final_state, reason, message = "failed", "MAX_TIME", f"no arrival within {opts.max_time} s"
     steps = int(math.ceil(opts.max_time / dt - 1e-9))
     for _ in range(steps):
@@ -215,6 +219,7 @@ def run_simulation(grid: GridMap, start: tuple[float, float, float], goal: tuple
     start_overlap = sim.collision is not None and not commands
     if start_overlap:
         c = sim.collision
+        assert c is not None
         final_state, reason = "failed", "START_OCCUPIED"
         message = (f"the footprint at the start overlaps the {c.what} at ({c.point[0]:.3f}, "
                    f"{c.point[1]:.3f})")

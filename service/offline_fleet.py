@@ -122,7 +122,7 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
                   for rid in sims}
         decisions = scheduler.update(list(agents.values()), now) if aware else {}
         service_time = time.perf_counter() - t0
-        commands = {}
+        commands: dict[str, Twist | None] = {}
         for rid in sims:
             nav = navs.get(rid)
             result = results[rid]

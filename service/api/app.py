@@ -84,6 +84,7 @@ def create_app(settings: Settings | None = None, *, store: MapStore | None = Non
             app.openapi_schema = problem_openapi(markdown_descriptions(FastAPI.openapi(app)))
         return app.openapi_schema
 
+    # FastAPI's documented way to extend the OpenAPI document: replace the method
     app.openapi = openapi  # type: ignore[method-assign]
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     app.add_middleware(PlanAdmissionMiddleware, runtime=runtime)  # shed before reading

@@ -183,6 +183,7 @@ class BearerAuth(HTTPBearer):
     """The ``bearer`` security scheme of the OpenAPI document; as a dependency it authenticates
     the request with the app's :class:`Authenticator` (``app.state.auth``)."""
 
+    # FastAPI's HTTPBearer answers credentials; as our dependency it answers the Principal
     async def __call__(self, request: Request) -> Principal:  # type: ignore[override]
         auth: Authenticator = request.app.state.auth
         return auth.authenticate(request.headers.get("authorization"))

@@ -7,6 +7,7 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from typing import Any, cast
 
 SUBCOMMANDS = ("plan", "simulate", "serve", "sim", "router", "certs", "token")
 
@@ -27,10 +28,11 @@ class DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
 def show_defaults(parser: argparse.ArgumentParser) -> None:
     """Give ``parser`` and its subcommands, at any depth, the :class:`DefaultsFormatter` (mixed
     into a formatter of their own, e.g. ``RawTextHelpFormatter``)."""
-    own = parser.formatter_class
+    own = cast(type[argparse.HelpFormatter], parser.formatter_class)
     if not issubclass(own, DefaultsFormatter):
-        parser.formatter_class = (DefaultsFormatter if own is argparse.HelpFormatter else
-                                  type(f"Defaults{own.__name__}", (DefaultsFormatter, own), {}))
+        mixed: Any = (DefaultsFormatter if own is argparse.HelpFormatter else
+                      type(f"Defaults{own.__name__}", (DefaultsFormatter, own), {}))
+        parser.formatter_class = mixed
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
             for command in action.choices.values():

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from service.settings import Settings
 
-SHUTDOWN_GRACE = 1.0
+SHUTDOWN_GRACE = 1
 """[s] after SIGTERM (or SIGINT), how long open HTTP requests may still finish before they are
 cut off; then the lifespan ends: every driven robot gets its zero command and final status, and
 the process exits (within 2 s of the signal, well inside ``docker stop``'s 10 s)."""

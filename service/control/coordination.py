@@ -38,9 +38,11 @@ from dataclasses import dataclass
 import zenoh
 
 from link.codec import CodecError, decode, encode
-from schemas.robot import NavigateRequest, NavigationStatus
+from link.config import Declared
+from schemas.robot import NavigateRequest, NavigationStatus, VelocityCommand
 from service import convert
 from service.core import GridMap, PlanningError, Twist
+from service.core.traffic import Route
 from service.store import StoreUnavailable
 from service.store.navigations import NavigationRecord
 from service.store.sql import SqlMapStore
@@ -82,14 +84,15 @@ class DryChannel:
     another replica will drive."""
 
     epoch = 0
+    last: VelocityCommand | None = None
 
-    def send(self, command: object) -> None:
+    def send(self, command: Twist) -> VelocityCommand | None:
         return None
 
     def publish_status(self, status: NavigationStatus) -> None:
         return None
 
-    def publish_route(self, *args: object) -> None:
+    def publish_route(self, route: Route, session_id: str, map_id: str | None) -> None:
         return None
 
 
@@ -114,14 +117,14 @@ class Coordinator:
         self.clock = clock
         self.id = plane.service_id
         self._held: dict[str, int] = {}  # robot -> the epoch this replica drives it under
-        self._tokens: dict[str, object] = {}
+        self._tokens: dict[str, Declared] = {}
         self._orphans: dict[str, float] = {}  # navigation id -> first seen orphaned
         self._active: dict[str, NavigationRecord] = {}  # the latest tick's snapshot
         self._heard: dict[str, bytes] = {}  # robot -> latest status payload on Zenoh
         self._lock = threading.RLock()  # one tick or one request at a time
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._subscriber: object | None = None
+        self._subscriber: Declared | None = None
         self._store_ok = True
 
     # ------------------------------------------------------------------ life
@@ -159,7 +162,7 @@ class Coordinator:
             except StoreUnavailable:
                 log.warning("could not remove replica %s from the store", self.id)
         if self._subscriber is not None:
-            self._subscriber.undeclare()  # type: ignore[attr-defined]
+            self._subscriber.undeclare()
             self._subscriber = None
         self.plane.status_of = None
 
@@ -178,7 +181,7 @@ class Coordinator:
             else:
                 owner = min(loads, key=lambda r: (loads[r], r != self.id, r), default=self.id)
             dry = NavigationSession(prepared.record, prepared.navigator, prepared.first,
-                                    prepared.state, DryChannel(),  # type: ignore[arg-type]
+                                    prepared.state, DryChannel(),
                                     self.plane.options.timing, session_id=nav_id)
             goal = prepared.navigator.goal
             nav = self.store.add_navigation(NavigationRecord(
@@ -422,7 +425,7 @@ class Coordinator:
         self._held.pop(robot_id, None)
         token = self._tokens.pop(robot_id, None)
         if token is not None:
-            token.undeclare()  # type: ignore[attr-defined]
+            token.undeclare()
 
     def _on_status(self, sample: zenoh.Sample) -> None:
         rid = self.plane.keys.robot_id_of(str(sample.key_expr))

@@ -20,7 +20,7 @@ from types import TracebackType
 
 import zenoh
 
-from link.config import ZenohSettings, open_session
+from link.config import Declared, ZenohSettings, open_session
 from link.keys import KeySpace, check_chunk, ros2_robot_namespace
 from schemas.robot import NavigationStatus, RobotDetail, RobotSummary
 from service import convert
@@ -102,7 +102,7 @@ class ControlPlane:
         self._past: dict[str, Interventions] = {}  # counts of each robot's ended sessions
         self._locks: dict[str, threading.Lock] = {}
         self._lock = threading.Lock()  # guards the dictionaries
-        self._declared: list[object] = []
+        self._declared: list[Declared] = []
         self.maps = ControlMaps()  # the control grids, shared by the robots on one map
         self.gate = StepGate()  # the sessions step one at a time (see gate.py)
         self.status_of: Callable[[str], NavigationStatus | None] | None = None
@@ -137,7 +137,7 @@ class ControlPlane:
                 channel.close()
             self._channels.clear()
         for entity in reversed(self._declared):
-            entity.undeclare()  # type: ignore[attr-defined]
+            entity.undeclare()
         self._declared = []
         if self.session is not None:
             self.session.close()

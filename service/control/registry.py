@@ -29,12 +29,14 @@ import time
 from collections import defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import zenoh
 
 from link.codec import CodecError, decode
+from link.config import Declared
 from link.keys import KeySpace
-from schemas.base import Unknown
+from schemas.base import Unknown, WireModel
 from schemas.robot import Odometry, RouteAhead, SensedObstacles
 
 log = logging.getLogger(__name__)
@@ -124,6 +126,15 @@ Stamped = tuple[bytes | None, float]
 """A raw payload and its monotonic receive time [s]."""
 
 
+M = TypeVar("M", bound=WireModel)
+
+
+def _as(model: type[M], value: object | None) -> M | None:
+    """``value`` as the ``model`` it is (a stream's cache holds only that stream's model)."""
+    assert value is None or isinstance(value, model)
+    return value
+
+
 @dataclass
 class RobotRecord:
     """Latest odometry, obstacle and route payloads of one robot (the route: published by the
@@ -163,16 +174,16 @@ class RobotRecord:
 
     def odometry(self) -> Odometry | None:
         """The latest valid odometry (``None`` before any)."""
-        return self._decode("odom", Odometry)  # type: ignore[return-value]
+        return _as(Odometry, self._decode("odom", Odometry))
 
     def obstacles(self) -> SensedObstacles | None:
         """The latest valid obstacle report (``None`` before any)."""
-        return self._decode("obstacles", SensedObstacles)  # type: ignore[return-value]
+        return _as(SensedObstacles, self._decode("obstacles", SensedObstacles))
 
     def route(self) -> RouteAhead | None:
         """The latest valid route ahead another service published (``None`` before any); a
         service's message, so fields unknown here (a newer replica's) are ignored."""
-        return self._decode("route", RouteAhead, "ignore")  # type: ignore[return-value]
+        return _as(RouteAhead, self._decode("route", RouteAhead, "ignore"))
 
     def _decode(self, name: str, model: type, unknown: Unknown = "forbid") -> object | None:
         """Decode the stream's latest payload once (``unknown`` fields: see
@@ -217,7 +228,7 @@ class RobotRegistry:
         self._robots: dict[str, RobotRecord] = {}
         self._lock = threading.Lock()
 
-    def attach(self, session: zenoh.Session) -> list[object]:
+    def attach(self, session: zenoh.Session) -> list[Declared]:
         """Declare the odometry, obstacle, route and robot-liveliness subscribers on
         ``session``."""
         k = self.keys

@@ -31,7 +31,7 @@ import uuid
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import zenoh
@@ -80,6 +80,19 @@ class SessionTiming:
     odom_timeout: float = 0.5
 
 
+class Channel(Protocol):
+    """What a :class:`NavigationSession` publishes through: a :class:`CommandChannel`, or a
+    channel that publishes nothing (``coordination.DryChannel``)."""
+
+    last: VelocityCommand | None
+
+    def send(self, command: Twist) -> VelocityCommand | None: ...
+
+    def publish_status(self, status: NavigationStatus) -> None: ...
+
+    def publish_route(self, route: Route, session_id: str, map_id: str | None) -> None: ...
+
+
 class CommandChannel:
     """The velocity command stream to one robot: JSON ``VelocityCommand`` on its ``cmd_vel``
     key with one ``seq`` per robot across sessions, and optionally the same command as a ROS 2
@@ -100,8 +113,9 @@ class CommandChannel:
         self.clock = clock
         self.last: VelocityCommand | None = None  # read by the live feed
         self._lock = threading.Lock()
-        options = dict(express=True, congestion_control=zenoh.CongestionControl.DROP,
-                       priority=zenoh.Priority.REAL_TIME)
+        options: dict[str, Any] = dict(express=True,
+                                       congestion_control=zenoh.CongestionControl.DROP,
+                                       priority=zenoh.Priority.REAL_TIME)
         self._json = session.declare_publisher(keys.cmd_vel(robot_id), encoding=JSON, **options)
         self._cdr = (None if ros2_namespace is None else session.declare_publisher(
             ros2_cmd_vel(ros2_namespace), encoding=zenoh.Encoding.APPLICATION_CDR, **options))
@@ -165,7 +179,7 @@ class NavigationSession:
     """
 
     def __init__(self, record: RobotRecord, navigator: FusionNavigator, first: NavStep,
-                 state: RobotState, channel: CommandChannel, timing: SessionTiming, *,
+                 state: RobotState, channel: Channel, timing: SessionTiming, *,
                  clock: Callable[[], float] = time.monotonic,
                  gate: StepGate | None = None, session_id: str | None = None,
                  fleet: Callable[[str], FleetView] | None = None,
@@ -200,11 +214,13 @@ class NavigationSession:
         self._final = False
         self._publish = threading.Lock()
         self._stop = threading.Event()
-        self._stop_reason = CANCELLED
+        self._stop_reason: str = CANCELLED
         self._thread = threading.Thread(target=self._run, name=f"nav-{self.robot_id}",
                                         daemon=True)
         self._nav_status: NavStatus = first.status
-        self.status = self._apply(first, state, [])  # type: ignore[assignment]
+        status = self._apply(first, state, [])
+        assert status is not None  # only an ended session publishes nothing
+        self.status: NavigationStatus = status
         if navigator.done:  # e.g. already at the goal
             self._finish_as_navigator()
 
@@ -404,7 +420,7 @@ class NavigationSession:
                                    field=field)
         self.channel.publish_status(self.status)
         if reason != REPLACED:  # no route ahead any more (a new goal's session sends its own)
-            self.channel.publish_route((None, self.navigator.dwa_options.max_speed, 0.0),
+            self.channel.publish_route(Route(None, self.navigator.dwa_options.max_speed, 0.0),
                                        self.session_id, self.map_id)
         log.info("robot %s session %s ended %s (%s)", self.robot_id, self.session_id,
                  state.value, reason)

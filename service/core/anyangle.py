@@ -41,13 +41,14 @@ _CORNER_EPS = 1e-3  # [cells]
 
 
 @njit(cache=True)
-def _admissible(blocked, occ, dist, res, radius, ax, ay, bx, by) -> bool:
+def _admissible(blocked: np.ndarray, occ: np.ndarray, dist: np.ndarray, res: float,
+                radius: float, ax: float, ay: float, bx: float, by: float) -> bool:
     return (segment_free_xy(blocked, ax, ay, bx, by)
             and keeps_distance(occ, dist, res, radius, ax, ay, bx, by))
 
 
 @njit(cache=True)
-def _length(pts, n) -> float:
+def _length(pts: np.ndarray, n: int) -> float:
     total = 0.0
     for i in range(n - 1):
         total += np.hypot(pts[i + 1, 0] - pts[i, 0], pts[i + 1, 1] - pts[i, 1])
@@ -55,7 +56,8 @@ def _length(pts, n) -> float:
 
 
 @njit(cache=True)
-def tauten_kernel(blocked, points, occ, dist, res, radius) -> np.ndarray:
+def tauten_kernel(blocked: np.ndarray, points: np.ndarray, occ: np.ndarray, dist: np.ndarray,
+                  res: float, radius: float) -> np.ndarray:
     """See the module docstring; ``points`` ``(N, 2)`` grid coordinates, every segment
     admissible. A vertex is tried again only when it or a neighbour moved in the last pass."""
     pts = points.copy()
@@ -118,7 +120,7 @@ def tauten(blocked: np.ndarray, points: np.ndarray,
 
 
 @njit(cache=True)
-def convex_corners(blocked) -> np.ndarray:
+def convex_corners(blocked: np.ndarray) -> np.ndarray:
     """``(C, 4)``: corner x, y (half-integers) and the direction (sx, sy) from it to its one
     blocked cell, for every grid vertex with exactly one blocked cell of four (outside counts)."""
     h, w = blocked.shape
@@ -153,8 +155,9 @@ def _tangent(sx: float, sy: float, dx: float, dy: float) -> bool:
 
 
 @njit(cache=True)
-def _reference_kernel(blocked, corners, sx0, sy0, tx, ty, upper) -> float:
-    m = corners.shape[0]
+def _reference_kernel(blocked: np.ndarray, corners: np.ndarray, sx0: float, sy0: float,
+                      tx: float, ty: float, upper: float) -> float:
+    m: int = corners.shape[0]
     k = m + 2  # nodes: corners, then start (m) and goal (m + 1)
     px = np.empty(k)
     py = np.empty(k)
@@ -168,7 +171,7 @@ def _reference_kernel(blocked, corners, sx0, sy0, tx, ty, upper) -> float:
     closed = np.zeros(k, dtype=np.bool_)
     g[m] = 0.0
     best = upper
-    heap = [(hh[m], m)]
+    heap: list[tuple[float, int]] = [(hh[m], m)]
     while heap:
         f, u = heapq.heappop(heap)
         if closed[u]:
@@ -206,7 +209,7 @@ def _reference_kernel(blocked, corners, sx0, sy0, tx, ty, upper) -> float:
             if v == m + 1:
                 best = min(best, cand)
             heapq.heappush(heap, (cand + hh[v], v))
-    return min(best, g[m + 1])
+    return min(best, float(g[m + 1]))
 
 
 def any_angle_length(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],

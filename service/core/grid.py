@@ -28,6 +28,7 @@ Clearance: an obstacle is the square of its cell.
 from __future__ import annotations
 
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 from scipy import ndimage
@@ -104,7 +105,7 @@ class GridMap:
         return self.width * self.resolution, self.height * self.resolution
 
     # ------------------------------------------------------------ frames
-    def world_to_cell(self, x: float | np.ndarray, y: float | np.ndarray) -> tuple:
+    def world_to_cell(self, x: float | np.ndarray, y: float | np.ndarray) -> tuple[Any, Any]:
         """World ``(x, y)`` [m] -> cell indices ``(cx, cy)`` (may lie outside the map)."""
         with np.errstate(over="ignore", invalid="ignore"):
             fx = np.floor((np.asarray(x, dtype=float) - self.origin[0]) / self.resolution)
@@ -116,7 +117,7 @@ class GridMap:
             return int(cx), int(cy)
         return cx, cy
 
-    def cell_to_world(self, cx: int | np.ndarray, cy: int | np.ndarray) -> tuple:
+    def cell_to_world(self, cx: int | np.ndarray, cy: int | np.ndarray) -> tuple[Any, Any]:
         """Cell indices -> world ``(x, y)`` [m] of the cell centre (floats accepted)."""
         x = self.origin[0] + (np.asarray(cx, dtype=float) + 0.5) * self.resolution
         y = self.origin[1] + (np.asarray(cy, dtype=float) + 0.5) * self.resolution
@@ -133,7 +134,7 @@ class GridMap:
         """``(N, 2)`` world points [m] -> continuous grid coordinates (cell centres are
         integers)."""
         p = np.asarray(points, dtype=float).reshape(-1, 2)
-        return (p - np.array(self.origin[:2])) / self.resolution - 0.5
+        return np.asarray((p - np.array(self.origin[:2])) / self.resolution - 0.5)
 
     def contains_cell(self, cx: int, cy: int) -> bool:
         return 0 <= cx < self.width and 0 <= cy < self.height

@@ -28,9 +28,34 @@ class Smoother(Protocol):
     def smooth(self, blocked: np.ndarray, points: np.ndarray) -> np.ndarray: ...
 
 
+class Diagnostics(Protocol):
+    """What a controller reports of its latest command."""
+
+    @property
+    def n_admissible(self) -> int:
+        """How many sampled commands were admissible (0: none; the robot is blocked)."""
+        ...
+
+
 class Controller(Protocol):
-    """Follows a global path, one velocity command per control period."""
+    """Follows a global path, one velocity command per control period
+    (:class:`~service.core.dwa.DWAController` is the one the navigator makes)."""
 
-    def new_path(self, path: np.ndarray) -> None: ...
+    @property
+    def current_index(self) -> int:
+        """Index of the local goal in the path (the key point being driven to)."""
+        ...
 
-    def compute_command(self, state: RobotState, obstacles: Sequence[Obstacle]) -> Twist: ...
+    @property
+    def last(self) -> Diagnostics | None:
+        """The latest command's diagnostics (``None`` before the first, or none kept)."""
+        ...
+
+    def new_path(self, path: np.ndarray) -> None:
+        """Follow ``path`` ``(N, 2)`` [m] from its first point."""
+
+    def set_grid(self, grid: GridMap) -> None:
+        """See ``grid`` from now on (a re-planning map with the remembered returns)."""
+
+    def compute_command(self, state: RobotState, obstacles: Sequence[Obstacle]) -> Twist:
+        """The command for ``state`` among ``obstacles`` (sensed returns, other robots)."""

@@ -61,7 +61,7 @@ for _k in range(8):
 
 
 @njit(cache=True, nogil=True)
-def _jump_straight(state, i: int, step: int, side: int, goal: int) -> tuple[int, int]:
+def _jump_straight(state: np.ndarray, i: int, step: int, side: int, goal: int) -> tuple[int, int]:
     """Straight jump from ``i`` by ``step`` (``side``: the perpendicular offset): the jump point
     (or -1) and the number of steps taken."""
     n = 0
@@ -79,7 +79,8 @@ def _jump_straight(state, i: int, step: int, side: int, goal: int) -> tuple[int,
 
 
 @njit(cache=True, nogil=True)
-def _jump_diagonal(state, i: int, h: int, v: int, wp: int, goal: int) -> tuple[int, int]:
+def _jump_diagonal(state: np.ndarray, i: int, h: int, v: int, wp: int,
+                   goal: int) -> tuple[int, int]:
     """Diagonal jump from ``i`` by ``h + v`` (``h`` = +-1, ``v`` = +-wp)."""
     n = 0
     while True:
@@ -97,7 +98,7 @@ def _jump_diagonal(state, i: int, h: int, v: int, wp: int, goal: int) -> tuple[i
 
 
 @njit(cache=True, nogil=True)
-def _successor_mask(state, i: int, parent: int, start: int, wp: int) -> int:
+def _successor_mask(state: np.ndarray, i: int, parent: int, start: int, wp: int) -> int:
     """Directions (bit k for direction k of :mod:`service.core.search`) to jump along from
     ``i``, reached from ``parent``; see the module docstring. Only the start's moves are
     checked here: every jump checks its own first step."""
@@ -106,12 +107,12 @@ def _successor_mask(state, i: int, parent: int, start: int, wp: int) -> int:
         for k in range(8):
             if state[_u(i + _DY[k] * wp + _DX[k])] != _BLOCKED:
                 nb |= 1 << k
-        return _MOVES[nb]
+        return int(_MOVES[nb])
     py = parent // wp
     y = i // wp
     dx = np.sign((i - y * wp) - (parent - py * wp))
     dy = np.sign(y - py)
-    k = _DIRECTION[(dy + 1) * 3 + dx + 1]
+    k = int(_DIRECTION[(dy + 1) * 3 + dx + 1])
     if dx != 0 and dy != 0:
         return (1 << k) | (1 << ((k + 1) & 7)) | (1 << ((k + 7) & 7))
     mask = 1 << k
@@ -125,7 +126,9 @@ def _successor_mask(state, i: int, parent: int, start: int, wp: int) -> int:
 
 
 @njit(cache=True, nogil=True)
-def _jps_chunk(state, g, parent, heap, st, start, goal, wp, weight, budget, ibits):
+def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np.ndarray,
+               st: np.ndarray, start: int, goal: int, wp: int, weight: float, budget: int,
+               ibits: int) -> int:
     """At most ``budget`` expansions; returns found / exhausted / continue / grow."""
     gy = goal // wp
     gx = goal - gy * wp
@@ -179,7 +182,7 @@ def _jps_chunk(state, g, parent, heap, st, start, goal, wp, weight, budget, ibit
             jy = j // wp
             h_j = _octile(abs(gx - (j - jy * wp)), abs(gy - jy))
             if weight != 1.0:
-                h_j = np.int64(min(weight * float(h_j), float(fmax)))
+                h_j = int(min(weight * float(h_j), float(fmax)))
             f = min(ng + h_j, fmax)
             size = _push(heap, size, (f << ibits) | j)
     st[_SIZE], st[_EXPANDED] = size, expanded
@@ -187,7 +190,7 @@ def _jps_chunk(state, g, parent, heap, st, start, goal, wp, weight, budget, ibit
 
 
 @njit(cache=True, nogil=True)
-def _trace_jumps(parent, start, goal, wp):
+def _trace_jumps(parent: np.ndarray, start: int, goal: int, wp: int) -> np.ndarray:
     """Cells ``(cx, cy)`` (unpadded) from start to goal: the jump points and the runs between."""
     n = 1
     i = goal

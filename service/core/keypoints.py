@@ -73,7 +73,7 @@ def select_key_points(blocked: np.ndarray, points: np.ndarray,
     pts = as_points(points)
     if len(pts) <= 2:
         return pts.copy()
-    return pts[key_point_indices(as_blocked(blocked), pts, *safety.kernel_args())]
+    return np.asarray(pts[key_point_indices(as_blocked(blocked), pts, *safety.kernel_args())])
 
 
 def warmup() -> None:

@@ -289,7 +289,7 @@ def segments_free_kernel(blocked: np.ndarray, a: np.ndarray, b: np.ndarray) -> n
 def frozen(arr: np.ndarray, dtype: type) -> np.ndarray:
     """A read-only C-contiguous view (or copy) of ``arr``: every kernel is compiled (and warmed
     up) once, for read-only arrays, whether callers pass writable arrays or a GridMap's."""
-    out = np.ascontiguousarray(arr, dtype=dtype).view()
+    out: np.ndarray = np.ascontiguousarray(arr, dtype=dtype).view()
     out.flags.writeable = False
     return out
 

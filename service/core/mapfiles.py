@@ -36,6 +36,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 import yaml
@@ -76,14 +77,14 @@ class ImageParams:
         return replace(
             self,
             resolution=self.resolution if resolution is None else resolution,
-            origin=self.origin if origin is None else tuple(origin),  # type: ignore[arg-type]
+            origin=self.origin if origin is None else _origin3(origin),
         )
 
 
 def _decode_image(data: bytes, source: str) -> np.ndarray:
     """Decode to ``uint8`` pixels ``(h, w)`` (grey) or ``(h, w, 3|4)`` (RGB/RGBA), top row first."""
     try:
-        img = Image.open(io.BytesIO(data))
+        img: Image.Image = Image.open(io.BytesIO(data))
         width, height = img.size
         if width * height > MAX_CELLS:
             raise _invalid(source, "image", f"{width}x{height} pixels is more than {MAX_CELLS} "
@@ -142,9 +143,15 @@ def image_to_grid(data: bytes, params: ImageParams, source: str = "<image>") -> 
     return _grid(np.ascontiguousarray(cells[::-1]), params.resolution, params.origin, source)
 
 
+def _origin3(origin: Origin) -> tuple[float, float, float]:
+    """``origin`` as the tuple a :class:`GridMap` takes; its length is checked there (an
+    :class:`InvalidMap` naming ``origin``), not here."""
+    return cast("tuple[float, float, float]", tuple(origin))
+
+
 def _grid(data: np.ndarray, resolution: float, origin: Origin, source: str) -> GridMap:
     try:
-        return GridMap(data, resolution, tuple(origin))  # type: ignore[arg-type]
+        return GridMap(data, resolution, _origin3(origin))
     except InvalidMap as exc:
         raise InvalidMap(f"{source}: {exc.message}", field=exc.field, value=exc.value) from exc
 
@@ -164,7 +171,7 @@ class RosMapYaml:
     params: ImageParams
 
 
-def _number(doc: dict, key: str, source: str, default: float | None = None) -> float:
+def _number(doc: dict[str, Any], key: str, source: str, default: float | None = None) -> float:
     if key not in doc:
         if default is None:
             raise _invalid(source, key, "missing required key")
@@ -175,7 +182,7 @@ def _number(doc: dict, key: str, source: str, default: float | None = None) -> f
     return float(value)
 
 
-def _origin(doc: dict, source: str) -> tuple[float, float, float]:
+def _origin(doc: dict[str, Any], source: str) -> tuple[float, float, float]:
     if "origin" not in doc:
         raise _invalid(source, "origin", "missing required key")
     value = doc["origin"]

@@ -42,12 +42,12 @@ def _point_segment(px: float, py: float, ax: float, ay: float, bx: float, by: fl
     t = 0.0
     if den > 0.0:
         t = min(1.0, max(0.0, ((px - ax) * dx + (py - ay) * dy) / den))
-    return np.hypot(px - ax - t * dx, py - ay - t * dy)
+    return float(np.hypot(px - ax - t * dx, py - ay - t * dy))
 
 
 @njit(cache=True, inline="always")
 def _point_box(px: float, py: float, x0: float, y0: float, x1: float, y1: float) -> float:
-    return np.hypot(max(x0 - px, 0.0, px - x1), max(y0 - py, 0.0, py - y1))
+    return float(np.hypot(max(x0 - px, 0.0, px - x1), max(y0 - py, 0.0, py - y1)))
 
 
 @njit(cache=True)
@@ -247,7 +247,7 @@ def _headings_changes(points: np.ndarray) -> np.ndarray:
     u, v = seg[:-1], seg[1:]
     cross = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
     dot = (u * v).sum(axis=1)
-    return np.abs(np.arctan2(cross, dot))
+    return np.asarray(np.abs(np.arctan2(cross, dot)))
 
 
 def path_stats(grid: GridMap, points: np.ndarray) -> PathStats:

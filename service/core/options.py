@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields, replace
+from typing import Any
 
 from .errors import InvalidOptions
 
@@ -85,11 +86,11 @@ class PlannerOptions:
         return self.robot_radius + self.safety_margin
 
     @classmethod
-    def from_kwargs(cls, **options: object) -> PlannerOptions:
+    def from_kwargs(cls, **options: Any) -> PlannerOptions:
         """Build from keyword options, rejecting unknown names."""
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(options) - known)
         if unknown:
             raise InvalidOptions(f"unknown planner option(s): {', '.join(unknown)}",
                                  field=unknown[0], value=None)
-        return replace(cls(), **options)  # type: ignore[arg-type]
+        return replace(cls(), **options)

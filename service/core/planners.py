@@ -57,7 +57,7 @@ def _endpoint_cell(grid: GridMap, blocked: np.ndarray, point: tuple[float, float
         raise InvalidOptions(f"{which} must be finite, got ({x}, {y})", field=which, value=(x, y))
     cx, cy = grid.world_to_cell(x, y)
     if not grid.contains_cell(cx, cy):
-        err = StartOutsideMap if which == "start" else GoalOutsideMap
+        err: type[PlanningError] = StartOutsideMap if which == "start" else GoalOutsideMap
         raise err(f"{which} ({x:.3f}, {y:.3f}) is outside the map (cell ({cx}, {cy}) of "
                   f"{grid.width}x{grid.height})", field=which, value=(x, y))
     if blocked[cy, cx]:

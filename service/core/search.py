@@ -124,11 +124,11 @@ def _nearest_direction(dx: int, dy: int) -> int:
 def _sector_mask(dx: int, dy: int, directions: int) -> int:
     """Bit mask of the directions kept towards the goal offset ``(dx, dy)``."""
     k = _nearest_direction(dx, dy)
-    return _MASK5[k] if directions == 5 else _MASK3[k]
+    return int(_MASK5[k] if directions == 5 else _MASK3[k])
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _push(heap, size: int, key: int) -> int:
+def _push(heap: np.ndarray, size: int, key: int) -> int:
     """Insert ``key`` into the 4-ary min-heap ``heap[:size]``; returns the new size."""
     pos = size
     while pos > 0:
@@ -142,7 +142,7 @@ def _push(heap, size: int, key: int) -> int:
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _pop(heap, size: int) -> int:
+def _pop(heap: np.ndarray, size: int) -> int:
     """Remove the root of the 4-ary min-heap (read ``heap[0]`` first); returns the new size."""
     size -= 1
     last = heap[_u(size)]
@@ -189,12 +189,14 @@ def _priority(g: int, adx: int, ady: int, hfac: float, inv_r: float, fmax: int) 
     if hfac == 0.0:
         return min(g + h, fmax)
     w = 1.0 + hfac * math.sqrt(float(adx * adx + ady * ady)) * inv_r
-    return min(g + np.int64(min(w * float(h), float(fmax))), fmax)
+    return min(g + int(min(w * float(h), float(fmax))), fmax)
 
 
 @njit(cache=True, nogil=True)
-def _search_chunk(state, g, parent, heap, lane, deferred, st, off, goal, wp, directions,
-                  hfac, inv_r, allow_fallback, budget, ibits):
+def _search_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np.ndarray,
+                  lane: np.ndarray, deferred: np.ndarray, st: np.ndarray, off: np.ndarray,
+                  goal: int, wp: int, directions: int, hfac: float, inv_r: float,
+                  allow_fallback: bool, budget: int, ibits: int) -> int:
     """Run at most ``budget`` units of work; returns a status code (found, exhausted, continue,
     grow the heap). The search state lives in the arrays; its counters in ``st``.
 
@@ -282,7 +284,7 @@ def _search_chunk(state, g, parent, heap, lane, deferred, st, off, goal, wp, dir
 
 
 @njit(cache=True, nogil=True)
-def _trace(parent, off, start, goal, wp):
+def _trace(parent: np.ndarray, off: np.ndarray, start: int, goal: int, wp: int) -> np.ndarray:
     """Cells ``(cx, cy)`` (unpadded) from start to goal, following the parent directions."""
     n = 1
     i = goal

@@ -235,7 +235,7 @@ def _narrow(points: np.ndarray, tangent: np.ndarray, radius: float, other_radius
     normal = np.column_stack([-tangent[:, 1], tangent[:, 0]]) * side
     both = (clearance(points + normal) >= other_radius) & \
         (clearance(points - normal) >= other_radius)
-    return close & ~(both & near_goal)
+    return np.asarray(close & ~(both & near_goal))
 
 
 class Geometry:

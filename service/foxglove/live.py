@@ -9,7 +9,7 @@ import logging
 import threading
 
 import foxglove
-from foxglove.websocket import ChannelView, Client
+from foxglove.websocket import ChannelView, Client, ServerListener
 
 from service.control.feed import Frame
 
@@ -18,7 +18,7 @@ from .channels import RobotChannels
 log = logging.getLogger(__name__)
 
 
-class FoxgloveLive:
+class FoxgloveLive(ServerListener):
     """A Foxglove server on ``host:port`` (0: any free port, see :attr:`port`) fed by the
     live feed: add :meth:`__call__` as a sink."""
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -48,13 +49,13 @@ def draw_map(ax: Axes, grid: GridMap, inflation_radius: float = 0.0) -> None:
     ax.set_ylabel("y [m]")
 
 
-def draw_path(ax: Axes, points: np.ndarray, label: str | None = None, **style: object) -> None:
+def draw_path(ax: Axes, points: np.ndarray, label: str | None = None, **style: Any) -> None:
     """A polyline through world ``points`` ``(N, 2)`` [m]."""
     p = np.asarray(points, dtype=float).reshape(-1, 2)
     ax.plot(p[:, 0], p[:, 1], label=label, **style)
 
 
-def draw_points(ax: Axes, points: np.ndarray, label: str | None = None, **style: object) -> None:
+def draw_points(ax: Axes, points: np.ndarray, label: str | None = None, **style: Any) -> None:
     """Markers at world ``points`` ``(N, 2)`` [m]."""
     p = np.asarray(points, dtype=float).reshape(-1, 2)
     ax.scatter(p[:, 0], p[:, 1], label=label, zorder=3, **style)

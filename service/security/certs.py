@@ -196,7 +196,7 @@ def _identity(cert_path: Path, key_path: Path, ca_cert: x509.Certificate) -> Ide
     roles = cert.subject.get_attributes_for_oid(NameOID.ORGANIZATIONAL_UNIT_NAME)
     if not names or not roles or roles[0].value not in ROLES:
         return None
-    return Identity(str(names[0].value), roles[0].value, cert_path, key_path)  # type: ignore[arg-type]
+    return Identity(str(names[0].value), roles[0].value, cert_path, key_path)
 
 
 def _load_ca(directory: Path) -> tuple[x509.Certificate, ec.EllipticCurvePrivateKey]:

@@ -16,6 +16,7 @@ from types import TracebackType
 import zenoh
 
 from link.codec import CodecError, decode
+from link.config import Declared
 from link.keys import KeySpace
 from schemas.robot import Odometry
 from service.core import Obstacle
@@ -46,7 +47,7 @@ class PeerWatch:
         self.clock = clock
         self._latest: dict[str, tuple[bytes, float]] = {}
         self._lock = threading.Lock()
-        self._subscriber: object | None = None
+        self._subscriber: Declared | None = None
 
     def __enter__(self) -> PeerWatch:
         self._subscriber = self.session.declare_subscriber(self.keys.odom("*"), self._on_odom)
@@ -55,7 +56,7 @@ class PeerWatch:
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
         if self._subscriber is not None:
-            self._subscriber.undeclare()  # type: ignore[attr-defined]
+            self._subscriber.undeclare()
             self._subscriber = None
 
     def _on_odom(self, sample: zenoh.Sample) -> None:

@@ -237,13 +237,13 @@ class DiffDriveSim:
         k = int(bad[0])
         t = float(times[k])
         if wall_d[k] <= circle_d[k]:
-            return clearance, k, Collision(t, *points[k], (float(wall_p[k, 0]),
-                                                           float(wall_p[k, 1])), "map")
+            return clearance, k, Collision(t, float(points[k, 0]), float(points[k, 1]),
+                                           (float(wall_p[k, 0]), float(wall_p[k, 1])), "map")
         i = int(circle_i[k])
         c = obstacles_at(obs, t)[i]
         u = points[k] - c[:2]
         contact = c[:2] + u / max(float(np.hypot(*u)), 1e-12) * c[2]
         n = len(self.obstacles)
         what, index = ("obstacle", i) if i < n else ("robot", i - n)
-        return clearance, k, Collision(t, *points[k], (float(contact[0]), float(contact[1])),
-                                       what, index)
+        return clearance, k, Collision(t, float(points[k, 0]), float(points[k, 1]),
+                                       (float(contact[0]), float(contact[1])), what, index)

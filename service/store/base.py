@@ -36,7 +36,7 @@ def content_id(grid: GridMap) -> str:
     ox, oy, oyaw = (float(v) + 0.0 for v in grid.origin)  # + 0.0 folds -0.0 into 0.0
     digest.update(struct.pack("<QQddddBB", grid.width, grid.height, grid.resolution + 0.0,
                               ox, oy, oyaw, grid.occupied_thresh, grid.unknown_is_occupied))
-    digest.update(memoryview(grid.data).cast("B"))
+    digest.update(grid.data.data.cast("B"))  # the array's own memoryview
     return digest.hexdigest()[:ID_HEX_CHARS]
 
 

@@ -73,7 +73,8 @@ class SchemaTooNew(RuntimeError):
 
 
 class Cursor(Protocol):
-    rowcount: int
+    @property
+    def rowcount(self) -> int: ...
 
     def fetchone(self) -> tuple | None: ...
 
@@ -83,7 +84,7 @@ class Cursor(Protocol):
 class Transaction(Protocol):
     """One open transaction; ``?`` placeholders whatever the backend."""
 
-    def execute(self, sql: str, params: tuple | list = ()) -> Cursor: ...
+    def execute(self, sql: str, params: tuple | list = (), /) -> Cursor: ...
 
 
 def migrate(tx: Transaction, blob: str, legacy_version: int = 0) -> int:

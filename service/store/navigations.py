@@ -68,7 +68,7 @@ class NavigationSql:
 
     _now: str
 
-    def _transaction(self):  # type: ignore[no-untyped-def]  # provided by the store
+    def _transaction(self):  # provided by the store
         raise NotImplementedError
 
     # ------------------------------------------------------------------ navigations
@@ -109,8 +109,8 @@ class NavigationSql:
         any more (cancelled or replaced meanwhile: the caller must stop driving it) or, with
         ``fence=(owner, epoch)``, when that owner no longer holds the robot's unexpired lease
         of that epoch (a replica that froze and woke up must not overwrite its successor)."""
-        sets = [(name, value) for name, value in (("state", state), ("status", status),
-                                                  ("owner", owner), ("epoch", epoch))
+        given = (("state", state), ("status", status), ("owner", owner), ("epoch", epoch))
+        sets: list[tuple[str, object]] = [(name, value) for name, value in given
                 if value is not None]
         if state is not None:
             sets.append(("reason", reason))

@@ -40,7 +40,7 @@ class _Tx:
         self.conn = conn
 
     def execute(self, sql: str, params: tuple | list = ()) -> Cursor:
-        return self.conn.execute(sql.replace("?", "%s"), params)  # type: ignore[return-value]
+        return self.conn.execute(sql.replace("?", "%s"), params)
 
 
 class PostgresMapStore(SqlMapStore):

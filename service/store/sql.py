@@ -42,7 +42,7 @@ class SqlMapStore(NavigationSql):
 
     def put(self, grid: GridMap, name: str | None = None) -> tuple[MapRecord, bool]:
         map_id = content_id(grid)
-        cells = zlib.compress(memoryview(grid.data).cast("B"), ZLIB_LEVEL)
+        cells = zlib.compress(grid.data.data.cast("B"), ZLIB_LEVEL)
         record = MapRecord.of(grid, map_id, name, time.time(), len(cells))
         ox, oy, oyaw = record.origin
         with self._transaction() as tx:  # one transaction: all of the map or nothing
@@ -54,8 +54,10 @@ class SqlMapStore(NavigationSql):
                  record.stored_bytes, cells))
             created = cur.rowcount == 1
             if not created:
-                record = _record(tx.execute(f"SELECT {_COLUMNS} FROM maps WHERE id = ?",
-                                            (map_id,)).fetchone())
+                row = tx.execute(f"SELECT {_COLUMNS} FROM maps WHERE id = ?",
+                                 (map_id,)).fetchone()
+                assert row is not None  # the conflict was with this row
+                record = _record(row)
         return record, created
 
     def get(self, map_id: str) -> MapRecord:

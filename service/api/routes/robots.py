@@ -26,6 +26,7 @@ from link.config import (
     ZenohSettings,
     endpoints_or_default,
     session_endpoints,
+    split_endpoints,
     zenoh_cause,
 )
 from link.keys import KeySpace
@@ -37,6 +38,7 @@ from service.control.coordination import CoordinationOptions, Coordinator
 from service.control.registry import RegistryLimits, RobotRegistry
 from service.core import GridMap, InvalidOptions
 from service.settings import Settings
+from service.store.sql import SqlMapStore
 
 from ..auth import require
 from ..deps import Runtime, control_part
@@ -58,7 +60,8 @@ def zenoh_settings(settings: Settings) -> ZenohSettings:
     listen = endpoints_or_default(settings.zenoh_listen, DEFAULT_ENDPOINT,
                                   settings.zenoh_config_file)
     return ZenohSettings(mode=settings.zenoh_mode, listen=listen,
-                         connect=settings.zenoh_connect, multicast=settings.zenoh_multicast,
+                         connect=split_endpoints(settings.zenoh_connect),
+                         multicast=settings.zenoh_multicast,
                          config_file=settings.zenoh_config_file)
 
 
@@ -83,9 +86,13 @@ def coordinator(plane: ControlPlane, runtime: PlanningRuntime) -> Coordinator:
             runtime.cache.put(map_id, grid)
         return grid
 
+    store = runtime.store
+    if not isinstance(store, SqlMapStore):  # every store make_store makes is one
+        raise TypeError(f"the robot endpoints need an SQL store (navigations and leases), "
+                        f"got {type(store).__name__}")
     settings = runtime.settings
     tick = min(0.1, 1.0 / settings.control_rate)
-    return Coordinator(plane, runtime.store, load_grid,  # type: ignore[arg-type]
+    return Coordinator(plane, store, load_grid,
                        default_budget_ms=settings.default_time_budget_ms,
                        options=CoordinationOptions(lease_ttl=settings.lease_ttl, tick=tick))
 
@@ -270,6 +277,7 @@ async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime
                            f"the inflation radius is {planner.inflation_radius:g} m, more than "
                            f"the limit of {settings.max_inflation_radius:g} m",
                            field="options.robot_radius")
+    assert planner.time_budget is not None  # convert.planner_options always sets one
     budget_ms = planner.time_budget * 1e3
     if budget_ms > settings.max_time_budget_ms:
         raise ServiceError(ErrorCode.VALIDATION_ERROR,

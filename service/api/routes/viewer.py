@@ -145,7 +145,7 @@ def _before_exit_signals(action: Callable[[], None]) -> Iterator[None]:
 
     def handler(sig: int, frame: FrameType | None) -> None:
         action()
-        old = previous[sig]
+        old = previous[signal.Signals(sig)]
         if callable(old):
             old(sig, frame)
         elif old == signal.SIG_DFL:
@@ -159,7 +159,7 @@ def _before_exit_signals(action: Callable[[], None]) -> Iterator[None]:
     finally:
         for sig, old in previous.items():
             if signal.getsignal(sig) is handler:  # unless someone replaced it since
-                signal.signal(sig, old)  # type: ignore[arg-type]
+                signal.signal(sig, old)
 
 
 def _feed(request: Request) -> LiveFeed:

@@ -197,4 +197,4 @@ class DWAController:
         speed, turn = np.abs(rolls.v), np.abs(rolls.w)
         stops = ((speed <= np.sqrt(2.0 * speed * t_c * o.max_decel))
                  & (turn <= np.sqrt(2.0 * turn * t_c * o.max_yaw_decel)))
-        return ~collides | stops
+        return np.asarray(~collides | stops)

@@ -95,7 +95,7 @@ def obstacle_array(obstacles: Sequence[Obstacle]) -> np.ndarray:
     arr = arr.reshape(-1, 5)
     arr = arr[np.isfinite(arr).all(axis=1)]
     arr[:, 2] = np.maximum(arr[:, 2], 0.0)
-    return arr
+    return np.asarray(arr)
 
 
 def point_segment_distance(p: np.ndarray, a: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -105,7 +105,7 @@ def point_segment_distance(p: np.ndarray, a: np.ndarray, d: np.ndarray) -> np.nd
     dx, dy = d[..., 0], d[..., 1]
     dd = dx * dx + dy * dy
     s = np.clip((rx * dx + ry * dy) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
-    return np.sqrt((rx - s * dx) ** 2 + (ry - s * dy) ** 2)
+    return np.asarray(np.sqrt((rx - s * dx) ** 2 + (ry - s * dy) ** 2))
 
 
 def obstacle_clearance(obs: np.ndarray, rolls: Rollouts, x0: float, y0: float,

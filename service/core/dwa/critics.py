@@ -49,8 +49,11 @@ class CriticBatch:
 
 
 class Critic(Protocol):
-    name: str
-    weight: float
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def weight(self) -> float: ...
 
     def score(self, batch: CriticBatch) -> np.ndarray: ...
 
@@ -71,7 +74,7 @@ class HeadingCritic:
         bearing = np.arctan2(gy - r.y[rows, k], gx - r.x[rows, k])
         diff = np.mod(bearing - r.theta_at(k) + np.pi, 2.0 * np.pi) - np.pi
         weight = np.where(passes, np.sqrt(dist2) / scale if scale > 0 else 1.0, 1.0)
-        return 1.0 - weight * np.abs(diff) / np.pi
+        return np.asarray(1.0 - weight * np.abs(diff) / np.pi)
 
 
 @dataclass(frozen=True, slots=True)
@@ -84,7 +87,7 @@ class ClearanceCritic:
         band = o.robot_radius + o.safety_margin
         free = first_below(batch.clearance, band)  # the first point with room < 0
         capped = np.clip(row_min(batch.clearance) - band, 0.0, o.clearance_cap) / o.clearance_cap
-        return 0.5 * (free / batch.clearance.shape[1] + capped)
+        return np.asarray(0.5 * (free / batch.clearance.shape[1] + capped))
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,7 +96,7 @@ class VelocityCritic:
     name: str = "velocity"
 
     def score(self, batch: CriticBatch) -> np.ndarray:
-        return np.clip(batch.rollouts.v / batch.options.max_speed, 0.0, 1.0)
+        return np.asarray(np.clip(batch.rollouts.v / batch.options.max_speed, 0.0, 1.0))
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,7 +109,7 @@ class PathAlignCritic:
         ends = np.column_stack((r.x[:, -1], r.y[:, -1]))
         d = point_segment_distance(ends, batch.anchor, batch.goal - batch.anchor)
         cap = batch.options.path_distance_cap
-        return 1.0 - np.minimum(d, cap) / cap
+        return np.asarray(1.0 - np.minimum(d, cap) / cap)
 
 
 def default_critics(options: DWAOptions) -> tuple[Critic, ...]:

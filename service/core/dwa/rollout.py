@@ -51,7 +51,7 @@ class Rollouts:
 
     def theta_at(self, k: np.ndarray) -> np.ndarray:
         """Heading [rad] of every sample at its rollout point ``k[i]`` (or ``k`` for all)."""
-        return self.theta0 + self.w * self.t[k]
+        return np.asarray(self.theta0 + self.w * self.t[k])
 
     def trajectory(self, i: int) -> np.ndarray:
         """Sample ``i`` as a ``(T, 3)`` array of ``x, y, theta``."""

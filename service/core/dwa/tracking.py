@@ -26,7 +26,7 @@ class KeyPointTracker:
 
     @property
     def goal(self) -> np.ndarray:
-        return self.path[self.index]
+        return np.asarray(self.path[self.index])
 
     @property
     def on_last(self) -> bool:

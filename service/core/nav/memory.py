@@ -59,7 +59,7 @@ class ObstacleMemory:
         probe = np.where(finite[:, None], arr[:, :2] + step, 0.0)
         near = self._near
         known = self._occupied_at((probe[None, :, :] + near[:, None, :]).reshape(-1, 2))
-        known = known.reshape(len(near), -1).any(axis=0)
+        known = np.asarray(known.reshape(len(near), -1).any(axis=0))
         self._clear_seen_through(state, probe[finite])
         unknown = np.nonzero(finite & ~known)[0]
         if unknown.size == 0:
@@ -69,7 +69,7 @@ class ObstacleMemory:
             self.cells[(int(cx[i]), int(cy[i]))] = (float(probe[i, 0]), float(probe[i, 1]),
                                                     float(arr[i, 2]), now)
         self.sensed = arr[unknown]
-        return [obstacles[i] for i in unknown]
+        return [obstacles[int(i)] for i in unknown]
 
     def clear(self) -> int:
         """Forget every remembered return; how many were forgotten."""

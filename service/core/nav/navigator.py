@@ -100,8 +100,8 @@ class NavStep:
 class FusionNavigator:
     """Drives a robot from where its first :meth:`step` finds it to ``goal_xy`` on ``grid``.
 
-    ``controller`` replaces the :class:`DWAController` (it must also offer ``set_grid``,
-    ``current_index`` and ``last.n_admissible``). ``maps``: a cache of control grids shared with
+    ``controller`` replaces the :class:`DWAController` (any
+    :class:`~service.core.interfaces.Controller`). ``maps``: a cache of control grids shared with
     other navigators (default: this navigator builds its own).
     """
 
@@ -179,6 +179,8 @@ class FusionNavigator:
 
     @property
     def status(self) -> NavStatus:
+        reason: NavReason | None
+        message: str | None
         if self._hold.paused_at is not None and not self.done:
             state = NavState.PAUSED
             reason, message = NavReason.SENSOR_STALE, self._hold.pause_message
@@ -375,7 +377,7 @@ class FusionNavigator:
         if self._course.remaining < self._rec.progress_mark - 1.0:  # progress: recoveries anew
             self._rec.attempt = 0
             self._rec.progress_mark = self._course.remaining
-        last = getattr(self.controller, "last", None)
+        last = self.controller.last
         reason = self.progress.check(state, self._course.remaining,
                                      last is None or last.n_admissible > 0, now)
         if reason is not None:
