@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import httpx
 
-from schemas import Problem
+from schemas import ErrorCode, Problem
 
 
 class FusionNavError(Exception):
@@ -118,17 +118,18 @@ class NotReady(ProblemError):
     """The service (or the robot) cannot do it now; it may later."""
 
 
+_E = ErrorCode
 BY_CODE: dict[str, type[ProblemError]] = {
-    **dict.fromkeys(("MAP_NOT_FOUND", "ROBOT_NOT_FOUND", "RECORDING_NOT_FOUND", "NOT_FOUND"),
+    **dict.fromkeys((_E.MAP_NOT_FOUND, _E.ROBOT_NOT_FOUND, _E.RECORDING_NOT_FOUND, _E.NOT_FOUND),
                     NotFound),
-    **dict.fromkeys(("VALIDATION_ERROR", "INVALID_MAP", "MAP_TOO_LARGE", "PAYLOAD_TOO_LARGE",
-                     "UNSUPPORTED_MEDIA_TYPE", "METHOD_NOT_ALLOWED"), InvalidRequest),
-    **dict.fromkeys(("START_OUTSIDE_MAP", "GOAL_OUTSIDE_MAP", "START_OCCUPIED", "GOAL_OCCUPIED",
-                     "NO_VALID_PATH", "TIMEOUT", "CANCELLED"), PlanningFailed),
-    "UNAUTHORIZED": Unauthorized,
-    "FORBIDDEN": Forbidden,
-    "TOO_MANY_REQUESTS": TooManyRequests,
-    **dict.fromkeys(("NOT_READY", "NO_ODOMETRY", "SENSOR_LOST", "INSUFFICIENT_STORAGE"),
+    **dict.fromkeys((_E.VALIDATION_ERROR, _E.INVALID_MAP, _E.MAP_TOO_LARGE, _E.PAYLOAD_TOO_LARGE,
+                     _E.UNSUPPORTED_MEDIA_TYPE, _E.METHOD_NOT_ALLOWED), InvalidRequest),
+    **dict.fromkeys((_E.START_OUTSIDE_MAP, _E.GOAL_OUTSIDE_MAP, _E.START_OCCUPIED, _E.GOAL_OCCUPIED,
+                     _E.NO_VALID_PATH, _E.TIMEOUT, _E.CANCELLED), PlanningFailed),
+    _E.UNAUTHORIZED: Unauthorized,
+    _E.FORBIDDEN: Forbidden,
+    _E.TOO_MANY_REQUESTS: TooManyRequests,
+    **dict.fromkeys((_E.NOT_READY, _E.NO_ODOMETRY, _E.SENSOR_LOST, _E.INSUFFICIENT_STORAGE),
                     NotReady),
 }
 """The class raised for each problem code."""

@@ -122,13 +122,58 @@ class SensingState(StrEnum):
     NONE = "none"
 
 
+class EventKind(StrEnum):
+    """What a :class:`NavEvent` reports: ``guard``, the collision guard replaced commands;
+    ``rotate``, the rotation shim took over; ``yielding``, holding for another robot (named in
+    the message) until ``yield_end``; ``deadlock``, re-planning around the robots it waited
+    for; ``cancelled`` and ``robot_lost`` end a session from outside the navigator."""
+
+    PLANNED = "planned"
+    KEY_POINT = "key_point"
+    BLOCKED = "blocked"
+    RECOVERY = "recovery"
+    REPLAN = "replan"
+    GUARD = "guard"
+    ROTATE = "rotate"
+    SENSOR_STALE = "sensor_stale"
+    SENSOR_FRESH = "sensor_fresh"
+    YIELDING = "yielding"
+    YIELD_END = "yield_end"
+    DEADLOCK = "deadlock"
+    SUCCEEDED = "succeeded"
+    FAILED = "failed"
+    CANCELLED = "cancelled"
+    ROBOT_LOST = "robot_lost"
+
+
+class NavReason(StrEnum):
+    """The codes of a status's and an event's ``reason`` beyond the planner's
+    (:class:`~schemas.errors.ErrorCode`: ``NO_VALID_PATH``, ``START_OCCUPIED``...): blocked
+    while recovering, paused, and why a navigation failed or was cancelled (see
+    :class:`NavigationStatus`)."""
+
+    NO_ADMISSIBLE_COMMAND = "NO_ADMISSIBLE_COMMAND"
+    NO_PROGRESS = "NO_PROGRESS"
+    OSCILLATION = "OSCILLATION"
+    SENSOR_STALE = "SENSOR_STALE"
+    SENSOR_LOST = "SENSOR_LOST"
+    YIELDING = "YIELDING"
+    DEADLOCK = "DEADLOCK"
+    TOO_MANY_RECOVERIES = "TOO_MANY_RECOVERIES"
+    TOO_MANY_REPLANS = "TOO_MANY_REPLANS"
+    INVALID_STATE = "INVALID_STATE"
+    ROBOT_LOST = "ROBOT_LOST"
+    OWNER_LOST = "OWNER_LOST"
+    CANCELLED = "CANCELLED"
+    REPLACED = "REPLACED"
+    INTERNAL_ERROR = "INTERNAL_ERROR"
+
+
 class NavEvent(WireModel):
-    """Something that happened at ``stamp`` [s]: ``kind`` is ``planned``, ``key_point``,
-    ``blocked``, ``recovery``, ``replan``, ``guard`` (the collision guard replaced commands),
-    ``rotate`` (the rotation shim took over), ``sensor_stale``, ``sensor_fresh``, ``yielding``
-    (holding for another robot, named in ``message``), ``yield_end``, ``deadlock`` (re-planning
-    around the robots it waited for), ``succeeded``, ``failed``, ``cancelled`` or
-    ``robot_lost``; ``reason`` a code (blocked, paused, failed).
+    """Something that happened at ``stamp`` [s]: ``kind`` an :class:`EventKind`, ``reason`` a
+    code (blocked, paused, failed: a :class:`NavReason` or a planner's
+    :class:`~schemas.errors.ErrorCode`); both plain strings on the wire, so that a reader
+    accepts kinds and codes newer than it knows.
     Guard and rotation events are rate-limited (their counts in the status are complete)."""
 
     stamp: float

@@ -30,6 +30,7 @@ from schemas.base import WireModel
 from schemas.robot import (
     MAX_ROUTE_POINTS,
     ControllerOptions,
+    EventKind,
     Goal,
     NavEvent,
     NavigateRequest,
@@ -298,8 +299,8 @@ def navigation_planner_options(options: PlanOptions | None, dwa: DWAOptions) -> 
 def nav_event(event: CoreNavEvent, stamp: float) -> NavEvent:
     """A navigator event -> wire event stamped ``stamp`` [s, wall clock]."""
     reason = None if event.reason is None else event.reason.value
-    return NavEvent(stamp=stamp, kind=event.kind.value, message=event.message, reason=reason,
-                    key_point=event.key_point)
+    return NavEvent(stamp=stamp, kind=EventKind(event.kind.value), message=event.message,
+                    reason=reason, key_point=event.key_point)
 
 
 def navigate_options(req: NavigateRequest, period: float, default_budget_ms: float, *,

@@ -39,7 +39,7 @@ import zenoh
 
 from link.codec import CodecError, decode, encode
 from link.config import Declared
-from schemas.robot import NavigateRequest, NavigationStatus, VelocityCommand
+from schemas.robot import NavigateRequest, NavigationStatus, NavReason, NavState, VelocityCommand
 from service import convert
 from service.core import GridMap, PlanningError, Twist
 from service.core.traffic import Route
@@ -55,7 +55,7 @@ log = logging.getLogger(__name__)
 
 HANDOVER = "HANDOVER"
 LEASE_LOST = "LEASE_LOST"
-OWNER_LOST = "OWNER_LOST"
+OWNER_LOST = NavReason.OWNER_LOST
 
 
 @dataclass(frozen=True)
@@ -209,7 +209,8 @@ class Coordinator:
         drives nothing."""
         log.exception("robot %s: navigation %s could not start; stopping the robot",
                       nav.robot_id, nav.id)
-        self.store.update_navigation(nav.id, state="failed", reason="INTERNAL_ERROR")
+        self.store.update_navigation(nav.id, state=NavState.FAILED,
+                                     reason=NavReason.INTERNAL_ERROR)
         self._active.pop(nav.robot_id, None)
         self._release(nav.robot_id)
         self.plane.cancel(nav.robot_id)
@@ -345,7 +346,7 @@ class Coordinator:
         lease = self.store.lease(nav.robot_id)
         last = lease.expires_at if lease is not None else nav.updated_at
         if nav.owner != self.id and self.store.now() - last > self.options.resume_window:
-            self.store.update_navigation(nav.id, state="failed", reason=OWNER_LOST)
+            self.store.update_navigation(nav.id, state=NavState.FAILED, reason=OWNER_LOST)
             log.warning("robot %s: navigation %s failed: its owner %s was lost %.0f s ago",
                         nav.robot_id, nav.id, nav.owner, self.store.now() - last)
             return

@@ -40,9 +40,11 @@ from link.codec import JSON, encode, twist_to_cdr
 from link.keys import KeySpace, ros2_cmd_vel
 from schemas.base import Point2D
 from schemas.robot import (
+    EventKind,
     Goal,
     NavEvent,
     NavigationStatus,
+    NavReason,
     NavState,
     TrajectoryPoint,
     Vector3,
@@ -63,9 +65,7 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-ROBOT_LOST = "ROBOT_LOST"
-CANCELLED = "CANCELLED"
-REPLACED = "REPLACED"
+ROBOT_LOST, CANCELLED, REPLACED = NavReason.ROBOT_LOST, NavReason.CANCELLED, NavReason.REPLACED
 MAX_EVENTS = 200
 MAX_TRAJECTORY = 20_000
 MAX_REACTIONS = 10_000
@@ -283,7 +283,8 @@ class NavigationSession:
                         self.step(last_step, arrived if triggered else None)
         except Exception:  # a bug must still stop the robot
             log.exception("navigation session of robot %s crashed", self.robot_id)
-            self._finish(NavState.FAILED, "INTERNAL_ERROR", "the navigation session crashed")
+            self._finish(NavState.FAILED, NavReason.INTERNAL_ERROR,
+                         "the navigation session crashed")
 
     def step(self, now: float, arrived: float | None = None) -> None:
         """One control period at ``now`` [s, session clock]: step, publish command and status;
@@ -410,8 +411,8 @@ class NavigationSession:
             self._final = True
             if reason != REPLACED:
                 self.channel.send(Twist())
-        kind = {NavState.SUCCEEDED: "succeeded", NavState.CANCELLED: "cancelled"}.get(
-            state, "robot_lost" if reason == ROBOT_LOST else "failed")
+        kind = {NavState.SUCCEEDED: EventKind.SUCCEEDED, NavState.CANCELLED: EventKind.CANCELLED
+                }.get(state, EventKind.ROBOT_LOST if reason == ROBOT_LOST else EventKind.FAILED)
         already = bool(self.events) and self.events[-1].kind == kind
         events = [] if already else [NavEvent(stamp=time.time(), kind=kind,
                                               message=message or kind, reason=reason)]
