@@ -27,13 +27,6 @@ SOURCE_LOCATION = re.compile(r"\s*\bat \S+\.rs:\d+(?::\d+)?\.?")
 """`` at /root/.cargo/.../unicast.rs:338.``: where in its Rust sources zenoh raised an error."""
 
 
-class Declared(Protocol):
-    """What a session declared (publisher, subscriber, queryable, liveliness token): undeclare
-    it to take it off the network."""
-
-    def undeclare(self) -> None: ...
-
-
 def split_endpoints(value: str | Iterable[str] | None) -> tuple[str, ...]:
     """Endpoints from a comma-separated string or an iterable, blanks dropped."""
     if value is None:
@@ -63,6 +56,8 @@ class ZenohSettings:
     lease_ms: link lease [ms]; a silent peer is dropped (and its liveliness tokens deleted)
         after it.
     config_file: optional JSON5 zenoh configuration applied first.
+    timestamping: stamp every sample with the session's hybrid logical clock (needed by an
+        advanced publisher with a cache, e.g. a latched ROS 2 topic as the bridge serves it).
     """
 
     mode: Mode = "peer"
@@ -72,6 +67,7 @@ class ZenohSettings:
     gossip: bool = False
     lease_ms: int = 1000
     config_file: Path | None = None
+    timestamping: bool = False
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -80,6 +76,18 @@ class ZenohSettings:
             raise ValueError(f"zenoh lease_ms must be >= 100, got {self.lease_ms}")
         object.__setattr__(self, "listen", split_endpoints(self.listen))
         object.__setattr__(self, "connect", split_endpoints(self.connect))
+
+
+class Declared(Protocol):
+    """Anything declared on a session (publisher, subscriber, token...): undeclare it."""
+
+    def undeclare(self) -> None: ...
+
+
+class Publishing(Declared, Protocol):
+    """A publisher, plain or advanced."""
+
+    def put(self, payload: bytes) -> None: ...
 
 
 def build_config(settings: ZenohSettings) -> zenoh.Config:
@@ -103,6 +111,8 @@ def build_config(settings: ZenohSettings) -> zenoh.Config:
         "listen/retry": RETRY,
         "connect/exit_on_failure": False,
     }
+    if settings.timestamping:
+        values["timestamping/enabled"] = True
     if settings.listen:
         values["listen/endpoints"] = list(settings.listen)
     if settings.connect:

@@ -9,7 +9,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any, cast
 
-SUBCOMMANDS = ("plan", "simulate", "serve", "sim", "router", "certs", "token")
+SUBCOMMANDS = ("plan", "simulate", "serve", "sim", "replay", "router", "certs", "token")
 
 
 class DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
