@@ -37,12 +37,14 @@ import time
 from collections import OrderedDict, defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TypeVar, cast
 
 import zenoh
 
 from link.codec import CodecError, decode
+from link.config import Declared
 from link.keys import MAX_ID_LENGTH, TOPICS, KeySpace
-from schemas.base import Unknown
+from schemas.base import Unknown, WireModel
 from schemas.robot import LinkFault, LinkWarning, Odometry, RouteAhead, SensedObstacles
 
 log = logging.getLogger(__name__)
@@ -188,6 +190,15 @@ Stamped = tuple[bytes | None, float]
 """A raw payload and its monotonic receive time [s]."""
 
 
+M = TypeVar("M", bound=WireModel)
+
+
+def _as(model: type[M], value: object | None) -> M | None:
+    """``value`` as the ``model`` it is (a stream's cache holds only that stream's model)."""
+    assert value is None or isinstance(value, model)
+    return value
+
+
 @dataclass
 class RobotRecord:
     """Latest odometry, obstacle and route payloads of one robot (the route: published by the
@@ -229,16 +240,17 @@ class RobotRecord:
 
     def odometry(self) -> Odometry | None:
         """The latest valid odometry (``None`` before any)."""
-        return self._decode("odom", Odometry)  # type: ignore[return-value]
+        return _as(Odometry, self._decode("odom", Odometry))
 
     def obstacles(self) -> SensedObstacles | None:
         """The latest valid obstacle report (``None`` before any)."""
-        return self._decode("obstacles", SensedObstacles)  # type: ignore[return-value]
+        # or the ROS 2 bridge's ScanReport, which reads the same (seq, stamp, obstacles)
+        return cast(SensedObstacles | None, self._decode("obstacles", SensedObstacles))
 
     def route(self) -> RouteAhead | None:
         """The latest valid route ahead another service published (``None`` before any); a
         service's message, so fields unknown here (a newer replica's) are ignored."""
-        return self._decode("route", RouteAhead, "ignore")  # type: ignore[return-value]
+        return _as(RouteAhead, self._decode("route", RouteAhead, "ignore"))
 
     def _decode(self, name: str, model: type, unknown: Unknown = "forbid") -> object | None:
         """Decode the stream's latest payload once (``unknown`` fields: see
@@ -274,7 +286,8 @@ class RobotRecord:
         """A payload that cannot be used: keep the last good value and its receive time."""
         payload = stamped[0]
         good, good_at = (None, 0.0) if cached is None else (cached[1], cached[2])
-        self._decoded[name] = (payload, good, good_at)  # type: ignore[assignment]
+        assert payload is not None  # only a payload is decoded
+        self._decoded[name] = (payload, good, good_at)
         if getattr(self, f"_{name}") is stamped:  # unless a newer payload came meanwhile
             setattr(self, f"_{name}", (payload, good_at))
         return good
@@ -322,6 +335,8 @@ class RobotRecord:
         obstacle reports, ``ROBOT_LOST``: odometry)."""
         name = {"SENSOR_STALE": "obstacles", "SENSOR_LOST": "obstacles",
                 "ROBOT_LOST": "odom"}.get(reason or "")
+        if name is None:
+            return message
         flags = dict(self._flags)
         causes = [f"{r.value}: {flags[(name, r)][1]}" for r in UNUSABLE if (name, r) in flags]
         if not causes:
@@ -329,9 +344,12 @@ class RobotRecord:
         what = "obstacle reports" if name == "obstacles" else "odometry payloads"
         return f"{message or reason}; {what} arrive but cannot be used: {'; '.join(causes)}"
 
-    def store(self, name: str, payload: bytes, at: float) -> None:
+    def store(self, name: str, payload: bytes, at: float, value: object | None = None) -> None:
         """The stream ``name``'s (``odom``, ``obstacles``, ``route``) new payload received at
-        ``at`` [s]."""
+        ``at`` [s]; ``value``: its decoded message when the caller made it (the ROS 2 bridge
+        converts CDR into the wire models)."""
+        if value is not None:
+            self._decoded[name] = (payload, value, at)
         setattr(self, f"_{name}", (payload, at))
 
 
@@ -347,7 +365,7 @@ class RobotRegistry:
         self._robots: dict[str, RobotRecord] = {}
         self._lock = threading.Lock()
 
-    def attach(self, session: zenoh.Session) -> list[object]:
+    def attach(self, session: zenoh.Session) -> list[Declared]:
         """Declare the odometry, obstacle, route and robot-liveliness subscribers on
         ``session``."""
         k = self.keys
