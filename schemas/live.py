@@ -58,12 +58,15 @@ class LiveRobot(WireModel):
 
 
 class LiveFrame(WireModel):
-    """Every robot the service knows, at wall time ``stamp`` [s since the epoch]; ``seq``
-    counts the feed's frames (a gap means frames were dropped for a slow client)."""
+    """The robots that are online or driven, at wall time ``stamp`` [s since the epoch];
+    ``seq`` counts the feed's frames (a gap means frames were dropped for a slow client);
+    ``omitted`` robots were left out to keep the frame under its size bound (64 KiB; paths
+    and obstacles are thinned first)."""
 
     seq: int
     stamp: float
     robots: list[LiveRobot]
+    omitted: int = Field(0, description="robots left out of this frame (size bound)")
 
 
 class RecordingInfo(WireModel):

@@ -1,7 +1,8 @@
 """What a Zenoh peer can make the service hold is bounded (service/control/registry.py), on real
 sessions over loopback: a flood of random payloads for random robot ids leaves no robot record,
 a few log lines and exact counters in ``/metrics``; records need a liveliness token or valid
-odometry and stop at ``FUSIONNAV_MAX_ROBOTS``; oversized payloads are dropped unread."""
+odometry and stop at ``FUSIONNAV_MAX_ROBOTS``, though a robot declaring its token always
+displaces a made-up one; oversized payloads are dropped unread."""
 
 from __future__ import annotations
 
@@ -12,18 +13,25 @@ import time
 from collections.abc import Iterator
 
 import httpx
+import numpy as np
 import pytest
 import zenoh
 
+from client.http import PlannerClient
+from client.inprocess import InProcessTransport
 from link.codec import CodecError, encode
 from link.config import ZenohSettings, free_tcp_port, open_session
 from link.keys import KeySpace
+from schemas.live import LiveFrame
 from schemas.robot import Odometry, Pose2D, SensedObstacles
+from service.api.robots import create_robot_app
 from service.control import ControlPlane
-from service.control.registry import LinkFaults, RegistryLimits
+from service.control.registry import LinkFaults, RegistryLimits, RobotRegistry
+from service.core import GridMap
 from service.settings import Settings
 
-from .test_zenoh_robots_api import app_http
+from .test_zenoh_robots_api import ScriptedRobot, app_http
+from .test_zenoh_robots_api import odometry as robot_odometry
 from .tlskit import wait_until
 
 KEYS = KeySpace()
@@ -118,10 +126,16 @@ def test_records_need_a_token_or_valid_odometry_and_are_capped(
     for rid in ("r4", "r5", "r6"):
         peer.put(KEYS.odom(rid), odometry(), congestion_control=BLOCK)
     assert wait_until(lambda: ignored() == 2)
-    tokens = [peer.liveliness().declare_token(KEYS.robot_alive(rid)) for rid in ("r7", "r8")]
-    assert wait_until(lambda: ignored() == 4)
     assert sorted(r["robot_id"] for r in http.get("/v1/robots").json()["robots"]) == [
         "r1", "r2", "r4"]
+    # robots declaring their token take the places of the stalest tokenless records, r1 then r4
+    tokens = [peer.liveliness().declare_token(KEYS.robot_alive(rid)) for rid in ("r7", "r8")]
+    assert wait_until(lambda: sorted(r["robot_id"] for r in http.get("/v1/robots").json()[
+        "robots"]) == ["r2", "r7", "r8"])
+    assert metric(http.get("/metrics").text, "fusionnav_zenoh_removed_robots_total",
+                  reason="evicted") == 2
+    tokens.append(peer.liveliness().declare_token(KEYS.robot_alive("r9")))
+    assert wait_until(lambda: ignored() == 3)  # every record online: no place
     for t in (token, *tokens):
         t.undeclare()
 
@@ -178,3 +192,68 @@ def test_warnings_are_rate_limited_per_robot() -> None:
 def test_limits_are_checked(kwargs: dict) -> None:
     with pytest.raises(ValueError, match=next(iter(kwargs))):
         RegistryLimits(**kwargs)
+
+
+def test_a_full_registry_takes_a_robot_with_a_token_and_expires_tokenless_records() -> None:
+    """Simulated clock: the stalest tokenless record not driven here makes room for a robot
+    declaring its token; driven and online records stay; tokenless ones expire."""
+    now = [100.0]
+    driven = {"d"}
+    registry = RobotRegistry(KEYS, lambda: now[0], RegistryLimits(max_robots=3, expire_after=30),
+                             driven=lambda rid: rid in driven)
+    for rid in ("d", "old", "new"):  # heard of at 100, 101, 102
+        assert registry.record(rid) is not None
+        now[0] += 1
+    assert registry.record("tokenless") is None  # full: odometry alone takes no one's place
+    assert registry.record("t1", online=True) is not None
+    assert sorted(r.robot_id for r in registry.all()) == ["d", "new", "t1"]  # "old" evicted
+    assert registry.record("t2", online=True) is not None  # then "new"; "d" is driven
+    assert registry.record("t3", online=True) is None  # every record online or driven
+    assert sorted(r.robot_id for r in registry.all()) == ["d", "t1", "t2"]
+    registry.get("t2").online, registry.get("t2").gone = False, True  # its token went
+    now[0] += 29
+    assert len(registry.all()) == 3
+    now[0] += 2  # 31 s after: the gone record expires, the driven one and t1 stay
+    assert sorted(r.robot_id for r in registry.all()) == ["d", "t1"]
+    driven.clear()
+    registry.get("d").heard_at = 0.0
+    now[0] += 2
+    assert [r.robot_id for r in registry.all()] == ["t1"]
+    assert registry.faults.snapshot()[3] == {"evicted": 2, "expired": 2}
+
+
+def test_a_flood_of_made_up_ids_locks_no_real_robot_out(endpoint: str,
+                                                         peer: zenoh.Session) -> None:
+    """The attack: 10,000 ids of valid odometry fill the registry (1,000 records); a real robot
+    that then declares its token and publishes odometry gets a record, is navigated (a 202 and
+    commands), and the live frame lists it alone, under 64 KiB (the flood made it ~340 KB)."""
+    app = create_robot_app(Settings(store="memory", zenoh_listen=endpoint))
+    transport = InProcessTransport(app)
+    try:
+        with httpx.Client(transport=transport, base_url="http://fusionnav.test") as http:
+            api = PlannerClient("http://fusionnav.test", http=http)
+            assert wait_until(lambda: api.ready().ready, 120)
+            for n in range(10_000):
+                peer.put(KEYS.odom(f"flood{n}"), odometry(seq=n), congestion_control=BLOCK)
+            assert wait_until(lambda: metric(http.get("/metrics").text,
+                                             "fusionnav_zenoh_robots") == 1000, 60)
+            assert wait_until(lambda: metric(http.get("/metrics").text,
+                                             "fusionnav_zenoh_ignored_robots_total",
+                                             reason="limit") > 0)  # full: later ids refused
+            data = np.zeros((20, 40), dtype=np.int8)
+            map_id = api.upload_map(GridMap(data, 0.1)).id
+            robot = ScriptedRobot(peer, "real")
+            try:
+                assert wait_until(lambda: robot_odometry(api, "real"), 10)
+                started = api.navigate("real", (3.5, 0.5), map_id=map_id)
+                assert started.robot_id == "real"
+                assert wait_until(lambda: len(robot.commands) > 0, 10)
+                frame = app.state.feed.snapshot()
+                wire = frame.to_json()
+                assert len(wire) <= 64 * 1024
+                assert [r.robot_id for r in LiveFrame.from_json(wire).robots] == ["real"]
+                api.cancel("real")
+            finally:
+                robot.close()
+    finally:
+        transport.close()

@@ -14,10 +14,10 @@ import pytest
 
 from client.robot_link import RobotLink
 from link.config import ZenohSettings, free_tcp_port, open_session
-from schemas.live import LiveFrame
+from schemas.live import LiveFrame, LiveRobot
 from schemas.robot import SensedObstacle
 from service.control import ControlPlane
-from service.control.feed import Frame, LiveFeed, Subscription
+from service.control.feed import Frame, LiveFeed, Subscription, bounded_json
 from service.core import GridMap
 from tests.livekit import wait_for
 
@@ -134,3 +134,39 @@ def test_close_streams_ends_every_stream(plane) -> None:
         return sub.closed, got, feed.subscribe().closed
 
     assert asyncio.run(run()) == (True, None, True)
+
+
+def _robot(n: int, path: int = 0, session: bool = False) -> LiveRobot:
+    return LiveRobot(robot_id=f"r{n:04d}", online=True, pose=None, odom_age=None,
+                     obstacles=[(1.0, 2.0, 0.3)] * 50,
+                     path=[(12.3456789 + 0.0137 * i, 4.56789 + 0.0071 * i) for i in range(path)],
+                     session_id="s" if session else None, key_point=path // 2 if path else None)
+
+
+def test_frames_are_bounded_by_thinning_then_omitting() -> None:
+    """Two navigating robots' 2,000-point paths are thinned (ends kept) to fit 64 KiB; 1,000
+    robots are cut to what fits, driven robots kept first, the rest counted in ``omitted``."""
+    bound = 64 * 1024
+    long_path = LiveFrame(seq=1, stamp=0.0, robots=[_robot(n, path=2000, session=True)
+                                                    for n in range(2)])
+    assert len(long_path.model_dump_json()) > bound
+    thinned = LiveFrame.from_json(bounded_json(long_path, bound))
+    assert len(thinned.robots) == 2 and thinned.omitted == 0
+    for robot, full in zip(thinned.robots, long_path.robots, strict=True):
+        assert 2 < len(robot.path) < 2000
+        assert (robot.path[0], robot.path[-1]) == (full.path[0], full.path[-1])
+    crowd = LiveFrame(seq=2, stamp=0.0, robots=[_robot(n, session=n == 999)
+                                                for n in range(1000)])
+    data = bounded_json(crowd, bound)
+    cut = LiveFrame.from_json(data)
+    assert len(data) <= bound and cut.omitted == 1000 - len(cut.robots) > 0
+    assert "r0999" in {r.robot_id for r in cut.robots}  # the driven one first
+    small = LiveFrame(seq=3, stamp=0.0, robots=[_robot(1, path=10)])
+    assert bounded_json(small, bound) == small.model_dump_json().encode()
+
+
+def test_frames_list_only_online_or_driven_robots(plane) -> None:
+    control, _ = plane
+    control.registry.record("silent")  # odometry alone, no token, no session
+    assert control.registry.get("silent") is not None
+    assert "silent" not in {r.robot_id for r in LiveFeed(control).snapshot().wire.robots}

@@ -110,6 +110,10 @@ def register_link_metrics(metrics: Metrics, registry: RobotRegistry) -> None:
                    "Samples of robots given no record, by reason (limit: FUSIONNAV_MAX_ROBOTS "
                    "reached, invalid_id, unknown: obstacles or a route first).",
                    lambda: {(("reason", k),): n for k, n in snapshot()[2].items()})
+    metrics.family("fusionnav_zenoh_removed_robots_total", "counter",
+                   "Robot records removed, by reason (expired: no token and not heard of for "
+                   "30 s; evicted: the registry was full when a robot declared its token).",
+                   lambda: {(("reason", k),): n for k, n in snapshot()[3].items()})
 
 
 @contextlib.asynccontextmanager

@@ -9,6 +9,12 @@ drops the oldest when full, so a slow or vanished viewer only loses frames; a si
 the feed's thread and must not block (a raising sink is logged and dropped).
 
 With no subscriber and no sink the thread only sleeps.
+
+A frame lists the robots that are online (liveliness token) or driven here, never the records
+of ids that only published odometry: anyone on an open key space can make those up by the
+thousand. Each viewer gets at most one frame per period (``rate``, at most 50 Hz) of at most
+``max_frame_bytes`` (64 KiB): a larger frame is thinned first (every k-th waypoint and obstacle,
+``k`` doubling), then robots are left out (the driven ones last) and counted in ``omitted``.
 """
 
 from __future__ import annotations
@@ -35,6 +41,8 @@ log = logging.getLogger(__name__)
 
 MAX_PATH_POINTS = 2_000
 MAX_OBSTACLES = 500
+MAX_FRAME_BYTES = 64 * 1024
+"""Largest frame a viewer gets [bytes] (thinned, then robots omitted, to fit)."""
 
 
 @dataclass(frozen=True)
@@ -45,8 +53,9 @@ class Frame:
     wire: LiveFrame
     sessions: dict[str, NavigationSession] = field(default_factory=dict, repr=False)
 
-    def to_json(self) -> bytes:
-        return self.wire.model_dump_json().encode()
+    def to_json(self, max_bytes: int = MAX_FRAME_BYTES) -> bytes:
+        """What a viewer gets: :func:`bounded_json` of ``wire``."""
+        return bounded_json(self.wire, max_bytes)
 
     def grid_of(self, robot_id: str) -> GridMap | None:
         """The map the robot's session navigates on."""
@@ -98,10 +107,12 @@ Sink = Callable[[Frame], None]
 class LiveFeed:
     """Snapshots ``plane``'s robots ``rate`` times a second [Hz] while anyone listens."""
 
-    def __init__(self, plane: ControlPlane, rate: float = 10.0) -> None:
+    def __init__(self, plane: ControlPlane, rate: float = 10.0,
+                 max_frame_bytes: int = MAX_FRAME_BYTES) -> None:
         if not 0.5 <= rate <= 50:
             raise ValueError(f"feed rate must be in [0.5, 50] Hz, got {rate!r}")
         self.plane = plane
+        self.max_frame_bytes = max_frame_bytes
         self.period = 1.0 / rate
         self.seq = 0
         self.closing = False
@@ -169,10 +180,13 @@ class LiveFeed:
 
     # ------------------------------------------------------------------ snapshot
     def snapshot(self) -> Frame:
-        """Every robot the plane knows, now."""
+        """Every robot the plane knows that is online or has a session here, now."""
         plane, now = self.plane, self.plane.clock()
         robots, sessions = [], {}
         for rec in plane.registry.all():
+            session = plane.session_of(rec.robot_id)
+            if session is None and not (rec.online and not rec.gone):
+                continue
             odom = rec.odometry()
             report = rec.obstacles()
             fresh = report is not None and now - rec.obstacles_at <= plane.options.odom_timeout
@@ -183,7 +197,6 @@ class LiveFeed:
             robot = LiveRobot(robot_id=rec.robot_id, online=rec.online and not rec.gone,
                                pose=pose, odom_age=now - rec.odom_at if odom else None,
                                obstacles=obstacles)
-            session = plane.session_of(rec.robot_id)
             if session is not None:
                 sessions[rec.robot_id] = session
                 robot = _with_session(robot, session, plane.map_id_of(rec.robot_id))
@@ -201,7 +214,7 @@ class LiveFeed:
                 continue
             try:
                 frame = self.snapshot()
-                data = frame.to_json() if subscribers else b""
+                data = frame.to_json(self.max_frame_bytes) if subscribers else b""
             except Exception:  # a bug in the feed must not end it
                 log.exception("live feed: snapshot failed")
                 continue
@@ -215,6 +228,39 @@ class LiveFeed:
                 except Exception:
                     log.exception("live feed: sink %r failed; removed", sink)
                     self.remove_sink(sink)
+
+
+def _halved(robot: LiveRobot) -> LiveRobot:
+    """Every other waypoint (the last one kept) and obstacle of ``robot``."""
+    path = robot.path[::2] + (robot.path[-1:] if len(robot.path) % 2 == 0 else [])
+    return robot.model_copy(update={"path": path, "obstacles": robot.obstacles[::2],
+                                    "key_point": None if robot.key_point is None
+                                    else robot.key_point // 2})
+
+
+def bounded_json(frame: LiveFrame, max_bytes: int) -> bytes:
+    """``frame`` as JSON of at most ``max_bytes``: as it is when it fits; else with every k-th
+    waypoint and obstacle (k = 2, 4, ... while that shrinks it); else with robots left out,
+    those without a session first, counted in ``omitted``."""
+    data = frame.model_dump_json().encode()
+    while len(data) > max_bytes and any(len(r.path) > 2 or len(r.obstacles) > 1
+                                        for r in frame.robots):
+        frame = frame.model_copy(update={"robots": [_halved(r) for r in frame.robots]})
+        data = frame.model_dump_json().encode()
+    if len(data) <= max_bytes:
+        return data
+    keep = sorted(frame.robots, key=lambda r: r.session_id is None)  # stable: ids stay sorted
+    sizes = [len(r.model_dump_json()) + 1 for r in keep]
+    budget = max_bytes - len(frame.model_copy(update={"robots": [], "omitted": len(keep)})
+                             .model_dump_json())
+    taken = 0
+    while taken < len(keep) and sizes[taken] <= budget:
+        budget -= sizes[taken]
+        taken += 1
+    kept = {r.robot_id for r in keep[:taken]}
+    return frame.model_copy(update={
+        "robots": [r for r in frame.robots if r.robot_id in kept],
+        "omitted": len(keep) - taken}).model_dump_json().encode()
 
 
 def _with_session(robot: LiveRobot, session: NavigationSession,

@@ -92,7 +92,7 @@ class ControlPlane:
         self.options = options or ControlOptions()
         self.service_id = check_chunk(service_id or f"svc-{uuid.uuid4().hex[:12]}", "service id")
         self.clock = clock
-        self.registry = RobotRegistry(self.keys, clock, limits)
+        self.registry = RobotRegistry(self.keys, clock, limits, driven=self._drives)
         self.session: zenoh.Session | None = None
         self._sessions: dict[str, NavigationSession] = {}
         self._channels: dict[str, CommandChannel] = {}
@@ -297,6 +297,11 @@ class ControlPlane:
                                 f"liveliness token under {self.keys.prefix}/robots/)",
                                 field="robot_id")
         return rec
+
+    def _drives(self, robot_id: str) -> bool:
+        """Whether a session here drives the robot now (its record must stay)."""
+        session = self._sessions.get(robot_id)
+        return session is not None and not session.final
 
     def _robot_lock(self, robot_id: str) -> threading.Lock:
         """The lock serialising one robot's session changes (robots never wait for each

@@ -10,8 +10,13 @@ What a peer on the key space can make the service hold is bounded:
   that decodes (the first payload of an unknown robot is decoded in the callback: rare and
   cheap); obstacle reports and routes (another replica's, ``RouteAhead``) of robots without a
   record are dropped;
-* at most ``max_robots`` records; samples of further new ids are ignored and counted, records
-  are never evicted (a robot whose token went stays listed as gone);
+* at most ``max_robots`` records. A record without a liveliness token (never declared, or
+  gone) that was heard of (odometry, token) no later than ``expire_after`` ago expires, unless
+  its robot is driven here. When the registry is full, a robot declaring its token still gets
+  a record: the stalest tokenless record of a robot not driven here is evicted (the one heard
+  of least recently: one without odometry in the last seconds whenever there is one), so a
+  flood of made-up ids cannot lock real robots out. Samples of other new ids are ignored and
+  counted until records expire; a full registry of online or driven robots takes no one;
 * robot ids that are not one safe key chunk of at most 64 characters are ignored and counted;
 * payloads over ``max_payload_bytes`` are dropped before they are copied or decoded;
 * payloads that do not decode (an unknown field included: robots' payloads are read strictly)
@@ -49,15 +54,20 @@ MAX_REASON = 300
 class RegistryLimits:
     """max_robots: robot records kept; max_payload_bytes: larger odometry, obstacle and route
     payloads are dropped unread [bytes] (2 MiB holds the largest obstacle report, 10,000
-    circles, ~1.5 MB as JSON); log_interval: at most one warning per robot per this long [s]."""
+    circles, ~1.5 MB as JSON); log_interval: at most one warning per robot per this long [s];
+    expire_after: a record without a liveliness token not heard of for this long is removed
+    [s] (checked at most once a second)."""
 
     max_robots: int = 1000
     max_payload_bytes: int = 2 * 1024 * 1024
     log_interval: float = 10.0
+    expire_after: float = 30.0
 
     def __post_init__(self) -> None:
         if self.max_robots < 1:
             raise ValueError(f"max_robots must be >= 1, got {self.max_robots}")
+        if not self.expire_after > 0:
+            raise ValueError(f"expire_after must be > 0 s, got {self.expire_after}")
         if self.max_payload_bytes < 1024:
             raise ValueError(f"max_payload_bytes must be >= 1024, got {self.max_payload_bytes}")
         if not self.log_interval >= 0:
@@ -74,6 +84,8 @@ class LinkFaults:
         """(robot id or ``*``, key) -> payloads that did not decode."""
         self.oversized: dict[str, int] = defaultdict(int)
         """key -> payloads over the size limit."""
+        self.removed: dict[str, int] = defaultdict(int)
+        """reason (``expired``, ``evicted``) -> records removed."""
         self.ignored: dict[str, int] = defaultdict(int)
         """reason (``limit``, ``invalid_id``, ``unknown``) -> samples of robots that get no
         record (``unknown``: obstacle reports or routes of a robot without a record)."""
@@ -102,6 +114,10 @@ class LinkFaults:
             self.ignored[reason] += 1
         self.warn(UNKNOWN, message, *args)
 
+    def count_removed(self, reason: str) -> None:
+        with self._lock:
+            self.removed[reason] += 1
+
     def warn(self, robot: str, message: str, *args: object) -> None:
         """Log a warning unless one was logged for ``robot`` less than ``log_interval`` ago."""
         now = self.clock()
@@ -114,10 +130,12 @@ class LinkFaults:
         suffix = f" ({held} similar lines held back)" if held else ""
         log.warning(message + suffix, *args)
 
-    def snapshot(self) -> tuple[dict[tuple[str, str], int], dict[str, int], dict[str, int]]:
-        """Copies of ``(bad_payloads, oversized, ignored)``."""
+    def snapshot(self) -> tuple[dict[tuple[str, str], int], dict[str, int], dict[str, int],
+                                dict[str, int]]:
+        """Copies of ``(bad_payloads, oversized, ignored, removed)``."""
         with self._lock:
-            return dict(self.bad_payloads), dict(self.oversized), dict(self.ignored)
+            return (dict(self.bad_payloads), dict(self.oversized), dict(self.ignored),
+                    dict(self.removed))
 
 
 Stamped = tuple[bytes | None, float]
@@ -129,11 +147,13 @@ class RobotRecord:
     """Latest odometry, obstacle and route payloads of one robot (the route: published by the
     replica that drives it), their monotonic receive times [s], whether its liveliness token
     is there (``online``) or was there and disappeared (``gone``; a robot that never declared
-    one is neither), and ``wake``, set on new odometry and on liveliness changes."""
+    one is neither), ``heard_at`` the latest of its creation, odometry and liveliness change
+    [monotonic s], and ``wake``, set on new odometry and on liveliness changes."""
 
     robot_id: str
     online: bool = False
     gone: bool = False
+    heard_at: float = 0.0
     wake: threading.Event = field(default_factory=threading.Event)
     faults: LinkFaults | None = None
     _odom: Stamped = (None, 0.0)
@@ -203,19 +223,29 @@ class RobotRecord:
         if value is not None:
             self._decoded[name] = (payload, value, at)
         setattr(self, f"_{name}", (payload, at))
+        if name == "odom":
+            self.heard_at = at
 
 
 class RobotRegistry:
     """Every robot heard of on the key space; declare its subscriptions with :meth:`attach`."""
 
+    SWEEP_INTERVAL = 1.0
+    """Expired records are looked for at most this often [s]."""
+
     def __init__(self, keys: KeySpace, clock: Callable[[], float] = time.monotonic,
-                 limits: RegistryLimits | None = None) -> None:
+                 limits: RegistryLimits | None = None,
+                 driven: Callable[[str], bool] = lambda robot_id: False) -> None:
+        """``driven(robot_id)``: whether a session here drives the robot (its record is never
+        expired nor evicted: the session holds it)."""
         self.keys = keys
         self.clock = clock
         self.limits = limits or RegistryLimits()
         self.faults = LinkFaults(self.limits.log_interval, clock)
+        self.driven = driven
         self._robots: dict[str, RobotRecord] = {}
         self._lock = threading.Lock()
+        self._swept_at = float("-inf")
 
     def attach(self, session: zenoh.Session) -> list[object]:
         """Declare the odometry, obstacle, route and robot-liveliness subscribers on
@@ -234,25 +264,59 @@ class RobotRegistry:
 
     def all(self) -> list[RobotRecord]:
         with self._lock:
+            self._sweep(self.clock())
             return sorted(self._robots.values(), key=lambda r: r.robot_id)
 
     def __len__(self) -> int:
         return len(self._robots)
 
-    def record(self, robot_id: str) -> RobotRecord | None:
-        """The record of ``robot_id``, created if there is room (else counted, ``None``)."""
+    def record(self, robot_id: str, *, online: bool = False) -> RobotRecord | None:
+        """The record of ``robot_id``, created if there is room, or for an ``online`` robot (its
+        liveliness token is there) by evicting the stalest tokenless record not driven here;
+        else counted, ``None``."""
         rec = self._robots.get(robot_id)
         if rec is not None:
             return rec
         with self._lock:
             rec = self._robots.get(robot_id)
-            if rec is None and len(self._robots) < self.limits.max_robots:
-                rec = self._robots[robot_id] = RobotRecord(robot_id, faults=self.faults)
+            if rec is None:
+                now = self.clock()
+                if len(self._robots) >= self.limits.max_robots:
+                    self._sweep(now, force=online)
+                if len(self._robots) >= self.limits.max_robots and online:
+                    self._evict_one()
+                if len(self._robots) < self.limits.max_robots:
+                    rec = self._robots[robot_id] = RobotRecord(robot_id, online=online,
+                                                               heard_at=now, faults=self.faults)
         if rec is None:
             self.faults.ignore("limit", "robot %s ignored: the registry holds its "
                                "limit of %d robots (FUSIONNAV_MAX_ROBOTS)", robot_id,
                                self.limits.max_robots)
         return rec
+
+    def _removable(self, rec: RobotRecord) -> bool:
+        return not rec.online and not self.driven(rec.robot_id)
+
+    def _sweep(self, now: float, force: bool = False) -> None:
+        """Remove the expired records (caller holds the lock); at most once per
+        ``SWEEP_INTERVAL`` unless ``force``."""
+        if not force and now - self._swept_at < self.SWEEP_INTERVAL:
+            return
+        self._swept_at = now
+        horizon = now - self.limits.expire_after
+        for rid in [rid for rid, rec in self._robots.items()
+                    if rec.heard_at < horizon and self._removable(rec)]:
+            del self._robots[rid]
+            self.faults.count_removed("expired")
+
+    def _evict_one(self) -> None:
+        """Evict the tokenless record heard of least recently, of a robot not driven here
+        (caller holds the lock); none when every record is online or driven."""
+        candidates = [rec for rec in self._robots.values() if self._removable(rec)]
+        if candidates:
+            stalest = min(candidates, key=lambda rec: rec.heard_at)
+            del self._robots[stalest.robot_id]
+            self.faults.count_removed("evicted")
 
     # ------------------------------------------------------------------ zenoh callbacks
     def _robot_id(self, sample: zenoh.Sample) -> str | None:
@@ -317,9 +381,10 @@ class RobotRegistry:
         if rid is None:
             return
         online = sample.kind == zenoh.SampleKind.PUT
-        rec = self._robots.get(rid) if not online else self.record(rid)
+        rec = self._robots.get(rid) if not online else self.record(rid, online=True)
         if rec is None:
             return
         rec.online, rec.gone = online, not online
+        rec.heard_at = self.clock()
         rec.wake.set()
         log.info("robot %s is %s", rec.robot_id, "online" if online else "gone")
