@@ -6,11 +6,18 @@ from typing import Annotated, Literal, Self
 
 from pydantic import BaseModel, ConfigDict, Field
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-"""A finite float: NaN and +-inf are rejected."""
+Number = Annotated[float, Field(strict=True)]
+"""A float given as a JSON number: an integer is fine, ``"5"`` and ``true`` are not (pydantic's
+strict mode, which also takes numpy scalars in Python; validated in Rust, no slower than lax)."""
 
-NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-"""A finite float >= 0."""
+Integer = Annotated[int, Field(strict=True)]
+"""An integer given as a JSON integer (``"5"``, ``true`` and ``5.0`` are not)."""
+
+Finite = Annotated[float, Field(strict=True, allow_inf_nan=False)]
+"""A finite float given as a JSON number: NaN, +-inf, strings and booleans are rejected."""
+
+NonNegative = Annotated[float, Field(strict=True, ge=0, allow_inf_nan=False)]
+"""A finite float >= 0 given as a JSON number."""
 
 Unknown = Literal["forbid", "ignore"]
 """What validation does with a field the model does not know: reject it or drop it."""

@@ -17,10 +17,16 @@ from pydantic import (
     model_validator,
 )
 
-from .base import Finite, WireModel
+from .base import Finite, Integer, Number, WireModel
 
 MAX_SIDE = 1_000_000
 """Largest accepted ``width`` or ``height`` [cells]; the service's cell limit is usually lower."""
+MIN_RESOLUTION = 0.001
+"""Finest accepted map resolution [m/cell] (1 mm)."""
+MAX_RESOLUTION = 100.0
+"""Coarsest accepted map resolution [m/cell] (100 m)."""
+MAX_ORIGIN = 1e6
+"""Largest accepted ``|origin.x|`` and ``|origin.y|`` of an uploaded map [m] (1000 km)."""
 
 MapId = Annotated[str, Field(min_length=1, max_length=128,
                              description="content hash of the map (same map, same id)")]
@@ -58,6 +64,16 @@ class MapOrigin(WireModel):
     yaw: Finite = 0.0
 
 
+OriginCoordinate = Annotated[Finite, Field(ge=-MAX_ORIGIN, le=MAX_ORIGIN, description="[m]")]
+
+
+class GridOrigin(MapOrigin):
+    """The origin of a map given to the service: ``|x|``, ``|y|`` <= 1e6 m."""
+
+    x: OriginCoordinate = 0.0
+    y: OriginCoordinate = 0.0
+
+
 class OccupancyGrid(WireModel):
     """An occupancy grid as ``nav_msgs/OccupancyGrid``: cells row-major from the bottom-left
     (cell ``(cx, cy)`` is ``data[cy * width + cx]``), ``-1`` unknown, ``0..100`` occupancy
@@ -67,10 +83,11 @@ class OccupancyGrid(WireModel):
     cells as int8 bytes, base64), never both.
     """
 
-    width: int = Field(ge=1, le=MAX_SIDE, description="[cells]")
-    height: int = Field(ge=1, le=MAX_SIDE, description="[cells]")
-    resolution: float = Field(gt=0, allow_inf_nan=False, description="cell size [m/cell]")
-    origin: MapOrigin = MapOrigin()
+    width: Integer = Field(ge=1, le=MAX_SIDE, description="[cells]")
+    height: Integer = Field(ge=1, le=MAX_SIDE, description="[cells]")
+    resolution: Number = Field(ge=MIN_RESOLUTION, le=MAX_RESOLUTION, allow_inf_nan=False,
+                               description="cell size [m/cell], 0.001 to 100")
+    origin: GridOrigin = GridOrigin()
     data: list[CellValue] | None = Field(None, description="width*height cells, -1 or 0..100")
     data_base64: Base64Int8 | None = None
     name: MapName | None = None

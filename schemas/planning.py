@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from .base import NonNegative, Point2D, WireModel
+from .base import NonNegative, Number, Point2D, WireModel
 from .maps import MapId, OccupancyGrid
 
 PlannerName = Literal["jps", "improved_astar", "astar"]
@@ -31,7 +31,7 @@ class PlanOptions(WireModel):
         1.0, le=100, description="improved A* only: k in the adaptive weight w(n) = 1 + k r(n) / R")
     fallback: bool = Field(True, description="improved A* only: re-open pruned directions when "
                                              "the pruned search exhausts")
-    weight: float = Field(
+    weight: Number = Field(
         1.2, ge=1.0, le=100, allow_inf_nan=False,
         description="jps only: heuristic weight w >= 1; the raw path costs at most w times the "
                     "optimum (1: exact)")
@@ -44,7 +44,7 @@ class PlanOptions(WireModel):
     any_angle: bool = Field(
         True, description="jps only: pull the smoothed path's bends tight (exact free and "
                           "safe-distance tests)")
-    time_budget_ms: float | None = Field(
+    time_budget_ms: Number | None = Field(
         None, gt=0, allow_inf_nan=False,
         description="search time budget [ms], counted from the request's arrival; omitted: the "
                     "service default")

@@ -14,7 +14,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from .base import Finite, NonNegative, Point2D, WireModel
+from .base import Finite, Integer, NonNegative, Point2D, WireModel
 from .maps import MapId
 from .planning import PlannerName, PlanOptions, PlanResponse
 
@@ -238,8 +238,8 @@ class ControllerOptions(WireModel):
     max_yaw_accel: Finite | None = Field(None, gt=0, le=50, description="[rad/s^2], at most 50")
     max_yaw_decel: Finite | None = Field(None, gt=0, le=50, description="[rad/s^2], at most 50")
     predict_time: Finite | None = Field(None, gt=0, le=10, description="horizon [s]")
-    v_samples: int | None = Field(None, ge=1, le=100)
-    w_samples: int | None = Field(None, ge=1, le=100)
+    v_samples: Integer | None = Field(None, ge=1, le=100)
+    w_samples: Integer | None = Field(None, ge=1, le=100)
     robot_radius: NonNegative | None = Field(None, le=10, description="footprint radius [m]")
     safety_margin: NonNegative | None = Field(None, le=10, description="[m]")
     heading_weight: NonNegative | None = Field(None, le=1000)
@@ -258,8 +258,8 @@ class NavigationOptions(WireModel):
     xy_goal_tolerance: Finite | None = Field(None, gt=0, description="[m]")
     yaw_goal_tolerance: Finite | None = Field(None, gt=0, description="[rad]")
     progress_timeout: Finite | None = Field(None, gt=0, description="[s]")
-    max_recoveries: int | None = Field(None, ge=0, le=100)
-    max_replans: int | None = Field(None, ge=0, le=100)
+    max_recoveries: Integer | None = Field(None, ge=0, le=100)
+    max_replans: Integer | None = Field(None, ge=0, le=100)
     sensing: Literal["required", "none"] | None = Field(
         None, description="required (default): the robot reports obstacles and is held when "
                           "they go stale; none: it has no obstacle sensor and is driven on the "

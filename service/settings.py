@@ -24,6 +24,19 @@ class Settings(BaseSettings):
     host: str = Field("127.0.0.1", description="listen address")
     port: int = Field(8080, ge=0, le=65535, description="listen port (0: any free port)")
     log_level: Literal["critical", "error", "warning", "info", "debug", "trace"] = "info"
+    http_limit_concurrency: int = Field(
+        1000, ge=1, description="open HTTP connections (and requests) at most; beyond that "
+                                "uvicorn answers 503 and closes the connection")
+    http_keep_alive_timeout: float = Field(
+        5.0, gt=0, le=600, description="an idle keep-alive connection is closed after this [s]")
+    http_request_timeout: float = Field(
+        10.0, gt=0, le=600, description="a request's line and headers must arrive within this "
+                                        "of the connection (or of the first byte after a "
+                                        "keep-alive pause), and its body must not pause longer "
+                                        "than this; else the connection is closed [s]")
+    http_max_header_bytes: int = Field(
+        16 * 1024, ge=1024, le=1024 * 1024,
+        description="largest request line plus headers [bytes] (400 beyond)")
 
     # -- map store
     data_dir: Path = Field(Path("data"), description="directory of the SQLite map store")

@@ -388,3 +388,43 @@ def test_extra_routers_and_lifespan_hooks() -> None:
     finally:
         transport.close()
     assert events == ["start store_open=True", "stop"]
+
+
+@pytest.mark.parametrize(("body", "field"), [
+    ({"start": {"x": "0.25", "y": 0.25}}, "start.x"),
+    ({"start": {"x": True, "y": 0.25}}, "start.x"),
+    ({"goal": {"x": 2.55, "y": False}}, "goal.y"),
+    ({"options": {"robot_radius": "0.1"}}, "options.robot_radius"),
+    ({"options": {"time_budget_ms": "100"}}, "options.time_budget_ms"),
+    ({"options": {"weight": True}}, "options.weight"),
+])
+def test_numbers_must_be_json_numbers(client: PlannerClient, walled_id: str, body: dict,
+                                      field: str) -> None:
+    """``"5"`` and ``true`` are no coordinates (pydantic's lax mode took them for 5.0 and 1.0);
+    an integer still is."""
+    request = {"map_id": walled_id, "start": {"x": 0.25, "y": 0.25},
+               "goal": {"x": 2.55, "y": 1.55}, **body}
+    problem = _problem(_raw(client, "POST", "/v1/plan", json=request))
+    assert (problem["status"], problem["code"], problem["field"]) == (422, "VALIDATION_ERROR",
+                                                                       field), problem
+    assert "number" in problem["detail"]
+    assert _raw(client, "POST", "/v1/plan", json={
+        "map_id": walled_id, "start": {"x": 0, "y": 0}, "goal": {"x": 2, "y": 1},
+        "options": {"robot_radius": 0, "weight": 2}}).status_code == 200  # integers are numbers
+
+
+def test_navigate_numbers_must_be_json_numbers() -> None:
+    """The navigate body's numbers too (validated by the same wire types; the route itself needs
+    a control plane, so the model is checked here)."""
+    from pydantic import ValidationError
+
+    from schemas.robot import NavigateRequest
+
+    base = {"map_id": "m", "goal": {"x": 1, "y": 1}}
+    assert NavigateRequest.model_validate_json(json.dumps(base)).goal.x == 1.0
+    for patch, loc in (({"controller": {"max_speed": "1"}}, ("controller", "max_speed")),
+                       ({"controller": {"v_samples": True}}, ("controller", "v_samples")),
+                       ({"goal": {"x": "1", "y": 1}}, ("goal", "x"))):
+        with pytest.raises(ValidationError) as exc:
+            NavigateRequest.model_validate_json(json.dumps({**base, **patch}))
+        assert exc.value.errors()[0]["loc"] == loc

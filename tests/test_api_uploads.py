@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import base64
 import json
+import re
 import struct
 import zlib
 from collections.abc import Iterator
@@ -259,3 +260,50 @@ def test_a_png_bomb_is_refused_from_its_header_before_any_decoding(
     ok = _post(client, files={"file": ("m.yaml", (tmp_path / "m.yaml").read_bytes()),
                               "image": ("m.pgm", (tmp_path / "m.pgm").read_bytes())})
     assert ok.status_code == 201 and loads  # the spy sees real decodes
+
+
+@pytest.mark.parametrize(("resolution", "origin"), [(1e308, 0.0), (5e-324, 0.0), (1e-4, 0.0),
+                                                    (101.0, 0.0), (0.25, 1e308), (0.25, -2e6)])
+def test_resolution_and_origin_are_bounded_on_every_upload_path(
+        client: PlannerClient, tmp_path: Path, resolution: float, origin: float) -> None:
+    """1 mm to 100 m per cell and |origin| <= 1e6 m, whether in a JSON body, the query of a
+    binary or file upload, the values of a ROS YAML file, or an inline map of a plan (1e308,
+    5e-324 and an origin of 1e308 gave meaningless 200 plans)."""
+    grid = binary_grid()
+    field = "resolution" if origin == 0.0 else "origin"
+    body = {"width": grid.width, "height": grid.height, "resolution": resolution,
+            "origin": {"x": origin, "y": 0.0}, "data": grid.data.ravel().tolist()}
+    json_field = "resolution" if field == "resolution" else "origin.x"
+    _problem(_post(client, json=body), 422, "VALIDATION_ERROR", json_field)
+    plan = client._http.post("/v1/plan", json={"map": body, "start": {"x": 0, "y": 0},
+                                               "goal": {"x": 1, "y": 1}})
+    _problem(plan, 422, "VALIDATION_ERROR", f"map.{json_field}")
+    query = {"resolution": resolution, "origin_x": origin}
+    query_field = "resolution" if field == "resolution" else "origin_x"
+    _problem(_post(client, **_octet(grid, **query)), 422, "VALIDATION_ERROR", query_field)
+    save_map(grid, tmp_path / "m.png")
+    _problem(_post(client, files={"file": ("m.png", (tmp_path / "m.png").read_bytes())},
+                   params=query), 422, "VALIDATION_ERROR", query_field)
+    save_map(grid, tmp_path / "m.yaml")
+    text = (tmp_path / "m.yaml").read_text()
+    doc = re.sub(r"resolution: .*", f"resolution: {resolution!r}", text) if field == "resolution" \
+        else re.sub(r"origin: .*", f"origin: [{origin!r}, 0.0, 0.0]", text)
+    _problem(_post(client, files={"file": ("m.yaml", doc.encode()),
+                                  "image": ("m.pgm", (tmp_path / "m.pgm").read_bytes())}),
+             422, "INVALID_MAP", field)
+
+
+def test_the_bounds_themselves_are_accepted(client: PlannerClient) -> None:
+    grid = binary_grid()
+    for resolution, origin in ((0.001, 1e6), (100.0, -1e6)):
+        body = {"width": grid.width, "height": grid.height, "resolution": resolution,
+                "origin": {"x": origin, "y": origin}, "data": grid.data.ravel().tolist()}
+        assert _post(client, json=body).status_code == 201
+
+
+def test_map_numbers_must_be_json_numbers(client: PlannerClient) -> None:
+    body = {"width": 2, "height": 1, "resolution": 1, "data": [0, 0]}
+    assert _post(client, json=body).status_code == 201
+    for bad, field in (({"width": "2"}, "width"), ({"resolution": True}, "resolution"),
+                       ({"origin": {"x": "1"}}, "origin.x"), ({"height": True}, "height")):
+        _problem(_post(client, json={**body, **bad}), 422, "VALIDATION_ERROR", field)

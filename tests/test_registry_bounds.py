@@ -150,18 +150,19 @@ def test_a_known_robots_bad_payloads_are_counted_and_do_not_refresh_its_odometry
                                    plane.registry.get("r1"))[1])
         rec = plane.registry.get("r1")
         assert rec is not None and rec.odometry() is not None
-        good_at = rec.odom_at
+        peer.put(KEYS.odom("r1"), odometry(x=3.0), congestion_control=BLOCK)  # the last good
+        assert wait_until(lambda: rec.odometry().pose.x == 3.0)
+        garbage_from = time.monotonic()  # the plane's clock
         for n in range(20):
             peer.put(KEYS.odom("r1"), b"garbage %d" % n, congestion_control=BLOCK)
             peer.put(KEYS.obstacles("r1"), b"[]", congestion_control=BLOCK)
         peer.put(KEYS.obstacles("r1"), b"x" * (LIMIT + 1), congestion_control=BLOCK)
-        assert wait_until(lambda: rec.odom_payload == b"garbage 19"
-                          and plane.registry.faults.snapshot()[1] == {"obstacles": 1})
-        assert rec.odometry().pose.x == 2.0  # the last good one
-        assert rec.odom_at == good_at  # its age is the good payload's
+        assert wait_until(lambda: plane.registry.faults.snapshot()[:2] == (
+            {("r1", "odom"): 20, ("r1", "obstacles"): 20}, {"obstacles": 1}))  # each one
+        assert rec.odom_payload == b"garbage 19"
+        assert rec.odometry().pose.x == 3.0  # the last good one
+        assert rec.odom_at < garbage_from  # its age is a good payload's
         assert rec.obstacles() is None
-        bad = plane.registry.faults.snapshot()[0]
-        assert bad == {("r1", "odom"): 1, ("r1", "obstacles"): 1}  # the latest, decoded once
     lines = [r.getMessage() for r in caplog.records if "robot r1" in r.getMessage()]
     assert len(lines) == 1, lines  # one line per robot per 10 s
 

@@ -1,7 +1,12 @@
 """``fusionnav serve``: run the HTTP planning service with uvicorn.
 
 Every option falls back to its ``FUSIONNAV_*`` environment variable, then to the default
-(``127.0.0.1:8080``, store under ``./data``).
+(``127.0.0.1:8080``, store under ``./data``). Connections are bounded (docs/security.md): at most
+``FUSIONNAV_HTTP_LIMIT_CONCURRENCY`` (1000) open, 503 beyond; idle keep-alive ones closed after
+``FUSIONNAV_HTTP_KEEP_ALIVE_TIMEOUT`` (5 s); a request whose headers take longer than
+``FUSIONNAV_HTTP_REQUEST_TIMEOUT`` (10 s), or whose body pauses longer, has its connection
+closed (:mod:`service.api.connections`); request line plus headers at most
+``FUSIONNAV_HTTP_MAX_HEADER_BYTES`` (16 KiB).
 """
 
 from __future__ import annotations
@@ -41,6 +46,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--log-level",
                         choices=("critical", "error", "warning", "info", "debug", "trace"),
                         help="log level (FUSIONNAV_LOG_LEVEL, default info)")
+    parser.add_argument("--limit-concurrency", type=int, metavar="N",
+                        help="open HTTP connections at most, 503 beyond "
+                             "(FUSIONNAV_HTTP_LIMIT_CONCURRENCY, default 1000)")
+    parser.add_argument("--timeout-keep-alive", type=float, metavar="S",
+                        help="close idle keep-alive connections after S seconds "
+                             "(FUSIONNAV_HTTP_KEEP_ALIVE_TIMEOUT, default 5)")
+    parser.add_argument("--request-timeout", type=float, metavar="S",
+                        help="close a connection whose request headers take longer than S "
+                             "seconds or whose body pauses longer (FUSIONNAV_HTTP_REQUEST_TIMEOUT, "
+                             "default 10)")
     parser.add_argument("--zenoh-mode", choices=("peer", "client", "router"),
                         help="Zenoh session mode (FUSIONNAV_ZENOH_MODE, default peer)")
     parser.add_argument("--zenoh-listen", metavar="EPS",
@@ -83,6 +98,9 @@ def run(args: argparse.Namespace) -> int:
         ("zenoh_mode", args.zenoh_mode), ("zenoh_listen", args.zenoh_listen),
         ("zenoh_connect", args.zenoh_connect), ("zenoh_multicast", args.zenoh_multicast),
         ("database_url", args.database_url), ("replica_id", args.replica_id),
+        ("http_limit_concurrency", args.limit_concurrency),
+        ("http_keep_alive_timeout", args.timeout_keep_alive),
+        ("http_request_timeout", args.request_timeout),
     ) if value is not None}
     try:
         settings = Settings(**overrides)
@@ -100,10 +118,15 @@ def run(args: argparse.Namespace) -> int:
     if problem is not None:
         print(f"fusionnav serve: {problem}", file=sys.stderr, flush=True)
         return 1
+    from service.api.connections import request_timeout_protocol
     from service.api.logs import log_config
 
     uvicorn.run(app, host=settings.host, port=settings.port,
                 log_level=settings.log_level, log_config=log_config(settings.log_level),
                 proxy_headers=False, server_header=False,
-                timeout_graceful_shutdown=SHUTDOWN_GRACE)
+                timeout_graceful_shutdown=SHUTDOWN_GRACE,
+                http=request_timeout_protocol(settings.http_request_timeout),
+                limit_concurrency=settings.http_limit_concurrency,
+                timeout_keep_alive=settings.http_keep_alive_timeout,
+                h11_max_incomplete_event_size=settings.http_max_header_bytes)
     return 0

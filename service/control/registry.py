@@ -1,8 +1,8 @@
 """What the service knows of each robot, fed by Zenoh callbacks, with bounded inputs.
 
-The callbacks only store (the raw payload and the receive time) and wake the robot's session;
-decoding happens on the reader's thread, so a burst of odometry never delays the session's
-receive thread, and only the latest value of each stream is kept.
+The callbacks store the raw payload and its receive time, decode it once (so every bad
+payload is counted, not only the ones a reader happens to look at) and wake the robot's
+session; readers get the decoded value, and only the latest value of each stream is kept.
 
 What a peer on the key space can make the service hold is bounded:
 
@@ -20,7 +20,8 @@ What a peer on the key space can make the service hold is bounded:
 * robot ids that are not one safe key chunk of at most 64 characters are ignored and counted;
 * payloads over ``max_payload_bytes`` are dropped before they are copied or decoded;
 * payloads that do not decode (an unknown field included: robots' payloads are read strictly)
-  are counted per robot and key (robots without a record share the robot label ``*``) and
+  are counted, each one, per robot and key (robots without a record share the robot label
+  ``*``) and
   logged at most once per robot per ``log_interval`` (with the number of lines held back). A
   bad odometry payload does not refresh the odometry's age: the age stays the one of the last
   good payload, so a robot sending garbage is lost after ``odom_timeout``.
@@ -160,6 +161,7 @@ class RobotRecord:
     _obstacles: Stamped = (None, 0.0)
     _route: Stamped = (None, 0.0)
     _decoded: dict[str, tuple[bytes, object | None, float]] = field(default_factory=dict)
+    _decoding: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     @property
     def odom_payload(self) -> bytes | None:
@@ -197,7 +199,12 @@ class RobotRecord:
     def _decode(self, name: str, model: type, unknown: Unknown = "forbid") -> object | None:
         """Decode the stream's latest payload once (``unknown`` fields: see
         :meth:`WireModel.from_json`); on a bad one keep the last good value and put the
-        stream's receive time back to that value's."""
+        stream's receive time back to that value's. Each payload is decoded (and a bad one
+        counted) once, whichever thread asks first."""
+        with self._decoding:
+            return self._decode_latest(name, model, unknown)
+
+    def _decode_latest(self, name: str, model: type, unknown: Unknown) -> object | None:
         attr = f"_{name}"
         stamped: Stamped = getattr(self, attr)
         payload, at = stamped
@@ -354,6 +361,7 @@ class RobotRegistry:
             rec.store("odom", payload, at, value)
         else:
             rec.store("odom", payload, at)
+            rec.odometry()  # decoded now: a bad payload is counted, and keeps the last good age
         rec.wake.set()
 
     def _on_obstacles(self, sample: zenoh.Sample) -> None:
@@ -375,6 +383,10 @@ class RobotRegistry:
         payload = self._payload(sample, rid, name)
         if payload is not None:
             rec.store(name, payload, self.clock())
+            if name == "obstacles":  # decoded (a bad one counted) now
+                rec.obstacles()
+            else:
+                rec.route()
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         rid = self._robot_id(sample)

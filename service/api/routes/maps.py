@@ -24,7 +24,7 @@ from pydantic import BaseModel, ValidationError
 from starlette.datastructures import UploadFile
 
 from schemas import ErrorCode, MapInfo, MapList, OccupancyGrid
-from schemas.maps import MAX_SIDE, MapName
+from schemas.maps import MAX_ORIGIN, MAX_RESOLUTION, MAX_SIDE, MIN_RESOLUTION, MapName
 from service import convert
 from service.core import GridMap
 from service.core.mapfiles import FORMATS, load_map_bytes
@@ -86,6 +86,19 @@ def check_cells(settings: Settings, width: int, height: int, field: str = "data"
         raise ServiceError(ErrorCode.MAP_TOO_LARGE,
                            f"the map has {width}x{height} = {width * height} cells, more than "
                            f"the limit of {settings.max_map_cells}", field=field)
+
+
+def check_geometry(grid: GridMap) -> None:
+    """422 ``INVALID_MAP`` for a resolution outside [1 mm, 100 m] per cell or an origin farther
+    than 1e6 m (the values of a map file; the JSON body and the query are bounded by their
+    schemas already), naming ``resolution`` or ``origin``."""
+    if not MIN_RESOLUTION <= grid.resolution <= MAX_RESOLUTION:
+        raise ServiceError(ErrorCode.INVALID_MAP, f"the resolution {grid.resolution:g} m/cell is "
+                           f"outside [{MIN_RESOLUTION:g}, {MAX_RESOLUTION:g}]", field="resolution")
+    if max(abs(grid.origin[0]), abs(grid.origin[1])) > MAX_ORIGIN:
+        raise ServiceError(ErrorCode.INVALID_MAP, f"the origin ({grid.origin[0]:g}, "
+                           f"{grid.origin[1]:g}) m is farther than {MAX_ORIGIN:g} m on an axis",
+                           field="origin")
 
 
 def _media_type(request: Request) -> str:
@@ -175,10 +188,13 @@ async def upload_map(
     = None,
     height: Annotated[int | None, Query(ge=1, le=MAX_SIDE, description="binary body: [cells]")]
     = None,
-    resolution: Annotated[float | None, Query(gt=0, allow_inf_nan=False,
-                                              description="[m/cell]; overrides a file's")] = None,
-    origin_x: Annotated[float | None, Query(allow_inf_nan=False, description="[m]")] = None,
-    origin_y: Annotated[float | None, Query(allow_inf_nan=False, description="[m]")] = None,
+    resolution: Annotated[float | None, Query(
+        ge=MIN_RESOLUTION, le=MAX_RESOLUTION, allow_inf_nan=False,
+        description="[m/cell], 0.001 to 100; overrides a file's")] = None,
+    origin_x: Annotated[float | None, Query(ge=-MAX_ORIGIN, le=MAX_ORIGIN, allow_inf_nan=False,
+                                            description="[m]")] = None,
+    origin_y: Annotated[float | None, Query(ge=-MAX_ORIGIN, le=MAX_ORIGIN, allow_inf_nan=False,
+                                            description="[m]")] = None,
     name: Annotated[MapName | None, Query(description="label (default: the file name)")] = None,
 ) -> Response:
     settings = runtime.settings
@@ -202,6 +218,7 @@ async def upload_map(
 
     def check(grid: GridMap) -> None:
         check_cells(settings, grid.width, grid.height)
+        check_geometry(grid)
 
     record, _ = await runtime.add_map(build, check)
     return model_response(convert.map_info(record), 201,
