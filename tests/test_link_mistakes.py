@@ -168,15 +168,20 @@ def test_a_bad_robot_id_is_listed_with_the_rule(http: httpx.Client, robot,
     assert logged(caplog, "fusionnav/robots/a.b/odom", "not a valid robot id")
 
 
-def test_obstacles_in_another_frame_are_not_used(http: httpx.Client, robot,
+def test_obstacles_in_another_frame_are_not_used(http: httpx.Client, robot, peer: zenoh.Session,
                                                  app: FastAPI) -> None:
     robot("framed", odom(), report(frame_id="base_link"))
     found = wait_for(lambda: warning(http, "framed", "unknown_frame"), 10, "the warning")
     assert found["key"] == "fusionnav/robots/framed/obstacles" and "'base_link'" in \
         found["message"]
     assert app.state.control.registry.get("framed").obstacles() is None  # never used
-    live = {r.robot_id: r for r in LiveFeed(app.state.control).snapshot().wire.robots}
-    assert live["framed"].warnings == ["obstacles: unknown_frame"]
+    token = peer.liveliness().declare_token(KEYS.robot_alive("framed"))  # the feed: online ones
+    try:
+        wait_for(lambda: app.state.control.registry.get("framed").online, 10, "online")
+        live = {r.robot_id: r for r in LiveFeed(app.state.control).snapshot().wire.robots}
+        assert live["framed"].warnings == ["obstacles: unknown_frame"]
+    finally:
+        token.undeclare()
 
 
 def test_a_monotonic_stamp_is_used_with_a_warning_until_a_wall_clock_one(

@@ -356,9 +356,13 @@ class RobotRecord:
         what = "obstacle reports" if name == "obstacles" else "odometry payloads"
         return f"{message or reason}; {what} arrive but cannot be used: {'; '.join(causes)}"
 
-    def store(self, name: str, payload: bytes, at: float) -> None:
+    def store(self, name: str, payload: bytes, at: float, value: object | None = None) -> None:
         """The stream ``name``'s (``odom``, ``obstacles``, ``route``) new payload received at
-        ``at`` [s]."""
+        ``at`` [s]; ``value``: its message when already decoded and checked (the ROS 2
+        bridge's), else it is decoded on first read."""
+        if value is not None:
+            with self._decoding:
+                self._decoded[name] = (payload, value, at)
         setattr(self, f"_{name}", (payload, at))
         if name == "odom":
             self.heard_at = at
