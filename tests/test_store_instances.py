@@ -14,7 +14,8 @@ from service.store import SqliteMapStore
 from service.store.sql import SqlMapStore
 from tests.apikit import app_client, walled_grid
 
-ENDS = {"start": {"x": 0.25, "y": 0.25}, "goal": {"x": 2.75, "y": 1.75}}
+ENDS = {"start": {"x": 0.25, "y": 0.25}, "goal": {"x": 2.75, "y": 1.75},
+        "options": {"robot_radius": 0.0, "safety_margin": 0.0}}  # a point robot
 
 
 def _plan_status(client: PlannerClient, map_id: str) -> int:
