@@ -29,6 +29,7 @@ $(STAMP): pyproject.toml $(DEV_LOCK)
 	touch $(STAMP)
 
 setup: $(STAMP)
+	@echo "fusionnav is installed in $(VENV)/: run '. $(VENV)/bin/activate' to put fusionnav on PATH (or call $(BIN)/fusionnav)"
 
 # Resolve pyproject.toml's ranges, keeping the versions already locked where they still fit
 # (`make lock UPGRADE=1`: the newest releases instead): the runtime lock first, then
@@ -40,7 +41,8 @@ lock:
 	$(COMPILE) $(addprefix --extra ,$(EXTRAS)) -c $(LOCK) -o $(DEV_LOCK)
 	rm -f $(STAMP)
 
-# The generated parts of the docs (docs/errors.md's error table from schemas.ErrorCode).
+# The generated parts of the docs (docs/errors.md's error table from schemas.ErrorCode, the key
+# and field tables of docs/robots.md from link/messages.py and the wire models).
 docs: $(STAMP)
 	$(BIN)/python scripts/docs.py
 

@@ -102,6 +102,7 @@ class RobotLink:
         self._received_at = 0.0
         self._last_seq: dict[str, int] = {}
         self._lost_sources: set[str] = set()
+        self._services: set[str] = set()  # controlling services whose token is there
         self._controller_lost = False
         self.epoch = 0  # the highest command epoch seen
         self._odom_seq = 0
@@ -135,6 +136,12 @@ class RobotLink:
         self._declared = []
 
     # ------------------------------------------------------------------ robot side API
+    @property
+    def services(self) -> frozenset[str]:
+        """The ids of the fusionnav services whose liveliness token this link sees now."""
+        with self._lock:
+            return frozenset(self._services)
+
     def command(self) -> LinkCommand:
         """The command to apply now: the latest accepted one while fresh, else a zero command
         with the reason (``NO_COMMAND``, ``COMMAND_TIMEOUT`` or ``CONTROLLER_LOST``)."""
@@ -202,10 +209,12 @@ class RobotLink:
             return
         with self._lock:
             if sample.kind == zenoh.SampleKind.DELETE:
+                self._services.discard(sid)
                 self._lost_sources.add(sid)
                 if self._latest is not None and self._latest.source == sid:
                     self._controller_lost = True
                     log.warning("robot %s: controlling service %s is gone; stopping",
                                 self.robot_id, sid)
             else:
+                self._services.add(sid)
                 self._lost_sources.discard(sid)

@@ -7,9 +7,10 @@ knows of, posts the goal, shows the distance remaining while the robot drives, p
 outcome (reached, path length, travel time, minimum clearance, replans) and writes
 ``out/demo_navigation.png`` (map, global path, key points, trajectory, obstacles) and
 ``out/demo_navigation.mcap`` (the session as the service recorded it: open it in Foxglove).
-Watch it live in the browser at the viewer URL it prints (``/viewer``); after arrival the
-service stays up for ``--hold`` seconds (``FUSIONNAV_DEMO_HOLD``, default 60; 0: exit at once)
-so the run can be looked at, or until Ctrl-C. Ctrl-C stops everything cleanly. About 1.5 minutes
+Watch it live in the browser at the viewer URL it prints (``/viewer``); at arrival it stops the
+robot and prints the outcome and the files, then the service stays up for ``--hold`` seconds
+(``FUSIONNAV_DEMO_HOLD``, default 60; 0: exit at once) so the run can be looked at in the viewer,
+or until Ctrl-C. Ctrl-C stops everything cleanly. About 1.5 minutes
 plus the hold.
 
 With MovingAI ``.map`` files as arguments it runs the planning comparison instead (v1): classic
@@ -124,17 +125,21 @@ class Children:
             if proc.poll() is not None:
                 raise RuntimeError(f"{name} exited with {proc.returncode}:\n{self.log(name)}")
 
-    def stop(self) -> None:
-        """SIGTERM each (robot first), then SIGKILL what is still there after 10 s."""
-        for proc in reversed(list(self.procs.values())):
+    def stop(self, *names: str) -> None:
+        """SIGTERM each of ``names`` (default: all, robot first), then SIGKILL what is still
+        there after 10 s; stopped children are forgotten (:meth:`check` ignores them)."""
+        procs = [(n, self.procs[n]) for n in names] if names else \
+            list(reversed(self.procs.items()))
+        for _, proc in procs:
             if proc.poll() is None:
                 proc.terminate()
-        for proc in self.procs.values():
+        for name, proc in procs:
             try:
                 proc.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+            del self.procs[name]
 
 
 def wait_until(predicate: Callable[[], object], timeout: float, what: str,
@@ -279,23 +284,24 @@ def navigation_demo(out_dir: Path, seed: int, hold_seconds: float = 0.0) -> int:
             print(progress(final, total, tty))
             detail = client.get_robot(ROBOT)
             recording = save_recording(http, out_dir / "demo_navigation.mcap", children)
+            children.stop("robot")  # its log's last line counts the collisions
+            report(detail, planned, obstacles, children.log("robot"))  # at arrival
+            out = plot_session(
+                scene.grid, global_path=path,
+                key_points=np.array([(p.x, p.y) for p in planned.key_points]),
+                followed=np.array([(p.x, p.y) for p in detail.path]),
+                trajectory=np.array([(p.x, p.y) for p in detail.trajectory]),
+                obstacles=np.array([(o.x, o.y, o.radius) for o in obstacles]),
+                path=out_dir / "demo_navigation.png",
+                title=f"paper scene 2 over Zenoh: {final.state}")
+            print(f"wrote {out}")
+            print(f"wrote {recording}" if recording else "no recording was written", flush=True)
             hold(hold_seconds, url, children)
         except KeyboardInterrupt:
             print("\ninterrupted: stopping the robot and the service")
             return 130
         finally:
             children.stop()
-        report(detail, planned, obstacles, children.log("robot"))
-        out = plot_session(
-            scene.grid, global_path=path,
-            key_points=np.array([(p.x, p.y) for p in planned.key_points]),
-            followed=np.array([(p.x, p.y) for p in detail.path]),
-            trajectory=np.array([(p.x, p.y) for p in detail.trajectory]),
-            obstacles=np.array([(o.x, o.y, o.radius) for o in obstacles]),
-            path=out_dir / "demo_navigation.png",
-            title=f"paper scene 2 over Zenoh: {final.state}")
-        print(f"wrote {out}")
-        print(f"wrote {recording}" if recording else "no recording was written")
         return 0 if final.state == "succeeded" else 1
 
 
@@ -319,7 +325,7 @@ def report(detail: RobotDetail, planned: PlanResponse, obstacles: Sequence[Obsta
           f"(footprint to map and sensed obstacles); collisions: {collision}")
     print(f"replans:        {nav.replans}, recoveries: {nav.recoveries}, missed control "
           f"periods: {nav.missed_periods} of {len(detail.trajectory)}")
-    print(f"unknown obstacles: {len(obstacles)}")
+    print(f"unknown obstacles: {len(obstacles)}", flush=True)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

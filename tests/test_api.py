@@ -337,7 +337,9 @@ def test_unknown_routes_and_methods_are_problems(client: PlannerClient) -> None:
 def test_plan_with_a_non_json_body_is_rejected(client: PlannerClient, walled_id: str) -> None:
     response = _raw(client, "POST", "/v1/plan", content=b"map_id=x",
                     headers={"content-type": "application/x-www-form-urlencoded"})
-    assert response.status_code == 422 and _problem(response)["code"] == "VALIDATION_ERROR"
+    assert response.status_code == 415
+    assert (_problem(response)["code"], _problem(response)["field"]) == (
+        "UNSUPPORTED_MEDIA_TYPE", "content-type")
 
 
 # ------------------------------------------------------------------------- OpenAPI

@@ -174,8 +174,29 @@ async def _storage_full(request: Request, exc: Exception) -> JSONResponse:
     return problem_response(ErrorCode.INSUFFICIENT_STORAGE, str(exc))
 
 
+def is_json(content_type: str) -> bool:
+    """``application/json`` or ``application/<anything>+json`` (parameters ignored)."""
+    media = content_type.split(";", 1)[0].strip().lower()
+    return media == "application/json" or (media.startswith("application/")
+                                            and media.endswith("+json"))
+
+
 async def _request_validation(request: Request, exc: Exception) -> JSONResponse:
+    """422 naming the fields; ``415 UNSUPPORTED_MEDIA_TYPE`` instead when a JSON endpoint got a
+    body that is not declared ``application/json`` (curl ``-d`` without a content-type header
+    sends ``application/x-www-form-urlencoded``; a body without a content-type is not read
+    either), which FastAPI then fails to read as an object."""
     assert isinstance(exc, RequestValidationError)
+    declared = request.headers.get("content-type")
+    sent = request.headers.get("content-length", "0") != "0" or \
+        "transfer-encoding" in request.headers
+    wrong = not is_json(declared) if declared else sent
+    if wrong and getattr(request.scope.get("route"), "body_field", None) is not None:
+        return problem_response(
+            ErrorCode.UNSUPPORTED_MEDIA_TYPE,
+            f"this endpoint reads a JSON body: send it with 'content-type: application/json' "
+            f"(got {(declared or 'no content-type')[:100]!r}; with curl: "
+            f"-H 'content-type: application/json')", field="content-type")
     return validation_problem(exc.errors())
 
 
@@ -238,12 +259,14 @@ def problem_responses(*codes: ErrorCode) -> dict[int | str, dict[str, Any]]:
 def problem_openapi(doc: dict[str, Any]) -> dict[str, Any]:
     """Make every error response of an OpenAPI document a problem body: drop the duplicate
     ``application/json`` entries FastAPI adds next to ``application/problem+json``, replace its
-    default ``HTTPValidationError`` 422, add the 500 ``INTERNAL_ERROR`` to each operation and
+    default ``HTTPValidationError`` 422, add the 415 ``UNSUPPORTED_MEDIA_TYPE`` to each one
+    with a JSON body, the 500 ``INTERNAL_ERROR`` to each operation and
     the 401 ``UNAUTHORIZED`` / 403 ``FORBIDDEN`` to each one that declares a security
     requirement."""
     ref = {"$ref": "#/components/schemas/Problem"}
     validation = problem_responses(ErrorCode.VALIDATION_ERROR)[422]
     internal = problem_responses(ErrorCode.INTERNAL_ERROR)[500]
+    media = problem_responses(ErrorCode.UNSUPPORTED_MEDIA_TYPE)[415]
     auth = problem_responses(ErrorCode.UNAUTHORIZED, ErrorCode.FORBIDDEN)
     for operations in doc.get("paths", {}).values():
         for operation in operations.values():
@@ -260,6 +283,9 @@ def problem_openapi(doc: dict[str, Any]) -> dict[str, Any]:
                     responses.setdefault(str(status), {
                         "description": entry["description"],
                         "content": {PROBLEM_MEDIA_TYPE: {"schema": ref}}})
+            if "application/json" in operation.get("requestBody", {}).get("content", {}):
+                responses.setdefault("415", {"description": media["description"],
+                                             "content": {PROBLEM_MEDIA_TYPE: {"schema": ref}}})
             responses.setdefault("500", {"description": internal["description"],
                                          "content": {PROBLEM_MEDIA_TYPE: {"schema": ref}}})
     schemas = doc.get("components", {}).get("schemas", {})

@@ -136,6 +136,9 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         await to_thread.run_sync(plane.open)
     except (ValueError, zenoh.ZError) as exc:
         reason = zenoh_cause(exc)
+        if "in use" in reason.lower():
+            reason += (" (another service on this endpoint? choose another with --zenoh-listen "
+                       "or FUSIONNAV_ZENOH_LISTEN, and point robots at it)")
         app.state.control_error = reason
         app.state.zenoh_readiness = zenoh_readiness(settings, open=False, error=reason)
         if settings.zenoh_required:

@@ -69,6 +69,22 @@ def check_store(settings: Settings) -> str | None:
     return None
 
 
+def port_taken(host: str, port: int) -> bool:
+    """Whether something already listens on ``host:port`` (a bind as uvicorn's fails)."""
+    import socket
+
+    if port == 0:
+        return False
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as sock:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            sock.bind((host, port))
+        except OSError:
+            return True
+    return False
+
+
 def run(args: argparse.Namespace) -> int:
     import uvicorn
     from pydantic import ValidationError
@@ -95,6 +111,11 @@ def run(args: argparse.Namespace) -> int:
         app = create_robot_app(settings)
     except AuthConfigError as exc:  # protected mode: one line, no traceback, nothing opened
         print(f"fusionnav serve: {exc}", file=sys.stderr)
+        return 2
+    if port_taken(settings.host, settings.port):  # before the lifespan: no half-start
+        print(f"fusionnav serve: {settings.host}:{settings.port} is taken (another fusionnav "
+              f"serve?): choose another port with --port (FUSIONNAV_PORT)", file=sys.stderr,
+              flush=True)
         return 2
     problem = check_store(settings)
     if problem is not None:

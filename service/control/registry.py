@@ -16,9 +16,10 @@ What a peer on the key space can make the service hold is bounded:
 * payloads over ``max_payload_bytes`` are dropped before they are copied or decoded;
 * payloads that do not decode (an unknown field included: robots' payloads are read strictly)
   are counted per robot and key (robots without a record share the robot label ``*``) and
-  logged at most once per robot per ``log_interval`` (with the number of lines held back). A
-  bad odometry payload does not refresh the odometry's age: the age stays the one of the last
-  good payload, so a robot sending garbage is lost after ``odom_timeout``.
+  logged at most once per robot (per reason for ids without a record) per ``log_interval``
+  (with the number of lines held back). A bad odometry payload does not refresh the odometry's
+  age: the age stays the one of the last good payload, so a robot sending garbage is lost
+  after ``odom_timeout``.
 * a decoded odometry or obstacle report whose ``frame_id`` is not ``map`` is not used either
   (the service cannot transform it); one whose ``stamp`` is more than ``max_stamp_skew`` off the
   service's wall clock at receipt (a monotonic clock) is used, with a warning.
@@ -124,15 +125,16 @@ class LinkFaults:
 
     def ignore(self, reason: str, message: str, *args: object, key: str = "",
                fault: LinkFault | None = None) -> None:
-        """Count a sample of a robot that gets no record (warnings share the ``*`` limit);
-        ``key``, ``fault``: remember it in :attr:`recent`."""
+        """Count a sample of a robot that gets no record (warnings are rate-limited per
+        ``reason``, so a flood of one kind does not hide another); ``key``, ``fault``: remember
+        it in :attr:`recent`."""
         with self._lock:
             self.ignored[reason] += 1
         if fault is not None:
             topic = key.rsplit("/", 1)[-1]
             self.fault(UNKNOWN, topic if topic in TOPICS else "liveliness", fault, key,
                        message % args)
-        self.warn(UNKNOWN, message, *args)
+        self.warn(f"{UNKNOWN}/{reason}", message, *args)
 
     def key_of(self, robot_id: str, key: str) -> str:
         """The Zenoh key of ``robot_id``'s stream ``key`` (``odom``, ``obstacles``...)."""
