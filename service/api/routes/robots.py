@@ -35,9 +35,18 @@ from service import convert
 from service.control import ControlError, ControlOptions, ControlPlane
 from service.control.coordination import CoordinationOptions, Coordinator
 from service.control.registry import RegistryLimits, RobotRegistry
-from service.core import GridMap, InvalidOptions
+from service.core import InvalidOptions
 from service.settings import Settings
 
+<<<<<<< HEAD:service/api/routes/robots.py
+from ..auth import require
+from ..deps import Runtime, control_part
+from ..errors import ServiceError, problem_responses
+from ..metrics import Metrics
+from ..responses import model_response
+from ..ros2 import register_ros2_metrics, ros2_bridge
+from ..runtime import PlanningRuntime
+=======
 from . import robot_config
 from .auth import require
 from .deps import RobotIdPath, Runtime, control_part
@@ -46,6 +55,7 @@ from .metrics import Metrics
 from .responses import model_response
 from .robot_config import Configs, RobotConfigs
 from .runtime import PlanningRuntime
+>>>>>>> h-robots:service/api/robots.py
 
 log = logging.getLogger(__name__)
 
@@ -73,17 +83,10 @@ def control_plane(settings: Settings) -> ControlPlane:
 
 def coordinator(plane: ControlPlane, runtime: PlanningRuntime) -> Coordinator:
     """The plane's coordinator on the runtime's store: navigations and leases in the store,
-    maps through the runtime's cache."""
-    def load_grid(map_id: str) -> GridMap:
-        grid = runtime.cache.get(map_id)
-        if grid is None:
-            grid = runtime.store.load(map_id)
-            runtime.cache.put(map_id, grid)
-        return grid
-
+    maps through the runtime's cache (validated against the store on use)."""
     settings = runtime.settings
     tick = min(0.1, 1.0 / settings.control_rate)
-    return Coordinator(plane, runtime.store, load_grid,  # type: ignore[arg-type]
+    return Coordinator(plane, runtime.store, runtime.load_grid,  # type: ignore[arg-type]
                        default_budget_ms=settings.default_time_budget_ms,
                        options=CoordinationOptions(lease_ttl=settings.lease_ttl, tick=tick))
 
@@ -154,6 +157,12 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     except BaseException:
         await to_thread.run_sync(plane.close)
         raise
+    try:
+        ros2 = await to_thread.run_sync(ros2_bridge, settings, plane)
+    except BaseException:
+        await to_thread.run_sync(coord.close)
+        await to_thread.run_sync(plane.close)
+        raise
     app.state.control, app.state.coordinator = plane, coord
     app.state.zenoh_readiness = zenoh_readiness(settings, open=True)
     log.info("robot control on %s (key prefix %s)", _endpoints(app.state.zenoh_readiness),
@@ -162,11 +171,15 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     metrics = app.state.runtime.metrics
     metrics.gauge("fusionnav_zenoh_robots", "Robot records held.", lambda: len(plane.registry))
     register_link_metrics(metrics, plane.registry)
+    if ros2 is not None:
+        register_ros2_metrics(metrics, ros2)
     try:
         yield
     finally:
         app.state.control = None
         app.state.zenoh_readiness = zenoh_readiness(settings, open=False, error="shut down")
+        if ros2 is not None:
+            await to_thread.run_sync(ros2.close)
         await to_thread.run_sync(coord.close)  # hands the robots over to the other replicas
         await to_thread.run_sync(plane.close)
 
@@ -196,8 +209,8 @@ def register_metrics(app: FastAPI) -> None:
 
 def create_robot_app(settings: Settings | None = None) -> FastAPI:
     """The planning service with the robot endpoints and the Zenoh control plane."""
-    from .app import create_app
-    from .routes import viewer
+    from ..app import create_app
+    from . import viewer
 
     app = create_app(settings, extra_routers=[router, robot_config.router,
                                               viewer.recordings_router, viewer.live_router],
