@@ -16,10 +16,9 @@ What a peer on the key space can make the service hold is bounded:
 * payloads over ``max_payload_bytes`` are dropped before they are copied or decoded;
 * payloads that do not decode (an unknown field included: robots' payloads are read strictly)
   are counted per robot and key (robots without a record share the robot label ``*``) and
-  logged at most once per robot (per reason for ids without a record) per ``log_interval``
-  (with the number of lines held back). A bad odometry payload does not refresh the odometry's
-  age: the age stays the one of the last good payload, so a robot sending garbage is lost
-  after ``odom_timeout``.
+  logged at most once per robot per ``log_interval`` (with the number of lines held back). A
+  bad odometry payload does not refresh the odometry's age: the age stays the one of the last
+  good payload, so a robot sending garbage is lost after ``odom_timeout``.
 * a decoded odometry or obstacle report whose ``frame_id`` is not ``map`` is not used either
   (the service cannot transform it); one whose ``stamp`` is more than ``max_stamp_skew`` off the
   service's wall clock at receipt (a monotonic clock) is used, with a warning.
@@ -125,16 +124,16 @@ class LinkFaults:
 
     def ignore(self, reason: str, message: str, *args: object, key: str = "",
                fault: LinkFault | None = None) -> None:
-        """Count a sample of a robot that gets no record (warnings are rate-limited per
-        ``reason``, so a flood of one kind does not hide another); ``key``, ``fault``: remember
-        it in :attr:`recent`."""
+        """Count a sample of a robot that gets no record (its warning rate-limited per
+        ``reason``, so that one kind of mistake does not hide another); ``key``, ``fault``:
+        remember it in :attr:`recent`."""
         with self._lock:
             self.ignored[reason] += 1
         if fault is not None:
             topic = key.rsplit("/", 1)[-1]
             self.fault(UNKNOWN, topic if topic in TOPICS else "liveliness", fault, key,
                        message % args)
-        self.warn(f"{UNKNOWN}/{reason}", message, *args)
+        self.warn(f"{UNKNOWN}:{reason}", message, *args)
 
     def key_of(self, robot_id: str, key: str) -> str:
         """The Zenoh key of ``robot_id``'s stream ``key`` (``odom``, ``obstacles``...)."""
@@ -330,9 +329,12 @@ class RobotRecord:
         what = "obstacle reports" if name == "obstacles" else "odometry payloads"
         return f"{message or reason}; {what} arrive but cannot be used: {'; '.join(causes)}"
 
-    def store(self, name: str, payload: bytes, at: float) -> None:
+    def store(self, name: str, payload: bytes, at: float, value: object | None = None) -> None:
         """The stream ``name``'s (``odom``, ``obstacles``, ``route``) new payload received at
-        ``at`` [s]."""
+        ``at`` [s]; ``value``: its message when the caller already decoded and checked it (the
+        ROS 2 bridge's, in the map frame), used as it is."""
+        if value is not None:
+            self._decoded[name] = (payload, value, at)
         setattr(self, f"_{name}", (payload, at))
 
 

@@ -10,8 +10,9 @@ watchdog says stop), advances the simulation by ``tick`` and publishes the odome
 that a dropout falls at the same point of a navigation whenever the navigation is started; the
 odometry keeps coming, as when a sensor driver dies on a live robot). When the loop falls behind
 by more than a tick (the machine was busy) it skips ahead rather than running the simulation
-faster than real time. When no fusionnav service's liveliness token has been seen for
-``service_timeout`` s it says so (an event, ``NO_SERVICE: ...``), once until one appears.
+faster than real time. On the native key space (:class:`SimRobot`), when no fusionnav service's
+liveliness token has been seen for ``service_timeout`` s it says so (an event,
+``NO_SERVICE: ...``), once until one appears.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 from client.robot_link import LinkCommand, RobotLink
 from schemas.robot import SensedObstacle
@@ -63,8 +64,7 @@ class SimLoop:
                  tick: float = 0.05, scan_every: int = 2, dropouts: Sequence[Dropout] = (),
                  on_event: Callable[[str], None] | None = None,
                  peers: Callable[[], Sequence[Obstacle]] | None = None,
-                 clock: Callable[[], float] = time.monotonic,
-                 service_timeout: float = 10.0) -> None:
+                 clock: Callable[[], float] = time.monotonic) -> None:
         if not tick > 0:
             raise ValueError(f"tick must be > 0 s, got {tick!r}")
         if scan_every < 1:
@@ -80,9 +80,6 @@ class SimLoop:
         self.on_event = on_event or (lambda _message: None)
         self.peers = peers or (lambda: ())
         self.clock = clock
-        self.service_timeout = service_timeout
-        self._service_seen_at = 0.0  # sim time a service's token was last seen
-        self._service_missing = False  # reported missing since
         self.report = SimReport()
 
     def sensor_pose(self, state: RobotState) -> tuple[float, float, float]:
@@ -106,7 +103,7 @@ class SimLoop:
 
     def step(self) -> None:
         """Apply the link's command for one tick and publish."""
-        self._watch_services()
+        self.watch()
         cmd = self.link.command()
         report = self.report
         state = cmd.stop_reason or DRIVING
@@ -126,19 +123,8 @@ class SimLoop:
         report.ticks += 1
         self.publish(peers)
 
-    def _watch_services(self) -> None:
-        """Report (an event) when no service's liveliness token has been seen for
-        ``service_timeout`` s of simulated time, and when one comes back."""
-        services, now = self.link.services, self.sim.time
-        if services:
-            if self._service_missing:
-                self.on_event(f"service {', '.join(sorted(services))} seen")
-            self._service_seen_at, self._service_missing = now, False
-        elif not self._service_missing and now - self._service_seen_at >= self.service_timeout:
-            self._service_missing = True
-            self.on_event(f"NO_SERVICE: no fusionnav service seen for {self.service_timeout:g} "
-                          f"s: is 'fusionnav serve' running, listening on the endpoint this "
-                          f"robot connects to (--connect / its --zenoh-listen)?")
+    def watch(self) -> None:
+        """Run at the start of each tick, before the command is read (nothing here)."""
 
     def _sensor_silent(self) -> bool:
         """Whether a dropout covers now; reports each dropout's start and end as an event."""
@@ -172,6 +158,27 @@ class SimRobot(SimLoop):
     arrives, so it finds the fresh scan, and its command comes back while this loop sleeps)."""
 
     link: RobotLink
+
+    def __init__(self, link: RobotLink, sim: DiffDriveSim, sensor: RangeSensor, *,
+                 service_timeout: float = 10.0, **options: Any) -> None:
+        super().__init__(link, sim, sensor, **options)
+        self.service_timeout = service_timeout
+        self._service_seen_at = 0.0  # sim time a service's token was last seen
+        self._service_missing = False  # reported missing since
+
+    def watch(self) -> None:
+        """Report (an event) when no service's liveliness token has been seen for
+        ``service_timeout`` s of simulated time, and when one comes back."""
+        services, now = self.link.services, self.sim.time
+        if services:
+            if self._service_missing:
+                self.on_event(f"service {', '.join(sorted(services))} seen")
+            self._service_seen_at, self._service_missing = now, False
+        elif not self._service_missing and now - self._service_seen_at >= self.service_timeout:
+            self._service_missing = True
+            self.on_event(f"NO_SERVICE: no fusionnav service seen for {self.service_timeout:g} "
+                          f"s: is 'fusionnav serve' running, listening on the endpoint this "
+                          f"robot connects to (--connect / its --zenoh-listen)?")
 
     def emit(self, state: RobotState, scan: Scan | None) -> None:
         if scan is not None:

@@ -38,28 +38,20 @@ from service.control.registry import RegistryLimits, RobotRegistry
 from service.core import InvalidOptions
 from service.settings import Settings
 
-<<<<<<< HEAD:service/api/routes/robots.py
 from ..auth import require
-from ..deps import Runtime, control_part
+from ..deps import RobotIdPath, Runtime, control_part
 from ..errors import ServiceError, problem_responses
 from ..metrics import Metrics
 from ..responses import model_response
 from ..ros2 import register_ros2_metrics, ros2_bridge
 from ..runtime import PlanningRuntime
-=======
 from . import robot_config
-from .auth import require
-from .deps import RobotIdPath, Runtime, control_part
-from .errors import ServiceError, problem_responses
-from .metrics import Metrics
-from .responses import model_response
 from .robot_config import Configs, RobotConfigs
-from .runtime import PlanningRuntime
->>>>>>> h-robots:service/api/robots.py
 
 log = logging.getLogger(__name__)
 
 router = APIRouter(prefix="/v1/robots", tags=["robots"])
+
 
 def zenoh_settings(settings: Settings) -> ZenohSettings:
     """The service settings' ``zenoh_*`` fields as :class:`ZenohSettings`."""

@@ -19,10 +19,10 @@ from schemas.robot import NavigateRequest, RobotConfig
 from service import convert
 from service.core import InvalidOptions
 
-from .auth import require
-from .deps import RobotIdPath, Runtime
-from .errors import ServiceError, problem_responses
-from .responses import model_response
+from ..auth import require
+from ..deps import RobotIdPath, Runtime
+from ..errors import ServiceError, problem_responses
+from ..responses import model_response
 
 router = APIRouter(prefix="/v1/robots", tags=["robots"])
 
