@@ -40,19 +40,20 @@ from service.core import InvalidOptions
 from service.settings import Settings
 from service.store.sql import SqlMapStore
 
-from .. import robot_config
 from ..auth import require
 from ..deps import RobotIdPath, Runtime, control_part
 from ..errors import ServiceError, problem_responses
 from ..metrics import Metrics
 from ..responses import model_response
-from ..robot_config import Configs, RobotConfigs
 from ..ros2 import register_ros2_metrics, ros2_bridge
 from ..runtime import PlanningRuntime
+from . import robot_config
+from .robot_config import Configs, RobotConfigs
 
 log = logging.getLogger(__name__)
 
 router = APIRouter(prefix="/v1/robots", tags=["robots"])
+
 
 def zenoh_settings(settings: Settings) -> ZenohSettings:
     """The service settings' ``zenoh_*`` fields as :class:`ZenohSettings`."""
@@ -141,6 +142,9 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         await to_thread.run_sync(plane.open)
     except (ValueError, zenoh.ZError) as exc:
         reason = zenoh_cause(exc)
+        if "in use" in reason.lower():
+            reason += (" (another service on this endpoint? choose another with --zenoh-listen "
+                       "or FUSIONNAV_ZENOH_LISTEN, and point robots at it)")
         app.state.control_error = reason
         app.state.zenoh_readiness = zenoh_readiness(settings, open=False, error=reason)
         if settings.zenoh_required:
