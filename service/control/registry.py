@@ -205,6 +205,13 @@ class LinkFaults:
             return dict(self.by_reason)
 
 
+class Decoded(bytes):
+    """A payload its sender has decoded and checked already (the ROS 2 bridge's CDR): ``value``
+    is its message."""
+
+    value: object
+
+
 Stamped = tuple[bytes | None, float]
 """A raw payload and its monotonic receive time [s]."""
 
@@ -289,6 +296,11 @@ class RobotRecord:
         cached = self._decoded.get(name)
         if payload is None or (cached is not None and cached[0] is payload):
             return None if cached is None else cached[1]
+        if isinstance(payload, Decoded):
+            for flag in [f for f in self._flags if f[0] == name]:
+                self._flags.pop(flag, None)
+            self._decoded[name] = (payload, payload.value, at)
+            return payload.value
         try:
             value: object | None = decode(payload, model, unknown=unknown)
         except CodecError as exc:
@@ -373,11 +385,13 @@ class RobotRecord:
 
     def store(self, name: str, payload: bytes, at: float, value: object | None = None) -> None:
         """The stream ``name``'s (``odom``, ``obstacles``, ``route``) new payload received at
-        ``at`` [s]; ``value``: its message when already decoded and checked (the ROS 2
-        bridge's), else it is decoded on first read."""
+        ``at`` [s]; ``value``: its message, already decoded and checked by the caller (the ROS 2
+        bridge, :mod:`service.ros2.bridge`), used as it is (it travels with the payload, one
+        assignment: a reader never pairs it with another payload), clearing the stream's
+        warnings."""
         if value is not None:
-            with self._decoding:
-                self._decoded[name] = (payload, value, at)
+            payload = Decoded(payload)
+            payload.value = value
         setattr(self, f"_{name}", (payload, at))
         if name == "odom":
             self.heard_at = at
