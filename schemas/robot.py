@@ -14,7 +14,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from .base import Finite, NonNegative, Point2D, WireModel
+from .base import Finite, Integer, NonNegative, Point2D, WireModel
 from .maps import MapId
 from .planning import PlannerName, PlanOptions, PlanResponse
 
@@ -130,13 +130,58 @@ class SensingState(StrEnum):
     NONE = "none"
 
 
+class EventKind(StrEnum):
+    """What a :class:`NavEvent` reports: ``guard``, the collision guard replaced commands;
+    ``rotate``, the rotation shim took over; ``yielding``, holding for another robot (named in
+    the message) until ``yield_end``; ``deadlock``, re-planning around the robots it waited
+    for; ``cancelled`` and ``robot_lost`` end a session from outside the navigator."""
+
+    PLANNED = "planned"
+    KEY_POINT = "key_point"
+    BLOCKED = "blocked"
+    RECOVERY = "recovery"
+    REPLAN = "replan"
+    GUARD = "guard"
+    ROTATE = "rotate"
+    SENSOR_STALE = "sensor_stale"
+    SENSOR_FRESH = "sensor_fresh"
+    YIELDING = "yielding"
+    YIELD_END = "yield_end"
+    DEADLOCK = "deadlock"
+    SUCCEEDED = "succeeded"
+    FAILED = "failed"
+    CANCELLED = "cancelled"
+    ROBOT_LOST = "robot_lost"
+
+
+class NavReason(StrEnum):
+    """The codes of a status's and an event's ``reason`` beyond the planner's
+    (:class:`~schemas.errors.ErrorCode`: ``NO_VALID_PATH``, ``START_OCCUPIED``...): blocked
+    while recovering, paused, and why a navigation failed or was cancelled (see
+    :class:`NavigationStatus`)."""
+
+    NO_ADMISSIBLE_COMMAND = "NO_ADMISSIBLE_COMMAND"
+    NO_PROGRESS = "NO_PROGRESS"
+    OSCILLATION = "OSCILLATION"
+    SENSOR_STALE = "SENSOR_STALE"
+    SENSOR_LOST = "SENSOR_LOST"
+    YIELDING = "YIELDING"
+    DEADLOCK = "DEADLOCK"
+    TOO_MANY_RECOVERIES = "TOO_MANY_RECOVERIES"
+    TOO_MANY_REPLANS = "TOO_MANY_REPLANS"
+    INVALID_STATE = "INVALID_STATE"
+    ROBOT_LOST = "ROBOT_LOST"
+    OWNER_LOST = "OWNER_LOST"
+    CANCELLED = "CANCELLED"
+    REPLACED = "REPLACED"
+    INTERNAL_ERROR = "INTERNAL_ERROR"
+
+
 class NavEvent(WireModel):
-    """Something that happened at ``stamp`` [s]: ``kind`` is ``planned``, ``key_point``,
-    ``blocked``, ``recovery``, ``replan``, ``guard`` (the collision guard replaced commands),
-    ``rotate`` (the rotation shim took over), ``sensor_stale``, ``sensor_fresh``, ``yielding``
-    (holding for another robot, named in ``message``), ``yield_end``, ``deadlock`` (re-planning
-    around the robots it waited for), ``succeeded``, ``failed``, ``cancelled`` or
-    ``robot_lost``; ``reason`` a code (blocked, paused, failed).
+    """Something that happened at ``stamp`` [s]: ``kind`` an :class:`EventKind`, ``reason`` a
+    code (blocked, paused, failed: a :class:`NavReason` or a planner's
+    :class:`~schemas.errors.ErrorCode`); both plain strings on the wire, so that a reader
+    accepts kinds and codes newer than it knows.
     Guard and rotation events are rate-limited (their counts in the status are complete)."""
 
     stamp: float
@@ -246,8 +291,8 @@ class ControllerOptions(WireModel):
     max_yaw_accel: Finite | None = Field(None, gt=0, le=50, description="[rad/s^2], at most 50")
     max_yaw_decel: Finite | None = Field(None, gt=0, le=50, description="[rad/s^2], at most 50")
     predict_time: Finite | None = Field(None, gt=0, le=10, description="horizon [s]")
-    v_samples: int | None = Field(None, ge=1, le=100)
-    w_samples: int | None = Field(None, ge=1, le=100)
+    v_samples: Integer | None = Field(None, ge=1, le=100)
+    w_samples: Integer | None = Field(None, ge=1, le=100)
     robot_radius: NonNegative | None = Field(None, le=10, description="footprint radius [m]")
     safety_margin: NonNegative | None = Field(None, le=10, description="[m]")
     heading_weight: NonNegative | None = Field(None, le=1000)
@@ -266,8 +311,8 @@ class NavigationOptions(WireModel):
     xy_goal_tolerance: Finite | None = Field(None, gt=0, description="[m]")
     yaw_goal_tolerance: Finite | None = Field(None, gt=0, description="[rad]")
     progress_timeout: Finite | None = Field(None, gt=0, description="[s]")
-    max_recoveries: int | None = Field(None, ge=0, le=100)
-    max_replans: int | None = Field(None, ge=0, le=100)
+    max_recoveries: Integer | None = Field(None, ge=0, le=100)
+    max_replans: Integer | None = Field(None, ge=0, le=100)
     sensing: Literal["required", "none"] | None = Field(
         None, description="required (default): the robot reports obstacles and is held when "
                           "they go stale; none: it has no obstacle sensor and is driven on the "

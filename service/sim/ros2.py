@@ -23,6 +23,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from types import TracebackType
+from typing import Any
 
 import numpy as np
 import zenoh
@@ -117,7 +118,7 @@ class Ros2SimLink:
 
     def __enter__(self) -> Ros2SimLink:
         s = self.session
-        pub = {"encoding": CDR, "congestion_control": zenoh.CongestionControl.DROP}
+        pub: dict[str, Any] = {"encoding": CDR, "congestion_control": zenoh.CongestionControl.DROP}
         self._odom = s.declare_publisher(self.key("odom"), express=True, **pub)
         self._scan = s.declare_publisher(self.key("scan"), **pub)
         self._tf = s.declare_publisher(self.key("tf"), express=True, **pub)
