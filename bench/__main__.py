@@ -12,7 +12,7 @@ import inspect
 import sys
 
 BENCHES = ("planners", "dwa", "tracking", "paper", "navigation", "http", "zenoh", "fleet",
-           "fleet-traffic", "load")
+           "fleet-traffic", "load", "bombs", "ros2")
 
 
 def main(argv: list[str]) -> int:

@@ -30,7 +30,8 @@ import numpy as np
 
 from bench.targets import Targets
 from service.core import GridMap
-from service.core.navigator import FusionNavigator, NavigatorOptions
+from service.core.nav.navigator import FusionNavigator
+from service.core.nav.options import NavigatorOptions
 from service.offline import Outcome, RunOptions, run_simulation
 from service.sim import DiffDriveSim, Mover, SensorOptions, pacer, random_walker, through
 

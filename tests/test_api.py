@@ -137,8 +137,10 @@ def _free(grid, points: list) -> bool:  # noqa: ANN001
 def test_plan_on_stored_map_equals_the_in_process_plan(client: PlannerClient, walled_id: str,
                                                        planner: str) -> None:
     got = client.plan(START, GOAL, map_id=walled_id, planner=planner)
-    want = core_plan(walled_grid(), START, GOAL, planner=planner)
+    want = core_plan(walled_grid(), START, GOAL, planner=planner, robot_radius=0.2,
+                     safety_margin=0.05)  # the service's default footprint (GET /v1/defaults)
     assert got.planner == planner and got.map_id == walled_id
+    assert (got.robot_radius, got.safety_margin) == (0.2, 0.05)
     np.testing.assert_allclose([[p.x, p.y] for p in got.path], want.path)
     np.testing.assert_allclose([[p.x, p.y] for p in got.smoothed], want.smoothed)
     assert got.raw_length == pytest.approx(want.raw_length)
@@ -158,13 +160,29 @@ def test_plan_with_robot_radius_keeps_clear_of_obstacles(client: PlannerClient,
     xy = np.array([[p.x, p.y] for p in got.path])
     cx, cy = grid.world_to_cell(xy[:, 0], xy[:, 1])
     assert (grid.clearance[cy, cx] >= 0.25 - 1e-9).all()
-    narrow = client.plan(START, GOAL, map_id=walled_id)
+    narrow = client.plan(START, GOAL, map_id=walled_id, robot_radius=0, safety_margin=0)
     assert got.raw_length > narrow.raw_length
+    assert (narrow.robot_radius, narrow.safety_margin) == (0, 0)
+
+
+def test_a_plan_without_options_keeps_the_default_footprint_clear(client: PlannerClient,
+                                                                   walled_id: str) -> None:
+    """Not a point robot: the footprint navigate drives (0.2 m + 0.05 m), stated in the
+    response."""
+    got = client.plan(START, GOAL, map_id=walled_id)
+    assert (got.robot_radius, got.safety_margin) == (0.2, 0.05)
+    grid = walled_grid()
+    xy = np.array([[p.x, p.y] for p in got.path])
+    cx, cy = grid.world_to_cell(xy[:, 0], xy[:, 1])
+    assert (grid.clearance[cy, cx] >= 0.25 - 1e-9).all()
+    point = client.plan(START, GOAL, map_id=walled_id, robot_radius=0, safety_margin=0)
+    assert point.min_clearance < got.min_clearance
 
 
 def test_plan_on_an_inline_map(client: PlannerClient) -> None:
     got = client.plan(START, GOAL, map=walled_grid(), direction_mode=8, heuristic_factor=0.0)
-    want = core_plan(walled_grid(), START, GOAL, direction_mode=8, heuristic_factor=0.0)
+    want = core_plan(walled_grid(), START, GOAL, direction_mode=8, heuristic_factor=0.0,
+                     robot_radius=0.2, safety_margin=0.05)
     assert got.map_id is None and got.raw_length == pytest.approx(want.raw_length)
     as_list = _raw(client, "POST", "/v1/plan", json={
         "map": {"width": 30, "height": 20, "resolution": 0.1,
@@ -199,7 +217,8 @@ def test_goal_within_the_inflation_radius_is_occupied(client: PlannerClient,
 def test_no_valid_path(client: PlannerClient) -> None:
     map_id = client.upload_map(boxed_grid()).id
     for planner in ("jps", "improved_astar", "astar"):
-        err = _rejected(client.plan, START, (1.55, 1.05), map_id=map_id, planner=planner)
+        err = _rejected(client.plan, START, (1.55, 1.05), map_id=map_id, planner=planner,
+                        robot_radius=0, safety_margin=0)
         assert (err.code, err.status) == ("NO_VALID_PATH", 422)
 
 
@@ -318,7 +337,9 @@ def test_unknown_routes_and_methods_are_problems(client: PlannerClient) -> None:
 def test_plan_with_a_non_json_body_is_rejected(client: PlannerClient, walled_id: str) -> None:
     response = _raw(client, "POST", "/v1/plan", content=b"map_id=x",
                     headers={"content-type": "application/x-www-form-urlencoded"})
-    assert response.status_code == 422 and _problem(response)["code"] == "VALIDATION_ERROR"
+    assert response.status_code == 415
+    assert (_problem(response)["code"], _problem(response)["field"]) == (
+        "UNSUPPORTED_MEDIA_TYPE", "content-type")
 
 
 # ------------------------------------------------------------------------- OpenAPI
@@ -388,3 +409,43 @@ def test_extra_routers_and_lifespan_hooks() -> None:
     finally:
         transport.close()
     assert events == ["start store_open=True", "stop"]
+
+
+@pytest.mark.parametrize(("body", "field"), [
+    ({"start": {"x": "0.25", "y": 0.25}}, "start.x"),
+    ({"start": {"x": True, "y": 0.25}}, "start.x"),
+    ({"goal": {"x": 2.55, "y": False}}, "goal.y"),
+    ({"options": {"robot_radius": "0.1"}}, "options.robot_radius"),
+    ({"options": {"time_budget_ms": "100"}}, "options.time_budget_ms"),
+    ({"options": {"weight": True}}, "options.weight"),
+])
+def test_numbers_must_be_json_numbers(client: PlannerClient, walled_id: str, body: dict,
+                                      field: str) -> None:
+    """``"5"`` and ``true`` are no coordinates (pydantic's lax mode took them for 5.0 and 1.0);
+    an integer still is."""
+    request = {"map_id": walled_id, "start": {"x": 0.25, "y": 0.25},
+               "goal": {"x": 2.55, "y": 1.55}, **body}
+    problem = _problem(_raw(client, "POST", "/v1/plan", json=request))
+    assert (problem["status"], problem["code"], problem["field"]) == (422, "VALIDATION_ERROR",
+                                                                       field), problem
+    assert "number" in problem["detail"]
+    assert _raw(client, "POST", "/v1/plan", json={
+        "map_id": walled_id, "start": {"x": 0, "y": 0}, "goal": {"x": 2, "y": 1},
+        "options": {"robot_radius": 0, "weight": 2}}).status_code == 200  # integers are numbers
+
+
+def test_navigate_numbers_must_be_json_numbers() -> None:
+    """The navigate body's numbers too (validated by the same wire types; the route itself needs
+    a control plane, so the model is checked here)."""
+    from pydantic import ValidationError
+
+    from schemas.robot import NavigateRequest
+
+    base = {"map_id": "m", "goal": {"x": 1, "y": 1}}
+    assert NavigateRequest.model_validate_json(json.dumps(base)).goal.x == 1.0
+    for patch, loc in (({"controller": {"max_speed": "1"}}, ("controller", "max_speed")),
+                       ({"controller": {"v_samples": True}}, ("controller", "v_samples")),
+                       ({"goal": {"x": "1", "y": 1}}, ("goal", "x"))):
+        with pytest.raises(ValidationError) as exc:
+            NavigateRequest.model_validate_json(json.dumps({**base, **patch}))
+        assert exc.value.errors()[0]["loc"] == loc

@@ -10,7 +10,8 @@ from service.core import GridMap, RobotState, Twist
 from service.core.dwa import DWAOptions
 from service.core.nav.codes import EventKind
 from service.core.nav.guard import stops_clear
-from service.core.navigator import FusionNavigator, NavigatorOptions
+from service.core.nav.navigator import FusionNavigator
+from service.core.nav.options import NavigatorOptions
 from service.offline import RunOptions, run_simulation, sim_options_for
 from service.sim import DiffDriveSim, RangeSensor, SensorOptions, through
 

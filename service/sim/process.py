@@ -1,5 +1,7 @@
-"""The simulated diff-drive robot of ``service.sim`` as a real-time robot on a :class:`RobotLink`:
-a drop-in for a real robot, used by ``fusionnav sim``, the end-to-end tests and the demo.
+"""The simulated diff-drive robot of ``service.sim`` as a real-time robot on the Zenoh link, a
+drop-in for a real robot, used by ``fusionnav sim``, the end-to-end tests and the demo: on the
+native key space (:class:`SimRobot`, a :class:`RobotLink`) or as a ROS 2 robot behind
+zenoh-bridge-ros2dds (:class:`service.sim.ros2.Ros2SimRobot`).
 
 Every ``tick`` [s] of wall-clock time it applies the link's command (a zero command when the
 watchdog says stop), advances the simulation by ``tick`` and publishes the odometry; every
@@ -8,7 +10,9 @@ watchdog says stop), advances the simulation by ``tick`` and publishes the odome
 that a dropout falls at the same point of a navigation whenever the navigation is started; the
 odometry keeps coming, as when a sensor driver dies on a live robot). When the loop falls behind
 by more than a tick (the machine was busy) it skips ahead rather than running the simulation
-faster than real time.
+faster than real time. On the native key space (:class:`SimRobot`), when no fusionnav service's
+liveliness token has been seen for ``service_timeout`` s it says so (an event,
+``NO_SERVICE: ...``), once until one appears.
 """
 
 from __future__ import annotations
@@ -18,11 +22,13 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any, Protocol
 
-from client.robot_link import RobotLink
+from client.robot_link import LinkCommand, RobotLink
 from schemas.robot import SensedObstacle
-from service.core import Obstacle, Twist
+from service.core import Obstacle, RobotState, Twist
 from service.sim import Collision, DiffDriveSim, Dropout, RangeSensor, silent
+from service.sim.sensor import Scan
 
 DRIVING = "DRIVING"
 
@@ -40,14 +46,21 @@ class SimReport:
     travelled: float = 0.0
 
 
-class SimRobot:
-    """Runs ``sim`` and ``sensor`` on ``link`` in real time until :meth:`run`'s ``stop`` is set.
+class CommandSource(Protocol):
+    """Where a simulated robot takes its command from (its end of the link)."""
+
+    def command(self) -> LinkCommand: ...
+
+
+class SimLoop:
+    """Runs ``sim`` and ``sensor`` on ``link`` in real time until :meth:`run`'s ``stop`` is set;
+    a subclass publishes (:meth:`emit`) on its link's key space.
 
     ``peers`` gives the other robots' footprints now (e.g.
     :meth:`service.sim.peers.PeerWatch.circles`): the sensor sees them and touching one is a
     collision."""
 
-    def __init__(self, link: RobotLink, sim: DiffDriveSim, sensor: RangeSensor, *,
+    def __init__(self, link: CommandSource, sim: DiffDriveSim, sensor: RangeSensor, *,
                  tick: float = 0.05, scan_every: int = 2, dropouts: Sequence[Dropout] = (),
                  on_event: Callable[[str], None] | None = None,
                  peers: Callable[[], Sequence[Obstacle]] | None = None,
@@ -69,20 +82,28 @@ class SimRobot:
         self.clock = clock
         self.report = SimReport()
 
+    def sensor_pose(self, state: RobotState) -> tuple[float, float, float]:
+        """Where the sensor is (x, y [m], heading [rad]) when the robot is at ``state``: its
+        centre."""
+        return state.x, state.y, state.theta
+
+    def emit(self, state: RobotState, scan: Scan | None) -> None:
+        """Publish the robot's ``state`` and, when not ``None``, the sensor's ``scan``."""
+        raise NotImplementedError
+
     def publish(self, peers: Sequence[Obstacle] = ()) -> None:
-        """Publish the sensor's view every ``scan_every`` ticks, then the odometry (last: the
-        service steps when odometry arrives, so it finds the fresh scan, and its command comes
-        back while this loop sleeps)."""
+        """Publish the sensor's view every ``scan_every`` ticks (except in a dropout) and the
+        odometry (:meth:`emit`)."""
         s = self.sim.state
+        scan = None
         if self.report.ticks % self.scan_every == 0 and not self._sensor_silent():
-            scan = self.sensor.scan(self.sim.grid, (s.x, s.y, s.theta),
+            scan = self.sensor.scan(self.sim.grid, self.sensor_pose(s),
                                     [*self.sim.obstacles_now(), *peers])
-            self.link.publish_obstacles([SensedObstacle(x=o.x, y=o.y, radius=o.radius)
-                                         for o in scan.obstacles()])
-        self.link.publish_odometry(s.x, s.y, s.theta, s.v, s.omega)
+        self.emit(s, scan)
 
     def step(self) -> None:
         """Apply the link's command for one tick and publish."""
+        self.watch()
         cmd = self.link.command()
         report = self.report
         state = cmd.stop_reason or DRIVING
@@ -101,6 +122,9 @@ class SimRobot:
             self.on_event(f"COLLISION with {c.what} at ({c.x:.2f}, {c.y:.2f}) t={c.t:.2f} s")
         report.ticks += 1
         self.publish(peers)
+
+    def watch(self) -> None:
+        """Run at the start of each tick, before the command is read (nothing here)."""
 
     def _sensor_silent(self) -> bool:
         """Whether a dropout covers now; reports each dropout's start and end as an event."""
@@ -126,3 +150,38 @@ class SimRobot:
                 self.report.late += skipped
                 deadline += skipped * self.tick
         return self.report
+
+
+class SimRobot(SimLoop):
+    """The simulated robot on the native key space: its :class:`RobotLink` publishes the scan's
+    returns as obstacle circles, then the odometry (last: the service steps when odometry
+    arrives, so it finds the fresh scan, and its command comes back while this loop sleeps)."""
+
+    link: RobotLink
+
+    def __init__(self, link: RobotLink, sim: DiffDriveSim, sensor: RangeSensor, *,
+                 service_timeout: float = 10.0, **options: Any) -> None:
+        super().__init__(link, sim, sensor, **options)
+        self.service_timeout = service_timeout
+        self._service_seen_at = 0.0  # sim time a service's token was last seen
+        self._service_missing = False  # reported missing since
+
+    def watch(self) -> None:
+        """Report (an event) when no service's liveliness token has been seen for
+        ``service_timeout`` s of simulated time, and when one comes back."""
+        services, now = self.link.services, self.sim.time
+        if services:
+            if self._service_missing:
+                self.on_event(f"service {', '.join(sorted(services))} seen")
+            self._service_seen_at, self._service_missing = now, False
+        elif not self._service_missing and now - self._service_seen_at >= self.service_timeout:
+            self._service_missing = True
+            self.on_event(f"NO_SERVICE: no fusionnav service seen for {self.service_timeout:g} "
+                          f"s: is 'fusionnav serve' running, listening on the endpoint this "
+                          f"robot connects to (--connect / its --zenoh-listen)?")
+
+    def emit(self, state: RobotState, scan: Scan | None) -> None:
+        if scan is not None:
+            self.link.publish_obstacles([SensedObstacle(x=o.x, y=o.y, radius=o.radius)
+                                         for o in scan.obstacles()])
+        self.link.publish_odometry(state.x, state.y, state.theta, state.v, state.omega)

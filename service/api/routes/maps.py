@@ -24,7 +24,7 @@ from pydantic import BaseModel, ValidationError
 from starlette.datastructures import UploadFile
 
 from schemas import ErrorCode, MapInfo, MapList, OccupancyGrid
-from schemas.maps import MAX_SIDE, MapName
+from schemas.maps import MAX_ORIGIN, MAX_RESOLUTION, MAX_SIDE, MIN_RESOLUTION, MapName
 from service import convert
 from service.core import GridMap
 from service.core.mapfiles import FORMATS, load_map_bytes
@@ -66,6 +66,7 @@ UPLOAD_BODY: dict[str, Any] = {
 _UPLOAD_ERRORS = problem_responses(ErrorCode.VALIDATION_ERROR, ErrorCode.INVALID_MAP,
                                    ErrorCode.MAP_TOO_LARGE, ErrorCode.PAYLOAD_TOO_LARGE,
                                    ErrorCode.UNSUPPORTED_MEDIA_TYPE,
+                                   ErrorCode.TOO_MANY_REQUESTS,
                                    ErrorCode.INSUFFICIENT_STORAGE)
 _NOT_FOUND = problem_responses(ErrorCode.MAP_NOT_FOUND)
 
@@ -85,6 +86,19 @@ def check_cells(settings: Settings, width: int, height: int, field: str = "data"
         raise ServiceError(ErrorCode.MAP_TOO_LARGE,
                            f"the map has {width}x{height} = {width * height} cells, more than "
                            f"the limit of {settings.max_map_cells}", field=field)
+
+
+def check_geometry(grid: GridMap) -> None:
+    """422 ``INVALID_MAP`` for a resolution outside [1 mm, 100 m] per cell or an origin farther
+    than 1e6 m (the values of a map file; the JSON body and the query are bounded by their
+    schemas already), naming ``resolution`` or ``origin``."""
+    if not MIN_RESOLUTION <= grid.resolution <= MAX_RESOLUTION:
+        raise ServiceError(ErrorCode.INVALID_MAP, f"the resolution {grid.resolution:g} m/cell is "
+                           f"outside [{MIN_RESOLUTION:g}, {MAX_RESOLUTION:g}]", field="resolution")
+    if max(abs(grid.origin[0]), abs(grid.origin[1])) > MAX_ORIGIN:
+        raise ServiceError(ErrorCode.INVALID_MAP, f"the origin ({grid.origin[0]:g}, "
+                           f"{grid.origin[1]:g}) m is farther than {MAX_ORIGIN:g} m on an axis",
+                           field="origin")
 
 
 def _media_type(request: Request) -> str:
@@ -129,9 +143,10 @@ def _binary_builder(raw: bytes, settings: Settings, width: int | None, height: i
     return build
 
 
-async def _multipart_builder(request: Request, resolution: float | None, origin: Origin | None,
-                             name: str | None) -> Builder:
-    """A map file in part ``file`` (and a YAML's image in part ``image``)."""
+async def _multipart_builder(request: Request, settings: Settings, resolution: float | None,
+                             origin: Origin | None, name: str | None) -> Builder:
+    """A map file in part ``file`` (and a YAML's image in part ``image``); one whose header
+    declares more than ``settings.max_map_cells`` cells is refused before it is decoded."""
     async with request.form(max_files=2, max_fields=1) as form:
         unknown = sorted(set(form.keys()) - {"file", "image", "format"})
         if unknown:
@@ -156,7 +171,7 @@ async def _multipart_builder(request: Request, resolution: float | None, origin:
 
     def build() -> tuple[GridMap, str | None]:
         return load_map_bytes(data, fmt, image=image_data, resolution=resolution, origin=origin,
-                              source=source), label
+                              source=source, max_cells=settings.max_map_cells), label
 
     return build
 
@@ -173,10 +188,13 @@ async def upload_map(
     = None,
     height: Annotated[int | None, Query(ge=1, le=MAX_SIDE, description="binary body: [cells]")]
     = None,
-    resolution: Annotated[float | None, Query(gt=0, allow_inf_nan=False,
-                                              description="[m/cell]; overrides a file's")] = None,
-    origin_x: Annotated[float | None, Query(allow_inf_nan=False, description="[m]")] = None,
-    origin_y: Annotated[float | None, Query(allow_inf_nan=False, description="[m]")] = None,
+    resolution: Annotated[float | None, Query(
+        ge=MIN_RESOLUTION, le=MAX_RESOLUTION, allow_inf_nan=False,
+        description="[m/cell], 0.001 to 100; overrides a file's")] = None,
+    origin_x: Annotated[float | None, Query(ge=-MAX_ORIGIN, le=MAX_ORIGIN, allow_inf_nan=False,
+                                            description="[m]")] = None,
+    origin_y: Annotated[float | None, Query(ge=-MAX_ORIGIN, le=MAX_ORIGIN, allow_inf_nan=False,
+                                            description="[m]")] = None,
     name: Annotated[MapName | None, Query(description="label (default: the file name)")] = None,
 ) -> Response:
     settings = runtime.settings
@@ -191,7 +209,7 @@ async def upload_map(
         build = _binary_builder(await request.body(), settings, width, height, resolution,
                                 origin, name)
     elif media == "multipart/form-data":
-        build = await _multipart_builder(request, resolution, origin, name)
+        build = await _multipart_builder(request, settings, resolution, origin, name)
     else:
         raise ServiceError(ErrorCode.UNSUPPORTED_MEDIA_TYPE,
                            f"unsupported Content-Type {media or '(none)'!r}; use "
@@ -200,6 +218,7 @@ async def upload_map(
 
     def check(grid: GridMap) -> None:
         check_cells(settings, grid.width, grid.height)
+        check_geometry(grid)
 
     record, _ = await runtime.add_map(build, check)
     return model_response(convert.map_info(record), 201,

@@ -213,7 +213,7 @@ class DWAController:
         speed, turn = np.abs(rolls.v), np.abs(rolls.w)
         stops = ((speed <= np.sqrt(2.0 * speed * t_c * o.max_decel))
                  & (turn <= np.sqrt(2.0 * turn * t_c * o.max_yaw_decel)))
-        admissible = ~collides | stops
+        admissible = np.asarray(~collides | stops)
         if movers is not None:
             admissible &= first_below(movers, o.robot_radius) == movers.shape[1]
         return admissible

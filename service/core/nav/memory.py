@@ -52,7 +52,7 @@ class ObstacleMemory:
         arr, probe, unknown = self.unknown(state, obstacles)
         self.remember(probe[unknown], arr[unknown, 2], now)
         self.sensed = np.column_stack([arr[unknown, :3], np.zeros((unknown.size, 2))])
-        return [obstacles[i] for i in unknown]
+        return [obstacles[int(i)] for i in unknown]
 
     def unknown(self, state: RobotState,
                 obstacles: Sequence[Obstacle]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -72,7 +72,7 @@ class ObstacleMemory:
         probe = np.where(finite[:, None], arr[:, :2] + step, 0.0)
         near = self._near
         known = self._occupied_at((probe[None, :, :] + near[:, None, :]).reshape(-1, 2))
-        known = known.reshape(len(near), -1).any(axis=0)
+        known = np.asarray(known.reshape(len(near), -1).any(axis=0))
         self._clear_seen_through(state, probe[finite])
         return arr, probe, np.nonzero(finite & ~known)[0]
 

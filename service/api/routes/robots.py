@@ -18,7 +18,7 @@ from typing import Annotated
 
 import zenoh
 from anyio import to_thread
-from fastapi import APIRouter, Depends, FastAPI, Path, Request, Response
+from fastapi import APIRouter, Depends, FastAPI, Request, Response
 
 from link.config import (
     DEFAULT_ENDPOINT,
@@ -26,6 +26,7 @@ from link.config import (
     ZenohSettings,
     endpoints_or_default,
     session_endpoints,
+    split_endpoints,
     zenoh_cause,
 )
 from link.keys import KeySpace
@@ -35,22 +36,23 @@ from service import convert
 from service.control import ControlError, ControlOptions, ControlPlane
 from service.control.coordination import CoordinationOptions, Coordinator
 from service.control.registry import RegistryLimits, RobotRegistry
-from service.core import GridMap, InvalidOptions
+from service.core import InvalidOptions
 from service.settings import Settings
+from service.store.sql import SqlMapStore
 
-from .auth import require
-from .deps import Runtime, control_part
-from .errors import ServiceError, problem_responses
-from .metrics import Metrics
-from .responses import model_response
-from .runtime import PlanningRuntime
+from ..auth import require
+from ..deps import RobotIdPath, Runtime, control_part
+from ..errors import ServiceError, problem_responses
+from ..metrics import Metrics
+from ..responses import model_response
+from ..ros2 import register_ros2_metrics, ros2_bridge
+from ..runtime import PlanningRuntime
+from . import robot_config
+from .robot_config import Configs, RobotConfigs
 
 log = logging.getLogger(__name__)
 
 router = APIRouter(prefix="/v1/robots", tags=["robots"])
-
-RobotIdPath = Annotated[str, Path(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_-]+$",
-                                  description="robot id (letters, digits, '_', '-')")]
 
 
 def zenoh_settings(settings: Settings) -> ZenohSettings:
@@ -58,7 +60,8 @@ def zenoh_settings(settings: Settings) -> ZenohSettings:
     listen = endpoints_or_default(settings.zenoh_listen, DEFAULT_ENDPOINT,
                                   settings.zenoh_config_file)
     return ZenohSettings(mode=settings.zenoh_mode, listen=listen,
-                         connect=settings.zenoh_connect, multicast=settings.zenoh_multicast,
+                         connect=split_endpoints(settings.zenoh_connect),
+                         multicast=settings.zenoh_multicast,
                          config_file=settings.zenoh_config_file)
 
 
@@ -75,17 +78,14 @@ def control_plane(settings: Settings) -> ControlPlane:
 
 def coordinator(plane: ControlPlane, runtime: PlanningRuntime) -> Coordinator:
     """The plane's coordinator on the runtime's store: navigations and leases in the store,
-    maps through the runtime's cache."""
-    def load_grid(map_id: str) -> GridMap:
-        grid = runtime.cache.get(map_id)
-        if grid is None:
-            grid = runtime.store.load(map_id)
-            runtime.cache.put(map_id, grid)
-        return grid
-
+    maps through the runtime's cache (validated against the store on use)."""
+    store = runtime.store
+    if not isinstance(store, SqlMapStore):  # every store make_store makes is one
+        raise TypeError(f"the robot endpoints need an SQL store (navigations and leases), "
+                        f"got {type(store).__name__}")
     settings = runtime.settings
     tick = min(0.1, 1.0 / settings.control_rate)
-    return Coordinator(plane, runtime.store, load_grid,  # type: ignore[arg-type]
+    return Coordinator(plane, store, runtime.load_grid,
                        default_budget_ms=settings.default_time_budget_ms,
                        options=CoordinationOptions(lease_ttl=settings.lease_ttl, tick=tick))
 
@@ -113,10 +113,19 @@ def register_link_metrics(metrics: Metrics, registry: RobotRegistry) -> None:
     metrics.family("fusionnav_zenoh_oversized_payloads_total", "counter",
                    "Robot-link payloads over FUSIONNAV_MAX_PAYLOAD_BYTES, dropped unread.",
                    lambda: {(("key", k),): n for k, n in snapshot()[1].items()})
+    metrics.family("fusionnav_zenoh_link_faults_total", "counter",
+                   "Robot-link payloads the service could not use (or, clock_skew, only with a "
+                   "caveat), by robot ('*': no record), key and reason (docs/robots.md).",
+                   lambda: {(("robot", r), ("key", k), ("reason", f.value)): n
+                            for (r, k, f), n in registry.faults.reasons().items()})
     metrics.family("fusionnav_zenoh_ignored_robots_total", "counter",
                    "Samples of robots given no record, by reason (limit: FUSIONNAV_MAX_ROBOTS "
                    "reached, invalid_id, unknown: obstacles or a route first).",
                    lambda: {(("reason", k),): n for k, n in snapshot()[2].items()})
+    metrics.family("fusionnav_zenoh_removed_robots_total", "counter",
+                   "Robot records removed, by reason (expired: no token and not heard of for "
+                   "30 s; evicted: the registry was full when a robot declared its token).",
+                   lambda: {(("reason", k),): n for k, n in snapshot()[3].items()})
 
 
 @contextlib.asynccontextmanager
@@ -133,6 +142,9 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         await to_thread.run_sync(plane.open)
     except (ValueError, zenoh.ZError) as exc:
         reason = zenoh_cause(exc)
+        if "in use" in reason.lower():
+            reason += (" (another service on this endpoint? choose another with --zenoh-listen "
+                       "or FUSIONNAV_ZENOH_LISTEN, and point robots at it)")
         app.state.control_error = reason
         app.state.zenoh_readiness = zenoh_readiness(settings, open=False, error=reason)
         if settings.zenoh_required:
@@ -148,6 +160,12 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     except BaseException:
         await to_thread.run_sync(plane.close)
         raise
+    try:
+        ros2 = await to_thread.run_sync(ros2_bridge, settings, plane)
+    except BaseException:
+        await to_thread.run_sync(coord.close)
+        await to_thread.run_sync(plane.close)
+        raise
     app.state.control, app.state.coordinator = plane, coord
     app.state.zenoh_readiness = zenoh_readiness(settings, open=True)
     log.info("robot control on %s (key prefix %s)", _endpoints(app.state.zenoh_readiness),
@@ -156,11 +174,15 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     metrics = app.state.runtime.metrics
     metrics.gauge("fusionnav_zenoh_robots", "Robot records held.", lambda: len(plane.registry))
     register_link_metrics(metrics, plane.registry)
+    if ros2 is not None:
+        register_ros2_metrics(metrics, ros2)
     try:
         yield
     finally:
         app.state.control = None
         app.state.zenoh_readiness = zenoh_readiness(settings, open=False, error="shut down")
+        if ros2 is not None:
+            await to_thread.run_sync(ros2.close)
         await to_thread.run_sync(coord.close)  # hands the robots over to the other replicas
         await to_thread.run_sync(plane.close)
 
@@ -190,12 +212,14 @@ def register_metrics(app: FastAPI) -> None:
 
 def create_robot_app(settings: Settings | None = None) -> FastAPI:
     """The planning service with the robot endpoints and the Zenoh control plane."""
-    from .app import create_app
-    from .routes import viewer
+    from ..app import create_app
+    from . import viewer
 
-    return create_app(settings,
-                      extra_routers=[router, viewer.recordings_router, viewer.live_router],
-                      lifespan_hooks=[lifespan, viewer.live_lifespan])
+    app = create_app(settings, extra_routers=[router, robot_config.router,
+                                              viewer.recordings_router, viewer.live_router],
+                     lifespan_hooks=[lifespan, viewer.live_lifespan])
+    app.state.robot_configs = RobotConfigs(app.state.runtime.settings.max_robots)
+    return app
 
 
 def get_control(request: Request) -> ControlPlane:
@@ -232,8 +256,11 @@ _NAVIGATE_ERRORS = problem_responses(
 @router.get("", response_model=RobotList, responses=_ERRORS, summary="List the robots",
             dependencies=[require("robots:read")])
 async def list_robots(plane: Control) -> Response:
-    """Every robot heard of (odometry or liveliness), with its latest navigation status."""
-    return model_response(RobotList(robots=plane.summaries()))
+    """Every robot heard of (odometry or liveliness), with its latest navigation status and its
+    link ``warnings``; the list's own ``warnings`` are recent samples of ids that got no record
+    (an id breaking the rule, obstacles before odometry)."""
+    return model_response(RobotList(robots=plane.summaries(),
+                                    warnings=plane.registry.faults.recent_warnings()))
 
 
 @router.get("/{robot_id}", response_model=RobotDetail, responses=_ERRORS,
@@ -250,13 +277,16 @@ async def get_robot(robot_id: RobotIdPath, plane: Control) -> Response:
              responses=_NAVIGATE_ERRORS, summary="Drive the robot to a goal",
              dependencies=[require("robots:drive")])
 async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime,
-                   plane: Control, coord: Coordination) -> Response:
+                   plane: Control, coord: Coordination, configs: Configs) -> Response:
     """Plans from the robot's latest odometry on the stored map, then streams one command per
     control period until the goal is reached, the navigation fails, it is cancelled or a new
     goal replaces it. Planning errors answer like ``POST /v1/plan``; ``409 NO_ODOMETRY`` when
     the robot's odometry is missing or stale. Any replica takes the request: it plans here to
-    check the goal, then the robot's owner (or the least-loaded live replica) drives it."""
+    check the goal, then the robot's owner (or the least-loaded live replica) drives it.
+    Options the request leaves out come from the robot's stored config
+    (``PUT /v1/robots/{id}/config``), else the service defaults (``GET /v1/defaults``)."""
     settings = runtime.settings
+    req = configs.apply(robot_id, req)
     grid = await runtime.grid(req.map_id)
     try:
         planner, dwa, nav = convert.navigate_options(
@@ -270,6 +300,7 @@ async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime
                            f"the inflation radius is {planner.inflation_radius:g} m, more than "
                            f"the limit of {settings.max_inflation_radius:g} m",
                            field="options.robot_radius")
+    assert planner.time_budget is not None  # convert.planner_options always sets one
     budget_ms = planner.time_budget * 1e3
     if budget_ms > settings.max_time_budget_ms:
         raise ServiceError(ErrorCode.VALIDATION_ERROR,
@@ -286,7 +317,9 @@ async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime
     assert session.navigator.plan is not None
     body = NavigateResponse(robot_id=robot_id, session_id=session.session_id,
                             status=session.status,
-                            plan=convert.plan_response(session.navigator.plan, req.map_id),
+                            plan=convert.plan_response(
+                                session.navigator.plan, req.map_id,
+                                (planner.robot_radius, planner.safety_margin)),
                             path=session.path())
     return model_response(body, status_code=202)
 
