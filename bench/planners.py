@@ -21,11 +21,14 @@ shortening) as a percentage of it. ``sm/A*F``: smoothed length / that of classic
 run so that a shared machine disturbs them alike; a planner whose first run exceeds 1 s runs only
 once (marked ``1x``; in practice the pure-Python peers and MCP_Geometric on the largest maps).
 
-Then: one summary row per map class and planner (medians over the class's problems), the JIT
-compile time (cold numba cache, in a subprocess) and the cache-hit start-up, once; classic A* and
-exact jps on every MovingAI scenario (lengths against the files' optimal lengths); every target
-with met / NOT MET. ``main`` returns False when a target is missed (``python -m bench`` then
-exits with status 1).
+Then: one summary row per map class and planner (medians over the class's problems); exact A*
+and exact jps against pyastar2d on random-1000 and ``EXACT_SEEDS`` more random 1000x1000 maps;
+the JIT compile time (cold numba cache, in a subprocess) and the cache-hit start-up, once;
+classic A* and exact jps on every MovingAI scenario (lengths against the files' optimal
+lengths); every target with met / NOT MET (the default planner's: its median and worst MovingAI
+class against classic A*). ``BENCH_MOVINGAI_DIR`` points the MovingAI part at another folder of
+maps. ``main`` returns False when a target is missed (``python -m bench`` then exits with
+status 1).
 """
 
 from __future__ import annotations
@@ -55,7 +58,12 @@ from service.core.search import astar_grid
 
 SIZES = (100, 500, 1000, 2000)
 SEED = 20240
-MOVINGAI_DIR = Path(__file__).resolve().parent.parent / "tests" / "data" / "movingai"
+MOVINGAI_DIR = Path(os.environ.get("BENCH_MOVINGAI_DIR") or
+                    Path(__file__).resolve().parent.parent / "tests" / "data" / "movingai")
+"""The MovingAI maps (``*.map`` beside ``*.map.scen``); ``BENCH_MOVINGAI_DIR`` names others."""
+EXACT_SEEDS = (1, 2, 3)  # more random 1000x1000 maps for the exact-search rows
+EXACT_GOAL = 0.5         # the exact searches' goal against pyastar2d (the target is 1.0)
+DEFAULT_MEDIAN_TARGET, DEFAULT_WORST_TARGET = 0.33, 0.8  # default / classic A*, MovingAI classes
 REPS = 5
 MAX_REPS = 15        # fast planners repeat until ~REP_BUDGET seconds, at most this often
 REP_BUDGET = 0.6     # [s] per planner and map
@@ -580,36 +588,78 @@ DEFAULT = "jps"
 
 def default_planner_targets(t: Targets, table: dict[str, dict[str, Result]],
                             probs: list[Problem], rows: list[ClassRow]) -> None:
-    """The service default against classic A* (+ key points + Floyd); print the geometric mean
-    and the time with post-processing beside."""
-    for r in rows:
-        if r.planner == DEFAULT:
-            t.check(f"{r.map_class}: default ({DEFAULT}) median search time / classic A*'s "
-                    f"(with post-processing {r.total_to_classic:.3f}x)", r.to_classic, "<=", 1,
-                    "x")
+    """The service default against classic A* (+ key points + Floyd): its median search-time
+    ratio over the MovingAI map classes and its worst class; the geometric mean and the time
+    with post-processing beside."""
+    movingai = {p.map_class for p in probs if "#" in p.name}
+    mine = [r for r in rows if r.planner == DEFAULT and r.map_class in movingai]
+    per_class = ", ".join(f"{r.map_class} {r.to_classic:.2f}" for r in mine)
+    t.check(f"MovingAI classes: default ({DEFAULT}) search time / classic A*'s, median class "
+            f"({per_class})", statistics.median(r.to_classic for r in mine), "<=",
+            DEFAULT_MEDIAN_TARGET, "x")
+    worst = max(mine, key=lambda r: r.to_classic)
+    t.check(f"MovingAI classes: default / classic A*, worst class ({worst.map_class}; with "
+            f"post-processing {worst.total_to_classic:.3f}x)", worst.to_classic, "<=",
+            DEFAULT_WORST_TARGET, "x")
     classic = sum(table[p.name]["astar"].time for p in probs)
-    mine = sum(table[p.name][DEFAULT].time for p in probs)
+    total = sum(table[p.name][DEFAULT].time for p in probs)
     geo = math.exp(statistics.mean(math.log(table[p.name]["astar"].time
                                             / table[p.name][DEFAULT].time) for p in probs))
     t.check(f"all {len(probs)} problems: classic A*'s total search time / the default's "
-            f"(geometric mean of the per-problem speed-ups {geo:.1f}x)", classic / mine, ">=",
+            f"(geometric mean of the per-problem speed-ups {geo:.1f}x)", classic / total, ">=",
             3, "x")
     for r in rows:
         if r.planner == DEFAULT:
             t.check(f"{r.map_class}: default smoothed length / classic A* + key points + "
                     "Floyd, median", r.sm_to_f, "<=", 1.01, "x")
-    worst = max(r.sm_to_f_max for r in rows if r.planner == DEFAULT)
+    worst_len = max(r.sm_to_f_max for r in rows if r.planner == DEFAULT)
     t.check("all problems: default smoothed length / classic A* + key points + Floyd, worst",
-            worst, "<=", 1.05, "x")
+            worst_len, "<=", 1.05, "x")
 
 
-def exact_search_targets(t: Targets, table: dict[str, dict[str, Result]]) -> None:
-    for m in ("random-1000", "rooms-1000"):
-        res = table[m]
-        ref = res["pyastar2d"].time
-        t.check(f"{m}: exact search (jps w=1) time / pyastar2d's (classic A* expanding cell by "
-                f"cell: {res['astar'].time / ref:.2f}x)", res["jps w=1"].time / ref, "<=", 1,
-                "x")
+EXACT = ("astar", "jps w=1", "pyastar2d")
+
+
+def exact_random_maps(table: dict[str, dict[str, Result]], probs: list[Problem]
+                      ) -> dict[str, dict[str, float]]:
+    """Exact A* and exact jps against pyastar2d on random-1000 and on ``EXACT_SEEDS`` more
+    random 1000x1000 maps (the three taking turns, median of ``REPS``): time ratios per map,
+    printed as a table."""
+    maps = {"random-1000": next(p for p in probs if p.name == "random-1000")}
+    for seed in EXACT_SEEDS:
+        blocked = random_map(1000, SEED + 1000 + seed)
+        maps[f"random-1000/{seed}"] = Problem(f"random-1000/{seed}", blocked,
+                                              *corner_endpoints(blocked))
+    ratios = {}
+    print("\nExact search on random 1000x1000 maps (30 % blocked, corner to corner; time = "
+          "search_time, pyastar2d's call; median of the runs):")
+    print(f"{'map':<16} {'A* ms':>8} {'jps ms':>8} {'pyastar ms':>10} {'A*/py':>6} "
+          f"{'jps/py':>6}")
+    for name, p in maps.items():
+        if name in table:
+            times = {k: table[name][k].time for k in EXACT}
+        else:
+            runs: dict[str, list[float]] = {k: [] for k in EXACT}
+            for _ in range(REPS):
+                for k in EXACT:
+                    runs[k].append(PLANNERS[k](p).search)
+            times = {k: statistics.median(v) for k, v in runs.items()}
+        ref = times["pyastar2d"]
+        ratios[name] = {k: times[k] / ref for k in EXACT[:2]}
+        print(f"{name:<16} {times['astar'] * 1e3:>8.2f} {times['jps w=1'] * 1e3:>8.2f} "
+              f"{ref * 1e3:>10.2f} {ratios[name]['astar']:>6.2f} {ratios[name]['jps w=1']:>6.2f}")
+    return ratios
+
+
+def exact_search_targets(t: Targets, table: dict[str, dict[str, Result]],
+                         ratios: dict[str, dict[str, float]]) -> None:
+    for label, key in (("exact A*", "astar"), ("exact jps (w=1)", "jps w=1")):
+        worst = max(ratios, key=lambda m: ratios[m][key])
+        t.check(f"random 1000x1000 maps ({len(ratios)}): {label} time / pyastar2d's, worst "
+                f"({worst}; goal {EXACT_GOAL}x)", ratios[worst][key], "<=", 1, "x")
+    res = table["rooms-1000"]
+    t.check("rooms-1000: exact search (jps w=1) time / pyastar2d's",
+            res["jps w=1"].time / res["pyastar2d"].time, "<=", 1, "x")
 
 
 def any_angle_targets(t: Targets, table: dict[str, dict[str, Result]],
@@ -676,11 +726,12 @@ def main() -> int:
     print("\nJIT (numba), once:")
     jit, first, later = jit_times()
     print(jit)
+    exact = exact_random_maps(table, probs)
     sweep, optimal = movingai_sweep()
     print("\n".join(sweep))
     t = Targets()
     default_planner_targets(t, table, probs, rows)
-    exact_search_targets(t, table)
+    exact_search_targets(t, table, exact)
     any_angle_targets(t, table, probs)
     paper_targets(t, table, {p.name: p for p in probs})
     t.check(f"first default search after warmup(), pays no JIT (later {later * 1e3:.1f} ms; a "
