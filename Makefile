@@ -14,7 +14,7 @@ UV := $(BIN)/uv
 COMPILE = $(UV) pip compile --quiet --universal --python-version 3.11 --generate-hashes \
 	--custom-compile-command "make lock" $(if $(UPGRADE),--upgrade) pyproject.toml
 
-.PHONY: setup lock test bench demo docs lint docker-check clean
+.PHONY: setup loadgen lock test bench demo docs lint docker-check clean
 
 # Strict: only what the lock lists, with its hashes; check_install then fails, naming it, when
 # pyproject.toml requires something the lock lacks (run `make lock`).
@@ -28,7 +28,15 @@ $(STAMP): pyproject.toml $(DEV_LOCK)
 	$(BIN)/python -m service.warmup  # numba's cache: the CLI's first plan loads, not compiles
 	touch $(STAMP)
 
-setup: $(STAMP)
+setup: $(STAMP) loadgen
+
+# bench http's compiled HTTP load generator (Debian package hey): installed with apt when run as
+# root, else the command to run; the bench skips its rows with a message while it is missing.
+loadgen:
+	@command -v hey >/dev/null || { \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    apt-get install -y -q hey || { apt-get update -q && apt-get install -y -q hey; }; \
+	  else echo "bench http needs the load generator hey: sudo apt-get install hey"; fi; }
 
 # Resolve pyproject.toml's ranges, keeping the versions already locked where they still fit
 # (`make lock UPGRADE=1`: the newest releases instead): the runtime lock first, then

@@ -8,6 +8,14 @@ same plans in process.
    stdlib connections, bounded 5 s runs, bucket 50 scenarios round-robin), p50/p99 latency.
 3. Upload and store of a 2048x2048 map: compact binary (target: slowest of 3 < 0.5 s), JSON
    base64 and JSON list bodies for comparison.
+4. A compiled load generator (:mod:`bench.loadgen`: ``hey``, pinned to another core than the
+   server) at 1, 8, 64 and 256 connections over ``POST /v1/plan`` on a stored small map
+   (den312d) and a stored 1000x1000 random map, ``GET /v1/robots`` and ``GET /healthz``, then
+   the same generator against a bare FastAPI app on the same uvicorn settings
+   (:mod:`bench.bare_app`) in the same run: answers/s, 2xx/s, p50/p99/p99.9 of the 2xx answers,
+   429s and errors. Targets: p99 at 64 connections at most 3x the one-connection p99 (the excess
+   shed as 429), no 5xx, timeout or failed connection, and stored-map plans per second at least
+   50 % of the bare route's. Skipped with a message when ``hey`` is missing.
 
 The targets are printed after the table (:mod:`bench.targets`); the exit status is 1 when one
 is not met.
@@ -32,7 +40,8 @@ from pathlib import Path
 import httpx
 import numpy as np
 
-from bench import processes
+from bench import loadgen, processes
+from bench.planners import corner_endpoints, random_map
 from bench.targets import Targets
 from client.http import PlannerClient, occupancy_of
 from link.config import free_tcp_port
@@ -46,18 +55,26 @@ LOAD_BUCKET, LOAD_SECONDS, CONCURRENCY = 50, 5.0, (1, 8, 32)
 UPLOAD_SIDE, UPLOAD_RUNS = 2048, 3
 WORKERS = 2
 OVERHEAD_TARGET_MS, UPLOAD_TARGET_MS = 3.0, 500.0
+SMALL_MAP = MOVINGAI / "den312d.map"
+BIG_SIDE, BIG_SEED = 1000, 23
+GEN_CONNECTIONS, GEN_SECONDS = (1, 8, 64, 256), 4.0
+P99_RATIO_TARGET = 3.0
+"""p99 of the accepted plans under load / the one-client p99 (here and in ``bench load``)."""
+THROUGHPUT_SHARE_TARGET = 50.0
+"""[%] stored-map plans per second against the bare FastAPI route's."""
 
 
 @contextmanager
-def _server(data_dir: str, extra_env: dict[str, str] | None = None
+def _server(data_dir: str, extra_env: dict[str, str] | None = None, pin: bool = False
             ) -> Iterator[tuple[str, int]]:
-    """The service in its own process (``extra_env``: more settings); yields its URL and
-    process id."""
+    """The service in its own process (``extra_env``: more settings; ``pin``: on the server's
+    core of :mod:`bench.loadgen`); yields its URL and process id."""
     port = free_tcp_port()
     env = {**os.environ, "FUSIONNAV_DATA_DIR": data_dir, "FUSIONNAV_LOG_LEVEL": "warning",
            "FUSIONNAV_WORKERS": str(WORKERS), "FUSIONNAV_MAX_BODY_BYTES": str(256 << 20),
            "FUSIONNAV_ZENOH_LISTEN": f"tcp/127.0.0.1:{free_tcp_port()}", **(extra_env or {})}
-    proc = subprocess.Popen([sys.executable, "-m", "service.cli", "serve", "--port", str(port)],
+    command = [sys.executable, "-m", "service.cli", "serve", "--port", str(port)]
+    proc = subprocess.Popen(loadgen.pinned(command, loadgen.SERVER_CORE) if pin else command,
                             env=env)
     url = f"http://127.0.0.1:{port}"
     try:
@@ -244,6 +261,115 @@ def _uploads(url: str, targets: Targets) -> list[tuple[str, str, str, str]]:
     return rows
 
 
+# -------------------------------------------------------- 4. a compiled load generator
+@contextmanager
+def _bare_server() -> Iterator[str]:
+    """:mod:`bench.bare_app` in its own process on the server's core; yields its URL."""
+    port = free_tcp_port()
+    proc = subprocess.Popen(loadgen.pinned([sys.executable, "-m", "bench.bare_app", str(port)],
+                                           loadgen.SERVER_CORE))
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                if httpx.get(f"{url}/healthz", timeout=2).status_code == 200:
+                    break
+            except httpx.TransportError:
+                pass
+            if proc.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError("the bare FastAPI app did not start")
+            time.sleep(0.1)
+        yield url
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+def _plan_body(map_id: str, start: tuple[float, float], goal: tuple[float, float]) -> bytes:
+    return json.dumps({"map_id": map_id, "start": {"x": start[0], "y": start[1]},
+                       "goal": {"x": goal[0], "y": goal[1]}}).encode()
+
+
+def _generator_routes(url: str) -> dict[str, tuple[str, str, bytes | None]]:
+    """Label -> (URL, method, body) of the service's routes under the generator: plans on a
+    stored small map (the longest den312d scenario) and on a stored 1000x1000 random map
+    (30 % blocked, corner to corner), the robot list and the liveness probe."""
+    small = read_scen(f"{SMALL_MAP}.scen")[-1]
+    blocked = random_map(BIG_SIDE, BIG_SEED)
+    start, goal = corner_endpoints(blocked)
+    with PlannerClient(url, timeout=120) as client:
+        small_id = client.upload_map_file(SMALL_MAP).id
+        big_id = client.upload_map(GridMap(np.where(blocked, 100, 0).astype(np.int8))).id
+    centre = 0.5
+    return {
+        f"POST /v1/plan {SMALL_MAP.stem} (stored)": (
+            f"{url}/v1/plan", "POST",
+            _plan_body(small_id, tuple(c + centre for c in small.start_cell),
+                       tuple(c + centre for c in small.goal_cell))),
+        f"POST /v1/plan random {BIG_SIDE}x{BIG_SIDE} (stored)": (
+            f"{url}/v1/plan", "POST", _plan_body(big_id, (start[0] + centre, start[1] + centre),
+                                                 (goal[0] + centre, goal[1] + centre))),
+        "GET /v1/robots": (f"{url}/v1/robots", "GET", None),
+        "GET /healthz": (f"{url}/healthz", "GET", None),
+    }
+
+
+def _generator(targets: Targets) -> None:
+    """Every route at every connection count, then the bare app's; the table and targets."""
+    if not loadgen.available():
+        print(f"\n{loadgen.MISSING}")
+        return
+    results: dict[str, list[loadgen.LoadRun]] = {}
+    with tempfile.TemporaryDirectory() as data_dir, \
+            _server(data_dir, pin=True) as (url, _):
+        for label, (target_url, method, body) in _generator_routes(url).items():
+            results[label] = loadgen.sweep(target_url, GEN_CONNECTIONS, GEN_SECONDS,
+                                           method=method, body=body)
+    with _bare_server() as bare:
+        body = _plan_body("bare", (1.5, 1.5), (60.5, 40.5))
+        results["bare FastAPI POST /v1/plan"] = loadgen.sweep(
+            f"{bare}/v1/plan", GEN_CONNECTIONS, GEN_SECONDS, method="POST", body=body)
+        results["bare FastAPI GET /healthz"] = loadgen.sweep(f"{bare}/healthz", GEN_CONNECTIONS,
+                                                             GEN_SECONDS)
+    pin = (f"server on core {loadgen.SERVER_CORE}, {loadgen.GENERATOR} on core "
+           f"{loadgen.GENERATOR_CORE} (taskset)" if loadgen.can_pin()
+           else "server and generator share the machine's only core")
+    print(f"\nCompiled load generator ({loadgen.GENERATOR}, keep-alive, {pin}; "
+          f"{WORKERS} planning workers + the default plan queue; latencies of the 2xx answers; "
+          "errors: no answer within "
+          f"{loadgen.TIMEOUT_S} s, refused or reset, or 5xx):")
+    print(f"{'route':<42} {'conns':>5} {'sent':>6} {'answers/s':>9} {'2xx/s':>7} "
+          f"{'p50 ms':>7} {'p99 ms':>7} {'p99.9 ms':>8} {'429':>6} {'errors':>6}")
+    for label, runs in results.items():
+        for r in runs:
+            print(f"{label:<42} {r.connections:>5} {r.sent:>6} {r.rate:>9.0f} "
+                  f"{r.accepted_rate:>7.0f} {r.percentile(50) * 1e3:>7.2f} "
+                  f"{r.percentile(99) * 1e3:>7.2f} {r.percentile(99.9) * 1e3:>8.2f} "
+                  f"{r.shed:>6} {r.errors:>6}")
+    def p99_ratio(label: str) -> tuple[float, float, float, int]:
+        by = {r.connections: r for r in results[label]}
+        one, many = by[1].percentile(99), by[64].percentile(99)
+        return many / one, many, one, by[64].shed
+
+    floor = p99_ratio("bare FastAPI POST /v1/plan")[0]
+    for label in results:
+        if label.startswith("POST /v1/plan"):
+            ratio, many, one, shed = p99_ratio(label)
+            targets.check(f"{label}: p99 at 64 connections / p99 at 1 ({many * 1e3:.1f} / "
+                          f"{one * 1e3:.1f} ms; {shed} shed as 429; the bare FastAPI route: "
+                          f"{floor:.1f}x)", ratio, "<=", P99_RATIO_TARGET, "x")
+    errors = sum(r.errors for label, runs in results.items() if not label.startswith("bare")
+                 for r in runs)
+    targets.check("service routes, every connection count: 5xx answers, timeouts and failed "
+                  "connections", errors, "<=", 0)
+    small = max(r.accepted_rate for r in results[f"POST /v1/plan {SMALL_MAP.stem} (stored)"])
+    bare_rate = max(r.accepted_rate for r in results["bare FastAPI POST /v1/plan"])
+    targets.check(f"stored-map plan throughput / bare FastAPI route's, best connection count "
+                  f"({small:.0f} / {bare_rate:.0f} per s)", 100 * small / bare_rate, ">=",
+                  THROUGHPUT_SHARE_TARGET, "%")
+
+
 def _print(rows: list[tuple[str, str, str, str]]) -> None:
     header = ("measure", "value", "note", "vs peer")
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(4)]
@@ -264,6 +390,7 @@ def main() -> int:
         rows = (_overhead(url, pid, grid, targets) + _throughput(url, grid)
                 + _uploads(url, targets))
     _print(rows)
+    _generator(targets)
     targets.print()
     return targets.exit_code()
 

@@ -34,12 +34,20 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.http import LOAD_BUCKET, MAP, WORKERS, _pct, _plan_bodies, _print, _server
+from bench.http import (
+    LOAD_BUCKET,
+    MAP,
+    P99_RATIO_TARGET,
+    WORKERS,
+    _pct,
+    _plan_bodies,
+    _print,
+    _server,
+)
 from service.tokens import append_token
 
 MIX = (("plan", 0.7), ("read", 0.2), ("upload", 0.1))
 UPLOAD_SIDE = 64
-P99_RATIO_TARGET = 3.0
 
 
 class Connection:

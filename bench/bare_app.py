@@ -1,0 +1,41 @@
+"""The floor of the framework for ``bench http``: a bare FastAPI app served by uvicorn with the
+settings ``fusionnav serve`` uses (no middleware, no store, no planner), run as
+``python -m bench.bare_app PORT``.
+
+``POST /v1/plan`` parses the JSON body and answers a small JSON object; ``GET /healthz`` answers
+``{"status": "ok"}``: the same request and answer sizes as the service's, without the work.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import uvicorn
+from fastapi import FastAPI, Request
+
+from service.api.logs import log_config
+from service.cli.serve import SHUTDOWN_GRACE
+
+app = FastAPI()
+
+
+@app.post("/v1/plan")
+async def plan(request: Request) -> dict[str, object]:
+    body = await request.json()
+    return {"start": body.get("start"), "goal": body.get("goal"), "waypoints": []}
+
+
+@app.get("/healthz")
+async def healthz() -> dict[str, str]:
+    return {"status": "ok"}
+
+
+def main(port: int) -> None:
+    """Serve on loopback with ``fusionnav serve``'s uvicorn options (log level warning)."""
+    uvicorn.run(app, host="127.0.0.1", port=port, log_level="warning",
+                log_config=log_config("warning"), proxy_headers=False, server_header=False,
+                timeout_graceful_shutdown=SHUTDOWN_GRACE)
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]))
