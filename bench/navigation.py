@@ -11,13 +11,17 @@ reachable scenes (the known-obstacle optimum is finite: :func:`service.offline.k
 exact A* + key points + Floyd with the obstacles on the map), travelled length / that optimum
 (median, max, over the arrivals), simulated travel time (median), re-plans and recoveries
 (mean), the smallest clearance, collisions. Targets: 100 % arrival where reachable, 0 collisions,
-ratio median <= 1.10 and max <= 1.5; each is printed met or NOT MET (:mod:`bench.targets`; the
-exit status is 1 when one is missed).
+ratio median <= 1.10 and max <= 1.5, and max <= 1.2 against the 3 m sensing oracle
+(:func:`service.offline.sensing_oracle`: the length an ideal robot travels that re-plans the
+shortest way each time its 3 m sensor first sees an obstacle); each is printed met or NOT MET
+(:mod:`bench.targets`; the exit status is 1 when one is missed). ``BENCH_NAVIGATION_SEED``
+draws other scenes of the same classes.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -26,14 +30,25 @@ from dataclasses import asdict, dataclass
 from bench.targets import Targets
 from service.core import PlanningError, plan
 from service.core.scenes import SceneSpec, generate_scene, place_unknown_obstacles
-from service.offline import PAPER_PLANNER, Outcome, RunOptions, known_optimum, run_simulation
+from service.offline import (
+    PAPER_PLANNER,
+    Outcome,
+    RunOptions,
+    known_optimum,
+    run_simulation,
+    sensing_oracle,
+)
+from service.sim import SensorOptions
 
 CLASSES = ((25, 0.30), (30, 0.35), (35, 0.38))
 COUNTS = (1, 3, 6)
 SEEDS = 7
 OBSTACLE_RADIUS = 0.35  # [m]
 WORKERS = 2  # processes (the machines have two cores)
-BASE_SEED = 7100  # this benchmark's own seeds (the paper bench uses 1, 2, 3)
+BASE_SEED = int(os.environ.get("BENCH_NAVIGATION_SEED", "7100"))
+"""This benchmark's own scene seeds (the paper bench uses 1, 2, 3); ``BENCH_NAVIGATION_SEED``
+draws another set of scenes of the same classes."""
+SENSE_RANGE = SensorOptions().max_range  # [m] the simulated sensor's and the oracle's
 
 
 @dataclass(frozen=True)
@@ -43,6 +58,7 @@ class Result:
     count: int
     seed: int
     optimum: float
+    oracle: float  # [m] travelled by the ideal robot with the same 3 m sensor
     outcome: Outcome
     wall: float
 
@@ -53,6 +69,10 @@ class Result:
     @property
     def ratio(self) -> float:
         return self.outcome.travelled_length / self.optimum
+
+    @property
+    def oracle_ratio(self) -> float:
+        return self.outcome.travelled_length / self.oracle
 
 
 def run_scene(size: int, fraction: float, count: int, seed: int) -> Result | None:
@@ -70,10 +90,11 @@ def run_scene(size: int, fraction: float, count: int, seed: int) -> Result | Non
     except PlanningError:
         return None
     optimum = known_optimum(scene.grid, scene.start[:2], scene.goal, obstacles)
+    oracle = sensing_oracle(scene.grid, scene.start[:2], scene.goal, obstacles)
     t0 = time.perf_counter()
     outcome = run_simulation(scene.grid, scene.start, scene.goal, obstacles,
                              options=RunOptions(max_time=600.0, seed=seed))
-    return Result(size, fraction, count, seed, optimum, outcome, time.perf_counter() - t0)
+    return Result(size, fraction, count, seed, optimum, oracle, outcome, time.perf_counter() - t0)
 
 
 def _row(name: str, results: list[Result]) -> tuple[str, dict]:
@@ -85,10 +106,12 @@ def _row(name: str, results: list[Result]) -> tuple[str, dict]:
         "collisions": sum(r.outcome.collisions for r in results),
         "median": statistics.median(ratios) if ratios else math.nan,
         "max": max(ratios) if ratios else math.nan,
+        "oracle max": max((r.oracle_ratio for r in arrived), default=math.nan),
     }
     times = [r.outcome.travel_time for r in arrived]
     line = (f"{name:14}{len(results):>4}{len(reachable):>6}{len(arrived):>5}"
             f"{100 * figures['arrival']:>8.0f}%{figures['median']:>8.3f}{figures['max']:>7.3f}"
+            f"{figures['oracle max']:>8.3f}"
             f"{statistics.median(times) if times else math.nan:>8.1f}"
             f"{statistics.mean(r.outcome.replans for r in results):>7.2f}"
             f"{statistics.mean(r.outcome.recoveries for r in results):>7.2f}"
@@ -122,8 +145,8 @@ def main() -> int:
              f"{OBSTACLE_RADIUS} m on the global path; ratio = travelled / known-obstacle "
              "optimum)",
              f"{'configuration':14}{'n':>4}{'reach':>6}{'arr':>5}{'arrival':>9}{'median':>8}"
-             f"{'max':>7}{'time s':>8}{'replan':>7}{'recov':>7}{'clear m':>8}{'coll':>5}"
-             f"{'wall s':>7}"]
+             f"{'max':>7}{'/oracle':>8}{'time s':>8}{'replan':>7}{'recov':>7}{'clear m':>8}"
+             f"{'coll':>5}{'wall s':>7}"]
     for size, fraction in CLASSES:
         for count in COUNTS:
             group = [r for r in results if (r.size, r.count) == (size, count)]
@@ -135,6 +158,8 @@ def main() -> int:
     targets.check("collisions", overall["collisions"], "<=", 0)
     targets.check("travelled / known-obstacle optimum, median", overall["median"], "<=", 1.10)
     targets.check("travelled / known-obstacle optimum, max", overall["max"], "<=", 1.5)
+    targets.check(f"travelled / {SENSE_RANGE:g} m sensing oracle, max", overall["oracle max"],
+                  "<=", 1.2)
     failures = [r for r in results if r.reachable and not r.outcome.success]
     for r in failures:
         lines.append(f"  failed: {r.size}/{round(100 * r.fraction)}% k={r.count} seed {r.seed}: "
@@ -144,8 +169,8 @@ def main() -> int:
     for r in worst:
         lines.append(f"  longest: {r.size}/{round(100 * r.fraction)}% k={r.count} seed {r.seed}: "
                      f"{r.outcome.travelled_length:.2f} m / optimum {r.optimum:.2f} m = "
-                     f"{r.ratio:.3f}, {r.outcome.recoveries} recoveries, {r.outcome.replans} "
-                     f"re-plans")
+                     f"{r.ratio:.3f} (oracle {r.oracle:.2f} m: {r.oracle_ratio:.3f}), "
+                     f"{r.outcome.recoveries} recoveries, {r.outcome.replans} re-plans")
     print("\n".join(lines), flush=True)
     targets.print()
     return targets.exit_code()

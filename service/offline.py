@@ -242,15 +242,87 @@ def known_optimum(grid: GridMap, start: tuple[float, float], goal: tuple[float, 
     A* on ``grid`` re-rendered into cells of at most ``cell`` [m] with the obstacles' discs,
     shortened by key points and Floyd, keeping ``robot_radius + clearance`` [m] (the
     controller's footprint and margin) exactly; ``inf`` when the goal is unreachable then."""
-    discs = np.array([(o.x, o.y, o.radius) for o in obstacles]).reshape(-1, 3)
+    way = _known_way(refined(grid, cell), start, goal, obstacles, robot_radius, clearance)
+    return math.inf if way is None else _polyline_length(way)
+
+
+def sensing_oracle(grid: GridMap, start: tuple[float, float], goal: tuple[float, float],
+                   obstacles: Sequence[Obstacle], *, sense_range: float = SensorOptions().max_range,
+                   robot_radius: float = SCENE_ROBOT_RADIUS,
+                   clearance: float = PAPER_DWA.safety_margin, cell: float = 0.25,
+                   step: float = 0.05) -> float:
+    """Length [m] an ideal robot travels that knows the map and sees the ``obstacles`` as a
+    ``sense_range`` [m] sensor would: it follows the shortest safe way (that of
+    :func:`known_optimum`) around the obstacles seen so far, and the moment an unseen disc's
+    surface comes within ``sense_range`` in line of sight over the known map (checked every
+    ``step`` [m]) it re-plans from where it stands. The reference for what a navigator with that
+    sensor could do at best; ``inf`` when the goal is unreachable."""
     known = refined(grid, cell)
-    known = known.with_discs(discs) if len(discs) else known
+    walls = grid.blocked(0.0)
+    unseen = list(obstacles)
+    seen: list[Obstacle] = []
+    here = np.asarray(start, dtype=float)
+    travelled = 0.0
+
+    def sees(p: np.ndarray) -> list[Obstacle]:
+        return [o for o in unseen if math.hypot(o.x - p[0], o.y - p[1]) - o.radius <= sense_range
+                and _in_sight(grid, walls, p, np.array([o.x, o.y]), o.radius)]
+
+    while True:
+        new = sees(here)
+        seen += new
+        unseen = [o for o in unseen if o not in new]
+        way = _known_way(known, (float(here[0]), float(here[1])), goal, seen, robot_radius,
+                         clearance)
+        if way is None:
+            return math.inf
+        stop = None
+        for a, b in zip(way[:-1], way[1:], strict=True):
+            n = max(1, int(math.ceil(np.hypot(*(b - a)) / step)))
+            for t in np.arange(1, n + 1) / n:
+                p = a + t * (b - a)
+                if sees(p):
+                    stop = p
+                    break
+            travelled += float(np.hypot(*((stop if stop is not None else b) - a)))
+            if stop is not None:
+                break
+        if stop is None:
+            return travelled
+        here = stop
+
+
+def _known_way(known: GridMap, start: tuple[float, float], goal: tuple[float, float],
+               obstacles: Sequence[Obstacle], robot_radius: float,
+               clearance: float) -> np.ndarray | None:
+    """The smoothed exact A* polyline [m] on ``known`` with the obstacles' discs, keeping
+    ``robot_radius + clearance`` [m] from everything; ``None`` when there is none."""
+    discs = np.array([(o.x, o.y, o.radius) for o in obstacles]).reshape(-1, 3)
+    grid = known.with_discs(discs) if len(discs) else known
     try:
-        result = plan(known, start, goal, planner="astar", robot_radius=robot_radius,
+        result = plan(grid, start, goal, planner="astar", robot_radius=robot_radius,
                       safety_margin=clearance)
     except PlanningError:
-        return math.inf
-    return float(result.smoothed_stats.length)
+        return None
+    return np.asarray(result.smoothed, dtype=float)
+
+
+def _polyline_length(points: np.ndarray) -> float:
+    return float(np.hypot(*np.diff(points, axis=0).T).sum())
+
+
+def _in_sight(grid: GridMap, walls: np.ndarray, p: np.ndarray, centre: np.ndarray,
+              radius: float) -> bool:
+    """Whether the nearest point of the disc (``centre``, ``radius``) is visible from ``p``
+    over the known ``walls`` (sampled every quarter cell)."""
+    d = float(np.hypot(*(centre - p)))
+    target = centre - (centre - p) * (radius / d) if d > radius else p
+    n = max(2, int(math.ceil(np.hypot(*(target - p)) / (0.25 * grid.resolution))))
+    pts = p + np.linspace(0.0, 1.0, n)[:, None] * (target - p)
+    cells = np.floor((pts - np.array(grid.origin[:2])) / grid.resolution).astype(int)
+    h, w = walls.shape
+    inside = (cells[:, 0] >= 0) & (cells[:, 0] < w) & (cells[:, 1] >= 0) & (cells[:, 1] < h)
+    return bool(inside.all() and not walls[cells[:, 1], cells[:, 0]].any())
 
 
 @dataclass(frozen=True)

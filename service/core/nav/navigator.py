@@ -58,7 +58,7 @@ from .maps import ControlMaps, refined
 from .memory import ObstacleMemory
 from .motion import brake, ramp, turn_rate, wrap
 from .options import NavigatorOptions
-from .recovery import Recovery, sequence
+from .recovery import Recovery, sequence, takes_shortcut
 from .sensing import NO_SENSOR_WARNING, Freshness, Sensing, SensorWatch
 
 NAV_STATES = tuple(NavState)
@@ -256,10 +256,12 @@ class FusionNavigator:
         return all(np.min(np.hypot(px - ob.x, py - ob.y)) - ob.radius >= need for ob in sensed)
 
     def replan(self, state: RobotState, now: float, ahead: bool = False,
-               around: Sequence[Obstacle] = ()) -> bool:
+               around: Sequence[Obstacle] = (), shortcut_only: bool = False) -> bool:
         """Plan again from ``state`` around the remembered returns (and, for this plan only,
         the circles ``around``) and follow the new path; ``False`` (and failed, unless
-        re-planning ``ahead`` of a blocked path while following) when that is impossible."""
+        re-planning ``ahead`` of a blocked path while following) when that is impossible.
+        ``shortcut_only``: keep the current path unless the new one passes the detour rule
+        (:func:`~service.core.nav.recovery.takes_shortcut`)."""
         if not ahead and self._recovery_replans >= self.options.max_replans:
             self._fail(now, NavReason.TOO_MANY_REPLANS,
                        f"the way is still blocked after {self._recovery_replans} re-plans")
@@ -275,6 +277,9 @@ class FusionNavigator:
                 self._fail(now, NavReason.of_error(exc),
                            f"no way left around the {len(self.memory)} sensed obstacle cells: "
                            f"{exc.message}", exc.field)
+            return False
+        if shortcut_only and not takes_shortcut(
+                self._remaining, Route(waypoints).remaining(state, 0), self.options):
             return False
         self.replans += 1
         self._recovery_replans += not ahead
@@ -366,8 +371,11 @@ class FusionNavigator:
         if self._near_goal(state):
             self._mode = "arriving"
             return self._arrive(state, sensed, now)
-        if self._path_blocked(state, now):
-            self.replan(state, now, ahead=True)
+        if self._new_returns(now):
+            if self._path_blocked(state):
+                self.replan(state, now, ahead=True)
+            elif self.replans > 0:  # on a detour: take a clearly shorter way from here
+                self.replan(state, now, ahead=True, shortcut_only=True)
         command = self.controller.compute_command(state, sensed)
         self._track_key_points(now)
         command = self._guard(state, self._rotation_shim(state, command, now), now)
@@ -442,14 +450,19 @@ class FusionNavigator:
         self._fail(now, NavReason.TOO_MANY_RECOVERIES,
                    f"blocked again ({message}) after {self.recoveries} recoveries")
 
-    def _path_blocked(self, state: RobotState, now: float) -> bool:
-        """Whether remembered returns (new since the last check) lie on the rest of the path,
-        at most once per ``replan_interval``."""
+    def _new_returns(self, now: float) -> bool:
+        """Whether returns were remembered since the last check, at most once per
+        ``replan_interval`` (the re-plans ahead of a blocked path and the detour rule)."""
         interval = self.options.replan_interval
         if interval is None or now - self._last_replan < interval or \
                 len(self.memory) == self._memory_seen or self.route is None:
             return False
         self._memory_seen = len(self.memory)
+        return True
+
+    def _path_blocked(self, state: RobotState) -> bool:
+        """Whether remembered returns lie on the rest of the path."""
+        assert self.route is not None
         circles = np.array([v[:3] for v in self.memory.cells.values()]).reshape(-1, 3)
         o = self.dwa_options
         return self.route.blocked_by(state, self._index, circles, o.robot_radius + o.safety_margin)

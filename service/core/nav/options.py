@@ -28,6 +28,11 @@ class NavigatorOptions:
         remembered returns lie on the rest of the path (nearer than the footprint and margin),
         so that the robot takes another way as soon as it sees the way blocked instead of
         driving up to the obstacle (these re-plans do not count towards ``max_replans``).
+    detour_switch_margin [m] or ``None`` (never), detour_switch_fraction: on a re-planned path,
+        new returns that do not block it make the navigator plan from where the robot stands
+        (at most once per ``replan_interval``) and take that way when it is shorter than the
+        rest of the path by this margin and this fraction of the rest, whichever is more (the
+        detour rule, :func:`service.core.nav.recovery.takes_shortcut`).
     recovery_yaw_rate [rad/s]: rotation speed in place; align_tolerance [rad].
     recovery_timeout [s]: bound of each recovery phase.
     max_recoveries, max_replans: the run fails when one more would be needed (with
@@ -65,6 +70,8 @@ class NavigatorOptions:
     recovery_timeout: float = 8.0
     wait_time: float = 2.0
     replan_interval: float | None = 1.0
+    detour_switch_margin: float | None = 1.0
+    detour_switch_fraction: float = 0.1
     max_recoveries: int = 12
     max_replans: int = 12
     obstacle_memory: float | None = None

@@ -12,7 +12,15 @@ runs in sequence when the way is blocked.
   circular footprint always fits to turn where it stands, so this is how the robot turns around
   in a dead end of a corridor as wide as the robot plus its margin.
 
-Each behaviour is bounded by ``recovery_timeout``. The sequence escalates with the number of
+Each behaviour is bounded by ``recovery_timeout``.
+
+The detour rule (:func:`takes_shortcut`): while the robot follows a re-planned path (a detour
+around what it sensed) and sees new returns that do not block it, the navigator plans again from
+where the robot stands and switches only when that way is shorter than the rest of the detour by
+``detour_switch_margin`` [m] and ``detour_switch_fraction`` of it, whichever is more: a margin
+(hysteresis), so that two ways of about the same length do not make it switch back and forth on
+every new return, and a detour chosen when the block was first seen at sensor range is left as
+soon as a clearly shorter way shows up. The sequence escalates with the number of
 recoveries since the robot last made progress (:func:`sequence`): first back up, re-plan and
 spin (a new obstacle blocks the way); then wait, re-plan and spin (it may move); then back up,
 clear the memory, re-plan and spin (the memory may be wrong); and over again.
@@ -117,6 +125,16 @@ class Spin(Behaviour):
             return None
         return ramp(state, 0.0, turn_rate(err, host.options.recovery_yaw_rate, host.dwa_options),
                     host.dwa_options)
+
+
+def takes_shortcut(remaining: float, replanned: float, options: NavigatorOptions) -> bool:
+    """Whether to leave the detour being followed (``remaining`` [m] to the goal along it) for a
+    way re-planned from here of ``replanned`` [m]: shorter by at least ``detour_switch_margin``
+    and ``detour_switch_fraction * remaining`` (never with the margin ``None``)."""
+    margin = options.detour_switch_margin
+    if margin is None:
+        return False
+    return replanned <= remaining - max(margin, options.detour_switch_fraction * remaining)
 
 
 def sequence(attempt: int) -> list[Behaviour]:

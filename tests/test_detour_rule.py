@@ -1,0 +1,70 @@
+"""The detour rule (service.core.nav.recovery.takes_shortcut): on a re-planned path, new returns
+that do not block it make the navigator plan from where the robot stands and switch only to a
+way shorter by the margin (hysteresis)."""
+
+from __future__ import annotations
+
+import pytest
+
+from service.core import Obstacle, RobotState
+from service.core.nav.recovery import takes_shortcut
+from service.core.navigator import FusionNavigator, NavigatorOptions
+from tests.test_navigator import two_corridors
+
+GOAL = (17.5, 5.5)
+SHORT, LONG = 16.0, 20.0  # [m] the smoothed ways through the short and the long corridor
+
+
+@pytest.mark.parametrize("remaining,replanned,switch", [
+    (30.0, 26.9, True),    # 3.1 m shorter: more than 10 % of 30 m
+    (30.0, 27.1, False),   # 2.9 m shorter: less than 10 %
+    (5.0, 4.1, False),     # 0.9 m shorter: less than the 1 m margin
+    (5.0, 3.9, True),
+    (10.0, 10.0, False),
+    (10.0, 12.0, False),   # longer
+])
+def test_a_way_must_be_shorter_by_the_margin_and_the_fraction(remaining: float,
+                                                             replanned: float,
+                                                             switch: bool) -> None:
+    assert takes_shortcut(remaining, replanned, NavigatorOptions()) is switch
+
+
+def test_no_margin_never_switches() -> None:
+    assert not takes_shortcut(100.0, 1.0, NavigatorOptions(detour_switch_margin=None))
+
+
+def on_the_detour(options: NavigatorOptions) -> tuple[FusionNavigator, RobotState]:
+    """A navigator that saw the short corridor blocked and took the long one, then forgot the
+    block (as its memory does when the sensor sees through the remembered cells)."""
+    nav = FusionNavigator(two_corridors(), GOAL, nav_options=options)
+    here = RobotState(2.5, 5.5, 0.0)
+    nav.step(here, [], 0.0)
+    assert nav.plan.smoothed_stats.length == pytest.approx(SHORT - 1.0)
+    nav.step(here, [Obstacle(6.5, 5.5, 0.1)], 1.0)  # the block, seen ahead
+    assert nav.replans == 1 and nav.plan.smoothed_stats.length > LONG - 1.0
+    nav.memory.clear()
+    return nav, here
+
+
+OFF_THE_PATH = [Obstacle(1.5, 1.5, 0.1), Obstacle(1.5, 2.5, 0.1)]  # new returns, two cells
+
+
+def test_a_new_return_on_a_detour_switches_to_the_clearly_shorter_way() -> None:
+    nav, here = on_the_detour(NavigatorOptions())
+    nav.step(here, OFF_THE_PATH, 2.5)
+    assert nav.replans == 2
+    assert nav.plan.smoothed_stats.length == pytest.approx(SHORT - 1.0)
+
+
+def test_without_the_rule_the_robot_stays_on_the_detour() -> None:
+    nav, here = on_the_detour(NavigatorOptions(detour_switch_margin=None))
+    nav.step(here, OFF_THE_PATH, 2.5)
+    assert nav.replans == 1 and nav.plan.smoothed_stats.length > LONG - 1.0
+
+
+def test_the_rule_waits_for_the_replan_interval() -> None:
+    nav, here = on_the_detour(NavigatorOptions())
+    nav.step(here, OFF_THE_PATH, 1.5)  # half a second after the last re-plan: not yet
+    assert nav.replans == 1
+    nav.step(here, [], 2.5)  # the returns seen then count once the interval has passed
+    assert nav.replans == 2 and nav.plan.smoothed_stats.length == pytest.approx(SHORT - 1.0)
