@@ -15,7 +15,7 @@ import socket
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Literal, Protocol
 
 import zenoh
 
@@ -55,6 +55,8 @@ class ZenohSettings:
     lease_ms: link lease [ms]; a silent peer is dropped (and its liveliness tokens deleted)
         after it.
     config_file: optional JSON5 zenoh configuration applied first.
+    timestamping: stamp every sample with the session's hybrid logical clock (needed by an
+        advanced publisher with a cache, e.g. a latched ROS 2 topic as the bridge serves it).
     """
 
     mode: Mode = "peer"
@@ -64,6 +66,7 @@ class ZenohSettings:
     gossip: bool = False
     lease_ms: int = 1000
     config_file: Path | None = None
+    timestamping: bool = False
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -72,6 +75,18 @@ class ZenohSettings:
             raise ValueError(f"zenoh lease_ms must be >= 100, got {self.lease_ms}")
         object.__setattr__(self, "listen", split_endpoints(self.listen))
         object.__setattr__(self, "connect", split_endpoints(self.connect))
+
+
+class Declared(Protocol):
+    """Anything declared on a session (publisher, subscriber, token...): undeclare it."""
+
+    def undeclare(self) -> None: ...
+
+
+class Publishing(Declared, Protocol):
+    """A publisher, plain or advanced."""
+
+    def put(self, payload: bytes) -> None: ...
 
 
 def build_config(settings: ZenohSettings) -> zenoh.Config:
@@ -95,6 +110,8 @@ def build_config(settings: ZenohSettings) -> zenoh.Config:
         "listen/retry": RETRY,
         "connect/exit_on_failure": False,
     }
+    if settings.timestamping:
+        values["timestamping/enabled"] = True
     if settings.listen:
         values["listen/endpoints"] = list(settings.listen)
     if settings.connect:

@@ -57,12 +57,14 @@ from service.core import (
 )
 from service.core import PathStats as CorePathStats
 from service.core.dwa import DWAOptions
+from service.core.traffic import Route
 from service.store import MapRecord
 
 if TYPE_CHECKING:
     from service.core.nav.codes import NavState as CoreNavState
-    from service.core.navigator import NavEvent as CoreNavEvent
-    from service.core.navigator import NavigatorOptions, NavStatus
+    from service.core.nav.navigator import NavEvent as CoreNavEvent
+    from service.core.nav.navigator import NavStatus
+    from service.core.nav.options import NavigatorOptions
     from service.offline import Outcome
 
 # ------------------------------------------------------------------------------- maps
@@ -112,10 +114,27 @@ def map_info(record: MapRecord) -> MapInfo:
 # ------------------------------------------------------------------------------ plans
 
 
-def planner_options(options: PlanOptions) -> dict[str, object]:
+DEFAULT_FOOTPRINT = (DWAOptions.robot_radius, DWAOptions.safety_margin)
+"""``(robot_radius, safety_margin)`` [m] of a request that gives none: the controller's
+defaults, the footprint a navigation drives with."""
+
+
+def footprint(options: PlanOptions | None,
+              default: tuple[float, float] = DEFAULT_FOOTPRINT) -> tuple[float, float]:
+    """``(robot_radius, safety_margin)`` [m] of ``options``, ``default`` where omitted."""
+    if options is None:
+        return default
+    radius, margin = options.robot_radius, options.safety_margin
+    return (default[0] if radius is None else radius, default[1] if margin is None else margin)
+
+
+def planner_options(options: PlanOptions,
+                    default: tuple[float, float] = DEFAULT_FOOTPRINT) -> dict[str, object]:
     """Wire options -> keyword options of :func:`service.core.plan` (the time budget becomes the
-    request's cancel-token deadline instead)."""
-    return options.model_dump(exclude={"time_budget_ms"})
+    request's cancel-token deadline instead; an omitted footprint is ``default``)."""
+    radius, margin = footprint(options, default)
+    return {**options.model_dump(exclude={"time_budget_ms"}), "robot_radius": radius,
+            "safety_margin": margin}
 
 
 def wire_field(field: str | None) -> str | None:
@@ -146,12 +165,17 @@ def _stats(stats: CorePathStats) -> dict[str, float | int | None]:
             "min_clearance": _finite(stats.min_clearance)}
 
 
-def plan_response_body(result: PlanResult, map_id: str | None) -> dict[str, Any]:
+def plan_response_body(result: PlanResult, map_id: str | None,
+                       planned_for: tuple[float, float] | None = None) -> dict[str, Any]:
     """A core :class:`PlanResult` -> the JSON-ready body of a :class:`schemas.PlanResponse`
-    (lengths [m], angles [rad], times [ms]; an infinite clearance as ``None``). Plain dicts,
+    (lengths [m], angles [rad], times [ms]; an infinite clearance as ``None``;
+    ``planned_for``: the ``(robot_radius, safety_margin)`` [m] it was planned for). Plain dicts,
     because building a model per path point costs more than the rest of the request;
     :func:`plan_response` validates the same body into the model."""
+    radius, margin = planned_for if planned_for is not None else (None, None)
     return {
+        "robot_radius": radius,
+        "safety_margin": margin,
         "planner": result.planner,
         "map_id": map_id,
         "path": _points(result.path),
@@ -172,9 +196,10 @@ def plan_response_body(result: PlanResult, map_id: str | None) -> dict[str, Any]
     }
 
 
-def plan_response(result: PlanResult, map_id: str | None) -> PlanResponse:
+def plan_response(result: PlanResult, map_id: str | None,
+                  planned_for: tuple[float, float] | None = None) -> PlanResponse:
     """A core :class:`PlanResult` -> :class:`schemas.PlanResponse`."""
-    return PlanResponse.model_validate(plan_response_body(result, map_id))
+    return PlanResponse.model_validate(plan_response_body(result, map_id, planned_for))
 
 
 # -------------------------------------------------------------------------- simulation
@@ -235,21 +260,21 @@ def sensed_obstacles(msg: SensedObstacles) -> list[Obstacle]:
 
 def route_ahead(path: np.ndarray | None, speed: float, remaining: float, **fields: Any
                 ) -> RouteAhead:
-    """The traffic rule's view of a navigation (:func:`service.core.traffic.route_of`: the
-    waypoints ahead, or ``None`` for none) -> ``RouteAhead`` with ``fields`` (``seq``, ``stamp``,
-    ``source``, ``epoch``, ``session_id``, ``map_id``); waypoints beyond ``MAX_ROUTE_POINTS``
-    are cut, a non-finite distance remaining is sent as 0."""
+    """The traffic rule's view of a navigation (a :class:`service.core.traffic.Route`,
+    unpacked: the waypoints ahead, or ``None`` for none) -> ``RouteAhead`` with ``fields``
+    (``seq``, ``stamp``, ``source``, ``epoch``, ``session_id``, ``map_id``); waypoints beyond
+    ``MAX_ROUTE_POINTS`` are cut, a non-finite distance remaining is sent as 0."""
     points = [] if path is None else np.asarray(path, dtype=float)[:MAX_ROUTE_POINTS].tolist()
     return RouteAhead(waypoints=points, speed=speed,
                       distance_remaining=remaining if math.isfinite(remaining) else 0.0,
                       **fields)
 
 
-def route_path(route: RouteAhead) -> tuple[np.ndarray | None, float, float]:
-    """``RouteAhead`` -> the traffic rule's ``(path (k, 2) or None, speed, distance
-    remaining)``, as :func:`service.core.traffic.route_of` gives them for a local navigation."""
+def route_path(route: RouteAhead) -> Route:
+    """``RouteAhead`` -> the traffic rule's :class:`~service.core.traffic.Route`, as
+    :func:`service.core.traffic.route_of` gives it for a local navigation."""
     path = np.array(route.waypoints, dtype=float) if route.waypoints else None
-    return path, route.speed, route.distance_remaining
+    return Route(path, route.speed, route.distance_remaining)
 
 
 def _set_fields(options: WireModel) -> dict[str, object]:
@@ -279,7 +304,7 @@ def navigator_options(options: NavigationOptions, planner: str,
     """Wire navigation options -> :class:`NavigatorOptions`; ``defaults`` (the service's
     settings, e.g. ``sensor_timeout``) apply to the fields the request leaves out (raises
     ``InvalidOptions``)."""
-    from service.core.navigator import NavigatorOptions
+    from service.core.nav.options import NavigatorOptions
 
     fields = {**defaults, **_set_fields(options)}
     return NavigatorOptions(planner=planner, **fields)  # type: ignore[arg-type]
@@ -287,10 +312,11 @@ def navigator_options(options: NavigationOptions, planner: str,
 
 def navigation_planner_options(options: PlanOptions | None, dwa: DWAOptions) -> PlannerOptions:
     """The global planner's options of a navigation: the request's, or an inflation of the
-    controller's ``robot_radius + safety_margin`` when it gives none."""
+    controller's ``robot_radius + safety_margin`` when it gives none (or omits them)."""
     if options is None:
         return PlannerOptions(robot_radius=dwa.robot_radius, safety_margin=dwa.safety_margin)
-    return PlannerOptions.from_kwargs(**planner_options(options))
+    return PlannerOptions.from_kwargs(**planner_options(options, (dwa.robot_radius,
+                                                                  dwa.safety_margin)))
 
 
 def nav_event(event: CoreNavEvent, stamp: float) -> NavEvent:

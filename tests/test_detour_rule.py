@@ -7,8 +7,9 @@ from __future__ import annotations
 import pytest
 
 from service.core import Obstacle, RobotState
+from service.core.nav.navigator import FusionNavigator
+from service.core.nav.options import NavigatorOptions
 from service.core.nav.recovery import takes_shortcut
-from service.core.navigator import FusionNavigator, NavigatorOptions
 from tests.test_navigator import two_corridors
 
 GOAL = (17.5, 5.5)

@@ -15,10 +15,10 @@ from service.store import MapStore, MemoryMapStore, SqliteMapStore
 from .auth import AuthMiddleware, authenticator_for
 from .docs import install_docs
 from .errors import install_error_handlers, problem_openapi
-from .limits import BodyLimitMiddleware, PlanAdmissionMiddleware
+from .limits import AdmissionMiddleware, BodyLimitMiddleware
 from .metrics import Metrics, MetricsMiddleware
 from .openapi_text import markdown_descriptions
-from .routes import health, maps, plan, viewer
+from .routes import defaults, health, maps, plan, schemas, viewer
 from .runtime import PlanningRuntime
 
 LifespanHook = Callable[[FastAPI], AbstractAsyncContextManager[object]]
@@ -75,18 +75,27 @@ def create_app(settings: Settings | None = None, *, store: MapStore | None = Non
     app.state.runtime = runtime
     app.state.auth = auth
     install_error_handlers(app)
-    for router in (health.router, maps.router, plan.router, *extra_routers):
+    for router in (health.router, maps.router, plan.router, defaults.router, schemas.router,
+                   *extra_routers):
         app.include_router(router)
     install_docs(app)
     viewer.install_page(app)
     def openapi() -> dict[str, Any]:
         if app.openapi_schema is None:
-            app.openapi_schema = problem_openapi(markdown_descriptions(FastAPI.openapi(app)))
+            doc = schemas.add_message_schemas(FastAPI.openapi(app))
+            doc = defaults.add_defaults(doc, settings)
+            app.openapi_schema = problem_openapi(markdown_descriptions(doc))
         return app.openapi_schema
 
     app.openapi = openapi  # type: ignore[method-assign]
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
-    app.add_middleware(PlanAdmissionMiddleware, runtime=runtime)  # shed before reading
+    # shed before reading the body
+    app.add_middleware(AdmissionMiddleware, slots=runtime.plans, path="/v1/plan",
+                       busy=f"the planner is busy: {settings.workers} plan(s) running and "
+                            f"{settings.plan_queue} waiting")
+    app.add_middleware(AdmissionMiddleware, slots=runtime.uploads, path="/v1/maps",
+                       busy=f"{settings.max_concurrent_uploads} map upload(s) are being read "
+                            "and decoded (FUSIONNAV_MAX_CONCURRENT_UPLOADS)")
     app.add_middleware(AuthMiddleware, auth=auth)  # outside the body limit: 401 before reading
     app.add_middleware(MetricsMiddleware, metrics=metrics)
     return app
