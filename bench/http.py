@@ -14,8 +14,9 @@ same plans in process.
    the same generator against a bare FastAPI app on the same uvicorn settings
    (:mod:`bench.bare_app`) in the same run: answers/s, 2xx/s, p50/p99/p99.9 of the 2xx answers,
    429s and errors. Targets: p99 at 64 connections at most 3x the one-connection p99 (the excess
-   shed as 429), no 5xx, timeout or failed connection, and stored-map plans per second at least
-   50 % of the bare route's. Skipped with a message when ``hey`` is missing.
+   shed as 429), no 5xx (nor other answer than 2xx and 429), timeout or failed connection, and
+   stored-map plans per second at least 50 % of the bare route's. Skipped with a message when
+   ``hey`` is missing.
 
 The targets are printed after the table (:mod:`bench.targets`); the exit status is 1 when one
 is not met.
@@ -287,8 +288,10 @@ def _bare_server() -> Iterator[str]:
 
 
 def _plan_body(map_id: str, start: tuple[float, float], goal: tuple[float, float]) -> bytes:
+    """A point robot's plan (the maps' 1 m cells leave no room for the default footprint)."""
     return json.dumps({"map_id": map_id, "start": {"x": start[0], "y": start[1]},
-                       "goal": {"x": goal[0], "y": goal[1]}}).encode()
+                       "goal": {"x": goal[0], "y": goal[1]},
+                       "options": {"robot_radius": 0, "safety_margin": 0}}).encode()
 
 
 def _generator_routes(url: str) -> dict[str, tuple[str, str, bytes | None]]:
@@ -337,8 +340,8 @@ def _generator(targets: Targets) -> None:
            else "server and generator share the machine's only core")
     print(f"\nCompiled load generator ({loadgen.GENERATOR}, keep-alive, {pin}; "
           f"{WORKERS} planning workers + the default plan queue; latencies of the 2xx answers; "
-          "errors: no answer within "
-          f"{loadgen.TIMEOUT_S} s, refused or reset, or 5xx):")
+          f"errors: no answer within {loadgen.TIMEOUT_S} s, refused or reset, or an answer "
+          "neither 2xx nor 429):")
     print(f"{'route':<42} {'conns':>5} {'sent':>6} {'answers/s':>9} {'2xx/s':>7} "
           f"{'p50 ms':>7} {'p99 ms':>7} {'p99.9 ms':>8} {'429':>6} {'errors':>6}")
     for label, runs in results.items():
@@ -361,8 +364,8 @@ def _generator(targets: Targets) -> None:
                           f"{floor:.1f}x)", ratio, "<=", P99_RATIO_TARGET, "x")
     errors = sum(r.errors for label, runs in results.items() if not label.startswith("bare")
                  for r in runs)
-    targets.check("service routes, every connection count: 5xx answers, timeouts and failed "
-                  "connections", errors, "<=", 0)
+    targets.check("service routes, every connection count: 5xx (or other non-2xx, non-429) "
+                  "answers, timeouts and failed connections", errors, "<=", 0)
     small = max(r.accepted_rate for r in results[f"POST /v1/plan {SMALL_MAP.stem} (stored)"])
     bare_rate = max(r.accepted_rate for r in results["bare FastAPI POST /v1/plan"])
     targets.check(f"stored-map plan throughput / bare FastAPI route's, best connection count "

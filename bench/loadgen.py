@@ -61,8 +61,10 @@ class LoadRun:
 
     @property
     def errors(self) -> int:
-        """Requests without an answer (refused, reset, timed out) plus 5xx answers."""
-        return self.sent - self.answered + sum(n for s, n in self.statuses.items() if s >= 500)
+        """Requests without an answer (refused, reset, timed out) plus the answers neither 2xx
+        nor 429 (a 5xx, or a 4xx: the bench's own request is wrong)."""
+        return self.sent - self.answered + sum(n for s, n in self.statuses.items()
+                                               if not 200 <= s < 300 and s != 429)
 
     @property
     def shed(self) -> int:

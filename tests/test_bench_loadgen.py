@@ -1,5 +1,6 @@
 """bench.loadgen reads hey's CSV: percentiles of the 2xx answers only, statuses counted, and the
-requests hey left out of the CSV (no answer) counted as errors, like 5xx answers."""
+requests hey left out of the CSV (no answer) counted as errors, like answers neither 2xx nor
+429."""
 
 from __future__ import annotations
 
@@ -17,11 +18,11 @@ def csv(rows: list[tuple[float, int, float]]) -> str:
 
 def test_accepted_latencies_exclude_shed_answers_and_missing_lines_are_errors() -> None:
     rows = [(0.010, 200, 0.0), (0.020, 200, 0.01), (0.001, 429, 0.02), (0.001, 429, 0.03),
-            (0.005, 503, 0.04)]
+            (0.005, 503, 0.04), (0.001, 422, 0.005)]
     run = _parse(csv(rows), connections=2, sent=8)
-    assert run.statuses == {200: 2, 429: 2, 503: 1}
+    assert run.statuses == {200: 2, 422: 1, 429: 2, 503: 1}
     assert run.shed == 2
-    assert run.errors == 3 + 1  # three never answered, one 5xx
+    assert run.errors == 2 + 2  # two never answered, a 5xx and a 4xx other than 429
     assert run.percentile(50) == pytest.approx(0.015)
     assert run.seconds == pytest.approx(0.045)
     assert run.accepted_rate == pytest.approx(2 / 0.045)
