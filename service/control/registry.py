@@ -45,7 +45,14 @@ from link.codec import CodecError, decode
 from link.config import Declared
 from link.keys import MAX_ID_LENGTH, TOPICS, KeySpace
 from schemas.base import Unknown, WireModel
-from schemas.robot import LinkFault, LinkWarning, Odometry, RouteAhead, SensedObstacles
+from schemas.robot import (
+    LinkFault,
+    LinkWarning,
+    NavReason,
+    Odometry,
+    RouteAhead,
+    SensedObstacles,
+)
 
 log = logging.getLogger(__name__)
 
@@ -332,8 +339,9 @@ class RobotRecord:
         """``message`` of a navigation held or ended with ``reason``, plus why the robot's own
         payloads could not be used when that is the cause (``SENSOR_STALE``/``SENSOR_LOST``:
         obstacle reports, ``ROBOT_LOST``: odometry)."""
-        name = {"SENSOR_STALE": "obstacles", "SENSOR_LOST": "obstacles",
-                "ROBOT_LOST": "odom"}.get(reason or "")
+        streams: dict[str, str] = {NavReason.SENSOR_STALE: "obstacles",
+                                   NavReason.SENSOR_LOST: "obstacles", NavReason.ROBOT_LOST: "odom"}
+        name = streams.get(reason or "")
         if name is None:
             return message
         flags = dict(self._flags)

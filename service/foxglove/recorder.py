@@ -20,13 +20,14 @@ from pathlib import Path
 import foxglove
 
 from schemas.live import RecordingInfo
+from schemas.robot import NavState
 from service.control.feed import Frame
 
 from .channels import RobotChannels
 
 log = logging.getLogger(__name__)
 
-FINAL = frozenset({"succeeded", "failed", "cancelled"})
+FINAL = frozenset({NavState.SUCCEEDED, NavState.FAILED, NavState.CANCELLED})
 NAME = re.compile(r"^(?P<robot>[A-Za-z0-9_-]{1,64})-\d{8}T\d{6}\.\d{3}Z(-\d+)?\.mcap$")
 
 

@@ -19,12 +19,14 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 
+from schemas.robot import NavState
+
 from .migrations import Transaction
 
-ACTIVE = ("planning", "following", "recovering")
+ACTIVE = (NavState.PLANNING, NavState.FOLLOWING, NavState.RECOVERING)
 """The navigation states a controller drives (the others are final)."""
 
-_ACTIVE_SQL = "('planning', 'following', 'recovering')"
+_ACTIVE_SQL = f"({', '.join(repr(s.value) for s in ACTIVE)})"
 _NAV_COLUMNS = ("id, robot_id, map_id, goal_x, goal_y, goal_yaw, request, state, reason, owner, "
                 "epoch, status, created_at, updated_at")
 
