@@ -40,19 +40,20 @@ from service.core import InvalidOptions
 from service.settings import Settings
 from service.store.sql import SqlMapStore
 
-from .. import robot_config
 from ..auth import require
 from ..deps import RobotIdPath, Runtime, control_part
 from ..errors import ServiceError, problem_responses
 from ..metrics import Metrics
 from ..responses import model_response
-from ..robot_config import Configs, RobotConfigs
 from ..ros2 import register_ros2_metrics, ros2_bridge
 from ..runtime import PlanningRuntime
+from . import robot_config
+from .robot_config import Configs, RobotConfigs
 
 log = logging.getLogger(__name__)
 
 router = APIRouter(prefix="/v1/robots", tags=["robots"])
+
 
 def zenoh_settings(settings: Settings) -> ZenohSettings:
     """The service settings' ``zenoh_*`` fields as :class:`ZenohSettings`."""
@@ -121,6 +122,10 @@ def register_link_metrics(metrics: Metrics, registry: RobotRegistry) -> None:
                    "Samples of robots given no record, by reason (limit: FUSIONNAV_MAX_ROBOTS "
                    "reached, invalid_id, unknown: obstacles or a route first).",
                    lambda: {(("reason", k),): n for k, n in snapshot()[2].items()})
+    metrics.family("fusionnav_zenoh_removed_robots_total", "counter",
+                   "Robot records removed, by reason (expired: no token and not heard of for "
+                   "30 s; evicted: the registry was full when a robot declared its token).",
+                   lambda: {(("reason", k),): n for k, n in snapshot()[3].items()})
 
 
 @contextlib.asynccontextmanager
@@ -137,6 +142,9 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         await to_thread.run_sync(plane.open)
     except (ValueError, zenoh.ZError) as exc:
         reason = zenoh_cause(exc)
+        if "in use" in reason.lower():
+            reason += (" (another service on this endpoint? choose another with --zenoh-listen "
+                       "or FUSIONNAV_ZENOH_LISTEN, and point robots at it)")
         app.state.control_error = reason
         app.state.zenoh_readiness = zenoh_readiness(settings, open=False, error=reason)
         if settings.zenoh_required:
