@@ -27,6 +27,7 @@ class RequestTimeoutProtocol(H11Protocol):
     timeout = 10.0
     _stall: asyncio.TimerHandle | None = None
 
+    # uvicorn's H11Protocol narrows asyncio's BaseTransport to Transport the same way
     def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
         super().connection_made(transport)
         self._arm()

@@ -148,6 +148,7 @@ def run(args: argparse.Namespace) -> int:
                 timeout_graceful_shutdown=SHUTDOWN_GRACE,
                 http=request_timeout_protocol(settings.http_request_timeout),
                 limit_concurrency=settings.http_limit_concurrency,
-                timeout_keep_alive=settings.http_keep_alive_timeout,
+                # uvicorn annotates an int but takes a float (asyncio's call_later)
+                timeout_keep_alive=settings.http_keep_alive_timeout,  # type: ignore[arg-type]
                 h11_max_incomplete_event_size=settings.http_max_header_bytes)
     return 0
