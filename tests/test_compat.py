@@ -34,7 +34,7 @@ from schemas.robot import (
     VelocityCommand,
 )
 from service.api import create_app
-from service.api.routes.robots import create_robot_app
+from service.api.control import create_robot_app
 from service.control import ControlPlane
 from service.settings import Settings
 from tests.apikit import walled_grid

@@ -16,8 +16,8 @@ import pytest
 
 from schemas import ErrorCode
 from schemas.robot import NavState
+from service.api.control import create_robot_app
 from service.api.openapi_text import markdown
-from service.api.routes.robots import create_robot_app
 from service.cli import build_parser
 from service.settings import Settings
 

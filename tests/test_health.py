@@ -14,8 +14,8 @@ import pytest
 from client.inprocess import InProcessTransport
 from link.config import ZenohOpenError, ZenohSettings, free_tcp_port, open_session
 from schemas import Readiness, ZenohReadiness
+from service.api.control import create_robot_app
 from service.api.routes.health import readiness
-from service.api.routes.robots import create_robot_app
 from service.settings import Settings
 
 

@@ -21,7 +21,7 @@ from fastapi import FastAPI
 from client.inprocess import InProcessTransport
 from link.config import ZenohSettings, free_tcp_port, open_session
 from link.keys import KeySpace
-from service.api.routes.robots import create_robot_app
+from service.api.control import create_robot_app
 from service.control.feed import LiveFeed
 from service.convert import occupancy_from_grid
 from service.core import GridMap

@@ -24,7 +24,7 @@ from link.config import ZenohSettings, free_tcp_port, open_session
 from link.keys import KeySpace
 from schemas.live import LiveFrame
 from schemas.robot import Odometry, Pose2D, SensedObstacles
-from service.api.routes.robots import create_robot_app
+from service.api.control import create_robot_app
 from service.control import ControlPlane
 from service.control.registry import LinkFaults, RegistryLimits, RobotRegistry
 from service.core import GridMap

@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, Phase, given, settings  # noqa: E402
 from schemathesis.config import SchemathesisConfig  # noqa: E402
 
 from link.config import free_tcp_port  # noqa: E402
-from service.api.routes.robots import create_robot_app  # noqa: E402
+from service.api.control import create_robot_app  # noqa: E402
 from service.settings import Settings  # noqa: E402
 from service.tokens import append_token  # noqa: E402
 from tests.apikit import TEST_LIMITS  # noqa: E402

@@ -16,7 +16,7 @@ import pytest
 from client.inprocess import InProcessTransport
 from link.config import free_tcp_port
 from service.api import create_app
-from service.api.routes.robots import create_robot_app
+from service.api.control import create_robot_app
 from service.settings import Settings
 from tests.livekit import LiveService
 

@@ -21,7 +21,7 @@ from link.codec import decode, twist_from_cdr
 from link.config import ZenohSettings, free_tcp_port, open_session
 from link.keys import KeySpace
 from schemas.robot import NavigateResponse, NavigationStatus, VelocityCommand
-from service.api.routes.robots import create_robot_app
+from service.api.control import create_robot_app
 from service.convert import occupancy_from_grid
 from service.core import GridMap
 from service.settings import Settings

@@ -17,7 +17,7 @@ from cryptography import x509
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from link.config import ZenohSettings, build_config, free_tcp_port, open_session
-from service.api.routes.robots import zenoh_readiness
+from service.api.control import zenoh_readiness
 from service.cli import build_parser, main
 from service.security.certs import CertError, identities, init_ca, issue, parse_san
 from service.settings import Settings

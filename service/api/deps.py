@@ -9,6 +9,8 @@ from typing import Annotated, Any
 from fastapi import Depends, Path, Request
 
 from schemas import ErrorCode
+from service.control import ControlPlane
+from service.control.coordination import Coordinator
 
 from .errors import ServiceError
 from .runtime import PlanningRuntime
@@ -31,3 +33,17 @@ def control_part(request: Request, name: str, what: str) -> Any:
         reason = getattr(request.app.state, "control_error", None) or "not started"
         raise ServiceError(ErrorCode.NOT_READY, f"{what} is not available: {reason}")
     return part
+
+
+def get_control(request: Request) -> ControlPlane:
+    return control_part(request, "control", "robot control")
+
+
+Control = Annotated[ControlPlane, Depends(get_control)]
+
+
+def get_coordinator(request: Request, plane: Control) -> Coordinator:
+    return request.app.state.coordinator
+
+
+Coordination = Annotated[Coordinator, Depends(get_coordinator)]

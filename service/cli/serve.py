@@ -105,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
     from service.api.auth import AuthConfigError
-    from service.api.routes.robots import create_robot_app
+    from service.api.control import create_robot_app
     from service.settings import Settings
 
     overrides = {key: value for key, value in (
