@@ -72,10 +72,14 @@ def test_origin_must_be_finite_and_unknown_fields_are_rejected() -> None:
     assert ("colour",) in _locs(exc)
 
 
-def test_plan_options_defaults_are_the_core_defaults() -> None:
+def test_plan_options_defaults_are_the_core_defaults_but_the_footprint() -> None:
+    """An omitted footprint is the service's default (the driven one, GET /v1/defaults), not the
+    core's point robot."""
     core = dataclasses.asdict(PlannerOptions())
     wire = PlanOptions().model_dump()
     assert wire.pop("time_budget_ms") is None and core.pop("time_budget") is None
+    assert (wire.pop("robot_radius"), wire.pop("safety_margin")) == (None, None)
+    assert (core.pop("robot_radius"), core.pop("safety_margin")) == (0.0, 0.0)
     assert wire == core
 
 
