@@ -107,8 +107,9 @@ def peer(endpoint: str) -> Iterator[zenoh.Session]:
 def robot(peer: zenoh.Session) -> Iterator[Callable[..., Robot]]:
     robots: list[Robot] = []
 
-    def make(*args: object, **kwargs: object) -> Robot:
-        robots.append(Robot(peer, *args, **kwargs))  # type: ignore[arg-type]
+    def make(robot_id: str, odometry: Payload | None, obstacles: Payload | None = None
+             ) -> Robot:
+        robots.append(Robot(peer, robot_id, odometry, obstacles))
         return robots[-1]
 
     yield make

@@ -256,25 +256,25 @@ class RobotRecord:
             if self.faults is not None:
                 reason = self.faults.bad(self.robot_id, name, exc, self.robot_id)
                 self.flag(name, LinkFault.UNDECODABLE, reason)
-            return self._keep_good(name, stamped, cached)
+            return self._keep_good(name, payload, stamped, cached)
         frame = getattr(value, "frame_id", FRAMES[0])
         if frame not in FRAMES:
             self._fault(name, LinkFault.UNKNOWN_FRAME, f"frame_id {frame!r} is not the map "
                         f"frame ({', '.join(FRAMES)}): obstacles and poses must be in the "
                         f"map frame")
-            return self._keep_good(name, stamped, cached)
+            return self._keep_good(name, payload, stamped, cached)
         for reason in UNUSABLE:
             self._flags.pop((name, reason), None)
         self._check_stamp(name, value, at)
         self._decoded[name] = (payload, value, at)
         return value
 
-    def _keep_good(self, name: str, stamped: Stamped,
+    def _keep_good(self, name: str, payload: bytes, stamped: Stamped,
                    cached: tuple[bytes, object | None, float] | None) -> object | None:
-        """A payload that cannot be used: keep the last good value and its receive time."""
-        payload = stamped[0]
+        """``payload`` (of ``stamped``) cannot be used: keep the last good value and its
+        receive time."""
         good, good_at = (None, 0.0) if cached is None else (cached[1], cached[2])
-        self._decoded[name] = (payload, good, good_at)  # type: ignore[assignment]
+        self._decoded[name] = (payload, good, good_at)
         if getattr(self, f"_{name}") is stamped:  # unless a newer payload came meanwhile
             setattr(self, f"_{name}", (payload, good_at))
         return good

@@ -11,6 +11,7 @@ from typing import Any
 from fastapi import APIRouter, Response
 
 from schemas import PlanOptions
+from schemas.base import WireModel
 from schemas.robot import ControllerOptions, NavigationOptions, ServiceDefaults
 from service.convert import DEFAULT_FOOTPRINT
 from service.core import PlannerOptions
@@ -24,9 +25,9 @@ from ..responses import model_response
 router = APIRouter(prefix="/v1", tags=["defaults"])
 
 
-def _fields(model: type, core: object, **override: object) -> dict[str, Any]:
-    """The wire ``model``'s fields with the value of the core options object ``core``."""
-    values = dataclasses.asdict(core)  # type: ignore[call-overload]
+def _fields(model: type[WireModel], core: Any, **override: object) -> dict[str, Any]:
+    """The wire ``model``'s fields with the value of the core options dataclass ``core``."""
+    values = dataclasses.asdict(core)
     return {name: override[name] if name in override else values[name]
             for name in model.model_fields if name in override or name in values}
 
