@@ -151,7 +151,7 @@ def _stamp(header: Any) -> float:
     stamp = header.stamp
     if not 0 <= stamp.nanosec < 1_000_000_000:
         raise CodecError(f"header.stamp.nanosec must be in [0, 1e9), got {stamp.nanosec}")
-    return stamp.sec + stamp.nanosec * 1e-9
+    return float(stamp.sec + stamp.nanosec * 1e-9)
 
 
 def _pose(position: Any, orientation: Any, what: str) -> Pose2:

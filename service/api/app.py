@@ -87,6 +87,7 @@ def create_app(settings: Settings | None = None, *, store: MapStore | None = Non
             app.openapi_schema = problem_openapi(markdown_descriptions(doc))
         return app.openapi_schema
 
+    # FastAPI's documented way to extend the OpenAPI document: replace the method
     app.openapi = openapi  # type: ignore[method-assign]
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     # shed before reading the body

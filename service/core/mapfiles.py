@@ -36,6 +36,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 import yaml
@@ -76,7 +77,7 @@ class ImageParams:
         return replace(
             self,
             resolution=self.resolution if resolution is None else resolution,
-            origin=self.origin if origin is None else tuple(origin),  # type: ignore[arg-type]
+            origin=self.origin if origin is None else _origin3(origin),
         )
 
 
@@ -92,7 +93,7 @@ def _decode_image(data: bytes, source: str, max_cells: int) -> np.ndarray:
     Pillow opens lazily: the size comes from the header, and an image of more than
     ``max_cells`` pixels is refused (:class:`MapTooLarge`) before a pixel is decoded."""
     try:
-        img = Image.open(io.BytesIO(data))
+        img: Image.Image = Image.open(io.BytesIO(data))
         width, height = img.size
         if width * height > max_cells:
             raise _too_large(source, "image", width, height, max_cells)
@@ -152,9 +153,15 @@ def image_to_grid(data: bytes, params: ImageParams, source: str = "<image>", *,
     return _grid(np.ascontiguousarray(cells[::-1]), params.resolution, params.origin, source)
 
 
+def _origin3(origin: Origin) -> tuple[float, float, float]:
+    """``origin`` as the tuple a :class:`GridMap` takes; its length is checked there (an
+    :class:`InvalidMap` naming ``origin``), not here."""
+    return cast("tuple[float, float, float]", tuple(origin))
+
+
 def _grid(data: np.ndarray, resolution: float, origin: Origin, source: str) -> GridMap:
     try:
-        return GridMap(data, resolution, tuple(origin))  # type: ignore[arg-type]
+        return GridMap(data, resolution, _origin3(origin))
     except InvalidMap as exc:
         raise InvalidMap(f"{source}: {exc.message}", field=exc.field, value=exc.value) from exc
 
@@ -175,7 +182,7 @@ class RosMapYaml:
     params: ImageParams
 
 
-def _number(doc: dict, key: str, source: str, default: float | None = None) -> float:
+def _number(doc: dict[str, Any], key: str, source: str, default: float | None = None) -> float:
     if key not in doc:
         if default is None:
             raise _invalid(source, key, "missing required key")
@@ -186,7 +193,7 @@ def _number(doc: dict, key: str, source: str, default: float | None = None) -> f
     return float(value)
 
 
-def _origin(doc: dict, source: str) -> tuple[float, float, float]:
+def _origin(doc: dict[str, Any], source: str) -> tuple[float, float, float]:
     if "origin" not in doc:
         raise _invalid(source, "origin", "missing required key")
     value = doc["origin"]

@@ -9,9 +9,9 @@ import dataclasses
 from typing import Any
 
 from fastapi import APIRouter, Response
+from pydantic import BaseModel
 
 from schemas import PlanOptions
-from schemas.base import WireModel
 from schemas.robot import ControllerOptions, NavigationOptions, ServiceDefaults
 from service.convert import DEFAULT_FOOTPRINT
 from service.core import PlannerOptions
@@ -25,8 +25,9 @@ from ..responses import model_response
 router = APIRouter(prefix="/v1", tags=["defaults"])
 
 
-def _fields(model: type[WireModel], core: Any, **override: object) -> dict[str, Any]:
-    """The wire ``model``'s fields with the value of the core options dataclass ``core``."""
+def _fields(model: type[BaseModel], core: Any, **override: object) -> dict[str, Any]:
+    """The wire ``model``'s fields with the value of the core options object ``core`` (a
+    dataclass)."""
     values = dataclasses.asdict(core)
     return {name: override[name] if name in override else values[name]
             for name in model.model_fields if name in override or name in values}
