@@ -29,6 +29,7 @@ $(STAMP): pyproject.toml $(DEV_LOCK)
 	touch $(STAMP)
 
 setup: $(STAMP) loadgen
+	@echo "fusionnav is installed in $(VENV)/: run '. $(VENV)/bin/activate' to put fusionnav on PATH (or call $(BIN)/fusionnav)"
 
 # bench http's compiled HTTP load generator (Debian package hey): installed with apt when run as
 # root, else the command to run; the bench skips its rows with a message while it is missing.
@@ -48,12 +49,14 @@ lock:
 	$(COMPILE) $(addprefix --extra ,$(EXTRAS)) -c $(LOCK) -o $(DEV_LOCK)
 	rm -f $(STAMP)
 
-# The generated parts of the docs (docs/errors.md's error table from schemas.ErrorCode).
+# The generated parts of the docs (docs/errors.md's error table from schemas.ErrorCode, the key
+# and field tables of docs/robots.md from link/messages.py and the wire models).
 docs: $(STAMP)
 	$(BIN)/python scripts/docs.py
 
 test: $(STAMP)
 	$(BIN)/ruff check schemas link service client tests bench scripts
+	$(BIN)/mypy  # [tool.mypy] in pyproject.toml; incremental, cached in .mypy_cache/
 	$(BIN)/hadolint Dockerfile
 	$(BIN)/python -m pytest -q
 
@@ -67,4 +70,4 @@ docker-check: $(STAMP)
 	bash scripts/docker-check.sh
 
 clean:
-	rm -rf $(VENV) .pytest_cache build dist *.egg-info
+	rm -rf $(VENV) .pytest_cache .mypy_cache build dist *.egg-info

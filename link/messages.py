@@ -5,7 +5,7 @@ and ``GET /v1/schemas/{name}`` serves each model's JSON Schema."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 from schemas.base import WireModel
 from schemas.robot import NavigationStatus, Odometry, RouteAhead, SensedObstacles, VelocityCommand
@@ -31,10 +31,11 @@ class LinkMessage:
         """The schema's name (``GET /v1/schemas/{name}``)."""
         return self.model.__name__
 
-    def json_schema(self) -> dict:
+    def json_schema(self) -> dict[str, Any]:
         """The model's JSON Schema: what the service accepts for a robot's message
         (``validation`` mode), what it sends for its own (``serialization``)."""
-        mode = "validation" if self.publisher == "robot" else "serialization"
+        mode: Literal["validation", "serialization"] = (
+            "validation" if self.publisher == "robot" else "serialization")
         return self.model.model_json_schema(mode=mode)
 
 

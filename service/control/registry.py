@@ -1,8 +1,8 @@
 """What the service knows of each robot, fed by Zenoh callbacks, with bounded inputs.
 
-The callbacks only store (the raw payload and the receive time) and wake the robot's session;
-decoding happens on the reader's thread, so a burst of odometry never delays the session's
-receive thread, and only the latest value of each stream is kept.
+The callbacks store the raw payload and its receive time, decode it once (so every bad
+payload is counted, not only the ones a reader happens to look at) and wake the robot's
+session; readers get the decoded value, and only the latest value of each stream is kept.
 
 What a peer on the key space can make the service hold is bounded:
 
@@ -10,12 +10,18 @@ What a peer on the key space can make the service hold is bounded:
   that decodes (the first payload of an unknown robot is decoded in the callback: rare and
   cheap); obstacle reports and routes (another replica's, ``RouteAhead``) of robots without a
   record are dropped;
-* at most ``max_robots`` records; samples of further new ids are ignored and counted, records
-  are never evicted (a robot whose token went stays listed as gone);
+* at most ``max_robots`` records. A record without a liveliness token (never declared, or
+  gone) that was heard of (odometry, token) no later than ``expire_after`` ago expires, unless
+  its robot is driven here. When the registry is full, a robot declaring its token still gets
+  a record: the stalest tokenless record of a robot not driven here is evicted (the one heard
+  of least recently: one without odometry in the last seconds whenever there is one), so a
+  flood of made-up ids cannot lock real robots out. Samples of other new ids are ignored and
+  counted until records expire; a full registry of online or driven robots takes no one;
 * robot ids that are not one safe key chunk of at most 64 characters are ignored and counted;
 * payloads over ``max_payload_bytes`` are dropped before they are copied or decoded;
 * payloads that do not decode (an unknown field included: robots' payloads are read strictly)
-  are counted per robot and key (robots without a record share the robot label ``*``) and
+  are counted, each one, per robot and key (robots without a record share the robot label
+  ``*``) and
   logged at most once per robot per ``log_interval`` (with the number of lines held back). A
   bad odometry payload does not refresh the odometry's age: the age stays the one of the last
   good payload, so a robot sending garbage is lost after ``odom_timeout``.
@@ -37,13 +43,22 @@ import time
 from collections import OrderedDict, defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TypeVar, cast
 
 import zenoh
 
 from link.codec import CodecError, decode
+from link.config import Declared
 from link.keys import MAX_ID_LENGTH, TOPICS, KeySpace
-from schemas.base import Unknown
-from schemas.robot import LinkFault, LinkWarning, Odometry, RouteAhead, SensedObstacles
+from schemas.base import Unknown, WireModel
+from schemas.robot import (
+    LinkFault,
+    LinkWarning,
+    NavReason,
+    Odometry,
+    RouteAhead,
+    SensedObstacles,
+)
 
 log = logging.getLogger(__name__)
 
@@ -63,17 +78,22 @@ UNUSABLE = (LinkFault.UNDECODABLE, LinkFault.UNKNOWN_FRAME, LinkFault.OVERSIZED)
 class RegistryLimits:
     """max_robots: robot records kept; max_payload_bytes: larger odometry, obstacle and route
     payloads are dropped unread [bytes] (2 MiB holds the largest obstacle report, 10,000
-    circles, ~1.5 MB as JSON); log_interval: at most one warning per robot per this long [s]."""
+    circles, ~1.5 MB as JSON); log_interval: at most one warning per robot per this long [s];
+    expire_after: a record without a liveliness token not heard of for this long is removed
+    [s] (checked at most once a second)."""
 
     max_robots: int = 1000
     max_payload_bytes: int = 2 * 1024 * 1024
     log_interval: float = 10.0
     max_stamp_skew: float = 5.0
     """stamps further than this off the service's wall clock get a ``clock_skew`` warning [s]"""
+    expire_after: float = 30.0
 
     def __post_init__(self) -> None:
         if self.max_robots < 1:
             raise ValueError(f"max_robots must be >= 1, got {self.max_robots}")
+        if not self.expire_after > 0:
+            raise ValueError(f"expire_after must be > 0 s, got {self.expire_after}")
         if self.max_payload_bytes < 1024:
             raise ValueError(f"max_payload_bytes must be >= 1024, got {self.max_payload_bytes}")
         if not self.log_interval >= 0:
@@ -92,6 +112,8 @@ class LinkFaults:
         """(robot id or ``*``, key) -> payloads that did not decode."""
         self.oversized: dict[str, int] = defaultdict(int)
         """key -> payloads over the size limit."""
+        self.removed: dict[str, int] = defaultdict(int)
+        """reason (``expired``, ``evicted``) -> records removed."""
         self.ignored: dict[str, int] = defaultdict(int)
         """reason (``limit``, ``invalid_id``, ``unknown``) -> samples of robots that get no
         record (``unknown``: obstacle reports or routes of a robot without a record)."""
@@ -135,6 +157,10 @@ class LinkFaults:
                        message % args)
         self.warn(f"{UNKNOWN}:{reason}", message, *args)
 
+    def count_removed(self, reason: str) -> None:
+        with self._lock:
+            self.removed[reason] += 1
+
     def key_of(self, robot_id: str, key: str) -> str:
         """The Zenoh key of ``robot_id``'s stream ``key`` (``odom``, ``obstacles``...)."""
         return f"{self.keys.prefix}/robots/{robot_id}/{key}"
@@ -173,10 +199,12 @@ class LinkFaults:
         suffix = f" ({held} similar lines held back)" if held else ""
         log.warning(message + suffix, *args)
 
-    def snapshot(self) -> tuple[dict[tuple[str, str], int], dict[str, int], dict[str, int]]:
-        """Copies of ``(bad_payloads, oversized, ignored)``."""
+    def snapshot(self) -> tuple[dict[tuple[str, str], int], dict[str, int], dict[str, int],
+                                dict[str, int]]:
+        """Copies of ``(bad_payloads, oversized, ignored, removed)``."""
         with self._lock:
-            return dict(self.bad_payloads), dict(self.oversized), dict(self.ignored)
+            return (dict(self.bad_payloads), dict(self.oversized), dict(self.ignored),
+                    dict(self.removed))
 
     def reasons(self) -> dict[tuple[str, str, LinkFault], int]:
         """A copy of :attr:`by_reason`."""
@@ -184,8 +212,24 @@ class LinkFaults:
             return dict(self.by_reason)
 
 
+class Decoded(bytes):
+    """A payload its sender has decoded and checked already (the ROS 2 bridge's CDR): ``value``
+    is its message."""
+
+    value: object
+
+
 Stamped = tuple[bytes | None, float]
 """A raw payload and its monotonic receive time [s]."""
+
+
+M = TypeVar("M", bound=WireModel)
+
+
+def _as(model: type[M], value: object | None) -> M | None:
+    """``value`` as the ``model`` it is (a stream's cache holds only that stream's model)."""
+    assert value is None or isinstance(value, model)
+    return value
 
 
 @dataclass
@@ -193,11 +237,13 @@ class RobotRecord:
     """Latest odometry, obstacle and route payloads of one robot (the route: published by the
     replica that drives it), their monotonic receive times [s], whether its liveliness token
     is there (``online``) or was there and disappeared (``gone``; a robot that never declared
-    one is neither), and ``wake``, set on new odometry and on liveliness changes."""
+    one is neither), ``heard_at`` the latest of its creation, odometry and liveliness change
+    [monotonic s], and ``wake``, set on new odometry and on liveliness changes."""
 
     robot_id: str
     online: bool = False
     gone: bool = False
+    heard_at: float = 0.0
     wake: threading.Event = field(default_factory=threading.Event)
     faults: LinkFaults | None = None
     _odom: Stamped = (None, 0.0)
@@ -206,6 +252,7 @@ class RobotRecord:
     _decoded: dict[str, tuple[bytes, object | None, float]] = field(default_factory=dict)
     _flags: dict[tuple[str, LinkFault], tuple[int, str, float]] = field(default_factory=dict)
     max_stamp_skew: float = 5.0
+    _decoding: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     @property
     def odom_payload(self) -> bytes | None:
@@ -229,52 +276,63 @@ class RobotRecord:
 
     def odometry(self) -> Odometry | None:
         """The latest valid odometry (``None`` before any)."""
-        return self._decode("odom", Odometry)  # type: ignore[return-value]
+        return _as(Odometry, self._decode("odom", Odometry))
 
     def obstacles(self) -> SensedObstacles | None:
         """The latest valid obstacle report (``None`` before any)."""
-        return self._decode("obstacles", SensedObstacles)  # type: ignore[return-value]
+        # or the ROS 2 bridge's ScanReport, which reads the same (seq, stamp, obstacles)
+        return cast(SensedObstacles | None, self._decode("obstacles", SensedObstacles))
 
     def route(self) -> RouteAhead | None:
         """The latest valid route ahead another service published (``None`` before any); a
         service's message, so fields unknown here (a newer replica's) are ignored."""
-        return self._decode("route", RouteAhead, "ignore")  # type: ignore[return-value]
+        return _as(RouteAhead, self._decode("route", RouteAhead, "ignore"))
 
     def _decode(self, name: str, model: type, unknown: Unknown = "forbid") -> object | None:
         """Decode the stream's latest payload once (``unknown`` fields: see
         :meth:`WireModel.from_json`); on a bad one keep the last good value and put the
-        stream's receive time back to that value's."""
+        stream's receive time back to that value's. Each payload is decoded (and a bad one
+        counted) once, whichever thread asks first."""
+        with self._decoding:
+            return self._decode_latest(name, model, unknown)
+
+    def _decode_latest(self, name: str, model: type, unknown: Unknown) -> object | None:
         attr = f"_{name}"
         stamped: Stamped = getattr(self, attr)
         payload, at = stamped
         cached = self._decoded.get(name)
         if payload is None or (cached is not None and cached[0] is payload):
             return None if cached is None else cached[1]
+        if isinstance(payload, Decoded):
+            for flag in [f for f in self._flags if f[0] == name]:
+                self._flags.pop(flag, None)
+            self._decoded[name] = (payload, payload.value, at)
+            return payload.value
         try:
             value: object | None = decode(payload, model, unknown=unknown)
         except CodecError as exc:
             if self.faults is not None:
                 reason = self.faults.bad(self.robot_id, name, exc, self.robot_id)
                 self.flag(name, LinkFault.UNDECODABLE, reason)
-            return self._keep_good(name, stamped, cached)
+            return self._keep_good(name, payload, stamped, cached)
         frame = getattr(value, "frame_id", FRAMES[0])
         if frame not in FRAMES:
             self._fault(name, LinkFault.UNKNOWN_FRAME, f"frame_id {frame!r} is not the map "
                         f"frame ({', '.join(FRAMES)}): obstacles and poses must be in the "
                         f"map frame")
-            return self._keep_good(name, stamped, cached)
+            return self._keep_good(name, payload, stamped, cached)
         for reason in UNUSABLE:
             self._flags.pop((name, reason), None)
         self._check_stamp(name, value, at)
         self._decoded[name] = (payload, value, at)
         return value
 
-    def _keep_good(self, name: str, stamped: Stamped,
+    def _keep_good(self, name: str, payload: bytes, stamped: Stamped,
                    cached: tuple[bytes, object | None, float] | None) -> object | None:
-        """A payload that cannot be used: keep the last good value and its receive time."""
-        payload = stamped[0]
+        """``payload`` (of ``stamped``) cannot be used: keep the last good value and its
+        receive time."""
         good, good_at = (None, 0.0) if cached is None else (cached[1], cached[2])
-        self._decoded[name] = (payload, good, good_at)  # type: ignore[assignment]
+        self._decoded[name] = (payload, good, good_at)
         if getattr(self, f"_{name}") is stamped:  # unless a newer payload came meanwhile
             setattr(self, f"_{name}", (payload, good_at))
         return good
@@ -320,8 +378,11 @@ class RobotRecord:
         """``message`` of a navigation held or ended with ``reason``, plus why the robot's own
         payloads could not be used when that is the cause (``SENSOR_STALE``/``SENSOR_LOST``:
         obstacle reports, ``ROBOT_LOST``: odometry)."""
-        name = {"SENSOR_STALE": "obstacles", "SENSOR_LOST": "obstacles",
-                "ROBOT_LOST": "odom"}.get(reason or "")
+        streams: dict[str, str] = {NavReason.SENSOR_STALE: "obstacles",
+                                   NavReason.SENSOR_LOST: "obstacles", NavReason.ROBOT_LOST: "odom"}
+        name = streams.get(reason or "")
+        if name is None:
+            return message
         flags = dict(self._flags)
         causes = [f"{r.value}: {flags[(name, r)][1]}" for r in UNUSABLE if (name, r) in flags]
         if not causes:
@@ -329,25 +390,41 @@ class RobotRecord:
         what = "obstacle reports" if name == "obstacles" else "odometry payloads"
         return f"{message or reason}; {what} arrive but cannot be used: {'; '.join(causes)}"
 
-    def store(self, name: str, payload: bytes, at: float) -> None:
+    def store(self, name: str, payload: bytes, at: float, value: object | None = None) -> None:
         """The stream ``name``'s (``odom``, ``obstacles``, ``route``) new payload received at
-        ``at`` [s]."""
+        ``at`` [s]; ``value``: its message, already decoded and checked by the caller (the ROS 2
+        bridge, :mod:`service.ros2.bridge`), used as it is (it travels with the payload, one
+        assignment: a reader never pairs it with another payload), clearing the stream's
+        warnings."""
+        if value is not None:
+            payload = Decoded(payload)
+            payload.value = value
         setattr(self, f"_{name}", (payload, at))
+        if name == "odom":
+            self.heard_at = at
 
 
 class RobotRegistry:
     """Every robot heard of on the key space; declare its subscriptions with :meth:`attach`."""
 
+    SWEEP_INTERVAL = 1.0
+    """Expired records are looked for at most this often [s]."""
+
     def __init__(self, keys: KeySpace, clock: Callable[[], float] = time.monotonic,
-                 limits: RegistryLimits | None = None) -> None:
+                 limits: RegistryLimits | None = None,
+                 driven: Callable[[str], bool] = lambda robot_id: False) -> None:
+        """``driven(robot_id)``: whether a session here drives the robot (its record is never
+        expired nor evicted: the session holds it)."""
         self.keys = keys
         self.clock = clock
         self.limits = limits or RegistryLimits()
         self.faults = LinkFaults(self.limits.log_interval, clock, keys)
+        self.driven = driven
         self._robots: dict[str, RobotRecord] = {}
         self._lock = threading.Lock()
+        self._swept_at = float("-inf")
 
-    def attach(self, session: zenoh.Session) -> list[object]:
+    def attach(self, session: zenoh.Session) -> list[Declared]:
         """Declare the odometry, obstacle, route and robot-liveliness subscribers on
         ``session``."""
         k = self.keys
@@ -364,27 +441,61 @@ class RobotRegistry:
 
     def all(self) -> list[RobotRecord]:
         with self._lock:
+            self._sweep(self.clock())
             return sorted(self._robots.values(), key=lambda r: r.robot_id)
 
     def __len__(self) -> int:
         return len(self._robots)
 
-    def record(self, robot_id: str) -> RobotRecord | None:
-        """The record of ``robot_id``, created if there is room (else counted, ``None``)."""
+    def record(self, robot_id: str, *, online: bool = False) -> RobotRecord | None:
+        """The record of ``robot_id``, created if there is room, or for an ``online`` robot (its
+        liveliness token is there) by evicting the stalest tokenless record not driven here;
+        else counted, ``None``."""
         rec = self._robots.get(robot_id)
         if rec is not None:
             return rec
         with self._lock:
             rec = self._robots.get(robot_id)
-            if rec is None and len(self._robots) < self.limits.max_robots:
-                rec = self._robots[robot_id] = RobotRecord(
-                    robot_id, faults=self.faults, max_stamp_skew=self.limits.max_stamp_skew)
+            if rec is None:
+                now = self.clock()
+                if len(self._robots) >= self.limits.max_robots:
+                    self._sweep(now, force=online)
+                if len(self._robots) >= self.limits.max_robots and online:
+                    self._evict_one()
+                if len(self._robots) < self.limits.max_robots:
+                    rec = self._robots[robot_id] = RobotRecord(
+                        robot_id, online=online, heard_at=now, faults=self.faults,
+                        max_stamp_skew=self.limits.max_stamp_skew)
         if rec is None:
             self.faults.ignore("limit", "robot %s ignored: the registry holds its "
                                "limit of %d robots (FUSIONNAV_MAX_ROBOTS)", robot_id,
                                self.limits.max_robots, key=self.keys.robot_alive(robot_id),
                                fault=LinkFault.LIMIT)
         return rec
+
+    def _removable(self, rec: RobotRecord) -> bool:
+        return not rec.online and not self.driven(rec.robot_id)
+
+    def _sweep(self, now: float, force: bool = False) -> None:
+        """Remove the expired records (caller holds the lock); at most once per
+        ``SWEEP_INTERVAL`` unless ``force``."""
+        if not force and now - self._swept_at < self.SWEEP_INTERVAL:
+            return
+        self._swept_at = now
+        horizon = now - self.limits.expire_after
+        for rid in [rid for rid, rec in self._robots.items()
+                    if rec.heard_at < horizon and self._removable(rec)]:
+            del self._robots[rid]
+            self.faults.count_removed("expired")
+
+    def _evict_one(self) -> None:
+        """Evict the tokenless record heard of least recently, of a robot not driven here
+        (caller holds the lock); none when every record is online or driven."""
+        candidates = [rec for rec in self._robots.values() if self._removable(rec)]
+        if candidates:
+            stalest = min(candidates, key=lambda rec: rec.heard_at)
+            del self._robots[stalest.robot_id]
+            self.faults.count_removed("evicted")
 
     # ------------------------------------------------------------------ zenoh callbacks
     def _robot_id(self, sample: zenoh.Sample) -> str | None:
@@ -424,9 +535,8 @@ class RobotRegistry:
             rec = self.record(rid)
             if rec is None:
                 return
-            rec.store("odom", payload, at)  # decoded again by the reader, which checks it
-        else:
-            rec.store("odom", payload, at)
+        rec.store("odom", payload, at)
+        rec.odometry()  # decoded now (and checked): a bad payload is counted, keeps the good age
         rec.wake.set()
 
     def _on_obstacles(self, sample: zenoh.Sample) -> None:
@@ -449,15 +559,20 @@ class RobotRegistry:
         payload = self._payload(sample, rid, name)
         if payload is not None:
             rec.store(name, payload, self.clock())
+            if name == "obstacles":  # decoded (a bad one counted) now
+                rec.obstacles()
+            else:
+                rec.route()
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         rid = self._robot_id(sample)
         if rid is None:
             return
         online = sample.kind == zenoh.SampleKind.PUT
-        rec = self._robots.get(rid) if not online else self.record(rid)
+        rec = self._robots.get(rid) if not online else self.record(rid, online=True)
         if rec is None:
             return
         rec.online, rec.gone = online, not online
+        rec.heard_at = self.clock()
         rec.wake.set()
         log.info("robot %s is %s", rec.robot_id, "online" if online else "gone")

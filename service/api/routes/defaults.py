@@ -9,6 +9,7 @@ import dataclasses
 from typing import Any
 
 from fastapi import APIRouter, Response
+from pydantic import BaseModel
 
 from schemas import PlanOptions
 from schemas.robot import ControllerOptions, NavigationOptions, ServiceDefaults
@@ -24,9 +25,10 @@ from ..responses import model_response
 router = APIRouter(prefix="/v1", tags=["defaults"])
 
 
-def _fields(model: type, core: object, **override: object) -> dict[str, Any]:
-    """The wire ``model``'s fields with the value of the core options object ``core``."""
-    values = dataclasses.asdict(core)  # type: ignore[call-overload]
+def _fields(model: type[BaseModel], core: Any, **override: object) -> dict[str, Any]:
+    """The wire ``model``'s fields with the value of the core options object ``core`` (a
+    dataclass)."""
+    values = dataclasses.asdict(core)
     return {name: override[name] if name in override else values[name]
             for name in model.model_fields if name in override or name in values}
 
