@@ -32,11 +32,13 @@ setup: $(STAMP) loadgen
 	@echo "fusionnav is installed in $(VENV)/: run '. $(VENV)/bin/activate' to put fusionnav on PATH (or call $(BIN)/fusionnav)"
 
 # bench http's compiled HTTP load generator (Debian package hey): installed with apt when run as
-# root, else the command to run; the bench skips its rows with a message while it is missing.
+# root, else the command to run; the bench skips its rows with a message while it is missing
+# (a failed install does not fail the setup).
 loadgen:
 	@command -v hey >/dev/null || { \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
-	    apt-get install -y -q hey || { apt-get update -q && apt-get install -y -q hey; }; \
+	    apt-get install -y -q hey || { apt-get update -q && apt-get install -y -q hey; } \
+	      || echo "could not install hey: bench http skips its load-generator rows"; \
 	  else echo "bench http needs the load generator hey: sudo apt-get install hey"; fi; }
 
 # Resolve pyproject.toml's ranges, keeping the versions already locked where they still fit
