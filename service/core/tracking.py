@@ -318,7 +318,10 @@ class Tracker:
         self._birth(c.centroid[new], c.velocity[new] if has_velocity else None, c.extent[new], t)
         self._fitted = np.concatenate([self._fitted, c.fitted[new]])
         self._ever_fitted = np.concatenate([self._ever_fitted, c.fitted[new]])
-        self._classify(t)
+        matched = np.zeros(len(self._id), dtype=bool)
+        matched[rows] = True
+        matched[len(matched) - len(new):] = True  # the new tracks: measured now
+        self._classify(t, matched)
         track_of = track_of_cluster[c.label]
         inside = merged[c.label]
         if inside.any():  # each return of a merged cluster to the nearest track claiming it
@@ -447,13 +450,14 @@ class Tracker:
         self._anchor = np.vstack([self._anchor, centroid])
         self._seen = np.concatenate([self._seen, np.full(k, t)])
 
-    def _classify(self, t: float) -> None:
-        """The hysteresis of the module docstring, for every track."""
+    def _classify(self, t: float, matched: np.ndarray) -> None:
+        """The hysteresis of the module docstring, for every track; only a track ``matched``
+        in this report can turn moving (a coasting one moves by its own estimate alone)."""
         o = self.options
         speed = np.hypot(self._x[:, 2], self._x[:, 3])
         std = np.sqrt(np.maximum(0.5 * (self._p[:, 2, 2] + self._p[:, 3, 3]), 0.0))
         wide = self._extents.max(axis=1) > o.max_mover_extent
-        fast = (speed > o.moving_speed) & (speed > 2.0 * std) & ~wide
+        fast = (speed > o.moving_speed) & (speed > 2.0 * std) & ~wide & matched
         slow = (speed < o.static_speed) | wide
         crossing = np.where(self._moving, ~slow, ~fast)  # still on the side of the class
         self._since[crossing] = t
