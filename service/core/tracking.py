@@ -254,7 +254,7 @@ def _q(dt: float, sigma: float) -> np.ndarray:
     vy)."""
     a, b, c = dt ** 4 / 4.0, dt ** 3 / 2.0, dt ** 2
     q = np.array([[a, 0, b, 0], [0, a, 0, b], [b, 0, c, 0], [0, b, 0, c]])
-    return q * sigma * sigma
+    return np.asarray(q * sigma * sigma)
 
 
 class Tracker:
@@ -371,8 +371,8 @@ class Tracker:
         d = np.hypot(self._x[:, None, 0] - centroid[None, :, 0],
                      self._x[:, None, 1] - centroid[None, :, 1])
         speed = np.hypot(self._x[:, 2], self._x[:, 3])
-        gate = self.options.gate
-        gate = gate + np.minimum(speed * (t - self._seen), gate)
+        base = self.options.gate
+        gate = base + np.minimum(speed * (t - self._seen), base)
         d = np.where(d <= gate[:, None], d, _NO_MATCH)
         d[:, merged] = _NO_MATCH
         d[coasting] = _NO_MATCH
@@ -400,7 +400,7 @@ class Tracker:
         innovation = z_vel - self._xp[rows, 2:]
         s = self._pp[rows, 2:, 2:] + np.eye(2) * self.options.velocity_std ** 2
         d2 = np.einsum("ki,ki->k", innovation, np.linalg.solve(s, innovation[:, :, None])[..., 0])
-        return d2 <= self.options.velocity_gate
+        return np.asarray(d2 <= self.options.velocity_gate)
 
     def _correct(self, x: np.ndarray, p: np.ndarray, z_pos: np.ndarray, var: np.ndarray,
                  z_vel: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:

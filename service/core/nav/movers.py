@@ -92,7 +92,7 @@ class MoverWatch:
         reach = tracks.radius[tracks.moving] + self.tracker.options.cluster_gap
         d = np.hypot(returns[:, None, 0] - centre[None, :, 0],
                      returns[:, None, 1] - centre[None, :, 1])
-        return (d - returns[:, 2:3] <= reach[None, :]).any(axis=1)
+        return np.asarray((d - returns[:, 2:3] <= reach[None, :]).any(axis=1))
 
 
 def stop_hit(state: RobotState, command: Twist, movers: np.ndarray, ids: np.ndarray,
@@ -175,7 +175,7 @@ def _profile(c: float, target: float, accel: float, decel: float, t: np.ndarray,
     """Velocity at times ``t`` ramping from ``c`` to ``target`` until ``hold``, then to 0."""
     def towards(start: np.ndarray | float, goal: float, dt: np.ndarray) -> np.ndarray:
         rate = np.where(np.abs(goal) >= np.abs(start), accel, decel)
-        return start + np.clip(goal - start, -rate * dt, rate * dt)
+        return np.asarray(start + np.clip(goal - start, -rate * dt, rate * dt))
 
     first = towards(c, target, np.minimum(t, hold))
     if not math.isfinite(hold):
@@ -190,4 +190,4 @@ def _mover_gap(t: np.ndarray, x: np.ndarray, y: np.ndarray, movers: np.ndarray) 
     the movers ``(K, 5)`` moved at their velocities."""
     mx = movers[None, :, 0] + movers[None, :, 3] * t[:, None]
     my = movers[None, :, 1] + movers[None, :, 4] * t[:, None]
-    return np.hypot(x[:, None] - mx, y[:, None] - my) - movers[None, :, 2]
+    return np.asarray(np.hypot(x[:, None] - mx, y[:, None] - my) - movers[None, :, 2])
