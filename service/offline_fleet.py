@@ -5,7 +5,11 @@ range sensor, stepped in lockstep, seeing each other as the service's fleet awar
 One control period: every robot scans among the true obstacles and the other robots, the traffic
 scheduler decides who yields, every navigator steps (the other robots added to what it senses,
 as moving circles), then every robot executes its command for ``dt`` with the others moving at
-their velocities (touching one is a collision). Robots without a goal stand still (obstacles).
+their velocities (touching one is a collision). A robot's task is its ``via`` points, then its
+goal, one navigation after the other. Robots without a goal, and robots done with their task,
+stand still, unless the scheduler tells one to step aside (``Decision.step_aside``): it then
+drives to that spot, and back to where it stood once that place is off every route ahead
+(:meth:`~service.core.traffic.TrafficScheduler.occupied`).
 """
 
 from __future__ import annotations
@@ -19,8 +23,10 @@ import numpy as np
 
 from service.core import GridMap, RobotState, Twist
 from service.core.navigator import FusionNavigator
+from service.core.timed_traffic import TimedTrafficOptions, TimedTrafficScheduler
 from service.core.traffic import (
     Agent,
+    Decision,
     TrafficOptions,
     TrafficScheduler,
     as_obstacle,
@@ -40,6 +46,12 @@ class FleetRobot:
     robot_id: str
     start: tuple[float, float, float]
     goal: tuple[float, float] | None = None
+    via: tuple[tuple[float, float], ...] = ()
+
+    @property
+    def targets(self) -> list[tuple[float, float]]:
+        """Where its task takes it, in order (empty: it stands)."""
+        return [] if self.goal is None else [*self.via, self.goal]
 
 
 @dataclass
@@ -57,6 +69,7 @@ class RobotResult:
     longest_wait: float = 0.0
     replans: int = 0
     collision: str | None = None
+    asides: int = 0
 
 
 @dataclass
@@ -66,7 +79,9 @@ class FleetOutcome:
     ``trajectories`` (robot id -> ``(N, 3)`` of ``t, x, y``), the control ``periods`` and how
     many of them were ``over_budget``: the service's share of the period (the traffic rule and
     every navigator's step, not the simulated robots and sensors) took longer than ``dt`` of
-    wall time, which a replica driving these robots in real time would miss."""
+    wall time, which a replica driving these robots in real time would miss;
+    ``coordination``: wall time [s] of every period's traffic update; ``timings``: with
+    ``keep_timings``, every period's ``(t, {robot id: Timing})`` of the scheduler."""
 
     robots: dict[str, RobotResult]
     min_separation: float
@@ -76,6 +91,8 @@ class FleetOutcome:
     trajectories: dict[str, np.ndarray] = field(default_factory=dict)
     periods: int = 0
     over_budget: int = 0
+    coordination: list[float] = field(default_factory=list)
+    timings: list[tuple[float, dict]] = field(default_factory=list)
 
     @property
     def arrived(self) -> int:
@@ -88,51 +105,68 @@ class FleetOutcome:
 
 def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
               options: RunOptions | None = None, traffic: TrafficOptions | None = None,
-              aware: bool = True, max_time: float = 300.0) -> FleetOutcome:
+              aware: bool = True, max_time: float = 300.0,
+              timed: TimedTrafficOptions | None = None,
+              keep_timings: bool = False) -> FleetOutcome:
     """Drive ``robots`` on ``grid`` until every navigating one has ended or ``max_time`` [s];
     ``aware=False`` runs them blind to each other (no sensing, no traffic rule: the solo
-    baseline when each robot is run alone)."""
+    baseline when each robot is run alone); ``timed``: coordinate them by timed reservations
+    (:class:`~service.core.timed_traffic.TimedTrafficScheduler`) instead of the yield rule
+    of ``traffic``."""
     opts = options or RunOptions()
     wall0 = time.perf_counter()
     sims = {r.robot_id: DiffDriveSim(grid, r.start, (), opts.sim or sim_options_for(
         opts.dwa, opts.nav, seed=opts.seed + i)) for i, r in enumerate(robots)}
     sensors = {r.robot_id: RangeSensor(replace(opts.sensor, seed=opts.seed + 100 + i))
                for i, r in enumerate(robots)}
-    navs = {r.robot_id: FusionNavigator(grid, r.goal, planner_options=opts.planner,
-                                        dwa_options=opts.dwa, nav_options=opts.nav)
-            for r in robots if r.goal is not None}
+    tasks = {r.robot_id: r.targets for r in robots}
+    navs = {rid: _navigator(grid, targets.pop(0), opts) for rid, targets in tasks.items()
+            if targets}
+    errands: dict[str, _Errand] = {}  # robots stepping aside or coming back
     results = {r.robot_id: RobotResult(r.robot_id, "following" if r.goal else "standing")
                for r in robots}
-    scheduler = TrafficScheduler(grid.clearance_at, traffic or TrafficOptions())
+    scheduler: TrafficScheduler | TimedTrafficScheduler = (
+        TrafficScheduler(grid.clearance_at, traffic or TrafficOptions()) if timed is None
+        else TimedTrafficScheduler(grid.clearance_at, timed))
     still_since: dict[str, float] = {}
     dt = opts.dwa.dt
     radius = {rid: sim.options.radius for rid, sim in sims.items()}
     tracks: dict[str, list[tuple[float, float, float]]] = {rid: [] for rid in sims}
     min_sep = math.inf
     deadlocks = periods = over_budget = 0
+    coordination: list[float] = []
+    timings: list[tuple[float, dict]] = []
     now = 0.0
     while now < max_time and any(r.state == "following" for r in results.values()):
         states = {rid: sim.state for rid, sim in sims.items()}
         for rid, s in states.items():
             tracks[rid].append((now, s.x, s.y))
         min_sep = min(min_sep, _min_separation(states, radius))
+        agents = {rid: _agent(rid, states[rid], radius[rid],
+                              _driver(rid, navs, errands, results)) for rid in sims}
         t0 = time.perf_counter()
-        agents = {rid: _agent(rid, states[rid], radius[rid], navs.get(rid), results[rid])
-                  for rid in sims}
         decisions = scheduler.update(list(agents.values()), now) if aware else {}
         service_time = time.perf_counter() - t0
+        if aware:
+            coordination.append(service_time)
+            if keep_timings and isinstance(scheduler, TimedTrafficScheduler):
+                timings.append((now, dict(scheduler.timings)))
+        _run_errands(grid, opts, scheduler, decisions, states, errands, results, radius)
         commands = {}
         for rid in sims:
-            nav = navs.get(rid)
             result = results[rid]
+            nav = _driver(rid, navs, errands, results)
             others = [as_obstacle(a) for oid, a in agents.items() if oid != rid] if aware else []
-            if nav is None or result.state != "following":
+            if nav is None:
                 commands[rid] = None
                 continue
             s = states[rid]
-            if abs(s.v) > scheduler.options.still_speed or abs(s.omega) > 0.1:
-                still_since.pop(rid, None)
-            result.longest_wait = max(result.longest_wait, now - still_since.setdefault(rid, now))
+            tasked = result.state == "following"
+            if tasked:
+                if abs(s.v) > scheduler.options.still_speed or abs(s.omega) > 0.1:
+                    still_since.pop(rid, None)
+                result.longest_wait = max(result.longest_wait,
+                                          now - still_since.setdefault(rid, now))
             scan = sensors[rid].scan(grid, (s.x, s.y, s.theta), others)
             t0 = time.perf_counter()
             decision = decisions.get(rid)
@@ -144,11 +178,14 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
             elif decision is not None and decision.yielding and must_hold(
                     s.v, nav.dwa_options.max_decel, dt, decision.hold_at):
                 hold = f"yielding to {decision.yield_to} ({decision.kind})"
-                result.yield_time += dt
+                result.yield_time += dt * tasked
             out = nav.step(s, outside(scan.obstacles(), others), now, hold=hold, agents=others)
             commands[rid] = out.command
             service_time += time.perf_counter() - t0
-            if nav.done:
+            if nav.done and tasked:
+                if str(out.status.state) == "succeeded" and tasks[rid]:
+                    navs[rid] = _navigator(grid, tasks[rid].pop(0), opts)  # the next target
+                    continue
                 result.state, result.reason = str(out.status.state), out.status.reason
                 result.travel_time = now
         periods += 1
@@ -169,13 +206,65 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
             results[rid].state, results[rid].reason = "failed", "MAX_TIME"
             results[rid].travel_time = now
     return FleetOutcome(results, min_sep, deadlocks, now, time.perf_counter() - wall0,
-                        {rid: np.array(t) for rid, t in tracks.items()}, periods, over_budget)
+                        {rid: np.array(t) for rid, t in tracks.items()}, periods, over_budget,
+                        coordination, timings)
 
 
-def _agent(rid: str, s: RobotState, radius: float, nav: FusionNavigator | None,
-           result: RobotResult) -> Agent:
+@dataclass
+class _Errand:
+    """A robot done with its task (or without one) off to a spot out of another's way, then
+    back ``home``: its navigator and whether it is on the way back."""
+
+    navigator: FusionNavigator
+    home: tuple[float, float]
+    back: bool = False
+
+
+def _navigator(grid: GridMap, goal: tuple[float, float], opts: RunOptions) -> FusionNavigator:
+    return FusionNavigator(grid, goal, planner_options=opts.planner, dwa_options=opts.dwa,
+                           nav_options=opts.nav)
+
+
+def _driver(rid: str, navs: dict[str, FusionNavigator], errands: dict[str, _Errand],
+            results: dict[str, RobotResult]) -> FusionNavigator | None:
+    """What drives robot ``rid`` now: its task's navigator while it follows its task, else its
+    errand's while that runs, else nothing."""
+    if results[rid].state == "following" and rid in navs:
+        return navs[rid]
+    errand = errands.get(rid)
+    return None if errand is None or errand.navigator.done else errand.navigator
+
+
+def _run_errands(grid: GridMap, opts: RunOptions,
+                 scheduler: TrafficScheduler | TimedTrafficScheduler,
+                 decisions: dict[str, Decision], states: dict[str, RobotState],
+                 errands: dict[str, _Errand], results: dict[str, RobotResult],
+                 radius: dict[str, float]) -> None:
+    """Start a step aside where the scheduler asks for one, and the way back home once the
+    robot stands aside and home is off every route ahead."""
+    for rid, decision in decisions.items():
+        if decision.step_aside is None or results[rid].state == "following":
+            continue
+        errand = errands.get(rid)
+        if errand is not None and not errand.navigator.done and not errand.back:
+            continue  # already on its way aside
+        s = states[rid]
+        home = errand.home if errand is not None else (s.x, s.y)
+        errands[rid] = _Errand(_navigator(grid, decision.step_aside, opts), home)
+        results[rid].asides += 1
+    for rid, errand in list(errands.items()):
+        if not errand.navigator.done:
+            continue
+        if errand.back:
+            del errands[rid]
+        elif isinstance(scheduler, TimedTrafficScheduler) and \
+                not scheduler.occupied(*errand.home, radius[rid]):
+            errands[rid] = _Errand(_navigator(grid, errand.home, opts), errand.home, back=True)
+
+
+def _agent(rid: str, s: RobotState, radius: float, nav: FusionNavigator | None) -> Agent:
     path, speed, remaining = None, 0.5, 0.0
-    if nav is not None and result.state == "following":
+    if nav is not None:
         path, speed, remaining = route_of(nav)
     return Agent(rid, s.x, s.y, s.theta, s.v, radius, path, speed, remaining)
 

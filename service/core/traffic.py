@@ -330,13 +330,16 @@ def yielder(a: Agent, b: Agent, conflict: Conflict) -> str:
 @dataclass(frozen=True, slots=True)
 class Decision:
     """What one robot should do: ``yield_to`` the robot it gives way to (``None``: drive on),
-    ``hold_at`` [m] along its path, the point to stop before, ``kind`` of the conflict, and
-    ``replan_around``: ids of the robots to re-plan around (a deadlock is being broken)."""
+    ``hold_at`` [m] along its path, the point to stop before, ``kind`` of the conflict,
+    ``replan_around``: ids of the robots to re-plan around (a deadlock is being broken), and
+    ``step_aside``: for a robot without a route that stands in ``yield_to``'s way, the spot
+    ``(x, y)`` [m] to move to (:mod:`service.core.timed_traffic`; this rule gives none)."""
 
     yield_to: str | None = None
     hold_at: float = math.inf
     kind: str | None = None
     replan_around: tuple[str, ...] = ()
+    step_aside: tuple[float, float] | None = None
 
     @property
     def yielding(self) -> bool:
@@ -481,7 +484,7 @@ class TrafficScheduler:
             if not members:
                 continue
             loser = min(members, key=lambda a: (self._breaks[a.robot_id], a.distance_remaining,
-                                                _descending(a.robot_id)))
+                                                descending(a.robot_id)))
             self._breaks[loser.robot_id] += 1
             around = tuple(sorted(g for g in group | waits.get(loser.robot_id, set())
                                   if g != loser.robot_id and g in by_id))
@@ -492,6 +495,6 @@ class TrafficScheduler:
             return
 
 
-def _descending(text: str) -> tuple[int, ...]:
+def descending(text: str) -> tuple[int, ...]:
     """A sort key ordering strings in reverse (the larger id first)."""
     return tuple(-ord(c) for c in text) + (0,)

@@ -1,0 +1,309 @@
+"""Timed reservations along routes: each robot's timing along its own path, planned in priority
+order against the space-time reservations of the robots before it.
+
+The method, named here *timed reservations along routes*, follows
+
+* prioritized planning (Erdmann & Lozano-Perez 1987; Silver 2005, cooperative A*): the robots
+  plan one after another in a total priority order; each avoids the space-time reservations of
+  those before it and then reserves its own;
+* safe-interval path planning, SIPP (Phillips & Likhachev, ICRA 2011): at each place the time
+  axis splits into *safe intervals* between the others' reservations; the search keeps the
+  earliest arrival per (place, safe interval), and a robot waits only where the whole wait is
+  safe;
+* path-velocity decomposition (Kant & Zucker 1986): a robot keeps the path its global planner
+  gave it and only its timing is planned (when it is where along the path; waits at samples);
+* priority inheritance from PIBT (Okumura et al., IJCAI 2019 / AIJ 2022): a robot that has no
+  safe timing because a higher robot will pass where it stands (it is in that robot's way)
+  inherits that robot's priority: it moves up just before it in the order and the plans from
+  there on are made again (once per robot and update, which bounds the backtracking).
+
+Where it departs from them:
+
+* Continuous space: the places are samples every ``spacing`` along each route; two samples
+  conflict when closer than ``r_a + r_b + margin``. A reservation is the time window a robot's
+  centre spends at a sample, widened by ``time_margin + time_growth * t`` (the robots follow
+  their timing only approximately: the DWA drives them).
+* Meeting head-on (directions within about 18 degrees of opposite) where both samples have room
+  for two footprints side by side is no conflict: the DWA passes the two side by side, paths
+  are not lanes. In a narrow place (and ``standoff`` before it) it is, so a one-lane aisle is
+  used by one direction at a time and the others wait before its ends.
+* Standing for ever (a robot at its goal, one that cannot go on, a robot without a route)
+  counts only in narrow places: in open space the DWA drives around a standing robot.
+* Receding horizon, as windowed MAPF (Li et al., AAAI 2021): the plan covers ``horizon``
+  seconds of each route, is made again at every update from where the robots stand, and only
+  its first wait is executed (the robot holds before it).
+* Not complete: a robot can end without a safe timing (the plan then waits where it can for as
+  long as it can and names the robot in the way); the caller's deadlock breaker and, below it,
+  the DWA and the collision guard stay the last line of safety.
+
+Deterministic: the result is a function of the routes and their order only (no clocks, no
+randomness), so two processes given the same routes reserve the same space-time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+_SAME_WAY = 0.7  # cosine between two directions above which they go the same way
+_HEAD_ON = -0.95  # cosine between two directions below which they meet head-on (~18 degrees)
+
+
+@dataclass(frozen=True, slots=True)
+class Route:
+    """One robot's route ahead: ``points`` ``(k, 2)`` sampled along its path from where it
+    stands, their distance ``s`` [m] along it, unit ``tangent`` ``(k, 2)``, ``narrow``: no room
+    there to pass another robot side by side; ``radius`` [m], nominal ``speed`` [m/s],
+    ``delay`` [s] before it can start (turning towards its path), ``brake`` [m] it needs to
+    stop, ``ends``: the last point is its goal (it stays there), ``parked``: it does not move
+    (a robot without a route: one point, reserved for ever)."""
+
+    robot_id: str
+    points: np.ndarray
+    s: np.ndarray
+    tangent: np.ndarray
+    narrow: np.ndarray
+    radius: float
+    speed: float = 0.5
+    delay: float = 0.0
+    brake: float = 0.0
+    ends: bool = True
+    parked: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class Timing:
+    """A robot's planned timing: ``arrive``/``leave`` [s from now] at each sample of its route
+    up to ``reach`` (the last sample planned; ``leave`` is infinite where it stays), the first
+    sample it ``wait``\\ s at (``None``: it drives through), the robot it waits for there
+    (``blocker``) and whether that wait is before a narrow place (``passage``); ``feasible``:
+    it found a timing that never enters a reservation (else it waits at ``reach`` as long as it
+    can: ``blocker`` is in its way); ``promoted``: it inherited a higher robot's priority."""
+
+    robot_id: str
+    arrive: np.ndarray
+    leave: np.ndarray
+    reach: int
+    wait: int | None
+    blocker: str | None
+    passage: bool
+    feasible: bool = True
+
+
+@dataclass(frozen=True, slots=True)
+class ReservationOptions:
+    """margin: gap kept between two footprints [m]; time_margin: each reservation widened by
+    this [s] on both sides, plus time_growth [s per s ahead]; wait_min: shorter waits are no
+    wait [s]; crossing_margin: more gap [m] where two routes cross (neither the same way nor
+    head-on): a robot waiting there leaves room to the robot passing, and to the robots it
+    dodges (two meeting head-on pass side by side beside it)."""
+
+    margin: float = 0.15
+    time_margin: float = 0.5
+    time_growth: float = 0.05
+    wait_min: float = 0.3
+    crossing_margin: float = 0.3
+
+
+@dataclass(frozen=True, slots=True)
+class _Conflicts:
+    """Every pair of samples of two robots that must not be occupied at once: ``mine`` and
+    ``other`` (global sample indices), sorted by the owner of ``mine``; ``start[i]:start[i+1]``
+    is route ``i``'s share; ``close``: nearer than the footprints and ``margin`` (without the
+    crossing margin)."""
+
+    mine: np.ndarray
+    other: np.ndarray
+    start: np.ndarray
+    close: np.ndarray
+
+
+def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptions()
+         ) -> dict[str, Timing]:
+    """Every moving route's timing, planned in the order of ``routes`` (highest priority
+    first; parked routes are reservations only), with priority inheritance (module
+    docstring)."""
+    if not routes:
+        return {}
+    owner = np.concatenate([np.full(len(r.points), i) for i, r in enumerate(routes)])
+    offset = np.concatenate([[0], np.cumsum([len(r.points) for r in routes])])
+    conflicts = _conflicts(routes, owner, options.margin, options.crossing_margin)
+    arrive = np.full(len(owner), np.nan)  # reservations of the routes planned so far
+    leave = np.full(len(owner), np.nan)
+    for i, r in enumerate(routes):
+        if r.parked:
+            arrive[offset[i]:offset[i + 1]], leave[offset[i]:offset[i + 1]] = -math.inf, math.inf
+    for i, r in enumerate(routes):  # where each robot stands (a footprint), until it planned
+        if not r.parked:
+            arrive[offset[i]], leave[offset[i]] = -math.inf, r.delay
+    timings: dict[str, Timing] = {}
+    for i, r in enumerate(routes):
+        if r.parked:
+            continue
+        timing = _timing(routes, i, conflicts, owner, offset, arrive, leave, options)
+        timings[r.robot_id] = timing
+        sl = slice(offset[i], offset[i] + timing.reach + 1)
+        arrive[sl], leave[sl] = timing.arrive[:timing.reach + 1], timing.leave[:timing.reach + 1]
+    return timings
+
+
+def _conflicts(routes: Sequence[Route], owner: np.ndarray, margin: float,
+               crossing_margin: float) -> _Conflicts:
+    points = np.vstack([r.points for r in routes])
+    radius = np.array([r.radius for r in routes])
+    tangent = np.vstack([r.tangent for r in routes])
+    narrow = np.concatenate([r.narrow for r in routes])
+    pairs = cKDTree(points).query_pairs(2.0 * float(radius.max()) + margin + crossing_margin,
+                                        output_type="ndarray")
+    u, v = pairs[:, 0], pairs[:, 1]
+    ou, ov = owner[u], owner[v]
+    cos = np.einsum("ij,ij->i", tangent[u], tangent[v])
+    crossing = (cos < _SAME_WAY) & (cos > _HEAD_ON)
+    gap = np.linalg.norm(points[u] - points[v], axis=1)
+    close = gap < radius[ou] + radius[ov] + margin
+    keep = (ou != ov) & (gap < radius[ou] + radius[ov] + margin + crossing * crossing_margin)
+    keep &= ~((cos < _HEAD_ON) & ~narrow[u] & ~narrow[v])  # head-on with room: the DWA passes
+    parked = np.array([r.parked for r in routes])
+    keep &= ~(parked[ou] & parked[ov])
+    mine = np.concatenate([u[keep], v[keep]])
+    other = np.concatenate([v[keep], u[keep]])
+    near = np.concatenate([close[keep], close[keep]])
+    by = np.argsort(owner[mine], kind="stable")
+    mine, other, near = mine[by], other[by], near[by]
+    start = np.searchsorted(owner[mine], np.arange(len(routes) + 1))
+    return _Conflicts(mine, other, start, near)
+
+
+def _timing(routes: Sequence[Route], i: int, conflicts: _Conflicts, owner: np.ndarray,
+            offset: np.ndarray, arrive: np.ndarray, leave: np.ndarray,
+            options: ReservationOptions) -> Timing:
+    """Route ``i``'s earliest timing through the safe intervals its samples leave between the
+    reservations ``arrive``/``leave`` (NaN: not reserved) of the others."""
+    route = routes[i]
+    sl = slice(conflicts.start[i], conflicts.start[i + 1])
+    mine, other = conflicts.mine[sl] - offset[i], conflicts.other[sl]
+    lo, hi = arrive[other], leave[other]
+    standing = np.isneginf(lo) & ~np.isinf(hi)  # where a robot still to plan stands now
+    reserved = ~np.isnan(lo) & (conflicts.close[sl] | ~standing)
+    mine, other, lo, hi = mine[reserved], other[reserved], lo[reserved], hi[reserved]
+    for_ever = np.isinf(hi) & ~route.narrow[mine]  # standing in open space: driven around
+    mine, other, lo, hi = mine[~for_ever], other[~for_ever], lo[~for_ever], hi[~for_ever]
+    lo = lo - (options.time_margin + options.time_growth * np.maximum(lo, 0.0))
+    hi = hi + options.time_margin + options.time_growth * np.maximum(hi, 0.0)
+    names = [routes[o].robot_id for o in owner[other]]
+    unsafe: list[list[tuple[float, float, str]]] = [[] for _ in route.points]
+    for k, a, b, name in zip(mine.tolist(), lo.tolist(), hi.tolist(), names, strict=True):
+        if k == 0 and a <= 0.0:
+            continue  # where it stands now: it can only leave
+        unsafe[k].append((a, b, name))
+    safe = [_safe_intervals(u) for u in unsafe]
+    return _search(route, safe, unsafe, options.wait_min)
+
+
+def _safe_intervals(unsafe: list[tuple[float, float, str]]
+                    ) -> list[tuple[float, float, str | None, str | None]]:
+    """The safe intervals ``(start, end, opened_by, ended_by)`` of ``[0, inf)`` between the
+    ``unsafe`` windows ``(start, end, robot)``: who reserved the time just before and after."""
+    out: list[tuple[float, float, str | None, str | None]] = []
+    t, opened = 0.0, None
+    for a, b, name in sorted(unsafe):
+        if a > t:
+            out.append((t, a, opened, name))
+        if b >= t:
+            t, opened = b, name
+    if math.isfinite(t):
+        out.append((t, math.inf, opened, None))
+    return out
+
+
+def _search(route: Route, safe: list[list[tuple[float, float, str | None, str | None]]],
+            unsafe: list[list[tuple[float, float, str]]], wait_min: float) -> Timing:
+    """SIPP along one route: the earliest arrival in each safe interval of each sample."""
+    n = len(route.points)
+    speed = max(route.speed, 1e-3)
+    step = np.diff(route.s) / speed
+    waitable = route.s >= route.brake - 1e-9
+    best: list[list[float]] = [[math.inf] * len(iv) for iv in safe]
+    parent: list[list[tuple[int, float]]] = [[(-1, 0.0)] * len(iv) for iv in safe]
+    best[0][0] = 0.0  # safe[0] starts at 0: the windows holding where it stands were dropped
+    last = 0
+    for k in range(n - 1):
+        reached = False
+        for a_idx, (_, end, _, _) in enumerate(safe[k]):
+            e = best[k][a_idx]
+            if not math.isfinite(e):
+                continue
+            start = max(e, route.delay) if k == 0 else e
+            latest = end if waitable[k] else start
+            for b_idx, (c, d, _, _) in enumerate(safe[k + 1]):
+                t = max(start + step[k], c)
+                if t - step[k] > latest or t > d or t >= best[k + 1][b_idx]:
+                    continue
+                best[k + 1][b_idx], parent[k + 1][b_idx] = t, (a_idx, t - step[k])
+                reached = True
+        if not reached:
+            break
+        last = k + 1
+    k_end, j_end, feasible = _end_state(safe, best, waitable, last, n)
+    arrive = np.full(n, np.nan)
+    leave = np.full(n, np.nan)
+    arrive[k_end] = best[k_end][j_end]
+    leave[k_end] = math.inf if (k_end < n - 1 or route.ends) else arrive[k_end]
+    if not feasible:
+        leave[k_end] = safe[k_end][j_end][1]
+    j = j_end
+    for k in range(k_end, 0, -1):
+        j, depart = parent[k][j]
+        arrive[k - 1], leave[k - 1] = best[k - 1][j], depart
+    stops = k_end + 1 if k_end < n - 1 else k_end  # staying at its goal is no wait
+    ready = np.maximum(arrive[:stops], np.where(np.arange(stops) == 0, route.delay, 0.0))
+    waits = np.flatnonzero(leave[:stops] - ready > wait_min)
+    wait = int(waits[0]) if waits.size else None
+    blocker = None
+    if wait is not None:
+        blocker = _blocker(unsafe, safe, wait, k_end, j_end, feasible, arrive)
+    elif not feasible:
+        blocker = safe[k_end][j_end][3]
+    passage = wait is not None and wait + 1 < n and bool(route.narrow[wait + 1])
+    return Timing(route.robot_id, arrive, leave, k_end, wait, blocker, passage, feasible)
+
+
+def _blocker(unsafe: list[list[tuple[float, float, str]]],
+             safe: list[list[tuple[float, float, str | None, str | None]]], wait: int,
+             k_end: int, j_end: int, feasible: bool, arrive: np.ndarray) -> str | None:
+    """The robot a wait at sample ``wait`` is for: whose reservation of the next sample ends
+    when the robot gets there (or, waiting at its end, the one reserving the next sample
+    latest; not feasible: the one whose reservation ends its stay)."""
+    if not feasible and wait == k_end:
+        return safe[k_end][j_end][3]
+    nxt = wait + 1
+    if nxt < len(unsafe) and wait < k_end:
+        t = arrive[nxt]
+        before = [(b, name) for a, b, name in unsafe[nxt] if b <= t + 1e-9]
+        if before:
+            return max(before)[1]
+    if nxt < len(unsafe) and unsafe[nxt]:
+        return max((b, name) for _, b, name in unsafe[nxt])[1]
+    return None
+
+
+def _end_state(safe: list[list[tuple[float, float, str | None, str | None]]],
+               best: list[list[float]], waitable: np.ndarray, last: int, n: int
+               ) -> tuple[int, int, bool]:
+    """Where the timing ends ``(sample, safe interval, feasible)``: the route's last sample
+    when reached (earliest), else the furthest sample it can stay at for ever, else (it is in
+    someone's way) the furthest reached, in its longest-lasting interval."""
+    def reached(k: int) -> list[int]:
+        return [j for j in range(len(safe[k])) if math.isfinite(best[k][j])]
+
+    if last == n - 1:
+        return last, min(reached(last), key=lambda j: best[last][j]), True
+    for k in range(last, -1, -1):
+        ok = [j for j in reached(k) if safe[k][j][1] == math.inf and (waitable[k] or k == 0)]
+        if ok:
+            return k, min(ok, key=lambda j: best[k][j]), True
+    return last, max(reached(last), key=lambda j: safe[last][j][1]), False

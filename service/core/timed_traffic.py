@@ -1,0 +1,292 @@
+"""Fleet coordination over space and time: the decisions of :class:`TimedTrafficScheduler`,
+the same interface as :class:`service.core.traffic.TrafficScheduler` (``update(agents, now)``
+-> robot id -> :class:`~service.core.traffic.Decision`), by timed reservations along the
+robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
+
+* **Routes.** A navigating robot's route ahead is its remaining path from where it stands,
+  ``lookahead`` seconds long at its nominal speed, extended to the end of any narrow passage it
+  enters (:func:`service.core.traffic.stretch`); ``passage_standoff`` before a narrow passage
+  counts as narrow too (a robot waits for the passage there, out of the way of the robots
+  coming out).
+* **Coordination.** In priority order each robot plans its timing along its route (when it is
+  where; waits at safe samples) around the space-time reservations of the robots before it
+  and reserves its own: robots whose timings allow pass a crossing together; at a one-lane
+  passage the robots of one direction go while the others wait before its ends; two robots
+  meeting head-on where there is room pass side by side (the DWA); a robot without a route is a
+  standing reservation in narrow places, and every robot's current footprint is reserved until
+  it has planned. A robot yields (``Decision.yield_to``) when its timing waits: it holds before
+  ``hold_at`` [m], the sample it waits at, until the plan lets it go.
+* **Priority.** Robots with the right of way (deadlock breaker), then robots inside a narrow
+  passage, then the standing order: a robot keeps its place from one update to the next, and
+  one new to the plan enters before the first with more distance remaining (then the id).
+* **Stepping aside.** A robot without a route that stands in a navigating robot's way (that
+  robot's timing waits for it) is given the nearest spot it can reach off every route ahead
+  (``Decision.step_aside``); :meth:`TimedTrafficScheduler.occupied` tells when its place is
+  off them again (it can come back).
+* **Deadlock** (below the plan), as :class:`~service.core.traffic.TrafficScheduler`'s: a robot
+  standing still for ``deadlock_timeout`` while it yields or has a robot on its route: of it
+  and those it waits for, the one that broke the fewest deadlocks, then with less distance
+  remaining, re-plans around the others (``replan_around``) and has the right of way.
+
+State: the standing order, the deadlock breaker's, and the latest routes; two processes that
+saw the same agents in the same order of arrival reach the same decisions.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+from .options import check_number
+from .reservations import ReservationOptions, Route, Timing, plan
+from .traffic import (
+    CROSSING,
+    PASSAGE,
+    Agent,
+    Clearance,
+    Decision,
+    TrafficOptions,
+    descending,
+    stretch,
+)
+
+STEP_ASIDE = "step aside"
+
+
+@dataclass(frozen=True, slots=True)
+class TimedTrafficOptions:
+    """lookahead: how far ahead a route is planned [s at the robot's speed]; margin: gap kept
+    between two footprints [m]; time_margin: every reservation widened by this [s], plus
+    time_growth [s per s ahead]; wait_min: shorter waits are driven through [s];
+    crossing_margin: more gap where two routes cross [m];
+    deadlock_timeout: waiting longer than this is a deadlock [s]; spacing: sample spacing of
+    the routes [m]; max_passage: longest narrow passage a route is extended through [m];
+    still_speed: below this a robot counts as standing [m/s]; passage_standoff: how far before
+    a narrow passage counts as narrow [m]; turn_rate: a standing robot turns towards its path
+    at this rate before it drives [rad/s]; decel: braking deceleration [m/s^2]; aside_reach:
+    how far a robot steps aside at most [m]."""
+
+    lookahead: float = 10.0
+    margin: float = 0.15
+    time_margin: float = 0.5
+    time_growth: float = 0.05
+    wait_min: float = 0.3
+    crossing_margin: float = 0.3
+    deadlock_timeout: float = 8.0
+    spacing: float = 0.2
+    max_passage: float = 30.0
+    still_speed: float = 0.05
+    passage_standoff: float = 1.0
+    turn_rate: float = 1.0
+    decel: float = 1.0
+    aside_reach: float = 4.0
+
+    def __post_init__(self) -> None:
+        for name in ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
+                     "turn_rate", "decel", "aside_reach"):
+            check_number(self, name, positive=True)
+        for name in ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
+                     "passage_standoff"):
+            check_number(self, name, positive=False)
+
+    @property
+    def stretch(self) -> TrafficOptions:
+        """The options :func:`~service.core.traffic.stretch` reads."""
+        return TrafficOptions(lookahead=self.lookahead, margin=self.margin, spacing=self.spacing,
+                              max_passage=self.max_passage)
+
+    @property
+    def reservations(self) -> ReservationOptions:
+        return ReservationOptions(self.margin, self.time_margin, self.time_growth,
+                                  self.wait_min, self.crossing_margin)
+
+
+@dataclass
+class TimedTrafficScheduler:
+    """The decisions of the robots on one map; call :meth:`update` once per control period with
+    every robot on the map (navigating or not) and the time [s].
+
+    State kept between periods, for the deadlock breaker only (the plan itself is made afresh
+    from the agents): how long each robot has been waiting, the robots given the right of way
+    and how many deadlocks each broke; and the latest routes, for :meth:`occupied`."""
+
+    clearance: Clearance
+    options: TimedTrafficOptions = TimedTrafficOptions()
+    _waiting_since: dict[str, float] = field(default_factory=dict)
+    _right_of_way: dict[str, float] = field(default_factory=dict)
+    _breaks: Counter[str] = field(default_factory=Counter)
+    _routes: dict[str, Route] = field(default_factory=dict)
+    _order: list[str] = field(default_factory=list)
+    timings: dict[str, Timing] = field(default_factory=dict)
+    """The latest update's timing of every navigating robot (read-only)."""
+
+    def update(self, agents: Sequence[Agent], now: float) -> dict[str, Decision]:
+        """Every navigating robot's decision, and a step aside for every robot without a route
+        standing in one's way (module docstring)."""
+        self._right_of_way = {k: t for k, t in self._right_of_way.items() if t > now}
+        by_id = {a.robot_id: a for a in agents}
+        moving = [a for a in agents if a.navigating]
+        standing = [a for a in agents if not a.navigating]
+        other_radius = max((a.radius for a in agents), default=0.0)
+        routes = {a.robot_id: self._route(a, other_radius) for a in moving}
+        order = self._order_of(moving, other_radius)
+        parked = [_parked(a) for a in standing]
+        self._routes = routes
+        self.timings = plan([routes[a.robot_id] for a in order] + parked,
+                            self.options.reservations)
+        decisions = {a.robot_id: self._decision(routes[a.robot_id], self.timings[a.robot_id])
+                     for a in moving}
+        waits = {a.robot_id: self._obstructions(a, routes[a.robot_id], agents) for a in moving}
+        for rid, d in decisions.items():
+            if d.yield_to is not None:
+                waits[rid].add(d.yield_to)
+        for a in standing:
+            blocked = sorted(rid for rid, d in decisions.items() if d.yield_to == a.robot_id)
+            if blocked and not a.stale:
+                spot = self._aside(a, agents)
+                if spot is not None:
+                    decisions[a.robot_id] = Decision(blocked[0], math.inf, STEP_ASIDE,
+                                                     step_aside=spot)
+        still = self.options.still_speed
+        for rid, targets in waits.items():
+            if targets and abs(by_id[rid].v) <= still and rid not in self._right_of_way:
+                self._waiting_since.setdefault(rid, now)
+            else:
+                self._waiting_since.pop(rid, None)
+        self._break_deadlock(waits, by_id, decisions, now)
+        return decisions
+
+    def _order_of(self, moving: Sequence[Agent], other_radius: float) -> list[Agent]:
+        """The priority order (module docstring): robots keep their places from one update to
+        the next; a robot new to the plan enters before the first with more distance
+        remaining (then the larger id); robots with the right of way, then robots inside a
+        narrow passage, go before the others, in that order."""
+        by_id = {a.robot_id: a for a in moving}
+        order = [rid for rid in self._order if rid in by_id]
+        for a in sorted((a for a in moving if a.robot_id not in order),
+                        key=lambda a: (a.distance_remaining, a.robot_id)):
+            key = (a.distance_remaining, a.robot_id)
+            at = next((n for n, rid in enumerate(order)
+                       if (by_id[rid].distance_remaining, rid) > key), len(order))
+            order.insert(at, a.robot_id)
+        self._order = order
+        return sorted((by_id[rid] for rid in order), key=lambda a: (
+            a.robot_id not in self._right_of_way,
+            not inside(a, self.clearance, other_radius, self.options.margin)))
+
+    def occupied(self, x: float, y: float, radius: float) -> bool:
+        """Whether a footprint of ``radius`` [m] at ``(x, y)`` would stand on a navigating
+        robot's route ahead, as the latest update saw them."""
+        return any((np.hypot(r.points[:, 0] - x, r.points[:, 1] - y)
+                    < r.radius + radius + self.options.margin).any()
+                   for r in self._routes.values())
+
+    def _route(self, agent: Agent, other_radius: float) -> Route:
+        o = self.options
+        st = stretch(agent, self.clearance, other_radius, o.stretch)
+        reach = max(int(round(o.passage_standoff / o.spacing)), 0)
+        zone = ndimage.binary_dilation(st.narrow, np.ones(2 * reach + 1, dtype=bool)) \
+            if reach and st.narrow.any() else st.narrow
+        delay = 0.0
+        if abs(agent.v) <= o.still_speed:
+            turn = math.atan2(st.tangent[0, 1], st.tangent[0, 0]) - agent.theta
+            delay = abs(math.remainder(turn, math.tau)) / o.turn_rate
+        ends = agent.distance_remaining <= float(st.s[-1]) + o.spacing
+        return Route(agent.robot_id, st.points, st.s, st.tangent, zone, agent.radius,
+                     agent.speed, delay, agent.v * agent.v / (2.0 * o.decel), ends)
+
+    def _decision(self, route: Route, timing: Timing) -> Decision:
+        if timing.wait is None:
+            return Decision()
+        return Decision(timing.blocker, float(route.s[timing.wait]),
+                        PASSAGE if timing.passage else CROSSING)
+
+    def _aside(self, agent: Agent, agents: Sequence[Agent]) -> tuple[float, float] | None:
+        """The nearest spot to ``agent`` it can reach (connected free space within
+        ``aside_reach``) where its footprint is off every route ahead and off the others."""
+        o = self.options
+        n = int(o.aside_reach / 0.1)
+        axis = np.arange(-n, n + 1) * 0.1
+        gx, gy = np.meshgrid(agent.x + axis, agent.y + axis)
+        points = np.column_stack([gx.ravel(), gy.ravel()])
+        free = (self.clearance(points) >= agent.radius + o.margin).reshape(gx.shape)
+        labels, _ = ndimage.label(free)
+        home = labels[n, n]
+        if home == 0:
+            return None
+        ok = (labels == home).ravel()
+        routes = [r.points for r in self._routes.values()]
+        if routes:
+            tree = cKDTree(np.vstack(routes))
+            ok &= tree.query(points)[0] >= agent.radius + max(r.radius for r in
+                                                              self._routes.values()) \
+                + 2.0 * o.margin
+        for b in agents:
+            if b.robot_id != agent.robot_id:
+                ok &= np.hypot(points[:, 0] - b.x, points[:, 1] - b.y) >= \
+                    agent.radius + b.radius + 2.0 * o.margin
+        if not ok.any():
+            return None
+        d = np.hypot(points[:, 0] - agent.x, points[:, 1] - agent.y)
+        best = int(np.argmin(np.where(ok, d, np.inf)))
+        return float(points[best, 0]), float(points[best, 1])
+
+    def _obstructions(self, a: Agent, route: Route, agents: Sequence[Agent]) -> set[str]:
+        """Robots whose footprint stands on the route ahead of ``a`` while ``a`` stands still."""
+        if abs(a.v) > self.options.still_speed:
+            return set()
+        found = set()
+        for b in agents:
+            if b.robot_id == a.robot_id:
+                continue
+            d = np.hypot(route.points[:, 0] - b.x, route.points[:, 1] - b.y)
+            if (d < a.radius + b.radius + self.options.margin).any():
+                found.add(b.robot_id)
+        return found
+
+    def _break_deadlock(self, waits: dict[str, set[str]], by_id: dict[str, Agent],
+                        decisions: dict[str, Decision], now: float) -> None:
+        """The first robot waiting longer than ``deadlock_timeout``: of it and those it waits
+        for, the one that broke the fewest deadlocks so far (so that a break that did not help
+        is followed by another robot's), then with less distance remaining, then the larger id,
+        re-plans around the others and has the right of way for ``deadlock_timeout``
+        (everybody plans after it)."""
+        overdue = sorted(rid for rid, since in self._waiting_since.items()
+                         if now - since > self.options.deadlock_timeout and rid in decisions)
+        for rid in overdue:
+            group = {rid, *waits.get(rid, ())}
+            members = [by_id[m] for m in sorted(group) if m in waits
+                       and m not in self._right_of_way]
+            if not members:
+                continue
+            loser = min(members, key=lambda a: (self._breaks[a.robot_id], a.distance_remaining,
+                                                descending(a.robot_id)))
+            self._breaks[loser.robot_id] += 1
+            around = tuple(sorted(g for g in group | waits.get(loser.robot_id, set())
+                                  if g != loser.robot_id and g in by_id))
+            decisions[loser.robot_id] = Decision(replan_around=around)
+            self._right_of_way[loser.robot_id] = now + self.options.deadlock_timeout
+            for m in group:
+                self._waiting_since.pop(m, None)
+            return
+
+
+def inside(agent: Agent, clearance: Clearance, other_radius: float,
+                   margin: float) -> bool:
+    """Whether ``agent`` stands inside a narrow passage (no room beside it for another robot
+    of ``other_radius`` [m])."""
+    here = np.array([[agent.x, agent.y]])
+    return bool(clearance(here)[0] < agent.radius + 2.0 * other_radius + margin)
+
+
+def _parked(agent: Agent) -> Route:
+    """A robot without a route (or stale) as a reservation standing for ever where it is."""
+    return Route(agent.robot_id, np.array([[agent.x, agent.y]]), np.zeros(1),
+                 np.array([[math.cos(agent.theta), math.sin(agent.theta)]]),
+                 np.ones(1, dtype=bool), agent.radius, 0.0, parked=True)
