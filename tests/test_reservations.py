@@ -1,0 +1,145 @@
+"""Timed reservations along routes (service.core.reservations) and the scheduler built on them
+(service.core.timed_traffic), in plain values: no two robots reserved into the same space at the
+same time, waits before a one-lane passage's ends, crossings passed together when the timings
+allow, a robot standing in a passage is asked to step aside."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from service.core.reservations import ReservationOptions, Route, Timing, plan
+from service.core.timed_traffic import STEP_ASIDE, TimedTrafficScheduler
+from service.core.traffic import PASSAGE, Agent
+
+OPTIONS = ReservationOptions()
+RADIUS = 0.2
+
+
+def line(rid: str, start: tuple[float, float], end: tuple[float, float], *,
+         narrow: float = 0.0, spacing: float = 0.2, speed: float = 0.5) -> Route:
+    """A straight route from ``start`` to ``end``; samples with |x| < ``narrow`` are narrow."""
+    a, b = np.array(start, dtype=float), np.array(end, dtype=float)
+    length = float(np.hypot(*(b - a)))
+    s = np.arange(0.0, length + 1e-9, spacing)
+    u = (b - a) / length
+    points = a + s[:, None] * u
+    return Route(rid, points, s, np.tile(u, (len(s), 1)), np.abs(points[:, 0]) < narrow,
+                 RADIUS, speed)
+
+
+def overlapping(routes: list[Route], timings: dict[str, Timing]) -> list[tuple[str, str]]:
+    """Pairs of robots whose reserved windows overlap at samples closer than two footprints
+    and the margin (where their conflict counts: not head-on in wide space)."""
+    found = []
+    for i, a in enumerate(routes):
+        for b in routes[i + 1:]:
+            ta, tb = timings[a.robot_id], timings[b.robot_id]
+            for k in range(ta.reach + 1):
+                for m in range(tb.reach + 1):
+                    d = float(np.hypot(*(a.points[k] - b.points[m])))
+                    if d >= 2 * RADIUS + OPTIONS.margin:
+                        continue
+                    head_on = float(a.tangent[k] @ b.tangent[m]) < -0.95
+                    if head_on and not (a.narrow[k] or b.narrow[m]):
+                        continue
+                    if ta.arrive[k] <= tb.leave[m] and tb.arrive[m] <= ta.leave[k]:
+                        found.append((a.robot_id, b.robot_id))
+    return found
+
+
+def test_crossing_robots_timed_apart_both_drive_through() -> None:
+    a = line("a", (-4.0, 0.0), (4.0, 0.0))
+    b = line("b", (0.0, -7.0), (0.0, 4.0))  # reaches the crossing 6 s after a
+    timings = plan([a, b], OPTIONS)
+    assert timings["a"].wait is None and timings["b"].wait is None
+    assert overlapping([a, b], timings) == []
+
+
+def test_crossing_robots_at_once_the_lower_one_waits_before_the_crossing() -> None:
+    a = line("a", (-4.0, 0.0), (4.0, 0.0))
+    b = line("b", (0.0, -4.0), (0.0, 4.0))
+    timings = plan([a, b], OPTIONS)
+    assert timings["a"].wait is None
+    wait = timings["b"].wait
+    assert wait is not None and timings["b"].blocker == "a"
+    y = b.points[wait, 1]
+    assert y < -(2 * RADIUS + OPTIONS.margin)  # off a's way while a passes
+    assert overlapping([a, b], timings) == []
+
+
+def test_many_crossing_robots_are_never_reserved_into_one_place_at_once() -> None:
+    n = 8
+    routes = []
+    for k in range(n):
+        p = 6.0 * np.array([math.cos(2 * math.pi * k / n), math.sin(2 * math.pi * k / n)])
+        routes.append(line(f"r{k}", (p[0], p[1]), (-p[0], -p[1])))
+    timings = plan(routes, OPTIONS)
+    assert set(timings) == {r.robot_id for r in routes}
+    assert overlapping(routes, timings) == []
+
+
+def test_a_one_lane_passage_is_used_by_one_direction_and_the_other_waits_outside() -> None:
+    east = line("east", (-6.0, 0.0), (6.0, 0.0), narrow=3.0)
+    west = line("west", (6.5, 0.0), (-6.0, 0.0), narrow=3.0)
+    timings = plan([east, west], OPTIONS)
+    assert timings["east"].wait is None
+    wait = timings["west"].wait
+    assert wait is not None and timings["west"].blocker == "east"
+    assert west.points[wait, 0] >= 3.0  # before the passage's end, not inside
+    assert overlapping([east, west], timings) == []
+
+
+def test_head_on_in_wide_space_is_left_to_the_dwa() -> None:
+    a = line("a", (-4.0, 0.0), (4.0, 0.0))
+    b = line("b", (4.0, 0.0), (-4.0, 0.0))
+    timings = plan([a, b], OPTIONS)
+    assert timings["a"].wait is None and timings["b"].wait is None
+
+
+def test_a_robot_parked_in_a_passage_stops_the_route_before_it() -> None:
+    a = line("a", (-6.0, 0.0), (6.0, 0.0), narrow=3.0)
+    parked = Route("idle", np.array([[1.0, 0.0]]), np.zeros(1), np.array([[1.0, 0.0]]),
+                   np.ones(1, dtype=bool), RADIUS, 0.0, parked=True)
+    timings = plan([a, parked], OPTIONS)
+    t = timings["a"]
+    assert "idle" not in timings and t.blocker == "idle"
+    assert a.points[t.reach, 0] < 1.0 - 2 * RADIUS
+
+
+def test_the_plan_is_a_function_of_its_input() -> None:
+    routes = [line("a", (-4.0, 0.0), (4.0, 0.0)), line("b", (0.0, -4.0), (0.0, 4.0)),
+              line("c", (-3.0, -3.0), (3.0, 3.0))]
+    first, second = plan(routes, OPTIONS), plan(list(routes), OPTIONS)
+    for rid in first:
+        assert np.array_equal(first[rid].arrive, second[rid].arrive, equal_nan=True)
+        assert first[rid].wait == second[rid].wait
+
+
+def corridor(half_width: float):
+    """A corridor along the x axis, ``2 * half_width`` wide for |x| <= 5, open beyond."""
+    def clearance(points: np.ndarray) -> np.ndarray:
+        inside = np.abs(points[:, 0]) <= 5.0
+        return np.where(inside, half_width - np.abs(points[:, 1]),
+                        np.minimum(50.0, np.abs(points[:, 0]) - 5.0 + 10.0))
+    return clearance
+
+
+def test_scheduler_holds_the_robot_at_the_passage_end_and_steps_an_idle_one_aside() -> None:
+    sched = TimedTrafficScheduler(corridor(0.4))
+    inside = Agent("in", -2.0, 0.0, 0.0, 0.5, RADIUS, np.array([[8.0, 0.0]]), 0.5, 10.0)
+    outside = Agent("out", 8.0, 0.0, math.pi, 0.0, RADIUS, np.array([[-8.0, 0.0]]), 0.5, 16.0)
+    decisions = sched.update([inside, outside], 0.0)
+    assert not decisions["in"].yielding
+    out = decisions["out"]
+    assert out.yield_to == "in" and out.kind == PASSAGE
+    assert 8.0 - out.hold_at >= 5.0 - 1e-6  # it stops before the passage's end at x = 5
+    idle = Agent("idle", 2.0, 0.0, 0.0, 0.0, RADIUS)
+    decisions = sched.update([inside, idle], 0.1)
+    assert decisions["in"].yield_to == "idle"
+    aside = decisions["idle"]
+    assert aside.kind == STEP_ASIDE and aside.step_aside is not None
+    x, y = aside.step_aside
+    assert abs(x) > 5.0  # out of the passage, off the route
+    assert not sched.occupied(x, y, RADIUS) and sched.occupied(2.0, 0.0, RADIUS)
