@@ -22,9 +22,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from service.core import GridMap, RobotState, Twist
-from service.core.navigator import FusionNavigator
+from service.core.nav.navigator import FusionNavigator
 from service.core.timed_traffic import TimedTrafficOptions, TimedTrafficScheduler
 from service.core.traffic import (
+    NO_ROUTE,
     Agent,
     Decision,
     TrafficOptions,
@@ -263,10 +264,8 @@ def _run_errands(grid: GridMap, opts: RunOptions,
 
 
 def _agent(rid: str, s: RobotState, radius: float, nav: FusionNavigator | None) -> Agent:
-    path, speed, remaining = None, 0.5, 0.0
-    if nav is not None:
-        path, speed, remaining = route_of(nav)
-    return Agent(rid, s.x, s.y, s.theta, s.v, radius, path, speed, remaining)
+    ahead = route_of(nav) if nav is not None else NO_ROUTE
+    return Agent(rid, s.x, s.y, s.theta, s.v, radius, *ahead)
 
 
 def _min_separation(states: dict[str, RobotState], radius: dict[str, float]) -> float:

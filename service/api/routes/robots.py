@@ -35,15 +35,15 @@ from service import convert
 from service.control import ControlError, ControlOptions, ControlPlane
 from service.control.coordination import CoordinationOptions, Coordinator
 from service.control.registry import RegistryLimits, RobotRegistry
-from service.core import GridMap, InvalidOptions
+from service.core import InvalidOptions
 from service.settings import Settings
 
-from .auth import require
-from .deps import Runtime, control_part
-from .errors import ServiceError, problem_responses
-from .metrics import Metrics
-from .responses import model_response
-from .runtime import PlanningRuntime
+from ..auth import require
+from ..deps import Runtime, control_part
+from ..errors import ServiceError, problem_responses
+from ..metrics import Metrics
+from ..responses import model_response
+from ..runtime import PlanningRuntime
 
 log = logging.getLogger(__name__)
 
@@ -75,17 +75,10 @@ def control_plane(settings: Settings) -> ControlPlane:
 
 def coordinator(plane: ControlPlane, runtime: PlanningRuntime) -> Coordinator:
     """The plane's coordinator on the runtime's store: navigations and leases in the store,
-    maps through the runtime's cache."""
-    def load_grid(map_id: str) -> GridMap:
-        grid = runtime.cache.get(map_id)
-        if grid is None:
-            grid = runtime.store.load(map_id)
-            runtime.cache.put(map_id, grid)
-        return grid
-
+    maps through the runtime's cache (validated against the store on use)."""
     settings = runtime.settings
     tick = min(0.1, 1.0 / settings.control_rate)
-    return Coordinator(plane, runtime.store, load_grid,  # type: ignore[arg-type]
+    return Coordinator(plane, runtime.store, runtime.load_grid,  # type: ignore[arg-type]
                        default_budget_ms=settings.default_time_budget_ms,
                        options=CoordinationOptions(lease_ttl=settings.lease_ttl, tick=tick))
 
@@ -190,8 +183,8 @@ def register_metrics(app: FastAPI) -> None:
 
 def create_robot_app(settings: Settings | None = None) -> FastAPI:
     """The planning service with the robot endpoints and the Zenoh control plane."""
-    from .app import create_app
-    from .routes import viewer
+    from ..app import create_app
+    from . import viewer
 
     return create_app(settings,
                       extra_routers=[router, viewer.recordings_router, viewer.live_router],
