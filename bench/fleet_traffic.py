@@ -1,21 +1,37 @@
 """Fleet traffic benchmark: several robots on one map, in simulated time, seeing and yielding to
-each other (``service.offline_fleet``): ``python -m bench fleet-traffic [--quick]``.
+each other (``service.offline_fleet``): ``python -m bench fleet-traffic [--quick] [--method
+yield|timed|both]``.
 
-Scenarios: 4 robots swapping the diagonal corners of the paper's scene 2; 8 robots crossing an
-open 20 m x 20 m map to the opposite side of a circle; two robots head-on in a 2 m wide, 10 m
-long corridor; one robot standing still in the middle of another's path; and random goals for
+Scenarios: 4 robots swapping the diagonal corners of the paper's scene 2; N = 8 / 16 / 32
+robots crossing an open 20 m x 20 m map to the opposite side of a circle; two robots head-on in
+a 2 m wide, 10 m long corridor; one robot standing still in the middle of another's path; a
+one-lane aisle (1 m wide, 6 m long) with 3 robots from each end; a four-way intersection of 2 m
+corridors with 3 robots in each of 4 streams; a warehouse (shelf rows with 1.2 m aisles, a
+3.6 m cross aisle at each end) with 16 and 32 robots on random pick tasks (from the cross
+aisles to a pick face in an aisle, then to a drop spot in a cross aisle); random goals for
 N = 2, 4, 8, 16 robots on an open and on a room map (seeded). Each robot is also driven alone
-on the same map (its solo time). Reported per scenario: arrival rate, robot-robot contacts and
-the smallest gap between two footprints, the mean travel time against the solo one, the time
-spent yielding, the longest any robot stood still on its way (``wait``) and the deadlocks
-broken.
+on the same map (its solo time). ``--method``: the coordination, the pairwise yield rule
+(``yield``, the service's default, :mod:`service.core.traffic`) or timed reservations along
+routes (``timed``, :mod:`service.core.timed_traffic`), or both as peers in one run.
 
-Targets: 100 % arrival, 0 contacts, mean travel time at most 1.3x the solo time for N = 8 (the
-random 8-robot runs, and the 8-robot crossing, checked apart). In simulated time no period can
-be missed; ``over budget`` is the share of control periods whose service work (the traffic rule
-and every navigator's step) took longer than the period of wall time, which one replica
-driving these robots in real time would miss. ``bench fleet`` and ``bench zenoh`` measure the
-periods missed by the real service.
+Reported per scenario: arrival rate, robot-robot contacts and the smallest gap between two
+footprints, the makespan and the mean travel time against the solo one, the time spent
+yielding, the longest any robot stood still on its way (``wait``), the deadlocks broken and the
+coordination's wall time per control period (mean and max). A MAPF peer row (``pymapf``)
+solves the warehouse instance with 16 robots on a 1.2 m grid
+(one cell per aisle width, unit moves at 0.5 m/s: 2.4 s per step) and compares its sum of
+costs with the fleet's sum of travel times to the pick faces (continuous robots that accelerate
+and turn against a discrete solver: a reference, not a like-for-like race). The peer is
+``pymapf``'s prioritized planning with space-time A*: its LaCAM and PIBT return no solution for
+this instance within their 10 s limit (one-cell aisles). A last row times
+the coordination alone for 50 robots on one map (a 50-robot circle a third of the way in).
+
+Targets (issue 20): 100 % arrival, 0 contacts, 0 deadlocks and no wait above 15 s in every
+scenario; mean travel time / solo <= 1.20x for the 8-robot circle, <= 1.30x for 16, <= 1.45x
+for 32, <= 1.15x for 16 random goals (worst map), <= 1.30x for the 32-robot warehouse, <= 1.05x
+for the corner swap and the head-on corridor; coordination <= 5 ms per period for 50 robots.
+Each is checked for every method run. In simulated time no period can be missed; ``bench
+fleet`` and ``bench zenoh`` measure the periods missed by the real service.
 """
 
 from __future__ import annotations
@@ -36,6 +52,8 @@ from service.core import GridMap
 from service.core.dwa import DWAOptions
 from service.core.options import PlannerOptions
 from service.core.scenes import make_scene
+from service.core.timed_traffic import TimedTrafficOptions, TimedTrafficScheduler
+from service.core.traffic import Agent, TrafficScheduler
 from service.offline import RunOptions
 from service.offline_fleet import FleetOutcome, FleetRobot, run_fleet
 
@@ -146,12 +164,93 @@ def random_goals(grid: GridMap, n: int, seed: int) -> list[FleetRobot]:
                            for s, g in zip(starts, goals, strict=True)])
 
 
+def one_lane_aisle() -> tuple[GridMap, list[FleetRobot]]:
+    """16 m x 8 m: two halls joined by a 1 m wide, 6 m long aisle along y = 4; three robots in
+    each hall bound for the other one."""
+    data = walled(16.0, 8.0)
+    data[:35, 50:110] = 100
+    data[45:, 50:110] = 100
+    west = [(1.5, 2.5), (1.5, 4.0), (1.5, 5.5)]
+    east = [(14.5, 2.5), (14.5, 4.0), (14.5, 5.5)]
+    pairs = [(w, (e[0] - 1.0, e[1])) for w, e in zip(west, east, strict=True)] + \
+        [(e, (w[0] + 1.0, w[1])) for w, e in zip(west, east, strict=True)]
+    return GridMap(data, 0.1), robots_between(pairs)
+
+
+def intersection() -> tuple[GridMap, list[FleetRobot]]:
+    """20 m x 20 m: two 2 m corridors crossing at the centre; four streams of three robots,
+    each crossing straight to the far end of its corridor."""
+    data = np.full((200, 200), 100, dtype=np.int8)
+    data[90:110, 1:199] = 0
+    data[1:199, 90:110] = 0
+    pairs = []
+    for k in range(3):
+        d = 1.0 + 1.2 * k  # along the arm, from its end
+        lane = 9.5 if k % 2 == 0 else 10.5
+        pairs += [((d, lane), (19.0 - k * 1.2, lane)), ((20.0 - d, 20.0 - lane),
+                                                        (1.0 + k * 1.2, 20.0 - lane)),
+                  ((20.0 - lane, d), (20.0 - lane, 19.0 - k * 1.2)),
+                  ((lane, 20.0 - d), (lane, 1.0 + k * 1.2))]
+    return GridMap(data, 0.1), robots_between(pairs)
+
+
+CELL = 1.2  # [m] the warehouse's module: an aisle's width, a shelf's depth
+ROWS, COLS = 13, 20  # even rows are aisles, odd rows shelves in columns 3..16
+
+
+def warehouse_cells() -> np.ndarray:
+    """The warehouse as cells of ``CELL``: 1 = shelf."""
+    cells = np.zeros((ROWS, COLS), dtype=np.int8)
+    cells[1::2, 3:17] = 1
+    return cells
+
+
+def warehouse_map() -> GridMap:
+    """Shelf rows (1.2 m deep) with 1.2 m aisles between them, a 3.6 m cross aisle at each end,
+    a wall around: 24.2 m x 15.8 m."""
+    k = round(CELL / 0.1)
+    data = np.kron(warehouse_cells(), np.ones((k, k), dtype=np.int8)) * 100
+    data = np.pad(data, 1, constant_values=100)
+    return GridMap(data.astype(np.int8), 0.1)
+
+
+def cell_centre(row: int, col: int) -> tuple[float, float]:
+    return 0.1 + CELL * (col + 0.5), 0.1 + CELL * (row + 0.5)
+
+
+def warehouse_picks(n: int, seed: int, drop: bool = True
+                    ) -> tuple[GridMap, list[FleetRobot], list[tuple[tuple[int, int], ...]]]:
+    """``n`` robots on random pick tasks: from a cross-aisle cell to a pick face (an aisle cell
+    between shelves, one robot per cell), then (``drop``) to a free cross-aisle cell; also each
+    one's (start, pick) cells for the MAPF peer."""
+    rng = np.random.default_rng(seed)
+    cross = [(r, c) for r in range(0, ROWS) for c in (0, 1, 2, 17, 18, 19)]
+    faces = [(r, c) for r in range(0, ROWS, 2) for c in range(3, 17)]
+    spots = [cross[i] for i in rng.permutation(len(cross))[:2 * n]]
+    picks = [faces[i] for i in rng.permutation(len(faces))[:n]]
+    robots, cells = [], []
+    for i in range(n):
+        s, p, d = spots[i], picks[i], spots[n + i]
+        start, pick = cell_centre(*s), cell_centre(*p)
+        via = (pick,) if drop else ()
+        goal = cell_centre(*d) if drop else pick
+        robots.append(FleetRobot(f"r{i}", (*start, heading(start, pick)), goal, via))
+        cells.append((s, p))
+    return warehouse_map(), robots, cells
+
+
 @dataclass
 class Row:
     name: str
+    method: str
     n: int
     outcome: FleetOutcome
     solo: dict[str, float]
+
+    @property
+    def wait(self) -> float:
+        """The longest any navigating robot stood still on its way [s]."""
+        return max(self.outcome.robots[r].longest_wait for r in self.navigating)
 
     @property
     def navigating(self) -> list[str]:
@@ -186,48 +285,143 @@ def solo_times(grid: GridMap, robots: Sequence[FleetRobot]) -> dict[str, float]:
     return out
 
 
-def run(name: str, grid: GridMap, robots: list[FleetRobot]) -> Row:
+METHODS = {"yield": None, "timed": TimedTrafficOptions()}
+HEADER = (f"{'scenario':34}{'method':>7}{'N':>4}{'arrived':>9}{'contacts':>9}{'min gap m':>10}"
+          f"{'makespan s':>11}{'time/solo':>10}{'yield s':>9}{'wait s':>8}{'deadlocks':>10}"
+          f"{'coord ms':>14}{'wall s':>8}")
+
+
+def run(name: str, grid: GridMap, robots: list[FleetRobot], methods: Sequence[str]
+        ) -> list[Row]:
+    """``robots`` on ``grid`` with each of ``methods``, against one solo run each."""
+    solo = solo_times(grid, robots)
+    rows = []
+    for method in methods:
+        t0 = time.perf_counter()
+        outcome = run_fleet(grid, robots, options=OPTIONS, max_time=MAX_TIME,
+                            timed=METHODS[method])
+        row = Row(name, method, len(robots), outcome, solo)
+        coord = np.array(outcome.coordination) * 1e3
+        print(f"{name:34}{method:>7}{row.n:>4}{100 * row.arrival:>8.0f}%{outcome.contacts:>9}"
+              f"{outcome.min_separation:>10.3f}{outcome.time:>11.1f}{row.time_ratio:>10.2f}"
+              f"{row.yield_time:>9.1f}{row.wait:>8.1f}{outcome.deadlocks:>10}"
+              f"{np.mean(coord):>7.1f}/{np.max(coord):<6.0f}{time.perf_counter() - t0:>8.0f}",
+              flush=True)
+        rows.append(row)
+    return rows
+
+
+def mapf_peer(methods: Sequence[str]) -> tuple[float, dict[str, float]]:
+    """The warehouse instance with 16 robots, start to pick face only, solved by ``pymapf``'s
+    prioritized planning (its LaCAM and PIBT return no solution for it within their 10 s
+    limit: one-cell aisles) on the cell grid (sum of costs [s] at ``CELL`` / 0.5 m/s per step) and driven by the
+    fleet with each method (sum of travel times [s]); NaN when ``pymapf`` is missing or a
+    robot did not arrive."""
+    try:
+        import pymapf
+    except ImportError:
+        print("MAPF peer: pymapf is not installed (pip install -e '.[bench]')")
+        return math.nan, {m: math.nan for m in methods}
+    grid, robots, cells = warehouse_picks(16, seed=3, drop=False)
+    problem = pymapf.MAPFProblem(pymapf.GridMap(warehouse_cells().tolist()), [
+        pymapf.Agent(r.robot_id, s, p) for r, (s, p) in zip(robots, cells, strict=True)])
     t0 = time.perf_counter()
-    outcome = run_fleet(grid, robots, options=OPTIONS, max_time=MAX_TIME)
-    row = Row(name, len(robots), outcome, solo_times(grid, robots))
-    over = 100 * outcome.over_budget / max(outcome.periods, 1)
-    wait = max(outcome.robots[r].longest_wait for r in row.navigating)
-    print(f"{name:28}{row.n:>4}{100 * row.arrival:>9.0f}%{outcome.contacts:>9}"
-          f"{outcome.min_separation:>10.3f}{row.time_ratio:>11.2f}{row.yield_time:>10.1f}"
-          f"{wait:>10.1f}{outcome.deadlocks:>10}{over:>11.2f}%{time.perf_counter() - t0:>8.0f}",
-          flush=True)
-    return row
+    solution = pymapf.solve(problem, "prioritized")
+    solve_ms = (time.perf_counter() - t0) * 1e3
+    step = CELL / 0.5
+    peer = float(solution.sum_of_costs) * step
+    ours = {}
+    for row in run("warehouse, to the pick faces (peer)", grid, robots, methods):
+        ok = row.arrival == 1.0
+        ours[row.method] = sum(row.outcome.robots[r].travel_time for r in row.navigating) \
+            if ok else math.nan
+    print(f"{'MAPF peer: pymapf, 1.2 m grid':34}{'PP':>7}{16:>4}{'100':>8}%"
+          f"{'-':>9}{'-':>10}{solution.makespan * step:>11.1f}{'':>10}{'':>9}{'':>8}{'-':>10}"
+          f"{solve_ms:>7.0f} solve", flush=True)
+    for method, total in ours.items():
+        print(f"  sum of costs: fleet ({method}) {total:.1f} s, pymapf PP {peer:.1f} s "
+              f"({peer / step:.0f} steps of {step:.1f} s): ratio {total / peer:.2f}x")
+    return peer, ours
+
+
+def coordination_cost(n: int = 50, repeat: int = 10) -> dict[str, float]:
+    """Median wall time [ms] of one coordination update for ``n`` robots of a circle crossing
+    a third of the way in (every robot navigating, all near each other), per method."""
+    grid, robots = circle_crossing(n)
+    agents = []
+    for r in robots:
+        assert r.goal is not None
+        (sx, sy, theta), (gx, gy) = r.start, r.goal
+        x, y = sx + (gx - sx) / 3.0, sy + (gy - sy) / 3.0
+        agents.append(Agent(r.robot_id, x, y, theta, 0.5, RADIUS, np.array([[gx, gy]]), 0.5,
+                            math.hypot(gx - x, gy - y)))
+    out = {}
+    for method, scheduler in (("yield", TrafficScheduler(grid.clearance_at)),
+                              ("timed", TimedTrafficScheduler(grid.clearance_at))):
+        times = []
+        for k in range(repeat):
+            t0 = time.perf_counter()
+            scheduler.update(agents, 0.1 * k)
+            times.append(time.perf_counter() - t0)
+        out[method] = float(np.median(times)) * 1e3
+    print(f"coordination for {n} robots on one map (median of {repeat} updates): " +
+          ", ".join(f"{m} {ms:.1f} ms" for m, ms in out.items()), flush=True)
+    return out
 
 
 def main(argv: Sequence[str] = ()) -> int:
     """Print the table and the targets; 1 when a target is missed."""
     cli = argparse.ArgumentParser(prog="python -m bench fleet-traffic")
     cli.add_argument("--quick", action="store_true",
-                     help="the named scenarios and N <= 8 only (default: everything)")
+                     help="the named scenarios with N <= 8 only (default: everything)")
+    cli.add_argument("--method", choices=("yield", "timed", "both"), default="both",
+                     help="the coordination to run (default: both, as peers)")
     args = cli.parse_args(list(argv))
+    methods = ("yield", "timed") if args.method == "both" else (args.method,)
     print(f"fleet traffic in simulated time; robot radius {RADIUS} m, 0.5 m/s; load average "
           f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs", flush=True)
-    print(f"{'scenario':28}{'N':>4}{'arrived':>10}{'contacts':>9}{'min gap m':>10}"
-          f"{'time/solo':>11}{'yield s':>10}{'wait s':>10}{'deadlocks':>10}{'over budget':>12}"
-          f"{'wall s':>8}")
-    rows = [run("scene 2, swap corners", *swap_corners()),
-            run("open 20 m, circle crossing", *circle_crossing(8)),
-            run("corridor 2 m, head-on", *corridor_head_on()),
-            run("open, one robot standing", *standing_in_the_way())]
+    print(HEADER)
+    rows = [*run("scene 2, swap corners", *swap_corners(), methods),
+            *run("corridor 2 m, head-on", *corridor_head_on(), methods),
+            *run("open, one robot standing", *standing_in_the_way(), methods),
+            *run("one-lane aisle 1 m, both ends", *one_lane_aisle(), methods),
+            *run("four-way intersection, 4 streams", *intersection(), methods)]
+    for n in (8,) if args.quick else (8, 16, 32):
+        rows += run(f"open 20 m, circle crossing {n}", *circle_crossing(n), methods)
+    for n in () if args.quick else (16, 32):
+        grid, robots, _ = warehouse_picks(n, seed=n)
+        rows += run(f"warehouse, pick tasks {n}", grid, robots, methods)
     sizes = (2, 4, 8) if args.quick else (2, 4, 8, 16)
     for kind, make in (("open", open_map), ("rooms", room_map)):
         grid = make()
-        rows += [run(f"{kind} 20 m, random goals", grid, random_goals(grid, n, seed=7 + n))
-                 for n in sizes]
+        for n in sizes:
+            rows += run(f"{kind} 20 m, random goals {n}", grid, random_goals(grid, n, seed=7 + n),
+                        methods)
+    if not args.quick:
+        mapf_peer(methods)
+    cost = coordination_cost()
     targets = Targets()
-    targets.check("arrival, every scenario", 100 * min(r.arrival for r in rows), ">=", 100, "%")
-    targets.check("robot-robot contacts, every scenario",
-                  sum(r.outcome.contacts for r in rows), "<=", 0)
-    eight = [r.time_ratio for r in rows if r.n == 8 and "random" in r.name]
-    targets.check("mean travel time / solo, N = 8 random goals (worst map)", max(eight), "<=",
-                  1.3, "x")
-    targets.check("mean travel time / solo, N = 8 circle crossing", rows[1].time_ratio, "<=",
-                  1.3, "x")
+    for method in methods:
+        mine = [r for r in rows if r.method == method]
+        targets.check(f"{method}: arrival, every scenario", 100 * min(r.arrival for r in mine),
+                      ">=", 100, "%")
+        targets.check(f"{method}: robot-robot contacts, every scenario",
+                      sum(r.outcome.contacts for r in mine), "<=", 0)
+        targets.check(f"{method}: deadlocks, every scenario",
+                      sum(r.outcome.deadlocks for r in mine), "<=", 0)
+        targets.check(f"{method}: longest wait, every scenario", max(r.wait for r in mine),
+                      "<=", 15, "s")
+        for label, limit in (("circle crossing 8", 1.20), ("circle crossing 16", 1.30),
+                             ("circle crossing 32", 1.45), ("warehouse, pick tasks 32", 1.30),
+                             ("swap corners", 1.05), ("corridor 2 m, head-on", 1.05)):
+            found = [r.time_ratio for r in mine if r.name.endswith(label)]
+            targets.check(f"{method}: mean travel time / solo, {label}",
+                          found[0] if found else None, "<=", limit, "x")
+        sixteen = [r.time_ratio for r in mine if r.name.endswith("random goals 16")]
+        targets.check(f"{method}: mean travel time / solo, 16 random goals (worst map)",
+                      max(sixteen) if sixteen else None, "<=", 1.15, "x")
+        targets.check(f"{method}: coordination per period, 50 robots", cost[method], "<=", 5,
+                      "ms")
     targets.print()
     return targets.exit_code()
 

@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -92,6 +92,7 @@ class Timing:
     blocker: str | None
     passage: bool
     feasible: bool = True
+    promoted: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -114,12 +115,14 @@ class _Conflicts:
     """Every pair of samples of two robots that must not be occupied at once: ``mine`` and
     ``other`` (global sample indices), sorted by the owner of ``mine``; ``start[i]:start[i+1]``
     is route ``i``'s share; ``close``: nearer than the footprints and ``margin`` (without the
-    crossing margin)."""
+    crossing margin); ``passable``: head-on where both have room (passing is no conflict,
+    waiting there is)."""
 
     mine: np.ndarray
     other: np.ndarray
     start: np.ndarray
     close: np.ndarray
+    passable: np.ndarray
 
 
 def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptions()
@@ -134,21 +137,38 @@ def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptio
     conflicts = _conflicts(routes, owner, options.margin, options.crossing_margin)
     arrive = np.full(len(owner), np.nan)  # reservations of the routes planned so far
     leave = np.full(len(owner), np.nan)
+    parked = np.isin(owner, [i for i, r in enumerate(routes) if r.parked])
+    goals = np.array([offset[i + 1] - 1 for i, r in enumerate(routes) if r.ends], dtype=int)
     for i, r in enumerate(routes):
-        if r.parked:
-            arrive[offset[i]:offset[i + 1]], leave[offset[i]:offset[i + 1]] = -math.inf, math.inf
-    for i, r in enumerate(routes):  # where each robot stands (a footprint), until it planned
-        if not r.parked:
+        sl = slice(offset[i], offset[i + 1])
+        arrive[sl], leave[sl] = (-math.inf, math.inf) if r.parked else (np.nan, np.nan)
+        if not r.parked:  # where it stands (a footprint), until it has planned
             arrive[offset[i]], leave[offset[i]] = -math.inf, r.delay
-    timings: dict[str, Timing] = {}
-    for i, r in enumerate(routes):
-        if r.parked:
+    order = [i for i, r in enumerate(routes) if not r.parked]
+    promoted: set[int] = set()
+    timings: dict[int, Timing] = {}
+    at = 0
+    while at < len(order):
+        i = order[at]
+        timing, pushed_by = _timing(routes, i, conflicts, owner, offset, arrive, leave,
+                                    parked, goals, options)
+        ahead = [j for j in order[:at] if j in pushed_by]
+        if ahead and i not in promoted and order.index(ahead[0]) + 1 < at:
+            promoted.add(i)  # it waits where a higher robot passes: it goes right after it
+            back = order.index(ahead[0]) + 1
+            order.remove(i)
+            order.insert(back, i)
+            for j in order[back:]:
+                timings.pop(j, None)
+                arrive[offset[j]:offset[j + 1]] = leave[offset[j]:offset[j + 1]] = np.nan
+                arrive[offset[j]], leave[offset[j]] = -math.inf, routes[j].delay
+            at = back
             continue
-        timing = _timing(routes, i, conflicts, owner, offset, arrive, leave, options)
-        timings[r.robot_id] = timing
+        timings[i] = replace(timing, promoted=i in promoted)
         sl = slice(offset[i], offset[i] + timing.reach + 1)
         arrive[sl], leave[sl] = timing.arrive[:timing.reach + 1], timing.leave[:timing.reach + 1]
-    return timings
+        at += 1
+    return {routes[i].robot_id: t for i, t in timings.items()}
 
 
 def _conflicts(routes: Sequence[Route], owner: np.ndarray, margin: float,
@@ -166,42 +186,54 @@ def _conflicts(routes: Sequence[Route], owner: np.ndarray, margin: float,
     gap = np.linalg.norm(points[u] - points[v], axis=1)
     close = gap < radius[ou] + radius[ov] + margin
     keep = (ou != ov) & (gap < radius[ou] + radius[ov] + margin + crossing * crossing_margin)
-    keep &= ~((cos < _HEAD_ON) & ~narrow[u] & ~narrow[v])  # head-on with room: the DWA passes
+    passable = (cos < _HEAD_ON) & ~narrow[u] & ~narrow[v]  # head-on with room: the DWA passes
     parked = np.array([r.parked for r in routes])
     keep &= ~(parked[ou] & parked[ov])
     mine = np.concatenate([u[keep], v[keep]])
     other = np.concatenate([v[keep], u[keep]])
     near = np.concatenate([close[keep], close[keep]])
+    pass_by = np.concatenate([passable[keep], passable[keep]])
     by = np.argsort(owner[mine], kind="stable")
-    mine, other, near = mine[by], other[by], near[by]
+    mine, other, near, pass_by = mine[by], other[by], near[by], pass_by[by]
     start = np.searchsorted(owner[mine], np.arange(len(routes) + 1))
-    return _Conflicts(mine, other, start, near)
+    return _Conflicts(mine, other, start, near, pass_by)
 
 
 def _timing(routes: Sequence[Route], i: int, conflicts: _Conflicts, owner: np.ndarray,
-            offset: np.ndarray, arrive: np.ndarray, leave: np.ndarray,
-            options: ReservationOptions) -> Timing:
+            offset: np.ndarray, arrive: np.ndarray, leave: np.ndarray, parked: np.ndarray,
+            goals: np.ndarray, options: ReservationOptions) -> tuple[Timing, set[int]]:
     """Route ``i``'s earliest timing through the safe intervals its samples leave between the
-    reservations ``arrive``/``leave`` (NaN: not reserved) of the others."""
+    reservations ``arrive``/``leave`` (NaN: not reserved) of the others, and the routes it
+    would wait in the way of (where they pass it head-on: no conflict while both drive)."""
     route = routes[i]
     sl = slice(conflicts.start[i], conflicts.start[i + 1])
     mine, other = conflicts.mine[sl] - offset[i], conflicts.other[sl]
     lo, hi = arrive[other], leave[other]
     standing = np.isneginf(lo) & ~np.isinf(hi)  # where a robot still to plan stands now
-    reserved = ~np.isnan(lo) & (conflicts.close[sl] | ~standing)
+    close = conflicts.close[sl]
+    reserved = ~np.isnan(lo) & (close | ~standing) & (close | (mine != 0))
+    passable = conflicts.passable[sl][reserved]
     mine, other, lo, hi = mine[reserved], other[reserved], lo[reserved], hi[reserved]
-    for_ever = np.isinf(hi) & ~route.narrow[mine]  # standing in open space: driven around
-    mine, other, lo, hi = mine[~for_ever], other[~for_ever], lo[~for_ever], hi[~for_ever]
+    at_rest = parked[other] | np.isin(other, goals)  # at a goal, or without a route
+    for_ever = np.isinf(hi) & at_rest & ~route.narrow[mine]  # in open space: driven around
+    keep = ~for_ever
+    mine, other, lo, hi, passable = mine[keep], other[keep], lo[keep], hi[keep], passable[keep]
     lo = lo - (options.time_margin + options.time_growth * np.maximum(lo, 0.0))
     hi = hi + options.time_margin + options.time_growth * np.maximum(hi, 0.0)
     names = [routes[o].robot_id for o in owner[other]]
     unsafe: list[list[tuple[float, float, str]]] = [[] for _ in route.points]
-    for k, a, b, name in zip(mine.tolist(), lo.tolist(), hi.tolist(), names, strict=True):
-        if k == 0 and a <= 0.0:
-            continue  # where it stands now: it can only leave
-        unsafe[k].append((a, b, name))
-    safe = [_safe_intervals(u) for u in unsafe]
-    return _search(route, safe, unsafe, options.wait_min)
+    for k, a, b, name, p in zip(mine.tolist(), lo.tolist(), hi.tolist(), names,
+                                passable.tolist(), strict=True):
+        if not p and not (k == 0 and a <= 0.0):  # where it stands now: it can only leave
+            unsafe[k].append((a, b, name))
+    timing = _search(route, [_safe_intervals(u) for u in unsafe], unsafe, options.wait_min)
+    n = timing.reach + 1
+    ready = np.where(np.arange(n) == 0, np.maximum(timing.arrive[:n], route.delay),
+                     timing.arrive[:n])
+    waiting = timing.leave[:n] - ready > options.wait_min
+    k = np.minimum(mine, n - 1)
+    pushed = passable & (mine < n) & waiting[k] & (lo <= timing.leave[k]) & (hi >= ready[k])
+    return timing, set(owner[other[pushed]].tolist())
 
 
 def _safe_intervals(unsafe: list[tuple[float, float, str]]
@@ -253,8 +285,6 @@ def _search(route: Route, safe: list[list[tuple[float, float, str | None, str | 
     leave = np.full(n, np.nan)
     arrive[k_end] = best[k_end][j_end]
     leave[k_end] = math.inf if (k_end < n - 1 or route.ends) else arrive[k_end]
-    if not feasible:
-        leave[k_end] = safe[k_end][j_end][1]
     j = j_end
     for k in range(k_end, 0, -1):
         j, depart = parent[k][j]
@@ -262,7 +292,7 @@ def _search(route: Route, safe: list[list[tuple[float, float, str | None, str | 
     stops = k_end + 1 if k_end < n - 1 else k_end  # staying at its goal is no wait
     ready = np.maximum(arrive[:stops], np.where(np.arange(stops) == 0, route.delay, 0.0))
     waits = np.flatnonzero(leave[:stops] - ready > wait_min)
-    wait = int(waits[0]) if waits.size else None
+    wait = int(waits[0]) if waits.size else (None if feasible else k_end)
     blocker = None
     if wait is not None:
         blocker = _blocker(unsafe, safe, wait, k_end, j_end, feasible, arrive)

@@ -140,6 +140,7 @@ class TimedTrafficScheduler:
         self._routes = routes
         self.timings = plan([routes[a.robot_id] for a in order] + parked,
                             self.options.reservations)
+        self._order = list(self.timings)  # the order planned, promotions included
         decisions = {a.robot_id: self._decision(routes[a.robot_id], self.timings[a.robot_id])
                      for a in moving}
         waits = {a.robot_id: self._obstructions(a, routes[a.robot_id], agents) for a in moving}
