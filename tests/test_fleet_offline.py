@@ -8,12 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from bench.fleet_traffic import circle_crossing
+from bench.fleet_traffic import circle_crossing, intersection, one_lane_aisle
 from service.core import GridMap, Obstacle, RobotState
 from service.core.dwa import DWAOptions
 from service.core.nav.codes import EventKind, NavReason, NavState
 from service.core.nav.navigator import FusionNavigator
 from service.core.options import PlannerOptions
+from service.core.timed_traffic import TimedTrafficOptions
 from service.offline import RunOptions
 from service.offline_fleet import FleetRobot, run_fleet
 
@@ -129,3 +130,45 @@ def test_robots_crossing_at_one_point_all_arrive_without_touching() -> None:
     out = run_fleet(grid, robots, options=OPTIONS, max_time=150.0)
     arrived_without_contact(out, 8)
     assert out.periods == pytest.approx(out.time / OPTIONS.dwa.dt, abs=1.0)
+
+
+# ---------------------------------------------------------------- timed reservations
+TIMED = TimedTrafficOptions()
+
+
+def inside_aisle(out, rid: str, t: int) -> bool:
+    x, y = out.trajectories[rid][t, 1:]
+    return 5.0 + 0.2 <= x <= 11.0 - 0.2 and 3.0 <= y <= 5.0
+
+
+def test_a_one_lane_aisle_is_used_by_one_direction_at_a_time() -> None:
+    grid, robots = one_lane_aisle()  # 1 m x 6 m aisle, x in [5, 11]; three from each end
+    out = run_fleet(grid, robots, options=OPTIONS, timed=TIMED, max_time=240.0)
+    arrived_without_contact(out, 6)
+    eastward = {r.robot_id for r in robots if r.goal is not None and r.goal[0] > r.start[0]}
+    periods = min(len(t) for t in out.trajectories.values())
+    both = [t for t in range(periods)
+            if {rid in eastward for rid in out.trajectories if inside_aisle(out, rid, t)}
+            == {True, False}]
+    assert both == []  # never one robot of each direction in the aisle at once
+    assert sum(out.robots[r].yield_time for r in out.robots) > 0.0  # someone waited
+
+
+def test_a_robot_standing_in_the_aisle_steps_aside_and_comes_back() -> None:
+    grid, _ = one_lane_aisle()
+    robots = [FleetRobot("a", (1.5, 4.0, 0.0), (14.5, 4.0)),
+              FleetRobot("idle", (7.0, 4.0, 0.0))]  # in the aisle, in a's way
+    out = run_fleet(grid, robots, options=OPTIONS, timed=TIMED, max_time=240.0)
+    assert out.robots["a"].state == "succeeded" and out.contacts == 0
+    assert out.robots["idle"].asides >= 1
+    track = out.trajectories["idle"]
+    assert np.hypot(track[:, 1] - 7.0, track[:, 2] - 4.0).max() > 2.0  # it left the aisle
+    x, y = track[-1, 1:]
+    assert math.hypot(x - 7.0, y - 4.0) < 0.5  # and came back
+
+
+def test_timed_reservations_cross_an_intersection_without_contact_or_deadlock() -> None:
+    grid, robots = intersection()
+    out = run_fleet(grid, robots, options=OPTIONS, timed=TIMED, max_time=240.0)
+    arrived_without_contact(out, len(robots))
+    assert out.deadlocks == 0

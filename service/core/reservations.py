@@ -12,10 +12,11 @@ The method, named here *timed reservations along routes*, follows
   safe;
 * path-velocity decomposition (Kant & Zucker 1986): a robot keeps the path its global planner
   gave it and only its timing is planned (when it is where along the path; waits at samples);
-* priority inheritance from PIBT (Okumura et al., IJCAI 2019 / AIJ 2022): a robot that has no
-  safe timing because a higher robot will pass where it stands (it is in that robot's way)
-  inherits that robot's priority: it moves up just before it in the order and the plans from
-  there on are made again (once per robot and update, which bounds the backtracking).
+* priority inheritance from PIBT (Okumura et al., IJCAI 2019 / AIJ 2022): a robot whose timing
+  would wait where a higher robot passes it head-on (it would stand in that robot's way)
+  inherits that robot's priority: it moves up right after it in the order and the plans from
+  there on are made again (once per robot and update, which bounds the backtracking), so the
+  two pass each other together.
 
 Where it departs from them:
 
@@ -24,17 +25,22 @@ Where it departs from them:
   centre spends at a sample, widened by ``time_margin + time_growth * t`` (the robots follow
   their timing only approximately: the DWA drives them).
 * Meeting head-on (directions within about 18 degrees of opposite) where both samples have room
-  for two footprints side by side is no conflict: the DWA passes the two side by side, paths
-  are not lanes. In a narrow place (and ``standoff`` before it) it is, so a one-lane aisle is
-  used by one direction at a time and the others wait before its ends.
-* Standing for ever (a robot at its goal, one that cannot go on, a robot without a route)
-  counts only in narrow places: in open space the DWA drives around a standing robot.
-* Receding horizon, as windowed MAPF (Li et al., AAAI 2021): the plan covers ``horizon``
-  seconds of each route, is made again at every update from where the robots stand, and only
-  its first wait is executed (the robot holds before it).
-* Not complete: a robot can end without a safe timing (the plan then waits where it can for as
-  long as it can and names the robot in the way); the caller's deadlock breaker and, below it,
-  the DWA and the collision guard stay the last line of safety.
+  for two footprints side by side is no conflict while both drive: the DWA passes the two side
+  by side, paths are not lanes (waiting there is: see priority inheritance). In a narrow
+  place (the caller marks a standoff before one narrow too) it is, so a one-lane aisle is
+  used by one direction at a time and the others wait before its ends. Where two routes
+  cross at an angle the gap is ``crossing_margin`` wider, so that a robot waiting there
+  leaves room to those passing.
+* Where a robot stands now is reserved (its footprint) until it has planned; a robot that
+  finds no safe timing holds where it got to and reserves that place for ever.
+* Standing for ever at a goal, or without a route, counts only in narrow places: in open space
+  the DWA drives around a robot standing there.
+* Receding horizon, as windowed MAPF (Li et al., AAAI 2021): the plan covers the routes as
+  far as the caller samples them (a lookahead), is made again at every update from where the
+  robots stand, and only its first wait is executed (the robot holds before it).
+* Not complete: a robot can end without a safe timing (it then holds and names the robot in
+  the way); the caller's deadlock breaker and, below it, the DWA and the collision guard stay
+  the last line of safety.
 
 Deterministic: the result is a function of the routes and their order only (no clocks, no
 randomness), so two processes given the same routes reserve the same space-time.
@@ -81,8 +87,8 @@ class Timing:
     up to ``reach`` (the last sample planned; ``leave`` is infinite where it stays), the first
     sample it ``wait``\\ s at (``None``: it drives through), the robot it waits for there
     (``blocker``) and whether that wait is before a narrow place (``passage``); ``feasible``:
-    it found a timing that never enters a reservation (else it waits at ``reach`` as long as it
-    can: ``blocker`` is in its way); ``promoted``: it inherited a higher robot's priority."""
+    it found a timing that never enters a reservation (else it holds at ``reach``: ``blocker``
+    is in its way); ``promoted``: it inherited a higher robot's priority."""
 
     robot_id: str
     arrive: np.ndarray
@@ -129,7 +135,7 @@ def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptio
          ) -> dict[str, Timing]:
     """Every moving route's timing, planned in the order of ``routes`` (highest priority
     first; parked routes are reservations only), with priority inheritance (module
-    docstring)."""
+    docstring); the result lists them in the order finally planned."""
     if not routes:
         return {}
     owner = np.concatenate([np.full(len(r.points), i) for i, r in enumerate(routes)])
