@@ -164,27 +164,27 @@ def random_goals(grid: GridMap, n: int, seed: int) -> list[FleetRobot]:
                            for s, g in zip(starts, goals, strict=True)])
 
 
-def one_lane_aisle() -> tuple[GridMap, list[FleetRobot]]:
-    """16 m x 8 m: two halls joined by a 1 m wide, 6 m long aisle along y = 4; three robots in
-    each hall bound for the other one."""
+def one_lane_aisle(per_side: int = 3) -> tuple[GridMap, list[FleetRobot]]:
+    """16 m x 8 m: two halls joined by a 1 m wide, 6 m long aisle along y = 4 (x in [5, 11]);
+    ``per_side`` robots (at most 3) in each hall bound for the other one."""
     data = walled(16.0, 8.0)
     data[:35, 50:110] = 100
     data[45:, 50:110] = 100
-    west = [(1.5, 2.5), (1.5, 4.0), (1.5, 5.5)]
-    east = [(14.5, 2.5), (14.5, 4.0), (14.5, 5.5)]
+    west = [(1.5, 4.0), (1.5, 2.5), (1.5, 5.5)][:per_side]
+    east = [(14.5, 4.0), (14.5, 2.5), (14.5, 5.5)][:per_side]
     pairs = [(w, (e[0] - 1.0, e[1])) for w, e in zip(west, east, strict=True)] + \
         [(e, (w[0] + 1.0, w[1])) for w, e in zip(west, east, strict=True)]
     return GridMap(data, 0.1), robots_between(pairs)
 
 
-def intersection() -> tuple[GridMap, list[FleetRobot]]:
-    """20 m x 20 m: two 2 m corridors crossing at the centre; four streams of three robots,
-    each crossing straight to the far end of its corridor."""
+def intersection(per_stream: int = 3) -> tuple[GridMap, list[FleetRobot]]:
+    """20 m x 20 m: two 2 m corridors crossing at the centre; four streams of ``per_stream``
+    robots, each crossing straight to the far end of its corridor."""
     data = np.full((200, 200), 100, dtype=np.int8)
     data[90:110, 1:199] = 0
     data[1:199, 90:110] = 0
     pairs = []
-    for k in range(3):
+    for k in range(per_stream):
         d = 1.0 + 1.2 * k  # along the arm, from its end
         lane = 9.5 if k % 2 == 0 else 10.5
         pairs += [((d, lane), (19.0 - k * 1.2, lane)), ((20.0 - d, 20.0 - lane),
@@ -314,9 +314,9 @@ def run(name: str, grid: GridMap, robots: list[FleetRobot], methods: Sequence[st
 def mapf_peer(methods: Sequence[str]) -> tuple[float, dict[str, float]]:
     """The warehouse instance with 16 robots, start to pick face only, solved by ``pymapf``'s
     prioritized planning (its LaCAM and PIBT return no solution for it within their 10 s
-    limit: one-cell aisles) on the cell grid (sum of costs [s] at ``CELL`` / 0.5 m/s per step) and driven by the
-    fleet with each method (sum of travel times [s]); NaN when ``pymapf`` is missing or a
-    robot did not arrive."""
+    limit: one-cell aisles) on the cell grid (sum of costs [s] at ``CELL`` / 0.5 m/s per
+    step) and driven by the fleet with each method (sum of travel times [s]); NaN when
+    ``pymapf`` is missing or a robot did not arrive."""
     try:
         import pymapf
     except ImportError:
