@@ -66,7 +66,9 @@ class Route:
     there to pass another robot side by side; ``radius`` [m], nominal ``speed`` [m/s],
     ``delay`` [s] before it can start (turning towards its path), ``brake`` [m] it needs to
     stop, ``ends``: the last point is its goal (it stays there), ``parked``: it does not move
-    (a robot without a route: one point, reserved for ever)."""
+    (a robot without a route: one point, reserved for ever); ``no_wait``: samples it may pass
+    but not wait at (the standoff before a narrow passage, out of the way of those coming
+    out)."""
 
     robot_id: str
     points: np.ndarray
@@ -79,6 +81,7 @@ class Route:
     brake: float = 0.0
     ends: bool = True
     parked: bool = False
+    no_wait: np.ndarray | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -265,6 +268,8 @@ def _search(route: Route, safe: list[list[tuple[float, float, str | None, str | 
     speed = max(route.speed, 1e-3)
     step = np.diff(route.s) / speed
     waitable = route.s >= route.brake - 1e-9
+    if route.no_wait is not None:
+        waitable &= ~route.no_wait
     best: list[list[float]] = [[math.inf] * len(iv) for iv in safe]
     parent: list[list[tuple[int, float]]] = [[(-1, 0.0)] * len(iv) for iv in safe]
     best[0][0] = 0.0  # safe[0] starts at 0: the windows holding where it stands were dropped
@@ -304,26 +309,25 @@ def _search(route: Route, safe: list[list[tuple[float, float, str | None, str | 
         blocker = _blocker(unsafe, safe, wait, k_end, j_end, feasible, arrive)
     elif not feasible:
         blocker = safe[k_end][j_end][3]
-    passage = wait is not None and wait + 1 < n and bool(route.narrow[wait + 1])
+    before = route.narrow if route.no_wait is None else route.narrow | route.no_wait
+    passage = wait is not None and wait + 1 < n and bool(before[wait + 1])
     return Timing(route.robot_id, arrive, leave, k_end, wait, blocker, passage, feasible)
 
 
 def _blocker(unsafe: list[list[tuple[float, float, str]]],
              safe: list[list[tuple[float, float, str | None, str | None]]], wait: int,
              k_end: int, j_end: int, feasible: bool, arrive: np.ndarray) -> str | None:
-    """The robot a wait at sample ``wait`` is for: whose reservation of the next sample ends
-    when the robot gets there (or, waiting at its end, the one reserving the next sample
-    latest; not feasible: the one whose reservation ends its stay)."""
+    """The robot a wait at sample ``wait`` is for: of the first sample after it that others
+    reserve, the one whose reservation ends last before the robot gets there (any, when it
+    stays); not feasible: the one whose reservation ends its stay."""
     if not feasible and wait == k_end:
         return safe[k_end][j_end][3]
-    nxt = wait + 1
-    if nxt < len(unsafe) and wait < k_end:
+    for nxt in range(wait + 1, len(unsafe)):
+        if not unsafe[nxt]:
+            continue
         t = arrive[nxt]
-        before = [(b, name) for a, b, name in unsafe[nxt] if b <= t + 1e-9]
-        if before:
-            return max(before)[1]
-    if nxt < len(unsafe) and unsafe[nxt]:
-        return max((b, name) for _, b, name in unsafe[nxt])[1]
+        before = [(b, name) for _, b, name in unsafe[nxt] if not math.isnan(t) and b <= t + 1e-9]
+        return max(before or [(b, name) for _, b, name in unsafe[nxt]])[1]
     return None
 
 
@@ -332,7 +336,7 @@ def _end_state(safe: list[list[tuple[float, float, str | None, str | None]]],
                ) -> tuple[int, int, bool]:
     """Where the timing ends ``(sample, safe interval, feasible)``: the route's last sample
     when reached (earliest), else the furthest sample it can stay at for ever, else (it is in
-    someone's way) the furthest reached, in its longest-lasting interval."""
+    someone's way) where it stands."""
     def reached(k: int) -> list[int]:
         return [j for j in range(len(safe[k])) if math.isfinite(best[k][j])]
 
@@ -342,4 +346,4 @@ def _end_state(safe: list[list[tuple[float, float, str | None, str | None]]],
         ok = [j for j in reached(k) if safe[k][j][1] == math.inf and (waitable[k] or k == 0)]
         if ok:
             return k, min(ok, key=lambda j: best[k][j]), True
-    return last, max(reached(last), key=lambda j: safe[last][j][1]), False
+    return 0, 0, False  # in someone's way wherever it goes: it holds where it stands

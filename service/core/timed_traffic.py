@@ -5,9 +5,9 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
 
 * **Routes.** A navigating robot's route ahead is its remaining path from where it stands,
   ``lookahead`` seconds long at its nominal speed, extended to the end of any narrow passage it
-  enters (:func:`service.core.traffic.stretch`); ``passage_standoff`` before a narrow passage
-  counts as narrow too (a robot waits for the passage there, out of the way of the robots
-  coming out).
+  enters (:func:`service.core.traffic.stretch`); a robot may pass but not wait within
+  ``passage_standoff`` before a narrow passage (it waits for the passage further back, out of
+  the way of the robots coming out, who pass it there side by side).
 * **Coordination.** In priority order each robot plans its timing along its route (when it is
   where; waits at safe samples) around the space-time reservations of the robots before it
   and reserves its own: robots whose timings allow pass a crossing together; at a one-lane
@@ -199,8 +199,9 @@ class TimedTrafficScheduler:
             turn = math.atan2(st.tangent[0, 1], st.tangent[0, 0]) - agent.theta
             delay = abs(math.remainder(turn, math.tau)) / o.turn_rate
         ends = agent.distance_remaining <= float(st.s[-1]) + o.spacing
-        return Route(agent.robot_id, st.points, st.s, st.tangent, zone, agent.radius,
-                     agent.speed, delay, agent.v * agent.v / (2.0 * o.decel), ends)
+        return Route(agent.robot_id, st.points, st.s, st.tangent, st.narrow, agent.radius,
+                     agent.speed, delay, agent.v * agent.v / (2.0 * o.decel), ends,
+                     no_wait=zone & ~st.narrow)
 
     def _decision(self, route: Route, timing: Timing) -> Decision:
         if timing.wait is None:
