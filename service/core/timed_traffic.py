@@ -5,9 +5,10 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
 
 * **Routes.** A navigating robot's route ahead is its remaining path from where it stands,
   ``lookahead`` seconds long at its nominal speed, extended to the end of any narrow passage it
-  enters (:func:`service.core.traffic.stretch`); a robot may pass but not wait within
-  ``passage_standoff`` before a narrow passage (it waits for the passage further back, out of
-  the way of the robots coming out, who pass it there side by side).
+  enters (:func:`service.core.traffic.stretch`), narrow only where the passage across the
+  path (within ``ACROSS`` either side) leaves no room for two robots; a robot may pass but
+  not wait within ``passage_standoff`` before a narrow passage (it waits for the passage
+  further back, out of the way of the robots coming out, who pass it there side by side).
 * **Coordination.** In priority order each robot plans its timing along its route (when it is
   where; waits at safe samples) around the space-time reservations of the robots before it
   and reserves its own: robots whose timings allow pass a crossing together; at a one-lane
@@ -57,6 +58,8 @@ from .traffic import (
 )
 
 STEP_ASIDE = "step aside"
+ACROSS = 1.0
+"""[m] how far either side of a route the room for two robots side by side is looked for."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -191,17 +194,30 @@ class TimedTrafficScheduler:
     def _route(self, agent: Agent, other_radius: float) -> Route:
         o = self.options
         st = stretch(agent, self.clearance, other_radius, o.stretch)
+        narrow = st.narrow & ~self._room_across(st.points, st.tangent,
+                                                agent.radius + 2.0 * other_radius + o.margin)
         reach = max(int(round(o.passage_standoff / o.spacing)), 0)
-        zone = ndimage.binary_dilation(st.narrow, np.ones(2 * reach + 1, dtype=bool)) \
-            if reach and st.narrow.any() else st.narrow
+        zone = ndimage.binary_dilation(narrow, np.ones(2 * reach + 1, dtype=bool)) \
+            if reach and narrow.any() else narrow
         delay = 0.0
         if abs(agent.v) <= o.still_speed:
             turn = math.atan2(st.tangent[0, 1], st.tangent[0, 0]) - agent.theta
             delay = abs(math.remainder(turn, math.tau)) / o.turn_rate
         ends = agent.distance_remaining <= float(st.s[-1]) + o.spacing
-        return Route(agent.robot_id, st.points, st.s, st.tangent, st.narrow, agent.radius,
+        return Route(agent.robot_id, st.points, st.s, st.tangent, narrow, agent.radius,
                      agent.speed, delay, agent.v * agent.v / (2.0 * o.decel), ends,
-                     no_wait=zone & ~st.narrow)
+                     no_wait=zone & ~narrow)
+
+    def _room_across(self, points: np.ndarray, tangent: np.ndarray, need: float) -> np.ndarray:
+        """Whether the passage across each of ``points`` (heading along ``tangent``) has room
+        for two robots side by side: somewhere within ``ACROSS`` [m] either side on the
+        normal the clearance reaches ``need`` [m] (a robot driving off a corridor's centre
+        line is no sign of a one-lane passage)."""
+        normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
+        offsets = np.linspace(-ACROSS, ACROSS, 11)
+        probe = points[:, None, :] + offsets[None, :, None] * normal[:, None, :]
+        c = self.clearance(probe.reshape(-1, 2)).reshape(len(points), len(offsets))
+        return c.max(axis=1) >= need
 
     def _decision(self, route: Route, timing: Timing) -> Decision:
         if timing.wait is None:
