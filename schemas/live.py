@@ -55,15 +55,20 @@ class LiveRobot(WireModel):
     command: tuple[float, float] | None = None
     radius: float | None = Field(None, description="footprint radius [m]")
     limits: LiveLimits | None = None
+    warnings: list[str] = Field(default_factory=list, description="the robot's link warnings "
+                                "as 'key: reason' (details in GET /v1/robots/{id})")
 
 
 class LiveFrame(WireModel):
-    """Every robot the service knows, at wall time ``stamp`` [s since the epoch]; ``seq``
-    counts the feed's frames (a gap means frames were dropped for a slow client)."""
+    """The robots that are online or driven, at wall time ``stamp`` [s since the epoch];
+    ``seq`` counts the feed's frames (a gap means frames were dropped for a slow client);
+    ``omitted`` robots were left out to keep the frame under its size bound (64 KiB; paths
+    and obstacles are thinned first)."""
 
     seq: int
     stamp: float
     robots: list[LiveRobot]
+    omitted: int = Field(0, description="robots left out of this frame (size bound)")
 
 
 class RecordingInfo(WireModel):

@@ -30,6 +30,7 @@ from schemas.base import WireModel
 from schemas.robot import (
     MAX_ROUTE_POINTS,
     ControllerOptions,
+    EventKind,
     Goal,
     NavEvent,
     NavigateRequest,
@@ -62,9 +63,9 @@ from service.store import MapRecord
 
 if TYPE_CHECKING:
     from service.core.nav.codes import NavState as CoreNavState
-    from service.core.nav.navigator import NavEvent as CoreNavEvent
     from service.core.nav.navigator import NavStatus
     from service.core.nav.options import NavigatorOptions
+    from service.core.nav.state import NavEvent as CoreNavEvent
     from service.offline import Outcome
 
 # ------------------------------------------------------------------------------- maps
@@ -114,10 +115,27 @@ def map_info(record: MapRecord) -> MapInfo:
 # ------------------------------------------------------------------------------ plans
 
 
-def planner_options(options: PlanOptions) -> dict[str, object]:
+DEFAULT_FOOTPRINT = (DWAOptions.robot_radius, DWAOptions.safety_margin)
+"""``(robot_radius, safety_margin)`` [m] of a request that gives none: the controller's
+defaults, the footprint a navigation drives with."""
+
+
+def footprint(options: PlanOptions | None,
+              default: tuple[float, float] = DEFAULT_FOOTPRINT) -> tuple[float, float]:
+    """``(robot_radius, safety_margin)`` [m] of ``options``, ``default`` where omitted."""
+    if options is None:
+        return default
+    radius, margin = options.robot_radius, options.safety_margin
+    return (default[0] if radius is None else radius, default[1] if margin is None else margin)
+
+
+def planner_options(options: PlanOptions,
+                    default: tuple[float, float] = DEFAULT_FOOTPRINT) -> dict[str, object]:
     """Wire options -> keyword options of :func:`service.core.plan` (the time budget becomes the
-    request's cancel-token deadline instead)."""
-    return options.model_dump(exclude={"time_budget_ms"})
+    request's cancel-token deadline instead; an omitted footprint is ``default``)."""
+    radius, margin = footprint(options, default)
+    return {**options.model_dump(exclude={"time_budget_ms"}), "robot_radius": radius,
+            "safety_margin": margin}
 
 
 def wire_field(field: str | None) -> str | None:
@@ -148,12 +166,17 @@ def _stats(stats: CorePathStats) -> dict[str, float | int | None]:
             "min_clearance": _finite(stats.min_clearance)}
 
 
-def plan_response_body(result: PlanResult, map_id: str | None) -> dict[str, Any]:
+def plan_response_body(result: PlanResult, map_id: str | None,
+                       planned_for: tuple[float, float] | None = None) -> dict[str, Any]:
     """A core :class:`PlanResult` -> the JSON-ready body of a :class:`schemas.PlanResponse`
-    (lengths [m], angles [rad], times [ms]; an infinite clearance as ``None``). Plain dicts,
+    (lengths [m], angles [rad], times [ms]; an infinite clearance as ``None``;
+    ``planned_for``: the ``(robot_radius, safety_margin)`` [m] it was planned for). Plain dicts,
     because building a model per path point costs more than the rest of the request;
     :func:`plan_response` validates the same body into the model."""
+    radius, margin = planned_for if planned_for is not None else (None, None)
     return {
+        "robot_radius": radius,
+        "safety_margin": margin,
         "planner": result.planner,
         "map_id": map_id,
         "path": _points(result.path),
@@ -174,9 +197,10 @@ def plan_response_body(result: PlanResult, map_id: str | None) -> dict[str, Any]
     }
 
 
-def plan_response(result: PlanResult, map_id: str | None) -> PlanResponse:
+def plan_response(result: PlanResult, map_id: str | None,
+                  planned_for: tuple[float, float] | None = None) -> PlanResponse:
     """A core :class:`PlanResult` -> :class:`schemas.PlanResponse`."""
-    return PlanResponse.model_validate(plan_response_body(result, map_id))
+    return PlanResponse.model_validate(plan_response_body(result, map_id, planned_for))
 
 
 # -------------------------------------------------------------------------- simulation
@@ -254,7 +278,7 @@ def route_path(route: RouteAhead) -> Route:
     return Route(path, route.speed, route.distance_remaining)
 
 
-def _set_fields(options: WireModel) -> dict[str, object]:
+def _set_fields(options: WireModel) -> dict[str, Any]:
     return options.model_dump(exclude_none=True)
 
 
@@ -267,7 +291,7 @@ def dwa_options(options: ControllerOptions, dt: float) -> DWAOptions:
     """Wire controller options -> :class:`DWAOptions` with the service's control period ``dt``
     [s] (omitted fields keep the core defaults; raises ``InvalidOptions``, also beyond
     ``MAX_ROLLOUT_POINTS``)."""
-    dwa = DWAOptions(**_set_fields(options), dt=dt)  # type: ignore[arg-type]
+    dwa = DWAOptions(**_set_fields(options), dt=dt)
     if dwa.rollout_points > MAX_ROLLOUT_POINTS:
         raise InvalidOptions(
             f"v_samples x w_samples x (predict_time / sim_step) is {dwa.rollout_points}, more "
@@ -277,29 +301,30 @@ def dwa_options(options: ControllerOptions, dt: float) -> DWAOptions:
 
 
 def navigator_options(options: NavigationOptions, planner: str,
-                      **defaults: object) -> NavigatorOptions:
+                      **defaults: Any) -> NavigatorOptions:
     """Wire navigation options -> :class:`NavigatorOptions`; ``defaults`` (the service's
     settings, e.g. ``sensor_timeout``) apply to the fields the request leaves out (raises
     ``InvalidOptions``)."""
     from service.core.nav.options import NavigatorOptions
 
     fields = {**defaults, **_set_fields(options)}
-    return NavigatorOptions(planner=planner, **fields)  # type: ignore[arg-type]
+    return NavigatorOptions(planner=planner, **fields)
 
 
 def navigation_planner_options(options: PlanOptions | None, dwa: DWAOptions) -> PlannerOptions:
     """The global planner's options of a navigation: the request's, or an inflation of the
-    controller's ``robot_radius + safety_margin`` when it gives none."""
+    controller's ``robot_radius + safety_margin`` when it gives none (or omits them)."""
     if options is None:
         return PlannerOptions(robot_radius=dwa.robot_radius, safety_margin=dwa.safety_margin)
-    return PlannerOptions.from_kwargs(**planner_options(options))
+    return PlannerOptions.from_kwargs(**planner_options(options, (dwa.robot_radius,
+                                                                  dwa.safety_margin)))
 
 
 def nav_event(event: CoreNavEvent, stamp: float) -> NavEvent:
     """A navigator event -> wire event stamped ``stamp`` [s, wall clock]."""
     reason = None if event.reason is None else event.reason.value
-    return NavEvent(stamp=stamp, kind=event.kind.value, message=event.message, reason=reason,
-                    key_point=event.key_point)
+    return NavEvent(stamp=stamp, kind=EventKind(event.kind.value), message=event.message,
+                    reason=reason, key_point=event.key_point)
 
 
 def navigate_options(req: NavigateRequest, period: float, default_budget_ms: float, *,

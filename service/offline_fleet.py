@@ -153,7 +153,7 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
             if keep_timings and isinstance(scheduler, TimedTrafficScheduler):
                 timings.append((now, dict(scheduler.timings)))
         _run_errands(grid, opts, scheduler, decisions, states, errands, results, radius)
-        commands = {}
+        commands: dict[str, Twist | None] = {}
         for rid in sims:
             result = results[rid]
             nav = _driver(rid, navs, errands, results)

@@ -19,12 +19,14 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 
+from schemas.robot import NavState
+
 from .migrations import Transaction
 
-ACTIVE = ("planning", "following", "recovering")
+ACTIVE = (NavState.PLANNING, NavState.FOLLOWING, NavState.RECOVERING)
 """The navigation states a controller drives (the others are final)."""
 
-_ACTIVE_SQL = "('planning', 'following', 'recovering')"
+_ACTIVE_SQL = f"({', '.join(repr(s.value) for s in ACTIVE)})"
 _NAV_COLUMNS = ("id, robot_id, map_id, goal_x, goal_y, goal_yaw, request, state, reason, owner, "
                 "epoch, status, created_at, updated_at")
 
@@ -68,7 +70,7 @@ class NavigationSql:
 
     _now: str
 
-    def _transaction(self):  # type: ignore[no-untyped-def]  # provided by the store
+    def _transaction(self):  # provided by the store
         raise NotImplementedError
 
     # ------------------------------------------------------------------ navigations
@@ -109,8 +111,8 @@ class NavigationSql:
         any more (cancelled or replaced meanwhile: the caller must stop driving it) or, with
         ``fence=(owner, epoch)``, when that owner no longer holds the robot's unexpired lease
         of that epoch (a replica that froze and woke up must not overwrite its successor)."""
-        sets = [(name, value) for name, value in (("state", state), ("status", status),
-                                                  ("owner", owner), ("epoch", epoch))
+        given = (("state", state), ("status", status), ("owner", owner), ("epoch", epoch))
+        sets: list[tuple[str, object]] = [(name, value) for name, value in given
                 if value is not None]
         if state is not None:
             sets.append(("reason", reason))

@@ -58,7 +58,7 @@ from .maps import ControlMaps, refined
 from .memory import ObstacleMemory
 from .motion import brake, ramp, turn_rate, wrap
 from .options import NavigatorOptions
-from .recovery import Recovery, sequence
+from .recovery import Recovery, sequence, takes_shortcut
 from .sensing import NO_SENSOR_WARNING, Freshness, Sensing, SensorWatch
 from .state import Counts, Course, Holds, Mode, NavEvent, Phase, Recovering
 
@@ -100,8 +100,8 @@ class NavStep:
 class FusionNavigator:
     """Drives a robot from where its first :meth:`step` finds it to ``goal_xy`` on ``grid``.
 
-    ``controller`` replaces the :class:`DWAController` (it must also offer ``set_grid``,
-    ``current_index`` and ``last.n_admissible``). ``maps``: a cache of control grids shared with
+    ``controller`` replaces the :class:`DWAController` (any
+    :class:`~service.core.interfaces.Controller`). ``maps``: a cache of control grids shared with
     other navigators (default: this navigator builds its own).
     """
 
@@ -136,7 +136,7 @@ class FusionNavigator:
         self.counts = Counts()
         self._course = Course()
         self._rec = Recovering()
-        self._hold = Holds(Freshness.NONE if o.sensing == Sensing.NONE else Freshness.FRESH)
+        self._hold = Holds(Freshness.NONE if o.sensing == Sensing.NONE else Freshness.WAITING)
         self._phase = Phase()
         self._throttle = EventThrottle(o.event_interval)
 
@@ -179,6 +179,8 @@ class FusionNavigator:
 
     @property
     def status(self) -> NavStatus:
+        reason: NavReason | None
+        message: str | None
         if self._hold.paused_at is not None and not self.done:
             state = NavState.PAUSED
             reason, message = NavReason.SENSOR_STALE, self._hold.pause_message
@@ -255,10 +257,12 @@ class FusionNavigator:
         return all(np.min(np.hypot(px - ob.x, py - ob.y)) - ob.radius >= need for ob in sensed)
 
     def replan(self, state: RobotState, now: float, ahead: bool = False,
-               around: Sequence[Obstacle] = ()) -> bool:
+               around: Sequence[Obstacle] = (), shortcut_only: bool = False) -> bool:
         """Plan again from ``state`` around the remembered returns (and, for this plan only,
         the circles ``around``) and follow the new path; ``False`` (and failed, unless
-        re-planning ``ahead`` of a blocked path while following) when that is impossible."""
+        re-planning ``ahead`` of a blocked path while following) when that is impossible.
+        ``shortcut_only``: keep the current path unless the new one passes the detour rule
+        (:func:`~service.core.nav.recovery.takes_shortcut`)."""
         if not ahead and self._rec.replans >= self.options.max_replans:
             self._fail(now, NavReason.TOO_MANY_REPLANS,
                        f"the way is still blocked after {self._rec.replans} re-plans")
@@ -274,6 +278,9 @@ class FusionNavigator:
                 self._fail(now, NavReason.of_error(exc),
                            f"no way left around the {len(self.memory)} sensed obstacle cells: "
                            f"{exc.message}", exc.field)
+            return False
+        if shortcut_only and not takes_shortcut(
+                self._course.remaining, Route(waypoints).remaining(state, 0), self.options):
             return False
         self.counts.replans += 1
         self._rec.replans += not ahead
@@ -338,7 +345,7 @@ class FusionNavigator:
         """Whether the robot must brake and hold because the obstacle stream is stale (paused)
         or lost (failed); resumes a pause when it is fresh again."""
         self._hold.freshness = self.sensor.check(now, sensed_at)
-        if self._hold.freshness in (Freshness.FRESH, Freshness.NONE):
+        if self._hold.freshness in (Freshness.WAITING, Freshness.FRESH, Freshness.NONE):
             if self._hold.paused_at is not None:
                 held = now - self._hold.paused_at
                 self._event(now, EventKind.SENSOR_FRESH,
@@ -366,8 +373,11 @@ class FusionNavigator:
         if self._near_goal(state):
             self._phase.mode = Mode.ARRIVING
             return self._arrive(state, sensed, now)
-        if self._path_blocked(state, now):
-            self.replan(state, now, ahead=True)
+        if self._new_returns(now):
+            if self._path_blocked(state):
+                self.replan(state, now, ahead=True)
+            elif self.replans > 0:  # on a detour: take a clearly shorter way from here
+                self.replan(state, now, ahead=True, shortcut_only=True)
         command = self.controller.compute_command(state, sensed)
         self._track_key_points(now)
         command = self._guard(state, self._rotation_shim(state, command, now), now)
@@ -375,7 +385,7 @@ class FusionNavigator:
         if self._course.remaining < self._rec.progress_mark - 1.0:  # progress: recoveries anew
             self._rec.attempt = 0
             self._rec.progress_mark = self._course.remaining
-        last = getattr(self.controller, "last", None)
+        last = self.controller.last
         reason = self.progress.check(state, self._course.remaining,
                                      last is None or last.n_admissible > 0, now)
         if reason is not None:
@@ -442,14 +452,19 @@ class FusionNavigator:
         self._fail(now, NavReason.TOO_MANY_RECOVERIES,
                    f"blocked again ({message}) after {self.recoveries} recoveries")
 
-    def _path_blocked(self, state: RobotState, now: float) -> bool:
-        """Whether remembered returns (new since the last check) lie on the rest of the path,
-        at most once per ``replan_interval``."""
+    def _new_returns(self, now: float) -> bool:
+        """Whether returns were remembered since the last check, at most once per
+        ``replan_interval`` (the re-plans ahead of a blocked path and the detour rule)."""
         interval = self.options.replan_interval
         if interval is None or now - self._rec.last_replan < interval or \
                 len(self.memory) == self._rec.memory_seen or self.route is None:
             return False
         self._rec.memory_seen = len(self.memory)
+        return True
+
+    def _path_blocked(self, state: RobotState) -> bool:
+        """Whether remembered returns lie on the rest of the path."""
+        assert self.route is not None
         circles = np.array([v[:3] for v in self.memory.cells.values()]).reshape(-1, 3)
         o = self.dwa_options
         return self.route.blocked_by(state, self._course.index, circles,
