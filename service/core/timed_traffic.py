@@ -227,18 +227,20 @@ class TimedTrafficScheduler:
 
     def _aside(self, agent: Agent, agents: Sequence[Agent]) -> tuple[float, float] | None:
         """The nearest spot to ``agent`` it can reach (connected free space within
-        ``aside_reach``) where its footprint is off every route ahead and off the others."""
+        ``aside_reach``) where its footprint is off every route ahead and off the others, in
+        no narrow passage (where the others find room to pass it)."""
         o = self.options
         n = int(o.aside_reach / 0.1)
         axis = np.arange(-n, n + 1) * 0.1
         gx, gy = np.meshgrid(agent.x + axis, agent.y + axis)
         points = np.column_stack([gx.ravel(), gy.ravel()])
-        free = (self.clearance(points) >= agent.radius + o.margin).reshape(gx.shape)
-        labels, _ = ndimage.label(free)
+        clear = self.clearance(points)
+        labels, _ = ndimage.label((clear >= agent.radius + o.margin).reshape(gx.shape))
         home = labels[n, n]
         if home == 0:
             return None
-        ok = (labels == home).ravel()
+        others = max((b.radius for b in agents), default=agent.radius)
+        ok = (labels == home).ravel() & (clear >= agent.radius + 2.0 * others + o.margin)
         routes = [r.points for r in self._routes.values()]
         if routes:
             tree = cKDTree(np.vstack(routes))
@@ -295,8 +297,7 @@ class TimedTrafficScheduler:
             return
 
 
-def inside(agent: Agent, clearance: Clearance, other_radius: float,
-                   margin: float) -> bool:
+def inside(agent: Agent, clearance: Clearance, other_radius: float, margin: float) -> bool:
     """Whether ``agent`` stands inside a narrow passage (no room beside it for another robot
     of ``other_radius`` [m])."""
     here = np.array([[agent.x, agent.y]])
