@@ -31,6 +31,7 @@ from service.core import (
 from service.core.dwa import DWAOptions
 from service.core.dwa.window import reachable
 from service.core.nav.interventions import Interventions
+from service.core.nav.planning import Delayed
 from service.core.navigator import FusionNavigator, NavEvent, NavigatorOptions, refined
 from service.core.scenes import (
     SCENE_ROBOT_RADIUS,
@@ -70,6 +71,9 @@ class RunOptions:
     acceleration limits, reverse speed = the navigator's back-off speed), see
     :func:`sim_options_for`. max_time: simulated time limit [s]. seed: seeds the robot's and the
     sensor's noise. sensor_dropouts: windows of simulated time without obstacle reports.
+    plan_delay: how long each re-plan takes [simulated s]: 0 (default) accepts it at the step
+    that asks for it; more drives on (or brakes) meanwhile, as the service does while its
+    planning pool works (:mod:`service.core.nav.planning`).
     """
 
     planner: PlannerOptions = PAPER_PLANNER
@@ -80,11 +84,15 @@ class RunOptions:
     max_time: float = 600.0
     seed: int = 0
     sensor_dropouts: tuple[Dropout, ...] = ()
+    plan_delay: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.max_time) and self.max_time > 0):
             raise InvalidOptions(f"max_time must be > 0 s, got {self.max_time!r}",
                                  field="max_time", value=self.max_time)
+        if not (math.isfinite(self.plan_delay) and self.plan_delay >= 0):
+            raise InvalidOptions(f"plan_delay must be >= 0 s, got {self.plan_delay!r}",
+                                 field="plan_delay", value=self.plan_delay)
 
     def with_robot_radius(self, radius: float) -> RunOptions:
         """The same options for a robot of ``radius`` [m] (planner, controller and sim)."""
@@ -176,8 +184,9 @@ def run_simulation(grid: GridMap, start: tuple[float, float, float], goal: tuple
     sim_opts = opts.sim or sim_options_for(opts.dwa, opts.nav, seed=opts.seed)
     sim = DiffDriveSim(grid, start, obstacles, sim_opts)
     sensor = RangeSensor(replace(opts.sensor, seed=opts.seed + 1))
+    plans = Delayed(lambda: sim.time, opts.plan_delay) if opts.plan_delay > 0 else None
     nav = FusionNavigator(grid, goal, goal_yaw=goal_yaw, planner_options=opts.planner,
-                          dwa_options=opts.dwa, nav_options=opts.nav)
+                          dwa_options=opts.dwa, nav_options=opts.nav, plans=plans)
     dt = opts.dwa.dt
     rows: list[tuple[float, ...]] = []
     commands: list[tuple[float, float]] = []

@@ -38,6 +38,7 @@ class Host:
         self.replans = 0
         self.cleared = 0
         self.done = False
+        self.replanning = False  # its re-plans are accepted at once
 
     def rear_clear(self, state, sensed) -> bool:
         return self.clear

@@ -211,7 +211,8 @@ def test_new_goal_replaces_the_session_and_cancel_stops(api, map_id, robot_sessi
         cancelled = api.cancel("r2").navigation
         assert cancelled is not None
         assert (cancelled.state, cancelled.reason) == ("cancelled", "CANCELLED")
-        wait_for(lambda: robot.link.counters.accepted == len(robot.commands))
+        wait_for(lambda: robot.link.counters.accepted == len(robot.commands)  # the zero arrived
+                 and (robot.commands[-1].linear.x, robot.commands[-1].angular.z) == (0.0, 0.0))
         last = robot.commands[-1]
         assert (last.linear.x, last.angular.z) == (0.0, 0.0)
         assert robot.link.command().linear_x == 0.0

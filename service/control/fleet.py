@@ -23,11 +23,13 @@ acts on those of the robots it drives (a replica without fleet awareness publish
 its robots do not follow the rule). The others (idle robots, and robots whose route is
 stale or missing) are moving obstacles that navigating robots avoid and, when one stands in
 the way, re-plan around (the deadlock rule). The agents of a map are gathered at most once per
-control period and shared by its sessions; its traffic decisions too, but at most every
-``SHARE`` times the wall time the latest update took, so that in a crowd (the rule's cost grows
-with the square of the robots near each other) the rule takes at most about a third of the
-time and the decisions are a few periods old (a yielding robot holds ``crossing_standoff``
-before the conflict, more than it travels meanwhile).
+control period (by the control loop before it steps the robots: :meth:`FleetTraffic.refresh`)
+into arrays with a k-d tree (:class:`MapFleet`), from which each robot gets only the robots
+that may come within its reach over its controller's horizon; the traffic decisions of a map
+too, but at most every ``SHARE`` times the wall time the latest update took, so that in a crowd
+(the rule's cost grows with the square of the robots near each other) the rule takes at most
+about a third of the time and the decisions are a few periods old (a yielding robot holds
+``crossing_standoff`` before the conflict, more than it travels meanwhile).
 """
 
 from __future__ import annotations
@@ -35,9 +37,13 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
+
+import numpy as np
+from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
 
 from schemas.robot import Odometry, RouteAhead
 from service import convert
@@ -72,14 +78,79 @@ class DrivenSession(Protocol):
 
 
 @dataclass(frozen=True)
+class MapFleet:
+    """The robots of one map at one refresh, as arrays: ``ids``, positions ``xy`` ``(n, 2)``
+    [m], footprint ``radius`` ``(n,)`` [m], ``speed`` ``(n,)`` [m/s] (0 when stale),
+    ``stale`` ``(n,)``, each one as a moving circle (``obstacles``) and a k-d tree over ``xy``
+    (``None`` when empty)."""
+
+    ids: list[str]
+    xy: np.ndarray
+    radius: np.ndarray
+    speed: np.ndarray
+    stale: np.ndarray
+    obstacles: list[Obstacle]
+    tree: cKDTree | None
+
+    @classmethod
+    def of(cls, agents: Mapping[str, Agent]) -> MapFleet:
+        values = list(agents.values())
+        xy = np.array([(a.x, a.y) for a in values], dtype=float).reshape(-1, 2)
+        stale = np.array([a.stale for a in values], dtype=bool)
+        speed = np.where(stale, 0.0, np.abs([a.v for a in values])) if values else np.zeros(0)
+        return cls([a.robot_id for a in values], xy,
+                   np.array([a.radius for a in values], dtype=float), speed, stale,
+                   [as_obstacle(a) for a in values], cKDTree(xy) if values else None)
+
+    def others(self, robot_id: str, at: tuple[float, float] | None, reach: float,
+               horizon: float) -> np.ndarray:
+        """Indices of the robots other than ``robot_id`` (standing at ``at`` [m]; ``None``:
+        where this refresh saw it) that may come within ``reach`` [m] of it in ``horizon``
+        [s] at their speed, all when ``reach`` is infinite; a stale robot overlapping its
+        footprint is left out (it cannot be there: two robots do not overlap)."""
+        n = len(self.ids)
+        me = self.ids.index(robot_id) if robot_id in self.ids else -1
+        if at is None and me >= 0:
+            at = (float(self.xy[me, 0]), float(self.xy[me, 1]))
+        if self.tree is None:
+            return np.zeros(0, dtype=np.int64)
+        if at is None or not math.isfinite(reach):
+            idx = np.arange(n)
+        else:
+            far = reach + float(self.radius.max()) + float(self.speed.max()) * horizon
+            idx = np.asarray(self.tree.query_ball_point(at, far), dtype=np.int64)
+            d = np.hypot(self.xy[idx, 0] - at[0], self.xy[idx, 1] - at[1])
+            idx = idx[d - self.radius[idx] - self.speed[idx] * horizon <= reach]
+        idx = idx[idx != me]
+        if me >= 0 and self.stale[idx].any():
+            d = np.hypot(*(self.xy[idx] - self.xy[me]).T)
+            idx = idx[~(self.stale[idx] & (d < self.radius[idx] + self.radius[me]))]
+        return np.sort(idx)
+
+
+@dataclass(frozen=True)
 class FleetView:
-    """What one robot's session gets each period: the other robots on its map as moving
-    ``obstacles``, its traffic ``decision``, and ``around``: the circles of the robots of
-    ``decision.replan_around``."""
+    """What one robot's session gets each period: the other robots near it as moving
+    ``obstacles``, its traffic ``decision``, ``around``: the circles of the robots of
+    ``decision.replan_around``, and ``known``: ``(k, 3)`` ``x, y, radius`` [m] of every other
+    robot on its map (a sensed return on one of them is that robot, not an obstacle to
+    remember)."""
 
     obstacles: list[Obstacle] = field(default_factory=list)
     decision: Decision = Decision()
     around: list[Obstacle] = field(default_factory=list)
+    known: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+    def outside(self, sensed: Sequence[Obstacle], margin: float = 0.1) -> list[Obstacle]:
+        """The ``sensed`` returns that are not one of the :attr:`known` robots: those within
+        ``margin`` [m] of a robot's footprint are that robot, which the fleet gives as a moving
+        circle instead (and which must not be remembered as a static obstacle)."""
+        if len(self.known) == 0 or not sensed:
+            return list(sensed)
+        p = np.array([(o.x, o.y) for o in sensed], dtype=float)
+        d = cdist(p, self.known[:, :2]) - self.known[None, :, 2]
+        keep = (d > margin).all(axis=1)
+        return [o for o, k in zip(sensed, keep, strict=True) if k]
 
 
 @dataclass
@@ -91,6 +162,7 @@ class _MapState:
     cost: float = 0.0  # [s] wall time of the latest traffic update
     agents: dict[str, Agent] = field(default_factory=dict)
     decisions: dict[str, Decision] = field(default_factory=dict)
+    fleet: MapFleet = field(default_factory=lambda: MapFleet.of({}))
 
 
 class FleetTraffic:
@@ -121,6 +193,8 @@ class FleetTraffic:
         self._maps: dict[str, _MapState] = {}
         self._epochs: dict[str, tuple[int, float]] = {}  # robot -> highest route epoch, heard at
         self._lock = threading.Lock()
+        self.view_time = 0.0  # [s] wall time spent gathering the agents, over all refreshes
+        self.traffic_time = 0.0  # [s] wall time spent in the traffic rule, over all updates
 
     def robot_map(self, rec: RobotRecord, odom: Odometry | None = None,
                   route: RouteAhead | None = None) -> str | None:
@@ -146,8 +220,9 @@ class FleetTraffic:
             return None
         return route
 
-    def view(self, robot_id: str, *, map_id: str | None, grid: GridMap) -> FleetView:
-        """The other robots on ``map_id`` (``grid``) and ``robot_id``'s decision, now."""
+    def refresh(self, map_id: str | None, grid: GridMap) -> _MapState:
+        """Bring the robots of ``map_id`` (``grid``) up to date: their agents and arrays at most
+        once per half control period, the traffic decisions as the module docstring says."""
         key = map_id or ""
         now = self.clock()
         with self._lock:
@@ -156,21 +231,36 @@ class FleetTraffic:
                 scheduler = TrafficScheduler(grid.clearance_at, self.options)
                 state = self._maps[key] = _MapState(grid, scheduler)
             if now - state.computed_at >= self.period * 0.5:
+                started = time.perf_counter()
                 state.agents = self._agents(map_id, now)
+                state.fleet = MapFleet.of(state.agents)
                 state.computed_at = now
+                self.view_time += time.perf_counter() - started
             if now - state.decided_at >= max(self.period * 0.5, SHARE * state.cost):
                 started = time.perf_counter()
                 state.decisions = state.scheduler.update(list(state.agents.values()), now)
                 state.decided_at, state.cost = now, time.perf_counter() - started
-            me = state.agents.get(robot_id)
-            others = [as_obstacle(a) for rid, a in state.agents.items()
-                      if rid != robot_id and not (a.stale and me is not None and _overlap(a, me))]
+                self.traffic_time += state.cost
+            return state
+
+    def view(self, robot_id: str, *, map_id: str | None, grid: GridMap,
+             at: tuple[float, float] | None = None, reach: float = math.inf,
+             horizon: float = 0.0) -> FleetView:
+        """``robot_id``'s view of ``map_id`` (``grid``) now: the other robots that may come
+        within ``reach`` [m] of ``at`` (where it stands) in ``horizon`` [s] (all by default)
+        and its decision."""
+        state = self.refresh(map_id, grid)
+        with self._lock:
+            fleet = state.fleet
+            idx = fleet.others(robot_id, at, reach, horizon)
             decision = state.decisions.get(robot_id, Decision())
             if decision.replan_around:  # handed over once, though the decisions are reused
                 state.decisions[robot_id] = Decision()
             around = [as_obstacle(state.agents[rid]) for rid in decision.replan_around
                       if rid in state.agents]
-            return FleetView(others, decision, around)
+            known = fleet.others(robot_id, None, math.inf, 0.0)
+        return FleetView([fleet.obstacles[i] for i in idx], decision, around,
+                         np.column_stack([fleet.xy[known], fleet.radius[known]]))
 
     def agents(self, map_id: str | None) -> dict[str, Agent]:
         """The robots of ``map_id`` as the latest :meth:`view` of it saw them (the traffic
@@ -209,7 +299,3 @@ class FleetTraffic:
             path, speed, remaining = convert.route_path(route)
         return Agent(rec.robot_id, odom.pose.x, odom.pose.y, odom.pose.theta, odom.v, radius,
                      path, speed, remaining, stale)
-
-
-def _overlap(a: Agent, b: Agent) -> bool:
-    return math.hypot(a.x - b.x, a.y - b.y) < a.radius + b.radius

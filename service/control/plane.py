@@ -15,6 +15,7 @@ import threading
 import time
 import uuid
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from types import TracebackType
 
@@ -28,11 +29,12 @@ from service.core import GridMap, PlannerOptions, RobotState, Twist
 from service.core.dwa import DWAOptions
 from service.core.nav.codes import NavState
 from service.core.nav.interventions import Interventions
+from service.core.nav.planning import PlanPool
 from service.core.navigator import ControlMaps, FusionNavigator, NavigatorOptions, NavStep
 
 from .errors import NavigationRejected, NoOdometry, RobotNotFound
 from .fleet import FleetTraffic
-from .gate import StepGate
+from .loop import ControlLoop
 from .registry import RegistryLimits, RobotRecord, RobotRegistry
 from .session import CANCELLED, REPLACED, CommandChannel, NavigationSession, SessionTiming
 
@@ -46,12 +48,14 @@ class ControlOptions:
     ``Twist`` CDR on ``{namespace}/cmd_vel``, the namespace this template with ``{robot_id}``
     replaced (one key per robot), ``None`` (default) to not;
     fleet_awareness: the other robots on a robot's map are moving obstacles for it and the
-    traffic rule makes robots yield (:mod:`service.control.fleet`)."""
+    traffic rule makes robots yield (:mod:`service.control.fleet`); plan_workers: threads
+    making the robots' re-plans beside the control loop (:mod:`service.core.nav.planning`)."""
 
     control_rate: float = 10.0
     odom_timeout: float = 0.5
     ros2_namespace: str | None = None
     fleet_awareness: bool = True
+    plan_workers: int = 2
 
     def __post_init__(self) -> None:
         if not 0.5 <= self.control_rate <= 100:
@@ -61,6 +65,8 @@ class ControlOptions:
                              f"period ({1.0 / self.control_rate} s)")
         if self.ros2_namespace is not None:
             ros2_robot_namespace(self.ros2_namespace, "robot")
+        if not 1 <= self.plan_workers <= 64:
+            raise ValueError(f"plan_workers must be in [1, 64], got {self.plan_workers!r}")
 
     @property
     def timing(self) -> SessionTiming:
@@ -86,7 +92,8 @@ class ControlPlane:
     def __init__(self, zenoh_settings: ZenohSettings, *, keys: KeySpace | None = None,
                  options: ControlOptions | None = None, service_id: str | None = None,
                  clock: Callable[[], float] = time.monotonic,
-                 limits: RegistryLimits | None = None) -> None:
+                 limits: RegistryLimits | None = None, drive_loop: bool = True,
+                 plans: PlanPool | None = None) -> None:
         self.zenoh_settings = zenoh_settings
         self.keys = keys or KeySpace()
         self.options = options or ControlOptions()
@@ -102,11 +109,16 @@ class ControlPlane:
         self._lock = threading.Lock()  # guards the dictionaries
         self._declared: list[object] = []
         self.maps = ControlMaps()  # the control grids, shared by the robots on one map
-        self.gate = StepGate()  # the sessions step one at a time (see gate.py)
         self.status_of: Callable[[str], NavigationStatus | None] | None = None
         self.fleet = FleetTraffic(self.registry, self._sessions_by_robot, self.map_id_of,
                                   service_id=self.service_id, period=self.options.timing.period,
                                   odom_timeout=self.options.odom_timeout, clock=clock)
+        self.drive_loop = drive_loop
+        self._own_pool = plans is None
+        self.plans: PlanPool = plans or self._new_pool()
+        self.loop = ControlLoop(self.options.timing, clock=clock,
+                                fleet=self.fleet if self.options.fleet_awareness else None)
+        self.registry.listener = self.loop.wake.set
 
     # ------------------------------------------------------------------ life
     def __enter__(self) -> ControlPlane:
@@ -120,9 +132,13 @@ class ControlPlane:
     def open(self) -> None:
         """Open the Zenoh session, watch the robots and declare this service's token."""
         self.session = open_session(self.zenoh_settings)
+        if self._own_pool and getattr(self.plans, "_shutdown", False):  # opened again
+            self.plans = self._new_pool()
         self._declared = self.registry.attach(self.session)
         self._declared.append(
             self.session.liveliness().declare_token(self.keys.service_alive(self.service_id)))
+        if self.drive_loop:
+            self.loop.start()
         log.info("control plane %s open (zenoh %s)", self.service_id, self.session.zid())
 
     def close(self) -> None:
@@ -130,6 +146,10 @@ class ControlPlane:
         for session in list(self._sessions.values()):
             if not session.final:
                 session.stop(CANCELLED)
+        self.loop.close()
+        if self._own_pool:  # a re-plan still running is dropped with its session
+            assert isinstance(self.plans, ThreadPoolExecutor)
+            self.plans.shutdown(wait=False, cancel_futures=True)
         with self._lock:
             for channel in self._channels.values():
                 channel.close()
@@ -140,6 +160,9 @@ class ControlPlane:
         if self.session is not None:
             self.session.close()
             self.session = None
+
+    def _new_pool(self) -> ThreadPoolExecutor:
+        return ThreadPoolExecutor(self.options.plan_workers, thread_name_prefix="replan")
 
     # ------------------------------------------------------------------ commands
     def navigate(self, robot_id: str, grid: GridMap, goal: tuple[float, float], *,
@@ -179,7 +202,7 @@ class ControlPlane:
         dwa = dwa_options or DWAOptions(dt=self.options.timing.period)
         navigator = FusionNavigator(grid, goal, goal_yaw=goal_yaw,
                                     planner_options=planner_options, dwa_options=dwa,
-                                    nav_options=nav_options, maps=self.maps)
+                                    nav_options=nav_options, maps=self.maps, plans=self.plans)
         state = convert.robot_state(odom, now)
         report = rec.obstacles()
         obstacles = convert.sensed_obstacles(report) if report is not None else []
@@ -208,7 +231,7 @@ class ControlPlane:
                      if self.options.fleet_awareness else None)
             session = NavigationSession(prepared.record, prepared.navigator, prepared.first,
                                         prepared.state, channel, self.options.timing,
-                                        clock=self.clock, gate=self.gate, session_id=session_id,
+                                        clock=self.clock, session_id=session_id,
                                         fleet=fleet, map_id=map_id)
             with self._lock:  # the counts move from the old session to the past at once
                 if old is not None:
@@ -216,7 +239,8 @@ class ControlPlane:
                         old.interventions
                 self._sessions[robot_id] = session
             self._map_ids[robot_id] = map_id
-            session.start()
+            if not session.final:
+                self.loop.add(session)
         goal = prepared.navigator.goal
         log.info("robot %s: session %s to (%.2f, %.2f), epoch %d", robot_id, session.session_id,
                  goal[0], goal[1], epoch)

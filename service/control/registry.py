@@ -216,6 +216,9 @@ class RobotRegistry:
         self.faults = LinkFaults(self.limits.log_interval, clock)
         self._robots: dict[str, RobotRecord] = {}
         self._lock = threading.Lock()
+        self.listener: Callable[[], None] | None = None
+        """Called (on Zenoh's thread) after new odometry or a liveliness change: the control
+        loop's wake-up."""
 
     def attach(self, session: zenoh.Session) -> list[object]:
         """Declare the odometry, obstacle, route and robot-liveliness subscribers on
@@ -291,6 +294,8 @@ class RobotRegistry:
         else:
             rec.store("odom", payload, at)
         rec.wake.set()
+        if self.listener is not None:
+            self.listener()
 
     def _on_obstacles(self, sample: zenoh.Sample) -> None:
         self._on_known(sample, "obstacles")
@@ -322,4 +327,6 @@ class RobotRegistry:
             return
         rec.online, rec.gone = online, not online
         rec.wake.set()
+        if self.listener is not None:
+            self.listener()
         log.info("robot %s is %s", rec.robot_id, "online" if online else "gone")

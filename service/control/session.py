@@ -1,15 +1,6 @@
-"""One robot's navigation session: the fusion navigator stepped at the control rate on its own
-thread, one velocity command, one status and one route ahead (for the traffic rule of the
-other replicas, :mod:`service.control.fleet`) per control period. The sessions of one control
-plane step through one :class:`~service.control.gate.StepGate`: one at a time in arrival order,
-a slow step (a re-plan) delaying the others by at most the gate's ``patience``.
-
-Timing. The session steps as soon as fresh odometry arrives, at most once per period: after a
-step, odometry arriving within the next ``0.8 * period`` is stepped on when they have passed
-(odometry faster than the control rate, or a step that started late at the gate); when none
-arrives within ``1.2 * period`` of the last step, it steps on the latest odometry it has (so
-commands keep flowing at the control rate even if odometry is late or slower). A period with no
-command (the gap between two commands above ``1.5 * period``) counts as missed.
+"""One robot's navigation session: the fusion navigator stepped once per control period by the
+control plane's loop (:mod:`service.control.loop`), one velocity command, one status and one route
+ahead (for the traffic rule of the other replicas, :mod:`service.control.fleet`) per step.
 
 Safety. When the odometry is older than ``odom_timeout`` or the robot's liveliness token is gone,
 the session publishes a zero command and ends ``failed`` with reason ``ROBOT_LOST``. Every end
@@ -19,6 +10,11 @@ report with its receive time and applies the stale-sensing rule itself
 (:mod:`service.core.nav.sensing`: a stale stream brakes and holds the robot, ``paused`` with
 ``SENSOR_STALE``; a lost one fails the navigation with ``SENSOR_LOST``), as the offline
 simulation does.
+
+Ordering. A step's command, status and route and the session's end are published under the
+session's own lock (a non-blocking Zenoh put each: express, dropped under congestion), so no
+command and no status ever follows the final zero command and the final status, whichever
+thread ends the session (the loop, a cancel, a takeover).
 """
 
 from __future__ import annotations
@@ -53,9 +49,8 @@ from service.core import GridMap, Obstacle, RobotState, Twist
 from service.core.dwa import clip_command
 from service.core.nav.interventions import Interventions
 from service.core.navigator import FusionNavigator, NavStatus, NavStep
-from service.core.traffic import must_hold, outside, route_of
+from service.core.traffic import must_hold, route_of
 
-from .gate import StepGate
 from .registry import RobotRecord
 
 if TYPE_CHECKING:
@@ -158,18 +153,20 @@ class CommandChannel:
 
 class NavigationSession:
     """Drives ``record``'s robot with ``navigator`` through ``channel``. Construct with the
-    result of the navigator's first step (the plan, made by the caller), then :meth:`start`.
+    result of the navigator's first step (the plan, made by the caller), then hand it to the
+    plane's :class:`~service.control.loop.ControlLoop`, which calls :meth:`step` once per
+    control period.
 
-    ``reaction`` holds the latest odometry-in -> command-out delays [s] of the steps that fresh
-    odometry triggered (not those of early odometry held for its period). Publishing is
-    serialised with the end of the session, so no command ever follows the final zero command.
+    ``fleet(robot_id, at)``: the fleet view of the robot standing at ``at`` [m] (fleet
+    awareness; ``None``: off). ``reaction`` holds the latest odometry-in -> command-out delays
+    [s] of the steps that fresh odometry triggered (not those of early odometry held for its
+    period).
     """
 
     def __init__(self, record: RobotRecord, navigator: FusionNavigator, first: NavStep,
                  state: RobotState, channel: CommandChannel, timing: SessionTiming, *,
-                 clock: Callable[[], float] = time.monotonic,
-                 gate: StepGate | None = None, session_id: str | None = None,
-                 fleet: Callable[[str], FleetView] | None = None,
+                 clock: Callable[[], float] = time.monotonic, session_id: str | None = None,
+                 fleet: Callable[..., FleetView] | None = None,
                  map_id: str | None = None) -> None:
         self.record = record
         self.map_id = map_id
@@ -179,7 +176,6 @@ class NavigationSession:
         self.channel = channel
         self.timing = timing
         self.clock = clock
-        self.gate = gate or StepGate()
         self.fleet = fleet
         self.reaction: deque[float] = deque(maxlen=MAX_REACTIONS)
         self.radius = navigator.dwa_options.robot_radius
@@ -191,6 +187,8 @@ class NavigationSession:
         self.travelled = 0.0
         self.min_clearance = math.inf
         self.missed = 0
+        self.last_step = clock()  # [s, clock] when the latest step started (the loop's)
+        self.odom_used = record.odom_at  # receive time of the odometry the latest step used
         self._seq = 0
         self._stride = 1
         self._steps = 0
@@ -200,33 +198,41 @@ class NavigationSession:
         self._last_command_at: float | None = None
         self._final = False
         self._publish = threading.Lock()
-        self._stop = threading.Event()
-        self._stop_reason = CANCELLED
-        self._thread = threading.Thread(target=self._run, name=f"nav-{self.robot_id}",
-                                        daemon=True)
+        self._report: tuple[object, list[Obstacle]] | None = None  # decoded report, its circles
+        o = navigator.dwa_options
+        self._reach = o.max_speed * o.predict_time + o.robot_radius + o.safety_margin + \
+            o.clearance_cap  # [m] how far another robot may matter to a step
         self._nav_status: NavStatus = first.status
-        self.status = self._apply(first, state, [])  # type: ignore[assignment]
+        self.status: NavigationStatus
+        self._apply(first, state, [])
         if navigator.done:  # e.g. already at the goal
             self._finish_as_navigator()
 
     # ------------------------------------------------------------------ control
-    def start(self) -> None:
-        self._thread.start()
-
     @property
     def final(self) -> bool:
         return self._final
 
-    def stop(self, reason: str = CANCELLED, timeout: float = 5.0) -> NavigationStatus:
-        """End the session (``CANCELLED`` or ``REPLACED``) and wait for its thread (at most
-        ``timeout`` s; a step still running then publishes nothing more)."""
-        self._stop_reason = reason
-        self._stop.set()
-        self.record.wake.set()
-        if self._thread.ident:
-            self._thread.join(timeout)
+    def stop(self, reason: str = CANCELLED) -> NavigationStatus:
+        """End the session (``CANCELLED`` or ``REPLACED``) at once: a step still running on
+        the loop publishes nothing more."""
         self._finish(NavState.CANCELLED, reason, _stop_message(reason))
         return self.status
+
+    def lost(self, now: float) -> str | None:
+        """Why the robot is lost at ``now`` [s, clock] (``None``: it is not)."""
+        rec = self.record
+        if rec.gone:
+            return "its liveliness token disappeared"
+        if now - rec.odom_at > self.timing.odom_timeout:
+            return f"no odometry for {now - rec.odom_at:.2f} s"
+        return None
+
+    def end_lost(self, why: str) -> None:
+        self._finish(NavState.FAILED, ROBOT_LOST, f"robot {self.robot_id} lost: {why}")
+
+    def end_crashed(self) -> None:
+        self._finish(NavState.FAILED, "INTERNAL_ERROR", "the navigation session crashed")
 
     @property
     def interventions(self) -> Interventions:
@@ -239,108 +245,88 @@ class NavigationSession:
         waypoints = self.navigator.waypoints
         return [] if waypoints is None else [Point2D(x=x, y=y) for x, y in waypoints.tolist()]
 
-    # ------------------------------------------------------------------ loop
-    def _run(self) -> None:
-        period, timeout = self.timing.period, self.timing.odom_timeout
-        last_step = self.clock()
-        held = False  # early odometry waiting for its step (not a reaction to it)
-        rec = self.record
-        try:
-            while not self._final:
-                rec.wake.wait(max(0.0, last_step + 1.2 * period - self.clock()))
-                now = self.clock()
-                if self._stop.is_set():
-                    self._finish(NavState.CANCELLED, self._stop_reason,
-                                 _stop_message(self._stop_reason))
-                elif rec.gone or now - rec.odom_at > timeout:
-                    why = ("its liveliness token disappeared" if rec.gone else
-                           f"no odometry for {now - rec.odom_at:.2f} s")
-                    self._finish(NavState.FAILED, ROBOT_LOST, f"robot {self.robot_id} lost: {why}")
-                elif now - last_step < 0.8 * period:  # early odometry waits its turn
-                    self._stop.wait(last_step + 0.8 * period - now)
-                    held = True
-                else:
-                    triggered, arrived = rec.wake.is_set() and not held, rec.odom_at
-                    rec.wake.clear()
-                    held = False
-                    with self.gate.step():  # the period counts from when the step starts
-                        last_step = self.clock()
-                        self.step(last_step, arrived if triggered else None)
-        except Exception:  # a bug must still stop the robot
-            log.exception("navigation session of robot %s crashed", self.robot_id)
-            self._finish(NavState.FAILED, "INTERNAL_ERROR", "the navigation session crashed")
-
+    # ------------------------------------------------------------------ one step
     def step(self, now: float, arrived: float | None = None) -> None:
-        """One control period at ``now`` [s, session clock]: step, publish command and status;
-        ``arrived``: when the odometry that triggered the step came in."""
+        """One control period at ``now`` [s, session clock]: step, publish command, status and
+        route; ``arrived``: when the odometry that triggered the step came in (``None``: not a
+        reaction to fresh odometry)."""
+        self.last_step = now
+        self.odom_used = self.record.odom_at
         odom = self.record.odometry()
-        if odom is None:
+        if odom is None or self._final:
             return
         state = convert.robot_state(odom, now)
         obstacles, sensed_at = self._sensed()
-        others, hold = self._traffic(state, now)
-        obstacles = outside(obstacles, others)
+        others, hold, view = self._traffic(state, now)
+        if view is not None:
+            obstacles = view.outside(obstacles)
         result = self.navigator.step(state, obstacles, now, sensed_at, hold=hold, agents=others)
         usable = obstacles if self.navigator.sensor.usable(now, sensed_at) else []
-        status = self._apply(result, state, usable, arrived)
-        if status is not None:
-            self.status = status
-            if self.navigator.done:
-                self._finish_as_navigator()
+        if self._apply(result, state, usable, arrived) and self.navigator.done:
+            self._finish_as_navigator()
 
-    def _traffic(self, state: RobotState, now: float) -> tuple[list[Obstacle], str | None]:
-        """The other robots on the map as moving obstacles, and the reason to hold (yielding)
+    def _traffic(self, state: RobotState, now: float
+                 ) -> tuple[list[Obstacle], str | None, FleetView | None]:
+        """The other robots near this one as moving obstacles, the reason to hold (yielding)
         when the traffic rule says so and the robot is within braking distance of its hold
-        point; a deadlock decision re-plans around the robots it waited for."""
+        point, and the fleet view they come from; a deadlock decision re-plans around the
+        robots it waited for."""
         if self.fleet is None:
-            return [], None
-        view = self.fleet(self.robot_id)
+            return [], None, None
+        view = self.fleet(self.robot_id, at=(state.x, state.y), reach=self._reach,
+                          horizon=self.navigator.dwa_options.predict_time)
         decision = view.decision
         if decision.replan_around:
             self.navigator.replan_around(state, now, "deadlock with " + ", ".join(
                 decision.replan_around) + ": re-planning around them", view.around)
-            return view.obstacles, None
+            return view.obstacles, None, view
         if decision.yielding and must_hold(state.v, self.navigator.dwa_options.max_decel,
                                            self.timing.period, decision.hold_at):
-            return view.obstacles, f"yielding to {decision.yield_to} ({decision.kind})"
-        return view.obstacles, None
+            return view.obstacles, f"yielding to {decision.yield_to} ({decision.kind})", view
+        return view.obstacles, None, view
 
     def _sensed(self) -> tuple[list[Obstacle], float | None]:
-        """The robot's latest obstacle report and when it arrived [s, session clock] (``None``
-        before any)."""
+        """The robot's latest obstacle report (converted once per report) and when it arrived
+        [s, session clock] (``None`` before any)."""
         report = self.record.obstacles()
         if report is None:
             return [], None
-        return convert.sensed_obstacles(report), self.record.obstacles_at
+        if self._report is None or self._report[0] is not report:
+            self._report = (report, convert.sensed_obstacles(report))
+        return self._report[1], self.record.obstacles_at
 
     # ------------------------------------------------------------------ helpers
     def _apply(self, result: NavStep, state: RobotState, obstacles: list[Obstacle],
-               arrived: float | None = None) -> NavigationStatus | None:
-        """Publish ``result``'s command, record the state, publish and return the status
-        (``None``, publishing nothing, once the session has ended)."""
-        with self._publish:
-            if self._final:
-                return None
-            self.channel.send(clip_command(result.command, self.navigator.dwa_options))
-            sent = self.clock()
-        if arrived is not None:
-            self.reaction.append(sent - arrived)
-        if self._last_command_at is not None:
-            gap = sent - self._last_command_at
-            if gap > 1.5 * self.timing.period:
-                self.missed += max(1, round(gap / self.timing.period) - 1)
-        self._last_command_at = sent
+               arrived: float | None = None) -> bool:
+        """Publish ``result``'s command, record the state, publish the status and the route
+        ahead; ``False`` (publishing nothing) once the session has ended."""
+        if self._final:
+            return False
+        command = clip_command(result.command, self.navigator.dwa_options)
         self._record_state(state, obstacles)
         self._index = result.status.current_key_point
         self._remaining = result.status.distance_remaining
         wall = time.time()
         new_events = [convert.nav_event(e, wall) for e in result.status.events]
-        self.events = (self.events + new_events)[-MAX_EVENTS:]
-        self._nav_status = result.status
-        status = self._status(new_events)
-        self.channel.publish_status(status)
-        self.channel.publish_route(route_of(self.navigator), self.session_id, self.map_id)
-        return status
+        route = route_of(self.navigator)
+        with self._publish:
+            if self._final:
+                return False
+            self.channel.send(command)
+            sent = self.clock()
+            if self._last_command_at is not None:
+                gap = sent - self._last_command_at
+                if gap > 1.5 * self.timing.period:
+                    self.missed += max(1, round(gap / self.timing.period) - 1)
+            self._last_command_at = sent
+            self.events = (self.events + new_events)[-MAX_EVENTS:]
+            self._nav_status = result.status
+            self.status = self._status(new_events)
+            self.channel.publish_status(self.status)
+            self.channel.publish_route(route, self.session_id, self.map_id)
+        if arrived is not None:
+            self.reaction.append(sent - arrived)
+        return True
 
     def _record_state(self, state: RobotState, obstacles: list[Obstacle]) -> None:
         """Odometer, clearance (map and sensed obstacles) and the decimated trajectory."""
@@ -388,25 +374,25 @@ class NavigationSession:
     def _finish(self, state: NavState, reason: str | None, message: str | None,
                 field: str | None = None) -> None:
         """The final zero command (unless replaced by a new goal's session, which takes over
-        the command stream) and status; only the first call acts."""
+        the command stream), status and empty route; only the first call acts."""
+        kind = {NavState.SUCCEEDED: "succeeded", NavState.CANCELLED: "cancelled"}.get(
+            state, "robot_lost" if reason == ROBOT_LOST else "failed")
         with self._publish:
             if self._final:
                 return
             self._final = True
             if reason != REPLACED:
                 self.channel.send(Twist())
-        kind = {NavState.SUCCEEDED: "succeeded", NavState.CANCELLED: "cancelled"}.get(
-            state, "robot_lost" if reason == ROBOT_LOST else "failed")
-        already = bool(self.events) and self.events[-1].kind == kind
-        events = [] if already else [NavEvent(stamp=time.time(), kind=kind,
-                                              message=message or kind, reason=reason)]
-        self.events = (self.events + events)[-MAX_EVENTS:]
-        self.status = self._status(events, state=state, reason=reason, message=message,
-                                   field=field)
-        self.channel.publish_status(self.status)
-        if reason != REPLACED:  # no route ahead any more (a new goal's session sends its own)
-            self.channel.publish_route((None, self.navigator.dwa_options.max_speed, 0.0),
-                                       self.session_id, self.map_id)
+            already = bool(self.events) and self.events[-1].kind == kind
+            events = [] if already else [NavEvent(stamp=time.time(), kind=kind,
+                                                  message=message or kind, reason=reason)]
+            self.events = (self.events + events)[-MAX_EVENTS:]
+            self.status = self._status(events, state=state, reason=reason, message=message,
+                                       field=field)
+            self.channel.publish_status(self.status)
+            if reason != REPLACED:  # no route ahead any more (a new goal's session sends its own)
+                self.channel.publish_route((None, self.navigator.dwa_options.max_speed, 0.0),
+                                           self.session_id, self.map_id)
         log.info("robot %s session %s ended %s (%s)", self.robot_id, self.session_id,
                  state.value, reason)
 

@@ -23,6 +23,7 @@ rollout time with its constant velocity.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 
@@ -70,6 +71,36 @@ class StaticClearance:
         self._stride = fine.width + 2
         self._height = fine.height
         self._origin = (float(grid.origin[0]), float(grid.origin[1]))
+
+    def with_circles(self, circles: np.ndarray, reach: float) -> StaticClearance:
+        """This lookup with the ``circles`` ``(k, 3)`` (``x, y, radius`` [m]) as obstacles too:
+        each fine cell's value becomes the smaller of its own and its exact distance to the
+        circles, written only within ``reach`` [m] of a circle (farther away it keeps its own,
+        so the result is exact up to ``reach`` and at least ``reach`` beyond: enough for a
+        controller that looks no farther, e.g. ``robot_radius + safety_margin +
+        clearance_cap``). The grid stays this one's; the cost is ``k`` windows of ``(2 (radius +
+        reach) / fine cell)^2`` cells instead of a distance transform of the whole map (a
+        navigation's remembered returns on a map shared by many robots)."""
+        out = copy.copy(self)
+        values = self._values.copy()
+        field = values.reshape(-1, self._stride)
+        res, (ox, oy) = self.resolution, self._origin
+        h, w = self._height, self._stride - 2
+        for x, y, r in np.asarray(circles, dtype=float).reshape(-1, 3):
+            ext = r + reach
+            c0 = max(math.ceil((x - ext - ox) / res - 0.5), 0)
+            c1 = min(math.floor((x + ext - ox) / res - 0.5), w - 1)
+            r0 = max(math.ceil((y - ext - oy) / res - 0.5), 0)
+            r1 = min(math.floor((y + ext - oy) / res - 0.5), h - 1)
+            if c0 > c1 or r0 > r1:
+                continue
+            cx = ox + (np.arange(c0, c1 + 1) + 0.5) * res - x
+            cy = oy + (np.arange(r0, r1 + 1) + 0.5) * res - y
+            d = np.maximum(np.hypot(cx[None, :], cy[:, None]) - r, 0.0)
+            block = field[r0 + 1:r1 + 2, c0 + 1:c1 + 2]
+            np.minimum(block, d, out=block)
+        out._values = values
+        return out
 
     def at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Lower bound [m] at world points ``x``, ``y`` (any equal shapes)."""

@@ -7,8 +7,9 @@ controller and into the memory: one return per control-grid cell, the return nud
 further along its ray from the robot so that it lies in the obstacle; forgotten after
 ``obstacle_memory`` seconds, or as soon as a ray from the robot to a current return passes
 through it (the obstacle has moved), or when a recovery clears the memory. Re-planning adds the
-memory to the maps (:meth:`GridMap.with_discs`): to the planning grid as discs of
-``obstacle_inflation``, to the controller's grid as the returns' own circles.
+memory to the maps (:meth:`discs`): to the planning grid as discs of ``obstacle_inflation``
+(:meth:`GridMap.with_discs`), to the controller's lookup as the returns' own circles
+(:meth:`~service.core.dwa.costmap.StaticClearance.with_circles`).
 """
 
 from __future__ import annotations
@@ -77,15 +78,17 @@ class ObstacleMemory:
         self.cells.clear()
         return n
 
-    def grids(self, state: RobotState, now: float, keep_out: float,
+    def discs(self, state: RobotState, now: float, keep_out: float,
               goal: tuple[float, float] | None = None, goal_room: float = 0.0,
-              extra: Sequence[Obstacle] = ()) -> tuple[GridMap, GridMap]:
-        """The planning and the control grid with the remembered returns: none within
-        ``keep_out`` [m] of the robot (the footprint), and none whose disc would come within
-        ``goal_room`` [m] of ``goal`` (a return there is most likely something that moves, such
-        as another robot, and the controller avoids it when the robot gets there). ``extra``:
-        circles added for this plan only, not remembered (other robots to plan around; in the
-        planning grid each one's disc is its radius plus ``inflation``)."""
+              extra: Sequence[Obstacle] = ()) -> tuple[np.ndarray, np.ndarray]:
+        """What a re-plan adds to the maps, ``(control circles, planning discs)``, each
+        ``(k, 3)`` of ``x, y, radius`` [m]: the remembered returns, none within ``keep_out``
+        [m] of the robot (the footprint), and none whose disc would come within ``goal_room``
+        [m] of ``goal`` (a return there is most likely something that moves, such as another
+        robot, and the controller avoids it when the robot gets there). ``extra``: circles
+        added for this plan only, not remembered (other robots to plan around; in the planning
+        grid each one's disc is its radius plus ``inflation``). Forgets the returns older than
+        ``obstacle_memory`` first. A snapshot: the maps may be made from it on another thread."""
         if self.forget_after is not None:
             self.cells = {k: v for k, v in self.cells.items() if now - v[3] <= self.forget_after}
         gx, gy = goal if goal is not None else (math.inf, math.inf)
@@ -98,9 +101,7 @@ class ObstacleMemory:
             more = np.array([(o.x, o.y, o.radius) for o in extra], dtype=float)
             kept = np.vstack([kept, more])
             plan_discs = np.vstack([plan_discs, more + (0.0, 0.0, self.inflation)])
-        if len(kept) == 0:
-            return self.grid, self.control
-        return self.grid.with_discs(plan_discs), self.control.with_discs(kept)
+        return kept, plan_discs
 
     def _clear_seen_through(self, state: RobotState, returns: np.ndarray) -> None:
         """Forget remembered returns that a ray from the robot to a current return passes (more

@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..dwa import DWAController, DWAOptions
+from ..dwa.costmap import StaticClearance
 from ..errors import PlanningError, StartOccupied
 from ..grid import GridMap
 from ..interfaces import Controller
@@ -58,6 +59,7 @@ from .maps import ControlMaps, refined
 from .memory import ObstacleMemory
 from .motion import brake, ramp, turn_rate, wrap
 from .options import NavigatorOptions
+from .planning import Inline, JobKind, PlanJob, PlanPool
 from .recovery import Recovery, sequence
 from .sensing import NO_SENSOR_WARNING, Freshness, Sensing, SensorWatch
 
@@ -113,7 +115,8 @@ class FusionNavigator:
 
     ``controller`` replaces the :class:`DWAController` (it must also offer ``set_grid``,
     ``current_index`` and ``last.n_admissible``). ``maps``: a cache of control grids shared with
-    other navigators (default: this navigator builds its own).
+    other navigators (default: this navigator builds its own). ``plans``: where re-plans run
+    (:mod:`.planning`; default :class:`~.planning.Inline`, at once inside the step).
     """
 
     def __init__(self, grid: GridMap, goal_xy: tuple[float, float], *,
@@ -122,7 +125,7 @@ class FusionNavigator:
                  dwa_options: DWAOptions | None = None,
                  nav_options: NavigatorOptions | None = None,
                  controller: Controller | None = None,
-                 maps: ControlMaps | None = None) -> None:
+                 maps: ControlMaps | None = None, plans: PlanPool | None = None) -> None:
         self.grid = grid
         self.goal = (float(goal_xy[0]), float(goal_xy[1]))
         self.goal_yaw = None if goal_yaw is None else float(goal_yaw)
@@ -130,10 +133,13 @@ class FusionNavigator:
         self.dwa_options = dwa_options or DWAOptions()
         self.options = o = nav_options or NavigatorOptions()
         self.planner = GridPlanner(o.planner, self.planner_options)
+        self.plans: PlanPool = plans or Inline()
+        self._static: StaticClearance | None = None  # the DWA's base control grid lookup
         if controller is None:
             self.control_grid, static = (maps or ControlMaps(1)).get(
                 grid, o.control_cell, self.dwa_options.lookup_resolution)
             controller = DWAController(self.control_grid, self.dwa_options, static=static)
+            self._static = static
         else:
             self.control_grid = refined(grid, o.control_cell)
         self.controller = controller
@@ -155,6 +161,8 @@ class FusionNavigator:
         self._last_replan = -math.inf
         self._memory_seen = 0  # remembered cells when the path was last checked
         self._recovery: Recovery | None = None
+        self._job: PlanJob | None = None  # a re-plan under way (:mod:`.planning`)
+        self._verdict: PlanJob | None = None  # the reachability check before giving up
         self._freshness = Freshness.NONE if o.sensing == Sensing.NONE else Freshness.FRESH
         self._paused_at: float | None = None
         self._pause_message = ""
@@ -203,6 +211,11 @@ class FusionNavigator:
     def done(self) -> bool:
         return self._mode in ("succeeded", "failed")
 
+    @property
+    def replanning(self) -> bool:
+        """A re-plan is under way (its result is accepted at a later step)."""
+        return self._job is not None
+
     def step(self, state: RobotState, obstacles: Sequence[Obstacle], now: float,
              sensed_at: float | None = SENSED_NOW, hold: str | None = None,
              agents: Sequence[Obstacle] = ()) -> NavStep:
@@ -221,6 +234,8 @@ class FusionNavigator:
             self._fail(now, NavReason.INVALID_STATE,
                        f"robot state or time is not finite: {state}, {now}")
             return self._result(Twist())
+        if not self.done:
+            self._collect(state, now)
         if self.done:
             return self._result(brake(state, self.dwa_options))
         if sensed_at is not None and math.isnan(sensed_at):
@@ -234,7 +249,7 @@ class FusionNavigator:
                                             [(a.x, a.y, a.radius) for a in agents]])
         if self._mode == "planning":
             self._start_plan(state, now)
-        if held or self.done or self._yield(state, now, hold):
+        if held or self.done or self._yield(state, now, hold) or self._verdict is not None:
             return self._result(brake(state, self.dwa_options))
         handler = {"following": self._follow, "arriving": self._arrive,
                    "recovering": self._recover}[self._mode]
@@ -251,39 +266,94 @@ class FusionNavigator:
         px = state.x - s * math.cos(state.theta)
         py = state.y - s * math.sin(state.theta)
         need = o.robot_radius + 0.5 * o.safety_margin
-        if np.any(self.control_grid.clearance_at(np.column_stack([px, py])) < need):
+        if np.any(self.memory.control.clearance_at(np.column_stack([px, py])) < need):
             return False
-        return all(np.min(np.hypot(px - ob.x, py - ob.y)) - ob.radius >= need for ob in sensed)
+        remembered = [Obstacle(x, y, r) for x, y, r, _ in self.memory.cells.values()
+                      if math.hypot(x - state.x, y - state.y) > o.robot_radius]
+        return all(np.min(np.hypot(px - ob.x, py - ob.y)) - ob.radius >= need
+                   for ob in [*sensed, *remembered])
 
     def replan(self, state: RobotState, now: float, ahead: bool = False,
                around: Sequence[Obstacle] = ()) -> bool:
-        """Plan again from ``state`` around the remembered returns (and, for this plan only,
-        the circles ``around``) and follow the new path; ``False`` (and failed, unless
-        re-planning ``ahead`` of a blocked path while following) when that is impossible."""
+        """Ask for a plan from ``state`` around the remembered returns (and, for this plan
+        only, the circles ``around``), to follow once it is accepted (:mod:`.planning`: at
+        once with the inline pool). When it turns out impossible, the navigation fails, unless
+        re-planning ``ahead`` of a blocked path while following (then it drives on).
+        ``False`` when no plan was asked for (too many re-plans: failed)."""
+        kind = JobKind.AHEAD if ahead else JobKind.RECOVERY
         if not ahead and self._recovery_replans >= self.options.max_replans:
             self._fail(now, NavReason.TOO_MANY_REPLANS,
                        f"the way is still blocked after {self._recovery_replans} re-plans")
             return False
-        self._last_replan = now
-        grid, control_grid = self.memory.grids(state, now, self.dwa_options.robot_radius,
-                                               self.goal, self.planner_options.inflation_radius,
-                                               around)
-        try:
-            result, waypoints = self._plan_from(grid, state, relocate=True)
-        except PlanningError as exc:
+        if self._job is not None:  # one under way: it serves this request too
             if not ahead:
-                self._fail(now, NavReason.of_error(exc),
-                           f"no way left around the {len(self.memory)} sensed obstacle cells: "
-                           f"{exc.message}", exc.field)
-            return False
-        self.replans += 1
-        self._recovery_replans += not ahead
-        self.control_grid = control_grid
-        self.controller.set_grid(control_grid)
-        self._adopt(result, waypoints, state, now)
-        self._event(now, EventKind.REPLAN, f"re-plan {self.replans} with {len(self.memory)} "
-                    f"remembered obstacle cells: {len(waypoints)} waypoints")
+                self._job.kind = kind
+            return True
+        self._last_replan = now
+        discs = self.memory.discs(state, now, self.dwa_options.robot_radius, self.goal,
+                                  self.planner_options.inflation_radius, around)
+        here = RobotState(state.x, state.y, state.theta, state.v, state.omega, state.stamp)
+        self._job = PlanJob(self.plans.submit(lambda: self._replanned(discs, here)), kind, now)
+        self._collect(state, now)
         return True
+
+    def _replanned(self, discs: tuple[np.ndarray, np.ndarray], state: RobotState
+                   ) -> tuple[PlanResult, np.ndarray, GridMap, StaticClearance | None, int]:
+        """A re-plan's work (in the plan pool): the plan from ``state`` on the planning grid
+        with ``discs``, and what the controller gets: for the DWA, the shared base control
+        grid and its lookup with the remembered circles (:meth:`StaticClearance.with_circles`:
+        no distance transform of the whole map per re-plan), for another controller the
+        control grid with the circles; with the number of remembered cells."""
+        circles, plan_discs = discs
+        result, waypoints = self._plan_from(self._plan_grid(plan_discs), state, relocate=True)
+        control, static = self.memory.control, None
+        if self._static is not None:
+            o = self.dwa_options
+            reach = o.robot_radius + o.safety_margin + o.clearance_cap
+            static = self._static.with_circles(circles, reach) if len(circles) else self._static
+        elif len(circles):
+            control = control.with_discs(circles)
+        return result, waypoints, control, static, len(circles)
+
+    def _plan_grid(self, discs: np.ndarray) -> GridMap:
+        """The planning grid with ``discs`` ``(k, 3)`` as obstacles."""
+        return self.grid.with_discs(discs) if len(discs) else self.grid
+
+    def _collect(self, state: RobotState, now: float) -> None:
+        """Accept the plans that are done (the re-plan's, the verdict's)."""
+        job = self._job
+        if job is not None and job.done:
+            self._job = None
+            try:
+                result, waypoints, control_grid, static, cells = job.future.result()
+            except PlanningError as exc:
+                if job.kind is not JobKind.AHEAD:
+                    self._fail(now, NavReason.of_error(exc),
+                               f"no way left around the {len(self.memory)} sensed obstacle "
+                               f"cells: {exc.message}", exc.field)
+            else:
+                self.replans += 1
+                self._recovery_replans += job.kind is not JobKind.AHEAD
+                self.control_grid = control_grid
+                if static is not None:
+                    self.controller.set_grid(control_grid, static)  # type: ignore[call-arg]
+                else:
+                    self.controller.set_grid(control_grid)
+                self._adopt(result, waypoints, state, now)
+                self._event(now, EventKind.REPLAN, f"re-plan {self.replans} with {cells} "
+                            f"remembered obstacle cells: {len(waypoints)} waypoints")
+        verdict = self._verdict
+        if verdict is not None and verdict.done and not self.done:
+            self._verdict = None
+            try:
+                verdict.future.result()
+            except PlanningError as exc:
+                self._fail(now, NavReason.of_error(exc),
+                           f"blocked again ({verdict.message}) and no way is left around the "
+                           f"{len(self.memory)} sensed obstacle cells: {exc.message}", exc.field)
+                return
+            self._fail(now, NavReason.TOO_MANY_RECOVERIES,
+                       f"blocked again ({verdict.message}) after {self.recoveries} recoveries")
 
     def clear_memory(self, now: float) -> None:
         n = self.memory.clear()
@@ -429,18 +499,13 @@ class FusionNavigator:
         return self._recover(state, sensed, now)
 
     def _give_up(self, state: RobotState, now: float, message: str) -> None:
-        """Fail: ``NO_VALID_PATH`` when no way is left around what was seen, else
-        ``TOO_MANY_RECOVERIES``."""
-        grid, _ = self.memory.grids(state, now, self.dwa_options.robot_radius)
-        try:
-            self._plan_from(grid, state, relocate=True)
-        except PlanningError as exc:
-            self._fail(now, NavReason.of_error(exc),
-                       f"blocked again ({message}) and no way is left around the "
-                       f"{len(self.memory)} sensed obstacle cells: {exc.message}", exc.field)
-            return
-        self._fail(now, NavReason.TOO_MANY_RECOVERIES,
-                   f"blocked again ({message}) after {self.recoveries} recoveries")
+        """Fail (once the check is done; braking meanwhile): ``NO_VALID_PATH`` when no way is
+        left around what was seen, else ``TOO_MANY_RECOVERIES``."""
+        discs = self.memory.discs(state, now, self.dwa_options.robot_radius)
+        here = RobotState(state.x, state.y, state.theta, state.v, state.omega, state.stamp)
+        self._verdict = PlanJob(self.plans.submit(lambda: self._plan_from(
+            self._plan_grid(discs[1]), here, relocate=True)), JobKind.VERDICT, now, message)
+        self._collect(state, now)
 
     def _path_blocked(self, state: RobotState, now: float) -> bool:
         """Whether remembered returns (new since the last check) lie on the rest of the path,

@@ -7,7 +7,8 @@ runs in sequence when the way is blocked.
 * :class:`ClearMemory`: forget the remembered obstacle returns (a return that was a moving
   obstacle, or noise, may block a way that is open now); the sensor fills the memory again.
 * :class:`Replan`: plan again from here with the remembered returns in the map (around what was
-  seen); when no path is left, the navigation fails with ``NO_VALID_PATH``.
+  seen), braking until the plan is accepted (it is made beside the control steps); when no
+  path is left, the navigation fails with ``NO_VALID_PATH``.
 * :class:`Spin`: rotate in place towards the (new) path until within ``align_tolerance``. A
   circular footprint always fits to turn where it stands, so this is how the robot turns around
   in a dead end of a corridor as wide as the robot plus its margin.
@@ -39,6 +40,9 @@ class Host(Protocol):
     def rear_clear(self, state: RobotState, sensed: Sequence[Obstacle]) -> bool: ...
 
     def replan(self, state: RobotState, now: float) -> bool: ...
+
+    @property
+    def replanning(self) -> bool: ...
 
     def clear_memory(self, now: float) -> None: ...
 
@@ -99,12 +103,20 @@ class ClearMemory(Behaviour):
 
 
 class Replan(Behaviour):
+    """Ask for the plan, then brake until it is accepted (:mod:`.planning`)."""
+
     name = "re-plan"
+
+    def begin(self, host: Host, state: RobotState, now: float) -> None:
+        super().begin(host, state, now)
+        self.asked = False
 
     def tick(self, host: Host, state: RobotState, sensed: Sequence[Obstacle],
              now: float) -> Twist | None:
-        host.replan(state, now)
-        return None
+        if not self.asked:
+            self.asked = True
+            host.replan(state, now)
+        return brake(state, host.dwa_options) if host.replanning and not host.done else None
 
 
 class Spin(Behaviour):

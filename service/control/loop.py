@@ -1,0 +1,171 @@
+"""The control loop: one thread per control plane steps every robot it drives.
+
+It sleeps until something is due: a robot's fresh odometry (the registry wakes it), or the
+deadline of a robot whose odometry is late. Each pass (:meth:`ControlLoop.step_once`) it
+
+1. ends the sessions whose robot is lost (odometry older than ``odom_timeout`` or liveliness
+   token gone: a zero command, ``failed`` with ``ROBOT_LOST``);
+2. brings the fleet view of each map with a due robot up to date, at most once per control
+   period per map (:meth:`~service.control.fleet.FleetTraffic.refresh`: the agents as arrays
+   with a spatial index, the traffic rule over them);
+3. steps every due robot's navigator on its latest odometry and obstacle report and publishes
+   its command, status and route ahead. A re-plan does not run here: the navigator hands it to
+   the plane's planning pool and keeps driving on its current path (or brakes) until the new
+   plan is ready, so one robot's re-plan delays neither its own commands nor the others'.
+
+Timing of one robot (as the per-robot threads had it): it steps as soon as fresh odometry
+arrives, at most once per period: odometry arriving within ``0.8 * period`` of its last step is
+stepped on when that much has passed (odometry faster than the control rate); when none arrives
+within ``1.2 * period`` of the last step, it steps on the latest it has, so commands keep flowing
+at the control rate. A step triggered by fresh odometry records its odometry-in -> command-out
+delay (``reaction``); a period with no command (a gap above ``1.5 * period``) counts as missed.
+
+In simulated time, make the plane with ``drive_loop=False`` and call :meth:`step_once` with the
+plane's clock advanced by hand.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from .fleet import FleetTraffic
+from .session import NavigationSession, SessionTiming
+
+log = logging.getLogger(__name__)
+
+EARLY = 0.8
+"""Fresh odometry is stepped on once this many periods have passed since the last step."""
+LATE = 1.2
+"""Without fresh odometry, a robot steps on its latest after this many periods."""
+
+
+@dataclass(frozen=True)
+class PassStats:
+    """What one :meth:`ControlLoop.step_once` did: robots ``stepped``, ``ended`` (lost), and
+    the wall time [s] of the fleet views (``fleet``) and of the whole pass (``total``)."""
+
+    stepped: int = 0
+    ended: int = 0
+    fleet: float = 0.0
+    total: float = 0.0
+
+
+class ControlLoop:
+    """Steps the sessions :meth:`add`-ed to it at ``timing``'s rate on one thread
+    (:meth:`start`), or pass by pass (:meth:`step_once`) in simulated time; ``fleet``: the
+    fleet views to bring up to date before stepping (``None``: fleet awareness off)."""
+
+    def __init__(self, timing: SessionTiming, *, fleet: FleetTraffic | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.timing = timing
+        self.fleet = fleet
+        self.clock = clock
+        self.wake = threading.Event()
+        self.passes = 0
+        self.last = PassStats()
+        self._sessions: dict[str, NavigationSession] = {}  # robot -> its running session
+        self._lock = threading.Lock()  # guards _sessions (held for dictionary operations only)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    # ------------------------------------------------------------------ life
+    def start(self) -> None:
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="control-loop", daemon=True)
+        self._thread.start()
+
+    def close(self, timeout: float = 5.0) -> None:
+        self._stop.set()
+        self.wake.set()
+        if self._thread is not None:
+            self._thread.join(timeout)
+            self._thread = None
+
+    def add(self, session: NavigationSession) -> None:
+        """Drive ``session`` from the next pass on (it replaces the robot's previous one)."""
+        session.last_step = self.clock()
+        with self._lock:
+            self._sessions[session.robot_id] = session
+        self.wake.set()
+
+    def sessions(self) -> list[NavigationSession]:
+        """The sessions driven now (final ones leave at the next pass)."""
+        with self._lock:
+            return list(self._sessions.values())
+
+    # ------------------------------------------------------------------ passes
+    def step_once(self) -> PassStats:
+        """One pass at the clock's time: end lost robots, refresh the fleet views of the maps
+        with a due robot, step the due robots (module docstring)."""
+        started = time.perf_counter()
+        now = self.clock()
+        with self._lock:
+            for rid in [r for r, s in self._sessions.items() if s.final]:
+                del self._sessions[rid]
+            sessions = list(self._sessions.values())
+        ended = 0
+        due: list[tuple[NavigationSession, float | None]] = []
+        for session in sessions:
+            lost = session.lost(now)
+            if lost is not None:
+                session.end_lost(lost)
+                ended += 1
+                continue
+            when = self._due(session, now)
+            if when is not None:
+                due.append((session, when))
+        fleet_time = 0.0
+        if due and self.fleet is not None:
+            t0 = time.perf_counter()
+            for key in {(s.map_id, id(s.navigator.grid)): s for s, _ in due if s.fleet
+                        is not None}.values():
+                self.fleet.refresh(key.map_id, key.navigator.grid)
+            fleet_time = time.perf_counter() - t0
+        for session, arrived in due:
+            try:
+                session.step(self.clock(), None if math.isnan(arrived) else arrived)
+            except Exception:  # a bug must still stop the robot, and not the others
+                log.exception("navigation session of robot %s crashed", session.robot_id)
+                session.end_crashed()
+        self.passes += 1
+        self.last = PassStats(len(due), ended, fleet_time, time.perf_counter() - started)
+        return self.last
+
+    def _due(self, session: NavigationSession, now: float) -> float | None:
+        """``None`` when ``session`` is not due at ``now``; else the receive time of the
+        odometry that triggered it (``nan``: stepped on its latest, not a reaction)."""
+        period = self.timing.period
+        since = now - session.last_step
+        fresh = session.record.odom_at > session.odom_used
+        if fresh and since >= EARLY * period:
+            early = session.record.odom_at < session.last_step + EARLY * period
+            return math.nan if early else session.record.odom_at
+        return math.nan if since >= LATE * period else None
+
+    def _deadline(self) -> float:
+        """When the next session falls due or may be lost without fresh odometry [clock s]."""
+        period = self.timing.period
+        deadline = math.inf
+        for session in self.sessions():
+            fresh = session.record.odom_at > session.odom_used
+            deadline = min(deadline, session.last_step + (EARLY if fresh else LATE) * period,
+                           session.record.odom_at + self.timing.odom_timeout)
+        return deadline
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            wait = self._deadline() - self.clock()
+            if wait > 0:
+                self.wake.wait(min(wait, 1.0))
+            self.wake.clear()
+            if self._stop.is_set():
+                return
+            try:
+                self.step_once()
+            except Exception:  # the loop must go on: every robot depends on it
+                log.exception("control loop pass failed")

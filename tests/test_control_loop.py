@@ -1,0 +1,277 @@
+"""The control loop in simulated time (service/control/loop.py): a real control plane on a
+loopback Zenoh session, its clock and its robots' odometry driven by the test, one pass at a
+time (``drive_loop=False``, :meth:`ControlLoop.step_once`): one command per robot per control
+period, early and late odometry, lost robots, re-plans beside the loop, and the fleet view's
+neighbours against a brute-force reference."""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Callable, Iterator
+from concurrent.futures import Future
+
+import numpy as np
+import pytest
+
+from link.codec import decode, encode
+from link.config import ZenohSettings, free_tcp_port, open_session
+from link.keys import KeySpace
+from schemas.robot import (
+    NavigationStatus,
+    Odometry,
+    Pose2D,
+    SensedObstacle,
+    SensedObstacles,
+    VelocityCommand,
+)
+from service.control import ControlOptions, ControlPlane
+from service.control.fleet import MapFleet
+from service.core import GridMap
+from service.core.traffic import Agent
+from tests.livekit import wait_for
+
+KEYS = KeySpace()
+PERIOD = 0.1
+
+
+def open_grid(width: int = 80, height: int = 40) -> GridMap:
+    data = np.zeros((height, width), dtype=np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
+    return GridMap(data, 0.1)
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.now = 1000.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+class Bench:
+    """A plane in simulated time and robots whose odometry the test stores, integrating their
+    latest command exactly (a unicycle)."""
+
+    def __init__(self, plane: ControlPlane, clock: Clock) -> None:
+        self.plane, self.clock = plane, clock
+        self.poses: dict[str, list[float]] = {}
+        self.seen: dict[str, list[SensedObstacle]] = {}  # what each robot's sensor reports
+
+    def robot(self, robot_id: str, x: float, y: float, theta: float = 0.0) -> None:
+        self.poses[robot_id] = [x, y, theta, 0.0, 0.0]
+        self.odometry(robot_id)
+
+    def odometry(self, robot_id: str) -> None:
+        x, y, theta, v, w = self.poses[robot_id]
+        rec = self.plane.registry.record(robot_id)
+        assert rec is not None
+        rec.store("odom", encode(Odometry(stamp=self.clock.now, pose=Pose2D(x=x, y=y, theta=theta),
+                                          v=v, omega=w, footprint=0.2)), self.clock.now)
+        report = SensedObstacles(stamp=self.clock.now, obstacles=self.seen.get(robot_id, []))
+        rec.store("obstacles", encode(report), self.clock.now)
+
+    def move(self, dt: float) -> None:
+        """Every robot executes its latest command for ``dt`` [s]."""
+        for rid, pose in self.poses.items():
+            last = self.plane.channel(rid).last
+            v, w = (last.linear.x, last.angular.z) if last is not None else (0.0, 0.0)
+            pose[0] += v * math.cos(pose[2]) * dt
+            pose[1] += v * math.sin(pose[2]) * dt
+            pose[2] += w * dt
+            pose[3], pose[4] = v, w
+
+    def period(self, odometry: bool = True) -> None:
+        """One control period: the robots move, report (unless not ``odometry``), one pass."""
+        self.move(PERIOD)
+        self.clock.now += PERIOD
+        if odometry:
+            for rid in self.poses:
+                self.odometry(rid)
+        self.plane.loop.step_once()
+
+    def seqs(self) -> dict[str, int]:
+        return {rid: self.plane.channel(rid).seq for rid in self.poses}
+
+
+class ManualPool:
+    """A planning pool whose jobs run only when the test says so (a re-plan that takes as
+    long as the test wants)."""
+
+    def __init__(self) -> None:
+        self.jobs: list[tuple[Callable[[], object], Future]] = []
+
+    def submit(self, fn: Callable[[], object]) -> Future:
+        future: Future = Future()
+        self.jobs.append((fn, future))
+        return future
+
+    def run_all(self) -> int:
+        jobs, self.jobs = self.jobs, []
+        for fn, future in jobs:
+            try:
+                future.set_result(fn())
+            except Exception as exc:  # noqa: BLE001 - handed to the navigator as it is
+                future.set_exception(exc)
+        return len(jobs)
+
+
+@pytest.fixture
+def pool() -> ManualPool:
+    return ManualPool()
+
+
+@pytest.fixture
+def bench(pool: ManualPool) -> Iterator[Bench]:
+    clock = Clock()
+    plane = ControlPlane(ZenohSettings(listen=f"tcp/127.0.0.1:{free_tcp_port()}"),
+                         options=ControlOptions(control_rate=1 / PERIOD), clock=clock,
+                         drive_loop=False, plans=pool)
+    with plane:
+        yield Bench(plane, clock)
+
+
+def test_every_robot_gets_one_command_per_period(bench: Bench) -> None:
+    grid = open_grid()
+    for i in range(3):
+        bench.robot(f"r{i}", 1.0, 1.0 + i, 0.0)
+        bench.plane.navigate(f"r{i}", grid, (7.0, 1.0 + i))
+    start = bench.seqs()
+    for k in range(1, 21):
+        bench.period()
+        assert bench.seqs() == {rid: n + k for rid, n in start.items()}
+    assert all(s.missed == 0 for s in bench.plane.sessions())
+    assert all(len(s.reaction) == 20 for s in bench.plane.sessions())
+
+
+def test_early_odometry_waits_late_odometry_does_not_stop_the_commands(bench: Bench) -> None:
+    bench.robot("r0", 1.0, 1.0)
+    session = bench.plane.navigate("r0", open_grid(), (7.0, 1.0))
+    seq = bench.seqs()["r0"]
+    bench.clock.now += 0.05  # odometry at half a period: held for its step
+    bench.odometry("r0")
+    assert bench.plane.loop.step_once().stepped == 0
+    bench.clock.now += 0.031  # 0.8 period after the last step: stepped, not a reaction
+    assert bench.plane.loop.step_once().stepped == 1 and not session.reaction
+    bench.clock.now += 0.1  # no odometry for one period: not yet
+    assert bench.plane.loop.step_once().stepped == 0
+    bench.clock.now += 0.021  # 1.2 periods: it steps on the latest it has
+    assert bench.plane.loop.step_once().stepped == 1
+    assert bench.seqs()["r0"] == seq + 2 and not session.final
+
+
+def test_a_silent_robot_is_lost_with_a_final_zero_command(bench: Bench) -> None:
+    bench.robot("r0", 1.0, 1.0)
+    bench.robot("r1", 1.0, 2.0)
+    grid = open_grid()
+    lost = bench.plane.navigate("r0", grid, (7.0, 1.0))
+    other = bench.plane.navigate("r1", grid, (7.0, 2.0))
+    for _ in range(3):
+        bench.period()
+    for _ in range(6):  # r0 stops reporting; r1 goes on
+        bench.move(PERIOD)
+        bench.clock.now += PERIOD
+        bench.odometry("r1")
+        bench.plane.loop.step_once()
+    assert lost.final and lost.status.state == "failed" and lost.status.reason == "ROBOT_LOST"
+    last = bench.plane.channel("r0").last
+    assert last is not None and last.linear.x == 0.0 and last.angular.z == 0.0
+    assert not other.final and other.missed == 0
+
+
+def test_statuses_and_commands_on_the_wire_end_with_the_final_ones(bench: Bench) -> None:
+    commands: list[VelocityCommand] = []
+    statuses: list[NavigationStatus] = []
+    lock = threading.Lock()
+    with open_session(ZenohSettings(connect=bench.plane.zenoh_settings.listen)) as watch:
+        watch.declare_subscriber(KEYS.cmd_vel("r0"), lambda s: (lock.acquire(), commands.append(
+            decode(s.payload.to_bytes(), VelocityCommand)), lock.release()))
+        watch.declare_subscriber(KEYS.status("r0"), lambda s: (lock.acquire(), statuses.append(
+            decode(s.payload.to_bytes(), NavigationStatus)), lock.release()))
+        bench.robot("r0", 1.0, 1.0)
+        wait_for(lambda: bench.plane.session is not None and watch.info.peers_zid(), 10)
+        session = bench.plane.navigate("r0", open_grid(), (7.0, 1.0))
+        for _ in range(5):
+            bench.period()
+        bench.plane.cancel("r0")
+        bench.period()  # the loop runs on: nothing more for r0
+        sent = bench.plane.channel("r0").seq
+        wait_for(lambda: len(commands) >= sent and statuses and statuses[-1].state == "cancelled",
+                 10)
+    assert [c.seq for c in commands] == sorted(c.seq for c in commands)
+    assert commands[-1].linear.x == 0.0 and commands[-1].angular.z == 0.0
+    assert [s.seq for s in statuses] == sorted(s.seq for s in statuses)
+    assert statuses[-1].session_id == session.session_id and statuses[-1].state == "cancelled"
+
+
+def test_a_slow_replan_stalls_neither_its_robot_nor_the_others(bench: Bench,
+                                                               pool: ManualPool) -> None:
+    grid = open_grid()
+    for i in range(3):
+        bench.robot(f"r{i}", 1.0, 1.0 + i)
+        bench.plane.navigate(f"r{i}", grid, (7.0, 1.0 + i))
+    for _ in range(5):
+        bench.period()
+    r0 = bench.plane.session_of("r0")
+    assert r0 is not None and r0.navigator.replans == 0
+    x = bench.poses["r0"][0]
+    bench.seen["r0"] = [SensedObstacle(x=x + 2.0, y=1.0, radius=0.3)]  # on r0's path
+    bench.period()  # the step sees it on the path and asks for a re-plan
+    assert r0.navigator.replanning and len(pool.jobs) == 1
+    before = bench.seqs()
+    for k in range(1, 11):  # the re-plan takes 10 periods: commands flow for every robot
+        bench.period()
+        assert bench.seqs() == {rid: n + k for rid, n in before.items()}
+        assert r0.navigator.replanning and r0.navigator.replans == 0
+    assert r0.channel.last is not None and r0.channel.last.linear.x > 0.0  # the old plan
+    assert pool.run_all() == 1
+    bench.period()  # accepted at the next step
+    assert not r0.navigator.replanning and r0.navigator.replans == 1
+    assert "replan" in [e.kind for e in r0.events]
+    assert all(not s.final and s.missed == 0 for s in bench.plane.sessions())
+
+
+def test_a_sensed_robot_the_fleet_knows_is_not_remembered(bench: Bench) -> None:
+    grid = open_grid()
+    bench.robot("r0", 1.0, 2.0)
+    bench.robot("r1", 2.5, 2.0)  # standing, in r0's sensor view
+    r0 = bench.plane.navigate("r0", grid, (7.0, 1.0))
+    bench.seen["r0"] = [SensedObstacle(x=2.3, y=2.0, radius=0.0),  # a return on r1's footprint
+                        SensedObstacle(x=5.0, y=3.5, radius=0.1)]  # something the fleet is not
+    for _ in range(3):
+        bench.period()
+    cells = list(r0.navigator.memory.cells.values())
+    assert len(cells) == 1 and math.dist(cells[0][:2], (5.0, 3.5)) < 0.01
+
+
+def agents_on(rng: np.random.Generator, n: int) -> dict[str, Agent]:
+    out = {}
+    for i in range(n):
+        out[f"a{i}"] = Agent(f"a{i}", float(rng.uniform(0, 30)), float(rng.uniform(0, 20)),
+                             float(rng.uniform(-3, 3)), float(rng.uniform(-0.5, 1.0)),
+                             float(rng.uniform(0.15, 0.4)), stale=bool(rng.random() < 0.2))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_fleet_neighbours_match_a_brute_force_reference(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    agents = agents_on(rng, 60)
+    fleet = MapFleet.of(agents)
+    for rid in ("a0", "a7", "a33"):
+        me = agents[rid]
+        for reach, horizon in ((1.0, 0.0), (2.5, 3.0), (6.0, 1.0), (math.inf, 0.0)):
+            at = (me.x + 0.1, me.y - 0.1)
+            got = [fleet.ids[i] for i in fleet.others(rid, at, reach, horizon)]
+            want = []
+            for other in agents.values():
+                if other.robot_id == rid:
+                    continue
+                d_me = math.hypot(other.x - me.x, other.y - me.y)
+                if other.stale and d_me < other.radius + me.radius:
+                    continue  # a stale robot overlapping it cannot be there
+                speed = 0.0 if other.stale else abs(other.v)
+                d = math.hypot(other.x - at[0], other.y - at[1])
+                if d - other.radius - speed * horizon <= reach:
+                    want.append(other.robot_id)
+            assert sorted(got) == sorted(want)
