@@ -11,8 +11,9 @@ from concurrent.futures import Future
 import pytest
 
 from service.core import Obstacle, RobotState
+from service.core.nav.navigator import FusionNavigator
+from service.core.nav.options import NavigatorOptions
 from service.core.nav.planning import Delayed, Inline
-from service.core.navigator import FusionNavigator, NavigatorOptions
 from service.offline import RunOptions, command_violations, run_simulation
 from tests.test_navigator import two_corridors
 

@@ -29,8 +29,10 @@ from service.core import GridMap, PlannerOptions, RobotState, Twist
 from service.core.dwa import DWAOptions
 from service.core.nav.codes import NavState
 from service.core.nav.interventions import Interventions
+from service.core.nav.maps import ControlMaps
+from service.core.nav.navigator import FusionNavigator, NavStep
+from service.core.nav.options import NavigatorOptions
 from service.core.nav.planning import PlanPool
-from service.core.navigator import ControlMaps, FusionNavigator, NavigatorOptions, NavStep
 
 from .errors import NavigationRejected, NoOdometry, RobotNotFound
 from .fleet import FleetTraffic
@@ -348,4 +350,4 @@ class ControlPlane:
         return RobotSummary(robot_id=rec.robot_id, online=rec.online,
                             map_id=self.fleet.robot_map(rec, odom), odometry=odom,
                             odometry_age=self.clock() - rec.odom_at if odom is not None else None,
-                            navigation=status)
+                            navigation=status, warnings=rec.warnings(self.keys))

@@ -48,8 +48,8 @@ from service import convert
 from service.core import GridMap, Obstacle, RobotState, Twist
 from service.core.dwa import clip_command
 from service.core.nav.interventions import Interventions
-from service.core.navigator import FusionNavigator, NavStatus, NavStep
-from service.core.traffic import must_hold, route_of
+from service.core.nav.navigator import FusionNavigator, NavStatus, NavStep
+from service.core.traffic import Route, must_hold, route_of
 
 from .registry import RobotRecord
 
@@ -133,10 +133,9 @@ class CommandChannel:
         if not self.fenced:
             self._status.put(encode(status))
 
-    def publish_route(self, route: tuple[np.ndarray | None, float, float], session_id: str,
-                      map_id: str | None) -> None:
-        """Publish the route ahead (:func:`~service.core.traffic.route_of`'s ``(path or None,
-        speed, distance remaining)``) of the navigation ``session_id`` on ``map_id``, unless
+    def publish_route(self, route: Route, session_id: str, map_id: str | None) -> None:
+        """Publish the route ahead (:func:`~service.core.traffic.route_of`) of the navigation
+        ``session_id`` on ``map_id``, unless
         :attr:`fenced` (or made without ``routes``)."""
         if self._route is None or self.fenced:
             return
@@ -348,16 +347,20 @@ class NavigationSession:
 
     def _status(self, events: list[NavEvent], **override: object) -> NavigationStatus:
         """The status: the navigator's part (:func:`convert.status_fields`, with ``override``
-        of the session's own ends), the session's figures and ``events``."""
+        of the session's own ends, the message completed by the robot record's
+        :meth:`~service.control.registry.RobotRecord.explain`), the session's figures and
+        ``events``."""
         nav = self.navigator
         waypoints = nav.waypoints if nav.waypoints is not None else np.zeros((0, 2))
         i = self._index
         key_point = (Point2D(x=float(waypoints[i][0]), y=float(waypoints[i][1]))
                      if 0 <= i < len(waypoints) else None)
         self._seq += 1
+        fields = {**convert.status_fields(self._nav_status), **override}
+        fields["message"] = self.record.explain(fields["reason"], fields["message"])
         return NavigationStatus(
             robot_id=self.robot_id, session_id=self.session_id, seq=self._seq, stamp=time.time(),
-            **{**convert.status_fields(self._nav_status), **override}, goal=self.goal,
+            **fields, goal=self.goal,
             current_key_point=i, waypoints=len(waypoints), key_point=key_point,
             distance_remaining=self._remaining if math.isfinite(self._remaining) else None,
             elapsed=(self._last.stamp - self.started) if self._last is not None else 0.0,

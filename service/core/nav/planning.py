@@ -19,7 +19,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 from typing import Any, Protocol
 
 
@@ -41,7 +41,7 @@ class Inline:
         return future
 
 
-class JobKind(Enum):
+class JobKind(StrEnum):
     """Why a plan was asked for: ``AHEAD`` (a blocked path or a deadlock: drive on when it
     fails), ``RECOVERY`` (a recovery's re-plan: the navigation fails when it does) or
     ``VERDICT`` (giving up: is the goal still reachable around what was seen?)."""
@@ -64,6 +64,15 @@ class PlanJob:
     @property
     def done(self) -> bool:
         return self.future.done()
+
+
+@dataclass(slots=True)
+class Pending:
+    """The navigator's plans under way: a ``replan`` (ahead or a recovery's) and the
+    ``verdict`` before giving up (``None``: none)."""
+
+    replan: PlanJob | None = None
+    verdict: PlanJob | None = None
 
 
 class Delayed:
