@@ -1,20 +1,30 @@
 """The robot side of the Zenoh benchmarks (:mod:`bench.fleet`, :mod:`bench.zenoh`): simulated
-robots on the paper's scene 2, one :class:`~client.robot_link.RobotLink` each on one session,
-stepped together in one loop."""
+robots, one :class:`~client.robot_link.RobotLink` each on one session, stepped together in one
+loop, in one of two scenarios:
+
+* ``pileup``: every robot from the paper's scene 2 start to its goal, reporting what its range
+  sensor sees (a crowd no real fleet would have);
+* ``spread``: a 30 m x 20 m warehouse with shelf rows (:func:`warehouse`), each robot with its
+  own start and goal across the aisles (:func:`spread_missions`), reporting the other robots
+  within ``SENSE_RANGE`` as moving circles (what a LiDAR with a tracker would see; the shelves
+  are on the map).
+"""
 
 from __future__ import annotations
 
 import contextlib
+import math
 import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 
+import numpy as np
 import zenoh
 
 from client.robot_link import RobotLink
 from schemas.robot import SensedObstacle
-from service.core import Twist
+from service.core import GridMap, Twist
 from service.core.dwa import DWAOptions
 from service.core.nav.options import NavigatorOptions
 from service.core.scenes import make_scene
@@ -25,19 +35,66 @@ RATE = 10.0
 """[Hz] the robots' step and odometry rate (the service's control rate)."""
 
 
+SCENARIOS = ("pileup", "spread")
+SENSE_RANGE = 5.0
+"""[m] the spread robots report the other robots this near."""
+ROBOT_RADIUS = 0.2  # [m] DWAOptions' default footprint
+
+
+def warehouse() -> GridMap:
+    """30 m x 20 m at 0.1 m: outer walls, five double rows of shelves (1 m deep, 2 m aisles
+    between them) in two blocks, with cross aisles at both ends and in the middle."""
+    data = np.zeros((200, 300), dtype=np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
+    for y0 in (30, 60, 90, 120, 150):
+        for x0, x1 in ((40, 130), (170, 260)):
+            data[y0:y0 + 10, x0:x1] = 100
+    return GridMap(data, 0.1)
+
+
+def spread_missions(count: int, seed: int = 0
+                    ) -> list[tuple[tuple[float, float, float], tuple[float, float]]]:
+    """``count`` (start pose, goal) pairs on :func:`warehouse`: starts and goals on a lattice
+    along the aisles' centre lines (0.8 m apart), each robot's goal in another aisle or block
+    (it crosses the others' ways), drawn with ``seed``."""
+    lattice = [(x, y) for y in (1.5, 5.0, 8.0, 11.0, 14.0, 17.5)
+               for x in np.arange(1.2, 29.0, 0.8)]
+    rng = np.random.default_rng(seed)
+    if count > len(lattice):
+        raise ValueError(f"at most {len(lattice)} robots fit the warehouse lattice")
+    starts = rng.permutation(len(lattice))[:count]
+    goals = rng.permutation(len(lattice))
+    out, taken = [], set()
+    for k in starts:
+        sx, sy = lattice[k]
+        goal = next(g for g in goals if g not in taken and g not in starts
+                    and math.dist(lattice[g], (sx, sy)) > 8.0)
+        taken.add(goal)
+        gx, gy = lattice[goal]
+        out.append(((float(sx), float(sy), float(rng.uniform(-math.pi, math.pi))),
+                    (float(gx), float(gy))))
+    return out
+
+
 def drive_robots(session: zenoh.Session, ids: Sequence[str], stop: threading.Event, *,
-                 seed: int = 0, scan_every: int = 1,
-                 on_odometry: Callable[[str], object] | None = None) -> None:
-    """Robots ``ids`` at scene 2's start (odometry noise 0.01, seeds ``seed + index``) until
-    ``stop`` is set: every tick at :data:`RATE` each applies its latest command, publishes what
-    its range sensor sees every ``scan_every`` ticks (staggered by robot) and its odometry;
+                 seed: int = 0, scan_every: int = 1, scenario: str = "pileup",
+                 on_odometry: Callable[[str], object] | None = None) -> dict[str, float]:
+    """Robots ``ids`` in ``scenario`` (module docstring; odometry noise 0.01, seeds ``seed +
+    index``) until ``stop`` is set: every tick at :data:`RATE` each applies its latest command,
+    publishes what it senses every ``scan_every`` ticks (staggered by robot) and its odometry;
     ``on_odometry(robot_id)`` runs just before each odometry is published. Prints ``ready``
-    once every link is up."""
-    scene = make_scene(2)
+    once every link is up. Returns the ``contacts`` (ticks with two robots overlapping, counted
+    per pair) and the smallest gap between two robots [m] (``min_gap``)."""
     options = sim_options_for(DWAOptions(), NavigatorOptions())
+    if scenario == "spread":
+        grid, starts = warehouse(), [m[0] for m in spread_missions(len(ids), seed)]
+    else:
+        scene = make_scene(2)
+        grid, starts = scene.grid, [scene.start] * len(ids)
+    contacts, min_gap = 0, math.inf
     with contextlib.ExitStack() as links:
-        robots = [(links.enter_context(RobotLink(session, rid)),
-                   DiffDriveSim(scene.grid, scene.start, (),
+        robots = [(links.enter_context(RobotLink(session, rid, footprint=ROBOT_RADIUS)),
+                   DiffDriveSim(grid, starts[i], (),
                                 replace(options, seed=seed + i, linear_noise_std=0.01)),
                    RangeSensor()) for i, rid in enumerate(ids)]
         print("ready", flush=True)
@@ -45,14 +102,31 @@ def drive_robots(session: zenoh.Session, ids: Sequence[str], stop: threading.Eve
         while not stop.wait(max(0.0, deadline - time.monotonic())):
             deadline += period
             tick += 1
-            for i, (link, sim, sensor) in enumerate(robots):
+            states = []
+            for link, sim, _ in robots:
                 cmd = link.command()
-                s = sim.step(Twist(cmd.linear_x, cmd.angular_z), period).state
+                states.append(sim.step(Twist(cmd.linear_x, cmd.angular_z), period).state)
+            if scenario == "spread":
+                xy = np.array([(s.x, s.y) for s in states]).reshape(-1, 2)
+                d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+                np.fill_diagonal(d, math.inf)
+                contacts += int((d < 2 * ROBOT_RADIUS).sum()) // 2
+                min_gap = min(min_gap, float(d.min()) - 2 * ROBOT_RADIUS)
+            for i, (link, sim, sensor) in enumerate(robots):
+                s = states[i]
                 if (tick + i) % scan_every == 0:
-                    scan = sensor.scan(sim.grid, (s.x, s.y, s.theta))
-                    link.publish_obstacles([SensedObstacle(x=o.x, y=o.y, radius=o.radius)
-                                            for o in scan.obstacles()])
+                    if scenario == "spread":
+                        near = np.flatnonzero(d[i] <= SENSE_RANGE)
+                        link.publish_obstacles([SensedObstacle(
+                            x=states[j].x, y=states[j].y, radius=ROBOT_RADIUS,
+                            vx=states[j].v * math.cos(states[j].theta),
+                            vy=states[j].v * math.sin(states[j].theta)) for j in near])
+                    else:
+                        scan = sensor.scan(sim.grid, (s.x, s.y, s.theta))
+                        link.publish_obstacles([SensedObstacle(x=o.x, y=o.y, radius=o.radius)
+                                                for o in scan.obstacles()])
                 if on_odometry is not None:
                     on_odometry(link.robot_id)
                 link.publish_odometry(s.x, s.y, s.theta, s.v, s.omega)
             deadline = max(deadline, time.monotonic() - period)
+    return {"contacts": contacts, "min_gap": min_gap}

@@ -15,6 +15,14 @@ separate process (``python -m bench.zenoh fleet``), peer to peer on loopback.
    periods missed. ``python -m bench.zenoh viewers --count 10 --viewers 3`` runs only this,
    with and without viewers.
 
+5. The spread scenario (:mod:`bench.simfleet`): ``SPREAD`` robots on a warehouse map with shelf
+   aisles, each with its own start and goal, reporting the robots within 5 m as moving circles;
+   with fleet awareness on and (the peer) off in the same run: missed periods, odometry ->
+   command at the robot p50/p99, service CPU per robot-step (this process's CPU time over the
+   commands sent), the fleet view + traffic rule time per control period, arrivals and
+   contacts. Targets at 50 robots: < 0.5 % missed and p99 <= 20 ms (on and off), CPU <= 0.5 ms
+   per robot-step. ``python -m bench.zenoh spread`` runs only this.
+
 The targets are printed after the tables (:mod:`bench.targets`); the exit status is 1 when one
 is not met.
 """
@@ -37,16 +45,18 @@ import numpy as np
 import zenoh
 
 from bench import processes
-from bench.simfleet import RATE, drive_robots
+from bench.simfleet import RATE, SCENARIOS, drive_robots, spread_missions, warehouse
 from bench.targets import Targets
 from link.codec import JSON, decode, encode
 from link.config import ZenohSettings, free_tcp_port, open_session
 from link.keys import KeySpace
 from schemas.robot import Vector3, VelocityCommand
-from service.control import ControlPlane
+from service.control import ControlOptions, ControlPlane
 from service.core.scenes import make_scene
 
 FLEETS = (10, 25, 50)
+SPREAD = (1, 10, 50, 100)
+SPREAD_SECONDS = 20.0
 LATENCY_SECONDS = 30.0
 FLEET_SECONDS = 15.0
 VIEWERS = 3
@@ -55,17 +65,26 @@ KEYS = KeySpace()
 
 
 # ---------------------------------------------------------------------------- robot process
-def run_fleet(count: int, connect: str, seed: int) -> None:
-    """The robot side: ``count`` simulated robots ``b0..`` on one session, stepped in one loop
-    at ``RATE``; records the one-way delay of every command and raw message; prints the delays
-    as JSON on SIGTERM."""
-    delays: dict[str, list[float]] = {"cmd": [], "raw": []}
+def run_fleet(count: int, connect: str, seed: int, scenario: str = "pileup") -> None:
+    """The robot side: ``count`` simulated robots ``b0..`` of ``scenario`` on one session,
+    stepped in one loop at ``RATE``; records the one-way delay of every command and raw message
+    and each robot's odometry -> next command delay (``odom``); prints the delays and the
+    robots' contacts as JSON on SIGTERM."""
+    delays: dict[str, list[float]] = {"cmd": [], "raw": [], "odom": []}
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    sent_at: dict[str, float] = {}
+
+    def on_odometry(robot_id: str) -> None:
+        sent_at[robot_id] = time.monotonic()
 
     def on_command(sample: zenoh.Sample) -> None:
-        received = time.time()
+        received, now = time.time(), time.monotonic()
         delays["cmd"].append(received - decode(sample.payload.to_bytes(), VelocityCommand).stamp)
+        rid = KEYS.robot_id_of(str(sample.key_expr))
+        odom = sent_at.pop(rid, None) if rid is not None else None
+        if odom is not None:
+            delays["odom"].append(now - odom)
 
     def on_raw(sample: zenoh.Sample) -> None:
         received = time.time()
@@ -74,17 +93,19 @@ def run_fleet(count: int, connect: str, seed: int) -> None:
     with open_session(ZenohSettings(connect=connect)) as session:
         session.declare_subscriber(KEYS.cmd_vel("*"), on_command)
         session.declare_subscriber(RAW_KEY, on_raw)
-        drive_robots(session, [f"b{i}" for i in range(count)], stop, seed=seed)
-    print(json.dumps(delays), flush=True)
+        stats = drive_robots(session, [f"b{i}" for i in range(count)], stop, seed=seed,
+                             scenario=scenario, on_odometry=on_odometry)
+    print(json.dumps({**delays, **stats}), flush=True)
 
 
 # ---------------------------------------------------------------------------- service side
-def start_fleet(count: int, endpoint: str) -> subprocess.Popen[str]:
+def start_fleet(count: int, endpoint: str, scenario: str = "pileup") -> subprocess.Popen[str]:
     return processes.start_ready(["-m", "bench.zenoh", "fleet", "--count", str(count),
-                                  "--connect", endpoint], "the robot fleet")
+                                  "--connect", endpoint, "--scenario", scenario],
+                                 "the robot fleet")
 
 
-def stop_fleet(proc: subprocess.Popen[str]) -> dict[str, list[float]]:
+def stop_fleet(proc: subprocess.Popen[str]) -> dict:
     return processes.last_json(processes.stop(proc))
 
 
@@ -191,6 +212,86 @@ def drive(count: int, seconds: float, raw: bool,
     return delays, sessions, frames
 
 
+def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
+    """``count`` robots of the spread scenario for ``seconds`` after they all started; the
+    figures of :func:`spread_table`'s row."""
+    grid, missions = warehouse(), spread_missions(count)
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    options = ControlOptions(fleet_awareness=fleet_awareness)
+    with ControlPlane(ZenohSettings(listen=endpoint), options=options) as plane:
+        fleet = start_fleet(count, endpoint, "spread")
+        try:
+            deadline = time.monotonic() + 60
+            while not all((rec := plane.registry.get(f"b{i}")) is not None and rec.odometry()
+                          for i in range(count)):
+                if time.monotonic() > deadline:
+                    raise RuntimeError("the robots' odometry did not arrive")
+                time.sleep(0.05)
+            sessions = [plane.navigate(f"b{i}", grid, goal, map_id="warehouse")
+                        for i, (_, goal) in enumerate(missions)]
+            channels = [plane.channel(f"b{i}") for i in range(count)]
+            seq0, cpu0 = sum(c.seq for c in channels), time.process_time()
+            fleet0 = plane.fleet.view_time + plane.fleet.traffic_time
+            missed0 = sum(s.missed for s in sessions)
+            started = time.monotonic()
+            time.sleep(seconds)
+            elapsed = time.monotonic() - started
+            steps = sum(c.seq for c in channels) - seq0
+            cpu = time.process_time() - cpu0
+            fleet_s = plane.fleet.view_time + plane.fleet.traffic_time - fleet0
+            miss = sum(s.missed for s in sessions) - missed0
+            arrived = sum(s.status.state == "succeeded" for s in sessions)
+            for i in range(count):
+                plane.cancel(f"b{i}")
+        finally:
+            out = stop_fleet(fleet)
+    periods = max(1, round(elapsed * RATE) * count)
+    return {"robots": count, "aware": fleet_awareness, "periods": periods, "missed": miss,
+            "odom": pct(out["odom"]), "cpu_ms": 1e3 * cpu / max(1, steps),
+            "fleet_ms": 1e3 * fleet_s / (elapsed * RATE), "arrived": arrived,
+            "contacts": out["contacts"]}
+
+
+def spread_table(counts: Sequence[int] = SPREAD, seconds: float = SPREAD_SECONDS) -> list[dict]:
+    """Print the spread rows, fleet awareness on for every count and off (the peer) for the
+    counts of 50 and more; returns the rows."""
+    print(f"spread: warehouse 30 m x 20 m with shelf aisles, own start and goal per robot, the "
+          f"robots within 5 m reported as moving circles; {seconds:g} s from the start")
+    print(f"{'robots':>7}{'fleet':>7}{'periods':>9}{'missed':>8}{'share':>8}"
+          f"{'odom->cmd p50':>15}{'p99 [ms]':>10}{'CPU/step ms':>13}{'fleet ms/tick':>15}"
+          f"{'arrived':>9}{'contacts':>10}", flush=True)
+    rows = []
+    for n in counts:
+        for aware in (True, False) if n >= 50 else (True,):
+            r = drive_spread(n, seconds, aware)
+            rows.append(r)
+            print(f"{n:>7}{'on' if aware else 'off':>7}{r['periods']:>9}{r['missed']:>8}"
+                  f"{100 * r['missed'] / r['periods']:>7.2f}%{r['odom'][0]:>15.2f}"
+                  f"{r['odom'][1]:>10.2f}{r['cpu_ms']:>13.3f}{r['fleet_ms']:>15.3f}"
+                  f"{r['arrived']:>9}{r['contacts']:>10}", flush=True)
+    return rows
+
+
+def spread_targets(targets: Targets, rows: list[dict]) -> None:
+    """The spread scenario's targets (module docstring) on ``rows``."""
+    def row(n: int, aware: bool) -> dict | None:
+        return next((r for r in rows if (r["robots"], r["aware"]) == (n, aware)), None)
+
+    for aware in (True, False):
+        r = row(50, aware)
+        state = "on" if aware else "off"
+        targets.check(f"spread, 50 robots, fleet awareness {state}: periods missed",
+                      100 * r["missed"] / r["periods"] if r else None, "<", 0.5, "%")
+        targets.check(f"spread, 50 robots, fleet awareness {state}: odometry -> command p99",
+                      r["odom"][1] if r else None, "<=", 20, "ms")
+    r = row(50, True)
+    targets.check("spread, 50 robots: service CPU per robot-step", r["cpu_ms"] if r else None,
+                  "<=", 0.5, "ms")
+    r = row(100, True)
+    targets.check("spread, 100 robots: fleet view + traffic rule per tick",
+                  r["fleet_ms"] if r else None, "<=", 5, "ms")
+
+
 def _publish_raw(session: zenoh.Session | None, seconds: float) -> None:
     """The peer: a bare put of a command-sized JSON payload at ``RATE``."""
     assert session is not None
@@ -251,6 +352,7 @@ def main() -> int:
         print(f"{'control periods missed':40}{n:>7}{periods:>9}{miss:>10}"
               f"{100 * miss / periods:>9.2f}%{target:>14}")
     viewer_share = viewer_table(10, VIEWERS, with_baseline=False)
+    spread = spread_table()
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     targets = Targets()
     targets.check("command publish -> robot receive p99, 1 robot", cmd[1], "<=", 2, "ms")
@@ -259,6 +361,7 @@ def main() -> int:
     targets.check(f"control periods missed at {n} robots", 100 * miss / periods, "<", 1, "%")
     targets.check(f"control periods missed, 10 robots + {VIEWERS} viewers", viewer_share, "<",
                   0.5, "%")
+    spread_targets(targets, spread)
     targets.print()
     return targets.exit_code()
 
@@ -286,6 +389,7 @@ if __name__ == "__main__":
     fleet_cli.add_argument("--count", type=int, required=True)
     fleet_cli.add_argument("--connect", required=True)
     fleet_cli.add_argument("--seed", type=int, default=0)
+    fleet_cli.add_argument("--scenario", choices=SCENARIOS, default="pileup")
     watch_cli = sub.add_parser("watch", help="the viewer side (started by the benchmark)")
     watch_cli.add_argument("--count", type=int, required=True)
     watch_cli.add_argument("--url", required=True)
@@ -293,12 +397,21 @@ if __name__ == "__main__":
     viewers_cli.add_argument("--count", type=int, default=10, help="robots (default 10)")
     viewers_cli.add_argument("--viewers", type=int, default=VIEWERS,
                              help=f"viewers on /v1/live (default {VIEWERS})")
+    spread_cli = sub.add_parser("spread", help="only the spread scenario")
+    spread_cli.add_argument("--count", type=int, nargs="*", default=list(SPREAD),
+                            help="robots per row (default 1 10 50 100)")
+    spread_cli.add_argument("--seconds", type=float, default=SPREAD_SECONDS)
     args = cli.parse_args()
     if args.command == "fleet":
-        run_fleet(args.count, args.connect, args.seed)
+        run_fleet(args.count, args.connect, args.seed, args.scenario)
     elif args.command == "watch":
         run_viewers(args.url, args.count)
     elif args.command == "viewers":
         viewer_table(args.count, args.viewers)
+    elif args.command == "spread":
+        spread_checks = Targets()
+        spread_targets(spread_checks, spread_table(args.count, args.seconds))
+        spread_checks.print()
+        sys.exit(spread_checks.exit_code())
     else:
         sys.exit(main())

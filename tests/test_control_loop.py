@@ -14,6 +14,7 @@ from concurrent.futures import Future
 import numpy as np
 import pytest
 
+from bench.simfleet import spread_missions, warehouse
 from link.codec import decode, encode
 from link.config import ZenohSettings, free_tcp_port, open_session
 from link.keys import KeySpace
@@ -27,8 +28,17 @@ from schemas.robot import (
 )
 from service.control import ControlOptions, ControlPlane
 from service.control.fleet import MapFleet
-from service.core import GridMap
-from service.core.traffic import Agent
+from service.core import GridMap, RobotState
+from service.core.dwa import DWAOptions
+from service.core.nav.navigator import FusionNavigator
+from service.core.traffic import (
+    Agent,
+    Geometry,
+    TrafficOptions,
+    candidate_pairs,
+    find_conflict,
+    route_of,
+)
 from tests.livekit import wait_for
 
 KEYS = KeySpace()
@@ -275,3 +285,21 @@ def test_fleet_neighbours_match_a_brute_force_reference(seed: int) -> None:
                 if d - other.radius - speed * horizon <= reach:
                     want.append(other.robot_id)
             assert sorted(got) == sorted(want)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_traffic_candidate_pairs_keep_every_conflict_of_all_pairs(seed: int) -> None:
+    grid = warehouse()
+    rng = np.random.default_rng(seed)
+    agents = []
+    for i, (start, goal) in enumerate(spread_missions(40, seed)):
+        nav = FusionNavigator(grid, goal, dwa_options=DWAOptions(robot_radius=0.2))
+        nav.step(RobotState(*start, 0.3, 0.0, 0.0), [], 0.0, None)
+        agents.append(Agent(f"a{i}", start[0], start[1], start[2], 0.3,
+                            float(rng.choice([0.2, 0.3])), *route_of(nav)))
+    geometry = Geometry(grid.clearance_at, TrafficOptions())
+    every = [(i, j) for i in range(len(agents)) for j in range(i + 1, len(agents))
+             if find_conflict(agents[i], agents[j], grid.clearance_at, TrafficOptions(),
+                              geometry) is not None]
+    candidates = candidate_pairs(agents, geometry, TrafficOptions())
+    assert every and set(every) <= set(candidates) and len(candidates) < len(agents) ** 2 / 2

@@ -23,16 +23,24 @@ more than ``resume_window`` ago (a service restarted after a long stop) is faile
 ``OWNER_LOST`` instead of resumed: a robot must not start moving on an old goal.
 The lease is also announced on Zenoh as the liveliness token
 ``{prefix}/leases/{robot}/{replica}``.
+
+Concurrency. No lock is held over I/O (the store, planning, stopping a session, publishing):
+one change of a robot at a time is a *claim* on it (a request waits for the claim, a round of
+the loop skips a claimed robot until the next round), and a takeover plans and starts on a
+small pool of its own (``TAKEOVERS``) while the rounds go on renewing every lease, the one being
+taken over included.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import threading
 import time
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import zenoh
@@ -54,6 +62,8 @@ log = logging.getLogger(__name__)
 HANDOVER = "HANDOVER"
 LEASE_LOST = "LEASE_LOST"
 OWNER_LOST = "OWNER_LOST"
+TAKEOVERS = 2
+"""Takeovers (lease, plan, start) made at once, beside the loop."""
 
 
 @dataclass(frozen=True)
@@ -118,7 +128,10 @@ class Coordinator:
         self._orphans: dict[str, float] = {}  # navigation id -> first seen orphaned
         self._active: dict[str, NavigationRecord] = {}  # the latest tick's snapshot
         self._heard: dict[str, bytes] = {}  # robot -> latest status payload on Zenoh
-        self._lock = threading.RLock()  # one tick or one request at a time
+        self._leasing: dict[str, int] = {}  # robot -> epoch: leased, a takeover under way
+        self._busy: set[str] = set()  # robots a request or a takeover is changing now
+        self._free = threading.Condition()  # guards _busy (held for no I/O)
+        self._takeovers = ThreadPoolExecutor(TAKEOVERS, thread_name_prefix="takeover")
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._subscriber: object | None = None
@@ -131,6 +144,8 @@ class Coordinator:
         self._subscriber = self.plane.session.declare_subscriber(
             self.plane.keys.status("*"), self._on_status)
         self.plane.status_of = self.status_of
+        if getattr(self._takeovers, "_shutdown", False):  # opened again
+            self._takeovers = ThreadPoolExecutor(TAKEOVERS, thread_name_prefix="takeover")
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="coordinator", daemon=True)
         self._thread.start()
@@ -142,22 +157,23 @@ class Coordinator:
         if self._thread is not None:
             self._thread.join()
             self._thread = None
-        with self._lock:
-            for robot_id in list(self._held):
+        self._takeovers.shutdown(wait=True, cancel_futures=True)
+        for robot_id in list(self._held):
+            with self._claimed(robot_id):
                 session = self.plane.session_of(robot_id)
                 if session is not None and not session.final:
                     session.stop(HANDOVER if handover else CANCELLED)
                 try:
-                    if handover and session is not None:
+                    if handover and session is not None and robot_id in self._held:
                         self.store.update_navigation(session.session_id, owner="",
                                                      fence=(self.id, self._held[robot_id]))
                     self._release(robot_id)
                 except StoreUnavailable:
                     self._drop(robot_id)
-            try:
-                self.store.remove_replica(self.id)
-            except StoreUnavailable:
-                log.warning("could not remove replica %s from the store", self.id)
+        try:
+            self.store.remove_replica(self.id)
+        except StoreUnavailable:
+            log.warning("could not remove replica %s from the store", self.id)
         if self._subscriber is not None:
             self._subscriber.undeclare()  # type: ignore[attr-defined]
             self._subscriber = None
@@ -170,7 +186,7 @@ class Coordinator:
         holding the validation's plan and first status."""
         robot_id = prepared.record.robot_id
         nav_id = uuid.uuid4().hex[:12]
-        with self._lock:
+        with self._claimed(robot_id):
             loads = self.store.replica_loads()
             current = self._active.get(robot_id) or self.store.latest_navigation(robot_id)
             if current is not None and current.active and current.owner in loads:
@@ -214,19 +230,14 @@ class Coordinator:
     def cancel(self, robot_id: str) -> None:
         """Cancel the robot's navigation wherever it runs (its owner stops it within a tick);
         with nothing to stop here, command a stop under the robot's current epoch."""
-        with self._lock:
+        with self._claimed(robot_id):
             self.store.cancel_navigation(robot_id)
             self._active.pop(robot_id, None)
             session = self.plane.session_of(robot_id)
-            driven = robot_id in self._held and session is not None and not session.final
-        if driven:  # stopped outside the lock: the loop keeps renewing the other leases
-            assert session is not None
-            session.stop(CANCELLED)
-            with self._lock:
-                if self.plane.session_of(robot_id) is session:
-                    self._release(robot_id)
-            return
-        with self._lock:
+            if robot_id in self._held and session is not None and not session.final:
+                session.stop(CANCELLED)
+                self._release(robot_id)
+                return
             lease = self.store.lease(robot_id)
             channel = self.plane.channel(robot_id)
             if lease is not None and lease.owner != self.id:
@@ -268,8 +279,7 @@ class Coordinator:
     def _run(self) -> None:
         while not self._stop.wait(self.options.tick):
             try:
-                with self._lock:
-                    self._tick()
+                self._tick()
                 if not self._store_ok:
                     log.info("coordinator %s: the store is back", self.id)
                 self._store_ok = True
@@ -282,39 +292,77 @@ class Coordinator:
                 log.exception("coordinator %s: tick failed", self.id)
 
     def _tick(self) -> None:
+        """One round (module docstring). A robot that a request or a takeover is changing is
+        left to it until the next round; a takeover plans on the takeover pool, so the round
+        (and the other leases' renewals) never waits for a plan, a request or a session's
+        end."""
         opts = self.options
         started = self.clock()
         self.store.heartbeat(self.id, opts.lease_ttl)
-        kept = self.store.renew_leases(self.id, self._held, opts.lease_ttl)
-        for robot_id in list(self._held):
+        held = dict(self._held)
+        kept = self.store.renew_leases(self.id, {**self._leasing, **held}, opts.lease_ttl)
+        for robot_id, epoch in held.items():
             if robot_id in kept:
                 self.plane.channel(robot_id).valid_until = started + opts.lease_ttl - opts.margin
-            else:
+            elif self._held.get(robot_id) == epoch:  # not given up or taken anew meanwhile
                 self._lose(robot_id)
         active = {nav.robot_id: nav for nav in self.store.active_navigations()}
         self._active = active
         for robot_id in list(self._held):
-            if not self._follow(robot_id, active.get(robot_id)):
+            if not self._claim(robot_id, wait=False):
                 active.pop(robot_id, None)
+                continue
+            try:
+                outcome = self._follow(robot_id, active.get(robot_id))
+            finally:
+                self._unclaim(robot_id)
+            if outcome is False:
+                active.pop(robot_id, None)
+            elif isinstance(outcome, NavigationRecord):
+                self._start_takeover(outcome)
         loads = self.store.replica_loads()
         for nav in active.values():
-            if nav.robot_id in self._held:
+            if nav.robot_id in self._held or nav.robot_id in self._busy:
                 continue
             if nav.owner == self.id:
-                self._take(nav)
+                self._start_takeover(nav)
             elif nav.owner not in loads:
                 first_seen = self._orphans.setdefault(nav.id, started)
                 least = min(loads, key=lambda r: (loads[r], r), default=self.id)
-                if least == self.id or started - first_seen >= opts.orphan_grace:
-                    self._take(nav)
-                    if nav.robot_id in self._held:  # the next orphan may suit another better
-                        loads[self.id] = loads.get(self.id, 0) + 1
+                if (least == self.id or started - first_seen >= opts.orphan_grace) and \
+                        self._start_takeover(nav):  # the next orphan may suit another better
+                    loads[self.id] = loads.get(self.id, 0) + 1
         self._orphans = {k: v for k, v in self._orphans.items()
                          if any(n.id == k for n in active.values())}
 
-    def _follow(self, robot_id: str, nav: NavigationRecord | None) -> bool:
+    def _start_takeover(self, nav: NavigationRecord) -> bool:
+        """Take ``nav`` on the takeover pool (:meth:`_take`), unless its robot is being changed
+        already; whether it was started."""
+        if not self._claim(nav.robot_id, wait=False):
+            return False
+
+        def take() -> None:
+            try:
+                self._take(nav)
+            except StoreUnavailable:
+                log.warning("robot %s: takeover of %s postponed: the store is unavailable",
+                            nav.robot_id, nav.id)
+            except Exception:  # a bug must not leave the robot claimed
+                log.exception("robot %s: takeover of %s failed", nav.robot_id, nav.id)
+            finally:
+                self._unclaim(nav.robot_id)
+
+        try:
+            self._takeovers.submit(take)
+        except RuntimeError:  # closing
+            self._unclaim(nav.robot_id)
+            return False
+        return True
+
+    def _follow(self, robot_id: str, nav: NavigationRecord | None) -> bool | NavigationRecord:
         """Keep a driven robot in line with its active navigation ``nav``; ``False`` when
-        ``nav`` ended here (not to be taken again)."""
+        ``nav`` ended here (not to be taken again), ``nav`` itself when it is a new goal to
+        take (a takeover, started by the caller)."""
         session = self.plane.session_of(robot_id)
         if session is None:
             self._release(robot_id)
@@ -331,7 +379,7 @@ class Coordinator:
                 self._release(robot_id)
             return nav is None or not session.final
         if nav.owner in (self.id, "", None):
-            self._take(nav)  # a new goal for a robot this replica drives
+            return nav  # a new goal for a robot this replica drives
         else:
             session.stop(CANCELLED)
             self._release(robot_id)
@@ -349,9 +397,21 @@ class Coordinator:
         if not self._hears(nav.robot_id):
             return  # no fresh odometry here (the robot, or this replica's link, is down)
         started = self.clock()
+        held = nav.robot_id in self._held  # a new goal for a robot driven here
         epoch = self.store.acquire_lease(nav.robot_id, self.id, self.options.lease_ttl)
         if epoch is None:
             return  # another replica still holds it: try again next tick
+        self._leasing[nav.robot_id] = epoch  # renewed by the rounds while it plans
+        try:
+            self._plan_and_drive(nav, epoch, started, held)
+        finally:
+            self._leasing.pop(nav.robot_id, None)
+
+    def _plan_and_drive(self, nav: NavigationRecord, epoch: int, started: float,
+                        held: bool) -> None:
+        """Re-plan ``nav`` from the current odometry and drive it under ``epoch`` (leased at
+        ``started``); ``held``: the robot was driven here already (its lease stays when the
+        plan fails)."""
         request = NavigateRequest.from_json(nav.request)
         try:
             grid = self.load_grid(nav.map_id)
@@ -366,8 +426,8 @@ class Coordinator:
                                          fence=(self.id, epoch))
             log.warning("robot %s: navigation %s failed on takeover: %s", nav.robot_id, nav.id,
                         exc)
-            if nav.robot_id not in self._held:
-                self.store.release_lease(nav.robot_id, self.id)
+            if not held:
+                self._release(nav.robot_id)
             return
         self._drive(nav, prepared, epoch, started)
 
@@ -398,6 +458,30 @@ class Coordinator:
         return session
 
     # ------------------------------------------------------------------ helpers
+    def _claim(self, robot_id: str, wait: bool = True) -> bool:
+        """Mark the robot as being changed here (a request, a round, a takeover), waiting
+        while another change is under way (``wait``), else ``False`` at once when one is."""
+        with self._free:
+            while robot_id in self._busy:
+                if not wait:
+                    return False
+                self._free.wait()
+            self._busy.add(robot_id)
+            return True
+
+    def _unclaim(self, robot_id: str) -> None:
+        with self._free:
+            self._busy.discard(robot_id)
+            self._free.notify_all()
+
+    @contextlib.contextmanager
+    def _claimed(self, robot_id: str) -> Iterator[None]:
+        self._claim(robot_id)
+        try:
+            yield
+        finally:
+            self._unclaim(robot_id)
+
     def _hears(self, robot_id: str) -> bool:
         """Fresh odometry of the robot has reached this replica."""
         rec = self.plane.registry.get(robot_id)

@@ -307,6 +307,30 @@ def find_conflict(a: Agent, b: Agent, clearance: Clearance,
                     float(sb.s[ib[k]].min()))
 
 
+def candidate_pairs(moving: Sequence[Agent], geometry: Geometry,
+                    options: TrafficOptions) -> list[tuple[int, int]]:
+    """The pairs ``(i, j)``, ``i < j`` in order, of navigating robots whose stretches may
+    conflict: their bounding boxes, grown by the pair's gap, overlap (one vectorised test
+    instead of a :func:`find_conflict` per pair). Each box is that of the robot's stretch for
+    the largest partner radius, which holds its stretch for any smaller one (a larger partner
+    finds more of the way narrow) but near the goal, where the stretch of a smaller partner's
+    may go on by up to ``2 (radius + partner radius + margin)``: with mixed radii the boxes
+    are grown by that much more."""
+    n = len(moving)
+    if n < 2:
+        return []
+    radius = np.array([a.radius for a in moving])
+    widest = float(radius.max())
+    pad = np.zeros(n) if radius.min() == widest else 2.0 * (radius + widest + options.margin)
+    lo = np.array([geometry.stretch(a, widest).points.min(axis=0) for a in moving]) - pad[:, None]
+    hi = np.array([geometry.stretch(a, widest).points.max(axis=0) for a in moving]) + pad[:, None]
+    gap = radius[:, None] + radius[None, :] + options.margin
+    apart = ((lo[:, None, :] - gap[..., None] > hi[None, :, :])
+             | (lo[None, :, :] - gap[..., None] > hi[:, None, :])).any(axis=2)
+    i, j = np.nonzero(np.triu(~apart, k=1))
+    return list(zip(i.tolist(), j.tolist(), strict=True))
+
+
 def hold_distance(loser: Agent, winner: Agent, clearance: Clearance,
                   options: TrafficOptions = TrafficOptions(),
                   geometry: Geometry | None = None) -> float:
@@ -404,8 +428,9 @@ class TrafficScheduler:
         holds: dict[str, tuple[float, str, str]] = {}
         waits: dict[str, set[str]] = {a.robot_id: set() for a in moving}
         geometry = Geometry(self.clearance, self.options)
-        conflicts = [c for i, a in enumerate(moving) for b in moving[i + 1:] if (
-            c := find_conflict(a, b, self.clearance, self.options, geometry)) is not None]
+        conflicts = [c for i, j in candidate_pairs(moving, geometry, self.options) if (
+            c := find_conflict(moving[i], moving[j], self.clearance, self.options,
+                               geometry)) is not None]
         involved = Counter(r for c in conflicts for r in (c.a, c.b))
         for conflict in conflicts:
             if conflict.kind == HEAD_ON and involved[conflict.a] == involved[conflict.b] == 1:
