@@ -16,6 +16,11 @@ one robot process (``python -m bench.fleet robots``) publishing odometry and sen
 
 The peer is the same fleet on one replica: the 2-replica rows' ratios say what the second
 process buys on this 2-core machine, where robots, replicas and router share the cores.
+
+Besides that pile-up (every robot from scene 2's start), the spread scenario of
+:mod:`bench.simfleet` (a warehouse with shelf aisles, each robot its own start and goal,
+robots reporting the others within 5 m as moving circles) runs ``SPREAD`` robots on 1 and 2
+replicas (``--scenario pileup`` or ``spread`` runs only one).
 """
 
 from __future__ import annotations
@@ -38,7 +43,7 @@ import numpy as np
 import zenoh
 
 from bench import processes
-from bench.simfleet import RATE, drive_robots
+from bench.simfleet import RATE, SCENARIOS, drive_robots, spread_missions, warehouse
 from bench.targets import Targets
 from client.http import PlannerClient
 from link.config import ZenohSettings, free_tcp_port, open_session
@@ -46,6 +51,7 @@ from link.keys import KeySpace
 from service.core.scenes import make_scene
 
 FLEETS = (25, 50, 100)
+SPREAD = (50, 100)
 REPLICAS = (1, 2)
 WINDOW = 15.0  # [s] measured driving per run
 WARMUP = 3.0  # [s] driving before the window opens
@@ -55,13 +61,13 @@ KEYS = KeySpace()
 LOGS = Path(tempfile.gettempdir()) / "fusionnav-bench-fleet"  # the services' logs
 DRIVING = ("planning", "following", "recovering")
 SCAN_EVERY = 2  # ticks between two obstacle reports of a robot (5 Hz)
-HEADER = (f"{'replicas':>8}{'robots':>8}{'periods':>9}{'missed':>8}{'share':>8}{'p50 [ms]':>10}"
-          f"{'p99 [ms]':>10}{'CPU/step [ms]':>15}{'robots/8-core':>15}{'lost':>6}"
+HEADER = (f"{'scenario':>9}{'replicas':>8}{'robots':>8}{'periods':>9}{'missed':>8}{'share':>8}"
+          f"{'p50 [ms]':>10}{'p99 [ms]':>10}{'CPU/step [ms]':>15}{'robots/8-core':>15}{'lost':>6}"
           f"{'p99 vs 1 replica':>18}")
 
 
 # ---------------------------------------------------------------------------- robot process
-def run_robots(count: int, prefix: str, connect: str) -> None:
+def run_robots(count: int, prefix: str, connect: str, scenario: str = "pileup") -> None:
     """``count`` simulated robots ``{prefix}0..`` in one loop at ``RATE``; on SIGTERM prints
     the odometry -> command delays [s] and the commands received in the window (opened by
     SIGUSR1) as JSON."""
@@ -86,7 +92,7 @@ def run_robots(count: int, prefix: str, connect: str) -> None:
 
     with open_session(ZenohSettings(mode="client", connect=connect, listen="")) as session:
         session.declare_subscriber(KEYS.cmd_vel("*"), on_command)
-        drive_robots(session, [f"{prefix}{i}" for i in range(count)], stop,
+        drive_robots(session, [f"{prefix}{i}" for i in range(count)], stop, scenario=scenario,
                      scan_every=SCAN_EVERY, on_odometry=on_odometry)
     print(json.dumps({"delays": delays, "commands": counted[0]}), flush=True)
 
@@ -102,6 +108,7 @@ def _wait(predicate, timeout: float, what: str) -> None:  # type: ignore[no-unty
 
 @dataclass
 class Run:
+    scenario: str
     replicas: int
     robots: int
     periods: int
@@ -158,12 +165,16 @@ def _ready(client: httpx.Client, proc: subprocess.Popen[str]) -> bool:
         return False
 
 
-def measure(replicas: Replicas, router: str, count: int, map_id: str) -> Run:
-    """One run: ``count`` robots driving scene 2, goals posted to the replicas in turn."""
-    scene = make_scene(2)
-    prefix = f"f{count}x{len(replicas.procs)}-"
+def measure(replicas: Replicas, router: str, count: int, map_id: str,
+            scenario: str = "pileup") -> Run:
+    """One run: ``count`` robots of ``scenario`` (scene 2 or the warehouse on ``map_id``),
+    goals posted to the replicas in turn."""
+    goals = ([g for _, g in spread_missions(count)] if scenario == "spread"
+             else [make_scene(2).goal] * count)
+    prefix = f"{scenario[0]}{count}x{len(replicas.procs)}-"
     robots = processes.start_ready(["-m", "bench.fleet", "robots", "--count", str(count),
-                                    "--prefix", prefix, "--connect", router], "the robot process")
+                                    "--prefix", prefix, "--connect", router, "--scenario",
+                                    scenario], "the robot process")
     try:
         ids = [f"{prefix}{i}" for i in range(count)]
         for rid in ids:
@@ -173,7 +184,7 @@ def measure(replicas: Replicas, router: str, count: int, map_id: str) -> Run:
             for _ in range(20):  # a loaded robot process may be late with its odometry: 409
                 response = replicas.http[i % len(replicas.http)].post(
                     f"/v1/robots/{rid}/navigate",
-                    json={"map_id": map_id, "goal": {"x": scene.goal[0], "y": scene.goal[1]}})
+                    json={"map_id": map_id, "goal": {"x": goals[i][0], "y": goals[i][1]}})
                 if response.status_code != 409:
                     break
                 time.sleep(0.2)
@@ -201,7 +212,7 @@ def measure(replicas: Replicas, router: str, count: int, map_id: str) -> Run:
     lost = len(ids) - len(driving)
     p50, p99 = ((float(np.percentile(delays, 50)), float(np.percentile(delays, 99)))
                 if delays.size else (math.nan, math.nan))
-    return Run(len(replicas.procs), count, periods, missed, p50, p99,
+    return Run(scenario, len(replicas.procs), count, periods, missed, p50, p99,
                1e3 * cpu / max(1, result["commands"]), lost)
 
 
@@ -210,10 +221,11 @@ def _status(replicas: Replicas, robot_id: str) -> dict:
     return replicas.http[0].get(f"/v1/robots/{robot_id}").json().get("navigation") or {}
 
 
-def main() -> int:
+def main(scenarios: tuple[str, ...] = SCENARIOS) -> int:
     from tests.pgcluster import PgCluster  # the tests' throwaway cluster
 
-    print(f"scene 2, {RATE:g} Hz, router + replicas + one robot process on loopback, "
+    print(f"{', '.join(scenarios)}, {RATE:g} Hz, router + replicas + one robot process on "
+          f"loopback, "
           f"{WINDOW:g} s windows; load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} "
           f"CPUs", flush=True)
     print(HEADER, flush=True)
@@ -228,10 +240,12 @@ def main() -> int:
             replicas = Replicas(count, cluster.new_database(f"bench{count}"), router)
             try:
                 with PlannerClient(replicas.urls[0]) as client:
-                    map_id = client.upload_map(make_scene(2).grid, name="scene2").id
-                for robots in FLEETS:
-                    runs.append(measure(replicas, router, robots, map_id))
-                    print(row(runs[-1], None), flush=True)
+                    maps = {"pileup": client.upload_map(make_scene(2).grid, name="scene2").id,
+                            "spread": client.upload_map(warehouse(), name="warehouse").id}
+                for scenario in scenarios:
+                    for robots in FLEETS if scenario == "pileup" else SPREAD:
+                        runs.append(measure(replicas, router, robots, maps[scenario], scenario))
+                        print(row(runs[-1], None), flush=True)
             finally:
                 replicas.close()
                 processes.stop(router_proc)
@@ -298,7 +312,7 @@ def nogil_note(cpu_ms: float) -> None:
     print(f"numba nogil: the kernels are {kernels_ms:.3f} ms of a {step_ms:.3f} ms navigator "
           f"step and {100 * share:.0f} % of the service's {cpu_ms:.3f} ms CPU per robot-step "
           f"(the rest is Python: decoding, the session, pydantic encoding, Zenoh). Released "
-          f"from the GIL, and with the step gate letting them overlap, one process on "
+          f"from the GIL, and with re-plans beside the control loop overlapping it, one process on "
           f"{HOST_CORES} cores could do at most {speedup:.2f}x the robot-steps (Amdahl); "
           f"replicas, being processes, scale with the cores without that limit.")
 
@@ -306,7 +320,7 @@ def nogil_note(cpu_ms: float) -> None:
 def row(run: Run, single: Run | None) -> str:
     """``run``'s line of the table; ``single``: the same fleet on one replica (the peer)."""
     ratio = f"{run.p99_ms / single.p99_ms:.2f}x" if single is not None and single.p99_ms else ""
-    return (f"{run.replicas:>8}{run.robots:>8}{run.periods:>9}{run.missed:>8}"
+    return (f"{run.scenario:>9}{run.replicas:>8}{run.robots:>8}{run.periods:>9}{run.missed:>8}"
             f"{run.missed_share:>7.2f}%{run.p50_ms:>10.2f}{run.p99_ms:>10.2f}{run.cpu_ms:>15.3f}"
             f"{run.per_host:>15.0f}{run.lost:>6}{ratio:>18}")
 
@@ -314,17 +328,28 @@ def row(run: Run, single: Run | None) -> str:
 def report(runs: list[Run]) -> int:
     print("\nsummary:")
     print(HEADER)
-    single = {r.robots: r for r in runs if r.replicas == 1}
+    single = {(r.scenario, r.robots): r for r in runs if r.replicas == 1}
     for r in runs:
-        print(row(r, single.get(r.robots)))
+        print(row(r, single.get((r.scenario, r.robots))))
     targets = Targets()
-    key = next((r for r in runs if (r.replicas, r.robots) == (2, 50)), None)
+    key = next((r for r in runs if (r.scenario, r.replicas, r.robots) == ("pileup", 2, 50)),
+               None)
     targets.check("missed control periods, 50 robots over 2 replicas",
                   key.missed_share if key else None, "<", 0.5, "%")
     targets.check("odometry -> command p99, 50 robots over 2 replicas",
                   key.p99_ms if key else None, "<=", 20, "ms")
     targets.check("projected robots per 8-core host (2 replicas, 50 robots)",
                   key.per_host if key else None, ">=", 200)
+    spread = {(r.replicas, r.robots): r for r in runs if r.scenario == "spread"}
+    one, two = spread.get((1, 50)), spread.get((2, 100))
+    targets.check("spread, 50 robots on 1 replica: missed control periods",
+                  one.missed_share if one else None, "<", 0.5, "%")
+    targets.check("spread, 50 robots on 1 replica: odometry -> command p99",
+                  one.p99_ms if one else None, "<=", 20, "ms")
+    targets.check("spread, 50 robots on 1 replica: service CPU per robot-step",
+                  one.cpu_ms if one else None, "<=", 0.5, "ms")
+    targets.check("spread, 100 robots over 2 replicas: missed control periods",
+                  two.missed_share if two else None, "<", 1, "%")
     targets.print()
     if key is not None:
         nogil_note(key.cpu_ms)
@@ -339,8 +364,10 @@ if __name__ == "__main__":
     robots_cli.add_argument("--count", type=int, required=True)
     robots_cli.add_argument("--prefix", required=True)
     robots_cli.add_argument("--connect", required=True)
+    robots_cli.add_argument("--scenario", choices=SCENARIOS, default="pileup")
+    cli.add_argument("--scenario", choices=SCENARIOS, help="only this scenario")
     args = cli.parse_args()
     if args.command == "robots":
-        run_robots(args.count, args.prefix, args.connect)
+        run_robots(args.count, args.prefix, args.connect, args.scenario)
     else:
-        sys.exit(main())
+        sys.exit(main((args.scenario,) if args.scenario else SCENARIOS))

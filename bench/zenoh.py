@@ -51,12 +51,13 @@ from link.codec import JSON, decode, encode
 from link.config import ZenohSettings, free_tcp_port, open_session
 from link.keys import KeySpace
 from schemas.robot import Vector3, VelocityCommand
-from service.control import ControlOptions, ControlPlane
+from service.control import ControlOptions, ControlPlane, NavigationSession, NoOdometry
+from service.core import GridMap
 from service.core.scenes import make_scene
 
 FLEETS = (10, 25, 50)
 SPREAD = (1, 10, 50, 100)
-SPREAD_SECONDS = 20.0
+SPREAD_SECONDS = 30.0
 LATENCY_SECONDS = 30.0
 FLEET_SECONDS = 15.0
 VIEWERS = 3
@@ -227,7 +228,7 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
                 if time.monotonic() > deadline:
                     raise RuntimeError("the robots' odometry did not arrive")
                 time.sleep(0.05)
-            sessions = [plane.navigate(f"b{i}", grid, goal, map_id="warehouse")
+            sessions = [_navigate(plane, f"b{i}", grid, goal)
                         for i, (_, goal) in enumerate(missions)]
             channels = [plane.channel(f"b{i}") for i in range(count)]
             seq0, cpu0 = sum(c.seq for c in channels), time.process_time()
@@ -250,6 +251,18 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
             "odom": pct(out["odom"]), "cpu_ms": 1e3 * cpu / max(1, steps),
             "fleet_ms": 1e3 * fleet_s / (elapsed * RATE), "arrived": arrived,
             "contacts": out["contacts"]}
+
+
+def _navigate(plane: ControlPlane, robot_id: str, grid: GridMap,
+              goal: tuple[float, float]) -> NavigationSession:
+    """Start the robot's navigation, waiting out a robot process that fell behind while the
+    others were planned (its odometry too old for a moment: ``NoOdometry``)."""
+    for _ in range(50):
+        try:
+            return plane.navigate(robot_id, grid, goal, map_id="warehouse")
+        except NoOdometry:
+            time.sleep(0.1)
+    return plane.navigate(robot_id, grid, goal, map_id="warehouse")
 
 
 def spread_table(counts: Sequence[int] = SPREAD, seconds: float = SPREAD_SECONDS) -> list[dict]:

@@ -206,8 +206,8 @@ def test_statuses_and_commands_on_the_wire_end_with_the_final_ones(bench: Bench)
         bench.plane.cancel("r0")
         bench.period()  # the loop runs on: nothing more for r0
         sent = bench.plane.channel("r0").seq
-        wait_for(lambda: len(commands) >= sent and statuses and statuses[-1].state == "cancelled",
-                 10)
+        wait_for(lambda: commands and commands[-1].seq == sent and statuses
+                 and statuses[-1].state == "cancelled", 20)
     assert [c.seq for c in commands] == sorted(c.seq for c in commands)
     assert commands[-1].linear.x == 0.0 and commands[-1].angular.z == 0.0
     assert [s.seq for s in statuses] == sorted(s.seq for s in statuses)
@@ -227,14 +227,14 @@ def test_a_slow_replan_stalls_neither_its_robot_nor_the_others(bench: Bench,
     x = bench.poses["r0"][0]
     bench.seen["r0"] = [SensedObstacle(x=x + 2.0, y=1.0, radius=0.3)]  # on r0's path
     bench.period()  # the step sees it on the path and asks for a re-plan
-    assert r0.navigator.replanning and len(pool.jobs) == 1
+    assert r0.navigator.replanning and pool.jobs  # (the traffic rule's updates wait there too)
     before = bench.seqs()
     for k in range(1, 11):  # the re-plan takes 10 periods: commands flow for every robot
         bench.period()
         assert bench.seqs() == {rid: n + k for rid, n in before.items()}
         assert r0.navigator.replanning and r0.navigator.replans == 0
     assert r0.channel.last is not None and r0.channel.last.linear.x > 0.0  # the old plan
-    assert pool.run_all() == 1
+    assert pool.run_all() >= 1
     bench.period()  # accepted at the next step
     assert not r0.navigator.replanning and r0.navigator.replans == 1
     assert "replan" in [e.kind for e in r0.events]

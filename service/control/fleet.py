@@ -34,10 +34,13 @@ about a third of the time and the decisions are a few periods old (a yielding ro
 
 from __future__ import annotations
 
+import functools
+import logging
 import math
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -49,6 +52,7 @@ from schemas.robot import Odometry, RouteAhead
 from service import convert
 from service.core import GridMap, Obstacle
 from service.core.nav.navigator import FusionNavigator
+from service.core.nav.planning import PlanPool
 from service.core.traffic import (
     NO_ROUTE,
     Agent,
@@ -60,6 +64,8 @@ from service.core.traffic import (
 )
 
 from .registry import RobotRecord, RobotRegistry
+
+log = logging.getLogger(__name__)
 
 SHARE = 3.0
 """The traffic decisions of a map are reused for at least this many times the latest update's
@@ -164,6 +170,7 @@ class _MapState:
     agents: dict[str, Agent] = field(default_factory=dict)
     decisions: dict[str, Decision] = field(default_factory=dict)
     fleet: MapFleet = field(default_factory=lambda: MapFleet.of({}))
+    pending: Future[dict[str, Decision]] | None = None  # an update beside the loop
 
 
 class FleetTraffic:
@@ -173,14 +180,17 @@ class FleetTraffic:
     ``period`` [s]: how long one computation is reused; ``odom_timeout`` [s]: older odometry
     is stale (its robot stands at its last pose), an older route is no route;
     ``forget_after`` [s]: older odometry is forgotten; ``default_radius`` [m]: footprint of a
-    robot that publishes none."""
+    robot that publishes none; ``updates``: where the traffic rule runs (``None``: inline, in
+    :meth:`refresh`; else beside the control loop, its decisions taken up at the first
+    refresh after they are ready, the previous ones standing meanwhile)."""
 
     def __init__(self, registry: RobotRegistry,
                  sessions: Callable[[], Mapping[str, DrivenSession]],
                  map_of: Callable[[str], str | None], *, service_id: str = "",
                  period: float = 0.1, odom_timeout: float = 0.5, default_radius: float = 0.2,
                  options: TrafficOptions | None = None, forget_after: float = 60.0,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 updates: PlanPool | None = None) -> None:
         self.registry = registry
         self.sessions = sessions
         self.map_of = map_of
@@ -191,6 +201,7 @@ class FleetTraffic:
         self.forget_after = forget_after
         self.options = options or TrafficOptions()
         self.clock = clock
+        self.updates = updates
         self._maps: dict[str, _MapState] = {}
         self._epochs: dict[str, tuple[int, float]] = {}  # robot -> highest route epoch, heard at
         self._lock = threading.Lock()
@@ -237,12 +248,31 @@ class FleetTraffic:
                 state.fleet = MapFleet.of(state.agents)
                 state.computed_at = now
                 self.view_time += time.perf_counter() - started
-            if now - state.decided_at >= max(self.period * 0.5, SHARE * state.cost):
-                started = time.perf_counter()
-                state.decisions = state.scheduler.update(list(state.agents.values()), now)
-                state.decided_at, state.cost = now, time.perf_counter() - started
-                self.traffic_time += state.cost
+            if state.pending is not None and state.pending.done():
+                try:
+                    state.decisions = state.pending.result()
+                except Exception:  # a bug: the robots keep the last decisions
+                    log.exception("traffic update of map %r failed", key)
+                state.pending = None
+            if state.pending is None and \
+                    now - state.decided_at >= max(self.period * 0.5, SHARE * state.cost):
+                state.decided_at = now
+                update = functools.partial(self._update, state, list(state.agents.values()),
+                                           now)
+                if self.updates is None:
+                    state.decisions = update()
+                else:
+                    state.pending = self.updates.submit(update)
             return state
+
+    def _update(self, state: _MapState, agents: list[Agent], now: float
+                ) -> dict[str, Decision]:
+        """The traffic rule's decisions for ``agents`` at ``now``, timed."""
+        started = time.perf_counter()
+        decisions = state.scheduler.update(agents, now)
+        state.cost = time.perf_counter() - started
+        self.traffic_time += state.cost
+        return decisions
 
     def view(self, robot_id: str, *, map_id: str | None, grid: GridMap,
              at: tuple[float, float] | None = None, reach: float = math.inf,

@@ -112,12 +112,13 @@ class ControlPlane:
         self._declared: list[object] = []
         self.maps = ControlMaps()  # the control grids, shared by the robots on one map
         self.status_of: Callable[[str], NavigationStatus | None] | None = None
-        self.fleet = FleetTraffic(self.registry, self._sessions_by_robot, self.map_id_of,
-                                  service_id=self.service_id, period=self.options.timing.period,
-                                  odom_timeout=self.options.odom_timeout, clock=clock)
-        self.drive_loop = drive_loop
         self._own_pool = plans is None
         self.plans: PlanPool = plans or self._new_pool()
+        self.fleet = FleetTraffic(self.registry, self._sessions_by_robot, self.map_id_of,
+                                  service_id=self.service_id, period=self.options.timing.period,
+                                  odom_timeout=self.options.odom_timeout, clock=clock,
+                                  updates=self.plans)
+        self.drive_loop = drive_loop
         self.loop = ControlLoop(self.options.timing, clock=clock,
                                 fleet=self.fleet if self.options.fleet_awareness else None)
         self.registry.listener = self.loop.wake.set
@@ -135,7 +136,7 @@ class ControlPlane:
         """Open the Zenoh session, watch the robots and declare this service's token."""
         self.session = open_session(self.zenoh_settings)
         if self._own_pool and getattr(self.plans, "_shutdown", False):  # opened again
-            self.plans = self._new_pool()
+            self.plans = self.fleet.updates = self._new_pool()
         self._declared = self.registry.attach(self.session)
         self._declared.append(
             self.session.liveliness().declare_token(self.keys.service_alive(self.service_id)))
