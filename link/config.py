@@ -35,13 +35,14 @@ def split_endpoints(value: str | Iterable[str] | None) -> tuple[str, ...]:
     return tuple(e.strip() for e in items if e.strip())
 
 
-def endpoints_or_default(value: str | None, default: str, config_file: Path | None) -> str:
+def endpoints_or_default(value: str | None, default: str,
+                         config_file: Path | None) -> tuple[str, ...]:
     """``value`` when given; else ``default`` without a config file and none with one, so that
     the file's own endpoints (e.g. ``tls/...`` ones) apply (as they do when ``value`` is ``""``:
     empty endpoints replace nothing)."""
     if value is not None:
-        return value
-    return "" if config_file is not None else default
+        return split_endpoints(value)
+    return () if config_file is not None else split_endpoints(default)
 
 
 @dataclass(frozen=True)

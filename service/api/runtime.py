@@ -10,7 +10,7 @@ import logging
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from typing import TypeVar
+from typing import Any, TypeVar
 
 from anyio import to_thread
 from starlette.types import Receive
@@ -167,7 +167,7 @@ class PlanningRuntime:
 
     # ---------------------------------------------------------------- planning
     async def plan(self, grid: GridMap | str, start: tuple[float, float],
-                   goal: tuple[float, float], planner: str, options: dict[str, object],
+                   goal: tuple[float, float], planner: str, options: dict[str, Any],
                    deadline: float, receive: Receive | None = None) -> PlanResult:
         """Plan in the worker pool on ``grid``, a map or the id of a stored one (then
         :meth:`load_grid` runs in the same worker: no extra thread hop for the store check);
@@ -175,10 +175,9 @@ class PlanningRuntime:
         (``receive`` given). Counts the outcome in the metrics."""
         token = CancelToken(deadline)
 
-        search = functools.partial(plan, planner=planner, cancel=token, **options)
-
         def call() -> PlanResult:
-            return search(self.load_grid(grid) if isinstance(grid, str) else grid, start, goal)
+            on = self.load_grid(grid) if isinstance(grid, str) else grid
+            return plan(on, start, goal, planner=planner, cancel=token, **options)
 
         watcher = (asyncio.create_task(_cancel_on_disconnect(receive, token))
                    if receive is not None else None)

@@ -27,7 +27,7 @@ import uuid
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import zenoh
@@ -36,9 +36,11 @@ from link.codec import JSON, encode, twist_to_cdr
 from link.keys import KeySpace, ros2_cmd_vel
 from schemas.base import Point2D
 from schemas.robot import (
+    EventKind,
     Goal,
     NavEvent,
     NavigationStatus,
+    NavReason,
     NavState,
     TrajectoryPoint,
     Vector3,
@@ -58,9 +60,7 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-ROBOT_LOST = "ROBOT_LOST"
-CANCELLED = "CANCELLED"
-REPLACED = "REPLACED"
+ROBOT_LOST, CANCELLED, REPLACED = NavReason.ROBOT_LOST, NavReason.CANCELLED, NavReason.REPLACED
 MAX_EVENTS = 200
 MAX_TRAJECTORY = 20_000
 MAX_REACTIONS = 10_000
@@ -73,6 +73,19 @@ class SessionTiming:
 
     period: float = 0.1
     odom_timeout: float = 0.5
+
+
+class Channel(Protocol):
+    """What a :class:`NavigationSession` publishes through: a :class:`CommandChannel`, or a
+    channel that publishes nothing (``coordination.DryChannel``)."""
+
+    last: VelocityCommand | None
+
+    def send(self, command: Twist) -> VelocityCommand | None: ...
+
+    def publish_status(self, status: NavigationStatus) -> None: ...
+
+    def publish_route(self, route: Route, session_id: str, map_id: str | None) -> None: ...
 
 
 class CommandChannel:
@@ -95,8 +108,9 @@ class CommandChannel:
         self.clock = clock
         self.last: VelocityCommand | None = None  # read by the live feed
         self._lock = threading.Lock()
-        options = dict(express=True, congestion_control=zenoh.CongestionControl.DROP,
-                       priority=zenoh.Priority.REAL_TIME)
+        options: dict[str, Any] = dict(express=True,
+                                       congestion_control=zenoh.CongestionControl.DROP,
+                                       priority=zenoh.Priority.REAL_TIME)
         self._json = session.declare_publisher(keys.cmd_vel(robot_id), encoding=JSON, **options)
         self._cdr = (None if ros2_namespace is None else session.declare_publisher(
             ros2_cmd_vel(ros2_namespace), encoding=zenoh.Encoding.APPLICATION_CDR, **options))
@@ -163,7 +177,7 @@ class NavigationSession:
     """
 
     def __init__(self, record: RobotRecord, navigator: FusionNavigator, first: NavStep,
-                 state: RobotState, channel: CommandChannel, timing: SessionTiming, *,
+                 state: RobotState, channel: Channel, timing: SessionTiming, *,
                  clock: Callable[[], float] = time.monotonic, session_id: str | None = None,
                  fleet: Callable[..., FleetView] | None = None,
                  map_id: str | None = None) -> None:
@@ -231,7 +245,8 @@ class NavigationSession:
         self._finish(NavState.FAILED, ROBOT_LOST, f"robot {self.robot_id} lost: {why}")
 
     def end_crashed(self) -> None:
-        self._finish(NavState.FAILED, "INTERNAL_ERROR", "the navigation session crashed")
+        self._finish(NavState.FAILED, NavReason.INTERNAL_ERROR,
+                     "the navigation session crashed")
 
     @property
     def interventions(self) -> Interventions:
@@ -378,8 +393,8 @@ class NavigationSession:
                 field: str | None = None) -> None:
         """The final zero command (unless replaced by a new goal's session, which takes over
         the command stream), status and empty route; only the first call acts."""
-        kind = {NavState.SUCCEEDED: "succeeded", NavState.CANCELLED: "cancelled"}.get(
-            state, "robot_lost" if reason == ROBOT_LOST else "failed")
+        kind = {NavState.SUCCEEDED: EventKind.SUCCEEDED, NavState.CANCELLED: EventKind.CANCELLED
+                }.get(state, EventKind.ROBOT_LOST if reason == ROBOT_LOST else EventKind.FAILED)
         with self._publish:
             if self._final:
                 return
@@ -394,8 +409,8 @@ class NavigationSession:
                                        field=field)
             self.channel.publish_status(self.status)
             if reason != REPLACED:  # no route ahead any more (a new goal's session sends its own)
-                self.channel.publish_route((None, self.navigator.dwa_options.max_speed, 0.0),
-                                           self.session_id, self.map_id)
+                self.channel.publish_route(Route(None, self.navigator.dwa_options.max_speed,
+                                                 0.0), self.session_id, self.map_id)
         log.info("robot %s session %s ended %s (%s)", self.robot_id, self.session_id,
                  state.value, reason)
 

@@ -23,6 +23,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from types import TracebackType
+from typing import Any
 
 import numpy as np
 import zenoh
@@ -40,8 +41,10 @@ from link.ros2 import (
     encode_scan,
     encode_tf,
 )
-from service.core import RobotState
+from service.core import Obstacle, RobotState
 from service.ros2.frames import compose, inverse
+from service.ros2.options import Ros2Robot
+from service.ros2.robot import Ros2RobotState
 
 from .process import SimLoop
 from .sensor import Scan
@@ -60,6 +63,18 @@ class Drift:
 
     def at(self, t: float) -> Pose2:
         return Pose2(self.x0 + self.vx * t, self.y0 + self.vy * t, self.yaw0 + self.w * t)
+
+
+def odom_pose(drift: Drift, state: RobotState, t: float) -> Pose2:
+    """The base at the true ``state`` in the odometry frame, ``map -> odom`` being the drift at
+    sim time ``t`` [s]."""
+    return compose(inverse(drift.at(t)), Pose2(state.x, state.y, state.theta))
+
+
+def mounted(state: RobotState, mount: Pose2) -> tuple[float, float, float]:
+    """The laser's pose (x, y [m], heading [rad]) in the map with the base at ``state``."""
+    p = compose(Pose2(state.x, state.y, state.theta), mount)
+    return p.x, p.y, p.yaw
 
 
 @dataclass(frozen=True)
@@ -103,7 +118,7 @@ class Ros2SimLink:
 
     def __enter__(self) -> Ros2SimLink:
         s = self.session
-        pub = {"encoding": CDR, "congestion_control": zenoh.CongestionControl.DROP}
+        pub: dict[str, Any] = {"encoding": CDR, "congestion_control": zenoh.CongestionControl.DROP}
         self._odom = s.declare_publisher(self.key("odom"), express=True, **pub)
         self._scan = s.declare_publisher(self.key("scan"), **pub)
         self._tf = s.declare_publisher(self.key("tf"), express=True, **pub)
@@ -144,18 +159,10 @@ class Ros2SimLink:
             return LinkCommand(0.0, 0.0, COMMAND_TIMEOUT, seq)
         return LinkCommand(v, omega, None, seq)
 
-    def odom_pose(self, state: RobotState, t: float) -> Pose2:
-        """The base in the odometry frame when the map -> odom is the drift at ``t``."""
-        return compose(inverse(self.drift.at(t)), Pose2(state.x, state.y, state.theta))
-
-    def laser_pose(self, state: RobotState) -> tuple[float, float, float]:
-        p = compose(Pose2(state.x, state.y, state.theta), self.mount)
-        return p.x, p.y, p.yaw
-
     def publish_state(self, state: RobotState, sim_time: float) -> None:
         """tf (``map -> odom``, ``odom -> base``), then the odometry."""
         now, f = self.wall_clock(), self.frames
-        base = self.odom_pose(state, sim_time)
+        base = odom_pose(self.drift, state, sim_time)
         self._tf.put(encode_tf([TransformIn(now, f.map, f.odom, self.drift.at(sim_time)),
                                 TransformIn(now, f.odom, f.base, base)]))
         self._odom.put(encode_odometry(now, f.odom, f.base, base, state.v, state.omega))
@@ -174,9 +181,51 @@ class Ros2SimRobot(SimLoop):
     link: Ros2SimLink
 
     def sensor_pose(self, state: RobotState) -> tuple[float, float, float]:
-        return self.link.laser_pose(state)
+        return mounted(state, self.link.mount)
 
     def emit(self, state: RobotState, scan: Scan | None) -> None:
         if scan is not None:
             self.link.publish_scan(scan, self.sensor.options.max_range)
         self.link.publish_state(state, self.sim.time)
+
+
+class Ros2Perception:
+    """The offline run's robot seen through the ROS 2 path (:class:`service.offline.Perception`,
+    simulated time): its odometry in a drifting ``odom`` frame, ``tf`` with the drift and
+    ``tf_static`` with the laser ``laser_x`` [m] ahead of the base, the scan (full circle,
+    ``max_range`` [m]) cast from that laser; each encoded as CDR and read back by the service's
+    :class:`~service.ros2.robot.Ros2RobotState`, as a bridged robot's messages are. Stamps are
+    ``epoch`` [s] plus the simulated time."""
+
+    def __init__(self, laser_x: float = 0.1, drift: Drift = Drift(), max_range: float = 3.0,
+                 frames: Ros2Frames = Ros2Frames(), epoch: float = 1_800_000_000.0) -> None:
+        self.frames, self.drift, self.epoch = frames, drift, epoch
+        self.max_range = max_range
+        self.mount = Pose2(laser_x, 0.0, 0.0)
+        self.now = epoch
+        self.state = Ros2RobotState(
+            Ros2Robot(robot_id="sim", frames={"map": frames.map, "odom": frames.odom,
+                                              "base": frames.base, "laser": frames.laser}),
+            wall_clock=lambda: self.now)
+        self.state.on_tf(encode_tf([TransformIn(epoch, frames.base, frames.laser, self.mount)]),
+                         static=True)
+
+    def sensor_pose(self, state: RobotState) -> tuple[float, float, float]:
+        return mounted(state, self.mount)
+
+    def perceive(self, state: RobotState, scan: Scan | None,
+                 t: float) -> tuple[RobotState, list[Obstacle] | None]:
+        self.now = stamp = self.epoch + t
+        f, map_odom = self.frames, self.drift.at(t)
+        base = odom_pose(self.drift, state, t)
+        self.state.on_tf(encode_tf([TransformIn(stamp, f.map, f.odom, map_odom)]), static=False)
+        odom = self.state.on_odometry(encode_odometry(stamp, f.odom, f.base, base, state.v,
+                                                      state.omega))
+        seen = RobotState(odom.pose.x, odom.pose.y, odom.pose.theta, odom.v, odom.omega,
+                          state.stamp)
+        if scan is None:
+            return seen, None
+        n = len(scan.ranges)
+        payload = encode_scan(stamp, f.laser, -np.pi, 2 * np.pi / n, 0.0, self.max_range,
+                              scan.ranges)
+        return seen, self.state.on_scan(payload).obstacles

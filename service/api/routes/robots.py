@@ -26,6 +26,7 @@ from link.config import (
     ZenohSettings,
     endpoints_or_default,
     session_endpoints,
+    split_endpoints,
     zenoh_cause,
 )
 from link.keys import KeySpace
@@ -37,27 +38,30 @@ from service.control.coordination import CoordinationOptions, Coordinator
 from service.control.registry import RegistryLimits, RobotRegistry
 from service.core import InvalidOptions
 from service.settings import Settings
+from service.store.sql import SqlMapStore
 
-from .. import robot_config
 from ..auth import require
 from ..deps import RobotIdPath, Runtime, control_part
 from ..errors import ServiceError, problem_responses
 from ..metrics import Metrics
 from ..responses import model_response
-from ..robot_config import Configs, RobotConfigs
 from ..ros2 import register_ros2_metrics, ros2_bridge
 from ..runtime import PlanningRuntime
+from . import robot_config
+from .robot_config import Configs, RobotConfigs
 
 log = logging.getLogger(__name__)
 
 router = APIRouter(prefix="/v1/robots", tags=["robots"])
+
 
 def zenoh_settings(settings: Settings) -> ZenohSettings:
     """The service settings' ``zenoh_*`` fields as :class:`ZenohSettings`."""
     listen = endpoints_or_default(settings.zenoh_listen, DEFAULT_ENDPOINT,
                                   settings.zenoh_config_file)
     return ZenohSettings(mode=settings.zenoh_mode, listen=listen,
-                         connect=settings.zenoh_connect, multicast=settings.zenoh_multicast,
+                         connect=split_endpoints(settings.zenoh_connect),
+                         multicast=settings.zenoh_multicast,
                          config_file=settings.zenoh_config_file)
 
 
@@ -75,9 +79,13 @@ def control_plane(settings: Settings) -> ControlPlane:
 def coordinator(plane: ControlPlane, runtime: PlanningRuntime) -> Coordinator:
     """The plane's coordinator on the runtime's store: navigations and leases in the store,
     maps through the runtime's cache (validated against the store on use)."""
+    store = runtime.store
+    if not isinstance(store, SqlMapStore):  # every store make_store makes is one
+        raise TypeError(f"the robot endpoints need an SQL store (navigations and leases), "
+                        f"got {type(store).__name__}")
     settings = runtime.settings
     tick = min(0.1, 1.0 / settings.control_rate)
-    return Coordinator(plane, runtime.store, runtime.load_grid,  # type: ignore[arg-type]
+    return Coordinator(plane, store, runtime.load_grid,
                        default_budget_ms=settings.default_time_budget_ms,
                        options=CoordinationOptions(lease_ttl=settings.lease_ttl, tick=tick))
 
@@ -114,6 +122,10 @@ def register_link_metrics(metrics: Metrics, registry: RobotRegistry) -> None:
                    "Samples of robots given no record, by reason (limit: FUSIONNAV_MAX_ROBOTS "
                    "reached, invalid_id, unknown: obstacles or a route first).",
                    lambda: {(("reason", k),): n for k, n in snapshot()[2].items()})
+    metrics.family("fusionnav_zenoh_removed_robots_total", "counter",
+                   "Robot records removed, by reason (expired: no token and not heard of for "
+                   "30 s; evicted: the registry was full when a robot declared its token).",
+                   lambda: {(("reason", k),): n for k, n in snapshot()[3].items()})
 
 
 @contextlib.asynccontextmanager
@@ -130,6 +142,9 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         await to_thread.run_sync(plane.open)
     except (ValueError, zenoh.ZError) as exc:
         reason = zenoh_cause(exc)
+        if "in use" in reason.lower():
+            reason += (" (another service on this endpoint? choose another with --zenoh-listen "
+                       "or FUSIONNAV_ZENOH_LISTEN, and point robots at it)")
         app.state.control_error = reason
         app.state.zenoh_readiness = zenoh_readiness(settings, open=False, error=reason)
         if settings.zenoh_required:
@@ -285,6 +300,7 @@ async def navigate(robot_id: RobotIdPath, req: NavigateRequest, runtime: Runtime
                            f"the inflation radius is {planner.inflation_radius:g} m, more than "
                            f"the limit of {settings.max_inflation_radius:g} m",
                            field="options.robot_radius")
+    assert planner.time_budget is not None  # convert.planner_options always sets one
     budget_ms = planner.time_budget * 1e3
     if budget_ms > settings.max_time_budget_ms:
         raise ServiceError(ErrorCode.VALIDATION_ERROR,

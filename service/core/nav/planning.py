@@ -93,7 +93,7 @@ class Delayed:
         return future
 
 
-class _ReadyAt(Future):  # type: ignore[type-arg]
+class _ReadyAt(Future[Any]):
     """A future whose result counts as done from ``at`` [s] on ``clock``."""
 
     def __init__(self, clock: Callable[[], float], at: float) -> None:

@@ -231,7 +231,8 @@ function renderRobots() {
       `, travelled ${fmt(r.travelled)} m in ${fmt(r.elapsed, 1)} s` : "") +
     (r.key_point !== null && r.key_point !== undefined ?
       `, key point ${r.key_point + 1}/${r.path.length}` : "") +
-    (r.missed_periods ? `, ${r.missed_periods} periods missed` : "");
+    (r.missed_periods ? `, ${r.missed_periods} periods missed` : "") +
+    (r.warnings && r.warnings.length ? `; link warnings: ${r.warnings.join(", ")}` : "");
 }
 
 function drawRobots(ctx, v) {

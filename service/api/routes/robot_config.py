@@ -9,7 +9,7 @@ each one (or give the options in the navigate request). At most ``max_robots`` c
 from __future__ import annotations
 
 import threading
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Request, Response
 
@@ -19,10 +19,10 @@ from schemas.robot import NavigateRequest, RobotConfig
 from service import convert
 from service.core import InvalidOptions
 
-from .auth import require
-from .deps import RobotIdPath, Runtime
-from .errors import ServiceError, problem_responses
-from .responses import model_response
+from ..auth import require
+from ..deps import RobotIdPath, Runtime
+from ..errors import ServiceError, problem_responses
+from ..responses import model_response
 
 router = APIRouter(prefix="/v1/robots", tags=["robots"])
 
@@ -77,9 +77,10 @@ Configs = Annotated[RobotConfigs, Depends(get_configs)]
 def check(config: RobotConfig, period: float) -> None:
     """Raise ``422`` naming the field (``controller.max_speed``...) of an option the core
     refuses, as a navigate would."""
-    req = NavigateRequest.model_construct(controller=config.controller,
-                                          navigation=config.navigation,
-                                          planner="improved_astar", options=None)
+    fields: dict[str, Any] = {"controller": config.controller,
+                              "navigation": config.navigation, "planner": "improved_astar",
+                              "options": None}  # no goal, no map: only the options are read
+    req = NavigateRequest.model_construct(**fields)
     try:
         convert.navigate_options(req, period, 1.0)
     except InvalidOptions as exc:
