@@ -98,6 +98,7 @@ class MapFleet:
     stale: np.ndarray
     obstacles: list[Obstacle]
     tree: cKDTree | None
+    index: dict[str, int] = field(default_factory=dict)  # robot id -> its row
 
     @classmethod
     def of(cls, agents: Mapping[str, Agent]) -> MapFleet:
@@ -107,7 +108,8 @@ class MapFleet:
         speed = np.where(stale, 0.0, np.abs([a.v for a in values])) if values else np.zeros(0)
         return cls([a.robot_id for a in values], xy,
                    np.array([a.radius for a in values], dtype=float), speed, stale,
-                   [as_obstacle(a) for a in values], cKDTree(xy) if values else None)
+                   [as_obstacle(a) for a in values], cKDTree(xy) if values else None,
+                   {a.robot_id: i for i, a in enumerate(values)})
 
     def others(self, robot_id: str, at: tuple[float, float] | None, reach: float,
                horizon: float) -> np.ndarray:
@@ -116,7 +118,7 @@ class MapFleet:
         [s] at their speed, all when ``reach`` is infinite; a stale robot overlapping its
         footprint is left out (it cannot be there: two robots do not overlap)."""
         n = len(self.ids)
-        me = self.ids.index(robot_id) if robot_id in self.ids else -1
+        me = self.index.get(robot_id, -1)
         if at is None and me >= 0:
             at = (float(self.xy[me, 0]), float(self.xy[me, 1]))
         if self.tree is None:
