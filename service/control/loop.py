@@ -109,7 +109,7 @@ class ControlLoop:
                 del self._sessions[rid]
             sessions = list(self._sessions.values())
         ended = 0
-        due: list[tuple[NavigationSession, float | None]] = []
+        due: list[tuple[NavigationSession, float]] = []
         for session in sessions:
             lost = session.lost(now)
             if lost is not None:
