@@ -21,7 +21,7 @@ from fastapi import FastAPI
 from client.inprocess import InProcessTransport
 from link.config import ZenohSettings, free_tcp_port, open_session
 from link.keys import KeySpace
-from service.api.routes.robots import create_robot_app
+from service.api.control import create_robot_app
 from service.control.feed import LiveFeed
 from service.convert import occupancy_from_grid
 from service.core import GridMap
@@ -107,8 +107,9 @@ def peer(endpoint: str) -> Iterator[zenoh.Session]:
 def robot(peer: zenoh.Session) -> Iterator[Callable[..., Robot]]:
     robots: list[Robot] = []
 
-    def make(*args: object, **kwargs: object) -> Robot:
-        robots.append(Robot(peer, *args, **kwargs))  # type: ignore[arg-type]
+    def make(robot_id: str, odometry: Payload | None, obstacles: Payload | None = None
+             ) -> Robot:
+        robots.append(Robot(peer, robot_id, odometry, obstacles))
         return robots[-1]
 
     yield make

@@ -51,7 +51,14 @@ from link.codec import CodecError, decode
 from link.config import Declared
 from link.keys import MAX_ID_LENGTH, TOPICS, KeySpace
 from schemas.base import Unknown, WireModel
-from schemas.robot import LinkFault, LinkWarning, Odometry, RouteAhead, SensedObstacles
+from schemas.robot import (
+    LinkFault,
+    LinkWarning,
+    NavReason,
+    Odometry,
+    RouteAhead,
+    SensedObstacles,
+)
 
 log = logging.getLogger(__name__)
 
@@ -307,25 +314,24 @@ class RobotRecord:
             if self.faults is not None:
                 reason = self.faults.bad(self.robot_id, name, exc, self.robot_id)
                 self.flag(name, LinkFault.UNDECODABLE, reason)
-            return self._keep_good(name, stamped, cached)
+            return self._keep_good(name, payload, stamped, cached)
         frame = getattr(value, "frame_id", FRAMES[0])
         if frame not in FRAMES:
             self._fault(name, LinkFault.UNKNOWN_FRAME, f"frame_id {frame!r} is not the map "
                         f"frame ({', '.join(FRAMES)}): obstacles and poses must be in the "
                         f"map frame")
-            return self._keep_good(name, stamped, cached)
+            return self._keep_good(name, payload, stamped, cached)
         for reason in UNUSABLE:
             self._flags.pop((name, reason), None)
         self._check_stamp(name, value, at)
         self._decoded[name] = (payload, value, at)
         return value
 
-    def _keep_good(self, name: str, stamped: Stamped,
+    def _keep_good(self, name: str, payload: bytes, stamped: Stamped,
                    cached: tuple[bytes, object | None, float] | None) -> object | None:
-        """A payload that cannot be used: keep the last good value and its receive time."""
-        payload = stamped[0]
+        """``payload`` (of ``stamped``) cannot be used: keep the last good value and its
+        receive time."""
         good, good_at = (None, 0.0) if cached is None else (cached[1], cached[2])
-        assert payload is not None  # only a payload is decoded
         self._decoded[name] = (payload, good, good_at)
         if getattr(self, f"_{name}") is stamped:  # unless a newer payload came meanwhile
             setattr(self, f"_{name}", (payload, good_at))
@@ -372,8 +378,9 @@ class RobotRecord:
         """``message`` of a navigation held or ended with ``reason``, plus why the robot's own
         payloads could not be used when that is the cause (``SENSOR_STALE``/``SENSOR_LOST``:
         obstacle reports, ``ROBOT_LOST``: odometry)."""
-        name = {"SENSOR_STALE": "obstacles", "SENSOR_LOST": "obstacles",
-                "ROBOT_LOST": "odom"}.get(reason or "")
+        streams: dict[str, str] = {NavReason.SENSOR_STALE: "obstacles",
+                                   NavReason.SENSOR_LOST: "obstacles", NavReason.ROBOT_LOST: "odom"}
+        name = streams.get(reason or "")
         if name is None:
             return message
         flags = dict(self._flags)
