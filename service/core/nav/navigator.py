@@ -60,7 +60,7 @@ from .memory import ObstacleMemory
 from .motion import brake, ramp, turn_rate, wrap
 from .options import NavigatorOptions
 from .planning import Inline, JobKind, Pending, PlanJob, PlanPool
-from .recovery import Recovery, sequence
+from .recovery import Recovery, sequence, takes_shortcut
 from .sensing import NO_SENSOR_WARNING, Freshness, Sensing, SensorWatch
 from .state import Counts, Course, Holds, Mode, NavEvent, Phase, Recovering
 
@@ -275,12 +275,14 @@ class FusionNavigator:
                    for ob in [*sensed, *remembered])
 
     def replan(self, state: RobotState, now: float, ahead: bool = False,
-               around: Sequence[Obstacle] = ()) -> bool:
+               around: Sequence[Obstacle] = (), shortcut_only: bool = False) -> bool:
         """Ask for a plan from ``state`` around the remembered returns (and, for this plan
         only, the circles ``around``), to follow once it is accepted (:mod:`.planning`: at
         once with the inline pool). When it turns out impossible, the navigation fails, unless
         re-planning ``ahead`` of a blocked path while following (then it drives on).
-        ``False`` when no plan was asked for (too many re-plans: failed)."""
+        ``shortcut_only``: keep the current path unless the new one passes the detour rule
+        (:func:`~service.core.nav.recovery.takes_shortcut`). ``False`` when no plan was asked
+        for (too many re-plans: failed)."""
         kind = JobKind.AHEAD if ahead else JobKind.RECOVERY
         if not ahead and self._rec.replans >= self.options.max_replans:
             self._fail(now, NavReason.TOO_MANY_REPLANS,
@@ -290,13 +292,14 @@ class FusionNavigator:
         if pending is not None:  # one under way: it serves this request too
             if not ahead:
                 pending.kind = kind
+            pending.shortcut_only = pending.shortcut_only and shortcut_only
             return True
         self._rec.last_replan = now
         discs = self.memory.discs(state, now, self.dwa_options.robot_radius, self.goal,
                                   self.planner_options.inflation_radius, around)
         here = RobotState(state.x, state.y, state.theta, state.v, state.omega, state.stamp)
         self._pending.replan = PlanJob(self.plans.submit(lambda: self._replanned(discs, here)),
-                                       kind, now)
+                                       kind, now, shortcut_only=shortcut_only)
         self._collect(state, now)
         return True
 
@@ -335,16 +338,30 @@ class FusionNavigator:
                                f"no way left around the {len(self.memory)} sensed obstacle "
                                f"cells: {exc.message}", exc.field)
             else:
-                self.counts.replans += 1
-                self._rec.replans += job.kind is not JobKind.AHEAD
-                self.control_grid = control_grid
-                if static is not None and isinstance(self.controller, DWAController):
-                    self.controller.set_grid(control_grid, static)
-                else:
-                    self.controller.set_grid(control_grid)
-                self._adopt(result, waypoints, state, now)
-                self._event(now, EventKind.REPLAN, f"re-plan {self.replans} with {cells} "
-                            f"remembered obstacle cells: {len(waypoints)} waypoints")
+                if not job.shortcut_only or takes_shortcut(
+                        self._course.remaining, Route(waypoints).remaining(state, 0),
+                        self.options):
+                    self._accept(result, waypoints, control_grid, static, cells, job, state,
+                                 now)
+        self._collect_verdict(now)
+
+    def _accept(self, result: PlanResult, waypoints: np.ndarray, control_grid: GridMap,
+                static: StaticClearance | None, cells: int, job: PlanJob, state: RobotState,
+                now: float) -> None:
+        """Follow a re-plan's result from now on."""
+        self.counts.replans += 1
+        self._rec.replans += job.kind is not JobKind.AHEAD
+        self.control_grid = control_grid
+        if static is not None and isinstance(self.controller, DWAController):
+            self.controller.set_grid(control_grid, static)
+        else:
+            self.controller.set_grid(control_grid)
+        self._adopt(result, waypoints, state, now)
+        self._event(now, EventKind.REPLAN, f"re-plan {self.replans} with {cells} "
+                    f"remembered obstacle cells: {len(waypoints)} waypoints")
+
+    def _collect_verdict(self, now: float) -> None:
+        """Accept the check before giving up, when it is done (failed either way)."""
         verdict = self._pending.verdict
         if verdict is not None and verdict.done and not self.done:
             self._pending.verdict = None
@@ -440,8 +457,11 @@ class FusionNavigator:
         if self._near_goal(state):
             self._phase.mode = Mode.ARRIVING
             return self._arrive(state, sensed, now)
-        if self._path_blocked(state, now):
-            self.replan(state, now, ahead=True)
+        if self._new_returns(now):
+            if self._path_blocked(state):
+                self.replan(state, now, ahead=True)
+            elif self.replans > 0:  # on a detour: take a clearly shorter way from here
+                self.replan(state, now, ahead=True, shortcut_only=True)
         command = self.controller.compute_command(state, sensed)
         self._track_key_points(now)
         command = self._guard(state, self._rotation_shim(state, command, now), now)
@@ -511,14 +531,19 @@ class FusionNavigator:
             self._plan_grid(discs[1]), here, relocate=True)), JobKind.VERDICT, now, message)
         self._collect(state, now)
 
-    def _path_blocked(self, state: RobotState, now: float) -> bool:
-        """Whether remembered returns (new since the last check) lie on the rest of the path,
-        at most once per ``replan_interval``."""
+    def _new_returns(self, now: float) -> bool:
+        """Whether returns were remembered since the last check, at most once per
+        ``replan_interval`` (the re-plans ahead of a blocked path and the detour rule)."""
         interval = self.options.replan_interval
         if interval is None or now - self._rec.last_replan < interval or \
                 len(self.memory) == self._rec.memory_seen or self.route is None:
             return False
         self._rec.memory_seen = len(self.memory)
+        return True
+
+    def _path_blocked(self, state: RobotState) -> bool:
+        """Whether remembered returns lie on the rest of the path."""
+        assert self.route is not None
         circles = np.array([v[:3] for v in self.memory.cells.values()]).reshape(-1, 3)
         o = self.dwa_options
         return self.route.blocked_by(state, self._course.index, circles,

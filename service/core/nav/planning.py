@@ -54,12 +54,14 @@ class JobKind(StrEnum):
 @dataclass
 class PlanJob:
     """A plan asked for at ``asked_at`` [s] for ``kind``; ``message``: the blocked message of a
-    verdict."""
+    verdict; ``shortcut_only``: a re-plan of the detour rule (followed only when clearly
+    shorter)."""
 
     future: Future[Any]
     kind: JobKind
     asked_at: float
     message: str = ""
+    shortcut_only: bool = False  # adopted only when it passes the detour rule
 
     @property
     def done(self) -> bool:
