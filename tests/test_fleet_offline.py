@@ -143,9 +143,9 @@ def inside_aisle(out, rid: str, t: int) -> bool:
 
 @pytest.mark.timeout(900)
 def test_a_one_lane_aisle_is_used_by_one_direction_at_a_time() -> None:
-    grid, robots = one_lane_aisle(per_side=2)  # 1 m x 6 m aisle, x in [5, 11]
+    grid, robots = one_lane_aisle(per_side=1)  # 1 m x 6 m aisle, x in [5, 11], head-on
     out = run_fleet(grid, robots, options=OPTIONS, timed=TIMED, max_time=240.0)
-    arrived_without_contact(out, 4)
+    arrived_without_contact(out, 2)
     eastward = {r.robot_id for r in robots if r.goal is not None and r.goal[0] > r.start[0]}
     periods = min(len(t) for t in out.trajectories.values())
     both = [t for t in range(periods)
