@@ -36,8 +36,7 @@ saw the same agents in the same order of arrival reach the same decisions.
 from __future__ import annotations
 
 import math
-from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -51,9 +50,10 @@ from .traffic import (
     PASSAGE,
     Agent,
     Clearance,
+    DeadlockBreaker,
     Decision,
     TrafficOptions,
-    descending,
+    standing_on,
     stretch,
 )
 
@@ -121,18 +121,20 @@ class TimedTrafficScheduler:
 
     clearance: Clearance
     options: TimedTrafficOptions = TimedTrafficOptions()
-    _waiting_since: dict[str, float] = field(default_factory=dict)
-    _right_of_way: dict[str, float] = field(default_factory=dict)
-    _breaks: Counter[str] = field(default_factory=Counter)
+    _deadlocks: DeadlockBreaker = field(init=False)
     _routes: dict[str, Route] = field(default_factory=dict)
     _order: list[str] = field(default_factory=list)
     timings: dict[str, Timing] = field(default_factory=dict)
     """The latest update's timing of every navigating robot (read-only)."""
 
+    def __post_init__(self) -> None:
+        self._deadlocks = DeadlockBreaker(self.options.deadlock_timeout,
+                                          self.options.still_speed)
+
     def update(self, agents: Sequence[Agent], now: float) -> dict[str, Decision]:
         """Every navigating robot's decision, and a step aside for every robot without a route
         standing in one's way (module docstring)."""
-        self._right_of_way = {k: t for k, t in self._right_of_way.items() if t > now}
+        self._deadlocks.expire(now)
         by_id = {a.robot_id: a for a in agents}
         moving = [a for a in agents if a.navigating]
         standing = [a for a in agents if not a.navigating]
@@ -146,7 +148,9 @@ class TimedTrafficScheduler:
         self._order = list(self.timings)  # the order planned, promotions included
         decisions = {a.robot_id: self._decision(routes[a.robot_id], self.timings[a.robot_id])
                      for a in moving}
-        waits = {a.robot_id: self._obstructions(a, routes[a.robot_id], agents) for a in moving}
+        waits = {a.robot_id: standing_on(a, _route_points(routes[a.robot_id]), agents,
+                                         self.options.margin, self.options.still_speed)
+                 for a in moving}
         for rid, d in decisions.items():
             if d.yield_to is not None:
                 waits[rid].add(d.yield_to)
@@ -157,13 +161,7 @@ class TimedTrafficScheduler:
                 if spot is not None:
                     decisions[a.robot_id] = Decision(blocked[0], math.inf, STEP_ASIDE,
                                                      step_aside=spot)
-        still = self.options.still_speed
-        for rid, targets in waits.items():
-            if targets and abs(by_id[rid].v) <= still and rid not in self._right_of_way:
-                self._waiting_since.setdefault(rid, now)
-            else:
-                self._waiting_since.pop(rid, None)
-        self._break_deadlock(waits, by_id, decisions, now)
+        self._deadlocks.update(waits, by_id, decisions, now, waits)
         return decisions
 
     def _order_of(self, moving: Sequence[Agent], other_radius: float) -> list[Agent]:
@@ -181,7 +179,7 @@ class TimedTrafficScheduler:
             order.insert(at, a.robot_id)
         self._order = order
         return sorted((by_id[rid] for rid in order), key=lambda a: (
-            a.robot_id not in self._right_of_way,
+            a.robot_id not in self._deadlocks.right_of_way,
             not inside(a, self.clearance, other_radius, self.options.margin)))
 
     def occupied(self, x: float, y: float, radius: float) -> bool:
@@ -217,7 +215,8 @@ class TimedTrafficScheduler:
         offsets = np.linspace(-ACROSS, ACROSS, 11)
         probe = points[:, None, :] + offsets[None, :, None] * normal[:, None, :]
         c = self.clearance(probe.reshape(-1, 2)).reshape(len(points), len(offsets))
-        return c.max(axis=1) >= need
+        wide: np.ndarray = c.max(axis=1) >= need
+        return wide
 
     def _decision(self, route: Route, timing: Timing) -> Decision:
         if timing.wait is None:
@@ -257,44 +256,11 @@ class TimedTrafficScheduler:
         best = int(np.argmin(np.where(ok, d, np.inf)))
         return float(points[best, 0]), float(points[best, 1])
 
-    def _obstructions(self, a: Agent, route: Route, agents: Sequence[Agent]) -> set[str]:
-        """Robots whose footprint stands on the route ahead of ``a`` while ``a`` stands still."""
-        if abs(a.v) > self.options.still_speed:
-            return set()
-        found = set()
-        for b in agents:
-            if b.robot_id == a.robot_id:
-                continue
-            d = np.hypot(route.points[:, 0] - b.x, route.points[:, 1] - b.y)
-            if (d < a.radius + b.radius + self.options.margin).any():
-                found.add(b.robot_id)
-        return found
-
-    def _break_deadlock(self, waits: dict[str, set[str]], by_id: dict[str, Agent],
-                        decisions: dict[str, Decision], now: float) -> None:
-        """The first robot waiting longer than ``deadlock_timeout``: of it and those it waits
-        for, the one that broke the fewest deadlocks so far (so that a break that did not help
-        is followed by another robot's), then with less distance remaining, then the larger id,
-        re-plans around the others and has the right of way for ``deadlock_timeout``
-        (everybody plans after it)."""
-        overdue = sorted(rid for rid, since in self._waiting_since.items()
-                         if now - since > self.options.deadlock_timeout and rid in decisions)
-        for rid in overdue:
-            group = {rid, *waits.get(rid, ())}
-            members = [by_id[m] for m in sorted(group) if m in waits
-                       and m not in self._right_of_way]
-            if not members:
-                continue
-            loser = min(members, key=lambda a: (self._breaks[a.robot_id], a.distance_remaining,
-                                                descending(a.robot_id)))
-            self._breaks[loser.robot_id] += 1
-            around = tuple(sorted(g for g in group | waits.get(loser.robot_id, set())
-                                  if g != loser.robot_id and g in by_id))
-            decisions[loser.robot_id] = Decision(replan_around=around)
-            self._right_of_way[loser.robot_id] = now + self.options.deadlock_timeout
-            for m in group:
-                self._waiting_since.pop(m, None)
-            return
+def _route_points(route: Route) -> Callable[[Agent], np.ndarray]:
+    """The points of ``route`` whichever robot is asked about (its whole way ahead)."""
+    def ahead(_other: Agent) -> np.ndarray:
+        return route.points
+    return ahead
 
 
 def inside(agent: Agent, clearance: Clearance, other_radius: float, margin: float) -> bool:

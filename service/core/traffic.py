@@ -55,7 +55,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Container, Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -419,10 +419,12 @@ class TrafficScheduler:
     clearance: Clearance
     options: TrafficOptions = TrafficOptions()
     memory: float = 2.0
-    _waiting_since: dict[str, float] = field(default_factory=dict)
-    _right_of_way: dict[str, float] = field(default_factory=dict)
     _winners: dict[tuple[str, str], tuple[str, float]] = field(default_factory=dict)
-    _breaks: Counter[str] = field(default_factory=Counter)
+    _deadlocks: DeadlockBreaker = field(init=False)
+
+    def __post_init__(self) -> None:
+        self._deadlocks = DeadlockBreaker(self.options.deadlock_timeout,
+                                          self.options.still_speed)
 
     def update(self, agents: Sequence[Agent], now: float) -> dict[str, Decision]:
         """Every navigating robot's decision (module docstring)."""
@@ -458,19 +460,13 @@ class TrafficScheduler:
                 holds[loser] = (s_hold, winner, conflict.kind)
             waits[loser].add(winner)
         self._winners = {k: v for k, v in self._winners.items() if now - v[1] <= self.memory}
-        self._right_of_way = {k: t for k, t in self._right_of_way.items() if t > now}
+        self._deadlocks.expire(now)
         for a in moving:
             waits[a.robot_id] |= self._obstructions(a, agents, geometry)
         decisions = {a.robot_id: Decision() for a in moving}
         for rid, (s_hold, winner, kind) in holds.items():
             decisions[rid] = Decision(winner, s_hold, kind)
-        still = self.options.still_speed
-        for rid, targets in waits.items():
-            if targets and abs(by_id[rid].v) <= still and rid not in self._right_of_way:
-                self._waiting_since.setdefault(rid, now)
-            else:
-                self._waiting_since.pop(rid, None)
-        self._break_deadlock(waits, by_id, decisions, now)
+        self._deadlocks.update(waits, by_id, decisions, now, decisions)
         return decisions
 
     def _winner(self, a: Agent, b: Agent, inside: tuple[bool, bool], now: float) -> str | None:
@@ -479,7 +475,7 @@ class TrafficScheduler:
         conflict zone already (it is in the other's way: it goes to clear it), else the pair's
         winner while their conflict lasts, else :func:`priority` (distance remaining, id)."""
         ids = (a.robot_id, b.robot_id)
-        ahead = [r for r in ids if r in self._right_of_way]
+        ahead = [r for r in ids if r in self._deadlocks.right_of_way]
         key = (min(ids), max(ids))
         if len(ahead) == 2:
             return None
@@ -495,42 +491,75 @@ class TrafficScheduler:
 
     def _obstructions(self, a: Agent, agents: Sequence[Agent], geometry: Geometry) -> set[str]:
         """Robots whose footprint stands on the next stretch of ``a`` while ``a`` stands still."""
-        if abs(a.v) > self.options.still_speed:
-            return set()
-        found = set()
-        for b in agents:
-            if b.robot_id == a.robot_id:
-                continue
-            sa = geometry.stretch(a, b.radius)
-            d = np.hypot(sa.points[:, 0] - b.x, sa.points[:, 1] - b.y)
-            if (d < a.radius + b.radius + self.options.margin).any():
-                found.add(b.robot_id)
-        return found
+        return standing_on(a, lambda b: geometry.stretch(a, b.radius).points, agents,
+                           self.options.margin, self.options.still_speed)
 
-    def _break_deadlock(self, waits: dict[str, set[str]], by_id: dict[str, Agent],
-                        decisions: dict[str, Decision], now: float) -> None:
-        """The first robot waiting longer than ``deadlock_timeout``: of it and those it waits
-        for, the one that broke the fewest deadlocks so far (so that a break that did not help
-        is followed by another robot's), then with less distance remaining, then the larger id,
-        re-plans around the others and has the right of way for ``deadlock_timeout``
-        (everybody yields to it)."""
-        overdue = sorted(rid for rid, since in self._waiting_since.items()
-                         if now - since > self.options.deadlock_timeout and rid in decisions)
+
+def standing_on(a: Agent, ahead: Callable[[Agent], np.ndarray], agents: Sequence[Agent],
+                margin: float, still_speed: float) -> set[str]:
+    """Robots ``b`` whose footprint stands (within ``margin`` [m]) on ``ahead(b)`` (the points
+    ``(k, 2)`` of ``a``'s way ahead that could meet ``b``) while ``a`` stands still (``|v| <=
+    still_speed`` [m/s])."""
+    if abs(a.v) > still_speed:
+        return set()
+    found = set()
+    for b in agents:
+        if b.robot_id == a.robot_id:
+            continue
+        points = ahead(b)
+        d = np.hypot(points[:, 0] - b.x, points[:, 1] - b.y)
+        if (d < a.radius + b.radius + margin).any():
+            found.add(b.robot_id)
+    return found
+
+
+@dataclass
+class DeadlockBreaker:
+    """The deadlock breaker both schedulers share: how long each robot has been waiting
+    (standing still with robots it waits for), the robots given the right of way until a time
+    [s] and how many deadlocks each broke."""
+
+    timeout: float
+    still_speed: float
+    waiting_since: dict[str, float] = field(default_factory=dict)
+    right_of_way: dict[str, float] = field(default_factory=dict)
+    breaks: Counter[str] = field(default_factory=Counter)
+
+    def expire(self, now: float) -> None:
+        """Forget the rights of way that ran out by ``now``."""
+        self.right_of_way = {k: t for k, t in self.right_of_way.items() if t > now}
+
+    def update(self, waits: dict[str, set[str]], by_id: dict[str, Agent],
+               decisions: dict[str, Decision], now: float, candidates: Container[str]) -> None:
+        """Count the waiting of every robot of ``waits``, then let the first robot waiting
+        longer than ``timeout`` break its deadlock: of it and those it waits for (among
+        ``candidates`` without the right of way), the one that broke the fewest deadlocks so far
+        (so that a break that did not help is followed by another robot's), then with less
+        distance remaining, then the larger id, re-plans around the others
+        (``Decision.replan_around``) and has the right of way for ``timeout``."""
+        for rid, targets in waits.items():
+            if targets and abs(by_id[rid].v) <= self.still_speed \
+                    and rid not in self.right_of_way:
+                self.waiting_since.setdefault(rid, now)
+            else:
+                self.waiting_since.pop(rid, None)
+        overdue = sorted(rid for rid, since in self.waiting_since.items()
+                         if now - since > self.timeout and rid in decisions)
         for rid in overdue:
             group = {rid, *waits.get(rid, ())}
-            members = [by_id[m] for m in sorted(group) if m in decisions
-                       and m not in self._right_of_way]
+            members = [by_id[m] for m in sorted(group) if m in candidates
+                       and m not in self.right_of_way]
             if not members:
                 continue
-            loser = min(members, key=lambda a: (self._breaks[a.robot_id], a.distance_remaining,
+            loser = min(members, key=lambda a: (self.breaks[a.robot_id], a.distance_remaining,
                                                 descending(a.robot_id)))
-            self._breaks[loser.robot_id] += 1
+            self.breaks[loser.robot_id] += 1
             around = tuple(sorted(g for g in group | waits.get(loser.robot_id, set())
                                   if g != loser.robot_id and g in by_id))
             decisions[loser.robot_id] = Decision(replan_around=around)
-            self._right_of_way[loser.robot_id] = now + self.options.deadlock_timeout
+            self.right_of_way[loser.robot_id] = now + self.timeout
             for m in group:
-                self._waiting_since.pop(m, None)
+                self.waiting_since.pop(m, None)
             return
 
 
