@@ -423,6 +423,9 @@ class RobotRegistry:
         self._robots: dict[str, RobotRecord] = {}
         self._lock = threading.Lock()
         self._swept_at = float("-inf")
+        self.listener: Callable[[], None] | None = None
+        """Called (on Zenoh's thread) after new odometry or a liveliness change: the control
+        loop's wake-up."""
 
     def attach(self, session: zenoh.Session) -> list[Declared]:
         """Declare the odometry, obstacle, route and robot-liveliness subscribers on
@@ -538,6 +541,8 @@ class RobotRegistry:
         rec.store("odom", payload, at)
         rec.odometry()  # decoded now (and checked): a bad payload is counted, keeps the good age
         rec.wake.set()
+        if self.listener is not None:
+            self.listener()
 
     def _on_obstacles(self, sample: zenoh.Sample) -> None:
         self._on_known(sample, "obstacles")
@@ -575,4 +580,6 @@ class RobotRegistry:
         rec.online, rec.gone = online, not online
         rec.heard_at = self.clock()
         rec.wake.set()
+        if self.listener is not None:
+            self.listener()
         log.info("robot %s is %s", rec.robot_id, "online" if online else "gone")

@@ -55,7 +55,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Container, Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -307,6 +307,30 @@ def find_conflict(a: Agent, b: Agent, clearance: Clearance,
                     float(sb.s[ib[k]].min()))
 
 
+def candidate_pairs(moving: Sequence[Agent], geometry: Geometry,
+                    options: TrafficOptions) -> list[tuple[int, int]]:
+    """The pairs ``(i, j)``, ``i < j`` in order, of navigating robots whose stretches may
+    conflict: their bounding boxes, grown by the pair's gap, overlap (one vectorised test
+    instead of a :func:`find_conflict` per pair). Each box is that of the robot's stretch for
+    the largest partner radius, which holds its stretch for any smaller one (a larger partner
+    finds more of the way narrow) but near the goal, where the stretch of a smaller partner's
+    may go on by up to ``2 (radius + partner radius + margin)``: with mixed radii the boxes
+    are grown by that much more."""
+    n = len(moving)
+    if n < 2:
+        return []
+    radius = np.array([a.radius for a in moving])
+    widest = float(radius.max())
+    pad = np.zeros(n) if radius.min() == widest else 2.0 * (radius + widest + options.margin)
+    lo = np.array([geometry.stretch(a, widest).points.min(axis=0) for a in moving]) - pad[:, None]
+    hi = np.array([geometry.stretch(a, widest).points.max(axis=0) for a in moving]) + pad[:, None]
+    gap = radius[:, None] + radius[None, :] + options.margin
+    apart = ((lo[:, None, :] - gap[..., None] > hi[None, :, :])
+             | (lo[None, :, :] - gap[..., None] > hi[:, None, :])).any(axis=2)
+    i, j = np.nonzero(np.triu(~apart, k=1))
+    return list(zip(i.tolist(), j.tolist(), strict=True))
+
+
 def hold_distance(loser: Agent, winner: Agent, clearance: Clearance,
                   options: TrafficOptions = TrafficOptions(),
                   geometry: Geometry | None = None) -> float:
@@ -344,13 +368,16 @@ def yielder(a: Agent, b: Agent, conflict: Conflict) -> str:
 @dataclass(frozen=True, slots=True)
 class Decision:
     """What one robot should do: ``yield_to`` the robot it gives way to (``None``: drive on),
-    ``hold_at`` [m] along its path, the point to stop before, ``kind`` of the conflict, and
-    ``replan_around``: ids of the robots to re-plan around (a deadlock is being broken)."""
+    ``hold_at`` [m] along its path, the point to stop before, ``kind`` of the conflict,
+    ``replan_around``: ids of the robots to re-plan around (a deadlock is being broken), and
+    ``step_aside``: for a robot without a route that stands in ``yield_to``'s way, the spot
+    ``(x, y)`` [m] to move to (:mod:`service.core.timed_traffic`; this rule gives none)."""
 
     yield_to: str | None = None
     hold_at: float = math.inf
     kind: str | None = None
     replan_around: tuple[str, ...] = ()
+    step_aside: tuple[float, float] | None = None
 
     @property
     def yielding(self) -> bool:
@@ -392,10 +419,12 @@ class TrafficScheduler:
     clearance: Clearance
     options: TrafficOptions = TrafficOptions()
     memory: float = 2.0
-    _waiting_since: dict[str, float] = field(default_factory=dict)
-    _right_of_way: dict[str, float] = field(default_factory=dict)
     _winners: dict[tuple[str, str], tuple[str, float]] = field(default_factory=dict)
-    _breaks: Counter[str] = field(default_factory=Counter)
+    _deadlocks: DeadlockBreaker = field(init=False)
+
+    def __post_init__(self) -> None:
+        self._deadlocks = DeadlockBreaker(self.options.deadlock_timeout,
+                                          self.options.still_speed)
 
     def update(self, agents: Sequence[Agent], now: float) -> dict[str, Decision]:
         """Every navigating robot's decision (module docstring)."""
@@ -404,8 +433,9 @@ class TrafficScheduler:
         holds: dict[str, tuple[float, str, str]] = {}
         waits: dict[str, set[str]] = {a.robot_id: set() for a in moving}
         geometry = Geometry(self.clearance, self.options)
-        conflicts = [c for i, a in enumerate(moving) for b in moving[i + 1:] if (
-            c := find_conflict(a, b, self.clearance, self.options, geometry)) is not None]
+        conflicts = [c for i, j in candidate_pairs(moving, geometry, self.options) if (
+            c := find_conflict(moving[i], moving[j], self.clearance, self.options,
+                               geometry)) is not None]
         involved = Counter(r for c in conflicts for r in (c.a, c.b))
         for conflict in conflicts:
             if conflict.kind == HEAD_ON and involved[conflict.a] == involved[conflict.b] == 1:
@@ -430,19 +460,13 @@ class TrafficScheduler:
                 holds[loser] = (s_hold, winner, conflict.kind)
             waits[loser].add(winner)
         self._winners = {k: v for k, v in self._winners.items() if now - v[1] <= self.memory}
-        self._right_of_way = {k: t for k, t in self._right_of_way.items() if t > now}
+        self._deadlocks.expire(now)
         for a in moving:
             waits[a.robot_id] |= self._obstructions(a, agents, geometry)
         decisions = {a.robot_id: Decision() for a in moving}
         for rid, (s_hold, winner, kind) in holds.items():
             decisions[rid] = Decision(winner, s_hold, kind)
-        still = self.options.still_speed
-        for rid, targets in waits.items():
-            if targets and abs(by_id[rid].v) <= still and rid not in self._right_of_way:
-                self._waiting_since.setdefault(rid, now)
-            else:
-                self._waiting_since.pop(rid, None)
-        self._break_deadlock(waits, by_id, decisions, now)
+        self._deadlocks.update(waits, by_id, decisions, now, decisions)
         return decisions
 
     def _winner(self, a: Agent, b: Agent, inside: tuple[bool, bool], now: float) -> str | None:
@@ -451,7 +475,7 @@ class TrafficScheduler:
         conflict zone already (it is in the other's way: it goes to clear it), else the pair's
         winner while their conflict lasts, else :func:`priority` (distance remaining, id)."""
         ids = (a.robot_id, b.robot_id)
-        ahead = [r for r in ids if r in self._right_of_way]
+        ahead = [r for r in ids if r in self._deadlocks.right_of_way]
         key = (min(ids), max(ids))
         if len(ahead) == 2:
             return None
@@ -467,45 +491,78 @@ class TrafficScheduler:
 
     def _obstructions(self, a: Agent, agents: Sequence[Agent], geometry: Geometry) -> set[str]:
         """Robots whose footprint stands on the next stretch of ``a`` while ``a`` stands still."""
-        if abs(a.v) > self.options.still_speed:
-            return set()
-        found = set()
-        for b in agents:
-            if b.robot_id == a.robot_id:
-                continue
-            sa = geometry.stretch(a, b.radius)
-            d = np.hypot(sa.points[:, 0] - b.x, sa.points[:, 1] - b.y)
-            if (d < a.radius + b.radius + self.options.margin).any():
-                found.add(b.robot_id)
-        return found
+        return standing_on(a, lambda b: geometry.stretch(a, b.radius).points, agents,
+                           self.options.margin, self.options.still_speed)
 
-    def _break_deadlock(self, waits: dict[str, set[str]], by_id: dict[str, Agent],
-                        decisions: dict[str, Decision], now: float) -> None:
-        """The first robot waiting longer than ``deadlock_timeout``: of it and those it waits
-        for, the one that broke the fewest deadlocks so far (so that a break that did not help
-        is followed by another robot's), then with less distance remaining, then the larger id,
-        re-plans around the others and has the right of way for ``deadlock_timeout``
-        (everybody yields to it)."""
-        overdue = sorted(rid for rid, since in self._waiting_since.items()
-                         if now - since > self.options.deadlock_timeout and rid in decisions)
+
+def standing_on(a: Agent, ahead: Callable[[Agent], np.ndarray], agents: Sequence[Agent],
+                margin: float, still_speed: float) -> set[str]:
+    """Robots ``b`` whose footprint stands (within ``margin`` [m]) on ``ahead(b)`` (the points
+    ``(k, 2)`` of ``a``'s way ahead that could meet ``b``) while ``a`` stands still (``|v| <=
+    still_speed`` [m/s])."""
+    if abs(a.v) > still_speed:
+        return set()
+    found = set()
+    for b in agents:
+        if b.robot_id == a.robot_id:
+            continue
+        points = ahead(b)
+        d = np.hypot(points[:, 0] - b.x, points[:, 1] - b.y)
+        if (d < a.radius + b.radius + margin).any():
+            found.add(b.robot_id)
+    return found
+
+
+@dataclass
+class DeadlockBreaker:
+    """The deadlock breaker both schedulers share: how long each robot has been waiting
+    (standing still with robots it waits for), the robots given the right of way until a time
+    [s] and how many deadlocks each broke."""
+
+    timeout: float
+    still_speed: float
+    waiting_since: dict[str, float] = field(default_factory=dict)
+    right_of_way: dict[str, float] = field(default_factory=dict)
+    breaks: Counter[str] = field(default_factory=Counter)
+
+    def expire(self, now: float) -> None:
+        """Forget the rights of way that ran out by ``now``."""
+        self.right_of_way = {k: t for k, t in self.right_of_way.items() if t > now}
+
+    def update(self, waits: dict[str, set[str]], by_id: dict[str, Agent],
+               decisions: dict[str, Decision], now: float, candidates: Container[str]) -> None:
+        """Count the waiting of every robot of ``waits``, then let the first robot waiting
+        longer than ``timeout`` break its deadlock: of it and those it waits for (among
+        ``candidates`` without the right of way), the one that broke the fewest deadlocks so far
+        (so that a break that did not help is followed by another robot's), then with less
+        distance remaining, then the larger id, re-plans around the others
+        (``Decision.replan_around``) and has the right of way for ``timeout``."""
+        for rid, targets in waits.items():
+            if targets and abs(by_id[rid].v) <= self.still_speed \
+                    and rid not in self.right_of_way:
+                self.waiting_since.setdefault(rid, now)
+            else:
+                self.waiting_since.pop(rid, None)
+        overdue = sorted(rid for rid, since in self.waiting_since.items()
+                         if now - since > self.timeout and rid in decisions)
         for rid in overdue:
             group = {rid, *waits.get(rid, ())}
-            members = [by_id[m] for m in sorted(group) if m in decisions
-                       and m not in self._right_of_way]
+            members = [by_id[m] for m in sorted(group) if m in candidates
+                       and m not in self.right_of_way]
             if not members:
                 continue
-            loser = min(members, key=lambda a: (self._breaks[a.robot_id], a.distance_remaining,
-                                                _descending(a.robot_id)))
-            self._breaks[loser.robot_id] += 1
+            loser = min(members, key=lambda a: (self.breaks[a.robot_id], a.distance_remaining,
+                                                descending(a.robot_id)))
+            self.breaks[loser.robot_id] += 1
             around = tuple(sorted(g for g in group | waits.get(loser.robot_id, set())
                                   if g != loser.robot_id and g in by_id))
             decisions[loser.robot_id] = Decision(replan_around=around)
-            self._right_of_way[loser.robot_id] = now + self.options.deadlock_timeout
+            self.right_of_way[loser.robot_id] = now + self.timeout
             for m in group:
-                self._waiting_since.pop(m, None)
+                self.waiting_since.pop(m, None)
             return
 
 
-def _descending(text: str) -> tuple[int, ...]:
+def descending(text: str) -> tuple[int, ...]:
     """A sort key ordering strings in reverse (the larger id first)."""
     return tuple(-ord(c) for c in text) + (0,)
