@@ -234,7 +234,13 @@ def test_a_flood_of_made_up_ids_locks_no_real_robot_out(endpoint: str,
         with httpx.Client(transport=transport, base_url="http://fusionnav.test") as http:
             api = PlannerClient("http://fusionnav.test", http=http)
             assert wait_until(lambda: api.ready().ready, 120)
-            for n in range(10_000):
+
+            def heard_first() -> bool:  # the service's subscription has reached the peer
+                peer.put(KEYS.odom("flood0"), odometry(seq=0), congestion_control=BLOCK)
+                return metric(http.get("/metrics").text, "fusionnav_zenoh_robots") >= 1
+
+            assert wait_until(heard_first, 30)
+            for n in range(1, 10_000):
                 peer.put(KEYS.odom(f"flood{n}"), odometry(seq=n), congestion_control=BLOCK)
             assert wait_until(lambda: metric(http.get("/metrics").text,
                                              "fusionnav_zenoh_robots") == 1000, 60)
