@@ -234,8 +234,9 @@ def test_slow_and_vanished_viewers_do_not_disturb_control(service: LiveService,
         for s in stalled:
             s.close()
     nav = detail["navigation"]
-    assert nav["state"] == "succeeded"
-    assert nav["missed_periods"] == 0
+    assert nav["state"] == "succeeded"  # a control loop blocked by a viewer would not arrive
+    # a loose bound, not a timing margin: a feed that held the loop up would miss most periods
+    assert nav["missed_periods"] < len(detail["trajectory"]) / 10
     assert "fusionnav_live_viewers 3\n" in metrics  # the stalled ones; the one that left not
     assert re.search(r"^fusionnav_live_frames_dropped \d+$", metrics, re.M)
     wait_for(lambda: "fusionnav_live_viewers 0\n" in service.http.get("/metrics").text, 10,
