@@ -197,12 +197,7 @@ def drive(count: int, seconds: float, raw: bool,
             viewers(plane, viewer_count) as finish:
         fleet = start_fleet(count, endpoint)
         try:
-            deadline = time.monotonic() + 60
-            while not all((rec := plane.registry.get(f"b{i}")) is not None and rec.odometry()
-                          for i in range(count)):
-                if time.monotonic() > deadline:
-                    raise RuntimeError("the robots' odometry did not arrive")
-                time.sleep(0.05)
+            _await_odometry(plane, count)
             sessions = [plane.navigate(f"b{i}", scene.grid, scene.goal) for i in range(count)]
             _publish_raw(plane.session, seconds) if raw else time.sleep(seconds)
             frames = finish()
@@ -211,6 +206,16 @@ def drive(count: int, seconds: float, raw: bool,
         finally:
             delays = stop_fleet(fleet)
     return delays, sessions, frames
+
+
+def _await_odometry(plane: ControlPlane, count: int, timeout: float = 60.0) -> None:
+    """Wait until the odometry of robots ``b0 .. b{count-1}`` has reached ``plane``."""
+    deadline = time.monotonic() + timeout
+    while not all((rec := plane.registry.get(f"b{i}")) is not None and rec.odometry()
+                  for i in range(count)):
+        if time.monotonic() > deadline:
+            raise RuntimeError("the robots' odometry did not arrive")
+        time.sleep(0.05)
 
 
 def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
@@ -222,12 +227,7 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
     with ControlPlane(ZenohSettings(listen=endpoint), options=options) as plane:
         fleet = start_fleet(count, endpoint, "spread")
         try:
-            deadline = time.monotonic() + 60
-            while not all((rec := plane.registry.get(f"b{i}")) is not None and rec.odometry()
-                          for i in range(count)):
-                if time.monotonic() > deadline:
-                    raise RuntimeError("the robots' odometry did not arrive")
-                time.sleep(0.05)
+            _await_odometry(plane, count)
             sessions = [_navigate(plane, f"b{i}", grid, goal)
                         for i, (_, goal) in enumerate(missions)]
             channels = [plane.channel(f"b{i}") for i in range(count)]
