@@ -281,12 +281,28 @@ def _odom(replica: Replica, robot_id: str) -> dict:
     return replica.robot(robot_id)["odometry"]
 
 
+def _at_rest(replica: Replica, robot_id: str) -> dict:
+    """The robot's pose once it has come to rest: the same pose and speed 0 in two odometry
+    messages of different stamps (after its goal the robot may still be braking)."""
+    seen: list[dict] = []
+
+    def still() -> bool:
+        odom = _odom(replica, robot_id)
+        last = seen[-1] if seen else None
+        seen.append(odom)
+        return (last is not None and odom["stamp"] != last["stamp"] and odom["v"] == 0.0
+                and odom["pose"] == last["pose"])
+
+    wait_for(still, 10, f"{robot_id} to come to rest")
+    return seen[-1]["pose"]
+
+
 def _old_epoch_is_ignored(system: System, robot_id: str, replica: Replica) -> None:
     """A command of an older epoch than the robot's, sent by hand, does not move it; the same
     command under the current epoch does."""
     current = system.commands(robot_id)[-1].epoch
     pub = system.watcher.declare_publisher(KEYS.cmd_vel(robot_id))
-    start = _odom(replica, robot_id)["pose"]
+    start = _at_rest(replica, robot_id)
 
     def push(epoch: int, seq0: int) -> None:
         for i in range(10):
