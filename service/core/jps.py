@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from . import buckets
 from .cancel import CancelToken
 from .errors import NoPathFound
 from .search import (
@@ -41,6 +42,7 @@ from .search import (
     _FOUND,
     _GROW,
     _MOVES,
+    _NLANE,
     _OPEN,
     _SIZE,
     CHUNK,
@@ -58,6 +60,8 @@ from .search import (
 _DIRECTION = np.full(9, -1, dtype=np.int64)
 for _k in range(8):
     _DIRECTION[(_DY[_k] + 1) * 3 + _DX[_k] + 1] = _k
+_SHIFT = 10  # exact jps's buckets: 1024 cost units (1/190 of a cell)
+_RING = 1 << 22  # cost units (21 cells) the ring covers; farther pushes wait on the overflow
 
 
 @njit(cache=True, nogil=True)
@@ -125,17 +129,44 @@ def _successor_mask(state: np.ndarray, i: int, parent: int, start: int, wp: int)
     return mask
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _jump_points(state: np.ndarray, i: int, mask: int, wp: int, goal: int, js: np.ndarray,
+                 costs: np.ndarray) -> int:
+    """The jump points reached from ``i`` along the directions of ``mask`` into ``js``, the cost
+    of each jump into ``costs``; returns their number."""
+    m = 0
+    for k in range(8):
+        if not (mask >> k) & 1:
+            continue
+        h = _DX[k]
+        v = _DY[k] * wp
+        if h != 0 and v != 0:
+            j, n = _jump_diagonal(state, i, h, v, wp, goal)
+        elif h != 0:
+            j, n = _jump_straight(state, i, h, wp, goal)
+        else:
+            j, n = _jump_straight(state, i, v, 1, goal)
+        if j >= 0 and state[_u(j)] != _CLOSED:
+            js[m] = j
+            costs[m] = n * _COST[k]
+            m += 1
+    return m
+
+
 @njit(cache=True, nogil=True)
 def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np.ndarray,
                st: np.ndarray, start: int, goal: int, wp: int, weight: float, budget: int,
                ibits: int) -> int:
-    """At most ``budget`` expansions; returns found / exhausted / continue / grow."""
+    """Weighted jps on the heap: at most ``budget`` expansions; returns found / exhausted /
+    continue / grow."""
     gy = goal // wp
     gx = goal - gy * wp
     cap = heap.shape[0]
     imask = (1 << ibits) - 1
     fmax = (1 << (63 - ibits)) - 1
     size, expanded = st[_SIZE], st[_EXPANDED]
+    js = np.empty(8, dtype=np.int64)
+    costs = np.empty(8, dtype=np.int64)
     done = 0
     status = _CONTINUE
     while done < budget:
@@ -157,35 +188,81 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np.nd
             break
         mask = _successor_mask(state, i, parent[_u(i)], start, wp)
         gi = g[_u(i)]
-        for k in range(8):
-            if not (mask >> k) & 1:
-                continue
-            h = _DX[k]
-            v = _DY[k] * wp
-            if h != 0 and v != 0:
-                j, n = _jump_diagonal(state, i, h, v, wp, goal)
-            elif h != 0:
-                j, n = _jump_straight(state, i, h, wp, goal)
-            else:
-                j, n = _jump_straight(state, i, v, 1, goal)
-            if j < 0:
-                continue
-            s = state[_u(j)]
-            if s == _CLOSED:
-                continue
-            ng = gi + n * _COST[k]
-            if s == _OPEN and ng >= g[_u(j)]:
+        for q in range(_jump_points(state, i, mask, wp, goal, js, costs)):
+            j = js[q]
+            ng = gi + costs[q]
+            if state[_u(j)] == _OPEN and ng >= g[_u(j)]:
                 continue
             g[_u(j)] = ng
             parent[_u(j)] = i
             state[_u(j)] = _OPEN
             jy = j // wp
             h_j = _octile(abs(gx - (j - jy * wp)), abs(gy - jy))
-            if weight != 1.0:
-                h_j = int(min(weight * float(h_j), float(fmax)))
+            h_j = int(min(weight * float(h_j), float(fmax)))
             f = min(ng + h_j, fmax)
             size = _push(heap, size, (f << ibits) | j)
     st[_SIZE], st[_EXPANDED] = size, expanded
+    return status
+
+
+@njit(cache=True, nogil=True)
+def _exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: np.ndarray,
+                 heads: np.ndarray, pool: np.ndarray, st: np.ndarray, start: int, goal: int,
+                 wp: int, budget: int) -> int:
+    """Exact jps (``F = G + H``) on the bucket queue of :mod:`service.core.buckets`: at most
+    ``budget`` expansions; returns found / exhausted / continue / grow the pool."""
+    inv_wp = 1.0 / wp
+    gy = goal // wp
+    gx = goal - gy * wp
+    cap = pool.shape[0]
+    nl, expanded = st[_NLANE], st[_EXPANDED]
+    cursor, free, top, live, over, omin, fcur = (
+        st[buckets.CURSOR], st[buckets.FREE], st[buckets.TOP], st[buckets.LIVE],
+        st[buckets.OVER], st[buckets.OMIN], st[buckets.FCUR])
+    js = np.empty(8, dtype=np.int64)
+    costs = np.empty(8, dtype=np.int64)
+    done = 0
+    status = _CONTINUE
+    while done < budget:
+        if top + 8 > cap:
+            status = _GROW
+            break
+        if nl == 0:
+            nl, fcur, cursor, free, live, over, omin = buckets.refill(
+                heads, pool, lane, state, _SHIFT, cursor, free, live, over, omin)
+            if nl == 0:
+                status = _EXHAUSTED
+                break
+        nl -= 1
+        i = lane[_u(nl)]
+        if state[_u(i)] == _CLOSED:
+            continue
+        state[_u(i)] = _CLOSED
+        expanded += 1
+        done += 1
+        if i == goal:
+            status = _FOUND
+            break
+        mask = _successor_mask(state, i, parent[_u(i)], start, wp)
+        gi = g[_u(i)]
+        for q in range(_jump_points(state, i, mask, wp, goal, js, costs)):
+            j = js[q]
+            ng = gi + costs[q]
+            if state[_u(j)] == _OPEN and ng >= g[_u(j)]:
+                continue
+            g[_u(j)] = ng
+            parent[_u(j)] = i
+            state[_u(j)] = _OPEN
+            jy = int((j + 0.5) * inv_wp)  # j // wp (exact, see search._classic_chunk)
+            f = ng + _octile(abs(gx - (j - jy * wp)), abs(gy - jy))
+            if f == fcur:
+                lane[_u(nl)] = j
+                nl += 1
+            else:
+                free, top, live, over, omin = buckets.insert(
+                    heads, pool, f, j, _SHIFT, cursor, free, top, live, over, omin)
+    st[_NLANE], st[_EXPANDED] = nl, expanded
+    buckets.save(st, cursor, free, top, live, over, omin, fcur)
     return status
 
 
@@ -224,6 +301,41 @@ def _trace_jumps(parent: np.ndarray, start: int, goal: int, wp: int) -> np.ndarr
     return out
 
 
+def _exact(state: np.ndarray, g: np.ndarray, parent: np.ndarray, st: np.ndarray,
+           s_cell: tuple[int, int], t_cell: tuple[int, int], s: int, t: int, wp: int,
+           cancel: CancelToken | None) -> int:
+    """Run :func:`_exact_chunk` to the end; returns found or exhausted."""
+    lane = np.empty(state.size + 8, dtype=np.int32)
+    lane[0] = s
+    st[_NLANE] = 1
+    heads = buckets.ring(_RING, _SHIFT)
+    pool = np.empty((1 << 10, 3), dtype=np.int64)
+    buckets.start(st, _octile(abs(t_cell[0] - s_cell[0]), abs(t_cell[1] - s_cell[1])), _SHIFT)
+    while True:
+        _check_token(cancel, int(st[_EXPANDED]))
+        status = _exact_chunk(state, g, parent, lane, heads, pool, st, s, t, wp, CHUNK)
+        if status == _GROW:
+            pool = buckets.grown(pool)
+        elif status != _CONTINUE:
+            return int(status)
+
+
+def _weighted(state: np.ndarray, g: np.ndarray, parent: np.ndarray, st: np.ndarray, s: int,
+              t: int, wp: int, weight: float, cancel: CancelToken | None) -> int:
+    """Run :func:`_jps_chunk` (the heap) to the end; returns found or exhausted."""
+    heap = np.empty(1 << 10, dtype=np.int64)
+    ibits = max(1, int(state.size - 1).bit_length())
+    heap[0] = s  # F of the start only orders it against nothing
+    st[_SIZE] = 1
+    while True:
+        _check_token(cancel, int(st[_EXPANDED]))
+        status = _jps_chunk(state, g, parent, heap, st, s, t, wp, weight, CHUNK, ibits)
+        if status == _GROW:
+            heap = _grown(heap, int(st[_SIZE]))
+        elif status != _CONTINUE:
+            return int(status)
+
+
 def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int], *,
              weight: float = 1.0, cancel: CancelToken | None = None) -> SearchOutcome:
     """Exact jump point search over ``blocked[cy, cx]`` from cell ``start`` to cell ``goal``
@@ -237,32 +349,26 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
     s = (s_cell[1] + 1) * wp + s_cell[0] + 1
     t = (t_cell[1] + 1) * wp + t_cell[0] + 1
     g = np.empty(n, dtype=np.int64)
-    parent = np.empty(n, dtype=np.int64)
-    heap = np.empty(1 << 10, dtype=np.int64)
-    ibits = max(1, int(n - 1).bit_length())
+    parent = np.empty(n, dtype=np.int32)  # the jump point a node was reached from
     g[s] = 0
     parent[s] = s
     state[s] = _OPEN
-    heap[0] = s  # F of the start only orders it against nothing
-    st = np.zeros(5, dtype=np.int64)
-    st[_SIZE] = 1
-    while True:
-        _check_token(cancel, int(st[_EXPANDED]))
-        status = _jps_chunk(state, g, parent, heap, st, s, t, wp, float(weight), CHUNK, ibits)
-        if status == _FOUND:
-            break
-        if status == _EXHAUSTED:
-            raise NoPathFound(f"no path from cell {s_cell} to cell {t_cell}", field="goal",
-                              value=(s_cell, t_cell))
-        if status == _GROW:
-            heap = _grown(heap, int(st[_SIZE]))
+    st = np.zeros(buckets.SLOTS, dtype=np.int64)
+    if weight == 1.0:
+        status = _exact(state, g, parent, st, s_cell, t_cell, s, t, wp, cancel)
+    else:
+        status = _weighted(state, g, parent, st, s, t, wp, float(weight), cancel)
+    if status == _EXHAUSTED:
+        raise NoPathFound(f"no path from cell {s_cell} to cell {t_cell}", field="goal",
+                          value=(s_cell, t_cell))
     return SearchOutcome(cells=_trace_jumps(parent, s, t, wp), expanded=int(st[_EXPANDED]),
                          fallback=False)
 
 
 def warmup() -> None:
-    """Compile (or load from the numba cache) the kernels on a tiny grid."""
+    """Compile (or load from the numba cache) the kernels (exact and weighted) on a tiny grid."""
     trap = np.zeros((5, 5), dtype=bool)
     trap[1:4, 3] = True
     trap[3, 1:4] = True
-    jps_grid(trap, (2, 2), (4, 4))
+    for weight in (1.0, 1.2):
+        jps_grid(trap, (2, 2), (4, 4), weight=weight)

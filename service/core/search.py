@@ -67,6 +67,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from . import buckets
 from .cancel import CancelToken
 from .errors import InvalidOptions, NoPathFound, PlanningCancelled, PlanningTimeout
 
@@ -77,6 +78,8 @@ CHUNK = 1 << 16
 _ORTHO = 195025  # 275807 / 195025 is a convergent of sqrt(2): error 9.3e-12
 _DIAG = 275807
 _TAN_22_5 = math.sqrt(2.0) - 1.0
+_SHIFT = 8  # classic A*'s buckets: 256 cost units (1/762 of a cell)
+_SPAN = 2 * _DIAG  # the largest F increase of one step (cost + H change)
 
 # direction k points at k * 45 degrees counter-clockwise from +x (cy grows upwards)
 _DX = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
@@ -89,8 +92,10 @@ _MASK3 = np.array([sum(1 << ((k + d) % 8) for d in range(-1, 2)) for k in range(
 _MOVES = np.array([sum(1 << k for k in range(8) if nb >> k & 1 and
                        (k % 2 == 0 or (nb >> ((k + 1) % 8) & 1 and nb >> (k - 1) & 1)))
                    for nb in range(256)], dtype=np.int64)
+_LOWEST = np.array([(m & -m).bit_length() - 1 for m in range(256)], dtype=np.int64)
+"""Index of the lowest set bit of a direction mask (-1 for 0)."""
 
-_BLOCKED, _FREE, _OPEN, _CLOSED = 0, 1, 2, 3
+_BLOCKED, _FREE, _OPEN, _CLOSED = 0, 1, 2, buckets.CLOSED
 _FOUND, _EXHAUSTED, _CONTINUE, _GROW = 0, 1, 2, 3
 # slots of the int64 state vector shared by the kernel calls
 _SIZE, _NLANE, _EXPANDED, _NDEFERRED, _FALLBACK = range(5)
@@ -284,6 +289,75 @@ def _search_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np
 
 
 @njit(cache=True, nogil=True)
+def _classic_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: np.ndarray,
+                   heads: np.ndarray, pool: np.ndarray, st: np.ndarray, off: np.ndarray,
+                   goal: int, wp: int, budget: int) -> int:
+    """Classic exact A* (8 directions, ``F = G + H``) on the bucket queue of
+    :mod:`service.core.buckets`: at most ``budget`` expansions; returns found / exhausted /
+    continue / grow the pool."""
+    inv_wp = 1.0 / wp
+    gy = goal // wp
+    gx = goal - gy * wp
+    cap = pool.shape[0]
+    nl, expanded = st[_NLANE], st[_EXPANDED]
+    cursor, free, top, live, over, omin, fcur = (
+        st[buckets.CURSOR], st[buckets.FREE], st[buckets.TOP], st[buckets.LIVE],
+        st[buckets.OVER], st[buckets.OMIN], st[buckets.FCUR])
+    done = 0
+    status = _CONTINUE
+    while done < budget:
+        if top + 8 > cap:
+            status = _GROW
+            break
+        if nl == 0:
+            nl, fcur, cursor, free, live, over, omin = buckets.refill(
+                heads, pool, lane, state, _SHIFT, cursor, free, live, over, omin)
+            if nl == 0:
+                status = _EXHAUSTED
+                break
+        nl -= 1
+        i = lane[_u(nl)]
+        if state[_u(i)] == _CLOSED:
+            continue  # stale entry (lazy deletion)
+        state[_u(i)] = _CLOSED
+        expanded += 1
+        done += 1
+        if i == goal:
+            status = _FOUND
+            break
+        y = int((i + 0.5) * inv_wp)  # i // wp, exact: i + 0.5 is >= 0.5 / wp off a multiple
+        x = i - y * wp
+        free_nb = 0  # neighbours not blocked, and not closed (branch-free)
+        open_nb = 0
+        for k in range(8):
+            c = state[_u(i + off[k])]
+            free_nb |= (c != _BLOCKED) << k
+            open_nb |= (c != _CLOSED) << k
+        ok = _MOVES[free_nb] & open_nb
+        gi = g[_u(i)]
+        while ok:
+            k = _LOWEST[ok]
+            ok &= ok - 1
+            j = i + off[k]
+            ng = gi + _COST[k]
+            if state[_u(j)] == _OPEN and ng >= g[_u(j)]:
+                continue
+            g[_u(j)] = ng
+            parent[_u(j)] = k
+            state[_u(j)] = _OPEN
+            f = ng + _octile(abs(gx - x - _DX[k]), abs(gy - y - _DY[k]))
+            if f == fcur:
+                lane[_u(nl)] = j
+                nl += 1
+            else:
+                free, top, live, over, omin = buckets.insert(
+                    heads, pool, f, j, _SHIFT, cursor, free, top, live, over, omin)
+    st[_NLANE], st[_EXPANDED] = nl, expanded
+    buckets.save(st, cursor, free, top, live, over, omin, fcur)
+    return status
+
+
+@njit(cache=True, nogil=True)
 def _trace(parent: np.ndarray, off: np.ndarray, start: int, goal: int, wp: int) -> np.ndarray:
     """Cells ``(cx, cy)`` (unpadded) from start to goal, following the parent directions."""
     n = 1
@@ -329,6 +403,43 @@ def _check_token(cancel: CancelToken | None, expanded: int) -> None:
                               field="time_budget")
 
 
+def _classic(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: np.ndarray,
+             st: np.ndarray, off: np.ndarray, s_cell: tuple[int, int], t_cell: tuple[int, int],
+             t: int, wp: int, cancel: CancelToken | None) -> int:
+    """Run :func:`_classic_chunk` to the end; returns found or exhausted."""
+    heads = buckets.ring(_SPAN, _SHIFT)
+    pool = np.empty((1 << 10, 3), dtype=np.int64)
+    buckets.start(st, _octile(abs(t_cell[0] - s_cell[0]), abs(t_cell[1] - s_cell[1])), _SHIFT)
+    while True:
+        _check_token(cancel, int(st[_EXPANDED]))
+        status = _classic_chunk(state, g, parent, lane, heads, pool, st, off, t, wp, CHUNK)
+        if status == _GROW:
+            pool = buckets.grown(pool)
+        elif status != _CONTINUE:
+            return int(status)
+
+
+def _improved(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: np.ndarray,
+              st: np.ndarray, off: np.ndarray, s_cell: tuple[int, int], t_cell: tuple[int, int],
+              t: int, wp: int, directions: int, k: float, fallback: bool,
+              cancel: CancelToken | None) -> int:
+    """Run :func:`_search_chunk` (the heaps) to the end; returns found or exhausted."""
+    n = state.size
+    deferred = np.empty(n if directions != 8 else 1, dtype=np.int64)
+    heap = np.empty(1 << 10, dtype=np.int64)
+    ibits = max(1, int(n - 1).bit_length())
+    dist = math.hypot(t_cell[0] - s_cell[0], t_cell[1] - s_cell[1])
+    inv_r = 1.0 / dist if dist > 0 else 0.0
+    while True:
+        _check_token(cancel, int(st[_EXPANDED]))
+        status = _search_chunk(state, g, parent, heap, lane, deferred, st, off, t, wp,
+                               int(directions), k, inv_r, bool(fallback), CHUNK, ibits)
+        if status == _GROW:
+            heap, lane = _grown(heap, int(st[_SIZE])), _grown(lane, int(st[_NLANE]))
+        elif status != _CONTINUE:
+            return int(status)
+
+
 def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int], *,
                directions: int = 8, heuristic_factor: float = 0.0, fallback: bool = True,
                cancel: CancelToken | None = None) -> SearchOutcome:
@@ -353,30 +464,22 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
     off = _DY * wp + _DX
     g = np.empty(n, dtype=np.int64)
     parent = np.empty(n, dtype=np.int8)
-    deferred = np.empty(n if directions != 8 else 1, dtype=np.int64)
-    heap = np.empty(1 << 10, dtype=np.int64)
-    ibits = max(1, int(n - 1).bit_length())
     lane = np.empty(n + 8, dtype=np.int32)
     g[s] = 0
     state[s] = _OPEN
     lane[0] = s
-    st = np.zeros(5, dtype=np.int64)
+    st = np.zeros(buckets.SLOTS, dtype=np.int64)
     st[_NLANE] = 1
-    dist = math.hypot(t_cell[0] - s_cell[0], t_cell[1] - s_cell[1])
-    inv_r = 1.0 / dist if dist > 0 else 0.0
-    while True:
-        _check_token(cancel, int(st[_EXPANDED]))
-        status = _search_chunk(state, g, parent, heap, lane, deferred, st, off, t, wp,
-                               int(directions), k, inv_r, bool(fallback), CHUNK, ibits)
-        if status == _FOUND:
-            break
-        if status == _EXHAUSTED:
-            detail = (" (the pruned search exhausted; fallback is off)"
-                      if directions != 8 and not fallback else "")
-            raise NoPathFound(f"no path from cell {s_cell} to cell {t_cell}{detail}",
-                              field="goal", value=(s_cell, t_cell))
-        if status == _GROW:
-            heap, lane = _grown(heap, int(st[_SIZE])), _grown(lane, int(st[_NLANE]))
+    if directions == 8 and k == 0.0:
+        status = _classic(state, g, parent, lane, st, off, s_cell, t_cell, t, wp, cancel)
+    else:
+        status = _improved(state, g, parent, lane, st, off, s_cell, t_cell, t, wp, directions,
+                           k, fallback, cancel)
+    if status == _EXHAUSTED:
+        detail = (" (the pruned search exhausted; fallback is off)"
+                  if directions != 8 and not fallback else "")
+        raise NoPathFound(f"no path from cell {s_cell} to cell {t_cell}{detail}",
+                          field="goal", value=(s_cell, t_cell))
     cells = _trace(parent, off, s, t, wp)
     return SearchOutcome(cells=cells, expanded=int(st[_EXPANDED]), fallback=bool(st[_FALLBACK]))
 
