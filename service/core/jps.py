@@ -60,6 +60,7 @@ from .search import (
 _DIRECTION = np.full(9, -1, dtype=np.int64)
 for _k in range(8):
     _DIRECTION[(_DY[_k] + 1) * 3 + _DX[_k] + 1] = _k
+_START = 8  # the "direction" the start was reached by: every move
 _SHIFT = 10  # exact jps's buckets: 1024 cost units (1/190 of a cell)
 _RING = 1 << 22  # cost units (21 cells) the ring covers; farther pushes wait on the overflow
 
@@ -101,26 +102,22 @@ def _jump_diagonal(state: np.ndarray, i: int, h: int, v: int, wp: int,
             return i, n
 
 
-@njit(cache=True, nogil=True)
-def _successor_mask(state: np.ndarray, i: int, parent: int, start: int, wp: int) -> int:
+@njit(cache=True, nogil=True, inline="always")
+def _successor_mask(state: np.ndarray, i: int, k: int, wp: int) -> int:
     """Directions (bit k for direction k of :mod:`service.core.search`) to jump along from
-    ``i``, reached from ``parent``; see the module docstring. Only the start's moves are
-    checked here: every jump checks its own first step."""
-    if i == start:
+    ``i``, reached along direction ``k`` (:data:`_START` for the start); see the module
+    docstring. Only the start's moves are checked here: every jump checks its own first
+    step."""
+    if k == _START:
         nb = 0
-        for k in range(8):
-            if state[_u(i + _DY[k] * wp + _DX[k])] != _BLOCKED:
-                nb |= 1 << k
+        for d in range(8):
+            if state[_u(i + _DY[d] * wp + _DX[d])] != _BLOCKED:
+                nb |= 1 << d
         return int(_MOVES[nb])
-    py = parent // wp
-    y = i // wp
-    dx = np.sign((i - y * wp) - (parent - py * wp))
-    dy = np.sign(y - py)
-    k = int(_DIRECTION[(dy + 1) * 3 + dx + 1])
-    if dx != 0 and dy != 0:
+    if k & 1:  # diagonal
         return (1 << k) | (1 << ((k + 1) & 7)) | (1 << ((k + 7) & 7))
     mask = 1 << k
-    step = dy * wp + dx
+    step = _DY[k] * wp + _DX[k]
     for turn in (2, 6):  # the two sides: 90 degrees left and right of k
         s = (k + turn) & 7
         side = _DY[s] * wp + _DX[s]
@@ -131,9 +128,10 @@ def _successor_mask(state: np.ndarray, i: int, parent: int, start: int, wp: int)
 
 @njit(cache=True, nogil=True, inline="always")
 def _jump_points(state: np.ndarray, i: int, mask: int, wp: int, goal: int, js: np.ndarray,
-                 costs: np.ndarray) -> int:
-    """The jump points reached from ``i`` along the directions of ``mask`` into ``js``, the cost
-    of each jump into ``costs``; returns their number."""
+                 costs: np.ndarray, ks: np.ndarray) -> int:
+    """The open or unseen jump points reached from ``i`` along the directions of ``mask`` into
+    ``js``, the cost of each jump into ``costs``, its direction into ``ks``; returns their
+    number."""
     m = 0
     for k in range(8):
         if not (mask >> k) & 1:
@@ -149,13 +147,14 @@ def _jump_points(state: np.ndarray, i: int, mask: int, wp: int, goal: int, js: n
         if j >= 0 and state[_u(j)] != _CLOSED:
             js[m] = j
             costs[m] = n * _COST[k]
+            ks[m] = k
             m += 1
     return m
 
 
 @njit(cache=True, nogil=True)
-def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np.ndarray,
-               st: np.ndarray, start: int, goal: int, wp: int, weight: float, budget: int,
+def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray,
+               heap: np.ndarray, st: np.ndarray, goal: int, wp: int, weight: float, budget: int,
                ibits: int) -> int:
     """Weighted jps on the heap: at most ``budget`` expansions; returns found / exhausted /
     continue / grow."""
@@ -167,6 +166,7 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np.nd
     size, expanded = st[_SIZE], st[_EXPANDED]
     js = np.empty(8, dtype=np.int64)
     costs = np.empty(8, dtype=np.int64)
+    ks = np.empty(8, dtype=np.int64)
     done = 0
     status = _CONTINUE
     while done < budget:
@@ -186,15 +186,16 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np.nd
         if i == goal:
             status = _FOUND
             break
-        mask = _successor_mask(state, i, parent[_u(i)], start, wp)
+        mask = _successor_mask(state, i, dirs[_u(i)], wp)
         gi = g[_u(i)]
-        for q in range(_jump_points(state, i, mask, wp, goal, js, costs)):
+        for q in range(_jump_points(state, i, mask, wp, goal, js, costs, ks)):
             j = js[q]
             ng = gi + costs[q]
             if state[_u(j)] == _OPEN and ng >= g[_u(j)]:
                 continue
             g[_u(j)] = ng
             parent[_u(j)] = i
+            dirs[_u(j)] = ks[q]
             state[_u(j)] = _OPEN
             jy = j // wp
             h_j = _octile(abs(gx - (j - jy * wp)), abs(gy - jy))
@@ -206,9 +207,9 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np.nd
 
 
 @njit(cache=True, nogil=True)
-def _exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: np.ndarray,
-                 heads: np.ndarray, pool: np.ndarray, st: np.ndarray, start: int, goal: int,
-                 wp: int, budget: int) -> int:
+def _exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray,
+                 lane: np.ndarray, heads: np.ndarray, pool: np.ndarray, st: np.ndarray,
+                 goal: int, wp: int, budget: int) -> int:
     """Exact jps (``F = G + H``) on the bucket queue of :mod:`service.core.buckets`: at most
     ``budget`` expansions; returns found / exhausted / continue / grow the pool."""
     inv_wp = 1.0 / wp
@@ -221,6 +222,7 @@ def _exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: np.
         st[buckets.OVER], st[buckets.OMIN], st[buckets.FCUR])
     js = np.empty(8, dtype=np.int64)
     costs = np.empty(8, dtype=np.int64)
+    ks = np.empty(8, dtype=np.int64)
     done = 0
     status = _CONTINUE
     while done < budget:
@@ -243,15 +245,16 @@ def _exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: np.
         if i == goal:
             status = _FOUND
             break
-        mask = _successor_mask(state, i, parent[_u(i)], start, wp)
+        mask = _successor_mask(state, i, dirs[_u(i)], wp)
         gi = g[_u(i)]
-        for q in range(_jump_points(state, i, mask, wp, goal, js, costs)):
+        for q in range(_jump_points(state, i, mask, wp, goal, js, costs, ks)):
             j = js[q]
             ng = gi + costs[q]
             if state[_u(j)] == _OPEN and ng >= g[_u(j)]:
                 continue
             g[_u(j)] = ng
             parent[_u(j)] = i
+            dirs[_u(j)] = ks[q]
             state[_u(j)] = _OPEN
             jy = int((j + 0.5) * inv_wp)  # j // wp (exact, see search._classic_chunk)
             f = ng + _octile(abs(gx - (j - jy * wp)), abs(gy - jy))
@@ -301,9 +304,9 @@ def _trace_jumps(parent: np.ndarray, start: int, goal: int, wp: int) -> np.ndarr
     return out
 
 
-def _exact(state: np.ndarray, g: np.ndarray, parent: np.ndarray, st: np.ndarray,
-           s_cell: tuple[int, int], t_cell: tuple[int, int], s: int, t: int, wp: int,
-           cancel: CancelToken | None) -> int:
+def _exact(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray,
+           st: np.ndarray, s_cell: tuple[int, int], t_cell: tuple[int, int], s: int, t: int,
+           wp: int, cancel: CancelToken | None) -> int:
     """Run :func:`_exact_chunk` to the end; returns found or exhausted."""
     lane = np.empty(state.size + 8, dtype=np.int32)
     lane[0] = s
@@ -313,15 +316,16 @@ def _exact(state: np.ndarray, g: np.ndarray, parent: np.ndarray, st: np.ndarray,
     buckets.start(st, _octile(abs(t_cell[0] - s_cell[0]), abs(t_cell[1] - s_cell[1])), _SHIFT)
     while True:
         _check_token(cancel, int(st[_EXPANDED]))
-        status = _exact_chunk(state, g, parent, lane, heads, pool, st, s, t, wp, CHUNK)
+        status = _exact_chunk(state, g, parent, dirs, lane, heads, pool, st, t, wp, CHUNK)
         if status == _GROW:
             pool = buckets.grown(pool)
         elif status != _CONTINUE:
             return int(status)
 
 
-def _weighted(state: np.ndarray, g: np.ndarray, parent: np.ndarray, st: np.ndarray, s: int,
-              t: int, wp: int, weight: float, cancel: CancelToken | None) -> int:
+def _weighted(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray,
+              st: np.ndarray, s: int, t: int, wp: int, weight: float,
+              cancel: CancelToken | None) -> int:
     """Run :func:`_jps_chunk` (the heap) to the end; returns found or exhausted."""
     heap = np.empty(1 << 10, dtype=np.int64)
     ibits = max(1, int(state.size - 1).bit_length())
@@ -329,7 +333,7 @@ def _weighted(state: np.ndarray, g: np.ndarray, parent: np.ndarray, st: np.ndarr
     st[_SIZE] = 1
     while True:
         _check_token(cancel, int(st[_EXPANDED]))
-        status = _jps_chunk(state, g, parent, heap, st, s, t, wp, weight, CHUNK, ibits)
+        status = _jps_chunk(state, g, parent, dirs, heap, st, t, wp, weight, CHUNK, ibits)
         if status == _GROW:
             heap = _grown(heap, int(st[_SIZE]))
         elif status != _CONTINUE:
@@ -352,12 +356,14 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
     parent = np.empty(n, dtype=np.int32)  # the jump point a node was reached from
     g[s] = 0
     parent[s] = s
+    dirs = np.empty(n, dtype=np.int8)  # the direction of the jump a node was reached by
+    dirs[s] = _START
     state[s] = _OPEN
     st = np.zeros(buckets.SLOTS, dtype=np.int64)
     if weight == 1.0:
-        status = _exact(state, g, parent, st, s_cell, t_cell, s, t, wp, cancel)
+        status = _exact(state, g, parent, dirs, st, s_cell, t_cell, s, t, wp, cancel)
     else:
-        status = _weighted(state, g, parent, st, s, t, wp, float(weight), cancel)
+        status = _weighted(state, g, parent, dirs, st, s, t, wp, float(weight), cancel)
     if status == _EXHAUSTED:
         raise NoPathFound(f"no path from cell {s_cell} to cell {t_cell}", field="goal",
                           value=(s_cell, t_cell))
