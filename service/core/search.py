@@ -13,14 +13,19 @@ approximation error is far below the smallest gap between distinct lengths of pa
 its ties are exact ties (float sums would break them by rounding noise).
 
 Classic A* (``directions=8, heuristic_factor=0``): octile heuristic ``H`` (admissible and
-consistent), no node re-opening. Open list: a 4-ary min-heap of int64 keys ``F << b | index``
-(``b`` = bits of the padded cell count), with lazy deletion (stale entries skipped when popped),
-plus a LIFO "lane". Tie-breaking (deterministic): the node with the lowest ``F`` is expanded
-first; a successor whose ``F`` equals that of the node being expanded goes onto the lane and is
-expanded before anything in the heap (depth-first along equal ``F``, last generated first);
-heap ties go to the lowest padded index (row-major: lowest ``cy``, then lowest ``cx``). Keys
-saturate at ``2**(63 - b)`` cost units, so exactness holds for ``F`` below ~45 million cells on a
-1000x1000 map and at least ~170 thousand cells on the largest maps (64 million cells).
+consistent), no node re-opening. Open list: the monotone bucket queue of
+:mod:`service.core.buckets` (with a consistent ``H`` the popped ``F`` never decreases): a LIFO
+"lane" of the nodes whose ``F`` equals the one being expanded, and a ring of buckets of
+``2**_SHIFT`` cost units for the higher ones, each a linked list; stale entries are skipped when
+popped (lazy deletion). Tie-breaking (deterministic): the lowest ``F`` first; equal ``F``
+depth-first (a successor whose ``F`` equals its parent's goes onto the lane and is expanded
+next, last generated first). ``F`` is an exact int64 (no saturation). Measured against the
+4-ary heap it replaced: the same expansions, ~20 % less CPU on random 1000x1000 maps.
+
+The improved modes keep the heap: a 4-ary min-heap of int64 keys ``F << b | index`` (``b`` =
+bits of the padded cell count) with lazy deletion, plus the lane when ``k = 0``; heap ties go
+to the lowest padded index. Keys saturate at ``2**(63 - b)`` cost units (``F`` below ~45
+million cells on a 1000x1000 map, at least ~170 thousand cells on the largest maps).
 
 Improved A* (paper 2.2 and 2.4; readings chosen here):
 
@@ -47,16 +52,18 @@ Improved A* (paper 2.2 and 2.4; readings chosen here):
   ``k > 0`` successors may have a lower ``F`` than their parent). Closed nodes are never
   re-opened, so neither pruning nor ``k > 0`` guarantees the optimal length.
 
-Cancellation: the kernel is resumable. It runs at most ``CHUNK`` units of work (expansions, or
-deferred nodes re-opened) per call, keeping its whole state (heap, counters) in arrays owned by
-:func:`astar_grid`, which checks the :class:`CancelToken` before every call. A cancelled token
-raises :class:`PlanningCancelled`, an expired one :class:`PlanningTimeout`; the reaction time is
-one chunk (a few milliseconds).
+Cancellation: the kernels are resumable. They run at most ``CHUNK`` units of work (expansions,
+or deferred nodes re-opened) per call, keeping their whole state (queue, counters) in arrays
+owned by :func:`astar_grid`, which checks the :class:`CancelToken` before every call. A
+cancelled token raises :class:`PlanningCancelled`, an expired one :class:`PlanningTimeout`; the
+reaction time is one chunk (a few milliseconds).
 
 Memory: one padded ``uint8`` cell-state array (blocked / free / open / closed) is built per call
 (a border of blocked cells spares bounds checks); ``g``, the parent directions, the lane and the
 deferred heap are ``np.empty`` and only written where the search goes, so a short search on a
-large map touches few pages. The heap starts small and doubles when needed.
+large map touches few pages. The heap and the bucket pool start small and double when needed.
+The classic kernel visits only the allowed moves to cells not closed (two neighbour masks built
+without branches, then the set bits in turn).
 """
 
 from __future__ import annotations
