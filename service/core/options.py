@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
@@ -25,6 +26,22 @@ def check_number(owner: object, name: str, *, positive: bool, upper: float = mat
         bound = f" and <= {upper:g}" if math.isfinite(upper) else ""
         raise InvalidOptions(f"{name} must be {kind} {'> 0' if positive else '>= 0'}{bound}, "
                              f"got {value!r}", field=name, value=value)
+
+
+Names = Iterable[str] | Mapping[str, float]
+"""Option names, or option names with the upper bound of each."""
+
+
+def check_numbers(owner: object, *, positive: Names = (), non_negative: Names = (),
+                  counts: Names = ()) -> None:
+    """:func:`check_number` on every name: ``positive`` ones ``> 0``, ``non_negative`` ones
+    ``>= 0``, ``counts`` integers ``> 0``; a mapping gives each name its upper bound. The one
+    validation helper of the options classes' ``__post_init__``."""
+    for names, is_positive, integer in ((positive, True, False), (non_negative, False, False),
+                                        (counts, True, True)):
+        bounds = names if isinstance(names, Mapping) else dict.fromkeys(names, math.inf)
+        for name, upper in bounds.items():
+            check_number(owner, name, positive=is_positive, upper=upper, integer=integer)
 
 
 @dataclass(frozen=True)
@@ -67,9 +84,8 @@ class PlannerOptions:
     time_budget: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("robot_radius", "safety_margin", "heuristic_factor"):
-            check_number(self, name, positive=False)
-        check_number(self, "weight", positive=True)
+        check_numbers(self, non_negative=("robot_radius", "safety_margin", "heuristic_factor"),
+                      positive=("weight",))
         if self.weight < 1.0:
             raise InvalidOptions(f"weight must be >= 1, got {self.weight!r}", field="weight",
                                  value=self.weight)

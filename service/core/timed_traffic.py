@@ -43,7 +43,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from .options import check_number
+from .options import check_numbers
 from .reservations import ReservationOptions, Route, Timing, plan
 from .traffic import (
     CROSSING,
@@ -91,12 +91,10 @@ class TimedTrafficOptions:
     aside_reach: float = 4.0
 
     def __post_init__(self) -> None:
-        for name in ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
-                     "turn_rate", "decel", "aside_reach"):
-            check_number(self, name, positive=True)
-        for name in ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
-                     "passage_standoff"):
-            check_number(self, name, positive=False)
+        check_numbers(self, positive=("lookahead", "deadlock_timeout", "spacing", "max_passage",
+                                      "still_speed", "turn_rate", "decel", "aside_reach"),
+                      non_negative=("margin", "time_margin", "time_growth", "wait_min",
+                                    "crossing_margin", "passage_standoff"))
 
     @property
     def stretch(self) -> TrafficOptions:

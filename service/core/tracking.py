@@ -60,6 +60,7 @@ from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
 from .errors import InvalidOptions
+from .options import check_numbers
 
 _NO_MATCH = 1e9  # cost of a gated-out pair (linear_sum_assignment needs finite costs)
 
@@ -104,15 +105,9 @@ class TrackerOptions:
     extent_memory: int = 10
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            ok = (not isinstance(value, bool) and isinstance(value, (int, float))
-                  and math.isfinite(value) and value > 0)
-            if f.name in ("extent_memory", "fit_returns"):
-                ok = isinstance(value, int) and not isinstance(value, bool) and value >= 1
-            if not ok:
-                raise InvalidOptions(f"{f.name} must be a finite number > 0, got {value!r}",
-                                     field=f.name, value=value)
+        counts = ("extent_memory", "fit_returns")
+        check_numbers(self, positive=[f.name for f in fields(self) if f.name not in counts],
+                      counts=counts)
         if not self.static_speed < self.moving_speed:
             raise InvalidOptions(f"static_speed ({self.static_speed} m/s) must be below "
                                  f"moving_speed ({self.moving_speed} m/s)",

@@ -63,7 +63,7 @@ import numpy as np
 from scipy.spatial.distance import cdist
 
 from .nav.navigator import FusionNavigator
-from .options import check_number
+from .options import check_numbers
 from .types import Obstacle
 
 Clearance = Callable[[np.ndarray], np.ndarray]
@@ -95,12 +95,9 @@ class TrafficOptions:
     crossing_standoff: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("lookahead", "crossing_window", "deadlock_timeout", "spacing",
-                     "max_passage", "still_speed"):
-            check_number(self, name, positive=True)
-        check_number(self, "margin", positive=False)
-        check_number(self, "passage_standoff", positive=False)
-        check_number(self, "crossing_standoff", positive=False)
+        check_numbers(self, positive=("lookahead", "crossing_window", "deadlock_timeout",
+                                      "spacing", "max_passage", "still_speed"),
+                      non_negative=("margin", "passage_standoff", "crossing_standoff"))
 
 
 @dataclass(frozen=True, slots=True)

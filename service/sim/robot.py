@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from service.core import GridMap, Obstacle, RobotState, Twist
-from service.core.options import check_number
+from service.core.options import check_numbers
 
 from .geometry import circle_distance, obstacle_arrays, obstacles_at, square_distance
 from .movers import Mover, mover_distance
@@ -64,12 +64,11 @@ class SimOptions:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name in ("radius", "max_speed", "max_reverse_speed", "max_yaw_rate",
-                     "linear_noise_std", "angular_noise_std", "latency"):
-            check_number(self, name, positive=False)
-        for name in ("max_accel", "max_decel", "max_yaw_accel", "max_yaw_decel", "sim_dt",
-                     "clearance_reach"):
-            check_number(self, name, positive=True)
+        check_numbers(self, non_negative=("radius", "max_speed", "max_reverse_speed",
+                                          "max_yaw_rate", "linear_noise_std",
+                                          "angular_noise_std", "latency"),
+                      positive=("max_accel", "max_decel", "max_yaw_accel", "max_yaw_decel",
+                                "sim_dt", "clearance_reach"))
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 
 from ..errors import InvalidOptions
-from ..options import check_number
+from ..options import check_numbers
 from ..types import Twist
 
 # Upper bounds: what any wheeled mobile robot does (a fast AMR drives 2-3 m/s), and what one
@@ -88,10 +88,8 @@ class DWAOptions:
     lookup_resolution: float = 0.025
 
     def __post_init__(self) -> None:
-        for name, upper in _POSITIVE.items():
-            check_number(self, name, positive=True, upper=upper)
-        for name, upper in _NON_NEGATIVE.items():
-            check_number(self, name, positive=False, upper=upper)
+        check_numbers(self, positive=_POSITIVE, non_negative=_NON_NEGATIVE,
+                      counts={"v_samples": 1000, "w_samples": 1000})
         speed = self.min_speed
         if isinstance(speed, bool) or not isinstance(speed, (int, float)) \
                 or not math.isfinite(speed) or speed < -MAX_SPEED:
@@ -100,8 +98,6 @@ class DWAOptions:
         if self.min_speed > 0:
             raise InvalidOptions(f"min_speed must be <= 0 so that the robot can stop, got "
                                  f"{self.min_speed!r}", field="min_speed", value=self.min_speed)
-        for name in ("v_samples", "w_samples"):
-            check_number(self, name, positive=True, upper=1000, integer=True)
         if self.sim_step > self.predict_time:
             raise InvalidOptions(f"sim_step ({self.sim_step} s) must not exceed predict_time "
                                  f"({self.predict_time} s)", field="sim_step", value=self.sim_step)
