@@ -1,26 +1,40 @@
 """Typed navigation states, reason codes and event kinds (``StrEnum``: they compare equal to
-their string values, which are the wire's)."""
+their string values, which are the wire's).
+
+Each value is its member's name (``auto()``: lower case for states and event kinds, as written
+for reason codes). The wire's enums (``schemas.robot``) hold the same values and a few of the
+session's own; the core cannot import them, so ``tests/test_codes.py`` keeps the two equal
+instead of a second copy of the table here.
+"""
 
 from __future__ import annotations
 
-from enum import StrEnum
+from enum import StrEnum, auto
 
 from ..errors import PlanningError
+
+
+class _Code(StrEnum):
+    """A ``StrEnum`` whose ``auto()`` value is the member's name as written (upper case)."""
+
+    @staticmethod
+    def _generate_next_value_(name: str, start: int, count: int, last_values: list[str]) -> str:
+        return name
 
 
 class NavState(StrEnum):
     """State of a navigation. ``paused``: holding still while the obstacle stream is stale;
     ``succeeded`` and ``failed`` are final."""
 
-    PLANNING = "planning"
-    FOLLOWING = "following"
-    PAUSED = "paused"
-    RECOVERING = "recovering"
-    SUCCEEDED = "succeeded"
-    FAILED = "failed"
+    PLANNING = auto()
+    FOLLOWING = auto()
+    PAUSED = auto()
+    RECOVERING = auto()
+    SUCCEEDED = auto()
+    FAILED = auto()
 
 
-class NavReason(StrEnum):
+class NavReason(_Code):
     """Why the navigator is recovering, paused or failed.
 
     Blocked (while recovering): ``NO_ADMISSIBLE_COMMAND``, ``NO_PROGRESS``, ``OSCILLATION``.
@@ -30,26 +44,26 @@ class NavReason(StrEnum):
     (``PlanningError.code``) when a (re-)plan fails.
     """
 
-    NO_ADMISSIBLE_COMMAND = "NO_ADMISSIBLE_COMMAND"
-    NO_PROGRESS = "NO_PROGRESS"
-    OSCILLATION = "OSCILLATION"
-    SENSOR_STALE = "SENSOR_STALE"
-    SENSOR_LOST = "SENSOR_LOST"
-    YIELDING = "YIELDING"
-    DEADLOCK = "DEADLOCK"
-    TOO_MANY_RECOVERIES = "TOO_MANY_RECOVERIES"
-    TOO_MANY_REPLANS = "TOO_MANY_REPLANS"
-    INVALID_STATE = "INVALID_STATE"
-    NO_VALID_PATH = "NO_VALID_PATH"
-    START_OCCUPIED = "START_OCCUPIED"
-    GOAL_OCCUPIED = "GOAL_OCCUPIED"
-    START_OUTSIDE_MAP = "START_OUTSIDE_MAP"
-    GOAL_OUTSIDE_MAP = "GOAL_OUTSIDE_MAP"
-    TIMEOUT = "TIMEOUT"
-    CANCELLED = "CANCELLED"
-    INVALID_MAP = "INVALID_MAP"
-    VALIDATION_ERROR = "VALIDATION_ERROR"
-    PLANNING_ERROR = "PLANNING_ERROR"
+    NO_ADMISSIBLE_COMMAND = auto()
+    NO_PROGRESS = auto()
+    OSCILLATION = auto()
+    SENSOR_STALE = auto()
+    SENSOR_LOST = auto()
+    YIELDING = auto()
+    DEADLOCK = auto()
+    TOO_MANY_RECOVERIES = auto()
+    TOO_MANY_REPLANS = auto()
+    INVALID_STATE = auto()
+    NO_VALID_PATH = auto()
+    START_OCCUPIED = auto()
+    GOAL_OCCUPIED = auto()
+    START_OUTSIDE_MAP = auto()
+    GOAL_OUTSIDE_MAP = auto()
+    TIMEOUT = auto()
+    CANCELLED = auto()
+    INVALID_MAP = auto()
+    VALIDATION_ERROR = auto()
+    PLANNING_ERROR = auto()
 
     @classmethod
     def of_error(cls, exc: PlanningError) -> NavReason:
@@ -63,20 +77,20 @@ class NavReason(StrEnum):
 class EventKind(StrEnum):
     """What a :class:`~service.core.nav.state.NavEvent` reports."""
 
-    PLANNED = "planned"
-    KEY_POINT = "key_point"
-    BLOCKED = "blocked"
-    RECOVERY = "recovery"
-    REPLAN = "replan"
-    GUARD = "guard"
-    ROTATE = "rotate"
-    SENSOR_STALE = "sensor_stale"
-    SENSOR_FRESH = "sensor_fresh"
-    YIELDING = "yielding"
-    YIELD_END = "yield_end"
-    DEADLOCK = "deadlock"
-    EVADE = "evade"
-    EVADE_END = "evade_end"
-    NO_ESCAPE = "no_escape"
-    SUCCEEDED = "succeeded"
-    FAILED = "failed"
+    PLANNED = auto()
+    KEY_POINT = auto()
+    BLOCKED = auto()
+    RECOVERY = auto()
+    REPLAN = auto()
+    GUARD = auto()
+    ROTATE = auto()
+    SENSOR_STALE = auto()
+    SENSOR_FRESH = auto()
+    YIELDING = auto()
+    YIELD_END = auto()
+    DEADLOCK = auto()
+    EVADE = auto()
+    EVADE_END = auto()
+    NO_ESCAPE = auto()
+    SUCCEEDED = auto()
+    FAILED = auto()
