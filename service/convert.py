@@ -6,7 +6,6 @@ options, :class:`~service.core.PlanResult` -> :class:`schemas.PlanResponse`. Rob
 (``schemas.robot``): odometry and obstacle reports -> core states and obstacles, controller and
 navigation options -> the core's option objects, navigator events -> wire events, a robot's
 route ahead (the traffic rule's waypoints, speed, distance remaining) <-> ``RouteAhead``.
-Simulations: an offline run's outcome -> :class:`schemas.simulation.SimulationReport`.
 """
 
 from __future__ import annotations
@@ -31,22 +30,15 @@ from schemas.robot import (
     MAX_ROUTE_POINTS,
     ControllerOptions,
     EventKind,
-    Goal,
     NavEvent,
     NavigateRequest,
     NavigationOptions,
-    NavigationStatus,
     NavState,
     Odometry,
     RouteAhead,
-    SensedObstacle,
     SensedObstacles,
     SensingState,
-    TrajectoryPoint,
-    Vector3,
-    VelocityCommand,
 )
-from schemas.simulation import SimulatedCollision, SimulationReport
 from service.core import (
     GridMap,
     InvalidMap,
@@ -66,7 +58,6 @@ if TYPE_CHECKING:
     from service.core.nav.navigator import NavStatus
     from service.core.nav.options import NavigatorOptions
     from service.core.nav.state import NavEvent as CoreNavEvent
-    from service.offline import Outcome
 
 # ------------------------------------------------------------------------------- maps
 
@@ -156,14 +147,14 @@ def _points(points: np.ndarray) -> list[dict[str, float]]:
     return [{"x": x, "y": y} for x, y in points.tolist()]
 
 
-def _finite(value: float) -> float | None:
+def finite(value: float) -> float | None:
     """``None`` for an infinite clearance (no obstacle): JSON has no infinity."""
     return value if math.isfinite(value) else None
 
 
 def _stats(stats: CorePathStats) -> dict[str, float | int | None]:
     return {"length": stats.length, "turns": stats.turns, "turning_angle": stats.turning_angle,
-            "min_clearance": _finite(stats.min_clearance)}
+            "min_clearance": finite(stats.min_clearance)}
 
 
 def plan_response_body(result: PlanResult, map_id: str | None,
@@ -185,7 +176,7 @@ def plan_response_body(result: PlanResult, map_id: str | None,
         "raw_length": result.raw_length,
         "smoothed_length": result.smoothed_length,
         "length": result.raw_length,  # deprecated alias, removed in 0.2
-        "min_clearance": _finite(result.min_clearance),
+        "min_clearance": finite(result.min_clearance),
         "stats": {"path": _stats(result.path_stats),
                   "key_points": _stats(result.key_points_stats),
                   "smoothed": _stats(result.smoothed_stats)},
@@ -201,48 +192,6 @@ def plan_response(result: PlanResult, map_id: str | None,
                   planned_for: tuple[float, float] | None = None) -> PlanResponse:
     """A core :class:`PlanResult` -> :class:`schemas.PlanResponse`."""
     return PlanResponse.model_validate(plan_response_body(result, map_id, planned_for))
-
-
-# -------------------------------------------------------------------------- simulation
-
-
-def simulation_report(outcome: Outcome, goal: tuple[float, float], goal_yaw: float | None,
-                      waypoints: str = "smoothed") -> SimulationReport:
-    """A :func:`service.offline.run_simulation` outcome -> :class:`SimulationReport` (the robot
-    API's models; times are simulated seconds). ``waypoints``: the plan's polyline the navigator
-    followed (``NavigatorOptions.waypoints``)."""
-    followed = (np.empty((0, 2)) if outcome.final_plan is None
-                else getattr(outcome.final_plan, waypoints))
-    reached = max((e.key_point for e in outcome.events if e.kind == "key_point"), default=-1)
-    status = NavigationStatus(
-        robot_id="sim", session_id="simulate", seq=len(outcome.commands),
-        stamp=outcome.travel_time, state=outcome.state, reason=outcome.reason,
-        message=outcome.message, goal=Goal(x=goal[0], y=goal[1], theta=goal_yaw),
-        current_key_point=max(0, min(reached + 1, len(followed) - 1)), waypoints=len(followed),
-        distance_remaining=0.0 if outcome.success else None, elapsed=outcome.travel_time,
-        travelled=outcome.travelled_length, min_clearance=_finite(outcome.min_clearance),
-        replans=outcome.replans, recoveries=outcome.recoveries,
-        guard_interventions=outcome.interventions.guard,
-        rotations=outcome.interventions.rotations,
-        sensor_stale_seconds=outcome.interventions.sensor_stale_seconds,
-        events=[nav_event(e, e.t) for e in outcome.events])
-    c = outcome.collision
-    collision = None if c is None else SimulatedCollision(
-        t=c.t, x=c.x, y=c.y, point=Point2D(x=c.point[0], y=c.point[1]), what=c.what,
-        index=c.index)
-    rows = outcome.trajectory.tolist()
-    return SimulationReport(
-        navigation=status,
-        plan=None if outcome.plan is None else plan_response(outcome.plan, None),
-        path=[Point2D(x=x, y=y) for x, y in followed.tolist()],
-        trajectory=[TrajectoryPoint(t=t, x=x, y=y, theta=th, v=v, omega=w)
-                    for t, x, y, th, v, w in rows],
-        commands=[VelocityCommand(seq=k, stamp=rows[k][0], source="simulate",
-                                  linear=Vector3(x=v), angular=Vector3(z=w))
-                  for k, (v, w) in enumerate(outcome.commands.tolist())],
-        obstacles=[SensedObstacle(x=o.x, y=o.y, radius=o.radius, vx=o.vx, vy=o.vy)
-                   for o in outcome.obstacles],
-        collision=collision, wall_time_ms=outcome.wall_time * 1e3)
 
 
 # ------------------------------------------------------------------------------ robots

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from service import convert
+from service import offline_report
 from service.core import GridMap, InvalidOptions, Obstacle, RobotState
 from service.core.nav.navigator import FusionNavigator
 from service.core.nav.options import NavigatorOptions
@@ -183,7 +183,7 @@ def test_offline_dropout_holds_the_robot_then_it_arrives() -> None:
     assert held.any() and np.all(out.trajectory[held, 4] == 0.0)  # stopped while stale
     # stale from the last report before the dropout + sensor_timeout to the first one after it
     assert out.interventions.sensor_stale_seconds == pytest.approx(3.0 + DT - 0.5, abs=1.5 * DT)
-    report = convert.simulation_report(out, (17.5, 5.5), None)
+    report = offline_report.simulation_report(out, (17.5, 5.5), None)
     assert report.navigation.sensor_stale_seconds == out.interventions.sensor_stale_seconds
     assert command_violations(out) == []
 

@@ -194,7 +194,7 @@ def run(args: argparse.Namespace) -> int:
                   file=sys.stderr)
             return 2
     if args.json:
-        from service.convert import simulation_report
+        from service.offline_report import simulation_report
 
         report = simulation_report(outcome, args.goal, args.goal_yaw, options.nav.waypoints)
         print(report.model_dump_json())
