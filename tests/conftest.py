@@ -18,7 +18,7 @@ from tests.pgcluster import PgCluster
 from tests.tlskit import wait_until
 
 if TYPE_CHECKING:
-    from tests.test_e2e_navigation import Service
+    from tests.test_e2e_navigation import Fleet, Service
 
 DATA = Path(__file__).parent / "data"
 MOVINGAI = DATA / "movingai"
@@ -59,7 +59,8 @@ def pg_cluster() -> Iterator[PgCluster]:
 @pytest.fixture(scope="module")
 def service() -> Iterator[Service]:
     """``fusionnav serve`` with a memory store on free loopback ports, one per test module (the
-    end-to-end tests of robots; modules that need another service define their own)."""
+    end-to-end tests of robots, with the room below; modules that need another service or map
+    define their own)."""
     from tests.test_e2e_navigation import Service
 
     svc = Service()
@@ -67,6 +68,37 @@ def service() -> Iterator[Service]:
         yield svc
     finally:
         svc.close()
+
+
+@pytest.fixture(scope="module")
+def map_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The end-to-end tests' room (:func:`tests.test_e2e_navigation.room`) as a map file."""
+    from service.core.mapfiles import save_map
+    from tests.test_e2e_navigation import room
+
+    path = tmp_path_factory.mktemp("maps") / "room.yaml"
+    save_map(room(), path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def map_id(service: Service) -> str:
+    """The room uploaded to the module's service."""
+    from tests.test_e2e_navigation import room
+
+    return service.client.upload_map(room(), name="room").id
+
+
+@pytest.fixture
+def fleet(map_file: Path, tmp_path: Path) -> Iterator[Fleet]:
+    """``fusionnav sim`` robots on the room, stopped after the test."""
+    from tests.test_e2e_navigation import Fleet
+
+    robots = Fleet(map_file, tmp_path)
+    try:
+        yield robots
+    finally:
+        robots.close()
 
 
 @pytest.fixture

@@ -9,13 +9,10 @@ from __future__ import annotations
 import math
 import re
 import time
-from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
 
-from service.core.mapfiles import save_map
-from tests.test_e2e_navigation import RADIUS, Fleet, Service, heard, room, wait_for
+from tests.test_e2e_navigation import RADIUS, Fleet, Service, heard, wait_for
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -27,21 +24,6 @@ SENSOR_TIMEOUT = 0.5  # [s] the default
 OBSTACLE = (6.5, 3.0, 0.3)  # on the straight way from the start to the goal, unknown to the map
 START, GOAL = (3.0, 3.0, 0.0), (10.5, 3.0)
 DROPOUT_AT = 4.0  # [s after the first motion command]: about 1 m before the obstacle
-
-
-@pytest.fixture(scope="module")
-def map_id(service: Service) -> str:
-    return service.client.upload_map(room(), name="room").id
-
-
-@pytest.fixture
-def fleet(tmp_path: Path) -> Iterator[Fleet]:
-    save_map(room(), tmp_path / "room.yaml")
-    robots = Fleet(tmp_path / "room.yaml", tmp_path)
-    try:
-        yield robots
-    finally:
-        robots.close()
 
 
 def navigate(service: Service, robot_id: str, map_id: str, **navigation) -> None:

@@ -31,7 +31,6 @@ from link.config import ZenohSettings, free_tcp_port, open_session
 from link.keys import KeySpace
 from schemas.robot import NavigateResponse, Odometry, RobotDetail
 from service.core import GridMap
-from service.core.mapfiles import save_map
 from tests.livekit import wait_for
 
 pytestmark = pytest.mark.timeout(240)
@@ -172,28 +171,6 @@ def room() -> GridMap:
     data = np.zeros((12, 24), dtype=np.int8)
     data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
     return GridMap(data, 0.5)
-
-
-@pytest.fixture(scope="module")
-def map_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    path = tmp_path_factory.mktemp("maps") / "room.yaml"
-    save_map(room(), path)
-    return path
-
-
-@pytest.fixture(scope="module")
-def map_id(service: Service) -> str:
-    with PlannerClient(service.url) as client:
-        return client.upload_map(room(), name="room").id
-
-
-@pytest.fixture
-def fleet(map_file: Path, tmp_path: Path) -> Iterator[Fleet]:
-    robots = Fleet(map_file, tmp_path)
-    try:
-        yield robots
-    finally:
-        robots.close()
 
 
 def robot_detail(service: Service, robot_id: str) -> RobotDetail | None:

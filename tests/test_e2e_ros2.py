@@ -11,12 +11,10 @@ import json
 import math
 import re
 from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
 
-from service.core.mapfiles import save_map
-from tests.test_e2e_navigation import RADIUS, Fleet, Service, heard, room, wait_for
+from tests.test_e2e_navigation import RADIUS, Fleet, Service, heard, wait_for
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -36,21 +34,6 @@ def service() -> Iterator[Service]:
         yield svc
     finally:
         svc.close()
-
-
-@pytest.fixture(scope="module")
-def map_id(service: Service) -> str:
-    return service.client.upload_map(room(), name="room").id
-
-
-@pytest.fixture
-def fleet(tmp_path: Path) -> Iterator[Fleet]:
-    save_map(room(), tmp_path / "room.yaml")
-    robots = Fleet(tmp_path / "room.yaml", tmp_path)
-    try:
-        yield robots
-    finally:
-        robots.close()
 
 
 def navigation(service: Service, robot_id: str) -> dict:
