@@ -1,4 +1,5 @@
-"""Helpers of the HTTP service tests: an in-process client and small maps."""
+"""Helpers of the HTTP service tests: in-process clients (the planner app, the robot app) and
+small maps."""
 
 from __future__ import annotations
 
@@ -6,14 +7,17 @@ import contextlib
 import time
 from collections.abc import Iterator
 
+import httpx
 import numpy as np
 
 from client.http import PlannerClient
 from client.inprocess import InProcessTransport
 from service.api import create_app
+from service.api.control import create_robot_app
 from service.core import GridMap
 from service.settings import Settings
 from service.store import MapStore
+from tests.livekit import wait_for
 
 TEST_LIMITS = {"max_map_cells": 5000, "max_body_bytes": 64 * 1024, "max_time_budget_ms": 20_000,
                "max_inflation_radius": 0.5, "workers": 2}
@@ -41,6 +45,25 @@ def app_client(store: MapStore | None = None, **settings: object) -> Iterator[Pl
     finally:
         client.close()
         transport.close()
+
+
+@contextlib.contextmanager
+def app_http(settings: Settings) -> Iterator[httpx.Client]:
+    """An httpx client on the robot app in-process (its lifespan runs)."""
+    transport = InProcessTransport(create_robot_app(settings))
+    try:
+        with httpx.Client(transport=transport, base_url="http://fusionnav.test") as client:
+            yield client
+    finally:
+        transport.close()
+
+
+@contextlib.contextmanager
+def robot_http(endpoint: str) -> Iterator[httpx.Client]:
+    """:func:`app_http` on a memory store whose Zenoh listens on ``endpoint``, ready."""
+    with app_http(Settings(store="memory", zenoh_listen=endpoint)) as client:
+        wait_for(lambda: client.get("/readyz").status_code == 200, 120, "the service")
+        yield client
 
 
 def walled_grid() -> GridMap:

@@ -35,6 +35,12 @@ def sessions() -> Iterator[tuple[zenoh.Session, zenoh.Session]]:
         yield first, second
 
 
+@pytest.fixture(scope="module")
+def endpoint() -> str:
+    """A free loopback Zenoh endpoint for the module's service (modules may define their own)."""
+    return f"tcp/127.0.0.1:{free_tcp_port()}"
+
+
 @pytest.fixture(scope="session")
 def movingai_dir() -> Path:
     """The MovingAI benchmark maps and scenarios shipped with the tests."""

@@ -24,8 +24,8 @@ from service.core import GridMap
 from service.settings import Settings
 from service.sim import DiffDriveSim, RangeSensor, SensorOptions
 from service.sim.process import SimRobot
+from tests.apikit import app_http, robot_http
 from tests.livekit import wait_for
-from tests.test_zenoh_robots_api import app_http
 
 ROOT = Path(__file__).resolve().parent.parent
 PLAN = '{"map": {"width": 2, "height": 1, "resolution": 1.0, "data": [0, 0]}, ' \
@@ -34,14 +34,8 @@ PLAN = '{"map": {"width": 2, "height": 1, "resolution": 1.0, "data": [0, 0]}, ' 
 
 
 @pytest.fixture(scope="module")
-def endpoint() -> str:
-    return f"tcp/127.0.0.1:{free_tcp_port()}"
-
-
-@pytest.fixture(scope="module")
 def http(endpoint: str) -> Iterator[httpx.Client]:
-    with app_http(Settings(store="memory", zenoh_listen=endpoint)) as client:
-        wait_for(lambda: client.get("/readyz").status_code == 200, 120, "the service")
+    with robot_http(endpoint) as client:
         yield client
 
 

@@ -30,7 +30,8 @@ from service.control.registry import LinkFaults, RegistryLimits, RobotRegistry
 from service.core import GridMap
 from service.settings import Settings
 
-from .test_zenoh_robots_api import ScriptedRobot, app_http
+from .apikit import app_http
+from .test_zenoh_robots_api import ScriptedRobot
 from .test_zenoh_robots_api import odometry as robot_odometry
 from .tlskit import wait_until
 

@@ -17,8 +17,9 @@ from service.core import GridMap
 from service.core.dwa import DWAOptions
 from service.core.nav.options import NavigatorOptions
 from service.settings import Settings
+from tests.apikit import app_http
 from tests.livekit import wait_for
-from tests.test_zenoh_robots_api import ScriptedRobot, app_http
+from tests.test_zenoh_robots_api import ScriptedRobot
 
 
 @pytest.fixture(scope="module")

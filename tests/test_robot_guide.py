@@ -19,15 +19,13 @@ import jsonschema_rs
 import numpy as np
 import pytest
 
-from link.config import free_tcp_port
 from link.keys import TOPICS
 from link.messages import MESSAGES, SCHEMAS
 from service.convert import occupancy_from_grid
 from service.core import GridMap
-from service.settings import Settings
+from tests.apikit import robot_http
 from tests.livekit import wait_for
 from tests.test_docs import docs_script
-from tests.test_zenoh_robots_api import app_http
 
 ROOT = Path(__file__).resolve().parent.parent
 GUIDE = ROOT / "docs" / "robots.md"
@@ -73,14 +71,8 @@ def test_the_readme_links_the_guide_on_its_first_screen() -> None:
 
 
 @pytest.fixture(scope="module")
-def endpoint() -> str:
-    return f"tcp/127.0.0.1:{free_tcp_port()}"
-
-
-@pytest.fixture(scope="module")
 def http(endpoint: str) -> Iterator[httpx.Client]:
-    with app_http(Settings(store="memory", zenoh_listen=endpoint)) as client:
-        wait_for(lambda: client.get("/readyz").status_code == 200, 120, "the service")
+    with robot_http(endpoint) as client:
         yield client
 
 

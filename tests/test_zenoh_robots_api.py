@@ -9,22 +9,20 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 
-import httpx
 import numpy as np
 import pytest
 
 from client.errors import InvalidRequest, NotFound, NotReady, PlanningFailed, ProblemError
 from client.http import PlannerClient
-from client.inprocess import InProcessTransport
 from client.robot_link import RobotLink
 from link.codec import decode, twist_from_cdr
 from link.config import ZenohSettings, free_tcp_port, open_session
 from link.keys import KeySpace
 from schemas.robot import NavigateResponse, NavigationStatus, VelocityCommand
-from service.api.control import create_robot_app
 from service.convert import occupancy_from_grid
 from service.core import GridMap
 from service.settings import Settings
+from tests.apikit import app_http
 from tests.livekit import wait_for
 
 KEYS = KeySpace()
@@ -53,17 +51,6 @@ class ScriptedRobot:
         self._stop.set()
         self._thread.join()
         self.link.close()
-
-
-@contextlib.contextmanager
-def app_http(settings: Settings) -> Iterator[httpx.Client]:
-    """An httpx client on the robot app in-process (its lifespan runs)."""
-    transport = InProcessTransport(create_robot_app(settings))
-    try:
-        with httpx.Client(transport=transport, base_url="http://fusionnav.test") as client:
-            yield client
-    finally:
-        transport.close()
 
 
 @contextlib.contextmanager
