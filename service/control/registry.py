@@ -1,8 +1,9 @@
 """What the service knows of each robot, fed by Zenoh callbacks, with bounded inputs.
 
-The callbacks store the raw payload and its receive time, decode it once (so every bad
-payload is counted, not only the ones a reader happens to look at) and wake the robot's
-session; readers get the decoded value, and only the latest value of each stream is kept.
+The callbacks store each payload with its receive time (:meth:`RobotRecord.store`), which
+decodes and checks it there, once (so every bad payload is counted, not only the ones a reader
+happens to look at), and wake the robot's session; readers get the latest usable message of
+each stream, and only that one and the latest payload are kept.
 
 What a peer on the key space can make the service hold is bounded:
 
@@ -212,33 +213,30 @@ class LinkFaults:
             return dict(self.by_reason)
 
 
-class Decoded(bytes):
-    """A payload its sender has decoded and checked already (the ROS 2 bridge's CDR): ``value``
-    is its message."""
-
-    value: object
-
-
-Stamped = tuple[bytes | None, float]
-"""A raw payload and its monotonic receive time [s]."""
-
-
 M = TypeVar("M", bound=WireModel)
 
 
 def _as(model: type[M], value: object | None) -> M | None:
-    """``value`` as the ``model`` it is (a stream's cache holds only that stream's model)."""
+    """``value`` as the ``model`` it is (a stream holds only that stream's model)."""
     assert value is None or isinstance(value, model)
     return value
+
+
+STREAMS: dict[str, tuple[type[WireModel], Unknown]] = {
+    "odom": (Odometry, "forbid"), "obstacles": (SensedObstacles, "forbid"),
+    "route": (RouteAhead, "ignore")}
+"""Each stream's message and how it treats unknown fields (see :meth:`WireModel.from_json`):
+robots' payloads are read strictly, routes (a service's message) accept a newer replica's."""
 
 
 @dataclass
 class RobotRecord:
     """Latest odometry, obstacle and route payloads of one robot (the route: published by the
-    replica that drives it), their monotonic receive times [s], whether its liveliness token
-    is there (``online``) or was there and disappeared (``gone``; a robot that never declared
-    one is neither), ``heard_at`` the latest of its creation, odometry and liveliness change
-    [monotonic s], and ``wake``, set on new odometry and on liveliness changes."""
+    replica that drives it), the latest usable message of each and its monotonic receive time
+    [s], whether its liveliness token is there (``online``) or was there and disappeared
+    (``gone``; a robot that never declared one is neither), ``heard_at`` the latest of its
+    creation, odometry and liveliness change [monotonic s], and ``wake``, set on new odometry
+    and on liveliness changes."""
 
     robot_id: str
     online: bool = False
@@ -246,96 +244,87 @@ class RobotRecord:
     heard_at: float = 0.0
     wake: threading.Event = field(default_factory=threading.Event)
     faults: LinkFaults | None = None
-    _odom: Stamped = (None, 0.0)
-    _obstacles: Stamped = (None, 0.0)
-    _route: Stamped = (None, 0.0)
-    _decoded: dict[str, tuple[bytes, object | None, float]] = field(default_factory=dict)
+    _payloads: dict[str, bytes] = field(default_factory=dict)
+    _latest: dict[str, tuple[object, float]] = field(default_factory=dict)
     _flags: dict[tuple[str, LinkFault], tuple[int, str, float]] = field(default_factory=dict)
     max_stamp_skew: float = 5.0
-    _decoding: threading.Lock = field(default_factory=threading.Lock, repr=False)
+    _storing: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     @property
     def odom_payload(self) -> bytes | None:
-        return self._odom[0]
+        """The latest odometry payload, usable or not."""
+        return self._payloads.get("odom")
 
     @property
     def odom_at(self) -> float:
-        return self._odom[1]
-
-    @property
-    def obstacles_payload(self) -> bytes | None:
-        return self._obstacles[0]
+        return self._at("odom")
 
     @property
     def obstacles_at(self) -> float:
-        return self._obstacles[1]
+        return self._at("obstacles")
 
     @property
     def route_at(self) -> float:
-        return self._route[1]
+        return self._at("route")
+
+    def _at(self, name: str) -> float:
+        """Receive time [s] of the stream's latest usable message (0 before any)."""
+        return self._latest.get(name, (None, 0.0))[1]
+
+    def _value(self, name: str) -> object | None:
+        return self._latest.get(name, (None, 0.0))[0]
 
     def odometry(self) -> Odometry | None:
         """The latest valid odometry (``None`` before any)."""
-        return _as(Odometry, self._decode("odom", Odometry))
+        return _as(Odometry, self._value("odom"))
 
     def obstacles(self) -> SensedObstacles | None:
         """The latest valid obstacle report (``None`` before any)."""
         # or the ROS 2 bridge's ScanReport, which reads the same (seq, stamp, obstacles)
-        return cast(SensedObstacles | None, self._decode("obstacles", SensedObstacles))
+        return cast(SensedObstacles | None, self._value("obstacles"))
 
     def route(self) -> RouteAhead | None:
-        """The latest valid route ahead another service published (``None`` before any); a
-        service's message, so fields unknown here (a newer replica's) are ignored."""
-        return _as(RouteAhead, self._decode("route", RouteAhead, "ignore"))
+        """The latest valid route ahead another service published (``None`` before any)."""
+        return _as(RouteAhead, self._value("route"))
 
-    def _decode(self, name: str, model: type, unknown: Unknown = "forbid") -> object | None:
-        """Decode the stream's latest payload once (``unknown`` fields: see
-        :meth:`WireModel.from_json`); on a bad one keep the last good value and put the
-        stream's receive time back to that value's. Each payload is decoded (and a bad one
-        counted) once, whichever thread asks first."""
-        with self._decoding:
-            return self._decode_latest(name, model, unknown)
+    def store(self, name: str, payload: bytes, at: float, value: object | None = None) -> None:
+        """The stream ``name``'s (``odom``, ``obstacles``, ``route``) new payload received at
+        ``at`` [s], decoded and checked here, once: a bad one is counted and flagged, and the
+        stream keeps its last usable message and that one's receive time. ``value``: its
+        message, already decoded and checked by the caller (the ROS 2 bridge,
+        :mod:`service.ros2.bridge`), used as it is, clearing the stream's warnings."""
+        with self._storing:
+            self._payloads[name] = payload
+            if value is None:
+                value = self._checked(name, payload, at)
+            else:
+                for flag in [f for f in self._flags if f[0] == name]:
+                    self._flags.pop(flag, None)
+            if value is not None:
+                self._latest[name] = (value, at)
+        if name == "odom":
+            self.heard_at = at
 
-    def _decode_latest(self, name: str, model: type, unknown: Unknown) -> object | None:
-        attr = f"_{name}"
-        stamped: Stamped = getattr(self, attr)
-        payload, at = stamped
-        cached = self._decoded.get(name)
-        if payload is None or (cached is not None and cached[0] is payload):
-            return None if cached is None else cached[1]
-        if isinstance(payload, Decoded):
-            for flag in [f for f in self._flags if f[0] == name]:
-                self._flags.pop(flag, None)
-            self._decoded[name] = (payload, payload.value, at)
-            return payload.value
+    def _checked(self, name: str, payload: bytes, at: float) -> object | None:
+        """``payload`` decoded, in the map frame, its stamp checked; ``None`` when unusable."""
+        model, unknown = STREAMS[name]
         try:
-            value: object | None = decode(payload, model, unknown=unknown)
+            value = decode(payload, model, unknown=unknown)
         except CodecError as exc:
             if self.faults is not None:
                 reason = self.faults.bad(self.robot_id, name, exc, self.robot_id)
                 self.flag(name, LinkFault.UNDECODABLE, reason)
-            return self._keep_good(name, payload, stamped, cached)
+            return None
         frame = getattr(value, "frame_id", FRAMES[0])
         if frame not in FRAMES:
             self._fault(name, LinkFault.UNKNOWN_FRAME, f"frame_id {frame!r} is not the map "
                         f"frame ({', '.join(FRAMES)}): obstacles and poses must be in the "
                         f"map frame")
-            return self._keep_good(name, payload, stamped, cached)
+            return None
         for reason in UNUSABLE:
             self._flags.pop((name, reason), None)
         self._check_stamp(name, value, at)
-        self._decoded[name] = (payload, value, at)
         return value
-
-    def _keep_good(self, name: str, payload: bytes, stamped: Stamped,
-                   cached: tuple[bytes, object | None, float] | None) -> object | None:
-        """``payload`` (of ``stamped``) cannot be used: keep the last good value and its
-        receive time."""
-        good, good_at = (None, 0.0) if cached is None else (cached[1], cached[2])
-        self._decoded[name] = (payload, good, good_at)
-        if getattr(self, f"_{name}") is stamped:  # unless a newer payload came meanwhile
-            setattr(self, f"_{name}", (payload, good_at))
-        return good
 
     def _check_stamp(self, name: str, value: object, at: float) -> None:
         """Warn (``clock_skew``) when a stamp is far off the wall clock at receipt (``at`` on
@@ -367,9 +356,7 @@ class RobotRecord:
         self._flags[(name, reason)] = (count + 1, message, time.time())
 
     def warnings(self, keys: KeySpace) -> list[LinkWarning]:
-        """The standing warnings of the robot's streams (the latest payloads decoded first)."""
-        self.odometry()
-        self.obstacles()
+        """The standing warnings of the robot's streams."""
         return [LinkWarning(key=keys.robot_topic(self.robot_id, name), reason=reason,
                             message=message, count=count, last_seen=seen)
                 for (name, reason), (count, message, seen) in sorted(dict(self._flags).items())]
@@ -389,19 +376,6 @@ class RobotRecord:
             return message
         what = "obstacle reports" if name == "obstacles" else "odometry payloads"
         return f"{message or reason}; {what} arrive but cannot be used: {'; '.join(causes)}"
-
-    def store(self, name: str, payload: bytes, at: float, value: object | None = None) -> None:
-        """The stream ``name``'s (``odom``, ``obstacles``, ``route``) new payload received at
-        ``at`` [s]; ``value``: its message, already decoded and checked by the caller (the ROS 2
-        bridge, :mod:`service.ros2.bridge`), used as it is (it travels with the payload, one
-        assignment: a reader never pairs it with another payload), clearing the stream's
-        warnings."""
-        if value is not None:
-            payload = Decoded(payload)
-            payload.value = value
-        setattr(self, f"_{name}", (payload, at))
-        if name == "odom":
-            self.heard_at = at
 
 
 class RobotRegistry:
@@ -538,8 +512,7 @@ class RobotRegistry:
             rec = self.record(rid)
             if rec is None:
                 return
-        rec.store("odom", payload, at)
-        rec.odometry()  # decoded now (and checked): a bad payload is counted, keeps the good age
+        rec.store("odom", payload, at)  # a bad payload is counted, keeps the good age
         rec.wake.set()
         if self.listener is not None:
             self.listener()
@@ -564,10 +537,6 @@ class RobotRegistry:
         payload = self._payload(sample, rid, name)
         if payload is not None:
             rec.store(name, payload, self.clock())
-            if name == "obstacles":  # decoded (a bad one counted) now
-                rec.obstacles()
-            else:
-                rec.route()
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         rid = self._robot_id(sample)
