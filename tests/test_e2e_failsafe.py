@@ -12,7 +12,16 @@ import time
 
 import pytest
 
-from tests.test_e2e_navigation import RADIUS, Fleet, Service, heard, wait_for
+from tests.test_e2e_navigation import (
+    GOAL,
+    OBSTACLE,
+    START,
+    Fleet,
+    Service,
+    gap,
+    heard,
+    wait_for,
+)
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -21,8 +30,6 @@ DECEL = 1.0  # [m/s^2] the controller's (and the sim's) braking deceleration
 PERIOD = 0.1  # [s] the service's control period
 TICK = 0.05  # [s] the sim's period
 SENSOR_TIMEOUT = 0.5  # [s] the default
-OBSTACLE = (6.5, 3.0, 0.3)  # on the straight way from the start to the goal, unknown to the map
-START, GOAL = (3.0, 3.0, 0.0), (10.5, 3.0)
 DROPOUT_AT = 4.0  # [s after the first motion command]: about 1 m before the obstacle
 
 
@@ -49,12 +56,6 @@ def dropout_pose(lines: list[str]) -> tuple[float, float, float]:
         if found:
             return tuple(float(v) for v in found.groups())  # type: ignore[return-value]
     pytest.fail("the sim reported no dropout:\n" + "\n".join(lines))
-
-
-def gap(x: float, y: float) -> float:
-    """Distance [m] between the footprint at (x, y) and the obstacle."""
-    ox, oy, orad = OBSTACLE
-    return math.hypot(x - ox, y - oy) - orad - RADIUS
 
 
 def test_a_dropout_short_of_an_obstacle_stops_the_robot_clear_and_it_drives_on(

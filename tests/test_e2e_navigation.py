@@ -38,6 +38,10 @@ pytestmark = pytest.mark.timeout(240)
 SPEED = 1.0  # [m/s] controller and robot, to keep the runs short
 RADIUS = 0.2  # [m] robot footprint (the controller's default)
 GOAL_TOLERANCE = 0.25  # [m] the navigator's default xy_goal_tolerance
+OBSTACLE = (6.5, 3.0, 0.3)
+"""[m] x, y, radius: on the straight way from START to GOAL in the room, unknown to the map (the
+fail-safe and ROS 2 end-to-end tests)."""
+START, GOAL = (3.0, 3.0, 0.0), (10.5, 3.0)
 
 
 class Proc:
@@ -171,6 +175,12 @@ def room() -> GridMap:
     data = np.zeros((12, 24), dtype=np.int8)
     data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
     return GridMap(data, 0.5)
+
+
+def gap(x: float, y: float) -> float:
+    """Distance [m] between the footprint at (x, y) and the :data:`OBSTACLE`."""
+    ox, oy, orad = OBSTACLE
+    return math.hypot(x - ox, y - oy) - orad - RADIUS
 
 
 def robot_detail(service: Service, robot_id: str) -> RobotDetail | None:

@@ -14,13 +14,21 @@ from collections.abc import Iterator
 
 import pytest
 
-from tests.test_e2e_navigation import RADIUS, Fleet, Service, heard, wait_for
+from tests.test_e2e_navigation import (
+    GOAL,
+    OBSTACLE,
+    RADIUS,
+    START,
+    Fleet,
+    Service,
+    gap,
+    heard,
+    wait_for,
+)
 
 pytestmark = pytest.mark.timeout(240)
 
 SPEED = 0.5  # [m/s]
-OBSTACLE = (6.5, 3.0, 0.3)  # on the straight way from the start to the goal, unknown to the map
-START, GOAL = (3.0, 3.0, 0.0), (10.5, 3.0)
 ROBOTS = [{"robot_id": "ros1", "frames": {"laser": "laser"}, "footprint": RADIUS},
           {"robot_id": "ros2", "namespace": "fleet/ros2"}]
 
@@ -38,12 +46,6 @@ def service() -> Iterator[Service]:
 
 def navigation(service: Service, robot_id: str) -> dict:
     return service.robot(robot_id).get("navigation") or {}
-
-
-def gap(x: float, y: float) -> float:
-    """Distance [m] between the footprint at (x, y) and the obstacle."""
-    ox, oy, orad = OBSTACLE
-    return math.hypot(x - ox, y - oy) - orad - RADIUS
 
 
 def test_ros2_robot_reaches_its_goal_past_an_obstacle_only_its_scan_sees(
