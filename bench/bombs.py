@@ -29,6 +29,7 @@ import httpx
 
 from link.config import free_tcp_port
 
+from . import processes
 from .targets import Targets
 
 SIDE = 7990
@@ -107,16 +108,9 @@ def measure_service(bomb: bytes) -> dict[str, float]:
     with TemporaryDirectory() as tmp:
         proc = _serve(port, Path(tmp))
         try:
-            deadline = time.monotonic() + 120
-            while True:
-                try:
-                    if httpx.get(f"{base}/readyz", timeout=2).status_code == 200:
-                        break
-                except httpx.HTTPError:
-                    pass
-                if time.monotonic() > deadline or proc.poll() is not None:
-                    raise RuntimeError("fusionnav serve did not become ready")
-                time.sleep(0.2)
+            processes.await_up(
+                proc, lambda: httpx.get(f"{base}/readyz", timeout=2).status_code == 200,
+                "fusionnav serve did not become ready", poll=0.2)
             with httpx.Client(base_url=base, timeout=60) as http:
                 _post(http, png_bomb(63))  # first request paths warm (imports, form parser)
                 small_status, small = _post(http, png_bomb(64))

@@ -79,17 +79,9 @@ def _server(data_dir: str, extra_env: dict[str, str] | None = None, pin: bool = 
                             env=env)
     url = f"http://127.0.0.1:{port}"
     try:
-        deadline = time.monotonic() + 180
         with PlannerClient(url, timeout=5) as client:
-            while True:
-                try:
-                    if client.ready().ready:
-                        break
-                except httpx.TransportError:
-                    pass
-                if proc.poll() is not None or time.monotonic() > deadline:
-                    raise RuntimeError("fusionnav serve did not become ready")
-                time.sleep(0.1)
+            processes.await_up(proc, lambda: client.ready().ready,
+                               "fusionnav serve did not become ready", timeout=180)
         yield url, proc.pid
     finally:
         proc.terminate()
@@ -271,16 +263,8 @@ def _bare_server() -> Iterator[str]:
                                            loadgen.SERVER_CORE))
     url = f"http://127.0.0.1:{port}"
     try:
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                if httpx.get(f"{url}/healthz", timeout=2).status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            if proc.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError("the bare FastAPI app did not start")
-            time.sleep(0.1)
+        processes.await_up(proc, lambda: httpx.get(f"{url}/healthz", timeout=2).status_code == 200,
+                           "the bare FastAPI app did not start", timeout=60)
         yield url
     finally:
         proc.terminate()

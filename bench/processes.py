@@ -9,8 +9,12 @@ import os
 import signal
 import subprocess
 import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+import httpx
 
 
 def start(args: list[str], log: Path | None = None) -> subprocess.Popen[str]:
@@ -34,6 +38,22 @@ def start_ready(args: list[str], what: str) -> subprocess.Popen[str]:
         stop(proc)
         raise RuntimeError(f"{what} did not start")
     return proc
+
+
+def await_up(proc: subprocess.Popen[Any], up: Callable[[], bool], failure: str,
+             timeout: float = 120.0, poll: float = 0.1) -> None:
+    """Ask ``up()`` every ``poll`` s until it says yes (an HTTP error counts as not yet);
+    ``RuntimeError(failure)`` when ``proc`` exits or ``timeout`` s pass first."""
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            if up():
+                return
+        except httpx.HTTPError:
+            pass
+        if proc.poll() is not None or time.monotonic() > deadline:
+            raise RuntimeError(failure)
+        time.sleep(poll)
 
 
 def stop(proc: subprocess.Popen[str], timeout: float = 60.0) -> str:

@@ -7,10 +7,10 @@ import os
 import socket
 import subprocess
 import sys
-import time
 
 import httpx
 
+from bench.processes import await_up
 from link.config import free_tcp_port
 
 
@@ -43,15 +43,8 @@ def test_the_start_up_log_names_the_http_and_zenoh_endpoints() -> None:
     port, endpoint = free_tcp_port(), f"tcp/127.0.0.1:{free_tcp_port()}"
     proc = serve(port, endpoint)
     try:
-        deadline = time.monotonic() + 120
-        while True:
-            try:
-                if httpx.get(f"http://127.0.0.1:{port}/healthz", timeout=5).status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            assert proc.poll() is None and time.monotonic() < deadline, "serve did not start"
-            time.sleep(0.1)
+        await_up(proc, lambda: httpx.get(f"http://127.0.0.1:{port}/healthz",
+                                         timeout=5).status_code == 200, "serve did not start")
     finally:
         proc.terminate()
         output, _ = proc.communicate(timeout=60)
