@@ -12,16 +12,8 @@ import time
 
 import pytest
 
-from tests.test_e2e_navigation import (
-    GOAL,
-    OBSTACLE,
-    START,
-    Fleet,
-    Service,
-    gap,
-    heard,
-    wait_for,
-)
+from tests.livekit import wait_for
+from tests.test_e2e_navigation import GOAL, OBSTACLE, START, Fleet, Service, gap, heard
 
 pytestmark = pytest.mark.timeout(240)
 

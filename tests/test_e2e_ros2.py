@@ -14,17 +14,8 @@ from collections.abc import Iterator
 
 import pytest
 
-from tests.test_e2e_navigation import (
-    GOAL,
-    OBSTACLE,
-    RADIUS,
-    START,
-    Fleet,
-    Service,
-    gap,
-    heard,
-    wait_for,
-)
+from tests.livekit import wait_for
+from tests.test_e2e_navigation import GOAL, OBSTACLE, RADIUS, START, Fleet, Service, gap, heard
 
 pytestmark = pytest.mark.timeout(240)
 
