@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
+from service.core.errors import CodedError
 
-class ControlError(Exception):
+
+class ControlError(CodedError):
     """Base class; ``code`` is a stable error code, ``field`` the input at fault if any."""
 
     code = "CONTROL_ERROR"
-
-    def __init__(self, message: str, *, field: str | None = None) -> None:
-        super().__init__(message)
-        self.message = message
-        self.field = field
 
 
 class RobotNotFound(ControlError):

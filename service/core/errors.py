@@ -7,20 +7,28 @@ The transport layers map each class to a stable code (``code`` attribute), model
 from __future__ import annotations
 
 
-class PlanningError(Exception):
-    """Base class of every error the core raises on purpose.
+class CodedError(Exception):
+    """An error with a stable ``code`` (class attribute), its ``message``, the input at fault
+    (``field``) and the value at fault (``value``), so that an edge can report all three: the
+    base of the core's errors and of the control plane's (:mod:`service.control.errors`)."""
 
-    ``field`` names the offending input (``"start"``, ``"goal"``, ``"map.resolution"``...) and
-    ``value`` holds the value at fault, so that an edge can report both.
-    """
-
-    code = "PLANNING_ERROR"
+    code = "ERROR"
 
     def __init__(self, message: str, *, field: str | None = None, value: object = None) -> None:
         super().__init__(message)
         self.message = message
         self.field = field
         self.value = value
+
+
+class PlanningError(CodedError):
+    """Base class of every error the core raises on purpose.
+
+    ``field`` names the offending input (``"start"``, ``"goal"``, ``"map.resolution"``...) and
+    ``value`` holds the value at fault.
+    """
+
+    code = "PLANNING_ERROR"
 
 
 class InvalidMap(PlanningError):
