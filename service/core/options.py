@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, fields, replace
-from typing import Any
+from typing import Any, ClassVar
 
 from .errors import InvalidOptions
 
@@ -42,6 +42,21 @@ def check_numbers(owner: object, *, positive: Names = (), non_negative: Names = 
         bounds = names if isinstance(names, Mapping) else dict.fromkeys(names, math.inf)
         for name, upper in bounds.items():
             check_number(owner, name, positive=is_positive, upper=upper, integer=integer)
+
+
+class Checked:
+    """Base of an options dataclass whose only checks are :func:`check_numbers` on the names it
+    declares (``POSITIVE``, ``NON_NEGATIVE``, ``COUNTS``), run after ``__init__``; a class with
+    more checks calls :func:`check_numbers` in its own ``__post_init__``."""
+
+    __slots__ = ()
+    POSITIVE: ClassVar[Names] = ()
+    NON_NEGATIVE: ClassVar[Names] = ()
+    COUNTS: ClassVar[Names] = ()
+
+    def __post_init__(self) -> None:
+        check_numbers(self, positive=self.POSITIVE, non_negative=self.NON_NEGATIVE,
+                      counts=self.COUNTS)
 
 
 @dataclass(frozen=True)

@@ -43,7 +43,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from .options import check_numbers
+from .options import Checked
 from .reservations import ReservationOptions, Route, Timing, plan
 from .traffic import (
     CROSSING,
@@ -63,7 +63,7 @@ ACROSS = 1.0
 
 
 @dataclass(frozen=True, slots=True)
-class TimedTrafficOptions:
+class TimedTrafficOptions(Checked):
     """lookahead: how far ahead a route is planned [s at the robot's speed]; margin: gap kept
     between two footprints [m]; time_margin: every reservation widened by this [s], plus
     time_growth [s per s ahead]; wait_min: shorter waits are driven through [s];
@@ -90,11 +90,10 @@ class TimedTrafficOptions:
     decel: float = 1.0
     aside_reach: float = 4.0
 
-    def __post_init__(self) -> None:
-        check_numbers(self, positive=("lookahead", "deadlock_timeout", "spacing", "max_passage",
-                                      "still_speed", "turn_rate", "decel", "aside_reach"),
-                      non_negative=("margin", "time_margin", "time_growth", "wait_min",
-                                    "crossing_margin", "passage_standoff"))
+    POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
+                "turn_rate", "decel", "aside_reach")
+    NON_NEGATIVE = ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
+                    "passage_standoff")
 
     @property
     def stretch(self) -> TrafficOptions:

@@ -63,7 +63,7 @@ import numpy as np
 from scipy.spatial.distance import cdist
 
 from .nav.navigator import FusionNavigator
-from .options import check_numbers
+from .options import Checked
 from .types import Obstacle
 
 Clearance = Callable[[np.ndarray], np.ndarray]
@@ -75,7 +75,7 @@ _HEAD_ON = -0.95  # cosine below which they meet head-on (within about 18 degree
 
 
 @dataclass(frozen=True, slots=True)
-class TrafficOptions:
+class TrafficOptions(Checked):
     """lookahead: how far ahead a stretch reaches [s at the robot's speed]; margin: gap kept
     between two footprints [m]; crossing_window: two robots reaching a common point within this
     of each other conflict [s]; deadlock_timeout: waiting longer than this is a deadlock [s];
@@ -94,10 +94,9 @@ class TrafficOptions:
     passage_standoff: float = 1.0
     crossing_standoff: float = 0.5
 
-    def __post_init__(self) -> None:
-        check_numbers(self, positive=("lookahead", "crossing_window", "deadlock_timeout",
-                                      "spacing", "max_passage", "still_speed"),
-                      non_negative=("margin", "passage_standoff", "crossing_standoff"))
+    POSITIVE = ("lookahead", "crossing_window", "deadlock_timeout", "spacing", "max_passage",
+                "still_speed")
+    NON_NEGATIVE = ("margin", "passage_standoff", "crossing_standoff")
 
 
 @dataclass(frozen=True, slots=True)

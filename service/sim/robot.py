@@ -24,14 +24,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from service.core import GridMap, Obstacle, RobotState, Twist
-from service.core.options import check_numbers
+from service.core.options import Checked
 
 from .geometry import circle_distance, obstacle_arrays, obstacles_at, square_distance
 from .movers import Mover, mover_distance
 
 
 @dataclass(frozen=True)
-class SimOptions:
+class SimOptions(Checked):
     """Simulated robot.
 
     radius: footprint radius [m].
@@ -63,12 +63,10 @@ class SimOptions:
     clearance_reach: float = 0.5
     seed: int = 0
 
-    def __post_init__(self) -> None:
-        check_numbers(self, non_negative=("radius", "max_speed", "max_reverse_speed",
-                                          "max_yaw_rate", "linear_noise_std",
-                                          "angular_noise_std", "latency"),
-                      positive=("max_accel", "max_decel", "max_yaw_accel", "max_yaw_decel",
-                                "sim_dt", "clearance_reach"))
+    POSITIVE = ("max_accel", "max_decel", "max_yaw_accel", "max_yaw_decel", "sim_dt",
+                "clearance_reach")
+    NON_NEGATIVE = ("radius", "max_speed", "max_reverse_speed", "max_yaw_rate",
+                    "linear_noise_std", "angular_noise_std", "latency")
 
 
 @dataclass(frozen=True)
