@@ -75,6 +75,11 @@ class TimedTrafficOptions(Checked):
     at this rate before it drives [rad/s]; decel: braking deceleration [m/s^2]; aside_reach:
     how far a robot steps aside at most [m]."""
 
+    POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
+                "turn_rate", "decel", "aside_reach")
+    NON_NEGATIVE = ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
+                    "passage_standoff")
+
     lookahead: float = 10.0
     margin: float = 0.15
     time_margin: float = 0.5
@@ -89,11 +94,6 @@ class TimedTrafficOptions(Checked):
     turn_rate: float = 1.0
     decel: float = 1.0
     aside_reach: float = 4.0
-
-    POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
-                "turn_rate", "decel", "aside_reach")
-    NON_NEGATIVE = ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
-                    "passage_standoff")
 
     @property
     def stretch(self) -> TrafficOptions:

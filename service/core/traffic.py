@@ -84,6 +84,10 @@ class TrafficOptions(Checked):
     passage_standoff, crossing_standoff: how much further back than the conflict a robot
     yielding at a passage, at a crossing, holds [m]."""
 
+    POSITIVE = ("lookahead", "crossing_window", "deadlock_timeout", "spacing", "max_passage",
+                "still_speed")
+    NON_NEGATIVE = ("margin", "passage_standoff", "crossing_standoff")
+
     lookahead: float = 6.0
     margin: float = 0.15
     crossing_window: float = 3.0
@@ -93,10 +97,6 @@ class TrafficOptions(Checked):
     still_speed: float = 0.05
     passage_standoff: float = 1.0
     crossing_standoff: float = 0.5
-
-    POSITIVE = ("lookahead", "crossing_window", "deadlock_timeout", "spacing", "max_passage",
-                "still_speed")
-    NON_NEGATIVE = ("margin", "passage_standoff", "crossing_standoff")
 
 
 @dataclass(frozen=True, slots=True)

@@ -48,6 +48,11 @@ class SimOptions(Checked):
     seed: seed of the noise RNG.
     """
 
+    POSITIVE = ("max_accel", "max_decel", "max_yaw_accel", "max_yaw_decel", "sim_dt",
+                "clearance_reach")
+    NON_NEGATIVE = ("radius", "max_speed", "max_reverse_speed", "max_yaw_rate",
+                    "linear_noise_std", "angular_noise_std", "latency")
+
     radius: float = 0.25
     max_speed: float = 0.5
     max_reverse_speed: float = 0.2
@@ -62,11 +67,6 @@ class SimOptions(Checked):
     latency: float = 0.0
     clearance_reach: float = 0.5
     seed: int = 0
-
-    POSITIVE = ("max_accel", "max_decel", "max_yaw_accel", "max_yaw_decel", "sim_dt",
-                "clearance_reach")
-    NON_NEGATIVE = ("radius", "max_speed", "max_reverse_speed", "max_yaw_rate",
-                    "linear_noise_std", "angular_noise_std", "latency")
 
 
 @dataclass(frozen=True)
