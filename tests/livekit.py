@@ -5,6 +5,7 @@ wait is bounded; :meth:`LiveService.close` kills what it started."""
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -47,7 +48,7 @@ def room_grid() -> GridMap:
 
 
 class Proc:
-    """A child ``python -m service.cli`` whose output a thread collects (the pipe never
+    """A child ``python -m service.cli`` whose output lines a thread collects (the pipe never
     fills)."""
 
     def __init__(self, args: list[str], env: dict[str, str] | None = None) -> None:
@@ -55,24 +56,43 @@ class Proc:
                                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                       env={**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})})
         self.lines: list[str] = []
-        threading.Thread(target=self._read, daemon=True).start()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
 
     def _read(self) -> None:
         assert self.popen.stdout is not None
         for line in self.popen.stdout:
-            self.lines.append(line)
+            self.lines.append(line.rstrip())
 
     def output(self) -> str:
-        return "".join(self.lines)
+        return "\n".join(self.lines)
 
-    def kill(self) -> None:
+    def started(self, what: str, timeout: float = 60) -> None:
+        """Wait until the process prints its ``ready`` line; fail with its output if it exits
+        first."""
+        wait_for(lambda: any("ready" in line for line in self.lines)
+                 or self.popen.poll() is not None, timeout, what)
+        assert self.popen.poll() is None, self.output()
+
+    def serves(self, http: httpx.Client, what: str) -> bool:
+        """Whether this process's service answers ``/readyz`` with 200 on ``http``; fails the
+        test, naming ``what`` and with the output, once the process has exited."""
+        if self.popen.poll() is not None:
+            pytest.fail(f"{what} exited:\n{self.output()}")
+        try:
+            return http.get("/readyz").status_code == 200
+        except httpx.TransportError:
+            return False
+
+    def kill(self, sig: int = signal.SIGKILL) -> None:
         if self.popen.poll() is None:
-            self.popen.terminate()
-            try:
-                self.popen.wait(10)
-            except subprocess.TimeoutExpired:
-                self.popen.kill()
-                self.popen.wait(10)
+            self.popen.send_signal(sig)
+        try:
+            self.popen.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            self.popen.kill()
+            self.popen.wait(timeout=5)
+        self._reader.join(timeout=5)
 
 
 class LiveService:
@@ -119,12 +139,7 @@ class LiveService:
             raise
 
     def _ready(self) -> bool:
-        if self.server.popen.poll() is not None:
-            pytest.fail(f"fusionnav serve exited:\n{self.server.output()}")
-        try:
-            return self.http.get("/readyz").status_code == 200
-        except httpx.TransportError:
-            return False
+        return self.server.serves(self.http, "fusionnav serve")
 
     def add_robot(self, robot_id: str, start: tuple[float, float, float]) -> None:
         self.robots[robot_id] = Proc([
@@ -155,6 +170,6 @@ class LiveService:
 
     def close(self) -> None:
         for proc in self.robots.values():
-            proc.kill()
-        self.server.kill()
+            proc.kill(signal.SIGTERM)
+        self.server.kill(signal.SIGTERM)
         self.http.close()

@@ -11,11 +11,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
 import signal
-import subprocess
-import sys
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -31,7 +27,7 @@ from link.config import ZenohSettings, free_tcp_port, open_session
 from link.keys import KeySpace
 from schemas.robot import NavigateResponse, Odometry, RobotDetail
 from service.core import GridMap
-from tests.livekit import wait_for
+from tests.livekit import Proc, wait_for
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -42,43 +38,6 @@ OBSTACLE = (6.5, 3.0, 0.3)
 """[m] x, y, radius: on the straight way from START to GOAL in the room, unknown to the map (the
 fail-safe and ROS 2 end-to-end tests)."""
 START, GOAL = (3.0, 3.0, 0.0), (10.5, 3.0)
-
-
-class Proc:
-    """A child process whose output lines are collected by a thread (the pipe never fills)."""
-
-    def __init__(self, args: list[str], env: dict[str, str] | None = None) -> None:
-        self.popen = subprocess.Popen([sys.executable, "-m", "service.cli", *args],
-                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                      env={**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})})
-        self.lines: list[str] = []
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-
-    def _read(self) -> None:
-        assert self.popen.stdout is not None
-        for line in self.popen.stdout:
-            self.lines.append(line.rstrip())
-
-    def output(self) -> str:
-        return "\n".join(self.lines)
-
-    def started(self, what: str, timeout: float = 60) -> None:
-        """Wait until the process prints its ``ready`` line; fail with its output if it exits
-        first."""
-        wait_for(lambda: any("ready" in line for line in self.lines)
-                 or self.popen.poll() is not None, timeout, what)
-        assert self.popen.poll() is None, self.output()
-
-    def kill(self, sig: int = signal.SIGKILL) -> None:
-        if self.popen.poll() is None:
-            self.popen.send_signal(sig)
-        try:
-            self.popen.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            self.popen.kill()
-            self.popen.wait(timeout=5)
-        self._reader.join(timeout=5)
 
 
 class Service:

@@ -80,12 +80,7 @@ class Replica:
         self.http = httpx.Client(base_url=self.url, timeout=30)
 
     def ready(self) -> bool:
-        if self.proc.popen.poll() is not None:
-            pytest.fail(f"replica {self.id} exited:\n{self.proc.output()}")
-        try:
-            return self.http.get("/readyz").status_code == 200
-        except httpx.TransportError:
-            return False
+        return self.proc.serves(self.http, f"replica {self.id}")
 
     def robot(self, robot_id: str) -> dict:
         response = self.http.get(f"/v1/robots/{robot_id}")
