@@ -30,20 +30,22 @@ def install_docs(app: FastAPI) -> None:
 
     app.mount(ASSETS_URL, StaticFiles(directory=str(assets)), name="docs-assets")
 
+    def urls(request: Request) -> tuple[str, str]:
+        """The OpenAPI document's URL and the assets' base URL, under the request's root path."""
+        root = request.scope.get("root_path", "")
+        return f"{root}{app.openapi_url}", f"{root}{ASSETS_URL}"
+
     @app.get("/docs", include_in_schema=False)
     async def swagger_ui(request: Request) -> HTMLResponse:
-        root = request.scope.get("root_path", "")
+        openapi, at = urls(request)
         return get_swagger_ui_html(
-            openapi_url=f"{root}{app.openapi_url}", title=f"{app.title} - Swagger UI",
-            swagger_js_url=f"{root}{ASSETS_URL}/swagger-ui-bundle.js",
-            swagger_css_url=f"{root}{ASSETS_URL}/swagger-ui.css",
-            swagger_favicon_url=f"{root}{ASSETS_URL}/favicon.png",
-            swagger_ui_parameters={"validatorUrl": None})
+            openapi_url=openapi, title=f"{app.title} - Swagger UI",
+            swagger_js_url=f"{at}/swagger-ui-bundle.js", swagger_css_url=f"{at}/swagger-ui.css",
+            swagger_favicon_url=f"{at}/favicon.png", swagger_ui_parameters={"validatorUrl": None})
 
     @app.get("/redoc", include_in_schema=False)
     async def redoc(request: Request) -> HTMLResponse:
-        root = request.scope.get("root_path", "")
-        return get_redoc_html(
-            openapi_url=f"{root}{app.openapi_url}", title=f"{app.title} - ReDoc",
-            redoc_js_url=f"{root}{ASSETS_URL}/redoc.standalone.js",
-            redoc_favicon_url=f"{root}{ASSETS_URL}/favicon.png", with_google_fonts=False)
+        openapi, at = urls(request)
+        return get_redoc_html(openapi_url=openapi, title=f"{app.title} - ReDoc",
+                              redoc_js_url=f"{at}/redoc.standalone.js",
+                              redoc_favicon_url=f"{at}/favicon.png", with_google_fonts=False)
