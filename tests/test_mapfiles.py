@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -327,10 +328,7 @@ def test_sixteen_bit_image_is_refused(tmp_path: Path) -> None:
 ])
 def test_bad_movingai_names_line(tmp_path: Path, text: str, field: str, reason: str) -> None:
     path = tmp_path / "bad.map"
-    path.write_text(text)
-    with pytest.raises(InvalidMap, match=reason) as err:
-        load_map(path)
-    assert err.value.field == field and f"{path}: {field}" in str(err.value)
+    assert f"{path}: {field}" in str(rejected(load_map, path, text, field, reason))
 
 
 def test_non_ascii_movingai(tmp_path: Path) -> None:
@@ -350,10 +348,18 @@ def test_non_ascii_movingai(tmp_path: Path) -> None:
 ])
 def test_bad_scen_names_line(tmp_path: Path, text: str, field: str, reason: str) -> None:
     path = tmp_path / "bad.scen"
+    assert str(path) in str(rejected(read_scen, path, text, field, reason))
+
+
+def rejected(read: Callable[[Path], object], path: Path, text: str, field: str,
+             reason: str) -> InvalidMap:
+    """The error of ``read`` on a file ``path`` holding ``text``: an ``InvalidMap`` matching
+    ``reason`` and naming ``field``."""
     path.write_text(text)
     with pytest.raises(InvalidMap, match=reason) as err:
-        read_scen(path)
-    assert err.value.field == field and str(path) in str(err.value)
+        read(path)
+    assert err.value.field == field
+    return err.value
 
 
 def test_unknown_suffix_and_missing_file(tmp_path: Path) -> None:
