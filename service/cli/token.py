@@ -9,7 +9,11 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
+
+T = TypeVar("T")
 
 ENV_FILE = "FUSIONNAV_API_TOKENS_FILE"
 
@@ -51,17 +55,28 @@ def _file(args: argparse.Namespace) -> Path | None:
     return path
 
 
+def _on_file(args: argparse.Namespace, verb: str, action: Callable[[Path], T],
+             errors: tuple[type[Exception], ...]) -> tuple[Path, T] | None:
+    """The token file and what ``action`` returns on it; ``None``, after saying why, when no
+    file is given or ``action`` raises one of ``errors``."""
+    path = _file(args)
+    if path is None:
+        return None
+    try:
+        return path, action(path)
+    except errors as exc:
+        print(f"fusionnav token {verb}: {exc}", file=sys.stderr)
+        return None
+
+
 def run_create(args: argparse.Namespace) -> int:
     from service.tokens import append_token
 
-    path = _file(args)
-    if path is None:
+    done = _on_file(args, "create", lambda path: append_token(path, args.name, args.scopes),
+                    (ValueError, OSError))  # TokenFileError is a ValueError
+    if done is None:
         return 2
-    try:
-        token = append_token(path, args.name, args.scopes)
-    except (ValueError, OSError) as exc:  # TokenFileError is a ValueError
-        print(f"fusionnav token create: {exc}", file=sys.stderr)
-        return 2
+    path, token = done
     print(token)
     print(f"token {args.name!r} added to {path}; it is shown only now. Use it as "
           "'Authorization: Bearer <token>' or FUSIONNAV_TOKEN=<token>.", file=sys.stderr)
@@ -71,15 +86,10 @@ def run_create(args: argparse.Namespace) -> int:
 def run_list(args: argparse.Namespace) -> int:
     from service.tokens import SCOPES, TokenFileError, read_tokens
 
-    path = _file(args)
-    if path is None:
+    done = _on_file(args, "list", read_tokens, (TokenFileError,))
+    if done is None:
         return 2
-    try:
-        entries = read_tokens(path)
-    except TokenFileError as exc:
-        print(f"fusionnav token list: {exc}", file=sys.stderr)
-        return 2
-    for entry in entries:
+    for entry in done[1]:
         print(f"{entry.name}\t{','.join(s for s in SCOPES if s in entry.scopes)}")
     return 0
 
@@ -87,13 +97,8 @@ def run_list(args: argparse.Namespace) -> int:
 def run_revoke(args: argparse.Namespace) -> int:
     from service.tokens import TokenFileError, remove_token
 
-    path = _file(args)
-    if path is None:
-        return 2
-    try:
-        remove_token(path, args.name)
-    except TokenFileError as exc:
-        print(f"fusionnav token revoke: {exc}", file=sys.stderr)
+    if _on_file(args, "revoke", lambda path: remove_token(path, args.name),
+                (TokenFileError,)) is None:
         return 2
     print(f"token {args.name!r} revoked (a running service notices within a second)",
           file=sys.stderr)
