@@ -103,6 +103,14 @@ async def test_uploads_beyond_the_concurrency_bound_are_shed_before_their_body_i
         assert "429" in doc["paths"]["/v1/maps"]["post"]["responses"]
 
 
+def assert_body_rejected(response: httpx.Response, detail: str) -> None:
+    """``response`` is a 422 validation error of the body, its detail saying ``detail``."""
+    assert response.status_code == 422, response.text
+    problem = response.json()
+    assert (problem["code"], problem["field"]) == ("VALIDATION_ERROR", "body")
+    assert detail in problem["detail"]
+
+
 @pytest.mark.anyio
 @pytest.mark.parametrize("path", ["/v1/plan", "/v1/robots/r1/navigate"])
 async def test_unparsable_json_bodies_are_documented_validation_errors(path: str) -> None:
@@ -112,11 +120,8 @@ async def test_unparsable_json_bodies_are_documented_validation_errors(path: str
         for content in UNPARSABLE:
             response = await http.post(path, content=content,
                                        headers={"content-type": "application/json"})
-            assert response.status_code == 422, (content[:20], response.text)
-            assert str(response.status_code) in operation["responses"]
-            problem = response.json()
-            assert (problem["code"], problem["field"]) == ("VALIDATION_ERROR", "body")
-            assert "cannot be parsed" in problem["detail"]
+            assert_body_rejected(response, "cannot be parsed")
+            assert "422" in operation["responses"]
 
 
 @pytest.mark.anyio
@@ -124,10 +129,7 @@ async def test_too_many_form_parts_are_a_validation_error() -> None:
     async with serving() as (_, http):
         response = await http.post("/v1/maps", files={"file": ("m.map", b"type octile\n")},
                                    data={"format": "map", "colour": "red"})
-        assert response.status_code == 422
-        problem = response.json()
-        assert (problem["code"], problem["field"]) == ("VALIDATION_ERROR", "body")
-        assert "Too many fields" in problem["detail"]
+        assert_body_rejected(response, "Too many fields")
 
 
 @pytest.mark.anyio
