@@ -24,14 +24,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from service.core import GridMap, Obstacle, RobotState, Twist
-from service.core.options import check_number
+from service.core.options import Checked
 
 from .geometry import circle_distance, obstacle_arrays, obstacles_at, square_distance
 from .movers import Mover, mover_distance
 
 
 @dataclass(frozen=True)
-class SimOptions:
+class SimOptions(Checked):
     """Simulated robot.
 
     radius: footprint radius [m].
@@ -48,6 +48,11 @@ class SimOptions:
     seed: seed of the noise RNG.
     """
 
+    POSITIVE = ("max_accel", "max_decel", "max_yaw_accel", "max_yaw_decel", "sim_dt",
+                "clearance_reach")
+    NON_NEGATIVE = ("radius", "max_speed", "max_reverse_speed", "max_yaw_rate",
+                    "linear_noise_std", "angular_noise_std", "latency")
+
     radius: float = 0.25
     max_speed: float = 0.5
     max_reverse_speed: float = 0.2
@@ -62,14 +67,6 @@ class SimOptions:
     latency: float = 0.0
     clearance_reach: float = 0.5
     seed: int = 0
-
-    def __post_init__(self) -> None:
-        for name in ("radius", "max_speed", "max_reverse_speed", "max_yaw_rate",
-                     "linear_noise_std", "angular_noise_std", "latency"):
-            check_number(self, name, positive=False)
-        for name in ("max_accel", "max_decel", "max_yaw_accel", "max_yaw_decel", "sim_dt",
-                     "clearance_reach"):
-            check_number(self, name, positive=True)
 
 
 @dataclass(frozen=True)
