@@ -20,6 +20,7 @@ from tests.test_search import (
     _hard_problem,
     assert_exact_on_a_random_map,
     assert_valid_path,
+    dijkstra_lengths,
     path_length,
     random_map,
 )
@@ -63,6 +64,35 @@ def test_weight_expands_fewer_nodes_on_a_random_map() -> None:
     start, goal = corner_endpoints(blocked)
     assert (jps_grid(blocked, start, goal, weight=1.5).expanded * 3
             < jps_grid(blocked, start, goal).expanded)
+
+
+def test_exact_when_jumps_outrun_the_bucket_ring() -> None:
+    """Open rows and columns far longer than the exact queue's ring (21 cells): jumps away from
+    the goal raise F by more than the ring covers and wait on its overflow; still optimal."""
+    blocked = np.zeros((160, 160), dtype=bool)
+    blocked[:150, 60] = True   # a long wall with a gap at the top
+    blocked[10:, 110] = True   # and one with a gap at the bottom
+    blocked[70:90, 20:40] = True
+    start, goal = (5, 5), (150, 5)
+    ref = dijkstra_lengths(blocked, start)
+    out = jps_grid(blocked, start, goal)
+    assert_valid_path(blocked, out.cells, start, goal)
+    assert path_length(out.cells) == pytest.approx(ref[goal[1], goal[0]], abs=1e-9)
+
+
+@pytest.mark.parametrize("density", [0.0, 0.1, 0.3, 0.4])
+def test_exact_with_a_tiny_ring(monkeypatch: pytest.MonkeyPatch, density: float) -> None:
+    """A ring of two buckets: nearly every push goes through the overflow list."""
+    import service.core.jps as jps_module
+
+    monkeypatch.setattr(jps_module, "_RING", 1 << 11)
+    for seed in range(5):
+        blocked = random_map(seed, (80, 90), density)
+        start, goal = corner_endpoints(blocked)
+        out = jps_grid(blocked, start, goal)
+        assert_valid_path(blocked, out.cells, start, goal)
+        assert path_length(out.cells) == pytest.approx(
+            path_length(astar_grid(blocked, start, goal).cells), abs=1e-9)
 
 
 def test_start_equals_goal_and_straight_lines() -> None:
