@@ -38,7 +38,7 @@ from service.core.dwa.window import reachable
 from service.core.nav.interventions import Interventions
 from service.core.nav.maps import refined
 from service.core.nav.navigator import FusionNavigator
-from service.core.nav.options import NavigatorOptions
+from service.core.nav.options import NavigatorOptions, reverse_limit
 from service.core.nav.planning import Delayed
 from service.core.nav.state import NavEvent
 from service.core.scenes import (
@@ -143,7 +143,7 @@ class RunOptions:
 def sim_options_for(dwa: DWAOptions, nav: NavigatorOptions, **overrides: Any) -> SimOptions:
     """A simulated robot matching the controller's limits (``overrides`` are SimOptions fields)."""
     base: dict[str, Any] = dict(radius=dwa.robot_radius, max_speed=dwa.max_speed,
-                max_reverse_speed=max(-dwa.min_speed, nav.backoff_speed),
+                max_reverse_speed=reverse_limit(dwa, nav),
                 max_yaw_rate=dwa.max_yaw_rate, max_accel=dwa.max_accel, max_decel=dwa.max_decel,
                 max_yaw_accel=dwa.max_yaw_accel, max_yaw_decel=dwa.max_yaw_decel)
     base.update(overrides)
@@ -198,7 +198,7 @@ def command_violations(outcome: Outcome, options: RunOptions | None = None,
     command (the first: of the start velocities) under the acceleration limits; empty when all
     are inside."""
     o = (options or RunOptions()).dwa
-    reverse = max(-o.min_speed, (options or RunOptions()).nav.backoff_speed)
+    reverse = reverse_limit(o, (options or RunOptions()).nav)
     bad = []
     prev_v, prev_w = outcome.trajectory[0, 4], outcome.trajectory[0, 5]
     for k, (v, w) in enumerate(outcome.commands):

@@ -292,7 +292,7 @@ class Tracker:
         coasting = claim >= 0  # the tracks in a merged cluster
         coasting[coasting] = merged[claim[coasting]]
         rows, cols = self._associate(c.centroid, t, merged, coasting)
-        better = ~self._fitted[rows] & c.fitted[cols]  # a fit after centroids
+        better = ~self._ever_fitted[rows] & c.fitted[cols]  # the first fit after centroids
         self._reanchor(rows[better], c.centroid[cols[better]])
         agree = self._agrees(rows, c.velocity[cols]) if has_velocity else np.zeros(len(rows), bool)
         var = o.position_std ** 2 + (c.extent[cols] - self._extents[rows, -1]) ** 2
@@ -383,10 +383,12 @@ class Tracker:
     def _reanchor(self, rows: np.ndarray, z: np.ndarray) -> None:
         """Move the tracks ``rows`` to the positions ``z`` ``(k, 2)`` (a measurement that
         changed kind, see the module docstring); the static ones start their velocity over."""
+        o = self.options
+        self._anchor[rows] += z - self._x[rows, :2]  # the jump is no travel
+        speed = np.hypot(self._x[rows, 2], self._x[rows, 3])
         self._x[rows, :2] = z
         self._xp[rows, :2] = z
-        restart = rows[~self._moving[rows]]
-        o = self.options
+        restart = rows[~self._moving[rows] & (speed <= o.moving_speed)]
         p = np.diag([o.position_std ** 2] * 2 + [o.initial_speed_std ** 2] * 2)
         for x, cov in ((self._x, self._p), (self._xp, self._pp)):
             x[restart, 2:] = 0.0

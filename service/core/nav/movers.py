@@ -16,13 +16,16 @@ Evading (:func:`escape`). Standing still is no safe state when a mover's predict
 through the robot: the mover does not avoid it. The navigator's last layer checks where the
 command leads (one period, then the hardest braking, then standing until ``evade_horizon``
 [s]); when a mover's predicted circle comes within ``robot_radius + margin`` of that, it looks
-for an escape among a few motions held over the horizon (forwards on arcs, turning away either
-side, backing up at ``backoff_speed``), ramped at the acceleration limits: clear of the map,
-the remembered and the static sensed returns, and of every mover's predicted circle by
-``robot_radius + margin``. The clearest escape (the largest least clearance to the movers,
-capped at ``clearance_cap``; ties: the one heading most towards the path) replaces the
-command, and the navigator resumes following once standing is safe again; without one it brakes
-and reports which track it cannot escape.
+for an escape among a few motions (forwards on arcs, turning away either side, backing up at
+``reverse`` [m/s]), each held over the horizon or for ``ESCAPE_HOLDS`` [s] and then braked to
+rest (a side step that stops in a refuge beside the mover's way: in a corridor no arc held for
+the whole horizon misses both the walls and a mover coming head-on), ramped at the acceleration
+limits: clear of the map, the remembered and the static sensed returns, and of every mover's
+predicted circle by ``robot_radius + margin``. The clearest escape (the largest least
+clearance to the movers, capped at ``clearance_cap``; ties: the shortest hold, then the one
+heading most towards the path) replaces the command; it is chosen anew at every step (a
+receding horizon), and the navigator resumes following once standing is safe again; without one
+it brakes and reports which track it cannot escape.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ..dwa import DWAOptions
 from ..grid import GridMap
@@ -38,6 +42,9 @@ from ..types import Obstacle, RobotState, Twist
 from .memory import ObstacleMemory
 
 EVADE_STEP = 0.1  # [s] between the points of an escape's prediction
+ESCAPE_HOLDS = tuple(0.25 * k for k in range(1, 12))  # [s] an escape's drive before braking
+ESCAPE_REACH = 2.0  # an escape is checked over this many evade horizons (ending in a refuge)
+ESCAPE_ROOM = 0.1  # [m] clearance to the movers beyond which escapes rank by their hold
 
 
 class MoverWatch:
@@ -95,6 +102,51 @@ class MoverWatch:
         return np.asarray((d - returns[:, 2:3] <= reach[None, :]).any(axis=1))
 
 
+def escape(state: RobotState, movers: np.ndarray, ids: np.ndarray, grid: GridMap,
+           static: np.ndarray, heading: float, o: DWAOptions, margin: float, horizon: float,
+           reverse: float) -> tuple[Twist | None, float]:
+    """The clearest escape (module docstring) and its least clearance [m] to the movers, or
+    ``(None, clearance of standing)`` when none is clear. ``static``: sensed circles ``(N, 3+)``
+    at rest; ``heading``: the path's bearing [rad]."""
+    need = o.robot_radius + margin
+    v, w, hold = _candidates(o, reverse, horizon)
+    t, x, y = _trajectories(state, v, w, hold, o, ESCAPE_REACH * horizon)
+    points = np.column_stack([x.ravel(), y.ravel()])
+    ok = grid.clearance_at(points).reshape(x.shape).min(axis=1) >= need
+    if len(static):
+        tree = cKDTree(static[:, :2])
+        k = min(len(static), 4)
+        d, i = tree.query(points, k=k, distance_upper_bound=need + float(static[:, 2].max()))
+        r = np.append(static[:, 2], 0.0)[i]  # i == len(static): none that near
+        ok &= (d - r).reshape(len(v), -1).min(axis=1) >= need
+    gap = _mover_gap(t, x, y, movers).min(axis=(1, 2))
+    ok &= gap >= need
+    if not ok.any():
+        t, x, y = _trajectories(state, np.zeros(1), np.zeros(1), np.full(1, math.inf), o,
+                                horizon)
+        return None, float(_mover_gap(t, x, y, movers).min())
+    score = np.minimum(gap, need + ESCAPE_ROOM)
+    towards = np.cos(np.remainder(state.theta + w * np.minimum(hold, horizon) - heading
+                                  + math.pi, math.tau) - math.pi)
+    best = max(np.flatnonzero(ok), key=lambda c: (score[c], -hold[c], towards[c]))
+    return Twist(float(v[best]), float(w[best])), float(gap[best])
+
+
+def _candidates(o: DWAOptions, reverse: float,
+                horizon: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Target velocities ``v, omega`` and holds [s] ``(C,)``: forwards at full and half speed
+    on five arcs, and backing up at ``reverse`` [m/s] straight and on two arcs, each held for
+    every one of ``ESCAPE_HOLDS`` shorter than ``horizon`` and for ever."""
+    turns = (-o.max_yaw_rate, -0.5 * o.max_yaw_rate, 0.0, 0.5 * o.max_yaw_rate, o.max_yaw_rate)
+    pairs = [(v, w) for v in (o.max_speed, 0.5 * o.max_speed) for w in turns]
+    if reverse > 0:
+        pairs += [(-reverse, w) for w in turns[::2]]
+    holds = [h for h in ESCAPE_HOLDS if h < horizon] + [math.inf]
+    v, w, hold = (np.array(c, dtype=float) for c in zip(*[(v, w, h) for v, w in pairs
+                                                          for h in holds], strict=True))
+    return v, w, hold
+
+
 def stop_hit(state: RobotState, command: Twist, movers: np.ndarray, ids: np.ndarray,
              o: DWAOptions, margin: float, horizon: float) -> tuple[int, float] | None:
     """The track id and time [s] of the first mover circle ``(K, 5)`` coming within
@@ -102,92 +154,52 @@ def stop_hit(state: RobotState, command: Twist, movers: np.ndarray, ids: np.ndar
     and standing until ``horizon`` [s]; ``None`` when none does."""
     if len(movers) == 0:
         return None
-    t, x, y = _trajectory(state, command.linear_x, command.angular_z, o, horizon, hold=o.dt)
-    gap = _mover_gap(t, x, y, movers)
-    need = o.robot_radius + margin
-    hit = gap < need
+    t, x, y = _trajectories(state, np.array([command.linear_x]), np.array([command.angular_z]),
+                            np.array([o.dt]), o, horizon)
+    hit = _mover_gap(t, x, y, movers)[0] < o.robot_radius + margin
     if not hit.any():
         return None
     k, j = np.unravel_index(np.argmax(hit), hit.shape)  # first time, then first mover
     return int(ids[j]), float(t[k])
 
 
-def escape(state: RobotState, movers: np.ndarray, ids: np.ndarray, grid: GridMap,
-           static: np.ndarray, heading: float, o: DWAOptions, margin: float, horizon: float,
-           backoff_speed: float) -> tuple[Twist | None, float]:
-    """The clearest escape (module docstring) and its least clearance [m] to the movers, or
-    ``(None, clearance of standing)`` when none is clear. ``static``: sensed circles ``(N, 3+)``
-    at rest; ``heading``: the path's bearing [rad]."""
-    need = o.robot_radius + margin
-    best: tuple[float, float, Twist] | None = None
-    for v, w in _candidates(o, backoff_speed):
-        t, x, y = _trajectory(state, v, w, o, horizon)
-        points = np.column_stack([x, y])
-        if np.any(grid.clearance_at(points) < need):
-            continue
-        if len(static) and np.any(np.hypot(x[:, None] - static[:, 0], y[:, None] - static[:, 1])
-                                  - static[:, 2] < need):
-            continue
-        gap = float(_mover_gap(t, x, y, movers).min())
-        if gap < need:
-            continue
-        score = min(gap, need + o.clearance_cap)
-        towards = math.cos(math.remainder(state.theta + w * horizon - heading, math.tau))
-        key = (score, towards)
-        if best is None or key > best[:2]:
-            best = (score, towards, Twist(v, w))
-    if best is None:
-        t, x, y = _trajectory(state, 0.0, 0.0, o, horizon)
-        return None, float(_mover_gap(t, x, y, movers).min())
-    return best[2], best[0]
-
-
-def _candidates(o: DWAOptions, backoff_speed: float) -> list[tuple[float, float]]:
-    """Target velocities ``(v, omega)``: forwards at full and half speed on five arcs, and
-    backing up straight and on two arcs."""
-    turns = (-o.max_yaw_rate, -0.5 * o.max_yaw_rate, 0.0, 0.5 * o.max_yaw_rate, o.max_yaw_rate)
-    out = [(v, w) for v in (o.max_speed, 0.5 * o.max_speed) for w in turns]
-    back = -max(backoff_speed, -o.min_speed)
-    if back < 0:
-        out += [(back, w) for w in turns[::2]]
-    return out
-
-
-def _trajectory(state: RobotState, v: float, w: float, o: DWAOptions, horizon: float,
-                hold: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Times ``(T,)`` and centres of the robot ramping at its acceleration limits towards
-    ``(v, w)`` (held for ``hold`` [s] and then braked to rest, when given) until ``horizon``."""
+def _trajectories(state: RobotState, v: np.ndarray, w: np.ndarray, hold: np.ndarray,
+                  o: DWAOptions, horizon: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Times ``(T,)`` and centres ``(C, T)`` of the robot ramping at its acceleration limits
+    towards each ``(v, w)`` ``(C,)``, held for ``hold`` [s] and then braked to rest, until
+    ``horizon`` [s]."""
     t = EVADE_STEP * np.arange(0, math.ceil(horizon / EVADE_STEP - 1e-9) + 1)
-    hold = math.inf if hold is None else hold
-    vs = _profile(state.v, v, o.max_accel, o.max_decel, t, hold)
-    ws = _profile(state.omega, w, o.max_yaw_accel, o.max_yaw_decel, t, hold)
+    vs = _profile(state.v, v[:, None], o.max_accel, o.max_decel, t, hold[:, None])
+    ws = _profile(state.omega, w[:, None], o.max_yaw_accel, o.max_yaw_decel, t, hold[:, None])
     h = EVADE_STEP
-    theta = state.theta + np.concatenate([[0.0], np.cumsum(0.5 * (ws[1:] + ws[:-1]) * h)])
-    mid = 0.5 * (theta[1:] + theta[:-1])
-    step = 0.5 * (vs[1:] + vs[:-1]) * h
-    x = state.x + np.concatenate([[0.0], np.cumsum(step * np.cos(mid))])
-    y = state.y + np.concatenate([[0.0], np.cumsum(step * np.sin(mid))])
+    zero = np.zeros((len(v), 1))
+    theta = state.theta + np.hstack([zero, np.cumsum(0.5 * (ws[:, 1:] + ws[:, :-1]) * h, axis=1)])
+    mid = 0.5 * (theta[:, 1:] + theta[:, :-1])
+    step = 0.5 * (vs[:, 1:] + vs[:, :-1]) * h
+    x = state.x + np.hstack([zero, np.cumsum(step * np.cos(mid), axis=1)])
+    y = state.y + np.hstack([zero, np.cumsum(step * np.sin(mid), axis=1)])
     return t, x, y
 
 
-def _profile(c: float, target: float, accel: float, decel: float, t: np.ndarray,
-             hold: float) -> np.ndarray:
-    """Velocity at times ``t`` ramping from ``c`` to ``target`` until ``hold``, then to 0."""
-    def towards(start: np.ndarray | float, goal: float, dt: np.ndarray) -> np.ndarray:
+def _profile(c: float, target: np.ndarray, accel: float, decel: float, t: np.ndarray,
+             hold: np.ndarray) -> np.ndarray:
+    """Velocities ``(C, T)`` at times ``t`` ramping from ``c`` to each ``target`` ``(C, 1)``
+    until its ``hold`` ``(C, 1)``, then to 0."""
+    def towards(start: np.ndarray | float, goal: np.ndarray | float,
+                dt: np.ndarray) -> np.ndarray:
         rate = np.where(np.abs(goal) >= np.abs(start), accel, decel)
         return np.asarray(start + np.clip(goal - start, -rate * dt, rate * dt))
 
-    first = towards(c, target, np.minimum(t, hold))
-    if not math.isfinite(hold):
-        return first
-    at_hold = float(towards(c, target, np.array([hold]))[0])
-    after = np.maximum(t - hold, 0.0)
-    return np.where(t <= hold, first, towards(at_hold, 0.0, after))
+    at = np.minimum(t[None, :], hold)
+    first = towards(c, target, at)
+    at_hold = towards(c, target, np.where(np.isfinite(hold), hold, 0.0))
+    after = np.maximum(t[None, :] - hold, 0.0)
+    return np.where(t[None, :] <= hold, first, towards(at_hold, 0.0, after))
 
 
 def _mover_gap(t: np.ndarray, x: np.ndarray, y: np.ndarray, movers: np.ndarray) -> np.ndarray:
-    """Distance ``(T, K)`` [m] from the robot's centres at times ``t`` to each mover's surface,
-    the movers ``(K, 5)`` moved at their velocities."""
-    mx = movers[None, :, 0] + movers[None, :, 3] * t[:, None]
-    my = movers[None, :, 1] + movers[None, :, 4] * t[:, None]
-    return np.asarray(np.hypot(x[:, None] - mx, y[:, None] - my) - movers[None, :, 2])
+    """Distance ``(C, T, K)`` [m] from the robot's centres ``(C, T)`` at times ``t`` ``(T,)``
+    to each mover's surface, the movers ``(K, 5)`` moved at their velocities."""
+    mx = movers[None, None, :, 0] + movers[None, None, :, 3] * t[None, :, None]
+    my = movers[None, None, :, 1] + movers[None, None, :, 4] * t[None, :, None]
+    return np.asarray(np.hypot(x[..., None] - mx, y[..., None] - my) - movers[None, None, :, 2])

@@ -59,7 +59,7 @@ from .maps import ControlMaps, refined
 from .memory import ObstacleMemory
 from .motion import brake, ramp, turn_rate, wrap
 from .movers import MoverWatch, escape, stop_hit
-from .options import NavigatorOptions
+from .options import NavigatorOptions, reverse_limit
 from .planning import Inline, JobKind, Pending, PlanJob, PlanPool
 from .recovery import Recovery, sequence, takes_shortcut
 from .sensing import NO_SENSOR_WARNING, Freshness, Sensing, SensorWatch
@@ -681,7 +681,7 @@ class FusionNavigator:
         static = np.vstack([still[:, :3], remembered])
         heading = self.path_heading(state) if self.route is not None else state.theta
         target, gap = escape(state, movers, ids, self.control_grid, static, heading, o, margin,
-                             horizon, self.options.backoff_speed)
+                             horizon, reverse_limit(o, self.options))
         if target is None:
             self._intervened(now, EventKind.NO_ESCAPE,
                              f"track {track} would reach the robot in {contact:.1f} s and no "

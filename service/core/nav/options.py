@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
+from ..dwa import DWAOptions
 from ..errors import InvalidOptions
 from ..options import check_number
 from ..planners import PLANNERS
@@ -68,6 +69,11 @@ class NavigatorOptions:
         against the movers' predicted sweep, and escapes are predicted (:mod:`.movers`).
     mover_margin [m]: how much wider a berth the controller, the guard and the escapes give a
         moving track than its radius (it may turn towards the robot).
+    evade_reverse_speed [m/s]: the fastest an escape backs up (0: escapes never reverse), also
+        when DWA's ``min_speed`` is 0: DWA itself never reverses then, but a robot backed into
+        by a mover must get away faster than the recovery's ``backoff_speed``. The robot's
+        reverse limit is :func:`reverse_limit`; a robot that cannot reverse sets both this
+        and ``backoff_speed`` to 0.
     """
 
     planner: str = "improved_astar"
@@ -102,6 +108,7 @@ class NavigatorOptions:
     tracking: bool = True
     evade_horizon: float | None = 3.0
     mover_margin: float = 0.15
+    evade_reverse_speed: float = 0.3
 
     def __post_init__(self) -> None:
         if self.sensing not in tuple(Sensing):
@@ -124,3 +131,10 @@ class NavigatorOptions:
             raise InvalidOptions(f"sensor_lost_timeout ({self.sensor_lost_timeout} s) must exceed "
                                  f"sensor_timeout ({self.sensor_timeout} s)",
                                  field="sensor_lost_timeout", value=self.sensor_lost_timeout)
+
+
+def reverse_limit(dwa: DWAOptions, nav: NavigatorOptions) -> float:
+    """The fastest the navigator backs up [m/s, >= 0]: DWA's own reversing (``-min_speed``),
+    the recovery's back-up and, when it evades movers, an escape's."""
+    evade = nav.evade_reverse_speed if nav.tracking and nav.evade_horizon is not None else 0.0
+    return max(-dwa.min_speed, nav.backoff_speed, evade)
