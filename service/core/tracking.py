@@ -272,7 +272,8 @@ class Tracker:
         self._extents = np.zeros((0, o.extent_memory))
         self._moving = np.zeros(0, dtype=bool)
         self._since = np.zeros(0)  # when the speed last crossed to the other side of the class
-        self._anchor = np.zeros((0, 2))  # a static track's position when it was last slow
+        self._anchor = np.zeros((0, 2))  # a static track's measured position when last slow
+        self._z = np.zeros((0, 2))  # each track's last measured position
         self._seen = np.zeros(0)
         self._fitted = np.zeros(0, dtype=bool)  # whether the last measurement was a fitted centre
         self._ever_fitted = np.zeros(0, dtype=bool)
@@ -309,7 +310,11 @@ class Tracker:
         self._xp[rows], self._pp[rows] = self._correct(self._xp[rows], self._pp[rows],
                                                        c.centroid[cols], var, None)
         self._extents[rows] = np.column_stack([self._extents[rows, 1:], c.extent[cols]])
+        back = rows[~self._moving[rows] & (t - self._seen[rows] > 0.5 * o.confirm_time)]
+        self._since[back] = t  # re-acquired after a gap: its motion must show anew
+        self._anchor[back] = c.centroid[cols][np.isin(rows, back)]
         self._seen[rows] = t
+        self._z[rows] = c.centroid[cols]
         self._seen[coasting] = t
         new = np.setdiff1d(np.flatnonzero(~merged), cols)
         track_of_cluster = np.full(len(c.extent), -1, dtype=np.int64)
@@ -384,7 +389,8 @@ class Tracker:
         """Move the tracks ``rows`` to the positions ``z`` ``(k, 2)`` (a measurement that
         changed kind, see the module docstring); the static ones start their velocity over."""
         o = self.options
-        self._anchor[rows] += z - self._x[rows, :2]  # the jump is no travel
+        self._anchor[rows] += z - self._z[rows]  # the change of kind is no travel
+        self._z[rows] = z
         speed = np.hypot(self._x[rows, 2], self._x[rows, 3])
         self._x[rows, :2] = z
         self._xp[rows, :2] = z
@@ -394,7 +400,7 @@ class Tracker:
             x[restart, 2:] = 0.0
             cov[restart] = p
         self._since[restart] = self._t
-        self._anchor[restart] = self._x[restart, :2]
+        self._anchor[restart] = z[~self._moving[rows] & (speed <= o.moving_speed)]
 
     def _agrees(self, rows: np.ndarray, z_vel: np.ndarray) -> np.ndarray:
         """Whether each reported velocity passes the ``velocity_gate`` of its track's
@@ -450,6 +456,7 @@ class Tracker:
         self._moving = np.concatenate([self._moving, np.zeros(k, dtype=bool)])
         self._since = np.concatenate([self._since, np.full(k, t)])
         self._anchor = np.vstack([self._anchor, centroid])
+        self._z = np.vstack([self._z, centroid])
         self._seen = np.concatenate([self._seen, np.full(k, t)])
 
     def _classify(self, t: float, matched: np.ndarray) -> None:
@@ -465,21 +472,22 @@ class Tracker:
         self._since[crossing] = t
         held = t - self._since
         resting = ~self._moving & ~fast
-        self._anchor[resting] = self._x[resting, :2]
-        travelled = np.hypot(*(self._x[:, :2] - self._anchor).T)
+        self._anchor[resting] = self._z[resting]
+        travelled = np.einsum("ki,ki->k", self._z - self._anchor, self._x[:, 2:]) \
+            / np.maximum(speed, 1e-9)  # measured, along the estimated velocity
         was = self._moving
         self._moving = np.where(was, ~(slow & (held >= o.release_time)),
                                 fast & (held >= o.confirm_time) & (travelled >= o.moving_distance))
         self._moving &= ~wide
         stopped = was & ~self._moving
-        self._anchor[stopped] = self._x[stopped, :2]
+        self._anchor[stopped] = self._z[stopped]
 
     def _drop(self, keep: np.ndarray) -> None:
         self._id, self._x, self._p = self._id[keep], self._x[keep], self._p[keep]
         self._xp, self._pp = self._xp[keep], self._pp[keep]
         self._extents, self._moving = self._extents[keep], self._moving[keep]
         self._since, self._seen = self._since[keep], self._seen[keep]
-        self._anchor = self._anchor[keep]
+        self._anchor, self._z = self._anchor[keep], self._z[keep]
         self._fitted, self._ever_fitted = self._fitted[keep], self._ever_fitted[keep]
 
     def _tracks(self, track_of: np.ndarray) -> Tracks:
