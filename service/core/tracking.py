@@ -4,7 +4,8 @@ map frame, e.g. the returns of a LiDAR), after the obstacle trackers Nav2 users 
 One :meth:`Tracker.update` per report, all in arrays:
 
 1. Cluster: returns whose circles come within ``cluster_gap`` [m] of each other belong to one
-   cluster (connected components of a k-d tree's pair query, by union-find). A cluster's measured
+   cluster (connected components by union-find over the pairs of a grid hash of cells as wide as
+   the reach, one numba kernel). A cluster's measured
    position is the centre of the circle fitted to its returns (Kasa's algebraic least squares),
    which stays put as the robot walks round a round obstacle, where the centroid of the side it
    sees would follow it; when that fit is not a small circle seen well (fewer than ``fit_returns``
@@ -57,7 +58,6 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numba import njit
 from scipy.optimize import linear_sum_assignment
-from scipy.spatial import cKDTree
 
 from .errors import InvalidOptions
 
@@ -130,7 +130,6 @@ class Clusters:
     extent: np.ndarray
     velocity: np.ndarray
     fitted: np.ndarray
-    tree: cKDTree | None = None
 
 
 def cluster(returns: np.ndarray, gap: float, max_radius: float = math.inf,
@@ -143,14 +142,8 @@ def cluster(returns: np.ndarray, gap: float, max_radius: float = math.inf,
         return Clusters(np.zeros(0, dtype=np.int64), np.zeros((0, 2)), np.zeros(0),
                         np.zeros((0, 2)), np.zeros(0, dtype=bool))
     xy, r = returns[:, :2], returns[:, 2]
-    tree = cKDTree(xy)
-    pairs = tree.query_pairs(gap + 2.0 * float(r.max()), output_type="ndarray")
-    if len(pairs):
-        i, j = pairs[:, 0], pairs[:, 1]
-        near = np.hypot(*(xy[i] - xy[j]).T) - r[i] - r[j] <= gap
-        k, label = _components(n, i[near], j[near])
-    else:
-        k, label = n, np.arange(n)
+    k, label = _components(np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]),
+                           np.ascontiguousarray(r), gap, gap + 2.0 * float(r.max()))
     count = np.bincount(label, minlength=k)
     centroid = np.column_stack([np.bincount(label, xy[:, 0], k),
                                 np.bincount(label, xy[:, 1], k)]) / count[:, None]
@@ -165,24 +158,43 @@ def cluster(returns: np.ndarray, gap: float, max_radius: float = math.inf,
     fitted = np.isfinite(radius)
     centroid[fitted] += centre[fitted]
     extent[fitted] = radius[fitted]
-    return Clusters(label, centroid, extent, velocity, fitted, tree)
+    return Clusters(label, centroid, extent, velocity, fitted)
 
 
 @njit(cache=True)
-def _components(n: int, i: np.ndarray, j: np.ndarray) -> tuple[int, np.ndarray]:
-    """Connected components of ``n`` nodes joined by the edges ``i[e] - j[e]`` (union-find with
-    path halving): their number and each node's label, numbered in order of first node."""
+def _components(x: np.ndarray, y: np.ndarray, r: np.ndarray, gap: float,
+                reach: float) -> tuple[int, np.ndarray]:
+    """Connected components of the circles ``(x, y, r)`` joined where their surfaces come
+    within ``gap`` [m] (``reach``: the largest centre distance that can, the cell size of the
+    grid hash that finds the pairs; union-find with path halving): their number and each
+    circle's label, numbered in order of first circle."""
+    n = x.size
+    cx = np.floor((x - x.min()) / reach).astype(np.int64)
+    cy = np.floor((y - y.min()) / reach).astype(np.int64)
+    rows = cy.max() + 3
+    key = (cx + 1) * rows + cy + 1
+    order = np.argsort(key)
+    sorted_key = key[order]
     parent = np.arange(n)
-    for e in range(i.size):
-        a, b = i[e], j[e]
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        while parent[b] != b:
-            parent[b] = parent[parent[b]]
-            b = parent[b]
-        if a != b:
-            parent[max(a, b)] = min(a, b)
+    for a in range(n):
+        for dx in (-1, 0, 1):
+            for dy in (-1, 0, 1):
+                cell = key[a] + dx * rows + dy
+                lo = np.searchsorted(sorted_key, cell)
+                hi = np.searchsorted(sorted_key, cell, side="right")
+                for s in range(lo, hi):
+                    b = order[s]
+                    if b <= a or math.hypot(x[a] - x[b], y[a] - y[b]) - r[a] - r[b] > gap:
+                        continue
+                    u, v = a, b
+                    while parent[u] != u:
+                        parent[u] = parent[parent[u]]
+                        u = parent[u]
+                    while parent[v] != v:
+                        parent[v] = parent[parent[v]]
+                        v = parent[v]
+                    if u != v:
+                        parent[max(u, v)] = min(u, v)
     label = np.empty(n, dtype=np.int64)
     k = 0
     for v in range(n):
@@ -359,9 +371,12 @@ class Tracker:
         ``cluster_gap``."""
         merged = np.zeros(len(c.extent), dtype=bool)
         claim = np.full(len(self._id), -1, dtype=np.int64)
-        if len(self._id) == 0 or c.tree is None:
+        if len(self._id) == 0 or len(returns) == 0:
             return merged, claim
-        d, nearest = c.tree.query(self._x[:, :2])
+        d = np.hypot(self._x[:, None, 0] - returns[None, :, 0],
+                     self._x[:, None, 1] - returns[None, :, 1])
+        nearest = np.argmin(d, axis=1)
+        d = d[np.arange(len(nearest)), nearest]
         near = d - returns[nearest, 2] <= self._extents.max(axis=1) + self.options.cluster_gap
         claim[near] = c.label[nearest[near]]
         merged = np.bincount(claim[near], minlength=len(c.extent)) >= 2
