@@ -11,7 +11,7 @@ from service.core.dwa import DWAOptions
 from service.core.nav.codes import EventKind
 from service.core.nav.guard import stops_clear
 from service.core.nav.navigator import FusionNavigator
-from service.core.nav.options import NavigatorOptions
+from service.core.nav.options import NavigatorOptions, reverse_limit
 from service.offline import RunOptions, run_simulation, sim_options_for
 from service.sim import DiffDriveSim, RangeSensor, SensorOptions, through
 
@@ -81,6 +81,40 @@ def test_no_escape_brakes_and_names_the_track():
     assert blocked and "track" in blocked[0].message
     assert sim.collision is not None and sim.collision.what == "mover"
     assert abs(sim.state.v) < 1e-9
+
+
+def corridor() -> GridMap:
+    """A corridor 2 m wide along y = 5 m, from x = 0.5 to 9.5 m."""
+    data = np.full((200, 200), 100, np.int8)
+    data[80:120, 10:190] = 0
+    return GridMap(data, 0.05)
+
+
+@pytest.mark.parametrize("velocities", [False, True])
+def test_a_standing_robot_steps_aside_from_a_head_on_mover_in_a_corridor(velocities):
+    """A mover coming head-on along the middle of a corridor: backing up only postpones the
+    contact (the mover is faster); the escape steps to the side wall and stands there, clear of
+    the mover's way, until it has passed."""
+    mover = through([(9.0, 5.0), (0.8, 5.0)], 0.4, 0.25, start=2.0)
+    events, commands, sim, _ = held_run(corridor(), (4.0, 5.0, 0.0), mover, NavigatorOptions(),
+                                        velocities, seconds=25.0)
+    assert sim.collision is None
+    assert sim.time >= 24.9  # the mover has reached the far end, past the robot
+    assert any(e.kind is EventKind.EVADE for e in events)
+    assert not any(e.kind is EventKind.NO_ESCAPE for e in events)
+    assert abs(sim.state.y - 5.0) >= 0.45  # stood beside the mover's way, not in it
+    assert commands[:, 0].min() >= -reverse_limit(DWA, NavigatorOptions()) - 1e-9
+
+
+def test_escapes_reverse_only_within_the_declared_limit():
+    """A robot that cannot reverse (no back-up, no reversing escape) is never commanded
+    backwards, even with a mover coming at its front."""
+    nav = NavigatorOptions(backoff_speed=0.0, evade_reverse_speed=0.0)
+    assert reverse_limit(DWA, nav) == 0.0
+    assert reverse_limit(DWA, NavigatorOptions()) == 0.3
+    mover = through([(8.0, 5.0), (0.5, 5.0)], 0.4, 0.25)
+    _, commands, _, _ = held_run(open_room(), (5.0, 5.0, 0.0), mover, nav, velocities=True)
+    assert commands[:, 0].min() >= 0.0
 
 
 def test_guard_checks_moving_circles_where_they_will_be():

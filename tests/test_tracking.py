@@ -138,6 +138,50 @@ def test_static_obstacles_seen_by_a_moving_lidar_are_never_moving_long():
     assert longest <= 0.5
 
 
+def test_a_static_obstacle_re_acquired_elsewhere_is_not_moving():
+    """A pillar (10, 2) of radius 0.4 m at the edge of the sensor's reach: a few returns on one
+    side, unseen for 0.9 s, then a few on its other side 0.6 m away, sliding round it as the
+    view changes, then all of its near half: it never turns moving (its estimate jumped)."""
+    tracker = Tracker()
+    near = np.array([(9.7, 1.75, 0.02, 0.0, 0.0), (9.72, 1.8, 0.02, 0.0, 0.0)])
+    moving = []
+    for k in range(40):
+        if k < 3:
+            returns = near
+        elif k < 12:
+            returns = np.zeros((0, 5))
+        elif k < 17:
+            returns = np.array([(10.08 - 0.06 * (k - 12), 2.38, 0.02, 0.0, 0.0),
+                                (10.04 - 0.06 * (k - 12), 2.4, 0.02, 0.0, 0.0)])
+        else:
+            returns = arc_returns((10.0, 2.0), 0.4, viewer=(10.0, 9.0))
+        moving.append(bool(tracker.update(returns, k * DT).moving.any()))
+    assert not any(moving)
+
+
+def test_clusters_match_the_pairwise_rule():
+    """The grid-hash kernel joins exactly the returns whose circles come within the gap
+    (checked against every pair, by a flood fill)."""
+    rng = np.random.default_rng(3)
+    returns = np.column_stack([rng.uniform(0, 6, (400, 2)), rng.uniform(0.01, 0.06, 400),
+                               np.zeros((400, 2))])
+    c = cluster(returns, 0.2)
+    xy, r = returns[:, :2], returns[:, 2]
+    near = np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1)) - r[:, None] - r[None] <= 0.2
+    label = np.full(len(xy), -1)
+    for seed in range(len(xy)):
+        if label[seed] >= 0:
+            continue
+        label[seed], todo = seed, [seed]
+        while todo:
+            i = todo.pop()
+            for j in np.flatnonzero(near[i] & (label < 0)):
+                label[j] = seed
+                todo.append(j)
+    same = c.label[:, None] == c.label[None]
+    assert np.array_equal(same, label[:, None] == label[None])
+
+
 def test_options_are_checked():
     with pytest.raises(InvalidOptions) as err:
         TrackerOptions(static_speed=0.3, moving_speed=0.2)
