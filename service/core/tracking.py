@@ -5,20 +5,20 @@ One :meth:`Tracker.update` per report, all in arrays:
 
 1. Cluster: returns whose circles come within ``cluster_gap`` [m] of each other belong to one
    cluster (connected components by union-find over the pairs of a grid hash of cells as wide as
-   the reach, one numba kernel). A cluster's measured
-   position is the centre of the circle fitted to its returns (Kasa's algebraic least squares),
-   which stays put as the robot walks round a round obstacle, where the centroid of the side it
-   sees would follow it; when that fit is not a small circle seen well (fewer than ``fit_returns``
-   returns, a radius above ``max_mover_extent``, or returns less deep than ``fit_depth``: the
-   standard deviation across the cluster's main axis, which a short or straight row of noisy
-   returns lacks) the centroid is used instead. Its extent is the fitted radius, or the radius of
-   the circle about the centroid that covers the returns' circles. A track measured by centroids
-   whose cluster gets a fit is moved to the fitted centre, so the step between the two points is
-   not taken for motion (a moving track keeps its velocity, a static one starts its velocity over:
-   the centroid's drift as more of an obstacle came into view was no motion either; likewise
-   whenever a fit follows centroids). A centroid is the less certain the less of the track's radius
-   its cluster covers (partly hidden), and by half the radius more once the track has had fits (it
-   lies on the side the sensor sees).
+   the reach, one numba kernel). A cluster's measured position is the centre of the circle fitted
+   to its returns (Kasa's algebraic least squares), which stays put as the robot walks round a
+   round obstacle, where the centroid of the side it sees would follow it; when that fit is not a
+   small circle seen well (fewer than ``fit_returns`` returns, a radius above ``max_mover_extent``,
+   or returns less deep than ``fit_depth``: the standard deviation across the cluster's main axis,
+   which a short or straight row of noisy returns lacks) the centroid is used instead. Its extent
+   is the fitted radius, or the radius of the circle about the centroid that covers the returns'
+   circles. A track measured by centroids whose cluster gets a fit is moved to the fitted centre,
+   so the step between the two points is not taken for motion (a moving or fast track keeps its
+   velocity, a slow one starts its velocity over: the centroid's drift as more of an obstacle came
+   into view was no motion either). This is done at a track's first fit only: a mover seen head-on
+   gets fits and centroids by turns, and starting over at each would never let it turn moving. A
+   centroid is the less certain the less of the track's radius its cluster covers (partly hidden),
+   and by half the radius more once the track has had fits (it lies on the side the sensor sees).
 2. Associate: every track is predicted to the report's time and the clusters are assigned to the
    tracks by the smallest total centroid distance (``scipy.optimize.linear_sum_assignment``), a
    pair farther apart than ``gate`` [m] (plus the distance the track's speed covers since it was
@@ -38,12 +38,15 @@ One :meth:`Tracker.update` per report, all in arrays:
    reported velocity that disagrees with that one's (squared Mahalanobis distance above
    ``velocity_gate``) is left out of the update, so the positions overrule a report that lies.
 4. Classify with hysteresis: a track turns *moving* once its estimated speed has stayed above
-   ``moving_speed`` [m/s] (and above twice its standard deviation) for ``confirm_time`` [s] and it
-   has gone ``moving_distance`` [m] from where it was last slow (a standing obstacle's estimate
-   wanders less: its visible side changes, it is partly hidden), and *static* again once it has
-   stayed below ``static_speed`` for ``release_time``. A track whose radius exceeds
-   ``max_mover_extent`` [m] is a structure (a wall the map does not have, seen from another side as
-   the robot moves) and is never moving.
+   ``moving_speed`` [m/s] (and above twice its standard deviation) for ``confirm_time`` [s] and its
+   measured position has gone ``moving_distance`` [m] along its estimated velocity from where it
+   was measured last slow (a standing obstacle's estimate wanders less: its visible side changes,
+   it is partly hidden; and what it shows does not keep going one way). A static track re-acquired
+   after more than ``confirm_time / 2`` unseen shows its motion anew from there (a pillar at the
+   edge of the sensor's reach, seen again from another side, jumps without moving). A track turns
+   *static* again once it has stayed below ``static_speed`` for ``release_time``. A track whose
+   radius exceeds ``max_mover_extent`` [m] is a structure (a wall the map does not have, seen from
+   another side as the robot moves) and is never moving.
 
 Choices: ids are integers counting up from 0 per tracker; a track's ``radius`` is the largest
 extent of its last ``extent_memory`` clusters (a mover seen from one side shows a smaller arc

@@ -21,11 +21,12 @@ for an escape among a few motions (forwards on arcs, turning away either side, b
 rest (a side step that stops in a refuge beside the mover's way: in a corridor no arc held for
 the whole horizon misses both the walls and a mover coming head-on), ramped at the acceleration
 limits: clear of the map, the remembered and the static sensed returns, and of every mover's
-predicted circle by ``robot_radius + margin``. The clearest escape (the largest least
-clearance to the movers, capped at ``clearance_cap``; ties: the shortest hold, then the one
-heading most towards the path) replaces the command; it is chosen anew at every step (a
-receding horizon), and the navigator resumes following once standing is safe again; without one
-it brakes and reports which track it cannot escape.
+predicted circle by ``robot_radius + margin``, over ``ESCAPE_REACH`` evade horizons (so that
+it ends in a refuge rather than backing away from something faster). The clearest escape (the
+largest least clearance to the movers, capped at ``ESCAPE_ROOM`` to spare; ties: the shortest
+hold, then the one heading most towards the path) replaces the command; it is chosen anew at
+every step (a receding horizon), and the navigator resumes following once standing is safe
+again; without one it brakes and reports which track it cannot escape.
 """
 
 from __future__ import annotations
