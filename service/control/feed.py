@@ -31,6 +31,8 @@ from typing import TYPE_CHECKING
 
 from schemas.live import LiveFrame, LiveLimits, LivePose, LiveRobot
 
+from .background import Background
+
 if TYPE_CHECKING:
     from service.core import GridMap
 
@@ -119,21 +121,15 @@ class LiveFeed:
         self._subscribers: list[Subscription] = []
         self._sinks: list[Sink] = []
         self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        self._worker = Background(self._run, "live-feed")
 
     # ------------------------------------------------------------------ life
     def start(self) -> LiveFeed:
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name="live-feed", daemon=True)
-        self._thread.start()
+        self._worker.start()
         return self
 
     def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(5)
-            self._thread = None
+        self._worker.stop()
 
     # ------------------------------------------------------------------ consumers
     def subscribe(self, size: int = 4) -> Subscription:
@@ -208,7 +204,7 @@ class LiveFeed:
 
     def _run(self) -> None:
         deadline = time.monotonic()
-        while not self._stop.wait(max(0.0, deadline - time.monotonic())):
+        while not self._worker.stopping.wait(max(0.0, deadline - time.monotonic())):
             deadline = max(deadline + self.period, time.monotonic() - self.period)
             with self._lock:
                 subscribers, sinks = list(self._subscribers), list(self._sinks)

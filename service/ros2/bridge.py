@@ -45,6 +45,7 @@ from link.config import Declared
 from link.keys import KeySpace
 from link.ros2 import encode_twist, encode_twist_stamped
 from schemas.robot import LinkFault, VelocityCommand
+from service.control.background import Background
 from service.control.registry import RobotRecord, RobotRegistry
 
 from .options import CommandType, Localisation, Ros2Robot, Ros2Robots
@@ -92,8 +93,7 @@ class Ros2Bridge:
         """(robot id, topic, reason) -> messages not used."""
         self._count_lock = threading.Lock()
         self._declared: list[Declared] = []
-        self._stop = threading.Event()
-        self._watch: threading.Thread | None = None
+        self._watch = Background(self._watch_liveliness, "ros2-liveliness")
 
     def last_rejection(self, robot_id: str) -> str | None:
         """Why the robot's latest refused message was refused (``None``: none so far)."""
@@ -118,17 +118,11 @@ class Ros2Bridge:
             log.info("ROS 2 robot %s on keys %s (localisation %s, commands %s on %s)",
                      cfg.robot_id, f"{cfg.ns}/*" if cfg.ns else "*",
                      cfg.localisation.value, cfg.command.value, cfg.key("cmd_vel"))
-        self._stop.clear()
-        self._watch = threading.Thread(target=self._watch_liveliness, name="ros2-liveliness",
-                                       daemon=True)
         self._watch.start()
         return self
 
     def close(self) -> None:
-        self._stop.set()
-        if self._watch is not None:
-            self._watch.join(5)
-            self._watch = None
+        self._watch.stop()
         for entity in reversed(self._declared):
             entity.undeclare()
         self._declared = []
@@ -198,7 +192,7 @@ class Ros2Bridge:
                  else f"silent (no usable odometry for {self.liveliness_timeout} s)")
 
     def _watch_liveliness(self) -> None:
-        while not self._stop.wait(min(0.25, self.liveliness_timeout / 2)):
+        while not self._watch.stopping.wait(min(0.25, self.liveliness_timeout / 2)):
             now = self.clock()
             for rid, robot in self._robots.items():
                 rec = self.registry.get(rid)
