@@ -394,17 +394,31 @@ def auth_headers(token: str | None) -> dict[str, str]:
 
 
 # --------------------------------------------------------------------------- clients
-class PlannerClient:
-    """Synchronous client. Use as a context manager or call :meth:`close`."""
+H = TypeVar("H", httpx.Client, httpx.AsyncClient)
+Tr = TypeVar("Tr", httpx.BaseTransport, httpx.AsyncBaseTransport)
 
-    def __init__(self, base_url: str = DEFAULT_URL, *,
-                 transport: httpx.BaseTransport | None = None,
-                 http: httpx.Client | None = None, timeout: float = 60.0,
+
+class _Client(Generic[H, Tr]):
+    """What both clients are made of: ``base_url``, an injectable ``transport``, or a whole
+    ``http`` client of the caller's (then not closed with this one), ``timeout`` [s] and the
+    bearer ``token`` (default ``$FUSIONNAV_TOKEN``). A subclass names its ``_HTTP`` class,
+    called with ``base_url``, ``transport`` and ``timeout``."""
+
+    _HTTP: Callable[..., H]
+
+    def __init__(self, base_url: str = DEFAULT_URL, *, transport: Tr | None = None,
+                 http: H | None = None, timeout: float = 60.0,
                  token: str | None = None) -> None:
         self._owns = http is None
-        self._http = http if http is not None else httpx.Client(
+        self._http: H = http if http is not None else self._HTTP(
             base_url=base_url, transport=transport, timeout=timeout)
         self._auth = auth_headers(token)
+
+
+class PlannerClient(_Client[httpx.Client, httpx.BaseTransport]):
+    """Synchronous client. Use as a context manager or call :meth:`close`."""
+
+    _HTTP = httpx.Client
 
     def _run(self, call: _Call[T]) -> T:
         try:
@@ -515,17 +529,10 @@ class PlannerClient:
             time.sleep(follower.pause(poll_interval))
 
 
-class AsyncPlannerClient:
+class AsyncPlannerClient(_Client[httpx.AsyncClient, httpx.AsyncBaseTransport]):
     """Asynchronous client with the methods of :class:`PlannerClient`, awaited."""
 
-    def __init__(self, base_url: str = DEFAULT_URL, *,
-                 transport: httpx.AsyncBaseTransport | None = None,
-                 http: httpx.AsyncClient | None = None, timeout: float = 60.0,
-                 token: str | None = None) -> None:
-        self._owns = http is None
-        self._http = http if http is not None else httpx.AsyncClient(
-            base_url=base_url, transport=transport, timeout=timeout)
-        self._auth = auth_headers(token)
+    _HTTP = httpx.AsyncClient
 
     async def _run(self, call: _Call[T]) -> T:
         try:
