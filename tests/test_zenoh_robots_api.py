@@ -52,6 +52,12 @@ class ScriptedRobot:
         self._thread.join()
         self.link.close()
 
+    def __enter__(self) -> ScriptedRobot:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
 
 @contextlib.contextmanager
 def app_client(settings: Settings) -> Iterator[PlannerClient]:
@@ -116,19 +122,15 @@ def test_unknown_robot_is_404(api, map_id) -> None:
 
 
 def test_no_odometry_is_409(api, map_id, robot_session) -> None:
-    robot = ScriptedRobot(robot_session, "mute", odometry=False)
-    try:
+    with ScriptedRobot(robot_session, "mute", odometry=False):
         wait_for(lambda: "mute" in [r.robot_id for r in api.list_robots()])
         assert api.get_robot("mute").online is True
         problem(lambda: navigate(api, "mute", map_id), NotReady, 409, "NO_ODOMETRY",
                 "robot_id")
-    finally:
-        robot.close()
 
 
 def test_bad_requests_name_the_field(api, map_id, robot_session) -> None:
-    robot = ScriptedRobot(robot_session, "picky")
-    try:
+    with ScriptedRobot(robot_session, "picky") as robot:
         wait_for(lambda: odometry(api, "picky"))
         for extra, cls, status, code, field in [
             ({"controller": {"max_speed": -1}}, InvalidRequest, 422, "VALIDATION_ERROR",
@@ -144,8 +146,6 @@ def test_bad_requests_name_the_field(api, map_id, robot_session) -> None:
             problem(lambda extra=extra: navigate(api, "picky", **{"map_id": map_id, **extra}),
                     cls, status, code, field)
         assert robot.commands == []  # nothing rejected ever moved the robot
-    finally:
-        robot.close()
 
 
 def test_navigate_streams_commands_status_and_cdr_then_robot_lost(api, map_id,
@@ -156,8 +156,7 @@ def test_navigate_streams_commands_status_and_cdr_then_robot_lost(api, map_id,
         decode(s.payload.to_bytes(), NavigationStatus)))
     robot_session.declare_subscriber("fleet/r1/cmd_vel", lambda s: cdr.append(
         twist_from_cdr(s.payload.to_bytes())))
-    robot = ScriptedRobot(robot_session, "r1")
-    try:
+    with ScriptedRobot(robot_session, "r1") as robot:
         wait_for(lambda: odometry(api, "r1"))
         started = navigate(api, "r1", map_id, goal=(3.5, 0.5))
         assert [(p.x, p.y) for p in (started.path[0], started.path[-1])] == [(0.5, 0.5),
@@ -177,13 +176,10 @@ def test_navigate_streams_commands_status_and_cdr_then_robot_lost(api, map_id,
         assert final.events[-1].kind == "robot_lost"
         assert api.get_robot("r1").online is False
         assert statuses[-1].reason == "ROBOT_LOST"
-    finally:
-        robot.close()
 
 
 def test_new_goal_replaces_the_session_and_cancel_stops(api, map_id, robot_session) -> None:
-    robot = ScriptedRobot(robot_session, "r2")
-    try:
+    with ScriptedRobot(robot_session, "r2") as robot:
         wait_for(lambda: odometry(api, "r2"))
         first = navigate(api, "r2", map_id, goal=(3.5, 0.5)).session_id
         wait_for(lambda: len(robot.commands) >= 3)
@@ -208,8 +204,6 @@ def test_new_goal_replaces_the_session_and_cancel_stops(api, map_id, robot_sessi
         api.cancel("r2")
         wait_for(lambda: len(robot.commands) == n + 1)
         assert robot.commands[-1].linear.x == 0.0
-    finally:
-        robot.close()
 
 
 def test_each_robots_ros2_commands_go_to_its_own_namespace(api, map_id, robot_session) -> None:
@@ -258,8 +252,7 @@ def test_robot_endpoints_answer_503_when_zenoh_cannot_open() -> None:
 
 def test_a_robot_already_at_its_goal_succeeds_and_stays_stopped(api, map_id,
                                                                  robot_session) -> None:
-    robot = ScriptedRobot(robot_session, "home", pose=(3.5, 0.5, 0.0))
-    try:
+    with ScriptedRobot(robot_session, "home", pose=(3.5, 0.5, 0.0)) as robot:
         wait_for(lambda: odometry(api, "home"))
         navigate(api, "home", map_id, goal=(3.5, 0.5))
         assert api.wait("home", timeout=10, poll_interval=0.02).state == "succeeded"
@@ -267,8 +260,6 @@ def test_a_robot_already_at_its_goal_succeeds_and_stays_stopped(api, map_id,
         time.sleep(0.3)
         assert len(robot.commands) == 2  # the session has ended: no more commands
         assert all((c.linear.x, c.angular.z) == (0.0, 0.0) for c in robot.commands)
-    finally:
-        robot.close()
 
 
 def test_wire_options_name_core_options() -> None:
