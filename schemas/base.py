@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, Self
+from typing import Annotated, Literal, Self, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -44,6 +44,17 @@ class WireModel(BaseModel):
         is ``"forbid"``; every known field is validated as usual (pydantic's per-call
         ``extra``, pydantic >= 2.12)."""
         return cls.model_validate_json(data, extra=unknown)
+
+
+M = TypeVar("M", bound=BaseModel)
+
+
+def exactly_one(model: M, first: str, second: str) -> M:
+    """``model`` if exactly one of its fields ``first`` and ``second`` is set (not ``None``),
+    else ``ValueError("give exactly one of {first} or {second}")``: an "after" validator's body."""
+    if (getattr(model, first) is None) == (getattr(model, second) is None):
+        raise ValueError(f"give exactly one of {first} or {second}")
+    return model
 
 
 class Point2D(WireModel):

@@ -17,7 +17,7 @@ from pydantic import (
     model_validator,
 )
 
-from .base import Finite, Integer, Number, WireModel
+from .base import Finite, Integer, Number, WireModel, exactly_one
 
 MAX_SIDE = 1_000_000
 """Largest accepted ``width`` or ``height`` [cells]; the service's cell limit is usually lower."""
@@ -105,9 +105,7 @@ class OccupancyGrid(WireModel):
 
     @model_validator(mode="after")
     def _check_one_encoding(self) -> OccupancyGrid:
-        if (self.data is None) == (self.data_base64 is None):
-            raise ValueError("give exactly one of data or data_base64")
-        return self
+        return exactly_one(self, "data", "data_base64")
 
 
 class MapInfo(WireModel):

@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from .base import NonNegative, Number, Point2D, WireModel
+from .base import NonNegative, Number, Point2D, WireModel, exactly_one
 from .maps import MapId, OccupancyGrid
 
 PlannerName = Literal["jps", "improved_astar", "astar"]
@@ -70,9 +70,7 @@ class PlanRequest(WireModel):
 
     @model_validator(mode="after")
     def _one_map(self) -> PlanRequest:
-        if (self.map_id is None) == (self.map is None):
-            raise ValueError("give exactly one of map_id or map")
-        return self
+        return exactly_one(self, "map_id", "map")
 
 
 class PathStats(WireModel):
