@@ -9,13 +9,11 @@ from __future__ import annotations
 import math
 import re
 import time
-from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
 
-from service.core.mapfiles import save_map
-from tests.test_e2e_navigation import RADIUS, Fleet, Service, heard, room, wait_for
+from tests.livekit import wait_for
+from tests.test_e2e_navigation import GOAL, OBSTACLE, START, Fleet, Service, gap, heard
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -24,24 +22,7 @@ DECEL = 1.0  # [m/s^2] the controller's (and the sim's) braking deceleration
 PERIOD = 0.1  # [s] the service's control period
 TICK = 0.05  # [s] the sim's period
 SENSOR_TIMEOUT = 0.5  # [s] the default
-OBSTACLE = (6.5, 3.0, 0.3)  # on the straight way from the start to the goal, unknown to the map
-START, GOAL = (3.0, 3.0, 0.0), (10.5, 3.0)
 DROPOUT_AT = 4.0  # [s after the first motion command]: about 1 m before the obstacle
-
-
-@pytest.fixture(scope="module")
-def map_id(service: Service) -> str:
-    return service.client.upload_map(room(), name="room").id
-
-
-@pytest.fixture
-def fleet(tmp_path: Path) -> Iterator[Fleet]:
-    save_map(room(), tmp_path / "room.yaml")
-    robots = Fleet(tmp_path / "room.yaml", tmp_path)
-    try:
-        yield robots
-    finally:
-        robots.close()
 
 
 def navigate(service: Service, robot_id: str, map_id: str, **navigation) -> None:
@@ -67,12 +48,6 @@ def dropout_pose(lines: list[str]) -> tuple[float, float, float]:
         if found:
             return tuple(float(v) for v in found.groups())  # type: ignore[return-value]
     pytest.fail("the sim reported no dropout:\n" + "\n".join(lines))
-
-
-def gap(x: float, y: float) -> float:
-    """Distance [m] between the footprint at (x, y) and the obstacle."""
-    ox, oy, orad = OBSTACLE
-    return math.hypot(x - ox, y - oy) - orad - RADIUS
 
 
 def test_a_dropout_short_of_an_obstacle_stops_the_robot_clear_and_it_drives_on(
