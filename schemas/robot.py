@@ -328,6 +328,12 @@ class NavigationOptions(WireModel):
     sensor_lost_timeout: Finite | None = Field(
         None, gt=0, le=600, description="older than this fail the navigation with SENSOR_LOST "
                                         "[s] (default: FUSIONNAV_SENSOR_LOST_TIMEOUT)")
+    backoff_speed: NonNegative | None = Field(
+        None, le=1, description="how fast a recovery backs up [m/s] (default 0.1; 0: never)")
+    evade_reverse_speed: NonNegative | None = Field(
+        None, le=1, description="how fast an escape from a moving obstacle may back up [m/s] "
+                                "(default 0.3; 0: never). A robot that cannot reverse sets "
+                                "this and backoff_speed to 0")
 
 
 class RobotConfig(WireModel):

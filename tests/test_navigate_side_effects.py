@@ -124,6 +124,8 @@ def test_every_command_is_clipped_to_the_declared_limits() -> None:
     limits = DWAOptions(max_speed=0.4, min_speed=-0.1, max_yaw_rate=1.0)
     assert clip_command(Twist(6.8e306, -6.8e306), limits) == Twist(0.4, -1.0)
     assert clip_command(Twist(-3.0, 0.5), limits) == Twist(-0.1, 0.5)
+    assert clip_command(Twist(-3.0, 0.5), limits, max_reverse=0.3) == Twist(-0.3, 0.5)
+    assert clip_command(Twist(-3.0, 0.5), limits, max_reverse=0.05) == Twist(-0.1, 0.5)
     assert clip_command(Twist(math.nan, math.inf), limits) == Twist(0.0, 0.0)
     inside = Twist(0.2, 0.3)
     assert clip_command(inside, limits) is inside
@@ -145,3 +147,19 @@ def test_wire_bounds_are_the_cores() -> None:
     assert upper("predict_time") == core.MAX_PREDICT_TIME
     assert upper("robot_radius") == upper("safety_margin") == core.MAX_LENGTH
     assert upper("heading_weight") == core.MAX_WEIGHT
+
+
+def test_a_robot_that_cannot_reverse_says_so_in_its_navigation_options() -> None:
+    """The reverse limit the session clips to comes from the request: 0 when the robot sets
+    backoff_speed and evade_reverse_speed to 0, the escape's 0.3 m/s by default."""
+    from schemas.robot import NavigationOptions
+    from service import convert
+    from service.core.dwa import DWAOptions
+    from service.core.nav.options import reverse_limit
+
+    dwa = DWAOptions(min_speed=0.0)
+    never = convert.navigator_options(
+        NavigationOptions(backoff_speed=0, evade_reverse_speed=0), "improved_astar")
+    assert reverse_limit(dwa, never) == 0.0
+    default = convert.navigator_options(NavigationOptions(), "improved_astar")
+    assert reverse_limit(dwa, default) == 0.3

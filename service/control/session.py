@@ -51,6 +51,7 @@ from service.core import GridMap, Obstacle, RobotState, Twist
 from service.core.dwa import clip_command
 from service.core.nav.interventions import Interventions
 from service.core.nav.navigator import FusionNavigator, NavStatus, NavStep
+from service.core.nav.options import reverse_limit
 from service.core.traffic import Route, must_hold, route_of
 
 from .registry import RobotRecord
@@ -316,7 +317,8 @@ class NavigationSession:
         ahead; ``False`` (publishing nothing) once the session has ended."""
         if self._final:
             return False
-        command = clip_command(result.command, self.navigator.dwa_options)
+        command = clip_command(result.command, self.navigator.dwa_options,
+                               reverse_limit(self.navigator.dwa_options, self.navigator.options))
         self._record_state(state, obstacles)
         self._index = result.status.current_key_point
         self._remaining = result.status.distance_remaining

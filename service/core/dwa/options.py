@@ -125,12 +125,15 @@ class DWAOptions:
         return self.n_samples * self.horizon_steps
 
 
-def clip_command(command: Twist, options: DWAOptions) -> Twist:
-    """``command`` inside the robot's declared limits: ``linear_x`` in ``[min_speed,
-    max_speed]``, ``|angular_z| <= max_yaw_rate``, a non-finite component 0. The last check
-    before a command leaves the service, whatever produced it."""
+def clip_command(command: Twist, options: DWAOptions, max_reverse: float = 0.0) -> Twist:
+    """``command`` inside the robot's declared limits: ``linear_x`` in ``[min(min_speed,
+    -max_reverse), max_speed]`` (``max_reverse`` [m/s]: how fast the navigator may back up
+    beyond DWA's own ``min_speed``, a recovery's or an escape's), ``|angular_z| <=
+    max_yaw_rate``, a non-finite component 0. The last check before a command leaves the
+    service, whatever produced it."""
     v, w = command.linear_x, command.angular_z
-    v = min(max(v, options.min_speed), options.max_speed) if math.isfinite(v) else 0.0
+    low = min(options.min_speed, -max_reverse)
+    v = min(max(v, low), options.max_speed) if math.isfinite(v) else 0.0
     w = min(max(w, -options.max_yaw_rate), options.max_yaw_rate) if math.isfinite(w) else 0.0
     if v == command.linear_x and w == command.angular_z:
         return command
