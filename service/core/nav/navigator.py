@@ -134,6 +134,7 @@ class FusionNavigator:
         else:
             self.control_grid = refined(grid, o.control_cell)
         self.controller = controller
+        self._replan_base = refined(grid, o.replan_cell)
         self.memory = ObstacleMemory(grid, self.control_grid, o.obstacle_memory,
                                      o.obstacle_inflation)
         self.shim = RotationShim(o.rotate_threshold, o.align_tolerance,
@@ -332,8 +333,9 @@ class FusionNavigator:
         return result, waypoints, control, static, len(circles)
 
     def _plan_grid(self, discs: np.ndarray) -> GridMap:
-        """The planning grid with ``discs`` ``(k, 3)`` as obstacles."""
-        return self.grid.with_discs(discs) if len(discs) else self.grid
+        """The planning grid with ``discs`` ``(k, 3)`` as obstacles, re-rendered into cells of
+        at most ``replan_cell`` (:class:`NavigatorOptions`) when there are any."""
+        return self._replan_base.with_discs(discs) if len(discs) else self.grid
 
     def _collect(self, state: RobotState, now: float) -> None:
         """Accept the plans that are done (the re-plan's, the verdict's)."""

@@ -16,8 +16,8 @@ _COUNTS = {"max_recoveries", "max_replans"}  # integers >= 0
 _POSITIVE = {"xy_goal_tolerance", "yaw_goal_tolerance", "progress_timeout", "progress_distance",
              "oscillation_timeout", "recovery_yaw_rate", "align_tolerance", "recovery_timeout",
              "wait_time", "replan_interval", "obstacle_memory", "control_cell",
-             "rotate_threshold", "sensor_timeout", "sensor_lost_timeout", "event_interval",
-             "evade_horizon"}
+             "replan_cell", "rotate_threshold", "sensor_timeout", "sensor_lost_timeout",
+             "event_interval", "evade_horizon"}
 """The options that must be > 0 (the other numbers >= 0; ``None`` is checked by no rule)."""
 
 
@@ -54,6 +54,13 @@ class NavigatorOptions:
         at most this size (the same obstacle squares; like a local costmap finer than the global
         one, it keeps DWA's conservative distance bound tight on coarse maps), at most
         ``CONTROL_GRID_CELLS`` cells; ``None`` gives it the planning grid itself.
+    replan_cell [m] or ``None``: re-plans around remembered returns run on the planning grid
+        re-rendered the same way into cells of at most this size (``None``: the planning grid
+        itself). On a coarse map a remembered disc blocks whole cells, so a gap beside a small
+        obstacle that the robot could pass closes and the re-plan takes a long way round: on the
+        paper scenes' 1 m cells 0.25 m (the navigation benchmark's oracle's cell) brought the
+        worst detour from 1.52x to within 1.5x the known-obstacle optimum; maps already finer
+        are planned as they are.
     guard_margin [m] or ``None`` (no guard): the collision guard's margin.
     rotate_threshold [rad] or ``None`` (never): rotate in place when the local goal is further
         off the heading than this, until it is within ``align_tolerance``.
@@ -99,6 +106,7 @@ class NavigatorOptions:
     obstacle_inflation: float = 0.0
     start_search_radius: float = 1.5
     control_cell: float | None = 0.05
+    replan_cell: float | None = 0.25
     rotate_threshold: float | None = 1.2
     guard_margin: float | None = 0.02
     sensing: str = Sensing.REQUIRED
