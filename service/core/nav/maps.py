@@ -29,6 +29,18 @@ def refined(grid: GridMap, cell: float | None) -> GridMap:
                    unknown_is_occupied=grid.unknown_is_occupied)
 
 
+def replan_grid(grid: GridMap, cell: float | None) -> GridMap:
+    """``grid`` refined (:func:`refined`) for re-plans into cells of at most ``cell`` [m], by an
+    odd factor: a cell centre stays on the centre line of every coarse cell, so a way one coarse
+    cell wide (a corridor the first plan took down its middle) is still planned down its
+    middle, not a quarter-cell off towards a wall (where DWA then stalls at the corner: seen
+    with the factor 4)."""
+    if cell is None:
+        return grid
+    k = max(1, math.ceil(grid.resolution / cell - 1e-9)) | 1
+    return refined(grid, grid.resolution / k)
+
+
 class ControlMaps:
     """What the controller derives from a planning grid, built once and shared: the control
     grid (:func:`refined`) and its :class:`StaticClearance`, for the last ``capacity`` distinct

@@ -55,7 +55,7 @@ from .codes import EventKind, NavReason, NavState
 from .follow import ProgressMonitor, RotationShim, Route
 from .guard import stops_clear
 from .interventions import EventThrottle, Interventions
-from .maps import ControlMaps, refined
+from .maps import ControlMaps, refined, replan_grid
 from .memory import ObstacleMemory
 from .motion import brake, ramp, turn_rate, wrap
 from .movers import MoverWatch, escape, stop_hit
@@ -134,7 +134,7 @@ class FusionNavigator:
         else:
             self.control_grid = refined(grid, o.control_cell)
         self.controller = controller
-        self._replan_base = refined(grid, o.replan_cell)
+        self._replan_base = replan_grid(grid, o.replan_cell)
         self.memory = ObstacleMemory(grid, self.control_grid, o.obstacle_memory,
                                      o.obstacle_inflation)
         self.shim = RotationShim(o.rotate_threshold, o.align_tolerance,

@@ -55,12 +55,12 @@ class NavigatorOptions:
         one, it keeps DWA's conservative distance bound tight on coarse maps), at most
         ``CONTROL_GRID_CELLS`` cells; ``None`` gives it the planning grid itself.
     replan_cell [m] or ``None``: re-plans around remembered returns run on the planning grid
-        re-rendered the same way into cells of at most this size (``None``: the planning grid
-        itself). On a coarse map a remembered disc blocks whole cells, so a gap beside a small
-        obstacle that the robot could pass closes and the re-plan takes a long way round: on the
-        paper scenes' 1 m cells 0.25 m (the navigation benchmark's oracle's cell) brought the
-        worst detour from 1.52x to within 1.5x the known-obstacle optimum; maps already finer
-        are planned as they are.
+        re-rendered into cells of at most this size, by an odd factor (:func:`.maps.replan_grid`;
+        ``None``: the planning grid itself). On a coarse map a remembered return blocks a whole
+        cell, so the gap beside a small obstacle closes and the re-plan takes a long way round
+        (on the paper scenes' 1 m cells: 1.27x the 3 m sensing oracle and 1.51x the
+        known-obstacle optimum on the worst benchmark scenes); 0.2 m is a factor 5 there. Maps
+        already that fine are planned as they are.
     guard_margin [m] or ``None`` (no guard): the collision guard's margin.
     rotate_threshold [rad] or ``None`` (never): rotate in place when the local goal is further
         off the heading than this, until it is within ``align_tolerance``.
@@ -106,7 +106,7 @@ class NavigatorOptions:
     obstacle_inflation: float = 0.0
     start_search_radius: float = 1.5
     control_cell: float | None = 0.05
-    replan_cell: float | None = 0.25
+    replan_cell: float | None = 0.2
     rotate_threshold: float | None = 1.2
     guard_margin: float | None = 0.02
     sensing: str = Sensing.REQUIRED
