@@ -10,6 +10,7 @@ from service.core import Obstacle, RobotState
 from service.core.nav.navigator import FusionNavigator
 from service.core.nav.options import NavigatorOptions
 from service.core.nav.recovery import takes_shortcut
+from service.offline import PAPER_PLANNER
 from tests.test_navigator import two_corridors
 
 GOAL = (17.5, 5.5)
@@ -37,7 +38,8 @@ def test_no_margin_never_switches() -> None:
 def on_the_detour(options: NavigatorOptions) -> tuple[FusionNavigator, RobotState]:
     """A navigator that saw the short corridor blocked and took the long one, then forgot the
     block (as its memory does when the sensor sees through the remembered cells)."""
-    nav = FusionNavigator(two_corridors(), GOAL, nav_options=options)
+    nav = FusionNavigator(two_corridors(), GOAL, planner_options=PAPER_PLANNER,
+                          nav_options=options)  # the footprint: no way past the block
     here = RobotState(2.5, 5.5, 0.0)
     nav.step(here, [], 0.0)
     assert nav.plan.smoothed_stats.length == pytest.approx(SHORT - 1.0)

@@ -6,12 +6,21 @@ map); such returns are dropped (the controller has the map already). The others 
 controller and into the memory: one return per control-grid cell, the return nudged a hair
 further along its ray from the robot so that it lies in the obstacle; forgotten after
 ``obstacle_memory`` seconds, or as soon as a ray from the robot to a current return passes
-through it (the obstacle has moved), when the track it belongs to turns out to be moving
+through it (the obstacle has moved; re-plans still count it for ``hold`` seconds, below), when
+the track it belongs to turns out to be moving
 (:mod:`.movers`: moving returns are never remembered, and those remembered before their track
 was known to move are forgotten then), or when a recovery clears the memory. Re-planning adds the
 memory to the maps (:meth:`discs`): to the planning grid as discs of ``obstacle_inflation``
 (:meth:`GridMap.with_discs`), to the controller's lookup as the returns' own circles
 (:meth:`~service.core.dwa.costmap.StaticClearance.with_circles`).
+
+Hysteresis: a return forgotten because a ray passed it is *held* for ``hold`` seconds: the
+re-plans ahead (:meth:`discs` with ``held=True``) still plan around it, the controller and the
+blocked-path check no longer see it, and seeing it again makes it remembered as before. A ray
+grazing a round obstacle passes within half a control cell of returns on its near side, so
+without the hold a way found blocked was re-opened a step later, taken, seen blocked again:
+on the navigation benchmark two static scenes switched between two ways every second until
+``max_time`` (one with 102 re-plans).
 """
 
 from __future__ import annotations
@@ -33,13 +42,16 @@ class ObstacleMemory:
     ``control`` (the controller's base grid)."""
 
     def __init__(self, grid: GridMap, control: GridMap, forget_after: float | None,
-                 inflation: float) -> None:
+                 inflation: float, hold: float = 0.0) -> None:
         self.grid = grid
+        self.hold = hold
         self.control = control
         self.forget_after = forget_after
         self.inflation = inflation
         # cell -> x, y, radius, time remembered, id of the return's track (-1: none)
         self.cells: dict[tuple[int, int], tuple[float, float, float, float, int]] = {}
+        # cell -> x, y, radius, time seen through, track id: the returns re-plans still hold
+        self.held: dict[tuple[int, int], tuple[float, float, float, float, int]] = {}
         self.sensed = np.zeros((0, 5))  # x, y, radius, vx, vy: the latest step's sensed circles
         self._near = _NEAR * grid.resolution * np.array([(0, 0), (-1, -1), (-1, 1), (1, -1),
                                                          (1, 1)])  # probes around a return
@@ -50,16 +62,17 @@ class ObstacleMemory:
     def sense(self, state: RobotState, obstacles: Sequence[Obstacle],
               now: float) -> list[Obstacle]:
         """The obstacles the map does not have; remembers their cells."""
-        arr, probe, unknown = self.unknown(state, obstacles)
+        arr, probe, unknown = self.unknown(state, obstacles, now)
         self.remember(probe[unknown], arr[unknown, 2], now)
         self.sensed = np.column_stack([arr[unknown, :3], np.zeros((unknown.size, 2))])
         return [obstacles[int(i)] for i in unknown]
 
-    def unknown(self, state: RobotState,
-                obstacles: Sequence[Obstacle]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def unknown(self, state: RobotState, obstacles: Sequence[Obstacle], now: float
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The report as an array ``(N, 5)`` (``x, y, radius, vx, vy``), its probe points
         ``(N, 2)`` (nudged along their rays) and the indices of the returns the map does not
-        have (finite ones only); forgets remembered returns that a ray passes through."""
+        have (finite ones only); forgets remembered returns that a ray passes through (at
+        ``now`` [s])."""
         arr = np.array([(o.x, o.y, o.radius, o.vx, o.vy) for o in obstacles],
                        dtype=float).reshape(-1, 5)
         if not obstacles:
@@ -74,7 +87,7 @@ class ObstacleMemory:
         near = self._near
         known = self._occupied_at((probe[None, :, :] + near[:, None, :]).reshape(-1, 2))
         known = np.asarray(known.reshape(len(near), -1).any(axis=0))
-        self._clear_seen_through(state, probe[finite])
+        self._clear_seen_through(state, probe[finite], now)
         return arr, probe, np.nonzero(finite & ~known)[0]
 
     def remember(self, probe: np.ndarray, radius: np.ndarray, now: float,
@@ -86,6 +99,7 @@ class ObstacleMemory:
         cx, cy = cells(self.control, probe)
         ids = np.full(len(probe), -1) if track is None else track
         for i in range(len(probe)):
+            self.held.pop((int(cx[i]), int(cy[i])), None)
             self.cells[(int(cx[i]), int(cy[i]))] = (float(probe[i, 0]), float(probe[i, 1]),
                                                     float(radius[i]), now, int(ids[i]))
 
@@ -94,6 +108,7 @@ class ObstacleMemory:
         if len(ids) == 0 or not self.cells:
             return 0
         gone = set(int(i) for i in ids)
+        self.held = {k: v for k, v in self.held.items() if v[4] not in gone}
         before = len(self.cells)
         self.cells = {k: v for k, v in self.cells.items() if v[4] not in gone}
         return before - len(self.cells)
@@ -102,11 +117,13 @@ class ObstacleMemory:
         """Forget every remembered return; how many were forgotten."""
         n = len(self.cells)
         self.cells.clear()
+        self.held.clear()
         return n
 
     def discs(self, state: RobotState, now: float, keep_out: float,
               goal: tuple[float, float] | None = None, goal_room: float = 0.0,
-              extra: Sequence[Obstacle] = ()) -> tuple[np.ndarray, np.ndarray]:
+              extra: Sequence[Obstacle] = (), held: bool = False
+              ) -> tuple[np.ndarray, np.ndarray]:
         """What a re-plan adds to the maps, ``(control circles, planning discs)``, each
         ``(k, 3)`` of ``x, y, radius`` [m]: the remembered returns, none within ``keep_out``
         [m] of the robot (the footprint), and none whose disc would come within ``goal_room``
@@ -122,16 +139,28 @@ class ObstacleMemory:
         kept = np.array([v[:3] for v in self.cells.values()
                          if math.hypot(v[0] - state.x, v[1] - state.y) > keep_out
                          and math.hypot(v[0] - gx, v[1] - gy) > room + v[2]]).reshape(-1, 3)
-        plan_discs = np.column_stack([kept[:, :2], np.full(len(kept), self.inflation)])
+        self.held = {k: v for k, v in self.held.items() if now - v[3] <= self.hold}
+        plan = np.vstack([kept[:, :2], self._held_points(state, keep_out, gx, gy, room)]) \
+            if held else kept[:, :2]
+        plan_discs = np.column_stack([plan, np.full(len(plan), self.inflation)])
         if extra:
             more = np.array([(o.x, o.y, o.radius) for o in extra], dtype=float)
             kept = np.vstack([kept, more])
             plan_discs = np.vstack([plan_discs, more + (0.0, 0.0, self.inflation)])
         return kept, plan_discs
 
-    def _clear_seen_through(self, state: RobotState, returns: np.ndarray) -> None:
+    def _held_points(self, state: RobotState, keep_out: float, gx: float, gy: float,
+                     room: float) -> np.ndarray:
+        """The held returns ``(k, 2)`` outside the footprint and the goal's room."""
+        return np.array([v[:2] for v in self.held.values()
+                         if math.hypot(v[0] - state.x, v[1] - state.y) > keep_out
+                         and math.hypot(v[0] - gx, v[1] - gy) > room + v[2]]).reshape(-1, 2)
+
+    def _clear_seen_through(self, state: RobotState, returns: np.ndarray,
+                            now: float) -> None:
         """Forget remembered returns that a ray from the robot to a current return passes (more
-        than a control cell before its end): whatever was there has moved away."""
+        than a control cell before its end): whatever was there has moved away (held for
+        re-plans from ``now``, module docstring)."""
         if not self.cells or len(returns) == 0:
             return
         keys = list(self.cells)
@@ -145,7 +174,9 @@ class ObstacleMemory:
                                                                                       1e-12)
         passed = (across < 0.5 * cell) & (along > 0) & (along < length - cell)
         for i in np.nonzero(passed.any(axis=1))[0]:
-            del self.cells[keys[i]]
+            x, y, r, _, track = self.cells.pop(keys[i])
+            if self.hold > 0:
+                self.held[keys[i]] = (x, y, r, now, track)
 
     def _occupied_at(self, points: np.ndarray) -> np.ndarray:
         """Whether each world point lies in an obstacle cell of the map (or outside it)."""

@@ -136,7 +136,7 @@ class FusionNavigator:
         self.controller = controller
         self._replan_base = replan_grid(grid, o.replan_cell)
         self.memory = ObstacleMemory(grid, self.control_grid, o.obstacle_memory,
-                                     o.obstacle_inflation)
+                                     o.obstacle_inflation, o.replan_hold)
         self.shim = RotationShim(o.rotate_threshold, o.align_tolerance,
                                  self.dwa_options.switching_radius)
         self.progress = ProgressMonitor(o.progress_distance, o.progress_timeout,
@@ -307,7 +307,7 @@ class FusionNavigator:
             return True
         self._rec.last_replan = now
         discs = self.memory.discs(state, now, self.dwa_options.robot_radius, self.goal,
-                                  self.planner_options.inflation_radius, around)
+                                  self.planner_options.inflation_radius, around, held=True)
         here = RobotState(state.x, state.y, state.theta, state.v, state.omega, state.stamp)
         self._pending.replan = PlanJob(self.plans.submit(lambda: self._replanned(discs, here)),
                                        kind, now, shortcut_only=shortcut_only)
@@ -420,7 +420,7 @@ class FusionNavigator:
         tracking); sets ``memory.sensed`` for the guard."""
         if self.movers is None:
             return self.memory.sense(state, obstacles, now)
-        arr, probe, unknown = self.memory.unknown(state, obstacles)
+        arr, probe, unknown = self.memory.unknown(state, obstacles, now)
         sensed, self.memory.sensed = self.movers.sense(arr[unknown], probe[unknown], report_at,
                                                        now, self.memory)
         return sensed

@@ -42,6 +42,13 @@ class NavigatorOptions:
         (at most once per ``replan_interval``) and take that way when it is shorter than the
         rest of the path by this margin and this fraction of the rest, whichever is more (the
         detour rule, :func:`service.core.nav.recovery.takes_shortcut`).
+    replan_hold [s]: hysteresis of the re-plans: a remembered return forgotten because a ray
+        from the robot passed it is still planned around for this long (not seen by the
+        controller; seen again, it is remembered as before; :mod:`service.core.nav.memory`), so a
+        way found blocked is not switched back to on the next re-plan when a grazing ray drops
+        its blocking returns (0: no hold). Without it, on the navigation benchmark with
+        ``replan_cell`` 0.2 m two static scenes switched between two ways every second until
+        the time limit.
     recovery_yaw_rate [rad/s]: rotation speed in place; align_tolerance [rad].
     recovery_timeout [s]: bound of each recovery phase.
     max_recoveries, max_replans: the run fails when one more would be needed (with
@@ -100,6 +107,7 @@ class NavigatorOptions:
     replan_interval: float | None = 1.0
     detour_switch_margin: float | None = 1.0
     detour_switch_fraction: float = 0.1
+    replan_hold: float = 30.0
     max_recoveries: int = 12
     max_replans: int = 12
     obstacle_memory: float | None = None
