@@ -322,7 +322,7 @@ class FusionNavigator:
         no distance transform of the whole map per re-plan), for another controller the
         control grid with the circles; with the number of remembered cells."""
         circles, plan_discs = discs
-        result, waypoints = self._plan_from(self._plan_grid(plan_discs), state, relocate=True)
+        result, waypoints = self._replan_path(plan_discs, state)
         control, static = self.memory.control, None
         if self._static is not None:
             o = self.dwa_options
@@ -331,6 +331,32 @@ class FusionNavigator:
         elif len(circles):
             control = control.with_discs(circles)
         return result, waypoints, control, static, len(circles)
+
+    def _replan_path(self, discs: np.ndarray, state: RobotState
+                     ) -> tuple[PlanResult, np.ndarray]:
+        """A re-plan's path around ``discs`` ``(k, 3)``: on the finer re-plan grid
+        (``replan_cell``) when it is shorter than the one on the planning grid by the detour
+        rule's margin (:func:`~service.core.nav.recovery.takes_shortcut`: the gap beside a
+        remembered return that the coarse cells closed) or the planning grid has none, else on
+        the planning grid (the fine grid's path hugs the inflation limit, a coarse corridor's
+        is down its middle, where DWA does not stall at the mouth)."""
+        grids = [self.grid] if self._replan_base is self.grid or not len(discs) else \
+            [self.grid, self._replan_base]
+        plans: list[tuple[PlanResult, np.ndarray]] = []
+        error: PlanningError | None = None
+        for grid in grids:
+            try:
+                plans.append(self._plan_from(grid.with_discs(discs) if len(discs) else grid,
+                                             state, relocate=True))
+            except PlanningError as exc:
+                error = exc
+        if error is not None and not plans:
+            raise error
+        if len(plans) == 2 and takes_shortcut(Route(plans[0][1]).remaining(state, 0),
+                                              Route(plans[1][1]).remaining(state, 0),
+                                              self.options):
+            return plans[1]
+        return plans[0]
 
     def _plan_grid(self, discs: np.ndarray) -> GridMap:
         """The planning grid with ``discs`` ``(k, 3)`` as obstacles, re-rendered into cells of
