@@ -1,8 +1,8 @@
 """Re-plans around remembered returns (service/core/nav/maps.py ``replan_grid``, memory.py's
-held returns): on a coarse map they run on a finer grid, so the gap beside a remembered obstacle
-stays open; and a return forgotten because a ray passed it is still planned around for
-``replan_hold`` seconds, so the robot does not switch back and forth between two ways. Driven
-step by step in simulated time."""
+held returns): on a coarse map they also plan on a finer grid, so the gap beside a remembered
+obstacle stays open (that path is taken when it is clearly shorter); and a return forgotten
+because a ray passed it is still planned around for ``replan_hold`` seconds, so the robot does
+not switch back and forth between two ways. Driven step by step in simulated time."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from service.core.nav.options import NavigatorOptions
 from service.offline import PAPER_PLANNER
 from tests.test_navigator import two_corridors
 
-SHORT, LONG = 15.0, 20.6  # [m] the two ways of two_corridors from (2.5, 5.5)
+SHORT, LONG = 15.0, 21.25  # [m] the two ways of two_corridors from (2.5, 5.5)
 
 
 def gap_wall() -> GridMap:

@@ -61,13 +61,17 @@ class NavigatorOptions:
         at most this size (the same obstacle squares; like a local costmap finer than the global
         one, it keeps DWA's conservative distance bound tight on coarse maps), at most
         ``CONTROL_GRID_CELLS`` cells; ``None`` gives it the planning grid itself.
-    replan_cell [m] or ``None``: re-plans around remembered returns run on the planning grid
-        re-rendered into cells of at most this size, by an odd factor (:func:`.maps.replan_grid`;
-        ``None``: the planning grid itself). On a coarse map a remembered return blocks a whole
-        cell, so the gap beside a small obstacle closes and the re-plan takes a long way round
-        (on the paper scenes' 1 m cells: 1.27x the 3 m sensing oracle and 1.51x the
-        known-obstacle optimum on the worst benchmark scenes); 0.2 m is a factor 5 there. Maps
-        already that fine are planned as they are.
+    replan_cell [m] or ``None``: re-plans around remembered returns also plan on the planning
+        grid re-rendered into cells of at most this size, by an odd factor
+        (:func:`.maps.replan_grid`; ``None``: the planning grid only), and take that path when
+        it is shorter than the planning grid's by the detour rule's margin and fraction (or the
+        planning grid has none). On a coarse map a remembered return blocks a whole cell, so
+        the gap beside a small obstacle closes and the re-plan takes a long way round (on the
+        paper scenes' 1 m cells: 1.27x the 3 m sensing oracle on the worst benchmark scene);
+        but the fine grid's paths hug the inflation limit, 0.3 m off a 1 m corridor's wall
+        where the coarse path is down its middle, and DWA stalled at such a corridor's mouth,
+        hence the margin. 0.2 m is a factor 5 there. Maps already that fine are planned as
+        they are.
     guard_margin [m] or ``None`` (no guard): the collision guard's margin.
     rotate_threshold [rad] or ``None`` (never): rotate in place when the local goal is further
         off the heading than this, until it is within ``align_tolerance``.
