@@ -109,6 +109,11 @@ class Settings(BaseSettings):
         None, description="this replica's id (service id on Zenoh); default: svc-<random>")
     lease_ttl: float = Field(1.0, gt=0.2, le=30,
                              description="a robot's controller lease lasts this long unrenewed [s]")
+    control_workers: int = Field(
+        0, ge=0, le=64,
+        description="control worker processes driving the robots (service/workers.py); 0: "
+                    "this process drives them itself; N: this process is the HTTP front and N "
+                    "child processes split the robots (not with the memory store)")
 
     # -- HTTP authentication (docs/security.md) and load shedding
     auth: Literal["auto", "on", "off"] = Field(
@@ -178,6 +183,13 @@ class Settings(BaseSettings):
     def _database_url_for_postgres(self) -> Settings:
         if self.store == "postgres" and not self.database_url:
             raise ValueError("FUSIONNAV_STORE=postgres needs FUSIONNAV_DATABASE_URL")
+        return self
+
+    @model_validator(mode="after")
+    def _workers_share_a_store(self) -> Settings:
+        if self.control_workers and self.store == "memory":
+            raise ValueError("FUSIONNAV_CONTROL_WORKERS needs a store the processes share "
+                             "(sqlite or postgres), not memory")
         return self
 
     @property

@@ -32,9 +32,11 @@ from link.keys import KeySpace
 from schemas import ZenohReadiness
 from service.control import ControlOptions, ControlPlane
 from service.control.coordination import CoordinationOptions, Coordinator
+from service.control.placement import MapAffinity
 from service.control.registry import RegistryLimits, RobotRegistry
 from service.settings import Settings
 from service.store.sql import SqlMapStore
+from service.workers import ControlWorkers, front_mode, worker_ids
 
 from .metrics import Metrics
 from .ros2 import register_ros2_metrics, ros2_bridge
@@ -49,7 +51,7 @@ def zenoh_settings(settings: Settings) -> ZenohSettings:
     """The service settings' ``zenoh_*`` fields as :class:`ZenohSettings`."""
     listen = endpoints_or_default(settings.zenoh_listen, DEFAULT_ENDPOINT,
                                   settings.zenoh_config_file)
-    return ZenohSettings(mode=settings.zenoh_mode, listen=listen,
+    return ZenohSettings(mode=front_mode(settings), listen=listen,
                          connect=split_endpoints(settings.zenoh_connect),
                          multicast=settings.zenoh_multicast,
                          config_file=settings.zenoh_config_file)
@@ -68,16 +70,20 @@ def control_plane(settings: Settings) -> ControlPlane:
 
 def coordinator(plane: ControlPlane, runtime: PlanningRuntime) -> Coordinator:
     """The plane's coordinator on the runtime's store: navigations and leases in the store,
-    maps through the runtime's cache (validated against the store on use)."""
+    maps through the runtime's cache (validated against the store on use); with
+    ``control_workers``, the front of the workers (:mod:`service.workers`)."""
     store = runtime.store
     if not isinstance(store, SqlMapStore):  # every store make_store makes is one
         raise TypeError(f"the robot endpoints need an SQL store (navigations and leases), "
                         f"got {type(store).__name__}")
     settings = runtime.settings
     tick = min(0.1, 1.0 / settings.control_rate)
+    workers = settings.control_workers
     return Coordinator(plane, store, runtime.load_grid,
                        default_budget_ms=settings.default_time_budget_ms,
-                       options=CoordinationOptions(lease_ttl=settings.lease_ttl, tick=tick))
+                       options=CoordinationOptions(lease_ttl=settings.lease_ttl, tick=tick),
+                       placement=MapAffinity(worker_ids(plane.service_id, workers))
+                       if workers else None, drives=not workers)
 
 
 def zenoh_readiness(settings: Settings, *, open: bool, error: str | None = None
@@ -145,14 +151,21 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         yield
         return
     coord = coordinator(plane, app.state.runtime)
+    workers = ControlWorkers(settings, plane.service_id) if settings.control_workers else None
     try:
         await to_thread.run_sync(coord.open)
+        if workers is not None:
+            await to_thread.run_sync(workers.start)
     except BaseException:
+        if workers is not None:
+            await to_thread.run_sync(workers.close)
         await to_thread.run_sync(plane.close)
         raise
     try:
         ros2 = await to_thread.run_sync(ros2_bridge, settings, plane)
     except BaseException:
+        if workers is not None:
+            await to_thread.run_sync(workers.close)
         await to_thread.run_sync(coord.close)
         await to_thread.run_sync(plane.close)
         raise
@@ -173,6 +186,8 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         app.state.zenoh_readiness = zenoh_readiness(settings, open=False, error="shut down")
         if ros2 is not None:
             await to_thread.run_sync(ros2.close)
+        if workers is not None:  # while the front still routes their last commands
+            await to_thread.run_sync(workers.close)
         await to_thread.run_sync(coord.close)  # hands the robots over to the other replicas
         await to_thread.run_sync(plane.close)
 

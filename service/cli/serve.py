@@ -43,6 +43,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="this replica's id (FUSIONNAV_REPLICA_ID, default svc-<random>)")
     parser.add_argument("--workers", type=int,
                         help="planning worker threads (FUSIONNAV_WORKERS, default 2)")
+    parser.add_argument("--control-workers", type=int, metavar="N",
+                        help="control worker processes that split the robots; 0: this process "
+                             "drives them (FUSIONNAV_CONTROL_WORKERS, default 0; README, "
+                             "'Sizing')")
     parser.add_argument("--log-level",
                         choices=("critical", "error", "warning", "info", "debug", "trace"),
                         help="log level (FUSIONNAV_LOG_LEVEL, default info)")
@@ -114,6 +118,7 @@ def run(args: argparse.Namespace) -> int:
         ("zenoh_mode", args.zenoh_mode), ("zenoh_listen", args.zenoh_listen),
         ("zenoh_connect", args.zenoh_connect), ("zenoh_multicast", args.zenoh_multicast),
         ("database_url", args.database_url), ("replica_id", args.replica_id),
+        ("control_workers", args.control_workers),
         ("http_limit_concurrency", args.limit_concurrency),
         ("http_keep_alive_timeout", args.timeout_keep_alive),
         ("http_request_timeout", args.request_timeout),

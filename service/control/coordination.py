@@ -17,12 +17,19 @@ control period):
    odometry with the remembered goal and options, drive on.
 
 A navigate request, on any replica, plans once to validate the goal (the caller's 4xx), then
-goes to the robot's current owner if it has a live one, else to the live replica with the
-fewest active navigations (ties: the receiving replica). A navigation whose last lease expired
+goes to the robot's current owner if it has a live one, else to the one the placement names
+(:mod:`.placement`; replicas: the live one with the fewest active navigations, ties: the
+receiving replica). An orphan is taken at once by the replica the placement names, by any live
+one after ``orphan_grace``. A navigation whose last lease expired
 more than ``resume_window`` ago (a service restarted after a long stop) is failed with
 ``OWNER_LOST`` instead of resumed: a robot must not start moving on an old goal.
 The lease is also announced on Zenoh as the liveliness token
 ``{prefix}/leases/{robot}/{replica}``.
+
+A coordinator made with ``drives=False`` is the *front* of control workers
+(:mod:`.workers`): it validates and records navigations for the workers (``placement``), cancels
+and reports statuses like any replica, but is no live replica itself (no heartbeat): it never
+holds a lease, takes an orphan or commands a robot except the stop of a cancel.
 
 Concurrency. No lock is held over I/O (the store, planning, stopping a session, publishing):
 one change of a robot at a time is a *claim* on it (a request waits for the claim, a round of
@@ -56,6 +63,7 @@ from service.store.navigations import NavigationRecord
 from service.store.sql import SqlMapStore
 
 from .errors import ControlError
+from .placement import LeastLoaded, Placement
 from .plane import ControlPlane, Prepared
 from .session import CANCELLED, NavigationSession
 
@@ -113,18 +121,23 @@ def _json(status: NavigationStatus) -> str:
 class Coordinator:
     """The replica ``plane.service_id`` of the robots in ``store``; ``load_grid(map_id)`` gives
     a stored map (cached), ``default_budget_ms`` the planner's time budget when a request
-    gives none. ``open()`` after the plane, ``close()`` before it."""
+    gives none; ``placement`` chooses owners (default :class:`LeastLoaded`); ``drives=False``:
+    a front that drives nothing (module docstring). ``open()`` after the plane, ``close()``
+    before it."""
 
     def __init__(self, plane: ControlPlane, store: SqlMapStore,
                  load_grid: Callable[[str], GridMap], *, default_budget_ms: float = 5000.0,
                  options: CoordinationOptions | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 placement: Placement | None = None, drives: bool = True) -> None:
         self.plane = plane
         self.store = store
         self.load_grid = load_grid
         self.default_budget_ms = default_budget_ms
         self.options = options or CoordinationOptions()
         self.clock = clock
+        self.placement: Placement = placement or LeastLoaded()
+        self.drives = drives
         self.id = plane.service_id
         self._held: dict[str, int] = {}  # robot -> the epoch this replica drives it under
         self._tokens: dict[str, Declared] = {}
@@ -143,7 +156,8 @@ class Coordinator:
     # ------------------------------------------------------------------ life
     def open(self) -> None:
         assert self.plane.session is not None, "open the control plane first"
-        self.store.heartbeat(self.id, self.options.lease_ttl)
+        if self.drives:
+            self.store.heartbeat(self.id, self.options.lease_ttl)
         self._subscriber = self.plane.session.declare_subscriber(
             self.plane.keys.status("*"), self._on_status)
         self.plane.status_of = self.status_of
@@ -174,7 +188,8 @@ class Coordinator:
                 except StoreUnavailable:
                     self._drop(robot_id)
         try:
-            self.store.remove_replica(self.id)
+            if self.drives:
+                self.store.remove_replica(self.id)
         except StoreUnavailable:
             log.warning("could not remove replica %s from the store", self.id)
         if self._subscriber is not None:
@@ -195,7 +210,7 @@ class Coordinator:
             if current is not None and current.active and current.owner in loads:
                 owner = current.owner
             else:
-                owner = min(loads, key=lambda r: (loads[r], r != self.id, r), default=self.id)
+                owner = self.placement.owner(robot_id, request.map_id, loads, self.id)
             dry = NavigationSession(prepared.record, prepared.navigator, prepared.first,
                                     prepared.state, DryChannel(),
                                     self.plane.options.timing, session_id=nav_id)
@@ -206,7 +221,7 @@ class Coordinator:
                 request=request.model_dump_json(), state=dry.status.state.value,
                 owner=owner, status=_json(dry.status)))
             self._active[robot_id] = nav
-            if owner != self.id:
+            if owner != self.id or not self.drives:
                 log.info("robot %s: navigation %s goes to replica %s", robot_id, nav_id, owner)
                 return dry
             started = self.clock()
@@ -302,6 +317,9 @@ class Coordinator:
         end."""
         opts = self.options
         started = self.clock()
+        if not self.drives:  # a front: the snapshot its status reports read, nothing more
+            self._active = {nav.robot_id: nav for nav in self.store.active_navigations()}
+            return
         self.store.heartbeat(self.id, opts.lease_ttl)
         held = dict(self._held)
         kept = self.store.renew_leases(self.id, {**self._leasing, **held}, opts.lease_ttl)
@@ -332,8 +350,8 @@ class Coordinator:
                 self._start_takeover(nav)
             elif nav.owner not in loads:
                 first_seen = self._orphans.setdefault(nav.id, started)
-                least = min(loads, key=lambda r: (loads[r], r), default=self.id)
-                if (least == self.id or started - first_seen >= opts.orphan_grace) and \
+                named = self.placement.owner(nav.robot_id, nav.map_id, loads, "")
+                if (named == self.id or started - first_seen >= opts.orphan_grace) and \
                         self._start_takeover(nav):  # the next orphan may suit another better
                     loads[self.id] = loads.get(self.id, 0) + 1
         self._orphans = {k: v for k, v in self._orphans.items()

@@ -1,0 +1,194 @@
+"""Control workers: ``fusionnav serve --control-workers N`` drives the robots in N processes.
+
+The design: the ``serve`` process is the *front*. It serves HTTP, hears every robot on its
+control plane (so it validates a navigate request by planning it, and answers statuses from the
+streams on Zenoh, as any replica does), and records each navigation for a worker
+(:class:`~service.control.placement.MapAffinity`: robots of one map preferably on one worker,
+spread evenly when one map holds them all); its coordinator drives nothing
+(``Coordinator(drives=False)``). The N workers are child processes, each a replica without HTTP
+(``{front id}-w{i}``, :func:`run`) on the same store: each takes the navigations named for it
+within one coordinator tick, under a lease, and sees the robots of the others through the routes
+they publish, exactly as replicas on PostgreSQL do. So the rules that hold between replicas
+(one controller per robot, fenced by lease epochs; failover) hold between the workers, and with
+the embedded SQLite store as well: the front's partition spreads the robots, the leases fence
+them, and a worker that dies is restarted by the front (its robots are orphans meanwhile, taken
+by a live worker after ``orphan_grace``).
+
+Zenoh: the workers are clients of the front's session. A front in peer mode (the default) opens
+its session in router mode on the same endpoints so that it routes between the robots and the
+workers, which connect to its first listen endpoint (a wildcard address as ``127.0.0.1``); a
+front in client or router mode hands the workers its own ``connect`` endpoints or its listen
+endpoint. The workers read their settings from their stdin (no secret on a command line); the
+front closes that pipe to stop them (a handover, as at any replica's shutdown), and a worker
+whose front died stops the same way.
+"""
+
+from __future__ import annotations
+
+import logging
+import logging.config
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from typing import IO
+
+from link.config import DEFAULT_ENDPOINT, Mode, endpoints_or_default, split_endpoints
+from service.settings import Settings
+
+log = logging.getLogger(__name__)
+
+RESTART_DELAY = 1.0
+"""[s] between a worker's exit and its restart (a worker that fails at once does not spin)."""
+STOP_TIMEOUT = 5.0
+"""[s] a worker has to hand its robots over and exit when stopped, then it is killed."""
+
+
+def worker_ids(front_id: str, count: int) -> tuple[str, ...]:
+    """The replica ids of the front's workers."""
+    return tuple(f"{front_id}-w{i}" for i in range(count))
+
+
+def front_mode(settings: Settings) -> Mode:
+    """The Zenoh mode of the front: router in place of peer when it has workers."""
+    if settings.control_workers and settings.zenoh_mode == "peer":
+        return "router"
+    return settings.zenoh_mode
+
+
+def _local(endpoint: str) -> str:
+    """A listen endpoint as a local client connects to it (wildcard hosts become loopback)."""
+    for wildcard, local in (("0.0.0.0", "127.0.0.1"), ("[::]", "[::1]")):
+        endpoint = endpoint.replace(f"/{wildcard}:", f"/{local}:")
+    return endpoint
+
+
+def worker_settings(settings: Settings, front_id: str, index: int) -> Settings:
+    """The settings of worker ``index``: a plain replica (no workers of its own) with its id,
+    a Zenoh client of the front (module docstring)."""
+    listen = endpoints_or_default(settings.zenoh_listen, DEFAULT_ENDPOINT,
+                                  settings.zenoh_config_file)
+    if settings.zenoh_mode == "client":
+        connect = split_endpoints(settings.zenoh_connect)
+    else:
+        connect = tuple(_local(e) for e in listen[:1])
+    return settings.model_copy(update={
+        "control_workers": 0, "replica_id": worker_ids(front_id, settings.control_workers)[index],
+        "zenoh_mode": "client", "zenoh_listen": "", "zenoh_connect": ",".join(connect),
+        "zenoh_multicast": False})
+
+
+class ControlWorkers:
+    """The front's N worker processes: started by :meth:`start`, restarted when one exits,
+    stopped (a handover each) by :meth:`close`."""
+
+    def __init__(self, settings: Settings, front_id: str,
+                 command: Sequence[str] = (sys.executable, "-m", "service.workers")) -> None:
+        self.settings = settings
+        self.front_id = front_id
+        self.command = tuple(command)
+        self.ids = worker_ids(front_id, settings.control_workers)
+        self.procs: list[subprocess.Popen[bytes] | None] = [None] * len(self.ids)
+        self.restarts = 0
+        self._stop = threading.Event()
+        self._watcher: threading.Thread | None = None
+
+    def start(self) -> None:
+        for i in range(len(self.ids)):
+            self._spawn(i)
+        self._watcher = threading.Thread(target=self._watch, name="control-workers",
+                                         daemon=True)
+        self._watcher.start()
+        log.info("control workers %s started", ", ".join(self.ids))
+
+    def _spawn(self, index: int) -> None:
+        proc = subprocess.Popen([*self.command, str(index)], stdin=subprocess.PIPE)
+        assert proc.stdin is not None
+        ws = worker_settings(self.settings, self.front_id, index)
+        proc.stdin.write(ws.model_dump_json().encode() + b"\n")
+        proc.stdin.flush()  # the pipe stays open: its end tells the worker to stop
+        self.procs[index] = proc
+
+    def _watch(self) -> None:
+        while not self._stop.wait(RESTART_DELAY):
+            for i, proc in enumerate(self.procs):
+                if proc is not None and proc.poll() is not None and not self._stop.is_set():
+                    log.warning("control worker %s exited (status %s); restarting it",
+                                self.ids[i], proc.returncode)
+                    self.restarts += 1
+                    self._spawn(i)
+
+    def close(self) -> None:
+        """Stop every worker: close its stdin, wait up to ``STOP_TIMEOUT``, then kill it."""
+        self._stop.set()
+        if self._watcher is not None:
+            self._watcher.join()
+        for proc in self.procs:
+            if proc is not None and proc.stdin is not None:
+                try:
+                    proc.stdin.close()
+                except OSError:  # already gone
+                    pass
+        deadline = time.monotonic() + STOP_TIMEOUT
+        for i, proc in enumerate(self.procs):
+            if proc is None:
+                continue
+            try:
+                proc.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                log.warning("control worker %s did not stop in %.0f s; killing it",
+                            self.ids[i], STOP_TIMEOUT)
+                proc.kill()
+                proc.wait()
+        self.procs = [None] * len(self.ids)
+
+
+def _stop_on_eof(stream: IO[bytes], stop: threading.Event) -> None:
+    stream.read()  # returns when the front closes the pipe or dies
+    stop.set()
+
+
+def run(settings: Settings, stop: threading.Event) -> None:
+    """One worker: a replica without HTTP on ``settings`` until ``stop`` is set; then it hands
+    its robots over (zero commands, navigations left to the other workers) and returns."""
+    from service.api.app import make_store
+    from service.api.control import control_plane, coordinator
+    from service.api.metrics import Metrics
+    from service.api.runtime import PlanningRuntime
+    from service.warmup import warm_up
+
+    warm_up()  # the kernels compiled (or loaded) before the first robot
+    runtime = PlanningRuntime(settings, make_store(settings), Metrics())
+    runtime.store.open()
+    plane = control_plane(settings)
+    plane.open()
+    coord = coordinator(plane, runtime)
+    try:
+        coord.open()
+        log.info("control worker %s driving", plane.service_id)
+        stop.wait()
+    finally:
+        coord.close()
+        plane.close()
+        runtime.store.close()
+
+
+def main(argv: Sequence[str]) -> int:
+    """``python -m service.workers INDEX``: the settings as JSON on the first line of stdin."""
+    from service.api.logs import log_config
+
+    settings = Settings.model_validate_json(sys.stdin.buffer.readline())
+    logging.config.dictConfig(log_config(settings.log_level))
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    threading.Thread(target=_stop_on_eof, args=(sys.stdin.buffer, stop), daemon=True).start()
+    log.info("control worker %s (index %s) starting", settings.replica_id, argv[0])
+    run(settings, stop)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
