@@ -5,14 +5,14 @@ control plane (so it validates a navigate request by planning it, and answers st
 streams on Zenoh, as any replica does), and records each navigation for a worker
 (:class:`~service.control.placement.MapAffinity`: robots of one map preferably on one worker,
 spread evenly when one map holds them all); its coordinator drives nothing
-(``Coordinator(drives=False)``). The N workers are child processes, each a replica without HTTP
-(``{front id}-w{i}``, :func:`run`) on the same store: each takes the navigations named for it
-within one coordinator tick, under a lease, and sees the robots of the others through the routes
-they publish, exactly as replicas on PostgreSQL do. So the rules that hold between replicas
-(one controller per robot, fenced by lease epochs; failover) hold between the workers, and with
-the embedded SQLite store as well: the front's partition spreads the robots, the leases fence
-them, and a worker that dies is restarted by the front (its robots are orphans meanwhile, taken
-by a live worker after ``orphan_grace``).
+(``Coordinator(drives=False)``). The N workers are child processes, each a replica without
+HTTP (``{front id}-w{i}``, :mod:`service.worker`) on the same store: each takes the navigations
+named for it within one coordinator tick, under a lease, and sees the robots of the others
+through the routes they publish, exactly as replicas on PostgreSQL do. So the rules that hold
+between replicas (one controller per robot, fenced by lease epochs; failover) hold between the
+workers, and with the embedded SQLite store as well: the front's partition spreads the robots,
+the leases fence them, and a worker that dies is restarted by the front (its robots are orphans
+meanwhile, taken by a live worker after ``orphan_grace``).
 
 Zenoh: the workers are clients of the front's session. A front in peer mode (the default) opens
 its session in router mode on the same endpoints so that it routes between the robots and the
@@ -26,14 +26,11 @@ whose front died stops the same way.
 from __future__ import annotations
 
 import logging
-import logging.config
-import signal
 import subprocess
 import sys
 import threading
 import time
 from collections.abc import Sequence
-from typing import IO
 
 from link.config import DEFAULT_ENDPOINT, Mode, endpoints_or_default, split_endpoints
 from service.settings import Settings
@@ -85,7 +82,7 @@ class ControlWorkers:
     stopped (a handover each) by :meth:`close`."""
 
     def __init__(self, settings: Settings, front_id: str,
-                 command: Sequence[str] = (sys.executable, "-m", "service.workers")) -> None:
+                 command: Sequence[str] = (sys.executable, "-m", "service.worker")) -> None:
         self.settings = settings
         self.front_id = front_id
         self.command = tuple(command)
@@ -143,52 +140,3 @@ class ControlWorkers:
                 proc.kill()
                 proc.wait()
         self.procs = [None] * len(self.ids)
-
-
-def _stop_on_eof(stream: IO[bytes], stop: threading.Event) -> None:
-    stream.read()  # returns when the front closes the pipe or dies
-    stop.set()
-
-
-def run(settings: Settings, stop: threading.Event) -> None:
-    """One worker: a replica without HTTP on ``settings`` until ``stop`` is set; then it hands
-    its robots over (zero commands, navigations left to the other workers) and returns."""
-    from service.api.app import make_store
-    from service.api.control import control_plane, coordinator
-    from service.api.metrics import Metrics
-    from service.api.runtime import PlanningRuntime
-    from service.warmup import warm_up
-
-    warm_up()  # the kernels compiled (or loaded) before the first robot
-    runtime = PlanningRuntime(settings, make_store(settings), Metrics())
-    runtime.store.open()
-    plane = control_plane(settings)
-    plane.open()
-    coord = coordinator(plane, runtime)
-    try:
-        coord.open()
-        log.info("control worker %s driving", plane.service_id)
-        stop.wait()
-    finally:
-        coord.close()
-        plane.close()
-        runtime.store.close()
-
-
-def main(argv: Sequence[str]) -> int:
-    """``python -m service.workers INDEX``: the settings as JSON on the first line of stdin."""
-    from service.api.logs import log_config
-
-    settings = Settings.model_validate_json(sys.stdin.buffer.readline())
-    logging.config.dictConfig(log_config(settings.log_level))
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    threading.Thread(target=_stop_on_eof, args=(sys.stdin.buffer, stop), daemon=True).start()
-    log.info("control worker %s (index %s) starting", settings.replica_id, argv[0])
-    run(settings, stop)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
