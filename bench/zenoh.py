@@ -23,6 +23,17 @@ separate process (``python -m bench.zenoh fleet``), peer to peer on loopback.
    contacts. Targets at 50 robots: < 0.5 % missed and p99 <= 20 ms (on and off), CPU <= 0.5 ms
    per robot-step. ``python -m bench.zenoh spread`` runs only this.
 
+6. The spread scenario through ``fusionnav serve --control-workers W`` (:mod:`service.workers`):
+   the real service as processes (the HTTP front and W worker processes on a SQLite store in a
+   temporary directory), every robot navigated through the front's HTTP API, ``WORKER_ROBOTS``
+   robots x ``WORKER_COUNTS`` workers: control periods missed (from the robots' navigation
+   statuses heard on Zenoh: their ``missed_periods`` and ``elapsed`` over the measured window),
+   odometry -> command at the robot p50/p99, service CPU per robot-step (the front's and the
+   workers' CPU time over the steps of the window, and the front's share of it: it routes every
+   message between the robots and the workers), arrivals. Targets: 100 robots over 2 workers
+   < 1 % missed, 50 robots on one control worker < 0.5 %. ``python -m bench.zenoh workers``
+   runs only this (``--quick``: 10 and 100 robots, 15 s).
+
 The targets are printed after the tables (:mod:`bench.targets`); the exit status is 1 when one
 is not met.
 """
@@ -37,9 +48,12 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import zenoh
@@ -50,10 +64,13 @@ from bench.targets import Targets
 from link.codec import JSON, decode, encode
 from link.config import ZenohSettings, free_tcp_port, open_session
 from link.keys import KeySpace
-from schemas.robot import Vector3, VelocityCommand
+from schemas.robot import NavigationStatus, Vector3, VelocityCommand
 from service.control import ControlOptions, ControlPlane, NavigationSession, NoOdometry
 from service.core import GridMap
 from service.core.scenes import make_scene
+
+if TYPE_CHECKING:
+    import httpx
 
 FLEETS = (10, 25, 50)
 SPREAD = (1, 10, 50, 100)
@@ -61,6 +78,9 @@ SPREAD_SECONDS = 30.0
 LATENCY_SECONDS = 30.0
 FLEET_SECONDS = 15.0
 VIEWERS = 3
+WORKER_ROBOTS = (1, 10, 50, 100)
+WORKER_COUNTS = (1, 2)
+WORKER_SECONDS = 30.0
 RAW_KEY = "bench/raw"
 KEYS = KeySpace()
 
@@ -305,6 +325,152 @@ def spread_targets(targets: Targets, rows: list[dict]) -> None:
                   r["fleet_ms"] if r else None, "<=", 5, "ms")
 
 
+# ---------------------------------------------------------------------------- control workers
+class StatusWatch:
+    """The latest navigation status of every robot, heard on Zenoh as a viewer would."""
+
+    def __init__(self, session: zenoh.Session) -> None:
+        self.latest: dict[str, NavigationStatus] = {}
+        self._sub = session.declare_subscriber(KEYS.status("*"), self._on_status)
+
+    def _on_status(self, sample: zenoh.Sample) -> None:
+        rid = KEYS.robot_id_of(str(sample.key_expr))
+        if rid is not None:
+            self.latest[rid] = decode(sample.payload.to_bytes(), NavigationStatus)
+
+    def snapshot(self) -> dict[str, NavigationStatus]:
+        return dict(self.latest)
+
+
+def tree_cpu(pid: int) -> float:
+    """CPU time [s] of process ``pid`` and its children (the front and its workers)."""
+    children = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        with contextlib.suppress(OSError, IndexError, ValueError):
+            if int(stat.read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                children.append(int(stat.parent.name))
+    return processes.cpu_seconds(pid) + sum(tree_cpu(c) for c in children)
+
+
+def _wait(check: Callable[[], object], timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not check():
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"timed out waiting for {what}")
+        time.sleep(0.1)
+
+
+def drive_workers(count: int, workers: int, seconds: float) -> dict:
+    """``count`` robots of the spread scenario driven by ``fusionnav serve --control-workers
+    workers`` for ``seconds`` after every robot's navigation started; the figures of
+    :func:`workers_table`'s row."""
+    import httpx
+
+    from client.http import PlannerClient
+    from service.store.sqlite import SqliteMapStore
+    from service.workers import worker_ids
+
+    endpoint, port = f"tcp/127.0.0.1:{free_tcp_port()}", free_tcp_port()
+    url = f"http://127.0.0.1:{port}"
+    with tempfile.TemporaryDirectory() as data:
+        serve = processes.start(["-m", "service.cli", "serve", "--port", str(port), "--data-dir",
+                                 data, "--control-workers", str(workers), "--replica-id",
+                                 "bench", "--zenoh-listen", endpoint, "--no-zenoh-multicast",
+                                 "--log-level", "warning"], log=Path(data) / "serve.log")
+        store = SqliteMapStore(Path(data) / "maps.sqlite3")
+        try:
+            http = httpx.Client(base_url=url, timeout=60)
+            _wait(lambda: _ready(http), 120, "the service")
+            store.open()
+            _wait(lambda: set(worker_ids("bench", workers)) <= set(store.replica_loads()),
+                  120, "the control workers")
+            with PlannerClient(url) as client:
+                map_id = client.upload_map(warehouse(), name="warehouse").id
+            with open_session(ZenohSettings(mode="client", connect=endpoint)) as session:
+                watch = StatusWatch(session)
+                fleet = start_fleet(count, endpoint, "spread")
+                try:
+                    row = _measure_workers(http, watch, serve.pid, map_id, count, seconds)
+                finally:
+                    out = stop_fleet(fleet)
+        finally:
+            store.close()
+            processes.stop(serve)
+    return {**row, "robots": count, "workers": workers, "odom": pct(out["odom"]),
+            "contacts": out["contacts"]}
+
+
+def _ready(http: httpx.Client) -> bool:
+    import httpx
+
+    try:
+        return http.get("/readyz").status_code == 200
+    except httpx.TransportError:
+        return False
+
+
+def _measure_workers(http: httpx.Client, watch: StatusWatch, pid: int, map_id: str,
+                     count: int, seconds: float) -> dict:
+    """Navigate every robot through the front, wait until each is driven, then measure."""
+    ids = [f"b{i}" for i in range(count)]
+    _wait(lambda: all(http.get(f"/v1/robots/{rid}").status_code == 200 for rid in ids), 60,
+          "the robots' odometry")
+    sessions = {}
+    for rid, (_, goal) in zip(ids, spread_missions(count), strict=True):
+        for _ in range(50):  # a robot process that fell behind for a moment: NO_ODOMETRY
+            response = http.post(f"/v1/robots/{rid}/navigate", json={
+                "map_id": map_id, "goal": {"x": goal[0], "y": goal[1]}})
+            if response.status_code == 202:
+                sessions[rid] = response.json()["session_id"]
+                break
+            time.sleep(0.1)
+        else:
+            raise RuntimeError(f"navigate {rid}: {response.status_code} {response.text}")
+    _wait(lambda: all(rid in watch.latest and watch.latest[rid].session_id == sessions[rid]
+                      for rid in ids), 60, "every robot driven by a worker")
+    before, cpu0, front0 = watch.snapshot(), tree_cpu(pid), processes.cpu_seconds(pid)
+    time.sleep(seconds)
+    after, cpu = watch.snapshot(), tree_cpu(pid) - cpu0
+    front = processes.cpu_seconds(pid) - front0
+    periods = sum((after[r].elapsed - before[r].elapsed) * RATE for r in ids)
+    miss = sum(after[r].missed_periods - before[r].missed_periods for r in ids)
+    return {"periods": max(1, round(periods)), "missed": miss,
+            "cpu_ms": 1e3 * cpu / max(1.0, periods - miss), "front": front / max(cpu, 1e-9),
+            "arrived": sum(after[r].state == "succeeded" for r in ids)}
+
+
+def workers_table(counts: Sequence[int] = WORKER_ROBOTS,
+                  workers: Sequence[int] = WORKER_COUNTS,
+                  seconds: float = WORKER_SECONDS) -> list[dict]:
+    """Print the rows of the spread scenario through ``fusionnav serve --control-workers``;
+    returns them."""
+    print(f"control workers: fusionnav serve --control-workers W (SQLite store), the spread "
+          f"scenario navigated over HTTP; {seconds:g} s from the start; load average "
+          f"{os.getloadavg()[0]:.2f}")
+    print(f"{'robots':>7}{'workers':>8}{'periods':>9}{'missed':>8}{'share':>8}"
+          f"{'odom->cmd p50':>15}{'p99 [ms]':>10}{'CPU/step ms':>13}{'of it front':>13}"
+          f"{'arrived':>9}{'contacts':>10}", flush=True)
+    rows = []
+    for n in counts:
+        for w in workers:
+            r = drive_workers(n, w, seconds)
+            rows.append(r)
+            print(f"{n:>7}{w:>8}{r['periods']:>9}{r['missed']:>8}"
+                  f"{100 * r['missed'] / r['periods']:>7.2f}%{r['odom'][0]:>15.2f}"
+                  f"{r['odom'][1]:>10.2f}{r['cpu_ms']:>13.3f}{100 * r['front']:>12.0f}%"
+                  f"{r['arrived']:>9}"
+                  f"{r['contacts']:>10}", flush=True)
+    return rows
+
+
+def workers_targets(targets: Targets, rows: list[dict]) -> None:
+    """The control workers' targets (module docstring) on ``rows``."""
+    for n, w, limit in ((100, 2, 1.0), (50, 1, 0.5)):
+        r = next((r for r in rows if (r["robots"], r["workers"]) == (n, w)), None)
+        targets.check(f"spread, {n} robots over {w} control worker{'s' * (w > 1)}: periods "
+                      f"missed", 100 * r["missed"] / r["periods"] if r else None, "<", limit, "%")
+
+
 def _publish_raw(session: zenoh.Session | None, seconds: float) -> None:
     """The peer: a bare put of a command-sized JSON payload at ``RATE``."""
     assert session is not None
@@ -366,6 +532,7 @@ def main() -> int:
               f"{100 * miss / periods:>9.2f}%{target:>14}")
     viewer_share = viewer_table(10, VIEWERS, with_baseline=False)
     spread = spread_table()
+    worker_rows = workers_table()
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     targets = Targets()
     targets.check("command publish -> robot receive p99, 1 robot", cmd[1], "<=", 2, "ms")
@@ -375,6 +542,7 @@ def main() -> int:
     targets.check(f"control periods missed, 10 robots + {VIEWERS} viewers", viewer_share, "<",
                   0.5, "%")
     spread_targets(targets, spread)
+    workers_targets(targets, worker_rows)
     targets.print()
     return targets.exit_code()
 
@@ -414,6 +582,15 @@ if __name__ == "__main__":
     spread_cli.add_argument("--count", type=int, nargs="*", default=list(SPREAD),
                             help="robots per row (default 1 10 50 100)")
     spread_cli.add_argument("--seconds", type=float, default=SPREAD_SECONDS)
+    workers_cli = sub.add_parser("workers", help="only the control workers' rows")
+    workers_cli.add_argument("--count", type=int, nargs="*", default=None,
+                             help="robots per row (default 1 10 50 100)")
+    workers_cli.add_argument("--control-workers", type=int, nargs="*", default=None,
+                             help="control workers per row (default 1 2)")
+    workers_cli.add_argument("--seconds", type=float, default=None,
+                             help=f"measured window (default {WORKER_SECONDS:g} s)")
+    workers_cli.add_argument("--quick", action="store_true",
+                             help="10 and 100 robots, 15 s (unless given)")
     args = cli.parse_args()
     if args.command == "fleet":
         run_fleet(args.count, args.connect, args.seed, args.scenario)
@@ -426,5 +603,13 @@ if __name__ == "__main__":
         spread_targets(spread_checks, spread_table(args.count, args.seconds))
         spread_checks.print()
         sys.exit(spread_checks.exit_code())
+    elif args.command == "workers":
+        worker_checks = Targets()
+        workers_targets(worker_checks, workers_table(
+            args.count or ((10, 100) if args.quick else WORKER_ROBOTS),
+            args.control_workers or WORKER_COUNTS,
+            args.seconds or (15.0 if args.quick else WORKER_SECONDS)))
+        worker_checks.print()
+        sys.exit(worker_checks.exit_code())
     else:
         sys.exit(main())

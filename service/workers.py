@@ -115,6 +115,8 @@ class ControlWorkers:
                     log.warning("control worker %s exited (status %s); restarting it",
                                 self.ids[i], proc.returncode)
                     self.restarts += 1
+                    if proc.stdin is not None:
+                        proc.stdin.close()
                     self._spawn(i)
 
     def close(self) -> None:

@@ -5,6 +5,9 @@ scouting off). The robots are navigated through the front's HTTP API: the worker
 two and two, each robot is commanded by exactly one worker, the one the front recorded as the
 navigation's owner, never by the front, and every robot reaches its goal.
 
+The front's supervision of its workers is tested on stand-in processes: one that dies is
+restarted, and closing the front's end of their stdin stops them all.
+
 Every wait is bounded; every process is stopped in a finaliser.
 """
 
@@ -12,6 +15,7 @@ from __future__ import annotations
 
 import math
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -27,8 +31,9 @@ from link.config import ZenohSettings, free_tcp_port, open_session
 from link.keys import KeySpace
 from schemas.robot import VelocityCommand
 from service.core.mapfiles import save_map
+from service.settings import Settings
 from service.store.sqlite import SqliteMapStore
-from service.workers import worker_ids
+from service.workers import ControlWorkers, worker_ids
 from tests.test_e2e_navigation import Proc, wait_for
 from tests.test_failover import MISSIONS, SPEED, lanes
 
@@ -138,3 +143,27 @@ def test_two_workers_split_the_robots_each_driven_by_its_recorded_owner(fleet: F
         owners[rid] = nav.owner
         assert sources[rid] == {nav.owner}, (rid, sources[rid], nav.owner)  # the right worker
     assert sorted(owners.values()) == sorted([*WORKERS, *WORKERS]), owners  # two each
+
+
+SLEEPER = ("import json, sys; settings = json.loads(sys.stdin.readline()); "
+           "print(settings['replica_id'], flush=True); sys.stdin.read()")
+"""A stand-in worker: reads its settings line, says its id, runs until its stdin closes."""
+
+
+def test_a_worker_that_dies_is_restarted_and_every_worker_stops_when_closed(
+        tmp_path: Path) -> None:
+    workers = ControlWorkers(Settings(control_workers=2, data_dir=tmp_path), FRONT,
+                             command=(sys.executable, "-c", SLEEPER))
+    workers.start()
+    try:
+        first = list(workers.procs)
+        assert first[0] is not None and first[1] is not None
+        first[0].kill()
+        wait_for(lambda: workers.restarts == 1 and workers.procs[0] is not first[0], 30,
+                 "the worker to be restarted")
+        running = list(workers.procs)
+    finally:
+        workers.close()
+    assert first[0].returncode == -signal.SIGKILL
+    for proc in (running[0], first[1]):
+        assert proc is not None and proc.returncode == 0  # stopped by the end of its stdin
