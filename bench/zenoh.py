@@ -27,9 +27,9 @@ separate process (``python -m bench.zenoh fleet``), peer to peer on loopback.
    the real service as processes (the HTTP front and W worker processes on a SQLite store in a
    temporary directory), every robot navigated through the front's HTTP API, ``WORKER_ROBOTS``
    robots x ``WORKER_COUNTS`` workers (0: ``serve`` drives them itself): control periods missed
-   (from the robots' navigation statuses heard on Zenoh: their ``missed_periods`` and
-   ``elapsed`` over the measured window),
-   odometry -> command at the robot p50/p99, service CPU per robot-step (the front's and the
+   (heard on Zenoh: the periods each robot drove in the measured window, its final status's
+   ``elapsed`` for one that ended in it, less the commands it was sent), odometry -> command at
+   the robot p50/p99, service CPU per robot-step (the front's and the
    workers' CPU time over the steps of the window, and the front's share of it: it routes every
    message between the robots and the workers), the robots driven (a navigation whose takeover
    failed is left out of the figures) and arrived. Targets: 100 robots over 2 workers < 1 %
@@ -83,6 +83,7 @@ VIEWERS = 3
 WORKER_ROBOTS = (1, 10, 50, 100)
 WORKER_COUNTS = (0, 1, 2)
 WORKER_SECONDS = 30.0
+FINAL = ("succeeded", "failed", "cancelled")
 RAW_KEY = "bench/raw"
 KEYS = KeySpace()
 
@@ -329,19 +330,27 @@ def spread_targets(targets: Targets, rows: list[dict]) -> None:
 
 # ---------------------------------------------------------------------------- control workers
 class StatusWatch:
-    """The latest navigation status of every robot, heard on Zenoh as a viewer would."""
+    """The latest navigation status and the number of commands of every robot, heard on
+    Zenoh as a viewer would."""
 
     def __init__(self, session: zenoh.Session) -> None:
         self.latest: dict[str, NavigationStatus] = {}
-        self._sub = session.declare_subscriber(KEYS.status("*"), self._on_status)
+        self.commands: dict[str, int] = {}
+        self._subs = [session.declare_subscriber(KEYS.status("*"), self._on_status),
+                      session.declare_subscriber(KEYS.cmd_vel("*"), self._on_command)]
 
     def _on_status(self, sample: zenoh.Sample) -> None:
         rid = KEYS.robot_id_of(str(sample.key_expr))
         if rid is not None:
             self.latest[rid] = decode(sample.payload.to_bytes(), NavigationStatus)
 
-    def snapshot(self) -> dict[str, NavigationStatus]:
-        return dict(self.latest)
+    def _on_command(self, sample: zenoh.Sample) -> None:
+        rid = KEYS.robot_id_of(str(sample.key_expr))
+        if rid is not None:
+            self.commands[rid] = self.commands.get(rid, 0) + 1
+
+    def snapshot(self) -> tuple[dict[str, NavigationStatus], dict[str, int]]:
+        return dict(self.latest), dict(self.commands)
 
 
 def tree_cpu(pid: int) -> float:
@@ -437,14 +446,17 @@ def _measure_workers(http: httpx.Client, watch: StatusWatch, pid: int, map_id: s
 
     _wait(lambda: len(driven()) == count, 90, None)  # a takeover may fail (a loaded host)
     ids = driven()
-    before, cpu0, front0 = watch.snapshot(), tree_cpu(pid), processes.cpu_seconds(pid)
+    (before, sent0), cpu0 = watch.snapshot(), tree_cpu(pid)
+    front0, started = processes.cpu_seconds(pid), time.monotonic()
     time.sleep(seconds)
-    after, cpu = watch.snapshot(), tree_cpu(pid) - cpu0
-    front = processes.cpu_seconds(pid) - front0
-    periods = sum((after[r].elapsed - before[r].elapsed) * RATE for r in ids)
-    miss = sum(after[r].missed_periods - before[r].missed_periods for r in ids)
-    return {"periods": max(1, round(periods)), "missed": miss,
-            "cpu_ms": 1e3 * cpu / max(1.0, periods - miss), "front": front / max(cpu, 1e-9),
+    (after, sent), cpu = watch.snapshot(), tree_cpu(pid) - cpu0
+    front, window = processes.cpu_seconds(pid) - front0, time.monotonic() - started
+    # a period per robot and 1/RATE while it drives (a robot that ended: until it ended)
+    periods = sum(RATE * (after[r].elapsed - before[r].elapsed if after[r].state in FINAL
+                          else window) for r in ids)
+    steps = sum(sent.get(r, 0) - sent0.get(r, 0) for r in ids)
+    return {"periods": max(1, round(periods)), "missed": max(0, round(periods) - steps),
+            "cpu_ms": 1e3 * cpu / max(1, steps), "front": front / max(cpu, 1e-9),
             "arrived": sum(after[r].state == "succeeded" for r in ids), "driven": len(ids)}
 
 
