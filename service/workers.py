@@ -14,13 +14,19 @@ workers, and with the embedded SQLite store as well: the front's partition sprea
 the leases fence them, and a worker that dies is restarted by the front (its robots are orphans
 meanwhile, taken by a live worker after ``orphan_grace``).
 
-Zenoh: the workers are clients of the front's session. A front in peer mode (the default) opens
-its session in router mode on the same endpoints so that it routes between the robots and the
-workers, which connect to its first listen endpoint (a wildcard address as ``127.0.0.1``); a
-front in client or router mode hands the workers its own ``connect`` endpoints or its listen
-endpoint. The workers read their settings from their stdin (no secret on a command line); the
-front closes that pipe to stop them (a handover, as at any replica's shutdown), and a worker
-whose front died stops the same way.
+Zenoh: the workers are Zenoh clients. A front in peer mode (the default) starts a Zenoh router
+as one more child process (``fusionnav router``, :class:`ChildRouter`) on the front's listen
+endpoints, so robots connect exactly as to a single ``serve``; the front and the workers are
+its clients (on its first listen endpoint, a wildcard address as ``127.0.0.1``). The router is
+a process of its own because a session routes on the threads that also run its subscribers'
+Python callbacks: a front routing for its workers held every robot's messages behind its own
+GIL (measured: robots lost for stale odometry at 50 robots). A front in client mode hands the
+workers its ``connect`` endpoints (the site's router); one in router mode routes itself and
+the workers connect to its first listen endpoint.
+
+The workers read their settings from their stdin (no secret on a command line); the front
+closes that pipe to stop them (a handover, as at any replica's shutdown), and a worker whose
+front died stops the same way.
 """
 
 from __future__ import annotations
@@ -32,7 +38,7 @@ import threading
 import time
 from collections.abc import Sequence
 
-from link.config import DEFAULT_ENDPOINT, Mode, endpoints_or_default, split_endpoints
+from link.config import DEFAULT_ENDPOINT, ZenohSettings, endpoints_or_default, split_endpoints
 from service.settings import Settings
 
 log = logging.getLogger(__name__)
@@ -48,11 +54,14 @@ def worker_ids(front_id: str, count: int) -> tuple[str, ...]:
     return tuple(f"{front_id}-w{i}" for i in range(count))
 
 
-def front_mode(settings: Settings) -> Mode:
-    """The Zenoh mode of the front: router in place of peer when it has workers."""
-    if settings.control_workers and settings.zenoh_mode == "peer":
-        return "router"
-    return settings.zenoh_mode
+def routed(settings: Settings) -> bool:
+    """Whether the front starts a router of its own (workers, peer mode)."""
+    return bool(settings.control_workers) and settings.zenoh_mode == "peer"
+
+
+def _listen(settings: Settings) -> tuple[str, ...]:
+    return endpoints_or_default(settings.zenoh_listen, DEFAULT_ENDPOINT,
+                                settings.zenoh_config_file)
 
 
 def _local(endpoint: str) -> str:
@@ -65,16 +74,68 @@ def _local(endpoint: str) -> str:
 def worker_settings(settings: Settings, front_id: str, index: int) -> Settings:
     """The settings of worker ``index``: a plain replica (no workers of its own) with its id,
     a Zenoh client of the front (module docstring)."""
-    listen = endpoints_or_default(settings.zenoh_listen, DEFAULT_ENDPOINT,
-                                  settings.zenoh_config_file)
-    if settings.zenoh_mode == "client":
-        connect = split_endpoints(settings.zenoh_connect)
-    else:
-        connect = tuple(_local(e) for e in listen[:1])
     return settings.model_copy(update={
         "control_workers": 0, "replica_id": worker_ids(front_id, settings.control_workers)[index],
-        "zenoh_mode": "client", "zenoh_listen": "", "zenoh_connect": ",".join(connect),
-        "zenoh_multicast": False})
+        "zenoh_mode": "client", "zenoh_listen": "",
+        "zenoh_connect": ",".join(client_endpoints(settings)), "zenoh_multicast": False})
+
+
+def client_endpoints(settings: Settings) -> tuple[str, ...]:
+    """Where a worker (or a routed front) connects: the front's ``connect`` endpoints in
+    client mode, else its first listen endpoint (module docstring)."""
+    if settings.zenoh_mode == "client":
+        return split_endpoints(settings.zenoh_connect)
+    return tuple(_local(e) for e in _listen(settings)[:1])
+
+
+def front_zenoh(settings: Settings) -> ZenohSettings:
+    """The Zenoh session of the ``serve`` process: its settings, or a client of its own
+    router (:func:`routed`)."""
+    if routed(settings):
+        return ZenohSettings(mode="client", connect=client_endpoints(settings),
+                             config_file=settings.zenoh_config_file)
+    return ZenohSettings(mode=settings.zenoh_mode, listen=_listen(settings),
+                         connect=split_endpoints(settings.zenoh_connect),
+                         multicast=settings.zenoh_multicast,
+                         config_file=settings.zenoh_config_file)
+
+
+class ChildRouter:
+    """``fusionnav router`` on the front's listen endpoints, as a child process: :meth:`start`
+    returns once it listens (``ValueError`` with its message when it cannot, e.g. a port
+    taken), :meth:`close` stops it."""
+
+    def __init__(self, settings: Settings) -> None:
+        self.args = [sys.executable, "-m", "service.cli", "router", "--listen",
+                     ",".join(_listen(settings))]
+        if settings.zenoh_config_file is not None:
+            self.args += ["--zenoh-config", str(settings.zenoh_config_file)]
+        if settings.zenoh_multicast:
+            self.args.append("--multicast")
+        self.proc: subprocess.Popen[str] | None = None
+
+    def start(self) -> None:
+        self.proc = proc = subprocess.Popen(self.args, stdout=subprocess.PIPE,
+                                            stderr=subprocess.STDOUT, text=True)
+        assert proc.stdout is not None
+        line = proc.stdout.readline()
+        if not line.startswith("fusionnav router"):
+            rest = proc.stdout.read() if proc.wait(STOP_TIMEOUT) is not None else ""
+            self.proc = None
+            raise ValueError(f"the control workers' zenoh router did not start: "
+                             f"{(line + rest).strip()}")
+        log.info("%s", line.strip())
+        threading.Thread(target=proc.stdout.read, daemon=True).start()  # the pipe never fills
+
+    def close(self) -> None:
+        if self.proc is not None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(STOP_TIMEOUT)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+            self.proc = None
 
 
 class ControlWorkers:

@@ -9,7 +9,7 @@ import pytest
 
 from service.control.placement import LeastLoaded, MapAffinity, home
 from service.settings import Settings
-from service.workers import front_mode, worker_settings
+from service.workers import ChildRouter, front_zenoh, routed, worker_settings
 
 WORKERS = ("f-w0", "f-w1")
 
@@ -50,16 +50,19 @@ def test_only_live_workers_get_navigations_and_all_when_none_is() -> None:
     assert {placement.owner(f"r{i}", f"m{i}", {}, "front") for i in range(20)} == set(WORKERS)
 
 
-def test_workers_are_zenoh_clients_of_the_front() -> None:
+def test_workers_are_zenoh_clients_of_the_front_or_of_its_router() -> None:
     settings = Settings(control_workers=2, replica_id="f", zenoh_listen="tcp/0.0.0.0:7000")
-    assert front_mode(settings) == "router"
+    assert routed(settings)  # peer mode: a router of its own on the front's endpoints
+    assert ChildRouter(settings).args[-2:] == ["--listen", "tcp/0.0.0.0:7000"]
+    front = front_zenoh(settings)
+    assert (front.mode, front.connect, front.listen) == ("client", ("tcp/127.0.0.1:7000",), ())
     ws = worker_settings(settings, "f", 1)
     assert (ws.replica_id, ws.control_workers, ws.zenoh_mode) == ("f-w1", 0, "client")
     assert (ws.zenoh_connect, ws.zenoh_listen) == ("tcp/127.0.0.1:7000", "")
-    routed = Settings(control_workers=2, zenoh_mode="client", zenoh_connect="tcp/10.0.0.1:7447")
-    assert front_mode(routed) == "client"
-    assert worker_settings(routed, "f", 0).zenoh_connect == "tcp/10.0.0.1:7447"
-    assert front_mode(Settings()) == "peer"
+    behind = Settings(control_workers=2, zenoh_mode="client", zenoh_connect="tcp/10.0.0.1:7447")
+    assert not routed(behind) and front_zenoh(behind).mode == "client"
+    assert worker_settings(behind, "f", 0).zenoh_connect == "tcp/10.0.0.1:7447"
+    assert not routed(Settings()) and front_zenoh(Settings()).mode == "peer"
 
 
 def test_workers_need_a_shared_store() -> None:

@@ -20,12 +20,9 @@ from anyio import to_thread
 from fastapi import FastAPI
 
 from link.config import (
-    DEFAULT_ENDPOINT,
     ZenohOpenError,
     ZenohSettings,
-    endpoints_or_default,
     session_endpoints,
-    split_endpoints,
     zenoh_cause,
 )
 from link.keys import KeySpace
@@ -36,7 +33,7 @@ from service.control.placement import MapAffinity
 from service.control.registry import RegistryLimits, RobotRegistry
 from service.settings import Settings
 from service.store.sql import SqlMapStore
-from service.workers import ControlWorkers, front_mode, worker_ids
+from service.workers import ChildRouter, ControlWorkers, front_zenoh, routed, worker_ids
 
 from .metrics import Metrics
 from .ros2 import register_ros2_metrics, ros2_bridge
@@ -49,12 +46,7 @@ log = logging.getLogger(__name__)
 
 def zenoh_settings(settings: Settings) -> ZenohSettings:
     """The service settings' ``zenoh_*`` fields as :class:`ZenohSettings`."""
-    listen = endpoints_or_default(settings.zenoh_listen, DEFAULT_ENDPOINT,
-                                  settings.zenoh_config_file)
-    return ZenohSettings(mode=front_mode(settings), listen=listen,
-                         connect=split_endpoints(settings.zenoh_connect),
-                         multicast=settings.zenoh_multicast,
-                         config_file=settings.zenoh_config_file)
+    return front_zenoh(settings)
 
 
 def control_plane(settings: Settings) -> ControlPlane:
@@ -133,10 +125,15 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     settings = app.state.runtime.settings
     app.state.control, app.state.control_error = None, None
     app.state.zenoh_readiness = zenoh_readiness(settings, open=False, error="not started")
+    router = ChildRouter(settings) if routed(settings) else None
     try:
+        if router is not None:  # the workers' and the robots' router (service/workers.py)
+            await to_thread.run_sync(router.start)
         plane = control_plane(settings)
         await to_thread.run_sync(plane.open)
     except (ValueError, zenoh.ZError) as exc:
+        if router is not None:
+            await to_thread.run_sync(router.close)
         reason = zenoh_cause(exc)
         if "in use" in reason.lower():
             reason += (" (another service on this endpoint? choose another with --zenoh-listen "
@@ -160,6 +157,8 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         if workers is not None:
             await to_thread.run_sync(workers.close)
         await to_thread.run_sync(plane.close)
+        if router is not None:
+            await to_thread.run_sync(router.close)
         raise
     try:
         ros2 = await to_thread.run_sync(ros2_bridge, settings, plane)
@@ -168,6 +167,8 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
             await to_thread.run_sync(workers.close)
         await to_thread.run_sync(coord.close)
         await to_thread.run_sync(plane.close)
+        if router is not None:
+            await to_thread.run_sync(router.close)
         raise
     app.state.control, app.state.coordinator = plane, coord
     app.state.zenoh_readiness = zenoh_readiness(settings, open=True)
@@ -190,6 +191,8 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
             await to_thread.run_sync(workers.close)
         await to_thread.run_sync(coord.close)  # hands the robots over to the other replicas
         await to_thread.run_sync(plane.close)
+        if router is not None:
+            await to_thread.run_sync(router.close)
 
 
 INTERVENTION_METRICS = (
