@@ -32,7 +32,8 @@ separate process (``python -m bench.zenoh fleet``), peer to peer on loopback.
    the robot p50/p99, service CPU per robot-step (the front's and the
    workers' CPU time over the steps of the window, and the front's share of it: it routes every
    message between the robots and the workers), the robots driven (a navigation whose takeover
-   failed is left out of the figures) and arrived. Targets: 100 robots over 2 workers < 1 %
+   failed is left out of the figures), lost (failed ``ROBOT_LOST``: odometry older than 0.5 s)
+   and arrived. Targets: 100 robots over 2 workers < 1 %
    missed, 50 robots in one process (0 workers) < 0.5 %. ``python -m bench.zenoh workers``
    runs only this (``--quick``: the target rows, 15 s).
 
@@ -457,7 +458,8 @@ def _measure_workers(http: httpx.Client, watch: StatusWatch, pid: int, map_id: s
     steps = sum(sent.get(r, 0) - sent0.get(r, 0) for r in ids)
     return {"periods": max(1, round(periods)), "missed": max(0, round(periods) - steps),
             "cpu_ms": 1e3 * cpu / max(1, steps), "front": front / max(cpu, 1e-9),
-            "arrived": sum(after[r].state == "succeeded" for r in ids), "driven": len(ids)}
+            "arrived": sum(after[r].state == "succeeded" for r in ids), "driven": len(ids),
+            "lost": sum(after[r].reason == "ROBOT_LOST" for r in ids)}
 
 
 def workers_table(counts: Sequence[int] = WORKER_ROBOTS,
@@ -470,7 +472,7 @@ def workers_table(counts: Sequence[int] = WORKER_ROBOTS,
           f"{os.getloadavg()[0]:.2f}")
     print(f"{'robots':>7}{'workers':>8}{'periods':>9}{'missed':>8}{'share':>8}"
           f"{'odom->cmd p50':>15}{'p99 [ms]':>10}{'CPU/step ms':>13}{'of it front':>13}"
-          f"{'driven':>8}{'arrived':>9}{'contacts':>10}", flush=True)
+          f"{'driven':>8}{'lost':>6}{'arrived':>9}{'contacts':>10}", flush=True)
     rows = []
     for n in counts:
         for w in workers:
@@ -479,7 +481,7 @@ def workers_table(counts: Sequence[int] = WORKER_ROBOTS,
             print(f"{n:>7}{w:>8}{r['periods']:>9}{r['missed']:>8}"
                   f"{100 * r['missed'] / r['periods']:>7.2f}%{r['odom'][0]:>15.2f}"
                   f"{r['odom'][1]:>10.2f}{r['cpu_ms']:>13.3f}{100 * r['front']:>12.0f}%"
-                  f"{r['driven']:>8}{r['arrived']:>9}"
+                  f"{r['driven']:>8}{r['lost']:>6}{r['arrived']:>9}"
                   f"{r['contacts']:>10}", flush=True)
     return rows
 

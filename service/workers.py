@@ -18,9 +18,9 @@ Zenoh: the workers are Zenoh clients. A front in peer mode (the default) starts 
 as one more child process (``fusionnav router``, :class:`ChildRouter`) on the front's listen
 endpoints, so robots connect exactly as to a single ``serve``; the front and the workers are
 its clients (on its first listen endpoint, a wildcard address as ``127.0.0.1``). The router is
-a process of its own because a session routes on the threads that also run its subscribers'
-Python callbacks: a front routing for its workers held every robot's messages behind its own
-GIL (measured: robots lost for stale odometry at 50 robots). A front in client mode hands the
+a process of its own so that the routing of every robot's messages to the workers never waits
+for the front's Python (a session delivers to its own subscribers' callbacks on the threads
+that also route). A front in client mode hands the
 workers its ``connect`` endpoints (the site's router); one in router mode routes itself and
 the workers connect to its first listen endpoint.
 
