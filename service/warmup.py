@@ -10,9 +10,10 @@ distance (different kernels check the shortcuts); then a navigation as the contr
 (:class:`FusionNavigator` with the default DWA controller and a control grid finer than the map)
 for a few control periods while the sensor reports an obstacle the map does not have, so the
 rollout, costmap, critic and collision-guard kernels are compiled for the argument types of a
-real session. Numba compiles per argument type, so these are the service's own types, not a
-stand-in. ``tests/test_warmup.py`` checks that a full navigation with re-planning and plans on
-the shipped map compile nothing more after this.
+real session; and the clearance lookup of the fleet's traffic rule
+(:class:`~service.core.dwa.costmap.PointClearance`). Numba compiles per argument type, so
+these are the service's own types, not a stand-in. ``tests/test_warmup.py`` checks that a
+full navigation with re-planning and plans on the shipped map compile nothing more after this.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from service.core import (
     RobotState,
 )
 from service.core.dwa import DWAOptions
+from service.core.dwa.costmap import PointClearance
 from service.core.nav.navigator import FusionNavigator
 
 START = (1.5, 1.5)
@@ -53,6 +55,7 @@ def warm_up() -> None:
         for name in PLANNERS:  # with a deadline, as the HTTP service plans
             GridPlanner(name, options).plan(grid, START, GOAL, CancelToken(math.inf))
     navigate(grid)
+    PointClearance(grid)(np.array([START, GOAL]))
 
 
 def navigate(grid: GridMap) -> None:

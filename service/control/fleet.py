@@ -51,6 +51,7 @@ from scipy.spatial.distance import cdist
 from schemas.robot import Odometry, RouteAhead
 from service import convert
 from service.core import GridMap, Obstacle
+from service.core.dwa.costmap import PointClearance
 from service.core.nav.navigator import FusionNavigator
 from service.core.nav.planning import PlanPool
 from service.core.traffic import (
@@ -242,7 +243,7 @@ class FleetTraffic:
         with self._lock:
             state = self._maps.get(key)
             if state is None or state.grid is not grid:
-                scheduler = TrafficScheduler(grid.clearance_at, self.options)
+                scheduler = TrafficScheduler(PointClearance(grid), self.options)
                 state = self._maps[key] = _MapState(grid, scheduler)
             if now - state.computed_at >= self.period * 0.5:
                 started = time.perf_counter()

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..grid import GridMap
 from ..types import Obstacle
-from .kernels import lookup, segment_clear
+from .kernels import grid_clearance, lookup, segment_clear
 from .rollout import Rollouts
 
 CORNER_ERROR = (np.sqrt(2.0) - 1.0) / 2.0  # cells
@@ -118,6 +118,26 @@ class StaticClearance:
         return segment_clear(self._values, self._stride, self._height, *self._origin,
                              self.resolution, float(a[0]), float(a[1]), float(b[0]),
                              float(b[1]), n, margin, radius)
+
+
+class PointClearance:
+    """:meth:`GridMap.clearance_at` of ``grid`` as a callable with the same values, one numba
+    loop per call (:func:`~.kernels.grid_clearance`): for callers that ask a few dozen points at
+    a time, thousands of times, such as the traffic rule."""
+
+    def __init__(self, grid: GridMap) -> None:
+        self.grid = grid
+        self._clearance = np.ascontiguousarray(grid.clearance)
+        self._occupied = np.ascontiguousarray(grid.occupied)
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        out = np.empty(len(p))
+        g = self.grid
+        grid_clearance(self._clearance, self._occupied, g.origin[0], g.origin[1],
+                       g.resolution, np.ascontiguousarray(p[:, 0]),
+                       np.ascontiguousarray(p[:, 1]), out)
+        return out
 
 
 def obstacle_array(obstacles: Sequence[Obstacle]) -> np.ndarray:

@@ -100,3 +100,30 @@ def row_min(a: np.ndarray) -> np.ndarray:
             m = min(m, a[i, k])
         out[i] = m
     return out
+
+
+@njit(cache=True)
+def grid_clearance(clr: np.ndarray, occupied: np.ndarray, ox: float, oy: float, res: float,
+                   px: np.ndarray, py: np.ndarray, out: np.ndarray) -> None:
+    """:meth:`~service.core.grid.GridMap.clearance_at` of the world points ``px``, ``py``
+    into ``out``, one loop with the same floating-point operations in the same order (the
+    array version spends most of its time on numpy call overhead for the few dozen points the
+    traffic rule asks at a time)."""
+    h, w = clr.shape
+    for i in range(px.size):
+        x, y = px[i], py[i]
+        out[i] = 0.0
+        if not (math.isfinite(x) and math.isfinite(y)):
+            continue
+        cx, cy = np.floor((x - ox) / res), np.floor((y - oy) / res)  # floats: no overflow
+        if not (0.0 <= cx < w and 0.0 <= cy < h) or occupied[int(cy), int(cx)]:
+            continue
+        gx = min(max((x - ox) / res - 0.5, 0.0), w - 1.0)
+        gy = min(max((y - oy) / res - 0.5, 0.0), h - 1.0)
+        x0, y0 = min(math.floor(gx), max(w - 2, 0)), min(math.floor(gy), max(h - 2, 0))
+        x1, y1 = min(x0 + 1, w - 1), min(y0 + 1, h - 1)
+        fx, fy = gx - x0, gy - y0
+        c00, c10 = min(clr[y0, x0], 1e9), min(clr[y0, x1], 1e9)
+        c01, c11 = min(clr[y1, x0], 1e9), min(clr[y1, x1], 1e9)
+        out[i] = (c00 * (1 - fx) * (1 - fy) + c10 * fx * (1 - fy)
+                  + c01 * (1 - fx) * fy + c11 * fx * fy)
