@@ -20,7 +20,9 @@ process buys on this 2-core machine, where robots, replicas and router share the
 Besides that pile-up (every robot from scene 2's start), the spread scenario of
 :mod:`bench.simfleet` (a warehouse with shelf aisles, each robot its own start and goal,
 robots reporting the others within 5 m as moving circles) runs ``SPREAD`` robots on 1 and 2
-replicas (``--scenario pileup`` or ``spread`` runs only one).
+replicas (``--scenario pileup`` or ``spread`` runs only one). Last, the fleet view + traffic rule
+of one control tick for 50, 100 and 200 robots on one map, in process (:mod:`bench.fleet_tick`;
+``python -m bench.fleet tick`` runs only that).
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ import httpx
 import numpy as np
 import zenoh
 
-from bench import processes
+from bench import fleet_tick, processes
 from bench.simfleet import RATE, SCENARIOS, drive_robots, spread_missions, warehouse
 from bench.targets import Targets
 from client.http import PlannerClient
@@ -354,7 +356,7 @@ def report(runs: list[Run]) -> int:
     if key is not None:
         nogil_note(key.cpu_ms)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
-    return targets.exit_code()
+    return max(targets.exit_code(), fleet_tick.main())
 
 
 if __name__ == "__main__":
@@ -365,9 +367,13 @@ if __name__ == "__main__":
     robots_cli.add_argument("--prefix", required=True)
     robots_cli.add_argument("--connect", required=True)
     robots_cli.add_argument("--scenario", choices=SCENARIOS, default="pileup")
+    sub.add_parser("tick", help="only the fleet view + traffic rule per tick, in process "
+                                "(bench.fleet_tick)")
     cli.add_argument("--scenario", choices=SCENARIOS, help="only this scenario")
     args = cli.parse_args()
     if args.command == "robots":
         run_robots(args.count, args.prefix, args.connect, args.scenario)
+    elif args.command == "tick":
+        sys.exit(fleet_tick.main())
     else:
         sys.exit(main((args.scenario,) if args.scenario else SCENARIOS))

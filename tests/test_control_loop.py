@@ -10,6 +10,7 @@ import math
 import threading
 from collections.abc import Callable, Iterator
 from concurrent.futures import Future
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -303,3 +304,15 @@ def test_traffic_candidate_pairs_keep_every_conflict_of_all_pairs(seed: int) -> 
                               geometry) is not None]
     candidates = candidate_pairs(agents, geometry, TrafficOptions())
     assert every and set(every) <= set(candidates) and len(candidates) < len(agents) ** 2 / 2
+
+
+@pytest.mark.parametrize("stale", [0.0, 0.3])
+def test_fleet_known_robots_match_the_neighbours_at_infinite_reach(stale: float) -> None:
+    rng = np.random.default_rng(11)
+    agents = {rid: replace(a, stale=bool(rng.random() < stale))
+              for rid, a in agents_on(rng, 40).items()}
+    fleet = MapFleet.of(agents)
+    for rid in (*agents, "nobody"):
+        idx = fleet.others(rid, None, math.inf, 0.0)
+        want = np.column_stack([fleet.xy[idx], fleet.radius[idx]])
+        assert np.array_equal(fleet.known(rid), want)

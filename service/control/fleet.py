@@ -89,8 +89,8 @@ class DrivenSession(Protocol):
 class MapFleet:
     """The robots of one map at one refresh, as arrays: ``ids``, positions ``xy`` ``(n, 2)``
     [m], footprint ``radius`` ``(n,)`` [m], ``speed`` ``(n,)`` [m/s] (0 when stale),
-    ``stale`` ``(n,)``, each one as a moving circle (``obstacles``) and a k-d tree over ``xy``
-    (``None`` when empty)."""
+    ``stale`` ``(n,)``, each one as a moving circle (``obstacles``) and as ``circles`` ``(n,
+    3)`` ``x, y, radius`` [m], and a k-d tree over ``xy`` (``None`` when empty)."""
 
     ids: list[str]
     xy: np.ndarray
@@ -99,6 +99,7 @@ class MapFleet:
     stale: np.ndarray
     obstacles: list[Obstacle]
     tree: cKDTree | None
+    circles: np.ndarray
     index: dict[str, int] = field(default_factory=dict)  # robot id -> its row
 
     @classmethod
@@ -107,10 +108,20 @@ class MapFleet:
         xy = np.array([(a.x, a.y) for a in values], dtype=float).reshape(-1, 2)
         stale = np.array([a.stale for a in values], dtype=bool)
         speed = np.where(stale, 0.0, np.abs([a.v for a in values])) if values else np.zeros(0)
-        return cls([a.robot_id for a in values], xy,
-                   np.array([a.radius for a in values], dtype=float), speed, stale,
+        radius = np.array([a.radius for a in values], dtype=float)
+        return cls([a.robot_id for a in values], xy, radius, speed, stale,
                    [as_obstacle(a) for a in values], cKDTree(xy) if values else None,
-                   {a.robot_id: i for i, a in enumerate(values)})
+                   np.column_stack([xy, radius]), {a.robot_id: i for i, a in enumerate(values)})
+
+    def known(self, robot_id: str) -> np.ndarray:
+        """:attr:`circles` of the robots :meth:`others` gives ``robot_id`` with infinite reach
+        (every other robot but a stale one overlapping it), in row order."""
+        me = self.index.get(robot_id, -1)
+        if me < 0:
+            return self.circles
+        if not self.stale.any():  # the common case, without the general filter
+            return np.delete(self.circles, me, axis=0)
+        return self.circles[self.others(robot_id, None, math.inf, 0.0)]
 
     def others(self, robot_id: str, at: tuple[float, float] | None, reach: float,
                horizon: float) -> np.ndarray:
@@ -292,9 +303,8 @@ class FleetTraffic:
                 state.decisions[robot_id] = Decision()
             around = [as_obstacle(state.agents[rid]) for rid in decision.replan_around
                       if rid in state.agents]
-            known = fleet.others(robot_id, None, math.inf, 0.0)
-        return FleetView([fleet.obstacles[i] for i in idx], decision, around,
-                         np.column_stack([fleet.xy[known], fleet.radius[known]]))
+            known = fleet.known(robot_id)
+        return FleetView([fleet.obstacles[i] for i in idx], decision, around, known)
 
     def agents(self, map_id: str | None) -> dict[str, Agent]:
         """The robots of ``map_id`` as the latest :meth:`view` of it saw them (the traffic
