@@ -68,6 +68,10 @@ from .registry import RobotRecord, RobotRegistry
 
 log = logging.getLogger(__name__)
 
+REGATHER = 0.9
+"""The agents of a map are gathered again once this many control periods have passed since the
+last time: once per period, with room for the jitter of the loop's passes (gathering them is
+a few ms per period at 50 robots: every robot's odometry, route and session)."""
 SHARE = 3.0
 """The traffic decisions of a map are reused for at least this many times the latest update's
 wall time (the rule then takes at most about 1 / SHARE of the time)."""
@@ -248,7 +252,8 @@ class FleetTraffic:
 
     def refresh(self, map_id: str | None, grid: GridMap) -> _MapState:
         """Bring the robots of ``map_id`` (``grid``) up to date: their agents and arrays at most
-        once per half control period, the traffic decisions as the module docstring says."""
+        once per control period (``REGATHER``), the traffic decisions as the module docstring
+        says."""
         key = map_id or ""
         now = self.clock()
         with self._lock:
@@ -256,7 +261,7 @@ class FleetTraffic:
             if state is None or state.grid is not grid:
                 scheduler = TrafficScheduler(PointClearance(grid), self.options)
                 state = self._maps[key] = _MapState(grid, scheduler)
-            if now - state.computed_at >= self.period * 0.5:
+            if now - state.computed_at >= self.period * REGATHER:
                 started = time.perf_counter()
                 state.agents = self._agents(map_id, now)
                 state.fleet = MapFleet.of(state.agents)
@@ -269,7 +274,7 @@ class FleetTraffic:
                     log.exception("traffic update of map %r failed", key)
                 state.pending = None
             if state.pending is None and \
-                    now - state.decided_at >= max(self.period * 0.5, SHARE * state.cost):
+                    now - state.decided_at >= max(self.period * REGATHER, SHARE * state.cost):
                 state.decided_at = now
                 update = functools.partial(self._update, state, list(state.agents.values()),
                                            now)

@@ -66,6 +66,9 @@ from .sensing import NO_SENSOR_WARNING, Freshness, Sensing, SensorWatch
 from .state import Counts, Course, Holds, Mode, NavEvent, Phase, Recovering
 
 NAV_STATES = tuple(NavState)
+_REPORTED = {mode: NavState.FOLLOWING if mode is Mode.ARRIVING else NavState(mode)
+             for mode in Mode}
+"""The state a mode is reported as (a lookup: the status is read several times per step)."""
 SENSED_NOW = float("nan")
 EVADE_RELEASE = 0.1  # [m] more room to the movers' sweep than needed to start an escape
 """``sensed_at`` of a report sensed at the step's own time (the default of :meth:`step`)."""
@@ -201,7 +204,7 @@ class FusionNavigator:
             reason, message = NavReason.YIELDING, self._hold.yield_message
         else:
             mode = self._phase.mode
-            state = NavState.FOLLOWING if mode is Mode.ARRIVING else NavState(mode)
+            state = _REPORTED[mode]
             keep = state in (NavState.FAILED, NavState.RECOVERING)
             reason, message = (self._phase.reason, self._phase.message) if keep else (None, None)
         counts = Interventions(self.guard_interventions, self.rotations, self.recoveries,
