@@ -282,10 +282,12 @@ class FusionNavigator:
         need = o.robot_radius + 0.5 * o.safety_margin
         if np.any(self.memory.control.clearance_at(np.column_stack([px, py])) < need):
             return False
-        remembered = [Obstacle(x, y, r) for x, y, r, *_ in self.memory.cells.values()
+        remembered = [(x, y, r) for x, y, r, *_ in self.memory.cells.values()
                       if math.hypot(x - state.x, y - state.y) > o.robot_radius]
-        return all(np.min(np.hypot(px - ob.x, py - ob.y)) - ob.radius >= need
-                   for ob in [*sensed, *remembered])
+        circles = np.array([*((ob.x, ob.y, ob.radius) for ob in sensed), *remembered],
+                           dtype=float).reshape(-1, 3)
+        gaps = np.hypot(px[:, None] - circles[:, 0], py[:, None] - circles[:, 1])
+        return bool(np.all(gaps.min(axis=0, initial=np.inf) - circles[:, 2] >= need))
 
     def replan(self, state: RobotState, now: float, ahead: bool = False,
                around: Sequence[Obstacle] = (), shortcut_only: bool = False) -> bool:
