@@ -43,7 +43,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from .options import check_number
+from .options import Checked
 from .reservations import ReservationOptions, Route, Timing, plan
 from .traffic import (
     CROSSING,
@@ -63,7 +63,7 @@ ACROSS = 1.0
 
 
 @dataclass(frozen=True, slots=True)
-class TimedTrafficOptions:
+class TimedTrafficOptions(Checked):
     """lookahead: how far ahead a route is planned [s at the robot's speed]; margin: gap kept
     between two footprints [m]; time_margin: every reservation widened by this [s], plus
     time_growth [s per s ahead]; wait_min: shorter waits are driven through [s];
@@ -74,6 +74,11 @@ class TimedTrafficOptions:
     a narrow passage counts as narrow [m]; turn_rate: a standing robot turns towards its path
     at this rate before it drives [rad/s]; decel: braking deceleration [m/s^2]; aside_reach:
     how far a robot steps aside at most [m]."""
+
+    POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
+                "turn_rate", "decel", "aside_reach")
+    NON_NEGATIVE = ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
+                    "passage_standoff")
 
     lookahead: float = 10.0
     margin: float = 0.15
@@ -89,14 +94,6 @@ class TimedTrafficOptions:
     turn_rate: float = 1.0
     decel: float = 1.0
     aside_reach: float = 4.0
-
-    def __post_init__(self) -> None:
-        for name in ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
-                     "turn_rate", "decel", "aside_reach"):
-            check_number(self, name, positive=True)
-        for name in ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
-                     "passage_standoff"):
-            check_number(self, name, positive=False)
 
     @property
     def stretch(self) -> TrafficOptions:
