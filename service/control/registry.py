@@ -403,12 +403,14 @@ class RobotRegistry:
 
     def attach(self, session: zenoh.Session) -> list[Declared]:
         """Declare the odometry, obstacle, route and robot-liveliness subscribers on
-        ``session``."""
+        ``session``; routes only from other sessions (this service's own, one per robot and
+        control period, would be decoded here only to be ignored by the fleet view)."""
         k = self.keys
         return [
             session.declare_subscriber(k.odom("*"), self._on_odom),
             session.declare_subscriber(k.obstacles("*"), self._on_obstacles),
-            session.declare_subscriber(k.route("*"), self._on_route),
+            session.declare_subscriber(k.route("*"), self._on_route,
+                                       allowed_origin=zenoh.Locality.REMOTE),
             session.liveliness().declare_subscriber(k.robot_alive("*"), self._on_liveliness,
                                                     history=True),
         ]
