@@ -39,16 +39,16 @@ def record(channel: CommandChannel, log: list[Call], lock: threading.Lock) -> No
     """Record every command and status ``channel`` is asked to publish, in order."""
     send, publish_status = channel.send, channel.publish_status
 
-    def sending(command):  # type: ignore[no-untyped-def]
+    def sending(command, final=False):  # type: ignore[no-untyped-def]
         with lock:
             log.append(Call("cmd", command.linear_x != 0.0 or command.angular_z != 0.0))
-        return send(command)
+        return send(command, final)
 
-    def publishing(status: NavigationStatus) -> None:
+    def publishing(status: NavigationStatus, final: bool = False) -> None:
         with lock:
             log.append(Call("status", session_id=status.session_id, state=status.state.value,
                             seq=status.seq))
-        publish_status(status)
+        publish_status(status, final)
 
     channel.send = sending  # type: ignore[method-assign]
     channel.publish_status = publishing  # type: ignore[method-assign]

@@ -96,10 +96,10 @@ class DryChannel:
     epoch = 0
     last: VelocityCommand | None = None
 
-    def send(self, command: Twist) -> VelocityCommand | None:
+    def send(self, command: Twist, final: bool = False) -> VelocityCommand | None:
         return None
 
-    def publish_status(self, status: NavigationStatus) -> None:
+    def publish_status(self, status: NavigationStatus, final: bool = False) -> None:
         return None
 
     def publish_route(self, route: Route, session_id: str, map_id: str | None) -> None:

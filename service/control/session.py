@@ -12,9 +12,10 @@ report with its receive time and applies the stale-sensing rule itself
 simulation does.
 
 Ordering. A step's command, status and route and the session's end are published under the
-session's own lock (a non-blocking Zenoh put each: express, dropped under congestion), so no
-command and no status ever follows the final zero command and the final status, whichever
-thread ends the session (the loop, a cancel, a takeover).
+session's own lock (a non-blocking Zenoh put each: express, dropped under congestion, except
+the final zero command and the final status, which wait for the queue: a robot must not miss
+its stop), so no command and no status ever follows the final zero command and the final
+status, whichever thread ends the session (the loop, a cancel, a takeover).
 """
 
 from __future__ import annotations
@@ -82,9 +83,9 @@ class Channel(Protocol):
 
     last: VelocityCommand | None
 
-    def send(self, command: Twist) -> VelocityCommand | None: ...
+    def send(self, command: Twist, final: bool = False) -> VelocityCommand | None: ...
 
-    def publish_status(self, status: NavigationStatus) -> None: ...
+    def publish_status(self, status: NavigationStatus, final: bool = False) -> None: ...
 
     def publish_route(self, route: Route, session_id: str, map_id: str | None) -> None: ...
 
@@ -112,6 +113,8 @@ class CommandChannel:
         options: dict[str, Any] = dict(express=True,
                                        congestion_control=zenoh.CongestionControl.DROP,
                                        priority=zenoh.Priority.REAL_TIME)
+        self._session = session
+        self._keys = (keys.cmd_vel(robot_id), keys.status(robot_id))
         self._json = session.declare_publisher(keys.cmd_vel(robot_id), encoding=JSON, **options)
         self._cdr = (None if ros2_namespace is None else session.declare_publisher(
             ros2_cmd_vel(ros2_namespace), encoding=zenoh.Encoding.APPLICATION_CDR, **options))
@@ -127,9 +130,11 @@ class CommandChannel:
         this replica may have lost the robot, so it publishes nothing."""
         return self.clock() > self.valid_until
 
-    def send(self, command: Twist) -> VelocityCommand | None:
+    def send(self, command: Twist, final: bool = False) -> VelocityCommand | None:
         """Publish ``command`` with the next sequence number and the lease ``epoch``; nothing
-        (``None``) when :attr:`fenced`."""
+        (``None``) when :attr:`fenced`. A ``final`` command (a session's last zero) is not
+        dropped under congestion: it waits for the queue (Zenoh's congestion control BLOCK,
+        bounded by the link's ``wait_before_close``) where every other command is dropped."""
         with self._lock:
             if self.fenced:
                 return None
@@ -137,15 +142,27 @@ class CommandChannel:
             msg = VelocityCommand(seq=self.seq, stamp=time.time(), source=self.source,
                                   epoch=self.epoch, linear=Vector3(x=command.linear_x),
                                   angular=Vector3(z=command.angular_z))
-            self._json.put(encode(msg))
+            if final:
+                self._session.put(self._keys[0], encode(msg), encoding=JSON, express=True,
+                                  congestion_control=zenoh.CongestionControl.BLOCK,
+                                  priority=zenoh.Priority.REAL_TIME)
+            else:
+                self._json.put(encode(msg))
             self.last = msg
             if self._cdr is not None:
                 self._cdr.put(twist_to_cdr((command.linear_x, 0.0, 0.0),
                                            (0.0, 0.0, command.angular_z)))
         return msg
 
-    def publish_status(self, status: NavigationStatus) -> None:
-        if not self.fenced:
+    def publish_status(self, status: NavigationStatus, final: bool = False) -> None:
+        """Publish ``status`` unless :attr:`fenced`; a ``final`` one, as :meth:`send`'s, is
+        not dropped under congestion."""
+        if self.fenced:
+            return
+        if final:
+            self._session.put(self._keys[1], encode(status), encoding=JSON, express=True,
+                              congestion_control=zenoh.CongestionControl.BLOCK)
+        else:
             self._status.put(encode(status))
 
     def publish_route(self, route: Route, session_id: str, map_id: str | None) -> None:
@@ -402,14 +419,14 @@ class NavigationSession:
                 return
             self._final = True
             if reason != REPLACED:
-                self.channel.send(Twist())
+                self.channel.send(Twist(), final=True)
             already = bool(self.events) and self.events[-1].kind == kind
             events = [] if already else [NavEvent(stamp=time.time(), kind=kind,
                                                   message=message or kind, reason=reason)]
             self.events = (self.events + events)[-MAX_EVENTS:]
             self.status = self._status(events, state=state, reason=reason, message=message,
                                        field=field)
-            self.channel.publish_status(self.status)
+            self.channel.publish_status(self.status, final=True)
             if reason != REPLACED:  # no route ahead any more (a new goal's session sends its own)
                 self.channel.publish_route(Route(None, self.navigator.dwa_options.max_speed,
                                                  0.0), self.session_id, self.map_id)
