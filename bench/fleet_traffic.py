@@ -291,9 +291,12 @@ HEADER = (f"{'scenario':34}{'method':>7}{'N':>4}{'arrived':>9}{'contacts':>9}{'m
           f"{'coord ms':>14}{'wall s':>8}")
 
 
-def run(name: str, grid: GridMap, robots: list[FleetRobot], methods: Sequence[str]
-        ) -> list[Row]:
-    """``robots`` on ``grid`` with each of ``methods``, against one solo run each."""
+def run(name: str, grid: GridMap, robots: list[FleetRobot], methods: Sequence[str],
+        only: str = "") -> list[Row]:
+    """``robots`` on ``grid`` with each of ``methods``, against one solo run each; none when
+    ``name`` does not contain ``only``."""
+    if only not in name:
+        return []
     solo = solo_times(grid, robots)
     rows = []
     for method in methods:
@@ -376,41 +379,43 @@ def main(argv: Sequence[str] = ()) -> int:
                      help="the named scenarios with N <= 8 only (default: everything)")
     cli.add_argument("--method", choices=("yield", "timed", "both"), default="both",
                      help="the coordination to run (default: both, as peers)")
+    cli.add_argument("--only", default="",
+                     help="run the scenarios whose name contains this only")
     args = cli.parse_args(list(argv))
+    only = args.only
     methods = ("yield", "timed") if args.method == "both" else (args.method,)
     print(f"fleet traffic in simulated time; robot radius {RADIUS} m, 0.5 m/s; load average "
           f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs", flush=True)
     print(HEADER)
-    rows = [*run("scene 2, swap corners", *swap_corners(), methods),
-            *run("corridor 2 m, head-on", *corridor_head_on(), methods),
-            *run("open, one robot standing", *standing_in_the_way(), methods),
-            *run("one-lane aisle 1 m, both ends", *one_lane_aisle(), methods),
-            *run("four-way intersection, 4 streams", *intersection(), methods)]
+    rows = [*run("scene 2, swap corners", *swap_corners(), methods, only),
+            *run("corridor 2 m, head-on", *corridor_head_on(), methods, only),
+            *run("open, one robot standing", *standing_in_the_way(), methods, only),
+            *run("one-lane aisle 1 m, both ends", *one_lane_aisle(), methods, only),
+            *run("four-way intersection, 4 streams", *intersection(), methods, only)]
     for n in (8,) if args.quick else (8, 16, 32):
-        rows += run(f"open 20 m, circle crossing {n}", *circle_crossing(n), methods)
+        rows += run(f"open 20 m, circle crossing {n}", *circle_crossing(n), methods, only)
     for n in () if args.quick else (16, 32):
         grid, robots, _ = warehouse_picks(n, seed=n)
-        rows += run(f"warehouse, pick tasks {n}", grid, robots, methods)
+        rows += run(f"warehouse, pick tasks {n}", grid, robots, methods, only)
     sizes = (2, 4, 8) if args.quick else (2, 4, 8, 16)
     for kind, make in (("open", open_map), ("rooms", room_map)):
         grid = make()
         for n in sizes:
             rows += run(f"{kind} 20 m, random goals {n}", grid, random_goals(grid, n, seed=7 + n),
-                        methods)
-    if not args.quick:
+                        methods, only)
+    if not args.quick and only in "warehouse, to the pick faces (peer)":
         mapf_peer(methods)
     cost = coordination_cost()
     targets = Targets()
     for method in methods:
         mine = [r for r in rows if r.method == method]
-        targets.check(f"{method}: arrival, every scenario", 100 * min(r.arrival for r in mine),
-                      ">=", 100, "%")
+        targets.check(f"{method}: arrival, every scenario",
+                      100 * min(r.arrival for r in mine) if mine else None, ">=", 100, "%")
         targets.check(f"{method}: robot-robot contacts, every scenario",
                       sum(r.outcome.contacts for r in mine), "<=", 0)
         targets.check(f"{method}: deadlocks, every scenario",
                       sum(r.outcome.deadlocks for r in mine), "<=", 0)
-        targets.check(f"{method}: longest wait, every scenario", max(r.wait for r in mine),
-                      "<=", 15, "s")
+        targets.check(f"{method}: longest wait, every scenario", max((r.wait for r in mine), default=None), "<=", 15, "s")
         for label, limit in (("circle crossing 8", 1.20), ("circle crossing 16", 1.30),
                              ("circle crossing 32", 1.45), ("warehouse, pick tasks 32", 1.30),
                              ("swap corners", 1.05), ("corridor 2 m, head-on", 1.05)):

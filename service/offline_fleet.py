@@ -177,7 +177,8 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
                 nav.replan_around(s, now, "deadlock with " + ", ".join(decision.replan_around),
                                   [as_obstacle(agents[a]) for a in decision.replan_around])
             elif decision is not None and decision.yielding and must_hold(
-                    s.v, nav.dwa_options.max_decel, dt, decision.hold_at):
+                    s.v, nav.dwa_options.max_decel, dt, decision.hold_at,
+                    release=decision.release):
                 hold = f"yielding to {decision.yield_to} ({decision.kind})"
                 result.yield_time += dt * tasked
             out = nav.step(s, outside(scan.obstacles(), others), now, hold=hold, agents=others)

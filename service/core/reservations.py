@@ -91,7 +91,9 @@ class Timing:
     sample it ``wait``\\ s at (``None``: it drives through), the robot it waits for there
     (``blocker``) and whether that wait is before a narrow place (``passage``); ``feasible``:
     it found a timing that never enters a reservation (else it holds at ``reach``: ``blocker``
-    is in its way); ``promoted``: it inherited a higher robot's priority."""
+    is in its way); ``promoted``: it inherited a higher robot's priority; ``release`` [s from
+    now]: its wait is spread over the way there (speed modulation): it reaches ``wait`` then,
+    without stopping (0: it stops there, if it waits)."""
 
     robot_id: str
     arrive: np.ndarray
@@ -102,6 +104,7 @@ class Timing:
     passage: bool
     feasible: bool = True
     promoted: bool = False
+    release: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -304,6 +307,10 @@ def _search(route: Route, safe: list[list[tuple[float, float, str | None, str | 
     ready = np.maximum(arrive[:stops], np.where(np.arange(stops) == 0, route.delay, 0.0))
     waits = np.flatnonzero(leave[:stops] - ready > wait_min)
     wait = int(waits[0]) if waits.size else (None if feasible else k_end)
+    release = 0.0
+    if wait is not None and wait > 0 and math.isfinite(leave[wait]) and \
+            _modulate(route, safe, arrive, leave, wait):
+        release = float(leave[wait])
     blocker = None
     if wait is not None:
         blocker = _blocker(unsafe, safe, wait, k_end, j_end, feasible, arrive)
@@ -311,7 +318,31 @@ def _search(route: Route, safe: list[list[tuple[float, float, str | None, str | 
         blocker = safe[k_end][j_end][3]
     before = route.narrow if route.no_wait is None else route.narrow | route.no_wait
     passage = wait is not None and wait + 1 < n and bool(before[wait + 1])
-    return Timing(route.robot_id, arrive, leave, k_end, wait, blocker, passage, feasible)
+    return Timing(route.robot_id, arrive, leave, k_end, wait, blocker, passage, feasible,
+                  release=release)
+
+
+def _modulate(route: Route, safe: list[list[tuple[float, float, str | None, str | None]]],
+              arrive: np.ndarray, leave: np.ndarray, wait: int) -> bool:
+    """Speed modulation: the wait at sample ``wait`` spread over the way there, in place of
+    ``arrive``/``leave`` (the robot drives at the constant speed that gets it to ``wait`` when
+    the plan had it leave, instead of standing there), where every sample on the way is safe
+    for that long and the way there is neither narrow nor a place it must not wait; else the
+    timing keeps its stop (``False``)."""
+    if route.narrow[:wait + 1].any() or (route.no_wait is not None
+                                         and route.no_wait[:wait + 1].any()):
+        return False
+    start = min(route.delay, leave[wait])
+    rate = (leave[wait] - start) / max(float(route.s[wait]), 1e-9)  # [s per m]
+    slow_arrive = start + route.s[:wait + 1] * rate
+    slow_arrive[0] = 0.0
+    slow_leave = np.append(slow_arrive[1:], leave[wait])
+    for k in range(wait + 1):
+        if not any(c <= slow_arrive[k] + 1e-9 and slow_leave[k] <= d + 1e-9
+                   for c, d, _, _ in safe[k]):
+            return False
+    arrive[:wait + 1], leave[:wait + 1] = slow_arrive, slow_leave
+    return True
 
 
 def _blocker(unsafe: list[list[tuple[float, float, str]]],

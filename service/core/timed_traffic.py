@@ -222,7 +222,7 @@ class TimedTrafficScheduler:
         if timing.wait is None:
             return Decision()
         return Decision(timing.blocker, float(route.s[timing.wait]),
-                        PASSAGE if timing.passage else CROSSING)
+                        PASSAGE if timing.passage else CROSSING, release=timing.release)
 
     def _aside(self, agent: Agent, agents: Sequence[Agent]) -> tuple[float, float] | None:
         """The nearest spot to ``agent`` it can reach (connected free space within

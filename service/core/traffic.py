@@ -371,13 +371,16 @@ class Decision:
     ``hold_at`` [m] along its path, the point to stop before, ``kind`` of the conflict,
     ``replan_around``: ids of the robots to re-plan around (a deadlock is being broken), and
     ``step_aside``: for a robot without a route that stands in ``yield_to``'s way, the spot
-    ``(x, y)`` [m] to move to (:mod:`service.core.timed_traffic`; this rule gives none)."""
+    ``(x, y)`` [m] to move to, and ``release`` [s from now]: when it is to reach ``hold_at``
+    driving on (speed modulation; 0: it stops there) (both :mod:`service.core.timed_traffic`;
+    this rule gives neither)."""
 
     yield_to: str | None = None
     hold_at: float = math.inf
     kind: str | None = None
     replan_around: tuple[str, ...] = ()
     step_aside: tuple[float, float] | None = None
+    release: float = 0.0
 
     @property
     def yielding(self) -> bool:
@@ -385,10 +388,14 @@ class Decision:
 
 
 def must_hold(v: float, max_decel: float, dt: float, hold_at: float,
-              buffer: float = 0.05) -> bool:
+              buffer: float = 0.05, release: float = 0.0) -> bool:
     """Whether a robot at speed ``v`` [m/s] must brake now to stop before ``hold_at`` [m] along
     its path: within its braking distance at ``max_decel`` [m/s^2], plus one control period
-    ``dt`` [s] of travel and ``buffer`` [m]."""
+    ``dt`` [s] of travel and ``buffer`` [m]; with a ``release`` [s from now] (speed
+    modulation), also while at ``v`` it would get there sooner (it brakes for one period and
+    drives on: about the speed that gets it there then)."""
+    if release > 0.0 and abs(v) * release > hold_at:
+        return True
     return hold_at <= v * v / (2.0 * max_decel) + abs(v) * dt + buffer
 
 
