@@ -156,9 +156,6 @@ def test_a_one_lane_aisle_is_used_by_one_direction_at_a_time() -> None:
 
 
 @pytest.mark.timeout(900)
-@pytest.mark.xfail(strict=True, reason="known failure (issue 20, open): the idle robot is given "
-                   "a spot in the west hall, drives towards the robot waiting for it and stops "
-                   "short of the spot, still on its route; a new errand starts every period")
 def test_a_robot_standing_in_the_aisle_steps_aside_and_comes_back() -> None:
     grid, _ = one_lane_aisle()
     robots = [FleetRobot("a", (1.5, 4.0, 0.0), (14.5, 4.0)),

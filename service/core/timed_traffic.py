@@ -148,12 +148,8 @@ class TimedTrafficScheduler:
         self._order = list(self.timings)  # the order planned, promotions included
         decisions = {a.robot_id: self._decision(routes[a.robot_id], self.timings[a.robot_id])
                      for a in moving}
-        waits = {a.robot_id: standing_on(a, _route_points(routes[a.robot_id]), agents,
-                                         self.options.margin, self.options.still_speed)
-                 for a in moving}
-        for rid, d in decisions.items():
-            if d.yield_to is not None:
-                waits[rid].add(d.yield_to)
+        waits = {a.robot_id: self._stalled(a, routes[a.robot_id], self.timings[a.robot_id],
+                                           agents, by_id) for a in moving}
         for a in standing:
             blocked = sorted(rid for rid, d in decisions.items() if d.yield_to == a.robot_id)
             if blocked and not a.stale:
@@ -163,6 +159,20 @@ class TimedTrafficScheduler:
                                                      step_aside=spot)
         self._deadlocks.update(waits, by_id, decisions, now, waits)
         return decisions
+
+    def _stalled(self, agent: Agent, route: Route, timing: Timing, agents: Sequence[Agent],
+                 by_id: dict[str, Agent]) -> set[str]:
+        """The robots ``agent`` waits for, as the deadlock breaker counts them: while its plan
+        has a time to go on (a feasible timing: it queues), only robots standing still on its
+        route (it does not move although the plan lets it: the DWA finds no way past them);
+        otherwise those too and the robot it waits for."""
+        still = self.options.still_speed
+        found = {rid for rid in standing_on(agent, _route_points(route), agents,
+                                            self.options.margin, still)
+                 if abs(by_id[rid].v) <= still}
+        if not timing.feasible and timing.blocker is not None:
+            found.add(timing.blocker)
+        return found
 
     def _order_of(self, moving: Sequence[Agent], other_radius: float) -> list[Agent]:
         """The priority order (module docstring): robots keep their places from one update to
@@ -234,22 +244,23 @@ class TimedTrafficScheduler:
         gx, gy = np.meshgrid(agent.x + axis, agent.y + axis)
         points = np.column_stack([gx.ravel(), gy.ravel()])
         clear = self.clearance(points)
-        labels, _ = ndimage.label((clear >= agent.radius + o.margin).reshape(gx.shape))
+        passable = clear >= agent.radius + o.margin
+        for b in agents:  # the others block the way: it does not squeeze past them
+            if b.robot_id != agent.robot_id:
+                passable &= np.hypot(points[:, 0] - b.x, points[:, 1] - b.y) >= \
+                    agent.radius + b.radius + 2.0 * o.margin
+        labels, _ = ndimage.label(passable.reshape(gx.shape))
         home = labels[n, n]
         if home == 0:
             return None
         others = max((b.radius for b in agents), default=agent.radius)
         ok = (labels == home).ravel() & (clear >= agent.radius + 2.0 * others + o.margin)
         routes = [r.points for r in self._routes.values()]
-        if routes:
+        if routes:  # off them by more than a reservation's widest gap (where routes cross)
             tree = cKDTree(np.vstack(routes))
             ok &= tree.query(points)[0] >= agent.radius + max(r.radius for r in
                                                               self._routes.values()) \
-                + 2.0 * o.margin
-        for b in agents:
-            if b.robot_id != agent.robot_id:
-                ok &= np.hypot(points[:, 0] - b.x, points[:, 1] - b.y) >= \
-                    agent.radius + b.radius + 2.0 * o.margin
+                + 2.0 * o.margin + o.crossing_margin
         if not ok.any():
             return None
         d = np.hypot(points[:, 0] - agent.x, points[:, 1] - agent.y)
