@@ -152,7 +152,8 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
             coordination.append(service_time)
             if keep_timings and isinstance(scheduler, TimedTrafficScheduler):
                 timings.append((now, dict(scheduler.timings)))
-        _run_errands(grid, opts, scheduler, decisions, states, errands, results, radius)
+        _run_errands(grid, opts, scheduler, decisions, states, errands, results, radius, navs,
+                     now)
         commands: dict[str, Twist | None] = {}
         for rid in sims:
             result = results[rid]
@@ -184,7 +185,7 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
             out = nav.step(s, outside(scan.obstacles(), others), now, hold=hold, agents=others)
             commands[rid] = out.command
             service_time += time.perf_counter() - t0
-            if nav.done and tasked:
+            if nav.done and tasked and nav is navs.get(rid):
                 if str(out.status.state) == "succeeded" and tasks[rid]:
                     navs[rid] = _navigator(grid, tasks[rid].pop(0), opts)  # the next target
                     continue
@@ -214,12 +215,14 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
 
 @dataclass
 class _Errand:
-    """A robot done with its task (or without one) off to a spot out of another's way, then
-    back ``home``: its navigator and whether it is on the way back."""
+    """A robot off to a spot out of another's way: its navigator; done with its task (or
+    without one), then back ``home`` (``back``: on the way); on its task (``resume``), then on
+    with its task from there."""
 
     navigator: FusionNavigator
     home: tuple[float, float]
     back: bool = False
+    resume: bool = False
 
 
 def _navigator(grid: GridMap, goal: tuple[float, float], opts: RunOptions) -> FusionNavigator:
@@ -229,36 +232,41 @@ def _navigator(grid: GridMap, goal: tuple[float, float], opts: RunOptions) -> Fu
 
 def _driver(rid: str, navs: dict[str, FusionNavigator], errands: dict[str, _Errand],
             results: dict[str, RobotResult]) -> FusionNavigator | None:
-    """What drives robot ``rid`` now: its task's navigator while it follows its task, else its
-    errand's while that runs, else nothing."""
-    if results[rid].state == "following" and rid in navs:
-        return navs[rid]
+    """What drives robot ``rid`` now: its errand's navigator while that runs, else its task's
+    while it follows its task, else nothing."""
     errand = errands.get(rid)
-    return None if errand is None or errand.navigator.done else errand.navigator
+    if errand is not None and not errand.navigator.done:
+        return errand.navigator
+    return navs[rid] if results[rid].state == "following" and rid in navs else None
 
 
 def _run_errands(grid: GridMap, opts: RunOptions,
                  scheduler: TrafficScheduler | TimedTrafficScheduler,
                  decisions: dict[str, Decision], states: dict[str, RobotState],
                  errands: dict[str, _Errand], results: dict[str, RobotResult],
-                 radius: dict[str, float]) -> None:
+                 radius: dict[str, float], navs: dict[str, FusionNavigator],
+                 now: float) -> None:
     """Start a step aside where the scheduler asks for one, and the way back home once the
-    robot stands aside and home is off every route ahead."""
+    robot stands aside and home is off every route ahead; a robot on its task steps aside
+    and then plans its way on from there (``navs``, no way back)."""
     for rid, decision in decisions.items():
-        if decision.step_aside is None or results[rid].state == "following":
+        if decision.step_aside is None:
             continue
         errand = errands.get(rid)
         if errand is not None and not errand.navigator.done and not errand.back:
             continue  # already on its way aside
         s = states[rid]
         home = errand.home if errand is not None else (s.x, s.y)
-        errands[rid] = _Errand(_navigator(grid, decision.step_aside, opts), home)
+        tasked = results[rid].state == "following"
+        errands[rid] = _Errand(_navigator(grid, decision.step_aside, opts), home, resume=tasked)
         results[rid].asides += 1
     for rid, errand in list(errands.items()):
         if not errand.navigator.done:
             continue
-        if errand.back:
+        if errand.back or errand.resume:
             del errands[rid]
+            if errand.resume and results[rid].state == "following" and rid in navs:
+                navs[rid].replan(states[rid], now)
         elif isinstance(scheduler, TimedTrafficScheduler) and \
                 not scheduler.occupied(*errand.home, radius[rid]):
             errands[rid] = _Errand(_navigator(grid, errand.home, opts), errand.home, back=True)

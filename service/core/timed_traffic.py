@@ -157,6 +157,14 @@ class TimedTrafficScheduler:
                 if spot is not None:
                     decisions[a.robot_id] = Decision(blocked[0], math.inf, STEP_ASIDE,
                                                      step_aside=spot)
+        for a in moving:  # in the way of a robot before it wherever it goes on its route
+            timing = self.timings[a.robot_id]
+            if not timing.feasible and timing.blocker in routes and \
+                    a.robot_id not in self._deadlocks.right_of_way:
+                spot = self._aside(a, agents, skip=a.robot_id)
+                if spot is not None:
+                    decisions[a.robot_id] = Decision(timing.blocker, math.inf, STEP_ASIDE,
+                                                     step_aside=spot)
         self._deadlocks.update(waits, by_id, decisions, now, waits)
         return decisions
 
@@ -188,9 +196,11 @@ class TimedTrafficScheduler:
                        if (by_id[rid].distance_remaining, rid) > key), len(order))
             order.insert(at, a.robot_id)
         self._order = order
-        return sorted((by_id[rid] for rid in order), key=lambda a: (
-            a.robot_id not in self._deadlocks.right_of_way,
-            not inside(a, self.clearance, other_radius, self.options.margin)))
+        agents = [by_id[rid] for rid in order]
+        within = dict(zip(order, inside(agents, self.clearance, other_radius,
+                                        self.options.margin).tolist(), strict=True))
+        return sorted(agents, key=lambda a: (a.robot_id not in self._deadlocks.right_of_way,
+                                             not within[a.robot_id]))
 
     def occupied(self, x: float, y: float, radius: float) -> bool:
         """Whether a footprint of ``radius`` [m] at ``(x, y)`` would stand on a navigating
@@ -202,7 +212,9 @@ class TimedTrafficScheduler:
     def _route(self, agent: Agent, other_radius: float) -> Route:
         o = self.options
         st = stretch(agent, self.clearance, other_radius, o.stretch)
-        narrow = st.narrow & ~self._room_across(st.points, st.tangent,
+        narrow = st.narrow.copy()
+        if narrow.any():  # probed across where it is narrow only
+            narrow[narrow] = ~self._room_across(st.points[narrow], st.tangent[narrow],
                                                 agent.radius + 2.0 * other_radius + o.margin)
         reach = max(int(round(o.passage_standoff / o.spacing)), 0)
         zone = ndimage.binary_dilation(narrow, np.ones(2 * reach + 1, dtype=bool)) \
@@ -234,10 +246,12 @@ class TimedTrafficScheduler:
         return Decision(timing.blocker, float(route.s[timing.wait]),
                         PASSAGE if timing.passage else CROSSING, release=timing.release)
 
-    def _aside(self, agent: Agent, agents: Sequence[Agent]) -> tuple[float, float] | None:
+    def _aside(self, agent: Agent, agents: Sequence[Agent], skip: str | None = None
+               ) -> tuple[float, float] | None:
         """The nearest spot to ``agent`` it can reach (connected free space within
-        ``aside_reach``) where its footprint is off every route ahead and off the others, in
-        no narrow passage (where the others find room to pass it)."""
+        ``aside_reach``, not past the others) where its footprint is off every route ahead
+        (but ``skip``'s: its own) and off the others, in no narrow passage (where the others
+        find room to pass it)."""
         o = self.options
         n = int(o.aside_reach / 0.1)
         axis = np.arange(-n, n + 1) * 0.1
@@ -255,11 +269,10 @@ class TimedTrafficScheduler:
             return None
         others = max((b.radius for b in agents), default=agent.radius)
         ok = (labels == home).ravel() & (clear >= agent.radius + 2.0 * others + o.margin)
-        routes = [r.points for r in self._routes.values()]
+        routes = [r for rid, r in self._routes.items() if rid != skip]
         if routes:  # off them by more than a reservation's widest gap (where routes cross)
-            tree = cKDTree(np.vstack(routes))
-            ok &= tree.query(points)[0] >= agent.radius + max(r.radius for r in
-                                                              self._routes.values()) \
+            tree = cKDTree(np.vstack([r.points for r in routes]))
+            ok &= tree.query(points)[0] >= agent.radius + max(r.radius for r in routes) \
                 + 2.0 * o.margin + o.crossing_margin
         if not ok.any():
             return None
@@ -274,11 +287,16 @@ def _route_points(route: Route) -> Callable[[Agent], np.ndarray]:
     return ahead
 
 
-def inside(agent: Agent, clearance: Clearance, other_radius: float, margin: float) -> bool:
-    """Whether ``agent`` stands inside a narrow passage (no room beside it for another robot
-    of ``other_radius`` [m])."""
-    here = np.array([[agent.x, agent.y]])
-    return bool(clearance(here)[0] < agent.radius + 2.0 * other_radius + margin)
+def inside(agents: Sequence[Agent], clearance: Clearance, other_radius: float,
+           margin: float) -> np.ndarray:
+    """Whether each of ``agents`` stands inside a narrow passage (no room beside it for
+    another robot of ``other_radius`` [m])."""
+    if not agents:
+        return np.zeros(0, dtype=bool)
+    here = np.array([[a.x, a.y] for a in agents])
+    radius = np.array([a.radius for a in agents])
+    found: np.ndarray = clearance(here) < radius + 2.0 * other_radius + margin
+    return found
 
 
 def _parked(agent: Agent) -> Route:
