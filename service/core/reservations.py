@@ -116,8 +116,8 @@ class ReservationOptions:
     dodges (two meeting head-on pass side by side beside it)."""
 
     margin: float = 0.15
-    time_margin: float = 0.5
-    time_growth: float = 0.05
+    time_margin: float = 0.3
+    time_growth: float = 0.03
     wait_min: float = 0.3
     crossing_margin: float = 0.3
 

@@ -77,8 +77,8 @@ class TimedTrafficOptions:
 
     lookahead: float = 10.0
     margin: float = 0.15
-    time_margin: float = 0.5
-    time_growth: float = 0.05
+    time_margin: float = 0.3
+    time_growth: float = 0.03
     wait_min: float = 0.3
     crossing_margin: float = 0.3
     deadlock_timeout: float = 8.0
