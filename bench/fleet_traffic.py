@@ -415,7 +415,8 @@ def main(argv: Sequence[str] = ()) -> int:
                       sum(r.outcome.contacts for r in mine), "<=", 0)
         targets.check(f"{method}: deadlocks, every scenario",
                       sum(r.outcome.deadlocks for r in mine), "<=", 0)
-        targets.check(f"{method}: longest wait, every scenario", max((r.wait for r in mine), default=None), "<=", 15, "s")
+        targets.check(f"{method}: longest wait, every scenario",
+                      max((r.wait for r in mine), default=None), "<=", 15, "s")
         for label, limit in (("circle crossing 8", 1.20), ("circle crossing 16", 1.30),
                              ("circle crossing 32", 1.45), ("warehouse, pick tasks 32", 1.30),
                              ("swap corners", 1.05), ("corridor 2 m, head-on", 1.05)):

@@ -11,7 +11,7 @@ import numpy as np
 
 from service.core.reservations import ReservationOptions, Route, Timing, plan
 from service.core.timed_traffic import STEP_ASIDE, TimedTrafficScheduler
-from service.core.traffic import PASSAGE, Agent
+from service.core.traffic import PASSAGE, Agent, must_hold
 
 OPTIONS = ReservationOptions()
 RADIUS = 0.2
@@ -143,3 +143,31 @@ def test_scheduler_holds_the_robot_at_the_passage_end_and_steps_an_idle_one_asid
     x, y = aside.step_aside
     assert abs(x) > 5.0  # out of the passage, off the route
     assert not sched.occupied(x, y, RADIUS) and sched.occupied(2.0, 0.0, RADIUS)
+
+
+def test_a_wait_in_open_space_is_spread_over_the_way_there() -> None:
+    """Speed modulation: the lower robot drives slower instead of standing before the
+    crossing; it reaches its wait sample when the plan lets it go, and stays off the other."""
+    a = line("a", (-4.0, 0.0), (4.0, 0.0))
+    b = line("b", (0.0, -4.0), (0.0, 4.0))
+    timings = plan([a, b], OPTIONS)
+    tb = timings["b"]
+    assert tb.wait is not None and tb.release > 0.0
+    on_the_way = slice(1, tb.wait + 1)
+    assert np.allclose(tb.leave[:tb.wait], tb.arrive[on_the_way])  # it never stands
+    assert tb.arrive[tb.wait] == tb.release == tb.leave[tb.wait]
+    assert np.all(np.diff(tb.arrive[:tb.wait + 1]) > b.s[1] / b.speed)  # slower than nominal
+    assert overlapping([a, b], timings) == []
+
+
+def test_no_speed_modulation_through_a_narrow_place() -> None:
+    a = line("a", (-4.0, 0.0), (4.0, 0.0))
+    b = line("b", (-0.3, -4.0), (-0.3, 4.0), narrow=1.0)  # the whole way is narrow
+    tb = plan([a, b], OPTIONS)["b"]
+    assert tb.wait is not None and tb.release == 0.0
+
+
+def test_must_hold_with_a_release_brakes_while_ahead_of_it() -> None:
+    assert must_hold(0.5, 1.0, 0.1, 3.0, release=10.0)  # at 0.5 m/s there in 6 s: too early
+    assert not must_hold(0.2, 1.0, 0.1, 3.0, release=10.0)  # there in 15 s: drive on
+    assert not must_hold(0.5, 1.0, 0.1, 3.0)  # no release: only its braking distance counts

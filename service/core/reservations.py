@@ -38,6 +38,15 @@ Where it departs from them:
 * Receding horizon, as windowed MAPF (Li et al., AAAI 2021): the plan covers the routes as
   far as the caller samples them (a lookahead), is made again at every update from where the
   robots stand, and only its first wait is executed (the robot holds before it).
+* Speed modulation instead of a stop, as in the velocity-tuning half of path-velocity
+  decomposition (Kant & Zucker 1986): SIPP's earliest-arrival timing drives to the last safe
+  sample before a conflict and waits there; where every sample on the way there stays safe
+  when the robot arrives later and the way is neither narrow nor a place it must not wait,
+  the wait is spread over the way (constant speed, ``Timing.release`` the time it reaches
+  the wait sample) and the reservations are those of the slower drive. Robots reach a
+  crossing rolling instead of from a standstill, so a crossing is passed by robots one
+  right after another at speed (measured in ``bench fleet-traffic``: the 8-robot circle
+  1.38x -> 1.19x solo time, its deadlocks 3 -> 0).
 * Not complete: a robot can end without a safe timing (it then holds and names the robot in
   the way); the caller's deadlock breaker and, below it, the DWA and the collision guard stay
   the last line of safety.

@@ -16,18 +16,28 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
   meeting head-on where there is room pass side by side (the DWA); a robot without a route is a
   standing reservation in narrow places, and every robot's current footprint is reserved until
   it has planned. A robot yields (``Decision.yield_to``) when its timing waits: it holds before
-  ``hold_at`` [m], the sample it waits at, until the plan lets it go.
+  ``hold_at`` [m], the sample it waits at, until the plan lets it go; where the plan spread
+  that wait over the way there (speed modulation, :mod:`service.core.reservations`),
+  ``Decision.release`` [s] says when it is to get there, and it brakes only while it would
+  get there sooner (:func:`~service.core.traffic.must_hold`): it arrives rolling.
 * **Priority.** Robots with the right of way (deadlock breaker), then robots inside a narrow
   passage, then the standing order: a robot keeps its place from one update to the next, and
   one new to the plan enters before the first with more distance remaining (then the id).
 * **Stepping aside.** A robot without a route that stands in a navigating robot's way (that
   robot's timing waits for it) is given the nearest spot it can reach off every route ahead
-  (``Decision.step_aside``); :meth:`TimedTrafficScheduler.occupied` tells when its place is
-  off them again (it can come back).
+  (``Decision.step_aside``; reached without squeezing past the others, and off the routes
+  by the widest reservation gap); :meth:`TimedTrafficScheduler.occupied` tells when its place
+  is off them again (it can come back). A navigating robot without a safe timing whose
+  blocker is a robot planned before it (it stands in that robot's way wherever it goes
+  along its own route: a head-on meeting in a door) is given a spot off the others' routes
+  the same way (backtracking off the route, where PIBT would push it to a neighbour vertex),
+  and plans its way on from there.
 * **Deadlock** (below the plan), as :class:`~service.core.traffic.TrafficScheduler`'s: a robot
-  standing still for ``deadlock_timeout`` while it yields or has a robot on its route: of it
-  and those it waits for, the one that broke the fewest deadlocks, then with less distance
-  remaining, re-plans around the others (``replan_around``) and has the right of way.
+  standing still for ``deadlock_timeout`` while it has a robot standing still on its route,
+  or while its timing is infeasible (the blocker named): of it and those it waits for, the
+  one that broke the fewest deadlocks, then with less distance remaining, re-plans around
+  the others (``replan_around``) and has the right of way. A robot queueing with a planned
+  release is traffic, not a deadlock (the plan has a time for it to go on).
 
 State: the standing order, the deadlock breaker's, and the latest routes; two processes that
 saw the same agents in the same order of arrival reach the same decisions.
