@@ -15,8 +15,8 @@ The method, named here *timed reservations along routes*, follows
 * priority inheritance from PIBT (Okumura et al., IJCAI 2019 / AIJ 2022): a robot whose timing
   would wait where a higher robot passes it head-on (it would stand in that robot's way)
   inherits that robot's priority: it moves up right after it in the order and the plans from
-  there on are made again (once per robot and update, which bounds the backtracking), so the
-  two pass each other together.
+  there on are made again (once per robot and update, and within ``replan_budget`` timings
+  per robot in all, which bounds the backtracking), so the two pass each other together.
 
 Where it departs from them:
 
@@ -122,13 +122,16 @@ class ReservationOptions:
     this [s] on both sides, plus time_growth [s per s ahead]; wait_min: shorter waits are no
     wait [s]; crossing_margin: more gap [m] where two routes cross (neither the same way nor
     head-on): a robot waiting there leaves room to the robot passing, and to the robots it
-    dodges (two meeting head-on pass side by side beside it)."""
+    dodges (two meeting head-on pass side by side beside it); replan_budget: priority
+    inheritance plans at most this many timings per moving robot in one plan (a promotion
+    that would exceed it is not made: the cost of one plan stays linear in the robots)."""
 
     margin: float = 0.15
     time_margin: float = 0.3
     time_growth: float = 0.03
     wait_min: float = 0.3
     crossing_margin: float = 0.3
+    replan_budget: float = 2.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -168,13 +171,16 @@ def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptio
     order = [i for i, r in enumerate(routes) if not r.parked]
     promoted: set[int] = set()
     timings: dict[int, Timing] = {}
+    budget = options.replan_budget * len(order)  # timings planned at most, promotions included
     at = 0
     while at < len(order):
         i = order[at]
         timing, pushed_by = _timing(routes, i, conflicts, owner, offset, arrive, leave,
                                     parked, goals, options)
+        budget -= 1
         ahead = [j for j in order[:at] if j in pushed_by]
-        if ahead and i not in promoted and order.index(ahead[0]) + 1 < at:
+        if ahead and i not in promoted and order.index(ahead[0]) + 1 < at and \
+                budget >= len(order) - order.index(ahead[0]) - 1:
             promoted.add(i)  # it waits where a higher robot passes: it goes right after it
             back = order.index(ahead[0]) + 1
             order.remove(i)

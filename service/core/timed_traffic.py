@@ -29,7 +29,8 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
   by the widest reservation gap); :meth:`TimedTrafficScheduler.occupied` tells when its place
   is off them again (it can come back). A navigating robot without a safe timing whose
   blocker is a robot planned before it (it stands in that robot's way wherever it goes
-  along its own route: a head-on meeting in a door) is given a spot off the others' routes
+  along its own route: a head-on meeting in a door), once it stands, is given a spot off the
+  others' routes
   the same way (backtracking off the route, where PIBT would push it to a neighbour vertex),
   and plans its way on from there.
 * **Deadlock** (below the plan), as :class:`~service.core.traffic.TrafficScheduler`'s: a robot
@@ -170,6 +171,7 @@ class TimedTrafficScheduler:
         for a in moving:  # in the way of a robot before it wherever it goes on its route
             timing = self.timings[a.robot_id]
             if not timing.feasible and timing.blocker in routes and \
+                    abs(a.v) <= self.options.still_speed and \
                     a.robot_id not in self._deadlocks.right_of_way:
                 spot = self._aside(a, agents, skip=a.robot_id)
                 if spot is not None:
