@@ -29,8 +29,7 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
   by the widest reservation gap); :meth:`TimedTrafficScheduler.occupied` tells when its place
   is off them again (it can come back). A navigating robot without a safe timing whose
   blocker is a robot planned before it (it stands in that robot's way wherever it goes
-  along its own route: a head-on meeting in a door), once it stands, is given a spot off the
-  others' routes
+  along its own route: a head-on meeting in a door) is given a spot off the others' routes
   the same way (backtracking off the route, where PIBT would push it to a neighbour vertex),
   and plans its way on from there.
 * **Deadlock** (below the plan), as :class:`~service.core.traffic.TrafficScheduler`'s: a robot
@@ -84,7 +83,8 @@ class TimedTrafficOptions:
     still_speed: below this a robot counts as standing [m/s]; passage_standoff: how far before
     a narrow passage counts as narrow [m]; turn_rate: a standing robot turns towards its path
     at this rate before it drives [rad/s]; decel: braking deceleration [m/s^2]; aside_reach:
-    how far a robot steps aside at most [m]."""
+    how far a robot steps aside at most [m]; asides_per_update: navigating robots given a spot
+    aside in one update at most (the first in the plan's order; it bounds the cost)."""
 
     lookahead: float = 10.0
     margin: float = 0.15
@@ -100,10 +100,11 @@ class TimedTrafficOptions:
     turn_rate: float = 1.0
     decel: float = 1.0
     aside_reach: float = 4.0
+    asides_per_update: int = 4
 
     def __post_init__(self) -> None:
         for name in ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
-                     "turn_rate", "decel", "aside_reach"):
+                     "turn_rate", "decel", "aside_reach", "asides_per_update"):
             check_number(self, name, positive=True)
         for name in ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
                      "passage_standoff"):
@@ -168,15 +169,14 @@ class TimedTrafficScheduler:
                 if spot is not None:
                     decisions[a.robot_id] = Decision(blocked[0], math.inf, STEP_ASIDE,
                                                      step_aside=spot)
-        for a in moving:  # in the way of a robot before it wherever it goes on its route
-            timing = self.timings[a.robot_id]
-            if not timing.feasible and timing.blocker in routes and \
-                    abs(a.v) <= self.options.still_speed and \
-                    a.robot_id not in self._deadlocks.right_of_way:
-                spot = self._aside(a, agents, skip=a.robot_id)
-                if spot is not None:
-                    decisions[a.robot_id] = Decision(timing.blocker, math.inf, STEP_ASIDE,
-                                                     step_aside=spot)
+        stuck = [by_id[rid] for rid, timing in self.timings.items()  # in plan order
+                 if not timing.feasible and timing.blocker in routes
+                 and rid not in self._deadlocks.right_of_way]
+        for a in stuck[:self.options.asides_per_update]:  # in a higher robot's way
+            spot = self._aside(a, agents, skip=a.robot_id)
+            if spot is not None:
+                decisions[a.robot_id] = Decision(self.timings[a.robot_id].blocker, math.inf,
+                                                 STEP_ASIDE, step_aside=spot)
         self._deadlocks.update(waits, by_id, decisions, now, waits)
         return decisions
 
