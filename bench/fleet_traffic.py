@@ -1,6 +1,6 @@
 """Fleet traffic benchmark: several robots on one map, in simulated time, seeing and yielding to
 each other (``service.offline_fleet``): ``python -m bench fleet-traffic [--quick] [--method
-yield|timed|both]``.
+yield|timed|both] [--only TEXT]`` (``--only``: the scenarios whose name contains TEXT).
 
 Scenarios: 4 robots swapping the diagonal corners of the paper's scene 2; N = 8 / 16 / 32
 robots crossing an open 20 m x 20 m map to the opposite side of a circle; two robots head-on in
