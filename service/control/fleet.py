@@ -51,6 +51,7 @@ from scipy.spatial.distance import cdist
 from schemas.robot import Odometry, RouteAhead
 from service import convert
 from service.core import GridMap, Obstacle
+from service.core.dwa.costmap import PointClearance
 from service.core.nav.navigator import FusionNavigator
 from service.core.nav.planning import PlanPool
 from service.core.traffic import (
@@ -67,6 +68,10 @@ from .registry import RobotRecord, RobotRegistry
 
 log = logging.getLogger(__name__)
 
+REGATHER = 0.9
+"""The agents of a map are gathered again once this many control periods have passed since the
+last time: once per period, with room for the jitter of the loop's passes (gathering them is
+a few ms per period at 50 robots: every robot's odometry, route and session)."""
 SHARE = 3.0
 """The traffic decisions of a map are reused for at least this many times the latest update's
 wall time (the rule then takes at most about 1 / SHARE of the time)."""
@@ -88,8 +93,8 @@ class DrivenSession(Protocol):
 class MapFleet:
     """The robots of one map at one refresh, as arrays: ``ids``, positions ``xy`` ``(n, 2)``
     [m], footprint ``radius`` ``(n,)`` [m], ``speed`` ``(n,)`` [m/s] (0 when stale),
-    ``stale`` ``(n,)``, each one as a moving circle (``obstacles``) and a k-d tree over ``xy``
-    (``None`` when empty)."""
+    ``stale`` ``(n,)``, each one as a moving circle (``obstacles``) and as ``circles`` ``(n,
+    3)`` ``x, y, radius`` [m], and a k-d tree over ``xy`` (``None`` when empty)."""
 
     ids: list[str]
     xy: np.ndarray
@@ -98,6 +103,7 @@ class MapFleet:
     stale: np.ndarray
     obstacles: list[Obstacle]
     tree: cKDTree | None
+    circles: np.ndarray
     index: dict[str, int] = field(default_factory=dict)  # robot id -> its row
 
     @classmethod
@@ -106,10 +112,20 @@ class MapFleet:
         xy = np.array([(a.x, a.y) for a in values], dtype=float).reshape(-1, 2)
         stale = np.array([a.stale for a in values], dtype=bool)
         speed = np.where(stale, 0.0, np.abs([a.v for a in values])) if values else np.zeros(0)
-        return cls([a.robot_id for a in values], xy,
-                   np.array([a.radius for a in values], dtype=float), speed, stale,
+        radius = np.array([a.radius for a in values], dtype=float)
+        return cls([a.robot_id for a in values], xy, radius, speed, stale,
                    [as_obstacle(a) for a in values], cKDTree(xy) if values else None,
-                   {a.robot_id: i for i, a in enumerate(values)})
+                   np.column_stack([xy, radius]), {a.robot_id: i for i, a in enumerate(values)})
+
+    def known(self, robot_id: str) -> np.ndarray:
+        """:attr:`circles` of the robots :meth:`others` gives ``robot_id`` with infinite reach
+        (every other robot but a stale one overlapping it), in row order."""
+        me = self.index.get(robot_id, -1)
+        if me < 0:
+            return self.circles
+        if not self.stale.any():  # the common case, without the general filter
+            return np.delete(self.circles, me, axis=0)
+        return self.circles[self.others(robot_id, None, math.inf, 0.0)]
 
     def others(self, robot_id: str, at: tuple[float, float] | None, reach: float,
                horizon: float) -> np.ndarray:
@@ -236,15 +252,16 @@ class FleetTraffic:
 
     def refresh(self, map_id: str | None, grid: GridMap) -> _MapState:
         """Bring the robots of ``map_id`` (``grid``) up to date: their agents and arrays at most
-        once per half control period, the traffic decisions as the module docstring says."""
+        once per control period (``REGATHER``), the traffic decisions as the module docstring
+        says."""
         key = map_id or ""
         now = self.clock()
         with self._lock:
             state = self._maps.get(key)
             if state is None or state.grid is not grid:
-                scheduler = TrafficScheduler(grid.clearance_at, self.options)
+                scheduler = TrafficScheduler(PointClearance(grid), self.options)
                 state = self._maps[key] = _MapState(grid, scheduler)
-            if now - state.computed_at >= self.period * 0.5:
+            if now - state.computed_at >= self.period * REGATHER:
                 started = time.perf_counter()
                 state.agents = self._agents(map_id, now)
                 state.fleet = MapFleet.of(state.agents)
@@ -257,7 +274,7 @@ class FleetTraffic:
                     log.exception("traffic update of map %r failed", key)
                 state.pending = None
             if state.pending is None and \
-                    now - state.decided_at >= max(self.period * 0.5, SHARE * state.cost):
+                    now - state.decided_at >= max(self.period * REGATHER, SHARE * state.cost):
                 state.decided_at = now
                 update = functools.partial(self._update, state, list(state.agents.values()),
                                            now)
@@ -291,9 +308,8 @@ class FleetTraffic:
                 state.decisions[robot_id] = Decision()
             around = [as_obstacle(state.agents[rid]) for rid in decision.replan_around
                       if rid in state.agents]
-            known = fleet.others(robot_id, None, math.inf, 0.0)
-        return FleetView([fleet.obstacles[i] for i in idx], decision, around,
-                         np.column_stack([fleet.xy[known], fleet.radius[known]]))
+            known = fleet.known(robot_id)
+        return FleetView([fleet.obstacles[i] for i in idx], decision, around, known)
 
     def agents(self, map_id: str | None) -> dict[str, Agent]:
         """The robots of ``map_id`` as the latest :meth:`view` of it saw them (the traffic

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, fields, replace
-from typing import Any
+from typing import Any, ClassVar
 
 from .errors import InvalidOptions
 
@@ -25,6 +26,37 @@ def check_number(owner: object, name: str, *, positive: bool, upper: float = mat
         bound = f" and <= {upper:g}" if math.isfinite(upper) else ""
         raise InvalidOptions(f"{name} must be {kind} {'> 0' if positive else '>= 0'}{bound}, "
                              f"got {value!r}", field=name, value=value)
+
+
+Names = Iterable[str] | Mapping[str, float]
+"""Option names, or option names with the upper bound of each."""
+
+
+def check_numbers(owner: object, *, positive: Names = (), non_negative: Names = (),
+                  counts: Names = ()) -> None:
+    """:func:`check_number` on every name: ``positive`` ones ``> 0``, ``non_negative`` ones
+    ``>= 0``, ``counts`` integers ``> 0``; a mapping gives each name its upper bound. The one
+    validation helper of the options classes' ``__post_init__``."""
+    for names, is_positive, integer in ((positive, True, False), (non_negative, False, False),
+                                        (counts, True, True)):
+        bounds = names if isinstance(names, Mapping) else dict.fromkeys(names, math.inf)
+        for name, upper in bounds.items():
+            check_number(owner, name, positive=is_positive, upper=upper, integer=integer)
+
+
+class Checked:
+    """Base of an options dataclass whose only checks are :func:`check_numbers` on the names it
+    declares (``POSITIVE``, ``NON_NEGATIVE``, ``COUNTS``), run after ``__init__``; a class with
+    more checks calls :func:`check_numbers` in its own ``__post_init__``."""
+
+    __slots__ = ()
+    POSITIVE: ClassVar[Names] = ()
+    NON_NEGATIVE: ClassVar[Names] = ()
+    COUNTS: ClassVar[Names] = ()
+
+    def __post_init__(self) -> None:
+        check_numbers(self, positive=self.POSITIVE, non_negative=self.NON_NEGATIVE,
+                      counts=self.COUNTS)
 
 
 @dataclass(frozen=True)
@@ -67,9 +99,8 @@ class PlannerOptions:
     time_budget: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("robot_radius", "safety_margin", "heuristic_factor"):
-            check_number(self, name, positive=False)
-        check_number(self, "weight", positive=True)
+        check_numbers(self, non_negative=("robot_radius", "safety_margin", "heuristic_factor"),
+                      positive=("weight",))
         if self.weight < 1.0:
             raise InvalidOptions(f"weight must be >= 1, got {self.weight!r}", field="weight",
                                  value=self.weight)

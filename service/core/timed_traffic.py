@@ -53,7 +53,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from .options import check_number
+from .options import Checked
 from .reservations import ReservationOptions, Route, Timing, plan
 from .traffic import (
     CROSSING,
@@ -73,7 +73,7 @@ ACROSS = 1.0
 
 
 @dataclass(frozen=True, slots=True)
-class TimedTrafficOptions:
+class TimedTrafficOptions(Checked):
     """lookahead: how far ahead a route is planned [s at the robot's speed]; margin: gap kept
     between two footprints [m]; time_margin: every reservation widened by this [s], plus
     time_growth [s per s ahead]; wait_min: shorter waits are driven through [s];
@@ -85,6 +85,12 @@ class TimedTrafficOptions:
     at this rate before it drives [rad/s]; decel: braking deceleration [m/s^2]; aside_reach:
     how far a robot steps aside at most [m]; asides_per_update: navigating robots given a spot
     aside in one update at most (the first in the plan's order; it bounds the cost)."""
+
+    POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
+                "turn_rate", "decel", "aside_reach")
+    NON_NEGATIVE = ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
+                    "passage_standoff")
+    COUNTS = ("asides_per_update",)
 
     lookahead: float = 10.0
     margin: float = 0.15
@@ -101,14 +107,6 @@ class TimedTrafficOptions:
     decel: float = 1.0
     aside_reach: float = 4.0
     asides_per_update: int = 4
-
-    def __post_init__(self) -> None:
-        for name in ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
-                     "turn_rate", "decel", "aside_reach", "asides_per_update"):
-            check_number(self, name, positive=True)
-        for name in ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
-                     "passage_standoff"):
-            check_number(self, name, positive=False)
 
     @property
     def stretch(self) -> TrafficOptions:

@@ -63,7 +63,7 @@ import numpy as np
 from scipy.spatial.distance import cdist
 
 from .nav.navigator import FusionNavigator
-from .options import check_number
+from .options import Checked
 from .types import Obstacle
 
 Clearance = Callable[[np.ndarray], np.ndarray]
@@ -75,7 +75,7 @@ _HEAD_ON = -0.95  # cosine below which they meet head-on (within about 18 degree
 
 
 @dataclass(frozen=True, slots=True)
-class TrafficOptions:
+class TrafficOptions(Checked):
     """lookahead: how far ahead a stretch reaches [s at the robot's speed]; margin: gap kept
     between two footprints [m]; crossing_window: two robots reaching a common point within this
     of each other conflict [s]; deadlock_timeout: waiting longer than this is a deadlock [s];
@@ -83,6 +83,10 @@ class TrafficOptions:
     is extended through [m]; still_speed: below this a robot counts as standing [m/s];
     passage_standoff, crossing_standoff: how much further back than the conflict a robot
     yielding at a passage, at a crossing, holds [m]."""
+
+    POSITIVE = ("lookahead", "crossing_window", "deadlock_timeout", "spacing", "max_passage",
+                "still_speed")
+    NON_NEGATIVE = ("margin", "passage_standoff", "crossing_standoff")
 
     lookahead: float = 6.0
     margin: float = 0.15
@@ -93,14 +97,6 @@ class TrafficOptions:
     still_speed: float = 0.05
     passage_standoff: float = 1.0
     crossing_standoff: float = 0.5
-
-    def __post_init__(self) -> None:
-        for name in ("lookahead", "crossing_window", "deadlock_timeout", "spacing",
-                     "max_passage", "still_speed"):
-            check_number(self, name, positive=True)
-        check_number(self, "margin", positive=False)
-        check_number(self, "passage_standoff", positive=False)
-        check_number(self, "crossing_standoff", positive=False)
 
 
 @dataclass(frozen=True, slots=True)
