@@ -18,7 +18,7 @@ from tests.pgcluster import PgCluster
 from tests.tlskit import wait_until
 
 if TYPE_CHECKING:
-    from tests.test_e2e_navigation import Service
+    from tests.test_e2e_navigation import Fleet, Service
 
 DATA = Path(__file__).parent / "data"
 MOVINGAI = DATA / "movingai"
@@ -33,6 +33,12 @@ def sessions() -> Iterator[tuple[zenoh.Session, zenoh.Session]]:
             open_session(ZenohSettings(connect=endpoint)) as second:
         assert wait_until(lambda: len(first.info.peers_zid()) == 1)
         yield first, second
+
+
+@pytest.fixture(scope="module")
+def endpoint() -> str:
+    """A free loopback Zenoh endpoint for the module's service (modules may define their own)."""
+    return f"tcp/127.0.0.1:{free_tcp_port()}"
 
 
 @pytest.fixture(scope="session")
@@ -59,7 +65,8 @@ def pg_cluster() -> Iterator[PgCluster]:
 @pytest.fixture(scope="module")
 def service() -> Iterator[Service]:
     """``fusionnav serve`` with a memory store on free loopback ports, one per test module (the
-    end-to-end tests of robots; modules that need another service define their own)."""
+    end-to-end tests of robots, with the room below; modules that need another service or map
+    define their own)."""
     from tests.test_e2e_navigation import Service
 
     svc = Service()
@@ -67,6 +74,37 @@ def service() -> Iterator[Service]:
         yield svc
     finally:
         svc.close()
+
+
+@pytest.fixture(scope="module")
+def map_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The end-to-end tests' room (:func:`tests.test_e2e_navigation.room`) as a map file."""
+    from service.core.mapfiles import save_map
+    from tests.test_e2e_navigation import room
+
+    path = tmp_path_factory.mktemp("maps") / "room.yaml"
+    save_map(room(), path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def map_id(service: Service) -> str:
+    """The room uploaded to the module's service."""
+    from tests.test_e2e_navigation import room
+
+    return service.client.upload_map(room(), name="room").id
+
+
+@pytest.fixture
+def fleet(map_file: Path, tmp_path: Path) -> Iterator[Fleet]:
+    """``fusionnav sim`` robots on the room, stopped after the test."""
+    from tests.test_e2e_navigation import Fleet
+
+    robots = Fleet(map_file, tmp_path)
+    try:
+        yield robots
+    finally:
+        robots.close()
 
 
 @pytest.fixture

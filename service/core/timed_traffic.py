@@ -16,18 +16,28 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
   meeting head-on where there is room pass side by side (the DWA); a robot without a route is a
   standing reservation in narrow places, and every robot's current footprint is reserved until
   it has planned. A robot yields (``Decision.yield_to``) when its timing waits: it holds before
-  ``hold_at`` [m], the sample it waits at, until the plan lets it go.
+  ``hold_at`` [m], the sample it waits at, until the plan lets it go; where the plan spread
+  that wait over the way there (speed modulation, :mod:`service.core.reservations`),
+  ``Decision.release`` [s] says when it is to get there, and it brakes only while it would
+  get there sooner (:func:`~service.core.traffic.must_hold`): it arrives rolling.
 * **Priority.** Robots with the right of way (deadlock breaker), then robots inside a narrow
   passage, then the standing order: a robot keeps its place from one update to the next, and
   one new to the plan enters before the first with more distance remaining (then the id).
 * **Stepping aside.** A robot without a route that stands in a navigating robot's way (that
   robot's timing waits for it) is given the nearest spot it can reach off every route ahead
-  (``Decision.step_aside``); :meth:`TimedTrafficScheduler.occupied` tells when its place is
-  off them again (it can come back).
+  (``Decision.step_aside``; reached without squeezing past the others, and off the routes
+  by the widest reservation gap); :meth:`TimedTrafficScheduler.occupied` tells when its place
+  is off them again (it can come back). A navigating robot without a safe timing whose
+  blocker is a robot planned before it (it stands in that robot's way wherever it goes
+  along its own route: a head-on meeting in a door) is given a spot off the others' routes
+  the same way (backtracking off the route, where PIBT would push it to a neighbour vertex),
+  and plans its way on from there.
 * **Deadlock** (below the plan), as :class:`~service.core.traffic.TrafficScheduler`'s: a robot
-  standing still for ``deadlock_timeout`` while it yields or has a robot on its route: of it
-  and those it waits for, the one that broke the fewest deadlocks, then with less distance
-  remaining, re-plans around the others (``replan_around``) and has the right of way.
+  standing still for ``deadlock_timeout`` while it has a robot standing still on its route,
+  or while its timing is infeasible (the blocker named): of it and those it waits for, the
+  one that broke the fewest deadlocks, then with less distance remaining, re-plans around
+  the others (``replan_around``) and has the right of way. A robot queueing with a planned
+  release is traffic, not a deadlock (the plan has a time for it to go on).
 
 State: the standing order, the deadlock breaker's, and the latest routes; two processes that
 saw the same agents in the same order of arrival reach the same decisions.
@@ -43,7 +53,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from .options import check_number
+from .options import Checked
 from .reservations import ReservationOptions, Route, Timing, plan
 from .traffic import (
     CROSSING,
@@ -63,7 +73,7 @@ ACROSS = 1.0
 
 
 @dataclass(frozen=True, slots=True)
-class TimedTrafficOptions:
+class TimedTrafficOptions(Checked):
     """lookahead: how far ahead a route is planned [s at the robot's speed]; margin: gap kept
     between two footprints [m]; time_margin: every reservation widened by this [s], plus
     time_growth [s per s ahead]; wait_min: shorter waits are driven through [s];
@@ -73,12 +83,19 @@ class TimedTrafficOptions:
     still_speed: below this a robot counts as standing [m/s]; passage_standoff: how far before
     a narrow passage counts as narrow [m]; turn_rate: a standing robot turns towards its path
     at this rate before it drives [rad/s]; decel: braking deceleration [m/s^2]; aside_reach:
-    how far a robot steps aside at most [m]."""
+    how far a robot steps aside at most [m]; asides_per_update: navigating robots given a spot
+    aside in one update at most (the first in the plan's order; it bounds the cost)."""
+
+    POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
+                "turn_rate", "decel", "aside_reach")
+    NON_NEGATIVE = ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
+                    "passage_standoff")
+    COUNTS = ("asides_per_update",)
 
     lookahead: float = 10.0
     margin: float = 0.15
-    time_margin: float = 0.5
-    time_growth: float = 0.05
+    time_margin: float = 0.3
+    time_growth: float = 0.03
     wait_min: float = 0.3
     crossing_margin: float = 0.3
     deadlock_timeout: float = 8.0
@@ -89,14 +106,7 @@ class TimedTrafficOptions:
     turn_rate: float = 1.0
     decel: float = 1.0
     aside_reach: float = 4.0
-
-    def __post_init__(self) -> None:
-        for name in ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
-                     "turn_rate", "decel", "aside_reach"):
-            check_number(self, name, positive=True)
-        for name in ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
-                     "passage_standoff"):
-            check_number(self, name, positive=False)
+    asides_per_update: int = 4
 
     @property
     def stretch(self) -> TrafficOptions:
@@ -148,12 +158,8 @@ class TimedTrafficScheduler:
         self._order = list(self.timings)  # the order planned, promotions included
         decisions = {a.robot_id: self._decision(routes[a.robot_id], self.timings[a.robot_id])
                      for a in moving}
-        waits = {a.robot_id: standing_on(a, _route_points(routes[a.robot_id]), agents,
-                                         self.options.margin, self.options.still_speed)
-                 for a in moving}
-        for rid, d in decisions.items():
-            if d.yield_to is not None:
-                waits[rid].add(d.yield_to)
+        waits = {a.robot_id: self._stalled(a, routes[a.robot_id], self.timings[a.robot_id],
+                                           agents, by_id) for a in moving}
         for a in standing:
             blocked = sorted(rid for rid, d in decisions.items() if d.yield_to == a.robot_id)
             if blocked and not a.stale:
@@ -161,8 +167,30 @@ class TimedTrafficScheduler:
                 if spot is not None:
                     decisions[a.robot_id] = Decision(blocked[0], math.inf, STEP_ASIDE,
                                                      step_aside=spot)
+        stuck = [by_id[rid] for rid, timing in self.timings.items()  # in plan order
+                 if not timing.feasible and timing.blocker in routes
+                 and rid not in self._deadlocks.right_of_way]
+        for a in stuck[:self.options.asides_per_update]:  # in a higher robot's way
+            spot = self._aside(a, agents, skip=a.robot_id)
+            if spot is not None:
+                decisions[a.robot_id] = Decision(self.timings[a.robot_id].blocker, math.inf,
+                                                 STEP_ASIDE, step_aside=spot)
         self._deadlocks.update(waits, by_id, decisions, now, waits)
         return decisions
+
+    def _stalled(self, agent: Agent, route: Route, timing: Timing, agents: Sequence[Agent],
+                 by_id: dict[str, Agent]) -> set[str]:
+        """The robots ``agent`` waits for, as the deadlock breaker counts them: while its plan
+        has a time to go on (a feasible timing: it queues), only robots standing still on its
+        route (it does not move although the plan lets it: the DWA finds no way past them);
+        otherwise those too and the robot it waits for."""
+        still = self.options.still_speed
+        found = {rid for rid in standing_on(agent, _route_points(route), agents,
+                                            self.options.margin, still)
+                 if abs(by_id[rid].v) <= still}
+        if not timing.feasible and timing.blocker is not None:
+            found.add(timing.blocker)
+        return found
 
     def _order_of(self, moving: Sequence[Agent], other_radius: float) -> list[Agent]:
         """The priority order (module docstring): robots keep their places from one update to
@@ -178,9 +206,11 @@ class TimedTrafficScheduler:
                        if (by_id[rid].distance_remaining, rid) > key), len(order))
             order.insert(at, a.robot_id)
         self._order = order
-        return sorted((by_id[rid] for rid in order), key=lambda a: (
-            a.robot_id not in self._deadlocks.right_of_way,
-            not inside(a, self.clearance, other_radius, self.options.margin)))
+        agents = [by_id[rid] for rid in order]
+        within = dict(zip(order, inside(agents, self.clearance, other_radius,
+                                        self.options.margin).tolist(), strict=True))
+        return sorted(agents, key=lambda a: (a.robot_id not in self._deadlocks.right_of_way,
+                                             not within[a.robot_id]))
 
     def occupied(self, x: float, y: float, radius: float) -> bool:
         """Whether a footprint of ``radius`` [m] at ``(x, y)`` would stand on a navigating
@@ -192,7 +222,9 @@ class TimedTrafficScheduler:
     def _route(self, agent: Agent, other_radius: float) -> Route:
         o = self.options
         st = stretch(agent, self.clearance, other_radius, o.stretch)
-        narrow = st.narrow & ~self._room_across(st.points, st.tangent,
+        narrow = st.narrow.copy()
+        if narrow.any():  # probed across where it is narrow only
+            narrow[narrow] = ~self._room_across(st.points[narrow], st.tangent[narrow],
                                                 agent.radius + 2.0 * other_radius + o.margin)
         reach = max(int(round(o.passage_standoff / o.spacing)), 0)
         zone = ndimage.binary_dilation(narrow, np.ones(2 * reach + 1, dtype=bool)) \
@@ -222,34 +254,36 @@ class TimedTrafficScheduler:
         if timing.wait is None:
             return Decision()
         return Decision(timing.blocker, float(route.s[timing.wait]),
-                        PASSAGE if timing.passage else CROSSING)
+                        PASSAGE if timing.passage else CROSSING, release=timing.release)
 
-    def _aside(self, agent: Agent, agents: Sequence[Agent]) -> tuple[float, float] | None:
+    def _aside(self, agent: Agent, agents: Sequence[Agent], skip: str | None = None
+               ) -> tuple[float, float] | None:
         """The nearest spot to ``agent`` it can reach (connected free space within
-        ``aside_reach``) where its footprint is off every route ahead and off the others, in
-        no narrow passage (where the others find room to pass it)."""
+        ``aside_reach``, not past the others) where its footprint is off every route ahead
+        (but ``skip``'s: its own) and off the others, in no narrow passage (where the others
+        find room to pass it)."""
         o = self.options
         n = int(o.aside_reach / 0.1)
         axis = np.arange(-n, n + 1) * 0.1
         gx, gy = np.meshgrid(agent.x + axis, agent.y + axis)
         points = np.column_stack([gx.ravel(), gy.ravel()])
         clear = self.clearance(points)
-        labels, _ = ndimage.label((clear >= agent.radius + o.margin).reshape(gx.shape))
+        passable = clear >= agent.radius + o.margin
+        for b in agents:  # the others block the way: it does not squeeze past them
+            if b.robot_id != agent.robot_id:
+                passable &= np.hypot(points[:, 0] - b.x, points[:, 1] - b.y) >= \
+                    agent.radius + b.radius + 2.0 * o.margin
+        labels, _ = ndimage.label(passable.reshape(gx.shape))
         home = labels[n, n]
         if home == 0:
             return None
         others = max((b.radius for b in agents), default=agent.radius)
         ok = (labels == home).ravel() & (clear >= agent.radius + 2.0 * others + o.margin)
-        routes = [r.points for r in self._routes.values()]
-        if routes:
-            tree = cKDTree(np.vstack(routes))
-            ok &= tree.query(points)[0] >= agent.radius + max(r.radius for r in
-                                                              self._routes.values()) \
-                + 2.0 * o.margin
-        for b in agents:
-            if b.robot_id != agent.robot_id:
-                ok &= np.hypot(points[:, 0] - b.x, points[:, 1] - b.y) >= \
-                    agent.radius + b.radius + 2.0 * o.margin
+        routes = [r for rid, r in self._routes.items() if rid != skip]
+        if routes:  # off them by more than a reservation's widest gap (where routes cross)
+            tree = cKDTree(np.vstack([r.points for r in routes]))
+            ok &= tree.query(points)[0] >= agent.radius + max(r.radius for r in routes) \
+                + 2.0 * o.margin + o.crossing_margin
         if not ok.any():
             return None
         d = np.hypot(points[:, 0] - agent.x, points[:, 1] - agent.y)
@@ -263,11 +297,16 @@ def _route_points(route: Route) -> Callable[[Agent], np.ndarray]:
     return ahead
 
 
-def inside(agent: Agent, clearance: Clearance, other_radius: float, margin: float) -> bool:
-    """Whether ``agent`` stands inside a narrow passage (no room beside it for another robot
-    of ``other_radius`` [m])."""
-    here = np.array([[agent.x, agent.y]])
-    return bool(clearance(here)[0] < agent.radius + 2.0 * other_radius + margin)
+def inside(agents: Sequence[Agent], clearance: Clearance, other_radius: float,
+           margin: float) -> np.ndarray:
+    """Whether each of ``agents`` stands inside a narrow passage (no room beside it for
+    another robot of ``other_radius`` [m])."""
+    if not agents:
+        return np.zeros(0, dtype=bool)
+    here = np.array([[a.x, a.y] for a in agents])
+    radius = np.array([a.radius for a in agents])
+    found: np.ndarray = clearance(here) < radius + 2.0 * other_radius + margin
+    return found
 
 
 def _parked(agent: Agent) -> Route:

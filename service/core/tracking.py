@@ -4,20 +4,21 @@ map frame, e.g. the returns of a LiDAR), after the obstacle trackers Nav2 users 
 One :meth:`Tracker.update` per report, all in arrays:
 
 1. Cluster: returns whose circles come within ``cluster_gap`` [m] of each other belong to one
-   cluster (connected components of a k-d tree's pair query, by union-find). A cluster's measured
-   position is the centre of the circle fitted to its returns (Kasa's algebraic least squares),
-   which stays put as the robot walks round a round obstacle, where the centroid of the side it
-   sees would follow it; when that fit is not a small circle seen well (fewer than ``fit_returns``
-   returns, a radius above ``max_mover_extent``, or returns less deep than ``fit_depth``: the
-   standard deviation across the cluster's main axis, which a short or straight row of noisy
-   returns lacks) the centroid is used instead. Its extent is the fitted radius, or the radius of
-   the circle about the centroid that covers the returns' circles. A track measured by centroids
-   whose cluster gets a fit is moved to the fitted centre, so the step between the two points is
-   not taken for motion (a moving track keeps its velocity, a static one starts its velocity over:
-   the centroid's drift as more of an obstacle came into view was no motion either; likewise
-   whenever a fit follows centroids). A centroid is the less certain the less of the track's radius
-   its cluster covers (partly hidden), and by half the radius more once the track has had fits (it
-   lies on the side the sensor sees).
+   cluster (connected components by union-find over the pairs of a grid hash of cells as wide as
+   the reach, one numba kernel). A cluster's measured position is the centre of the circle fitted
+   to its returns (Kasa's algebraic least squares), which stays put as the robot walks round a
+   round obstacle, where the centroid of the side it sees would follow it; when that fit is not a
+   small circle seen well (fewer than ``fit_returns`` returns, a radius above ``max_mover_extent``,
+   or returns less deep than ``fit_depth``: the standard deviation across the cluster's main axis,
+   which a short or straight row of noisy returns lacks) the centroid is used instead. Its extent
+   is the fitted radius, or the radius of the circle about the centroid that covers the returns'
+   circles. A track measured by centroids whose cluster gets a fit is moved to the fitted centre,
+   so the step between the two points is not taken for motion (a moving or fast track keeps its
+   velocity, a slow one starts its velocity over: the centroid's drift as more of an obstacle came
+   into view was no motion either). This is done at a track's first fit only: a mover seen head-on
+   gets fits and centroids by turns, and starting over at each would never let it turn moving. A
+   centroid is the less certain the less of the track's radius its cluster covers (partly hidden),
+   and by half the radius more once the track has had fits (it lies on the side the sensor sees).
 2. Associate: every track is predicted to the report's time and the clusters are assigned to the
    tracks by the smallest total centroid distance (``scipy.optimize.linear_sum_assignment``), a
    pair farther apart than ``gate`` [m] (plus the distance the track's speed covers since it was
@@ -37,12 +38,15 @@ One :meth:`Tracker.update` per report, all in arrays:
    reported velocity that disagrees with that one's (squared Mahalanobis distance above
    ``velocity_gate``) is left out of the update, so the positions overrule a report that lies.
 4. Classify with hysteresis: a track turns *moving* once its estimated speed has stayed above
-   ``moving_speed`` [m/s] (and above twice its standard deviation) for ``confirm_time`` [s] and it
-   has gone ``moving_distance`` [m] from where it was last slow (a standing obstacle's estimate
-   wanders less: its visible side changes, it is partly hidden), and *static* again once it has
-   stayed below ``static_speed`` for ``release_time``. A track whose radius exceeds
-   ``max_mover_extent`` [m] is a structure (a wall the map does not have, seen from another side as
-   the robot moves) and is never moving.
+   ``moving_speed`` [m/s] (and above twice its standard deviation) for ``confirm_time`` [s] and its
+   measured position has gone ``moving_distance`` [m] along its estimated velocity from where it
+   was measured last slow (a standing obstacle's estimate wanders less: its visible side changes,
+   it is partly hidden; and what it shows does not keep going one way). A static track re-acquired
+   after more than ``confirm_time / 2`` unseen shows its motion anew from there (a pillar at the
+   edge of the sensor's reach, seen again from another side, jumps without moving). A track turns
+   *static* again once it has stayed below ``static_speed`` for ``release_time``. A track whose
+   radius exceeds ``max_mover_extent`` [m] is a structure (a wall the map does not have, seen from
+   another side as the robot moves) and is never moving.
 
 Choices: ids are integers counting up from 0 per tracker; a track's ``radius`` is the largest
 extent of its last ``extent_memory`` clusters (a mover seen from one side shows a smaller arc
@@ -57,9 +61,9 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numba import njit
 from scipy.optimize import linear_sum_assignment
-from scipy.spatial import cKDTree
 
 from .errors import InvalidOptions
+from .options import check_numbers
 
 _NO_MATCH = 1e9  # cost of a gated-out pair (linear_sum_assignment needs finite costs)
 
@@ -104,15 +108,9 @@ class TrackerOptions:
     extent_memory: int = 10
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            ok = (not isinstance(value, bool) and isinstance(value, (int, float))
-                  and math.isfinite(value) and value > 0)
-            if f.name in ("extent_memory", "fit_returns"):
-                ok = isinstance(value, int) and not isinstance(value, bool) and value >= 1
-            if not ok:
-                raise InvalidOptions(f"{f.name} must be a finite number > 0, got {value!r}",
-                                     field=f.name, value=value)
+        counts = ("extent_memory", "fit_returns")
+        check_numbers(self, positive=[f.name for f in fields(self) if f.name not in counts],
+                      counts=counts)
         if not self.static_speed < self.moving_speed:
             raise InvalidOptions(f"static_speed ({self.static_speed} m/s) must be below "
                                  f"moving_speed ({self.moving_speed} m/s)",
@@ -130,7 +128,6 @@ class Clusters:
     extent: np.ndarray
     velocity: np.ndarray
     fitted: np.ndarray
-    tree: cKDTree | None = None
 
 
 def cluster(returns: np.ndarray, gap: float, max_radius: float = math.inf,
@@ -143,14 +140,8 @@ def cluster(returns: np.ndarray, gap: float, max_radius: float = math.inf,
         return Clusters(np.zeros(0, dtype=np.int64), np.zeros((0, 2)), np.zeros(0),
                         np.zeros((0, 2)), np.zeros(0, dtype=bool))
     xy, r = returns[:, :2], returns[:, 2]
-    tree = cKDTree(xy)
-    pairs = tree.query_pairs(gap + 2.0 * float(r.max()), output_type="ndarray")
-    if len(pairs):
-        i, j = pairs[:, 0], pairs[:, 1]
-        near = np.hypot(*(xy[i] - xy[j]).T) - r[i] - r[j] <= gap
-        k, label = _components(n, i[near], j[near])
-    else:
-        k, label = n, np.arange(n)
+    k, label = _components(np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]),
+                           np.ascontiguousarray(r), gap, gap + 2.0 * float(r.max()))
     count = np.bincount(label, minlength=k)
     centroid = np.column_stack([np.bincount(label, xy[:, 0], k),
                                 np.bincount(label, xy[:, 1], k)]) / count[:, None]
@@ -165,24 +156,43 @@ def cluster(returns: np.ndarray, gap: float, max_radius: float = math.inf,
     fitted = np.isfinite(radius)
     centroid[fitted] += centre[fitted]
     extent[fitted] = radius[fitted]
-    return Clusters(label, centroid, extent, velocity, fitted, tree)
+    return Clusters(label, centroid, extent, velocity, fitted)
 
 
 @njit(cache=True)
-def _components(n: int, i: np.ndarray, j: np.ndarray) -> tuple[int, np.ndarray]:
-    """Connected components of ``n`` nodes joined by the edges ``i[e] - j[e]`` (union-find with
-    path halving): their number and each node's label, numbered in order of first node."""
+def _components(x: np.ndarray, y: np.ndarray, r: np.ndarray, gap: float,
+                reach: float) -> tuple[int, np.ndarray]:
+    """Connected components of the circles ``(x, y, r)`` joined where their surfaces come
+    within ``gap`` [m] (``reach``: the largest centre distance that can, the cell size of the
+    grid hash that finds the pairs; union-find with path halving): their number and each
+    circle's label, numbered in order of first circle."""
+    n = x.size
+    cx = np.floor((x - x.min()) / reach).astype(np.int64)
+    cy = np.floor((y - y.min()) / reach).astype(np.int64)
+    rows = cy.max() + 3
+    key = (cx + 1) * rows + cy + 1
+    order = np.argsort(key)
+    sorted_key = key[order]
     parent = np.arange(n)
-    for e in range(i.size):
-        a, b = i[e], j[e]
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        while parent[b] != b:
-            parent[b] = parent[parent[b]]
-            b = parent[b]
-        if a != b:
-            parent[max(a, b)] = min(a, b)
+    for a in range(n):
+        for dx in (-1, 0, 1):
+            for dy in (-1, 0, 1):
+                cell = key[a] + dx * rows + dy
+                lo = np.searchsorted(sorted_key, cell)
+                hi = np.searchsorted(sorted_key, cell, side="right")
+                for s in range(lo, hi):
+                    b = order[s]
+                    if b <= a or math.hypot(x[a] - x[b], y[a] - y[b]) - r[a] - r[b] > gap:
+                        continue
+                    u, v = a, b
+                    while parent[u] != u:
+                        parent[u] = parent[parent[u]]
+                        u = parent[u]
+                    while parent[v] != v:
+                        parent[v] = parent[parent[v]]
+                        v = parent[v]
+                    if u != v:
+                        parent[max(u, v)] = min(u, v)
     label = np.empty(n, dtype=np.int64)
     k = 0
     for v in range(n):
@@ -272,7 +282,8 @@ class Tracker:
         self._extents = np.zeros((0, o.extent_memory))
         self._moving = np.zeros(0, dtype=bool)
         self._since = np.zeros(0)  # when the speed last crossed to the other side of the class
-        self._anchor = np.zeros((0, 2))  # a static track's position when it was last slow
+        self._anchor = np.zeros((0, 2))  # a static track's measured position when last slow
+        self._z = np.zeros((0, 2))  # each track's last measured position
         self._seen = np.zeros(0)
         self._fitted = np.zeros(0, dtype=bool)  # whether the last measurement was a fitted centre
         self._ever_fitted = np.zeros(0, dtype=bool)
@@ -292,7 +303,7 @@ class Tracker:
         coasting = claim >= 0  # the tracks in a merged cluster
         coasting[coasting] = merged[claim[coasting]]
         rows, cols = self._associate(c.centroid, t, merged, coasting)
-        better = ~self._fitted[rows] & c.fitted[cols]  # a fit after centroids
+        better = ~self._ever_fitted[rows] & c.fitted[cols]  # the first fit after centroids
         self._reanchor(rows[better], c.centroid[cols[better]])
         agree = self._agrees(rows, c.velocity[cols]) if has_velocity else np.zeros(len(rows), bool)
         var = o.position_std ** 2 + (c.extent[cols] - self._extents[rows, -1]) ** 2
@@ -309,7 +320,11 @@ class Tracker:
         self._xp[rows], self._pp[rows] = self._correct(self._xp[rows], self._pp[rows],
                                                        c.centroid[cols], var, None)
         self._extents[rows] = np.column_stack([self._extents[rows, 1:], c.extent[cols]])
+        back = rows[~self._moving[rows] & (t - self._seen[rows] > 0.5 * o.confirm_time)]
+        self._since[back] = t  # re-acquired after a gap: its motion must show anew
+        self._anchor[back] = c.centroid[cols][np.isin(rows, back)]
         self._seen[rows] = t
+        self._z[rows] = c.centroid[cols]
         self._seen[coasting] = t
         new = np.setdiff1d(np.flatnonzero(~merged), cols)
         track_of_cluster = np.full(len(c.extent), -1, dtype=np.int64)
@@ -354,9 +369,12 @@ class Tracker:
         ``cluster_gap``."""
         merged = np.zeros(len(c.extent), dtype=bool)
         claim = np.full(len(self._id), -1, dtype=np.int64)
-        if len(self._id) == 0 or c.tree is None:
+        if len(self._id) == 0 or len(returns) == 0:
             return merged, claim
-        d, nearest = c.tree.query(self._x[:, :2])
+        d = np.hypot(self._x[:, None, 0] - returns[None, :, 0],
+                     self._x[:, None, 1] - returns[None, :, 1])
+        nearest = np.argmin(d, axis=1)
+        d = d[np.arange(len(nearest)), nearest]
         near = d - returns[nearest, 2] <= self._extents.max(axis=1) + self.options.cluster_gap
         claim[near] = c.label[nearest[near]]
         merged = np.bincount(claim[near], minlength=len(c.extent)) >= 2
@@ -383,16 +401,19 @@ class Tracker:
     def _reanchor(self, rows: np.ndarray, z: np.ndarray) -> None:
         """Move the tracks ``rows`` to the positions ``z`` ``(k, 2)`` (a measurement that
         changed kind, see the module docstring); the static ones start their velocity over."""
+        o = self.options
+        self._anchor[rows] += z - self._z[rows]  # the change of kind is no travel
+        self._z[rows] = z
+        speed = np.hypot(self._x[rows, 2], self._x[rows, 3])
         self._x[rows, :2] = z
         self._xp[rows, :2] = z
-        restart = rows[~self._moving[rows]]
-        o = self.options
+        restart = rows[~self._moving[rows] & (speed <= o.moving_speed)]
         p = np.diag([o.position_std ** 2] * 2 + [o.initial_speed_std ** 2] * 2)
         for x, cov in ((self._x, self._p), (self._xp, self._pp)):
             x[restart, 2:] = 0.0
             cov[restart] = p
         self._since[restart] = self._t
-        self._anchor[restart] = self._x[restart, :2]
+        self._anchor[restart] = z[~self._moving[rows] & (speed <= o.moving_speed)]
 
     def _agrees(self, rows: np.ndarray, z_vel: np.ndarray) -> np.ndarray:
         """Whether each reported velocity passes the ``velocity_gate`` of its track's
@@ -448,6 +469,7 @@ class Tracker:
         self._moving = np.concatenate([self._moving, np.zeros(k, dtype=bool)])
         self._since = np.concatenate([self._since, np.full(k, t)])
         self._anchor = np.vstack([self._anchor, centroid])
+        self._z = np.vstack([self._z, centroid])
         self._seen = np.concatenate([self._seen, np.full(k, t)])
 
     def _classify(self, t: float, matched: np.ndarray) -> None:
@@ -463,21 +485,22 @@ class Tracker:
         self._since[crossing] = t
         held = t - self._since
         resting = ~self._moving & ~fast
-        self._anchor[resting] = self._x[resting, :2]
-        travelled = np.hypot(*(self._x[:, :2] - self._anchor).T)
+        self._anchor[resting] = self._z[resting]
+        travelled = np.einsum("ki,ki->k", self._z - self._anchor, self._x[:, 2:]) \
+            / np.maximum(speed, 1e-9)  # measured, along the estimated velocity
         was = self._moving
         self._moving = np.where(was, ~(slow & (held >= o.release_time)),
                                 fast & (held >= o.confirm_time) & (travelled >= o.moving_distance))
         self._moving &= ~wide
         stopped = was & ~self._moving
-        self._anchor[stopped] = self._x[stopped, :2]
+        self._anchor[stopped] = self._z[stopped]
 
     def _drop(self, keep: np.ndarray) -> None:
         self._id, self._x, self._p = self._id[keep], self._x[keep], self._p[keep]
         self._xp, self._pp = self._xp[keep], self._pp[keep]
         self._extents, self._moving = self._extents[keep], self._moving[keep]
         self._since, self._seen = self._since[keep], self._seen[keep]
-        self._anchor = self._anchor[keep]
+        self._anchor, self._z = self._anchor[keep], self._z[keep]
         self._fitted, self._ever_fitted = self._fitted[keep], self._ever_fitted[keep]
 
     def _tracks(self, track_of: np.ndarray) -> Tracks:

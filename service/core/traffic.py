@@ -63,7 +63,7 @@ import numpy as np
 from scipy.spatial.distance import cdist
 
 from .nav.navigator import FusionNavigator
-from .options import check_number
+from .options import Checked
 from .types import Obstacle
 
 Clearance = Callable[[np.ndarray], np.ndarray]
@@ -75,7 +75,7 @@ _HEAD_ON = -0.95  # cosine below which they meet head-on (within about 18 degree
 
 
 @dataclass(frozen=True, slots=True)
-class TrafficOptions:
+class TrafficOptions(Checked):
     """lookahead: how far ahead a stretch reaches [s at the robot's speed]; margin: gap kept
     between two footprints [m]; crossing_window: two robots reaching a common point within this
     of each other conflict [s]; deadlock_timeout: waiting longer than this is a deadlock [s];
@@ -83,6 +83,10 @@ class TrafficOptions:
     is extended through [m]; still_speed: below this a robot counts as standing [m/s];
     passage_standoff, crossing_standoff: how much further back than the conflict a robot
     yielding at a passage, at a crossing, holds [m]."""
+
+    POSITIVE = ("lookahead", "crossing_window", "deadlock_timeout", "spacing", "max_passage",
+                "still_speed")
+    NON_NEGATIVE = ("margin", "passage_standoff", "crossing_standoff")
 
     lookahead: float = 6.0
     margin: float = 0.15
@@ -93,14 +97,6 @@ class TrafficOptions:
     still_speed: float = 0.05
     passage_standoff: float = 1.0
     crossing_standoff: float = 0.5
-
-    def __post_init__(self) -> None:
-        for name in ("lookahead", "crossing_window", "deadlock_timeout", "spacing",
-                     "max_passage", "still_speed"):
-            check_number(self, name, positive=True)
-        check_number(self, "margin", positive=False)
-        check_number(self, "passage_standoff", positive=False)
-        check_number(self, "crossing_standoff", positive=False)
 
 
 @dataclass(frozen=True, slots=True)
@@ -371,13 +367,16 @@ class Decision:
     ``hold_at`` [m] along its path, the point to stop before, ``kind`` of the conflict,
     ``replan_around``: ids of the robots to re-plan around (a deadlock is being broken), and
     ``step_aside``: for a robot without a route that stands in ``yield_to``'s way, the spot
-    ``(x, y)`` [m] to move to (:mod:`service.core.timed_traffic`; this rule gives none)."""
+    ``(x, y)`` [m] to move to, and ``release`` [s from now]: when it is to reach ``hold_at``
+    driving on (speed modulation; 0: it stops there) (both :mod:`service.core.timed_traffic`;
+    this rule gives neither)."""
 
     yield_to: str | None = None
     hold_at: float = math.inf
     kind: str | None = None
     replan_around: tuple[str, ...] = ()
     step_aside: tuple[float, float] | None = None
+    release: float = 0.0
 
     @property
     def yielding(self) -> bool:
@@ -385,10 +384,14 @@ class Decision:
 
 
 def must_hold(v: float, max_decel: float, dt: float, hold_at: float,
-              buffer: float = 0.05) -> bool:
+              buffer: float = 0.05, release: float = 0.0) -> bool:
     """Whether a robot at speed ``v`` [m/s] must brake now to stop before ``hold_at`` [m] along
     its path: within its braking distance at ``max_decel`` [m/s^2], plus one control period
-    ``dt`` [s] of travel and ``buffer`` [m]."""
+    ``dt`` [s] of travel and ``buffer`` [m]; with a ``release`` [s from now] (speed
+    modulation), also while at ``v`` it would get there sooner (it brakes for one period and
+    drives on: about the speed that gets it there then)."""
+    if release > 0.0 and abs(v) * release > hold_at:
+        return True
     return hold_at <= v * v / (2.0 * max_decel) + abs(v) * dt + buffer
 
 

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 
 from ..errors import InvalidOptions
-from ..options import check_number
+from ..options import check_numbers
 from ..types import Twist
 
 # Upper bounds: what any wheeled mobile robot does (a fast AMR drives 2-3 m/s), and what one
@@ -88,10 +88,8 @@ class DWAOptions:
     lookup_resolution: float = 0.025
 
     def __post_init__(self) -> None:
-        for name, upper in _POSITIVE.items():
-            check_number(self, name, positive=True, upper=upper)
-        for name, upper in _NON_NEGATIVE.items():
-            check_number(self, name, positive=False, upper=upper)
+        check_numbers(self, positive=_POSITIVE, non_negative=_NON_NEGATIVE,
+                      counts={"v_samples": 1000, "w_samples": 1000})
         speed = self.min_speed
         if isinstance(speed, bool) or not isinstance(speed, (int, float)) \
                 or not math.isfinite(speed) or speed < -MAX_SPEED:
@@ -100,8 +98,6 @@ class DWAOptions:
         if self.min_speed > 0:
             raise InvalidOptions(f"min_speed must be <= 0 so that the robot can stop, got "
                                  f"{self.min_speed!r}", field="min_speed", value=self.min_speed)
-        for name in ("v_samples", "w_samples"):
-            check_number(self, name, positive=True, upper=1000, integer=True)
         if self.sim_step > self.predict_time:
             raise InvalidOptions(f"sim_step ({self.sim_step} s) must not exceed predict_time "
                                  f"({self.predict_time} s)", field="sim_step", value=self.sim_step)
@@ -129,12 +125,15 @@ class DWAOptions:
         return self.n_samples * self.horizon_steps
 
 
-def clip_command(command: Twist, options: DWAOptions) -> Twist:
-    """``command`` inside the robot's declared limits: ``linear_x`` in ``[min_speed,
-    max_speed]``, ``|angular_z| <= max_yaw_rate``, a non-finite component 0. The last check
-    before a command leaves the service, whatever produced it."""
+def clip_command(command: Twist, options: DWAOptions, max_reverse: float = 0.0) -> Twist:
+    """``command`` inside the robot's declared limits: ``linear_x`` in ``[min(min_speed,
+    -max_reverse), max_speed]`` (``max_reverse`` [m/s]: how fast the navigator may back up
+    beyond DWA's own ``min_speed``, a recovery's or an escape's), ``|angular_z| <=
+    max_yaw_rate``, a non-finite component 0. The last check before a command leaves the
+    service, whatever produced it."""
     v, w = command.linear_x, command.angular_z
-    v = min(max(v, options.min_speed), options.max_speed) if math.isfinite(v) else 0.0
+    low = min(options.min_speed, -max_reverse)
+    v = min(max(v, low), options.max_speed) if math.isfinite(v) else 0.0
     w = min(max(w, -options.max_yaw_rate), options.max_yaw_rate) if math.isfinite(w) else 0.0
     if v == command.linear_x and w == command.angular_z:
         return command
