@@ -66,6 +66,9 @@ from .sensing import NO_SENSOR_WARNING, Freshness, Sensing, SensorWatch
 from .state import Counts, Course, Holds, Mode, NavEvent, Phase, Recovering
 
 NAV_STATES = tuple(NavState)
+_REPORTED = {mode: NavState.FOLLOWING if mode is Mode.ARRIVING else NavState(mode)
+             for mode in Mode}
+"""The state a mode is reported as (a lookup: the status is read several times per step)."""
 SENSED_NOW = float("nan")
 EVADE_RELEASE = 0.1  # [m] more room to the movers' sweep than needed to start an escape
 """``sensed_at`` of a report sensed at the step's own time (the default of :meth:`step`)."""
@@ -202,7 +205,7 @@ class FusionNavigator:
             reason, message = NavReason.YIELDING, self._hold.yield_message
         else:
             mode = self._phase.mode
-            state = NavState.FOLLOWING if mode is Mode.ARRIVING else NavState(mode)
+            state = _REPORTED[mode]
             keep = state in (NavState.FAILED, NavState.RECOVERING)
             reason, message = (self._phase.reason, self._phase.message) if keep else (None, None)
         counts = Interventions(self.guard_interventions, self.rotations, self.recoveries,
@@ -280,10 +283,12 @@ class FusionNavigator:
         need = o.robot_radius + 0.5 * o.safety_margin
         if np.any(self.memory.control.clearance_at(np.column_stack([px, py])) < need):
             return False
-        remembered = [Obstacle(x, y, r) for x, y, r, *_ in self.memory.cells.values()
+        remembered = [(x, y, r) for x, y, r, *_ in self.memory.cells.values()
                       if math.hypot(x - state.x, y - state.y) > o.robot_radius]
-        return all(np.min(np.hypot(px - ob.x, py - ob.y)) - ob.radius >= need
-                   for ob in [*sensed, *remembered])
+        circles = np.array([*((ob.x, ob.y, ob.radius) for ob in sensed), *remembered],
+                           dtype=float).reshape(-1, 3)
+        gaps = np.hypot(px[:, None] - circles[:, 0], py[:, None] - circles[:, 1])
+        return bool(np.all(gaps.min(axis=0, initial=np.inf) - circles[:, 2] >= need))
 
     def replan(self, state: RobotState, now: float, ahead: bool = False,
                around: Sequence[Obstacle] = (), shortcut_only: bool = False) -> bool:
