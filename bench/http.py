@@ -13,10 +13,20 @@ same plans in process.
    (den312d) and a stored 1000x1000 random map, ``GET /v1/robots`` and ``GET /healthz``, then
    the same generator against a bare FastAPI app on the same uvicorn settings
    (:mod:`bench.bare_app`) in the same run: answers/s, 2xx/s, p50/p99/p99.9 of the 2xx answers,
-   429s and errors. Targets: p99 at 64 connections at most 3x the one-connection p99 (the excess
-   shed as 429), no 5xx (nor other answer than 2xx and 429), timeout or failed connection, and
-   stored-map plans per second at least 50 % of the bare route's. Skipped with a message when
-   ``hey`` is missing.
+   429s (and their share of the answers) and errors. Targets: p99 at 64 connections at most 3x
+   the one-connection p99 (the excess shed as 429), no 5xx (nor other answer than 2xx and 429),
+   timeout or failed connection, and stored-map plans per second at least 50 % of the bare
+   route's. Skipped with a message when ``hey`` is missing.
+
+   The reading of the p99 target: the p99 of the *accepted* (2xx) answers, with the 429s
+   counted apart and their share printed next to it. A 429 is the service's answer to excess
+   load, sent before the body is read (:class:`service.api.limits.AdmissionMiddleware`), so it
+   is neither a failure nor a latency of a plan; folding its sub-millisecond answers into the
+   percentiles would make the tail look shorter the more is shed. The share keeps the reading
+   honest: a p99 bought by refusing nearly everything shows as such. ``hey`` re-sends a shed
+   request at once (it ignores ``Retry-After``), so at 64 connections the event loop answers
+   429s back to back and an accepted plan waits for the loop between its hops (parse, worker,
+   answer); the bare FastAPI route's ratio in the same run is that floor of the framework.
 
 The targets are printed after the table (:mod:`bench.targets`); the exit status is 1 when one
 is not met.
@@ -48,6 +58,7 @@ from client.http import PlannerClient, occupancy_of
 from link.config import free_tcp_port
 from service.core import GridMap, load_map, plan
 from service.core.mapfiles import read_scen
+from service.settings import Settings
 
 MOVINGAI = Path(__file__).resolve().parent.parent / "tests" / "data" / "movingai"
 MAP = MOVINGAI / "random512-40-5.map"
@@ -323,29 +334,31 @@ def _generator(targets: Targets) -> None:
            f"{loadgen.GENERATOR_CORE} (taskset)" if loadgen.can_pin()
            else "server and generator share the machine's only core")
     print(f"\nCompiled load generator ({loadgen.GENERATOR}, keep-alive, {pin}; "
-          f"{WORKERS} planning workers + the default plan queue; latencies of the 2xx answers; "
+          f"{WORKERS} planning workers + a plan queue of {Settings().plan_queue} "
+          "(FUSIONNAV_PLAN_QUEUE); latencies of the 2xx answers; "
           f"errors: no answer within {loadgen.TIMEOUT_S} s, refused or reset, or an answer "
           "neither 2xx nor 429):")
     print(f"{'route':<42} {'conns':>5} {'sent':>6} {'answers/s':>9} {'2xx/s':>7} "
-          f"{'p50 ms':>7} {'p99 ms':>7} {'p99.9 ms':>8} {'429':>6} {'errors':>6}")
+          f"{'p50 ms':>7} {'p99 ms':>7} {'p99.9 ms':>8} {'429':>6} {'429 %':>5} {'errors':>6}")
     for label, runs in results.items():
         for r in runs:
             print(f"{label:<42} {r.connections:>5} {r.sent:>6} {r.rate:>9.0f} "
                   f"{r.accepted_rate:>7.0f} {r.percentile(50) * 1e3:>7.2f} "
                   f"{r.percentile(99) * 1e3:>7.2f} {r.percentile(99.9) * 1e3:>8.2f} "
-                  f"{r.shed:>6} {r.errors:>6}")
-    def p99_ratio(label: str) -> tuple[float, float, float, int]:
+                  f"{r.shed:>6} {r.shed_share:>5.1f} {r.errors:>6}")
+    def p99_ratio(label: str) -> tuple[float, float, float, float]:
         by = {r.connections: r for r in results[label]}
         one, many = by[1].percentile(99), by[64].percentile(99)
-        return many / one, many, one, by[64].shed
+        return many / one, many, one, by[64].shed_share
 
     floor = p99_ratio("bare FastAPI POST /v1/plan")[0]
     for label in results:
         if label.startswith("POST /v1/plan"):
-            ratio, many, one, shed = p99_ratio(label)
-            targets.check(f"{label}: p99 at 64 connections / p99 at 1 ({many * 1e3:.1f} / "
-                          f"{one * 1e3:.1f} ms; {shed} shed as 429; the bare FastAPI route: "
-                          f"{floor:.1f}x)", ratio, "<=", P99_RATIO_TARGET, "x")
+            ratio, many, one, share = p99_ratio(label)
+            targets.check(f"{label}: p99 of the 2xx at 64 connections / at 1 ({many * 1e3:.1f} "
+                          f"/ {one * 1e3:.1f} ms; {share:.0f} % of the answers at 64 were 429; "
+                          f"the bare FastAPI route: {floor:.1f}x)", ratio, "<=",
+                          P99_RATIO_TARGET, "x")
     errors = sum(r.errors for label, runs in results.items() if not label.startswith("bare")
                  for r in runs)
     targets.check("service routes, every connection count: 5xx (or other non-2xx, non-429) "

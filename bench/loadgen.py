@@ -27,9 +27,9 @@ MISSING = ("no compiled HTTP load generator: `hey` is not on PATH (Debian: `apt-
            "skipped")
 SERVER_CORE, GENERATOR_CORE = 0, 1
 TIMEOUT_S = 10
+"""[s] hey's per-request timeout: a request slower than this counts as an error."""
 MIN_REQUESTS = 100
 """Requests of a run at the least (the slow routes: a few seconds at one connection)."""
-"""[s] hey's per-request timeout: a request slower than this counts as an error."""
 
 
 def available() -> bool:
@@ -69,6 +69,11 @@ class LoadRun:
     @property
     def shed(self) -> int:
         return self.statuses.get(429, 0)
+
+    @property
+    def shed_share(self) -> float:
+        """[%] of the answers that were 429 (0 without any answer)."""
+        return 100 * self.shed / self.answered if self.answered else 0.0
 
     @property
     def accepted_rate(self) -> float:

@@ -69,6 +69,51 @@ async def test_a_full_queue_sheds_plans_with_retry_after() -> None:
 
 
 @pytest.mark.anyio
+async def test_plans_beyond_the_default_admission_bound_get_429_before_their_body_is_read() -> None:
+    """Default admission: with both workers held (planners blocked on an event) and every slot
+    taken by an admitted plan, the next plan is answered 429 with Retry-After while its body has
+    not even arrived, and the robot list and the liveness probe answer as they did before."""
+    async with serving() as (app, http):
+        runtime = app.state.runtime
+        assert runtime.plans.size == runtime.settings.workers + Settings().plan_queue
+        while (await http.get("/readyz")).status_code != 200:
+            await anyio.sleep(0.02)
+        grid = walled_grid()
+        stored = await http.post("/v1/maps", content=grid.data.tobytes(), params={
+            "width": grid.width, "height": grid.height, "resolution": grid.resolution},
+            headers={"content-type": "application/octet-stream"})
+        body = {"map_id": stored.json()["id"], "start": {"x": 0.05, "y": 0.05},
+                "goal": {"x": 2.55, "y": 1.55}}
+        robots = (await http.get("/v1/robots")).status_code  # 503 here: no control plane
+        gate = threading.Event()
+        blockers = [asyncio.ensure_future(runtime._in_pool(gate.wait))
+                    for _ in range(runtime.settings.workers)]
+        try:
+            admitted = [asyncio.ensure_future(http.post("/v1/plan", json=body))
+                        for _ in range(runtime.plans.size)]
+            while runtime.plans.taken < runtime.plans.size:
+                await anyio.sleep(0.01)
+            never = asyncio.Event()
+
+            async def unsent_body() -> AsyncIterator[bytes]:
+                await never.wait()
+                yield b"{}"
+
+            shed = await http.post("/v1/plan", content=unsent_body(),
+                                   headers={"content-type": "application/json"})
+            assert shed.status_code == 429 and shed.headers["retry-after"] == "1"
+            assert shed.json()["code"] == "TOO_MANY_REQUESTS"
+            assert (await http.get("/healthz")).status_code == 200
+            assert (await http.get("/v1/robots")).status_code == robots
+            assert runtime.plans.shed == 1
+        finally:
+            gate.set()
+        await asyncio.gather(*blockers)
+        assert {r.status_code for r in await asyncio.gather(*admitted)} == {200}
+        assert runtime.plans.taken == 0
+
+
+@pytest.mark.anyio
 async def test_uploads_beyond_the_concurrency_bound_are_shed_before_their_body_is_read() -> None:
     """With ``max_concurrent_uploads=1``, an upload whose body is still arriving holds the one
     slot: a second one is answered 429 with Retry-After at once (its body unread), the first

@@ -78,17 +78,18 @@ class AdmissionMiddleware:
         self.app = app
         self.slots = slots
         self.path = path
-        self.busy = busy
+        self._shed = problem_response(
+            ErrorCode.TOO_MANY_REQUESTS, f"{busy}; retry after {RETRY_AFTER_S} s",
+            headers={"Retry-After": str(RETRY_AFTER_S)})
+        """The one 429 every shed request gets (built once: a response is sent as often as
+        called), so a shed costs the event loop no JSON encoding."""
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http" or scope["method"] != "POST" or scope["path"] != self.path:
             await self.app(scope, receive, send)
             return
         if not self.slots.take():
-            response = problem_response(
-                ErrorCode.TOO_MANY_REQUESTS, f"{self.busy}; retry after {RETRY_AFTER_S} s",
-                headers={"Retry-After": str(RETRY_AFTER_S)})
-            await response(scope, receive, send)
+            await self._shed(scope, receive, send)
             return
         try:
             await self.app(scope, receive, send)
