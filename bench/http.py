@@ -5,7 +5,8 @@ same plans in process.
    100 scenarios), sequentially, through the typed client and in process; target: p50 overhead
    of the typed client at most 3 ms (a bare stdlib connection is shown for comparison).
 2. Sustained plans per second with 1, 8 and 32 concurrent clients (threads with keep-alive
-   stdlib connections, bounded 5 s runs, bucket 50 scenarios round-robin), p50/p99 latency.
+   stdlib connections, bounded 5 s runs, bucket 50 scenarios round-robin), p50/p99 latency of
+   the 200s, the 429s (shed) and other failures counted apart.
 3. Upload and store of a 2048x2048 map: compact binary (target: slowest of 3 < 0.5 s), JSON
    base64 and JSON list bodies for comparison.
 4. A compiled load generator (:mod:`bench.loadgen`: ``hey``, pinned to another core than the
@@ -186,35 +187,38 @@ def _plan_bodies(map_id: str, bucket: int) -> list[bytes]:
                         "goal": {"x": g[0], "y": g[1]}}).encode() for s, g in _endpoints(bucket)]
 
 
-def _load(url: str, map_id: str, clients: int) -> tuple[float, float, float, int]:
+def _load(url: str, map_id: str, clients: int) -> tuple[float, float, float, int, int]:
     """``clients`` threads, each on its own connection, post plans back to back for
-    ``LOAD_SECONDS``; returns plans/s, p50 and p99 latency [ms] and failures."""
+    ``LOAD_SECONDS``; returns plans/s, p50 and p99 latency [ms] of the 200s, the 429s and the
+    other failures."""
     bodies = _plan_bodies(map_id, LOAD_BUCKET)
     stop = time.monotonic() + LOAD_SECONDS
 
-    def worker(offset: int) -> tuple[list[float], int]:
-        conn, latencies, failures, i = _Connection(url), [], 0, offset
+    def worker(offset: int) -> tuple[list[float], int, int]:
+        conn, latencies, shed, failures, i = _Connection(url), [], 0, 0, offset
         try:
             while time.monotonic() < stop:
                 body = bodies[i % len(bodies)]
                 i += clients
                 t0 = time.perf_counter()
-                if conn.post("/v1/plan", body) == 200:
+                status = conn.post("/v1/plan", body)
+                if status == 200:
                     latencies.append(time.perf_counter() - t0)
+                elif status == 429:
+                    shed += 1
                 else:
                     failures += 1
         finally:
             conn.close()
-        return latencies, failures
+        return latencies, shed, failures
 
     t0 = time.perf_counter()
     with ThreadPoolExecutor(clients) as pool:
         results = list(pool.map(worker, range(clients)))
     elapsed = time.perf_counter() - t0
-    latencies = [t for lat, _ in results for t in lat]
-    failures = sum(f for _, f in results)
+    latencies = [t for lat, _, _ in results for t in lat]
     return (len(latencies) / elapsed, _pct(latencies, 50) * 1e3, _pct(latencies, 99) * 1e3,
-            failures)
+            sum(s for _, s, _ in results), sum(f for _, _, f in results))
 
 
 def _throughput(url: str, grid: GridMap) -> list[tuple[str, str, str, str]]:
@@ -227,9 +231,9 @@ def _throughput(url: str, grid: GridMap) -> list[tuple[str, str, str, str]]:
     with PlannerClient(url) as client:
         map_id = client.upload_map_file(MAP).id
     for clients in CONCURRENCY:
-        rate, p50, p99, failures = _load(url, map_id, clients)
-        note = f"p50 {p50:.1f} ms, p99 {p99:.1f} ms" + (f", {failures} failed" if failures
-                                                         else "")
+        rate, p50, p99, shed, failures = _load(url, map_id, clients)
+        note = (f"p50 {p50:.1f} ms, p99 {p99:.1f} ms" + (f", {shed} shed (429)" if shed else "")
+                + (f", {failures} failed" if failures else ""))
         rows.append((f"HTTP plans/s, {clients} clients", f"{rate:.0f}/s", note,
                      f"{rate / inproc_rate:.2f}x"))
     return rows
