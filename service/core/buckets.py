@@ -62,6 +62,20 @@ def grown(pool: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True, inline="always")
+def _place(heads: np.ndarray, pool: np.ndarray, e: int, b: int, cursor: int, live: int,
+           over: int, omin: int) -> tuple[int, int, int]:
+    """Link the filled row ``e`` (of bucket ``b``) into the ring when ``b`` is less than a lap
+    ahead of the cursor, else onto the overflow list; returns the new ``(live, over, omin)``."""
+    if b - cursor < heads.shape[0]:
+        slot = b & (heads.shape[0] - 1)
+        pool[_u(e), 2] = heads[_u(slot)]
+        heads[_u(slot)] = e
+        return live + 1, over, omin
+    pool[_u(e), 2] = over
+    return live, e, min(omin, b)
+
+
+@njit(cache=True, nogil=True, inline="always")
 def insert(heads: np.ndarray, pool: np.ndarray, f: int, node: int, shift: int, cursor: int,
            free: int, top: int, live: int, over: int,
            omin: int) -> tuple[int, int, int, int, int]:
@@ -74,18 +88,9 @@ def insert(heads: np.ndarray, pool: np.ndarray, f: int, node: int, shift: int, c
     else:
         e = top
         top += 1
-    b = f >> shift
     pool[_u(e), 0] = f
     pool[_u(e), 1] = node
-    if b - cursor < heads.shape[0]:
-        slot = b & (heads.shape[0] - 1)
-        pool[_u(e), 2] = heads[_u(slot)]
-        heads[_u(slot)] = e
-        live += 1
-    else:
-        pool[_u(e), 2] = over
-        over = e
-        omin = min(omin, b)
+    live, over, omin = _place(heads, pool, e, f >> shift, cursor, live, over, omin)
     return free, top, live, over, omin
 
 
@@ -94,22 +99,13 @@ def _migrate(heads: np.ndarray, pool: np.ndarray, shift: int, cursor: int, live:
              over: int) -> tuple[int, int, int]:
     """Move the overflow entries less than a lap ahead of ``cursor`` into the ring; returns the
     new ``(live, over, omin)``."""
-    nb = heads.shape[0]
     e = over
     over = -1
     omin = NEVER
     while e >= 0:
         nxt = pool[_u(e), 2]
-        b = pool[_u(e), 0] >> shift
-        if b - cursor < nb:
-            slot = b & (nb - 1)
-            pool[_u(e), 2] = heads[_u(slot)]
-            heads[_u(slot)] = e
-            live += 1
-        else:
-            pool[_u(e), 2] = over
-            over = e
-            omin = min(omin, b)
+        live, over, omin = _place(heads, pool, e, pool[_u(e), 0] >> shift, cursor, live, over,
+                                  omin)
         e = nxt
     return live, over, omin
 
