@@ -14,7 +14,8 @@ in place and dropped when their node is found closed. Spent rows go to a free li
 holds about the open list, not every push.
 
 The queue's counters live in the kernel's int64 state vector at :data:`CURSOR` .. :data:`FCUR`;
-a kernel keeps them in locals and passes them through :func:`insert` and :func:`refill`.
+a kernel keeps them in locals (:func:`load`, :func:`save`) and passes them through :func:`insert`
+and :func:`refill`.
 """
 
 from __future__ import annotations
@@ -161,3 +162,10 @@ def save(st: np.ndarray, cursor: int, free: int, top: int, live: int, over: int,
     """Store a kernel's queue counters back into its state vector."""
     st[CURSOR], st[FREE], st[TOP], st[LIVE] = cursor, free, top, live
     st[OVER], st[OMIN], st[FCUR] = over, omin, fcur
+
+
+@njit(cache=True, nogil=True, inline="always")
+def load(st: np.ndarray) -> tuple[int, int, int, int, int, int, int]:
+    """A kernel's queue counters ``(cursor, free, top, live, over, omin, fcur)`` from its state
+    vector (:func:`save` stores them back)."""
+    return st[CURSOR], st[FREE], st[TOP], st[LIVE], st[OVER], st[OMIN], st[FCUR]

@@ -53,10 +53,12 @@ from .search import (
     CHUNK,
     SearchOutcome,
     _check_token,
+    _close,
     _grown,
     _octile,
     _pop,
     _push,
+    _relax,
     _u,
     padded_state,
 )
@@ -183,9 +185,8 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nd
             break
         i = heap[0] & imask
         size = _pop(heap, size)
-        if state[_u(i)] == _CLOSED:
-            continue
-        state[_u(i)] = _CLOSED
+        if not _close(state, i):
+            continue  # stale entry (lazy deletion)
         expanded += 1
         done += 1
         if i == goal:
@@ -196,12 +197,9 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nd
         for q in range(_jump_points(state, i, mask, wp, goal, js, costs, ks)):
             j = js[q]
             ng = gi + costs[q]
-            if state[_u(j)] == _OPEN and ng >= g[_u(j)]:
+            if not _relax(state, g, parent, j, ng, i):
                 continue
-            g[_u(j)] = ng
-            parent[_u(j)] = i
             dirs[_u(j)] = ks[q]
-            state[_u(j)] = _OPEN
             jy = j // wp
             h_j = _octile(abs(gx - (j - jy * wp)), abs(gy - jy))
             h_j = int(min(weight * float(h_j), float(fmax)))
@@ -222,9 +220,7 @@ def _exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.
     gx = goal - gy * wp
     cap = pool.shape[0]
     nl, expanded = st[_NLANE], st[_EXPANDED]
-    cursor, free, top, live, over, omin, fcur = (
-        st[buckets.CURSOR], st[buckets.FREE], st[buckets.TOP], st[buckets.LIVE],
-        st[buckets.OVER], st[buckets.OMIN], st[buckets.FCUR])
+    cursor, free, top, live, over, omin, fcur = buckets.load(st)
     js = np.empty(8, dtype=np.int64)
     costs = np.empty(8, dtype=np.int64)
     ks = np.empty(8, dtype=np.int64)
@@ -242,9 +238,8 @@ def _exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.
                 break
         nl -= 1
         i = lane[_u(nl)]
-        if state[_u(i)] == _CLOSED:
-            continue
-        state[_u(i)] = _CLOSED
+        if not _close(state, i):
+            continue  # stale entry (lazy deletion)
         expanded += 1
         done += 1
         if i == goal:
@@ -255,12 +250,9 @@ def _exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.
         for q in range(_jump_points(state, i, mask, wp, goal, js, costs, ks)):
             j = js[q]
             ng = gi + costs[q]
-            if state[_u(j)] == _OPEN and ng >= g[_u(j)]:
+            if not _relax(state, g, parent, j, ng, i):
                 continue
-            g[_u(j)] = ng
-            parent[_u(j)] = i
             dirs[_u(j)] = ks[q]
-            state[_u(j)] = _OPEN
             jy = int((j + 0.5) * inv_wp)  # j // wp (exact, see search._classic_chunk)
             f = ng + _octile(abs(gx - (j - jy * wp)), abs(gy - jy))
             if f == fcur:

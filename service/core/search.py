@@ -204,6 +204,27 @@ def _priority(g: int, adx: int, ady: int, hfac: float, inv_r: float, fmax: int) 
     return min(g + int(min(w * float(h), float(fmax))), fmax)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _close(state: np.ndarray, i: int) -> bool:
+    """Close ``i`` unless it is closed already (a stale queue entry); returns whether it was."""
+    if state[_u(i)] == _CLOSED:
+        return False
+    state[_u(i)] = _CLOSED
+    return True
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _relax(state: np.ndarray, g: np.ndarray, parent: np.ndarray, j: int, ng: int, p: int) -> bool:
+    """Open ``j`` at cost ``ng`` with parent ``p`` unless it is open at a cost no higher;
+    returns whether it did."""
+    if state[_u(j)] == _OPEN and ng >= g[_u(j)]:
+        return False
+    g[_u(j)] = ng
+    parent[_u(j)] = p
+    state[_u(j)] = _OPEN
+    return True
+
+
 @njit(cache=True, nogil=True)
 def _search_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np.ndarray,
                   lane: np.ndarray, deferred: np.ndarray, st: np.ndarray, off: np.ndarray,
@@ -236,9 +257,8 @@ def _search_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np
             else:
                 i = heap[0] & imask
                 size = _pop(heap, size)
-            if state[_u(i)] == _CLOSED:
+            if not _close(state, i):
                 continue  # stale entry (lazy deletion)
-            state[_u(i)] = _CLOSED
             expanded += 1
             done += 1
             if i == goal:
@@ -276,15 +296,11 @@ def _search_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np
             if not (ok >> k) & 1:
                 continue
             j = i + off[k]
-            s = state[_u(j)]
-            if s == _CLOSED:
+            if state[_u(j)] == _CLOSED:
                 continue
             ng = gi + _COST[k]
-            if s == _OPEN and ng >= g[_u(j)]:
+            if not _relax(state, g, parent, j, ng, k):
                 continue
-            g[_u(j)] = ng
-            parent[_u(j)] = k
-            state[_u(j)] = _OPEN
             f = _priority(ng, abs(gx - x - _DX[k]), abs(gy - y - _DY[k]), hfac, inv_r, fmax)
             if hfac == 0.0 and f == fi:
                 lane[_u(nl)] = j
@@ -307,9 +323,7 @@ def _classic_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: n
     gx = goal - gy * wp
     cap = pool.shape[0]
     nl, expanded = st[_NLANE], st[_EXPANDED]
-    cursor, free, top, live, over, omin, fcur = (
-        st[buckets.CURSOR], st[buckets.FREE], st[buckets.TOP], st[buckets.LIVE],
-        st[buckets.OVER], st[buckets.OMIN], st[buckets.FCUR])
+    cursor, free, top, live, over, omin, fcur = buckets.load(st)
     done = 0
     status = _CONTINUE
     while done < budget:
@@ -324,9 +338,8 @@ def _classic_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: n
                 break
         nl -= 1
         i = lane[_u(nl)]
-        if state[_u(i)] == _CLOSED:
+        if not _close(state, i):
             continue  # stale entry (lazy deletion)
-        state[_u(i)] = _CLOSED
         expanded += 1
         done += 1
         if i == goal:
@@ -347,11 +360,8 @@ def _classic_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: n
             ok &= ok - 1
             j = i + off[k]
             ng = gi + _COST[k]
-            if state[_u(j)] == _OPEN and ng >= g[_u(j)]:
+            if not _relax(state, g, parent, j, ng, k):
                 continue
-            g[_u(j)] = ng
-            parent[_u(j)] = k
-            state[_u(j)] = _OPEN
             f = ng + _octile(abs(gx - x - _DX[k]), abs(gy - y - _DY[k]))
             if f == fcur:
                 lane[_u(nl)] = j
