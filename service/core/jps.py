@@ -170,7 +170,7 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nd
     cap = heap.shape[0]
     imask = (1 << ibits) - 1
     fmax = (1 << (63 - ibits)) - 1
-    size, expanded = st[_SIZE], st[_EXPANDED]
+    size = st[_SIZE]
     js = np.empty(8, dtype=np.int64)
     costs = np.empty(8, dtype=np.int64)
     ks = np.empty(8, dtype=np.int64)
@@ -187,7 +187,6 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nd
         size = _pop(heap, size)
         if not _close(state, i):
             continue  # stale entry (lazy deletion)
-        expanded += 1
         done += 1
         if i == goal:
             status = _FOUND
@@ -205,7 +204,8 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nd
             h_j = int(min(weight * float(h_j), float(fmax)))
             f = min(ng + h_j, fmax)
             size = _push(heap, size, (f << ibits) | j)
-    st[_SIZE], st[_EXPANDED] = size, expanded
+    st[_SIZE] = size
+    st[_EXPANDED] += done
     return status
 
 
@@ -219,7 +219,7 @@ def _exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.
     gy = goal // wp
     gx = goal - gy * wp
     cap = pool.shape[0]
-    nl, expanded = st[_NLANE], st[_EXPANDED]
+    nl = st[_NLANE]
     cursor, free, top, live, over, omin, fcur = buckets.load(st)
     js = np.empty(8, dtype=np.int64)
     costs = np.empty(8, dtype=np.int64)
@@ -240,7 +240,6 @@ def _exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.
         i = lane[_u(nl)]
         if not _close(state, i):
             continue  # stale entry (lazy deletion)
-        expanded += 1
         done += 1
         if i == goal:
             status = _FOUND
@@ -261,7 +260,8 @@ def _exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.
             else:
                 free, top, live, over, omin = buckets.insert(
                     heads, pool, f, j, _SHIFT, cursor, free, top, live, over, omin)
-    st[_NLANE], st[_EXPANDED] = nl, expanded
+    st[_NLANE] = nl
+    st[_EXPANDED] += done
     buckets.save(st, cursor, free, top, live, over, omin, fcur)
     return status
 

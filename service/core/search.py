@@ -322,7 +322,7 @@ def _classic_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: n
     gy = goal // wp
     gx = goal - gy * wp
     cap = pool.shape[0]
-    nl, expanded = st[_NLANE], st[_EXPANDED]
+    nl = st[_NLANE]
     cursor, free, top, live, over, omin, fcur = buckets.load(st)
     done = 0
     status = _CONTINUE
@@ -340,7 +340,6 @@ def _classic_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: n
         i = lane[_u(nl)]
         if not _close(state, i):
             continue  # stale entry (lazy deletion)
-        expanded += 1
         done += 1
         if i == goal:
             status = _FOUND
@@ -369,7 +368,8 @@ def _classic_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: n
             else:
                 free, top, live, over, omin = buckets.insert(
                     heads, pool, f, j, _SHIFT, cursor, free, top, live, over, omin)
-    st[_NLANE], st[_EXPANDED] = nl, expanded
+    st[_NLANE] = nl
+    st[_EXPANDED] += done
     buckets.save(st, cursor, free, top, live, over, omin, fcur)
     return status
 
