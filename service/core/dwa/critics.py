@@ -25,7 +25,7 @@ Readings of the paper chosen here:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import ClassVar, Protocol
 
 import numpy as np
 
@@ -59,9 +59,20 @@ class Critic(Protocol):
 
 
 @dataclass(frozen=True, slots=True)
-class HeadingCritic:
+class WeightedCritic:
+    """A critic of :func:`default_critics`: its ``weight``, its ``name`` (a class constant) and
+    ``score`` (each subclass's own)."""
+
     weight: float
-    name: str = "heading"
+    name: ClassVar[str]
+
+    def score(self, batch: CriticBatch) -> np.ndarray:
+        raise NotImplementedError
+
+
+class HeadingCritic(WeightedCritic):
+    __slots__ = ()
+    name = "heading"
 
     def score(self, batch: CriticBatch) -> np.ndarray:
         r = batch.rollouts
@@ -77,10 +88,9 @@ class HeadingCritic:
         return np.asarray(1.0 - weight * np.abs(diff) / np.pi)
 
 
-@dataclass(frozen=True, slots=True)
-class ClearanceCritic:
-    weight: float
-    name: str = "clearance"
+class ClearanceCritic(WeightedCritic):
+    __slots__ = ()
+    name = "clearance"
 
     def score(self, batch: CriticBatch) -> np.ndarray:
         o = batch.options
@@ -90,19 +100,17 @@ class ClearanceCritic:
         return np.asarray(0.5 * (free / batch.clearance.shape[1] + capped))
 
 
-@dataclass(frozen=True, slots=True)
-class VelocityCritic:
-    weight: float
-    name: str = "velocity"
+class VelocityCritic(WeightedCritic):
+    __slots__ = ()
+    name = "velocity"
 
     def score(self, batch: CriticBatch) -> np.ndarray:
         return np.asarray(np.clip(batch.rollouts.v / batch.options.max_speed, 0.0, 1.0))
 
 
-@dataclass(frozen=True, slots=True)
-class PathAlignCritic:
-    weight: float
-    name: str = "path_align"
+class PathAlignCritic(WeightedCritic):
+    __slots__ = ()
+    name = "path_align"
 
     def score(self, batch: CriticBatch) -> np.ndarray:
         r = batch.rollouts
