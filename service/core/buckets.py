@@ -14,7 +14,8 @@ in place and dropped when their node is found closed. Spent rows go to a free li
 holds about the open list, not every push.
 
 The queue's counters live in the kernel's int64 state vector at :data:`CURSOR` .. :data:`FCUR`;
-a kernel keeps them in locals and passes them through :func:`insert` and :func:`refill`.
+a kernel keeps them in locals (:func:`load`, :func:`save`) and passes them through :func:`insert`
+and :func:`refill`.
 """
 
 from __future__ import annotations
@@ -62,6 +63,20 @@ def grown(pool: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True, inline="always")
+def _place(heads: np.ndarray, pool: np.ndarray, e: int, b: int, cursor: int, live: int,
+           over: int, omin: int) -> tuple[int, int, int]:
+    """Link the filled row ``e`` (of bucket ``b``) into the ring when ``b`` is less than a lap
+    ahead of the cursor, else onto the overflow list; returns the new ``(live, over, omin)``."""
+    if b - cursor < heads.shape[0]:
+        slot = b & (heads.shape[0] - 1)
+        pool[_u(e), 2] = heads[_u(slot)]
+        heads[_u(slot)] = e
+        return live + 1, over, omin
+    pool[_u(e), 2] = over
+    return live, e, min(omin, b)
+
+
+@njit(cache=True, nogil=True, inline="always")
 def insert(heads: np.ndarray, pool: np.ndarray, f: int, node: int, shift: int, cursor: int,
            free: int, top: int, live: int, over: int,
            omin: int) -> tuple[int, int, int, int, int]:
@@ -74,18 +89,9 @@ def insert(heads: np.ndarray, pool: np.ndarray, f: int, node: int, shift: int, c
     else:
         e = top
         top += 1
-    b = f >> shift
     pool[_u(e), 0] = f
     pool[_u(e), 1] = node
-    if b - cursor < heads.shape[0]:
-        slot = b & (heads.shape[0] - 1)
-        pool[_u(e), 2] = heads[_u(slot)]
-        heads[_u(slot)] = e
-        live += 1
-    else:
-        pool[_u(e), 2] = over
-        over = e
-        omin = min(omin, b)
+    live, over, omin = _place(heads, pool, e, f >> shift, cursor, live, over, omin)
     return free, top, live, over, omin
 
 
@@ -94,22 +100,13 @@ def _migrate(heads: np.ndarray, pool: np.ndarray, shift: int, cursor: int, live:
              over: int) -> tuple[int, int, int]:
     """Move the overflow entries less than a lap ahead of ``cursor`` into the ring; returns the
     new ``(live, over, omin)``."""
-    nb = heads.shape[0]
     e = over
     over = -1
     omin = NEVER
     while e >= 0:
         nxt = pool[_u(e), 2]
-        b = pool[_u(e), 0] >> shift
-        if b - cursor < nb:
-            slot = b & (nb - 1)
-            pool[_u(e), 2] = heads[_u(slot)]
-            heads[_u(slot)] = e
-            live += 1
-        else:
-            pool[_u(e), 2] = over
-            over = e
-            omin = min(omin, b)
+        live, over, omin = _place(heads, pool, e, pool[_u(e), 0] >> shift, cursor, live, over,
+                                  omin)
         e = nxt
     return live, over, omin
 
@@ -165,3 +162,10 @@ def save(st: np.ndarray, cursor: int, free: int, top: int, live: int, over: int,
     """Store a kernel's queue counters back into its state vector."""
     st[CURSOR], st[FREE], st[TOP], st[LIVE] = cursor, free, top, live
     st[OVER], st[OMIN], st[FCUR] = over, omin, fcur
+
+
+@njit(cache=True, nogil=True, inline="always")
+def load(st: np.ndarray) -> tuple[int, int, int, int, int, int, int]:
+    """A kernel's queue counters ``(cursor, free, top, live, over, omin, fcur)`` from its state
+    vector (:func:`save` stores them back)."""
+    return st[CURSOR], st[FREE], st[TOP], st[LIVE], st[OVER], st[OMIN], st[FCUR]

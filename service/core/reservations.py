@@ -15,8 +15,8 @@ The method, named here *timed reservations along routes*, follows
 * priority inheritance from PIBT (Okumura et al., IJCAI 2019 / AIJ 2022): a robot whose timing
   would wait where a higher robot passes it head-on (it would stand in that robot's way)
   inherits that robot's priority: it moves up right after it in the order and the plans from
-  there on are made again (once per robot and update, which bounds the backtracking), so the
-  two pass each other together.
+  there on are made again (once per robot and update, and within ``replan_budget`` timings
+  per robot in all, which bounds the backtracking), so the two pass each other together.
 
 Where it departs from them:
 
@@ -38,6 +38,15 @@ Where it departs from them:
 * Receding horizon, as windowed MAPF (Li et al., AAAI 2021): the plan covers the routes as
   far as the caller samples them (a lookahead), is made again at every update from where the
   robots stand, and only its first wait is executed (the robot holds before it).
+* Speed modulation instead of a stop, as in the velocity-tuning half of path-velocity
+  decomposition (Kant & Zucker 1986): SIPP's earliest-arrival timing drives to the last safe
+  sample before a conflict and waits there; where every sample on the way there stays safe
+  when the robot arrives later and the way is neither narrow nor a place it must not wait,
+  the wait is spread over the way (constant speed, ``Timing.release`` the time it reaches
+  the wait sample) and the reservations are those of the slower drive. Robots reach a
+  crossing rolling instead of from a standstill, so a crossing is passed by robots one
+  right after another at speed (measured in ``bench fleet-traffic``: the 8-robot circle
+  1.38x -> 1.19x solo time, its deadlocks 3 -> 0).
 * Not complete: a robot can end without a safe timing (it then holds and names the robot in
   the way); the caller's deadlock breaker and, below it, the DWA and the collision guard stay
   the last line of safety.
@@ -91,7 +100,9 @@ class Timing:
     sample it ``wait``\\ s at (``None``: it drives through), the robot it waits for there
     (``blocker``) and whether that wait is before a narrow place (``passage``); ``feasible``:
     it found a timing that never enters a reservation (else it holds at ``reach``: ``blocker``
-    is in its way); ``promoted``: it inherited a higher robot's priority."""
+    is in its way); ``promoted``: it inherited a higher robot's priority; ``release`` [s from
+    now]: its wait is spread over the way there (speed modulation): it reaches ``wait`` then,
+    without stopping (0: it stops there, if it waits)."""
 
     robot_id: str
     arrive: np.ndarray
@@ -102,6 +113,7 @@ class Timing:
     passage: bool
     feasible: bool = True
     promoted: bool = False
+    release: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,13 +122,16 @@ class ReservationOptions:
     this [s] on both sides, plus time_growth [s per s ahead]; wait_min: shorter waits are no
     wait [s]; crossing_margin: more gap [m] where two routes cross (neither the same way nor
     head-on): a robot waiting there leaves room to the robot passing, and to the robots it
-    dodges (two meeting head-on pass side by side beside it)."""
+    dodges (two meeting head-on pass side by side beside it); replan_budget: priority
+    inheritance plans at most this many timings per moving robot in one plan (a promotion
+    that would exceed it is not made: the cost of one plan stays linear in the robots)."""
 
     margin: float = 0.15
-    time_margin: float = 0.5
-    time_growth: float = 0.05
+    time_margin: float = 0.3
+    time_growth: float = 0.03
     wait_min: float = 0.3
     crossing_margin: float = 0.3
+    replan_budget: float = 2.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -156,13 +171,16 @@ def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptio
     order = [i for i, r in enumerate(routes) if not r.parked]
     promoted: set[int] = set()
     timings: dict[int, Timing] = {}
+    budget = options.replan_budget * len(order)  # timings planned at most, promotions included
     at = 0
     while at < len(order):
         i = order[at]
         timing, pushed_by = _timing(routes, i, conflicts, owner, offset, arrive, leave,
                                     parked, goals, options)
+        budget -= 1
         ahead = [j for j in order[:at] if j in pushed_by]
-        if ahead and i not in promoted and order.index(ahead[0]) + 1 < at:
+        if ahead and i not in promoted and order.index(ahead[0]) + 1 < at and \
+                budget >= len(order) - order.index(ahead[0]) - 1:
             promoted.add(i)  # it waits where a higher robot passes: it goes right after it
             back = order.index(ahead[0]) + 1
             order.remove(i)
@@ -304,6 +322,10 @@ def _search(route: Route, safe: list[list[tuple[float, float, str | None, str | 
     ready = np.maximum(arrive[:stops], np.where(np.arange(stops) == 0, route.delay, 0.0))
     waits = np.flatnonzero(leave[:stops] - ready > wait_min)
     wait = int(waits[0]) if waits.size else (None if feasible else k_end)
+    release = 0.0
+    if wait is not None and wait > 0 and math.isfinite(leave[wait]) and \
+            _modulate(route, safe, arrive, leave, wait):
+        release = float(leave[wait])
     blocker = None
     if wait is not None:
         blocker = _blocker(unsafe, safe, wait, k_end, j_end, feasible, arrive)
@@ -311,7 +333,31 @@ def _search(route: Route, safe: list[list[tuple[float, float, str | None, str | 
         blocker = safe[k_end][j_end][3]
     before = route.narrow if route.no_wait is None else route.narrow | route.no_wait
     passage = wait is not None and wait + 1 < n and bool(before[wait + 1])
-    return Timing(route.robot_id, arrive, leave, k_end, wait, blocker, passage, feasible)
+    return Timing(route.robot_id, arrive, leave, k_end, wait, blocker, passage, feasible,
+                  release=release)
+
+
+def _modulate(route: Route, safe: list[list[tuple[float, float, str | None, str | None]]],
+              arrive: np.ndarray, leave: np.ndarray, wait: int) -> bool:
+    """Speed modulation: the wait at sample ``wait`` spread over the way there, in place of
+    ``arrive``/``leave`` (the robot drives at the constant speed that gets it to ``wait`` when
+    the plan had it leave, instead of standing there), where every sample on the way is safe
+    for that long and the way there is neither narrow nor a place it must not wait; else the
+    timing keeps its stop (``False``)."""
+    if route.narrow[:wait + 1].any() or (route.no_wait is not None
+                                         and route.no_wait[:wait + 1].any()):
+        return False
+    start = min(route.delay, leave[wait])
+    rate = (leave[wait] - start) / max(float(route.s[wait]), 1e-9)  # [s per m]
+    slow_arrive = start + route.s[:wait + 1] * rate
+    slow_arrive[0] = 0.0
+    slow_leave = np.append(slow_arrive[1:], leave[wait])
+    for k in range(wait + 1):
+        if not any(c <= slow_arrive[k] + 1e-9 and slow_leave[k] <= d + 1e-9
+                   for c, d, _, _ in safe[k]):
+            return False
+    arrive[:wait + 1], leave[:wait + 1] = slow_arrive, slow_leave
+    return True
 
 
 def _blocker(unsafe: list[list[tuple[float, float, str]]],
