@@ -53,10 +53,12 @@ from .search import (
     CHUNK,
     SearchOutcome,
     _check_token,
+    _close,
     _grown,
     _octile,
     _pop,
     _push,
+    _relax,
     _u,
     padded_state,
 )
@@ -168,7 +170,7 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nd
     cap = heap.shape[0]
     imask = (1 << ibits) - 1
     fmax = (1 << (63 - ibits)) - 1
-    size, expanded = st[_SIZE], st[_EXPANDED]
+    size = st[_SIZE]
     js = np.empty(8, dtype=np.int64)
     costs = np.empty(8, dtype=np.int64)
     ks = np.empty(8, dtype=np.int64)
@@ -183,10 +185,8 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nd
             break
         i = heap[0] & imask
         size = _pop(heap, size)
-        if state[_u(i)] == _CLOSED:
-            continue
-        state[_u(i)] = _CLOSED
-        expanded += 1
+        if not _close(state, i):
+            continue  # stale entry (lazy deletion)
         done += 1
         if i == goal:
             status = _FOUND
@@ -196,18 +196,16 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nd
         for q in range(_jump_points(state, i, mask, wp, goal, js, costs, ks)):
             j = js[q]
             ng = gi + costs[q]
-            if state[_u(j)] == _OPEN and ng >= g[_u(j)]:
+            if not _relax(state, g, parent, j, ng, i):
                 continue
-            g[_u(j)] = ng
-            parent[_u(j)] = i
             dirs[_u(j)] = ks[q]
-            state[_u(j)] = _OPEN
             jy = j // wp
             h_j = _octile(abs(gx - (j - jy * wp)), abs(gy - jy))
             h_j = int(min(weight * float(h_j), float(fmax)))
             f = min(ng + h_j, fmax)
             size = _push(heap, size, (f << ibits) | j)
-    st[_SIZE], st[_EXPANDED] = size, expanded
+    st[_SIZE] = size
+    st[_EXPANDED] += done
     return status
 
 
@@ -221,10 +219,8 @@ def _exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.
     gy = goal // wp
     gx = goal - gy * wp
     cap = pool.shape[0]
-    nl, expanded = st[_NLANE], st[_EXPANDED]
-    cursor, free, top, live, over, omin, fcur = (
-        st[buckets.CURSOR], st[buckets.FREE], st[buckets.TOP], st[buckets.LIVE],
-        st[buckets.OVER], st[buckets.OMIN], st[buckets.FCUR])
+    nl = st[_NLANE]
+    cursor, free, top, live, over, omin, fcur = buckets.load(st)
     js = np.empty(8, dtype=np.int64)
     costs = np.empty(8, dtype=np.int64)
     ks = np.empty(8, dtype=np.int64)
@@ -242,10 +238,8 @@ def _exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.
                 break
         nl -= 1
         i = lane[_u(nl)]
-        if state[_u(i)] == _CLOSED:
-            continue
-        state[_u(i)] = _CLOSED
-        expanded += 1
+        if not _close(state, i):
+            continue  # stale entry (lazy deletion)
         done += 1
         if i == goal:
             status = _FOUND
@@ -255,12 +249,9 @@ def _exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.
         for q in range(_jump_points(state, i, mask, wp, goal, js, costs, ks)):
             j = js[q]
             ng = gi + costs[q]
-            if state[_u(j)] == _OPEN and ng >= g[_u(j)]:
+            if not _relax(state, g, parent, j, ng, i):
                 continue
-            g[_u(j)] = ng
-            parent[_u(j)] = i
             dirs[_u(j)] = ks[q]
-            state[_u(j)] = _OPEN
             jy = int((j + 0.5) * inv_wp)  # j // wp (exact, see search._classic_chunk)
             f = ng + _octile(abs(gx - (j - jy * wp)), abs(gy - jy))
             if f == fcur:
@@ -269,7 +260,8 @@ def _exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.
             else:
                 free, top, live, over, omin = buckets.insert(
                     heads, pool, f, j, _SHIFT, cursor, free, top, live, over, omin)
-    st[_NLANE], st[_EXPANDED] = nl, expanded
+    st[_NLANE] = nl
+    st[_EXPANDED] += done
     buckets.save(st, cursor, free, top, live, over, omin, fcur)
     return status
 
