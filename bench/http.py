@@ -57,7 +57,10 @@ from bench.planners import corner_endpoints, random_map
 from bench.targets import Targets
 from client.http import PlannerClient, occupancy_of
 from link.config import free_tcp_port
-from service.core import GridMap, load_map, plan
+from schemas.planning import PlanOptions
+from service import convert
+from service.core import GridMap, load_map
+from service.core import plan as core_plan
 from service.core.mapfiles import read_scen
 from service.settings import Settings
 
@@ -75,6 +78,13 @@ P99_RATIO_TARGET = 3.0
 """p99 of the accepted plans under load / the one-client p99 (here and in ``bench load``)."""
 THROUGHPUT_SHARE_TARGET = 50.0
 """[%] stored-map plans per second against the bare FastAPI route's."""
+
+
+def plan(grid: GridMap, start: tuple[float, float], goal: tuple[float, float]) -> object:
+    """The in-process peer: the planner with the options ``POST /v1/plan`` uses when the
+    request sets none (the service's default footprint and margin, any-angle tautening), so
+    that the difference to an HTTP plan is the transport's alone."""
+    return core_plan(grid, start, goal, **convert.planner_options(PlanOptions()))
 
 
 @contextmanager
