@@ -208,7 +208,6 @@ def test_full_disk_is_507_and_the_stored_maps_stay_readable(tmp_path: Path) -> N
 def test_sigterm_while_driving_stops_the_robot_and_exits_within_2_s() -> None:
     """Even with an HTTP request still open (``SHUTDOWN_GRACE`` of service/cli/serve.py)."""
     service = Service()
-    robot = None
     statuses: list[NavigationStatus] = []
     try:
         map_id = service.http.post(
@@ -216,38 +215,36 @@ def test_sigterm_while_driving_stops_the_robot_and_exits_within_2_s() -> None:
         with open_session(ZenohSettings(connect=service.zenoh)) as session:
             session.declare_subscriber(KEYS.status("r1"), lambda s: statuses.append(
                 decode(s.payload.to_bytes(), NavigationStatus)))
-            robot = ScriptedRobot(session, "r1", pose=(1.0, 1.0, 0.0))
-            wait_for(lambda: service.robot("r1").get("odometry"), 30, "the robot's odometry")
-            response = service.navigate("r1", map_id, (10.0, 4.0))
-            assert response.status_code == 202, response.text
-            wait_for(lambda: any(c.linear.x or c.angular.z for c in robot.commands), 30,
-                     "a driving command")
-            # an upload that never ends must not hold the shutdown up
-            stalled = socket.create_connection(("127.0.0.1", service.port))
-            stalled.sendall(b"POST /v1/maps?width=1000&height=1000 HTTP/1.1\r\n"
-                            b"host: x\r\ncontent-type: application/octet-stream\r\n"
-                            b"content-length: 1000000\r\n\r\n" + bytes(1000))
-            time.sleep(0.2)
-            before = len(robot.commands)
-            signalled = time.monotonic()
-            service.proc.popen.send_signal(signal.SIGTERM)
-            code = service.proc.popen.wait(30)
-            exited = time.monotonic() - signalled
-            time.sleep(0.3)  # the last messages in flight
-            stalled.close()
-            assert code in (0, -signal.SIGTERM), service.proc.output()
-            assert exited < 2.0, f"exited {exited:.2f} s after SIGTERM"
-            after = robot.commands[before:]
-            assert after, "no command after SIGTERM: the robot was not told to stop"
-            # a step under way when the signal came may still drive; then the zero command
-            moving = [i for i, c in enumerate(after) if c.linear.x or c.angular.z]
-            stops = [i for i, c in enumerate(after) if not (c.linear.x or c.angular.z)]
-            assert stops, f"no zero command after SIGTERM: {after}"
-            assert not moving or max(moving) < stops[0], f"driving after the stop: {after}"
-            assert stops[-1] == len(after) - 1
-            final = statuses[-1]
-            assert final.state == "cancelled", final
+            with ScriptedRobot(session, "r1", pose=(1.0, 1.0, 0.0)) as robot:
+                wait_for(lambda: service.robot("r1").get("odometry"), 30, "the robot's odometry")
+                response = service.navigate("r1", map_id, (10.0, 4.0))
+                assert response.status_code == 202, response.text
+                wait_for(lambda: any(c.linear.x or c.angular.z for c in robot.commands), 30,
+                         "a driving command")
+                # an upload that never ends must not hold the shutdown up
+                stalled = socket.create_connection(("127.0.0.1", service.port))
+                stalled.sendall(b"POST /v1/maps?width=1000&height=1000 HTTP/1.1\r\n"
+                                b"host: x\r\ncontent-type: application/octet-stream\r\n"
+                                b"content-length: 1000000\r\n\r\n" + bytes(1000))
+                time.sleep(0.2)
+                before = len(robot.commands)
+                signalled = time.monotonic()
+                service.proc.popen.send_signal(signal.SIGTERM)
+                code = service.proc.popen.wait(30)
+                exited = time.monotonic() - signalled
+                time.sleep(0.3)  # the last messages in flight
+                stalled.close()
+                assert code in (0, -signal.SIGTERM), service.proc.output()
+                assert exited < 2.0, f"exited {exited:.2f} s after SIGTERM"
+                after = robot.commands[before:]
+                assert after, "no command after SIGTERM: the robot was not told to stop"
+                # a step under way when the signal came may still drive; then the zero command
+                moving = [i for i, c in enumerate(after) if c.linear.x or c.angular.z]
+                stops = [i for i, c in enumerate(after) if not (c.linear.x or c.angular.z)]
+                assert stops, f"no zero command after SIGTERM: {after}"
+                assert not moving or max(moving) < stops[0], f"driving after the stop: {after}"
+                assert stops[-1] == len(after) - 1
+                final = statuses[-1]
+                assert final.state == "cancelled", final
     finally:
-        if robot is not None:
-            robot.close()
         service.close()
