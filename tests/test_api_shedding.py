@@ -34,18 +34,23 @@ async def serving(**settings: object) -> AsyncIterator[tuple[FastAPI, httpx.Asyn
             yield app, http
 
 
+async def ready_plan_body(http: httpx.AsyncClient) -> dict:
+    """Once the service is ready: a plan request on a stored walled map."""
+    while (await http.get("/readyz")).status_code != 200:
+        await anyio.sleep(0.02)
+    grid = walled_grid()
+    stored = await http.post("/v1/maps", content=grid.data.tobytes(), params={
+        "width": grid.width, "height": grid.height, "resolution": grid.resolution},
+        headers={"content-type": "application/octet-stream"})
+    return {"map_id": stored.json()["id"], "start": {"x": 0.05, "y": 0.05},
+            "goal": {"x": 2.55, "y": 1.55}}
+
+
 @pytest.mark.anyio
 async def test_a_full_queue_sheds_plans_with_retry_after() -> None:
     async with serving(workers=1, plan_queue=1) as (app, http):
         runtime = app.state.runtime
-        while (await http.get("/readyz")).status_code != 200:
-            await anyio.sleep(0.02)
-        grid = walled_grid()
-        stored = await http.post("/v1/maps", content=grid.data.tobytes(), params={
-            "width": grid.width, "height": grid.height, "resolution": grid.resolution},
-            headers={"content-type": "application/octet-stream"})
-        body = {"map_id": stored.json()["id"], "start": {"x": 0.05, "y": 0.05},
-                "goal": {"x": 2.55, "y": 1.55}}
+        body = await ready_plan_body(http)
         gate = threading.Event()
         blocker = asyncio.ensure_future(runtime._in_pool(gate.wait))  # the one worker
         admitted = [asyncio.ensure_future(http.post("/v1/plan", json=body))
@@ -76,14 +81,7 @@ async def test_plans_beyond_the_default_admission_bound_get_429_before_their_bod
     async with serving() as (app, http):
         runtime = app.state.runtime
         assert runtime.plans.size == runtime.settings.workers + Settings().plan_queue
-        while (await http.get("/readyz")).status_code != 200:
-            await anyio.sleep(0.02)
-        grid = walled_grid()
-        stored = await http.post("/v1/maps", content=grid.data.tobytes(), params={
-            "width": grid.width, "height": grid.height, "resolution": grid.resolution},
-            headers={"content-type": "application/octet-stream"})
-        body = {"map_id": stored.json()["id"], "start": {"x": 0.05, "y": 0.05},
-                "goal": {"x": 2.55, "y": 1.55}}
+        body = await ready_plan_body(http)
         robots = (await http.get("/v1/robots")).status_code  # 503 here: no control plane
         gate = threading.Event()
         blockers = [asyncio.ensure_future(runtime._in_pool(gate.wait))
