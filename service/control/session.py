@@ -114,7 +114,6 @@ class CommandChannel:
                                        congestion_control=zenoh.CongestionControl.DROP,
                                        priority=zenoh.Priority.REAL_TIME)
         self._session = session
-        self._keys = (keys.cmd_vel(robot_id), keys.status(robot_id))
         self._json = session.declare_publisher(keys.cmd_vel(robot_id), encoding=JSON, **options)
         self._cdr = (None if ros2_namespace is None else session.declare_publisher(
             ros2_cmd_vel(ros2_namespace), encoding=zenoh.Encoding.APPLICATION_CDR, **options))
@@ -133,8 +132,9 @@ class CommandChannel:
     def send(self, command: Twist, final: bool = False) -> VelocityCommand | None:
         """Publish ``command`` with the next sequence number and the lease ``epoch``; nothing
         (``None``) when :attr:`fenced`. A ``final`` command (a session's last zero) is not
-        dropped under congestion: it waits for the queue (Zenoh's congestion control BLOCK,
-        bounded by the link's ``wait_before_close``) where every other command is dropped."""
+        dropped under congestion, on either key (JSON and the ROS 2 copy): it waits for the
+        queue (Zenoh's congestion control BLOCK, bounded by the link's ``wait_before_close``)
+        where every other command is dropped."""
         with self._lock:
             if self.fenced:
                 return None
@@ -142,28 +142,28 @@ class CommandChannel:
             msg = VelocityCommand(seq=self.seq, stamp=time.time(), source=self.source,
                                   epoch=self.epoch, linear=Vector3(x=command.linear_x),
                                   angular=Vector3(z=command.angular_z))
-            if final:
-                self._session.put(self._keys[0], encode(msg), encoding=JSON, express=True,
-                                  congestion_control=zenoh.CongestionControl.BLOCK,
-                                  priority=zenoh.Priority.REAL_TIME)
-            else:
-                self._json.put(encode(msg))
+            self._put(self._json, encode(msg), final)
             self.last = msg
             if self._cdr is not None:
-                self._cdr.put(twist_to_cdr((command.linear_x, 0.0, 0.0),
-                                           (0.0, 0.0, command.angular_z)))
+                self._put(self._cdr, twist_to_cdr((command.linear_x, 0.0, 0.0),
+                                                  (0.0, 0.0, command.angular_z)), final)
         return msg
 
     def publish_status(self, status: NavigationStatus, final: bool = False) -> None:
         """Publish ``status`` unless :attr:`fenced`; a ``final`` one, as :meth:`send`'s, is
         not dropped under congestion."""
-        if self.fenced:
+        if not self.fenced:
+            self._put(self._status, encode(status), final)
+
+    def _put(self, publisher: zenoh.Publisher, payload: bytes, final: bool) -> None:
+        """``publisher.put``; a ``final`` payload on the publisher's key, encoding and priority
+        (express) with congestion control BLOCK instead."""
+        if not final:
+            publisher.put(payload)
             return
-        if final:
-            self._session.put(self._keys[1], encode(status), encoding=JSON, express=True,
-                              congestion_control=zenoh.CongestionControl.BLOCK)
-        else:
-            self._status.put(encode(status))
+        self._session.put(publisher.key_expr, payload, encoding=publisher.encoding,
+                          priority=publisher.priority, express=True,
+                          congestion_control=zenoh.CongestionControl.BLOCK)
 
     def publish_route(self, route: Route, session_id: str, map_id: str | None) -> None:
         """Publish the route ahead (:func:`~service.core.traffic.route_of`) of the navigation
@@ -204,6 +204,7 @@ class NavigationSession:
         self.robot_id = record.robot_id
         self.session_id = session_id or uuid.uuid4().hex[:12]
         self.navigator = navigator
+        self._max_reverse = reverse_limit(navigator.dwa_options, navigator.options)  # [m/s]
         self.channel = channel
         self.timing = timing
         self.clock = clock
@@ -334,8 +335,7 @@ class NavigationSession:
         ahead; ``False`` (publishing nothing) once the session has ended."""
         if self._final:
             return False
-        command = clip_command(result.command, self.navigator.dwa_options,
-                               reverse_limit(self.navigator.dwa_options, self.navigator.options))
+        command = clip_command(result.command, self.navigator.dwa_options, self._max_reverse)
         self._record_state(state, obstacles)
         self._index = result.status.current_key_point
         self._remaining = result.status.distance_remaining
