@@ -11,7 +11,10 @@ cost, so this is the worst case: the rule at every tick). ``TICKS`` configuratio
 robot a further ``ADVANCE`` metres along its route. Median of the ticks, with the rule's
 clearance lookups as one numba loop per call (what the service uses,
 :class:`~service.core.dwa.costmap.PointClearance`) and, the peer in the same run, as the numpy
-:meth:`~service.core.grid.GridMap.clearance_at`. Target: <= 5 ms per tick at 200 robots.
+:meth:`~service.core.grid.GridMap.clearance_at`.
+Targets: <= 5 ms per tick at 200 robots, and (the coordination cost of the fleet-traffic issue)
+at 50. The tick's CPU time is printed beside its wall time: on this shared machine the wall time
+includes the waits for a core.
 """
 
 from __future__ import annotations
@@ -35,6 +38,9 @@ COUNTS = (50, 100, 200)
 TICKS = 10
 ADVANCE = 0.3  # [m] along its route per configuration
 TARGET_MS = 5.0
+TARGETS = {50: "fleet view + traffic rule per tick, 50 robots on one map (issue 20's "
+               "coordination)",
+           200: "fleet view + traffic rule per tick, 200 robots on one map"}
 PERIOD = 0.1  # [s]
 LATTICE = 100  # missions of bench.simfleet that fit its lattice with distinct starts, goals
 
@@ -82,22 +88,25 @@ def agents_at(planned: list[tuple[np.ndarray, float]], s: float) -> list[Agent]:
 
 
 def tick_ms(configs: list[list[Agent]], clearance: Callable[[np.ndarray], np.ndarray],
-            reach: float, horizon: float) -> tuple[float, float]:
+            reach: float, horizon: float) -> tuple[float, float, float]:
     """Median [ms] over ``configs`` of the view (arrays, tree, every robot's neighbours) and of
-    one traffic update with ``clearance``."""
+    one traffic update with ``clearance``, wall time; and the median CPU time of the whole
+    tick (this thread's: on a loaded machine, less of the other processes' share in it)."""
     scheduler = TrafficScheduler(clearance, TrafficOptions())
-    views, rules = [], []
+    views, rules, cpus = [], [], []
     for k, agents in enumerate(configs):
-        t0 = time.perf_counter()
+        c0, t0 = time.thread_time(), time.perf_counter()
         fleet = MapFleet.of({a.robot_id: a for a in agents})
         for a in agents:
             fleet.others(a.robot_id, (a.x, a.y), reach, horizon)
         t1 = time.perf_counter()
         scheduler.update(agents, k * PERIOD)
-        t2 = time.perf_counter()
+        t2, c2 = time.perf_counter(), time.thread_time()
         views.append(t1 - t0)
         rules.append(t2 - t1)
-    return 1e3 * float(np.median(views)), 1e3 * float(np.median(rules))
+        cpus.append(c2 - c0)
+    return (1e3 * float(np.median(views)), 1e3 * float(np.median(rules)),
+            1e3 * float(np.median(cpus)))
 
 
 def main() -> int:
@@ -107,20 +116,20 @@ def main() -> int:
     print(f"fleet view + traffic rule per tick, spread scenario on one map, median of {TICKS} "
           f"configurations; load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     print(f"{'robots':>7}{'view [ms]':>11}{'rule [ms]':>11}{'tick [ms]':>11}"
-          f"{'rule, numpy clearance [ms]':>28}{'tick, numpy [ms]':>18}", flush=True)
+          f"{'tick CPU [ms]':>15}{'rule, numpy clearance [ms]':>28}{'tick, numpy [ms]':>18}",
+          flush=True)
     targets = Targets()
     fast = PointClearance(grid)
     for n in COUNTS:
         planned = routes(grid, n)
         configs = [agents_at(planned, k * ADVANCE) for k in range(TICKS)]
         tick_ms(configs[:1], fast, reach, o.predict_time)  # compile and warm the caches
-        view, rule = tick_ms(configs, fast, reach, o.predict_time)
-        _, peer = tick_ms(configs, grid.clearance_at, reach, o.predict_time)
-        print(f"{n:>7}{view:>11.2f}{rule:>11.2f}{view + rule:>11.2f}{peer:>28.2f}"
+        view, rule, cpu = tick_ms(configs, fast, reach, o.predict_time)
+        _, peer, _ = tick_ms(configs, grid.clearance_at, reach, o.predict_time)
+        print(f"{n:>7}{view:>11.2f}{rule:>11.2f}{view + rule:>11.2f}{cpu:>15.2f}{peer:>28.2f}"
               f"{view + peer:>18.2f}", flush=True)
-        if n == 200:
-            targets.check("fleet view + traffic rule per tick, 200 robots on one map",
-                          view + rule, "<=", TARGET_MS, "ms")
+        if n in TARGETS:
+            targets.check(TARGETS[n], view + rule, "<=", TARGET_MS, "ms")
     targets.print()
     return targets.exit_code()
 

@@ -105,6 +105,8 @@ class MapFleet:
     tree: cKDTree | None
     circles: np.ndarray
     index: dict[str, int] = field(default_factory=dict)  # robot id -> its row
+    _near: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = field(
+        default_factory=dict)  # (reach, horizon) -> every robot's neighbours where it stands
 
     @classmethod
     def of(cls, agents: Mapping[str, Agent]) -> MapFleet:
@@ -139,6 +141,10 @@ class MapFleet:
             at = (float(self.xy[me, 0]), float(self.xy[me, 1]))
         if self.tree is None:
             return np.zeros(0, dtype=np.int64)
+        if me >= 0 and at is not None and math.isfinite(reach) and \
+                at[0] == self.xy[me, 0] and at[1] == self.xy[me, 1]:
+            start, near = self._neighbours(reach, horizon)  # where this refresh saw it
+            return near[start[me]:start[me + 1]].copy()
         if at is None or not math.isfinite(reach):
             idx = np.arange(n)
         else:
@@ -151,6 +157,27 @@ class MapFleet:
             d = np.hypot(*(self.xy[idx] - self.xy[me]).T)
             idx = idx[~(self.stale[idx] & (d < self.radius[idx] + self.radius[me]))]
         return np.sort(idx)
+
+    def _neighbours(self, reach: float, horizon: float) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`others` of every robot where this refresh saw it, at once (kept per
+        ``reach`` and ``horizon``): robot ``i``'s are ``near[start[i]:start[i + 1]]``, sorted.
+        One query of the tree for the pairs within the farthest reach, then the same tests as
+        :meth:`others` on each pair both ways."""
+        key = (reach, horizon)
+        if key not in self._near:
+            assert self.tree is not None
+            far = reach + float(self.radius.max()) + float(self.speed.max()) * horizon
+            pairs = self.tree.query_pairs(far, output_type="ndarray")
+            rows = np.concatenate([pairs[:, 0], pairs[:, 1]])
+            cols = np.concatenate([pairs[:, 1], pairs[:, 0]])
+            d = np.hypot(self.xy[cols, 0] - self.xy[rows, 0], self.xy[cols, 1] - self.xy[rows, 1])
+            keep = (d - self.radius[cols] - self.speed[cols] * horizon <= reach) & \
+                ~(self.stale[cols] & (d < self.radius[cols] + self.radius[rows]))
+            rows, cols = rows[keep], cols[keep]
+            order = np.lexsort((cols, rows))
+            start = np.searchsorted(rows[order], np.arange(len(self.ids) + 1))
+            self._near[key] = (start, cols[order].astype(np.int64))
+        return self._near[key]
 
 
 @dataclass(frozen=True)

@@ -62,6 +62,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.spatial.distance import cdist
 
+from . import traffic_kernels as kernels
 from .nav.navigator import FusionNavigator
 from .options import Checked
 from .types import Obstacle
@@ -168,94 +169,154 @@ class Stretch:
     narrow: np.ndarray
 
 
-def _resample(polyline: np.ndarray, spacing: float, length: float) -> tuple[np.ndarray, ...]:
-    seg = np.diff(polyline, axis=0)
-    seg_len = np.hypot(seg[:, 0], seg[:, 1])
-    keep = seg_len > 1e-9
-    seg, seg_len = seg[keep], seg_len[keep]
-    starts = np.concatenate([[0.0], np.cumsum(seg_len)])
-    total = min(length, float(starts[-1]))
-    s = np.arange(0.0, total + 1e-9, spacing)
-    if seg_len.size == 0:
-        return polyline[:1].copy(), np.zeros(1), np.array([[1.0, 0.0]])
-    i = np.clip(np.searchsorted(starts, s, side="right") - 1, 0, seg_len.size - 1)
-    u = seg / seg_len[:, None]
-    points = polyline[:-1][keep][i] + u[i] * (s - starts[i])[:, None]
-    return points, s, u[i]
+@dataclass(frozen=True, slots=True)
+class Stretches:
+    """The stretches of the robots of one update packed end to end (:mod:`.traffic_kernels`):
+    robot ``i``'s remaining path from where it stands, sampled every ``spacing`` up to its
+    ``lookahead`` plus ``max_passage`` (``points`` ``(N, 2)``, their ``s`` [m], ``t`` [s at its
+    nominal speed], unit ``tangent`` ``(N, 2)``) in rows ``off[i]:off[i + 1]``; for a partner
+    of radius ``radii[r]`` [m] its stretch is the first ``length[r, i]`` of them, and
+    ``narrow[r]`` ``(N,)`` says which lie in a narrow passage; its route (the part
+    :func:`hold_distance` reads) the first ``route[i]``. ``radius`` ``(n,)`` [m] and ``rank``
+    ``(n,)`` (the row of ``radii`` of each one's radius) of the robots themselves."""
+
+    radii: np.ndarray
+    radius: np.ndarray
+    rank: np.ndarray
+    off: np.ndarray
+    points: np.ndarray
+    s: np.ndarray
+    t: np.ndarray
+    tangent: np.ndarray
+    narrow: np.ndarray
+    length: np.ndarray
+    route: np.ndarray
+
+    def stretch(self, i: int, r: int) -> Stretch:
+        """Robot ``i``'s stretch for a partner of radius ``radii[r]`` (views)."""
+        a, b = self.off[i], self.off[i] + self.length[r, i]
+        return Stretch(self.points[a:b], self.s[a:b], self.t[a:b], self.tangent[a:b],
+                       self.narrow[r, a:b])
+
+    def route_points(self, i: int) -> np.ndarray:
+        """Robot ``i``'s route: its remaining path sampled up to ``max_passage`` [m]."""
+        return self.points[self.off[i]:self.off[i] + self.route[i]]
 
 
-def _polyline(agent: Agent) -> np.ndarray:
-    """``agent``'s remaining path from where it stands, ``(k + 1, 2)``."""
-    assert agent.path is not None
-    return np.vstack([[agent.x, agent.y], np.asarray(agent.path, dtype=float)])
+def stretches(agents: Sequence[Agent], clearance: Clearance, radii: Sequence[float],
+              options: TrafficOptions) -> Stretches:
+    """The next stretch of every one of the navigating ``agents`` (see the module docstring)
+    for a partner of each of ``radii`` [m], sampled every ``options.spacing``: ``lookahead``
+    seconds of its path, extended through a narrow passage it has entered by then. The
+    resampling is one kernel call; ``clearance`` is asked once for the samples within every
+    robot's lookahead and once for the rest of those that end in a passage."""
+    n = len(agents)
+    paths = [np.asarray(a.path, dtype=float).reshape(-1, 2) for a in agents]
+    path_off = np.zeros(n + 1, dtype=np.int64)
+    path_off[1:] = np.cumsum([len(p) for p in paths])
+    start = np.array([(a.x, a.y) for a in agents], dtype=float).reshape(-1, 2)
+    speed = np.maximum(np.array([a.speed for a in agents], dtype=float), 1e-3)
+    reach = options.lookahead * speed
+    points, s, tangent, off, route, end = kernels.resample(
+        start, np.concatenate(paths) if paths else np.zeros((0, 2)), path_off,
+        reach + options.max_passage, options.max_passage, options.spacing, reach)
+    size = np.diff(off)
+    owner = np.repeat(np.arange(n), size)
+    goal = np.array([p[-1] if len(p) else start[i] for i, p in enumerate(paths)],
+                    dtype=float).reshape(-1, 2)
+    radius = np.array([a.radius for a in agents], dtype=float)
+    radii_arr = np.unique(np.asarray(radii, dtype=float))
+    narrow = np.zeros((len(radii_arr), len(s)), dtype=bool)
+    length = np.empty((len(radii_arr), n), dtype=np.int64)
+    known = np.full(len(s), np.nan)  # the clearance of the samples asked so far
+
+    def narrow_at(idx: np.ndarray, other_radius: float) -> np.ndarray:
+        """:func:`_narrow` at the samples ``idx`` for a partner of ``other_radius``."""
+        missing = idx[np.isnan(known[idx])]
+        if missing.size:
+            known[missing] = clearance(points[missing])
+        who = owner[idx]
+        close, rows, left, right = kernels.narrow_flags(
+            points, tangent, idx, radius[who], goal[who], known[idx], other_radius,
+            options.margin)
+        if rows.size:  # near the goal: not where the partner finds room on both sides
+            close[rows] &= ~((clearance(left) >= other_radius)
+                             & (clearance(right) >= other_radius))
+        return close
+
+    first = _runs(off[:-1], end)
+    last = off[:-1] + end - 1
+    for r, other_radius in enumerate(radii_arr.tolist()):
+        narrow[r, first] = narrow_at(first, other_radius)
+        length[r] = end
+        ext = np.flatnonzero(narrow[r, last] & (end < size))  # in a passage: to its end
+        block = _BLOCK
+        while ext.size:  # the passage's samples in ever longer blocks, to its end
+            begin = off[ext] + length[r, ext]
+            stop = np.minimum(off[ext + 1], begin + block)
+            rest = _runs(begin, stop - begin)
+            narrow[r, rest] = narrow_at(rest, other_radius)
+            more = kernels.through(narrow[r], begin, stop)
+            length[r, ext] += more
+            ext = ext[narrow[r, begin + more - 1] & (stop < off[ext + 1])]
+            block *= 2
+    return Stretches(radii_arr, radius, np.searchsorted(radii_arr, radius), off, points, s,
+                     s / speed[owner], tangent, narrow, length, route)
+
+
+_BLOCK = 16
+"""Samples of a passage beyond the lookahead checked at first (then twice as many each time)."""
+
+
+def _runs(begin: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """The indices ``begin[q]:begin[q] + count[q]`` of every run ``q``, concatenated."""
+    total = int(count.sum())
+    return np.arange(total) + np.repeat(begin - np.cumsum(count) + count, count)
 
 
 def stretch(agent: Agent, clearance: Clearance, other_radius: float,
             options: TrafficOptions) -> Stretch:
     """``agent``'s next stretch (see the module docstring), sampled every ``options.spacing``:
     ``lookahead`` seconds of its path, extended through a narrow passage (for a partner of
-    ``other_radius`` [m]) it has entered by then."""
-    polyline = _polyline(agent)
-    speed = max(agent.speed, 1e-3)
-    reach = options.lookahead * speed
-    points, s, tangent = _resample(polyline, options.spacing, reach + options.max_passage)
-    end = max(int(np.searchsorted(s, reach, side="right")), 1)
-    goal = polyline[-1]
-    narrow = _narrow(points[:end], tangent[:end], agent.radius, other_radius, clearance,
-                     options.margin, goal)
-    if narrow[-1] and end < s.size:  # in a narrow passage at the end: through to its end
-        rest = _narrow(points[end:], tangent[end:], agent.radius, other_radius, clearance,
-                       options.margin, goal)
-        wide = np.flatnonzero(~rest)
-        more = int(wide[0]) + 1 if wide.size else rest.size
-        narrow = np.concatenate([narrow, rest[:more]])
-        end += more
-    return Stretch(points[:end], s[:end], s[:end] / speed, tangent[:end], narrow)
-
-
-def _narrow(points: np.ndarray, tangent: np.ndarray, radius: float, other_radius: float,
-            clearance: Clearance, margin: float, goal: np.ndarray) -> np.ndarray:
-    """Whether a partner of ``other_radius`` [m] lacks the room to pass a robot of ``radius`` at
-    each of ``points`` (heading along ``tangent``): closer than ``radius + 2 other_radius +
-    margin`` to a static obstacle. Near the robot's ``goal`` (within twice ``radius +
-    other_radius + margin``) only when the partner does not find ``other_radius`` of clearance
-    on both sides across the path: a goal before a wall, such as the end of a room, is where
-    the robot stops, with room to pass it on either side, not a passage it traverses."""
-    if len(points) == 0:
-        return np.zeros(0, dtype=bool)
-    close = clearance(points) < radius + 2.0 * other_radius + margin
-    side = radius + other_radius + margin
-    near_goal = np.hypot(points[:, 0] - goal[0], points[:, 1] - goal[1]) < 2.0 * side
-    if not (close & near_goal).any():
-        return close
-    normal = np.column_stack([-tangent[:, 1], tangent[:, 0]]) * side
-    both = (clearance(points + normal) >= other_radius) & \
-        (clearance(points - normal) >= other_radius)
-    return np.asarray(close & ~(both & near_goal))
+    ``other_radius`` [m]) it has entered by then (:func:`stretches` of it alone)."""
+    return stretches([agent], clearance, [other_radius], options).stretch(0, 0)
 
 
 class Geometry:
-    """The stretches and routes of the robots of one traffic update, each computed once."""
+    """The stretches and routes of the robots of one traffic update, each computed once: for
+    the robots of :meth:`pack` in one batch, for any other on demand."""
 
     def __init__(self, clearance: Clearance, options: TrafficOptions) -> None:
         self.clearance = clearance
         self.options = options
-        self._stretches: dict[tuple[str, float], Stretch] = {}
-        self._routes: dict[str, np.ndarray] = {}
+        self._packs: dict[str, tuple[Stretches, int]] = {}
+        self._single: dict[tuple[str, float], Stretches] = {}
+
+    def pack(self, agents: Sequence[Agent], radii: Sequence[float]) -> Stretches:
+        """The stretches of the navigating ``agents`` for partners of ``radii`` [m], kept."""
+        packed = stretches(agents, self.clearance, radii, self.options)
+        self._packs.update((a.robot_id, (packed, i)) for i, a in enumerate(agents))
+        return packed
+
+    def _of(self, agent: Agent, other_radius: float) -> tuple[Stretches, int]:
+        entry = self._packs.get(agent.robot_id)
+        if entry is not None and other_radius in entry[0].radii:
+            return entry
+        key = (agent.robot_id, other_radius)
+        if key not in self._single:
+            self._single[key] = stretches([agent], self.clearance, [other_radius],
+                                          self.options)
+        return self._single[key], 0
 
     def stretch(self, agent: Agent, other_radius: float) -> Stretch:
-        key = (agent.robot_id, other_radius)
-        if key not in self._stretches:
-            self._stretches[key] = stretch(agent, self.clearance, other_radius, self.options)
-        return self._stretches[key]
+        packed, i = self._of(agent, other_radius)
+        return packed.stretch(i, int(np.searchsorted(packed.radii, other_radius)))
 
     def route(self, agent: Agent) -> np.ndarray:
         """``agent``'s remaining path from where it stands, sampled every ``spacing`` up to
         ``max_passage`` [m]."""
-        if agent.robot_id not in self._routes:
-            self._routes[agent.robot_id] = _resample(_polyline(agent), self.options.spacing,
-                                                     self.options.max_passage)[0]
-        return self._routes[agent.robot_id]
+        packed, i = self._packs.get(agent.robot_id) or self._of(agent, agent.radius)
+        return packed.route_points(i)
 
 
 @dataclass(frozen=True, slots=True)
@@ -270,61 +331,56 @@ class Conflict:
     s_b: float
 
 
+_KINDS = {kernels.PASSAGE_K: PASSAGE, kernels.CROSSING_K: CROSSING, kernels.HEAD_ON_K: HEAD_ON}
+
+
 def find_conflict(a: Agent, b: Agent, clearance: Clearance,
                   options: TrafficOptions = TrafficOptions(),
                   geometry: Geometry | None = None) -> Conflict | None:
     """The conflict between two navigating robots' next stretches, if any (module docstring);
-    ``geometry``: the update's shared stretches."""
+    ``geometry``: the update's shared stretches (:func:`~.traffic_kernels.conflict`)."""
     if not (a.navigating and b.navigating):
         return None
     geometry = geometry or Geometry(clearance, options)
     sa, sb = geometry.stretch(a, b.radius), geometry.stretch(b, a.radius)
     gap = a.radius + b.radius + options.margin
-    if math.hypot(a.x - b.x, a.y - b.y) >= sa.s[-1] + sb.s[-1] + gap:
-        return None  # too far apart for their stretches to meet
-    close = cdist(sa.points, sb.points) < gap
-    if not close.any():
-        return None
-    ia, ib = np.nonzero(close)
-    cos = np.einsum("ij,ij->i", sa.tangent[ia], sb.tangent[ib])
-    passage = sa.narrow[ia] & (cos < 0.0)
-    if passage.any():
-        k = np.flatnonzero(passage)
-        return Conflict(a.robot_id, b.robot_id, PASSAGE, float(sa.s[ia[k]].min()),
-                        float(sb.s[ib[k]].min()))
-    dt = np.abs(sa.t[ia] - sb.t[ib])
-    window = np.where(cos > _SAME_WAY, 0.5 * gap / max(a.speed, b.speed, 1e-3),
-                      options.crossing_window)
-    k = np.flatnonzero(dt <= window)
-    if k.size == 0:
-        return None
-    kind = HEAD_ON if (cos[k] < _HEAD_ON).all() else CROSSING
-    return Conflict(a.robot_id, b.robot_id, kind, float(sa.s[ia[k]].min()),
-                    float(sb.s[ib[k]].min()))
+    zero = np.zeros(1, dtype=np.int64)
+    kind, s_a, s_b = kernels.conflict(
+        a.x, a.y, sa.points, sa.s, sa.t, sa.tangent, sa.narrow,
+        kernels.chunk_boxes(sa.points, sa.tangent, zero, np.array([len(sa.s)]))[0], b.x, b.y,
+        sb.points, sb.s, sb.t, sb.tangent,
+        kernels.chunk_boxes(sb.points, sb.tangent, zero, np.array([len(sb.s)]))[0], gap,
+        0.5 * gap / max(a.speed, b.speed, 1e-3), options.crossing_window)
+    return None if kind == kernels.NONE else Conflict(a.robot_id, b.robot_id, _KINDS[kind],
+                                                       s_a, s_b)
 
 
 def candidate_pairs(moving: Sequence[Agent], geometry: Geometry,
                     options: TrafficOptions) -> list[tuple[int, int]]:
     """The pairs ``(i, j)``, ``i < j`` in order, of navigating robots whose stretches may
-    conflict: their bounding boxes, grown by the pair's gap, overlap (one vectorised test
-    instead of a :func:`find_conflict` per pair). Each box is that of the robot's stretch for
-    the largest partner radius, which holds its stretch for any smaller one (a larger partner
-    finds more of the way narrow) but near the goal, where the stretch of a smaller partner's
-    may go on by up to ``2 (radius + partner radius + margin)``: with mixed radii the boxes
-    are grown by that much more."""
-    n = len(moving)
-    if n < 2:
+    conflict (:func:`_candidates` of their stretches)."""
+    if len(moving) < 2:
         return []
-    radius = np.array([a.radius for a in moving])
+    packed = geometry.pack(moving, sorted({a.radius for a in moving}))
+    return [(int(i), int(j)) for i, j in _candidates(packed, options)]
+
+
+def _candidates(packed: Stretches, options: TrafficOptions) -> np.ndarray:
+    """The pairs ``(i, j)`` ``(P, 2)``, ``i < j`` in order, whose bounding boxes, grown by the
+    pair's gap, overlap (one kernel call instead of a conflict test per pair). Each box is
+    that of the robot's stretch for the largest partner radius, which holds its stretch for
+    any smaller one (a larger partner finds more of the way narrow) but near the goal, where
+    the stretch of a smaller partner's may go on by up to ``2 (radius + partner radius +
+    margin)``: with mixed radii the boxes are grown by that much more."""
+    radius = packed.radius
+    if len(radius) < 2:
+        return np.zeros((0, 2), dtype=np.int64)
     widest = float(radius.max())
-    pad = np.zeros(n) if radius.min() == widest else 2.0 * (radius + widest + options.margin)
-    lo = np.array([geometry.stretch(a, widest).points.min(axis=0) for a in moving]) - pad[:, None]
-    hi = np.array([geometry.stretch(a, widest).points.max(axis=0) for a in moving]) + pad[:, None]
-    gap = radius[:, None] + radius[None, :] + options.margin
-    apart = ((lo[:, None, :] - gap[..., None] > hi[None, :, :])
-             | (lo[None, :, :] - gap[..., None] > hi[:, None, :])).any(axis=2)
-    i, j = np.nonzero(np.triu(~apart, k=1))
-    return list(zip(i.tolist(), j.tolist(), strict=True))
+    pad = np.zeros(len(radius)) if radius.min() == widest else \
+        2.0 * (radius + widest + options.margin)
+    lo, hi = kernels.boxes(packed.points, packed.off,
+                           packed.length[int(np.searchsorted(packed.radii, widest))])
+    return kernels.overlapping(lo - pad[:, None], hi + pad[:, None], radius, options.margin)
 
 
 def hold_distance(loser: Agent, winner: Agent, clearance: Clearance,
@@ -333,19 +389,11 @@ def hold_distance(loser: Agent, winner: Agent, clearance: Clearance,
     """How far [m] ``loser`` may drive along its stretch before its footprint would touch
     ``winner``'s route: the whole of the winner's remaining path (up to ``max_passage``), not
     only its stretch, so that a robot yielding never waits where the winner is going to pass
-    later; 0 when it touches it where it stands."""
+    later; 0 when it touches it where it stands (:func:`~.traffic_kernels.hold`)."""
     geometry = geometry or Geometry(clearance, options)
-    sa, route = geometry.stretch(loser, winner.radius), geometry.route(winner)
-    gap = loser.radius + winner.radius + options.margin
-    lo, hi = sa.points.min(axis=0) - gap, sa.points.max(axis=0) + gap
-    route = route[((route >= lo) & (route <= hi)).all(axis=1)]  # the part it could touch
-    if len(route) == 0:
-        return float(sa.s[-1])
-    if np.hypot(*(route - sa.points[0]).T).min() < gap:
-        return 0.0  # on the winner's route where it stands (the usual case in a crowd)
-    d = cdist(sa.points, route).min(axis=1)
-    touch = np.flatnonzero(d < gap)
-    return float(sa.s[touch[0]]) if touch.size else float(sa.s[-1])
+    sa = geometry.stretch(loser, winner.radius)
+    return float(kernels.hold(sa.points, sa.s, geometry.route(winner),
+                              loser.radius + winner.radius + options.margin))
 
 
 def priority(agent: Agent, inside: bool) -> tuple[bool, float, str]:
@@ -381,6 +429,10 @@ class Decision:
     @property
     def yielding(self) -> bool:
         return self.yield_to is not None
+
+
+DRIVE_ON = Decision()
+"""The decision of a robot that drives on."""
 
 
 def must_hold(v: float, max_decel: float, dt: float, hold_at: float,
@@ -430,72 +482,119 @@ class TrafficScheduler:
                                           self.options.still_speed)
 
     def update(self, agents: Sequence[Agent], now: float) -> dict[str, Decision]:
-        """Every navigating robot's decision (module docstring)."""
+        """Every navigating robot's decision (module docstring): the stretches, conflicts and
+        hold distances of all pairs in one kernel call each, the priorities as arrays."""
         by_id = {a.robot_id: a for a in agents}
         moving = [a for a in agents if a.navigating]
-        holds: dict[str, tuple[float, str, str]] = {}
-        waits: dict[str, set[str]] = {a.robot_id: set() for a in moving}
-        geometry = Geometry(self.clearance, self.options)
-        conflicts = [c for i, j in candidate_pairs(moving, geometry, self.options) if (
-            c := find_conflict(moving[i], moving[j], self.clearance, self.options,
-                               geometry)) is not None]
-        involved = Counter(r for c in conflicts for r in (c.a, c.b))
-        for conflict in conflicts:
-            if conflict.kind == HEAD_ON and involved[conflict.a] == involved[conflict.b] == 1:
-                continue  # two robots alone in open space pass each other (the DWA)
-            a, b = by_id[conflict.a], by_id[conflict.b]
-            if conflict.kind == PASSAGE:  # inside: in the passage; hold before the passage
-                inside = (conflict.s_a == 0.0, conflict.s_b == 0.0)
-                room = (conflict.s_a - self.options.passage_standoff,
-                        conflict.s_b - self.options.passage_standoff)
-            else:  # inside: on the other's route already; hold off the other's route
-                clear = (hold_distance(a, b, self.clearance, self.options, geometry),
-                         hold_distance(b, a, self.clearance, self.options, geometry))
-                inside = (clear[0] == 0.0, clear[1] == 0.0)
-                room = (clear[0] - self.options.crossing_standoff,
-                        clear[1] - self.options.crossing_standoff)
-            winner = self._winner(a, b, inside, now)
-            if winner is None:
-                continue
-            loser = b.robot_id if winner == a.robot_id else a.robot_id
-            s_hold = room[0] if loser == a.robot_id else room[1]
-            if loser not in holds or s_hold < holds[loser][0]:
-                holds[loser] = (s_hold, winner, conflict.kind)
-            waits[loser].add(winner)
+        ids = [a.robot_id for a in moving]
+        waits: dict[str, set[str]] = {rid: set() for rid in ids}
+        decisions = dict.fromkeys(ids, DRIVE_ON)
+        if moving:
+            o = self.options
+            packed = stretches(moving, self.clearance, sorted({a.radius for a in agents}), o)
+            holds, losers, winners = self._yields(moving, packed, now)
+            for loser, winner in zip(losers, winners, strict=True):
+                waits[ids[loser]].add(ids[winner])
+            for rid, (s_hold, winner, kind) in holds.items():
+                decisions[rid] = Decision(winner, s_hold, kind)
+            for rid, found in self._obstructions(moving, agents, packed).items():
+                waits[rid] |= found
         self._winners = {k: v for k, v in self._winners.items() if now - v[1] <= self.memory}
         self._deadlocks.expire(now)
-        for a in moving:
-            waits[a.robot_id] |= self._obstructions(a, agents, geometry)
-        decisions = {a.robot_id: Decision() for a in moving}
-        for rid, (s_hold, winner, kind) in holds.items():
-            decisions[rid] = Decision(winner, s_hold, kind)
         self._deadlocks.update(waits, by_id, decisions, now, decisions)
         return decisions
 
-    def _winner(self, a: Agent, b: Agent, inside: tuple[bool, bool], now: float) -> str | None:
-        """Who of ``a`` and ``b`` goes first (``None``: both go, each having the right of way
-        to break a deadlock): the one with the right of way, else the only one ``inside`` the
-        conflict zone already (it is in the other's way: it goes to clear it), else the pair's
-        winner while their conflict lasts, else :func:`priority` (distance remaining, id)."""
-        ids = (a.robot_id, b.robot_id)
-        ahead = [r for r in ids if r in self._deadlocks.right_of_way]
-        key = (min(ids), max(ids))
-        if len(ahead) == 2:
-            return None
-        if ahead:
-            winner = ahead[0]
-        elif inside[0] == inside[1] and key in self._winners:
-            winner = self._winners[key][0]
-        else:
-            first = priority(a, inside[0]) < priority(b, inside[1])
-            winner = a.robot_id if first else b.robot_id
-        self._winners[key] = (winner, now)
-        return winner
 
-    def _obstructions(self, a: Agent, agents: Sequence[Agent], geometry: Geometry) -> set[str]:
-        """Robots whose footprint stands on the next stretch of ``a`` while ``a`` stands still."""
-        return standing_on(a, lambda b: geometry.stretch(a, b.radius).points, agents,
-                           self.options.margin, self.options.still_speed)
+    def _yields(self, moving: list[Agent], packed: Stretches, now: float
+                ) -> tuple[dict[str, tuple[float, str, str]], list[int], list[int]]:
+        """The holds of this update (robot id -> ``hold_at``, the robot it yields to and the
+        conflict's kind: the nearest of its conflicts, the first of them on a tie), and the
+        rows of ``moving`` of every loser and its winner, from the conflicts of all candidate
+        pairs."""
+        o = self.options
+        xy = np.array([(a.x, a.y) for a in moving], dtype=float).reshape(-1, 2)
+        speed = np.array([a.speed for a in moving], dtype=float)
+        pairs = _candidates(packed, o)
+        kind, s_a, s_b = kernels.conflicts(
+            xy, packed.radius, speed, packed.rank, packed.off, packed.points, packed.s,
+            packed.t, packed.tangent, packed.narrow, packed.length, pairs, o.margin,
+            o.crossing_window)
+        hit = kind != kernels.NONE
+        pairs, kind, s_a, s_b = pairs[hit], kind[hit], s_a[hit], s_b[hit]
+        involved = np.bincount(pairs.ravel(), minlength=len(moving))
+        alone = (kind == kernels.HEAD_ON_K) & (involved[pairs[:, 0]] == 1) & \
+            (involved[pairs[:, 1]] == 1)  # two robots alone in open space pass (the DWA)
+        pairs, kind, s_a, s_b = pairs[~alone], kind[~alone], s_a[~alone], s_b[~alone]
+        i, j = pairs[:, 0], pairs[:, 1]
+        passage = kind == kernels.PASSAGE_K
+        clear_a, clear_b = s_a.copy(), s_b.copy()  # passage: inside, in it; hold before it
+        c = np.flatnonzero(~passage)  # else: inside, on the other's route; hold off it
+        if c.size:
+            clear = kernels.holds(packed.radius, packed.rank, packed.off, packed.points,
+                                  packed.s, packed.length, packed.route,
+                                  np.concatenate([i[c], j[c]]), np.concatenate([j[c], i[c]]),
+                                  o.margin)
+            clear_a[c], clear_b[c] = clear[:c.size], clear[c.size:]
+        standoff = np.where(passage, o.passage_standoff, o.crossing_standoff)
+        a_wins = self._winners_of(moving, i, j, clear_a == 0.0, clear_b == 0.0, now)
+        rows = np.flatnonzero(a_wins >= 0)
+        first = a_wins[rows] == 1
+        loser = np.where(first, j[rows], i[rows])
+        winner = np.where(first, i[rows], j[rows])
+        room = np.where(first, clear_b[rows], clear_a[rows]) - standoff[rows]
+        order = np.lexsort((rows, room, loser))  # each loser's nearest hold, the first on a tie
+        keep = order[np.r_[True, loser[order][1:] != loser[order][:-1]]] if rows.size else order
+        holds = {moving[loser[q]].robot_id: (float(room[q]), moving[winner[q]].robot_id,
+                                             _KINDS[int(kind[rows[q]])]) for q in keep.tolist()}
+        return holds, loser.tolist(), winner.tolist()
+
+    def _winners_of(self, moving: list[Agent], i: np.ndarray, j: np.ndarray,
+                    inside_i: np.ndarray, inside_j: np.ndarray, now: float) -> np.ndarray:
+        """Per conflict of robots ``i[q]`` and ``j[q]`` of ``moving``, who goes first: 1 for
+        ``i``, 0 for ``j``, -1 for both (each has the right of way to break a deadlock): the
+        one with the right of way, else the only one inside the conflict zone already
+        (``inside_i``, ``inside_j``: it is in the other's way: it goes to clear it), else the
+        pair's winner while their conflict lasts, else :func:`priority` (distance remaining,
+        id). Every pair's winner is remembered at ``now``."""
+        ids = [a.robot_id for a in moving]
+        ahead = np.array([rid in self._deadlocks.right_of_way for rid in ids], dtype=bool)
+        remaining = np.array([a.distance_remaining for a in moving], dtype=float)
+        order = np.empty(len(ids), dtype=np.int64)  # the rank of each id
+        order[sorted(range(len(ids)), key=ids.__getitem__)] = np.arange(len(ids))
+        ni, nj, di, dj = ~inside_i, ~inside_j, remaining[i], remaining[j]
+        out = np.where(ni != nj, ni < nj,
+                       np.where(di != dj, di > dj, order[i] < order[j])).astype(np.int64)
+        swap = order[i] > order[j]
+        keys = [(ids[b], ids[a]) if s else (ids[a], ids[b])
+                for a, b, s in zip(i.tolist(), j.tolist(), swap.tolist(), strict=True)]
+        ai, aj = ahead[i], ahead[j]
+        for q in np.flatnonzero(~(ai | aj) & (inside_i == inside_j)).tolist():
+            memo = self._winners.get(keys[q])
+            if memo is not None:
+                out[q] = int(memo[0] == ids[i[q]])
+        one = ai ^ aj
+        out[one] = ai[one]
+        out[ai & aj] = -1
+        for q in np.flatnonzero(out >= 0).tolist():
+            self._winners[keys[q]] = (ids[i[q]] if out[q] else ids[j[q]], now)
+        return out
+
+    def _obstructions(self, moving: list[Agent], agents: Sequence[Agent], packed: Stretches
+                      ) -> dict[str, set[str]]:
+        """Per navigating robot standing still, the robots whose footprint stands on its next
+        stretch (for the radius of each): :func:`standing_on` of all of them in one kernel."""
+        still = np.flatnonzero([abs(a.v) <= self.options.still_speed for a in moving])
+        if still.size == 0:
+            return {}
+        row = {a.robot_id: k for k, a in enumerate(moving)}
+        radius = np.array([b.radius for b in agents], dtype=float)
+        on = kernels.obstructions(
+            still, np.array([(b.x, b.y) for b in agents], dtype=float), radius,
+            np.searchsorted(packed.radii, radius), packed.radius, packed.off, packed.points,
+            packed.length, np.array([row.get(b.robot_id, -1) for b in agents], dtype=np.int64),
+            self.options.margin)
+        return {moving[a].robot_id: {agents[b].robot_id for b in np.flatnonzero(on[q])}
+                for q, a in enumerate(still.tolist())}
 
 
 def standing_on(a: Agent, ahead: Callable[[Agent], np.ndarray], agents: Sequence[Agent],
