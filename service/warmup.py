@@ -11,7 +11,8 @@ distance (different kernels check the shortcuts); then a navigation as the contr
 for a few control periods while the sensor reports an obstacle the map does not have, so the
 rollout, costmap, critic and collision-guard kernels are compiled for the argument types of a
 real session; and the clearance lookup of the fleet's traffic rule
-(:class:`~service.core.dwa.costmap.PointClearance`). Numba compiles per argument type, so
+(:class:`~service.core.dwa.costmap.PointClearance`) and its kernels
+(:mod:`~service.core.traffic_kernels`, :func:`traffic`). Numba compiles per argument type, so
 these are the service's own types, not a stand-in. ``tests/test_warmup.py`` checks that a
 full navigation with re-planning and plans on the shipped map compile nothing more after this.
 """
@@ -34,6 +35,7 @@ from service.core import (
 from service.core.dwa import DWAOptions
 from service.core.dwa.costmap import PointClearance
 from service.core.nav.navigator import FusionNavigator
+from service.core.traffic import Agent, TrafficScheduler, find_conflict, hold_distance
 
 START = (1.5, 1.5)
 GOAL = (10.5, 6.5)
@@ -56,6 +58,7 @@ def warm_up() -> None:
             GridPlanner(name, options).plan(grid, START, GOAL, CancelToken(math.inf))
     navigate(grid)
     PointClearance(grid)(np.array([START, GOAL]))
+    traffic(grid)
 
 
 def navigate(grid: GridMap) -> None:
@@ -74,6 +77,20 @@ def navigate(grid: GridMap) -> None:
         theta = state.theta + w * dwa.dt
         state = RobotState(state.x + v * math.cos(theta) * dwa.dt,
                            state.y + v * math.sin(theta) * dwa.dt, theta, v, w, t + dwa.dt)
+
+
+def traffic(grid: GridMap) -> None:
+    """One update of the fleet's traffic rule (every kernel of :mod:`~service.core.traffic`):
+    two robots head-on beside the wall (a narrow passage, through to its end), a third crossing
+    their way, one of them standing; then one conflict and one hold distance of a pair."""
+    up, down = np.array([[7.2, 7.5]]), np.array([[7.2, 0.5]])
+    a = Agent("a", 7.2, 0.5, math.pi / 2, 0.4, 0.2, up, 0.5, 7.0)
+    b = Agent("b", 7.2, 7.5, -math.pi / 2, 0.0, 0.2, down, 0.5, 7.0)
+    c = Agent("c", 10.0, 3.0, math.pi, 0.4, 0.2, np.array([[6.5, 6.0]]), 0.5, 4.0)
+    clearance = PointClearance(grid)
+    TrafficScheduler(clearance).update([a, b, c], 0.0)
+    find_conflict(a, c, clearance)
+    hold_distance(a, c, clearance)
 
 
 if __name__ == "__main__":

@@ -271,7 +271,7 @@ _BLOCK = 16
 def _runs(begin: np.ndarray, count: np.ndarray) -> np.ndarray:
     """The indices ``begin[q]:begin[q] + count[q]`` of every run ``q``, concatenated."""
     total = int(count.sum())
-    return np.arange(total) + np.repeat(begin - np.cumsum(count) + count, count)
+    return np.asarray(np.arange(total) + np.repeat(begin - np.cumsum(count) + count, count))
 
 
 def stretch(agent: Agent, clearance: Clearance, other_radius: float,
@@ -474,7 +474,7 @@ class TrafficScheduler:
     clearance: Clearance
     options: TrafficOptions = TrafficOptions()
     memory: float = 2.0
-    _winners: dict[tuple[str, str], tuple[str, float]] = field(default_factory=dict)
+    _winners: PairMemory = field(default_factory=lambda: PairMemory())
     _deadlocks: DeadlockBreaker = field(init=False)
 
     def __post_init__(self) -> None:
@@ -493,13 +493,13 @@ class TrafficScheduler:
             o = self.options
             packed = stretches(moving, self.clearance, sorted({a.radius for a in agents}), o)
             holds, losers, winners = self._yields(moving, packed, now)
-            for loser, winner in zip(losers, winners, strict=True):
-                waits[ids[loser]].add(ids[winner])
+            for lost, won in zip(losers, winners, strict=True):
+                waits[ids[lost]].add(ids[won])
             for rid, (s_hold, winner, kind) in holds.items():
                 decisions[rid] = Decision(winner, s_hold, kind)
             for rid, found in self._obstructions(moving, agents, packed).items():
                 waits[rid] |= found
-        self._winners = {k: v for k, v in self._winners.items() if now - v[1] <= self.memory}
+        self._winners.expire(now, self.memory)
         self._deadlocks.expire(now)
         self._deadlocks.update(waits, by_id, decisions, now, decisions)
         return decisions
@@ -564,19 +564,18 @@ class TrafficScheduler:
         ni, nj, di, dj = ~inside_i, ~inside_j, remaining[i], remaining[j]
         out = np.where(ni != nj, ni < nj,
                        np.where(di != dj, di > dj, order[i] < order[j])).astype(np.int64)
-        swap = order[i] > order[j]
-        keys = [(ids[b], ids[a]) if s else (ids[a], ids[b])
-                for a, b, s in zip(i.tolist(), j.tolist(), swap.tolist(), strict=True)]
+        memory = self._winners
+        code = memory.numbers(ids)
+        keys = memory.pairs(code[i], code[j])
+        kept = memory.get(keys)
         ai, aj = ahead[i], ahead[j]
-        for q in np.flatnonzero(~(ai | aj) & (inside_i == inside_j)).tolist():
-            memo = self._winners.get(keys[q])
-            if memo is not None:
-                out[q] = int(memo[0] == ids[i[q]])
+        recall = ~(ai | aj) & (inside_i == inside_j) & (kept >= 0)
+        out[recall] = kept[recall] == code[i[recall]]
         one = ai ^ aj
         out[one] = ai[one]
         out[ai & aj] = -1
-        for q in np.flatnonzero(out >= 0).tolist():
-            self._winners[keys[q]] = (ids[i[q]] if out[q] else ids[j[q]], now)
+        decided = out >= 0
+        memory.put(keys[decided], np.where(out == 1, code[i], code[j])[decided], now)
         return out
 
     def _obstructions(self, moving: list[Agent], agents: Sequence[Agent], packed: Stretches
@@ -593,8 +592,51 @@ class TrafficScheduler:
             np.searchsorted(packed.radii, radius), packed.radius, packed.off, packed.points,
             packed.length, np.array([row.get(b.robot_id, -1) for b in agents], dtype=np.int64),
             self.options.margin)
-        return {moving[a].robot_id: {agents[b].robot_id for b in np.flatnonzero(on[q])}
+        return {moving[a].robot_id: {agents[b].robot_id for b in np.flatnonzero(on[q]).tolist()}
                 for q, a in enumerate(still.tolist())}
+
+
+@dataclass
+class PairMemory:
+    """The winner of pairs of robots and when it was decided: robots as numbers (``codes``, one
+    given to each id at first sight), a pair as ``(lower << 32) | higher`` of its numbers;
+    ``keys`` sorted, with their ``winner`` (number) and time ``seen`` [s]."""
+
+    codes: dict[str, int] = field(default_factory=dict)
+    keys: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    winner: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    seen: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def numbers(self, ids: Sequence[str]) -> np.ndarray:
+        """The number of each of ``ids``."""
+        return np.array([self.codes.setdefault(rid, len(self.codes)) for rid in ids],
+                        dtype=np.int64)
+
+    @staticmethod
+    def pairs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """The keys of the pairs of numbers ``a[q], b[q]``."""
+        return np.asarray((np.minimum(a, b) << 32) | np.maximum(a, b))
+
+    def get(self, keys: np.ndarray) -> np.ndarray:
+        """The winner of each pair of ``keys``, -1 for none."""
+        at = np.minimum(np.searchsorted(self.keys, keys), max(len(self.keys) - 1, 0))
+        if len(self.keys) == 0:
+            return np.full(len(keys), -1, dtype=np.int64)
+        return np.where(self.keys[at] == keys, self.winner[at], -1)
+
+    def put(self, keys: np.ndarray, winners: np.ndarray, now: float) -> None:
+        """Remember the ``winners`` of the pairs of ``keys`` (distinct) at ``now``."""
+        old = ~np.isin(self.keys, keys)
+        all_keys = np.concatenate([self.keys[old], keys])
+        order = np.argsort(all_keys, kind="stable")
+        self.keys = all_keys[order]
+        self.winner = np.concatenate([self.winner[old], winners])[order]
+        self.seen = np.concatenate([self.seen[old], np.full(len(keys), now)])[order]
+
+    def expire(self, now: float, memory: float) -> None:
+        """Forget the pairs decided more than ``memory`` [s] before ``now``."""
+        keep = now - self.seen <= memory
+        self.keys, self.winner, self.seen = self.keys[keep], self.winner[keep], self.seen[keep]
 
 
 def standing_on(a: Agent, ahead: Callable[[Agent], np.ndarray], agents: Sequence[Agent],

@@ -291,17 +291,29 @@ def hold(points: np.ndarray, s: np.ndarray, route: np.ndarray, gap: float) -> fl
             near[m] = k
             m += 1
     if m == 0:
-        return s[-1]
+        return float(s[-1])
     for k in range(m):
         if math.hypot(route[near[k], 0] - points[0, 0], route[near[k], 1] - points[0, 1]) < gap:
             return 0.0
-    for i in range(points.shape[0]):
-        x, y = points[i, 0], points[i, 1]
+    reach = gap + _PRUNE
+    here = np.empty(m, dtype=np.int64)
+    for c0 in range(0, points.shape[0], CHUNK):  # CHUNK samples at a time, in order
+        c1 = min(c0 + CHUNK, points.shape[0])
+        x_lo, y_lo = points[c0:c1, 0].min() - reach, points[c0:c1, 1].min() - reach
+        x_hi, y_hi = points[c0:c1, 0].max() + reach, points[c0:c1, 1].max() + reach
+        h = 0  # the route's points near these samples
         for k in range(m):
-            dx, dy = x - route[near[k], 0], y - route[near[k], 1]
-            if math.sqrt(dx * dx + dy * dy) < gap:
-                return s[i]
-    return s[-1]
+            x, y = route[near[k], 0], route[near[k], 1]
+            if x_lo <= x <= x_hi and y_lo <= y <= y_hi:
+                here[h] = near[k]
+                h += 1
+        for i in range(c0, c1):
+            x, y = points[i, 0], points[i, 1]
+            for k in range(h):
+                dx, dy = x - route[here[k], 0], y - route[here[k], 1]
+                if math.sqrt(dx * dx + dy * dy) < gap:
+                    return float(s[i])
+    return float(s[-1])
 
 
 @njit(cache=True)
