@@ -38,6 +38,9 @@ schedules is out of scope):
   robot coming out has room to pass it there), or ``crossing_standoff`` before its footprint
   would touch the winner's *whole* remaining route (so that it never waits where the winner
   is going to pass later; a robot already on it holds where it stands).
+* **Cost.** One update computes every stretch in one batch, the conflicts of all candidate
+  pairs (bounding boxes that come close) and the hold distances in one numba call each
+  (:mod:`.traffic_kernels`), so that 200 robots on one map take a few milliseconds.
 * **Deadlock.** Robot ``a`` waits for ``b`` when it stands still (below ``still_speed``) and
   yields to ``b`` or has ``b``'s footprint on its stretch (a robot standing in its way,
   navigating or not). Waiting continuously for longer than ``deadlock_timeout`` is a deadlock
@@ -211,19 +214,21 @@ def stretches(agents: Sequence[Agent], clearance: Clearance, radii: Sequence[flo
     resampling is one kernel call; ``clearance`` is asked once for the samples within every
     robot's lookahead and once for the rest of those that end in a passage."""
     n = len(agents)
-    paths = [np.asarray(a.path, dtype=float).reshape(-1, 2) for a in agents]
+    paths = [np.asarray(a.path, dtype=float) for a in agents]
     path_off = np.zeros(n + 1, dtype=np.int64)
     path_off[1:] = np.cumsum([len(p) for p in paths])
+    path = np.concatenate(paths).reshape(-1, 2) if paths else np.zeros((0, 2))
     start = np.array([(a.x, a.y) for a in agents], dtype=float).reshape(-1, 2)
     speed = np.maximum(np.array([a.speed for a in agents], dtype=float), 1e-3)
     reach = options.lookahead * speed
     points, s, tangent, off, route, end = kernels.resample(
-        start, np.concatenate(paths) if paths else np.zeros((0, 2)), path_off,
+        start, path, path_off,
         reach + options.max_passage, options.max_passage, options.spacing, reach)
     size = np.diff(off)
     owner = np.repeat(np.arange(n), size)
-    goal = np.array([p[-1] if len(p) else start[i] for i, p in enumerate(paths)],
-                    dtype=float).reshape(-1, 2)
+    ahead = path_off[1:] > path_off[:-1]  # the goal: the path's last point, else the start
+    goal = start.copy()
+    goal[ahead] = path[path_off[1:][ahead] - 1]
     radius = np.array([a.radius for a in agents], dtype=float)
     radii_arr = np.unique(np.asarray(radii, dtype=float))
     narrow = np.zeros((len(radii_arr), len(s)), dtype=bool)
