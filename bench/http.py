@@ -19,6 +19,15 @@ same plans in process.
    timeout or failed connection, and stored-map plans per second at least 50 % of the bare
    route's. Skipped with a message when ``hey`` is missing.
 
+   Then the server's CPU time per answer on one connection (user + system time of the server
+   process over ``CPU_REQUESTS`` requests; unlike a rate it does not depend on what else the
+   machine runs) for the small-map plan, ``/healthz`` and the bare app's two routes, and the
+   planner's CPU per plan of the same request in process: the plan request splits into the
+   planner's part and the rest, and the CPU-bound share (bare route's CPU / the plan's) shows
+   what the throughput target asks of the rest. On this 2-core machine the planner alone costs
+   more than the bare route's whole request, so the share stays below 50 % even with the rest
+   as cheap as the bare route (the last figure of that block).
+
    The reading of the p99 target: the p99 of the *accepted* (2xx) answers, with the 429s
    counted apart and their share printed next to it. A 429 is the service's answer to excess
    load, sent before the body is read (:class:`service.api.limits.AdmissionMiddleware`), so it
@@ -57,7 +66,7 @@ from bench.planners import corner_endpoints, random_map
 from bench.targets import Targets
 from client.http import PlannerClient, occupancy_of
 from link.config import free_tcp_port
-from schemas.planning import PlanOptions
+from schemas.planning import PlanOptions, PlanRequest
 from service import convert
 from service.core import GridMap, load_map
 from service.core import plan as core_plan
@@ -145,11 +154,12 @@ def _overhead(url: str, pid: int, grid: GridMap,
             "stdlib http.client, bytes": [functools.partial(conn.post, "/v1/plan", body)
                                           for body in bodies],
         }
-        for calls in ways.values():  # warm (EDT, caches, connections)
-            for call in calls:
-                call()
         times, cpu = {}, {}
         for name, calls in ways.items():
+            # warm (EDT, caches, connections) just before: an idle keep-alive connection
+            # would be closed by the server while the other ways run
+            for call in calls:
+                call()
             c0, s0 = time.process_time(), processes.cpu_seconds(pid)
             times[name] = [t for call in calls for t in _timed(call, OVERHEAD_ROUNDS)]
             cpu[name] = (time.process_time() - c0 if name == "in process"
@@ -281,8 +291,9 @@ def _uploads(url: str, targets: Targets) -> list[tuple[str, str, str, str]]:
 
 # -------------------------------------------------------- 4. a compiled load generator
 @contextmanager
-def _bare_server() -> Iterator[str]:
-    """:mod:`bench.bare_app` in its own process on the server's core; yields its URL."""
+def _bare_server() -> Iterator[tuple[str, int]]:
+    """:mod:`bench.bare_app` in its own process on the server's core; yields its URL and
+    process id."""
     port = free_tcp_port()
     proc = subprocess.Popen(loadgen.pinned([sys.executable, "-m", "bench.bare_app", str(port)],
                                            loadgen.SERVER_CORE))
@@ -290,7 +301,7 @@ def _bare_server() -> Iterator[str]:
     try:
         processes.await_up(proc, lambda: httpx.get(f"{url}/healthz", timeout=2).status_code == 200,
                            "the bare FastAPI app did not start", timeout=60)
-        yield url
+        yield url, proc.pid
     finally:
         proc.terminate()
         proc.wait(timeout=30)
@@ -303,11 +314,50 @@ def _plan_body(map_id: str, start: tuple[float, float], goal: tuple[float, float
                        "options": {"robot_radius": 0, "safety_margin": 0}}).encode()
 
 
+SMALL_LABEL = f"POST /v1/plan {SMALL_MAP.stem} (stored)"
+CPU_REQUESTS = 1000
+"""Requests of each one-connection run measuring the server's CPU time per answer."""
+
+
+def _small_endpoints() -> tuple[tuple[float, float], tuple[float, float]]:
+    """World start and goal [m] of the longest den312d scenario (cell centres)."""
+    small = read_scen(f"{SMALL_MAP}.scen")[-1]
+    return (tuple(c + 0.5 for c in small.start_cell),  # type: ignore[return-value]
+            tuple(c + 0.5 for c in small.goal_cell))
+
+
+def _cpu_per_answer(pid: int, url: str, method: str = "GET", body: bytes | None = None) -> float:
+    """[ms] CPU time of server ``pid`` per answer over ``CPU_REQUESTS`` requests on one
+    connection (user + system time of all its threads: independent of the machine's load,
+    unlike a rate)."""
+    before = processes.cpu_seconds(pid)
+    run = loadgen.run(url, 1, CPU_REQUESTS, method=method, body=body)
+    return (processes.cpu_seconds(pid) - before) / max(run.answered, 1) * 1e3
+
+
+def _planner_cpu_ms() -> float:
+    """[ms] CPU time per plan of the small route's request (point robot, the request's default
+    planner and options) in process: the part of a plan request that is the planner's."""
+    grid = load_map(SMALL_MAP)
+    start, goal = _small_endpoints()
+    request = PlanRequest.model_validate_json(_plan_body("x", start, goal))
+    options = convert.planner_options(request.options)
+
+    def one() -> None:
+        core_plan(grid, start, goal, planner=request.planner, **options)
+
+    for _ in range(50):
+        one()
+    c0 = time.process_time()
+    for _ in range(CPU_REQUESTS):
+        one()
+    return (time.process_time() - c0) / CPU_REQUESTS * 1e3
+
+
 def _generator_routes(url: str) -> dict[str, tuple[str, str, bytes | None]]:
     """Label -> (URL, method, body) of the service's routes under the generator: plans on a
     stored small map (the longest den312d scenario) and on a stored 1000x1000 random map
     (30 % blocked, corner to corner), the robot list and the liveness probe."""
-    small = read_scen(f"{SMALL_MAP}.scen")[-1]
     blocked = random_map(BIG_SIDE, BIG_SEED)
     start, goal = corner_endpoints(blocked)
     with PlannerClient(url, timeout=120) as client:
@@ -315,10 +365,7 @@ def _generator_routes(url: str) -> dict[str, tuple[str, str, bytes | None]]:
         big_id = client.upload_map(GridMap(np.where(blocked, 100, 0).astype(np.int8))).id
     centre = 0.5
     return {
-        f"POST /v1/plan {SMALL_MAP.stem} (stored)": (
-            f"{url}/v1/plan", "POST",
-            _plan_body(small_id, tuple(c + centre for c in small.start_cell),
-                       tuple(c + centre for c in small.goal_cell))),
+        SMALL_LABEL: (f"{url}/v1/plan", "POST", _plan_body(small_id, *_small_endpoints())),
         f"POST /v1/plan random {BIG_SIDE}x{BIG_SIDE} (stored)": (
             f"{url}/v1/plan", "POST", _plan_body(big_id, (start[0] + centre, start[1] + centre),
                                                  (goal[0] + centre, goal[1] + centre))),
@@ -333,17 +380,23 @@ def _generator(targets: Targets) -> None:
         print(f"\n{loadgen.MISSING}")
         return
     results: dict[str, list[loadgen.LoadRun]] = {}
+    cpu: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as data_dir, \
-            _server(data_dir, pin=True) as (url, _):
+            _server(data_dir, pin=True) as (url, pid):
         for label, (target_url, method, body) in _generator_routes(url).items():
             results[label] = loadgen.sweep(target_url, GEN_CONNECTIONS, GEN_SECONDS,
                                            method=method, body=body)
-    with _bare_server() as bare:
+            if label in (SMALL_LABEL, "GET /healthz"):
+                cpu[label] = _cpu_per_answer(pid, target_url, method, body)
+    with _bare_server() as (bare, pid):
         body = _plan_body("bare", (1.5, 1.5), (60.5, 40.5))
-        results["bare FastAPI POST /v1/plan"] = loadgen.sweep(
-            f"{bare}/v1/plan", GEN_CONNECTIONS, GEN_SECONDS, method="POST", body=body)
-        results["bare FastAPI GET /healthz"] = loadgen.sweep(f"{bare}/healthz", GEN_CONNECTIONS,
-                                                             GEN_SECONDS)
+        for label, path, method, route_body in (
+                ("bare FastAPI POST /v1/plan", "/v1/plan", "POST", body),
+                ("bare FastAPI GET /healthz", "/healthz", "GET", None)):
+            results[label] = loadgen.sweep(f"{bare}{path}", GEN_CONNECTIONS, GEN_SECONDS,
+                                           method=method, body=route_body)
+            cpu[label] = _cpu_per_answer(pid, f"{bare}{path}", method, route_body)
+    cpu["planner in process"] = _planner_cpu_ms()
     pin = (f"server on core {loadgen.SERVER_CORE}, {loadgen.GENERATOR} on core "
            f"{loadgen.GENERATOR_CORE} (taskset)" if loadgen.can_pin()
            else "server and generator share the machine's only core")
@@ -377,11 +430,28 @@ def _generator(targets: Targets) -> None:
                  for r in runs)
     targets.check("service routes, every connection count: 5xx (or other non-2xx, non-429) "
                   "answers, timeouts and failed connections", errors, "<=", 0)
-    small = max(r.accepted_rate for r in results[f"POST /v1/plan {SMALL_MAP.stem} (stored)"])
+    _print_cpu(cpu)
+    small = max(r.accepted_rate for r in results[SMALL_LABEL])
     bare_rate = max(r.accepted_rate for r in results["bare FastAPI POST /v1/plan"])
     targets.check(f"stored-map plan throughput / bare FastAPI route's, best connection count "
                   f"({small:.0f} / {bare_rate:.0f} per s)", 100 * small / bare_rate, ">=",
                   THROUGHPUT_SHARE_TARGET, "%")
+
+
+def _print_cpu(cpu: dict[str, float]) -> None:
+    """The server's CPU per answer (one connection): the load-independent reading of the
+    throughput share, split into the planner's part and the rest of the request."""
+    plan_ms, planner_ms = cpu[SMALL_LABEL], cpu["planner in process"]
+    bare_ms = cpu["bare FastAPI POST /v1/plan"]
+    print(f"\nServer CPU per answer, 1 connection, {CPU_REQUESTS} requests (user + system time "
+          "of the server process; load-independent):")
+    for label, ms in cpu.items():
+        print(f"  {label:<42} {ms:6.3f} ms")
+    print(f"  {SMALL_LABEL}: planner {planner_ms:.3f} ms + the rest of the request (HTTP, "
+          f"middleware, auth, validation, store check, worker hop, JSON) "
+          f"{plan_ms - planner_ms:.3f} ms; CPU-bound throughput share {100 * bare_ms / plan_ms:.0f}"
+          f" % of the bare route's; with the rest as cheap as the bare route's whole request: "
+          f"{100 * bare_ms / (bare_ms + planner_ms):.0f} %")
 
 
 def _print(rows: list[tuple[str, str, str, str]]) -> None:
