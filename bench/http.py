@@ -19,14 +19,15 @@ same plans in process.
    timeout or failed connection, and stored-map plans per second at least 50 % of the bare
    route's. Skipped with a message when ``hey`` is missing.
 
-   Then the server's CPU time per answer on one connection (user + system time of the server
-   process over ``CPU_REQUESTS`` requests; unlike a rate it does not depend on what else the
-   machine runs) for the small-map plan, ``/healthz`` and the bare app's two routes, and the
-   planner's CPU per plan of the same request in process: the plan request splits into the
-   planner's part and the rest, and the CPU-bound share (bare route's CPU / the plan's) shows
-   what the throughput target asks of the rest. On this 2-core machine the planner alone costs
-   more than the bare route's whole request, so the share stays below 50 % even with the rest
-   as cheap as the bare route (the last figure of that block).
+   Then the server's CPU time per answer on one connection, split into its event-loop thread
+   (HTTP, middleware, FastAPI, validation, JSON) and its other threads (the planning workers:
+   store check and planner), for the small-map plan, ``/healthz`` and the bare app's two
+   routes: per answer rather than per second, so far less load-dependent than a rate. The
+   CPU-bound share (the bare route's CPU / the plan's) is what the throughput target measures
+   on a saturated core, and the bare route's CPU / (its CPU + the workers') is the most that
+   share could be with the event-loop part of a plan as cheap as the bare route's whole
+   request: on this machine the planner on den312d alone costs about the bare route's whole
+   request, which bounds the share near 50 % whatever the HTTP layer does.
 
    The reading of the p99 target: the p99 of the *accepted* (2xx) answers, with the 429s
    counted apart and their share printed next to it. A 429 is the service's answer to excess
@@ -66,7 +67,7 @@ from bench.planners import corner_endpoints, random_map
 from bench.targets import Targets
 from client.http import PlannerClient, occupancy_of
 from link.config import free_tcp_port
-from schemas.planning import PlanOptions, PlanRequest
+from schemas.planning import PlanOptions
 from service import convert
 from service.core import GridMap, load_map
 from service.core import plan as core_plan
@@ -326,32 +327,29 @@ def _small_endpoints() -> tuple[tuple[float, float], tuple[float, float]]:
             tuple(c + 0.5 for c in small.goal_cell))
 
 
-def _cpu_per_answer(pid: int, url: str, method: str = "GET", body: bytes | None = None) -> float:
-    """[ms] CPU time of server ``pid`` per answer over ``CPU_REQUESTS`` requests on one
-    connection (user + system time of all its threads: independent of the machine's load,
-    unlike a rate)."""
-    before = processes.cpu_seconds(pid)
+def _thread_cpu(pid: int) -> dict[int, float]:
+    """User + system CPU time [s] of each thread of process ``pid`` (Linux ``/proc``)."""
+    out = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+        out[int(task.name)] = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    return out
+
+
+def _cpu_per_answer(pid: int, url: str, method: str = "GET",
+                    body: bytes | None = None) -> tuple[float, float]:
+    """[ms] CPU time per answer of server ``pid``'s event-loop thread (uvicorn runs it in the
+    main thread: HTTP, middleware, FastAPI, validation, JSON) and of its other threads (the
+    planning workers: store check and planner) over ``CPU_REQUESTS`` requests on one
+    connection. Per answer rather than per second, so it depends on the machine's load far
+    less than a rate does (though a contended core still slows every instruction)."""
+    before = _thread_cpu(pid)
     run = loadgen.run(url, 1, CPU_REQUESTS, method=method, body=body)
-    return (processes.cpu_seconds(pid) - before) / max(run.answered, 1) * 1e3
-
-
-def _planner_cpu_ms() -> float:
-    """[ms] CPU time per plan of the small route's request (point robot, the request's default
-    planner and options) in process: the part of a plan request that is the planner's."""
-    grid = load_map(SMALL_MAP)
-    start, goal = _small_endpoints()
-    request = PlanRequest.model_validate_json(_plan_body("x", start, goal))
-    options = convert.planner_options(request.options)
-
-    def one() -> None:
-        core_plan(grid, start, goal, planner=request.planner, **options)
-
-    for _ in range(50):
-        one()
-    c0 = time.process_time()
-    for _ in range(CPU_REQUESTS):
-        one()
-    return (time.process_time() - c0) / CPU_REQUESTS * 1e3
+    after = _thread_cpu(pid)
+    spent = {tid: t - before.get(tid, 0.0) for tid, t in after.items()}
+    loop = spent.pop(pid, 0.0)
+    answers = max(run.answered, 1)
+    return loop / answers * 1e3, sum(spent.values()) / answers * 1e3
 
 
 def _generator_routes(url: str) -> dict[str, tuple[str, str, bytes | None]]:
@@ -380,7 +378,7 @@ def _generator(targets: Targets) -> None:
         print(f"\n{loadgen.MISSING}")
         return
     results: dict[str, list[loadgen.LoadRun]] = {}
-    cpu: dict[str, float] = {}
+    cpu: dict[str, tuple[float, float]] = {}
     with tempfile.TemporaryDirectory() as data_dir, \
             _server(data_dir, pin=True) as (url, pid):
         for label, (target_url, method, body) in _generator_routes(url).items():
@@ -396,7 +394,6 @@ def _generator(targets: Targets) -> None:
             results[label] = loadgen.sweep(f"{bare}{path}", GEN_CONNECTIONS, GEN_SECONDS,
                                            method=method, body=route_body)
             cpu[label] = _cpu_per_answer(pid, f"{bare}{path}", method, route_body)
-    cpu["planner in process"] = _planner_cpu_ms()
     pin = (f"server on core {loadgen.SERVER_CORE}, {loadgen.GENERATOR} on core "
            f"{loadgen.GENERATOR_CORE} (taskset)" if loadgen.can_pin()
            else "server and generator share the machine's only core")
@@ -438,20 +435,20 @@ def _generator(targets: Targets) -> None:
                   THROUGHPUT_SHARE_TARGET, "%")
 
 
-def _print_cpu(cpu: dict[str, float]) -> None:
-    """The server's CPU per answer (one connection): the load-independent reading of the
-    throughput share, split into the planner's part and the rest of the request."""
-    plan_ms, planner_ms = cpu[SMALL_LABEL], cpu["planner in process"]
-    bare_ms = cpu["bare FastAPI POST /v1/plan"]
+def _print_cpu(cpu: dict[str, tuple[float, float]]) -> None:
+    """The servers' CPU per answer on one connection, split by thread: the load-independent
+    reading of the throughput share."""
     print(f"\nServer CPU per answer, 1 connection, {CPU_REQUESTS} requests (user + system time "
-          "of the server process; load-independent):")
-    for label, ms in cpu.items():
-        print(f"  {label:<42} {ms:6.3f} ms")
-    print(f"  {SMALL_LABEL}: planner {planner_ms:.3f} ms + the rest of the request (HTTP, "
-          f"middleware, auth, validation, store check, worker hop, JSON) "
-          f"{plan_ms - planner_ms:.3f} ms; CPU-bound throughput share {100 * bare_ms / plan_ms:.0f}"
-          f" % of the bare route's; with the rest as cheap as the bare route's whole request: "
-          f"{100 * bare_ms / (bare_ms + planner_ms):.0f} %")
+          "of the server's threads; per answer, so far less load-dependent than a rate):")
+    print(f"  {'route':<42} {'total ms':>8} {'loop ms':>8} {'workers ms':>10}")
+    for label, (loop, workers) in cpu.items():
+        print(f"  {label:<42} {loop + workers:8.3f} {loop:8.3f} {workers:10.3f}")
+    loop, workers = cpu[SMALL_LABEL]
+    bare = sum(cpu["bare FastAPI POST /v1/plan"])
+    print(f"  {SMALL_LABEL}: CPU-bound throughput share {100 * bare / (loop + workers):.0f} % of "
+          f"the bare route's; with its event-loop part as cheap as the bare route's whole "
+          f"request, at most {100 * bare / (bare + workers):.0f} % (the workers' "
+          f"{workers:.3f} ms: store check and planner)")
 
 
 def _print(rows: list[tuple[str, str, str, str]]) -> None:
