@@ -4,9 +4,10 @@ exposes ``register(subparsers)``; heavy imports happen inside the handlers, not 
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, cast
 
 SUBCOMMANDS = ("plan", "simulate", "serve", "sim", "replay", "router", "certs", "token")
@@ -37,6 +38,28 @@ def show_defaults(parser: argparse.ArgumentParser) -> None:
         if isinstance(action, argparse._SubParsersAction):
             for command in action.choices.values():
                 show_defaults(command)
+
+
+Handler = Callable[[argparse.Namespace], int]
+
+
+def one_line_errors(command: str) -> Callable[[Handler], Handler]:
+    """Decorate the handler of ``fusionnav COMMAND``: a ``ValueError`` it raises (bad input, an
+    option's value; also an ``InputError``, which names its ``field``) becomes one line on stderr,
+    ``fusionnav COMMAND: [field: ]message``, and exit status 2, not a traceback."""
+
+    def decorate(handler: Handler) -> Handler:
+        @functools.wraps(handler)
+        def run(args: argparse.Namespace) -> int:
+            try:
+                return handler(args)
+            except ValueError as exc:
+                field = getattr(exc, "field", None)
+                print(f"fusionnav {command}: {f'{field}: ' if field else ''}{exc}",
+                      file=sys.stderr)
+                return 2
+        return run
+    return decorate
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -12,8 +12,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from .router import add_zenoh_arguments, shutdown_event, zenoh_settings
-from .sim import DEFAULT_CONNECT
+from . import one_line_errors
+from .router import DEFAULT_CONNECT, add_zenoh_arguments, shutdown_event, zenoh_settings
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -37,23 +37,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run)
 
 
+@one_line_errors("replay")
 def run(args: argparse.Namespace) -> int:
-    from dataclasses import replace
-
     from link.config import open_session
     from service.ros2.replay import ReplayOptions, replay
 
-    try:
-        options = ReplayOptions(rate=args.rate, restamp=not args.no_restamp,
-                                namespace=args.namespace,
-                                topics=tuple(t for t in args.topics.split(",") if t))
-        bag = args.bag.parent if args.bag.is_file() else args.bag
-        if not (bag / "metadata.yaml").is_file():
-            raise ValueError(f"{args.bag} is not a rosbag2 recording (no metadata.yaml)")
-        session = open_session(replace(zenoh_settings(args, "peer"), timestamping=True))
-    except ValueError as exc:
-        print(f"fusionnav replay: {exc}", file=sys.stderr)
-        return 2
+    options = ReplayOptions(rate=args.rate, restamp=not args.no_restamp, namespace=args.namespace,
+                            topics=tuple(t for t in args.topics.split(",") if t))
+    bag = args.bag.parent if args.bag.is_file() else args.bag
+    if not (bag / "metadata.yaml").is_file():
+        raise ValueError(f"{args.bag} is not a rosbag2 recording (no metadata.yaml)")
+    session = open_session(zenoh_settings(args, "peer", timestamping=True))
     stop = shutdown_event()
     with session:
         try:

@@ -2,21 +2,24 @@
 
 The Python wheel ships no ``zenohd``; a session opened in router mode routes between the client
 and peer sessions connected to it. Runs until SIGINT or SIGTERM. Also home of the Zenoh options
-shared by ``fusionnav router`` and ``fusionnav sim``.
+shared by ``fusionnav router``, ``fusionnav sim`` and ``fusionnav replay``.
 """
 
 from __future__ import annotations
 
 import argparse
 import signal
-import sys
 import threading
 from typing import TYPE_CHECKING
+
+from . import one_line_errors
 
 if TYPE_CHECKING:
     from link.config import Mode, ZenohSettings
 
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
+DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
+"""Where the robot-side commands (``fusionnav sim``, ``fusionnav replay``) find the service."""
 
 
 def add_zenoh_arguments(parser: argparse.ArgumentParser, *, listen: str, connect: str) -> None:
@@ -36,15 +39,17 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser, *, listen: str, connect
                              "default: none)")
 
 
-def zenoh_settings(args: argparse.Namespace, mode: Mode) -> ZenohSettings:
-    """The ``ZenohSettings`` of the options added by :func:`add_zenoh_arguments`."""
+def zenoh_settings(args: argparse.Namespace, mode: Mode, *,
+                   timestamping: bool = False) -> ZenohSettings:
+    """The ``ZenohSettings`` of the options added by :func:`add_zenoh_arguments`
+    (``timestamping``: the session stamps what it puts)."""
     from link.config import ZenohSettings, endpoints_or_default
 
     file = args.zenoh_config
     return ZenohSettings(mode=mode,
                          listen=endpoints_or_default(args.listen, args.default_listen, file),
                          connect=endpoints_or_default(args.connect, args.default_connect, file),
-                         multicast=args.multicast, config_file=file)
+                         multicast=args.multicast, config_file=file, timestamping=timestamping)
 
 
 def shutdown_event() -> threading.Event:
@@ -64,16 +69,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run)
 
 
+@one_line_errors("router")
 def run(args: argparse.Namespace) -> int:
     from link.config import build_config, endpoints_of, open_session
 
     stop = shutdown_event()
-    try:
-        settings = zenoh_settings(args, "router")
-        session = open_session(settings)
-    except ValueError as exc:
-        print(f"fusionnav router: {exc}", file=sys.stderr)
-        return 2
+    settings = zenoh_settings(args, "router")
+    session = open_session(settings)
     endpoints = endpoints_of(build_config(settings), "listen", "router")
     with session:
         print(f"fusionnav router {session.zid()} listening on {', '.join(endpoints)}",

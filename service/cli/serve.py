@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from service.settings import Settings
@@ -25,51 +27,63 @@ cut off; then the lifespan ends: every driven robot gets its zero command and fi
 the process exits (within 2 s of the signal, well inside ``docker stop``'s 10 s)."""
 
 
+@dataclass(frozen=True)
+class _Option:
+    """A ``serve`` option that overrides the :class:`~service.settings.Settings` field ``setting``;
+    its help names that field's environment variable and the ``default`` used when neither is
+    given; ``kwargs`` go to ``add_argument`` as they are."""
+
+    flag: str
+    setting: str
+    help: str
+    default: str
+    kwargs: Mapping[str, Any] = field(default_factory=dict)
+
+
+_OPTIONS = (
+    _Option("--host", "host", "listen address", "127.0.0.1"),
+    _Option("--port", "port", "listen port", "8080", {"type": int}),
+    _Option("--data-dir", "data_dir", "map store directory", "./data", {"type": Path}),
+    _Option("--store", "store", "store backend", "sqlite",
+            {"choices": ("sqlite", "memory", "postgres")}),
+    _Option("--database-url", "database_url", "PostgreSQL URL of --store postgres", "none",
+            {"metavar": "URL"}),
+    _Option("--replica-id", "replica_id", "this replica's id", "svc-<random>", {"metavar": "ID"}),
+    _Option("--workers", "workers", "planning worker threads", "2", {"type": int}),
+    _Option("--control-workers", "control_workers",
+            "control worker processes that split the robots; 0: this process drives them",
+            "0; README, 'Sizing'", {"type": int, "metavar": "N"}),
+    _Option("--log-level", "log_level", "log level", "info",
+            {"choices": ("critical", "error", "warning", "info", "debug", "trace")}),
+    _Option("--limit-concurrency", "http_limit_concurrency",
+            "open HTTP connections at most, 503 beyond", "1000", {"type": int, "metavar": "N"}),
+    _Option("--timeout-keep-alive", "http_keep_alive_timeout",
+            "close idle keep-alive connections after S seconds", "5",
+            {"type": float, "metavar": "S"}),
+    _Option("--request-timeout", "http_request_timeout",
+            "close a connection whose request headers take longer than S seconds or whose body "
+            "pauses longer", "10", {"type": float, "metavar": "S"}),
+    _Option("--zenoh-mode", "zenoh_mode", "Zenoh session mode", "peer",
+            {"choices": ("peer", "client", "router")}),
+    _Option("--zenoh-listen", "zenoh_listen", "comma-separated Zenoh endpoints to listen on",
+            "tcp/127.0.0.1:7447", {"metavar": "EPS"}),
+    _Option("--zenoh-connect", "zenoh_connect", "comma-separated Zenoh endpoints to connect to",
+            "none", {"metavar": "EPS"}),
+    _Option("--zenoh-multicast", "zenoh_multicast", "Zenoh multicast scouting", "off",
+            {"action": argparse.BooleanOptionalAction, "default": None}),
+)
+"""Every option of ``fusionnav serve``, in the order of its help."""
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
         "serve", help="run the HTTP planning service",
         description="Run the HTTP planning service with uvicorn. Every option falls back to its "
                     "FUSIONNAV_* environment variable, then to its default.")
-    parser.add_argument("--host", help="listen address (FUSIONNAV_HOST, default 127.0.0.1)")
-    parser.add_argument("--port", type=int, help="listen port (FUSIONNAV_PORT, default 8080)")
-    parser.add_argument("--data-dir", type=Path,
-                        help="map store directory (FUSIONNAV_DATA_DIR, default ./data)")
-    parser.add_argument("--store", choices=("sqlite", "memory", "postgres"),
-                        help="store backend (FUSIONNAV_STORE, default sqlite)")
-    parser.add_argument("--database-url", metavar="URL",
-                        help="PostgreSQL URL of --store postgres (FUSIONNAV_DATABASE_URL, "
-                             "default none)")
-    parser.add_argument("--replica-id", metavar="ID",
-                        help="this replica's id (FUSIONNAV_REPLICA_ID, default svc-<random>)")
-    parser.add_argument("--workers", type=int,
-                        help="planning worker threads (FUSIONNAV_WORKERS, default 2)")
-    parser.add_argument("--control-workers", type=int, metavar="N",
-                        help="control worker processes that split the robots; 0: this process "
-                             "drives them (FUSIONNAV_CONTROL_WORKERS, default 0; README, "
-                             "'Sizing')")
-    parser.add_argument("--log-level",
-                        choices=("critical", "error", "warning", "info", "debug", "trace"),
-                        help="log level (FUSIONNAV_LOG_LEVEL, default info)")
-    parser.add_argument("--limit-concurrency", type=int, metavar="N",
-                        help="open HTTP connections at most, 503 beyond "
-                             "(FUSIONNAV_HTTP_LIMIT_CONCURRENCY, default 1000)")
-    parser.add_argument("--timeout-keep-alive", type=float, metavar="S",
-                        help="close idle keep-alive connections after S seconds "
-                             "(FUSIONNAV_HTTP_KEEP_ALIVE_TIMEOUT, default 5)")
-    parser.add_argument("--request-timeout", type=float, metavar="S",
-                        help="close a connection whose request headers take longer than S "
-                             "seconds or whose body pauses longer (FUSIONNAV_HTTP_REQUEST_TIMEOUT, "
-                             "default 10)")
-    parser.add_argument("--zenoh-mode", choices=("peer", "client", "router"),
-                        help="Zenoh session mode (FUSIONNAV_ZENOH_MODE, default peer)")
-    parser.add_argument("--zenoh-listen", metavar="EPS",
-                        help="comma-separated Zenoh endpoints to listen on "
-                             "(FUSIONNAV_ZENOH_LISTEN, default tcp/127.0.0.1:7447)")
-    parser.add_argument("--zenoh-connect", metavar="EPS",
-                        help="comma-separated Zenoh endpoints to connect to "
-                             "(FUSIONNAV_ZENOH_CONNECT, default none)")
-    parser.add_argument("--zenoh-multicast", action=argparse.BooleanOptionalAction, default=None,
-                        help="Zenoh multicast scouting (FUSIONNAV_ZENOH_MULTICAST, default off)")
+    for option in _OPTIONS:
+        parser.add_argument(option.flag, dest=option.setting, **option.kwargs,
+                            help=f"{option.help} (FUSIONNAV_{option.setting.upper()}, "
+                                 f"default {option.default})")
     parser.set_defaults(handler=run)
 
 
@@ -112,17 +126,8 @@ def run(args: argparse.Namespace) -> int:
     from service.api.control import create_robot_app
     from service.settings import Settings
 
-    overrides = {key: value for key, value in (
-        ("host", args.host), ("port", args.port), ("data_dir", args.data_dir),
-        ("store", args.store), ("workers", args.workers), ("log_level", args.log_level),
-        ("zenoh_mode", args.zenoh_mode), ("zenoh_listen", args.zenoh_listen),
-        ("zenoh_connect", args.zenoh_connect), ("zenoh_multicast", args.zenoh_multicast),
-        ("database_url", args.database_url), ("replica_id", args.replica_id),
-        ("control_workers", args.control_workers),
-        ("http_limit_concurrency", args.limit_concurrency),
-        ("http_keep_alive_timeout", args.timeout_keep_alive),
-        ("http_request_timeout", args.request_timeout),
-    ) if value is not None}
+    overrides = {option.setting: getattr(args, option.setting) for option in _OPTIONS
+                 if getattr(args, option.setting) is not None}
     try:
         settings = Settings(**overrides)
     except ValidationError as exc:

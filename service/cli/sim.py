@@ -19,14 +19,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
+from . import one_line_errors
 from .plan import point
-from .router import add_zenoh_arguments, shutdown_event, zenoh_settings
+from .router import DEFAULT_CONNECT, add_zenoh_arguments, shutdown_event, zenoh_settings
 from .simulate import add_dropout_argument, dropouts, load_obstacles, pose
-
-DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -93,16 +91,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run)
 
 
+@one_line_errors("sim")  # also the InputError of load_obstacles, naming its field
 def run(args: argparse.Namespace) -> int:
-    try:
-        return _run(args)
-    except ValueError as exc:  # also the InputError of load_obstacles, naming its field
-        field = getattr(exc, "field", None)
-        print(f"fusionnav sim: {f'{field}: ' if field else ''}{exc}", file=sys.stderr)
-        return 2
-
-
-def _run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from client.robot_link import RobotLink
@@ -138,8 +128,7 @@ def _run(args: argparse.Namespace) -> int:
         sensor_dropouts = dropouts(args.sensor_dropout)
         sim = DiffDriveSim(grid, args.start, obstacles, sim_options)
         sensor = RangeSensor(SensorOptions(max_range=args.sensor_range))
-        zs = replace(zenoh_settings(args, args.mode), timestamping=args.ros2)
-        session = open_session(zs)
+        session = open_session(zenoh_settings(args, args.mode, timestamping=args.ros2))
     except PlanningError as exc:
         raise ValueError(exc.message) from exc
     stop = shutdown_event()
