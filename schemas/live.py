@@ -75,7 +75,7 @@ class RecordingInfo(WireModel):
     """One MCAP recording of a navigation session."""
 
     name: str = Field(description="file name: {robot_id}-{UTC start time}.mcap")
-    robot_id: str
+    robot_id: str = Field(description="the robot whose session it recorded")
     size: int = Field(description="[bytes]")
     modified: datetime = Field(description="last write (UTC)")
     complete: bool = Field(description="false while the session is still being recorded")

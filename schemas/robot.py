@@ -189,11 +189,13 @@ class NavEvent(WireModel):
     accepts kinds and codes newer than it knows.
     Guard and rotation events are rate-limited (their counts in the status are complete)."""
 
-    stamp: float
-    kind: str
-    message: str
-    reason: str | None = None
-    key_point: int = -1
+    stamp: float = Field(description="when it happened: wall-clock UNIX time [s]")
+    kind: str = Field(description="what happened: an EventKind value")
+    message: str = Field(description="the event in a sentence")
+    reason: str | None = Field(None, description="the code of a blocked, paused or failed "
+                                                 "event: a NavReason or an ErrorCode value")
+    key_point: int = Field(-1, description="of a key_point event: the index in the waypoints "
+                                           "of the new local goal; -1 for the other kinds")
 
 
 class Goal(WireModel):
