@@ -39,21 +39,24 @@ class LinkMessage:
         return self.model.model_json_schema(mode=mode)
 
 
+ROBOT_STREAM_QOS = "reliable, default priority"
+"""The QoS of what a robot publishes for the service to use."""
+WHILE_NAVIGATING = "the control rate while navigating"
+"""The rate of what the service publishes about a navigation it drives."""
+
 MESSAGES: tuple[LinkMessage, ...] = (
     LinkMessage("odom", Odometry, "robot", "service",
-                "10-50 Hz (at least the control rate, 10 Hz)", "reliable, default priority",
+                "10-50 Hz (at least the control rate, 10 Hz)", ROBOT_STREAM_QOS,
                 "publish (required)"),
     LinkMessage("obstacles", SensedObstacles, "robot", "service",
-                "10-20 Hz (faster than the sensor timeout, 0.5 s)", "reliable, default priority",
+                "10-20 Hz (faster than the sensor timeout, 0.5 s)", ROBOT_STREAM_QOS,
                 "publish (required unless the navigation says sensing: none)"),
     LinkMessage("cmd_vel", VelocityCommand, "service", "robot", "the control rate (10 Hz)",
                 "express, real-time priority, congestion control drop",
                 "subscribe and apply (required), with a watchdog"),
-    LinkMessage("status", NavigationStatus, "service", "anyone",
-                "the control rate while navigating", "express",
+    LinkMessage("status", NavigationStatus, "service", "anyone", WHILE_NAVIGATING, "express",
                 "optional: subscribe to follow the navigation"),
-    LinkMessage("route", RouteAhead, "service", "other services",
-                "the control rate while navigating", "express",
+    LinkMessage("route", RouteAhead, "service", "other services", WHILE_NAVIGATING, "express",
                 "ignore (between service replicas)"),
 )
 """Every robot topic of :data:`link.keys.TOPICS`, in the order of docs/robots.md."""

@@ -49,15 +49,15 @@ class PlanResult:
         return self.path_stats.length
 
     @property
-    def smoothed_length(self) -> float:
-        """Length of the smoothed path, the one to follow [m]."""
-        return self.smoothed_stats.length
-
-    @property
     def length(self) -> float:
         """Deprecated alias of :attr:`raw_length` [m] (removed in 0.2): read ``raw_length``, or
         ``smoothed_length`` for the path to follow."""
-        return self.path_stats.length
+        return self.raw_length
+
+    @property
+    def smoothed_length(self) -> float:
+        """Length of the smoothed path, the one to follow [m]."""
+        return self.smoothed_stats.length
 
     @property
     def planning_time(self) -> float:
