@@ -18,6 +18,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from enum import StrEnum, auto
 
 import numpy as np
 
@@ -55,22 +56,33 @@ class FleetRobot:
         return [] if self.goal is None else [*self.via, self.goal]
 
 
+class RunState(StrEnum):
+    """Where a robot's run stands: ``following`` its task, ended (``succeeded``, ``failed``: the
+    navigator's final states, a collision or ``max_time``), or ``standing`` without a task."""
+
+    FOLLOWING = auto()
+    SUCCEEDED = auto()
+    FAILED = auto()
+    STANDING = auto()
+
+
 @dataclass
 class RobotResult:
-    """How one robot's run ended: ``state`` (``succeeded``, ``failed``, ``standing``), reason,
-    ``travel_time`` [s] until it ended, ``yield_time`` [s] spent yielding, ``longest_wait`` [s]:
-    the longest it stood still (below the traffic rule's ``still_speed``, not turning) before it
-    ended, ``collision`` (``what`` it touched, if anything)."""
+    """How one robot's run ended: its ``state`` and ``reason`` (the navigator's, or
+    ``COLLISION``, ``MAX_TIME``), ``travel_time`` [s] until it ended, ``yield_time`` [s] spent
+    yielding, ``longest_wait`` [s]: the longest it stood still (below the traffic rule's
+    ``still_speed``, not turning) before it ended, its navigators' ``replans``, the ``asides``
+    it stepped and the ``collision`` (``what`` it touched, if anything)."""
 
     robot_id: str
-    state: str = "following"
+    state: RunState = RunState.FOLLOWING
     reason: str | None = None
     travel_time: float = 0.0
     yield_time: float = 0.0
     longest_wait: float = 0.0
     replans: int = 0
-    collision: str | None = None
     asides: int = 0
+    collision: str | None = None
 
 
 @dataclass
@@ -97,7 +109,7 @@ class FleetOutcome:
 
     @property
     def arrived(self) -> int:
-        return sum(r.state == "succeeded" for r in self.robots.values())
+        return sum(r.state is RunState.SUCCEEDED for r in self.robots.values())
 
     @property
     def contacts(self) -> int:
@@ -124,8 +136,8 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
     navs = {rid: _navigator(grid, targets.pop(0), opts) for rid, targets in tasks.items()
             if targets}
     errands: dict[str, _Errand] = {}  # robots stepping aside or coming back
-    results = {r.robot_id: RobotResult(r.robot_id, "following" if r.goal else "standing")
-               for r in robots}
+    results = {r.robot_id: RobotResult(r.robot_id, RunState.FOLLOWING if r.goal
+                                       else RunState.STANDING) for r in robots}
     scheduler: TrafficScheduler | TimedTrafficScheduler = (
         TrafficScheduler(grid.clearance_at, traffic or TrafficOptions()) if timed is None
         else TimedTrafficScheduler(grid.clearance_at, timed))
@@ -138,7 +150,7 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
     coordination: list[float] = []
     timings: list[tuple[float, dict]] = []
     now = 0.0
-    while now < max_time and any(r.state == "following" for r in results.values()):
+    while now < max_time and any(r.state is RunState.FOLLOWING for r in results.values()):
         states = {rid: sim.state for rid, sim in sims.items()}
         for rid, s in states.items():
             tracks[rid].append((now, s.x, s.y))
@@ -163,7 +175,7 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
                 commands[rid] = None
                 continue
             s = states[rid]
-            tasked = result.state == "following"
+            tasked = result.state is RunState.FOLLOWING
             if tasked:
                 if abs(s.v) > scheduler.options.still_speed or abs(s.omega) > 0.1:
                     still_since.pop(rid, None)
@@ -186,10 +198,11 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
             commands[rid] = out.command
             service_time += time.perf_counter() - t0
             if nav.done and tasked and nav is navs.get(rid):
-                if str(out.status.state) == "succeeded" and tasks[rid]:
+                ended = RunState(out.status.state)
+                if ended is RunState.SUCCEEDED and tasks[rid]:
                     navs[rid] = _navigator(grid, tasks[rid].pop(0), opts)  # the next target
                     continue
-                result.state, result.reason = str(out.status.state), out.status.reason
+                result.state, result.reason = ended, out.status.reason
                 result.travel_time = now
         periods += 1
         over_budget += service_time > dt
@@ -200,13 +213,14 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
             result = results[rid]
             if step.collision is not None and result.collision is None:
                 result.collision = step.collision.what
-                if result.state == "following":
-                    result.state, result.reason, result.travel_time = "failed", "COLLISION", now
+                if result.state is RunState.FOLLOWING:
+                    result.state, result.reason = RunState.FAILED, "COLLISION"
+                    result.travel_time = now
         now += dt
     for rid, nav in navs.items():
         results[rid].replans = nav.replans
-        if results[rid].state == "following":
-            results[rid].state, results[rid].reason = "failed", "MAX_TIME"
+        if results[rid].state is RunState.FOLLOWING:
+            results[rid].state, results[rid].reason = RunState.FAILED, "MAX_TIME"
             results[rid].travel_time = now
     return FleetOutcome(results, min_sep, deadlocks, now, time.perf_counter() - wall0,
                         {rid: np.array(t) for rid, t in tracks.items()}, periods, over_budget,
@@ -237,7 +251,7 @@ def _driver(rid: str, navs: dict[str, FusionNavigator], errands: dict[str, _Erra
     errand = errands.get(rid)
     if errand is not None and not errand.navigator.done:
         return errand.navigator
-    return navs[rid] if results[rid].state == "following" and rid in navs else None
+    return navs[rid] if results[rid].state is RunState.FOLLOWING and rid in navs else None
 
 
 def _run_errands(grid: GridMap, opts: RunOptions,
@@ -257,7 +271,7 @@ def _run_errands(grid: GridMap, opts: RunOptions,
             continue  # already on its way aside
         s = states[rid]
         home = errand.home if errand is not None else (s.x, s.y)
-        tasked = results[rid].state == "following"
+        tasked = results[rid].state is RunState.FOLLOWING
         errands[rid] = _Errand(_navigator(grid, decision.step_aside, opts), home, resume=tasked)
         results[rid].asides += 1
     for rid, errand in list(errands.items()):
@@ -265,7 +279,7 @@ def _run_errands(grid: GridMap, opts: RunOptions,
             continue
         if errand.back or errand.resume:
             del errands[rid]
-            if errand.resume and results[rid].state == "following" and rid in navs:
+            if errand.resume and results[rid].state is RunState.FOLLOWING and rid in navs:
                 navs[rid].replan(states[rid], now)
         elif isinstance(scheduler, TimedTrafficScheduler) and \
                 not scheduler.occupied(*errand.home, radius[rid]):
