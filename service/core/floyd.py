@@ -58,30 +58,26 @@ def _bin(dx: float, dy: float) -> int:
 def _view_cone(ux: float, uy: float, x0: float, y0: float, x1: float,
                y1: float) -> tuple[bool, float, float, float, float, float]:
     """Cone under which u sees the box [x0, x1] x [y0, y1]: (u outside the box, the clockwise-most
-    and counter-clockwise-most corners relative to u, squared distance of the farthest corner)."""
-    if ux < x0:
-        if uy < y0:
-            r, l_ = (x1, y0), (x0, y1)
-        elif uy > y1:
-            r, l_ = (x0, y0), (x1, y1)
-        else:
-            r, l_ = (x0, y0), (x0, y1)
-    elif ux > x1:
-        if uy < y0:
-            r, l_ = (x1, y1), (x0, y0)
-        elif uy > y1:
-            r, l_ = (x0, y1), (x1, y0)
-        else:
-            r, l_ = (x1, y1), (x1, y0)
-    elif uy < y0:
-        r, l_ = (x1, y0), (x0, y0)
-    elif uy > y1:
-        r, l_ = (x0, y1), (x1, y1)
-    else:
+    and counter-clockwise-most corners relative to u, squared distance of the farthest corner).
+    The two corners that bound the view are the ends of the near side when u is beside the box,
+    else the (near x, far y) and (far x, near y) corners; a cross product puts them in order."""
+    left, right, below, above = ux < x0, ux > x1, uy < y0, uy > y1
+    if not (left or right or below or above):
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
+    near_x, far_x = (x0, x1) if left else (x1, x0)
+    near_y, far_y = (y0, y1) if below else (y1, y0)
+    if not (below or above):
+        ax, ay, bx, by = near_x, y0, near_x, y1
+    elif not (left or right):
+        ax, ay, bx, by = x0, near_y, x1, near_y
+    else:
+        ax, ay, bx, by = near_x, far_y, far_x, near_y
+    ax, ay, bx, by = ax - ux, ay - uy, bx - ux, by - uy
+    if ax * by - ay * bx < 0.0:
+        ax, ay, bx, by = bx, by, ax, ay
     fx = max(abs(x0 - ux), abs(x1 - ux))
     fy = max(abs(y0 - uy), abs(y1 - uy))
-    return True, r[0] - ux, r[1] - uy, l_[0] - ux, l_[1] - uy, fx * fx + fy * fy
+    return True, ax, ay, bx, by, fx * fx + fy * fy
 
 
 @njit(cache=True, inline="always")
