@@ -160,8 +160,7 @@ def main() -> int:
     targets.check("one bomb: peak memory", service["one_bytes"] / MIB, "<", 50, "MB")
     targets.check("four bombs in parallel: peak memory", service["four_bytes"] / MIB, "<", 200,
                   "MB")
-    targets.print()
-    return targets.exit_code()
+    return targets.report()
 
 
 if __name__ == "__main__":

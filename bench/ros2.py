@@ -184,8 +184,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     targets.check(f"{BEAMS}-beam scan -> obstacles, median", path, "<=", TARGET_MS, "ms")
     if not args.no_paper:
         paper_rows(targets)
-    targets.print()
-    return targets.exit_code()
+    return targets.report()
 
 
 if __name__ == "__main__":

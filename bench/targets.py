@@ -1,12 +1,12 @@
 """Benchmark targets: one verdict line per target and the exit status of a bench.
 
-A bench collects its checks in a :class:`Targets`, prints them after its table with
-:meth:`Targets.print` and returns :meth:`Targets.exit_code` from its ``main()``::
+A bench collects its checks in a :class:`Targets` and, after its table, returns
+:meth:`Targets.report` from its ``main()``: it prints them (:meth:`Targets.print`) and gives
+the exit status (:meth:`Targets.exit_code`)::
 
     targets = Targets()
     targets.check("HTTP plan p50 overhead", overhead_ms, "<=", 3, "ms")
-    targets.print()
-    return targets.exit_code()
+    return targets.report()
 
 Each line starts with its verdict, ``met``, ``NOT MET`` or ``skipped`` (a target that could not
 be measured this run, e.g. its peer is not installed: printed, but it does not fail the run)::
@@ -101,3 +101,8 @@ class Targets:
     def exit_code(self) -> int:
         """1 when a measured target is not met, else 0."""
         return 1 if self.missed else 0
+
+    def report(self, title: str = "Targets, this run:") -> int:
+        """:meth:`print` the targets under ``title``; the :meth:`exit_code`."""
+        self.print(title)
+        return self.exit_code()

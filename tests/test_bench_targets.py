@@ -31,6 +31,15 @@ def test_all_met_exits_zero_and_an_unmeasured_target_is_skipped_not_failed() -> 
     assert targets.exit_code() == 0
 
 
+def test_report_prints_the_lines_under_the_title_and_returns_the_exit_status(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    targets = Targets()
+    targets.check("HTTP plan p50 overhead", 4.0, "<=", 3, "ms")
+    assert targets.report("Targets:") == 1
+    assert capsys.readouterr().out == (
+        "Targets:\n  NOT MET  HTTP plan p50 overhead: 4 ms (target <= 3 ms)\n")
+
+
 @pytest.mark.parametrize(("value", "op", "limit", "met"), [
     (3.0, "<=", 3.0, True), (3.0, "<", 3.0, False), (3.0, ">=", 3.0, True),
     (3.0, ">", 3.0, False), (3.33, "<=", 3.0, False)])
