@@ -28,7 +28,6 @@ from service.core.timed_traffic import TimedTrafficOptions, TimedTrafficSchedule
 from service.core.traffic import (
     NO_ROUTE,
     Agent,
-    Decision,
     TrafficOptions,
     TrafficScheduler,
     as_obstacle,
@@ -36,7 +35,7 @@ from service.core.traffic import (
     outside,
     route_of,
 )
-from service.sim import DiffDriveSim, RangeSensor
+from service.sim import Contact, DiffDriveSim, RangeSensor
 
 from .offline import RunOptions, sim_options_for
 
@@ -82,7 +81,7 @@ class RobotResult:
     longest_wait: float = 0.0
     replans: int = 0
     asides: int = 0
-    collision: str | None = None
+    collision: Contact | None = None
 
 
 @dataclass
@@ -113,7 +112,7 @@ class FleetOutcome:
 
     @property
     def contacts(self) -> int:
-        return sum(r.collision == "robot" for r in self.robots.values())
+        return sum(r.collision is Contact.ROBOT for r in self.robots.values())
 
 
 def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
@@ -164,8 +163,8 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
             coordination.append(service_time)
             if keep_timings and isinstance(scheduler, TimedTrafficScheduler):
                 timings.append((now, dict(scheduler.timings)))
-        _run_errands(grid, opts, scheduler, decisions, states, errands, results, radius, navs,
-                     now)
+        asides = {rid: d.step_aside for rid, d in decisions.items() if d.step_aside is not None}
+        _run_errands(grid, opts, scheduler, asides, states, errands, results, radius, navs, now)
         commands: dict[str, Twist | None] = {}
         for rid in sims:
             result = results[rid]
@@ -256,23 +255,21 @@ def _driver(rid: str, navs: dict[str, FusionNavigator], errands: dict[str, _Erra
 
 def _run_errands(grid: GridMap, opts: RunOptions,
                  scheduler: TrafficScheduler | TimedTrafficScheduler,
-                 decisions: dict[str, Decision], states: dict[str, RobotState],
+                 asides: dict[str, tuple[float, float]], states: dict[str, RobotState],
                  errands: dict[str, _Errand], results: dict[str, RobotResult],
                  radius: dict[str, float], navs: dict[str, FusionNavigator],
                  now: float) -> None:
-    """Start a step aside where the scheduler asks for one, and the way back home once the
-    robot stands aside and home is off every route ahead; a robot on its task steps aside
-    and then plans its way on from there (``navs``, no way back)."""
-    for rid, decision in decisions.items():
-        if decision.step_aside is None:
-            continue
+    """Start a step aside to the spot ``asides[rid]`` the scheduler sends a robot to, and the way
+    back home once the robot stands aside and home is off every route ahead; a robot on its task
+    steps aside and then plans its way on from there (``navs``, no way back)."""
+    for rid, spot in asides.items():
         errand = errands.get(rid)
         if errand is not None and not errand.navigator.done and not errand.back:
             continue  # already on its way aside
         s = states[rid]
         home = errand.home if errand is not None else (s.x, s.y)
         tasked = results[rid].state is RunState.FOLLOWING
-        errands[rid] = _Errand(_navigator(grid, decision.step_aside, opts), home, resume=tasked)
+        errands[rid] = _Errand(_navigator(grid, spot, opts), home, resume=tasked)
         results[rid].asides += 1
     for rid, errand in list(errands.items()):
         if not errand.navigator.done:

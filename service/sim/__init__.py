@@ -3,8 +3,8 @@ collision detection, and a planar range sensor."""
 
 from .dropout import Dropout, silent
 from .movers import Mover, pacer, random_walker, through
-from .robot import Collision, DiffDriveSim, SimOptions, SimStep
+from .robot import Collision, Contact, DiffDriveSim, SimOptions, SimStep
 from .sensor import RangeSensor, Scan, SensorOptions
 
-__all__ = ["Collision", "DiffDriveSim", "Dropout", "Mover", "RangeSensor", "Scan", "SensorOptions",
-           "SimOptions", "SimStep", "pacer", "random_walker", "silent", "through"]
+__all__ = ["Collision", "Contact", "DiffDriveSim", "Dropout", "Mover", "RangeSensor", "Scan",
+           "SensorOptions", "SimOptions", "SimStep", "pacer", "random_walker", "silent", "through"]

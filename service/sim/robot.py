@@ -20,6 +20,7 @@ import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
+from enum import StrEnum, auto
 
 import numpy as np
 
@@ -69,18 +70,27 @@ class SimOptions(Checked):
     seed: int = 0
 
 
+class Contact(StrEnum):
+    """What the footprint touched: the ``map`` (an occupied cell square or the map boundary), an
+    ``obstacle`` of the sim's, a ``robot`` of the step's ``peers`` or one of the ``movers``."""
+
+    MAP = auto()
+    OBSTACLE = auto()
+    ROBOT = auto()
+    MOVER = auto()
+
+
 @dataclass(frozen=True)
 class Collision:
     """Contact of the footprint with an obstacle at sim time ``t`` [s]: robot centre ``x, y`` [m]
-    at its last free pose, contact ``point`` [m], and ``what``: ``"map"`` (an occupied cell
-    square or the map boundary), ``"obstacle"`` (``index`` into the sim's obstacles) or
-    ``"robot"`` (``index`` into the step's ``peers``)."""
+    at its last free pose, contact ``point`` [m], ``what`` it touched and its ``index`` (into
+    the sim's obstacles, the step's ``peers`` or the movers; -1 for the map)."""
 
     t: float
     x: float
     y: float
     point: tuple[float, float]
-    what: str
+    what: Contact
     index: int = -1
 
 
@@ -161,7 +171,7 @@ class DiffDriveSim:
              peers: Sequence[Obstacle] = ()) -> SimStep:
         """Send ``command`` now and advance the world by ``duration`` [s]; ``peers``: the other
         robots' footprints now, moving at their constant velocities over the step (contact with
-        one is a collision with ``what="robot"`` and ``index`` into ``peers``)."""
+        one is a collision with ``what=Contact.ROBOT`` and ``index`` into ``peers``)."""
         opts = self.options
         self._queue.append((self.time + opts.latency, command))
         n = max(1, math.ceil(duration / opts.sim_dt - 1e-9))
@@ -241,7 +251,7 @@ class DiffDriveSim:
         t = float(times[k])
         if wall_d[k] <= min(circle_d[k], mover_d[k]):
             return clearance, k, Collision(t, float(points[k, 0]), float(points[k, 1]),
-                                           (float(wall_p[k, 0]), float(wall_p[k, 1])), "map")
+                                           (float(wall_p[k, 0]), float(wall_p[k, 1])), Contact.MAP)
         if mover_d[k] < circle_d[k]:
             i = int(mover_i[k])
             m = self.movers[i]
@@ -249,12 +259,12 @@ class DiffDriveSim:
             u = points[k] - centre
             contact = centre + u / max(float(np.hypot(*u)), 1e-12) * m.radius
             return clearance, k, Collision(t, float(points[k, 0]), float(points[k, 1]),
-                                           (float(contact[0]), float(contact[1])), "mover", i)
+                                           (float(contact[0]), float(contact[1])), Contact.MOVER, i)
         i = int(circle_i[k])
         c = obstacles_at(obs, t)[i]
         u = points[k] - c[:2]
         contact = c[:2] + u / max(float(np.hypot(*u)), 1e-12) * c[2]
         n = len(self.obstacles)
-        what, index = ("obstacle", i) if i < n else ("robot", i - n)
+        what, index = (Contact.OBSTACLE, i) if i < n else (Contact.ROBOT, i - n)
         return clearance, k, Collision(t, float(points[k, 0]), float(points[k, 1]),
                                        (float(contact[0]), float(contact[1])), what, index)
