@@ -242,6 +242,24 @@ def _await_odometry(plane: ControlPlane, count: int, timeout: float = 60.0) -> N
         time.sleep(0.05)
 
 
+def thread_cpu() -> dict[str, float]:
+    """CPU time [s] of this process's threads so far, by group: the control loop, the re-plans
+    (``replan`` pool), the other Python threads (the coordinator, the fleet's route updates,
+    the main thread) and the rest: Zenoh's own threads (its I/O and the subscriber callbacks
+    that decode the robots' messages, ``zenoh``). Linux ``/proc``, clock-tick resolution."""
+    names = {t.native_id: t.name for t in threading.enumerate()}
+    tick = os.sysconf("SC_CLK_TCK")
+    out = {"loop": 0.0, "replan": 0.0, "python": 0.0, "zenoh": 0.0}
+    for stat in Path("/proc/self/task").glob("*/stat"):
+        with contextlib.suppress(OSError, IndexError, ValueError):
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+            name = names.get(int(stat.parent.name))
+            group = ("zenoh" if name is None else "loop" if name == "control-loop"
+                     else "replan" if name.startswith("replan") else "python")
+            out[group] += (int(fields[11]) + int(fields[12])) / tick
+    return out
+
+
 def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
     """``count`` robots of the spread scenario for ``seconds`` after they all started; the
     figures of :func:`spread_table`'s row."""
@@ -255,7 +273,7 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
             sessions = [_navigate(plane, f"b{i}", grid, goal)
                         for i, (_, goal) in enumerate(missions)]
             channels = [plane.channel(f"b{i}") for i in range(count)]
-            seq0, cpu0 = sum(c.seq for c in channels), time.process_time()
+            seq0, cpu0, threads0 = sum(c.seq for c in channels), time.process_time(), thread_cpu()
             fleet0 = plane.fleet.view_time + plane.fleet.traffic_time
             missed0 = sum(s.missed for s in sessions)
             started = time.monotonic()
@@ -263,6 +281,7 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
             elapsed = time.monotonic() - started
             steps = sum(c.seq for c in channels) - seq0
             cpu = time.process_time() - cpu0
+            threads = {k: v - threads0.get(k, 0.0) for k, v in thread_cpu().items()}
             fleet_s = plane.fleet.view_time + plane.fleet.traffic_time - fleet0
             miss = sum(s.missed for s in sessions) - missed0
             arrived = sum(s.status.state == "succeeded" for s in sessions)
@@ -273,6 +292,7 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
     periods = max(1, round(elapsed * RATE) * count)
     return {"robots": count, "aware": fleet_awareness, "periods": periods, "missed": miss,
             "odom": pct(out["odom"]), "cpu_ms": 1e3 * cpu / max(1, steps),
+            "threads_ms": {k: 1e3 * v / max(1, steps) for k, v in threads.items()},
             "fleet_ms": 1e3 * fleet_s / (elapsed * RATE), "arrived": arrived,
             "contacts": out["contacts"]}
 
@@ -306,6 +326,8 @@ def spread_table(counts: Sequence[int] = SPREAD, seconds: float = SPREAD_SECONDS
                   f"{100 * r['missed'] / r['periods']:>7.2f}%{r['odom'][0]:>15.2f}"
                   f"{r['odom'][1]:>10.2f}{r['cpu_ms']:>13.3f}{r['fleet_ms']:>15.3f}"
                   f"{r['arrived']:>9}{r['contacts']:>10}", flush=True)
+            print("        CPU per robot-step by thread [ms]: " + ", ".join(
+                f"{k} {v:.3f}" for k, v in r["threads_ms"].items()), flush=True)
     return rows
 
 

@@ -35,7 +35,7 @@ from ..grid import GridMap
 from ..types import Obstacle, RobotState, Twist
 from .costmap import StaticClearance, obstacle_array, obstacle_clearance, segment_is_clear
 from .critics import Critic, CriticBatch, default_critics, normalised
-from .kernels import first_below
+from .kernels import admissible, settle
 from .options import DWAOptions
 from .rollout import Rollouts, horizon_times, rollout
 from .tracking import KeyPointTracker
@@ -189,31 +189,20 @@ class DWAController:
         o = self.options
         clearance = self._static.at(rolls.x, rolls.y)
         band = o.robot_radius + o.safety_margin + o.clearance_cap
-        half_step = (0.5 * o.sim_step) * np.abs(rolls.v)[:, None]
-        moving = np.any(obs[:, 3:5] != 0.0, axis=1)
-        movers = None
-        if moving.any():
-            obstacle_clearance(obs[~moving], rolls, state.x, state.y, band, out=clearance)
-            movers = obstacle_clearance(obs[moving], rolls, state.x, state.y, band)
-            movers -= half_step
-            np.minimum(clearance, movers + half_step, out=clearance)
-        else:
-            obstacle_clearance(obs, rolls, state.x, state.y, band, out=clearance)
-        clearance -= half_step
-        return clearance, movers
+        has_movers = bool(np.any(obs[:, 3:5] != 0.0))
+        movers = np.full_like(clearance, np.inf) if has_movers else clearance
+        obstacle_clearance(obs, rolls, state.x, state.y, band, out=clearance,
+                           moving=False if has_movers else None)
+        if has_movers:
+            obstacle_clearance(obs, rolls, state.x, state.y, band, out=movers, moving=True)
+        settle(clearance, movers, has_movers, rolls.v, 0.5 * o.sim_step)
+        return clearance, movers if has_movers else None
 
     def _admissible(self, rolls: Rollouts, clearance: np.ndarray,
                     movers: np.ndarray | None) -> np.ndarray:
         """``Va``: mask ``(n,)`` of the samples that can stop before their first contact and
         keep clear of the moving circles (``movers``: their clearance, see the module doc)."""
         o = self.options
-        first_hit = first_below(clearance, o.robot_radius)
-        collides = first_hit < clearance.shape[1]
-        t_c = first_hit * o.sim_step  # (only used where it collides)
-        speed, turn = np.abs(rolls.v), np.abs(rolls.w)
-        stops = ((speed <= np.sqrt(2.0 * speed * t_c * o.max_decel))
-                 & (turn <= np.sqrt(2.0 * turn * t_c * o.max_yaw_decel)))
-        admissible = np.asarray(~collides | stops)
-        if movers is not None:
-            admissible &= first_below(movers, o.robot_radius) == movers.shape[1]
-        return admissible
+        return admissible(clearance, clearance if movers is None else movers,
+                          movers is not None, rolls.v, rolls.w, o.robot_radius, o.sim_step,
+                          o.max_decel, o.max_yaw_decel)

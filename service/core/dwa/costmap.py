@@ -31,7 +31,7 @@ import numpy as np
 
 from ..grid import GridMap
 from ..types import Obstacle
-from .kernels import grid_clearance, lookup, segment_clear
+from .kernels import circle_clearance, grid_clearance, lookup, segment_clear
 from .rollout import Rollouts
 
 CORNER_ERROR = (np.sqrt(2.0) - 1.0) / 2.0  # cells
@@ -160,7 +160,8 @@ def point_segment_distance(p: np.ndarray, a: np.ndarray, d: np.ndarray) -> np.nd
 
 
 def obstacle_clearance(obs: np.ndarray, rolls: Rollouts, x0: float, y0: float,
-                       band: float = np.inf, out: np.ndarray | None = None) -> np.ndarray:
+                       band: float = np.inf, out: np.ndarray | None = None,
+                       moving: bool | None = None) -> np.ndarray:
     """Distance [m] from every rollout point ``(n, T)`` (from ``(x0, y0)``) to the nearest
     sensed circle of ``obs`` ``(m, 5)`` at that point's time; ``inf`` where none is nearer
     than ``band`` [m] (the caller's "far enough": beyond it the value is only an upper bound).
@@ -172,40 +173,15 @@ def obstacle_clearance(obs: np.ndarray, rolls: Rollouts, x0: float, y0: float,
     ``v`` in ``[vs[0], vs[-1]]`` (relative to the robot), so with the obstacle centre ``q``
     relative to the robot the squared distance is ``v^2 |u|^2 - 2 v u.q + |q|^2``: an obstacle
     farther than ``band`` from the whole segment is left out for that column, and the remaining
-    (column, obstacle) pairs are evaluated at once and reduced per column."""
+    (column, obstacle) pairs are evaluated at once and reduced per column
+    (:func:`~.kernels.circle_clearance`). ``moving``: only the circles with a velocity
+    (``True``) or only those without (``False``); ``None``: all."""
     nv, nw, nt = rolls.vs.size, rolls.ws.size, rolls.t.size
     result = np.full((nv * nw, nt), np.inf) if out is None else out
-    if obs.shape[0] == 0:
-        return result
-    best = result.reshape(nv, nw * nt)  # a view
-    uu = rolls.ux * rolls.ux + rolls.uy * rolls.uy  # (nw, T)
-    speed = max(abs(rolls.vs[0]), abs(rolls.vs[-1]))
-    horizon = float(rolls.t[-1])
-    sweep = point_segment_distance(np.array([x0, y0]), obs[:, :2], obs[:, 3:5] * horizon)
-    obs = obs[sweep - obs[:, 2] <= band + speed * float(np.sqrt(uu.max(initial=0.0)))]
-    m = obs.shape[0]
-    if m == 0:
-        return result
-    ux, uy = rolls.ux[:, :, None], rolls.uy[:, :, None]  # (nw, T, 1): obstacles last
-    qx = (obs[:, 0] - x0 + rolls.t[:, None] * obs[:, 3])[None]  # (1, T, m)
-    qy = (obs[:, 1] - y0 + rolls.t[:, None] * obs[:, 4])[None]
-    dot = qx * ux + qy * uy  # (nw, T, m)
-    inv_uu = np.divide(1.0, uu, out=np.zeros_like(uu), where=uu > 0)[:, :, None]
-    s = np.minimum(np.maximum(dot * inv_uu, rolls.vs[0]), rolls.vs[-1])
-    ex, ey = qx - s * ux, qy - s * uy
-    reach = band + obs[:, 2]
-    flat = np.flatnonzero(ex * ex + ey * ey <= reach * reach)  # sorted by column
-    if flat.size == 0:
-        return result
-    col, ob = np.divmod(flat, m)
-    v = rolls.vs[:, None]
-    qq = (qx * qx + qy * qy).ravel()[(col % nt) * m + ob]
-    d2 = v * v * uu.ravel()[col] - 2.0 * v * dot.ravel()[flat] + qq
-    d = np.sqrt(np.maximum(d2, 0.0)) - obs[ob, 2]
-    if np.any(col[1:] == col[:-1]):
-        starts = np.flatnonzero(np.diff(col, prepend=-1))
-        col, d = col[starts], np.minimum.reduceat(d, starts, axis=1)
-    best[:, col] = np.minimum(best[:, col], d)
+    if obs.shape[0]:
+        circle_clearance(np.ascontiguousarray(obs, dtype=float), rolls.vs, rolls.t, rolls.ux,
+                         rolls.uy, float(x0), float(y0), float(band),
+                         0 if moving is None else 2 if moving else 1, result)
     return result
 
 

@@ -127,3 +127,108 @@ def grid_clearance(clr: np.ndarray, occupied: np.ndarray, ox: float, oy: float, 
         c01, c11 = min(clr[y1, x0], 1e9), min(clr[y1, x1], 1e9)
         out[i] = (c00 * (1 - fx) * (1 - fy) + c10 * fx * (1 - fy)
                   + c01 * (1 - fx) * fy + c11 * fx * fy)
+
+
+@njit(cache=True)
+def circle_clearance(obs: np.ndarray, vs: np.ndarray, t: np.ndarray, ux: np.ndarray,
+                     uy: np.ndarray, x0: float, y0: float, band: float, which: int,
+                     out: np.ndarray) -> None:
+    """The loops of :func:`~.costmap.obstacle_clearance` (its docstring: the two exact culling
+    stages, then the distance to every circle that passes them, reduced per rollout point):
+    ``out`` ``(vs.size * ws.size, T)`` lowered in place, with the numpy version's
+    floating-point operations in the same order (so the same values), and no temporaries;
+    ``which``: the circles taken, all (0), the still ones (1) or the moving ones (2)."""
+    nv, nw, nt, m = vs.size, ux.shape[0], t.size, obs.shape[0]
+    v_lo, v_hi = vs[0], vs[nv - 1]
+    speed = max(abs(v_lo), abs(v_hi))
+    horizon = t[nt - 1]
+    uu = np.empty((nw, nt))
+    inv_uu = np.empty((nw, nt))
+    uu_max = 0.0
+    for j in range(nw):
+        for k in range(nt):
+            u = ux[j, k] * ux[j, k] + uy[j, k] * uy[j, k]
+            uu[j, k] = u
+            inv_uu[j, k] = 1.0 / u if u > 0 else 0.0
+            uu_max = max(uu_max, u)
+    limit = band + speed * math.sqrt(uu_max)
+    for c in range(m):
+        ox, oy, r, vx, vy = obs[c, 0], obs[c, 1], obs[c, 2], obs[c, 3], obs[c, 4]
+        if which != 0 and (vx != 0.0 or vy != 0.0) != (which == 2):
+            continue
+        rx, ry = x0 - ox, y0 - oy  # stage 1: the swept segment's distance to the robot
+        dx, dy = vx * horizon, vy * horizon
+        dd = dx * dx + dy * dy
+        s = min(max((rx * dx + ry * dy) / (dd if dd > 0 else 1.0), 0.0), 1.0)
+        ex, ey = rx - s * dx, ry - s * dy
+        if math.sqrt(ex * ex + ey * ey) - r > limit:
+            continue
+        reach = band + r
+        reach2 = reach * reach
+        for k in range(nt):
+            qx = ox - x0 + t[k] * vx
+            qy = oy - y0 + t[k] * vy
+            qq = qx * qx + qy * qy
+            for j in range(nw):  # stage 2: the omega column's segment at time t_k
+                dot = qx * ux[j, k] + qy * uy[j, k]
+                s = min(max(dot * inv_uu[j, k], v_lo), v_hi)
+                ex, ey = qx - s * ux[j, k], qy - s * uy[j, k]
+                if not ex * ex + ey * ey <= reach2:
+                    continue
+                u = uu[j, k]
+                for i in range(nv):
+                    v = vs[i]
+                    d = math.sqrt(max(v * v * u - 2.0 * v * dot + qq, 0.0)) - r
+                    row = i * nw + j
+                    if d < out[row, k]:
+                        out[row, k] = d
+
+
+@njit(cache=True)
+def settle(clearance: np.ndarray, movers: np.ndarray, has_movers: bool, v: np.ndarray,
+           half: float) -> None:
+    """The conservative clearance of :meth:`~.controller.DWAController._clearance` in place:
+    with ``h = half |v|`` per row, ``movers -= h``, ``clearance = min(clearance, movers + h)``
+    (only ``has_movers``), then ``clearance -= h`` (the numpy version's operations, in its
+    order)."""
+    n, t = clearance.shape
+    for i in range(n):
+        h = half * abs(v[i])
+        for k in range(t):
+            c = clearance[i, k]
+            if has_movers:
+                m = movers[i, k] - h
+                movers[i, k] = m
+                c = min(c, m + h)
+            clearance[i, k] = c - h
+
+
+@njit(cache=True)
+def admissible(clearance: np.ndarray, movers: np.ndarray, has_movers: bool, v: np.ndarray,
+               w: np.ndarray, radius: float, sim_step: float, decel: float,
+               yaw_decel: float) -> np.ndarray:
+    """``Va`` of :meth:`~.controller.DWAController._admissible`: per row, collision-free or
+    able to stop before the first point nearer than ``radius`` (``|v| <= sqrt(2 |v| t_c
+    decel)`` and likewise ``omega``), and (``has_movers``) no point of ``movers`` nearer than
+    ``radius``."""
+    n, t = clearance.shape
+    out = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        hit = t
+        for k in range(t):
+            if clearance[i, k] < radius:
+                hit = k
+                break
+        ok = True
+        if hit < t:
+            t_c = hit * sim_step
+            speed, turn = abs(v[i]), abs(w[i])
+            ok = (speed <= math.sqrt(2.0 * speed * t_c * decel)
+                  and turn <= math.sqrt(2.0 * turn * t_c * yaw_decel))
+        if ok and has_movers:
+            for k in range(t):
+                if movers[i, k] < radius:
+                    ok = False
+                    break
+        out[i] = ok
+    return out

@@ -1,0 +1,156 @@
+"""The DWA's fused kernels against the numpy code they replaced (kept here as the reference):
+the same values bit for bit, and so the same command from the controller."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from service.core import GridMap, Obstacle, RobotState
+from service.core.dwa import DWAController, DWAOptions
+from service.core.dwa.costmap import obstacle_clearance, point_segment_distance
+from service.core.dwa.kernels import first_below
+from service.core.dwa.rollout import Rollouts, horizon_times, rollout
+from service.core.dwa.window import dynamic_window, sample_velocities
+
+
+def reference_obstacle_clearance(obs: np.ndarray, rolls: Rollouts, x0: float, y0: float,
+                                 band: float = np.inf,
+                                 out: np.ndarray | None = None) -> np.ndarray:
+    """The numpy version of :func:`obstacle_clearance` (two culling stages, then the kept
+    (column, obstacle) pairs evaluated at once and reduced per column)."""
+    nv, nw, nt = rolls.vs.size, rolls.ws.size, rolls.t.size
+    result = np.full((nv * nw, nt), np.inf) if out is None else out
+    if obs.shape[0] == 0:
+        return result
+    best = result.reshape(nv, nw * nt)
+    uu = rolls.ux * rolls.ux + rolls.uy * rolls.uy
+    speed = max(abs(rolls.vs[0]), abs(rolls.vs[-1]))
+    horizon = float(rolls.t[-1])
+    sweep = point_segment_distance(np.array([x0, y0]), obs[:, :2], obs[:, 3:5] * horizon)
+    obs = obs[sweep - obs[:, 2] <= band + speed * float(np.sqrt(uu.max(initial=0.0)))]
+    m = obs.shape[0]
+    if m == 0:
+        return result
+    ux, uy = rolls.ux[:, :, None], rolls.uy[:, :, None]
+    qx = (obs[:, 0] - x0 + rolls.t[:, None] * obs[:, 3])[None]
+    qy = (obs[:, 1] - y0 + rolls.t[:, None] * obs[:, 4])[None]
+    dot = qx * ux + qy * uy
+    inv_uu = np.divide(1.0, uu, out=np.zeros_like(uu), where=uu > 0)[:, :, None]
+    s = np.minimum(np.maximum(dot * inv_uu, rolls.vs[0]), rolls.vs[-1])
+    ex, ey = qx - s * ux, qy - s * uy
+    reach = band + obs[:, 2]
+    flat = np.flatnonzero(ex * ex + ey * ey <= reach * reach)
+    if flat.size == 0:
+        return result
+    col, ob = np.divmod(flat, m)
+    v = rolls.vs[:, None]
+    qq = (qx * qx + qy * qy).ravel()[(col % nt) * m + ob]
+    d2 = v * v * uu.ravel()[col] - 2.0 * v * dot.ravel()[flat] + qq
+    d = np.sqrt(np.maximum(d2, 0.0)) - obs[ob, 2]
+    if np.any(col[1:] == col[:-1]):
+        starts = np.flatnonzero(np.diff(col, prepend=-1))
+        col, d = col[starts], np.minimum.reduceat(d, starts, axis=1)
+    best[:, col] = np.minimum(best[:, col], d)
+    return result
+
+
+def reference_clearance(self: DWAController, rolls: Rollouts, obs: np.ndarray,
+                        state: RobotState) -> tuple[np.ndarray, np.ndarray | None]:
+    """The numpy version of ``DWAController._clearance``."""
+    o = self.options
+    clearance = self._static.at(rolls.x, rolls.y)
+    band = o.robot_radius + o.safety_margin + o.clearance_cap
+    half_step = (0.5 * o.sim_step) * np.abs(rolls.v)[:, None]
+    moving = np.any(obs[:, 3:5] != 0.0, axis=1)
+    movers = None
+    if moving.any():
+        reference_obstacle_clearance(obs[~moving], rolls, state.x, state.y, band, out=clearance)
+        movers = reference_obstacle_clearance(obs[moving], rolls, state.x, state.y, band)
+        movers -= half_step
+        np.minimum(clearance, movers + half_step, out=clearance)
+    else:
+        reference_obstacle_clearance(obs, rolls, state.x, state.y, band, out=clearance)
+    clearance -= half_step
+    return clearance, movers
+
+
+def reference_admissible(self: DWAController, rolls: Rollouts, clearance: np.ndarray,
+                         movers: np.ndarray | None) -> np.ndarray:
+    """The numpy version of ``DWAController._admissible``."""
+    o = self.options
+    first_hit = first_below(clearance, o.robot_radius)
+    collides = first_hit < clearance.shape[1]
+    t_c = first_hit * o.sim_step
+    speed, turn = np.abs(rolls.v), np.abs(rolls.w)
+    stops = ((speed <= np.sqrt(2.0 * speed * t_c * o.max_decel))
+             & (turn <= np.sqrt(2.0 * turn * t_c * o.max_yaw_decel)))
+    admissible = np.asarray(~collides | stops)
+    if movers is not None:
+        admissible &= first_below(movers, o.robot_radius) == movers.shape[1]
+    return admissible
+
+
+def random_case(rng: np.random.Generator, options: DWAOptions
+                ) -> tuple[np.ndarray, Rollouts, float, float]:
+    x0, y0 = rng.uniform(1.0, 9.0, 2)
+    v, w = rng.uniform(options.min_speed, options.max_speed), rng.uniform(-1.0, 1.0)
+    window = dynamic_window(v, w, options)
+    rolls = rollout(x0, y0, rng.uniform(-np.pi, np.pi), *sample_velocities(window, options),
+                    horizon_times(options))
+    m = int(rng.integers(0, 12))
+    obs = np.column_stack((x0 + rng.uniform(-4, 4, m), y0 + rng.uniform(-4, 4, m),
+                           rng.uniform(0.0, 0.5, m),
+                           rng.uniform(-0.6, 0.6, m) * (rng.random(m) < 0.6),
+                           rng.uniform(-0.6, 0.6, m) * (rng.random(m) < 0.6)))
+    return obs, rolls, float(x0), float(y0)
+
+
+@pytest.mark.parametrize("options", [DWAOptions(), DWAOptions(min_speed=-0.2)])
+def test_obstacle_clearance_equals_the_numpy_reference(options: DWAOptions) -> None:
+    rng = np.random.default_rng(7)
+    band = options.robot_radius + options.safety_margin + options.clearance_cap
+    for _ in range(300):
+        obs, rolls, x0, y0 = random_case(rng, options)
+        for b in (band, np.inf):
+            assert np.array_equal(obstacle_clearance(obs, rolls, x0, y0, b),
+                                  reference_obstacle_clearance(obs, rolls, x0, y0, b))
+        start = rng.uniform(0.0, 3.0, (rolls.n, rolls.t.size))
+        got, want = start.copy(), start.copy()
+        obstacle_clearance(obs, rolls, x0, y0, band, out=got)
+        reference_obstacle_clearance(obs, rolls, x0, y0, band, out=want)
+        assert np.array_equal(got, want)
+        moving = np.any(obs[:, 3:5] != 0.0, axis=1)
+        for selected, mask in ((True, moving), (False, ~moving)):
+            assert np.array_equal(
+                obstacle_clearance(obs, rolls, x0, y0, band, moving=selected),
+                reference_obstacle_clearance(obs[mask], rolls, x0, y0, band))
+
+
+def test_the_controller_chooses_the_reference_command(monkeypatch: pytest.MonkeyPatch) -> None:
+    rng = np.random.default_rng(11)
+    data = np.zeros((100, 100), np.int8)
+    data[40:60, 45:55] = 100
+    grid, options = GridMap(data, 0.1), DWAOptions()
+    path = np.array([[1.0, 1.0], [9.0, 9.0]])
+    checked = 0
+    for _ in range(200):
+        x, y = rng.uniform(0.5, 9.5, 2)
+        state = RobotState(x, y, rng.uniform(-np.pi, np.pi), rng.uniform(0.0, 0.5),
+                           rng.uniform(-1.0, 1.0))
+        obstacles = [Obstacle(x + dx, y + dy, 0.2, vx, vy) for dx, dy, vx, vy in
+                     rng.uniform(-2.0, 2.0, (int(rng.integers(0, 8)), 4)) * (1, 1, 0.3, 0.3)]
+        fused, reference = DWAController(grid, options), DWAController(grid, options)
+        fused.new_path(path)
+        reference.new_path(path)
+        command = fused.compute_command(state, obstacles)
+        with monkeypatch.context() as patch:
+            patch.setattr(DWAController, "_clearance", reference_clearance)
+            patch.setattr(DWAController, "_admissible", reference_admissible)
+            assert reference.compute_command(state, obstacles) == command
+        assert fused.last is not None and reference.last is not None
+        assert np.array_equal(fused.last.admissible, reference.last.admissible)
+        assert fused.last.scores == reference.last.scores
+        assert fused.last.min_clearance == reference.last.min_clearance
+        checked += fused.last.n_admissible < fused.last.n_samples
+    assert checked > 20  # cases where obstacles made samples inadmissible
