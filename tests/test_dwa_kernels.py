@@ -3,12 +3,18 @@ the same values bit for bit, and so the same command from the controller."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 from service.core import GridMap, Obstacle, RobotState
 from service.core.dwa import DWAController, DWAOptions
-from service.core.dwa.costmap import obstacle_clearance, point_segment_distance
+from service.core.dwa.costmap import (
+    StaticClearance,
+    obstacle_clearance,
+    point_segment_distance,
+)
 from service.core.dwa.kernels import first_below
 from service.core.dwa.rollout import Rollouts, horizon_times, rollout
 from service.core.dwa.window import dynamic_window, sample_velocities
@@ -89,6 +95,43 @@ def reference_admissible(self: DWAController, rolls: Rollouts, clearance: np.nda
     if movers is not None:
         admissible &= first_below(movers, o.robot_radius) == movers.shape[1]
     return admissible
+
+
+def reference_with_circles(static: StaticClearance, circles: np.ndarray,
+                           reach: float) -> np.ndarray:
+    """The numpy version of ``StaticClearance.with_circles``: its flat padded values."""
+    values = static._values.copy()
+    field = values.reshape(-1, static._stride)
+    res, (ox, oy) = static.resolution, static._origin
+    h, w = static._height, static._stride - 2
+    for x, y, r in np.asarray(circles, dtype=float).reshape(-1, 3):
+        ext = r + reach
+        c0 = max(math.ceil((x - ext - ox) / res - 0.5), 0)
+        c1 = min(math.floor((x + ext - ox) / res - 0.5), w - 1)
+        r0 = max(math.ceil((y - ext - oy) / res - 0.5), 0)
+        r1 = min(math.floor((y + ext - oy) / res - 0.5), h - 1)
+        if c0 > c1 or r0 > r1:
+            continue
+        cx = ox + (np.arange(c0, c1 + 1) + 0.5) * res - x
+        cy = oy + (np.arange(r0, r1 + 1) + 0.5) * res - y
+        d = np.maximum(np.hypot(cx[None, :], cy[:, None]) - r, 0.0)
+        block = field[r0 + 1:r1 + 2, c0 + 1:c1 + 2]
+        np.minimum(block, d, out=block)
+    return values
+
+
+def test_with_circles_equals_the_numpy_reference() -> None:
+    rng = np.random.default_rng(3)
+    data = np.zeros((60, 80), np.int8)
+    data[20:40, 30:34] = 100
+    static = StaticClearance(GridMap(data, 0.05, (1.0, -2.0, 0.0)), 0.025)
+    for _ in range(50):
+        k = int(rng.integers(0, 10))
+        circles = np.column_stack([rng.uniform(0.0, 6.0, k), rng.uniform(-3.0, 2.0, k),
+                                   rng.uniform(0.0, 0.4, k)])
+        reach = float(rng.uniform(0.1, 1.0))
+        assert np.array_equal(static.with_circles(circles, reach)._values,
+                              reference_with_circles(static, circles, reach))
 
 
 def random_case(rng: np.random.Generator, options: DWAOptions

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..grid import GridMap
 from ..types import Obstacle
-from .kernels import circle_clearance, grid_clearance, lookup, segment_clear
+from .kernels import circle_clearance, grid_clearance, lookup, lower_to_circles, segment_clear
 from .rollout import Rollouts
 
 CORNER_ERROR = (np.sqrt(2.0) - 1.0) / 2.0  # cells
@@ -83,22 +83,8 @@ class StaticClearance:
         navigation's remembered returns on a map shared by many robots)."""
         out = copy.copy(self)
         values = self._values.copy()
-        field = values.reshape(-1, self._stride)
-        res, (ox, oy) = self.resolution, self._origin
-        h, w = self._height, self._stride - 2
-        for x, y, r in np.asarray(circles, dtype=float).reshape(-1, 3):
-            ext = r + reach
-            c0 = max(math.ceil((x - ext - ox) / res - 0.5), 0)
-            c1 = min(math.floor((x + ext - ox) / res - 0.5), w - 1)
-            r0 = max(math.ceil((y - ext - oy) / res - 0.5), 0)
-            r1 = min(math.floor((y + ext - oy) / res - 0.5), h - 1)
-            if c0 > c1 or r0 > r1:
-                continue
-            cx = ox + (np.arange(c0, c1 + 1) + 0.5) * res - x
-            cy = oy + (np.arange(r0, r1 + 1) + 0.5) * res - y
-            d = np.maximum(np.hypot(cx[None, :], cy[:, None]) - r, 0.0)
-            block = field[r0 + 1:r1 + 2, c0 + 1:c1 + 2]
-            np.minimum(block, d, out=block)
+        lower_to_circles(values.reshape(-1, self._stride), *self._origin, self.resolution,
+                         np.ascontiguousarray(circles, dtype=float).reshape(-1, 3), float(reach))
         out._values = values
         return out
 

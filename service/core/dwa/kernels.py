@@ -232,3 +232,29 @@ def admissible(clearance: np.ndarray, movers: np.ndarray, has_movers: bool, v: n
                     break
         out[i] = ok
     return out
+
+
+@njit(cache=True)
+def lower_to_circles(field: np.ndarray, ox: float, oy: float, res: float,
+                     circles: np.ndarray, reach: float) -> None:
+    """The loop of :meth:`~.costmap.StaticClearance.with_circles` in place: every cell of
+    the padded ``field`` (rows and columns offset by the one-cell padding) within ``radius +
+    reach`` [m] of a circle ``(x, y, radius)`` of ``circles`` ``(k, 3)``, along each axis, is
+    lowered to its exact distance to that circle, ``max(hypot(c - p) - radius, 0)`` (the numpy
+    version's operations; a circle with a coordinate that is not finite is skipped)."""
+    h, w = field.shape[0] - 2, field.shape[1] - 2
+    for c in range(circles.shape[0]):
+        x, y, r = circles[c, 0], circles[c, 1], circles[c, 2]
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(r)):
+            continue
+        ext = r + reach
+        c0 = max(math.ceil((x - ext - ox) / res - 0.5), 0)
+        c1 = min(math.floor((x + ext - ox) / res - 0.5), w - 1)
+        r0 = max(math.ceil((y - ext - oy) / res - 0.5), 0)
+        r1 = min(math.floor((y + ext - oy) / res - 0.5), h - 1)
+        for row in range(r0, r1 + 1):
+            cy = oy + (row + 0.5) * res - y
+            for col in range(c0, c1 + 1):
+                d = max(math.hypot(ox + (col + 0.5) * res - x, cy) - r, 0.0)
+                if d < field[row + 1, col + 1]:
+                    field[row + 1, col + 1] = d
