@@ -15,7 +15,8 @@ from service.core.dwa.costmap import (
     obstacle_clearance,
     point_segment_distance,
 )
-from service.core.dwa.kernels import first_below
+from service.core.dwa.critics import CriticBatch, default_critics
+from service.core.dwa.kernels import first_below, nearest, row_min
 from service.core.dwa.rollout import Rollouts, horizon_times, rollout
 from service.core.dwa.window import dynamic_window, sample_velocities
 
@@ -132,6 +133,46 @@ def test_with_circles_equals_the_numpy_reference() -> None:
         reach = float(rng.uniform(0.1, 1.0))
         assert np.array_equal(static.with_circles(circles, reach)._values,
                               reference_with_circles(static, circles, reach))
+
+
+def reference_scores(batch: CriticBatch) -> dict[str, np.ndarray]:
+    """The numpy versions of the four critics' scores."""
+    r, o = batch.rollouts, batch.options
+    gx, gy = float(batch.goal[0]), float(batch.goal[1])
+    nearest_k, dist2 = nearest(r.x, r.y, gx, gy)
+    rows = np.arange(r.n)
+    scale = o.switching_radius
+    passes = dist2 < scale * scale
+    k = np.where(passes, nearest_k, r.x.shape[1] - 1)
+    bearing = np.arctan2(gy - r.y[rows, k], gx - r.x[rows, k])
+    diff = np.mod(bearing - r.theta_at(k) + np.pi, 2.0 * np.pi) - np.pi
+    weight = np.where(passes, np.sqrt(dist2) / scale if scale > 0 else 1.0, 1.0)
+    band = o.robot_radius + o.safety_margin
+    free = first_below(batch.clearance, band)
+    capped = np.clip(row_min(batch.clearance) - band, 0.0, o.clearance_cap) / o.clearance_cap
+    ends = np.column_stack((r.x[:, -1], r.y[:, -1]))
+    d = point_segment_distance(ends, batch.anchor, batch.goal - batch.anchor)
+    cap = o.path_distance_cap
+    return {"heading": 1.0 - weight * np.abs(diff) / np.pi,
+            "clearance": 0.5 * (free / batch.clearance.shape[1] + capped),
+            "velocity": np.clip(r.v / o.max_speed, 0.0, 1.0),
+            "path_align": 1.0 - np.minimum(d, cap) / cap}
+
+
+@pytest.mark.parametrize("options", [DWAOptions(), DWAOptions(min_speed=-0.2),
+                                     DWAOptions(switching_radius=0.0)])
+def test_critics_equal_the_numpy_reference(options: DWAOptions) -> None:
+    rng = np.random.default_rng(5)
+    critics = default_critics(options)
+    for _ in range(300):
+        obs, rolls, x0, y0 = random_case(rng, options)
+        clearance = obstacle_clearance(obs, rolls, x0, y0) + rng.uniform(0.0, 0.5)
+        goal = np.array([x0, y0]) + rng.uniform(-3.0, 3.0, 2)
+        anchor = goal if rng.random() < 0.1 else np.array([x0, y0]) + rng.uniform(-3, 3, 2)
+        batch = CriticBatch(rolls, clearance, goal, anchor, options)
+        want = reference_scores(batch)
+        for critic in critics:
+            assert np.array_equal(critic.score(batch), want[critic.name]), critic.name
 
 
 def random_case(rng: np.random.Generator, options: DWAOptions

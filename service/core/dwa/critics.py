@@ -29,8 +29,7 @@ from typing import ClassVar, Protocol
 
 import numpy as np
 
-from .costmap import point_segment_distance
-from .kernels import first_below, nearest, row_min
+from .kernels import clearance_scores, heading_finish, heading_points, path_scores
 from .options import DWAOptions
 from .rollout import Rollouts
 
@@ -76,16 +75,9 @@ class HeadingCritic(WeightedCritic):
 
     def score(self, batch: CriticBatch) -> np.ndarray:
         r = batch.rollouts
-        gx, gy = float(batch.goal[0]), float(batch.goal[1])
-        nearest_k, dist2 = nearest(r.x, r.y, gx, gy)
-        rows = np.arange(r.n)
-        scale = batch.options.switching_radius
-        passes = dist2 < scale * scale
-        k = np.where(passes, nearest_k, r.x.shape[1] - 1)
-        bearing = np.arctan2(gy - r.y[rows, k], gx - r.x[rows, k])
-        diff = np.mod(bearing - r.theta_at(k) + np.pi, 2.0 * np.pi) - np.pi
-        weight = np.where(passes, np.sqrt(dist2) / scale if scale > 0 else 1.0, 1.0)
-        return np.asarray(1.0 - weight * np.abs(diff) / np.pi)
+        k, dy, dx, weight = heading_points(r.x, r.y, float(batch.goal[0]),
+                                           float(batch.goal[1]), batch.options.switching_radius)
+        return heading_finish(np.arctan2(dy, dx), k, weight, r.w, r.t, r.theta0)
 
 
 class ClearanceCritic(WeightedCritic):
@@ -94,10 +86,8 @@ class ClearanceCritic(WeightedCritic):
 
     def score(self, batch: CriticBatch) -> np.ndarray:
         o = batch.options
-        band = o.robot_radius + o.safety_margin
-        free = first_below(batch.clearance, band)  # the first point with room < 0
-        capped = np.clip(row_min(batch.clearance) - band, 0.0, o.clearance_cap) / o.clearance_cap
-        return np.asarray(0.5 * (free / batch.clearance.shape[1] + capped))
+        return clearance_scores(batch.clearance, o.robot_radius + o.safety_margin,
+                                o.clearance_cap)
 
 
 class VelocityCritic(WeightedCritic):
@@ -113,11 +103,9 @@ class PathAlignCritic(WeightedCritic):
     name = "path_align"
 
     def score(self, batch: CriticBatch) -> np.ndarray:
-        r = batch.rollouts
-        ends = np.column_stack((r.x[:, -1], r.y[:, -1]))
-        d = point_segment_distance(ends, batch.anchor, batch.goal - batch.anchor)
-        cap = batch.options.path_distance_cap
-        return np.asarray(1.0 - np.minimum(d, cap) / cap)
+        a, g = batch.anchor, batch.goal
+        return path_scores(batch.rollouts.x, batch.rollouts.y, float(a[0]), float(a[1]),
+                           float(g[0]), float(g[1]), batch.options.path_distance_cap)
 
 
 def default_critics(options: DWAOptions) -> tuple[Critic, ...]:

@@ -258,3 +258,69 @@ def lower_to_circles(field: np.ndarray, ox: float, oy: float, res: float,
                 d = max(math.hypot(ox + (col + 0.5) * res - x, cy) - r, 0.0)
                 if d < field[row + 1, col + 1]:
                     field[row + 1, col + 1] = d
+
+
+@njit(cache=True)
+def heading_points(x: np.ndarray, y: np.ndarray, gx: float, gy: float, scale: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The first half of :class:`~.critics.HeadingCritic`'s scores of the rollouts ``x``,
+    ``y`` ``(n, T)`` towards the key point ``(gx, gy)``, ``scale`` the switching radius [m]:
+    per rollout the point it is judged at (``k``: its end, or its point nearest to the key
+    point when that one is within ``scale``), the offsets ``dy``, ``dx`` from there to the key
+    point and the weight of its angle (the distance over ``scale`` where it passes, else 1).
+    The bearing ``arctan2(dy, dx)`` is numpy's (its own implementation, not libm's)."""
+    n, nt = x.shape
+    index, dist2 = nearest(x, y, gx, gy)
+    k = np.empty(n, dtype=np.int64)
+    dy, dx, weight = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        passes = dist2[i] < scale * scale
+        k[i] = index[i] if passes else nt - 1
+        dy[i], dx[i] = gy - y[i, k[i]], gx - x[i, k[i]]
+        weight[i] = (math.sqrt(dist2[i]) / scale if scale > 0 else 1.0) if passes else 1.0
+    return k, dy, dx, weight
+
+
+@njit(cache=True)
+def heading_finish(bearing: np.ndarray, k: np.ndarray, weight: np.ndarray, w: np.ndarray,
+                   t: np.ndarray, theta0: float) -> np.ndarray:
+    """The second half: ``1 - weight |angle| / pi``, the angle between the ``bearing`` and
+    the heading ``theta0 + w t[k]`` wrapped to ``[-pi, pi)``."""
+    out = np.empty(bearing.size)
+    for i in range(bearing.size):
+        diff = (bearing[i] - (theta0 + w[i] * t[k[i]]) + np.pi) % (2.0 * np.pi) - np.pi
+        out[i] = 1.0 - weight[i] * abs(diff) / np.pi
+    return out
+
+
+@njit(cache=True)
+def clearance_scores(clearance: np.ndarray, band: float, cap: float) -> np.ndarray:
+    """:class:`~.critics.ClearanceCritic`'s scores: per row of ``clearance`` ``(n, T)`` the
+    mean of the share of the horizon before its first point below ``band`` and its smallest
+    value beyond ``band``, capped at ``cap`` and divided by it."""
+    n, nt = clearance.shape
+    free = first_below(clearance, band)
+    low = row_min(clearance)
+    out = np.empty(n)
+    for i in range(n):
+        capped = min(max(low[i] - band, 0.0), cap) / cap
+        out[i] = 0.5 * (free[i] / nt + capped)
+    return out
+
+
+@njit(cache=True)
+def path_scores(x: np.ndarray, y: np.ndarray, ax: float, ay: float, gx: float, gy: float,
+                cap: float) -> np.ndarray:
+    """:class:`~.critics.PathAlignCritic`'s scores: ``1 - min(d, cap) / cap`` with ``d`` the
+    distance of each rollout's end point (last column of ``x``, ``y``) to the segment ``a ->
+    g`` (:func:`~.costmap.point_segment_distance`'s operations)."""
+    n, nt = x.shape
+    dx, dy = gx - ax, gy - ay
+    dd = dx * dx + dy * dy
+    out = np.empty(n)
+    for i in range(n):
+        rx, ry = x[i, nt - 1] - ax, y[i, nt - 1] - ay
+        s = min(max((rx * dx + ry * dy) / (dd if dd > 0 else 1.0), 0.0), 1.0)
+        ex, ey = rx - s * dx, ry - s * dy
+        out[i] = 1.0 - min(math.sqrt(ex * ex + ey * ey), cap) / cap
+    return out
