@@ -175,6 +175,37 @@ def test_critics_equal_the_numpy_reference(options: DWAOptions) -> None:
             assert np.array_equal(critic.score(batch), want[critic.name]), critic.name
 
 
+def reference_rollout(x0: float, y0: float, theta0: float, vs: np.ndarray, ws: np.ndarray,
+                      t: np.ndarray) -> Rollouts:
+    """The numpy version of :func:`rollout`."""
+    half = 0.5 * ws[:, None] * t
+    sin_h, cos_h = np.sin(half), np.cos(half)
+    turning = ws != 0.0
+    chord = np.where(turning[:, None], sin_h * (2.0 / np.where(turning, ws, 1.0))[:, None], t)
+    c0, s0 = np.cos(theta0), np.sin(theta0)
+    ux, uy = chord * (c0 * cos_h - s0 * sin_h), chord * (s0 * cos_h + c0 * sin_h)
+    shape = (vs.size * ws.size, t.size)
+    x, y = np.multiply.outer(vs, ux).reshape(shape), np.multiply.outer(vs, uy).reshape(shape)
+    x += x0
+    y += y0
+    return Rollouts(vs=vs, ws=ws, t=t, ux=ux, uy=uy, v=np.repeat(vs, ws.size),
+                    w=np.tile(ws, vs.size), x=x, y=y, theta0=float(theta0))
+
+
+@pytest.mark.parametrize("options", [DWAOptions(), DWAOptions(min_speed=-0.2, w_samples=7)])
+def test_rollout_equals_the_numpy_reference(options: DWAOptions) -> None:
+    rng = np.random.default_rng(2)
+    t = horizon_times(options)
+    for _ in range(200):
+        window = dynamic_window(rng.uniform(-0.2, 0.5), rng.uniform(-1.5, 1.5), options)
+        vs, ws = sample_velocities(window, options)
+        pose = (*rng.uniform(-20.0, 20.0, 2), rng.uniform(-4.0, 4.0))
+        got, want = rollout(*pose, vs, ws, t), reference_rollout(*pose, vs, ws, t)
+        for name in ("ux", "uy", "v", "w", "x", "y"):
+            assert np.array_equal(getattr(got, name), getattr(want, name)), name
+        assert got.theta0 == want.theta0
+
+
 def random_case(rng: np.random.Generator, options: DWAOptions
                 ) -> tuple[np.ndarray, Rollouts, float, float]:
     x0, y0 = rng.uniform(1.0, 9.0, 2)

@@ -324,3 +324,33 @@ def path_scores(x: np.ndarray, y: np.ndarray, ax: float, ay: float, gx: float, g
         ex, ey = rx - s * dx, ry - s * dy
         out[i] = 1.0 - min(math.sqrt(ex * ex + ey * ey), cap) / cap
     return out
+
+
+@njit(cache=True)
+def arcs(vs: np.ndarray, ws: np.ndarray, t: np.ndarray, sin_h: np.ndarray, cos_h: np.ndarray,
+         c0: float, s0: float, x0: float, y0: float
+         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The arithmetic of :func:`~.rollout.rollout` around numpy's trigonometry (``sin_h``,
+    ``cos_h`` of ``w t / 2`` ``(nw, T)``, ``c0``, ``s0`` of the start heading): the unit-speed
+    displacements ``ux``, ``uy`` ``(nw, T)``, every sample's ``v``, ``w`` ``(n,)`` (``v``
+    major) and its points ``x``, ``y`` ``(n, T)`` from ``(x0, y0)``; the numpy version's
+    operations."""
+    nv, nw, nt = vs.size, ws.size, t.size
+    ux, uy = np.empty((nw, nt)), np.empty((nw, nt))
+    for j in range(nw):
+        scale = 2.0 / ws[j] if ws[j] != 0.0 else 1.0
+        for k in range(nt):
+            chord = sin_h[j, k] * scale if ws[j] != 0.0 else t[k]
+            ux[j, k] = chord * (c0 * cos_h[j, k] - s0 * sin_h[j, k])
+            uy[j, k] = chord * (s0 * cos_h[j, k] + c0 * sin_h[j, k])
+    n = nv * nw
+    v, w = np.empty(n), np.empty(n)
+    x, y = np.empty((n, nt)), np.empty((n, nt))
+    for i in range(nv):
+        for j in range(nw):
+            row = i * nw + j
+            v[row], w[row] = vs[i], ws[j]
+            for k in range(nt):
+                x[row, k] = vs[i] * ux[j, k] + x0
+                y[row, k] = vs[i] * uy[j, k] + y0
+    return ux, uy, v, w, x, y

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .kernels import arcs
 from .options import DWAOptions
 
 
@@ -68,15 +69,9 @@ def rollout(x0: float, y0: float, theta0: float, vs: np.ndarray, ws: np.ndarray,
     """Exact unicycle arcs of the sample grid ``vs x ws`` (``v`` major) from the pose
     ``(x0, y0, theta0)``."""
     half = 0.5 * ws[:, None] * t  # (nw, T)
-    sin_h, cos_h = np.sin(half), np.cos(half)
-    turning = ws != 0.0
-    # chord at unit speed: t sinc(w t / 2) = 2 sin(w t / 2) / w, and t when w = 0
-    chord = np.where(turning[:, None], sin_h * (2.0 / np.where(turning, ws, 1.0))[:, None], t)
-    c0, s0 = np.cos(theta0), np.sin(theta0)  # mean heading theta0 + half, by the sum formulas
-    ux, uy = chord * (c0 * cos_h - s0 * sin_h), chord * (s0 * cos_h + c0 * sin_h)
-    shape = (vs.size * ws.size, t.size)
-    x, y = np.multiply.outer(vs, ux).reshape(shape), np.multiply.outer(vs, uy).reshape(shape)
-    x += x0
-    y += y0
-    return Rollouts(vs=vs, ws=ws, t=t, ux=ux, uy=uy, v=np.repeat(vs, ws.size),
-                    w=np.tile(ws, vs.size), x=x, y=y, theta0=float(theta0))
+    # numpy's sin and cos (its own implementations), the rest in one loop (kernels.arcs): the
+    # chord at unit speed, t sinc(w t / 2) = 2 sin(w t / 2) / w (t when w = 0), along the mean
+    # heading theta0 + half by the sum formulas, times each v
+    ux, uy, v, w, x, y = arcs(vs, ws, t, np.sin(half), np.cos(half), float(np.cos(theta0)),
+                              float(np.sin(theta0)), float(x0), float(y0))
+    return Rollouts(vs=vs, ws=ws, t=t, ux=ux, uy=uy, v=v, w=w, x=x, y=y, theta0=float(theta0))
