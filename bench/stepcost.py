@@ -1,0 +1,150 @@
+"""Where the control loop's CPU goes per robot-step: ``python -m bench.stepcost``.
+
+The spread scenario (:mod:`bench.simfleet`: ``ROBOTS`` robots on the warehouse, each its own
+start and goal, reporting the robots within 5 m as moving circles every other period) driven
+in process and in simulated time: a real :class:`~service.control.ControlPlane` on a loopback
+Zenoh session with ``drive_loop=False``, every robot a unicycle executing its latest command;
+each period the robots' odometry and obstacle reports are stored as the registry would on
+receipt (pydantic decoding included, not counted), one :meth:`ControlLoop.step_once` runs,
+then the re-plans it handed to the planning pool (run here, between passes, and counted
+apart). After ``WARMUP`` periods it measures ``TICKS`` periods and prints the control loop
+thread's CPU time (``time.thread_time``, which a shared machine disturbs less than wall time)
+per robot-step, split into the parts of a step (each part timed around its method; indented
+parts are inside the one above them). ``--off``: fleet awareness off.
+
+No Zenoh I/O threads, no robot process: this is the loop's own cost, not the service's total
+(``bench zenoh spread`` measures that, by thread).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import math
+import time
+from collections import defaultdict
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from bench.simfleet import ROBOT_RADIUS, SENSE_RANGE, spread_missions, warehouse
+from link.codec import encode
+from link.config import ZenohSettings, free_tcp_port
+from schemas.robot import Odometry, Pose2D, SensedObstacle, SensedObstacles
+from service.control import ControlOptions, ControlPlane
+from service.control.fleet import FleetTraffic
+from service.control.session import CommandChannel, NavigationSession
+from service.core.dwa.controller import DWAController
+from service.core.nav.navigator import FusionNavigator
+from tests.test_control_loop import Clock, ManualPool
+
+ROBOTS = 50
+PERIOD = 0.1  # [s]
+WARMUP = 20
+TICKS = 100
+PARTS: tuple[tuple[type, str, str], ...] = (
+    (NavigationSession, "step", "session step (all)"),
+    (FusionNavigator, "step", "  navigator step"),
+    (DWAController, "compute_command", "    DWA command"),
+    (FusionNavigator, "_sense", "    movers / tracking (_sense)"),
+    (FusionNavigator, "_guard", "    collision guard"),
+    (NavigationSession, "_traffic", "  fleet view of the robot"),
+    (NavigationSession, "_apply", "  publish (command, status, route)"),
+    (CommandChannel, "send", "    command: model, JSON, put"),
+    (NavigationSession, "_status", "    status: model"),
+    (CommandChannel, "publish_status", "    status: JSON, put"),
+    (CommandChannel, "publish_route", "    route: model, JSON, put"),
+    (FleetTraffic, "refresh", "fleet views + traffic rule (per map)"),
+)
+
+
+def timed(spent: dict[str, float], owner: type, name: str, label: str) -> Callable[[], None]:
+    """Wrap ``owner.name`` to add its thread CPU time to ``spent[label]``; returns the undo."""
+    original = getattr(owner, name)
+
+    @functools.wraps(original)
+    def call(*args: Any, **kwargs: Any) -> Any:
+        t0 = time.thread_time()
+        try:
+            return original(*args, **kwargs)
+        finally:
+            spent[label] += time.thread_time() - t0
+
+    setattr(owner, name, call)
+    return lambda: setattr(owner, name, original)
+
+
+def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS) -> None:
+    clock, pool = Clock(), ManualPool()
+    plane = ControlPlane(ZenohSettings(listen=f"tcp/127.0.0.1:{free_tcp_port()}"),
+                         options=ControlOptions(control_rate=1 / PERIOD,
+                                                fleet_awareness=aware),
+                         clock=clock, drive_loop=False, plans=pool)
+    grid, missions = warehouse(), spread_missions(robots)
+    poses = {f"b{i}": [*m[0], 0.0, 0.0] for i, m in enumerate(missions)}
+    ids = list(poses)
+
+    def report(tick: int) -> None:
+        xy = np.array([p[:2] for p in poses.values()])
+        d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+        np.fill_diagonal(d, math.inf)
+        for i, rid in enumerate(ids):
+            x, y, theta, v, w = poses[rid]
+            rec = plane.registry.record(rid)
+            assert rec is not None
+            rec.store("odom", encode(Odometry(stamp=time.time(), pose=Pose2D(
+                x=x, y=y, theta=theta), v=v, omega=w, footprint=ROBOT_RADIUS)), clock.now)
+            if (tick + i) % 2 == 0:
+                seen = [poses[ids[j]] for j in np.flatnonzero(d[i] <= SENSE_RANGE)]
+                rec.store("obstacles", encode(SensedObstacles(stamp=time.time(), obstacles=[
+                    SensedObstacle(x=p[0], y=p[1], radius=ROBOT_RADIUS,
+                                   vx=p[3] * math.cos(p[2]), vy=p[3] * math.sin(p[2]))
+                    for p in seen])), clock.now)
+
+    def period(tick: int) -> int:
+        for rid, p in poses.items():
+            last = plane.channel(rid).last
+            v, w = (last.linear.x, last.angular.z) if last is not None else (0.0, 0.0)
+            p[0] += v * math.cos(p[2]) * PERIOD
+            p[1] += v * math.sin(p[2]) * PERIOD
+            p[2] += w * PERIOD
+            p[3], p[4] = v, w
+        clock.now += PERIOD
+        report(tick)
+        t0 = time.thread_time()
+        stepped = plane.loop.step_once().stepped
+        spent["control loop pass (all)"] += time.thread_time() - t0
+        t0 = time.thread_time()
+        pool.run_all()
+        spent["re-plans (the pool's jobs)"] += time.thread_time() - t0
+        return stepped
+
+    spent: dict[str, float] = defaultdict(float)
+    undo = [timed(spent, *part) for part in PARTS]
+    try:
+        with plane:
+            report(0)
+            for i, rid in enumerate(ids):
+                plane.navigate(rid, grid, missions[i][1], map_id="warehouse")
+            for k in range(WARMUP):
+                period(k)
+            spent.clear()
+            steps = sum(period(k) for k in range(ticks))
+    finally:
+        for restore in undo:
+            restore()
+    print(f"spread, {robots} robots, fleet awareness {'on' if aware else 'off'}, {ticks} "
+          f"periods in simulated time after {WARMUP}: control loop thread CPU per robot-step")
+    for label in ("control loop pass (all)", *(p[2] for p in PARTS),
+                  "re-plans (the pool's jobs)"):
+        print(f"{label:42}{1e3 * spent[label] / max(1, steps):>8.3f} ms")
+
+
+if __name__ == "__main__":
+    cli = argparse.ArgumentParser(prog="python -m bench.stepcost")
+    cli.add_argument("--robots", type=int, default=ROBOTS)
+    cli.add_argument("--ticks", type=int, default=TICKS)
+    cli.add_argument("--off", action="store_true", help="fleet awareness off")
+    args = cli.parse_args()
+    run(args.robots, not args.off, args.ticks)
