@@ -35,7 +35,7 @@ from ..grid import GridMap
 from ..types import Obstacle, RobotState, Twist
 from .costmap import StaticClearance, obstacle_array, obstacle_clearance, segment_is_clear
 from .critics import Critic, CriticBatch, default_critics, normalised
-from .kernels import admissible, settle
+from .kernels import admissible_mask, settle
 from .options import DWAOptions
 from .rollout import Rollouts, horizon_times, rollout
 from .tracking import KeyPointTracker
@@ -203,6 +203,6 @@ class DWAController:
         """``Va``: mask ``(n,)`` of the samples that can stop before their first contact and
         keep clear of the moving circles (``movers``: their clearance, see the module doc)."""
         o = self.options
-        return admissible(clearance, clearance if movers is None else movers,
-                          movers is not None, rolls.v, rolls.w, o.robot_radius, o.sim_step,
-                          o.max_decel, o.max_yaw_decel)
+        return admissible_mask(clearance, clearance if movers is None else movers,
+                               movers is not None, rolls.v, rolls.w, o.robot_radius,
+                               o.sim_step, o.max_decel, o.max_yaw_decel)

@@ -1,6 +1,7 @@
 """Fused per-point loops of the DWA step (numba): each replaces a chain of numpy passes over the
 ``(n, T)`` rollout arrays, with the same floating-point operations in the same order (so the
-same results), and no temporaries."""
+same results), and no temporaries. numpy's own ``sin``, ``cos`` and ``arctan2`` (whose values
+differ from libm's in the last bits) stay outside the loops, which take their results."""
 
 from __future__ import annotations
 
@@ -204,9 +205,9 @@ def settle(clearance: np.ndarray, movers: np.ndarray, has_movers: bool, v: np.nd
 
 
 @njit(cache=True)
-def admissible(clearance: np.ndarray, movers: np.ndarray, has_movers: bool, v: np.ndarray,
-               w: np.ndarray, radius: float, sim_step: float, decel: float,
-               yaw_decel: float) -> np.ndarray:
+def admissible_mask(clearance: np.ndarray, movers: np.ndarray, has_movers: bool,
+                    v: np.ndarray, w: np.ndarray, radius: float, sim_step: float, decel: float,
+                    yaw_decel: float) -> np.ndarray:
     """``Va`` of :meth:`~.controller.DWAController._admissible`: per row, collision-free or
     able to stop before the first point nearer than ``radius`` (``|v| <= sqrt(2 |v| t_c
     decel)`` and likewise ``omega``), and (``has_movers``) no point of ``movers`` nearer than
