@@ -158,9 +158,16 @@ def conflict(ax: float, ay: float, pa: np.ndarray, sa: np.ndarray, ta: np.ndarra
     window_max = max(same_window, crossing_window) + _PRUNE
     na_boxes = (pa.shape[0] + CHUNK - 1) // CHUNK
     nb_boxes = (pb.shape[0] + CHUNK - 1) // CHUNK
+    bx_lo, by_lo, bx_hi, by_hi = np.inf, np.inf, -np.inf, -np.inf  # b's whole stretch
+    for cb in range(nb_boxes):
+        bx_lo, by_lo = min(bx_lo, boxes_b[cb, 0]), min(by_lo, boxes_b[cb, 1])
+        bx_hi, by_hi = max(bx_hi, boxes_b[cb, 2]), max(by_hi, boxes_b[cb, 3])
     for ca in range(na_boxes):
         i0, i1 = ca * CHUNK, min((ca + 1) * CHUNK, pa.shape[0])
         p = boxes_a[ca]
+        if p[0] - reach > bx_hi or bx_lo - reach > p[2] or p[1] - reach > by_hi or \
+                by_lo - reach > p[3]:
+            continue  # these samples are far from all of b's
         narrow_here = False
         for i in range(i0, i1):
             narrow_here = narrow_here or na[i]
@@ -197,12 +204,15 @@ def conflict(ax: float, ay: float, pa: np.ndarray, sa: np.ndarray, ta: np.ndarra
                     if na[i] and cos < 0.0:
                         passage = True
                         pa_min, pb_min = min(pa_min, sa[i]), min(pb_min, sb[j])
+                        break  # b's further samples lie further along: no lower minimum
                     elif not passage:
                         limit = same_window if cos > _SAME_WAY else crossing_window
                         if abs(ta[i] - tb[j]) <= limit:
                             window = True
                             wa_min, wb_min = min(wa_min, sa[i]), min(wb_min, sb[j])
                             head_on = head_on and cos < _HEAD_ON
+                            if not (head_on or na[i]):
+                                break  # nor a passage nor the end of head-on-ness here
     if passage:
         return PASSAGE_K, pa_min, pb_min
     if window:
