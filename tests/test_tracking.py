@@ -77,6 +77,36 @@ def test_reported_velocities_are_measurements_not_truth():
     assert np.mean(errors[10:]) < 0.1
 
 
+def test_velocity_holds_while_the_view_of_a_mover_changes():
+    """A mover at constant velocity seen by a LiDAR driving past it (the simulator's): the arc
+    it shows turns from its front to its side to its back, and a pillar hides it for a while;
+    once its track is 1 s old, 90 % of the estimates are within 0.1 m/s of its velocity (the
+    centre measured from a changing arc wanders; the filter must not follow it)."""
+    grid = GridMap(np.zeros((200, 200), np.int8), 0.05)
+    sensor = RangeSensor(SensorOptions(n_beams=400, max_range=8.0, range_noise_std=0.01))
+    pillar = Obstacle(5.0, 4.0, 0.3)
+    v = np.array([0.35, 0.25])
+    tracker = Tracker()
+    errors, born = [], None
+    for k in range(150):
+        t = k * DT
+        centre = np.array([2.0, 2.0]) + v * t
+        pose = (1.0 + 0.4 * t, 6.0 - 0.2 * t, 0.0)
+        scan = sensor.scan(grid, pose, [pillar, Obstacle(*centre, 0.25)])
+        returns = np.column_stack([scan.points, scan.radii, np.zeros((len(scan.radii), 2))])
+        tracks = tracker.update(returns, t)
+        if not len(tracks):
+            continue
+        i = track_nearest(tracks, centre)
+        if np.hypot(*(tracks.position[i] - centre)) > 0.3 or tracks.seen[i] != t:
+            continue
+        born = t if born is None else born
+        if t - born >= 1.0:
+            errors.append(np.hypot(*(tracks.velocity[i] - v)))
+    assert len(errors) >= 50
+    assert np.percentile(errors, 90) <= 0.1
+
+
 def test_two_crossing_movers_keep_their_tracks():
     tracker = Tracker()
     a0, va = np.array([0.0, 2.0]), np.array([0.4, 0.0])

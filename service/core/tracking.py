@@ -77,6 +77,11 @@ class TrackerOptions:
         for them to match (grown by the track's speed times its time unseen, at most twice).
     position_std [m]: noise of a cluster centroid; velocity_std [m/s]: of a reported velocity.
     acceleration_std [m/s^2]: the process noise (how fast a tracked velocity may change).
+        0.2 with ``position_std`` 0.02 m: on ``bench tracking`` the velocity error after 1 s at
+        constant speed fell from p90 0.135 m/s (0.5 and 0.04 m) to 0.077 m/s, the errors being
+        episodes where the centre measured from a changing or partly hidden arc wanders, which
+        the stiffer filter follows less; a mover turning round (a pacer) still converges
+        within the second the bench allows, and no static track turned moving.
     initial_speed_std [m/s]: velocity uncertainty of a new track without a reported velocity.
     velocity_gate: squared Mahalanobis distance beyond which a reported velocity is left out
         (9.21: the 99 % quantile of chi-square with 2 degrees of freedom).
@@ -91,9 +96,9 @@ class TrackerOptions:
 
     cluster_gap: float = 0.25
     gate: float = 0.6
-    position_std: float = 0.04
+    position_std: float = 0.02
     velocity_std: float = 0.15
-    acceleration_std: float = 0.5
+    acceleration_std: float = 0.2
     initial_speed_std: float = 1.0
     velocity_gate: float = 9.21
     moving_speed: float = 0.2
