@@ -20,7 +20,13 @@ blocked-path check no longer see it, and seeing it again makes it remembered as 
 grazing a round obstacle passes within half a control cell of returns on its near side, so
 without the hold a way found blocked was re-opened a step later, taken, seen blocked again:
 on the navigation benchmark two static scenes switched between two ways every second until
-``max_time`` (one with 102 re-plans).
+``max_time`` (one with 102 re-plans). Only what is known to stand is held: a return of a static
+track (the tracker, :mod:`.movers`, gives every remembered return its track; those of a track
+that turns moving are dropped from the hold too). A return remembered without a track (the
+navigator without tracking) may be a mover that walked off, and holding it made re-plans go
+round where a mover had been for ``hold`` seconds: on the mover scenes of the navigation
+benchmark with the tracker off, random walkers arrived in 2 of 3 runs with the hold and in 3 of
+3 without.
 """
 
 from __future__ import annotations
@@ -175,7 +181,7 @@ class ObstacleMemory:
         passed = (across < 0.5 * cell) & (along > 0) & (along < length - cell)
         for i in np.nonzero(passed.any(axis=1))[0]:
             x, y, r, _, track = self.cells.pop(keys[i])
-            if self.hold > 0:
+            if self.hold > 0 and track >= 0:
                 self.held[keys[i]] = (x, y, r, now, track)
 
     def _occupied_at(self, points: np.ndarray) -> np.ndarray:

@@ -48,7 +48,8 @@ class NavigatorOptions:
         way found blocked is not switched back to on the next re-plan when a grazing ray drops
         its blocking returns (0: no hold). Without it, on the navigation benchmark with
         ``replan_cell`` 0.2 m two static scenes switched between two ways every second until
-        the time limit.
+        the time limit. Only returns of a static track are held (with ``tracking`` off nothing
+        is known to stand, and a held return may be where a mover was).
     recovery_yaw_rate [rad/s]: rotation speed in place; align_tolerance [rad].
     recovery_timeout [s]: bound of each recovery phase.
     max_recoveries, max_replans: the run fails when one more would be needed (with
