@@ -1,6 +1,7 @@
 """Fused per-point loops of the DWA step (numba): each replaces a chain of numpy passes over the
 ``(n, T)`` rollout arrays, with the same floating-point operations in the same order (so the
-same results), and no temporaries."""
+same results), and no temporaries. numpy's own ``sin``, ``cos`` and ``arctan2`` (whose values
+differ from libm's in the last bits) stay outside the loops, which take their results."""
 
 from __future__ import annotations
 
@@ -127,3 +128,230 @@ def grid_clearance(clr: np.ndarray, occupied: np.ndarray, ox: float, oy: float, 
         c01, c11 = min(clr[y1, x0], 1e9), min(clr[y1, x1], 1e9)
         out[i] = (c00 * (1 - fx) * (1 - fy) + c10 * fx * (1 - fy)
                   + c01 * (1 - fx) * fy + c11 * fx * fy)
+
+
+@njit(cache=True)
+def circle_clearance(obs: np.ndarray, vs: np.ndarray, t: np.ndarray, ux: np.ndarray,
+                     uy: np.ndarray, x0: float, y0: float, band: float, which: int,
+                     out: np.ndarray) -> None:
+    """The loops of :func:`~.costmap.obstacle_clearance` (its docstring: the two exact culling
+    stages, then the distance to every circle that passes them, reduced per rollout point):
+    ``out`` ``(vs.size * ws.size, T)`` lowered in place, with the numpy version's
+    floating-point operations in the same order (so the same values), and no temporaries;
+    ``which``: the circles taken, all (0), the still ones (1) or the moving ones (2)."""
+    nv, nw, nt, m = vs.size, ux.shape[0], t.size, obs.shape[0]
+    v_lo, v_hi = vs[0], vs[nv - 1]
+    speed = max(abs(v_lo), abs(v_hi))
+    horizon = t[nt - 1]
+    uu = np.empty((nw, nt))
+    inv_uu = np.empty((nw, nt))
+    uu_max = 0.0
+    for j in range(nw):
+        for k in range(nt):
+            u = ux[j, k] * ux[j, k] + uy[j, k] * uy[j, k]
+            uu[j, k] = u
+            inv_uu[j, k] = 1.0 / u if u > 0 else 0.0
+            uu_max = max(uu_max, u)
+    limit = band + speed * math.sqrt(uu_max)
+    for c in range(m):
+        ox, oy, r, vx, vy = obs[c, 0], obs[c, 1], obs[c, 2], obs[c, 3], obs[c, 4]
+        if which != 0 and (vx != 0.0 or vy != 0.0) != (which == 2):
+            continue
+        rx, ry = x0 - ox, y0 - oy  # stage 1: the swept segment's distance to the robot
+        dx, dy = vx * horizon, vy * horizon
+        dd = dx * dx + dy * dy
+        s = min(max((rx * dx + ry * dy) / (dd if dd > 0 else 1.0), 0.0), 1.0)
+        ex, ey = rx - s * dx, ry - s * dy
+        if math.sqrt(ex * ex + ey * ey) - r > limit:
+            continue
+        reach = band + r
+        reach2 = reach * reach
+        for k in range(nt):
+            qx = ox - x0 + t[k] * vx
+            qy = oy - y0 + t[k] * vy
+            qq = qx * qx + qy * qy
+            for j in range(nw):  # stage 2: the omega column's segment at time t_k
+                dot = qx * ux[j, k] + qy * uy[j, k]
+                s = min(max(dot * inv_uu[j, k], v_lo), v_hi)
+                ex, ey = qx - s * ux[j, k], qy - s * uy[j, k]
+                if not ex * ex + ey * ey <= reach2:
+                    continue
+                u = uu[j, k]
+                for i in range(nv):
+                    v = vs[i]
+                    d = math.sqrt(max(v * v * u - 2.0 * v * dot + qq, 0.0)) - r
+                    row = i * nw + j
+                    if d < out[row, k]:
+                        out[row, k] = d
+
+
+@njit(cache=True)
+def settle(clearance: np.ndarray, movers: np.ndarray, has_movers: bool, v: np.ndarray,
+           half: float) -> None:
+    """The conservative clearance of :meth:`~.controller.DWAController._clearance` in place:
+    with ``h = half |v|`` per row, ``movers -= h``, ``clearance = min(clearance, movers + h)``
+    (only ``has_movers``), then ``clearance -= h`` (the numpy version's operations, in its
+    order)."""
+    n, t = clearance.shape
+    for i in range(n):
+        h = half * abs(v[i])
+        for k in range(t):
+            c = clearance[i, k]
+            if has_movers:
+                m = movers[i, k] - h
+                movers[i, k] = m
+                c = min(c, m + h)
+            clearance[i, k] = c - h
+
+
+@njit(cache=True)
+def admissible_mask(clearance: np.ndarray, movers: np.ndarray, has_movers: bool,
+                    v: np.ndarray, w: np.ndarray, radius: float, sim_step: float, decel: float,
+                    yaw_decel: float) -> np.ndarray:
+    """``Va`` of :meth:`~.controller.DWAController._admissible`: per row, collision-free or
+    able to stop before the first point nearer than ``radius`` (``|v| <= sqrt(2 |v| t_c
+    decel)`` and likewise ``omega``), and (``has_movers``) no point of ``movers`` nearer than
+    ``radius``."""
+    n, t = clearance.shape
+    out = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        hit = t
+        for k in range(t):
+            if clearance[i, k] < radius:
+                hit = k
+                break
+        ok = True
+        if hit < t:
+            t_c = hit * sim_step
+            speed, turn = abs(v[i]), abs(w[i])
+            ok = (speed <= math.sqrt(2.0 * speed * t_c * decel)
+                  and turn <= math.sqrt(2.0 * turn * t_c * yaw_decel))
+        if ok and has_movers:
+            for k in range(t):
+                if movers[i, k] < radius:
+                    ok = False
+                    break
+        out[i] = ok
+    return out
+
+
+@njit(cache=True)
+def lower_to_circles(field: np.ndarray, ox: float, oy: float, res: float,
+                     circles: np.ndarray, reach: float) -> None:
+    """The loop of :meth:`~.costmap.StaticClearance.with_circles` in place: every cell of
+    the padded ``field`` (rows and columns offset by the one-cell padding) within ``radius +
+    reach`` [m] of a circle ``(x, y, radius)`` of ``circles`` ``(k, 3)``, along each axis, is
+    lowered to its exact distance to that circle, ``max(hypot(c - p) - radius, 0)`` (the numpy
+    version's operations; a circle with a coordinate that is not finite is skipped)."""
+    h, w = field.shape[0] - 2, field.shape[1] - 2
+    for c in range(circles.shape[0]):
+        x, y, r = circles[c, 0], circles[c, 1], circles[c, 2]
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(r)):
+            continue
+        ext = r + reach
+        c0 = max(math.ceil((x - ext - ox) / res - 0.5), 0)
+        c1 = min(math.floor((x + ext - ox) / res - 0.5), w - 1)
+        r0 = max(math.ceil((y - ext - oy) / res - 0.5), 0)
+        r1 = min(math.floor((y + ext - oy) / res - 0.5), h - 1)
+        for row in range(r0, r1 + 1):
+            cy = oy + (row + 0.5) * res - y
+            for col in range(c0, c1 + 1):
+                d = max(math.hypot(ox + (col + 0.5) * res - x, cy) - r, 0.0)
+                if d < field[row + 1, col + 1]:
+                    field[row + 1, col + 1] = d
+
+
+@njit(cache=True)
+def heading_points(x: np.ndarray, y: np.ndarray, gx: float, gy: float, scale: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The first half of :class:`~.critics.HeadingCritic`'s scores of the rollouts ``x``,
+    ``y`` ``(n, T)`` towards the key point ``(gx, gy)``, ``scale`` the switching radius [m]:
+    per rollout the point it is judged at (``k``: its end, or its point nearest to the key
+    point when that one is within ``scale``), the offsets ``dy``, ``dx`` from there to the key
+    point and the weight of its angle (the distance over ``scale`` where it passes, else 1).
+    The bearing ``arctan2(dy, dx)`` is numpy's (its own implementation, not libm's)."""
+    n, nt = x.shape
+    index, dist2 = nearest(x, y, gx, gy)
+    k = np.empty(n, dtype=np.int64)
+    dy, dx, weight = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        passes = dist2[i] < scale * scale
+        k[i] = index[i] if passes else nt - 1
+        dy[i], dx[i] = gy - y[i, k[i]], gx - x[i, k[i]]
+        weight[i] = (math.sqrt(dist2[i]) / scale if scale > 0 else 1.0) if passes else 1.0
+    return k, dy, dx, weight
+
+
+@njit(cache=True)
+def heading_finish(bearing: np.ndarray, k: np.ndarray, weight: np.ndarray, w: np.ndarray,
+                   t: np.ndarray, theta0: float) -> np.ndarray:
+    """The second half: ``1 - weight |angle| / pi``, the angle between the ``bearing`` and
+    the heading ``theta0 + w t[k]`` wrapped to ``[-pi, pi)``."""
+    out = np.empty(bearing.size)
+    for i in range(bearing.size):
+        diff = (bearing[i] - (theta0 + w[i] * t[k[i]]) + np.pi) % (2.0 * np.pi) - np.pi
+        out[i] = 1.0 - weight[i] * abs(diff) / np.pi
+    return out
+
+
+@njit(cache=True)
+def clearance_scores(clearance: np.ndarray, band: float, cap: float) -> np.ndarray:
+    """:class:`~.critics.ClearanceCritic`'s scores: per row of ``clearance`` ``(n, T)`` the
+    mean of the share of the horizon before its first point below ``band`` and its smallest
+    value beyond ``band``, capped at ``cap`` and divided by it."""
+    n, nt = clearance.shape
+    free = first_below(clearance, band)
+    low = row_min(clearance)
+    out = np.empty(n)
+    for i in range(n):
+        capped = min(max(low[i] - band, 0.0), cap) / cap
+        out[i] = 0.5 * (free[i] / nt + capped)
+    return out
+
+
+@njit(cache=True)
+def path_scores(x: np.ndarray, y: np.ndarray, ax: float, ay: float, gx: float, gy: float,
+                cap: float) -> np.ndarray:
+    """:class:`~.critics.PathAlignCritic`'s scores: ``1 - min(d, cap) / cap`` with ``d`` the
+    distance of each rollout's end point (last column of ``x``, ``y``) to the segment ``a ->
+    g`` (:func:`~.costmap.point_segment_distance`'s operations)."""
+    n, nt = x.shape
+    dx, dy = gx - ax, gy - ay
+    dd = dx * dx + dy * dy
+    out = np.empty(n)
+    for i in range(n):
+        rx, ry = x[i, nt - 1] - ax, y[i, nt - 1] - ay
+        s = min(max((rx * dx + ry * dy) / (dd if dd > 0 else 1.0), 0.0), 1.0)
+        ex, ey = rx - s * dx, ry - s * dy
+        out[i] = 1.0 - min(math.sqrt(ex * ex + ey * ey), cap) / cap
+    return out
+
+
+@njit(cache=True)
+def arcs(vs: np.ndarray, ws: np.ndarray, t: np.ndarray, sin_h: np.ndarray, cos_h: np.ndarray,
+         c0: float, s0: float, x0: float, y0: float
+         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The arithmetic of :func:`~.rollout.rollout` around numpy's trigonometry (``sin_h``,
+    ``cos_h`` of ``w t / 2`` ``(nw, T)``, ``c0``, ``s0`` of the start heading): the unit-speed
+    displacements ``ux``, ``uy`` ``(nw, T)``, every sample's ``v``, ``w`` ``(n,)`` (``v``
+    major) and its points ``x``, ``y`` ``(n, T)`` from ``(x0, y0)``; the numpy version's
+    operations."""
+    nv, nw, nt = vs.size, ws.size, t.size
+    ux, uy = np.empty((nw, nt)), np.empty((nw, nt))
+    for j in range(nw):
+        scale = 2.0 / ws[j] if ws[j] != 0.0 else 1.0
+        for k in range(nt):
+            chord = sin_h[j, k] * scale if ws[j] != 0.0 else t[k]
+            ux[j, k] = chord * (c0 * cos_h[j, k] - s0 * sin_h[j, k])
+            uy[j, k] = chord * (s0 * cos_h[j, k] + c0 * sin_h[j, k])
+    n = nv * nw
+    v, w = np.empty(n), np.empty(n)
+    x, y = np.empty((n, nt)), np.empty((n, nt))
+    for i in range(nv):
+        for j in range(nw):
+            row = i * nw + j
+            v[row], w[row] = vs[i], ws[j]
+            for k in range(nt):
+                x[row, k] = vs[i] * ux[j, k] + x0
+                y[row, k] = vs[i] * uy[j, k] + y0
+    return ux, uy, v, w, x, y
