@@ -26,14 +26,16 @@ from numba import njit
 CLOSED = 3
 """The cell state "closed" of the kernels (service.core.search)."""
 
+NLANE = 1
+"""Slot of the kernels' state vector: the lane's length."""
 CURSOR, FREE, TOP, LIVE, OVER, OMIN, FCUR = 8, 9, 10, 11, 12, 13, 14
 """Slots of the kernels' state vector: bucket cursor (absolute bucket number), free-list head,
 first never-used pool row, entries in the ring, overflow-list head, the overflow's lowest
 bucket, the current ``F``."""
 SLOTS = 15
+"""Length of a state vector that holds a bucket queue."""
 NEVER = 1 << 62
 """``omin`` of an empty overflow."""
-"""Length of a state vector that holds a bucket queue."""
 _u = np.uint64
 
 
@@ -46,8 +48,11 @@ def ring(span: int, shift: int) -> np.ndarray:
     return np.full(n, -1, dtype=np.int32)
 
 
-def start(st: np.ndarray, f0: int, shift: int) -> None:
-    """Counters of an empty queue whose lane holds the start (its ``F`` is ``f0``)."""
+def start(st: np.ndarray, lane: np.ndarray, node: int, f0: int, shift: int) -> None:
+    """Counters of a queue whose lane holds only the start ``node`` (its ``F`` is ``f0``), the
+    lane's length in ``st[nlane]``."""
+    lane[0] = node
+    st[NLANE] = 1
     st[CURSOR] = f0 >> shift
     st[FREE] = -1
     st[TOP] = 0

@@ -52,7 +52,6 @@ from .search import (
     _SIZE,
     CHUNK,
     SearchOutcome,
-    _check_token,
     _close,
     _grown,
     _octile,
@@ -60,7 +59,10 @@ from .search import (
     _push,
     _relax,
     _u,
+    goal_xy,
     padded_state,
+    row_of,
+    run_chunks,
 )
 
 # direction index k of the unit offset (dx, dy), at (dy + 1) * 3 + dx + 1
@@ -134,11 +136,13 @@ def _successor_mask(state: np.ndarray, i: int, k: int, wp: int) -> int:
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _jump_points(state: np.ndarray, i: int, mask: int, wp: int, goal: int, js: np.ndarray,
-                 costs: np.ndarray, ks: np.ndarray) -> int:
-    """The open or unseen jump points reached from ``i`` along the directions of ``mask`` into
-    ``js``, the cost of each jump into ``costs``, its direction into ``ks``; returns their
+def _jump_points(state: np.ndarray, i: int, k_in: int, gi: int, wp: int, goal: int,
+                 js: np.ndarray, gs: np.ndarray, ks: np.ndarray) -> int:
+    """The open or unseen jump points reached from ``i`` (reached along direction ``k_in``, at
+    cost ``gi``) along its successor directions (:func:`_successor_mask`) into ``js``, their
+    costs through ``i`` into ``gs``, the direction of each jump into ``ks``; returns their
     number."""
+    mask = _successor_mask(state, i, k_in, wp)
     m = 0
     for k in range(8):
         if not (mask >> k) & 1:
@@ -153,10 +157,28 @@ def _jump_points(state: np.ndarray, i: int, mask: int, wp: int, goal: int, js: n
             j, n = _jump_straight(state, i, v, 1, goal)
         if j >= 0 and state[_u(j)] != _CLOSED:
             js[m] = j
-            costs[m] = n * _COST[k]
+            gs[m] = gi + n * _COST[k]
             ks[m] = k
             m += 1
     return m
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _reach(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray, j: int,
+           ng: int, i: int, k: int) -> bool:
+    """Open the jump point ``j`` at cost ``ng`` from ``i`` along direction ``k`` unless it is
+    open at a cost no higher; returns whether it did."""
+    if not _relax(state, g, parent, j, ng, i):
+        return False
+    dirs[_u(j)] = k
+    return True
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _h(j: int, wp: int, inv_wp: float, gx: int, gy: int) -> int:
+    """The octile ``H`` of the padded cell ``j``."""
+    jy = row_of(j, inv_wp)
+    return _octile(abs(gx - (j - jy * wp)), abs(gy - jy))
 
 
 @njit(cache=True, nogil=True)
@@ -165,14 +187,13 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nd
                ibits: int) -> int:
     """Weighted jps on the heap: at most ``budget`` expansions; returns found / exhausted /
     continue / grow."""
-    gy = goal // wp
-    gx = goal - gy * wp
+    gx, gy, inv_wp = goal_xy(goal, wp)
     cap = heap.shape[0]
     imask = (1 << ibits) - 1
     fmax = (1 << (63 - ibits)) - 1
     size = st[_SIZE]
     js = np.empty(8, dtype=np.int64)
-    costs = np.empty(8, dtype=np.int64)
+    gs = np.empty(8, dtype=np.int64)
     ks = np.empty(8, dtype=np.int64)
     done = 0
     status = _CONTINUE
@@ -191,19 +212,11 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nd
         if i == goal:
             status = _FOUND
             break
-        mask = _successor_mask(state, i, dirs[_u(i)], wp)
-        gi = g[_u(i)]
-        for q in range(_jump_points(state, i, mask, wp, goal, js, costs, ks)):
+        for q in range(_jump_points(state, i, dirs[_u(i)], g[_u(i)], wp, goal, js, gs, ks)):
             j = js[q]
-            ng = gi + costs[q]
-            if not _relax(state, g, parent, j, ng, i):
-                continue
-            dirs[_u(j)] = ks[q]
-            jy = j // wp
-            h_j = _octile(abs(gx - (j - jy * wp)), abs(gy - jy))
-            h_j = int(min(weight * float(h_j), float(fmax)))
-            f = min(ng + h_j, fmax)
-            size = _push(heap, size, (f << ibits) | j)
+            if _reach(state, g, parent, dirs, j, gs[q], i, ks[q]):
+                h = int(min(weight * float(_h(j, wp, inv_wp, gx, gy)), float(fmax)))
+                size = _push(heap, size, (min(gs[q] + h, fmax) << ibits) | j)
     st[_SIZE] = size
     st[_EXPANDED] += done
     return status
@@ -214,16 +227,15 @@ def _exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.
                  lane: np.ndarray, heads: np.ndarray, pool: np.ndarray, st: np.ndarray,
                  goal: int, wp: int, budget: int) -> int:
     """Exact jps (``F = G + H``) on the bucket queue of :mod:`service.core.buckets`: at most
-    ``budget`` expansions; returns found / exhausted / continue / grow the pool."""
-    inv_wp = 1.0 / wp
-    gy = goal // wp
-    gx = goal - gy * wp
+    ``budget`` expansions; returns found / exhausted / continue / grow the pool. (The queue's
+    steps are written out as in :func:`service.core.search._classic_chunk`, which says why.)"""
+    js = np.empty(8, dtype=np.int64)
+    gs = np.empty(8, dtype=np.int64)
+    ks = np.empty(8, dtype=np.int64)
+    gx, gy, inv_wp = goal_xy(goal, wp)
     cap = pool.shape[0]
     nl = st[_NLANE]
     cursor, free, top, live, over, omin, fcur = buckets.load(st)
-    js = np.empty(8, dtype=np.int64)
-    costs = np.empty(8, dtype=np.int64)
-    ks = np.empty(8, dtype=np.int64)
     done = 0
     status = _CONTINUE
     while done < budget:
@@ -244,16 +256,11 @@ def _exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.
         if i == goal:
             status = _FOUND
             break
-        mask = _successor_mask(state, i, dirs[_u(i)], wp)
-        gi = g[_u(i)]
-        for q in range(_jump_points(state, i, mask, wp, goal, js, costs, ks)):
+        for q in range(_jump_points(state, i, dirs[_u(i)], g[_u(i)], wp, goal, js, gs, ks)):
             j = js[q]
-            ng = gi + costs[q]
-            if not _relax(state, g, parent, j, ng, i):
+            if not _reach(state, g, parent, dirs, j, gs[q], i, ks[q]):
                 continue
-            dirs[_u(j)] = ks[q]
-            jy = int((j + 0.5) * inv_wp)  # j // wp (exact, see search._classic_chunk)
-            f = ng + _octile(abs(gx - (j - jy * wp)), abs(gy - jy))
+            f = gs[q] + _h(j, wp, inv_wp, gx, gy)
             if f == fcur:
                 lane[_u(nl)] = j
                 nl += 1
@@ -306,18 +313,19 @@ def _exact(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarra
            wp: int, cancel: CancelToken | None) -> int:
     """Run :func:`_exact_chunk` to the end; returns found or exhausted."""
     lane = np.empty(state.size + 8, dtype=np.int32)
-    lane[0] = s
-    st[_NLANE] = 1
     heads = buckets.ring(_RING, _SHIFT)
     pool = np.empty((1 << 10, 3), dtype=np.int64)
-    buckets.start(st, _octile(abs(t_cell[0] - s_cell[0]), abs(t_cell[1] - s_cell[1])), _SHIFT)
-    while True:
-        _check_token(cancel, int(st[_EXPANDED]))
-        status = _exact_chunk(state, g, parent, dirs, lane, heads, pool, st, t, wp, CHUNK)
-        if status == _GROW:
-            pool = buckets.grown(pool)
-        elif status != _CONTINUE:
-            return int(status)
+    h0 = _octile(abs(t_cell[0] - s_cell[0]), abs(t_cell[1] - s_cell[1]))
+    buckets.start(st, lane, s, h0, _SHIFT)
+
+    def chunk() -> int:
+        return int(_exact_chunk(state, g, parent, dirs, lane, heads, pool, st, t, wp, CHUNK))
+
+    def grow() -> None:
+        nonlocal pool
+        pool = buckets.grown(pool)
+
+    return run_chunks(chunk, grow, st, cancel)
 
 
 def _weighted(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray,
@@ -328,13 +336,15 @@ def _weighted(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nda
     ibits = max(1, int(state.size - 1).bit_length())
     heap[0] = s  # F of the start only orders it against nothing
     st[_SIZE] = 1
-    while True:
-        _check_token(cancel, int(st[_EXPANDED]))
-        status = _jps_chunk(state, g, parent, dirs, heap, st, t, wp, weight, CHUNK, ibits)
-        if status == _GROW:
-            heap = _grown(heap, int(st[_SIZE]))
-        elif status != _CONTINUE:
-            return int(status)
+
+    def chunk() -> int:
+        return int(_jps_chunk(state, g, parent, dirs, heap, st, t, wp, weight, CHUNK, ibits))
+
+    def grow() -> None:
+        nonlocal heap
+        heap = _grown(heap, int(st[_SIZE]))
+
+    return run_chunks(chunk, grow, st, cancel)
 
 
 def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int], *,

@@ -69,6 +69,7 @@ without branches, then the set bits in turn).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -105,7 +106,7 @@ _LOWEST = np.array([(m & -m).bit_length() - 1 for m in range(256)], dtype=np.int
 _BLOCKED, _FREE, _OPEN, _CLOSED = 0, 1, 2, buckets.CLOSED
 _FOUND, _EXHAUSTED, _CONTINUE, _GROW = 0, 1, 2, 3
 # slots of the int64 state vector shared by the kernel calls
-_SIZE, _NLANE, _EXPANDED, _NDEFERRED, _FALLBACK = range(5)
+_SIZE, _NLANE, _EXPANDED, _NDEFERRED, _FALLBACK = 0, buckets.NLANE, 2, 3, 4
 _u = np.uint64  # unsigned indices spare numba the negative-index wrap-around
 
 
@@ -187,11 +188,10 @@ def _pop(heap: np.ndarray, size: int) -> int:
     return size
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _octile(adx: int, ady: int) -> int:
-    if adx > ady:
-        return adx * _ORTHO + ady * (_DIAG - _ORTHO)
-    return ady * _ORTHO + adx * (_DIAG - _ORTHO)
+    """Octile distance in cost units (branch-free: the shorter leg moves diagonally)."""
+    return (adx + ady) * _ORTHO + min(adx, ady) * (_DIAG - 2 * _ORTHO)
 
 
 @njit(cache=True, nogil=True)
@@ -237,8 +237,7 @@ def _search_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np
     (lane first, then the heap) with its pruned mask, or, once both are empty, a deferred node
     with the complement of its mask (the fallback). Successors that keep ``i``'s plain F go onto
     the LIFO lane, the others into the heap."""
-    gy = goal // wp
-    gx = goal - gy * wp
+    gx, gy, _ = goal_xy(goal, wp)
     cap = heap.shape[0]
     lcap = lane.shape[0]
     imask = (1 << ibits) - 1
@@ -311,16 +310,33 @@ def _search_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np
     return status
 
 
+@njit(cache=True, nogil=True, inline="always")
+def goal_xy(goal: int, wp: int) -> tuple[int, int, float]:
+    """``(x, y)`` of the padded cell ``goal`` and ``1 / wp`` for :func:`row_of`."""
+    gy = goal // wp
+    return goal - gy * wp, gy, 1.0 / wp
+
+
+@njit(cache=True, nogil=True, inline="always")
+def row_of(i: int, inv_wp: float) -> int:
+    """``i // wp`` without an integer division (exact: ``i + 0.5`` is at least ``0.5 / wp`` off
+    a multiple of ``wp``)."""
+    return int((i + 0.5) * inv_wp)
+
+
 @njit(cache=True, nogil=True)
 def _classic_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: np.ndarray,
                    heads: np.ndarray, pool: np.ndarray, st: np.ndarray, off: np.ndarray,
                    goal: int, wp: int, budget: int) -> int:
     """Classic exact A* (8 directions, ``F = G + H``) on the bucket queue of
     :mod:`service.core.buckets`: at most ``budget`` expansions; returns found / exhausted /
-    continue / grow the pool."""
-    inv_wp = 1.0 / wp
-    gy = goal // wp
-    gx = goal - gy * wp
+    continue / grow the pool.
+
+    The queue's steps are written out here and in :func:`service.core.jps._exact_chunk` rather
+    than shared: numba inlines a helper that takes arrays and branches with a reference-count
+    increment and decrement of each array per call (atomic operations), measured 1.6x slower
+    (13.0 -> 21 ms CPU on random-1000/1); a plain call instead of the inlining, 2.8x."""
+    gx, gy, inv_wp = goal_xy(goal, wp)
     cap = pool.shape[0]
     nl = st[_NLANE]
     cursor, free, top, live, over, omin, fcur = buckets.load(st)
@@ -344,7 +360,7 @@ def _classic_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: n
         if i == goal:
             status = _FOUND
             break
-        y = int((i + 0.5) * inv_wp)  # i // wp, exact: i + 0.5 is >= 0.5 / wp off a multiple
+        y = row_of(i, inv_wp)
         x = i - y * wp
         free_nb = 0  # neighbours not blocked, and not closed (branch-free)
         open_nb = 0
@@ -420,25 +436,41 @@ def _check_token(cancel: CancelToken | None, expanded: int) -> None:
                               field="time_budget")
 
 
-def _classic(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: np.ndarray,
-             st: np.ndarray, off: np.ndarray, s_cell: tuple[int, int], t_cell: tuple[int, int],
-             t: int, wp: int, cancel: CancelToken | None) -> int:
-    """Run :func:`_classic_chunk` to the end; returns found or exhausted."""
-    heads = buckets.ring(_SPAN, _SHIFT)
-    pool = np.empty((1 << 10, 3), dtype=np.int64)
-    buckets.start(st, _octile(abs(t_cell[0] - s_cell[0]), abs(t_cell[1] - s_cell[1])), _SHIFT)
+def run_chunks(chunk: Callable[[], int], grow: Callable[[], None], st: np.ndarray,
+               cancel: CancelToken | None) -> int:
+    """Call the kernel ``chunk`` until it returns found or exhausted (returned), checking the
+    token before every call and calling ``grow`` when the kernel asks for room."""
     while True:
         _check_token(cancel, int(st[_EXPANDED]))
-        status = _classic_chunk(state, g, parent, lane, heads, pool, st, off, t, wp, CHUNK)
+        status = chunk()
         if status == _GROW:
-            pool = buckets.grown(pool)
+            grow()
         elif status != _CONTINUE:
             return int(status)
 
 
+def _classic(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: np.ndarray,
+             st: np.ndarray, off: np.ndarray, s_cell: tuple[int, int], t_cell: tuple[int, int],
+             s: int, t: int, wp: int, cancel: CancelToken | None) -> int:
+    """Run :func:`_classic_chunk` to the end; returns found or exhausted."""
+    heads = buckets.ring(_SPAN, _SHIFT)
+    pool = np.empty((1 << 10, 3), dtype=np.int64)
+    h0 = _octile(abs(t_cell[0] - s_cell[0]), abs(t_cell[1] - s_cell[1]))
+    buckets.start(st, lane, s, h0, _SHIFT)
+
+    def chunk() -> int:
+        return int(_classic_chunk(state, g, parent, lane, heads, pool, st, off, t, wp, CHUNK))
+
+    def grow() -> None:
+        nonlocal pool
+        pool = buckets.grown(pool)
+
+    return run_chunks(chunk, grow, st, cancel)
+
+
 def _improved(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: np.ndarray,
               st: np.ndarray, off: np.ndarray, s_cell: tuple[int, int], t_cell: tuple[int, int],
-              t: int, wp: int, directions: int, k: float, fallback: bool,
+              s: int, t: int, wp: int, directions: int, k: float, fallback: bool,
               cancel: CancelToken | None) -> int:
     """Run :func:`_search_chunk` (the heaps) to the end; returns found or exhausted."""
     n = state.size
@@ -447,14 +479,18 @@ def _improved(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: np.nda
     ibits = max(1, int(n - 1).bit_length())
     dist = math.hypot(t_cell[0] - s_cell[0], t_cell[1] - s_cell[1])
     inv_r = 1.0 / dist if dist > 0 else 0.0
-    while True:
-        _check_token(cancel, int(st[_EXPANDED]))
-        status = _search_chunk(state, g, parent, heap, lane, deferred, st, off, t, wp,
-                               int(directions), k, inv_r, bool(fallback), CHUNK, ibits)
-        if status == _GROW:
-            heap, lane = _grown(heap, int(st[_SIZE])), _grown(lane, int(st[_NLANE]))
-        elif status != _CONTINUE:
-            return int(status)
+    lane[0] = s
+    st[_NLANE] = 1
+
+    def chunk() -> int:
+        return int(_search_chunk(state, g, parent, heap, lane, deferred, st, off, t, wp,
+                                 int(directions), k, inv_r, bool(fallback), CHUNK, ibits))
+
+    def grow() -> None:
+        nonlocal heap, lane
+        heap, lane = _grown(heap, int(st[_SIZE])), _grown(lane, int(st[_NLANE]))
+
+    return run_chunks(chunk, grow, st, cancel)
 
 
 def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int], *,
@@ -484,14 +520,12 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
     lane = np.empty(n + 8, dtype=np.int32)
     g[s] = 0
     state[s] = _OPEN
-    lane[0] = s
     st = np.zeros(buckets.SLOTS, dtype=np.int64)
-    st[_NLANE] = 1
     if directions == 8 and k == 0.0:
-        status = _classic(state, g, parent, lane, st, off, s_cell, t_cell, t, wp, cancel)
+        status = _classic(state, g, parent, lane, st, off, s_cell, t_cell, s, t, wp, cancel)
     else:
-        status = _improved(state, g, parent, lane, st, off, s_cell, t_cell, t, wp, directions,
-                           k, fallback, cancel)
+        status = _improved(state, g, parent, lane, st, off, s_cell, t_cell, s, t, wp,
+                           directions, k, fallback, cancel)
     if status == _EXHAUSTED:
         detail = (" (the pruned search exhausted; fallback is off)"
                   if directions != 8 and not fallback else "")
