@@ -34,151 +34,27 @@ from numba import njit
 
 from . import buckets
 from .cancel import CancelToken
+from .cells import _OPEN, _close, _u, goal_xy, padded_state
 from .errors import NoPathFound
+from .jumps import START, _h, _jump_points, _reach
 from .search import (
-    _BLOCKED,
-    _CLOSED,
     _CONTINUE,
-    _COST,
-    _DX,
-    _DY,
     _EXHAUSTED,
     _EXPANDED,
     _FOUND,
     _GROW,
-    _MOVES,
-    _NLANE,
-    _OPEN,
     _SIZE,
     CHUNK,
     SearchOutcome,
-    _close,
     _grown,
-    _octile,
     _pop,
     _push,
-    _relax,
-    _u,
-    goal_xy,
-    padded_state,
-    row_of,
     run_chunks,
+    run_exact,
 )
 
-# direction index k of the unit offset (dx, dy), at (dy + 1) * 3 + dx + 1
-_DIRECTION = np.full(9, -1, dtype=np.int64)
-for _k in range(8):
-    _DIRECTION[(_DY[_k] + 1) * 3 + _DX[_k] + 1] = _k
-_START = 8  # the "direction" the start was reached by: every move
 _SHIFT = 10  # exact jps's buckets: 1024 cost units (1/190 of a cell)
 _RING = 1 << 22  # cost units (21 cells) the ring covers; farther pushes wait on the overflow
-
-
-@njit(cache=True, nogil=True)
-def _jump_straight(state: np.ndarray, i: int, step: int, side: int, goal: int) -> tuple[int, int]:
-    """Straight jump from ``i`` by ``step`` (``side``: the perpendicular offset): the jump point
-    (or -1) and the number of steps taken."""
-    n = 0
-    while True:
-        i += step
-        n += 1
-        if state[_u(i)] == _BLOCKED:
-            return -1, n
-        if i == goal:
-            return i, n
-        b = i - step
-        if ((state[_u(b + side)] == _BLOCKED and state[_u(i + side)] != _BLOCKED)
-                or (state[_u(b - side)] == _BLOCKED and state[_u(i - side)] != _BLOCKED)):
-            return i, n
-
-
-@njit(cache=True, nogil=True)
-def _jump_diagonal(state: np.ndarray, i: int, h: int, v: int, wp: int,
-                   goal: int) -> tuple[int, int]:
-    """Diagonal jump from ``i`` by ``h + v`` (``h`` = +-1, ``v`` = +-wp)."""
-    n = 0
-    while True:
-        if (state[_u(i + h)] == _BLOCKED or state[_u(i + v)] == _BLOCKED
-                or state[_u(i + h + v)] == _BLOCKED):
-            return -1, n
-        i += h + v
-        n += 1
-        if i == goal:
-            return i, n
-        if _jump_straight(state, i, h, wp, goal)[0] >= 0:
-            return i, n
-        if _jump_straight(state, i, v, 1, goal)[0] >= 0:
-            return i, n
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _successor_mask(state: np.ndarray, i: int, k: int, wp: int) -> int:
-    """Directions (bit k for direction k of :mod:`service.core.search`) to jump along from
-    ``i``, reached along direction ``k`` (:data:`_START` for the start); see the module
-    docstring. Only the start's moves are checked here: every jump checks its own first
-    step."""
-    if k == _START:
-        nb = 0
-        for d in range(8):
-            if state[_u(i + _DY[d] * wp + _DX[d])] != _BLOCKED:
-                nb |= 1 << d
-        return int(_MOVES[nb])
-    if k & 1:  # diagonal
-        return (1 << k) | (1 << ((k + 1) & 7)) | (1 << ((k + 7) & 7))
-    mask = 1 << k
-    step = _DY[k] * wp + _DX[k]
-    for turn in (2, 6):  # the two sides: 90 degrees left and right of k
-        s = (k + turn) & 7
-        side = _DY[s] * wp + _DX[s]
-        if state[_u(i - step + side)] == _BLOCKED and state[_u(i + side)] != _BLOCKED:
-            mask |= (1 << s) | (1 << ((k + (1 if turn == 2 else 7)) & 7))
-    return mask
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _jump_points(state: np.ndarray, i: int, k_in: int, gi: int, wp: int, goal: int,
-                 js: np.ndarray, gs: np.ndarray, ks: np.ndarray) -> int:
-    """The open or unseen jump points reached from ``i`` (reached along direction ``k_in``, at
-    cost ``gi``) along its successor directions (:func:`_successor_mask`) into ``js``, their
-    costs through ``i`` into ``gs``, the direction of each jump into ``ks``; returns their
-    number."""
-    mask = _successor_mask(state, i, k_in, wp)
-    m = 0
-    for k in range(8):
-        if not (mask >> k) & 1:
-            continue
-        h = _DX[k]
-        v = _DY[k] * wp
-        if h != 0 and v != 0:
-            j, n = _jump_diagonal(state, i, h, v, wp, goal)
-        elif h != 0:
-            j, n = _jump_straight(state, i, h, wp, goal)
-        else:
-            j, n = _jump_straight(state, i, v, 1, goal)
-        if j >= 0 and state[_u(j)] != _CLOSED:
-            js[m] = j
-            gs[m] = gi + n * _COST[k]
-            ks[m] = k
-            m += 1
-    return m
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _reach(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray, j: int,
-           ng: int, i: int, k: int) -> bool:
-    """Open the jump point ``j`` at cost ``ng`` from ``i`` along direction ``k`` unless it is
-    open at a cost no higher; returns whether it did."""
-    if not _relax(state, g, parent, j, ng, i):
-        return False
-    dirs[_u(j)] = k
-    return True
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _h(j: int, wp: int, inv_wp: float, gx: int, gy: int) -> int:
-    """The octile ``H`` of the padded cell ``j``."""
-    jy = row_of(j, inv_wp)
-    return _octile(abs(gx - (j - jy * wp)), abs(gy - jy))
 
 
 @njit(cache=True, nogil=True)
@@ -198,11 +74,8 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nd
     done = 0
     status = _CONTINUE
     while done < budget:
-        if size + 8 > cap:
-            status = _GROW
-            break
-        if size == 0:
-            status = _EXHAUSTED
+        if size == 0 or size + 8 > cap:  # nothing open, or no room for 8 pushes
+            status = _EXHAUSTED if size == 0 else _GROW
             break
         i = heap[0] & imask
         size = _pop(heap, size)
@@ -219,57 +92,6 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nd
                 size = _push(heap, size, (min(gs[q] + h, fmax) << ibits) | j)
     st[_SIZE] = size
     st[_EXPANDED] += done
-    return status
-
-
-@njit(cache=True, nogil=True)
-def _exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray,
-                 lane: np.ndarray, heads: np.ndarray, pool: np.ndarray, st: np.ndarray,
-                 goal: int, wp: int, budget: int) -> int:
-    """Exact jps (``F = G + H``) on the bucket queue of :mod:`service.core.buckets`: at most
-    ``budget`` expansions; returns found / exhausted / continue / grow the pool. (The queue's
-    steps are written out as in :func:`service.core.search._classic_chunk`, which says why.)"""
-    js = np.empty(8, dtype=np.int64)
-    gs = np.empty(8, dtype=np.int64)
-    ks = np.empty(8, dtype=np.int64)
-    gx, gy, inv_wp = goal_xy(goal, wp)
-    cap = pool.shape[0]
-    nl = st[_NLANE]
-    cursor, free, top, live, over, omin, fcur = buckets.load(st)
-    done = 0
-    status = _CONTINUE
-    while done < budget:
-        if top + 8 > cap:
-            status = _GROW
-            break
-        if nl == 0:
-            nl, fcur, cursor, free, live, over, omin = buckets.refill(
-                heads, pool, lane, state, _SHIFT, cursor, free, live, over, omin)
-            if nl == 0:
-                status = _EXHAUSTED
-                break
-        nl -= 1
-        i = lane[_u(nl)]
-        if not _close(state, i):
-            continue  # stale entry (lazy deletion)
-        done += 1
-        if i == goal:
-            status = _FOUND
-            break
-        for q in range(_jump_points(state, i, dirs[_u(i)], g[_u(i)], wp, goal, js, gs, ks)):
-            j = js[q]
-            if not _reach(state, g, parent, dirs, j, gs[q], i, ks[q]):
-                continue
-            f = gs[q] + _h(j, wp, inv_wp, gx, gy)
-            if f == fcur:
-                lane[_u(nl)] = j
-                nl += 1
-            else:
-                free, top, live, over, omin = buckets.insert(
-                    heads, pool, f, j, _SHIFT, cursor, free, top, live, over, omin)
-    st[_NLANE] = nl
-    st[_EXPANDED] += done
-    buckets.save(st, cursor, free, top, live, over, omin, fcur)
     return status
 
 
@@ -308,26 +130,6 @@ def _trace_jumps(parent: np.ndarray, start: int, goal: int, wp: int) -> np.ndarr
     return out
 
 
-def _exact(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray,
-           st: np.ndarray, s_cell: tuple[int, int], t_cell: tuple[int, int], s: int, t: int,
-           wp: int, cancel: CancelToken | None) -> int:
-    """Run :func:`_exact_chunk` to the end; returns found or exhausted."""
-    lane = np.empty(state.size + 8, dtype=np.int32)
-    heads = buckets.ring(_RING, _SHIFT)
-    pool = np.empty((1 << 10, 3), dtype=np.int64)
-    h0 = _octile(abs(t_cell[0] - s_cell[0]), abs(t_cell[1] - s_cell[1]))
-    buckets.start(st, lane, s, h0, _SHIFT)
-
-    def chunk() -> int:
-        return int(_exact_chunk(state, g, parent, dirs, lane, heads, pool, st, t, wp, CHUNK))
-
-    def grow() -> None:
-        nonlocal pool
-        pool = buckets.grown(pool)
-
-    return run_chunks(chunk, grow, st, cancel)
-
-
 def _weighted(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray,
               st: np.ndarray, s: int, t: int, wp: int, weight: float,
               cancel: CancelToken | None) -> int:
@@ -364,11 +166,14 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
     g[s] = 0
     parent[s] = s
     dirs = np.empty(n, dtype=np.int8)  # the direction of the jump a node was reached by
-    dirs[s] = _START
+    dirs[s] = START
     state[s] = _OPEN
     st = np.zeros(buckets.SLOTS, dtype=np.int64)
     if weight == 1.0:
-        status = _exact(state, g, parent, dirs, st, s_cell, t_cell, s, t, wp, cancel)
+        lane = np.empty(n + 8, dtype=np.int32)
+        unused = np.empty(8, dtype=np.int64)  # the neighbour offsets, not used by jumps
+        status = run_exact(state, g, parent, dirs, lane, st, unused, s_cell, t_cell, s, t, wp,
+                           _RING, _SHIFT, True, cancel)
     else:
         status = _weighted(state, g, parent, dirs, st, s, t, wp, float(weight), cancel)
     if status == _EXHAUSTED:

@@ -77,37 +77,39 @@ from numba import njit
 
 from . import buckets
 from .cancel import CancelToken
+from .cells import (
+    _BLOCKED,
+    _CLOSED,
+    _COST,
+    _DIAG,
+    _DX,
+    _DY,
+    _LOWEST,
+    _MOVES,
+    _OPEN,
+    _close,
+    _octile,
+    _relax,
+    _u,
+    goal_xy,
+    padded_state,
+    row_of,
+)
 from .errors import InvalidOptions, NoPathFound, PlanningCancelled, PlanningTimeout
+from .jumps import _h, _jump_points, _reach
 
 DIRECTION_COUNTS = (8, 5, 3)
 CHUNK = 1 << 16
 """Units of work per kernel call between two cancel-token checks."""
 
-_ORTHO = 195025  # 275807 / 195025 is a convergent of sqrt(2): error 9.3e-12
-_DIAG = 275807
 _TAN_22_5 = math.sqrt(2.0) - 1.0
 _SHIFT = 8  # classic A*'s buckets: 256 cost units (1/762 of a cell)
 _SPAN = 2 * _DIAG  # the largest F increase of one step (cost + H change)
-
-# direction k points at k * 45 degrees counter-clockwise from +x (cy grows upwards)
-_DX = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
-_DY = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
-_COST = np.array([_ORTHO, _DIAG] * 4, dtype=np.int64)
 _MASK5 = np.array([sum(1 << ((k + d) % 8) for d in range(-2, 3)) for k in range(8)], dtype=np.int64)
 _MASK3 = np.array([sum(1 << ((k + d) % 8) for d in range(-1, 2)) for k in range(8)], dtype=np.int64)
-
-# moves allowed by the free-neighbour bits: a diagonal needs both orthogonal neighbours free
-_MOVES = np.array([sum(1 << k for k in range(8) if nb >> k & 1 and
-                       (k % 2 == 0 or (nb >> ((k + 1) % 8) & 1 and nb >> (k - 1) & 1)))
-                   for nb in range(256)], dtype=np.int64)
-_LOWEST = np.array([(m & -m).bit_length() - 1 for m in range(256)], dtype=np.int64)
-"""Index of the lowest set bit of a direction mask (-1 for 0)."""
-
-_BLOCKED, _FREE, _OPEN, _CLOSED = 0, 1, 2, buckets.CLOSED
 _FOUND, _EXHAUSTED, _CONTINUE, _GROW = 0, 1, 2, 3
 # slots of the int64 state vector shared by the kernel calls
 _SIZE, _NLANE, _EXPANDED, _NDEFERRED, _FALLBACK = 0, buckets.NLANE, 2, 3, 4
-_u = np.uint64  # unsigned indices spare numba the negative-index wrap-around
 
 
 @dataclass(frozen=True)
@@ -188,12 +190,6 @@ def _pop(heap: np.ndarray, size: int) -> int:
     return size
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _octile(adx: int, ady: int) -> int:
-    """Octile distance in cost units (branch-free: the shorter leg moves diagonally)."""
-    return (adx + ady) * _ORTHO + min(adx, ady) * (_DIAG - 2 * _ORTHO)
-
-
 @njit(cache=True, nogil=True)
 def _priority(g: int, adx: int, ady: int, hfac: float, inv_r: float, fmax: int) -> int:
     """``F = G + w H`` in cost units, ``w = 1 + hfac r / R`` (``inv_r = 1 / R``), saturated."""
@@ -202,27 +198,6 @@ def _priority(g: int, adx: int, ady: int, hfac: float, inv_r: float, fmax: int) 
         return min(g + h, fmax)
     w = 1.0 + hfac * math.sqrt(float(adx * adx + ady * ady)) * inv_r
     return min(g + int(min(w * float(h), float(fmax))), fmax)
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _close(state: np.ndarray, i: int) -> bool:
-    """Close ``i`` unless it is closed already (a stale queue entry); returns whether it was."""
-    if state[_u(i)] == _CLOSED:
-        return False
-    state[_u(i)] = _CLOSED
-    return True
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _relax(state: np.ndarray, g: np.ndarray, parent: np.ndarray, j: int, ng: int, p: int) -> bool:
-    """Open ``j`` at cost ``ng`` with parent ``p`` unless it is open at a cost no higher;
-    returns whether it did."""
-    if state[_u(j)] == _OPEN and ng >= g[_u(j)]:
-        return False
-    g[_u(j)] = ng
-    parent[_u(j)] = p
-    state[_u(j)] = _OPEN
-    return True
 
 
 @njit(cache=True, nogil=True)
@@ -310,33 +285,24 @@ def _search_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np
     return status
 
 
-@njit(cache=True, nogil=True, inline="always")
-def goal_xy(goal: int, wp: int) -> tuple[int, int, float]:
-    """``(x, y)`` of the padded cell ``goal`` and ``1 / wp`` for :func:`row_of`."""
-    gy = goal // wp
-    return goal - gy * wp, gy, 1.0 / wp
-
-
-@njit(cache=True, nogil=True, inline="always")
-def row_of(i: int, inv_wp: float) -> int:
-    """``i // wp`` without an integer division (exact: ``i + 0.5`` is at least ``0.5 / wp`` off
-    a multiple of ``wp``)."""
-    return int((i + 0.5) * inv_wp)
-
-
 @njit(cache=True, nogil=True)
-def _classic_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: np.ndarray,
-                   heads: np.ndarray, pool: np.ndarray, st: np.ndarray, off: np.ndarray,
-                   goal: int, wp: int, budget: int) -> int:
-    """Classic exact A* (8 directions, ``F = G + H``) on the bucket queue of
-    :mod:`service.core.buckets`: at most ``budget`` expansions; returns found / exhausted /
-    continue / grow the pool.
+def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray,
+                lane: np.ndarray, heads: np.ndarray, pool: np.ndarray, st: np.ndarray,
+                off: np.ndarray, goal: int, wp: int, shift: int, jump: bool, budget: int) -> int:
+    """The exact searches (``F = G + H``) on the bucket queue of :mod:`service.core.buckets`
+    (buckets of ``2**shift`` cost units): classic A* (``jump`` False: the 8 neighbours, the
+    parent direction in ``parent``) or exact jump point search (``jump``: the jump points of
+    :mod:`service.core.jumps`, the parent node in ``parent``, the direction in ``dirs``). At
+    most ``budget`` expansions; returns found / exhausted / continue / grow the pool.
 
-    The queue's steps are written out here and in :func:`service.core.jps._exact_chunk` rather
-    than shared: numba inlines a helper that takes arrays and branches with a reference-count
-    increment and decrement of each array per call (atomic operations), measured 1.6x slower
-    (13.0 -> 21 ms CPU on random-1000/1); a plain call instead of the inlining, 2.8x."""
+    One kernel for both rather than shared helpers: numba inlines a helper that takes arrays
+    and branches (the queue's push) with a reference-count increment and decrement of each
+    array per call, measured 1.6x slower (13.0 -> 21 ms CPU on random-1000/1), a plain call
+    2.8x."""
     gx, gy, inv_wp = goal_xy(goal, wp)
+    js = np.empty(8, dtype=np.int64)  # one expansion's successors: node, G, F
+    gs = np.empty(8, dtype=np.int64)
+    fs = np.empty(8, dtype=np.int64)
     cap = pool.shape[0]
     nl = st[_NLANE]
     cursor, free, top, live, over, omin, fcur = buckets.load(st)
@@ -348,7 +314,7 @@ def _classic_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: n
             break
         if nl == 0:
             nl, fcur, cursor, free, live, over, omin = buckets.refill(
-                heads, pool, lane, state, _SHIFT, cursor, free, live, over, omin)
+                heads, pool, lane, state, shift, cursor, free, live, over, omin)
             if nl == 0:
                 status = _EXHAUSTED
                 break
@@ -360,30 +326,40 @@ def _classic_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: n
         if i == goal:
             status = _FOUND
             break
-        y = row_of(i, inv_wp)
-        x = i - y * wp
-        free_nb = 0  # neighbours not blocked, and not closed (branch-free)
-        open_nb = 0
-        for k in range(8):
-            c = state[_u(i + off[k])]
-            free_nb |= (c != _BLOCKED) << k
-            open_nb |= (c != _CLOSED) << k
-        ok = _MOVES[free_nb] & open_nb
-        gi = g[_u(i)]
-        while ok:
-            k = _LOWEST[ok]
-            ok &= ok - 1
-            j = i + off[k]
-            ng = gi + _COST[k]
-            if not _relax(state, g, parent, j, ng, k):
-                continue
-            f = ng + _octile(abs(gx - x - _DX[k]), abs(gy - y - _DY[k]))
-            if f == fcur:
-                lane[_u(nl)] = j
+        m = 0
+        if jump:
+            for q in range(_jump_points(state, i, dirs[_u(i)], g[_u(i)], wp, goal, js, gs, fs)):
+                if _reach(state, g, parent, dirs, js[q], gs[q], i, fs[q]):
+                    js[m] = js[q]
+                    fs[m] = gs[q] + _h(js[q], wp, inv_wp, gx, gy)
+                    m += 1
+        else:
+            y = row_of(i, inv_wp)
+            x = i - y * wp
+            free_nb = 0  # neighbours not blocked, and not closed (branch-free)
+            open_nb = 0
+            for k in range(8):
+                c = state[_u(i + off[k])]
+                free_nb |= (c != _BLOCKED) << k
+                open_nb |= (c != _CLOSED) << k
+            ok = _MOVES[free_nb] & open_nb
+            gi = g[_u(i)]
+            while ok:
+                k = _LOWEST[ok]
+                ok &= ok - 1
+                j = i + off[k]
+                ng = gi + _COST[k]
+                if _relax(state, g, parent, j, ng, k):
+                    js[m] = j
+                    fs[m] = ng + _octile(abs(gx - x - _DX[k]), abs(gy - y - _DY[k]))
+                    m += 1
+        for q in range(m):
+            if fs[q] == fcur:
+                lane[_u(nl)] = js[q]
                 nl += 1
             else:
                 free, top, live, over, omin = buckets.insert(
-                    heads, pool, f, j, _SHIFT, cursor, free, top, live, over, omin)
+                    heads, pool, fs[q], js[q], shift, cursor, free, top, live, over, omin)
     st[_NLANE] = nl
     st[_EXPANDED] += done
     buckets.save(st, cursor, free, top, live, over, omin, fcur)
@@ -416,16 +392,6 @@ def _grown(stack: np.ndarray, used: int) -> np.ndarray:
     return np.concatenate([stack[:used], np.empty(max(used, 8), stack.dtype)])
 
 
-def padded_state(blocked: np.ndarray) -> tuple[np.ndarray, int]:
-    """The flat cell-state array (free / blocked) of ``blocked[cy, cx]`` with a one-cell border
-    of blocked cells, and its row width."""
-    height, width = blocked.shape
-    wp = width + 2
-    grid = np.zeros((height + 2, wp), dtype=np.uint8)
-    np.logical_not(blocked, out=grid[1:-1, 1:-1], casting="unsafe")
-    return grid.reshape(-1), wp
-
-
 def _check_token(cancel: CancelToken | None, expanded: int) -> None:
     if cancel is None:
         return
@@ -449,17 +415,20 @@ def run_chunks(chunk: Callable[[], int], grow: Callable[[], None], st: np.ndarra
             return int(status)
 
 
-def _classic(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: np.ndarray,
-             st: np.ndarray, off: np.ndarray, s_cell: tuple[int, int], t_cell: tuple[int, int],
-             s: int, t: int, wp: int, cancel: CancelToken | None) -> int:
-    """Run :func:`_classic_chunk` to the end; returns found or exhausted."""
-    heads = buckets.ring(_SPAN, _SHIFT)
+def run_exact(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray,
+              lane: np.ndarray, st: np.ndarray, off: np.ndarray, s_cell: tuple[int, int],
+              t_cell: tuple[int, int], s: int, t: int, wp: int, span: int, shift: int,
+              jump: bool, cancel: CancelToken | None) -> int:
+    """Run :func:`exact_chunk` (classic A*, or jump points with ``jump``) from ``s`` to the end
+    on a ring covering ``span`` cost units; returns found or exhausted."""
+    heads = buckets.ring(span, shift)
     pool = np.empty((1 << 10, 3), dtype=np.int64)
     h0 = _octile(abs(t_cell[0] - s_cell[0]), abs(t_cell[1] - s_cell[1]))
-    buckets.start(st, lane, s, h0, _SHIFT)
+    buckets.start(st, lane, s, h0, shift)
 
     def chunk() -> int:
-        return int(_classic_chunk(state, g, parent, lane, heads, pool, st, off, t, wp, CHUNK))
+        return int(exact_chunk(state, g, parent, dirs, lane, heads, pool, st, off, t, wp, shift,
+                               jump, CHUNK))
 
     def grow() -> None:
         nonlocal pool
@@ -522,7 +491,9 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
     state[s] = _OPEN
     st = np.zeros(buckets.SLOTS, dtype=np.int64)
     if directions == 8 and k == 0.0:
-        status = _classic(state, g, parent, lane, st, off, s_cell, t_cell, s, t, wp, cancel)
+        unused = np.empty(1, dtype=np.int8)  # the jump directions, not used by A*
+        status = run_exact(state, g, parent, unused, lane, st, off, s_cell, t_cell, s, t, wp,
+                           _SPAN, _SHIFT, False, cancel)
     else:
         status = _improved(state, g, parent, lane, st, off, s_cell, t_cell, s, t, wp,
                            directions, k, fallback, cancel)

@@ -1,0 +1,121 @@
+"""The jump rules of jump point search (:mod:`service.core.jps`, whose docstring states them):
+straight and diagonal jumps, the successor directions of a node, and the jump points one
+expansion opens. Shared by the weighted jps kernel and the exact bucket kernel of
+:mod:`service.core.search`."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .cells import _BLOCKED, _CLOSED, _COST, _DX, _DY, _MOVES, _octile, _relax, _u, row_of
+
+START = 8
+"""The "direction" the start was reached by: every move."""
+
+
+@njit(cache=True, nogil=True)
+def _jump_straight(state: np.ndarray, i: int, step: int, side: int, goal: int) -> tuple[int, int]:
+    """Straight jump from ``i`` by ``step`` (``side``: the perpendicular offset): the jump point
+    (or -1) and the number of steps taken."""
+    n = 0
+    while True:
+        i += step
+        n += 1
+        if state[_u(i)] == _BLOCKED:
+            return -1, n
+        if i == goal:
+            return i, n
+        b = i - step
+        if ((state[_u(b + side)] == _BLOCKED and state[_u(i + side)] != _BLOCKED)
+                or (state[_u(b - side)] == _BLOCKED and state[_u(i - side)] != _BLOCKED)):
+            return i, n
+
+
+@njit(cache=True, nogil=True)
+def _jump_diagonal(state: np.ndarray, i: int, h: int, v: int, wp: int,
+                   goal: int) -> tuple[int, int]:
+    """Diagonal jump from ``i`` by ``h + v`` (``h`` = +-1, ``v`` = +-wp)."""
+    n = 0
+    while True:
+        if (state[_u(i + h)] == _BLOCKED or state[_u(i + v)] == _BLOCKED
+                or state[_u(i + h + v)] == _BLOCKED):
+            return -1, n
+        i += h + v
+        n += 1
+        if i == goal:
+            return i, n
+        if _jump_straight(state, i, h, wp, goal)[0] >= 0:
+            return i, n
+        if _jump_straight(state, i, v, 1, goal)[0] >= 0:
+            return i, n
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _successor_mask(state: np.ndarray, i: int, k: int, wp: int) -> int:
+    """Directions (bit k for direction k of :mod:`service.core.search`) to jump along from
+    ``i``, reached along direction ``k`` (:data:`START` for the start); see the module
+    docstring. Only the start's moves are checked here: every jump checks its own first
+    step."""
+    if k == START:
+        nb = 0
+        for d in range(8):
+            if state[_u(i + _DY[d] * wp + _DX[d])] != _BLOCKED:
+                nb |= 1 << d
+        return int(_MOVES[nb])
+    if k & 1:  # diagonal
+        return (1 << k) | (1 << ((k + 1) & 7)) | (1 << ((k + 7) & 7))
+    mask = 1 << k
+    step = _DY[k] * wp + _DX[k]
+    for turn in (2, 6):  # the two sides: 90 degrees left and right of k
+        s = (k + turn) & 7
+        side = _DY[s] * wp + _DX[s]
+        if state[_u(i - step + side)] == _BLOCKED and state[_u(i + side)] != _BLOCKED:
+            mask |= (1 << s) | (1 << ((k + (1 if turn == 2 else 7)) & 7))
+    return mask
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _jump_points(state: np.ndarray, i: int, k_in: int, gi: int, wp: int, goal: int,
+                 js: np.ndarray, gs: np.ndarray, ks: np.ndarray) -> int:
+    """The open or unseen jump points reached from ``i`` (reached along direction ``k_in``, at
+    cost ``gi``) along its successor directions (:func:`_successor_mask`) into ``js``, their
+    costs through ``i`` into ``gs``, the direction of each jump into ``ks``; returns their
+    number."""
+    mask = _successor_mask(state, i, k_in, wp)
+    m = 0
+    for k in range(8):
+        if not (mask >> k) & 1:
+            continue
+        h = _DX[k]
+        v = _DY[k] * wp
+        if h != 0 and v != 0:
+            j, n = _jump_diagonal(state, i, h, v, wp, goal)
+        elif h != 0:
+            j, n = _jump_straight(state, i, h, wp, goal)
+        else:
+            j, n = _jump_straight(state, i, v, 1, goal)
+        if j >= 0 and state[_u(j)] != _CLOSED:
+            js[m] = j
+            gs[m] = gi + n * _COST[k]
+            ks[m] = k
+            m += 1
+    return m
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _reach(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray, j: int,
+           ng: int, i: int, k: int) -> bool:
+    """Open the jump point ``j`` at cost ``ng`` from ``i`` along direction ``k`` unless it is
+    open at a cost no higher; returns whether it did."""
+    if not _relax(state, g, parent, j, ng, i):
+        return False
+    dirs[_u(j)] = k
+    return True
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _h(j: int, wp: int, inv_wp: float, gx: int, gy: int) -> int:
+    """The octile ``H`` of the padded cell ``j``."""
+    jy = row_of(j, inv_wp)
+    return _octile(abs(gx - (j - jy * wp)), abs(gy - jy))
