@@ -16,15 +16,16 @@ no-corner-cutting variant of Harabor & Grastien 2014, "Improving jump point sear
 * The start expands all 8 allowed moves. A successor is the node its jump stops at; its cost is
   the number of steps times the step cost (every jump is one straight or one diagonal run).
 
-Open list: exact jps (``weight`` 1) uses the monotone bucket queue of
-:mod:`service.core.buckets` like classic A* (``F`` never decreases; ties depth-first along
-equal ``F``; jumps may raise ``F`` by more than the ring covers, those wait on its overflow
-list); the weighted search (``F = G + w H`` is not monotone) the 4-ary heap of
+Open list: exact jps (``weight`` 1) runs in classic A*'s kernel
+(:func:`service.core.search.exact_chunk`) on its monotone bucket queue (``F`` never decreases;
+ties depth-first along equal ``F``; jumps may raise ``F`` by more than the ring covers, those
+wait on its overflow list); the weighted search (``F = G + w H`` is not monotone) the 4-ary heap of
 :mod:`service.core.search` (``F << b | index``, lazy deletion, ties to the lowest padded index).
 Heuristic: octile (consistent with ``w = 1``), closed nodes never re-opened. Each node keeps the
 direction of the jump that reached it, from which its successor directions follow. The path is
 the chain of jump points with the cells between them filled in. ``expanded`` counts the
 jump points expanded. Resumable in chunks between cancel-token checks, like the A* kernel.
+The jump rules live in :mod:`service.core.jumps`.
 """
 
 from __future__ import annotations

@@ -20,7 +20,9 @@ consistent), no node re-opening. Open list: the monotone bucket queue of
 popped (lazy deletion). Tie-breaking (deterministic): the lowest ``F`` first; equal ``F``
 depth-first (a successor whose ``F`` equals its parent's goes onto the lane and is expanded
 next, last generated first). ``F`` is an exact int64 (no saturation). Measured against the
-4-ary heap it replaced: the same expansions, ~20 % less CPU on random 1000x1000 maps.
+4-ary heap it replaced: the same expansions, ~20 % less CPU on random 1000x1000 maps. The
+kernel, :func:`exact_chunk`, also runs exact jump point search (:mod:`service.core.jps`); the
+move model and the cell helpers both use live in :mod:`service.core.cells`.
 
 The improved modes keep the heap: a 4-ary min-heap of int64 keys ``F << b | index`` (``b`` =
 bits of the padded cell count) with lazy deletion, plus the lane when ``k = 0``; heap ties go
@@ -62,7 +64,7 @@ Memory: one padded ``uint8`` cell-state array (blocked / free / open / closed) i
 (a border of blocked cells spares bounds checks); ``g``, the parent directions, the lane and the
 deferred heap are ``np.empty`` and only written where the search goes, so a short search on a
 large map touches few pages. The heap and the bucket pool start small and double when needed.
-The classic kernel visits only the allowed moves to cells not closed (two neighbour masks built
+Classic A* visits only the allowed moves to cells not closed (two neighbour masks built
 without branches, then the set bits in turn).
 """
 
