@@ -1,0 +1,271 @@
+"""The DWA's fused kernels against the numpy code they replaced (kept here as the reference):
+the same values bit for bit, and so the same command from the controller."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from service.core import GridMap, Obstacle, RobotState
+from service.core.dwa import DWAController, DWAOptions
+from service.core.dwa.costmap import (
+    StaticClearance,
+    obstacle_clearance,
+    point_segment_distance,
+)
+from service.core.dwa.critics import CriticBatch, default_critics
+from service.core.dwa.kernels import first_below, nearest, row_min
+from service.core.dwa.rollout import Rollouts, horizon_times, rollout
+from service.core.dwa.window import dynamic_window, sample_velocities
+
+
+def reference_obstacle_clearance(obs: np.ndarray, rolls: Rollouts, x0: float, y0: float,
+                                 band: float = np.inf,
+                                 out: np.ndarray | None = None) -> np.ndarray:
+    """The numpy version of :func:`obstacle_clearance` (two culling stages, then the kept
+    (column, obstacle) pairs evaluated at once and reduced per column)."""
+    nv, nw, nt = rolls.vs.size, rolls.ws.size, rolls.t.size
+    result = np.full((nv * nw, nt), np.inf) if out is None else out
+    if obs.shape[0] == 0:
+        return result
+    best = result.reshape(nv, nw * nt)
+    uu = rolls.ux * rolls.ux + rolls.uy * rolls.uy
+    speed = max(abs(rolls.vs[0]), abs(rolls.vs[-1]))
+    horizon = float(rolls.t[-1])
+    sweep = point_segment_distance(np.array([x0, y0]), obs[:, :2], obs[:, 3:5] * horizon)
+    obs = obs[sweep - obs[:, 2] <= band + speed * float(np.sqrt(uu.max(initial=0.0)))]
+    m = obs.shape[0]
+    if m == 0:
+        return result
+    ux, uy = rolls.ux[:, :, None], rolls.uy[:, :, None]
+    qx = (obs[:, 0] - x0 + rolls.t[:, None] * obs[:, 3])[None]
+    qy = (obs[:, 1] - y0 + rolls.t[:, None] * obs[:, 4])[None]
+    dot = qx * ux + qy * uy
+    inv_uu = np.divide(1.0, uu, out=np.zeros_like(uu), where=uu > 0)[:, :, None]
+    s = np.minimum(np.maximum(dot * inv_uu, rolls.vs[0]), rolls.vs[-1])
+    ex, ey = qx - s * ux, qy - s * uy
+    reach = band + obs[:, 2]
+    flat = np.flatnonzero(ex * ex + ey * ey <= reach * reach)
+    if flat.size == 0:
+        return result
+    col, ob = np.divmod(flat, m)
+    v = rolls.vs[:, None]
+    qq = (qx * qx + qy * qy).ravel()[(col % nt) * m + ob]
+    d2 = v * v * uu.ravel()[col] - 2.0 * v * dot.ravel()[flat] + qq
+    d = np.sqrt(np.maximum(d2, 0.0)) - obs[ob, 2]
+    if np.any(col[1:] == col[:-1]):
+        starts = np.flatnonzero(np.diff(col, prepend=-1))
+        col, d = col[starts], np.minimum.reduceat(d, starts, axis=1)
+    best[:, col] = np.minimum(best[:, col], d)
+    return result
+
+
+def reference_clearance(self: DWAController, rolls: Rollouts, obs: np.ndarray,
+                        state: RobotState) -> tuple[np.ndarray, np.ndarray | None]:
+    """The numpy version of ``DWAController._clearance``."""
+    o = self.options
+    clearance = self._static.at(rolls.x, rolls.y)
+    band = o.robot_radius + o.safety_margin + o.clearance_cap
+    half_step = (0.5 * o.sim_step) * np.abs(rolls.v)[:, None]
+    moving = np.any(obs[:, 3:5] != 0.0, axis=1)
+    movers = None
+    if moving.any():
+        reference_obstacle_clearance(obs[~moving], rolls, state.x, state.y, band, out=clearance)
+        movers = reference_obstacle_clearance(obs[moving], rolls, state.x, state.y, band)
+        movers -= half_step
+        np.minimum(clearance, movers + half_step, out=clearance)
+    else:
+        reference_obstacle_clearance(obs, rolls, state.x, state.y, band, out=clearance)
+    clearance -= half_step
+    return clearance, movers
+
+
+def reference_admissible(self: DWAController, rolls: Rollouts, clearance: np.ndarray,
+                         movers: np.ndarray | None) -> np.ndarray:
+    """The numpy version of ``DWAController._admissible``."""
+    o = self.options
+    first_hit = first_below(clearance, o.robot_radius)
+    collides = first_hit < clearance.shape[1]
+    t_c = first_hit * o.sim_step
+    speed, turn = np.abs(rolls.v), np.abs(rolls.w)
+    stops = ((speed <= np.sqrt(2.0 * speed * t_c * o.max_decel))
+             & (turn <= np.sqrt(2.0 * turn * t_c * o.max_yaw_decel)))
+    admissible = np.asarray(~collides | stops)
+    if movers is not None:
+        admissible &= first_below(movers, o.robot_radius) == movers.shape[1]
+    return admissible
+
+
+def reference_with_circles(static: StaticClearance, circles: np.ndarray,
+                           reach: float) -> np.ndarray:
+    """The numpy version of ``StaticClearance.with_circles``: its flat padded values."""
+    values = static._values.copy()
+    field = values.reshape(-1, static._stride)
+    res, (ox, oy) = static.resolution, static._origin
+    h, w = static._height, static._stride - 2
+    for x, y, r in np.asarray(circles, dtype=float).reshape(-1, 3):
+        ext = r + reach
+        c0 = max(math.ceil((x - ext - ox) / res - 0.5), 0)
+        c1 = min(math.floor((x + ext - ox) / res - 0.5), w - 1)
+        r0 = max(math.ceil((y - ext - oy) / res - 0.5), 0)
+        r1 = min(math.floor((y + ext - oy) / res - 0.5), h - 1)
+        if c0 > c1 or r0 > r1:
+            continue
+        cx = ox + (np.arange(c0, c1 + 1) + 0.5) * res - x
+        cy = oy + (np.arange(r0, r1 + 1) + 0.5) * res - y
+        d = np.maximum(np.hypot(cx[None, :], cy[:, None]) - r, 0.0)
+        block = field[r0 + 1:r1 + 2, c0 + 1:c1 + 2]
+        np.minimum(block, d, out=block)
+    return values
+
+
+def test_with_circles_equals_the_numpy_reference() -> None:
+    rng = np.random.default_rng(3)
+    data = np.zeros((60, 80), np.int8)
+    data[20:40, 30:34] = 100
+    static = StaticClearance(GridMap(data, 0.05, (1.0, -2.0, 0.0)), 0.025)
+    for _ in range(50):
+        k = int(rng.integers(0, 10))
+        circles = np.column_stack([rng.uniform(0.0, 6.0, k), rng.uniform(-3.0, 2.0, k),
+                                   rng.uniform(0.0, 0.4, k)])
+        reach = float(rng.uniform(0.1, 1.0))
+        assert np.array_equal(static.with_circles(circles, reach)._values,
+                              reference_with_circles(static, circles, reach))
+
+
+def reference_scores(batch: CriticBatch) -> dict[str, np.ndarray]:
+    """The numpy versions of the four critics' scores."""
+    r, o = batch.rollouts, batch.options
+    gx, gy = float(batch.goal[0]), float(batch.goal[1])
+    nearest_k, dist2 = nearest(r.x, r.y, gx, gy)
+    rows = np.arange(r.n)
+    scale = o.switching_radius
+    passes = dist2 < scale * scale
+    k = np.where(passes, nearest_k, r.x.shape[1] - 1)
+    bearing = np.arctan2(gy - r.y[rows, k], gx - r.x[rows, k])
+    diff = np.mod(bearing - r.theta_at(k) + np.pi, 2.0 * np.pi) - np.pi
+    weight = np.where(passes, np.sqrt(dist2) / scale if scale > 0 else 1.0, 1.0)
+    band = o.robot_radius + o.safety_margin
+    free = first_below(batch.clearance, band)
+    capped = np.clip(row_min(batch.clearance) - band, 0.0, o.clearance_cap) / o.clearance_cap
+    ends = np.column_stack((r.x[:, -1], r.y[:, -1]))
+    d = point_segment_distance(ends, batch.anchor, batch.goal - batch.anchor)
+    cap = o.path_distance_cap
+    return {"heading": 1.0 - weight * np.abs(diff) / np.pi,
+            "clearance": 0.5 * (free / batch.clearance.shape[1] + capped),
+            "velocity": np.clip(r.v / o.max_speed, 0.0, 1.0),
+            "path_align": 1.0 - np.minimum(d, cap) / cap}
+
+
+@pytest.mark.parametrize("options", [DWAOptions(), DWAOptions(min_speed=-0.2),
+                                     DWAOptions(switching_radius=0.0)])
+def test_critics_equal_the_numpy_reference(options: DWAOptions) -> None:
+    rng = np.random.default_rng(5)
+    critics = default_critics(options)
+    for _ in range(300):
+        obs, rolls, x0, y0 = random_case(rng, options)
+        clearance = obstacle_clearance(obs, rolls, x0, y0) + rng.uniform(0.0, 0.5)
+        goal = np.array([x0, y0]) + rng.uniform(-3.0, 3.0, 2)
+        anchor = goal if rng.random() < 0.1 else np.array([x0, y0]) + rng.uniform(-3, 3, 2)
+        batch = CriticBatch(rolls, clearance, goal, anchor, options)
+        want = reference_scores(batch)
+        for critic in critics:
+            assert np.array_equal(critic.score(batch), want[critic.name]), critic.name
+
+
+def reference_rollout(x0: float, y0: float, theta0: float, vs: np.ndarray, ws: np.ndarray,
+                      t: np.ndarray) -> Rollouts:
+    """The numpy version of :func:`rollout`."""
+    half = 0.5 * ws[:, None] * t
+    sin_h, cos_h = np.sin(half), np.cos(half)
+    turning = ws != 0.0
+    chord = np.where(turning[:, None], sin_h * (2.0 / np.where(turning, ws, 1.0))[:, None], t)
+    c0, s0 = np.cos(theta0), np.sin(theta0)
+    ux, uy = chord * (c0 * cos_h - s0 * sin_h), chord * (s0 * cos_h + c0 * sin_h)
+    shape = (vs.size * ws.size, t.size)
+    x, y = np.multiply.outer(vs, ux).reshape(shape), np.multiply.outer(vs, uy).reshape(shape)
+    x += x0
+    y += y0
+    return Rollouts(vs=vs, ws=ws, t=t, ux=ux, uy=uy, v=np.repeat(vs, ws.size),
+                    w=np.tile(ws, vs.size), x=x, y=y, theta0=float(theta0))
+
+
+@pytest.mark.parametrize("options", [DWAOptions(), DWAOptions(min_speed=-0.2, w_samples=7)])
+def test_rollout_equals_the_numpy_reference(options: DWAOptions) -> None:
+    rng = np.random.default_rng(2)
+    t = horizon_times(options)
+    for _ in range(200):
+        window = dynamic_window(rng.uniform(-0.2, 0.5), rng.uniform(-1.5, 1.5), options)
+        vs, ws = sample_velocities(window, options)
+        pose = (*rng.uniform(-20.0, 20.0, 2), rng.uniform(-4.0, 4.0))
+        got, want = rollout(*pose, vs, ws, t), reference_rollout(*pose, vs, ws, t)
+        for name in ("ux", "uy", "v", "w", "x", "y"):
+            assert np.array_equal(getattr(got, name), getattr(want, name)), name
+        assert got.theta0 == want.theta0
+
+
+def random_case(rng: np.random.Generator, options: DWAOptions
+                ) -> tuple[np.ndarray, Rollouts, float, float]:
+    x0, y0 = rng.uniform(1.0, 9.0, 2)
+    v, w = rng.uniform(options.min_speed, options.max_speed), rng.uniform(-1.0, 1.0)
+    window = dynamic_window(v, w, options)
+    rolls = rollout(x0, y0, rng.uniform(-np.pi, np.pi), *sample_velocities(window, options),
+                    horizon_times(options))
+    m = int(rng.integers(0, 12))
+    obs = np.column_stack((x0 + rng.uniform(-4, 4, m), y0 + rng.uniform(-4, 4, m),
+                           rng.uniform(0.0, 0.5, m),
+                           rng.uniform(-0.6, 0.6, m) * (rng.random(m) < 0.6),
+                           rng.uniform(-0.6, 0.6, m) * (rng.random(m) < 0.6)))
+    return obs, rolls, float(x0), float(y0)
+
+
+@pytest.mark.parametrize("options", [DWAOptions(), DWAOptions(min_speed=-0.2)])
+def test_obstacle_clearance_equals_the_numpy_reference(options: DWAOptions) -> None:
+    rng = np.random.default_rng(7)
+    band = options.robot_radius + options.safety_margin + options.clearance_cap
+    for _ in range(300):
+        obs, rolls, x0, y0 = random_case(rng, options)
+        for b in (band, np.inf):
+            assert np.array_equal(obstacle_clearance(obs, rolls, x0, y0, b),
+                                  reference_obstacle_clearance(obs, rolls, x0, y0, b))
+        start = rng.uniform(0.0, 3.0, (rolls.n, rolls.t.size))
+        got, want = start.copy(), start.copy()
+        obstacle_clearance(obs, rolls, x0, y0, band, out=got)
+        reference_obstacle_clearance(obs, rolls, x0, y0, band, out=want)
+        assert np.array_equal(got, want)
+        moving = np.any(obs[:, 3:5] != 0.0, axis=1)
+        for selected, mask in ((True, moving), (False, ~moving)):
+            assert np.array_equal(
+                obstacle_clearance(obs, rolls, x0, y0, band, moving=selected),
+                reference_obstacle_clearance(obs[mask], rolls, x0, y0, band))
+
+
+def test_the_controller_chooses_the_reference_command(monkeypatch: pytest.MonkeyPatch) -> None:
+    rng = np.random.default_rng(11)
+    data = np.zeros((100, 100), np.int8)
+    data[40:60, 45:55] = 100
+    grid, options = GridMap(data, 0.1), DWAOptions()
+    path = np.array([[1.0, 1.0], [9.0, 9.0]])
+    checked = 0
+    for _ in range(200):
+        x, y = rng.uniform(0.5, 9.5, 2)
+        state = RobotState(x, y, rng.uniform(-np.pi, np.pi), rng.uniform(0.0, 0.5),
+                           rng.uniform(-1.0, 1.0))
+        obstacles = [Obstacle(x + dx, y + dy, 0.2, vx, vy) for dx, dy, vx, vy in
+                     rng.uniform(-2.0, 2.0, (int(rng.integers(0, 8)), 4)) * (1, 1, 0.3, 0.3)]
+        fused, reference = DWAController(grid, options), DWAController(grid, options)
+        fused.new_path(path)
+        reference.new_path(path)
+        command = fused.compute_command(state, obstacles)
+        with monkeypatch.context() as patch:
+            patch.setattr(DWAController, "_clearance", reference_clearance)
+            patch.setattr(DWAController, "_admissible", reference_admissible)
+            assert reference.compute_command(state, obstacles) == command
+        assert fused.last is not None and reference.last is not None
+        assert np.array_equal(fused.last.admissible, reference.last.admissible)
+        assert fused.last.scores == reference.last.scores
+        assert fused.last.min_clearance == reference.last.min_clearance
+        checked += fused.last.n_admissible < fused.last.n_samples
+    assert checked > 20  # cases where obstacles made samples inadmissible
