@@ -286,8 +286,7 @@ def main() -> int:
     print("DWA control step (500x500 map at 0.05 m; default 20x20 samples, 3 s horizon)")
     print_table(rows)
     print(note)
-    targets.print()
-    return targets.exit_code()
+    return targets.report()
 
 
 if __name__ == "__main__":

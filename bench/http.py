@@ -472,8 +472,7 @@ def main() -> int:
                 + _uploads(url, targets))
     _print(rows)
     _generator(targets)
-    targets.print()
-    return targets.exit_code()
+    return targets.report()
 
 
 if __name__ == "__main__":

@@ -589,8 +589,7 @@ def main() -> int:
                   0.5, "%")
     spread_targets(targets, spread)
     workers_targets(targets, worker_rows)
-    targets.print()
-    return targets.exit_code()
+    return targets.report()
 
 
 def viewer_table(count: int, viewer_count: int, with_baseline: bool = True) -> float:
