@@ -51,9 +51,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
-from scipy.spatial import cKDTree
 
 from .options import Checked
+from .reservation_kernels import clear_of
 from .reservations import ReservationOptions, Route, Timing, plan
 from .traffic import (
     CROSSING,
@@ -132,6 +132,7 @@ class TimedTrafficScheduler:
     clearance: Clearance
     options: TimedTrafficOptions = TimedTrafficOptions()
     _deadlocks: DeadlockBreaker = field(init=False)
+    _stretch: TrafficOptions = field(init=False)  # options.stretch, made once (it validates)
     _routes: dict[str, Route] = field(default_factory=dict)
     _order: list[str] = field(default_factory=list)
     timings: dict[str, Timing] = field(default_factory=dict)
@@ -140,6 +141,7 @@ class TimedTrafficScheduler:
     def __post_init__(self) -> None:
         self._deadlocks = DeadlockBreaker(self.options.deadlock_timeout,
                                           self.options.still_speed)
+        self._stretch = self.options.stretch
 
     def update(self, agents: Sequence[Agent], now: float) -> dict[str, Decision]:
         """Every navigating robot's decision, and a step aside for every robot without a route
@@ -221,7 +223,7 @@ class TimedTrafficScheduler:
 
     def _route(self, agent: Agent, other_radius: float) -> Route:
         o = self.options
-        st = stretch(agent, self.clearance, other_radius, o.stretch)
+        st = stretch(agent, self.clearance, other_radius, self._stretch)
         narrow = st.narrow.copy()
         if narrow.any():  # probed across where it is narrow only
             narrow[narrow] = ~self._room_across(st.points[narrow], st.tangent[narrow],
@@ -265,25 +267,29 @@ class TimedTrafficScheduler:
         o = self.options
         n = int(o.aside_reach / 0.1)
         axis = np.arange(-n, n + 1) * 0.1
-        gx, gy = np.meshgrid(agent.x + axis, agent.y + axis)
+        px, py = agent.x + axis, agent.y + axis
+        gx, gy = np.meshgrid(px, py)
         points = np.column_stack([gx.ravel(), gy.ravel()])
         clear = self.clearance(points)
-        passable = clear >= agent.radius + o.margin
-        for b in agents:  # the others block the way: it does not squeeze past them
-            if b.robot_id != agent.robot_id:
-                passable &= np.hypot(points[:, 0] - b.x, points[:, 1] - b.y) >= \
-                    agent.radius + b.radius + 2.0 * o.margin
-        labels, _ = ndimage.label(passable.reshape(gx.shape))
+        passable = (clear >= agent.radius + o.margin).reshape(gx.shape)
+        others = [b for b in agents if b.robot_id != agent.robot_id]
+        if others:  # the others block the way: it does not squeeze past them
+            clear_of(px, py, np.array([[b.x, b.y] for b in others]),
+                     np.array([agent.radius + b.radius + 2.0 * o.margin for b in others]),
+                     passable)
+        labels, _ = ndimage.label(passable)
         home = labels[n, n]
         if home == 0:
             return None
-        others = max((b.radius for b in agents), default=agent.radius)
-        ok = (labels == home).ravel() & (clear >= agent.radius + 2.0 * others + o.margin)
+        widest = max((b.radius for b in agents), default=agent.radius)
+        ok = (labels == home) & (clear >= agent.radius + 2.0 * widest + o.margin
+                                 ).reshape(gx.shape)
         routes = [r for rid, r in self._routes.items() if rid != skip]
         if routes:  # off them by more than a reservation's widest gap (where routes cross)
-            tree = cKDTree(np.vstack([r.points for r in routes]))
-            ok &= tree.query(points)[0] >= agent.radius + max(r.radius for r in routes) \
-                + 2.0 * o.margin + o.crossing_margin
+            at = np.vstack([r.points for r in routes]).astype(float)
+            clear_of(px, py, at, np.full(len(at), agent.radius + max(r.radius for r in routes)
+                                         + 2.0 * o.margin + o.crossing_margin), ok)
+        ok = ok.ravel()
         if not ok.any():
             return None
         d = np.hypot(points[:, 0] - agent.x, points[:, 1] - agent.y)
