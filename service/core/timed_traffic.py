@@ -21,7 +21,9 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
   ``Decision.release`` [s] says when it is to get there, and it brakes only while it would
   get there sooner (:func:`~service.core.traffic.must_hold`): it arrives rolling.
 * **Priority.** Robots with the right of way (deadlock breaker), then robots inside a narrow
-  passage, then the standing order: a robot keeps its place from one update to the next, and
+  passage or leaving one (it lies within ``leaving`` behind them: the robots waiting at its
+  end plan around the ones coming out, instead of holding them in the passage's mouth),
+  then the standing order: a robot keeps its place from one update to the next, and
   one new to the plan enters before the first with more distance remaining (then the id).
 * **Stepping aside.** A robot without a route that stands in a navigating robot's way (that
   robot's timing waits for it) is given the nearest spot it can reach off every route ahead
@@ -84,12 +86,14 @@ class TimedTrafficOptions(Checked):
     a narrow passage counts as narrow [m]; turn_rate: a standing robot turns towards its path
     at this rate before it drives [rad/s]; decel: braking deceleration [m/s^2]; aside_reach:
     how far a robot steps aside at most [m]; asides_per_update: navigating robots given a spot
-    aside in one update at most (the first in the plan's order; it bounds the cost)."""
+    aside in one update at most (the first in the plan's order; it bounds the cost); leaving:
+    a robot with a narrow passage within this far behind it [m] is leaving it, and keeps
+    the priority of the robots inside (those waiting at the passage's end plan around it)."""
 
     POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
                 "turn_rate", "decel", "aside_reach")
     NON_NEGATIVE = ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
-                    "passage_standoff")
+                    "passage_standoff", "leaving")
     COUNTS = ("asides_per_update",)
 
     lookahead: float = 10.0
@@ -107,6 +111,7 @@ class TimedTrafficOptions(Checked):
     decel: float = 1.0
     aside_reach: float = 4.0
     asides_per_update: int = 4
+    leaving: float = 1.5
 
     @property
     def stretch(self) -> TrafficOptions:
@@ -197,8 +202,8 @@ class TimedTrafficScheduler:
     def _order_of(self, moving: Sequence[Agent], other_radius: float) -> list[Agent]:
         """The priority order (module docstring): robots keep their places from one update to
         the next; a robot new to the plan enters before the first with more distance
-        remaining (then the larger id); robots with the right of way, then robots inside a
-        narrow passage, go before the others, in that order."""
+        remaining (then the larger id); robots with the right of way, then robots inside or
+        leaving a narrow passage, go before the others, in that order."""
         by_id = {a.robot_id: a for a in moving}
         order = [rid for rid in self._order if rid in by_id]
         for a in sorted((a for a in moving if a.robot_id not in order),
@@ -210,7 +215,8 @@ class TimedTrafficScheduler:
         self._order = order
         agents = [by_id[rid] for rid in order]
         within = dict(zip(order, inside(agents, self.clearance, other_radius,
-                                        self.options.margin).tolist(), strict=True))
+                                        self.options.margin, self.options.leaving).tolist(),
+                          strict=True))
         return sorted(agents, key=lambda a: (a.robot_id not in self._deadlocks.right_of_way,
                                              not within[a.robot_id]))
 
@@ -304,14 +310,19 @@ def _route_points(route: Route) -> Callable[[Agent], np.ndarray]:
 
 
 def inside(agents: Sequence[Agent], clearance: Clearance, other_radius: float,
-           margin: float) -> np.ndarray:
+           margin: float, behind: float = 0.0) -> np.ndarray:
     """Whether each of ``agents`` stands inside a narrow passage (no room beside it for
-    another robot of ``other_radius`` [m])."""
+    another robot of ``other_radius`` [m]) or is leaving one: the passage lies within
+    ``behind`` [m] behind it (against its heading; probed every 0.25 m)."""
     if not agents:
         return np.zeros(0, dtype=bool)
     here = np.array([[a.x, a.y] for a in agents])
+    back = -np.array([[math.cos(a.theta), math.sin(a.theta)] for a in agents])
+    steps = np.arange(0.0, behind + 1e-9, 0.25)
+    probe = here[:, None, :] + steps[None, :, None] * back[:, None, :]
     radius = np.array([a.radius for a in agents])
-    found: np.ndarray = clearance(here) < radius + 2.0 * other_radius + margin
+    c = clearance(probe.reshape(-1, 2)).reshape(len(agents), len(steps))
+    found: np.ndarray = (c < (radius + 2.0 * other_radius + margin)[:, None]).any(axis=1)
     return found
 
 
