@@ -145,6 +145,23 @@ def test_scheduler_holds_the_robot_at_the_passage_end_and_steps_an_idle_one_asid
     assert not sched.occupied(x, y, RADIUS) and sched.occupied(2.0, 0.0, RADIUS)
 
 
+def test_a_robot_leaving_a_passage_plans_before_the_one_waiting_at_its_end() -> None:
+    """Out of the passage (it ends at x = 5) but with it just behind: the robot coming out
+    keeps the priority of those inside over a robot waiting there that entered the plan
+    first, and is not held for it."""
+    sched = TimedTrafficScheduler(corridor(0.4))
+    leaving = Agent("leaving", 5.6, 0.0, 0.0, 0.5, RADIUS, np.array([[9.0, 3.0]]), 0.5, 20.0)
+    waiting = Agent("waiting", 7.5, 1.2, math.pi, 0.0, RADIUS, np.array([[-8.0, 0.0]]), 0.5,
+                    10.0)
+    decisions = sched.update([leaving, waiting], 0.0)
+    assert list(sched.timings) == ["leaving", "waiting"]
+    assert not decisions["leaving"].yielding
+    far = Agent("leaving", 9.0, 0.0, 0.0, 0.5, RADIUS, np.array([[12.0, 3.0]]), 0.5, 20.0)
+    sched = TimedTrafficScheduler(corridor(0.4))  # passage far behind: the standing order
+    sched.update([far, waiting], 0.0)
+    assert list(sched.timings) == ["waiting", "leaving"]
+
+
 def test_a_wait_in_open_space_is_spread_over_the_way_there() -> None:
     """Speed modulation: the lower robot drives slower instead of standing before the
     crossing; it reaches its wait sample when the plan lets it go, and stays off the other."""
