@@ -38,19 +38,18 @@ def conflicts(points: np.ndarray, tangent: np.ndarray, narrow: np.ndarray, owner
     tx, ty = tangent[by_cell, 0].copy(), tangent[by_cell, 1].copy()
     own, thin = owner[by_cell], narrow[by_cell]
     rad, still = radius[own], parked[own]
-    size = 4 * n
-    pu = np.empty(size, dtype=np.int64)
-    pv = np.empty(size, dtype=np.int64)
+    size = 0  # the candidate pairs: at most as many found
+    for c in range(nx * ny):
+        for d in _forward(c, nx, ny):
+            m = first[c + 1] - first[c]
+            size += m * (m - 1) // 2 if d == c else m * (first[d + 1] - first[d])
+    pu = np.empty(size, dtype=np.int32)
+    pv = np.empty(size, dtype=np.int32)
     flags = np.empty(size, dtype=np.int8)  # 1: close, 2: passable
     found = 0
     far = (reach + 1e-9) ** 2  # no pair beyond (squared)
     for c in range(nx * ny):
-        gy, gx = c // nx, c % nx
-        for dy, dx in ((0, 0), (0, 1), (1, -1), (1, 0), (1, 1)):  # each pair of cells once
-            hy, hx = gy + dy, gx + dx
-            if hy >= ny or hx < 0 or hx >= nx:
-                continue
-            d = hy * nx + hx
+        for d in _forward(c, nx, ny):
             for p in range(first[c], first[c + 1]):
                 ou, xp, yp = own[p], x[p], y[p]
                 for q in range(first[d] if d != c else p + 1, first[d + 1]):
@@ -63,9 +62,6 @@ def conflicts(points: np.ndarray, tangent: np.ndarray, narrow: np.ndarray, owner
                     near = rad[p] + rad[q] + margin
                     if gap >= near + (crossing_margin if HEAD_ON < cos < SAME_WAY else 0.0):
                         continue
-                    if found == size:
-                        size *= 2
-                        pu, pv, flags = _grown(pu, size), _grown(pv, size), _grown(flags, size)
                     pu[found], pv[found] = p, q
                     flags[found] = (gap < near) + 2 * (cos < HEAD_ON and not thin[p]
                                                        and not thin[q])
@@ -90,9 +86,15 @@ def conflicts(points: np.ndarray, tangent: np.ndarray, narrow: np.ndarray, owner
 
 
 @njit(cache=True)
-def _grown(a: np.ndarray, size: int) -> np.ndarray:
-    out = np.empty(size, dtype=a.dtype)
-    out[:a.size] = a
+def _forward(c: int, nx: int, ny: int) -> list[int]:
+    """Cell ``c`` and its neighbours after it (of an ``nx`` x ``ny`` grid, row-major): each
+    pair of neighbouring cells once."""
+    gy, gx = c // nx, c % nx
+    out = [c]
+    for dy, dx in ((0, 1), (1, -1), (1, 0), (1, 1)):
+        hy, hx = gy + dy, gx + dx
+        if hy < ny and 0 <= hx < nx:
+            out.append(hy * nx + hx)
     return out
 
 
