@@ -10,7 +10,7 @@ import math
 import numpy as np
 
 from service.core.reservations import ReservationOptions, Route, Timing, plan
-from service.core.timed_traffic import STEP_ASIDE, TimedTrafficScheduler
+from service.core.timed_traffic import STEP_ASIDE, TimedTrafficOptions, TimedTrafficScheduler
 from service.core.traffic import PASSAGE, Agent, must_hold
 
 OPTIONS = ReservationOptions()
@@ -146,10 +146,11 @@ def test_scheduler_holds_the_robot_at_the_passage_end_and_steps_an_idle_one_asid
 
 
 def test_a_robot_leaving_a_passage_plans_before_the_one_waiting_at_its_end() -> None:
-    """Out of the passage (it ends at x = 5) but with it just behind: the robot coming out
-    keeps the priority of those inside over a robot waiting there that entered the plan
-    first, and is not held for it."""
-    sched = TimedTrafficScheduler(corridor(0.4))
+    """Out of the passage (it ends at x = 5) but with it just behind (``leaving`` set): the
+    robot coming out keeps the priority of those inside over a robot waiting there that
+    entered the plan first, and is not held for it."""
+    options = TimedTrafficOptions(leaving=1.5)
+    sched = TimedTrafficScheduler(corridor(0.4), options)
     leaving = Agent("leaving", 5.6, 0.0, 0.0, 0.5, RADIUS, np.array([[9.0, 3.0]]), 0.5, 20.0)
     waiting = Agent("waiting", 7.5, 1.2, math.pi, 0.0, RADIUS, np.array([[-8.0, 0.0]]), 0.5,
                     10.0)
@@ -157,7 +158,7 @@ def test_a_robot_leaving_a_passage_plans_before_the_one_waiting_at_its_end() -> 
     assert list(sched.timings) == ["leaving", "waiting"]
     assert not decisions["leaving"].yielding
     far = Agent("leaving", 9.0, 0.0, 0.0, 0.5, RADIUS, np.array([[12.0, 3.0]]), 0.5, 20.0)
-    sched = TimedTrafficScheduler(corridor(0.4))  # passage far behind: the standing order
+    sched = TimedTrafficScheduler(corridor(0.4), options)  # far behind: the standing order
     sched.update([far, waiting], 0.0)
     assert list(sched.timings) == ["waiting", "leaving"]
 

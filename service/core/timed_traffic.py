@@ -21,10 +21,11 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
   ``Decision.release`` [s] says when it is to get there, and it brakes only while it would
   get there sooner (:func:`~service.core.traffic.must_hold`): it arrives rolling.
 * **Priority.** Robots with the right of way (deadlock breaker), then robots inside a narrow
-  passage or leaving one (it lies within ``leaving`` behind them: the robots waiting at its
-  end plan around the ones coming out, instead of holding them in the passage's mouth),
-  then the standing order: a robot keeps its place from one update to the next, and
-  one new to the plan enters before the first with more distance remaining (then the id).
+  passage, or leaving one where ``leaving`` is set (it lies within that behind them: the
+  robots waiting at its end plan around the ones coming out, instead of holding them in the
+  passage's mouth; off by default, see the option), then the standing order: a robot keeps
+  its place from one update to the next, and one new to the plan enters before the first
+  with more distance remaining (then the id).
 * **Stepping aside.** A robot without a route that stands in a navigating robot's way (that
   robot's timing waits for it) is given the nearest spot it can reach off every route ahead
   (``Decision.step_aside``; reached without squeezing past the others, and off the routes
@@ -88,7 +89,11 @@ class TimedTrafficOptions(Checked):
     how far a robot steps aside at most [m]; asides_per_update: navigating robots given a spot
     aside in one update at most (the first in the plan's order; it bounds the cost); leaving:
     a robot with a narrow passage within this far behind it [m] is leaving it, and keeps
-    the priority of the robots inside (those waiting at the passage's end plan around it)."""
+    the priority of the robots inside (those waiting at the passage's end plan around it;
+    0: off, the default: measured in ``bench fleet-traffic``, 1.5 m takes the one-lane
+    aisle's deadlocks 20 -> 5 and its time / solo to 2.62x, 1.0 m to 1 deadlock and 2.39x,
+    but the corner swap to 1.06x / 1.08x, over its 1.05x target, and 1.5 m lost one robot
+    of twelve in the four-way intersection)."""
 
     POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
                 "turn_rate", "decel", "aside_reach")
@@ -111,7 +116,7 @@ class TimedTrafficOptions(Checked):
     decel: float = 1.0
     aside_reach: float = 4.0
     asides_per_update: int = 4
-    leaving: float = 1.5
+    leaving: float = 0.0
 
     @property
     def stretch(self) -> TrafficOptions:
