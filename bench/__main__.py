@@ -1,4 +1,6 @@
-"""Run every benchmark in one process and print their tables: ``python -m bench [NAME ...]``.
+"""Run every benchmark in one process and print their tables: ``python -m bench [NAME ...]``,
+or one benchmark with its own options: ``python -m bench NAME --option ...`` (for the benches
+whose ``main`` takes ``argv``).
 
 Each bench's ``main()`` returns its exit status (:mod:`bench.targets`: 1 when a target was not
 met; ``None`` counts as 0); this command ends with one summary line and exits with the worst
@@ -16,17 +18,27 @@ BENCHES = ("planners", "dwa", "tracking", "paper", "navigation", "http", "zenoh"
 
 
 def main(argv: list[str]) -> int:
-    names = argv or list(BENCHES)
+    first_option = next((i for i, a in enumerate(argv) if a.startswith("-")), len(argv))
+    names, options = argv[:first_option] or list(BENCHES), argv[first_option:]
     unknown = sorted(set(names) - set(BENCHES))
     if unknown:
         print(f"unknown benchmark(s): {', '.join(unknown)}; choose from {', '.join(BENCHES)}")
         return 2
+    if options and len(names) != 1:
+        print(f"options ({' '.join(options)}) go to one benchmark: python -m bench NAME ...")
+        return 2
     failed = []
     for name in names:
         print(f"\n=== bench.{name} ===", flush=True)
-        bench_main = importlib.import_module(f"bench.{name.replace('-', '_')}").main
-        # a bench with options of its own gets none here (its defaults), not this command's
-        status = bench_main([]) if inspect.signature(bench_main).parameters else bench_main()
+        module = name.replace("-", "_")
+        bench_main = importlib.import_module(f"bench.{module}").main
+        if "argv" in inspect.signature(bench_main).parameters:
+            status = bench_main(options)
+        elif options:
+            print(f"bench {name} takes no options here; see python -m bench.{module} --help")
+            return 2
+        else:
+            status = bench_main()
         if status:
             failed.append(name)
     if failed:

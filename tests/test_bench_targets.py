@@ -56,3 +56,20 @@ def test_quantities_keep_three_digits_without_exponents() -> None:
     assert quantity(0.00512, "%") == "0.00512%"
     assert quantity(1234.4, "ms") == "1234 ms"
     assert quantity(512, "") == "512"
+
+
+def test_the_bench_command_hands_options_to_the_one_benchmark_named(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    import bench.__main__ as command
+    import bench.fleet_traffic
+    import bench.tracking
+
+    seen: list[list[str]] = []
+    monkeypatch.setattr(bench.fleet_traffic, "main", lambda argv=(): seen.append(list(argv)) or 0)
+    monkeypatch.setattr(bench.tracking, "main", lambda: 1)
+    assert command.main(["fleet-traffic", "--quick", "--only", "aisle"]) == 0
+    assert seen == [["--quick", "--only", "aisle"]]
+    assert command.main(["fleet-traffic", "tracking", "--quick"]) == 2
+    assert command.main(["tracking", "--quick"]) == 2
+    assert command.main(["tracking"]) == 1
+    assert "NOT MET: targets missed in tracking" in capsys.readouterr().out
