@@ -45,7 +45,7 @@ import numpy as np
 import zenoh
 
 from bench import fleet_tick, processes
-from bench.simfleet import RATE, SCENARIOS, drive_robots, spread_missions, warehouse
+from bench.simfleet import RATE, SCENARIOS, drive_robots, robots_parser, spread_missions, warehouse
 from bench.targets import Targets
 from client.http import PlannerClient
 from link.config import ZenohSettings, free_tcp_port, open_session
@@ -362,11 +362,7 @@ def report(runs: list[Run]) -> int:
 if __name__ == "__main__":
     cli = argparse.ArgumentParser(prog="python -m bench.fleet")
     sub = cli.add_subparsers(dest="command")
-    robots_cli = sub.add_parser("robots", help="the robot side (started by the benchmark)")
-    robots_cli.add_argument("--count", type=int, required=True)
-    robots_cli.add_argument("--prefix", required=True)
-    robots_cli.add_argument("--connect", required=True)
-    robots_cli.add_argument("--scenario", choices=SCENARIOS, default="pileup")
+    robots_parser(sub, "robots").add_argument("--prefix", required=True)
     sub.add_parser("tick", help="only the fleet view + traffic rule per tick, in process "
                                 "(bench.fleet_tick)")
     cli.add_argument("--scenario", choices=SCENARIOS, help="only this scenario")

@@ -12,6 +12,7 @@ loop, in one of two scenarios:
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import math
 import threading
@@ -130,3 +131,13 @@ def drive_robots(session: zenoh.Session, ids: Sequence[str], stop: threading.Eve
                 link.publish_odometry(s.x, s.y, s.theta, s.v, s.omega)
             deadline = max(deadline, time.monotonic() - period)
     return {"contacts": contacts, "min_gap": min_gap}
+
+
+def robots_parser(sub: argparse._SubParsersAction, name: str) -> argparse.ArgumentParser:
+    """The sub-command ``name`` of a benchmark's command line that runs its robot side (started
+    by the benchmark): ``--count``, ``--connect`` and ``--scenario`` (:data:`SCENARIOS`)."""
+    robots = sub.add_parser(name, help="the robot side (started by the benchmark)")
+    robots.add_argument("--count", type=int, required=True)
+    robots.add_argument("--connect", required=True)
+    robots.add_argument("--scenario", choices=SCENARIOS, default="pileup")
+    return robots

@@ -62,7 +62,7 @@ import numpy as np
 import zenoh
 
 from bench import processes
-from bench.simfleet import RATE, SCENARIOS, drive_robots, spread_missions, warehouse
+from bench.simfleet import RATE, drive_robots, robots_parser, spread_missions, warehouse
 from bench.targets import Targets
 from link.codec import JSON, decode, encode
 from link.config import ZenohSettings, free_tcp_port, open_session
@@ -309,22 +309,31 @@ def _navigate(plane: ControlPlane, robot_id: str, grid: GridMap,
     return plane.navigate(robot_id, grid, goal, map_id="warehouse")
 
 
+PERIODS_HEADER = (f"{'periods':>9}{'missed':>8}{'share':>8}{'odom->cmd p50':>15}"
+                  f"{'p99 [ms]':>10}{'CPU/step ms':>13}")
+"""The columns of a row of a robot run that :func:`periods_cells` fills."""
+
+
+def periods_cells(r: dict) -> str:
+    """A robot run's periods, missed ones, their share, odometry -> command p50 and p99 [ms]
+    and service CPU per robot-step [ms], under :data:`PERIODS_HEADER`."""
+    return (f"{r['periods']:>9}{r['missed']:>8}{100 * r['missed'] / r['periods']:>7.2f}%"
+            f"{r['odom'][0]:>15.2f}{r['odom'][1]:>10.2f}{r['cpu_ms']:>13.3f}")
+
+
 def spread_table(counts: Sequence[int] = SPREAD, seconds: float = SPREAD_SECONDS) -> list[dict]:
     """Print the spread rows, fleet awareness on for every count and off (the peer) for the
     counts of 50 and more; returns the rows."""
     print(f"spread: warehouse 30 m x 20 m with shelf aisles, own start and goal per robot, the "
           f"robots within 5 m reported as moving circles; {seconds:g} s from the start")
-    print(f"{'robots':>7}{'fleet':>7}{'periods':>9}{'missed':>8}{'share':>8}"
-          f"{'odom->cmd p50':>15}{'p99 [ms]':>10}{'CPU/step ms':>13}{'fleet ms/tick':>15}"
+    print(f"{'robots':>7}{'fleet':>7}{PERIODS_HEADER}{'fleet ms/tick':>15}"
           f"{'arrived':>9}{'contacts':>10}", flush=True)
     rows = []
     for n in counts:
         for aware in (True, False) if n >= 50 else (True,):
             r = drive_spread(n, seconds, aware)
             rows.append(r)
-            print(f"{n:>7}{'on' if aware else 'off':>7}{r['periods']:>9}{r['missed']:>8}"
-                  f"{100 * r['missed'] / r['periods']:>7.2f}%{r['odom'][0]:>15.2f}"
-                  f"{r['odom'][1]:>10.2f}{r['cpu_ms']:>13.3f}{r['fleet_ms']:>15.3f}"
+            print(f"{n:>7}{'on' if aware else 'off':>7}{periods_cells(r)}{r['fleet_ms']:>15.3f}"
                   f"{r['arrived']:>9}{r['contacts']:>10}", flush=True)
             print("        CPU per robot-step by thread [ms]: " + ", ".join(
                 f"{k} {v:.3f}" for k, v in r["threads_ms"].items()), flush=True)
@@ -492,17 +501,14 @@ def workers_table(counts: Sequence[int] = WORKER_ROBOTS,
     print(f"control workers: fusionnav serve --control-workers W (SQLite store), the spread "
           f"scenario navigated over HTTP; {seconds:g} s from the start; load average "
           f"{os.getloadavg()[0]:.2f}")
-    print(f"{'robots':>7}{'workers':>8}{'periods':>9}{'missed':>8}{'share':>8}"
-          f"{'odom->cmd p50':>15}{'p99 [ms]':>10}{'CPU/step ms':>13}{'of it front':>13}"
+    print(f"{'robots':>7}{'workers':>8}{PERIODS_HEADER}{'of it front':>13}"
           f"{'driven':>8}{'lost':>6}{'arrived':>9}{'contacts':>10}", flush=True)
     rows = []
     for n in counts:
         for w in workers:
             r = drive_workers(n, w, seconds)
             rows.append(r)
-            print(f"{n:>7}{w:>8}{r['periods']:>9}{r['missed']:>8}"
-                  f"{100 * r['missed'] / r['periods']:>7.2f}%{r['odom'][0]:>15.2f}"
-                  f"{r['odom'][1]:>10.2f}{r['cpu_ms']:>13.3f}{100 * r['front']:>12.0f}%"
+            print(f"{n:>7}{w:>8}{periods_cells(r)}{100 * r['front']:>12.0f}%"
                   f"{r['driven']:>8}{r['lost']:>6}{r['arrived']:>9}"
                   f"{r['contacts']:>10}", flush=True)
     return rows
@@ -611,11 +617,7 @@ def viewer_table(count: int, viewer_count: int, with_baseline: bool = True) -> f
 if __name__ == "__main__":
     cli = argparse.ArgumentParser(prog="python -m bench.zenoh")
     sub = cli.add_subparsers(dest="command")
-    fleet_cli = sub.add_parser("fleet", help="the robot side (started by the benchmark)")
-    fleet_cli.add_argument("--count", type=int, required=True)
-    fleet_cli.add_argument("--connect", required=True)
-    fleet_cli.add_argument("--seed", type=int, default=0)
-    fleet_cli.add_argument("--scenario", choices=SCENARIOS, default="pileup")
+    robots_parser(sub, "fleet").add_argument("--seed", type=int, default=0)
     watch_cli = sub.add_parser("watch", help="the viewer side (started by the benchmark)")
     watch_cli.add_argument("--count", type=int, required=True)
     watch_cli.add_argument("--url", required=True)
