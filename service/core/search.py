@@ -20,7 +20,9 @@ consistent), no node re-opening. Open list: the monotone bucket queue of
 popped (lazy deletion). Tie-breaking (deterministic): the lowest ``F`` first; equal ``F``
 depth-first (a successor whose ``F`` equals its parent's goes onto the lane and is expanded
 next, last generated first). ``F`` is an exact int64 (no saturation). Measured against the
-4-ary heap it replaced: the same expansions, ~20 % less CPU on random 1000x1000 maps.
+4-ary heap it replaced: the same expansions, ~20 % less CPU on random 1000x1000 maps. The
+kernel, :func:`exact_chunk`, also runs exact jump point search (:mod:`service.core.jps`); the
+move model and the cell helpers both use live in :mod:`service.core.cells`.
 
 The improved modes keep the heap: a 4-ary min-heap of int64 keys ``F << b | index`` (``b`` =
 bits of the padded cell count) with lazy deletion, plus the lane when ``k = 0``; heap ties go
@@ -62,13 +64,14 @@ Memory: one padded ``uint8`` cell-state array (blocked / free / open / closed) i
 (a border of blocked cells spares bounds checks); ``g``, the parent directions, the lane and the
 deferred heap are ``np.empty`` and only written where the search goes, so a short search on a
 large map touches few pages. The heap and the bucket pool start small and double when needed.
-The classic kernel visits only the allowed moves to cells not closed (two neighbour masks built
+Classic A* visits only the allowed moves to cells not closed (two neighbour masks built
 without branches, then the set bits in turn).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,37 +79,39 @@ from numba import njit
 
 from . import buckets
 from .cancel import CancelToken
+from .cells import (
+    _BLOCKED,
+    _CLOSED,
+    _COST,
+    _DIAG,
+    _DX,
+    _DY,
+    _LOWEST,
+    _MOVES,
+    _OPEN,
+    _close,
+    _octile,
+    _relax,
+    _u,
+    goal_xy,
+    padded_state,
+    row_of,
+)
 from .errors import InvalidOptions, NoPathFound, PlanningCancelled, PlanningTimeout
+from .jumps import _h, _jump_points, _reach
 
 DIRECTION_COUNTS = (8, 5, 3)
 CHUNK = 1 << 16
 """Units of work per kernel call between two cancel-token checks."""
 
-_ORTHO = 195025  # 275807 / 195025 is a convergent of sqrt(2): error 9.3e-12
-_DIAG = 275807
 _TAN_22_5 = math.sqrt(2.0) - 1.0
 _SHIFT = 8  # classic A*'s buckets: 256 cost units (1/762 of a cell)
 _SPAN = 2 * _DIAG  # the largest F increase of one step (cost + H change)
-
-# direction k points at k * 45 degrees counter-clockwise from +x (cy grows upwards)
-_DX = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
-_DY = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
-_COST = np.array([_ORTHO, _DIAG] * 4, dtype=np.int64)
 _MASK5 = np.array([sum(1 << ((k + d) % 8) for d in range(-2, 3)) for k in range(8)], dtype=np.int64)
 _MASK3 = np.array([sum(1 << ((k + d) % 8) for d in range(-1, 2)) for k in range(8)], dtype=np.int64)
-
-# moves allowed by the free-neighbour bits: a diagonal needs both orthogonal neighbours free
-_MOVES = np.array([sum(1 << k for k in range(8) if nb >> k & 1 and
-                       (k % 2 == 0 or (nb >> ((k + 1) % 8) & 1 and nb >> (k - 1) & 1)))
-                   for nb in range(256)], dtype=np.int64)
-_LOWEST = np.array([(m & -m).bit_length() - 1 for m in range(256)], dtype=np.int64)
-"""Index of the lowest set bit of a direction mask (-1 for 0)."""
-
-_BLOCKED, _FREE, _OPEN, _CLOSED = 0, 1, 2, buckets.CLOSED
 _FOUND, _EXHAUSTED, _CONTINUE, _GROW = 0, 1, 2, 3
 # slots of the int64 state vector shared by the kernel calls
-_SIZE, _NLANE, _EXPANDED, _NDEFERRED, _FALLBACK = range(5)
-_u = np.uint64  # unsigned indices spare numba the negative-index wrap-around
+_SIZE, _NLANE, _EXPANDED, _NDEFERRED, _FALLBACK = 0, buckets.NLANE, 2, 3, 4
 
 
 @dataclass(frozen=True)
@@ -188,13 +193,6 @@ def _pop(heap: np.ndarray, size: int) -> int:
 
 
 @njit(cache=True, nogil=True)
-def _octile(adx: int, ady: int) -> int:
-    if adx > ady:
-        return adx * _ORTHO + ady * (_DIAG - _ORTHO)
-    return ady * _ORTHO + adx * (_DIAG - _ORTHO)
-
-
-@njit(cache=True, nogil=True)
 def _priority(g: int, adx: int, ady: int, hfac: float, inv_r: float, fmax: int) -> int:
     """``F = G + w H`` in cost units, ``w = 1 + hfac r / R`` (``inv_r = 1 / R``), saturated."""
     h = _octile(adx, ady)
@@ -202,27 +200,6 @@ def _priority(g: int, adx: int, ady: int, hfac: float, inv_r: float, fmax: int) 
         return min(g + h, fmax)
     w = 1.0 + hfac * math.sqrt(float(adx * adx + ady * ady)) * inv_r
     return min(g + int(min(w * float(h), float(fmax))), fmax)
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _close(state: np.ndarray, i: int) -> bool:
-    """Close ``i`` unless it is closed already (a stale queue entry); returns whether it was."""
-    if state[_u(i)] == _CLOSED:
-        return False
-    state[_u(i)] = _CLOSED
-    return True
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _relax(state: np.ndarray, g: np.ndarray, parent: np.ndarray, j: int, ng: int, p: int) -> bool:
-    """Open ``j`` at cost ``ng`` with parent ``p`` unless it is open at a cost no higher;
-    returns whether it did."""
-    if state[_u(j)] == _OPEN and ng >= g[_u(j)]:
-        return False
-    g[_u(j)] = ng
-    parent[_u(j)] = p
-    state[_u(j)] = _OPEN
-    return True
 
 
 @njit(cache=True, nogil=True)
@@ -237,8 +214,7 @@ def _search_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np
     (lane first, then the heap) with its pruned mask, or, once both are empty, a deferred node
     with the complement of its mask (the fallback). Successors that keep ``i``'s plain F go onto
     the LIFO lane, the others into the heap."""
-    gy = goal // wp
-    gx = goal - gy * wp
+    gx, gy, _ = goal_xy(goal, wp)
     cap = heap.shape[0]
     lcap = lane.shape[0]
     imask = (1 << ibits) - 1
@@ -312,15 +288,23 @@ def _search_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np
 
 
 @njit(cache=True, nogil=True)
-def _classic_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: np.ndarray,
-                   heads: np.ndarray, pool: np.ndarray, st: np.ndarray, off: np.ndarray,
-                   goal: int, wp: int, budget: int) -> int:
-    """Classic exact A* (8 directions, ``F = G + H``) on the bucket queue of
-    :mod:`service.core.buckets`: at most ``budget`` expansions; returns found / exhausted /
-    continue / grow the pool."""
-    inv_wp = 1.0 / wp
-    gy = goal // wp
-    gx = goal - gy * wp
+def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray,
+                lane: np.ndarray, heads: np.ndarray, pool: np.ndarray, st: np.ndarray,
+                off: np.ndarray, goal: int, wp: int, shift: int, jump: bool, budget: int) -> int:
+    """The exact searches (``F = G + H``) on the bucket queue of :mod:`service.core.buckets`
+    (buckets of ``2**shift`` cost units): classic A* (``jump`` False: the 8 neighbours, the
+    parent direction in ``parent``) or exact jump point search (``jump``: the jump points of
+    :mod:`service.core.jumps`, the parent node in ``parent``, the direction in ``dirs``). At
+    most ``budget`` expansions; returns found / exhausted / continue / grow the pool.
+
+    One kernel for both rather than shared helpers: numba inlines a helper that takes arrays
+    and branches (the queue's push) with a reference-count increment and decrement of each
+    array per call, measured 1.6x slower (13.0 -> 21 ms CPU on random-1000/1), a plain call
+    2.8x."""
+    gx, gy, inv_wp = goal_xy(goal, wp)
+    js = np.empty(8, dtype=np.int64)  # one expansion's successors: node, G, F
+    gs = np.empty(8, dtype=np.int64)
+    fs = np.empty(8, dtype=np.int64)
     cap = pool.shape[0]
     nl = st[_NLANE]
     cursor, free, top, live, over, omin, fcur = buckets.load(st)
@@ -332,7 +316,7 @@ def _classic_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: n
             break
         if nl == 0:
             nl, fcur, cursor, free, live, over, omin = buckets.refill(
-                heads, pool, lane, state, _SHIFT, cursor, free, live, over, omin)
+                heads, pool, lane, state, shift, cursor, free, live, over, omin)
             if nl == 0:
                 status = _EXHAUSTED
                 break
@@ -344,30 +328,40 @@ def _classic_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: n
         if i == goal:
             status = _FOUND
             break
-        y = int((i + 0.5) * inv_wp)  # i // wp, exact: i + 0.5 is >= 0.5 / wp off a multiple
-        x = i - y * wp
-        free_nb = 0  # neighbours not blocked, and not closed (branch-free)
-        open_nb = 0
-        for k in range(8):
-            c = state[_u(i + off[k])]
-            free_nb |= (c != _BLOCKED) << k
-            open_nb |= (c != _CLOSED) << k
-        ok = _MOVES[free_nb] & open_nb
-        gi = g[_u(i)]
-        while ok:
-            k = _LOWEST[ok]
-            ok &= ok - 1
-            j = i + off[k]
-            ng = gi + _COST[k]
-            if not _relax(state, g, parent, j, ng, k):
-                continue
-            f = ng + _octile(abs(gx - x - _DX[k]), abs(gy - y - _DY[k]))
-            if f == fcur:
-                lane[_u(nl)] = j
+        m = 0
+        if jump:
+            for q in range(_jump_points(state, i, dirs[_u(i)], g[_u(i)], wp, goal, js, gs, fs)):
+                if _reach(state, g, parent, dirs, js[q], gs[q], i, fs[q]):
+                    js[m] = js[q]
+                    fs[m] = gs[q] + _h(js[q], wp, inv_wp, gx, gy)
+                    m += 1
+        else:
+            y = row_of(i, inv_wp)
+            x = i - y * wp
+            free_nb = 0  # neighbours not blocked, and not closed (branch-free)
+            open_nb = 0
+            for k in range(8):
+                c = state[_u(i + off[k])]
+                free_nb |= (c != _BLOCKED) << k
+                open_nb |= (c != _CLOSED) << k
+            ok = _MOVES[free_nb] & open_nb
+            gi = g[_u(i)]
+            while ok:
+                k = _LOWEST[ok]
+                ok &= ok - 1
+                j = i + off[k]
+                ng = gi + _COST[k]
+                if _relax(state, g, parent, j, ng, k):
+                    js[m] = j
+                    fs[m] = ng + _octile(abs(gx - x - _DX[k]), abs(gy - y - _DY[k]))
+                    m += 1
+        for q in range(m):
+            if fs[q] == fcur:
+                lane[_u(nl)] = js[q]
                 nl += 1
             else:
                 free, top, live, over, omin = buckets.insert(
-                    heads, pool, f, j, _SHIFT, cursor, free, top, live, over, omin)
+                    heads, pool, fs[q], js[q], shift, cursor, free, top, live, over, omin)
     st[_NLANE] = nl
     st[_EXPANDED] += done
     buckets.save(st, cursor, free, top, live, over, omin, fcur)
@@ -400,16 +394,6 @@ def _grown(stack: np.ndarray, used: int) -> np.ndarray:
     return np.concatenate([stack[:used], np.empty(max(used, 8), stack.dtype)])
 
 
-def padded_state(blocked: np.ndarray) -> tuple[np.ndarray, int]:
-    """The flat cell-state array (free / blocked) of ``blocked[cy, cx]`` with a one-cell border
-    of blocked cells, and its row width."""
-    height, width = blocked.shape
-    wp = width + 2
-    grid = np.zeros((height + 2, wp), dtype=np.uint8)
-    np.logical_not(blocked, out=grid[1:-1, 1:-1], casting="unsafe")
-    return grid.reshape(-1), wp
-
-
 def _check_token(cancel: CancelToken | None, expanded: int) -> None:
     if cancel is None:
         return
@@ -420,25 +404,44 @@ def _check_token(cancel: CancelToken | None, expanded: int) -> None:
                               field="time_budget")
 
 
-def _classic(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: np.ndarray,
-             st: np.ndarray, off: np.ndarray, s_cell: tuple[int, int], t_cell: tuple[int, int],
-             t: int, wp: int, cancel: CancelToken | None) -> int:
-    """Run :func:`_classic_chunk` to the end; returns found or exhausted."""
-    heads = buckets.ring(_SPAN, _SHIFT)
-    pool = np.empty((1 << 10, 3), dtype=np.int64)
-    buckets.start(st, _octile(abs(t_cell[0] - s_cell[0]), abs(t_cell[1] - s_cell[1])), _SHIFT)
+def run_chunks(chunk: Callable[[], int], grow: Callable[[], None], st: np.ndarray,
+               cancel: CancelToken | None) -> int:
+    """Call the kernel ``chunk`` until it returns found or exhausted (returned), checking the
+    token before every call and calling ``grow`` when the kernel asks for room."""
     while True:
         _check_token(cancel, int(st[_EXPANDED]))
-        status = _classic_chunk(state, g, parent, lane, heads, pool, st, off, t, wp, CHUNK)
+        status = chunk()
         if status == _GROW:
-            pool = buckets.grown(pool)
+            grow()
         elif status != _CONTINUE:
             return int(status)
 
 
+def run_exact(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray,
+              lane: np.ndarray, st: np.ndarray, off: np.ndarray, s_cell: tuple[int, int],
+              t_cell: tuple[int, int], s: int, t: int, wp: int, span: int, shift: int,
+              jump: bool, cancel: CancelToken | None) -> int:
+    """Run :func:`exact_chunk` (classic A*, or jump points with ``jump``) from ``s`` to the end
+    on a ring covering ``span`` cost units; returns found or exhausted."""
+    heads = buckets.ring(span, shift)
+    pool = np.empty((1 << 10, 3), dtype=np.int64)
+    h0 = _octile(abs(t_cell[0] - s_cell[0]), abs(t_cell[1] - s_cell[1]))
+    buckets.start(st, lane, s, h0, shift)
+
+    def chunk() -> int:
+        return int(exact_chunk(state, g, parent, dirs, lane, heads, pool, st, off, t, wp, shift,
+                               jump, CHUNK))
+
+    def grow() -> None:
+        nonlocal pool
+        pool = buckets.grown(pool)
+
+    return run_chunks(chunk, grow, st, cancel)
+
+
 def _improved(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: np.ndarray,
               st: np.ndarray, off: np.ndarray, s_cell: tuple[int, int], t_cell: tuple[int, int],
-              t: int, wp: int, directions: int, k: float, fallback: bool,
+              s: int, t: int, wp: int, directions: int, k: float, fallback: bool,
               cancel: CancelToken | None) -> int:
     """Run :func:`_search_chunk` (the heaps) to the end; returns found or exhausted."""
     n = state.size
@@ -447,14 +450,18 @@ def _improved(state: np.ndarray, g: np.ndarray, parent: np.ndarray, lane: np.nda
     ibits = max(1, int(n - 1).bit_length())
     dist = math.hypot(t_cell[0] - s_cell[0], t_cell[1] - s_cell[1])
     inv_r = 1.0 / dist if dist > 0 else 0.0
-    while True:
-        _check_token(cancel, int(st[_EXPANDED]))
-        status = _search_chunk(state, g, parent, heap, lane, deferred, st, off, t, wp,
-                               int(directions), k, inv_r, bool(fallback), CHUNK, ibits)
-        if status == _GROW:
-            heap, lane = _grown(heap, int(st[_SIZE])), _grown(lane, int(st[_NLANE]))
-        elif status != _CONTINUE:
-            return int(status)
+    lane[0] = s
+    st[_NLANE] = 1
+
+    def chunk() -> int:
+        return int(_search_chunk(state, g, parent, heap, lane, deferred, st, off, t, wp,
+                                 int(directions), k, inv_r, bool(fallback), CHUNK, ibits))
+
+    def grow() -> None:
+        nonlocal heap, lane
+        heap, lane = _grown(heap, int(st[_SIZE])), _grown(lane, int(st[_NLANE]))
+
+    return run_chunks(chunk, grow, st, cancel)
 
 
 def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int], *,
@@ -484,14 +491,14 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
     lane = np.empty(n + 8, dtype=np.int32)
     g[s] = 0
     state[s] = _OPEN
-    lane[0] = s
     st = np.zeros(buckets.SLOTS, dtype=np.int64)
-    st[_NLANE] = 1
     if directions == 8 and k == 0.0:
-        status = _classic(state, g, parent, lane, st, off, s_cell, t_cell, t, wp, cancel)
+        unused = np.empty(1, dtype=np.int8)  # the jump directions, not used by A*
+        status = run_exact(state, g, parent, unused, lane, st, off, s_cell, t_cell, s, t, wp,
+                           _SPAN, _SHIFT, False, cancel)
     else:
-        status = _improved(state, g, parent, lane, st, off, s_cell, t_cell, t, wp, directions,
-                           k, fallback, cancel)
+        status = _improved(state, g, parent, lane, st, off, s_cell, t_cell, s, t, wp,
+                           directions, k, fallback, cancel)
     if status == _EXHAUSTED:
         detail = (" (the pruned search exhausted; fallback is off)"
                   if directions != 8 and not fallback else "")

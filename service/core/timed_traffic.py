@@ -21,8 +21,11 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
   ``Decision.release`` [s] says when it is to get there, and it brakes only while it would
   get there sooner (:func:`~service.core.traffic.must_hold`): it arrives rolling.
 * **Priority.** Robots with the right of way (deadlock breaker), then robots inside a narrow
-  passage, then the standing order: a robot keeps its place from one update to the next, and
-  one new to the plan enters before the first with more distance remaining (then the id).
+  passage, or leaving one where ``leaving`` is set (it lies within that behind them: the
+  robots waiting at its end plan around the ones coming out, instead of holding them in the
+  passage's mouth; off by default, see the option), then the standing order: a robot keeps
+  its place from one update to the next, and one new to the plan enters before the first
+  with more distance remaining (then the id).
 * **Stepping aside.** A robot without a route that stands in a navigating robot's way (that
   robot's timing waits for it) is given the nearest spot it can reach off every route ahead
   (``Decision.step_aside``; reached without squeezing past the others, and off the routes
@@ -51,9 +54,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
-from scipy.spatial import cKDTree
 
 from .options import Checked
+from .reservation_kernels import clear_of
 from .reservations import ReservationOptions, Route, Timing, plan
 from .traffic import (
     CROSSING,
@@ -84,12 +87,18 @@ class TimedTrafficOptions(Checked):
     a narrow passage counts as narrow [m]; turn_rate: a standing robot turns towards its path
     at this rate before it drives [rad/s]; decel: braking deceleration [m/s^2]; aside_reach:
     how far a robot steps aside at most [m]; asides_per_update: navigating robots given a spot
-    aside in one update at most (the first in the plan's order; it bounds the cost)."""
+    aside in one update at most (the first in the plan's order; it bounds the cost); leaving:
+    a robot with a narrow passage within this far behind it [m] is leaving it, and keeps
+    the priority of the robots inside (those waiting at the passage's end plan around it;
+    0: off, the default: measured in ``bench fleet-traffic``, 1.5 m takes the one-lane
+    aisle's deadlocks 20 -> 5 and its time / solo to 2.62x, 1.0 m to 1 deadlock and 2.39x,
+    but the corner swap to 1.06x / 1.08x, over its 1.05x target, and 1.5 m lost one robot
+    of twelve in the four-way intersection)."""
 
     POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
                 "turn_rate", "decel", "aside_reach")
     NON_NEGATIVE = ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
-                    "passage_standoff")
+                    "passage_standoff", "leaving")
     COUNTS = ("asides_per_update",)
 
     lookahead: float = 10.0
@@ -107,6 +116,7 @@ class TimedTrafficOptions(Checked):
     decel: float = 1.0
     aside_reach: float = 4.0
     asides_per_update: int = 4
+    leaving: float = 0.0
 
     @property
     def stretch(self) -> TrafficOptions:
@@ -132,6 +142,7 @@ class TimedTrafficScheduler:
     clearance: Clearance
     options: TimedTrafficOptions = TimedTrafficOptions()
     _deadlocks: DeadlockBreaker = field(init=False)
+    _stretch: TrafficOptions = field(init=False)  # options.stretch, made once (it validates)
     _routes: dict[str, Route] = field(default_factory=dict)
     _order: list[str] = field(default_factory=list)
     timings: dict[str, Timing] = field(default_factory=dict)
@@ -140,6 +151,7 @@ class TimedTrafficScheduler:
     def __post_init__(self) -> None:
         self._deadlocks = DeadlockBreaker(self.options.deadlock_timeout,
                                           self.options.still_speed)
+        self._stretch = self.options.stretch
 
     def update(self, agents: Sequence[Agent], now: float) -> dict[str, Decision]:
         """Every navigating robot's decision, and a step aside for every robot without a route
@@ -195,8 +207,8 @@ class TimedTrafficScheduler:
     def _order_of(self, moving: Sequence[Agent], other_radius: float) -> list[Agent]:
         """The priority order (module docstring): robots keep their places from one update to
         the next; a robot new to the plan enters before the first with more distance
-        remaining (then the larger id); robots with the right of way, then robots inside a
-        narrow passage, go before the others, in that order."""
+        remaining (then the larger id); robots with the right of way, then robots inside or
+        leaving a narrow passage, go before the others, in that order."""
         by_id = {a.robot_id: a for a in moving}
         order = [rid for rid in self._order if rid in by_id]
         for a in sorted((a for a in moving if a.robot_id not in order),
@@ -208,7 +220,8 @@ class TimedTrafficScheduler:
         self._order = order
         agents = [by_id[rid] for rid in order]
         within = dict(zip(order, inside(agents, self.clearance, other_radius,
-                                        self.options.margin).tolist(), strict=True))
+                                        self.options.margin, self.options.leaving).tolist(),
+                          strict=True))
         return sorted(agents, key=lambda a: (a.robot_id not in self._deadlocks.right_of_way,
                                              not within[a.robot_id]))
 
@@ -221,7 +234,7 @@ class TimedTrafficScheduler:
 
     def _route(self, agent: Agent, other_radius: float) -> Route:
         o = self.options
-        st = stretch(agent, self.clearance, other_radius, o.stretch)
+        st = stretch(agent, self.clearance, other_radius, self._stretch)
         narrow = st.narrow.copy()
         if narrow.any():  # probed across where it is narrow only
             narrow[narrow] = ~self._room_across(st.points[narrow], st.tangent[narrow],
@@ -265,25 +278,29 @@ class TimedTrafficScheduler:
         o = self.options
         n = int(o.aside_reach / 0.1)
         axis = np.arange(-n, n + 1) * 0.1
-        gx, gy = np.meshgrid(agent.x + axis, agent.y + axis)
+        px, py = agent.x + axis, agent.y + axis
+        gx, gy = np.meshgrid(px, py)
         points = np.column_stack([gx.ravel(), gy.ravel()])
         clear = self.clearance(points)
-        passable = clear >= agent.radius + o.margin
-        for b in agents:  # the others block the way: it does not squeeze past them
-            if b.robot_id != agent.robot_id:
-                passable &= np.hypot(points[:, 0] - b.x, points[:, 1] - b.y) >= \
-                    agent.radius + b.radius + 2.0 * o.margin
-        labels, _ = ndimage.label(passable.reshape(gx.shape))
+        passable = (clear >= agent.radius + o.margin).reshape(gx.shape)
+        others = [b for b in agents if b.robot_id != agent.robot_id]
+        if others:  # the others block the way: it does not squeeze past them
+            clear_of(px, py, np.array([[b.x, b.y] for b in others]),
+                     np.array([agent.radius + b.radius + 2.0 * o.margin for b in others]),
+                     passable)
+        labels, _ = ndimage.label(passable)
         home = labels[n, n]
         if home == 0:
             return None
-        others = max((b.radius for b in agents), default=agent.radius)
-        ok = (labels == home).ravel() & (clear >= agent.radius + 2.0 * others + o.margin)
+        widest = max((b.radius for b in agents), default=agent.radius)
+        ok = (labels == home) & (clear >= agent.radius + 2.0 * widest + o.margin
+                                 ).reshape(gx.shape)
         routes = [r for rid, r in self._routes.items() if rid != skip]
         if routes:  # off them by more than a reservation's widest gap (where routes cross)
-            tree = cKDTree(np.vstack([r.points for r in routes]))
-            ok &= tree.query(points)[0] >= agent.radius + max(r.radius for r in routes) \
-                + 2.0 * o.margin + o.crossing_margin
+            at = np.vstack([r.points for r in routes]).astype(float)
+            clear_of(px, py, at, np.full(len(at), agent.radius + max(r.radius for r in routes)
+                                         + 2.0 * o.margin + o.crossing_margin), ok)
+        ok = ok.ravel()
         if not ok.any():
             return None
         d = np.hypot(points[:, 0] - agent.x, points[:, 1] - agent.y)
@@ -298,14 +315,19 @@ def _route_points(route: Route) -> Callable[[Agent], np.ndarray]:
 
 
 def inside(agents: Sequence[Agent], clearance: Clearance, other_radius: float,
-           margin: float) -> np.ndarray:
+           margin: float, behind: float = 0.0) -> np.ndarray:
     """Whether each of ``agents`` stands inside a narrow passage (no room beside it for
-    another robot of ``other_radius`` [m])."""
+    another robot of ``other_radius`` [m]) or is leaving one: the passage lies within
+    ``behind`` [m] behind it (against its heading; probed every 0.25 m)."""
     if not agents:
         return np.zeros(0, dtype=bool)
     here = np.array([[a.x, a.y] for a in agents])
+    back = -np.array([[math.cos(a.theta), math.sin(a.theta)] for a in agents])
+    steps = np.arange(0.0, behind + 1e-9, 0.25)
+    probe = here[:, None, :] + steps[None, :, None] * back[:, None, :]
     radius = np.array([a.radius for a in agents])
-    found: np.ndarray = clearance(here) < radius + 2.0 * other_radius + margin
+    c = clearance(probe.reshape(-1, 2)).reshape(len(agents), len(steps))
+    found: np.ndarray = (c < (radius + 2.0 * other_radius + margin)[:, None]).any(axis=1)
     return found
 
 
