@@ -5,7 +5,7 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
 
 * **Routes.** A navigating robot's route ahead is its remaining path from where it stands,
   ``lookahead`` seconds long at its nominal speed, extended to the end of any narrow passage it
-  enters (:func:`service.core.traffic.stretch`), narrow only where the passage across the
+  enters (:func:`service.core.traffic.stretches`, all robots in one batch), narrow only where the passage across the
   path (within ``ACROSS`` either side) leaves no room for two robots; a robot may pass but
   not wait within ``passage_standoff`` before a narrow passage (it waits for the passage
   further back, out of the way of the robots coming out, who pass it there side by side).
@@ -65,9 +65,10 @@ from .traffic import (
     Clearance,
     DeadlockBreaker,
     Decision,
+    Stretch,
     TrafficOptions,
     standing_on,
-    stretch,
+    stretches,
 )
 
 STEP_ASIDE = "step aside"
@@ -161,7 +162,7 @@ class TimedTrafficScheduler:
         moving = [a for a in agents if a.navigating]
         standing = [a for a in agents if not a.navigating]
         other_radius = max((a.radius for a in agents), default=0.0)
-        routes = {a.robot_id: self._route(a, other_radius) for a in moving}
+        routes = self._routes_of(moving, other_radius)
         order = self._order_of(moving, other_radius)
         parked = [_parked(a) for a in standing]
         self._routes = routes
@@ -232,13 +233,31 @@ class TimedTrafficScheduler:
                     < r.radius + radius + self.options.margin).any()
                    for r in self._routes.values())
 
-    def _route(self, agent: Agent, other_radius: float) -> Route:
+    def _routes_of(self, moving: Sequence[Agent], other_radius: float) -> dict[str, Route]:
+        """Every navigating robot's route (module docstring): the stretches in one batch
+        (:func:`~service.core.traffic.stretches`), the room across their narrow samples in
+        one probe."""
+        if not moving:
+            return {}
         o = self.options
-        st = stretch(agent, self.clearance, other_radius, self._stretch)
-        narrow = st.narrow.copy()
-        if narrow.any():  # probed across where it is narrow only
-            narrow[narrow] = ~self._room_across(st.points[narrow], st.tangent[narrow],
-                                                agent.radius + 2.0 * other_radius + o.margin)
+        packed = stretches(moving, self.clearance, [other_radius], self._stretch)
+        parts = [packed.stretch(i, 0) for i in range(len(moving))]
+        narrow = [st.narrow.copy() for st in parts]
+        sizes = [int(n.sum()) for n in narrow]
+        if sum(sizes):  # probed across where it is narrow only
+            need = np.repeat([a.radius + 2.0 * other_radius + o.margin for a in moving], sizes)
+            wide = np.split(self._room_across(
+                np.vstack([st.points[n] for st, n in zip(parts, narrow, strict=True)]),
+                np.vstack([st.tangent[n] for st, n in zip(parts, narrow, strict=True)]),
+                need), np.cumsum(sizes)[:-1])
+            for n, w in zip(narrow, wide, strict=True):
+                n[n] = ~w
+        return {a.robot_id: self._route(a, st, n)
+                for a, st, n in zip(moving, parts, narrow, strict=True)}
+
+    def _route(self, agent: Agent, st: Stretch, narrow: np.ndarray) -> Route:
+        """``agent``'s route along its stretch ``st``, ``narrow`` where it is one-lane."""
+        o = self.options
         reach = max(int(round(o.passage_standoff / o.spacing)), 0)
         zone = ndimage.binary_dilation(narrow, np.ones(2 * reach + 1, dtype=bool)) \
             if reach and narrow.any() else narrow
@@ -251,10 +270,11 @@ class TimedTrafficScheduler:
                      agent.speed, delay, agent.v * agent.v / (2.0 * o.decel), ends,
                      no_wait=zone & ~narrow)
 
-    def _room_across(self, points: np.ndarray, tangent: np.ndarray, need: float) -> np.ndarray:
+    def _room_across(self, points: np.ndarray, tangent: np.ndarray, need: np.ndarray
+                     ) -> np.ndarray:
         """Whether the passage across each of ``points`` (heading along ``tangent``) has room
         for two robots side by side: somewhere within ``ACROSS`` [m] either side on the
-        normal the clearance reaches ``need`` [m] (a robot driving off a corridor's centre
+        normal the clearance reaches ``need`` [m] (per point; a robot driving off a corridor's centre
         line is no sign of a one-lane passage)."""
         normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
         offsets = np.linspace(-ACROSS, ACROSS, 11)
