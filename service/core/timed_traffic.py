@@ -5,10 +5,11 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
 
 * **Routes.** A navigating robot's route ahead is its remaining path from where it stands,
   ``lookahead`` seconds long at its nominal speed, extended to the end of any narrow passage it
-  enters (:func:`service.core.traffic.stretches`, all robots in one batch), narrow only where the passage across the
-  path (within ``ACROSS`` either side) leaves no room for two robots; a robot may pass but
-  not wait within ``passage_standoff`` before a narrow passage (it waits for the passage
-  further back, out of the way of the robots coming out, who pass it there side by side).
+  enters (:func:`service.core.traffic.stretches`, every robot's in one batch), narrow only
+  where the passage across the path (within ``ACROSS`` either side) leaves no room for two
+  robots; a robot may pass but not wait within ``passage_standoff`` before a narrow passage
+  (it waits for the passage further back, out of the way of the robots coming out, who pass
+  it there side by side).
 * **Coordination.** In priority order each robot plans its timing along its route (when it is
   where; waits at safe samples) around the space-time reservations of the robots before it
   and reserves its own: robots whose timings allow pass a crossing together; at a one-lane
@@ -85,7 +86,11 @@ class TimedTrafficOptions(Checked):
     deadlock_timeout: waiting longer than this is a deadlock [s]; spacing: sample spacing of
     the routes [m]; max_passage: longest narrow passage a route is extended through [m];
     still_speed: below this a robot counts as standing [m/s]; passage_standoff: how far before
-    a narrow passage counts as narrow [m]; turn_rate: a standing robot turns towards its path
+    a narrow passage a robot may not wait [m] (2 m: the robots waiting for a one-lane aisle
+    stand clear of the sweep of those coming out, who turn towards their goals there;
+    measured in ``bench fleet-traffic`` against 1 m: the aisle's deadlocks 20 -> 0 and its
+    time / solo 5.11x -> 2.41x, the corner swap 1.04x -> 1.02x, the corridor 1.01x either
+    way); turn_rate: a standing robot turns towards its path
     at this rate before it drives [rad/s]; decel: braking deceleration [m/s^2]; aside_reach:
     how far a robot steps aside at most [m]; asides_per_update: navigating robots given a spot
     aside in one update at most (the first in the plan's order; it bounds the cost); leaving:
@@ -94,7 +99,8 @@ class TimedTrafficOptions(Checked):
     0: off, the default: measured in ``bench fleet-traffic``, 1.5 m takes the one-lane
     aisle's deadlocks 20 -> 5 and its time / solo to 2.62x, 1.0 m to 1 deadlock and 2.39x,
     but the corner swap to 1.06x / 1.08x, over its 1.05x target, and 1.5 m lost one robot
-    of twelve in the four-way intersection)."""
+    of twelve in the four-way intersection; all with the 1 m standoff, which made it moot:
+    with 2 m, 1 m leaves every figure of the aisle unchanged)."""
 
     POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
                 "turn_rate", "decel", "aside_reach")
@@ -112,7 +118,7 @@ class TimedTrafficOptions(Checked):
     spacing: float = 0.2
     max_passage: float = 30.0
     still_speed: float = 0.05
-    passage_standoff: float = 1.0
+    passage_standoff: float = 2.0
     turn_rate: float = 1.0
     decel: float = 1.0
     aside_reach: float = 4.0
@@ -274,8 +280,8 @@ class TimedTrafficScheduler:
                      ) -> np.ndarray:
         """Whether the passage across each of ``points`` (heading along ``tangent``) has room
         for two robots side by side: somewhere within ``ACROSS`` [m] either side on the
-        normal the clearance reaches ``need`` [m] (per point; a robot driving off a corridor's centre
-        line is no sign of a one-lane passage)."""
+        normal the clearance reaches ``need`` [m] (per point; a robot driving off a corridor's
+        centre line is no sign of a one-lane passage)."""
         normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
         offsets = np.linspace(-ACROSS, ACROSS, 11)
         probe = points[:, None, :] + offsets[None, :, None] * normal[:, None, :]
