@@ -156,6 +156,26 @@ def test_a_one_lane_aisle_is_used_by_one_direction_at_a_time() -> None:
 
 
 @pytest.mark.timeout(900)
+def test_three_robots_from_each_end_wait_outside_the_aisle_without_deadlock() -> None:
+    grid, robots = one_lane_aisle(per_side=3)
+    out = run_fleet(grid, robots, options=OPTIONS, timed=TIMED, max_time=300.0)
+    arrived_without_contact(out, len(robots))
+    assert out.deadlocks == 0
+    eastward = {r.robot_id for r in robots if r.goal is not None and r.goal[0] > r.start[0]}
+    second = 10  # control periods of 0.1 s simulated time
+    for rid, track in out.trajectories.items():
+        goal = next(r.goal for r in robots if r.robot_id == rid)
+        for t in range(len(track) - second):
+            moved = np.hypot(*(track[t + second, 1:] - track[t, 1:]))
+            away = math.hypot(track[t, 1] - goal[0], track[t, 2] - goal[1]) > 0.5
+            if moved < 0.02 and away:  # standing for a second short of its goal
+                assert not inside_aisle(out, rid, t), (rid, track[t])
+    periods = min(len(t) for t in out.trajectories.values())
+    assert all({rid in eastward for rid in out.trajectories if inside_aisle(out, rid, t)}
+               != {True, False} for t in range(periods))
+
+
+@pytest.mark.timeout(900)
 def test_a_robot_standing_in_the_aisle_steps_aside_and_comes_back() -> None:
     grid, _ = one_lane_aisle()
     robots = [FleetRobot("a", (1.5, 4.0, 0.0), (14.5, 4.0)),
