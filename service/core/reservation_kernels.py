@@ -19,15 +19,15 @@ HEAD_ON = -0.95  # cosine between two directions below which they meet head-on (
 
 @njit(cache=True)
 def conflicts(points: np.ndarray, tangent: np.ndarray, narrow: np.ndarray, owner: np.ndarray,
-              radius: np.ndarray, parked: np.ndarray, margin: float, crossing_margin: float
+              radius: np.ndarray, parked: np.ndarray, margin: float, crossing: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per sample ``u`` (CSR: ``start[u]:start[u + 1]``) the samples ``other`` of the other
-    robots it conflicts with: closer than ``r_a + r_b + margin``, plus ``crossing_margin``
-    where the two cross; not both parked; ``close``: without the crossing margin;
-    ``passable``: head-on where neither is narrow. Each pair is found once, from a grid of
-    cells as wide as the largest such gap."""
+    robots it conflicts with: closer than ``r_a + r_b + margin``, plus the larger of the two
+    samples' ``crossing`` margins [m] where the two cross; not both parked; ``close``: without
+    the crossing margin; ``passable``: head-on where neither is narrow. Each pair is found
+    once, from a grid of cells as wide as the largest such gap."""
     n = points.shape[0]
-    reach = 2.0 * radius.max() + margin + crossing_margin
+    reach = 2.0 * radius.max() + margin + crossing.max()
     x0, y0 = points[:, 0].min(), points[:, 1].min()
     nx = int((points[:, 0].max() - x0) / reach) + 1
     ny = int((points[:, 1].max() - y0) / reach) + 1
@@ -38,7 +38,7 @@ def conflicts(points: np.ndarray, tangent: np.ndarray, narrow: np.ndarray, owner
     first = np.searchsorted(cell[by_cell], np.arange(nx * ny + 1))
     x, y = points[by_cell, 0].copy(), points[by_cell, 1].copy()  # in cell order
     tx, ty = tangent[by_cell, 0].copy(), tangent[by_cell, 1].copy()
-    own, thin = owner[by_cell], narrow[by_cell]
+    own, thin, cross = owner[by_cell], narrow[by_cell], crossing[by_cell]
     rad, still = radius[own], parked[own]
     size = 0  # the candidate pairs: at most as many found
     for c in range(nx * ny):
@@ -62,7 +62,8 @@ def conflicts(points: np.ndarray, tangent: np.ndarray, narrow: np.ndarray, owner
                     gap = math.sqrt(d2)
                     cos = tx[p] * tx[q] + ty[p] * ty[q]
                     near = rad[p] + rad[q] + margin
-                    if gap >= near + (crossing_margin if HEAD_ON < cos < SAME_WAY else 0.0):
+                    if gap >= near + (max(cross[p], cross[q]) if HEAD_ON < cos < SAME_WAY
+                                      else 0.0):
                         continue
                     pu[found], pv[found] = p, q
                     flags[found] = (gap < near) + 2 * (cos < HEAD_ON and not thin[p]

@@ -74,7 +74,8 @@ class Route:
     stop, ``ends``: the last point is its goal (it stays there), ``parked``: it does not move
     (a robot without a route: one point, reserved for ever); ``no_wait``: samples it may pass
     but not wait at (the standoff before a narrow passage, out of the way of those coming
-    out)."""
+    out); ``confined``: samples in a confined space (a corridor), where two routes crossing
+    keep ``ReservationOptions.confined_margin`` more gap."""
 
     robot_id: str
     points: np.ndarray
@@ -88,6 +89,7 @@ class Route:
     ends: bool = True
     parked: bool = False
     no_wait: np.ndarray | None = None
+    confined: np.ndarray | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -121,7 +123,10 @@ class ReservationOptions:
     head-on): a robot waiting there leaves room to the robot passing, and to the robots it
     dodges (two meeting head-on pass side by side beside it); replan_budget: priority
     inheritance plans at most this many timings per moving robot in one plan (a promotion
-    that would exceed it is not made: the cost of one plan stays linear in the robots)."""
+    that would exceed it is not made: the cost of one plan stays linear in the robots);
+    confined_margin: more gap still [m] where two routes cross and one of them is confined
+    (``Route.confined``): a robot waiting at a crossing of corridors leaves the robots
+    passing it room to get by in the DWA, which has no room to swerve there."""
 
     margin: float = 0.15
     time_margin: float = 0.3
@@ -129,6 +134,7 @@ class ReservationOptions:
     wait_min: float = 0.3
     crossing_margin: float = 0.3
     replan_budget: float = 2.0
+    confined_margin: float = 0.0
 
 
 def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptions()
@@ -145,6 +151,8 @@ def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptio
     narrow = np.concatenate([r.narrow for r in routes]).astype(bool)
     no_wait = np.concatenate([np.zeros(len(r.points), dtype=bool) if r.no_wait is None
                               else r.no_wait for r in routes]).astype(bool)
+    crossing = options.crossing_margin + options.confined_margin * np.concatenate(
+        [np.zeros(len(r.points)) if r.confined is None else r.confined for r in routes])
     radius, speed, delay, brake = (np.array([getattr(r, f) for r in routes], dtype=float)
                                    for f in ("radius", "speed", "delay", "brake"))
     ends = np.array([r.ends for r in routes])
@@ -154,7 +162,7 @@ def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptio
     start, other, close, passable = kernels.conflicts(
         np.vstack([r.points for r in routes]).astype(float),
         np.vstack([r.tangent for r in routes]).astype(float), narrow, owner, radius, parked,
-        options.margin, options.crossing_margin)
+        options.margin, crossing.astype(float))
     order = np.flatnonzero(~parked)
     order, arrive, leave, result, release = kernels.plan(
         order, offset, np.concatenate([r.s for r in routes]).astype(float), narrow, no_wait,

@@ -100,12 +100,17 @@ class TimedTrafficOptions(Checked):
     aisle's deadlocks 20 -> 5 and its time / solo to 2.62x, 1.0 m to 1 deadlock and 2.39x,
     but the corner swap to 1.06x / 1.08x, over its 1.05x target, and 1.5 m lost one robot
     of twelve in the four-way intersection; all with the 1 m standoff, which made it moot:
-    with 2 m, 1 m leaves every figure of the aisle unchanged)."""
+    with 2 m, 1 m leaves every figure of the aisle unchanged); confined: a route's sample with
+    less clearance than this [m] is confined (in a corridor), and two routes crossing there
+    keep confined_margin [m] more gap (``ReservationOptions.confined_margin``; measured in
+    ``bench fleet-traffic``: the four-way intersection of 2 m corridors 25 -> 11 deadlocks,
+    3.12x -> 2.06x; 0.5 m: 21 deadlocks, 2.75x; the same 0.3 m everywhere, open space too,
+    took the 8-robot circle to 1.34x, this one leaves it at 1.19x)."""
 
     POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
                 "turn_rate", "decel", "aside_reach")
     NON_NEGATIVE = ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
-                    "passage_standoff", "leaving")
+                    "passage_standoff", "leaving", "confined", "confined_margin")
     COUNTS = ("asides_per_update",)
 
     lookahead: float = 10.0
@@ -124,6 +129,8 @@ class TimedTrafficOptions(Checked):
     aside_reach: float = 4.0
     asides_per_update: int = 4
     leaving: float = 0.0
+    confined: float = 1.5
+    confined_margin: float = 0.3
 
     @property
     def stretch(self) -> TrafficOptions:
@@ -134,7 +141,8 @@ class TimedTrafficOptions(Checked):
     @property
     def reservations(self) -> ReservationOptions:
         return ReservationOptions(self.margin, self.time_margin, self.time_growth,
-                                  self.wait_min, self.crossing_margin)
+                                  self.wait_min, self.crossing_margin,
+                                  confined_margin=self.confined_margin)
 
 
 @dataclass
@@ -258,11 +266,17 @@ class TimedTrafficScheduler:
                 need), np.cumsum(sizes)[:-1])
             for n, w in zip(narrow, wide, strict=True):
                 n[n] = ~w
-        return {a.robot_id: self._route(a, st, n)
-                for a, st, n in zip(moving, parts, narrow, strict=True)}
+        confined = [np.zeros(len(st.s), dtype=bool) for st in parts]
+        if o.confined > 0.0 and o.confined_margin > 0.0:
+            confined = np.split(self.clearance(np.vstack([st.points for st in parts]))
+                                < o.confined, np.cumsum([len(st.s) for st in parts])[:-1])
+        return {a.robot_id: self._route(a, st, n, c)
+                for a, st, n, c in zip(moving, parts, narrow, confined, strict=True)}
 
-    def _route(self, agent: Agent, st: Stretch, narrow: np.ndarray) -> Route:
-        """``agent``'s route along its stretch ``st``, ``narrow`` where it is one-lane."""
+    def _route(self, agent: Agent, st: Stretch, narrow: np.ndarray, confined: np.ndarray
+               ) -> Route:
+        """``agent``'s route along its stretch ``st``, ``narrow`` where it is one-lane,
+        ``confined`` where the walls are near."""
         o = self.options
         reach = max(int(round(o.passage_standoff / o.spacing)), 0)
         zone = ndimage.binary_dilation(narrow, np.ones(2 * reach + 1, dtype=bool)) \
@@ -274,7 +288,7 @@ class TimedTrafficScheduler:
         ends = agent.distance_remaining <= float(st.s[-1]) + o.spacing
         return Route(agent.robot_id, st.points, st.s, st.tangent, narrow, agent.radius,
                      agent.speed, delay, agent.v * agent.v / (2.0 * o.decel), ends,
-                     no_wait=zone & ~narrow)
+                     no_wait=zone & ~narrow, confined=confined)
 
     def _room_across(self, points: np.ndarray, tangent: np.ndarray, need: np.ndarray
                      ) -> np.ndarray:
