@@ -69,6 +69,20 @@ def test_crossing_robots_at_once_the_lower_one_waits_before_the_crossing() -> No
     assert overlapping([a, b], timings) == []
 
 
+def test_a_robot_waiting_at_a_confined_crossing_waits_further_back() -> None:
+    a = line("a", (-4.0, 0.0), (4.0, 0.0))
+    b = line("b", (0.0, -4.0), (0.0, 4.0))
+    wider = ReservationOptions(confined_margin=0.4)
+    open_wait = plan([a, b], wider)["b"].wait
+    boxed = [Route(r.robot_id, r.points, r.s, r.tangent, r.narrow, r.radius, r.speed,
+                   confined=np.ones(len(r.s), dtype=bool)) for r in (a, b)]
+    timings = plan(boxed, wider)
+    wait = timings["b"].wait
+    assert open_wait is not None and wait is not None and timings["b"].blocker == "a"
+    assert b.points[wait, 1] <= b.points[open_wait, 1] - 0.3  # the extra gap, to a sample
+    assert overlapping(boxed, timings) == []
+
+
 def test_many_crossing_robots_are_never_reserved_into_one_place_at_once() -> None:
     n = 8
     routes = []
