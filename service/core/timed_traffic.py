@@ -102,10 +102,13 @@ class TimedTrafficOptions(Checked):
     of twelve in the four-way intersection; all with the 1 m standoff, which made it moot:
     with 2 m, 1 m leaves every figure of the aisle unchanged); confined: a route's sample with
     less clearance than this [m] is confined (in a corridor), and two routes crossing there
-    keep confined_margin [m] more gap (``ReservationOptions.confined_margin``; measured in
-    ``bench fleet-traffic``: the four-way intersection of 2 m corridors 25 -> 11 deadlocks,
-    3.12x -> 2.06x; 0.5 m: 21 deadlocks, 2.75x; the same 0.3 m everywhere, open space too,
-    took the 8-robot circle to 1.34x, this one leaves it at 1.19x)."""
+    keep confined_margin [m] more gap (``ReservationOptions.confined_margin``; 0: off, the
+    default: measured in ``bench fleet-traffic``, 0.3 m takes the four-way intersection of
+    2 m corridors from 25 to 11 deadlocks and 3.12x to 2.06x, and leaves the swap, the
+    corridor, the aisle and the 8-robot circle within their targets, but the 16 random goals
+    in rooms (1.6 m doors) go 1.33x -> 1.62x with 3 deadlocks, 8 in rooms 1.12x -> 1.17x;
+    0.5 m: the intersection 21 deadlocks, 2.75x; 0.3 m everywhere, open space too, the
+    8-robot circle 1.34x)."""
 
     POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
                 "turn_rate", "decel", "aside_reach")
@@ -130,7 +133,7 @@ class TimedTrafficOptions(Checked):
     asides_per_update: int = 4
     leaving: float = 0.0
     confined: float = 1.5
-    confined_margin: float = 0.3
+    confined_margin: float = 0.0
 
     @property
     def stretch(self) -> TrafficOptions:
