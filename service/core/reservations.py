@@ -30,7 +30,8 @@ Where it departs from them:
   place (the caller marks a standoff before one narrow too) it is, so a one-lane aisle is
   used by one direction at a time and the others wait before its ends. Where two routes
   cross at an angle the gap is ``crossing_margin`` wider, so that a robot waiting there
-  leaves room to those passing.
+  leaves room to those passing (``confined_margin`` wider still where a route is confined,
+  as at a crossing of corridors).
 * Where a robot stands now is reserved (its footprint) until it has planned; a robot that
   finds no safe timing holds where it got to and reserves that place for ever.
 * Standing for ever at a goal, or without a route, counts only in narrow places: in open space
