@@ -155,6 +155,33 @@ def test_every_robot_gets_one_command_per_period(bench: Bench) -> None:
     assert all(len(s.reaction) == 20 for s in bench.plane.sessions())
 
 
+def test_a_pass_steps_the_robot_whose_odometry_is_oldest_first(bench: Bench,
+                                                               monkeypatch: pytest.MonkeyPatch
+                                                               ) -> None:
+    grid = open_grid()
+    for i in range(4):
+        bench.robot(f"r{i}", 1.0, 0.8 + 0.7 * i, 0.0)
+        bench.plane.navigate(f"r{i}", grid, (7.0, 0.8 + 0.7 * i))
+    bench.period()
+    order: list[str] = []
+    for session in bench.plane.sessions():
+        step = session.step
+
+        def recorded(now: float, arrived: float | None, step: Callable = step,
+                     rid: str = session.robot_id) -> None:
+            order.append(rid)
+            step(now, arrived)
+
+        monkeypatch.setattr(session, "step", recorded)
+    bench.move(PERIOD)
+    bench.clock.now += PERIOD + 0.005
+    for rid in ("r2", "r0", "r3"):  # r1 reports nothing: steps on its latest, due a period on
+        bench.odometry(rid)
+        bench.clock.now += 0.01
+    bench.plane.loop.step_once()
+    assert order == ["r1", "r2", "r0", "r3"]
+
+
 def test_early_odometry_waits_late_odometry_does_not_stop_the_commands(bench: Bench) -> None:
     bench.robot("r0", 1.0, 1.0)
     session = bench.plane.navigate("r0", open_grid(), (7.0, 1.0))

@@ -9,7 +9,8 @@ deadline of a robot whose odometry is late. Each pass (:meth:`ControlLoop.step_o
    period per map (:meth:`~service.control.fleet.FleetTraffic.refresh`: the agents as arrays
    with a spatial index, the traffic rule over them);
 3. steps every due robot's navigator on its latest odometry and obstacle report and publishes
-   its command, status and route ahead. A re-plan does not run here: the navigator hands it to
+   its command, status and route ahead, the robot that has waited longest first
+   (:meth:`ControlLoop._urgency`). A re-plan does not run here: the navigator hands it to
    the plane's planning pool and keeps driving on its current path (or brakes) until the new
    plan is ready, so one robot's re-plan delays neither its own commands nor the others'.
 
@@ -126,7 +127,7 @@ class ControlLoop:
                         is not None}.values():
                 self.fleet.refresh(key.map_id, key.navigator.grid)
             fleet_time = time.perf_counter() - t0
-        for session, arrived in due:
+        for session, arrived in sorted(due, key=self._urgency):
             try:
                 session.step(self.clock(), None if math.isnan(arrived) else arrived)
             except Exception:  # a bug must still stop the robot, and not the others
@@ -146,6 +147,14 @@ class ControlLoop:
             early = session.record.odom_at < session.last_step + EARLY * period
             return math.nan if early else session.record.odom_at
         return math.nan if since >= LATE * period else None
+
+    def _urgency(self, item: tuple[NavigationSession, float]) -> float:
+        """Sort key of a due robot: when it wanted its command [clock s], the receive time of
+        its fresh odometry, else a period after its last step. Odometry arrives in bursts
+        (the robots' clocks run together), and a pass steps them one by one over tens of ms: the
+        oldest first keeps the longest odometry -> command delay at one pass."""
+        session, arrived = item
+        return session.last_step + self.timing.period if math.isnan(arrived) else arrived
 
     def _deadline(self) -> float:
         """When the next session falls due or may be lost without fresh odometry [clock s]."""

@@ -40,14 +40,14 @@ _TOL = 1e-6  # [cells]
 _CORNER_EPS = 1e-3  # [cells]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _admissible(blocked: np.ndarray, occ: np.ndarray, dist: np.ndarray, res: float,
                 radius: float, ax: float, ay: float, bx: float, by: float) -> bool:
     return (segment_free_xy(blocked, ax, ay, bx, by)
             and keeps_distance(occ, dist, res, radius, ax, ay, bx, by))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _length(pts: np.ndarray, n: int) -> float:
     total = 0.0
     for i in range(n - 1):
@@ -55,7 +55,7 @@ def _length(pts: np.ndarray, n: int) -> float:
     return total
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def tauten_kernel(blocked: np.ndarray, points: np.ndarray, occ: np.ndarray, dist: np.ndarray,
                   res: float, radius: float) -> np.ndarray:
     """See the module docstring; ``points`` ``(N, 2)`` grid coordinates, every segment
@@ -119,7 +119,7 @@ def tauten(blocked: np.ndarray, points: np.ndarray,
     return tauten_kernel(as_blocked(blocked), pts, *safety.kernel_args())
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def convex_corners(blocked: np.ndarray) -> np.ndarray:
     """``(C, 4)``: corner x, y (half-integers) and the direction (sx, sy) from it to its one
     blocked cell, for every grid vertex with exactly one blocked cell of four (outside counts)."""
@@ -148,13 +148,13 @@ def convex_corners(blocked: np.ndarray) -> np.ndarray:
     return out[:k].copy()
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _tangent(sx: float, sy: float, dx: float, dy: float) -> bool:
     """The line through a corner along (dx, dy) does not enter its blocked quadrant."""
     return dx * dy * sx * sy <= 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _reference_kernel(blocked: np.ndarray, corners: np.ndarray, sx0: float, sy0: float,
                       tx: float, ty: float, upper: float) -> float:
     m: int = corners.shape[0]

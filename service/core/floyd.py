@@ -43,7 +43,7 @@ _RUN_CAP = 32  # [cells] how far a blocker is grown along its row or column
 _EXACT_LIMIT = 2.0**24  # integral coordinates below this make every product below exact
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _bin(dx: float, dy: float) -> int:
     """Angular bin of the direction (dx, dy) (a monotone pseudo-angle; only picks a candidate)."""
     s = abs(dx) + abs(dy)
@@ -54,7 +54,7 @@ def _bin(dx: float, dy: float) -> int:
     return min(int(p * (_BINS / 4.0)), _BINS - 1)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _view_cone(ux: float, uy: float, x0: float, y0: float, x1: float,
                y1: float) -> tuple[bool, float, float, float, float, float]:
     """Cone under which u sees the box [x0, x1] x [y0, y1]: (u outside the box, the clockwise-most
@@ -80,13 +80,13 @@ def _view_cone(ux: float, uy: float, x0: float, y0: float, x1: float,
     return True, ax, ay, bx, by, fx * fx + fy * fy
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _in_cone(rx: float, ry: float, lx: float, ly: float, dx: float, dy: float) -> bool:
     """Direction (dx, dy) lies in the closed cone from (rx, ry) counter-clockwise to (lx, ly)."""
     return rx * dy - ry * dx >= 0.0 and dx * ly - dy * lx >= 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _cache_box(cache: np.ndarray, ux: float, uy: float, own_bin: int,
                x0: float, y0: float, x1: float, y1: float) -> None:
     """Store the blocked box in the bins its view cone spans (and in ``own_bin``, the bin of the
@@ -109,7 +109,7 @@ def _cache_box(cache: np.ndarray, ux: float, uy: float, own_bin: int,
         b = (b + 1) % _BINS
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _shadowed(cache: np.ndarray, b: int, dx: float, dy: float, d2: float) -> bool:
     """The segment from u along (dx, dy) (squared length d2, angular bin b) touches the box
     cached in bin b: it points into the box's closed view cone and is at least as long as the
@@ -119,7 +119,7 @@ def _shadowed(cache: np.ndarray, b: int, dx: float, dy: float, d2: float) -> boo
                                           dx, dy)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _record_blocker(blocked: np.ndarray, cache: np.ndarray, ux: float, uy: float, own_bin: int,
                     cx: int, cy: int) -> None:
     """Grow the blocked cell (cx, cy) into its blocked row run and column run (up to _RUN_CAP
@@ -142,7 +142,7 @@ def _record_blocker(blocked: np.ndarray, cache: np.ndarray, ux: float, uy: float
     _cache_box(cache, ux, uy, own_bin, cx - 0.5, lo - 0.5, cx + 0.5, hi + 0.5)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def shortest_visible_chain(blocked: np.ndarray, pts: np.ndarray, occ: np.ndarray,
                            dist: np.ndarray, res: float, radius: float) -> np.ndarray:
     """Node indices of the shortest first -> last path over the visibility graph of ``pts``

@@ -23,10 +23,22 @@ Clearance: an obstacle is the square of its cell.
 * ``clearance`` is the cheaper face distance used by the controller's lookups: centre EDT minus
   half a cell, exact against faces and at most ``(sqrt(2) - 1) / 2`` cell optimistic next to a
   lone corner.
+
+Derived grids (``with_discs``): a re-plan writes a few discs into a copy of a big grid, plans on
+it and drops it. Its fields are derived from the parent's, to the same values as a grid built
+from scratch, by a distance transform of a window around the new obstacle cells only: a cell
+farther than ``m`` from every new cell keeps the parent's value when the parent's value is at
+most ``m`` (the windowed fields), and for ``blocked(r)`` only the cells within ``r`` of a new
+square can change. scipy's EDT holds the GIL for its whole run (18 ms for the half-cell lattice
+of the 30 m x 20 m warehouse at 0.1 m on this 2-core machine, 1.8 ms for its centre EDT): a
+re-plan thread's full-map transforms stalled the control loop thread that long; a window around
+a few remembered discs takes a fraction of a millisecond.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from functools import cached_property
 from typing import Any
 
@@ -85,6 +97,7 @@ class GridMap:
         self.occupied_thresh = int(occupied_thresh)
         self.unknown_is_occupied = bool(unknown_is_occupied)
         self._blocked_cache: dict[float, np.ndarray] = {}
+        self._parent: GridMap | None = None  # with_discs: the grid this one's fields derive from
 
     # ----------------------------------------------------------------- shape
     @property
@@ -153,11 +166,9 @@ class GridMap:
     def centre_distance(self) -> np.ndarray:
         """Exact EDT [m] from each cell centre to the nearest obstacle cell centre (0 on obstacles,
         ``inf`` everywhere when the map has no obstacle)."""
-        occ = self.occupied
-        if not occ.any():
-            dist = np.full(occ.shape, np.inf)
-        else:
-            dist = ndimage.distance_transform_edt(~occ) * self.resolution
+        dist = self._derived("centre_distance", _centre_field, 1.0)
+        if dist is None:
+            dist = _centre_field(self.occupied, self.resolution)
         dist.setflags(write=False)
         return dist
 
@@ -173,18 +184,40 @@ class GridMap:
     def exact_clearance(self) -> np.ndarray:
         """Exact distance [m] from each cell centre to the nearest obstacle square (0 on
         obstacles, ``inf`` when the map has none): an EDT on the half-cell lattice."""
-        occ = self.occupied
-        if not occ.any():
-            clr = np.full(occ.shape, np.inf)
-        else:
-            h, w = occ.shape
-            lattice = np.zeros((2 * h + 1, 2 * w + 1), dtype=bool)
-            for dy in range(3):  # a square covers the 3x3 lattice points around its centre
-                for dx in range(3):
-                    lattice[dy:dy + 2 * h:2, dx:dx + 2 * w:2] |= occ
-            clr = ndimage.distance_transform_edt(~lattice)[1::2, 1::2] * (0.5 * self.resolution)
+        clr = self._derived("exact_clearance", _square_field, 0.5)
+        if clr is None:
+            clr = _square_field(self.occupied, self.resolution)
         clr.setflags(write=False)
         return clr
+
+    def _fresh(self) -> np.ndarray:
+        """The obstacle cells this grid has and its parent (``with_discs``) has not."""
+        assert self._parent is not None
+        return self.occupied & ~self._parent.occupied
+
+    def _derived(self, name: str, field: Callable[[np.ndarray, float], np.ndarray],
+                 gap: float) -> np.ndarray | None:
+        """The field ``name`` [m] (``centre_distance`` or ``exact_clearance``, computed from an
+        obstacle mask by ``field``) as the parent's, lowered in a window around the new obstacle
+        cells to ``field`` of those; ``None`` when this grid has no parent or the window would be
+        most of the map. A cell outside the new cells' box grown by ``reach`` cells is at least
+        ``reach + gap`` cells from them (``gap``: 1 to their centres, 0.5 to their squares), so
+        the window reaches as far as the parent's largest value: beyond, the parent's is less."""
+        if self._parent is None:
+            return None
+        parent = getattr(self._parent, name)
+        fresh = self._fresh()
+        if not fresh.any():
+            return np.array(parent)
+        if not np.isfinite(parent).all():  # the parent has no obstacle: the window is the map
+            return None
+        reach = math.ceil(float(parent.max()) / self.resolution - gap)
+        box = _window(fresh, max(reach, 0))
+        if box is None:
+            return None
+        out = np.array(parent)
+        out[box] = np.minimum(parent[box], field(fresh[box], self.resolution))
+        return out
 
     def blocked(self, radius: float = 0.0) -> np.ndarray:
         """Cells a robot centre may not occupy: obstacles plus every cell whose exact clearance
@@ -194,14 +227,28 @@ class GridMap:
             raise ValueError(f"inflation radius must be finite and >= 0, got {radius!r}")
         cached = self._blocked_cache.get(r)
         if cached is None:
-            inflates = r > 0.5 * self.resolution
-            cached = self.occupied | (self.exact_clearance < r) if inflates else self.occupied
-            cached = np.ascontiguousarray(cached)
+            cached = np.ascontiguousarray(self._inflated(r))
             cached.setflags(write=False)
             if len(self._blocked_cache) >= 8:
                 self._blocked_cache.pop(next(iter(self._blocked_cache)))
             self._blocked_cache[r] = cached
         return cached
+
+    def _inflated(self, r: float) -> np.ndarray:
+        """``blocked(r)`` computed: from the parent's and the squares of the new cells within
+        ``r`` [m] (a window around them) when this grid has a parent, else from the exact
+        clearance."""
+        if r <= 0.5 * self.resolution:
+            return self.occupied
+        if self._parent is None or "exact_clearance" in self.__dict__:
+            return self.occupied | (self.exact_clearance < r)
+        fresh = self._fresh()
+        out = self._parent.blocked(r) | self.occupied
+        box = _window(fresh, int(math.ceil(r / self.resolution - 0.5)))
+        if box is None:
+            return out if not fresh.any() else self.occupied | (self.exact_clearance < r)
+        out[box] |= _square_field(fresh[box], self.resolution) < r
+        return out
 
     def clearance_at(self, points: np.ndarray) -> np.ndarray:
         """Clearance [m] at world points ``(N, 2)``: bilinear interpolation of the cell clearance,
@@ -249,9 +296,52 @@ class GridMap:
             ny = np.clip(y, lo_y, lo_y + res)
             hit = (nx - x) ** 2 + (ny - y) ** 2 <= r * r
             data[gy[hit], gx[hit]] = 100
-        return GridMap(data, self.resolution, self.origin, occupied_thresh=self.occupied_thresh,
-                       unknown_is_occupied=self.unknown_is_occupied)
+        child = GridMap(data, self.resolution, self.origin, occupied_thresh=self.occupied_thresh,
+                        unknown_is_occupied=self.unknown_is_occupied)
+        child._parent = self._parent or self  # one level: a grandchild derives from the root
+        return child
 
     def __repr__(self) -> str:
         return (f"GridMap({self.width}x{self.height}, resolution={self.resolution}, "
                 f"origin={self.origin})")
+
+
+def _centre_field(occ: np.ndarray, resolution: float) -> np.ndarray:
+    """Exact distance [m] from each cell centre to the nearest centre of an ``occ`` cell
+    (``inf`` everywhere when there is none)."""
+    if not occ.any():
+        return np.full(occ.shape, np.inf)
+    return np.asarray(ndimage.distance_transform_edt(~occ) * resolution)
+
+
+def _square_field(occ: np.ndarray, resolution: float) -> np.ndarray:
+    """Exact distance [m] from each cell centre to the nearest square of an ``occ`` cell
+    (``inf`` when there is none): an EDT on the half-cell lattice."""
+    if not occ.any():
+        return np.full(occ.shape, np.inf)
+    h, w = occ.shape
+    lattice = np.zeros((2 * h + 1, 2 * w + 1), dtype=bool)
+    for dy in range(3):  # a square covers the 3x3 lattice points around its centre
+        for dx in range(3):
+            lattice[dy:dy + 2 * h:2, dx:dx + 2 * w:2] |= occ
+    return np.asarray(ndimage.distance_transform_edt(~lattice)[1::2, 1::2] * (0.5 * resolution))
+
+
+_MAX_WINDOW = 0.5
+"""A window over more than this share of the map is not worth it: the whole map is computed."""
+
+
+def _window(cells: np.ndarray, reach: int) -> tuple[slice, slice] | None:
+    """The box of the ``True`` cells of ``cells`` grown by ``reach`` cells on every side
+    (clipped to the map); ``None`` when there is none or it covers more than
+    :data:`_MAX_WINDOW` of the map."""
+    ys = np.flatnonzero(cells.any(axis=1))
+    if ys.size == 0:
+        return None
+    xs = np.flatnonzero(cells.any(axis=0))
+    h, w = cells.shape
+    y0, y1 = max(int(ys[0]) - reach, 0), min(int(ys[-1]) + reach + 1, h)
+    x0, x1 = max(int(xs[0]) - reach, 0), min(int(xs[-1]) + reach + 1, w)
+    if (y1 - y0) * (x1 - x0) > _MAX_WINDOW * h * w:
+        return None
+    return slice(y0, y1), slice(x0, x1)

@@ -28,7 +28,7 @@ _ERRBOUND = 3.3306690738754716e-16  # (3 + 16 eps) eps, Shewchuk's ccwerrboundA
 _MARGIN = 1e-6  # [cells] > rounding error of the line equation for coordinates below 2**26
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _two_sum(a: float, b: float) -> tuple[float, float]:
     x = a + b
     bv = x - a
@@ -36,7 +36,7 @@ def _two_sum(a: float, b: float) -> tuple[float, float]:
     return x, (a - av) + (b - bv)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _two_diff(a: float, b: float) -> tuple[float, float]:
     x = a - b
     bv = a - x
@@ -44,14 +44,14 @@ def _two_diff(a: float, b: float) -> tuple[float, float]:
     return x, (a - av) + (bv - b)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _split(a: float) -> tuple[float, float]:
     c = _SPLITTER * a
     hi = c - (c - a)
     return hi, a - hi
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _two_product(a: float, b: float) -> tuple[float, float]:
     x = a * b
     ahi, alo = _split(a)
@@ -60,7 +60,7 @@ def _two_product(a: float, b: float) -> tuple[float, float]:
     return x, alo * blo - err
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _grow(e: np.ndarray, n: int, b: float) -> int:
     """Add ``b`` to the nonoverlapping expansion ``e[:n]`` in place (Shewchuk's Grow-Expansion)."""
     q = b
@@ -71,7 +71,7 @@ def _grow(e: np.ndarray, n: int, b: float) -> int:
     return n + 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _orient_exact(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> int:
     """Exact sign of ``(b - a) x (c - a)`` for any finite floats."""
     ux, uxl = _two_diff(bx, ax)
@@ -105,7 +105,7 @@ def _orient_exact(ax: float, ay: float, bx: float, by: float, cx: float, cy: flo
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def orient_sign(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> int:
     """Exact sign (+1 left, -1 right, 0 on the line) of point c against the line a -> b, for
     finite floats whose products neither overflow nor underflow (|values| in 1e-60..1e60)."""
@@ -130,7 +130,7 @@ def orient_sign(ax: float, ay: float, bx: float, by: float, cx: float, cy: float
     return _orient_exact(ax, ay, bx, by, cx, cy)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def segment_touches_box(ax: float, ay: float, bx: float, by: float,
                         x0: float, y0: float, x1: float, y1: float) -> bool:
     """Exactly: does the closed segment a-b meet the closed box [x0, x1] x [y0, y1]?
@@ -146,14 +146,14 @@ def segment_touches_box(ax: float, ay: float, bx: float, by: float,
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def segment_touches_cell(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> bool:
     """Exactly: does the closed segment a-b meet the closed square of the cell centred at
     ``(cx, cy)`` (side 1)?"""
     return segment_touches_box(ax, ay, bx, by, cx - 0.5, cy - 0.5, cx + 0.5, cy + 0.5)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _blocked_touched(blocked: np.ndarray, swap: bool, ax: float, ay: float, bx: float, by: float,
                      c: int, r: int, ncols: int, nrows: int) -> bool:
     """Cell (c, r) of the (possibly transposed) frame is blocked or outside, and exactly touched."""
@@ -163,7 +163,7 @@ def _blocked_touched(blocked: np.ndarray, swap: bool, ax: float, ay: float, bx: 
     return segment_touches_cell(ax, ay, bx, by, float(c), float(r))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _walk_integral(blocked: np.ndarray, ax: int, ay: int, bx: int,
                    by: int) -> tuple[int, int, int]:
     """:func:`first_blocked_cell` for cell-centre endpoints inside the map, in integers only.
@@ -209,7 +209,7 @@ def _walk_integral(blocked: np.ndarray, ax: int, ay: int, bx: int,
     return 0, 0, 0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def first_blocked_cell(blocked: np.ndarray, ax: float, ay: float, bx: float,
                        by: float) -> tuple[int, int, int]:
     """Walk the segment from a to b: ``(0, 0, 0)`` when it is free, ``(1, cx, cy)`` with the
@@ -272,13 +272,13 @@ def first_blocked_cell(blocked: np.ndarray, ax: float, ay: float, bx: float,
         c += step
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def segment_free_xy(blocked: np.ndarray, ax: float, ay: float, bx: float, by: float) -> bool:
     """Kernel of :func:`segment_is_free` on scalars (callable from other numba kernels)."""
     return first_blocked_cell(blocked, ax, ay, bx, by)[0] == 0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def segments_free_kernel(blocked: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     out = np.empty(a.shape[0], dtype=np.bool_)
     for i in range(a.shape[0]):
@@ -330,12 +330,12 @@ def polyline_is_free(blocked: np.ndarray, points: np.ndarray) -> bool:
     return bool(segments_are_free(blocked, p[:-1], p[1:]).all())
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _sign(v: float) -> int:
     return 1 if v > 0.0 else (-1 if v < 0.0 else 0)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def drop_collinear(pts: np.ndarray, idx: np.ndarray) -> np.ndarray:
     """Indices ``idx`` (into ``pts``) without repeated points and without interior nodes lying
     straight on (same direction) between the last kept node and their successor."""

@@ -34,7 +34,7 @@ _HEADING_TOL = 1e-9  # [rad]
 _HALF_DIAG = math.sqrt(0.5)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _point_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
     dx = bx - ax
     dy = by - ay
@@ -45,12 +45,12 @@ def _point_segment(px: float, py: float, ax: float, ay: float, bx: float, by: fl
     return float(np.hypot(px - ax - t * dx, py - ay - t * dy))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _point_box(px: float, py: float, x0: float, y0: float, x1: float, y1: float) -> float:
     return float(np.hypot(max(x0 - px, 0.0, px - x1), max(y0 - py, 0.0, py - y1)))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def segment_box_distance(ax: float, ay: float, bx: float, by: float,
                          x0: float, y0: float, x1: float, y1: float) -> float:
     """Euclidean distance from segment a-b to the closed box [x0, x1] x [y0, y1]: 0 when they
@@ -68,7 +68,7 @@ _LEAF_CELLS = 16
 _STACK = 256  # > twice the depth of the block bisection of any allowed map
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _piece_distance(occ: np.ndarray, dist: np.ndarray, res: float, ax: float, ay: float,
                     bx: float, by: float, cutoff: float) -> float:
     """Least distance (cells) from the piece a-b to an obstacle square, among those no farther
@@ -123,7 +123,7 @@ def _piece_distance(occ: np.ndarray, dist: np.ndarray, res: float, ax: float, ay
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _cut_pieces(dist: np.ndarray, res: float, pts: np.ndarray) -> np.ndarray:
     """Pieces ``(P, 4)`` (ax, ay, bx, by) of the polyline, each at most ``max(1, D/4)`` cells
     long with D the EDT where it starts; one point makes one zero-length piece."""
@@ -166,7 +166,7 @@ def _cut_pieces(dist: np.ndarray, res: float, pts: np.ndarray) -> np.ndarray:
     return out[:k]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def min_clearance_cells(occ: np.ndarray, dist: np.ndarray, res: float, pts: np.ndarray) -> float:
     """Exact distance (cell units) from the grid-coordinate polyline ``pts`` to the nearest
     occupied square; ``dist`` is the centre EDT [m], ``res`` [m/cell]. See the module docstring."""
@@ -202,7 +202,7 @@ def min_clearance_cells(occ: np.ndarray, dist: np.ndarray, res: float, pts: np.n
 _DISTANCE_TOL = 1e-9  # [cells] a segment exactly at the safe distance keeps it
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def keeps_distance(occ: np.ndarray, dist: np.ndarray, res: float, radius: float,
                    ax: float, ay: float, bx: float, by: float) -> bool:
     """True when the grid-coordinate segment a-b is at least ``radius`` cells from every
