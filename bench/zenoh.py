@@ -276,6 +276,7 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
             seq0, cpu0, threads0 = sum(c.seq for c in channels), time.process_time(), thread_cpu()
             fleet0 = plane.fleet.view_time + plane.fleet.traffic_time
             missed0 = sum(s.missed for s in sessions)
+            passes0, busy0 = plane.loop.passes, plane.loop.busy
             started = time.monotonic()
             time.sleep(seconds)
             elapsed = time.monotonic() - started
@@ -284,6 +285,9 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
             threads = {k: v - threads0.get(k, 0.0) for k, v in thread_cpu().items()}
             fleet_s = plane.fleet.view_time + plane.fleet.traffic_time - fleet0
             miss = sum(s.missed for s in sessions) - missed0
+            passes = max(1, plane.loop.passes - passes0)
+            wall, busy = (1e3 * (b - b0) / passes
+                          for b, b0 in zip(plane.loop.busy, busy0, strict=True))
             arrived = sum(s.status.state == "succeeded" for s in sessions)
             for i in range(count):
                 plane.cancel(f"b{i}")
@@ -294,6 +298,7 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
             "odom": pct(out["odom"]), "cpu_ms": 1e3 * cpu / max(1, steps),
             "threads_ms": {k: 1e3 * v / max(1, steps) for k, v in threads.items()},
             "fleet_ms": 1e3 * fleet_s / (elapsed * RATE), "arrived": arrived,
+            "pass_ms": (wall, busy, passes / elapsed),
             "contacts": out["contacts"]}
 
 
@@ -337,6 +342,8 @@ def spread_table(counts: Sequence[int] = SPREAD, seconds: float = SPREAD_SECONDS
                   f"{r['arrived']:>9}{r['contacts']:>10}", flush=True)
             print("        CPU per robot-step by thread [ms]: " + ", ".join(
                 f"{k} {v:.3f}" for k, v in r["threads_ms"].items()), flush=True)
+            print("        control loop pass: wall {:.2f} ms, thread CPU {:.2f} ms, {:.1f} passes/s"
+                  .format(*r["pass_ms"]), flush=True)
     return rows
 
 

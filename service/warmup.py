@@ -57,6 +57,7 @@ def warm_up() -> None:
         for name in PLANNERS:  # with a deadline, as the HTTP service plans
             GridPlanner(name, options).plan(grid, START, GOAL, CancelToken(math.inf))
     navigate(grid)
+    grid.with_discs(np.array([[3.0, 3.0, 0.5]])).blocked(0.25)  # a re-plan's grid
     PointClearance(grid)(np.array([START, GOAL]))
     traffic(grid)
 

@@ -9,6 +9,21 @@ import pytest
 from service.core.grid import GridMap
 
 
+def _painted(grid: GridMap, discs: np.ndarray) -> np.ndarray:
+    """The reference: every cell whose square meets a disc, one cell at a time."""
+    data = np.array(grid.data)
+    for x, y, r in discs:
+        for cy in range(grid.height):
+            for cx in range(grid.width):
+                lo_x = grid.origin[0] + cx * grid.resolution
+                lo_y = grid.origin[1] + cy * grid.resolution
+                nx = min(max(x, lo_x), lo_x + grid.resolution)
+                ny = min(max(y, lo_y), lo_y + grid.resolution)
+                if (nx - x) ** 2 + (ny - y) ** 2 <= r * r:
+                    data[cy, cx] = 100
+    return data
+
+
 def _scratch(grid: GridMap) -> GridMap:
     return GridMap(np.array(grid.data), grid.resolution, grid.origin,
                    occupied_thresh=grid.occupied_thresh,
@@ -44,6 +59,16 @@ def test_derived_fields_equal_full_ones_on_random_discs(seed: int) -> None:
     np.testing.assert_array_equal(grid.exact_clearance, full.exact_clearance)
     np.testing.assert_array_equal(grid.centre_distance, full.centre_distance)
     np.testing.assert_array_equal(grid.clearance, full.clearance)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_discs_paint_every_cell_whose_square_they_meet(seed: int) -> None:
+    rng = np.random.default_rng(50 + seed)
+    base = _base(rng, 20, 30)
+    discs = np.vstack([_discs(rng, base, 5),
+                       [[0.9, -2.1, 0.3], [5.0, 1.0, 0.0], [1.25, -1.75, 0.05],
+                        [-9.0, 0.0, 0.5], [np.nan, 0.0, 1.0], [2.0, 0.0, np.inf]]])
+    np.testing.assert_array_equal(base.with_discs(discs).data, _painted(base, discs))
 
 
 @pytest.mark.parametrize("seed", range(4))

@@ -47,13 +47,16 @@ LATE = 1.2
 
 @dataclass(frozen=True)
 class PassStats:
-    """What one :meth:`ControlLoop.step_once` did: robots ``stepped``, ``ended`` (lost), and
-    the wall time [s] of the fleet views (``fleet``) and of the whole pass (``total``)."""
+    """What one :meth:`ControlLoop.step_once` did: robots ``stepped``, ``ended`` (lost), the
+    wall time [s] of the fleet views (``fleet``) and of the whole pass (``total``), and the
+    calling thread's CPU time [s] of the pass (``cpu``: below ``total`` by the time the thread
+    waited for the GIL or a core)."""
 
     stepped: int = 0
     ended: int = 0
     fleet: float = 0.0
     total: float = 0.0
+    cpu: float = 0.0
 
 
 class ControlLoop:
@@ -69,6 +72,7 @@ class ControlLoop:
         self.wake = threading.Event()
         self.passes = 0
         self.last = PassStats()
+        self.busy = (0.0, 0.0)  # sums over the passes: wall and thread CPU time [s]
         self._sessions: dict[str, NavigationSession] = {}  # robot -> its running session
         self._lock = threading.Lock()  # guards _sessions (held for dictionary operations only)
         self._stop = threading.Event()
@@ -103,7 +107,7 @@ class ControlLoop:
     def step_once(self) -> PassStats:
         """One pass at the clock's time: end lost robots, refresh the fleet views of the maps
         with a due robot, step the due robots (module docstring)."""
-        started = time.perf_counter()
+        started, cpu = time.perf_counter(), time.thread_time()
         now = self.clock()
         with self._lock:
             for rid in [r for r, s in self._sessions.items() if s.final]:
@@ -134,7 +138,9 @@ class ControlLoop:
                 log.exception("navigation session of robot %s crashed", session.robot_id)
                 session.end_crashed()
         self.passes += 1
-        self.last = PassStats(len(due), ended, fleet_time, time.perf_counter() - started)
+        self.last = PassStats(len(due), ended, fleet_time, time.perf_counter() - started,
+                              time.thread_time() - cpu)
+        self.busy = (self.busy[0] + self.last.total, self.busy[1] + self.last.cpu)
         return self.last
 
     def _due(self, session: NavigationSession, now: float) -> float | None:

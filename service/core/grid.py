@@ -43,6 +43,7 @@ from functools import cached_property
 from typing import Any
 
 import numpy as np
+from numba import njit
 from scipy import ndimage
 
 from .errors import InvalidMap
@@ -279,23 +280,9 @@ class GridMap:
     def with_discs(self, discs: np.ndarray) -> GridMap:
         """A copy with extra obstacles: ``discs`` is ``(N, 3)`` of world ``x, y, radius`` [m];
         every cell whose square meets a disc becomes occupied (100)."""
-        d = np.asarray(discs, dtype=float).reshape(-1, 3)
         data = self.data.copy()
-        res = self.resolution
-        for x, y, r in d:
-            c0x, c0y = self.world_to_cell(x - r, y - r)
-            c1x, c1y = self.world_to_cell(x + r, y + r)
-            xs = np.arange(max(c0x, 0), min(c1x, self.width - 1) + 1)
-            ys = np.arange(max(c0y, 0), min(c1y, self.height - 1) + 1)
-            if xs.size == 0 or ys.size == 0:
-                continue
-            gx, gy = np.meshgrid(xs, ys)
-            lo_x = self.origin[0] + gx * res
-            lo_y = self.origin[1] + gy * res
-            nx = np.clip(x, lo_x, lo_x + res)
-            ny = np.clip(y, lo_y, lo_y + res)
-            hit = (nx - x) ** 2 + (ny - y) ** 2 <= r * r
-            data[gy[hit], gx[hit]] = 100
+        _paint_discs(data, self.origin[0], self.origin[1], self.resolution,
+                     np.ascontiguousarray(np.asarray(discs, dtype=np.float64).reshape(-1, 3)))
         child = GridMap(data, self.resolution, self.origin, occupied_thresh=self.occupied_thresh,
                         unknown_is_occupied=self.unknown_is_occupied)
         child._parent = self._parent or self  # one level: a grandchild derives from the root
@@ -345,3 +332,27 @@ def _window(cells: np.ndarray, reach: int) -> tuple[slice, slice] | None:
     if (y1 - y0) * (x1 - x0) > _MAX_WINDOW * h * w:
         return None
     return slice(y0, y1), slice(x0, x1)
+
+
+@njit(cache=True, nogil=True)
+def _paint_discs(data: np.ndarray, ox: float, oy: float, res: float, discs: np.ndarray) -> None:
+    """Set to 100 every cell of ``data`` whose square meets one of ``discs`` ``(N, 3)`` (world
+    ``x, y, radius`` [m]; one with a non-finite centre or a NaN radius meets nothing, an
+    infinite radius every cell); ``(ox, oy)`` the map's origin [m]."""
+    h, w = data.shape
+    for k in range(discs.shape[0]):
+        x, y, r = discs[k, 0], discs[k, 1], discs[k, 2]
+        if not (np.isfinite(x) and np.isfinite(y)) or np.isnan(r):
+            continue
+        x0 = max(np.floor(max((x - r - ox) / res, -1.0)), 0.0)
+        x1 = min(np.floor(min((x + r - ox) / res, float(w))), w - 1.0)
+        y0 = max(np.floor(max((y - r - oy) / res, -1.0)), 0.0)
+        y1 = min(np.floor(min((y + r - oy) / res, float(h))), h - 1.0)
+        for cy in range(int(y0), int(y1) + 1):
+            lo_y = oy + cy * res
+            ny = min(max(y, lo_y), lo_y + res)
+            for cx in range(int(x0), int(x1) + 1):
+                lo_x = ox + cx * res
+                nx = min(max(x, lo_x), lo_x + res)
+                if (nx - x) ** 2 + (ny - y) ** 2 <= r * r:
+                    data[cy, cx] = 100
