@@ -289,6 +289,7 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
             wall, busy = (1e3 * (b - b0) / passes
                           for b, b0 in zip(plane.loop.busy, busy0, strict=True))
             arrived = sum(s.status.state == "succeeded" for s in sessions)
+            reaction = pct([d for s in sessions for d in s.reaction])
             for i in range(count):
                 plane.cancel(f"b{i}")
         finally:
@@ -298,7 +299,8 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
             "odom": pct(out["odom"]), "cpu_ms": 1e3 * cpu / max(1, steps),
             "threads_ms": {k: 1e3 * v / max(1, steps) for k, v in threads.items()},
             "fleet_ms": 1e3 * fleet_s / (elapsed * RATE), "arrived": arrived,
-            "pass_ms": (wall, busy, passes / elapsed),
+            "pass_ms": (wall, busy, passes / elapsed), "reaction": reaction,
+            "cmd": pct(out["cmd"]),
             "contacts": out["contacts"]}
 
 
@@ -344,6 +346,9 @@ def spread_table(counts: Sequence[int] = SPREAD, seconds: float = SPREAD_SECONDS
                 f"{k} {v:.3f}" for k, v in r["threads_ms"].items()), flush=True)
             print("        control loop pass: wall {:.2f} ms, thread CPU {:.2f} ms, {:.1f} passes/s"
                   .format(*r["pass_ms"]), flush=True)
+            print("        p50 / p99 [ms]: odometry in -> command out in the service "
+                  "{:.1f} / {:.1f}, command publish -> robot receive {:.1f} / {:.1f}"
+                  .format(*r["reaction"], *r["cmd"]), flush=True)
     return rows
 
 
