@@ -194,7 +194,7 @@ class GridMap:
     def _fresh(self) -> np.ndarray:
         """The obstacle cells this grid has and its parent (``with_discs``) has not."""
         assert self._parent is not None
-        return self.occupied & ~self._parent.occupied
+        return np.asarray(self.occupied & ~self._parent.occupied)
 
     def _derived(self, name: str, field: Callable[[np.ndarray, float], np.ndarray],
                  gap: float) -> np.ndarray | None:
@@ -235,19 +235,19 @@ class GridMap:
             self._blocked_cache[r] = cached
         return cached
 
-    def _inflated(self, r: float) -> np.ndarray:
+    def _inflated(self, r: float, full: bool = False) -> np.ndarray:
         """``blocked(r)`` computed: from the parent's and the squares of the new cells within
-        ``r`` [m] (a window around them) when this grid has a parent, else from the exact
-        clearance."""
+        ``r`` [m] (a window around them) when this grid has a parent, else (or ``full``) from
+        the exact clearance."""
         if r <= 0.5 * self.resolution:
             return self.occupied
-        if self._parent is None or "exact_clearance" in self.__dict__:
-            return self.occupied | (self.exact_clearance < r)
+        if full or self._parent is None or "exact_clearance" in self.__dict__:
+            return np.asarray(self.occupied | (self.exact_clearance < r))
         fresh = self._fresh()
-        out = self._parent.blocked(r) | self.occupied
+        out = np.asarray(self._parent.blocked(r) | self.occupied)
         box = _window(fresh, int(math.ceil(r / self.resolution - 0.5)))
         if box is None:
-            return out if not fresh.any() else self.occupied | (self.exact_clearance < r)
+            return out if not fresh.any() else self._inflated(r, full=True)
         out[box] |= _square_field(fresh[box], self.resolution) < r
         return out
 
