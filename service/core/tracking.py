@@ -144,24 +144,75 @@ def cluster(returns: np.ndarray, gap: float, max_radius: float = math.inf,
     if n == 0:
         return Clusters(np.zeros(0, dtype=np.int64), np.zeros((0, 2)), np.zeros(0),
                         np.zeros((0, 2)), np.zeros(0, dtype=bool))
-    xy, r = returns[:, :2], returns[:, 2]
-    k, label = _components(np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]),
-                           np.ascontiguousarray(r), gap, gap + 2.0 * float(r.max()))
-    count = np.bincount(label, minlength=k)
-    centroid = np.column_stack([np.bincount(label, xy[:, 0], k),
-                                np.bincount(label, xy[:, 1], k)]) / count[:, None]
-    velocity = np.column_stack([np.bincount(label, returns[:, 3], k),
-                                np.bincount(label, returns[:, 4], k)]) / count[:, None]
-    reach = np.hypot(*(xy - centroid[label]).T) + r
-    order = np.argsort(label, kind="stable")
-    starts = np.concatenate([[0], np.cumsum(count)[:-1]])
-    extent = np.maximum.reduceat(reach[order], starts)
-    centre, radius = _fit_circles(xy - centroid[label], label, count, max_radius, fit_returns,
-                                  fit_depth)
-    fitted = np.isfinite(radius)
-    centroid[fitted] += centre[fitted]
-    extent[fitted] = radius[fitted]
+    x, y = np.ascontiguousarray(returns[:, 0]), np.ascontiguousarray(returns[:, 1])
+    r = np.ascontiguousarray(returns[:, 2])
+    k, label = _components(x, y, r, gap, gap + 2.0 * float(r.max()))
+    centroid, extent, velocity, fitted = _cluster_stats(
+        x, y, r, np.ascontiguousarray(returns[:, 3]), np.ascontiguousarray(returns[:, 4]), label,
+        k, max_radius, fit_returns, fit_depth)
     return Clusters(label, centroid, extent, velocity, fitted)
+
+
+@njit(cache=True)
+def _cluster_stats(x: np.ndarray, y: np.ndarray, r: np.ndarray, vx: np.ndarray, vy: np.ndarray,
+                   label: np.ndarray, k: int, max_radius: float, fewest: int, depth: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per cluster of the ``label``ed returns its measured position ``(k, 2)``, extent
+    ``(k,)``, mean velocity ``(k, 2)`` and whether a circle was fitted (:func:`cluster`), in one
+    pass over the returns for each sum (accumulated in the returns' order: the same sums as
+    ``np.bincount``). Kasa's fit per cluster of the points relative to their cluster's centroid
+    minimises ``sum (x^2 + y^2 + a x + b y + c)^2``; with centred points the normal equations
+    are ``[[Sxx Sxy 0] [Sxy Syy 0] [0 0 n]] (a b c) = -(Sxz, Syz, Sz)``; the fit is rejected
+    where it is not a small circle seen well (module docstring)."""
+    n = x.size
+    count = np.zeros(k)
+    sums = np.zeros((k, 4))  # x, y, vx, vy
+    for i in range(n):
+        c = label[i]
+        count[c] += 1.0
+        sums[c, 0] += x[i]
+        sums[c, 1] += y[i]
+        sums[c, 2] += vx[i]
+        sums[c, 3] += vy[i]
+    centroid = np.empty((k, 2))
+    velocity = np.empty((k, 2))
+    for c in range(k):
+        centroid[c, 0], centroid[c, 1] = sums[c, 0] / count[c], sums[c, 1] / count[c]
+        velocity[c, 0], velocity[c, 1] = sums[c, 2] / count[c], sums[c, 3] / count[c]
+    extent = np.full(k, -np.inf)
+    moments = np.zeros((k, 6))  # Sxx, Syy, Sxy, Sxz, Syz, Sz
+    for i in range(n):
+        c = label[i]
+        px, py = x[i] - centroid[c, 0], y[i] - centroid[c, 1]
+        extent[c] = max(extent[c], math.hypot(px, py) + r[i])
+        z = px * px + py * py
+        moments[c, 0] += px * px
+        moments[c, 1] += py * py
+        moments[c, 2] += px * py
+        moments[c, 3] += px * z
+        moments[c, 4] += py * z
+        moments[c, 5] += z
+    fitted = np.zeros(k, dtype=np.bool_)
+    for c in range(k):
+        sxx, syy, sxy, sxz, syz, sz = moments[c]
+        det = sxx * syy - sxy * sxy
+        trace = sxx + syy
+        minor = 0.5 * (trace - math.sqrt(max(trace * trace - 4.0 * det, 0.0)))  # eigenvalue
+        if count[c] < fewest or minor < depth * depth * count[c] or not det > 0:
+            continue
+        a = -(syy * sxz - sxy * syz) / det
+        b = -(sxx * syz - sxy * sxz) / det
+        q = 0.25 * (a * a + b * b) + sz / count[c]
+        if not q >= 0.0:
+            continue
+        radius = math.sqrt(q)
+        if not (math.isfinite(radius) and radius <= max_radius):
+            continue
+        fitted[c] = True
+        centroid[c, 0] += -0.5 * a
+        centroid[c, 1] += -0.5 * b
+        extent[c] = radius
+    return centroid, extent, velocity, fitted
 
 
 @njit(cache=True)
@@ -210,31 +261,6 @@ def _components(x: np.ndarray, y: np.ndarray, r: np.ndarray, gap: float,
         else:
             label[v] = label[root]
     return k, label
-
-
-def _fit_circles(rel: np.ndarray, label: np.ndarray, count: np.ndarray, max_radius: float,
-                 fewest: int, depth: float) -> tuple[np.ndarray, np.ndarray]:
-    """Kasa's fit per cluster of the points ``rel`` (relative to their cluster's centroid):
-    centres ``(K, 2)`` (relative) and radii ``(K,)``, ``nan`` where the fit is rejected (module
-    docstring). Minimises ``sum (x^2 + y^2 + a x + b y + c)^2``; with centred points the normal
-    equations are ``[[Sxx Sxy 0] [Sxy Syy 0] [0 0 n]] (a b c) = -(Sxz, Syz, Sz)``."""
-    k = len(count)
-    x, y = rel[:, 0], rel[:, 1]
-    z = x * x + y * y
-    sxx, syy, sxy = (np.bincount(label, w, k) for w in (x * x, y * y, x * y))
-    sxz, syz, sz = (np.bincount(label, w, k) for w in (x * z, y * z, z))
-    det = sxx * syy - sxy * sxy
-    trace = sxx + syy
-    minor = 0.5 * (trace - np.sqrt(np.maximum(trace * trace - 4.0 * det, 0.0)))  # eigenvalue
-    ok = (count >= fewest) & (minor >= depth * depth * count) & (det > 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        a = -(syy * sxz - sxy * syz) / det
-        b = -(sxx * syz - sxy * sxz) / det
-        c = -sz / count
-        radius = np.sqrt(0.25 * (a * a + b * b) - c)
-    centre = np.column_stack([-0.5 * a, -0.5 * b])
-    ok &= np.isfinite(radius) & (radius <= max_radius)
-    return np.where(ok[:, None], centre, np.nan), np.where(ok, radius, np.nan)
 
 
 @dataclass(frozen=True)
@@ -325,13 +351,15 @@ class Tracker:
         self._xp[rows], self._pp[rows] = self._correct(self._xp[rows], self._pp[rows],
                                                        c.centroid[cols], var, None)
         self._extents[rows] = np.column_stack([self._extents[rows, 1:], c.extent[cols]])
-        back = rows[~self._moving[rows] & (t - self._seen[rows] > 0.5 * o.confirm_time)]
-        self._since[back] = t  # re-acquired after a gap: its motion must show anew
-        self._anchor[back] = c.centroid[cols][np.isin(rows, back)]
+        gap = ~self._moving[rows] & (t - self._seen[rows] > 0.5 * o.confirm_time)
+        self._since[rows[gap]] = t  # re-acquired after a gap: its motion must show anew
+        self._anchor[rows[gap]] = c.centroid[cols[gap]]
         self._seen[rows] = t
         self._z[rows] = c.centroid[cols]
         self._seen[coasting] = t
-        new = np.setdiff1d(np.flatnonzero(~merged), cols)
+        free = ~merged
+        free[cols] = False
+        new = np.flatnonzero(free)
         track_of_cluster = np.full(len(c.extent), -1, dtype=np.int64)
         track_of_cluster[cols] = rows
         track_of_cluster[new] = len(self._id) + np.arange(len(new))
@@ -406,6 +434,8 @@ class Tracker:
     def _reanchor(self, rows: np.ndarray, z: np.ndarray) -> None:
         """Move the tracks ``rows`` to the positions ``z`` ``(k, 2)`` (a measurement that
         changed kind, see the module docstring); the static ones start their velocity over."""
+        if len(rows) == 0:
+            return
         o = self.options
         self._anchor[rows] += z - self._z[rows]  # the change of kind is no travel
         self._z[rows] = z
