@@ -36,5 +36,5 @@ def test_tracks_and_estimates_equal_the_recorded_reference(name: str) -> None:
             if got.dtype.kind in "biu":
                 np.testing.assert_array_equal(got, want, err_msg=f"report {k}: {f}")
             else:
-                np.testing.assert_allclose(got, want, rtol=0, atol=0,
+                np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12,
                                            err_msg=f"report {k}: {f}")

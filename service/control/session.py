@@ -103,7 +103,6 @@ class CommandChannel:
     def __init__(self, session: zenoh.Session, keys: KeySpace, robot_id: str, source: str,
                  ros2_namespace: str | None = None, *, routes: bool = True,
                  clock: Callable[[], float] = time.monotonic) -> None:
-        VelocityCommand(seq=0, stamp=0.0, source=source)  # a valid source, once (see _command)
         self.source = source
         self.seq = 0
         self.epoch = 0
@@ -140,27 +139,15 @@ class CommandChannel:
             if self.fenced:
                 return None
             self.seq += 1
-            msg = self._command(float(command.linear_x), float(command.angular_z))
+            msg = VelocityCommand(seq=self.seq, stamp=time.time(), source=self.source,
+                                  epoch=self.epoch, linear=Vector3(x=command.linear_x),
+                                  angular=Vector3(z=command.angular_z))
             self._put(self._json, encode(msg), final)
             self.last = msg
             if self._cdr is not None:
                 self._put(self._cdr, twist_to_cdr((command.linear_x, 0.0, 0.0),
                                                   (0.0, 0.0, command.angular_z)), final)
         return msg
-
-    def _command(self, linear_x: float, angular_z: float) -> VelocityCommand:
-        """The next command message; built without validation (``model_construct``, the same
-        JSON bytes) when its values are the valid kind they almost always are (finite speeds, a
-        lease epoch >= 0; the ``source`` was checked when the channel was made), validated (and
-        so refused as before) otherwise."""
-        seq, stamp, source, epoch = self.seq, time.time(), self.source, self.epoch
-        if math.isfinite(linear_x) and math.isfinite(angular_z) and epoch >= 0:
-            return VelocityCommand.model_construct(
-                seq=seq, stamp=stamp, source=source, epoch=epoch,
-                linear=Vector3.model_construct(x=linear_x),
-                angular=Vector3.model_construct(z=angular_z))
-        return VelocityCommand(seq=seq, stamp=stamp, source=source, epoch=epoch,
-                               linear=Vector3(x=linear_x), angular=Vector3(z=angular_z))
 
     def publish_status(self, status: NavigationStatus, final: bool = False) -> None:
         """Publish ``status`` unless :attr:`fenced`; a ``final`` one, as :meth:`send`'s, is
@@ -392,45 +379,28 @@ class NavigationSession:
                 self._stride *= 2
         self._steps += 1
 
-    def _status(self, events: list[NavEvent], *, validate: bool = False,
-                **override: object) -> NavigationStatus:
-        """The status (:meth:`_status_values`); built without validation (pydantic's
-        ``model_construct``: every value is a plain ``float``/``int``/``str`` of the right kind or
-        an already valid model, and the JSON is the same bytes, ``tests/test_session_publish.py``)
-        except where ``validate`` (the final status of a session's end, whose ``override`` comes
-        from outside the navigator)."""
-        values = self._status_values(events, **override)
-        if validate:
-            return NavigationStatus(**values)
-        return NavigationStatus.model_construct(**values)
-
-    def _status_values(self, events: list[NavEvent], **override: object) -> dict[str, Any]:
-        """The fields of the status: the navigator's part (:func:`convert.status_fields`, with
-        ``override`` of the session's own ends, the message completed by the robot record's
+    def _status(self, events: list[NavEvent], **override: object) -> NavigationStatus:
+        """The status: the navigator's part (:func:`convert.status_fields`, with ``override``
+        of the session's own ends, the message completed by the robot record's
         :meth:`~service.control.registry.RobotRecord.explain`), the session's figures and
-        ``events``, as plain Python values of the fields' types."""
+        ``events``."""
         nav = self.navigator
         waypoints = nav.waypoints if nav.waypoints is not None else np.zeros((0, 2))
-        i = int(self._index)
-        key_point = (Point2D.model_construct(x=float(waypoints[i][0]), y=float(waypoints[i][1]))
+        i = self._index
+        key_point = (Point2D(x=float(waypoints[i][0]), y=float(waypoints[i][1]))
                      if 0 <= i < len(waypoints) else None)
         self._seq += 1
         fields = {**convert.status_fields(self._nav_status), **override}
         fields["message"] = self.record.explain(fields["reason"], fields["message"])
-        fields["guard_interventions"] = int(fields["guard_interventions"])
-        fields["rotations"] = int(fields["rotations"])
-        fields["sensor_stale_seconds"] = float(fields["sensor_stale_seconds"])
-        return dict(
+        return NavigationStatus(
             robot_id=self.robot_id, session_id=self.session_id, seq=self._seq, stamp=time.time(),
             **fields, goal=self.goal,
             current_key_point=i, waypoints=len(waypoints), key_point=key_point,
-            distance_remaining=(float(self._remaining) if math.isfinite(self._remaining)
-                                else None),
-            elapsed=float(self._last.stamp - self.started) if self._last is not None else 0.0,
-            travelled=float(self.travelled),
-            min_clearance=(float(self.min_clearance) if math.isfinite(self.min_clearance)
-                           else None),
-            replans=int(nav.replans), recoveries=int(nav.recoveries), missed_periods=self.missed,
+            distance_remaining=self._remaining if math.isfinite(self._remaining) else None,
+            elapsed=(self._last.stamp - self.started) if self._last is not None else 0.0,
+            travelled=self.travelled,
+            min_clearance=self.min_clearance if math.isfinite(self.min_clearance) else None,
+            replans=nav.replans, recoveries=nav.recoveries, missed_periods=self.missed,
             events=events)
 
     def _finish_as_navigator(self) -> None:
@@ -454,8 +424,8 @@ class NavigationSession:
             events = [] if already else [NavEvent(stamp=time.time(), kind=kind,
                                                   message=message or kind, reason=reason)]
             self.events = (self.events + events)[-MAX_EVENTS:]
-            self.status = self._status(events, validate=True, state=state, reason=reason,
-                                       message=message, field=field)
+            self.status = self._status(events, state=state, reason=reason, message=message,
+                                       field=field)
             self.channel.publish_status(self.status, final=True)
             if reason != REPLACED:  # no route ahead any more (a new goal's session sends its own)
                 self.channel.publish_route(Route(None, self.navigator.dwa_options.max_speed,

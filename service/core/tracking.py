@@ -298,6 +298,49 @@ def _q(dt: float, sigma: float) -> np.ndarray:
     return np.asarray(q * sigma * sigma)
 
 
+@njit(cache=True)
+def _predict_states(x: np.ndarray, p: np.ndarray, dt: float, q: np.ndarray) -> None:
+    """The constant-velocity prediction over ``dt`` [s], in place: ``x = F x``,
+    ``P = F P F^T + q`` with ``F = [[I, dt I], [0, I]]``."""
+    for k in range(x.shape[0]):
+        x[k, 0] += dt * x[k, 2]
+        x[k, 1] += dt * x[k, 3]
+        for i in range(2):  # F P: rows 0, 1 gain dt times rows 2, 3
+            for j in range(4):
+                p[k, i, j] += dt * p[k, i + 2, j]
+        for j in range(2):  # (F P) F^T: columns 0, 1 gain dt times columns 2, 3
+            for i in range(4):
+                p[k, i, j] += dt * p[k, i, j + 2]
+        for i in range(4):
+            for j in range(4):
+                p[k, i, j] += q[i, j]
+
+
+@njit(cache=True)
+def _correct_positions(x: np.ndarray, p: np.ndarray, z: np.ndarray, var: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """The Kalman update of the states ``x`` ``(k, 4)`` and covariances ``p`` ``(k, 4, 4)``
+    (updated in place and returned) with the positions ``z`` ``(k, 2)`` of variances ``var``
+    ``(k,)`` [m^2]: ``H = [I 0]``, so ``S`` is the 2 x 2 corner of ``P`` plus ``R``, inverted in
+    closed form, and the gain is ``P H^T S^-1``."""
+    for k in range(x.shape[0]):
+        s00, s01 = p[k, 0, 0] + var[k], p[k, 0, 1]
+        s10, s11 = p[k, 1, 0], p[k, 1, 1] + var[k]
+        det = s00 * s11 - s01 * s10
+        i00, i01, i10, i11 = s11 / det, -s01 / det, -s10 / det, s00 / det
+        e0, e1 = z[k, 0] - x[k, 0], z[k, 1] - x[k, 1]
+        gain = np.empty((4, 2))
+        for i in range(4):
+            gain[i, 0] = p[k, i, 0] * i00 + p[k, i, 1] * i10
+            gain[i, 1] = p[k, i, 0] * i01 + p[k, i, 1] * i11
+        top = p[k, :2, :].copy()
+        for i in range(4):
+            x[k, i] += gain[i, 0] * e0 + gain[i, 1] * e1
+            for j in range(4):
+                p[k, i, j] -= gain[i, 0] * top[0, j] + gain[i, 1] * top[1, j]
+    return x, p
+
+
 class Tracker:
     """Tracks the obstacles of successive reports (module docstring); one per obstacle stream."""
 
@@ -389,11 +432,9 @@ class Tracker:
     def _predict(self, dt: float) -> None:
         if dt == 0.0 or len(self._id) == 0:
             return
-        f = np.eye(4)
-        f[0, 2] = f[1, 3] = dt
         q = _q(dt, self.options.acceleration_std)
-        self._x, self._p = self._x @ f.T, f @ self._p @ f.T + q
-        self._xp, self._pp = self._xp @ f.T, f @ self._pp @ f.T + q
+        for x, p in ((self._x, self._p), (self._xp, self._pp)):
+            _predict_states(x, p, dt, q)
 
     def _merges(self, returns: np.ndarray, c: Clusters) -> tuple[np.ndarray, np.ndarray]:
         """Which clusters ``(K,)`` are merged (claimed by two tracks or more), and the cluster
@@ -466,15 +507,9 @@ class Tracker:
         if len(x) == 0:
             return x, p
         o = self.options
-        if z_vel is None:  # H = [I 0]: S is the 2 x 2 corner of P plus R, inverted in closed form
-            innovation = z_pos - x[:, :2]
-            s = p[:, :2, :2] + np.eye(2) * var[:, None, None]
-            det = s[:, 0, 0] * s[:, 1, 1] - s[:, 0, 1] * s[:, 1, 0]
-            inv = np.stack([s[:, 1, 1], -s[:, 0, 1], -s[:, 1, 0], s[:, 0, 0]], axis=1)
-            inv = (inv / det[:, None]).reshape(-1, 2, 2)
-            gain = p[:, :, :2] @ inv  # P H^T S^-1
-            return (x + np.einsum("kij,kj->ki", gain, innovation),
-                    p - gain @ p[:, :2, :])
+        if z_vel is None:
+            return _correct_positions(np.ascontiguousarray(x), np.ascontiguousarray(p),
+                                      np.ascontiguousarray(z_pos), np.ascontiguousarray(var))
         z = np.column_stack([z_pos, z_vel])
         r = np.zeros((len(x), 4, 4))
         r[:, 0, 0] = r[:, 1, 1] = var
