@@ -231,24 +231,23 @@ def _components(x: np.ndarray, y: np.ndarray, r: np.ndarray, gap: float,
     sorted_key = key[order]
     parent = np.arange(n)
     for a in range(n):
-        for dx in (-1, 0, 1):
-            for dy in (-1, 0, 1):
-                cell = key[a] + dx * rows + dy
-                lo = np.searchsorted(sorted_key, cell)
-                hi = np.searchsorted(sorted_key, cell, side="right")
-                for s in range(lo, hi):
-                    b = order[s]
-                    if b <= a or math.hypot(x[a] - x[b], y[a] - y[b]) - r[a] - r[b] > gap:
-                        continue
-                    u, v = a, b
-                    while parent[u] != u:
-                        parent[u] = parent[parent[u]]
-                        u = parent[u]
-                    while parent[v] != v:
-                        parent[v] = parent[parent[v]]
-                        v = parent[v]
-                    if u != v:
-                        parent[max(u, v)] = min(u, v)
+        for dx in (-1, 0, 1):  # the three cells of a column are consecutive keys
+            cell = key[a] + dx * rows
+            lo = np.searchsorted(sorted_key, cell - 1)
+            hi = np.searchsorted(sorted_key, cell + 1, side="right")
+            for s in range(lo, hi):
+                b = order[s]
+                if b <= a or math.hypot(x[a] - x[b], y[a] - y[b]) - r[a] - r[b] > gap:
+                    continue
+                u, v = a, b
+                while parent[u] != u:
+                    parent[u] = parent[parent[u]]
+                    u = parent[u]
+                while parent[v] != v:
+                    parent[v] = parent[parent[v]]
+                    v = parent[v]
+                if u != v:
+                    parent[max(u, v)] = min(u, v)
     label = np.empty(n, dtype=np.int64)
     k = 0
     for v in range(n):
@@ -296,6 +295,24 @@ def _q(dt: float, sigma: float) -> np.ndarray:
     a, b, c = dt ** 4 / 4.0, dt ** 3 / 2.0, dt ** 2
     q = np.array([[a, 0, b, 0], [0, a, 0, b], [b, 0, c, 0], [0, b, 0, c]])
     return np.asarray(q * sigma * sigma)
+
+
+@njit(cache=True)
+def _claims(tx: np.ndarray, ty: np.ndarray, reach: np.ndarray, x: np.ndarray, y: np.ndarray,
+            r: np.ndarray, label: np.ndarray) -> np.ndarray:
+    """The cluster each track at ``(tx, ty)`` claims (``-1``: none): the ``label`` of the
+    return ``(x, y, r)`` nearest to it (the first of equals), when that return's circle comes
+    within the track's ``reach`` [m]."""
+    claim = np.full(tx.size, -1, dtype=np.int64)
+    for i in range(tx.size):
+        best, nearest = math.inf, 0
+        for j in range(x.size):
+            d = math.hypot(tx[i] - x[j], ty[i] - y[j])
+            if d < best:
+                best, nearest = d, j
+        if best - r[nearest] <= reach[i]:
+            claim[i] = label[nearest]
+    return claim
 
 
 @njit(cache=True)
@@ -445,13 +462,11 @@ class Tracker:
         claim = np.full(len(self._id), -1, dtype=np.int64)
         if len(self._id) == 0 or len(returns) == 0:
             return merged, claim
-        d = np.hypot(self._x[:, None, 0] - returns[None, :, 0],
-                     self._x[:, None, 1] - returns[None, :, 1])
-        nearest = np.argmin(d, axis=1)
-        d = d[np.arange(len(nearest)), nearest]
-        near = d - returns[nearest, 2] <= self._extents.max(axis=1) + self.options.cluster_gap
-        claim[near] = c.label[nearest[near]]
-        merged = np.bincount(claim[near], minlength=len(c.extent)) >= 2
+        claim = _claims(np.ascontiguousarray(self._x[:, 0]), np.ascontiguousarray(self._x[:, 1]),
+                        self._extents.max(axis=1) + self.options.cluster_gap,
+                        np.ascontiguousarray(returns[:, 0]), np.ascontiguousarray(returns[:, 1]),
+                        np.ascontiguousarray(returns[:, 2]), c.label)
+        merged = np.bincount(claim[claim >= 0], minlength=len(c.extent)) >= 2
         return merged, claim
 
     def _associate(self, centroid: np.ndarray, t: float, merged: np.ndarray,
