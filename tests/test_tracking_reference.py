@@ -1,8 +1,11 @@
 """The tracker (service/core/tracking.py) against recorded outputs of its earlier, per-step numpy
-implementation (main before the clustering moved into one numba kernel): the same tracks and
-estimates, report by report, on two recorded synthetic sequences of ``bench tracking``'s hall (a
-400-beam LiDAR, six movers, four pillars): every return (walls included) and the returns the
-map does not have. ``tests/data/tracking_reference.npz`` holds the reports and the outputs."""
+implementation (main before the clustering and the Kalman filter moved into numba kernels): the
+same tracks (ids, classes, each return's track: exactly) and estimates (within 1e-9: the kernels
+sum in another order), report by report, on three recorded synthetic sequences of ``bench
+tracking``'s hall (a 400-beam LiDAR, six movers, four pillars): every return (walls included),
+the returns the map does not have, and those with velocities in the report (the movers' own
+with noise, one mover's a lie for 3 s). ``tests/data/tracking_reference.npz`` holds the reports
+and the outputs."""
 
 from __future__ import annotations
 
@@ -21,7 +24,7 @@ def split(data: np.lib.npyio.NpzFile, name: str, field: str, counts: np.ndarray)
     return np.split(data[f"{name}_{field}"], np.cumsum(counts)[:-1])
 
 
-@pytest.mark.parametrize("name", ["every", "unknown"])
+@pytest.mark.parametrize("name", ["every", "unknown", "velocities"])
 def test_tracks_and_estimates_equal_the_recorded_reference(name: str) -> None:
     data = np.load(REFERENCE)
     returns = split(data, name, "returns", data[f"{name}_n"])

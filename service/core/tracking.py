@@ -298,6 +298,26 @@ def _q(dt: float, sigma: float) -> np.ndarray:
 
 
 @njit(cache=True)
+def _correct_states(x: np.ndarray, p: np.ndarray, z: np.ndarray, var: np.ndarray,
+                    velocity_var: float) -> tuple[np.ndarray, np.ndarray]:
+    """The Kalman update of the states ``x`` ``(k, 4)`` and covariances ``p`` ``(k, 4, 4)``
+    (in place, returned) with full-state measurements ``z`` ``(k, 4)`` (positions of variances
+    ``var`` ``(k,)`` [m^2], velocities of ``velocity_var`` [m^2/s^2]): ``H = I``, the gain
+    ``P S^-1`` is ``solve(S, P)^T`` (both symmetric)."""
+    for k in range(x.shape[0]):
+        s = p[k].copy()
+        s[0, 0] += var[k]
+        s[1, 1] += var[k]
+        s[2, 2] += velocity_var
+        s[3, 3] += velocity_var
+        gain = np.linalg.solve(s, p[k]).T.copy()
+        e = z[k] - x[k]
+        x[k] += gain @ e
+        p[k] -= gain @ p[k]
+    return x, p
+
+
+@njit(cache=True)
 def _claims(tx: np.ndarray, ty: np.ndarray, reach: np.ndarray, x: np.ndarray, y: np.ndarray,
             r: np.ndarray, label: np.ndarray) -> np.ndarray:
     """The cluster each track at ``(tx, ty)`` claims (``-1``: none): the ``label`` of the
@@ -511,7 +531,10 @@ class Tracker:
         positions-only filter."""
         innovation = z_vel - self._xp[rows, 2:]
         s = self._pp[rows, 2:, 2:] + np.eye(2) * self.options.velocity_std ** 2
-        d2 = np.einsum("ki,ki->k", innovation, np.linalg.solve(s, innovation[:, :, None])[..., 0])
+        det = s[:, 0, 0] * s[:, 1, 1] - s[:, 0, 1] * s[:, 1, 0]
+        e0, e1 = innovation[:, 0], innovation[:, 1]  # S^-1 in closed form
+        d2 = (e0 * (s[:, 1, 1] * e0 - s[:, 0, 1] * e1) + e1 * (s[:, 0, 0] * e1 - s[:, 1, 0] * e0)) \
+            / det
         return np.asarray(d2 <= self.options.velocity_gate)
 
     def _correct(self, x: np.ndarray, p: np.ndarray, z_pos: np.ndarray, var: np.ndarray,
@@ -525,12 +548,9 @@ class Tracker:
         if z_vel is None:
             return _correct_positions(np.ascontiguousarray(x), np.ascontiguousarray(p),
                                       np.ascontiguousarray(z_pos), np.ascontiguousarray(var))
-        z = np.column_stack([z_pos, z_vel])
-        r = np.zeros((len(x), 4, 4))
-        r[:, 0, 0] = r[:, 1, 1] = var
-        r[:, 2, 2] = r[:, 3, 3] = o.velocity_std ** 2
-        gain = np.linalg.solve(p + r, p).transpose(0, 2, 1)  # H = I: P S^-1 (both symmetric)
-        return x + np.einsum("kij,kj->ki", gain, z - x), p - gain @ p
+        return _correct_states(np.ascontiguousarray(x), np.ascontiguousarray(p),
+                               np.column_stack([z_pos, z_vel]), np.ascontiguousarray(var),
+                               o.velocity_std ** 2)
 
     def _birth(self, centroid: np.ndarray, velocity: np.ndarray | None, extent: np.ndarray,
                t: float) -> None:
