@@ -318,6 +318,36 @@ def _correct_states(x: np.ndarray, p: np.ndarray, z: np.ndarray, var: np.ndarray
 
 
 @njit(cache=True)
+def _classify_tracks(x: np.ndarray, p: np.ndarray, radius: np.ndarray, moving: np.ndarray,
+                     since: np.ndarray, anchor: np.ndarray, z: np.ndarray, matched: np.ndarray,
+                     t: float, moving_speed: float, static_speed: float, confirm_time: float,
+                     release_time: float, moving_distance: float, max_extent: float) -> None:
+    """:meth:`Tracker._classify` per track, in place on ``moving``, ``since`` and ``anchor``
+    (the states ``x``, covariances ``p``, radii, last measured positions ``z``)."""
+    for k in range(x.shape[0]):
+        speed = math.hypot(x[k, 2], x[k, 3])
+        std = math.sqrt(max(0.5 * (p[k, 2, 2] + p[k, 3, 3]), 0.0))
+        wide = radius[k] > max_extent
+        fast = speed > moving_speed and speed > 2.0 * std and not wide and matched[k]
+        slow = speed < static_speed or wide
+        if (not slow) if moving[k] else (not fast):  # still on the side of the class
+            since[k] = t
+        held = t - since[k]
+        if not moving[k] and not fast:
+            anchor[k, 0], anchor[k, 1] = z[k, 0], z[k, 1]
+        travelled = ((z[k, 0] - anchor[k, 0]) * x[k, 2] + (z[k, 1] - anchor[k, 1]) * x[k, 3]) \
+            / max(speed, 1e-9)  # measured, along the estimated velocity
+        was = moving[k]
+        if was:
+            now = not (slow and held >= release_time)
+        else:
+            now = fast and held >= confirm_time and travelled >= moving_distance
+        moving[k] = now and not wide
+        if was and not moving[k]:
+            anchor[k, 0], anchor[k, 1] = z[k, 0], z[k, 1]
+
+
+@njit(cache=True)
 def _claims(tx: np.ndarray, ty: np.ndarray, reach: np.ndarray, x: np.ndarray, y: np.ndarray,
             r: np.ndarray, label: np.ndarray) -> np.ndarray:
     """The cluster each track at ``(tx, ty)`` claims (``-1``: none): the ``label`` of the
@@ -581,24 +611,9 @@ class Tracker:
         """The hysteresis of the module docstring, for every track; only a track ``matched``
         in this report can turn moving (a coasting one moves by its own estimate alone)."""
         o = self.options
-        speed = np.hypot(self._x[:, 2], self._x[:, 3])
-        std = np.sqrt(np.maximum(0.5 * (self._p[:, 2, 2] + self._p[:, 3, 3]), 0.0))
-        wide = self._extents.max(axis=1) > o.max_mover_extent
-        fast = (speed > o.moving_speed) & (speed > 2.0 * std) & ~wide & matched
-        slow = (speed < o.static_speed) | wide
-        crossing = np.where(self._moving, ~slow, ~fast)  # still on the side of the class
-        self._since[crossing] = t
-        held = t - self._since
-        resting = ~self._moving & ~fast
-        self._anchor[resting] = self._z[resting]
-        travelled = np.einsum("ki,ki->k", self._z - self._anchor, self._x[:, 2:]) \
-            / np.maximum(speed, 1e-9)  # measured, along the estimated velocity
-        was = self._moving
-        self._moving = np.where(was, ~(slow & (held >= o.release_time)),
-                                fast & (held >= o.confirm_time) & (travelled >= o.moving_distance))
-        self._moving &= ~wide
-        stopped = was & ~self._moving
-        self._anchor[stopped] = self._z[stopped]
+        _classify_tracks(self._x, self._p, self._extents.max(axis=1), self._moving, self._since,
+                         self._anchor, self._z, matched, t, o.moving_speed, o.static_speed,
+                         o.confirm_time, o.release_time, o.moving_distance, o.max_mover_extent)
 
     def _drop(self, keep: np.ndarray) -> None:
         self._id, self._x, self._p = self._id[keep], self._x[keep], self._p[keep]
