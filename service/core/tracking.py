@@ -48,9 +48,12 @@ One :meth:`Tracker.update` per report, all in arrays:
    radius exceeds ``max_mover_extent`` [m] is a structure (a wall the map does not have, seen from
    another side as the robot moves) and is never moving.
 
-Choices: ids are integers counting up from 0 per tracker; a track's ``radius`` is the largest
-extent of its last ``extent_memory`` clusters (a mover seen from one side shows a smaller arc
-than it is).
+Choices: the loops over returns and tracks (cluster statistics and fits, claims of merged
+clusters, the Kalman prediction and updates, the hysteresis) are numba kernels, the rest numpy
+over all tracks at once (``tests/test_tracking_reference.py`` holds them to the earlier numpy
+version's outputs); ids are integers counting up from 0 per tracker; a track's ``radius`` is
+the largest extent of its last ``extent_memory`` clusters (a mover seen from one side shows a
+smaller arc than it is).
 """
 
 from __future__ import annotations
