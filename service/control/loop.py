@@ -9,7 +9,8 @@ deadline of a robot whose odometry is late. Each pass (:meth:`ControlLoop.step_o
    period per map (:meth:`~service.control.fleet.FleetTraffic.refresh`: the agents as arrays
    with a spatial index, the traffic rule over them);
 3. steps every due robot's navigator on its latest odometry and obstacle report and publishes
-   its command, status and route ahead. A re-plan does not run here: the navigator hands it to
+   its command, status and route ahead, the robot that has waited longest first
+   (:meth:`ControlLoop._urgency`). A re-plan does not run here: the navigator hands it to
    the plane's planning pool and keeps driving on its current path (or brakes) until the new
    plan is ready, so one robot's re-plan delays neither its own commands nor the others'.
 
@@ -46,13 +47,16 @@ LATE = 1.2
 
 @dataclass(frozen=True)
 class PassStats:
-    """What one :meth:`ControlLoop.step_once` did: robots ``stepped``, ``ended`` (lost), and
-    the wall time [s] of the fleet views (``fleet``) and of the whole pass (``total``)."""
+    """What one :meth:`ControlLoop.step_once` did: robots ``stepped``, ``ended`` (lost), the
+    wall time [s] of the fleet views (``fleet``) and of the whole pass (``total``), and the
+    calling thread's CPU time [s] of the pass (``cpu``: below ``total`` by the time the thread
+    waited for the GIL or a core)."""
 
     stepped: int = 0
     ended: int = 0
     fleet: float = 0.0
     total: float = 0.0
+    cpu: float = 0.0
 
 
 class ControlLoop:
@@ -68,6 +72,7 @@ class ControlLoop:
         self.wake = threading.Event()
         self.passes = 0
         self.last = PassStats()
+        self.busy = (0.0, 0.0)  # sums over the passes: wall and thread CPU time [s]
         self._sessions: dict[str, NavigationSession] = {}  # robot -> its running session
         self._lock = threading.Lock()  # guards _sessions (held for dictionary operations only)
         self._stop = threading.Event()
@@ -102,7 +107,7 @@ class ControlLoop:
     def step_once(self) -> PassStats:
         """One pass at the clock's time: end lost robots, refresh the fleet views of the maps
         with a due robot, step the due robots (module docstring)."""
-        started = time.perf_counter()
+        started, cpu = time.perf_counter(), time.thread_time()
         now = self.clock()
         with self._lock:
             for rid in [r for r, s in self._sessions.items() if s.final]:
@@ -126,14 +131,16 @@ class ControlLoop:
                         is not None}.values():
                 self.fleet.refresh(key.map_id, key.navigator.grid)
             fleet_time = time.perf_counter() - t0
-        for session, arrived in due:
+        for session, arrived in sorted(due, key=self._urgency):
             try:
                 session.step(self.clock(), None if math.isnan(arrived) else arrived)
             except Exception:  # a bug must still stop the robot, and not the others
                 log.exception("navigation session of robot %s crashed", session.robot_id)
                 session.end_crashed()
         self.passes += 1
-        self.last = PassStats(len(due), ended, fleet_time, time.perf_counter() - started)
+        self.last = PassStats(len(due), ended, fleet_time, time.perf_counter() - started,
+                              time.thread_time() - cpu)
+        self.busy = (self.busy[0] + self.last.total, self.busy[1] + self.last.cpu)
         return self.last
 
     def _due(self, session: NavigationSession, now: float) -> float | None:
@@ -146,6 +153,14 @@ class ControlLoop:
             early = session.record.odom_at < session.last_step + EARLY * period
             return math.nan if early else session.record.odom_at
         return math.nan if since >= LATE * period else None
+
+    def _urgency(self, item: tuple[NavigationSession, float]) -> float:
+        """Sort key of a due robot: when it wanted its command [clock s], the receive time of
+        its fresh odometry, else a period after its last step. Odometry arrives in bursts
+        (the robots' clocks run together), and a pass steps them one by one over tens of ms: the
+        oldest first keeps the longest odometry -> command delay at one pass."""
+        session, arrived = item
+        return session.last_step + self.timing.period if math.isnan(arrived) else arrived
 
     def _deadline(self) -> float:
         """When the next session falls due or may be lost without fresh odometry [clock s]."""

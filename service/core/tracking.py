@@ -48,9 +48,12 @@ One :meth:`Tracker.update` per report, all in arrays:
    radius exceeds ``max_mover_extent`` [m] is a structure (a wall the map does not have, seen from
    another side as the robot moves) and is never moving.
 
-Choices: ids are integers counting up from 0 per tracker; a track's ``radius`` is the largest
-extent of its last ``extent_memory`` clusters (a mover seen from one side shows a smaller arc
-than it is).
+Choices: the loops over returns and tracks (cluster statistics and fits, claims of merged
+clusters, the Kalman prediction and updates, the hysteresis) are numba kernels, the rest numpy
+over all tracks at once (``tests/test_tracking_reference.py`` holds them to the earlier numpy
+version's outputs); ids are integers counting up from 0 per tracker; a track's ``radius`` is
+the largest extent of its last ``extent_memory`` clusters (a mover seen from one side shows a
+smaller arc than it is).
 """
 
 from __future__ import annotations
@@ -144,24 +147,75 @@ def cluster(returns: np.ndarray, gap: float, max_radius: float = math.inf,
     if n == 0:
         return Clusters(np.zeros(0, dtype=np.int64), np.zeros((0, 2)), np.zeros(0),
                         np.zeros((0, 2)), np.zeros(0, dtype=bool))
-    xy, r = returns[:, :2], returns[:, 2]
-    k, label = _components(np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]),
-                           np.ascontiguousarray(r), gap, gap + 2.0 * float(r.max()))
-    count = np.bincount(label, minlength=k)
-    centroid = np.column_stack([np.bincount(label, xy[:, 0], k),
-                                np.bincount(label, xy[:, 1], k)]) / count[:, None]
-    velocity = np.column_stack([np.bincount(label, returns[:, 3], k),
-                                np.bincount(label, returns[:, 4], k)]) / count[:, None]
-    reach = np.hypot(*(xy - centroid[label]).T) + r
-    order = np.argsort(label, kind="stable")
-    starts = np.concatenate([[0], np.cumsum(count)[:-1]])
-    extent = np.maximum.reduceat(reach[order], starts)
-    centre, radius = _fit_circles(xy - centroid[label], label, count, max_radius, fit_returns,
-                                  fit_depth)
-    fitted = np.isfinite(radius)
-    centroid[fitted] += centre[fitted]
-    extent[fitted] = radius[fitted]
+    x, y = np.ascontiguousarray(returns[:, 0]), np.ascontiguousarray(returns[:, 1])
+    r = np.ascontiguousarray(returns[:, 2])
+    k, label = _components(x, y, r, gap, gap + 2.0 * float(r.max()))
+    centroid, extent, velocity, fitted = _cluster_stats(
+        x, y, r, np.ascontiguousarray(returns[:, 3]), np.ascontiguousarray(returns[:, 4]), label,
+        k, max_radius, fit_returns, fit_depth)
     return Clusters(label, centroid, extent, velocity, fitted)
+
+
+@njit(cache=True)
+def _cluster_stats(x: np.ndarray, y: np.ndarray, r: np.ndarray, vx: np.ndarray, vy: np.ndarray,
+                   label: np.ndarray, k: int, max_radius: float, fewest: int, depth: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per cluster of the ``label``ed returns its measured position ``(k, 2)``, extent
+    ``(k,)``, mean velocity ``(k, 2)`` and whether a circle was fitted (:func:`cluster`), in one
+    pass over the returns for each sum (accumulated in the returns' order: the same sums as
+    ``np.bincount``). Kasa's fit per cluster of the points relative to their cluster's centroid
+    minimises ``sum (x^2 + y^2 + a x + b y + c)^2``; with centred points the normal equations
+    are ``[[Sxx Sxy 0] [Sxy Syy 0] [0 0 n]] (a b c) = -(Sxz, Syz, Sz)``; the fit is rejected
+    where it is not a small circle seen well (module docstring)."""
+    n = x.size
+    count = np.zeros(k)
+    sums = np.zeros((k, 4))  # x, y, vx, vy
+    for i in range(n):
+        c = label[i]
+        count[c] += 1.0
+        sums[c, 0] += x[i]
+        sums[c, 1] += y[i]
+        sums[c, 2] += vx[i]
+        sums[c, 3] += vy[i]
+    centroid = np.empty((k, 2))
+    velocity = np.empty((k, 2))
+    for c in range(k):
+        centroid[c, 0], centroid[c, 1] = sums[c, 0] / count[c], sums[c, 1] / count[c]
+        velocity[c, 0], velocity[c, 1] = sums[c, 2] / count[c], sums[c, 3] / count[c]
+    extent = np.full(k, -np.inf)
+    moments = np.zeros((k, 6))  # Sxx, Syy, Sxy, Sxz, Syz, Sz
+    for i in range(n):
+        c = label[i]
+        px, py = x[i] - centroid[c, 0], y[i] - centroid[c, 1]
+        extent[c] = max(extent[c], math.hypot(px, py) + r[i])
+        z = px * px + py * py
+        moments[c, 0] += px * px
+        moments[c, 1] += py * py
+        moments[c, 2] += px * py
+        moments[c, 3] += px * z
+        moments[c, 4] += py * z
+        moments[c, 5] += z
+    fitted = np.zeros(k, dtype=np.bool_)
+    for c in range(k):
+        sxx, syy, sxy, sxz, syz, sz = moments[c]
+        det = sxx * syy - sxy * sxy
+        trace = sxx + syy
+        minor = 0.5 * (trace - math.sqrt(max(trace * trace - 4.0 * det, 0.0)))  # eigenvalue
+        if count[c] < fewest or minor < depth * depth * count[c] or not det > 0:
+            continue
+        a = -(syy * sxz - sxy * syz) / det
+        b = -(sxx * syz - sxy * sxz) / det
+        q = 0.25 * (a * a + b * b) + sz / count[c]
+        if not q >= 0.0:
+            continue
+        radius = math.sqrt(q)
+        if not (math.isfinite(radius) and radius <= max_radius):
+            continue
+        fitted[c] = True
+        centroid[c, 0] += -0.5 * a
+        centroid[c, 1] += -0.5 * b
+        extent[c] = radius
+    return centroid, extent, velocity, fitted
 
 
 @njit(cache=True)
@@ -180,24 +234,23 @@ def _components(x: np.ndarray, y: np.ndarray, r: np.ndarray, gap: float,
     sorted_key = key[order]
     parent = np.arange(n)
     for a in range(n):
-        for dx in (-1, 0, 1):
-            for dy in (-1, 0, 1):
-                cell = key[a] + dx * rows + dy
-                lo = np.searchsorted(sorted_key, cell)
-                hi = np.searchsorted(sorted_key, cell, side="right")
-                for s in range(lo, hi):
-                    b = order[s]
-                    if b <= a or math.hypot(x[a] - x[b], y[a] - y[b]) - r[a] - r[b] > gap:
-                        continue
-                    u, v = a, b
-                    while parent[u] != u:
-                        parent[u] = parent[parent[u]]
-                        u = parent[u]
-                    while parent[v] != v:
-                        parent[v] = parent[parent[v]]
-                        v = parent[v]
-                    if u != v:
-                        parent[max(u, v)] = min(u, v)
+        for dx in (-1, 0, 1):  # the three cells of a column are consecutive keys
+            cell = key[a] + dx * rows
+            lo = np.searchsorted(sorted_key, cell - 1)
+            hi = np.searchsorted(sorted_key, cell + 1, side="right")
+            for s in range(lo, hi):
+                b = order[s]
+                if b <= a or math.hypot(x[a] - x[b], y[a] - y[b]) - r[a] - r[b] > gap:
+                    continue
+                u, v = a, b
+                while parent[u] != u:
+                    parent[u] = parent[parent[u]]
+                    u = parent[u]
+                while parent[v] != v:
+                    parent[v] = parent[parent[v]]
+                    v = parent[v]
+                if u != v:
+                    parent[max(u, v)] = min(u, v)
     label = np.empty(n, dtype=np.int64)
     k = 0
     for v in range(n):
@@ -210,31 +263,6 @@ def _components(x: np.ndarray, y: np.ndarray, r: np.ndarray, gap: float,
         else:
             label[v] = label[root]
     return k, label
-
-
-def _fit_circles(rel: np.ndarray, label: np.ndarray, count: np.ndarray, max_radius: float,
-                 fewest: int, depth: float) -> tuple[np.ndarray, np.ndarray]:
-    """Kasa's fit per cluster of the points ``rel`` (relative to their cluster's centroid):
-    centres ``(K, 2)`` (relative) and radii ``(K,)``, ``nan`` where the fit is rejected (module
-    docstring). Minimises ``sum (x^2 + y^2 + a x + b y + c)^2``; with centred points the normal
-    equations are ``[[Sxx Sxy 0] [Sxy Syy 0] [0 0 n]] (a b c) = -(Sxz, Syz, Sz)``."""
-    k = len(count)
-    x, y = rel[:, 0], rel[:, 1]
-    z = x * x + y * y
-    sxx, syy, sxy = (np.bincount(label, w, k) for w in (x * x, y * y, x * y))
-    sxz, syz, sz = (np.bincount(label, w, k) for w in (x * z, y * z, z))
-    det = sxx * syy - sxy * sxy
-    trace = sxx + syy
-    minor = 0.5 * (trace - np.sqrt(np.maximum(trace * trace - 4.0 * det, 0.0)))  # eigenvalue
-    ok = (count >= fewest) & (minor >= depth * depth * count) & (det > 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        a = -(syy * sxz - sxy * syz) / det
-        b = -(sxx * syz - sxy * sxz) / det
-        c = -sz / count
-        radius = np.sqrt(0.25 * (a * a + b * b) - c)
-    centre = np.column_stack([-0.5 * a, -0.5 * b])
-    ok &= np.isfinite(radius) & (radius <= max_radius)
-    return np.where(ok[:, None], centre, np.nan), np.where(ok, radius, np.nan)
 
 
 @dataclass(frozen=True)
@@ -270,6 +298,117 @@ def _q(dt: float, sigma: float) -> np.ndarray:
     a, b, c = dt ** 4 / 4.0, dt ** 3 / 2.0, dt ** 2
     q = np.array([[a, 0, b, 0], [0, a, 0, b], [b, 0, c, 0], [0, b, 0, c]])
     return np.asarray(q * sigma * sigma)
+
+
+@njit(cache=True)
+def _correct_states(x: np.ndarray, p: np.ndarray, z: np.ndarray, var: np.ndarray,
+                    velocity_var: float) -> tuple[np.ndarray, np.ndarray]:
+    """The Kalman update of the states ``x`` ``(k, 4)`` and covariances ``p`` ``(k, 4, 4)``
+    (in place, returned) with full-state measurements ``z`` ``(k, 4)`` (positions of variances
+    ``var`` ``(k,)`` [m^2], velocities of ``velocity_var`` [m^2/s^2]): ``H = I``, the gain
+    ``P S^-1`` is ``solve(S, P)^T`` (both symmetric)."""
+    for k in range(x.shape[0]):
+        s = p[k].copy()
+        s[0, 0] += var[k]
+        s[1, 1] += var[k]
+        s[2, 2] += velocity_var
+        s[3, 3] += velocity_var
+        gain = np.linalg.solve(s, p[k]).T.copy()
+        e = z[k] - x[k]
+        x[k] += gain @ e
+        p[k] -= gain @ p[k]
+    return x, p
+
+
+@njit(cache=True)
+def _classify_tracks(x: np.ndarray, p: np.ndarray, radius: np.ndarray, moving: np.ndarray,
+                     since: np.ndarray, anchor: np.ndarray, z: np.ndarray, matched: np.ndarray,
+                     t: float, moving_speed: float, static_speed: float, confirm_time: float,
+                     release_time: float, moving_distance: float, max_extent: float) -> None:
+    """:meth:`Tracker._classify` per track, in place on ``moving``, ``since`` and ``anchor``
+    (the states ``x``, covariances ``p``, radii, last measured positions ``z``)."""
+    for k in range(x.shape[0]):
+        speed = math.hypot(x[k, 2], x[k, 3])
+        std = math.sqrt(max(0.5 * (p[k, 2, 2] + p[k, 3, 3]), 0.0))
+        wide = radius[k] > max_extent
+        fast = speed > moving_speed and speed > 2.0 * std and not wide and matched[k]
+        slow = speed < static_speed or wide
+        if (not slow) if moving[k] else (not fast):  # still on the side of the class
+            since[k] = t
+        held = t - since[k]
+        if not moving[k] and not fast:
+            anchor[k, 0], anchor[k, 1] = z[k, 0], z[k, 1]
+        travelled = ((z[k, 0] - anchor[k, 0]) * x[k, 2] + (z[k, 1] - anchor[k, 1]) * x[k, 3]) \
+            / max(speed, 1e-9)  # measured, along the estimated velocity
+        was = moving[k]
+        if was:
+            now = not (slow and held >= release_time)
+        else:
+            now = fast and held >= confirm_time and travelled >= moving_distance
+        moving[k] = now and not wide
+        if was and not moving[k]:
+            anchor[k, 0], anchor[k, 1] = z[k, 0], z[k, 1]
+
+
+@njit(cache=True)
+def _claims(tx: np.ndarray, ty: np.ndarray, reach: np.ndarray, x: np.ndarray, y: np.ndarray,
+            r: np.ndarray, label: np.ndarray) -> np.ndarray:
+    """The cluster each track at ``(tx, ty)`` claims (``-1``: none): the ``label`` of the
+    return ``(x, y, r)`` nearest to it (the first of equals), when that return's circle comes
+    within the track's ``reach`` [m]."""
+    claim = np.full(tx.size, -1, dtype=np.int64)
+    for i in range(tx.size):
+        best, nearest = math.inf, 0
+        for j in range(x.size):
+            d = math.hypot(tx[i] - x[j], ty[i] - y[j])
+            if d < best:
+                best, nearest = d, j
+        if best - r[nearest] <= reach[i]:
+            claim[i] = label[nearest]
+    return claim
+
+
+@njit(cache=True)
+def _predict_states(x: np.ndarray, p: np.ndarray, dt: float, q: np.ndarray) -> None:
+    """The constant-velocity prediction over ``dt`` [s], in place: ``x = F x``,
+    ``P = F P F^T + q`` with ``F = [[I, dt I], [0, I]]``."""
+    for k in range(x.shape[0]):
+        x[k, 0] += dt * x[k, 2]
+        x[k, 1] += dt * x[k, 3]
+        for i in range(2):  # F P: rows 0, 1 gain dt times rows 2, 3
+            for j in range(4):
+                p[k, i, j] += dt * p[k, i + 2, j]
+        for j in range(2):  # (F P) F^T: columns 0, 1 gain dt times columns 2, 3
+            for i in range(4):
+                p[k, i, j] += dt * p[k, i, j + 2]
+        for i in range(4):
+            for j in range(4):
+                p[k, i, j] += q[i, j]
+
+
+@njit(cache=True)
+def _correct_positions(x: np.ndarray, p: np.ndarray, z: np.ndarray, var: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """The Kalman update of the states ``x`` ``(k, 4)`` and covariances ``p`` ``(k, 4, 4)``
+    (updated in place and returned) with the positions ``z`` ``(k, 2)`` of variances ``var``
+    ``(k,)`` [m^2]: ``H = [I 0]``, so ``S`` is the 2 x 2 corner of ``P`` plus ``R``, inverted in
+    closed form, and the gain is ``P H^T S^-1``."""
+    for k in range(x.shape[0]):
+        s00, s01 = p[k, 0, 0] + var[k], p[k, 0, 1]
+        s10, s11 = p[k, 1, 0], p[k, 1, 1] + var[k]
+        det = s00 * s11 - s01 * s10
+        i00, i01, i10, i11 = s11 / det, -s01 / det, -s10 / det, s00 / det
+        e0, e1 = z[k, 0] - x[k, 0], z[k, 1] - x[k, 1]
+        gain = np.empty((4, 2))
+        for i in range(4):
+            gain[i, 0] = p[k, i, 0] * i00 + p[k, i, 1] * i10
+            gain[i, 1] = p[k, i, 0] * i01 + p[k, i, 1] * i11
+        top = p[k, :2, :].copy()
+        for i in range(4):
+            x[k, i] += gain[i, 0] * e0 + gain[i, 1] * e1
+            for j in range(4):
+                p[k, i, j] -= gain[i, 0] * top[0, j] + gain[i, 1] * top[1, j]
+    return x, p
 
 
 class Tracker:
@@ -325,13 +464,15 @@ class Tracker:
         self._xp[rows], self._pp[rows] = self._correct(self._xp[rows], self._pp[rows],
                                                        c.centroid[cols], var, None)
         self._extents[rows] = np.column_stack([self._extents[rows, 1:], c.extent[cols]])
-        back = rows[~self._moving[rows] & (t - self._seen[rows] > 0.5 * o.confirm_time)]
-        self._since[back] = t  # re-acquired after a gap: its motion must show anew
-        self._anchor[back] = c.centroid[cols][np.isin(rows, back)]
+        gap = ~self._moving[rows] & (t - self._seen[rows] > 0.5 * o.confirm_time)
+        self._since[rows[gap]] = t  # re-acquired after a gap: its motion must show anew
+        self._anchor[rows[gap]] = c.centroid[cols[gap]]
         self._seen[rows] = t
         self._z[rows] = c.centroid[cols]
         self._seen[coasting] = t
-        new = np.setdiff1d(np.flatnonzero(~merged), cols)
+        free = ~merged
+        free[cols] = False
+        new = np.flatnonzero(free)
         track_of_cluster = np.full(len(c.extent), -1, dtype=np.int64)
         track_of_cluster[cols] = rows
         track_of_cluster[new] = len(self._id) + np.arange(len(new))
@@ -361,11 +502,9 @@ class Tracker:
     def _predict(self, dt: float) -> None:
         if dt == 0.0 or len(self._id) == 0:
             return
-        f = np.eye(4)
-        f[0, 2] = f[1, 3] = dt
         q = _q(dt, self.options.acceleration_std)
-        self._x, self._p = self._x @ f.T, f @ self._p @ f.T + q
-        self._xp, self._pp = self._xp @ f.T, f @ self._pp @ f.T + q
+        for x, p in ((self._x, self._p), (self._xp, self._pp)):
+            _predict_states(x, p, dt, q)
 
     def _merges(self, returns: np.ndarray, c: Clusters) -> tuple[np.ndarray, np.ndarray]:
         """Which clusters ``(K,)`` are merged (claimed by two tracks or more), and the cluster
@@ -376,13 +515,11 @@ class Tracker:
         claim = np.full(len(self._id), -1, dtype=np.int64)
         if len(self._id) == 0 or len(returns) == 0:
             return merged, claim
-        d = np.hypot(self._x[:, None, 0] - returns[None, :, 0],
-                     self._x[:, None, 1] - returns[None, :, 1])
-        nearest = np.argmin(d, axis=1)
-        d = d[np.arange(len(nearest)), nearest]
-        near = d - returns[nearest, 2] <= self._extents.max(axis=1) + self.options.cluster_gap
-        claim[near] = c.label[nearest[near]]
-        merged = np.bincount(claim[near], minlength=len(c.extent)) >= 2
+        claim = _claims(np.ascontiguousarray(self._x[:, 0]), np.ascontiguousarray(self._x[:, 1]),
+                        self._extents.max(axis=1) + self.options.cluster_gap,
+                        np.ascontiguousarray(returns[:, 0]), np.ascontiguousarray(returns[:, 1]),
+                        np.ascontiguousarray(returns[:, 2]), c.label)
+        merged = np.bincount(claim[claim >= 0], minlength=len(c.extent)) >= 2
         return merged, claim
 
     def _associate(self, centroid: np.ndarray, t: float, merged: np.ndarray,
@@ -406,6 +543,8 @@ class Tracker:
     def _reanchor(self, rows: np.ndarray, z: np.ndarray) -> None:
         """Move the tracks ``rows`` to the positions ``z`` ``(k, 2)`` (a measurement that
         changed kind, see the module docstring); the static ones start their velocity over."""
+        if len(rows) == 0:
+            return
         o = self.options
         self._anchor[rows] += z - self._z[rows]  # the change of kind is no travel
         self._z[rows] = z
@@ -425,7 +564,10 @@ class Tracker:
         positions-only filter."""
         innovation = z_vel - self._xp[rows, 2:]
         s = self._pp[rows, 2:, 2:] + np.eye(2) * self.options.velocity_std ** 2
-        d2 = np.einsum("ki,ki->k", innovation, np.linalg.solve(s, innovation[:, :, None])[..., 0])
+        det = s[:, 0, 0] * s[:, 1, 1] - s[:, 0, 1] * s[:, 1, 0]
+        e0, e1 = innovation[:, 0], innovation[:, 1]  # S^-1 in closed form
+        d2 = (e0 * (s[:, 1, 1] * e0 - s[:, 0, 1] * e1) + e1 * (s[:, 0, 0] * e1 - s[:, 1, 0] * e0)) \
+            / det
         return np.asarray(d2 <= self.options.velocity_gate)
 
     def _correct(self, x: np.ndarray, p: np.ndarray, z_pos: np.ndarray, var: np.ndarray,
@@ -436,21 +578,12 @@ class Tracker:
         if len(x) == 0:
             return x, p
         o = self.options
-        if z_vel is None:  # H = [I 0]: S is the 2 x 2 corner of P plus R, inverted in closed form
-            innovation = z_pos - x[:, :2]
-            s = p[:, :2, :2] + np.eye(2) * var[:, None, None]
-            det = s[:, 0, 0] * s[:, 1, 1] - s[:, 0, 1] * s[:, 1, 0]
-            inv = np.stack([s[:, 1, 1], -s[:, 0, 1], -s[:, 1, 0], s[:, 0, 0]], axis=1)
-            inv = (inv / det[:, None]).reshape(-1, 2, 2)
-            gain = p[:, :, :2] @ inv  # P H^T S^-1
-            return (x + np.einsum("kij,kj->ki", gain, innovation),
-                    p - gain @ p[:, :2, :])
-        z = np.column_stack([z_pos, z_vel])
-        r = np.zeros((len(x), 4, 4))
-        r[:, 0, 0] = r[:, 1, 1] = var
-        r[:, 2, 2] = r[:, 3, 3] = o.velocity_std ** 2
-        gain = np.linalg.solve(p + r, p).transpose(0, 2, 1)  # H = I: P S^-1 (both symmetric)
-        return x + np.einsum("kij,kj->ki", gain, z - x), p - gain @ p
+        if z_vel is None:
+            return _correct_positions(np.ascontiguousarray(x), np.ascontiguousarray(p),
+                                      np.ascontiguousarray(z_pos), np.ascontiguousarray(var))
+        return _correct_states(np.ascontiguousarray(x), np.ascontiguousarray(p),
+                               np.column_stack([z_pos, z_vel]), np.ascontiguousarray(var),
+                               o.velocity_std ** 2)
 
     def _birth(self, centroid: np.ndarray, velocity: np.ndarray | None, extent: np.ndarray,
                t: float) -> None:
@@ -481,24 +614,9 @@ class Tracker:
         """The hysteresis of the module docstring, for every track; only a track ``matched``
         in this report can turn moving (a coasting one moves by its own estimate alone)."""
         o = self.options
-        speed = np.hypot(self._x[:, 2], self._x[:, 3])
-        std = np.sqrt(np.maximum(0.5 * (self._p[:, 2, 2] + self._p[:, 3, 3]), 0.0))
-        wide = self._extents.max(axis=1) > o.max_mover_extent
-        fast = (speed > o.moving_speed) & (speed > 2.0 * std) & ~wide & matched
-        slow = (speed < o.static_speed) | wide
-        crossing = np.where(self._moving, ~slow, ~fast)  # still on the side of the class
-        self._since[crossing] = t
-        held = t - self._since
-        resting = ~self._moving & ~fast
-        self._anchor[resting] = self._z[resting]
-        travelled = np.einsum("ki,ki->k", self._z - self._anchor, self._x[:, 2:]) \
-            / np.maximum(speed, 1e-9)  # measured, along the estimated velocity
-        was = self._moving
-        self._moving = np.where(was, ~(slow & (held >= o.release_time)),
-                                fast & (held >= o.confirm_time) & (travelled >= o.moving_distance))
-        self._moving &= ~wide
-        stopped = was & ~self._moving
-        self._anchor[stopped] = self._z[stopped]
+        _classify_tracks(self._x, self._p, self._extents.max(axis=1), self._moving, self._since,
+                         self._anchor, self._z, matched, t, o.moving_speed, o.static_speed,
+                         o.confirm_time, o.release_time, o.moving_distance, o.max_mover_extent)
 
     def _drop(self, keep: np.ndarray) -> None:
         self._id, self._x, self._p = self._id[keep], self._x[keep], self._p[keep]
