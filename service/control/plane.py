@@ -36,6 +36,7 @@ from service.core.nav.planning import PlanPool
 
 from .errors import NavigationRejected, NoOdometry, RobotNotFound
 from .fleet import FleetTraffic
+from .heap import freeze_heap
 from .loop import ControlLoop
 from .registry import RegistryLimits, RobotRecord, RobotRegistry
 from .session import CANCELLED, REPLACED, CommandChannel, NavigationSession, SessionTiming
@@ -51,13 +52,17 @@ class ControlOptions:
     replaced (one key per robot), ``None`` (default) to not;
     fleet_awareness: the other robots on a robot's map are moving obstacles for it and the
     traffic rule makes robots yield (:mod:`service.control.fleet`); plan_workers: threads
-    making the robots' re-plans beside the control loop (:mod:`service.core.nav.planning`)."""
+    making the robots' re-plans beside the control loop (:mod:`service.core.nav.planning`);
+    freeze_heap: when the control loop starts, move the objects alive then out of the garbage
+    collector's reach, once per process, so that a full collection does not stop every robot's
+    control for a period (:mod:`service.control.heap`)."""
 
     control_rate: float = 10.0
     odom_timeout: float = 0.5
     ros2_namespace: str | None = None
     fleet_awareness: bool = True
     plan_workers: int = 2
+    freeze_heap: bool = True
 
     def __post_init__(self) -> None:
         if not 0.5 <= self.control_rate <= 100:
@@ -141,6 +146,8 @@ class ControlPlane:
         self._declared.append(
             self.session.liveliness().declare_token(self.keys.service_alive(self.service_id)))
         if self.drive_loop:
+            if self.options.freeze_heap:
+                log.info("%d objects frozen out of the garbage collector's reach", freeze_heap())
             self.loop.start()
         log.info("control plane %s open (zenoh %s)", self.service_id, self.session.zid())
 
