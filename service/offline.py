@@ -285,7 +285,7 @@ def run_simulation(grid: GridMap, start: tuple[float, float, float], goal: tuple
     return Outcome(
         success=final_state == "succeeded", state=final_state, reason=reason, message=message,
         travel_time=s.stamp, travelled_length=sim.odometer, min_clearance=float(min_clearance),
-        replans=nav.replans, recoveries=nav.recoveries,
+        replans=nav.counts.replans, recoveries=nav.counts.recoveries,
         collisions=int(sim.collision is not None and not start_overlap),
         collision=None if start_overlap else sim.collision,
         trajectory=np.array(rows, dtype=float).reshape(-1, 6),

@@ -217,7 +217,7 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
                     result.travel_time = now
         now += dt
     for rid, nav in navs.items():
-        results[rid].replans = nav.replans
+        results[rid].replans = nav.counts.replans
         if results[rid].state is RunState.FOLLOWING:
             results[rid].state, results[rid].reason = RunState.FAILED, "MAX_TIME"
             results[rid].travel_time = now

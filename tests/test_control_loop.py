@@ -251,7 +251,7 @@ def test_a_slow_replan_stalls_neither_its_robot_nor_the_others(bench: Bench,
     for _ in range(5):
         bench.period()
     r0 = bench.plane.session_of("r0")
-    assert r0 is not None and r0.navigator.replans == 0
+    assert r0 is not None and r0.navigator.counts.replans == 0
     x = bench.poses["r0"][0]
     bench.seen["r0"] = [SensedObstacle(x=x + 2.0, y=1.0, radius=0.3)]  # on r0's path
     bench.period()  # the step sees it on the path and asks for a re-plan
@@ -260,11 +260,11 @@ def test_a_slow_replan_stalls_neither_its_robot_nor_the_others(bench: Bench,
     for k in range(1, 11):  # the re-plan takes 10 periods: commands flow for every robot
         bench.period()
         assert bench.seqs() == {rid: n + k for rid, n in before.items()}
-        assert r0.navigator.replanning and r0.navigator.replans == 0
+        assert r0.navigator.replanning and r0.navigator.counts.replans == 0
     assert r0.channel.last is not None and r0.channel.last.linear.x > 0.0  # the old plan
     assert pool.run_all() >= 1
     bench.period()  # accepted at the next step
-    assert not r0.navigator.replanning and r0.navigator.replans == 1
+    assert not r0.navigator.replanning and r0.navigator.counts.replans == 1
     assert "replan" in [e.kind for e in r0.events]
     assert all(not s.final and s.missed == 0 for s in bench.plane.sessions())
 

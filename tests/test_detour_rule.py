@@ -44,7 +44,7 @@ def on_the_detour(options: NavigatorOptions) -> tuple[FusionNavigator, RobotStat
     nav.step(here, [], 0.0)
     assert nav.plan.smoothed_stats.length == pytest.approx(SHORT - 1.0)
     nav.step(here, [Obstacle(6.5, 5.5, 0.1)], 1.0)  # the block, seen ahead
-    assert nav.replans == 1 and nav.plan.smoothed_stats.length > LONG - 1.0
+    assert nav.counts.replans == 1 and nav.plan.smoothed_stats.length > LONG - 1.0
     nav.memory.clear()
     return nav, here
 
@@ -55,19 +55,19 @@ OFF_THE_PATH = [Obstacle(1.5, 1.5, 0.1), Obstacle(1.5, 2.5, 0.1)]  # new returns
 def test_a_new_return_on_a_detour_switches_to_the_clearly_shorter_way() -> None:
     nav, here = on_the_detour(NavigatorOptions())
     nav.step(here, OFF_THE_PATH, 2.5)
-    assert nav.replans == 2
+    assert nav.counts.replans == 2
     assert nav.plan.smoothed_stats.length == pytest.approx(SHORT - 1.0)
 
 
 def test_without_the_rule_the_robot_stays_on_the_detour() -> None:
     nav, here = on_the_detour(NavigatorOptions(detour_switch_margin=None))
     nav.step(here, OFF_THE_PATH, 2.5)
-    assert nav.replans == 1 and nav.plan.smoothed_stats.length > LONG - 1.0
+    assert nav.counts.replans == 1 and nav.plan.smoothed_stats.length > LONG - 1.0
 
 
 def test_the_rule_waits_for_the_replan_interval() -> None:
     nav, here = on_the_detour(NavigatorOptions())
     nav.step(here, OFF_THE_PATH, 1.5)  # half a second after the last re-plan: not yet
-    assert nav.replans == 1
+    assert nav.counts.replans == 1
     nav.step(here, [], 2.5)  # the returns seen then count once the interval has passed
-    assert nav.replans == 2 and nav.plan.smoothed_stats.length == pytest.approx(SHORT - 1.0)
+    assert nav.counts.replans == 2 and nav.plan.smoothed_stats.length == pytest.approx(SHORT - 1.0)

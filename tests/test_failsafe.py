@@ -79,7 +79,7 @@ def test_stale_reports_brake_and_hold_the_robot_and_fresh_ones_resume_it() -> No
     for _ in range(10):
         out = d.step(d.t)
     assert out.status.state == "following" and d.state.v > 0.3
-    assert d.nav.recoveries == 0  # the hold did not count as being stuck
+    assert d.nav.counts.recoveries == 0  # the hold did not count as being stuck
 
 
 def test_a_stream_that_stays_away_fails_with_sensor_lost_after_the_robot_stopped() -> None:
@@ -149,7 +149,7 @@ def test_the_collision_guard_replaces_commands_counts_them_and_reports_rate_limi
     assert out.status.state == "following"
     guard = out.status.interventions.guard
     events = kinds(d.steps).count("guard")
-    assert d.nav.guard_interventions == guard
+    assert d.nav.counts.guard_interventions == guard
     assert guard > events >= 2  # every replaced command counted, at most one event a second
     assert events <= math.ceil(2.5 / NavigatorOptions().event_interval)
     gap = math.hypot(d.state.x - ahead.x, d.state.y - ahead.y) - ahead.radius

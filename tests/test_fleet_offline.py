@@ -16,7 +16,7 @@ from service.core.nav.navigator import FusionNavigator
 from service.core.options import PlannerOptions
 from service.core.timed_traffic import TimedTrafficOptions
 from service.offline import RunOptions
-from service.offline_fleet import FleetRobot, run_fleet
+from service.offline_fleet import FleetOutcome, FleetRobot, run_fleet
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -105,9 +105,9 @@ def test_agents_are_avoided_but_not_remembered() -> None:
 
 def test_replan_around_adds_the_robots_and_reports_the_deadlock() -> None:
     nav, state = open_navigator()
-    before = nav.replans
+    before = nav.counts.replans
     nav.replan_around(state, 0.1, "deadlock with r2", [Obstacle(6.0, 10.0, 0.25)])
-    assert nav.replans == before + 1
+    assert nav.counts.replans == before + 1
     assert EventKind.DEADLOCK in [e.kind for e in nav.status.events]
     assert nav.waypoints is not None
     d = np.hypot(nav.waypoints[:, 0] - 6.0, nav.waypoints[:, 1] - 10.0)
@@ -120,7 +120,7 @@ def test_deadlock_replans_are_counted_apart_and_bounded() -> None:
     for k in range(limit):
         nav.replan_around(state, 0.1 + k, "deadlock with r2", [Obstacle(6.0, 10.0, 0.25)])
     assert nav.status.state is not NavState.FAILED  # the recoveries' re-plans are untouched
-    assert nav.deadlocks == limit
+    assert nav.counts.deadlocks == limit
     nav.replan_around(state, 99.0, "deadlock with r2", [Obstacle(6.0, 10.0, 0.25)])
     assert nav.status.state is NavState.FAILED and nav.status.reason is NavReason.DEADLOCK
 
@@ -141,17 +141,21 @@ def inside_aisle(out, rid: str, t: int) -> bool:
     return 5.0 + 0.2 <= x <= 11.0 - 0.2 and 3.0 <= y <= 5.0
 
 
+def aisle_both_ways(out: FleetOutcome, robots: list[FleetRobot]) -> list[int]:
+    """The control periods in which robots of both directions were inside the aisle."""
+    eastward = {r.robot_id for r in robots if r.goal is not None and r.goal[0] > r.start[0]}
+    periods = min(len(t) for t in out.trajectories.values())
+    return [t for t in range(periods)
+            if {rid in eastward for rid in out.trajectories if inside_aisle(out, rid, t)}
+            == {True, False}]
+
+
 @pytest.mark.timeout(900)
 def test_a_one_lane_aisle_is_used_by_one_direction_at_a_time() -> None:
     grid, robots = one_lane_aisle(per_side=1)  # 1 m x 6 m aisle, x in [5, 11], head-on
     out = run_fleet(grid, robots, options=OPTIONS, timed=TIMED, max_time=240.0)
     arrived_without_contact(out, 2)
-    eastward = {r.robot_id for r in robots if r.goal is not None and r.goal[0] > r.start[0]}
-    periods = min(len(t) for t in out.trajectories.values())
-    both = [t for t in range(periods)
-            if {rid in eastward for rid in out.trajectories if inside_aisle(out, rid, t)}
-            == {True, False}]
-    assert both == []  # never one robot of each direction in the aisle at once
+    assert aisle_both_ways(out, robots) == []  # never one robot of each direction in it at once
     assert sum(out.robots[r].yield_time for r in out.robots) > 0.0  # someone waited
 
 
@@ -161,7 +165,6 @@ def test_three_robots_from_each_end_wait_outside_the_aisle_without_deadlock() ->
     out = run_fleet(grid, robots, options=OPTIONS, timed=TIMED, max_time=300.0)
     arrived_without_contact(out, len(robots))
     assert out.deadlocks == 0
-    eastward = {r.robot_id for r in robots if r.goal is not None and r.goal[0] > r.start[0]}
     second = 10  # control periods of 0.1 s simulated time
     for rid, track in out.trajectories.items():
         goal = next(r.goal for r in robots if r.robot_id == rid)
@@ -170,9 +173,7 @@ def test_three_robots_from_each_end_wait_outside_the_aisle_without_deadlock() ->
             away = math.hypot(track[t, 1] - goal[0], track[t, 2] - goal[1]) > 0.5
             if moved < 0.02 and away:  # standing for a second short of its goal
                 assert not inside_aisle(out, rid, t), (rid, track[t])
-    periods = min(len(t) for t in out.trajectories.values())
-    assert all({rid in eastward for rid in out.trajectories if inside_aisle(out, rid, t)}
-               != {True, False} for t in range(periods))
+    assert aisle_both_ways(out, robots) == []
 
 
 @pytest.mark.timeout(900)

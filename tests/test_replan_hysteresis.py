@@ -47,7 +47,7 @@ def test_the_finer_replan_grid_keeps_the_gap_beside_a_remembered_obstacle_open(
     half = np.linspace(math.pi / 2, 3 * math.pi / 2, 9)
     nav.step(here, [Obstacle(10.5 + 0.35 * math.cos(a), 5.0 + 0.35 * math.sin(a), 0.05)
                     for a in half], 1.0)
-    assert nav.replans == 1
+    assert nav.counts.replans == 1
     length = nav.plan.smoothed_stats.length
     if cell is None:
         assert length > 16.0  # round the wall's end
@@ -78,13 +78,13 @@ def test_without_the_hold_the_robot_switches_between_two_ways() -> None:
     nav, lengths = lengths_seen(0.0)
     assert lengths[::2] == pytest.approx([LONG] * 6, abs=0.1)
     assert lengths[1::2] == pytest.approx([SHORT] * 6, abs=0.1)
-    assert nav.replans == 12
+    assert nav.counts.replans == 12
 
 
 def test_a_return_seen_through_is_held_and_the_robot_stays_on_its_way() -> None:
     nav, lengths = lengths_seen(NavigatorOptions().replan_hold)
     assert lengths == pytest.approx([LONG] * 12, abs=0.1)
-    assert nav.replans == 1 and len(nav.memory) == 0 and len(nav.memory.held) == 1
+    assert nav.counts.replans == 1 and len(nav.memory) == 0 and len(nav.memory.held) == 1
 
 
 def test_the_hold_ends() -> None:
@@ -92,7 +92,8 @@ def test_the_hold_ends() -> None:
     nav, _ = lengths_seen(hold, steps=1)  # forgotten at 2.1 s, held until 7.1 s
     here = RobotState(2.5, 5.5, 0.0)
     nav.step(here, [Obstacle(1.5, 1.5, 0.1)], 4.0)  # a new return: still held
-    assert nav.replans == 1
+    assert nav.counts.replans == 1
     nav.step(here, [Obstacle(1.5, 2.5, 0.1)], 7.5)  # another: the hold is over
-    assert nav.replans == 2 and nav.plan.smoothed_stats.length == pytest.approx(SHORT, abs=0.1)
+    assert nav.counts.replans == 2
+    assert nav.plan.smoothed_stats.length == pytest.approx(SHORT, abs=0.1)
     assert not nav.memory.held

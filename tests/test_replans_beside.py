@@ -63,7 +63,7 @@ def test_the_navigator_asks_for_a_plan_and_accepts_it_at_a_later_step() -> None:
     state = RobotState(*START, 0.0, 0.0, 0.0)
     first = nav.step(state, [], 0.0)
     assert first.status.state == "following" and not pool.jobs  # the first plan: at once
-    assert nav.replan(state, 0.1, ahead=True) and nav.replanning and nav.replans == 0
+    assert nav.replan(state, 0.1, ahead=True) and nav.replanning and nav.counts.replans == 0
     assert nav.replan(state, 0.2, ahead=True)  # one under way serves the next request
     assert len(pool.jobs) == 1
     out = nav.step(state, [], 0.3)
@@ -71,7 +71,7 @@ def test_the_navigator_asks_for_a_plan_and_accepts_it_at_a_later_step() -> None:
     fn, future = pool.jobs.pop()
     future.set_result(fn())
     out = nav.step(state, [], 0.4)
-    assert not nav.replanning and nav.replans == 1
+    assert not nav.replanning and nav.counts.replans == 1
     assert [e.kind for e in out.status.events].count("replan") == 1
 
 

@@ -400,7 +400,8 @@ class NavigationSession:
             elapsed=(self._last.stamp - self.started) if self._last is not None else 0.0,
             travelled=self.travelled,
             min_clearance=self.min_clearance if math.isfinite(self.min_clearance) else None,
-            replans=nav.replans, recoveries=nav.recoveries, missed_periods=self.missed,
+            replans=nav.counts.replans, recoveries=nav.counts.recoveries,
+            missed_periods=self.missed,
             events=events)
 
     def _finish_as_navigator(self) -> None:

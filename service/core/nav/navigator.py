@@ -173,23 +173,6 @@ class FusionNavigator:
         return self._course.route
 
     @property
-    def replans(self) -> int:
-        return self.counts.replans
-
-    @property
-    def deadlocks(self) -> int:
-        """Re-plans around other robots (the traffic rule's deadlocks)."""
-        return self.counts.deadlocks
-
-    @property
-    def recoveries(self) -> int:
-        return self.counts.recoveries
-
-    @property
-    def guard_interventions(self) -> int:
-        return self.counts.guard_interventions
-
-    @property
     def rotations(self) -> int:
         return self.shim.takeovers
 
@@ -208,8 +191,8 @@ class FusionNavigator:
             state = _REPORTED[mode]
             keep = state in (NavState.FAILED, NavState.RECOVERING)
             reason, message = (self._phase.reason, self._phase.message) if keep else (None, None)
-        counts = Interventions(self.guard_interventions, self.rotations, self.recoveries,
-                               self.sensor.stale_seconds)
+        counts = Interventions(self.counts.guard_interventions, self.rotations,
+                               self.counts.recoveries, self.sensor.stale_seconds)
         warning = NO_SENSOR_WARNING if self._hold.freshness is Freshness.NONE else None
         course = self._course
         return NavStatus(state, reason, course.index, course.remaining, list(self._phase.events),
@@ -400,7 +383,7 @@ class FusionNavigator:
         else:
             self.controller.set_grid(control_grid)
         self._adopt(result, waypoints, state, now)
-        self._event(now, EventKind.REPLAN, f"re-plan {self.replans} with {cells} "
+        self._event(now, EventKind.REPLAN, f"re-plan {self.counts.replans} with {cells} "
                     f"remembered obstacle cells: {len(waypoints)} waypoints")
 
     def _collect_verdict(self, now: float) -> None:
@@ -416,7 +399,8 @@ class FusionNavigator:
                            f"{len(self.memory)} sensed obstacle cells: {exc.message}", exc.field)
                 return
             self._fail(now, NavReason.TOO_MANY_RECOVERIES,
-                       f"blocked again ({verdict.message}) after {self.recoveries} recoveries")
+                       f"blocked again ({verdict.message}) after "
+                       f"{self.counts.recoveries} recoveries")
 
     def clear_memory(self, now: float) -> None:
         n = self.memory.clear()
@@ -435,9 +419,9 @@ class FusionNavigator:
         navigation with ``DEADLOCK``."""
         if self.done or self._phase.mode is Mode.PLANNING:
             return
-        if self.deadlocks >= self.options.max_replans:
+        if self.counts.deadlocks >= self.options.max_replans:
             self._fail(now, NavReason.DEADLOCK, f"{message}: still deadlocked after "
-                                                f"{self.deadlocks} re-plans around the others")
+                       f"{self.counts.deadlocks} re-plans around the others")
             return
         self.counts.deadlocks += 1
         self._event(now, EventKind.DEADLOCK, message, NavReason.DEADLOCK)
@@ -514,7 +498,7 @@ class FusionNavigator:
         if self._new_returns(now):
             if self._path_blocked(state):
                 self.replan(state, now, ahead=True)
-            elif self.replans > 0:  # on a detour: take a clearly shorter way from here
+            elif self.counts.replans > 0:  # on a detour: take a clearly shorter way from here
                 self.replan(state, now, ahead=True, shortcut_only=True)
         command = self.controller.compute_command(state, sensed)
         self._track_key_points(now)
@@ -563,7 +547,7 @@ class FusionNavigator:
     def _start_recovery(self, state: RobotState, sensed: list[Obstacle], now: float,
                         reason: NavReason, message: str) -> Twist:
         self._event(now, EventKind.BLOCKED, message, reason)
-        if self.recoveries >= self.options.max_recoveries:
+        if self.counts.recoveries >= self.options.max_recoveries:
             self._give_up(state, now, message)
             return brake(state, self.dwa_options)
         self.counts.recoveries += 1
@@ -572,7 +556,7 @@ class FusionNavigator:
         self._phase.reason, self._phase.message = reason, message
         self._rec.recovery = Recovery(sequence(self._rec.attempt))
         self._event(now, EventKind.RECOVERY,
-                    f"recovery {self.recoveries}: {self._rec.recovery.names}", reason)
+                    f"recovery {self.counts.recoveries}: {self._rec.recovery.names}", reason)
         self._phase.mode = Mode.RECOVERING
         return self._recover(state, sensed, now)
 
