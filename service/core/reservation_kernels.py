@@ -20,12 +20,13 @@ HEAD_ON = -0.95  # cosine between two directions below which they meet head-on (
 @njit(cache=True)
 def conflicts(points: np.ndarray, tangent: np.ndarray, narrow: np.ndarray, owner: np.ndarray,
               radius: np.ndarray, parked: np.ndarray, margin: float, crossing: np.ndarray
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per sample ``u`` (CSR: ``start[u]:start[u + 1]``) the samples ``other`` of the other
     robots it conflicts with: closer than ``r_a + r_b + margin``, plus the larger of the two
     samples' ``crossing`` margins [m] where the two cross; not both parked; ``close``: without
-    the crossing margin; ``passable``: head-on where neither is narrow. Each pair is found
-    once, from a grid of cells as wide as the largest such gap."""
+    the crossing margin; ``passable``: head-on where neither is narrow; ``crosses``: the two
+    cross (neither the same way nor head-on). Each pair is found once, from a grid of cells
+    as wide as the largest such gap."""
     n = points.shape[0]
     reach = 2.0 * radius.max() + margin + crossing.max()
     x0, y0 = points[:, 0].min(), points[:, 1].min()
@@ -47,7 +48,7 @@ def conflicts(points: np.ndarray, tangent: np.ndarray, narrow: np.ndarray, owner
             size += m * (m - 1) // 2 if d == c else m * (first[d + 1] - first[d])
     pu = np.empty(size, dtype=np.int32)
     pv = np.empty(size, dtype=np.int32)
-    flags = np.empty(size, dtype=np.int8)  # 1: close, 2: passable
+    flags = np.empty(size, dtype=np.int8)  # 1: close, 2: passable, 4: crosses
     found = 0
     far = (reach + 1e-9) ** 2  # no pair beyond (squared)
     for c in range(nx * ny):
@@ -62,12 +63,12 @@ def conflicts(points: np.ndarray, tangent: np.ndarray, narrow: np.ndarray, owner
                     gap = math.sqrt(d2)
                     cos = tx[p] * tx[q] + ty[p] * ty[q]
                     near = rad[p] + rad[q] + margin
-                    if gap >= near + (max(cross[p], cross[q]) if HEAD_ON < cos < SAME_WAY
-                                      else 0.0):
+                    crosses = HEAD_ON < cos < SAME_WAY
+                    if gap >= near + (max(cross[p], cross[q]) if crosses else 0.0):
                         continue
                     pu[found], pv[found] = p, q
                     flags[found] = (gap < near) + 2 * (cos < HEAD_ON and not thin[p]
-                                                       and not thin[q])
+                                                       and not thin[q]) + 4 * crosses
                     found += 1
     count = np.zeros(n, dtype=np.int64)
     for f in range(found):
@@ -80,12 +81,107 @@ def conflicts(points: np.ndarray, tangent: np.ndarray, narrow: np.ndarray, owner
     other = np.empty(2 * found, dtype=np.int64)
     close = np.empty(2 * found, dtype=np.bool_)
     passable = np.empty(2 * found, dtype=np.bool_)
+    crossed = np.empty(2 * found, dtype=np.bool_)
     for p in range(found):
         for u, v in ((pu[p], pv[p]), (pv[p], pu[p])):
             k = fill[u]
             other[k], close[k], passable[k] = v, (flags[p] & 1) != 0, (flags[p] & 2) != 0
+            crossed[k] = (flags[p] & 4) != 0
             fill[u] += 1
-    return start, other, close, passable
+    return start, other, close, passable, crossed
+
+
+@njit(cache=True)
+def _root(parent: np.ndarray, u: int) -> int:
+    """Union-find: the root of ``u``'s set (halving the path on the way)."""
+    while parent[u] != u:
+        parent[u] = parent[parent[u]]
+        u = parent[u]
+    return u
+
+
+@njit(cache=True)
+def boxes(offset: np.ndarray, confined: np.ndarray, start: np.ndarray, other: np.ndarray,
+          crossed: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Crossing boxes (:mod:`service.core.reservations`): the samples where two routes cross
+    (``crossed`` conflicts of :func:`conflicts`) with both samples ``confined`` are the
+    seeds; seeds joined by such a conflict, or next to each other along a route, make one
+    box. A route's stretch in a box runs from its first seed there to its last; two routes
+    that cross in a box (a seed conflict between them) are partners there, and every sample
+    of one's stretch conflicts with every sample of the other's: the box is one place for
+    them. Returns those pairs ``(u, v)`` (each once) and, per route, whether it stands in a
+    box with a partner now (its first sample is in its stretch)."""
+    n = offset[-1]
+    routes = offset.size - 1
+    parent = np.arange(n)
+    seed = np.zeros(n, dtype=np.bool_)
+    links = 0
+    for u in range(n):
+        if not confined[u]:
+            continue
+        for e in range(start[u], start[u + 1]):
+            v = other[e]
+            if crossed[e] and confined[v]:
+                seed[u] = True
+                links += 1
+                a, b = _root(parent, u), _root(parent, v)
+                if a != b:
+                    parent[max(a, b)] = min(a, b)
+    inside = np.zeros(routes, dtype=np.bool_)
+    if links == 0:
+        return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64), inside
+    owner = np.empty(n, dtype=np.int64)
+    for r in range(routes):
+        owner[offset[r]:offset[r + 1]] = r
+        for g in range(offset[r], offset[r + 1] - 1):
+            if seed[g] and seed[g + 1]:
+                a, b = _root(parent, g), _root(parent, g + 1)
+                if a != b:
+                    parent[max(a, b)] = min(a, b)
+    box = np.full(n, -1, dtype=np.int64)  # compact box ids
+    count = 0
+    for u in range(n):
+        if seed[u]:
+            root = _root(parent, u)
+            if box[root] < 0:
+                box[root] = count
+                count += 1
+            box[u] = box[root]
+    lo = np.full((routes, count), -1, dtype=np.int64)  # each route's stretch per box
+    hi = np.full((routes, count), -1, dtype=np.int64)
+    for u in range(n):
+        if seed[u]:
+            r, c = owner[u], box[u]
+            if lo[r, c] < 0:
+                lo[r, c] = u
+            hi[r, c] = u
+    keys = np.empty(links, dtype=np.int64)  # (box, lower route, higher route), encoded
+    k = 0
+    for u in range(n):
+        if not seed[u]:
+            continue
+        for e in range(start[u], start[u + 1]):
+            v = other[e]
+            if crossed[e] and confined[v] and owner[u] < owner[v]:
+                keys[k] = (box[u] * routes + owner[u]) * routes + owner[v]
+                k += 1
+    pairs = np.unique(keys[:k])
+    size = 0
+    for key in pairs:
+        c, a, b = key // (routes * routes), key // routes % routes, key % routes
+        size += (hi[a, c] - lo[a, c] + 1) * (hi[b, c] - lo[b, c] + 1)
+        for r in (a, b):
+            inside[r] |= lo[r, c] == offset[r]
+    eu = np.empty(size, dtype=np.int64)
+    ev = np.empty(size, dtype=np.int64)
+    k = 0
+    for key in pairs:
+        c, a, b = key // (routes * routes), key // routes % routes, key % routes
+        for u in range(lo[a, c], hi[a, c] + 1):
+            for v in range(lo[b, c], hi[b, c] + 1):
+                eu[k], ev[k] = u, v
+                k += 1
+    return eu, ev, inside
 
 
 @njit(cache=True)

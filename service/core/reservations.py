@@ -127,7 +127,9 @@ class ReservationOptions:
     that would exceed it is not made: the cost of one plan stays linear in the robots);
     confined_margin: more gap still [m] where two routes cross and one of them is confined
     (``Route.confined``): a robot waiting at a crossing of corridors leaves the robots
-    passing it room to get by in the DWA, which has no room to swerve there."""
+    passing it room to get by in the DWA, which has no room to swerve there; crossing_boxes:
+    where two routes cross and both are confined there, each one's stretch through the
+    crossing is one place for the other (module docstring: crossing boxes)."""
 
     margin: float = 0.15
     time_margin: float = 0.3
@@ -136,6 +138,7 @@ class ReservationOptions:
     crossing_margin: float = 0.3
     replan_budget: float = 2.0
     confined_margin: float = 0.0
+    crossing_boxes: bool = True
 
 
 def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptions()
@@ -152,19 +155,25 @@ def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptio
     narrow = np.concatenate([r.narrow for r in routes]).astype(bool)
     no_wait = np.concatenate([np.zeros(len(r.points), dtype=bool) if r.no_wait is None
                               else r.no_wait for r in routes]).astype(bool)
-    crossing = options.crossing_margin + options.confined_margin * np.concatenate(
-        [np.zeros(len(r.points)) if r.confined is None else r.confined for r in routes])
+    confined = np.concatenate([np.zeros(len(r.points), dtype=bool) if r.confined is None
+                               else r.confined for r in routes]).astype(bool)
+    crossing = options.crossing_margin + options.confined_margin * confined
     radius, speed, delay, brake = (np.array([getattr(r, f) for r in routes], dtype=float)
                                    for f in ("radius", "speed", "delay", "brake"))
     ends = np.array([r.ends for r in routes])
     parked = np.array([r.parked for r in routes])
     rank = np.empty(len(routes), dtype=np.int64)  # ties between windows go by robot id
     rank[sorted(range(len(routes)), key=lambda r: routes[r].robot_id)] = np.arange(len(routes))
-    start, other, close, passable = kernels.conflicts(
+    start, other, close, passable, crossed = kernels.conflicts(
         np.vstack([r.points for r in routes]).astype(float),
         np.vstack([r.tangent for r in routes]).astype(float), narrow, owner, radius, parked,
         options.margin, crossing.astype(float))
     order = np.flatnonzero(~parked)
+    if options.crossing_boxes and confined.any():
+        eu, ev, inside = kernels.boxes(offset, confined, start, other, crossed)
+        if eu.size:
+            start, other, close, passable = _with_pairs(start, other, close, passable, eu, ev)
+            order = np.concatenate([order[inside[order]], order[~inside[order]]])
     order, arrive, leave, result, release = kernels.plan(
         order, offset, np.concatenate([r.s for r in routes]).astype(float), narrow, no_wait,
         owner, speed, delay, brake, ends, parked, rank, start, other, close, passable,
@@ -178,3 +187,17 @@ def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptio
             None if wait < 0 else wait, None if blocker < 0 else routes[blocker].robot_id,
             bool(passage), bool(feasible), bool(promoted), float(release[i]))
     return out
+
+
+def _with_pairs(start: np.ndarray, other: np.ndarray, close: np.ndarray, passable: np.ndarray,
+                eu: np.ndarray, ev: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The conflicts (CSR, as :func:`~service.core.reservation_kernels.conflicts` gives them)
+    with the pairs ``(eu[k], ev[k])`` added both ways (neither close nor passable)."""
+    n = start.size - 1
+    rows = np.concatenate([np.repeat(np.arange(n), np.diff(start)), eu, ev])
+    by_row = np.argsort(rows, kind="stable")
+    added = np.zeros(2 * eu.size, dtype=bool)
+    return (np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))]).astype(np.int64),
+            np.concatenate([other, ev, eu])[by_row], np.concatenate([close, added])[by_row],
+            np.concatenate([passable, added])[by_row])

@@ -134,6 +134,7 @@ class TimedTrafficOptions(Checked):
     leaving: float = 0.0
     confined: float = 1.5
     confined_margin: float = 0.0
+    crossing_boxes: bool = True
 
     @property
     def stretch(self) -> TrafficOptions:
@@ -145,7 +146,8 @@ class TimedTrafficOptions(Checked):
     def reservations(self) -> ReservationOptions:
         return ReservationOptions(self.margin, self.time_margin, self.time_growth,
                                   self.wait_min, self.crossing_margin,
-                                  confined_margin=self.confined_margin)
+                                  confined_margin=self.confined_margin,
+                                  crossing_boxes=self.crossing_boxes)
 
 
 @dataclass
@@ -270,7 +272,7 @@ class TimedTrafficScheduler:
             for n, w in zip(narrow, wide, strict=True):
                 n[n] = ~w
         confined = [np.zeros(len(st.s), dtype=bool) for st in parts]
-        if o.confined > 0.0 and o.confined_margin > 0.0:
+        if o.confined > 0.0 and (o.confined_margin > 0.0 or o.crossing_boxes):
             confined = np.split(self.clearance(np.vstack([st.points for st in parts]))
                                 < o.confined, np.cumsum([len(st.s) for st in parts])[:-1])
         return {a.robot_id: self._route(a, st, n, c)
