@@ -190,9 +190,28 @@ def test_a_robot_standing_in_the_aisle_steps_aside_and_comes_back() -> None:
     assert math.hypot(x - 7.0, y - 4.0) < 0.5  # and came back
 
 
+def in_crossing(out: FleetOutcome, rid: str) -> np.ndarray:
+    """Per control period, whether robot ``rid``'s centre is inside the intersection's 2 m x
+    2 m crossing (x and y in [9, 11])."""
+    xy = out.trajectories[rid][:, 1:]
+    return np.all((xy >= 9.0) & (xy <= 11.0), axis=1)
+
+
 @pytest.mark.timeout(900)
-def test_timed_reservations_cross_an_intersection_without_contact_or_deadlock() -> None:
-    grid, robots = intersection(per_stream=1)
-    out = run_fleet(grid, robots, options=OPTIONS, timed=TIMED, max_time=240.0)
+def test_timed_reservations_cross_an_intersection_one_direction_pair_at_a_time() -> None:
+    """Four streams of three through a crossing of 2 m corridors: the crossing is one place
+    for routes that cross in it (a crossing box), so the robots of the east-west corridor
+    and those of the north-south one are never inside it at once (head-on pairs share it);
+    all arrive, without a deadlock."""
+    grid, robots = intersection(per_stream=3)
+    out = run_fleet(grid, robots, options=OPTIONS, timed=TIMED, max_time=300.0)
     arrived_without_contact(out, len(robots))
     assert out.deadlocks == 0
+    periods = min(len(t) for t in out.trajectories.values())
+    across = {r.robot_id: r.goal is not None and abs(r.goal[0] - r.start[0]) > 1.0
+              for r in robots}  # east or west
+    inside = {rid: in_crossing(out, rid)[:periods] for rid in across}
+    east_west = np.any([inside[rid] for rid in across if across[rid]], axis=0)
+    north_south = np.any([inside[rid] for rid in across if not across[rid]], axis=0)
+    assert not np.any(east_west & north_south)
+    assert east_west.any() and north_south.any()

@@ -203,3 +203,64 @@ def test_must_hold_with_a_release_brakes_while_ahead_of_it() -> None:
     assert must_hold(0.5, 1.0, 0.1, 3.0, release=10.0)  # at 0.5 m/s there in 6 s: too early
     assert not must_hold(0.2, 1.0, 0.1, 3.0, release=10.0)  # there in 15 s: drive on
     assert not must_hold(0.5, 1.0, 0.1, 3.0)  # no release: only its braking distance counts
+
+
+# ---------------------------------------------------------------- crossing boxes
+def confined(route: Route) -> Route:
+    """``route`` with every sample confined (walls near: a crossing of corridors)."""
+    return Route(route.robot_id, route.points, route.s, route.tangent, route.narrow,
+                 route.radius, route.speed, confined=np.ones(len(route.s), dtype=bool))
+
+
+def in_box(a: Route, b: Route) -> np.ndarray:
+    """``a``'s samples that cross ``b``'s route closer than two footprints, the margins and
+    the crossing margin: its stretch through the crossing."""
+    gap = np.hypot(*(a.points[:, None, :] - b.points[None, :, :]).transpose(2, 0, 1))
+    near = (gap < 2 * RADIUS + OPTIONS.margin + OPTIONS.crossing_margin).any(axis=1)
+    first, last = np.flatnonzero(near)[[0, -1]]
+    box = np.zeros(len(a.s), dtype=bool)
+    box[first:last + 1] = True
+    return box
+
+
+def box_time(route: Route, timing: Timing, box: np.ndarray) -> tuple[float, float]:
+    """When the robot enters its stretch through the box and when it leaves it [s]."""
+    k = np.flatnonzero(box)
+    return float(timing.arrive[k[0]]), float(timing.leave[k[-1]])
+
+
+def test_a_confined_crossing_is_one_place_from_entry_to_exit() -> None:
+    """Two routes crossing where both are confined: the lower robot enters its stretch
+    through the crossing only after the higher one has left its own, so the two are never
+    in the crossing at once; in open space (no box) the lower one goes in while the higher
+    one is still inside (only the samples near each other are kept apart)."""
+    a = line("a", (-4.0, 0.0), (4.0, 0.0))
+    b = line("b", (0.0, -4.5), (0.0, 4.0))
+    boxed = [confined(a), confined(b)]
+    timings = plan(boxed, OPTIONS)
+    a_in, a_out = box_time(a, timings["a"], in_box(a, b))
+    b_in, b_out = box_time(b, timings["b"], in_box(b, a))
+    assert timings["b"].blocker == "a" and b_in >= a_out
+    assert overlapping(boxed, timings) == []
+    loose = plan([a, b], OPTIONS)
+    assert box_time(b, loose["b"], in_box(b, a))[0] < box_time(a, loose["a"], in_box(a, b))[1]
+
+
+def test_robots_meeting_head_on_share_a_box_and_one_standing_in_it_plans_first() -> None:
+    """Head-on in a confined crossing is no crossing (the two pass side by side): the robot
+    coming the other way drives through with the first; the crossing robot waits for both.
+    A robot already in the box (its route starts inside its stretch) plans before the
+    robots outside it, whatever the order given."""
+    east = confined(line("east", (-4.0, -0.3), (4.0, -0.3)))
+    west = confined(line("west", (4.0, 0.3), (-4.0, 0.3)))
+    north = confined(line("north", (0.0, -4.5), (0.0, 4.0)))
+    timings = plan([east, west, north], OPTIONS)
+    assert timings["east"].wait is None and timings["west"].wait is None
+    n_in, _ = box_time(north, timings["north"], in_box(north, east))
+    assert n_in >= max(box_time(r, timings[r.robot_id], in_box(r, north))[1]
+                       for r in (east, west))
+    inside = confined(line("inside", (0.0, -0.3), (0.0, 4.0)))  # in the crossing now
+    near = confined(line("east", (-1.5, -0.3), (4.0, -0.3)))  # at the box in 1.3 s
+    timings = plan([near, inside], OPTIONS)
+    assert list(timings) == ["inside", "east"]
+    assert timings["inside"].wait is None and timings["east"].blocker == "inside"
