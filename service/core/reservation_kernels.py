@@ -70,25 +70,22 @@ def conflicts(points: np.ndarray, tangent: np.ndarray, narrow: np.ndarray, owner
                     flags[found] = (gap < near) + 2 * (cos < HEAD_ON and not thin[p]
                                                        and not thin[q]) + 4 * crosses
                     found += 1
-    count = np.zeros(n, dtype=np.int64)
+    count = np.zeros(n + 1, dtype=np.int64)
     for f in range(found):
         pu[f], pv[f] = by_cell[pu[f]], by_cell[pv[f]]
-        count[pu[f]] += 1
-        count[pv[f]] += 1
-    start = np.zeros(n + 1, dtype=np.int64)
-    start[1:] = np.cumsum(count)
+        count[pu[f] + 1] += 1
+        count[pv[f] + 1] += 1
+    start = np.cumsum(count)
     fill = start[:n].copy()
     other = np.empty(2 * found, dtype=np.int64)
-    close = np.empty(2 * found, dtype=np.bool_)
-    passable = np.empty(2 * found, dtype=np.bool_)
-    crossed = np.empty(2 * found, dtype=np.bool_)
+    kind = np.empty(2 * found, dtype=np.int8)
     for p in range(found):
-        for u, v in ((pu[p], pv[p]), (pv[p], pu[p])):
-            k = fill[u]
-            other[k], close[k], passable[k] = v, (flags[p] & 1) != 0, (flags[p] & 2) != 0
-            crossed[k] = (flags[p] & 4) != 0
-            fill[u] += 1
-    return start, other, close, passable, crossed
+        u, v = pu[p], pv[p]
+        ku, kv = fill[u], fill[v]
+        other[ku], other[kv] = v, u
+        kind[ku] = kind[kv] = flags[p]
+        fill[u], fill[v] = ku + 1, kv + 1
+    return start, other, (kind & 1) != 0, (kind & 2) != 0, (kind & 4) != 0
 
 
 @njit(cache=True)
