@@ -98,16 +98,19 @@ def _root(parent: np.ndarray, u: int) -> int:
 
 
 @njit(cache=True)
-def boxes(offset: np.ndarray, confined: np.ndarray, start: np.ndarray, other: np.ndarray,
-          crossed: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def boxes(offset: np.ndarray, s: np.ndarray, confined: np.ndarray, start: np.ndarray,
+          other: np.ndarray, crossed: np.ndarray, longest: float
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Crossing boxes (:mod:`service.core.reservations`): the samples where two routes cross
     (``crossed`` conflicts of :func:`conflicts`) with both samples ``confined`` are the
     seeds; seeds joined by such a conflict, or next to each other along a route, make one
     box. A route's stretch in a box runs from its first seed there to its last; two routes
     that cross in a box (a seed conflict between them) are partners there, and every sample
     of one's stretch conflicts with every sample of the other's: the box is one place for
-    them. Returns those pairs ``(u, v)`` (each once) and, per route, whether it stands in a
-    box with a partner now (its first sample is in its stretch)."""
+    them, unless one of the two stretches is longer than ``longest`` [m] (crossings chained
+    over a hall: that route keeps the conflicts sample by sample). Returns those pairs
+    ``(u, v)`` (each once) and, per route, whether it stands in a box with a partner now
+    (its first sample is in its stretch)."""
     n = offset[-1]
     routes = offset.size - 1
     parent = np.arange(n)
@@ -152,6 +155,10 @@ def boxes(offset: np.ndarray, confined: np.ndarray, start: np.ndarray, other: np
             if lo[r, c] < 0:
                 lo[r, c] = u
             hi[r, c] = u
+    for r in range(routes):
+        for c in range(count):
+            if lo[r, c] >= 0 and s[hi[r, c]] - s[lo[r, c]] > longest:
+                lo[r, c] = -1
     keys = np.empty(links, dtype=np.int64)  # (box, lower route, higher route), encoded
     k = 0
     for u in range(n):
@@ -163,16 +170,20 @@ def boxes(offset: np.ndarray, confined: np.ndarray, start: np.ndarray, other: np
                 keys[k] = (box[u] * routes + owner[u]) * routes + owner[v]
                 k += 1
     pairs = np.unique(keys[:k])
+    kept = np.ones(pairs.size, dtype=np.bool_)
     size = 0
-    for key in pairs:
+    for p, key in enumerate(pairs):
         c, a, b = key // (routes * routes), key // routes % routes, key % routes
+        if lo[a, c] < 0 or lo[b, c] < 0:
+            kept[p] = False
+            continue
         size += (hi[a, c] - lo[a, c] + 1) * (hi[b, c] - lo[b, c] + 1)
         for r in (a, b):
             inside[r] |= lo[r, c] == offset[r]
     eu = np.empty(size, dtype=np.int64)
     ev = np.empty(size, dtype=np.int64)
     k = 0
-    for key in pairs:
+    for key in pairs[kept]:
         c, a, b = key // (routes * routes), key // routes % routes, key % routes
         for u in range(lo[a, c], hi[a, c] + 1):
             for v in range(lo[b, c], hi[b, c] + 1):

@@ -32,6 +32,22 @@ Where it departs from them:
   cross at an angle the gap is ``crossing_margin`` wider, so that a robot waiting there
   leaves room to those passing (``confined_margin`` wider still where a route is confined,
   as at a crossing of corridors).
+* Crossing boxes (not in the papers above; the conflict-zone rule of intersection managers,
+  e.g. Dresner & Stone's reservation-based intersections, applied to route samples): where
+  two routes cross at an angle and both are confined there (``Route.confined``: walls
+  near, a crossing of corridors), the samples of each that conflict with the other are
+  seeds; seeds joined by a conflict, or next to each other along a route, make one box,
+  and each route's stretch through a box runs from its first seed there to its last. For
+  two routes that cross in a box every sample of one's stretch conflicts with every sample
+  of the other's: the box is one place from entry to exit, so a robot enters it only once
+  every robot crossing its way there has left it, and waits outside (robots going the same
+  way, or meeting head-on where there is room, still share it: the DWA passes them). A
+  robot standing in a box goes before every robot outside it in the order (it holds the
+  box; a robot that would wait inside it would jam the crossing). A stretch longer than
+  ``box_length`` (crossings chained over a hall, as in a warehouse's cross aisle) keeps the
+  sample-by-sample conflicts: a box is the size of one crossing. Measured in ``bench
+  fleet-traffic``: the four-way intersection of 2 m corridors, 4 streams of 3, 3.12x solo
+  time with 25 deadlocks -> 1.42x with none, the longest wait 36.8 -> 5.7 s.
 * Where a robot stands now is reserved (its footprint) until it has planned; a robot that
   finds no safe timing holds where it got to and reserves that place for ever.
 * Standing for ever at a goal, or without a route, counts only in narrow places: in open space
@@ -129,7 +145,10 @@ class ReservationOptions:
     (``Route.confined``): a robot waiting at a crossing of corridors leaves the robots
     passing it room to get by in the DWA, which has no room to swerve there; crossing_boxes:
     where two routes cross and both are confined there, each one's stretch through the
-    crossing is one place for the other (module docstring: crossing boxes)."""
+    crossing is one place for the other (module docstring: crossing boxes); box_length: a
+    route's stretch through a box longer than this [m] keeps the conflicts sample by sample
+    (the four-way intersection's stretches are at most 3.0 m; 3.0 lost one robot of 12
+    there on the few a hair longer)."""
 
     margin: float = 0.15
     time_margin: float = 0.3
@@ -139,6 +158,7 @@ class ReservationOptions:
     replan_budget: float = 2.0
     confined_margin: float = 0.0
     crossing_boxes: bool = True
+    box_length: float = 4.0
 
 
 def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptions()
@@ -169,13 +189,15 @@ def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptio
         np.vstack([r.tangent for r in routes]).astype(float), narrow, owner, radius, parked,
         options.margin, crossing.astype(float))
     order = np.flatnonzero(~parked)
+    s = np.concatenate([r.s for r in routes]).astype(float)
     if options.crossing_boxes and confined.any():
-        eu, ev, inside = kernels.boxes(offset, confined, start, other, crossed)
+        eu, ev, inside = kernels.boxes(offset, s, confined, start, other, crossed,
+                                       options.box_length)
         if eu.size:
             start, other, close, passable = _with_pairs(start, other, close, passable, eu, ev)
             order = np.concatenate([order[inside[order]], order[~inside[order]]])
     order, arrive, leave, result, release = kernels.plan(
-        order, offset, np.concatenate([r.s for r in routes]).astype(float), narrow, no_wait,
+        order, offset, s, narrow, no_wait,
         owner, speed, delay, brake, ends, parked, rank, start, other, close, passable,
         options.time_margin, options.time_growth, options.wait_min, options.replan_budget)
     out = {}

@@ -21,6 +21,10 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
   that wait over the way there (speed modulation, :mod:`service.core.reservations`),
   ``Decision.release`` [s] says when it is to get there, and it brakes only while it would
   get there sooner (:func:`~service.core.traffic.must_hold`): it arrives rolling.
+* **Crossing boxes.** Where routes cross in a confined place (clearance below
+  ``confined``: a crossing of corridors), each robot's stretch through the crossing is one
+  place for the robots crossing its way there (:mod:`service.core.reservations`): they
+  enter it one conflict at a time and wait outside, and a robot inside plans first.
 * **Priority.** Robots with the right of way (deadlock breaker), then robots inside a narrow
   passage, or leaving one where ``leaving`` is set (it lies within that behind them: the
   robots waiting at its end plan around the ones coming out, instead of holding them in the
@@ -108,10 +112,13 @@ class TimedTrafficOptions(Checked):
     corridor, the aisle and the 8-robot circle within their targets, but the 16 random goals
     in rooms (1.6 m doors) go 1.33x -> 1.62x with 3 deadlocks, 8 in rooms 1.12x -> 1.17x;
     0.5 m: the intersection 21 deadlocks, 2.75x; 0.3 m everywhere, open space too, the
-    8-robot circle 1.34x)."""
+    8-robot circle 1.34x); crossing_boxes: where two routes cross and both are confined
+    there (clearance below ``confined``), each one's stretch through the crossing is one
+    place for the other, and a robot standing in such a box plans first
+    (:mod:`service.core.reservations`, crossing boxes), up to box_length [m] of stretch."""
 
     POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
-                "turn_rate", "decel", "aside_reach")
+                "turn_rate", "decel", "aside_reach", "box_length")
     NON_NEGATIVE = ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
                     "passage_standoff", "leaving", "confined", "confined_margin")
     COUNTS = ("asides_per_update",)
@@ -135,6 +142,7 @@ class TimedTrafficOptions(Checked):
     confined: float = 1.5
     confined_margin: float = 0.0
     crossing_boxes: bool = True
+    box_length: float = 4.0
 
     @property
     def stretch(self) -> TrafficOptions:
@@ -147,7 +155,8 @@ class TimedTrafficOptions(Checked):
         return ReservationOptions(self.margin, self.time_margin, self.time_growth,
                                   self.wait_min, self.crossing_margin,
                                   confined_margin=self.confined_margin,
-                                  crossing_boxes=self.crossing_boxes)
+                                  crossing_boxes=self.crossing_boxes,
+                                  box_length=self.box_length)
 
 
 @dataclass
