@@ -6,6 +6,7 @@ allow, a robot standing in a passage is asked to step aside."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -232,8 +233,9 @@ def box_time(route: Route, timing: Timing, box: np.ndarray) -> tuple[float, floa
 def test_a_confined_crossing_is_one_place_from_entry_to_exit() -> None:
     """Two routes crossing where both are confined: the lower robot enters its stretch
     through the crossing only after the higher one has left its own, so the two are never
-    in the crossing at once; in open space (no box) the lower one goes in while the higher
-    one is still inside (only the samples near each other are kept apart)."""
+    in the crossing at once; in open space, or with stretches longer than ``box_length``
+    (no box), the lower one goes in while the higher one is still inside (only the samples
+    near each other are kept apart)."""
     a = line("a", (-4.0, 0.0), (4.0, 0.0))
     b = line("b", (0.0, -4.5), (0.0, 4.0))
     boxed = [confined(a), confined(b)]
@@ -242,8 +244,9 @@ def test_a_confined_crossing_is_one_place_from_entry_to_exit() -> None:
     b_in, b_out = box_time(b, timings["b"], in_box(b, a))
     assert timings["b"].blocker == "a" and b_in >= a_out
     assert overlapping(boxed, timings) == []
-    loose = plan([a, b], OPTIONS)
-    assert box_time(b, loose["b"], in_box(b, a))[0] < box_time(a, loose["a"], in_box(a, b))[1]
+    for loose in (plan([a, b], OPTIONS), plan(boxed, replace(OPTIONS, box_length=1.0))):
+        b_in = box_time(b, loose["b"], in_box(b, a))[0]
+        assert b_in < box_time(a, loose["a"], in_box(a, b))[1]  # no box: b goes in earlier
 
 
 def test_robots_meeting_head_on_share_a_box_and_one_standing_in_it_plans_first() -> None:
