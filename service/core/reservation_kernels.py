@@ -102,34 +102,38 @@ def boxes(offset: np.ndarray, s: np.ndarray, confined: np.ndarray, start: np.nda
           other: np.ndarray, crossed: np.ndarray, longest: float
           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Crossing boxes (:mod:`service.core.reservations`): the samples where two routes cross
-    (``crossed`` conflicts of :func:`conflicts`) with both samples ``confined`` are the
-    seeds; seeds joined by such a conflict, or next to each other along a route, make one
-    box. A route's stretch in a box runs from its first seed there to its last; two routes
-    that cross in a box (a seed conflict between them) are partners there, and every sample
-    of one's stretch conflicts with every sample of the other's: the box is one place for
-    them, unless one of the two stretches is longer than ``longest`` [m] (crossings chained
-    over a hall: that route keeps the conflicts sample by sample). Returns those pairs
-    ``(u, v)`` (each once) and, per route, whether it stands in a box with a partner now
-    (its first sample is in its stretch)."""
+    (``crossed`` conflicts of :func:`conflicts`) are the seeds; seeds joined by such a
+    conflict, or next to each other along a route, make a crossing, and a crossing all of
+    whose seeds are ``confined`` is a box (one reaching into open space, as a crossing in a
+    wide hall does, is none). A route's stretch in a box runs from its first seed there to
+    its last; two routes that cross in a box (a seed conflict between them) are partners
+    there, and every sample of one's stretch conflicts with every sample of the other's: the
+    box is one place for them, unless one of the two stretches is longer than ``longest``
+    [m] (crossings chained: that route keeps the conflicts sample by sample). Returns those
+    pairs ``(u, v)`` (each once) and, per route, whether it stands in a box with a partner
+    now (its first sample is in its stretch)."""
     n = offset[-1]
     routes = offset.size - 1
+    inside = np.zeros(routes, dtype=np.bool_)
+    some = False  # a crossing with both samples confined: else there is no box
+    for u in range(n):
+        if confined[u]:
+            for e in range(start[u], start[u + 1]):
+                some |= crossed[e] and confined[other[e]]
+    if not some:
+        return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64), inside
     parent = np.arange(n)
     seed = np.zeros(n, dtype=np.bool_)
     links = 0
     for u in range(n):
-        if not confined[u]:
-            continue
         for e in range(start[u], start[u + 1]):
             v = other[e]
-            if crossed[e] and confined[v]:
+            if crossed[e]:
                 seed[u] = True
                 links += 1
                 a, b = _root(parent, u), _root(parent, v)
                 if a != b:
                     parent[max(a, b)] = min(a, b)
-    inside = np.zeros(routes, dtype=np.bool_)
-    if links == 0:
-        return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64), inside
     owner = np.empty(n, dtype=np.int64)
     for r in range(routes):
         owner[offset[r]:offset[r + 1]] = r
@@ -149,15 +153,17 @@ def boxes(offset: np.ndarray, s: np.ndarray, confined: np.ndarray, start: np.nda
             box[u] = box[root]
     lo = np.full((routes, count), -1, dtype=np.int64)  # each route's stretch per box
     hi = np.full((routes, count), -1, dtype=np.int64)
+    wide = np.zeros(count, dtype=np.bool_)  # a seed in open space: no box
     for u in range(n):
         if seed[u]:
             r, c = owner[u], box[u]
+            wide[c] |= not confined[u]
             if lo[r, c] < 0:
                 lo[r, c] = u
             hi[r, c] = u
     for r in range(routes):
         for c in range(count):
-            if lo[r, c] >= 0 and s[hi[r, c]] - s[lo[r, c]] > longest:
+            if lo[r, c] >= 0 and (wide[c] or s[hi[r, c]] - s[lo[r, c]] > longest):
                 lo[r, c] = -1
     keys = np.empty(links, dtype=np.int64)  # (box, lower route, higher route), encoded
     k = 0
@@ -166,7 +172,7 @@ def boxes(offset: np.ndarray, s: np.ndarray, confined: np.ndarray, start: np.nda
             continue
         for e in range(start[u], start[u + 1]):
             v = other[e]
-            if crossed[e] and confined[v] and owner[u] < owner[v]:
+            if crossed[e] and owner[u] < owner[v]:
                 keys[k] = (box[u] * routes + owner[u]) * routes + owner[v]
                 k += 1
     pairs = np.unique(keys[:k])

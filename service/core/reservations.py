@@ -34,10 +34,12 @@ Where it departs from them:
   as at a crossing of corridors).
 * Crossing boxes (not in the papers above; the conflict-zone rule of intersection managers,
   e.g. Dresner & Stone's reservation-based intersections, applied to route samples): where
-  two routes cross at an angle and both are confined there (``Route.confined``: walls
-  near, a crossing of corridors), the samples of each that conflict with the other are
-  seeds; seeds joined by a conflict, or next to each other along a route, make one box,
-  and each route's stretch through a box runs from its first seed there to its last. For
+  two routes cross at an angle, the samples of each that conflict with the other are
+  seeds; seeds joined by a conflict, or next to each other along a route, make one
+  crossing, and a crossing all of whose seeds are confined (``Route.confined``: walls near,
+  a crossing of corridors; one reaching into open space, as in a wide hall, is left to the
+  sample-by-sample conflicts) is a box. Each route's stretch through a box runs from its
+  first seed there to its last. For
   two routes that cross in a box every sample of one's stretch conflicts with every sample
   of the other's: the box is one place from entry to exit, so a robot enters it only once
   every robot crossing its way there has left it, and waits outside (robots going the same
@@ -144,8 +146,8 @@ class ReservationOptions:
     confined_margin: more gap still [m] where two routes cross and one of them is confined
     (``Route.confined``): a robot waiting at a crossing of corridors leaves the robots
     passing it room to get by in the DWA, which has no room to swerve there; crossing_boxes:
-    where two routes cross and both are confined there, each one's stretch through the
-    crossing is one place for the other (module docstring: crossing boxes); box_length: a
+    where two routes cross in a confined place, each one's stretch through the crossing is
+    one place for the other (module docstring: crossing boxes); box_length: a
     route's stretch through a box longer than this [m] keeps the conflicts sample by sample
     (the four-way intersection's stretches are at most 3.0 m; 3.0 lost one robot of 12
     there on the few a hair longer)."""

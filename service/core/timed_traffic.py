@@ -22,9 +22,10 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
   ``Decision.release`` [s] says when it is to get there, and it brakes only while it would
   get there sooner (:func:`~service.core.traffic.must_hold`): it arrives rolling.
 * **Crossing boxes.** Where routes cross in a confined place (clearance below
-  ``confined``: a crossing of corridors), each robot's stretch through the crossing is one
-  place for the robots crossing its way there (:mod:`service.core.reservations`): they
-  enter it one conflict at a time and wait outside, and a robot inside plans first.
+  ``confined`` wherever they conflict: a crossing of corridors), each robot's stretch
+  through the crossing is one place for the robots crossing its way there
+  (:mod:`service.core.reservations`): they enter it one conflict at a time and wait
+  outside, and a robot inside plans first.
 * **Priority.** Robots with the right of way (deadlock breaker), then robots inside a narrow
   passage, or leaving one where ``leaving`` is set (it lies within that behind them: the
   robots waiting at its end plan around the ones coming out, instead of holding them in the
@@ -112,9 +113,9 @@ class TimedTrafficOptions(Checked):
     corridor, the aisle and the 8-robot circle within their targets, but the 16 random goals
     in rooms (1.6 m doors) go 1.33x -> 1.62x with 3 deadlocks, 8 in rooms 1.12x -> 1.17x;
     0.5 m: the intersection 21 deadlocks, 2.75x; 0.3 m everywhere, open space too, the
-    8-robot circle 1.34x); crossing_boxes: where two routes cross and both are confined
-    there (clearance below ``confined``), each one's stretch through the crossing is one
-    place for the other, and a robot standing in such a box plans first
+    8-robot circle 1.34x); crossing_boxes: where two routes cross in a confined place
+    (clearance below ``confined`` wherever they conflict), each one's stretch through the
+    crossing is one place for the other, and a robot standing in such a box plans first
     (:mod:`service.core.reservations`, crossing boxes), up to box_length [m] of stretch."""
 
     POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
