@@ -35,9 +35,9 @@ from schemas.robot import Odometry, Pose2D, SensedObstacle, SensedObstacles
 from service.control import ControlOptions, ControlPlane
 from service.control.fleet import FleetTraffic
 from service.control.session import CommandChannel, NavigationSession
+from service.control.simtime import ManualClock, ManualPool
 from service.core.dwa.controller import DWAController
 from service.core.nav.navigator import FusionNavigator
-from tests.test_control_loop import Clock, ManualPool
 
 ROBOTS = 50
 PERIOD = 0.1  # [s]
@@ -76,7 +76,7 @@ def timed(spent: dict[str, float], owner: type, name: str, label: str) -> Callab
 
 
 def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS) -> None:
-    clock, pool = Clock(), ManualPool()
+    clock, pool = ManualClock(), ManualPool()
     plane = ControlPlane(ZenohSettings(listen=f"tcp/127.0.0.1:{free_tcp_port()}"),
                          options=ControlOptions(control_rate=1 / PERIOD,
                                                 fleet_awareness=aware),

@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 import threading
 from collections.abc import Callable, Iterator
-from concurrent.futures import Future
 from dataclasses import replace
 
 import numpy as np
@@ -29,6 +28,7 @@ from schemas.robot import (
 )
 from service.control import ControlOptions, ControlPlane
 from service.control.fleet import MapFleet
+from service.control.simtime import ManualClock, ManualPool
 from service.core import GridMap, RobotState
 from service.core.dwa import DWAOptions
 from service.core.nav.navigator import FusionNavigator
@@ -52,19 +52,11 @@ def open_grid(width: int = 80, height: int = 40) -> GridMap:
     return GridMap(data, 0.1)
 
 
-class Clock:
-    def __init__(self) -> None:
-        self.now = 1000.0
-
-    def __call__(self) -> float:
-        return self.now
-
-
 class Bench:
     """A plane in simulated time and robots whose odometry the test stores, integrating their
     latest command exactly (a unicycle)."""
 
-    def __init__(self, plane: ControlPlane, clock: Clock) -> None:
+    def __init__(self, plane: ControlPlane, clock: ManualClock) -> None:
         self.plane, self.clock = plane, clock
         self.poses: dict[str, list[float]] = {}
         self.seen: dict[str, list[SensedObstacle]] = {}  # what each robot's sensor reports
@@ -105,28 +97,6 @@ class Bench:
         return {rid: self.plane.channel(rid).seq for rid in self.poses}
 
 
-class ManualPool:
-    """A planning pool whose jobs run only when the test says so (a re-plan that takes as
-    long as the test wants)."""
-
-    def __init__(self) -> None:
-        self.jobs: list[tuple[Callable[[], object], Future]] = []
-
-    def submit(self, fn: Callable[[], object]) -> Future:
-        future: Future = Future()
-        self.jobs.append((fn, future))
-        return future
-
-    def run_all(self) -> int:
-        jobs, self.jobs = self.jobs, []
-        for fn, future in jobs:
-            try:
-                future.set_result(fn())
-            except Exception as exc:  # noqa: BLE001 - handed to the navigator as it is
-                future.set_exception(exc)
-        return len(jobs)
-
-
 @pytest.fixture
 def pool() -> ManualPool:
     return ManualPool()
@@ -134,7 +104,7 @@ def pool() -> ManualPool:
 
 @pytest.fixture
 def bench(pool: ManualPool) -> Iterator[Bench]:
-    clock = Clock()
+    clock = ManualClock()
     plane = ControlPlane(ZenohSettings(listen=f"tcp/127.0.0.1:{free_tcp_port()}"),
                          options=ControlOptions(control_rate=1 / PERIOD), clock=clock,
                          drive_loop=False, plans=pool)
