@@ -79,11 +79,14 @@ def spread_missions(count: int, seed: int = 0
 
 def drive_robots(session: zenoh.Session, ids: Sequence[str], stop: threading.Event, *,
                  seed: int = 0, scan_every: int = 1, scenario: str = "pileup",
-                 on_odometry: Callable[[str], object] | None = None) -> dict[str, float]:
+                 on_odometry: Callable[[str], object] | None = None,
+                 on_stamp: Callable[[str, float], object] | None = None) -> dict[str, float]:
     """Robots ``ids`` in ``scenario`` (module docstring; odometry noise 0.01, seeds ``seed +
     index``) until ``stop`` is set: every tick at :data:`RATE` each applies its latest command,
     publishes what it senses every ``scan_every`` ticks (staggered by robot) and its odometry;
-    ``on_odometry(robot_id)`` runs just before each odometry is published. Prints ``ready``
+    ``on_odometry(robot_id)`` and ``on_stamp(robot_id, stamp)`` (``stamp``: the odometry's, which
+    the service's command answering it carries as ``odom_stamp``) run just before each odometry
+    is published. Prints ``ready``
     once every link is up. Returns the ``contacts`` (ticks with two robots overlapping, counted
     per pair) and the smallest gap between two robots [m] (``min_gap``)."""
     options = sim_options_for(DWAOptions(), NavigatorOptions())
@@ -126,9 +129,12 @@ def drive_robots(session: zenoh.Session, ids: Sequence[str], stop: threading.Eve
                         scan = sensor.scan(sim.grid, (s.x, s.y, s.theta))
                         link.publish_obstacles([SensedObstacle(x=o.x, y=o.y, radius=o.radius)
                                                 for o in scan.obstacles()])
+                stamp = time.time()
                 if on_odometry is not None:
                     on_odometry(link.robot_id)
-                link.publish_odometry(s.x, s.y, s.theta, s.v, s.omega)
+                if on_stamp is not None:
+                    on_stamp(link.robot_id, stamp)
+                link.publish_odometry(s.x, s.y, s.theta, s.v, s.omega, stamp)
             deadline = max(deadline, time.monotonic() - period)
     return {"contacts": contacts, "min_gap": min_gap}
 

@@ -93,23 +93,43 @@ KEYS = KeySpace()
 def run_fleet(count: int, connect: str, seed: int, scenario: str = "pileup") -> None:
     """The robot side: ``count`` simulated robots ``b0..`` of ``scenario`` on one session,
     stepped in one loop at ``RATE``; records the one-way delay of every command and raw message
-    and each robot's odometry -> next command delay (``odom``); prints the delays and the
+    and each odometry -> command delay (``odom``: from just before an odometry is published to
+    the first command that answers it, the one whose ``odom_stamp`` is that odometry's stamp);
+    ``next``, for comparison, the delay to the next command after an odometry whatever it
+    answers (a late service's command answers an older odometry); prints the delays and the
     robots' contacts as JSON on SIGTERM."""
-    delays: dict[str, list[float]] = {"cmd": [], "raw": [], "odom": []}
+    delays: dict[str, list[float]] = {"cmd": [], "raw": [], "odom": [], "next": []}
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    sent_at: dict[str, float] = {}
+    sent: dict[str, dict[float, float]] = {}  # robot -> odometry stamp -> monotonic send time
+    latest: dict[str, float] = {}  # robot -> send time of its latest odometry not yet followed
+    lock = threading.Lock()
 
-    def on_odometry(robot_id: str) -> None:
-        sent_at[robot_id] = time.monotonic()
+    def on_stamp(robot_id: str, stamp: float) -> None:
+        now = time.monotonic()
+        with lock:
+            stamps = sent.setdefault(robot_id, {})
+            stamps[stamp] = latest[robot_id] = now
+            if len(stamps) > 64:  # never answered (the robot was not navigating)
+                del stamps[next(iter(stamps))]
 
     def on_command(sample: zenoh.Sample) -> None:
         received, now = time.time(), time.monotonic()
-        delays["cmd"].append(received - decode(sample.payload.to_bytes(), VelocityCommand).stamp)
+        cmd = decode(sample.payload.to_bytes(), VelocityCommand)
+        delays["cmd"].append(received - cmd.stamp)
         rid = KEYS.robot_id_of(str(sample.key_expr))
-        odom = sent_at.pop(rid, None) if rid is not None else None
-        if odom is not None:
-            delays["odom"].append(now - odom)
+        if rid is None:
+            return
+        with lock:
+            odom = latest.pop(rid, None)
+            if odom is not None:
+                delays["next"].append(now - odom)
+            stamps = sent.get(rid, {})
+            answered = stamps.pop(cmd.odom_stamp, None) if cmd.odom_stamp is not None else None
+            for older in [s for s in stamps if cmd.odom_stamp is not None and s < cmd.odom_stamp]:
+                del stamps[older]  # skipped: the service stepped on a newer one
+        if answered is not None:
+            delays["odom"].append(now - answered)
 
     def on_raw(sample: zenoh.Sample) -> None:
         received = time.time()
@@ -119,7 +139,7 @@ def run_fleet(count: int, connect: str, seed: int, scenario: str = "pileup") -> 
         session.declare_subscriber(KEYS.cmd_vel("*"), on_command)
         session.declare_subscriber(RAW_KEY, on_raw)
         stats = drive_robots(session, [f"b{i}" for i in range(count)], stop, seed=seed,
-                             scenario=scenario, on_odometry=on_odometry)
+                             scenario=scenario, on_stamp=on_stamp)
     print(json.dumps({**delays, **stats}), flush=True)
 
 
@@ -300,7 +320,7 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
             "threads_ms": {k: 1e3 * v / max(1, steps) for k, v in threads.items()},
             "fleet_ms": 1e3 * fleet_s / (elapsed * RATE), "arrived": arrived,
             "pass_ms": (wall, busy, passes / elapsed), "reaction": reaction,
-            "cmd": pct(out["cmd"]),
+            "cmd": pct(out["cmd"]), "next": pct(out["next"]),
             "contacts": out["contacts"]}
 
 
@@ -347,8 +367,9 @@ def spread_table(counts: Sequence[int] = SPREAD, seconds: float = SPREAD_SECONDS
             print("        control loop pass: wall {:.2f} ms, thread CPU {:.2f} ms, {:.1f} passes/s"
                   .format(*r["pass_ms"]), flush=True)
             print("        p50 / p99 [ms]: odometry in -> command out in the service "
-                  "{:.1f} / {:.1f}, command publish -> robot receive {:.1f} / {:.1f}"
-                  .format(*r["reaction"], *r["cmd"]), flush=True)
+                  "{:.1f} / {:.1f}, command publish -> robot receive {:.1f} / {:.1f}, odometry "
+                  "-> next command at the robot (whatever it answers) {:.1f} / {:.1f}"
+                  .format(*r["reaction"], *r["cmd"], *r["next"]), flush=True)
     return rows
 
 

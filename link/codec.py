@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import math
 import struct
 from typing import TypeVar
 
@@ -46,6 +47,27 @@ def decode(payload: bytes | bytearray | memoryview, model: type[M], *,
         return model.from_json(bytes(payload), unknown=unknown)
     except ValidationError as exc:
         raise CodecError(f"bad {model.__name__} payload: {exc.errors(include_url=False)}") from exc
+
+
+COMMAND_JSON = ('{"seq":%d,"stamp":%r,"source":%s,"epoch":%d,"linear":{"x":%r,"y":0.0,"z":0.0},'
+                '"angular":{"x":0.0,"y":0.0,"z":%r},"odom_stamp":%s}')
+"""The fixed layout of :func:`velocity_command_json` (the fields in the model's order)."""
+
+
+def velocity_command_json(seq: int, stamp: float, source_json: str, epoch: int,
+                          linear_x: float, angular_z: float, odom_stamp: float | None) -> bytes:
+    """The JSON of ``schemas.robot.VelocityCommand(seq=..., stamp=..., source=...,
+    epoch=..., linear=Vector3(x=linear_x), angular=Vector3(z=angular_z), odom_stamp=...)``,
+    which decodes to that model (``tests/test_zenoh_codec.py``) at a third of the cost of
+    building and encoding it (the control loop sends one per robot and period).
+    ``source_json``: the source id already as a JSON string (``json.dumps(source)``). Raises
+    ``ValueError`` on a non-finite number (the model's ``Finite`` fields)."""
+    numbers = (stamp, linear_x, angular_z, 0.0 if odom_stamp is None else odom_stamp)
+    if not all(map(math.isfinite, numbers)):
+        raise ValueError(f"a velocity command's numbers must be finite, got {numbers}")
+    odom = "null" if odom_stamp is None else repr(float(odom_stamp))
+    return (COMMAND_JSON % (seq, float(stamp), source_json, epoch, float(linear_x),
+                            float(angular_z), odom)).encode()
 
 
 def twist_to_cdr(linear: tuple[float, float, float], angular: tuple[float, float, float]) -> bytes:

@@ -175,3 +175,11 @@ def free_tcp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
         sock.bind(("127.0.0.1", 0))
         return int(sock.getsockname()[1])
+
+
+def heard(publisher: zenoh.Publisher) -> bool:
+    """Whether a put on ``publisher`` would reach a subscriber now (Zenoh's matching status,
+    about 0.5 us). eclipse-zenoh 1.10's stubs type ``matching_status`` as a ``bool``; it is a
+    ``MatchingStatus`` whose ``matching`` says it: this reads either."""
+    status: object = publisher.matching_status
+    return bool(getattr(status, "matching", status))

@@ -41,8 +41,12 @@ class LinkMessage:
 
 ROBOT_STREAM_QOS = "reliable, default priority"
 """The QoS of what a robot publishes for the service to use."""
-WHILE_NAVIGATING = "the control rate while navigating"
-"""The rate of what the service publishes about a navigation it drives."""
+STATUS_RATE = ("while navigating: on every change, else every 0.5 s "
+               "(`ControlOptions.status_interval`)")
+"""The rate of a driven navigation's status."""
+ROUTE_RATE = ("while navigating, when another service subscribes: on every change of the path "
+              "or key point, else every 0.2 s (0.4 x the odometry timeout)")
+"""The rate of a driven navigation's route ahead."""
 
 MESSAGES: tuple[LinkMessage, ...] = (
     LinkMessage("odom", Odometry, "robot", "service",
@@ -54,9 +58,9 @@ MESSAGES: tuple[LinkMessage, ...] = (
     LinkMessage("cmd_vel", VelocityCommand, "service", "robot", "the control rate (10 Hz)",
                 "express, real-time priority, congestion control drop",
                 "subscribe and apply (required), with a watchdog"),
-    LinkMessage("status", NavigationStatus, "service", "anyone", WHILE_NAVIGATING, "express",
+    LinkMessage("status", NavigationStatus, "service", "anyone", STATUS_RATE, "express",
                 "optional: subscribe to follow the navigation"),
-    LinkMessage("route", RouteAhead, "service", "other services", WHILE_NAVIGATING, "express",
+    LinkMessage("route", RouteAhead, "service", "other services", ROUTE_RATE, "express",
                 "ignore (between service replicas)"),
 )
 """Every robot topic of :data:`link.keys.TOPICS`, in the order of docs/robots.md."""

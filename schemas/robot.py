@@ -45,7 +45,8 @@ class VelocityCommand(WireModel):
     ``seq`` increases by one per command of one controlling ``source`` (the service id whose
     liveliness token the robot watches); the robot drops a command whose ``seq`` is not newer than
     the last one it applied from the same source, or whose ``stamp`` [s] is too old, or whose
-    ``epoch`` is lower than the highest it has seen.
+    ``epoch`` is lower than the highest it has seen. ``odom_stamp`` (optional, newer services
+    send it) names the odometry the command answers.
     """
 
     seq: int = Field(ge=0, description="+1 per command of one source")
@@ -57,6 +58,11 @@ class VelocityCommand(WireModel):
     linear: Vector3 = Field(Vector3(), description="linear.x: forward speed [m/s] (y, z: 0)")
     angular: Vector3 = Field(Vector3(), description="angular.z: yaw rate [rad/s], "
                                                     "counter-clockwise (x, y: 0)")
+    odom_stamp: Finite | None = Field(
+        None, description="the stamp of the odometry this command was computed from, as the "
+                          "robot sent it [s] (the robot may time its odometry -> command delay "
+                          "with it; ignore it otherwise); unset for a command that answers no "
+                          "odometry, e.g. a session's final zero")
 
 
 class Odometry(WireModel):
@@ -207,8 +213,9 @@ class Goal(WireModel):
 
 
 class NavigationStatus(WireModel):
-    """Service -> anyone on ``{prefix}/robots/{id}/status``, once per control period, and the
-    ``navigation`` of ``GET /v1/robots/{id}``.
+    """Service -> anyone on ``{prefix}/robots/{id}/status``, on every change of what it says and
+    otherwise every ``status_interval`` (0.5 s) while navigating, and the ``navigation`` of
+    ``GET /v1/robots/{id}``.
 
     ``reason`` is the failure code when ``failed`` (the planner's ``NO_VALID_PATH``...,
     the navigator's ``TOO_MANY_REPLANS``..., ``DEADLOCK`` when the fleet's traffic rule had to
@@ -260,7 +267,8 @@ MAX_ROUTE_POINTS = 1000
 
 
 class RouteAhead(WireModel):
-    """Service -> services on ``{prefix}/robots/{id}/route``, once per control period by the
+    """Service -> services on ``{prefix}/robots/{id}/route``, on every change of its path or key
+    point and otherwise every 0.4 odometry timeouts (while another service subscribes) by the
     replica that drives the robot (the ``source`` service id, under its controller lease
     ``epoch``), so that every replica's traffic rule sees the same route for it: the
     ``waypoints`` still ahead (from the current key point; empty once the navigation has ended),

@@ -168,6 +168,53 @@ def test_early_odometry_waits_late_odometry_does_not_stop_the_commands(bench: Be
     assert bench.seqs()["r0"] == seq + 2 and not session.final
 
 
+def test_a_command_names_the_odometry_it_answers(bench: Bench) -> None:
+    bench.robot("r0", 1.0, 1.0)
+    bench.plane.navigate("r0", open_grid(), (7.0, 1.0))
+    for _ in range(3):
+        bench.period()  # odometry stamped with the clock's time, then one pass
+        last = bench.plane.channel("r0").last
+        assert last is not None and last.odom_stamp == bench.clock.now
+    answered = bench.clock.now
+    bench.period(odometry=False)  # no fresh odometry: the step answers the latest again
+    last = bench.plane.channel("r0").last
+    assert last is not None and last.odom_stamp == answered
+
+
+def test_statuses_go_out_on_a_change_and_every_interval_routes_every_route_interval(
+        bench: Bench, pool: ManualPool, monkeypatch: pytest.MonkeyPatch) -> None:
+    bench.robot("r0", 1.0, 1.0)
+    started = bench.clock.now
+    session = bench.plane.navigate("r0", open_grid(), (7.0, 1.0))
+    channel = bench.plane.channel("r0")
+    statuses: list[float] = []
+    routes: list[float] = []
+    monkeypatch.setattr(channel, "publish_status", lambda status, final=False: statuses.append(
+        bench.clock.now))
+    monkeypatch.setattr(channel, "publish_route", lambda route, *_: routes.append(
+        bench.clock.now))
+    said: list[tuple] = []  # what each step's status says, but for its progress figures
+    evented: list[float] = []  # the steps with new events
+    for k in range(40):
+        if k == 10:  # on r0's path: a re-plan (a new path, its key points) a few periods on
+            bench.seen["r0"] = [SensedObstacle(x=bench.poses["r0"][0] + 2.0, y=1.0, radius=0.3)]
+        if k == 14:
+            pool.run_all()
+        bench.period()
+        s = session.status
+        said.append((s.state, s.reason, s.message, s.sensing, s.current_key_point, s.waypoints,
+                     s.replans, s.recoveries, s.guard_interventions, s.missed_periods))
+        if s.events:  # new events: published at once as well
+            evented.append(bench.clock.now)
+    timing = bench.plane.options.timing
+    for sent, interval in ((statuses, timing.status_interval), (routes, timing.route_interval)):
+        gaps = np.diff([started, *sent, bench.clock.now])
+        assert gaps.max() <= interval + 1e-6 and len(sent) < 40
+    changed = [started + PERIOD * (k + 1) for k in range(1, 40) if said[k] != said[k - 1]]
+    assert changed and evented
+    assert all(any(abs(t - c) < 1e-6 for t in statuses) for c in changed + evented)
+
+
 def test_a_silent_robot_is_lost_with_a_final_zero_command(bench: Bench) -> None:
     bench.robot("r0", 1.0, 1.0)
     bench.robot("r1", 1.0, 2.0)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 
@@ -12,6 +13,7 @@ from link.codec import (
     encode,
     twist_from_cdr,
     twist_to_cdr,
+    velocity_command_json,
 )
 from link.config import ZenohSettings, build_config
 from link.keys import KeySpace, ros2_cmd_vel
@@ -60,6 +62,26 @@ def test_bad_command_payloads_are_rejected(payload: bytes) -> None:
     """(An unknown field only with ``unknown="forbid"``; tests/test_compat.py has the rest.)"""
     with pytest.raises(CodecError, match="VelocityCommand"):
         decode(payload, VelocityCommand, unknown="forbid")
+
+
+@pytest.mark.parametrize("v, w, odom", [(0.4, -0.3, None), (1e-07, -0.0, 1766000000.123456),
+                                         (-0.25, 3.0, 0.0), (0.1 + 0.2, 1 / 3, 1.5e-300)])
+def test_the_fixed_layout_command_json_is_the_models(v: float, w: float,
+                                                     odom: float | None) -> None:
+    model = VelocityCommand(seq=12, stamp=1766000000.5, source="svc-1", epoch=3,
+                            linear=Vector3(x=v), angular=Vector3(z=w), odom_stamp=odom)
+    payload = velocity_command_json(12, 1766000000.5, json.dumps("svc-1"), 3, v, w, odom)
+    assert decode(payload, VelocityCommand, unknown="forbid") == model
+    assert json.loads(payload) == json.loads(encode(model))
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_the_fixed_layout_command_json_refuses_non_finite_numbers(bad: float) -> None:
+    for numbers in ((bad, 0.0, 0.0, None), (1.0, bad, 0.0, None), (1.0, 0.0, bad, None),
+                    (1.0, 0.0, 0.0, bad)):
+        stamp, v, w, odom = numbers
+        with pytest.raises(ValueError, match="finite"):
+            velocity_command_json(1, stamp, '"svc"', 0, v, w, odom)
 
 
 def test_twist_cdr_matches_ros2_bytes() -> None:

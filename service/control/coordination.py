@@ -104,7 +104,7 @@ class DryChannel:
     epoch = 0
     last: VelocityCommand | None = None
 
-    def send(self, command: Twist, final: bool = False) -> VelocityCommand | None:
+    def send(self, command: Twist, final: bool = False, odom_stamp: float | None = None) -> None:
         return None
 
     def publish_status(self, status: NavigationStatus, final: bool = False) -> None:

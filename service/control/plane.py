@@ -55,7 +55,9 @@ class ControlOptions:
     making the robots' re-plans beside the control loop (:mod:`service.core.nav.planning`);
     freeze_heap: when the control loop starts, move the objects alive then out of the garbage
     collector's reach, once per process, so that a full collection does not stop every robot's
-    control for a period (:mod:`service.control.heap`)."""
+    control for a period (:mod:`service.control.heap`); status_interval: the longest time
+    between two published statuses of a navigation [s] (any change of what it says goes out
+    at once: :mod:`service.control.session`)."""
 
     control_rate: float = 10.0
     odom_timeout: float = 0.5
@@ -63,6 +65,7 @@ class ControlOptions:
     fleet_awareness: bool = True
     plan_workers: int = 2
     freeze_heap: bool = True
+    status_interval: float = 0.5
 
     def __post_init__(self) -> None:
         if not 0.5 <= self.control_rate <= 100:
@@ -72,12 +75,16 @@ class ControlOptions:
                              f"period ({1.0 / self.control_rate} s)")
         if self.ros2_namespace is not None:
             ros2_robot_namespace(self.ros2_namespace, "robot")
+        if not self.status_interval >= 1.0 / self.control_rate:
+            raise ValueError(f"status_interval ({self.status_interval} s) must be at least the "
+                             f"control period ({1.0 / self.control_rate} s)")
         if not 1 <= self.plan_workers <= 64:
             raise ValueError(f"plan_workers must be in [1, 64], got {self.plan_workers!r}")
 
     @property
     def timing(self) -> SessionTiming:
-        return SessionTiming(period=1.0 / self.control_rate, odom_timeout=self.odom_timeout)
+        return SessionTiming(period=1.0 / self.control_rate, odom_timeout=self.odom_timeout,
+                             status_interval=self.status_interval)
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,19 @@
 """One robot's navigation session: the fusion navigator stepped once per control period by the
-control plane's loop (:mod:`service.control.loop`), one velocity command, one status and one route
-ahead (for the traffic rule of the other replicas, :mod:`service.control.fleet`) per step.
+control plane's loop (:mod:`service.control.loop`), one velocity command per step, and the
+navigation's status and route ahead (for the traffic rule of the other replicas,
+:mod:`service.control.fleet`) when they change or are due.
+
+Publishing. The command goes out every step, as JSON of a fixed layout
+(:func:`link.codec.velocity_command_json`: what the ``VelocityCommand`` model encodes to,
+without building one per step), stamped just before the put, with ``odom_stamp``, the stamp of
+the odometry it answers. The status goes out when what it says changes (state, reason, message,
+sensing, warning, key point, path, counts, missed periods, events) and otherwise every
+``SessionTiming.status_interval`` (the progress figures: elapsed, travelled, distance
+remaining); the route ahead when its path or key point changes and otherwise every
+``route_interval`` (0.4 ``odom_timeout``: the other replicas count a route for ``odom_timeout``
+after they hear it, so one lost refresh does not drop it). Neither is encoded when no one
+subscribes (Zenoh's matching status: a put would reach no one); the status model is built
+only to be published or read (:attr:`NavigationSession.status`).
 
 Safety. When the odometry is older than ``odom_timeout`` or the robot's liveliness token is gone,
 the session publishes a zero command and ends ``failed`` with reason ``ROBOT_LOST``. Every end
@@ -20,6 +33,7 @@ status, whichever thread ends the session (the loop, a cancel, a takeover).
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import threading
@@ -33,7 +47,8 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 import zenoh
 
-from link.codec import JSON, encode, twist_to_cdr
+from link.codec import JSON, encode, twist_to_cdr, velocity_command_json
+from link.config import heard
 from link.keys import KeySpace, ros2_cmd_vel
 from schemas.base import Point2D
 from schemas.robot import (
@@ -71,19 +86,33 @@ MAX_REACTIONS = 10_000
 @dataclass(frozen=True)
 class SessionTiming:
     """period: control period [s]; odom_timeout: odometry older than this [s] means the robot
-    is lost."""
+    is lost; status_interval: the longest time between two published statuses of a navigation
+    [s] (a change goes out at once)."""
 
     period: float = 0.1
     odom_timeout: float = 0.5
+    status_interval: float = 0.5
+
+    @property
+    def route_interval(self) -> float:
+        """The longest time between two published routes ahead [s]: 0.4 ``odom_timeout``."""
+        return ROUTE_SHARE * self.odom_timeout
+
+
+ROUTE_SHARE = 0.4
+"""A route ahead is refreshed every this share of ``odom_timeout`` (the others count it that
+long)."""
 
 
 class Channel(Protocol):
     """What a :class:`NavigationSession` publishes through: a :class:`CommandChannel`, or a
     channel that publishes nothing (``coordination.DryChannel``)."""
 
-    last: VelocityCommand | None
+    @property
+    def last(self) -> VelocityCommand | None: ...
 
-    def send(self, command: Twist, final: bool = False) -> VelocityCommand | None: ...
+    def send(self, command: Twist, final: bool = False,
+             odom_stamp: float | None = None) -> None: ...
 
     def publish_status(self, status: NavigationStatus, final: bool = False) -> None: ...
 
@@ -108,7 +137,9 @@ class CommandChannel:
         self.epoch = 0
         self.valid_until = math.inf
         self.clock = clock
-        self.last: VelocityCommand | None = None  # read by the live feed
+        self._source_json = json.dumps(source)
+        self._sent: tuple[int, float, int, float, float, float | None] | None = None
+        self._last: tuple[object, VelocityCommand | None] = (None, None)
         self._lock = threading.Lock()
         options: dict[str, Any] = dict(express=True,
                                        congestion_control=zenoh.CongestionControl.DROP,
@@ -119,8 +150,9 @@ class CommandChannel:
             ros2_cmd_vel(ros2_namespace), encoding=zenoh.Encoding.APPLICATION_CDR, **options))
         self._status = session.declare_publisher(keys.status(robot_id), encoding=JSON,
                                                  express=True)
-        self._route = (session.declare_publisher(keys.route(robot_id), encoding=JSON,
-                                                 express=True) if routes else None)
+        self._route = (session.declare_publisher(
+            keys.route(robot_id), encoding=JSON, express=True,
+            allowed_destination=zenoh.Locality.REMOTE) if routes else None)
         self._route_seq = 0
 
     @property
@@ -129,30 +161,42 @@ class CommandChannel:
         this replica may have lost the robot, so it publishes nothing."""
         return self.clock() > self.valid_until
 
-    def send(self, command: Twist, final: bool = False) -> VelocityCommand | None:
-        """Publish ``command`` with the next sequence number and the lease ``epoch``; nothing
-        (``None``) when :attr:`fenced`. A ``final`` command (a session's last zero) is not
+    @property
+    def last(self) -> VelocityCommand | None:
+        """The latest command sent (read by the live feed; built when read)."""
+        sent, (of, model) = self._sent, self._last
+        if sent is None or of is sent:
+            return model
+        seq, stamp, epoch, v, w, odom = sent
+        model = VelocityCommand(seq=seq, stamp=stamp, source=self.source, epoch=epoch,
+                                linear=Vector3(x=v), angular=Vector3(z=w), odom_stamp=odom)
+        self._last = (sent, model)
+        return model
+
+    def send(self, command: Twist, final: bool = False,
+             odom_stamp: float | None = None) -> None:
+        """Publish ``command`` with the next sequence number, the lease ``epoch`` and the
+        stamp of the odometry it answers (``odom_stamp``), stamped just before the put;
+        nothing when :attr:`fenced`. A ``final`` command (a session's last zero) is not
         dropped under congestion, on either key (JSON and the ROS 2 copy): it waits for the
         queue (Zenoh's congestion control BLOCK, bounded by the link's ``wait_before_close``)
         where every other command is dropped."""
+        v, w = float(command.linear_x), float(command.angular_z)
         with self._lock:
             if self.fenced:
-                return None
+                return
             self.seq += 1
-            msg = VelocityCommand(seq=self.seq, stamp=time.time(), source=self.source,
-                                  epoch=self.epoch, linear=Vector3(x=command.linear_x),
-                                  angular=Vector3(z=command.angular_z))
-            self._put(self._json, encode(msg), final)
-            self.last = msg
+            stamp = time.time()
+            self._put(self._json, velocity_command_json(
+                self.seq, stamp, self._source_json, self.epoch, v, w, odom_stamp), final)
+            self._sent = (self.seq, stamp, self.epoch, v, w, odom_stamp)
             if self._cdr is not None:
-                self._put(self._cdr, twist_to_cdr((command.linear_x, 0.0, 0.0),
-                                                  (0.0, 0.0, command.angular_z)), final)
-        return msg
+                self._put(self._cdr, twist_to_cdr((v, 0.0, 0.0), (0.0, 0.0, w)), final)
 
     def publish_status(self, status: NavigationStatus, final: bool = False) -> None:
-        """Publish ``status`` unless :attr:`fenced`; a ``final`` one, as :meth:`send`'s, is
-        not dropped under congestion."""
-        if not self.fenced:
+        """Publish ``status`` unless :attr:`fenced` or no one subscribes; a ``final`` one, as
+        :meth:`send`'s, is not dropped under congestion."""
+        if not self.fenced and heard(self._status):
             self._put(self._status, encode(status), final)
 
     def _put(self, publisher: zenoh.Publisher, payload: bytes, final: bool) -> None:
@@ -167,9 +211,9 @@ class CommandChannel:
 
     def publish_route(self, route: Route, session_id: str, map_id: str | None) -> None:
         """Publish the route ahead (:func:`~service.core.traffic.route_of`) of the navigation
-        ``session_id`` on ``map_id``, unless
-        :attr:`fenced` (or made without ``routes``)."""
-        if self._route is None or self.fenced:
+        ``session_id`` on ``map_id``, unless :attr:`fenced`, made without ``routes`` or no
+        other session subscribes (this service's own fleet view reads its sessions)."""
+        if self._route is None or self.fenced or not heard(self._route):
             return
         self._route_seq += 1
         self._route.put(encode(convert.route_ahead(
@@ -215,7 +259,7 @@ class NavigationSession:
         g = navigator.goal
         self.goal = Goal(x=g[0], y=g[1], theta=navigator.goal_yaw)
         self.events: list[NavEvent] = []
-        self.trajectory: list[TrajectoryPoint] = []
+        self._trajectory: list[tuple[float, float, float, float, float, float]] = []
         self.travelled = 0.0
         self.min_clearance = math.inf
         self.missed = 0
@@ -235,7 +279,12 @@ class NavigationSession:
         self._reach = o.max_speed * o.predict_time + o.robot_radius + o.safety_margin + \
             o.clearance_cap  # [m] how far another robot may matter to a step
         self._nav_status: NavStatus = first.status
-        self.status: NavigationStatus
+        self._status_now: NavigationStatus | None = None  # built for the latest step (or end)
+        self._step_events: list[NavEvent] = []  # the latest step's, for its status
+        self._said: tuple[object, ...] | None = None  # what the latest published status said
+        self._said_at = -math.inf  # when it went out [s, clock]
+        self._routed: tuple[object, int] | None = None  # path and key point of the latest route
+        self._routed_at = -math.inf
         self._apply(first, state, [])
         if navigator.done:  # e.g. already at the goal
             self._finish_as_navigator()
@@ -244,6 +293,24 @@ class NavigationSession:
     @property
     def final(self) -> bool:
         return self._final
+
+    @property
+    def status(self) -> NavigationStatus:
+        """The navigation's status after the latest step (built when first read or published
+        after it; the final one once the session has ended)."""
+        status = self._status_now
+        if status is None:
+            with self._publish:
+                status = self._status_now
+                if status is None:
+                    status = self._status_now = self._status(self._step_events)
+        return status
+
+    @property
+    def trajectory(self) -> list[TrajectoryPoint]:
+        """The states driven through (decimated: at most ``MAX_TRAJECTORY``)."""
+        return [TrajectoryPoint(t=t, x=x, y=y, theta=theta, v=v, omega=omega)
+                for t, x, y, theta, v, omega in self._trajectory]
 
     def stop(self, reason: str = CANCELLED) -> NavigationStatus:
         """End the session (``CANCELLED`` or ``REPLACED``) at once: a step still running on
@@ -295,7 +362,7 @@ class NavigationSession:
             obstacles = view.outside(obstacles)
         result = self.navigator.step(state, obstacles, now, sensed_at, hold=hold, agents=others)
         usable = obstacles if self.navigator.sensor.usable(now, sensed_at) else []
-        if self._apply(result, state, usable, arrived) and self.navigator.done:
+        if self._apply(result, state, usable, arrived, odom.stamp) and self.navigator.done:
             self._finish_as_navigator()
 
     def _traffic(self, state: RobotState, now: float
@@ -330,52 +397,83 @@ class NavigationSession:
 
     # ------------------------------------------------------------------ helpers
     def _apply(self, result: NavStep, state: RobotState, obstacles: list[Obstacle],
-               arrived: float | None = None) -> bool:
-        """Publish ``result``'s command, record the state, publish the status and the route
-        ahead; ``False`` (publishing nothing) once the session has ended."""
+               arrived: float | None = None, odom_stamp: float | None = None) -> bool:
+        """Publish ``result``'s command (answering the odometry stamped ``odom_stamp``), record
+        the state, publish the status and the route ahead when due (module docstring);
+        ``False`` (publishing nothing) once the session has ended."""
         if self._final:
             return False
         command = clip_command(result.command, self.navigator.dwa_options, self._max_reverse)
-        self._record_state(state, obstacles)
-        self._index = result.status.current_key_point
-        self._remaining = result.status.distance_remaining
-        wall = time.time()
-        new_events = [convert.nav_event(e, wall) for e in result.status.events]
-        route = route_of(self.navigator)
+        clearance = self._clearance(state, obstacles)
+        new_events = ([convert.nav_event(e, time.time()) for e in result.status.events]
+                      if result.status.events else [])
         with self._publish:
             if self._final:
                 return False
-            self.channel.send(command)
+            self.channel.send(command, odom_stamp=odom_stamp)
             sent = self.clock()
             if self._last_command_at is not None:
                 gap = sent - self._last_command_at
                 if gap > 1.5 * self.timing.period:
                     self.missed += max(1, round(gap / self.timing.period) - 1)
             self._last_command_at = sent
-            self.events = (self.events + new_events)[-MAX_EVENTS:]
+            self._record_state(state, clearance)
+            self._index = result.status.current_key_point
+            self._remaining = result.status.distance_remaining
+            if new_events:
+                self.events = (self.events + new_events)[-MAX_EVENTS:]
             self._nav_status = result.status
-            self.status = self._status(new_events)
-            self.channel.publish_status(self.status)
-            self.channel.publish_route(route, self.session_id, self.map_id)
+            self._step_events = new_events
+            self._status_now = None
+            said = self._says()
+            if new_events or said != self._said or \
+                    self._due(sent, self._said_at, self.timing.status_interval):
+                self._said, self._said_at = said, sent
+                self._status_now = self._status(new_events)
+                self.channel.publish_status(self._status_now)
+            routed = (self.navigator.waypoints, self._index)
+            if self._routed is None or routed[0] is not self._routed[0] or \
+                    routed[1] != self._routed[1] or \
+                    self._due(sent, self._routed_at, self.timing.route_interval):
+                self._routed, self._routed_at = routed, sent
+                self.channel.publish_route(route_of(self.navigator), self.session_id,
+                                           self.map_id)
         if arrived is not None:
             self.reaction.append(sent - arrived)
         return True
 
-    def _record_state(self, state: RobotState, obstacles: list[Obstacle]) -> None:
-        """Odometer, clearance (map and sensed obstacles) and the decimated trajectory."""
-        if self._last is not None:
-            self.travelled += math.hypot(state.x - self._last.x, state.y - self._last.y)
-        self._last = state
+    def _due(self, now: float, last: float, interval: float) -> bool:
+        """Whether ``interval`` [s] has passed since ``last`` at ``now`` [s, clock], to half a
+        period (the steps come once per period, not exactly on time)."""
+        return now - last >= interval - 0.5 * self.timing.period
+
+    def _says(self) -> tuple[object, ...]:
+        """What a status says besides its progress figures (elapsed, travelled, distance
+        remaining, clearance, time held stale): a change of it is published at once."""
+        s, counts = self._nav_status, self._nav_status.interventions
+        return (s.state, s.reason, s.message, s.field, s.sensing, s.warning, self._index,
+                self.navigator.waypoints is None or len(self.navigator.waypoints),
+                counts.guard, counts.rotations, counts.recoveries,
+                self.navigator.counts.replans, self.missed)
+
+    def _clearance(self, state: RobotState, obstacles: list[Obstacle]) -> float:
+        """The footprint's distance [m] to the map and ``obstacles`` at ``state``."""
         clearance = _map_clearance(self.navigator.grid, state.x, state.y)
         for o in obstacles:
             clearance = min(clearance, math.hypot(o.x - state.x, o.y - state.y) - o.radius)
-        self.min_clearance = min(self.min_clearance, clearance - self.radius)
+        return clearance - self.radius
+
+    def _record_state(self, state: RobotState, clearance: float) -> None:
+        """Odometer, smallest ``clearance`` [m] and the decimated trajectory."""
+        if self._last is not None:
+            self.travelled += math.hypot(state.x - self._last.x, state.y - self._last.y)
+        self._last = state
+        self.min_clearance = min(self.min_clearance, clearance)
         if self._steps % self._stride == 0:
-            self.trajectory.append(TrajectoryPoint(t=state.stamp - self.started, x=state.x,
-                                                   y=state.y, theta=state.theta, v=state.v,
-                                                   omega=state.omega))
-            if len(self.trajectory) >= MAX_TRAJECTORY:
-                self.trajectory = self.trajectory[::2]
+            self._trajectory.append((state.stamp - self.started, state.x, state.y, state.theta,
+                                     state.v, state.omega))
+            if len(self._trajectory) >= MAX_TRAJECTORY:
+                self._trajectory = self._trajectory[::2]
                 self._stride *= 2
         self._steps += 1
 
@@ -425,9 +523,9 @@ class NavigationSession:
             events = [] if already else [NavEvent(stamp=time.time(), kind=kind,
                                                   message=message or kind, reason=reason)]
             self.events = (self.events + events)[-MAX_EVENTS:]
-            self.status = self._status(events, state=state, reason=reason, message=message,
-                                       field=field)
-            self.channel.publish_status(self.status, final=True)
+            self._status_now = self._status(events, state=state, reason=reason,
+                                            message=message, field=field)
+            self.channel.publish_status(self._status_now, final=True)
             if reason != REPLACED:  # no route ahead any more (a new goal's session sends its own)
                 self.channel.publish_route(Route(None, self.navigator.dwa_options.max_speed,
                                                  0.0), self.session_id, self.map_id)
