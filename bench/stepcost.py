@@ -10,7 +10,10 @@ then the re-plans it handed to the planning pool (run here, between passes, and 
 apart). After ``WARMUP`` periods it measures ``TICKS`` periods and prints the control loop
 thread's CPU time (``time.thread_time``, which a shared machine disturbs less than wall time)
 per robot-step, split into the parts of a step (each part timed around its method; indented
-parts are inside the one above them). ``--off``: fleet awareness off.
+parts are inside the one above them). ``--off``: fleet awareness off. ``--watched``: another
+process (a replica, or a fleet dashboard: ``python -m bench.stepcost watch``) subscribes to
+every robot's status and route ahead, so that they are encoded and sent (without it, no one
+hears them and the channel skips them: :mod:`service.control.session`).
 
 No Zenoh I/O threads, no robot process: this is the loop's own cost, not the service's total
 (``bench zenoh spread`` measures that, by thread).
@@ -19,8 +22,11 @@ No Zenoh I/O threads, no robot process: this is the loop's own cost, not the ser
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import math
+import signal
+import threading
 import time
 from collections import defaultdict
 from collections.abc import Callable
@@ -28,9 +34,11 @@ from typing import Any
 
 import numpy as np
 
+from bench import processes
 from bench.simfleet import ROBOT_RADIUS, SENSE_RANGE, spread_missions, warehouse
 from link.codec import encode
-from link.config import ZenohSettings, free_tcp_port
+from link.config import ZenohSettings, free_tcp_port, open_session
+from link.keys import KeySpace
 from schemas.robot import Odometry, Pose2D, SensedObstacle, SensedObstacles
 from service.control import ControlOptions, ControlPlane
 from service.control.fleet import FleetTraffic
@@ -51,7 +59,7 @@ PARTS: tuple[tuple[type, str, str], ...] = (
     (FusionNavigator, "_guard", "    collision guard"),
     (NavigationSession, "_traffic", "  fleet view of the robot"),
     (NavigationSession, "_apply", "  publish (command, status, route)"),
-    (CommandChannel, "send", "    command: model, JSON, put"),
+    (CommandChannel, "send", "    command: JSON, put"),
     (NavigationSession, "_status", "    status: model"),
     (CommandChannel, "publish_status", "    status: JSON, put"),
     (CommandChannel, "publish_route", "    route: model, JSON, put"),
@@ -75,9 +83,11 @@ def timed(spent: dict[str, float], owner: type, name: str, label: str) -> Callab
     return lambda: setattr(owner, name, original)
 
 
-def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS) -> None:
+def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS,
+        watched: bool = False) -> None:
     clock, pool = ManualClock(), ManualPool()
-    plane = ControlPlane(ZenohSettings(listen=f"tcp/127.0.0.1:{free_tcp_port()}"),
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    plane = ControlPlane(ZenohSettings(listen=endpoint),
                          options=ControlOptions(control_rate=1 / PERIOD,
                                                 fleet_awareness=aware),
                          clock=clock, drive_loop=False, plans=pool)
@@ -123,7 +133,12 @@ def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS) -> None:
     spent: dict[str, float] = defaultdict(float)
     undo = [timed(spent, *part) for part in PARTS]
     try:
-        with plane:
+        with plane, contextlib.ExitStack() as stack:
+            if watched:
+                watcher = processes.start_ready(["-m", "bench.stepcost", "watch", "--connect",
+                                                 endpoint], "the watcher")
+                stack.callback(processes.stop, watcher)
+                time.sleep(0.5)  # its subscriptions reach the plane's session
             report(0)
             for i, rid in enumerate(ids):
                 plane.navigate(rid, grid, missions[i][1], map_id="warehouse")
@@ -134,11 +149,27 @@ def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS) -> None:
     finally:
         for restore in undo:
             restore()
-    print(f"spread, {robots} robots, fleet awareness {'on' if aware else 'off'}, {ticks} "
+    print(f"spread, {robots} robots, fleet awareness {'on' if aware else 'off'}, status and "
+          f"routes {'heard by another session' if watched else 'heard by no one'}, {ticks} "
           f"periods in simulated time after {WARMUP}: control loop thread CPU per robot-step")
     for label in ("control loop pass (all)", *(p[2] for p in PARTS),
                   "re-plans (the pool's jobs)"):
         print(f"{label:42}{1e3 * spent[label] / max(1, steps):>8.3f} ms")
+
+
+def watch(connect: str) -> None:
+    """The watcher: subscribe to every robot's status and route ahead (and read each) until
+    SIGTERM."""
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    keys = KeySpace()
+    with open_session(ZenohSettings(connect=connect)) as session:
+        for key in (keys.status("*"), keys.route("*")):
+            session.declare_subscriber(key, lambda sample: sample.payload.to_bytes())
+        while not session.info.peers_zid():
+            time.sleep(0.01)
+        print("ready", flush=True)
+        stop.wait()
 
 
 if __name__ == "__main__":
@@ -146,5 +177,12 @@ if __name__ == "__main__":
     cli.add_argument("--robots", type=int, default=ROBOTS)
     cli.add_argument("--ticks", type=int, default=TICKS)
     cli.add_argument("--off", action="store_true", help="fleet awareness off")
+    cli.add_argument("--watched", action="store_true",
+                     help="another process subscribes to the statuses and routes")
+    cli.add_argument("mode", nargs="?", choices=("watch",), help="run the watcher")
+    cli.add_argument("--connect", help="the watcher's endpoint")
     args = cli.parse_args()
-    run(args.robots, not args.off, args.ticks)
+    if args.mode == "watch":
+        watch(args.connect)
+    else:
+        run(args.robots, not args.off, args.ticks, args.watched)

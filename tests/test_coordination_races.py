@@ -39,10 +39,10 @@ def record(channel: CommandChannel, log: list[Call], lock: threading.Lock) -> No
     """Record every command and status ``channel`` is asked to publish, in order."""
     send, publish_status = channel.send, channel.publish_status
 
-    def sending(command, final=False):  # type: ignore[no-untyped-def]
+    def sending(command, final=False, odom_stamp=None):  # type: ignore[no-untyped-def]
         with lock:
             log.append(Call("cmd", command.linear_x != 0.0 or command.angular_z != 0.0))
-        return send(command, final)
+        return send(command, final, odom_stamp)
 
     def publishing(status: NavigationStatus, final: bool = False) -> None:
         with lock:
