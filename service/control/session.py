@@ -36,6 +36,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import os
 import threading
 import time
 import uuid
@@ -180,7 +181,14 @@ class CommandChannel:
         nothing when :attr:`fenced`. A ``final`` command (a session's last zero) is not
         dropped under congestion, on either key (JSON and the ROS 2 copy): it waits for the
         queue (Zenoh's congestion control BLOCK, bounded by the link's ``wait_before_close``)
-        where every other command is dropped."""
+        where every other command is dropped.
+
+        Then it yields the core (and the GIL): a put only hands the message to Zenoh's own
+        threads, and a Python thread that runs on after it (the control loop stepping the
+        next robot) holds them back until it blocks or is preempted. Measured between two
+        processes on the loaded 2-core host (load 10-12), a put followed by 20 ms of Python:
+        delivery median 5.4-5.7 ms, with the yield 0.36-0.41 ms (an idle sender: 0.31-0.42
+        ms); the yield costs about 2 us."""
         v, w = float(command.linear_x), float(command.angular_z)
         with self._lock:
             if self.fenced:
@@ -192,6 +200,7 @@ class CommandChannel:
             self._sent = (self.seq, stamp, self.epoch, v, w, odom_stamp)
             if self._cdr is not None:
                 self._put(self._cdr, twist_to_cdr((v, 0.0, 0.0), (0.0, 0.0, w)), final)
+        os.sched_yield()  # the command leaves now, not when this thread next blocks (above)
 
     def publish_status(self, status: NavigationStatus, final: bool = False) -> None:
         """Publish ``status`` unless :attr:`fenced` or no one subscribes; a ``final`` one, as
