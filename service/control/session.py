@@ -36,7 +36,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import os
 import threading
 import time
 import uuid
@@ -183,12 +182,15 @@ class CommandChannel:
         queue (Zenoh's congestion control BLOCK, bounded by the link's ``wait_before_close``)
         where every other command is dropped.
 
-        Then it yields the core (and the GIL): a put only hands the message to Zenoh's own
-        threads, and a Python thread that runs on after it (the control loop stepping the
-        next robot) holds them back until it blocks or is preempted. Measured between two
-        processes on the loaded 2-core host (load 10-12), a put followed by 20 ms of Python:
-        delivery median 5.4-5.7 ms, with the yield 0.36-0.41 ms (an idle sender: 0.31-0.42
-        ms); the yield costs about 2 us."""
+        Then it lets go of the GIL for a moment (``time.sleep(0)``): a put hands the message
+        to Zenoh's threads, which still need the GIL to send it, so a Python thread that runs
+        on after the put (the control loop stepping the next robot) holds the command back
+        until it blocks or the interpreter switches threads. Measured between two processes
+        on this 2-core host at load 9-15, a put followed by 20 ms of Python (switch interval
+        1 s): delivery median 3.8-6.8 ms; with the pause 0.40-0.49 ms (an idle sender:
+        0.34-0.46 ms; the payload as bytes, str, bytearray or ``ZBytes`` made no difference;
+        ``os.sched_yield`` helped too, but gives the core away: at that load 50 robots then
+        missed 55 % of their periods instead of 7 %)."""
         v, w = float(command.linear_x), float(command.angular_z)
         with self._lock:
             if self.fenced:
@@ -200,7 +202,7 @@ class CommandChannel:
             self._sent = (self.seq, stamp, self.epoch, v, w, odom_stamp)
             if self._cdr is not None:
                 self._put(self._cdr, twist_to_cdr((v, 0.0, 0.0), (0.0, 0.0, w)), final)
-        os.sched_yield()  # the command leaves now, not when this thread next blocks (above)
+        time.sleep(0)  # the command leaves now, not when this thread next blocks (above)
 
     def publish_status(self, status: NavigationStatus, final: bool = False) -> None:
         """Publish ``status`` unless :attr:`fenced` or no one subscribes; a ``final`` one, as
