@@ -180,17 +180,7 @@ class CommandChannel:
         nothing when :attr:`fenced`. A ``final`` command (a session's last zero) is not
         dropped under congestion, on either key (JSON and the ROS 2 copy): it waits for the
         queue (Zenoh's congestion control BLOCK, bounded by the link's ``wait_before_close``)
-        where every other command is dropped.
-
-        Then it lets go of the GIL for a moment (``time.sleep(0)``): a put hands the message
-        to Zenoh's threads, which still need the GIL to send it, so a Python thread that runs
-        on after the put (the control loop stepping the next robot) holds the command back
-        until it blocks or the interpreter switches threads. Measured between two processes
-        on this 2-core host at load 9-15, a put followed by 20 ms of Python (switch interval
-        1 s): delivery median 3.8-6.8 ms; with the pause 0.40-0.49 ms (an idle sender:
-        0.34-0.46 ms; the payload as bytes, str, bytearray or ``ZBytes`` made no difference;
-        ``os.sched_yield`` helped too, but gives the core away: at that load 50 robots then
-        missed 55 % of their periods instead of 7 %)."""
+        where every other command is dropped."""
         v, w = float(command.linear_x), float(command.angular_z)
         with self._lock:
             if self.fenced:
@@ -202,7 +192,6 @@ class CommandChannel:
             self._sent = (self.seq, stamp, self.epoch, v, w, odom_stamp)
             if self._cdr is not None:
                 self._put(self._cdr, twist_to_cdr((v, 0.0, 0.0), (0.0, 0.0, w)), final)
-        time.sleep(0)  # the command leaves now, not when this thread next blocks (above)
 
     def publish_status(self, status: NavigationStatus, final: bool = False) -> None:
         """Publish ``status`` unless :attr:`fenced` or no one subscribes; a ``final`` one, as
