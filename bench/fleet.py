@@ -22,7 +22,8 @@ Besides that pile-up (every robot from scene 2's start), the spread scenario of
 robots reporting the others within 5 m as moving circles) runs ``SPREAD`` robots on 1 and 2
 replicas (``--scenario pileup`` or ``spread`` runs only one). Last, the fleet view + traffic rule
 of one control tick for 50, 100 and 200 robots on one map, in process (:mod:`bench.fleet_tick`;
-``python -m bench.fleet tick`` runs only that).
+``python -m bench.fleet tick`` runs only that). ``python -m bench.fleet service`` measures the
+same work as the service does it (:func:`service_fleet`).
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -294,11 +296,11 @@ def kernel_time() -> tuple[float, float]:
         finally:
             samples.append((inside[0], time.perf_counter() - t0))
 
-    navigator.FusionNavigator.step = sampled_step  # type: ignore[method-assign]
+    navigator.FusionNavigator.step = sampled_step  # type: ignore[assignment, method-assign]
     try:
         paper_run(2, 3)
     finally:
-        navigator.FusionNavigator.step = step  # type: ignore[method-assign]
+        navigator.FusionNavigator.step = step  # type: ignore[assignment, method-assign]
         for module, attr, value in patched:
             setattr(module, attr, value)
     kernels, steps = np.median(np.asarray(samples) * 1e3, axis=0)
@@ -317,6 +319,67 @@ def nogil_note(cpu_ms: float) -> None:
           f"from the GIL, and with re-plans beside the control loop overlapping it, one process on "
           f"{HOST_CORES} cores could do at most {speedup:.2f}x the robot-steps (Amdahl); "
           f"replicas, being processes, scale with the cores without that limit.")
+
+
+SERVICE_PARTS = (("FleetTraffic", "_agents", "gathering the agents (refresh)"),
+                 ("MapFleet", "of", "the map's arrays and tree (refresh)"),
+                 ("FleetTraffic", "_update", "traffic rule (beside the loop)"),
+                 ("FleetTraffic", "view", "every robot's view"),
+                 ("FleetView", "outside", "every robot's sensed returns vs the fleet"))
+"""The parts of the service's fleet work :func:`service_fleet` times (class in
+:mod:`service.control.fleet`, method, label)."""
+
+
+def service_fleet(counts: Sequence[int], ticks: int) -> int:
+    """The fleet views + traffic rule as the control plane does them, per control period:
+    :mod:`bench.stepcost`'s in-process, simulated-time spread run (its own table printed too),
+    with the thread CPU of each part of :data:`SERVICE_PARTS` summed over the measured periods
+    (after ``stepcost.WARMUP``), per period and per robot-step."""
+    rows = [(count, *_service_run(count, ticks)) for count in counts]
+    print(f"\nfleet work of the service, thread CPU [ms] per control period (per robot-step), "
+          f"{ticks} periods:")
+    print(f"{'part':44}" + "".join(f"{f'{c} robots':>22}" for c, _, _ in rows))
+    for label in [*rows[0][1], "all"]:
+        cells = [(sum(sp.values()) if label == "all" else sp[label], n) for _, sp, n in rows]
+        print(f"{label:44}" + "".join(f"{1e3 * v / ticks:>11.2f} ({1e3 * v / n:.4f})"
+                                      for v, n in cells))
+    targets = Targets()
+    for count, sp, _ in rows:
+        if count == 200:
+            targets.check("fleet view + traffic rule per period, 200 robots",
+                          1e3 * sum(sp.values()) / ticks, "<=", 5, "ms")
+    targets.print()
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
+    return targets.exit_code()
+
+
+def _service_run(count: int, ticks: int) -> tuple[dict[str, float], int]:
+    """One :func:`service_fleet` run of ``count`` robots: thread CPU [s] by part, robot-steps."""
+    from bench import stepcost
+    from service.control import fleet
+    from service.control.loop import ControlLoop, PassStats
+
+    spent = dict.fromkeys((p[2] for p in SERVICE_PARTS), 0.0)
+    undo = [stepcost.timed(spent, getattr(fleet, owner), name, label)
+            for owner, name, label in SERVICE_PARTS]
+    passes, steps, step_once = [0], [0], ControlLoop.step_once
+
+    def counted(loop: ControlLoop) -> PassStats:
+        passes[0] += 1
+        if passes[0] == stepcost.WARMUP + 1:
+            spent.update(dict.fromkeys(spent, 0.0))
+        stats = step_once(loop)
+        steps[0] += stats.stepped if passes[0] > stepcost.WARMUP else 0
+        return stats
+
+    ControlLoop.step_once = counted  # type: ignore[assignment, method-assign]
+    try:
+        stepcost.run(count, True, ticks)
+    finally:
+        ControlLoop.step_once = step_once  # type: ignore[assignment, method-assign]
+        for restore in undo:
+            restore()
+    return spent, max(1, steps[0])
 
 
 def row(run: Run, single: Run | None) -> str:
@@ -365,11 +428,17 @@ if __name__ == "__main__":
     robots_parser(sub, "robots").add_argument("--prefix", required=True)
     sub.add_parser("tick", help="only the fleet view + traffic rule per tick, in process "
                                 "(bench.fleet_tick)")
+    service = sub.add_parser("service", help="the service's fleet views + traffic rule per "
+                                             "period, in process, in simulated time")
+    service.add_argument("--robots", type=int, nargs="+", default=[50, 100])
+    service.add_argument("--ticks", type=int, default=60)
     cli.add_argument("--scenario", choices=SCENARIOS, help="only this scenario")
     args = cli.parse_args()
     if args.command == "robots":
         run_robots(args.count, args.prefix, args.connect, args.scenario)
     elif args.command == "tick":
         sys.exit(fleet_tick.main())
+    elif args.command == "service":
+        sys.exit(service_fleet(args.robots, args.ticks))
     else:
         sys.exit(main((args.scenario,) if args.scenario else SCENARIOS))

@@ -46,7 +46,6 @@ from typing import Protocol
 
 import numpy as np
 from scipy.spatial import cKDTree
-from scipy.spatial.distance import cdist
 
 from schemas.robot import Odometry, RouteAhead
 from service import convert
@@ -58,6 +57,7 @@ from service.core.traffic import (
     NO_ROUTE,
     Agent,
     Decision,
+    Route,
     TrafficOptions,
     TrafficScheduler,
     as_obstacle,
@@ -129,6 +129,15 @@ class MapFleet:
             return np.delete(self.circles, me, axis=0)
         return self.circles[self.others(robot_id, None, math.inf, 0.0)]
 
+    def known_of(self, robot_id: str) -> tuple[np.ndarray, int]:
+        """:meth:`known` as :class:`FleetView` holds it: ``(circles, row)``, the rows but
+        ``row`` (``-1``: all rows); without a stale robot, :attr:`circles` itself and the
+        robot's own row (no copy per robot)."""
+        me = self.index.get(robot_id, -1)
+        if me < 0 or not self.stale.any():
+            return self.circles, me
+        return self.known(robot_id), -1
+
     def others(self, robot_id: str, at: tuple[float, float] | None, reach: float,
                horizon: float) -> np.ndarray:
         """Indices of the robots other than ``robot_id`` (standing at ``at`` [m]; ``None``:
@@ -184,25 +193,42 @@ class MapFleet:
 class FleetView:
     """What one robot's session gets each period: the other robots near it as moving
     ``obstacles``, its traffic ``decision``, ``around``: the circles of the robots of
-    ``decision.replan_around``, and ``known``: ``(k, 3)`` ``x, y, radius`` [m] of every other
-    robot on its map (a sensed return on one of them is that robot, not an obstacle to
-    remember)."""
+    ``decision.replan_around``, and ``known``: ``(k, 3)`` ``x, y, radius`` [m] of the robots on
+    its map (a sensed return on one of them is that robot, not an obstacle to remember) but the
+    row ``me`` (the robot itself: the map's circles are shared by every robot's view, not
+    copied; ``-1``: none)."""
 
     obstacles: list[Obstacle] = field(default_factory=list)
     decision: Decision = Decision()
     around: list[Obstacle] = field(default_factory=list)
     known: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    me: int = -1
 
     def outside(self, sensed: Sequence[Obstacle], margin: float = 0.1) -> list[Obstacle]:
         """The ``sensed`` returns that are not one of the :attr:`known` robots: those within
         ``margin`` [m] of a robot's footprint are that robot, which the fleet gives as a moving
         circle instead (and which must not be remembered as a static obstacle)."""
-        if len(self.known) == 0 or not sensed:
+        known = self.known
+        if len(known) - (self.me >= 0) <= 0 or not sensed:
             return list(sensed)
         p = np.array([(o.x, o.y) for o in sensed], dtype=float)
-        d = cdist(p, self.known[:, :2]) - self.known[None, :, 2]
+        dx = p[:, 0, None] - known[None, :, 0]
+        dy = p[:, 1, None] - known[None, :, 1]
+        d = np.sqrt(dx * dx + dy * dy) - known[None, :, 2]
+        if self.me >= 0:
+            d[:, self.me] = math.inf
         keep = (d > margin).all(axis=1)
         return [o for o, k in zip(sensed, keep, strict=True) if k]
+
+
+@dataclass(frozen=True, slots=True)
+class _Gathered:
+    """A robot not driven here as the latest gathering saw it: from the messages ``odom`` and
+    ``route`` (its remote route, ``None``: none counted), the ``agent``."""
+
+    odom: Odometry
+    route: RouteAhead | None
+    agent: Agent
 
 
 @dataclass
@@ -216,6 +242,7 @@ class _MapState:
     decisions: dict[str, Decision] = field(default_factory=dict)
     fleet: MapFleet = field(default_factory=lambda: MapFleet.of({}))
     pending: Future[dict[str, Decision]] | None = None  # an update beside the loop
+    gathered: dict[str, _Gathered] = field(default_factory=dict)  # robots not driven here
 
 
 class FleetTraffic:
@@ -290,7 +317,7 @@ class FleetTraffic:
                 state = self._maps[key] = _MapState(grid, scheduler)
             if now - state.computed_at >= self.period * REGATHER:
                 started = time.perf_counter()
-                state.agents = self._agents(map_id, now)
+                state.agents = self._agents(map_id, now, state)
                 state.fleet = MapFleet.of(state.agents)
                 state.computed_at = now
                 self.view_time += time.perf_counter() - started
@@ -335,8 +362,8 @@ class FleetTraffic:
                 state.decisions[robot_id] = Decision()
             around = [as_obstacle(state.agents[rid]) for rid in decision.replan_around
                       if rid in state.agents]
-            known = fleet.known(robot_id)
-        return FleetView([fleet.obstacles[i] for i in idx], decision, around, known)
+            known, me = fleet.known_of(robot_id)
+        return FleetView([fleet.obstacles[i] for i in idx.tolist()], decision, around, known, me)
 
     def agents(self, map_id: str | None) -> dict[str, Agent]:
         """The robots of ``map_id`` as the latest :meth:`view` of it saw them (the traffic
@@ -345,33 +372,48 @@ class FleetTraffic:
             state = self._maps.get(map_id or "")
             return dict(state.agents) if state is not None else {}
 
-    def _agents(self, map_id: str | None, now: float) -> dict[str, Agent]:
+    def _agents(self, map_id: str | None, now: float, state: _MapState) -> dict[str, Agent]:
+        """The robots of ``map_id`` (``state``) at ``now`` (module docstring), in the
+        registry's order. A robot not driven here keeps its agent of the map's last gathering
+        while its odometry, its route heard and its staleness are the same messages and value
+        (robots driven here change at every step: their route is read from the navigator
+        each time)."""
         sessions = self.sessions()
         agents: dict[str, Agent] = {}
+        cache: dict[str, _Gathered] = {}
         for rec in self.registry.all():
             odom = rec.odometry()
             if odom is None or now - rec.odom_at > self.forget_after:
                 continue
+            rid = rec.robot_id
             route = self.remote_route(rec, now)
             if route is not None:  # counted: its epoch is the one to beat while it is fresh
-                self._epochs[rec.robot_id] = (route.epoch, now)
-            where = self.robot_map(rec, odom, route)
+                self._epochs[rid] = (route.epoch, now)
+            where = odom.map_id
+            if where is None:
+                where = route.map_id if route is not None and route.map_id is not None \
+                    else self.map_of(rid)
             if where is not None and map_id is not None and where != map_id:
                 continue
-            agents[rec.robot_id] = self._agent(rec, odom, sessions.get(rec.robot_id), route,
-                                               now)
+            stale = rec.gone or now - rec.odom_at > self.odom_timeout
+            session = sessions.get(rid)
+            if session is not None and not session.final:
+                agents[rid] = self._agent(rid, odom, route_of(session.navigator), stale)
+                continue
+            last = state.gathered.get(rid)
+            if last is None or last.odom is not odom or last.route is not route or \
+                    last.agent.stale != stale:
+                ahead = NO_ROUTE if route is None else convert.route_path(route)
+                last = _Gathered(odom, route, self._agent(rid, odom, ahead, stale))
+            cache[rid] = last
+            agents[rid] = last.agent
+        state.gathered = cache
         return agents
 
-    def _agent(self, rec: RobotRecord, odom: Odometry, session: DrivenSession | None,
-               route: RouteAhead | None, now: float) -> Agent:
-        """The robot as an agent: with the route of its session here when it has a live one,
-        else with the route another replica publishes for it, else without a route."""
+    def _agent(self, robot_id: str, odom: Odometry, ahead: Route, stale: bool) -> Agent:
+        """The robot as an agent: at its odometry's pose, on the route ``ahead`` (its session's
+        here when it has a live one, else the route another replica publishes for it, else
+        none)."""
         radius = self.default_radius if odom.footprint is None else odom.footprint
-        stale = rec.gone or now - rec.odom_at > self.odom_timeout
-        ahead = NO_ROUTE
-        if session is not None and not session.final:
-            ahead = route_of(session.navigator)
-        elif route is not None:
-            ahead = convert.route_path(route)
-        return Agent(rec.robot_id, odom.pose.x, odom.pose.y, odom.pose.theta, odom.v, radius,
-                     *ahead, stale)
+        pose = odom.pose
+        return Agent(robot_id, pose.x, pose.y, pose.theta, odom.v, radius, *ahead, stale)
