@@ -191,10 +191,14 @@ class GridMap:
         clr.setflags(write=False)
         return clr
 
+    @cached_property
     def _fresh(self) -> np.ndarray:
-        """The obstacle cells this grid has and its parent (``with_discs``) has not."""
+        """The obstacle cells this grid has and its parent (``with_discs``) has not (computed
+        once: every derived field of a re-plan's grid starts from them)."""
         assert self._parent is not None
-        return np.asarray(self.occupied & ~self._parent.occupied)
+        fresh = np.asarray(self.occupied & ~self._parent.occupied)
+        fresh.setflags(write=False)
+        return fresh
 
     def _derived(self, name: str, field: Callable[[np.ndarray, float], np.ndarray],
                  gap: float) -> np.ndarray | None:
@@ -207,7 +211,7 @@ class GridMap:
         if self._parent is None:
             return None
         parent = getattr(self._parent, name)
-        fresh = self._fresh()
+        fresh = self._fresh
         if not fresh.any():
             return np.array(parent)
         if not np.isfinite(parent).all():  # the parent has no obstacle: the window is the map
@@ -243,7 +247,7 @@ class GridMap:
             return self.occupied
         if full or self._parent is None or "exact_clearance" in self.__dict__:
             return np.asarray(self.occupied | (self.exact_clearance < r))
-        fresh = self._fresh()
+        fresh = self._fresh
         out = np.asarray(self._parent.blocked(r) | self.occupied)
         box = _window(fresh, int(math.ceil(r / self.resolution - 0.5)))
         if box is None:
