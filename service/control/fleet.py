@@ -46,6 +46,7 @@ from typing import Protocol
 
 import numpy as np
 from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
 
 from schemas.robot import Odometry, RouteAhead
 from service import convert
@@ -105,6 +106,7 @@ class MapFleet:
     tree: cKDTree | None
     circles: np.ndarray
     index: dict[str, int] = field(default_factory=dict)  # robot id -> its row
+    any_stale: bool = False  # whether ``stale`` has a true row
     _near: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = field(
         default_factory=dict)  # (reach, horizon) -> every robot's neighbours where it stands
 
@@ -117,7 +119,8 @@ class MapFleet:
         radius = np.array([a.radius for a in values], dtype=float)
         return cls([a.robot_id for a in values], xy, radius, speed, stale,
                    [as_obstacle(a) for a in values], cKDTree(xy) if values else None,
-                   np.column_stack([xy, radius]), {a.robot_id: i for i, a in enumerate(values)})
+                   np.column_stack([xy, radius]), {a.robot_id: i for i, a in enumerate(values)},
+                   bool(stale.any()))
 
     def known(self, robot_id: str) -> np.ndarray:
         """:attr:`circles` of the robots :meth:`others` gives ``robot_id`` with infinite reach
@@ -125,7 +128,7 @@ class MapFleet:
         me = self.index.get(robot_id, -1)
         if me < 0:
             return self.circles
-        if not self.stale.any():  # the common case, without the general filter
+        if not self.any_stale:  # the common case, without the general filter
             return np.delete(self.circles, me, axis=0)
         return self.circles[self.others(robot_id, None, math.inf, 0.0)]
 
@@ -134,7 +137,7 @@ class MapFleet:
         ``row`` (``-1``: all rows); without a stale robot, :attr:`circles` itself and the
         robot's own row (no copy per robot)."""
         me = self.index.get(robot_id, -1)
-        if me < 0 or not self.stale.any():
+        if me < 0 or not self.any_stale:
             return self.circles, me
         return self.known(robot_id), -1
 
@@ -212,12 +215,10 @@ class FleetView:
         if len(known) - (self.me >= 0) <= 0 or not sensed:
             return list(sensed)
         p = np.array([(o.x, o.y) for o in sensed], dtype=float)
-        dx = p[:, 0, None] - known[None, :, 0]
-        dy = p[:, 1, None] - known[None, :, 1]
-        d = np.sqrt(dx * dx + dy * dy) - known[None, :, 2]
+        d = cdist(p, known[:, :2]) - known[:, 2]
         if self.me >= 0:
             d[:, self.me] = math.inf
-        keep = (d > margin).all(axis=1)
+        keep = (d > margin).all(axis=1).tolist()
         return [o for o, k in zip(sensed, keep, strict=True) if k]
 
 
