@@ -73,6 +73,11 @@ REGATHER = 0.9
 """The agents of a map are gathered again once this many control periods have passed since the
 last time: once per period, with room for the jitter of the loop's passes (gathering them is
 a few ms per period at 50 robots: every robot's odometry, route and session)."""
+SLACK = 0.5
+"""[m] A robot that has moved up to this far since the map's refresh (its odometry is newer:
+it came in after the gathering) gets its neighbours from those of the refresh's pose with this
+much more reach, tested again where it stands, instead of a query of the tree (the robots
+within ``reach`` of where it stands are among those within ``reach + SLACK`` of where it was)."""
 SHARE = 3.0
 """The traffic decisions of a map are reused for at least this many times the latest update's
 wall time (the rule then takes at most about 1 / SHARE of the time)."""
@@ -153,10 +158,16 @@ class MapFleet:
             at = (float(self.xy[me, 0]), float(self.xy[me, 1]))
         if self.tree is None:
             return np.zeros(0, dtype=np.int64)
-        if me >= 0 and at is not None and math.isfinite(reach) and \
-                at[0] == self.xy[me, 0] and at[1] == self.xy[me, 1]:
-            start, near = self._neighbours(reach, horizon)  # where this refresh saw it
-            return near[start[me]:start[me + 1]].copy()
+        if me >= 0 and at is not None and math.isfinite(reach):
+            moved = math.hypot(at[0] - float(self.xy[me, 0]), at[1] - float(self.xy[me, 1]))
+            if moved == 0.0:  # where this refresh saw it
+                start, near = self._neighbours(reach, horizon)
+                return near[start[me]:start[me + 1]].copy()
+            if moved <= SLACK:  # near it: among its neighbours with SLACK more reach
+                start, near = self._neighbours(reach + SLACK, horizon)
+                idx = near[start[me]:start[me + 1]]
+                d = np.hypot(self.xy[idx, 0] - at[0], self.xy[idx, 1] - at[1])
+                return idx[d - self.radius[idx] - self.speed[idx] * horizon <= reach]
         if at is None or not math.isfinite(reach):
             idx = np.arange(n)
         else:
