@@ -11,9 +11,11 @@ import time
 
 import numpy as np
 import pytest
+import zenoh
 
 from bench.fleet_traffic import corridor_map
 from link.codec import encode
+from link.config import ZenohSettings, free_tcp_port, open_session
 from link.keys import KeySpace
 from schemas.robot import Odometry, Pose2D, RouteAhead
 from service.control.fleet import FleetTraffic, FleetView, MapFleet
@@ -21,7 +23,10 @@ from service.control.registry import RobotRegistry
 from service.core import Obstacle
 from service.core.traffic import Agent
 
+from .tlskit import wait_until
+
 GRID = corridor_map()
+BLOCK = zenoh.CongestionControl.BLOCK
 IDS = [f"r{i}" for i in range(12)]
 
 
@@ -106,3 +111,40 @@ def test_a_robots_sensed_returns_left_as_obstacles_match_a_brute_force_reference
         got = FleetView(known=known, me=row).outside(sensed)
         others = [agents[i] for i in fleet.others(me.robot_id, None, math.inf, 0.0)]
         assert got == brute_force(sensed, others, 0.1)
+
+
+def test_only_the_odometry_of_a_robot_driven_here_wakes_the_control_loop() -> None:
+    """On loopback Zenoh: odometry of a robot another worker drives is stored but does not wake
+    the loop (it makes nothing due here); a driven robot's odometry and liveliness do."""
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    keys = KeySpace()
+    registry = RobotRegistry(keys, driven=lambda rid: rid == "mine")
+    wakes: list[str] = []
+    registry.listener = lambda: wakes.append("wake")
+
+    def odom(seq: int) -> bytes:
+        return encode(Odometry(seq=seq, stamp=time.time(), pose=Pose2D(x=1.0, y=1.0, theta=0.0)))
+
+    def heard(rid: str, seq: int) -> bool:
+        rec = registry.get(rid)
+        latest = None if rec is None else rec.odometry()
+        return latest is not None and latest.seq == seq
+
+    def reached(seq: int) -> bool:  # the subscription has reached the peer
+        peer.put(keys.odom("other"), odom(seq), congestion_control=BLOCK)
+        return heard("other", seq)
+
+    with open_session(ZenohSettings(listen=endpoint)) as service, \
+            open_session(ZenohSettings(connect=endpoint)) as peer:
+        declared = registry.attach(service)
+        assert wait_until(lambda: reached(0), 30)
+        for seq in range(1, 4):
+            peer.put(keys.odom("other"), odom(seq), congestion_control=BLOCK)
+            peer.put(keys.odom("mine"), odom(seq), congestion_control=BLOCK)
+        assert wait_until(lambda: heard("other", 3) and heard("mine", 3) and len(wakes) >= 3, 30)
+        assert len(wakes) == 3
+        token = peer.liveliness().declare_token(keys.robot_alive("other"))
+        assert wait_until(lambda: len(wakes) == 4, 30)
+        token.undeclare()
+        for sub in declared:
+            sub.undeclare()

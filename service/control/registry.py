@@ -398,8 +398,9 @@ class RobotRegistry:
         self._lock = threading.Lock()
         self._swept_at = float("-inf")
         self.listener: Callable[[], None] | None = None
-        """Called (on Zenoh's thread) after new odometry or a liveliness change: the control
-        loop's wake-up."""
+        """Called (on Zenoh's thread) after new odometry of a robot driven here or a liveliness
+        change: the control loop's wake-up (the odometry of a robot another replica or control
+        worker drives, half of what each of 2 workers hears, makes nothing due here)."""
 
     def attach(self, session: zenoh.Session) -> list[Declared]:
         """Declare the odometry, obstacle, route and robot-liveliness subscribers on
@@ -516,7 +517,7 @@ class RobotRegistry:
                 return
         rec.store("odom", payload, at)  # a bad payload is counted, keeps the good age
         rec.wake.set()
-        if self.listener is not None:
+        if self.listener is not None and self.driven(rid):  # others make nothing due here
             self.listener()
 
     def _on_obstacles(self, sample: zenoh.Sample) -> None:
