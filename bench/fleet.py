@@ -343,6 +343,11 @@ def service_fleet(counts: Sequence[int], ticks: int) -> int:
         cells = [(sum(sp.values()) if label == "all" else sp[label], n) for _, sp, n in rows]
         print(f"{label:44}" + "".join(f"{1e3 * v / ticks:>11.2f} ({1e3 * v / n:.4f})"
                                       for v, n in cells))
+    print("\none robot's fleet view [us, wall], by the path of its neighbours:")
+    paths = {count: view_paths(count) for count in counts}
+    print(f"{'path':44}" + "".join(f"{f'{c} robots':>22}" for c in counts))
+    for label in paths[counts[0]]:
+        print(f"{label:44}" + "".join(f"{paths[c][label]:>22.1f}" for c in counts))
     targets = Targets()
     for count, sp, _ in rows:
         if count == 200:
@@ -351,6 +356,42 @@ def service_fleet(counts: Sequence[int], ticks: int) -> int:
     targets.print()
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     return targets.exit_code()
+
+
+def view_paths(count: int, calls: int = 20) -> dict[str, float]:
+    """Wall time [us] of one robot's fleet view (``FleetTraffic.view``, the map refreshed
+    before) among ``count`` robots at the spread scenario's starts, median of ``calls`` passes
+    over every robot, by the path its neighbours take: standing where the refresh saw it,
+    moved 0.1 m since (its odometry came in after the refresh: the slack path), and moved
+    beyond ``SLACK`` (a query of the k-d tree: the path every moved robot took before)."""
+    from link.codec import encode
+    from link.keys import KeySpace
+    from schemas.robot import Odometry, Pose2D
+    from service.control.fleet import SLACK, FleetTraffic
+    from service.control.registry import RobotRegistry
+
+    grid, missions = warehouse(), spread_missions(count)
+    registry = RobotRegistry(KeySpace(), clock=lambda: 100.0)
+    for i, ((x, y, theta), _) in enumerate(missions):
+        rec = registry.record(f"b{i}")
+        assert rec is not None
+        rec.store("odom", encode(Odometry(stamp=time.time(), pose=Pose2D(x=x, y=y, theta=theta),
+                                          v=0.5, footprint=0.2, map_id="warehouse")), 100.0)
+    traffic = FleetTraffic(registry, dict, lambda rid: None, clock=lambda: 100.0)
+    fleet = traffic.refresh("warehouse", grid).fleet
+    out = {}
+    for label, moved in (("where the refresh saw it", 0.0), ("moved 0.1 m since", 0.1),
+                         (f"moved beyond {SLACK:g} m (the tree)", 2 * SLACK)):
+        at = {rid: (x + moved, y) for rid, (x, y) in zip(fleet.ids, fleet.xy.tolist(), strict=True)}
+        times = []
+        for _ in range(calls):
+            t0 = time.perf_counter()
+            for rid, where in at.items():
+                traffic.view(rid, map_id="warehouse", grid=grid, at=where, reach=1.5,
+                             horizon=2.0)
+            times.append((time.perf_counter() - t0) / len(at))
+        out[label] = 1e6 * float(np.median(times))
+    return out
 
 
 def _service_run(count: int, ticks: int) -> tuple[dict[str, float], int]:

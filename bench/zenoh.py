@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import json
 import math
 import os
@@ -56,7 +57,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import zenoh
@@ -69,6 +70,7 @@ from link.config import ZenohSettings, free_tcp_port, open_session
 from link.keys import KeySpace
 from schemas.robot import NavigationStatus, Vector3, VelocityCommand
 from service.control import ControlOptions, ControlPlane, NavigationSession, NoOdometry
+from service.control.fleet import FleetTraffic, FleetView
 from service.core import GridMap
 from service.core.scenes import make_scene
 
@@ -260,13 +262,40 @@ def thread_cpu() -> dict[str, float]:
     return out
 
 
+@contextlib.contextmanager
+def timed_views() -> Iterator[list[float]]:
+    """While open, ``[thread CPU s, calls]`` of every robot's fleet view: ``FleetTraffic.view``
+    and the sensed returns it filters (``FleetView.outside``), the per-robot part of the
+    fleet work that ``fleet ms/tick`` (the maps' gathering and rule) does not hold."""
+    spent = [0.0, 0.0]
+    view, outside = FleetTraffic.view, FleetView.outside
+
+    def timed(fn: Callable[..., Any], calls: float) -> Callable[..., Any]:
+        @functools.wraps(fn)
+        def call(*args: Any, **kwargs: Any) -> Any:
+            t0 = time.thread_time()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent[0] += time.thread_time() - t0
+                spent[1] += calls
+        return call
+
+    FleetTraffic.view, FleetView.outside = timed(view, 1), timed(outside, 0)  # type: ignore
+    try:
+        yield spent
+    finally:
+        FleetTraffic.view, FleetView.outside = view, outside  # type: ignore
+
+
 def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
     """``count`` robots of the spread scenario for ``seconds`` after they all started; the
     figures of :func:`spread_table`'s row."""
     grid, missions = warehouse(), spread_missions(count)
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     options = ControlOptions(fleet_awareness=fleet_awareness)
-    with ControlPlane(ZenohSettings(listen=endpoint), options=options) as plane:
+    with ControlPlane(ZenohSettings(listen=endpoint), options=options) as plane, \
+            timed_views() as views:
         fleet = start_fleet(count, endpoint, "spread")
         try:
             _await_odometry(plane, count)
@@ -276,7 +305,7 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
             seq0, cpu0, threads0 = sum(c.seq for c in channels), time.process_time(), thread_cpu()
             fleet0 = plane.fleet.view_time + plane.fleet.traffic_time
             missed0 = sum(s.missed for s in sessions)
-            passes0, busy0 = plane.loop.passes, plane.loop.busy
+            passes0, busy0, views0 = plane.loop.passes, plane.loop.busy, list(views)
             started = time.monotonic()
             time.sleep(seconds)
             elapsed = time.monotonic() - started
@@ -285,6 +314,7 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
             threads = {k: v - threads0.get(k, 0.0) for k, v in thread_cpu().items()}
             fleet_s = plane.fleet.view_time + plane.fleet.traffic_time - fleet0
             miss = sum(s.missed for s in sessions) - missed0
+            view_s, view_calls = (v - v0 for v, v0 in zip(views, views0, strict=True))
             passes = max(1, plane.loop.passes - passes0)
             wall, busy = (1e3 * (b - b0) / passes
                           for b, b0 in zip(plane.loop.busy, busy0, strict=True))
@@ -299,6 +329,7 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
             "odom": pct(out["odom"]), "cpu_ms": 1e3 * cpu / max(1, steps),
             "threads_ms": {k: 1e3 * v / max(1, steps) for k, v in threads.items()},
             "fleet_ms": 1e3 * fleet_s / (elapsed * RATE), "arrived": arrived,
+            "views": (1e3 * view_s / (elapsed * RATE), 1e6 * view_s / max(1.0, view_calls)),
             "pass_ms": (wall, busy, passes / elapsed), "reaction": reaction,
             "cmd": pct(out["cmd"]),
             "contacts": out["contacts"]}
@@ -346,6 +377,9 @@ def spread_table(counts: Sequence[int] = SPREAD, seconds: float = SPREAD_SECONDS
                 f"{k} {v:.3f}" for k, v in r["threads_ms"].items()), flush=True)
             print("        control loop pass: wall {:.2f} ms, thread CPU {:.2f} ms, {:.1f} passes/s"
                   .format(*r["pass_ms"]), flush=True)
+            if aware:
+                print("        every robot's fleet view: thread CPU {:.2f} ms per period, "
+                      "{:.1f} us per view".format(*r["views"]), flush=True)
             print("        p50 / p99 [ms]: odometry in -> command out in the service "
                   "{:.1f} / {:.1f}, command publish -> robot receive {:.1f} / {:.1f}"
                   .format(*r["reaction"], *r["cmd"]), flush=True)
