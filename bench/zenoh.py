@@ -561,12 +561,16 @@ def workers_table(counts: Sequence[int] = WORKER_ROBOTS,
 
 
 def workers_targets(targets: Targets, rows: list[dict]) -> None:
-    """The control workers' targets (module docstring) on ``rows``."""
+    """The control workers' targets (module docstring) on ``rows``. A row where robots were
+    lost (``ROBOT_LOST``: they stop being driven, so their periods leave the count) fails as
+    100 % missed: its share of the periods still driven would read as met."""
     for n, w, limit in ((100, 2, 1.0), (50, 0, 0.5)):
         r = next((r for r in rows if (r["robots"], r["workers"]) == (n, w)), None)
         where = f"over {w} control workers" if w else "in one process (no workers)"
-        targets.check(f"spread via serve, {n} robots {where}: periods missed",
-                      100 * r["missed"] / r["periods"] if r else None, "<", limit, "%")
+        lost = f" ({r['lost']} of {r['driven']} robots lost)" if r and r["lost"] else ""
+        share = None if r is None else 100.0 if lost else 100 * r["missed"] / r["periods"]
+        targets.check(f"spread via serve, {n} robots {where}: periods missed{lost}", share, "<",
+                      limit, "%")
 
 
 def _publish_raw(session: zenoh.Session | None, seconds: float) -> None:
