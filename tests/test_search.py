@@ -382,3 +382,34 @@ def test_reachability_agrees_with_4_connectivity() -> None:
         else:
             with pytest.raises(NoPathFound):
                 astar_grid(blocked, start, goal)
+
+
+def snake_then_room(seed: int = 7) -> tuple[np.ndarray, tuple[int, int], tuple[int, int]]:
+    """A one-cell corridor winding over 40 rows of 280 cells (about 11,000 cells), opening into
+    a room of random blocks with the goal: the costs pass the int32 range of the exact kernels
+    (2**31 units, 11,011 cells) inside the room, where the search has choices."""
+    width = 280
+    blocked = np.zeros((119, width), dtype=bool)
+    for row in range(1, 79, 2):  # walls between the corridor rows, the gap at alternate ends
+        blocked[row, :] = True
+        blocked[row, width - 1 if row % 4 == 1 else 0] = False
+    room = random_map(seed, (40, width), 0.2)
+    room[0, :] = False
+    blocked[79:, :] = room
+    goal = (0, 118) if not blocked[118, 0] else (1, 118)
+    return blocked, (0, 0), goal
+
+
+@pytest.mark.parametrize("search", [astar_grid, "jps"])
+def test_exact_beyond_the_int32_costs(search: Callable[..., SearchOutcome] | str) -> None:
+    """The exact kernels start with int32 costs and widen them on the way: still optimal."""
+    from service.core.jps import jps_grid
+
+    run = jps_grid if search == "jps" else search
+    assert callable(run)
+    blocked, start, goal = snake_then_room()
+    ref = dijkstra_lengths(blocked, start)[goal[1], goal[0]]
+    assert ref > 11_200  # 2**31 cost units are 11,011 cells
+    out = run(blocked, start, goal)
+    assert_valid_path(blocked, out.cells, start, goal)
+    assert path_length(out.cells) == pytest.approx(ref, abs=1e-6)

@@ -35,7 +35,7 @@ from numba import njit
 
 from . import buckets
 from .cancel import CancelToken
-from .cells import _OPEN, _close, _u, goal_xy, padded_state
+from .cells import _DIAG, _OPEN, _close, _u, goal_xy, padded_state
 from .errors import NoPathFound
 from .jumps import START, _h, _jump_points, _reach
 from .search import (
@@ -162,9 +162,7 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
     n = state.size
     s = (s_cell[1] + 1) * wp + s_cell[0] + 1
     t = (t_cell[1] + 1) * wp + t_cell[0] + 1
-    g = np.empty(n, dtype=np.int64)
     parent = np.empty(n, dtype=np.int32)  # the jump point a node was reached from
-    g[s] = 0
     parent[s] = s
     dirs = np.empty(n, dtype=np.int8)  # the direction of the jump a node was reached by
     dirs[s] = START
@@ -173,9 +171,12 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
     if weight == 1.0:
         lane = np.empty(n + 8, dtype=np.int32)
         unused = np.empty(8, dtype=np.int64)  # the neighbour offsets, not used by jumps
-        status = run_exact(state, g, parent, dirs, lane, st, unused, s_cell, t_cell, s, t, wp,
-                           _RING, _SHIFT, True, cancel)
+        reach = 2 * max(blocked.shape) * _DIAG  # a jump's cost + H change, at most
+        status = run_exact(state, parent, dirs, lane, st, unused, s_cell, t_cell, s, t, wp,
+                           _RING, _SHIFT, reach, True, cancel)
     else:
+        g = np.empty(n, dtype=np.int64)
+        g[s] = 0
         status = _weighted(state, g, parent, dirs, st, s, t, wp, float(weight), cancel)
     if status == _EXHAUSTED:
         raise NoPathFound(f"no path from cell {s_cell} to cell {t_cell}", field="goal",

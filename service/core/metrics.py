@@ -70,12 +70,11 @@ _STACK = 256  # > twice the depth of the block bisection of any allowed map
 
 @njit(cache=True, nogil=True)
 def _piece_distance(occ: np.ndarray, dist: np.ndarray, res: float, ax: float, ay: float,
-                    bx: float, by: float, cutoff: float) -> float:
+                    bx: float, by: float, cutoff: float, stack: np.ndarray) -> float:
     """Least distance (cells) from the piece a-b to an obstacle square, among those no farther
-    than ``cutoff``; ``inf`` when there is none."""
+    than ``cutoff``; ``inf`` when there is none. ``stack``: ``(_STACK, 4)`` int64 scratch."""
     h, w = occ.shape
     best = np.inf
-    stack = np.empty((_STACK, 4), dtype=np.int64)
     stack[0, 0] = max(int(np.ceil(min(ax, bx) - cutoff - 0.5)), 0)
     stack[0, 1] = max(int(np.ceil(min(ay, by) - cutoff - 0.5)), 0)
     stack[0, 2] = min(int(np.floor(max(ax, bx) + cutoff + 0.5)), w - 1)
@@ -187,11 +186,12 @@ def min_clearance_cells(occ: np.ndarray, dist: np.ndarray, res: float, pts: np.n
         lower[k] = max(dc - rho - _HALF_DIAG, 0.0)
         bound = min(bound, rho + max(dc - 0.5, 0.0))
     best = np.inf
+    stack = np.empty((_STACK, 4), dtype=np.int64)  # one scratch stack for every piece
     for k in np.argsort(lower):
         if lower[k] >= best or lower[k] > bound:
             break
         d = _piece_distance(occ, dist, res, piece[k, 0], piece[k, 1], piece[k, 2], piece[k, 3],
-                            min(best, bound))
+                            min(best, bound), stack)
         if d < best:
             best = d
             if best == 0.0:
@@ -239,24 +239,37 @@ _NO_DIST = frozen(np.full((1, 1), np.inf), np.float64)
 NO_SAFETY = SafeDistance()
 
 
-def _headings_changes(points: np.ndarray) -> np.ndarray:
-    seg = np.diff(points, axis=0)
-    seg = seg[np.hypot(seg[:, 0], seg[:, 1]) > 0.0]
-    if len(seg) < 2:
-        return np.zeros(0)
-    u, v = seg[:-1], seg[1:]
-    cross = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
-    dot = (u * v).sum(axis=1)
-    return np.asarray(np.abs(np.arctan2(cross, dot)))
+@njit(cache=True, nogil=True)
+def _shape(pts: np.ndarray) -> tuple[float, int, float]:
+    """``(length, turns, turning angle)`` of the polyline ``pts`` (module docstring): one pass
+    instead of a chain of small numpy arrays (path_stats runs three times per plan)."""
+    length = 0.0
+    turns = 0
+    angle = 0.0
+    ux = uy = 0.0
+    have = False  # a previous segment with a heading
+    for k in range(pts.shape[0] - 1):
+        vx = pts[k + 1, 0] - pts[k, 0]
+        vy = pts[k + 1, 1] - pts[k, 1]
+        d = math.hypot(vx, vy)
+        length += d
+        if d <= 0.0:
+            continue
+        if have:
+            change = abs(math.atan2(ux * vy - uy * vx, ux * vx + uy * vy))
+            if change > _HEADING_TOL:
+                turns += 1
+                angle += change
+        ux, uy, have = vx, vy, True
+    return length, turns, angle
 
 
 def path_stats(grid: GridMap, points: np.ndarray) -> PathStats:
     """:class:`PathStats` of the world polyline ``points`` ``(N, 2)`` [m] on ``grid``."""
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    pts = as_points(points)
     if len(pts) == 0:
         raise ValueError("path_stats needs at least one point")
-    length = float(np.hypot(*np.diff(pts, axis=0).T).sum()) if len(pts) > 1 else 0.0
-    changes = _headings_changes(pts)
+    length, turns, angle = _shape(pts)
     if not grid.occupied.any():
         clearance = math.inf
     else:
@@ -264,9 +277,7 @@ def path_stats(grid: GridMap, points: np.ndarray) -> PathStats:
                                     frozen(grid.centre_distance, np.float64), grid.resolution,
                                     as_points(grid.world_to_grid(pts)))
         clearance = float(cells) * grid.resolution
-    return PathStats(length=length, turns=int((changes > _HEADING_TOL).sum()),
-                     turning_angle=float(changes[changes > _HEADING_TOL].sum()),
-                     min_clearance=clearance)
+    return PathStats(length=length, turns=turns, turning_angle=angle, min_clearance=clearance)
 
 
 def warmup() -> None:
