@@ -310,9 +310,9 @@ def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.n
     array per call, measured 1.6x slower (13.0 -> 21 ms CPU on random-1000/1), a plain call
     2.8x."""
     gx, gy, inv_wp = goal_xy(goal, wp)
-    js = np.empty(8, dtype=np.int64)  # one expansion's successors: node, G, F
+    js = np.empty(8, dtype=np.int64)  # one expansion's jump points: node, G, direction
     gs = np.empty(8, dtype=np.int64)
-    fs = np.empty(8, dtype=np.int64)
+    ks = np.empty(8, dtype=np.int64)
     cap = pool.shape[0]
     nl = st[_NLANE]
     cursor, free, top, live, over, omin, fcur = buckets.load(st)
@@ -339,13 +339,17 @@ def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.n
         if i == goal:
             status = _FOUND
             break
-        m = 0
         if jump:
-            for q in range(_jump_points(state, i, dirs[_u(i)], g[_u(i)], wp, goal, js, gs, fs)):
-                if _reach(state, g, parent, dirs, js[q], gs[q], i, fs[q]):
-                    js[m] = js[q]
-                    fs[m] = gs[q] + _h(js[q], wp, inv_wp, gx, gy)
-                    m += 1
+            for q in range(_jump_points(state, i, dirs[_u(i)], g[_u(i)], wp, goal, js, gs, ks)):
+                j = js[q]
+                if _reach(state, g, parent, dirs, j, gs[q], i, ks[q]):
+                    f = gs[q] + _h(j, wp, inv_wp, gx, gy)
+                    if f == fcur:
+                        lane[_u(nl)] = j
+                        nl += 1
+                    else:
+                        free, top, live, over, omin = buckets.insert(
+                            heads, pool, f, j, shift, cursor, free, top, live, over, omin)
         else:
             y = row_of(i, inv_wp)
             x = i - y * wp
@@ -363,16 +367,13 @@ def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.n
                 j = i + off[k]
                 ng = gi + _COST[k]
                 if _relax(state, g, parent, j, ng, k):
-                    js[m] = j
-                    fs[m] = ng + _octile(abs(gx - x - _DX[k]), abs(gy - y - _DY[k]))
-                    m += 1
-        for q in range(m):
-            if fs[q] == fcur:
-                lane[_u(nl)] = js[q]
-                nl += 1
-            else:
-                free, top, live, over, omin = buckets.insert(
-                    heads, pool, fs[q], js[q], shift, cursor, free, top, live, over, omin)
+                    f = ng + _octile(abs(gx - x - _DX[k]), abs(gy - y - _DY[k]))
+                    if f == fcur:
+                        lane[_u(nl)] = j
+                        nl += 1
+                    else:
+                        free, top, live, over, omin = buckets.insert(
+                            heads, pool, f, j, shift, cursor, free, top, live, over, omin)
     st[_NLANE] = nl
     st[_EXPANDED] += done
     buckets.save(st, cursor, free, top, live, over, omin, fcur)
