@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numba import njit
@@ -225,13 +226,18 @@ class SafeDistance:
     grid: GridMap | None = None
     radius: float = 0.0
 
-    def kernel_args(self) -> tuple[np.ndarray, np.ndarray, float, float]:
-        """``(occupied, centre_distance [m], resolution [m], radius [cells])`` for the kernels."""
+    @cached_property
+    def _args(self) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """:meth:`kernel_args`, built once (key points, Floyd and tautening each ask)."""
         g = self.grid
         if g is None or self.radius <= 0.0 or not g.occupied.any():
             return _NO_OCC, _NO_DIST, 1.0, 0.0
         return (frozen(g.occupied, np.bool_), frozen(g.centre_distance, np.float64),
                 g.resolution, self.radius / g.resolution)
+
+    def kernel_args(self) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """``(occupied, centre_distance [m], resolution [m], radius [cells])`` for the kernels."""
+        return self._args
 
 
 _NO_OCC = frozen(np.zeros((1, 1)), np.bool_)
@@ -264,20 +270,41 @@ def _shape(pts: np.ndarray) -> tuple[float, int, float]:
     return length, turns, angle
 
 
+@dataclass(frozen=True, eq=False)
+class PathMeter:
+    """:class:`PathStats` of polylines on one ``grid``: the obstacle arrays for the clearance
+    are looked up once for every polyline measured (a plan measures three)."""
+
+    grid: GridMap
+
+    @cached_property
+    def _obstacles(self) -> tuple[np.ndarray, np.ndarray] | None:
+        g = self.grid
+        if not g.occupied.any():
+            return None
+        return frozen(g.occupied, np.bool_), frozen(g.centre_distance, np.float64)
+
+    def stats(self, points: np.ndarray, grid_points: np.ndarray | None = None) -> PathStats:
+        """:class:`PathStats` of the world polyline ``points`` ``(N, 2)`` [m]; ``grid_points``:
+        the same polyline in grid coordinates, when the caller has it (spares the conversion)."""
+        pts = as_points(points)
+        if len(pts) == 0:
+            raise ValueError("path_stats needs at least one point")
+        length, turns, angle = _shape(pts)
+        obstacles = self._obstacles
+        if obstacles is None:
+            clearance = math.inf
+        else:
+            on_grid = self.grid.world_to_grid(pts) if grid_points is None else grid_points
+            cells = min_clearance_cells(*obstacles, self.grid.resolution, as_points(on_grid))
+            clearance = float(cells) * self.grid.resolution
+        return PathStats(length=length, turns=turns, turning_angle=angle,
+                         min_clearance=clearance)
+
+
 def path_stats(grid: GridMap, points: np.ndarray) -> PathStats:
     """:class:`PathStats` of the world polyline ``points`` ``(N, 2)`` [m] on ``grid``."""
-    pts = as_points(points)
-    if len(pts) == 0:
-        raise ValueError("path_stats needs at least one point")
-    length, turns, angle = _shape(pts)
-    if not grid.occupied.any():
-        clearance = math.inf
-    else:
-        cells = min_clearance_cells(frozen(grid.occupied, np.bool_),
-                                    frozen(grid.centre_distance, np.float64), grid.resolution,
-                                    as_points(grid.world_to_grid(pts)))
-        clearance = float(cells) * grid.resolution
-    return PathStats(length=length, turns=turns, turning_angle=angle, min_clearance=clearance)
+    return PathMeter(grid).stats(points)
 
 
 def warmup() -> None:

@@ -38,7 +38,7 @@ from .floyd import floyd_shorten
 from .grid import GridMap
 from .jps import jps_grid
 from .keypoints import select_key_points
-from .metrics import SafeDistance, path_stats
+from .metrics import PathMeter, SafeDistance
 from .options import PlannerOptions
 from .result import PlanResult
 from .search import astar_grid
@@ -127,15 +127,16 @@ class GridPlanner:
             smooth = tauten(blocked, smooth, safety)
         path_w, key_w, smooth_w = (grid.cells_to_world(p) for p in (raw, key, smooth))
         t2 = time.perf_counter()
+        meter = PathMeter(grid)
         return PlanResult(
             planner=self.name,
             cells=outcome.cells,
             path=path_w,
             key_points=key_w,
             smoothed=smooth_w,
-            path_stats=path_stats(grid, path_w),
-            key_points_stats=path_stats(grid, key_w),
-            smoothed_stats=path_stats(grid, smooth_w),
+            path_stats=meter.stats(path_w, raw),
+            key_points_stats=meter.stats(key_w, key),
+            smoothed_stats=meter.stats(smooth_w, smooth),
             expanded=outcome.expanded,
             fallback=outcome.fallback,
             search_time=t1 - t0,
