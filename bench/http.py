@@ -26,8 +26,8 @@ same plans in process.
    CPU-bound share (the bare route's CPU / the plan's) is what the throughput target measures
    on a saturated core, and the bare route's CPU / (its CPU + the workers') is the most that
    share could be with the event-loop part of a plan as cheap as the bare route's whole
-   request: on this machine the planner on den312d alone costs about the bare route's whole
-   request, which bounds the share near 50 % whatever the HTTP layer does.
+   request: on this machine the planning workers on den312d cost 1.8-2.3x the bare route's
+   whole request, which bounds the share near 30-35 % whatever the HTTP layer does.
 
    The reading of the p99 target: the p99 of the *accepted* (2xx) answers, with the 429s
    counted apart and their share printed next to it. A 429 is the service's answer to excess

@@ -63,7 +63,9 @@ reaction time is one chunk (a few milliseconds).
 Memory: one padded ``uint8`` cell-state array (blocked / free / open / closed) is built per call
 (a border of blocked cells spares bounds checks); ``g``, the parent directions, the lane and the
 deferred heap are ``np.empty`` and only written where the search goes, so a short search on a
-large map touches few pages. The heap and the bucket pool start small and double when needed.
+large map touches few pages. The exact kernel keeps ``g`` and its bucket entries in int32 while
+``F`` stays an expansion's reach below the int32 range, and widens them to int64 in place beyond
+(:func:`run_exact`). The heap and the bucket pool start small and double when needed.
 Classic A* visits only the allowed moves to cells not closed (two neighbour masks built
 without branches, then the set bits in turn).
 """
