@@ -113,6 +113,25 @@ def test_endpoint_errors(planner: str, start: tuple, goal: tuple, error: type,
     assert tuple(err.value.value) == pytest.approx(start if field == "start" else goal)
 
 
+@pytest.mark.parametrize("start", [(1e308, 0.5), (0.5, -1e308), (-2e300, 3e300)])
+def test_far_away_finite_endpoints_are_outside_the_map(start: tuple) -> None:
+    """Coordinates whose cell index overflows a float are outside, not an error of their own."""
+    with pytest.raises(StartOutsideMap):
+        plan(open_grid(origin=(-1.0, 2.0, 0.0)), start, (0.5, 2.5))
+
+
+def test_endpoint_cells_are_those_of_world_to_cell() -> None:
+    """The planner's endpoint cell is ``GridMap.world_to_cell``'s, cell borders included."""
+    from service.core.planners import _cell_of
+
+    grid = open_grid(resolution=0.05, origin=(-1.0, 2.0, 0.0))
+    rng = np.random.default_rng(3)
+    points = np.concatenate([rng.uniform(-2.0, 3.0, (2000, 2)),
+                             np.array([[-1.0, 2.0], [-0.95, 2.05], [0.1, 2.15], [0.5, 2.6]])])
+    for x, y in points.tolist():
+        assert _cell_of(grid, x, y) == grid.world_to_cell(x, y)
+
+
 @pytest.mark.parametrize("planner", PLANNER_NAMES)
 def test_endpoint_inside_the_inflation_radius(planner: str) -> None:
     data = np.zeros((20, 30), dtype=np.int8)

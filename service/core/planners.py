@@ -44,7 +44,7 @@ from .result import PlanResult
 from .search import astar_grid
 
 PLANNERS = ("astar", "improved_astar", "jps")
-_FAR = 2**62  # the sentinel cell index of GridMap.world_to_cell for far-away points
+_FAR = 2.0**62  # the sentinel cell index of GridMap.world_to_cell for far-away points
 DEFAULT_PLANNER = "jps"
 
 
@@ -52,9 +52,9 @@ def _cell_of(grid: GridMap, x: float, y: float) -> tuple[int, int]:
     """:meth:`GridMap.world_to_cell` of one finite point, in plain floats: the same cell (the
     same float64 arithmetic, clamped to the same sentinel range) at 1 us instead of 36 us (the
     array path's ``nan_to_num`` and ``clip``), which is a tenth of a small map's plan."""
-    fx = math.floor((x - grid.origin[0]) / grid.resolution)
-    fy = math.floor((y - grid.origin[1]) / grid.resolution)
-    return min(max(fx, -_FAR), _FAR), min(max(fy, -_FAR), _FAR)
+    fx = (x - grid.origin[0]) / grid.resolution  # may overflow to +-inf: clamped first
+    fy = (y - grid.origin[1]) / grid.resolution
+    return math.floor(min(max(fx, -_FAR), _FAR)), math.floor(min(max(fy, -_FAR), _FAR))
 
 
 def _endpoint_cell(grid: GridMap, blocked: np.ndarray, point: tuple[float, float],
