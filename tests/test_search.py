@@ -413,3 +413,17 @@ def test_exact_beyond_the_int32_costs(search: Callable[..., SearchOutcome] | str
     out = run(blocked, start, goal)
     assert_valid_path(blocked, out.cells, start, goal)
     assert path_length(out.cells) == pytest.approx(ref, abs=1e-6)
+
+
+def test_the_warm_ups_compile_the_int64_kernels() -> None:
+    """After the module warm-ups a search beyond the int32 costs compiles nothing more."""
+    from service.core import jps
+    from service.core.search import exact_chunk
+
+    warmup()
+    jps.warmup()
+    compiled = set(exact_chunk.signatures)
+    blocked, start, goal = snake_then_room()
+    astar_grid(blocked, start, goal)
+    jps.jps_grid(blocked, start, goal)
+    assert set(exact_chunk.signatures) == compiled

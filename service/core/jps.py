@@ -50,6 +50,7 @@ from .search import (
     _grown,
     _pop,
     _push,
+    corridor,
     run_chunks,
     run_exact,
 )
@@ -186,9 +187,11 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
 
 
 def warmup() -> None:
-    """Compile (or load from the numba cache) the kernels (exact and weighted) on a tiny grid."""
+    """Compile (or load from the numba cache) the kernels (exact and weighted) on a tiny grid, and
+    exact jps's int64 variant on a long corridor."""
     trap = np.zeros((5, 5), dtype=bool)
     trap[1:4, 3] = True
     trap[3, 1:4] = True
     for weight in (1.0, 1.2):
         jps_grid(trap, (2, 2), (4, 4), weight=weight)
+    jps_grid(corridor(), (0, 0), (corridor().shape[1] - 1, 0))  # exact jps on int64 costs

@@ -541,9 +541,20 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
 
 def warmup() -> None:
     """Compile (or load from the numba cache) every kernel on a tiny grid, exercising all modes
-    and the fallback, so that the first real plan pays no JIT."""
+    and the fallback, and the exact kernel's int64 variant on a long corridor, so that the first
+    real plan pays no JIT."""
     trap = np.zeros((5, 5), dtype=bool)
     trap[1:4, 3] = True
     trap[3, 1:4] = True
     for directions, k in ((8, 0.0), (5, 1.0), (3, 1.0)):
         astar_grid(trap, (2, 2), (4, 4), directions=directions, heuristic_factor=k)
+    astar_grid(corridor(), (0, 0), (_WIDE_CELLS - 1, 0))  # the exact kernel on int64 costs
+
+
+_WIDE_CELLS = 12_000
+"""A corridor this long starts the exact kernels on int64 costs (2**31 units: 11,011 cells)."""
+
+
+def corridor() -> np.ndarray:
+    """One free row of :data:`_WIDE_CELLS` cells, for the warm-ups of the int64 kernels."""
+    return np.zeros((1, _WIDE_CELLS), dtype=bool)
