@@ -34,7 +34,7 @@ import numpy as np
 from ..grid import GridMap
 from ..types import Obstacle, RobotState, Twist
 from .costmap import StaticClearance, obstacle_array, obstacle_clearance, segment_is_clear
-from .critics import Critic, CriticBatch, default_critics, normalised
+from .critics import Critic, CriticBatch, band, default_critics, normalised
 from .kernels import admissible_mask, settle
 from .options import DWAOptions
 from .rollout import Rollouts, horizon_times, rollout
@@ -92,6 +92,7 @@ class DWAController:
         self._times = horizon_times(options)
         self.set_grid(grid, static)
         self._tracker: KeyPointTracker | None = None
+        self._relief = False
         self.last: DWADiagnostics | None = None
 
     # ----------------------------------------------------------- inputs
@@ -116,6 +117,13 @@ class DWAController:
             raise ValueError("path must contain finite coordinates only")
         self._tracker = KeyPointTracker(p)
         self.last = None
+
+    def relieve_band(self) -> None:
+        """The robot was put in the band on purpose (an escape from a mover parked it beside a
+        wall): until it stands clear of the band again, the Dist critic charges it for coming
+        nearer, not for being there (:mod:`.critics`). Never set otherwise, so a robot that
+        DWA itself brought near an obstacle keeps the full band."""
+        self._relief = True
 
     @property
     def current_index(self) -> int:
@@ -150,7 +158,8 @@ class DWAController:
         n_adm = int(admissible.sum())
         scores: dict[str, float] = {}
         if n_adm:
-            batch = CriticBatch(rolls, clearance, tracker.goal, tracker.anchor, o)
+            batch = CriticBatch(rolls, clearance, tracker.goal, tracker.anchor, o,
+                                self._band_relief(position, obs))
             raw = {c.name: c.score(batch) for c in self.critics}
             total = np.zeros(rolls.n)
             chosen = slice(None) if n_adm == rolls.n else admissible  # (same sums either way)
@@ -197,6 +206,26 @@ class DWAController:
             obstacle_clearance(obs, rolls, state.x, state.y, band, out=movers, moving=True)
         settle(clearance, movers, has_movers, rolls.v, 0.5 * o.sim_step)
         return clearance, movers if has_movers else None
+
+    def _band_relief(self, position: np.ndarray, obs: np.ndarray) -> tuple[float, float] | None:
+        """``(band, error)`` for the Dist critic while :meth:`relieve_band` holds (it ends
+        once the robot stands clear of the band); ``error`` [m]: how much lower the
+        conservative clearance of a rollout point may be than the robot's own without its
+        coming nearer, the lookup's pessimism and half a rollout step at full speed."""
+        if not self._relief:
+            return None
+        o = self.options
+        error = self._static.pessimism + 0.5 * o.sim_step * o.max_speed
+        here = float(self._static.at(position[:1], position[1:])[0])
+        still = obs[np.all(obs[:, 3:5] == 0.0, axis=1)]  # a mover does not lower the band
+        if len(still):
+            gaps = np.hypot(still[:, 0] - position[0], still[:, 1] - position[1]) - still[:, 2]
+            here = min(here, float(gaps.min()))
+        lowered = band(o, here, error)
+        if lowered >= o.robot_radius + o.safety_margin:
+            self._relief = False
+            return None
+        return lowered, error
 
     def _admissible(self, rolls: Rollouts, clearance: np.ndarray,
                     movers: np.ndarray | None) -> np.ndarray:

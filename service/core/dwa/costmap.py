@@ -35,6 +35,7 @@ from .kernels import circle_clearance, grid_clearance, lookup, lower_to_circles,
 from .rollout import Rollouts
 
 CORNER_ERROR = (np.sqrt(2.0) - 1.0) / 2.0  # cells
+PESSIMISM = (3.0 * np.sqrt(2.0) - 1.0) / 2.0  # cells: how far below the true distance a bound is
 MAX_LOOKUP_CELLS = 8_000_000
 
 
@@ -87,6 +88,11 @@ class StaticClearance:
                          np.ascontiguousarray(circles, dtype=float).reshape(-1, 3), float(reach))
         out._values = values
         return out
+
+    @property
+    def pessimism(self) -> float:
+        """How far [m] below the true distance the bound may lie (``PESSIMISM`` fine cells)."""
+        return float(PESSIMISM * self.resolution)
 
     def at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Lower bound [m] at world points ``x``, ``y`` (any equal shapes)."""

@@ -15,7 +15,14 @@ Readings of the paper chosen here:
   clear of the band ``robot_radius + safety_margin`` (Fox et al.'s free distance along the
   arc: a later contact beats an earlier one, so arcs that dodge win even when every sample
   ends in the band), and its smallest clearance beyond that band, capped at ``clearance_cap``
-  and divided by it (so far obstacles do not matter).
+  and divided by it (so far obstacles do not matter). A robot that an escape from a mover
+  left standing in the band (beside a wall: :meth:`~.controller.DWAController.relieve_band`)
+  is charged for coming nearer, not for being there: for the trajectories that end no nearer
+  than they start (within the lookup's error) the band is then the clearance of where it
+  stands less that error (:attr:`CriticBatch.relief`; one closing in keeps the full band, so
+  that no creeping closer step by step is free). Else standing, at the band's edge, scores
+  0.5 and every motion away along the wall, a centimetre inside it by the lookup's pessimism,
+  0: a standstill.
 * Vel: forward speed ``v / max_speed`` (reversing scores 0).
 * PathAlign (added, keeps to the global path's contour): the distance of the trajectory's end
   point to the tracked segment (from the previous key point, or the point where the robot got
@@ -38,13 +45,25 @@ from .rollout import Rollouts
 class CriticBatch:
     """What the critics see: the rollouts, the conservative clearance [m] of every rollout point
     ``(n, T)``, the local goal (current key point) and the tracked segment ``anchor -> goal`` (world
-    ``(2,)`` arrays), and the options."""
+    ``(2,)`` arrays), the options, and ``relief``: ``None``, or the lowered band [m] and the
+    error [m] (how much lower a point's conservative clearance may be without its coming
+    nearer) for the trajectories that do not close in (:func:`band`)."""
 
     rollouts: Rollouts
     clearance: np.ndarray
     goal: np.ndarray
     anchor: np.ndarray
     options: DWAOptions
+    relief: tuple[float, float] | None = None
+
+
+def band(options: DWAOptions, here: float, error: float) -> float:
+    """The Dist critic's band [m] for a robot whose own conservative clearance is ``here`` [m]:
+    ``robot_radius + safety_margin``, or, when ``here`` is less than that plus ``error`` [m]
+    (how much lower the bound may be a few centimetres on), ``here - error``: no nearer than it
+    stands; never below ``robot_radius`` (contact)."""
+    full = options.robot_radius + options.safety_margin
+    return max(options.robot_radius, min(full, here - error))
 
 
 class Critic(Protocol):
@@ -85,9 +104,14 @@ class ClearanceCritic(WeightedCritic):
     name = "clearance"
 
     def score(self, batch: CriticBatch) -> np.ndarray:
-        o = batch.options
-        return clearance_scores(batch.clearance, o.robot_radius + o.safety_margin,
-                                o.clearance_cap)
+        o, c = batch.options, batch.clearance
+        full = o.robot_radius + o.safety_margin
+        scores = clearance_scores(c, full, o.clearance_cap)
+        if batch.relief is not None and batch.relief[0] < full:  # rows that do not close in
+            lowered, error = batch.relief
+            along = np.flatnonzero(c[:, -1] >= c[:, 0] - error)
+            scores[along] = clearance_scores(c[along], lowered, o.clearance_cap)
+        return scores
 
 
 class VelocityCritic(WeightedCritic):

@@ -508,8 +508,8 @@ class FusionNavigator:
             self._rec.attempt = 0
             self._rec.progress_mark = self._course.remaining
         last = self.controller.last
-        reason = self.progress.check(state, self._course.remaining,
-                                     last is None or last.n_admissible > 0, now)
+        reason = self.progress.check(state, self._course.remaining, last is None
+                                     or last.n_admissible > 0 or self._evading is not None, now)
         if reason is not None:
             return self._start_recovery(state, sensed, now, *reason)
         return command
@@ -691,6 +691,10 @@ class FusionNavigator:
                                                       f"driving on")
                 self._evading = None
                 self.progress.reset(state, self._course.remaining, now)
+                if isinstance(self.controller, DWAController):  # it may be parked in the band
+                    self.controller.relieve_band()
+                if self.route is not None and self._phase.mode is Mode.FOLLOWING:
+                    self.replan(state, now, ahead=True)  # from the refuge, without the mover
             return command
         track, contact = hit
         still = self.memory.sensed[np.all(self.memory.sensed[:, 3:5] == 0.0, axis=1)]
