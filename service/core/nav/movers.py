@@ -81,6 +81,18 @@ class MoverWatch:
         circles = np.vstack([static, self.circles(now)])
         return [Obstacle(*map(float, c)) for c in circles], circles
 
+    def suspects(self) -> np.ndarray:
+        """Ids of the tracks not (yet) moving whose estimated speed is already above the
+        tracker's ``moving_speed`` and twice its standard deviation: a mover before it has
+        shown its motion long enough (:mod:`service.core.tracking`). Their returns are
+        remembered, but they do not make the path blocked: a re-plan round where a mover is
+        sent the robot towards where it was going (a crossing of the navigation benchmark:
+        1.25 -> 1.41x the time without movers)."""
+        tracks, o = self.tracks, self.tracker.options
+        speed = np.hypot(tracks.velocity[:, 0], tracks.velocity[:, 1])
+        fast = ~tracks.moving & (speed > o.moving_speed) & (speed > 2.0 * tracks.speed_std)
+        return np.asarray(tracks.id[fast])
+
     def circles(self, now: float) -> np.ndarray:
         """The moving tracks as circles ``(K, 5)`` predicted to ``now`` [s], grown by the
         margin."""

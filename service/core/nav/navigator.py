@@ -293,7 +293,8 @@ class FusionNavigator:
                 pending.kind = kind
             pending.shortcut_only = pending.shortcut_only and shortcut_only
             return True
-        self._rec.last_replan = now
+        if not shortcut_only:
+            self._rec.last_replan = now
         discs = self.memory.discs(state, now, self.dwa_options.robot_radius, self.goal,
                                   self.planner_options.inflation_radius, around, held=True)
         here = RobotState(state.x, state.y, state.theta, state.v, state.omega, state.stamp)
@@ -495,11 +496,7 @@ class FusionNavigator:
         if self._near_goal(state):
             self._phase.mode = Mode.ARRIVING
             return self._arrive(state, sensed, now)
-        if self._new_returns(now):
-            if self._path_blocked(state):
-                self.replan(state, now, ahead=True)
-            elif self.counts.replans > 0:  # on a detour: take a clearly shorter way from here
-                self.replan(state, now, ahead=True, shortcut_only=True)
+        self._check_returns(state, now)
         command = self.controller.compute_command(state, sensed)
         self._track_key_points(now)
         command = self._guard(state, self._rotation_shim(state, command, now), now)
@@ -569,20 +566,35 @@ class FusionNavigator:
             self._plan_grid(discs[1]), here, relocate=True)), JobKind.VERDICT, now, message)
         self._collect(state, now)
 
-    def _new_returns(self, now: float) -> bool:
-        """Whether returns were remembered since the last check, at most once per
-        ``replan_interval`` (the re-plans ahead of a blocked path and the detour rule)."""
-        interval = self.options.replan_interval
-        if interval is None or now - self._rec.last_replan < interval or \
-                len(self.memory) == self._rec.memory_seen or self.route is None:
-            return False
-        self._rec.memory_seen = len(self.memory)
-        return True
+    def _check_returns(self, state: RobotState, now: float) -> None:
+        """When returns were remembered since the last check: re-plan ahead when they block
+        the rest of the path, at most once per ``replan_interval``; else, on a detour, plan
+        from here for the detour rule, at most once per ``replan_interval`` as well. The two
+        are timed apart: a detour check that found nothing shorter does not hold back the
+        re-plan of a path found blocked a moment later (the robot drove on into the blocked
+        way meanwhile: 0.8 m more there and back on the benchmark's worst scene). Returns
+        wait for the check that is due."""
+        interval, rec = self.options.replan_interval, self._rec
+        if interval is None or len(self.memory) == rec.memory_seen or self.route is None:
+            return
+        if self._path_blocked(state):
+            if now - rec.last_replan >= interval:
+                rec.memory_seen = len(self.memory)
+                self.replan(state, now, ahead=True)
+        elif self.counts.replans == 0:  # not on a detour: nothing to compare
+            rec.memory_seen = len(self.memory)
+        elif now - rec.last_shortcut >= interval:  # on a detour: a clearly shorter way?
+            rec.memory_seen = len(self.memory)
+            rec.last_shortcut = now
+            self.replan(state, now, ahead=True, shortcut_only=True)
 
     def _path_blocked(self, state: RobotState) -> bool:
-        """Whether remembered returns lie on the rest of the path."""
+        """Whether remembered returns lie on the rest of the path (those of a suspected mover,
+        :meth:`.movers.MoverWatch.suspects`, do not)."""
         assert self.route is not None
-        circles = np.array([v[:3] for v in self.memory.cells.values()]).reshape(-1, 3)
+        suspects = () if self.movers is None else set(self.movers.suspects().tolist())
+        circles = np.array([v[:3] for v in self.memory.cells.values()
+                            if v[4] not in suspects]).reshape(-1, 3)
         o = self.dwa_options
         return self.route.blocked_by(state, self._course.index, circles,
                                      o.robot_radius + o.safety_margin)

@@ -67,14 +67,16 @@ class Recovering:
     """The recovery bookkeeping: the running ``recovery`` (``None`` when none), ``attempt``:
     recoveries since the last progress, ``replans``: those of recoveries (bounded by
     ``max_replans``), ``progress_mark``: the distance remaining [m] when the recoveries last
-    started over, ``last_replan`` [s] and ``memory_seen``: remembered cells when the path was
-    last checked for new returns."""
+    started over, ``last_replan`` [s] (the last re-plan but the detour rule's),
+    ``last_shortcut`` [s] (the detour rule's last) and ``memory_seen``: remembered cells when
+    the path was last checked for new returns."""
 
     recovery: Recovery | None = None
     attempt: int = 0
     replans: int = 0
     progress_mark: float = math.inf
     last_replan: float = -math.inf
+    last_shortcut: float = -math.inf
     memory_seen: int = 0
 
 
