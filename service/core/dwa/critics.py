@@ -61,9 +61,11 @@ def band(options: DWAOptions, here: float, error: float) -> float:
     """The Dist critic's band [m] for a robot whose own conservative clearance is ``here`` [m]:
     ``robot_radius + safety_margin``, or, when ``here`` is less than that plus ``error`` [m]
     (how much lower the bound may be a few centimetres on), ``here - error``: no nearer than it
-    stands; never below ``robot_radius`` (contact)."""
+    stands. It may lie below ``robot_radius``: an escape may park the robot nearer than that
+    plus the lookup's pessimism, and a band floored there held it as before; it only scores
+    (a rollout point nearer than ``robot_radius`` by the bound still limits ``Va``)."""
     full = options.robot_radius + options.safety_margin
-    return max(options.robot_radius, min(full, here - error))
+    return min(full, here - error)
 
 
 class Critic(Protocol):

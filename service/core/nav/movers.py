@@ -54,6 +54,7 @@ class MoverWatch:
     def __init__(self, options: TrackerOptions | None = None, margin: float = 0.0) -> None:
         self.tracker = Tracker(options)
         self.margin = margin
+        self.forgotten = 0  # remembered returns forgotten because their track turned moving
         self._report_at: float | None = None
 
     @property
@@ -71,7 +72,7 @@ class MoverWatch:
             self._report_at = report_at
             self.tracker.update(returns, report_at)
             tracks = self.tracks
-            memory.forget_tracks(tracks.id[tracks.moving])
+            self.forgotten += memory.forget_tracks(tracks.id[tracks.moving])
             moving = self._moving(returns)
             track = tracks.id[tracks.track_of] if len(tracks) else np.full(len(returns), -1)
             memory.remember(probe[~moving], returns[~moving, 2], now, track[~moving])
@@ -80,18 +81,6 @@ class MoverWatch:
         static = np.column_stack([returns[~moving, :3], np.zeros((int((~moving).sum()), 2))])
         circles = np.vstack([static, self.circles(now)])
         return [Obstacle(*map(float, c)) for c in circles], circles
-
-    def suspects(self) -> np.ndarray:
-        """Ids of the tracks not (yet) moving whose estimated speed is already above the
-        tracker's ``moving_speed`` and twice its standard deviation: a mover before it has
-        shown its motion long enough (:mod:`service.core.tracking`). Their returns are
-        remembered, but they do not make the path blocked: a re-plan round where a mover is
-        sent the robot towards where it was going (a crossing of the navigation benchmark:
-        1.25 -> 1.41x the time without movers)."""
-        tracks, o = self.tracks, self.tracker.options
-        speed = np.hypot(tracks.velocity[:, 0], tracks.velocity[:, 1])
-        fast = ~tracks.moving & (speed > o.moving_speed) & (speed > 2.0 * tracks.speed_std)
-        return np.asarray(tracks.id[fast])
 
     def circles(self, now: float) -> np.ndarray:
         """The moving tracks as circles ``(K, 5)`` predicted to ``now`` [s], grown by the

@@ -573,9 +573,21 @@ class FusionNavigator:
         are timed apart: a detour check that found nothing shorter does not hold back the
         re-plan of a path found blocked a moment later (the robot drove on into the blocked
         way meanwhile: 0.8 m more there and back on the benchmark's worst scene). Returns
-        wait for the check that is due."""
+        wait for the check that is due. A detour planned round returns that turned out to be
+        a mover's (forgotten when its track turned moving, :mod:`.movers`) is re-planned from
+        here once the interval allows: it went round where the mover was."""
         interval, rec = self.options.replan_interval, self._rec
-        if interval is None or len(self.memory) == rec.memory_seen or self.route is None:
+        if self.movers is not None and self.movers.forgotten:
+            rec.stale = self.counts.replans > 0  # a detour may go round where a mover was
+            self.movers.forgotten = 0
+        if interval is None or self.route is None:
+            return
+        if rec.stale and now - rec.last_replan >= interval:
+            rec.stale = False
+            rec.memory_seen = len(self.memory)
+            self.replan(state, now, ahead=True)
+            return
+        if len(self.memory) == rec.memory_seen:
             return
         if self._path_blocked(state):
             if now - rec.last_replan >= interval:
@@ -589,12 +601,9 @@ class FusionNavigator:
             self.replan(state, now, ahead=True, shortcut_only=True)
 
     def _path_blocked(self, state: RobotState) -> bool:
-        """Whether remembered returns lie on the rest of the path (those of a suspected mover,
-        :meth:`.movers.MoverWatch.suspects`, do not)."""
+        """Whether remembered returns lie on the rest of the path."""
         assert self.route is not None
-        suspects = () if self.movers is None else set(self.movers.suspects().tolist())
-        circles = np.array([v[:3] for v in self.memory.cells.values()
-                            if v[4] not in suspects]).reshape(-1, 3)
+        circles = np.array([v[:3] for v in self.memory.cells.values()]).reshape(-1, 3)
         o = self.dwa_options
         return self.route.blocked_by(state, self._course.index, circles,
                                      o.robot_radius + o.safety_margin)

@@ -68,8 +68,9 @@ class Recovering:
     recoveries since the last progress, ``replans``: those of recoveries (bounded by
     ``max_replans``), ``progress_mark``: the distance remaining [m] when the recoveries last
     started over, ``last_replan`` [s] (the last re-plan but the detour rule's),
-    ``last_shortcut`` [s] (the detour rule's last) and ``memory_seen``: remembered cells when
-    the path was last checked for new returns."""
+    ``last_shortcut`` [s] (the detour rule's last), ``memory_seen``: remembered cells when
+    the path was last checked for new returns, and ``stale``: the detour went round returns
+    forgotten since (a mover's)."""
 
     recovery: Recovery | None = None
     attempt: int = 0
@@ -78,6 +79,7 @@ class Recovering:
     last_replan: float = -math.inf
     last_shortcut: float = -math.inf
     memory_seen: int = 0
+    stale: bool = False
 
 
 @dataclass(slots=True)
