@@ -66,8 +66,54 @@ def test_without_the_rule_the_robot_stays_on_the_detour() -> None:
 
 
 def test_the_rule_waits_for_the_replan_interval() -> None:
-    nav, here = on_the_detour(NavigatorOptions())
-    nav.step(here, OFF_THE_PATH, 1.5)  # half a second after the last re-plan: not yet
+    nav = FusionNavigator(two_corridors(), GOAL, planner_options=PAPER_PLANNER,
+                          nav_options=NavigatorOptions())
+    here = RobotState(2.5, 5.5, 0.0)
+    block = Obstacle(6.5, 5.5, 0.1)
+    nav.step(here, [], 0.0)
+    nav.step(here, [block], 1.0)  # the long way round the block
+    nav.step(here, [block, OFF_THE_PATH[0]], 1.5)  # a detour check: nothing shorter yet
     assert nav.counts.replans == 1
-    nav.step(here, [], 2.5)  # the returns seen then count once the interval has passed
+    nav.memory.clear()
+    nav.step(here, [OFF_THE_PATH[1]], 2.0)  # half a second after the check: not yet
+    assert nav.counts.replans == 1
+    nav.step(here, [], 2.5)  # the return seen then counts once the interval has passed
     assert nav.counts.replans == 2 and nav.plan.smoothed_stats.length == pytest.approx(SHORT - 1.0)
+
+
+def test_a_detour_check_does_not_hold_back_the_replan_of_a_blocked_path() -> None:
+    """A detour check that found nothing shorter, then, 0.3 s later, the detour seen blocked:
+    re-planned at once (it used to wait for the interval since the check, driving on into
+    the blocked way)."""
+    nav = FusionNavigator(two_corridors(), GOAL, planner_options=PAPER_PLANNER,
+                          nav_options=NavigatorOptions())
+    here = RobotState(2.5, 5.5, 0.0)
+    block = Obstacle(6.5, 5.5, 0.1)
+    nav.step(here, [], 0.0)
+    nav.step(here, [block], 1.0)
+    assert nav.counts.replans == 1 and nav.plan.smoothed_stats.length > LONG - 1.0
+    nav.step(here, [block, *OFF_THE_PATH], 2.5)  # the detour rule: nothing shorter
+    assert nav.counts.replans == 1
+    nav.memory.clear()  # the short corridor open again, the long one blocked
+    nav.step(here, [Obstacle(10.5, 9.5, 0.1)], 2.8)
+    assert nav.counts.replans == 2
+    assert nav.plan.smoothed_stats.length == pytest.approx(SHORT - 1.0)
+
+
+def test_a_detour_round_a_mover_is_replanned_once_it_is_known_to_move() -> None:
+    """Returns in the short corridor make the robot take the long one; then they move off
+    east at 0.4 m/s: once the tracker knows they move they are forgotten, and the detour
+    round where they were is re-planned from where the robot stands (the short way)."""
+    nav = FusionNavigator(two_corridors(), GOAL, planner_options=PAPER_PLANNER,
+                          nav_options=NavigatorOptions())
+    here = RobotState(2.5, 5.5, 0.0)
+    nav.step(here, [], 0.0)
+    lengths = []
+    for k in range(1, 60):
+        t = 0.1 * k
+        nav.step(here, [Obstacle(6.0 + 0.4 * max(t - 1.0, 0.0), 5.5, 0.2)], t)
+        lengths.append(nav.plan.smoothed_stats.length)
+    assert max(lengths) > LONG - 1.0  # it took the long way round the returns
+    assert nav.movers is not None and nav.movers.tracks.moving.any()
+    assert len(nav.memory) == 0
+    assert lengths[-1] == pytest.approx(SHORT - 1.0)  # and the short one once they moved

@@ -11,6 +11,7 @@ import pytest
 from service.core import GridMap, InvalidOptions, Obstacle, RobotState
 from service.core.dwa import DWAController, DWADiagnostics, DWAOptions, dynamic_window
 from service.core.dwa.costmap import StaticClearance, segment_is_clear
+from service.core.dwa.critics import band
 from service.core.dwa.rollout import horizon_times, rollout
 from service.core.dwa.window import reachable, sample_velocities
 from service.sim import DiffDriveSim, SimOptions
@@ -165,8 +166,10 @@ class Run:
 
 def drive(grid: GridMap, path: list[tuple[float, float]], start: tuple[float, float, float],
           obstacles: tuple[Obstacle, ...] = (), options: DWAOptions = OPTS,
-          max_steps: int = 500, tol: float = 0.1) -> Run:
-    """Closed loop with the simulated robot (same limits); asserts no collision on the way."""
+          max_steps: int = 500, tol: float = 0.1, relieved: bool = False) -> Run:
+    """Closed loop with the simulated robot (same limits); asserts no collision on the way.
+    ``relieved``: the controller is told that the robot was parked in the band on purpose
+    (:meth:`DWAController.relieve_band`, what the navigator does when an escape ends)."""
     o = options
     sim = DiffDriveSim(grid, start, obstacles, SimOptions(
         radius=o.robot_radius, max_speed=o.max_speed, max_reverse_speed=-o.min_speed,
@@ -174,6 +177,8 @@ def drive(grid: GridMap, path: list[tuple[float, float]], start: tuple[float, fl
         max_yaw_accel=o.max_yaw_accel, max_yaw_decel=o.max_yaw_decel))
     ctl = DWAController(grid, o)
     ctl.new_path(np.array(path, dtype=float))
+    if relieved:
+        ctl.relieve_band()
     goal = np.array(path[-1])
     records, poses, clearance = [], [start[:2]], math.inf
     for k in range(max_steps):
@@ -249,6 +254,45 @@ def test_avoids_a_head_on_moving_obstacle() -> None:
     oncoming = Obstacle(9.0, 5.05, 0.25, vx=-0.3, vy=0.0)
     run = drive(empty_grid(), [(1.0, 5.0), (9.0, 5.0)], (1.0, 5.0, 0.0), (oncoming,))
     assert run.reached and run.min_clearance > 0.05
+
+
+CORRIDOR = [(0.0, 0.0, 12.0, 3.0), (0.0, 5.0, 12.0, 8.0)]  # 2 m wide, y 3..5
+
+
+@pytest.mark.parametrize("relieved", [False, True])
+def test_a_robot_an_escape_parked_beside_a_wall_drives_off(relieved: bool) -> None:
+    # Where an escape left the robot in a 2 m corridor (bench navigation's corridor): at rest,
+    # 0.27 m from the wall's face (at the band robot_radius + safety_margin, less the lookup's
+    # pessimism), facing its key point up and away from the wall. With the full band standing
+    # outscores every motion (clearance 0.5 against 0): it stood until the navigator's
+    # recovery. Relieved, it is charged for coming nearer, not for being there.
+    grid = grid_with(CORRIDOR, width_m=12, height_m=8)
+    run = drive(grid, [(5.45, 3.98), (7.525, 4.575), (11.0, 4.0)], (6.09, 3.266, 0.665),
+                max_steps=40, relieved=relieved)
+    moved = float(np.hypot(*(run.poses[-1] - run.poses[0])))
+    if relieved:
+        assert run.records[0][1].command[0] > 0.0
+        assert moved > 1.0  # in 4 s of simulated time
+        assert run.min_clearance > 0.05
+        assert_commands_in_window(run)
+    else:
+        assert moved < 0.05
+
+
+def test_the_relief_ends_once_the_robot_is_clear_of_the_band() -> None:
+    grid = grid_with(CORRIDOR, width_m=12, height_m=8)
+    ctl = DWAController(grid, OPTS)
+    ctl.new_path(np.array([(2.0, 4.0), (11.0, 4.0)]))
+    ctl.relieve_band()
+    ctl.compute_command(RobotState(2.0, 4.0, 0.0), [])  # the middle: 1 m from either wall
+    assert not ctl.band_relieved
+
+
+def test_the_band_is_no_nearer_than_the_robot_stands() -> None:
+    full = OPTS.robot_radius + OPTS.safety_margin
+    assert band(OPTS, 1.0, 0.04) == full
+    assert band(OPTS, full + 0.01, 0.04) == pytest.approx(full - 0.03)
+    assert band(OPTS, OPTS.robot_radius + 0.01, 0.04) == pytest.approx(OPTS.robot_radius - 0.03)
 
 
 def test_slows_down_smoothly_on_the_last_key_point() -> None:

@@ -126,6 +126,11 @@ class DWAController:
         self._relief = True
 
     @property
+    def band_relieved(self) -> bool:
+        """Whether :meth:`relieve_band` still holds (until the robot stands clear of the band)."""
+        return self._relief
+
+    @property
     def current_index(self) -> int:
         """Index of the key point that is the local goal now (0 before any path)."""
         return 0 if self._tracker is None else self._tracker.index
