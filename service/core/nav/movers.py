@@ -130,7 +130,7 @@ def escape(state: RobotState, movers: np.ndarray, ids: np.ndarray, grid: GridMap
     score = np.minimum(gap, need + ESCAPE_ROOM)
     towards = np.cos(np.remainder(state.theta + w * np.minimum(hold, horizon) - heading
                                   + math.pi, math.tau) - math.pi)
-    best = max(np.flatnonzero(ok), key=lambda c: (score[c], -hold[c], -abs(w[c]), towards[c]))
+    best = max(np.flatnonzero(ok), key=lambda c: (score[c], -hold[c], towards[c]))
     return Twist(float(v[best]), float(w[best])), float(gap[best])
 
 
