@@ -26,7 +26,8 @@ it ends in a refuge rather than backing away from something faster). The cleares
 largest least clearance to the movers, capped at ``ESCAPE_ROOM`` to spare; ties: the shortest
 hold, then the one heading most towards the path) replaces the command; it is chosen anew at
 every step (a receding horizon), and the navigator resumes following once standing is safe
-again; without one it brakes and reports which track it cannot escape.
+again (re-planning from the refuge); without one it brakes and reports which track it cannot
+escape.
 """
 
 from __future__ import annotations

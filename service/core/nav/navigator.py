@@ -697,7 +697,10 @@ class FusionNavigator:
         """``command``, or an escape when stopping after it lies in a mover's predicted sweep
         (nearer than ``robot_radius + safety_margin``; once evading, until the stop point is
         ``EVADE_RELEASE`` clearer: :mod:`.movers`), or the hardest braking when no escape is
-        clear (reported, with the track)."""
+        clear (reported, with the track). When an escape ends, the DWA's band is relieved
+        (:meth:`DWAController.relieve_band`: the escape may have parked the robot beside a
+        wall, where the full band held it standing) and the path is re-planned from the
+        refuge (the old one may go round where the mover was remembered)."""
         horizon = self.options.evade_horizon
         if self.movers is None or horizon is None:
             return command
