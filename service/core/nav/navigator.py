@@ -293,7 +293,8 @@ class FusionNavigator:
                 pending.kind = kind
             pending.shortcut_only = pending.shortcut_only and shortcut_only
             return True
-        self._rec.last_replan = now
+        if not shortcut_only:
+            self._rec.last_replan = now
         discs = self.memory.discs(state, now, self.dwa_options.robot_radius, self.goal,
                                   self.planner_options.inflation_radius, around, held=True)
         here = RobotState(state.x, state.y, state.theta, state.v, state.omega, state.stamp)
@@ -495,11 +496,7 @@ class FusionNavigator:
         if self._near_goal(state):
             self._phase.mode = Mode.ARRIVING
             return self._arrive(state, sensed, now)
-        if self._new_returns(now):
-            if self._path_blocked(state):
-                self.replan(state, now, ahead=True)
-            elif self.counts.replans > 0:  # on a detour: take a clearly shorter way from here
-                self.replan(state, now, ahead=True, shortcut_only=True)
+        self._check_returns(state, now)
         command = self.controller.compute_command(state, sensed)
         self._track_key_points(now)
         command = self._guard(state, self._rotation_shim(state, command, now), now)
@@ -508,8 +505,8 @@ class FusionNavigator:
             self._rec.attempt = 0
             self._rec.progress_mark = self._course.remaining
         last = self.controller.last
-        reason = self.progress.check(state, self._course.remaining,
-                                     last is None or last.n_admissible > 0, now)
+        reason = self.progress.check(state, self._course.remaining, last is None
+                                     or last.n_admissible > 0 or self._evading is not None, now)
         if reason is not None:
             return self._start_recovery(state, sensed, now, *reason)
         return command
@@ -569,15 +566,39 @@ class FusionNavigator:
             self._plan_grid(discs[1]), here, relocate=True)), JobKind.VERDICT, now, message)
         self._collect(state, now)
 
-    def _new_returns(self, now: float) -> bool:
-        """Whether returns were remembered since the last check, at most once per
-        ``replan_interval`` (the re-plans ahead of a blocked path and the detour rule)."""
-        interval = self.options.replan_interval
-        if interval is None or now - self._rec.last_replan < interval or \
-                len(self.memory) == self._rec.memory_seen or self.route is None:
-            return False
-        self._rec.memory_seen = len(self.memory)
-        return True
+    def _check_returns(self, state: RobotState, now: float) -> None:
+        """When returns were remembered since the last check: re-plan ahead when they block
+        the rest of the path, at most once per ``replan_interval``; else, on a detour, plan
+        from here for the detour rule, at most once per ``replan_interval`` as well. The two
+        are timed apart: a detour check that found nothing shorter does not hold back the
+        re-plan of a path found blocked a moment later (the robot drove on into the blocked
+        way meanwhile: 0.8 m more there and back on the benchmark's worst scene). Returns
+        wait for the check that is due. A detour planned round returns that turned out to be
+        a mover's (forgotten when its track turned moving, :mod:`.movers`) is re-planned from
+        here once the interval allows: it went round where the mover was."""
+        interval, rec = self.options.replan_interval, self._rec
+        if self.movers is not None and self.movers.forgotten:
+            rec.stale = self.counts.replans > 0  # a detour may go round where a mover was
+            self.movers.forgotten = 0
+        if interval is None or self.route is None:
+            return
+        if rec.stale and now - rec.last_replan >= interval:
+            rec.stale = False
+            rec.memory_seen = len(self.memory)
+            self.replan(state, now, ahead=True)
+            return
+        if len(self.memory) == rec.memory_seen:
+            return
+        if self._path_blocked(state):
+            if now - rec.last_replan >= interval:
+                rec.memory_seen = len(self.memory)
+                self.replan(state, now, ahead=True)
+        elif self.counts.replans == 0:  # not on a detour: nothing to compare
+            rec.memory_seen = len(self.memory)
+        elif now - rec.last_shortcut >= interval:  # on a detour: a clearly shorter way?
+            rec.memory_seen = len(self.memory)
+            rec.last_shortcut = now
+            self.replan(state, now, ahead=True, shortcut_only=True)
 
     def _path_blocked(self, state: RobotState) -> bool:
         """Whether remembered returns lie on the rest of the path."""
@@ -676,7 +697,10 @@ class FusionNavigator:
         """``command``, or an escape when stopping after it lies in a mover's predicted sweep
         (nearer than ``robot_radius + safety_margin``; once evading, until the stop point is
         ``EVADE_RELEASE`` clearer: :mod:`.movers`), or the hardest braking when no escape is
-        clear (reported, with the track)."""
+        clear (reported, with the track). When an escape ends, the DWA's band is relieved
+        (:meth:`DWAController.relieve_band`: the escape may have parked the robot beside a
+        wall, where the full band held it standing) and the path is re-planned from the
+        refuge (the old one may go round where the mover was remembered)."""
         horizon = self.options.evade_horizon
         if self.movers is None or horizon is None:
             return command
@@ -691,6 +715,10 @@ class FusionNavigator:
                                                       f"driving on")
                 self._evading = None
                 self.progress.reset(state, self._course.remaining, now)
+                if isinstance(self.controller, DWAController):  # it may be parked in the band
+                    self.controller.relieve_band()
+                if self.route is not None and self._phase.mode is Mode.FOLLOWING:
+                    self.replan(state, now, ahead=True)  # from the refuge, without the mover
             return command
         track, contact = hit
         still = self.memory.sensed[np.all(self.memory.sensed[:, 3:5] == 0.0, axis=1)]
