@@ -6,7 +6,8 @@ One warm-up for both users: the HTTP service runs it in its planning pool at sta
 and a container's first plan or first robot loads them instead of compiling.
 
 What it runs, on a 12 m x 8 m grid with a wall: every planner, with the exact and the grid safe
-distance (different kernels check the shortcuts); then a navigation as the control plane runs it
+distance (different kernels check the shortcuts), and the search modules' own warm-ups (their
+kernels' int64 variants, for the longest paths); then a navigation as the control plane runs it
 (:class:`FusionNavigator` with the default DWA controller and a control grid finer than the map)
 for a few control periods while the sensor reports an obstacle the map does not have, so the
 rollout, costmap, critic and collision-guard kernels are compiled for the argument types of a
@@ -31,6 +32,8 @@ from service.core import (
     Obstacle,
     PlannerOptions,
     RobotState,
+    jps,
+    search,
 )
 from service.core.dwa import DWAOptions
 from service.core.dwa.costmap import PointClearance
@@ -56,6 +59,8 @@ def warm_up() -> None:
         options = PlannerOptions(robot_radius=0.2, safety_margin=0.05, exact_safe_distance=exact)
         for name in PLANNERS:  # with a deadline, as the HTTP service plans
             GridPlanner(name, options).plan(grid, START, GOAL, CancelToken(math.inf))
+    search.warmup()  # the exact kernels on int64 costs too (paths beyond ~11,000 cells)
+    jps.warmup()
     navigate(grid)
     grid.with_discs(np.array([[3.0, 3.0, 0.5]])).blocked(0.25)  # a re-plan's grid
     PointClearance(grid)(np.array([START, GOAL]))

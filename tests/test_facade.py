@@ -120,16 +120,18 @@ def test_far_away_finite_endpoints_are_outside_the_map(start: tuple) -> None:
         plan(open_grid(origin=(-1.0, 2.0, 0.0)), start, (0.5, 2.5))
 
 
-def test_endpoint_cells_are_those_of_world_to_cell() -> None:
-    """The planner's endpoint cell is ``GridMap.world_to_cell``'s, cell borders included."""
-    from service.core.planners import _cell_of
-
+def test_one_point_cells_are_those_of_the_array_path() -> None:
+    """``world_to_cell`` of one float point (plain arithmetic) gives the array path's cell:
+    cell borders, far-away and non-finite coordinates included."""
     grid = open_grid(resolution=0.05, origin=(-1.0, 2.0, 0.0))
     rng = np.random.default_rng(3)
     points = np.concatenate([rng.uniform(-2.0, 3.0, (2000, 2)),
-                             np.array([[-1.0, 2.0], [-0.95, 2.05], [0.1, 2.15], [0.5, 2.6]])])
-    for x, y in points.tolist():
-        assert _cell_of(grid, x, y) == grid.world_to_cell(x, y)
+                             np.array([[-1.0, 2.0], [-0.95, 2.05], [0.1, 2.15], [0.5, 2.6],
+                                       [1e300, -1e300], [np.nan, 0.0], [0.0, np.inf]])])
+    cx, cy = grid.world_to_cell(points[:, 0], points[:, 1])
+    for (x, y), want in zip(points.tolist(), zip(cx.tolist(), cy.tolist(), strict=True),
+                            strict=True):
+        assert grid.world_to_cell(x, y) == want
 
 
 @pytest.mark.parametrize("planner", PLANNER_NAMES)

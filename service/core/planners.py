@@ -18,7 +18,6 @@ search's steps by the exact inflation (:mod:`service.core.grid`), the shortcuts 
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
@@ -44,17 +43,7 @@ from .result import PlanResult
 from .search import astar_grid
 
 PLANNERS = ("astar", "improved_astar", "jps")
-_FAR = 2.0**62  # the sentinel cell index of GridMap.world_to_cell for far-away points
 DEFAULT_PLANNER = "jps"
-
-
-def _cell_of(grid: GridMap, x: float, y: float) -> tuple[int, int]:
-    """:meth:`GridMap.world_to_cell` of one finite point, in plain floats: the same cell (the
-    same float64 arithmetic, clamped to the same sentinel range) at 1 us instead of 36 us (the
-    array path's ``nan_to_num`` and ``clip``), which is a tenth of a small map's plan."""
-    fx = (x - grid.origin[0]) / grid.resolution  # may overflow to +-inf: clamped first
-    fy = (y - grid.origin[1]) / grid.resolution
-    return math.floor(min(max(fx, -_FAR), _FAR)), math.floor(min(max(fy, -_FAR), _FAR))
 
 
 def _endpoint_cell(grid: GridMap, blocked: np.ndarray, point: tuple[float, float],
@@ -66,7 +55,7 @@ def _endpoint_cell(grid: GridMap, blocked: np.ndarray, point: tuple[float, float
                              field=which, value=point) from exc
     if not (np.isfinite(x) and np.isfinite(y)):
         raise InvalidOptions(f"{which} must be finite, got ({x}, {y})", field=which, value=(x, y))
-    cx, cy = _cell_of(grid, x, y)
+    cx, cy = grid.world_to_cell(x, y)
     if not grid.contains_cell(cx, cy):
         err: type[PlanningError] = StartOutsideMap if which == "start" else GoalOutsideMap
         raise err(f"{which} ({x:.3f}, {y:.3f}) is outside the map (cell ({cx}, {cy}) of "
