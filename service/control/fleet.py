@@ -58,6 +58,7 @@ from service.core.traffic import (
     NO_ROUTE,
     Agent,
     Decision,
+    Route,
     TrafficOptions,
     TrafficScheduler,
     as_obstacle,
@@ -72,6 +73,11 @@ REGATHER = 0.9
 """The agents of a map are gathered again once this many control periods have passed since the
 last time: once per period, with room for the jitter of the loop's passes (gathering them is
 a few ms per period at 50 robots: every robot's odometry, route and session)."""
+SLACK = 0.5
+"""[m] A robot that has moved up to this far since the map's refresh (its odometry is newer:
+it came in after the gathering) gets its neighbours from those of the refresh's pose with this
+much more reach, tested again where it stands, instead of a query of the tree (the robots
+within ``reach`` of where it stands are among those within ``reach + SLACK`` of where it was)."""
 SHARE = 3.0
 """The traffic decisions of a map are reused for at least this many times the latest update's
 wall time (the rule then takes at most about 1 / SHARE of the time)."""
@@ -105,6 +111,7 @@ class MapFleet:
     tree: cKDTree | None
     circles: np.ndarray
     index: dict[str, int] = field(default_factory=dict)  # robot id -> its row
+    any_stale: bool = False  # whether ``stale`` has a true row
     _near: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = field(
         default_factory=dict)  # (reach, horizon) -> every robot's neighbours where it stands
 
@@ -117,7 +124,8 @@ class MapFleet:
         radius = np.array([a.radius for a in values], dtype=float)
         return cls([a.robot_id for a in values], xy, radius, speed, stale,
                    [as_obstacle(a) for a in values], cKDTree(xy) if values else None,
-                   np.column_stack([xy, radius]), {a.robot_id: i for i, a in enumerate(values)})
+                   np.column_stack([xy, radius]), {a.robot_id: i for i, a in enumerate(values)},
+                   bool(stale.any()))
 
     def known(self, robot_id: str) -> np.ndarray:
         """:attr:`circles` of the robots :meth:`others` gives ``robot_id`` with infinite reach
@@ -125,9 +133,18 @@ class MapFleet:
         me = self.index.get(robot_id, -1)
         if me < 0:
             return self.circles
-        if not self.stale.any():  # the common case, without the general filter
+        if not self.any_stale:  # the common case, without the general filter
             return np.delete(self.circles, me, axis=0)
         return self.circles[self.others(robot_id, None, math.inf, 0.0)]
+
+    def known_of(self, robot_id: str) -> tuple[np.ndarray, int]:
+        """:meth:`known` as :class:`FleetView` holds it: ``(circles, row)``, the rows but
+        ``row`` (``-1``: all rows); without a stale robot, :attr:`circles` itself and the
+        robot's own row (no copy per robot)."""
+        me = self.index.get(robot_id, -1)
+        if me < 0 or not self.any_stale:
+            return self.circles, me
+        return self.known(robot_id), -1
 
     def others(self, robot_id: str, at: tuple[float, float] | None, reach: float,
                horizon: float) -> np.ndarray:
@@ -141,10 +158,16 @@ class MapFleet:
             at = (float(self.xy[me, 0]), float(self.xy[me, 1]))
         if self.tree is None:
             return np.zeros(0, dtype=np.int64)
-        if me >= 0 and at is not None and math.isfinite(reach) and \
-                at[0] == self.xy[me, 0] and at[1] == self.xy[me, 1]:
-            start, near = self._neighbours(reach, horizon)  # where this refresh saw it
-            return near[start[me]:start[me + 1]].copy()
+        if me >= 0 and at is not None and math.isfinite(reach):
+            moved = math.hypot(at[0] - float(self.xy[me, 0]), at[1] - float(self.xy[me, 1]))
+            if moved == 0.0:  # where this refresh saw it
+                start, near = self._neighbours(reach, horizon)
+                return near[start[me]:start[me + 1]].copy()
+            if moved <= SLACK:  # near it: among its neighbours with SLACK more reach
+                start, near = self._neighbours(reach + SLACK, horizon)
+                idx = near[start[me]:start[me + 1]]
+                d = np.hypot(self.xy[idx, 0] - at[0], self.xy[idx, 1] - at[1])
+                return idx[d - self.radius[idx] - self.speed[idx] * horizon <= reach]
         if at is None or not math.isfinite(reach):
             idx = np.arange(n)
         else:
@@ -184,25 +207,40 @@ class MapFleet:
 class FleetView:
     """What one robot's session gets each period: the other robots near it as moving
     ``obstacles``, its traffic ``decision``, ``around``: the circles of the robots of
-    ``decision.replan_around``, and ``known``: ``(k, 3)`` ``x, y, radius`` [m] of every other
-    robot on its map (a sensed return on one of them is that robot, not an obstacle to
-    remember)."""
+    ``decision.replan_around``, and ``known``: ``(k, 3)`` ``x, y, radius`` [m] of the robots on
+    its map (a sensed return on one of them is that robot, not an obstacle to remember) but the
+    row ``me`` (the robot itself: the map's circles are shared by every robot's view, not
+    copied; ``-1``: none)."""
 
     obstacles: list[Obstacle] = field(default_factory=list)
     decision: Decision = Decision()
     around: list[Obstacle] = field(default_factory=list)
     known: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    me: int = -1
 
     def outside(self, sensed: Sequence[Obstacle], margin: float = 0.1) -> list[Obstacle]:
         """The ``sensed`` returns that are not one of the :attr:`known` robots: those within
         ``margin`` [m] of a robot's footprint are that robot, which the fleet gives as a moving
         circle instead (and which must not be remembered as a static obstacle)."""
-        if len(self.known) == 0 or not sensed:
+        known = self.known
+        if len(known) - (self.me >= 0) <= 0 or not sensed:
             return list(sensed)
         p = np.array([(o.x, o.y) for o in sensed], dtype=float)
-        d = cdist(p, self.known[:, :2]) - self.known[None, :, 2]
-        keep = (d > margin).all(axis=1)
+        d = cdist(p, known[:, :2]) - known[:, 2]
+        if self.me >= 0:
+            d[:, self.me] = math.inf
+        keep = (d > margin).all(axis=1).tolist()
         return [o for o, k in zip(sensed, keep, strict=True) if k]
+
+
+@dataclass(frozen=True, slots=True)
+class _Gathered:
+    """A robot not driven here as the latest gathering saw it: from the messages ``odom`` and
+    ``route`` (its remote route, ``None``: none counted), the ``agent``."""
+
+    odom: Odometry
+    route: RouteAhead | None
+    agent: Agent
 
 
 @dataclass
@@ -216,6 +254,7 @@ class _MapState:
     decisions: dict[str, Decision] = field(default_factory=dict)
     fleet: MapFleet = field(default_factory=lambda: MapFleet.of({}))
     pending: Future[dict[str, Decision]] | None = None  # an update beside the loop
+    gathered: dict[str, _Gathered] = field(default_factory=dict)  # robots not driven here
 
 
 class FleetTraffic:
@@ -290,7 +329,7 @@ class FleetTraffic:
                 state = self._maps[key] = _MapState(grid, scheduler)
             if now - state.computed_at >= self.period * REGATHER:
                 started = time.perf_counter()
-                state.agents = self._agents(map_id, now)
+                state.agents = self._agents(map_id, now, state)
                 state.fleet = MapFleet.of(state.agents)
                 state.computed_at = now
                 self.view_time += time.perf_counter() - started
@@ -335,8 +374,8 @@ class FleetTraffic:
                 state.decisions[robot_id] = Decision()
             around = [as_obstacle(state.agents[rid]) for rid in decision.replan_around
                       if rid in state.agents]
-            known = fleet.known(robot_id)
-        return FleetView([fleet.obstacles[i] for i in idx], decision, around, known)
+            known, me = fleet.known_of(robot_id)
+        return FleetView([fleet.obstacles[i] for i in idx.tolist()], decision, around, known, me)
 
     def agents(self, map_id: str | None) -> dict[str, Agent]:
         """The robots of ``map_id`` as the latest :meth:`view` of it saw them (the traffic
@@ -345,33 +384,48 @@ class FleetTraffic:
             state = self._maps.get(map_id or "")
             return dict(state.agents) if state is not None else {}
 
-    def _agents(self, map_id: str | None, now: float) -> dict[str, Agent]:
+    def _agents(self, map_id: str | None, now: float, state: _MapState) -> dict[str, Agent]:
+        """The robots of ``map_id`` (``state``) at ``now`` (module docstring), in the
+        registry's order. A robot not driven here keeps its agent of the map's last gathering
+        while its odometry, its route heard and its staleness are the same messages and value
+        (robots driven here change at every step: their route is read from the navigator
+        each time)."""
         sessions = self.sessions()
         agents: dict[str, Agent] = {}
+        cache: dict[str, _Gathered] = {}
         for rec in self.registry.all():
             odom = rec.odometry()
             if odom is None or now - rec.odom_at > self.forget_after:
                 continue
+            rid = rec.robot_id
             route = self.remote_route(rec, now)
             if route is not None:  # counted: its epoch is the one to beat while it is fresh
-                self._epochs[rec.robot_id] = (route.epoch, now)
-            where = self.robot_map(rec, odom, route)
+                self._epochs[rid] = (route.epoch, now)
+            where = odom.map_id
+            if where is None:
+                where = route.map_id if route is not None and route.map_id is not None \
+                    else self.map_of(rid)
             if where is not None and map_id is not None and where != map_id:
                 continue
-            agents[rec.robot_id] = self._agent(rec, odom, sessions.get(rec.robot_id), route,
-                                               now)
+            stale = rec.gone or now - rec.odom_at > self.odom_timeout
+            session = sessions.get(rid)
+            if session is not None and not session.final:
+                agents[rid] = self._agent(rid, odom, route_of(session.navigator), stale)
+                continue
+            last = state.gathered.get(rid)
+            if last is None or last.odom is not odom or last.route is not route or \
+                    last.agent.stale != stale:
+                ahead = NO_ROUTE if route is None else convert.route_path(route)
+                last = _Gathered(odom, route, self._agent(rid, odom, ahead, stale))
+            cache[rid] = last
+            agents[rid] = last.agent
+        state.gathered = cache
         return agents
 
-    def _agent(self, rec: RobotRecord, odom: Odometry, session: DrivenSession | None,
-               route: RouteAhead | None, now: float) -> Agent:
-        """The robot as an agent: with the route of its session here when it has a live one,
-        else with the route another replica publishes for it, else without a route."""
+    def _agent(self, robot_id: str, odom: Odometry, ahead: Route, stale: bool) -> Agent:
+        """The robot as an agent: at its odometry's pose, on the route ``ahead`` (its session's
+        here when it has a live one, else the route another replica publishes for it, else
+        none)."""
         radius = self.default_radius if odom.footprint is None else odom.footprint
-        stale = rec.gone or now - rec.odom_at > self.odom_timeout
-        ahead = NO_ROUTE
-        if session is not None and not session.final:
-            ahead = route_of(session.navigator)
-        elif route is not None:
-            ahead = convert.route_path(route)
-        return Agent(rec.robot_id, odom.pose.x, odom.pose.y, odom.pose.theta, odom.v, radius,
-                     *ahead, stale)
+        pose = odom.pose
+        return Agent(robot_id, pose.x, pose.y, pose.theta, odom.v, radius, *ahead, stale)

@@ -121,6 +121,8 @@ class GridMap:
     # ------------------------------------------------------------ frames
     def world_to_cell(self, x: float | np.ndarray, y: float | np.ndarray) -> tuple[Any, Any]:
         """World ``(x, y)`` [m] -> cell indices ``(cx, cy)`` (may lie outside the map)."""
+        if isinstance(x, (float, int)) and isinstance(y, (float, int)):
+            return self._point_to_cell(float(x), float(y))
         with np.errstate(over="ignore", invalid="ignore"):
             fx = np.floor((np.asarray(x, dtype=float) - self.origin[0]) / self.resolution)
             fy = np.floor((np.asarray(y, dtype=float) - self.origin[1]) / self.resolution)
@@ -130,6 +132,15 @@ class GridMap:
         if cx.ndim == 0:
             return int(cx), int(cy)
         return cx, cy
+
+    def _point_to_cell(self, x: float, y: float) -> tuple[int, int]:
+        """:meth:`world_to_cell` of one point in plain floats: the same cell (the same float64
+        arithmetic, the same sentinels) at about 1 us instead of the array path's 36 us (its
+        ``nan_to_num`` and ``clip``), a tenth of a small map's plan."""
+        fx = (x - self.origin[0]) / self.resolution  # may overflow to +-inf: clamped below
+        fy = (y - self.origin[1]) / self.resolution
+        return (-int(_FAR) if math.isnan(fx) else math.floor(min(max(fx, -_FAR), _FAR)),
+                -int(_FAR) if math.isnan(fy) else math.floor(min(max(fy, -_FAR), _FAR)))
 
     def cell_to_world(self, cx: int | np.ndarray, cy: int | np.ndarray) -> tuple[Any, Any]:
         """Cell indices -> world ``(x, y)`` [m] of the cell centre (floats accepted)."""
@@ -191,10 +202,14 @@ class GridMap:
         clr.setflags(write=False)
         return clr
 
+    @cached_property
     def _fresh(self) -> np.ndarray:
-        """The obstacle cells this grid has and its parent (``with_discs``) has not."""
+        """The obstacle cells this grid has and its parent (``with_discs``) has not (computed
+        once: every derived field of a re-plan's grid starts from them)."""
         assert self._parent is not None
-        return np.asarray(self.occupied & ~self._parent.occupied)
+        fresh = np.asarray(self.occupied & ~self._parent.occupied)
+        fresh.setflags(write=False)
+        return fresh
 
     def _derived(self, name: str, field: Callable[[np.ndarray, float], np.ndarray],
                  gap: float) -> np.ndarray | None:
@@ -207,7 +222,7 @@ class GridMap:
         if self._parent is None:
             return None
         parent = getattr(self._parent, name)
-        fresh = self._fresh()
+        fresh = self._fresh
         if not fresh.any():
             return np.array(parent)
         if not np.isfinite(parent).all():  # the parent has no obstacle: the window is the map
@@ -243,7 +258,7 @@ class GridMap:
             return self.occupied
         if full or self._parent is None or "exact_clearance" in self.__dict__:
             return np.asarray(self.occupied | (self.exact_clearance < r))
-        fresh = self._fresh()
+        fresh = self._fresh
         out = np.asarray(self._parent.blocked(r) | self.occupied)
         box = _window(fresh, int(math.ceil(r / self.resolution - 0.5)))
         if box is None:
