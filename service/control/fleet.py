@@ -12,7 +12,8 @@ overlap) or it has been silent for ``forget_after`` seconds (it left the fleet).
 
 The robots this service drives take part in the yield rule with their remaining waypoints
 (:func:`~service.core.traffic.route_of` of their navigator). So do the robots another replica
-drives: that replica publishes each one's route ahead every control period (``RouteAhead`` on
+drives: that replica publishes each one's route ahead when it changes and at least every
+``route_interval`` (0.4 ``odom_timeout``; ``RouteAhead`` on
 ``{prefix}/robots/{id}/route``: waypoints from the current key point, nominal speed, distance
 remaining, map, its service id and lease epoch), and a route counts while it is fresh (received
 within ``odom_timeout``), comes from another service (this one's own sessions are read
