@@ -26,7 +26,8 @@ it ends in a refuge rather than backing away from something faster). The cleares
 largest least clearance to the movers, capped at ``ESCAPE_ROOM`` to spare; ties: the shortest
 hold, then the one heading most towards the path) replaces the command; it is chosen anew at
 every step (a receding horizon), and the navigator resumes following once standing is safe
-again; without one it brakes and reports which track it cannot escape.
+again (re-planning from the refuge); without one it brakes and reports which track it cannot
+escape.
 """
 
 from __future__ import annotations
@@ -54,6 +55,7 @@ class MoverWatch:
     def __init__(self, options: TrackerOptions | None = None, margin: float = 0.0) -> None:
         self.tracker = Tracker(options)
         self.margin = margin
+        self.forgotten = 0  # remembered returns forgotten because their track turned moving
         self._report_at: float | None = None
 
     @property
@@ -71,7 +73,7 @@ class MoverWatch:
             self._report_at = report_at
             self.tracker.update(returns, report_at)
             tracks = self.tracks
-            memory.forget_tracks(tracks.id[tracks.moving])
+            self.forgotten += memory.forget_tracks(tracks.id[tracks.moving])
             moving = self._moving(returns)
             track = tracks.id[tracks.track_of] if len(tracks) else np.full(len(returns), -1)
             memory.remember(probe[~moving], returns[~moving, 2], now, track[~moving])
