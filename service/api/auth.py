@@ -24,10 +24,10 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Any
 
 from fastapi import Request, Security
-from fastapi.security import HTTPBearer, SecurityScopes
+from fastapi.security import HTTPBearer
 from starlette.datastructures import Headers
 from starlette.types import ASGIApp, Receive, Scope, Send
 
@@ -180,35 +180,36 @@ def authenticator_for(settings: Settings) -> Authenticator:
 
 
 class BearerAuth(HTTPBearer):
-    """The ``bearer`` security scheme of the OpenAPI document; as a dependency it authenticates
-    the request with the app's :class:`Authenticator` (``app.state.auth``)."""
+    """The ``bearer`` security scheme of the OpenAPI document, requiring ``scopes``; as a
+    dependency it authenticates the request with the app's :class:`Authenticator`
+    (``app.state.auth``) and answers the caller if it holds every one of ``scopes``, 403
+    otherwise. One dependency rather than a scope check over a scheme dependency: FastAPI
+    solves each dependency per request, and the second was a measurable share of a plan's
+    event-loop time (``bench http``)."""
+
+    def __init__(self, scopes: tuple[str, ...]) -> None:
+        super().__init__(
+            scheme_name="bearer", bearerFormat="opaque token (fnav_...)", auto_error=False,
+            description="A token of the service's token file (fusionnav token create). "
+                        "Required unless the service runs open (loopback without tokens, or "
+                        "FUSIONNAV_AUTH=off).")
+        self.scopes = scopes
 
     # FastAPI's HTTPBearer answers credentials; as our dependency it answers the Principal
     async def __call__(self, request: Request) -> Principal:  # type: ignore[override]
         auth: Authenticator = request.app.state.auth
-        return auth.authenticate(request.headers.get("authorization"))
-
-
-BEARER = BearerAuth(
-    scheme_name="bearer", bearerFormat="opaque token (fnav_...)", auto_error=False,
-    description="A token of the service's token file (fusionnav token create). Required "
-                "unless the service runs open (loopback without tokens, or FUSIONNAV_AUTH=off).")
-
-
-async def authorize(scopes: SecurityScopes,
-                    principal: Annotated[Principal, Security(BEARER)]) -> Principal:
-    """The caller, if it holds every scope the route requires; 403 otherwise."""
-    missing = [s for s in scopes.scopes if s not in principal.scopes]
-    if missing:
-        log.info("token %r denied: lacks scope %s", principal.name, ", ".join(missing))
-        raise ServiceError(
-            ErrorCode.FORBIDDEN,
-            f"the token {principal.name!r} lacks the scope {', '.join(missing)} this endpoint "
-            f"needs (it has {', '.join(sorted(principal.scopes)) or 'none'})",
-            field="authorization",
-            headers={"WWW-Authenticate": f'{REALM}, error="insufficient_scope", '
-                                         f'scope="{" ".join(missing)}"'})
-    return principal
+        principal = auth.authenticate(request.headers.get("authorization"))
+        missing = [s for s in self.scopes if s not in principal.scopes]
+        if missing:
+            log.info("token %r denied: lacks scope %s", principal.name, ", ".join(missing))
+            raise ServiceError(
+                ErrorCode.FORBIDDEN,
+                f"the token {principal.name!r} lacks the scope {', '.join(missing)} this "
+                f"endpoint needs (it has {', '.join(sorted(principal.scopes)) or 'none'})",
+                field="authorization",
+                headers={"WWW-Authenticate": f'{REALM}, error="insufficient_scope", '
+                                             f'scope="{" ".join(missing)}"'})
+        return principal
 
 
 def require(*scopes: str) -> Any:
@@ -216,7 +217,7 @@ def require(*scopes: str) -> Any:
     unknown = set(scopes) - set(SCOPES)
     if unknown:
         raise ValueError(f"unknown scope(s) {sorted(unknown)}")
-    return Security(authorize, scopes=list(scopes))
+    return Security(BearerAuth(scopes), scopes=list(scopes))
 
 
 class AuthMiddleware:

@@ -5,6 +5,7 @@ worker pool and the metrics. The app keeps one :class:`PlanningRuntime` in ``app
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import functools
 import logging
 import time
@@ -24,6 +25,17 @@ from .metrics import Metrics
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
+
+
+def _settle(done: asyncio.Future[Any], outcome: tuple[bool, Any]) -> None:
+    """Set ``done`` to a worker's ``(ok, value or exception)``, unless it was cancelled."""
+    if done.done():
+        return
+    ok, value = outcome
+    if ok:
+        done.set_result(value)
+    else:
+        done.set_exception(value)
 
 
 async def _cancel_on_disconnect(receive: Receive, token: CancelToken) -> None:
@@ -106,9 +118,29 @@ class PlanningRuntime:
         await to_thread.run_sync(self.store.close)
 
     async def _in_pool(self, fn: Callable[[], T]) -> T:
+        """``fn()`` in the worker pool. The worker hands its outcome straight to an asyncio
+        future (one ``call_soon_threadsafe``), not through ``run_in_executor``'s chained
+        futures, which cost the event loop about a third more per plan; a wait cancelled
+        before the work started cancels it, as ``run_in_executor`` does."""
         if self._pool is None:
             raise RuntimeError("the planning runtime is not started")
-        return await asyncio.get_running_loop().run_in_executor(self._pool, fn)
+        loop = asyncio.get_running_loop()
+        done: asyncio.Future[T] = loop.create_future()
+
+        def work() -> None:
+            try:
+                outcome: tuple[bool, Any] = (True, fn())
+            except BaseException as exc:  # handed to the waiting task
+                outcome = (False, exc)
+            with contextlib.suppress(RuntimeError):  # the loop closed: nobody waits
+                loop.call_soon_threadsafe(_settle, done, outcome)
+
+        submitted = self._pool.submit(work)
+        try:
+            return await done
+        except asyncio.CancelledError:
+            submitted.cancel()
+            raise
 
     # ------------------------------------------------------------------ maps
     async def add_map(self, build: Callable[[], tuple[GridMap, str | None]],
@@ -168,21 +200,25 @@ class PlanningRuntime:
     # ---------------------------------------------------------------- planning
     async def plan(self, grid: GridMap | str, start: tuple[float, float],
                    goal: tuple[float, float], planner: str, options: dict[str, Any],
-                   deadline: float, receive: Receive | None = None) -> PlanResult:
+                   deadline: float, encode: Callable[[PlanResult], T],
+                   receive: Receive | None = None) -> T:
         """Plan in the worker pool on ``grid``, a map or the id of a stored one (then
-        :meth:`load_grid` runs in the same worker: no extra thread hop for the store check);
-        the search stops at ``deadline`` (``time.monotonic``) or when the client disconnects
-        (``receive`` given). Counts the outcome in the metrics."""
+        :meth:`load_grid` runs in the same worker: no extra thread hop for the store check),
+        and answer ``encode(result)``, computed in the same worker (the response body: JSON
+        encoding off the event loop); the search stops at ``deadline`` (``time.monotonic``)
+        or when the client disconnects (``receive`` given). Counts the outcome in the
+        metrics."""
         token = CancelToken(deadline)
 
-        def call() -> PlanResult:
+        def call() -> tuple[PlanResult, T]:
             on = self.load_grid(grid) if isinstance(grid, str) else grid
-            return plan(on, start, goal, planner=planner, cancel=token, **options)
+            found = plan(on, start, goal, planner=planner, cancel=token, **options)
+            return found, encode(found)
 
         watcher = (asyncio.create_task(_cancel_on_disconnect(receive, token))
                    if receive is not None else None)
         try:
-            result = await self._in_pool(call)
+            result, encoded = await self._in_pool(call)
         except PlanningError as exc:
             self.metrics.observe_plan(planner, exc.code)
             raise
@@ -193,4 +229,4 @@ class PlanningRuntime:
             if watcher is not None:
                 watcher.cancel()
         self.metrics.observe_plan(planner, "ok", result.planning_time)
-        return result
+        return encoded

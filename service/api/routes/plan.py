@@ -9,11 +9,10 @@ from pydantic_core import to_json
 
 from schemas import ErrorCode, PlanRequest, PlanResponse
 from service import convert
-from service.core import GridMap, InvalidMap
+from service.core import GridMap, InvalidMap, PlanResult
 from service.store import content_id
 
 from ..auth import require
-from ..deps import Runtime
 from ..errors import ServiceError, problem_responses
 from ..runtime import PlanningRuntime
 from .maps import check_cells
@@ -65,7 +64,7 @@ def _inline_grid(req: PlanRequest, runtime: PlanningRuntime) -> GridMap:
 
 @router.post("/plan", response_model=PlanResponse, responses=_PLAN_ERRORS,
              summary="Plan a path from start to goal", dependencies=[require("plan")])
-async def plan(req: PlanRequest, request: Request, runtime: Runtime) -> Response:
+async def plan(req: PlanRequest, request: Request) -> Response:
     """Runs the chosen planner in the worker pool. The time budget counts from the request's
     arrival, so time spent waiting for a free worker is part of it; a client that disconnects
     cancels its search. Without ``robot_radius`` / ``safety_margin`` it plans for the service's
@@ -74,10 +73,16 @@ async def plan(req: PlanRequest, request: Request, runtime: Runtime) -> Response
     wait for a worker it answers
     ``429 TOO_MANY_REQUESTS`` with ``Retry-After`` at once instead of queuing without bound."""
     arrival = time.monotonic()
+    # read here, not as the Runtime dependency: FastAPI solves each dependency per request
+    runtime: PlanningRuntime = request.app.state.runtime
     budget = _budget_s(req, runtime)
     grid = req.map_id if req.map_id is not None else _inline_grid(req, runtime)
-    result = await runtime.plan(grid, convert.point(req.start), convert.point(req.goal),
-                                req.planner, convert.planner_options(req.options),
-                                arrival + budget, request.receive)
-    body = convert.plan_response_body(result, req.map_id, convert.footprint(req.options))
-    return Response(to_json(body), media_type="application/json")
+    map_id, planned_for = req.map_id, convert.footprint(req.options)
+
+    def encode(result: PlanResult) -> bytes:
+        return to_json(convert.plan_response_body(result, map_id, planned_for))
+
+    body = await runtime.plan(grid, convert.point(req.start), convert.point(req.goal),
+                              req.planner, convert.planner_options(req.options),
+                              arrival + budget, encode, request.receive)
+    return Response(body, media_type="application/json")
