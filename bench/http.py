@@ -21,13 +21,14 @@ same plans in process.
 
    Then the server's CPU time per answer on one connection, split into its event-loop thread
    (HTTP, middleware, FastAPI, validation, JSON) and its other threads (the planning workers:
-   store check and planner), for the small-map plan, ``/healthz`` and the bare app's two
-   routes: per answer rather than per second, so far less load-dependent than a rate. The
+   store check, planner and response body), for the small-map plan, ``/healthz`` and the bare
+   app's two routes: per answer rather than per second, so far less load-dependent than a rate. The
    CPU-bound share (the bare route's CPU / the plan's) is what the throughput target measures
    on a saturated core, and the bare route's CPU / (its CPU + the workers') is the most that
    share could be with the event-loop part of a plan as cheap as the bare route's whole
-   request: on this machine the planning workers on den312d cost 1.8-2.3x the bare route's
-   whole request, which bounds the share near 30-35 % whatever the HTTP layer does.
+   request: on this machine the planning workers on den312d (store check, planner, response
+   body) cost about 1.2x the bare route's whole request, which bounds the share near 45 %
+   whatever the HTTP layer does.
 
    The reading of the p99 target: the p99 of the *accepted* (2xx) answers, with the 429s
    counted apart and their share printed next to it. A 429 is the service's answer to excess
@@ -340,7 +341,7 @@ def _cpu_per_answer(pid: int, url: str, method: str = "GET",
                     body: bytes | None = None) -> tuple[float, float]:
     """[ms] CPU time per answer of server ``pid``'s event-loop thread (uvicorn runs it in the
     main thread: HTTP, middleware, FastAPI, validation, JSON) and of its other threads (the
-    planning workers: store check and planner) over ``CPU_REQUESTS`` requests on one
+    planning workers: store check, planner, response body) over ``CPU_REQUESTS`` requests on one
     connection. Per answer rather than per second, so it depends on the machine's load far
     less than a rate does (though a contended core still slows every instruction)."""
     before = _thread_cpu(pid)
@@ -448,7 +449,7 @@ def _print_cpu(cpu: dict[str, tuple[float, float]]) -> None:
     print(f"  {SMALL_LABEL}: CPU-bound throughput share {100 * bare / (loop + workers):.0f} % of "
           f"the bare route's; with its event-loop part as cheap as the bare route's whole "
           f"request, at most {100 * bare / (bare + workers):.0f} % (the workers' "
-          f"{workers:.3f} ms: store check and planner)")
+          f"{workers:.3f} ms: store check, planner and response body)")
 
 
 def _print(rows: list[tuple[str, str, str, str]]) -> None:
