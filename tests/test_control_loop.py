@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 import threading
 from collections.abc import Callable, Iterator
-from concurrent.futures import Future
 from dataclasses import replace
 
 import numpy as np
@@ -29,6 +28,7 @@ from schemas.robot import (
 )
 from service.control import ControlOptions, ControlPlane
 from service.control.fleet import MapFleet
+from service.control.simtime import ManualClock, ManualPool
 from service.core import GridMap, RobotState
 from service.core.dwa import DWAOptions
 from service.core.nav.navigator import FusionNavigator
@@ -52,19 +52,11 @@ def open_grid(width: int = 80, height: int = 40) -> GridMap:
     return GridMap(data, 0.1)
 
 
-class Clock:
-    def __init__(self) -> None:
-        self.now = 1000.0
-
-    def __call__(self) -> float:
-        return self.now
-
-
 class Bench:
     """A plane in simulated time and robots whose odometry the test stores, integrating their
     latest command exactly (a unicycle)."""
 
-    def __init__(self, plane: ControlPlane, clock: Clock) -> None:
+    def __init__(self, plane: ControlPlane, clock: ManualClock) -> None:
         self.plane, self.clock = plane, clock
         self.poses: dict[str, list[float]] = {}
         self.seen: dict[str, list[SensedObstacle]] = {}  # what each robot's sensor reports
@@ -105,28 +97,6 @@ class Bench:
         return {rid: self.plane.channel(rid).seq for rid in self.poses}
 
 
-class ManualPool:
-    """A planning pool whose jobs run only when the test says so (a re-plan that takes as
-    long as the test wants)."""
-
-    def __init__(self) -> None:
-        self.jobs: list[tuple[Callable[[], object], Future]] = []
-
-    def submit(self, fn: Callable[[], object]) -> Future:
-        future: Future = Future()
-        self.jobs.append((fn, future))
-        return future
-
-    def run_all(self) -> int:
-        jobs, self.jobs = self.jobs, []
-        for fn, future in jobs:
-            try:
-                future.set_result(fn())
-            except Exception as exc:  # noqa: BLE001 - handed to the navigator as it is
-                future.set_exception(exc)
-        return len(jobs)
-
-
 @pytest.fixture
 def pool() -> ManualPool:
     return ManualPool()
@@ -134,7 +104,7 @@ def pool() -> ManualPool:
 
 @pytest.fixture
 def bench(pool: ManualPool) -> Iterator[Bench]:
-    clock = Clock()
+    clock = ManualClock()
     plane = ControlPlane(ZenohSettings(listen=f"tcp/127.0.0.1:{free_tcp_port()}"),
                          options=ControlOptions(control_rate=1 / PERIOD), clock=clock,
                          drive_loop=False, plans=pool)
@@ -196,6 +166,53 @@ def test_early_odometry_waits_late_odometry_does_not_stop_the_commands(bench: Be
     bench.clock.now += 0.021  # 1.2 periods: it steps on the latest it has
     assert bench.plane.loop.step_once().stepped == 1
     assert bench.seqs()["r0"] == seq + 2 and not session.final
+
+
+def test_a_command_names_the_odometry_it_answers(bench: Bench) -> None:
+    bench.robot("r0", 1.0, 1.0)
+    bench.plane.navigate("r0", open_grid(), (7.0, 1.0))
+    for _ in range(3):
+        bench.period()  # odometry stamped with the clock's time, then one pass
+        last = bench.plane.channel("r0").last
+        assert last is not None and last.odom_stamp == bench.clock.now
+    answered = bench.clock.now
+    bench.period(odometry=False)  # no fresh odometry: the step answers the latest again
+    last = bench.plane.channel("r0").last
+    assert last is not None and last.odom_stamp == answered
+
+
+def test_statuses_go_out_on_a_change_and_every_interval_routes_every_route_interval(
+        bench: Bench, pool: ManualPool, monkeypatch: pytest.MonkeyPatch) -> None:
+    bench.robot("r0", 1.0, 1.0)
+    started = bench.clock.now
+    session = bench.plane.navigate("r0", open_grid(), (7.0, 1.0))
+    channel = bench.plane.channel("r0")
+    statuses: list[float] = []
+    routes: list[float] = []
+    monkeypatch.setattr(channel, "publish_status", lambda status, final=False: statuses.append(
+        bench.clock.now))
+    monkeypatch.setattr(channel, "publish_route", lambda route, *_: routes.append(
+        bench.clock.now))
+    said: list[tuple] = []  # what each step's status says, but for its progress figures
+    evented: list[float] = []  # the steps with new events
+    for k in range(40):
+        if k == 10:  # on r0's path: a re-plan (a new path, its key points) a few periods on
+            bench.seen["r0"] = [SensedObstacle(x=bench.poses["r0"][0] + 2.0, y=1.0, radius=0.3)]
+        if k == 14:
+            pool.run_all()
+        bench.period()
+        s = session.status
+        said.append((s.state, s.reason, s.message, s.sensing, s.current_key_point, s.waypoints,
+                     s.replans, s.recoveries, s.guard_interventions, s.missed_periods))
+        if s.events:  # new events: published at once as well
+            evented.append(bench.clock.now)
+    timing = bench.plane.options.timing
+    for sent, interval in ((statuses, timing.status_interval), (routes, timing.route_interval)):
+        gaps = np.diff([started, *sent, bench.clock.now])
+        assert gaps.max() <= interval + 1e-6 and len(sent) < 40
+    changed = [started + PERIOD * (k + 1) for k in range(1, 40) if said[k] != said[k - 1]]
+    assert changed and evented
+    assert all(any(abs(t - c) < 1e-6 for t in statuses) for c in changed + evented)
 
 
 def test_a_silent_robot_is_lost_with_a_final_zero_command(bench: Bench) -> None:
