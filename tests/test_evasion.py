@@ -10,6 +10,7 @@ from service.core import GridMap, RobotState, Twist
 from service.core.dwa import DWAOptions
 from service.core.nav.codes import EventKind
 from service.core.nav.guard import stops_clear
+from service.core.nav.movers import aside
 from service.core.nav.navigator import FusionNavigator
 from service.core.nav.options import NavigatorOptions, reverse_limit
 from service.offline import RunOptions, run_simulation, sim_options_for
@@ -133,3 +134,43 @@ def test_head_on_mover_in_an_open_room(velocities):
     out = run_simulation(grid, (1.0, 5.0, 0.0), (9.0, 5.0), movers=[mover], options=options)
     assert out.collisions == 0, out.message
     assert out.success, out.message
+
+
+def test_a_mover_coming_head_on_makes_the_path_shift_to_the_right():
+    """Give way like people do: a mover ahead coming along the path shifts the followed line to
+    the right of the mover's by its radius, the robot's and two safety margins; a mover
+    crossing, one behind the robot, or none: on the path; no room on the right: the left."""
+    grid = open_room()
+    state = RobotState(2.0, 5.0, 0.0, 0.5, 0.0)
+    anchor, goal = np.array([1.0, 5.0]), np.array([9.0, 5.0])
+    head_on = np.array([[5.0, 5.1, 0.4, -0.4, 0.0]])
+    need = 0.4 + DWA.robot_radius + 2 * DWA.safety_margin
+    assert aside(state, anchor, goal, head_on, grid, DWA) == pytest.approx(0.1 - need)
+    assert aside(state, anchor, goal, np.array([[5.0, 5.0, 0.4, 0.0, -0.4]]), grid, DWA) == 0.0
+    assert aside(state, anchor, goal, np.array([[1.0, 5.0, 0.4, 0.4, 0.0]]), grid, DWA) == 0.0
+    assert aside(state, anchor, goal, np.zeros((0, 5)), grid, DWA) == 0.0
+    data = np.zeros((200, 200), np.int8)
+    data[:92] = 100  # a wall 0.4 m right of the path
+    walled = GridMap(data, 0.05)
+    assert aside(state, anchor, goal, head_on, walled, DWA) == pytest.approx(0.1 + need)
+
+
+@pytest.mark.parametrize("velocities", [False, True])
+def test_a_driving_robot_keeps_right_of_a_head_on_mover_in_a_corridor(velocities):
+    """Driving down the corridor towards a mover coming along its middle, the robot keeps to
+    the right and passes it there, without contact, and arrives."""
+    grid = corridor()
+    mover = through([(9.3, 5.0), (0.6, 5.0)], 0.4, 0.25, start=2.0)
+    passing: list[float] = []
+
+    def observe(navigator: FusionNavigator, sim: DiffDriveSim) -> None:
+        m = sim.obstacles_now()[0]
+        if abs(m.x - sim.state.x) < 0.3:
+            passing.append(sim.state.y)
+
+    options = RunOptions(dwa=DWA, sensor=SensorOptions(velocities=velocities), max_time=60.0)
+    out = run_simulation(grid, (1.0, 5.0, 0.0), (9.0, 5.0), movers=[mover], options=options,
+                         observe=observe)
+    assert out.collisions == 0, out.message
+    assert out.success, out.message
+    assert passing and max(passing) < 5.0 - 0.45  # abreast of the mover: right of its way

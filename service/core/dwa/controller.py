@@ -72,6 +72,7 @@ class DWADiagnostics:
 
 
 _DEFAULT_OPTIONS = DWAOptions()
+ASIDE_LOOKAHEAD = 0.6  # [m] the local goal past the robot while keeping aside
 
 
 def _finite_state(state: RobotState) -> None:
@@ -93,6 +94,7 @@ class DWAController:
         self.set_grid(grid, static)
         self._tracker: KeyPointTracker | None = None
         self._relief = False
+        self._aside = 0.0
         self.last: DWADiagnostics | None = None
 
     # ----------------------------------------------------------- inputs
@@ -124,6 +126,17 @@ class DWAController:
         nearer, not for being there (:mod:`.critics`). Never set otherwise, so a robot that
         DWA itself brought near an obstacle keeps the full band."""
         self._relief = True
+
+    def keep_aside(self, offset: float) -> None:
+        """Follow the tracked segment shifted ``offset`` [m] to its left (negative: right) until
+        told otherwise (0: on the path); the heading and path-alignment critics see the shifted
+        local goal and segment, the key-point tracking and the goal cap the path itself."""
+        self._aside = float(offset)
+
+    @property
+    def segment(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The tracked segment ``(anchor, goal)`` (world ``(2,)``), ``None`` before any path."""
+        return None if self._tracker is None else (self._tracker.anchor, self._tracker.goal)
 
     @property
     def band_relieved(self) -> bool:
@@ -163,7 +176,8 @@ class DWAController:
         n_adm = int(admissible.sum())
         scores: dict[str, float] = {}
         if n_adm:
-            batch = CriticBatch(rolls, clearance, tracker.goal, tracker.anchor, o,
+            goal, anchor = self._shifted(tracker, position)
+            batch = CriticBatch(rolls, clearance, goal, anchor, o,
                                 self._band_relief(position, obs))
             raw = {c.name: c.score(batch) for c in self.critics}
             total = np.zeros(rolls.n)
@@ -192,6 +206,21 @@ class DWAController:
             return window
         cap = float(np.sqrt(2.0 * self.options.goal_decel * np.hypot(*(tracker.goal - position))))
         return replace(window, v_hi=max(min(window.v_hi, cap), window.v_lo))
+
+    def _shifted(self, tracker: KeyPointTracker,
+                 position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The local goal and the anchor, shifted by :meth:`keep_aside`'s offset; the goal then
+        ``ASIDE_LOOKAHEAD`` along the segment past the robot (no farther than the local goal),
+        so that the heading critic turns the robot to the shifted line in good time."""
+        goal, anchor = tracker.goal, tracker.anchor
+        d = goal - anchor
+        length = float(np.hypot(*d))
+        if self._aside == 0.0 or length < 1e-9:
+            return goal, anchor
+        u = d / length
+        shift = self._aside * np.array([-u[1], u[0]])
+        ahead = min(float((position - anchor) @ u) + ASIDE_LOOKAHEAD, length)
+        return anchor + ahead * u + shift, anchor + shift
 
     def _clearance(self, rolls: Rollouts, obs: np.ndarray,
                    state: RobotState) -> tuple[np.ndarray, np.ndarray | None]:

@@ -12,6 +12,10 @@ point against where the mover will be then, :mod:`service.core.dwa.costmap`); th
 returns they see as before, at rest (a velocity in the report is the tracker's measurement, not
 the controller's truth).
 
+Giving way (:func:`aside`). A mover coming head-on along the path makes DWA follow the path
+shifted to the right of the mover's line (the left when the right lacks room), from when its
+track first shows the motion, so that the robot turns aside while the mover is still far.
+
 Evading (:func:`escape`). Standing still is no safe state when a mover's predicted sweep runs
 through the robot: the mover does not avoid it. The navigator's last layer checks where the
 command leads (one period, then the hardest braking, then standing until ``evade_horizon``
@@ -47,6 +51,8 @@ EVADE_STEP = 0.1  # [s] between the points of an escape's prediction
 ESCAPE_HOLDS = tuple(0.25 * k for k in range(1, 12))  # [s] an escape's drive before braking
 ESCAPE_REACH = 2.0  # an escape is checked over this many evade horizons (ending in a refuge)
 ESCAPE_ROOM = 0.1  # [m] clearance to the movers beyond which escapes rank by their hold
+HEAD_ON_REACH = 6.0  # [m] how far ahead a mover coming head-on makes the robot keep aside
+HEAD_ON_SPEED = 0.2  # [m/s] the least closing speed along the path of a mover coming head-on
 
 
 class MoverWatch:
@@ -93,6 +99,16 @@ class MoverWatch:
         circles[:, 2] += self.margin
         return circles
 
+    def oncoming(self, now: float) -> np.ndarray:
+        """Every track, moving or not yet known to, as circles ``(K, 5)`` predicted to ``now``
+        [s] and grown by the margin, for :func:`aside` (keeping aside early does no harm)."""
+        tracks = self.tracks
+        if len(tracks) == 0:
+            return np.zeros((0, 5))
+        circles = tracks.circles_at(now, moving_only=False)
+        circles[:, 2] += self.margin
+        return circles
+
     def _moving(self, returns: np.ndarray) -> np.ndarray:
         """Which ``returns`` lie on a moving track (at the report's time)."""
         tracks = self.tracks
@@ -103,6 +119,48 @@ class MoverWatch:
         d = np.hypot(returns[:, None, 0] - centre[None, :, 0],
                      returns[:, None, 1] - centre[None, :, 1])
         return np.asarray((d - returns[:, 2:3] <= reach[None, :]).any(axis=1))
+
+
+def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.ndarray,
+          grid: GridMap, o: DWAOptions, side: float = -1.0) -> float:
+    """The lateral offset [m, to the left of ``anchor -> goal``; negative: right] at which to
+    follow the path so as to give way to a mover coming head-on, 0 when none comes.
+
+    A mover ``(K, 5)`` comes head-on when it is ahead of the robot within ``HEAD_ON_REACH``,
+    closes along the segment at ``HEAD_ON_SPEED`` or more, more along than across it, and its
+    line passes nearer the robot's than ``need`` = its radius + ``robot_radius + 2
+    safety_margin``. The robot then keeps to the right of the mover's line by ``need`` (like
+    people do; the left when the right lacks room), so that DWA turns aside while the mover is
+    still far and finds trajectories beside its sweep sooner, rather than braking into it
+    (every rollout along the path meets the sweep) and leaving the escape to pull over. The
+    navigator passes every track, also one not yet known to move (keeping aside early does no
+    harm; what is admissible does not change). The room on a side: the map's clearance, at
+    least ``robot_radius + safety_margin``, on the shifted line beside the robot and halfway to
+    the mover; with room on neither side, 0 (the escape takes over). ``side``: the side tried
+    first (-1 right, 1 left; the navigator keeps the one it took while the mover comes).
+    """
+    d = goal - anchor
+    length = float(np.hypot(*d))
+    if len(movers) == 0 or length < 1e-9:
+        return 0.0
+    u = d / length
+    n = np.array([-u[1], u[0]])
+    rel = movers[:, :2] - np.array([state.x, state.y])
+    along, lateral = rel @ u, (movers[:, :2] - anchor) @ n
+    closing, drift = -(movers[:, 3:5] @ u), np.abs(movers[:, 3:5] @ n)
+    need = movers[:, 2] + o.robot_radius + 2.0 * o.safety_margin
+    robot = float((np.array([state.x, state.y]) - anchor) @ n)
+    head_on = ((along > 0.0) & (along < HEAD_ON_REACH) & (closing >= HEAD_ON_SPEED)
+               & (drift < closing) & (np.abs(lateral - robot) < need))
+    if not head_on.any():
+        return 0.0
+    j = int(np.flatnonzero(head_on)[np.argmin(along[head_on])])
+    here = np.array([state.x, state.y]) - robot * n
+    probes = np.array([here, here + 0.5 * along[j] * u])
+    for offset in (lateral[j] + side * need[j], lateral[j] - side * need[j]):
+        if grid.clearance_at(probes + offset * n).min() >= o.robot_radius + o.safety_margin:
+            return float(offset)
+    return 0.0
 
 
 def escape(state: RobotState, movers: np.ndarray, ids: np.ndarray, grid: GridMap,

@@ -58,7 +58,7 @@ from .interventions import EventThrottle, Interventions
 from .maps import ControlMaps, refined, replan_grid
 from .memory import ObstacleMemory
 from .motion import brake, ramp, turn_rate, wrap
-from .movers import MoverWatch, escape, stop_hit
+from .movers import MoverWatch, aside, escape, stop_hit
 from .options import NavigatorOptions, reverse_limit
 from .planning import Inline, JobKind, Pending, PlanJob, PlanPool
 from .recovery import Recovery, sequence, takes_shortcut
@@ -148,6 +148,7 @@ class FusionNavigator:
         self.movers = MoverWatch(margin=o.mover_margin) if o.tracking else None
         self.evasions = 0  # escapes started out of a mover's way
         self._evading: int | None = None  # the track being evaded
+        self._aside_side = -1.0  # the side kept to of a mover coming head-on (-1: right)
         self.counts = Counts()
         self._course = Course()
         self._rec = Recovering()
@@ -497,6 +498,7 @@ class FusionNavigator:
             self._phase.mode = Mode.ARRIVING
             return self._arrive(state, sensed, now)
         self._check_returns(state, now)
+        self._keep_aside(state, now)
         command = self.controller.compute_command(state, sensed)
         self._track_key_points(now)
         command = self._guard(state, self._rotation_shim(state, command, now), now)
@@ -692,6 +694,18 @@ class FusionNavigator:
                          f"collision guard: braking, ({command.linear_x:.2f} m/s, "
                          f"{command.angular_z:.2f} rad/s) would not stop clear")
         return ramp(state, 0.0, command.angular_z, self.dwa_options)
+
+    def _keep_aside(self, state: RobotState, now: float) -> None:
+        """Let DWA follow the path shifted aside of a mover coming head-on (:func:`.aside`)."""
+        if self.movers is None or self.options.evade_horizon is None or \
+                not isinstance(self.controller, DWAController):
+            return
+        segment = self.controller.segment
+        offset = 0.0 if segment is None else aside(state, *segment, self.movers.oncoming(now),
+                                                   self.control_grid, self.dwa_options,
+                                                   self._aside_side)
+        self._aside_side = math.copysign(1.0, offset) if offset else -1.0
+        self.controller.keep_aside(offset)
 
     def _evade(self, state: RobotState, command: Twist, now: float) -> Twist:
         """``command``, or an escape when stopping after it lies in a mover's predicted sweep
