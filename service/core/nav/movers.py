@@ -52,6 +52,7 @@ ESCAPE_HOLDS = tuple(0.25 * k for k in range(1, 12))  # [s] an escape's drive be
 ESCAPE_REACH = 2.0  # an escape is checked over this many evade horizons (ending in a refuge)
 ESCAPE_ROOM = 0.1  # [m] clearance to the movers beyond which escapes rank by their hold
 HEAD_ON_REACH = 6.0  # [m] how far ahead a mover coming head-on makes the robot keep aside
+ASIDE_FRACTIONS = np.linspace(1.0, 0.7, 7)  # of ``need``: how far beside a mover's line, tried
 HEAD_ON_SPEED = 0.2  # [m/s] the least closing speed along the path of a mover coming head-on
 
 
@@ -136,7 +137,9 @@ def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.nd
     navigator passes every track, also one not yet known to move (keeping aside early does no
     harm; what is admissible does not change). The room on a side: the map's clearance, at
     least ``robot_radius + safety_margin``, on the shifted line beside the robot and halfway to
-    the mover; with room on neither side, 0 (the escape takes over). ``side``: the side tried
+    the mover; where ``need`` does not fit, as near to it as fits down to 0.7 ``need`` (a
+    track's radius grows as more of it is seen: the side taken should not flip for a few
+    centimetres); with room on neither side, 0 (the escape takes over). ``side``: the side tried
     first (-1 right, 1 left; the navigator keeps the one it took while the mover comes).
     """
     d = goal - anchor
@@ -157,9 +160,12 @@ def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.nd
     j = int(np.flatnonzero(head_on)[np.argmin(along[head_on])])
     here = np.array([state.x, state.y]) - robot * n
     probes = np.array([here, here + 0.5 * along[j] * u])
-    for offset in (lateral[j] + side * need[j], lateral[j] - side * need[j]):
-        if grid.clearance_at(probes + offset * n).min() >= o.robot_radius + o.safety_margin:
-            return float(offset)
+    room = o.robot_radius + o.safety_margin
+    for way in (side, -side):
+        for beside in need[j] * ASIDE_FRACTIONS:
+            offset = lateral[j] + way * beside
+            if grid.clearance_at(probes + offset * n).min() >= room:
+                return float(offset)
     return 0.0
 
 
