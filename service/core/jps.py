@@ -35,7 +35,7 @@ from numba import njit
 
 from . import buckets
 from .cancel import CancelToken
-from .cells import _OPEN, _close, _u, goal_xy, padded_state
+from .cells import _DIAG, _OPEN, _close, _u, goal_xy, padded_state
 from .errors import NoPathFound
 from .jumps import START, _h, _jump_points, _reach
 from .search import (
@@ -50,6 +50,7 @@ from .search import (
     _grown,
     _pop,
     _push,
+    corridor,
     run_chunks,
     run_exact,
 )
@@ -162,9 +163,7 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
     n = state.size
     s = (s_cell[1] + 1) * wp + s_cell[0] + 1
     t = (t_cell[1] + 1) * wp + t_cell[0] + 1
-    g = np.empty(n, dtype=np.int64)
     parent = np.empty(n, dtype=np.int32)  # the jump point a node was reached from
-    g[s] = 0
     parent[s] = s
     dirs = np.empty(n, dtype=np.int8)  # the direction of the jump a node was reached by
     dirs[s] = START
@@ -173,9 +172,12 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
     if weight == 1.0:
         lane = np.empty(n + 8, dtype=np.int32)
         unused = np.empty(8, dtype=np.int64)  # the neighbour offsets, not used by jumps
-        status = run_exact(state, g, parent, dirs, lane, st, unused, s_cell, t_cell, s, t, wp,
-                           _RING, _SHIFT, True, cancel)
+        reach = 2 * max(blocked.shape) * _DIAG  # a jump's cost + H change, at most
+        status = run_exact(state, parent, dirs, lane, st, unused, s_cell, t_cell, s, t, wp,
+                           _RING, _SHIFT, reach, True, cancel)
     else:
+        g = np.empty(n, dtype=np.int64)
+        g[s] = 0
         status = _weighted(state, g, parent, dirs, st, s, t, wp, float(weight), cancel)
     if status == _EXHAUSTED:
         raise NoPathFound(f"no path from cell {s_cell} to cell {t_cell}", field="goal",
@@ -185,9 +187,11 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
 
 
 def warmup() -> None:
-    """Compile (or load from the numba cache) the kernels (exact and weighted) on a tiny grid."""
+    """Compile (or load from the numba cache) the kernels (exact and weighted) on a tiny grid, and
+    exact jps's int64 variant on a long corridor."""
     trap = np.zeros((5, 5), dtype=bool)
     trap[1:4, 3] = True
     trap[3, 1:4] = True
     for weight in (1.0, 1.2):
         jps_grid(trap, (2, 2), (4, 4), weight=weight)
+    jps_grid(corridor(), (0, 0), (corridor().shape[1] - 1, 0))  # exact jps on int64 costs
