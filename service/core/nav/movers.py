@@ -102,7 +102,7 @@ class MoverWatch:
 
     def oncoming(self, now: float) -> np.ndarray:
         """Every track, moving or not yet known to, as circles ``(K, 5)`` predicted to ``now``
-        [s] and grown by the margin, for :func:`aside` (keeping aside early does no harm)."""
+        [s] and grown by the margin, for :func:`aside` (it only shifts the line DWA scores)."""
         tracks = self.tracks
         if len(tracks) == 0:
             return np.zeros((0, 5))
@@ -134,8 +134,9 @@ def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.nd
     people do; the left when the right lacks room), so that DWA turns aside while the mover is
     still far and finds trajectories beside its sweep sooner, rather than braking into it
     (every rollout along the path meets the sweep) and leaving the escape to pull over. The
-    navigator passes every track, also one not yet known to move (keeping aside early does no
-    harm; what is admissible does not change). The room on a side: the map's clearance, at
+    navigator passes every track, also one not yet known to move (only the scoring changes,
+    not what is admissible; a static track whose velocity estimate is briefly high can shift
+    it too, see the README). The room on a side: the map's clearance, at
     least ``robot_radius + safety_margin``, on the shifted line beside the robot and halfway to
     the mover; where ``need`` does not fit, as near to it as fits down to 0.7 ``need`` (a
     track's radius grows as more of it is seen: the side taken should not flip for a few
