@@ -267,3 +267,22 @@ def test_robots_meeting_head_on_share_a_box_and_one_standing_in_it_plans_first()
     timings = plan([near, inside], OPTIONS)
     assert list(timings) == ["inside", "east"]
     assert timings["inside"].wait is None and timings["east"].blocker == "inside"
+
+
+def test_an_idle_robot_pressed_against_a_stalled_one_on_its_route_steps_aside() -> None:
+    """In open space the plan lets the navigating robot drive on (the DWA is to get round an
+    idle robot there), but pressed against it (0.45 m apart, less than two footprints and
+    the margins) it does not move: once it has stood still ``aside_after``, the idle robot
+    is given a spot off its route, though it stands too close to leave by the full gap."""
+    sched = TimedTrafficScheduler(lambda p: np.full(len(p), 50.0))
+    go = Agent("go", 0.0, 0.0, 0.0, 0.0, RADIUS, np.array([[6.0, 0.0]]), 0.5, 6.0)
+    idle = Agent("idle", 0.45, 0.0, 0.0, 0.0, RADIUS)
+    after = sched.options.aside_after
+    decisions = sched.update([go, idle], 0.0)
+    assert not decisions["go"].yielding and "idle" not in decisions
+    decisions = sched.update([go, idle], 0.5 * after)
+    assert "idle" not in decisions  # not before it stood still that long
+    decisions = sched.update([go, idle], after + 0.1)
+    aside = decisions["idle"]
+    assert aside.kind == STEP_ASIDE and aside.yield_to == "go" and aside.step_aside is not None
+    assert not sched.occupied(*aside.step_aside, RADIUS)

@@ -36,11 +36,15 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
   robot's timing waits for it) is given the nearest spot it can reach off every route ahead
   (``Decision.step_aside``; reached without squeezing past the others, and off the routes
   by the widest reservation gap); :meth:`TimedTrafficScheduler.occupied` tells when its place
-  is off them again (it can come back). A navigating robot without a safe timing whose
-  blocker is a robot planned before it (it stands in that robot's way wherever it goes
-  along its own route: a head-on meeting in a door) is given a spot off the others' routes
-  the same way (backtracking off the route, where PIBT would push it to a neighbour vertex),
-  and plans its way on from there.
+  is off them again (it can come back). So is one standing on the route of a navigating
+  robot that the plan lets drive on but that has stood still for ``aside_after`` (pressed
+  against it, the DWA finds no way round: a robot done with its task at a drop spot, next to
+  the way of another, in a crowded warehouse cross aisle); a robot standing closer to the
+  others than the full gap may still leave its place (by ``HOME_GAP``). A navigating
+  robot without a safe timing whose blocker is a robot planned before it (it stands in
+  that robot's way wherever it goes along its own route: a head-on meeting in a door) is
+  given a spot off the others' routes the same way (backtracking off the route, where PIBT
+  would push it to a neighbour vertex), and plans its way on from there.
 * **Deadlock** (below the plan), as :class:`~service.core.traffic.TrafficScheduler`'s: a robot
   standing still for ``deadlock_timeout`` while it has a robot standing still on its route,
   or while its timing is infeasible (the blocker named): of it and those it waits for, the
@@ -79,6 +83,9 @@ from .traffic import (
 
 STEP_ASIDE = "step aside"
 ACROSS = 1.0
+HOME_GAP = 0.1
+"""[m] a robot closer to another than a full gap (it stands pressed against it) still steps
+aside: the other's disc is shrunk to leave it this much room around its own place."""
 """[m] how far either side of a route the room for two robots side by side is looked for."""
 
 
@@ -97,7 +104,10 @@ class TimedTrafficOptions(Checked):
     time / solo 5.11x -> 2.41x, the corner swap 1.04x -> 1.02x, the corridor 1.01x either
     way); turn_rate: a standing robot turns towards its path
     at this rate before it drives [rad/s]; decel: braking deceleration [m/s^2]; aside_reach:
-    how far a robot steps aside at most [m]; asides_per_update: navigating robots given a spot
+    how far a robot steps aside at most [m]; aside_after: a robot without a route standing
+    on the route of a navigating one that has stood still this long [s] steps aside, even
+    where the plan does not wait for it (open space: the DWA is to drive round it);
+    asides_per_update: navigating robots given a spot
     aside in one update at most (the first in the plan's order; it bounds the cost); leaving:
     a robot with a narrow passage within this far behind it [m] is leaving it, and keeps
     the priority of the robots inside (those waiting at the passage's end plan around it;
@@ -121,7 +131,7 @@ class TimedTrafficOptions(Checked):
     POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
                 "turn_rate", "decel", "aside_reach", "box_length")
     NON_NEGATIVE = ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
-                    "passage_standoff", "leaving", "confined", "confined_margin")
+                    "passage_standoff", "leaving", "confined", "confined_margin", "aside_after")
     COUNTS = ("asides_per_update",)
 
     lookahead: float = 10.0
@@ -139,6 +149,7 @@ class TimedTrafficOptions(Checked):
     decel: float = 1.0
     aside_reach: float = 4.0
     asides_per_update: int = 4
+    aside_after: float = 2.0
     leaving: float = 0.0
     confined: float = 1.5
     confined_margin: float = 0.0
@@ -202,8 +213,12 @@ class TimedTrafficScheduler:
                      for a in moving}
         waits = {a.robot_id: self._stalled(a, routes[a.robot_id], self.timings[a.robot_id],
                                            agents, by_id) for a in moving}
+        stalled = {rid for rid, since in self._deadlocks.waiting_since.items()
+                   if now - since >= self.options.aside_after and rid in waits}
         for a in standing:
-            blocked = sorted(rid for rid, d in decisions.items() if d.yield_to == a.robot_id)
+            blocked = sorted(rid for rid, d in decisions.items() if d.yield_to == a.robot_id
+                             or (rid in stalled and a.robot_id in waits[rid]
+                                 and d.yield_to is None))
             if blocked and not a.stale:
                 spot = self._aside(a, agents)
                 if spot is not None:
@@ -340,9 +355,10 @@ class TimedTrafficScheduler:
         passable = (clear >= agent.radius + o.margin).reshape(gx.shape)
         others = [b for b in agents if b.robot_id != agent.robot_id]
         if others:  # the others block the way: it does not squeeze past them
-            clear_of(px, py, np.array([[b.x, b.y] for b in others]),
-                     np.array([agent.radius + b.radius + 2.0 * o.margin for b in others]),
-                     passable)
+            at = np.array([[b.x, b.y] for b in others])
+            gap = np.array([agent.radius + b.radius + 2.0 * o.margin for b in others])
+            near = np.hypot(at[:, 0] - agent.x, at[:, 1] - agent.y) - HOME_GAP
+            clear_of(px, py, at, np.minimum(gap, near), passable)  # home stays reachable
         labels, _ = ndimage.label(passable)
         home = labels[n, n]
         if home == 0:
