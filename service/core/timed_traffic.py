@@ -106,7 +106,10 @@ class TimedTrafficOptions(Checked):
     at this rate before it drives [rad/s]; decel: braking deceleration [m/s^2]; aside_reach:
     how far a robot steps aside at most [m]; aside_after: a robot without a route standing
     on the route of a navigating one that has stood still this long [s] steps aside, even
-    where the plan does not wait for it (open space: the DWA is to drive round it);
+    where the plan does not wait for it (open space: the DWA is to drive round it; 5 s,
+    measured in ``bench fleet-traffic``: 2 s made a robot done at its goal in the four-way
+    intersection step aside from one pressing on to the goal next to it, and back, 6
+    deadlocks there against none);
     asides_per_update: navigating robots given a spot
     aside in one update at most (the first in the plan's order; it bounds the cost); leaving:
     a robot with a narrow passage within this far behind it [m] is leaving it, and keeps
@@ -149,7 +152,7 @@ class TimedTrafficOptions(Checked):
     decel: float = 1.0
     aside_reach: float = 4.0
     asides_per_update: int = 4
-    aside_after: float = 2.0
+    aside_after: float = 5.0
     leaving: float = 0.0
     confined: float = 1.5
     confined_margin: float = 0.0
