@@ -222,3 +222,28 @@ def test_batched_conflicts_and_holds_equal_the_per_pair_reference(
         want_hold = ref_hold(agents[loser], agents[winner], clearance, OPTIONS)
         assert h == want_hold
         assert hold_distance(agents[loser], agents[winner], clearance, OPTIONS) == want_hold
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_batched_obstructions_equal_the_per_pair_reference(
+        seed: int, clearance: PointClearance) -> None:
+    navigating = robots(seed, 40)
+    rng = np.random.default_rng(seed)
+    idle = [Agent(f"s{k:02d}", *rng.uniform([1.0, 1.0], [29.0, 19.0]).tolist(),
+                  radius=float(rng.choice([0.2, 0.3]))) for k in range(20)]
+    on_ways = [Agent(f"w{k:02d}", float(p[0]), float(p[1]), radius=0.2)  # on someone's way
+               for k, p in enumerate(a.path[0] for a in navigating[:10])]
+    agents = [*navigating, *idle, *on_ways]
+    packed = stretches(navigating, clearance, sorted({a.radius for a in agents}), OPTIONS)
+    still = np.arange(len(navigating))
+    radius = np.array([b.radius for b in agents])
+    self_index = np.array([k if k < len(navigating) else -1 for k in range(len(agents))])
+    on = kernels.obstructions(still, np.array([(b.x, b.y) for b in agents]), radius,
+                              np.searchsorted(packed.radii, radius), packed.radius, packed.off,
+                              packed.points, packed.length, self_index, OPTIONS.margin)
+    for a, row in zip(navigating, on, strict=True):  # the per-pair reference
+        want = {b.robot_id for b in agents if b.robot_id != a.robot_id and (np.hypot(
+            *(ref_stretch(a, clearance, b.radius, OPTIONS).points - (b.x, b.y)).T)
+            < a.radius + b.radius + OPTIONS.margin).any()}
+        assert {agents[k].robot_id for k in np.flatnonzero(row)} == want
+    assert on.any() and not on.all()

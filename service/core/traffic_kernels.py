@@ -349,18 +349,53 @@ def obstructions(still: np.ndarray, others: np.ndarray, other_radius: np.ndarray
     """For each robot ``a`` of ``still`` and each robot ``b`` at ``others[b]`` (footprint
     ``other_radius[b]``, radius row ``other_rank[b]``; ``self_index[b]``: its row among the
     stretches, -1 for none), whether ``b``'s footprint stands within ``margin`` [m] on ``a``'s
-    stretch for ``b``'s radius (``hypot``), ``(len(still), len(others))``."""
+    stretch for ``b``'s radius (``hypot``), ``(len(still), len(others))``. Only the robots
+    within the bounding box of ``a``'s stretch (grown by the largest gap) are compared, and of
+    its samples only the ``CHUNK`` at a time whose box comes within the gap of ``b``."""
     out = np.zeros((still.shape[0], others.shape[0]), dtype=np.bool_)
+    if others.shape[0] == 0:
+        return out
+    used = length[0].copy()  # the longest stretch of each robot
+    for r in range(1, length.shape[0]):
+        used = np.maximum(used, length[r])
+    box, first = chunk_boxes(points, points, off, used)
+    widest = other_radius.max() + margin + _PRUNE
+    near = np.empty(others.shape[0], dtype=np.int64)
     for q in range(still.shape[0]):
         a = still[q]
+        lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf  # a's whole stretch
+        for c in range(first[a], first[a + 1]):
+            lo_x, lo_y = min(lo_x, box[c, 0]), min(lo_y, box[c, 1])
+            hi_x, hi_y = max(hi_x, box[c, 2]), max(hi_y, box[c, 3])
+        reach = radius[a] + widest
+        m = 0
         for b in range(others.shape[0]):
-            if self_index[b] == a:
-                continue
+            bx, by = others[b, 0], others[b, 1]
+            if self_index[b] != a and lo_x - reach <= bx <= hi_x + reach and \
+                    lo_y - reach <= by <= hi_y + reach:
+                near[m] = b
+                m += 1
+        for k in range(m):
+            b = near[k]
             gap = radius[a] + other_radius[b]
             gap = gap + margin
+            reach = gap + _PRUNE
             bx, by = others[b, 0], others[b, 1]
-            for k in range(off[a], off[a] + length[other_rank[b], a]):
-                if math.hypot(points[k, 0] - bx, points[k, 1] - by) < gap:
+            k0, k1 = off[a], off[a] + length[other_rank[b], a]
+            for c in range(first[a], first[a + 1]):
+                c0 = off[a] + (c - first[a]) * CHUNK
+                if c0 >= k1:
+                    break
+                p = box[c]
+                if bx < p[0] - reach or bx > p[2] + reach or by < p[1] - reach or \
+                        by > p[3] + reach:
+                    continue
+                hit = False
+                for i in range(c0, min(c0 + CHUNK, k1)):
+                    if math.hypot(points[i, 0] - bx, points[i, 1] - by) < gap:
+                        hit = True
+                        break
+                if hit:
                     out[q, b] = True
                     break
     return out
