@@ -47,11 +47,11 @@ from typing import Protocol
 
 import numpy as np
 from scipy.spatial import cKDTree
-from scipy.spatial.distance import cdist
 
 from schemas.robot import Odometry, RouteAhead
 from service import convert
 from service.core import GridMap, Obstacle
+from service.core import traffic_kernels as kernels
 from service.core.dwa.costmap import PointClearance
 from service.core.nav.navigator import FusionNavigator
 from service.core.nav.planning import PlanPool
@@ -227,10 +227,7 @@ class FleetView:
         if len(known) - (self.me >= 0) <= 0 or not sensed:
             return list(sensed)
         p = np.array([(o.x, o.y) for o in sensed], dtype=float)
-        d = cdist(p, known[:, :2]) - known[:, 2]
-        if self.me >= 0:
-            d[:, self.me] = math.inf
-        keep = (d > margin).all(axis=1).tolist()
+        keep = kernels.apart(p, known, self.me, margin).tolist()
         return [o for o, k in zip(sensed, keep, strict=True) if k]
 
 

@@ -63,7 +63,6 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
-from scipy.spatial.distance import cdist
 
 from . import traffic_kernels as kernels
 from .nav.navigator import FusionNavigator
@@ -461,8 +460,7 @@ def outside(obstacles: Sequence[Obstacle], agents: Sequence[Obstacle],
         return list(obstacles)
     a = np.array([(o.x, o.y, o.radius) for o in agents], dtype=float)
     p = np.array([(o.x, o.y) for o in obstacles], dtype=float)
-    d = cdist(p, a[:, :2]) - a[None, :, 2]
-    keep = (d > margin).all(axis=1)
+    keep = kernels.apart(p, a, -1, margin).tolist()
     return [o for o, k in zip(obstacles, keep, strict=True) if k]
 
 

@@ -381,7 +381,7 @@ def obstructions(still: np.ndarray, others: np.ndarray, other_radius: np.ndarray
             gap = gap + margin
             reach = gap + _PRUNE
             bx, by = others[b, 0], others[b, 1]
-            k0, k1 = off[a], off[a] + length[other_rank[b], a]
+            k1 = off[a] + length[other_rank[b], a]
             for c in range(first[a], first[a + 1]):
                 c0 = off[a] + (c - first[a]) * CHUNK
                 if c0 >= k1:
@@ -446,3 +446,21 @@ def narrow_flags(points: np.ndarray, tangent: np.ndarray, idx: np.ndarray, radiu
         left[r, 0], left[r, 1] = points[p, 0] + nx, points[p, 1] + ny
         right[r, 0], right[r, 1] = points[p, 0] - nx, points[p, 1] - ny
     return close, rows[:k], left, right
+
+
+@njit(cache=True)
+def apart(points: np.ndarray, circles: np.ndarray, skip: int, margin: float) -> np.ndarray:
+    """Whether each of ``points`` ``(p, 2)`` is farther than ``margin`` [m] from the footprint
+    of every one of ``circles`` ``(k, 3)`` (``x, y, radius``) but row ``skip`` (-1: none):
+    ``sqrt(dx * dx + dy * dy) - radius > margin``, as ``cdist`` computes it, ``(p,)``."""
+    out = np.ones(points.shape[0], dtype=np.bool_)
+    for i in range(points.shape[0]):
+        x, y = points[i, 0], points[i, 1]
+        for k in range(circles.shape[0]):
+            if k == skip:
+                continue
+            dx, dy = x - circles[k, 0], y - circles[k, 1]
+            if not math.sqrt(dx * dx + dy * dy) - circles[k, 2] > margin:
+                out[i] = False
+                break
+    return out
