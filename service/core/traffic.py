@@ -595,8 +595,12 @@ class TrafficScheduler:
             np.searchsorted(packed.radii, radius), packed.radius, packed.off, packed.points,
             packed.length, np.array([row.get(b.robot_id, -1) for b in agents], dtype=np.int64),
             self.options.margin)
-        return {moving[a].robot_id: {agents[b].robot_id for b in np.flatnonzero(on[q]).tolist()}
-                for q, a in enumerate(still.tolist())}
+        names = [moving[a].robot_id for a in still.tolist()]
+        found: dict[str, set[str]] = {rid: set() for rid in names}
+        rows, cols = np.nonzero(on)
+        for q, b in zip(rows.tolist(), cols.tolist(), strict=True):
+            found[names[q]].add(agents[b].robot_id)
+        return found
 
 
 @dataclass
@@ -629,7 +633,9 @@ class PairMemory:
 
     def put(self, keys: np.ndarray, winners: np.ndarray, now: float) -> None:
         """Remember the ``winners`` of the pairs of ``keys`` (distinct) at ``now``."""
-        old = ~np.isin(self.keys, keys)
+        given = np.sort(keys)  # the kept keys not given again (np.isin, by a binary search)
+        at = np.minimum(np.searchsorted(given, self.keys), max(len(given) - 1, 0))
+        old = given[at] != self.keys if len(given) else np.ones(len(self.keys), dtype=bool)
         all_keys = np.concatenate([self.keys[old], keys])
         order = np.argsort(all_keys, kind="stable")
         self.keys = all_keys[order]
