@@ -318,35 +318,39 @@ class FleetTraffic:
         """Bring the robots of ``map_id`` (``grid``) up to date: their agents and arrays at most
         once per control period (``REGATHER``), the traffic decisions as the module docstring
         says."""
+        with self._lock:
+            return self._refresh(map_id, grid)
+
+    def _refresh(self, map_id: str | None, grid: GridMap) -> _MapState:
+        """:meth:`refresh`, the lock held."""
         key = map_id or ""
         now = self.clock()
-        with self._lock:
-            state = self._maps.get(key)
-            if state is None or state.grid is not grid:
-                scheduler = TrafficScheduler(PointClearance(grid), self.options)
-                state = self._maps[key] = _MapState(grid, scheduler)
-            if now - state.computed_at >= self.period * REGATHER:
-                started = time.perf_counter()
-                state.agents = self._agents(map_id, now, state)
-                state.fleet = MapFleet.of(state.agents)
-                state.computed_at = now
-                self.view_time += time.perf_counter() - started
-            if state.pending is not None and state.pending.done():
-                try:
-                    state.decisions = state.pending.result()
-                except Exception:  # a bug: the robots keep the last decisions
-                    log.exception("traffic update of map %r failed", key)
-                state.pending = None
-            if state.pending is None and \
-                    now - state.decided_at >= max(self.period * REGATHER, SHARE * state.cost):
-                state.decided_at = now
-                update = functools.partial(self._update, state, list(state.agents.values()),
-                                           now)
-                if self.updates is None:
-                    state.decisions = update()
-                else:
-                    state.pending = self.updates.submit(update)
-            return state
+        state = self._maps.get(key)
+        if state is None or state.grid is not grid:
+            scheduler = TrafficScheduler(PointClearance(grid), self.options)
+            state = self._maps[key] = _MapState(grid, scheduler)
+        if now - state.computed_at >= self.period * REGATHER:
+            started = time.perf_counter()
+            state.agents = self._agents(map_id, now, state)
+            state.fleet = MapFleet.of(state.agents)
+            state.computed_at = now
+            self.view_time += time.perf_counter() - started
+        if state.pending is not None and state.pending.done():
+            try:
+                state.decisions = state.pending.result()
+            except Exception:  # a bug: the robots keep the last decisions
+                log.exception("traffic update of map %r failed", key)
+            state.pending = None
+        if state.pending is None and \
+                now - state.decided_at >= max(self.period * REGATHER, SHARE * state.cost):
+            state.decided_at = now
+            update = functools.partial(self._update, state, list(state.agents.values()),
+                                       now)
+            if self.updates is None:
+                state.decisions = update()
+            else:
+                state.pending = self.updates.submit(update)
+        return state
 
     def _update(self, state: _MapState, agents: list[Agent], now: float
                 ) -> dict[str, Decision]:
@@ -363,8 +367,8 @@ class FleetTraffic:
         """``robot_id``'s view of ``map_id`` (``grid``) now: the other robots that may come
         within ``reach`` [m] of ``at`` (where it stands) in ``horizon`` [s] (all by default)
         and its decision."""
-        state = self.refresh(map_id, grid)
         with self._lock:
+            state = self._refresh(map_id, grid)
             fleet = state.fleet
             idx = fleet.others(robot_id, at, reach, horizon)
             decision = state.decisions.get(robot_id, Decision())
