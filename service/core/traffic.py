@@ -268,7 +268,7 @@ def stretches(agents: Sequence[Agent], clearance: Clearance, radii: Sequence[flo
                      s / speed[owner], tangent, narrow, length, route)
 
 
-_BLOCK = 64
+_BLOCK = 16
 """Samples of a passage beyond the lookahead checked at first (then twice as many each time)."""
 
 
