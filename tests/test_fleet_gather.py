@@ -21,7 +21,7 @@ from schemas.robot import Odometry, Pose2D, RouteAhead
 from service.control.fleet import FleetTraffic, FleetView, MapFleet
 from service.control.registry import RobotRegistry
 from service.core import Obstacle
-from service.core.traffic import Agent
+from service.core.traffic import Agent, as_obstacle, outside
 
 from .tlskit import wait_until
 
@@ -111,6 +111,7 @@ def test_a_robots_sensed_returns_left_as_obstacles_match_a_brute_force_reference
         got = FleetView(known=known, me=row).outside(sensed)
         others = [agents[i] for i in fleet.others(me.robot_id, None, math.inf, 0.0)]
         assert got == brute_force(sensed, others, 0.1)
+        assert outside(sensed, [as_obstacle(a) for a in others]) == got  # the core's twin
 
 
 def test_only_the_odometry_of_a_robot_driven_here_wakes_the_control_loop() -> None:
