@@ -20,7 +20,8 @@ draws other scenes of the same classes.
 Then the mover scenarios (:mod:`bench.navigation_movers`: crossings, pacers, random walkers, a
 head-on mover in a corridor, with and without velocities in the report) with their own rows and
 targets; ``python -m bench.navigation --movers`` runs those alone, ``--static`` the generated
-scenes alone.
+scenes alone, ``--trace SCENARIO MODE SEED`` prints every step of one mover run (e.g.
+``--trace crossing scan 1``; MODE ``scan``, ``velocities`` or ``no-tracking``) and its events.
 """
 
 from __future__ import annotations
@@ -144,7 +145,12 @@ def _configuration(size: int, fraction: float, count: int) -> list[Result]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    only_movers, only_static = "--movers" in (argv or []), "--static" in (argv or [])
+    argv = argv or []
+    if "--trace" in argv:  # --trace SCENARIO MODE SEED (MODE: scan, velocities, no-tracking)
+        scenario, mode, seed = argv[argv.index("--trace") + 1:argv.index("--trace") + 4]
+        print("\n".join(movers.trace(scenario, mode.replace("-", " "), int(seed))), flush=True)
+        return 0
+    only_movers, only_static = "--movers" in argv, "--static" in argv
     configurations = [(size, fraction, count) for size, fraction in CLASSES for count in COUNTS]
     if only_movers:
         configurations = []

@@ -82,7 +82,8 @@ def run_job(job: tuple[str, str, int]) -> Run:
     return _run(*job)
 
 
-def _run(scenario: str, mode: str, seed: int) -> Run:
+def _run(scenario: str, mode: str, seed: int, log: list[str] | None = None) -> Run:
+    """One run; ``log``: where to add a line per step (:func:`trace`)."""
     nav = NavigatorOptions(tracking=mode != "no tracking")
     options = replace(RUN, nav=nav, seed=seed,
                       sensor=SensorOptions(velocities=mode == "velocities"))
@@ -90,6 +91,8 @@ def _run(scenario: str, mode: str, seed: int) -> Run:
     errors: list[float] = []
 
     def observe(navigator: FusionNavigator, sim: DiffDriveSim) -> None:
+        if log is not None:
+            log.append(_step_line(navigator, sim, movers))
         if navigator.movers is None:
             return
         tracks = navigator.movers.tracks
@@ -106,6 +109,31 @@ def _run(scenario: str, mode: str, seed: int) -> Run:
     outcome = run_simulation(_grid(scenario), START, GOAL, options=options, movers=movers,
                              observe=observe)
     return Run(scenario, mode, seed, outcome, errors)
+
+
+def trace(scenario: str, mode: str, seed: int) -> list[str]:
+    """Every step of one run (``python -m bench.navigation --trace SCENARIO MODE SEED``): the
+    robot's pose and velocity, the navigator's state, DWA's admissible samples and the movers'
+    true positions, then the run's events and its time ratio, to see where a run loses time."""
+    log: list[str] = []
+    run = _run(scenario, mode, seed, log)
+    outcome = run.outcome
+    log += [f"{e.t:7.2f} {e.kind}: {e.message}" for e in outcome.events
+            if e.kind != "key_point"]
+    log.append(f"{'arrived' if outcome.success else outcome.reason} after "
+               f"{outcome.travel_time:.1f} s: {outcome.travel_time / alone(scenario):.3f}x "
+               f"the scene without movers")
+    return log
+
+
+def _step_line(navigator: FusionNavigator, sim: DiffDriveSim, movers: list[Mover]) -> str:
+    s = sim.state
+    last = getattr(navigator.controller, "last", None)
+    admissible = "-" if last is None else str(last.n_admissible)
+    seen = " ".join(f"({o.x:.2f}, {o.y:.2f})" for o in (m.obstacle(sim.time) for m in movers))
+    return (f"t={sim.time:6.2f} x={s.x:5.2f} y={s.y:5.2f} theta={s.theta:5.2f} v={s.v:5.2f} "
+            f"w={s.omega:5.2f} {navigator.status.state.value} admissible={admissible} "
+            f"movers {seen}")
 
 
 def alone(scenario: str) -> float:
