@@ -28,14 +28,19 @@ def brute_force(agents: list[Agent], me: Agent, reach: float, horizon: float) ->
     return sorted(out)
 
 
+def random_agents(rng: np.random.Generator, n: int = 120) -> list[Agent]:
+    """``n`` robots on a 30 m x 20 m map, a fifth of them stale."""
+    return [Agent(f"a{i:03d}", float(rng.uniform(0, 30)), float(rng.uniform(0, 20)),
+                  float(rng.uniform(-3, 3)), float(rng.uniform(-0.5, 1.0)),
+                  float(rng.uniform(0.15, 0.4)), stale=bool(rng.random() < 0.2))
+            for i in range(n)]
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_every_robots_neighbours_where_it_stands_match_a_brute_force_reference(
         seed: int) -> None:
     rng = np.random.default_rng(seed)
-    agents = [Agent(f"a{i:03d}", float(rng.uniform(0, 30)), float(rng.uniform(0, 20)),
-                    float(rng.uniform(-3, 3)), float(rng.uniform(-0.5, 1.0)),
-                    float(rng.uniform(0.15, 0.4)), stale=bool(rng.random() < 0.2))
-              for i in range(120)]
+    agents = random_agents(rng)
     agents.append(Agent("twin", agents[0].x + 0.1, agents[0].y, stale=True))  # overlaps a000
     fleet = MapFleet.of({a.robot_id: a for a in agents})
     for reach, horizon in ((1.0, 0.0), (2.5, 3.0), (6.0, 1.0)):
@@ -49,10 +54,7 @@ def test_every_robots_neighbours_where_it_stands_match_a_brute_force_reference(
 def test_a_robot_that_moved_since_the_refresh_gets_the_brute_force_neighbours_where_it_stands(
         seed: int) -> None:
     rng = np.random.default_rng(seed)
-    agents = [Agent(f"a{i:03d}", float(rng.uniform(0, 30)), float(rng.uniform(0, 20)),
-                    float(rng.uniform(-3, 3)), float(rng.uniform(-0.5, 1.0)),
-                    float(rng.uniform(0.15, 0.4)), stale=bool(rng.random() < 0.2))
-              for i in range(120)]
+    agents = random_agents(rng)
     fleet = MapFleet.of({a.robot_id: a for a in agents})
     for reach, horizon in ((1.0, 0.0), (2.5, 3.0)):
         for a in agents:  # within SLACK (the neighbours of the refresh) and beyond (the tree)

@@ -178,11 +178,7 @@ class GridMap:
     def centre_distance(self) -> np.ndarray:
         """Exact EDT [m] from each cell centre to the nearest obstacle cell centre (0 on obstacles,
         ``inf`` everywhere when the map has no obstacle)."""
-        dist = self._derived("centre_distance", _centre_field, 1.0)
-        if dist is None:
-            dist = _centre_field(self.occupied, self.resolution)
-        dist.setflags(write=False)
-        return dist
+        return self._field("centre_distance", _centre_field, 1.0)
 
     @cached_property
     def clearance(self) -> np.ndarray:
@@ -196,11 +192,17 @@ class GridMap:
     def exact_clearance(self) -> np.ndarray:
         """Exact distance [m] from each cell centre to the nearest obstacle square (0 on
         obstacles, ``inf`` when the map has none): an EDT on the half-cell lattice."""
-        clr = self._derived("exact_clearance", _square_field, 0.5)
-        if clr is None:
-            clr = _square_field(self.occupied, self.resolution)
-        clr.setflags(write=False)
-        return clr
+        return self._field("exact_clearance", _square_field, 0.5)
+
+    def _field(self, name: str, field: Callable[[np.ndarray, float], np.ndarray],
+               gap: float) -> np.ndarray:
+        """The field ``name`` (read-only): :meth:`_derived` from the parent's where it can be,
+        else ``field`` of the whole obstacle mask."""
+        out = self._derived(name, field, gap)
+        if out is None:
+            out = field(self.occupied, self.resolution)
+        out.setflags(write=False)
+        return out
 
     @cached_property
     def _fresh(self) -> np.ndarray:
