@@ -67,8 +67,10 @@ PARTS: tuple[tuple[type, str, str], ...] = (
 )
 
 
-def timed(spent: dict[str, float], owner: type, name: str, label: str) -> Callable[[], None]:
-    """Wrap ``owner.name`` to add its thread CPU time to ``spent[label]``; returns the undo."""
+def timed(spent: dict[str, float], owner: type, name: str, label: str,
+          calls: str | None = None) -> Callable[[], None]:
+    """Wrap ``owner.name`` to add its thread CPU time to ``spent[label]`` (and one per call to
+    ``spent[calls]``, when given); returns the undo."""
     original = getattr(owner, name)
 
     @functools.wraps(original)
@@ -78,6 +80,8 @@ def timed(spent: dict[str, float], owner: type, name: str, label: str) -> Callab
             return original(*args, **kwargs)
         finally:
             spent[label] += time.thread_time() - t0
+            if calls is not None:
+                spent[calls] += 1
 
     setattr(owner, name, call)
     return lambda: setattr(owner, name, original)

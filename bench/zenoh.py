@@ -45,7 +45,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import functools
 import json
 import math
 import os
@@ -57,12 +56,12 @@ import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import zenoh
 
-from bench import processes
+from bench import processes, stepcost
 from bench.simfleet import RATE, drive_robots, robots_parser, spread_missions, warehouse
 from bench.targets import Targets
 from link.codec import JSON, decode, encode
@@ -283,29 +282,19 @@ def thread_cpu() -> dict[str, float]:
 
 
 @contextlib.contextmanager
-def timed_views() -> Iterator[list[float]]:
-    """While open, ``[thread CPU s, calls]`` of every robot's fleet view: ``FleetTraffic.view``
-    and the sensed returns it filters (``FleetView.outside``), the per-robot part of the
-    fleet work that ``fleet ms/tick`` (the maps' gathering and rule) does not hold."""
-    spent = [0.0, 0.0]
-    view, outside = FleetTraffic.view, FleetView.outside
-
-    def timed(fn: Callable[..., Any], calls: float) -> Callable[..., Any]:
-        @functools.wraps(fn)
-        def call(*args: Any, **kwargs: Any) -> Any:
-            t0 = time.thread_time()
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                spent[0] += time.thread_time() - t0
-                spent[1] += calls
-        return call
-
-    FleetTraffic.view, FleetView.outside = timed(view, 1), timed(outside, 0)  # type: ignore
+def timed_views() -> Iterator[dict[str, float]]:
+    """While open, ``{"cpu": thread CPU s, "calls": calls}`` of every robot's fleet view:
+    ``FleetTraffic.view`` and the sensed returns it filters (``FleetView.outside``), the
+    per-robot part of the fleet work that ``fleet ms/tick`` (the maps' gathering and rule) does
+    not hold."""
+    spent = {"cpu": 0.0, "calls": 0.0}
+    undo = [stepcost.timed(spent, FleetTraffic, "view", "cpu", calls="calls"),
+            stepcost.timed(spent, FleetView, "outside", "cpu")]
     try:
         yield spent
     finally:
-        FleetTraffic.view, FleetView.outside = view, outside  # type: ignore
+        for restore in undo:
+            restore()
 
 
 def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
@@ -325,7 +314,7 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
             seq0, cpu0, threads0 = sum(c.seq for c in channels), time.process_time(), thread_cpu()
             fleet0 = plane.fleet.view_time + plane.fleet.traffic_time
             missed0 = sum(s.missed for s in sessions)
-            passes0, busy0, views0 = plane.loop.passes, plane.loop.busy, list(views)
+            passes0, busy0, views0 = plane.loop.passes, plane.loop.busy, dict(views)
             started = time.monotonic()
             time.sleep(seconds)
             elapsed = time.monotonic() - started
@@ -334,7 +323,7 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
             threads = {k: v - threads0.get(k, 0.0) for k, v in thread_cpu().items()}
             fleet_s = plane.fleet.view_time + plane.fleet.traffic_time - fleet0
             miss = sum(s.missed for s in sessions) - missed0
-            view_s, view_calls = (v - v0 for v, v0 in zip(views, views0, strict=True))
+            view_s, view_calls = (views[k] - views0[k] for k in ("cpu", "calls"))
             passes = max(1, plane.loop.passes - passes0)
             wall, busy = (1e3 * (b - b0) / passes
                           for b, b0 in zip(plane.loop.busy, busy0, strict=True))
