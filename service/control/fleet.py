@@ -298,9 +298,14 @@ class FleetTraffic:
         if odom is not None and odom.map_id is not None:
             return odom.map_id
         route = route if route is not None else self.remote_route(rec, self.clock())
+        return self._map_without_odom(rec.robot_id, route)
+
+    def _map_without_odom(self, robot_id: str, route: RouteAhead | None) -> str | None:
+        """The map of a robot whose odometry names none: its remote ``route``'s, else that of
+        its latest navigation here."""
         if route is not None and route.map_id is not None:
             return route.map_id
-        return self.map_of(rec.robot_id)
+        return self.map_of(robot_id)
 
     def remote_route(self, rec: RobotRecord, now: float) -> RouteAhead | None:
         """The route ahead another service publishes for ``rec``'s robot, when it counts at
@@ -403,10 +408,8 @@ class FleetTraffic:
             route = self.remote_route(rec, now)
             if route is not None:  # counted: its epoch is the one to beat while it is fresh
                 self._epochs[rid] = (route.epoch, now)
-            where = odom.map_id
-            if where is None:
-                where = route.map_id if route is not None and route.map_id is not None \
-                    else self.map_of(rid)
+            where = odom.map_id if odom.map_id is not None else \
+                self._map_without_odom(rid, route)  # the route read once, above
             if where is not None and map_id is not None and where != map_id:
                 continue
             stale = rec.gone or now - rec.odom_at > self.odom_timeout
