@@ -82,6 +82,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import reservation_kernels as kernels
+from .options import Checked
 
 
 @dataclass(frozen=True, slots=True)
@@ -135,7 +136,7 @@ class Timing:
 
 
 @dataclass(frozen=True, slots=True)
-class ReservationOptions:
+class ReservationOptions(Checked):
     """margin: gap kept between two footprints [m]; time_margin: each reservation widened by
     this [s] on both sides, plus time_growth [s per s ahead]; wait_min: shorter waits are no
     wait [s]; crossing_margin: more gap [m] where two routes cross (neither the same way nor
@@ -145,12 +146,22 @@ class ReservationOptions:
     that would exceed it is not made: the cost of one plan stays linear in the robots);
     confined_margin: more gap still [m] where two routes cross and one of them is confined
     (``Route.confined``): a robot waiting at a crossing of corridors leaves the robots
-    passing it room to get by in the DWA, which has no room to swerve there; crossing_boxes:
+    passing it room to get by in the DWA, which has no room to swerve there (0: off, the
+    default: measured in ``bench fleet-traffic``, 0.3 m takes the four-way intersection of
+    2 m corridors from 25 to 11 deadlocks and 3.12x to 2.06x, and leaves the swap, the
+    corridor, the aisle and the 8-robot circle within their targets, but the 16 random goals
+    in rooms (1.6 m doors) go 1.33x -> 1.62x with 3 deadlocks, 8 in rooms 1.12x -> 1.17x;
+    0.5 m: the intersection 21 deadlocks, 2.75x; 0.3 m everywhere, open space too, the
+    8-robot circle 1.34x); crossing_boxes:
     where two routes cross in a confined place, each one's stretch through the crossing is
     one place for the other (module docstring: crossing boxes); box_length: a
     route's stretch through a box longer than this [m] keeps the conflicts sample by sample
     (the four-way intersection's stretches are at most 3.0 m; 3.0 lost one robot of 12
     there on the few a hair longer)."""
+
+    POSITIVE = ("replan_budget", "box_length")
+    NON_NEGATIVE = ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
+                    "confined_margin")
 
     margin: float = 0.15
     time_margin: float = 0.3

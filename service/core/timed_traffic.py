@@ -91,10 +91,10 @@ aside: the other's disc is shrunk to leave it this much room around its own plac
 
 @dataclass(frozen=True, slots=True)
 class TimedTrafficOptions(Checked):
-    """lookahead: how far ahead a route is planned [s at the robot's speed]; margin: gap kept
-    between two footprints [m]; time_margin: every reservation widened by this [s], plus
-    time_growth [s per s ahead]; wait_min: shorter waits are driven through [s];
-    crossing_margin: more gap where two routes cross [m];
+    """reservations: the plan's options (:class:`~service.core.reservations.ReservationOptions`:
+    the gap kept between two footprints, the time margins, the crossing margins and boxes; its
+    ``margin`` is also the gap the scheduler keeps round the routes and the robots here);
+    lookahead: how far ahead a route is planned [s at the robot's speed];
     deadlock_timeout: waiting longer than this is a deadlock [s]; spacing: sample spacing of
     the routes [m]; max_passage: longest narrow passage a route is extended through [m];
     still_speed: below this a robot counts as standing [m/s]; passage_standoff: how far before
@@ -119,30 +119,16 @@ class TimedTrafficOptions(Checked):
     but the corner swap to 1.06x / 1.08x, over its 1.05x target, and 1.5 m lost one robot
     of twelve in the four-way intersection; all with the 1 m standoff, which made it moot:
     with 2 m, 1 m leaves every figure of the aisle unchanged); confined: a route's sample with
-    less clearance than this [m] is confined (in a corridor), and two routes crossing there
-    keep confined_margin [m] more gap (``ReservationOptions.confined_margin``; 0: off, the
-    default: measured in ``bench fleet-traffic``, 0.3 m takes the four-way intersection of
-    2 m corridors from 25 to 11 deadlocks and 3.12x to 2.06x, and leaves the swap, the
-    corridor, the aisle and the 8-robot circle within their targets, but the 16 random goals
-    in rooms (1.6 m doors) go 1.33x -> 1.62x with 3 deadlocks, 8 in rooms 1.12x -> 1.17x;
-    0.5 m: the intersection 21 deadlocks, 2.75x; 0.3 m everywhere, open space too, the
-    8-robot circle 1.34x); crossing_boxes: where two routes cross in a confined place
-    (clearance below ``confined`` wherever they conflict), each one's stretch through the
-    crossing is one place for the other, and a robot standing in such a box plans first
-    (:mod:`service.core.reservations`, crossing boxes), up to box_length [m] of stretch."""
+    less clearance than this [m] is confined (in a corridor: ``Route.confined``, where the
+    plan's ``confined_margin`` and crossing boxes apply)."""
 
     POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
-                "turn_rate", "decel", "aside_reach", "box_length")
-    NON_NEGATIVE = ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
-                    "passage_standoff", "leaving", "confined", "confined_margin", "aside_after")
+                "turn_rate", "decel", "aside_reach")
+    NON_NEGATIVE = ("passage_standoff", "leaving", "confined", "aside_after")
     COUNTS = ("asides_per_update",)
 
+    reservations: ReservationOptions = ReservationOptions()
     lookahead: float = 10.0
-    margin: float = 0.15
-    time_margin: float = 0.3
-    time_growth: float = 0.03
-    wait_min: float = 0.3
-    crossing_margin: float = 0.3
     deadlock_timeout: float = 8.0
     spacing: float = 0.2
     max_passage: float = 30.0
@@ -155,23 +141,17 @@ class TimedTrafficOptions(Checked):
     aside_after: float = 5.0
     leaving: float = 0.0
     confined: float = 1.5
-    confined_margin: float = 0.0
-    crossing_boxes: bool = True
-    box_length: float = 4.0
+
+    @property
+    def margin(self) -> float:
+        """[m] the gap kept between two footprints (``reservations.margin``)."""
+        return self.reservations.margin
 
     @property
     def stretch(self) -> TrafficOptions:
         """The options :func:`~service.core.traffic.stretch` reads."""
         return TrafficOptions(lookahead=self.lookahead, margin=self.margin, spacing=self.spacing,
                               max_passage=self.max_passage)
-
-    @property
-    def reservations(self) -> ReservationOptions:
-        return ReservationOptions(self.margin, self.time_margin, self.time_growth,
-                                  self.wait_min, self.crossing_margin,
-                                  confined_margin=self.confined_margin,
-                                  crossing_boxes=self.crossing_boxes,
-                                  box_length=self.box_length)
 
 
 @dataclass
@@ -300,7 +280,8 @@ class TimedTrafficScheduler:
             for n, w in zip(narrow, wide, strict=True):
                 n[n] = ~w
         confined = [np.zeros(len(st.s), dtype=bool) for st in parts]
-        if o.confined > 0.0 and (o.confined_margin > 0.0 or o.crossing_boxes):
+        if o.confined > 0.0 and (o.reservations.confined_margin > 0.0
+                                 or o.reservations.crossing_boxes):
             confined = np.split(self.clearance(np.vstack([st.points for st in parts]))
                                 < o.confined, np.cumsum([len(st.s) for st in parts])[:-1])
         return {a.robot_id: self._route(a, st, n, c)
@@ -373,7 +354,7 @@ class TimedTrafficScheduler:
         if routes:  # off them by more than a reservation's widest gap (where routes cross)
             at = np.vstack([r.points for r in routes]).astype(float)
             clear_of(px, py, at, np.full(len(at), agent.radius + max(r.radius for r in routes)
-                                         + 2.0 * o.margin + o.crossing_margin), ok)
+                                         + 2.0 * o.margin + o.reservations.crossing_margin), ok)
         ok = ok.ravel()
         if not ok.any():
             return None
