@@ -1,6 +1,7 @@
 """Fleet traffic benchmark: several robots on one map, in simulated time, seeing and yielding to
 each other (``service.offline_fleet``): ``python -m bench fleet-traffic [--quick] [--method
-yield|timed|both] [--only TEXT]`` (``--only``: the scenarios whose name contains TEXT).
+yield|timed|both] [--only TEXT] [--trace]`` (``--only``: the scenarios whose name contains
+TEXT; ``--trace``: after each row, every deadlock broken and what its robots waited for).
 
 Scenarios: 4 robots swapping the diagonal corners of the paper's scene 2; N = 8 / 16 / 32
 robots crossing an open 20 m x 20 m map to the opposite side of a circle; two robots head-on in
@@ -292,9 +293,10 @@ HEADER = (f"{'scenario':34}{'method':>7}{'N':>4}{'arrived':>9}{'contacts':>9}{'m
 
 
 def run(name: str, grid: GridMap, robots: list[FleetRobot], methods: Sequence[str],
-        only: str = "") -> list[Row]:
+        only: str = "", trace: bool = False) -> list[Row]:
     """``robots`` on ``grid`` with each of ``methods``, against one solo run each; none when
-    ``name`` does not contain ``only``."""
+    ``name`` does not contain ``only``; ``trace``: every deadlock broken, as :func:`traced`
+    prints it, after the row."""
     if only not in name:
         return []
     solo = solo_times(grid, robots)
@@ -302,7 +304,7 @@ def run(name: str, grid: GridMap, robots: list[FleetRobot], methods: Sequence[st
     for method in methods:
         t0 = time.perf_counter()
         outcome = run_fleet(grid, robots, options=OPTIONS, max_time=MAX_TIME,
-                            timed=METHODS[method])
+                            timed=METHODS[method], keep_timings=trace)
         row = Row(name, method, len(robots), outcome, solo)
         coord = np.array(outcome.coordination) * 1e3
         print(f"{name:34}{method:>7}{row.n:>4}{100 * row.arrival:>8.0f}%{outcome.contacts:>9}"
@@ -311,7 +313,31 @@ def run(name: str, grid: GridMap, robots: list[FleetRobot], methods: Sequence[st
               f"{np.mean(coord):>7.1f}/{np.max(coord):<6.0f}{time.perf_counter() - t0:>8.0f}",
               flush=True)
         rows.append(row)
+        if trace:
+            print("\n".join(traced(outcome)), flush=True)
     return rows
+
+
+def traced(outcome: FleetOutcome) -> list[str]:
+    """Every deadlock of ``outcome`` broken (``--trace``): when, the robot that re-planned and
+    the robots around it, each with where it stood and, in the timed plan of that period,
+    what it waited for (``waits for X at sample k``, ``no safe timing, X in the way``,
+    ``drives``; ``-``: no route, it stands)."""
+    plans = dict(outcome.timings)
+    lines = []
+    for t, rid, around in outcome.breaks:
+        timings = plans.get(t, {})
+        lines.append(f"  deadlock at {t:.1f} s: {rid} re-plans around {', '.join(around)}")
+        for member in (rid, *around):
+            track = outcome.trajectories[member]
+            x, y = track[np.searchsorted(track[:, 0], t - 1e-9), 1:]
+            timing = timings.get(member)
+            what = ("-" if timing is None
+                    else f"no safe timing, {timing.blocker} in the way" if not timing.feasible
+                    else "drives" if timing.wait is None
+                    else f"waits for {timing.blocker} at sample {timing.wait}")
+            lines.append(f"    {member:>5} at ({x:5.2f}, {y:5.2f}): {what}")
+    return lines
 
 
 def mapf_peer(methods: Sequence[str]) -> tuple[float, dict[str, float]]:
@@ -381,28 +407,31 @@ def main(argv: Sequence[str] = ()) -> int:
                      help="the coordination to run (default: both, as peers)")
     cli.add_argument("--only", default="",
                      help="run the scenarios whose name contains this only")
+    cli.add_argument("--trace", action="store_true",
+                     help="print every deadlock broken: who waits for whom (the timed plan)")
     args = cli.parse_args(list(argv))
     only = args.only
     methods = ("yield", "timed") if args.method == "both" else (args.method,)
     print(f"fleet traffic in simulated time; robot radius {RADIUS} m, 0.5 m/s; load average "
           f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs", flush=True)
     print(HEADER)
-    rows = [*run("scene 2, swap corners", *swap_corners(), methods, only),
-            *run("corridor 2 m, head-on", *corridor_head_on(), methods, only),
-            *run("open, one robot standing", *standing_in_the_way(), methods, only),
-            *run("one-lane aisle 1 m, both ends", *one_lane_aisle(), methods, only),
-            *run("four-way intersection, 4 streams", *intersection(), methods, only)]
+    how = (methods, only, args.trace)
+    rows = [*run("scene 2, swap corners", *swap_corners(), *how),
+            *run("corridor 2 m, head-on", *corridor_head_on(), *how),
+            *run("open, one robot standing", *standing_in_the_way(), *how),
+            *run("one-lane aisle 1 m, both ends", *one_lane_aisle(), *how),
+            *run("four-way intersection, 4 streams", *intersection(), *how)]
     for n in (8,) if args.quick else (8, 16, 32):
-        rows += run(f"open 20 m, circle crossing {n}", *circle_crossing(n), methods, only)
+        rows += run(f"open 20 m, circle crossing {n}", *circle_crossing(n), *how)
     for n in () if args.quick else (16, 32):
         grid, robots, _ = warehouse_picks(n, seed=n)
-        rows += run(f"warehouse, pick tasks {n}", grid, robots, methods, only)
+        rows += run(f"warehouse, pick tasks {n}", grid, robots, *how)
     sizes = (2, 4, 8) if args.quick else (2, 4, 8, 16)
     for kind, make in (("open", open_map), ("rooms", room_map)):
         grid = make()
         for n in sizes:
             rows += run(f"{kind} 20 m, random goals {n}", grid, random_goals(grid, n, seed=7 + n),
-                        methods, only)
+                        *how)
     if not args.quick and only in "warehouse, to the pick faces (peer)":
         mapf_peer(methods)
     cost = coordination_cost()

@@ -93,7 +93,8 @@ class FleetOutcome:
     every navigator's step, not the simulated robots and sensors) took longer than ``dt`` of
     wall time, which a replica driving these robots in real time would miss;
     ``coordination``: wall time [s] of every period's traffic update; ``timings``: with
-    ``keep_timings``, every period's ``(t, {robot id: Timing})`` of the scheduler."""
+    ``keep_timings``, every period's ``(t, {robot id: Timing})`` of the scheduler;
+    ``breaks``: every deadlock broken, ``(t, robot id, the robots it re-planned around)``."""
 
     robots: dict[str, RobotResult]
     min_separation: float
@@ -105,6 +106,7 @@ class FleetOutcome:
     over_budget: int = 0
     coordination: list[float] = field(default_factory=list)
     timings: list[tuple[float, dict]] = field(default_factory=list)
+    breaks: list[tuple[float, str, tuple[str, ...]]] = field(default_factory=list)
 
     @property
     def arrived(self) -> int:
@@ -148,6 +150,7 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
     deadlocks = periods = over_budget = 0
     coordination: list[float] = []
     timings: list[tuple[float, dict]] = []
+    breaks: list[tuple[float, str, tuple[str, ...]]] = []
     now = 0.0
     while now < max_time and any(r.state is RunState.FOLLOWING for r in results.values()):
         states = {rid: sim.state for rid, sim in sims.items()}
@@ -186,6 +189,7 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
             hold = None
             if decision is not None and decision.replan_around:
                 deadlocks += 1
+                breaks.append((now, rid, decision.replan_around))
                 nav.replan_around(s, now, "deadlock with " + ", ".join(decision.replan_around),
                                   [as_obstacle(agents[a]) for a in decision.replan_around])
             elif decision is not None and decision.yielding and must_hold(
@@ -223,7 +227,7 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
             results[rid].travel_time = now
     return FleetOutcome(results, min_sep, deadlocks, now, time.perf_counter() - wall0,
                         {rid: np.array(t) for rid, t in tracks.items()}, periods, over_budget,
-                        coordination, timings)
+                        coordination, timings, breaks)
 
 
 @dataclass

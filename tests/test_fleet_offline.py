@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from bench.fleet_traffic import circle_crossing, intersection, one_lane_aisle
+from bench.fleet_traffic import circle_crossing, intersection, one_lane_aisle, traced
 from service.core import GridMap, Obstacle, RobotState
 from service.core.dwa import DWAOptions
 from service.core.nav.codes import EventKind, NavReason, NavState
@@ -130,6 +130,12 @@ def test_robots_crossing_at_one_point_all_arrive_without_touching() -> None:
     out = run_fleet(grid, robots, options=OPTIONS, max_time=150.0)
     arrived_without_contact(out, 8)
     assert out.periods == pytest.approx(out.time / OPTIONS.dwa.dt, abs=1.0)
+    assert len(out.breaks) == out.deadlocks  # each deadlock broken, with its robots
+    for t, rid, around in out.breaks:
+        assert 0.0 <= t <= out.time and around and rid not in around
+        assert {rid, *around} <= set(out.robots)
+    lines = traced(out)  # bench fleet-traffic --trace: a line per deadlock and per robot in it
+    assert len(lines) == sum(2 + len(around) for _, _, around in out.breaks)
 
 
 # ---------------------------------------------------------------- timed reservations
