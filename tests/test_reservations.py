@@ -123,6 +123,20 @@ def test_a_robot_parked_in_a_passage_stops_the_route_before_it() -> None:
     assert a.points[t.reach, 0] < 1.0 - 2 * RADIUS
 
 
+def test_a_robot_waiting_for_where_a_lower_one_stands_lets_that_one_go_first() -> None:
+    """PIBT's priority inheritance for the place waited for: ``a`` would wait for the place
+    where ``b`` stands now (reserved until ``b`` could start, as it turns), and ``b``, planned
+    after it, would then find no way out before ``a`` drives through: ``b`` goes first and
+    drives off, ``a`` waits for it."""
+    a = line("a", (0.0, 0.0), (4.0, 0.0))
+    b = replace(line("b", (0.6, 0.0), (0.6, 4.0)), delay=1.5)
+    timings = plan([a, b], OPTIONS)
+    assert list(timings) == ["b", "a"] and timings["b"].promoted
+    assert timings["b"].feasible and timings["b"].wait is None
+    assert timings["a"].feasible and timings["a"].blocker == "b"
+    assert overlapping([a, b], timings) == []
+
+
 def test_the_plan_is_a_function_of_its_input() -> None:
     routes = [line("a", (-4.0, 0.0), (4.0, 0.0)), line("b", (0.0, -4.0), (0.0, 4.0)),
               line("c", (-3.0, -3.0), (3.0, 3.0))]

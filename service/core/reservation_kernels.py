@@ -467,9 +467,10 @@ def plan(order: np.ndarray, offset: np.ndarray, s: np.ndarray, narrow: np.ndarra
          time_margin: float, time_growth: float, wait_min: float, replan_budget: float
          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Every route of ``order`` (the moving ones, highest priority first) timed in turn with
-    priority inheritance. Returns the order finally planned, each sample's planned
-    ``arrive``/``leave`` (per route: its own samples), and per route ``(reach, wait, blocker,
-    passage, feasible, promoted)`` as ints and its ``release`` [s]."""
+    priority inheritance (both kinds: :mod:`service.core.reservations`). Returns the order
+    finally planned, each sample's planned ``arrive``/``leave`` (per route: its own samples),
+    and per route ``(reach, wait, blocker, passage, feasible, promoted)`` as ints and its
+    ``release`` [s]."""
     routes = offset.size - 1
     size = offset[routes]
     arrive = np.full(size, math.nan)
@@ -505,12 +506,23 @@ def plan(order: np.ndarray, offset: np.ndarray, s: np.ndarray, narrow: np.ndarra
             if pushed[order[p]]:
                 first = p
                 break
+        back, lifted = -1, -1
         if first >= 0 and result[i, 5] == 0 and first + 1 < at and \
                 budget >= count - first - 1:
-            result[i, 5] = 1  # it waits where a higher robot passes: it goes right after it
-            back = first + 1
-            order[back + 1:at + 1] = order[back:at].copy()
-            order[back] = i
+            back, lifted = first + 1, i  # it waits where a higher robot passes: right after it
+        elif wait >= 0 and not passage and blocker >= 0 and not parked[blocker] and \
+                result[i, 5] == 0 and result[blocker, 5] == 0 and budget >= count - at:
+            for p in range(at + 1, count):  # it waits for a robot not planned yet (where
+                if order[p] == blocker:     # that one stands now): that one goes first
+                    back, lifted = at, blocker
+                    break
+        if back >= 0:
+            result[lifted, 5] = 1
+            p = back
+            while order[p] != lifted:
+                p += 1
+            order[back + 1:p + 1] = order[back:p].copy()
+            order[back] = lifted
             for p in range(back, count):
                 j = order[p]
                 arrive[offset[j]:offset[j + 1]] = math.nan

@@ -17,6 +17,14 @@ The method, named here *timed reservations along routes*, follows
   inherits that robot's priority: it moves up right after it in the order and the plans from
   there on are made again (once per robot and update, and within ``replan_budget`` timings
   per robot in all, which bounds the backtracking), so the two pass each other together.
+  And, as PIBT's inheritance for an occupied vertex: a robot whose timing would wait, before
+  a place neither narrow nor in the standoff before one, for the place where a robot not
+  planned yet stands now (reserved until that robot could start) lets that robot go first:
+  it moves up right before the waiting one (neither inherited a priority yet in this plan),
+  so it plans its way off before the other drives through, instead of finding no way out
+  afterwards (measured in ``bench fleet-traffic``: the 16 random goals 1.32x -> 1.28x open,
+  1.28x -> 1.26x in rooms; before a narrow place too it took the 32-robot warehouse to 29 of
+  32 arrivals and 61 deadlocks, against 32 and 44).
 
 Where it departs from them:
 
