@@ -135,16 +135,30 @@ def refill(heads: np.ndarray, pool: np.ndarray, lane: np.ndarray, state: np.ndar
         if e < 0:
             cursor += 1
             continue
-        fmin = pool[_u(e), 0]
-        q = pool[_u(e), 2]
-        while q >= 0:
-            fmin = min(fmin, pool[_u(q), 0])
-            q = pool[_u(q), 2]
+        # one pass: the entries of the lowest F seen so far go onto the lane, the higher ones
+        # stay in the bucket; a lower F (rare: a bucket spans several F) sends the lane back
         heads[_u(slot)] = -1
+        keep = -1
+        fmin = pool[_u(e), 0]
         nl = 0
         while e >= 0:
             nxt = pool[_u(e), 2]
-            if pool[_u(e), 0] == fmin:
+            f = pool[_u(e), 0]
+            if f > fmin:
+                pool[_u(e), 2] = keep
+                keep = e
+            else:
+                if f < fmin:
+                    for q in range(nl):  # rows: the free list holds the ones they left
+                        r = free
+                        free = pool[_u(r), 2]
+                        pool[_u(r), 0] = fmin
+                        pool[_u(r), 1] = lane[_u(q)]
+                        pool[_u(r), 2] = keep
+                        keep = r
+                    live += nl
+                    nl = 0
+                    fmin = f
                 j = pool[_u(e), 1]
                 if state[_u(j)] != CLOSED:
                     lane[_u(nl)] = j
@@ -152,10 +166,8 @@ def refill(heads: np.ndarray, pool: np.ndarray, lane: np.ndarray, state: np.ndar
                 pool[_u(e), 2] = free
                 free = e
                 live -= 1
-            else:
-                pool[_u(e), 2] = heads[_u(slot)]
-                heads[_u(slot)] = e
             e = nxt
+        heads[_u(slot)] = keep
         if nl > 0:
             return nl, fmin, cursor, free, live, over, omin
     return 0, 0, cursor, free, live, over, omin

@@ -174,7 +174,7 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
         unused = np.empty(8, dtype=np.int64)  # the neighbour offsets, not used by jumps
         reach = 2 * max(blocked.shape) * _DIAG  # a jump's cost + H change, at most
         status = run_exact(state, parent, dirs, lane, st, unused, s_cell, t_cell, s, t, wp,
-                           _RING, _SHIFT, reach, True, cancel)
+                           _RING, _SHIFT, reach, cancel)
     else:
         g = np.empty(n, dtype=np.int64)
         g[s] = 0

@@ -292,13 +292,13 @@ def _search_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np
 
 
 @njit(cache=True, nogil=True)
-def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray,
+def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray | None,
                 lane: np.ndarray, heads: np.ndarray, pool: np.ndarray, st: np.ndarray,
-                off: np.ndarray, goal: int, wp: int, shift: int, jump: bool, budget: int,
-                limit: int, reach: int) -> int:
+                off: np.ndarray, goal: int, wp: int, shift: int, budget: int, limit: int,
+                reach: int) -> int:
     """The exact searches (``F = G + H``) on the bucket queue of :mod:`service.core.buckets`
-    (buckets of ``2**shift`` cost units): classic A* (``jump`` False: the 8 neighbours, the
-    parent direction in ``parent``) or exact jump point search (``jump``: the jump points of
+    (buckets of ``2**shift`` cost units): classic A* (``dirs`` None: the 8 neighbours, the
+    parent direction in ``parent``) or exact jump point search (the jump points of
     :mod:`service.core.jumps`, the parent node in ``parent``, the direction in ``dirs``). At
     most ``budget`` expansions; returns found / exhausted / continue / grow the pool / widen.
 
@@ -310,7 +310,10 @@ def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.n
     One kernel for both rather than shared helpers: numba inlines a helper that takes arrays
     and branches (the queue's push) with a reference-count increment and decrement of each
     array per call, measured 1.6x slower (13.0 -> 21 ms CPU on random-1000/1), a plain call
-    2.8x."""
+    2.8x. ``dirs is None`` is decided when numba compiles: ``None`` (typed ``none``) and an
+    array give two machine-code kernels, each with the other search's branch pruned away
+    (numba's dead-branch pruning of ``is None`` tests on arguments); a run-time flag instead
+    cost A* 10-12 % CPU on random 1000x1000 maps."""
     gx, gy, inv_wp = goal_xy(goal, wp)
     js = np.empty(8, dtype=np.int64)  # one expansion's jump points: node, G, direction
     gs = np.empty(8, dtype=np.int64)
@@ -341,7 +344,7 @@ def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.n
         if i == goal:
             status = _FOUND
             break
-        if jump:
+        if dirs is not None:
             for q in range(_jump_points(state, i, dirs[_u(i)], g[_u(i)], wp, goal, js, gs, ks)):
                 j = js[q]
                 if _reach(state, g, parent, dirs, j, gs[q], i, ks[q]):
@@ -434,13 +437,13 @@ def run_chunks(chunk: Callable[[], int], grow: Callable[[], None], st: np.ndarra
             return int(status)
 
 
-def run_exact(state: np.ndarray, parent: np.ndarray, dirs: np.ndarray, lane: np.ndarray,
+def run_exact(state: np.ndarray, parent: np.ndarray, dirs: np.ndarray | None, lane: np.ndarray,
               st: np.ndarray, off: np.ndarray, s_cell: tuple[int, int], t_cell: tuple[int, int],
-              s: int, t: int, wp: int, span: int, shift: int, reach: int, jump: bool,
+              s: int, t: int, wp: int, span: int, shift: int, reach: int,
               cancel: CancelToken | None) -> int:
-    """Run :func:`exact_chunk` (classic A*, or jump points with ``jump``) from ``s`` to the end
-    on a ring covering ``span`` cost units; returns found or exhausted. ``reach``: the largest
-    ``F`` increase of one expansion.
+    """Run :func:`exact_chunk` (classic A* with ``dirs`` None, else jump points) from ``s`` to
+    the end on a ring covering ``span`` cost units; returns found or exhausted. ``reach``: the
+    largest ``F`` increase of one expansion.
 
     ``G`` and the queue's entries start as int32 (half the memory traffic of int64: 19 -> 15.5
     ms CPU on random-1000) and are widened to int64 in place once ``F`` comes within ``reach``
@@ -457,7 +460,7 @@ def run_exact(state: np.ndarray, parent: np.ndarray, dirs: np.ndarray, lane: np.
 
     def chunk() -> int:
         return int(exact_chunk(state, g, parent, dirs, lane, heads, pool, st, off, t, wp, shift,
-                               jump, CHUNK, limit, reach))
+                               CHUNK, limit, reach))
 
     def grow() -> None:
         nonlocal pool
@@ -522,9 +525,8 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
     state[s] = _OPEN
     st = np.zeros(buckets.SLOTS, dtype=np.int64)
     if directions == 8 and k == 0.0:
-        unused = np.empty(1, dtype=np.int8)  # the jump directions, not used by A*
-        status = run_exact(state, parent, unused, lane, st, off, s_cell, t_cell, s, t, wp,
-                           _SPAN, _SHIFT, _SPAN, False, cancel)
+        status = run_exact(state, parent, None, lane, st, off, s_cell, t_cell, s, t, wp,
+                           _SPAN, _SHIFT, _SPAN, cancel)
     else:
         g = np.empty(n, dtype=np.int64)
         g[s] = 0
