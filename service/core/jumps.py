@@ -17,7 +17,10 @@ START = 8
 @njit(cache=True, nogil=True)
 def _jump_straight(state: np.ndarray, i: int, step: int, side: int, goal: int) -> tuple[int, int]:
     """Straight jump from ``i`` by ``step`` (``side``: the perpendicular offset): the jump point
-    (or -1) and the number of steps taken."""
+    (or -1) and the number of steps taken. The side cells of a step are those behind the next
+    one: each step reads three cells."""
+    left = state[_u(i + side)] == _BLOCKED
+    right = state[_u(i - side)] == _BLOCKED
     n = 0
     while True:
         i += step
@@ -26,10 +29,11 @@ def _jump_straight(state: np.ndarray, i: int, step: int, side: int, goal: int) -
             return -1, n
         if i == goal:
             return i, n
-        b = i - step
-        if ((state[_u(b + side)] == _BLOCKED and state[_u(i + side)] != _BLOCKED)
-                or (state[_u(b - side)] == _BLOCKED and state[_u(i - side)] != _BLOCKED)):
+        now_left = state[_u(i + side)] == _BLOCKED
+        now_right = state[_u(i - side)] == _BLOCKED
+        if (left and not now_left) or (right and not now_right):
             return i, n
+        left, right = now_left, now_right
 
 
 @njit(cache=True, nogil=True)
