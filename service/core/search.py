@@ -361,18 +361,18 @@ def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.n
             free_nb = 0  # neighbours not blocked, and not closed (branch-free)
             open_nb = 0
             for k in range(8):
-                c = state[_u(i + off[k])]
+                c = state[_u(i + off[_u(k)])]
                 free_nb |= (c != _BLOCKED) << k
                 open_nb |= (c != _CLOSED) << k
-            ok = _MOVES[free_nb] & open_nb
+            ok = _MOVES[_u(free_nb)] & open_nb
             gi = g[_u(i)]
             while ok:
-                k = _LOWEST[ok]
+                k = _LOWEST[_u(ok)]
                 ok &= ok - 1
-                j = i + off[k]
-                ng = gi + _COST[k]
+                j = i + off[_u(k)]
+                ng = gi + _COST[_u(k)]
                 if _relax(state, g, parent, j, ng, k):
-                    f = ng + _octile(abs(gx - x - _DX[k]), abs(gy - y - _DY[k]))
+                    f = ng + _octile(abs(gx - x - _DX[_u(k)]), abs(gy - y - _DY[_u(k)]))
                     if f == fcur:
                         lane[_u(nl)] = j
                         nl += 1
