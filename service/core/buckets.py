@@ -8,7 +8,7 @@ units each (``heads.size * 2**shift > span``: the ring never wraps onto a live b
 bucket a singly linked list of entries ``(F, node, next)`` in the rows of ``pool``. A push of a
 higher ``F`` costs O(1); when the lane runs dry the cursor walks to the next non-empty bucket and
 moves the entries of its lowest ``F`` (exact: ``F`` is an integer) onto the lane, leaving those of
-a higher ``F`` in the bucket. The order is exactly A*'s (lowest ``F`` first); ties are
+a higher ``F`` in the bucket, in one pass over the bucket's list. The order is exactly A*'s (lowest ``F`` first); ties are
 depth-first along equal ``F``. Stale entries (of a node since reached by a shorter path) are left
 in place and dropped when their node is found closed. Spent rows go to a free list, so ``pool``
 holds about the open list, not every push.
