@@ -8,10 +8,10 @@ units each (``heads.size * 2**shift > span``: the ring never wraps onto a live b
 bucket a singly linked list of entries ``(F, node, next)`` in the rows of ``pool``. A push of a
 higher ``F`` costs O(1); when the lane runs dry the cursor walks to the next non-empty bucket and
 moves the entries of its lowest ``F`` (exact: ``F`` is an integer) onto the lane, leaving those of
-a higher ``F`` in the bucket, in one pass over the bucket's list. The order is exactly A*'s (lowest ``F`` first); ties are
-depth-first along equal ``F``. Stale entries (of a node since reached by a shorter path) are left
-in place and dropped when their node is found closed. Spent rows go to a free list, so ``pool``
-holds about the open list, not every push.
+a higher ``F`` in the bucket, in one pass over the bucket's list. The order is exactly A*'s
+(lowest ``F`` first); ties are depth-first along equal ``F``. Stale entries (of a node since
+reached by a shorter path) are left in place and dropped when their node is found closed. Spent
+rows go to a free list, so ``pool`` holds about the open list, not every push.
 
 The queue's counters live in the kernel's int64 state vector at :data:`CURSOR` .. :data:`FCUR`;
 a kernel keeps them in locals (:func:`load`, :func:`save`) and passes them through :func:`insert`
