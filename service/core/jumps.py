@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .cells import _BLOCKED, _CLOSED, _COST, _DX, _DY, _MOVES, _octile, _relax, _u, row_of
+from .cells import _BLOCKED, _CLOSED, _COST, _DX, _DY, _LOWEST, _MOVES, _octile, _relax, _u, row_of
 
 START = 8
 """The "direction" the start was reached by: every move."""
@@ -88,21 +88,21 @@ def _jump_points(state: np.ndarray, i: int, k_in: int, gi: int, wp: int, goal: i
     number."""
     mask = _successor_mask(state, i, k_in, wp)
     m = 0
-    for k in range(8):
-        if not (mask >> k) & 1:
-            continue
-        h = _DX[k]
-        v = _DY[k] * wp
-        if h != 0 and v != 0:
+    while mask:  # the set bits in turn
+        k = _LOWEST[_u(mask)]
+        mask &= mask - 1
+        h = _DX[_u(k)]
+        v = _DY[_u(k)] * wp
+        if k & 1:
             j, n = _jump_diagonal(state, i, h, v, wp, goal)
-        elif h != 0:
-            j, n = _jump_straight(state, i, h, wp, goal)
-        else:
+        elif k & 2:
             j, n = _jump_straight(state, i, v, 1, goal)
+        else:
+            j, n = _jump_straight(state, i, h, wp, goal)
         if j >= 0 and state[_u(j)] != _CLOSED:
-            js[m] = j
-            gs[m] = gi + n * _COST[k]
-            ks[m] = k
+            js[_u(m)] = j
+            gs[_u(m)] = gi + n * _COST[_u(k)]
+            ks[_u(m)] = k
             m += 1
     return m
 
