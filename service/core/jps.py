@@ -88,10 +88,10 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nd
             status = _FOUND
             break
         for q in range(_jump_points(state, i, dirs[_u(i)], g[_u(i)], wp, goal, js, gs, ks)):
-            j = js[q]
-            if _reach(state, g, parent, dirs, j, gs[q], i, ks[q]):
+            j = js[_u(q)]
+            if _reach(state, g, parent, dirs, j, gs[_u(q)], i, ks[_u(q)]):
                 h = int(min(weight * float(_h(j, wp, inv_wp, gx, gy)), float(fmax)))
-                size = _push(heap, size, (min(gs[q] + h, fmax) << ibits) | j)
+                size = _push(heap, size, (min(gs[_u(q)] + h, fmax) << ibits) | j)
     st[_SIZE] = size
     st[_EXPANDED] += done
     return status

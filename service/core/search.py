@@ -346,9 +346,9 @@ def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.n
             break
         if dirs is not None:
             for q in range(_jump_points(state, i, dirs[_u(i)], g[_u(i)], wp, goal, js, gs, ks)):
-                j = js[q]
-                if _reach(state, g, parent, dirs, j, gs[q], i, ks[q]):
-                    f = gs[q] + _h(j, wp, inv_wp, gx, gy)
+                j = js[_u(q)]
+                if _reach(state, g, parent, dirs, j, gs[_u(q)], i, ks[_u(q)]):
+                    f = gs[_u(q)] + _h(j, wp, inv_wp, gx, gy)
                     if f == fcur:
                         lane[_u(nl)] = j
                         nl += 1
