@@ -53,7 +53,7 @@ def _grid(scenario: str) -> GridMap:
 
 
 def _movers(scenario: str, seed: int) -> list[Mover]:
-    shift = 1.5 * seed
+    shift = _shift(seed)
     if scenario == "crossing":  # the robot reaches x at about 2.2 (x - 1) s
         return [through([(x, 7.5 if k % 2 else 0.5), (x, 0.5 if k % 2 else 7.5)], speed, 0.25,
                         start=max(0.0, 2.2 * (x - 1.0) - 3.5 / speed + shift - 1.5))
@@ -66,6 +66,13 @@ def _movers(scenario: str, seed: int) -> list[Mover]:
         return [random_walker((2.5, 1.0), (9.5, 7.0), 0.4, 0.25, UNTIL, seed=10 * seed + k)
                 for k in range(3)]
     return [through([(11.0, 4.0), (0.5, 4.0)], 0.4, 0.25, start=1.0 + shift)]
+
+
+def _shift(seed: int) -> float:
+    """How much later [s] the movers of run ``seed`` start: 0, 1.5, 3 s for seeds 0-2, then the
+    same three steps each 0.5 s later for every next three seeds (3-5: 0.5, 2, 3.5 s...), so that
+    more seeds fill in between the first three's timings rather than leave the robot's way."""
+    return 1.5 * (seed % 3) + 0.5 * (seed // 3)
 
 
 @dataclass
