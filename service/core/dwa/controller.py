@@ -26,6 +26,7 @@ One control step:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
@@ -91,6 +92,9 @@ class DWAController:
         self.options = options
         self.critics = tuple(default_critics(options) if critics is None else critics)
         self._times = horizon_times(options)
+        stop = max(options.max_speed / options.max_decel,
+                   options.max_yaw_rate / options.max_yaw_decel) / 2.0  # [s] t_c all can stop
+        self._refined = min(len(self._times), math.ceil(stop / options.sim_step) + 1)
         self.set_grid(grid, static)
         self._tracker: KeyPointTracker | None = None
         self._relief = False
@@ -231,6 +235,7 @@ class DWAController:
         point are left out there: beyond that, clearance changes neither ``Va`` nor any score."""
         o = self.options
         clearance = self._static.at(rolls.x, rolls.y)
+        self._refine(clearance, rolls)
         band = o.robot_radius + o.safety_margin + o.clearance_cap
         has_movers = bool(np.any(obs[:, 3:5] != 0.0))
         movers = np.full_like(clearance, np.inf) if has_movers else clearance
@@ -240,6 +245,24 @@ class DWAController:
             obstacle_clearance(obs, rolls, state.x, state.y, band, out=movers, moving=True)
         settle(clearance, movers, has_movers, rolls.v, 0.5 * o.sim_step)
         return clearance, movers if has_movers else None
+
+    def _refine(self, clearance: np.ndarray, rolls: Rollouts) -> None:
+        """Raise, in place, the static bound of the first rollout points to the exact distance
+        (:meth:`StaticClearance.exact_at`) where it is below ``robot_radius`` plus the half
+        step :func:`~.kernels.settle` takes off: a contact there is one no sample can stop
+        before (``Va``), and the bound's pessimism (up to 4 cm) alone made a robot standing
+        0.22 m from a wall see every motion, along the wall too, as such a contact: only
+        standing was admissible (the near-wall trap, where an escape or DWA with its band
+        relieved had parked it). Farther points keep the bound: every sample can stop before a
+        contact there. Only near a wall does this find points to refine."""
+        o = self.options
+        head = clearance[:, :self._refined]
+        near = head < o.robot_radius + 0.5 * o.sim_step * np.abs(rolls.v)[:, None]
+        if near.any():
+            exact = self._static.exact_at(rolls.x[:, :self._refined][near],
+                                          rolls.y[:, :self._refined][near],
+                                          o.robot_radius + o.safety_margin)
+            head[near] = np.maximum(head[near], exact)
 
     def _band_relief(self, position: np.ndarray, obs: np.ndarray) -> tuple[float, float] | None:
         """``(band, error)`` for the Dist critic while :meth:`relieve_band` holds (it ends

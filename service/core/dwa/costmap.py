@@ -28,6 +28,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 from ..grid import GridMap
 from ..types import Obstacle
@@ -72,6 +73,8 @@ class StaticClearance:
         self._stride = fine.width + 2
         self._height = fine.height
         self._origin = (float(grid.origin[0]), float(grid.origin[1]))
+        self._occupied = np.ascontiguousarray(fine.occupied)
+        self._circles = np.zeros((0, 3))
 
     def with_circles(self, circles: np.ndarray, reach: float) -> StaticClearance:
         """This lookup with the ``circles`` ``(k, 3)`` (``x, y, radius`` [m]) as obstacles too:
@@ -87,6 +90,7 @@ class StaticClearance:
         lower_to_circles(values.reshape(-1, self._stride), *self._origin, self.resolution,
                          np.ascontiguousarray(circles, dtype=float).reshape(-1, 3), float(reach))
         out._values = values
+        out._circles = np.vstack([self._circles, np.asarray(circles, dtype=float).reshape(-1, 3)])
         return out
 
     @property
@@ -103,6 +107,21 @@ class StaticClearance:
         return out
 
 
+    def exact_at(self, x: np.ndarray, y: np.ndarray, reach: float) -> np.ndarray:
+        """The exact distance [m] from world points ``x``, ``y`` (1-D) to the obstacle
+        squares of the fine grid, the map boundary and the circles of :meth:`with_circles`,
+        capped at ``reach`` [m]: at least :meth:`at` there, for the few points where the
+        bound's pessimism decides (a robot parked beside a wall, :mod:`.controller`). Scans
+        the fine cells within ``reach`` of each point."""
+        x, y = np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(y, dtype=float)
+        out = np.empty(x.shape)
+        exact_distance(self._occupied, *self._origin, self.resolution, x, y, float(reach), out)
+        if len(self._circles):
+            c = self._circles
+            gap = np.hypot(x[:, None] - c[None, :, 0], y[:, None] - c[None, :, 1]) - c[None, :, 2]
+            out = np.minimum(out, np.maximum(gap.min(axis=1), 0.0))
+        return out
+
     def segment_clear(self, a: np.ndarray, b: np.ndarray, n: int, margin: float,
                       radius: float) -> bool:
         """Whether the bound less ``margin`` [m] is at least ``radius`` [m] at ``n >= 2`` evenly
@@ -110,6 +129,34 @@ class StaticClearance:
         return segment_clear(self._values, self._stride, self._height, *self._origin,
                              self.resolution, float(a[0]), float(a[1]), float(b[0]),
                              float(b[1]), n, margin, radius)
+
+
+@njit(cache=True)
+def exact_distance(occupied: np.ndarray, ox: float, oy: float, res: float, x: np.ndarray,
+                   y: np.ndarray, reach: float, out: np.ndarray) -> None:
+    """The loop of :meth:`StaticClearance.exact_at`: ``out[i]``, the distance from ``(x[i],
+    y[i])`` to the nearest occupied square of ``occupied`` (cells of ``res`` [m] from the origin
+    ``ox, oy``) or the grid's edge, at most ``reach``; 0 inside a square or off the grid."""
+    h, w = occupied.shape
+    k = int(math.ceil(reach / res)) + 1
+    for i in range(x.size):
+        px, py = (x[i] - ox) / res, (y[i] - oy) / res  # in cells
+        if not (0.0 <= px < w and 0.0 <= py < h):
+            out[i] = 0.0
+            continue
+        best = min(reach / res, px, py, w - px, h - py)
+        cx, cy = int(px), int(py)
+        for r in range(max(cy - k, 0), min(cy + k + 1, h)):
+            dy = max(r - py, 0.0, py - r - 1.0)
+            if dy >= best:
+                continue
+            for c in range(max(cx - k, 0), min(cx + k + 1, w)):
+                if occupied[r, c]:
+                    dx = max(c - px, 0.0, px - c - 1.0)
+                    d = math.sqrt(dx * dx + dy * dy)
+                    if d < best:
+                        best = d
+        out[i] = best * res
 
 
 class PointClearance:
