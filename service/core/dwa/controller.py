@@ -73,6 +73,7 @@ class DWADiagnostics:
 
 
 _DEFAULT_OPTIONS = DWAOptions()
+REFINE_SLACK = 1e-3  # [m] how much nearer than it stands a refined rollout point may come
 ASIDE_LOOKAHEAD = 0.6  # [m] the local goal past the robot while keeping aside
 
 
@@ -235,7 +236,7 @@ class DWAController:
         point are left out there: beyond that, clearance changes neither ``Va`` nor any score."""
         o = self.options
         clearance = self._static.at(rolls.x, rolls.y)
-        self._refine(clearance, rolls)
+        self._refine(clearance, rolls, state)
         band = o.robot_radius + o.safety_margin + o.clearance_cap
         has_movers = bool(np.any(obs[:, 3:5] != 0.0))
         movers = np.full_like(clearance, np.inf) if has_movers else clearance
@@ -246,23 +247,29 @@ class DWAController:
         settle(clearance, movers, has_movers, rolls.v, 0.5 * o.sim_step)
         return clearance, movers if has_movers else None
 
-    def _refine(self, clearance: np.ndarray, rolls: Rollouts) -> None:
+    def _refine(self, clearance: np.ndarray, rolls: Rollouts, state: RobotState) -> None:
         """Raise, in place, the static bound of the first rollout points to the exact distance
-        (:meth:`StaticClearance.exact_at`) where it is below ``robot_radius`` plus the half
-        step :func:`~.kernels.settle` takes off: a contact there is one no sample can stop
-        before (``Va``), and the bound's pessimism (up to 4 cm) alone made a robot standing
-        0.22 m from a wall see every motion, along the wall too, as such a contact: only
-        standing was admissible (the near-wall trap, where an escape or DWA with its band
-        relieved had parked it). Farther points keep the bound: every sample can stop before a
-        contact there. Only near a wall does this find points to refine."""
+        (:meth:`StaticClearance.exact_at`) where the bound is below ``robot_radius`` plus the
+        half step :func:`~.kernels.settle` takes off and the exact distance is no less than the
+        robot's own (less ``REFINE_SLACK``): the near-wall trap. A contact among the first
+        points is one no sample can stop before (``Va``), and the bound's pessimism (up to 4
+        cm) alone made a robot standing 0.22 m from a wall see every motion, turning in place
+        and along the wall too, as such a contact: only standing was admissible (where an
+        escape, or DWA with its band relieved, had parked it). Motions that come nearer keep
+        the bound, so the robot gets no nearer to a wall than before; farther points keep it
+        too (every sample can stop before a contact there). Only near a wall does this find
+        points to refine."""
         o = self.options
         head = clearance[:, :self._refined]
         near = head < o.robot_radius + 0.5 * o.sim_step * np.abs(rolls.v)[:, None]
-        if near.any():
-            exact = self._static.exact_at(rolls.x[:, :self._refined][near],
-                                          rolls.y[:, :self._refined][near],
-                                          o.robot_radius + o.safety_margin)
-            head[near] = np.maximum(head[near], exact)
+        if not near.any():
+            return
+        reach = o.robot_radius + o.safety_margin
+        here = float(self._static.exact_at(np.array([state.x]), np.array([state.y]), reach)[0])
+        exact = self._static.exact_at(rolls.x[:, :self._refined][near],
+                                      rolls.y[:, :self._refined][near], reach)
+        head[near] = np.where(exact >= here - REFINE_SLACK, np.maximum(head[near], exact),
+                              head[near])
 
     def _band_relief(self, position: np.ndarray, obs: np.ndarray) -> tuple[float, float] | None:
         """``(band, error)`` for the Dist critic while :meth:`relieve_band` holds (it ends
