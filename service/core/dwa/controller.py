@@ -15,7 +15,10 @@ One control step:
    than ``robot_radius`` (``inf`` for collision-free rollouts). A sample is admissible when it
    can stop before: ``|v| <= sqrt(2 dist_v v_b)`` with the arc length ``dist_v = |v| t_c`` and
    ``|omega| <= sqrt(2 dist_w omega_b)`` with the turned angle ``dist_w = |omega| t_c`` (the
-   paper's formula with ``dist`` read per axis so that the units agree). Stopping does not
+   paper's formula with ``dist`` read per axis so that the units agree); where the bound
+   of a point before the time every sample can stop is below ``robot_radius``, it is
+   refined to the exact distance (:meth:`DWAController._refine`: the near-wall trap).
+   Stopping does not
    avoid an obstacle that moves (a circle with a velocity, e.g. a tracked mover): a sample whose
    rollout comes nearer than ``robot_radius`` to one, where it will be then, is not admissible
    at all (with none admissible the robot brakes, and the navigator's evasion takes over).
@@ -73,7 +76,7 @@ class DWADiagnostics:
 
 
 _DEFAULT_OPTIONS = DWAOptions()
-REFINE_SLACK = 1e-3  # [m] how much nearer than it stands a refined rollout point may come
+REFINE_SLACK = 1e-3  # [m] how much nearer than the robot stands a refined rollout point may be
 ASIDE_LOOKAHEAD = 0.6  # [m] the local goal past the robot while keeping aside
 
 
@@ -248,17 +251,22 @@ class DWAController:
         return clearance, movers if has_movers else None
 
     def _refine(self, clearance: np.ndarray, rolls: Rollouts, state: RobotState) -> None:
-        """Raise, in place, the static bound of the first rollout points to the exact distance
-        (:meth:`StaticClearance.exact_at`) where the bound is below ``robot_radius`` plus the
-        half step :func:`~.kernels.settle` takes off and the exact distance is no less than the
-        robot's own (less ``REFINE_SLACK``): the near-wall trap. A contact among the first
-        points is one no sample can stop before (``Va``), and the bound's pessimism (up to 4
-        cm) alone made a robot standing 0.22 m from a wall see every motion, turning in place
-        and along the wall too, as such a contact: only standing was admissible (where an
-        escape, or DWA with its band relieved, had parked it). Motions that come nearer keep
-        the bound, so the robot gets no nearer to a wall than before; farther points keep it
-        too (every sample can stop before a contact there). Only near a wall does this find
-        points to refine."""
+        """The near-wall trap: raise, in place, the static bound of the first rollout points
+        (those before the time from which every sample can stop, ``self._refined``) to the
+        exact distance (:meth:`StaticClearance.exact_at`) where the bound is below
+        ``robot_radius`` plus the half step :func:`~.kernels.settle` takes off, and the exact
+        distance is no less than the robot's own less ``REFINE_SLACK``.
+
+        A contact among the first points is one no sample can stop before (``Va``), and the
+        bound's pessimism (up to 4 cm) alone made a robot standing 0.22 m from a wall see every
+        motion, along the wall and turning in place too, as such a contact: only standing was
+        admissible (where an escape, or DWA with its band relieved, had parked it). A refined
+        point is still a contact when its exact distance less the half step is below
+        ``robot_radius``, so no motion that reaches the wall is let through; a motion that
+        comes nearer than the robot stands keeps the bound (it gets no nearer to a wall than
+        the bound let it, but for the slack: heading a little towards the wall, it may drive
+        off along it). Farther points keep the bound too. Only beside a wall does this find
+        points to refine (at most ``self._refined`` a sample)."""
         o = self.options
         head = clearance[:, :self._refined]
         near = head < o.robot_radius + 0.5 * o.sim_step * np.abs(rolls.v)[:, None]

@@ -73,7 +73,7 @@ class StaticClearance:
         self._stride = fine.width + 2
         self._height = fine.height
         self._origin = (float(grid.origin[0]), float(grid.origin[1]))
-        self._occupied = np.ascontiguousarray(fine.occupied)
+        self._occupied = np.ascontiguousarray(grid.occupied)
         self._circles = np.zeros((0, 3))
 
     def with_circles(self, circles: np.ndarray, reach: float) -> StaticClearance:
@@ -109,13 +109,14 @@ class StaticClearance:
 
     def exact_at(self, x: np.ndarray, y: np.ndarray, reach: float) -> np.ndarray:
         """The exact distance [m] from world points ``x``, ``y`` (1-D) to the obstacle
-        squares of the fine grid, the map boundary and the circles of :meth:`with_circles`,
+        squares of the grid, the map boundary and the circles of :meth:`with_circles`,
         capped at ``reach`` [m]: at least :meth:`at` there, for the few points where the
         bound's pessimism decides (a robot parked beside a wall, :mod:`.controller`). Scans
-        the fine cells within ``reach`` of each point."""
+        the grid's cells within ``reach`` of each point."""
         x, y = np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(y, dtype=float)
         out = np.empty(x.shape)
-        exact_distance(self._occupied, *self._origin, self.resolution, x, y, float(reach), out)
+        exact_distance(self._occupied, *self._origin, self.grid.resolution, x, y, float(reach),
+                       out)
         if len(self._circles):
             c = self._circles
             gap = np.hypot(x[:, None] - c[None, :, 0], y[:, None] - c[None, :, 1]) - c[None, :, 2]
