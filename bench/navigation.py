@@ -19,8 +19,8 @@ draws other scenes of the same classes.
 
 Then the mover scenarios (:mod:`bench.navigation_movers`: crossings, pacers, random walkers, a
 head-on mover in a corridor, with and without velocities in the report) with their own rows and
-targets; ``python -m bench.navigation --movers`` runs those alone, ``--static`` the generated
-scenes alone, ``--trace SCENARIO MODE SEED`` prints every step of one mover run (e.g.
+targets; ``python -m bench.navigation --movers`` runs those alone (``--seeds N``: N runs a
+row instead of 3), ``--static`` the generated scenes alone, ``--trace SCENARIO MODE SEED`` prints every step of one mover run (e.g.
 ``--trace crossing scan 1``; MODE ``scan``, ``velocities`` or ``no-tracking``) and its events.
 """
 
@@ -157,7 +157,8 @@ def main(argv: list[str] | None = None) -> int:
     with ProcessPoolExecutor(max_workers=WORKERS) as pool:
         runs = pool.map(_configuration, *zip(*configurations, strict=True)) \
             if configurations else []
-        mover_runs = [] if only_static else list(pool.map(movers.run_job, movers.jobs()))
+        seeds = int(argv[argv.index("--seeds") + 1]) if "--seeds" in argv else movers.SEEDS
+        mover_runs = [] if only_static else list(pool.map(movers.run_job, movers.jobs(seeds)))
         alone = {} if only_static else dict(zip(
             movers.SCENARIOS, pool.map(movers.alone, movers.SCENARIOS), strict=True))
         results = [r for group in runs for r in group]

@@ -11,7 +11,8 @@ radius 0.2 m drives 10 m from west to east, 90-beam LiDAR of 3 m range):
 * corridor: a corridor 2 m wide, a mover coming head-on along its middle at 0.4 m/s.
 
 Each with a plain scan (every return at rest: the tracker estimates the velocities) and with
-the movers' velocities in the report, ``SEEDS`` runs each, plus the navigator with the tracker
+the movers' velocities in the report, ``SEEDS`` runs each (``--seeds N``: N; seeds past the
+third start the movers in between the first three's timings, :func:`_shift`), plus the navigator with the tracker
 off on plain scans (the behaviour before it, a peer row). Judged by the simulator's own
 geometry: any contact is a collision, the robot moving or standing. Rows: arrival, collisions,
 the smallest true clearance, travel time / the same scene without movers (median, max), and the
@@ -148,9 +149,10 @@ def alone(scenario: str) -> float:
     return run_simulation(_grid(scenario), START, GOAL, options=RUN).travel_time
 
 
-def jobs() -> list[tuple[str, str, int]]:
+def jobs(seeds: int = SEEDS) -> list[tuple[str, str, int]]:
+    """Every run: each scenario and report mode with ``seeds`` seeds (``--seeds N``)."""
     return [(s, mode, seed) for s in SCENARIOS for mode in ("scan", "velocities", "no tracking")
-            for seed in range(SEEDS)]
+            for seed in range(seeds)]
 
 
 def report(runs: list[Run], alone: dict[str, float], targets: Targets) -> list[str]:

@@ -279,6 +279,24 @@ def test_a_robot_an_escape_parked_beside_a_wall_drives_off(relieved: bool) -> No
         assert moved < 0.05
 
 
+@pytest.mark.parametrize("y, heading", [(3.22, 0.0), (3.22, -0.3), (4.78, 0.0)])
+def test_a_robot_parked_0_22_m_from_a_wall_drives_off(y: float, heading: float) -> None:
+    # The near-wall trap: at rest 0.02 m from contact with a corridor's wall, parallel to
+    # it or heading towards it (where an escape, or DWA with its band relieved, may leave the
+    # robot). The lookup's bound (up to 4 cm pessimistic) put every motion's first point in
+    # contact: only standing was admissible, and the robot stood (moved 0 m in 4 s). With the
+    # first points refined to the exact distance, it drives off, no nearer to the wall than
+    # the refinement's slack per step allows, and without contact (drive asserts it).
+    grid = grid_with(CORRIDOR, width_m=12, height_m=8)
+    start = min(y - 3.0, 5.0 - y) - OPTS.robot_radius
+    run = drive(grid, [(2.0, 4.0), (11.0, 4.0)], (6.0, y, heading), max_steps=40,
+                relieved=True)
+    assert run.records[0][1].n_admissible > 1
+    assert float(np.hypot(*(run.poses[-1] - run.poses[0]))) > 0.3
+    assert run.min_clearance > start - 0.01
+    assert_commands_in_window(run)
+
+
 def test_the_relief_ends_once_the_robot_is_clear_of_the_band() -> None:
     grid = grid_with(CORRIDOR, width_m=12, height_m=8)
     ctl = DWAController(grid, OPTS)

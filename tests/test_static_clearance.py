@@ -55,3 +55,23 @@ def test_circles_lower_the_lookup_near_them_and_nothing_else(seed: int) -> None:
     # near a circle: the exact distance at the nearest fine cell centre, less the offset to it
     assert (got[near] >= np.minimum(before[near], np.maximum(d[near], 0.0)) - 1.5 * cell).all()
     assert (base.at(points[:, 0], points[:, 1]) == before).all()  # the shared one is untouched
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_exact_distance_is_the_true_one_and_no_less_than_the_bound(seed: int) -> None:
+    # StaticClearance.exact_at, what the controller refines the bound with beside a wall: the
+    # true distance to the squares, the circles and the map's edge, capped at the reach.
+    rng = np.random.default_rng(seed)
+    grid = room()
+    circles = np.column_stack([rng.uniform(1.2, 4.8, 4), rng.uniform(-1.8, 0.8, 4),
+                               rng.uniform(0.0, 0.3, 4)])
+    lookup = StaticClearance(grid, 0.025).with_circles(circles, 0.6)
+    points = np.column_stack([rng.uniform(1.0, 5.0, 400), rng.uniform(-2.0, 1.0, 400)])
+    reach = 0.25
+    exact = lookup.exact_at(points[:, 0], points[:, 1], reach)
+    edge = np.minimum.reduce([points[:, 0] - 1.0, 5.0 - points[:, 0], points[:, 1] + 2.0,
+                              1.0 - points[:, 1]])
+    truth = np.minimum(np.minimum(true_distance(grid, circles, points), edge), reach)
+    assert exact == pytest.approx(truth, abs=1e-9)
+    bound = lookup.at(points[:, 0], points[:, 1])
+    assert np.all(exact >= np.minimum(bound, reach) - 1e-9)
