@@ -20,8 +20,9 @@ draws other scenes of the same classes.
 Then the mover scenarios (:mod:`bench.navigation_movers`: crossings, pacers, random walkers, a
 head-on mover in a corridor, with and without velocities in the report) with their own rows and
 targets; ``python -m bench.navigation --movers`` runs those alone (``--seeds N``: N runs a
-row instead of 3), ``--static`` the generated scenes alone, ``--trace SCENARIO MODE SEED`` prints every step of one mover run (e.g.
-``--trace crossing scan 1``; MODE ``scan``, ``velocities`` or ``no-tracking``) and its events.
+row instead of 3), ``--static`` the generated scenes alone, ``--trace SCENARIO MODE SEED``
+prints every step of one mover run (e.g. ``--trace crossing scan 1``; MODE ``scan``,
+``velocities`` or ``no-tracking``) and its events.
 """
 
 from __future__ import annotations

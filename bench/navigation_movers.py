@@ -10,15 +10,15 @@ radius 0.2 m drives 10 m from west to east, 90-beam LiDAR of 3 m range):
 * walkers: the same room, three random walkers at 0.4 m/s (seeded);
 * corridor: a corridor 2 m wide, a mover coming head-on along its middle at 0.4 m/s.
 
-Each with a plain scan (every return at rest: the tracker estimates the velocities) and with
-the movers' velocities in the report, ``SEEDS`` runs each (``--seeds N``: N; seeds past the
-third start the movers in between the first three's timings, :func:`_shift`), plus the navigator with the tracker
-off on plain scans (the behaviour before it, a peer row). Judged by the simulator's own
-geometry: any contact is a collision, the robot moving or standing. Rows: arrival, collisions,
-the smallest true clearance, travel time / the same scene without movers (median, max), and the
-tracking velocity error (every step, each moving track within 0.5 m of a mover against that
-mover's true velocity; median and p90). Targets: 0 collisions and 100 % arrival in every mover
-scenario with the tracker, time <= 1.3x the scene without movers.
+Each with a plain scan (every return at rest: the tracker estimates the velocities) and with the
+movers' velocities in the report, ``SEEDS`` runs each (``--seeds N``: N; seeds past the third
+start the movers in between the first three's timings, :func:`_shift`), plus the navigator with
+the tracker off on plain scans (the behaviour before it, a peer row). Judged by the simulator's
+own geometry: any contact is a collision, the robot moving or standing. Rows: arrival,
+collisions, the smallest true clearance, travel time / the same scene without movers (median,
+max), and the tracking velocity error (every step, each moving track within 0.5 m of a mover
+against that mover's true velocity; median and p90). Targets: 0 collisions and 100 % arrival in
+every mover scenario with the tracker, time <= 1.3x the scene without movers.
 """
 
 from __future__ import annotations
