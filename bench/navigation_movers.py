@@ -10,14 +10,15 @@ radius 0.2 m drives 10 m from west to east, 90-beam LiDAR of 3 m range):
 * walkers: the same room, three random walkers at 0.4 m/s (seeded);
 * corridor: a corridor 2 m wide, a mover coming head-on along its middle at 0.4 m/s.
 
-Each with a plain scan (every return at rest: the tracker estimates the velocities) and with
-the movers' velocities in the report, ``SEEDS`` runs each, plus the navigator with the tracker
-off on plain scans (the behaviour before it, a peer row). Judged by the simulator's own
-geometry: any contact is a collision, the robot moving or standing. Rows: arrival, collisions,
-the smallest true clearance, travel time / the same scene without movers (median, max), and the
-tracking velocity error (every step, each moving track within 0.5 m of a mover against that
-mover's true velocity; median and p90). Targets: 0 collisions and 100 % arrival in every mover
-scenario with the tracker, time <= 1.3x the scene without movers.
+Each with a plain scan (every return at rest: the tracker estimates the velocities) and with the
+movers' velocities in the report, ``SEEDS`` runs each (``--seeds N``: N; seeds past the third
+start the movers in between the first three's timings, :func:`_shift`), plus the navigator with
+the tracker off on plain scans (the behaviour before it, a peer row). Judged by the simulator's
+own geometry: any contact is a collision, the robot moving or standing. Rows: arrival,
+collisions, the smallest true clearance, travel time / the same scene without movers (median,
+max), and the tracking velocity error (every step, each moving track within 0.5 m of a mover
+against that mover's true velocity; median and p90). Targets: 0 collisions and 100 % arrival in
+every mover scenario with the tracker, time <= 1.3x the scene without movers.
 """
 
 from __future__ import annotations
@@ -53,7 +54,7 @@ def _grid(scenario: str) -> GridMap:
 
 
 def _movers(scenario: str, seed: int) -> list[Mover]:
-    shift = 1.5 * seed
+    shift = _shift(seed)
     if scenario == "crossing":  # the robot reaches x at about 2.2 (x - 1) s
         return [through([(x, 7.5 if k % 2 else 0.5), (x, 0.5 if k % 2 else 7.5)], speed, 0.25,
                         start=max(0.0, 2.2 * (x - 1.0) - 3.5 / speed + shift - 1.5))
@@ -66,6 +67,13 @@ def _movers(scenario: str, seed: int) -> list[Mover]:
         return [random_walker((2.5, 1.0), (9.5, 7.0), 0.4, 0.25, UNTIL, seed=10 * seed + k)
                 for k in range(3)]
     return [through([(11.0, 4.0), (0.5, 4.0)], 0.4, 0.25, start=1.0 + shift)]
+
+
+def _shift(seed: int) -> float:
+    """How much later [s] the movers of run ``seed`` start: 0, 1.5, 3 s for seeds 0-2, then the
+    same three steps each 0.5 s later for every next three seeds (3-5: 0.5, 2, 3.5 s...), so that
+    more seeds fill in between the first three's timings rather than leave the robot's way."""
+    return 1.5 * (seed % 3) + 0.5 * (seed // 3)
 
 
 @dataclass
@@ -141,9 +149,10 @@ def alone(scenario: str) -> float:
     return run_simulation(_grid(scenario), START, GOAL, options=RUN).travel_time
 
 
-def jobs() -> list[tuple[str, str, int]]:
+def jobs(seeds: int = SEEDS) -> list[tuple[str, str, int]]:
+    """Every run: each scenario and report mode with ``seeds`` seeds (``--seeds N``)."""
     return [(s, mode, seed) for s in SCENARIOS for mode in ("scan", "velocities", "no tracking")
-            for seed in range(SEEDS)]
+            for seed in range(seeds)]
 
 
 def report(runs: list[Run], alone: dict[str, float], targets: Targets) -> list[str]:
