@@ -88,10 +88,10 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nd
             status = _FOUND
             break
         for q in range(_jump_points(state, i, dirs[_u(i)], g[_u(i)], wp, goal, js, gs, ks)):
-            j = js[q]
-            if _reach(state, g, parent, dirs, j, gs[q], i, ks[q]):
+            j = js[_u(q)]
+            if _reach(state, g, parent, dirs, j, gs[_u(q)], i, ks[_u(q)]):
                 h = int(min(weight * float(_h(j, wp, inv_wp, gx, gy)), float(fmax)))
-                size = _push(heap, size, (min(gs[q] + h, fmax) << ibits) | j)
+                size = _push(heap, size, (min(gs[_u(q)] + h, fmax) << ibits) | j)
     st[_SIZE] = size
     st[_EXPANDED] += done
     return status
@@ -174,7 +174,7 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
         unused = np.empty(8, dtype=np.int64)  # the neighbour offsets, not used by jumps
         reach = 2 * max(blocked.shape) * _DIAG  # a jump's cost + H change, at most
         status = run_exact(state, parent, dirs, lane, st, unused, s_cell, t_cell, s, t, wp,
-                           _RING, _SHIFT, reach, True, cancel)
+                           _RING, _SHIFT, reach, cancel)
     else:
         g = np.empty(n, dtype=np.int64)
         g[s] = 0

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .cells import _BLOCKED, _CLOSED, _COST, _DX, _DY, _MOVES, _octile, _relax, _u, row_of
+from .cells import _BLOCKED, _CLOSED, _COST, _DX, _DY, _LOWEST, _MOVES, _octile, _relax, _u, row_of
 
 START = 8
 """The "direction" the start was reached by: every move."""
@@ -17,7 +17,10 @@ START = 8
 @njit(cache=True, nogil=True)
 def _jump_straight(state: np.ndarray, i: int, step: int, side: int, goal: int) -> tuple[int, int]:
     """Straight jump from ``i`` by ``step`` (``side``: the perpendicular offset): the jump point
-    (or -1) and the number of steps taken."""
+    (or -1) and the number of steps taken. The side cells of a step are those behind the next
+    one: each step reads three cells."""
+    left = state[_u(i + side)] == _BLOCKED
+    right = state[_u(i - side)] == _BLOCKED
     n = 0
     while True:
         i += step
@@ -26,10 +29,11 @@ def _jump_straight(state: np.ndarray, i: int, step: int, side: int, goal: int) -
             return -1, n
         if i == goal:
             return i, n
-        b = i - step
-        if ((state[_u(b + side)] == _BLOCKED and state[_u(i + side)] != _BLOCKED)
-                or (state[_u(b - side)] == _BLOCKED and state[_u(i - side)] != _BLOCKED)):
+        now_left = state[_u(i + side)] == _BLOCKED
+        now_right = state[_u(i - side)] == _BLOCKED
+        if (left and not now_left) or (right and not now_right):
             return i, n
+        left, right = now_left, now_right
 
 
 @njit(cache=True, nogil=True)
@@ -84,21 +88,21 @@ def _jump_points(state: np.ndarray, i: int, k_in: int, gi: int, wp: int, goal: i
     number."""
     mask = _successor_mask(state, i, k_in, wp)
     m = 0
-    for k in range(8):
-        if not (mask >> k) & 1:
-            continue
-        h = _DX[k]
-        v = _DY[k] * wp
-        if h != 0 and v != 0:
+    while mask:  # the set bits in turn
+        k = _LOWEST[_u(mask)]
+        mask &= mask - 1
+        h = _DX[_u(k)]
+        v = _DY[_u(k)] * wp
+        if k & 1:
             j, n = _jump_diagonal(state, i, h, v, wp, goal)
-        elif h != 0:
-            j, n = _jump_straight(state, i, h, wp, goal)
-        else:
+        elif k & 2:
             j, n = _jump_straight(state, i, v, 1, goal)
+        else:
+            j, n = _jump_straight(state, i, h, wp, goal)
         if j >= 0 and state[_u(j)] != _CLOSED:
-            js[m] = j
-            gs[m] = gi + n * _COST[k]
-            ks[m] = k
+            js[_u(m)] = j
+            gs[_u(m)] = gi + n * _COST[_u(k)]
+            ks[_u(m)] = k
             m += 1
     return m
 
