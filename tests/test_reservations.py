@@ -9,7 +9,9 @@ import math
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
+from service.core import InvalidOptions
 from service.core.reservations import ReservationOptions, Route, Timing, plan
 from service.core.timed_traffic import STEP_ASIDE, TimedTrafficOptions, TimedTrafficScheduler
 from service.core.traffic import PASSAGE, Agent, must_hold
@@ -135,6 +137,15 @@ def test_a_robot_waiting_for_where_a_lower_one_stands_lets_that_one_go_first() -
     assert timings["b"].feasible and timings["b"].wait is None
     assert timings["a"].feasible and timings["a"].blocker == "b"
     assert overlapping([a, b], timings) == []
+
+
+def test_the_options_are_held_once_and_checked() -> None:
+    options = TimedTrafficOptions(reservations=ReservationOptions(margin=0.2))
+    assert options.margin == 0.2 and options.stretch.margin == 0.2
+    with pytest.raises(InvalidOptions, match="box_length"):
+        ReservationOptions(box_length=0.0)
+    with pytest.raises(InvalidOptions, match="margin"):
+        ReservationOptions(crossing_margin=-0.1)
 
 
 def test_the_plan_is_a_function_of_its_input() -> None:
