@@ -218,3 +218,21 @@ def test_options_are_checked():
     assert err.value.field == "static_speed"
     with pytest.raises(InvalidOptions):
         TrackerOptions(gate=-1.0)
+
+
+def test_empty_reports_on_no_tracks_only_move_the_time():
+    """A tracker that saw nothing (or whose tracks expired) keeps its time with each empty
+    report and then tracks a report as a fresh tracker does."""
+    report = np.array([[1.0, 2.0, 0.2, 0.3, 0.0], [1.1, 2.0, 0.2, 0.3, 0.0],
+                       [4.0, 0.0, 0.1, 0.0, 0.0]])
+    idle, fresh = Tracker(), Tracker()
+    for k in range(5):
+        assert len(idle.update(np.zeros((0, 5)), 0.1 * k)) == 0
+        assert idle.tracks.t == 0.1 * k
+    got, want = idle.update(report, 0.5), fresh.update(report, 0.5)
+    for name in ("id", "position", "velocity", "speed_std", "radius", "moving", "seen",
+                 "track_of"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
+    idle.update(np.zeros((0, 5)), 2.0)  # unseen past expire_after: dropped
+    assert len(idle.tracks) == 0 and len(idle.update(np.zeros((0, 5)), 2.1)) == 0
+    assert idle.tracks.t == 2.1 and len(idle.tracks.track_of) == 0

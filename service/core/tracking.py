@@ -59,7 +59,7 @@ smaller arc than it is).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 from numba import njit
@@ -438,6 +438,10 @@ class Tracker:
         sensed at ``t`` [s] (not before the previous report's time) and return the tracks."""
         o = self.options
         returns = np.asarray(returns, dtype=float).reshape(-1, 5)
+        if len(returns) == 0 and len(self._id) == 0:  # nothing seen, nothing tracked: the
+            self._t = t  # same (empty) tracks at the new time, without the two dozen array
+            self.tracks = replace(self.tracks, t=t)  # calls of the full update
+            return self.tracks
         dt = 0.0 if self._t is None else max(0.0, t - self._t)
         self._t = t
         self._predict(dt)

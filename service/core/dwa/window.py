@@ -74,9 +74,14 @@ def _axis(lo: float, hi: float, n: int) -> np.ndarray:
     to zero. Either way the braking value ``clip(0, lo, hi)`` is a sample."""
     if n == 1:
         return np.array([min(max(0.0, lo), hi)])
-    values = np.linspace(lo, hi, n)
+    step = (hi - lo) / (n - 1)
+    if step == 0.0:  # (denormal widths: linspace's own handling)
+        values = np.linspace(lo, hi, n)
+    else:  # what np.linspace computes, without its ~8 us of argument handling per call
+        values = np.arange(n, dtype=np.float64) * step + lo
+        values[-1] = hi
     if lo <= 0.0 <= hi:
-        values[np.argmin(np.abs(values))] = 0.0
+        values[np.abs(values).argmin()] = 0.0
     return values
 
 
