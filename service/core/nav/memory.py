@@ -35,6 +35,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 from ..grid import GridMap
 from ..types import Obstacle, RobotState
@@ -83,18 +84,12 @@ class ObstacleMemory:
                        dtype=float).reshape(-1, 5)
         if not obstacles:
             return arr, np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
-        finite = np.isfinite(arr).all(axis=1)
-        rel = arr[:, :2] - (state.x, state.y)
-        dist = np.hypot(rel[:, 0], rel[:, 1])
-        nudge = _NUDGE * self.grid.resolution
-        with np.errstate(invalid="ignore", divide="ignore"):
-            step = np.where((dist > 0)[:, None], rel / dist[:, None] * nudge, 0.0)
-        probe = np.where(finite[:, None], arr[:, :2] + step, 0.0)
-        near = self._near
-        known = self._occupied_at((probe[None, :, :] + near[:, None, :]).reshape(-1, 2))
-        known = np.asarray(known.reshape(len(near), -1).any(axis=0))
+        grid = self.grid
+        probe, finite, unknown = _probes(arr, state.x, state.y, _NUDGE * grid.resolution,
+                                         self._near, float(grid.origin[0]),
+                                         float(grid.origin[1]), grid.resolution, grid.occupied)
         self._clear_seen_through(state, probe[finite], now)
-        return arr, probe, np.nonzero(finite & ~known)[0]
+        return arr, probe, np.flatnonzero(unknown)
 
     def remember(self, probe: np.ndarray, radius: np.ndarray, now: float,
                  track: np.ndarray | None = None) -> None:
@@ -184,13 +179,39 @@ class ObstacleMemory:
             if self.hold > 0 and track >= 0:
                 self.held[keys[i]] = (x, y, r, now, track)
 
-    def _occupied_at(self, points: np.ndarray) -> np.ndarray:
-        """Whether each world point lies in an obstacle cell of the map (or outside it)."""
-        cx, cy = cells(self.grid, points)
-        inside = (cx >= 0) & (cx < self.grid.width) & (cy >= 0) & (cy < self.grid.height)
-        occ = np.ones(len(points), dtype=bool)
-        occ[inside] = self.grid.occupied[cy[inside], cx[inside]]
-        return occ
+
+@njit(cache=True)
+def _probes(arr: np.ndarray, x: float, y: float, nudge: float, near: np.ndarray, ox: float,
+            oy: float, res: float, occupied: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each return ``(N, 5)`` seen from ``(x, y)``: its probe point ``(N, 2)`` (nudged
+    ``nudge`` [m] further along its ray; ``(0, 0)`` for a return that is not finite), whether
+    it is finite and whether it is unknown to the map: none of its probes ``near`` (offsets
+    ``(P, 2)`` [m]) lies in an obstacle cell of ``occupied`` (origin ``ox, oy``, cells of
+    ``res`` [m]) or outside it. The numpy expressions of the earlier version, per return."""
+    n = arr.shape[0]
+    h, w = occupied.shape
+    probe = np.zeros((n, 2))
+    finite = np.zeros(n, dtype=np.bool_)
+    unknown = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        if not np.isfinite(arr[i]).all():
+            continue
+        finite[i] = True
+        rx, ry = arr[i, 0] - x, arr[i, 1] - y
+        dist = math.hypot(rx, ry)
+        sx, sy = (rx / dist * nudge, ry / dist * nudge) if dist > 0 else (0.0, 0.0)
+        px, py = arr[i, 0] + sx, arr[i, 1] + sy
+        probe[i, 0], probe[i, 1] = px, py
+        known = False
+        for k in range(near.shape[0]):
+            cx = math.floor((px + near[k, 0] - ox) / res)
+            cy = math.floor((py + near[k, 1] - oy) / res)
+            if not (0 <= cx < w and 0 <= cy < h) or occupied[cy, cx]:
+                known = True
+                break
+        unknown[i] = not known
+    return probe, finite, unknown
 
 
 def cells(grid: GridMap, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
