@@ -25,7 +25,7 @@ import zenoh
 
 from client.robot_link import RobotLink
 from schemas.robot import SensedObstacle
-from service.core import GridMap, Twist
+from service.core import GridMap, RobotState, Twist
 from service.core.dwa import DWAOptions
 from service.core.nav.options import NavigatorOptions
 from service.core.scenes import make_scene
@@ -80,15 +80,19 @@ def spread_missions(count: int, seed: int = 0
 def drive_robots(session: zenoh.Session, ids: Sequence[str], stop: threading.Event, *,
                  seed: int = 0, scan_every: int = 1, scenario: str = "pileup",
                  on_odometry: Callable[[str], object] | None = None,
-                 on_stamp: Callable[[str, float], object] | None = None) -> dict[str, float]:
+                 on_stamp: Callable[[str, float], object] | None = None,
+                 phases: int = 1) -> dict[str, float]:
     """Robots ``ids`` in ``scenario`` (module docstring; odometry noise 0.01, seeds ``seed +
     index``) until ``stop`` is set: every tick at :data:`RATE` each applies its latest command,
     publishes what it senses every ``scan_every`` ticks (staggered by robot) and its odometry;
     ``on_odometry(robot_id)`` and ``on_stamp(robot_id, stamp)`` (``stamp``: the odometry's, which
     the service's command answering it carries as ``odom_stamp``) run just before each odometry
-    is published. Prints ``ready``
+    is published. ``phases``: the robots take their turn in that many groups spread evenly over
+    the period (robot ``i`` in group ``i % phases``), as robots whose clocks are not
+    synchronised would (default 1: every robot at once, one burst per period). Prints ``ready``
     once every link is up. Returns the ``contacts`` (ticks with two robots overlapping, counted
-    per pair) and the smallest gap between two robots [m] (``min_gap``)."""
+    per pair, at the end of each tick) and the smallest gap between two robots [m]
+    (``min_gap``)."""
     options = sim_options_for(DWAOptions(), NavigatorOptions())
     if scenario == "spread":
         grid, starts = warehouse(), [m[0] for m in spread_missions(len(ids), seed)]
@@ -101,42 +105,59 @@ def drive_robots(session: zenoh.Session, ids: Sequence[str], stop: threading.Eve
                    DiffDriveSim(grid, starts[i], (),
                                 replace(options, seed=seed + i, linear_noise_std=0.01)),
                    RangeSensor()) for i, rid in enumerate(ids)]
+        states = [sim.state for _, sim, _ in robots]
         print("ready", flush=True)
         period, deadline, tick = 1.0 / RATE, time.monotonic(), 0
         while not stop.wait(max(0.0, deadline - time.monotonic())):
+            start = deadline
             deadline += period
             tick += 1
-            states = []
-            for link, sim, _ in robots:
-                cmd = link.command()
-                states.append(sim.step(Twist(cmd.linear_x, cmd.angular_z), period).state)
+            for group in range(phases):
+                if group and stop.wait(max(0.0, start + group * period / phases
+                                           - time.monotonic())):
+                    break
+                turn = range(group, len(robots), phases)
+                for i in turn:
+                    link, sim, _ = robots[i]
+                    cmd = link.command()
+                    states[i] = sim.step(Twist(cmd.linear_x, cmd.angular_z), period).state
+                d = _gaps(states) if scenario == "spread" else None
+                for i in turn:
+                    link, sim, sensor = robots[i]
+                    s = states[i]
+                    if (tick + i) % scan_every == 0:
+                        if d is not None:
+                            near = np.flatnonzero(d[i] <= SENSE_RANGE)
+                            link.publish_obstacles([SensedObstacle(
+                                x=states[j].x, y=states[j].y, radius=ROBOT_RADIUS,
+                                vx=states[j].v * math.cos(states[j].theta),
+                                vy=states[j].v * math.sin(states[j].theta)) for j in near])
+                        else:
+                            scan = sensor.scan(sim.grid, (s.x, s.y, s.theta))
+                            link.publish_obstacles([SensedObstacle(x=o.x, y=o.y,
+                                                                   radius=o.radius)
+                                                    for o in scan.obstacles()])
+                    stamp = time.time()
+                    if on_odometry is not None:
+                        on_odometry(link.robot_id)
+                    if on_stamp is not None:
+                        on_stamp(link.robot_id, stamp)
+                    link.publish_odometry(s.x, s.y, s.theta, s.v, s.omega, stamp)
             if scenario == "spread":
-                xy = np.array([(s.x, s.y) for s in states]).reshape(-1, 2)
-                d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
-                np.fill_diagonal(d, math.inf)
+                d = _gaps(states)
                 contacts += int((d < 2 * ROBOT_RADIUS).sum()) // 2
                 min_gap = min(min_gap, float(d.min()) - 2 * ROBOT_RADIUS)
-            for i, (link, sim, sensor) in enumerate(robots):
-                s = states[i]
-                if (tick + i) % scan_every == 0:
-                    if scenario == "spread":
-                        near = np.flatnonzero(d[i] <= SENSE_RANGE)
-                        link.publish_obstacles([SensedObstacle(
-                            x=states[j].x, y=states[j].y, radius=ROBOT_RADIUS,
-                            vx=states[j].v * math.cos(states[j].theta),
-                            vy=states[j].v * math.sin(states[j].theta)) for j in near])
-                    else:
-                        scan = sensor.scan(sim.grid, (s.x, s.y, s.theta))
-                        link.publish_obstacles([SensedObstacle(x=o.x, y=o.y, radius=o.radius)
-                                                for o in scan.obstacles()])
-                stamp = time.time()
-                if on_odometry is not None:
-                    on_odometry(link.robot_id)
-                if on_stamp is not None:
-                    on_stamp(link.robot_id, stamp)
-                link.publish_odometry(s.x, s.y, s.theta, s.v, s.omega, stamp)
             deadline = max(deadline, time.monotonic() - period)
     return {"contacts": contacts, "min_gap": min_gap}
+
+
+def _gaps(states: Sequence[RobotState]) -> np.ndarray:
+    """The centre distances ``(N, N)`` [m] between the robots at ``states`` (``inf`` on the
+    diagonal)."""
+    xy = np.array([(s.x, s.y) for s in states]).reshape(-1, 2)
+    d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+    np.fill_diagonal(d, math.inf)
+    return d
 
 
 def robots_parser(sub: argparse._SubParsersAction, name: str) -> argparse.ArgumentParser:

@@ -21,7 +21,12 @@ separate process (``python -m bench.zenoh fleet``), peer to peer on loopback.
    command at the robot p50/p99, service CPU per robot-step (this process's CPU time over the
    commands sent), the fleet view + traffic rule time per control period, arrivals and
    contacts. Targets at 50 robots: < 0.5 % missed and p99 <= 20 ms (on and off), CPU <= 0.5 ms
-   per robot-step. ``python -m bench.zenoh spread`` runs only this.
+   per robot-step. At 50 robots and more a third row, labelled ``10 phases``, has fleet
+   awareness on and the fleet's odometry in ``PHASES`` groups spread over the period instead of
+   one burst (robots whose clocks are not synchronised): where the burst row's p99 is the wait
+   of the last robot of a burst for the 49 stepped before it, this row shows what a step costs
+   the robot itself. The targets are checked on the burst rows. ``python -m bench.zenoh
+   spread`` runs only this.
 
 6. The spread scenario through ``fusionnav serve --control-workers W`` (:mod:`service.workers`):
    the real service as processes (the HTTP front and W worker processes on a SQLite store in a
@@ -79,6 +84,8 @@ if TYPE_CHECKING:
 FLEETS = (10, 25, 50)
 SPREAD = (1, 10, 50, 100)
 SPREAD_SECONDS = 30.0
+PHASES = 10
+"""The out-of-phase row's groups of robots (50 robots: 5 every 10 ms)."""
 LATENCY_SECONDS = 30.0
 FLEET_SECONDS = 15.0
 VIEWERS = 3
@@ -91,14 +98,15 @@ KEYS = KeySpace()
 
 
 # ---------------------------------------------------------------------------- robot process
-def run_fleet(count: int, connect: str, seed: int, scenario: str = "pileup") -> None:
+def run_fleet(count: int, connect: str, seed: int, scenario: str = "pileup",
+              phases: int = 1) -> None:
     """The robot side: ``count`` simulated robots ``b0..`` of ``scenario`` on one session,
     stepped in one loop at ``RATE``; records the one-way delay of every command and raw message
     and each odometry -> command delay (``odom``: from just before an odometry is published to
     the first command that answers it, the one whose ``odom_stamp`` is that odometry's stamp);
     ``next``, for comparison, the delay to the next command after an odometry whatever it
     answers (a late service's command answers an older odometry); prints the delays and the
-    robots' contacts as JSON on SIGTERM."""
+    robots' contacts as JSON on SIGTERM. ``phases``: :func:`~bench.simfleet.drive_robots`'s."""
     delays: dict[str, list[float]] = {"cmd": [], "raw": [], "odom": [], "next": []}
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
@@ -140,15 +148,16 @@ def run_fleet(count: int, connect: str, seed: int, scenario: str = "pileup") -> 
         session.declare_subscriber(KEYS.cmd_vel("*"), on_command)
         session.declare_subscriber(RAW_KEY, on_raw)
         stats = drive_robots(session, [f"b{i}" for i in range(count)], stop, seed=seed,
-                             scenario=scenario, on_stamp=on_stamp)
+                             scenario=scenario, on_stamp=on_stamp, phases=phases)
     print(json.dumps({**delays, **stats}), flush=True)
 
 
 # ---------------------------------------------------------------------------- service side
-def start_fleet(count: int, endpoint: str, scenario: str = "pileup") -> subprocess.Popen[str]:
+def start_fleet(count: int, endpoint: str, scenario: str = "pileup",
+                phases: int = 1) -> subprocess.Popen[str]:
     return processes.start_ready(["-m", "bench.zenoh", "fleet", "--count", str(count),
-                                  "--connect", endpoint, "--scenario", scenario],
-                                 "the robot fleet")
+                                  "--connect", endpoint, "--scenario", scenario,
+                                  "--phases", str(phases)], "the robot fleet")
 
 
 def stop_fleet(proc: subprocess.Popen[str]) -> dict:
@@ -297,15 +306,16 @@ def timed_views() -> Iterator[dict[str, float]]:
             restore()
 
 
-def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
-    """``count`` robots of the spread scenario for ``seconds`` after they all started; the
+def drive_spread(count: int, seconds: float, fleet_awareness: bool, phases: int = 1) -> dict:
+    """``count`` robots of the spread scenario for ``seconds`` after they all started (their
+    odometry in ``phases`` groups over the period: :func:`~bench.simfleet.drive_robots`); the
     figures of :func:`spread_table`'s row."""
     grid, missions = warehouse(), spread_missions(count)
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     options = ControlOptions(fleet_awareness=fleet_awareness)
     with ControlPlane(ZenohSettings(listen=endpoint), options=options) as plane, \
             timed_views() as views:
-        fleet = start_fleet(count, endpoint, "spread")
+        fleet = start_fleet(count, endpoint, "spread", phases)
         try:
             _await_odometry(plane, count)
             sessions = [_navigate(plane, f"b{i}", grid, goal)
@@ -334,7 +344,8 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool) -> dict:
         finally:
             out = stop_fleet(fleet)
     periods = max(1, round(elapsed * RATE) * count)
-    return {"robots": count, "aware": fleet_awareness, "periods": periods, "missed": miss,
+    return {"robots": count, "aware": fleet_awareness, "phases": phases, "periods": periods,
+            "missed": miss,
             "odom": pct(out["odom"]), "cpu_ms": 1e3 * cpu / max(1, steps),
             "threads_ms": {k: 1e3 * v / max(1, steps) for k, v in threads.items()},
             "fleet_ms": 1e3 * fleet_s / (elapsed * RATE), "arrived": arrived,
@@ -373,15 +384,20 @@ def spread_table(counts: Sequence[int] = SPREAD, seconds: float = SPREAD_SECONDS
     counts of 50 and more; returns the rows."""
     print(f"spread: warehouse 30 m x 20 m with shelf aisles, own start and goal per robot, the "
           f"robots within 5 m reported as moving circles; {seconds:g} s from the start")
-    print(f"{'robots':>7}{'fleet':>7}{PERIODS_HEADER}{'fleet ms/tick':>15}"
+    print(f"  (odometry 'burst': every robot of the fleet process at once, as it steps them; "
+          f"'{PHASES} phases': in {PHASES} groups spread over the period, as robots whose clocks "
+          f"are not synchronised: a row beside the burst one, not its target)")
+    print(f"{'robots':>7}{'fleet':>7}{'odometry':>10}{PERIODS_HEADER}{'fleet ms/tick':>15}"
           f"{'arrived':>9}{'contacts':>10}", flush=True)
     rows = []
     for n in counts:
-        for aware in (True, False) if n >= 50 else (True,):
-            r = drive_spread(n, seconds, aware)
+        runs = [(True, 1), (False, 1), (True, PHASES)] if n >= 50 else [(True, 1)]
+        for aware, phases in runs:
+            r = drive_spread(n, seconds, aware, phases)
             rows.append(r)
-            print(f"{n:>7}{'on' if aware else 'off':>7}{periods_cells(r)}{r['fleet_ms']:>15.3f}"
-                  f"{r['arrived']:>9}{r['contacts']:>10}", flush=True)
+            odometry = "burst" if phases == 1 else f"{phases} phases"
+            print(f"{n:>7}{'on' if aware else 'off':>7}{odometry:>10}{periods_cells(r)}"
+                  f"{r['fleet_ms']:>15.3f}{r['arrived']:>9}{r['contacts']:>10}", flush=True)
             print("        CPU per robot-step by thread [ms]: " + ", ".join(
                 f"{k} {v:.3f}" for k, v in r["threads_ms"].items()), flush=True)
             print("        control loop pass: wall {:.2f} ms, thread CPU {:.2f} ms, {:.1f} passes/s"
@@ -399,7 +415,8 @@ def spread_table(counts: Sequence[int] = SPREAD, seconds: float = SPREAD_SECONDS
 def spread_targets(targets: Targets, rows: list[dict]) -> None:
     """The spread scenario's targets (module docstring) on ``rows``."""
     def row(n: int, aware: bool) -> dict | None:
-        return next((r for r in rows if (r["robots"], r["aware"]) == (n, aware)), None)
+        return next((r for r in rows
+                     if (r["robots"], r["aware"], r["phases"]) == (n, aware, 1)), None)
 
     for aware in (True, False):
         r = row(50, aware)
@@ -677,7 +694,10 @@ def viewer_table(count: int, viewer_count: int, with_baseline: bool = True) -> f
 if __name__ == "__main__":
     cli = argparse.ArgumentParser(prog="python -m bench.zenoh")
     sub = cli.add_subparsers(dest="command")
-    robots_parser(sub, "fleet").add_argument("--seed", type=int, default=0)
+    fleet_cli = robots_parser(sub, "fleet")
+    fleet_cli.add_argument("--seed", type=int, default=0)
+    fleet_cli.add_argument("--phases", type=int, default=1,
+                           help="groups of robots spread over the period (default 1: one burst)")
     watch_cli = sub.add_parser("watch", help="the viewer side (started by the benchmark)")
     watch_cli.add_argument("--count", type=int, required=True)
     watch_cli.add_argument("--url", required=True)
@@ -701,7 +721,7 @@ if __name__ == "__main__":
                                   "15 s (unless given)")
     args = cli.parse_args()
     if args.command == "fleet":
-        run_fleet(args.count, args.connect, args.seed, args.scenario)
+        run_fleet(args.count, args.connect, args.seed, args.scenario, args.phases)
     elif args.command == "watch":
         run_viewers(args.url, args.count)
     elif args.command == "viewers":
