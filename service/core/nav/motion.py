@@ -5,18 +5,18 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from ..dwa import DWAOptions
 from ..dwa.window import reachable
 from ..types import RobotState, Twist
 
 
 def ramp(state: RobotState, v: float, omega: float, o: DWAOptions) -> Twist:
-    """``(v, omega)`` clipped into the dynamic window of the current velocities."""
+    """``(v, omega)`` clipped into the dynamic window of the current velocities (``min(max(x,
+    lo), hi)``: ``np.clip``'s answer for finite bounds, signed zeros and a NaN ``x`` included,
+    without its ~5 us per scalar call)."""
     v_lo, v_hi = reachable(state.v, o.max_accel, o.max_decel, o.dt)
     w_lo, w_hi = reachable(state.omega, o.max_yaw_accel, o.max_yaw_decel, o.dt)
-    return Twist(float(np.clip(v, v_lo, v_hi)), float(np.clip(omega, w_lo, w_hi)))
+    return Twist(float(min(max(v, v_lo), v_hi)), float(min(max(omega, w_lo), w_hi)))
 
 
 def brake(state: RobotState, o: DWAOptions) -> Twist:
