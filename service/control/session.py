@@ -274,7 +274,8 @@ class NavigationSession:
         self._last_command_at: float | None = None
         self._final = False
         self._publish = threading.Lock()
-        self._report: tuple[object, list[Obstacle]] | None = None  # decoded report, its circles
+        # the decoded report, its circles and their centres (N, 2)
+        self._report: tuple[object, list[Obstacle], np.ndarray] | None = None
         o = navigator.dwa_options
         self._reach = o.max_speed * o.predict_time + o.robot_radius + o.safety_margin + \
             o.clearance_cap  # [m] how far another robot may matter to a step
@@ -358,8 +359,8 @@ class NavigationSession:
         state = convert.robot_state(odom, now)
         obstacles, sensed_at = self._sensed()
         others, hold, view = self._traffic(state, now)
-        if view is not None:
-            obstacles = view.outside(obstacles)
+        if view is not None and self._report is not None:
+            obstacles = view.outside(obstacles, xy=self._report[2])
         result = self.navigator.step(state, obstacles, now, sensed_at, hold=hold, agents=others)
         usable = obstacles if self.navigator.sensor.usable(now, sensed_at) else []
         if self._apply(result, state, usable, arrived, odom.stamp) and self.navigator.done:
@@ -392,7 +393,9 @@ class NavigationSession:
         if report is None:
             return [], None
         if self._report is None or self._report[0] is not report:
-            self._report = (report, convert.sensed_obstacles(report))
+            circles = convert.sensed_obstacles(report)
+            self._report = (report, circles, np.array([(o.x, o.y) for o in circles],
+                                                      dtype=float).reshape(-1, 2))
         return self._report[1], self.record.obstacles_at
 
     # ------------------------------------------------------------------ helpers
