@@ -1,5 +1,5 @@
 """The collision guard's kernel against the numpy version it replaced (the same expressions
-in the same order: the same answers, bit for bit in the clearances that decide)."""
+in the same order: the same answer for every command, moving and standing circles)."""
 
 from __future__ import annotations
 
