@@ -14,7 +14,9 @@ rollout, costmap, critic and collision-guard kernels are compiled for the argume
 real session; and the clearance lookup of the fleet's traffic rule
 (:class:`~service.core.dwa.costmap.PointClearance`) and its kernels
 (:mod:`~service.core.traffic_kernels`, :func:`traffic`). Numba compiles per argument type, so
-these are the service's own types, not a stand-in. ``tests/test_warmup.py`` checks that a
+these are the service's own types, not a stand-in. The exact wall distance DWA reads beside a
+wall (:meth:`~service.core.dwa.costmap.StaticClearance.exact_at`) is called once directly: the
+warm-up's drive never parks beside one. ``tests/test_warmup.py`` checks that a
 full navigation with re-planning and plans on the shipped map compile nothing more after this.
 """
 
@@ -36,7 +38,7 @@ from service.core import (
     search,
 )
 from service.core.dwa import DWAOptions
-from service.core.dwa.costmap import PointClearance
+from service.core.dwa.costmap import PointClearance, StaticClearance
 from service.core.nav.navigator import FusionNavigator
 from service.core.traffic import Agent, TrafficScheduler, find_conflict, hold_distance
 
@@ -64,6 +66,7 @@ def warm_up() -> None:
     navigate(grid)
     grid.with_discs(np.array([[3.0, 3.0, 0.5]])).blocked(0.25)  # a re-plan's grid
     PointClearance(grid)(np.array([START, GOAL]))
+    StaticClearance(grid).exact_at(np.array([START[0]]), np.array([START[1]]), 0.5)  # beside a wall
     traffic(grid)
 
 
