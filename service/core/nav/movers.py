@@ -53,6 +53,7 @@ ESCAPE_REACH = 2.0  # an escape is checked over this many evade horizons (ending
 ESCAPE_ROOM = 0.1  # [m] clearance to the movers beyond which escapes rank by their hold
 HEAD_ON_REACH = 6.0  # [m] how far ahead a mover coming head-on makes the robot keep aside
 ASIDE_FRACTIONS = np.linspace(1.0, 0.7, 7)  # of ``need``: how far beside a mover's line, tried
+REACH_TIME = 1.0  # [s] how long a mover's reachable disc grows (:func:`reach`)
 HEAD_ON_SPEED = 0.2  # [m/s] the least closing speed along the path of a mover coming head-on
 
 
@@ -172,10 +173,12 @@ def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.nd
 
 def escape(state: RobotState, movers: np.ndarray, ids: np.ndarray, grid: GridMap,
            static: np.ndarray, heading: float, o: DWAOptions, margin: float, horizon: float,
-           reverse: float) -> tuple[Twist | None, float]:
+           reverse: float, accel: float = 0.0) -> tuple[Twist | None, float]:
     """The clearest escape (module docstring) and its least clearance [m] to the movers, or
     ``(None, clearance of standing)`` when none is clear. ``static``: sensed circles ``(N, 3+)``
-    at rest; ``heading``: the path's bearing [rad]."""
+    at rest; ``heading``: the path's bearing [rad]; ``accel`` [m/s^2]: the movers' bounded
+    change of velocity (:func:`reach`): an escape must be clear of the constant-velocity
+    circles, and ranks by its clearance to the reachable discs (grown until ``horizon``)."""
     need = o.robot_radius + margin
     v, w, hold = _candidates(o, reverse, horizon)
     t, x, y = _trajectories(state, v, w, hold, o, ESCAPE_REACH * horizon)
@@ -187,12 +190,13 @@ def escape(state: RobotState, movers: np.ndarray, ids: np.ndarray, grid: GridMap
         d, i = tree.query(points, k=k, distance_upper_bound=need + float(static[:, 2].max()))
         r = np.append(static[:, 2], 0.0)[i]  # i == len(static): none that near
         ok &= (d - r).reshape(len(v), -1).min(axis=1) >= need
-    gap = _mover_gap(t, x, y, movers).min(axis=(1, 2))
-    ok &= gap >= need
+    gap = _mover_gap(t, x, y, movers)
+    ok &= gap.min(axis=(1, 2)) >= need
     if not ok.any():
         t, x, y = _trajectories(state, np.zeros(1), np.zeros(1), np.full(1, math.inf), o,
                                 horizon)
         return None, float(_mover_gap(t, x, y, movers).min())
+    gap = gap.min(axis=(1, 2))
     score = np.minimum(gap, need + ESCAPE_ROOM)
     towards = np.cos(np.remainder(state.theta + w * np.minimum(hold, horizon) - heading
                                   + math.pi, math.tau) - math.pi)
@@ -216,19 +220,34 @@ def _candidates(o: DWAOptions, reverse: float,
 
 
 def stop_hit(state: RobotState, command: Twist, movers: np.ndarray, ids: np.ndarray,
-             o: DWAOptions, margin: float, horizon: float) -> tuple[int, float] | None:
+             o: DWAOptions, margin: float, horizon: float,
+             accel: float = 0.0) -> tuple[int, float] | None:
     """The track id and time [s] of the first mover circle ``(K, 5)`` coming within
     ``robot_radius + margin`` of the robot doing ``command`` for one period, braking hardest
-    and standing until ``horizon`` [s]; ``None`` when none does."""
+    and standing until ``horizon`` [s]; ``None`` when none does. Each circle is grown to the
+    mover's reachable disc (:func:`reach`, ``accel`` [m/s^2]): standing, or turning in place,
+    where a mover can get by turning towards the robot is not safe."""
     if len(movers) == 0:
         return None
     t, x, y = _trajectories(state, np.array([command.linear_x]), np.array([command.angular_z]),
                             np.array([o.dt]), o, horizon)
-    hit = _mover_gap(t, x, y, movers)[0] < o.robot_radius + margin
+    grow = reach(t, accel, REACH_TIME) if command.linear_x == 0.0 else np.zeros_like(t)
+    hit = _mover_gap(t, x, y, movers)[0] - grow[:, None] < o.robot_radius + margin
     if not hit.any():
         return None
     k, j = np.unravel_index(np.argmax(hit), hit.shape)  # first time, then first mover
     return int(ids[j]), float(t[k])
+
+
+def reach(t: np.ndarray, accel: float, until: float) -> np.ndarray:
+    """How far [m] a mover can be from its constant-velocity prediction at times ``t`` ``(T,)``
+    [s] when its velocity may change at ``accel`` [m/s^2] for ``until`` [s] from now: ``0.5
+    accel min(t, until)^2`` (its predicted circle grown to the reachable disc). A course change
+    shows in the track only some tenths of a second after it began (the filter must see the new
+    motion), so the disc covers a mover turning towards the robot before its track says so;
+    it stops growing at ``until``, by when the track shows such a change and the next step
+    predicts it (grown without end, every mover within metres would keep the robot evading)."""
+    return 0.5 * accel * np.minimum(np.asarray(t, dtype=float), until) ** 2
 
 
 def _trajectories(state: RobotState, v: np.ndarray, w: np.ndarray, hold: np.ndarray,

@@ -722,7 +722,8 @@ class FusionNavigator:
         movers, ids = self.movers.circles(now), tracks.id[tracks.moving]
         o, margin = self.dwa_options, self.options.guard_margin or 0.0
         room = o.safety_margin + (EVADE_RELEASE if self._evading is not None else 0.0)
-        hit = stop_hit(state, command, movers, ids, o, max(margin, room), horizon)
+        accel = self.options.mover_accel
+        hit = stop_hit(state, command, movers, ids, o, max(margin, room), horizon, accel)
         if hit is None:
             if self._evading is not None:
                 self._event(now, EventKind.EVADE_END, f"out of track {self._evading}'s way: "
@@ -740,7 +741,7 @@ class FusionNavigator:
         static = np.vstack([still[:, :3], remembered])
         heading = self.path_heading(state) if self.route is not None else state.theta
         target, gap = escape(state, movers, ids, self.control_grid, static, heading, o, margin,
-                             horizon, reverse_limit(o, self.options))
+                             horizon, reverse_limit(o, self.options), accel)
         if target is None:
             self._intervened(now, EventKind.NO_ESCAPE,
                              f"track {track} would reach the robot in {contact:.1f} s and no "
