@@ -174,3 +174,21 @@ def test_a_driving_robot_keeps_right_of_a_head_on_mover_in_a_corridor(velocities
     assert out.collisions == 0, out.message
     assert out.success, out.message
     assert passing and max(passing) < 5.0 - 0.45  # abreast of the mover: right of its way
+
+
+@pytest.mark.parametrize("velocities", [False, True])
+def test_a_standing_robot_keeps_out_of_reach_of_a_walker_that_turns_towards_it(velocities):
+    """A walker passes 0.30 m from a held robot on a line that misses it, then turns towards it
+    at the nearest point: on its constant-velocity line alone the robot stands until the track
+    shows the turn, too late to get away; with the mover's reachable disc
+    (``mover_accel``) standing beside its line is not safe and the robot steps aside first.
+    (Passing 0.35 m or more away the disc, grown for 1 s, does not cover the turn: README.)"""
+    mover = through([(8.0, 5.75), (5.0, 5.75), (5.0, 0.5)], 0.4, 0.25)
+    _, _, sim, _ = held_run(open_room(), (5.0, 5.0, 0.0), mover,
+                            NavigatorOptions(mover_accel=0.0), velocities)
+    assert sim.collision is not None and sim.collision.what == "mover"
+    events, _, sim, _ = held_run(open_room(), (5.0, 5.0, 0.0), mover, NavigatorOptions(),
+                                 velocities)
+    assert sim.collision is None
+    assert sim.time >= 14.9
+    assert any(e.kind is EventKind.EVADE for e in events)

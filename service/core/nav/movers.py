@@ -19,9 +19,11 @@ track first shows the motion, so that the robot turns aside while the mover is s
 Evading (:func:`escape`). Standing still is no safe state when a mover's predicted sweep runs
 through the robot: the mover does not avoid it. The navigator's last layer checks where the
 command leads (one period, then the hardest braking, then standing until ``evade_horizon``
-[s]); when a mover's predicted circle comes within ``robot_radius + margin`` of that, it looks
-for an escape among a few motions (forwards on arcs, turning away either side, backing up at
-``reverse`` [m/s]), each held over the horizon or for ``ESCAPE_HOLDS`` [s] and then braked to
+[s]); when a mover's predicted circle comes within ``robot_radius + margin`` of that (for a
+command that stands or turns in place, the circle grown to the disc the mover can reach by a
+bounded change of its velocity, :func:`reach`), it looks for an escape among a few motions
+(forwards on arcs, turning away either side, backing up at ``reverse`` [m/s]), each held
+over the horizon or for ``ESCAPE_HOLDS`` [s] and then braked to
 rest (a side step that stops in a refuge beside the mover's way: in a corridor no arc held for
 the whole horizon misses both the walls and a mover coming head-on), ramped at the acceleration
 limits: clear of the map, the remembered and the static sensed returns, and of every mover's
@@ -173,12 +175,10 @@ def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.nd
 
 def escape(state: RobotState, movers: np.ndarray, ids: np.ndarray, grid: GridMap,
            static: np.ndarray, heading: float, o: DWAOptions, margin: float, horizon: float,
-           reverse: float, accel: float = 0.0) -> tuple[Twist | None, float]:
+           reverse: float) -> tuple[Twist | None, float]:
     """The clearest escape (module docstring) and its least clearance [m] to the movers, or
     ``(None, clearance of standing)`` when none is clear. ``static``: sensed circles ``(N, 3+)``
-    at rest; ``heading``: the path's bearing [rad]; ``accel`` [m/s^2]: the movers' bounded
-    change of velocity (:func:`reach`): an escape must be clear of the constant-velocity
-    circles, and ranks by its clearance to the reachable discs (grown until ``horizon``)."""
+    at rest; ``heading``: the path's bearing [rad]."""
     need = o.robot_radius + margin
     v, w, hold = _candidates(o, reverse, horizon)
     t, x, y = _trajectories(state, v, w, hold, o, ESCAPE_REACH * horizon)
@@ -190,13 +190,12 @@ def escape(state: RobotState, movers: np.ndarray, ids: np.ndarray, grid: GridMap
         d, i = tree.query(points, k=k, distance_upper_bound=need + float(static[:, 2].max()))
         r = np.append(static[:, 2], 0.0)[i]  # i == len(static): none that near
         ok &= (d - r).reshape(len(v), -1).min(axis=1) >= need
-    gap = _mover_gap(t, x, y, movers)
-    ok &= gap.min(axis=(1, 2)) >= need
+    gap = _mover_gap(t, x, y, movers).min(axis=(1, 2))
+    ok &= gap >= need
     if not ok.any():
         t, x, y = _trajectories(state, np.zeros(1), np.zeros(1), np.full(1, math.inf), o,
                                 horizon)
         return None, float(_mover_gap(t, x, y, movers).min())
-    gap = gap.min(axis=(1, 2))
     score = np.minimum(gap, need + ESCAPE_ROOM)
     towards = np.cos(np.remainder(state.theta + w * np.minimum(hold, horizon) - heading
                                   + math.pi, math.tau) - math.pi)
@@ -224,9 +223,13 @@ def stop_hit(state: RobotState, command: Twist, movers: np.ndarray, ids: np.ndar
              accel: float = 0.0) -> tuple[int, float] | None:
     """The track id and time [s] of the first mover circle ``(K, 5)`` coming within
     ``robot_radius + margin`` of the robot doing ``command`` for one period, braking hardest
-    and standing until ``horizon`` [s]; ``None`` when none does. Each circle is grown to the
-    mover's reachable disc (:func:`reach`, ``accel`` [m/s^2]): standing, or turning in place,
-    where a mover can get by turning towards the robot is not safe."""
+    and standing until ``horizon`` [s]; ``None`` when none does. When ``command`` stands or
+    turns in place (``linear_x`` 0), each circle is grown to the mover's reachable disc
+    (:func:`reach`, ``accel`` [m/s^2]): a robot that stands, or turns in place, where a mover
+    can get by turning towards it has no speed left to get away once the track shows the
+    turn. A driving command keeps the constant-velocity line (a robot under way still has
+    its escapes; grown for every command, or until an escape ends, the discs kept the robot
+    evading: 9 seeds a row up to 1.9x and collisions, README)."""
     if len(movers) == 0:
         return None
     t, x, y = _trajectories(state, np.array([command.linear_x]), np.array([command.angular_z]),
@@ -247,7 +250,7 @@ def reach(t: np.ndarray, accel: float, until: float) -> np.ndarray:
     motion), so the disc covers a mover turning towards the robot before its track says so;
     it stops growing at ``until``, by when the track shows such a change and the next step
     predicts it (grown without end, every mover within metres would keep the robot evading)."""
-    return 0.5 * accel * np.minimum(np.asarray(t, dtype=float), until) ** 2
+    return np.asarray(0.5 * accel * np.minimum(np.asarray(t, dtype=float), until) ** 2)
 
 
 def _trajectories(state: RobotState, v: np.ndarray, w: np.ndarray, hold: np.ndarray,

@@ -741,7 +741,7 @@ class FusionNavigator:
         static = np.vstack([still[:, :3], remembered])
         heading = self.path_heading(state) if self.route is not None else state.theta
         target, gap = escape(state, movers, ids, self.control_grid, static, heading, o, margin,
-                             horizon, reverse_limit(o, self.options), accel)
+                             horizon, reverse_limit(o, self.options))
         if target is None:
             self._intervened(now, EventKind.NO_ESCAPE,
                              f"track {track} would reach the robot in {contact:.1f} s and no "

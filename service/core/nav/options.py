@@ -89,9 +89,9 @@ class NavigatorOptions:
     mover_margin [m]: how much wider a berth the controller, the guard and the escapes give a
         moving track than its radius (it may turn towards the robot).
     mover_accel [m/s^2]: how fast a moving track's velocity may change (turning towards the
-        robot) for the standing-still check and the escapes' ranking: its predicted circle
-        grows over the evade horizon to the disc it can reach, ``0.5 mover_accel t^2``
-        (:func:`.movers.reach`); 0: the constant-velocity line alone.
+        robot) for the check of a command that stands or turns in place: the track's predicted
+        circle grows to the disc it can reach, ``0.5 mover_accel min(t, 1 s)^2`` (0.25 m at
+        0.5 m/s^2; :func:`.movers.reach`); 0: the constant-velocity line alone.
     evade_reverse_speed [m/s]: the fastest an escape backs up (0: escapes never reverse), also
         when DWA's ``min_speed`` is 0: DWA itself never reverses then, but a robot backed into
         by a mover must get away faster than the recovery's ``backoff_speed``. The robot's
