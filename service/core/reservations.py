@@ -17,6 +17,14 @@ The method, named here *timed reservations along routes*, follows
   inherits that robot's priority: it moves up right after it in the order and the plans from
   there on are made again (once per robot and update, and within ``replan_budget`` timings
   per robot in all, which bounds the backtracking), so the two pass each other together.
+  And, as PIBT's inheritance for an occupied vertex: a robot whose timing would wait, before
+  a place neither narrow nor in the standoff before one, for the place where a robot not
+  planned yet stands now (reserved until that robot could start) lets that robot go first:
+  it moves up right before the waiting one (neither inherited a priority yet in this plan),
+  so it plans its way off before the other drives through, instead of finding no way out
+  afterwards (measured in ``bench fleet-traffic``: the 16 random goals 1.32x -> 1.28x open,
+  1.28x -> 1.26x in rooms; before a narrow place too it took the 32-robot warehouse to 29 of
+  32 arrivals and 61 deadlocks, against 32 and 44).
 
 Where it departs from them:
 
@@ -82,6 +90,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import reservation_kernels as kernels
+from .options import Checked
 
 
 @dataclass(frozen=True, slots=True)
@@ -135,7 +144,7 @@ class Timing:
 
 
 @dataclass(frozen=True, slots=True)
-class ReservationOptions:
+class ReservationOptions(Checked):
     """margin: gap kept between two footprints [m]; time_margin: each reservation widened by
     this [s] on both sides, plus time_growth [s per s ahead]; wait_min: shorter waits are no
     wait [s]; crossing_margin: more gap [m] where two routes cross (neither the same way nor
@@ -145,12 +154,22 @@ class ReservationOptions:
     that would exceed it is not made: the cost of one plan stays linear in the robots);
     confined_margin: more gap still [m] where two routes cross and one of them is confined
     (``Route.confined``): a robot waiting at a crossing of corridors leaves the robots
-    passing it room to get by in the DWA, which has no room to swerve there; crossing_boxes:
+    passing it room to get by in the DWA, which has no room to swerve there (0: off, the
+    default: measured in ``bench fleet-traffic``, 0.3 m takes the four-way intersection of
+    2 m corridors from 25 to 11 deadlocks and 3.12x to 2.06x, and leaves the swap, the
+    corridor, the aisle and the 8-robot circle within their targets, but the 16 random goals
+    in rooms (1.6 m doors) go 1.33x -> 1.62x with 3 deadlocks, 8 in rooms 1.12x -> 1.17x;
+    0.5 m: the intersection 21 deadlocks, 2.75x; 0.3 m everywhere, open space too, the
+    8-robot circle 1.34x); crossing_boxes:
     where two routes cross in a confined place, each one's stretch through the crossing is
     one place for the other (module docstring: crossing boxes); box_length: a
     route's stretch through a box longer than this [m] keeps the conflicts sample by sample
     (the four-way intersection's stretches are at most 3.0 m; 3.0 lost one robot of 12
     there on the few a hair longer)."""
+
+    POSITIVE = ("replan_budget", "box_length")
+    NON_NEGATIVE = ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
+                    "confined_margin")
 
     margin: float = 0.15
     time_margin: float = 0.3
