@@ -19,9 +19,11 @@ track first shows the motion, so that the robot turns aside while the mover is s
 Evading (:func:`escape`). Standing still is no safe state when a mover's predicted sweep runs
 through the robot: the mover does not avoid it. The navigator's last layer checks where the
 command leads (one period, then the hardest braking, then standing until ``evade_horizon``
-[s]); when a mover's predicted circle comes within ``robot_radius + margin`` of that, it looks
-for an escape among a few motions (forwards on arcs, turning away either side, backing up at
-``reverse`` [m/s]), each held over the horizon or for ``ESCAPE_HOLDS`` [s] and then braked to
+[s]); when a mover's predicted circle comes within ``robot_radius + margin`` of that (for a
+command that stands or turns in place, the circle grown to the disc the mover can reach by a
+bounded change of its velocity, :func:`reach`), it looks for an escape among a few motions
+(forwards on arcs, turning away either side, backing up at ``reverse`` [m/s]), each held
+over the horizon or for ``ESCAPE_HOLDS`` [s] and then braked to
 rest (a side step that stops in a refuge beside the mover's way: in a corridor no arc held for
 the whole horizon misses both the walls and a mover coming head-on), ramped at the acceleration
 limits: clear of the map, the remembered and the static sensed returns, and of every mover's
@@ -53,6 +55,7 @@ ESCAPE_REACH = 2.0  # an escape is checked over this many evade horizons (ending
 ESCAPE_ROOM = 0.1  # [m] clearance to the movers beyond which escapes rank by their hold
 HEAD_ON_REACH = 6.0  # [m] how far ahead a mover coming head-on makes the robot keep aside
 ASIDE_FRACTIONS = np.linspace(1.0, 0.7, 7)  # of ``need``: how far beside a mover's line, tried
+REACH_TIME = 1.0  # [s] how long a mover's reachable disc grows (:func:`reach`)
 HEAD_ON_SPEED = 0.2  # [m/s] the least closing speed along the path of a mover coming head-on
 
 
@@ -216,19 +219,38 @@ def _candidates(o: DWAOptions, reverse: float,
 
 
 def stop_hit(state: RobotState, command: Twist, movers: np.ndarray, ids: np.ndarray,
-             o: DWAOptions, margin: float, horizon: float) -> tuple[int, float] | None:
+             o: DWAOptions, margin: float, horizon: float,
+             accel: float = 0.0) -> tuple[int, float] | None:
     """The track id and time [s] of the first mover circle ``(K, 5)`` coming within
     ``robot_radius + margin`` of the robot doing ``command`` for one period, braking hardest
-    and standing until ``horizon`` [s]; ``None`` when none does."""
+    and standing until ``horizon`` [s]; ``None`` when none does. When ``command`` stands or
+    turns in place (``linear_x`` 0), each circle is grown to the mover's reachable disc
+    (:func:`reach`, ``accel`` [m/s^2]): a robot that stands, or turns in place, where a mover
+    can get by turning towards it has no speed left to get away once the track shows the
+    turn. A driving command keeps the constant-velocity line (a robot under way still has
+    its escapes; grown for every command, or until an escape ends, the discs kept the robot
+    evading: 9 seeds a row up to 1.9x and collisions, README)."""
     if len(movers) == 0:
         return None
     t, x, y = _trajectories(state, np.array([command.linear_x]), np.array([command.angular_z]),
                             np.array([o.dt]), o, horizon)
-    hit = _mover_gap(t, x, y, movers)[0] < o.robot_radius + margin
+    grow = reach(t, accel, REACH_TIME) if command.linear_x == 0.0 else np.zeros_like(t)
+    hit = _mover_gap(t, x, y, movers)[0] - grow[:, None] < o.robot_radius + margin
     if not hit.any():
         return None
     k, j = np.unravel_index(np.argmax(hit), hit.shape)  # first time, then first mover
     return int(ids[j]), float(t[k])
+
+
+def reach(t: np.ndarray, accel: float, until: float) -> np.ndarray:
+    """How far [m] a mover can be from its constant-velocity prediction at times ``t`` ``(T,)``
+    [s] when its velocity may change at ``accel`` [m/s^2] for ``until`` [s] from now: ``0.5
+    accel min(t, until)^2`` (its predicted circle grown to the reachable disc). A course change
+    shows in the track only some tenths of a second after it began (the filter must see the new
+    motion), so the disc covers a mover turning towards the robot before its track says so;
+    it stops growing at ``until``, by when the track shows such a change and the next step
+    predicts it (grown without end, every mover within metres would keep the robot evading)."""
+    return np.asarray(0.5 * accel * np.minimum(np.asarray(t, dtype=float), until) ** 2)
 
 
 def _trajectories(state: RobotState, v: np.ndarray, w: np.ndarray, hold: np.ndarray,
