@@ -143,8 +143,7 @@ def drive_robots(session: zenoh.Session, ids: Sequence[str], stop: threading.Eve
                     if on_stamp is not None:
                         on_stamp(link.robot_id, stamp)
                     link.publish_odometry(s.x, s.y, s.theta, s.v, s.omega, stamp)
-            if scenario == "spread":
-                d = _gaps(states)
+            if d is not None:  # the last group's gaps: every robot has stepped this tick
                 contacts += int((d < 2 * ROBOT_RADIUS).sum()) // 2
                 min_gap = min(min_gap, float(d.min()) - 2 * ROBOT_RADIUS)
             deadline = max(deadline, time.monotonic() - period)

@@ -106,7 +106,6 @@ class StaticClearance:
                self.resolution, x.ravel(), y.ravel(), out.reshape(-1))
         return out
 
-
     def exact_at(self, x: np.ndarray, y: np.ndarray, reach: float) -> np.ndarray:
         """The exact distance [m] from world points ``x``, ``y`` (1-D) to the obstacle
         squares of the grid, the map boundary and the circles of :meth:`with_circles`,
