@@ -15,16 +15,18 @@ DWA = DWAOptions()
 
 
 def reference(state: RobotState, command: Twist, obstacles: np.ndarray, o: DWAOptions,
-              margin: float) -> bool:
-    """The guard as numpy arrays (the version before the kernel)."""
+              margin: float, hold: float | None = None) -> bool:
+    """The guard as numpy arrays (the version before the kernel; ``hold``: the command's
+    half periods at the commanded velocities after the first two, as the kernel has them)."""
     if len(obstacles) == 0 or (command.linear_x == 0.0 and state.v == 0.0):
         return True
     h = 0.5 * o.dt
     vc, wc = command.linear_x, command.angular_z
+    held = 0 if hold is None else max(0, math.ceil(hold / h - 1e-9) - 2)
     k = np.arange(1, math.ceil(abs(vc) / (o.max_decel * h) - 1e-9) + 1)
-    va = np.concatenate([[0.5 * (state.v + vc)] * 2,
+    va = np.concatenate([[0.5 * (state.v + vc)] * 2, [vc] * held,
                          np.sign(vc) * np.maximum(abs(vc) - o.max_decel * h * k, 0.0)])
-    wa = np.concatenate([[0.5 * (state.omega + wc)] * 2,
+    wa = np.concatenate([[0.5 * (state.omega + wc)] * 2, [wc] * held,
                          np.sign(wc) * np.maximum(abs(wc) - o.max_yaw_decel * h * k, 0.0)])
     theta = state.theta + np.concatenate([[0.0], np.cumsum(wa[:-1] * h)])
     half = 0.5 * wa * h
@@ -52,8 +54,18 @@ def test_the_kernel_answers_as_the_numpy_version() -> None:
         n = int(rng.integers(0, 6))
         circles = np.column_stack([rng.uniform(-1.5, 1.5, (n, 2)), rng.uniform(0.05, 0.4, n),
                                    rng.uniform(-0.8, 0.8, (n, 2))])
+        hold = rng.choice([None, DWA.dt, rng.uniform(0.0, 0.6)])
         for obstacles in (circles, circles[:, :3]):
-            got = stops_clear(state, command, obstacles, DWA, 0.05)
-            assert got == reference(state, command, obstacles, DWA, 0.05)
+            got = stops_clear(state, command, obstacles, DWA, 0.05, hold)
+            assert got == reference(state, command, obstacles, DWA, 0.05, hold)
             answers.append(got)
     assert 0.2 < np.mean(answers) < 0.95  # both answers were exercised
+
+
+def test_a_command_held_longer_stops_clear_less_often() -> None:
+    state = RobotState(0.0, 0.0, 0.0, 0.5, 0.0)
+    ahead = np.array([[0.7, 0.0, 0.2]])  # 0.3 m of room: 0.18 m to stop, 0.38 m held 0.5 s
+    command = Twist(0.5, 0.0)
+    assert stops_clear(state, command, ahead, DWA, 0.02)
+    assert stops_clear(state, command, ahead, DWA, 0.02, DWA.dt)  # one period: the default
+    assert not stops_clear(state, command, ahead, DWA, 0.02, 0.5)  # the watchdog's 0.5 s

@@ -41,7 +41,7 @@ import time
 import uuid
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
@@ -65,6 +65,7 @@ from schemas.robot import (
 from service import convert
 from service.core import GridMap, Obstacle, RobotState, Twist
 from service.core.dwa import clip_command
+from service.core.nav.guard import stops_clear
 from service.core.nav.interventions import Interventions
 from service.core.nav.navigator import FusionNavigator, NavStatus, NavStep
 from service.core.nav.options import reverse_limit
@@ -81,17 +82,25 @@ ROBOT_LOST, CANCELLED, REPLACED = NavReason.ROBOT_LOST, NavReason.CANCELLED, Nav
 MAX_EVENTS = 200
 MAX_TRAJECTORY = 20_000
 MAX_REACTIONS = 10_000
+LATE_HOLD = 1.5
+"""A command that may be executed for more than this many periods (:meth:`NavigationSession.
+_late_guard`) is checked by the collision guard for that long."""
+RECENT_GAPS = 10
+"""The gaps between commands that predict the next one (the largest of them)."""
 
 
 @dataclass(frozen=True)
 class SessionTiming:
     """period: control period [s]; odom_timeout: odometry older than this [s] means the robot
     is lost; status_interval: the longest time between two published statuses of a navigation
-    [s] (a change goes out at once)."""
+    [s] (a change goes out at once); command_timeout: the robots' watchdog [s]
+    (``docs/robots.md``: a robot executes its latest command until a newer one comes, at most
+    this long), the longest a command can be executed for."""
 
     period: float = 0.1
     odom_timeout: float = 0.5
     status_interval: float = 0.5
+    command_timeout: float = 0.5
 
     @property
     def route_interval(self) -> float:
@@ -272,6 +281,7 @@ class NavigationSession:
         self._remaining = math.inf
         self._last: RobotState | None = None
         self._last_command_at: float | None = None
+        self._gaps: deque[float] = deque(maxlen=RECENT_GAPS)  # between the latest commands [s]
         self._final = False
         self._publish = threading.Lock()
         # the decoded report, its circles and their centres (N, 2)
@@ -362,9 +372,38 @@ class NavigationSession:
         if view is not None and self._report is not None:
             obstacles = view.outside(obstacles, xy=self._report[2])
         result = self.navigator.step(state, obstacles, now, sensed_at, hold=hold, agents=others)
+        result = self._late_guard(state, result, now)
         usable = obstacles if self.navigator.sensor.usable(now, sensed_at) else []
         if self._apply(result, state, usable, arrived, odom.stamp) and self.navigator.done:
             self._finish_as_navigator()
+
+    def _late_guard(self, state: RobotState, result: NavStep, now: float) -> NavStep:
+        """``result``, or a stop when its command, executed until the robot gets its next one,
+        may not stop clear of what the navigator senses.
+
+        The navigator's guard (:mod:`service.core.nav.guard`) has a command executed for one
+        period from the odometry's state. On a late service (an overloaded host) the robot
+        executes it from a state already ``now - odom_at`` old, and until the next command
+        comes, which the largest of the latest :data:`RECENT_GAPS` gaps between commands
+        predicts (at least a period, at most the robot's watchdog, ``command_timeout``). When
+        that hold is above :data:`LATE_HOLD` periods, the guard checks the command for it; one
+        that does not stop clear becomes a zero speed (the robot brakes at its own limits for
+        as long as no command comes, not only by one period's ``decel dt``) at the command's
+        turn rate, counted as a guard intervention. So an overloaded service gives slower and
+        stopped robots, not closer ones."""
+        margin = self.navigator.options.guard_margin
+        command = result.command
+        if margin is None or (command.linear_x == 0.0 and state.v == 0.0):
+            return result
+        timing = self.timing
+        gap = min(max([timing.period, *self._gaps]), timing.command_timeout)
+        hold = max(0.0, now - self.record.odom_at) + gap
+        if hold <= LATE_HOLD * timing.period or stops_clear(
+                state, command, self.navigator.memory.sensed, self.navigator.dwa_options,
+                margin, hold):
+            return result
+        self.navigator.counts.guard_interventions += 1
+        return replace(result, command=Twist(0.0, command.angular_z))
 
     def _traffic(self, state: RobotState, now: float
                  ) -> tuple[list[Obstacle], str | None, FleetView | None]:
@@ -417,6 +456,7 @@ class NavigationSession:
             sent = self.clock()
             if self._last_command_at is not None:
                 gap = sent - self._last_command_at
+                self._gaps.append(gap)
                 if gap > 1.5 * self.timing.period:
                     self.missed += max(1, round(gap / self.timing.period) - 1)
             self._last_command_at = sent

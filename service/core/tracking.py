@@ -43,7 +43,10 @@ One :meth:`Tracker.update` per report, all in arrays:
    was measured last slow (a standing obstacle's estimate wanders less: its visible side changes,
    it is partly hidden; and what it shows does not keep going one way). A static track re-acquired
    after more than ``confirm_time / 2`` unseen shows its motion anew from there (a pillar at the
-   edge of the sensor's reach, seen again from another side, jumps without moving). A track turns
+   edge of the sensor's reach, seen again from another side, jumps without moving); unseen means
+   missing from an update: a track seen at every update is not re-acquired however far apart the
+   updates are (a late service that steps on its robots' latest reports only, 0.3 s apart, must
+   still see a robot coming at it move). A track turns
    *static* again once it has stayed below ``static_speed`` for ``release_time``. A track whose
    radius exceeds ``max_mover_extent`` [m] is a structure (a wall the map does not have, seen from
    another side as the robot moves) and is never moving.
@@ -442,6 +445,7 @@ class Tracker:
             self._t = t  # same (empty) tracks at the new time, without the two dozen array
             self.tracks = replace(self.tracks, t=t)  # calls of the full update
             return self.tracks
+        previous = -math.inf if self._t is None else self._t
         dt = 0.0 if self._t is None else max(0.0, t - self._t)
         self._t = t
         self._predict(dt)
@@ -468,7 +472,8 @@ class Tracker:
         self._xp[rows], self._pp[rows] = self._correct(self._xp[rows], self._pp[rows],
                                                        c.centroid[cols], var, None)
         self._extents[rows] = np.column_stack([self._extents[rows, 1:], c.extent[cols]])
-        gap = ~self._moving[rows] & (t - self._seen[rows] > 0.5 * o.confirm_time)
+        gap = ~self._moving[rows] & (t - self._seen[rows] > 0.5 * o.confirm_time) & \
+            (self._seen[rows] < previous)  # missing from the previous update
         self._since[rows[gap]] = t  # re-acquired after a gap: its motion must show anew
         self._anchor[rows[gap]] = c.centroid[cols[gap]]
         self._seen[rows] = t
