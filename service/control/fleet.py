@@ -219,18 +219,17 @@ class FleetView:
     known: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     me: int = -1
 
-    def outside(self, sensed: Sequence[Obstacle], margin: float = 0.1,
-                xy: np.ndarray | None = None) -> list[Obstacle]:
-        """The ``sensed`` returns that are not one of the :attr:`known` robots: those within
-        ``margin`` [m] of a robot's footprint are that robot, which the fleet gives as a moving
-        circle instead (and which must not be remembered as a static obstacle). ``xy``: the
-        returns' centres ``(N, 2)`` when the caller has them (a report is read for several
-        periods)."""
+    def outside(self, sensed: Sequence[Obstacle], xy: np.ndarray,
+                margin: float = 0.1) -> list[Obstacle]:
+        """The ``sensed`` returns, centred at ``xy`` ``(N, 2)`` (the caller keeps them: a
+        report is read for several periods), that are not one of the :attr:`known` robots:
+        those within ``margin`` [m] of a robot's footprint are that robot, which the fleet
+        gives as a moving circle instead (and which must not be remembered as a static
+        obstacle)."""
         known = self.known
         if len(known) - (self.me >= 0) <= 0 or not sensed:
             return list(sensed)
-        p = np.array([(o.x, o.y) for o in sensed], dtype=float) if xy is None else xy
-        keep = kernels.apart(p, known, self.me, margin).tolist()
+        keep = kernels.apart(xy, known, self.me, margin).tolist()
         return [o for o, k in zip(sensed, keep, strict=True) if k]
 
 
