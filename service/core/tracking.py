@@ -43,10 +43,10 @@ One :meth:`Tracker.update` per report, all in arrays:
    was measured last slow (a standing obstacle's estimate wanders less: its visible side changes,
    it is partly hidden; and what it shows does not keep going one way). A static track re-acquired
    after more than ``confirm_time / 2`` unseen shows its motion anew from there (a pillar at the
-   edge of the sensor's reach, seen again from another side, jumps without moving); unseen means
-   missing from an update: a track seen at every update is not re-acquired however far apart the
-   updates are (a late service that steps on its robots' latest reports only, 0.3 s apart, must
-   still see a robot coming at it move). A track turns
+   edge of the sensor's reach, seen again from another side, jumps without moving); a track seen
+   at the previous update is re-acquired only when that update is more than ``confirm_time`` old
+   (a late service that steps on its robots' latest reports only, 0.3 s apart, must still see a
+   robot coming at it move; a stream that stopped for longer is a gap). A track turns
    *static* again once it has stayed below ``static_speed`` for ``release_time``. A track whose
    radius exceeds ``max_mover_extent`` [m] is a structure (a wall the map does not have, seen from
    another side as the robot moves) and is never moving.
@@ -472,8 +472,9 @@ class Tracker:
         self._xp[rows], self._pp[rows] = self._correct(self._xp[rows], self._pp[rows],
                                                        c.centroid[cols], var, None)
         self._extents[rows] = np.column_stack([self._extents[rows, 1:], c.extent[cols]])
-        gap = ~self._moving[rows] & (t - self._seen[rows] > 0.5 * o.confirm_time) & \
-            (self._seen[rows] < previous)  # missing from the previous update
+        missed = self._seen[rows] < previous  # missing from the previous update
+        gap = ~self._moving[rows] & \
+            (t - self._seen[rows] > np.where(missed, 0.5, 1.0) * o.confirm_time)
         self._since[rows[gap]] = t  # re-acquired after a gap: its motion must show anew
         self._anchor[rows[gap]] = c.centroid[cols[gap]]
         self._seen[rows] = t
