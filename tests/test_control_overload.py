@@ -17,7 +17,7 @@ from link.config import ZenohSettings, free_tcp_port
 from schemas.robot import SensedObstacle
 from service.control import ControlOptions, ControlPlane
 from service.control.simtime import ManualClock, ManualPool
-from service.core import RobotState, Twist
+from service.core import Obstacle, RobotState, Twist
 from service.core.dwa import DWAOptions
 from service.core.nav.navigator import NavStep
 from service.core.tracking import Tracker
@@ -124,8 +124,11 @@ def test_a_command_held_until_a_late_next_one_must_stop_clear(late: LateBench) -
     session.navigator.memory.sensed = np.array([[2.65, 2.0, 0.2, 0.0, 0.0]])  # 0.25 m of room
     now = late.clock.now
     guarded = session.navigator.counts.guard_interventions
-    assert session._late_guard(state, step, now) is step  # commands a period apart: the
+    assert session._late_guard(state, step, now, []) is step  # commands a period apart: the
     session._gaps.extend([0.3, 0.3])  # navigator's guard has it; 0.3 s apart: the session's
-    late_step = session._late_guard(state, step, now)
+    late_step = session._late_guard(state, step, now, [])
     assert late_step.command == Twist(0.0, 0.1)  # stop, at the command's turn rate
     assert session.navigator.counts.guard_interventions == guarded + 1
+    session.navigator.memory.sensed = np.zeros((0, 5))  # the same circle, reported only
+    assert session._late_guard(state, step, now, [Obstacle(2.65, 2.0, 0.2)]).command == \
+        Twist(0.0, 0.1)

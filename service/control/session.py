@@ -372,14 +372,18 @@ class NavigationSession:
         if view is not None and self._report is not None:
             obstacles = view.outside(obstacles, self._report[2])
         result = self.navigator.step(state, obstacles, now, sensed_at, hold=hold, agents=others)
-        result = self._late_guard(state, result, now)
         usable = obstacles if self.navigator.sensor.usable(now, sensed_at) else []
+        result = self._late_guard(state, result, now, usable)
         if self._apply(result, state, usable, arrived, odom.stamp) and self.navigator.done:
             self._finish_as_navigator()
 
-    def _late_guard(self, state: RobotState, result: NavStep, now: float) -> NavStep:
+    def _late_guard(self, state: RobotState, result: NavStep, now: float,
+                    reported: list[Obstacle]) -> NavStep:
         """``result``, or a stop when its command, executed until the robot gets its next one,
-        may not stop clear of what the navigator senses.
+        may not stop clear of what the navigator senses and of the ``reported`` circles (the
+        robot's latest usable report, at its velocities: a standing robot that the obstacle
+        memory holds is no circle of the navigator's guard, whose one period the controller's
+        map bound covers, but a command held for several periods must stop clear of it too).
 
         The navigator's guard (:mod:`service.core.nav.guard`) has a command executed for one
         period from the odometry's state. On a late service (an overloaded host) the robot
@@ -398,9 +402,12 @@ class NavigationSession:
         timing = self.timing
         gap = min(max([timing.period, *self._gaps]), timing.command_timeout)
         hold = max(0.0, now - self.record.odom_at) + gap
-        if hold <= LATE_HOLD * timing.period or stops_clear(
-                state, command, self.navigator.memory.sensed, self.navigator.dwa_options,
-                margin, hold):
+        if hold <= LATE_HOLD * timing.period:
+            return result
+        circles = np.vstack([self.navigator.memory.sensed[:, :5],
+                             np.array([(o.x, o.y, o.radius, o.vx, o.vy) for o in reported],
+                                      dtype=float).reshape(-1, 5)])
+        if stops_clear(state, command, circles, self.navigator.dwa_options, margin, hold):
             return result
         self.navigator.counts.guard_interventions += 1
         return replace(result, command=Twist(0.0, command.angular_z))
