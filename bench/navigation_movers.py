@@ -17,8 +17,9 @@ the tracker off on plain scans (the behaviour before it, a peer row). Judged by 
 own geometry: any contact is a collision, the robot moving or standing. Rows: arrival,
 collisions, the smallest true clearance, travel time / the same scene without movers (median,
 max), and the tracking velocity error (every step, each moving track within 0.5 m of a mover
-against that mover's true velocity; median and p90). Targets: 0 collisions and 100 % arrival in
-every mover scenario with the tracker, time <= 1.3x the scene without movers.
+against that mover's true velocity; median and p90); then every tracked run slower than 1.3x,
+slowest first, with the command that traces it (:func:`slow_runs`). Targets: 0 collisions and
+100 % arrival in every mover scenario with the tracker, time <= 1.3x the scene without movers.
 """
 
 from __future__ import annotations
@@ -155,6 +156,18 @@ def jobs(seeds: int = SEEDS) -> list[tuple[str, str, int]]:
             for seed in range(seeds)]
 
 
+def slow_runs(runs: list[Run], alone: dict[str, float], limit: float = 1.3) -> list[str]:
+    """A line for every arrived run slower than ``limit`` x its scene without movers, slowest
+    first, with its escapes and the command that traces it (where a row's maximum comes from)."""
+    slow = sorted(((r.outcome.travel_time / alone[r.scenario], r) for r in runs
+                   if r.outcome.success and r.outcome.travel_time > limit * alone[r.scenario]),
+                  key=lambda item: -item[0])
+    return [f"  {ratio:.3f}x {r.scenario} {r.mode} seed {r.seed}, "
+            f"{sum(e.kind == 'evade' for e in r.outcome.events)} escapes: python -m "
+            f"bench.navigation --trace {r.scenario} {r.mode.replace(' ', '-')} {r.seed}"
+            for ratio, r in slow]
+
+
 def report(runs: list[Run], alone: dict[str, float], targets: Targets) -> list[str]:
     """The table of the mover runs; adds the targets."""
     lines = ["Moving obstacles that do not avoid the robot (contact standing still counts); time "
@@ -183,6 +196,7 @@ def report(runs: list[Run], alone: dict[str, float], targets: Targets) -> list[s
         if not r.outcome.success and r.mode != "no tracking":
             lines.append(f"  {r.scenario} {r.mode} seed {r.seed}: {r.outcome.reason}: "
                          f"{r.outcome.message}")
+    lines += slow_runs(tracked, alone)
     ratios = [r.outcome.travel_time / alone[r.scenario] for r in tracked if r.outcome.success]
     errors = [e for r in tracked for e in r.errors]
     targets.check("mover scenarios: collisions (tracking, with and without velocities)",
