@@ -1,7 +1,17 @@
 """The jump rules of jump point search (:mod:`service.core.jps`, whose docstring states them):
 straight and diagonal jumps, the successor directions of a node, and the jump points one
 expansion opens. Shared by the weighted jps kernel and the exact bucket kernel of
-:mod:`service.core.search`."""
+:mod:`service.core.search`.
+
+The jumps read the cell-state array one cell at a time. Measured and not used (issue 23, kernel
+alone against a copy of the kernels before, in one process, CPU time, min of 5-7, 4 random
+1000x1000 maps, load 10-15): straight jumps scanning bit-packed rows and columns (``uint64``
+words of the cells where a jump stops, the first found by a trailing- or leading-zero count, as
+in Harabor & Grastien 2014's block-based scanning) made exact jps 1.25-1.34x slower. A straight
+scan alone got 25-30 % faster, but on these maps a jump is 1-3 cells long (a diagonal jump 0.4
+steps on average), so the per-call cost of the diagonal jump and building the row and column
+bit lines (0.8 ms per search) outweigh it; skipping the jumps whose first step is blocked (the
+free-neighbour mask) and inlining the straight jump gave 0.98-1.0x, within noise."""
 
 from __future__ import annotations
 
