@@ -38,8 +38,8 @@ import numpy as np
 from ..grid import GridMap
 from ..types import Obstacle, RobotState, Twist
 from .costmap import StaticClearance, obstacle_array, obstacle_clearance, segment_is_clear
-from .critics import Critic, CriticBatch, band, default_critics, normalised
-from .kernels import admissible_mask, settle
+from .critics import Critic, CriticBatch, band, default_critics
+from .kernels import add_normalised, admissible_mask, any_near, settle
 from .options import DWAOptions
 from .rollout import Rollouts, horizon_times, rollout
 from .tracking import KeyPointTracker
@@ -81,10 +81,12 @@ ASIDE_LOOKAHEAD = 0.6  # [m] the local goal past the robot while keeping aside
 
 
 def _finite_state(state: RobotState) -> None:
-    for name in ("x", "y", "theta", "v", "omega"):
-        value = getattr(state, name)
-        if not np.isfinite(value):
-            raise ValueError(f"state.{name} must be finite, got {value!r}")
+    if not (math.isfinite(state.x) and math.isfinite(state.y) and math.isfinite(state.theta)
+            and math.isfinite(state.v) and math.isfinite(state.omega)):
+        for name in ("x", "y", "theta", "v", "omega"):
+            value = getattr(state, name)
+            if not math.isfinite(value):
+                raise ValueError(f"state.{name} must be finite, got {value!r}")
 
 
 class DWAController:
@@ -181,7 +183,7 @@ class DWAController:
         clearance, movers = self._clearance(rolls, obs, state)
         admissible = self._admissible(rolls, clearance, movers)
 
-        n_adm = int(admissible.sum())
+        n_adm = int(np.count_nonzero(admissible))
         scores: dict[str, float] = {}
         if n_adm:
             goal, anchor = self._shifted(tracker, position)
@@ -189,9 +191,9 @@ class DWAController:
                                 self._band_relief(position, obs))
             raw = {c.name: c.score(batch) for c in self.critics}
             total = np.zeros(rolls.n)
-            chosen = slice(None) if n_adm == rolls.n else admissible  # (same sums either way)
+            rows = np.flatnonzero(admissible)
             for c in self.critics:
-                total[chosen] += c.weight * normalised(raw[c.name][chosen])
+                add_normalised(total, raw[c.name], float(c.weight), rows)
             total[~admissible] = -np.inf
             best = int(np.argmax(total))
             scores = {name: float(s[best]) for name, s in raw.items()}
@@ -199,9 +201,11 @@ class DWAController:
             v_brake, w_brake = sampled.braking()
             best = int(np.flatnonzero((v == v_brake) & (w == w_brake))[0])
         cmd = (float(v[best]), float(w[best]))
+        samples = np.empty((rolls.n, 2))
+        samples[:, 0], samples[:, 1] = v, w
         self.last = DWADiagnostics(
             window=window.as_tuple(), sampled_window=sampled.as_tuple(), n_samples=rolls.n,
-            n_admissible=n_adm, samples=np.column_stack((v, w)), admissible=admissible,
+            n_admissible=n_adm, samples=samples, admissible=admissible,
             command=cmd, trajectory=rolls.trajectory(best), scores=scores,
             min_clearance=float(clearance[best].min()), key_index=tracker.index,
             local_goal=(float(tracker.goal[0]), float(tracker.goal[1])))
@@ -242,7 +246,7 @@ class DWAController:
         self._refine(clearance, rolls, state)
         band = o.robot_radius + o.safety_margin + o.clearance_cap
         has_movers = bool(np.any(obs[:, 3:5] != 0.0))
-        movers = np.full_like(clearance, np.inf) if has_movers else clearance
+        movers = np.full(clearance.shape, np.inf) if has_movers else clearance
         obstacle_clearance(obs, rolls, state.x, state.y, band, out=clearance,
                            moving=False if has_movers else None)
         if has_movers:
@@ -268,10 +272,10 @@ class DWAController:
         off along it). Farther points keep the bound too. Only beside a wall does this find
         points to refine (at most ``self._refined`` a sample)."""
         o = self.options
+        if not any_near(clearance, self._refined, o.robot_radius, 0.5 * o.sim_step, rolls.v):
+            return
         head = clearance[:, :self._refined]
         near = head < o.robot_radius + 0.5 * o.sim_step * np.abs(rolls.v)[:, None]
-        if not near.any():
-            return
         reach = o.robot_radius + o.safety_margin
         here = float(self._static.exact_at(np.array([state.x]), np.array([state.y]), reach)[0])
         exact = self._static.exact_at(rolls.x[:, :self._refined][near],

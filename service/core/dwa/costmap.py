@@ -181,6 +181,8 @@ class PointClearance:
 
 def obstacle_array(obstacles: Sequence[Obstacle]) -> np.ndarray:
     """``(m, 5)`` array ``x, y, radius, vx, vy`` of the finite obstacles (radius clipped >= 0)."""
+    if len(obstacles) == 0:
+        return np.empty((0, 5))
     arr = np.array([(o.x, o.y, o.radius, o.vx, o.vy) for o in obstacles], dtype=float)
     arr = arr.reshape(-1, 5)
     arr = arr[np.isfinite(arr).all(axis=1)]
@@ -229,8 +231,8 @@ def segment_is_clear(static: StaticClearance, obs: np.ndarray, a: np.ndarray, b:
     """Whether a disc of ``radius`` [m] can slide from ``a`` to ``b`` (world ``(2,)``) keeping
     clear of the static obstacles (points every half cell, the half spacing subtracted) and of
     the sensed circles at their current positions (exact segment-circle distance)."""
-    length = float(np.hypot(*(b - a)))
-    n = max(2, int(np.ceil(length / (0.5 * static.resolution))) + 1)
+    length = float(np.hypot(b[0] - a[0], b[1] - a[1]))
+    n = max(2, math.ceil(length / (0.5 * static.resolution)) + 1)
     spacing = length / (n - 1)
     if not static.segment_clear(a, b, n, 0.5 * spacing, radius):
         return False

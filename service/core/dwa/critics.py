@@ -2,7 +2,8 @@
 
 Each critic scores every sample in ``[0, 1]`` (higher is better); the controller normalises
 each critic's scores over the admissible samples by their sum (the DWA literature's
-``normal(i) = score(i) / sum_j score(j)``) and adds them with the critics' weights.
+``normal(i) = score(i) / sum_j score(j)``, all zero when the sum is not positive:
+:func:`~.kernels.add_normalised`) and adds them with the critics' weights.
 
 Readings of the paper chosen here:
 * PHead: the angle between the trajectory's end heading and the bearing from its end point to
@@ -140,9 +141,3 @@ def default_critics(options: DWAOptions) -> tuple[Critic, ...]:
         HeadingCritic(options.heading_weight), ClearanceCritic(options.clearance_weight),
         VelocityCritic(options.velocity_weight), PathAlignCritic(options.path_weight))
     return tuple(c for c in critics if c.weight > 0)
-
-
-def normalised(scores: np.ndarray) -> np.ndarray:
-    """``scores / sum(scores)``; all zero when the sum is zero (the critic cannot tell)."""
-    total = float(scores.sum())
-    return scores / total if total > 0 else np.zeros_like(scores)

@@ -355,3 +355,69 @@ def arcs(vs: np.ndarray, ws: np.ndarray, t: np.ndarray, sin_h: np.ndarray, cos_h
                 x[row, k] = vs[i] * ux[j, k] + x0
                 y[row, k] = vs[i] * uy[j, k] + y0
     return ux, uy, v, w, x, y
+
+
+@njit(cache=True)
+def pairwise_sum(a: np.ndarray, lo: int, n: int) -> float:
+    """The sum of ``a[lo:lo + n]`` in numpy's order (``numpy.add.reduce`` of a float64 array
+    is ``0.0 +`` this): pairwise halves down to blocks of at most 128, eight running sums per
+    block, so that a kernel's sum equals ``ndarray.sum`` to the bit."""
+    if n < 8:
+        res = -0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    if n <= 128:
+        r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+        r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+        i = 8
+        while i < n - n % 8:
+            j = lo + i
+            r0 += a[j]
+            r1 += a[j + 1]
+            r2 += a[j + 2]
+            r3 += a[j + 3]
+            r4 += a[j + 4]
+            r5 += a[j + 5]
+            r6 += a[j + 6]
+            r7 += a[j + 7]
+            i += 8
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        while i < n:
+            res += a[lo + i]
+            i += 1
+        return res
+    half = n // 2
+    half -= half % 8
+    return pairwise_sum(a, lo, half) + pairwise_sum(a, lo + half, n - half)
+
+
+@njit(cache=True)
+def add_normalised(total: np.ndarray, scores: np.ndarray, weight: float,
+                   rows: np.ndarray) -> None:
+    """``total[rows] += weight * scores[rows] / sum(scores[rows])`` in place (zero where that
+    sum is not positive: the critic cannot tell), the controller's normalisation of one
+    critic's scores over the admissible ``rows`` with numpy's operations (its sum:
+    :func:`pairwise_sum`)."""
+    m = rows.size
+    picked = np.empty(m)
+    for i in range(m):
+        picked[i] = scores[rows[i]]
+    s = 0.0 + pairwise_sum(picked, 0, m)
+    for i in range(m):
+        part = picked[i] / s if s > 0 else 0.0
+        total[rows[i]] += weight * part
+
+
+@njit(cache=True)
+def any_near(clearance: np.ndarray, points: int, radius: float, half: float,
+             v: np.ndarray) -> bool:
+    """Whether any of the first ``points`` of a row of ``clearance`` ``(n, T)`` is below
+    ``radius + half |v|`` of its row (the test of
+    :meth:`~.controller.DWAController._refine`, which most steps pass without a point)."""
+    for i in range(clearance.shape[0]):
+        limit = radius + half * abs(v[i])
+        for k in range(points):
+            if clearance[i, k] < limit:
+                return True
+    return False

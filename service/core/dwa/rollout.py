@@ -56,7 +56,9 @@ class Rollouts:
 
     def trajectory(self, i: int) -> np.ndarray:
         """Sample ``i`` as a ``(T, 3)`` array of ``x, y, theta``."""
-        return np.column_stack((self.x[i], self.y[i], self.theta0 + self.w[i] * self.t))
+        out = np.empty((self.t.size, 3))
+        out[:, 0], out[:, 1], out[:, 2] = self.x[i], self.y[i], self.theta0 + self.w[i] * self.t
+        return out
 
 
 def horizon_times(options: DWAOptions) -> np.ndarray:
