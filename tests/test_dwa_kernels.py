@@ -16,7 +16,14 @@ from service.core.dwa.costmap import (
     point_segment_distance,
 )
 from service.core.dwa.critics import CriticBatch, default_critics
-from service.core.dwa.kernels import first_below, nearest, row_min
+from service.core.dwa.kernels import (
+    add_normalised,
+    any_near,
+    first_below,
+    nearest,
+    pairwise_sum,
+    row_min,
+)
 from service.core.dwa.rollout import Rollouts, horizon_times, rollout
 from service.core.dwa.window import dynamic_window, sample_velocities
 
@@ -269,3 +276,35 @@ def test_the_controller_chooses_the_reference_command(monkeypatch: pytest.Monkey
         assert fused.last.min_clearance == reference.last.min_clearance
         checked += fused.last.n_admissible < fused.last.n_samples
     assert checked > 20  # cases where obstacles made samples inadmissible
+
+
+@pytest.mark.parametrize("n", [0, 1, 7, 8, 9, 127, 128, 129, 255, 400, 1000, 4099])
+def test_pairwise_sum_equals_numpys_sum(n: int) -> None:
+    rng = np.random.default_rng(n)
+    for scale in (1.0, 1e-3, 1e6):
+        a = rng.random(n) * scale
+        assert pairwise_sum(a) == a.sum()
+
+
+def test_add_normalised_equals_the_numpy_reference() -> None:
+    rng = np.random.default_rng(3)
+    scores, admissible = rng.random(400), rng.random(400) < 0.7
+    for rows in (np.flatnonzero(admissible), np.arange(400)):
+        total, reference = rng.random(400), np.zeros(400)
+        reference[:] = total
+        chosen = scores[rows]
+        reference[rows] += 0.7 * (chosen / float(chosen.sum()))
+        add_normalised(total, scores, 0.7, rows)
+        assert np.array_equal(total, reference)
+    total = np.ones(4)
+    add_normalised(total, np.zeros(4), 0.7, np.arange(4))  # nothing to tell apart
+    assert np.array_equal(total, np.ones(4))
+
+
+def test_any_near_equals_the_numpy_reference() -> None:
+    rng = np.random.default_rng(4)
+    v = rng.uniform(-0.2, 0.5, 40)
+    for threshold in (0.05, 0.2, 0.3):
+        clearance = rng.uniform(threshold, 1.0, (40, 30))
+        reference = (clearance[:, :12] < 0.22 + 0.05 * np.abs(v)[:, None]).any()
+        assert any_near(clearance, 12, 0.22, 0.05, v) == reference

@@ -358,38 +358,62 @@ def arcs(vs: np.ndarray, ws: np.ndarray, t: np.ndarray, sin_h: np.ndarray, cos_h
 
 
 @njit(cache=True)
-def pairwise_sum(a: np.ndarray, lo: int, n: int) -> float:
-    """The sum of ``a[lo:lo + n]`` in numpy's order (``numpy.add.reduce`` of a float64 array
-    is ``0.0 +`` this): pairwise halves down to blocks of at most 128, eight running sums per
-    block, so that a kernel's sum equals ``ndarray.sum`` to the bit."""
+def _block_sum(a: np.ndarray, lo: int, n: int) -> float:
+    """numpy's sum of a block ``a[lo:lo + n]``, ``n <= 128``: eight running sums (a plain
+    loop below 8 values)."""
     if n < 8:
         res = -0.0
         for i in range(lo, lo + n):
             res += a[i]
         return res
-    if n <= 128:
-        r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
-        r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
-        i = 8
-        while i < n - n % 8:
-            j = lo + i
-            r0 += a[j]
-            r1 += a[j + 1]
-            r2 += a[j + 2]
-            r3 += a[j + 3]
-            r4 += a[j + 4]
-            r5 += a[j + 5]
-            r6 += a[j + 6]
-            r7 += a[j + 7]
-            i += 8
-        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-        while i < n:
-            res += a[lo + i]
-            i += 1
-        return res
-    half = n // 2
-    half -= half % 8
-    return pairwise_sum(a, lo, half) + pairwise_sum(a, lo + half, n - half)
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - n % 8:
+        j = lo + i
+        r0 += a[j]
+        r1 += a[j + 1]
+        r2 += a[j + 2]
+        r3 += a[j + 3]
+        r4 += a[j + 4]
+        r5 += a[j + 5]
+        r6 += a[j + 6]
+        r7 += a[j + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True)
+def pairwise_sum(a: np.ndarray) -> float:
+    """The sum of the 1-D ``a`` in numpy's order, so that a kernel's sum equals
+    ``ndarray.sum`` to the bit: ``0.0 +`` the pairwise sum, halves (the first a multiple of 8
+    long) down to blocks of at most 128 (:func:`_block_sum`). Without recursion (numba's
+    cache does not load a self-recursive function safely): an explicit post-order stack."""
+    todo = np.empty((128, 3), dtype=np.int64)  # lo, n, halves summed (1) or to split (0)
+    sums = np.empty(128)
+    top, filled = 0, 0
+    todo[0, 0], todo[0, 1], todo[0, 2] = 0, a.size, 0
+    while top >= 0:
+        lo, n, done = todo[top, 0], todo[top, 1], todo[top, 2]
+        top -= 1
+        if n <= 128:
+            sums[filled] = _block_sum(a, lo, n)
+            filled += 1
+        elif done:
+            filled -= 1
+            sums[filled - 1] = sums[filled - 1] + sums[filled]
+        else:
+            half = n // 2
+            half -= half % 8
+            todo[top + 1, 0], todo[top + 1, 1], todo[top + 1, 2] = lo, n, 1
+            todo[top + 2, 0], todo[top + 2, 1], todo[top + 2, 2] = lo + half, n - half, 0
+            todo[top + 3, 0], todo[top + 3, 1], todo[top + 3, 2] = lo, half, 0
+            top += 3
+    return 0.0 + sums[0]
 
 
 @njit(cache=True)
@@ -403,7 +427,7 @@ def add_normalised(total: np.ndarray, scores: np.ndarray, weight: float,
     picked = np.empty(m)
     for i in range(m):
         picked[i] = scores[rows[i]]
-    s = 0.0 + pairwise_sum(picked, 0, m)
+    s = pairwise_sum(picked)
     for i in range(m):
         part = picked[i] / s if s > 0 else 0.0
         total[rows[i]] += weight * part
