@@ -19,6 +19,8 @@ from service.core.dwa.critics import CriticBatch, default_critics
 from service.core.dwa.kernels import (
     add_normalised,
     any_near,
+    best_admissible,
+    circles_clear,
     first_below,
     nearest,
     pairwise_sum,
@@ -308,3 +310,24 @@ def test_any_near_equals_the_numpy_reference() -> None:
         clearance = rng.uniform(threshold, 1.0, (40, 30))
         reference = (clearance[:, :12] < 0.22 + 0.05 * np.abs(v)[:, None]).any()
         assert any_near(clearance, 12, 0.22, 0.05, v) == reference
+
+
+def test_circles_clear_equals_the_numpy_reference() -> None:
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        obs = np.column_stack((rng.uniform(-3, 3, (6, 2)), rng.uniform(0, 0.5, 6)))
+        a, b = rng.uniform(-3, 3, 2), rng.uniform(-3, 3, 2) if rng.random() < 0.9 else None
+        b = a.copy() if b is None else b
+        reference = bool(np.all(point_segment_distance(obs[:, :2], a, b - a) - obs[:, 2] >= 0.3))
+        assert circles_clear(obs, a[0], a[1], b[0], b[1], 0.3) == reference
+
+
+def test_best_admissible_equals_argmax_with_the_rest_at_minus_inf() -> None:
+    rng = np.random.default_rng(6)
+    for _ in range(200):
+        total = rng.integers(0, 5, 40).astype(float)  # ties: the first highest
+        admissible = rng.random(40) < 0.5
+        admissible[rng.integers(40)] = True
+        reference = total.copy()
+        reference[~admissible] = -np.inf
+        assert best_admissible(total, admissible) == int(np.argmax(reference))

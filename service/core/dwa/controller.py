@@ -39,7 +39,7 @@ from ..grid import GridMap
 from ..types import Obstacle, RobotState, Twist
 from .costmap import StaticClearance, obstacle_array, obstacle_clearance, segment_is_clear
 from .critics import Critic, CriticBatch, band, default_critics
-from .kernels import add_normalised, admissible_mask, any_near, settle
+from .kernels import add_normalised, admissible_mask, any_near, best_admissible, settle
 from .options import DWAOptions
 from .rollout import Rollouts, horizon_times, rollout
 from .tracking import KeyPointTracker
@@ -194,8 +194,7 @@ class DWAController:
             rows = np.flatnonzero(admissible)
             for c in self.critics:
                 add_normalised(total, raw[c.name], float(c.weight), rows)
-            total[~admissible] = -np.inf
-            best = int(np.argmax(total))
+            best = best_admissible(total, admissible)
             scores = {name: float(s[best]) for name, s in raw.items()}
         else:  # maximal braking; always a sample (see window._axis), and the goal cap keeps it
             v_brake, w_brake = sampled.braking()

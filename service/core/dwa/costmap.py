@@ -32,7 +32,14 @@ from numba import njit
 
 from ..grid import GridMap
 from ..types import Obstacle
-from .kernels import circle_clearance, grid_clearance, lookup, lower_to_circles, segment_clear
+from .kernels import (
+    circle_clearance,
+    circles_clear,
+    grid_clearance,
+    lookup,
+    lower_to_circles,
+    segment_clear,
+)
 from .rollout import Rollouts
 
 CORNER_ERROR = (np.sqrt(2.0) - 1.0) / 2.0  # cells
@@ -236,7 +243,5 @@ def segment_is_clear(static: StaticClearance, obs: np.ndarray, a: np.ndarray, b:
     spacing = length / (n - 1)
     if not static.segment_clear(a, b, n, 0.5 * spacing, radius):
         return False
-    if obs.shape[0] == 0:
-        return True
-    gap = point_segment_distance(obs[:, :2], a, b - a) - obs[:, 2]
-    return bool(np.all(gap >= radius))
+    return obs.shape[0] == 0 or circles_clear(obs, float(a[0]), float(a[1]), float(b[0]),
+                                              float(b[1]), radius)

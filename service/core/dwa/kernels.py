@@ -384,7 +384,7 @@ def _block_sum(a: np.ndarray, lo: int, n: int) -> float:
     while i < n:
         res += a[lo + i]
         i += 1
-    return res
+    return float(res)
 
 
 @njit(cache=True)
@@ -413,7 +413,7 @@ def pairwise_sum(a: np.ndarray) -> float:
             todo[top + 2, 0], todo[top + 2, 1], todo[top + 2, 2] = lo + half, n - half, 0
             todo[top + 3, 0], todo[top + 3, 1], todo[top + 3, 2] = lo, half, 0
             top += 3
-    return 0.0 + sums[0]
+    return 0.0 + float(sums[0])
 
 
 @njit(cache=True)
@@ -445,3 +445,38 @@ def any_near(clearance: np.ndarray, points: int, radius: float, half: float,
             if clearance[i, k] < limit:
                 return True
     return False
+
+
+@njit(cache=True)
+def circles_clear(obs: np.ndarray, ax: float, ay: float, bx: float, by: float,
+                  radius: float) -> bool:
+    """Whether every circle ``x, y, r`` of ``obs`` ``(m, >= 3)`` keeps at least ``radius``
+    from the segment ``a -> b`` (the circle's edge), stopping at the first that does not
+    (:func:`~.costmap.point_segment_distance`'s operations)."""
+    dx, dy = bx - ax, by - ay
+    dd = dx * dx + dy * dy
+    for c in range(obs.shape[0]):
+        rx, ry = obs[c, 0] - ax, obs[c, 1] - ay
+        s = min(max((rx * dx + ry * dy) / (dd if dd > 0 else 1.0), 0.0), 1.0)
+        ex, ey = rx - s * dx, ry - s * dy
+        if not math.sqrt(ex * ex + ey * ey) - obs[c, 2] >= radius:
+            return False
+    return True
+
+
+@njit(cache=True)
+def best_admissible(total: np.ndarray, admissible: np.ndarray) -> int:
+    """``numpy.argmax`` of ``total`` with the samples not ``admissible`` at ``-inf``: the
+    first highest (the first NaN, were there one)."""
+    best = total[0] if admissible[0] else -np.inf
+    index = 0
+    if math.isnan(best):
+        return 0
+    for i in range(1, total.size):
+        value = total[i] if admissible[i] else -np.inf
+        if not value <= best:
+            best = value
+            index = i
+            if math.isnan(best):
+                break
+    return index
