@@ -39,6 +39,7 @@ from service.core import (
 )
 from service.core.dwa import DWAOptions
 from service.core.dwa.costmap import PointClearance, StaticClearance
+from service.core.dwa.kernels import circles_clear
 from service.core.nav.navigator import FusionNavigator
 from service.core.traffic import Agent, TrafficScheduler, find_conflict, hold_distance
 
@@ -67,6 +68,7 @@ def warm_up() -> None:
     grid.with_discs(np.array([[3.0, 3.0, 0.5]])).blocked(0.25)  # a re-plan's grid
     PointClearance(grid)(np.array([START, GOAL]))
     StaticClearance(grid).exact_at(np.array([START[0]]), np.array([START[1]]), 0.5)  # beside a wall
+    circles_clear(np.zeros((1, 5)), *START, *GOAL, 0.25)  # key-point sight past a sensed circle
     traffic(grid)
 
 
