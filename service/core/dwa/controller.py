@@ -31,15 +31,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..grid import GridMap
 from ..types import Obstacle, RobotState, Twist
-from .costmap import StaticClearance, obstacle_array, obstacle_clearance, segment_is_clear
+from .costmap import StaticClearance, obstacle_array, segment_is_clear
 from .critics import Critic, CriticBatch, band, default_critics
-from .kernels import add_normalised, admissible_mask, any_near, best_admissible, settle
+from .kernels import choose, obstacle_bounds
 from .options import DWAOptions
 from .rollout import Rollouts, horizon_times, rollout
 from .tracking import KeyPointTracker
@@ -180,22 +180,18 @@ class DWAController:
         sampled = self._goal_capped(window, position, tracker)
         rolls = rollout(state.x, state.y, state.theta, *sample_velocities(sampled, o), self._times)
         v, w = rolls.v, rolls.w
-        clearance, movers = self._clearance(rolls, obs, state)
-        admissible = self._admissible(rolls, clearance, movers)
-
-        n_adm = int(np.count_nonzero(admissible))
+        clearance, admissible, n_adm = self._bounds(rolls, obs, state)
         scores: dict[str, float] = {}
         if n_adm:
             goal, anchor = self._shifted(tracker, position)
             batch = CriticBatch(rolls, clearance, goal, anchor, o,
                                 self._band_relief(position, obs))
-            raw = {c.name: c.score(batch) for c in self.critics}
-            total = np.zeros(rolls.n)
-            rows = np.flatnonzero(admissible)
-            for c in self.critics:
-                add_normalised(total, raw[c.name], float(c.weight), rows)
-            best = best_admissible(total, admissible)
-            scores = {name: float(s[best]) for name, s in raw.items()}
+            raw = np.empty((len(self.critics), rolls.n))
+            for i, c in enumerate(self.critics):
+                raw[i] = c.score(batch)
+            best = choose(raw, np.array([c.weight for c in self.critics], dtype=float),
+                          admissible)
+            scores = {c.name: float(raw[i, best]) for i, c in enumerate(self.critics)}
         else:  # maximal braking; always a sample (see window._axis), and the goal cap keeps it
             v_brake, w_brake = sampled.braking()
             best = int(np.flatnonzero((v == v_brake) & (w == w_brake))[0])
@@ -215,8 +211,11 @@ class DWAController:
                      tracker: KeyPointTracker) -> DynamicWindow:
         if not tracker.on_last:
             return window
-        cap = float(np.sqrt(2.0 * self.options.goal_decel * np.hypot(*(tracker.goal - position))))
-        return replace(window, v_hi=max(min(window.v_hi, cap), window.v_lo))
+        goal = tracker.goal
+        cap = math.sqrt(2.0 * self.options.goal_decel
+                        * float(np.hypot(goal[0] - position[0], goal[1] - position[1])))
+        return DynamicWindow(window.v_lo, max(min(window.v_hi, cap), window.v_lo), window.w_lo,
+                             window.w_hi)
 
     def _shifted(self, tracker: KeyPointTracker,
                  position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -233,25 +232,26 @@ class DWAController:
         ahead = min(float((position - anchor) @ u) + ASIDE_LOOKAHEAD, length)
         return anchor + ahead * u + shift, anchor + shift
 
-    def _clearance(self, rolls: Rollouts, obs: np.ndarray,
-                   state: RobotState) -> tuple[np.ndarray, np.ndarray | None]:
-        """Conservative clearance ``(n, T)`` [m] of every rollout point (see module doc), and
-        the part of it to the moving circles alone (``None`` when none moves).
+    def _bounds(self, rolls: Rollouts, obs: np.ndarray,
+                state: RobotState) -> tuple[np.ndarray, np.ndarray, int]:
+        """Conservative clearance ``(n, T)`` [m] of every rollout point (see module doc),
+        ``Va`` (mask ``(n,)`` of the samples that can stop before their first contact and keep
+        clear of the moving circles) and its count: the static bound and its near-wall test
+        in one kernel call, :meth:`_refine` where that finds points, the sensed circles, the
+        half steps and ``Va`` in another (:func:`~.kernels.obstacle_bounds`).
 
         Sensed obstacles farther than ``robot_radius + safety_margin + clearance_cap`` from a
         point are left out there: beyond that, clearance changes neither ``Va`` nor any score."""
         o = self.options
-        clearance = self._static.at(rolls.x, rolls.y)
-        self._refine(clearance, rolls, state)
-        band = o.robot_radius + o.safety_margin + o.clearance_cap
-        has_movers = bool(np.any(obs[:, 3:5] != 0.0))
-        movers = np.full(clearance.shape, np.inf) if has_movers else clearance
-        obstacle_clearance(obs, rolls, state.x, state.y, band, out=clearance,
-                           moving=False if has_movers else None)
-        if has_movers:
-            obstacle_clearance(obs, rolls, state.x, state.y, band, out=movers, moving=True)
-        settle(clearance, movers, has_movers, rolls.v, 0.5 * o.sim_step)
-        return clearance, movers if has_movers else None
+        clearance, near = self._static.rollout_at(rolls.x, rolls.y, rolls.v, self._refined,
+                                                  o.robot_radius, 0.5 * o.sim_step)
+        if near:
+            self._refine(clearance, rolls, state)
+        _, _, admissible, n_adm = obstacle_bounds(
+            clearance, obs, rolls.vs, rolls.t, rolls.ux, rolls.uy, float(state.x),
+            float(state.y), o.robot_radius + o.safety_margin + o.clearance_cap, rolls.v,
+            rolls.w, o.robot_radius, o.sim_step, o.max_decel, o.max_yaw_decel)
+        return clearance, admissible, int(n_adm)
 
     def _refine(self, clearance: np.ndarray, rolls: Rollouts, state: RobotState) -> None:
         """The near-wall trap: raise, in place, the static bound of the first rollout points
@@ -271,8 +271,6 @@ class DWAController:
         off along it). Farther points keep the bound too. Only beside a wall does this find
         points to refine (at most ``self._refined`` a sample)."""
         o = self.options
-        if not any_near(clearance, self._refined, o.robot_radius, 0.5 * o.sim_step, rolls.v):
-            return
         head = clearance[:, :self._refined]
         near = head < o.robot_radius + 0.5 * o.sim_step * np.abs(rolls.v)[:, None]
         reach = o.robot_radius + o.safety_margin
@@ -301,12 +299,3 @@ class DWAController:
             self._relief = False
             return None
         return lowered, error
-
-    def _admissible(self, rolls: Rollouts, clearance: np.ndarray,
-                    movers: np.ndarray | None) -> np.ndarray:
-        """``Va``: mask ``(n,)`` of the samples that can stop before their first contact and
-        keep clear of the moving circles (``movers``: their clearance, see the module doc)."""
-        o = self.options
-        return admissible_mask(clearance, clearance if movers is None else movers,
-                               movers is not None, rolls.v, rolls.w, o.robot_radius,
-                               o.sim_step, o.max_decel, o.max_yaw_decel)

@@ -39,6 +39,7 @@ from .kernels import (
     lookup,
     lower_to_circles,
     segment_clear,
+    static_bound,
 )
 from .rollout import Rollouts
 
@@ -112,6 +113,16 @@ class StaticClearance:
         lookup(self._values, self._stride, self._height, self._origin[0], self._origin[1],
                self.resolution, x.ravel(), y.ravel(), out.reshape(-1))
         return out
+
+    def rollout_at(self, x: np.ndarray, y: np.ndarray, v: np.ndarray, points: int,
+                   radius: float, half: float) -> tuple[np.ndarray, bool]:
+        """:meth:`at` of the rollout points ``x``, ``y`` ``(n, T)`` (C-contiguous), and whether
+        any of the first ``points`` of a row ``i`` is below ``radius + half |v[i]|`` [m] (the
+        DWA's near-wall test, :meth:`~.controller.DWAController._refine`), in one kernel call."""
+        clearance, near = static_bound(self._values, self._stride, self._height,
+                                       self._origin[0], self._origin[1], self.resolution, x, y,
+                                       v, points, radius, half)
+        return clearance, bool(near)
 
     def exact_at(self, x: np.ndarray, y: np.ndarray, reach: float) -> np.ndarray:
         """The exact distance [m] from world points ``x``, ``y`` (1-D) to the obstacle

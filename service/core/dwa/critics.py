@@ -122,7 +122,8 @@ class VelocityCritic(WeightedCritic):
     name = "velocity"
 
     def score(self, batch: CriticBatch) -> np.ndarray:
-        return np.asarray(np.clip(batch.rollouts.v / batch.options.max_speed, 0.0, 1.0))
+        # (np.clip's values; it takes some microseconds longer on these few hundred samples)
+        return np.minimum(np.maximum(batch.rollouts.v / batch.options.max_speed, 0.0), 1.0)
 
 
 class PathAlignCritic(WeightedCritic):

@@ -480,3 +480,55 @@ def best_admissible(total: np.ndarray, admissible: np.ndarray) -> int:
             if math.isnan(best):
                 break
     return index
+
+
+@njit(cache=True)
+def static_bound(values: np.ndarray, stride: int, height: int, ox: float, oy: float,
+                 res: float, x: np.ndarray, y: np.ndarray, v: np.ndarray, points: int,
+                 radius: float, half: float) -> tuple[np.ndarray, bool]:
+    """:func:`lookup` of the rollout points ``x``, ``y`` ``(n, T)`` as an ``(n, T)`` array,
+    and :func:`any_near` of it (the first ``points`` of each row against ``radius + half
+    |v|``): the static part of :meth:`~.controller.DWAController._bounds` in one call."""
+    out = np.empty(x.shape)
+    lookup(values, stride, height, ox, oy, res, x.reshape(x.size), y.reshape(y.size),
+           out.reshape(out.size))
+    return out, any_near(out, points, radius, half, v)
+
+
+@njit(cache=True)
+def obstacle_bounds(clearance: np.ndarray, obs: np.ndarray, vs: np.ndarray, t: np.ndarray,
+                    ux: np.ndarray, uy: np.ndarray, x0: float, y0: float, band: float,
+                    v: np.ndarray, w: np.ndarray, radius: float, sim_step: float,
+                    decel: float, yaw_decel: float
+                    ) -> tuple[np.ndarray, bool, np.ndarray, int]:
+    """The rest of :meth:`~.controller.DWAController._bounds` in one call: the sensed circles
+    of ``obs`` ``(m, 5)`` into ``clearance`` (the still ones when some move, which go into
+    ``movers`` instead: :func:`circle_clearance`), :func:`settle`, and ``Va``
+    (:func:`admissible_mask`). Returns ``movers`` (``clearance`` itself when none moves),
+    whether some move, ``Va`` and its count."""
+    has_movers = False
+    for c in range(obs.shape[0]):
+        if obs[c, 3] != 0.0 or obs[c, 4] != 0.0:
+            has_movers = True
+            break
+    movers = np.full(clearance.shape, np.inf) if has_movers else clearance
+    if obs.shape[0]:
+        circle_clearance(obs, vs, t, ux, uy, x0, y0, band, 1 if has_movers else 0, clearance)
+        if has_movers:
+            circle_clearance(obs, vs, t, ux, uy, x0, y0, band, 2, movers)
+    settle(clearance, movers, has_movers, v, 0.5 * sim_step)
+    admissible = admissible_mask(clearance, movers, has_movers, v, w, radius, sim_step, decel,
+                                 yaw_decel)
+    return movers, has_movers, admissible, int(np.count_nonzero(admissible))
+
+
+@njit(cache=True)
+def choose(scores: np.ndarray, weights: np.ndarray, admissible: np.ndarray) -> int:
+    """The winning sample: every critic's ``scores`` (row ``i`` of ``(k, n)``, weight
+    ``weights[i]``) normalised over the ``admissible`` samples and summed
+    (:func:`add_normalised`, critic by critic), then :func:`best_admissible`."""
+    total = np.zeros(scores.shape[1])
+    rows = np.flatnonzero(admissible)
+    for i in range(scores.shape[0]):
+        add_normalised(total, scores[i], weights[i], rows)
+    return best_admissible(total, admissible)
