@@ -10,11 +10,7 @@ import pytest
 
 from service.core import GridMap, Obstacle, RobotState
 from service.core.dwa import DWAController, DWAOptions
-from service.core.dwa.costmap import (
-    StaticClearance,
-    obstacle_clearance,
-    point_segment_distance,
-)
+from service.core.dwa.costmap import StaticClearance, obstacle_clearance
 from service.core.dwa.critics import CriticBatch, default_critics
 from service.core.dwa.kernels import (
     add_normalised,
@@ -28,6 +24,16 @@ from service.core.dwa.kernels import (
 )
 from service.core.dwa.rollout import Rollouts, horizon_times, rollout
 from service.core.dwa.window import dynamic_window, sample_velocities
+
+
+def point_segment_distance(p: np.ndarray, a: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """The numpy reference of the kernels' segment distance: from points ``p`` ``(m, 2)`` to
+    segments ``a -> a + d`` (broadcast ``(m, 2)`` or ``(2,)``)."""
+    rx, ry = p[..., 0] - a[..., 0], p[..., 1] - a[..., 1]
+    dx, dy = d[..., 0], d[..., 1]
+    dd = dx * dx + dy * dy
+    s = np.clip((rx * dx + ry * dy) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    return np.asarray(np.sqrt((rx - s * dx) ** 2 + (ry - s * dy) ** 2))
 
 
 def reference_obstacle_clearance(obs: np.ndarray, rolls: Rollouts, x0: float, y0: float,

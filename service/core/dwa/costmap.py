@@ -208,16 +208,6 @@ def obstacle_array(obstacles: Sequence[Obstacle]) -> np.ndarray:
     return np.asarray(arr)
 
 
-def point_segment_distance(p: np.ndarray, a: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """Distance from points ``p`` ``(m, 2)`` to segments ``a -> a + d`` (broadcast ``(m, 2)`` or
-    ``(2,)``)."""
-    rx, ry = p[..., 0] - a[..., 0], p[..., 1] - a[..., 1]
-    dx, dy = d[..., 0], d[..., 1]
-    dd = dx * dx + dy * dy
-    s = np.clip((rx * dx + ry * dy) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
-    return np.asarray(np.sqrt((rx - s * dx) ** 2 + (ry - s * dy) ** 2))
-
-
 def obstacle_clearance(obs: np.ndarray, rolls: Rollouts, x0: float, y0: float,
                        band: float = np.inf, out: np.ndarray | None = None,
                        moving: bool | None = None) -> np.ndarray:

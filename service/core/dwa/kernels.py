@@ -314,7 +314,7 @@ def path_scores(x: np.ndarray, y: np.ndarray, ax: float, ay: float, gx: float, g
                 cap: float) -> np.ndarray:
     """:class:`~.critics.PathAlignCritic`'s scores: ``1 - min(d, cap) / cap`` with ``d`` the
     distance of each rollout's end point (last column of ``x``, ``y``) to the segment ``a ->
-    g`` (:func:`~.costmap.point_segment_distance`'s operations)."""
+    g`` (the clamped projection onto the segment)."""
     n, nt = x.shape
     dx, dy = gx - ax, gy - ay
     dd = dx * dx + dy * dy
@@ -452,7 +452,7 @@ def circles_clear(obs: np.ndarray, ax: float, ay: float, bx: float, by: float,
                   radius: float) -> bool:
     """Whether every circle ``x, y, r`` of ``obs`` ``(m, >= 3)`` keeps at least ``radius``
     from the segment ``a -> b`` (the circle's edge), stopping at the first that does not
-    (:func:`~.costmap.point_segment_distance`'s operations)."""
+    (the clamped projection onto the segment)."""
     dx, dy = bx - ax, by - ay
     dd = dx * dx + dy * dy
     for c in range(obs.shape[0]):
