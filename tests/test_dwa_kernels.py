@@ -10,12 +10,15 @@ import pytest
 
 from service.core import GridMap, Obstacle, RobotState
 from service.core.dwa import DWAController, DWAOptions
-from service.core.dwa.costmap import StaticClearance, obstacle_clearance
+from service.core.dwa.controller import REFINE_SLACK
+from service.core.dwa.costmap import StaticClearance
 from service.core.dwa.critics import CriticBatch, default_critics
 from service.core.dwa.kernels import (
     add_normalised,
     any_near,
     best_admissible,
+    choose,
+    circle_clearance,
     circles_clear,
     first_below,
     nearest,
@@ -34,6 +37,20 @@ def point_segment_distance(p: np.ndarray, a: np.ndarray, d: np.ndarray) -> np.nd
     dd = dx * dx + dy * dy
     s = np.clip((rx * dx + ry * dy) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
     return np.asarray(np.sqrt((rx - s * dx) ** 2 + (ry - s * dy) ** 2))
+
+
+def obstacle_clearance(obs: np.ndarray, rolls: Rollouts, x0: float, y0: float,
+                       band: float = np.inf, out: np.ndarray | None = None,
+                       moving: bool | None = None) -> np.ndarray:
+    """:func:`circle_clearance` of the rollouts (``inf`` where no circle is nearer than
+    ``band``, or ``out`` lowered in place); ``moving``: only the circles with a velocity
+    (``True``) or only those without (``False``); ``None``: all."""
+    result = np.full((rolls.n, rolls.t.size), np.inf) if out is None else out
+    if obs.shape[0]:
+        circle_clearance(np.ascontiguousarray(obs, dtype=float), rolls.vs, rolls.t, rolls.ux,
+                         rolls.uy, float(x0), float(y0), float(band),
+                         0 if moving is None else 2 if moving else 1, result)
+    return result
 
 
 def reference_obstacle_clearance(obs: np.ndarray, rolls: Rollouts, x0: float, y0: float,
@@ -82,6 +99,15 @@ def reference_clearance(self: DWAController, rolls: Rollouts, obs: np.ndarray,
     """The numpy version of ``DWAController._clearance``."""
     o = self.options
     clearance = self._static.at(rolls.x, rolls.y)
+    head = clearance[:, :self._refined]
+    near = head < o.robot_radius + 0.5 * o.sim_step * np.abs(rolls.v)[:, None]
+    if near.any():  # the near-wall trap (DWAController._refine)
+        reach = o.robot_radius + o.safety_margin
+        here = float(self._static.exact_at(np.array([state.x]), np.array([state.y]), reach)[0])
+        exact = self._static.exact_at(rolls.x[:, :self._refined][near],
+                                      rolls.y[:, :self._refined][near], reach)
+        head[near] = np.where(exact >= here - REFINE_SLACK, np.maximum(head[near], exact),
+                              head[near])
     band = o.robot_radius + o.safety_margin + o.clearance_cap
     half_step = (0.5 * o.sim_step) * np.abs(rolls.v)[:, None]
     moving = np.any(obs[:, 3:5] != 0.0, axis=1)
@@ -111,6 +137,39 @@ def reference_admissible(self: DWAController, rolls: Rollouts, clearance: np.nda
     if movers is not None:
         admissible &= first_below(movers, o.robot_radius) == movers.shape[1]
     return admissible
+
+
+def reference_bounds(self: DWAController, rolls: Rollouts, obs: np.ndarray,
+                     state: RobotState) -> tuple[np.ndarray, np.ndarray, int]:
+    """The numpy version of ``DWAController._bounds``."""
+    clearance, movers = reference_clearance(self, rolls, obs, state)
+    admissible = reference_admissible(self, rolls, clearance, movers)
+    return clearance, admissible, int(admissible.sum())
+
+
+def reference_choose(scores: np.ndarray, weights: np.ndarray, admissible: np.ndarray) -> int:
+    """The numpy version of :func:`choose`: each critic normalised over the admissible
+    samples by its sum (zero when that is not positive), weighted and summed, the first best."""
+    total = np.zeros(scores.shape[1])
+    for row, weight in zip(scores, weights, strict=True):
+        part = row[admissible]
+        norm = float(part.sum())
+        total[admissible] += weight * (part / norm if norm > 0 else np.zeros_like(part))
+    total[~admissible] = -np.inf
+    return int(np.argmax(total))
+
+
+def test_choose_equals_the_numpy_reference() -> None:
+    rng = np.random.default_rng(8)
+    for _ in range(300):
+        n = int(rng.integers(1, 60))
+        scores = rng.random((4, n)) * (rng.random((4, 1)) < 0.9)  # a critic may tell nothing
+        scores[:, rng.random(n) < 0.2] = 0.5  # ties
+        admissible = rng.random(n) < 0.6
+        admissible[rng.integers(n)] = True
+        weights = rng.uniform(0.0, 2.0, 4)
+        assert choose(scores, weights, admissible) == reference_choose(scores, weights,
+                                                                       admissible)
 
 
 def reference_with_circles(static: StaticClearance, circles: np.ndarray,
@@ -275,8 +334,8 @@ def test_the_controller_chooses_the_reference_command(monkeypatch: pytest.Monkey
         reference.new_path(path)
         command = fused.compute_command(state, obstacles)
         with monkeypatch.context() as patch:
-            patch.setattr(DWAController, "_clearance", reference_clearance)
-            patch.setattr(DWAController, "_admissible", reference_admissible)
+            patch.setattr(DWAController, "_bounds", reference_bounds)
+            patch.setattr("service.core.dwa.controller.choose", reference_choose)
             assert reference.compute_command(state, obstacles) == command
         assert fused.last is not None and reference.last is not None
         assert np.array_equal(fused.last.admissible, reference.last.admissible)

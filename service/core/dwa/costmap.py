@@ -33,7 +33,6 @@ from numba import njit
 from ..grid import GridMap
 from ..types import Obstacle
 from .kernels import (
-    circle_clearance,
     circles_clear,
     grid_clearance,
     lookup,
@@ -41,7 +40,6 @@ from .kernels import (
     segment_clear,
     static_bound,
 )
-from .rollout import Rollouts
 
 CORNER_ERROR = (np.sqrt(2.0) - 1.0) / 2.0  # cells
 PESSIMISM = (3.0 * np.sqrt(2.0) - 1.0) / 2.0  # cells: how far below the true distance a bound is
@@ -206,32 +204,6 @@ def obstacle_array(obstacles: Sequence[Obstacle]) -> np.ndarray:
     arr = arr[np.isfinite(arr).all(axis=1)]
     arr[:, 2] = np.maximum(arr[:, 2], 0.0)
     return np.asarray(arr)
-
-
-def obstacle_clearance(obs: np.ndarray, rolls: Rollouts, x0: float, y0: float,
-                       band: float = np.inf, out: np.ndarray | None = None,
-                       moving: bool | None = None) -> np.ndarray:
-    """Distance [m] from every rollout point ``(n, T)`` (from ``(x0, y0)``) to the nearest
-    sensed circle of ``obs`` ``(m, 5)`` at that point's time; ``inf`` where none is nearer
-    than ``band`` [m] (the caller's "far enough": beyond it the value is only an upper bound).
-    With ``out`` ``(n, T)``, its values are lowered to these distances in place (and returned).
-
-    Culling is exact and in two stages. An obstacle whose swept segment over the horizon stays
-    farther than ``band`` plus the farthest rollout point from the robot is left out. Then, the
-    points of one ``omega`` column ``j`` at one time ``t_k`` lie on the segment ``v u_jk``,
-    ``v`` in ``[vs[0], vs[-1]]`` (relative to the robot), so with the obstacle centre ``q``
-    relative to the robot the squared distance is ``v^2 |u|^2 - 2 v u.q + |q|^2``: an obstacle
-    farther than ``band`` from the whole segment is left out for that column, and the remaining
-    (column, obstacle) pairs are evaluated at once and reduced per column
-    (:func:`~.kernels.circle_clearance`). ``moving``: only the circles with a velocity
-    (``True``) or only those without (``False``); ``None``: all."""
-    nv, nw, nt = rolls.vs.size, rolls.ws.size, rolls.t.size
-    result = np.full((nv * nw, nt), np.inf) if out is None else out
-    if obs.shape[0]:
-        circle_clearance(np.ascontiguousarray(obs, dtype=float), rolls.vs, rolls.t, rolls.ux,
-                         rolls.uy, float(x0), float(y0), float(band),
-                         0 if moving is None else 2 if moving else 1, result)
-    return result
 
 
 def segment_is_clear(static: StaticClearance, obs: np.ndarray, a: np.ndarray, b: np.ndarray,

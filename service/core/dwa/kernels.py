@@ -134,11 +134,21 @@ def grid_clearance(clr: np.ndarray, occupied: np.ndarray, ox: float, oy: float, 
 def circle_clearance(obs: np.ndarray, vs: np.ndarray, t: np.ndarray, ux: np.ndarray,
                      uy: np.ndarray, x0: float, y0: float, band: float, which: int,
                      out: np.ndarray) -> None:
-    """The loops of :func:`~.costmap.obstacle_clearance` (its docstring: the two exact culling
-    stages, then the distance to every circle that passes them, reduced per rollout point):
-    ``out`` ``(vs.size * ws.size, T)`` lowered in place, with the numpy version's
-    floating-point operations in the same order (so the same values), and no temporaries;
-    ``which``: the circles taken, all (0), the still ones (1) or the moving ones (2)."""
+    """The distance [m] from every rollout point (``vs.size * ws.size`` rows, ``v`` major, of
+    ``T`` points, from ``(x0, y0)``: :func:`arcs`) to the nearest sensed circle ``x, y, r, vx,
+    vy`` of ``obs`` ``(m, 5)`` at that point's time: ``out`` ``(n, T)`` lowered to it in place
+    where a circle is nearer than ``band`` [m] (the caller's "far enough": beyond it nothing
+    is written); ``which``: the circles taken, all (0), the still ones (1) or the moving ones
+    (2). The numpy version's floating-point operations in the same order (so the same
+    values), and no temporaries.
+
+    Culling is exact and in two stages. A circle whose swept segment over the horizon stays
+    farther than ``band`` plus the farthest rollout point from the robot is left out. Then, the
+    points of one ``omega`` column ``j`` at one time ``t_k`` lie on the segment ``v u_jk``,
+    ``v`` in ``[vs[0], vs[-1]]`` (relative to the robot), so with the circle's centre ``q``
+    relative to the robot the squared distance is ``v^2 |u|^2 - 2 v u.q + |q|^2``: a circle
+    farther than ``band`` from the whole segment is left out for that column, and the remaining
+    (column, circle) pairs are evaluated and reduced per rollout point."""
     nv, nw, nt, m = vs.size, ux.shape[0], t.size, obs.shape[0]
     v_lo, v_hi = vs[0], vs[nv - 1]
     speed = max(abs(v_lo), abs(v_hi))
