@@ -15,8 +15,9 @@ real session; and the clearance lookup of the fleet's traffic rule
 (:class:`~service.core.dwa.costmap.PointClearance`) and its kernels
 (:mod:`~service.core.traffic_kernels`, :func:`traffic`). Numba compiles per argument type, so
 these are the service's own types, not a stand-in. The exact wall distance DWA reads beside a
-wall (:meth:`~service.core.dwa.costmap.StaticClearance.exact_at`) is called once directly: the
-warm-up's drive never parks beside one. ``tests/test_warmup.py`` checks that a
+wall (:meth:`~service.core.dwa.costmap.StaticClearance.exact_at`) and the bound at the robot
+while its band is relieved (:meth:`~service.core.dwa.costmap.StaticClearance.at`) are called once
+directly: the warm-up's drive never parks beside one. ``tests/test_warmup.py`` checks that a
 full navigation with re-planning and plans on the shipped map compile nothing more after this.
 """
 
@@ -67,7 +68,9 @@ def warm_up() -> None:
     navigate(grid)
     grid.with_discs(np.array([[3.0, 3.0, 0.5]])).blocked(0.25)  # a re-plan's grid
     PointClearance(grid)(np.array([START, GOAL]))
-    StaticClearance(grid).exact_at(np.array([START[0]]), np.array([START[1]]), 0.5)  # beside a wall
+    static, x, y = StaticClearance(grid), np.array([START[0]]), np.array([START[1]])
+    static.exact_at(x, y, 0.5)  # beside a wall
+    static.at(x, y)  # the robot's own bound, while DWA's band is relieved (after an escape)
     circles_clear(np.zeros((1, 5)), *START, *GOAL, 0.25)  # key-point sight past a sensed circle
     traffic(grid)
 

@@ -123,7 +123,8 @@ class VelocityCritic(WeightedCritic):
 
     def score(self, batch: CriticBatch) -> np.ndarray:
         # (np.clip's values; it takes some microseconds longer on these few hundred samples)
-        return np.minimum(np.maximum(batch.rollouts.v / batch.options.max_speed, 0.0), 1.0)
+        return np.asarray(np.minimum(np.maximum(batch.rollouts.v / batch.options.max_speed,
+                                                0.0), 1.0))
 
 
 class PathAlignCritic(WeightedCritic):
