@@ -97,6 +97,7 @@ class DWAController:
                  static: StaticClearance | None = None) -> None:
         self.options = options
         self.critics = tuple(default_critics(options) if critics is None else critics)
+        self._weights = np.array([c.weight for c in self.critics], dtype=float)
         self._times = horizon_times(options)
         stop = max(options.max_speed / options.max_decel,
                    options.max_yaw_rate / options.max_yaw_decel) / 2.0  # [s] t_c all can stop
@@ -189,8 +190,7 @@ class DWAController:
             raw = np.empty((len(self.critics), rolls.n))
             for i, c in enumerate(self.critics):
                 raw[i] = c.score(batch)
-            best = choose(raw, np.array([c.weight for c in self.critics], dtype=float),
-                          admissible)
+            best = choose(raw, self._weights, admissible)
             scores = {c.name: float(raw[i, best]) for i, c in enumerate(self.critics)}
         else:  # maximal braking; always a sample (see window._axis), and the goal cap keeps it
             v_brake, w_brake = sampled.braking()
