@@ -25,6 +25,10 @@ One control step:
 6. Score the admissible samples with the critics (:mod:`.critics`); the highest ``E`` wins, the
    first in sample order (``v`` then ``omega`` ascending) on ties. With no admissible sample
    the command is the maximal braking inside the window and ``last.n_admissible == 0``.
+
+Per step the numeric work is a handful of numba kernel calls (:mod:`.kernels`): the arcs, the
+static bound with its near-wall test, the sensed circles with the half steps and ``Va``, the
+critics' scores, their normalisation with the pick; numpy's own trigonometry between them.
 """
 
 from __future__ import annotations
