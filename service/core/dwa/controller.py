@@ -25,21 +25,25 @@ One control step:
 6. Score the admissible samples with the critics (:mod:`.critics`); the highest ``E`` wins, the
    first in sample order (``v`` then ``omega`` ascending) on ties. With no admissible sample
    the command is the maximal braking inside the window and ``last.n_admissible == 0``.
+
+Per step the numeric work is a handful of numba kernel calls (:mod:`.kernels`): the arcs, the
+static bound with its near-wall test, the sensed circles with the half steps and ``Va``, the
+critics' scores, their normalisation with the pick; numpy's own trigonometry between them.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..grid import GridMap
 from ..types import Obstacle, RobotState, Twist
-from .costmap import StaticClearance, obstacle_array, obstacle_clearance, segment_is_clear
-from .critics import Critic, CriticBatch, band, default_critics, normalised
-from .kernels import admissible_mask, settle
+from .costmap import StaticClearance, obstacle_array, segment_is_clear
+from .critics import Critic, CriticBatch, band, default_critics
+from .kernels import choose, obstacle_bounds
 from .options import DWAOptions
 from .rollout import Rollouts, horizon_times, rollout
 from .tracking import KeyPointTracker
@@ -81,10 +85,12 @@ ASIDE_LOOKAHEAD = 0.6  # [m] the local goal past the robot while keeping aside
 
 
 def _finite_state(state: RobotState) -> None:
-    for name in ("x", "y", "theta", "v", "omega"):
-        value = getattr(state, name)
-        if not np.isfinite(value):
-            raise ValueError(f"state.{name} must be finite, got {value!r}")
+    if not (math.isfinite(state.x) and math.isfinite(state.y) and math.isfinite(state.theta)
+            and math.isfinite(state.v) and math.isfinite(state.omega)):
+        for name in ("x", "y", "theta", "v", "omega"):
+            value = getattr(state, name)
+            if not math.isfinite(value):
+                raise ValueError(f"state.{name} must be finite, got {value!r}")
 
 
 class DWAController:
@@ -95,6 +101,7 @@ class DWAController:
                  static: StaticClearance | None = None) -> None:
         self.options = options
         self.critics = tuple(default_critics(options) if critics is None else critics)
+        self._weights = np.array([c.weight for c in self.critics], dtype=float)
         self._times = horizon_times(options)
         stop = max(options.max_speed / options.max_decel,
                    options.max_yaw_rate / options.max_yaw_decel) / 2.0  # [s] t_c all can stop
@@ -178,30 +185,26 @@ class DWAController:
         sampled = self._goal_capped(window, position, tracker)
         rolls = rollout(state.x, state.y, state.theta, *sample_velocities(sampled, o), self._times)
         v, w = rolls.v, rolls.w
-        clearance, movers = self._clearance(rolls, obs, state)
-        admissible = self._admissible(rolls, clearance, movers)
-
-        n_adm = int(admissible.sum())
+        clearance, admissible, n_adm = self._bounds(rolls, obs, state)
         scores: dict[str, float] = {}
         if n_adm:
             goal, anchor = self._shifted(tracker, position)
             batch = CriticBatch(rolls, clearance, goal, anchor, o,
                                 self._band_relief(position, obs))
-            raw = {c.name: c.score(batch) for c in self.critics}
-            total = np.zeros(rolls.n)
-            chosen = slice(None) if n_adm == rolls.n else admissible  # (same sums either way)
-            for c in self.critics:
-                total[chosen] += c.weight * normalised(raw[c.name][chosen])
-            total[~admissible] = -np.inf
-            best = int(np.argmax(total))
-            scores = {name: float(s[best]) for name, s in raw.items()}
+            raw = np.empty((len(self.critics), rolls.n))
+            for i, c in enumerate(self.critics):
+                raw[i] = c.score(batch)
+            best = choose(raw, self._weights, admissible)
+            scores = {c.name: float(raw[i, best]) for i, c in enumerate(self.critics)}
         else:  # maximal braking; always a sample (see window._axis), and the goal cap keeps it
             v_brake, w_brake = sampled.braking()
             best = int(np.flatnonzero((v == v_brake) & (w == w_brake))[0])
         cmd = (float(v[best]), float(w[best]))
+        samples = np.empty((rolls.n, 2))
+        samples[:, 0], samples[:, 1] = v, w
         self.last = DWADiagnostics(
             window=window.as_tuple(), sampled_window=sampled.as_tuple(), n_samples=rolls.n,
-            n_admissible=n_adm, samples=np.column_stack((v, w)), admissible=admissible,
+            n_admissible=n_adm, samples=samples, admissible=admissible,
             command=cmd, trajectory=rolls.trajectory(best), scores=scores,
             min_clearance=float(clearance[best].min()), key_index=tracker.index,
             local_goal=(float(tracker.goal[0]), float(tracker.goal[1])))
@@ -212,8 +215,11 @@ class DWAController:
                      tracker: KeyPointTracker) -> DynamicWindow:
         if not tracker.on_last:
             return window
-        cap = float(np.sqrt(2.0 * self.options.goal_decel * np.hypot(*(tracker.goal - position))))
-        return replace(window, v_hi=max(min(window.v_hi, cap), window.v_lo))
+        goal = tracker.goal
+        cap = math.sqrt(2.0 * self.options.goal_decel
+                        * float(np.hypot(goal[0] - position[0], goal[1] - position[1])))
+        return DynamicWindow(window.v_lo, max(min(window.v_hi, cap), window.v_lo), window.w_lo,
+                             window.w_hi)
 
     def _shifted(self, tracker: KeyPointTracker,
                  position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -230,25 +236,26 @@ class DWAController:
         ahead = min(float((position - anchor) @ u) + ASIDE_LOOKAHEAD, length)
         return anchor + ahead * u + shift, anchor + shift
 
-    def _clearance(self, rolls: Rollouts, obs: np.ndarray,
-                   state: RobotState) -> tuple[np.ndarray, np.ndarray | None]:
-        """Conservative clearance ``(n, T)`` [m] of every rollout point (see module doc), and
-        the part of it to the moving circles alone (``None`` when none moves).
+    def _bounds(self, rolls: Rollouts, obs: np.ndarray,
+                state: RobotState) -> tuple[np.ndarray, np.ndarray, int]:
+        """Conservative clearance ``(n, T)`` [m] of every rollout point (see module doc),
+        ``Va`` (mask ``(n,)`` of the samples that can stop before their first contact and keep
+        clear of the moving circles) and its count: the static bound and its near-wall test
+        in one kernel call, :meth:`_refine` where that finds points, the sensed circles, the
+        half steps and ``Va`` in another (:func:`~.kernels.obstacle_bounds`).
 
         Sensed obstacles farther than ``robot_radius + safety_margin + clearance_cap`` from a
         point are left out there: beyond that, clearance changes neither ``Va`` nor any score."""
         o = self.options
-        clearance = self._static.at(rolls.x, rolls.y)
-        self._refine(clearance, rolls, state)
-        band = o.robot_radius + o.safety_margin + o.clearance_cap
-        has_movers = bool(np.any(obs[:, 3:5] != 0.0))
-        movers = np.full_like(clearance, np.inf) if has_movers else clearance
-        obstacle_clearance(obs, rolls, state.x, state.y, band, out=clearance,
-                           moving=False if has_movers else None)
-        if has_movers:
-            obstacle_clearance(obs, rolls, state.x, state.y, band, out=movers, moving=True)
-        settle(clearance, movers, has_movers, rolls.v, 0.5 * o.sim_step)
-        return clearance, movers if has_movers else None
+        clearance, near = self._static.rollout_at(rolls.x, rolls.y, rolls.v, self._refined,
+                                                  o.robot_radius, 0.5 * o.sim_step)
+        if near:
+            self._refine(clearance, rolls, state)
+        _, _, admissible, n_adm = obstacle_bounds(
+            clearance, obs, rolls.vs, rolls.t, rolls.ux, rolls.uy, float(state.x),
+            float(state.y), o.robot_radius + o.safety_margin + o.clearance_cap, rolls.v,
+            rolls.w, o.robot_radius, o.sim_step, o.max_decel, o.max_yaw_decel)
+        return clearance, admissible, int(n_adm)
 
     def _refine(self, clearance: np.ndarray, rolls: Rollouts, state: RobotState) -> None:
         """The near-wall trap: raise, in place, the static bound of the first rollout points
@@ -270,8 +277,6 @@ class DWAController:
         o = self.options
         head = clearance[:, :self._refined]
         near = head < o.robot_radius + 0.5 * o.sim_step * np.abs(rolls.v)[:, None]
-        if not near.any():
-            return
         reach = o.robot_radius + o.safety_margin
         here = float(self._static.exact_at(np.array([state.x]), np.array([state.y]), reach)[0])
         exact = self._static.exact_at(rolls.x[:, :self._refined][near],
@@ -298,12 +303,3 @@ class DWAController:
             self._relief = False
             return None
         return lowered, error
-
-    def _admissible(self, rolls: Rollouts, clearance: np.ndarray,
-                    movers: np.ndarray | None) -> np.ndarray:
-        """``Va``: mask ``(n,)`` of the samples that can stop before their first contact and
-        keep clear of the moving circles (``movers``: their clearance, see the module doc)."""
-        o = self.options
-        return admissible_mask(clearance, clearance if movers is None else movers,
-                               movers is not None, rolls.v, rolls.w, o.robot_radius,
-                               o.sim_step, o.max_decel, o.max_yaw_decel)

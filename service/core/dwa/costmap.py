@@ -32,8 +32,14 @@ from numba import njit
 
 from ..grid import GridMap
 from ..types import Obstacle
-from .kernels import circle_clearance, grid_clearance, lookup, lower_to_circles, segment_clear
-from .rollout import Rollouts
+from .kernels import (
+    circles_clear,
+    grid_clearance,
+    lookup,
+    lower_to_circles,
+    segment_clear,
+    static_bound,
+)
 
 CORNER_ERROR = (np.sqrt(2.0) - 1.0) / 2.0  # cells
 PESSIMISM = (3.0 * np.sqrt(2.0) - 1.0) / 2.0  # cells: how far below the true distance a bound is
@@ -105,6 +111,16 @@ class StaticClearance:
         lookup(self._values, self._stride, self._height, self._origin[0], self._origin[1],
                self.resolution, x.ravel(), y.ravel(), out.reshape(-1))
         return out
+
+    def rollout_at(self, x: np.ndarray, y: np.ndarray, v: np.ndarray, points: int,
+                   radius: float, half: float) -> tuple[np.ndarray, bool]:
+        """:meth:`at` of the rollout points ``x``, ``y`` ``(n, T)`` (C-contiguous), and whether
+        any of the first ``points`` of a row ``i`` is below ``radius + half |v[i]|`` [m] (the
+        DWA's near-wall test, :meth:`~.controller.DWAController._refine`), in one kernel call."""
+        clearance, near = static_bound(self._values, self._stride, self._height,
+                                       self._origin[0], self._origin[1], self.resolution, x, y,
+                                       v, points, radius, half)
+        return clearance, bool(near)
 
     def exact_at(self, x: np.ndarray, y: np.ndarray, reach: float) -> np.ndarray:
         """The exact distance [m] from world points ``x``, ``y`` (1-D) to the obstacle
@@ -181,6 +197,8 @@ class PointClearance:
 
 def obstacle_array(obstacles: Sequence[Obstacle]) -> np.ndarray:
     """``(m, 5)`` array ``x, y, radius, vx, vy`` of the finite obstacles (radius clipped >= 0)."""
+    if len(obstacles) == 0:
+        return np.empty((0, 5))
     arr = np.array([(o.x, o.y, o.radius, o.vx, o.vy) for o in obstacles], dtype=float)
     arr = arr.reshape(-1, 5)
     arr = arr[np.isfinite(arr).all(axis=1)]
@@ -188,53 +206,15 @@ def obstacle_array(obstacles: Sequence[Obstacle]) -> np.ndarray:
     return np.asarray(arr)
 
 
-def point_segment_distance(p: np.ndarray, a: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """Distance from points ``p`` ``(m, 2)`` to segments ``a -> a + d`` (broadcast ``(m, 2)`` or
-    ``(2,)``)."""
-    rx, ry = p[..., 0] - a[..., 0], p[..., 1] - a[..., 1]
-    dx, dy = d[..., 0], d[..., 1]
-    dd = dx * dx + dy * dy
-    s = np.clip((rx * dx + ry * dy) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
-    return np.asarray(np.sqrt((rx - s * dx) ** 2 + (ry - s * dy) ** 2))
-
-
-def obstacle_clearance(obs: np.ndarray, rolls: Rollouts, x0: float, y0: float,
-                       band: float = np.inf, out: np.ndarray | None = None,
-                       moving: bool | None = None) -> np.ndarray:
-    """Distance [m] from every rollout point ``(n, T)`` (from ``(x0, y0)``) to the nearest
-    sensed circle of ``obs`` ``(m, 5)`` at that point's time; ``inf`` where none is nearer
-    than ``band`` [m] (the caller's "far enough": beyond it the value is only an upper bound).
-    With ``out`` ``(n, T)``, its values are lowered to these distances in place (and returned).
-
-    Culling is exact and in two stages. An obstacle whose swept segment over the horizon stays
-    farther than ``band`` plus the farthest rollout point from the robot is left out. Then, the
-    points of one ``omega`` column ``j`` at one time ``t_k`` lie on the segment ``v u_jk``,
-    ``v`` in ``[vs[0], vs[-1]]`` (relative to the robot), so with the obstacle centre ``q``
-    relative to the robot the squared distance is ``v^2 |u|^2 - 2 v u.q + |q|^2``: an obstacle
-    farther than ``band`` from the whole segment is left out for that column, and the remaining
-    (column, obstacle) pairs are evaluated at once and reduced per column
-    (:func:`~.kernels.circle_clearance`). ``moving``: only the circles with a velocity
-    (``True``) or only those without (``False``); ``None``: all."""
-    nv, nw, nt = rolls.vs.size, rolls.ws.size, rolls.t.size
-    result = np.full((nv * nw, nt), np.inf) if out is None else out
-    if obs.shape[0]:
-        circle_clearance(np.ascontiguousarray(obs, dtype=float), rolls.vs, rolls.t, rolls.ux,
-                         rolls.uy, float(x0), float(y0), float(band),
-                         0 if moving is None else 2 if moving else 1, result)
-    return result
-
-
 def segment_is_clear(static: StaticClearance, obs: np.ndarray, a: np.ndarray, b: np.ndarray,
                      radius: float) -> bool:
     """Whether a disc of ``radius`` [m] can slide from ``a`` to ``b`` (world ``(2,)``) keeping
     clear of the static obstacles (points every half cell, the half spacing subtracted) and of
     the sensed circles at their current positions (exact segment-circle distance)."""
-    length = float(np.hypot(*(b - a)))
-    n = max(2, int(np.ceil(length / (0.5 * static.resolution))) + 1)
+    length = float(np.hypot(b[0] - a[0], b[1] - a[1]))
+    n = max(2, math.ceil(length / (0.5 * static.resolution)) + 1)
     spacing = length / (n - 1)
     if not static.segment_clear(a, b, n, 0.5 * spacing, radius):
         return False
-    if obs.shape[0] == 0:
-        return True
-    gap = point_segment_distance(obs[:, :2], a, b - a) - obs[:, 2]
-    return bool(np.all(gap >= radius))
+    return obs.shape[0] == 0 or circles_clear(obs, float(a[0]), float(a[1]), float(b[0]),
+                                              float(b[1]), radius)
