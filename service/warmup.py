@@ -78,15 +78,18 @@ def warm_up() -> None:
 def navigate(grid: GridMap) -> None:
     """A few control periods of a navigation from ``START`` towards ``GOAL``, the robot moved by
     each command (unicycle), an unmapped obstacle 1 m ahead of it in the sensor's returns (two
-    returns close together, so that the tracker clusters them)."""
+    returns close together, so that the tracker clusters them), reported first as a plain scan
+    gives it and then with a velocity (the tracker's two Kalman updates: positions only, and
+    positions with reported velocities)."""
     dwa = DWAOptions(dt=0.1)
     navigator = FusionNavigator(grid, GOAL, dwa_options=dwa)
     state = RobotState(*START, theta=math.atan2(GOAL[1] - START[1], GOAL[0] - START[0]))
     sensed = [Obstacle(START[0] + 1.0, START[1] + 0.6, radius=0.15),  # two returns: one cluster
               Obstacle(START[0] + 1.0, START[1] + 0.75, radius=0.05)]
+    moving = [Obstacle(o.x, o.y, o.radius, vx=0.05) for o in sensed]
     for k in range(STEPS):
         t = k * dwa.dt
-        command = navigator.step(state, sensed, t).command
+        command = navigator.step(state, sensed if k < STEPS // 2 else moving, t).command
         v, w = command.linear_x, command.angular_z
         theta = state.theta + w * dwa.dt
         state = RobotState(state.x + v * math.cos(theta) * dwa.dt,
