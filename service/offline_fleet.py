@@ -87,18 +87,18 @@ class RobotResult:
 @dataclass
 class FleetOutcome:
     """The run: per robot results, the smallest distance between two footprints [m] (negative
-    when they overlapped), the number of deadlocks broken, simulated ``time`` [s],
+    when they overlapped), simulated ``time`` [s],
     ``trajectories`` (robot id -> ``(N, 3)`` of ``t, x, y``), the control ``periods`` and how
     many of them were ``over_budget``: the service's share of the period (the traffic rule and
     every navigator's step, not the simulated robots and sensors) took longer than ``dt`` of
     wall time, which a replica driving these robots in real time would miss;
     ``coordination``: wall time [s] of every period's traffic update; ``timings``: with
     ``keep_timings``, every period's ``(t, {robot id: Timing})`` of the scheduler;
-    ``breaks``: every deadlock broken, ``(t, robot id, the robots it re-planned around)``."""
+    ``breaks``: every deadlock broken, ``(t, robot id, the robots it re-planned around)``
+    (:attr:`deadlocks` counts them)."""
 
     robots: dict[str, RobotResult]
     min_separation: float
-    deadlocks: int
     time: float
     wall_time: float
     trajectories: dict[str, np.ndarray] = field(default_factory=dict)
@@ -107,6 +107,11 @@ class FleetOutcome:
     coordination: list[float] = field(default_factory=list)
     timings: list[tuple[float, dict]] = field(default_factory=list)
     breaks: list[tuple[float, str, tuple[str, ...]]] = field(default_factory=list)
+
+    @property
+    def deadlocks(self) -> int:
+        """The deadlocks broken (``breaks``)."""
+        return len(self.breaks)
 
     @property
     def arrived(self) -> int:
@@ -147,7 +152,7 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
     radius = {rid: sim.options.radius for rid, sim in sims.items()}
     tracks: dict[str, list[tuple[float, float, float]]] = {rid: [] for rid in sims}
     min_sep = math.inf
-    deadlocks = periods = over_budget = 0
+    periods = over_budget = 0
     coordination: list[float] = []
     timings: list[tuple[float, dict]] = []
     breaks: list[tuple[float, str, tuple[str, ...]]] = []
@@ -188,7 +193,6 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
             decision = decisions.get(rid)
             hold = None
             if decision is not None and decision.replan_around:
-                deadlocks += 1
                 breaks.append((now, rid, decision.replan_around))
                 nav.replan_around(s, now, "deadlock with " + ", ".join(decision.replan_around),
                                   [as_obstacle(agents[a]) for a in decision.replan_around])
@@ -225,7 +229,7 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
         if results[rid].state is RunState.FOLLOWING:
             results[rid].state, results[rid].reason = RunState.FAILED, "MAX_TIME"
             results[rid].travel_time = now
-    return FleetOutcome(results, min_sep, deadlocks, now, time.perf_counter() - wall0,
+    return FleetOutcome(results, min_sep, now, time.perf_counter() - wall0,
                         {rid: np.array(t) for rid, t in tracks.items()}, periods, over_budget,
                         coordination, timings, breaks)
 
