@@ -26,6 +26,16 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
   through the crossing is one place for the robots crossing its way there
   (:mod:`service.core.reservations`): they enter it one conflict at a time and wait
   outside, and a robot inside plans first.
+* **Platoons.** One direction at a time through a one-lane passage: of the robots whose
+  routes share a narrow passage (their narrow samples conflict), the first in the priority
+  order leads, and those crossing it the other way plan after the last robot going its way
+  (the right of way aside), so that a direction passes as one platoon, each robot right behind
+  the one before, while the others wait at the passage's end (outside the standoff); the
+  order is kept between updates, so the direction changes once the platoon is through.
+  Without it, the plan alternated: a robot at the far end planned between two robots of one
+  direction took the passage right after the first, and the second waited a whole pass.
+  Limit: a stream of robots that keeps joining the platoon keeps the other direction waiting
+  (nothing caps a platoon; the benchmark's aisle has 3 a side).
 * **Priority.** Robots with the right of way (deadlock breaker), then robots inside a narrow
   passage, or leaving one where ``leaving`` is set (it lies within that behind them: the
   robots waiting at its end plan around the ones coming out, instead of holding them in the
