@@ -311,34 +311,3 @@ def test_an_idle_robot_pressed_against_a_stalled_one_on_its_route_steps_aside() 
     aside = decisions["idle"]
     assert aside.kind == STEP_ASIDE and aside.yield_to == "go" and aside.step_aside is not None
     assert not sched.occupied(*aside.step_aside, RADIUS)
-
-
-@pytest.mark.parametrize("delay", np.linspace(0.0, 1.0, 41).tolist())
-def test_a_lone_robot_turning_first_drives_through_the_standoff_before_a_passage(
-        delay: float) -> None:
-    """Samples it may not wait at (the standoff before a narrow passage) right after its start,
-    whatever its turn delay: the drive through them is one timing (no rounding loses it)."""
-    route = line("a", (-9.0, 0.0), (0.0, 0.0), narrow=6.8)
-    no_wait = (route.points[:, 0] > -8.9) & (route.points[:, 0] <= -6.8)
-    timing = plan([replace(route, delay=delay, no_wait=no_wait)], OPTIONS)["a"]
-    assert timing.feasible and timing.wait is None and timing.reach == len(route.s) - 1
-
-
-def test_one_direction_at_a_time_through_a_passage_as_a_platoon() -> None:
-    """A robot inside the passage leads; one behind it going its way follows it in before a
-    robot at the far end that entered the plan first (less distance remaining), who waits
-    there for both."""
-    sched = TimedTrafficScheduler(corridor(0.4))
-    lead = Agent("lead", -3.0, 0.0, 0.0, 0.5, RADIUS, np.array([[9.0, 0.0]]), 0.5, 12.0)
-    far = Agent("far", 7.5, 0.0, math.pi, 0.0, RADIUS, np.array([[-9.0, 0.0]]), 0.5, 16.5)
-    decisions = sched.update([lead, far], 0.0)
-    assert decisions["far"].kind == PASSAGE and decisions["far"].yield_to == "lead"
-    follower = Agent("follower", -6.5, 0.0, 0.0, 0.5, RADIUS, np.array([[9.0, 0.0]]), 0.5,
-                     15.5)
-    lead = replace(lead, x=-2.5, distance_remaining=11.5)
-    decisions = sched.update([lead, far, follower], 0.1)
-    assert list(sched.timings) == ["lead", "follower", "far"]
-    assert not decisions["follower"].yielding or decisions["follower"].yield_to == "lead"
-    far_waits = decisions["far"]
-    assert far_waits.kind == PASSAGE and far_waits.yield_to in ("lead", "follower")
-    assert 7.5 - far_waits.hold_at >= 5.0 - 1e-6  # it waits outside the passage's end

@@ -343,7 +343,7 @@ def timing(i: int, offset: np.ndarray, s: np.ndarray, narrow: np.ndarray,
                 if sa[y] - step > latest + 1e-6:
                     break
                 t = max(begin + step, sa[y])
-                if t - step > latest + 1e-9 or t > sd[y] or t >= best[y]:
+                if t - step > latest or t > sd[y] or t >= best[y]:
                     continue
                 best[y], parent[y], depart[y] = t, x, t - step
                 reached = True

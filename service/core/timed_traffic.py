@@ -26,16 +26,6 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
   through the crossing is one place for the robots crossing its way there
   (:mod:`service.core.reservations`): they enter it one conflict at a time and wait
   outside, and a robot inside plans first.
-* **Platoons.** One direction at a time through a one-lane passage: of the robots whose
-  routes share a narrow passage (their narrow samples conflict), the first in the priority
-  order leads, and those crossing it the other way plan after the last robot going its way
-  (the right of way aside), so that a direction passes as one platoon, each robot right behind
-  the one before, while the others wait at the passage's end (outside the standoff); the
-  order is kept between updates, so the direction changes once the platoon is through.
-  Without it, the plan alternated: a robot at the far end planned between two robots of one
-  direction took the passage right after the first, and the second waited a whole pass.
-  Limit: a stream of robots that keeps joining the platoon keeps the other direction waiting
-  (nothing caps a platoon; the benchmark's aisle has 3 a side).
 * **Priority.** Robots with the right of way (deadlock breaker), then robots inside a narrow
   passage, or leaving one where ``leaving`` is set (it lies within that behind them: the
   robots waiting at its end plan around the ones coming out, instead of holding them in the
@@ -196,7 +186,7 @@ class TimedTrafficScheduler:
         standing = [a for a in agents if not a.navigating]
         other_radius = max((a.radius for a in agents), default=0.0)
         routes = self._routes_of(moving, other_radius)
-        order = self._platoons(self._order_of(moving, other_radius), routes)
+        order = self._order_of(moving, other_radius)
         parked = [_parked(a) for a in standing]
         self._routes = routes
         self.timings = plan([routes[a.robot_id] for a in order] + parked,
@@ -262,48 +252,6 @@ class TimedTrafficScheduler:
                           strict=True))
         return sorted(agents, key=lambda a: (a.robot_id not in self._deadlocks.right_of_way,
                                              not within[a.robot_id]))
-
-    def _platoons(self, order: list[Agent], routes: dict[str, Route]) -> list[Agent]:
-        """``order`` with one direction at a time through each one-lane passage (module
-        docstring: platoons): of the robots whose routes share a narrow passage (their narrow
-        samples conflict), the first in ``order`` leads; the robots crossing it the other way
-        move behind the last one going its way (the right of way aside), so that its direction
-        passes as one platoon while the other waits at the passage's end."""
-        narrow = [(a, routes[a.robot_id]) for a in order if routes[a.robot_id].narrow.any()]
-        if len(narrow) < 2:
-            return order
-        margin = self.options.margin
-        behind: dict[str, str] = {}  # deferred robot -> the last of its leader's platoon
-        placed: set[str] = set()
-        for n, (a, ra) in enumerate(narrow):
-            if a.robot_id in placed:
-                continue
-            pa, ta = ra.points[ra.narrow], ra.tangent[ra.narrow]
-            last, deferred = a.robot_id, []
-            for b, rb in narrow[n + 1:]:
-                if b.robot_id in placed:
-                    continue
-                pb, tb = rb.points[rb.narrow], rb.tangent[rb.narrow]
-                d = np.hypot(pa[:, None, 0] - pb[None, :, 0], pa[:, None, 1] - pb[None, :, 1])
-                i, j = np.unravel_index(int(np.argmin(d)), d.shape)
-                if d[i, j] >= ra.radius + rb.radius + margin:
-                    continue  # another passage
-                placed.add(b.robot_id)
-                if float(ta[i] @ tb[j]) > 0.0:
-                    last = b.robot_id
-                elif b.robot_id not in self._deadlocks.right_of_way:
-                    deferred.append(b.robot_id)
-            behind.update(dict.fromkeys(deferred, last))
-        if not behind:
-            return order
-        by_id = {a.robot_id: a for a in order}
-        out = [a.robot_id for a in order if a.robot_id not in behind]
-        for rid in [a.robot_id for a in order if a.robot_id in behind]:
-            at = out.index(behind[rid]) + 1
-            while at < len(out) and behind.get(out[at]) == behind[rid]:
-                at += 1  # after those deferred before it
-            out.insert(at, rid)
-        return [by_id[rid] for rid in out]
 
     def occupied(self, x: float, y: float, radius: float) -> bool:
         """Whether a footprint of ``radius`` [m] at ``(x, y)`` would stand on a navigating
