@@ -134,11 +134,21 @@ def grid_clearance(clr: np.ndarray, occupied: np.ndarray, ox: float, oy: float, 
 def circle_clearance(obs: np.ndarray, vs: np.ndarray, t: np.ndarray, ux: np.ndarray,
                      uy: np.ndarray, x0: float, y0: float, band: float, which: int,
                      out: np.ndarray) -> None:
-    """The loops of :func:`~.costmap.obstacle_clearance` (its docstring: the two exact culling
-    stages, then the distance to every circle that passes them, reduced per rollout point):
-    ``out`` ``(vs.size * ws.size, T)`` lowered in place, with the numpy version's
-    floating-point operations in the same order (so the same values), and no temporaries;
-    ``which``: the circles taken, all (0), the still ones (1) or the moving ones (2)."""
+    """The distance [m] from every rollout point (``vs.size * ws.size`` rows, ``v`` major, of
+    ``T`` points, from ``(x0, y0)``: :func:`arcs`) to the nearest sensed circle ``x, y, r, vx,
+    vy`` of ``obs`` ``(m, 5)`` at that point's time: ``out`` ``(n, T)`` lowered to it in place
+    where a circle is nearer than ``band`` [m] (the caller's "far enough": beyond it nothing
+    is written); ``which``: the circles taken, all (0), the still ones (1) or the moving ones
+    (2). The numpy version's floating-point operations in the same order (so the same
+    values), and no temporaries.
+
+    Culling is exact and in two stages. A circle whose swept segment over the horizon stays
+    farther than ``band`` plus the farthest rollout point from the robot is left out. Then, the
+    points of one ``omega`` column ``j`` at one time ``t_k`` lie on the segment ``v u_jk``,
+    ``v`` in ``[vs[0], vs[-1]]`` (relative to the robot), so with the circle's centre ``q``
+    relative to the robot the squared distance is ``v^2 |u|^2 - 2 v u.q + |q|^2``: a circle
+    farther than ``band`` from the whole segment is left out for that column, and the remaining
+    (column, circle) pairs are evaluated and reduced per rollout point."""
     nv, nw, nt, m = vs.size, ux.shape[0], t.size, obs.shape[0]
     v_lo, v_hi = vs[0], vs[nv - 1]
     speed = max(abs(v_lo), abs(v_hi))
@@ -314,7 +324,7 @@ def path_scores(x: np.ndarray, y: np.ndarray, ax: float, ay: float, gx: float, g
                 cap: float) -> np.ndarray:
     """:class:`~.critics.PathAlignCritic`'s scores: ``1 - min(d, cap) / cap`` with ``d`` the
     distance of each rollout's end point (last column of ``x``, ``y``) to the segment ``a ->
-    g`` (:func:`~.costmap.point_segment_distance`'s operations)."""
+    g`` (the clamped projection onto the segment)."""
     n, nt = x.shape
     dx, dy = gx - ax, gy - ay
     dd = dx * dx + dy * dy
@@ -355,3 +365,180 @@ def arcs(vs: np.ndarray, ws: np.ndarray, t: np.ndarray, sin_h: np.ndarray, cos_h
                 x[row, k] = vs[i] * ux[j, k] + x0
                 y[row, k] = vs[i] * uy[j, k] + y0
     return ux, uy, v, w, x, y
+
+
+@njit(cache=True)
+def _block_sum(a: np.ndarray, lo: int, n: int) -> float:
+    """numpy's sum of a block ``a[lo:lo + n]``, ``n <= 128``: eight running sums (a plain
+    loop below 8 values)."""
+    if n < 8:
+        res = -0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - n % 8:
+        j = lo + i
+        r0 += a[j]
+        r1 += a[j + 1]
+        r2 += a[j + 2]
+        r3 += a[j + 3]
+        r4 += a[j + 4]
+        r5 += a[j + 5]
+        r6 += a[j + 6]
+        r7 += a[j + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return float(res)
+
+
+@njit(cache=True)
+def pairwise_sum(a: np.ndarray) -> float:
+    """The sum of the 1-D ``a`` in numpy's order, so that a kernel's sum equals
+    ``ndarray.sum`` to the bit: ``0.0 +`` the pairwise sum, halves (the first a multiple of 8
+    long) down to blocks of at most 128 (:func:`_block_sum`). Without recursion (numba's
+    cache does not load a self-recursive function safely): an explicit post-order stack."""
+    todo = np.empty((128, 3), dtype=np.int64)  # lo, n, halves summed (1) or to split (0)
+    sums = np.empty(128)
+    top, filled = 0, 0
+    todo[0, 0], todo[0, 1], todo[0, 2] = 0, a.size, 0
+    while top >= 0:
+        lo, n, done = todo[top, 0], todo[top, 1], todo[top, 2]
+        top -= 1
+        if n <= 128:
+            sums[filled] = _block_sum(a, lo, n)
+            filled += 1
+        elif done:
+            filled -= 1
+            sums[filled - 1] = sums[filled - 1] + sums[filled]
+        else:
+            half = n // 2
+            half -= half % 8
+            todo[top + 1, 0], todo[top + 1, 1], todo[top + 1, 2] = lo, n, 1
+            todo[top + 2, 0], todo[top + 2, 1], todo[top + 2, 2] = lo + half, n - half, 0
+            todo[top + 3, 0], todo[top + 3, 1], todo[top + 3, 2] = lo, half, 0
+            top += 3
+    return 0.0 + float(sums[0])
+
+
+@njit(cache=True)
+def add_normalised(total: np.ndarray, scores: np.ndarray, weight: float,
+                   rows: np.ndarray) -> None:
+    """``total[rows] += weight * scores[rows] / sum(scores[rows])`` in place (zero where that
+    sum is not positive: the critic cannot tell), the controller's normalisation of one
+    critic's scores over the admissible ``rows`` with numpy's operations (its sum:
+    :func:`pairwise_sum`)."""
+    m = rows.size
+    picked = np.empty(m)
+    for i in range(m):
+        picked[i] = scores[rows[i]]
+    s = pairwise_sum(picked)
+    for i in range(m):
+        part = picked[i] / s if s > 0 else 0.0
+        total[rows[i]] += weight * part
+
+
+@njit(cache=True)
+def any_near(clearance: np.ndarray, points: int, radius: float, half: float,
+             v: np.ndarray) -> bool:
+    """Whether any of the first ``points`` of a row of ``clearance`` ``(n, T)`` is below
+    ``radius + half |v|`` of its row (the test of
+    :meth:`~.controller.DWAController._refine`, which most steps pass without a point)."""
+    for i in range(clearance.shape[0]):
+        limit = radius + half * abs(v[i])
+        for k in range(points):
+            if clearance[i, k] < limit:
+                return True
+    return False
+
+
+@njit(cache=True)
+def circles_clear(obs: np.ndarray, ax: float, ay: float, bx: float, by: float,
+                  radius: float) -> bool:
+    """Whether every circle ``x, y, r`` of ``obs`` ``(m, >= 3)`` keeps at least ``radius``
+    from the segment ``a -> b`` (the circle's edge), stopping at the first that does not
+    (the clamped projection onto the segment)."""
+    dx, dy = bx - ax, by - ay
+    dd = dx * dx + dy * dy
+    for c in range(obs.shape[0]):
+        rx, ry = obs[c, 0] - ax, obs[c, 1] - ay
+        s = min(max((rx * dx + ry * dy) / (dd if dd > 0 else 1.0), 0.0), 1.0)
+        ex, ey = rx - s * dx, ry - s * dy
+        if not math.sqrt(ex * ex + ey * ey) - obs[c, 2] >= radius:
+            return False
+    return True
+
+
+@njit(cache=True)
+def best_admissible(total: np.ndarray, admissible: np.ndarray) -> int:
+    """``numpy.argmax`` of ``total`` with the samples not ``admissible`` at ``-inf``: the
+    first highest (the first NaN, were there one)."""
+    best = total[0] if admissible[0] else -np.inf
+    index = 0
+    if math.isnan(best):
+        return 0
+    for i in range(1, total.size):
+        value = total[i] if admissible[i] else -np.inf
+        if not value <= best:
+            best = value
+            index = i
+            if math.isnan(best):
+                break
+    return index
+
+
+@njit(cache=True)
+def static_bound(values: np.ndarray, stride: int, height: int, ox: float, oy: float,
+                 res: float, x: np.ndarray, y: np.ndarray, v: np.ndarray, points: int,
+                 radius: float, half: float) -> tuple[np.ndarray, bool]:
+    """:func:`lookup` of the rollout points ``x``, ``y`` ``(n, T)`` as an ``(n, T)`` array,
+    and :func:`any_near` of it (the first ``points`` of each row against ``radius + half
+    |v|``): the static part of :meth:`~.controller.DWAController._bounds` in one call."""
+    out = np.empty(x.shape)
+    lookup(values, stride, height, ox, oy, res, x.reshape(x.size), y.reshape(y.size),
+           out.reshape(out.size))
+    return out, any_near(out, points, radius, half, v)
+
+
+@njit(cache=True)
+def obstacle_bounds(clearance: np.ndarray, obs: np.ndarray, vs: np.ndarray, t: np.ndarray,
+                    ux: np.ndarray, uy: np.ndarray, x0: float, y0: float, band: float,
+                    v: np.ndarray, w: np.ndarray, radius: float, sim_step: float,
+                    decel: float, yaw_decel: float
+                    ) -> tuple[np.ndarray, bool, np.ndarray, int]:
+    """The rest of :meth:`~.controller.DWAController._bounds` in one call: the sensed circles
+    of ``obs`` ``(m, 5)`` into ``clearance`` (the still ones when some move, which go into
+    ``movers`` instead: :func:`circle_clearance`), :func:`settle`, and ``Va``
+    (:func:`admissible_mask`). Returns ``movers`` (``clearance`` itself when none moves),
+    whether some move, ``Va`` and its count."""
+    has_movers = False
+    for c in range(obs.shape[0]):
+        if obs[c, 3] != 0.0 or obs[c, 4] != 0.0:
+            has_movers = True
+            break
+    movers = np.full(clearance.shape, np.inf) if has_movers else clearance
+    if obs.shape[0]:
+        circle_clearance(obs, vs, t, ux, uy, x0, y0, band, 1 if has_movers else 0, clearance)
+        if has_movers:
+            circle_clearance(obs, vs, t, ux, uy, x0, y0, band, 2, movers)
+    settle(clearance, movers, has_movers, v, 0.5 * sim_step)
+    admissible = admissible_mask(clearance, movers, has_movers, v, w, radius, sim_step, decel,
+                                 yaw_decel)
+    return movers, has_movers, admissible, int(np.count_nonzero(admissible))
+
+
+@njit(cache=True)
+def choose(scores: np.ndarray, weights: np.ndarray, admissible: np.ndarray) -> int:
+    """The winning sample: every critic's ``scores`` (row ``i`` of ``(k, n)``, weight
+    ``weights[i]``) normalised over the ``admissible`` samples and summed
+    (:func:`add_normalised`, critic by critic), then :func:`best_admissible`."""
+    total = np.zeros(scores.shape[1])
+    rows = np.flatnonzero(admissible)
+    for i in range(scores.shape[0]):
+        add_normalised(total, scores[i], weights[i], rows)
+    return best_admissible(total, admissible)
