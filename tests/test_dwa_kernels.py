@@ -10,7 +10,6 @@ import pytest
 
 from service.core import GridMap, Obstacle, RobotState
 from service.core.dwa import DWAController, DWAOptions
-from service.core.dwa.controller import REFINE_SLACK
 from service.core.dwa.costmap import StaticClearance
 from service.core.dwa.critics import CriticBatch, default_critics
 from service.core.dwa.kernels import (
@@ -101,13 +100,8 @@ def reference_clearance(self: DWAController, rolls: Rollouts, obs: np.ndarray,
     clearance = self._static.at(rolls.x, rolls.y)
     head = clearance[:, :self._refined]
     near = head < o.robot_radius + 0.5 * o.sim_step * np.abs(rolls.v)[:, None]
-    if near.any():  # the near-wall trap (DWAController._refine)
-        reach = o.robot_radius + o.safety_margin
-        here = float(self._static.exact_at(np.array([state.x]), np.array([state.y]), reach)[0])
-        exact = self._static.exact_at(rolls.x[:, :self._refined][near],
-                                      rolls.y[:, :self._refined][near], reach)
-        head[near] = np.where(exact >= here - REFINE_SLACK, np.maximum(head[near], exact),
-                              head[near])
+    if near.any():  # the near-wall trap (numpy already: the reference calls it)
+        self._refine(clearance, rolls, state)
     band = o.robot_radius + o.safety_margin + o.clearance_cap
     half_step = (0.5 * o.sim_step) * np.abs(rolls.v)[:, None]
     moving = np.any(obs[:, 3:5] != 0.0, axis=1)
