@@ -65,6 +65,7 @@ from schemas.robot import (
 from service import convert
 from service.core import GridMap, Obstacle, RobotState, Twist
 from service.core.dwa import clip_command
+from service.core.dwa.costmap import obstacle_array
 from service.core.nav.guard import stops_clear
 from service.core.nav.interventions import Interventions
 from service.core.nav.navigator import FusionNavigator, NavStatus, NavStep
@@ -404,9 +405,7 @@ class NavigationSession:
         hold = max(0.0, now - self.record.odom_at) + gap
         if hold <= LATE_HOLD * timing.period:
             return result
-        circles = np.vstack([self.navigator.memory.sensed[:, :5],
-                             np.array([(o.x, o.y, o.radius, o.vx, o.vy) for o in reported],
-                                      dtype=float).reshape(-1, 5)])
+        circles = np.vstack([self.navigator.memory.sensed[:, :5], obstacle_array(reported)])
         if stops_clear(state, command, circles, self.navigator.dwa_options, margin, hold):
             return result
         self.navigator.counts.guard_interventions += 1
