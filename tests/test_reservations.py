@@ -240,9 +240,10 @@ def confined(route: Route) -> Route:
 
 def in_box(a: Route, b: Route) -> np.ndarray:
     """``a``'s samples that cross ``b``'s route closer than two footprints, the margins and
-    the crossing margin: its stretch through the crossing."""
+    the crossing margin where confined: its stretch through the crossing."""
     gap = np.hypot(*(a.points[:, None, :] - b.points[None, :, :]).transpose(2, 0, 1))
-    near = (gap < 2 * RADIUS + OPTIONS.margin + OPTIONS.crossing_margin).any(axis=1)
+    near = (gap < 2 * RADIUS + OPTIONS.margin + OPTIONS.crossing_margin
+            + OPTIONS.confined_margin).any(axis=1)
     first, last = np.flatnonzero(near)[[0, -1]]
     box = np.zeros(len(a.s), dtype=bool)
     box[first:last + 1] = True
@@ -311,3 +312,24 @@ def test_an_idle_robot_pressed_against_a_stalled_one_on_its_route_steps_aside() 
     aside = decisions["idle"]
     assert aside.kind == STEP_ASIDE and aside.yield_to == "go" and aside.step_aside is not None
     assert not sched.occupied(*aside.step_aside, RADIUS)
+
+
+def test_robots_meeting_nearly_head_on_in_wide_space_are_left_to_the_dwa() -> None:
+    """Routes 30 degrees off head-on (a circle crossing's neighbours of the opposite robot)
+    are passed side by side as head-on ones are: neither waits for the other."""
+    a = line("a", (-4.0, 0.0), (4.0, 0.0))
+    u = np.array([-math.cos(math.radians(30.0)), math.sin(math.radians(30.0))])
+    b = line("b", (float(4.0 * -u[0]), float(4.0 * -u[1])), (float(4.0 * u[0]), float(4.0 * u[1])))
+    timings = plan([a, b], OPTIONS)
+    assert timings["a"].wait is None and timings["b"].wait is None
+
+
+def test_robots_crossing_two_seconds_apart_both_drive_through() -> None:
+    """At a right-angle crossing in open space the one behind waits only while the gap between
+    the footprints would fall below the margin and the crossing margin: 2 s behind (1 m at
+    0.5 m/s) it drives through without a wait, and the two are never reserved into one place."""
+    a = line("a", (-4.0, 0.0), (4.0, 0.0))
+    b = line("b", (0.0, -5.0), (0.0, 4.0))  # at the crossing 2 s after a
+    timings = plan([a, b], OPTIONS)
+    assert timings["a"].wait is None and timings["b"].wait is None
+    assert overlapping([a, b], timings) == []

@@ -14,17 +14,18 @@ import numpy as np
 from numba import njit
 
 SAME_WAY = 0.7  # cosine between two directions above which they go the same way
-HEAD_ON = -0.95  # cosine between two directions below which they meet head-on (~18 degrees)
 
 
 @njit(cache=True)
 def conflicts(points: np.ndarray, tangent: np.ndarray, narrow: np.ndarray, owner: np.ndarray,
-              radius: np.ndarray, parked: np.ndarray, margin: float, crossing: np.ndarray
+              radius: np.ndarray, parked: np.ndarray, margin: float, crossing: np.ndarray,
+              head_on: float = -0.95
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per sample ``u`` (CSR: ``start[u]:start[u + 1]``) the samples ``other`` of the other
     robots it conflicts with: closer than ``r_a + r_b + margin``, plus the larger of the two
     samples' ``crossing`` margins [m] where the two cross; not both parked; ``close``: without
-    the crossing margin; ``passable``: head-on where neither is narrow; ``crosses``: the two
+    the crossing margin; ``passable``: head-on (the cosine between the two directions below
+    ``head_on``) where neither is narrow; ``crosses``: the two
     cross (neither the same way nor head-on). Each pair is found once, from a grid of cells
     as wide as the largest such gap."""
     n = points.shape[0]
@@ -63,11 +64,11 @@ def conflicts(points: np.ndarray, tangent: np.ndarray, narrow: np.ndarray, owner
                     gap = math.sqrt(d2)
                     cos = tx[p] * tx[q] + ty[p] * ty[q]
                     near = rad[p] + rad[q] + margin
-                    crosses = HEAD_ON < cos < SAME_WAY
+                    crosses = head_on < cos < SAME_WAY
                     if gap >= near + (max(cross[p], cross[q]) if crosses else 0.0):
                         continue
                     pu[found], pv[found] = p, q
-                    flags[found] = (gap < near) + 2 * (cos < HEAD_ON and not thin[p]
+                    flags[found] = (gap < near) + 2 * (cos < head_on and not thin[p]
                                                        and not thin[q]) + 4 * crosses
                     found += 1
     count = np.zeros(n + 1, dtype=np.int64)

@@ -167,7 +167,7 @@ class ReservationOptions(Checked):
     (the four-way intersection's stretches are at most 3.0 m; 3.0 lost one robot of 12
     there on the few a hair longer)."""
 
-    POSITIVE = ("replan_budget", "box_length")
+    POSITIVE = ("replan_budget", "box_length", "head_on_cosine")
     NON_NEGATIVE = ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
                     "confined_margin")
 
@@ -175,11 +175,12 @@ class ReservationOptions(Checked):
     time_margin: float = 0.3
     time_growth: float = 0.03
     wait_min: float = 0.3
-    crossing_margin: float = 0.3
+    crossing_margin: float = 0.1
     replan_budget: float = 2.0
-    confined_margin: float = 0.0
+    confined_margin: float = 0.2
     crossing_boxes: bool = True
     box_length: float = 4.0
+    head_on_cosine: float = 0.85
 
 
 def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptions()
@@ -208,7 +209,7 @@ def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptio
     start, other, close, passable, crossed = kernels.conflicts(
         np.vstack([r.points for r in routes]).astype(float),
         np.vstack([r.tangent for r in routes]).astype(float), narrow, owner, radius, parked,
-        options.margin, crossing.astype(float))
+        options.margin, crossing.astype(float), -options.head_on_cosine)
     order = np.flatnonzero(~parked)
     s = np.concatenate([r.s for r in routes]).astype(float)
     if options.crossing_boxes and confined.any():
