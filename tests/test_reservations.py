@@ -350,19 +350,3 @@ def test_a_robot_shut_in_a_one_lane_passage_detours_at_once() -> None:
     assert sched.update([high, low], 0.1)["low"].detour == ()  # not again at once
     later = sched.update([high, low], 0.1 + TimedTrafficOptions().deadlock_timeout)
     assert later["low"].detour == ("high",)
-
-
-def test_a_robot_without_a_safe_timing_steps_aside_only_where_its_way_is_shut() -> None:
-    """The higher robot's timing drives through the place of the lower one, which is to turn
-    first and has no safe timing: where walls are near (confined; no crossing box, which
-    would let the robot standing in it plan first) it is given a spot aside; in open space
-    it holds, and the DWA drives the other round it."""
-    high = Agent("high", -2.0, 0.0, 0.0, 0.5, RADIUS, np.array([[8.0, 0.0]]), 0.5, 10.0)
-    low = Agent("low", -1.0, 0.0, math.pi / 2, 0.0, RADIUS, np.array([[0.0, 8.0]]), 0.5, 30.0)
-    for walls, aside in ((50.0, False), (1.0, True)):
-        sched = TimedTrafficScheduler(lambda p, c=walls: np.full(len(p), c), TimedTrafficOptions(
-            reservations=ReservationOptions(crossing_boxes=False)))
-        decision = sched.update([high, low], 0.0)["low"]
-        assert not sched.timings["low"].feasible and sched.timings["low"].blocker == "high"
-        assert (decision.step_aside is not None) is aside
-        assert aside or decision.yield_to == "high"

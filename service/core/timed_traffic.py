@@ -44,11 +44,7 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
   robot without a safe timing whose blocker is a robot planned before it (it stands in
   that robot's way wherever it goes along its own route: a head-on meeting in a door) is
   given a spot off the others' routes the same way (backtracking off the route, where PIBT
-  would push it to a neighbour vertex), and plans its way on from there, where its way is
-  shut in a narrow or confined place (it stands in one, or the first sample it cannot
-  reach lies in one); in open space it holds and the DWA drives the others round it, as
-  round a robot standing at its goal (measured in ``bench fleet-traffic``: in the 32-robot
-  circle the robots near the centre stepped aside up to 6 times each, and re-planned).
+  would push it to a neighbour vertex), and plans its way on from there.
 * **Detour.** A navigating robot without a safe timing whose way is shut in a one-lane
   passage (it stands in one, or the first sample it cannot reach lies in one) and that has
   no spot aside (none within ``aside_reach`` in a long aisle) re-plans its path around the
@@ -222,8 +218,7 @@ class TimedTrafficScheduler:
                                                      step_aside=spot)
         stuck = [by_id[rid] for rid, timing in self.timings.items()  # in plan order
                  if not timing.feasible and timing.blocker in routes
-                 and rid not in self._deadlocks.right_of_way
-                 and _shut(routes[rid], timing, confined=True)]
+                 and rid not in self._deadlocks.right_of_way]
         for a in stuck[:self.options.asides_per_update]:  # in a higher robot's way
             spot = self._aside(a, agents, skip=a.robot_id)
             if spot is not None:
@@ -246,8 +241,8 @@ class TimedTrafficScheduler:
         for a in stuck:
             rid = a.robot_id
             timing, route = self.timings[rid], routes[rid]
-            if not _shut(route, timing, confined=False) or rid in self._detoured or \
-                    decisions[rid].step_aside is not None:
+            blocked = route.narrow[0] or route.narrow[min(timing.reach + 1, len(route.s) - 1)]
+            if not blocked or rid in self._detoured or decisions[rid].step_aside is not None:
                 continue
             around = tuple(sorted(waits[rid] | {str(timing.blocker)}))
             decisions[rid] = replace(decisions[rid], detour=around)
@@ -397,15 +392,6 @@ class TimedTrafficScheduler:
         d = np.hypot(points[:, 0] - agent.x, points[:, 1] - agent.y)
         best = int(np.argmin(np.where(ok, d, np.inf)))
         return float(points[best, 0]), float(points[best, 1])
-
-def _shut(route: Route, timing: Timing, confined: bool) -> bool:
-    """Whether ``route``'s way is shut in a narrow place (or a ``confined`` one too): the
-    robot stands in one, or the first sample its ``timing`` cannot reach lies in one."""
-    where = route.narrow
-    if confined and route.confined is not None:
-        where = where | route.confined
-    return bool(where[0] or where[min(timing.reach + 1, len(route.s) - 1)])
-
 
 def _route_points(route: Route) -> Callable[[Agent], np.ndarray]:
     """The points of ``route`` whichever robot is asked about (its whole way ahead)."""
