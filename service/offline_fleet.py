@@ -71,8 +71,7 @@ class RobotResult:
     ``COLLISION``, ``MAX_TIME``), ``travel_time`` [s] until it ended, ``yield_time`` [s] spent
     yielding, ``longest_wait`` [s]: the longest it stood still (below the traffic rule's
     ``still_speed``, not turning) before it ended, its navigators' ``replans``, the ``asides``
-    it stepped, the ``detours`` it re-planned (``Decision.detour``) and the ``collision``
-    (``what`` it touched, if anything)."""
+    it stepped and the ``collision`` (``what`` it touched, if anything)."""
 
     robot_id: str
     state: RunState = RunState.FOLLOWING
@@ -82,7 +81,6 @@ class RobotResult:
     longest_wait: float = 0.0
     replans: int = 0
     asides: int = 0
-    detours: int = 0
     collision: Contact | None = None
 
 
@@ -198,10 +196,6 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
                 breaks.append((now, rid, decision.replan_around))
                 nav.replan_around(s, now, "deadlock with " + ", ".join(decision.replan_around),
                                   [as_obstacle(agents[a]) for a in decision.replan_around])
-            elif decision is not None and decision.detour:
-                nav.replan(s, now, ahead=True,
-                           around=[as_obstacle(agents[a]) for a in decision.detour])
-                result.detours += 1
             elif decision is not None and decision.yielding and must_hold(
                     s.v, nav.dwa_options.max_decel, dt, decision.hold_at,
                     release=decision.release):

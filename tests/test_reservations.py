@@ -333,20 +333,3 @@ def test_robots_crossing_two_seconds_apart_both_drive_through() -> None:
     timings = plan([a, b], OPTIONS)
     assert timings["a"].wait is None and timings["b"].wait is None
     assert overlapping([a, b], timings) == []
-
-
-def test_a_robot_shut_in_a_one_lane_passage_detours_at_once() -> None:
-    """Nose to nose in a one-lane passage with no spot aside within reach: the robot coming
-    the other way has no safe timing (the one inside drives through its place) and re-plans
-    its path around it at once (``Decision.detour``, out by the passage's other end) instead
-    of standing until the deadlock breaker; once per ``deadlock_timeout``."""
-    sched = TimedTrafficScheduler(corridor(0.4))
-    high = Agent("high", -3.0, 0.0, 0.0, 0.5, RADIUS, np.array([[8.0, 0.0]]), 0.5, 11.0)
-    low = Agent("low", 0.0, 0.0, math.pi, 0.0, RADIUS, np.array([[-8.0, 0.0]]), 0.5, 12.0)
-    decisions = sched.update([high, low], 0.0)
-    assert not sched.timings["low"].feasible and sched.timings["low"].blocker == "high"
-    assert decisions["low"].detour == ("high",) and decisions["low"].step_aside is None
-    assert not decisions["high"].detour
-    assert sched.update([high, low], 0.1)["low"].detour == ()  # not again at once
-    later = sched.update([high, low], 0.1 + TimedTrafficOptions().deadlock_timeout)
-    assert later["low"].detour == ("high",)

@@ -68,7 +68,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
@@ -177,7 +177,6 @@ class TimedTrafficScheduler:
     _stretch: TrafficOptions = field(init=False)  # options.stretch, made once (it validates)
     _routes: dict[str, Route] = field(default_factory=dict)
     _order: list[str] = field(default_factory=list)
-    _detoured: dict[str, float] = field(default_factory=dict)  # robot -> when it last detoured
     timings: dict[str, Timing] = field(default_factory=dict)
     """The latest update's timing of every navigating robot (read-only)."""
 
@@ -224,30 +223,8 @@ class TimedTrafficScheduler:
             if spot is not None:
                 decisions[a.robot_id] = Decision(self.timings[a.robot_id].blocker, math.inf,
                                                  STEP_ASIDE, step_aside=spot)
-        self._detours(stuck, routes, waits, decisions, now)
         self._deadlocks.update(waits, by_id, decisions, now, waits)
         return decisions
-
-    def _detours(self, stuck: Sequence[Agent], routes: dict[str, Route],
-                 waits: dict[str, set[str]], decisions: dict[str, Decision], now: float) -> None:
-        """A robot without a safe timing (``stuck``, in plan order) whose way is shut in a
-        one-lane passage (it stands in one, or the first sample it cannot reach is in one)
-        and that has no spot aside re-plans its path around the robots it waits for at once
-        (``Decision.detour``; at most once per ``deadlock_timeout``): in a warehouse aisle
-        with a robot coming the other way it leaves by the aisle's other end instead of
-        standing nose to nose until the deadlock breaker. Its waiting starts afresh."""
-        timeout = self.options.deadlock_timeout
-        self._detoured = {rid: t for rid, t in self._detoured.items() if now - t < timeout}
-        for a in stuck:
-            rid = a.robot_id
-            timing, route = self.timings[rid], routes[rid]
-            blocked = route.narrow[0] or route.narrow[min(timing.reach + 1, len(route.s) - 1)]
-            if not blocked or rid in self._detoured or decisions[rid].step_aside is not None:
-                continue
-            around = tuple(sorted(waits[rid] | {str(timing.blocker)}))
-            decisions[rid] = replace(decisions[rid], detour=around)
-            self._detoured[rid] = now
-            waits[rid] = set()
 
     def _stalled(self, agent: Agent, route: Route, timing: Timing, agents: Sequence[Agent],
                  by_id: dict[str, Agent]) -> set[str]:

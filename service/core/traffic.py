@@ -420,9 +420,8 @@ class Decision:
     ``replan_around``: ids of the robots to re-plan around (a deadlock is being broken), and
     ``step_aside``: for a robot without a route that stands in ``yield_to``'s way, the spot
     ``(x, y)`` [m] to move to, and ``release`` [s from now]: when it is to reach ``hold_at``
-    driving on (speed modulation; 0: it stops there), ``detour``: ids of the robots to re-plan
-    the path around now, no deadlock (a robot without a safe timing in a one-lane passage
-    they hold) (all three :mod:`service.core.timed_traffic`; this rule gives none)."""
+    driving on (speed modulation; 0: it stops there) (both :mod:`service.core.timed_traffic`;
+    this rule gives neither)."""
 
     yield_to: str | None = None
     hold_at: float = math.inf
@@ -430,7 +429,6 @@ class Decision:
     replan_around: tuple[str, ...] = ()
     step_aside: tuple[float, float] | None = None
     release: float = 0.0
-    detour: tuple[str, ...] = ()
 
     @property
     def yielding(self) -> bool:
