@@ -19,13 +19,13 @@ SAME_WAY = 0.7  # cosine between two directions above which they go the same way
 @njit(cache=True)
 def conflicts(points: np.ndarray, tangent: np.ndarray, narrow: np.ndarray, owner: np.ndarray,
               radius: np.ndarray, parked: np.ndarray, margin: float, crossing: np.ndarray,
-              head_on: float = -0.95
+              head_on: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per sample ``u`` (CSR: ``start[u]:start[u + 1]``) the samples ``other`` of the other
     robots it conflicts with: closer than ``r_a + r_b + margin``, plus the larger of the two
     samples' ``crossing`` margins [m] where the two cross; not both parked; ``close``: without
     the crossing margin; ``passable``: head-on (the cosine between the two directions below
-    ``head_on``) where neither is narrow; ``crosses``: the two
+    the lower of the two samples' ``head_on``) where neither is narrow; ``crosses``: the two
     cross (neither the same way nor head-on). Each pair is found once, from a grid of cells
     as wide as the largest such gap."""
     n = points.shape[0]
@@ -40,7 +40,7 @@ def conflicts(points: np.ndarray, tangent: np.ndarray, narrow: np.ndarray, owner
     first = np.searchsorted(cell[by_cell], np.arange(nx * ny + 1))
     x, y = points[by_cell, 0].copy(), points[by_cell, 1].copy()  # in cell order
     tx, ty = tangent[by_cell, 0].copy(), tangent[by_cell, 1].copy()
-    own, thin, cross = owner[by_cell], narrow[by_cell], crossing[by_cell]
+    own, thin, cross, cone = owner[by_cell], narrow[by_cell], crossing[by_cell], head_on[by_cell]
     rad, still = radius[own], parked[own]
     size = 0  # the candidate pairs: at most as many found
     for c in range(nx * ny):
@@ -64,11 +64,12 @@ def conflicts(points: np.ndarray, tangent: np.ndarray, narrow: np.ndarray, owner
                     gap = math.sqrt(d2)
                     cos = tx[p] * tx[q] + ty[p] * ty[q]
                     near = rad[p] + rad[q] + margin
-                    crosses = head_on < cos < SAME_WAY
+                    lim = min(cone[p], cone[q])
+                    crosses = lim < cos < SAME_WAY
                     if gap >= near + (max(cross[p], cross[q]) if crosses else 0.0):
                         continue
                     pu[found], pv[found] = p, q
-                    flags[found] = (gap < near) + 2 * (cos < head_on and not thin[p]
+                    flags[found] = (gap < near) + 2 * (cos < lim and not thin[p]
                                                        and not thin[q]) + 4 * crosses
                     found += 1
     count = np.zeros(n + 1, dtype=np.int64)

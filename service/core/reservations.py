@@ -160,6 +160,9 @@ class ReservationOptions(Checked):
     0.95 made the neighbours of a circle's opposite robot, 22.5 degrees off, a crossing at
     a shallow angle, which keeps two robots apart for five times the head-on time:
     gap / speed / cos(78.75 degrees); 0.75 took the 16-robot circle to 5 deadlocks);
+    confined_head_on_cosine: the same where either sample is confined (0.95: about 18
+    degrees; the wider cone there took the four-way intersection of 2 m corridors from 0
+    to 1 deadlock, 1.43x -> 1.52x);
     replan_budget: priority
     inheritance plans at most this many timings per moving robot in one plan (a promotion
     that would exceed it is not made: the cost of one plan stays linear in the robots);
@@ -180,7 +183,7 @@ class ReservationOptions(Checked):
     (the four-way intersection's stretches are at most 3.0 m; 3.0 lost one robot of 12
     there on the few a hair longer)."""
 
-    POSITIVE = ("replan_budget", "box_length", "head_on_cosine")
+    POSITIVE = ("replan_budget", "box_length", "head_on_cosine", "confined_head_on_cosine")
     NON_NEGATIVE = ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
                     "confined_margin")
 
@@ -194,6 +197,7 @@ class ReservationOptions(Checked):
     crossing_boxes: bool = True
     box_length: float = 4.0
     head_on_cosine: float = 0.85
+    confined_head_on_cosine: float = 0.95
 
 
 def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptions()
@@ -222,7 +226,8 @@ def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptio
     start, other, close, passable, crossed = kernels.conflicts(
         np.vstack([r.points for r in routes]).astype(float),
         np.vstack([r.tangent for r in routes]).astype(float), narrow, owner, radius, parked,
-        options.margin, crossing.astype(float), -options.head_on_cosine)
+        options.margin, crossing.astype(float),
+        -np.where(confined, options.confined_head_on_cosine, options.head_on_cosine))
     order = np.flatnonzero(~parked)
     s = np.concatenate([r.s for r in routes]).astype(float)
     if options.crossing_boxes and confined.any():

@@ -45,14 +45,6 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
   that robot's way wherever it goes along its own route: a head-on meeting in a door) is
   given a spot off the others' routes the same way (backtracking off the route, where PIBT
   would push it to a neighbour vertex), and plans its way on from there.
-* **Detour.** A navigating robot without a safe timing whose way is shut in a one-lane
-  passage (it stands in one, or the first sample it cannot reach lies in one) and that has
-  no spot aside (none within ``aside_reach`` in a long aisle) re-plans its path around the
-  robots it waits for at once (``Decision.detour``: out by the passage's other end, another
-  aisle), once per ``deadlock_timeout``: in a warehouse aisle the robot coming back from a
-  pick face towards one that entered for its own pick cannot pass it, and standing nose to
-  nose until the deadlock breaker is the lockup (the choice between the two ways out is the
-  path planner's, not the plan's: the plan keeps each robot's path).
 * **Deadlock** (below the plan), as :class:`~service.core.traffic.TrafficScheduler`'s: a robot
   standing still for ``deadlock_timeout`` while it has a robot standing still on its route,
   or while its timing is infeasible (the blocker named): of it and those it waits for, the
