@@ -316,12 +316,15 @@ def test_an_idle_robot_pressed_against_a_stalled_one_on_its_route_steps_aside() 
 
 def test_robots_meeting_nearly_head_on_in_wide_space_are_left_to_the_dwa() -> None:
     """Routes 30 degrees off head-on (a circle crossing's neighbours of the opposite robot)
-    are passed side by side as head-on ones are: neither waits for the other."""
+    are passed side by side as head-on ones are: neither waits for the other; where both
+    are confined (a crossing of corridors) the cone stays 18 degrees: one waits."""
     a = line("a", (-4.0, 0.0), (4.0, 0.0))
     u = np.array([-math.cos(math.radians(30.0)), math.sin(math.radians(30.0))])
     b = line("b", (float(4.0 * -u[0]), float(4.0 * -u[1])), (float(4.0 * u[0]), float(4.0 * u[1])))
     timings = plan([a, b], OPTIONS)
     assert timings["a"].wait is None and timings["b"].wait is None
+    boxed = plan([confined(a), confined(b)], OPTIONS)  # walls near: the 18-degree cone
+    assert boxed["b"].wait is not None and boxed["b"].blocker == "a"
 
 
 def test_robots_crossing_two_seconds_apart_both_drive_through() -> None:
