@@ -45,7 +45,8 @@ UNTIL = 200.0  # [s] the movers keep moving this long
 RUN = RunOptions(max_time=150.0)
 
 
-def _grid(scenario: str) -> GridMap:
+def scene_grid(scenario: str) -> GridMap:
+    """The walls of ``scenario`` (module docstring)."""
     data = np.zeros((round(8.0 / CELL), round(12.0 / CELL)), np.int8)
     data[:2], data[-2:], data[:, :2], data[:, -2:] = 100, 100, 100, 100
     if scenario == "corridor":
@@ -54,7 +55,8 @@ def _grid(scenario: str) -> GridMap:
     return GridMap(data, CELL)
 
 
-def _movers(scenario: str, seed: int) -> list[Mover]:
+def scene_movers(scenario: str, seed: int) -> list[Mover]:
+    """The movers of ``scenario`` in run ``seed`` (the same for every report mode)."""
     shift = _shift(seed)
     if scenario == "crossing":  # the robot reaches x at about 2.2 (x - 1) s
         return [through([(x, 7.5 if k % 2 else 0.5), (x, 0.5 if k % 2 else 7.5)], speed, 0.25,
@@ -96,7 +98,7 @@ def _run(scenario: str, mode: str, seed: int, log: list[str] | None = None) -> R
     nav = NavigatorOptions(tracking=mode != "no tracking")
     options = replace(RUN, nav=nav, seed=seed,
                       sensor=SensorOptions(velocities=mode == "velocities"))
-    movers = _movers(scenario, seed)
+    movers = scene_movers(scenario, seed)
     errors: list[float] = []
 
     def observe(navigator: FusionNavigator, sim: DiffDriveSim) -> None:
@@ -115,7 +117,7 @@ def _run(scenario: str, mode: str, seed: int, log: list[str] | None = None) -> R
             if d[j] <= 0.5:
                 errors.append(math.hypot(v[0] - truth[j].vx, v[1] - truth[j].vy))
 
-    outcome = run_simulation(_grid(scenario), START, GOAL, options=options, movers=movers,
+    outcome = run_simulation(scene_grid(scenario), START, GOAL, options=options, movers=movers,
                              observe=observe)
     return Run(scenario, mode, seed, outcome, errors)
 
@@ -147,7 +149,7 @@ def _step_line(navigator: FusionNavigator, sim: DiffDriveSim, movers: list[Mover
 
 def alone(scenario: str) -> float:
     """Travel time [s] of the scene without movers."""
-    return run_simulation(_grid(scenario), START, GOAL, options=RUN).travel_time
+    return run_simulation(scene_grid(scenario), START, GOAL, options=RUN).travel_time
 
 
 def jobs(seeds: int = SEEDS) -> list[tuple[str, str, int]]:
