@@ -261,3 +261,18 @@ def test_control_maps_share_one_lookup_per_grid_and_evict_the_oldest() -> None:
     maps.get(b, 0.25, 0.05)
     maps.get(c, 0.25, 0.05)  # capacity 2: the entries of a are gone
     assert maps.get(a, 0.25, 0.05)[1] is not first[1]
+
+
+def test_the_path_heading_points_ahead_once_the_robot_has_left_the_plan_start():
+    """Simulated time: planned at (1, 5) towards (9, 5), then the robot is 0.64 m away from
+    where the plan began (an escape took it aside). The heading escapes and recovery spins turn
+    to is the goal's bearing, not back to the plan's first waypoint."""
+    grid = GridMap(walled(100, 100), 0.1)
+    nav = FusionNavigator(grid, (9.0, 5.0))
+    nav.step(RobotState(1.0, 5.0, 0.0), [], 0.0)
+    assert nav.route is not None and np.allclose(nav.route.waypoints[0], (1.0, 5.0))
+    moved = RobotState(1.5, 4.6, -0.5, 0.2, 0.0, 1.0)
+    nav.step(moved, [], 1.0)
+    assert nav.path_heading(moved) == pytest.approx(math.atan2(0.4, 7.5), abs=0.02)
+    assert nav.route.heading(moved, 0.25, index=0) == pytest.approx(math.atan2(0.4, 7.5),
+                                                                   abs=0.02)

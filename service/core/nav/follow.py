@@ -53,12 +53,17 @@ class Route:
         gap = np.hypot(*(circles[:, None, :2] - nearest).transpose(2, 0, 1)) - circles[:, 2:3]
         return bool((gap < clearance).any())
 
-    def heading(self, state: RobotState, radius: float) -> float:
-        """Bearing to the first waypoint farther than ``radius`` [m] (the goal at the end)."""
-        d = np.hypot(self.waypoints[:, 0] - state.x, self.waypoints[:, 1] - state.y)
+    def heading(self, state: RobotState, radius: float, index: int = 1) -> float:
+        """Bearing to the first waypoint from ``index`` on (the current key point) farther than
+        ``radius`` [m] (the goal at the end). Never the first waypoint of a longer route: that is
+        where the plan began, behind a robot that has moved on (pointing back at it once the
+        robot was a switching radius away from it, it turned escapes and recovery spins away
+        from the goal)."""
+        rest = self.waypoints[min(max(index, 1), len(self.waypoints) - 1):]
+        d = np.hypot(rest[:, 0] - state.x, rest[:, 1] - state.y)
         ahead = np.nonzero(d > radius)[0]
-        i = int(ahead[0]) if ahead.size else len(self.waypoints) - 1
-        return math.atan2(self.waypoints[i, 1] - state.y, self.waypoints[i, 0] - state.x)
+        i = int(ahead[0]) if ahead.size else len(rest) - 1
+        return math.atan2(rest[i, 1] - state.y, rest[i, 0] - state.x)
 
 
 class RotationShim:

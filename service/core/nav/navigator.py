@@ -410,7 +410,7 @@ class FusionNavigator:
 
     def path_heading(self, state: RobotState) -> float:
         assert self.route is not None
-        return self.route.heading(state, self.dwa_options.switching_radius)
+        return self.route.heading(state, self.dwa_options.switching_radius, self._course.index)
 
     def replan_around(self, state: RobotState, now: float, message: str,
                       around: Sequence[Obstacle]) -> None:
