@@ -3,9 +3,12 @@ evasive choice, no escape, the guard's predicted positions, a head-on mover in a
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
+from bench.navigation_movers import GOAL, RUN, START, scene_grid, scene_movers
 from service.core import GridMap, RobotState, Twist
 from service.core.dwa import DWAOptions
 from service.core.nav.codes import EventKind
@@ -192,3 +195,17 @@ def test_a_standing_robot_keeps_out_of_reach_of_a_walker_that_turns_towards_it(v
     assert sim.collision is None
     assert sim.time >= 14.9
     assert any(e.kind is EventKind.EVADE for e in events)
+
+
+def test_waiting_in_a_refuge_for_a_mover_to_pass_is_not_being_stuck():
+    """Simulated time, the walkers scene of ``bench navigation`` (seed 7, velocities in the
+    report): the robot stands aside for about 5 s while walkers cross its way. Its progress
+    timers do not run meanwhile: no recovery (before, NO_PROGRESS fired at 15.4 s and the
+    recovery backed up for 5 s after the walkers had gone)."""
+    options = replace(RUN, seed=7, sensor=SensorOptions(velocities=True))
+    outcome = run_simulation(scene_grid("walkers"), START, GOAL, options=options,
+                             movers=scene_movers("walkers", 7))
+    assert outcome.success and outcome.collisions == 0
+    kinds = [e.kind for e in outcome.events]
+    assert EventKind.EVADE in kinds
+    assert EventKind.BLOCKED not in kinds and EventKind.RECOVERY not in kinds

@@ -714,7 +714,9 @@ class FusionNavigator:
         clear (reported, with the track). When an escape ends, the DWA's band is relieved
         (:meth:`DWAController.relieve_band`: the escape may have parked the robot beside a
         wall, where the full band held it standing) and the path is re-planned from the
-        refuge (the old one may go round where the mover was remembered)."""
+        refuge (the old one may go round where the mover was remembered). The progress timers
+        do not run while a mover is evaded: standing in a refuge until it has passed is not
+        being stuck (counted, a wait of 5 s started a recovery that backed up for 5 s more)."""
         horizon = self.options.evade_horizon
         if self.movers is None or horizon is None:
             return command
@@ -736,6 +738,7 @@ class FusionNavigator:
                     self.replan(state, now, ahead=True)  # from the refuge, without the mover
             return command
         track, contact = hit
+        self.progress.reset(state, self._course.remaining, now)
         still = self.memory.sensed[np.all(self.memory.sensed[:, 3:5] == 0.0, axis=1)]
         remembered = np.array([v[:3] for v in self.memory.cells.values()]).reshape(-1, 3)
         static = np.vstack([still[:, :3], remembered])
