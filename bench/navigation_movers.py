@@ -20,6 +20,8 @@ max), and the tracking velocity error (every step, each moving track within 0.5 
 against that mover's true velocity; median and p90); then every tracked run slower than 1.3x,
 slowest first, with the command that traces it (:func:`slow_runs`). Targets: 0 collisions and
 100 % arrival in every mover scenario with the tracker, time <= 1.3x the scene without movers.
+``python -m bench.mover_oracle`` sets the same runs against what a robot with the same limits
+and perfect knowledge of the movers could do (a lower bound, :mod:`bench.mover_oracle`).
 """
 
 from __future__ import annotations
