@@ -161,8 +161,9 @@ class ReservationOptions(Checked):
     a shallow angle, which keeps two robots apart for five times the head-on time:
     gap / speed / cos(78.75 degrees); 0.75 took the 16-robot circle to 5 deadlocks);
     confined_head_on_cosine: the same where either sample is confined (0.95: about 18
-    degrees; the wider cone there took the four-way intersection of 2 m corridors from 0
-    to 1 deadlock, 1.43x -> 1.52x);
+    degrees, as before: the wider cone was measured in open space only; the four-way
+    intersection of 2 m corridors shows 1.52x and 1 deadlock with either cone and on the
+    code before, in ``bench fleet-traffic``);
     replan_budget: priority
     inheritance plans at most this many timings per moving robot in one plan (a promotion
     that would exceed it is not made: the cost of one plan stays linear in the robots);
