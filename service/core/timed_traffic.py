@@ -354,7 +354,8 @@ class TimedTrafficScheduler:
         if routes:  # off them by more than a reservation's widest gap (where routes cross)
             at = np.vstack([r.points for r in routes]).astype(float)
             clear_of(px, py, at, np.full(len(at), agent.radius + max(r.radius for r in routes)
-                                         + 2.0 * o.margin + o.reservations.crossing_margin), ok)
+                                         + 2.0 * o.margin + o.reservations.crossing_margin
+                                         + o.reservations.confined_margin), ok)
         ok = ok.ravel()
         if not ok.any():
             return None
