@@ -161,9 +161,7 @@ class ReservationOptions(Checked):
     a shallow angle, which keeps two robots apart for five times the head-on time:
     gap / speed / cos(78.75 degrees); 0.75 took the 16-robot circle to 5 deadlocks);
     confined_head_on_cosine: the same where either sample is confined (0.95: about 18
-    degrees, as before: the wider cone was measured in open space only; the four-way
-    intersection of 2 m corridors shows 1.52x and 1 deadlock with either cone and on the
-    code before, in ``bench fleet-traffic``);
+    degrees, as before: the wider cone was measured in open space only, the circles);
     replan_budget: priority
     inheritance plans at most this many timings per moving robot in one plan (a promotion
     that would exceed it is not made: the cost of one plan stays linear in the robots);
