@@ -17,6 +17,9 @@ from service.core.timed_traffic import STEP_ASIDE, TimedTrafficOptions, TimedTra
 from service.core.traffic import PASSAGE, Agent, must_hold
 
 OPTIONS = ReservationOptions()
+CIRCLE = ReservationOptions(head_on_cosine=0.85, crossing_margin=0.1, confined_margin=0.2)
+"""The circle setting (ReservationOptions' docstring): the wider head-on cone and the smaller
+crossing margin in open space."""
 RADIUS = 0.2
 
 
@@ -321,9 +324,9 @@ def test_robots_meeting_nearly_head_on_in_wide_space_are_left_to_the_dwa() -> No
     a = line("a", (-4.0, 0.0), (4.0, 0.0))
     u = np.array([-math.cos(math.radians(30.0)), math.sin(math.radians(30.0))])
     b = line("b", (float(4.0 * -u[0]), float(4.0 * -u[1])), (float(4.0 * u[0]), float(4.0 * u[1])))
-    timings = plan([a, b], OPTIONS)
+    timings = plan([a, b], CIRCLE)
     assert timings["a"].wait is None and timings["b"].wait is None
-    boxed = plan([confined(a), confined(b)], OPTIONS)  # walls near: the 18-degree cone
+    boxed = plan([confined(a), confined(b)], CIRCLE)  # walls near: the 18-degree cone
     assert boxed["b"].wait is not None and boxed["b"].blocker == "a"
 
 
@@ -333,6 +336,6 @@ def test_robots_crossing_two_seconds_apart_both_drive_through() -> None:
     0.5 m/s) it drives through without a wait, and the two are never reserved into one place."""
     a = line("a", (-4.0, 0.0), (4.0, 0.0))
     b = line("b", (0.0, -5.0), (0.0, 4.0))  # at the crossing 2 s after a
-    timings = plan([a, b], OPTIONS)
+    timings = plan([a, b], CIRCLE)
     assert timings["a"].wait is None and timings["b"].wait is None
     assert overlapping([a, b], timings) == []

@@ -32,7 +32,7 @@ Where it departs from them:
   conflict when closer than ``r_a + r_b + margin``. A reservation is the time window a robot's
   centre spends at a sample, widened by ``time_margin + time_growth * t`` (the robots follow
   their timing only approximately: the DWA drives them).
-* Meeting head-on (directions within about 32 degrees of opposite: ``head_on_cosine``)
+* Meeting head-on (directions within about 18 degrees of opposite: ``head_on_cosine``)
   where both samples have room for two footprints side by side is no conflict while both
   drive: the DWA passes the two side by side, paths are not lanes (waiting there is: see
   priority inheritance). In a narrow place (the caller marks a standoff before one narrow
@@ -150,16 +150,22 @@ class ReservationOptions(Checked):
     this [s] on both sides, plus time_growth [s per s ahead]; wait_min: shorter waits are no
     wait [s]; crossing_margin: more gap [m] where two routes cross (neither the same way nor
     head-on): a robot waiting there leaves room to the robot passing, and to the robots it
-    dodges (two meeting head-on pass side by side beside it) (0.1 m in open space, 0.3 m
-    with ``confined_margin`` where confined: the gap widens each crossing's reservation in
-    time by gap / speed / cos(half the crossing angle), 0.3 m everywhere kept the 16-robot
-    circle, all routes through one point, at 2.05x solo time; 0.1 m with the wider head-on
-    cone 1.27x, 0 deadlocks; either alone 1.95x / 1.79x; measured in ``bench
-    fleet-traffic``); head_on_cosine: two directions meet head-on where the cosine between
-    them is below minus this (0.85: within about 32 degrees of opposite; the 18 degrees of
-    0.95 made the neighbours of a circle's opposite robot, 22.5 degrees off, a crossing at
-    a shallow angle, which keeps two robots apart for five times the head-on time:
-    gap / speed / cos(78.75 degrees); 0.75 took the 16-robot circle to 5 deadlocks);
+    dodges (two meeting head-on pass side by side beside it); the gap widens each
+    crossing's reservation in time by gap / speed / cos(half the crossing angle);
+    head_on_cosine: two directions meet head-on where the cosine between them is below
+    minus this (0.95: within about 18 degrees of opposite; then the neighbours of a
+    circle's opposite robot, 22.5 degrees off, cross at a shallow angle, which keeps two
+    robots apart for five times as long as at a right angle: gap / speed / cos(78.75
+    degrees)). *The circle setting*, measured in ``bench fleet-traffic --method timed``
+    (20:42-20:49 UTC, load 3-6): ``head_on_cosine=0.85`` (32 degrees),
+    ``crossing_margin=0.1`` and ``confined_margin=0.2`` (0.3 m where confined, as
+    before) take the 16-robot circle 2.05x -> 1.27x solo time (0 deadlocks, longest wait
+    20.1 -> 1.2 s), the 32-robot one 2.68x -> 2.41x (3 -> 0 deadlocks), leave every
+    ``--quick`` row within 0.01x (circle 8 1.18x, swap 1.03x), but the 16-robot warehouse went
+    from 100 % arrival, 3 deadlocks, 1.63x to 88 %, 14, 1.72x (its cross aisles, 3.6 m,
+    are open space; not separated from main's navigator changes merged the same hour), so
+    it is not the default; either half alone: the 16-robot circle 1.79x / 1.95x; a 0.75
+    cone: 5 deadlocks there;
     confined_head_on_cosine: the same where either sample is confined (0.95: about 18
     degrees, as before: the wider cone was measured in open space only, the circles);
     replan_budget: priority
@@ -167,10 +173,9 @@ class ReservationOptions(Checked):
     that would exceed it is not made: the cost of one plan stays linear in the robots);
     confined_margin: more gap still [m] where two routes cross and one of them is confined
     (``Route.confined``): a robot waiting at a crossing of corridors leaves the robots
-    passing it room to get by in the DWA, which has no room to swerve there (0.2 m, the
-    default, on the 0.1 m crossing margin: the 0.3 m confined places had before the open
-    space's went to 0.1 m; measured in ``bench fleet-traffic`` on a 0.3 m crossing margin,
-    0.3 m more takes the four-way intersection of
+    passing it room to get by in the DWA, which has no room to swerve there (0: off, the
+    default; 0.2 m with the circle setting, see crossing_margin; measured in ``bench
+    fleet-traffic`` on a 0.3 m crossing margin, 0.3 m more takes the four-way intersection of
     2 m corridors from 25 to 11 deadlocks and 3.12x to 2.06x, and leaves the swap, the
     corridor, the aisle and the 8-robot circle within their targets, but the 16 random goals
     in rooms (1.6 m doors) go 1.33x -> 1.62x with 3 deadlocks, 8 in rooms 1.12x -> 1.17x;
@@ -190,12 +195,12 @@ class ReservationOptions(Checked):
     time_margin: float = 0.3
     time_growth: float = 0.03
     wait_min: float = 0.3
-    crossing_margin: float = 0.1
+    crossing_margin: float = 0.3
     replan_budget: float = 2.0
-    confined_margin: float = 0.2
+    confined_margin: float = 0.0
     crossing_boxes: bool = True
     box_length: float = 4.0
-    head_on_cosine: float = 0.85
+    head_on_cosine: float = 0.95
     confined_head_on_cosine: float = 0.95
 
 
