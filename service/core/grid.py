@@ -47,8 +47,11 @@ from numba import njit
 from scipy import ndimage
 
 from .errors import InvalidMap
+from .jumptable import jump_table
 
 MAX_CELLS = 64_000_000
+JUMP_TABLES = 2
+"""Jump tables a grid keeps (8 bytes per cell each), the most recently built ones."""
 _FAR = float(2**62)
 
 
@@ -98,6 +101,7 @@ class GridMap:
         self.occupied_thresh = int(occupied_thresh)
         self.unknown_is_occupied = bool(unknown_is_occupied)
         self._blocked_cache: dict[float, np.ndarray] = {}
+        self._jump_tables: dict[float, np.ndarray] = {}
         self._parent: GridMap | None = None  # with_discs: the grid this one's fields derive from
 
     # ----------------------------------------------------------------- shape
@@ -251,6 +255,23 @@ class GridMap:
                 self._blocked_cache.pop(next(iter(self._blocked_cache)))
             self._blocked_cache[r] = cached
         return cached
+
+    def jump_table(self, radius: float = 0.0) -> np.ndarray | None:
+        """The JPS+ table of ``blocked(radius)`` (:mod:`service.core.jumptable`), built at the
+        first call and kept (at most :data:`JUMP_TABLES`); None on a grid derived by
+        :meth:`with_discs`: a re-plan's grid serves one search, cheaper than the table's build
+        (a full pass over the map, ~28 ms per million cells)."""
+        if self._parent is not None:
+            return None
+        blocked = self.blocked(radius)
+        r = float(radius)
+        table = self._jump_tables.get(r)
+        if table is None:
+            table = jump_table(blocked)
+            if len(self._jump_tables) >= JUMP_TABLES:
+                self._jump_tables.pop(next(iter(self._jump_tables)))
+            self._jump_tables[r] = table
+        return table
 
     def _inflated(self, r: float, full: bool = False) -> np.ndarray:
         """``blocked(r)`` computed: from the parent's and the squares of the new cells within

@@ -60,9 +60,9 @@ _RING = 1 << 22  # cost units (21 cells) the ring covers; farther pushes wait on
 
 
 @njit(cache=True, nogil=True)
-def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray,
-               heap: np.ndarray, st: np.ndarray, goal: int, wp: int, weight: float, budget: int,
-               ibits: int) -> int:
+def _jps_chunk(state: np.ndarray, table: np.ndarray | None, g: np.ndarray, parent: np.ndarray,
+               dirs: np.ndarray, heap: np.ndarray, st: np.ndarray, goal: int, wp: int,
+               weight: float, budget: int, ibits: int) -> int:
     """Weighted jps on the heap: at most ``budget`` expansions; returns found / exhausted /
     continue / grow."""
     gx, gy, inv_wp = goal_xy(goal, wp)
@@ -87,7 +87,8 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nd
         if i == goal:
             status = _FOUND
             break
-        for q in range(_jump_points(state, i, dirs[_u(i)], g[_u(i)], wp, goal, js, gs, ks)):
+        for q in range(_jump_points(state, table, i, dirs[_u(i)], g[_u(i)], wp, goal, inv_wp,
+                                    gx, gy, js, gs, ks)):
             j = js[_u(q)]
             if _reach(state, g, parent, dirs, j, gs[_u(q)], i, ks[_u(q)]):
                 h = int(min(weight * float(_h(j, wp, inv_wp, gx, gy)), float(fmax)))
@@ -132,8 +133,8 @@ def _trace_jumps(parent: np.ndarray, start: int, goal: int, wp: int) -> np.ndarr
     return out
 
 
-def _weighted(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray,
-              st: np.ndarray, s: int, t: int, wp: int, weight: float,
+def _weighted(state: np.ndarray, table: np.ndarray | None, g: np.ndarray, parent: np.ndarray,
+              dirs: np.ndarray, st: np.ndarray, s: int, t: int, wp: int, weight: float,
               cancel: CancelToken | None) -> int:
     """Run :func:`_jps_chunk` (the heap) to the end; returns found or exhausted."""
     heap = np.empty(1 << 10, dtype=np.int64)
@@ -142,7 +143,8 @@ def _weighted(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nda
     st[_SIZE] = 1
 
     def chunk() -> int:
-        return int(_jps_chunk(state, g, parent, dirs, heap, st, t, wp, weight, CHUNK, ibits))
+        return int(_jps_chunk(state, table, g, parent, dirs, heap, st, t, wp, weight, CHUNK,
+                                  ibits))
 
     def grow() -> None:
         nonlocal heap
@@ -152,14 +154,20 @@ def _weighted(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nda
 
 
 def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int], *,
-             weight: float = 1.0, cancel: CancelToken | None = None) -> SearchOutcome:
+             weight: float = 1.0, cancel: CancelToken | None = None,
+             table: np.ndarray | None = None) -> SearchOutcome:
     """Exact jump point search over ``blocked[cy, cx]`` from cell ``start`` to cell ``goal``
     (``(cx, cy)``, both free and inside; checked by the caller): an optimal path of the move
-    model of :func:`~service.core.search.astar_grid`. Raises :class:`NoPathFound`,
-    :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
+    model of :func:`~service.core.search.astar_grid`. ``table``: ``blocked``'s
+    :func:`~service.core.jumptable.jump_table` (JPS+: jumps read it; a stored grid keeps one,
+    :meth:`~service.core.grid.GridMap.jump_table`), or None: jumps scan the cells. Raises
+    :class:`NoPathFound`, :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
     s_cell = (int(start[0]), int(start[1]))
     t_cell = (int(goal[0]), int(goal[1]))
     state, wp = padded_state(blocked)
+    if table is not None and (table.shape != (state.size, 8) or table.dtype != np.int8):
+        raise ValueError(f"jump table of shape {table.shape} ({table.dtype}) for a padded grid "
+                         f"of {state.size} cells")
     n = state.size
     s = (s_cell[1] + 1) * wp + s_cell[0] + 1
     t = (t_cell[1] + 1) * wp + t_cell[0] + 1
@@ -173,12 +181,12 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
         lane = np.empty(n + 8, dtype=np.int32)
         unused = np.empty(8, dtype=np.int64)  # the neighbour offsets, not used by jumps
         reach = 2 * max(blocked.shape) * _DIAG  # a jump's cost + H change, at most
-        status = run_exact(state, parent, dirs, lane, st, unused, s_cell, t_cell, s, t, wp,
-                           _RING, _SHIFT, reach, cancel)
+        status = run_exact(state, parent, dirs, table, lane, st, unused, s_cell, t_cell, s, t,
+                           wp, _RING, _SHIFT, reach, cancel)
     else:
         g = np.empty(n, dtype=np.int64)
         g[s] = 0
-        status = _weighted(state, g, parent, dirs, st, s, t, wp, float(weight), cancel)
+        status = _weighted(state, table, g, parent, dirs, st, s, t, wp, float(weight), cancel)
     if status == _EXHAUSTED:
         raise NoPathFound(f"no path from cell {s_cell} to cell {t_cell}", field="goal",
                           value=(s_cell, t_cell))

@@ -19,6 +19,7 @@ import numpy as np
 from numba import njit
 
 from .cells import _BLOCKED, _CLOSED, _COST, _DX, _DY, _LOWEST, _MOVES, _octile, _relax, _u, row_of
+from .jumptable import SAT, SPAN
 
 START = 8
 """The "direction" the start was reached by: every move."""
@@ -66,6 +67,55 @@ def _jump_diagonal(state: np.ndarray, i: int, h: int, v: int, wp: int,
 
 
 @njit(cache=True, nogil=True, inline="always")
+def _straight(table: np.ndarray, i: int, k: int, step: int, r: int) -> tuple[int, int]:
+    """A straight jump from ``i`` along ``k`` (``step``: its offset): its stop (or -1) and the
+    number of steps; the goal stops it when it lies ``r`` steps ahead (``r`` 0: not on the
+    ray) before the table's stop."""
+    n = 0
+    while True:
+        v = int(table[_u(i + n * step), k])
+        reach = SPAN if v == SAT else abs(v)
+        if 0 < r - n <= reach:
+            return i + r * step, r
+        if v == SAT:
+            n += SPAN
+        elif v > 0:
+            return i + (n + v) * step, n + v
+        else:
+            return -1, 0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _diagonal(table: np.ndarray, i: int, k: int, step: int, wp: int, dx: int,
+              dy: int) -> tuple[int, int]:
+    """A diagonal jump from ``i`` along ``k`` (``step``: its offset), the goal ``(dx, dy)``
+    away: its stop (or -1) and the number of steps. The goal makes the cell in its row or
+    column a stop (when the straight ray from there reaches it) before the table's stop."""
+    m = 0  # the steps to the goal's row or column; 0: the goal is not ahead on both axes
+    kr = 0
+    r = 0
+    if dx * _DX[k] > 0 and dy * _DY[k] > 0:
+        ax, ay = abs(dx), abs(dy)
+        m = min(ax, ay)
+        r = abs(ax - ay)
+        kr = (0 if _DX[k] > 0 else 4) if ax > ay else (2 if _DY[k] > 0 else 6)
+    n = 0
+    while True:
+        v = int(table[_u(i + n * step), k])
+        reach = SPAN if v == SAT else abs(v)
+        if 0 < m - n <= reach:
+            c = i + m * step
+            if r == 0 or _straight(table, c, kr, _DY[kr] * wp + _DX[kr], r)[0] >= 0:
+                return c, m
+        if v == SAT:
+            n += SPAN
+        elif v > 0:
+            return i + (n + v) * step, n + v
+        else:
+            return -1, 0
+
+
+@njit(cache=True, nogil=True, inline="always")
 def _successor_mask(state: np.ndarray, i: int, k: int, wp: int) -> int:
     """Directions (bit k for direction k of :mod:`service.core.search`) to jump along from
     ``i``, reached along direction ``k`` (:data:`START` for the start); see the module
@@ -90,20 +140,33 @@ def _successor_mask(state: np.ndarray, i: int, k: int, wp: int) -> int:
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _jump_points(state: np.ndarray, i: int, k_in: int, gi: int, wp: int, goal: int,
-                 js: np.ndarray, gs: np.ndarray, ks: np.ndarray) -> int:
+def _jump_points(state: np.ndarray, table: np.ndarray | None, i: int, k_in: int, gi: int,
+                 wp: int, goal: int, inv_wp: float, gx: int, gy: int, js: np.ndarray,
+                 gs: np.ndarray, ks: np.ndarray) -> int:
     """The open or unseen jump points reached from ``i`` (reached along direction ``k_in``, at
-    cost ``gi``) along its successor directions (:func:`_successor_mask`) into ``js``, their
-    costs through ``i`` into ``gs``, the direction of each jump into ``ks``; returns their
-    number."""
+    cost ``gi``; the goal at ``goal``, padded ``(gx, gy)``) along its successor directions
+    (:func:`_successor_mask`) into ``js``, their costs through ``i`` into ``gs``, the direction
+    of each jump into ``ks``; returns their number. The jumps scan ``state``, or read ``table``
+    (:mod:`service.core.jumptable`) when there is one: ``table is None`` is decided when numba
+    compiles (two kernels, as ``dirs`` in :func:`service.core.search.exact_chunk`)."""
     mask = _successor_mask(state, i, k_in, wp)
+    y = row_of(i, inv_wp)
+    dx = gx - (i - y * wp)
+    dy = gy - y
     m = 0
     while mask:  # the set bits in turn
         k = _LOWEST[_u(mask)]
         mask &= mask - 1
         h = _DX[_u(k)]
         v = _DY[_u(k)] * wp
-        if k & 1:
+        if table is not None:
+            if k & 1:
+                j, n = _diagonal(table, i, k, h + v, wp, dx, dy)
+            else:
+                ahead = dx * _DX[_u(k)] + dy * _DY[_u(k)]  # the goal's steps along the ray
+                on_ray = dx * _DY[_u(k)] == dy * _DX[_u(k)]
+                j, n = _straight(table, i, k, h + v, ahead if on_ray else 0)
+        elif k & 1:
             j, n = _jump_diagonal(state, i, h, v, wp, goal)
         elif k & 2:
             j, n = _jump_straight(state, i, v, 1, goal)

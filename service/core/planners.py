@@ -97,7 +97,8 @@ class GridPlanner:
         s = _endpoint_cell(grid, blocked, start, "start")
         g = _endpoint_cell(grid, blocked, goal, "goal")
         if self.name == "jps":
-            outcome = jps_grid(blocked, s, g, weight=opts.weight, cancel=token)
+            outcome = jps_grid(blocked, s, g, weight=opts.weight, cancel=token,
+                               table=grid.jump_table(opts.inflation_radius))
         else:
             improved = self.name == "improved_astar"
             outcome = astar_grid(

@@ -293,13 +293,14 @@ def _search_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np
 
 @njit(cache=True, nogil=True)
 def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray | None,
-                lane: np.ndarray, heads: np.ndarray, pool: np.ndarray, st: np.ndarray,
-                off: np.ndarray, goal: int, wp: int, shift: int, budget: int, limit: int,
-                reach: int) -> int:
+                table: np.ndarray | None, lane: np.ndarray, heads: np.ndarray, pool: np.ndarray,
+                st: np.ndarray, off: np.ndarray, goal: int, wp: int, shift: int, budget: int,
+                limit: int, reach: int) -> int:
     """The exact searches (``F = G + H``) on the bucket queue of :mod:`service.core.buckets`
     (buckets of ``2**shift`` cost units): classic A* (``dirs`` None: the 8 neighbours, the
     parent direction in ``parent``) or exact jump point search (the jump points of
-    :mod:`service.core.jumps`, the parent node in ``parent``, the direction in ``dirs``). At
+    :mod:`service.core.jumps` on the jump ``table``, the parent node in ``parent``, the
+    direction in ``dirs``). At
     most ``budget`` expansions; returns found / exhausted / continue / grow the pool / widen.
 
     ``g`` and the pool hold costs up to ``limit``; one expansion raises ``F`` by at most
@@ -345,7 +346,8 @@ def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.n
             status = _FOUND
             break
         if dirs is not None:
-            for q in range(_jump_points(state, i, dirs[_u(i)], g[_u(i)], wp, goal, js, gs, ks)):
+            for q in range(_jump_points(state, table, i, dirs[_u(i)], g[_u(i)], wp, goal, inv_wp,
+                                        gx, gy, js, gs, ks)):
                 j = js[_u(q)]
                 if _reach(state, g, parent, dirs, j, gs[_u(q)], i, ks[_u(q)]):
                     f = gs[_u(q)] + _h(j, wp, inv_wp, gx, gy)
@@ -437,13 +439,13 @@ def run_chunks(chunk: Callable[[], int], grow: Callable[[], None], st: np.ndarra
             return int(status)
 
 
-def run_exact(state: np.ndarray, parent: np.ndarray, dirs: np.ndarray | None, lane: np.ndarray,
-              st: np.ndarray, off: np.ndarray, s_cell: tuple[int, int], t_cell: tuple[int, int],
-              s: int, t: int, wp: int, span: int, shift: int, reach: int,
-              cancel: CancelToken | None) -> int:
-    """Run :func:`exact_chunk` (classic A* with ``dirs`` None, else jump points) from ``s`` to
-    the end on a ring covering ``span`` cost units; returns found or exhausted. ``reach``: the
-    largest ``F`` increase of one expansion.
+def run_exact(state: np.ndarray, parent: np.ndarray, dirs: np.ndarray | None,
+              table: np.ndarray | None, lane: np.ndarray, st: np.ndarray, off: np.ndarray,
+              s_cell: tuple[int, int], t_cell: tuple[int, int], s: int, t: int, wp: int,
+              span: int, shift: int, reach: int, cancel: CancelToken | None) -> int:
+    """Run :func:`exact_chunk` (classic A* with ``dirs`` and ``table`` None, else jump points)
+    from ``s`` to the end on a ring covering ``span`` cost units; returns found or exhausted.
+    ``reach``: the largest ``F`` increase of one expansion.
 
     ``G`` and the queue's entries start as int32 (half the memory traffic of int64: 19 -> 15.5
     ms CPU on random-1000) and are widened to int64 in place once ``F`` comes within ``reach``
@@ -459,8 +461,8 @@ def run_exact(state: np.ndarray, parent: np.ndarray, dirs: np.ndarray | None, la
     buckets.start(st, lane, s, h0, shift)
 
     def chunk() -> int:
-        return int(exact_chunk(state, g, parent, dirs, lane, heads, pool, st, off, t, wp, shift,
-                               CHUNK, limit, reach))
+        return int(exact_chunk(state, g, parent, dirs, table, lane, heads, pool, st, off, t, wp,
+                               shift, CHUNK, limit, reach))
 
     def grow() -> None:
         nonlocal pool
@@ -525,7 +527,7 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
     state[s] = _OPEN
     st = np.zeros(buckets.SLOTS, dtype=np.int64)
     if directions == 8 and k == 0.0:
-        status = run_exact(state, parent, None, lane, st, off, s_cell, t_cell, s, t, wp,
+        status = run_exact(state, parent, None, None, lane, st, off, s_cell, t_cell, s, t, wp,
                            _SPAN, _SHIFT, _SPAN, cancel)
     else:
         g = np.empty(n, dtype=np.int64)
