@@ -53,8 +53,9 @@ from bench.targets import Targets
 from service.core import GridMap, plan
 from service.core.anyangle import any_angle_length, convex_corners
 from service.core.jps import jps_grid
+from service.core.jumptable import jump_table
 from service.core.mapfiles import load_map, read_scen
-from service.core.search import astar_grid
+from service.core.search import SearchOutcome, astar_grid
 
 SIZES = (100, 500, 1000, 2000)
 SEED = 20240
@@ -125,10 +126,14 @@ class Problem:
     full: bool = True  # every peer runs (else ours and pyastar2d only)
     any_angle: float | None = None  # [cells] the exact any-angle optimum, where computed
     grid: GridMap = field(init=False)
+    table_time: float = field(init=False)  # [s] the JPS+ jump table's one-off build
     _inputs: dict[str, object] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         self.grid = GridMap(np.where(self.blocked, 100, 0).astype(np.int8))
+        t0 = time.perf_counter()
+        self.grid.jump_table(0.0)  # once per stored map, as the service keeps it: not timed
+        self.table_time = time.perf_counter() - t0
 
     @property
     def map_class(self) -> str:
@@ -532,14 +537,18 @@ def jit_times() -> tuple[str, float, float]:
 
 
 # --------------------------------------------------------------------- MovingAI sweep
-SEARCHES: dict[str, Callable[[np.ndarray, tuple[int, int], tuple[int, int]], object]] = {
-    "classic A*": astar_grid,
-    "jps w=1": jps_grid,
+SEARCHES: dict[str, Callable[[np.ndarray, np.ndarray, tuple[int, int], tuple[int, int]],
+                              SearchOutcome]] = {
+    "classic A*": lambda blocked, _, s, g: astar_grid(blocked, s, g),
+    "jps w=1 (scanning)": lambda blocked, _, s, g: jps_grid(blocked, s, g),
+    "jps w=1 (JPS+ table)": lambda blocked, table, s, g: jps_grid(blocked, s, g, table=table),
 }
+"""The exact searches of the sweep, on a map's blocked cells and its jump table."""
 
 
 def _sweep_map(map_path: Path) -> dict[str, tuple[int, int, float, int, list[str]]]:
     blocked = load_map(map_path).blocked(0.0)
+    table = jump_table(blocked)
     scenarios = read_scen(map_path.with_name(map_path.name + ".scen"))
     out = {}
     for name, search in SEARCHES.items():
@@ -547,7 +556,7 @@ def _sweep_map(map_path: Path) -> dict[str, tuple[int, int, float, int, list[str
         worst = 0.0
         bad = []
         for sc in scenarios:
-            res = search(blocked, sc.start_cell, sc.goal_cell)
+            res = search(blocked, table, sc.start_cell, sc.goal_cell)
             err = abs(length_of(res.cells) - sc.optimal_length)
             expanded += res.expanded
             worst = max(worst, err)
@@ -632,9 +641,11 @@ def exact_random_maps(table: dict[str, dict[str, Result]], probs: list[Problem]
                                               *corner_endpoints(blocked))
     ratios = {}
     print("\nExact search on random 1000x1000 maps (30 % blocked, corner to corner; time = "
-          "search_time, pyastar2d's call; median of the runs):")
-    print(f"{'map':<16} {'A* ms':>8} {'jps ms':>8} {'pyastar ms':>10} {'A*/py':>6} "
-          f"{'jps/py':>6}")
+          "search_time, pyastar2d's call; median of the runs). jps reads the map's JPS+ jump "
+          "table, built once per stored map (table ms, not in jps ms: a plan on a stored map "
+          "reuses it; (jps+t)/py: a plan that had to build it):")
+    print(f"{'map':<16} {'A* ms':>8} {'jps ms':>8} {'table ms':>8} {'pyastar ms':>10} "
+          f"{'A*/py':>6} {'jps/py':>6} {'(jps+t)/py':>10}")
     for name, p in maps.items():
         if name in table:
             times = {k: table[name][k].time for k in EXACT}
@@ -647,7 +658,9 @@ def exact_random_maps(table: dict[str, dict[str, Result]], probs: list[Problem]
         ref = times["pyastar2d"]
         ratios[name] = {k: times[k] / ref for k in EXACT[:2]}
         print(f"{name:<16} {times['astar'] * 1e3:>8.2f} {times['jps w=1'] * 1e3:>8.2f} "
-              f"{ref * 1e3:>10.2f} {ratios[name]['astar']:>6.2f} {ratios[name]['jps w=1']:>6.2f}")
+              f"{p.table_time * 1e3:>8.2f} {ref * 1e3:>10.2f} {ratios[name]['astar']:>6.2f} "
+              f"{ratios[name]['jps w=1']:>6.2f} "
+              f"{(times['jps w=1'] + p.table_time) / ref:>10.2f}")
     return ratios
 
 
@@ -723,6 +736,12 @@ def main() -> int:
           "post-processing; sm = smoothed length; A*F = classic A* + key points + Floyd; "
           "aa = exact any-angle optimum, on the 'n aa' problems small enough):")
     print_class_rows(rows)
+    builds: dict[str, list[float]] = {}  # per map (a MovingAI map's scenarios share it)
+    for p in probs:
+        builds.setdefault(p.map_class if "#" in p.name else p.name, []).append(p.table_time)
+    print("\nJPS+ jump table (8 bytes per cell), built once per stored map and inflation "
+          "(GridMap.jump_table; outside the times above, every later plan reuses it), ms: "
+          + ", ".join(f"{m} {statistics.median(v) * 1e3:.1f}" for m, v in builds.items()))
     print("\nJIT (numba), once:")
     jit, first, later = jit_times()
     print(jit)

@@ -35,9 +35,10 @@ from numba import njit
 
 from . import buckets
 from .cancel import CancelToken
-from .cells import _DIAG, _OPEN, _close, _u, goal_xy, padded_state
+from .cells import _CLOSED, _COST, _DIAG, _LOWEST, _OPEN, _close, _u, goal_xy, padded_state, row_of
 from .errors import NoPathFound
-from .jumps import START, _h, _jump_points, _reach
+from .jumps import START, _h, _reach, _scan_jump, _stoppable, _successor_mask, _table_jump, _toward
+from .jumptable import jump_table
 from .search import (
     _CONTINUE,
     _EXHAUSTED,
@@ -70,9 +71,6 @@ def _jps_chunk(state: np.ndarray, table: np.ndarray | None, g: np.ndarray, paren
     imask = (1 << ibits) - 1
     fmax = (1 << (63 - ibits)) - 1
     size = st[_SIZE]
-    js = np.empty(8, dtype=np.int64)
-    gs = np.empty(8, dtype=np.int64)
-    ks = np.empty(8, dtype=np.int64)
     done = 0
     status = _CONTINUE
     while done < budget:
@@ -87,12 +85,26 @@ def _jps_chunk(state: np.ndarray, table: np.ndarray | None, g: np.ndarray, paren
         if i == goal:
             status = _FOUND
             break
-        for q in range(_jump_points(state, table, i, dirs[_u(i)], g[_u(i)], wp, goal, inv_wp,
-                                    gx, gy, js, gs, ks)):
-            j = js[_u(q)]
-            if _reach(state, g, parent, dirs, j, gs[_u(q)], i, ks[_u(q)]):
+        y = row_of(i, inv_wp)
+        dx, dy = gx - (i - y * wp), gy - y
+        k_line, r_line, k_diag, r_diag = _toward(dx, dy)
+        mask = _successor_mask(state, i, dirs[_u(i)], wp)
+        if table is not None:
+            mask &= _stoppable(table, i, k_line, k_diag)
+        gi = g[_u(i)]
+        while mask:  # as in service.core.search.exact_chunk
+            k = _LOWEST[_u(mask)]
+            mask &= mask - 1
+            if table is not None:
+                j, n = _table_jump(table, i, k, wp, dx, dy, k_line, r_line, k_diag, r_diag)
+            else:
+                j, n = _scan_jump(state, i, k, wp, goal)
+            if j < 0 or state[_u(j)] == _CLOSED:
+                continue
+            ng = gi + n * _COST[_u(k)]
+            if _reach(state, g, parent, dirs, j, ng, i, k):
                 h = int(min(weight * float(_h(j, wp, inv_wp, gx, gy)), float(fmax)))
-                size = _push(heap, size, (min(gs[_u(q)] + h, fmax) << ibits) | j)
+                size = _push(heap, size, (min(ng + h, fmax) << ibits) | j)
     st[_SIZE] = size
     st[_EXPANDED] += done
     return status
@@ -195,11 +207,14 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
 
 
 def warmup() -> None:
-    """Compile (or load from the numba cache) the kernels (exact and weighted) on a tiny grid, and
-    exact jps's int64 variant on a long corridor."""
+    """Compile (or load from the numba cache) the kernels (exact and weighted, scanning and on a
+    jump table) on a tiny grid, and exact jps's int64 variants on a long corridor."""
     trap = np.zeros((5, 5), dtype=bool)
     trap[1:4, 3] = True
     trap[3, 1:4] = True
-    for weight in (1.0, 1.2):
-        jps_grid(trap, (2, 2), (4, 4), weight=weight)
-    jps_grid(corridor(), (0, 0), (corridor().shape[1] - 1, 0))  # exact jps on int64 costs
+    line = corridor()
+    for table in (None, jump_table(trap)):
+        for weight in (1.0, 1.2):
+            jps_grid(trap, (2, 2), (4, 4), weight=weight, table=table)
+    for table in (None, jump_table(line)):  # exact jps on int64 costs
+        jps_grid(line, (0, 0), (line.shape[1] - 1, 0), table=table)

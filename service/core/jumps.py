@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .cells import _BLOCKED, _CLOSED, _COST, _DX, _DY, _LOWEST, _MOVES, _octile, _relax, _u, row_of
+from .cells import _BLOCKED, _DX, _DY, _MOVES, _octile, _relax, _u, row_of
 from .jumptable import SAT, SPAN
 
 START = 8
@@ -66,7 +66,7 @@ def _jump_diagonal(state: np.ndarray, i: int, h: int, v: int, wp: int,
             return i, n
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _straight(table: np.ndarray, i: int, k: int, step: int, r: int) -> tuple[int, int]:
     """A straight jump from ``i`` along ``k`` (``step``: its offset): its stop (or -1) and the
     number of steps; the goal stops it when it lies ``r`` steps ahead (``r`` 0: not on the
@@ -85,7 +85,7 @@ def _straight(table: np.ndarray, i: int, k: int, step: int, r: int) -> tuple[int
             return -1, 0
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _diagonal(table: np.ndarray, i: int, k: int, step: int, wp: int, dx: int,
               dy: int) -> tuple[int, int]:
     """A diagonal jump from ``i`` along ``k`` (``step``: its offset), the goal ``(dx, dy)``
@@ -140,44 +140,56 @@ def _successor_mask(state: np.ndarray, i: int, k: int, wp: int) -> int:
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _jump_points(state: np.ndarray, table: np.ndarray | None, i: int, k_in: int, gi: int,
-                 wp: int, goal: int, inv_wp: float, gx: int, gy: int, js: np.ndarray,
-                 gs: np.ndarray, ks: np.ndarray) -> int:
-    """The open or unseen jump points reached from ``i`` (reached along direction ``k_in``, at
-    cost ``gi``; the goal at ``goal``, padded ``(gx, gy)``) along its successor directions
-    (:func:`_successor_mask`) into ``js``, their costs through ``i`` into ``gs``, the direction
-    of each jump into ``ks``; returns their number. The jumps scan ``state``, or read ``table``
-    (:mod:`service.core.jumptable`) when there is one: ``table is None`` is decided when numba
-    compiles (two kernels, as ``dirs`` in :func:`service.core.search.exact_chunk`)."""
-    mask = _successor_mask(state, i, k_in, wp)
-    y = row_of(i, inv_wp)
-    dx = gx - (i - y * wp)
-    dy = gy - y
-    m = 0
-    while mask:  # the set bits in turn
-        k = _LOWEST[_u(mask)]
-        mask &= mask - 1
-        h = _DX[_u(k)]
-        v = _DY[_u(k)] * wp
-        if table is not None:
-            if k & 1:
-                j, n = _diagonal(table, i, k, h + v, wp, dx, dy)
-            else:
-                ahead = dx * _DX[_u(k)] + dy * _DY[_u(k)]  # the goal's steps along the ray
-                on_ray = dx * _DY[_u(k)] == dy * _DX[_u(k)]
-                j, n = _straight(table, i, k, h + v, ahead if on_ray else 0)
-        elif k & 1:
-            j, n = _jump_diagonal(state, i, h, v, wp, goal)
-        elif k & 2:
-            j, n = _jump_straight(state, i, v, 1, goal)
-        else:
-            j, n = _jump_straight(state, i, h, wp, goal)
-        if j >= 0 and state[_u(j)] != _CLOSED:
-            js[_u(m)] = j
-            gs[_u(m)] = gi + n * _COST[_u(k)]
-            ks[_u(m)] = k
-            m += 1
-    return m
+def _toward(dx: int, dy: int) -> tuple[int, int, int, int]:
+    """The directions along which a jump may meet the goal ``(dx, dy) != (0, 0)`` away, with
+    the steps to it (-1 for none): the straight one pointing at it and its distance, the
+    diagonal of its quadrant and the steps to the goal's row or column."""
+    if dy == 0:
+        return (0 if dx > 0 else 4), abs(dx), -1, 0
+    if dx == 0:
+        return (2 if dy > 0 else 6), abs(dy), -1, 0
+    diagonal = (1 if dx > 0 else 3) if dy > 0 else (7 if dx > 0 else 5)
+    return -1, 0, diagonal, min(abs(dx), abs(dy))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _stoppable(table: np.ndarray, i: int, k_line: int, k_diag: int) -> int:
+    """Directions in which a jump from ``i`` may stop: a positive table entry (a jump point
+    ahead, or saturated; without branches: on a random map most jumps end at a wall, a coin
+    toss each) or towards the goal (:func:`_toward`)."""
+    bits = (1 << k_line if k_line >= 0 else 0) | (1 << k_diag if k_diag >= 0 else 0)
+    for k in range(8):
+        bits |= int(table[_u(i), k] > 0) << k
+    return bits
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _table_jump(table: np.ndarray, i: int, k: int, wp: int, dx: int, dy: int, k_line: int,
+                r_line: int, k_diag: int, r_diag: int) -> tuple[int, int]:
+    """The jump from ``i`` along ``k`` on the table, the goal ``(dx, dy)`` away (its
+    :func:`_toward`): the stop (or -1) and the number of steps. One read when the table's entry
+    ends before the goal's distance; else :func:`_straight` or :func:`_diagonal` (not inlined:
+    rare, and their code inlined here slowed every jump)."""
+    e = int(table[_u(i), k])
+    near = r_line if k == k_line else (r_diag if k == k_diag else SAT)  # steps to the goal
+    step = _DY[_u(k)] * wp + _DX[_u(k)]
+    if e != SAT and abs(e) < near:
+        return (i + e * step, e) if e > 0 else (-1, 0)
+    if k & 1:
+        return _diagonal(table, i, k, step, wp, dx, dy)
+    return _straight(table, i, k, step, r_line if k == k_line else 0)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _scan_jump(state: np.ndarray, i: int, k: int, wp: int, goal: int) -> tuple[int, int]:
+    """The jump from ``i`` along ``k`` scanning the cells: the stop (or -1) and the steps."""
+    h = _DX[_u(k)]
+    v = _DY[_u(k)] * wp
+    if k & 1:
+        return _jump_diagonal(state, i, h, v, wp, goal)
+    if k & 2:
+        return _jump_straight(state, i, v, 1, goal)
+    return _jump_straight(state, i, h, wp, goal)
 
 
 @njit(cache=True, nogil=True, inline="always")

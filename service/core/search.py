@@ -100,7 +100,7 @@ from .cells import (
     row_of,
 )
 from .errors import InvalidOptions, NoPathFound, PlanningCancelled, PlanningTimeout
-from .jumps import _h, _jump_points, _reach
+from .jumps import _h, _reach, _scan_jump, _stoppable, _successor_mask, _table_jump, _toward
 
 DIRECTION_COUNTS = (8, 5, 3)
 CHUNK = 1 << 16
@@ -316,9 +316,6 @@ def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.n
     (numba's dead-branch pruning of ``is None`` tests on arguments); a run-time flag instead
     cost A* 10-12 % CPU on random 1000x1000 maps."""
     gx, gy, inv_wp = goal_xy(goal, wp)
-    js = np.empty(8, dtype=np.int64)  # one expansion's jump points: node, G, direction
-    gs = np.empty(8, dtype=np.int64)
-    ks = np.empty(8, dtype=np.int64)
     cap = pool.shape[0]
     nl = st[_NLANE]
     cursor, free, top, live, over, omin, fcur = buckets.load(st)
@@ -346,11 +343,25 @@ def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.n
             status = _FOUND
             break
         if dirs is not None:
-            for q in range(_jump_points(state, table, i, dirs[_u(i)], g[_u(i)], wp, goal, inv_wp,
-                                        gx, gy, js, gs, ks)):
-                j = js[_u(q)]
-                if _reach(state, g, parent, dirs, j, gs[_u(q)], i, ks[_u(q)]):
-                    f = gs[_u(q)] + _h(j, wp, inv_wp, gx, gy)
+            y = row_of(i, inv_wp)
+            dx, dy = gx - (i - y * wp), gy - y
+            k_line, r_line, k_diag, r_diag = _toward(dx, dy)
+            mask = _successor_mask(state, i, dirs[_u(i)], wp)
+            if table is not None:
+                mask &= _stoppable(table, i, k_line, k_diag)
+            gi = g[_u(i)]
+            while mask:  # the jumps along the successor directions, in turn
+                k = _LOWEST[_u(mask)]
+                mask &= mask - 1
+                if table is not None:
+                    j, n = _table_jump(table, i, k, wp, dx, dy, k_line, r_line, k_diag, r_diag)
+                else:
+                    j, n = _scan_jump(state, i, k, wp, goal)
+                if j < 0 or state[_u(j)] == _CLOSED:
+                    continue
+                ng = gi + n * _COST[_u(k)]
+                if _reach(state, g, parent, dirs, j, ng, i, k):
+                    f = ng + _h(j, wp, inv_wp, gx, gy)
                     if f == fcur:
                         lane[_u(nl)] = j
                         nl += 1
