@@ -13,17 +13,19 @@ import pytest
 from bench.planners import corner_endpoints
 from service.core.cells import _BLOCKED, _DX, _DY, padded_state
 from service.core.grid import GridMap
-from service.core.jps import jps_grid
+from service.core.jps import jps_grid, warmup
 from service.core.jumps import _jump_diagonal, _jump_straight
 from service.core.jumptable import SAT, SPAN, jump_table
 from service.core.mapfiles import load_map, read_scen
-from service.core.search import astar_grid
+from service.core.search import astar_grid, exact_chunk
 from tests.test_movingai import MAPS, spread
 from tests.test_search import (
     assert_exact_on_a_random_map,
     assert_valid_path,
+    dijkstra_lengths,
     path_length,
     random_map,
+    snake_then_room,
 )
 
 
@@ -114,6 +116,18 @@ def test_jps_plus_is_exact_on_movingai_maps(movingai_dir: Path) -> None:
             out = jps_grid(blocked, sc.start_cell, sc.goal_cell, table=table)
             assert_valid_path(blocked, out.cells, sc.start_cell, sc.goal_cell)
             assert path_length(out.cells) == pytest.approx(sc.optimal_length, abs=1e-6), sc
+
+
+def test_exact_beyond_the_int32_costs_after_the_warm_up() -> None:
+    """Paths past 11,000 cells widen the costs to int64: optimal, and compiled by warmup()."""
+    warmup()
+    compiled = set(exact_chunk.signatures)
+    blocked, start, goal = snake_then_room()
+    out = jps_grid(blocked, start, goal, table=jump_table(blocked))
+    assert_valid_path(blocked, out.cells, start, goal)
+    assert path_length(out.cells) == pytest.approx(
+        dijkstra_lengths(blocked, start)[goal[1], goal[0]], abs=1e-6)
+    assert set(exact_chunk.signatures) == compiled
 
 
 def test_a_table_of_another_grid_is_refused() -> None:

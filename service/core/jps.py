@@ -26,6 +26,13 @@ direction of the jump that reached it, from which its successor directions follo
 the chain of jump points with the cells between them filled in. ``expanded`` counts the
 jump points expanded. Resumable in chunks between cancel-token checks, like the A* kernel.
 The jump rules live in :mod:`service.core.jumps`.
+
+Jumps (JPS+, Harabor & Grastien 2014's preprocessed variant): given the grid's jump table
+(:mod:`service.core.jumptable`; the planner passes the one :meth:`GridMap.jump_table
+<service.core.grid.GridMap.jump_table>` keeps for a stored map) a jump is one table read, and
+the jumps that end at a wall are not made at all; without one (a re-plan's derived grid, which
+serves one search: the table's build, a pass over the whole map, would cost more) the jumps
+scan the cells. Both find the same jump points, so the same path and expansions.
 """
 
 from __future__ import annotations

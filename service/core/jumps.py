@@ -1,17 +1,25 @@
 """The jump rules of jump point search (:mod:`service.core.jps`, whose docstring states them):
-straight and diagonal jumps, the successor directions of a node, and the jump points one
-expansion opens. Shared by the weighted jps kernel and the exact bucket kernel of
-:mod:`service.core.search`.
+straight and diagonal jumps, by scanning the cell states or on the JPS+ jump table
+(:mod:`service.core.jumptable`), and the successor directions of a node. Shared by the
+weighted jps kernel and the exact bucket kernel of :mod:`service.core.search`, which loop over
+the jumps themselves: an inlined helper writing one expansion's jump points into arrays cost
+about twice the jumps (numba's reference counts of the arrays it takes; 75 -> 30-39 ns per
+expansion's jumps on a random 400x400 map, the jumps alone in a loop).
 
-The jumps read the cell-state array one cell at a time. Measured and not used (issue 23, kernel
-alone against a copy of the kernels before, in one process, CPU time, min of 5-7, 4 random
-1000x1000 maps, load 10-15): straight jumps scanning bit-packed rows and columns (``uint64``
-words of the cells where a jump stops, the first found by a trailing- or leading-zero count, as
-in Harabor & Grastien 2014's block-based scanning) made exact jps 1.25-1.34x slower. A straight
-scan alone got 25-30 % faster, but on these maps a jump is 1-3 cells long (a diagonal jump 0.4
-steps on average), so the per-call cost of the diagonal jump and building the row and column
-bit lines (0.8 ms per search) outweigh it; skipping the jumps whose first step is blocked (the
-free-neighbour mask) and inlining the straight jump gave 0.98-1.0x, within noise."""
+Measured and not used (issue 23, kernel alone against a copy of the kernels before, in one
+process, CPU time, min of 5-7, 4 random 1000x1000 maps, load 10-15): straight jumps scanning
+bit-packed rows and columns (``uint64`` words of the cells where a jump stops, the first found
+by a trailing- or leading-zero count, as in Harabor & Grastien 2014's block-based scanning)
+made exact jps 1.25-1.34x slower. A straight scan alone got 25-30 % faster, but on these maps a
+jump is 1-3 cells long (a diagonal jump 0.4 steps on average), so the per-call cost of the
+diagonal jump and building the row and column bit lines (0.8 ms per search) outweigh it;
+skipping the jumps whose first step is blocked (the free-neighbour mask) and inlining the
+straight jump gave 0.98-1.0x, within noise. The jump table alone (round 9), with the jump
+points still written by a helper, was as fast as scanning on those maps (1.0-1.05x): there
+66 % of the straight and 80 % of the diagonal jumps end at a wall within 1-2 cells, so a jump
+costs about the same read either way; on rooms maps, where jumps are long, a query is 6-13x
+faster.
+"""
 
 from __future__ import annotations
 
