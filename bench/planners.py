@@ -21,14 +21,18 @@ shortening) as a percentage of it. ``sm/A*F``: smoothed length / that of classic
 run so that a shared machine disturbs them alike; a planner whose first run exceeds 1 s runs only
 once (marked ``1x``; in practice the pure-Python peers and MCP_Geometric on the largest maps).
 
+Every map's ``GridMap`` builds its JPS+ jump table (:mod:`service.core.jumptable`) when the
+problem is made, outside the timings, as a stored map keeps it (a plan on it reuses the table);
+the build times are printed per map, and beside the exact rows.
+
 Then: one summary row per map class and planner (medians over the class's problems); exact A*
 and exact jps against pyastar2d on random-1000 and ``EXACT_SEEDS`` more random 1000x1000 maps;
 the JIT compile time (cold numba cache, in a subprocess) and the cache-hit start-up, once;
-classic A* and exact jps on every MovingAI scenario (lengths against the files' optimal
-lengths); every target with met / NOT MET (the default planner's: its median and worst MovingAI
-class against classic A*). ``BENCH_MOVINGAI_DIR`` points the MovingAI part at another folder of
-maps. ``main`` returns False when a target is missed (``python -m bench`` then exits with
-status 1).
+classic A* and exact jps (scanning, as on a re-plan's grid, and on the jump table) on every
+MovingAI scenario (lengths against the files' optimal lengths); every target with met / NOT MET
+(the default planner's: its median and worst MovingAI class against classic A*).
+``BENCH_MOVINGAI_DIR`` points the MovingAI part at another folder of maps. ``main`` returns
+False when a target is missed (``python -m bench`` then exits with status 1).
 """
 
 from __future__ import annotations

@@ -258,9 +258,11 @@ class GridMap:
 
     def jump_table(self, radius: float = 0.0) -> np.ndarray | None:
         """The JPS+ table of ``blocked(radius)`` (:mod:`service.core.jumptable`), built at the
-        first call and kept (at most :data:`JUMP_TABLES`); None on a grid derived by
-        :meth:`with_discs`: a re-plan's grid serves one search, cheaper than the table's build
-        (a full pass over the map, ~28 ms per million cells)."""
+        first call and kept (at most :data:`JUMP_TABLES`, 8 bytes per cell each: 128 MB for a
+        4000x4000 map); None on a grid derived by :meth:`with_discs`: a re-plan's grid serves
+        one search, cheaper than the table's build (a pass over the whole map: 30-42 ms per
+        million cells on the 2-core bench machine at load 15, 0.5 s for 4000x4000). The first
+        jps plan on a stored map pays the build, the later ones reuse it."""
         if self._parent is not None:
             return None
         blocked = self.blocked(radius)
