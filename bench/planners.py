@@ -646,9 +646,11 @@ def exact_random_maps(table: dict[str, dict[str, Result]], probs: list[Problem]
     ratios = {}
     print("\nExact search on random 1000x1000 maps (30 % blocked, corner to corner; time = "
           "search_time, pyastar2d's call; median of the runs). jps reads the map's JPS+ jump "
-          "table, built once per stored map (table ms, not in jps ms: a plan on a stored map "
-          "reuses it; (jps+t)/py: a plan that had to build it):")
-    print(f"{'map':<16} {'A* ms':>8} {'jps ms':>8} {'table ms':>8} {'pyastar ms':>10} "
+          "table where it pays (GridMap.jump_table; 'JPS+' no: jumps under 2 cells on average, "
+          "the search scans), built once per stored map (table ms: the build and that decision, "
+          "not in jps ms: a plan on a stored map reuses them; (jps+t)/py: a plan that had to "
+          "build it):")
+    print(f"{'map':<16} {'A* ms':>8} {'jps ms':>8} {'JPS+':>5} {'table ms':>8} {'pyastar ms':>10} "
           f"{'A*/py':>6} {'jps/py':>6} {'(jps+t)/py':>10}")
     for name, p in maps.items():
         if name in table:
@@ -661,9 +663,10 @@ def exact_random_maps(table: dict[str, dict[str, Result]], probs: list[Problem]
             times = {k: statistics.median(v) for k, v in runs.items()}
         ref = times["pyastar2d"]
         ratios[name] = {k: times[k] / ref for k in EXACT[:2]}
+        used = "yes" if p.grid.jump_table(0.0) is not None else "no"
         print(f"{name:<16} {times['astar'] * 1e3:>8.2f} {times['jps w=1'] * 1e3:>8.2f} "
-              f"{p.table_time * 1e3:>8.2f} {ref * 1e3:>10.2f} {ratios[name]['astar']:>6.2f} "
-              f"{ratios[name]['jps w=1']:>6.2f} "
+              f"{used:>5} {p.table_time * 1e3:>8.2f} {ref * 1e3:>10.2f} "
+              f"{ratios[name]['astar']:>6.2f} {ratios[name]['jps w=1']:>6.2f} "
               f"{(times['jps w=1'] + p.table_time) / ref:>10.2f}")
     return ratios
 
@@ -741,11 +744,16 @@ def main() -> int:
           "aa = exact any-angle optimum, on the 'n aa' problems small enough):")
     print_class_rows(rows)
     builds: dict[str, list[float]] = {}  # per map (a MovingAI map's scenarios share it)
+    used: dict[str, bool] = {}
     for p in probs:
-        builds.setdefault(p.map_class if "#" in p.name else p.name, []).append(p.table_time)
+        key = p.map_class if "#" in p.name else p.name
+        builds.setdefault(key, []).append(p.table_time)
+        used[key] = p.grid.jump_table(0.0) is not None
     print("\nJPS+ jump table (8 bytes per cell), built once per stored map and inflation "
-          "(GridMap.jump_table; outside the times above, every later plan reuses it), ms: "
-          + ", ".join(f"{m} {statistics.median(v) * 1e3:.1f}" for m, v in builds.items()))
+          "(GridMap.jump_table; outside the times above, every later plan reuses it; kept where "
+          "it pays, '*'), ms: " + ", ".join(f"{m}{'*' if used[m] else ''} "
+                                           f"{statistics.median(v) * 1e3:.1f}"
+                                           for m, v in builds.items()))
     print("\nJIT (numba), once:")
     jit, first, later = jit_times()
     print(jit)

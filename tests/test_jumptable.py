@@ -15,7 +15,7 @@ from service.core.cells import _BLOCKED, _DX, _DY, padded_state
 from service.core.grid import GridMap
 from service.core.jps import jps_grid, warmup
 from service.core.jumps import _jump_diagonal, _jump_straight
-from service.core.jumptable import SAT, SPAN, jump_table
+from service.core.jumptable import SAT, SPAN, jump_table, pays
 from service.core.mapfiles import load_map, read_scen
 from service.core.search import astar_grid, exact_chunk
 from tests.test_movingai import MAPS, spread
@@ -145,3 +145,13 @@ def test_grid_keeps_a_table_per_inflation_for_stored_grids_only() -> None:
     assert np.array_equal(table, jump_table(grid.blocked(0.5)))
     assert not np.array_equal(grid.jump_table(0.0), table)
     assert grid.with_discs(np.array([[3.0, 3.0, 0.5]])).jump_table(0.5) is None
+
+
+def test_no_table_where_jumps_are_short() -> None:
+    """Random 30 % maps: jumps of under MIN_RUN cells on average, the searches scan."""
+    dense = random_map(8, (60, 60), 0.3)
+    assert not pays(jump_table(dense), dense)
+    assert GridMap(np.where(dense, 100, 0).astype(np.int8)).jump_table(0.0) is None
+    open_map = np.zeros((60, 60), dtype=bool)
+    assert pays(jump_table(open_map), open_map)
+    assert not pays(jump_table(~open_map), ~open_map)  # no free cell

@@ -47,7 +47,7 @@ from numba import njit
 from scipy import ndimage
 
 from .errors import InvalidMap
-from .jumptable import jump_table
+from .jumptable import jump_table, pays
 
 MAX_CELLS = 64_000_000
 JUMP_TABLES = 2
@@ -101,7 +101,7 @@ class GridMap:
         self.occupied_thresh = int(occupied_thresh)
         self.unknown_is_occupied = bool(unknown_is_occupied)
         self._blocked_cache: dict[float, np.ndarray] = {}
-        self._jump_tables: dict[float, np.ndarray] = {}
+        self._jump_tables: dict[float, np.ndarray | None] = {}
         self._parent: GridMap | None = None  # with_discs: the grid this one's fields derive from
 
     # ----------------------------------------------------------------- shape
@@ -259,21 +259,22 @@ class GridMap:
     def jump_table(self, radius: float = 0.0) -> np.ndarray | None:
         """The JPS+ table of ``blocked(radius)`` (:mod:`service.core.jumptable`), built at the
         first call and kept (at most :data:`JUMP_TABLES`, 8 bytes per cell each: 128 MB for a
-        4000x4000 map); None on a grid derived by :meth:`with_discs`: a re-plan's grid serves
-        one search, cheaper than the table's build (a pass over the whole map: 30-42 ms per
-        million cells on the 2-core bench machine at load 15, 0.5 s for 4000x4000). The first
-        jps plan on a stored map pays the build, the later ones reuse it."""
+        4000x4000 map); None where jumps are too short for it to pay
+        (:func:`~service.core.jumptable.pays`: random-like maps; then only that is kept) and on
+        a grid derived by :meth:`with_discs`: a re-plan's grid serves one search, cheaper than
+        the table's build (a pass over the whole map: 30-42 ms per million cells on the 2-core
+        bench machine at load 15, 0.5 s for 4000x4000). The first jps plan on a stored map pays
+        the build, the later ones reuse it."""
         if self._parent is not None:
             return None
-        blocked = self.blocked(radius)
         r = float(radius)
-        table = self._jump_tables.get(r)
-        if table is None:
+        if r not in self._jump_tables:
+            blocked = self.blocked(r)
             table = jump_table(blocked)
             if len(self._jump_tables) >= JUMP_TABLES:
                 self._jump_tables.pop(next(iter(self._jump_tables)))
-            self._jump_tables[r] = table
-        return table
+            self._jump_tables[r] = table if pays(table, blocked) else None
+        return self._jump_tables[r]
 
     def _inflated(self, r: float, full: bool = False) -> np.ndarray:
         """``blocked(r)`` computed: from the parent's and the squares of the new cells within

@@ -35,6 +35,9 @@ SAT = 127
 """Table value: :data:`SPAN` free steps without a jump point, go on from there."""
 SPAN = 126
 """Steps a saturated entry vouches for."""
+MIN_RUN = 2.0
+"""[cells] The mean jump (to a jump point or a wall, over the free cells and the 8 directions)
+below which a grid's searches scan instead (:func:`pays`)."""
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -76,6 +79,28 @@ def _build(state: np.ndarray, wp: int, table: np.ndarray) -> None:
                 stop = left | right  # a forced side at the successor
                 rays[_u(c)] |= ok * (bit * stop | (rays[_u(nx)] & bit))
             table[_u(c), k] = ok * (stop + (1 - stop) * w)
+
+
+@njit(cache=True, nogil=True)
+def _steps(table: np.ndarray) -> int:
+    """The sum of the entries' magnitudes (steps to a stop or a wall; :data:`SPAN` saturated)."""
+    total = 0
+    for c in range(table.shape[0]):
+        for k in range(8):
+            v = int(table[c, k])
+            total += SPAN if v == SAT else abs(v)
+    return total
+
+
+def pays(table: np.ndarray, blocked: np.ndarray) -> bool:
+    """Whether jumps on ``table`` (of ``blocked``) beat scanning: a mean jump of at least
+    :data:`MIN_RUN` cells. Measured (round 9, CPU, A/B in the same minutes, load 15): on random
+    maps (mean 0.6-0.8 cells; 30-40 % blocked) exact jps on the table took 1.03-1.10x the
+    scanning search's time (a jump that ends within a cell or two reads about as much either
+    way, and the table's 8 bytes per cell are out of cache); on rooms and the MovingAI maps
+    (mean 3.3-38) 0.2-0.75x."""
+    free = int(blocked.size - np.count_nonzero(blocked))
+    return free > 0 and _steps(table) >= MIN_RUN * 8 * free
 
 
 def jump_table(blocked: np.ndarray) -> np.ndarray:
