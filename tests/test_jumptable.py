@@ -15,7 +15,7 @@ from service.core.cells import _BLOCKED, _DX, _DY, padded_state
 from service.core.grid import GridMap
 from service.core.jps import jps_grid, warmup
 from service.core.jumps import _jump_diagonal, _jump_straight
-from service.core.jumptable import SAT, SPAN, jump_table, pays
+from service.core.jumptable import SAT, SPAN, jump_table, paying_table, pays
 from service.core.mapfiles import load_map, read_scen
 from service.core.search import astar_grid, exact_chunk
 from tests.test_movingai import MAPS, spread
@@ -155,3 +155,7 @@ def test_no_table_where_jumps_are_short() -> None:
     open_map = np.zeros((60, 60), dtype=bool)
     assert pays(jump_table(open_map), open_map)
     assert not pays(jump_table(~open_map), ~open_map)  # no free cell
+    big = np.zeros((300, 700), dtype=bool)  # decided on its central window first
+    assert paying_table(big) is not None
+    big[:, 200:500] = random_map(9, (300, 300), 0.3)
+    assert paying_table(big) is None

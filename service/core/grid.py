@@ -47,7 +47,7 @@ from numba import njit
 from scipy import ndimage
 
 from .errors import InvalidMap
-from .jumptable import jump_table, pays
+from .jumptable import paying_table
 
 MAX_CELLS = 64_000_000
 JUMP_TABLES = 2
@@ -260,7 +260,8 @@ class GridMap:
         """The JPS+ table of ``blocked(radius)`` (:mod:`service.core.jumptable`), built at the
         first call and kept (at most :data:`JUMP_TABLES`, 8 bytes per cell each: 128 MB for a
         4000x4000 map); None where jumps are too short for it to pay
-        (:func:`~service.core.jumptable.pays`: random-like maps; then only that is kept) and on
+        (:func:`~service.core.jumptable.paying_table`: random-like maps; then only that is
+        kept) and on
         a grid derived by :meth:`with_discs`: a re-plan's grid serves one search, cheaper than
         the table's build (a pass over the whole map: 30-42 ms per million cells on the 2-core
         bench machine at load 15, 0.5 s for 4000x4000). The first jps plan on a stored map pays
@@ -269,11 +270,9 @@ class GridMap:
             return None
         r = float(radius)
         if r not in self._jump_tables:
-            blocked = self.blocked(r)
-            table = jump_table(blocked)
             if len(self._jump_tables) >= JUMP_TABLES:
                 self._jump_tables.pop(next(iter(self._jump_tables)))
-            self._jump_tables[r] = table if pays(table, blocked) else None
+            self._jump_tables[r] = paying_table(self.blocked(r))
         return self._jump_tables[r]
 
     def _inflated(self, r: float, full: bool = False) -> np.ndarray:

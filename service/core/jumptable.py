@@ -38,6 +38,9 @@ SPAN = 126
 MIN_RUN = 2.0
 """[cells] The mean jump (to a jump point or a wall, over the free cells and the 8 directions)
 below which a grid's searches scan instead (:func:`pays`)."""
+SAMPLE = 256
+"""[cells] Side of the central window whose table decides first whether a larger grid's may
+pay (:func:`paying_table`)."""
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -101,6 +104,20 @@ def pays(table: np.ndarray, blocked: np.ndarray) -> bool:
     (mean 3.3-38) 0.2-0.75x."""
     free = int(blocked.size - np.count_nonzero(blocked))
     return free > 0 and _steps(table) >= MIN_RUN * 8 * free
+
+
+def paying_table(blocked: np.ndarray) -> np.ndarray | None:
+    """:func:`jump_table` of ``blocked`` where it :func:`pays`, else None. On a grid larger
+    than :data:`SAMPLE` cells a side the table of its central window decides first, so that a
+    random-like map does not pay a whole build to drop it (1000x1000: ~35 ms, the window ~2)."""
+    h, w = blocked.shape
+    if h > SAMPLE or w > SAMPLE:
+        y0, x0 = max(0, (h - SAMPLE) // 2), max(0, (w - SAMPLE) // 2)
+        window = blocked[y0:y0 + SAMPLE, x0:x0 + SAMPLE]
+        if not pays(jump_table(window), window):
+            return None
+    table = jump_table(blocked)
+    return table if pays(table, blocked) else None
 
 
 def jump_table(blocked: np.ndarray) -> np.ndarray:
