@@ -26,6 +26,13 @@ direction of the jump that reached it, from which its successor directions follo
 the chain of jump points with the cells between them filled in. ``expanded`` counts the
 jump points expanded. Resumable in chunks between cancel-token checks, like the A* kernel.
 The jump rules live in :mod:`service.core.jumps`.
+
+Jumps (JPS+, Harabor & Grastien 2014's preprocessed variant): given the grid's jump table
+(:mod:`service.core.jumptable`; the planner passes the one :meth:`GridMap.jump_table
+<service.core.grid.GridMap.jump_table>` keeps for a stored map) a jump is one table read, and
+the jumps that end at a wall are not made at all; without one (a re-plan's derived grid, which
+serves one search: the table's build, a pass over the whole map, would cost more) the jumps
+scan the cells. Both find the same jump points, so the same path and expansions.
 """
 
 from __future__ import annotations
@@ -35,9 +42,10 @@ from numba import njit
 
 from . import buckets
 from .cancel import CancelToken
-from .cells import _DIAG, _OPEN, _close, _u, goal_xy, padded_state
+from .cells import _CLOSED, _COST, _DIAG, _LOWEST, _OPEN, _close, _u, goal_xy, padded_state, row_of
 from .errors import NoPathFound
-from .jumps import START, _h, _jump_points, _reach
+from .jumps import START, _h, _reach, _scan_jump, _stoppable, _successor_mask, _table_jump, _toward
+from .jumptable import jump_table
 from .search import (
     _CONTINUE,
     _EXHAUSTED,
@@ -60,9 +68,9 @@ _RING = 1 << 22  # cost units (21 cells) the ring covers; farther pushes wait on
 
 
 @njit(cache=True, nogil=True)
-def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray,
-               heap: np.ndarray, st: np.ndarray, goal: int, wp: int, weight: float, budget: int,
-               ibits: int) -> int:
+def _jps_chunk(state: np.ndarray, table: np.ndarray | None, g: np.ndarray, parent: np.ndarray,
+               dirs: np.ndarray, heap: np.ndarray, st: np.ndarray, goal: int, wp: int,
+               weight: float, budget: int, ibits: int) -> int:
     """Weighted jps on the heap: at most ``budget`` expansions; returns found / exhausted /
     continue / grow."""
     gx, gy, inv_wp = goal_xy(goal, wp)
@@ -70,9 +78,6 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nd
     imask = (1 << ibits) - 1
     fmax = (1 << (63 - ibits)) - 1
     size = st[_SIZE]
-    js = np.empty(8, dtype=np.int64)
-    gs = np.empty(8, dtype=np.int64)
-    ks = np.empty(8, dtype=np.int64)
     done = 0
     status = _CONTINUE
     while done < budget:
@@ -87,11 +92,26 @@ def _jps_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nd
         if i == goal:
             status = _FOUND
             break
-        for q in range(_jump_points(state, i, dirs[_u(i)], g[_u(i)], wp, goal, js, gs, ks)):
-            j = js[_u(q)]
-            if _reach(state, g, parent, dirs, j, gs[_u(q)], i, ks[_u(q)]):
+        y = row_of(i, inv_wp)
+        dx, dy = gx - (i - y * wp), gy - y
+        k_line, r_line, k_diag, r_diag = _toward(dx, dy)
+        mask = _successor_mask(state, i, dirs[_u(i)], wp)
+        if table is not None:
+            mask &= _stoppable(table, i, k_line, k_diag)
+        gi = g[_u(i)]
+        while mask:  # as in service.core.search.exact_chunk
+            k = _LOWEST[_u(mask)]
+            mask &= mask - 1
+            if table is not None:
+                j, n = _table_jump(table, i, k, wp, dx, dy, k_line, r_line, k_diag, r_diag)
+            else:
+                j, n = _scan_jump(state, i, k, wp, goal)
+            if j < 0 or state[_u(j)] == _CLOSED:
+                continue
+            ng = gi + n * _COST[_u(k)]
+            if _reach(state, g, parent, dirs, j, ng, i, k):
                 h = int(min(weight * float(_h(j, wp, inv_wp, gx, gy)), float(fmax)))
-                size = _push(heap, size, (min(gs[_u(q)] + h, fmax) << ibits) | j)
+                size = _push(heap, size, (min(ng + h, fmax) << ibits) | j)
     st[_SIZE] = size
     st[_EXPANDED] += done
     return status
@@ -132,8 +152,8 @@ def _trace_jumps(parent: np.ndarray, start: int, goal: int, wp: int) -> np.ndarr
     return out
 
 
-def _weighted(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray,
-              st: np.ndarray, s: int, t: int, wp: int, weight: float,
+def _weighted(state: np.ndarray, table: np.ndarray | None, g: np.ndarray, parent: np.ndarray,
+              dirs: np.ndarray, st: np.ndarray, s: int, t: int, wp: int, weight: float,
               cancel: CancelToken | None) -> int:
     """Run :func:`_jps_chunk` (the heap) to the end; returns found or exhausted."""
     heap = np.empty(1 << 10, dtype=np.int64)
@@ -142,7 +162,8 @@ def _weighted(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nda
     st[_SIZE] = 1
 
     def chunk() -> int:
-        return int(_jps_chunk(state, g, parent, dirs, heap, st, t, wp, weight, CHUNK, ibits))
+        return int(_jps_chunk(state, table, g, parent, dirs, heap, st, t, wp, weight, CHUNK,
+                                  ibits))
 
     def grow() -> None:
         nonlocal heap
@@ -152,14 +173,20 @@ def _weighted(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.nda
 
 
 def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int], *,
-             weight: float = 1.0, cancel: CancelToken | None = None) -> SearchOutcome:
+             weight: float = 1.0, cancel: CancelToken | None = None,
+             table: np.ndarray | None = None) -> SearchOutcome:
     """Exact jump point search over ``blocked[cy, cx]`` from cell ``start`` to cell ``goal``
     (``(cx, cy)``, both free and inside; checked by the caller): an optimal path of the move
-    model of :func:`~service.core.search.astar_grid`. Raises :class:`NoPathFound`,
-    :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
+    model of :func:`~service.core.search.astar_grid`. ``table``: ``blocked``'s
+    :func:`~service.core.jumptable.jump_table` (JPS+: jumps read it; a stored grid keeps one,
+    :meth:`~service.core.grid.GridMap.jump_table`), or None: jumps scan the cells. Raises
+    :class:`NoPathFound`, :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
     s_cell = (int(start[0]), int(start[1]))
     t_cell = (int(goal[0]), int(goal[1]))
     state, wp = padded_state(blocked)
+    if table is not None and (table.shape != (state.size, 8) or table.dtype != np.int8):
+        raise ValueError(f"jump table of shape {table.shape} ({table.dtype}) for a padded grid "
+                         f"of {state.size} cells")
     n = state.size
     s = (s_cell[1] + 1) * wp + s_cell[0] + 1
     t = (t_cell[1] + 1) * wp + t_cell[0] + 1
@@ -173,12 +200,12 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
         lane = np.empty(n + 8, dtype=np.int32)
         unused = np.empty(8, dtype=np.int64)  # the neighbour offsets, not used by jumps
         reach = 2 * max(blocked.shape) * _DIAG  # a jump's cost + H change, at most
-        status = run_exact(state, parent, dirs, lane, st, unused, s_cell, t_cell, s, t, wp,
-                           _RING, _SHIFT, reach, cancel)
+        status = run_exact(state, parent, dirs, table, lane, st, unused, s_cell, t_cell, s, t,
+                           wp, _RING, _SHIFT, reach, cancel)
     else:
         g = np.empty(n, dtype=np.int64)
         g[s] = 0
-        status = _weighted(state, g, parent, dirs, st, s, t, wp, float(weight), cancel)
+        status = _weighted(state, table, g, parent, dirs, st, s, t, wp, float(weight), cancel)
     if status == _EXHAUSTED:
         raise NoPathFound(f"no path from cell {s_cell} to cell {t_cell}", field="goal",
                           value=(s_cell, t_cell))
@@ -187,11 +214,14 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
 
 
 def warmup() -> None:
-    """Compile (or load from the numba cache) the kernels (exact and weighted) on a tiny grid, and
-    exact jps's int64 variant on a long corridor."""
+    """Compile (or load from the numba cache) the kernels (exact and weighted, scanning and on a
+    jump table) on a tiny grid, and exact jps's int64 variants on a long corridor."""
     trap = np.zeros((5, 5), dtype=bool)
     trap[1:4, 3] = True
     trap[3, 1:4] = True
-    for weight in (1.0, 1.2):
-        jps_grid(trap, (2, 2), (4, 4), weight=weight)
-    jps_grid(corridor(), (0, 0), (corridor().shape[1] - 1, 0))  # exact jps on int64 costs
+    line = corridor()
+    for table in (None, jump_table(trap)):
+        for weight in (1.0, 1.2):
+            jps_grid(trap, (2, 2), (4, 4), weight=weight, table=table)
+    for table in (None, jump_table(line)):  # exact jps on int64 costs
+        jps_grid(line, (0, 0), (line.shape[1] - 1, 0), table=table)
