@@ -162,7 +162,8 @@ class ReservationOptions(Checked):
     before) take the 16-robot circle 2.05x -> 1.27x solo time (0 deadlocks, longest wait
     20.1 -> 1.2 s), the 32-robot one 2.68x -> 2.41x (3 -> 0 deadlocks), leave every
     ``--quick`` row within 0.01x (circle 8 1.18x, swap 1.03x), but the 16-robot warehouse went
-    from 100 % arrival, 3 deadlocks, 1.63x to 88 %, 14, 1.72x (its cross aisles, 3.6 m,
+    from 100 % arrival, 3 deadlocks, 1.63x to 88 %, 14, 1.72x, the 32-robot one from 40
+    deadlocks, 2.34x to 68, 2.50x (its cross aisles, 3.6 m,
     are open space; not separated from main's navigator changes merged the same hour), so
     it is not the default; either half alone: the 16-robot circle 1.79x / 1.95x; a 0.75
     cone: 5 deadlocks there;
