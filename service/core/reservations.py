@@ -32,10 +32,11 @@ Where it departs from them:
   conflict when closer than ``r_a + r_b + margin``. A reservation is the time window a robot's
   centre spends at a sample, widened by ``time_margin + time_growth * t`` (the robots follow
   their timing only approximately: the DWA drives them).
-* Meeting head-on (directions within about 18 degrees of opposite) where both samples have room
-  for two footprints side by side is no conflict while both drive: the DWA passes the two side
-  by side, paths are not lanes (waiting there is: see priority inheritance). In a narrow
-  place (the caller marks a standoff before one narrow too) it is, so a one-lane aisle is
+* Meeting head-on (directions within about 18 degrees of opposite: ``head_on_cosine``)
+  where both samples have room for two footprints side by side is no conflict while both
+  drive: the DWA passes the two side by side, paths are not lanes (waiting there is: see
+  priority inheritance). In a narrow place (the caller marks a standoff before one narrow
+  too) it is, so a one-lane aisle is
   used by one direction at a time and the others wait before its ends. Where two routes
   cross at an angle the gap is ``crossing_margin`` wider, so that a robot waiting there
   leaves room to those passing (``confined_margin`` wider still where a route is confined,
@@ -149,13 +150,33 @@ class ReservationOptions(Checked):
     this [s] on both sides, plus time_growth [s per s ahead]; wait_min: shorter waits are no
     wait [s]; crossing_margin: more gap [m] where two routes cross (neither the same way nor
     head-on): a robot waiting there leaves room to the robot passing, and to the robots it
-    dodges (two meeting head-on pass side by side beside it); replan_budget: priority
+    dodges (two meeting head-on pass side by side beside it); the gap widens each
+    crossing's reservation in time by gap / speed / cos(half the crossing angle);
+    head_on_cosine: two directions meet head-on where the cosine between them is below
+    minus this (0.95: within about 18 degrees of opposite; then the neighbours of a
+    circle's opposite robot, 22.5 degrees off, cross at a shallow angle, which keeps two
+    robots apart for five times as long as at a right angle: gap / speed / cos(78.75
+    degrees)). *The circle setting*, measured in ``bench fleet-traffic --method timed``
+    (20:42-20:49 UTC, load 3-6): ``head_on_cosine=0.85`` (32 degrees),
+    ``crossing_margin=0.1`` and ``confined_margin=0.2`` (0.3 m where confined, as
+    before) take the 16-robot circle 2.05x -> 1.27x solo time (0 deadlocks, longest wait
+    20.1 -> 1.2 s), the 32-robot one 2.68x -> 2.41x (3 -> 0 deadlocks), leave every
+    ``--quick`` row within 0.01x (circle 8 1.18x, swap 1.03x), but the 16-robot warehouse went
+    from 100 % arrival, 3 deadlocks, 1.63x to 88 %, 14, 1.72x, the 32-robot one from 40
+    deadlocks, 2.34x to 68, 2.50x (its cross aisles, 3.6 m,
+    are open space; not separated from main's navigator changes merged the same hour), so
+    it is not the default; either half alone: the 16-robot circle 1.79x / 1.95x; a 0.75
+    cone: 5 deadlocks there;
+    confined_head_on_cosine: the same where either sample is confined (0.95: about 18
+    degrees, as before: the wider cone was measured in open space only, the circles);
+    replan_budget: priority
     inheritance plans at most this many timings per moving robot in one plan (a promotion
     that would exceed it is not made: the cost of one plan stays linear in the robots);
     confined_margin: more gap still [m] where two routes cross and one of them is confined
     (``Route.confined``): a robot waiting at a crossing of corridors leaves the robots
     passing it room to get by in the DWA, which has no room to swerve there (0: off, the
-    default: measured in ``bench fleet-traffic``, 0.3 m takes the four-way intersection of
+    default; 0.2 m with the circle setting, see crossing_margin; measured in ``bench
+    fleet-traffic`` on a 0.3 m crossing margin, 0.3 m more takes the four-way intersection of
     2 m corridors from 25 to 11 deadlocks and 3.12x to 2.06x, and leaves the swap, the
     corridor, the aisle and the 8-robot circle within their targets, but the 16 random goals
     in rooms (1.6 m doors) go 1.33x -> 1.62x with 3 deadlocks, 8 in rooms 1.12x -> 1.17x;
@@ -167,7 +188,7 @@ class ReservationOptions(Checked):
     (the four-way intersection's stretches are at most 3.0 m; 3.0 lost one robot of 12
     there on the few a hair longer)."""
 
-    POSITIVE = ("replan_budget", "box_length")
+    POSITIVE = ("replan_budget", "box_length", "head_on_cosine", "confined_head_on_cosine")
     NON_NEGATIVE = ("margin", "time_margin", "time_growth", "wait_min", "crossing_margin",
                     "confined_margin")
 
@@ -180,6 +201,8 @@ class ReservationOptions(Checked):
     confined_margin: float = 0.0
     crossing_boxes: bool = True
     box_length: float = 4.0
+    head_on_cosine: float = 0.95
+    confined_head_on_cosine: float = 0.95
 
 
 def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptions()
@@ -208,7 +231,8 @@ def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptio
     start, other, close, passable, crossed = kernels.conflicts(
         np.vstack([r.points for r in routes]).astype(float),
         np.vstack([r.tangent for r in routes]).astype(float), narrow, owner, radius, parked,
-        options.margin, crossing.astype(float))
+        options.margin, crossing.astype(float),
+        -np.where(confined, options.confined_head_on_cosine, options.head_on_cosine))
     order = np.flatnonzero(~parked)
     s = np.concatenate([r.s for r in routes]).astype(float)
     if options.crossing_boxes and confined.any():
