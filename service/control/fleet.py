@@ -31,6 +31,20 @@ too, but at most every ``SHARE`` times the wall time the latest update took, so 
 (the rule's cost grows with the square of the robots near each other) the rule takes at most
 about a third of the time and the decisions are a few periods old (a yielding robot holds
 ``crossing_standoff`` before the conflict, more than it travels meanwhile).
+
+What a robot sees, and how old it is. A gathering is made for a time ``at`` [clock s]: every
+robot stands where its latest odometry put it, moved on along its heading at its speed for the
+time from that odometry's receive time to ``at`` (at most one period; a stale robot is not
+moved), its route the latest one (its session's here, read after its latest step). The control
+loop gathers each map ahead, in its idle time right after a pass's steps and publishes
+(:meth:`FleetTraffic.prepare`), for the time the map's next odometry is due (the oldest
+odometry its driven robots stepped on, plus a period), and the traffic rule's update starts
+then too, beside the loop; so when the next burst of odometry comes, the pass finds the map
+gathered for about now and steps at once, the fleet view off its critical path. Each robot of
+that pass thus sees the others as of the previous period's odometry predicted one period on
+(a robot that brakes at 2 m/s^2 meanwhile is 1 cm off where it is predicted), its own pose from
+its fresh odometry. A map not gathered ahead (the loop had no idle time: robots were due at
+once) is gathered for the pass's time as before, on the critical path.
 """
 
 from __future__ import annotations
@@ -235,12 +249,14 @@ class FleetView:
 
 @dataclass(frozen=True, slots=True)
 class _Gathered:
-    """A robot not driven here as the latest gathering saw it: from the messages ``odom`` and
-    ``route`` (its remote route, ``None``: none counted), the ``agent``."""
+    """A robot not driven here as the latest gathering saw it: the messages ``odom`` and
+    ``route`` (its remote route, ``None``: none counted) and the route ``ahead`` made of it
+    (its agent is made afresh at each gathering: its pose is predicted to the gathering's
+    time)."""
 
     odom: Odometry
     route: RouteAhead | None
-    agent: Agent
+    ahead: Route
 
 
 @dataclass
@@ -290,6 +306,7 @@ class FleetTraffic:
         self._epochs: dict[str, tuple[int, float]] = {}  # robot -> highest route epoch, heard at
         self._lock = threading.Lock()
         self.view_time = 0.0  # [s] wall time spent gathering the agents, over all refreshes
+        self.view_cpu = 0.0  # [s] the gathering threads' CPU time in it
         self.traffic_time = 0.0  # [s] wall time spent in the traffic rule, over all updates
 
     def robot_map(self, rec: RobotRecord, odom: Odometry | None = None,
@@ -328,20 +345,32 @@ class FleetTraffic:
         with self._lock:
             return self._refresh(map_id, grid)
 
-    def _refresh(self, map_id: str | None, grid: GridMap) -> _MapState:
-        """:meth:`refresh`, the lock held."""
+    def prepare(self, map_id: str | None, grid: GridMap, at: float) -> bool:
+        """:meth:`refresh` ahead, for the time ``at`` [clock s] (now if that is past): the
+        agents gathered for ``at`` (module docstring) unless the map's latest gathering is less
+        than ``REGATHER`` periods older than ``at``, and the traffic update due by then started;
+        whether it gathered."""
+        with self._lock:
+            key = map_id or ""
+            before = self._maps[key].computed_at if key in self._maps else -math.inf
+            return self._refresh(map_id, grid, at).computed_at != before
+
+    def _refresh(self, map_id: str | None, grid: GridMap, at: float | None = None
+                 ) -> _MapState:
+        """:meth:`refresh` (for ``at``: :meth:`prepare`), the lock held."""
         key = map_id or ""
-        now = self.clock()
+        now = self.clock() if at is None else max(at, self.clock())
         state = self._maps.get(key)
         if state is None or state.grid is not grid:
             scheduler = TrafficScheduler(PointClearance(grid), self.options)
             state = self._maps[key] = _MapState(grid, scheduler)
         if now - state.computed_at >= self.period * REGATHER:
-            started = time.perf_counter()
+            started, cpu = time.perf_counter(), time.thread_time()
             state.agents = self._agents(map_id, now, state)
             state.fleet = MapFleet.of(state.agents)
             state.computed_at = now
             self.view_time += time.perf_counter() - started
+            self.view_cpu += time.thread_time() - cpu
         if state.pending is not None and state.pending.done():
             try:
                 state.decisions = state.pending.result()
@@ -394,11 +423,11 @@ class FleetTraffic:
             return dict(state.agents) if state is not None else {}
 
     def _agents(self, map_id: str | None, now: float, state: _MapState) -> dict[str, Agent]:
-        """The robots of ``map_id`` (``state``) at ``now`` (module docstring), in the
-        registry's order. A robot not driven here keeps its agent of the map's last gathering
-        while its odometry, its route heard and its staleness are the same messages and value
-        (robots driven here change at every step: their route is read from the navigator
-        each time)."""
+        """The robots of ``map_id`` (``state``) gathered for ``now`` (module docstring), in the
+        registry's order. A robot not driven here
+        keeps the route ahead of the map's last gathering while its odometry and its route
+        heard are the same messages (robots driven here change at every step: their route is
+        read from the navigator each time)."""
         sessions = self.sessions()
         agents: dict[str, Agent] = {}
         cache: dict[str, _Gathered] = {}
@@ -415,24 +444,30 @@ class FleetTraffic:
             if where is not None and map_id is not None and where != map_id:
                 continue
             stale = rec.gone or now - rec.odom_at > self.odom_timeout
+            dt = min(max(now - rec.odom_at, 0.0), self.period)  # [s] predicted on for
             session = sessions.get(rid)
             if session is not None and not session.final:
-                agents[rid] = self._agent(rid, odom, route_of(session.navigator), stale)
+                agents[rid] = self._agent(rid, odom, route_of(session.navigator), stale, dt)
                 continue
             last = state.gathered.get(rid)
-            if last is None or last.odom is not odom or last.route is not route or \
-                    last.agent.stale != stale:
+            if last is None or last.odom is not odom or last.route is not route:
                 ahead = NO_ROUTE if route is None else convert.route_path(route)
-                last = _Gathered(odom, route, self._agent(rid, odom, ahead, stale))
+                last = _Gathered(odom, route, ahead)
             cache[rid] = last
-            agents[rid] = last.agent
+            agents[rid] = self._agent(rid, odom, last.ahead, stale, dt)
         state.gathered = cache
         return agents
 
-    def _agent(self, robot_id: str, odom: Odometry, ahead: Route, stale: bool) -> Agent:
-        """The robot as an agent: at its odometry's pose, on the route ``ahead`` (its session's
-        here when it has a live one, else the route another replica publishes for it, else
-        none)."""
+    def _agent(self, robot_id: str, odom: Odometry, ahead: Route, stale: bool,
+               dt: float) -> Agent:
+        """The robot as an agent: at its odometry's pose moved on for ``dt`` [s] along its
+        heading at its speed (a stale one not moved; module docstring), on the route ``ahead``
+        (its session's here when it has a live one, else the route another replica publishes
+        for it, else none)."""
         radius = self.default_radius if odom.footprint is None else odom.footprint
         pose = odom.pose
-        return Agent(robot_id, pose.x, pose.y, pose.theta, odom.v, radius, *ahead, stale)
+        x, y = pose.x, pose.y
+        if not stale and odom.v != 0.0 and dt > 0.0:
+            ds = odom.v * dt
+            x, y = x + ds * math.cos(pose.theta), y + ds * math.sin(pose.theta)
+        return Agent(robot_id, x, y, pose.theta, odom.v, radius, *ahead, stale)

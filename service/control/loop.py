@@ -7,12 +7,23 @@ deadline of a robot whose odometry is late. Each pass (:meth:`ControlLoop.step_o
    token gone: a zero command, ``failed`` with ``ROBOT_LOST``);
 2. brings the fleet view of each map with a due robot up to date, at most once per control
    period per map (:meth:`~service.control.fleet.FleetTraffic.refresh`: the agents as arrays
-   with a spatial index, the traffic rule over them);
+   with a spatial index, the traffic rule over them); normally there is nothing to do here,
+   the map having been gathered ahead (4.);
 3. steps every due robot's navigator on its latest odometry and obstacle report and publishes
-   its command, status and route ahead, the robot that has waited longest first
+   its command, status and route ahead, the robot whose odometry came in first first
    (:meth:`ControlLoop._urgency`). A re-plan does not run here: the navigator hands it to
    the plane's planning pool and keeps driving on its current path (or brakes) until the new
-   plan is ready, so one robot's re-plan delays neither its own commands nor the others'.
+   plan is ready, so one robot's re-plan delays neither its own commands nor the others';
+4. when no robot is due any more (the loop would sleep), gathers the maps it stepped robots of
+   ahead, for the time their next odometry is due, and starts the traffic rule's update
+   (:meth:`~service.control.fleet.FleetTraffic.prepare`; what each robot then sees, how old
+   and predicted how: :mod:`service.control.fleet`), so that the next burst of odometry is
+   stepped at once, without a fleet view built first on its critical path.
+
+Where a reaction's time goes (odometry in -> command out, :class:`LoopCosts`): the wait from
+the odometry's arrival to its step's start (the map's refresh in the pass, the robots stepped
+before it), then the step itself in thread CPU time: the robot's fleet view, the navigator
+(with the late guard) and the publishing (command, status, route).
 
 Timing of one robot (as the per-robot threads had it): it steps as soon as fresh odometry
 arrives, at most once per period: odometry arriving within ``0.8 * period`` of its last step is
@@ -31,7 +42,7 @@ import logging
 import math
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 from .fleet import FleetTraffic
@@ -59,6 +70,31 @@ class PassStats:
     cpu: float = 0.0
 
 
+@dataclass
+class LoopCosts:
+    """Sums over the passes (:meth:`ControlLoop.step_once`), for the benchmarks: ``passes``,
+    robot ``steps`` and, of them, ``reactions`` (triggered by fresh odometry); over the
+    reactions, ``wait``: arrival of the odometry -> start of its step [s, clock] and its
+    largest, ``wait_max``; over the steps, thread CPU time [s] of the robots' fleet views
+    (``view``), of the navigator and the late guard (``navigate``) and of publishing the
+    command, status and route (``publish``); ``fleet``: thread CPU [s] of the maps' refreshes
+    in the passes before their steps (on the critical path), ``ahead``: of the maps gathered
+    ahead after them (off it, :meth:`~service.control.fleet.FleetTraffic.prepare`), and
+    ``gathered_ahead``: how many of those gathered (the others found the map gathered)."""
+
+    passes: int = 0
+    steps: int = 0
+    reactions: int = 0
+    wait: float = 0.0
+    wait_max: float = 0.0
+    view: float = 0.0
+    navigate: float = 0.0
+    publish: float = 0.0
+    fleet: float = 0.0
+    ahead: float = 0.0
+    gathered_ahead: int = 0
+
+
 class ControlLoop:
     """Steps the sessions :meth:`add`-ed to it at ``timing``'s rate on one thread
     (:meth:`start`), or pass by pass (:meth:`step_once`) in simulated time; ``fleet``: the
@@ -73,6 +109,7 @@ class ControlLoop:
         self.passes = 0
         self.last = PassStats()
         self.busy = (0.0, 0.0)  # sums over the passes: wall and thread CPU time [s]
+        self.costs = LoopCosts()
         self._sessions: dict[str, NavigationSession] = {}  # robot -> its running session
         self._lock = threading.Lock()  # guards _sessions (held for dictionary operations only)
         self._stop = threading.Event()
@@ -125,23 +162,56 @@ class ControlLoop:
             if when is not None:
                 due.append((session, when))
         fleet_time = 0.0
+        costs = self.costs
         if due and self.fleet is not None:
-            t0 = time.perf_counter()
-            for key in {(s.map_id, id(s.navigator.grid)): s for s, _ in due if s.fleet
-                        is not None}.values():
+            t0, c0 = time.perf_counter(), time.thread_time()
+            for key in self._maps(s for s, _ in due):
                 self.fleet.refresh(key.map_id, key.navigator.grid)
             fleet_time = time.perf_counter() - t0
+            costs.fleet += time.thread_time() - c0
         for session, arrived in sorted(due, key=self._urgency):
+            start = self.clock()
             try:
-                session.step(self.clock(), None if math.isnan(arrived) else arrived)
+                session.step(start, None if math.isnan(arrived) else arrived)
             except Exception:  # a bug must still stop the robot, and not the others
                 log.exception("navigation session of robot %s crashed", session.robot_id)
                 session.end_crashed()
+            costs.steps += 1
+            view, navigate, publish = session.spent
+            costs.view += view
+            costs.navigate += navigate
+            costs.publish += publish
+            if not math.isnan(arrived):
+                costs.reactions += 1
+                costs.wait += start - arrived
+                costs.wait_max = max(costs.wait_max, start - arrived)
+        if due and self.fleet is not None and self._deadline() > self.clock():
+            self._gather_ahead(sessions)
         self.passes += 1
+        costs.passes += 1
         self.last = PassStats(len(due), ended, fleet_time, time.perf_counter() - started,
                               time.thread_time() - cpu)
         self.busy = (self.busy[0] + self.last.total, self.busy[1] + self.last.cpu)
         return self.last
+
+    @staticmethod
+    def _maps(sessions: Iterable[NavigationSession]) -> list[NavigationSession]:
+        """One session of each map (map id and grid) of ``sessions`` with fleet awareness."""
+        return list({(s.map_id, id(s.navigator.grid)): s for s in sessions
+                     if s.fleet is not None}.values())
+
+    def _gather_ahead(self, sessions: list[NavigationSession]) -> None:
+        """Gather each map of ``sessions`` ahead (module docstring, 4.): for the time its next
+        odometry is due, the oldest odometry a live robot of it stepped on plus a period."""
+        assert self.fleet is not None
+        c0 = time.thread_time()
+        live = [s for s in sessions if not s.final]
+        for one in self._maps(live):
+            same = [s.odom_used for s in live
+                    if s.map_id == one.map_id and s.navigator.grid is one.navigator.grid]
+            at = min(same) + self.timing.period
+            self.costs.gathered_ahead += self.fleet.prepare(one.map_id, one.navigator.grid, at)
+        self.costs.ahead += time.thread_time() - c0
 
     def _due(self, session: NavigationSession, now: float) -> float | None:
         """``None`` when ``session`` is not due at ``now``; else the receive time of the

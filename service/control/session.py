@@ -275,6 +275,7 @@ class NavigationSession:
         self.missed = 0
         self.last_step = clock()  # [s, clock] when the latest step started (the loop's)
         self.odom_used = record.odom_at  # receive time of the odometry the latest step used
+        self.spent = (0.0, 0.0, 0.0)  # thread CPU [s] of the latest step: view, navigator, publish
         self._seq = 0
         self._stride = 1
         self._steps = 0
@@ -364,19 +365,24 @@ class NavigationSession:
         reaction to fresh odometry)."""
         self.last_step = now
         self.odom_used = self.record.odom_at
+        self.spent = (0.0, 0.0, 0.0)
         odom = self.record.odometry()
         if odom is None or self._final:
             return
+        c0 = time.thread_time()
         state = convert.robot_state(odom, now)
         obstacles, sensed_at = self._sensed()
         others, hold, view = self._traffic(state, now)
         if view is not None and self._report is not None:
             obstacles = view.outside(obstacles, self._report[2])
+        c1 = time.thread_time()
         result = self.navigator.step(state, obstacles, now, sensed_at, hold=hold, agents=others)
         usable = obstacles if self.navigator.sensor.usable(now, sensed_at) else []
         result = self._late_guard(state, result, now, usable)
+        c2 = time.thread_time()
         if self._apply(result, state, usable, arrived, odom.stamp) and self.navigator.done:
             self._finish_as_navigator()
+        self.spent = (c1 - c0, c2 - c1, time.thread_time() - c2)
 
     def _late_guard(self, state: RobotState, result: NavStep, now: float,
                     reported: list[Obstacle]) -> NavStep:
