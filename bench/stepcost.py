@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import functools
 import math
 import signal
@@ -64,6 +65,7 @@ PARTS: tuple[tuple[type, str, str], ...] = (
     (CommandChannel, "publish_status", "    status: JSON, put"),
     (CommandChannel, "publish_route", "    route: model, JSON, put"),
     (FleetTraffic, "refresh", "fleet views + traffic rule (per map)"),
+    (FleetTraffic, "prepare", "  of it ahead, after the steps (per map)"),
 )
 
 
@@ -149,7 +151,10 @@ def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS,
             for k in range(WARMUP):
                 period(k)
             spent.clear()
+            plane.loop.measure = True
+            costs0 = dataclasses.replace(plane.loop.costs)
             steps = sum(period(k) for k in range(ticks))
+            costs = plane.loop.costs
     finally:
         for restore in undo:
             restore()
@@ -159,6 +164,15 @@ def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS,
     for label in ("control loop pass (all)", *(p[2] for p in PARTS),
                   "re-plans (the pool's jobs)"):
         print(f"{label:42}{1e3 * spent[label] / max(1, steps):>8.3f} ms")
+    fleet, ahead, view, step, publish = (
+        1e3 * (getattr(costs, k) - getattr(costs0, k)) / ticks
+        for k in ("fleet", "ahead", "view", "navigate", "publish"))
+    steps_ms = view + step + publish
+    print(f"per tick (every robot's odometry in one burst), thread CPU [ms]: fleet gathered in "
+          f"the pass before the first step {fleet:.3f}, the {robots} steps {steps_ms:.3f} "
+          f"(views {view:.3f}, navigators {step:.3f}, publishing {publish:.3f}): the last "
+          f"robot's odometry -> command {fleet + steps_ms:.3f}; gathered ahead, after the "
+          f"steps {ahead:.3f}")
 
 
 def watch(connect: str) -> None:

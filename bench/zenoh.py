@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import json
 import math
 import os
@@ -75,6 +76,7 @@ from link.keys import KeySpace
 from schemas.robot import NavigationStatus, Vector3, VelocityCommand
 from service.control import ControlOptions, ControlPlane, NavigationSession, NoOdometry
 from service.control.fleet import FleetTraffic, FleetView
+from service.control.loop import LoopCosts
 from service.core import GridMap
 from service.core.scenes import make_scene
 
@@ -325,6 +327,9 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool, phases: int 
             fleet0 = plane.fleet.view_time + plane.fleet.traffic_time
             missed0 = sum(s.missed for s in sessions)
             passes0, busy0, views0 = plane.loop.passes, plane.loop.busy, dict(views)
+            plane.loop.costs.wait_max = 0.0  # the largest of the measured window
+            plane.loop.measure = True
+            costs0 = dataclasses.replace(plane.loop.costs)
             started = time.monotonic()
             time.sleep(seconds)
             elapsed = time.monotonic() - started
@@ -337,6 +342,7 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool, phases: int 
             passes = max(1, plane.loop.passes - passes0)
             wall, busy = (1e3 * (b - b0) / passes
                           for b, b0 in zip(plane.loop.busy, busy0, strict=True))
+            costs = loop_costs(plane.loop.costs, costs0, elapsed * RATE)
             arrived = sum(s.status.state == "succeeded" for s in sessions)
             reaction = pct([d for s in sessions for d in s.reaction])
             for i in range(count):
@@ -351,8 +357,23 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool, phases: int 
             "fleet_ms": 1e3 * fleet_s / (elapsed * RATE), "arrived": arrived,
             "views": (1e3 * view_s / (elapsed * RATE), 1e6 * view_s / max(1.0, view_calls)),
             "pass_ms": (wall, busy, passes / elapsed), "reaction": reaction,
-            "cmd": pct(out["cmd"]), "next": pct(out["next"]),
+            "cmd": pct(out["cmd"]), "next": pct(out["next"]), "costs": costs,
             "contacts": out["contacts"]}
+
+
+def loop_costs(now: LoopCosts, then: LoopCosts, ticks: float) -> dict[str, float]:
+    """The control loop's costs between ``then`` and ``now`` over ``ticks`` control periods
+    [ms]: per reaction, the mean and largest wait from the odometry's arrival to its step's
+    start; per step, the thread CPU of the view, the navigator and publishing; per tick, the
+    thread CPU of the maps' refreshes in the passes (before the steps) and of those gathered
+    ahead (after them), and the gatherings ahead per tick."""
+    d = {f.name: getattr(now, f.name) - getattr(then, f.name)
+         for f in dataclasses.fields(LoopCosts)}
+    steps, reactions = max(1.0, d["steps"]), max(1.0, d["reactions"])
+    return {"wait": 1e3 * d["wait"] / reactions, "wait_max": 1e3 * now.wait_max,
+            "view": 1e3 * d["view"] / steps, "navigate": 1e3 * d["navigate"] / steps,
+            "publish": 1e3 * d["publish"] / steps, "fleet": 1e3 * d["fleet"] / ticks,
+            "ahead": 1e3 * d["ahead"] / ticks, "gathered_ahead": d["gathered_ahead"] / ticks}
 
 
 def _navigate(plane: ControlPlane, robot_id: str, grid: GridMap,
@@ -405,6 +426,11 @@ def spread_table(counts: Sequence[int] = SPREAD, seconds: float = SPREAD_SECONDS
             if aware:
                 print("        every robot's fleet view: thread CPU {:.2f} ms per period, "
                       "{:.1f} us per view".format(*r["views"]), flush=True)
+            print("        odometry in -> command out: arrival -> step start {wait:.2f} ms "
+                  "(largest {wait_max:.1f}), then thread CPU per step: view {view:.3f} + "
+                  "navigator {navigate:.3f} + publish {publish:.3f} ms; per tick, thread CPU of "
+                  "the fleet gathered in the passes {fleet:.2f} ms, ahead {ahead:.2f} ms "
+                  "({gathered_ahead:.2f} gatherings ahead)".format(**r["costs"]), flush=True)
             print("        p50 / p99 [ms]: odometry in -> command out in the service "
                   "{:.1f} / {:.1f}, command publish -> robot receive {:.1f} / {:.1f}, odometry "
                   "-> next command at the robot (whatever it answers) {:.1f} / {:.1f}"

@@ -75,7 +75,8 @@ class LoopCosts:
     """Sums over the passes (:meth:`ControlLoop.step_once`), for the benchmarks: ``passes``,
     robot ``steps`` and, of them, ``reactions`` (triggered by fresh odometry); over the
     reactions, ``wait``: arrival of the odometry -> start of its step [s, clock] and its
-    largest, ``wait_max``; over the steps, thread CPU time [s] of the robots' fleet views
+    largest, ``wait_max``; over the steps, when the loop's ``measure`` is on, thread CPU time
+    [s] of the robots' fleet views
     (``view``), of the navigator and the late guard (``navigate``) and of publishing the
     command, status and route (``publish``); ``fleet``: thread CPU [s] of the maps' refreshes
     in the passes before their steps (on the critical path), ``ahead``: of the maps gathered
@@ -110,6 +111,7 @@ class ControlLoop:
         self.last = PassStats()
         self.busy = (0.0, 0.0)  # sums over the passes: wall and thread CPU time [s]
         self.costs = LoopCosts()
+        self.measure = False  # whether the steps' parts are timed into ``costs`` (benchmarks)
         self._sessions: dict[str, NavigationSession] = {}  # robot -> its running session
         self._lock = threading.Lock()  # guards _sessions (held for dictionary operations only)
         self._stop = threading.Event()
@@ -171,6 +173,7 @@ class ControlLoop:
             costs.fleet += time.thread_time() - c0
         for session, arrived in sorted(due, key=self._urgency):
             start = self.clock()
+            session.timed = self.measure
             try:
                 session.step(start, None if math.isnan(arrived) else arrived)
             except Exception:  # a bug must still stop the robot, and not the others

@@ -276,6 +276,7 @@ class NavigationSession:
         self.last_step = clock()  # [s, clock] when the latest step started (the loop's)
         self.odom_used = record.odom_at  # receive time of the odometry the latest step used
         self.spent = (0.0, 0.0, 0.0)  # thread CPU [s] of the latest step: view, navigator, publish
+        self.timed = False  # whether :meth:`step` times its parts into ``spent``
         self._seq = 0
         self._stride = 1
         self._steps = 0
@@ -362,27 +363,30 @@ class NavigationSession:
     def step(self, now: float, arrived: float | None = None) -> None:
         """One control period at ``now`` [s, session clock]: step, publish command, status and
         route; ``arrived``: when the odometry that triggered the step came in (``None``: not a
-        reaction to fresh odometry)."""
+        reaction to fresh odometry). With :attr:`timed`, the thread CPU time [s] of its parts
+        goes to :attr:`spent` (view, navigator, publishing; else zeros: a ``time.thread_time``
+        is a system call of about a microsecond)."""
+        cpu = time.thread_time if self.timed else _untimed
         self.last_step = now
         self.odom_used = self.record.odom_at
         self.spent = (0.0, 0.0, 0.0)
         odom = self.record.odometry()
         if odom is None or self._final:
             return
-        c0 = time.thread_time()
+        c0 = cpu()
         state = convert.robot_state(odom, now)
         obstacles, sensed_at = self._sensed()
         others, hold, view = self._traffic(state, now)
         if view is not None and self._report is not None:
             obstacles = view.outside(obstacles, self._report[2])
-        c1 = time.thread_time()
+        c1 = cpu()
         result = self.navigator.step(state, obstacles, now, sensed_at, hold=hold, agents=others)
         usable = obstacles if self.navigator.sensor.usable(now, sensed_at) else []
         result = self._late_guard(state, result, now, usable)
-        c2 = time.thread_time()
+        c2 = cpu()
         if self._apply(result, state, usable, arrived, odom.stamp) and self.navigator.done:
             self._finish_as_navigator()
-        self.spent = (c1 - c0, c2 - c1, time.thread_time() - c2)
+        self.spent = (c1 - c0, c2 - c1, cpu() - c2)
 
     def _late_guard(self, state: RobotState, result: NavStep, now: float,
                     reported: list[Obstacle]) -> NavStep:
@@ -608,6 +612,11 @@ def _map_clearance(grid: GridMap, x: float, y: float) -> float:
     c01, c11 = min(float(clr[y1, x0]), 1e9), min(float(clr[y1, x1]), 1e9)
     return (c00 * (1 - fx) * (1 - fy) + c10 * fx * (1 - fy)
             + c01 * (1 - fx) * fy + c11 * fx * fy)
+
+
+def _untimed() -> float:
+    """The CPU clock of an untimed step (:meth:`NavigationSession.step`)."""
+    return 0.0
 
 
 def _stop_message(reason: str) -> str:
