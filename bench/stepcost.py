@@ -164,15 +164,15 @@ def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS,
     for label in ("control loop pass (all)", *(p[2] for p in PARTS),
                   "re-plans (the pool's jobs)"):
         print(f"{label:42}{1e3 * spent[label] / max(1, steps):>8.3f} ms")
-    fleet, ahead, view, step, publish = (
+    fleet, ahead, view, step, publish, settle = (
         1e3 * (getattr(costs, k) - getattr(costs0, k)) / ticks
-        for k in ("fleet", "ahead", "view", "navigate", "publish"))
+        for k in ("fleet", "ahead", "view", "navigate", "publish", "settle"))
     steps_ms = view + step + publish
     print(f"per tick (every robot's odometry in one burst), thread CPU [ms]: fleet gathered in "
           f"the pass before the first step {fleet:.3f}, the {robots} steps {steps_ms:.3f} "
-          f"(views {view:.3f}, navigators {step:.3f}, publishing {publish:.3f}): the last "
-          f"robot's odometry -> command {fleet + steps_ms:.3f}; gathered ahead, after the "
-          f"steps {ahead:.3f}")
+          f"(views {view:.3f}, navigators {step:.3f}, commands {publish:.3f}): the last "
+          f"robot's odometry -> command {fleet + steps_ms:.3f}; then the statuses, routes and "
+          f"records {settle:.3f}, the fleet gathered ahead {ahead:.3f}")
 
 
 def watch(connect: str) -> None:

@@ -364,7 +364,8 @@ def drive_spread(count: int, seconds: float, fleet_awareness: bool, phases: int 
 def loop_costs(now: LoopCosts, then: LoopCosts, ticks: float) -> dict[str, float]:
     """The control loop's costs between ``then`` and ``now`` over ``ticks`` control periods
     [ms]: per reaction, the mean and largest wait from the odometry's arrival to its step's
-    start; per step, the thread CPU of the view, the navigator and publishing; per tick, the
+    start; per step, the thread CPU of the view, the navigator, the command and (after the
+    pass's commands) the status and route; per tick, the
     thread CPU of the maps' refreshes in the passes (before the steps) and of those gathered
     ahead (after them), and the gatherings ahead per tick."""
     d = {f.name: getattr(now, f.name) - getattr(then, f.name)
@@ -372,7 +373,8 @@ def loop_costs(now: LoopCosts, then: LoopCosts, ticks: float) -> dict[str, float
     steps, reactions = max(1.0, d["steps"]), max(1.0, d["reactions"])
     return {"wait": 1e3 * d["wait"] / reactions, "wait_max": 1e3 * now.wait_max,
             "view": 1e3 * d["view"] / steps, "navigate": 1e3 * d["navigate"] / steps,
-            "publish": 1e3 * d["publish"] / steps, "fleet": 1e3 * d["fleet"] / ticks,
+            "publish": 1e3 * d["publish"] / steps, "settle": 1e3 * d["settle"] / steps,
+            "fleet": 1e3 * d["fleet"] / ticks,
             "ahead": 1e3 * d["ahead"] / ticks, "gathered_ahead": d["gathered_ahead"] / ticks}
 
 
@@ -428,7 +430,8 @@ def spread_table(counts: Sequence[int] = SPREAD, seconds: float = SPREAD_SECONDS
                       "{:.1f} us per view".format(*r["views"]), flush=True)
             print("        odometry in -> command out: arrival -> step start {wait:.2f} ms "
                   "(largest {wait_max:.1f}), then thread CPU per step: view {view:.3f} + "
-                  "navigator {navigate:.3f} + publish {publish:.3f} ms; per tick, thread CPU of "
+                  "navigator {navigate:.3f} + command {publish:.3f} ms, after the pass's "
+                  "commands status and route {settle:.3f} ms; per tick, thread CPU of "
                   "the fleet gathered in the passes {fleet:.2f} ms, ahead {ahead:.2f} ms "
                   "({gathered_ahead:.2f} gatherings ahead)".format(**r["costs"]), flush=True)
             print("        p50 / p99 [ms]: odometry in -> command out in the service "

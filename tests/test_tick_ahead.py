@@ -106,3 +106,36 @@ def test_robots_due_after_a_pass_are_stepped_before_the_map_is_gathered_ahead(
     monkeypatch.setattr(r0, "step", step)
     assert loop.step_once().stepped == 1  # r1, then the map gathered ahead
     assert loop.costs.gathered_ahead == before + 1
+
+
+def recording(into: list[tuple[str, str]], call: Callable[..., None], what: str,
+              robot_id: str) -> Callable[..., None]:
+    """``call``, noting ``(what, robot_id)`` in ``into`` first."""
+    def recorded(*args: object, **kwargs: object) -> None:
+        into.append((what, robot_id))
+        call(*args, **kwargs)
+
+    return recorded
+
+
+def test_a_pass_publishes_every_robots_command_before_the_statuses_and_routes(
+        bench: Bench, monkeypatch: pytest.MonkeyPatch) -> None:
+    grid = open_grid()
+    for i in range(3):
+        bench.robot(f"r{i}", 1.0, 1.0 + i, 0.0)
+        bench.plane.navigate(f"r{i}", grid, (7.0, 1.0 + i))
+    published: list[tuple[str, str]] = []
+    for session in bench.plane.sessions():
+        channel = session.channel
+        for name in ("send", "publish_status", "publish_route"):
+            monkeypatch.setattr(channel, name, recording(published, getattr(channel, name),
+                                                         name, session.robot_id))
+    kinds: set[str] = set()
+    for _ in range(12):
+        published.clear()
+        bench.period()
+        what = [w for w, _ in published]
+        assert sorted(rid for w, rid in published if w == "send") == ["r0", "r1", "r2"]
+        assert what[:3] == ["send"] * 3  # then the statuses and routes that are due
+        kinds.update(what[3:])
+    assert kinds == {"publish_status", "publish_route"}

@@ -10,10 +10,12 @@ deadline of a robot whose odometry is late. Each pass (:meth:`ControlLoop.step_o
    with a spatial index, the traffic rule over them); normally there is nothing to do here,
    the map having been gathered ahead (4.);
 3. steps every due robot's navigator on its latest odometry and obstacle report and publishes
-   its command, status and route ahead, the robot whose odometry came in first first
-   (:meth:`ControlLoop._urgency`). A re-plan does not run here: the navigator hands it to
-   the plane's planning pool and keeps driving on its current path (or brakes) until the new
-   plan is ready, so one robot's re-plan delays neither its own commands nor the others';
+   its command, the robot whose odometry came in first first (:meth:`ControlLoop._urgency`),
+   then, every robot of the pass having its command, publishes their statuses and routes
+   ahead (:meth:`~service.control.session.NavigationSession.settle`). A re-plan does not run
+   here: the navigator hands it to the plane's planning pool and keeps driving on its current
+   path (or brakes) until the new plan is ready, so one robot's re-plan delays neither its own
+   commands nor the others';
 4. when no robot is due any more (the loop would sleep), gathers the maps it stepped robots of
    ahead, for the time their next odometry is due, and starts the traffic rule's update
    (:meth:`~service.control.fleet.FleetTraffic.prepare`; what each robot then sees, how old
@@ -23,7 +25,8 @@ deadline of a robot whose odometry is late. Each pass (:meth:`ControlLoop.step_o
 Where a reaction's time goes (odometry in -> command out, :class:`LoopCosts`): the wait from
 the odometry's arrival to its step's start (the map's refresh in the pass, the robots stepped
 before it), then the step itself in thread CPU time: the robot's fleet view, the navigator
-(with the late guard) and the publishing (command, status, route).
+(with the late guard) and its command's publishing; the statuses and routes come after the
+pass's commands.
 
 Timing of one robot (as the per-robot threads had it): it steps as soon as fresh odometry
 arrives, at most once per period: odometry arriving within ``0.8 * period`` of its last step is
@@ -78,7 +81,8 @@ class LoopCosts:
     largest, ``wait_max``; over the steps, when the loop's ``measure`` is on, thread CPU time
     [s] of the robots' fleet views
     (``view``), of the navigator and the late guard (``navigate``) and of publishing the
-    command, status and route (``publish``); ``fleet``: thread CPU [s] of the maps' refreshes
+    command (``publish``), and of settling them (``settle``: status, route and records, once
+    the pass's commands are out); ``fleet``: thread CPU [s] of the maps' refreshes
     in the passes before their steps (on the critical path), ``ahead``: of the maps gathered
     ahead after them (off it, :meth:`~service.control.fleet.FleetTraffic.prepare`), and
     ``gathered_ahead``: how many of those gathered (the others found the map gathered)."""
@@ -91,6 +95,7 @@ class LoopCosts:
     view: float = 0.0
     navigate: float = 0.0
     publish: float = 0.0
+    settle: float = 0.0
     fleet: float = 0.0
     ahead: float = 0.0
     gathered_ahead: int = 0
@@ -171,7 +176,8 @@ class ControlLoop:
                 self.fleet.refresh(key.map_id, key.navigator.grid)
             fleet_time = time.perf_counter() - t0
             costs.fleet += time.thread_time() - c0
-        for session, arrived in sorted(due, key=self._urgency):
+        order = sorted(due, key=self._urgency)
+        for session, arrived in order:
             start = self.clock()
             session.timed = self.measure
             try:
@@ -188,6 +194,15 @@ class ControlLoop:
                 costs.reactions += 1
                 costs.wait += start - arrived
                 costs.wait_max = max(costs.wait_max, start - arrived)
+        c0 = time.thread_time() if self.measure else 0.0
+        for session, _ in order:
+            try:
+                session.settle()
+            except Exception:  # as a step's
+                log.exception("navigation session of robot %s crashed", session.robot_id)
+                session.end_crashed()
+        if self.measure:
+            costs.settle += time.thread_time() - c0
         if due and self.fleet is not None and self._deadline() > self.clock():
             self._gather_ahead(sessions)
         self.passes += 1

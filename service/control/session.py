@@ -24,11 +24,13 @@ report with its receive time and applies the stale-sensing rule itself
 ``SENSOR_STALE``; a lost one fails the navigation with ``SENSOR_LOST``), as the offline
 simulation does.
 
-Ordering. A step's command, status and route and the session's end are published under the
-session's own lock (a non-blocking Zenoh put each: express, dropped under congestion, except
-the final zero command and the final status, which wait for the queue: a robot must not miss
-its stop), so no command and no status ever follows the final zero command and the final
-status, whichever thread ends the session (the loop, a cancel, a takeover).
+Ordering. A step publishes its command at once, its status and route when the control loop
+settles it (:meth:`NavigationSession.settle`, once every robot of the pass has its command).
+Commands, statuses, routes and the session's end are published under the session's own lock
+(a non-blocking Zenoh put each: express, dropped under congestion, except the final zero
+command and the final status, which wait for the queue: a robot must not miss its stop), so no
+command and no status ever follows the final zero command and the final status, whichever
+thread ends the session (the loop, a cancel, a takeover).
 """
 
 from __future__ import annotations
@@ -275,7 +277,7 @@ class NavigationSession:
         self.missed = 0
         self.last_step = clock()  # [s, clock] when the latest step started (the loop's)
         self.odom_used = record.odom_at  # receive time of the odometry the latest step used
-        self.spent = (0.0, 0.0, 0.0)  # thread CPU [s] of the latest step: view, navigator, publish
+        self.spent = (0.0, 0.0, 0.0)  # thread CPU [s] of the latest step: view, navigator, command
         self.timed = False  # whether :meth:`step` times its parts into ``spent``
         self._seq = 0
         self._stride = 1
@@ -299,7 +301,9 @@ class NavigationSession:
         self._said_at = -math.inf  # when it went out [s, clock]
         self._routed: tuple[object, int] | None = None  # path and key point of the latest route
         self._routed_at = -math.inf
-        self._apply(first, state, [])
+        self._unsettled: tuple[NavStep, RobotState, list[Obstacle]] | None = None
+        if self._command(first, state):
+            self._settle(first, state, [])
         if navigator.done:  # e.g. already at the goal
             self._finish_as_navigator()
 
@@ -363,10 +367,12 @@ class NavigationSession:
     def step(self, now: float, arrived: float | None = None) -> None:
         """One control period at ``now`` [s, session clock]: step, publish command, status and
         route; ``arrived``: when the odometry that triggered the step came in (``None``: not a
-        reaction to fresh odometry). With :attr:`timed`, the thread CPU time [s] of its parts
-        goes to :attr:`spent` (view, navigator, publishing; else zeros: a ``time.thread_time``
-        is a system call of about a microsecond)."""
+        reaction to fresh odometry); the rest (status, route, records) waits for
+        :meth:`settle`. With :attr:`timed`, the thread CPU time [s] of its parts goes to
+        :attr:`spent` (view, navigator, command; else zeros: a ``time.thread_time`` is a
+        system call of about a microsecond)."""
         cpu = time.thread_time if self.timed else _untimed
+        self.settle()
         self.last_step = now
         self.odom_used = self.record.odom_at
         self.spent = (0.0, 0.0, 0.0)
@@ -384,9 +390,19 @@ class NavigationSession:
         usable = obstacles if self.navigator.sensor.usable(now, sensed_at) else []
         result = self._late_guard(state, result, now, usable)
         c2 = cpu()
-        if self._apply(result, state, usable, arrived, odom.stamp) and self.navigator.done:
-            self._finish_as_navigator()
+        if self._command(result, state, arrived, odom.stamp):
+            self._unsettled = (result, state, usable)
         self.spent = (c1 - c0, c2 - c1, cpu() - c2)
+
+    def settle(self) -> None:
+        """The rest of the latest :meth:`step` after its command: the session's records, its
+        status and route ahead when due, and its end when the navigator is done (nothing when
+        settled already). The control loop settles the robots of a pass once each of them has
+        its command, so that a robot's command does not wait for the statuses and routes of
+        the robots stepped before it; a step settles the previous one first."""
+        pending, self._unsettled = self._unsettled, None
+        if pending is not None and self._settle(*pending) and self.navigator.done:
+            self._finish_as_navigator()
 
     def _late_guard(self, state: RobotState, result: NavStep, now: float,
                     reported: list[Obstacle]) -> NavStep:
@@ -454,17 +470,14 @@ class NavigationSession:
         return self._report[1], self.record.obstacles_at
 
     # ------------------------------------------------------------------ helpers
-    def _apply(self, result: NavStep, state: RobotState, obstacles: list[Obstacle],
-               arrived: float | None = None, odom_stamp: float | None = None) -> bool:
-        """Publish ``result``'s command (answering the odometry stamped ``odom_stamp``), record
-        the state, publish the status and the route ahead when due (module docstring);
-        ``False`` (publishing nothing) once the session has ended."""
+    def _command(self, result: NavStep, state: RobotState, arrived: float | None = None,
+                 odom_stamp: float | None = None) -> bool:
+        """Publish ``result``'s command (answering the odometry stamped ``odom_stamp``), count
+        the periods missed before it and its reaction time (``arrived``: when its odometry came
+        in); ``False`` (publishing nothing) once the session has ended."""
         if self._final:
             return False
         command = clip_command(result.command, self.navigator.dwa_options, self._max_reverse)
-        clearance = self._clearance(state, obstacles)
-        new_events = ([convert.nav_event(e, time.time()) for e in result.status.events]
-                      if result.status.events else [])
         with self._publish:
             if self._final:
                 return False
@@ -476,6 +489,24 @@ class NavigationSession:
                 if gap > 1.5 * self.timing.period:
                     self.missed += max(1, round(gap / self.timing.period) - 1)
             self._last_command_at = sent
+        if arrived is not None:
+            self.reaction.append(sent - arrived)
+        return True
+
+    def _settle(self, result: NavStep, state: RobotState, obstacles: list[Obstacle]) -> bool:
+        """After ``result``'s command: record the state, publish the status and the route ahead
+        when due (module docstring), as of the command's time; ``False`` (publishing nothing)
+        once the session has ended."""
+        if self._final:
+            return False
+        clearance = self._clearance(state, obstacles)
+        new_events = ([convert.nav_event(e, time.time()) for e in result.status.events]
+                      if result.status.events else [])
+        with self._publish:
+            if self._final:
+                return False
+            sent = self._last_command_at
+            assert sent is not None
             self._record_state(state, clearance)
             self._index = result.status.current_key_point
             self._remaining = result.status.distance_remaining
@@ -497,8 +528,6 @@ class NavigationSession:
                 self._routed, self._routed_at = routed, sent
                 self.channel.publish_route(route_of(self.navigator), self.session_id,
                                            self.map_id)
-        if arrived is not None:
-            self.reaction.append(sent - arrived)
         return True
 
     def _due(self, now: float, last: float, interval: float) -> bool:
