@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator
 
+import numpy as np
 import pytest
 
 from link.config import ZenohSettings, free_tcp_port
@@ -44,9 +45,9 @@ def test_each_map_is_gathered_once_per_period_ahead_for_the_next_odometry(
     gathered: list[float] = []
     agents = fleet._agents
 
-    def recorded(map_id: str | None, now: float, state: object) -> dict:
+    def recorded(map_id: str | None, now: float, *args: object) -> dict:
         gathered.append(now)
-        return agents(map_id, now, state)  # type: ignore[arg-type]
+        return agents(map_id, now, *args)  # type: ignore[arg-type]
 
 
     monkeypatch.setattr(fleet, "_agents", recorded)
@@ -80,6 +81,8 @@ def test_a_robot_sees_the_others_odometry_moved_on_one_period(
         assert (r1.x, r1.y) == pytest.approx((x + v * PERIOD * math.cos(theta),
                                               y + v * PERIOD * math.sin(theta)))
         assert (r1.vx, r1.vy) == pytest.approx((v * math.cos(theta), v * math.sin(theta)))
+        known = np.delete(seen[-1].known, seen[-1].me, axis=0)  # returns matched unpredicted
+        assert known[:, :2].ravel().tolist() == pytest.approx([x, y])
         moving += v > 0
     assert moving >= 6  # r1 was driving: its pose moved on
 

@@ -43,7 +43,11 @@ then too, beside the loop; so when the next burst of odometry comes, the pass fi
 gathered for about now and steps at once, the fleet view off its critical path. Each robot of
 that pass thus sees the others as of the previous period's odometry predicted one period on
 (a robot that brakes at 2 m/s^2 meanwhile is 1 cm off where it is predicted), its own pose from
-its fresh odometry. A map not gathered ahead (the loop had no idle time: robots were due at
+its fresh odometry. The sensed returns of a robot's report are matched against the other
+robots where their odometry put them, not predicted (:class:`FleetView`'s ``known``: a robot
+reports its obstacles with its odometry, so the two are of about the same time, and a return
+on a robot is that robot up to a margin of 0.1 m, less than it travels in a period at full
+speed). A map not gathered ahead (the loop had no idle time: robots were due at
 once) is gathered for the pass's time as before, on the critical path.
 """
 
@@ -114,8 +118,9 @@ class DrivenSession(Protocol):
 class MapFleet:
     """The robots of one map at one refresh, as arrays: ``ids``, positions ``xy`` ``(n, 2)``
     [m], footprint ``radius`` ``(n,)`` [m], ``speed`` ``(n,)`` [m/s] (0 when stale),
-    ``stale`` ``(n,)``, each one as a moving circle (``obstacles``) and as ``circles`` ``(n,
-    3)`` ``x, y, radius`` [m], and a k-d tree over ``xy`` (``None`` when empty)."""
+    ``stale`` ``(n,)``, each one as a moving circle (``obstacles``), as ``circles`` ``(n, 3)``
+    ``x, y, radius`` [m] where its odometry put it (unpredicted: module docstring), and a k-d
+    tree over ``xy`` (``None`` when empty)."""
 
     ids: list[str]
     xy: np.ndarray
@@ -131,7 +136,10 @@ class MapFleet:
         default_factory=dict)  # (reach, horizon) -> every robot's neighbours where it stands
 
     @classmethod
-    def of(cls, agents: Mapping[str, Agent]) -> MapFleet:
+    def of(cls, agents: Mapping[str, Agent], seen: np.ndarray | None = None) -> MapFleet:
+        """The arrays of ``agents``; ``seen`` ``(n, 2)``: where their odometry put them (the
+        :attr:`circles` the sensed returns are matched against), the agents' poses when
+        ``None``."""
         values = list(agents.values())
         xy = np.array([(a.x, a.y) for a in values], dtype=float).reshape(-1, 2)
         stale = np.array([a.stale for a in values], dtype=bool)
@@ -139,7 +147,8 @@ class MapFleet:
         radius = np.array([a.radius for a in values], dtype=float)
         return cls([a.robot_id for a in values], xy, radius, speed, stale,
                    [as_obstacle(a) for a in values], cKDTree(xy) if values else None,
-                   np.column_stack([xy, radius]), {a.robot_id: i for i, a in enumerate(values)},
+                   np.column_stack([xy if seen is None else seen, radius]),
+                   {a.robot_id: i for i, a in enumerate(values)},
                    bool(stale.any()))
 
     def known(self, robot_id: str) -> np.ndarray:
@@ -366,8 +375,9 @@ class FleetTraffic:
             state = self._maps[key] = _MapState(grid, scheduler)
         if now - state.computed_at >= self.period * REGATHER:
             started, cpu = time.perf_counter(), time.thread_time()
-            state.agents = self._agents(map_id, now, state)
-            state.fleet = MapFleet.of(state.agents)
+            seen: list[tuple[float, float]] = []
+            state.agents = self._agents(map_id, now, state, seen)
+            state.fleet = MapFleet.of(state.agents, np.array(seen, dtype=float).reshape(-1, 2))
             state.computed_at = now
             self.view_time += time.perf_counter() - started
             self.view_cpu += time.thread_time() - cpu
@@ -422,12 +432,14 @@ class FleetTraffic:
             state = self._maps.get(map_id or "")
             return dict(state.agents) if state is not None else {}
 
-    def _agents(self, map_id: str | None, now: float, state: _MapState) -> dict[str, Agent]:
+    def _agents(self, map_id: str | None, now: float, state: _MapState,
+                seen: list[tuple[float, float]] | None = None) -> dict[str, Agent]:
         """The robots of ``map_id`` (``state``) gathered for ``now`` (module docstring), in the
         registry's order. A robot not driven here
         keeps the route ahead of the map's last gathering while its odometry and its route
         heard are the same messages (robots driven here change at every step: their route is
-        read from the navigator each time)."""
+        read from the navigator each time). ``seen``: gets the position of each agent's
+        odometry, unpredicted, in the same order."""
         sessions = self.sessions()
         agents: dict[str, Agent] = {}
         cache: dict[str, _Gathered] = {}
@@ -445,6 +457,8 @@ class FleetTraffic:
                 continue
             stale = rec.gone or now - rec.odom_at > self.odom_timeout
             dt = min(max(now - rec.odom_at, 0.0), self.period)  # [s] predicted on for
+            if seen is not None:
+                seen.append((odom.pose.x, odom.pose.y))
             session = sessions.get(rid)
             if session is not None and not session.final:
                 agents[rid] = self._agent(rid, odom, route_of(session.navigator), stale, dt)
