@@ -35,7 +35,11 @@ about a third of the time and the decisions are a few periods old (a yielding ro
 What a robot sees, and how old it is. A gathering is made for a time ``at`` [clock s]: every
 robot stands where its latest odometry put it, moved on along its heading at its speed for the
 time from that odometry's receive time to ``at`` (at most one period; a stale robot is not
-moved), its route the latest one (its session's here, read after its latest step). The control
+moved), its route the latest one (its session's here, read after its latest step). ``at`` is
+the time the states of the robots stepped on it start from, their odometry's (a navigator steps
+from its robot's odometry, not from the step's time: the others must be of that time too):
+gathered ahead, the time the next odometry is due; gathered in a pass, the newest odometry's
+receive time. The control
 loop gathers each map ahead, in its idle time right after a pass's steps and publishes
 (:meth:`FleetTraffic.prepare`), for the time the map's next odometry is due (the oldest
 odometry its driven robots stepped on, plus a period), and the traffic rule's update starts
@@ -48,7 +52,7 @@ robots where their odometry puts them at the report's receive time (:meth:`Fleet
 moved on from their odometry's pose by at most a period; a return on a robot is that robot up
 to a margin of 0.1 m, less than it travels in a period at full speed, so the view's prediction
 for its step time would not do). A map not gathered ahead (the loop had no idle time: robots
-were due at once) is gathered for the pass's time as before, on the critical path.
+were due at once) is gathered in the pass, on the critical path, as before.
 """
 
 from __future__ import annotations
@@ -395,7 +399,7 @@ class FleetTraffic:
         if now - state.computed_at >= self.period * REGATHER:
             started, cpu = time.perf_counter(), time.thread_time()
             seen: list[tuple[float, float, float]] = []
-            state.agents = self._agents(map_id, now, state, seen)
+            state.agents = self._agents(map_id, now, state, seen, at)
             state.fleet = MapFleet.of(state.agents, np.array(seen, dtype=float).reshape(-1, 3))
             state.computed_at = now
             self.view_time += time.perf_counter() - started
@@ -453,17 +457,23 @@ class FleetTraffic:
             return dict(state.agents) if state is not None else {}
 
     def _agents(self, map_id: str | None, now: float, state: _MapState,
-                seen: list[tuple[float, float, float]] | None = None) -> dict[str, Agent]:
+                seen: list[tuple[float, float, float]] | None = None,
+                ahead: float | None = None) -> dict[str, Agent]:
         """The robots of ``map_id`` (``state``) gathered for ``now`` (module docstring), in the
         registry's order. A robot not driven here
         keeps the route ahead of the map's last gathering while its odometry and its route
         heard are the same messages (robots driven here change at every step: their route is
         read from the navigator each time). ``seen``: gets the position of each agent's
-        odometry, unpredicted, and its receive time, in the same order."""
+        odometry, unpredicted, and its receive time, in the same order. Each agent is predicted
+        to ``ahead`` [clock s] (gathered ahead), else to the newest odometry's receive time: the
+        time of the states the robots stepped next start from, not the time of the gathering
+        (on a late loop, a robot's own state is as old as its odometry)."""
         sessions = self.sessions()
         agents: dict[str, Agent] = {}
         cache: dict[str, _Gathered] = {}
-        for rec in self.registry.all():
+        records = self.registry.all()
+        to = ahead if ahead is not None else max((r.odom_at for r in records), default=now)
+        for rec in records:
             odom = rec.odometry()
             if odom is None or now - rec.odom_at > self.forget_after:
                 continue
@@ -476,7 +486,7 @@ class FleetTraffic:
             if where is not None and map_id is not None and where != map_id:
                 continue
             stale = rec.gone or now - rec.odom_at > self.odom_timeout
-            dt = min(max(now - rec.odom_at, 0.0), self.period)  # [s] predicted on for
+            dt = min(max(to - rec.odom_at, 0.0), self.period)  # [s] predicted on for
             if seen is not None:
                 seen.append((odom.pose.x, odom.pose.y, rec.odom_at))
             session = sessions.get(rid)
