@@ -38,8 +38,8 @@ time from that odometry's receive time to ``at`` (at most one period; a stale ro
 moved), its route the latest one (its session's here, read after its latest step). ``at`` is
 the time the states of the robots stepped on it start from, their odometry's (a navigator steps
 from its robot's odometry, not from the step's time: the others must be of that time too):
-gathered ahead, the time the next odometry is due; gathered in a pass, the newest odometry's
-receive time. The control
+gathered ahead, the time the next odometry is due; gathered in a pass (a loop without idle
+time), no prediction: the agents stand where their odometry put them, as before. The control
 loop gathers each map ahead, in its idle time right after a pass's steps and publishes
 (:meth:`FleetTraffic.prepare`), for the time the map's next odometry is due (the oldest
 odometry its driven robots stepped on, plus a period), and the traffic rule's update starts
@@ -458,21 +458,20 @@ class FleetTraffic:
 
     def _agents(self, map_id: str | None, now: float, state: _MapState,
                 seen: list[tuple[float, float, float]] | None = None,
-                ahead: float | None = None) -> dict[str, Agent]:
+                to: float | None = None) -> dict[str, Agent]:
         """The robots of ``map_id`` (``state``) gathered for ``now`` (module docstring), in the
         registry's order. A robot not driven here
         keeps the route ahead of the map's last gathering while its odometry and its route
         heard are the same messages (robots driven here change at every step: their route is
         read from the navigator each time). ``seen``: gets the position of each agent's
         odometry, unpredicted, and its receive time, in the same order. Each agent is predicted
-        to ``ahead`` [clock s] (gathered ahead), else to the newest odometry's receive time: the
-        time of the states the robots stepped next start from, not the time of the gathering
-        (on a late loop, a robot's own state is as old as its odometry)."""
+        to ``to`` [clock s] (gathered ahead: the time the states of the robots stepped next
+        start from, not the time of the gathering; on a late loop a robot's own state is as old
+        as its odometry), else not at all."""
         sessions = self.sessions()
         agents: dict[str, Agent] = {}
         cache: dict[str, _Gathered] = {}
         records = self.registry.all()
-        to = ahead if ahead is not None else max((r.odom_at for r in records), default=now)
         for rec in records:
             odom = rec.odometry()
             if odom is None or now - rec.odom_at > self.forget_after:
@@ -486,7 +485,7 @@ class FleetTraffic:
             if where is not None and map_id is not None and where != map_id:
                 continue
             stale = rec.gone or now - rec.odom_at > self.odom_timeout
-            dt = min(max(to - rec.odom_at, 0.0), self.period)  # [s] predicted on for
+            dt = 0.0 if to is None else min(max(to - rec.odom_at, 0.0), self.period)
             if seen is not None:
                 seen.append((odom.pose.x, odom.pose.y, rec.odom_at))
             session = sessions.get(rid)
