@@ -107,7 +107,7 @@ def test_a_robots_sensed_returns_left_as_obstacles_match_a_brute_force_reference
         sensed = [Obstacle(float(x), float(y), 0.2) for x, y in rng.uniform(0, 10, (30, 2))]
         sensed += [Obstacle(me.x + 0.05, me.y, 0.2)]  # on its own footprint: not another robot
         sensed += [Obstacle(a.x, a.y + a.radius + 0.05, 0.2) for a in agents[:3]]  # on theirs
-        known, _, row = fleet.known_of(me.robot_id)
+        known, row = fleet.known_of(me.robot_id)
         xy = np.array([(o.x, o.y) for o in sensed])
         got = FleetView(known=known, me=row).outside(sensed, xy)
         others = [agents[i] for i in fleet.others(me.robot_id, None, math.inf, 0.0)]

@@ -14,10 +14,8 @@ import pytest
 
 from link.config import ZenohSettings, free_tcp_port
 from service.control import ControlOptions, ControlPlane
-from service.control.fleet import FleetView, MapFleet
+from service.control.fleet import FleetView
 from service.control.simtime import ManualClock, ManualPool
-from service.core import Obstacle
-from service.core.traffic import Agent
 from tests.test_control_loop import PERIOD, Bench, open_grid
 
 
@@ -144,17 +142,3 @@ def test_a_pass_publishes_every_robots_command_before_the_statuses_and_routes(
         assert what[:3] == ["send"] * 3  # then the statuses and routes that are due
         kinds.update(what[3:])
     assert kinds == {"publish_status", "publish_route"}
-
-
-def test_sensed_returns_are_matched_where_the_robots_are_at_the_reports_time() -> None:
-    # r1 drives east at 1 m/s; its odometry came in at t = 10.0 s at (5, 5)
-    agents = {"r0": Agent("r0", 1.0, 5.0), "r1": Agent("r1", 5.1, 5.0, 0.0, 1.0, 0.2)}
-    seen = np.array([[1.0, 5.0, 10.0], [5.0, 5.0, 10.0]])
-    fleet = MapFleet.of(agents, seen)
-    known, motion, me = fleet.known_of("r0")
-    view = FleetView(known=known, me=me, motion=motion, limit=PERIOD)
-    on_r1 = Obstacle(5.0 + 0.08 + 0.2 + 0.05, 5.0, 0.0)  # r1's front at 10.08 s, 5 cm off
-    xy = np.array([[on_r1.x, on_r1.y]])
-    assert view.outside([on_r1], xy, at=10.08) == []  # r1 itself
-    assert view.outside([on_r1], xy) == [on_r1]  # against its odometry's pose: 13 cm off
-    assert view.outside([on_r1], xy, at=10.5) == []  # moved on by at most a period

@@ -48,11 +48,11 @@ gathered for about now and steps at once, the fleet view off its critical path. 
 that pass thus sees the others as of the previous period's odometry predicted one period on
 (a robot that brakes at 2 m/s^2 meanwhile is 1 cm off where it is predicted), its own pose from
 its fresh odometry. The sensed returns of a robot's report are matched against the other
-robots where their odometry puts them at the report's receive time (:meth:`FleetView.outside`:
-moved on from their odometry's pose by at most a period; a return on a robot is that robot up
-to a margin of 0.1 m, less than it travels in a period at full speed, so the view's prediction
-for its step time would not do). A map not gathered ahead (the loop had no idle time: robots
-were due at once) is gathered in the pass, on the critical path, as before.
+robots where their odometry put them, not predicted (:class:`FleetView`'s ``known``: a robot
+reports its obstacles with its odometry, so the two are of about the same time, and a return
+on a robot is that robot up to a margin of 0.1 m, less than it travels in a period at full
+speed). A map not gathered ahead (the loop had no idle time: robots were due at once) is
+gathered in the pass, on the critical path, as before.
 """
 
 from __future__ import annotations
@@ -123,9 +123,8 @@ class MapFleet:
     """The robots of one map at one refresh, as arrays: ``ids``, positions ``xy`` ``(n, 2)``
     [m], footprint ``radius`` ``(n,)`` [m], ``speed`` ``(n,)`` [m/s] (0 when stale),
     ``stale`` ``(n,)``, each one as a moving circle (``obstacles``), as ``circles`` ``(n, 3)``
-    ``x, y, radius`` [m] where its odometry put it (unpredicted: module docstring) with
-    ``motion`` ``(n, 3)``: its velocity ``vx, vy`` [m/s] (0 when stale) and the receive time
-    of that odometry [clock s], and a k-d tree over ``xy`` (``None`` when empty)."""
+    ``x, y, radius`` [m] where its odometry put it (unpredicted: module docstring), and a k-d
+    tree over ``xy`` (``None`` when empty)."""
 
     ids: list[str]
     xy: np.ndarray
@@ -135,7 +134,6 @@ class MapFleet:
     obstacles: list[Obstacle]
     tree: cKDTree | None
     circles: np.ndarray
-    motion: np.ndarray
     index: dict[str, int] = field(default_factory=dict)  # robot id -> its row
     any_stale: bool = False  # whether ``stale`` has a true row
     _near: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = field(
@@ -143,23 +141,17 @@ class MapFleet:
 
     @classmethod
     def of(cls, agents: Mapping[str, Agent], seen: np.ndarray | None = None) -> MapFleet:
-        """The arrays of ``agents``; ``seen`` ``(n, 3)``: where their odometry put them and
-        when it came in (``x, y`` [m], [clock s]: the :attr:`circles` the sensed returns are
-        matched against), the agents' poses, standing, when ``None``."""
+        """The arrays of ``agents``; ``seen`` ``(n, 2)``: where their odometry put them (the
+        :attr:`circles` the sensed returns are matched against), the agents' poses when
+        ``None``."""
         values = list(agents.values())
         xy = np.array([(a.x, a.y) for a in values], dtype=float).reshape(-1, 2)
         stale = np.array([a.stale for a in values], dtype=bool)
         speed = np.where(stale, 0.0, np.abs([a.v for a in values])) if values else np.zeros(0)
         radius = np.array([a.radius for a in values], dtype=float)
-        obstacles = [as_obstacle(a) for a in values]
-        motion = np.zeros((len(values), 3))
-        if seen is not None:
-            motion[:, 0] = [o.vx for o in obstacles]
-            motion[:, 1] = [o.vy for o in obstacles]
-            motion[:, 2] = seen[:, 2]
-        return cls([a.robot_id for a in values], xy, radius, speed, stale, obstacles,
-                   cKDTree(xy) if values else None,
-                   np.column_stack([xy if seen is None else seen[:, :2], radius]), motion,
+        return cls([a.robot_id for a in values], xy, radius, speed, stale,
+                   [as_obstacle(a) for a in values], cKDTree(xy) if values else None,
+                   np.column_stack([xy if seen is None else seen, radius]),
                    {a.robot_id: i for i, a in enumerate(values)},
                    bool(stale.any()))
 
@@ -173,15 +165,14 @@ class MapFleet:
             return np.delete(self.circles, me, axis=0)
         return self.circles[self.others(robot_id, None, math.inf, 0.0)]
 
-    def known_of(self, robot_id: str) -> tuple[np.ndarray, np.ndarray, int]:
-        """:meth:`known` as :class:`FleetView` holds it: ``(circles, motion, row)``, the rows
-        but ``row`` (``-1``: all rows); without a stale robot, :attr:`circles` and
-        :attr:`motion` themselves and the robot's own row (no copy per robot)."""
+    def known_of(self, robot_id: str) -> tuple[np.ndarray, int]:
+        """:meth:`known` as :class:`FleetView` holds it: ``(circles, row)``, the rows but
+        ``row`` (``-1``: all rows); without a stale robot, :attr:`circles` itself and the
+        robot's own row (no copy per robot)."""
         me = self.index.get(robot_id, -1)
         if me < 0 or not self.any_stale:
-            return self.circles, self.motion, me
-        rows = self.others(robot_id, None, math.inf, 0.0)
-        return self.circles[rows], self.motion[rows], -1
+            return self.circles, me
+        return self.known(robot_id), -1
 
     def others(self, robot_id: str, at: tuple[float, float] | None, reach: float,
                horizon: float) -> np.ndarray:
@@ -245,36 +236,26 @@ class FleetView:
     """What one robot's session gets each period: the other robots near it as moving
     ``obstacles``, its traffic ``decision``, ``around``: the circles of the robots of
     ``decision.replan_around``, and ``known``: ``(k, 3)`` ``x, y, radius`` [m] of the robots on
-    its map where their odometry put them (a sensed return on one of them is that robot, not an
-    obstacle to remember) but the row ``me`` (the robot itself: the map's circles are shared by
-    every robot's view, not copied; ``-1``: none), with ``motion`` ``(k, 3)``: their velocity
-    ``vx, vy`` [m/s] and their odometry's receive time [clock s], by which :meth:`outside`
-    moves them to a report's time, by at most ``limit`` [s]."""
+    its map (a sensed return on one of them is that robot, not an obstacle to remember) but the
+    row ``me`` (the robot itself: the map's circles are shared by every robot's view, not
+    copied; ``-1``: none)."""
 
     obstacles: list[Obstacle] = field(default_factory=list)
     decision: Decision = Decision()
     around: list[Obstacle] = field(default_factory=list)
     known: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     me: int = -1
-    motion: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
-    limit: float = 0.0
 
-    def outside(self, sensed: Sequence[Obstacle], xy: np.ndarray, margin: float = 0.1,
-                at: float | None = None) -> list[Obstacle]:
+    def outside(self, sensed: Sequence[Obstacle], xy: np.ndarray,
+                margin: float = 0.1) -> list[Obstacle]:
         """The ``sensed`` returns, centred at ``xy`` ``(N, 2)`` (the caller keeps them: a
         report is read for several periods), that are not one of the :attr:`known` robots:
         those within ``margin`` [m] of a robot's footprint are that robot, which the fleet
         gives as a moving circle instead (and which must not be remembered as a static
-        obstacle). ``at``: the report's receive time [clock s]: each robot is matched where its
-        odometry puts it then (moved on at its velocity by at most :attr:`limit`)."""
+        obstacle)."""
         known = self.known
         if len(known) - (self.me >= 0) <= 0 or not sensed:
             return list(sensed)
-        if at is not None and self.limit > 0.0 and len(self.motion) == len(known):
-            dt = np.clip(at - self.motion[:, 2], -self.limit, self.limit)
-            known = known.copy()  # shared by every robot's view
-            known[:, 0] += self.motion[:, 0] * dt
-            known[:, 1] += self.motion[:, 1] * dt
         keep = kernels.apart(xy, known, self.me, margin).tolist()
         return [o for o, k in zip(sensed, keep, strict=True) if k]
 
@@ -398,9 +379,9 @@ class FleetTraffic:
             state = self._maps[key] = _MapState(grid, scheduler)
         if now - state.computed_at >= self.period * REGATHER:
             started, cpu = time.perf_counter(), time.thread_time()
-            seen: list[tuple[float, float, float]] = []
+            seen: list[tuple[float, float]] = []
             state.agents = self._agents(map_id, now, state, seen, at)
-            state.fleet = MapFleet.of(state.agents, np.array(seen, dtype=float).reshape(-1, 3))
+            state.fleet = MapFleet.of(state.agents, np.array(seen, dtype=float).reshape(-1, 2))
             state.computed_at = now
             self.view_time += time.perf_counter() - started
             self.view_cpu += time.thread_time() - cpu
@@ -445,9 +426,8 @@ class FleetTraffic:
                 state.decisions[robot_id] = Decision()
             around = [as_obstacle(state.agents[rid]) for rid in decision.replan_around
                       if rid in state.agents]
-            known, motion, me = fleet.known_of(robot_id)
-        return FleetView([fleet.obstacles[i] for i in idx.tolist()], decision, around, known, me,
-                         motion, self.period)
+            known, me = fleet.known_of(robot_id)
+        return FleetView([fleet.obstacles[i] for i in idx.tolist()], decision, around, known, me)
 
     def agents(self, map_id: str | None) -> dict[str, Agent]:
         """The robots of ``map_id`` as the latest :meth:`view` of it saw them (the traffic
@@ -457,17 +437,17 @@ class FleetTraffic:
             return dict(state.agents) if state is not None else {}
 
     def _agents(self, map_id: str | None, now: float, state: _MapState,
-                seen: list[tuple[float, float, float]] | None = None,
+                seen: list[tuple[float, float]] | None = None,
                 to: float | None = None) -> dict[str, Agent]:
         """The robots of ``map_id`` (``state``) gathered for ``now`` (module docstring), in the
         registry's order. A robot not driven here
         keeps the route ahead of the map's last gathering while its odometry and its route
         heard are the same messages (robots driven here change at every step: their route is
         read from the navigator each time). ``seen``: gets the position of each agent's
-        odometry, unpredicted, and its receive time, in the same order. Each agent is predicted
-        to ``to`` [clock s] (gathered ahead: the time the states of the robots stepped next
-        start from, not the time of the gathering; on a late loop a robot's own state is as old
-        as its odometry), else not at all."""
+        odometry, unpredicted, in the same order. Each agent is predicted to ``to`` [clock s]
+        (gathered ahead: the time the states of the robots stepped next start from, not the
+        time of the gathering; on a late loop a robot's own state is as old as its odometry),
+        else not at all."""
         sessions = self.sessions()
         agents: dict[str, Agent] = {}
         cache: dict[str, _Gathered] = {}
@@ -487,7 +467,7 @@ class FleetTraffic:
             stale = rec.gone or now - rec.odom_at > self.odom_timeout
             dt = 0.0 if to is None else min(max(to - rec.odom_at, 0.0), self.period)
             if seen is not None:
-                seen.append((odom.pose.x, odom.pose.y, rec.odom_at))
+                seen.append((odom.pose.x, odom.pose.y))
             session = sessions.get(rid)
             if session is not None and not session.final:
                 agents[rid] = self._agent(rid, odom, route_of(session.navigator), stale, dt)

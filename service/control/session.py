@@ -384,7 +384,7 @@ class NavigationSession:
         obstacles, sensed_at = self._sensed()
         others, hold, view = self._traffic(state, now)
         if view is not None and self._report is not None:
-            obstacles = view.outside(obstacles, self._report[2], at=self.record.obstacles_at)
+            obstacles = view.outside(obstacles, self._report[2])
         c1 = cpu()
         result = self.navigator.step(state, obstacles, now, sensed_at, hold=hold, agents=others)
         usable = obstacles if self.navigator.sensor.usable(now, sensed_at) else []
