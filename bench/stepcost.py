@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import functools
 import math
 import signal
@@ -58,12 +59,14 @@ PARTS: tuple[tuple[type, str, str], ...] = (
     (FusionNavigator, "_sense", "    movers / tracking (_sense)"),
     (FusionNavigator, "_guard", "    collision guard"),
     (NavigationSession, "_traffic", "  fleet view of the robot"),
-    (NavigationSession, "_apply", "  publish (command, status, route)"),
+    (NavigationSession, "_command", "  command (clip, JSON, put)"),
     (CommandChannel, "send", "    command: JSON, put"),
-    (NavigationSession, "_status", "    status: model"),
-    (CommandChannel, "publish_status", "    status: JSON, put"),
-    (CommandChannel, "publish_route", "    route: model, JSON, put"),
+    (NavigationSession, "settle", "session settle (after the pass's commands)"),
+    (NavigationSession, "_status", "  status: model"),
+    (CommandChannel, "publish_status", "  status: JSON, put"),
+    (CommandChannel, "publish_route", "  route: model, JSON, put"),
     (FleetTraffic, "refresh", "fleet views + traffic rule (per map)"),
+    (FleetTraffic, "prepare", "  of it ahead, after the steps (per map)"),
 )
 
 
@@ -149,7 +152,10 @@ def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS,
             for k in range(WARMUP):
                 period(k)
             spent.clear()
+            plane.loop.measure = True
+            costs0 = dataclasses.replace(plane.loop.costs)
             steps = sum(period(k) for k in range(ticks))
+            costs = plane.loop.costs
     finally:
         for restore in undo:
             restore()
@@ -159,6 +165,15 @@ def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS,
     for label in ("control loop pass (all)", *(p[2] for p in PARTS),
                   "re-plans (the pool's jobs)"):
         print(f"{label:42}{1e3 * spent[label] / max(1, steps):>8.3f} ms")
+    fleet, ahead, view, step, publish, settle = (
+        1e3 * (getattr(costs, k) - getattr(costs0, k)) / ticks
+        for k in ("fleet", "ahead", "view", "navigate", "publish", "settle"))
+    steps_ms = view + step + publish
+    print(f"per tick (every robot's odometry in one burst), thread CPU [ms]: fleet gathered in "
+          f"the pass before the first step {fleet:.3f}, the {robots} steps {steps_ms:.3f} "
+          f"(views {view:.3f}, navigators {step:.3f}, commands {publish:.3f}): the last "
+          f"robot's odometry -> command {fleet + steps_ms:.3f}; then the statuses, routes and "
+          f"records {settle:.3f}, the fleet gathered ahead {ahead:.3f}")
 
 
 def watch(connect: str) -> None:
