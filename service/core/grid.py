@@ -40,7 +40,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from functools import cached_property
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numba import njit
@@ -53,6 +53,18 @@ MAX_CELLS = 64_000_000
 JUMP_TABLES = 2
 """Jump tables a grid keeps (8 bytes per cell each), the most recently built ones."""
 _FAR = float(2**62)
+_T = TypeVar("_T")
+
+
+def _kept(cache: dict[float, _T], key: float, size: int, build: Callable[[], _T]) -> _T:
+    """``cache[key]``, built by ``build`` at the first call and kept; the oldest entry is
+    dropped when ``size`` are kept already."""
+    if key not in cache:
+        value = build()
+        if len(cache) >= size:
+            cache.pop(next(iter(cache)))
+        cache[key] = value
+    return cache[key]
 
 
 class GridMap:
@@ -247,14 +259,13 @@ class GridMap:
         r = float(radius)
         if not np.isfinite(r) or r < 0:
             raise ValueError(f"inflation radius must be finite and >= 0, got {radius!r}")
-        cached = self._blocked_cache.get(r)
-        if cached is None:
-            cached = np.ascontiguousarray(self._inflated(r))
-            cached.setflags(write=False)
-            if len(self._blocked_cache) >= 8:
-                self._blocked_cache.pop(next(iter(self._blocked_cache)))
-            self._blocked_cache[r] = cached
-        return cached
+        return _kept(self._blocked_cache, r, 8, lambda: self._read_only_inflated(r))
+
+    def _read_only_inflated(self, r: float) -> np.ndarray:
+        """:meth:`_inflated` as a contiguous read-only array (for :meth:`blocked`)."""
+        out = np.ascontiguousarray(self._inflated(r))
+        out.setflags(write=False)
+        return out
 
     def jump_table(self, radius: float = 0.0) -> np.ndarray | None:
         """The JPS+ table of ``blocked(radius)`` (:mod:`service.core.jumptable`), built at the
@@ -269,11 +280,7 @@ class GridMap:
         if self._parent is not None:
             return None
         r = float(radius)
-        if r not in self._jump_tables:
-            if len(self._jump_tables) >= JUMP_TABLES:
-                self._jump_tables.pop(next(iter(self._jump_tables)))
-            self._jump_tables[r] = paying_table(self.blocked(r))
-        return self._jump_tables[r]
+        return _kept(self._jump_tables, r, JUMP_TABLES, lambda: paying_table(self.blocked(r)))
 
     def _inflated(self, r: float, full: bool = False) -> np.ndarray:
         """``blocked(r)`` computed: from the parent's and the squares of the new cells within
