@@ -57,6 +57,9 @@ HEAD_ON_REACH = 6.0  # [m] how far ahead a mover coming head-on makes the robot 
 ASIDE_FRACTIONS = np.linspace(1.0, 0.7, 7)  # of ``need``: how far beside a mover's line, tried
 REACH_TIME = 1.0  # [s] how long a mover's reachable disc grows (:func:`reach`)
 HEAD_ON_SPEED = 0.2  # [m/s] the least closing speed along the path of a mover coming head-on
+FOLLOW_SPEED = 0.1  # [m/s] the least speed along the path of a mover going the robot's way
+DRIFT_SPEED = 0.1  # [m/s] the least speed across the path of a mover passed behind
+MEET_TIME = 6.0  # [s] how far ahead a head-on mover's drift is predicted (:func:`aside`)
 
 
 class MoverWatch:
@@ -128,23 +131,34 @@ class MoverWatch:
 def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.ndarray,
           grid: GridMap, o: DWAOptions, side: float = -1.0) -> float:
     """The lateral offset [m, to the left of ``anchor -> goal``; negative: right] at which to
-    follow the path so as to give way to a mover coming head-on, 0 when none comes.
+    follow the path so as to give way to a mover in the way, 0 when none is.
 
-    A mover ``(K, 5)`` comes head-on when it is ahead of the robot within ``HEAD_ON_REACH``,
-    closes along the segment at ``HEAD_ON_SPEED`` or more, more along than across it, and its
-    line passes nearer the robot's than ``need`` = its radius + ``robot_radius + 2
-    safety_margin``. The robot then keeps to the right of the mover's line by ``need`` (like
-    people do; the left when the right lacks room), so that DWA turns aside while the mover is
-    still far and finds trajectories beside its sweep sooner, rather than braking into it
-    (every rollout along the path meets the sweep) and leaving the escape to pull over. The
-    navigator passes every track, also one not yet known to move (only the scoring changes,
-    not what is admissible; a static track whose velocity estimate is briefly high can shift
-    it too, see the README). The room on a side: the map's clearance, at
-    least ``robot_radius + safety_margin``, on the shifted line beside the robot and halfway to
-    the mover; where ``need`` does not fit, as near to it as fits down to 0.7 ``need`` (a
-    track's radius grows as more of it is seen: the side taken should not flip for a few
-    centimetres); with room on neither side, 0 (the escape takes over). ``side``: the side tried
-    first (-1 right, 1 left; the navigator keeps the one it took while the mover comes).
+    Two kinds of movers ``(K, 5)`` ahead of the robot within ``HEAD_ON_REACH`` are in the way:
+
+    * one coming head-on (closing along the segment at ``HEAD_ON_SPEED`` or more, more along
+      than across it) whose line, where the robot (at ``max_speed``) comes level with it (its
+      drift predicted until then, at most ``MEET_TIME``), passes nearer the robot's than
+      ``need`` = its radius + ``robot_radius + 2 safety_margin``;
+    * one going the robot's way at ``FOLLOW_SPEED`` or more and drifting across at
+      ``DRIFT_SPEED`` or more whose line passes that near now: a walker the robot would
+      shadow (running beside its sweep scores clearer than crossing its wake: walkers scan
+      seed 2 followed one 2.5 m off the path for 6 s, README).
+
+    The robot then keeps ``need`` beside that line: behind the mover (the side it drifts from)
+    when it drifts at ``DRIFT_SPEED`` or more (passing on the side it drifts to is passing
+    through its way: walkers scan seed 7 kept right of a walker bearing right and stood 4 s
+    in an escape), else to the right (like people do); the other side where the first lacks
+    room. So DWA turns aside while the mover is still far and finds trajectories beside its
+    sweep sooner, rather than braking into it (every rollout along the path meets the sweep)
+    and leaving the escape to pull over. The navigator passes every track, also one not yet
+    known to move (only the scoring changes, not what is admissible; a static track whose
+    velocity estimate is briefly high can shift it too, see the README). The room on a side:
+    the map's clearance, at least ``robot_radius + safety_margin``, on the shifted line beside
+    the robot and halfway to the mover; where ``need`` does not fit, as near to it as fits
+    down to 0.7 ``need`` (a track's radius grows as more of it is seen: the side taken should
+    not flip for a few centimetres); with room on neither side, 0 (the escape takes over).
+    ``side``: the side tried first for a mover that does not drift (-1 right, 1 left; the
+    navigator keeps the one it took while the mover comes).
     """
     d = goal - anchor
     length = float(np.hypot(*d))
@@ -154,20 +168,27 @@ def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.nd
     n = np.array([-u[1], u[0]])
     rel = movers[:, :2] - np.array([state.x, state.y])
     along, lateral = rel @ u, (movers[:, :2] - anchor) @ n
-    closing, drift = -(movers[:, 3:5] @ u), np.abs(movers[:, 3:5] @ n)
+    closing, sideways = -(movers[:, 3:5] @ u), movers[:, 3:5] @ n
+    drift = np.abs(sideways)
     need = movers[:, 2] + o.robot_radius + 2.0 * o.safety_margin
     robot = float((np.array([state.x, state.y]) - anchor) @ n)
-    head_on = ((along > 0.0) & (along < HEAD_ON_REACH) & (closing >= HEAD_ON_SPEED)
-               & (drift < closing) & (np.abs(lateral - robot) < need))
-    if not head_on.any():
+    head_on = (closing >= HEAD_ON_SPEED) & (drift < closing)
+    shadowed = (-closing >= FOLLOW_SPEED) & (drift >= DRIFT_SPEED)
+    meet = np.clip(along / np.maximum(o.max_speed + closing, 1e-9), 0.0, MEET_TIME)
+    line = np.where(head_on, lateral + sideways * meet, lateral)
+    ahead = ((along > 0.0) & (along < HEAD_ON_REACH) & (head_on | shadowed)
+             & (np.abs(line - robot) < need))
+    if not ahead.any():
         return 0.0
-    j = int(np.flatnonzero(head_on)[np.argmin(along[head_on])])
+    j = int(np.flatnonzero(ahead)[np.argmin(along[ahead])])
+    if drift[j] >= DRIFT_SPEED:
+        side = -math.copysign(1.0, float(sideways[j]))  # behind it
     here = np.array([state.x, state.y]) - robot * n
     probes = np.array([here, here + 0.5 * along[j] * u])
     room = o.robot_radius + o.safety_margin
     for way in (side, -side):
         for beside in need[j] * ASIDE_FRACTIONS:
-            offset = lateral[j] + way * beside
+            offset = line[j] + way * beside
             if grid.clearance_at(probes + offset * n).min() >= room:
                 return float(offset)
     return 0.0
