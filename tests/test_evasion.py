@@ -158,6 +158,38 @@ def test_a_mover_coming_head_on_makes_the_path_shift_to_the_right():
     assert aside(state, anchor, goal, head_on, walled, DWA) == pytest.approx(0.1 + need)
 
 
+def test_a_drifting_mover_is_passed_behind():
+    """A walker going the robot's way beside its line and drifting right, which the robot
+    would shadow, shifts the followed line to the walker's left (behind it); a mover coming
+    head-on that drifts right across the path (at half its closing speed or more) is passed
+    on its left, where it comes from, beside its line where the robot comes level with it."""
+    grid = open_room()
+    state = RobotState(2.0, 5.0, 0.0, 0.5, 0.0)
+    anchor, goal = np.array([1.0, 5.0]), np.array([9.0, 5.0])
+    need = 0.4 + DWA.robot_radius + 2 * DWA.safety_margin
+    walker = np.array([[3.0, 5.1, 0.4, 0.25, -0.3]])
+    assert aside(state, anchor, goal, walker, grid, DWA) == pytest.approx(0.1 + need)
+    head_on = np.array([[5.0, 5.6, 0.4, -0.4, -0.25]])
+    level = 0.6 - 0.25 * 3.0 / (DWA.max_speed + 0.4)
+    assert aside(state, anchor, goal, head_on, grid, DWA) == pytest.approx(level + need)
+
+
+@pytest.mark.parametrize(("seed", "keep"), [(2, (0,)), (7, (0, 1))])
+def test_the_robot_passes_behind_walkers_drifting_across_its_way(seed, keep):
+    """Simulated time, walkers of the ``bench navigation`` walkers scene (plain scan): seed 2's
+    first walker turns ahead of the robot and goes its way drifting right; seed 7's first
+    comes head-on bearing right while the second crosses. Passing behind them (:func:`aside`)
+    the robot arrives within 1.3x the scene without movers (before: seed 2 shadowed the walker
+    2.5 m off the path and was hit by it at 12.5 s; seed 7 kept right, into the first one's
+    way, and stood in escapes: 1.37x)."""
+    movers = [m for k, m in enumerate(scene_movers("walkers", seed)) if k in keep]
+    outcome = run_simulation(scene_grid("walkers"), START, GOAL,
+                             options=replace(RUN, seed=seed), movers=movers)
+    assert outcome.success and outcome.collisions == 0, outcome.message
+    alone = run_simulation(scene_grid("walkers"), START, GOAL, options=RUN).travel_time
+    assert outcome.travel_time <= 1.3 * alone
+
+
 @pytest.mark.parametrize("velocities", [False, True])
 def test_a_driving_robot_keeps_right_of_a_head_on_mover_in_a_corridor(velocities):
     """Driving down the corridor towards a mover coming along its middle, the robot keeps to

@@ -59,6 +59,7 @@ REACH_TIME = 1.0  # [s] how long a mover's reachable disc grows (:func:`reach`)
 HEAD_ON_SPEED = 0.2  # [m/s] the least closing speed along the path of a mover coming head-on
 FOLLOW_SPEED = 0.1  # [m/s] the least speed along the path of a mover going the robot's way
 DRIFT_SPEED = 0.1  # [m/s] the least speed across the path of a mover passed behind
+HEAD_ON_DRIFT = 0.5  # of its closing speed: the least drift of a head-on mover passed behind
 MEET_TIME = 6.0  # [s] how far ahead a head-on mover's drift is predicted (:func:`aside`)
 
 
@@ -181,7 +182,7 @@ def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.nd
     if not ahead.any():
         return 0.0
     j = int(np.flatnonzero(ahead)[np.argmin(along[ahead])])
-    if drift[j] >= DRIFT_SPEED:
+    if drift[j] >= max(DRIFT_SPEED, HEAD_ON_DRIFT * closing[j]):
         side = -math.copysign(1.0, float(sideways[j]))  # behind it
     here = np.array([state.x, state.y]) - robot * n
     probes = np.array([here, here + 0.5 * along[j] * u])
