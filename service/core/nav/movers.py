@@ -33,7 +33,9 @@ largest least clearance to the movers, capped at ``ESCAPE_ROOM`` to spare; ties:
 hold, then the one heading most towards the path) replaces the command; it is chosen anew at
 every step (a receding horizon), and the navigator resumes following once standing is safe
 again (re-planning from the refuge); without one it brakes and reports which track it cannot
-escape.
+escape. A forward command that, held, keeps as clear as the clearest escape
+(:func:`drives_clear`) is no reason to evade: the robot drives on (passing in front of a
+crossing mover, it backed up into the mover's way to a shorter escape).
 """
 
 from __future__ import annotations
@@ -60,6 +62,7 @@ HEAD_ON_SPEED = 0.2  # [m/s] the least closing speed along the path of a mover c
 FOLLOW_SPEED = 0.1  # [m/s] the least speed along the path of a mover going the robot's way
 DRIFT_SPEED = 0.1  # [m/s] the least speed across the path of a mover passed behind
 HEAD_ON_DRIFT = 0.5  # of its closing speed: the least drift of a head-on mover passed behind
+CROSS_SHIFT = 0.5  # of ``need``: the largest shift to pass a crossing mover in front
 MEET_TIME = 6.0  # [s] how far ahead a head-on mover's drift is predicted (:func:`aside`)
 
 
@@ -134,7 +137,7 @@ def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.nd
     """The lateral offset [m, to the left of ``anchor -> goal``; negative: right] at which to
     follow the path so as to give way to a mover in the way, 0 when none is.
 
-    Two kinds of movers ``(K, 5)`` ahead of the robot within ``HEAD_ON_REACH`` are in the way:
+    Three kinds of movers ``(K, 5)`` ahead of the robot within ``HEAD_ON_REACH`` are in the way:
 
     * one coming head-on (closing along the segment at ``HEAD_ON_SPEED`` or more, more along
       than across it) whose line, where the robot (at ``max_speed``) comes level with it (its
@@ -143,23 +146,30 @@ def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.nd
     * one going the robot's way at ``FOLLOW_SPEED`` or more and drifting across at
       ``DRIFT_SPEED`` or more whose line passes that near now: a walker the robot would
       shadow (running beside its sweep scores clearer than crossing its wake: walkers scan
-      seed 2 followed one 2.5 m off the path for 6 s, README).
+      seed 2 followed one 2.5 m off the path for 6 s, README);
+    * one crossing (drifting across at ``DRIFT_SPEED`` or more, faster than along) whose line
+      where the robot comes level with it passes that near the robot's or the path's, when
+      passing in front of it (on the side it drifts to) needs a shift of at most
+      ``CROSS_SHIFT need``: the robot then veers that little early, rather than meeting the
+      mover's sweep late (a larger shift, or passing behind, which needs the robot to slow
+      down rather than to steer, is left to DWA and the escapes).
 
-    The robot then keeps ``need`` beside that line: behind the mover (the side it drifts from)
-    when it drifts at ``DRIFT_SPEED`` or more (passing on the side it drifts to is passing
-    through its way: walkers scan seed 7 kept right of a walker bearing right and stood 4 s
-    in an escape), else to the right (like people do); the other side where the first lacks
-    room. So DWA turns aside while the mover is still far and finds trajectories beside its
-    sweep sooner, rather than braking into it (every rollout along the path meets the sweep)
+    The robot then keeps ``need`` beside that line: in front of a crossing mover; behind any
+    other (the side it drifts from) when it drifts at ``DRIFT_SPEED`` or more, and a head-on one
+    at half its closing speed or more as well (``HEAD_ON_DRIFT``; passing on the side it drifts
+    to is passing through its way: walkers scan seed 7 kept right of a walker bearing right and
+    stood 4 s in an escape), else to the right (like people do); the other side where the first
+    lacks room. So DWA turns aside while the mover is still far and finds trajectories beside
+    its sweep sooner, rather than braking into it (every rollout along the path meets the sweep)
     and leaving the escape to pull over. The navigator passes every track, also one not yet
     known to move (only the scoring changes, not what is admissible; a static track whose
-    velocity estimate is briefly high can shift it too, see the README). The room on a side:
-    the map's clearance, at least ``robot_radius + safety_margin``, on the shifted line beside
-    the robot and halfway to the mover; where ``need`` does not fit, as near to it as fits
-    down to 0.7 ``need`` (a track's radius grows as more of it is seen: the side taken should
-    not flip for a few centimetres); with room on neither side, 0 (the escape takes over).
-    ``side``: the side tried first for a mover that does not drift (-1 right, 1 left; the
-    navigator keeps the one it took while the mover comes).
+    velocity estimate is briefly high can shift it too, see the README). The room on a side: the
+    map's clearance, at least ``robot_radius + safety_margin``, on the shifted line beside the
+    robot and halfway to the mover; where ``need`` does not fit, as near to it as fits down to
+    0.7 ``need`` (a track's radius grows as more of it is seen: the side taken should not flip
+    for a few centimetres); with room on neither side, 0 (the escape takes over). ``side``: the
+    side tried first for a mover that does not drift (-1 right, 1 left; the navigator keeps the
+    one it took while the mover comes).
     """
     d = goal - anchor
     length = float(np.hypot(*d))
@@ -175,14 +185,20 @@ def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.nd
     robot = float((np.array([state.x, state.y]) - anchor) @ n)
     head_on = (closing >= HEAD_ON_SPEED) & (drift < closing)
     shadowed = (-closing >= FOLLOW_SPEED) & (drift >= DRIFT_SPEED)
+    crossing = (drift >= DRIFT_SPEED) & ~head_on & ~shadowed & (np.abs(closing) < drift)
     meet = np.clip(along / np.maximum(o.max_speed + closing, 1e-9), 0.0, MEET_TIME)
-    line = np.where(head_on, lateral + sideways * meet, lateral)
-    ahead = ((along > 0.0) & (along < HEAD_ON_REACH) & (head_on | shadowed)
-             & (np.abs(line - robot) < need))
+    line = np.where(head_on | crossing, lateral + sideways * meet, lateral)
+    near = np.abs(line - robot) < need
+    front = line + np.sign(sideways) * need - robot  # the shift to pass a crosser in front
+    crossing &= (near | (np.abs(line) < need)) & (np.abs(front) <= CROSS_SHIFT * need)
+    ahead = ((along > 0.0) & (along < HEAD_ON_REACH)
+             & (((head_on | shadowed) & near) | crossing))
     if not ahead.any():
         return 0.0
     j = int(np.flatnonzero(ahead)[np.argmin(along[ahead])])
-    if drift[j] >= max(DRIFT_SPEED, HEAD_ON_DRIFT * closing[j]):
+    if crossing[j]:
+        side = math.copysign(1.0, float(sideways[j]))  # in front of it
+    elif drift[j] >= max(DRIFT_SPEED, HEAD_ON_DRIFT * closing[j]):
         side = -math.copysign(1.0, float(sideways[j]))  # behind it
     here = np.array([state.x, state.y]) - robot * n
     probes = np.array([here, here + 0.5 * along[j] * u])
@@ -203,17 +219,7 @@ def escape(state: RobotState, movers: np.ndarray, ids: np.ndarray, grid: GridMap
     at rest; ``heading``: the path's bearing [rad]."""
     need = o.robot_radius + margin
     v, w, hold = _candidates(o, reverse, horizon)
-    t, x, y = _trajectories(state, v, w, hold, o, ESCAPE_REACH * horizon)
-    points = np.column_stack([x.ravel(), y.ravel()])
-    ok = grid.clearance_at(points).reshape(x.shape).min(axis=1) >= need
-    if len(static):
-        tree = cKDTree(static[:, :2])
-        k = min(len(static), 4)
-        d, i = tree.query(points, k=k, distance_upper_bound=need + float(static[:, 2].max()))
-        r = np.append(static[:, 2], 0.0)[i]  # i == len(static): none that near
-        ok &= (d - r).reshape(len(v), -1).min(axis=1) >= need
-    gap = _mover_gap(t, x, y, movers).min(axis=(1, 2))
-    ok &= gap >= need
+    ok, gap = _clear(state, v, w, hold, movers, grid, static, o, need, ESCAPE_REACH * horizon)
     if not ok.any():
         t, x, y = _trajectories(state, np.zeros(1), np.zeros(1), np.full(1, math.inf), o,
                                 horizon)
@@ -223,6 +229,40 @@ def escape(state: RobotState, movers: np.ndarray, ids: np.ndarray, grid: GridMap
                                   + math.pi, math.tau) - math.pi)
     best = max(np.flatnonzero(ok), key=lambda c: (score[c], -hold[c], towards[c]))
     return Twist(float(v[best]), float(w[best])), float(gap[best])
+
+
+def drives_clear(state: RobotState, command: Twist, movers: np.ndarray, grid: GridMap,
+                 static: np.ndarray, o: DWAOptions, margin: float, horizon: float) -> bool:
+    """Whether driving on, ``command`` held, is as clear as the clearest escape: of the map and
+    ``static`` by ``robot_radius + margin``, of every mover by ``ESCAPE_ROOM`` more, over
+    ``ESCAPE_REACH`` evade horizons. Then the navigator drives on rather than evading: the
+    escapes rank the shortest drive first, and a robot passing in front of a crossing mover,
+    clear by a metre, backed up into its way when standing there would be hit (crossing
+    velocities seed 2: 1.31x, README)."""
+    need = o.robot_radius + margin
+    ok, gap = _clear(state, np.array([command.linear_x]), np.array([command.angular_z]),
+                     np.full(1, math.inf), movers, grid, static, o, need,
+                     ESCAPE_REACH * horizon)
+    return bool(ok[0] and gap[0] >= need + ESCAPE_ROOM)
+
+
+def _clear(state: RobotState, v: np.ndarray, w: np.ndarray, hold: np.ndarray,
+           movers: np.ndarray, grid: GridMap, static: np.ndarray, o: DWAOptions, need: float,
+           until: float) -> tuple[np.ndarray, np.ndarray]:
+    """For each motion ``(v, w, hold)`` ``(C,)`` (:func:`_trajectories` until ``until`` [s]):
+    whether it keeps ``need`` [m] clear of the map, the ``static`` circles and the movers, and
+    its least clearance [m] to the movers."""
+    t, x, y = _trajectories(state, v, w, hold, o, until)
+    points = np.column_stack([x.ravel(), y.ravel()])
+    ok = grid.clearance_at(points).reshape(x.shape).min(axis=1) >= need
+    if len(static):
+        tree = cKDTree(static[:, :2])
+        k = min(len(static), 4)
+        d, i = tree.query(points, k=k, distance_upper_bound=need + float(static[:, 2].max()))
+        r = np.append(static[:, 2], 0.0)[i]  # i == len(static): none that near
+        ok &= (d - r).reshape(len(v), -1).min(axis=1) >= need
+    gap = _mover_gap(t, x, y, movers).min(axis=(1, 2))
+    return ok & (gap >= need), gap
 
 
 def _candidates(o: DWAOptions, reverse: float,

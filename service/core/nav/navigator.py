@@ -58,7 +58,7 @@ from .interventions import EventThrottle, Interventions
 from .maps import ControlMaps, refined, replan_grid
 from .memory import ObstacleMemory
 from .motion import brake, ramp, turn_rate, wrap
-from .movers import MoverWatch, aside, escape, stop_hit
+from .movers import MoverWatch, aside, drives_clear, escape, stop_hit
 from .options import NavigatorOptions, reverse_limit
 from .planning import Inline, JobKind, Pending, PlanJob, PlanPool
 from .recovery import Recovery, sequence, takes_shortcut
@@ -711,12 +711,14 @@ class FusionNavigator:
         """``command``, or an escape when stopping after it lies in a mover's predicted sweep
         (nearer than ``robot_radius + safety_margin``; once evading, until the stop point is
         ``EVADE_RELEASE`` clearer: :mod:`.movers`), or the hardest braking when no escape is
-        clear (reported, with the track). When an escape ends, the DWA's band is relieved
-        (:meth:`DWAController.relieve_band`: the escape may have parked the robot beside a
-        wall, where the full band held it standing) and the path is re-planned from the
-        refuge (the old one may go round where the mover was remembered). The progress timers
-        do not run while a mover is evaded: standing in a refuge until it has passed is not
-        being stuck (counted, a wait of 5 s started a recovery that backed up for 5 s more)."""
+        clear (reported, with the track); but a forward ``command`` that, held, keeps as clear
+        as the clearest escape is kept (:func:`.drives_clear`). When an escape ends, the DWA's
+        band is relieved (:meth:`DWAController.relieve_band`: the escape may have parked the
+        robot beside a wall, where the full band held it standing) and the path is re-planned
+        from the refuge (the old one may go round where the mover was remembered). The
+        progress timers do not run while a mover is evaded: standing in a refuge until it has
+        passed is not being stuck (counted, a wait of 5 s started a recovery that backed up for
+        5 s more)."""
         horizon = self.options.evade_horizon
         if self.movers is None or horizon is None:
             return command
@@ -742,6 +744,9 @@ class FusionNavigator:
         still = self.memory.sensed[np.all(self.memory.sensed[:, 3:5] == 0.0, axis=1)]
         remembered = np.array([v[:3] for v in self.memory.cells.values()]).reshape(-1, 3)
         static = np.vstack([still[:, :3], remembered])
+        if command.linear_x > 0.0 and drives_clear(state, command, movers, self.control_grid,
+                                                   static, o, margin, horizon):
+            return command
         heading = self.path_heading(state) if self.route is not None else state.theta
         target, gap = escape(state, movers, ids, self.control_grid, static, heading, o, margin,
                              horizon, reverse_limit(o, self.options))
