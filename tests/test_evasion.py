@@ -174,6 +174,21 @@ def test_a_drifting_mover_is_passed_behind():
     assert aside(state, anchor, goal, head_on, grid, DWA) == pytest.approx(level + need)
 
 
+def test_a_crossing_mover_is_passed_in_front_when_a_small_shift_does():
+    """A mover crossing the path whose line, when the robot (at full speed) comes level with it,
+    passes near the robot's shifts the followed line to the side it drifts to by ``need``
+    beside that line, when that is a small shift; one that would need a large shift: none."""
+    grid = open_room()
+    state = RobotState(2.0, 5.0, 0.0, 0.5, 0.0)
+    anchor, goal = np.array([1.0, 5.0]), np.array([9.0, 5.0])
+    need = 0.4 + DWA.robot_radius + 2 * DWA.safety_margin
+    level = 2.1 - 0.4 * 2.0 / DWA.max_speed  # its line when the robot is level with it
+    crosser = np.array([[4.0, 5.0 + 2.1, 0.4, 0.0, -0.4]])
+    assert aside(state, anchor, goal, crosser, grid, DWA) == pytest.approx(level - need)
+    late = np.array([[4.0, 6.5, 0.4, 0.0, -0.4]])  # in front: 0.8 m to the right
+    assert aside(state, anchor, goal, late, grid, DWA) == 0.0
+
+
 @pytest.mark.parametrize(("seed", "keep"), [(2, (0,)), (7, (0, 1))])
 def test_the_robot_passes_behind_walkers_drifting_across_its_way(seed, keep):
     """Simulated time, walkers of the ``bench navigation`` walkers scene (plain scan): seed 2's
