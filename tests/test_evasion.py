@@ -207,19 +207,18 @@ def test_the_robot_passes_behind_walkers_drifting_across_its_way(seed, keep):
 
 @pytest.mark.parametrize("velocities", [False, True])
 def test_a_robot_passing_in_front_of_a_crossing_mover_drives_on(velocities):
-    """Simulated time, the second mover of the ``bench navigation`` crossing scene (seed 2)
-    alone: it crosses the robot's line at 0.4 m/s just after the robot. Stopping in front of
-    it would be hit, but driving on (the command held) is as clear as the clearest escape, so
-    the robot drives on: no escape, within 1.1x the scene without movers (before: it backed
-    up into the mover's way twice and stood there, 1.22x with a plain scan, 1.31x with
-    velocities)."""
-    options = replace(RUN, seed=2, sensor=SensorOptions(velocities=velocities))
+    """Simulated time, the crossing scene of ``bench navigation`` with one mover crossing the
+    robot's line at 0.4 m/s 1.6 m behind it: stopping in front of it would be hit, but
+    driving on (the command held) keeps as clear of the mover's reachable disc as the clearest
+    escape, so the robot drives on: no escape (before: one, backing up towards its way)."""
+    mover = through([(6.0, 7.5), (6.0, 0.5)], 0.4, 0.25, start=6.0)
+    options = replace(RUN, sensor=SensorOptions(velocities=velocities))
     outcome = run_simulation(scene_grid("crossing"), START, GOAL, options=options,
-                             movers=scene_movers("crossing", 2)[1:2])
+                             movers=[mover])
     assert outcome.success and outcome.collisions == 0, outcome.message
     assert EventKind.EVADE not in [e.kind for e in outcome.events]
     alone = run_simulation(scene_grid("crossing"), START, GOAL, options=RUN).travel_time
-    assert outcome.travel_time <= 1.1 * alone
+    assert outcome.travel_time <= 1.05 * alone
 
 
 @pytest.mark.parametrize("velocities", [False, True])

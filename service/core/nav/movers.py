@@ -133,7 +133,8 @@ class MoverWatch:
 
 
 def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.ndarray,
-          grid: GridMap, o: DWAOptions, side: float = -1.0) -> float:
+          grid: GridMap, o: DWAOptions, side: float = -1.0,
+          moving: np.ndarray | None = None) -> float:
     """The lateral offset [m, to the left of ``anchor -> goal``; negative: right] at which to
     follow the path so as to give way to a mover in the way, 0 when none is.
 
@@ -169,7 +170,9 @@ def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.nd
     0.7 ``need`` (a track's radius grows as more of it is seen: the side taken should not flip
     for a few centimetres); with room on neither side, 0 (the escape takes over). ``side``: the
     side tried first for a mover that does not drift (-1 right, 1 left; the navigator keeps the
-    one it took while the mover comes).
+    one it took while the mover comes). ``moving``: which movers are known to move (default:
+    all); only a head-on one counts before (a static track's velocity estimate, briefly high,
+    shifted the line on the static scenes of ``bench navigation`` otherwise).
     """
     d = goal - anchor
     length = float(np.hypot(*d))
@@ -184,8 +187,9 @@ def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.nd
     need = movers[:, 2] + o.robot_radius + 2.0 * o.safety_margin
     robot = float((np.array([state.x, state.y]) - anchor) @ n)
     head_on = (closing >= HEAD_ON_SPEED) & (drift < closing)
-    shadowed = (-closing >= FOLLOW_SPEED) & (drift >= DRIFT_SPEED)
-    crossing = (drift >= DRIFT_SPEED) & ~head_on & ~shadowed & (np.abs(closing) < drift)
+    known = np.ones(len(movers), dtype=bool) if moving is None else moving
+    shadowed = known & (-closing >= FOLLOW_SPEED) & (drift >= DRIFT_SPEED)
+    crossing = known & (drift >= DRIFT_SPEED) & ~head_on & ~shadowed & (np.abs(closing) < drift)
     meet = np.clip(along / np.maximum(o.max_speed + closing, 1e-9), 0.0, MEET_TIME)
     line = np.where(head_on | crossing, lateral + sideways * meet, lateral)
     near = np.abs(line - robot) < need
@@ -232,18 +236,23 @@ def escape(state: RobotState, movers: np.ndarray, ids: np.ndarray, grid: GridMap
 
 
 def drives_clear(state: RobotState, command: Twist, movers: np.ndarray, grid: GridMap,
-                 static: np.ndarray, o: DWAOptions, margin: float, horizon: float) -> bool:
+                 static: np.ndarray, o: DWAOptions, margin: float, horizon: float,
+                 accel: float) -> bool:
     """Whether driving on, ``command`` held, is as clear as the clearest escape: of the map and
-    ``static`` by ``robot_radius + margin``, of every mover by ``ESCAPE_ROOM`` more, over
+    ``static`` by ``robot_radius + margin``, of every mover's reachable disc (:func:`reach`,
+    ``accel`` [m/s^2]: a walker may turn towards the robot) by ``ESCAPE_ROOM`` more, over
     ``ESCAPE_REACH`` evade horizons. Then the navigator drives on rather than evading: the
     escapes rank the shortest drive first, and a robot passing in front of a crossing mover,
     clear by a metre, backed up into its way when standing there would be hit (crossing
-    velocities seed 2: 1.31x, README)."""
+    velocities seed 2: 1.31x, README). Without the discs, a walker that turned towards the
+    robot left it no escape a step later."""
     need = o.robot_radius + margin
-    ok, gap = _clear(state, np.array([command.linear_x]), np.array([command.angular_z]),
-                     np.full(1, math.inf), movers, grid, static, o, need,
-                     ESCAPE_REACH * horizon)
-    return bool(ok[0] and gap[0] >= need + ESCAPE_ROOM)
+    v, w, hold = (np.array([c]) for c in (command.linear_x, command.angular_z, math.inf))
+    until = ESCAPE_REACH * horizon
+    ok, _ = _clear(state, v, w, hold, movers, grid, static, o, need, until)
+    t, x, y = _trajectories(state, v, w, hold, o, until)
+    gap = _mover_gap(t, x, y, movers)[0] - reach(t, accel, REACH_TIME)[:, None]
+    return bool(ok[0] and (len(movers) == 0 or gap.min() >= need + ESCAPE_ROOM))
 
 
 def _clear(state: RobotState, v: np.ndarray, w: np.ndarray, hold: np.ndarray,

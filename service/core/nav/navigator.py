@@ -247,7 +247,8 @@ class FusionNavigator:
         yielding = self._yield(state, now, hold)
         if yielding or self._pending.verdict is not None:  # braking (out of a mover's way)
             command = brake(state, self.dwa_options)
-            return self._result(self._evade(state, command, now) if yielding else command)
+            return self._result(self._evade(state, command, now, driving=False) if yielding
+                                else command)
         handler = {Mode.FOLLOWING: self._follow, Mode.ARRIVING: self._arrive,
                    Mode.RECOVERING: self._recover}[self._phase.mode]
         command = handler(state, sensed, now)
@@ -703,16 +704,18 @@ class FusionNavigator:
         segment = self.controller.segment
         offset = 0.0 if segment is None else aside(state, *segment, self.movers.oncoming(now),
                                                    self.control_grid, self.dwa_options,
-                                                   self._aside_side)
+                                                   self._aside_side, self.movers.tracks.moving)
         self._aside_side = math.copysign(1.0, offset) if offset else -1.0
         self.controller.keep_aside(offset)
 
-    def _evade(self, state: RobotState, command: Twist, now: float) -> Twist:
+    def _evade(self, state: RobotState, command: Twist, now: float,
+               driving: bool = True) -> Twist:
         """``command``, or an escape when stopping after it lies in a mover's predicted sweep
         (nearer than ``robot_radius + safety_margin``; once evading, until the stop point is
         ``EVADE_RELEASE`` clearer: :mod:`.movers`), or the hardest braking when no escape is
-        clear (reported, with the track); but a forward ``command`` that, held, keeps as clear
-        as the clearest escape is kept (:func:`.drives_clear`). When an escape ends, the DWA's
+        clear (reported, with the track); but a forward ``command`` of the ``driving`` robot
+        (not one braking to yield) that, held, keeps as clear as the clearest escape is kept
+        (:func:`.drives_clear`). When an escape ends, the DWA's
         band is relieved (:meth:`DWAController.relieve_band`: the escape may have parked the
         robot beside a wall, where the full band held it standing) and the path is re-planned
         from the refuge (the old one may go round where the mover was remembered). The
@@ -744,8 +747,8 @@ class FusionNavigator:
         still = self.memory.sensed[np.all(self.memory.sensed[:, 3:5] == 0.0, axis=1)]
         remembered = np.array([v[:3] for v in self.memory.cells.values()]).reshape(-1, 3)
         static = np.vstack([still[:, :3], remembered])
-        if command.linear_x > 0.0 and drives_clear(state, command, movers, self.control_grid,
-                                                   static, o, margin, horizon):
+        if driving and command.linear_x > 0.0 and drives_clear(
+                state, command, movers, self.control_grid, static, o, margin, horizon, accel):
             return command
         heading = self.path_heading(state) if self.route is not None else state.theta
         target, gap = escape(state, movers, ids, self.control_grid, static, heading, o, margin,
