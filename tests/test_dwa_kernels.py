@@ -11,7 +11,7 @@ import pytest
 from service.core import GridMap, Obstacle, RobotState
 from service.core.dwa import DWAController, DWAOptions
 from service.core.dwa.costmap import StaticClearance
-from service.core.dwa.critics import CriticBatch, default_critics
+from service.core.dwa.critics import Critic, CriticBatch, default_critics
 from service.core.dwa.kernels import (
     add_normalised,
     any_near,
@@ -19,13 +19,21 @@ from service.core.dwa.kernels import (
     choose,
     circle_clearance,
     circles_clear,
-    first_below,
     nearest,
     pairwise_sum,
-    row_min,
 )
 from service.core.dwa.rollout import Rollouts, horizon_times, rollout
 from service.core.dwa.window import dynamic_window, sample_velocities
+
+
+def first_below(a: np.ndarray, threshold: float) -> np.ndarray:
+    """Per row of ``a`` the index of its first value below ``threshold`` (``T`` if none)."""
+    below = a < threshold
+    return np.where(below.any(axis=1), below.argmax(axis=1), a.shape[1])
+
+
+def row_min(a: np.ndarray) -> np.ndarray:
+    return np.asarray(a.min(axis=1))
 
 
 def point_segment_distance(p: np.ndarray, a: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -310,11 +318,32 @@ def test_obstacle_clearance_equals_the_numpy_reference(options: DWAOptions) -> N
                 reference_obstacle_clearance(obs[mask], rolls, x0, y0, band))
 
 
+class Asked:
+    """A default critic the controller cannot tell from any other: it asks its scores (the
+    critics' own path, :meth:`~service.core.dwa.critics.Critic.score`)."""
+
+    def __init__(self, critic: Critic) -> None:
+        self.critic, self.name, self.weight = critic, critic.name, critic.weight
+
+    def score(self, batch: CriticBatch) -> np.ndarray:
+        return self.critic.score(batch)
+
+
+def reference_step_bounds(self: DWAController, rolls: Rollouts, obs: np.ndarray,
+                          state: RobotState, goal: np.ndarray) -> int:
+    """``DWAController._bounds`` by :func:`reference_bounds`, into the controller's buffers."""
+    clearance, admissible, n_adm = reference_bounds(self, rolls, obs, state)
+    self._buffers.clearance[:] = clearance
+    self._buffers.admissible[:] = admissible
+    return n_adm
+
+
 def test_the_controller_chooses_the_reference_command(monkeypatch: pytest.MonkeyPatch) -> None:
     rng = np.random.default_rng(11)
     data = np.zeros((100, 100), np.int8)
     data[40:60, 45:55] = 100
     grid, options = GridMap(data, 0.1), DWAOptions()
+    asked = [Asked(c) for c in default_critics(options)]
     path = np.array([[1.0, 1.0], [9.0, 9.0]])
     checked = 0
     for _ in range(200):
@@ -323,18 +352,23 @@ def test_the_controller_chooses_the_reference_command(monkeypatch: pytest.Monkey
                            rng.uniform(-1.0, 1.0))
         obstacles = [Obstacle(x + dx, y + dy, 0.2, vx, vy) for dx, dy, vx, vy in
                      rng.uniform(-2.0, 2.0, (int(rng.integers(0, 8)), 4)) * (1, 1, 0.3, 0.3)]
-        fused, reference = DWAController(grid, options), DWAController(grid, options)
-        fused.new_path(path)
-        reference.new_path(path)
+        fused, own, reference = (DWAController(grid, options),
+                                 DWAController(grid, options, asked),
+                                 DWAController(grid, options, asked))
+        for ctl in (fused, own, reference):
+            ctl.new_path(path)
         command = fused.compute_command(state, obstacles)
+        assert own.compute_command(state, obstacles) == command
         with monkeypatch.context() as patch:
-            patch.setattr(DWAController, "_bounds", reference_bounds)
+            patch.setattr(DWAController, "_bounds", reference_step_bounds)
             patch.setattr("service.core.dwa.controller.choose", reference_choose)
             assert reference.compute_command(state, obstacles) == command
-        assert fused.last is not None and reference.last is not None
-        assert np.array_equal(fused.last.admissible, reference.last.admissible)
-        assert fused.last.scores == reference.last.scores
-        assert fused.last.min_clearance == reference.last.min_clearance
+        for other in (own, reference):
+            assert fused.last is not None and other.last is not None
+            assert np.array_equal(fused.last.admissible, other.last.admissible)
+            assert fused.last.scores == other.last.scores
+            assert fused.last.min_clearance == other.last.min_clearance
+        assert fused.last is not None
         checked += fused.last.n_admissible < fused.last.n_samples
     assert checked > 20  # cases where obstacles made samples inadmissible
 

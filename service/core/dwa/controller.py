@@ -26,9 +26,12 @@ One control step:
    first in sample order (``v`` then ``omega`` ascending) on ties. With no admissible sample
    the command is the maximal braking inside the window and ``last.n_admissible == 0``.
 
-Per step the numeric work is a handful of numba kernel calls (:mod:`.kernels`): the arcs, the
-static bound with its near-wall test, the sensed circles with the half steps and ``Va``, the
-critics' scores, their normalisation with the pick; numpy's own trigonometry between them.
+Per step the numeric work is three numba kernel calls (:mod:`.step`) on arrays the controller
+allocates once (:class:`~.step.StepBuffers`): the arcs with the static bound and its near-wall
+test; the sensed circles with the half steps, ``Va`` and the heading critic's points; the
+critics' scores, their normalisation and the pick; numpy's own trigonometry between them. A
+critic other than the four default ones is asked for its scores itself (:meth:`Critic.score`).
+The diagnostics (:attr:`DWAController.last`) are copies: the buffers belong to the next step.
 """
 
 from __future__ import annotations
@@ -42,10 +45,11 @@ import numpy as np
 from ..grid import GridMap
 from ..types import Obstacle, RobotState, Twist
 from .costmap import StaticClearance, obstacle_array, segment_is_clear
-from .critics import Critic, CriticBatch, band, default_critics
-from .kernels import choose, obstacle_bounds
+from .critics import Critic, CriticBatch, band, default_critics, fused_codes
+from .kernels import choose
 from .options import DWAOptions
-from .rollout import Rollouts, horizon_times, rollout
+from .rollout import Rollouts, horizon_times
+from .step import HEADING, StepBuffers, bounds_heading, rollout_bounds, score_pick
 from .tracking import KeyPointTracker
 from .window import DynamicWindow, dynamic_window, sample_velocities
 
@@ -102,6 +106,8 @@ class DWAController:
         self.options = options
         self.critics = tuple(default_critics(options) if critics is None else critics)
         self._weights = np.array([c.weight for c in self.critics], dtype=float)
+        self._codes = fused_codes(self.critics)
+        self._buffers = StepBuffers.of(options, len(self.critics))
         self._times = horizon_times(options)
         stop = max(options.max_speed / options.max_decel,
                    options.max_yaw_rate / options.max_yaw_decel) / 2.0  # [s] t_c all can stop
@@ -183,28 +189,24 @@ class DWAController:
 
         window = dynamic_window(state.v, state.omega, o)
         sampled = self._goal_capped(window, position, tracker)
-        rolls = rollout(state.x, state.y, state.theta, *sample_velocities(sampled, o), self._times)
-        v, w = rolls.v, rolls.w
-        clearance, admissible, n_adm = self._bounds(rolls, obs, state)
+        goal, anchor = self._shifted(tracker, position)
+        rolls = self._rollout(state, sampled)
+        n_adm = self._bounds(rolls, obs, state, goal)
+        clearance, admissible = self._buffers.clearance, self._buffers.admissible
         scores: dict[str, float] = {}
         if n_adm:
-            goal, anchor = self._shifted(tracker, position)
-            batch = CriticBatch(rolls, clearance, goal, anchor, o,
-                                self._band_relief(position, obs))
-            raw = np.empty((len(self.critics), rolls.n))
-            for i, c in enumerate(self.critics):
-                raw[i] = c.score(batch)
-            best = choose(raw, self._weights, admissible)
+            best = self._score(rolls, goal, anchor, self._band_relief(position, obs))
+            raw = self._buffers.raw
             scores = {c.name: float(raw[i, best]) for i, c in enumerate(self.critics)}
         else:  # maximal braking; always a sample (see window._axis), and the goal cap keeps it
             v_brake, w_brake = sampled.braking()
-            best = int(np.flatnonzero((v == v_brake) & (w == w_brake))[0])
-        cmd = (float(v[best]), float(w[best]))
+            best = int(np.flatnonzero((rolls.v == v_brake) & (rolls.w == w_brake))[0])
+        cmd = (float(rolls.v[best]), float(rolls.w[best]))
         samples = np.empty((rolls.n, 2))
-        samples[:, 0], samples[:, 1] = v, w
+        samples[:, 0], samples[:, 1] = rolls.v, rolls.w
         self.last = DWADiagnostics(
             window=window.as_tuple(), sampled_window=sampled.as_tuple(), n_samples=rolls.n,
-            n_admissible=n_adm, samples=samples, admissible=admissible,
+            n_admissible=n_adm, samples=samples, admissible=admissible.copy(),
             command=cmd, trajectory=rolls.trajectory(best), scores=scores,
             min_clearance=float(clearance[best].min()), key_index=tracker.index,
             local_goal=(float(tracker.goal[0]), float(tracker.goal[1])))
@@ -236,26 +238,67 @@ class DWAController:
         ahead = min(float((position - anchor) @ u) + ASIDE_LOOKAHEAD, length)
         return anchor + ahead * u + shift, anchor + shift
 
-    def _bounds(self, rolls: Rollouts, obs: np.ndarray,
-                state: RobotState) -> tuple[np.ndarray, np.ndarray, int]:
-        """Conservative clearance ``(n, T)`` [m] of every rollout point (see module doc),
-        ``Va`` (mask ``(n,)`` of the samples that can stop before their first contact and keep
-        clear of the moving circles) and its count: the static bound and its near-wall test
-        in one kernel call, :meth:`_refine` where that finds points, the sensed circles, the
-        half steps and ``Va`` in another (:func:`~.kernels.obstacle_bounds`).
+    def _rollout(self, state: RobotState, window: DynamicWindow) -> Rollouts:
+        """The samples of ``window`` rolled out from ``state`` (:func:`~.rollout.rollout`'s
+        values) and the static bound of their points, into the buffers; the near-wall trap
+        refined where the bound finds points (:meth:`_refine`). The rollouts returned live in
+        the buffers: the next step overwrites them."""
+        o, b, static = self.options, self._buffers, self._static
+        vs, ws = sample_velocities(window, o)
+        np.multiply(0.5 * ws[:, None], self._times, out=b.half)
+        np.sin(b.half, out=b.sin_h)
+        np.cos(b.half, out=b.cos_h)
+        theta0 = float(state.theta)
+        near = rollout_bounds(vs, ws, self._times, b.sin_h, b.cos_h, float(np.cos(theta0)),
+                              float(np.sin(theta0)), float(state.x), float(state.y),
+                              *static.lookup_args, self._refined, o.robot_radius,
+                              0.5 * o.sim_step, b.ux, b.uy, b.v, b.w, b.x, b.y, b.clearance,
+                              b.cells)
+        rolls = Rollouts(vs=vs, ws=ws, t=self._times, ux=b.ux, uy=b.uy, v=b.v, w=b.w, x=b.x,
+                         y=b.y, theta0=theta0)
+        if near:
+            self._refine(b.clearance, rolls, state)
+        return rolls
+
+    def _bounds(self, rolls: Rollouts, obs: np.ndarray, state: RobotState,
+                goal: np.ndarray) -> int:
+        """The conservative clearance ``(n, T)`` [m] of every rollout point (see module doc)
+        and ``Va`` (the samples that can stop before their first contact and keep clear of the
+        moving circles) into the buffers, from the static bound :meth:`_rollout` left there;
+        returns how many samples are admissible. With the default critics, the heading
+        critic's points towards ``goal`` too, in the same kernel call
+        (:func:`~.step.bounds_heading`).
 
         Sensed obstacles farther than ``robot_radius + safety_margin + clearance_cap`` from a
         point are left out there: beyond that, clearance changes neither ``Va`` nor any score."""
-        o = self.options
-        clearance, near = self._static.rollout_at(rolls.x, rolls.y, rolls.v, self._refined,
-                                                  o.robot_radius, 0.5 * o.sim_step)
-        if near:
-            self._refine(clearance, rolls, state)
-        _, _, admissible, n_adm = obstacle_bounds(
-            clearance, obs, rolls.vs, rolls.t, rolls.ux, rolls.uy, float(state.x),
+        o, b = self.options, self._buffers
+        return int(bounds_heading(
+            b.clearance, b.movers, obs, rolls.vs, rolls.t, rolls.ux, rolls.uy, float(state.x),
             float(state.y), o.robot_radius + o.safety_margin + o.clearance_cap, rolls.v,
-            rolls.w, o.robot_radius, o.sim_step, o.max_decel, o.max_yaw_decel)
-        return clearance, admissible, int(n_adm)
+            rolls.w, o.robot_radius, o.sim_step, o.max_decel, o.max_yaw_decel, b.admissible,
+            self._codes is not None and HEADING in self._codes, rolls.x, rolls.y,
+            float(goal[0]), float(goal[1]), o.switching_radius, b.k, b.dy, b.dx, b.weight))
+
+    def _score(self, rolls: Rollouts, goal: np.ndarray, anchor: np.ndarray,
+               relief: tuple[float, float] | None) -> int:
+        """The winning admissible sample: every critic's scores into the ``raw`` buffer, each
+        normalised over the admissible samples, weighted and summed (:mod:`.critics`), the
+        first highest. The default critics in one kernel call (:func:`~.step.score_pick`), any
+        other critic by its :meth:`~.critics.Critic.score`."""
+        o, b = self.options, self._buffers
+        if self._codes is None:
+            batch = CriticBatch(rolls, b.clearance, goal, anchor, o, relief)
+            for i, c in enumerate(self.critics):
+                b.raw[i] = c.score(batch)
+            return int(choose(b.raw, self._weights, b.admissible))
+        full = o.robot_radius + o.safety_margin
+        lowered, error = (full, 0.0) if relief is None else relief
+        bearing = np.arctan2(b.dy, b.dx) if HEADING in self._codes else b.dy
+        return int(score_pick(
+            self._codes, self._weights, b.raw, b.admissible, bearing, b.k, b.weight, rolls.w,
+            rolls.t, rolls.theta0, b.clearance, full, o.clearance_cap, lowered, error, rolls.v,
+            o.max_speed, rolls.x, rolls.y, float(anchor[0]), float(anchor[1]), float(goal[0]),
+            float(goal[1]), o.path_distance_cap))
 
     def _refine(self, clearance: np.ndarray, rolls: Rollouts, state: RobotState) -> None:
         """The near-wall trap: raise, in place, the static bound of the first rollout points

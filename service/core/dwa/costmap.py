@@ -38,7 +38,6 @@ from .kernels import (
     lookup,
     lower_to_circles,
     segment_clear,
-    static_bound,
 )
 
 CORNER_ERROR = (np.sqrt(2.0) - 1.0) / 2.0  # cells
@@ -112,15 +111,13 @@ class StaticClearance:
                self.resolution, x.ravel(), y.ravel(), out.reshape(-1))
         return out
 
-    def rollout_at(self, x: np.ndarray, y: np.ndarray, v: np.ndarray, points: int,
-                   radius: float, half: float) -> tuple[np.ndarray, bool]:
-        """:meth:`at` of the rollout points ``x``, ``y`` ``(n, T)`` (C-contiguous), and whether
-        any of the first ``points`` of a row ``i`` is below ``radius + half |v[i]|`` [m] (the
-        DWA's near-wall test, :meth:`~.controller.DWAController._refine`), in one kernel call."""
-        clearance, near = static_bound(self._values, self._stride, self._height,
-                                       self._origin[0], self._origin[1], self.resolution, x, y,
-                                       v, points, radius, half)
-        return clearance, bool(near)
+    @property
+    def lookup_args(self) -> tuple[np.ndarray, int, int, float, float, float]:
+        """The lookup as the kernels take it (:func:`~.kernels.lookup`): the flat padded
+        values, the padded row stride, the rows without the padding, the origin, the fine
+        resolution."""
+        return (self._values, self._stride, self._height, self._origin[0], self._origin[1],
+                self.resolution)
 
     def exact_at(self, x: np.ndarray, y: np.ndarray, reach: float) -> np.ndarray:
         """The exact distance [m] from world points ``x``, ``y`` (1-D) to the obstacle

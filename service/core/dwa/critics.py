@@ -32,6 +32,7 @@ Readings of the paper chosen here:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar, Protocol
 
@@ -40,6 +41,7 @@ import numpy as np
 from .kernels import clearance_scores, heading_finish, heading_points, path_scores
 from .options import DWAOptions
 from .rollout import Rollouts
+from .step import CLEARANCE, HEADING, PATH_ALIGN, VELOCITY
 
 
 @dataclass(frozen=True, slots=True)
@@ -143,3 +145,13 @@ def default_critics(options: DWAOptions) -> tuple[Critic, ...]:
         HeadingCritic(options.heading_weight), ClearanceCritic(options.clearance_weight),
         VelocityCritic(options.velocity_weight), PathAlignCritic(options.path_weight))
     return tuple(c for c in critics if c.weight > 0)
+
+
+def fused_codes(critics: Sequence[Critic]) -> np.ndarray | None:
+    """The codes of ``critics`` for :func:`~.step.score_pick` when each is one of the four
+    above (its very class: a subclass may score otherwise), else ``None`` (the controller then
+    asks each critic's :meth:`~Critic.score`)."""
+    codes = {HeadingCritic: HEADING, ClearanceCritic: CLEARANCE, VelocityCritic: VELOCITY,
+             PathAlignCritic: PATH_ALIGN}
+    kinds = [codes.get(type(c)) for c in critics]
+    return None if None in kinds else np.array(kinds, dtype=np.int64)

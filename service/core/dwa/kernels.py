@@ -32,11 +32,16 @@ def lookup(values: np.ndarray, stride: int, height: int, ox: float, oy: float, r
            x: np.ndarray, y: np.ndarray, out: np.ndarray) -> None:
     """``out[i] = values[cell(i)] - |p_i - cell(i)|`` for the 1-D world points ``x``, ``y``
     (``values``: the flat padded lookup, see :func:`_cell`)."""
-    n = x.size
-    flat = np.empty(n, dtype=np.int64)
-    for i in range(n):  # vectorises: no gather in this loop
+    lookup_into(values, stride, height, ox, oy, res, x, y, out, np.empty(x.size, dtype=np.int64))
+
+
+@njit(cache=True)
+def lookup_into(values: np.ndarray, stride: int, height: int, ox: float, oy: float, res: float,
+                x: np.ndarray, y: np.ndarray, out: np.ndarray, flat: np.ndarray) -> None:
+    """:func:`lookup` with its cell indices in the caller's ``flat`` (int64, ``x.size``)."""
+    for i in range(x.size):  # vectorises: no gather in this loop
         flat[i], out[i] = _cell(stride, height, ox, oy, res, x[i], y[i])
-    for i in range(n):
+    for i in range(x.size):
         out[i] = values[flat[i]] - out[i]
 
 
@@ -57,20 +62,6 @@ def segment_clear(values: np.ndarray, stride: int, height: int, ox: float, oy: f
 
 
 @njit(cache=True)
-def first_below(a: np.ndarray, threshold: float) -> np.ndarray:
-    """Per row of ``a`` ``(n, T)``: the index of the first value below ``threshold``, ``T``
-    when there is none."""
-    n, t = a.shape
-    out = np.full(n, t, dtype=np.int64)
-    for i in range(n):
-        for k in range(t):
-            if a[i, k] < threshold:
-                out[i] = k
-                break
-    return out
-
-
-@njit(cache=True)
 def nearest(x: np.ndarray, y: np.ndarray, gx: float, gy: float) -> tuple[np.ndarray, np.ndarray]:
     """Per row of ``x``, ``y`` ``(n, T)``: the index of the first point nearest to ``(gx, gy)``
     and its squared distance."""
@@ -88,19 +79,6 @@ def nearest(x: np.ndarray, y: np.ndarray, gx: float, gy: float) -> tuple[np.ndar
                 index[i] = k
         dist2[i] = best
     return index, dist2
-
-
-@njit(cache=True)
-def row_min(a: np.ndarray) -> np.ndarray:
-    """The minimum of each row of ``a`` ``(n, T)``, ``T >= 1``."""
-    n, t = a.shape
-    out = np.empty(n)
-    for i in range(n):
-        m = a[i, 0]
-        for k in range(1, t):
-            m = min(m, a[i, k])
-        out[i] = m
-    return out
 
 
 @njit(cache=True)
@@ -215,15 +193,14 @@ def settle(clearance: np.ndarray, movers: np.ndarray, has_movers: bool, v: np.nd
 
 
 @njit(cache=True)
-def admissible_mask(clearance: np.ndarray, movers: np.ndarray, has_movers: bool,
+def admissible_into(clearance: np.ndarray, movers: np.ndarray, has_movers: bool,
                     v: np.ndarray, w: np.ndarray, radius: float, sim_step: float, decel: float,
-                    yaw_decel: float) -> np.ndarray:
-    """``Va`` of :meth:`~.controller.DWAController._admissible`: per row, collision-free or
-    able to stop before the first point nearer than ``radius`` (``|v| <= sqrt(2 |v| t_c
-    decel)`` and likewise ``omega``), and (``has_movers``) no point of ``movers`` nearer than
-    ``radius``."""
+                    yaw_decel: float, out: np.ndarray) -> None:
+    """``Va`` of :meth:`~.controller.DWAController._bounds` into ``out`` (bool, ``(n,)``): per
+    row, collision-free or able to stop before the first point nearer than ``radius`` (``|v|
+    <= sqrt(2 |v| t_c decel)`` and likewise ``omega``), and (``has_movers``) no point of
+    ``movers`` nearer than ``radius``."""
     n, t = clearance.shape
-    out = np.empty(n, dtype=np.bool_)
     for i in range(n):
         hit = t
         for k in range(t):
@@ -242,7 +219,6 @@ def admissible_mask(clearance: np.ndarray, movers: np.ndarray, has_movers: bool,
                     ok = False
                     break
         out[i] = ok
-    return out
 
 
 @njit(cache=True)
@@ -280,16 +256,26 @@ def heading_points(x: np.ndarray, y: np.ndarray, gx: float, gy: float, scale: fl
     point when that one is within ``scale``), the offsets ``dy``, ``dx`` from there to the key
     point and the weight of its angle (the distance over ``scale`` where it passes, else 1).
     The bearing ``arctan2(dy, dx)`` is numpy's (its own implementation, not libm's)."""
-    n, nt = x.shape
-    index, dist2 = nearest(x, y, gx, gy)
+    n = x.shape[0]
     k = np.empty(n, dtype=np.int64)
     dy, dx, weight = np.empty(n), np.empty(n), np.empty(n)
+    heading_points_into(x, y, gx, gy, scale, k, dy, dx, weight)
+    return k, dy, dx, weight
+
+
+@njit(cache=True)
+def heading_points_into(x: np.ndarray, y: np.ndarray, gx: float, gy: float, scale: float,
+                        k: np.ndarray, dy: np.ndarray, dx: np.ndarray, weight: np.ndarray
+                        ) -> None:
+    """:func:`heading_points` into the caller's ``k`` (int64), ``dy``, ``dx``, ``weight``
+    ``(n,)``."""
+    n, nt = x.shape
+    index, dist2 = nearest(x, y, gx, gy)
     for i in range(n):
         passes = dist2[i] < scale * scale
         k[i] = index[i] if passes else nt - 1
         dy[i], dx[i] = gy - y[i, k[i]], gx - x[i, k[i]]
         weight[i] = (math.sqrt(dist2[i]) / scale if scale > 0 else 1.0) if passes else 1.0
-    return k, dy, dx, weight
 
 
 @njit(cache=True)
@@ -298,10 +284,17 @@ def heading_finish(bearing: np.ndarray, k: np.ndarray, weight: np.ndarray, w: np
     """The second half: ``1 - weight |angle| / pi``, the angle between the ``bearing`` and
     the heading ``theta0 + w t[k]`` wrapped to ``[-pi, pi)``."""
     out = np.empty(bearing.size)
+    heading_finish_into(bearing, k, weight, w, t, theta0, out)
+    return out
+
+
+@njit(cache=True)
+def heading_finish_into(bearing: np.ndarray, k: np.ndarray, weight: np.ndarray, w: np.ndarray,
+                        t: np.ndarray, theta0: float, out: np.ndarray) -> None:
+    """:func:`heading_finish` into the caller's ``out`` ``(n,)``."""
     for i in range(bearing.size):
         diff = (bearing[i] - (theta0 + w[i] * t[k[i]]) + np.pi) % (2.0 * np.pi) - np.pi
         out[i] = 1.0 - weight[i] * abs(diff) / np.pi
-    return out
 
 
 @njit(cache=True)
@@ -309,14 +302,27 @@ def clearance_scores(clearance: np.ndarray, band: float, cap: float) -> np.ndarr
     """:class:`~.critics.ClearanceCritic`'s scores: per row of ``clearance`` ``(n, T)`` the
     mean of the share of the horizon before its first point below ``band`` and its smallest
     value beyond ``band``, capped at ``cap`` and divided by it."""
-    n, nt = clearance.shape
-    free = first_below(clearance, band)
-    low = row_min(clearance)
-    out = np.empty(n)
-    for i in range(n):
-        capped = min(max(low[i] - band, 0.0), cap) / cap
-        out[i] = 0.5 * (free[i] / nt + capped)
+    out = np.empty(clearance.shape[0])
+    for i in range(out.size):
+        out[i] = clearance_score(clearance, i, band, cap)
     return out
+
+
+@njit(cache=True, inline="always")
+def clearance_score(clearance: np.ndarray, i: int, band: float, cap: float) -> float:
+    """:func:`clearance_scores` of row ``i`` (:func:`first_below`, :func:`row_min`, the same
+    operations)."""
+    nt = clearance.shape[1]
+    free = nt
+    for k in range(nt):
+        if clearance[i, k] < band:
+            free = k
+            break
+    low = clearance[i, 0]
+    for k in range(1, nt):
+        low = min(low, clearance[i, k])
+    capped = min(max(low - band, 0.0), cap) / cap
+    return 0.5 * (free / nt + capped)
 
 
 @njit(cache=True)
@@ -325,16 +331,23 @@ def path_scores(x: np.ndarray, y: np.ndarray, ax: float, ay: float, gx: float, g
     """:class:`~.critics.PathAlignCritic`'s scores: ``1 - min(d, cap) / cap`` with ``d`` the
     distance of each rollout's end point (last column of ``x``, ``y``) to the segment ``a ->
     g`` (the clamped projection onto the segment)."""
+    out = np.empty(x.shape[0])
+    path_scores_into(x, y, ax, ay, gx, gy, cap, out)
+    return out
+
+
+@njit(cache=True)
+def path_scores_into(x: np.ndarray, y: np.ndarray, ax: float, ay: float, gx: float, gy: float,
+                     cap: float, out: np.ndarray) -> None:
+    """:func:`path_scores` into the caller's ``out`` ``(n,)``."""
     n, nt = x.shape
     dx, dy = gx - ax, gy - ay
     dd = dx * dx + dy * dy
-    out = np.empty(n)
     for i in range(n):
         rx, ry = x[i, nt - 1] - ax, y[i, nt - 1] - ay
         s = min(max((rx * dx + ry * dy) / (dd if dd > 0 else 1.0), 0.0), 1.0)
         ex, ey = rx - s * dx, ry - s * dy
         out[i] = 1.0 - min(math.sqrt(ex * ex + ey * ey), cap) / cap
-    return out
 
 
 @njit(cache=True)
@@ -348,15 +361,25 @@ def arcs(vs: np.ndarray, ws: np.ndarray, t: np.ndarray, sin_h: np.ndarray, cos_h
     operations."""
     nv, nw, nt = vs.size, ws.size, t.size
     ux, uy = np.empty((nw, nt)), np.empty((nw, nt))
+    v, w = np.empty(nv * nw), np.empty(nv * nw)
+    x, y = np.empty((nv * nw, nt)), np.empty((nv * nw, nt))
+    arcs_into(vs, ws, t, sin_h, cos_h, c0, s0, x0, y0, ux, uy, v, w, x, y)
+    return ux, uy, v, w, x, y
+
+
+@njit(cache=True)
+def arcs_into(vs: np.ndarray, ws: np.ndarray, t: np.ndarray, sin_h: np.ndarray,
+              cos_h: np.ndarray, c0: float, s0: float, x0: float, y0: float, ux: np.ndarray,
+              uy: np.ndarray, v: np.ndarray, w: np.ndarray, x: np.ndarray, y: np.ndarray
+              ) -> None:
+    """:func:`arcs` into the caller's ``ux``, ``uy``, ``v``, ``w``, ``x``, ``y``."""
+    nv, nw, nt = vs.size, ws.size, t.size
     for j in range(nw):
         scale = 2.0 / ws[j] if ws[j] != 0.0 else 1.0
         for k in range(nt):
             chord = sin_h[j, k] * scale if ws[j] != 0.0 else t[k]
             ux[j, k] = chord * (c0 * cos_h[j, k] - s0 * sin_h[j, k])
             uy[j, k] = chord * (s0 * cos_h[j, k] + c0 * sin_h[j, k])
-    n = nv * nw
-    v, w = np.empty(n), np.empty(n)
-    x, y = np.empty((n, nt)), np.empty((n, nt))
     for i in range(nv):
         for j in range(nw):
             row = i * nw + j
@@ -364,7 +387,6 @@ def arcs(vs: np.ndarray, ws: np.ndarray, t: np.ndarray, sin_h: np.ndarray, cos_h
             for k in range(nt):
                 x[row, k] = vs[i] * ux[j, k] + x0
                 y[row, k] = vs[i] * uy[j, k] + y0
-    return ux, uy, v, w, x, y
 
 
 @njit(cache=True)
@@ -490,46 +512,6 @@ def best_admissible(total: np.ndarray, admissible: np.ndarray) -> int:
             if math.isnan(best):
                 break
     return index
-
-
-@njit(cache=True)
-def static_bound(values: np.ndarray, stride: int, height: int, ox: float, oy: float,
-                 res: float, x: np.ndarray, y: np.ndarray, v: np.ndarray, points: int,
-                 radius: float, half: float) -> tuple[np.ndarray, bool]:
-    """:func:`lookup` of the rollout points ``x``, ``y`` ``(n, T)`` as an ``(n, T)`` array,
-    and :func:`any_near` of it (the first ``points`` of each row against ``radius + half
-    |v|``): the static part of :meth:`~.controller.DWAController._bounds` in one call."""
-    out = np.empty(x.shape)
-    lookup(values, stride, height, ox, oy, res, x.reshape(x.size), y.reshape(y.size),
-           out.reshape(out.size))
-    return out, any_near(out, points, radius, half, v)
-
-
-@njit(cache=True)
-def obstacle_bounds(clearance: np.ndarray, obs: np.ndarray, vs: np.ndarray, t: np.ndarray,
-                    ux: np.ndarray, uy: np.ndarray, x0: float, y0: float, band: float,
-                    v: np.ndarray, w: np.ndarray, radius: float, sim_step: float,
-                    decel: float, yaw_decel: float
-                    ) -> tuple[np.ndarray, bool, np.ndarray, int]:
-    """The rest of :meth:`~.controller.DWAController._bounds` in one call: the sensed circles
-    of ``obs`` ``(m, 5)`` into ``clearance`` (the still ones when some move, which go into
-    ``movers`` instead: :func:`circle_clearance`), :func:`settle`, and ``Va``
-    (:func:`admissible_mask`). Returns ``movers`` (``clearance`` itself when none moves),
-    whether some move, ``Va`` and its count."""
-    has_movers = False
-    for c in range(obs.shape[0]):
-        if obs[c, 3] != 0.0 or obs[c, 4] != 0.0:
-            has_movers = True
-            break
-    movers = np.full(clearance.shape, np.inf) if has_movers else clearance
-    if obs.shape[0]:
-        circle_clearance(obs, vs, t, ux, uy, x0, y0, band, 1 if has_movers else 0, clearance)
-        if has_movers:
-            circle_clearance(obs, vs, t, ux, uy, x0, y0, band, 2, movers)
-    settle(clearance, movers, has_movers, v, 0.5 * sim_step)
-    admissible = admissible_mask(clearance, movers, has_movers, v, w, radius, sim_step, decel,
-                                 yaw_decel)
-    return movers, has_movers, admissible, int(np.count_nonzero(admissible))
 
 
 @njit(cache=True)
