@@ -23,7 +23,7 @@ from service.core.dwa.kernels import (
     pairwise_sum,
 )
 from service.core.dwa.rollout import Rollouts, horizon_times, rollout
-from service.core.dwa.window import dynamic_window, sample_velocities
+from service.core.dwa.window import DynamicWindow, _axis, dynamic_window, sample_velocities
 
 
 def first_below(a: np.ndarray, threshold: float) -> np.ndarray:
@@ -330,7 +330,8 @@ class Asked:
 
 
 def reference_step_bounds(self: DWAController, rolls: Rollouts, obs: np.ndarray,
-                          state: RobotState, goal: np.ndarray) -> int:
+                          state: RobotState, goal: np.ndarray,
+                          relief: tuple[float, float] | None) -> int:
     """``DWAController._bounds`` by :func:`reference_bounds`, into the controller's buffers."""
     clearance, admissible, n_adm = reference_bounds(self, rolls, obs, state)
     self._buffers.clearance[:] = clearance
@@ -424,3 +425,16 @@ def test_best_admissible_equals_argmax_with_the_rest_at_minus_inf() -> None:
         reference = total.copy()
         reference[~admissible] = -np.inf
         assert best_admissible(total, admissible) == int(np.argmax(reference))
+
+
+def test_sample_velocities_equal_each_axis_alone() -> None:
+    rng = np.random.default_rng(9)
+    for _ in range(3000):
+        lo = 0.0 if rng.random() < 0.1 else rng.uniform(-1.5, 1.0)
+        hi = lo + rng.uniform(0.0, 1.0) * (rng.random() < 0.95)  # a window of one value too
+        n = int(rng.integers(1, 30))
+        vs, ws = sample_velocities(DynamicWindow(lo, hi, -hi, -lo), DWAOptions(
+            v_samples=n, w_samples=n))
+        for got, want in ((vs, _axis(lo, hi, n)), (ws, _axis(-hi, -lo, n))):
+            assert np.array_equal(got, want) and np.array_equal(np.signbit(got),
+                                                                np.signbit(want))

@@ -49,7 +49,7 @@ from .critics import Critic, CriticBatch, band, default_critics, fused_codes
 from .kernels import choose
 from .options import DWAOptions
 from .rollout import Rollouts, horizon_times
-from .step import HEADING, StepBuffers, bounds_heading, rollout_bounds, score_pick
+from .step import CLEARANCE, HEADING, StepBuffers, bounds_heading, rollout_bounds, score_pick
 from .tracking import KeyPointTracker
 from .window import DynamicWindow, dynamic_window, sample_velocities
 
@@ -107,6 +107,9 @@ class DWAController:
         self.critics = tuple(default_critics(options) if critics is None else critics)
         self._weights = np.array([c.weight for c in self.critics], dtype=float)
         self._codes = fused_codes(self.critics)
+        codes = [] if self._codes is None else list(self._codes)
+        self._heading = HEADING in codes  # the critics the kernels score, and where
+        self._clearance_row = codes.index(CLEARANCE) if CLEARANCE in codes else -1
         self._buffers = StepBuffers.of(options, len(self.critics))
         self._times = horizon_times(options)
         stop = max(options.max_speed / options.max_decel,
@@ -191,11 +194,12 @@ class DWAController:
         sampled = self._goal_capped(window, position, tracker)
         goal, anchor = self._shifted(tracker, position)
         rolls = self._rollout(state, sampled)
-        n_adm = self._bounds(rolls, obs, state, goal)
+        relief = self._band_relief(position, obs)
+        n_adm = self._bounds(rolls, obs, state, goal, relief)
         clearance, admissible = self._buffers.clearance, self._buffers.admissible
         scores: dict[str, float] = {}
         if n_adm:
-            best = self._score(rolls, goal, anchor, self._band_relief(position, obs))
+            best = self._score(rolls, goal, anchor, relief)
             raw = self._buffers.raw
             scores = {c.name: float(raw[i, best]) for i, c in enumerate(self.critics)}
         else:  # maximal braking; always a sample (see window._axis), and the goal cap keeps it
@@ -260,45 +264,48 @@ class DWAController:
             self._refine(b.clearance, rolls, state)
         return rolls
 
-    def _bounds(self, rolls: Rollouts, obs: np.ndarray, state: RobotState,
-                goal: np.ndarray) -> int:
+    def _bounds(self, rolls: Rollouts, obs: np.ndarray, state: RobotState, goal: np.ndarray,
+                relief: tuple[float, float] | None) -> int:
         """The conservative clearance ``(n, T)`` [m] of every rollout point (see module doc)
         and ``Va`` (the samples that can stop before their first contact and keep clear of the
         moving circles) into the buffers, from the static bound :meth:`_rollout` left there;
-        returns how many samples are admissible. With the default critics, the heading
+        returns how many samples are admissible. With the default critics, the clearance
+        critic's scores (its band lowered by ``relief``: :meth:`_band_relief`) and the heading
         critic's points towards ``goal`` too, in the same kernel call
         (:func:`~.step.bounds_heading`).
 
         Sensed obstacles farther than ``robot_radius + safety_margin + clearance_cap`` from a
         point are left out there: beyond that, clearance changes neither ``Va`` nor any score."""
-        o, b = self.options, self._buffers
+        o, b, row = self.options, self._buffers, self._clearance_row
+        full = o.robot_radius + o.safety_margin
+        lowered, error = (full, 0.0) if relief is None else relief
+        scores = b.raw[row] if row >= 0 else b.raw[0, :0]
         return int(bounds_heading(
             b.clearance, b.movers, obs, rolls.vs, rolls.t, rolls.ux, rolls.uy, float(state.x),
-            float(state.y), o.robot_radius + o.safety_margin + o.clearance_cap, rolls.v,
-            rolls.w, o.robot_radius, o.sim_step, o.max_decel, o.max_yaw_decel, b.admissible,
-            self._codes is not None and HEADING in self._codes, rolls.x, rolls.y,
-            float(goal[0]), float(goal[1]), o.switching_radius, b.k, b.dy, b.dx, b.weight))
+            float(state.y), full + o.clearance_cap, rolls.v, rolls.w, o.robot_radius,
+            o.sim_step, o.max_decel, o.max_yaw_decel, b.admissible, self._heading, rolls.x,
+            rolls.y, float(goal[0]),
+            float(goal[1]), o.switching_radius, b.k, b.dy, b.dx, b.weight, scores, full,
+            lowered, error, o.clearance_cap))
 
     def _score(self, rolls: Rollouts, goal: np.ndarray, anchor: np.ndarray,
                relief: tuple[float, float] | None) -> int:
         """The winning admissible sample: every critic's scores into the ``raw`` buffer, each
         normalised over the admissible samples, weighted and summed (:mod:`.critics`), the
-        first highest. The default critics in one kernel call (:func:`~.step.score_pick`), any
-        other critic by its :meth:`~.critics.Critic.score`."""
+        first highest. The default critics in one kernel call (:func:`~.step.score_pick`; the
+        clearance critic's row :meth:`_bounds` wrote), any other critic by its
+        :meth:`~.critics.Critic.score`."""
         o, b = self.options, self._buffers
         if self._codes is None:
             batch = CriticBatch(rolls, b.clearance, goal, anchor, o, relief)
             for i, c in enumerate(self.critics):
                 b.raw[i] = c.score(batch)
             return int(choose(b.raw, self._weights, b.admissible))
-        full = o.robot_radius + o.safety_margin
-        lowered, error = (full, 0.0) if relief is None else relief
-        bearing = np.arctan2(b.dy, b.dx) if HEADING in self._codes else b.dy
+        bearing = np.arctan2(b.dy, b.dx) if self._heading else b.dy
         return int(score_pick(
             self._codes, self._weights, b.raw, b.admissible, bearing, b.k, b.weight, rolls.w,
-            rolls.t, rolls.theta0, b.clearance, full, o.clearance_cap, lowered, error, rolls.v,
-            o.max_speed, rolls.x, rolls.y, float(anchor[0]), float(anchor[1]), float(goal[0]),
-            float(goal[1]), o.path_distance_cap))
+            rolls.t, rolls.theta0, rolls.v, o.max_speed, rolls.x, rolls.y, float(anchor[0]),
+            float(anchor[1]), float(goal[0]), float(goal[1]), o.path_distance_cap))
 
     def _refine(self, clearance: np.ndarray, rolls: Rollouts, state: RobotState) -> None:
         """The near-wall trap: raise, in place, the static bound of the first rollout points

@@ -197,10 +197,23 @@ def obstacle_array(obstacles: Sequence[Obstacle]) -> np.ndarray:
     if len(obstacles) == 0:
         return np.empty((0, 5))
     arr = np.array([(o.x, o.y, o.radius, o.vx, o.vy) for o in obstacles], dtype=float)
-    arr = arr.reshape(-1, 5)
-    arr = arr[np.isfinite(arr).all(axis=1)]
-    arr[:, 2] = np.maximum(arr[:, 2], 0.0)
-    return np.asarray(arr)
+    return np.asarray(finite_circles(arr.reshape(-1, 5)))
+
+
+@njit(cache=True)
+def finite_circles(arr: np.ndarray) -> np.ndarray:
+    """The rows of ``arr`` ``(m, 5)`` whose values are all finite (``arr`` itself when every
+    one is), their radius (column 2) clipped at 0 in place: :func:`obstacle_array`'s numpy
+    passes in one call."""
+    keep = np.empty(arr.shape[0], dtype=np.bool_)
+    for i in range(arr.shape[0]):
+        keep[i] = True
+        for j in range(5):
+            keep[i] = keep[i] and math.isfinite(arr[i, j])
+    out = arr if keep.all() else arr[keep]
+    for i in range(out.shape[0]):
+        out[i, 2] = max(out[i, 2], 0.0)
+    return out
 
 
 def segment_is_clear(static: StaticClearance, obs: np.ndarray, a: np.ndarray, b: np.ndarray,

@@ -174,54 +174,6 @@ def circle_clearance(obs: np.ndarray, vs: np.ndarray, t: np.ndarray, ux: np.ndar
 
 
 @njit(cache=True)
-def settle(clearance: np.ndarray, movers: np.ndarray, has_movers: bool, v: np.ndarray,
-           half: float) -> None:
-    """The conservative clearance of :meth:`~.controller.DWAController._clearance` in place:
-    with ``h = half |v|`` per row, ``movers -= h``, ``clearance = min(clearance, movers + h)``
-    (only ``has_movers``), then ``clearance -= h`` (the numpy version's operations, in its
-    order)."""
-    n, t = clearance.shape
-    for i in range(n):
-        h = half * abs(v[i])
-        for k in range(t):
-            c = clearance[i, k]
-            if has_movers:
-                m = movers[i, k] - h
-                movers[i, k] = m
-                c = min(c, m + h)
-            clearance[i, k] = c - h
-
-
-@njit(cache=True)
-def admissible_into(clearance: np.ndarray, movers: np.ndarray, has_movers: bool,
-                    v: np.ndarray, w: np.ndarray, radius: float, sim_step: float, decel: float,
-                    yaw_decel: float, out: np.ndarray) -> None:
-    """``Va`` of :meth:`~.controller.DWAController._bounds` into ``out`` (bool, ``(n,)``): per
-    row, collision-free or able to stop before the first point nearer than ``radius`` (``|v|
-    <= sqrt(2 |v| t_c decel)`` and likewise ``omega``), and (``has_movers``) no point of
-    ``movers`` nearer than ``radius``."""
-    n, t = clearance.shape
-    for i in range(n):
-        hit = t
-        for k in range(t):
-            if clearance[i, k] < radius:
-                hit = k
-                break
-        ok = True
-        if hit < t:
-            t_c = hit * sim_step
-            speed, turn = abs(v[i]), abs(w[i])
-            ok = (speed <= math.sqrt(2.0 * speed * t_c * decel)
-                  and turn <= math.sqrt(2.0 * turn * t_c * yaw_decel))
-        if ok and has_movers:
-            for k in range(t):
-                if movers[i, k] < radius:
-                    ok = False
-                    break
-        out[i] = ok
-
-
-@njit(cache=True)
 def lower_to_circles(field: np.ndarray, ox: float, oy: float, res: float,
                      circles: np.ndarray, reach: float) -> None:
     """The loop of :meth:`~.costmap.StaticClearance.with_circles` in place: every cell of
@@ -292,8 +244,12 @@ def heading_finish(bearing: np.ndarray, k: np.ndarray, weight: np.ndarray, w: np
 def heading_finish_into(bearing: np.ndarray, k: np.ndarray, weight: np.ndarray, w: np.ndarray,
                         t: np.ndarray, theta0: float, out: np.ndarray) -> None:
     """:func:`heading_finish` into the caller's ``out`` ``(n,)``."""
+    turn = 2.0 * np.pi
     for i in range(bearing.size):
-        diff = (bearing[i] - (theta0 + w[i] * t[k[i]]) + np.pi) % (2.0 * np.pi) - np.pi
+        a = bearing[i] - (theta0 + w[i] * t[k[i]]) + np.pi
+        # a % turn is a itself there (fmod is exact; -0.0 becomes 0.0, and both less pi
+        # are -pi): the modulo's libm call only for the angles that wrap
+        diff = (a if 0.0 <= a < turn else a % turn) - np.pi
         out[i] = 1.0 - weight[i] * abs(diff) / np.pi
 
 
@@ -310,19 +266,24 @@ def clearance_scores(clearance: np.ndarray, band: float, cap: float) -> np.ndarr
 
 @njit(cache=True, inline="always")
 def clearance_score(clearance: np.ndarray, i: int, band: float, cap: float) -> float:
-    """:func:`clearance_scores` of row ``i`` (:func:`first_below`, :func:`row_min`, the same
-    operations)."""
+    """:func:`clearance_scores` of row ``i``."""
     nt = clearance.shape[1]
-    free = nt
-    for k in range(nt):
-        if clearance[i, k] < band:
-            free = k
-            break
+    free = first_below(clearance, i, band)
     low = clearance[i, 0]
     for k in range(1, nt):
         low = min(low, clearance[i, k])
     capped = min(max(low - band, 0.0), cap) / cap
     return 0.5 * (free / nt + capped)
+
+
+@njit(cache=True, inline="always")
+def first_below(a: np.ndarray, i: int, threshold: float) -> int:
+    """The index of the first value of row ``i`` of ``a`` ``(n, T)`` below ``threshold``,
+    ``T`` when there is none."""
+    for k in range(a.shape[1]):
+        if a[i, k] < threshold:
+            return k
+    return a.shape[1]
 
 
 @njit(cache=True)

@@ -1,35 +1,37 @@
 """One DWA control step in three kernel calls on buffers the controller keeps (numba).
 
 The step's numeric work, in order: the arcs and the static bound with its near-wall test
-(:func:`rollout_bounds`); the sensed circles, the half steps, ``Va`` and the heading critic's
-points (:func:`bounds_heading`); the critics' scores, their normalisation and the pick
+(:func:`rollout_bounds`); the sensed circles, then in one pass per sample the half steps,
+``Va`` and the clearance critic's score, and the heading critic's points
+(:func:`bounds_heading`); the other critics' scores, their normalisation and the pick
 (:func:`score_pick`). Between them stay numpy's ``sin`` and ``cos`` of the half angles and its
 ``arctan2`` of the bearings (numba's differ from numpy's in the last bits), and, beside a wall,
-the controller's refinement (:meth:`~.controller.DWAController._refine`). Each kernel runs the
-loops of :mod:`.kernels` that the step ran one call at a time before, so the values are the same
-bit for bit (``tests/test_dwa_recorded.py``); what went is a dozen numba dispatches, the numpy
-calls around them, and the allocation of every ``(n, T)`` array at every step.
+the controller's refinement (:meth:`~.controller.DWAController._refine`). The kernels run the
+floating-point operations the step ran one kernel call at a time before, in the same order, so
+the values are the same bit for bit (``tests/test_dwa_recorded.py``); what went is a dozen
+numba dispatches, the numpy calls around them, three passes over the ``(n, T)`` clearance, and
+the allocation of every ``(n, T)`` array at every step.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
 from .kernels import (
-    admissible_into,
     any_near,
     arcs_into,
     choose,
     circle_clearance,
     clearance_score,
+    first_below,
     heading_finish_into,
     heading_points_into,
     lookup_into,
     path_scores_into,
-    settle,
 )
 from .options import DWAOptions
 
@@ -93,13 +95,21 @@ def bounds_heading(clearance: np.ndarray, movers: np.ndarray, obs: np.ndarray, v
                    band: float, v: np.ndarray, w: np.ndarray, radius: float, sim_step: float,
                    decel: float, yaw_decel: float, admissible: np.ndarray, heading: bool,
                    x: np.ndarray, y: np.ndarray, gx: float, gy: float, scale: float,
-                   k: np.ndarray, dy: np.ndarray, dx: np.ndarray, weight: np.ndarray) -> int:
+                   k: np.ndarray, dy: np.ndarray, dx: np.ndarray, weight: np.ndarray,
+                   scores: np.ndarray, full: float, lowered: float, error: float, cap: float
+                   ) -> int:
     """The sensed circles of ``obs`` ``(m, 5)`` into ``clearance`` (the still ones, when some
-    move: those go into ``movers``, :func:`~.kernels.circle_clearance`), the half steps
-    (:func:`~.kernels.settle`) and ``Va`` into ``admissible``
-    (:func:`~.kernels.admissible_into`); then, with some sample admissible and ``heading``,
-    the heading critic's points towards ``(gx, gy)`` into ``k`` .. ``weight``
-    (:func:`~.kernels.heading_points_into`). Returns how many samples are admissible."""
+    move: those go into ``movers``, :func:`~.kernels.circle_clearance`), then per row in one
+    pass: the half steps (with ``h = half |v|``: ``movers -= h``, ``clearance = min(clearance,
+    movers + h)`` when some move, then ``clearance -= h``), ``Va`` into ``admissible`` (no point
+    nearer than ``radius`` or able to stop before the first one: ``|v| <= sqrt(2 |v| t_c
+    decel)`` and likewise ``omega``; and no point of ``movers`` nearer than ``radius``) and the
+    clearance critic's score into ``scores`` (``(n,)``, or empty: not asked; its band ``full``,
+    or ``lowered`` for a row that ends no nearer than it starts less ``error`` when ``lowered <
+    full``: :mod:`.critics`). Then, with some sample admissible and ``heading``, the heading
+    critic's points towards ``(gx, gy)`` into ``k`` .. ``weight``
+    (:func:`~.kernels.heading_points_into`). The numpy version's operations, in its order.
+    Returns how many samples are admissible."""
     has_movers = False
     for c in range(obs.shape[0]):
         if obs[c, 3] != 0.0 or obs[c, 4] != 0.0:
@@ -111,10 +121,36 @@ def bounds_heading(clearance: np.ndarray, movers: np.ndarray, obs: np.ndarray, v
         circle_clearance(obs, vs, t, ux, uy, x0, y0, band, 1 if has_movers else 0, clearance)
         if has_movers:
             circle_clearance(obs, vs, t, ux, uy, x0, y0, band, 2, movers)
-    settle(clearance, movers, has_movers, v, 0.5 * sim_step)
-    admissible_into(clearance, movers, has_movers, v, w, radius, sim_step, decel, yaw_decel,
-                    admissible)
-    n_adm = int(np.count_nonzero(admissible))
+    n, nt = clearance.shape
+    half = 0.5 * sim_step
+    n_adm = 0
+    for i in range(n):
+        h = half * abs(v[i])
+        moving_hit = False
+        if has_movers:
+            for p in range(nt):
+                m = movers[i, p] - h
+                movers[i, p] = m
+                clearance[i, p] = min(clearance[i, p], m + h)
+            for p in range(nt):
+                if movers[i, p] < radius:
+                    moving_hit = True
+                    break
+        for p in range(nt):
+            clearance[i, p] -= h
+        hit = first_below(clearance, i, radius)
+        ok = True
+        if hit < nt:
+            t_c = hit * sim_step
+            speed, turn = abs(v[i]), abs(w[i])
+            ok = (speed <= math.sqrt(2.0 * speed * t_c * decel)
+                  and turn <= math.sqrt(2.0 * turn * t_c * yaw_decel))
+        ok = ok and not moving_hit
+        admissible[i] = ok
+        n_adm += ok
+        if scores.size:
+            along = lowered < full and clearance[i, nt - 1] >= clearance[i, 0] - error
+            scores[i] = clearance_score(clearance, i, lowered if along else full, cap)
     if n_adm and heading:
         heading_points_into(x, y, gx, gy, scale, k, dy, dx, weight)
     return n_adm
@@ -123,14 +159,12 @@ def bounds_heading(clearance: np.ndarray, movers: np.ndarray, obs: np.ndarray, v
 @njit(cache=True)
 def score_pick(codes: np.ndarray, weights: np.ndarray, raw: np.ndarray, admissible: np.ndarray,
                bearing: np.ndarray, k: np.ndarray, weight: np.ndarray, w: np.ndarray,
-               t: np.ndarray, theta0: float, clearance: np.ndarray, full: float, cap: float,
-               lowered: float, error: float, v: np.ndarray, max_speed: float, x: np.ndarray,
+               t: np.ndarray, theta0: float, v: np.ndarray, max_speed: float, x: np.ndarray,
                y: np.ndarray, ax: float, ay: float, gx: float, gy: float, path_cap: float
                ) -> int:
     """Row ``i`` of ``raw`` the scores of the critic ``codes[i]`` (:mod:`.critics`: the heading
-    from the ``bearing`` of its points, the clearance over the band ``full`` [m], or
-    ``lowered`` for the rows that end no nearer than they start less ``error`` when ``lowered <
-    full``, the velocity, the path alignment with the segment ``a -> g``); then
+    from the ``bearing`` of its points, the velocity, the path alignment with the segment ``a
+    -> g``; the clearance critic's row is :func:`bounds_heading`'s); then
     :func:`~.kernels.choose` with ``weights`` over the ``admissible`` samples."""
     n = v.size
     for c in range(codes.size):
@@ -138,14 +172,9 @@ def score_pick(codes: np.ndarray, weights: np.ndarray, raw: np.ndarray, admissib
         code = codes[c]
         if code == HEADING:
             heading_finish_into(bearing, k, weight, w, t, theta0, out)
-        elif code == CLEARANCE:
-            last = clearance.shape[1] - 1
-            for i in range(n):
-                along = lowered < full and clearance[i, last] >= clearance[i, 0] - error
-                out[i] = clearance_score(clearance, i, lowered if along else full, cap)
         elif code == VELOCITY:
             for i in range(n):
                 out[i] = min(max(v[i] / max_speed, 0.0), 1.0)
-        else:
+        elif code == PATH_ALIGN:
             path_scores_into(x, y, ax, ay, gx, gy, path_cap, out)
     return choose(raw, weights, admissible)

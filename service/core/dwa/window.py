@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .options import DWAOptions
 
@@ -85,8 +86,28 @@ def _axis(lo: float, hi: float, n: int) -> np.ndarray:
     return values
 
 
+@njit(cache=True)
+def _axes(v_lo: float, v_hi: float, nv: int, w_lo: float, w_hi: float, nw: int
+          ) -> tuple[np.ndarray, np.ndarray]:
+    """Both :func:`_axis` in one call, for ``n >= 2`` values with a step that is not zero
+    (the values of its numpy operations: ``arange * step + lo``, the first nearest to zero)."""
+    out = (np.empty(nv), np.empty(nw))
+    for values, lo, hi in ((out[0], v_lo, v_hi), (out[1], w_lo, w_hi)):
+        n = values.size
+        step = (hi - lo) / (n - 1)
+        for i in range(n):
+            values[i] = float(i) * step + lo
+        values[n - 1] = hi
+        if lo <= 0.0 <= hi:
+            values[np.abs(values).argmin()] = 0.0
+    return out
+
+
 def sample_velocities(window: DynamicWindow, options: DWAOptions) -> tuple[np.ndarray, np.ndarray]:
     """The sample axes: ``v_samples`` speeds and ``w_samples`` yaw rates, ascending (the samples
     are their grid, ``v`` major)."""
-    return (_axis(window.v_lo, window.v_hi, options.v_samples),
-            _axis(window.w_lo, window.w_hi, options.w_samples))
+    w, nv, nw = window, options.v_samples, options.w_samples
+    if nv > 1 and nw > 1 and (w.v_hi - w.v_lo) / (nv - 1) != 0.0 \
+            and (w.w_hi - w.w_lo) / (nw - 1) != 0.0:
+        return _axes(w.v_lo, w.v_hi, nv, w.w_lo, w.w_hi, nw)
+    return _axis(w.v_lo, w.v_hi, nv), _axis(w.w_lo, w.w_hi, nw)
