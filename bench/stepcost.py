@@ -10,8 +10,9 @@ then the re-plans it handed to the planning pool (run here, between passes, and 
 apart). After ``WARMUP`` periods it measures ``TICKS`` periods and prints the control loop
 thread's CPU time (``time.thread_time``, which a shared machine disturbs less than wall time)
 per robot-step, split into the parts of a step (each part timed around its method; indented
-parts are inside the one above them). ``--off``: fleet awareness off. ``--watched``: another
-process (a replica, or a fleet dashboard: ``python -m bench.stepcost watch``) subscribes to
+parts are inside the one above them; the DWA command's parts are the three kernel calls of
+:mod:`service.core.dwa.step` with the numpy and Python around each). ``--off``: fleet
+awareness off. ``--watched``: another process (a replica, or a fleet dashboard: ``python -m bench.stepcost watch``) subscribes to
 every robot's status and route ahead, so that they are encoded and sent (without it, no one
 hears them and the channel skips them: :mod:`service.control.session`).
 
@@ -56,6 +57,9 @@ PARTS: tuple[tuple[type, str, str], ...] = (
     (NavigationSession, "step", "session step (all)"),
     (FusionNavigator, "step", "  navigator step"),
     (DWAController, "compute_command", "    DWA command"),
+    (DWAController, "_rollout", "      arcs, static bound (kernel 1, numpy trig)"),
+    (DWAController, "_bounds", "      circles, Va, clearance critic (kernel 2)"),
+    (DWAController, "_score", "      critics, pick (arctan2, kernel 3)"),
     (FusionNavigator, "_sense", "    movers / tracking (_sense)"),
     (FusionNavigator, "_guard", "    collision guard"),
     (NavigationSession, "_traffic", "  fleet view of the robot"),

@@ -64,7 +64,8 @@ def drives() -> Iterator[tuple[int, DWAController, RobotState, list[Obstacle]]]:
             v, w = ctl.last.command
             half = 0.5 * w * o.dt
             chord = v * o.dt * (math.sin(half) / half if half else 1.0)
-            x, y, th = x + chord * math.cos(th + half), y + chord * math.sin(th + half), th + w * o.dt
+            x, y, th = (x + chord * math.cos(th + half), y + chord * math.sin(th + half),
+                        th + w * o.dt)
 
 
 def singles() -> Iterator[tuple[int, DWAController, RobotState, list[Obstacle]]]:

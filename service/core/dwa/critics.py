@@ -151,7 +151,7 @@ def fused_codes(critics: Sequence[Critic]) -> np.ndarray | None:
     """The codes of ``critics`` for :func:`~.step.score_pick` when each is one of the four
     above (its very class: a subclass may score otherwise), else ``None`` (the controller then
     asks each critic's :meth:`~Critic.score`)."""
-    codes = {HeadingCritic: HEADING, ClearanceCritic: CLEARANCE, VelocityCritic: VELOCITY,
-             PathAlignCritic: PATH_ALIGN}
+    codes: dict[type, int] = {HeadingCritic: HEADING, ClearanceCritic: CLEARANCE,
+                              VelocityCritic: VELOCITY, PathAlignCritic: PATH_ALIGN}
     kinds = [codes.get(type(c)) for c in critics]
     return None if None in kinds else np.array(kinds, dtype=np.int64)

@@ -273,7 +273,7 @@ def clearance_score(clearance: np.ndarray, i: int, band: float, cap: float) -> f
     for k in range(1, nt):
         low = min(low, clearance[i, k])
     capped = min(max(low - band, 0.0), cap) / cap
-    return 0.5 * (free / nt + capped)
+    return float(0.5 * (free / nt + capped))
 
 
 @njit(cache=True, inline="always")
@@ -283,7 +283,7 @@ def first_below(a: np.ndarray, i: int, threshold: float) -> int:
     for k in range(a.shape[1]):
         if a[i, k] < threshold:
             return k
-    return a.shape[1]
+    return int(a.shape[1])
 
 
 @njit(cache=True)

@@ -66,10 +66,13 @@ class StepBuffers:
     @classmethod
     def of(cls, options: DWAOptions, critics: int) -> StepBuffers:
         nw, n, t = options.w_samples, options.n_samples, options.horizon_steps
-        return cls(*(np.empty((nw, t)) for _ in range(5)), np.empty(n), np.empty(n),
-                   *(np.empty((n, t)) for _ in range(4)), np.empty(n * t, dtype=np.int64),
-                   np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.int64),
-                   *(np.empty(n) for _ in range(3)), np.empty((critics, n)))
+        return cls(half=np.empty((nw, t)), sin_h=np.empty((nw, t)), cos_h=np.empty((nw, t)),
+                   ux=np.empty((nw, t)), uy=np.empty((nw, t)), v=np.empty(n), w=np.empty(n),
+                   x=np.empty((n, t)), y=np.empty((n, t)), clearance=np.empty((n, t)),
+                   movers=np.empty((n, t)), cells=np.empty(n * t, dtype=np.int64),
+                   admissible=np.empty(n, dtype=np.bool_), k=np.empty(n, dtype=np.int64),
+                   dy=np.empty(n), dx=np.empty(n), weight=np.empty(n),
+                   raw=np.empty((critics, n)))
 
 
 @njit(cache=True)
