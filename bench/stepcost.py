@@ -12,9 +12,10 @@ thread's CPU time (``time.thread_time``, which a shared machine disturbs less th
 per robot-step, split into the parts of a step (each part timed around its method; indented
 parts are inside the one above them; the DWA command's parts are the three kernel calls of
 :mod:`service.core.dwa.step` with the numpy and Python around each). ``--off``: fleet
-awareness off. ``--watched``: another process (a replica, or a fleet dashboard: ``python -m bench.stepcost watch``) subscribes to
-every robot's status and route ahead, so that they are encoded and sent (without it, no one
-hears them and the channel skips them: :mod:`service.control.session`).
+awareness off. ``--watched``: another process (a replica, or a fleet dashboard: ``python -m
+bench.stepcost watch``) subscribes to every robot's status and route ahead, so that they are
+encoded and sent (without it, no one hears them and the channel skips them:
+:mod:`service.control.session`).
 
 No Zenoh I/O threads, no robot process: this is the loop's own cost, not the service's total
 (``bench zenoh spread`` measures that, by thread).
