@@ -45,6 +45,9 @@ class Settings(BaseSettings):
         "sqlite", description="store backend (postgres: shared by replicas, needs database_url)")
     map_cache_cells: int = Field(
         64_000_000, ge=0, description="parsed maps kept in memory, bounded by total cells")
+    map_cache_bytes: int = Field(
+        1 << 30, ge=0, description="bound of the bytes the cached maps hold with their distance "
+        "fields, inflated grids and jump tables [bytes]")
 
     # -- planning
     workers: int = Field(2, ge=1, le=64, description="planning worker threads")

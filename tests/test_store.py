@@ -193,3 +193,26 @@ def test_cache_evicts_least_recently_used_maps_by_cells() -> None:
     assert cache.get("huge") is None and len(cache) == 2
     cache.discard("a")
     assert cache.cells == 900 and cache.get("a") is None
+
+
+def test_cache_counts_the_fields_a_plan_builds_after_the_get() -> None:
+    """The byte bound sees what a map grew after it was taken (its EDT and inflated grid, built
+    lazily by the plan that took it) and drops the least recently used map to hold."""
+    a, b = _grid(0, shape=(100, 100)), _grid(1, shape=(100, 100))
+    data_bytes = a.held_bytes
+    assert data_bytes == 100 * 100  # int8 data only
+    cache = MapCache(max_cells=10**6, max_bytes=3 * 100 * 100 * 8)
+    cache.put("a", a)
+    cache.put("b", b)
+    assert len(cache) == 2
+    taken = cache.get("a")
+    assert taken is a
+    taken.blocked(3.0)  # the plan builds the exact clearance (8 B/cell) and the inflated grid
+    assert a.held_bytes > 8 * 100 * 100
+    assert cache.get("a") is a and len(cache) == 2  # 2 maps, about 10 B/cell + 1 B/cell: fits
+    b.blocked(3.0)
+    b.centre_distance  # noqa: B018 (a lazily built field)
+    b.clearance  # noqa: B018
+    assert cache.get("b") is b
+    assert cache.get("a") is None and len(cache) == 1  # over the bound: the older map dropped
+    assert cache.held_bytes == b.held_bytes

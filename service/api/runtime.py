@@ -72,7 +72,7 @@ class PlanningRuntime:
         self.settings = settings
         self.store = store
         self.metrics = metrics
-        self.cache = MapCache(settings.map_cache_cells)
+        self.cache = MapCache(settings.map_cache_cells, settings.map_cache_bytes)
         self.planner_warm = False
         self._pool: ThreadPoolExecutor | None = None
         self._warming: asyncio.Task[None] | None = None
@@ -84,6 +84,9 @@ class PlanningRuntime:
                       lambda: len(self.cache))
         metrics.gauge("fusionnav_map_cache_cells", "Cells of the parsed maps held in memory.",
                       lambda: self.cache.cells)
+        metrics.gauge("fusionnav_map_cache_bytes", "Bytes the parsed maps held in memory hold "
+                      "with their fields and tables, at the last access.",
+                      lambda: self.cache.held_bytes)
         metrics.gauge("fusionnav_planner_warm", "1 once the planner kernels are compiled.",
                       lambda: int(self.planner_warm))
         metrics.gauge("fusionnav_plans_pending", "Plan requests admitted and not answered.",

@@ -282,6 +282,16 @@ class GridMap:
         r = float(radius)
         return _kept(self._jump_tables, r, JUMP_TABLES, lambda: paying_table(self.blocked(r)))
 
+    @property
+    def held_bytes(self) -> int:
+        """Bytes of the arrays this grid holds now: its data and every field, inflated grid and
+        jump table built so far (each array counted once; they are built lazily, so this grows
+        with use)."""
+        arrays = [v for v in self.__dict__.values() if isinstance(v, np.ndarray)]
+        arrays += self._blocked_cache.values()
+        arrays += [t for t in self._jump_tables.values() if t is not None]
+        return sum({id(a): a.nbytes for a in arrays}.values())
+
     def _inflated(self, r: float, full: bool = False) -> np.ndarray:
         """``blocked(r)`` computed: from the parent's and the squares of the new cells within
         ``r`` [m] (a window around them) when this grid has a parent, else (or ``full``) from
