@@ -38,7 +38,6 @@ from .kernels import (
     lookup,
     lower_to_circles,
     segment_clear,
-    static_bound,
 )
 
 CORNER_ERROR = (np.sqrt(2.0) - 1.0) / 2.0  # cells
@@ -112,15 +111,13 @@ class StaticClearance:
                self.resolution, x.ravel(), y.ravel(), out.reshape(-1))
         return out
 
-    def rollout_at(self, x: np.ndarray, y: np.ndarray, v: np.ndarray, points: int,
-                   radius: float, half: float) -> tuple[np.ndarray, bool]:
-        """:meth:`at` of the rollout points ``x``, ``y`` ``(n, T)`` (C-contiguous), and whether
-        any of the first ``points`` of a row ``i`` is below ``radius + half |v[i]|`` [m] (the
-        DWA's near-wall test, :meth:`~.controller.DWAController._refine`), in one kernel call."""
-        clearance, near = static_bound(self._values, self._stride, self._height,
-                                       self._origin[0], self._origin[1], self.resolution, x, y,
-                                       v, points, radius, half)
-        return clearance, bool(near)
+    @property
+    def lookup_args(self) -> tuple[np.ndarray, int, int, float, float, float]:
+        """The lookup as the kernels take it (:func:`~.kernels.lookup`): the flat padded
+        values, the padded row stride, the rows without the padding, the origin, the fine
+        resolution."""
+        return (self._values, self._stride, self._height, self._origin[0], self._origin[1],
+                self.resolution)
 
     def exact_at(self, x: np.ndarray, y: np.ndarray, reach: float) -> np.ndarray:
         """The exact distance [m] from world points ``x``, ``y`` (1-D) to the obstacle
@@ -200,10 +197,23 @@ def obstacle_array(obstacles: Sequence[Obstacle]) -> np.ndarray:
     if len(obstacles) == 0:
         return np.empty((0, 5))
     arr = np.array([(o.x, o.y, o.radius, o.vx, o.vy) for o in obstacles], dtype=float)
-    arr = arr.reshape(-1, 5)
-    arr = arr[np.isfinite(arr).all(axis=1)]
-    arr[:, 2] = np.maximum(arr[:, 2], 0.0)
-    return np.asarray(arr)
+    return np.asarray(finite_circles(arr.reshape(-1, 5)))
+
+
+@njit(cache=True)
+def finite_circles(arr: np.ndarray) -> np.ndarray:
+    """The rows of ``arr`` ``(m, 5)`` whose values are all finite (``arr`` itself when every
+    one is), their radius (column 2) clipped at 0 in place: :func:`obstacle_array`'s numpy
+    passes in one call."""
+    keep = np.empty(arr.shape[0], dtype=np.bool_)
+    for i in range(arr.shape[0]):
+        keep[i] = True
+        for j in range(5):
+            keep[i] = keep[i] and math.isfinite(arr[i, j])
+    out = arr if keep.all() else arr[keep]
+    for i in range(out.shape[0]):
+        out[i, 2] = max(out[i, 2], 0.0)
+    return out
 
 
 def segment_is_clear(static: StaticClearance, obs: np.ndarray, a: np.ndarray, b: np.ndarray,
