@@ -11,10 +11,11 @@ import pytest
 
 from bench.planners import corner_endpoints, rooms_map
 from service.core.cancel import CancelToken
+from service.core.cells import padded_state
 from service.core.errors import NoPathFound, PlanningCancelled
-from service.core.jps import jps_grid, warmup
+from service.core.jps import jps_grid, scattered, warmup
 from service.core.mapfiles import load_map, read_scen
-from service.core.search import astar_grid
+from service.core.search import SearchOutcome, astar_grid
 from tests.test_movingai import MAPS, spread
 from tests.test_search import (
     _hard_problem,
@@ -26,9 +27,40 @@ from tests.test_search import (
 )
 
 
+def jumping(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
+            **options: object) -> SearchOutcome:
+    """Exact jps that jumps on every map (classic A* never runs instead)."""
+    return jps_grid(blocked, start, goal, astar_where_faster=False, **options)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("density", [0.05, 0.2, 0.3])
+def test_exact_jps_runs_classic_a_star_on_scattered_maps(density: float) -> None:
+    blocked = random_map(11, (200, 200), density)
+    start, goal = corner_endpoints(blocked)
+    state, wp = padded_state(blocked)
+    assert scattered(state, wp)
+    out, ref = jps_grid(blocked, start, goal), astar_grid(blocked, start, goal)
+    assert out.cells.tolist() == ref.cells.tolist() and out.expanded == ref.expanded
+    jumps = jumping(blocked, start, goal)
+    assert jumps.expanded < ref.expanded
+    assert path_length(jumps.cells) == pytest.approx(path_length(ref.cells), abs=1e-9)
+    weighted = jps_grid(blocked, start, goal, weight=1.5)  # the weighted search still jumps
+    assert weighted.expanded < ref.expanded
+
+
+def test_structured_maps_are_not_scattered(movingai_dir: Path) -> None:
+    """Rooms, the MovingAI maps (random512-40-5: 60 % blocked, where jumps pay) and a nearly
+    open map keep jumping."""
+    grids = [rooms_map(300, 5), random_map(3, (200, 200), 0.01), random_map(3, (200, 200), 0.45)]
+    grids += [load_map(movingai_dir / name).blocked(0.0) for name in MAPS]
+    for blocked in grids:
+        assert not scattered(*padded_state(blocked))
+
+
 @pytest.mark.parametrize("seed", range(40))
 def test_jps_matches_dijkstra_on_random_maps(seed: int) -> None:
-    assert_exact_on_a_random_map(jps_grid, 2000 + seed, goals=6, sides=(3, 60))
+    assert_exact_on_a_random_map(jumping, 2000 + seed, goals=6, sides=(3, 60))
+    assert_exact_on_a_random_map(jps_grid, 2000 + seed, goals=2, sides=(3, 60))
 
 
 def test_jps_is_exact_on_movingai_maps(movingai_dir: Path) -> None:
@@ -63,7 +95,7 @@ def test_weight_expands_fewer_nodes_on_a_random_map() -> None:
     blocked = random_map(3, (300, 300), 0.3)
     start, goal = corner_endpoints(blocked)
     assert (jps_grid(blocked, start, goal, weight=1.5).expanded * 3
-            < jps_grid(blocked, start, goal).expanded)
+            < jumping(blocked, start, goal).expanded)
 
 
 def test_exact_when_jumps_outrun_the_bucket_ring() -> None:
@@ -89,7 +121,7 @@ def test_exact_with_a_tiny_ring(monkeypatch: pytest.MonkeyPatch, density: float)
     for seed in range(5):
         blocked = random_map(seed, (80, 90), density)
         start, goal = corner_endpoints(blocked)
-        out = jps_grid(blocked, start, goal)
+        out = jumping(blocked, start, goal)
         assert_valid_path(blocked, out.cells, start, goal)
         assert path_length(out.cells) == pytest.approx(
             path_length(astar_grid(blocked, start, goal).cells), abs=1e-9)

@@ -89,7 +89,7 @@ def test_same_paths_and_expansions_as_the_scanning_search(weight: float) -> None
     for seed, density in ((4, 0.3), (5, 0.1), (6, 0.0), (7, 0.4)):
         blocked = random_map(seed, (120, 150), density)
         start, goal = corner_endpoints(blocked)
-        a = jps_grid(blocked, start, goal, weight=weight)
+        a = jps_grid(blocked, start, goal, weight=weight, astar_where_faster=False)
         b = jps_plus(blocked, start, goal, weight=weight)
         assert b.cells.tolist() == a.cells.tolist()
         assert b.expanded == a.expanded

@@ -27,6 +27,18 @@ the chain of jump points with the cells between them filled in. ``expanded`` cou
 jump points expanded. Resumable in chunks between cancel-token checks, like the A* kernel.
 The jump rules live in :mod:`service.core.jumps`.
 
+Scattered maps (issue 23): on a grid of scattered obstacles every few cells hold a forced
+neighbour, so jumps are 1-3 cells and an expansion costs ~2.3x classic A*'s while sparing only
+~55 % of them. Measured (CPU, min of 5, 1000x1000 random maps corner to corner, load 6-9): exact
+jps (scanning) took 1.62 / 1.39 / 1.30 / 1.16 / 1.10 / 0.98x classic A*'s time at 5 / 10 / 20 /
+30 / 35 / 40 % blocked, and 0.09-0.35x on rooms maps and the MovingAI maps but random512-40-5
+(60 % blocked on the sampled rows: 0.77-0.90x). So exact jps (``weight`` 1) without a jump table
+first reads :data:`SAMPLE_ROWS` rows (:func:`scattered`: convex corners per free cell, 0.17-0.59
+on those random maps, at most 0.09 on the structured ones; and the blocked fraction) and runs
+classic A* where the map is scattered: the same optimal length, A*'s path and expansions. A
+grid with a jump table is not scattered (:func:`~service.core.jumptable.paying_table`), nor is
+the weighted search affected (its weight prunes far more than the jumps).
+
 Jumps (JPS+, Harabor & Grastien 2014's preprocessed variant): given the grid's jump table
 (:mod:`service.core.jumptable`; the planner passes the one :meth:`GridMap.jump_table
 <service.core.grid.GridMap.jump_table>` keeps for a stored map) a jump is one table read, and
@@ -42,8 +54,19 @@ from numba import njit
 
 from . import buckets
 from .cancel import CancelToken
-from .cells import _CLOSED, _COST, _DIAG, _LOWEST, _OPEN, _close, _u, goal_xy, padded_state, row_of
-from .errors import NoPathFound
+from .cells import (
+    _BLOCKED,
+    _CLOSED,
+    _COST,
+    _DIAG,
+    _LOWEST,
+    _OPEN,
+    _close,
+    _u,
+    goal_xy,
+    padded_state,
+    row_of,
+)
 from .jumps import START, _h, _reach, _scan_jump, _stoppable, _successor_mask, _table_jump, _toward
 from .jumptable import jump_table
 from .search import (
@@ -59,6 +82,8 @@ from .search import (
     _pop,
     _push,
     corridor,
+    exact_astar,
+    no_path,
     run_chunks,
     run_exact,
 )
@@ -152,6 +177,47 @@ def _trace_jumps(parent: np.ndarray, start: int, goal: int, wp: int) -> np.ndarr
     return out
 
 
+SCATTERED_CORNERS = 0.15
+"""Convex corners per free cell (sampled rows) from which a grid is :func:`scattered`."""
+SCATTERED_BLOCKED = 0.38
+"""Blocked fraction (sampled rows) up to which a grid may be :func:`scattered`."""
+SAMPLE_ROWS = 32
+"""Rows (evenly spread) :func:`scattered` reads."""
+
+
+@njit(cache=True, nogil=True)
+def _corner_counts(state: np.ndarray, wp: int, step: int) -> tuple[int, int, int]:
+    """Free cells, blocked cells and convex corners (a free cell, a diagonal neighbour blocked,
+    the two orthogonal cells between them free) over every ``step``-th row of the padded
+    states ``state`` (row width ``wp``)."""
+    free = 0
+    cells = 0
+    corners = 0
+    for y in range(1, state.size // wp - 1, step):  # without branches: random maps' coin tosses
+        for c in range(y * wp + 1, y * wp + wp - 1):
+            here = int(state[_u(c)] != _BLOCKED)
+            left = int(state[_u(c - 1)] != _BLOCKED)
+            right = int(state[_u(c + 1)] != _BLOCKED)
+            for v in (-wp, wp):
+                side = here * int(state[_u(c + v)] != _BLOCKED)
+                corners += side * (left * int(state[_u(c + v - 1)] == _BLOCKED)
+                                   + right * int(state[_u(c + v + 1)] == _BLOCKED))
+            free += here
+        cells += wp - 2
+    return free, cells - free, corners
+
+
+def scattered(state: np.ndarray, wp: int) -> bool:
+    """Whether the padded grid ``state`` (row width ``wp``) looks like scattered obstacles (at
+    least :data:`SCATTERED_CORNERS` convex corners per free cell, at most
+    :data:`SCATTERED_BLOCKED` of the cells blocked, on :data:`SAMPLE_ROWS` rows; ~15 us on a
+    1000x1000 map), where exact jps is slower than classic A* (module docstring)."""
+    rows = state.size // wp - 2
+    free, blocked, corners = _corner_counts(state, wp, max(1, rows // SAMPLE_ROWS))
+    return (free > 0 and corners >= SCATTERED_CORNERS * free
+            and blocked <= SCATTERED_BLOCKED * (free + blocked))
+
+
 def _weighted(state: np.ndarray, table: np.ndarray | None, g: np.ndarray, parent: np.ndarray,
               dirs: np.ndarray, st: np.ndarray, s: int, t: int, wp: int, weight: float,
               cancel: CancelToken | None) -> int:
@@ -174,16 +240,21 @@ def _weighted(state: np.ndarray, table: np.ndarray | None, g: np.ndarray, parent
 
 def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int], *,
              weight: float = 1.0, cancel: CancelToken | None = None,
-             table: np.ndarray | None = None) -> SearchOutcome:
+             table: np.ndarray | None = None, astar_where_faster: bool = True) -> SearchOutcome:
     """Exact jump point search over ``blocked[cy, cx]`` from cell ``start`` to cell ``goal``
     (``(cx, cy)``, both free and inside; checked by the caller): an optimal path of the move
     model of :func:`~service.core.search.astar_grid`. ``table``: ``blocked``'s
     :func:`~service.core.jumptable.jump_table` (JPS+: jumps read it; a stored grid keeps one,
-    :meth:`~service.core.grid.GridMap.jump_table`), or None: jumps scan the cells. Raises
-    :class:`NoPathFound`, :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
+    :meth:`~service.core.grid.GridMap.jump_table`), or None: jumps scan the cells, except on a
+    :func:`scattered` grid with ``weight`` 1 and ``astar_where_faster``: there classic A*
+    (:func:`~service.core.search.exact_astar`, faster on such maps: the module docstring) finds
+    the path, and ``expanded`` counts its expansions. Raises :class:`NoPathFound`,
+    :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
     s_cell = (int(start[0]), int(start[1]))
     t_cell = (int(goal[0]), int(goal[1]))
     state, wp = padded_state(blocked)
+    if weight == 1.0 and table is None and astar_where_faster and scattered(state, wp):
+        return exact_astar(state, wp, s_cell, t_cell, cancel)
     if table is not None and (table.shape != (state.size, 8) or table.dtype != np.int8):
         raise ValueError(f"jump table of shape {table.shape} ({table.dtype}) for a padded grid "
                          f"of {state.size} cells")
@@ -207,8 +278,7 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
         g[s] = 0
         status = _weighted(state, table, g, parent, dirs, st, s, t, wp, float(weight), cancel)
     if status == _EXHAUSTED:
-        raise NoPathFound(f"no path from cell {s_cell} to cell {t_cell}", field="goal",
-                          value=(s_cell, t_cell))
+        raise no_path(s_cell, t_cell)
     return SearchOutcome(cells=_trace_jumps(parent, s, t, wp), expanded=int(st[_EXPANDED]),
                          fallback=False)
 

@@ -529,6 +529,8 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
     s_cell = (int(start[0]), int(start[1]))
     t_cell = (int(goal[0]), int(goal[1]))
     state, wp = padded_state(blocked)
+    if directions == 8 and k == 0.0:
+        return exact_astar(state, wp, s_cell, t_cell, cancel)
     n = state.size
     s = (s_cell[1] + 1) * wp + s_cell[0] + 1
     t = (t_cell[1] + 1) * wp + t_cell[0] + 1
@@ -537,21 +539,44 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
     lane = np.empty(n + 8, dtype=np.int32)
     state[s] = _OPEN
     st = np.zeros(buckets.SLOTS, dtype=np.int64)
-    if directions == 8 and k == 0.0:
-        status = run_exact(state, parent, None, None, lane, st, off, s_cell, t_cell, s, t, wp,
-                           _SPAN, _SHIFT, _SPAN, cancel)
-    else:
-        g = np.empty(n, dtype=np.int64)
-        g[s] = 0
-        status = _improved(state, g, parent, lane, st, off, s_cell, t_cell, s, t, wp,
-                           directions, k, fallback, cancel)
+    g = np.empty(n, dtype=np.int64)
+    g[s] = 0
+    status = _improved(state, g, parent, lane, st, off, s_cell, t_cell, s, t, wp,
+                       directions, k, fallback, cancel)
     if status == _EXHAUSTED:
         detail = (" (the pruned search exhausted; fallback is off)"
                   if directions != 8 and not fallback else "")
-        raise NoPathFound(f"no path from cell {s_cell} to cell {t_cell}{detail}",
-                          field="goal", value=(s_cell, t_cell))
+        raise no_path(s_cell, t_cell, detail)
     cells = _trace(parent, off, s, t, wp)
     return SearchOutcome(cells=cells, expanded=int(st[_EXPANDED]), fallback=bool(st[_FALLBACK]))
+
+
+def exact_astar(state: np.ndarray, wp: int, s_cell: tuple[int, int], t_cell: tuple[int, int],
+                cancel: CancelToken | None) -> SearchOutcome:
+    """Classic exact A* (:func:`exact_chunk` on the bucket queue) on the padded cell states
+    ``state`` (free / blocked, row width ``wp``; consumed) from cell ``s_cell`` to ``t_cell``:
+    :func:`astar_grid`'s exact mode, also run by :func:`~service.core.jps.jps_grid` on scattered
+    maps. Raises :class:`NoPathFound`, :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
+    n = state.size
+    s = (s_cell[1] + 1) * wp + s_cell[0] + 1
+    t = (t_cell[1] + 1) * wp + t_cell[0] + 1
+    off = _DY * wp + _DX
+    parent = np.empty(n, dtype=np.int8)
+    lane = np.empty(n + 8, dtype=np.int32)
+    state[s] = _OPEN
+    st = np.zeros(buckets.SLOTS, dtype=np.int64)
+    status = run_exact(state, parent, None, None, lane, st, off, s_cell, t_cell, s, t, wp,
+                       _SPAN, _SHIFT, _SPAN, cancel)
+    if status == _EXHAUSTED:
+        raise no_path(s_cell, t_cell)
+    return SearchOutcome(cells=_trace(parent, off, s, t, wp), expanded=int(st[_EXPANDED]),
+                         fallback=False)
+
+
+def no_path(s_cell: tuple[int, int], t_cell: tuple[int, int], detail: str = "") -> NoPathFound:
+    """The error of a search that found no path from ``s_cell`` to ``t_cell``."""
+    return NoPathFound(f"no path from cell {s_cell} to cell {t_cell}{detail}", field="goal",
+                       value=(s_cell, t_cell))
 
 
 def warmup() -> None:
