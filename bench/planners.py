@@ -10,7 +10,8 @@ Planners on the same maps and endpoints: ours through ``service.core.plan`` (``a
 exact A*, key points + Floyd, the reference; ``improved_astar``: the paper's pipeline, 5
 directions and the adaptive weight k = 1; ``improved_astar/3``: 3 directions; ``jps``: the
 service default, jump point search with its default weight and the any-angle shortening;
-``jps w=1``: exact jump point search), ``pyastar2d`` (C++), ``pathfinding`` (pure Python, the
+``jps w=1``: exact jump point search, which runs classic A* on a scattered map,
+:func:`service.core.jps.scattered`), ``pyastar2d`` (C++), ``pathfinding`` (pure Python, the
 same move model), scikit-image ``MCP_Geometric`` (Cython Dijkstra) and a plain-Python heapq A*
 written here. Our times are ``PlanResult.search_time`` (inflation lookup, endpoint checks and the
 search); ``post %`` is ``postprocess_time`` (key points, Floyd and, for jps, the any-angle
@@ -647,7 +648,8 @@ def exact_random_maps(table: dict[str, dict[str, Result]], probs: list[Problem]
     print("\nExact search on random 1000x1000 maps (30 % blocked, corner to corner; time = "
           "search_time, pyastar2d's call; median of the runs). jps reads the map's JPS+ jump "
           "table where it pays (GridMap.jump_table; 'JPS+' no: jumps under 2 cells on average, "
-          "the search scans), built once per stored map (table ms: the build and that decision, "
+          "the search scans, or runs classic A* where the map is scattered: jps.scattered), "
+          "built once per stored map (table ms: the build and that decision, "
           "not in jps ms: a plan on a stored map reuses them; (jps+t)/py: a plan that had to "
           "build it):")
     print(f"{'map':<16} {'A* ms':>8} {'jps ms':>8} {'JPS+':>5} {'table ms':>8} {'pyastar ms':>10} "

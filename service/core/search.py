@@ -68,6 +68,20 @@ large map touches few pages. The exact kernel keeps ``g`` and its bucket entries
 (:func:`run_exact`). The heap and the bucket pool start small and double when needed.
 Classic A* visits only the allowed moves to cells not closed (two neighbour masks built
 without branches, then the set bits in turn).
+
+Measured and not used (issue 23, round 10: the kernel alone, A/B in one process against a copy,
+min and median CPU of 5-11 alternating runs, 4 random 1000x1000 maps, load 6-11). The expansions
+are already exact A*'s minimum: with the lane's depth-first ties only 58 of random-1000's
+363,823 expanded nodes (22 of 398,039 on random-1000/2) have the optimum's ``F``; every other has
+a lower ``F``, which any exact A* with the octile heuristic expands, so tie-breaking has nothing
+left to win. An expansion costs ~60 ns CPU on 200x200 and 1000x1000 maps alike (not
+memory-bound). Within noise (+-3 %): the 8 neighbour reads unrolled with the offsets as locals
+(0.97-1.03x), a cell encoding whose bits are "not blocked" and "not closed" (0.98-1.02x),
+``error_model="numpy"`` with ``fastmath`` (0.99-1.0x), the row by an integer multiply and shift
+instead of :func:`~service.core.cells.row_of` (0.97-1.0x), buckets of ``2**10`` cost units
+(0.93-1.0x). Slower: buckets of ``2**12`` and ``2**14`` units (1.02-1.07x, 1.14-1.19x: a bucket
+holding several ``F`` is read again for each), the successor's ``F`` computed before its
+relaxation (1.01-1.03x), a relaxation and push without branches (1.25-1.29x).
 """
 
 from __future__ import annotations
