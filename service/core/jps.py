@@ -35,9 +35,10 @@ jps (scanning) took 1.62 / 1.39 / 1.30 / 1.16 / 1.10 / 0.98x classic A*'s time a
 (60 % blocked on the sampled rows: 0.77-0.90x). So exact jps (``weight`` 1) without a jump table
 first reads :data:`SAMPLE_ROWS` rows (:func:`scattered`: convex corners per free cell, 0.17-0.59
 on those random maps, at most 0.09 on the structured ones; and the blocked fraction) and runs
-classic A* where the map is scattered: the same optimal length, A*'s path and expansions. A
-grid with a jump table is not scattered (:func:`~service.core.jumptable.paying_table`), nor is
-the weighted search affected (its weight prunes far more than the jumps).
+classic A* where the map is scattered: the same optimal length, A*'s path and expansions. With
+a jump table the search always jumps: :func:`~service.core.jumptable.paying_table` keeps one on
+random maps up to ~10 % blocked, where JPS+ took 0.71 / 0.79 / 1.07x A*'s time at 2 / 5 / 10 %.
+The weighted search always jumps too (its weight prunes far more than the jumps do).
 
 Jumps (JPS+, Harabor & Grastien 2014's preprocessed variant): given the grid's jump table
 (:mod:`service.core.jumptable`; the planner passes the one :meth:`GridMap.jump_table
