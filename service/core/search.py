@@ -68,6 +68,20 @@ large map touches few pages. The exact kernel keeps ``g`` and its bucket entries
 (:func:`run_exact`). The heap and the bucket pool start small and double when needed.
 Classic A* visits only the allowed moves to cells not closed (two neighbour masks built
 without branches, then the set bits in turn).
+
+Measured and not used (issue 23, round 10: the kernel alone, A/B in one process against a copy,
+min and median CPU of 5-11 alternating runs, 4 random 1000x1000 maps, load 6-11). The expansions
+are already exact A*'s minimum: with the lane's depth-first ties only 58 of random-1000's
+363,823 expanded nodes (22 of 398,039 on random-1000/2) have the optimum's ``F``; every other has
+a lower ``F``, which any exact A* with the octile heuristic expands, so tie-breaking has nothing
+left to win. An expansion costs ~60 ns CPU on 200x200 and 1000x1000 maps alike (not
+memory-bound). Within noise (+-3 %): the 8 neighbour reads unrolled with the offsets as locals
+(0.97-1.03x), a cell encoding whose bits are "not blocked" and "not closed" (0.98-1.02x),
+``error_model="numpy"`` with ``fastmath`` (0.99-1.0x), the row by an integer multiply and shift
+instead of :func:`~service.core.cells.row_of` (0.97-1.0x), buckets of ``2**10`` cost units
+(0.93-1.0x). Slower: buckets of ``2**12`` and ``2**14`` units (1.02-1.07x, 1.14-1.19x: a bucket
+holding several ``F`` is read again for each), the successor's ``F`` computed before its
+relaxation (1.01-1.03x), a relaxation and push without branches (1.25-1.29x).
 """
 
 from __future__ import annotations
@@ -529,6 +543,8 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
     s_cell = (int(start[0]), int(start[1]))
     t_cell = (int(goal[0]), int(goal[1]))
     state, wp = padded_state(blocked)
+    if directions == 8 and k == 0.0:
+        return exact_astar(state, wp, s_cell, t_cell, cancel)
     n = state.size
     s = (s_cell[1] + 1) * wp + s_cell[0] + 1
     t = (t_cell[1] + 1) * wp + t_cell[0] + 1
@@ -537,21 +553,44 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
     lane = np.empty(n + 8, dtype=np.int32)
     state[s] = _OPEN
     st = np.zeros(buckets.SLOTS, dtype=np.int64)
-    if directions == 8 and k == 0.0:
-        status = run_exact(state, parent, None, None, lane, st, off, s_cell, t_cell, s, t, wp,
-                           _SPAN, _SHIFT, _SPAN, cancel)
-    else:
-        g = np.empty(n, dtype=np.int64)
-        g[s] = 0
-        status = _improved(state, g, parent, lane, st, off, s_cell, t_cell, s, t, wp,
-                           directions, k, fallback, cancel)
+    g = np.empty(n, dtype=np.int64)
+    g[s] = 0
+    status = _improved(state, g, parent, lane, st, off, s_cell, t_cell, s, t, wp,
+                       directions, k, fallback, cancel)
     if status == _EXHAUSTED:
         detail = (" (the pruned search exhausted; fallback is off)"
                   if directions != 8 and not fallback else "")
-        raise NoPathFound(f"no path from cell {s_cell} to cell {t_cell}{detail}",
-                          field="goal", value=(s_cell, t_cell))
+        raise no_path(s_cell, t_cell, detail)
     cells = _trace(parent, off, s, t, wp)
     return SearchOutcome(cells=cells, expanded=int(st[_EXPANDED]), fallback=bool(st[_FALLBACK]))
+
+
+def exact_astar(state: np.ndarray, wp: int, s_cell: tuple[int, int], t_cell: tuple[int, int],
+                cancel: CancelToken | None) -> SearchOutcome:
+    """Classic exact A* (:func:`exact_chunk` on the bucket queue) on the padded cell states
+    ``state`` (free / blocked, row width ``wp``; consumed) from cell ``s_cell`` to ``t_cell``:
+    :func:`astar_grid`'s exact mode, also run by :func:`~service.core.jps.jps_grid` on scattered
+    maps. Raises :class:`NoPathFound`, :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
+    n = state.size
+    s = (s_cell[1] + 1) * wp + s_cell[0] + 1
+    t = (t_cell[1] + 1) * wp + t_cell[0] + 1
+    off = _DY * wp + _DX
+    parent = np.empty(n, dtype=np.int8)
+    lane = np.empty(n + 8, dtype=np.int32)
+    state[s] = _OPEN
+    st = np.zeros(buckets.SLOTS, dtype=np.int64)
+    status = run_exact(state, parent, None, None, lane, st, off, s_cell, t_cell, s, t, wp,
+                       _SPAN, _SHIFT, _SPAN, cancel)
+    if status == _EXHAUSTED:
+        raise no_path(s_cell, t_cell)
+    return SearchOutcome(cells=_trace(parent, off, s, t, wp), expanded=int(st[_EXPANDED]),
+                         fallback=False)
+
+
+def no_path(s_cell: tuple[int, int], t_cell: tuple[int, int], detail: str = "") -> NoPathFound:
+    """The error of a search that found no path from ``s_cell`` to ``t_cell``."""
+    return NoPathFound(f"no path from cell {s_cell} to cell {t_cell}{detail}", field="goal",
+                       value=(s_cell, t_cell))
 
 
 def warmup() -> None:
