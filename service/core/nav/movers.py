@@ -182,16 +182,9 @@ def escape(state: RobotState, movers: np.ndarray, ids: np.ndarray, grid: GridMap
     need = o.robot_radius + margin
     v, w, hold = _candidates(o, reverse, horizon)
     t, x, y = _trajectories(state, v, w, hold, o, ESCAPE_REACH * horizon)
-    points = np.column_stack([x.ravel(), y.ravel()])
-    ok = grid.clearance_at(points).reshape(x.shape).min(axis=1) >= need
-    if len(static):
-        tree = cKDTree(static[:, :2])
-        k = min(len(static), 4)
-        d, i = tree.query(points, k=k, distance_upper_bound=need + float(static[:, 2].max()))
-        r = np.append(static[:, 2], 0.0)[i]  # i == len(static): none that near
-        ok &= (d - r).reshape(len(v), -1).min(axis=1) >= need
     gap = _mover_gap(t, x, y, movers).min(axis=(1, 2))
-    ok &= gap >= need
+    ok = gap >= need
+    ok[ok] = _clear_of(x[ok], y[ok], grid, static, need)
     if not ok.any():
         t, x, y = _trajectories(state, np.zeros(1), np.zeros(1), np.full(1, math.inf), o,
                                 horizon)
@@ -199,8 +192,30 @@ def escape(state: RobotState, movers: np.ndarray, ids: np.ndarray, grid: GridMap
     score = np.minimum(gap, need + ESCAPE_ROOM)
     towards = np.cos(np.remainder(state.theta + w * np.minimum(hold, horizon) - heading
                                   + math.pi, math.tau) - math.pi)
-    best = max(np.flatnonzero(ok), key=lambda c: (score[c], -hold[c], towards[c]))
+    live = np.flatnonzero(ok)  # the largest score, then the shortest hold, then towards; first
+    best = int(live[np.lexsort((live, -towards[live], hold[live], -score[live]))[0]])
     return Twist(float(v[best]), float(w[best])), float(gap[best])
+
+
+def _clear_of(x: np.ndarray, y: np.ndarray, grid: GridMap, static: np.ndarray,
+              need: float) -> np.ndarray:
+    """Which of the escapes' centres ``(C, T)`` keep ``need`` [m] clear of the map and of the
+    ``static`` circles ``(N, 3+)``. :func:`escape` asks it only for the escapes clear of the
+    movers (most are not, and these checks cost the most; each point is checked on its own,
+    so the choice is the same as checking every escape)."""
+    if len(x) == 0:
+        return np.zeros(0, dtype=bool)
+    points = np.column_stack([x.ravel(), y.ravel()])
+    ok = grid.clearance_at(points).reshape(x.shape).min(axis=1) >= need
+    if len(static) and ok.any():
+        tree = cKDTree(static[:, :2])
+        k = min(len(static), 4)
+        rows = np.flatnonzero(ok)
+        d, i = tree.query(points.reshape(*x.shape, 2)[rows].reshape(-1, 2), k=k,
+                          distance_upper_bound=need + float(static[:, 2].max()))
+        r = np.append(static[:, 2], 0.0)[i]  # i == len(static): none that near
+        ok[rows] = (d - r).reshape(len(rows), -1).min(axis=1) >= need
+    return ok
 
 
 def _candidates(o: DWAOptions, reverse: float,
