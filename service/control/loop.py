@@ -15,7 +15,7 @@ deadline of a robot whose odometry is late. Each pass (:meth:`ControlLoop.step_o
    ahead (:meth:`~service.control.session.NavigationSession.settle`). A re-plan does not run
    here: the navigator hands it to the plane's planning pool and keeps driving on its current
    path (or brakes) until the new plan is ready, so one robot's re-plan delays neither its own
-   commands nor the others';
+   commands nor the others' (the pool starts it after the pass: :mod:`.replans`);
 4. when no robot is due any more (the loop would sleep), gathers the maps it stepped robots of
    ahead, for the time their next odometry is due, and starts the traffic rule's update
    (:meth:`~service.control.fleet.FleetTraffic.prepare`; what each robot then sees, how old
@@ -107,11 +107,14 @@ class ControlLoop:
     fleet views to bring up to date before stepping (``None``: fleet awareness off)."""
 
     def __init__(self, timing: SessionTiming, *, fleet: FleetTraffic | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 idle: threading.Event | None = None) -> None:
         self.timing = timing
         self.fleet = fleet
         self.clock = clock
         self.wake = threading.Event()
+        self.idle = idle or threading.Event()  # set between passes (:mod:`.replans`)
+        self.idle.set()
         self.passes = 0
         self.last = PassStats()
         self.busy = (0.0, 0.0)  # sums over the passes: wall and thread CPU time [s]
@@ -150,7 +153,15 @@ class ControlLoop:
     # ------------------------------------------------------------------ passes
     def step_once(self) -> PassStats:
         """One pass at the clock's time: end lost robots, refresh the fleet views of the maps
-        with a due robot, step the due robots (module docstring)."""
+        with a due robot, step the due robots (module docstring); :attr:`idle` is clear
+        meanwhile."""
+        self.idle.clear()
+        try:
+            return self._pass()
+        finally:
+            self.idle.set()
+
+    def _pass(self) -> PassStats:
         started, cpu = time.perf_counter(), time.thread_time()
         now = self.clock()
         with self._lock:

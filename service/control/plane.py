@@ -39,6 +39,7 @@ from .fleet import FleetTraffic
 from .heap import freeze_heap
 from .loop import ControlLoop
 from .registry import RegistryLimits, RobotRecord, RobotRegistry
+from .replans import IdleFirst
 from .session import CANCELLED, REPLACED, CommandChannel, NavigationSession, SessionTiming
 
 log = logging.getLogger(__name__)
@@ -52,7 +53,8 @@ class ControlOptions:
     replaced (one key per robot), ``None`` (default) to not;
     fleet_awareness: the other robots on a robot's map are moving obstacles for it and the
     traffic rule makes robots yield (:mod:`service.control.fleet`); plan_workers: threads
-    making the robots' re-plans beside the control loop (:mod:`service.core.nav.planning`);
+    making the robots' re-plans beside the control loop (:mod:`service.core.nav.planning`),
+    each job started between the loop's passes (:mod:`service.control.replans`);
     freeze_heap: when the control loop starts, move the objects alive then out of the garbage
     collector's reach, once per process, so that a full collection does not stop every robot's
     control for a period (:mod:`service.control.heap`); status_interval: the longest time
@@ -125,6 +127,8 @@ class ControlPlane:
         self.maps = ControlMaps()  # the control grids, shared by the robots on one map
         self.status_of: Callable[[str], NavigationStatus | None] | None = None
         self._own_pool = plans is None
+        self._idle = threading.Event()  # the loop is between passes (:mod:`.replans`)
+        self._idle.set()
         self.plans: PlanPool = plans or self._new_pool()
         self.fleet = FleetTraffic(self.registry, self._sessions_by_robot, self.map_id_of,
                                   service_id=self.service_id, period=self.options.timing.period,
@@ -132,7 +136,8 @@ class ControlPlane:
                                   updates=self.plans)
         self.drive_loop = drive_loop
         self.loop = ControlLoop(self.options.timing, clock=clock,
-                                fleet=self.fleet if self.options.fleet_awareness else None)
+                                fleet=self.fleet if self.options.fleet_awareness else None,
+                                idle=self._idle)
         self.registry.listener = self.loop.wake.set
 
     # ------------------------------------------------------------------ life
@@ -179,7 +184,7 @@ class ControlPlane:
             self.session = None
 
     def _new_pool(self) -> ThreadPoolExecutor:
-        return ThreadPoolExecutor(self.options.plan_workers, thread_name_prefix="replan")
+        return IdleFirst(self.options.plan_workers, self._idle, self.options.timing.period)
 
     # ------------------------------------------------------------------ commands
     def navigate(self, robot_id: str, grid: GridMap, goal: tuple[float, float], *,
