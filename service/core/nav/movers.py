@@ -215,7 +215,7 @@ def _clear_of(x: np.ndarray, y: np.ndarray, grid: GridMap, static: np.ndarray,
                           distance_upper_bound=need + float(static[:, 2].max()))
         r = np.append(static[:, 2], 0.0)[i]  # i == len(static): none that near
         ok[rows] = (d - r).reshape(len(rows), -1).min(axis=1) >= need
-    return ok
+    return np.asarray(ok)
 
 
 def _candidates(o: DWAOptions, reverse: float,
