@@ -72,7 +72,8 @@ class PlanningRuntime:
         self.settings = settings
         self.store = store
         self.metrics = metrics
-        self.cache = MapCache(settings.map_cache_cells, settings.map_cache_bytes)
+        self.cache = MapCache(settings.map_cache_cells, settings.map_cache_bytes,
+                              measured=settings.workers + settings.plan_queue)
         self.planner_warm = False
         self._pool: ThreadPoolExecutor | None = None
         self._warming: asyncio.Task[None] | None = None

@@ -115,6 +115,7 @@ class GridMap:
         self._blocked_cache: dict[float, np.ndarray] = {}
         self._jump_tables: dict[float, np.ndarray | None] = {}
         self._parent: GridMap | None = None  # with_discs: the grid this one's fields derive from
+        self._held: tuple[tuple[object, ...], int] = ((), 0)  # held_bytes' stamp and count
 
     # ----------------------------------------------------------------- shape
     @property
@@ -286,11 +287,15 @@ class GridMap:
     def held_bytes(self) -> int:
         """Bytes of the arrays this grid holds now: its data and every field, inflated grid and
         jump table built so far (each array counted once; they are built lazily, so this grows
-        with use)."""
-        arrays = [v for v in self.__dict__.values() if isinstance(v, np.ndarray)]
-        arrays += self._blocked_cache.values()
-        arrays += [t for t in self._jump_tables.values() if t is not None]
-        return sum({id(a): a.nbytes for a in arrays}.values())
+        with use). Counted again only when one was built since (about 1 us otherwise)."""
+        stamp = (len(self.__dict__), tuple(self._blocked_cache),
+                 tuple(k for k, t in self._jump_tables.items() if t is not None))
+        if stamp != self._held[0]:
+            arrays = [v for v in self.__dict__.values() if isinstance(v, np.ndarray)]
+            arrays += self._blocked_cache.values()
+            arrays += [t for t in self._jump_tables.values() if t is not None]
+            self._held = (stamp, sum({id(a): a.nbytes for a in arrays}.values()))
+        return self._held[1]
 
     def _inflated(self, r: float, full: bool = False) -> np.ndarray:
         """``blocked(r)`` computed: from the parent's and the squares of the new cells within

@@ -3,36 +3,36 @@
 A cached :class:`~service.core.GridMap` keeps its distance fields, inflated grids and jump
 tables, so a plan on a stored map neither decompresses nor recomputes the EDT. Those are built
 lazily by the plans that use the map, after it was taken from the cache, so the bytes of the
-:data:`MEASURED` most recently used maps (:attr:`~service.core.GridMap.held_bytes`: up to about
+maps taken by the last ``measured`` accesses (:attr:`~service.core.GridMap.held_bytes`: up to about
 50 per cell with two jump tables, against the one byte per cell its data takes) are measured
 again at every access, and the least recently used maps are dropped until the byte bound holds.
-A map grows only while a plan uses it, and at most ``workers`` plans run at once, so the bound
-misses only a map that more than :data:`MEASURED` others were taken after while it was in use.
+A map grows only while a request uses it; the service sets ``measured`` to the plans it runs
+and queues at once, so the bound misses only a map that more than that many other accesses
+came after while it was in use (a fleet on one map costs one measure per access, about 2 us).
 """
 
 from __future__ import annotations
 
 import threading
-from collections import OrderedDict
-from itertools import islice
+from collections import OrderedDict, deque
 
 from service.core import GridMap
-
-MEASURED = 16
-"""The most recently used maps whose bytes are measured again at every access."""
 
 
 class MapCache:
     """Least-recently-used maps up to ``max_cells`` cells and ``max_bytes`` bytes held in total
-    (either 0 disables the cache)."""
+    (either 0 disables the cache); the maps of the last ``measured`` accesses are measured at
+    each access."""
 
-    def __init__(self, max_cells: int, max_bytes: int | None = None) -> None:
+    def __init__(self, max_cells: int, max_bytes: int | None = None, measured: int = 8) -> None:
         self.max_cells = max_cells
         self.max_bytes = max_bytes
+        self.measured = measured
         self._maps: OrderedDict[str, GridMap] = OrderedDict()
         self._cells = 0
         self._bytes = 0
         self._held: dict[str, int] = {}
+        self._taken: deque[str] = deque(maxlen=max(measured, 1))
         self._lock = threading.Lock()
 
     @property
@@ -53,6 +53,7 @@ class MapCache:
             grid = self._maps.get(map_id)
             if grid is not None:
                 self._maps.move_to_end(map_id)
+                self._taken.append(map_id)
             self._bound()
             return grid
 
@@ -65,6 +66,7 @@ class MapCache:
             self._drop(map_id)
             self._maps[map_id] = grid
             self._held[map_id] = 0
+            self._taken.append(map_id)
             self._cells += size
             self._bound()
 
@@ -79,11 +81,14 @@ class MapCache:
             self._bytes -= self._held.pop(map_id)
 
     def _bound(self) -> None:
-        """Measure the :data:`MEASURED` most recent maps and drop the least recently used ones
+        """Measure the maps of the last ``measured`` accesses and drop the least recently used ones
         while a bound is exceeded (the most recent map is kept even when it alone exceeds the
         byte bound: it fitted when it was put, and the plan using it holds it anyway)."""
-        for map_id in list(islice(reversed(self._maps), MEASURED)):
-            held = self._maps[map_id].held_bytes
+        for map_id in set(self._taken):
+            grid = self._maps.get(map_id)
+            if grid is None:
+                continue
+            held = grid.held_bytes
             self._bytes += held - self._held[map_id]
             self._held[map_id] = held
         while len(self._maps) > 1 and (self._cells > self.max_cells or (
