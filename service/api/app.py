@@ -9,10 +9,12 @@ from typing import Any
 
 from fastapi import APIRouter, FastAPI
 
+from schemas import PlanRequest
 from service.settings import Settings
 from service.store import MapStore, MemoryMapStore, SqliteMapStore
 
 from .auth import AuthMiddleware, authenticator_for
+from .body import add_body_schemas
 from .docs import install_docs
 from .errors import install_error_handlers, problem_openapi
 from .limits import AdmissionMiddleware, BodyLimitMiddleware
@@ -37,6 +39,15 @@ def make_store(settings: Settings) -> MapStore:
         assert settings.database_url is not None  # the settings check it
         return PostgresMapStore(settings.database_url, pool_size=settings.database_pool_size)
     return SqliteMapStore(settings.store_path)
+
+
+def in_order(doc: dict[str, Any], routers: Sequence[APIRouter]) -> dict[str, Any]:
+    """``doc`` with its paths in the order of the routes of ``routers`` (others after)."""
+    order = {path: i for i, path in enumerate(dict.fromkeys(
+        getattr(route, "path", "") for router in routers for route in router.routes))}
+    doc["paths"] = dict(sorted(doc.get("paths", {}).items(),
+                               key=lambda item: order.get(item[0], len(order))))
+    return doc
 
 
 def create_app(settings: Settings | None = None, *, store: MapStore | None = None,
@@ -75,14 +86,18 @@ def create_app(settings: Settings | None = None, *, store: MapStore | None = Non
     app.state.runtime = runtime
     app.state.auth = auth
     install_error_handlers(app)
-    for router in (health.router, maps.router, plan.router, defaults.router, schemas.router,
-                   *extra_routers):
+    documented = (health.router, maps.router, plan.router, defaults.router, schemas.router,
+                  *extra_routers)
+    # routes are matched in order, one by one: the hot POST /v1/plan first; the OpenAPI
+    # document keeps the documented order
+    for router in (plan.router, *(r for r in documented if r is not plan.router)):
         app.include_router(router)
     install_docs(app)
     viewer.install_page(app)
     def openapi() -> dict[str, Any]:
         if app.openapi_schema is None:
-            doc = schemas.add_message_schemas(FastAPI.openapi(app))
+            doc = add_body_schemas(in_order(FastAPI.openapi(app), documented), PlanRequest)
+            doc = schemas.add_message_schemas(doc)
             doc = defaults.add_defaults(doc, settings)
             app.openapi_schema = problem_openapi(markdown_descriptions(doc))
         return app.openapi_schema

@@ -181,22 +181,30 @@ def is_json(content_type: str) -> bool:
                                             and media.endswith("+json"))
 
 
-async def _request_validation(request: Request, exc: Exception) -> JSONResponse:
-    """422 naming the fields; ``415 UNSUPPORTED_MEDIA_TYPE`` instead when a JSON endpoint got a
-    body that is not declared ``application/json`` (curl ``-d`` without a content-type header
-    sends ``application/x-www-form-urlencoded``; a body without a content-type is not read
-    either), which FastAPI then fails to read as an object."""
-    assert isinstance(exc, RequestValidationError)
+def media_error(request: Request) -> ServiceError | None:
+    """``415 UNSUPPORTED_MEDIA_TYPE`` for a request to a JSON endpoint whose body is not
+    declared ``application/json`` (curl ``-d`` without a content-type header sends
+    ``application/x-www-form-urlencoded``; a body without a content-type is not read either),
+    else ``None``."""
     declared = request.headers.get("content-type")
     sent = request.headers.get("content-length", "0") != "0" or \
         "transfer-encoding" in request.headers
-    wrong = not is_json(declared) if declared else sent
-    if wrong and getattr(request.scope.get("route"), "body_field", None) is not None:
-        return problem_response(
-            ErrorCode.UNSUPPORTED_MEDIA_TYPE,
-            f"this endpoint reads a JSON body: send it with 'content-type: application/json' "
-            f"(got {(declared or 'no content-type')[:100]!r}; with curl: "
-            f"-H 'content-type: application/json')", field="content-type")
+    if not (not is_json(declared) if declared else sent):
+        return None
+    return ServiceError(
+        ErrorCode.UNSUPPORTED_MEDIA_TYPE,
+        f"this endpoint reads a JSON body: send it with 'content-type: application/json' "
+        f"(got {(declared or 'no content-type')[:100]!r}; with curl: "
+        f"-H 'content-type: application/json')", field="content-type")
+
+
+async def _request_validation(request: Request, exc: Exception) -> JSONResponse:
+    """422 naming the fields; the 415 of :func:`media_error` instead when a JSON endpoint got a
+    body not declared JSON, which FastAPI then fails to read as an object."""
+    assert isinstance(exc, RequestValidationError)
+    media = media_error(request)
+    if media is not None and getattr(request.scope.get("route"), "body_field", None) is not None:
+        return problem_response(media.code, media.detail, field=media.field)
     return validation_problem(exc.errors())
 
 

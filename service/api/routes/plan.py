@@ -13,6 +13,7 @@ from service.core import GridMap, InvalidMap, PlanResult
 from service.store import content_id
 
 from ..auth import require
+from ..body import json_body, openapi_body
 from ..errors import ServiceError, problem_responses
 from ..runtime import PlanningRuntime
 from .maps import check_cells
@@ -63,8 +64,9 @@ def _inline_grid(req: PlanRequest, runtime: PlanningRuntime) -> GridMap:
 
 
 @router.post("/plan", response_model=PlanResponse, responses=_PLAN_ERRORS,
-             summary="Plan a path from start to goal", dependencies=[require("plan")])
-async def plan(req: PlanRequest, request: Request) -> Response:
+             summary="Plan a path from start to goal", dependencies=[require("plan")],
+             openapi_extra=openapi_body(PlanRequest))
+async def plan(request: Request) -> Response:
     """Runs the chosen planner in the worker pool. The time budget counts from the request's
     arrival, so time spent waiting for a free worker is part of it; a client that disconnects
     cancels its search. Without ``robot_radius`` / ``safety_margin`` it plans for the service's
@@ -73,7 +75,9 @@ async def plan(req: PlanRequest, request: Request) -> Response:
     wait for a worker it answers
     ``429 TOO_MANY_REQUESTS`` with ``Retry-After`` at once instead of queuing without bound."""
     arrival = time.monotonic()
-    # read here, not as the Runtime dependency: FastAPI solves each dependency per request
+    # the body from its bytes and the runtime from app.state, not as FastAPI parameters: FastAPI
+    # solves each dependency per request, and its body goes JSON -> dict -> model
+    req = await json_body(request, PlanRequest)
     runtime: PlanningRuntime = request.app.state.runtime
     budget = _budget_s(req, runtime)
     grid = req.map_id if req.map_id is not None else _inline_grid(req, runtime)
