@@ -197,6 +197,10 @@ class BearerAuth(HTTPBearer):
 
     # FastAPI's HTTPBearer answers credentials; as our dependency it answers the Principal
     async def __call__(self, request: Request) -> Principal:  # type: ignore[override]
+        return self.check(request)
+
+    def check(self, request: Request) -> Principal:
+        """The caller if it holds every one of ``scopes``; raises the 401 or 403 otherwise."""
         auth: Authenticator = request.app.state.auth
         principal = auth.authenticate(request.headers.get("authorization"))
         missing = [s for s in self.scopes if s not in principal.scopes]
@@ -212,12 +216,24 @@ class BearerAuth(HTTPBearer):
         return principal
 
 
-def require(*scopes: str) -> Any:
-    """The route dependency requiring ``scopes`` (each one of :data:`SCOPES`)."""
+def _bearer(scopes: tuple[str, ...]) -> BearerAuth:
     unknown = set(scopes) - set(SCOPES)
     if unknown:
         raise ValueError(f"unknown scope(s) {sorted(unknown)}")
-    return Security(BearerAuth(scopes), scopes=list(scopes))
+    return BearerAuth(scopes)
+
+
+def require(*scopes: str) -> Any:
+    """The route dependency requiring ``scopes`` (each one of :data:`SCOPES`)."""
+    return Security(_bearer(scopes), scopes=list(scopes))
+
+
+def checked_in_route(*scopes: str) -> tuple[BearerAuth, dict[str, Any]]:
+    """For a hot route with no dependency at all (FastAPI solves each per request, about a tenth
+    of a plan's event-loop time): the check it calls first (``BearerAuth.check(request)``) and
+    the ``openapi_extra`` declaring ``scopes`` as :func:`require` does."""
+    bearer = _bearer(scopes)
+    return bearer, {"security": [{bearer.scheme_name: list(scopes)}]}
 
 
 class AuthMiddleware:

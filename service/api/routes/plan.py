@@ -12,13 +12,14 @@ from service import convert
 from service.core import GridMap, InvalidMap, PlanResult
 from service.store import content_id
 
-from ..auth import require
+from ..auth import checked_in_route
 from ..body import json_body, openapi_body
 from ..errors import ServiceError, problem_responses
 from ..runtime import PlanningRuntime
 from .maps import check_cells
 
 router = APIRouter(prefix="/v1", tags=["planning"])
+_AUTH, _SECURITY = checked_in_route("plan")
 
 _PLAN_ERRORS = problem_responses(
     ErrorCode.START_OUTSIDE_MAP, ErrorCode.GOAL_OUTSIDE_MAP, ErrorCode.START_OCCUPIED,
@@ -64,8 +65,8 @@ def _inline_grid(req: PlanRequest, runtime: PlanningRuntime) -> GridMap:
 
 
 @router.post("/plan", response_model=PlanResponse, responses=_PLAN_ERRORS,
-             summary="Plan a path from start to goal", dependencies=[require("plan")],
-             openapi_extra=openapi_body(PlanRequest))
+             summary="Plan a path from start to goal",
+             openapi_extra={**openapi_body(PlanRequest), **_SECURITY})
 async def plan(request: Request) -> Response:
     """Runs the chosen planner in the worker pool. The time budget counts from the request's
     arrival, so time spent waiting for a free worker is part of it; a client that disconnects
@@ -75,8 +76,9 @@ async def plan(request: Request) -> Response:
     wait for a worker it answers
     ``429 TOO_MANY_REQUESTS`` with ``Retry-After`` at once instead of queuing without bound."""
     arrival = time.monotonic()
-    # the body from its bytes and the runtime from app.state, not as FastAPI parameters: FastAPI
-    # solves each dependency per request, and its body goes JSON -> dict -> model
+    # the scope check, the body from its bytes and the runtime from app.state, not as FastAPI
+    # parameters: FastAPI solves each dependency per request, its body JSON -> dict -> model
+    _AUTH.check(request)
     req = await json_body(request, PlanRequest)
     runtime: PlanningRuntime = request.app.state.runtime
     budget = _budget_s(req, runtime)
