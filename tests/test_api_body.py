@@ -1,7 +1,7 @@
 """``POST /v1/plan`` reads its body with :func:`service.api.body.json_body` (pydantic from the
 bytes) instead of a FastAPI model parameter: the same answers to bad bodies as a model parameter
 gives, the same OpenAPI document, and the paths listed in their documented order although the
-plan route is matched first."""
+plan router is matched right after the probes."""
 
 from __future__ import annotations
 

@@ -88,9 +88,12 @@ def create_app(settings: Settings | None = None, *, store: MapStore | None = Non
     install_error_handlers(app)
     documented = (health.router, maps.router, plan.router, defaults.router, schemas.router,
                   *extra_routers)
-    # routes are matched in order, one by one: the hot POST /v1/plan first; the OpenAPI
-    # document keeps the documented order
-    for router in (plan.router, *(r for r in documented if r is not plan.router)):
+    # routes are matched in order, router by router: the hot POST /v1/plan right after the
+    # probes (each router passed costs a route a few percent of a cheap request's time); the
+    # OpenAPI document keeps the documented order
+    served = (health.router, plan.router, *(r for r in documented
+                                           if r not in (health.router, plan.router)))
+    for router in served:
         app.include_router(router)
     install_docs(app)
     viewer.install_page(app)
