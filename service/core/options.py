@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 from typing import Any, ClassVar
 
 from .errors import InvalidOptions
@@ -119,9 +119,8 @@ class PlannerOptions:
     @classmethod
     def from_kwargs(cls, **options: Any) -> PlannerOptions:
         """Build from keyword options, rejecting unknown names."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(options) - known)
+        unknown = sorted(set(options) - {f.name for f in fields(cls)})
         if unknown:
             raise InvalidOptions(f"unknown planner option(s): {', '.join(unknown)}",
                                  field=unknown[0], value=None)
-        return replace(cls(), **options)
+        return cls(**options)
