@@ -223,7 +223,10 @@ def escape(state: RobotState, movers: np.ndarray, ids: np.ndarray, grid: GridMap
     at rest; ``heading``: the path's bearing [rad]."""
     need = o.robot_radius + margin
     v, w, hold = _candidates(o, reverse, horizon)
-    ok, gap = _clear(state, v, w, hold, movers, grid, static, o, need, ESCAPE_REACH * horizon)
+    t, x, y = _trajectories(state, v, w, hold, o, ESCAPE_REACH * horizon)
+    gap = _mover_gap(t, x, y, movers).min(axis=(1, 2))
+    ok = gap >= need
+    ok[ok] = _clear_of(x[ok], y[ok], grid, static, need)
     if not ok.any():
         t, x, y = _trajectories(state, np.zeros(1), np.zeros(1), np.full(1, math.inf), o,
                                 horizon)
@@ -231,7 +234,8 @@ def escape(state: RobotState, movers: np.ndarray, ids: np.ndarray, grid: GridMap
     score = np.minimum(gap, need + ESCAPE_ROOM)
     towards = np.cos(np.remainder(state.theta + w * np.minimum(hold, horizon) - heading
                                   + math.pi, math.tau) - math.pi)
-    best = max(np.flatnonzero(ok), key=lambda c: (score[c], -hold[c], towards[c]))
+    live = np.flatnonzero(ok)  # the largest score, then the shortest hold, then towards; first
+    best = int(live[np.lexsort((live, -towards[live], hold[live], -score[live]))[0]])
     return Twist(float(v[best]), float(w[best])), float(gap[best])
 
 
@@ -248,30 +252,32 @@ def drives_clear(state: RobotState, command: Twist, movers: np.ndarray, grid: Gr
     robot left it no escape a step later."""
     need = o.robot_radius + margin
     v, w, hold = (np.array([c]) for c in (command.linear_x, command.angular_z, math.inf))
-    until = ESCAPE_REACH * horizon
-    ok, _ = _clear(state, v, w, hold, movers, grid, static, o, need, until)
-    t, x, y = _trajectories(state, v, w, hold, o, until)
+    t, x, y = _trajectories(state, v, w, hold, o, ESCAPE_REACH * horizon)
     gap = _mover_gap(t, x, y, movers)[0] - reach(t, accel, REACH_TIME)[:, None]
-    return bool(ok[0] and (len(movers) == 0 or gap.min() >= need + ESCAPE_ROOM))
+    if len(movers) and gap.min() < need + ESCAPE_ROOM:
+        return False
+    return bool(_clear_of(x, y, grid, static, need)[0])
 
 
-def _clear(state: RobotState, v: np.ndarray, w: np.ndarray, hold: np.ndarray,
-           movers: np.ndarray, grid: GridMap, static: np.ndarray, o: DWAOptions, need: float,
-           until: float) -> tuple[np.ndarray, np.ndarray]:
-    """For each motion ``(v, w, hold)`` ``(C,)`` (:func:`_trajectories` until ``until`` [s]):
-    whether it keeps ``need`` [m] clear of the map, the ``static`` circles and the movers, and
-    its least clearance [m] to the movers."""
-    t, x, y = _trajectories(state, v, w, hold, o, until)
+def _clear_of(x: np.ndarray, y: np.ndarray, grid: GridMap, static: np.ndarray,
+              need: float) -> np.ndarray:
+    """Which of the escapes' centres ``(C, T)`` keep ``need`` [m] clear of the map and of the
+    ``static`` circles ``(N, 3+)``. :func:`escape` asks it only for the escapes clear of the
+    movers (most are not, and these checks cost the most; each point is checked on its own,
+    so the choice is the same as checking every escape)."""
+    if len(x) == 0:
+        return np.zeros(0, dtype=bool)
     points = np.column_stack([x.ravel(), y.ravel()])
     ok = grid.clearance_at(points).reshape(x.shape).min(axis=1) >= need
-    if len(static):
+    if len(static) and ok.any():
         tree = cKDTree(static[:, :2])
         k = min(len(static), 4)
-        d, i = tree.query(points, k=k, distance_upper_bound=need + float(static[:, 2].max()))
+        rows = np.flatnonzero(ok)
+        d, i = tree.query(points.reshape(*x.shape, 2)[rows].reshape(-1, 2), k=k,
+                          distance_upper_bound=need + float(static[:, 2].max()))
         r = np.append(static[:, 2], 0.0)[i]  # i == len(static): none that near
-        ok &= (d - r).reshape(len(v), -1).min(axis=1) >= need
-    gap = _mover_gap(t, x, y, movers).min(axis=(1, 2))
-    return ok & (gap >= need), gap
+        ok[rows] = (d - r).reshape(len(rows), -1).min(axis=1) >= need
+    return np.asarray(ok)
 
 
 def _candidates(o: DWAOptions, reverse: float,
