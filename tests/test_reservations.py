@@ -11,9 +11,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from service.core import InvalidOptions
+from service.core import GridMap, InvalidOptions
 from service.core.reservations import ReservationOptions, Route, Timing, plan
-from service.core.timed_traffic import STEP_ASIDE, TimedTrafficOptions, TimedTrafficScheduler
+from service.core.timed_traffic import (
+    STEP_ASIDE,
+    OpenSpace,
+    TimedTrafficOptions,
+    TimedTrafficScheduler,
+)
 from service.core.traffic import PASSAGE, Agent, must_hold
 
 OPTIONS = ReservationOptions()
@@ -339,3 +344,39 @@ def test_robots_crossing_two_seconds_apart_both_drive_through() -> None:
     timings = plan([a, b], CIRCLE)
     assert timings["a"].wait is None and timings["b"].wait is None
     assert overlapping([a, b], timings) == []
+
+
+def aisle(half_width: float):
+    """A straight aisle along the x axis, ``2 * half_width`` wide, without end."""
+    def clearance(points: np.ndarray) -> np.ndarray:
+        return np.asarray(half_width - np.abs(points[:, 1]), dtype=float)
+    return clearance
+
+
+def test_nearly_head_on_in_a_cross_aisle_one_waits_and_in_a_hall_neither() -> None:
+    """Open space is decided by the width of the free space, not the distance to the walls:
+    in a 3.6 m cross aisle (its centre 1.8 m from either wall) two robots meeting 30 degrees
+    off head-on keep the confined cone (18 degrees): one waits for the other; in a hall the
+    wider cone (32 degrees) lets both drive on, side by side in the DWA."""
+    u = (math.cos(math.radians(30.0)), math.sin(math.radians(30.0)))
+    a = Agent("a", -3.0, 0.0, 0.0, 0.5, RADIUS, np.array([[3.0, 0.0]]), 0.5, 6.0)
+    b = Agent("b", 3.0 * u[0], -3.0 * u[1], math.pi - math.radians(30.0), 0.5, RADIUS,
+              np.array([[-3.0 * u[0], 3.0 * u[1]]]), 0.5, 6.0)
+    hall = TimedTrafficScheduler(lambda p: np.full(len(p), 50.0)).update([a, b], 0.0)
+    assert not hall["a"].yielding and not hall["b"].yielding
+    cross_aisle = TimedTrafficScheduler(aisle(1.8)).update([a, b], 0.0)
+    waiting = [rid for rid, d in cross_aisle.items() if d.yielding]
+    assert len(waiting) == 1 and cross_aisle[waiting[0]].yield_to in {"a", "b"} - {waiting[0]}
+
+
+def test_open_space_is_a_free_disc_as_wide_as_the_option_up_to_the_walls() -> None:
+    """On a map with a 12 m hall joined to a 3.6 m corridor: the hall is open space right up
+    to its walls (0.5 m from them), the corridor is confined on its centre line too (1.8 m
+    from its walls), and so is a 3 m corridor's for a 3 m disc, but not a 3.6 m one's."""
+    data = np.full((124, 244), 100, dtype=np.int8)
+    data[2:122, 2:122] = 0  # the hall: x, y in [0.2, 12.2]
+    data[44:80, 122:242] = 0  # the corridor: y in [4.4, 8.0], x in [12.2, 24.2]
+    clearance = GridMap(data, 0.1).clearance_at
+    points = np.array([[0.7, 6.0], [6.0, 0.7], [6.0, 6.0], [18.0, 6.2], [18.0, 5.0]])
+    assert OpenSpace(clearance, 4.0)(points).tolist() == [True, True, True, False, False]
+    assert OpenSpace(clearance, 3.2)(points[3:4]).tolist() == [True]

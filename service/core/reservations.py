@@ -45,7 +45,7 @@ Where it departs from them:
   e.g. Dresner & Stone's reservation-based intersections, applied to route samples): where
   two routes cross at an angle, the samples of each that conflict with the other are
   seeds; seeds joined by a conflict, or next to each other along a route, make one
-  crossing, and a crossing all of whose seeds are confined (``Route.confined``: walls near,
+  crossing, and a crossing all of whose seeds are walled in (``Route.walled``: walls near,
   a crossing of corridors; one reaching into open space, as in a wide hall, is left to the
   sample-by-sample conflicts) is a box. Each route's stretch through a box runs from its
   first seed there to its last. For
@@ -104,7 +104,9 @@ class Route:
     (a robot without a route: one point, reserved for ever); ``no_wait``: samples it may pass
     but not wait at (the standoff before a narrow passage, out of the way of those coming
     out); ``confined``: samples in a confined space (a corridor), where two routes crossing
-    keep ``ReservationOptions.confined_margin`` more gap."""
+    keep ``ReservationOptions.confined_margin`` more gap and meet head-on only within
+    ``confined_head_on_cosine``; ``walled``: samples with walls near, where a crossing may be
+    a crossing box (``None``: as ``confined``)."""
 
     robot_id: str
     points: np.ndarray
@@ -119,6 +121,7 @@ class Route:
     parked: bool = False
     no_wait: np.ndarray | None = None
     confined: np.ndarray | None = None
+    walled: np.ndarray | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -196,12 +199,12 @@ class ReservationOptions(Checked):
     time_margin: float = 0.3
     time_growth: float = 0.03
     wait_min: float = 0.3
-    crossing_margin: float = 0.3
+    crossing_margin: float = 0.1
     replan_budget: float = 2.0
-    confined_margin: float = 0.0
+    confined_margin: float = 0.2
     crossing_boxes: bool = True
     box_length: float = 4.0
-    head_on_cosine: float = 0.95
+    head_on_cosine: float = 0.85
     confined_head_on_cosine: float = 0.95
 
 
@@ -235,8 +238,10 @@ def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptio
         -np.where(confined, options.confined_head_on_cosine, options.head_on_cosine))
     order = np.flatnonzero(~parked)
     s = np.concatenate([r.s for r in routes]).astype(float)
-    if options.crossing_boxes and confined.any():
-        eu, ev, inside = kernels.boxes(offset, s, confined, start, other, crossed,
+    walled = np.concatenate([confined[offset[i]:offset[i + 1]] if r.walled is None
+                             else r.walled for i, r in enumerate(routes)]).astype(bool)
+    if options.crossing_boxes and walled.any():
+        eu, ev, inside = kernels.boxes(offset, s, walled, start, other, crossed,
                                        options.box_length)
         if eu.size:
             start, other, close, passable = _with_pairs(start, other, close, passable, eu, ev)

@@ -21,8 +21,15 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
   that wait over the way there (speed modulation, :mod:`service.core.reservations`),
   ``Decision.release`` [s] says when it is to get there, and it brakes only while it would
   get there sooner (:func:`~service.core.traffic.must_hold`): it arrives rolling.
-* **Crossing boxes.** Where routes cross in a confined place (clearance below
-  ``confined`` wherever they conflict: a crossing of corridors), each robot's stretch
+* **Open space, from the map.** A route's sample is *confined* unless it lies in a free disc
+  ``open_width`` across (the morphological opening of free space by that disc, probed from the
+  clearance field: :class:`OpenSpace`): the whole of a corridor narrower than that is
+  confined, a warehouse's 3.6 m cross aisle between shelf rows included, however far its
+  centre line is from the walls; a hall wider than that is open space right up to its walls.
+  Where either sample of a crossing is confined the plan keeps the confined rules (its
+  ``confined_margin``, ``confined_head_on_cosine``).
+* **Crossing boxes.** Where routes cross in a walled-in place (clearance below ``walled``
+  wherever they conflict: a crossing of corridors), each robot's stretch
   through the crossing is one place for the robots crossing its way there
   (:mod:`service.core.reservations`): they enter it one conflict at a time and wait
   outside, and a robot inside plans first.
@@ -87,6 +94,10 @@ HOME_GAP = 0.1
 """[m] a robot closer to another than a full gap (it stands pressed against it) still steps
 aside: the other's disc is shrunk to leave it this much room around its own place."""
 """[m] how far either side of a route the room for two robots side by side is looked for."""
+OPEN_CELL = 0.2
+"""[m] :class:`OpenSpace` answers per square cell this wide (its centre's answer)."""
+OPEN_PROBE = 0.4
+"""[m] spacing of :class:`OpenSpace`'s probes for the centre of a free disc."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -118,13 +129,17 @@ class TimedTrafficOptions(Checked):
     aisle's deadlocks 20 -> 5 and its time / solo to 2.62x, 1.0 m to 1 deadlock and 2.39x,
     but the corner swap to 1.06x / 1.08x, over its 1.05x target, and 1.5 m lost one robot
     of twelve in the four-way intersection; all with the 1 m standoff, which made it moot:
-    with 2 m, 1 m leaves every figure of the aisle unchanged); confined: a route's sample with
-    less clearance than this [m] is confined (in a corridor: ``Route.confined``, where the
-    plan's ``confined_margin`` and crossing boxes apply)."""
+    with 2 m, 1 m leaves every figure of the aisle unchanged); open_width: a route's sample
+    lies in open space where a free disc this wide [m] covers it, else it is confined (in a
+    corridor narrower than this: ``Route.confined``, where the plan's confined margin and
+    head-on cone apply; module docstring; 0: nothing is confined). 4 m: ten footprints of
+    0.4 m, above the warehouse's 3.6 m cross aisles and below the open floor of the circle
+    crossings (20 m); walled: a route's sample with less clearance than this [m] has walls
+    near (``Route.walled``: a crossing there may be a crossing box; 0: none is)."""
 
     POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
                 "turn_rate", "decel", "aside_reach")
-    NON_NEGATIVE = ("passage_standoff", "leaving", "confined", "aside_after")
+    NON_NEGATIVE = ("passage_standoff", "leaving", "open_width", "walled", "aside_after")
     COUNTS = ("asides_per_update",)
 
     reservations: ReservationOptions = ReservationOptions()
@@ -140,7 +155,8 @@ class TimedTrafficOptions(Checked):
     asides_per_update: int = 4
     aside_after: float = 5.0
     leaving: float = 0.0
-    confined: float = 1.5
+    open_width: float = 4.0
+    walled: float = 1.5
 
     @property
     def margin(self) -> float:
@@ -152,6 +168,59 @@ class TimedTrafficOptions(Checked):
         """The options :func:`~service.core.traffic.stretch` reads."""
         return TrafficOptions(lookahead=self.lookahead, margin=self.margin, spacing=self.spacing,
                               max_passage=self.max_passage)
+
+
+@dataclass
+class OpenSpace:
+    """Whether points lie in open space: in a free disc ``width`` [m] across, the morphological
+    opening of free space by that disc (a corridor narrower than ``width`` is not open
+    anywhere; a wider hall is, right up to its walls). Probed from ``clearance``: a point is
+    open where its own clearance is ``width / 2`` or more, or a probe within ``width / 2`` of
+    it (on a lattice ``OPEN_PROBE`` apart) has that much. Conservative: near the edge of the
+    open region, a disc the lattice misses (by up to about ``OPEN_PROBE``) counts as none.
+    Memoised per ``OPEN_CELL`` cell (its centre's answer): a place is probed once, the first
+    time a route passes it; the map is static for the scheduler's life."""
+
+    clearance: Clearance
+    width: float
+    _keys: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+    _open: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=bool))
+    _probes: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        half = self.width / 2.0
+        axis = np.arange(-half, half + 1e-9, OPEN_PROBE)
+        gx, gy = np.meshgrid(axis, axis)
+        probes = np.column_stack([gx.ravel(), gy.ravel()])
+        self._probes = probes[np.hypot(probes[:, 0], probes[:, 1]) <= half + 1e-9]
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        """Per point ``(N, 2)``, whether it lies in open space (its cell's answer)."""
+        cells = np.floor(np.asarray(points, dtype=float) / OPEN_CELL).astype(np.int64)
+        keys = (cells[:, 0] << 32) + (cells[:, 1] & 0xFFFFFFFF)
+        unique, first, back = np.unique(keys, return_index=True, return_inverse=True)
+        at = np.minimum(np.searchsorted(self._keys, unique), max(len(self._keys) - 1, 0))
+        known = (self._keys[at] == unique) if len(self._keys) else np.zeros(len(unique), bool)
+        if not known.all():
+            found = self._probe((cells[first[~known]] + 0.5) * OPEN_CELL)
+            keys_all = np.concatenate([self._keys, unique[~known]])
+            order = np.argsort(keys_all, kind="stable")
+            self._keys = keys_all[order]
+            self._open = np.concatenate([self._open, found])[order]
+            at = np.searchsorted(self._keys, unique)
+        out: np.ndarray = self._open[at][back.ravel()]
+        return out
+
+    def _probe(self, centres: np.ndarray) -> np.ndarray:
+        """Whether each of ``centres`` lies in a free disc ``width`` across (class docstring)."""
+        half = self.width / 2.0
+        found: np.ndarray = self.clearance(centres) >= half
+        rest = np.flatnonzero(~found)
+        if rest.size:
+            probe = centres[rest, None, :] + self._probes[None, :, :]
+            c = self.clearance(probe.reshape(-1, 2)).reshape(len(rest), len(self._probes))
+            found[rest] = (c >= half).any(axis=1)
+        return found
 
 
 @dataclass
@@ -167,6 +236,7 @@ class TimedTrafficScheduler:
     options: TimedTrafficOptions = TimedTrafficOptions()
     _deadlocks: DeadlockBreaker = field(init=False)
     _stretch: TrafficOptions = field(init=False)  # options.stretch, made once (it validates)
+    _open: OpenSpace = field(init=False)
     _routes: dict[str, Route] = field(default_factory=dict)
     _order: list[str] = field(default_factory=list)
     timings: dict[str, Timing] = field(default_factory=dict)
@@ -176,6 +246,7 @@ class TimedTrafficScheduler:
         self._deadlocks = DeadlockBreaker(self.options.deadlock_timeout,
                                           self.options.still_speed)
         self._stretch = self.options.stretch
+        self._open = OpenSpace(self.clearance, self.options.open_width)
 
     def update(self, agents: Sequence[Agent], now: float) -> dict[str, Decision]:
         """Every navigating robot's decision, and a step aside for every robot without a route
@@ -279,18 +350,22 @@ class TimedTrafficScheduler:
                 need), np.cumsum(sizes)[:-1])
             for n, w in zip(narrow, wide, strict=True):
                 n[n] = ~w
-        confined = [np.zeros(len(st.s), dtype=bool) for st in parts]
-        if o.confined > 0.0 and (o.reservations.confined_margin > 0.0
-                                 or o.reservations.crossing_boxes):
-            confined = np.split(self.clearance(np.vstack([st.points for st in parts]))
-                                < o.confined, np.cumsum([len(st.s) for st in parts])[:-1])
-        return {a.robot_id: self._route(a, st, n, c)
-                for a, st, n, c in zip(moving, parts, narrow, confined, strict=True)}
+        points = np.vstack([st.points for st in parts])
+        cuts = np.cumsum([len(st.s) for st in parts])[:-1]
+        r = o.reservations
+        confined = np.split(~self._open(points) if o.open_width > 0.0 and (
+            r.confined_margin > 0.0 or r.confined_head_on_cosine != r.head_on_cosine)
+            else np.zeros(len(points), dtype=bool), cuts)
+        walled = np.split(self.clearance(points) < o.walled if r.crossing_boxes
+                          else np.zeros(len(points), dtype=bool), cuts)
+        return {a.robot_id: self._route(a, st, n, c, w) for a, st, n, c, w
+                in zip(moving, parts, narrow, confined, walled, strict=True)}
 
-    def _route(self, agent: Agent, st: Stretch, narrow: np.ndarray, confined: np.ndarray
-               ) -> Route:
+    def _route(self, agent: Agent, st: Stretch, narrow: np.ndarray, confined: np.ndarray,
+               walled: np.ndarray) -> Route:
         """``agent``'s route along its stretch ``st``, ``narrow`` where it is one-lane,
-        ``confined`` where the walls are near."""
+        ``confined`` where it is not in open space (:class:`OpenSpace`), ``walled`` where the
+        walls are near."""
         o = self.options
         reach = max(int(round(o.passage_standoff / o.spacing)), 0)
         zone = ndimage.binary_dilation(narrow, np.ones(2 * reach + 1, dtype=bool)) \
@@ -302,7 +377,7 @@ class TimedTrafficScheduler:
         ends = agent.distance_remaining <= float(st.s[-1]) + o.spacing
         return Route(agent.robot_id, st.points, st.s, st.tangent, narrow, agent.radius,
                      agent.speed, delay, agent.v * agent.v / (2.0 * o.decel), ends,
-                     no_wait=zone & ~narrow, confined=confined)
+                     no_wait=zone & ~narrow, confined=confined, walled=walled)
 
     def _room_across(self, points: np.ndarray, tangent: np.ndarray, need: np.ndarray
                      ) -> np.ndarray:
