@@ -23,8 +23,8 @@ from service.core.traffic import PASSAGE, Agent, must_hold
 
 OPTIONS = ReservationOptions()
 CIRCLE = ReservationOptions(head_on_cosine=0.85, crossing_margin=0.1, confined_margin=0.2)
-"""The circle setting (ReservationOptions' docstring): the wider head-on cone and the smaller
-crossing margin in open space."""
+"""The open-space setting (ReservationOptions' docstring; the defaults): the wider head-on cone
+and the smaller crossing margin in open space, spelled out for the tests that are about it."""
 RADIUS = 0.2
 
 
@@ -267,9 +267,10 @@ def box_time(route: Route, timing: Timing, box: np.ndarray) -> tuple[float, floa
 def test_a_confined_crossing_is_one_place_from_entry_to_exit() -> None:
     """Two routes crossing where both are confined: the lower robot enters its stretch
     through the crossing only after the higher one has left its own, so the two are never
-    in the crossing at once; in open space, or with stretches longer than ``box_length``
-    (no box), the lower one goes in while the higher one is still inside (only the samples
-    near each other are kept apart)."""
+    in the crossing at once; in open space, in a confined place without walls near (a
+    3.6 m cross aisle's centre: ``Route.walled`` false), or with stretches longer than
+    ``box_length`` (no box), the lower one goes in while the higher one is still inside
+    (only the samples near each other are kept apart)."""
     a = line("a", (-4.0, 0.0), (4.0, 0.0))
     b = line("b", (0.0, -4.5), (0.0, 4.0))
     boxed = [confined(a), confined(b)]
@@ -278,7 +279,9 @@ def test_a_confined_crossing_is_one_place_from_entry_to_exit() -> None:
     b_in, b_out = box_time(b, timings["b"], in_box(b, a))
     assert timings["b"].blocker == "a" and b_in >= a_out
     assert overlapping(boxed, timings) == []
-    for loose in (plan([a, b], OPTIONS), plan(boxed, replace(OPTIONS, box_length=1.0))):
+    unwalled = [replace(r, walled=np.zeros(len(r.s), dtype=bool)) for r in boxed]
+    for loose in (plan([a, b], OPTIONS), plan(boxed, replace(OPTIONS, box_length=1.0)),
+                  plan(unwalled, OPTIONS)):
         b_in = box_time(b, loose["b"], in_box(b, a))[0]
         assert b_in < box_time(a, loose["a"], in_box(a, b))[1]  # no box: b goes in earlier
 

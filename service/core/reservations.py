@@ -32,15 +32,17 @@ Where it departs from them:
   conflict when closer than ``r_a + r_b + margin``. A reservation is the time window a robot's
   centre spends at a sample, widened by ``time_margin + time_growth * t`` (the robots follow
   their timing only approximately: the DWA drives them).
-* Meeting head-on (directions within about 18 degrees of opposite: ``head_on_cosine``)
-  where both samples have room for two footprints side by side is no conflict while both
+* Meeting head-on (directions within about 32 degrees of opposite in open space:
+  ``head_on_cosine``; 18 where either sample is confined, in a corridor:
+  ``confined_head_on_cosine``) where both samples have room for two footprints side by
+  side is no conflict while both
   drive: the DWA passes the two side by side, paths are not lanes (waiting there is: see
   priority inheritance). In a narrow place (the caller marks a standoff before one narrow
   too) it is, so a one-lane aisle is
   used by one direction at a time and the others wait before its ends. Where two routes
   cross at an angle the gap is ``crossing_margin`` wider, so that a robot waiting there
   leaves room to those passing (``confined_margin`` wider still where a route is confined,
-  as at a crossing of corridors).
+  as at a crossing of corridors; the caller decides where: ``Route.confined``).
 * Crossing boxes (not in the papers above; the conflict-zone rule of intersection managers,
   e.g. Dresner & Stone's reservation-based intersections, applied to route samples): where
   two routes cross at an angle, the samples of each that conflict with the other are
@@ -156,20 +158,18 @@ class ReservationOptions(Checked):
     dodges (two meeting head-on pass side by side beside it); the gap widens each
     crossing's reservation in time by gap / speed / cos(half the crossing angle);
     head_on_cosine: two directions meet head-on where the cosine between them is below
-    minus this (0.95: within about 18 degrees of opposite; then the neighbours of a
-    circle's opposite robot, 22.5 degrees off, cross at a shallow angle, which keeps two
-    robots apart for five times as long as at a right angle: gap / speed / cos(78.75
-    degrees)). *The circle setting*, measured in ``bench fleet-traffic --method timed``
-    (20:42-20:49 UTC, load 3-6): ``head_on_cosine=0.85`` (32 degrees),
-    ``crossing_margin=0.1`` and ``confined_margin=0.2`` (0.3 m where confined, as
-    before) take the 16-robot circle 2.05x -> 1.27x solo time (0 deadlocks, longest wait
-    20.1 -> 1.2 s), the 32-robot one 2.68x -> 2.41x (3 -> 0 deadlocks), leave every
-    ``--quick`` row within 0.01x (circle 8 1.18x, swap 1.03x), but the 16-robot warehouse went
-    from 100 % arrival, 3 deadlocks, 1.63x to 88 %, 14, 1.72x, the 32-robot one from 40
-    deadlocks, 2.34x to 68, 2.50x (its cross aisles, 3.6 m,
-    are open space; not separated from main's navigator changes merged the same hour), so
-    it is not the default; either half alone: the 16-robot circle 1.79x / 1.95x; a 0.75
-    cone: 5 deadlocks there;
+    minus this, in open space (0.85: within about 32 degrees of opposite; with 0.95, 18
+    degrees, the neighbours of a circle's opposite robot, 22.5 degrees off, cross at a
+    shallow angle, which keeps two robots apart for five times as long as at a right angle:
+    gap / speed / cos(78.75 degrees)). *The open-space setting* (the defaults:
+    ``head_on_cosine=0.85``, ``crossing_margin=0.1``, ``confined_margin=0.2``: 0.3 m where
+    confined, as before), measured in ``bench fleet-traffic --method timed``: the 16-robot
+    circle 2.05x -> 1.27x solo time (0 deadlocks, longest wait 20.1 -> 1.2 s), the 32-robot
+    one 2.68x -> 2.41x (3 -> 0 deadlocks), the 8-robot one 1.18x either way; it needs open
+    space decided from the map (``TimedTrafficOptions.open_width``): with open space where
+    the walls are 1.5 m away or more, the 16-robot warehouse went from 100 % arrival, 3
+    deadlocks, 1.63x to 88 %, 14, 1.72x (its 3.6 m cross aisles counted as open space);
+    either half alone: the 16-robot circle 1.79x / 1.95x; a 0.75 cone: 5 deadlocks there;
     confined_head_on_cosine: the same where either sample is confined (0.95: about 18
     degrees, as before: the wider cone was measured in open space only, the circles);
     replan_budget: priority
@@ -177,15 +177,16 @@ class ReservationOptions(Checked):
     that would exceed it is not made: the cost of one plan stays linear in the robots);
     confined_margin: more gap still [m] where two routes cross and one of them is confined
     (``Route.confined``): a robot waiting at a crossing of corridors leaves the robots
-    passing it room to get by in the DWA, which has no room to swerve there (0: off, the
-    default; 0.2 m with the circle setting, see crossing_margin; measured in ``bench
+    passing it room to get by in the DWA, which has no room to swerve there (0.2 m: the
+    open-space setting, see head_on_cosine; measured in ``bench
     fleet-traffic`` on a 0.3 m crossing margin, 0.3 m more takes the four-way intersection of
     2 m corridors from 25 to 11 deadlocks and 3.12x to 2.06x, and leaves the swap, the
     corridor, the aisle and the 8-robot circle within their targets, but the 16 random goals
     in rooms (1.6 m doors) go 1.33x -> 1.62x with 3 deadlocks, 8 in rooms 1.12x -> 1.17x;
     0.5 m: the intersection 21 deadlocks, 2.75x; 0.3 m everywhere, open space too, the
     8-robot circle 1.34x); crossing_boxes:
-    where two routes cross in a confined place, each one's stretch through the crossing is
+    where two routes cross in a walled-in place (``Route.walled``), each one's stretch
+    through the crossing is
     one place for the other (module docstring: crossing boxes); box_length: a
     route's stretch through a box longer than this [m] keeps the conflicts sample by sample
     (the four-way intersection's stretches are at most 3.0 m; 3.0 lost one robot of 12
