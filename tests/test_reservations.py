@@ -372,6 +372,17 @@ def test_nearly_head_on_in_a_cross_aisle_one_waits_and_in_a_hall_neither() -> No
     assert len(waiting) == 1 and cross_aisle[waiting[0]].yield_to in {"a", "b"} - {waiting[0]}
 
 
+def test_nearly_head_on_along_a_wall_of_a_hall_one_waits() -> None:
+    """In a hall but 1.3 m from its wall (``walled``: no room to swerve on that side) the
+    confined cone holds too: of two robots meeting 30 degrees off head-on, one waits."""
+    u = (math.cos(math.radians(30.0)), math.sin(math.radians(30.0)))
+    a = Agent("a", -2.0, 0.0, 0.0, 0.5, RADIUS, np.array([[2.0, 0.0]]), 0.5, 4.0)
+    b = Agent("b", 2.0 * u[0], -2.0 * u[1], math.pi - math.radians(30.0), 0.5, RADIUS,
+              np.array([[-2.0 * u[0], 2.0 * u[1]]]), 0.5, 4.0)
+    decisions = TimedTrafficScheduler(lambda p: p[:, 1] + 1.3).update([a, b], 0.0)
+    assert sum(d.yielding for d in decisions.values()) == 1
+
+
 def test_open_space_is_a_free_disc_as_wide_as_the_option_up_to_the_walls() -> None:
     """On a map with a 12 m hall joined to a 3.6 m corridor: the hall is open space right up
     to its walls (0.5 m from them), the corridor is confined on its centre line too (1.8 m

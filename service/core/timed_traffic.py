@@ -21,12 +21,13 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
   that wait over the way there (speed modulation, :mod:`service.core.reservations`),
   ``Decision.release`` [s] says when it is to get there, and it brakes only while it would
   get there sooner (:func:`~service.core.traffic.must_hold`): it arrives rolling.
-* **Open space, from the map.** A route's sample is *confined* unless it lies in a free disc
-  ``open_width`` across (the morphological opening of free space by that disc, probed from the
-  clearance field: :class:`OpenSpace`): the whole of a corridor narrower than that is
-  confined, a warehouse's 3.6 m cross aisle between shelf rows included, however far its
-  centre line is from the walls; a hall wider than that is open space right up to its walls.
-  Where either sample of a crossing is confined the plan keeps the confined rules (its
+* **Open space, from the map.** A route's sample is *confined* where the walls are near
+  (clearance below ``walled``: no room to swerve on that side) or where it lies in no free
+  disc ``open_width`` across (the morphological opening of free space by that disc, probed
+  from the clearance field: :class:`OpenSpace`): the whole of a corridor narrower than that
+  is confined, a warehouse's 3.6 m cross aisle between shelf rows included, however far its
+  centre line is from the walls; the floor of a hall wider than that is open. Where either
+  sample of a crossing is confined the plan keeps the confined rules (its
   ``confined_margin``, ``confined_head_on_cosine``).
 * **Crossing boxes.** Where routes cross in a walled-in place (clearance below ``walled``
   wherever they conflict: a crossing of corridors), each robot's stretch
@@ -130,12 +131,15 @@ class TimedTrafficOptions(Checked):
     but the corner swap to 1.06x / 1.08x, over its 1.05x target, and 1.5 m lost one robot
     of twelve in the four-way intersection; all with the 1 m standoff, which made it moot:
     with 2 m, 1 m leaves every figure of the aisle unchanged); open_width: a route's sample
-    lies in open space where a free disc this wide [m] covers it, else it is confined (in a
-    corridor narrower than this: ``Route.confined``, where the plan's confined margin and
-    head-on cone apply; module docstring; 0: nothing is confined). 4 m: ten footprints of
-    0.4 m, above the warehouse's 3.6 m cross aisles and below the open floor of the circle
-    crossings (20 m); walled: a route's sample with less clearance than this [m] has walls
-    near (``Route.walled``: a crossing there may be a crossing box; 0: none is)."""
+    that no free disc this wide [m] covers is confined (in a corridor narrower than this:
+    ``Route.confined``, where the plan's confined margin and head-on cone apply; module
+    docstring; 0: off, only ``walled`` counts). 4 m: ten footprints of 0.4 m, above the
+    warehouse's 3.6 m cross aisles and below the open floor of the circle crossings (20 m);
+    walled: a route's sample with less clearance than this [m] has walls near
+    (``Route.walled``: a crossing there may be a crossing box) and is confined too (measured
+    in ``bench fleet-traffic``: with ``open_width`` alone, the halls at the one-lane aisle's
+    ends open space up to its mouth, the aisle took 4 deadlocks and 2.64x solo time, against
+    none and 2.41x)."""
 
     POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
                 "turn_rate", "decel", "aside_reach")
@@ -352,14 +356,11 @@ class TimedTrafficScheduler:
                 n[n] = ~w
         points = np.vstack([st.points for st in parts])
         cuts = np.cumsum([len(st.s) for st in parts])[:-1]
-        r = o.reservations
-        confined = np.split(~self._open(points) if o.open_width > 0.0 and (
-            r.confined_margin > 0.0 or r.confined_head_on_cosine != r.head_on_cosine)
-            else np.zeros(len(points), dtype=bool), cuts)
-        walled = np.split(self.clearance(points) < o.walled if r.crossing_boxes
-                          else np.zeros(len(points), dtype=bool), cuts)
+        near = self.clearance(points) < o.walled
+        confined = near | ~self._open(points) if o.open_width > 0.0 else near
         return {a.robot_id: self._route(a, st, n, c, w) for a, st, n, c, w
-                in zip(moving, parts, narrow, confined, walled, strict=True)}
+                in zip(moving, parts, narrow, np.split(confined, cuts), np.split(near, cuts),
+                       strict=True)}
 
     def _route(self, agent: Agent, st: Stretch, narrow: np.ndarray, confined: np.ndarray,
                walled: np.ndarray) -> Route:
