@@ -169,6 +169,9 @@ class ReservationOptions(Checked):
     space decided from the map (``TimedTrafficOptions.open_width``): with open space where
     the walls are 1.5 m away or more, the 16-robot warehouse went from 100 % arrival, 3
     deadlocks, 1.63x to 88 %, 14, 1.72x (its 3.6 m cross aisles counted as open space);
+    with the cross aisles confined (no free disc 4 m across) it is the same as with the
+    18-degree cone and 0.3 m everywhere (16 robots: 100 %, 3 deadlocks, 1.63x, 23:14 UTC),
+    and every ``--quick`` row within 0.01x of it (swap 1.03x / 1.02x, 23:12-23:27 UTC);
     either half alone: the 16-robot circle 1.79x / 1.95x; a 0.75 cone: 5 deadlocks there;
     confined_head_on_cosine: the same where either sample is confined (0.95: about 18
     degrees, as before: the wider cone was measured in open space only, the circles);
