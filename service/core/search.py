@@ -545,14 +545,7 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
     state, wp = padded_state(blocked)
     if directions == 8 and k == 0.0:
         return exact_astar(state, wp, s_cell, t_cell, cancel)
-    n = state.size
-    s = (s_cell[1] + 1) * wp + s_cell[0] + 1
-    t = (t_cell[1] + 1) * wp + t_cell[0] + 1
-    off = _DY * wp + _DX
-    parent = np.empty(n, dtype=np.int8)
-    lane = np.empty(n + 8, dtype=np.int32)
-    state[s] = _OPEN
-    st = np.zeros(buckets.SLOTS, dtype=np.int64)
+    n, s, t, off, parent, lane, st = _search_arrays(state, wp, s_cell, t_cell)
     g = np.empty(n, dtype=np.int64)
     g[s] = 0
     status = _improved(state, g, parent, lane, st, off, s_cell, t_cell, s, t, wp,
@@ -565,20 +558,25 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
     return SearchOutcome(cells=cells, expanded=int(st[_EXPANDED]), fallback=bool(st[_FALLBACK]))
 
 
+
+def _search_arrays(state: np.ndarray, wp: int, s_cell: tuple[int, int], t_cell: tuple[int, int]
+                   ) -> tuple[int, int, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A search's start: the padded indices of ``s_cell`` and ``t_cell``, the neighbour offsets,
+    the parent, lane and statistics arrays, the start opened in ``state``."""
+    n = state.size
+    s = (s_cell[1] + 1) * wp + s_cell[0] + 1
+    t = (t_cell[1] + 1) * wp + t_cell[0] + 1
+    state[s] = _OPEN
+    return (n, s, t, _DY * wp + _DX, np.empty(n, dtype=np.int8),
+            np.empty(n + 8, dtype=np.int32), np.zeros(buckets.SLOTS, dtype=np.int64))
+
 def exact_astar(state: np.ndarray, wp: int, s_cell: tuple[int, int], t_cell: tuple[int, int],
                 cancel: CancelToken | None) -> SearchOutcome:
     """Classic exact A* (:func:`exact_chunk` on the bucket queue) on the padded cell states
     ``state`` (free / blocked, row width ``wp``; consumed) from cell ``s_cell`` to ``t_cell``:
     :func:`astar_grid`'s exact mode, also run by :func:`~service.core.jps.jps_grid` on scattered
     maps. Raises :class:`NoPathFound`, :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
-    n = state.size
-    s = (s_cell[1] + 1) * wp + s_cell[0] + 1
-    t = (t_cell[1] + 1) * wp + t_cell[0] + 1
-    off = _DY * wp + _DX
-    parent = np.empty(n, dtype=np.int8)
-    lane = np.empty(n + 8, dtype=np.int32)
-    state[s] = _OPEN
-    st = np.zeros(buckets.SLOTS, dtype=np.int64)
+    _, s, t, off, parent, lane, st = _search_arrays(state, wp, s_cell, t_cell)
     status = run_exact(state, parent, None, None, lane, st, off, s_cell, t_cell, s, t, wp,
                        _SPAN, _SHIFT, _SPAN, cancel)
     if status == _EXHAUSTED:
