@@ -558,7 +558,6 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
     return SearchOutcome(cells=cells, expanded=int(st[_EXPANDED]), fallback=bool(st[_FALLBACK]))
 
 
-
 def _search_arrays(state: np.ndarray, wp: int, s_cell: tuple[int, int], t_cell: tuple[int, int]
                    ) -> tuple[int, int, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """A search's start: the padded indices of ``s_cell`` and ``t_cell``, the neighbour offsets,
@@ -569,6 +568,7 @@ def _search_arrays(state: np.ndarray, wp: int, s_cell: tuple[int, int], t_cell: 
     state[s] = _OPEN
     return (n, s, t, _DY * wp + _DX, np.empty(n, dtype=np.int8),
             np.empty(n + 8, dtype=np.int32), np.zeros(buckets.SLOTS, dtype=np.int64))
+
 
 def exact_astar(state: np.ndarray, wp: int, s_cell: tuple[int, int], t_cell: tuple[int, int],
                 cancel: CancelToken | None) -> SearchOutcome:
