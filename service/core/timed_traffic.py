@@ -357,7 +357,9 @@ class TimedTrafficScheduler:
         points = np.vstack([st.points for st in parts])
         cuts = np.cumsum([len(st.s) for st in parts])[:-1]
         near = self.clearance(points) < o.walled
-        confined = near | ~self._open(points) if o.open_width > 0.0 else near
+        confined = near.copy()
+        if o.open_width > 0.0:  # probed only where the walls are not near already
+            confined[~near] = ~self._open(points[~near])
         return {a.robot_id: self._route(a, st, n, c, w) for a, st, n, c, w
                 in zip(moving, parts, narrow, np.split(confined, cuts), np.split(near, cuts),
                        strict=True)}
