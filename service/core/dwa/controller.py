@@ -119,6 +119,7 @@ class DWAController:
         self._tracker: KeyPointTracker | None = None
         self._relief = False
         self._aside = 0.0
+        self._speed_limit: float | None = None
         self.last: DWADiagnostics | None = None
 
     # ----------------------------------------------------------- inputs
@@ -156,6 +157,11 @@ class DWAController:
         told otherwise (0: on the path); the heading and path-alignment critics see the shifted
         local goal and segment, the key-point tracking and the goal cap the path itself."""
         self._aside = float(offset)
+
+    def limit_speed(self, limit: float | None) -> None:
+        """Sample no faster than ``limit`` [m/s] (never below the window's braking speed) until
+        told otherwise (``None``: no limit): the navigator's yield to a crossing mover."""
+        self._speed_limit = None if limit is None else float(limit)
 
     @property
     def segment(self) -> tuple[np.ndarray, np.ndarray] | None:
@@ -219,11 +225,16 @@ class DWAController:
     # ----------------------------------------------------------- steps
     def _goal_capped(self, window: DynamicWindow, position: np.ndarray,
                      tracker: KeyPointTracker) -> DynamicWindow:
-        if not tracker.on_last:
+        """``window`` with its upper speed capped on the last key point and by
+        :meth:`limit_speed` (never below its lower speed)."""
+        cap = math.inf if self._speed_limit is None else self._speed_limit
+        if tracker.on_last:
+            goal = tracker.goal
+            cap = min(cap, math.sqrt(2.0 * self.options.goal_decel
+                                     * float(np.hypot(goal[0] - position[0],
+                                                      goal[1] - position[1]))))
+        if cap >= window.v_hi:
             return window
-        goal = tracker.goal
-        cap = math.sqrt(2.0 * self.options.goal_decel
-                        * float(np.hypot(goal[0] - position[0], goal[1] - position[1])))
         return DynamicWindow(window.v_lo, max(min(window.v_hi, cap), window.v_lo), window.w_lo,
                              window.w_hi)
 

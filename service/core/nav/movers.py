@@ -15,6 +15,9 @@ the controller's truth).
 Giving way (:func:`aside`). A mover coming head-on along the path makes DWA follow the path
 shifted to the right of the mover's line (the left when the right lacks room), from when its
 track first shows the motion, so that the robot turns aside while the mover is still far.
+A mover crossing the path that gets to the robot's way first makes DWA sample no faster than
+the speed that lets it pass in front (:func:`yield_speed`): the robot slows down on its
+heading rather than turning ahead of the crosser.
 
 Evading (:func:`escape`). Standing still is no safe state when a mover's predicted sweep runs
 through the robot: the mover does not avoid it. The navigator's last layer checks where the
@@ -64,6 +67,8 @@ DRIFT_SPEED = 0.1  # [m/s] the least speed across the path of a mover passed beh
 HEAD_ON_DRIFT = 0.5  # of its closing speed: the least drift of a head-on mover passed behind
 CROSS_SHIFT = 0.5  # of ``need``: the largest shift to pass a crossing mover in front
 MEET_TIME = 6.0  # [s] how far ahead a head-on mover's drift is predicted (:func:`aside`)
+YIELD_SPEEDS = np.linspace(0.0, 1.0, 21)  # of ``max_speed``: the speeds :func:`yield_speed` tries
+YIELD_TIME = 12.0  # [s] the longest a crosser's passage is predicted (:func:`yield_speed`)
 
 
 class MoverWatch:
@@ -213,6 +218,69 @@ def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.nd
             if grid.clearance_at(probes + offset * n).min() >= room:
                 return float(offset)
     return 0.0
+
+
+def yield_speed(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.ndarray,
+                o: DWAOptions) -> float | None:
+    """The speed [m/s] to hold along the segment ``anchor -> goal`` so as to let a crossing
+    mover get to the robot's way first and pass in front of the robot, or ``None`` (no limit).
+
+    A time-to-conflict rule. Among the moving tracks ``(K, 5)`` ahead within
+    ``HEAD_ON_REACH``, a crosser drifts across the segment at ``DRIFT_SPEED`` or more, faster
+    than along it, and is not going the robot's way at ``FOLLOW_SPEED`` or more (those
+    :func:`aside` passes behind by a shift); it gets there first when its circle comes within
+    ``need`` = its radius + ``robot_radius + safety_margin`` of the robot's line (the line
+    through the robot along the segment) before the robot, at ``max_speed``, comes level with
+    it. Each crosser that gets there first is predicted at constant velocity until its circle
+    has left the line by ``need`` (at most ``YIELD_TIME``); the robot drives along the line
+    from where it is, ramping at its acceleration limits to each of ``YIELD_SPEEDS`` and
+    holding it. When full speed comes within ``robot_radius + safety_margin`` of such a
+    crosser and a slower speed does not, the fastest such speed is the limit: the robot keeps
+    its heading and lets the crosser clear the line, a speed change rather than the turn away
+    DWA takes on its own (its 3 s horizon sees the turn clear, and the crosser then keeps
+    coming: walkers velocities seed 6 veered north ahead of a walker crossing northwards and
+    stood 3 s in an escape, 1.34x, README). When full speed keeps clear, or no speed does
+    (standing is hit too: the escapes' case), ``None``. A crosser the robot gets to first is
+    left to :func:`aside` (passing in front) and DWA: limiting the speed for it as well made
+    the robot slow down into the way of a mover it would have passed in front of (crossing
+    velocities seed 2: 1.34x)."""
+    d = goal - anchor
+    length = float(np.hypot(*d))
+    if len(movers) == 0 or length < 1e-9:
+        return None
+    u = d / length
+    n = np.array([-u[1], u[0]])
+    here = np.array([state.x, state.y])
+    rel = movers[:, :2] - here
+    along = rel @ u
+    closing, sideways = -(movers[:, 3:5] @ u), movers[:, 3:5] @ n
+    drift = np.abs(sideways)
+    need = movers[:, 2] + o.robot_radius + o.safety_margin
+    towards = (rel @ n) * np.sign(sideways)  # to the robot's line, negative while it comes
+    rate = np.maximum(drift, 1e-9)
+    leave = (need - towards) / rate  # [s] until its circle has left the line
+    enter = np.maximum(-towards - need, 0.0) / rate  # [s] until it comes within need of it
+    level = along - closing * enter  # where along the segment it does
+    crossers = ((drift >= DRIFT_SPEED) & (closing > -FOLLOW_SPEED) & (np.abs(closing) < drift)
+                & (along > 0.0)
+                & (along < HEAD_ON_REACH) & (leave > 0.0) & (enter * o.max_speed < level))
+    if not crossers.any():
+        return None
+    c = movers[crossers]
+    until = min(float(leave[crossers].max()), YIELD_TIME)
+    t = EVADE_STEP * np.arange(0, math.ceil(until / EVADE_STEP) + 1)
+    speeds = YIELD_SPEEDS * o.max_speed
+    vs = _profile(max(state.v, 0.0), speeds[:, None], o.max_accel, o.max_decel, t,
+                  np.full((len(speeds), 1), math.inf))
+    s = np.hstack([np.zeros((len(speeds), 1)), np.cumsum(0.5 * (vs[:, 1:] + vs[:, :-1])
+                                                         * EVADE_STEP, axis=1)])
+    x, y = state.x + s * u[0], state.y + s * u[1]
+    gap = _mover_gap(t, x, y, c)  # (S, T, K)
+    live = t[None, :, None] <= leave[crossers][None, None, :]
+    clear = np.where(live, gap >= o.robot_radius + o.safety_margin, True).all(axis=(1, 2))
+    if clear[-1] or not clear.any():
+        return None
+    return float(speeds[np.flatnonzero(clear).max()])
 
 
 def escape(state: RobotState, movers: np.ndarray, ids: np.ndarray, grid: GridMap,

@@ -58,7 +58,7 @@ from .interventions import EventThrottle, Interventions
 from .maps import ControlMaps, refined, replan_grid
 from .memory import ObstacleMemory
 from .motion import brake, ramp, turn_rate, wrap
-from .movers import MoverWatch, aside, drives_clear, escape, stop_hit
+from .movers import MoverWatch, aside, drives_clear, escape, stop_hit, yield_speed
 from .options import NavigatorOptions, reverse_limit
 from .planning import Inline, JobKind, Pending, PlanJob, PlanPool
 from .recovery import Recovery, sequence, takes_shortcut
@@ -697,7 +697,9 @@ class FusionNavigator:
         return ramp(state, 0.0, command.angular_z, self.dwa_options)
 
     def _keep_aside(self, state: RobotState, now: float) -> None:
-        """Let DWA follow the path shifted aside of a mover coming head-on (:func:`.aside`)."""
+        """Let DWA follow the path shifted aside of a mover coming head-on (:func:`.aside`);
+        on the path itself, no faster than lets a crossing mover that gets to the robot's way
+        first pass in front (:func:`.yield_speed`)."""
         if self.movers is None or self.options.evade_horizon is None or \
                 not isinstance(self.controller, DWAController):
             return
@@ -707,6 +709,9 @@ class FusionNavigator:
                                                    self._aside_side, self.movers.tracks.moving)
         self._aside_side = math.copysign(1.0, offset) if offset else -1.0
         self.controller.keep_aside(offset)
+        limit = None if segment is None or offset else yield_speed(
+            state, *segment, self.movers.circles(now), self.dwa_options)
+        self.controller.limit_speed(limit)
 
     def _evade(self, state: RobotState, command: Twist, now: float,
                driving: bool = True) -> Twist:
