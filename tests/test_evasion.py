@@ -13,7 +13,7 @@ from service.core import GridMap, RobotState, Twist
 from service.core.dwa import DWAOptions
 from service.core.nav.codes import EventKind
 from service.core.nav.guard import stops_clear
-from service.core.nav.movers import aside
+from service.core.nav.movers import aside, yield_speed
 from service.core.nav.navigator import FusionNavigator
 from service.core.nav.options import NavigatorOptions, reverse_limit
 from service.offline import RunOptions, run_simulation, sim_options_for
@@ -272,3 +272,50 @@ def test_waiting_in_a_refuge_for_a_mover_to_pass_is_not_being_stuck():
     kinds = [e.kind for e in outcome.events]
     assert EventKind.EVADE in kinds
     assert EventKind.BLOCKED not in kinds and EventKind.RECOVERY not in kinds
+
+
+def test_a_crosser_that_gets_to_the_robots_line_first_limits_the_speed():
+    """A mover crossing the path that comes within ``need`` of the robot's line before the
+    robot at full speed comes level with it: the fastest speed that lets it pass in front,
+    below full speed (full speed meets its sweep); one the robot gets to first, or one coming
+    head-on: no limit (:func:`yield_speed`)."""
+    state = RobotState(2.0, 5.0, 0.0, 0.5, 0.0)
+    anchor, goal = np.array([1.0, 5.0]), np.array([9.0, 5.0])
+    first = np.array([[4.0, 3.6, 0.4, 0.0, 0.4]])  # within need of the line in 1.9 s, level 4 s
+    limit = yield_speed(state, anchor, goal, first, DWA)
+    assert limit is not None and 0.0 < limit < DWA.max_speed
+
+    def least_gap(speed: float) -> float:  # braking at max_decel to ``speed``, then held
+        t = np.arange(0.0, 5.2, 0.01)  # until the crosser's circle has left the line by need
+        v = np.maximum(speed, 0.5 - DWA.max_decel * t)
+        x = 2.0 + np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * 0.01)])
+        return float((np.hypot(x - 4.0, 5.0 - (3.6 + 0.4 * t)) - 0.4).min())
+
+    assert least_gap(limit) >= DWA.robot_radius + DWA.safety_margin - 0.01
+    assert least_gap(DWA.max_speed) < DWA.robot_radius
+    later = np.array([[5.0, 1.0, 0.4, 0.0, 0.4]])  # the robot is level with it long before
+    assert yield_speed(state, anchor, goal, later, DWA) is None
+    head_on = np.array([[5.0, 5.0, 0.4, -0.4, 0.0]])
+    assert yield_speed(state, anchor, goal, head_on, DWA) is None
+
+
+@pytest.mark.parametrize("velocities", [False, True])
+def test_the_robot_slows_down_to_pass_behind_a_walker_crossing_first(velocities):
+    """Simulated time, the first walker of the ``bench navigation`` walkers scene, seed 6: it
+    crosses the robot's line northwards at 0.4 m/s about when the robot gets there. The robot
+    slows down on its heading and passes behind it (:func:`yield_speed`), keeping near its
+    line, and arrives within 1.3x the scene without movers (before: it turned north ahead of
+    the walker, 0.85 m off the line, stood 3 s in an escape while it passed: 1.34x)."""
+    movers = scene_movers("walkers", 6)[:1]
+    off: list[float] = []
+
+    def observe(navigator: FusionNavigator, sim: DiffDriveSim) -> None:
+        off.append(abs(sim.state.y - START[1]))
+
+    options = replace(RUN, seed=6, sensor=SensorOptions(velocities=velocities))
+    outcome = run_simulation(scene_grid("walkers"), START, GOAL, options=options,
+                             movers=movers, observe=observe)
+    assert outcome.success and outcome.collisions == 0, outcome.message
+    alone = run_simulation(scene_grid("walkers"), START, GOAL, options=RUN).travel_time
+    assert outcome.travel_time <= 1.3 * alone
+    assert max(off) < 0.5
