@@ -323,6 +323,25 @@ def test_slows_down_smoothly_on_the_last_key_point() -> None:
     assert run.records[-1][0].v < 0.25
 
 
+
+def test_a_speed_limit_caps_the_samples_until_lifted() -> None:
+    """:meth:`DWAController.limit_speed` (the navigator's yield to a crossing mover): no
+    command faster than the limit, but for the braking the window forces from a faster
+    speed; ``None`` lifts it."""
+    ctl = DWAController(empty_grid(), OPTS)
+    ctl.new_path(np.array([(1.0, 5.0), (9.0, 5.0)]))
+    ctl.limit_speed(0.2)
+    state = RobotState(1.0, 5.0, 0.0, 0.5, 0.0)
+    speeds = []
+    for _ in range(10):
+        cmd = ctl.compute_command(state, ())
+        speeds.append(cmd.linear_x)
+        state = RobotState(state.x + cmd.linear_x * OPTS.dt, 5.0, 0.0, cmd.linear_x, 0.0)
+    assert speeds[0] == pytest.approx(0.5 - OPTS.max_decel * OPTS.dt)  # braking at most
+    assert max(speeds[3:]) <= 0.2 + 1e-9
+    ctl.limit_speed(None)
+    assert ctl.compute_command(state, ()).linear_x > 0.2
+
 # ------------------------------------------------------------------ key points
 def test_key_points_advance_on_clear_sight() -> None:
     ctl = DWAController(empty_grid())

@@ -277,7 +277,8 @@ def yield_speed(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers:
     x, y = state.x + s * u[0], state.y + s * u[1]
     gap = _mover_gap(t, x, y, c)  # (S, T, K)
     live = t[None, :, None] <= leave[crossers][None, None, :]
-    clear = np.where(live, gap >= o.robot_radius + o.safety_margin, True).all(axis=(1, 2))
+    clear = np.asarray(np.where(live, gap >= o.robot_radius + o.safety_margin, True)
+                       .all(axis=(1, 2)))
     if clear[-1] or not clear.any():
         return None
     return float(speeds[np.flatnonzero(clear).max()])
