@@ -73,6 +73,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
+from .aside_kernels import nearest_aside
 from .options import Checked
 from .reservation_kernels import clear_of
 from .reservations import ReservationOptions, Route, Timing, plan
@@ -99,6 +100,9 @@ OPEN_CELL = 0.2
 """[m] :class:`OpenSpace` answers per square cell this wide (its centre's answer)."""
 OPEN_PROBE = 0.4
 """[m] spacing of :class:`OpenSpace`'s probes for the centre of a free disc."""
+ASIDE_MEMO = 64
+"""Places whose step-aside grid's clearance is kept (a robot asked about again where it
+stood: the grid and the static map's clearance on it are the same; forgotten all at once)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -243,6 +247,7 @@ class TimedTrafficScheduler:
     _open: OpenSpace = field(init=False)
     _routes: dict[str, Route] = field(default_factory=dict)
     _order: list[str] = field(default_factory=list)
+    _aside_clear: dict[tuple[float, float], np.ndarray] = field(default_factory=dict)
     timings: dict[str, Timing] = field(default_factory=dict)
     """The latest update's timing of every navigating robot (read-only)."""
 
@@ -413,7 +418,11 @@ class TimedTrafficScheduler:
         px, py = agent.x + axis, agent.y + axis
         gx, gy = np.meshgrid(px, py)
         points = np.column_stack([gx.ravel(), gy.ravel()])
-        clear = self.clearance(points)
+        clear = self._aside_clear.get((agent.x, agent.y))
+        if clear is None:  # the map is static: a robot standing where it stood, the same
+            if len(self._aside_clear) >= ASIDE_MEMO:
+                self._aside_clear.clear()
+            clear = self._aside_clear[(agent.x, agent.y)] = self.clearance(points)
         passable = (clear >= agent.radius + o.margin).reshape(gx.shape)
         others = [b for b in agents if b.robot_id != agent.robot_id]
         if others:  # the others block the way: it does not squeeze past them
@@ -421,24 +430,18 @@ class TimedTrafficScheduler:
             gap = np.array([agent.radius + b.radius + 2.0 * o.margin for b in others])
             near = np.hypot(at[:, 0] - agent.x, at[:, 1] - agent.y) - HOME_GAP
             clear_of(px, py, at, np.minimum(gap, near), passable)  # home stays reachable
-        labels, _ = ndimage.label(passable)
-        home = labels[n, n]
-        if home == 0:
-            return None
         widest = max((b.radius for b in agents), default=agent.radius)
-        ok = (labels == home) & (clear >= agent.radius + 2.0 * widest + o.margin
-                                 ).reshape(gx.shape)
+        roomy = (clear >= agent.radius + 2.0 * widest + o.margin).reshape(gx.shape)
         routes = [r for rid, r in self._routes.items() if rid != skip]
+        samples, off = np.zeros((0, 2)), 0.0
         if routes:  # off them by more than a reservation's widest gap (where routes cross)
-            at = np.vstack([r.points for r in routes]).astype(float)
-            clear_of(px, py, at, np.full(len(at), agent.radius + max(r.radius for r in routes)
-                                         + 2.0 * o.margin + o.reservations.crossing_margin
-                                         + o.reservations.confined_margin), ok)
-        ok = ok.ravel()
-        if not ok.any():
-            return None
+            samples = np.vstack([r.points for r in routes]).astype(float)
+            off = (agent.radius + max(r.radius for r in routes) + 2.0 * o.margin
+                   + o.reservations.crossing_margin + o.reservations.confined_margin)
         d = np.hypot(points[:, 0] - agent.x, points[:, 1] - agent.y)
-        best = int(np.argmin(np.where(ok, d, np.inf)))
+        best = nearest_aside(px, py, passable, roomy, d, samples, off)
+        if best < 0:
+            return None
         return float(points[best, 0]), float(points[best, 1])
 
 def _route_points(route: Route) -> Callable[[Agent], np.ndarray]:

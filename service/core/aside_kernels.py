@@ -1,0 +1,96 @@
+"""The step-aside search of :class:`service.core.timed_traffic.TimedTrafficScheduler` (numba):
+the nearest grid point of the robot's reachable free space that is off every route ahead.
+
+The search it replaces (round 10) labelled the free space (``scipy.ndimage.label``), cleared
+every grid point within the routes' gap of each route sample (``reservation_kernels.clear_of``:
+a window of cells per sample) and took the nearest point left. Here the reachable space is
+one flood fill from the robot's own point (4-connected: the component ``label``'s default
+structure gives it), and the candidates are tried in order of distance (ties: the lower index
+first, as ``argmin`` took them), each against the route samples of its neighbourhood only (a
+bucket grid wider than the gap): the first one clear of them is the answer. The comparisons
+are those of the search it replaces (``hypot(dx, dy) < gap`` per sample, the same distances),
+so the same spot comes out; the work is the candidates tried, not every sample's window."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _reachable(passable: np.ndarray, home_y: int, home_x: int) -> np.ndarray:
+    """The points of ``passable`` 4-connected to ``(home_y, home_x)`` (none when it is not
+    passable)."""
+    h, w = passable.shape
+    seen = np.zeros((h, w), dtype=np.bool_)
+    if not passable[home_y, home_x]:
+        return seen
+    stack = np.empty(h * w, dtype=np.int64)
+    stack[0] = home_y * w + home_x
+    seen[home_y, home_x] = True
+    top = 1
+    while top:
+        top -= 1
+        k = stack[top]
+        y, x = k // w, k % w
+        for dy, dx in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+            ny, nx = y + dy, x + dx
+            if 0 <= ny < h and 0 <= nx < w and passable[ny, nx] and not seen[ny, nx]:
+                seen[ny, nx] = True
+                stack[top] = ny * w + nx
+                top += 1
+    return seen
+
+
+@njit(cache=True)
+def nearest_aside(px: np.ndarray, py: np.ndarray, passable: np.ndarray, roomy: np.ndarray,
+                  d: np.ndarray, centres: np.ndarray, gap: float) -> int:
+    """The index (row-major in the ``len(py)`` x ``len(px)`` grid) of the nearest point, by
+    ``d`` (its distance to the robot, per point; ties: the lower index), that is reachable
+    (4-connected to the grid's centre through ``passable``), ``roomy`` and not nearer than
+    ``gap`` [m] to one of ``centres`` ``(m, 2)`` (the route samples); -1: none."""
+    h, w = passable.shape
+    ok = _reachable(passable, h // 2, w // 2) & roomy
+    candidates = np.flatnonzero(ok.ravel())
+    if candidates.size == 0:
+        return -1
+    order = candidates[np.argsort(d[candidates], kind="mergesort")]
+    # the samples that can come within gap of the grid, in buckets wider than gap
+    cell = gap + 0.1
+    x0, y0 = px[0] - gap - cell, py[0] - gap - cell
+    bw = int((px[-1] + gap + cell - x0) / cell) + 1
+    bh = int((py[-1] + gap + cell - y0) / cell) + 1
+    bucket = np.full(centres.shape[0], -1, dtype=np.int64)
+    count = np.zeros(bw * bh + 1, dtype=np.int64)
+    for c in range(centres.shape[0]):
+        cx, cy = centres[c, 0], centres[c, 1]
+        if x0 <= cx < x0 + bw * cell and y0 <= cy < y0 + bh * cell:
+            b = min(int((cy - y0) / cell), bh - 1) * bw + min(int((cx - x0) / cell), bw - 1)
+            bucket[c] = b
+            count[b + 1] += 1
+    first = np.cumsum(count)
+    fill = first[:-1].copy()
+    members = np.empty(max(first[-1], 1), dtype=np.int64)
+    for c in range(centres.shape[0]):
+        if bucket[c] >= 0:
+            members[fill[bucket[c]]] = c
+            fill[bucket[c]] += 1
+    for k in order:
+        qx, qy = px[k % w], py[k // w]
+        bx, by = int((qx - x0) / cell), int((qy - y0) / cell)
+        clear = True
+        for ny in range(max(by - 1, 0), min(by + 2, bh)):
+            for nx in range(max(bx - 1, 0), min(bx + 2, bw)):
+                b = ny * bw + nx
+                for m in range(first[b], first[b + 1]):
+                    c = members[m]
+                    if np.hypot(qx - centres[c, 0], qy - centres[c, 1]) < gap:
+                        clear = False
+                        break
+                if not clear:
+                    break
+            if not clear:
+                break
+        if clear:
+            return int(k)
+    return -1

@@ -1,0 +1,132 @@
+"""Recorded equivalence of the coordination's decisions: the yield rule's and the timed
+reservations' decisions on 40 random scenes (bench maps, robots navigating, standing and idle
+in each other's way, several updates apart in time) and on the 50-robot scene of
+``bench.fleet_traffic.coordination_cost`` are those main (ff0a6a1) took before the step-aside
+search became a kernel (``tests/data/coordination_decisions.json``; ``python -m
+tests.test_coordination_recorded`` writes it from the tree it runs in)."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from bench.fleet_traffic import (
+    RADIUS,
+    circle_crossing,
+    corridor_map,
+    intersection,
+    main_region,
+    one_lane_aisle,
+    open_map,
+    room_map,
+    warehouse_map,
+)
+from service.core import GridMap
+from service.core.timed_traffic import TimedTrafficScheduler
+from service.core.traffic import Agent, Decision, TrafficScheduler
+
+RECORD = Path(__file__).parent / "data" / "coordination_decisions.json"
+SCENES = 40
+UPDATES = (0.0, 3.0, 6.0, 9.5, 13.0)  # [s] far enough apart for the asides and deadlocks
+STEP = 0.25  # [m] a moving robot's advance between two updates
+
+
+def _maps() -> list[GridMap]:
+    return [open_map(), room_map(), corridor_map(), intersection()[0], one_lane_aisle()[0],
+            warehouse_map()]
+
+
+def _scene(grid: GridMap, seed: int) -> list[Agent]:
+    """Robots at random free places of ``grid``: most navigating on a straight route to a
+    random free goal (some standing still on it), the others idle."""
+    rng = np.random.default_rng(seed)
+    cy, cx = np.nonzero(main_region(grid, 0.3))
+    free = grid.cells_to_world(np.column_stack([cx, cy]))
+    n = int(rng.integers(6, 25))
+    picks = free[rng.choice(len(free), size=2 * n, replace=False)]
+    agents = []
+    for i in range(n):
+        (x, y), (gx, gy) = picks[i], picks[n + i]
+        theta = math.atan2(gy - y, gx - x)
+        if rng.random() < 0.7:
+            v = float(rng.choice([0.0, 0.3, 0.5]))
+            agents.append(Agent(f"r{i}", float(x), float(y), theta, v, RADIUS,
+                                np.array([[gx, gy]]), 0.5, math.hypot(gx - x, gy - y)))
+        else:
+            agents.append(Agent(f"r{i}", float(x), float(y), theta, 0.0, RADIUS))
+    return agents
+
+
+def _advanced(agents: list[Agent]) -> list[Agent]:
+    """The moving robots ``STEP`` further along their heading."""
+    out = []
+    for a in agents:
+        if a.navigating and a.v > 0.0:
+            x, y = a.x + STEP * math.cos(a.theta), a.y + STEP * math.sin(a.theta)
+            a = Agent(a.robot_id, x, y, a.theta, a.v, a.radius, a.path, a.speed,
+                      max(a.distance_remaining - STEP, 0.0))
+        out.append(a)
+    return out
+
+
+def _coordination_scene() -> tuple[GridMap, list[Agent]]:
+    """The 50 robots of ``bench.fleet_traffic.coordination_cost``."""
+    grid, robots = circle_crossing(50)
+    agents = []
+    for r in robots:
+        assert r.goal is not None
+        (sx, sy, theta), (gx, gy) = r.start, r.goal
+        x, y = sx + (gx - sx) / 3.0, sy + (gy - sy) / 3.0
+        agents.append(Agent(r.robot_id, x, y, theta, 0.5, RADIUS, np.array([[gx, gy]]), 0.5,
+                            math.hypot(gx - x, gy - y)))
+    return grid, agents
+
+
+def _row(d: Decision) -> list[object]:
+    return [d.yield_to, d.hold_at, d.kind, list(d.replan_around),
+            None if d.step_aside is None else list(d.step_aside), d.release]
+
+
+def decisions() -> list[dict[str, object]]:
+    """Per scene and update, each method's decisions (robot id -> fields)."""
+    maps = _maps()
+    scenes = [(maps[k % len(maps)], _scene(maps[k % len(maps)], k)) for k in range(SCENES)]
+    scenes.append(_coordination_scene())
+    out: list[dict[str, object]] = []
+    for k, (grid, agents) in enumerate(scenes):
+        yielding = TrafficScheduler(grid.clearance_at)
+        timed = TimedTrafficScheduler(grid.clearance_at)
+        for now in UPDATES:
+            out.append({"scene": k, "now": now,
+                        "yield": {r: _row(d) for r, d in
+                                  sorted(yielding.update(agents, now).items())},
+                        "timed": {r: _row(d) for r, d in
+                                  sorted(timed.update(agents, now).items())}})
+            agents = _advanced(agents)
+    return out
+
+
+def test_decisions_are_the_recorded_ones() -> None:
+    recorded = json.loads(RECORD.read_text())
+    mine = json.loads(json.dumps(decisions()))  # the same float and tuple encoding
+    assert len(mine) == len(recorded)
+    for got, want in zip(mine, recorded, strict=True):
+        assert got == want, (got["scene"], got["now"])
+
+
+def test_the_record_covers_asides_and_waits() -> None:
+    """The scenes exercise what the kernels compute: steps aside, holds, deadlocks broken."""
+    recorded = json.loads(RECORD.read_text())
+    rows = [d for entry in recorded for d in entry["timed"].values()]
+    assert sum(d[4] is not None for d in rows) >= 20
+    assert sum(d[0] is not None and d[4] is None for d in rows) >= 20
+    assert any(d[3] for entry in recorded for d in entry["yield"].values())
+
+
+if __name__ == "__main__":
+    RECORD.write_text(json.dumps(decisions(), indent=0) + "\n")
+    print(f"wrote {RECORD}", file=sys.stderr)
