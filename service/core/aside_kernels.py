@@ -6,15 +6,20 @@ every grid point within the routes' gap of each route sample (``reservation_kern
 a window of cells per sample) and took the nearest point left. Here the reachable space is
 one flood fill from the robot's own point (4-connected: the component ``label``'s default
 structure gives it), and the candidates are tried in order of distance (ties: the lower index
-first, as ``argmin`` took them), each against the route samples of its neighbourhood only (a
-bucket grid wider than the gap): the first one clear of them is the answer. The comparisons
-are those of the search it replaces (``hypot(dx, dy) < gap`` per sample, the same distances),
-so the same spot comes out; the work is the candidates tried, not every sample's window."""
+first, as ``argmin`` took them; sorted band by band of distance, the nearest band first), each
+against the route samples of its neighbourhood only (a bucket grid wider than the gap): the
+first one clear of them is the answer. The comparisons are those of the search it replaces
+(``hypot(dx, dy) < gap`` per sample, the same distances), so the same spot comes out; the work
+is the candidates tried, not every sample's window."""
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+BAND = 0.5
+"""[m] the first band of distance whose candidates are sorted and tried (then twice as far,
+and so on)."""
 
 
 @njit(cache=True)
@@ -54,7 +59,6 @@ def nearest_aside(px: np.ndarray, py: np.ndarray, passable: np.ndarray, roomy: n
     candidates = np.flatnonzero(ok.ravel())
     if candidates.size == 0:
         return -1
-    order = candidates[np.argsort(d[candidates], kind="mergesort")]
     # the samples that can come within gap of the grid, in buckets wider than gap
     cell = gap + 0.1
     x0, y0 = px[0] - gap - cell, py[0] - gap - cell
@@ -75,22 +79,31 @@ def nearest_aside(px: np.ndarray, py: np.ndarray, passable: np.ndarray, roomy: n
         if bucket[c] >= 0:
             members[fill[bucket[c]]] = c
             fill[bucket[c]] += 1
-    for k in order:
-        qx, qy = px[k % w], py[k // w]
-        bx, by = int((qx - x0) / cell), int((qy - y0) / cell)
-        clear = True
-        for ny in range(max(by - 1, 0), min(by + 2, bh)):
-            for nx in range(max(bx - 1, 0), min(bx + 2, bw)):
-                b = ny * bw + nx
-                for m in range(first[b], first[b + 1]):
-                    c = members[m]
-                    if np.hypot(qx - centres[c, 0], qy - centres[c, 1]) < gap:
-                        clear = False
-                        break
-                if not clear:
-                    break
-            if not clear:
-                break
-        if clear:
-            return int(k)
-    return -1
+    dist = d[candidates]
+    lo, hi = -np.inf, BAND
+    while True:  # the candidates by bands of distance, each sorted (most answers are near)
+        band = candidates[(dist > lo) & (dist <= hi)]
+        for k in band[np.argsort(d[band], kind="mergesort")]:
+            if _clear(px[k % w], py[k // w], centres, gap, members, first, x0, y0, cell,
+                      bw, bh):
+                return int(k)
+        if hi >= dist.max():
+            return -1
+        lo, hi = hi, 2.0 * hi
+
+
+@njit(cache=True)
+def _clear(qx: float, qy: float, centres: np.ndarray, gap: float, members: np.ndarray,
+           first: np.ndarray, x0: float, y0: float, cell: float, bw: int, bh: int) -> bool:
+    """Whether ``(qx, qy)`` is not nearer than ``gap`` to one of ``centres``, of those in
+    its bucket and the eight around it (``members[first[b]:first[b + 1]]``: bucket ``b``'s
+    of the ``bw`` x ``bh`` buckets ``cell`` wide from ``(x0, y0)``)."""
+    bx, by = int((qx - x0) / cell), int((qy - y0) / cell)
+    for ny in range(max(by - 1, 0), min(by + 2, bh)):
+        for nx in range(max(bx - 1, 0), min(bx + 2, bw)):
+            b = ny * bw + nx
+            for m in range(first[b], first[b + 1]):
+                c = members[m]
+                if np.hypot(qx - centres[c, 0], qy - centres[c, 1]) < gap:
+                    return False
+    return True
