@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from scipy import ndimage
 
 from bench.fleet_traffic import (
     RADIUS,
@@ -26,6 +27,8 @@ from bench.fleet_traffic import (
     warehouse_map,
 )
 from service.core import GridMap
+from service.core.aside_kernels import nearest_aside
+from service.core.reservation_kernels import clear_of
 from service.core.timed_traffic import TimedTrafficScheduler
 from service.core.traffic import Agent, Decision, TrafficScheduler
 
@@ -125,6 +128,34 @@ def test_the_record_covers_asides_and_waits() -> None:
     assert sum(d[4] is not None for d in rows) >= 20
     assert sum(d[0] is not None and d[4] is None for d in rows) >= 20
     assert any(d[3] for entry in recorded for d in entry["yield"].values())
+
+
+def test_aside_kernel_is_the_labelled_search() -> None:
+    """On random grids (walls, robots' discs, route samples), the kernel's spot is the one of
+    the search it replaced: the component of the centre by ``ndimage.label``, every point
+    within the gap of a sample cleared (``clear_of``), the nearest point left."""
+    rng = np.random.default_rng(3)
+    for trial in range(300):
+        n = int(rng.integers(3, 41))
+        axis = np.arange(-n, n + 1) * 0.1
+        x, y = rng.uniform(-5.0, 5.0, 2)
+        px, py = x + axis, y + axis
+        gx, gy = np.meshgrid(px, py)
+        passable = ndimage.binary_opening(rng.random(gx.shape) > 0.3 * rng.random())
+        roomy = passable & (rng.random(gx.shape) > 0.5 * rng.random())
+        k = int(rng.integers(0, 200)) if trial % 2 else 0
+        samples = np.column_stack([rng.uniform(x - 0.15 * n, x + 0.15 * n, k),
+                                   rng.uniform(y - 0.15 * n, y + 0.15 * n, k)])
+        gap = float(rng.uniform(0.1, 1.2))
+        d = np.hypot(gx.ravel() - x, gy.ravel() - y)
+        labels, _ = ndimage.label(passable)
+        want = -1
+        if labels[n, n]:
+            ok = (labels == labels[n, n]) & roomy
+            clear_of(px, py, samples, np.full(len(samples), gap), ok)
+            if ok.any():
+                want = int(np.argmin(np.where(ok.ravel(), d, np.inf)))
+        assert nearest_aside(px, py, passable, roomy, d, samples, gap) == want, trial
 
 
 if __name__ == "__main__":
