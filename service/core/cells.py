@@ -1,7 +1,8 @@
 """The grid cell model the search kernels share (:mod:`service.core.search`,
 :mod:`service.core.jps`): the 8 move directions and their fixed-point costs, the padded
 cell-state array and the small numba helpers on it (octile distance, opening and closing a
-cell)."""
+cell), and classic A*'s padded cost array (:func:`padded_costs`: the cell states and ``G`` in
+one array)."""
 
 from __future__ import annotations
 
@@ -26,6 +27,9 @@ _LOWEST = np.array([(m & -m).bit_length() - 1 for m in range(256)], dtype=np.int
 """Index of the lowest set bit of a direction mask (-1 for 0)."""
 
 _BLOCKED, _FREE, _OPEN, _CLOSED = 0, 1, 2, buckets.CLOSED
+WALL = -1
+"""A blocked cell in :func:`padded_costs` (closed cells hold :data:`_CLOSED`: below every step
+cost, so no relaxation improves on either)."""
 _u = np.uint64  # unsigned indices spare numba the negative-index wrap-around
 
 
@@ -78,3 +82,29 @@ def padded_state(blocked: np.ndarray) -> tuple[np.ndarray, int]:
     grid = np.zeros((height + 2, wp), dtype=np.uint8)
     np.logical_not(blocked, out=grid[1:-1, 1:-1], casting="unsafe")
     return grid.reshape(-1), wp
+
+
+@njit(cache=True, nogil=True)
+def _fill_costs(blocked: np.ndarray, out: np.ndarray, unseen: int) -> None:
+    """Write ``blocked``'s padded cost array into the flat ``out`` (see :func:`padded_costs`)."""
+    height, width = blocked.shape
+    wp = width + 2
+    out[:wp + 1] = WALL
+    for y in range(height):
+        row = (y + 1) * wp + 1
+        for x in range(width):
+            out[row + x] = WALL if blocked[y, x] else unseen
+        out[row + width:row + width + 2] = WALL
+    out[(height + 1) * wp:] = WALL
+
+
+def padded_costs(blocked: np.ndarray, dtype: type[np.signedinteger]) -> tuple[np.ndarray, int]:
+    """Classic A*'s flat cell array of ``blocked[cy, cx]`` with a one-cell border of blocked
+    cells, and its row width: :data:`WALL` where blocked, the largest ``dtype`` value where free
+    (not reached), later a reached cell's ``G`` and :data:`_CLOSED` once closed. One array read
+    per neighbour answers "blocked?" (``== WALL``) and "improved by ``ng``?" (``ng <`` the value:
+    false for walls and closed cells, whose values are below every step cost)."""
+    height, width = blocked.shape
+    out = np.empty((height + 2) * (width + 2), dtype=dtype)
+    _fill_costs(blocked, out, np.iinfo(dtype).max)
+    return out, width + 2

@@ -16,8 +16,8 @@ no-corner-cutting variant of Harabor & Grastien 2014, "Improving jump point sear
 * The start expands all 8 allowed moves. A successor is the node its jump stops at; its cost is
   the number of steps times the step cost (every jump is one straight or one diagonal run).
 
-Open list: exact jps (``weight`` 1) runs in classic A*'s kernel
-(:func:`service.core.search.exact_chunk`) on its monotone bucket queue (``F`` never decreases;
+Open list: exact jps (``weight`` 1) runs in :func:`service.core.search.exact_chunk` on classic
+A*'s monotone bucket queue (``F`` never decreases;
 ties depth-first along equal ``F``; jumps may raise ``F`` by more than the ring covers, those
 wait on its overflow list); the weighted search (``F = G + w H`` is not monotone) the 4-ary heap of
 :mod:`service.core.search` (``F << b | index``, lazy deletion, ties to the lowest padded index).
@@ -255,7 +255,7 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
     t_cell = (int(goal[0]), int(goal[1]))
     state, wp = padded_state(blocked)
     if weight == 1.0 and table is None and astar_where_faster and scattered(state, wp):
-        return exact_astar(state, wp, s_cell, t_cell, cancel)
+        return exact_astar(blocked, s_cell, t_cell, cancel)
     if table is not None and (table.shape != (state.size, 8) or table.dtype != np.int8):
         raise ValueError(f"jump table of shape {table.shape} ({table.dtype}) for a padded grid "
                          f"of {state.size} cells")
@@ -270,10 +270,9 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
     st = np.zeros(buckets.SLOTS, dtype=np.int64)
     if weight == 1.0:
         lane = np.empty(n + 8, dtype=np.int32)
-        unused = np.empty(8, dtype=np.int64)  # the neighbour offsets, not used by jumps
         reach = 2 * max(blocked.shape) * _DIAG  # a jump's cost + H change, at most
-        status = run_exact(state, parent, dirs, table, lane, st, unused, s_cell, t_cell, s, t,
-                           wp, _RING, _SHIFT, reach, cancel)
+        status = run_exact(state, parent, dirs, table, lane, st, s_cell, t_cell, s, t, wp,
+                           _RING, _SHIFT, reach, cancel)
     else:
         g = np.empty(n, dtype=np.int64)
         g[s] = 0

@@ -21,8 +21,11 @@ popped (lazy deletion). Tie-breaking (deterministic): the lowest ``F`` first; eq
 depth-first (a successor whose ``F`` equals its parent's goes onto the lane and is expanded
 next, last generated first). ``F`` is an exact int64 (no saturation). Measured against the
 4-ary heap it replaced: the same expansions, ~20 % less CPU on random 1000x1000 maps. The
-kernel, :func:`exact_chunk`, also runs exact jump point search (:mod:`service.core.jps`); the
-move model and the cell helpers both use live in :mod:`service.core.cells`.
+kernel, :func:`astar_chunk`, keeps the cell states and ``G`` in one padded array
+(:func:`~service.core.cells.padded_costs`), so that an expansion reads each neighbour once and
+finds the improving successors without a branch per neighbour; exact jump point search
+(:mod:`service.core.jps`) runs on the same queue in :func:`exact_chunk`. The move model and the
+cell helpers both use live in :mod:`service.core.cells`.
 
 The improved modes keep the heap: a 4-ary min-heap of int64 keys ``F << b | index`` (``b`` =
 bits of the padded cell count) with lazy deletion, plus the lane when ``k = 0``; heap ties go
@@ -82,6 +85,21 @@ instead of :func:`~service.core.cells.row_of` (0.97-1.0x), buckets of ``2**10`` 
 (0.93-1.0x). Slower: buckets of ``2**12`` and ``2**14`` units (1.02-1.07x, 1.14-1.19x: a bucket
 holding several ``F`` is read again for each), the successor's ``F`` computed before its
 relaxation (1.01-1.03x), a relaxation and push without branches (1.25-1.29x).
+
+Measured in round 11 (issue 23; the kernel alone, in one process against copies, median CPU of
+9 alternating runs, the 4 random 1000x1000 maps of ``bench planners``, load 5-7): pyastar2d
+(the C++ peer) pops 128-138 thousand nodes on these maps (its problem is easier: diagonals
+cost 1 and may cut corners) against our 348-398 thousand expansions, which every exact A* with
+the octile heuristic makes (above), so the gap is the cost per expansion (~55 ns against its
+~150 ns per pop). Paid: walls, ``G`` and closed cells in one array with the improving
+successors found without branches (:func:`astar_chunk`): 0.80-0.89x (the one array with the
+old branch per successor: 0.94-0.98x). Within noise (+-3 %): pruning the successors the parent
+dominates (a cell the parent reaches in one legal step can never be improved: identical
+expansions, 1.01-1.03x); a FIFO per distinct ``F`` increment (there are five; each FIFO is
+sorted because ``F`` is monotone) instead of the bucket ring (0.99-1.01x); no parent
+directions (the path traced from ``G`` instead). Not an option:
+bidirectional A* (MM, ``max(F, 2G)`` per side) would expand 1.09-1.19x as many nodes on these
+maps (counted from two Dijkstra fields).
 """
 
 from __future__ import annotations
@@ -105,11 +123,13 @@ from .cells import (
     _LOWEST,
     _MOVES,
     _OPEN,
+    WALL,
     _close,
     _octile,
     _relax,
     _u,
     goal_xy,
+    padded_costs,
     padded_state,
     row_of,
 )
@@ -306,29 +326,103 @@ def _search_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np
 
 
 @njit(cache=True, nogil=True)
-def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray | None,
+def astar_chunk(costs: np.ndarray, parent: np.ndarray, lane: np.ndarray, heads: np.ndarray,
+                pool: np.ndarray, st: np.ndarray, off: np.ndarray, goal: int, wp: int,
+                shift: int, budget: int, limit: int) -> int:
+    """Classic A* (``F = G + H``) on the padded cost array ``costs``
+    (:func:`~service.core.cells.padded_costs`: walls, ``G`` and closed cells in one array) and
+    the bucket queue of :mod:`service.core.buckets` (buckets of ``2**shift`` cost units), the
+    parent direction in ``parent``. At most ``budget`` expansions; returns found / exhausted /
+    continue / grow the pool / widen.
+
+    An expansion reads each neighbour once: the value tells whether it is a wall (for the
+    corner rule) and whether ``G`` through the expanded node improves on it (a cell not reached
+    holds the dtype's maximum, a wall and a closed cell values below every step cost), so the
+    successors that improve come out as a bit mask with no branch per neighbour, and the loop
+    over them relaxes without a test (issue 23, round 11: 0.80-0.89x the CPU of the earlier
+    kernel, which read a cell state and ``G`` per neighbour and branched on each relaxation).
+
+    ``costs`` and the pool hold costs up to ``limit``; one expansion raises ``F`` by at most
+    :data:`_SPAN`, and every node expanded has the current ``F``, so a lane whose ``F`` is within
+    that of ``limit`` returns "widen" before its first expansion (the caller then copies
+    ``costs`` and the pool into int64 arrays and resumes)."""
+    gx, gy, inv_wp = goal_xy(goal, wp)
+    cap = pool.shape[0]
+    nl = st[_NLANE]
+    cursor, free, top, live, over, omin, fcur = buckets.load(st)
+    done = 0
+    status = _CONTINUE
+    while done < budget:
+        if top + 8 > cap:
+            status = _GROW
+            break
+        if nl == 0:
+            nl, fcur, cursor, free, live, over, omin = buckets.refill(
+                heads, pool, lane, costs, shift, cursor, free, live, over, omin)
+            if nl == 0:
+                status = _EXHAUSTED
+                break
+            if fcur > limit - _SPAN:
+                status = _WIDEN
+                break
+        nl -= 1
+        i = lane[_u(nl)]
+        gi = costs[_u(i)]
+        if not _close(costs, i):
+            continue  # stale entry (lazy deletion)
+        done += 1
+        if i == goal:
+            status = _FOUND
+            break
+        y = row_of(i, inv_wp)
+        x = i - y * wp
+        free_nb = 0  # neighbours not blocked, and improved by a step from i (branch-free)
+        better = 0
+        for k in range(8):
+            c = costs[_u(i + off[_u(k)])]
+            free_nb |= (c != WALL) << k
+            better |= (gi + _COST[_u(k)] < c) << k
+        ok = _MOVES[_u(free_nb)] & better
+        while ok:
+            k = _LOWEST[_u(ok)]
+            ok &= ok - 1
+            j = i + off[_u(k)]
+            ng = gi + _COST[_u(k)]
+            costs[_u(j)] = ng
+            parent[_u(j)] = k
+            f = ng + _octile(abs(gx - x - _DX[_u(k)]), abs(gy - y - _DY[_u(k)]))
+            if f == fcur:
+                lane[_u(nl)] = j
+                nl += 1
+            else:
+                free, top, live, over, omin = buckets.insert(
+                    heads, pool, f, j, shift, cursor, free, top, live, over, omin)
+    st[_NLANE] = nl
+    st[_EXPANDED] += done
+    buckets.save(st, cursor, free, top, live, over, omin, fcur)
+    return status
+
+
+@njit(cache=True, nogil=True)
+def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray,
                 table: np.ndarray | None, lane: np.ndarray, heads: np.ndarray, pool: np.ndarray,
-                st: np.ndarray, off: np.ndarray, goal: int, wp: int, shift: int, budget: int,
-                limit: int, reach: int) -> int:
-    """The exact searches (``F = G + H``) on the bucket queue of :mod:`service.core.buckets`
-    (buckets of ``2**shift`` cost units): classic A* (``dirs`` None: the 8 neighbours, the
-    parent direction in ``parent``) or exact jump point search (the jump points of
-    :mod:`service.core.jumps` on the jump ``table``, the parent node in ``parent``, the
-    direction in ``dirs``). At
-    most ``budget`` expansions; returns found / exhausted / continue / grow the pool / widen.
+                st: np.ndarray, goal: int, wp: int, shift: int, budget: int, limit: int,
+                reach: int) -> int:
+    """Exact jump point search (``F = G + H``) on the bucket queue of
+    :mod:`service.core.buckets` (buckets of ``2**shift`` cost units): the jump points of
+    :mod:`service.core.jumps` (on the jump ``table``, or scanning when it is None), the parent
+    node in ``parent``, the direction in ``dirs``. At most ``budget`` expansions; returns found /
+    exhausted / continue / grow the pool / widen.
 
     ``g`` and the pool hold costs up to ``limit``; one expansion raises ``F`` by at most
     ``reach``, and every node expanded has the current ``F``, so a lane whose ``F`` is within
     ``reach`` of ``limit`` returns "widen" before its first expansion (the caller then copies
     ``g`` and the pool into int64 arrays and resumes).
 
-    One kernel for both rather than shared helpers: numba inlines a helper that takes arrays
-    and branches (the queue's push) with a reference-count increment and decrement of each
-    array per call, measured 1.6x slower (13.0 -> 21 ms CPU on random-1000/1), a plain call
-    2.8x. ``dirs is None`` is decided when numba compiles: ``None`` (typed ``none``) and an
-    array give two machine-code kernels, each with the other search's branch pruned away
-    (numba's dead-branch pruning of ``is None`` tests on arguments); a run-time flag instead
-    cost A* 10-12 % CPU on random 1000x1000 maps."""
+    ``table is None`` is decided when numba compiles: ``None`` (typed ``none``) and an array
+    give two machine-code kernels, each with the other's branch pruned away (numba's dead-branch
+    pruning of ``is None`` tests on arguments). The jumps' helpers are inlined: a plain call of
+    a helper that takes arrays costs a reference-count increment and decrement per array."""
     gx, gy, inv_wp = goal_xy(goal, wp)
     cap = pool.shape[0]
     nl = st[_NLANE]
@@ -356,56 +450,31 @@ def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.n
         if i == goal:
             status = _FOUND
             break
-        if dirs is not None:
-            y = row_of(i, inv_wp)
-            dx, dy = gx - (i - y * wp), gy - y
-            k_line, r_line, k_diag, r_diag = _toward(dx, dy)
-            mask = _successor_mask(state, i, dirs[_u(i)], wp)
+        y = row_of(i, inv_wp)
+        dx, dy = gx - (i - y * wp), gy - y
+        k_line, r_line, k_diag, r_diag = _toward(dx, dy)
+        mask = _successor_mask(state, i, dirs[_u(i)], wp)
+        if table is not None:
+            mask &= _stoppable(table, i, k_line, k_diag)
+        gi = g[_u(i)]
+        while mask:  # the jumps along the successor directions, in turn
+            k = _LOWEST[_u(mask)]
+            mask &= mask - 1
             if table is not None:
-                mask &= _stoppable(table, i, k_line, k_diag)
-            gi = g[_u(i)]
-            while mask:  # the jumps along the successor directions, in turn
-                k = _LOWEST[_u(mask)]
-                mask &= mask - 1
-                if table is not None:
-                    j, n = _table_jump(table, i, k, wp, dx, dy, k_line, r_line, k_diag, r_diag)
+                j, n = _table_jump(table, i, k, wp, dx, dy, k_line, r_line, k_diag, r_diag)
+            else:
+                j, n = _scan_jump(state, i, k, wp, goal)
+            if j < 0 or state[_u(j)] == _CLOSED:
+                continue
+            ng = gi + n * _COST[_u(k)]
+            if _reach(state, g, parent, dirs, j, ng, i, k):
+                f = ng + _h(j, wp, inv_wp, gx, gy)
+                if f == fcur:
+                    lane[_u(nl)] = j
+                    nl += 1
                 else:
-                    j, n = _scan_jump(state, i, k, wp, goal)
-                if j < 0 or state[_u(j)] == _CLOSED:
-                    continue
-                ng = gi + n * _COST[_u(k)]
-                if _reach(state, g, parent, dirs, j, ng, i, k):
-                    f = ng + _h(j, wp, inv_wp, gx, gy)
-                    if f == fcur:
-                        lane[_u(nl)] = j
-                        nl += 1
-                    else:
-                        free, top, live, over, omin = buckets.insert(
-                            heads, pool, f, j, shift, cursor, free, top, live, over, omin)
-        else:
-            y = row_of(i, inv_wp)
-            x = i - y * wp
-            free_nb = 0  # neighbours not blocked, and not closed (branch-free)
-            open_nb = 0
-            for k in range(8):
-                c = state[_u(i + off[_u(k)])]
-                free_nb |= (c != _BLOCKED) << k
-                open_nb |= (c != _CLOSED) << k
-            ok = _MOVES[_u(free_nb)] & open_nb
-            gi = g[_u(i)]
-            while ok:
-                k = _LOWEST[_u(ok)]
-                ok &= ok - 1
-                j = i + off[_u(k)]
-                ng = gi + _COST[_u(k)]
-                if _relax(state, g, parent, j, ng, k):
-                    f = ng + _octile(abs(gx - x - _DX[_u(k)]), abs(gy - y - _DY[_u(k)]))
-                    if f == fcur:
-                        lane[_u(nl)] = j
-                        nl += 1
-                    else:
-                        free, top, live, over, omin = buckets.insert(
-                            heads, pool, f, j, shift, cursor, free, top, live, over, omin)
+                    free, top, live, over, omin = buckets.insert(
+                        heads, pool, f, j, shift, cursor, free, top, live, over, omin)
     st[_NLANE] = nl
     st[_EXPANDED] += done
     buckets.save(st, cursor, free, top, live, over, omin, fcur)
@@ -464,29 +533,40 @@ def run_chunks(chunk: Callable[[], int], grow: Callable[[], None], st: np.ndarra
             return int(status)
 
 
-def run_exact(state: np.ndarray, parent: np.ndarray, dirs: np.ndarray | None,
-              table: np.ndarray | None, lane: np.ndarray, st: np.ndarray, off: np.ndarray,
-              s_cell: tuple[int, int], t_cell: tuple[int, int], s: int, t: int, wp: int,
-              span: int, shift: int, reach: int, cancel: CancelToken | None) -> int:
-    """Run :func:`exact_chunk` (classic A* with ``dirs`` and ``table`` None, else jump points)
-    from ``s`` to the end on a ring covering ``span`` cost units; returns found or exhausted.
-    ``reach``: the largest ``F`` increase of one expansion.
+def _exact_queue(st: np.ndarray, lane: np.ndarray, s: int, s_cell: tuple[int, int],
+                 t_cell: tuple[int, int], span: int, shift: int, reach: int
+                 ) -> tuple[type[np.signedinteger], int, np.ndarray, np.ndarray]:
+    """The start of an exact search from ``s`` on a bucket queue whose ring covers ``span``
+    cost units (``reach``: the largest ``F`` increase of one expansion): the cost dtype and the
+    largest cost it holds (int32 while the whole search fits, :data:`_I32_MAX` less one so that
+    a cell not reached stays above every ``G``), the ring's heads and the pool, the start alone
+    on the lane."""
+    h0 = _octile(abs(t_cell[0] - s_cell[0]), abs(t_cell[1] - s_cell[1]))
+    narrow = h0 + reach <= _I32_MAX - 1
+    cost = np.int32 if narrow else np.int64
+    buckets.start(st, lane, s, h0, shift)
+    return (cost, _I32_MAX - 1 if narrow else _I64_MAX, buckets.ring(span, shift),
+            np.empty((1 << 10, 3), dtype=cost))
+
+
+def run_exact(state: np.ndarray, parent: np.ndarray, dirs: np.ndarray, table: np.ndarray | None,
+              lane: np.ndarray, st: np.ndarray, s_cell: tuple[int, int],
+              t_cell: tuple[int, int], s: int, t: int, wp: int, span: int, shift: int,
+              reach: int, cancel: CancelToken | None) -> int:
+    """Run :func:`exact_chunk` (exact jump points) from ``s`` to the end on a ring covering
+    ``span`` cost units; returns found or exhausted. ``reach``: the largest ``F`` increase of one
+    expansion.
 
     ``G`` and the queue's entries start as int32 (half the memory traffic of int64: 19 -> 15.5
-    ms CPU on random-1000) and are widened to int64 in place once ``F`` comes within ``reach``
-    of the int32 range (paths longer than about 11,000 cells), so the costs stay exact."""
-    h0 = _octile(abs(t_cell[0] - s_cell[0]), abs(t_cell[1] - s_cell[1]))
-    narrow = h0 + reach <= _I32_MAX
-    cost = np.int32 if narrow else np.int64
-    limit = _I32_MAX if narrow else _I64_MAX
+    ms CPU on random-1000, measured on classic A*) and are widened to int64 in place once ``F``
+    comes within ``reach`` of the int32 range (paths longer than about 11,000 cells), so the
+    costs stay exact."""
+    cost, limit, heads, pool = _exact_queue(st, lane, s, s_cell, t_cell, span, shift, reach)
     g = np.empty(state.size, dtype=cost)
     g[s] = 0
-    heads = buckets.ring(span, shift)
-    pool = np.empty((1 << 10, 3), dtype=cost)
-    buckets.start(st, lane, s, h0, shift)
 
     def chunk() -> int:
-        return int(exact_chunk(state, g, parent, dirs, table, lane, heads, pool, st, off, t, wp,
+        return int(exact_chunk(state, g, parent, dirs, table, lane, heads, pool, st, t, wp,
                                shift, CHUNK, limit, reach))
 
     def grow() -> None:
@@ -542,9 +622,9 @@ def astar_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int
                              value=heuristic_factor)
     s_cell = (int(start[0]), int(start[1]))
     t_cell = (int(goal[0]), int(goal[1]))
-    state, wp = padded_state(blocked)
     if directions == 8 and k == 0.0:
-        return exact_astar(state, wp, s_cell, t_cell, cancel)
+        return exact_astar(blocked, s_cell, t_cell, cancel)
+    state, wp = padded_state(blocked)
     n, s, t, off, parent, lane, st = _search_arrays(state, wp, s_cell, t_cell)
     g = np.empty(n, dtype=np.int64)
     g[s] = 0
@@ -570,16 +650,41 @@ def _search_arrays(state: np.ndarray, wp: int, s_cell: tuple[int, int], t_cell: 
             np.empty(n + 8, dtype=np.int32), np.zeros(buckets.SLOTS, dtype=np.int64))
 
 
-def exact_astar(state: np.ndarray, wp: int, s_cell: tuple[int, int], t_cell: tuple[int, int],
+def exact_astar(blocked: np.ndarray, s_cell: tuple[int, int], t_cell: tuple[int, int],
                 cancel: CancelToken | None) -> SearchOutcome:
-    """Classic exact A* (:func:`exact_chunk` on the bucket queue) on the padded cell states
-    ``state`` (free / blocked, row width ``wp``; consumed) from cell ``s_cell`` to ``t_cell``:
-    :func:`astar_grid`'s exact mode, also run by :func:`~service.core.jps.jps_grid` on scattered
-    maps. Raises :class:`NoPathFound`, :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
-    _, s, t, off, parent, lane, st = _search_arrays(state, wp, s_cell, t_cell)
-    status = run_exact(state, parent, None, None, lane, st, off, s_cell, t_cell, s, t, wp,
-                       _SPAN, _SHIFT, _SPAN, cancel)
-    if status == _EXHAUSTED:
+    """Classic exact A* (:func:`astar_chunk` on the bucket queue) over ``blocked[cy, cx]`` from
+    cell ``s_cell`` to ``t_cell``: :func:`astar_grid`'s exact mode, also run by
+    :func:`~service.core.jps.jps_grid` on scattered maps. Costs in int32 while the search fits
+    (as :func:`run_exact`), widened in place beyond. Raises :class:`NoPathFound`,
+    :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
+    height, width = blocked.shape
+    wp = width + 2
+    n = (height + 2) * wp
+    s = (s_cell[1] + 1) * wp + s_cell[0] + 1
+    t = (t_cell[1] + 1) * wp + t_cell[0] + 1
+    off = _DY * wp + _DX
+    parent = np.empty(n, dtype=np.int8)
+    lane = np.empty(n + 8, dtype=np.int32)
+    st = np.zeros(buckets.SLOTS, dtype=np.int64)
+    cost, limit, heads, pool = _exact_queue(st, lane, s, s_cell, t_cell, _SPAN, _SHIFT, _SPAN)
+    costs, _ = padded_costs(blocked, cost)
+    costs[s] = 0
+
+    def chunk() -> int:
+        return int(astar_chunk(costs, parent, lane, heads, pool, st, off, t, wp, _SHIFT, CHUNK,
+                               limit))
+
+    def grow() -> None:
+        nonlocal pool
+        pool = buckets.grown(pool)
+
+    def widen() -> None:
+        nonlocal costs, pool, limit
+        unseen = costs == np.iinfo(costs.dtype).max
+        costs, pool, limit = costs.astype(np.int64), pool.astype(np.int64), _I64_MAX
+        costs[unseen] = np.iinfo(np.int64).max
+
+    if run_chunks(chunk, grow, st, cancel, widen) == _EXHAUSTED:
         raise no_path(s_cell, t_cell)
     return SearchOutcome(cells=_trace(parent, off, s, t, wp), expanded=int(st[_EXPANDED]),
                          fallback=False)
