@@ -418,12 +418,14 @@ def test_exact_beyond_the_int32_costs(search: Callable[..., SearchOutcome] | str
 def test_the_warm_ups_compile_the_int64_kernels() -> None:
     """After the module warm-ups a search beyond the int32 costs compiles nothing more."""
     from service.core import jps
-    from service.core.search import exact_chunk
+    from service.core.cells import _fill_costs
+    from service.core.search import astar_chunk, exact_chunk
 
+    kernels = (astar_chunk, exact_chunk, _fill_costs)
     warmup()
     jps.warmup()
-    compiled = set(exact_chunk.signatures)
+    compiled = [set(k.signatures) for k in kernels]
     blocked, start, goal = snake_then_room()
     astar_grid(blocked, start, goal)
     jps.jps_grid(blocked, start, goal)
-    assert set(exact_chunk.signatures) == compiled
+    assert [set(k.signatures) for k in kernels] == compiled
