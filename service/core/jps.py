@@ -31,7 +31,9 @@ Scattered maps (issue 23): on a grid of scattered obstacles every few cells hold
 neighbour, so jumps are 1-3 cells and an expansion costs ~2.3x classic A*'s while sparing only
 ~55 % of them. Measured (CPU, min of 5, 1000x1000 random maps corner to corner, load 6-9): exact
 jps (scanning) took 1.62 / 1.39 / 1.30 / 1.16 / 1.10 / 0.98x classic A*'s time at 5 / 10 / 20 /
-30 / 35 / 40 % blocked, and 0.09-0.35x on rooms maps and the MovingAI maps but random512-40-5
+30 / 35 / 40 % blocked (against round 10's A* kernel; round 11's takes 0.80-0.89x of its time,
+so A* may now pay on some maps :func:`scattered` leaves to jps: not re-measured), and
+0.09-0.35x on rooms maps and the MovingAI maps but random512-40-5
 (60 % blocked on the sampled rows: 0.77-0.90x). So exact jps (``weight`` 1) without a jump table
 first reads :data:`SAMPLE_ROWS` rows (:func:`scattered`: convex corners per free cell, 0.17-0.59
 on those random maps, at most 0.09 on the structured ones; and the blocked fraction) and runs
