@@ -53,8 +53,17 @@ def warehouse() -> GridMap:
     return GridMap(data, 0.1)
 
 
-def spread_missions(count: int, seed: int = 0
-                    ) -> list[tuple[tuple[float, float, float], tuple[float, float]]]:
+Mission = tuple[tuple[float, float, float], tuple[float, float]]
+"""A robot's start pose ``(x, y, theta)`` and goal ``(x, y)`` [m, rad]."""
+
+
+def pileup(count: int) -> tuple[GridMap, list[Mission]]:
+    """The pile-up: paper scene 2's map, and ``count`` robots all from its start to its goal."""
+    scene = make_scene(2)
+    return scene.grid, [(scene.start, scene.goal)] * count
+
+
+def spread_missions(count: int, seed: int = 0) -> list[Mission]:
     """``count`` (start pose, goal) pairs on :func:`warehouse`: starts and goals on a lattice
     along the aisles' centre lines (0.8 m apart), each robot's goal in another aisle or block
     (it crosses the others' ways), drawn with ``seed``."""
@@ -77,34 +86,40 @@ def spread_missions(count: int, seed: int = 0
     return out
 
 
+def simulated(grid: GridMap, starts: Sequence[tuple[float, float, float]], seed: int = 0
+              ) -> list[DiffDriveSim]:
+    """The benchmarks' robots at ``starts`` on ``grid``: differential drives with the
+    controller's default limits, odometry noise 0.01, seeds ``seed + index``."""
+    options = sim_options_for(DWAOptions(), NavigatorOptions())
+    return [DiffDriveSim(grid, start, (), replace(options, seed=seed + i, linear_noise_std=0.01))
+            for i, start in enumerate(starts)]
+
+
 def drive_robots(session: zenoh.Session, ids: Sequence[str], stop: threading.Event, *,
                  seed: int = 0, scan_every: int = 1, scenario: str = "pileup",
                  on_odometry: Callable[[str], object] | None = None,
                  on_stamp: Callable[[str, float], object] | None = None,
                  phases: int = 1) -> dict[str, float]:
-    """Robots ``ids`` in ``scenario`` (module docstring; odometry noise 0.01, seeds ``seed +
-    index``) until ``stop`` is set: every tick at :data:`RATE` each applies its latest command,
-    publishes what it senses every ``scan_every`` ticks (staggered by robot) and its odometry;
-    ``on_odometry(robot_id)`` and ``on_stamp(robot_id, stamp)`` (``stamp``: the odometry's, which
-    the service's command answering it carries as ``odom_stamp``) run just before each odometry
-    is published. ``phases``: the robots take their turn in that many groups spread evenly over
-    the period (robot ``i`` in group ``i % phases``), as robots whose clocks are not
-    synchronised would (default 1: every robot at once, one burst per period). Prints ``ready``
-    once every link is up. Returns the ``contacts`` (ticks with two robots overlapping, counted
-    per pair, at the end of each tick) and the smallest gap between two robots [m]
-    (``min_gap``)."""
-    options = sim_options_for(DWAOptions(), NavigatorOptions())
+    """Robots ``ids`` in ``scenario`` (module docstring; :func:`simulated`) until ``stop`` is set:
+    every tick at :data:`RATE` each applies its latest command, publishes what it senses every
+    ``scan_every`` ticks (staggered by robot) and its odometry; ``on_odometry(robot_id)`` and
+    ``on_stamp(robot_id, stamp)`` (``stamp``: the odometry's, which the service's command
+    answering it carries as ``odom_stamp``) run just before each odometry is published.
+    ``phases``: the robots take their turn in that many groups spread evenly over the period
+    (robot ``i`` in group ``i % phases``), as robots whose clocks are not synchronised would
+    (default 1: every robot at once, one burst per period). Prints ``ready`` once every link is
+    up. Returns the ``contacts`` (ticks with two robots overlapping, counted per pair, at the
+    end of each tick) and the smallest gap between two robots [m] (``min_gap``)."""
     if scenario == "spread":
         grid, starts = warehouse(), [m[0] for m in spread_missions(len(ids), seed)]
     else:
-        scene = make_scene(2)
-        grid, starts = scene.grid, [scene.start] * len(ids)
+        grid, missions = pileup(len(ids))
+        starts = [m[0] for m in missions]
     contacts, min_gap = 0, math.inf
     with contextlib.ExitStack() as links:
-        robots = [(links.enter_context(RobotLink(session, rid, footprint=ROBOT_RADIUS)),
-                   DiffDriveSim(grid, starts[i], (),
-                                replace(options, seed=seed + i, linear_noise_std=0.01)),
-                   RangeSensor()) for i, rid in enumerate(ids)]
+        robots = [(links.enter_context(RobotLink(session, rid, footprint=ROBOT_RADIUS)), sim,
+                   RangeSensor()) for rid, sim in zip(ids, simulated(grid, starts, seed),
+                                                      strict=True)]
         states = [sim.state for _, sim, _ in robots]
         print("ready", flush=True)
         period, deadline, tick = 1.0 / RATE, time.monotonic(), 0

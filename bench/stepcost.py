@@ -38,17 +38,28 @@ from typing import Any
 import numpy as np
 
 from bench import processes
-from bench.simfleet import ROBOT_RADIUS, SENSE_RANGE, spread_missions, warehouse
+from bench.simfleet import (
+    ROBOT_RADIUS,
+    SCENARIOS,
+    SENSE_RANGE,
+    Mission,
+    pileup,
+    simulated,
+    spread_missions,
+    warehouse,
+)
 from link.codec import encode
 from link.config import ZenohSettings, free_tcp_port, open_session
 from link.keys import KeySpace
 from schemas.robot import Odometry, Pose2D, SensedObstacle, SensedObstacles
 from service.control import ControlOptions, ControlPlane
-from service.control.fleet import FleetTraffic
+from service.control.fleet import FleetTraffic, FleetView
 from service.control.session import CommandChannel, NavigationSession
 from service.control.simtime import ManualClock, ManualPool
+from service.core import GridMap, Twist
 from service.core.dwa.controller import DWAController
 from service.core.nav.navigator import FusionNavigator
+from service.sim import RangeSensor
 
 ROBOTS = 50
 PERIOD = 0.1  # [s]
@@ -63,7 +74,9 @@ PARTS: tuple[tuple[type, str, str], ...] = (
     (DWAController, "_score", "      critics, pick (arctan2, kernel 3)"),
     (FusionNavigator, "_sense", "    movers / tracking (_sense)"),
     (FusionNavigator, "_guard", "    collision guard"),
+    (NavigationSession, "_sensed", "  its obstacle report (converted once)"),
     (NavigationSession, "_traffic", "  fleet view of the robot"),
+    (FleetView, "outside", "  sensed returns on fleet robots dropped"),
     (NavigationSession, "_command", "  command (clip, JSON, put)"),
     (CommandChannel, "send", "    command: JSON, put"),
     (NavigationSession, "settle", "session settle (after the pass's commands)"),
@@ -73,6 +86,12 @@ PARTS: tuple[tuple[type, str, str], ...] = (
     (FleetTraffic, "refresh", "fleet views + traffic rule (per map)"),
     (FleetTraffic, "prepare", "  of it ahead, after the steps (per map)"),
 )
+COUNTED: tuple[tuple[type, str, str, str], ...] = (
+    (FusionNavigator, "_evade", "    evasion (navigator._evade)", "evasions"),
+    (FusionNavigator, "replan", "    re-plan asked (navigator.replan)", "re-plans asked"),
+)
+"""Parts timed and counted: owner, method, label, the count's name."""
+JOBS = "pool jobs"
 
 
 def timed(spent: dict[str, float], owner: type, name: str, label: str,
@@ -95,55 +114,99 @@ def timed(spent: dict[str, float], owner: type, name: str, label: str,
     return lambda: setattr(owner, name, original)
 
 
+Sense = Callable[[dict[str, list[float]], int], dict[str, list[SensedObstacle]]]
+"""The obstacle reports of a period: robot poses ``[x, y, theta, v, omega]`` and the period's
+number -> the robots that report this period and what each reports."""
+
+
+def spread_sensing(poses: dict[str, list[float]], tick: int) -> dict[str, list[SensedObstacle]]:
+    """The spread's robots report the others within ``SENSE_RANGE`` as moving circles, each
+    robot every other period (staggered)."""
+    ids = list(poses)
+    xy = np.array([p[:2] for p in poses.values()])
+    d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+    np.fill_diagonal(d, math.inf)
+    return {rid: [SensedObstacle(x=p[0], y=p[1], radius=ROBOT_RADIUS, vx=p[3] * math.cos(p[2]),
+                                 vy=p[3] * math.sin(p[2]))
+                  for p in (poses[ids[j]] for j in np.flatnonzero(d[i] <= SENSE_RANGE))]
+            for i, rid in enumerate(ids) if (tick + i) % 2 == 0}
+
+
+def scan_sensing(grid: GridMap) -> Sense:
+    """The pile-up's robots report what their range sensor sees of ``grid`` (the map's walls:
+    the robots are not in the sensor's world, as in :func:`~bench.simfleet.drive_robots`),
+    every robot every period."""
+    sensor = RangeSensor()
+
+    def sense(poses: dict[str, list[float]], tick: int) -> dict[str, list[SensedObstacle]]:
+        return {rid: [SensedObstacle(x=o.x, y=o.y, radius=o.radius)
+                      for o in sensor.scan(grid, (p[0], p[1], p[2])).obstacles()]
+                for rid, p in poses.items()}
+    return sense
+
+
+def scenario(name: str, robots: int) -> tuple[GridMap, list[Mission], str | None, Sense]:
+    """``name``'s map, missions, map id and sensing (module docstring)."""
+    if name == "pileup":
+        grid, missions = pileup(robots)
+        return grid, missions, None, scan_sensing(grid)
+    return warehouse(), spread_missions(robots), "warehouse", spread_sensing
+
+
 def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS,
-        watched: bool = False) -> None:
+        watched: bool = False, name: str = "spread", warmup: int = WARMUP,
+        stagger: int = 0) -> None:
     clock, pool = ManualClock(), ManualPool()
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     plane = ControlPlane(ZenohSettings(listen=endpoint),
                          options=ControlOptions(control_rate=1 / PERIOD,
                                                 fleet_awareness=aware),
                          clock=clock, drive_loop=False, plans=pool)
-    grid, missions = warehouse(), spread_missions(robots)
-    poses = {f"b{i}": [*m[0], 0.0, 0.0] for i, m in enumerate(missions)}
-    ids = list(poses)
+    grid, missions, map_id, sense = scenario(name, robots)
+    sims = dict(zip((f"b{i}" for i in range(robots)), simulated(grid, [m[0] for m in missions]),
+                    strict=True))
+    poses = {rid: [*m[0], 0.0, 0.0] for rid, m in zip(sims, missions, strict=True)}
 
     def report(tick: int) -> None:
-        xy = np.array([p[:2] for p in poses.values()])
-        d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
-        np.fill_diagonal(d, math.inf)
-        for i, rid in enumerate(ids):
-            x, y, theta, v, w = poses[rid]
+        reports = sense(poses, tick)
+        for rid, (x, y, theta, v, w) in poses.items():
             rec = plane.registry.record(rid)
             assert rec is not None
             rec.store("odom", encode(Odometry(stamp=time.time(), pose=Pose2D(
                 x=x, y=y, theta=theta), v=v, omega=w, footprint=ROBOT_RADIUS)), clock.now)
-            if (tick + i) % 2 == 0:
-                seen = [poses[ids[j]] for j in np.flatnonzero(d[i] <= SENSE_RANGE)]
-                rec.store("obstacles", encode(SensedObstacles(stamp=time.time(), obstacles=[
-                    SensedObstacle(x=p[0], y=p[1], radius=ROBOT_RADIUS,
-                                   vx=p[3] * math.cos(p[2]), vy=p[3] * math.sin(p[2]))
-                    for p in seen])), clock.now)
+            if rid in reports:
+                rec.store("obstacles", encode(SensedObstacles(stamp=time.time(),
+                                                              obstacles=reports[rid])),
+                          clock.now)
+
+    waiting = list(enumerate(poses))
+
+    def start(n: int) -> None:
+        for i, rid in waiting[:n]:
+            plane.navigate(rid, grid, missions[i][1], map_id=map_id)
+        del waiting[:n]
 
     def period(tick: int) -> int:
-        for rid, p in poses.items():
+        if waiting:
+            start(stagger)
+        for rid, sim in sims.items():
             last = plane.channel(rid).last
-            v, w = (last.linear.x, last.angular.z) if last is not None else (0.0, 0.0)
-            p[0] += v * math.cos(p[2]) * PERIOD
-            p[1] += v * math.sin(p[2]) * PERIOD
-            p[2] += w * PERIOD
-            p[3], p[4] = v, w
+            command = Twist(last.linear.x, last.angular.z) if last is not None else Twist()
+            s = sim.step(command, PERIOD).state
+            poses[rid][:] = s.x, s.y, s.theta, s.v, s.omega
         clock.now += PERIOD
         report(tick)
         t0 = time.thread_time()
         stepped = plane.loop.step_once().stepped
         spent["control loop pass (all)"] += time.thread_time() - t0
         t0 = time.thread_time()
-        pool.run_all()
+        spent[JOBS] += pool.run_all()
         spent["re-plans (the pool's jobs)"] += time.thread_time() - t0
         return stepped
 
     spent: dict[str, float] = defaultdict(float)
-    undo = [timed(spent, *part) for part in PARTS]
+    undo = [timed(spent, *part, calls=f"{part[2]} calls") for part in PARTS]
+    undo += [timed(spent, *part, calls=calls) for *part, calls in COUNTED]
     try:
         with plane, contextlib.ExitStack() as stack:
             if watched:
@@ -152,24 +215,34 @@ def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS,
                 stack.callback(processes.stop, watcher)
                 time.sleep(0.5)  # its subscriptions reach the plane's session
             report(0)
-            for i, rid in enumerate(ids):
-                plane.navigate(rid, grid, missions[i][1], map_id="warehouse")
-            for k in range(WARMUP):
+            t0 = time.thread_time()
+            start(stagger or robots)
+            started = time.thread_time() - t0
+            for k in range(warmup):
                 period(k)
             spent.clear()
             plane.loop.measure = True
             costs0 = dataclasses.replace(plane.loop.costs)
             steps = sum(period(k) for k in range(ticks))
             costs = plane.loop.costs
+            sessions = plane.loop.sessions()
     finally:
         for restore in undo:
             restore()
-    print(f"spread, {robots} robots, fleet awareness {'on' if aware else 'off'}, status and "
+    print(f"{name}, {robots} robots, fleet awareness {'on' if aware else 'off'}, status and "
           f"routes {'heard by another session' if watched else 'heard by no one'}, {ticks} "
-          f"periods in simulated time after {WARMUP}: control loop thread CPU per robot-step")
-    for label in ("control loop pass (all)", *(p[2] for p in PARTS),
+          f"periods in simulated time after {warmup}: control loop thread CPU per robot-step "
+          f"(the {robots} navigations started in {1e3 * started:.1f} ms)")
+    print(f"{'part':50}{'ms':>8}{'calls/step':>12}")
+    for label in ("control loop pass (all)", *(p[2] for p in PARTS), *(p[2] for p in COUNTED),
                   "re-plans (the pool's jobs)"):
-        print(f"{label:42}{1e3 * spent[label] / max(1, steps):>8.3f} ms")
+        calls = spent.get(f"{label} calls")
+        print(f"{label:50}{1e3 * spent[label] / max(1, steps):>8.3f}"
+              + ("" if calls is None else f"{calls / max(1, steps):>12.2f}"))
+    print("per 100 robot-steps: " + ", ".join(
+        f"{calls} {100 * spent[calls] / max(1, steps):.1f}" for *_, calls in COUNTED)
+        + f", {JOBS} {100 * spent[JOBS] / max(1, steps):.1f}; at the end "
+        + ", ".join(f"{n} {mode}" for mode, n in sorted(modes(sessions).items())))
     fleet, ahead, view, step, publish, settle = (
         1e3 * (getattr(costs, k) - getattr(costs0, k)) / ticks
         for k in ("fleet", "ahead", "view", "navigate", "publish", "settle"))
@@ -179,6 +252,15 @@ def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS,
           f"(views {view:.3f}, navigators {step:.3f}, commands {publish:.3f}): the last "
           f"robot's odometry -> command {fleet + steps_ms:.3f}; then the statuses, routes and "
           f"records {settle:.3f}, the fleet gathered ahead {ahead:.3f}")
+
+
+def modes(sessions: list[NavigationSession]) -> dict[str, int]:
+    """How many of ``sessions`` are in each navigation state (``paused`` split by reason)."""
+    out: dict[str, int] = defaultdict(int)
+    for s in sessions:
+        st = s.navigator.status
+        out[f"{st.state}" + (f" ({st.reason})" if st.reason else "")] += 1
+    return out
 
 
 def watch(connect: str) -> None:
@@ -199,7 +281,12 @@ def watch(connect: str) -> None:
 if __name__ == "__main__":
     cli = argparse.ArgumentParser(prog="python -m bench.stepcost")
     cli.add_argument("--robots", type=int, default=ROBOTS)
+    cli.add_argument("--scenario", choices=SCENARIOS, default="spread",
+                     help="pileup: bench.zenoh's (scene 2, one start and goal, range scans)")
     cli.add_argument("--ticks", type=int, default=TICKS)
+    cli.add_argument("--warmup", type=int, default=WARMUP, help="periods before the measured")
+    cli.add_argument("--stagger", type=int, default=0,
+                     help="navigations started per period (0: all before the first)")
     cli.add_argument("--off", action="store_true", help="fleet awareness off")
     cli.add_argument("--watched", action="store_true",
                      help="another process subscribes to the statuses and routes")
@@ -209,4 +296,5 @@ if __name__ == "__main__":
     if args.mode == "watch":
         watch(args.connect)
     else:
-        run(args.robots, not args.off, args.ticks, args.watched)
+        run(args.robots, not args.off, args.ticks, args.watched, args.scenario, args.warmup,
+            args.stagger)

@@ -31,6 +31,7 @@ from service.control.fleet import MapFleet
 from service.control.simtime import ManualClock, ManualPool
 from service.core import GridMap, RobotState
 from service.core.dwa import DWAOptions
+from service.core.nav.memory import Returns
 from service.core.nav.navigator import FusionNavigator
 from service.core.traffic import (
     Agent,
@@ -297,6 +298,33 @@ def test_a_sensed_robot_the_fleet_knows_is_not_remembered(bench: Bench) -> None:
         bench.period()
     cells = list(r0.navigator.memory.cells.values())
     assert len(cells) == 1 and math.dist(cells[0][:2], (5.0, 3.5)) < 0.01
+
+
+def test_a_report_reaches_the_navigator_as_one_array_of_its_returns(
+        bench: Bench, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A range sensor's report (tens of returns, most on the map's walls) is converted once,
+    into one array: the navigator reads it as that array, the returns on another robot
+    dropped, and the status's clearance counts the others."""
+    grid = open_grid()
+    bench.robot("r0", 1.0, 2.0)
+    bench.robot("r1", 2.5, 2.0)
+    r0 = bench.plane.navigate("r0", grid, (7.0, 1.0))
+    wall = [SensedObstacle(x=0.5 + 0.1 * i, y=3.95, radius=0.02) for i in range(30)]
+    bench.seen["r0"] = [*wall, SensedObstacle(x=2.3, y=2.0, radius=0.0),  # on r1
+                        SensedObstacle(x=1.0, y=2.6, radius=0.1)]  # 0.6 m from r0's centre
+    got: list[object] = []
+    step = r0.navigator.step
+
+    def seen(state: RobotState, obstacles: object, *args: object, **kwargs: object) -> object:
+        got.append(obstacles)
+        return step(state, obstacles, *args, **kwargs)
+
+    monkeypatch.setattr(r0.navigator, "step", seen)
+    bench.period()
+    assert isinstance(got[-1], Returns)
+    want = [(o.x, o.y, o.radius) for o in [*wall, bench.seen["r0"][-1]]]
+    np.testing.assert_allclose(got[-1].array[:, :3], want)
+    assert r0.status.min_clearance == pytest.approx(0.6 - 0.1 - 0.2, abs=0.02)
 
 
 def agents_on(rng: np.random.Generator, n: int) -> dict[str, Agent]:

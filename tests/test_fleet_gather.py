@@ -21,6 +21,8 @@ from schemas.robot import Odometry, Pose2D, RouteAhead
 from service.control.fleet import FleetTraffic, FleetView, MapFleet
 from service.control.registry import RobotRegistry
 from service.core import Obstacle
+from service.core.dwa.costmap import obstacle_array
+from service.core.nav.memory import Returns
 from service.core.traffic import Agent, as_obstacle, outside
 
 from .tlskit import wait_until
@@ -113,6 +115,8 @@ def test_a_robots_sensed_returns_left_as_obstacles_match_a_brute_force_reference
         others = [agents[i] for i in fleet.others(me.robot_id, None, math.inf, 0.0)]
         assert got == brute_force(sensed, others, 0.1)
         assert outside(sensed, [as_obstacle(a) for a in others]) == got  # the core's twin
+        as_array = FleetView(known=known, me=row).outside(Returns(obstacle_array(sensed)), xy)
+        assert isinstance(as_array, Returns) and list(as_array) == got  # a report as one array
 
 
 def test_only_the_odometry_of_a_robot_driven_here_wakes_the_control_loop() -> None:

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from service.core import GridMap
-from service.core.nav.memory import _NEAR, _NUDGE, ObstacleMemory
+from service.core.nav.memory import _NEAR, _NUDGE, ObstacleMemory, Returns
 from service.core.types import Obstacle, RobotState
 
 
@@ -51,3 +51,27 @@ def test_the_kernel_finds_what_the_numpy_version_found() -> None:
         want_probe, want_unknown = reference(grid, state, arr)
         np.testing.assert_array_equal(probe, want_probe)
         np.testing.assert_array_equal(unknown, want_unknown)
+
+
+def test_a_report_as_one_array_reads_and_filters_as_its_circles() -> None:
+    """A report held as one array (:class:`Returns`, as the control plane keeps it) reads as
+    its circles, and the memory finds, keeps and remembers the same of it as of the objects."""
+    rng = np.random.default_rng(7)
+    data = (rng.random((40, 60)) < 0.15).astype(np.int8) * 100
+    grid = GridMap(data, resolution=0.1, origin=(-1.0, -0.5, 0.0))
+    arr = np.column_stack([rng.uniform(-1.5, 5.5, (40, 2)), rng.uniform(0, 0.2, 40),
+                           rng.uniform(-1, 1, (40, 2))])
+    objects = [Obstacle(*map(float, row)) for row in arr]
+    returns = Returns(arr)
+    assert list(returns) == objects and len(returns) == 40
+    assert returns[3] == objects[3] and list(returns[5:9]) == objects[5:9]
+    keep = rng.random(40) < 0.5
+    assert list(returns.where(keep)) == [o for o, k in zip(objects, keep, strict=True) if k]
+    state = RobotState(2.0, 1.5, 0.0, 0.0, 0.0, 0.0)
+    by_objects = ObstacleMemory(grid, grid, None, 0.2)
+    by_array = ObstacleMemory(grid, grid, None, 0.2)
+    for got, want in zip(by_array.unknown(state, returns, 0.0),
+                         by_objects.unknown(state, objects, 0.0), strict=True):
+        np.testing.assert_array_equal(got, want)
+    assert by_array.sense(state, returns, 1.0) == by_objects.sense(state, objects, 1.0)
+    assert by_array.cells == by_objects.cells and len(by_array) > 0

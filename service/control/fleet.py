@@ -75,6 +75,7 @@ from service import convert
 from service.core import GridMap, Obstacle
 from service.core import traffic_kernels as kernels
 from service.core.dwa.costmap import PointClearance
+from service.core.nav.memory import Returns
 from service.core.nav.navigator import FusionNavigator
 from service.core.nav.planning import PlanPool
 from service.core.traffic import (
@@ -247,17 +248,19 @@ class FleetView:
     me: int = -1
 
     def outside(self, sensed: Sequence[Obstacle], xy: np.ndarray,
-                margin: float = 0.1) -> list[Obstacle]:
+                margin: float = 0.1) -> Sequence[Obstacle]:
         """The ``sensed`` returns, centred at ``xy`` ``(N, 2)`` (the caller keeps them: a
         report is read for several periods), that are not one of the :attr:`known` robots:
         those within ``margin`` [m] of a robot's footprint are that robot, which the fleet
         gives as a moving circle instead (and which must not be remembered as a static
         obstacle)."""
         known = self.known
-        if len(known) - (self.me >= 0) <= 0 or not sensed:
-            return list(sensed)
-        keep = kernels.apart(xy, known, self.me, margin).tolist()
-        return [o for o, k in zip(sensed, keep, strict=True) if k]
+        if len(known) - (self.me >= 0) <= 0 or not len(sensed):
+            return sensed if isinstance(sensed, Returns) else list(sensed)
+        keep = kernels.apart(xy, known, self.me, margin)
+        if isinstance(sensed, Returns):  # the array's rows, no object per return
+            return sensed.where(keep)
+        return [o for o, k in zip(sensed, keep.tolist(), strict=True) if k]
 
 
 @dataclass(frozen=True, slots=True)

@@ -42,7 +42,7 @@ import threading
 import time
 import uuid
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -67,9 +67,9 @@ from schemas.robot import (
 from service import convert
 from service.core import GridMap, Obstacle, RobotState, Twist
 from service.core.dwa import clip_command
-from service.core.dwa.costmap import obstacle_array
 from service.core.nav.guard import stops_clear
 from service.core.nav.interventions import Interventions
+from service.core.nav.memory import Returns, circle_array
 from service.core.nav.navigator import FusionNavigator, NavStatus, NavStep
 from service.core.nav.options import reverse_limit
 from service.core.traffic import Route, must_hold, route_of
@@ -290,7 +290,7 @@ class NavigationSession:
         self._final = False
         self._publish = threading.Lock()
         # the decoded report, its circles and their centres (N, 2)
-        self._report: tuple[object, list[Obstacle], np.ndarray] | None = None
+        self._report: tuple[object, Returns, np.ndarray] | None = None
         o = navigator.dwa_options
         self._reach = o.max_speed * o.predict_time + o.robot_radius + o.safety_margin + \
             o.clearance_cap  # [m] how far another robot may matter to a step
@@ -301,7 +301,7 @@ class NavigationSession:
         self._said_at = -math.inf  # when it went out [s, clock]
         self._routed: tuple[object, int] | None = None  # path and key point of the latest route
         self._routed_at = -math.inf
-        self._unsettled: tuple[NavStep, RobotState, list[Obstacle]] | None = None
+        self._unsettled: tuple[NavStep, RobotState, Sequence[Obstacle]] | None = None
         if self._command(first, state):
             self._settle(first, state, [])
         if navigator.done:  # e.g. already at the goal
@@ -405,7 +405,7 @@ class NavigationSession:
             self._finish_as_navigator()
 
     def _late_guard(self, state: RobotState, result: NavStep, now: float,
-                    reported: list[Obstacle]) -> NavStep:
+                    reported: Sequence[Obstacle]) -> NavStep:
         """``result``, or a stop when its command, executed until the robot gets its next one,
         may not stop clear of what the navigator senses and of the ``reported`` circles (the
         robot's latest usable report, at its velocities: a standing robot that the obstacle
@@ -431,7 +431,7 @@ class NavigationSession:
         hold = max(0.0, now - self.record.odom_at) + gap
         if hold <= LATE_HOLD * timing.period:
             return result
-        circles = np.vstack([self.navigator.memory.sensed[:, :5], obstacle_array(reported)])
+        circles = np.vstack([self.navigator.memory.sensed[:, :5], circle_array(reported)])
         if stops_clear(state, command, circles, self.navigator.dwa_options, margin, hold):
             return result
         self.navigator.counts.guard_interventions += 1
@@ -457,16 +457,17 @@ class NavigationSession:
             return view.obstacles, f"yielding to {decision.yield_to} ({decision.kind})", view
         return view.obstacles, None, view
 
-    def _sensed(self) -> tuple[list[Obstacle], float | None]:
-        """The robot's latest obstacle report (converted once per report) and when it arrived
-        [s, session clock] (``None`` before any)."""
+    def _sensed(self) -> tuple[Sequence[Obstacle], float | None]:
+        """The robot's latest obstacle report (converted once per report, into one array: a
+        :class:`~service.core.nav.memory.Returns`) and when it arrived [s, session clock]
+        (``None`` before any)."""
         report = self.record.obstacles()
         if report is None:
             return [], None
         if self._report is None or self._report[0] is not report:
-            circles = convert.sensed_obstacles(report)
-            self._report = (report, circles, np.array([(o.x, o.y) for o in circles],
-                                                      dtype=float).reshape(-1, 2))
+            circles = Returns(np.array([(o.x, o.y, o.radius, o.vx, o.vy)
+                                        for o in report.obstacles], dtype=float))
+            self._report = (report, circles, np.ascontiguousarray(circles.array[:, :2]))
         return self._report[1], self.record.obstacles_at
 
     # ------------------------------------------------------------------ helpers
@@ -493,7 +494,8 @@ class NavigationSession:
             self.reaction.append(sent - arrived)
         return True
 
-    def _settle(self, result: NavStep, state: RobotState, obstacles: list[Obstacle]) -> bool:
+    def _settle(self, result: NavStep, state: RobotState,
+                obstacles: Sequence[Obstacle]) -> bool:
         """After ``result``'s command: record the state, publish the status and the route ahead
         when due (module docstring), as of the command's time; ``False`` (publishing nothing)
         once the session has ended."""
@@ -544,11 +546,13 @@ class NavigationSession:
                 counts.guard, counts.rotations, counts.recoveries,
                 self.navigator.counts.replans, self.missed)
 
-    def _clearance(self, state: RobotState, obstacles: list[Obstacle]) -> float:
+    def _clearance(self, state: RobotState, obstacles: Sequence[Obstacle]) -> float:
         """The footprint's distance [m] to the map and ``obstacles`` at ``state``."""
         clearance = _map_clearance(self.navigator.grid, state.x, state.y)
-        for o in obstacles:
-            clearance = min(clearance, math.hypot(o.x - state.x, o.y - state.y) - o.radius)
+        if len(obstacles):
+            c = circle_array(obstacles)
+            gaps = np.hypot(c[:, 0] - state.x, c[:, 1] - state.y) - c[:, 2]
+            clearance = min(clearance, float(np.nanmin(gaps, initial=np.inf)))
         return clearance - self.radius
 
     def _record_state(self, state: RobotState, clearance: float) -> None:

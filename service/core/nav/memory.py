@@ -32,7 +32,8 @@ benchmark with the tracker off, random walkers arrived in 2 of 3 runs with the h
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from typing import overload
 
 import numpy as np
 from numba import njit
@@ -42,6 +43,50 @@ from ..types import Obstacle, RobotState
 
 _NUDGE = 1e-3  # cells: how far past a return its cell is looked up
 _NEAR = 1e-2  # cells: a return this close to an obstacle cell belongs to the map
+
+
+class Returns(Sequence[Obstacle]):
+    """A sensor report's circles as one array ``array`` ``(N, 5)`` (``x, y, radius, vx, vy``)
+    that reads as a sequence of :class:`Obstacle` (each made when it is read). A range sensor
+    reports every return, the map's walls included: tens per report, most of which the memory
+    drops (module docstring). The memory (:meth:`ObstacleMemory.unknown`) and the control
+    plane's filters read the array, so only the returns that the map does not have become
+    objects, instead of every return of every report."""
+
+    __slots__ = ("array",)
+
+    def __init__(self, array: np.ndarray) -> None:
+        self.array = np.asarray(array, dtype=float).reshape(-1, 5)
+
+    def __len__(self) -> int:
+        return len(self.array)
+
+    @overload
+    def __getitem__(self, index: int) -> Obstacle: ...
+
+    @overload
+    def __getitem__(self, index: slice) -> Returns: ...
+
+    def __getitem__(self, index: int | slice) -> Obstacle | Returns:
+        if isinstance(index, slice):
+            return Returns(self.array[index])
+        return Obstacle(*self.array[index].tolist())
+
+    def __iter__(self) -> Iterator[Obstacle]:
+        return (Obstacle(*row) for row in self.array.tolist())
+
+    def where(self, keep: np.ndarray) -> Returns:
+        """The returns where the boolean mask ``keep`` ``(N,)`` is true."""
+        return Returns(self.array[keep])
+
+
+def circle_array(obstacles: Sequence[Obstacle]) -> np.ndarray:
+    """``obstacles`` as an array ``(N, 5)`` (``x, y, radius, vx, vy``): a :class:`Returns`'s
+    own, else one built from the objects."""
+    if isinstance(obstacles, Returns):
+        return obstacles.array
+    return np.array([(o.x, o.y, o.radius, o.vx, o.vy) for o in obstacles],
+                    dtype=float).reshape(-1, 5)
 
 
 class ObstacleMemory:
@@ -80,9 +125,8 @@ class ObstacleMemory:
         ``(N, 2)`` (nudged along their rays) and the indices of the returns the map does not
         have (finite ones only); forgets remembered returns that a ray passes through (at
         ``now`` [s])."""
-        arr = np.array([(o.x, o.y, o.radius, o.vx, o.vy) for o in obstacles],
-                       dtype=float).reshape(-1, 5)
-        if not obstacles:
+        arr = circle_array(obstacles)
+        if not len(arr):
             return arr, np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
         grid = self.grid
         probe, finite, unknown = _probes(arr, state.x, state.y, _NUDGE * grid.resolution,
