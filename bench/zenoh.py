@@ -254,7 +254,8 @@ def drive(count: int, seconds: float, raw: bool,
         fleet = start_fleet(count, endpoint)
         try:
             _await_odometry(plane, count)
-            sessions = [plane.navigate(f"b{i}", scene.grid, scene.goal) for i in range(count)]
+            sessions = [_navigate(plane, f"b{i}", scene.grid, scene.goal, None)
+                        for i in range(count)]
             _publish_raw(plane.session, seconds) if raw else time.sleep(seconds)
             frames = finish()
             for i in range(count):
@@ -379,15 +380,15 @@ def loop_costs(now: LoopCosts, then: LoopCosts, ticks: float) -> dict[str, float
 
 
 def _navigate(plane: ControlPlane, robot_id: str, grid: GridMap,
-              goal: tuple[float, float]) -> NavigationSession:
-    """Start the robot's navigation, waiting out a robot process that fell behind while the
-    others were planned (its odometry too old for a moment: ``NoOdometry``)."""
+              goal: tuple[float, float], map_id: str | None = "warehouse") -> NavigationSession:
+    """Start the robot's navigation on ``map_id``, waiting out a robot process that fell
+    behind while the others were planned (its odometry too old for a moment: ``NoOdometry``)."""
     for _ in range(50):
         try:
-            return plane.navigate(robot_id, grid, goal, map_id="warehouse")
+            return plane.navigate(robot_id, grid, goal, map_id=map_id)
         except NoOdometry:
             time.sleep(0.1)
-    return plane.navigate(robot_id, grid, goal, map_id="warehouse")
+    return plane.navigate(robot_id, grid, goal, map_id=map_id)
 
 
 PERIODS_HEADER = (f"{'periods':>9}{'missed':>8}{'share':>8}{'odom->cmd p50':>15}"
