@@ -1,21 +1,26 @@
 """Where the control loop's CPU goes per robot-step: ``python -m bench.stepcost``.
 
-The spread scenario (:mod:`bench.simfleet`: ``ROBOTS`` robots on the warehouse, each its own
-start and goal, reporting the robots within 5 m as moving circles every other period) driven
-in process and in simulated time: a real :class:`~service.control.ControlPlane` on a loopback
-Zenoh session with ``drive_loop=False``, every robot a unicycle executing its latest command;
-each period the robots' odometry and obstacle reports are stored as the registry would on
-receipt (pydantic decoding included, not counted), one :meth:`ControlLoop.step_once` runs,
-then the re-plans it handed to the planning pool (run here, between passes, and counted
-apart). After ``WARMUP`` periods it measures ``TICKS`` periods and prints the control loop
-thread's CPU time (``time.thread_time``, which a shared machine disturbs less than wall time)
-per robot-step, split into the parts of a step (each part timed around its method; indented
-parts are inside the one above them; the DWA command's parts are the three kernel calls of
-:mod:`service.core.dwa.step` with the numpy and Python around each). ``--off``: fleet
-awareness off. ``--watched``: another process (a replica, or a fleet dashboard: ``python -m
-bench.stepcost watch``) subscribes to every robot's status and route ahead, so that they are
-encoded and sent (without it, no one hears them and the channel skips them:
-:mod:`service.control.session`).
+A scenario of :mod:`bench.simfleet` (``--scenario``): the spread (``ROBOTS`` robots on the
+warehouse, each its own start and goal, reporting the robots within 5 m as moving circles every
+other period) or the pile-up (``bench zenoh``'s: every robot from scene 2's start to its goal,
+reporting what its range sensor sees of the map, the walls' returns, every period), driven in
+process and in simulated time: a real :class:`~service.control.ControlPlane` on a loopback
+Zenoh session with ``drive_loop=False``, every robot :func:`bench.simfleet.simulated`'s
+differential drive executing its latest command for a period; each period the robots' odometry
+and obstacle reports are stored as the registry would on receipt (pydantic decoding included,
+not counted), one :meth:`ControlLoop.step_once` runs, then the re-plans it handed to the
+planning pool (run here, between passes, and counted apart). Every navigation starts before the
+first period, or ``--stagger`` of them per period (as ``bench zenoh``'s main thread starts them
+one by one while the loop drives the first). After ``--warmup`` periods (``WARMUP``; the pile-
+up's crowd forms in the first: 0 measures it) it measures ``TICKS`` periods and prints the
+control loop thread's CPU time (``time.thread_time``, which a shared machine disturbs less than
+wall time) per robot-step, split into the parts of a step (each part timed around its method;
+indented parts are inside the one above them, with their calls per robot-step; the DWA
+command's parts are the three kernel calls of :mod:`service.core.dwa.step` with the numpy and
+Python around each). ``--off``: fleet awareness off. ``--watched``: another process (a replica,
+or a fleet dashboard: ``python -m bench.stepcost watch``) subscribes to every robot's status
+and route ahead, so that they are encoded and sent (without it, no one hears them and the
+channel skips them: :mod:`service.control.session`).
 
 No Zenoh I/O threads, no robot process: this is the loop's own cost, not the service's total
 (``bench zenoh spread`` measures that, by thread).
