@@ -24,10 +24,11 @@ import numpy as np
 
 from service.core import GridMap, RobotState, Twist
 from service.core.nav.navigator import FusionNavigator
-from service.core.timed_traffic import TimedTrafficOptions, TimedTrafficScheduler
+from service.core.timed_traffic import ROUNDABOUT, TimedTrafficOptions, TimedTrafficScheduler
 from service.core.traffic import (
     NO_ROUTE,
     Agent,
+    Decision,
     TrafficOptions,
     TrafficScheduler,
     as_obstacle,
@@ -171,7 +172,7 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
             coordination.append(service_time)
             if keep_timings and isinstance(scheduler, TimedTrafficScheduler):
                 timings.append((now, dict(scheduler.timings)))
-        asides = {rid: d.step_aside for rid, d in decisions.items() if d.step_aside is not None}
+        asides = {rid: d for rid, d in decisions.items() if d.step_aside is not None}
         _run_errands(grid, opts, scheduler, asides, states, errands, results, radius, navs, now)
         commands: dict[str, Twist | None] = {}
         for rid in sims:
@@ -234,16 +235,30 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
                         coordination, timings, breaks)
 
 
+PASS_THROUGH = 0.75
+"""[m] a robot driving through a via point (``Decision.step_aside`` of kind ``ROUNDABOUT``) goes
+on with its task this close to it, before its errand's navigator would brake for it."""
+
+
 @dataclass
 class _Errand:
-    """A robot off to a spot out of another's way: its navigator; done with its task (or
+    """A robot off to a ``spot`` out of another's way: its navigator; done with its task (or
     without one), then back ``home`` (``back``: on the way); on its task (``resume``), then on
-    with its task from there."""
+    with its task from there; ``through``: the spot is a via point (a roundabout's), passed
+    within ``PASS_THROUGH`` rather than stopped at."""
 
     navigator: FusionNavigator
+    spot: tuple[float, float]
     home: tuple[float, float]
     back: bool = False
     resume: bool = False
+    through: bool = False
+
+    def passed(self, state: RobotState) -> bool:
+        """Whether the errand is over at ``state``: its navigator is done, or it is ``through``
+        and within ``PASS_THROUGH`` of its spot."""
+        return self.navigator.done or (self.through and math.hypot(
+            state.x - self.spot[0], state.y - self.spot[1]) <= PASS_THROUGH)
 
 
 def _navigator(grid: GridMap, goal: tuple[float, float], opts: RunOptions) -> FusionNavigator:
@@ -263,24 +278,28 @@ def _driver(rid: str, navs: dict[str, FusionNavigator], errands: dict[str, _Erra
 
 def _run_errands(grid: GridMap, opts: RunOptions,
                  scheduler: TrafficScheduler | TimedTrafficScheduler,
-                 asides: dict[str, tuple[float, float]], states: dict[str, RobotState],
+                 asides: dict[str, Decision], states: dict[str, RobotState],
                  errands: dict[str, _Errand], results: dict[str, RobotResult],
                  radius: dict[str, float], navs: dict[str, FusionNavigator],
                  now: float) -> None:
-    """Start a step aside to the spot ``asides[rid]`` the scheduler sends a robot to, and the way
-    back home once the robot stands aside and home is off every route ahead; a robot on its task
-    steps aside and then plans its way on from there (``navs``, no way back)."""
-    for rid, spot in asides.items():
+    """Start a step aside to the spot ``asides[rid].step_aside`` the scheduler sends a robot to,
+    and the way back home once the robot stands aside and home is off every route ahead; a robot
+    on its task steps aside (or drives through a roundabout's via point) and then plans its way
+    on from there (``navs``, no way back)."""
+    for rid, decision in asides.items():
         errand = errands.get(rid)
-        if errand is not None and not errand.navigator.done and not errand.back:
+        if errand is not None and not errand.passed(states[rid]) and not errand.back:
             continue  # already on its way aside
         s = states[rid]
         home = errand.home if errand is not None else (s.x, s.y)
         tasked = results[rid].state is RunState.FOLLOWING
-        errands[rid] = _Errand(_navigator(grid, spot, opts), home, resume=tasked)
-        results[rid].asides += 1
+        spot = decision.step_aside
+        assert spot is not None
+        errands[rid] = _Errand(_navigator(grid, spot, opts), spot, home, resume=tasked,
+                               through=decision.kind == ROUNDABOUT)
+        results[rid].asides += decision.kind != ROUNDABOUT
     for rid, errand in list(errands.items()):
-        if not errand.navigator.done:
+        if not errand.passed(states[rid]):
             continue
         if errand.back or errand.resume:
             del errands[rid]
@@ -288,7 +307,8 @@ def _run_errands(grid: GridMap, opts: RunOptions,
                 navs[rid].replan(states[rid], now)
         elif isinstance(scheduler, TimedTrafficScheduler) and \
                 not scheduler.occupied(*errand.home, radius[rid]):
-            errands[rid] = _Errand(_navigator(grid, errand.home, opts), errand.home, back=True)
+            errands[rid] = _Errand(_navigator(grid, errand.home, opts), errand.home, errand.home,
+                                   back=True)
 
 
 def _agent(rid: str, s: RobotState, radius: float, nav: FusionNavigator | None) -> Agent:

@@ -53,6 +53,11 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
   that robot's way wherever it goes along its own route: a head-on meeting in a door) is
   given a spot off the others' routes the same way (backtracking off the route, where PIBT
   would push it to a neighbour vertex), and plans its way on from there.
+* **Roundabouts** (``roundabouts``): where the ways ahead of ``roundabout_crowd`` robots or
+  more meet in one point in open space, each of them is bent round it counter-clockwise
+  through a via point on a ring to the right of its direction (``Decision.step_aside`` of
+  kind ``ROUNDABOUT``: it drives through that point and on to its goal;
+  :mod:`service.core.roundabouts`, the roundabout policy of Pallottino et al. 2007).
 * **Deadlock** (below the plan), as :class:`~service.core.traffic.TrafficScheduler`'s: a robot
   standing still for ``deadlock_timeout`` while it has a robot standing still on its route,
   or while its timing is infeasible (the blocker named): of it and those it waits for, the
@@ -76,6 +81,7 @@ from scipy import ndimage
 from .options import Checked
 from .reservation_kernels import clear_of
 from .reservations import ReservationOptions, Route, Timing, plan
+from .roundabouts import Roundabouts
 from .traffic import (
     CROSSING,
     PASSAGE,
@@ -90,6 +96,9 @@ from .traffic import (
 )
 
 STEP_ASIDE = "step aside"
+ROUNDABOUT = "roundabout"
+"""The kind of a navigating robot's decision to drive through ``step_aside`` (a via point on
+a roundabout's ring: :mod:`service.core.roundabouts`) and on to its goal from there."""
 ACROSS = 1.0
 HOME_GAP = 0.1
 """[m] a robot closer to another than a full gap (it stands pressed against it) still steps
@@ -139,12 +148,17 @@ class TimedTrafficOptions(Checked):
     (``Route.walled``: a crossing there may be a crossing box) and is confined too (measured
     in ``bench fleet-traffic``: with ``open_width`` alone, the halls at the one-lane aisle's
     ends open space up to its mouth, the aisle took 4 deadlocks and 2.64x solo time, against
-    none and 2.41x)."""
+    none and 2.41x); roundabouts: bend the ways through a crowded point in open space
+    round it counter-clockwise (:class:`~service.core.roundabouts.Roundabouts`; off: every
+    robot keeps its path); roundabout_crowd: the ways ahead of at least this many robots
+    through one point make it a roundabout (12: the 8-robot circle keeps its paths);
+    roundabout_spacing: [m] of the roundabout's ring per robot through it (its radius:
+    robots x spacing / 2 pi, at least ``roundabout_radius`` [m])."""
 
     POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
-                "turn_rate", "decel", "aside_reach")
+                "turn_rate", "decel", "aside_reach", "roundabout_spacing", "roundabout_radius")
     NON_NEGATIVE = ("passage_standoff", "leaving", "open_width", "walled", "aside_after")
-    COUNTS = ("asides_per_update",)
+    COUNTS = ("asides_per_update", "roundabout_crowd")
 
     reservations: ReservationOptions = ReservationOptions()
     lookahead: float = 10.0
@@ -161,6 +175,10 @@ class TimedTrafficOptions(Checked):
     leaving: float = 0.0
     open_width: float = 4.0
     walled: float = 1.5
+    roundabouts: bool = True
+    roundabout_crowd: int = 12
+    roundabout_spacing: float = 0.55
+    roundabout_radius: float = 1.5
 
     @property
     def margin(self) -> float:
@@ -241,6 +259,7 @@ class TimedTrafficScheduler:
     _deadlocks: DeadlockBreaker = field(init=False)
     _stretch: TrafficOptions = field(init=False)  # options.stretch, made once (it validates)
     _open: OpenSpace = field(init=False)
+    _roundabouts: Roundabouts = field(init=False)
     _routes: dict[str, Route] = field(default_factory=dict)
     _order: list[str] = field(default_factory=list)
     timings: dict[str, Timing] = field(default_factory=dict)
@@ -251,6 +270,9 @@ class TimedTrafficScheduler:
                                           self.options.still_speed)
         self._stretch = self.options.stretch
         self._open = OpenSpace(self.clearance, self.options.open_width)
+        self._roundabouts = Roundabouts(self._open, self.options.roundabout_crowd,
+                                        self.options.roundabout_spacing,
+                                        self.options.roundabout_radius)
 
     def update(self, agents: Sequence[Agent], now: float) -> dict[str, Decision]:
         """Every navigating robot's decision, and a step aside for every robot without a route
@@ -271,6 +293,9 @@ class TimedTrafficScheduler:
                      for a in moving}
         waits = {a.robot_id: self._stalled(a, routes[a.robot_id], self.timings[a.robot_id],
                                            agents, by_id) for a in moving}
+        if self.options.roundabouts:
+            for rid, via in self._roundabouts.update(moving).items():
+                decisions[rid] = Decision(kind=ROUNDABOUT, step_aside=via)
         stalled = {rid for rid, since in self._deadlocks.waiting_since.items()
                    if now - since >= self.options.aside_after and rid in waits}
         for a in standing:
