@@ -31,7 +31,7 @@ from .traffic import Agent
 ROUND_CELL = 1.0
 """[m] the ways through one point are counted per square cell this wide; a way passing within
 this of a roundabout's centre goes through it."""
-ROUND_STEP = 0.25
+ROUND_STEP = 0.5
 """[m] spacing of the samples of a robot's way ahead that are counted."""
 ROUND_ROOM = 1.0
 """[m] a robot bends only while its way reaches the centre this much beyond the ring's
@@ -81,20 +81,24 @@ class Roundabouts:
         points = np.vstack([p for p, _ in ways])
         owner = np.repeat(np.arange(len(ways)), [len(p) for p, _ in ways])
         cells = np.floor(points / ROUND_CELL).astype(np.int64)
-        seen = np.unique(np.column_stack([cells, owner]), axis=0)  # each way once per cell
-        shifts = np.array([(dx, dy, 0) for dx in (-1, 0, 1) for dy in (-1, 0, 1)])
-        block = np.unique((seen[:, None, :] + shifts[None, :, :]).reshape(-1, 3), axis=0)
-        centres, counts = np.unique(block[:, :2], axis=0, return_counts=True)
+        low = cells.min(axis=0) - 1
+        ny = int(cells[:, 1].max() - low[1] + 2)
+        flat = (cells[:, 0] - low[0]) * ny + (cells[:, 1] - low[1])
+        n = len(ways)
+        seen = np.unique(flat * n + owner)  # (cell, way) keys: each way once per cell
+        shifts = np.array([dx * ny + dy for dx in (-1, 0, 1) for dy in (-1, 0, 1)])
+        block = np.unique(((seen // n)[:, None] + shifts[None, :]) * n + (seen % n)[:, None])
+        keys, counts = np.unique(block // n, return_counts=True)  # ways per 3 x 3 block
         if not counts.size or counts.max() < self.crowd:
             return None
-        near = np.abs(cells - centres[np.argmax(counts)]).max(axis=1) <= 1
-        a, b = np.zeros((2, 2)), np.zeros(2)
-        for i in np.unique(owner[near]).tolist():  # each way's line there, once
-            at = int(np.flatnonzero(near & (owner == i))[0])
-            tangent = ways[i][1][at - int(np.flatnonzero(owner == i)[0])]
-            project = np.eye(2) - np.outer(tangent, tangent)
-            a += project
-            b += project @ points[at]
+        top = int(keys[np.argmax(counts)])
+        top_cell = np.array([top // ny, top % ny]) + low
+        near = np.abs(cells - top_cell).max(axis=1) <= 1
+        inside = np.flatnonzero(near)
+        at = inside[np.unique(owner[inside], return_index=True)[1]]  # each way's line, once
+        u = np.vstack([tangent for _, tangent in ways])[at]
+        project = np.eye(2)[None, :, :] - u[:, :, None] * u[:, None, :]
+        a, b = project.sum(axis=0), np.einsum("kij,kj->i", project, points[at])
         if abs(np.linalg.det(a)) < 1e-6:  # the ways there are parallel: no single point
             return None
         centre = np.linalg.solve(a, b)
@@ -108,13 +112,17 @@ def _way(agent: Agent) -> tuple[np.ndarray, np.ndarray]:
     tangent at each sample."""
     assert agent.path is not None
     line = np.vstack([[agent.x, agent.y], agent.path]).astype(float)
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(line, axis=0).T))])
+    step = np.diff(line, axis=0)
+    length = np.hypot(step[:, 0], step[:, 1])
+    s = np.concatenate([[0.0], np.cumsum(length)])
     at = np.arange(0.0, s[-1] + 1e-9, ROUND_STEP)
     points = np.column_stack([np.interp(at, s, line[:, 0]), np.interp(at, s, line[:, 1])])
-    step = np.gradient(points, axis=0) if len(points) > 1 else np.array([[1.0, 0.0]])
-    norm = np.hypot(step[:, 0], step[:, 1])[:, None]
-    return points, np.divide(step, norm, out=np.tile([1.0, 0.0], (len(points), 1)),
-                             where=norm > 1e-9)
+    segment = np.minimum(np.searchsorted(s, at, side="right") - 1, max(len(step) - 1, 0))
+    if not len(step):
+        return points, np.tile([1.0, 0.0], (len(points), 1))
+    unit = np.divide(step, length[:, None], out=np.tile([1.0, 0.0], (len(step), 1)),
+                     where=length[:, None] > 1e-9)
+    return points, unit[segment]
 
 
 def _via(way: tuple[np.ndarray, np.ndarray], centre: np.ndarray, radius: float

@@ -100,10 +100,13 @@ ROUNDABOUT = "roundabout"
 """The kind of a navigating robot's decision to drive through ``step_aside`` (a via point on
 a roundabout's ring: :mod:`service.core.roundabouts`) and on to its goal from there."""
 ACROSS = 1.0
+"""[m] how far either side of a route the room for two robots side by side is looked for."""
+STALL_AHEAD = 1.5
+"""[m] how far beyond the place it is held at a robot standing still counts the robots standing
+on its route as the ones it waits for (the deadlock breaker's)."""
 HOME_GAP = 0.1
 """[m] a robot closer to another than a full gap (it stands pressed against it) still steps
 aside: the other's disc is shrunk to leave it this much room around its own place."""
-"""[m] how far either side of a route the room for two robots side by side is looked for."""
 OPEN_CELL = 0.2
 """[m] :class:`OpenSpace` answers per square cell this wide (its centre's answer)."""
 OPEN_PROBE = 0.4
@@ -322,10 +325,15 @@ class TimedTrafficScheduler:
                  by_id: dict[str, Agent]) -> set[str]:
         """The robots ``agent`` waits for, as the deadlock breaker counts them: while its plan
         has a time to go on (a feasible timing: it queues), only robots standing still on its
-        route (it does not move although the plan lets it: the DWA finds no way past them);
-        otherwise those too and the robot it waits for."""
+        route before the place it is held at (its wait, else where it stands) or within
+        ``STALL_AHEAD`` beyond (it does not move although the plan lets it: the DWA finds no
+        way past them; one standing further on, at the far end of an aisle, does not hold it
+        now); otherwise those too and the robot it waits for."""
         still = self.options.still_speed
-        found = {rid for rid in standing_on(agent, _route_points(route), agents,
+        held = timing.reach if not timing.feasible else timing.wait if timing.wait is not None \
+            else 0
+        near = route.points[route.s <= route.s[held] + STALL_AHEAD]
+        found = {rid for rid in standing_on(agent, _route_points(near), agents,
                                             self.options.margin, still)
                  if abs(by_id[rid].v) <= still}
         if not timing.feasible and timing.blocker is not None:
@@ -466,10 +474,10 @@ class TimedTrafficScheduler:
         best = int(np.argmin(np.where(ok, d, np.inf)))
         return float(points[best, 0]), float(points[best, 1])
 
-def _route_points(route: Route) -> Callable[[Agent], np.ndarray]:
-    """The points of ``route`` whichever robot is asked about (its whole way ahead)."""
+def _route_points(points: np.ndarray) -> Callable[[Agent], np.ndarray]:
+    """``points`` (of a route) whichever robot is asked about."""
     def ahead(_other: Agent) -> np.ndarray:
-        return route.points
+        return points
     return ahead
 
 
