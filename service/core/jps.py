@@ -16,8 +16,8 @@ no-corner-cutting variant of Harabor & Grastien 2014, "Improving jump point sear
 * The start expands all 8 allowed moves. A successor is the node its jump stops at; its cost is
   the number of steps times the step cost (every jump is one straight or one diagonal run).
 
-Open list: exact jps (``weight`` 1) runs in classic A*'s kernel
-(:func:`service.core.search.exact_chunk`) on its monotone bucket queue (``F`` never decreases;
+Open list: exact jps (``weight`` 1) runs in :func:`service.core.search.exact_chunk` on classic
+A*'s monotone bucket queue (``F`` never decreases;
 ties depth-first along equal ``F``; jumps may raise ``F`` by more than the ring covers, those
 wait on its overflow list); the weighted search (``F = G + w H`` is not monotone) the 4-ary heap of
 :mod:`service.core.search` (``F << b | index``, lazy deletion, ties to the lowest padded index).
@@ -31,7 +31,9 @@ Scattered maps (issue 23): on a grid of scattered obstacles every few cells hold
 neighbour, so jumps are 1-3 cells and an expansion costs ~2.3x classic A*'s while sparing only
 ~55 % of them. Measured (CPU, min of 5, 1000x1000 random maps corner to corner, load 6-9): exact
 jps (scanning) took 1.62 / 1.39 / 1.30 / 1.16 / 1.10 / 0.98x classic A*'s time at 5 / 10 / 20 /
-30 / 35 / 40 % blocked, and 0.09-0.35x on rooms maps and the MovingAI maps but random512-40-5
+30 / 35 / 40 % blocked (against round 10's A* kernel; round 11's takes 0.80-0.89x of its time,
+so A* may now pay on some maps :func:`scattered` leaves to jps: not re-measured), and
+0.09-0.35x on rooms maps and the MovingAI maps but random512-40-5
 (60 % blocked on the sampled rows: 0.77-0.90x). So exact jps (``weight`` 1) without a jump table
 first reads :data:`SAMPLE_ROWS` rows (:func:`scattered`: convex corners per free cell, 0.17-0.59
 on those random maps, at most 0.09 on the structured ones; and the blocked fraction) and runs
@@ -255,7 +257,7 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
     t_cell = (int(goal[0]), int(goal[1]))
     state, wp = padded_state(blocked)
     if weight == 1.0 and table is None and astar_where_faster and scattered(state, wp):
-        return exact_astar(state, wp, s_cell, t_cell, cancel)
+        return exact_astar(blocked, s_cell, t_cell, cancel)
     if table is not None and (table.shape != (state.size, 8) or table.dtype != np.int8):
         raise ValueError(f"jump table of shape {table.shape} ({table.dtype}) for a padded grid "
                          f"of {state.size} cells")
@@ -270,10 +272,9 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
     st = np.zeros(buckets.SLOTS, dtype=np.int64)
     if weight == 1.0:
         lane = np.empty(n + 8, dtype=np.int32)
-        unused = np.empty(8, dtype=np.int64)  # the neighbour offsets, not used by jumps
         reach = 2 * max(blocked.shape) * _DIAG  # a jump's cost + H change, at most
-        status = run_exact(state, parent, dirs, table, lane, st, unused, s_cell, t_cell, s, t,
-                           wp, _RING, _SHIFT, reach, cancel)
+        status = run_exact(state, parent, dirs, table, lane, st, s_cell, t_cell, s, t, wp,
+                           _RING, _SHIFT, reach, cancel)
     else:
         g = np.empty(n, dtype=np.int64)
         g[s] = 0
