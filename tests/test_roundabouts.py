@@ -1,8 +1,7 @@
 """Roundabouts in open space (service.core.roundabouts, through the timed scheduler and the
 offline fleet): the ways of many robots through one point are bent round it counter-clockwise,
 once per navigation, only where the point is open space; in simulated time the robots then
-circle the point instead of crossing it. And the deadlock breaker's count of the robots a
-standing robot waits for (service.core.timed_traffic): only those near where it is held."""
+circle the point instead of crossing it."""
 
 from __future__ import annotations
 
@@ -95,16 +94,3 @@ def test_a_crowded_circle_drives_round_its_centre_counter_clockwise() -> None:
         turning = rel[:-1, 0] * step[:, 1] - rel[:-1, 1] * step[:, 0]
         assert turning.sum() > 0.0  # counter-clockwise about the centre
 
-
-def test_a_robot_standing_further_down_the_way_is_no_deadlock() -> None:
-    """A robot standing still (the DWA has not got it going yet) counts only the robots standing
-    on its way near where it is held as the ones it waits for: one 4 m further on is no
-    deadlock however long it stands; one right in front is, after the timeout."""
-    grid = open_map()
-    path = np.array([[3.0, 10.0], [18.0, 10.0]])
-    for ahead, broken in ((4.0, False), (0.6, True)):
-        scheduler = TimedTrafficScheduler(grid.clearance_at)
-        agents = [Agent("go", 3.0, 10.0, 0.0, 0.0, 0.2, path, 0.5, 15.0),
-                  Agent("idle", 3.0 + ahead, 10.0, 0.0, 0.0, 0.2)]
-        replans = [scheduler.update(agents, 0.5 * k).get("go") for k in range(30)]
-        assert any(d is not None and d.replan_around for d in replans) is broken

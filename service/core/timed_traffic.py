@@ -102,9 +102,6 @@ ROUNDABOUT = "roundabout"
 a roundabout's ring: :mod:`service.core.roundabouts`) and on to its goal from there."""
 ACROSS = 1.0
 """[m] how far either side of a route the room for two robots side by side is looked for."""
-STALL_AHEAD = 1.5
-"""[m] how far beyond the place it is held at a robot standing still counts the robots standing
-on its route as the ones it waits for (the deadlock breaker's)."""
 HOME_GAP = 0.1
 """[m] a robot closer to another than a full gap (it stands pressed against it) still steps
 aside: the other's disc is shrunk to leave it this much room around its own place."""
@@ -160,7 +157,12 @@ class TimedTrafficOptions(Checked):
     robot keeps its path); roundabout_crowd: the ways ahead of at least this many robots
     through one point make it a roundabout (12: the 8-robot circle keeps its paths);
     roundabout_spacing: [m] of the roundabout's ring per robot through it (its radius:
-    robots x spacing / 2 pi, at least ``roundabout_radius`` [m])."""
+    robots x spacing / 2 pi, at least ``roundabout_radius`` [m]; measured in ``bench
+    fleet-traffic``, the 32-robot circle 2.41x solo time without roundabouts, with 0.45 /
+    0.5 / 0.55 / 0.6 / 0.7 / 0.9 m: 1.98x / 1.53x / 1.43x / 1.54x / 1.56x / 1.57x (the
+    last 97 % arrival, 8 deadlocks): a ring of 2.8 m for 32 robots, where a footprint and
+    its gap (0.55 m) fit side by side round it; sensitive, not a smooth optimum; the
+    16-robot circle 1.27x -> 1.21x on its 1.5 m ring)."""
 
     POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
                 "turn_rate", "decel", "aside_reach", "roundabout_spacing", "roundabout_radius")
@@ -330,15 +332,13 @@ class TimedTrafficScheduler:
                  by_id: dict[str, Agent]) -> set[str]:
         """The robots ``agent`` waits for, as the deadlock breaker counts them: while its plan
         has a time to go on (a feasible timing: it queues), only robots standing still on its
-        route before the place it is held at (its wait, else where it stands) or within
-        ``STALL_AHEAD`` beyond (it does not move although the plan lets it: the DWA finds no
-        way past them; one standing further on, at the far end of an aisle, does not hold it
-        now); otherwise those too and the robot it waits for."""
+        route (it does not move although the plan lets it: the DWA finds no way past them);
+        otherwise those too and the robot it waits for. (Counting only those within 1.5 m
+        beyond where it is held, measured in ``bench fleet-traffic``: the 32-robot warehouse
+        40 -> 37 deadlocks, 2.34x -> 2.30x, but the 16-robot one 3 -> 12 deadlocks, 100 % ->
+        94 % arrival, 1.63x -> 1.93x: the far robots it breaks for are a real signal there.)"""
         still = self.options.still_speed
-        held = timing.reach if not timing.feasible else timing.wait if timing.wait is not None \
-            else 0
-        near = route.points[route.s <= route.s[held] + STALL_AHEAD]
-        found = {rid for rid in standing_on(agent, _route_points(near), agents,
+        found = {rid for rid in standing_on(agent, _route_points(route.points), agents,
                                             self.options.margin, still)
                  if abs(by_id[rid].v) <= still}
         if not timing.feasible and timing.blocker is not None:
@@ -478,7 +478,7 @@ class TimedTrafficScheduler:
         return float(points[best, 0]), float(points[best, 1])
 
 def _route_points(points: np.ndarray) -> Callable[[Agent], np.ndarray]:
-    """``points`` (of a route) whichever robot is asked about."""
+    """``points`` (a route's whole way ahead) whichever robot is asked about."""
     def ahead(_other: Agent) -> np.ndarray:
         return points
     return ahead
