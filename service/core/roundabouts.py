@@ -41,19 +41,27 @@ radius (closer in, bending would turn it sharply: it keeps its path)."""
 @dataclass
 class Roundabouts:
     """The via points of the robots whose ways ahead go through a crowded point in open
-    space (module docstring); ``bent``: the robots given one in their current navigation."""
+    space (module docstring); ``bent``: the robots given one in their current navigation;
+    ``checked``: the robots and goals of the last update that bent none (the same robots
+    bound for the same goals again bend none either: they only get nearer their crowded
+    points, too near to bend, and fewer ways pass them)."""
 
     is_open: Callable[[np.ndarray], np.ndarray]
     crowd: int
     spacing: float
     min_radius: float
     bent: set[str] = field(default_factory=set)
+    checked: tuple[tuple[str, float, float, int], ...] = ()
 
     def update(self, moving: Sequence[Agent]) -> dict[str, tuple[float, float]]:
         """Robot id -> its via point ``(x, y)`` [m], for the robots of ``moving`` (navigating)
         newly bent round a roundabout; the others keep their paths."""
         self.bent &= {a.robot_id for a in moving}
         fresh = [a for a in moving if a.robot_id not in self.bent]
+        key = tuple((a.robot_id, float(a.path[-1, 0]), float(a.path[-1, 1]), len(a.path))
+                    for a in fresh if a.path is not None)
+        if key == self.checked:
+            return {}
         ways = [_way(a) for a in fresh]
         out: dict[str, tuple[float, float]] = {}
         while len(fresh) >= self.crowd:
@@ -70,6 +78,7 @@ class Roundabouts:
             for i in sorted(through, reverse=True):
                 del fresh[i], ways[i]
         self.bent |= set(out)
+        self.checked = () if out else key
         return out
 
     def _crowded(self, ways: list[tuple[np.ndarray, np.ndarray]]
