@@ -53,6 +53,11 @@ robots' routes (:mod:`service.core.reservations`) instead of pairwise yields.
   that robot's way wherever it goes along its own route: a head-on meeting in a door) is
   given a spot off the others' routes the same way (backtracking off the route, where PIBT
   would push it to a neighbour vertex), and plans its way on from there.
+* **Roundabouts** (``roundabouts``): where the ways ahead of ``roundabout_crowd`` robots or
+  more meet in one point in open space, each of them is bent round it counter-clockwise
+  through a via point on a ring to the right of its direction (``Decision.step_aside`` of
+  kind ``ROUNDABOUT``: it drives through that point and on to its goal;
+  :mod:`service.core.roundabouts`, the roundabout policy of Pallottino et al. 2007).
 * **Deadlock** (below the plan), as :class:`~service.core.traffic.TrafficScheduler`'s: a robot
   standing still for ``deadlock_timeout`` while it has a robot standing still on its route,
   or while its timing is infeasible (the blocker named): of it and those it waits for, the
@@ -77,6 +82,7 @@ from .aside_kernels import nearest_aside
 from .options import Checked
 from .reservation_kernels import clear_of
 from .reservations import ReservationOptions, Route, Timing, plan
+from .roundabouts import Roundabouts
 from .traffic import (
     CROSSING,
     PASSAGE,
@@ -91,11 +97,14 @@ from .traffic import (
 )
 
 STEP_ASIDE = "step aside"
+ROUNDABOUT = "roundabout"
+"""The kind of a navigating robot's decision to drive through ``step_aside`` (a via point on
+a roundabout's ring: :mod:`service.core.roundabouts`) and on to its goal from there."""
 ACROSS = 1.0
+"""[m] how far either side of a route the room for two robots side by side is looked for."""
 HOME_GAP = 0.1
 """[m] a robot closer to another than a full gap (it stands pressed against it) still steps
 aside: the other's disc is shrunk to leave it this much room around its own place."""
-"""[m] how far either side of a route the room for two robots side by side is looked for."""
 OPEN_CELL = 0.2
 """[m] :class:`OpenSpace` answers per square cell this wide (its centre's answer)."""
 OPEN_PROBE = 0.4
@@ -143,12 +152,22 @@ class TimedTrafficOptions(Checked):
     (``Route.walled``: a crossing there may be a crossing box) and is confined too (measured
     in ``bench fleet-traffic``: with ``open_width`` alone, the halls at the one-lane aisle's
     ends open space up to its mouth, the aisle took 4 deadlocks and 2.64x solo time, against
-    none and 2.41x)."""
+    none and 2.41x); roundabouts: bend the ways through a crowded point in open space
+    round it counter-clockwise (:class:`~service.core.roundabouts.Roundabouts`; off: every
+    robot keeps its path); roundabout_crowd: the ways ahead of at least this many robots
+    through one point make it a roundabout (12: the 8-robot circle keeps its paths);
+    roundabout_spacing: [m] of the roundabout's ring per robot through it (its radius:
+    robots x spacing / 2 pi, at least ``roundabout_radius`` [m]; measured in ``bench
+    fleet-traffic``, the 32-robot circle 2.41x solo time without roundabouts, with 0.45 /
+    0.5 / 0.55 / 0.6 / 0.7 / 0.9 m: 1.98x / 1.53x / 1.43x / 1.54x / 1.56x / 1.57x (the
+    last 97 % arrival, 8 deadlocks): a ring of 2.8 m for 32 robots, where a footprint and
+    its gap (0.55 m) fit side by side round it; sensitive, not a smooth optimum; the
+    16-robot circle 1.27x -> 1.21x on its 1.5 m ring)."""
 
     POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
-                "turn_rate", "decel", "aside_reach")
+                "turn_rate", "decel", "aside_reach", "roundabout_spacing", "roundabout_radius")
     NON_NEGATIVE = ("passage_standoff", "leaving", "open_width", "walled", "aside_after")
-    COUNTS = ("asides_per_update",)
+    COUNTS = ("asides_per_update", "roundabout_crowd")
 
     reservations: ReservationOptions = ReservationOptions()
     lookahead: float = 10.0
@@ -165,6 +184,10 @@ class TimedTrafficOptions(Checked):
     leaving: float = 0.0
     open_width: float = 4.0
     walled: float = 1.5
+    roundabouts: bool = True
+    roundabout_crowd: int = 12
+    roundabout_spacing: float = 0.55
+    roundabout_radius: float = 1.5
 
     @property
     def margin(self) -> float:
@@ -245,6 +268,7 @@ class TimedTrafficScheduler:
     _deadlocks: DeadlockBreaker = field(init=False)
     _stretch: TrafficOptions = field(init=False)  # options.stretch, made once (it validates)
     _open: OpenSpace = field(init=False)
+    _roundabouts: Roundabouts = field(init=False)
     _routes: dict[str, Route] = field(default_factory=dict)
     _order: list[str] = field(default_factory=list)
     _aside_clear: dict[tuple[float, float], np.ndarray] = field(default_factory=dict)
@@ -256,6 +280,9 @@ class TimedTrafficScheduler:
                                           self.options.still_speed)
         self._stretch = self.options.stretch
         self._open = OpenSpace(self.clearance, self.options.open_width)
+        self._roundabouts = Roundabouts(self._open, self.options.roundabout_crowd,
+                                        self.options.roundabout_spacing,
+                                        self.options.roundabout_radius)
 
     def update(self, agents: Sequence[Agent], now: float) -> dict[str, Decision]:
         """Every navigating robot's decision, and a step aside for every robot without a route
@@ -276,6 +303,9 @@ class TimedTrafficScheduler:
                      for a in moving}
         waits = {a.robot_id: self._stalled(a, routes[a.robot_id], self.timings[a.robot_id],
                                            agents, by_id) for a in moving}
+        if self.options.roundabouts:
+            for rid, via in self._roundabouts.update(moving).items():
+                decisions[rid] = Decision(kind=ROUNDABOUT, step_aside=via)
         stalled = {rid for rid, since in self._deadlocks.waiting_since.items()
                    if now - since >= self.options.aside_after and rid in waits}
         for a in standing:
@@ -303,9 +333,12 @@ class TimedTrafficScheduler:
         """The robots ``agent`` waits for, as the deadlock breaker counts them: while its plan
         has a time to go on (a feasible timing: it queues), only robots standing still on its
         route (it does not move although the plan lets it: the DWA finds no way past them);
-        otherwise those too and the robot it waits for."""
+        otherwise those too and the robot it waits for. (Counting only those within 1.5 m
+        beyond where it is held, measured in ``bench fleet-traffic``: the 32-robot warehouse
+        40 -> 37 deadlocks, 2.34x -> 2.30x, but the 16-robot one 3 -> 12 deadlocks, 100 % ->
+        94 % arrival, 1.63x -> 1.93x: the far robots it breaks for are a real signal there.)"""
         still = self.options.still_speed
-        found = {rid for rid in standing_on(agent, _route_points(route), agents,
+        found = {rid for rid in standing_on(agent, _route_points(route.points), agents,
                                             self.options.margin, still)
                  if abs(by_id[rid].v) <= still}
         if not timing.feasible and timing.blocker is not None:
@@ -444,10 +477,10 @@ class TimedTrafficScheduler:
             return None
         return float(points[best, 0]), float(points[best, 1])
 
-def _route_points(route: Route) -> Callable[[Agent], np.ndarray]:
-    """The points of ``route`` whichever robot is asked about (its whole way ahead)."""
+def _route_points(points: np.ndarray) -> Callable[[Agent], np.ndarray]:
+    """``points`` (a route's whole way ahead) whichever robot is asked about."""
     def ahead(_other: Agent) -> np.ndarray:
-        return route.points
+        return points
     return ahead
 
 
