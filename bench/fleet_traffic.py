@@ -373,9 +373,9 @@ def mapf_peer(methods: Sequence[str]) -> tuple[float, dict[str, float]]:
     return peer, ours
 
 
-def coordination_cost(n: int = 50, repeat: int = 10) -> dict[str, float]:
-    """Median wall time [ms] of one coordination update for ``n`` robots of a circle crossing
-    a third of the way in (every robot navigating, all near each other), per method."""
+def coordination_scene(n: int = 50) -> tuple[GridMap, list[Agent]]:
+    """``n`` robots of a circle crossing a third of the way in (every robot navigating, all
+    near each other), as the coordination sees them."""
     grid, robots = circle_crossing(n)
     agents = []
     for r in robots:
@@ -384,6 +384,13 @@ def coordination_cost(n: int = 50, repeat: int = 10) -> dict[str, float]:
         x, y = sx + (gx - sx) / 3.0, sy + (gy - sy) / 3.0
         agents.append(Agent(r.robot_id, x, y, theta, 0.5, RADIUS, np.array([[gx, gy]]), 0.5,
                             math.hypot(gx - x, gy - y)))
+    return grid, agents
+
+
+def coordination_cost(n: int = 50, repeat: int = 10) -> dict[str, float]:
+    """Median wall time [ms] of one coordination update for the ``n`` robots of
+    :func:`coordination_scene`, per method."""
+    grid, agents = coordination_scene(n)
     out = {}
     for method, scheduler in (("yield", TrafficScheduler(grid.clearance_at)),
                               ("timed", TimedTrafficScheduler(grid.clearance_at))):

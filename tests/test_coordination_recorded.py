@@ -17,7 +17,7 @@ from scipy import ndimage
 
 from bench.fleet_traffic import (
     RADIUS,
-    circle_crossing,
+    coordination_scene,
     corridor_map,
     intersection,
     main_region,
@@ -76,19 +76,6 @@ def _advanced(agents: list[Agent]) -> list[Agent]:
     return out
 
 
-def _coordination_scene() -> tuple[GridMap, list[Agent]]:
-    """The 50 robots of ``bench.fleet_traffic.coordination_cost``."""
-    grid, robots = circle_crossing(50)
-    agents = []
-    for r in robots:
-        assert r.goal is not None
-        (sx, sy, theta), (gx, gy) = r.start, r.goal
-        x, y = sx + (gx - sx) / 3.0, sy + (gy - sy) / 3.0
-        agents.append(Agent(r.robot_id, x, y, theta, 0.5, RADIUS, np.array([[gx, gy]]), 0.5,
-                            math.hypot(gx - x, gy - y)))
-    return grid, agents
-
-
 def _row(d: Decision) -> list[object]:
     return [d.yield_to, d.hold_at, d.kind, list(d.replan_around),
             None if d.step_aside is None else list(d.step_aside), d.release]
@@ -98,7 +85,7 @@ def decisions() -> list[dict[str, object]]:
     """Per scene and update, each method's decisions (robot id -> fields)."""
     maps = _maps()
     scenes = [(maps[k % len(maps)], _scene(maps[k % len(maps)], k)) for k in range(SCENES)]
-    scenes.append(_coordination_scene())
+    scenes.append(coordination_scene(50))
     out: list[dict[str, object]] = []
     for k, (grid, agents) in enumerate(scenes):
         yielding = TrafficScheduler(grid.clearance_at)
