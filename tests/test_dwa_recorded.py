@@ -1,7 +1,8 @@
 """The DWA step against the commands the controller chose before its step was fused into a few
 kernel calls on preallocated buffers (main 50e08da, recorded in ``tests/data/dwa_recorded.npz``
 by :func:`record`): on the same inputs, the same command, admissible samples, critic scores and
-minimal clearance, bit for bit. The inputs: closed-loop drives (one controller reused, so its
+minimal clearance, bit for bit (the scores within
+:data:`SCORE_TOLERANCE`). The inputs: closed-loop drives (one controller reused, so its
 buffers carry over from step to step) through a map with walls, sensed circles still and
 moving, with the band relieved, kept aside, reversing allowed, and on the last key point; and
 single steps from random states, some beside a wall (the near-wall refinement)."""
@@ -20,6 +21,9 @@ from service.core.dwa import DWAController, DWAOptions
 from service.core.dwa.critics import default_critics
 
 DATA = Path(__file__).parent / "data" / "dwa_recorded.npz"
+SCORE_TOLERANCE = 1e-13
+"""How far a critic score [0..1] may be from the recorded one (about 450 ulps of 1.0: the
+machines seen differ by 1-2 ulps; any choice turns on far larger gaps)."""
 FIELDS = ("command", "n_admissible", "admissible", "scores", "min_clearance", "key_index")
 
 
@@ -124,5 +128,9 @@ def test_the_step_chooses_the_recorded_commands(kind: str) -> None:
     got = outcomes(drives() if kind == "drive" else singles())
     for name in FIELDS:
         want = recorded[f"{kind}_{name}"]
-        assert np.array_equal(got[name], want, equal_nan=True), name
+        if name == "scores":  # numpy picks its sin / cos / arctan2 loops by the CPU's SIMD
+            # features: the last bit of a critic's score may differ between machines
+            assert np.allclose(got[name], want, rtol=0, atol=SCORE_TOLERANCE, equal_nan=True), name
+        else:
+            assert np.array_equal(got[name], want, equal_nan=True), name
     assert (got["n_admissible"] < 400).sum() > 30  # obstacles and walls mattered
