@@ -4,23 +4,23 @@ A scenario of :mod:`bench.simfleet` (``--scenario``): the spread (``ROBOTS`` rob
 warehouse, each its own start and goal, reporting the robots within 5 m as moving circles every
 other period) or the pile-up (``bench zenoh``'s: every robot from scene 2's start to its goal,
 reporting what its range sensor sees of the map, the walls' returns, every period), driven in
-process and in simulated time: a real :class:`~service.control.ControlPlane` on a loopback
-Zenoh session with ``drive_loop=False``, every robot :func:`bench.simfleet.simulated`'s
-differential drive executing its latest command for a period; each period the robots' odometry
-and obstacle reports are stored as the registry would on receipt (pydantic decoding included,
-not counted), one :meth:`ControlLoop.step_once` runs, then the re-plans it handed to the
-planning pool (run here, between passes, and counted apart). Every navigation starts before the
-first period, or ``--stagger`` of them per period (as ``bench zenoh``'s main thread starts them
-one by one while the loop drives the first). After ``--warmup`` periods (``WARMUP``; the pile-
-up's crowd forms in the first: 0 measures it) it measures ``TICKS`` periods and prints the
-control loop thread's CPU time (``time.thread_time``, which a shared machine disturbs less than
-wall time) per robot-step, split into the parts of a step (each part timed around its method;
-indented parts are inside the one above them, with their calls per robot-step; the DWA
-command's parts are the three kernel calls of :mod:`service.core.dwa.step` with the numpy and
-Python around each). ``--off``: fleet awareness off. ``--watched``: another process (a replica,
-or a fleet dashboard: ``python -m bench.stepcost watch``) subscribes to every robot's status
-and route ahead, so that they are encoded and sent (without it, no one hears them and the
-channel skips them: :mod:`service.control.session`).
+process and in simulated time: a real :class:`~service.control.ControlPlane` on a loopback Zenoh
+session with ``drive_loop=False``, every robot :func:`bench.simfleet.simulated`'s differential
+drive executing its latest command for a period; each period the robots' odometry and obstacle
+reports are stored as the registry would on receipt (decoded there: counted apart, the Zenoh
+callbacks' Python in the service), one :meth:`ControlLoop.step_once` runs, then the re-plans it
+handed to the planning pool (run here, between passes, and counted apart). Every navigation
+starts before the first period, or ``--stagger`` of them per period (as ``bench zenoh``'s main
+thread starts them one by one while the loop drives the first). After ``--warmup`` periods
+(``WARMUP``; the pile-up's crowd forms in the first: 0 measures it) it measures ``TICKS``
+periods and prints the control loop thread's CPU time (``time.thread_time``, which a shared
+machine disturbs less than wall time) per robot-step, split into the parts of a step (each part
+timed around its method; indented parts are inside the one above them, with their calls per
+robot-step; the DWA command's parts are the three kernel calls of :mod:`service.core.dwa.step`
+with the numpy and Python around each). ``--off``: fleet awareness off. ``--watched``: another
+process (a replica, or a fleet dashboard: ``python -m bench.stepcost watch``) subscribes to
+every robot's status and route ahead, so that they are encoded and sent (without it, no one
+hears them and the channel skips them: :mod:`service.control.session`).
 
 No Zenoh I/O threads, no robot process: this is the loop's own cost, not the service's total
 (``bench zenoh spread`` measures that, by thread).
@@ -97,6 +97,8 @@ COUNTED: tuple[tuple[type, str, str, str], ...] = (
 )
 """Parts timed and counted: owner, method, label, the count's name."""
 JOBS = "pool jobs"
+DECODING = "decoding on receipt (callbacks' Python, no pass)"
+"""The registry's storing of each period's odometry and obstacle reports (decoded there)."""
 
 
 def timed(spent: dict[str, float], owner: type, name: str, label: str,
@@ -174,15 +176,19 @@ def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS,
 
     def report(tick: int) -> None:
         reports = sense(poses, tick)
+        payloads = []
         for rid, (x, y, theta, v, w) in poses.items():
             rec = plane.registry.record(rid)
             assert rec is not None
-            rec.store("odom", encode(Odometry(stamp=time.time(), pose=Pose2D(
-                x=x, y=y, theta=theta), v=v, omega=w, footprint=ROBOT_RADIUS)), clock.now)
+            payloads.append((rec, "odom", encode(Odometry(stamp=time.time(), pose=Pose2D(
+                x=x, y=y, theta=theta), v=v, omega=w, footprint=ROBOT_RADIUS))))
             if rid in reports:
-                rec.store("obstacles", encode(SensedObstacles(stamp=time.time(),
-                                                              obstacles=reports[rid])),
-                          clock.now)
+                payloads.append((rec, "obstacles", encode(SensedObstacles(
+                    stamp=time.time(), obstacles=reports[rid]))))
+        t0 = time.thread_time()
+        for rec, name, payload in payloads:
+            rec.store(name, payload, clock.now)
+        spent[DECODING] += time.thread_time() - t0
 
     waiting = list(enumerate(poses))
 
@@ -240,7 +246,7 @@ def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS,
           f"(the {robots} navigations started in {1e3 * started:.1f} ms)")
     print(f"{'part':50}{'ms':>8}{'calls/step':>12}")
     for label in ("control loop pass (all)", *(p[2] for p in PARTS), *(p[2] for p in COUNTED),
-                  "re-plans (the pool's jobs)"):
+                  "re-plans (the pool's jobs)", DECODING):
         calls = spent.get(f"{label} calls")
         print(f"{label:50}{1e3 * spent[label] / max(1, steps):>8.3f}"
               + ("" if calls is None else f"{calls / max(1, steps):>12.2f}"))

@@ -36,14 +36,12 @@ from schemas.robot import (
     NavState,
     Odometry,
     RouteAhead,
-    SensedObstacles,
     SensingState,
 )
 from service.core import (
     GridMap,
     InvalidMap,
     InvalidOptions,
-    Obstacle,
     PlannerOptions,
     PlanResult,
     RobotState,
@@ -201,11 +199,6 @@ def robot_state(odom: Odometry, stamp: float) -> RobotState:
     """Wire odometry -> core :class:`RobotState` stamped ``stamp`` [s] (the caller's clock)."""
     p = odom.pose
     return RobotState(p.x, p.y, p.theta, odom.v, odom.omega, stamp)
-
-
-def sensed_obstacles(msg: SensedObstacles) -> list[Obstacle]:
-    """Wire obstacle report -> core :class:`Obstacle` list."""
-    return [Obstacle(o.x, o.y, o.radius, o.vx, o.vy) for o in msg.obstacles]
 
 
 def route_ahead(path: np.ndarray | None, speed: float, remaining: float, **fields: Any

@@ -186,7 +186,7 @@ class LiveFeed:
             odom = rec.odometry()
             report = rec.obstacles()
             fresh = report is not None and now - rec.obstacles_at <= plane.options.odom_timeout
-            obstacles = ([(o.x, o.y, o.radius) for o in report.obstacles[:MAX_OBSTACLES]]
+            obstacles = ([tuple(c) for c in report.circles[:MAX_OBSTACLES, :3].tolist()]
                          if fresh and report is not None else [])
             pose = (LivePose(x=odom.pose.x, y=odom.pose.y, theta=odom.pose.theta, v=odom.v,
                              omega=odom.omega) if odom is not None else None)

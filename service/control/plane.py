@@ -30,6 +30,7 @@ from service.core.dwa import DWAOptions
 from service.core.nav.codes import NavState
 from service.core.nav.interventions import Interventions
 from service.core.nav.maps import ControlMaps
+from service.core.nav.memory import Returns
 from service.core.nav.navigator import FusionNavigator, NavStep
 from service.core.nav.options import NavigatorOptions
 from service.core.nav.planning import PlanPool
@@ -227,7 +228,7 @@ class ControlPlane:
                                     nav_options=nav_options, maps=self.maps, plans=self.plans)
         state = convert.robot_state(odom, now)
         report = rec.obstacles()
-        obstacles = convert.sensed_obstacles(report) if report is not None else []
+        obstacles = Returns(report.circles) if report is not None else []
         first = navigator.step(state, obstacles, now, None if report is None else rec.obstacles_at)
         if first.status.state is NavState.FAILED:
             reason = first.status.reason

@@ -38,27 +38,27 @@ latest per key, in :attr:`LinkFaults.recent` (at most ``MAX_RECENT``).
 
 from __future__ import annotations
 
+import functools
 import logging
 import threading
 import time
 from collections import OrderedDict, defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TypeVar, cast
+from typing import TypeVar
 
 import zenoh
 
 from link.codec import CodecError, decode
 from link.config import Declared
 from link.keys import MAX_ID_LENGTH, TOPICS, KeySpace
-from schemas.base import Unknown, WireModel
+from link.reports import ObstacleReport, decode_obstacles
 from schemas.robot import (
     LinkFault,
     LinkWarning,
     NavReason,
     Odometry,
     RouteAhead,
-    SensedObstacles,
 )
 
 log = logging.getLogger(__name__)
@@ -213,20 +213,22 @@ class LinkFaults:
             return dict(self.by_reason)
 
 
-M = TypeVar("M", bound=WireModel)
+T = TypeVar("T")
 
 
-def _as(model: type[M], value: object | None) -> M | None:
-    """``value`` as the ``model`` it is (a stream holds only that stream's model)."""
+def _as(model: type[T], value: object | None) -> T | None:
+    """``value`` as the ``model`` it is (a stream holds only that stream's message)."""
     assert value is None or isinstance(value, model)
     return value
 
 
-STREAMS: dict[str, tuple[type[WireModel], Unknown]] = {
-    "odom": (Odometry, "forbid"), "obstacles": (SensedObstacles, "forbid"),
-    "route": (RouteAhead, "ignore")}
-"""Each stream's message and how it treats unknown fields (see :meth:`WireModel.from_json`):
-robots' payloads are read strictly, routes (a service's message) accept a newer replica's."""
+STREAMS: dict[str, Callable[[bytes], object]] = {
+    "odom": functools.partial(decode, model=Odometry, unknown="forbid"),
+    "obstacles": decode_obstacles,
+    "route": functools.partial(decode, model=RouteAhead, unknown="ignore")}
+"""Each stream's decoder, raising ``CodecError``: robots' payloads are read strictly (unknown
+fields forbidden; an obstacle report straight into one array, :mod:`link.reports`), routes (a
+service's message) accept a newer replica's unknown fields."""
 
 
 @dataclass
@@ -278,10 +280,10 @@ class RobotRecord:
         """The latest valid odometry (``None`` before any)."""
         return _as(Odometry, self._value("odom"))
 
-    def obstacles(self) -> SensedObstacles | None:
-        """The latest valid obstacle report (``None`` before any)."""
-        # or the ROS 2 bridge's ScanReport, which reads the same (seq, stamp, obstacles)
-        return cast(SensedObstacles | None, self._value("obstacles"))
+    def obstacles(self) -> ObstacleReport | None:
+        """The latest valid obstacle report (``None`` before any): a ``SensedObstacles`` or
+        the ROS 2 bridge's scan, as one array."""
+        return _as(ObstacleReport, self._value("obstacles"))
 
     def route(self) -> RouteAhead | None:
         """The latest valid route ahead another service published (``None`` before any)."""
@@ -307,9 +309,8 @@ class RobotRecord:
 
     def _checked(self, name: str, payload: bytes, at: float) -> object | None:
         """``payload`` decoded, in the map frame, its stamp checked; ``None`` when unusable."""
-        model, unknown = STREAMS[name]
         try:
-            value = decode(payload, model, unknown=unknown)
+            value = STREAMS[name](payload)
         except CodecError as exc:
             if self.faults is not None:
                 reason = self.faults.bad(self.robot_id, name, exc, self.robot_id)

@@ -458,15 +458,14 @@ class NavigationSession:
         return view.obstacles, None, view
 
     def _sensed(self) -> tuple[Sequence[Obstacle], float | None]:
-        """The robot's latest obstacle report (converted once per report, into one array: a
+        """The robot's latest obstacle report (its array as a
         :class:`~service.core.nav.memory.Returns`) and when it arrived [s, session clock]
         (``None`` before any)."""
         report = self.record.obstacles()
         if report is None:
             return [], None
         if self._report is None or self._report[0] is not report:
-            circles = Returns(np.array([(o.x, o.y, o.radius, o.vx, o.vy)
-                                        for o in report.obstacles], dtype=float))
+            circles = Returns(report.circles)
             self._report = (report, circles, np.ascontiguousarray(circles.array[:, :2]))
         return self._report[1], self.record.obstacles_at
 

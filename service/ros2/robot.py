@@ -16,16 +16,13 @@ message, never used as map coordinates. Not thread-safe: the caller holds the ro
 
 from __future__ import annotations
 
-import functools
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from enum import StrEnum
 from typing import TypeVar
 
-import numpy as np
-
 from link.codec import CodecError
+from link.reports import ObstacleReport, obstacle_report
 from link.ros2 import (
     Pose2,
     decode_odometry,
@@ -34,7 +31,6 @@ from link.ros2 import (
     decode_tf,
 )
 from schemas.robot import Odometry, Pose2D
-from service.core import Obstacle
 
 from .frames import FrameTree, NoPath, TfLoop, compose, inverse
 from .history import OutOfHistory, PoseHistory
@@ -77,22 +73,6 @@ class Rejected(Exception):
     def __init__(self, reason: Rejection, message: str) -> None:
         super().__init__(message)
         self.reason = reason
-
-
-@dataclass(frozen=True)
-class ScanReport:
-    """A scan's obstacles in the robot's record, read as a ``SensedObstacles`` report is
-    (``seq``, ``stamp`` [s], ``frame_id`` ``map``, ``obstacles`` with ``x, y, radius, vx,
-    vy``): the ``circles`` ``(m, 3)`` stay one array until the first read of ``obstacles``."""
-
-    seq: int
-    stamp: float
-    circles: np.ndarray
-    frame_id: str = "map"
-
-    @functools.cached_property
-    def obstacles(self) -> list[Obstacle]:
-        return [Obstacle(x, y, r) for x, y, r in self.circles.tolist()]
 
 
 class Ros2RobotState:
@@ -161,7 +141,7 @@ class Ros2RobotState:
                         omega=odom.omega, footprint=self.config.footprint,
                         map_id=self.config.map_id)
 
-    def on_scan(self, payload: bytes) -> ScanReport:
+    def on_scan(self, payload: bytes) -> ObstacleReport:
         """``sensor_msgs/LaserScan`` CDR -> obstacle circles in the map frame."""
         scan = _decoded(decode_scan, payload)
         frames = self.config.frames
@@ -188,7 +168,7 @@ class Ros2RobotState:
         except AllNaN as exc:
             raise Rejected(Rejection.ALL_NAN, f"scan: {exc}") from None
         self._scan_seq += 1
-        return ScanReport(self._scan_seq, scan.stamp, result.circles)
+        return obstacle_report(self._scan_seq, scan.stamp, result.circles)
 
     def on_tf(self, payload: bytes, static: bool) -> None:
         """``tf2_msgs/TFMessage`` CDR (``tf_static`` when ``static``): every transform that

@@ -228,4 +228,4 @@ class Ros2Perception:
         n = len(scan.ranges)
         payload = encode_scan(stamp, f.laser, -np.pi, 2 * np.pi / n, 0.0, self.max_range,
                               scan.ranges)
-        return seen, self.state.on_scan(payload).obstacles
+        return seen, [Obstacle(*c) for c in self.state.on_scan(payload).circles.tolist()]
