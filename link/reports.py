@@ -37,6 +37,7 @@ MAX_FRAME = 64
 """``SensedObstacles.frame_id``'s ``max_length``."""
 _circle = operator.itemgetter(*FIELDS)
 _NUMBERS = frozenset((float, int))
+LITERALS = (b"true", b"false", b"null")
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,16 +95,18 @@ def _fast(payload: bytes) -> ObstacleReport | None:
             or type(frame) is not str or len(frame) > MAX_FRAME
             or type(items) is not list or len(items) > MAX_OBSTACLES):
         return None
+    # Every circle's value a JSON number, without looking at each: no true, false or null in
+    # the payload, and no quotes but those of the keys and of the frame id (a string value, a
+    # repeated key or an escaped quote adds some)
+    quotes = 2 * (len(FIELDS) * len(items) + len(data) + ("frame_id" in data))
+    if payload.count(b'"') != quotes or any(word in payload for word in LITERALS):
+        return None
     try:
-        if not math.isfinite(stamp) or set(map(type, items)) - {dict}:
-            return None
-        if set(map(len, items)) - {len(FIELDS)}:  # with every field there, none other
-            return None
-        values = list(itertools.chain.from_iterable(map(_circle, items)))
-        if set(map(type, values)) - _NUMBERS:  # JSON numbers only: no bool, string, null
-            return None
-        circles = np.fromiter(values, dtype=float, count=len(values)).reshape(-1, len(FIELDS))
-    except (KeyError, OverflowError):  # a field missing (maybe a default); a huge integer
+        if not math.isfinite(stamp) or set(map(len, items)) - {len(FIELDS)}:
+            return None  # a circle with a field missing (maybe a default) or one more
+        circles = np.fromiter(itertools.chain.from_iterable(map(_circle, items)), dtype=float,
+                              count=len(FIELDS) * len(items)).reshape(-1, len(FIELDS))
+    except (KeyError, TypeError, ValueError, OverflowError):  # not the fields; a huge integer
         return None
     if not (np.isfinite(circles).all() and (circles[:, 2] >= 0).all()):
         return None

@@ -57,6 +57,15 @@ PAYLOADS = [
     '{"stamp":1,"frame_id":"odom"}',  # decodes: the registry refuses the frame
     '{"stamp":1,"frame_id":7}',
     '{"stamp":1,"extra":0}',
+    '{"stamp":1,"obstacles":[{"x":[1],"y":2,"radius":0.1,"vx":0,"vy":0}]}',
+    '{"stamp":1,"obstacles":[{"x":{},"y":2,"radius":0.1,"vx":0,"vy":0}]}',
+    '{"stamp":1,"obstacles":[{"\\u0078":1,"y":2,"radius":0.1,"vx":0,"vy":0}]}',  # "x" escaped
+    '{"stamp":1,"obstacles":[5]}',
+    '{"stamp":1,"obstacles":["abcde"]}',
+    '{"stamp":1,"stamp":2}',
+    '{"stamp":1,"frame_id":"true"}',
+    '{"stamp":1,"frame_id":"a\\"b"}',
+    '{"stamp":1e400}',
     '[]',
     '{"stamp":1,',
     '',
