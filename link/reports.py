@@ -1,14 +1,15 @@
 """A robot's obstacle report (``SensedObstacles`` JSON) decoded straight into one array.
 
 The control plane decodes every report when it arrives (tens of range returns, 10-20 times a
-second per robot) and steps on the array; building one ``SensedObstacle`` model per return, and
-then an array from those, cost about two thirds of a Zenoh callback's Python in the pile-up.
+second per robot) and steps on the array: no ``SensedObstacle`` model per return in the Zenoh
+callback, and no array built from those models in the control loop (about 50 us of the loop per
+60-circle report before).
 
 :func:`decode_obstacles` accepts exactly what ``SensedObstacles`` does with
 ``unknown="forbid"``: its fast path parses the JSON (pydantic-core's parser, no models) and
 takes a report only when it is plainly valid (known top-level fields with the right types,
 every circle an object of exactly ``x, y, radius, vx, vy`` given as finite JSON numbers, the
-radius >= 0); anything else (a missing optional field, a bad value, NaN, invalid JSON) goes to
+radius >= 0; that the values are numbers is checked on the payload's bytes, not value by value); anything else (a missing optional field, a bad value, NaN, invalid JSON) goes to
 the model, which accepts it (a report the fast path was not sure of) or raises the model's
 own field-named :class:`~link.codec.CodecError`, as before.
 """
@@ -37,7 +38,6 @@ MAX_FRAME = 64
 """``SensedObstacles.frame_id``'s ``max_length``."""
 _circle = operator.itemgetter(*FIELDS)
 _NUMBERS = frozenset((float, int))
-LITERALS = (b"true", b"false", b"null")
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,11 +95,13 @@ def _fast(payload: bytes) -> ObstacleReport | None:
             or type(frame) is not str or len(frame) > MAX_FRAME
             or type(items) is not list or len(items) > MAX_OBSTACLES):
         return None
-    # Every circle's value a JSON number, without looking at each: no true, false or null in
-    # the payload, and no quotes but those of the keys and of the frame id (a string value, a
-    # repeated key or an escaped quote adds some)
-    quotes = 2 * (len(FIELDS) * len(items) + len(data) + ("frame_id" in data))
-    if payload.count(b'"') != quotes or any(word in payload for word in LITERALS):
+    # Every circle's value a JSON number, without looking at each: the payload has the quotes,
+    # 't's and 'l's of its keys and frame id only (a string value adds quotes, true a 't',
+    # false and null an 'l'; so does a repeated key or an escaped character, to no harm)
+    text = "".join(data) + ("frame_id" in data) * f'""{frame}'
+    quotes = 2 * (len(FIELDS) * len(items) + len(data))
+    if (payload.count(b'"') != quotes + text.count('"') or payload.count(b"t") != text.count("t")
+            or payload.count(b"l") != text.count("l")):
         return None
     try:
         if not math.isfinite(stamp) or set(map(len, items)) - {len(FIELDS)}:
