@@ -7,11 +7,12 @@ callback, and no array built from those models in the control loop (about 50 us 
 
 :func:`decode_obstacles` accepts exactly what ``SensedObstacles`` does with
 ``unknown="forbid"``: its fast path parses the JSON (pydantic-core's parser, no models) and
-takes a report only when it is plainly valid (known top-level fields with the right types,
-every circle an object of exactly ``x, y, radius, vx, vy`` given as finite JSON numbers, the
-radius >= 0; that the values are numbers is checked on the payload's bytes, not value by value); anything else (a missing optional field, a bad value, NaN, invalid JSON) goes to
-the model, which accepts it (a report the fast path was not sure of) or raises the model's
-own field-named :class:`~link.codec.CodecError`, as before.
+takes a report only when it is plainly valid (known top-level fields with the right types, every
+circle an object of exactly ``x, y, radius, vx, vy`` given as finite JSON numbers, the radius >=
+0; that the values are numbers is checked on the payload's bytes, not value by value); anything
+else (a missing optional field, a bad value, NaN, invalid JSON) goes to the model, which accepts
+it (a report the fast path was not sure of) or raises the model's own field-named
+:class:`~link.codec.CodecError`, as before.
 """
 
 from __future__ import annotations
