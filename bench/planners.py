@@ -138,6 +138,7 @@ class Problem:
         self.grid = GridMap(np.where(self.blocked, 100, 0).astype(np.int8))
         t0 = time.perf_counter()
         self.grid.jump_table(0.0)  # once per stored map, as the service keeps it: not timed
+        self.grid.dead_ends(0.0)  # the same (scattered maps only)
         self.table_time = time.perf_counter() - t0
 
     @property

@@ -11,7 +11,6 @@ import pytest
 
 from bench.planners import corner_endpoints, rooms_map
 from service.core.cancel import CancelToken
-from service.core.cells import padded_state
 from service.core.errors import NoPathFound, PlanningCancelled
 from service.core.jps import jps_grid, scattered, warmup
 from service.core.mapfiles import load_map, read_scen
@@ -37,14 +36,13 @@ def jumping(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
 def test_exact_jps_runs_classic_a_star_on_scattered_maps(density: float) -> None:
     blocked = random_map(11, (200, 200), density)
     start, goal = corner_endpoints(blocked)
-    state, wp = padded_state(blocked)
-    assert scattered(state, wp)
+    assert scattered(blocked)
     out, ref = jps_grid(blocked, start, goal), astar_grid(blocked, start, goal)
     assert out.cells.tolist() == ref.cells.tolist() and out.expanded == ref.expanded
     jumps = jumping(blocked, start, goal)
     assert jumps.expanded < ref.expanded
     assert path_length(jumps.cells) == pytest.approx(path_length(ref.cells), abs=1e-9)
-    weighted = jps_grid(blocked, start, goal, weight=1.5)  # the weighted search still jumps
+    weighted = jps_grid(blocked, start, goal, weight=1.5)  # weighted A*: the weight prunes
     assert weighted.expanded < ref.expanded
 
 
@@ -54,7 +52,7 @@ def test_structured_maps_are_not_scattered(movingai_dir: Path) -> None:
     grids = [rooms_map(300, 5), random_map(3, (200, 200), 0.01), random_map(3, (200, 200), 0.45)]
     grids += [load_map(movingai_dir / name).blocked(0.0) for name in MAPS]
     for blocked in grids:
-        assert not scattered(*padded_state(blocked))
+        assert not scattered(blocked)
 
 
 @pytest.mark.parametrize("seed", range(40))

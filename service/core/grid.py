@@ -47,6 +47,7 @@ from numba import njit
 from scipy import ndimage
 
 from .errors import InvalidMap
+from .jps import scattered_dead_ends
 from .jumptable import paying_table
 
 MAX_CELLS = 64_000_000
@@ -114,6 +115,7 @@ class GridMap:
         self.unknown_is_occupied = bool(unknown_is_occupied)
         self._blocked_cache: dict[float, np.ndarray] = {}
         self._jump_tables: dict[float, np.ndarray | None] = {}
+        self._dead_ends: dict[float, np.ndarray | None] = {}
         self._parent: GridMap | None = None  # with_discs: the grid this one's fields derive from
         self._held: tuple[tuple[object, ...], int] = ((), 0)  # held_bytes' stamp and count
 
@@ -283,17 +285,28 @@ class GridMap:
         r = float(radius)
         return _kept(self._jump_tables, r, JUMP_TABLES, lambda: paying_table(self.blocked(r)))
 
+    def dead_ends(self, radius: float = 0.0) -> np.ndarray | None:
+        """The dead ends of ``blocked(radius)`` (:mod:`service.core.deadends`, 1 byte per cell)
+        where the weighted search runs A* on them (a scattered map:
+        :func:`~service.core.jps.scattered_dead_ends`), else None; built at the first call and
+        kept like :meth:`jump_table`; None on a grid derived by :meth:`with_discs`."""
+        if self._parent is not None:
+            return None
+        r = float(radius)
+        return _kept(self._dead_ends, r, JUMP_TABLES, lambda: scattered_dead_ends(self.blocked(r)))
+
     @property
     def held_bytes(self) -> int:
         """Bytes of the arrays this grid holds now: its data and every field, inflated grid and
         jump table built so far (each array counted once; they are built lazily, so this grows
         with use). Counted again only when one was built since (about 1 us otherwise)."""
-        stamp = (len(self.__dict__), tuple(self._blocked_cache),
-                 tuple(k for k, t in self._jump_tables.items() if t is not None))
+        kept = [t for t in (*self._jump_tables.values(), *self._dead_ends.values())
+                if t is not None]
+        stamp = (len(self.__dict__), tuple(self._blocked_cache), tuple(id(t) for t in kept))
         if stamp != self._held[0]:
             arrays = [v for v in self.__dict__.values() if isinstance(v, np.ndarray)]
             arrays += self._blocked_cache.values()
-            arrays += [t for t in self._jump_tables.values() if t is not None]
+            arrays += kept
             self._held = (stamp, sum({id(a): a.nbytes for a in arrays}.values()))
         return self._held[1]
 

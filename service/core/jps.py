@@ -58,7 +58,6 @@ from numba import njit
 from . import buckets
 from .cancel import CancelToken
 from .cells import (
-    _BLOCKED,
     _CLOSED,
     _COST,
     _DIAG,
@@ -70,6 +69,7 @@ from .cells import (
     padded_state,
     row_of,
 )
+from .deadends import dead_ends
 from .jumps import START, _h, _reach, _scan_jump, _stoppable, _successor_mask, _table_jump, _toward
 from .jumptable import jump_table
 from .search import (
@@ -89,6 +89,7 @@ from .search import (
     no_path,
     run_chunks,
     run_exact,
+    weighted_astar,
 )
 
 _SHIFT = 10  # exact jps's buckets: 1024 cost units (1/190 of a cell)
@@ -189,36 +190,43 @@ SAMPLE_ROWS = 32
 
 
 @njit(cache=True, nogil=True)
-def _corner_counts(state: np.ndarray, wp: int, step: int) -> tuple[int, int, int]:
+def _corner_counts(blocked: np.ndarray, step: int) -> tuple[int, int, int]:
     """Free cells, blocked cells and convex corners (a free cell, a diagonal neighbour blocked,
-    the two orthogonal cells between them free) over every ``step``-th row of the padded
-    states ``state`` (row width ``wp``)."""
+    the two orthogonal cells between them free) among the inner cells of every ``step``-th row
+    of ``blocked[cy, cx]`` (the map's edge cells are left out)."""
+    height, width = blocked.shape
     free = 0
     cells = 0
     corners = 0
-    for y in range(1, state.size // wp - 1, step):  # without branches: random maps' coin tosses
-        for c in range(y * wp + 1, y * wp + wp - 1):
-            here = int(state[_u(c)] != _BLOCKED)
-            left = int(state[_u(c - 1)] != _BLOCKED)
-            right = int(state[_u(c + 1)] != _BLOCKED)
-            for v in (-wp, wp):
-                side = here * int(state[_u(c + v)] != _BLOCKED)
-                corners += side * (left * int(state[_u(c + v - 1)] == _BLOCKED)
-                                   + right * int(state[_u(c + v + 1)] == _BLOCKED))
+    for y in range(1, height - 1, step):  # without branches: random maps' coin tosses
+        up, row, down = blocked[y + 1], blocked[y], blocked[y - 1]
+        for x in range(1, width - 1):
+            here = 1 - int(row[x])
+            left = 1 - int(row[x - 1])
+            right = 1 - int(row[x + 1])
+            corners += here * ((1 - int(up[x])) * (left * int(up[x - 1]) + right * int(up[x + 1]))
+                               + (1 - int(down[x])) * (left * int(down[x - 1])
+                                                       + right * int(down[x + 1])))
             free += here
-        cells += wp - 2
+        cells += width - 2
     return free, cells - free, corners
 
 
-def scattered(state: np.ndarray, wp: int) -> bool:
-    """Whether the padded grid ``state`` (row width ``wp``) looks like scattered obstacles (at
-    least :data:`SCATTERED_CORNERS` convex corners per free cell, at most
-    :data:`SCATTERED_BLOCKED` of the cells blocked, on :data:`SAMPLE_ROWS` rows; ~15 us on a
-    1000x1000 map), where exact jps is slower than classic A* (module docstring)."""
-    rows = state.size // wp - 2
-    free, blocked, corners = _corner_counts(state, wp, max(1, rows // SAMPLE_ROWS))
+def scattered(blocked: np.ndarray, dense: bool = False) -> bool:
+    """Whether ``blocked[cy, cx]`` looks like scattered obstacles: at least
+    :data:`SCATTERED_CORNERS` convex corners per free cell and (unless ``dense``) at most
+    :data:`SCATTERED_BLOCKED` of the cells blocked, on :data:`SAMPLE_ROWS` rows (~15 us on a
+    1000x1000 map, no copy of the map), where the jumps cost more than they spare (module
+    docstring)."""
+    free, blocked_, corners = _corner_counts(blocked, max(1, blocked.shape[0] // SAMPLE_ROWS))
     return (free > 0 and corners >= SCATTERED_CORNERS * free
-            and blocked <= SCATTERED_BLOCKED * (free + blocked))
+            and (dense or blocked_ <= SCATTERED_BLOCKED * (free + blocked_)))
+
+
+def scattered_dead_ends(blocked: np.ndarray) -> np.ndarray | None:
+    """``blocked``'s :func:`~service.core.deadends.dead_ends` where the weighted search runs
+    weighted A* on them (a :func:`scattered` map, ``dense``), else None."""
+    return dead_ends(blocked) if scattered(blocked, dense=True) else None
 
 
 def _weighted(state: np.ndarray, table: np.ndarray | None, g: np.ndarray, parent: np.ndarray,
@@ -243,7 +251,8 @@ def _weighted(state: np.ndarray, table: np.ndarray | None, g: np.ndarray, parent
 
 def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int], *,
              weight: float = 1.0, cancel: CancelToken | None = None,
-             table: np.ndarray | None = None, astar_where_faster: bool = True) -> SearchOutcome:
+             table: np.ndarray | None = None, astar_where_faster: bool = True,
+             dead: np.ndarray | None = None) -> SearchOutcome:
     """Exact jump point search over ``blocked[cy, cx]`` from cell ``start`` to cell ``goal``
     (``(cx, cy)``, both free and inside; checked by the caller): an optimal path of the move
     model of :func:`~service.core.search.astar_grid`. ``table``: ``blocked``'s
@@ -255,9 +264,11 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
     :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
     s_cell = (int(start[0]), int(start[1]))
     t_cell = (int(goal[0]), int(goal[1]))
+    if table is None and astar_where_faster and scattered(blocked, dense=weight != 1.0):
+        if weight == 1.0:
+            return exact_astar(blocked, s_cell, t_cell, cancel)
+        return weighted_astar(blocked, s_cell, t_cell, float(weight), cancel, dead)
     state, wp = padded_state(blocked)
-    if weight == 1.0 and table is None and astar_where_faster and scattered(state, wp):
-        return exact_astar(blocked, s_cell, t_cell, cancel)
     if table is not None and (table.shape != (state.size, 8) or table.dtype != np.int8):
         raise ValueError(f"jump table of shape {table.shape} ({table.dtype}) for a padded grid "
                          f"of {state.size} cells")

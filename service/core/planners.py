@@ -97,8 +97,10 @@ class GridPlanner:
         s = _endpoint_cell(grid, blocked, start, "start")
         g = _endpoint_cell(grid, blocked, goal, "goal")
         if self.name == "jps":
+            weighted = opts.weight != 1.0
             outcome = jps_grid(blocked, s, g, weight=opts.weight, cancel=token,
-                               table=grid.jump_table(opts.inflation_radius))
+                               table=grid.jump_table(opts.inflation_radius),
+                               dead=grid.dead_ends(opts.inflation_radius) if weighted else None)
         else:
             improved = self.name == "improved_astar"
             outcome = astar_grid(

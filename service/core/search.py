@@ -133,6 +133,7 @@ from .cells import (
     padded_state,
     row_of,
 )
+from .deadends import padded_costs_without
 from .errors import InvalidOptions, NoPathFound, PlanningCancelled, PlanningTimeout
 from .jumps import _h, _reach, _scan_jump, _stoppable, _successor_mask, _table_jump, _toward
 
@@ -404,6 +405,63 @@ def astar_chunk(costs: np.ndarray, parent: np.ndarray, lane: np.ndarray, heads: 
 
 
 @njit(cache=True, nogil=True)
+def weighted_chunk(costs: np.ndarray, parent: np.ndarray, heap: np.ndarray, st: np.ndarray,
+                   off: np.ndarray, goal: int, wp: int, weight: float, budget: int, ibits: int,
+                   limit: int) -> int:
+    """Weighted A* (``F = G + w H``, Pohl 1970; closed nodes never re-opened, so the path costs
+    at most ``w`` times the optimum: Likhachev et al. 2003, ARA*) on :func:`astar_chunk`'s padded
+    cost array and the 4-ary heap (``F << ibits | index``, lazy deletion, ties to the lowest
+    index; ``F`` is not monotone, so no bucket queue). Expansions as :func:`astar_chunk`'s. At
+    most ``budget`` expansions; returns found / exhausted / continue / grow the heap / widen
+    (the next node's ``G`` within a step of ``limit``, before it is popped)."""
+    gx, gy, inv_wp = goal_xy(goal, wp)
+    cap = heap.shape[0]
+    imask = (1 << ibits) - 1
+    fmax = (1 << (63 - ibits)) - 1
+    size = st[_SIZE]
+    done = 0
+    status = _CONTINUE
+    while done < budget:
+        if size == 0 or size + 8 > cap:  # nothing open, or no room for 8 pushes
+            status = _EXHAUSTED if size == 0 else _GROW
+            break
+        i = heap[0] & imask
+        gi = costs[_u(i)]
+        if gi > limit - _DIAG:  # (a closed node's value is below every step cost)
+            status = _WIDEN
+            break
+        size = _pop(heap, size)
+        if not _close(costs, i):
+            continue  # stale entry (lazy deletion)
+        done += 1
+        if i == goal:
+            status = _FOUND
+            break
+        y = row_of(i, inv_wp)
+        x = i - y * wp
+        free_nb = 0
+        better = 0
+        for k in range(8):
+            c = costs[_u(i + off[_u(k)])]
+            free_nb |= (c != WALL) << k
+            better |= (gi + _COST[_u(k)] < c) << k
+        ok = _MOVES[_u(free_nb)] & better
+        while ok:
+            k = _LOWEST[_u(ok)]
+            ok &= ok - 1
+            j = i + off[_u(k)]
+            ng = gi + _COST[_u(k)]
+            costs[_u(j)] = ng
+            parent[_u(j)] = k
+            h = _octile(abs(gx - x - _DX[_u(k)]), abs(gy - y - _DY[_u(k)]))
+            f = min(ng + int(min(weight * float(h), float(fmax))), fmax)
+            size = _push(heap, size, (f << ibits) | j)
+    st[_SIZE] = size
+    st[_EXPANDED] += done
+    return status
+
+
+@njit(cache=True, nogil=True)
 def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.ndarray,
                 table: np.ndarray | None, lane: np.ndarray, heads: np.ndarray, pool: np.ndarray,
                 st: np.ndarray, goal: int, wp: int, shift: int, budget: int, limit: int,
@@ -657,14 +715,9 @@ def exact_astar(blocked: np.ndarray, s_cell: tuple[int, int], t_cell: tuple[int,
     :func:`~service.core.jps.jps_grid` on scattered maps. Costs in int32 while the search fits
     (as :func:`run_exact`), widened in place beyond. Raises :class:`NoPathFound`,
     :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
-    height, width = blocked.shape
-    wp = width + 2
-    n = (height + 2) * wp
-    s = (s_cell[1] + 1) * wp + s_cell[0] + 1
-    t = (t_cell[1] + 1) * wp + t_cell[0] + 1
-    off = _DY * wp + _DX
-    parent = np.empty(n, dtype=np.int8)
-    lane = np.empty(n + 8, dtype=np.int32)
+    wp, s, t, off = _padded_endpoints(blocked, s_cell, t_cell)
+    parent = np.empty((blocked.shape[0] + 2) * wp, dtype=np.int8)
+    lane = np.empty(parent.size + 8, dtype=np.int32)
     st = np.zeros(buckets.SLOTS, dtype=np.int64)
     cost, limit, heads, pool = _exact_queue(st, lane, s, s_cell, t_cell, _SPAN, _SHIFT, _SPAN)
     costs, _ = padded_costs(blocked, cost)
@@ -680,14 +733,72 @@ def exact_astar(blocked: np.ndarray, s_cell: tuple[int, int], t_cell: tuple[int,
 
     def widen() -> None:
         nonlocal costs, pool, limit
-        unseen = costs == np.iinfo(costs.dtype).max
-        costs, pool, limit = costs.astype(np.int64), pool.astype(np.int64), _I64_MAX
-        costs[unseen] = np.iinfo(np.int64).max
+        costs, pool, limit = _widened(costs), pool.astype(np.int64), _I64_MAX
 
     if run_chunks(chunk, grow, st, cancel, widen) == _EXHAUSTED:
         raise no_path(s_cell, t_cell)
     return SearchOutcome(cells=_trace(parent, off, s, t, wp), expanded=int(st[_EXPANDED]),
                          fallback=False)
+
+
+def weighted_astar(blocked: np.ndarray, s_cell: tuple[int, int], t_cell: tuple[int, int],
+                   weight: float, cancel: CancelToken | None,
+                   dead: np.ndarray | None = None) -> SearchOutcome:
+    """Weighted A* (:func:`weighted_chunk`, ``F = G + weight H``, ``weight >= 1``) over
+    ``blocked[cy, cx]`` from cell ``s_cell`` to ``t_cell``: a path costing at most ``weight``
+    times the optimum, run by :func:`~service.core.jps.jps_grid` on scattered maps. ``dead``:
+    ``blocked``'s :func:`~service.core.deadends.dead_ends` (never entered but on the chains
+    from the endpoints: the same paths, fewer expansions), or None. Costs in int32, widened in
+    place when ``G`` nears the int32 range. Raises :class:`NoPathFound`,
+    :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
+    wp, s, t, off = _padded_endpoints(blocked, s_cell, t_cell)
+    if dead is None:
+        costs, _ = padded_costs(blocked, np.int32)
+    else:
+        costs = padded_costs_without(dead, wp, s, t, np.int32)
+    costs[s] = 0
+    parent = np.empty(costs.size, dtype=np.int8)
+    heap = np.empty(1 << 10, dtype=np.int64)
+    heap[0] = s  # F of the start only orders it against nothing
+    st = np.zeros(buckets.SLOTS, dtype=np.int64)
+    st[_SIZE] = 1
+    ibits = max(1, int(costs.size - 1).bit_length())
+    limit = _I32_MAX - 1
+
+    def chunk() -> int:
+        return int(weighted_chunk(costs, parent, heap, st, off, t, wp, float(weight), CHUNK,
+                                  ibits, limit))
+
+    def grow() -> None:
+        nonlocal heap
+        heap = _grown(heap, int(st[_SIZE]))
+
+    def widen() -> None:
+        nonlocal costs, limit
+        costs, limit = _widened(costs), _I64_MAX
+
+    if run_chunks(chunk, grow, st, cancel, widen) == _EXHAUSTED:
+        raise no_path(s_cell, t_cell)
+    return SearchOutcome(cells=_trace(parent, off, s, t, wp), expanded=int(st[_EXPANDED]),
+                         fallback=False)
+
+
+def _padded_endpoints(blocked: np.ndarray, s_cell: tuple[int, int], t_cell: tuple[int, int]
+                      ) -> tuple[int, int, int, np.ndarray]:
+    """The padded row width of ``blocked``, the padded indices of ``s_cell`` and ``t_cell`` and
+    the 8 neighbour offsets."""
+    wp = blocked.shape[1] + 2
+    return (wp, (s_cell[1] + 1) * wp + s_cell[0] + 1, (t_cell[1] + 1) * wp + t_cell[0] + 1,
+            _DY * wp + _DX)
+
+
+def _widened(costs: np.ndarray) -> np.ndarray:
+    """A padded cost array (:func:`~service.core.cells.padded_costs`) as int64, the cells not
+    reached at int64's maximum."""
+    unseen = costs == np.iinfo(costs.dtype).max
+    out = costs.astype(np.int64)
+    out[unseen] = np.iinfo(np.int64).max
+    return out
 
 
 def no_path(s_cell: tuple[int, int], t_cell: tuple[int, int], detail: str = "") -> NoPathFound:
