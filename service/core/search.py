@@ -133,7 +133,7 @@ from .cells import (
     padded_state,
     row_of,
 )
-from .deadends import padded_costs_without
+from .deadends import dead_ends, padded_costs_without
 from .errors import InvalidOptions, NoPathFound, PlanningCancelled, PlanningTimeout
 from .jumps import _h, _reach, _scan_jump, _stoppable, _successor_mask, _table_jump, _toward
 
@@ -809,14 +809,18 @@ def no_path(s_cell: tuple[int, int], t_cell: tuple[int, int], detail: str = "") 
 
 def warmup() -> None:
     """Compile (or load from the numba cache) every kernel on a tiny grid, exercising all modes
-    and the fallback, and the exact kernel's int64 variant on a long corridor, so that the first
-    real plan pays no JIT."""
+    and the fallback (weighted A* with and without dead ends), and the int64 variants of the
+    exact and the weighted kernel on a long corridor, so that the first real plan pays no
+    JIT."""
     trap = np.zeros((5, 5), dtype=bool)
     trap[1:4, 3] = True
     trap[3, 1:4] = True
     for directions, k in ((8, 0.0), (5, 1.0), (3, 1.0)):
         astar_grid(trap, (2, 2), (4, 4), directions=directions, heuristic_factor=k)
     astar_grid(corridor(), (0, 0), (_WIDE_CELLS - 1, 0))  # the exact kernel on int64 costs
+    for dead in (None, dead_ends(trap)):
+        weighted_astar(trap, (2, 2), (4, 4), 1.2, None, dead)
+    weighted_astar(corridor(), (0, 0), (_WIDE_CELLS - 1, 0), 1.2, None)  # widened to int64
 
 
 _WIDE_CELLS = 12_000
