@@ -24,7 +24,9 @@ once (marked ``1x``; in practice the pure-Python peers and MCP_Geometric on the 
 
 Every map's ``GridMap`` builds its JPS+ jump table (:mod:`service.core.jumptable`) when the
 problem is made, outside the timings, as a stored map keeps it (a plan on it reuses the table);
-the build times are printed per map, and beside the exact rows.
+the build times are printed per map, and beside the exact rows. So are the dead ends of the
+scattered maps (:meth:`GridMap.dead_ends <service.core.grid.GridMap.dead_ends>`, which the
+default's weighted A* skips there; not printed).
 
 Then: one summary row per map class and planner (medians over the class's problems); exact A*
 and exact jps against pyastar2d on random-1000 and ``EXACT_SEEDS`` more random 1000x1000 maps;
@@ -138,8 +140,8 @@ class Problem:
         self.grid = GridMap(np.where(self.blocked, 100, 0).astype(np.int8))
         t0 = time.perf_counter()
         self.grid.jump_table(0.0)  # once per stored map, as the service keeps it: not timed
-        self.grid.dead_ends(0.0)  # the same (scattered maps only)
         self.table_time = time.perf_counter() - t0
+        self.grid.dead_ends(0.0)  # the same (scattered maps only)
 
     @property
     def map_class(self) -> str:

@@ -1,7 +1,7 @@
-"""Dead ends (service.core.deadends) and the weighted A* that skips them (search.weighted_astar):
-the same optimal lengths as Dijkstra with either endpoint anywhere (inside a dead end, in a
-component that is a tree), the weight's bound, fewer expansions, the chains to the rest of the
-map, and GridMap's kept array."""
+"""Dead ends (service.core.deadends) and the searches that skip them (search.weighted_astar,
+search.exact_astar): the same optimal lengths as Dijkstra with either endpoint anywhere (inside
+a dead end, in a component that is a tree), the weight's bound, fewer expansions, the chains to
+the rest of the map, and GridMap's kept array."""
 
 from __future__ import annotations
 
@@ -16,14 +16,15 @@ from service.core.deadends import BLOCKED, KEPT, ROOT, dead_ends
 from service.core.errors import NoPathFound
 from service.core.jps import jps_grid, scattered
 from service.core.mapfiles import load_map
-from service.core.search import astar_grid, corridor, weighted_astar
+from service.core.search import astar_grid, corridor, exact_astar, weighted_astar
 from tests.test_search import assert_valid_path, dijkstra_lengths, path_length, random_map
 
 
 @pytest.mark.parametrize("seed", range(30))
 def test_weighted_astar_on_dead_ends_matches_dijkstra(seed: int) -> None:
-    """Weight 1 is exact (consistent octile heuristic, the dead ends left out keep every path);
-    weight 1.5 within its bound; endpoints drawn anywhere, so also inside dead ends."""
+    """Exact A* and weighted A* at weight 1 are exact (consistent octile heuristic, the dead
+    ends left out keep every path); weight 1.5 within its bound; every other start inside a
+    dead end."""
     rng = np.random.default_rng(seed)
     size = (int(rng.integers(3, 50)), int(rng.integers(3, 50)))
     blocked = random_map(seed, size, float(rng.uniform(0.1, 0.6)))
@@ -43,11 +44,16 @@ def test_weighted_astar_on_dead_ends_matches_dijkstra(seed: int) -> None:
         if np.isinf(ref):
             with pytest.raises(NoPathFound):
                 weighted_astar(blocked, start, goal, 1.0, None, dead)
+            with pytest.raises(NoPathFound):
+                exact_astar(blocked, start, goal, None, dead)
             continue
         for weight in (1.0, 1.5):
             out = weighted_astar(blocked, start, goal, weight, None, dead)
             assert_valid_path(blocked, out.cells, start, goal)
             assert ref - 1e-9 <= path_length(out.cells) <= weight * ref + 1e-9
+        out = exact_astar(blocked, start, goal, None, dead)
+        assert_valid_path(blocked, out.cells, start, goal)
+        assert path_length(out.cells) == pytest.approx(ref, abs=1e-9)
 
 
 def test_dead_ends_lead_to_the_rest_of_the_map() -> None:

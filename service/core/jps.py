@@ -31,16 +31,28 @@ Scattered maps (issue 23): on a grid of scattered obstacles every few cells hold
 neighbour, so jumps are 1-3 cells and an expansion costs ~2.3x classic A*'s while sparing only
 ~55 % of them. Measured (CPU, min of 5, 1000x1000 random maps corner to corner, load 6-9): exact
 jps (scanning) took 1.62 / 1.39 / 1.30 / 1.16 / 1.10 / 0.98x classic A*'s time at 5 / 10 / 20 /
-30 / 35 / 40 % blocked (against round 10's A* kernel; round 11's takes 0.80-0.89x of its time,
-so A* may now pay on some maps :func:`scattered` leaves to jps: not re-measured), and
-0.09-0.35x on rooms maps and the MovingAI maps but random512-40-5
-(60 % blocked on the sampled rows: 0.77-0.90x). So exact jps (``weight`` 1) without a jump table
-first reads :data:`SAMPLE_ROWS` rows (:func:`scattered`: convex corners per free cell, 0.17-0.59
-on those random maps, at most 0.09 on the structured ones; and the blocked fraction) and runs
-classic A* where the map is scattered: the same optimal length, A*'s path and expansions. With
-a jump table the search always jumps: :func:`~service.core.jumptable.paying_table` keeps one on
-random maps up to ~10 % blocked, where JPS+ took 0.71 / 0.79 / 1.07x A*'s time at 2 / 5 / 10 %.
-The weighted search always jumps too (its weight prunes far more than the jumps do).
+30 / 35 / 40 % blocked (round 10's A* kernel; against round 11's, round 12 measured 1.58 / 1.62
+/ 1.50 / 1.51 / 1.18x at 5 / 10 / 20 / 30 / 35 % and 0.94x at 40 %, so the threshold stays),
+and 0.09-0.35x on rooms maps and the MovingAI maps but random512-40-5 (60 % blocked on the
+sampled rows: 0.77-0.90x). So a search without a jump table first reads :data:`SAMPLE_ROWS`
+rows of the map (:func:`scattered`: convex corners per free cell, 0.17-0.62 on those random
+maps, at most 0.09 on the structured ones; and the blocked fraction), and where the map is
+scattered exact jps (``weight`` 1) runs classic A*
+(:func:`~service.core.search.exact_astar`: the same optimal length; A*'s path and expansions
+when no dead ends are given, below), the weighted search weighted A*
+(:func:`~service.core.search.weighted_astar`, on the same padded-cost kernel), the latter also
+on dense scattered maps (no blocked-fraction limit). Both never enter the map's dead ends when
+the caller passes them (:mod:`service.core.deadends`, exact: every path between other cells
+kept; :meth:`GridMap.dead_ends <service.core.grid.GridMap.dead_ends>` keeps them per stored
+map; 10 % fewer expansions on the 30 % random maps, 21 % on random512-40-5). On random512-40-5
+the octile heuristic is 3-30x below the optimum, every search expands nearly the whole
+component and the weight prunes nothing, so the jumps' 2.5x costlier expansions spared little
+(weighted jps 0.72x classic A*'s CPU, weighted A* 0.70x, weighted A* skipping the dead ends
+0.58x; on the 30 % random maps 0.35-0.47x; round 12, median of 9, load 13).
+
+With a jump table the search always jumps: :func:`~service.core.jumptable.paying_table` keeps
+one on random maps up to ~10 % blocked, where JPS+ took 0.71 / 0.79 / 1.07x A*'s time at 2 / 5 /
+10 %.
 
 Jumps (JPS+, Harabor & Grastien 2014's preprocessed variant): given the grid's jump table
 (:mod:`service.core.jumptable`; the planner passes the one :meth:`GridMap.jump_table
@@ -253,20 +265,23 @@ def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
              weight: float = 1.0, cancel: CancelToken | None = None,
              table: np.ndarray | None = None, astar_where_faster: bool = True,
              dead: np.ndarray | None = None) -> SearchOutcome:
-    """Exact jump point search over ``blocked[cy, cx]`` from cell ``start`` to cell ``goal``
-    (``(cx, cy)``, both free and inside; checked by the caller): an optimal path of the move
-    model of :func:`~service.core.search.astar_grid`. ``table``: ``blocked``'s
+    """Jump point search over ``blocked[cy, cx]`` from cell ``start`` to cell ``goal``
+    (``(cx, cy)``, both free and inside; checked by the caller): with ``weight`` 1 an optimal
+    path of the move model of :func:`~service.core.search.astar_grid`, else one costing at most
+    ``weight`` times the optimum. ``table``: ``blocked``'s
     :func:`~service.core.jumptable.jump_table` (JPS+: jumps read it; a stored grid keeps one,
     :meth:`~service.core.grid.GridMap.jump_table`), or None: jumps scan the cells, except on a
-    :func:`scattered` grid with ``weight`` 1 and ``astar_where_faster``: there classic A*
-    (:func:`~service.core.search.exact_astar`, faster on such maps: the module docstring) finds
-    the path, and ``expanded`` counts its expansions. Raises :class:`NoPathFound`,
-    :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
+    :func:`scattered` grid with ``astar_where_faster`` (for the weighted search ``dense`` ones
+    too): there classic A* (:func:`~service.core.search.exact_astar`) or weighted A*
+    (:func:`~service.core.search.weighted_astar`, skipping ``dead``:
+    :func:`~service.core.deadends.dead_ends` of ``blocked``, or None) finds the path, faster
+    on such maps (the module docstring), and ``expanded`` counts its expansions. Raises
+    :class:`NoPathFound`, :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
     s_cell = (int(start[0]), int(start[1]))
     t_cell = (int(goal[0]), int(goal[1]))
     if table is None and astar_where_faster and scattered(blocked, dense=weight != 1.0):
         if weight == 1.0:
-            return exact_astar(blocked, s_cell, t_cell, cancel)
+            return exact_astar(blocked, s_cell, t_cell, cancel, dead)
         return weighted_astar(blocked, s_cell, t_cell, float(weight), cancel, dead)
     state, wp = padded_state(blocked)
     if table is not None and (table.shape != (state.size, 8) or table.dtype != np.int8):

@@ -5,9 +5,10 @@ default, jump point search with any-angle shortening.
 * ``improved_astar``: the paper's pipeline (reduced directions, adaptive weight, key points,
   Floyd), reproducible as published.
 * ``jps`` (the default): jump point search (:func:`~service.core.jps.jps_grid`, exact with
-  ``weight`` 1; with ``weight`` w > 1 its raw path costs at most w times the optimum), key
-  points, Floyd, then the bends pulled tight (:func:`~service.core.anyangle.tauten`,
-  ``any_angle``).
+  ``weight`` 1; with ``weight`` w > 1 its raw path costs at most w times the optimum; on
+  scattered maps classic or weighted A*, skipping the stored map's dead ends,
+  :meth:`GridMap.dead_ends <service.core.grid.GridMap.dead_ends>`), key points, Floyd, then
+  the bends pulled tight (:func:`~service.core.anyangle.tauten`, ``any_angle``).
 
 All share one pipeline: inflate the grid by ``robot_radius + safety_margin``, check the
 endpoints, search, then the optional post-processing, and measure every polyline. Every segment
@@ -97,10 +98,9 @@ class GridPlanner:
         s = _endpoint_cell(grid, blocked, start, "start")
         g = _endpoint_cell(grid, blocked, goal, "goal")
         if self.name == "jps":
-            weighted = opts.weight != 1.0
             outcome = jps_grid(blocked, s, g, weight=opts.weight, cancel=token,
                                table=grid.jump_table(opts.inflation_radius),
-                               dead=grid.dead_ends(opts.inflation_radius) if weighted else None)
+                               dead=grid.dead_ends(opts.inflation_radius))
         else:
             improved = self.name == "improved_astar"
             outcome = astar_grid(

@@ -27,6 +27,11 @@ finds the improving successors without a branch per neighbour; exact jump point 
 (:mod:`service.core.jps`) runs on the same queue in :func:`exact_chunk`. The move model and the
 cell helpers both use live in :mod:`service.core.cells`.
 
+Weighted A* (:func:`weighted_chunk`, ``F = G + w H``, run by :mod:`service.core.jps` on
+scattered maps) expands like :func:`astar_chunk` on the same padded cost array, on the heap
+below (``F`` is not monotone), optionally with the map's dead ends closed from the start
+(:mod:`service.core.deadends`).
+
 The improved modes keep the heap: a 4-ary min-heap of int64 keys ``F << b | index`` (``b`` =
 bits of the padded cell count) with lazy deletion, plus the lane when ``k = 0``; heap ties go
 to the lowest padded index. Keys saturate at ``2**(63 - b)`` cost units (``F`` below ~45
@@ -709,18 +714,20 @@ def _search_arrays(state: np.ndarray, wp: int, s_cell: tuple[int, int], t_cell: 
 
 
 def exact_astar(blocked: np.ndarray, s_cell: tuple[int, int], t_cell: tuple[int, int],
-                cancel: CancelToken | None) -> SearchOutcome:
+                cancel: CancelToken | None, dead: np.ndarray | None = None) -> SearchOutcome:
     """Classic exact A* (:func:`astar_chunk` on the bucket queue) over ``blocked[cy, cx]`` from
     cell ``s_cell`` to ``t_cell``: :func:`astar_grid`'s exact mode, also run by
-    :func:`~service.core.jps.jps_grid` on scattered maps. Costs in int32 while the search fits
-    (as :func:`run_exact`), widened in place beyond. Raises :class:`NoPathFound`,
+    :func:`~service.core.jps.jps_grid` on scattered maps, there skipping ``dead`` (as
+    :func:`weighted_astar`; the same optimal length). Costs in int32 while the search fits (as
+    :func:`run_exact`), widened in place beyond. Raises :class:`NoPathFound`,
     :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
     wp, s, t, off = _padded_endpoints(blocked, s_cell, t_cell)
     parent = np.empty((blocked.shape[0] + 2) * wp, dtype=np.int8)
     lane = np.empty(parent.size + 8, dtype=np.int32)
     st = np.zeros(buckets.SLOTS, dtype=np.int64)
     cost, limit, heads, pool = _exact_queue(st, lane, s, s_cell, t_cell, _SPAN, _SHIFT, _SPAN)
-    costs, _ = padded_costs(blocked, cost)
+    costs = (padded_costs(blocked, cost)[0] if dead is None
+             else padded_costs_without(dead, wp, s, t, cost))
     costs[s] = 0
 
     def chunk() -> int:
