@@ -31,16 +31,28 @@ Scattered maps (issue 23): on a grid of scattered obstacles every few cells hold
 neighbour, so jumps are 1-3 cells and an expansion costs ~2.3x classic A*'s while sparing only
 ~55 % of them. Measured (CPU, min of 5, 1000x1000 random maps corner to corner, load 6-9): exact
 jps (scanning) took 1.62 / 1.39 / 1.30 / 1.16 / 1.10 / 0.98x classic A*'s time at 5 / 10 / 20 /
-30 / 35 / 40 % blocked (against round 10's A* kernel; round 11's takes 0.80-0.89x of its time,
-so A* may now pay on some maps :func:`scattered` leaves to jps: not re-measured), and
-0.09-0.35x on rooms maps and the MovingAI maps but random512-40-5
-(60 % blocked on the sampled rows: 0.77-0.90x). So exact jps (``weight`` 1) without a jump table
-first reads :data:`SAMPLE_ROWS` rows (:func:`scattered`: convex corners per free cell, 0.17-0.59
-on those random maps, at most 0.09 on the structured ones; and the blocked fraction) and runs
-classic A* where the map is scattered: the same optimal length, A*'s path and expansions. With
-a jump table the search always jumps: :func:`~service.core.jumptable.paying_table` keeps one on
-random maps up to ~10 % blocked, where JPS+ took 0.71 / 0.79 / 1.07x A*'s time at 2 / 5 / 10 %.
-The weighted search always jumps too (its weight prunes far more than the jumps do).
+30 / 35 / 40 % blocked (round 10's A* kernel; against round 11's, round 12 measured 1.58 / 1.62
+/ 1.50 / 1.51 / 1.18x at 5 / 10 / 20 / 30 / 35 % and 0.94x at 40 %, so the threshold stays),
+and 0.09-0.35x on rooms maps and the MovingAI maps but random512-40-5 (60 % blocked on the
+sampled rows: 0.77-0.90x). So a search without a jump table first reads :data:`SAMPLE_ROWS`
+rows of the map (:func:`scattered`: convex corners per free cell, 0.17-0.62 on those random
+maps, at most 0.09 on the structured ones; and the blocked fraction), and where the map is
+scattered exact jps (``weight`` 1) runs classic A*
+(:func:`~service.core.search.exact_astar`: the same optimal length; A*'s path and expansions
+when no dead ends are given, below), the weighted search weighted A*
+(:func:`~service.core.search.weighted_astar`, on the same padded-cost kernel), the latter also
+on dense scattered maps (no blocked-fraction limit). Both never enter the map's dead ends when
+the caller passes them (:mod:`service.core.deadends`, exact: every path between other cells
+kept; :meth:`GridMap.dead_ends <service.core.grid.GridMap.dead_ends>` keeps them per stored
+map; 10 % fewer expansions on the 30 % random maps, 21 % on random512-40-5). On random512-40-5
+the octile heuristic is 3-30x below the optimum, every search expands nearly the whole
+component and the weight prunes nothing, so the jumps' 2.5x costlier expansions spared little
+(weighted jps 0.72x classic A*'s CPU, weighted A* 0.70x, weighted A* skipping the dead ends
+0.58x; on the 30 % random maps 0.35-0.47x; round 12, median of 9, load 13).
+
+With a jump table the search always jumps: :func:`~service.core.jumptable.paying_table` keeps
+one on random maps up to ~10 % blocked, where JPS+ took 0.71 / 0.79 / 1.07x A*'s time at 2 / 5 /
+10 %.
 
 Jumps (JPS+, Harabor & Grastien 2014's preprocessed variant): given the grid's jump table
 (:mod:`service.core.jumptable`; the planner passes the one :meth:`GridMap.jump_table
@@ -58,7 +70,6 @@ from numba import njit
 from . import buckets
 from .cancel import CancelToken
 from .cells import (
-    _BLOCKED,
     _CLOSED,
     _COST,
     _DIAG,
@@ -70,6 +81,7 @@ from .cells import (
     padded_state,
     row_of,
 )
+from .deadends import dead_ends
 from .jumps import START, _h, _reach, _scan_jump, _stoppable, _successor_mask, _table_jump, _toward
 from .jumptable import jump_table
 from .search import (
@@ -89,6 +101,7 @@ from .search import (
     no_path,
     run_chunks,
     run_exact,
+    weighted_astar,
 )
 
 _SHIFT = 10  # exact jps's buckets: 1024 cost units (1/190 of a cell)
@@ -189,36 +202,43 @@ SAMPLE_ROWS = 32
 
 
 @njit(cache=True, nogil=True)
-def _corner_counts(state: np.ndarray, wp: int, step: int) -> tuple[int, int, int]:
+def _corner_counts(blocked: np.ndarray, step: int) -> tuple[int, int, int]:
     """Free cells, blocked cells and convex corners (a free cell, a diagonal neighbour blocked,
-    the two orthogonal cells between them free) over every ``step``-th row of the padded
-    states ``state`` (row width ``wp``)."""
+    the two orthogonal cells between them free) among the inner cells of every ``step``-th row
+    of ``blocked[cy, cx]`` (the map's edge cells are left out)."""
+    height, width = blocked.shape
     free = 0
     cells = 0
     corners = 0
-    for y in range(1, state.size // wp - 1, step):  # without branches: random maps' coin tosses
-        for c in range(y * wp + 1, y * wp + wp - 1):
-            here = int(state[_u(c)] != _BLOCKED)
-            left = int(state[_u(c - 1)] != _BLOCKED)
-            right = int(state[_u(c + 1)] != _BLOCKED)
-            for v in (-wp, wp):
-                side = here * int(state[_u(c + v)] != _BLOCKED)
-                corners += side * (left * int(state[_u(c + v - 1)] == _BLOCKED)
-                                   + right * int(state[_u(c + v + 1)] == _BLOCKED))
+    for y in range(1, height - 1, step):  # without branches: random maps' coin tosses
+        up, row, down = blocked[y + 1], blocked[y], blocked[y - 1]
+        for x in range(1, width - 1):
+            here = 1 - int(row[x])
+            left = 1 - int(row[x - 1])
+            right = 1 - int(row[x + 1])
+            corners += here * ((1 - int(up[x])) * (left * int(up[x - 1]) + right * int(up[x + 1]))
+                               + (1 - int(down[x])) * (left * int(down[x - 1])
+                                                       + right * int(down[x + 1])))
             free += here
-        cells += wp - 2
+        cells += width - 2
     return free, cells - free, corners
 
 
-def scattered(state: np.ndarray, wp: int) -> bool:
-    """Whether the padded grid ``state`` (row width ``wp``) looks like scattered obstacles (at
-    least :data:`SCATTERED_CORNERS` convex corners per free cell, at most
-    :data:`SCATTERED_BLOCKED` of the cells blocked, on :data:`SAMPLE_ROWS` rows; ~15 us on a
-    1000x1000 map), where exact jps is slower than classic A* (module docstring)."""
-    rows = state.size // wp - 2
-    free, blocked, corners = _corner_counts(state, wp, max(1, rows // SAMPLE_ROWS))
+def scattered(blocked: np.ndarray, dense: bool = False) -> bool:
+    """Whether ``blocked[cy, cx]`` looks like scattered obstacles: at least
+    :data:`SCATTERED_CORNERS` convex corners per free cell and (unless ``dense``) at most
+    :data:`SCATTERED_BLOCKED` of the cells blocked, on :data:`SAMPLE_ROWS` rows (~15 us on a
+    1000x1000 map, no copy of the map), where the jumps cost more than they spare (module
+    docstring)."""
+    free, blocked_, corners = _corner_counts(blocked, max(1, blocked.shape[0] // SAMPLE_ROWS))
     return (free > 0 and corners >= SCATTERED_CORNERS * free
-            and blocked <= SCATTERED_BLOCKED * (free + blocked))
+            and (dense or blocked_ <= SCATTERED_BLOCKED * (free + blocked_)))
+
+
+def scattered_dead_ends(blocked: np.ndarray) -> np.ndarray | None:
+    """``blocked``'s :func:`~service.core.deadends.dead_ends` where the weighted search runs
+    weighted A* on them (a :func:`scattered` map, ``dense``), else None."""
+    return dead_ends(blocked) if scattered(blocked, dense=True) else None
 
 
 def _weighted(state: np.ndarray, table: np.ndarray | None, g: np.ndarray, parent: np.ndarray,
@@ -243,21 +263,27 @@ def _weighted(state: np.ndarray, table: np.ndarray | None, g: np.ndarray, parent
 
 def jps_grid(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int], *,
              weight: float = 1.0, cancel: CancelToken | None = None,
-             table: np.ndarray | None = None, astar_where_faster: bool = True) -> SearchOutcome:
-    """Exact jump point search over ``blocked[cy, cx]`` from cell ``start`` to cell ``goal``
-    (``(cx, cy)``, both free and inside; checked by the caller): an optimal path of the move
-    model of :func:`~service.core.search.astar_grid`. ``table``: ``blocked``'s
+             table: np.ndarray | None = None, astar_where_faster: bool = True,
+             dead: np.ndarray | None = None) -> SearchOutcome:
+    """Jump point search over ``blocked[cy, cx]`` from cell ``start`` to cell ``goal``
+    (``(cx, cy)``, both free and inside; checked by the caller): with ``weight`` 1 an optimal
+    path of the move model of :func:`~service.core.search.astar_grid`, else one costing at most
+    ``weight`` times the optimum. ``table``: ``blocked``'s
     :func:`~service.core.jumptable.jump_table` (JPS+: jumps read it; a stored grid keeps one,
     :meth:`~service.core.grid.GridMap.jump_table`), or None: jumps scan the cells, except on a
-    :func:`scattered` grid with ``weight`` 1 and ``astar_where_faster``: there classic A*
-    (:func:`~service.core.search.exact_astar`, faster on such maps: the module docstring) finds
-    the path, and ``expanded`` counts its expansions. Raises :class:`NoPathFound`,
-    :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
+    :func:`scattered` grid with ``astar_where_faster`` (for the weighted search ``dense`` ones
+    too): there classic A* (:func:`~service.core.search.exact_astar`) or weighted A*
+    (:func:`~service.core.search.weighted_astar`, skipping ``dead``:
+    :func:`~service.core.deadends.dead_ends` of ``blocked``, or None) finds the path, faster
+    on such maps (the module docstring), and ``expanded`` counts its expansions. Raises
+    :class:`NoPathFound`, :class:`PlanningCancelled` or :class:`PlanningTimeout`."""
     s_cell = (int(start[0]), int(start[1]))
     t_cell = (int(goal[0]), int(goal[1]))
+    if table is None and astar_where_faster and scattered(blocked, dense=weight != 1.0):
+        if weight == 1.0:
+            return exact_astar(blocked, s_cell, t_cell, cancel, dead)
+        return weighted_astar(blocked, s_cell, t_cell, float(weight), cancel, dead)
     state, wp = padded_state(blocked)
-    if weight == 1.0 and table is None and astar_where_faster and scattered(state, wp):
-        return exact_astar(blocked, s_cell, t_cell, cancel)
     if table is not None and (table.shape != (state.size, 8) or table.dtype != np.int8):
         raise ValueError(f"jump table of shape {table.shape} ({table.dtype}) for a padded grid "
                          f"of {state.size} cells")
