@@ -148,15 +148,22 @@ class ObstacleMemory:
             self.cells[(int(cx[i]), int(cy[i]))] = (float(probe[i, 0]), float(probe[i, 1]),
                                                     float(radius[i]), now, int(ids[i]))
 
-    def forget_tracks(self, ids: np.ndarray) -> int:
-        """Forget the remembered returns of the tracks ``ids``; how many were forgotten."""
-        if len(ids) == 0 or not self.cells:
-            return 0
+    def forget_tracks(self, ids: np.ndarray) -> set[int]:
+        """Forget the remembered (and held) returns of the tracks ``ids``; the ids of those
+        that had any."""
+        if len(ids) == 0 or not (self.cells or self.held):
+            return set()
         gone = set(int(i) for i in ids)
-        self.held = {k: v for k, v in self.held.items() if v[4] not in gone}
-        before = len(self.cells)
-        self.cells = {k: v for k, v in self.cells.items() if v[4] not in gone}
-        return before - len(self.cells)
+        had = {v[4] for v in (*self.cells.values(), *self.held.values()) if v[4] in gone}
+        if had:
+            self.held = {k: v for k, v in self.held.items() if v[4] not in had}
+            self.cells = {k: v for k, v in self.cells.items() if v[4] not in had}
+        return had
+
+    def tracks(self) -> frozenset[int]:
+        """The ids of the tracks with remembered or held returns (a re-plan goes round them)."""
+        return frozenset(v[4] for v in (*self.cells.values(), *self.held.values())
+                         if v[4] >= 0)
 
     def clear(self) -> int:
         """Forget every remembered return; how many were forgotten."""

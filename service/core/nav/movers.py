@@ -46,6 +46,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 from scipy.spatial import cKDTree
 
 from ..dwa import DWAOptions
@@ -77,7 +78,7 @@ class MoverWatch:
     def __init__(self, options: TrackerOptions | None = None, margin: float = 0.0) -> None:
         self.tracker = Tracker(options)
         self.margin = margin
-        self.forgotten = 0  # remembered returns forgotten because their track turned moving
+        self.forgotten: set[int] = set()  # tracks whose returns were forgotten: turned moving
         self._report_at: float | None = None
 
     @property
@@ -95,10 +96,11 @@ class MoverWatch:
             self._report_at = report_at
             self.tracker.update(returns, report_at)
             tracks = self.tracks
-            self.forgotten += memory.forget_tracks(tracks.id[tracks.moving])
+            self.forgotten |= memory.forget_tracks(tracks.id[tracks.moving])
             moving = self._moving(returns)
             track = tracks.id[tracks.track_of] if len(tracks) else np.full(len(returns), -1)
-            memory.remember(probe[~moving], returns[~moving, 2], now, track[~moving])
+            keep = ~moving & ~self._fast(len(returns))
+            memory.remember(probe[keep], returns[keep, 2], now, track[keep])
         else:
             moving = self._moving(returns)
         static = np.column_stack([returns[~moving, :3], np.zeros((int((~moving).sum()), 2))])
@@ -124,6 +126,22 @@ class MoverWatch:
         circles = tracks.circles_at(now, moving_only=False)
         circles[:, 2] += self.margin
         return circles
+
+    def _fast(self, n: int) -> np.ndarray:
+        """Which of the report's ``n`` returns lie on a track that is not (yet) known to move
+        but whose estimated speed is above ``moving_speed`` and twice its standard deviation
+        (the tracker's test of a mover before ``confirm_time``): such a return is seen by the
+        controller but not remembered until its track is slow again, so that a mover is not
+        written into the memory for the half second it takes to confirm, to be forgotten then
+        (each such forgetting re-planned a detour: on ``bench.stepcost --off`` about one
+        re-plan per robot and second, README)."""
+        tracks = self.tracks
+        if n == 0 or len(tracks) == 0:
+            return np.zeros(n, dtype=bool)
+        speed = np.hypot(tracks.velocity[:, 0], tracks.velocity[:, 1])
+        fast = ~tracks.moving & (speed > self.tracker.options.moving_speed) \
+            & (speed > 2.0 * tracks.speed_std)
+        return np.asarray(fast[tracks.track_of])
 
     def _moving(self, returns: np.ndarray) -> np.ndarray:
         """Which ``returns`` lie on a moving track (at the report's time)."""
@@ -184,9 +202,12 @@ def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.nd
     if len(movers) == 0 or length < 1e-9:
         return 0.0
     u = d / length
-    n = np.array([-u[1], u[0]])
     rel = movers[:, :2] - np.array([state.x, state.y])
-    along, lateral = rel @ u, (movers[:, :2] - anchor) @ n
+    along = rel @ u
+    if not ((along > 0.0) & (along < HEAD_ON_REACH)).any():  # none ahead: none in the way
+        return 0.0
+    n = np.array([-u[1], u[0]])
+    lateral = (movers[:, :2] - anchor) @ n
     closing, sideways = -(movers[:, 3:5] @ u), movers[:, 3:5] @ n
     drift = np.abs(sideways)
     need = movers[:, 2] + o.robot_radius + 2.0 * o.safety_margin
@@ -253,6 +274,8 @@ def yield_speed(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers:
     here = np.array([state.x, state.y])
     rel = movers[:, :2] - here
     along = rel @ u
+    if not ((along > 0.0) & (along < HEAD_ON_REACH)).any():  # no crosser ahead
+        return None
     closing, sideways = -(movers[:, 3:5] @ u), movers[:, 3:5] @ n
     drift = np.abs(sideways)
     need = movers[:, 2] + o.robot_radius + o.safety_margin
@@ -270,8 +293,8 @@ def yield_speed(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers:
     until = min(float(leave[crossers].max()), YIELD_TIME)
     t = EVADE_STEP * np.arange(0, math.ceil(until / EVADE_STEP) + 1)
     speeds = YIELD_SPEEDS * o.max_speed
-    vs = _profile(max(state.v, 0.0), speeds[:, None], o.max_accel, o.max_decel, t,
-                  np.full((len(speeds), 1), math.inf))
+    vs = _profile(max(state.v, 0.0), speeds, o.max_accel, o.max_decel, t,
+                  np.full(len(speeds), math.inf))
     s = np.hstack([np.zeros((len(speeds), 1)), np.cumsum(0.5 * (vs[:, 1:] + vs[:, :-1])
                                                          * EVADE_STEP, axis=1)])
     x, y = state.x + s * u[0], state.y + s * u[1]
@@ -376,8 +399,13 @@ def stop_hit(state: RobotState, command: Twist, movers: np.ndarray, ids: np.ndar
     turn. A driving command keeps the constant-velocity line (a robot under way still has
     its escapes; grown for every command, or until an escape ends, the discs kept the robot
     evading: 9 seeds a row up to 1.9x and collisions, README)."""
-    if len(movers) == 0:
+    grown = float(reach(np.array([horizon]), accel, REACH_TIME)[0]) \
+        if command.linear_x == 0.0 else 0.0
+    near = _within(state, max(abs(state.v), abs(command.linear_x)), movers,
+                   o.robot_radius + margin + grown, horizon)
+    if not near.any():
         return None
+    movers, ids = movers[near], ids[near]
     t, x, y = _trajectories(state, np.array([command.linear_x]), np.array([command.angular_z]),
                             np.array([o.dt]), o, horizon)
     grow = reach(t, accel, REACH_TIME) if command.linear_x == 0.0 else np.zeros_like(t)
@@ -386,6 +414,18 @@ def stop_hit(state: RobotState, command: Twist, movers: np.ndarray, ids: np.ndar
         return None
     k, j = np.unravel_index(np.argmax(hit), hit.shape)  # first time, then first mover
     return int(ids[j]), float(t[k])
+
+
+def _within(state: RobotState, speed: float, movers: np.ndarray, need: float,
+            horizon: float) -> np.ndarray:
+    """Which movers ``(K, 5)`` can come within ``need`` [m] of the robot within ``horizon``
+    [s] at all: the robot driving no faster than ``speed`` [m/s] (ramping towards a command
+    and braking never exceed the faster of the current and the commanded speed), each mover
+    at its own speed, both straight at each other. The others need no prediction (the same
+    answers, for fewer movers)."""
+    gap = np.hypot(movers[:, 0] - state.x, movers[:, 1] - state.y) - movers[:, 2]
+    closing = (speed + np.hypot(movers[:, 3], movers[:, 4])) * horizon
+    return np.asarray(gap - closing < need + 1e-9)
 
 
 def reach(t: np.ndarray, accel: float, until: float) -> np.ndarray:
@@ -403,34 +443,72 @@ def _trajectories(state: RobotState, v: np.ndarray, w: np.ndarray, hold: np.ndar
                   o: DWAOptions, horizon: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Times ``(T,)`` and centres ``(C, T)`` of the robot ramping at its acceleration limits
     towards each ``(v, w)`` ``(C,)``, held for ``hold`` [s] and then braked to rest, until
-    ``horizon`` [s]."""
+    ``horizon`` [s] (the speeds and the path by trapezoids: :func:`_path`)."""
     t = EVADE_STEP * np.arange(0, math.ceil(horizon / EVADE_STEP - 1e-9) + 1)
-    vs = _profile(state.v, v[:, None], o.max_accel, o.max_decel, t, hold[:, None])
-    ws = _profile(state.omega, w[:, None], o.max_yaw_accel, o.max_yaw_decel, t, hold[:, None])
-    h = EVADE_STEP
-    zero = np.zeros((len(v), 1))
-    theta = state.theta + np.hstack([zero, np.cumsum(0.5 * (ws[:, 1:] + ws[:, :-1]) * h, axis=1)])
-    mid = 0.5 * (theta[:, 1:] + theta[:, :-1])
-    step = 0.5 * (vs[:, 1:] + vs[:, :-1]) * h
-    x = state.x + np.hstack([zero, np.cumsum(step * np.cos(mid), axis=1)])
-    y = state.y + np.hstack([zero, np.cumsum(step * np.sin(mid), axis=1)])
+    hold = np.asarray(hold, dtype=float)
+    vs = _profile(state.v, v, o.max_accel, o.max_decel, t, hold)
+    ws = _profile(state.omega, w, o.max_yaw_accel, o.max_yaw_decel, t, hold)
+    x, y = _path(state.x, state.y, state.theta, vs, ws, EVADE_STEP)
     return t, x, y
+
+
+@njit(cache=True)
+def _path(x0: float, y0: float, theta0: float, vs: np.ndarray, ws: np.ndarray,
+          h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Centres ``(C, T)`` from ``(x0, y0, theta0)`` driving the speeds ``vs`` and yaw rates
+    ``ws`` ``(C, T)`` sampled every ``h`` [s]: the heading the trapezoid of the yaw rates, each
+    step's length the trapezoid of the speeds along the mean heading of the step (the sums in
+    the order of ``np.cumsum``)."""
+    c, n = vs.shape
+    x = np.empty((c, n))
+    y = np.empty((c, n))
+    for i in range(c):
+        x[i, 0], y[i, 0] = x0, y0
+        turned, sx, sy = 0.0, 0.0, 0.0
+        before = theta0
+        for k in range(1, n):
+            turned += 0.5 * (ws[i, k] + ws[i, k - 1]) * h
+            theta = theta0 + turned
+            step = 0.5 * (vs[i, k] + vs[i, k - 1]) * h
+            mid = 0.5 * (theta + before)
+            sx += step * math.cos(mid)
+            sy += step * math.sin(mid)
+            x[i, k], y[i, k] = x0 + sx, y0 + sy
+            before = theta
+    return x, y
 
 
 def _profile(c: float, target: np.ndarray, accel: float, decel: float, t: np.ndarray,
              hold: np.ndarray) -> np.ndarray:
-    """Velocities ``(C, T)`` at times ``t`` ramping from ``c`` to each ``target`` ``(C, 1)``
-    until its ``hold`` ``(C, 1)``, then to 0."""
-    def towards(start: np.ndarray | float, goal: np.ndarray | float,
-                dt: np.ndarray) -> np.ndarray:
-        rate = np.where(np.abs(goal) >= np.abs(start), accel, decel)
-        return np.asarray(start + np.clip(goal - start, -rate * dt, rate * dt))
+    """Velocities ``(C, T)`` at times ``t`` ramping from ``c`` to each ``target`` ``(C,)``
+    until its ``hold`` ``(C,)``, then to 0 (:func:`_ramps`)."""
+    target = np.ascontiguousarray(target, dtype=float).reshape(-1)
+    hold = np.ascontiguousarray(np.broadcast_to(hold, target.shape), dtype=float)
+    return np.asarray(_ramps(float(c), target, accel, decel, np.ascontiguousarray(t), hold))
 
-    at = np.minimum(t[None, :], hold)
-    first = towards(c, target, at)
-    at_hold = towards(c, target, np.where(np.isfinite(hold), hold, 0.0))
-    after = np.maximum(t[None, :] - hold, 0.0)
-    return np.where(t[None, :] <= hold, first, towards(at_hold, 0.0, after))
+
+@njit(cache=True)
+def _towards(start: float, goal: float, accel: float, decel: float, dt: float) -> float:
+    """``start`` moved towards ``goal`` by at most ``rate dt``: ``accel`` when speeding up
+    (or holding), ``decel`` when slowing."""
+    rate = accel if abs(goal) >= abs(start) else decel
+    return start + min(max(goal - start, -rate * dt), rate * dt)
+
+
+@njit(cache=True)
+def _ramps(c: float, target: np.ndarray, accel: float, decel: float, t: np.ndarray,
+           hold: np.ndarray) -> np.ndarray:
+    """:func:`_profile`'s velocities, per candidate and time."""
+    out = np.empty((target.size, t.size))
+    for i in range(target.size):
+        h = hold[i]
+        at_hold = _towards(c, target[i], accel, decel, h if math.isfinite(h) else 0.0)
+        for k in range(t.size):
+            if t[k] <= h:
+                out[i, k] = _towards(c, target[i], accel, decel, min(t[k], h))
+            else:
+                out[i, k] = _towards(at_hold, 0.0, accel, decel, max(t[k] - h, 0.0))
+    return out
 
 
 def _mover_gap(t: np.ndarray, x: np.ndarray, y: np.ndarray, movers: np.ndarray) -> np.ndarray:
