@@ -196,7 +196,9 @@ def obstacle_array(obstacles: Sequence[Obstacle]) -> np.ndarray:
     """``(m, 5)`` array ``x, y, radius, vx, vy`` of the finite obstacles (radius clipped >= 0)."""
     if len(obstacles) == 0:
         return np.empty((0, 5))
-    arr = np.array([(o.x, o.y, o.radius, o.vx, o.vy) for o in obstacles], dtype=float)
+    rows = getattr(obstacles, "array", None)  # a sequence over an array (nav.memory.Returns)
+    arr = np.array(rows if rows is not None else [(o.x, o.y, o.radius, o.vx, o.vy)
+                                                  for o in obstacles], dtype=float)
     return np.asarray(finite_circles(arr.reshape(-1, 5)))
 
 

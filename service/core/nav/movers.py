@@ -52,13 +52,14 @@ from scipy.spatial import cKDTree
 from ..dwa import DWAOptions
 from ..grid import GridMap
 from ..tracking import Tracker, TrackerOptions, Tracks
-from ..types import Obstacle, RobotState, Twist
-from .memory import ObstacleMemory
+from ..types import RobotState, Twist
+from .memory import ObstacleMemory, Returns
 
 EVADE_STEP = 0.1  # [s] between the points of an escape's prediction
 ESCAPE_HOLDS = tuple(0.25 * k for k in range(1, 12))  # [s] an escape's drive before braking
 ESCAPE_REACH = 2.0  # an escape is checked over this many evade horizons (ending in a refuge)
 ESCAPE_ROOM = 0.1  # [m] clearance to the movers beyond which escapes rank by their hold
+ESCAPE_BATCH = 12  # the best ranked escapes checked against the map first (:func:`escape`)
 HEAD_ON_REACH = 6.0  # [m] how far ahead a mover coming head-on makes the robot keep aside
 ASIDE_FRACTIONS = np.linspace(1.0, 0.7, 7)  # of ``need``: how far beside a mover's line, tried
 REACH_TIME = 1.0  # [s] how long a mover's reachable disc grows (:func:`reach`)
@@ -80,13 +81,14 @@ class MoverWatch:
         self.margin = margin
         self.forgotten: set[int] = set()  # tracks whose returns were forgotten: turned moving
         self._report_at: float | None = None
+        self._cache: dict[bool, tuple[tuple[Tracks, float, bool], np.ndarray]] = {}
 
     @property
     def tracks(self) -> Tracks:
         return self.tracker.tracks
 
     def sense(self, returns: np.ndarray, probe: np.ndarray, report_at: float | None,
-              now: float, memory: ObstacleMemory) -> tuple[list[Obstacle], np.ndarray]:
+              now: float, memory: ObstacleMemory) -> tuple[Returns, np.ndarray]:
         """Track the unknown ``returns`` ``(N, 5)`` of the report sensed at ``report_at`` [s]
         (``None``: no usable report), remember the static ones (``probe``: their probe points)
         and return what the controller sees (static returns at rest, then the moving tracks
@@ -105,26 +107,29 @@ class MoverWatch:
             moving = self._moving(returns)
         static = np.column_stack([returns[~moving, :3], np.zeros((int((~moving).sum()), 2))])
         circles = np.vstack([static, self.circles(now)])
-        return [Obstacle(*map(float, c)) for c in circles], circles
+        return Returns(circles), circles
 
     def circles(self, now: float) -> np.ndarray:
         """The moving tracks as circles ``(K, 5)`` predicted to ``now`` [s], grown by the
-        margin."""
-        tracks = self.tracks
-        if len(tracks) == 0:
-            return np.zeros((0, 5))
-        circles = tracks.circles_at(now)
-        circles[:, 2] += self.margin
-        return circles
+        margin (read-only: made once per step for the step's several readers)."""
+        return self._predicted(now, True)
 
     def oncoming(self, now: float) -> np.ndarray:
         """Every track, moving or not yet known to, as circles ``(K, 5)`` predicted to ``now``
-        [s] and grown by the margin, for :func:`aside` (it only shifts the line DWA scores)."""
+        [s] and grown by the margin, for :func:`aside` (it only shifts the line DWA scores;
+        read-only)."""
+        return self._predicted(now, False)
+
+    def _predicted(self, now: float, moving_only: bool) -> np.ndarray:
         tracks = self.tracks
-        if len(tracks) == 0:
-            return np.zeros((0, 5))
-        circles = tracks.circles_at(now, moving_only=False)
+        key = (tracks, now, moving_only)
+        cached = self._cache.get(moving_only)
+        if cached is not None and cached[0][0] is tracks and cached[0][1:] == key[1:]:
+            return cached[1]
+        circles = tracks.circles_at(now, moving_only) if len(tracks) else np.zeros((0, 5))
         circles[:, 2] += self.margin
+        circles.flags.writeable = False
+        self._cache[moving_only] = (key, circles)
         return circles
 
     def _fast(self, n: int) -> np.ndarray:
@@ -316,19 +321,19 @@ def escape(state: RobotState, movers: np.ndarray, ids: np.ndarray, grid: GridMap
     need = o.robot_radius + margin
     v, w, hold = _candidates(o, reverse, horizon)
     t, x, y = _trajectories(state, v, w, hold, o, ESCAPE_REACH * horizon)
-    gap = _mover_gap(t, x, y, movers).min(axis=(1, 2))
-    ok = gap >= need
-    ok[ok] = _clear_of(x[ok], y[ok], grid, static, need)
-    if not ok.any():
-        t, x, y = _trajectories(state, np.zeros(1), np.zeros(1), np.full(1, math.inf), o,
-                                horizon)
-        return None, float(_mover_gap(t, x, y, movers).min())
+    gap = _least_gaps(t, x, y, np.ascontiguousarray(movers, dtype=float))
     score = np.minimum(gap, need + ESCAPE_ROOM)
     towards = np.cos(np.remainder(state.theta + w * np.minimum(hold, horizon) - heading
                                   + math.pi, math.tau) - math.pi)
-    live = np.flatnonzero(ok)  # the largest score, then the shortest hold, then towards; first
-    best = int(live[np.lexsort((live, -towards[live], hold[live], -score[live]))[0]])
-    return Twist(float(v[best]), float(w[best])), float(gap[best])
+    live = np.flatnonzero(gap >= need)  # the largest score, then the shortest hold, then
+    order = live[np.lexsort((live, -towards[live], hold[live], -score[live]))]  # towards
+    for batch in (order[:ESCAPE_BATCH], order[ESCAPE_BATCH:]):  # the first clear of the rest
+        clear = _clear_of(x[batch], y[batch], grid, static, need)
+        if clear.any():
+            best = int(batch[np.argmax(clear)])
+            return Twist(float(v[best]), float(w[best])), float(gap[best])
+    t, x, y = _trajectories(state, np.zeros(1), np.zeros(1), np.full(1, math.inf), o, horizon)
+    return None, float(_mover_gap(t, x, y, movers).min())
 
 
 def drives_clear(state: RobotState, command: Twist, movers: np.ndarray, grid: GridMap,
@@ -355,7 +360,8 @@ def _clear_of(x: np.ndarray, y: np.ndarray, grid: GridMap, static: np.ndarray,
               need: float) -> np.ndarray:
     """Which of the escapes' centres ``(C, T)`` keep ``need`` [m] clear of the map and of the
     ``static`` circles ``(N, 3+)``. :func:`escape` asks it only for the escapes clear of the
-    movers (most are not, and these checks cost the most; each point is checked on its own,
+    movers (most are not, and these checks cost the most), the ``ESCAPE_BATCH`` ranked best
+    first and the others only when none of those is clear (each point is checked on its own,
     so the choice is the same as checking every escape)."""
     if len(x) == 0:
         return np.zeros(0, dtype=bool)
@@ -508,6 +514,20 @@ def _ramps(c: float, target: np.ndarray, accel: float, decel: float, t: np.ndarr
                 out[i, k] = _towards(c, target[i], accel, decel, min(t[k], h))
             else:
                 out[i, k] = _towards(at_hold, 0.0, accel, decel, max(t[k] - h, 0.0))
+    return out
+
+
+@njit(cache=True)
+def _least_gaps(t: np.ndarray, x: np.ndarray, y: np.ndarray, movers: np.ndarray) -> np.ndarray:
+    """The least of :func:`_mover_gap` per centre row ``(C,)``, without its ``(C, T, K)``
+    array."""
+    out = np.full(x.shape[0], np.inf)
+    for k in range(t.size):
+        for j in range(movers.shape[0]):
+            mx = movers[j, 0] + movers[j, 3] * t[k]
+            my = movers[j, 1] + movers[j, 4] * t[k]
+            for i in range(x.shape[0]):
+                out[i] = min(out[i], math.hypot(x[i, k] - mx, y[i, k] - my) - movers[j, 2])
     return out
 
 

@@ -435,7 +435,7 @@ class FusionNavigator:
 
     # ------------------------------------------------------------ sensing
     def _sense(self, state: RobotState, obstacles: Sequence[Obstacle], now: float,
-               report_at: float | None) -> list[Obstacle]:
+               report_at: float | None) -> Sequence[Obstacle]:
         """What the controller sees of the report (:mod:`.memory`, and :mod:`.movers` when
         tracking); sets ``memory.sensed`` for the guard."""
         if self.movers is None:
@@ -496,7 +496,7 @@ class FusionNavigator:
         return True
 
     # ------------------------------------------------------------ modes
-    def _follow(self, state: RobotState, sensed: list[Obstacle], now: float) -> Twist:
+    def _follow(self, state: RobotState, sensed: Sequence[Obstacle], now: float) -> Twist:
         if self._near_goal(state):
             self._phase.mode = Mode.ARRIVING
             return self._arrive(state, sensed, now)
@@ -516,7 +516,7 @@ class FusionNavigator:
             return self._start_recovery(state, sensed, now, *reason)
         return command
 
-    def _arrive(self, state: RobotState, sensed: list[Obstacle], now: float) -> Twist:
+    def _arrive(self, state: RobotState, sensed: Sequence[Obstacle], now: float) -> Twist:
         if not self._near_goal(state):
             self._phase.mode = Mode.FOLLOWING
             return self._follow(state, sensed, now)
@@ -534,7 +534,7 @@ class FusionNavigator:
                                                   f"{state.y:.2f})")
         return command
 
-    def _recover(self, state: RobotState, sensed: list[Obstacle], now: float) -> Twist:
+    def _recover(self, state: RobotState, sensed: Sequence[Obstacle], now: float) -> Twist:
         assert self._rec.recovery is not None
         command = self._rec.recovery.tick(self, state, sensed, now)
         if self.done:
@@ -546,7 +546,7 @@ class FusionNavigator:
         self.progress.reset(state, self._course.remaining, now)
         return self._follow(state, sensed, now)
 
-    def _start_recovery(self, state: RobotState, sensed: list[Obstacle], now: float,
+    def _start_recovery(self, state: RobotState, sensed: Sequence[Obstacle], now: float,
                         reason: NavReason, message: str) -> Twist:
         self._event(now, EventKind.BLOCKED, message, reason)
         if self.counts.recoveries >= self.options.max_recoveries:
