@@ -8,8 +8,9 @@ further along its ray from the robot so that it lies in the obstacle; forgotten 
 ``obstacle_memory`` seconds, or as soon as a ray from the robot to a current return passes
 through it (the obstacle has moved; re-plans still count it for ``hold`` seconds, below), when
 the track it belongs to turns out to be moving
-(:mod:`.movers`: moving returns are never remembered, and those remembered before their track
-was known to move are forgotten then), or when a recovery clears the memory. Re-planning adds the
+(:mod:`.movers`: moving returns are never remembered, nor those of a track fast enough to turn
+moving while it is being confirmed, and those remembered before their track was known to move
+are forgotten then), or when a recovery clears the memory. Re-planning adds the
 memory to the maps (:meth:`discs`): to the planning grid as discs of ``obstacle_inflation``
 (:meth:`GridMap.with_discs`), to the controller's lookup as the returns' own circles
 (:meth:`~service.core.dwa.costmap.StaticClearance.with_circles`).
