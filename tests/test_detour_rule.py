@@ -117,22 +117,3 @@ def test_a_detour_round_a_mover_is_replanned_once_it_is_known_to_move() -> None:
     assert nav.movers is not None and nav.movers.tracks.moving.any()
     assert len(nav.memory) == 0
     assert lengths[-1] == pytest.approx(SHORT - 1.0)  # and the short one once they moved
-
-
-def test_a_mover_the_detour_did_not_go_round_does_not_replan_it() -> None:
-    """On the detour round a block that stays, a return off the path stands for 1.5 s (it is
-    remembered) and then walks off at 0.4 m/s: once its track is known to move its returns are
-    forgotten, but the detour was not planned round them, so it is not re-planned (it was, for
-    every mover forgotten: about one re-plan per robot and second among 50 robots)."""
-    nav = FusionNavigator(two_corridors(), GOAL, planner_options=PAPER_PLANNER,
-                          nav_options=NavigatorOptions())
-    here = RobotState(2.5, 5.5, 0.0)
-    block = Obstacle(6.5, 5.5, 0.1)
-    nav.step(here, [], 0.0)
-    nav.step(here, [block], 1.0)
-    assert nav.counts.replans == 1
-    for k in range(40):
-        t = 1.1 + 0.1 * k
-        nav.step(here, [block, Obstacle(1.5 + 0.4 * max(t - 2.6, 0.0), 1.5, 0.1)], t)
-    assert nav.movers is not None and nav.movers.tracks.moving.sum() == 1
-    assert nav.counts.replans == 1 and nav.plan.smoothed_stats.length > LONG - 1.0

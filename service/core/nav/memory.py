@@ -8,9 +8,8 @@ further along its ray from the robot so that it lies in the obstacle; forgotten 
 ``obstacle_memory`` seconds, or as soon as a ray from the robot to a current return passes
 through it (the obstacle has moved; re-plans still count it for ``hold`` seconds, below), when
 the track it belongs to turns out to be moving
-(:mod:`.movers`: moving returns are never remembered, nor those of a track fast enough to turn
-moving while it is being confirmed, and those remembered before their track was known to move
-are forgotten then), or when a recovery clears the memory. Re-planning adds the
+(:mod:`.movers`: moving returns are never remembered, and those remembered before their track
+was known to move are forgotten then), or when a recovery clears the memory. Re-planning adds the
 memory to the maps (:meth:`discs`): to the planning grid as discs of ``obstacle_inflation``
 (:meth:`GridMap.with_discs`), to the controller's lookup as the returns' own circles
 (:meth:`~service.core.dwa.costmap.StaticClearance.with_circles`).
@@ -149,22 +148,15 @@ class ObstacleMemory:
             self.cells[(int(cx[i]), int(cy[i]))] = (float(probe[i, 0]), float(probe[i, 1]),
                                                     float(radius[i]), now, int(ids[i]))
 
-    def forget_tracks(self, ids: np.ndarray) -> set[int]:
-        """Forget the remembered (and held) returns of the tracks ``ids``; the ids of those
-        that had any."""
-        if len(ids) == 0 or not (self.cells or self.held):
-            return set()
+    def forget_tracks(self, ids: np.ndarray) -> int:
+        """Forget the remembered returns of the tracks ``ids``; how many were forgotten."""
+        if len(ids) == 0 or not self.cells:
+            return 0
         gone = set(int(i) for i in ids)
-        had = {v[4] for v in (*self.cells.values(), *self.held.values()) if v[4] in gone}
-        if had:
-            self.held = {k: v for k, v in self.held.items() if v[4] not in had}
-            self.cells = {k: v for k, v in self.cells.items() if v[4] not in had}
-        return had
-
-    def tracks(self) -> frozenset[int]:
-        """The ids of the tracks with remembered or held returns (a re-plan goes round them)."""
-        return frozenset(v[4] for v in (*self.cells.values(), *self.held.values())
-                         if v[4] >= 0)
+        self.held = {k: v for k, v in self.held.items() if v[4] not in gone}
+        before = len(self.cells)
+        self.cells = {k: v for k, v in self.cells.items() if v[4] not in gone}
+        return before - len(self.cells)
 
     def clear(self) -> int:
         """Forget every remembered return; how many were forgotten."""

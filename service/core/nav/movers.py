@@ -79,7 +79,7 @@ class MoverWatch:
     def __init__(self, options: TrackerOptions | None = None, margin: float = 0.0) -> None:
         self.tracker = Tracker(options)
         self.margin = margin
-        self.forgotten: set[int] = set()  # tracks whose returns were forgotten: turned moving
+        self.forgotten = 0  # remembered returns forgotten because their track turned moving
         self._report_at: float | None = None
         self._cache: dict[bool, tuple[tuple[Tracks, float, bool], np.ndarray]] = {}
 
@@ -98,11 +98,10 @@ class MoverWatch:
             self._report_at = report_at
             self.tracker.update(returns, report_at)
             tracks = self.tracks
-            self.forgotten |= memory.forget_tracks(tracks.id[tracks.moving])
+            self.forgotten += memory.forget_tracks(tracks.id[tracks.moving])
             moving = self._moving(returns)
             track = tracks.id[tracks.track_of] if len(tracks) else np.full(len(returns), -1)
-            keep = ~moving & ~self._fast(len(returns))
-            memory.remember(probe[keep], returns[keep, 2], now, track[keep])
+            memory.remember(probe[~moving], returns[~moving, 2], now, track[~moving])
         else:
             moving = self._moving(returns)
         static = np.column_stack([returns[~moving, :3], np.zeros((int((~moving).sum()), 2))])
@@ -131,22 +130,6 @@ class MoverWatch:
         circles.flags.writeable = False
         self._cache[moving_only] = (key, circles)
         return circles
-
-    def _fast(self, n: int) -> np.ndarray:
-        """Which of the report's ``n`` returns lie on a track that is not (yet) known to move
-        but whose estimated speed is above ``moving_speed`` and twice its standard deviation
-        (the tracker's test of a mover before ``confirm_time``): such a return is seen by the
-        controller but not remembered until its track is slow again, so that a mover is not
-        written into the memory for the half second it takes to confirm, to be forgotten then
-        (each such forgetting re-planned a detour: on ``bench.stepcost --off`` about one
-        re-plan per robot and second, README)."""
-        tracks = self.tracks
-        if n == 0 or len(tracks) == 0:
-            return np.zeros(n, dtype=bool)
-        speed = np.hypot(tracks.velocity[:, 0], tracks.velocity[:, 1])
-        fast = ~tracks.moving & (speed > self.tracker.options.moving_speed) \
-            & (speed > 2.0 * tracks.speed_std)
-        return np.asarray(fast[tracks.track_of])
 
     def _moving(self, returns: np.ndarray) -> np.ndarray:
         """Which ``returns`` lie on a moving track (at the report's time)."""

@@ -301,8 +301,7 @@ class FusionNavigator:
                                   self.planner_options.inflation_radius, around, held=True)
         here = RobotState(state.x, state.y, state.theta, state.v, state.omega, state.stamp)
         self._pending.replan = PlanJob(self.plans.submit(lambda: self._replanned(discs, here)),
-                                       kind, now, shortcut_only=shortcut_only,
-                                       tracks=self.memory.tracks())
+                                       kind, now, shortcut_only=shortcut_only)
         self._collect(state, now)
         return True
 
@@ -381,7 +380,6 @@ class FusionNavigator:
         """Follow a re-plan's result from now on."""
         self.counts.replans += 1
         self._rec.replans += job.kind is not JobKind.AHEAD
-        self._rec.around = job.tracks
         self.control_grid = control_grid
         if static is not None and isinstance(self.controller, DWAController):
             self.controller.set_grid(control_grid, static)
@@ -580,13 +578,11 @@ class FusionNavigator:
         way meanwhile: 0.8 m more there and back on the benchmark's worst scene). Returns
         wait for the check that is due. A detour planned round returns that turned out to be
         a mover's (forgotten when its track turned moving, :mod:`.movers`) is re-planned from
-        here once the interval allows: it went round where the mover was. Only the returns
-        the path followed was planned round count: re-planning for every mover forgotten
-        re-planned about once per robot and second among 50 robots seeing each other."""
+        here once the interval allows: it went round where the mover was."""
         interval, rec = self.options.replan_interval, self._rec
         if self.movers is not None and self.movers.forgotten:
-            rec.stale |= not rec.around.isdisjoint(self.movers.forgotten)
-            self.movers.forgotten = set()
+            rec.stale = self.counts.replans > 0  # a detour may go round where a mover was
+            self.movers.forgotten = 0
         if interval is None or self.route is None:
             return
         if rec.stale and now - rec.last_replan >= interval:

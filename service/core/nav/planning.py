@@ -55,14 +55,13 @@ class JobKind(StrEnum):
 class PlanJob:
     """A plan asked for at ``asked_at`` [s] for ``kind``; ``message``: the blocked message of a
     verdict; ``shortcut_only``: a re-plan of the detour rule (followed only when clearly
-    shorter); ``tracks``: the ids of the tracks whose remembered returns it goes round."""
+    shorter)."""
 
     future: Future[Any]
     kind: JobKind
     asked_at: float
     message: str = ""
     shortcut_only: bool = False  # adopted only when it passes the detour rule
-    tracks: frozenset[int] = frozenset()
 
     @property
     def done(self) -> bool:

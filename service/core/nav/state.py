@@ -69,9 +69,8 @@ class Recovering:
     ``max_replans``), ``progress_mark``: the distance remaining [m] when the recoveries last
     started over, ``last_replan`` [s] (the last re-plan but the detour rule's),
     ``last_shortcut`` [s] (the detour rule's last), ``memory_seen``: remembered cells when
-    the path was last checked for new returns, ``around``: the tracks whose remembered
-    returns the path followed was planned round, and ``stale``: the detour went round returns
-    of those forgotten since (a mover's)."""
+    the path was last checked for new returns, and ``stale``: the detour went round returns
+    forgotten since (a mover's)."""
 
     recovery: Recovery | None = None
     attempt: int = 0
@@ -80,7 +79,6 @@ class Recovering:
     last_replan: float = -math.inf
     last_shortcut: float = -math.inf
     memory_seen: int = 0
-    around: frozenset[int] = frozenset()
     stale: bool = False
 
 
