@@ -46,18 +46,20 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 from scipy.spatial import cKDTree
 
 from ..dwa import DWAOptions
 from ..grid import GridMap
 from ..tracking import Tracker, TrackerOptions, Tracks
-from ..types import Obstacle, RobotState, Twist
-from .memory import ObstacleMemory
+from ..types import RobotState, Twist
+from .memory import ObstacleMemory, Returns
 
 EVADE_STEP = 0.1  # [s] between the points of an escape's prediction
 ESCAPE_HOLDS = tuple(0.25 * k for k in range(1, 12))  # [s] an escape's drive before braking
 ESCAPE_REACH = 2.0  # an escape is checked over this many evade horizons (ending in a refuge)
 ESCAPE_ROOM = 0.1  # [m] clearance to the movers beyond which escapes rank by their hold
+ESCAPE_BATCH = 12  # the best ranked escapes checked against the map first (:func:`escape`)
 HEAD_ON_REACH = 6.0  # [m] how far ahead a mover coming head-on makes the robot keep aside
 ASIDE_FRACTIONS = np.linspace(1.0, 0.7, 7)  # of ``need``: how far beside a mover's line, tried
 REACH_TIME = 1.0  # [s] how long a mover's reachable disc grows (:func:`reach`)
@@ -79,13 +81,14 @@ class MoverWatch:
         self.margin = margin
         self.forgotten = 0  # remembered returns forgotten because their track turned moving
         self._report_at: float | None = None
+        self._cache: dict[bool, tuple[tuple[Tracks, float, bool], np.ndarray]] = {}
 
     @property
     def tracks(self) -> Tracks:
         return self.tracker.tracks
 
     def sense(self, returns: np.ndarray, probe: np.ndarray, report_at: float | None,
-              now: float, memory: ObstacleMemory) -> tuple[list[Obstacle], np.ndarray]:
+              now: float, memory: ObstacleMemory) -> tuple[Returns, np.ndarray]:
         """Track the unknown ``returns`` ``(N, 5)`` of the report sensed at ``report_at`` [s]
         (``None``: no usable report), remember the static ones (``probe``: their probe points)
         and return what the controller sees (static returns at rest, then the moving tracks
@@ -103,26 +106,29 @@ class MoverWatch:
             moving = self._moving(returns)
         static = np.column_stack([returns[~moving, :3], np.zeros((int((~moving).sum()), 2))])
         circles = np.vstack([static, self.circles(now)])
-        return [Obstacle(*map(float, c)) for c in circles], circles
+        return Returns(circles), circles
 
     def circles(self, now: float) -> np.ndarray:
         """The moving tracks as circles ``(K, 5)`` predicted to ``now`` [s], grown by the
-        margin."""
-        tracks = self.tracks
-        if len(tracks) == 0:
-            return np.zeros((0, 5))
-        circles = tracks.circles_at(now)
-        circles[:, 2] += self.margin
-        return circles
+        margin (read-only: made once per step for the step's several readers)."""
+        return self._predicted(now, True)
 
     def oncoming(self, now: float) -> np.ndarray:
         """Every track, moving or not yet known to, as circles ``(K, 5)`` predicted to ``now``
-        [s] and grown by the margin, for :func:`aside` (it only shifts the line DWA scores)."""
+        [s] and grown by the margin, for :func:`aside` (it only shifts the line DWA scores;
+        read-only)."""
+        return self._predicted(now, False)
+
+    def _predicted(self, now: float, moving_only: bool) -> np.ndarray:
         tracks = self.tracks
-        if len(tracks) == 0:
-            return np.zeros((0, 5))
-        circles = tracks.circles_at(now, moving_only=False)
+        key = (tracks, now, moving_only)
+        cached = self._cache.get(moving_only)
+        if cached is not None and cached[0][0] is tracks and cached[0][1:] == key[1:]:
+            return cached[1]
+        circles = tracks.circles_at(now, moving_only) if len(tracks) else np.zeros((0, 5))
         circles[:, 2] += self.margin
+        circles.flags.writeable = False
+        self._cache[moving_only] = (key, circles)
         return circles
 
     def _moving(self, returns: np.ndarray) -> np.ndarray:
@@ -184,9 +190,12 @@ def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.nd
     if len(movers) == 0 or length < 1e-9:
         return 0.0
     u = d / length
-    n = np.array([-u[1], u[0]])
     rel = movers[:, :2] - np.array([state.x, state.y])
-    along, lateral = rel @ u, (movers[:, :2] - anchor) @ n
+    along = rel @ u
+    if not ((along > 0.0) & (along < HEAD_ON_REACH)).any():  # none ahead: none in the way
+        return 0.0
+    n = np.array([-u[1], u[0]])
+    lateral = (movers[:, :2] - anchor) @ n
     closing, sideways = -(movers[:, 3:5] @ u), movers[:, 3:5] @ n
     drift = np.abs(sideways)
     need = movers[:, 2] + o.robot_radius + 2.0 * o.safety_margin
@@ -253,6 +262,8 @@ def yield_speed(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers:
     here = np.array([state.x, state.y])
     rel = movers[:, :2] - here
     along = rel @ u
+    if not ((along > 0.0) & (along < HEAD_ON_REACH)).any():  # no crosser ahead
+        return None
     closing, sideways = -(movers[:, 3:5] @ u), movers[:, 3:5] @ n
     drift = np.abs(sideways)
     need = movers[:, 2] + o.robot_radius + o.safety_margin
@@ -270,8 +281,8 @@ def yield_speed(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers:
     until = min(float(leave[crossers].max()), YIELD_TIME)
     t = EVADE_STEP * np.arange(0, math.ceil(until / EVADE_STEP) + 1)
     speeds = YIELD_SPEEDS * o.max_speed
-    vs = _profile(max(state.v, 0.0), speeds[:, None], o.max_accel, o.max_decel, t,
-                  np.full((len(speeds), 1), math.inf))
+    vs = _profile(max(state.v, 0.0), speeds, o.max_accel, o.max_decel, t,
+                  np.full(len(speeds), math.inf))
     s = np.hstack([np.zeros((len(speeds), 1)), np.cumsum(0.5 * (vs[:, 1:] + vs[:, :-1])
                                                          * EVADE_STEP, axis=1)])
     x, y = state.x + s * u[0], state.y + s * u[1]
@@ -293,19 +304,19 @@ def escape(state: RobotState, movers: np.ndarray, ids: np.ndarray, grid: GridMap
     need = o.robot_radius + margin
     v, w, hold = _candidates(o, reverse, horizon)
     t, x, y = _trajectories(state, v, w, hold, o, ESCAPE_REACH * horizon)
-    gap = _mover_gap(t, x, y, movers).min(axis=(1, 2))
-    ok = gap >= need
-    ok[ok] = _clear_of(x[ok], y[ok], grid, static, need)
-    if not ok.any():
-        t, x, y = _trajectories(state, np.zeros(1), np.zeros(1), np.full(1, math.inf), o,
-                                horizon)
-        return None, float(_mover_gap(t, x, y, movers).min())
+    gap = _least_gaps(t, x, y, np.ascontiguousarray(movers, dtype=float))
     score = np.minimum(gap, need + ESCAPE_ROOM)
     towards = np.cos(np.remainder(state.theta + w * np.minimum(hold, horizon) - heading
                                   + math.pi, math.tau) - math.pi)
-    live = np.flatnonzero(ok)  # the largest score, then the shortest hold, then towards; first
-    best = int(live[np.lexsort((live, -towards[live], hold[live], -score[live]))[0]])
-    return Twist(float(v[best]), float(w[best])), float(gap[best])
+    live = np.flatnonzero(gap >= need)  # the largest score, then the shortest hold, then
+    order = live[np.lexsort((live, -towards[live], hold[live], -score[live]))]  # towards
+    for batch in (order[:ESCAPE_BATCH], order[ESCAPE_BATCH:]):  # the first clear of the rest
+        clear = _clear_of(x[batch], y[batch], grid, static, need)
+        if clear.any():
+            best = int(batch[np.argmax(clear)])
+            return Twist(float(v[best]), float(w[best])), float(gap[best])
+    t, x, y = _trajectories(state, np.zeros(1), np.zeros(1), np.full(1, math.inf), o, horizon)
+    return None, float(_mover_gap(t, x, y, movers).min())
 
 
 def drives_clear(state: RobotState, command: Twist, movers: np.ndarray, grid: GridMap,
@@ -332,7 +343,8 @@ def _clear_of(x: np.ndarray, y: np.ndarray, grid: GridMap, static: np.ndarray,
               need: float) -> np.ndarray:
     """Which of the escapes' centres ``(C, T)`` keep ``need`` [m] clear of the map and of the
     ``static`` circles ``(N, 3+)``. :func:`escape` asks it only for the escapes clear of the
-    movers (most are not, and these checks cost the most; each point is checked on its own,
+    movers (most are not, and these checks cost the most), the ``ESCAPE_BATCH`` ranked best
+    first and the others only when none of those is clear (each point is checked on its own,
     so the choice is the same as checking every escape)."""
     if len(x) == 0:
         return np.zeros(0, dtype=bool)
@@ -376,8 +388,13 @@ def stop_hit(state: RobotState, command: Twist, movers: np.ndarray, ids: np.ndar
     turn. A driving command keeps the constant-velocity line (a robot under way still has
     its escapes; grown for every command, or until an escape ends, the discs kept the robot
     evading: 9 seeds a row up to 1.9x and collisions, README)."""
-    if len(movers) == 0:
+    grown = float(reach(np.array([horizon]), accel, REACH_TIME)[0]) \
+        if command.linear_x == 0.0 else 0.0
+    near = _within(state, max(abs(state.v), abs(command.linear_x)), movers,
+                   o.robot_radius + margin + grown, horizon)
+    if not near.any():
         return None
+    movers, ids = movers[near], ids[near]
     t, x, y = _trajectories(state, np.array([command.linear_x]), np.array([command.angular_z]),
                             np.array([o.dt]), o, horizon)
     grow = reach(t, accel, REACH_TIME) if command.linear_x == 0.0 else np.zeros_like(t)
@@ -386,6 +403,18 @@ def stop_hit(state: RobotState, command: Twist, movers: np.ndarray, ids: np.ndar
         return None
     k, j = np.unravel_index(np.argmax(hit), hit.shape)  # first time, then first mover
     return int(ids[j]), float(t[k])
+
+
+def _within(state: RobotState, speed: float, movers: np.ndarray, need: float,
+            horizon: float) -> np.ndarray:
+    """Which movers ``(K, 5)`` can come within ``need`` [m] of the robot within ``horizon``
+    [s] at all: the robot driving no faster than ``speed`` [m/s] (ramping towards a command
+    and braking never exceed the faster of the current and the commanded speed), each mover
+    at its own speed, both straight at each other. The others need no prediction (the same
+    answers, for fewer movers)."""
+    gap = np.hypot(movers[:, 0] - state.x, movers[:, 1] - state.y) - movers[:, 2]
+    closing = (speed + np.hypot(movers[:, 3], movers[:, 4])) * horizon
+    return np.asarray(gap - closing < need + 1e-9)
 
 
 def reach(t: np.ndarray, accel: float, until: float) -> np.ndarray:
@@ -403,34 +432,86 @@ def _trajectories(state: RobotState, v: np.ndarray, w: np.ndarray, hold: np.ndar
                   o: DWAOptions, horizon: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Times ``(T,)`` and centres ``(C, T)`` of the robot ramping at its acceleration limits
     towards each ``(v, w)`` ``(C,)``, held for ``hold`` [s] and then braked to rest, until
-    ``horizon`` [s]."""
+    ``horizon`` [s] (the speeds and the path by trapezoids: :func:`_path`)."""
     t = EVADE_STEP * np.arange(0, math.ceil(horizon / EVADE_STEP - 1e-9) + 1)
-    vs = _profile(state.v, v[:, None], o.max_accel, o.max_decel, t, hold[:, None])
-    ws = _profile(state.omega, w[:, None], o.max_yaw_accel, o.max_yaw_decel, t, hold[:, None])
-    h = EVADE_STEP
-    zero = np.zeros((len(v), 1))
-    theta = state.theta + np.hstack([zero, np.cumsum(0.5 * (ws[:, 1:] + ws[:, :-1]) * h, axis=1)])
-    mid = 0.5 * (theta[:, 1:] + theta[:, :-1])
-    step = 0.5 * (vs[:, 1:] + vs[:, :-1]) * h
-    x = state.x + np.hstack([zero, np.cumsum(step * np.cos(mid), axis=1)])
-    y = state.y + np.hstack([zero, np.cumsum(step * np.sin(mid), axis=1)])
+    hold = np.asarray(hold, dtype=float)
+    vs = _profile(state.v, v, o.max_accel, o.max_decel, t, hold)
+    ws = _profile(state.omega, w, o.max_yaw_accel, o.max_yaw_decel, t, hold)
+    x, y = _path(state.x, state.y, state.theta, vs, ws, EVADE_STEP)
     return t, x, y
+
+
+@njit(cache=True)
+def _path(x0: float, y0: float, theta0: float, vs: np.ndarray, ws: np.ndarray,
+          h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Centres ``(C, T)`` from ``(x0, y0, theta0)`` driving the speeds ``vs`` and yaw rates
+    ``ws`` ``(C, T)`` sampled every ``h`` [s]: the heading the trapezoid of the yaw rates, each
+    step's length the trapezoid of the speeds along the mean heading of the step (the sums in
+    the order of ``np.cumsum``)."""
+    c, n = vs.shape
+    x = np.empty((c, n))
+    y = np.empty((c, n))
+    for i in range(c):
+        x[i, 0], y[i, 0] = x0, y0
+        turned, sx, sy = 0.0, 0.0, 0.0
+        before = theta0
+        for k in range(1, n):
+            turned += 0.5 * (ws[i, k] + ws[i, k - 1]) * h
+            theta = theta0 + turned
+            step = 0.5 * (vs[i, k] + vs[i, k - 1]) * h
+            mid = 0.5 * (theta + before)
+            sx += step * math.cos(mid)
+            sy += step * math.sin(mid)
+            x[i, k], y[i, k] = x0 + sx, y0 + sy
+            before = theta
+    return x, y
 
 
 def _profile(c: float, target: np.ndarray, accel: float, decel: float, t: np.ndarray,
              hold: np.ndarray) -> np.ndarray:
-    """Velocities ``(C, T)`` at times ``t`` ramping from ``c`` to each ``target`` ``(C, 1)``
-    until its ``hold`` ``(C, 1)``, then to 0."""
-    def towards(start: np.ndarray | float, goal: np.ndarray | float,
-                dt: np.ndarray) -> np.ndarray:
-        rate = np.where(np.abs(goal) >= np.abs(start), accel, decel)
-        return np.asarray(start + np.clip(goal - start, -rate * dt, rate * dt))
+    """Velocities ``(C, T)`` at times ``t`` ramping from ``c`` to each ``target`` ``(C,)``
+    until its ``hold`` ``(C,)``, then to 0 (:func:`_ramps`)."""
+    target = np.ascontiguousarray(target, dtype=float).reshape(-1)
+    hold = np.ascontiguousarray(np.broadcast_to(hold, target.shape), dtype=float)
+    return np.asarray(_ramps(float(c), target, accel, decel, np.ascontiguousarray(t), hold))
 
-    at = np.minimum(t[None, :], hold)
-    first = towards(c, target, at)
-    at_hold = towards(c, target, np.where(np.isfinite(hold), hold, 0.0))
-    after = np.maximum(t[None, :] - hold, 0.0)
-    return np.where(t[None, :] <= hold, first, towards(at_hold, 0.0, after))
+
+@njit(cache=True)
+def _towards(start: float, goal: float, accel: float, decel: float, dt: float) -> float:
+    """``start`` moved towards ``goal`` by at most ``rate dt``: ``accel`` when speeding up
+    (or holding), ``decel`` when slowing."""
+    rate = accel if abs(goal) >= abs(start) else decel
+    return start + min(max(goal - start, -rate * dt), rate * dt)
+
+
+@njit(cache=True)
+def _ramps(c: float, target: np.ndarray, accel: float, decel: float, t: np.ndarray,
+           hold: np.ndarray) -> np.ndarray:
+    """:func:`_profile`'s velocities, per candidate and time."""
+    out = np.empty((target.size, t.size))
+    for i in range(target.size):
+        h = hold[i]
+        at_hold = _towards(c, target[i], accel, decel, h if math.isfinite(h) else 0.0)
+        for k in range(t.size):
+            if t[k] <= h:
+                out[i, k] = _towards(c, target[i], accel, decel, min(t[k], h))
+            else:
+                out[i, k] = _towards(at_hold, 0.0, accel, decel, max(t[k] - h, 0.0))
+    return out
+
+
+@njit(cache=True)
+def _least_gaps(t: np.ndarray, x: np.ndarray, y: np.ndarray, movers: np.ndarray) -> np.ndarray:
+    """The least of :func:`_mover_gap` per centre row ``(C,)``, without its ``(C, T, K)``
+    array."""
+    out = np.full(x.shape[0], np.inf)
+    for k in range(t.size):
+        for j in range(movers.shape[0]):
+            mx = movers[j, 0] + movers[j, 3] * t[k]
+            my = movers[j, 1] + movers[j, 4] * t[k]
+            for i in range(x.shape[0]):
+                out[i] = min(out[i], math.hypot(x[i, k] - mx, y[i, k] - my) - movers[j, 2])
+    return out
 
 
 def _mover_gap(t: np.ndarray, x: np.ndarray, y: np.ndarray, movers: np.ndarray) -> np.ndarray:
