@@ -109,13 +109,15 @@ def drive_robots(session: zenoh.Session, ids: Sequence[str], stop: threading.Eve
     (robot ``i`` in group ``i % phases``), as robots whose clocks are not synchronised would
     (default 1: every robot at once, one burst per period). Prints ``ready`` once every link is
     up. Returns the ``contacts`` (ticks with two robots overlapping, counted per pair, at the
-    end of each tick) and the smallest gap between two robots [m] (``min_gap``)."""
+    end of each tick), the smallest gap between two robots [m] (``min_gap``) and the longest
+    time between two ticks' starts [s] (``tick_gap``: the robots' own lateness; a gap over the
+    service's odometry timeout loses robots there whatever the service does)."""
     if scenario == "spread":
         grid, starts = warehouse(), [m[0] for m in spread_missions(len(ids), seed)]
     else:
         grid, missions = pileup(len(ids))
         starts = [m[0] for m in missions]
-    contacts, min_gap = 0, math.inf
+    contacts, min_gap, tick_gap, began = 0, math.inf, 0.0, math.nan
     with contextlib.ExitStack() as links:
         robots = [(links.enter_context(RobotLink(session, rid, footprint=ROBOT_RADIUS)), sim,
                    RangeSensor()) for rid, sim in zip(ids, simulated(grid, starts, seed),
@@ -127,6 +129,10 @@ def drive_robots(session: zenoh.Session, ids: Sequence[str], stop: threading.Eve
             start = deadline
             deadline += period
             tick += 1
+            now = time.monotonic()
+            if tick > 1:
+                tick_gap = max(tick_gap, now - began)
+            began = now
             for group in range(phases):
                 if group and stop.wait(max(0.0, start + group * period / phases
                                            - time.monotonic())):
@@ -162,7 +168,7 @@ def drive_robots(session: zenoh.Session, ids: Sequence[str], stop: threading.Eve
                 contacts += int((d < 2 * ROBOT_RADIUS).sum()) // 2
                 min_gap = min(min_gap, float(d.min()) - 2 * ROBOT_RADIUS)
             deadline = max(deadline, time.monotonic() - period)
-    return {"contacts": contacts, "min_gap": min_gap}
+    return {"contacts": contacts, "min_gap": min_gap, "tick_gap": tick_gap}
 
 
 def _gaps(states: Sequence[RobotState]) -> np.ndarray:

@@ -547,7 +547,7 @@ def drive_workers(count: int, workers: int, seconds: float) -> dict:
             store.close()
             processes.stop(serve)
     return {**row, "robots": count, "workers": workers, "odom": pct(out["odom"]),
-            "contacts": out["contacts"]}
+            "contacts": out["contacts"], "tick_gap": out["tick_gap"]}
 
 
 def _ready(http: httpx.Client) -> bool:
@@ -593,7 +593,8 @@ def _measure_workers(http: httpx.Client, watch: StatusWatch, pid: int, map_id: s
     return {"periods": max(1, round(periods)), "missed": max(0, round(periods) - steps),
             "cpu_ms": 1e3 * cpu / max(1, steps), "front": front / max(cpu, 1e-9),
             "arrived": sum(after[r].state == "succeeded" for r in ids), "driven": len(ids),
-            "lost": sum(after[r].reason == "ROBOT_LOST" for r in ids)}
+            "lost": sum(after[r].reason == "ROBOT_LOST" for r in ids),
+            "why": sorted(after[r].message or "" for r in ids if after[r].reason == "ROBOT_LOST")}
 
 
 def workers_table(counts: Sequence[int] = WORKER_ROBOTS,
@@ -614,6 +615,8 @@ def workers_table(counts: Sequence[int] = WORKER_ROBOTS,
             print(f"{n:>7}{w:>8}{periods_cells(r)}{100 * r['front']:>12.0f}%"
                   f"{r['driven']:>8}{r['lost']:>6}{r['arrived']:>9}"
                   f"{r['contacts']:>10}", flush=True)
+            print(f"{'':15}the robots' longest tick gap {1e3 * r['tick_gap']:.0f} ms"
+                  + "".join(f"; {why}" for why in r["why"][:5]), flush=True)
     return rows
 
 

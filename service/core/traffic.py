@@ -236,13 +236,11 @@ def stretches(agents: Sequence[Agent], clearance: Clearance, radii: Sequence[flo
 
     def narrow_at(idx: np.ndarray, other_radius: float) -> np.ndarray:
         """:func:`_narrow` at the samples ``idx`` for a partner of ``other_radius``."""
-        missing = idx[np.isnan(known[idx])]
+        missing = kernels.unknown(known, idx)
         if missing.size:
             known[missing] = clearance(points[missing])
-        who = owner[idx]
         close, rows, left, right = kernels.narrow_flags(
-            points, tangent, idx, radius[who], goal[who], known[idx], other_radius,
-            options.margin)
+            points, tangent, idx, owner, radius, goal, known, other_radius, options.margin)
         if rows.size:  # near the goal: not where the partner finds room on both sides
             close[rows] &= ~((clearance(left) >= other_radius)
                              & (clearance(right) >= other_radius))
@@ -547,8 +545,10 @@ class TrafficScheduler:
         room = np.where(first, clear_b[rows], clear_a[rows]) - standoff[rows]
         order = np.lexsort((rows, room, loser))  # each loser's nearest hold, the first on a tie
         keep = order[np.r_[True, loser[order][1:] != loser[order][:-1]]] if rows.size else order
-        holds = {moving[loser[q]].robot_id: (float(room[q]), moving[winner[q]].robot_id,
-                                             _KINDS[int(kind[rows[q]])]) for q in keep.tolist()}
+        lost, won, rooms, kinds = (loser[keep].tolist(), winner[keep].tolist(),
+                                   room[keep].tolist(), kind[rows[keep]].tolist())
+        holds = {moving[a].robot_id: (r, moving[b].robot_id, _KINDS[k])
+                 for a, b, r, k in zip(lost, won, rooms, kinds, strict=True)}
         return holds, loser.tolist(), winner.tolist()
 
     def _winners_of(self, moving: list[Agent], i: np.ndarray, j: np.ndarray,

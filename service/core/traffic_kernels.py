@@ -416,24 +416,37 @@ def through(narrow: np.ndarray, begin: np.ndarray, stop: np.ndarray) -> np.ndarr
 
 
 @njit(cache=True)
-def narrow_flags(points: np.ndarray, tangent: np.ndarray, idx: np.ndarray, radius: np.ndarray,
-                 goal: np.ndarray, clear: np.ndarray, other_radius: float, margin: float
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """For the samples ``idx`` (of robots of footprint ``radius[q]`` [m] bound for ``goal[q]``,
-    with static clearance ``clear[q]`` [m]): whether each is closer to a static obstacle than
-    ``radius + 2 other_radius + margin``, and of those near the goal (within twice ``radius +
-    other_radius + margin``) their rows and the points that far to either side across the path
-    (where a partner of ``other_radius`` may find room to pass)."""
+def unknown(known: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """The entries of ``idx`` whose ``known`` value is still NaN, in order."""
+    out = np.empty(idx.shape[0], dtype=np.int64)
+    m = 0
+    for q in range(idx.shape[0]):
+        if np.isnan(known[idx[q]]):
+            out[m] = idx[q]
+            m += 1
+    return out[:m]
+
+
+@njit(cache=True)
+def narrow_flags(points: np.ndarray, tangent: np.ndarray, idx: np.ndarray, owner: np.ndarray,
+                 radius: np.ndarray, goal: np.ndarray, clear: np.ndarray, other_radius: float,
+                 margin: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """For the samples ``idx`` (sample ``p`` of robot ``owner[p]``, of footprint ``radius[i]``
+    [m] bound for ``goal[i]``, with static clearance ``clear[p]`` [m]): whether each is closer
+    to a static obstacle than ``radius + 2 other_radius + margin``, and of those near the goal
+    (within twice ``radius + other_radius + margin``) their rows and the points that far to
+    either side across the path (where a partner of ``other_radius`` may find room to pass)."""
     m = idx.shape[0]
     close = np.empty(m, dtype=np.bool_)
     rows = np.empty(m, dtype=np.int64)
     k = 0
     for q in range(m):
-        close[q] = clear[q] < radius[q] + 2.0 * other_radius + margin
-        side = radius[q] + other_radius + margin
         p = idx[q]
-        if close[q] and math.hypot(points[p, 0] - goal[q, 0],
-                                   points[p, 1] - goal[q, 1]) < 2.0 * side:
+        i = owner[p]
+        close[q] = clear[p] < radius[i] + 2.0 * other_radius + margin
+        side = radius[i] + other_radius + margin
+        if close[q] and math.hypot(points[p, 0] - goal[i, 0],
+                                   points[p, 1] - goal[i, 1]) < 2.0 * side:
             rows[k] = q
             k += 1
     left = np.empty((k, 2))
@@ -441,7 +454,7 @@ def narrow_flags(points: np.ndarray, tangent: np.ndarray, idx: np.ndarray, radiu
     for r in range(k):
         q = rows[r]
         p = idx[q]
-        side = radius[q] + other_radius + margin
+        side = radius[owner[p]] + other_radius + margin
         nx, ny = -tangent[p, 1] * side, tangent[p, 0] * side
         left[r, 0], left[r, 1] = points[p, 0] + nx, points[p, 1] + ny
         right[r, 0], right[r, 1] = points[p, 0] - nx, points[p, 1] - ny
