@@ -247,3 +247,15 @@ def test_batched_obstructions_equal_the_per_pair_reference(
             < a.radius + b.radius + OPTIONS.margin).any()}
         assert {agents[k].robot_id for k in np.flatnonzero(row)} == want
     assert on.any() and not on.all()
+
+
+def test_the_kernels_release_the_gil() -> None:
+    """Every kernel the rule's update calls beside the control loop lets the loop run meanwhile
+    (``nogil``); the helpers inlined into them need not."""
+    from numba.core.registry import CPUDispatcher
+
+    dispatchers = {name: f for name, f in vars(kernels).items() if isinstance(f, CPUDispatcher)}
+    assert {"conflicts", "holds", "resample", "narrow_flags", "obstructions"} <= set(dispatchers)
+    held = [name for name, f in dispatchers.items()
+            if not f.targetoptions.get("nogil") and f.targetoptions.get("inline") != "always"]
+    assert held == []

@@ -7,7 +7,9 @@ first ``length[r, i]`` of them, its route the first ``route[i]``).
 Every comparison is the one the rule's docstring states, computed in the same floating-point
 order as the numpy it replaces (``sqrt(dx * dx + dy * dy)`` where that was ``cdist``,
 ``hypot`` where it was ``np.hypot``), so the decisions are the same to the last bit;
-``tests/test_traffic_batch.py`` checks them against a per-pair reference.
+``tests/test_traffic_batch.py`` checks them against a per-pair reference. They release the GIL
+(``nogil``): the rule's update runs beside the control loop (:mod:`service.control.fleet`), which
+steps robots meanwhile.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ _HEAD_ON = -0.95  # cosine below which they meet head-on (within about 18 degree
 _PRUNE = 1e-9  # [m] slack of the bounding-box tests that skip point pairs (never a close one)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def resample(start: np.ndarray, path: np.ndarray, path_off: np.ndarray, length: np.ndarray,
              route_length: float, spacing: float, reach: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
@@ -102,7 +104,7 @@ CHUNK = 8
 """Samples per box of :func:`chunk_boxes`."""
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def chunk_boxes(points: np.ndarray, tangent: np.ndarray, off: np.ndarray, used: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
     """The bounding boxes ``(B, 8)`` of every ``CHUNK`` samples of each robot's first
@@ -135,7 +137,7 @@ def _lowest_product(a_lo: float, a_hi: float, b_lo: float, b_hi: float) -> float
     return min(a_lo * b_lo, a_lo * b_hi, a_hi * b_lo, a_hi * b_hi)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def conflict(ax: float, ay: float, pa: np.ndarray, sa: np.ndarray, ta: np.ndarray,
              ua: np.ndarray, na: np.ndarray, boxes_a: np.ndarray, bx: float, by: float,
              pb: np.ndarray, sb: np.ndarray, tb: np.ndarray, ub: np.ndarray,
@@ -220,7 +222,7 @@ def conflict(ax: float, ay: float, pa: np.ndarray, sa: np.ndarray, ta: np.ndarra
     return NONE, 0.0, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def conflicts(xy: np.ndarray, radius: np.ndarray, speed: np.ndarray, rank: np.ndarray,
               off: np.ndarray, points: np.ndarray, s: np.ndarray, t: np.ndarray,
               tangent: np.ndarray, narrow: np.ndarray, length: np.ndarray, pairs: np.ndarray,
@@ -252,7 +254,7 @@ def conflicts(xy: np.ndarray, radius: np.ndarray, speed: np.ndarray, rank: np.nd
     return kind, s_a, s_b
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def boxes(points: np.ndarray, off: np.ndarray, length: np.ndarray
           ) -> tuple[np.ndarray, np.ndarray]:
     """The bounding box ``lo, hi`` ``(n, 2)`` of the first ``length[i]`` samples of each robot."""
@@ -267,7 +269,7 @@ def boxes(points: np.ndarray, off: np.ndarray, length: np.ndarray
     return lo, hi
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def overlapping(lo: np.ndarray, hi: np.ndarray, radius: np.ndarray, margin: float
                 ) -> np.ndarray:
     """The pairs ``(i, j)``, ``i < j`` in order, whose boxes ``lo, hi`` come closer than their
@@ -286,7 +288,7 @@ def overlapping(lo: np.ndarray, hi: np.ndarray, radius: np.ndarray, margin: floa
     return out[:p]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def hold(points: np.ndarray, s: np.ndarray, route: np.ndarray, gap: float) -> float:
     """How far [m] along a stretch (``points``, their ``s``) a footprint drives before it comes
     within ``gap`` [m] of a ``route`` ``(m, 2)`` (of those of its points within the stretch's
@@ -326,7 +328,7 @@ def hold(points: np.ndarray, s: np.ndarray, route: np.ndarray, gap: float) -> fl
     return float(s[-1])
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def holds(radius: np.ndarray, rank: np.ndarray, off: np.ndarray, points: np.ndarray,
           s: np.ndarray, length: np.ndarray, route: np.ndarray, losers: np.ndarray,
           winners: np.ndarray, margin: float) -> np.ndarray:
@@ -341,7 +343,7 @@ def holds(radius: np.ndarray, rank: np.ndarray, off: np.ndarray, points: np.ndar
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def obstructions(still: np.ndarray, others: np.ndarray, other_radius: np.ndarray,
                  other_rank: np.ndarray, radius: np.ndarray, off: np.ndarray,
                  points: np.ndarray, length: np.ndarray, self_index: np.ndarray,
@@ -401,7 +403,7 @@ def obstructions(still: np.ndarray, others: np.ndarray, other_radius: np.ndarray
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def through(narrow: np.ndarray, begin: np.ndarray, stop: np.ndarray) -> np.ndarray:
     """Per run ``begin[q]:stop[q]`` of ``narrow``: up to and including its first wide sample
     (all of it when there is none), as a count."""
@@ -415,7 +417,7 @@ def through(narrow: np.ndarray, begin: np.ndarray, stop: np.ndarray) -> np.ndarr
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def unknown(known: np.ndarray, idx: np.ndarray) -> np.ndarray:
     """The entries of ``idx`` whose ``known`` value is still NaN, in order."""
     out = np.empty(idx.shape[0], dtype=np.int64)
@@ -427,7 +429,7 @@ def unknown(known: np.ndarray, idx: np.ndarray) -> np.ndarray:
     return out[:m]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def narrow_flags(points: np.ndarray, tangent: np.ndarray, idx: np.ndarray, owner: np.ndarray,
                  radius: np.ndarray, goal: np.ndarray, clear: np.ndarray, other_radius: float,
                  margin: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -461,7 +463,7 @@ def narrow_flags(points: np.ndarray, tangent: np.ndarray, idx: np.ndarray, owner
     return close, rows[:k], left, right
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def apart(points: np.ndarray, circles: np.ndarray, skip: int, margin: float) -> np.ndarray:
     """Whether each of ``points`` ``(p, 2)`` is farther than ``margin`` [m] from the footprint
     of every one of ``circles`` ``(k, 3)`` (``x, y, radius``) but row ``skip`` (-1: none):
