@@ -129,6 +129,10 @@ class Settings(BaseSettings):
     plan_queue: int = Field(
         4, ge=0, le=10_000, description="plans that may wait for a free worker; beyond that "
                                         "POST /v1/plan answers 429 TOO_MANY_REQUESTS")
+    loop_plan_cells: int = Field(
+        128 * 128, ge=0, description="plans on a map of at most this many cells run on the "
+                                     "event loop, not in a planning worker (0: every plan in a "
+                                     "worker) [cells]")
 
     # -- live viewer, Foxglove and recordings (service/api/routes/viewer.py, service/foxglove/)
     feed_rate: float = Field(10.0, ge=0.5, le=50,

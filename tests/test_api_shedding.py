@@ -48,7 +48,7 @@ async def ready_plan_body(http: httpx.AsyncClient) -> dict:
 
 @pytest.mark.anyio
 async def test_a_full_queue_sheds_plans_with_retry_after() -> None:
-    async with serving(workers=1, plan_queue=1) as (app, http):
+    async with serving(workers=1, plan_queue=1, loop_plan_cells=0) as (app, http):
         runtime = app.state.runtime
         body = await ready_plan_body(http)
         gate = threading.Event()
@@ -78,7 +78,7 @@ async def test_plans_beyond_the_default_admission_bound_get_429_before_their_bod
     """Default admission: with both workers held (planners blocked on an event) and every slot
     taken by an admitted plan, the next plan is answered 429 with Retry-After while its body has
     not even arrived, and the robot list and the liveness probe answer as they did before."""
-    async with serving() as (app, http):
+    async with serving(loop_plan_cells=0) as (app, http):
         runtime = app.state.runtime
         assert runtime.plans.size == runtime.settings.workers + Settings().plan_queue
         body = await ready_plan_body(http)
@@ -109,6 +109,32 @@ async def test_plans_beyond_the_default_admission_bound_get_429_before_their_bod
         await asyncio.gather(*blockers)
         assert {r.status_code for r in await asyncio.gather(*admitted)} == {200}
         assert runtime.plans.taken == 0
+
+
+@pytest.mark.anyio
+async def test_a_plan_on_a_small_map_is_answered_on_the_event_loop_as_a_worker_answers() -> None:
+    """With every planning worker held, a plan on a map of at most ``loop_plan_cells`` cells is
+    still answered (on the event loop), with the very body a worker gives (``loop_plan_cells``
+    0); a larger map waits for a worker."""
+    answers = {}
+    for cells in (0, walled_grid().width * walled_grid().height):
+        async with serving(loop_plan_cells=cells) as (app, http):
+            runtime = app.state.runtime
+            body = await ready_plan_body(http)
+            gate = threading.Event()
+            blockers = [asyncio.ensure_future(runtime._in_pool(gate.wait))
+                        for _ in range(runtime.settings.workers)]
+            try:
+                plan = asyncio.ensure_future(http.post("/v1/plan", json=body))
+                await asyncio.wait([plan], timeout=0.5)
+                assert plan.done() == (cells > 0)
+            finally:
+                gate.set()
+            await asyncio.gather(*blockers)
+            answer = await plan
+            assert answer.status_code == 200
+            answers[cells] = {k: v for k, v in answer.json().items() if not k.endswith("_time_ms")}
+    assert answers[0] == answers[cells]
 
 
 @pytest.mark.anyio

@@ -18,7 +18,14 @@ from starlette.types import Receive
 
 from service.core import CancelToken, GridMap, PlanningError, PlanResult, plan
 from service.settings import Settings
-from service.store import MapCache, MapNotFound, MapRecord, MapStore, StoreUnavailable
+from service.store import (
+    MapCache,
+    MapNotFound,
+    MapRecord,
+    MapStore,
+    SqliteMapStore,
+    StoreUnavailable,
+)
 from service.warmup import warm_up
 
 from .metrics import Metrics
@@ -182,10 +189,38 @@ class PlanningRuntime:
             stored = self.store.exists(map_id)
         except StoreUnavailable:
             return grid
+        return self._still_stored(map_id, grid, stored)
+
+    def _still_stored(self, map_id: str, grid: GridMap, stored: bool) -> GridMap:
+        """``grid``, the cached map ``map_id``, when the store still holds it; else dropped from
+        the cache and ``MapNotFound``."""
         if not stored:
             self.cache.discard(map_id)
             raise MapNotFound(map_id)
         return grid
+
+    def _loop_grid(self, grid: GridMap | str) -> GridMap | None:
+        """The map to plan on the event loop, or ``None`` for a worker: once the planner is warm
+        (no kernel compiles on the loop), a map of at most ``settings.loop_plan_cells`` cells,
+        inline or cached with a store check that is a local SQLite read needing no wait (a
+        remote store, or a map being written meanwhile: a worker, as :meth:`load_grid`).
+
+        There a plan costs about 0.4-1 ms of CPU (the slowest planner, corner to corner on a
+        128x128 map, random or rooms: about 1 ms on a quiet core), about what handing it to a
+        worker and back costs the two threads (queue, wake-ups, the disconnect watcher, the GIL
+        passed to and fro); on a larger map a plan would hold every other request up for
+        longer than that (and a disconnect cannot cancel it)."""
+        small = self.settings.loop_plan_cells
+        if not self.planner_warm:
+            return None
+        if isinstance(grid, GridMap):
+            return grid if grid.width * grid.height <= small else None
+        cached = self.cache.get(grid) if isinstance(self.store, SqliteMapStore) else None
+        if cached is None or cached.width * cached.height > small:
+            return None
+        assert isinstance(self.store, SqliteMapStore)
+        stored = self.store.exists_now(grid)
+        return None if stored is None else self._still_stored(grid, cached, stored)
 
     async def grid(self, map_id: str) -> GridMap:
         """:meth:`load_grid` in a worker thread."""
@@ -206,23 +241,28 @@ class PlanningRuntime:
                    goal: tuple[float, float], planner: str, options: dict[str, Any],
                    deadline: float, encode: Callable[[PlanResult], T],
                    receive: Receive | None = None) -> T:
-        """Plan in the worker pool on ``grid``, a map or the id of a stored one (then
-        :meth:`load_grid` runs in the same worker: no extra thread hop for the store check),
-        and answer ``encode(result)``, computed in the same worker (the response body: JSON
-        encoding off the event loop); the search stops at ``deadline`` (``time.monotonic``)
-        or when the client disconnects (``receive`` given). Counts the outcome in the
-        metrics."""
+        """Plan on ``grid``, a map or the id of a stored one, and answer ``encode(result)``:
+        on the event loop for a small map (:meth:`_loop_grid`), else in the worker pool (then
+        :meth:`load_grid` runs in the same worker, no extra thread hop for the store check,
+        and so does ``encode``: JSON encoding off the event loop); the search stops at
+        ``deadline`` (``time.monotonic``) or, in a worker, when the client disconnects
+        (``receive`` given). Counts the outcome in the metrics."""
         token = CancelToken(deadline)
 
-        def call() -> tuple[PlanResult, T]:
-            on = self.load_grid(grid) if isinstance(grid, str) else grid
-            found = plan(on, start, goal, planner=planner, cancel=token, **options)
+        def call(on: GridMap | str) -> tuple[PlanResult, T]:
+            found = plan(self.load_grid(on) if isinstance(on, str) else on, start, goal,
+                         planner=planner, cancel=token, **options)
             return found, encode(found)
 
-        watcher = (asyncio.create_task(_cancel_on_disconnect(receive, token))
-                   if receive is not None else None)
+        watcher = None
         try:
-            result, encoded = await self._in_pool(call)
+            on_loop = self._loop_grid(grid)
+            if on_loop is not None:
+                result, encoded = call(on_loop)
+            else:
+                if receive is not None:
+                    watcher = asyncio.create_task(_cancel_on_disconnect(receive, token))
+                result, encoded = await self._in_pool(functools.partial(call, grid))
         except PlanningError as exc:
             self.metrics.observe_plan(planner, exc.code)
             raise

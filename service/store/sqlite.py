@@ -83,6 +83,16 @@ class SqliteMapStore(SqlMapStore):
             return self._db().execute("SELECT 1 FROM maps WHERE id = ?",
                                       (map_id,)).fetchone() is not None
 
+    def exists_now(self, map_id: str) -> bool | None:
+        """:meth:`exists` without waiting for the connection, for a caller that must not block
+        (the event loop): ``None`` while another thread holds it (a map being written)."""
+        if not self._lock.acquire(blocking=False):
+            return None
+        try:
+            return self.exists(map_id)
+        finally:
+            self._lock.release()
+
     @contextmanager
     def _transaction(self) -> Iterator[Transaction]:
         with self._lock, _disk_space(), self._begin(self._db()) as tx:
