@@ -3,6 +3,8 @@ uploads (``429 TOO_MANY_REQUESTS``), as problem bodies."""
 
 from __future__ import annotations
 
+import asyncio
+
 from starlette.datastructures import Headers
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
@@ -92,6 +94,11 @@ class AdmissionMiddleware:
             await self._shed(scope, receive, send)
             return
         try:
+            # one turn of the event loop first, so the requests that arrived together all pass
+            # admission before any goes on: a plan on the loop (a small map) is answered within
+            # its first step, and without the turn the slots would never fill nor the excess
+            # be shed, however many wait in the loop
+            await asyncio.sleep(0)
             await self.app(scope, receive, send)
         finally:
             self.slots.give()
