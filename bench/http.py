@@ -20,15 +20,15 @@ same plans in process.
    route's. Skipped with a message when ``hey`` is missing.
 
    Then the server's CPU time per answer on one connection, split into its event-loop thread
-   (HTTP, middleware, FastAPI, validation, JSON) and its other threads (the planning workers:
-   store check, planner and response body), for the small-map plan, ``/healthz`` and the bare
-   app's two routes: per answer rather than per second, so far less load-dependent than a rate. The
-   CPU-bound share (the bare route's CPU / the plan's) is what the throughput target measures
-   on a saturated core, and the bare route's CPU / (its CPU + the workers') is the most that
-   share could be with the event-loop part of a plan as cheap as the bare route's whole
-   request: on this machine the planning workers on den312d (store check, planner, response
-   body) cost about 1.2x the bare route's whole request, which bounds the share near 45 %
-   whatever the HTTP layer does.
+   (HTTP, middleware, FastAPI, validation, JSON; and the plan itself on a map of at most
+   ``FUSIONNAV_LOOP_PLAN_CELLS`` cells, den312d's case) and its other threads (the planning
+   workers: store check, planner and response body of a larger map), for the small-map plan,
+   ``/healthz`` and the bare app's two routes: per answer rather than per second, so far less
+   load-dependent than a rate. The CPU-bound share (the bare route's CPU / the plan's) is what
+   the throughput target measures on a saturated core, and the bare route's CPU / (its CPU +
+   the same plan and response body in process, the part no HTTP layer can cut) is the most
+   that share could be with everything else of a plan request as cheap as the bare route's
+   whole request.
 
    The reading of the p99 target: the p99 of the *accepted* (2xx) answers, with the 429s
    counted apart and their share printed next to it. A 429 is the service's answer to excess
@@ -62,6 +62,7 @@ from pathlib import Path
 
 import httpx
 import numpy as np
+from pydantic_core import to_json
 
 from bench import loadgen, processes
 from bench.planners import corner_endpoints, random_map
@@ -337,6 +338,26 @@ def _thread_cpu(pid: int) -> dict[int, float]:
     return out
 
 
+def _small_plan_cpu() -> float:
+    """[ms] CPU time of the small-map plan and its response body in process (the planner with
+    the request's options, then the JSON of :func:`service.convert.plan_response_body`): what
+    the service cannot save whatever its HTTP layer does."""
+    grid, options = load_map(SMALL_MAP), PlanOptions(robot_radius=0, safety_margin=0)
+    start, goal = _small_endpoints()
+    kwargs = convert.planner_options(options)
+
+    def answer() -> bytes:
+        found = core_plan(grid, start, goal, **kwargs)
+        return to_json(convert.plan_response_body(found, "x", convert.footprint(options)))
+
+    for _ in range(20):  # warm: the map's fields and tables
+        answer()
+    c0 = time.process_time()
+    for _ in range(CPU_REQUESTS):
+        answer()
+    return (time.process_time() - c0) / CPU_REQUESTS * 1e3
+
+
 def _cpu_per_answer(pid: int, url: str, method: str = "GET",
                     body: bytes | None = None) -> tuple[float, float]:
     """[ms] CPU time per answer of server ``pid``'s event-loop thread (uvicorn runs it in the
@@ -428,7 +449,7 @@ def _generator(targets: Targets) -> None:
                  for r in runs)
     targets.check("service routes, every connection count: 5xx (or other non-2xx, non-429) "
                   "answers, timeouts and failed connections", errors, "<=", 0)
-    _print_cpu(cpu)
+    _print_cpu(cpu, _small_plan_cpu())
     small = max(r.accepted_rate for r in results[SMALL_LABEL])
     bare_rate = max(r.accepted_rate for r in results["bare FastAPI POST /v1/plan"])
     targets.check(f"stored-map plan throughput / bare FastAPI route's, best connection count "
@@ -436,20 +457,21 @@ def _generator(targets: Targets) -> None:
                   THROUGHPUT_SHARE_TARGET, "%")
 
 
-def _print_cpu(cpu: dict[str, tuple[float, float]]) -> None:
-    """The servers' CPU per answer on one connection, split by thread: the load-independent
-    reading of the throughput share."""
+def _print_cpu(cpu: dict[str, tuple[float, float]], in_process: float) -> None:
+    """The servers' CPU per answer on one connection, split by thread, and ``in_process`` [ms],
+    the small-map plan and its body in process: the load-independent reading of the throughput
+    share."""
     print(f"\nServer CPU per answer, 1 connection, {CPU_REQUESTS} requests (user + system time "
           "of the server's threads; per answer, so far less load-dependent than a rate):")
     print(f"  {'route':<42} {'total ms':>8} {'loop ms':>8} {'workers ms':>10}")
     for label, (loop, workers) in cpu.items():
         print(f"  {label:<42} {loop + workers:8.3f} {loop:8.3f} {workers:10.3f}")
-    loop, workers = cpu[SMALL_LABEL]
+    plan_cpu = sum(cpu[SMALL_LABEL])
     bare = sum(cpu["bare FastAPI POST /v1/plan"])
-    print(f"  {SMALL_LABEL}: CPU-bound throughput share {100 * bare / (loop + workers):.0f} % of "
-          f"the bare route's; with its event-loop part as cheap as the bare route's whole "
-          f"request, at most {100 * bare / (bare + workers):.0f} % (the workers' "
-          f"{workers:.3f} ms: store check, planner and response body)")
+    print(f"  {SMALL_LABEL}: CPU-bound throughput share {100 * bare / plan_cpu:.0f} % of "
+          f"the bare route's; the same plan and response body in process {in_process:.3f} ms, "
+          f"so with the rest of the request as cheap as the bare route's whole request, at "
+          f"most {100 * bare / (bare + in_process):.0f} %")
 
 
 def _print(rows: list[tuple[str, str, str, str]]) -> None:
