@@ -4,6 +4,7 @@ other on its very next request (metadata, plan, PNG), though the other had it ca
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 
 import pytest
@@ -70,3 +71,31 @@ def test_sqlite_existence_reads_take_no_write_lock(tmp_path) -> None:  # noqa: A
     finally:
         a.close()
         b.close()
+
+
+def test_sqlite_existence_now_never_waits_for_the_connection(tmp_path) -> None:  # noqa: ANN001
+    """The event loop's store check: an answer while the connection is free, ``None`` (not a
+    wait) while another thread holds it."""
+    store = SqliteMapStore(tmp_path / "m.sqlite3")
+    store.open()
+    try:
+        record, _ = store.put(walled_grid())
+        assert store.exists_now(record.id) is True and store.exists_now("0" * 24) is False
+        held, release = threading.Event(), threading.Event()
+
+        def hold() -> None:
+            with store._lock:
+                held.set()
+                release.wait()
+
+        holder = threading.Thread(target=hold)
+        holder.start()
+        held.wait()
+        try:
+            assert store.exists_now(record.id) is None
+        finally:
+            release.set()
+            holder.join()
+        assert store.exists_now(record.id) is True
+    finally:
+        store.close()
