@@ -14,7 +14,6 @@ import pytest
 from service.core import GridMap, InvalidOptions
 from service.core.reservations import ReservationOptions, Route, Timing, plan
 from service.core.timed_traffic import (
-    BACK_OFF,
     STEP_ASIDE,
     OpenSpace,
     TimedTrafficOptions,
@@ -395,28 +394,3 @@ def test_open_space_is_a_free_disc_as_wide_as_the_option_up_to_the_walls() -> No
     points = np.array([[0.7, 6.0], [6.0, 0.7], [6.0, 6.0], [18.0, 6.2], [18.0, 5.0]])
     assert OpenSpace(clearance, 4.0)(points).tolist() == [True, True, True, False, False]
     assert OpenSpace(clearance, 3.2)(points[3:4]).tolist() == [True]
-
-
-def test_a_deadlock_is_broken_by_stepping_aside_where_there_is_room() -> None:
-    """Two robots pressed head-on against each other (0.45 m apart: the DWA finds no way past)
-    stand still: after ``deadlock_timeout`` one of them breaks the deadlock by stepping
-    aside off the other's route (it plans on from there; the other goes first), instead of
-    re-planning round it; the break is still reported (``replan_around``)."""
-    sched = TimedTrafficScheduler(lambda p: np.full(len(p), 50.0))
-    east = Agent("east", 0.0, 0.0, 0.0, 0.0, RADIUS, np.array([[6.0, 0.0]]), 0.5, 6.0)
-    west = Agent("west", 0.45, 0.0, math.pi, 0.0, RADIUS, np.array([[-6.0, 0.0]]), 0.5, 6.5)
-    timeout = sched.options.deadlock_timeout
-    for now in (0.0, 0.5 * timeout):
-        decisions = sched.update([east, west], now)
-        assert not any(d.replan_around for d in decisions.values())
-    decisions = sched.update([east, west], timeout + 0.1)
-    broken = [rid for rid, d in decisions.items() if d.replan_around]
-    assert len(broken) == 1
-    d = decisions[broken[0]]
-    assert d.kind == BACK_OFF and d.step_aside is not None
-    assert d.replan_around == tuple({"east", "west"} - set(broken))
-    route = np.vstack([[0.0, 0.0], [6.0, 0.0]]) if d.replan_around[0] == "east" \
-        else np.vstack([[0.45, 0.0], [-6.0, 0.0]])
-    x, y = d.step_aside
-    assert abs(y) >= 2 * RADIUS + sched.options.margin  # off the other's way
-    assert route[:, 0].min() - 1.0 <= x <= route[:, 0].max() + 1.0

@@ -97,9 +97,6 @@ from .traffic import (
 )
 
 STEP_ASIDE = "step aside"
-BACK_OFF = "back off"
-"""The kind of a deadlock's breaking robot's decision to step aside to ``step_aside`` (and
-plan on from there) instead of re-planning round ``replan_around``."""
 ROUNDABOUT = "roundabout"
 """The kind of a navigating robot's decision to drive through ``step_aside`` (a via point on
 a roundabout's ring: :mod:`service.core.roundabouts`) and on to its goal from there."""
@@ -329,24 +326,7 @@ class TimedTrafficScheduler:
                 decisions[a.robot_id] = Decision(self.timings[a.robot_id].blocker, math.inf,
                                                  STEP_ASIDE, step_aside=spot)
         self._deadlocks.update(waits, by_id, decisions, now, waits)
-        self._back_off(decisions, agents, by_id)
         return decisions
-
-    def _back_off(self, decisions: dict[str, Decision], agents: Sequence[Agent],
-                  by_id: dict[str, Agent]) -> None:
-        """The deadlock broken in this update (if any): its robot steps aside off the others'
-        routes where it finds a spot (``BACK_OFF``, as a navigating robot in a higher one's
-        way: :meth:`_aside`) and plans its way on from there, without the right of way (the
-        others go first), instead of re-planning round the others (a detour whole aisles
-        long in a warehouse); where it finds none, it re-plans round them."""
-        loser = next((rid for rid, d in decisions.items() if d.replan_around), None)
-        if loser is None or not by_id[loser].navigating:
-            return
-        spot = self._aside(by_id[loser], agents, skip=loser)
-        if spot is not None:
-            around = decisions[loser].replan_around
-            decisions[loser] = Decision(around[0], math.inf, BACK_OFF, around, step_aside=spot)
-            self._deadlocks.right_of_way.pop(loser, None)
 
     def _stalled(self, agent: Agent, route: Route, timing: Timing, agents: Sequence[Agent],
                  by_id: dict[str, Agent]) -> set[str]:
