@@ -336,7 +336,17 @@ class TimedTrafficScheduler:
         otherwise those too and the robot it waits for. (Counting only those within 1.5 m
         beyond where it is held, measured in ``bench fleet-traffic``: the 32-robot warehouse
         40 -> 37 deadlocks, 2.34x -> 2.30x, but the 16-robot one 3 -> 12 deadlocks, 100 % ->
-        94 % arrival, 1.63x -> 1.93x: the far robots it breaks for are a real signal there.)"""
+        94 % arrival, 1.63x -> 1.93x: the far robots it breaks for are a real signal there.
+        So was a wait-for graph whose cycles only are deadlocks (an edge to the robot a
+        timing waits for, feasible or not, and to those standing within 1.5 m beyond the
+        hold; round 12): the 16-robot warehouse 3 -> 7 deadlocks, 1.63x -> 1.94x, the
+        longest wait 59.7 -> 165.8 s: a robot waiting at an aisle's mouth while robots keep
+        coming out of it (its blocker moves: a queue, no cycle) waited until the stream
+        ended, where the break for a far robot had re-planned it through another aisle.
+        Breaking a deadlock by stepping the loser aside instead of re-planning it, without
+        the right of way: 94 % arrival, 13 deadlocks, 84.1 s there; and, with both, aging (a
+        robot held 10 s goes before all but those inside a narrow passage): the one-lane
+        aisle 2.41x -> 3.95x, 0 -> 4 deadlocks.)"""
         still = self.options.still_speed
         found = {rid for rid in standing_on(agent, _route_points(route.points), agents,
                                             self.options.margin, still)
