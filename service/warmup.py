@@ -24,6 +24,7 @@ full navigation with re-planning and plans on the shipped map compile nothing mo
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -41,6 +42,7 @@ from service.core import (
 from service.core.dwa import DWAOptions
 from service.core.dwa.costmap import PointClearance, StaticClearance
 from service.core.dwa.kernels import circles_clear
+from service.core.nav.memory import Returns
 from service.core.nav.navigator import FusionNavigator
 from service.core.traffic import Agent, TrafficScheduler, find_conflict, hold_distance
 
@@ -65,7 +67,8 @@ def warm_up() -> None:
             GridPlanner(name, options).plan(grid, START, GOAL, CancelToken(math.inf))
     search.warmup()  # the exact kernels on int64 costs too (paths beyond ~11,000 cells)
     jps.warmup()
-    navigate(grid)
+    navigate(grid, reports=False)
+    navigate(grid, reports=True)
     grid.with_discs(np.array([[3.0, 3.0, 0.5]])).blocked(0.25)  # a re-plan's grid
     PointClearance(grid)(np.array([START, GOAL]))
     static, x, y = StaticClearance(grid), np.array([START[0]]), np.array([START[1]])
@@ -75,18 +78,22 @@ def warm_up() -> None:
     traffic(grid)
 
 
-def navigate(grid: GridMap) -> None:
+def navigate(grid: GridMap, reports: bool) -> None:
     """A few control periods of a navigation from ``START`` towards ``GOAL``, the robot moved by
     each command (unicycle), an unmapped obstacle 1 m ahead of it in the sensor's returns (two
     returns close together, so that the tracker clusters them), reported first as a plain scan
     gives it and then with a velocity (the tracker's two Kalman updates: positions only, and
-    positions with reported velocities)."""
+    positions with reported velocities). ``reports``: the returns as the control plane passes
+    them, one read-only array (``link.reports``), which numba types apart from the writable one
+    made of a list of obstacles (the offline simulation's)."""
     dwa = DWAOptions(dt=0.1)
     navigator = FusionNavigator(grid, GOAL, dwa_options=dwa)
     state = RobotState(*START, theta=math.atan2(GOAL[1] - START[1], GOAL[0] - START[0]))
-    sensed = [Obstacle(START[0] + 1.0, START[1] + 0.6, radius=0.15),  # two returns: one cluster
-              Obstacle(START[0] + 1.0, START[1] + 0.75, radius=0.05)]
-    moving = [Obstacle(o.x, o.y, o.radius, vx=0.05) for o in sensed]
+    still = [Obstacle(START[0] + 1.0, START[1] + 0.6, radius=0.15),  # two returns: one cluster
+             Obstacle(START[0] + 1.0, START[1] + 0.75, radius=0.05)]
+    ahead = [Obstacle(o.x, o.y, o.radius, vx=0.05) for o in still]
+    sensed: Sequence[Obstacle] = _as_report(still) if reports else still
+    moving: Sequence[Obstacle] = _as_report(ahead) if reports else ahead
     for k in range(STEPS):
         t = k * dwa.dt
         command = navigator.step(state, sensed if k < STEPS // 2 else moving, t).command
@@ -94,6 +101,13 @@ def navigate(grid: GridMap) -> None:
         theta = state.theta + w * dwa.dt
         state = RobotState(state.x + v * math.cos(theta) * dwa.dt,
                            state.y + v * math.sin(theta) * dwa.dt, theta, v, w, t + dwa.dt)
+
+
+def _as_report(obstacles: list[Obstacle]) -> Returns:
+    """``obstacles`` as the control plane passes a report's returns (read-only)."""
+    circles = np.array([(o.x, o.y, o.radius, o.vx, o.vy) for o in obstacles], dtype=float)
+    circles.flags.writeable = False
+    return Returns(circles)
 
 
 def traffic(grid: GridMap) -> None:
