@@ -28,13 +28,14 @@ RADIUS = 0.2  # [m]
 
 
 def wait_for(predicate: Callable[[], object], timeout: float = 10.0,
-             what: str = "the condition") -> object:
+             what: str = "the condition", detail: Callable[[], str] | None = None) -> object:
     """Poll ``predicate`` until it returns a truthy value (returned); fail naming ``what`` after
-    ``timeout`` s."""
+    ``timeout`` s, followed by ``detail()`` (what was seen, read at the failure)."""
     deadline = time.monotonic() + timeout
     while not (value := predicate()):
         if time.monotonic() > deadline:
-            pytest.fail(f"timed out after {timeout} s waiting for {what}")
+            seen = "" if detail is None else f":\n{detail()}"
+            pytest.fail(f"timed out after {timeout} s waiting for {what}{seen}")
         time.sleep(0.05)
     return value
 

@@ -322,6 +322,23 @@ def bench_missions(robots) -> dict[str, Mission]:
     return {r.robot_id: (r.start, r.goal) for r in robots}
 
 
+def heard_by(service: Service, fleet: Fleet, watcher: FleetWatch, robot_id: str) -> None:
+    """Wait until the watcher, then the service, has heard the robot's odometry: a failure says
+    which link is missing (the sim publishes nothing, or the service's session does not hear
+    what the watcher does) with the sim's output and what the service knows of the robot."""
+    sim = fleet.robots[robot_id]
+
+    def known() -> str:
+        return (f"the service's record: {service.robot(robot_id) or 'none'}\n"
+                f"the sim's output:\n{sim.output()}\nthe service's output:\n"
+                f"{service.proc.output()[-4000:]}")
+
+    wait_for(lambda: robot_id in watcher.snapshot(), 30,
+             f"the watcher to hear odometry of {robot_id}", sim.output)
+    wait_for(lambda: heard(service, robot_id), 30,
+             f"the service to hear odometry of {robot_id} (the watcher hears it)", known)
+
+
 def drive(service: Service, fleet: Fleet, watcher: FleetWatch, map_id: str,
           missions: dict[str, Mission]) -> tuple[dict[str, NavigationStatus], dict[str, float]]:
     """Start every robot (at once, in a full mesh), then send the ones with a goal there and
@@ -336,7 +353,7 @@ def drive(service: Service, fleet: Fleet, watcher: FleetWatch, map_id: str,
     for rid in missions:
         fleet.ready(rid)
     for rid in missions:
-        wait_for(lambda rid=rid: heard(service, rid), 30, f"odometry of {rid}")
+        heard_by(service, fleet, watcher, rid)
     goals = {rid: goal for rid, (_, goal) in missions.items() if goal is not None}
     sent = {}
     for rid, goal in goals.items():
