@@ -63,7 +63,9 @@ from service.control.session import CommandChannel, NavigationSession
 from service.control.simtime import ManualClock, ManualPool
 from service.core import GridMap, Twist
 from service.core.dwa.controller import DWAController
+from service.core.nav.memory import ObstacleMemory
 from service.core.nav.navigator import FusionNavigator
+from service.core.tracking import Tracker
 from service.sim import RangeSensor
 
 ROBOTS = 50
@@ -78,6 +80,12 @@ PARTS: tuple[tuple[type, str, str], ...] = (
     (DWAController, "_bounds", "      circles, Va, clearance critic (kernel 2)"),
     (DWAController, "_score", "      critics, pick (arctan2, kernel 3)"),
     (FusionNavigator, "_sense", "    movers / tracking (_sense)"),
+    (ObstacleMemory, "unknown", "      map filter, rays (memory.unknown)"),
+    (ObstacleMemory, "_clear_seen_through", "        returns seen through"),
+    (Tracker, "update", "      tracker update"),
+    (ObstacleMemory, "remember", "      memory update (remember)"),
+    (FusionNavigator, "_keep_aside", "    aside, yield speed (_keep_aside)"),
+    (FusionNavigator, "_check_returns", "    blocked path check (_check_returns)"),
     (FusionNavigator, "_guard", "    collision guard"),
     (NavigationSession, "_sensed", "  its obstacle report (converted once)"),
     (NavigationSession, "_traffic", "  fleet view of the robot"),

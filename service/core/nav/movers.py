@@ -197,37 +197,63 @@ def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.nd
     n = np.array([-u[1], u[0]])
     lateral = (movers[:, :2] - anchor) @ n
     closing, sideways = -(movers[:, 3:5] @ u), movers[:, 3:5] @ n
-    drift = np.abs(sideways)
-    need = movers[:, 2] + o.robot_radius + 2.0 * o.safety_margin
     robot = float((np.array([state.x, state.y]) - anchor) @ n)
-    head_on = (closing >= HEAD_ON_SPEED) & (drift < closing)
-    known = np.ones(len(movers), dtype=bool) if moving is None else moving
-    shadowed = known & (-closing >= FOLLOW_SPEED) & (drift >= DRIFT_SPEED)
-    crossing = known & (drift >= DRIFT_SPEED) & ~head_on & ~shadowed & (np.abs(closing) < drift)
-    meet = np.clip(along / np.maximum(o.max_speed + closing, 1e-9), 0.0, MEET_TIME)
-    line = np.where(head_on | crossing, lateral + sideways * meet, lateral)
-    near = np.abs(line - robot) < need
-    front = line + np.sign(sideways) * need - robot  # the shift to pass a crosser in front
-    crossing &= (near | (np.abs(line) < need)) & (np.abs(front) <= CROSS_SHIFT * need)
-    ahead = ((along > 0.0) & (along < HEAD_ON_REACH)
-             & (((head_on | shadowed) & near) | crossing))
-    if not ahead.any():
+    known = np.ones(len(movers), dtype=bool) if moving is None else np.asarray(moving, bool)
+    j, line, need, side = _in_the_way(along, lateral, closing, sideways,
+                                      np.ascontiguousarray(movers[:, 2]), robot, o.max_speed,
+                                      o.robot_radius, 2.0 * o.safety_margin, known, side)
+    if j < 0:
         return 0.0
-    j = int(np.flatnonzero(ahead)[np.argmin(along[ahead])])
-    if crossing[j]:
-        side = math.copysign(1.0, float(sideways[j]))  # in front of it
-    elif drift[j] >= max(DRIFT_SPEED, HEAD_ON_DRIFT * closing[j]):
-        side = -math.copysign(1.0, float(sideways[j]))  # behind it
     here = np.array([state.x, state.y]) - robot * n
     probes = np.array([here, here + 0.5 * along[j] * u])
     room = o.robot_radius + o.safety_margin
-    for way in (side, -side):
-        for beside in need[j] * ASIDE_FRACTIONS:
-            offset = line[j] + way * beside
-            if grid.clearance_at(probes + offset * n).min() >= room:
-                return float(offset)
-    return 0.0
+    offsets = line + np.concatenate([side * need * ASIDE_FRACTIONS,
+                                     -side * need * ASIDE_FRACTIONS])  # in the order tried
+    points = (probes[None, :, :] + offsets[:, None, None] * n).reshape(-1, 2)
+    fits = np.flatnonzero(grid.clearance_at(points).reshape(len(offsets), 2).min(axis=1) >= room)
+    return float(offsets[fits[0]]) if len(fits) else 0.0
 
+
+@njit(cache=True)
+def _in_the_way(along: np.ndarray, lateral: np.ndarray, closing: np.ndarray,
+                sideways: np.ndarray, radii: np.ndarray, robot: float, max_speed: float,
+                radius: float, margins: float, known: np.ndarray, side: float
+                ) -> tuple[int, float, float, float]:
+    """:func:`aside`'s choice of the mover in the way, one loop over the movers (their
+    distances ``along`` the segment, ``lateral`` offsets, ``closing`` and ``sideways`` speeds
+    and ``radii`` ``(K,)``; the robot's offset ``robot``; ``radius``: the robot's,
+    ``margins``: ``2 safety_margin``): the nearest ahead (the first of equals), its line and
+    ``need``, and the side to try first (``side`` unless it drifts); ``-1`` when none is in
+    the way. The array version's operations per mover (the products along and across the
+    segment stay numpy's, so the values are the same to the bit)."""
+    best, j_best = math.inf, -1
+    line_best, need_best, side_best = 0.0, 0.0, side
+    for j in range(along.size):
+        a = along[j]
+        if not (0.0 < a < HEAD_ON_REACH) or not a < best:
+            continue
+        c, s = closing[j], sideways[j]
+        drift = abs(s)
+        need = radii[j] + radius + margins
+        head_on = c >= HEAD_ON_SPEED and drift < c
+        shadowed = known[j] and -c >= FOLLOW_SPEED and drift >= DRIFT_SPEED
+        crossing = known[j] and drift >= DRIFT_SPEED and not head_on and not shadowed \
+            and abs(c) < drift
+        meet = min(max(a / max(max_speed + c, 1e-9), 0.0), MEET_TIME)
+        line = lateral[j] + s * meet if head_on or crossing else lateral[j]
+        near = abs(line - robot) < need
+        sign = 1.0 if s > 0.0 else -1.0 if s < 0.0 else 0.0
+        front = line + sign * need - robot
+        crossing = crossing and (near or abs(line) < need) and abs(front) <= CROSS_SHIFT * need
+        if not (((head_on or shadowed) and near) or crossing):
+            continue
+        best, j_best, line_best, need_best = a, j, line, need
+        side_best = side
+        if crossing:
+            side_best = math.copysign(1.0, s)  # in front of it
+        elif drift >= max(DRIFT_SPEED, HEAD_ON_DRIFT * c):
+            side_best = -math.copysign(1.0, s)  # behind it
+    return j_best, line_best, need_best, side_best
 
 def yield_speed(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.ndarray,
                 o: DWAOptions) -> float | None:

@@ -300,20 +300,29 @@ class FusionNavigator:
         discs = self.memory.discs(state, now, self.dwa_options.robot_radius, self.goal,
                                   self.planner_options.inflation_radius, around, held=True)
         here = RobotState(state.x, state.y, state.theta, state.v, state.omega, state.stamp)
-        self._pending.replan = PlanJob(self.plans.submit(lambda: self._replanned(discs, here)),
-                                       kind, now, shortcut_only=shortcut_only)
+        self._pending.replan = PlanJob(self.plans.submit(
+            lambda: self._replanned(discs, here, maps=not shortcut_only)), kind, now,
+            shortcut_only=shortcut_only)
         self._collect(state, now)
         return True
 
-    def _replanned(self, discs: tuple[np.ndarray, np.ndarray], state: RobotState
-                   ) -> tuple[PlanResult, np.ndarray, GridMap, StaticClearance | None, int]:
+    def _replanned(self, discs: tuple[np.ndarray, np.ndarray], state: RobotState,
+                   maps: bool = True) -> tuple[PlanResult, np.ndarray, np.ndarray,
+                                               tuple[GridMap, StaticClearance | None] | None]:
         """A re-plan's work (in the plan pool): the plan from ``state`` on the planning grid
-        with ``discs``, and what the controller gets: for the DWA, the shared base control
-        grid and its lookup with the remembered circles (:meth:`StaticClearance.with_circles`:
-        no distance transform of the whole map per re-plan), for another controller the
-        control grid with the circles; with the number of remembered cells."""
+        with ``discs`` and the remembered circles; with ``maps``, also what the controller gets
+        (:meth:`_control_maps`). A detour rule's re-plan (``maps=False``) is mostly not
+        followed (the way it finds is not clearly shorter), so its controller maps are made
+        when it is: a copy of the controller's lookup was most of such a job's cost."""
         circles, plan_discs = discs
         result, waypoints = self._replan_path(plan_discs, state)
+        return result, waypoints, circles, self._control_maps(circles) if maps else None
+
+    def _control_maps(self, circles: np.ndarray) -> tuple[GridMap, StaticClearance | None]:
+        """The controller's maps with the remembered ``circles`` ``(k, 3)``: for the DWA, the
+        shared base control grid and its lookup with the circles
+        (:meth:`StaticClearance.with_circles`: no distance transform of the whole map per
+        re-plan), for another controller the control grid with the circles."""
         control, static = self.memory.control, None
         if self._static is not None:
             o = self.dwa_options
@@ -321,7 +330,7 @@ class FusionNavigator:
             static = self._static.with_circles(circles, reach) if len(circles) else self._static
         elif len(circles):
             control = control.with_discs(circles)
-        return result, waypoints, control, static, len(circles)
+        return control, static
 
     def _replan_path(self, discs: np.ndarray, state: RobotState
                      ) -> tuple[PlanResult, np.ndarray]:
@@ -360,7 +369,7 @@ class FusionNavigator:
         if job is not None and job.done:
             self._pending.replan = None
             try:
-                result, waypoints, control_grid, static, cells = job.future.result()
+                result, waypoints, circles, maps = job.future.result()
             except PlanningError as exc:
                 if job.kind is not JobKind.AHEAD:
                     self._fail(now, NavReason.of_error(exc),
@@ -370,14 +379,15 @@ class FusionNavigator:
                 if not job.shortcut_only or takes_shortcut(
                         self._course.remaining, Route(waypoints).remaining(state, 0),
                         self.options):
-                    self._accept(result, waypoints, control_grid, static, cells, job, state,
-                                 now)
+                    self._accept(result, waypoints, circles, maps, job, state, now)
         self._collect_verdict(now)
 
-    def _accept(self, result: PlanResult, waypoints: np.ndarray, control_grid: GridMap,
-                static: StaticClearance | None, cells: int, job: PlanJob, state: RobotState,
-                now: float) -> None:
-        """Follow a re-plan's result from now on."""
+    def _accept(self, result: PlanResult, waypoints: np.ndarray, circles: np.ndarray,
+                maps: tuple[GridMap, StaticClearance | None] | None, job: PlanJob,
+                state: RobotState, now: float) -> None:
+        """Follow a re-plan's result from now on (its controller ``maps`` made here when the
+        job did not make them)."""
+        control_grid, static = maps if maps is not None else self._control_maps(circles)
         self.counts.replans += 1
         self._rec.replans += job.kind is not JobKind.AHEAD
         self.control_grid = control_grid
@@ -386,7 +396,7 @@ class FusionNavigator:
         else:
             self.controller.set_grid(control_grid)
         self._adopt(result, waypoints, state, now)
-        self._event(now, EventKind.REPLAN, f"re-plan {self.counts.replans} with {cells} "
+        self._event(now, EventKind.REPLAN, f"re-plan {self.counts.replans} with {len(circles)} "
                     f"remembered obstacle cells: {len(waypoints)} waypoints")
 
     def _collect_verdict(self, now: float) -> None:
