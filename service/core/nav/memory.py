@@ -105,11 +105,22 @@ class ObstacleMemory:
         # cell -> x, y, radius, time seen through, track id: the returns re-plans still hold
         self.held: dict[tuple[int, int], tuple[float, float, float, float, int]] = {}
         self.sensed = np.zeros((0, 5))  # x, y, radius, vx, vy: the latest step's sensed circles
+        self._circles: np.ndarray | None = None  # ``cells`` as an array, until they change
         self._near = _NEAR * grid.resolution * np.array([(0, 0), (-1, -1), (-1, 1), (1, -1),
                                                          (1, 1)])  # probes around a return
 
     def __len__(self) -> int:
         return len(self.cells)
+
+    def circles(self) -> np.ndarray:
+        """The remembered returns ``(M, 3)`` (``x, y, radius`` [m], in the order of
+        ``cells``): made once per change of the memory for its several readers in a step
+        (read-only)."""
+        if self._circles is None:
+            self._circles = np.array([v[:3] for v in self.cells.values()],
+                                     dtype=float).reshape(-1, 3)
+            self._circles.flags.writeable = False
+        return self._circles
 
     def sense(self, state: RobotState, obstacles: Sequence[Obstacle],
               now: float) -> list[Obstacle]:
@@ -143,6 +154,7 @@ class ObstacleMemory:
             return
         cx, cy = cells(self.control, probe)
         ids = np.full(len(probe), -1) if track is None else track
+        self._circles = None
         for i in range(len(probe)):
             self.held.pop((int(cx[i]), int(cy[i])), None)
             self.cells[(int(cx[i]), int(cy[i]))] = (float(probe[i, 0]), float(probe[i, 1]),
@@ -156,6 +168,8 @@ class ObstacleMemory:
         self.held = {k: v for k, v in self.held.items() if v[4] not in gone}
         before = len(self.cells)
         self.cells = {k: v for k, v in self.cells.items() if v[4] not in gone}
+        if len(self.cells) < before:
+            self._circles = None
         return before - len(self.cells)
 
     def clear(self) -> int:
@@ -163,6 +177,7 @@ class ObstacleMemory:
         n = len(self.cells)
         self.cells.clear()
         self.held.clear()
+        self._circles = None
         return n
 
     def discs(self, state: RobotState, now: float, keep_out: float,
@@ -178,7 +193,10 @@ class ObstacleMemory:
         grid each one's disc is its radius plus ``inflation``). Forgets the returns older than
         ``obstacle_memory`` first. A snapshot: the maps may be made from it on another thread."""
         if self.forget_after is not None:
+            before = len(self.cells)
             self.cells = {k: v for k, v in self.cells.items() if now - v[3] <= self.forget_after}
+            if len(self.cells) < before:
+                self._circles = None
         gx, gy = goal if goal is not None else (math.inf, math.inf)
         room = goal_room + self.inflation
         kept = np.array([v[:3] for v in self.cells.values()
@@ -208,20 +226,38 @@ class ObstacleMemory:
         re-plans from ``now``, module docstring)."""
         if not self.cells or len(returns) == 0:
             return
-        keys = list(self.cells)
-        mem = np.array([self.cells[k][:2] for k in keys])
-        cell = self.control.resolution
         ray = returns - (state.x, state.y)
-        length = np.hypot(ray[:, 0], ray[:, 1])
-        rel = mem - (state.x, state.y)
-        along = (rel @ ray.T) / np.maximum(length, 1e-12)
-        across = np.abs(rel[:, :1] * ray[:, 1] - rel[:, 1:] * ray[:, 0]) / np.maximum(length,
-                                                                                      1e-12)
-        passed = (across < 0.5 * cell) & (along > 0) & (along < length - cell)
-        for i in np.nonzero(passed.any(axis=1))[0]:
+        rel = self.circles()[:, :2] - (state.x, state.y)
+        passed = _passed(rel, ray, rel @ ray.T, 0.5 * self.control.resolution,
+                         self.control.resolution)
+        if not passed.any():
+            return
+        keys = list(self.cells)
+        for i in np.flatnonzero(passed):
             x, y, r, _, track = self.cells.pop(keys[i])
             if self.hold > 0 and track >= 0:
                 self.held[keys[i]] = (x, y, r, now, track)
+        self._circles = None
+
+
+@njit(cache=True)
+def _passed(rel: np.ndarray, ray: np.ndarray, dots: np.ndarray, half: float,
+            cell: float) -> np.ndarray:
+    """Which remembered returns (``rel`` ``(M, 2)`` from the robot) a ray ``(N, 2)`` passes
+    within ``half`` [m] across and more than ``cell`` [m] before its end (``dots``: ``rel @
+    ray.T``, numpy's, so the values are the array version's to the bit)."""
+    m, n = dots.shape
+    out = np.zeros(m, dtype=np.bool_)
+    for j in range(n):
+        length = math.hypot(ray[j, 0], ray[j, 1])
+        scale = max(length, 1e-12)
+        for i in range(m):
+            if out[i]:
+                continue
+            along = dots[i, j] / scale
+            across = abs(rel[i, 0] * ray[j, 1] - rel[i, 1] * ray[j, 0]) / scale
+            out[i] = across < half and along > 0 and along < length - cell
+    return out
 
 
 @njit(cache=True)

@@ -616,7 +616,7 @@ class FusionNavigator:
     def _path_blocked(self, state: RobotState) -> bool:
         """Whether remembered returns lie on the rest of the path."""
         assert self.route is not None
-        circles = np.array([v[:3] for v in self.memory.cells.values()]).reshape(-1, 3)
+        circles = self.memory.circles()
         o = self.dwa_options
         return self.route.blocked_by(state, self._course.index, circles,
                                      o.robot_radius + o.safety_margin)
@@ -760,8 +760,7 @@ class FusionNavigator:
         track, contact = hit
         self.progress.reset(state, self._course.remaining, now)
         still = self.memory.sensed[np.all(self.memory.sensed[:, 3:5] == 0.0, axis=1)]
-        remembered = np.array([v[:3] for v in self.memory.cells.values()]).reshape(-1, 3)
-        static = np.vstack([still[:, :3], remembered])
+        static = np.vstack([still[:, :3], self.memory.circles()])
         if driving and command.linear_x > 0.0 and drives_clear(
                 state, command, movers, self.control_grid, static, o, margin, horizon, accel):
             return command
