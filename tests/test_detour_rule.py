@@ -4,6 +4,7 @@ way shorter by the margin (hysteresis)."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from service.core import Obstacle, RobotState
@@ -117,3 +118,15 @@ def test_a_detour_round_a_mover_is_replanned_once_it_is_known_to_move() -> None:
     assert nav.movers is not None and nav.movers.tracks.moving.any()
     assert len(nav.memory) == 0
     assert lengths[-1] == pytest.approx(SHORT - 1.0)  # and the short one once they moved
+
+
+def test_a_followed_detour_check_gives_the_controller_the_remembered_returns() -> None:
+    """A detour check's re-plan makes the controller's lookup only once it is followed
+    (:meth:`FusionNavigator._accept`); followed, the lookup has the remembered returns."""
+    nav, here = on_the_detour(NavigatorOptions())
+    nav.step(here, OFF_THE_PATH, 2.5)
+    assert nav.counts.replans == 2
+    at = nav.controller._static.at(np.array([1.5, 1.5]), np.array([1.5, 2.5]))
+    assert at.max() <= 0.0  # inside the returns' circles
+    base = nav._static.at(np.array([1.5, 1.5]), np.array([1.5, 2.5]))
+    assert base.min() > 0.0  # not in the map
