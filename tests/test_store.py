@@ -54,6 +54,15 @@ def test_put_get_load_list_delete(store: SqlMapStore) -> None:
             call(record.id)
 
 
+def test_existence_now_is_answered_by_local_stores_only(store: SqlMapStore) -> None:
+    """The event loop's store check: SQLite (a file or in memory) answers at once, PostgreSQL
+    (a round trip) says it does not know."""
+    record, _ = store.put(_grid())
+    local = isinstance(store, SqliteMapStore)
+    assert store.exists_now(record.id) is (True if local else None)
+    assert store.exists_now("0" * 24) is (False if local else None)
+
+
 def test_same_map_twice_keeps_one_record(store: SqlMapStore) -> None:
     first, created = store.put(_grid(), "first")
     again, created_again = store.put(_grid(), "second")

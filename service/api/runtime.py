@@ -23,7 +23,6 @@ from service.store import (
     MapNotFound,
     MapRecord,
     MapStore,
-    SqliteMapStore,
     StoreUnavailable,
 )
 from service.warmup import warm_up
@@ -202,8 +201,9 @@ class PlanningRuntime:
     def _loop_grid(self, grid: GridMap | str) -> GridMap | None:
         """The map to plan on the event loop, or ``None`` for a worker: once the planner is warm
         (no kernel compiles on the loop), a map of at most ``settings.loop_plan_cells`` cells,
-        inline or cached with a store check that is a local SQLite read needing no wait (a
-        remote store, or a map being written meanwhile: a worker, as :meth:`load_grid`).
+        inline or cached with a store check answered without a wait (:meth:`MapStore.exists_now`:
+        a local SQLite read; a remote store, or a map being written meanwhile: a worker, as
+        :meth:`load_grid`).
 
         There a plan costs about 0.4-1 ms of CPU (the slowest planner, corner to corner on a
         128x128 map, random or rooms: about 1 ms on a quiet core), about what handing it to a
@@ -215,10 +215,9 @@ class PlanningRuntime:
             return None
         if isinstance(grid, GridMap):
             return grid if grid.width * grid.height <= small else None
-        cached = self.cache.get(grid) if isinstance(self.store, SqliteMapStore) else None
+        cached = self.cache.get(grid)
         if cached is None or cached.width * cached.height > small:
             return None
-        assert isinstance(self.store, SqliteMapStore)
         stored = self.store.exists_now(grid)
         return None if stored is None else self._still_stored(grid, cached, stored)
 

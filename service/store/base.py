@@ -94,6 +94,12 @@ class MapStore(Protocol):
         """Whether ``map_id`` is stored now (one indexed query, no cells read)."""
         ...
 
+    def exists_now(self, map_id: str) -> bool | None:
+        """:meth:`exists` for a caller that must not block (the event loop): ``None``, unknown,
+        when answering would wait (a remote database's round trip, a connection another thread
+        holds)."""
+        ...
+
     def list(self) -> list[MapRecord]:
         """Every record, oldest first."""
         ...

@@ -96,6 +96,11 @@ class PostgresMapStore(SqlMapStore):
             pool.close()
         self._reachable = False
 
+    def exists_now(self, map_id: str) -> bool | None:
+        """Always ``None``: every query is a round trip to the database, never made on the
+        event loop."""
+        return None
+
     def _watch(self) -> None:
         while not self._stop.wait(self.ping_interval):
             try:
