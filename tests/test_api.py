@@ -449,3 +449,34 @@ def test_navigate_numbers_must_be_json_numbers() -> None:
         with pytest.raises(ValidationError) as exc:
             NavigateRequest.model_validate_json(json.dumps({**base, **patch}))
         assert exc.value.errors()[0]["loc"] == loc
+
+
+@pytest.mark.anyio
+async def test_a_direct_route_answers_before_fastapis_router_with_the_apps_handlers() -> None:
+    """``DirectRoute`` serves its route's method itself (FastAPI's router, which sets
+    ``scope["router"]``, never sees the request), turns the endpoint's errors into the app's
+    answers, labels the scope with the route, and leaves other methods to the router (405)."""
+    from fastapi import HTTPException, Request, Response
+    from fastapi.routing import APIRoute
+
+    from service.api.direct import DirectRoute
+
+    router = APIRouter()
+
+    @router.post("/x")
+    async def endpoint(request: Request) -> Response:
+        if request.query_params.get("fail"):
+            raise HTTPException(418, "teapot")
+        seen = (request.scope["route"].path, "router" in request.scope)
+        return Response(json.dumps(seen), media_type="application/json")
+
+    app = FastAPI()
+    app.include_router(router)
+    route = next(r for r in router.routes if isinstance(r, APIRoute))
+    app.add_middleware(DirectRoute, route=route, handlers=app.exception_handlers)
+    async with httpx.AsyncClient(transport=httpx.ASGITransport(app=app),
+                                 base_url="http://t") as http:
+        assert (await http.post("/x")).json() == ["/x", False]
+        failed = await http.post("/x?fail=1")
+        assert (failed.status_code, failed.json()) == (418, {"detail": "teapot"})
+        assert (await http.put("/x")).status_code == 405

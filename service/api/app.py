@@ -8,6 +8,7 @@ from contextlib import AbstractAsyncContextManager
 from typing import Any
 
 from fastapi import APIRouter, FastAPI
+from fastapi.routing import APIRoute
 
 from schemas import PlanRequest
 from service.settings import Settings
@@ -15,6 +16,7 @@ from service.store import MapStore, MemoryMapStore, SqliteMapStore
 
 from .auth import AuthMiddleware, authenticator_for
 from .body import add_body_schemas
+from .direct import DirectRoute
 from .docs import install_docs
 from .errors import install_error_handlers, problem_openapi
 from .limits import AdmissionMiddleware, BodyLimitMiddleware
@@ -48,6 +50,11 @@ def in_order(doc: dict[str, Any], routers: Sequence[APIRouter]) -> dict[str, Any
     doc["paths"] = dict(sorted(doc.get("paths", {}).items(),
                                key=lambda item: order.get(item[0], len(order))))
     return doc
+
+
+def _route(router: APIRouter, path: str) -> APIRoute:
+    """The route of ``path`` in ``router`` (the object FastAPI's router matches)."""
+    return next(r for r in router.routes if isinstance(r, APIRoute) and r.path == path)
 
 
 def create_app(settings: Settings | None = None, *, store: MapStore | None = None,
@@ -107,6 +114,9 @@ def create_app(settings: Settings | None = None, *, store: MapStore | None = Non
 
     # FastAPI's documented way to extend the OpenAPI document: replace the method
     app.openapi = openapi  # type: ignore[method-assign]
+    # innermost: the hot plan route answered before FastAPI's routing (direct.py)
+    app.add_middleware(DirectRoute, route=_route(plan.router, "/v1/plan"),
+                       handlers=app.exception_handlers)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     # shed before reading the body
     app.add_middleware(AdmissionMiddleware, slots=runtime.plans, path="/v1/plan",

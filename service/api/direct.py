@@ -1,0 +1,55 @@
+"""A hot route served before FastAPI's routing (``POST /v1/plan``).
+
+Between the app's middleware and a route's endpoint FastAPI passes every request through its
+exception middleware, its exit-stack middleware, the router (each route's path tried in turn)
+and the route's request handler (dependencies solved, even none, the endpoint run in its
+context); together about as much event-loop CPU as a small map's plan. :class:`DirectRoute`,
+the app's innermost middleware, runs a route whose endpoint takes the ``Request`` alone and
+answers a ``Response`` straight from there, with the app's own exception handlers (every
+answer the same, errors included, and the route stays in the OpenAPI document and in FastAPI's
+router, which serves its other methods as before: 405).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Awaitable, Callable, Mapping
+from typing import Any
+
+from fastapi.routing import APIRoute
+from starlette.middleware.exceptions import ExceptionMiddleware
+from starlette.requests import Request
+from starlette.responses import Response
+from starlette.types import ASGIApp, Receive, Scope, Send
+
+
+class DirectRoute:
+    """Serves ``route`` (``POST`` or the methods it declares, its exact path) without FastAPI's
+    routing; ``handlers`` are the app's exception handlers (``app.exception_handlers``, read
+    when the middleware stack is built: all installed by then). The 500 handler is left to
+    FastAPI's outermost error middleware, as for any route. ``scope["route"]`` is set as the
+    router sets it (the metrics label requests by it)."""
+
+    def __init__(self, app: ASGIApp, route: APIRoute,
+                 handlers: Mapping[Any, Callable[..., Any]]) -> None:
+        self.app = app
+        self.route = route
+        self.path = route.path
+        self.methods = frozenset(route.methods or ())
+        self.endpoint: Callable[[Request], Awaitable[Response]] = route.endpoint
+        self._handled = ExceptionMiddleware(
+            self._answer, handlers={k: v for k, v in handlers.items()
+                                    if k not in (500, Exception)})
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if (scope["type"] != "http" or scope["path"] != self.path
+                or scope["method"] not in self.methods):
+            await self.app(scope, receive, send)
+            return
+        scope["route"] = self.route
+        scope["endpoint"] = self.endpoint
+        scope["path_params"] = {}
+        await self._handled(scope, receive, send)
+
+    async def _answer(self, scope: Scope, receive: Receive, send: Send) -> None:
+        response = await self.endpoint(Request(scope, receive, send))
+        await response(scope, receive, send)
