@@ -173,7 +173,8 @@ class GridMap:
         """``(N, 2)`` array of ``(cx, cy)`` (ints or floats) -> ``(N, 2)`` world points [m]."""
         c = np.asarray(cells, dtype=float).reshape(-1, 2)
         # cell_to_world's arithmetic on both columns at once (a plan converts three polylines)
-        return (c + 0.5) * self.resolution + self.origin[:2]
+        out: np.ndarray = (c + 0.5) * self.resolution + self.origin[:2]
+        return out
 
     def world_to_grid(self, points: np.ndarray) -> np.ndarray:
         """``(N, 2)`` world points [m] -> continuous grid coordinates (cell centres are
