@@ -12,7 +12,7 @@ from pathlib import Path
 import httpx
 import numpy as np
 import pytest
-from fastapi import APIRouter, FastAPI
+from fastapi import APIRouter, FastAPI, Request, Response
 from PIL import Image
 
 from client.errors import PlanRejected
@@ -456,7 +456,7 @@ async def test_a_direct_route_answers_before_fastapis_router_with_the_apps_handl
     """``DirectRoute`` serves its route's method itself (FastAPI's router, which sets
     ``scope["router"]``, never sees the request), turns the endpoint's errors into the app's
     answers, labels the scope with the route, and leaves other methods to the router (405)."""
-    from fastapi import HTTPException, Request, Response
+    from fastapi import HTTPException
     from fastapi.routing import APIRoute
 
     from service.api.direct import DirectRoute
@@ -480,3 +480,22 @@ async def test_a_direct_route_answers_before_fastapis_router_with_the_apps_handl
         failed = await http.post("/x?fail=1")
         assert (failed.status_code, failed.json()) == (418, {"detail": "teapot"})
         assert (await http.put("/x")).status_code == 405
+
+
+def test_a_direct_route_refuses_an_endpoint_with_fastapi_parameters() -> None:
+    """A dependency (a scope check, say) or a parameter FastAPI would solve is not silently
+    skipped: the direct route refuses the endpoint when the app's middleware stack is built."""
+    from fastapi import Depends
+    from fastapi.routing import APIRoute
+
+    from service.api.direct import DirectRoute
+
+    router = APIRouter()
+
+    @router.post("/x", dependencies=[Depends(lambda: None)])
+    async def endpoint() -> None:
+        return None
+
+    route = next(r for r in router.routes if isinstance(r, APIRoute))
+    with pytest.raises(TypeError, match="takes the Request alone"):
+        DirectRoute(FastAPI(), route, {})

@@ -36,6 +36,11 @@ class DirectRoute:
 
     def __init__(self, app: ASGIApp, route: APIRoute,
                  handlers: Mapping[Any, Callable[..., Any]]) -> None:
+        dependant = route.dependant
+        if dependant.dependencies or dependant.body_params or dependant.query_params \
+                or dependant.header_params or dependant.path_params or dependant.cookie_params:
+            raise TypeError(f"{route.path}: a direct route's endpoint takes the Request alone "
+                            "(FastAPI's dependencies and parameters would be skipped)")
         self.app = app
         self.route = route
         self.path = route.path
