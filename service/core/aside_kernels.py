@@ -17,9 +17,44 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .reservation_kernels import clear_of
+
 BAND = 0.5
 """[m] the first band of distance whose candidates are sorted and tried (then twice as far,
 and so on)."""
+
+
+@njit(cache=True)
+def aside_spot(x: float, y: float, n: int, clear: np.ndarray, need: float, room: float,
+               me: int, at: np.ndarray, radius: np.ndarray, gap: float, home_gap: float,
+               samples: np.ndarray, owner: np.ndarray, skip: int, off: float) -> int:
+    """The step aside of the robot ``me`` of ``at`` ``(m, 2)`` (every robot's place; its
+    ``radius``) standing at ``(x, y)``: the index of the nearest point of the ``2n + 1``
+    square grid 0.1 m apart round it (``clear``: the map's clearance there, row-major) that
+    it reaches without squeezing past the others (passable where ``clear >= need``, not
+    within ``radius[me] + radius[b] + gap`` of another robot ``b``, nor, for one nearer,
+    within its distance less ``home_gap``), where ``clear >= room`` and off the route
+    ``samples`` (``owner``: their robot; ``skip``'s excepted) by ``off`` [m]
+    (:func:`nearest_aside`); -1: none. The grid, the gaps and the distances are those the
+    numpy code it replaces computed, in the same operations."""
+    axis = np.arange(-n, n + 1) * 0.1
+    px, py = x + axis, y + axis
+    w = 2 * n + 1
+    passable = (clear >= need).reshape(w, w)
+    others = np.flatnonzero(np.arange(at.shape[0]) != me)
+    centres = at[others]
+    gaps = np.empty(others.size)
+    for k in range(others.size):
+        b = others[k]
+        near = np.hypot(centres[k, 0] - x, centres[k, 1] - y) - home_gap
+        gaps[k] = min(radius[me] + radius[b] + gap, near)
+    clear_of(px, py, centres, gaps, passable)  # home stays reachable
+    roomy = (clear >= room).reshape(w, w)
+    d = np.empty(w * w)
+    for iy in range(w):
+        for ix in range(w):
+            d[iy * w + ix] = np.hypot(px[ix] - x, py[iy] - y)
+    return nearest_aside(px, py, passable, roomy, d, samples[owner != skip], off)
 
 
 @njit(cache=True)

@@ -78,9 +78,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
-from .aside_kernels import nearest_aside
+from .aside_kernels import aside_spot
 from .options import Checked
-from .reservation_kernels import clear_of
 from .reservations import ReservationOptions, Route, Timing, plan
 from .roundabouts import Roundabouts
 from .traffic import (
@@ -308,12 +307,14 @@ class TimedTrafficScheduler:
                 decisions[rid] = Decision(kind=ROUNDABOUT, step_aside=via)
         stalled = {rid for rid, since in self._deadlocks.waiting_since.items()
                    if now - since >= self.options.aside_after and rid in waits}
+        crowd: _Crowd | None = None  # made at the first step aside
         for a in standing:
             blocked = sorted(rid for rid, d in decisions.items() if d.yield_to == a.robot_id
                              or (rid in stalled and a.robot_id in waits[rid]
                                  and d.yield_to is None))
             if blocked and not a.stale:
-                spot = self._aside(a, agents)
+                crowd = crowd or self._crowd(agents)
+                spot = self._aside(a, crowd)
                 if spot is not None:
                     decisions[a.robot_id] = Decision(blocked[0], math.inf, STEP_ASIDE,
                                                      step_aside=spot)
@@ -321,7 +322,8 @@ class TimedTrafficScheduler:
                  if not timing.feasible and timing.blocker in routes
                  and rid not in self._deadlocks.right_of_way]
         for a in stuck[:self.options.asides_per_update]:  # in a higher robot's way
-            spot = self._aside(a, agents, skip=a.robot_id)
+            crowd = crowd or self._crowd(agents)
+            spot = self._aside(a, crowd, skip=a.robot_id)
             if spot is not None:
                 decisions[a.robot_id] = Decision(self.timings[a.robot_id].blocker, math.inf,
                                                  STEP_ASIDE, step_aside=spot)
@@ -449,43 +451,68 @@ class TimedTrafficScheduler:
         return Decision(timing.blocker, float(route.s[timing.wait]),
                         PASSAGE if timing.passage else CROSSING, release=timing.release)
 
-    def _aside(self, agent: Agent, agents: Sequence[Agent], skip: str | None = None
+    def _aside(self, agent: Agent, crowd: _Crowd, skip: str | None = None
                ) -> tuple[float, float] | None:
         """The nearest spot to ``agent`` it can reach (connected free space within
         ``aside_reach``, not past the others) where its footprint is off every route ahead
         (but ``skip``'s: its own) and off the others, in no narrow passage (where the others
-        find room to pass it)."""
+        find room to pass it): :func:`~service.core.aside_kernels.aside_spot`."""
         o = self.options
         n = int(o.aside_reach / 0.1)
-        axis = np.arange(-n, n + 1) * 0.1
-        px, py = agent.x + axis, agent.y + axis
-        gx, gy = np.meshgrid(px, py)
-        points = np.column_stack([gx.ravel(), gy.ravel()])
         clear = self._aside_clear.get((agent.x, agent.y))
         if clear is None:  # the map is static: a robot standing where it stood, the same
             if len(self._aside_clear) >= ASIDE_MEMO:
                 self._aside_clear.clear()
-            clear = self._aside_clear[(agent.x, agent.y)] = self.clearance(points)
-        passable = (clear >= agent.radius + o.margin).reshape(gx.shape)
-        others = [b for b in agents if b.robot_id != agent.robot_id]
-        if others:  # the others block the way: it does not squeeze past them
-            at = np.array([[b.x, b.y] for b in others])
-            gap = np.array([agent.radius + b.radius + 2.0 * o.margin for b in others])
-            near = np.hypot(at[:, 0] - agent.x, at[:, 1] - agent.y) - HOME_GAP
-            clear_of(px, py, at, np.minimum(gap, near), passable)  # home stays reachable
-        widest = max((b.radius for b in agents), default=agent.radius)
-        roomy = (clear >= agent.radius + 2.0 * widest + o.margin).reshape(gx.shape)
-        routes = [r for rid, r in self._routes.items() if rid != skip]
-        samples, off = np.zeros((0, 2)), 0.0
-        if routes:  # off them by more than a reservation's widest gap (where routes cross)
-            samples = np.vstack([r.points for r in routes]).astype(float)
-            off = (agent.radius + max(r.radius for r in routes) + 2.0 * o.margin
+            axis = np.arange(-n, n + 1) * 0.1
+            gx, gy = np.meshgrid(agent.x + axis, agent.y + axis)
+            clear = self._aside_clear[(agent.x, agent.y)] = self.clearance(
+                np.column_stack([gx.ravel(), gy.ravel()]))
+        me = crowd.index[agent.robot_id]
+        skipped = crowd.routes.get(skip, -1) if skip is not None else -1
+        widths = np.delete(crowd.route_radius, skipped) if skipped >= 0 else crowd.route_radius
+        off = 0.0  # off the routes by more than a reservation's widest gap (where they cross)
+        if widths.size:
+            off = (agent.radius + float(widths.max()) + 2.0 * o.margin
                    + o.reservations.crossing_margin + o.reservations.confined_margin)
-        d = np.hypot(points[:, 0] - agent.x, points[:, 1] - agent.y)
-        best = nearest_aside(px, py, passable, roomy, d, samples, off)
+        best = aside_spot(agent.x, agent.y, n, clear, agent.radius + o.margin,
+                          agent.radius + 2.0 * crowd.widest + o.margin, me, crowd.at,
+                          crowd.radius, 2.0 * o.margin, HOME_GAP, crowd.samples, crowd.owner,
+                          skipped, off)
         if best < 0:
             return None
-        return float(points[best, 0]), float(points[best, 1])
+        w = 2 * n + 1
+        return (agent.x + (best % w - n) * 0.1, agent.y + (best // w - n) * 0.1)
+
+    def _crowd(self, agents: Sequence[Agent]) -> _Crowd:
+        """The robots and the latest routes as :meth:`_aside` reads them (made once per
+        update, at its first step aside)."""
+        routes = list(self._routes.values())
+        return _Crowd(
+            {a.robot_id: i for i, a in enumerate(agents)},
+            np.array([[a.x, a.y] for a in agents], dtype=float).reshape(-1, 2),
+            np.array([a.radius for a in agents], dtype=float),
+            max((a.radius for a in agents), default=0.0),
+            {r.robot_id: i for i, r in enumerate(routes)},
+            np.vstack([r.points for r in routes]).astype(float) if routes else np.zeros((0, 2)),
+            np.repeat(np.arange(len(routes)), [len(r.points) for r in routes]),
+            np.array([r.radius for r in routes], dtype=float))
+
+
+@dataclass(frozen=True, slots=True)
+class _Crowd:
+    """Every robot of an update (``index``: id -> row of ``at`` [m] and ``radius`` [m];
+    ``widest`` [m]) and the routes ahead (``routes``: id -> index; their ``samples``
+    stacked, each one's ``owner`` index; ``route_radius`` [m] per route)."""
+
+    index: dict[str, int]
+    at: np.ndarray
+    radius: np.ndarray
+    widest: float
+    routes: dict[str, int]
+    samples: np.ndarray
+    owner: np.ndarray
+    route_radius: np.ndarray
+
 
 def _route_points(points: np.ndarray) -> Callable[[Agent], np.ndarray]:
     """``points`` (a route's whole way ahead) whichever robot is asked about."""
