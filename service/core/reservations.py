@@ -218,51 +218,120 @@ def plan(routes: Sequence[Route], options: ReservationOptions = ReservationOptio
     first; parked routes are reservations only), with priority inheritance (module
     docstring); the result lists them in the order finally planned. The loops run in
     :mod:`service.core.reservation_kernels` over the routes' samples stacked."""
-    if not routes:
-        return {}
-    sizes = [len(r.points) for r in routes]
-    owner = np.repeat(np.arange(len(routes)), sizes)
-    offset = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-    narrow = np.concatenate([r.narrow for r in routes]).astype(bool)
-    no_wait = np.concatenate([np.zeros(len(r.points), dtype=bool) if r.no_wait is None
-                              else r.no_wait for r in routes]).astype(bool)
-    confined = np.concatenate([np.zeros(len(r.points), dtype=bool) if r.confined is None
-                               else r.confined for r in routes]).astype(bool)
+    return Planner(options)(routes)
+
+
+@dataclass
+class Planner:
+    """:func:`plan` with the latest routes' conflicts kept: the routes are stacked in the
+    order of their robots' ids (the priority order is the kernels' ``order``, the ties go by
+    id either way), so the conflicting sample pairs are a function of the routes alone, and
+    called again with the same routes (every route's samples and fields equal: robots
+    standing still between two control periods, in any priority order) it plans without
+    finding them again. Any route changed: they are found afresh."""
+
+    options: ReservationOptions = ReservationOptions()
+    _key: tuple[np.ndarray, ...] = ()
+    _conflicts: tuple[np.ndarray, ...] = ()
+
+    def __call__(self, routes: Sequence[Route]) -> dict[str, Timing]:
+        """The timings of ``routes`` (:func:`plan`)."""
+        if not routes:
+            return {}
+        by_id = sorted(range(len(routes)), key=lambda r: routes[r].robot_id)
+        mine = [routes[r] for r in by_id]  # rank: the index
+        stacked = _Stacked.of(mine)
+        key = stacked.key()
+        if not (len(key) == len(self._key) and all(
+                np.array_equal(a, b) for a, b in zip(key, self._key, strict=True))):
+            self._conflicts, self._key = _conflicts(stacked, self.options), key
+        start, other, close, passable, inside = self._conflicts
+        place = np.empty(len(routes), dtype=np.int64)
+        place[by_id] = np.arange(len(routes))
+        order = place[[not r.parked for r in routes]]
+        order = np.concatenate([order[inside[order]], order[~inside[order]]])
+        o = self.options
+        f = stacked.fields
+        order, arrive, leave, result, release = kernels.plan(
+            order, stacked.offset, stacked.s, stacked.narrow, stacked.no_wait, stacked.owner,
+            f[:, 1].copy(), f[:, 2].copy(), f[:, 3].copy(), f[:, 4] != 0.0, f[:, 5] != 0.0,
+            np.arange(len(routes)), start, other, close, passable,
+            o.time_margin, o.time_growth, o.wait_min, o.replan_budget)
+        out = {}
+        offset = stacked.offset
+        for i in order.tolist():
+            reach, wait, blocker, passage, feasible, promoted = result[i].tolist()
+            sl = slice(offset[i], offset[i + 1])
+            out[mine[i].robot_id] = Timing(
+                mine[i].robot_id, arrive[sl].copy(), leave[sl].copy(), reach,
+                None if wait < 0 else wait, None if blocker < 0 else mine[blocker].robot_id,
+                bool(passage), bool(feasible), bool(promoted), float(release[i]))
+        return out
+
+
+@dataclass(frozen=True, slots=True)
+class _Stacked:
+    """The routes' samples stacked (``offset``: each route's first; ``owner``: each sample's
+    route) and their per-route fields, as the kernels read them."""
+
+    offset: np.ndarray
+    owner: np.ndarray
+    points: np.ndarray
+    tangent: np.ndarray
+    s: np.ndarray
+    narrow: np.ndarray
+    no_wait: np.ndarray
+    confined: np.ndarray
+    walled: np.ndarray
+    fields: np.ndarray  # per route: radius, speed, delay, brake, ends, parked
+
+    @staticmethod
+    def of(routes: Sequence[Route]) -> _Stacked:
+        """``routes`` stacked in their order."""
+        sizes = [len(r.points) for r in routes]
+        offset = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        confined = np.concatenate([np.zeros(len(r.points), dtype=bool) if r.confined is None
+                                   else r.confined for r in routes]).astype(bool)
+        return _Stacked(
+            offset, np.repeat(np.arange(len(routes)), sizes),
+            np.vstack([r.points for r in routes]).astype(float),
+            np.vstack([r.tangent for r in routes]).astype(float),
+            np.concatenate([r.s for r in routes]).astype(float),
+            np.concatenate([r.narrow for r in routes]).astype(bool),
+            np.concatenate([np.zeros(len(r.points), dtype=bool) if r.no_wait is None
+                            else r.no_wait for r in routes]).astype(bool),
+            confined,
+            np.concatenate([confined[offset[i]:offset[i + 1]] if r.walled is None
+                            else r.walled for i, r in enumerate(routes)]).astype(bool),
+            np.array([(r.radius, r.speed, r.delay, r.brake, r.ends, r.parked)
+                      for r in routes], dtype=float))
+
+    def key(self) -> tuple[np.ndarray, ...]:
+        """The arrays the conflicts are a function of."""
+        return (self.offset, self.points, self.tangent, self.s, self.narrow, self.confined,
+                self.walled, self.fields[:, [0, 5]])
+
+
+def _conflicts(stacked: _Stacked, options: ReservationOptions) -> tuple[np.ndarray, ...]:
+    """The conflicting sample pairs of the ``stacked`` routes (CSR: ``start``, ``other``,
+    ``close``, ``passable``; :func:`~service.core.reservation_kernels.conflicts`), those of
+    the crossing boxes added, and per route whether it stands in a box now (``inside``)."""
+    confined, radius = stacked.confined, stacked.fields[:, 0].copy()
+    parked = stacked.fields[:, 5] != 0.0
     crossing = options.crossing_margin + options.confined_margin * confined
-    radius, speed, delay, brake = (np.array([getattr(r, f) for r in routes], dtype=float)
-                                   for f in ("radius", "speed", "delay", "brake"))
-    ends = np.array([r.ends for r in routes])
-    parked = np.array([r.parked for r in routes])
-    rank = np.empty(len(routes), dtype=np.int64)  # ties between windows go by robot id
-    rank[sorted(range(len(routes)), key=lambda r: routes[r].robot_id)] = np.arange(len(routes))
     start, other, close, passable, crossed = kernels.conflicts(
-        np.vstack([r.points for r in routes]).astype(float),
-        np.vstack([r.tangent for r in routes]).astype(float), narrow, owner, radius, parked,
+        stacked.points, stacked.tangent, stacked.narrow, stacked.owner, radius, parked,
         options.margin, crossing.astype(float),
         -np.where(confined, options.confined_head_on_cosine, options.head_on_cosine))
-    order = np.flatnonzero(~parked)
-    s = np.concatenate([r.s for r in routes]).astype(float)
-    walled = np.concatenate([confined[offset[i]:offset[i + 1]] if r.walled is None
-                             else r.walled for i, r in enumerate(routes)]).astype(bool)
-    if options.crossing_boxes and walled.any():
-        eu, ev, inside = kernels.boxes(offset, s, walled, start, other, crossed,
-                                       options.box_length)
+    inside = np.zeros(len(radius), dtype=bool)
+    if options.crossing_boxes and stacked.walled.any():
+        eu, ev, inside = kernels.boxes(stacked.offset, stacked.s, stacked.walled, start, other,
+                                       crossed, options.box_length)
         if eu.size:
             start, other, close, passable = _with_pairs(start, other, close, passable, eu, ev)
-            order = np.concatenate([order[inside[order]], order[~inside[order]]])
-    order, arrive, leave, result, release = kernels.plan(
-        order, offset, s, narrow, no_wait,
-        owner, speed, delay, brake, ends, parked, rank, start, other, close, passable,
-        options.time_margin, options.time_growth, options.wait_min, options.replan_budget)
-    out = {}
-    for i in order.tolist():
-        reach, wait, blocker, passage, feasible, promoted = result[i].tolist()
-        sl = slice(offset[i], offset[i + 1])
-        out[routes[i].robot_id] = Timing(
-            routes[i].robot_id, arrive[sl].copy(), leave[sl].copy(), reach,
-            None if wait < 0 else wait, None if blocker < 0 else routes[blocker].robot_id,
-            bool(passage), bool(feasible), bool(promoted), float(release[i]))
-    return out
+        else:
+            inside = np.zeros(len(radius), dtype=bool)
+    return start, other, close, passable, inside
 
 
 def _with_pairs(start: np.ndarray, other: np.ndarray, close: np.ndarray, passable: np.ndarray,

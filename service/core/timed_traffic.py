@@ -80,7 +80,7 @@ from scipy import ndimage
 
 from .aside_kernels import aside_spot
 from .options import Checked
-from .reservations import ReservationOptions, Route, Timing, plan
+from .reservations import Planner, ReservationOptions, Route, Timing
 from .roundabouts import Roundabouts
 from .traffic import (
     CROSSING,
@@ -268,6 +268,7 @@ class TimedTrafficScheduler:
     _stretch: TrafficOptions = field(init=False)  # options.stretch, made once (it validates)
     _open: OpenSpace = field(init=False)
     _roundabouts: Roundabouts = field(init=False)
+    _planner: Planner = field(init=False)  # the latest plan kept (the same routes: reused)
     _routes: dict[str, Route] = field(default_factory=dict)
     _order: list[str] = field(default_factory=list)
     _aside_clear: dict[tuple[float, float], np.ndarray] = field(default_factory=dict)
@@ -278,6 +279,7 @@ class TimedTrafficScheduler:
         self._deadlocks = DeadlockBreaker(self.options.deadlock_timeout,
                                           self.options.still_speed)
         self._stretch = self.options.stretch
+        self._planner = Planner(self.options.reservations)
         self._open = OpenSpace(self.clearance, self.options.open_width)
         self._roundabouts = Roundabouts(self._open, self.options.roundabout_crowd,
                                         self.options.roundabout_spacing,
@@ -295,8 +297,7 @@ class TimedTrafficScheduler:
         order = self._order_of(moving, other_radius)
         parked = [_parked(a) for a in standing]
         self._routes = routes
-        self.timings = plan([routes[a.robot_id] for a in order] + parked,
-                            self.options.reservations)
+        self.timings = self._planner([routes[a.robot_id] for a in order] + parked)
         self._order = list(self.timings)  # the order planned, promotions included
         decisions = {a.robot_id: self._decision(routes[a.robot_id], self.timings[a.robot_id])
                      for a in moving}
