@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from service.core import GridMap, InvalidOptions
-from service.core.reservations import ReservationOptions, Route, Timing, plan
+from service.core.reservations import Planner, ReservationOptions, Route, Timing, plan
 from service.core.timed_traffic import (
     STEP_ASIDE,
     OpenSpace,
@@ -163,6 +163,27 @@ def test_the_plan_is_a_function_of_its_input() -> None:
     for rid in first:
         assert np.array_equal(first[rid].arrive, second[rid].arrive, equal_nan=True)
         assert first[rid].wait == second[rid].wait
+
+
+def test_a_planner_keeping_the_conflicts_plans_as_afresh() -> None:
+    """The same routes in another priority order (the conflicts kept), then one route moved
+    (found afresh): each time the timings of a plan made from nothing, in its order."""
+    n = 8
+    routes = []
+    for k in range(n):
+        p = 6.0 * np.array([math.cos(2 * math.pi * k / n), math.sin(2 * math.pi * k / n)])
+        routes.append(line(f"r{k}", (p[0], p[1]), (-p[0], -p[1])))
+    moved = replace(routes[3], points=routes[3].points + 0.3)
+    planner = Planner(OPTIONS)
+    for order in (routes, routes[::-1], routes[2:] + routes[:2], [moved, *routes[:3], *routes[4:]]):
+        got, want = planner(order), plan(order, OPTIONS)
+        assert list(got) == list(want)  # the order planned
+        for rid, timing in want.items():
+            assert np.array_equal(got[rid].arrive, timing.arrive, equal_nan=True)
+            assert np.array_equal(got[rid].leave, timing.leave, equal_nan=True)
+            assert (got[rid].wait, got[rid].blocker, got[rid].release) == \
+                (timing.wait, timing.blocker, timing.release)
+    assert any(t.wait is not None for t in want.values())
 
 
 def corridor(half_width: float):

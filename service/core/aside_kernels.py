@@ -10,7 +10,8 @@ first, as ``argmin`` took them; sorted band by band of distance, the nearest ban
 against the route samples of its neighbourhood only (a bucket grid wider than the gap): the
 first one clear of them is the answer. The comparisons are those of the search it replaces
 (``hypot(dx, dy) < gap`` per sample, the same distances), so the same spot comes out; the work
-is the candidates tried, not every sample's window."""
+is the candidates tried, not every sample's window. :func:`aside_spot` is the whole search of
+one robot (the grid, the others' discs, the distances) in one call."""
 
 from __future__ import annotations
 
