@@ -540,3 +540,23 @@ def plan(order: np.ndarray, offset: np.ndarray, s: np.ndarray, narrow: np.ndarra
         leave[a:a + reach + 1] = out_leave[a:a + reach + 1]
         at += 1
     return order, out_arrive, out_leave, result, release
+
+
+@njit(cache=True)
+def in_order(start: np.ndarray, other: np.ndarray, close: np.ndarray, passable: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The conflicts (CSR, each pair both ways with the same flags, as :func:`conflicts` and
+    the crossing boxes give them) with each sample's others in ascending order: its
+    transpose, which is itself listed row by row (the plan then reads the others' timings in
+    memory order)."""
+    fill = start[:-1].copy()
+    out = np.empty_like(other)
+    near = np.empty_like(close)
+    past = np.empty_like(passable)
+    for u in range(start.size - 1):
+        for e in range(start[u], start[u + 1]):
+            v = other[e]
+            k = fill[v]
+            out[k], near[k], past[k] = u, close[e], passable[e]
+            fill[v] = k + 1
+    return out, near, past
