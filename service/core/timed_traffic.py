@@ -268,7 +268,7 @@ class TimedTrafficScheduler:
     _stretch: TrafficOptions = field(init=False)  # options.stretch, made once (it validates)
     _open: OpenSpace = field(init=False)
     _roundabouts: Roundabouts = field(init=False)
-    _planner: Planner = field(init=False)  # the latest plan kept (the same routes: reused)
+    _planner: Planner = field(init=False)  # keeps the latest routes' conflicts
     _routes: dict[str, Route] = field(default_factory=dict)
     _order: list[str] = field(default_factory=list)
     _aside_clear: dict[tuple[float, float], np.ndarray] = field(default_factory=dict)
