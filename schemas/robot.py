@@ -112,7 +112,7 @@ class SensedObstacles(WireModel):
 # ----------------------------------------------------------------------------- navigation
 class NavState(StrEnum):
     """State of a navigation session. ``paused``: braked and holding while the robot's obstacle
-    stream is stale (reason ``SENSOR_STALE``). ``succeeded``, ``failed`` and ``cancelled`` are
+    stream is stale (reason ``SENSOR_STALE``) or its odometry is (``ODOM_STALE``). ``succeeded``, ``failed`` and ``cancelled`` are
     final."""
 
     PLANNING = "planning"
@@ -142,7 +142,8 @@ class EventKind(StrEnum):
     the message) until ``yield_end``; ``deadlock``, re-planning around the robots it waited
     for; ``evade``, moving out of a mover's predicted way (the track named in the message) until
     ``evade_end``; ``no_escape``, braking in a mover's way with no escape clear (the track named);
-    ``cancelled`` and ``robot_lost`` end a session from outside the navigator."""
+    ``odom_stale``, held on stale odometry until ``odom_fresh``; ``cancelled`` and
+    ``robot_lost`` end a session from outside the navigator."""
 
     PLANNED = "planned"
     KEY_POINT = "key_point"
@@ -159,6 +160,8 @@ class EventKind(StrEnum):
     EVADE = "evade"
     EVADE_END = "evade_end"
     NO_ESCAPE = "no_escape"
+    ODOM_STALE = "odom_stale"
+    ODOM_FRESH = "odom_fresh"
     SUCCEEDED = "succeeded"
     FAILED = "failed"
     CANCELLED = "cancelled"
@@ -176,6 +179,7 @@ class NavReason(StrEnum):
     OSCILLATION = "OSCILLATION"
     SENSOR_STALE = "SENSOR_STALE"
     SENSOR_LOST = "SENSOR_LOST"
+    ODOM_STALE = "ODOM_STALE"
     YIELDING = "YIELDING"
     DEADLOCK = "DEADLOCK"
     TOO_MANY_RECOVERIES = "TOO_MANY_RECOVERIES"
@@ -220,9 +224,9 @@ class NavigationStatus(WireModel):
     ``reason`` is the failure code when ``failed`` (the planner's ``NO_VALID_PATH``...,
     the navigator's ``TOO_MANY_REPLANS``..., ``DEADLOCK`` when the fleet's traffic rule had to
     break more than ``max_replans`` of its deadlocks, ``SENSOR_LOST`` when the obstacle stream
-    stayed away longer than ``sensor_lost_timeout``, or ``ROBOT_LOST`` when odometry went stale
-    or the robot's liveliness token disappeared), the blocked code while ``recovering``,
-    ``SENSOR_STALE`` or ``YIELDING`` (to the robot ``message`` names) while ``paused``,
+    stayed away longer than ``sensor_lost_timeout``, or ``ROBOT_LOST`` when odometry stayed away
+    longer than ``robot_lost_timeout`` or the robot's liveliness token disappeared), the blocked
+    code while ``recovering``, ``SENSOR_STALE``, ``ODOM_STALE`` or ``YIELDING`` (to the robot ``message`` names) while ``paused``,
     ``CANCELLED`` or ``REPLACED`` (by a new goal) when
     ``cancelled``; ``field`` the request field at fault of a failure, if any.
     ``current_key_point`` indexes the ``waypoints`` being followed; ``events`` are those of this

@@ -79,7 +79,11 @@ class Settings(BaseSettings):
     zenoh_prefix: str = Field("fusionnav", description="key space prefix")
     control_rate: float = Field(10.0, ge=0.5, le=100, description="navigation steps [Hz]")
     odom_timeout: float = Field(
-        0.5, gt=0, le=10, description="odometry older than this means the robot is lost [s]")
+        0.5, gt=0, le=10, description="odometry older than this holds the robot (zero "
+                                      "commands, paused ODOM_STALE) [s]")
+    robot_lost_timeout: float = Field(
+        5.0, gt=0, le=60, description="odometry older than this means the robot is lost "
+                                      "(failed ROBOT_LOST) [s]")
     ros2_namespace: str | None = Field(
         None, description="also publish each robot's commands as ROS 2 Twist CDR on "
                           "{namespace}/cmd_vel (the zenoh-bridge-ros2dds key), the namespace "

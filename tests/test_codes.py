@@ -24,8 +24,9 @@ def test_states_are_the_wires_but_cancelled() -> None:
     assert values(codes.NavState) <= values(NavState)
 
 
-def test_event_kinds_are_the_wires_but_the_sessions_ends() -> None:
-    assert values(EventKind) - values(codes.EventKind) == {"cancelled", "robot_lost"}
+def test_event_kinds_are_the_wires_but_the_sessions_own() -> None:
+    assert values(EventKind) - values(codes.EventKind) == {"cancelled", "robot_lost",
+                                                           "odom_stale", "odom_fresh"}
     assert values(codes.EventKind) <= values(EventKind)
 
 
@@ -34,7 +35,7 @@ def test_reasons_are_the_wires_or_the_planners() -> None:
     # PLANNING_ERROR: the base class's code of a planner error no subclass names
     assert values(codes.NavReason) - wire == {"PLANNING_ERROR"}
     assert values(NavReason) - values(codes.NavReason) == {
-        "ROBOT_LOST", "OWNER_LOST", "REPLACED", "INTERNAL_ERROR"}
+        "ODOM_STALE", "ROBOT_LOST", "OWNER_LOST", "REPLACED", "INTERNAL_ERROR"}
 
 
 def test_the_obstacle_streams_states_are_the_wires() -> None:

@@ -28,6 +28,7 @@ from schemas.robot import (
 )
 from service.control import ControlOptions, ControlPlane
 from service.control.fleet import MapFleet
+from service.control.loop import LATE
 from service.control.simtime import ManualClock, ManualPool
 from service.core import GridMap, RobotState
 from service.core.dwa import DWAOptions
@@ -216,7 +217,47 @@ def test_statuses_go_out_on_a_change_and_every_interval_routes_every_route_inter
     assert all(any(abs(t - c) < 1e-6 for t in statuses) for c in changed + evented)
 
 
-def test_a_silent_robot_is_lost_with_a_final_zero_command(bench: Bench) -> None:
+def _silent(bench: Bench, periods: int) -> None:
+    """``periods`` control periods in which r0 does not report and r1 does."""
+    for _ in range(periods):
+        bench.move(PERIOD)
+        bench.clock.now += PERIOD
+        bench.odometry("r1")
+        bench.plane.loop.step_once()
+
+
+def test_a_silent_robot_is_held_at_once_then_resumes(bench: Bench) -> None:
+    bench.robot("r0", 1.0, 1.0)
+    bench.robot("r1", 1.0, 2.0)
+    grid = open_grid()
+    held = bench.plane.navigate("r0", grid, (7.0, 1.0))
+    other = bench.plane.navigate("r1", grid, (7.0, 2.0))
+    for _ in range(5):
+        bench.period()
+    assert bench.plane.channel("r0").last.linear.x > 0.0  # type: ignore[union-attr]
+    timing = bench.plane.options.timing
+    silence = 0.0
+    for _ in range(20):  # r0 stops reporting; r1 goes on
+        _silent(bench, 1)
+        silence += PERIOD
+        last = bench.plane.channel("r0").last
+        assert last is not None
+        if silence > timing.odom_timeout + LATE * PERIOD:  # the first step held it
+            assert held.held and last.linear.x == 0.0 and last.angular.z == 0.0
+            assert (held.status.state, held.status.reason) == ("paused", "ODOM_STALE")
+    assert not held.final and [e.kind for e in held.events].count("odom_stale") == 1
+    seq = bench.plane.channel("r0").seq
+    for _ in range(5):
+        bench.period()
+    assert not held.held and held.status.state == "following"
+    assert "odom_fresh" in {e.kind for e in held.events}
+    assert bench.plane.channel("r0").seq == seq + 5 and \
+        bench.plane.channel("r0").last.linear.x > 0.0  # type: ignore[union-attr]
+    assert not other.final and other.missed == 0
+
+
+def test_a_robot_silent_for_the_lost_timeout_is_lost_with_a_final_zero_command(
+        bench: Bench) -> None:
     bench.robot("r0", 1.0, 1.0)
     bench.robot("r1", 1.0, 2.0)
     grid = open_grid()
@@ -224,11 +265,10 @@ def test_a_silent_robot_is_lost_with_a_final_zero_command(bench: Bench) -> None:
     other = bench.plane.navigate("r1", grid, (7.0, 2.0))
     for _ in range(3):
         bench.period()
-    for _ in range(6):  # r0 stops reporting; r1 goes on
-        bench.move(PERIOD)
-        bench.clock.now += PERIOD
-        bench.odometry("r1")
-        bench.plane.loop.step_once()
+    periods = round(bench.plane.options.timing.lost_timeout / PERIOD)
+    _silent(bench, periods - 1)
+    assert not lost.final and lost.held
+    _silent(bench, 2)
     assert lost.final and lost.status.state == "failed" and lost.status.reason == "ROBOT_LOST"
     last = bench.plane.channel("r0").last
     assert last is not None and last.linear.x == 0.0 and last.angular.z == 0.0

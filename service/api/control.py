@@ -53,6 +53,7 @@ def control_plane(settings: Settings) -> ControlPlane:
     return ControlPlane(zenoh_settings(settings), keys=KeySpace(settings.zenoh_prefix),
                         options=ControlOptions(control_rate=settings.control_rate,
                                                odom_timeout=settings.odom_timeout,
+                                               robot_lost_timeout=settings.robot_lost_timeout,
                                                ros2_namespace=settings.ros2_namespace,
                                                fleet_awareness=settings.fleet_awareness),
                         service_id=settings.replica_id,

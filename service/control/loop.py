@@ -3,8 +3,9 @@
 It sleeps until something is due: a robot's fresh odometry (the registry wakes it), or the
 deadline of a robot whose odometry is late. Each pass (:meth:`ControlLoop.step_once`) it
 
-1. ends the sessions whose robot is lost (odometry older than ``odom_timeout`` or liveliness
-   token gone: a zero command, ``failed`` with ``ROBOT_LOST``);
+1. ends the sessions whose robot is lost (odometry older than ``lost_timeout`` or liveliness
+   token gone: a zero command, ``failed`` with ``ROBOT_LOST``; older than ``odom_timeout`` the
+   session's step holds the robot instead: :mod:`.session`);
 2. brings the fleet view of each map with a due robot up to date, at most once per control
    period per map (:meth:`~service.control.fleet.FleetTraffic.refresh`: the agents as arrays
    with a spatial index, the traffic rule over them); normally there is nothing to do here,

@@ -49,7 +49,9 @@ log = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class ControlOptions:
     """control_rate: navigation steps per second [Hz]; odom_timeout: odometry older than this
-    [s] makes a robot lost; ros2_namespace: also publish each robot's commands as ROS 2
+    [s] holds a robot (zero commands, ``paused`` ``ODOM_STALE``); robot_lost_timeout: older
+    than this [s] the robot is lost (``failed`` ``ROBOT_LOST``; why 5 s:
+    :class:`~.session.SessionTiming`); ros2_namespace: also publish each robot's commands as ROS 2
     ``Twist`` CDR on ``{namespace}/cmd_vel``, the namespace this template with ``{robot_id}``
     replaced (one key per robot), ``None`` (default) to not;
     fleet_awareness: the other robots on a robot's map are moving obstacles for it and the
@@ -64,6 +66,7 @@ class ControlOptions:
 
     control_rate: float = 10.0
     odom_timeout: float = 0.5
+    robot_lost_timeout: float = 5.0
     ros2_namespace: str | None = None
     fleet_awareness: bool = True
     plan_workers: int = 2
@@ -76,6 +79,9 @@ class ControlOptions:
         if not self.odom_timeout > 1.0 / self.control_rate:
             raise ValueError(f"odom_timeout ({self.odom_timeout} s) must exceed the control "
                              f"period ({1.0 / self.control_rate} s)")
+        if not self.robot_lost_timeout >= self.odom_timeout:
+            raise ValueError(f"robot_lost_timeout ({self.robot_lost_timeout} s) must be at "
+                             f"least odom_timeout ({self.odom_timeout} s)")
         if self.ros2_namespace is not None:
             ros2_robot_namespace(self.ros2_namespace, "robot")
         if not self.status_interval >= 1.0 / self.control_rate:
@@ -87,6 +93,7 @@ class ControlOptions:
     @property
     def timing(self) -> SessionTiming:
         return SessionTiming(period=1.0 / self.control_rate, odom_timeout=self.odom_timeout,
+                             lost_timeout=self.robot_lost_timeout,
                              status_interval=self.status_interval)
 
 

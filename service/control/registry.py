@@ -365,9 +365,10 @@ class RobotRecord:
     def explain(self, reason: str | None, message: str | None) -> str | None:
         """``message`` of a navigation held or ended with ``reason``, plus why the robot's own
         payloads could not be used when that is the cause (``SENSOR_STALE``/``SENSOR_LOST``:
-        obstacle reports, ``ROBOT_LOST``: odometry)."""
+        obstacle reports, ``ODOM_STALE``/``ROBOT_LOST``: odometry)."""
         streams: dict[str, str] = {NavReason.SENSOR_STALE: "obstacles",
-                                   NavReason.SENSOR_LOST: "obstacles", NavReason.ROBOT_LOST: "odom"}
+                                   NavReason.SENSOR_LOST: "obstacles", NavReason.ODOM_STALE: "odom",
+                                   NavReason.ROBOT_LOST: "odom"}
         name = streams.get(reason or "")
         if name is None:
             return message

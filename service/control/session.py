@@ -15,8 +15,12 @@ after they hear it, so one lost refresh does not drop it). Neither is encoded wh
 subscribes (Zenoh's matching status: a put would reach no one); the status model is built
 only to be published or read (:attr:`NavigationSession.status`).
 
-Safety. When the odometry is older than ``odom_timeout`` or the robot's liveliness token is gone,
-the session publishes a zero command and ends ``failed`` with reason ``ROBOT_LOST``. Every end
+Safety. When the odometry is older than ``odom_timeout`` the session holds the robot: a zero
+command at once and at every step without fresh odometry, the navigator not stepped, ``paused``
+with reason ``ODOM_STALE`` (event ``odom_stale``; ``odom_fresh`` when odometry returns and the
+navigation resumes), as a stale obstacle stream holds it. When the odometry is older than
+``lost_timeout`` or the robot's liveliness token is gone, the session publishes a zero command
+and ends ``failed`` with reason ``ROBOT_LOST``. Every end
 (goal reached, failure, cancel) publishes a zero command, except a replacement by a new goal,
 whose session takes over the command stream at once. The navigator gets the latest obstacle
 report with its receive time and applies the stale-sensing rule itself
@@ -94,14 +98,21 @@ RECENT_GAPS = 10
 
 @dataclass(frozen=True)
 class SessionTiming:
-    """period: control period [s]; odom_timeout: odometry older than this [s] means the robot
-    is lost; status_interval: the longest time between two published statuses of a navigation
-    [s] (a change goes out at once); command_timeout: the robots' watchdog [s]
-    (``docs/robots.md``: a robot executes its latest command until a newer one comes, at most
-    this long), the longest a command can be executed for."""
+    """period: control period [s]; odom_timeout: odometry older than this [s] holds the robot
+    (zero commands, ``paused`` ``ODOM_STALE``); lost_timeout: odometry older than this [s]
+    means the robot is lost (``failed`` ``ROBOT_LOST``). 5 s, as the obstacle stream's
+    ``sensor_lost_timeout``: on an overloaded host the robots' own processes stall too (100
+    simulated robots over 2 control workers on 2 busy cores: ticks 1.3 s apart), and a stall
+    of a second or two must pause the navigations, not end them; the robot gets zero commands
+    from ``odom_timeout`` on, so the stop is as prompt as before, and a robot whose liveliness
+    token goes is lost at once. status_interval: the longest time between two published
+    statuses of a navigation [s] (a change goes out at once); command_timeout: the robots'
+    watchdog [s] (``docs/robots.md``: a robot executes its latest command until a newer one
+    comes, at most this long), the longest a command can be executed for."""
 
     period: float = 0.1
     odom_timeout: float = 0.5
+    lost_timeout: float = 5.0
     status_interval: float = 0.5
     command_timeout: float = 0.5
 
@@ -302,7 +313,9 @@ class NavigationSession:
         self._routed: tuple[object, int] | None = None  # path and key point of the latest route
         self._routed_at = -math.inf
         self._unsettled: tuple[NavStep, RobotState, Sequence[Obstacle]] | None = None
-        if self._command(first, state):
+        self._held_since: float | None = None  # [s, clock] held for stale odometry since
+        self._resumed: list[NavEvent] = []  # ``odom_fresh``, for the next settled status
+        if self._command(first.command):
             self._settle(first, state, [])
         if navigator.done:  # e.g. already at the goal
             self._finish_as_navigator()
@@ -341,9 +354,14 @@ class NavigationSession:
         rec = self.record
         if rec.gone:
             return "its liveliness token disappeared"
-        if now - rec.odom_at > self.timing.odom_timeout:
+        if now - rec.odom_at > self.timing.lost_timeout:
             return f"no odometry for {now - rec.odom_at:.2f} s"
         return None
+
+    @property
+    def held(self) -> bool:
+        """Whether the robot is held for stale odometry (module docstring)."""
+        return self._held_since is not None
 
     def end_lost(self, why: str) -> None:
         self._finish(NavState.FAILED, ROBOT_LOST, f"robot {self.robot_id} lost: {why}")
@@ -379,6 +397,11 @@ class NavigationSession:
         odom = self.record.odometry()
         if odom is None or self._final:
             return
+        if now - self.record.odom_at > self.timing.odom_timeout:
+            self._hold(now)
+            return
+        if self._held_since is not None:
+            self._resume(now)
         c0 = cpu()
         state = convert.robot_state(odom, now)
         obstacles, sensed_at = self._sensed()
@@ -390,7 +413,7 @@ class NavigationSession:
         usable = obstacles if self.navigator.sensor.usable(now, sensed_at) else []
         result = self._late_guard(state, result, now, usable)
         c2 = cpu()
-        if self._command(result, state, arrived, odom.stamp):
+        if self._command(result.command, arrived, odom.stamp):
             self._unsettled = (result, state, usable)
         self.spent = (c1 - c0, c2 - c1, cpu() - c2)
 
@@ -470,14 +493,47 @@ class NavigationSession:
         return self._report[1], self.record.obstacles_at
 
     # ------------------------------------------------------------------ helpers
-    def _command(self, result: NavStep, state: RobotState, arrived: float | None = None,
+    def _hold(self, now: float) -> None:
+        """A step on odometry older than ``odom_timeout``: a zero command, and from the first
+        such step on ``paused`` ``ODOM_STALE`` (its status at once, then every
+        ``status_interval``), the navigator not stepped (module docstring)."""
+        age = now - self.record.odom_at
+        if not self._command(Twist()):
+            return
+        with self._publish:
+            if self._final:
+                return
+            message = f"holding: no odometry for {age:.2f} s (limit " \
+                f"{self.timing.odom_timeout:g} s; lost after {self.timing.lost_timeout:g} s)"
+            events = []
+            if self._held_since is None:
+                self._held_since = now
+                events = [NavEvent(stamp=time.time(), kind=EventKind.ODOM_STALE,
+                                   message=message, reason=NavReason.ODOM_STALE)]
+                self.events = (self.events + events)[-MAX_EVENTS:]
+            elif not self._due(now, self._said_at, self.timing.status_interval):
+                return
+            self._said, self._said_at = None, now  # on resuming, its status goes out at once
+            self._status_now = self._status(events, state=NavState.PAUSED,
+                                            reason=NavReason.ODOM_STALE, message=message)
+            self.channel.publish_status(self._status_now)
+
+    def _resume(self, now: float) -> None:
+        """Fresh odometry after a hold: the event ``odom_fresh`` goes out with the status of
+        the step it triggers."""
+        assert self._held_since is not None
+        held, self._held_since = now - self._held_since, None
+        self._resumed = [NavEvent(stamp=time.time(), kind=EventKind.ODOM_FRESH,
+                                  message=f"odometry back after {held:.2f} s held: resuming")]
+
+    def _command(self, twist: Twist, arrived: float | None = None,
                  odom_stamp: float | None = None) -> bool:
-        """Publish ``result``'s command (answering the odometry stamped ``odom_stamp``), count
-        the periods missed before it and its reaction time (``arrived``: when its odometry came
-        in); ``False`` (publishing nothing) once the session has ended."""
+        """Publish ``twist`` (answering the odometry stamped ``odom_stamp``), count the periods
+        missed before it and its reaction time (``arrived``: when its odometry came in);
+        ``False`` (publishing nothing) once the session has ended."""
         if self._final:
             return False
-        command = clip_command(result.command, self.navigator.dwa_options, self._max_reverse)
+        command = clip_command(twist, self.navigator.dwa_options, self._max_reverse)
         with self._publish:
             if self._final:
                 return False
@@ -503,6 +559,8 @@ class NavigationSession:
         clearance = self._clearance(state, obstacles)
         new_events = ([convert.nav_event(e, time.time()) for e in result.status.events]
                       if result.status.events else [])
+        if self._resumed:
+            new_events, self._resumed = self._resumed + new_events, []
         with self._publish:
             if self._final:
                 return False
