@@ -60,6 +60,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -594,6 +595,9 @@ def _measure_workers(http: httpx.Client, watch: StatusWatch, pid: int, map_id: s
             "cpu_ms": 1e3 * cpu / max(1, steps), "front": front / max(cpu, 1e-9),
             "arrived": sum(after[r].state == "succeeded" for r in ids), "driven": len(ids),
             "lost": sum(after[r].reason == "ROBOT_LOST" for r in ids),
+            "held": sum(after[r].reason == "ODOM_STALE" for r in ids),
+            "ended": Counter(f"{after[r].state} {after[r].reason}" for r in ids
+                             if after[r].state in FINAL and after[r].state != "succeeded"),
             "why": sorted(after[r].message or "" for r in ids if after[r].reason == "ROBOT_LOST")}
 
 
@@ -615,7 +619,9 @@ def workers_table(counts: Sequence[int] = WORKER_ROBOTS,
             print(f"{n:>7}{w:>8}{periods_cells(r)}{100 * r['front']:>12.0f}%"
                   f"{r['driven']:>8}{r['lost']:>6}{r['arrived']:>9}"
                   f"{r['contacts']:>10}", flush=True)
-            print(f"{'':15}the robots' longest tick gap {1e3 * r['tick_gap']:.0f} ms"
+            print(f"{'':15}the robots' longest tick gap {1e3 * r['tick_gap']:.0f} ms; "
+                  f"held (ODOM_STALE) at the end: {r['held']}; ended: "
+                  + (", ".join(f"{n} {what}" for what, n in r["ended"].most_common()) or "none")
                   + "".join(f"; {why}" for why in r["why"][:5]), flush=True)
     return rows
 

@@ -112,8 +112,8 @@ class SensedObstacles(WireModel):
 # ----------------------------------------------------------------------------- navigation
 class NavState(StrEnum):
     """State of a navigation session. ``paused``: braked and holding while the robot's obstacle
-    stream is stale (reason ``SENSOR_STALE``) or its odometry is (``ODOM_STALE``). ``succeeded``, ``failed`` and ``cancelled`` are
-    final."""
+    stream is stale (reason ``SENSOR_STALE``) or its odometry is (``ODOM_STALE``).
+    ``succeeded``, ``failed`` and ``cancelled`` are final."""
 
     PLANNING = "planning"
     FOLLOWING = "following"
@@ -226,8 +226,8 @@ class NavigationStatus(WireModel):
     break more than ``max_replans`` of its deadlocks, ``SENSOR_LOST`` when the obstacle stream
     stayed away longer than ``sensor_lost_timeout``, or ``ROBOT_LOST`` when odometry stayed away
     longer than ``robot_lost_timeout`` or the robot's liveliness token disappeared), the blocked
-    code while ``recovering``, ``SENSOR_STALE``, ``ODOM_STALE`` or ``YIELDING`` (to the robot ``message`` names) while ``paused``,
-    ``CANCELLED`` or ``REPLACED`` (by a new goal) when
+    code while ``recovering``, ``SENSOR_STALE``, ``ODOM_STALE`` or ``YIELDING`` (to the robot
+    ``message`` names) while ``paused``, ``CANCELLED`` or ``REPLACED`` (by a new goal) when
     ``cancelled``; ``field`` the request field at fault of a failure, if any.
     ``current_key_point`` indexes the ``waypoints`` being followed; ``events`` are those of this
     period on the stream, all of the session's (bounded) in ``GET``. The intervention counts

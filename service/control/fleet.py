@@ -214,21 +214,15 @@ class MapFleet:
         """:meth:`others` of every robot where this refresh saw it, at once (kept per
         ``reach`` and ``horizon``): robot ``i``'s are ``near[start[i]:start[i + 1]]``, sorted.
         One query of the tree for the pairs within the farthest reach, then the same tests as
-        :meth:`others` on each pair both ways."""
+        :meth:`others` on each pair both ways (:func:`~service.core.traffic_kernels.
+        neighbours`)."""
         key = (reach, horizon)
         if key not in self._near:
             assert self.tree is not None
             far = reach + float(self.radius.max()) + float(self.speed.max()) * horizon
-            pairs = self.tree.query_pairs(far, output_type="ndarray")
-            rows = np.concatenate([pairs[:, 0], pairs[:, 1]])
-            cols = np.concatenate([pairs[:, 1], pairs[:, 0]])
-            d = np.hypot(self.xy[cols, 0] - self.xy[rows, 0], self.xy[cols, 1] - self.xy[rows, 1])
-            keep = (d - self.radius[cols] - self.speed[cols] * horizon <= reach) & \
-                ~(self.stale[cols] & (d < self.radius[cols] + self.radius[rows]))
-            rows, cols = rows[keep], cols[keep]
-            order = np.lexsort((cols, rows))
-            start = np.searchsorted(rows[order], np.arange(len(self.ids) + 1))
-            self._near[key] = (start, cols[order].astype(np.int64))
+            self._near[key] = kernels.neighbours(
+                self.xy, self.radius, self.speed, self.stale,
+                self.tree.query_pairs(far, output_type="ndarray"), reach, horizon)
         return self._near[key]
 
 

@@ -479,3 +479,41 @@ def apart(points: np.ndarray, circles: np.ndarray, skip: int, margin: float) -> 
                 out[i] = False
                 break
     return out
+
+
+@njit(cache=True, nogil=True)
+def neighbours(xy: np.ndarray, radius: np.ndarray, speed: np.ndarray, stale: np.ndarray,
+               pairs: np.ndarray, reach: float, horizon: float
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Of the candidate ``pairs`` ``(P, 2)`` of robots (at ``xy`` ``(n, 2)`` [m], footprint
+    ``radius`` [m], ``speed`` [m/s], ``stale``), taken both ways, those where the second may
+    come within ``reach`` [m] of the first in ``horizon`` [s] (``hypot(d) - radius - speed
+    horizon <= reach``) and is not a stale robot overlapping the first's footprint: robot
+    ``i``'s are ``near[start[i]:start[i + 1]]``, sorted. Returns ``start`` ``(n + 1,)`` and
+    ``near``."""
+    n = xy.shape[0]
+    p = pairs.shape[0]
+    keep = np.zeros((p, 2), dtype=np.bool_)  # pair q kept as (i, j), as (j, i)
+    count = np.zeros(n + 1, dtype=np.int64)
+    for q in range(p):
+        for w in range(2):
+            i, j = pairs[q, w], pairs[q, 1 - w]
+            d = math.hypot(xy[j, 0] - xy[i, 0], xy[j, 1] - xy[i, 1])
+            if d - radius[j] - speed[j] * horizon <= reach and \
+                    not (stale[j] and d < radius[j] + radius[i]):
+                keep[q, w] = True
+                count[i + 1] += 1
+    start = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        start[i + 1] = start[i] + count[i + 1]
+    near = np.empty(start[n], dtype=np.int64)
+    fill = start[:n].copy()
+    for q in range(p):
+        for w in range(2):
+            if keep[q, w]:
+                i = pairs[q, w]
+                near[fill[i]] = pairs[q, 1 - w]
+                fill[i] += 1
+    for i in range(n):
+        near[start[i]:start[i + 1]].sort()
+    return start, near
