@@ -51,9 +51,10 @@ class ControlOptions:
     """control_rate: navigation steps per second [Hz]; odom_timeout: odometry older than this
     [s] holds a robot (zero commands, ``paused`` ``ODOM_STALE``); robot_lost_timeout: older
     than this [s] the robot is lost (``failed`` ``ROBOT_LOST``; why 5 s:
-    :class:`~.session.SessionTiming`); ros2_namespace: also publish each robot's commands as ROS 2
-    ``Twist`` CDR on ``{namespace}/cmd_vel``, the namespace this template with ``{robot_id}``
-    replaced (one key per robot), ``None`` (default) to not;
+    :class:`~.session.SessionTiming`; below ``odom_timeout`` it counts as ``odom_timeout``:
+    lost without a hold, as before it existed); ros2_namespace: also publish each robot's
+    commands as ROS 2 ``Twist`` CDR on ``{namespace}/cmd_vel``, the namespace this template
+    with ``{robot_id}`` replaced (one key per robot), ``None`` (default) to not;
     fleet_awareness: the other robots on a robot's map are moving obstacles for it and the
     traffic rule makes robots yield (:mod:`service.control.fleet`); plan_workers: threads
     making the robots' re-plans beside the control loop (:mod:`service.core.nav.planning`),
@@ -79,9 +80,6 @@ class ControlOptions:
         if not self.odom_timeout > 1.0 / self.control_rate:
             raise ValueError(f"odom_timeout ({self.odom_timeout} s) must exceed the control "
                              f"period ({1.0 / self.control_rate} s)")
-        if not self.robot_lost_timeout >= self.odom_timeout:
-            raise ValueError(f"robot_lost_timeout ({self.robot_lost_timeout} s) must be at "
-                             f"least odom_timeout ({self.odom_timeout} s)")
         if self.ros2_namespace is not None:
             ros2_robot_namespace(self.ros2_namespace, "robot")
         if not self.status_interval >= 1.0 / self.control_rate:
@@ -93,7 +91,7 @@ class ControlOptions:
     @property
     def timing(self) -> SessionTiming:
         return SessionTiming(period=1.0 / self.control_rate, odom_timeout=self.odom_timeout,
-                             lost_timeout=self.robot_lost_timeout,
+                             lost_timeout=max(self.robot_lost_timeout, self.odom_timeout),
                              status_interval=self.status_interval)
 
 
