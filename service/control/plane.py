@@ -49,9 +49,12 @@ log = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class ControlOptions:
     """control_rate: navigation steps per second [Hz]; odom_timeout: odometry older than this
-    [s] makes a robot lost; ros2_namespace: also publish each robot's commands as ROS 2
-    ``Twist`` CDR on ``{namespace}/cmd_vel``, the namespace this template with ``{robot_id}``
-    replaced (one key per robot), ``None`` (default) to not;
+    [s] holds a robot (zero commands, ``paused`` ``ODOM_STALE``); robot_lost_timeout: older
+    than this [s] the robot is lost (``failed`` ``ROBOT_LOST``; why 5 s:
+    :class:`~.session.SessionTiming`; below ``odom_timeout`` it counts as ``odom_timeout``:
+    lost without a hold, as before it existed); ros2_namespace: also publish each robot's
+    commands as ROS 2 ``Twist`` CDR on ``{namespace}/cmd_vel``, the namespace this template
+    with ``{robot_id}`` replaced (one key per robot), ``None`` (default) to not;
     fleet_awareness: the other robots on a robot's map are moving obstacles for it and the
     traffic rule makes robots yield (:mod:`service.control.fleet`); plan_workers: threads
     making the robots' re-plans beside the control loop (:mod:`service.core.nav.planning`),
@@ -64,6 +67,7 @@ class ControlOptions:
 
     control_rate: float = 10.0
     odom_timeout: float = 0.5
+    robot_lost_timeout: float = 5.0
     ros2_namespace: str | None = None
     fleet_awareness: bool = True
     plan_workers: int = 2
@@ -87,6 +91,7 @@ class ControlOptions:
     @property
     def timing(self) -> SessionTiming:
         return SessionTiming(period=1.0 / self.control_rate, odom_timeout=self.odom_timeout,
+                             lost_timeout=max(self.robot_lost_timeout, self.odom_timeout),
                              status_interval=self.status_interval)
 
 
