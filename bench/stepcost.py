@@ -9,7 +9,9 @@ session with ``drive_loop=False``, every robot :func:`bench.simfleet.simulated`'
 drive executing its latest command for a period; each period the robots' odometry and obstacle
 reports are stored as the registry would on receipt (decoded there: counted apart, the Zenoh
 callbacks' Python in the service), one :meth:`ControlLoop.step_once` runs, then the re-plans it
-handed to the planning pool (run here, between passes, and counted apart). Every navigation
+handed to the planning pool (run here, between passes, and counted apart); with ``--phases
+P`` the odometry comes in ``P`` groups spread over the period (robot ``i`` in group ``i % P``,
+as robots whose clocks are not synchronised), a pass after each. Every navigation
 starts before the first period, or ``--stagger`` of them per period (as ``bench zenoh``'s main
 thread starts them one by one while the loop drives the first). After ``--warmup`` periods
 (``WARMUP``; the pile-up's crowd forms in the first: 0 measures it) it measures ``TICKS``
@@ -162,7 +164,7 @@ def scenario(name: str, robots: int) -> tuple[GridMap, list[Mission], str | None
 
 def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS,
         watched: bool = False, name: str = "spread", warmup: int = WARMUP,
-        stagger: int = 0) -> None:
+        stagger: int = 0, phases: int = 1) -> None:
     clock, pool = ManualClock(), ManualPool()
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     plane = ControlPlane(ZenohSettings(listen=endpoint),
@@ -174,10 +176,10 @@ def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS,
                     strict=True))
     poses = {rid: [*m[0], 0.0, 0.0] for rid, m in zip(sims, missions, strict=True)}
 
-    def report(tick: int) -> None:
+    def report(tick: int, group: int = 0, groups: int = 1) -> None:
         reports = sense(poses, tick)
         payloads = []
-        for rid, (x, y, theta, v, w) in poses.items():
+        for rid, (x, y, theta, v, w) in list(poses.items())[group::groups]:
             rec = plane.registry.record(rid)
             assert rec is not None
             payloads.append((rec, "odom", encode(Odometry(stamp=time.time(), pose=Pose2D(
@@ -205,11 +207,13 @@ def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS,
             command = Twist(last.linear.x, last.angular.z) if last is not None else Twist()
             s = sim.step(command, PERIOD).state
             poses[rid][:] = s.x, s.y, s.theta, s.v, s.omega
-        clock.now += PERIOD
-        report(tick)
-        t0 = time.thread_time()
-        stepped = plane.loop.step_once().stepped
-        spent["control loop pass (all)"] += time.thread_time() - t0
+        stepped = 0
+        for group in range(phases):  # robot i's odometry at (i % phases) / phases periods
+            clock.now += PERIOD / phases
+            report(tick, group, phases)
+            t0 = time.thread_time()
+            stepped += plane.loop.step_once().stepped
+            spent["control loop pass (all)"] += time.thread_time() - t0
         t0 = time.thread_time()
         spent[JOBS] += pool.run_all()
         spent["re-plans (the pool's jobs)"] += time.thread_time() - t0
@@ -258,11 +262,13 @@ def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS,
         1e3 * (getattr(costs, k) - getattr(costs0, k)) / ticks
         for k in ("fleet", "ahead", "view", "navigate", "publish", "settle"))
     steps_ms = view + step + publish
-    print(f"per tick (every robot's odometry in one burst), thread CPU [ms]: fleet gathered in "
+    odometry = "in one burst" if phases == 1 else f"in {phases} groups, a pass each"
+    print(f"per tick (every robot's odometry {odometry}), thread CPU [ms]: fleet gathered in "
           f"the pass before the first step {fleet:.3f}, the {robots} steps {steps_ms:.3f} "
           f"(views {view:.3f}, navigators {step:.3f}, commands {publish:.3f}): the last "
-          f"robot's odometry -> command {fleet + steps_ms:.3f}; then the statuses, routes and "
-          f"records {settle:.3f}, the fleet gathered ahead {ahead:.3f}")
+          f"robot's odometry -> command {(fleet + steps_ms) / phases:.3f} (per pass); then "
+          f"the statuses, routes and records {settle:.3f}, the fleet gathered ahead "
+          f"{ahead:.3f}")
 
 
 def modes(sessions: list[NavigationSession]) -> dict[str, int]:
@@ -298,6 +304,9 @@ if __name__ == "__main__":
     cli.add_argument("--warmup", type=int, default=WARMUP, help="periods before the measured")
     cli.add_argument("--stagger", type=int, default=0,
                      help="navigations started per period (0: all before the first)")
+    cli.add_argument("--phases", type=int, default=1,
+                     help="the odometry in this many groups over the period (robot i in group "
+                          "i %% phases, a pass after each; 1: every robot at once)")
     cli.add_argument("--off", action="store_true", help="fleet awareness off")
     cli.add_argument("--watched", action="store_true",
                      help="another process subscribes to the statuses and routes")
@@ -308,4 +317,4 @@ if __name__ == "__main__":
         watch(args.connect)
     else:
         run(args.robots, not args.off, args.ticks, args.watched, args.scenario, args.warmup,
-            args.stagger)
+            args.stagger, args.phases)

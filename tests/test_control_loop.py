@@ -169,6 +169,65 @@ def test_early_odometry_waits_late_odometry_does_not_stop_the_commands(bench: Be
     assert bench.seqs()["r0"] == seq + 2 and not session.final
 
 
+def test_robots_at_their_own_phases_are_stepped_each_by_a_pass_over_it(
+        bench: Bench, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Odometry at each robot's own phase: each pass steps the robot whose odometry came, and
+    looks at the others only in the full scans; every robot gets one command per period."""
+    grid = open_grid()
+    robots = [f"r{i}" for i in range(5)]
+    for i, rid in enumerate(robots):  # each started at its own phase
+        bench.clock.now += PERIOD / len(robots)
+        bench.robot(rid, 1.0, 0.8 + 0.7 * i)
+        bench.plane.navigate(rid, grid, (7.0, 0.8 + 0.7 * i))
+
+    def phased() -> None:
+        start = bench.seqs()
+        bench.move(PERIOD)
+        for rid in robots:
+            bench.clock.now += PERIOD / len(robots)
+            bench.odometry(rid)
+            stepped = bench.plane.loop.step_once().stepped
+            assert stepped == 1 and bench.seqs()[rid] == start[rid] + 1
+
+    phased()
+    looked: list[str] = []
+    for session in bench.plane.sessions():
+        monkeypatch.setattr(session, "lost", lambda now, s=session, lost=session.lost: (
+            looked.append(s.robot_id), lost(now))[1])
+    periods = 6
+    for _ in range(periods):
+        phased()
+    passes = periods * len(robots)
+    # a full scan at most every 0.2 periods (the oldest step's 1.2 periods): a pass over every
+    # session each time would look at len(robots) * passes
+    assert passes <= len(looked) <= len(robots) * passes / 2
+    assert all(s.missed == 0 and len(s.reaction) >= periods for s in bench.plane.sessions())
+
+
+def test_a_robot_never_notified_is_still_stepped_late_and_lost(bench: Bench) -> None:
+    """Odometry stored without the registry's notification (a record filled by hand) is found
+    by the full scans: stepped on at 1.2 periods, lost after the odometry timeout."""
+    bench.robot("r0", 1.0, 1.0)
+    session = bench.plane.navigate("r0", open_grid(), (7.0, 1.0))
+    rec = bench.plane.registry.get("r0")
+    assert rec is not None
+    rec.on_odometry = None  # no notification from now on
+    seq = bench.seqs()["r0"]
+    bench.clock.now += PERIOD
+    bench.odometry("r0")
+    assert bench.plane.loop.step_once().stepped == 1  # the first pass after add() scans all
+    bench.clock.now += PERIOD
+    bench.odometry("r0")
+    assert bench.plane.loop.step_once().stepped == 0  # not notified, not scanned yet
+    bench.clock.now += 0.2 * PERIOD + 1e-6
+    assert bench.plane.loop.step_once().stepped == 1  # the scan at 1.2 periods
+    assert bench.seqs()["r0"] == seq + 2 and not session.final
+    for _ in range(10):
+        bench.clock.now += PERIOD
+        bench.plane.loop.step_once()
+    assert session.final and session.status.reason == "ROBOT_LOST"
+
+
 def test_a_command_names_the_odometry_it_answers(bench: Bench) -> None:
     bench.robot("r0", 1.0, 1.0)
     bench.plane.navigate("r0", open_grid(), (7.0, 1.0))

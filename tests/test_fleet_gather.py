@@ -126,7 +126,7 @@ def test_only_the_odometry_of_a_robot_driven_here_wakes_the_control_loop() -> No
     keys = KeySpace()
     registry = RobotRegistry(keys, driven=lambda rid: rid == "mine")
     wakes: list[str] = []
-    registry.listener = lambda: wakes.append("wake")
+    registry.listener = lambda _rid: wakes.append("wake")
 
     def odom(seq: int) -> bytes:
         return encode(Odometry(seq=seq, stamp=time.time(), pose=Pose2D(x=1.0, y=1.0, theta=0.0)))

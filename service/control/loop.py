@@ -22,6 +22,13 @@ deadline of a robot whose odometry is late. Each pass (:meth:`ControlLoop.step_o
    and predicted how: :mod:`service.control.fleet`), so that the next burst of odometry is
    stepped at once, without a fleet view built first on its critical path.
 
+Which sessions a pass looks at: those of the robots the registry notified since the last pass
+(:meth:`ControlLoop.notify`: fresh odometry, a liveliness change) and those whose fresh odometry
+came early and is due now; every session (a full scan) only when the earliest time one of them
+may fall due or be lost unnotified has come (their steps only move it later), or after
+:meth:`~ControlLoop.add`. So a robot whose odometry comes at its own phase, as independent
+robots' does, is stepped by a pass over it and the few that came with it, not over the fleet.
+
 Where a reaction's time goes (odometry in -> command out, :class:`LoopCosts`): the wait from
 the odometry's arrival to its step's start (the map's refresh in the pass, the robots stepped
 before it), then the step itself in thread CPU time: the robot's fleet view, the navigator
@@ -121,7 +128,11 @@ class ControlLoop:
         self.costs = LoopCosts()
         self.measure = False  # whether the steps' parts are timed into ``costs`` (benchmarks)
         self._sessions: dict[str, NavigationSession] = {}  # robot -> its running session
-        self._lock = threading.Lock()  # guards _sessions (held for dictionary operations only)
+        self._lock = threading.Lock()  # guards _sessions, _heard (dictionary operations only)
+        self._heard: set[str] = set()  # robots notified (:meth:`notify`) since the last pass
+        self._early: dict[str, float] = {}  # robot with fresh odometry -> when it falls due
+        self._scan_at = -math.inf  # the next full scan [clock s] (module docstring)
+        self._by_map: list[list[NavigationSession]] = []  # the fleet-aware sessions by map
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
@@ -143,6 +154,14 @@ class ControlLoop:
         session.last_step = self.clock()
         with self._lock:
             self._sessions[session.robot_id] = session
+            self._scan_at = -math.inf
+        self.wake.set()
+
+    def notify(self, robot_id: str) -> None:
+        """``robot_id``'s odometry or liveliness changed (the registry's listener, on Zenoh's
+        thread): the next pass looks at its session."""
+        with self._lock:
+            self._heard.add(robot_id)
         self.wake.set()
 
     def sessions(self) -> list[NavigationSession]:
@@ -167,10 +186,23 @@ class ControlLoop:
         with self._lock:
             for rid in [r for r, s in self._sessions.items() if s.final]:
                 del self._sessions[rid]
-            sessions = list(self._sessions.values())
+            full = now >= self._scan_at
+            heard, self._heard = self._heard, set()
+            if full:
+                self._scan_at = math.inf  # until :meth:`_rescan` (an :meth:`add` undoes it)
+                self._early.clear()
+                sessions = list(self._sessions.values())
+            else:
+                ripe = [r for r, t in self._early.items() if t <= now]
+                for rid in ripe:
+                    del self._early[rid]
+                heard.update(ripe)
+                sessions = [self._sessions[r] for r in heard if r in self._sessions]
         ended = 0
         due: list[tuple[NavigationSession, float]] = []
+        period = self.timing.period
         for session in sessions:
+            self._early.pop(session.robot_id, None)
             lost = session.lost(now)
             if lost is not None:
                 session.end_lost(lost)
@@ -179,12 +211,14 @@ class ControlLoop:
             when = self._due(session, now)
             if when is not None:
                 due.append((session, when))
+            elif session.record.odom_at > session.odom_used:
+                self._early[session.robot_id] = session.last_step + EARLY * period
         fleet_time = 0.0
         costs = self.costs
         if due and self.fleet is not None:
             t0, c0 = time.perf_counter(), time.thread_time()
-            for key in self._maps(s for s, _ in due):
-                self.fleet.refresh(key.map_id, key.navigator.grid)
+            for same in self._maps(s for s, _ in due).values():
+                self.fleet.refresh(same[0].map_id, same[0].navigator.grid)
             fleet_time = time.perf_counter() - t0
             costs.fleet += time.thread_time() - c0
         order = sorted(due, key=self._urgency)
@@ -214,8 +248,10 @@ class ControlLoop:
                 session.end_crashed()
         if self.measure:
             costs.settle += time.thread_time() - c0
+        if full:
+            self._rescan(sessions)
         if due and self.fleet is not None and self._deadline() > self.clock():
-            self._gather_ahead(sessions)
+            self._gather_ahead()
         self.passes += 1
         costs.passes += 1
         self.last = PassStats(len(due), ended, fleet_time, time.perf_counter() - started,
@@ -224,22 +260,45 @@ class ControlLoop:
         return self.last
 
     @staticmethod
-    def _maps(sessions: Iterable[NavigationSession]) -> list[NavigationSession]:
-        """One session of each map (map id and grid) of ``sessions`` with fleet awareness."""
-        return list({(s.map_id, id(s.navigator.grid)): s for s in sessions
-                     if s.fleet is not None}.values())
+    def _maps(sessions: Iterable[NavigationSession]) -> dict[tuple[str | None, int],
+                                                              list[NavigationSession]]:
+        """The sessions of ``sessions`` with fleet awareness by map (map id and grid)."""
+        out: dict[tuple[str | None, int], list[NavigationSession]] = {}
+        for s in sessions:
+            if s.fleet is not None:
+                out.setdefault((s.map_id, id(s.navigator.grid)), []).append(s)
+        return out
 
-    def _gather_ahead(self, sessions: list[NavigationSession]) -> None:
-        """Gather each map of ``sessions`` ahead (module docstring, 4.): for the time its next
-        odometry is due, the oldest odometry a live robot of it stepped on plus a period."""
+    def _rescan(self, sessions: list[NavigationSession]) -> None:
+        """After a full scan of ``sessions`` (every session driven): when the next is due, the
+        earliest time one of them may fall due or be lost without a notification
+        (:meth:`_deadline`'s), and the fleet-aware ones by map for :meth:`_gather_ahead`. A
+        step moves a session's times later only, and :meth:`add` asks for a scan at once."""
+        period = self.timing.period
+        at = math.inf
+        for session in sessions:
+            if session.final:
+                continue
+            fresh = session.record.odom_at > session.odom_used
+            at = min(at, session.last_step + (EARLY if fresh else LATE) * period,
+                     session.record.odom_at + self.timing.odom_timeout)
+        with self._lock:
+            if self._scan_at != -math.inf:  # no session added meanwhile
+                self._scan_at = at
+        self._by_map = list(self._maps(sessions).values())
+
+    def _gather_ahead(self) -> None:
+        """Gather each map of the sessions driven ahead (module docstring, 4.): for the time
+        its next odometry is due, the oldest odometry a live robot of it stepped on plus a
+        period."""
         assert self.fleet is not None
         c0 = time.thread_time()
-        live = [s for s in sessions if not s.final]
-        for one in self._maps(live):
-            same = [s.odom_used for s in live
-                    if s.map_id == one.map_id and s.navigator.grid is one.navigator.grid]
-            at = min(same) + self.timing.period
-            self.costs.gathered_ahead += self.fleet.prepare(one.map_id, one.navigator.grid, at)
+        for same in self._by_map:
+            used = [s.odom_used for s in same if not s.final]
+            if used:
+                one = same[0]
+                self.costs.gathered_ahead += self.fleet.prepare(
+                    one.map_id, one.navigator.grid, min(used) + self.timing.period)
         self.costs.ahead += time.thread_time() - c0
 
     def _due(self, session: NavigationSession, now: float) -> float | None:
@@ -262,14 +321,12 @@ class ControlLoop:
         return session.last_step + self.timing.period if math.isnan(arrived) else arrived
 
     def _deadline(self) -> float:
-        """When the next session falls due or may be lost without fresh odometry [clock s]."""
-        period = self.timing.period
-        deadline = math.inf
-        for session in self.sessions():
-            fresh = session.record.odom_at > session.odom_used
-            deadline = min(deadline, session.last_step + (EARLY if fresh else LATE) * period,
-                           session.record.odom_at + self.timing.odom_timeout)
-        return deadline
+        """When the next pass is due [clock s]: now when a robot was notified since the last,
+        else the next full scan's time or a fresh robot's due time, whichever comes first."""
+        with self._lock:
+            if self._heard:
+                return -math.inf
+            return min(self._scan_at, min(self._early.values(), default=math.inf))
 
     def _run(self) -> None:
         while not self._stop.is_set():

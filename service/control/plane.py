@@ -139,7 +139,7 @@ class ControlPlane:
         self.loop = ControlLoop(self.options.timing, clock=clock,
                                 fleet=self.fleet if self.options.fleet_awareness else None,
                                 idle=self._idle)
-        self.registry.listener = self.loop.wake.set
+        self.registry.listener = self.loop.notify
 
     # ------------------------------------------------------------------ life
     def __enter__(self) -> ControlPlane:

@@ -251,6 +251,8 @@ class RobotRecord:
     _flags: dict[tuple[str, LinkFault], tuple[int, str, float]] = field(default_factory=dict)
     max_stamp_skew: float = 5.0
     _storing: threading.Lock = field(default_factory=threading.Lock, repr=False)
+    on_odometry: Callable[[str], None] | None = field(default=None, repr=False)
+    """Called with the robot's id after each usable odometry is stored (the registry's)."""
 
     @property
     def odom_payload(self) -> bytes | None:
@@ -306,6 +308,8 @@ class RobotRecord:
                 self._latest[name] = (value, at)
         if name == "odom":
             self.heard_at = at
+            if value is not None and self.on_odometry is not None:
+                self.on_odometry(self.robot_id)
 
     def _checked(self, name: str, payload: bytes, at: float) -> object | None:
         """``payload`` decoded, in the map frame, its stamp checked; ``None`` when unusable."""
@@ -398,10 +402,11 @@ class RobotRegistry:
         self._robots: dict[str, RobotRecord] = {}
         self._lock = threading.Lock()
         self._swept_at = float("-inf")
-        self.listener: Callable[[], None] | None = None
-        """Called (on Zenoh's thread) after new odometry of a robot driven here or a liveliness
-        change: the control loop's wake-up (the odometry of a robot another replica or control
-        worker drives, half of what each of 2 workers hears, makes nothing due here)."""
+        self.listener: Callable[[str], None] | None = None
+        """Called with the robot's id (on the storing thread: Zenoh's) after new usable
+        odometry of a robot driven here or a liveliness change: the control loop's wake-up
+        (the odometry of a robot another replica or control worker drives, half of what each
+        of 2 workers hears, makes nothing due here)."""
 
     def attach(self, session: zenoh.Session) -> list[Declared]:
         """Declare the odometry, obstacle, route and robot-liveliness subscribers on
@@ -446,7 +451,8 @@ class RobotRegistry:
                 if len(self._robots) < self.limits.max_robots:
                     rec = self._robots[robot_id] = RobotRecord(
                         robot_id, online=online, heard_at=now, faults=self.faults,
-                        max_stamp_skew=self.limits.max_stamp_skew)
+                        max_stamp_skew=self.limits.max_stamp_skew,
+                        on_odometry=self._heard_odometry)
         if rec is None:
             self.faults.ignore("limit", "robot %s ignored: the registry holds its "
                                "limit of %d robots (FUSIONNAV_MAX_ROBOTS)", robot_id,
@@ -518,8 +524,12 @@ class RobotRegistry:
                 return
         rec.store("odom", payload, at)  # a bad payload is counted, keeps the good age
         rec.wake.set()
-        if self.listener is not None and self.driven(rid):  # others make nothing due here
-            self.listener()
+
+    def _heard_odometry(self, robot_id: str) -> None:
+        """A record's new usable odometry (:meth:`RobotRecord.store`, whoever stored it): the
+        listener's, if the robot is driven here (others make nothing due here)."""
+        if self.listener is not None and self.driven(robot_id):
+            self.listener(robot_id)
 
     def _on_obstacles(self, sample: zenoh.Sample) -> None:
         self._on_known(sample, "obstacles")
@@ -554,5 +564,5 @@ class RobotRegistry:
         rec.heard_at = self.clock()
         rec.wake.set()
         if self.listener is not None:
-            self.listener()
+            self.listener(rid)
         log.info("robot %s is %s", rec.robot_id, "online" if online else "gone")
