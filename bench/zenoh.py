@@ -21,14 +21,15 @@ separate process (``python -m bench.zenoh fleet``), peer to peer on loopback.
    command at the robot p50/p99, service CPU per robot-step (this process's CPU time over the
    commands sent), the fleet view + traffic rule time per control period, arrivals and
    contacts. Targets at 50 robots: < 0.5 % missed and p99 <= 20 ms (on and off), CPU <= 0.5 ms
-   per robot-step. At 50 robots and more a third row, labelled ``own phases``, has fleet
-   awareness on and each robot's odometry at its own phase of the period (robot ``i`` of ``N``
-   at ``i / N`` periods: independent robots, whose clocks are not synchronised) instead of the
-   fleet process's one burst: where the burst row's p99 is the wait of the last robot of a
-   burst for the 49 stepped before it, this row shows what a robot waits when the loop steps
-   each robot soon after its own odometry (:mod:`service.control.loop`). The targets are
-   checked on the burst rows and, the p99, on that row too. ``python -m bench.zenoh spread``
-   runs only this.
+   per robot-step. At 50 robots and more a third row, labelled ``10 phases``, has fleet
+   awareness on and the robots' odometry at ``PHASES`` phases spread over the period (robot
+   ``i`` at ``(i % PHASES) / PHASES`` periods: independent robots, whose clocks are not
+   synchronised; a phase per robot, 50 sleeps a tick in the one robot process, gave about one
+   pass a second, the robots apparently lost, on a host at load 20-27) instead of the fleet process's one burst: where the burst
+   row's p99 is the wait of the last robot of a burst for the 49 stepped before it, this row
+   shows what a robot waits when the loop steps each robot soon after its own odometry
+   (:mod:`service.control.loop`). The targets are checked on the burst rows and, the p99, on
+   that row too. ``python -m bench.zenoh spread`` runs only this.
 
 6. The spread scenario through ``fusionnav serve --control-workers W`` (:mod:`service.workers`):
    the real service as processes (the HTTP front and W worker processes on a SQLite store in a
@@ -85,6 +86,8 @@ from service.core.scenes import make_scene
 if TYPE_CHECKING:
     import httpx
 
+PHASES = 10
+"""The out-of-phase row's phases (50 robots: 5 every 10 ms)."""
 FLEETS = (10, 25, 50)
 SPREAD = (1, 10, 50, 100)
 SPREAD_SECONDS = 30.0
@@ -409,17 +412,17 @@ def spread_table(counts: Sequence[int] = SPREAD, seconds: float = SPREAD_SECONDS
     print(f"spread: warehouse 30 m x 20 m with shelf aisles, own start and goal per robot, the "
           f"robots within 5 m reported as moving circles; {seconds:g} s from the start")
     print("  (odometry 'burst': every robot of the fleet process at once, as it steps them; "
-          "'own phases': each robot at its own phase of the period, as robots whose clocks "
-          "are not synchronised)")
+          f"'{PHASES} phases': the robots at {PHASES} phases of the period, as robots whose "
+          "clocks are not synchronised)")
     print(f"{'robots':>7}{'fleet':>7}{'odometry':>10}{PERIODS_HEADER}{'fleet ms/tick':>15}"
           f"{'arrived':>9}{'contacts':>10}", flush=True)
     rows = []
     for n in counts:
-        runs = [(True, 1), (False, 1), (True, n)] if n >= 50 else [(True, 1)]
+        runs = [(True, 1), (False, 1), (True, PHASES)] if n >= 50 else [(True, 1)]
         for aware, phases in runs:
             r = drive_spread(n, seconds, aware, phases)
             rows.append(r)
-            odometry = "burst" if phases == 1 else "own phases"
+            odometry = "burst" if phases == 1 else f"{phases} phases"
             print(f"{n:>7}{'on' if aware else 'off':>7}{odometry:>10}{periods_cells(r)}"
                   f"{r['fleet_ms']:>15.3f}{r['arrived']:>9}{r['contacts']:>10}", flush=True)
             print("        CPU per robot-step by thread [ms]: " + ", ".join(
@@ -457,7 +460,7 @@ def spread_targets(targets: Targets, rows: list[dict]) -> None:
                       r["odom"][1] if r else None, "<=", 20, "ms")
     r = next((r for r in rows if (r["robots"], r["aware"]) == (50, True) and r["phases"] > 1),
              None)
-    targets.check("spread, 50 robots, fleet awareness on, each robot at its own phase: "
+    targets.check(f"spread, 50 robots, fleet awareness on, odometry at {PHASES} phases: "
                   "odometry -> command p99", r["odom"][1] if r else None, "<=", 20, "ms")
     r = row(50, True)
     targets.check("spread, 50 robots: service CPU per robot-step", r["cpu_ms"] if r else None,
