@@ -25,11 +25,11 @@ separate process (``python -m bench.zenoh fleet``), peer to peer on loopback.
    awareness on and the robots' odometry at ``PHASES`` phases spread over the period (robot
    ``i`` at ``(i % PHASES) / PHASES`` periods: independent robots, whose clocks are not
    synchronised; a phase per robot, 50 sleeps a tick in the one robot process, gave about one
-   pass a second, the robots apparently lost, on a host at load 20-27) instead of the fleet process's one burst: where the burst
-   row's p99 is the wait of the last robot of a burst for the 49 stepped before it, this row
-   shows what a robot waits when the loop steps each robot soon after its own odometry
-   (:mod:`service.control.loop`). The targets are checked on the burst rows and, the p99, on
-   that row too. ``python -m bench.zenoh spread`` runs only this.
+   pass a second, the robots apparently lost, on a host at load 20-27) instead of the fleet
+   process's one burst: where the burst row's p99 is the wait of the last robot of a burst
+   for the 49 stepped before it, this row shows what a robot waits when the loop steps each
+   robot soon after its own odometry (:mod:`service.control.loop`). The targets are checked
+   on the burst rows and, the p99, on that row too. ``python -m bench.zenoh spread`` runs only this.
 
 6. The spread scenario through ``fusionnav serve --control-workers W`` (:mod:`service.workers`):
    the real service as processes (the HTTP front and W worker processes on a SQLite store in a
