@@ -228,6 +228,29 @@ def test_a_robot_never_notified_is_still_stepped_late_and_lost(bench: Bench) -> 
     assert session.final and session.status.reason == "ROBOT_LOST"
 
 
+def test_a_failed_pass_does_not_end_the_full_scans(bench: Bench,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    """A pass that raises before its scan is settled leaves the next pass a full scan: a robot
+    that goes silent afterwards is still lost."""
+    bench.robot("r0", 1.0, 1.0)
+    session = bench.plane.navigate("r0", open_grid(), (7.0, 1.0))
+    refresh = bench.plane.fleet.refresh
+
+    def failing(*args: object, **kwargs: object) -> object:
+        monkeypatch.setattr(bench.plane.fleet, "refresh", refresh)
+        raise RuntimeError("a bug in the fleet view")
+
+    monkeypatch.setattr(bench.plane.fleet, "refresh", failing)
+    bench.clock.now += PERIOD
+    bench.odometry("r0")
+    with pytest.raises(RuntimeError):
+        bench.plane.loop.step_once()
+    for _ in range(10):  # no odometry any more
+        bench.clock.now += PERIOD
+        bench.plane.loop.step_once()
+    assert session.final and session.status.reason == "ROBOT_LOST"
+
+
 def test_a_command_names_the_odometry_it_answers(bench: Bench) -> None:
     bench.robot("r0", 1.0, 1.0)
     bench.plane.navigate("r0", open_grid(), (7.0, 1.0))

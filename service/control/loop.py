@@ -132,6 +132,7 @@ class ControlLoop:
         self._heard: set[str] = set()  # robots notified (:meth:`notify`) since the last pass
         self._early: dict[str, float] = {}  # robot with fresh odometry -> when it falls due
         self._scan_at = -math.inf  # the next full scan [clock s] (module docstring)
+        self._adds = 0  # sessions added so far (a scan started before one is not its)
         self._by_map: list[list[NavigationSession]] = []  # the fleet-aware sessions by map
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -155,6 +156,7 @@ class ControlLoop:
         with self._lock:
             self._sessions[session.robot_id] = session
             self._scan_at = -math.inf
+            self._adds += 1
         self.wake.set()
 
     def notify(self, robot_id: str) -> None:
@@ -188,8 +190,8 @@ class ControlLoop:
                 del self._sessions[rid]
             full = now >= self._scan_at
             heard, self._heard = self._heard, set()
-            if full:
-                self._scan_at = math.inf  # until :meth:`_rescan` (an :meth:`add` undoes it)
+            adds = self._adds
+            if full:  # the scan's time stays past until :meth:`_rescan` (a pass that fails)
                 self._early.clear()
                 sessions = list(self._sessions.values())
             else:
@@ -249,7 +251,7 @@ class ControlLoop:
         if self.measure:
             costs.settle += time.thread_time() - c0
         if full:
-            self._rescan(sessions)
+            self._rescan(sessions, adds)
         if due and self.fleet is not None and self._deadline() > self.clock():
             self._gather_ahead()
         self.passes += 1
@@ -269,11 +271,12 @@ class ControlLoop:
                 out.setdefault((s.map_id, id(s.navigator.grid)), []).append(s)
         return out
 
-    def _rescan(self, sessions: list[NavigationSession]) -> None:
-        """After a full scan of ``sessions`` (every session driven): when the next is due, the
-        earliest time one of them may fall due or be lost without a notification
-        (:meth:`_deadline`'s), and the fleet-aware ones by map for :meth:`_gather_ahead`. A
-        step moves a session's times later only, and :meth:`add` asks for a scan at once."""
+    def _rescan(self, sessions: list[NavigationSession], adds: int) -> None:
+        """After a full scan of ``sessions`` (every session driven when :meth:`add` had been
+        called ``adds`` times): when the next is due, the earliest time one of them may fall
+        due or be lost without a notification, and the fleet-aware ones by map for
+        :meth:`_gather_ahead`. A step moves a session's times later only, and :meth:`add` asks
+        for a scan at once."""
         period = self.timing.period
         at = math.inf
         for session in sessions:
@@ -283,7 +286,7 @@ class ControlLoop:
             at = min(at, session.last_step + (EARLY if fresh else LATE) * period,
                      session.record.odom_at + self.timing.odom_timeout)
         with self._lock:
-            if self._scan_at != -math.inf:  # no session added meanwhile
+            if self._adds == adds:  # no session added since the scan began
                 self._scan_at = at
         self._by_map = list(self._maps(sessions).values())
 
