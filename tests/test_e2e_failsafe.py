@@ -69,7 +69,9 @@ def test_a_dropout_short_of_an_obstacle_stops_the_robot_clear_and_it_drives_on(
     assert nav["sensor_stale_seconds"] > 2.0 and nav["sensing"] == "fresh"
 
     x0, y0, v0 = dropout_pose(proc.lines)
-    assert 0.5 < gap(x0, y0) < 1.8, (x0, y0)  # the stream went silent about 1 m before it
+    # the stream went silent before it: about 1 m before on a quiet machine, further back when
+    # a loaded one starts the robot slower (the dropout is timed from the first command)
+    assert gap(x0, y0) > 0.5, (x0, y0)
     trajectory = robot["trajectory"]
     assert min(gap(p["x"], p["y"]) for p in trajectory) > 0.0  # never touched it
     first = min(range(len(trajectory)), key=lambda i: math.hypot(trajectory[i]["x"] - x0,
