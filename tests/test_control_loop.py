@@ -29,6 +29,7 @@ from schemas.robot import (
 from service.control import ControlOptions, ControlPlane
 from service.control.fleet import MapFleet
 from service.control.loop import LATE
+from service.control.session import NavigationSession
 from service.control.simtime import ManualClock, ManualPool
 from service.core import GridMap, RobotState
 from service.core.dwa import DWAOptions
@@ -205,6 +206,19 @@ def test_robots_at_their_own_phases_are_stepped_each_by_a_pass_over_it(
     assert all(s.missed == 0 and len(s.reaction) >= periods for s in bench.plane.sessions())
 
 
+def held_then_lost(bench: Bench, session: NavigationSession) -> None:
+    """With no new odometry, ``session`` is held (``ODOM_STALE``) within a second, then ends
+    ``ROBOT_LOST`` after its ``lost_timeout``, in simulated time."""
+    for _ in range(10):
+        bench.clock.now += PERIOD
+        bench.plane.loop.step_once()
+    assert not session.final and session.status.reason == "ODOM_STALE"
+    for _ in range(math.ceil(session.timing.lost_timeout / PERIOD)):
+        bench.clock.now += PERIOD
+        bench.plane.loop.step_once()
+    assert session.final and session.status.reason == "ROBOT_LOST"
+
+
 def test_a_robot_never_notified_is_still_stepped_late_and_lost(bench: Bench) -> None:
     """Odometry stored without the registry's notification (a record filled by hand) is found
     by the full scans: stepped on at 1.2 periods, lost after the odometry timeout."""
@@ -223,10 +237,7 @@ def test_a_robot_never_notified_is_still_stepped_late_and_lost(bench: Bench) -> 
     bench.clock.now += 0.2 * PERIOD + 1e-6
     assert bench.plane.loop.step_once().stepped == 1  # the scan at 1.2 periods
     assert bench.seqs()["r0"] == seq + 2 and not session.final
-    for _ in range(10):
-        bench.clock.now += PERIOD
-        bench.plane.loop.step_once()
-    assert session.final and session.status.reason == "ROBOT_LOST"
+    held_then_lost(bench, session)
 
 
 def test_a_failed_pass_does_not_end_the_full_scans(bench: Bench,
@@ -246,10 +257,7 @@ def test_a_failed_pass_does_not_end_the_full_scans(bench: Bench,
     bench.odometry("r0")
     with pytest.raises(RuntimeError):
         bench.plane.loop.step_once()
-    for _ in range(10):  # no odometry any more
-        bench.clock.now += PERIOD
-        bench.plane.loop.step_once()
-    assert session.final and session.status.reason == "ROBOT_LOST"
+    held_then_lost(bench, session)
 
 
 def test_a_command_names_the_odometry_it_answers(bench: Bench) -> None:
