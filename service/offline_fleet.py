@@ -23,6 +23,7 @@ from enum import StrEnum, auto
 import numpy as np
 
 from service.core import GridMap, RobotState, Twist
+from service.core.lanes import Lanes
 from service.core.nav.navigator import FusionNavigator
 from service.core.timed_traffic import ROUNDABOUT, TimedTrafficOptions, TimedTrafficScheduler
 from service.core.traffic import (
@@ -140,8 +141,11 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
     sensors = {r.robot_id: RangeSensor(replace(opts.sensor, seed=opts.seed + 100 + i))
                for i, r in enumerate(robots)}
     tasks = {r.robot_id: r.targets for r in robots}
-    navs = {rid: _navigator(grid, targets.pop(0), opts) for rid, targets in tasks.items()
-            if targets}
+    lanes = Lanes.of(grid, 3.0 * max(s.options.radius for s in sims.values()) + timed.margin,
+                     opts.planner.inflation_radius + grid.resolution / 2.0) \
+        if timed is not None and timed.lanes and robots else None
+    navs = {r.robot_id: _navigator(grid, tasks[r.robot_id].pop(0), opts, lanes, r.start[:2])
+            for r in robots if tasks[r.robot_id]}
     errands: dict[str, _Errand] = {}  # robots stepping aside or coming back
     results = {r.robot_id: RobotResult(r.robot_id, RunState.FOLLOWING if r.goal
                                        else RunState.STANDING) for r in robots}
@@ -208,7 +212,8 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
             if nav.done and tasked and nav is navs.get(rid):
                 ended = RunState(out.status.state)
                 if ended is RunState.SUCCEEDED and tasks[rid]:
-                    navs[rid] = _navigator(grid, tasks[rid].pop(0), opts)  # the next target
+                    navs[rid] = _navigator(grid, tasks[rid].pop(0), opts, lanes,
+                                           (s.x, s.y))  # the next target
                     continue
                 result.state, result.reason = ended, out.status.reason
                 result.travel_time = now
@@ -261,7 +266,13 @@ class _Errand:
             state.x - self.spot[0], state.y - self.spot[1]) <= PASS_THROUGH)
 
 
-def _navigator(grid: GridMap, goal: tuple[float, float], opts: RunOptions) -> FusionNavigator:
+def _navigator(grid: GridMap, goal: tuple[float, float], opts: RunOptions,
+               lanes: Lanes | None = None, start: tuple[float, float] | None = None
+               ) -> FusionNavigator:
+    """A navigation to ``goal``; with ``lanes``, on the map with the one-way lanes' wrong-way
+    ends walled off for a robot setting out from ``start`` (:meth:`Lanes.grid_for`)."""
+    if lanes is not None and start is not None:
+        grid = lanes.grid_for((float(start[0]), float(start[1])), goal)
     return FusionNavigator(grid, goal, planner_options=opts.planner, dwa_options=opts.dwa,
                            nav_options=opts.nav)
 

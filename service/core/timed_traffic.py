@@ -162,7 +162,9 @@ class TimedTrafficOptions(Checked):
     0.5 / 0.55 / 0.6 / 0.7 / 0.9 m: 1.98x / 1.53x / 1.43x / 1.54x / 1.56x / 1.57x (the
     last 97 % arrival, 8 deadlocks): a ring of 2.8 m for 32 robots, where a footprint and
     its gap (0.55 m) fit side by side round it; sensitive, not a smooth optimum; the
-    16-robot circle 1.27x -> 1.21x on its 1.5 m ring)."""
+    16-robot circle 1.27x -> 1.21x on its 1.5 m ring); lanes: one-way lanes (the
+    runner's navigations plan and drive on the map with each one-way lane's wrong-way end
+    walled off: :mod:`service.core.lanes`; off: every corridor both ways)."""
 
     POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
                 "turn_rate", "decel", "aside_reach", "roundabout_spacing", "roundabout_radius")
@@ -188,6 +190,7 @@ class TimedTrafficOptions(Checked):
     roundabout_crowd: int = 12
     roundabout_spacing: float = 0.55
     roundabout_radius: float = 1.5
+    lanes: bool = True
 
     @property
     def margin(self) -> float:
