@@ -1,7 +1,8 @@
 """Fleet traffic benchmark: several robots on one map, in simulated time, seeing and yielding to
 each other (``service.offline_fleet``): ``python -m bench fleet-traffic [--quick] [--method
-yield|timed|both] [--only TEXT] [--trace]`` (``--only``: the scenarios whose name contains
-TEXT; ``--trace``: after each row, every deadlock broken and what its robots waited for).
+yield|timed|both] [--only TEXT] [--trace] [--lanes [DETOUR]]`` (``--only``: the scenarios whose
+name contains TEXT; ``--trace``: after each row, every deadlock broken and what its robots
+waited for; ``--lanes``: the timed method with one-way lanes, :mod:`service.core.lanes`).
 
 Scenarios: 4 robots swapping the diagonal corners of the paper's scene 2; N = 8 / 16 / 32
 robots crossing an open 20 m x 20 m map to the opposite side of a circle; two robots head-on in
@@ -286,17 +287,17 @@ def solo_times(grid: GridMap, robots: Sequence[FleetRobot]) -> dict[str, float]:
     return out
 
 
-METHODS = {"yield": None, "timed": TimedTrafficOptions()}
 HEADER = (f"{'scenario':34}{'method':>7}{'N':>4}{'arrived':>9}{'contacts':>9}{'min gap m':>10}"
           f"{'makespan s':>11}{'time/solo':>10}{'yield s':>9}{'wait s':>8}{'deadlocks':>10}"
           f"{'coord ms':>14}{'wall s':>8}")
 
 
 def run(name: str, grid: GridMap, robots: list[FleetRobot], methods: Sequence[str],
-        only: str = "", trace: bool = False) -> list[Row]:
+        only: str = "", trace: bool = False, timed: TimedTrafficOptions | None = None
+        ) -> list[Row]:
     """``robots`` on ``grid`` with each of ``methods``, against one solo run each; none when
     ``name`` does not contain ``only``; ``trace``: every deadlock broken, as :func:`traced`
-    prints it, after the row."""
+    prints it, after the row; ``timed``: the options of the timed method."""
     if only not in name:
         return []
     solo = solo_times(grid, robots)
@@ -304,7 +305,8 @@ def run(name: str, grid: GridMap, robots: list[FleetRobot], methods: Sequence[st
     for method in methods:
         t0 = time.perf_counter()
         outcome = run_fleet(grid, robots, options=OPTIONS, max_time=MAX_TIME,
-                            timed=METHODS[method], keep_timings=trace)
+                            timed=(timed or TimedTrafficOptions()) if method == "timed" else None,
+                            keep_timings=trace)
         row = Row(name, method, len(robots), outcome, solo)
         coord = np.array(outcome.coordination) * 1e3
         print(f"{name:34}{method:>7}{row.n:>4}{100 * row.arrival:>8.0f}%{outcome.contacts:>9}"
@@ -416,13 +418,18 @@ def main(argv: Sequence[str] = ()) -> int:
                      help="run the scenarios whose name contains this only")
     cli.add_argument("--trace", action="store_true",
                      help="print every deadlock broken: who waits for whom (the timed plan)")
+    cli.add_argument("--lanes", type=float, nargs="?", const=math.inf, default=None,
+                     metavar="DETOUR", help="timed: one-way lanes (service.core.lanes), kept "
+                     "where they lengthen a path by at most DETOUR m (default: always)")
     args = cli.parse_args(list(argv))
+    timed = TimedTrafficOptions() if args.lanes is None else \
+        TimedTrafficOptions(lanes=True, lane_detour=args.lanes)
     only = args.only
     methods = ("yield", "timed") if args.method == "both" else (args.method,)
     print(f"fleet traffic in simulated time; robot radius {RADIUS} m, 0.5 m/s; load average "
           f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs", flush=True)
     print(HEADER)
-    how = (methods, only, args.trace)
+    how = (methods, only, args.trace, timed)
     rows = [*run("scene 2, swap corners", *swap_corners(), *how),
             *run("corridor 2 m, head-on", *corridor_head_on(), *how),
             *run("open, one robot standing", *standing_in_the_way(), *how),

@@ -25,6 +25,7 @@ import numpy as np
 from service.core import GridMap, RobotState, Twist
 from service.core.lanes import Lanes
 from service.core.nav.navigator import FusionNavigator
+from service.core.planners import GridPlanner
 from service.core.timed_traffic import ROUNDABOUT, TimedTrafficOptions, TimedTrafficScheduler
 from service.core.traffic import (
     NO_ROUTE,
@@ -142,8 +143,9 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
                for i, r in enumerate(robots)}
     tasks = {r.robot_id: r.targets for r in robots}
     lanes = Lanes.of(grid, 3.0 * max(s.options.radius for s in sims.values()) + timed.margin,
-                     opts.planner.inflation_radius + grid.resolution / 2.0) \
-        if timed is not None and timed.lanes and robots else None
+                     opts.planner.inflation_radius + grid.resolution / 2.0,
+                     detour=timed.lane_detour) if timed is not None and timed.lanes and robots \
+        else None
     navs = {r.robot_id: _navigator(grid, tasks[r.robot_id].pop(0), opts, lanes, r.start[:2])
             for r in robots if tasks[r.robot_id]}
     errands: dict[str, _Errand] = {}  # robots stepping aside or coming back
@@ -270,9 +272,17 @@ def _navigator(grid: GridMap, goal: tuple[float, float], opts: RunOptions,
                lanes: Lanes | None = None, start: tuple[float, float] | None = None
                ) -> FusionNavigator:
     """A navigation to ``goal``; with ``lanes``, on the map with the one-way lanes' wrong-way
-    ends walled off for a robot setting out from ``start`` (:meth:`Lanes.grid_for`)."""
+    ends walled off for a robot setting out from ``start`` (:meth:`Lanes.grid_for`), unless
+    the path there is more than ``lanes.detour`` longer than the shortest (the planner's)."""
     if lanes is not None and start is not None:
-        grid = lanes.grid_for((float(start[0]), float(start[1])), goal)
+        here = (float(start[0]), float(start[1]))
+        walled = lanes.grid_for(here, goal)
+        if walled is not grid and math.isfinite(lanes.detour):
+            planner = GridPlanner(opts.nav.planner, opts.planner)
+            longer = (planner.plan(walled, here, goal).raw_length
+                      - planner.plan(grid, here, goal).raw_length)
+            walled = walled if longer <= lanes.detour else grid
+        grid = walled
     return FusionNavigator(grid, goal, planner_options=opts.planner, dwa_options=opts.dwa,
                            nav_options=opts.nav)
 

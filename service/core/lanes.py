@@ -14,12 +14,26 @@ orients every 2-edge-connected graph so; only its simplest case, parallel bundle
 here, not a general depth-first orientation: a ring of single lanes stays two-way).
 
 The rule is a hard rule on the path: :meth:`Lanes.grid_for` gives a navigation the map with
-the wrong-way end of each one-way lane walled off (a virtual wall ``wall`` [m] deep inside the
-lane's mouth): outside a lane, its exit end; inside one, the end behind it (its entry), unless
-its goal lies in that lane too. The navigator plans and its controller drives on that map;
-the robots' true map is unchanged. Departs from a warehouse's painted lanes in that the cross
-aisles are not split into two lanes (keep right): they are wider than ``room`` and the
-reservations there let robots pass side by side.
+virtual walls (``wall`` [m] deep inside a lane's mouth) where it must not go: the entry of the
+lane it stands in (behind it: it leaves at the exit), the exit of the lane its goal lies in
+(it enters at the entry), and both ends of every other one-way lane that does not lead from
+the hall it sets out into to the hall it is bound for (so it passes a lane only in its
+direction). A grid has no one-way cells, so the walls are per navigation: they cover one hop
+between halls (a warehouse's two cross aisles; where no lane leads there directly, the other
+lanes stay open), and a wall is left open where the start or the goal is within ``clear`` of
+it (a pick face at an aisle's very end). The navigator plans and its controller drives on that
+map; the robots' true map and the reservations are unchanged (one direction per lane leaves
+them only robots following each other there). Departs from a warehouse's painted lanes in
+that the cross aisles are not split into two lanes (keep right): they are wider than ``room``
+and the reservations let robots pass side by side there.
+
+Why directions rather than reservations alone: in a warehouse with random pick tasks the
+shortest path into a pick aisle and out again is the same way both times, so every aisle
+takes robots of both directions; the reservations then batch each aisle by direction, and a
+robot coming out meets the next going in head-on at the mouth (traced in ``bench
+fleet-traffic --trace``: 16 of the 40 deadlocks of the 32-robot warehouse in one cross
+aisle, 18 in the aisles). One-way aisles remove the head-on meetings at the price of the
+detour round the shelf row (at most one row's length).
 """
 
 from __future__ import annotations
@@ -68,14 +82,17 @@ class Lanes:
     lanes: list[Lane]
     halls: np.ndarray
     clear: float
-    _maps: dict[tuple[int, ...], GridMap] = field(default_factory=dict)
+    detour: float = math.inf
+    _maps: dict[tuple[tuple[int, int], ...], GridMap] = field(default_factory=dict)
 
     @classmethod
-    def of(cls, grid: GridMap, room: float, clear: float, wall: float = 0.2) -> Lanes:
+    def of(cls, grid: GridMap, room: float, clear: float, wall: float = 0.2,
+           detour: float = math.inf) -> Lanes:
         """The lanes of ``grid``: corridors without ``room`` [m] of clearance across them,
         at least ``MIN_LENGTH`` long and with two ends; ``clear`` [m]: a navigation's start or
         goal keeps this far from a wall it gets (else the wall is left open); ``wall`` [m]:
-        the depth of a wall."""
+        the depth of a wall; ``detour`` [m]: the caller keeps to the lanes only where that
+        makes a navigation's path at most this much longer (a soft rule; inf: always)."""
         res = grid.resolution
         free = ~grid.occupied
         wide = grid.exact_clearance >= room
@@ -98,7 +115,7 @@ class Lanes:
                           for e in (1, 2))
             ends = tuple(int(np.bincount(halls[mouth == e]).argmax()) for e in (1, 2))
             found.append(Lane(cells, (walls[0], walls[1]), (ends[0], ends[1])))
-        return cls(grid, _directed(found), halls, clear)
+        return cls(grid, _directed(found), halls, clear, detour)
 
     def grid_for(self, start: tuple[float, float], goal: tuple[float, float]) -> GridMap:
         """The map a navigation from ``start`` to ``goal`` [m] plans and drives on (module
@@ -161,7 +178,8 @@ class Lanes:
 
     def _cells(self, points: np.ndarray) -> np.ndarray:
         c = np.floor(self.grid.world_to_grid(points) + 0.5).astype(np.int64)
-        return np.clip(c, 0, [self.grid.width - 1, self.grid.height - 1])
+        cells: np.ndarray = np.clip(c, 0, [self.grid.width - 1, self.grid.height - 1])
+        return cells
 
     def _far(self, wall: np.ndarray, *points: tuple[float, float]) -> bool:
         ys, xs = np.nonzero(wall)

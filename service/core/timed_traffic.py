@@ -190,7 +190,8 @@ class TimedTrafficOptions(Checked):
     roundabout_crowd: int = 12
     roundabout_spacing: float = 0.55
     roundabout_radius: float = 1.5
-    lanes: bool = True
+    lanes: bool = False
+    lane_detour: float = math.inf
 
     @property
     def margin(self) -> float:
