@@ -163,8 +163,17 @@ class TimedTrafficOptions(Checked):
     last 97 % arrival, 8 deadlocks): a ring of 2.8 m for 32 robots, where a footprint and
     its gap (0.55 m) fit side by side round it; sensitive, not a smooth optimum; the
     16-robot circle 1.27x -> 1.21x on its 1.5 m ring); lanes: one-way lanes (the
-    runner's navigations plan and drive on the map with each one-way lane's wrong-way end
-    walled off: :mod:`service.core.lanes`; off: every corridor both ways)."""
+    runner's navigations plan and drive on the map with the lanes they must not take walled
+    off: :mod:`service.core.lanes`; off, the default: every corridor both ways, batched by
+    direction by the plan). Measured in ``bench fleet-traffic --only "pick tasks 16"
+    --lanes``: 100 % -> 94 % arrival, 1.63x -> 2.15x solo time, 3 -> 8 deadlocks, longest
+    wait 59.7 -> 113.8 s, since a one-way path is longer by construction: the warehouse's
+    aisles meet cross aisles at their two ends only, so a pick in an aisle of the other
+    direction costs a shelf row's length twice (the planner's paths of the random pick tasks
+    on the lanes are 1.49x the shortest for 16 robots, 1.61x for 32: above the 1.30x target
+    before any traffic); with ``lane_detour`` 10 m: 94 %, 1.56x, 6 deadlocks, 43.0 s;
+    lane_detour: [m] a navigation keeps to the lanes only where that lengthens its path
+    by at most this much (inf: always)."""
 
     POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
                 "turn_rate", "decel", "aside_reach", "roundabout_spacing", "roundabout_radius")
