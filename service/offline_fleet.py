@@ -134,7 +134,9 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
     ``aware=False`` runs them blind to each other (no sensing, no traffic rule: the solo
     baseline when each robot is run alone); ``timed``: coordinate them by timed reservations
     (:class:`~service.core.timed_traffic.TimedTrafficScheduler`) instead of the yield rule
-    of ``traffic``."""
+    of ``traffic``; with its ``lanes``, each navigation of a task drives on the map with the
+    one-way lanes it must not take walled off (:meth:`~service.core.lanes.Lanes.grid_for`),
+    and on the true map once a deadlock is broken for it (the walls may close its way out)."""
     opts = options or RunOptions()
     wall0 = time.perf_counter()
     sims = {r.robot_id: DiffDriveSim(grid, r.start, (), opts.sim or sim_options_for(
@@ -201,6 +203,8 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
             hold = None
             if decision is not None and decision.replan_around:
                 breaks.append((now, rid, decision.replan_around))
+                if nav.grid is not grid and nav is navs.get(rid):  # off the lanes: a way out
+                    nav = navs[rid] = _navigator(grid, nav.goal, opts)
                 nav.replan_around(s, now, "deadlock with " + ", ".join(decision.replan_around),
                                   [as_obstacle(agents[a]) for a in decision.replan_around])
             elif decision is not None and decision.yielding and must_hold(
