@@ -181,7 +181,8 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
             if keep_timings and isinstance(scheduler, TimedTrafficScheduler):
                 timings.append((now, dict(scheduler.timings)))
         asides = {rid: d for rid, d in decisions.items() if d.step_aside is not None}
-        _run_errands(grid, opts, scheduler, asides, states, errands, results, radius, navs, now)
+        _run_errands(grid, opts, scheduler, asides, states, errands, results, radius, navs, now,
+                     lanes)
         commands: dict[str, Twist | None] = {}
         for rid in sims:
             result = results[rid]
@@ -306,11 +307,12 @@ def _run_errands(grid: GridMap, opts: RunOptions,
                  asides: dict[str, Decision], states: dict[str, RobotState],
                  errands: dict[str, _Errand], results: dict[str, RobotResult],
                  radius: dict[str, float], navs: dict[str, FusionNavigator],
-                 now: float) -> None:
+                 now: float, lanes: Lanes | None = None) -> None:
     """Start a step aside to the spot ``asides[rid].step_aside`` the scheduler sends a robot to,
     and the way back home once the robot stands aside and home is off every route ahead; a robot
     on its task steps aside (or drives through a roundabout's via point) and then plans its way
-    on from there (``navs``, no way back)."""
+    on from there (``navs``, no way back; with ``lanes``, a new navigation walled off for where
+    it stands now)."""
     for rid, decision in asides.items():
         errand = errands.get(rid)
         if errand is not None and not errand.passed(states[rid]) and not errand.back:
@@ -329,7 +331,11 @@ def _run_errands(grid: GridMap, opts: RunOptions,
         if errand.back or errand.resume:
             del errands[rid]
             if errand.resume and results[rid].state is RunState.FOLLOWING and rid in navs:
-                navs[rid].replan(states[rid], now)
+                if lanes is not None:  # walled off for where it set out from: afresh
+                    s = states[rid]
+                    navs[rid] = _navigator(grid, navs[rid].goal, opts, lanes, (s.x, s.y))
+                else:
+                    navs[rid].replan(states[rid], now)
         elif isinstance(scheduler, TimedTrafficScheduler) and \
                 not scheduler.occupied(*errand.home, radius[rid]):
             errands[rid] = _Errand(_navigator(grid, errand.home, opts), errand.home, errand.home,
