@@ -171,7 +171,10 @@ class TimedTrafficOptions(Checked):
     aisles meet cross aisles at their two ends only, so a pick in an aisle of the other
     direction costs a shelf row's length twice (the planner's paths of the random pick tasks
     on the lanes are 1.49x the shortest for 16 robots, 1.61x for 32: above the 1.30x target
-    before any traffic); with ``lane_detour`` 10 m: 94 %, 1.56x, 6 deadlocks, 43.0 s;
+    before any traffic); the 32-robot one 100 % -> 91 %, 2.34x -> 3.20x, 40 -> 47
+    deadlocks; with ``lane_detour`` 10 m: 94 %, 1.56x, 6 deadlocks, 43.0 s (one robot walled
+    in after stepping aside out of its aisle), and with a robot that steps aside or breaks a
+    deadlock setting out afresh: 100 %, 1.66x, 6 deadlocks, 60.1 s (2026-12-25, round 13);
     lane_detour: [m] a navigation keeps to the lanes only where that lengthens its path
     by at most this much (inf: always)."""
 
