@@ -33,7 +33,11 @@ takes robots of both directions; the reservations then batch each aisle by direc
 robot coming out meets the next going in head-on at the mouth (traced in ``bench
 fleet-traffic --trace``: 16 of the 40 deadlocks of the 32-robot warehouse in one cross
 aisle, 18 in the aisles). One-way aisles remove the head-on meetings at the price of the
-detour round the shelf row (at most one row's length).
+detour round the shelf row. Measured, that detour is the larger cost: the random pick tasks'
+paths on the lanes are 1.49x (16 robots) / 1.61x (32) the shortest before any traffic, and
+the fleet on them did worse than without (figures in ``TimedTrafficOptions.lanes``), so the
+timed method keeps them off by default (``bench fleet-traffic --lanes`` runs them). One-way
+aisles pay where cross aisles are frequent (short detours); here they are at the ends only.
 """
 
 from __future__ import annotations
