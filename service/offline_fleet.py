@@ -145,7 +145,7 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
                for i, r in enumerate(robots)}
     tasks = {r.robot_id: r.targets for r in robots}
     lanes = Lanes.of(grid, 3.0 * max(s.options.radius for s in sims.values()) + timed.margin,
-                     opts.planner.inflation_radius + grid.resolution / 2.0,
+                     opts.planner.inflation_radius + grid.resolution,
                      detour=timed.lane_detour) if timed is not None and timed.lanes and robots \
         else None
     navs = {r.robot_id: _navigator(grid, tasks[r.robot_id].pop(0), opts, lanes, r.start[:2])

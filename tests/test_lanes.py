@@ -24,7 +24,7 @@ from service.core.timed_traffic import TimedTrafficOptions
 from service.offline_fleet import run_fleet
 
 ROOM = 3 * 0.2 + 0.15  # [m] the runner's: three robot radii and the gap
-CLEAR = 0.35  # [m] the planner's inflation and half a cell
+CLEAR = 0.4  # [m] the runner's: the planner's inflation and a cell
 
 
 def lanes_of(grid: GridMap) -> Lanes:
@@ -88,3 +88,16 @@ def test_a_small_warehouse_fleet_on_lanes_keeps_their_directions_and_arrives() -
     lanes = lanes_of(grid)
     for rid, track in out.trajectories.items():
         assert not lanes.against(track[:, 1:]), rid
+
+
+def test_every_pick_face_is_reached_from_both_cross_aisles_and_left_on_the_lanes() -> None:
+    """A wall is left open where a goal or start is too near it to plan (a pick face at an
+    aisle's very end): every pick face has a path there and back on the walled maps."""
+    grid = warehouse_map()
+    lanes = lanes_of(grid)
+    for row in range(0, 13, 2):
+        for col in range(3, 17):
+            pick = cell_centre(row, col)
+            for hall in (cell_centre(6, 1), cell_centre(6, 18)):
+                for a, b in ((hall, pick), (pick, hall)):
+                    assert len(planned(lanes.grid_for(a, b), a, b)) > 0
