@@ -23,7 +23,9 @@ from enum import StrEnum, auto
 import numpy as np
 
 from service.core import GridMap, RobotState, Twist
+from service.core.lanes import Lanes
 from service.core.nav.navigator import FusionNavigator
+from service.core.planners import GridPlanner
 from service.core.timed_traffic import ROUNDABOUT, TimedTrafficOptions, TimedTrafficScheduler
 from service.core.traffic import (
     NO_ROUTE,
@@ -132,7 +134,9 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
     ``aware=False`` runs them blind to each other (no sensing, no traffic rule: the solo
     baseline when each robot is run alone); ``timed``: coordinate them by timed reservations
     (:class:`~service.core.timed_traffic.TimedTrafficScheduler`) instead of the yield rule
-    of ``traffic``."""
+    of ``traffic``; with its ``lanes``, each navigation of a task drives on the map with the
+    one-way lanes it must not take walled off (:meth:`~service.core.lanes.Lanes.grid_for`),
+    and on the true map once a deadlock is broken for it (the walls may close its way out)."""
     opts = options or RunOptions()
     wall0 = time.perf_counter()
     sims = {r.robot_id: DiffDriveSim(grid, r.start, (), opts.sim or sim_options_for(
@@ -140,8 +144,12 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
     sensors = {r.robot_id: RangeSensor(replace(opts.sensor, seed=opts.seed + 100 + i))
                for i, r in enumerate(robots)}
     tasks = {r.robot_id: r.targets for r in robots}
-    navs = {rid: _navigator(grid, targets.pop(0), opts) for rid, targets in tasks.items()
-            if targets}
+    lanes = Lanes.of(grid, 3.0 * max(s.options.radius for s in sims.values()) + timed.margin,
+                     opts.planner.inflation_radius + grid.resolution,
+                     detour=timed.lane_detour) if timed is not None and timed.lanes and robots \
+        else None
+    navs = {r.robot_id: _navigator(grid, tasks[r.robot_id].pop(0), opts, lanes, r.start[:2])
+            for r in robots if tasks[r.robot_id]}
     errands: dict[str, _Errand] = {}  # robots stepping aside or coming back
     results = {r.robot_id: RobotResult(r.robot_id, RunState.FOLLOWING if r.goal
                                        else RunState.STANDING) for r in robots}
@@ -173,7 +181,8 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
             if keep_timings and isinstance(scheduler, TimedTrafficScheduler):
                 timings.append((now, dict(scheduler.timings)))
         asides = {rid: d for rid, d in decisions.items() if d.step_aside is not None}
-        _run_errands(grid, opts, scheduler, asides, states, errands, results, radius, navs, now)
+        _run_errands(grid, opts, scheduler, asides, states, errands, results, radius, navs, now,
+                     lanes)
         commands: dict[str, Twist | None] = {}
         for rid in sims:
             result = results[rid]
@@ -195,6 +204,8 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
             hold = None
             if decision is not None and decision.replan_around:
                 breaks.append((now, rid, decision.replan_around))
+                if nav.grid is not grid and nav is navs.get(rid):  # off the lanes: a way out
+                    nav = navs[rid] = _navigator(grid, nav.goal, opts)
                 nav.replan_around(s, now, "deadlock with " + ", ".join(decision.replan_around),
                                   [as_obstacle(agents[a]) for a in decision.replan_around])
             elif decision is not None and decision.yielding and must_hold(
@@ -208,7 +219,8 @@ def run_fleet(grid: GridMap, robots: Sequence[FleetRobot], *,
             if nav.done and tasked and nav is navs.get(rid):
                 ended = RunState(out.status.state)
                 if ended is RunState.SUCCEEDED and tasks[rid]:
-                    navs[rid] = _navigator(grid, tasks[rid].pop(0), opts)  # the next target
+                    navs[rid] = _navigator(grid, tasks[rid].pop(0), opts, lanes,
+                                           (s.x, s.y))  # the next target
                     continue
                 result.state, result.reason = ended, out.status.reason
                 result.travel_time = now
@@ -261,7 +273,21 @@ class _Errand:
             state.x - self.spot[0], state.y - self.spot[1]) <= PASS_THROUGH)
 
 
-def _navigator(grid: GridMap, goal: tuple[float, float], opts: RunOptions) -> FusionNavigator:
+def _navigator(grid: GridMap, goal: tuple[float, float], opts: RunOptions,
+               lanes: Lanes | None = None, start: tuple[float, float] | None = None
+               ) -> FusionNavigator:
+    """A navigation to ``goal``; with ``lanes``, on the map with the one-way lanes' wrong-way
+    ends walled off for a robot setting out from ``start`` (:meth:`Lanes.grid_for`), unless
+    the path there is more than ``lanes.detour`` longer than the shortest (the planner's)."""
+    if lanes is not None and start is not None:
+        here = (float(start[0]), float(start[1]))
+        walled = lanes.grid_for(here, goal)
+        if walled is not grid and math.isfinite(lanes.detour):
+            planner = GridPlanner(opts.nav.planner, opts.planner)
+            longer = (planner.plan(walled, here, goal).raw_length
+                      - planner.plan(grid, here, goal).raw_length)
+            walled = walled if longer <= lanes.detour else grid
+        grid = walled
     return FusionNavigator(grid, goal, planner_options=opts.planner, dwa_options=opts.dwa,
                            nav_options=opts.nav)
 
@@ -281,11 +307,12 @@ def _run_errands(grid: GridMap, opts: RunOptions,
                  asides: dict[str, Decision], states: dict[str, RobotState],
                  errands: dict[str, _Errand], results: dict[str, RobotResult],
                  radius: dict[str, float], navs: dict[str, FusionNavigator],
-                 now: float) -> None:
+                 now: float, lanes: Lanes | None = None) -> None:
     """Start a step aside to the spot ``asides[rid].step_aside`` the scheduler sends a robot to,
     and the way back home once the robot stands aside and home is off every route ahead; a robot
     on its task steps aside (or drives through a roundabout's via point) and then plans its way
-    on from there (``navs``, no way back)."""
+    on from there (``navs``, no way back; with ``lanes``, a new navigation walled off for where
+    it stands now)."""
     for rid, decision in asides.items():
         errand = errands.get(rid)
         if errand is not None and not errand.passed(states[rid]) and not errand.back:
@@ -304,7 +331,11 @@ def _run_errands(grid: GridMap, opts: RunOptions,
         if errand.back or errand.resume:
             del errands[rid]
             if errand.resume and results[rid].state is RunState.FOLLOWING and rid in navs:
-                navs[rid].replan(states[rid], now)
+                if lanes is not None:  # walled off for where it set out from: afresh
+                    s = states[rid]
+                    navs[rid] = _navigator(grid, navs[rid].goal, opts, lanes, (s.x, s.y))
+                else:
+                    navs[rid].replan(states[rid], now)
         elif isinstance(scheduler, TimedTrafficScheduler) and \
                 not scheduler.occupied(*errand.home, radius[rid]):
             errands[rid] = _Errand(_navigator(grid, errand.home, opts), errand.home, errand.home,

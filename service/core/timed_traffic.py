@@ -161,7 +161,21 @@ class TimedTrafficOptions(Checked):
     0.5 / 0.55 / 0.6 / 0.7 / 0.9 m: 1.98x / 1.53x / 1.43x / 1.54x / 1.56x / 1.57x (the
     last 97 % arrival, 8 deadlocks): a ring of 2.8 m for 32 robots, where a footprint and
     its gap (0.55 m) fit side by side round it; sensitive, not a smooth optimum; the
-    16-robot circle 1.27x -> 1.21x on its 1.5 m ring)."""
+    16-robot circle 1.27x -> 1.21x on its 1.5 m ring); lanes: one-way lanes (the
+    runner's navigations plan and drive on the map with the lanes they must not take walled
+    off: :mod:`service.core.lanes`; off, the default: every corridor both ways, batched by
+    direction by the plan). Measured in ``bench fleet-traffic --only "pick tasks 16"
+    --lanes``: 100 % -> 94 % arrival, 1.63x -> 2.15x solo time, 3 -> 8 deadlocks, longest
+    wait 59.7 -> 113.8 s, since a one-way path is longer by construction: the warehouse's
+    aisles meet cross aisles at their two ends only, so a pick in an aisle of the other
+    direction costs a shelf row's length twice (the planner's paths of the random pick tasks
+    on the lanes are 1.49x the shortest for 16 robots, 1.61x for 32: above the 1.30x target
+    before any traffic); the 32-robot one 100 % -> 91 %, 2.34x -> 3.20x, 40 -> 47
+    deadlocks; with ``lane_detour`` 10 m: 94 %, 1.56x, 6 deadlocks, 43.0 s (one robot walled
+    in after stepping aside out of its aisle), and with a robot that steps aside or breaks a
+    deadlock setting out afresh: 100 %, 1.66x, 6 deadlocks, 60.1 s (2026-12-25, round 13);
+    lane_detour: [m] a navigation keeps to the lanes only where that lengthens its path
+    by at most this much (inf: always)."""
 
     POSITIVE = ("lookahead", "deadlock_timeout", "spacing", "max_passage", "still_speed",
                 "turn_rate", "decel", "aside_reach", "roundabout_spacing", "roundabout_radius")
@@ -187,6 +201,8 @@ class TimedTrafficOptions(Checked):
     roundabout_crowd: int = 12
     roundabout_spacing: float = 0.55
     roundabout_radius: float = 1.5
+    lanes: bool = False
+    lane_detour: float = math.inf
 
     @property
     def margin(self) -> float:
