@@ -74,6 +74,33 @@ def row_of(i: int, inv_wp: float) -> int:
     return int((i + 0.5) * inv_wp)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _improving(costs: np.ndarray, i: int, gi: int, off: np.ndarray) -> int:
+    """The moves from ``i`` (``G = gi``) on the padded cost array (:func:`padded_costs`) that
+    improve a neighbour, as a direction mask: each neighbour read once, for the corner rule
+    (``!= WALL``) and whether the step improves it (``<``), with no branch per neighbour."""
+    free_nb = 0
+    better = 0
+    for k in range(8):
+        c = costs[_u(i + off[_u(k)])]
+        free_nb |= (c != WALL) << k
+        better |= (gi + _COST[_u(k)] < c) << k
+    return int(_MOVES[_u(free_nb)] & better)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _take(costs: np.ndarray, parent: np.ndarray, off: np.ndarray, i: int, gi: int, k: int,
+          dx: int, dy: int) -> tuple[int, int, int]:
+    """Relax the improving move ``k`` from ``i`` (:func:`_improving`; the goal ``(dx, dy)``
+    away): the successor's ``G`` and parent direction written; returns the successor, its ``G``
+    and its octile ``H``."""
+    j = i + off[_u(k)]
+    ng = gi + _COST[_u(k)]
+    costs[_u(j)] = ng
+    parent[_u(j)] = k
+    return j, ng, _octile(abs(dx - _DX[_u(k)]), abs(dy - _DY[_u(k)]))
+
+
 def padded_state(blocked: np.ndarray) -> tuple[np.ndarray, int]:
     """The flat cell-state array (free / blocked) of ``blocked[cy, cx]`` with a one-cell border
     of blocked cells, and its row width."""

@@ -69,33 +69,25 @@ from numba import njit
 
 from . import buckets
 from .cancel import CancelToken
-from .cells import (
-    _CLOSED,
-    _COST,
-    _DIAG,
-    _LOWEST,
-    _OPEN,
-    _close,
-    _u,
-    goal_xy,
-    padded_state,
-    row_of,
-)
+from .cells import _DIAG, _LOWEST, _OPEN, _close, _u, goal_xy, padded_state, row_of
 from .deadends import dead_ends
-from .jumps import START, _h, _reach, _scan_jump, _stoppable, _successor_mask, _table_jump, _toward
+from .jumps import START, _aim, _directions, _h, _jump_point
 from .jumptable import jump_table
 from .search import (
     _CONTINUE,
     _EXHAUSTED,
     _EXPANDED,
     _FOUND,
-    _GROW,
     _SIZE,
     CHUNK,
     SearchOutcome,
     _grown,
+    _heap_top,
+    _key,
+    _key_bits,
     _pop,
     _push,
+    _weighted_f,
     corridor,
     exact_astar,
     no_path,
@@ -115,17 +107,14 @@ def _jps_chunk(state: np.ndarray, table: np.ndarray | None, g: np.ndarray, paren
     """Weighted jps on the heap: at most ``budget`` expansions; returns found / exhausted /
     continue / grow."""
     gx, gy, inv_wp = goal_xy(goal, wp)
-    cap = heap.shape[0]
-    imask = (1 << ibits) - 1
-    fmax = (1 << (63 - ibits)) - 1
+    imask, fmax = _key_bits(ibits)
     size = st[_SIZE]
     done = 0
     status = _CONTINUE
     while done < budget:
-        if size == 0 or size + 8 > cap:  # nothing open, or no room for 8 pushes
-            status = _EXHAUSTED if size == 0 else _GROW
+        status, i = _heap_top(heap, size, imask)
+        if status != _CONTINUE:
             break
-        i = heap[0] & imask
         size = _pop(heap, size)
         if not _close(state, i):
             continue  # stale entry (lazy deletion)
@@ -134,25 +123,16 @@ def _jps_chunk(state: np.ndarray, table: np.ndarray | None, g: np.ndarray, paren
             status = _FOUND
             break
         y = row_of(i, inv_wp)
-        dx, dy = gx - (i - y * wp), gy - y
-        k_line, r_line, k_diag, r_diag = _toward(dx, dy)
-        mask = _successor_mask(state, i, dirs[_u(i)], wp)
-        if table is not None:
-            mask &= _stoppable(table, i, k_line, k_diag)
+        aim = _aim(gx - (i - y * wp), gy - y)
+        mask = _directions(state, table, i, dirs[_u(i)], wp, aim)
         gi = g[_u(i)]
         while mask:  # as in service.core.search.exact_chunk
             k = _LOWEST[_u(mask)]
             mask &= mask - 1
-            if table is not None:
-                j, n = _table_jump(table, i, k, wp, dx, dy, k_line, r_line, k_diag, r_diag)
-            else:
-                j, n = _scan_jump(state, i, k, wp, goal)
-            if j < 0 or state[_u(j)] == _CLOSED:
-                continue
-            ng = gi + n * _COST[_u(k)]
-            if _reach(state, g, parent, dirs, j, ng, i, k):
-                h = int(min(weight * float(_h(j, wp, inv_wp, gx, gy)), float(fmax)))
-                size = _push(heap, size, (min(ng + h, fmax) << ibits) | j)
+            j, ng = _jump_point(state, table, g, parent, dirs, i, gi, k, wp, goal, aim)
+            if j >= 0:
+                f = _weighted_f(ng, _h(j, wp, inv_wp, gx, gy), weight, fmax)
+                size = _push(heap, size, _key(f, j, ibits))
     st[_SIZE] = size
     st[_EXPANDED] += done
     return status

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .cells import _BLOCKED, _DX, _DY, _MOVES, _octile, _relax, _u, row_of
+from .cells import _BLOCKED, _CLOSED, _COST, _DX, _DY, _MOVES, _octile, _relax, _u, row_of
 from .jumptable import SAT, SPAN
 
 START = 8
@@ -148,23 +148,24 @@ def _successor_mask(state: np.ndarray, i: int, k: int, wp: int) -> int:
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _toward(dx: int, dy: int) -> tuple[int, int, int, int]:
-    """The directions along which a jump may meet the goal ``(dx, dy) != (0, 0)`` away, with
-    the steps to it (-1 for none): the straight one pointing at it and its distance, the
-    diagonal of its quadrant and the steps to the goal's row or column."""
+def _aim(dx: int, dy: int) -> tuple[int, int, int, int, int, int]:
+    """The goal ``(dx, dy) != (0, 0)`` away, for the jumps from a node: ``(dx, dy)`` and the
+    directions along which a jump may meet it, with the steps to it (-1 for none): the
+    straight one pointing at it and its distance, the diagonal of its quadrant and the steps to
+    the goal's row or column."""
     if dy == 0:
-        return (0 if dx > 0 else 4), abs(dx), -1, 0
+        return dx, dy, (0 if dx > 0 else 4), abs(dx), -1, 0
     if dx == 0:
-        return (2 if dy > 0 else 6), abs(dy), -1, 0
+        return dx, dy, (2 if dy > 0 else 6), abs(dy), -1, 0
     diagonal = (1 if dx > 0 else 3) if dy > 0 else (7 if dx > 0 else 5)
-    return -1, 0, diagonal, min(abs(dx), abs(dy))
+    return dx, dy, -1, 0, diagonal, min(abs(dx), abs(dy))
 
 
 @njit(cache=True, nogil=True, inline="always")
 def _stoppable(table: np.ndarray, i: int, k_line: int, k_diag: int) -> int:
     """Directions in which a jump from ``i`` may stop: a positive table entry (a jump point
     ahead, or saturated; without branches: on a random map most jumps end at a wall, a coin
-    toss each) or towards the goal (:func:`_toward`)."""
+    toss each) or towards the goal (:func:`_aim`)."""
     bits = (1 << k_line if k_line >= 0 else 0) | (1 << k_diag if k_diag >= 0 else 0)
     for k in range(8):
         bits |= int(table[_u(i), k] > 0) << k
@@ -172,12 +173,13 @@ def _stoppable(table: np.ndarray, i: int, k_line: int, k_diag: int) -> int:
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _table_jump(table: np.ndarray, i: int, k: int, wp: int, dx: int, dy: int, k_line: int,
-                r_line: int, k_diag: int, r_diag: int) -> tuple[int, int]:
-    """The jump from ``i`` along ``k`` on the table, the goal ``(dx, dy)`` away (its
-    :func:`_toward`): the stop (or -1) and the number of steps. One read when the table's entry
-    ends before the goal's distance; else :func:`_straight` or :func:`_diagonal` (not inlined:
-    rare, and their code inlined here slowed every jump)."""
+def _table_jump(table: np.ndarray, i: int, k: int, wp: int,
+                aim: tuple[int, int, int, int, int, int]) -> tuple[int, int]:
+    """The jump from ``i`` along ``k`` on the table, the goal :func:`_aim` away: the stop (or
+    -1) and the number of steps. One read when the table's entry ends before the goal's
+    distance; else :func:`_straight` or :func:`_diagonal` (not inlined: rare, and their code
+    inlined here slowed every jump)."""
+    dx, dy, k_line, r_line, k_diag, r_diag = aim
     e = int(table[_u(i), k])
     near = r_line if k == k_line else (r_diag if k == k_diag else SAT)  # steps to the goal
     step = _DY[_u(k)] * wp + _DX[_u(k)]
@@ -198,6 +200,38 @@ def _scan_jump(state: np.ndarray, i: int, k: int, wp: int, goal: int) -> tuple[i
     if k & 2:
         return _jump_straight(state, i, v, 1, goal)
     return _jump_straight(state, i, h, wp, goal)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _directions(state: np.ndarray, table: np.ndarray | None, i: int, k: int, wp: int,
+                aim: tuple[int, int, int, int, int, int]) -> int:
+    """The directions to jump along from ``i``, reached along ``k``
+    (:func:`_successor_mask`); on a jump table only those in which a jump may stop
+    (:func:`_stoppable`, the goal :func:`_aim` away)."""
+    mask = _successor_mask(state, i, k, wp)
+    if table is not None:
+        mask &= _stoppable(table, i, aim[2], aim[4])
+    return mask
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _jump_point(state: np.ndarray, table: np.ndarray | None, g: np.ndarray, parent: np.ndarray,
+                dirs: np.ndarray, i: int, gi: int, k: int, wp: int, goal: int,
+                aim: tuple[int, int, int, int, int, int]) -> tuple[int, int]:
+    """The jump from ``i`` (``G = gi``) along ``k``, on the ``table`` (JPS+) or scanning when
+    it is None, the goal :func:`_aim` away: its stop opened at its cost (:func:`_reach`) and
+    that cost, or ``(-1, 0)`` when it stops nowhere, at a closed node or at one open at a cost
+    no higher."""
+    if table is not None:
+        j, n = _table_jump(table, i, k, wp, aim)
+    else:
+        j, n = _scan_jump(state, i, k, wp, goal)
+    if j < 0 or state[_u(j)] == _CLOSED:
+        return -1, 0
+    ng = gi + n * _COST[_u(k)]
+    if not _reach(state, g, parent, dirs, j, ng, i, k):
+        return -1, 0
+    return j, ng
 
 
 @njit(cache=True, nogil=True, inline="always")

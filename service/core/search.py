@@ -128,10 +128,11 @@ from .cells import (
     _LOWEST,
     _MOVES,
     _OPEN,
-    WALL,
     _close,
+    _improving,
     _octile,
     _relax,
+    _take,
     _u,
     goal_xy,
     padded_costs,
@@ -140,7 +141,7 @@ from .cells import (
 )
 from .deadends import dead_ends, padded_costs_without
 from .errors import InvalidOptions, NoPathFound, PlanningCancelled, PlanningTimeout
-from .jumps import _h, _reach, _scan_jump, _stoppable, _successor_mask, _table_jump, _toward
+from .jumps import _aim, _directions, _h, _jump_point
 
 DIRECTION_COUNTS = (8, 5, 3)
 CHUNK = 1 << 16
@@ -236,14 +237,42 @@ def _pop(heap: np.ndarray, size: int) -> int:
     return size
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _key_bits(ibits: int) -> tuple[int, int]:
+    """The index mask of a heap key ``F << ibits | index`` and the largest ``F`` it holds."""
+    return (1 << ibits) - 1, (1 << (63 - ibits)) - 1
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _key(f: int, i: int, ibits: int) -> int:
+    """The heap key of node ``i`` at ``F = f`` (at most :func:`_key_bits`' largest)."""
+    return (f << ibits) | i
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _heap_top(heap: np.ndarray, size: int, imask: int) -> tuple[int, int]:
+    """Whether a heap kernel pops next (continue: the node at the root returned) or stops
+    (exhausted: nothing open; grow: no room for the 8 pushes of an expansion)."""
+    if size == 0:
+        return _EXHAUSTED, -1
+    if size + 8 > heap.shape[0]:
+        return _GROW, -1
+    return _CONTINUE, heap[0] & imask
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _weighted_f(g: int, h: int, w: float, fmax: int) -> int:
+    """``F = G + w H`` in cost units (``w H`` rounded down), saturated at ``fmax``."""
+    return min(g + int(min(w * float(h), float(fmax))), fmax)
+
+
 @njit(cache=True, nogil=True)
 def _priority(g: int, adx: int, ady: int, hfac: float, inv_r: float, fmax: int) -> int:
     """``F = G + w H`` in cost units, ``w = 1 + hfac r / R`` (``inv_r = 1 / R``), saturated."""
     h = _octile(adx, ady)
     if hfac == 0.0:
         return min(g + h, fmax)
-    w = 1.0 + hfac * math.sqrt(float(adx * adx + ady * ady)) * inv_r
-    return min(g + int(min(w * float(h), float(fmax))), fmax)
+    return _weighted_f(g, h, 1.0 + hfac * math.sqrt(float(adx * adx + ady * ady)) * inv_r, fmax)
 
 
 @njit(cache=True, nogil=True)
@@ -261,8 +290,7 @@ def _search_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np
     gx, gy, _ = goal_xy(goal, wp)
     cap = heap.shape[0]
     lcap = lane.shape[0]
-    imask = (1 << ibits) - 1
-    fmax = (1 << (63 - ibits)) - 1
+    imask, fmax = _key_bits(ibits)
     size, nl, expanded, nd = st[_SIZE], st[_NLANE], st[_EXPANDED], st[_NDEFERRED]
     done = 0
     status = _CONTINUE
@@ -291,7 +319,7 @@ def _search_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np
             else:
                 mask = _sector_mask(gx - x, gy - y, directions)
                 fd = _priority(g[_u(i)], abs(gx - x), abs(gy - y), hfac, inv_r, fmax)
-                nd = _push(deferred, nd, (fd << ibits) | i)
+                nd = _push(deferred, nd, _key(fd, i, ibits))
         elif directions != 8 and allow_fallback and nd > 0:
             # the pruned search exhausted: re-open the pruned directions of the deferred node
             # with the lowest F
@@ -326,7 +354,7 @@ def _search_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np
                 lane[_u(nl)] = j
                 nl += 1
             else:
-                size = _push(heap, size, (f << ibits) | j)
+                size = _push(heap, size, _key(f, j, ibits))
     st[_SIZE], st[_NLANE], st[_EXPANDED], st[_NDEFERRED] = size, nl, expanded, nd
     return status
 
@@ -381,28 +409,15 @@ def astar_chunk(costs: np.ndarray, parent: np.ndarray, lane: np.ndarray, heads: 
             status = _FOUND
             break
         y = row_of(i, inv_wp)
-        x = i - y * wp
-        free_nb = 0  # neighbours not blocked, and improved by a step from i (branch-free)
-        better = 0
-        for k in range(8):
-            c = costs[_u(i + off[_u(k)])]
-            free_nb |= (c != WALL) << k
-            better |= (gi + _COST[_u(k)] < c) << k
-        ok = _MOVES[_u(free_nb)] & better
+        dx, dy = gx - (i - y * wp), gy - y
+        ok = _improving(costs, i, gi, off)
         while ok:
             k = _LOWEST[_u(ok)]
             ok &= ok - 1
-            j = i + off[_u(k)]
-            ng = gi + _COST[_u(k)]
-            costs[_u(j)] = ng
-            parent[_u(j)] = k
-            f = ng + _octile(abs(gx - x - _DX[_u(k)]), abs(gy - y - _DY[_u(k)]))
-            if f == fcur:
-                lane[_u(nl)] = j
-                nl += 1
-            else:
-                free, top, live, over, omin = buckets.insert(
-                    heads, pool, f, j, shift, cursor, free, top, live, over, omin)
+            j, ng, h = _take(costs, parent, off, i, gi, k, dx, dy)
+            nl, free, top, live, over, omin = buckets.push(
+                heads, pool, lane, ng + h, j, shift, nl, cursor, free, top, live, over, omin,
+                fcur)
     st[_NLANE] = nl
     st[_EXPANDED] += done
     buckets.save(st, cursor, free, top, live, over, omin, fcur)
@@ -420,17 +435,14 @@ def weighted_chunk(costs: np.ndarray, parent: np.ndarray, heap: np.ndarray, st: 
     most ``budget`` expansions; returns found / exhausted / continue / grow the heap / widen
     (the next node's ``G`` within a step of ``limit``, before it is popped)."""
     gx, gy, inv_wp = goal_xy(goal, wp)
-    cap = heap.shape[0]
-    imask = (1 << ibits) - 1
-    fmax = (1 << (63 - ibits)) - 1
+    imask, fmax = _key_bits(ibits)
     size = st[_SIZE]
     done = 0
     status = _CONTINUE
     while done < budget:
-        if size == 0 or size + 8 > cap:  # nothing open, or no room for 8 pushes
-            status = _EXHAUSTED if size == 0 else _GROW
+        status, i = _heap_top(heap, size, imask)
+        if status != _CONTINUE:
             break
-        i = heap[0] & imask
         gi = costs[_u(i)]
         if gi > limit - _DIAG:  # (a closed node's value is below every step cost)
             status = _WIDEN
@@ -443,24 +455,13 @@ def weighted_chunk(costs: np.ndarray, parent: np.ndarray, heap: np.ndarray, st: 
             status = _FOUND
             break
         y = row_of(i, inv_wp)
-        x = i - y * wp
-        free_nb = 0
-        better = 0
-        for k in range(8):
-            c = costs[_u(i + off[_u(k)])]
-            free_nb |= (c != WALL) << k
-            better |= (gi + _COST[_u(k)] < c) << k
-        ok = _MOVES[_u(free_nb)] & better
+        dx, dy = gx - (i - y * wp), gy - y
+        ok = _improving(costs, i, gi, off)
         while ok:
             k = _LOWEST[_u(ok)]
             ok &= ok - 1
-            j = i + off[_u(k)]
-            ng = gi + _COST[_u(k)]
-            costs[_u(j)] = ng
-            parent[_u(j)] = k
-            h = _octile(abs(gx - x - _DX[_u(k)]), abs(gy - y - _DY[_u(k)]))
-            f = min(ng + int(min(weight * float(h), float(fmax))), fmax)
-            size = _push(heap, size, (f << ibits) | j)
+            j, ng, h = _take(costs, parent, off, i, gi, k, dx, dy)
+            size = _push(heap, size, _key(_weighted_f(ng, h, weight, fmax), j, ibits))
     st[_SIZE] = size
     st[_EXPANDED] += done
     return status
@@ -514,30 +515,17 @@ def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.n
             status = _FOUND
             break
         y = row_of(i, inv_wp)
-        dx, dy = gx - (i - y * wp), gy - y
-        k_line, r_line, k_diag, r_diag = _toward(dx, dy)
-        mask = _successor_mask(state, i, dirs[_u(i)], wp)
-        if table is not None:
-            mask &= _stoppable(table, i, k_line, k_diag)
+        aim = _aim(gx - (i - y * wp), gy - y)
+        mask = _directions(state, table, i, dirs[_u(i)], wp, aim)
         gi = g[_u(i)]
         while mask:  # the jumps along the successor directions, in turn
             k = _LOWEST[_u(mask)]
             mask &= mask - 1
-            if table is not None:
-                j, n = _table_jump(table, i, k, wp, dx, dy, k_line, r_line, k_diag, r_diag)
-            else:
-                j, n = _scan_jump(state, i, k, wp, goal)
-            if j < 0 or state[_u(j)] == _CLOSED:
-                continue
-            ng = gi + n * _COST[_u(k)]
-            if _reach(state, g, parent, dirs, j, ng, i, k):
-                f = ng + _h(j, wp, inv_wp, gx, gy)
-                if f == fcur:
-                    lane[_u(nl)] = j
-                    nl += 1
-                else:
-                    free, top, live, over, omin = buckets.insert(
-                        heads, pool, f, j, shift, cursor, free, top, live, over, omin)
+            j, ng = _jump_point(state, table, g, parent, dirs, i, gi, k, wp, goal, aim)
+            if j >= 0:
+                nl, free, top, live, over, omin = buckets.push(
+                    heads, pool, lane, ng + _h(j, wp, inv_wp, gx, gy), j, shift, nl, cursor,
+                    free, top, live, over, omin, fcur)
     st[_NLANE] = nl
     st[_EXPANDED] += done
     buckets.save(st, cursor, free, top, live, over, omin, fcur)
