@@ -14,7 +14,7 @@ reached by a shorter path) are left in place and dropped when their node is foun
 rows go to a free list, so ``pool`` holds about the open list, not every push.
 
 The queue's counters live in the kernel's int64 state vector at :data:`CURSOR` .. :data:`FCUR`;
-a kernel keeps them in locals (:func:`load`, :func:`save`) and passes them through :func:`push`
+a kernel keeps them in locals (:func:`load`, :func:`save`) and passes them through :func:`insert`
 and :func:`refill`.
 """
 
@@ -98,21 +98,6 @@ def insert(heads: np.ndarray, pool: np.ndarray, f: int, node: int, shift: int, c
     pool[_u(e), 1] = node
     live, over, omin = _place(heads, pool, e, f >> shift, cursor, live, over, omin)
     return free, top, live, over, omin
-
-
-@njit(cache=True, nogil=True, inline="always")
-def push(heads: np.ndarray, pool: np.ndarray, lane: np.ndarray, f: int, node: int, shift: int,
-         nl: int, cursor: int, free: int, top: int, live: int, over: int, omin: int,
-         fcur: int) -> tuple[int, int, int, int, int, int]:
-    """Push ``node`` at ``F = f`` (not below the current ``F``, ``fcur``): onto the lane (``nl``
-    entries; depth-first ties) when ``f`` is ``fcur``, else :func:`insert`. Returns the new
-    ``(nl, free, top, live, over, omin)``."""
-    if f == fcur:
-        lane[_u(nl)] = node
-        return nl + 1, free, top, live, over, omin
-    free, top, live, over, omin = insert(heads, pool, f, node, shift, cursor, free, top, live,
-                                         over, omin)
-    return nl, free, top, live, over, omin
 
 
 @njit(cache=True, nogil=True)

@@ -69,9 +69,9 @@ from numba import njit
 
 from . import buckets
 from .cancel import CancelToken
-from .cells import _DIAG, _LOWEST, _OPEN, _close, _u, goal_xy, padded_state, row_of
+from .cells import _CLOSED, _COST, _DIAG, _LOWEST, _OPEN, _close, _u, goal_xy, padded_state, row_of
 from .deadends import dead_ends
-from .jumps import START, _aim, _directions, _h, _jump_point
+from .jumps import START, _aim, _directions, _h, _jump, _reach
 from .jumptable import jump_table
 from .search import (
     _CONTINUE,
@@ -129,8 +129,11 @@ def _jps_chunk(state: np.ndarray, table: np.ndarray | None, g: np.ndarray, paren
         while mask:  # as in service.core.search.exact_chunk
             k = _LOWEST[_u(mask)]
             mask &= mask - 1
-            j, ng = _jump_point(state, table, g, parent, dirs, i, gi, k, wp, goal, aim)
-            if j >= 0:
+            j, n = _jump(state, table, i, k, wp, goal, aim)
+            if j < 0 or state[_u(j)] == _CLOSED:
+                continue
+            ng = gi + n * _COST[_u(k)]
+            if _reach(state, g, parent, dirs, j, ng, i, k):
                 f = _weighted_f(ng, _h(j, wp, inv_wp, gx, gy), weight, fmax)
                 size = _push(heap, size, _key(f, j, ibits))
     st[_SIZE] = size

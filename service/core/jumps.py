@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .cells import _BLOCKED, _CLOSED, _COST, _DX, _DY, _MOVES, _octile, _relax, _u, row_of
+from .cells import _BLOCKED, _DX, _DY, _MOVES, _octile, _relax, _u, row_of
 from .jumptable import SAT, SPAN
 
 START = 8
@@ -215,23 +215,14 @@ def _directions(state: np.ndarray, table: np.ndarray | None, i: int, k: int, wp:
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _jump_point(state: np.ndarray, table: np.ndarray | None, g: np.ndarray, parent: np.ndarray,
-                dirs: np.ndarray, i: int, gi: int, k: int, wp: int, goal: int,
-                aim: tuple[int, int, int, int, int, int]) -> tuple[int, int]:
-    """The jump from ``i`` (``G = gi``) along ``k``, on the ``table`` (JPS+) or scanning when
-    it is None, the goal :func:`_aim` away: its stop opened at its cost (:func:`_reach`) and
-    that cost, or ``(-1, 0)`` when it stops nowhere, at a closed node or at one open at a cost
-    no higher."""
+def _jump(state: np.ndarray, table: np.ndarray | None, i: int, k: int, wp: int, goal: int,
+          aim: tuple[int, int, int, int, int, int]) -> tuple[int, int]:
+    """The jump from ``i`` along ``k``, the goal :func:`_aim` away: on the ``table`` (JPS+;
+    :func:`_table_jump`) or, when it is None (pruned when numba compiles), scanning
+    (:func:`_scan_jump`). Returns the stop (or -1) and the steps."""
     if table is not None:
-        j, n = _table_jump(table, i, k, wp, aim)
-    else:
-        j, n = _scan_jump(state, i, k, wp, goal)
-    if j < 0 or state[_u(j)] == _CLOSED:
-        return -1, 0
-    ng = gi + n * _COST[_u(k)]
-    if not _reach(state, g, parent, dirs, j, ng, i, k):
-        return -1, 0
-    return j, ng
+        return _table_jump(table, i, k, wp, aim)
+    return _scan_jump(state, i, k, wp, goal)
 
 
 @njit(cache=True, nogil=True, inline="always")

@@ -141,7 +141,7 @@ from .cells import (
 )
 from .deadends import dead_ends, padded_costs_without
 from .errors import InvalidOptions, NoPathFound, PlanningCancelled, PlanningTimeout
-from .jumps import _aim, _directions, _h, _jump_point
+from .jumps import _aim, _directions, _h, _jump, _reach
 
 DIRECTION_COUNTS = (8, 5, 3)
 CHUNK = 1 << 16
@@ -415,9 +415,13 @@ def astar_chunk(costs: np.ndarray, parent: np.ndarray, lane: np.ndarray, heads: 
             k = _LOWEST[_u(ok)]
             ok &= ok - 1
             j, ng, h = _take(costs, parent, off, i, gi, k, dx, dy)
-            nl, free, top, live, over, omin = buckets.push(
-                heads, pool, lane, ng + h, j, shift, nl, cursor, free, top, live, over, omin,
-                fcur)
+            f = ng + h
+            if f == fcur:
+                lane[_u(nl)] = j
+                nl += 1
+            else:
+                free, top, live, over, omin = buckets.insert(
+                    heads, pool, f, j, shift, cursor, free, top, live, over, omin)
     st[_NLANE] = nl
     st[_EXPANDED] += done
     buckets.save(st, cursor, free, top, live, over, omin, fcur)
@@ -521,11 +525,18 @@ def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.n
         while mask:  # the jumps along the successor directions, in turn
             k = _LOWEST[_u(mask)]
             mask &= mask - 1
-            j, ng = _jump_point(state, table, g, parent, dirs, i, gi, k, wp, goal, aim)
-            if j >= 0:
-                nl, free, top, live, over, omin = buckets.push(
-                    heads, pool, lane, ng + _h(j, wp, inv_wp, gx, gy), j, shift, nl, cursor,
-                    free, top, live, over, omin, fcur)
+            j, n = _jump(state, table, i, k, wp, goal, aim)
+            if j < 0 or state[_u(j)] == _CLOSED:
+                continue
+            ng = gi + n * _COST[_u(k)]
+            if _reach(state, g, parent, dirs, j, ng, i, k):
+                f = ng + _h(j, wp, inv_wp, gx, gy)
+                if f == fcur:
+                    lane[_u(nl)] = j
+                    nl += 1
+                else:
+                    free, top, live, over, omin = buckets.insert(
+                        heads, pool, f, j, shift, cursor, free, top, live, over, omin)
     st[_NLANE] = nl
     st[_EXPANDED] += done
     buckets.save(st, cursor, free, top, live, over, omin, fcur)
