@@ -2,7 +2,7 @@
 :mod:`service.core.jps`): the 8 move directions and their fixed-point costs, the padded
 cell-state array and the small numba helpers on it (octile distance, opening and closing a
 cell), and classic A*'s padded cost array (:func:`padded_costs`: the cell states and ``G`` in
-one array)."""
+one array) with the expansion both of its kernels share (:func:`_improving`, :func:`_take`)."""
 
 from __future__ import annotations
 

@@ -1,10 +1,12 @@
 """The jump rules of jump point search (:mod:`service.core.jps`, whose docstring states them):
 straight and diagonal jumps, by scanning the cell states or on the JPS+ jump table
-(:mod:`service.core.jumptable`), and the successor directions of a node. Shared by the
-weighted jps kernel and the exact bucket kernel of :mod:`service.core.search`, which loop over
-the jumps themselves: an inlined helper writing one expansion's jump points into arrays cost
-about twice the jumps (numba's reference counts of the arrays it takes; 75 -> 30-39 ns per
-expansion's jumps on a random 400x400 map, the jumps alone in a loop).
+(:mod:`service.core.jumptable`), and the successor directions of a node (:func:`_aim`,
+:func:`_directions`, :func:`_jump`). Shared by the weighted jps kernel and the exact bucket
+kernel of :mod:`service.core.search`, which loop over the jumps and relax them themselves: an
+inlined helper writing one expansion's jump points into arrays cost about twice the jumps
+(numba's reference counts of the arrays it takes; 75 -> 30-39 ns per expansion's jumps on a
+random 400x400 map, the jumps alone in a loop), and one relaxing a jump point (round 13)
+1.2-1.7x the kernel's CPU (:mod:`service.core.search`).
 
 Measured and not used (issue 23, kernel alone against a copy of the kernels before, in one
 process, CPU time, min of 5-7, 4 random 1000x1000 maps, load 10-15): straight jumps scanning

@@ -105,6 +105,16 @@ sorted because ``F`` is monotone) instead of the bucket ring (0.99-1.01x); no pa
 directions (the path traced from ``G`` instead). Not an option:
 bidirectional A* (MM, ``max(F, 2G)`` per side) would expand 1.09-1.19x as many nodes on these
 maps (counted from two Dijkstra fields).
+
+Shared by the kernels (round 13): the expansion on the padded cost array
+(:func:`~service.core.cells._improving`, :func:`~service.core.cells._take`), the heap's pop
+check, key and weighted ``F`` (:func:`_heap_top`, :func:`_key`, :func:`_weighted_f`), the jumps
+(:func:`~service.core.jumps._jump` and its neighbours); all inlined, kernel CPU as before.
+Not shared: the bucket push (lane or ring), the bucket kernels' next node with the counters in
+one tuple, and a jump point's relaxation as helpers. An inlined helper that takes arrays and
+branches kept a reference-count increment and decrement per array and call (3-7 more pairs in
+the kernels' LLVM IR): 1.38-1.95x the CPU of exact A*, 1.6-1.7x exact jps, 1.2-1.3x weighted
+jps (random 1000x1000 maps, min of 5-7, load 20-36).
 """
 
 from __future__ import annotations
