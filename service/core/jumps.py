@@ -1,10 +1,12 @@
 """The jump rules of jump point search (:mod:`service.core.jps`, whose docstring states them):
 straight and diagonal jumps, by scanning the cell states or on the JPS+ jump table
-(:mod:`service.core.jumptable`), and the successor directions of a node. Shared by the
-weighted jps kernel and the exact bucket kernel of :mod:`service.core.search`, which loop over
-the jumps themselves: an inlined helper writing one expansion's jump points into arrays cost
-about twice the jumps (numba's reference counts of the arrays it takes; 75 -> 30-39 ns per
-expansion's jumps on a random 400x400 map, the jumps alone in a loop).
+(:mod:`service.core.jumptable`), and the successor directions of a node (:func:`_aim`,
+:func:`_directions`, :func:`_jump`). Shared by the weighted jps kernel and the exact bucket
+kernel of :mod:`service.core.search`, which loop over the jumps and relax them themselves: an
+inlined helper writing one expansion's jump points into arrays cost about twice the jumps
+(numba's reference counts of the arrays it takes; 75 -> 30-39 ns per expansion's jumps on a
+random 400x400 map, the jumps alone in a loop), and one relaxing a jump point (round 13)
+1.2-1.7x the kernel's CPU (:mod:`service.core.search`).
 
 Measured and not used (issue 23, kernel alone against a copy of the kernels before, in one
 process, CPU time, min of 5-7, 4 random 1000x1000 maps, load 10-15): straight jumps scanning
@@ -148,23 +150,24 @@ def _successor_mask(state: np.ndarray, i: int, k: int, wp: int) -> int:
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _toward(dx: int, dy: int) -> tuple[int, int, int, int]:
-    """The directions along which a jump may meet the goal ``(dx, dy) != (0, 0)`` away, with
-    the steps to it (-1 for none): the straight one pointing at it and its distance, the
-    diagonal of its quadrant and the steps to the goal's row or column."""
+def _aim(dx: int, dy: int) -> tuple[int, int, int, int, int, int]:
+    """The goal ``(dx, dy) != (0, 0)`` away, for the jumps from a node: ``(dx, dy)`` and the
+    directions along which a jump may meet it, with the steps to it (-1 for none): the
+    straight one pointing at it and its distance, the diagonal of its quadrant and the steps to
+    the goal's row or column."""
     if dy == 0:
-        return (0 if dx > 0 else 4), abs(dx), -1, 0
+        return dx, dy, (0 if dx > 0 else 4), abs(dx), -1, 0
     if dx == 0:
-        return (2 if dy > 0 else 6), abs(dy), -1, 0
+        return dx, dy, (2 if dy > 0 else 6), abs(dy), -1, 0
     diagonal = (1 if dx > 0 else 3) if dy > 0 else (7 if dx > 0 else 5)
-    return -1, 0, diagonal, min(abs(dx), abs(dy))
+    return dx, dy, -1, 0, diagonal, min(abs(dx), abs(dy))
 
 
 @njit(cache=True, nogil=True, inline="always")
 def _stoppable(table: np.ndarray, i: int, k_line: int, k_diag: int) -> int:
     """Directions in which a jump from ``i`` may stop: a positive table entry (a jump point
     ahead, or saturated; without branches: on a random map most jumps end at a wall, a coin
-    toss each) or towards the goal (:func:`_toward`)."""
+    toss each) or towards the goal (:func:`_aim`)."""
     bits = (1 << k_line if k_line >= 0 else 0) | (1 << k_diag if k_diag >= 0 else 0)
     for k in range(8):
         bits |= int(table[_u(i), k] > 0) << k
@@ -172,12 +175,13 @@ def _stoppable(table: np.ndarray, i: int, k_line: int, k_diag: int) -> int:
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _table_jump(table: np.ndarray, i: int, k: int, wp: int, dx: int, dy: int, k_line: int,
-                r_line: int, k_diag: int, r_diag: int) -> tuple[int, int]:
-    """The jump from ``i`` along ``k`` on the table, the goal ``(dx, dy)`` away (its
-    :func:`_toward`): the stop (or -1) and the number of steps. One read when the table's entry
-    ends before the goal's distance; else :func:`_straight` or :func:`_diagonal` (not inlined:
-    rare, and their code inlined here slowed every jump)."""
+def _table_jump(table: np.ndarray, i: int, k: int, wp: int,
+                aim: tuple[int, int, int, int, int, int]) -> tuple[int, int]:
+    """The jump from ``i`` along ``k`` on the table, the goal :func:`_aim` away: the stop (or
+    -1) and the number of steps. One read when the table's entry ends before the goal's
+    distance; else :func:`_straight` or :func:`_diagonal` (not inlined: rare, and their code
+    inlined here slowed every jump)."""
+    dx, dy, k_line, r_line, k_diag, r_diag = aim
     e = int(table[_u(i), k])
     near = r_line if k == k_line else (r_diag if k == k_diag else SAT)  # steps to the goal
     step = _DY[_u(k)] * wp + _DX[_u(k)]
@@ -198,6 +202,29 @@ def _scan_jump(state: np.ndarray, i: int, k: int, wp: int, goal: int) -> tuple[i
     if k & 2:
         return _jump_straight(state, i, v, 1, goal)
     return _jump_straight(state, i, h, wp, goal)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _directions(state: np.ndarray, table: np.ndarray | None, i: int, k: int, wp: int,
+                aim: tuple[int, int, int, int, int, int]) -> int:
+    """The directions to jump along from ``i``, reached along ``k``
+    (:func:`_successor_mask`); on a jump table only those in which a jump may stop
+    (:func:`_stoppable`, the goal :func:`_aim` away)."""
+    mask = _successor_mask(state, i, k, wp)
+    if table is not None:
+        mask &= _stoppable(table, i, aim[2], aim[4])
+    return mask
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _jump(state: np.ndarray, table: np.ndarray | None, i: int, k: int, wp: int, goal: int,
+          aim: tuple[int, int, int, int, int, int]) -> tuple[int, int]:
+    """The jump from ``i`` along ``k``, the goal :func:`_aim` away: on the ``table`` (JPS+;
+    :func:`_table_jump`) or, when it is None (pruned when numba compiles), scanning
+    (:func:`_scan_jump`). Returns the stop (or -1) and the steps."""
+    if table is not None:
+        return _table_jump(table, i, k, wp, aim)
+    return _scan_jump(state, i, k, wp, goal)
 
 
 @njit(cache=True, nogil=True, inline="always")

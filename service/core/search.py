@@ -105,6 +105,16 @@ sorted because ``F`` is monotone) instead of the bucket ring (0.99-1.01x); no pa
 directions (the path traced from ``G`` instead). Not an option:
 bidirectional A* (MM, ``max(F, 2G)`` per side) would expand 1.09-1.19x as many nodes on these
 maps (counted from two Dijkstra fields).
+
+Shared by the kernels (round 13): the expansion on the padded cost array
+(:func:`~service.core.cells._improving`, :func:`~service.core.cells._take`), the heap's pop
+check, key and weighted ``F`` (:func:`_heap_top`, :func:`_key`, :func:`_weighted_f`), the jumps
+(:func:`~service.core.jumps._jump` and its neighbours); all inlined, kernel CPU as before.
+Not shared: the bucket push (lane or ring), the bucket kernels' next node with the counters in
+one tuple, and a jump point's relaxation as helpers. An inlined helper that takes arrays and
+branches kept a reference-count increment and decrement per array and call (3-7 more pairs in
+the kernels' LLVM IR): 1.38-1.95x the CPU of exact A*, 1.6-1.7x exact jps, 1.2-1.3x weighted
+jps (random 1000x1000 maps, min of 5-7, load 20-36).
 """
 
 from __future__ import annotations
@@ -128,10 +138,11 @@ from .cells import (
     _LOWEST,
     _MOVES,
     _OPEN,
-    WALL,
     _close,
+    _improving,
     _octile,
     _relax,
+    _take,
     _u,
     goal_xy,
     padded_costs,
@@ -140,7 +151,7 @@ from .cells import (
 )
 from .deadends import dead_ends, padded_costs_without
 from .errors import InvalidOptions, NoPathFound, PlanningCancelled, PlanningTimeout
-from .jumps import _h, _reach, _scan_jump, _stoppable, _successor_mask, _table_jump, _toward
+from .jumps import _aim, _directions, _h, _jump, _reach
 
 DIRECTION_COUNTS = (8, 5, 3)
 CHUNK = 1 << 16
@@ -236,14 +247,42 @@ def _pop(heap: np.ndarray, size: int) -> int:
     return size
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _key_bits(ibits: int) -> tuple[int, int]:
+    """The index mask of a heap key ``F << ibits | index`` and the largest ``F`` it holds."""
+    return (1 << ibits) - 1, (1 << (63 - ibits)) - 1
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _key(f: int, i: int, ibits: int) -> int:
+    """The heap key of node ``i`` at ``F = f`` (at most :func:`_key_bits`' largest)."""
+    return (f << ibits) | i
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _heap_top(heap: np.ndarray, size: int, imask: int) -> tuple[int, int]:
+    """Whether a heap kernel pops next (continue: the node at the root returned) or stops
+    (exhausted: nothing open; grow: no room for the 8 pushes of an expansion)."""
+    if size == 0:
+        return _EXHAUSTED, -1
+    if size + 8 > heap.shape[0]:
+        return _GROW, -1
+    return _CONTINUE, heap[0] & imask
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _weighted_f(g: int, h: int, w: float, fmax: int) -> int:
+    """``F = G + w H`` in cost units (``w H`` rounded down), saturated at ``fmax``."""
+    return min(g + int(min(w * float(h), float(fmax))), fmax)
+
+
 @njit(cache=True, nogil=True)
 def _priority(g: int, adx: int, ady: int, hfac: float, inv_r: float, fmax: int) -> int:
     """``F = G + w H`` in cost units, ``w = 1 + hfac r / R`` (``inv_r = 1 / R``), saturated."""
     h = _octile(adx, ady)
     if hfac == 0.0:
         return min(g + h, fmax)
-    w = 1.0 + hfac * math.sqrt(float(adx * adx + ady * ady)) * inv_r
-    return min(g + int(min(w * float(h), float(fmax))), fmax)
+    return _weighted_f(g, h, 1.0 + hfac * math.sqrt(float(adx * adx + ady * ady)) * inv_r, fmax)
 
 
 @njit(cache=True, nogil=True)
@@ -261,8 +300,7 @@ def _search_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np
     gx, gy, _ = goal_xy(goal, wp)
     cap = heap.shape[0]
     lcap = lane.shape[0]
-    imask = (1 << ibits) - 1
-    fmax = (1 << (63 - ibits)) - 1
+    imask, fmax = _key_bits(ibits)
     size, nl, expanded, nd = st[_SIZE], st[_NLANE], st[_EXPANDED], st[_NDEFERRED]
     done = 0
     status = _CONTINUE
@@ -291,7 +329,7 @@ def _search_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np
             else:
                 mask = _sector_mask(gx - x, gy - y, directions)
                 fd = _priority(g[_u(i)], abs(gx - x), abs(gy - y), hfac, inv_r, fmax)
-                nd = _push(deferred, nd, (fd << ibits) | i)
+                nd = _push(deferred, nd, _key(fd, i, ibits))
         elif directions != 8 and allow_fallback and nd > 0:
             # the pruned search exhausted: re-open the pruned directions of the deferred node
             # with the lowest F
@@ -326,7 +364,7 @@ def _search_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, heap: np
                 lane[_u(nl)] = j
                 nl += 1
             else:
-                size = _push(heap, size, (f << ibits) | j)
+                size = _push(heap, size, _key(f, j, ibits))
     st[_SIZE], st[_NLANE], st[_EXPANDED], st[_NDEFERRED] = size, nl, expanded, nd
     return status
 
@@ -381,22 +419,13 @@ def astar_chunk(costs: np.ndarray, parent: np.ndarray, lane: np.ndarray, heads: 
             status = _FOUND
             break
         y = row_of(i, inv_wp)
-        x = i - y * wp
-        free_nb = 0  # neighbours not blocked, and improved by a step from i (branch-free)
-        better = 0
-        for k in range(8):
-            c = costs[_u(i + off[_u(k)])]
-            free_nb |= (c != WALL) << k
-            better |= (gi + _COST[_u(k)] < c) << k
-        ok = _MOVES[_u(free_nb)] & better
+        dx, dy = gx - (i - y * wp), gy - y
+        ok = _improving(costs, i, gi, off)
         while ok:
             k = _LOWEST[_u(ok)]
             ok &= ok - 1
-            j = i + off[_u(k)]
-            ng = gi + _COST[_u(k)]
-            costs[_u(j)] = ng
-            parent[_u(j)] = k
-            f = ng + _octile(abs(gx - x - _DX[_u(k)]), abs(gy - y - _DY[_u(k)]))
+            j, ng, h = _take(costs, parent, off, i, gi, k, dx, dy)
+            f = ng + h
             if f == fcur:
                 lane[_u(nl)] = j
                 nl += 1
@@ -420,17 +449,14 @@ def weighted_chunk(costs: np.ndarray, parent: np.ndarray, heap: np.ndarray, st: 
     most ``budget`` expansions; returns found / exhausted / continue / grow the heap / widen
     (the next node's ``G`` within a step of ``limit``, before it is popped)."""
     gx, gy, inv_wp = goal_xy(goal, wp)
-    cap = heap.shape[0]
-    imask = (1 << ibits) - 1
-    fmax = (1 << (63 - ibits)) - 1
+    imask, fmax = _key_bits(ibits)
     size = st[_SIZE]
     done = 0
     status = _CONTINUE
     while done < budget:
-        if size == 0 or size + 8 > cap:  # nothing open, or no room for 8 pushes
-            status = _EXHAUSTED if size == 0 else _GROW
+        status, i = _heap_top(heap, size, imask)
+        if status != _CONTINUE:
             break
-        i = heap[0] & imask
         gi = costs[_u(i)]
         if gi > limit - _DIAG:  # (a closed node's value is below every step cost)
             status = _WIDEN
@@ -443,24 +469,13 @@ def weighted_chunk(costs: np.ndarray, parent: np.ndarray, heap: np.ndarray, st: 
             status = _FOUND
             break
         y = row_of(i, inv_wp)
-        x = i - y * wp
-        free_nb = 0
-        better = 0
-        for k in range(8):
-            c = costs[_u(i + off[_u(k)])]
-            free_nb |= (c != WALL) << k
-            better |= (gi + _COST[_u(k)] < c) << k
-        ok = _MOVES[_u(free_nb)] & better
+        dx, dy = gx - (i - y * wp), gy - y
+        ok = _improving(costs, i, gi, off)
         while ok:
             k = _LOWEST[_u(ok)]
             ok &= ok - 1
-            j = i + off[_u(k)]
-            ng = gi + _COST[_u(k)]
-            costs[_u(j)] = ng
-            parent[_u(j)] = k
-            h = _octile(abs(gx - x - _DX[_u(k)]), abs(gy - y - _DY[_u(k)]))
-            f = min(ng + int(min(weight * float(h), float(fmax))), fmax)
-            size = _push(heap, size, (f << ibits) | j)
+            j, ng, h = _take(costs, parent, off, i, gi, k, dx, dy)
+            size = _push(heap, size, _key(_weighted_f(ng, h, weight, fmax), j, ibits))
     st[_SIZE] = size
     st[_EXPANDED] += done
     return status
@@ -514,19 +529,13 @@ def exact_chunk(state: np.ndarray, g: np.ndarray, parent: np.ndarray, dirs: np.n
             status = _FOUND
             break
         y = row_of(i, inv_wp)
-        dx, dy = gx - (i - y * wp), gy - y
-        k_line, r_line, k_diag, r_diag = _toward(dx, dy)
-        mask = _successor_mask(state, i, dirs[_u(i)], wp)
-        if table is not None:
-            mask &= _stoppable(table, i, k_line, k_diag)
+        aim = _aim(gx - (i - y * wp), gy - y)
+        mask = _directions(state, table, i, dirs[_u(i)], wp, aim)
         gi = g[_u(i)]
         while mask:  # the jumps along the successor directions, in turn
             k = _LOWEST[_u(mask)]
             mask &= mask - 1
-            if table is not None:
-                j, n = _table_jump(table, i, k, wp, dx, dy, k_line, r_line, k_diag, r_diag)
-            else:
-                j, n = _scan_jump(state, i, k, wp, goal)
+            j, n = _jump(state, table, i, k, wp, goal, aim)
             if j < 0 or state[_u(j)] == _CLOSED:
                 continue
             ng = gi + n * _COST[_u(k)]
