@@ -17,8 +17,10 @@ real session; and the clearance lookup of the fleet's traffic rule
 these are the service's own types, not a stand-in. The exact wall distance DWA reads beside a
 wall (:meth:`~service.core.dwa.costmap.StaticClearance.exact_at`) and the bound at the robot
 while its band is relieved (:meth:`~service.core.dwa.costmap.StaticClearance.at`) are called once
-directly: the warm-up's drive never parks beside one. ``tests/test_warmup.py`` checks that a
-full navigation with re-planning and plans on the shipped map compile nothing more after this.
+directly: the warm-up's drive never parks beside one; so is the evasion's choice of a mover in
+the way (:func:`~service.core.nav.movers.aside`), which it never meets. ``tests/test_warmup.py``
+checks that a full navigation with re-planning and plans on the shipped map compile nothing
+more after this.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ from service.core.dwa import DWAOptions
 from service.core.dwa.costmap import PointClearance, StaticClearance
 from service.core.dwa.kernels import circles_clear
 from service.core.nav.memory import Returns
+from service.core.nav.movers import _in_the_way
 from service.core.nav.navigator import FusionNavigator
 from service.core.traffic import Agent, TrafficScheduler, find_conflict, hold_distance
 
@@ -75,6 +78,9 @@ def warm_up() -> None:
     static.exact_at(x, y, 0.5)  # beside a wall
     static.at(x, y)  # the robot's own bound, while DWA's band is relieved (after an escape)
     circles_clear(np.zeros((1, 5)), *START, *GOAL, 0.25)  # key-point sight past a sensed circle
+    # the evasion's choice of the mover in the way (the warm-up's drive meets none head-on)
+    zero = np.zeros(1)
+    _in_the_way(zero, zero, zero, zero, zero, 0.0, 0.5, 0.2, 0.1, np.ones(1, dtype=bool), 1.0)
     traffic(grid)
 
 
