@@ -29,6 +29,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from service.core import (
     PLANNERS,
@@ -48,6 +49,7 @@ from service.core.nav.memory import Returns
 from service.core.nav.movers import _in_the_way
 from service.core.nav.navigator import FusionNavigator
 from service.core.traffic import Agent, TrafficScheduler, find_conflict, hold_distance
+from service.core.traffic_kernels import neighbours
 
 START = (1.5, 1.5)
 GOAL = (10.5, 6.5)
@@ -119,7 +121,8 @@ def _as_report(obstacles: list[Obstacle]) -> Returns:
 def traffic(grid: GridMap) -> None:
     """One update of the fleet's traffic rule (every kernel of :mod:`~service.core.traffic`):
     two robots head-on beside the wall (a narrow passage, through to its end), a third crossing
-    their way, one of them standing; then one conflict and one hold distance of a pair."""
+    their way, one of them standing; then one conflict and one hold distance of a pair, and the
+    fleet view's neighbours of the three (:class:`~service.control.fleet.MapFleet`)."""
     up, down = np.array([[7.2, 7.5]]), np.array([[7.2, 0.5]])
     a = Agent("a", 7.2, 0.5, math.pi / 2, 0.4, 0.2, up, 0.5, 7.0)
     b = Agent("b", 7.2, 7.5, -math.pi / 2, 0.0, 0.2, down, 0.5, 7.0)
@@ -128,6 +131,9 @@ def traffic(grid: GridMap) -> None:
     TrafficScheduler(clearance).update([a, b, c], 0.0)
     find_conflict(a, c, clearance)
     hold_distance(a, c, clearance)
+    xy = np.array([(r.x, r.y) for r in (a, b, c)])  # the fleet view's neighbours of each
+    neighbours(xy, np.full(3, 0.2), np.full(3, 0.4), np.zeros(3, dtype=bool),
+               cKDTree(xy).query_pairs(10.0, output_type="ndarray"), 2.0, 1.0)
 
 
 if __name__ == "__main__":
