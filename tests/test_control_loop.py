@@ -316,12 +316,17 @@ def _silent(bench: Bench, periods: int) -> None:
         bench.plane.loop.step_once()
 
 
-def test_a_silent_robot_is_held_at_once_then_resumes(bench: Bench) -> None:
+def _two_navigations(bench: Bench) -> tuple[NavigationSession, NavigationSession]:
+    """r0 and r1 side by side on an open grid, each navigating 6 m along x."""
     bench.robot("r0", 1.0, 1.0)
     bench.robot("r1", 1.0, 2.0)
     grid = open_grid()
-    held = bench.plane.navigate("r0", grid, (7.0, 1.0))
-    other = bench.plane.navigate("r1", grid, (7.0, 2.0))
+    return (bench.plane.navigate("r0", grid, (7.0, 1.0)),
+            bench.plane.navigate("r1", grid, (7.0, 2.0)))
+
+
+def test_a_silent_robot_is_held_at_once_then_resumes(bench: Bench) -> None:
+    held, other = _two_navigations(bench)
     for _ in range(5):
         bench.period()
     assert bench.plane.channel("r0").last.linear.x > 0.0  # type: ignore[union-attr]
@@ -348,11 +353,7 @@ def test_a_silent_robot_is_held_at_once_then_resumes(bench: Bench) -> None:
 
 def test_a_robot_silent_for_the_lost_timeout_is_lost_with_a_final_zero_command(
         bench: Bench) -> None:
-    bench.robot("r0", 1.0, 1.0)
-    bench.robot("r1", 1.0, 2.0)
-    grid = open_grid()
-    lost = bench.plane.navigate("r0", grid, (7.0, 1.0))
-    other = bench.plane.navigate("r1", grid, (7.0, 2.0))
+    lost, other = _two_navigations(bench)
     for _ in range(3):
         bench.period()
     periods = round(bench.plane.options.timing.lost_timeout / PERIOD)
