@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import logging
 import math
+import sys
 import threading
 import time
 import uuid
@@ -63,7 +64,13 @@ class ControlOptions:
     collector's reach, once per process, so that a full collection does not stop every robot's
     control for a period (:mod:`service.control.heap`); status_interval: the longest time
     between two published statuses of a navigation [s] (any change of what it says goes out
-    at once: :mod:`service.control.session`)."""
+    at once: :mod:`service.control.session`); switch_interval: the interpreter's GIL switch
+    interval [s] while the control loop runs (``sys.setswitchinterval``; the previous one is put
+    back when the plane closes; ``None``: left as it is), 0.5 ms where Python's default is 5 ms:
+    a thread waiting for the GIL gets it only after that long, so at 5 ms the loop waits up to
+    5 ms each time it takes the GIL back from a re-plan or a traffic update running beside it
+    (a pass releases it at every Zenoh put), and the Zenoh callbacks that store the robots'
+    odometry wait as long behind the loop's pass (:mod:`service.control.loop`)."""
 
     control_rate: float = 10.0
     odom_timeout: float = 0.5
@@ -73,6 +80,7 @@ class ControlOptions:
     plan_workers: int = 2
     freeze_heap: bool = True
     status_interval: float = 0.5
+    switch_interval: float | None = 0.0005
 
     def __post_init__(self) -> None:
         if not 0.5 <= self.control_rate <= 100:
@@ -85,6 +93,8 @@ class ControlOptions:
         if not self.status_interval >= 1.0 / self.control_rate:
             raise ValueError(f"status_interval ({self.status_interval} s) must be at least the "
                              f"control period ({1.0 / self.control_rate} s)")
+        if self.switch_interval is not None and not 0 < self.switch_interval <= 0.1:
+            raise ValueError(f"switch_interval must be in (0, 0.1] s, got {self.switch_interval!r}")
         if not 1 <= self.plan_workers <= 64:
             raise ValueError(f"plan_workers must be in [1, 64], got {self.plan_workers!r}")
 
@@ -130,6 +140,7 @@ class ControlPlane:
         self._locks: dict[str, threading.Lock] = {}
         self._lock = threading.Lock()  # guards the dictionaries
         self._declared: list[Declared] = []
+        self._switch_before: float | None = None  # the GIL switch interval before :meth:`open`
         self.maps = ControlMaps()  # the control grids, shared by the robots on one map
         self.status_of: Callable[[str], NavigationStatus | None] | None = None
         self._own_pool = plans is None
@@ -166,6 +177,9 @@ class ControlPlane:
         if self.drive_loop:
             if self.options.freeze_heap:
                 log.info("%d objects frozen out of the garbage collector's reach", freeze_heap())
+            if self.options.switch_interval is not None:
+                self._switch_before = sys.getswitchinterval()
+                sys.setswitchinterval(self.options.switch_interval)
             self.loop.start()
         log.info("control plane %s open (zenoh %s)", self.service_id, self.session.zid())
 
@@ -175,6 +189,9 @@ class ControlPlane:
             if not session.final:
                 session.stop(CANCELLED)
         self.loop.close()
+        if self._switch_before is not None:
+            sys.setswitchinterval(self._switch_before)
+            self._switch_before = None
         if self._own_pool:  # a re-plan still running is dropped with its session
             assert isinstance(self.plans, ThreadPoolExecutor)
             self.plans.shutdown(wait=False, cancel_futures=True)
