@@ -9,7 +9,16 @@ the service is up (modules, compiled kernels, schemas) live as long as the proce
 moved out of the collector's reach with :func:`gc.freeze`, as long-running Python services do
 (CPython's documentation of ``gc.freeze``); later collections traverse only what was made after
 (measured: 0.02 % missed, gen-2 pauses up to 49 ms). Done once per process: a frozen object that
-later becomes cyclic garbage is never freed, so freezing again and again would leak."""
+later becomes cyclic garbage is never freed, so freezing again and again would leak.
+
+When: at the first navigation a control plane driving its loop starts
+(:meth:`~service.control.plane.ControlPlane.start`), its plan and first step made, not when the
+loop starts: the kernels a navigation runs are loaded from numba's cache at their first call,
+and freezing before that left about 50,000 of numba's objects (its dispatchers' typing,
+cffi's parser) for every later full collection to traverse, 15-35 ms of the collecting
+thread's CPU each on this project's 2-core machine, a few times a minute (``bench zenoh
+spread``, 50 robots); the service's warm-up (:mod:`service.warmup`) runs beside the HTTP
+front's start, so its loop started before it ended."""
 
 from __future__ import annotations
 
@@ -17,9 +26,10 @@ import gc
 
 
 def freeze_heap() -> int:
-    """Collect, then freeze every object alive now (once per process: a no-op when something is
-    frozen already); returns how many objects are frozen."""
-    if gc.get_freeze_count() == 0:
-        gc.collect()
-        gc.freeze()
+    """Collect, then freeze every object alive now, once per process; returns how many objects
+    it froze (0: something was frozen already, nothing done)."""
+    if gc.get_freeze_count() != 0:
+        return 0
+    gc.collect()
+    gc.freeze()
     return gc.get_freeze_count()

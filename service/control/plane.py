@@ -60,17 +60,18 @@ class ControlOptions:
     traffic rule makes robots yield (:mod:`service.control.fleet`); plan_workers: threads
     making the robots' re-plans beside the control loop (:mod:`service.core.nav.planning`),
     each job started between the loop's passes (:mod:`service.control.replans`);
-    freeze_heap: when the control loop starts, move the objects alive then out of the garbage
-    collector's reach, once per process, so that a full collection does not stop every robot's
-    control for a period (:mod:`service.control.heap`); status_interval: the longest time
-    between two published statuses of a navigation [s] (any change of what it says goes out
-    at once: :mod:`service.control.session`); switch_interval: the interpreter's GIL switch
-    interval [s] while the control loop runs (``sys.setswitchinterval``; the previous one is put
-    back when the plane closes; ``None``: left as it is), 0.5 ms where Python's default is 5 ms:
-    a thread waiting for the GIL gets it only after that long, so at 5 ms the loop waits up to
-    5 ms each time it takes the GIL back from a re-plan or a traffic update running beside it
-    (a pass releases it at every Zenoh put), and the Zenoh callbacks that store the robots'
-    odometry wait as long behind the loop's pass (:mod:`service.control.loop`)."""
+    freeze_heap: when the first navigation of a plane that drives its loop starts, move the
+    objects alive then out of the garbage collector's reach, once per process, so that a full
+    collection does not stop every robot's control for a period (:mod:`service.control.heap`);
+    status_interval: the longest time between two published statuses of a navigation [s] (any
+    change of what it says goes out at once: :mod:`service.control.session`);
+    switch_interval: the interpreter's GIL switch interval [s] while the control loop runs
+    (``sys.setswitchinterval``; the previous one is put back when the plane closes; ``None``:
+    left as it is), 0.5 ms where Python's default is 5 ms: a thread waiting for the GIL gets it
+    only after that long, so at 5 ms the loop waits up to 5 ms each time it takes the GIL back
+    from a re-plan or a traffic update running beside it (a pass releases it at every Zenoh
+    put), and the Zenoh callbacks that store the robots' odometry wait as long behind the loop's
+    pass (:mod:`service.control.loop`)."""
 
     control_rate: float = 10.0
     odom_timeout: float = 0.5
@@ -175,8 +176,6 @@ class ControlPlane:
         self._declared.append(
             self.session.liveliness().declare_token(self.keys.service_alive(self.service_id)))
         if self.drive_loop:
-            if self.options.freeze_heap:
-                log.info("%d objects frozen out of the garbage collector's reach", freeze_heap())
             if self.options.switch_interval is not None:
                 self._switch_before = sys.getswitchinterval()
                 sys.setswitchinterval(self.options.switch_interval)
@@ -286,6 +285,8 @@ class ControlPlane:
             self._map_ids[robot_id] = map_id
             if not session.final:
                 self.loop.add(session)
+        if self.drive_loop and self.options.freeze_heap and (frozen := freeze_heap()):
+            log.info("%d objects frozen out of the garbage collector's reach", frozen)
         goal = prepared.navigator.goal
         log.info("robot %s: session %s to (%.2f, %.2f), epoch %d", robot_id, session.session_id,
                  goal[0], goal[1], epoch)
