@@ -281,18 +281,21 @@ def _await_odometry(plane: ControlPlane, count: int, timeout: float = 60.0) -> N
 
 def thread_cpu() -> dict[str, float]:
     """CPU time [s] of this process's threads so far, by group: the control loop, the re-plans
-    (``replan`` pool), the other Python threads (the coordinator, the fleet's route updates,
-    the main thread) and the rest: Zenoh's own threads (its I/O and the subscriber callbacks
-    that decode the robots' messages, ``zenoh``). Linux ``/proc``, clock-tick resolution."""
+    (``replan`` pool), the Zenoh subscriber callbacks (``callbacks``: zenoh-python runs each
+    subscriber's Python callback on a Python thread of its own, ``Thread-N (pyo3-closure)``;
+    the registry's decoding and storing of the robots' messages), the other Python threads
+    (the coordinator, the main thread) and the rest: Zenoh's own threads (its I/O, ``zenoh``).
+    Linux ``/proc``, clock-tick resolution."""
     names = {t.native_id: t.name for t in threading.enumerate()}
     tick = os.sysconf("SC_CLK_TCK")
-    out = {"loop": 0.0, "replan": 0.0, "python": 0.0, "zenoh": 0.0}
+    out = {"loop": 0.0, "replan": 0.0, "callbacks": 0.0, "python": 0.0, "zenoh": 0.0}
     for stat in Path("/proc/self/task").glob("*/stat"):
         with contextlib.suppress(OSError, IndexError, ValueError):
             fields = stat.read_text().rsplit(")", 1)[1].split()
             name = names.get(int(stat.parent.name))
             group = ("zenoh" if name is None else "loop" if name == "control-loop"
-                     else "replan" if name.startswith("replan") else "python")
+                     else "replan" if name.startswith("replan")
+                     else "callbacks" if name.endswith("(pyo3-closure)") else "python")
             out[group] += (int(fields[11]) + int(fields[12])) / tick
     return out
 
