@@ -155,6 +155,76 @@ def test_a_pass_steps_the_robot_whose_odometry_is_oldest_first(bench: Bench,
     assert order == ["r1", "r2", "r0", "r3"]
 
 
+def test_odometry_heard_during_a_pass_is_stepped_in_it_before_the_bookkeeping(
+        bench: Bench, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A robot whose odometry comes while the pass steps another (the rest of a burst) gets its
+    command in that pass, before the statuses and routes of the robots stepped before it."""
+    grid = open_grid()
+    for i in range(3):
+        bench.robot(f"r{i}", 1.0, 0.8 + 0.7 * i, 0.0)
+        bench.plane.navigate(f"r{i}", grid, (7.0, 0.8 + 0.7 * i))
+    bench.period()
+    events: list[tuple[str, str]] = []
+    sessions = {s.robot_id: s for s in bench.plane.sessions()}
+    for rid, session in sessions.items():
+        step, settle = session.step, session.settle
+
+        def stepped(now: float, arrived: float | None, step: Callable = step,
+                    rid: str = rid) -> None:
+            events.append(("step", rid))
+            step(now, arrived)
+            if rid == "r0":  # r2's then r1's odometry arrives while r0 is stepped
+                bench.odometry("r2")
+                bench.clock.now += 0.001
+                bench.odometry("r1")
+
+        def settled(session: NavigationSession = session, settle: Callable = settle,
+                    rid: str = rid) -> None:
+            if session._unsettled is not None:
+                events.append(("settle", rid))
+            settle()
+
+        monkeypatch.setattr(session, "step", stepped)
+        monkeypatch.setattr(session, "settle", settled)
+    bench.move(PERIOD)
+    bench.clock.now += PERIOD
+    bench.odometry("r0")
+    seqs = bench.seqs()
+    stats = bench.plane.loop.step_once()
+    assert stats.stepped == 3 and bench.seqs() == {rid: n + 1 for rid, n in seqs.items()}
+    assert [e for e in events if e[0] == "step"] == [("step", "r0"), ("step", "r2"),
+                                                     ("step", "r1")]
+    assert events.index(("step", "r1")) < min(events.index(("settle", r)) for r in sessions)
+    assert all(len(s.reaction) == 2 for s in sessions.values())  # reactions, all three
+    assert bench.plane.loop.step_once().stepped == 0  # nothing left for the next pass
+
+
+def test_a_pass_steps_at_most_as_many_robots_as_it_drives(
+        bench: Bench, monkeypatch: pytest.MonkeyPatch) -> None:
+    """On a loop so late that each step takes most of a period and brings the other robot's
+    odometry, a pass still ends (and settles) after as many steps as robots driven."""
+    grid = open_grid()
+    for i in range(2):
+        bench.robot(f"r{i}", 1.0, 0.8 + 0.7 * i, 0.0)
+        bench.plane.navigate(f"r{i}", grid, (7.0, 0.8 + 0.7 * i))
+    bench.period()
+    for session in bench.plane.sessions():
+        other = "r1" if session.robot_id == "r0" else "r0"
+
+        def slow(now: float, arrived: float | None, step: Callable = session.step,
+                 other: str = other) -> None:
+            step(now, arrived)
+            bench.clock.now += 0.9 * PERIOD
+            bench.odometry(other)
+
+        monkeypatch.setattr(session, "step", slow)
+    bench.move(PERIOD)
+    bench.clock.now += PERIOD
+    bench.odometry("r0")
+    assert bench.plane.loop.step_once().stepped == 2
+    assert bench.plane.loop.step_once().stepped == 2  # the odometry heard meanwhile: next pass
+
+
 def test_early_odometry_waits_late_odometry_does_not_stop_the_commands(bench: Bench) -> None:
     bench.robot("r0", 1.0, 1.0)
     session = bench.plane.navigate("r0", open_grid(), (7.0, 1.0))

@@ -87,16 +87,21 @@ def test_a_robot_sees_the_others_odometry_moved_on_one_period(
     assert moving >= 6  # r1 was driving: its pose moved on
 
 
-def test_robots_due_after_a_pass_are_stepped_before_the_map_is_gathered_ahead(
+def test_robots_heard_during_a_pass_are_stepped_before_the_map_is_gathered_ahead(
         bench: Bench, monkeypatch: pytest.MonkeyPatch) -> None:
     two_robots(bench)
     bench.period()
     loop = bench.plane.loop
     r0 = next(s for s in loop.sessions() if s.robot_id == "r0")
     step = r0.step
+    order: list[str] = []
+    prepare = bench.plane.fleet.prepare
+    monkeypatch.setattr(bench.plane.fleet, "prepare",
+                        lambda *a: (order.append("gathered ahead"), prepare(*a))[1])
 
     def r1_reports_meanwhile(now: float, arrived: float | None = None) -> None:
         step(now, arrived)
+        order.append("r0")
         bench.odometry("r1")  # r1's odometry comes in while r0 steps: r1 is due at once
 
     monkeypatch.setattr(r0, "step", r1_reports_meanwhile)
@@ -104,10 +109,8 @@ def test_robots_due_after_a_pass_are_stepped_before_the_map_is_gathered_ahead(
     bench.clock.now += PERIOD
     bench.odometry("r0")
     before = loop.costs.gathered_ahead
-    assert loop.step_once().stepped == 1  # r0 only
-    assert loop.costs.gathered_ahead == before  # r1 due: not gathered ahead
-    monkeypatch.setattr(r0, "step", step)
-    assert loop.step_once().stepped == 1  # r1, then the map gathered ahead
+    assert loop.step_once().stepped == 2  # r0, then r1 in the same pass
+    assert order == ["r0", "gathered ahead"]  # after r1's step too: nothing due any more
     assert loop.costs.gathered_ahead == before + 1
 
 

@@ -12,8 +12,12 @@ deadline of a robot whose odometry is late. Each pass (:meth:`ControlLoop.step_o
    the map having been gathered ahead (4.);
 3. steps every due robot's navigator on its latest odometry and obstacle report and publishes
    its command, the robot whose odometry came in first first (:meth:`ControlLoop._urgency`),
-   then, every robot of the pass having its command, publishes their statuses and routes
-   ahead (:meth:`~service.control.session.NavigationSession.settle`). A re-plan does not run
+   then the robots whose odometry came in meanwhile (as the rest of a burst does while the
+   pass steps its first robots; up to as many steps in the pass as robots driven), then,
+   every robot of the pass having its command, publishes their statuses and routes ahead
+   (:meth:`~service.control.session.NavigationSession.settle`): a robot whose odometry
+   comes during a pass waits for the steps before its own, not for the statuses, routes and
+   gathering ahead of the robots stepped before it. A re-plan does not run
    here: the navigator hands it to the plane's planning pool and keeps driving on its current
    path (or brakes) until the new plan is ready, so one robot's re-plan delays neither its own
    commands nor the others' (the pool starts it after the pass: :mod:`.replans`);
@@ -190,17 +194,64 @@ class ControlLoop:
             for rid in [r for r, s in self._sessions.items() if s.final]:
                 del self._sessions[rid]
             full = now >= self._scan_at
-            heard, self._heard = self._heard, set()
             adds = self._adds
             if full:  # the scan's time stays past until :meth:`_rescan` (a pass that fails)
                 self._early.clear()
+                self._heard = set()
                 sessions = list(self._sessions.values())
             else:
-                ripe = [r for r, t in self._early.items() if t <= now]
-                for rid in ripe:
-                    del self._early[rid]
-                heard.update(ripe)
-                sessions = [self._sessions[r] for r in heard if r in self._sessions]
+                sessions = self._heard_sessions(now)
+            driven = len(self._sessions)
+        ended, due = self._select(sessions, now)
+        stepped: list[tuple[NavigationSession, float]] = []
+        fleet_time = 0.0
+        while due:  # then the robots heard meanwhile, before the pass's bookkeeping
+            fleet_time += self._refresh(due)
+            order = sorted(due, key=self._urgency)
+            self._step(order)
+            stepped += order
+            if len(stepped) >= driven:  # the others heard meanwhile: the next pass's
+                break
+            now = self.clock()
+            with self._lock:
+                heard = self._heard_sessions(now, ripe=False)
+            more, due = self._select(heard, now)
+            ended += more
+        c0 = time.thread_time() if self.measure else 0.0
+        for session, _ in stepped:
+            try:
+                session.settle()
+            except Exception:  # as a step's
+                log.exception("navigation session of robot %s crashed", session.robot_id)
+                session.end_crashed()
+        if self.measure:
+            self.costs.settle += time.thread_time() - c0
+        if full:
+            self._rescan(sessions, adds)
+        if stepped and self.fleet is not None and self._deadline() > self.clock():
+            self._gather_ahead()
+        self.passes += 1
+        self.costs.passes += 1
+        self.last = PassStats(len(stepped), ended, fleet_time, time.perf_counter() - started,
+                              time.thread_time() - cpu)
+        self.busy = (self.busy[0] + self.last.total, self.busy[1] + self.last.cpu)
+        return self.last
+
+    def _heard_sessions(self, now: float, ripe: bool = True) -> list[NavigationSession]:
+        """The sessions of the robots notified since the last look (and, with ``ripe``, of
+        those whose early odometry is due at ``now``), taken off those sets; the lock held."""
+        heard, self._heard = self._heard, set()
+        if ripe:
+            for rid in [r for r, t in self._early.items() if t <= now]:
+                del self._early[rid]
+                heard.add(rid)
+        return [self._sessions[r] for r in heard if r in self._sessions]
+
+    def _select(self, sessions: list[NavigationSession], now: float
+                ) -> tuple[int, list[tuple[NavigationSession, float]]]:
+        """End the lost sessions of ``sessions`` at ``now``; the number ended and the due ones
+        with their odometry's receive time (:meth:`_due`). A session with fresh odometry not
+        due yet waits in ``_early`` for its time."""
         ended = 0
         due: list[tuple[NavigationSession, float]] = []
         period = self.timing.period
@@ -216,15 +267,22 @@ class ControlLoop:
                 due.append((session, when))
             elif session.record.odom_at > session.odom_used:
                 self._early[session.robot_id] = session.last_step + EARLY * period
-        fleet_time = 0.0
+        return ended, due
+
+    def _refresh(self, due: list[tuple[NavigationSession, float]]) -> float:
+        """Bring the fleet view of each map of ``due`` up to date (module docstring, 2.); the
+        wall time [s] it took."""
+        if self.fleet is None:
+            return 0.0
+        t0, c0 = time.perf_counter(), time.thread_time()
+        for same in self._maps(s for s, _ in due).values():
+            self.fleet.refresh(same[0].map_id, same[0].navigator.grid)
+        self.costs.fleet += time.thread_time() - c0
+        return time.perf_counter() - t0
+
+    def _step(self, order: list[tuple[NavigationSession, float]]) -> None:
+        """Step the sessions of ``order`` one by one, each publishing its command at once."""
         costs = self.costs
-        if due and self.fleet is not None:
-            t0, c0 = time.perf_counter(), time.thread_time()
-            for same in self._maps(s for s, _ in due).values():
-                self.fleet.refresh(same[0].map_id, same[0].navigator.grid)
-            fleet_time = time.perf_counter() - t0
-            costs.fleet += time.thread_time() - c0
-        order = sorted(due, key=self._urgency)
         for session, arrived in order:
             start = self.clock()
             session.timed = self.measure
@@ -242,25 +300,6 @@ class ControlLoop:
                 costs.reactions += 1
                 costs.wait += start - arrived
                 costs.wait_max = max(costs.wait_max, start - arrived)
-        c0 = time.thread_time() if self.measure else 0.0
-        for session, _ in order:
-            try:
-                session.settle()
-            except Exception:  # as a step's
-                log.exception("navigation session of robot %s crashed", session.robot_id)
-                session.end_crashed()
-        if self.measure:
-            costs.settle += time.thread_time() - c0
-        if full:
-            self._rescan(sessions, adds)
-        if due and self.fleet is not None and self._deadline() > self.clock():
-            self._gather_ahead()
-        self.passes += 1
-        costs.passes += 1
-        self.last = PassStats(len(due), ended, fleet_time, time.perf_counter() - started,
-                              time.thread_time() - cpu)
-        self.busy = (self.busy[0] + self.last.total, self.busy[1] + self.last.cpu)
-        return self.last
 
     @staticmethod
     def _maps(sessions: Iterable[NavigationSession]) -> dict[tuple[str | None, int],
