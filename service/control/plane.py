@@ -264,6 +264,9 @@ class ControlPlane:
         """Replace the robot's running session by one driving ``prepared``, commanding under
         the lease ``epoch`` until ``valid_until`` [``clock`` s] unless renewed."""
         robot_id = prepared.record.robot_id
+        if self.drive_loop and self.options.freeze_heap and (frozen := freeze_heap()):
+            # before the loop drives it: the collection first stops every thread once
+            log.info("%d objects frozen out of the garbage collector's reach", frozen)
         with self._robot_lock(robot_id):
             old = self._sessions.get(robot_id)
             if old is not None and not old.final:
@@ -285,8 +288,6 @@ class ControlPlane:
             self._map_ids[robot_id] = map_id
             if not session.final:
                 self.loop.add(session)
-        if self.drive_loop and self.options.freeze_heap and (frozen := freeze_heap()):
-            log.info("%d objects frozen out of the garbage collector's reach", frozen)
         goal = prepared.navigator.goal
         log.info("robot %s: session %s to (%.2f, %.2f), epoch %d", robot_id, session.session_id,
                  goal[0], goal[1], epoch)
