@@ -18,8 +18,8 @@ thread starts them one by one while the loop drives the first). After ``--warmup
 periods and prints the control loop thread's CPU time (``time.thread_time``, which a shared
 machine disturbs less than wall time) per robot-step, split into the parts of a step (each part
 timed around its method; indented parts are inside the one above them, with their calls per
-robot-step; the DWA command's parts are the three kernel calls of :mod:`service.core.dwa.step`
-with the numpy and Python around each). ``--off``: fleet awareness off. ``--watched``: another
+robot-step; the DWA command's part is the kernel call of :mod:`service.core.dwa.step` with the
+Python around it). ``--off``: fleet awareness off. ``--watched``: another
 process (a replica, or a fleet dashboard: ``python -m bench.stepcost watch``) subscribes to
 every robot's status and route ahead, so that they are encoded and sent (without it, no one
 hears them and the channel skips them: :mod:`service.control.session`).
@@ -78,9 +78,7 @@ PARTS: tuple[tuple[type, str, str], ...] = (
     (NavigationSession, "step", "session step (all)"),
     (FusionNavigator, "step", "  navigator step"),
     (DWAController, "compute_command", "    DWA command"),
-    (DWAController, "_rollout", "      arcs, static bound (kernel 1, numpy trig)"),
-    (DWAController, "_bounds", "      circles, Va, clearance critic (kernel 2)"),
-    (DWAController, "_score", "      critics, pick (arctan2, kernel 3)"),
+    (DWAController, "_step", "      rollouts, Va, critics, pick (one kernel)"),
     (FusionNavigator, "_sense", "    movers / tracking (_sense)"),
     (ObstacleMemory, "unknown", "      map filter, rays (memory.unknown)"),
     (ObstacleMemory, "_clear_seen_through", "        returns seen through"),

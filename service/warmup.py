@@ -42,7 +42,7 @@ from service.core import (
     jps,
     search,
 )
-from service.core.dwa import DWAOptions
+from service.core.dwa import DWAController, DWAOptions
 from service.core.dwa.costmap import PointClearance, StaticClearance
 from service.core.dwa.kernels import circles_clear
 from service.core.nav.memory import Returns
@@ -78,6 +78,7 @@ def warm_up() -> None:
     PointClearance(grid)(np.array([START, GOAL]))
     static, x, y = StaticClearance(grid), np.array([START[0]]), np.array([START[1]])
     static.exact_at(x, y, 0.5)  # beside a wall
+    beside_wall(grid)
     static.at(x, y)  # the robot's own bound, while DWA's band is relieved (after an escape)
     circles_clear(np.zeros((1, 5)), *START, *GOAL, 0.25)  # key-point sight past a sensed circle
     # the evasion's choice of the mover in the way (the warm-up's drive meets none head-on)
@@ -109,6 +110,16 @@ def navigate(grid: GridMap, reports: bool) -> None:
         theta = state.theta + w * dwa.dt
         state = RobotState(state.x + v * math.cos(theta) * dwa.dt,
                            state.y + v * math.sin(theta) * dwa.dt, theta, v, w, t + dwa.dt)
+
+
+def beside_wall(grid: GridMap) -> None:
+    """One DWA step 0.22 m from the wall, seeing nothing and seeing a report: the near-wall
+    refinement, with the second half of the step's kernel called on its own
+    (:func:`~service.core.dwa.step.admissible_pick`)."""
+    controller = DWAController(grid, DWAOptions(dt=0.1))
+    for sensed in ([], _as_report([Obstacle(5.0, 1.0, 0.1)])):
+        controller.new_path(np.array([[5.78, 2.0], [5.78, 6.5]]))
+        controller.compute_command(RobotState(5.78, 2.0, math.pi / 2), sensed)
 
 
 def _as_report(obstacles: list[Obstacle]) -> Returns:

@@ -4,6 +4,7 @@ the same values bit for bit, and so the same command from the controller."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -19,10 +20,10 @@ from service.core.dwa.kernels import (
     choose,
     circle_clearance,
     circles_clear,
-    nearest,
     pairwise_sum,
 )
 from service.core.dwa.rollout import Rollouts, horizon_times, rollout
+from service.core.dwa.step import ASKED
 from service.core.dwa.window import DynamicWindow, _axis, dynamic_window, sample_velocities
 
 
@@ -30,6 +31,14 @@ def first_below(a: np.ndarray, threshold: float) -> np.ndarray:
     """Per row of ``a`` the index of its first value below ``threshold`` (``T`` if none)."""
     below = a < threshold
     return np.where(below.any(axis=1), below.argmax(axis=1), a.shape[1])
+
+
+def nearest(x: np.ndarray, y: np.ndarray, gx: float, gy: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per row of ``x``, ``y`` ``(n, T)``: the index of the first point nearest to ``(gx, gy)``
+    and its squared distance."""
+    d = (gx - x) * (gx - x) + (gy - y) * (gy - y)
+    index = d.argmin(axis=1)
+    return index, d[np.arange(d.shape[0]), index]
 
 
 def row_min(a: np.ndarray) -> np.ndarray:
@@ -108,8 +117,10 @@ def reference_clearance(self: DWAController, rolls: Rollouts, obs: np.ndarray,
     clearance = self._static.at(rolls.x, rolls.y)
     head = clearance[:, :self._refined]
     near = head < o.robot_radius + 0.5 * o.sim_step * np.abs(rolls.v)[:, None]
-    if near.any():  # the near-wall trap (numpy already: the reference calls it)
-        self._refine(clearance, rolls, state)
+    if near.any():  # the near-wall trap (numpy already: the reference calls it, on its buffer)
+        self._buffers.clearance[:] = clearance
+        self._refine(state)
+        clearance = self._buffers.clearance.copy()
     band = o.robot_radius + o.safety_margin + o.clearance_cap
     half_step = (0.5 * o.sim_step) * np.abs(rolls.v)[:, None]
     moving = np.any(obs[:, 3:5] != 0.0, axis=1)
@@ -329,14 +340,24 @@ class Asked:
         return self.critic.score(batch)
 
 
-def reference_step_bounds(self: DWAController, rolls: Rollouts, obs: np.ndarray,
-                          state: RobotState, goal: np.ndarray,
-                          relief: tuple[float, float] | None) -> int:
-    """``DWAController._bounds`` by :func:`reference_bounds`, into the controller's buffers."""
-    clearance, admissible, n_adm = reference_bounds(self, rolls, obs, state)
-    self._buffers.clearance[:] = clearance
-    self._buffers.admissible[:] = admissible
-    return n_adm
+def reference_command(ctl: DWAController) -> Callable[..., int]:
+    """The controller's kernel call (:func:`~service.core.dwa.step.command`) by the numpy
+    references, for ``ctl`` (with critics it asks): the rollouts, the bounds and ``Va`` into its
+    buffers, the critics then asked (:data:`ASKED`)."""
+    def run(ws: np.ndarray, values: np.ndarray, stride: int, height: int, ox: float, oy: float,
+            res: float, refined: int, cells: np.ndarray, obs: np.ndarray, kept: np.ndarray,
+            vs: np.ndarray, t: np.ndarray, units: np.ndarray, x0: float, y0: float,
+            theta0: float, *rest: object) -> int:
+        b = ctl._buffers
+        rolls = reference_rollout(x0, y0, theta0, vs, ws, t)
+        b.units[2], b.units[3], b.samples[:, 0], b.samples[:, 1] = (rolls.ux, rolls.uy, rolls.v,
+                                                                    rolls.w)
+        b.x[:], b.y[:] = rolls.x, rolls.y
+        clearance, admissible, n_adm = reference_bounds(ctl, rolls, obs, RobotState(x0, y0,
+                                                                                    theta0))
+        b.clearance[:], b.admissible[:], b.out[0] = clearance, admissible, n_adm
+        return ASKED
+    return run
 
 
 def test_the_controller_chooses_the_reference_command(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -361,7 +382,7 @@ def test_the_controller_chooses_the_reference_command(monkeypatch: pytest.Monkey
         command = fused.compute_command(state, obstacles)
         assert own.compute_command(state, obstacles) == command
         with monkeypatch.context() as patch:
-            patch.setattr(DWAController, "_bounds", reference_step_bounds)
+            patch.setattr("service.core.dwa.controller.command", reference_command(reference))
             patch.setattr("service.core.dwa.controller.choose", reference_choose)
             assert reference.compute_command(state, obstacles) == command
         for other in (own, reference):

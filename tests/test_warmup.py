@@ -53,7 +53,7 @@ def test_nothing_compiles_after_the_warm_up() -> None:
     assert out.returncode == 0, out.stderr[-3000:]
     report = json.loads(out.stdout.strip().splitlines()[-1])
     assert report["replans"] >= 1, "the navigation must re-plan to cover that path"
-    assert "service.core.dwa.step.rollout_bounds" in report["warmed"]  # every DWA step's
+    assert "service.core.dwa.step.command" in report["warmed"]  # every DWA step's
     assert "service.core.search._search_chunk" in report["warmed"]
     assert "service.core.search.astar_chunk" in report["warmed"]  # classic A*
     assert "service.core.tracking._correct_states" in report["warmed"]  # reports with velocities

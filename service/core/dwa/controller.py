@@ -49,7 +49,7 @@ from .critics import Critic, CriticBatch, band, default_critics, fused_codes
 from .kernels import choose
 from .options import DWAOptions
 from .rollout import Rollouts, horizon_times
-from .step import CLEARANCE, HEADING, StepBuffers, bounds_heading, rollout_bounds, score_pick
+from .step import ASKED, CLEARANCE, REFINE, StepBuffers, admissible_pick, command
 from .tracking import KeyPointTracker
 from .window import DynamicWindow, dynamic_window, sample_velocities
 
@@ -106,10 +106,10 @@ class DWAController:
         self.options = options
         self.critics = tuple(default_critics(options) if critics is None else critics)
         self._weights = np.array([c.weight for c in self.critics], dtype=float)
-        self._codes = fused_codes(self.critics)
-        codes = [] if self._codes is None else list(self._codes)
-        self._heading = HEADING in codes  # the critics the kernels score, and where
-        self._clearance_row = codes.index(CLEARANCE) if CLEARANCE in codes else -1
+        codes = fused_codes(self.critics)  # the critics the kernel scores (none: asked)
+        self._fused = np.empty(0, dtype=np.int64) if codes is None else codes
+        self._clearance_row = list(self._fused).index(CLEARANCE) if CLEARANCE in self._fused \
+            else -1
         self._buffers = StepBuffers.of(options, len(self.critics))
         self._times = horizon_times(options)
         stop = max(options.max_speed / options.max_decel,
@@ -199,26 +199,20 @@ class DWAController:
         window = dynamic_window(state.v, state.omega, o)
         sampled = self._goal_capped(window, position, tracker)
         goal, anchor = self._shifted(tracker, position)
-        rolls = self._rollout(state, sampled)
         relief = self._band_relief(position, obs)
-        n_adm = self._bounds(rolls, obs, state, goal, relief)
-        clearance, admissible = self._buffers.clearance, self._buffers.admissible
+        best = self._step(state, sampled, obs, goal, anchor, relief)
+        b = self._buffers
+        n_adm = int(b.out[0])
         scores: dict[str, float] = {}
         if n_adm:
-            best = self._score(rolls, goal, anchor, relief)
-            raw = self._buffers.raw
+            raw = b.raw
             scores = {c.name: float(raw[i, best]) for i, c in enumerate(self.critics)}
-        else:  # maximal braking; always a sample (see window._axis), and the goal cap keeps it
-            v_brake, w_brake = sampled.braking()
-            best = int(np.flatnonzero((rolls.v == v_brake) & (rolls.w == w_brake))[0])
-        cmd = (float(rolls.v[best]), float(rolls.w[best]))
-        samples = np.empty((rolls.n, 2))
-        samples[:, 0], samples[:, 1] = rolls.v, rolls.w
+        cmd = (float(b.samples[best, 0]), float(b.samples[best, 1]))
         self.last = DWADiagnostics(
-            window=window.as_tuple(), sampled_window=sampled.as_tuple(), n_samples=rolls.n,
-            n_admissible=n_adm, samples=samples, admissible=admissible.copy(),
-            command=cmd, trajectory=rolls.trajectory(best), scores=scores,
-            min_clearance=float(clearance[best].min()), key_index=tracker.index,
+            window=window.as_tuple(), sampled_window=sampled.as_tuple(),
+            n_samples=b.admissible.size, n_admissible=n_adm, samples=b.samples.copy(),
+            admissible=b.admissible.copy(), command=cmd, trajectory=b.track.copy(),
+            scores=scores, min_clearance=float(b.out[1]), key_index=tracker.index,
             local_goal=(float(tracker.goal[0]), float(tracker.goal[1])))
         return Twist(linear_x=cmd[0], angular_z=cmd[1])
 
@@ -244,81 +238,76 @@ class DWAController:
         ``ASIDE_LOOKAHEAD`` along the segment past the robot (no farther than the local goal),
         so that the heading critic turns the robot to the shifted line in good time."""
         goal, anchor = tracker.goal, tracker.anchor
+        if self._aside == 0.0:
+            return goal, anchor
         d = goal - anchor
         length = float(np.hypot(*d))
-        if self._aside == 0.0 or length < 1e-9:
+        if length < 1e-9:
             return goal, anchor
         u = d / length
         shift = self._aside * np.array([-u[1], u[0]])
         ahead = min(float((position - anchor) @ u) + ASIDE_LOOKAHEAD, length)
         return anchor + ahead * u + shift, anchor + shift
 
-    def _rollout(self, state: RobotState, window: DynamicWindow) -> Rollouts:
-        """The samples of ``window`` rolled out from ``state`` (:func:`~.rollout.rollout`'s
-        values) and the static bound of their points, into the buffers; the near-wall trap
-        refined where the bound finds points (:meth:`_refine`). The rollouts returned live in
-        the buffers: the next step overwrites them."""
-        o, b, static = self.options, self._buffers, self._static
-        vs, ws = sample_velocities(window, o)
-        np.multiply(0.5 * ws[:, None], self._times, out=b.half)
-        np.sin(b.half, out=b.sin_h)
-        np.cos(b.half, out=b.cos_h)
-        theta0 = float(state.theta)
-        near = rollout_bounds(vs, ws, self._times, b.sin_h, b.cos_h, float(np.cos(theta0)),
-                              float(np.sin(theta0)), float(state.x), float(state.y),
-                              *static.lookup_args, self._refined, o.robot_radius,
-                              0.5 * o.sim_step, b.ux, b.uy, b.v, b.w, b.x, b.y, b.clearance,
-                              b.cells)
-        rolls = Rollouts(vs=vs, ws=ws, t=self._times, ux=b.ux, uy=b.uy, v=b.v, w=b.w, x=b.x,
-                         y=b.y, theta0=theta0)
-        if near:
-            self._refine(b.clearance, rolls, state)
-        return rolls
-
-    def _bounds(self, rolls: Rollouts, obs: np.ndarray, state: RobotState, goal: np.ndarray,
-                relief: tuple[float, float] | None) -> int:
-        """The conservative clearance ``(n, T)`` [m] of every rollout point (see module doc)
-        and ``Va`` (the samples that can stop before their first contact and keep clear of the
-        moving circles) into the buffers, from the static bound :meth:`_rollout` left there;
-        returns how many samples are admissible. With the default critics, the clearance
-        critic's scores (its band lowered by ``relief``: :meth:`_band_relief`) and the heading
-        critic's points towards ``goal`` too, in the same kernel call
-        (:func:`~.step.bounds_heading`).
+    def _step(self, state: RobotState, window: DynamicWindow, obs: np.ndarray,
+              goal: np.ndarray, anchor: np.ndarray, relief: tuple[float, float] | None) -> int:
+        """The samples of ``window`` rolled out from ``state``, the conservative clearance of
+        every rollout point (see module doc), ``Va``, the critics' scores towards ``goal`` on
+        the segment from ``anchor`` (the Dist critic's band lowered by ``relief``:
+        :meth:`_band_relief`) and the chosen sample, in one kernel call
+        (:func:`~.step.command`), into the buffers; the near-wall trap refined between its
+        two halves where the static bound finds points (:meth:`_refine`), and critics other
+        than the default ones asked for their scores (:meth:`_asked`). Returns the chosen
+        sample; ``out`` holds how many are admissible and its smallest clearance.
 
         Sensed obstacles farther than ``robot_radius + safety_margin + clearance_cap`` from a
-        point are left out there: beyond that, clearance changes neither ``Va`` nor any score."""
-        o, b, row = self.options, self._buffers, self._clearance_row
+        point are left out there: beyond that, clearance changes neither ``Va`` nor any
+        score."""
+        o = self.options
+        b = self._buffers = self._buffers.with_circles(obs.shape[0])
+        vs, ws = sample_velocities(window, o)
         full = o.robot_radius + o.safety_margin
         lowered, error = (full, 0.0) if relief is None else relief
-        scores = b.raw[row] if row >= 0 else b.raw[0, :0]
-        return int(bounds_heading(
-            b.clearance, b.movers, obs, rolls.vs, rolls.t, rolls.ux, rolls.uy, float(state.x),
-            float(state.y), full + o.clearance_cap, rolls.v, rolls.w, o.robot_radius,
-            o.sim_step, o.max_decel, o.max_yaw_decel, b.admissible, self._heading, rolls.x,
-            rolls.y, float(goal[0]),
-            float(goal[1]), o.switching_radius, b.k, b.dy, b.dx, b.weight, scores, full,
-            lowered, error, o.clearance_cap))
+        x0, y0, theta0 = float(state.x), float(state.y), float(state.theta)
+        pick = (obs, b.kept, vs, self._times, b.units, x0, y0, theta0, full + o.clearance_cap,
+                b.points, b.samples, b.active, o.robot_radius, o.sim_step, o.max_decel,
+                o.max_yaw_decel, b.admissible, self._fused, self._weights, b.raw,
+                self._clearance_row, b.k, b.heading, float(goal[0]), float(goal[1]),
+                o.switching_radius, full, lowered, error, o.clearance_cap, o.max_speed,
+                float(anchor[0]), float(anchor[1]), o.path_distance_cap, *window.braking(),
+                b.track, b.out)
+        best = int(command(ws, *self._static.lookup_args, self._refined, b.cells, *pick))
+        if best == REFINE:
+            self._refine(state)
+            best = int(admissible_pick(*pick))
+        if best == ASKED:
+            best = self._asked(vs, ws, theta0, window, goal, anchor, relief)
+        return best
 
-    def _score(self, rolls: Rollouts, goal: np.ndarray, anchor: np.ndarray,
-               relief: tuple[float, float] | None) -> int:
-        """The winning admissible sample: every critic's scores into the ``raw`` buffer, each
-        normalised over the admissible samples, weighted and summed (:mod:`.critics`), the
-        first highest. The default critics in one kernel call (:func:`~.step.score_pick`; the
-        clearance critic's row :meth:`_bounds` wrote), any other critic by its
-        :meth:`~.critics.Critic.score`."""
+    def _asked(self, vs: np.ndarray, ws: np.ndarray, theta0: float, window: DynamicWindow,
+               goal: np.ndarray, anchor: np.ndarray, relief: tuple[float, float] | None
+               ) -> int:
+        """The chosen sample when the critics are not the default ones: each asked for its
+        scores (:meth:`~.critics.Critic.score`) into the ``raw`` buffer, each normalised over
+        the admissible samples, weighted and summed (:mod:`.critics`), the first highest; with
+        none admissible the maximal braking. Its trajectory and smallest clearance into the
+        buffers, as :func:`~.step.admissible_pick` writes them."""
         o, b = self.options, self._buffers
-        if self._codes is None:
+        rolls = Rollouts(vs=vs, ws=ws, t=self._times, ux=b.units[2], uy=b.units[3], v=b.v,
+                         w=b.w, x=b.x, y=b.y, theta0=theta0)
+        if b.out[0]:
             batch = CriticBatch(rolls, b.clearance, goal, anchor, o, relief)
             for i, c in enumerate(self.critics):
                 b.raw[i] = c.score(batch)
-            return int(choose(b.raw, self._weights, b.admissible))
-        bearing = np.arctan2(b.dy, b.dx) if self._heading else b.dy
-        return int(score_pick(
-            self._codes, self._weights, b.raw, b.admissible, bearing, b.k, b.weight, rolls.w,
-            rolls.t, rolls.theta0, rolls.v, o.max_speed, rolls.x, rolls.y, float(anchor[0]),
-            float(anchor[1]), float(goal[0]), float(goal[1]), o.path_distance_cap))
+            best = int(choose(b.raw, self._weights, b.admissible))
+        else:  # maximal braking; always a sample (see window._axis), and the goal cap keeps it
+            v_brake, w_brake = window.braking()
+            best = int(np.flatnonzero((rolls.v == v_brake) & (rolls.w == w_brake))[0])
+        b.track[:] = rolls.trajectory(best)
+        b.out[1] = b.clearance[best].min()
+        return best
 
-    def _refine(self, clearance: np.ndarray, rolls: Rollouts, state: RobotState) -> None:
+    def _refine(self, state: RobotState) -> None:
         """The near-wall trap: raise, in place, the static bound of the first rollout points
         (those before the time from which every sample can stop, ``self._refined``) to the
         exact distance (:meth:`StaticClearance.exact_at`) where the bound is below
@@ -335,13 +324,13 @@ class DWAController:
         the bound let it, but for the slack: heading a little towards the wall, it may drive
         off along it). Farther points keep the bound too. Only beside a wall does this find
         points to refine (at most ``self._refined`` a sample)."""
-        o = self.options
-        head = clearance[:, :self._refined]
-        near = head < o.robot_radius + 0.5 * o.sim_step * np.abs(rolls.v)[:, None]
+        o, b = self.options, self._buffers
+        head = b.clearance[:, :self._refined]
+        near = head < o.robot_radius + 0.5 * o.sim_step * np.abs(b.v)[:, None]
         reach = o.robot_radius + o.safety_margin
         here = float(self._static.exact_at(np.array([state.x]), np.array([state.y]), reach)[0])
-        exact = self._static.exact_at(rolls.x[:, :self._refined][near],
-                                      rolls.y[:, :self._refined][near], reach)
+        exact = self._static.exact_at(b.x[:, :self._refined][near],
+                                      b.y[:, :self._refined][near], reach)
         head[near] = np.where(exact >= here - REFINE_SLACK, np.maximum(head[near], exact),
                               head[near])
 

@@ -32,17 +32,27 @@ def lookup(values: np.ndarray, stride: int, height: int, ox: float, oy: float, r
            x: np.ndarray, y: np.ndarray, out: np.ndarray) -> None:
     """``out[i] = values[cell(i)] - |p_i - cell(i)|`` for the 1-D world points ``x``, ``y``
     (``values``: the flat padded lookup, see :func:`_cell`)."""
-    lookup_into(values, stride, height, ox, oy, res, x, y, out, np.empty(x.size, dtype=np.int64))
+    lookup_into(values, stride, height, ox, oy, res, x, y, out, np.empty(x.size))
 
 
 @njit(cache=True)
 def lookup_into(values: np.ndarray, stride: int, height: int, ox: float, oy: float, res: float,
                 x: np.ndarray, y: np.ndarray, out: np.ndarray, flat: np.ndarray) -> None:
-    """:func:`lookup` with its cell indices in the caller's ``flat`` (int64, ``x.size``)."""
-    for i in range(x.size):  # vectorises: no gather in this loop
-        flat[i], out[i] = _cell(stride, height, ox, oy, res, x[i], y[i])
+    """:func:`lookup` with its cell indices in the caller's ``flat`` (float64, ``x.size``):
+    :func:`_cell`'s values, the index kept a float (exact) so that the first loop has no
+    float-to-integer conversion and vectorises (a third faster than with int64 indices)."""
+    hi_x, hi_y = stride - 2.0, float(height)
+    for i in range(x.size):  # vectorises: no gather, no conversion in this loop
+        gx = (x[i] - ox) / res - 0.5
+        gy = (y[i] - oy) / res - 0.5
+        ix = min(max(np.rint(gx), -1.0), hi_x)
+        iy = min(max(np.rint(gy), -1.0), hi_y)
+        dx = gx - ix
+        dy = gy - iy
+        flat[i] = (iy + 1.0) * stride + ix + 1.0
+        out[i] = math.sqrt(dx * dx + dy * dy) * res
     for i in range(x.size):
-        out[i] = values[flat[i]] - out[i]
+        out[i] = values[int(flat[i])] - out[i]
 
 
 @njit(cache=True)
@@ -59,26 +69,6 @@ def segment_clear(values: np.ndarray, stride: int, height: int, ox: float, oy: f
         if values[flat] - offset - margin < radius:
             return False
     return True
-
-
-@njit(cache=True)
-def nearest(x: np.ndarray, y: np.ndarray, gx: float, gy: float) -> tuple[np.ndarray, np.ndarray]:
-    """Per row of ``x``, ``y`` ``(n, T)``: the index of the first point nearest to ``(gx, gy)``
-    and its squared distance."""
-    n, t = x.shape
-    index = np.zeros(n, dtype=np.int64)
-    dist2 = np.empty(n)
-    for i in range(n):
-        best = np.inf
-        for k in range(t):
-            dx = gx - x[i, k]
-            dy = gy - y[i, k]
-            d = dx * dx + dy * dy
-            if d < best:
-                best = d
-                index[i] = k
-        dist2[i] = best
-    return index, dist2
 
 
 @njit(cache=True)
@@ -117,22 +107,28 @@ def circle_clearance(obs: np.ndarray, vs: np.ndarray, t: np.ndarray, ux: np.ndar
     vy`` of ``obs`` ``(m, 5)`` at that point's time: ``out`` ``(n, T)`` lowered to it in place
     where a circle is nearer than ``band`` [m] (the caller's "far enough": beyond it nothing
     is written); ``which``: the circles taken, all (0), the still ones (1) or the moving ones
-    (2). The numpy version's floating-point operations in the same order (so the same
-    values), and no temporaries.
+    (2). :func:`circles_in_reach` then :func:`lower_to_circles_kept` on every row."""
+    nw, nt, m = ux.shape[0], t.size, obs.shape[0]
+    uu, inv_uu, kept = np.empty((nw, nt)), np.empty((nw, nt)), np.empty(m, dtype=np.bool_)
+    circles_in_reach(obs, vs, t, ux, uy, x0, y0, band, uu, inv_uu, kept)
+    for c in range(m):
+        moving = obs[c, 3] != 0.0 or obs[c, 4] != 0.0
+        kept[c] = kept[c] and (which == 0 or moving == (which == 2))
+    lower_to_circles_kept(obs, kept, vs, t, ux, uy, x0, y0, band, uu, inv_uu,
+                          np.ones(out.shape[0], dtype=np.bool_), out)
 
-    Culling is exact and in two stages. A circle whose swept segment over the horizon stays
-    farther than ``band`` plus the farthest rollout point from the robot is left out. Then, the
-    points of one ``omega`` column ``j`` at one time ``t_k`` lie on the segment ``v u_jk``,
-    ``v`` in ``[vs[0], vs[-1]]`` (relative to the robot), so with the circle's centre ``q``
-    relative to the robot the squared distance is ``v^2 |u|^2 - 2 v u.q + |q|^2``: a circle
-    farther than ``band`` from the whole segment is left out for that column, and the remaining
-    (column, circle) pairs are evaluated and reduced per rollout point."""
+
+@njit(cache=True)
+def circles_in_reach(obs: np.ndarray, vs: np.ndarray, t: np.ndarray, ux: np.ndarray,
+                     uy: np.ndarray, x0: float, y0: float, band: float, uu: np.ndarray,
+                     inv_uu: np.ndarray, kept: np.ndarray) -> None:
+    """The first culling stage of :func:`circle_clearance`, exact: ``kept[c]`` whether circle
+    ``c``'s swept segment over the horizon comes within ``band`` plus the farthest rollout
+    point from the robot; ``uu``, ``inv_uu`` ``(nw, T)``: ``|u|^2`` of every unit-speed
+    displacement and its inverse (0 for ``u = 0``), for :func:`lower_to_circles_kept`."""
     nv, nw, nt, m = vs.size, ux.shape[0], t.size, obs.shape[0]
-    v_lo, v_hi = vs[0], vs[nv - 1]
-    speed = max(abs(v_lo), abs(v_hi))
+    speed = max(abs(vs[0]), abs(vs[nv - 1]))
     horizon = t[nt - 1]
-    uu = np.empty((nw, nt))
-    inv_uu = np.empty((nw, nt))
     uu_max = 0.0
     for j in range(nw):
         for k in range(nt):
@@ -143,22 +139,40 @@ def circle_clearance(obs: np.ndarray, vs: np.ndarray, t: np.ndarray, ux: np.ndar
     limit = band + speed * math.sqrt(uu_max)
     for c in range(m):
         ox, oy, r, vx, vy = obs[c, 0], obs[c, 1], obs[c, 2], obs[c, 3], obs[c, 4]
-        if which != 0 and (vx != 0.0 or vy != 0.0) != (which == 2):
-            continue
-        rx, ry = x0 - ox, y0 - oy  # stage 1: the swept segment's distance to the robot
+        rx, ry = x0 - ox, y0 - oy  # the swept segment's distance to the robot
         dx, dy = vx * horizon, vy * horizon
         dd = dx * dx + dy * dy
         s = min(max((rx * dx + ry * dy) / (dd if dd > 0 else 1.0), 0.0), 1.0)
         ex, ey = rx - s * dx, ry - s * dy
-        if math.sqrt(ex * ex + ey * ey) - r > limit:
+        kept[c] = not math.sqrt(ex * ex + ey * ey) - r > limit
+
+
+@njit(cache=True)
+def lower_to_circles_kept(obs: np.ndarray, kept: np.ndarray, vs: np.ndarray, t: np.ndarray,
+                          ux: np.ndarray, uy: np.ndarray, x0: float, y0: float, band: float,
+                          uu: np.ndarray, inv_uu: np.ndarray, active: np.ndarray,
+                          out: np.ndarray) -> None:
+    """The second culling stage of :func:`circle_clearance` and the distances: for the
+    ``kept`` circles, in their order, the ``active`` rows of ``out`` lowered in place. The
+    points of one ``omega`` column ``j`` at one time ``t_k`` lie on the segment ``v u_jk``,
+    ``v`` in ``[vs[0], vs[-1]]`` (relative to the robot), so with the circle's centre ``q``
+    relative to the robot the squared distance is ``v^2 |u|^2 - 2 v u.q + |q|^2``: a circle
+    farther than ``band`` from the whole segment is left out for that column (exact), the
+    remaining (column, circle) pairs are evaluated per rollout point. The numpy version's
+    floating-point operations in the same order (so the same values), and no temporaries."""
+    nv, nw, nt, m = vs.size, ux.shape[0], t.size, obs.shape[0]
+    v_lo, v_hi = vs[0], vs[nv - 1]
+    for c in range(m):
+        if not kept[c]:
             continue
+        ox, oy, r, vx, vy = obs[c, 0], obs[c, 1], obs[c, 2], obs[c, 3], obs[c, 4]
         reach = band + r
         reach2 = reach * reach
         for k in range(nt):
             qx = ox - x0 + t[k] * vx
             qy = oy - y0 + t[k] * vy
             qq = qx * qx + qy * qy
-            for j in range(nw):  # stage 2: the omega column's segment at time t_k
+            for j in range(nw):
                 dot = qx * ux[j, k] + qy * uy[j, k]
                 s = min(max(dot * inv_uu[j, k], v_lo), v_hi)
                 ex, ey = qx - s * ux[j, k], qy - s * uy[j, k]
@@ -166,9 +180,11 @@ def circle_clearance(obs: np.ndarray, vs: np.ndarray, t: np.ndarray, ux: np.ndar
                     continue
                 u = uu[j, k]
                 for i in range(nv):
+                    row = i * nw + j
+                    if not active[row]:
+                        continue
                     v = vs[i]
                     d = math.sqrt(max(v * v * u - 2.0 * v * dot + qq, 0.0)) - r
-                    row = i * nw + j
                     if d < out[row, k]:
                         out[row, k] = d
 
@@ -211,23 +227,31 @@ def heading_points(x: np.ndarray, y: np.ndarray, gx: float, gy: float, scale: fl
     n = x.shape[0]
     k = np.empty(n, dtype=np.int64)
     dy, dx, weight = np.empty(n), np.empty(n), np.empty(n)
-    heading_points_into(x, y, gx, gy, scale, k, dy, dx, weight)
+    heading_points_into(x, y, gx, gy, scale, np.arange(n), False, k, dy, dx, weight)
     return k, dy, dx, weight
 
 
 @njit(cache=True)
 def heading_points_into(x: np.ndarray, y: np.ndarray, gx: float, gy: float, scale: float,
-                        k: np.ndarray, dy: np.ndarray, dx: np.ndarray, weight: np.ndarray
-                        ) -> None:
-    """:func:`heading_points` into the caller's ``k`` (int64), ``dy``, ``dx``, ``weight``
-    ``(n,)``."""
-    n, nt = x.shape
-    index, dist2 = nearest(x, y, gx, gy)
-    for i in range(n):
-        passes = dist2[i] < scale * scale
-        k[i] = index[i] if passes else nt - 1
+                        rows: np.ndarray, far: bool, k: np.ndarray, dy: np.ndarray,
+                        dx: np.ndarray, weight: np.ndarray) -> None:
+    """:func:`heading_points` of the ``rows`` (indices) into the caller's ``k`` (int64),
+    ``dy``, ``dx``, ``weight`` ``(n,)``; ``far``: the caller knows that no point comes within
+    ``scale`` of the key point (each rollout is judged at its end, unsearched)."""
+    nt = x.shape[1]
+    for i in rows:
+        best, index = np.inf, 0  # the first point nearest to the key point
+        for p in range(nt if not far else 0):
+            ex = gx - x[i, p]
+            ey = gy - y[i, p]
+            d = ex * ex + ey * ey
+            if d < best:
+                best = d
+                index = p
+        passes = best < scale * scale
+        k[i] = index if passes else nt - 1
         dy[i], dx[i] = gy - y[i, k[i]], gx - x[i, k[i]]
-        weight[i] = (math.sqrt(dist2[i]) / scale if scale > 0 else 1.0) if passes else 1.0
+        weight[i] = (math.sqrt(best) / scale if scale > 0 else 1.0) if passes else 1.0
 
 
 @njit(cache=True)
@@ -236,16 +260,16 @@ def heading_finish(bearing: np.ndarray, k: np.ndarray, weight: np.ndarray, w: np
     """The second half: ``1 - weight |angle| / pi``, the angle between the ``bearing`` and
     the heading ``theta0 + w t[k]`` wrapped to ``[-pi, pi)``."""
     out = np.empty(bearing.size)
-    heading_finish_into(bearing, k, weight, w, t, theta0, out)
+    heading_finish_into(bearing, k, weight, w, t, theta0, np.arange(bearing.size), out)
     return out
 
 
 @njit(cache=True)
 def heading_finish_into(bearing: np.ndarray, k: np.ndarray, weight: np.ndarray, w: np.ndarray,
-                        t: np.ndarray, theta0: float, out: np.ndarray) -> None:
-    """:func:`heading_finish` into the caller's ``out`` ``(n,)``."""
+                        t: np.ndarray, theta0: float, rows: np.ndarray, out: np.ndarray) -> None:
+    """:func:`heading_finish` of the ``rows`` (indices) into the caller's ``out`` ``(n,)``."""
     turn = 2.0 * np.pi
-    for i in range(bearing.size):
+    for i in rows:
         a = bearing[i] - (theta0 + w[i] * t[k[i]]) + np.pi
         # a % turn is a itself there (fmod is exact; -0.0 becomes 0.0, and both less pi
         # are -pi): the modulo's libm call only for the angles that wrap
@@ -267,13 +291,19 @@ def clearance_scores(clearance: np.ndarray, band: float, cap: float) -> np.ndarr
 @njit(cache=True, inline="always")
 def clearance_score(clearance: np.ndarray, i: int, band: float, cap: float) -> float:
     """:func:`clearance_scores` of row ``i``."""
-    nt = clearance.shape[1]
-    free = first_below(clearance, i, band)
     low = clearance[i, 0]
-    for k in range(1, nt):
+    for k in range(1, clearance.shape[1]):
         low = min(low, clearance[i, k])
+    return clearance_score_of(clearance, i, band, cap, low)
+
+
+@njit(cache=True, inline="always")
+def clearance_score_of(clearance: np.ndarray, i: int, band: float, cap: float,
+                       low: float) -> float:
+    """:func:`clearance_score` of row ``i`` whose smallest value is ``low``."""
+    free = first_below(clearance, i, band)
     capped = min(max(low - band, 0.0), cap) / cap
-    return float(0.5 * (free / nt + capped))
+    return float(0.5 * (free / clearance.shape[1] + capped))
 
 
 @njit(cache=True, inline="always")
@@ -293,18 +323,18 @@ def path_scores(x: np.ndarray, y: np.ndarray, ax: float, ay: float, gx: float, g
     distance of each rollout's end point (last column of ``x``, ``y``) to the segment ``a ->
     g`` (the clamped projection onto the segment)."""
     out = np.empty(x.shape[0])
-    path_scores_into(x, y, ax, ay, gx, gy, cap, out)
+    path_scores_into(x, y, ax, ay, gx, gy, cap, np.arange(x.shape[0]), out)
     return out
 
 
 @njit(cache=True)
 def path_scores_into(x: np.ndarray, y: np.ndarray, ax: float, ay: float, gx: float, gy: float,
-                     cap: float, out: np.ndarray) -> None:
-    """:func:`path_scores` into the caller's ``out`` ``(n,)``."""
-    n, nt = x.shape
+                     cap: float, rows: np.ndarray, out: np.ndarray) -> None:
+    """:func:`path_scores` of the ``rows`` (indices) into the caller's ``out`` ``(n,)``."""
+    nt = x.shape[1]
     dx, dy = gx - ax, gy - ay
     dd = dx * dx + dy * dy
-    for i in range(n):
+    for i in rows:
         rx, ry = x[i, nt - 1] - ax, y[i, nt - 1] - ay
         s = min(max((rx * dx + ry * dy) / (dd if dd > 0 else 1.0), 0.0), 1.0)
         ex, ey = rx - s * dx, ry - s * dy

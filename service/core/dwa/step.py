@@ -1,16 +1,24 @@
-"""One DWA control step in three kernel calls on buffers the controller keeps (numba).
+"""One DWA control step in one kernel call on buffers the controller keeps (numba).
 
-The step's numeric work, in order: the arcs and the static bound with its near-wall test
-(:func:`rollout_bounds`); the sensed circles, then in one pass per sample the half steps,
-``Va`` and the clearance critic's score, and the heading critic's points
-(:func:`bounds_heading`); the other critics' scores, their normalisation and the pick
-(:func:`score_pick`). Between them stay numpy's ``sin`` and ``cos`` of the half angles and its
-``arctan2`` of the bearings (numba's differ from numpy's in the last bits), and, beside a wall,
-the controller's refinement (:meth:`~.controller.DWAController._refine`). The kernels run the
-floating-point operations the step ran one kernel call at a time before, in the same order, so
-the values are the same bit for bit (``tests/test_dwa_recorded.py``); what went is a dozen
-numba dispatches, the numpy calls around them, three passes over the ``(n, T)`` clearance, and
-the allocation of every ``(n, T)`` array at every step.
+:func:`command` runs the step's numeric work, in order: the trigonometry of the half angles,
+the arcs and the static bound with its near-wall test (:func:`rollout_static`); then
+(:func:`admissible_pick`) ``Va`` against the static bound alone, which only lowers once the
+sensed circles are in (a sample it rules out stays out: the first contact can only come
+sooner), the sensed circles that reach the horizon for the other samples, in one pass per
+sample the half steps, ``Va`` and the clearance critic's score, the other critics' scores of
+the admissible samples, their normalisation and the pick (or, with no admissible sample, the
+maximal braking), the diagnostics' trajectory and smallest clearance. Beside a wall it stops
+after the static bound (:data:`REFINE`): the controller refines it
+(:meth:`~.controller.DWAController._refine`) and calls :func:`admissible_pick` itself.
+
+The kernels run the floating-point operations the numpy step ran, in the same order, so the
+values are the same bit for bit (``tests/test_dwa_recorded.py``). ``math.sin``, ``cos`` and
+``atan2`` here are libm's, which numpy's loops equal on this project's hosts (x86-64 without
+AVX-512, where numpy's float64 loops call libm; checked on 8 million arguments); a score
+computed on a host whose numpy has its own loops may differ in the last bit (the recorded
+test's ``SCORE_TOLERANCE``). What went against the three kernel calls before: their numba
+dispatches and the numpy calls between them, the circles and critics of the samples the
+static bound already rules out, the moving circles' pass when none reaches the horizon.
 """
 
 from __future__ import annotations
@@ -25,17 +33,20 @@ from .kernels import (
     any_near,
     arcs_into,
     choose,
-    circle_clearance,
-    clearance_score,
-    first_below,
+    circles_in_reach,
+    clearance_score_of,
     heading_finish_into,
     heading_points_into,
     lookup_into,
+    lower_to_circles_kept,
     path_scores_into,
 )
 from .options import DWAOptions
 
 HEADING, CLEARANCE, VELOCITY, PATH_ALIGN = 0, 1, 2, 3  # the default critics' codes
+REFINE = -2  # :func:`command`: the static bound has points to refine (beside a wall)
+ASKED = -1  # :func:`admissible_pick` without codes: the critics are asked by the controller
+FAR_MARGIN = 1e-6  # [m] more than the rounding of any rollout point's distance from the robot
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,140 +55,294 @@ class StepBuffers:
     rates, ``k`` critics), allocated once and overwritten at every step: whatever outlives a
     step (:class:`~.controller.DWADiagnostics`) is copied out of them."""
 
-    half: np.ndarray  # (nw, T): omega t / 2, then its sin and cos
-    sin_h: np.ndarray
-    cos_h: np.ndarray
-    ux: np.ndarray  # (nw, T)
-    uy: np.ndarray
-    v: np.ndarray  # (n,)
-    w: np.ndarray
-    x: np.ndarray  # (n, T)
-    y: np.ndarray
-    clearance: np.ndarray
-    movers: np.ndarray
-    cells: np.ndarray  # (n T,) int64: the static lookup's cell indices
+    units: np.ndarray  # (6, nw, T): sin and cos of omega t / 2, ux, uy, |u|^2 and its inverse
+    samples: np.ndarray  # (n, 2): every sample's v, omega
+    points: np.ndarray  # (4, n, T): x, y, the clearance, the moving circles' clearance
+    cells: np.ndarray  # (n T,): the static lookup's cell indices (floats)
     admissible: np.ndarray  # (n,) bool
+    active: np.ndarray  # (n,) bool: the samples the static bound does not rule out
+    kept: np.ndarray  # (m,) bool: the circles in reach, grown with the obstacles
     k: np.ndarray  # (n,) int64, and the three below: the heading critic's points
-    dy: np.ndarray
-    dx: np.ndarray
-    weight: np.ndarray
+    heading: np.ndarray  # (3, n): dy, dx, weight
     raw: np.ndarray  # (k, n): every critic's scores
+    track: np.ndarray  # (T, 3): the chosen trajectory
+    out: np.ndarray  # (2,): admissible samples, the chosen one's smallest clearance
 
     @classmethod
     def of(cls, options: DWAOptions, critics: int) -> StepBuffers:
         nw, n, t = options.w_samples, options.n_samples, options.horizon_steps
-        return cls(half=np.empty((nw, t)), sin_h=np.empty((nw, t)), cos_h=np.empty((nw, t)),
-                   ux=np.empty((nw, t)), uy=np.empty((nw, t)), v=np.empty(n), w=np.empty(n),
-                   x=np.empty((n, t)), y=np.empty((n, t)), clearance=np.empty((n, t)),
-                   movers=np.empty((n, t)), cells=np.empty(n * t, dtype=np.int64),
-                   admissible=np.empty(n, dtype=np.bool_), k=np.empty(n, dtype=np.int64),
-                   dy=np.empty(n), dx=np.empty(n), weight=np.empty(n),
-                   raw=np.empty((critics, n)))
+        return cls(units=np.empty((6, nw, t)), samples=np.empty((n, 2)),
+                   points=np.empty((4, n, t)), cells=np.empty(n * t),
+                   admissible=np.empty(n, dtype=np.bool_), active=np.empty(n, dtype=np.bool_),
+                   kept=np.empty(0, dtype=np.bool_), k=np.empty(n, dtype=np.int64),
+                   heading=np.empty((3, n)), raw=np.empty((critics, n)),
+                   track=np.empty((t, 3)), out=np.empty(2))
+
+    @property
+    def v(self) -> np.ndarray:
+        return self.samples[:, 0]
+
+    @property
+    def w(self) -> np.ndarray:
+        return self.samples[:, 1]
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.points[0]
+
+    @property
+    def y(self) -> np.ndarray:
+        return self.points[1]
+
+    @property
+    def clearance(self) -> np.ndarray:
+        return self.points[2]
+
+    def with_circles(self, m: int) -> StepBuffers:
+        """These buffers with room for ``m`` sensed circles' flags (the same when there is)."""
+        if self.kept.size >= m:
+            return self
+        return StepBuffers(**{name: getattr(self, name) for name in self.__slots__
+                              if name != "kept"}, kept=np.empty(2 * m, dtype=np.bool_))
 
 
 @njit(cache=True)
-def rollout_bounds(vs: np.ndarray, ws: np.ndarray, t: np.ndarray, sin_h: np.ndarray,
-                   cos_h: np.ndarray, c0: float, s0: float, x0: float, y0: float,
-                   values: np.ndarray, stride: int, height: int, ox: float, oy: float,
-                   res: float, points: int, radius: float, half: float, ux: np.ndarray,
-                   uy: np.ndarray, v: np.ndarray, w: np.ndarray, x: np.ndarray, y: np.ndarray,
-                   clearance: np.ndarray, cells: np.ndarray) -> bool:
-    """:func:`~.kernels.arcs` into ``ux`` .. ``y``, the static bound of their points into
-    ``clearance`` (:func:`~.kernels.lookup`, the flat padded lookup ``values``), and whether
-    any of the first ``points`` of a row is below ``radius + half |v|``
-    (:func:`~.kernels.any_near`: the near-wall test)."""
-    arcs_into(vs, ws, t, sin_h, cos_h, c0, s0, x0, y0, ux, uy, v, w, x, y)
+def rollout_static(vs: np.ndarray, ws: np.ndarray, t: np.ndarray, x0: float, y0: float,
+                   theta0: float, values: np.ndarray, stride: int, height: int, ox: float,
+                   oy: float, res: float, refined: int, radius: float, half: float,
+                   units: np.ndarray, samples: np.ndarray, points: np.ndarray,
+                   cells: np.ndarray) -> bool:
+    """The sin and cos of ``omega t / 2`` into ``units`` (numpy's ``0.5 omega`` times ``t``),
+    :func:`~.kernels.arcs` into ``units``, ``samples`` and ``points`` (``x``, ``y``), the
+    static bound of the points into ``points[2]`` (:func:`~.kernels.lookup`, the flat padded
+    lookup ``values``), and whether any of the first ``refined`` points of a row is below
+    ``radius + half |v|`` (:func:`~.kernels.any_near`: the near-wall test)."""
+    sin_h, cos_h = units[0], units[1]
+    for j in range(ws.size):
+        h = 0.5 * ws[j]
+        for k in range(t.size):
+            sin_h[j, k] = math.sin(h * t[k])
+            cos_h[j, k] = math.cos(h * t[k])
+    v, w = samples[:, 0], samples[:, 1]
+    x, y, clearance = points[0], points[1], points[2]
+    arcs_into(vs, ws, t, sin_h, cos_h, math.cos(theta0), math.sin(theta0), x0, y0, units[2],
+              units[3], v, w, x, y)
     lookup_into(values, stride, height, ox, oy, res, x.reshape(x.size), y.reshape(y.size),
                 clearance.reshape(clearance.size), cells)
-    return any_near(clearance, points, radius, half, v)
+    return any_near(clearance, refined, radius, half, v)
+
+
+@njit(cache=True, inline="always")
+def _settle(clearance: np.ndarray, movers: np.ndarray, i: int, has_movers: bool, h: float,
+            radius: float) -> tuple[bool, int, float]:
+    """Row ``i``'s half steps ``h`` in place (``movers -= h``, ``clearance = min(clearance,
+    movers + h)`` when some move, then ``clearance -= h``) and, of the result, whether a
+    moving circle's point is nearer than ``radius``, the first point of the clearance nearer
+    than ``radius`` (``T``: none) and its smallest value."""
+    nt = clearance.shape[1]
+    moving_hit = False
+    if has_movers:
+        for p in range(nt):
+            m = movers[i, p] - h
+            movers[i, p] = m
+            moving_hit = moving_hit or m < radius
+            clearance[i, p] = min(clearance[i, p], m + h)
+    hit = nt
+    low = clearance[i, 0] - h
+    for p in range(nt):
+        c = clearance[i, p] - h
+        clearance[i, p] = c
+        low = min(low, c)
+        if c < radius and hit == nt:
+            hit = p
+    return moving_hit, hit, low
+
+
+@njit(cache=True, inline="always")
+def _stops(hit: int, nt: int, speed: float, turn: float, sim_step: float, decel: float,
+           yaw_decel: float) -> bool:
+    """``Va`` of a row whose first point nearer than the robot is ``hit`` (``nt``: none)."""
+    if hit >= nt:
+        return True
+    t_c = hit * sim_step
+    return (speed <= math.sqrt(2.0 * speed * t_c * decel)
+            and turn <= math.sqrt(2.0 * turn * t_c * yaw_decel))
 
 
 @njit(cache=True)
-def bounds_heading(clearance: np.ndarray, movers: np.ndarray, obs: np.ndarray, vs: np.ndarray,
-                   t: np.ndarray, ux: np.ndarray, uy: np.ndarray, x0: float, y0: float,
-                   band: float, v: np.ndarray, w: np.ndarray, radius: float, sim_step: float,
-                   decel: float, yaw_decel: float, admissible: np.ndarray, heading: bool,
-                   x: np.ndarray, y: np.ndarray, gx: float, gy: float, scale: float,
-                   k: np.ndarray, dy: np.ndarray, dx: np.ndarray, weight: np.ndarray,
-                   scores: np.ndarray, full: float, lowered: float, error: float, cap: float
-                   ) -> int:
-    """The sensed circles of ``obs`` ``(m, 5)`` into ``clearance`` (the still ones, when some
-    move: those go into ``movers``, :func:`~.kernels.circle_clearance`), then per row in one
-    pass: the half steps (with ``h = half |v|``: ``movers -= h``, ``clearance = min(clearance,
-    movers + h)`` when some move, then ``clearance -= h``), ``Va`` into ``admissible`` (no point
-    nearer than ``radius`` or able to stop before the first one: ``|v| <= sqrt(2 |v| t_c
-    decel)`` and likewise ``omega``; and no point of ``movers`` nearer than ``radius``) and the
-    clearance critic's score into ``scores`` (``(n,)``, or empty: not asked; its band ``full``,
-    or ``lowered`` for a row that ends no nearer than it starts less ``error`` when ``lowered <
-    full``: :mod:`.critics`). Then, with some sample admissible and ``heading``, the heading
-    critic's points towards ``(gx, gy)`` into ``k`` .. ``weight``
-    (:func:`~.kernels.heading_points_into`). The numpy version's operations, in its order.
-    Returns how many samples are admissible."""
+def _circles_and_rows(obs: np.ndarray, kept: np.ndarray, vs: np.ndarray, t: np.ndarray,
+                      units: np.ndarray, x0: float, y0: float, band: float,
+                      points: np.ndarray, samples: np.ndarray, rows: np.ndarray,
+                      radius: float, sim_step: float, decel: float, yaw_decel: float,
+                      admissible: np.ndarray, scores: np.ndarray, full: float,
+                      lowered: float, error: float, cap: float) -> int:
+    """The kept circles (:func:`~.kernels.circles_in_reach`: the still ones into the
+    clearance, when some move those into ``points[3]``) lowered on the ``rows``, then per row
+    of ``rows``: the half steps (:func:`_settle`), ``Va`` into ``admissible`` (no point nearer
+    than ``radius`` or able to stop before the first one, :func:`_stops`; and no point of the
+    moving circles nearer than ``radius``) and the clearance critic's score into ``scores``
+    (``(n,)``, or empty: not asked; its band ``full``, or ``lowered`` for a row that ends no
+    nearer than it starts less ``error`` when ``lowered < full``: :mod:`.critics`). Returns
+    how many of ``rows`` are admissible."""
+    clearance, movers = points[2], points[3]
     has_movers = False
     for c in range(obs.shape[0]):
-        if obs[c, 3] != 0.0 or obs[c, 4] != 0.0:
+        if kept[c] and (obs[c, 3] != 0.0 or obs[c, 4] != 0.0):
             has_movers = True
-            break
-    if has_movers:
-        movers[:] = np.inf
-    if obs.shape[0]:
-        circle_clearance(obs, vs, t, ux, uy, x0, y0, band, 1 if has_movers else 0, clearance)
-        if has_movers:
-            circle_clearance(obs, vs, t, ux, uy, x0, y0, band, 2, movers)
     n, nt = clearance.shape
+    ux, uy, uu, inv_uu = units[2], units[3], units[4], units[5]
+    if has_movers:
+        for i in range(n):
+            if rows[i]:
+                movers[i, :] = np.inf
+        still = kept.copy()
+        moving = kept.copy()
+        for c in range(obs.shape[0]):
+            is_moving = obs[c, 3] != 0.0 or obs[c, 4] != 0.0
+            still[c] = kept[c] and not is_moving
+            moving[c] = kept[c] and is_moving
+        lower_to_circles_kept(obs, still, vs, t, ux, uy, x0, y0, band, uu, inv_uu, rows,
+                              clearance)
+        lower_to_circles_kept(obs, moving, vs, t, ux, uy, x0, y0, band, uu, inv_uu, rows,
+                              movers)
+    else:
+        lower_to_circles_kept(obs, kept, vs, t, ux, uy, x0, y0, band, uu, inv_uu, rows,
+                              clearance)
     half = 0.5 * sim_step
     n_adm = 0
     for i in range(n):
-        h = half * abs(v[i])
-        moving_hit = False
-        if has_movers:
-            for p in range(nt):
-                m = movers[i, p] - h
-                movers[i, p] = m
-                clearance[i, p] = min(clearance[i, p], m + h)
-            for p in range(nt):
-                if movers[i, p] < radius:
-                    moving_hit = True
-                    break
-        for p in range(nt):
-            clearance[i, p] -= h
-        hit = first_below(clearance, i, radius)
-        ok = True
-        if hit < nt:
-            t_c = hit * sim_step
-            speed, turn = abs(v[i]), abs(w[i])
-            ok = (speed <= math.sqrt(2.0 * speed * t_c * decel)
-                  and turn <= math.sqrt(2.0 * turn * t_c * yaw_decel))
-        ok = ok and not moving_hit
+        if not rows[i]:
+            continue
+        speed, turn = abs(samples[i, 0]), abs(samples[i, 1])
+        moving_hit, hit, low = _settle(clearance, movers, i, has_movers, half * speed, radius)
+        ok = _stops(hit, nt, speed, turn, sim_step, decel, yaw_decel) and not moving_hit
         admissible[i] = ok
         n_adm += ok
         if scores.size:
             along = lowered < full and clearance[i, nt - 1] >= clearance[i, 0] - error
-            scores[i] = clearance_score(clearance, i, lowered if along else full, cap)
-    if n_adm and heading:
-        heading_points_into(x, y, gx, gy, scale, k, dy, dx, weight)
+            scores[i] = clearance_score_of(clearance, i, lowered if along else full, cap, low)
     return n_adm
 
 
 @njit(cache=True)
-def score_pick(codes: np.ndarray, weights: np.ndarray, raw: np.ndarray, admissible: np.ndarray,
-               bearing: np.ndarray, k: np.ndarray, weight: np.ndarray, w: np.ndarray,
-               t: np.ndarray, theta0: float, v: np.ndarray, max_speed: float, x: np.ndarray,
-               y: np.ndarray, ax: float, ay: float, gx: float, gy: float, path_cap: float
-               ) -> int:
-    """Row ``i`` of ``raw`` the scores of the critic ``codes[i]`` (:mod:`.critics`: the heading
-    from the ``bearing`` of its points, the velocity, the path alignment with the segment ``a
-    -> g``; the clearance critic's row is :func:`bounds_heading`'s); then
-    :func:`~.kernels.choose` with ``weights`` over the ``admissible`` samples."""
-    n = v.size
+def admissible_pick(obs: np.ndarray, kept: np.ndarray, vs: np.ndarray, t: np.ndarray,
+                    units: np.ndarray, x0: float, y0: float, theta0: float, band: float,
+                    points: np.ndarray, samples: np.ndarray, active: np.ndarray,
+                    radius: float, sim_step: float, decel: float, yaw_decel: float,
+                    admissible: np.ndarray, codes: np.ndarray, weights: np.ndarray,
+                    raw: np.ndarray, clearance_row: int, k: np.ndarray, heading: np.ndarray,
+                    gx: float, gy: float, scale: float, full: float, lowered: float,
+                    error: float, cap: float, max_speed: float, ax: float, ay: float,
+                    path_cap: float, v_brake: float, w_brake: float, track: np.ndarray,
+                    out: np.ndarray) -> int:
+    """From the static bound in ``points[2]`` (:func:`rollout_static`, refined beside a wall):
+    the samples ``Va`` rules out on it alone, the circles of ``obs`` ``(m, 5)`` within reach
+    (``band``) of the others (:func:`_circles_and_rows`), the default critics ``codes`` (row
+    ``i`` of ``raw`` the scores of critic ``codes[i]``, ``clearance_row`` the clearance
+    critic's or -1) of the admissible samples only (the others are never chosen), and the pick
+    (:func:`~.kernels.choose` with ``weights``); with no admissible sample, the circles of the
+    samples ruled out too and the first sample ``(v_brake, w_brake)``. ``out``: how many are
+    admissible and the chosen sample's smallest clearance; ``track`` its trajectory. Returns
+    the chosen sample, or :data:`ASKED` when ``codes`` is empty (the controller asks the
+    critics; every sample's clearance is in then)."""
+    clearance = points[2]
+    n, nt = clearance.shape
+    half = 0.5 * sim_step
+    asked = codes.size == 0
+    for i in range(n):  # Va on the static bound alone (circles only lower it)
+        h = half * abs(samples[i, 0])
+        hit = nt
+        for p in range(nt):
+            if clearance[i, p] - h < radius:
+                hit = p
+                break
+        active[i] = asked or _stops(hit, nt, abs(samples[i, 0]), abs(samples[i, 1]),
+                                    sim_step, decel, yaw_decel)
+        if not active[i]:
+            admissible[i] = False
+    circles_in_reach(obs, vs, t, units[2], units[3], x0, y0, band, units[4], units[5], kept)
+    scores = raw[clearance_row] if clearance_row >= 0 else raw[0, :0]
+    n_adm = _circles_and_rows(obs, kept, vs, t, units, x0, y0, band, points, samples, active,
+                              radius, sim_step, decel, yaw_decel, admissible, scores, full,
+                              lowered, error, cap)
+    out[0] = n_adm
+    if asked:
+        return ASKED
+    if n_adm == 0:  # the braking sample's clearance is reported: every row's circles then
+        for i in range(n):
+            active[i] = not active[i]
+        _circles_and_rows(obs, kept, vs, t, units, x0, y0, band, points, samples, active,
+                          radius, sim_step, decel, yaw_decel, admissible, scores, full,
+                          lowered, error, cap)
+        best = 0
+        while samples[best, 0] != v_brake or samples[best, 1] != w_brake:
+            best += 1
+    else:
+        reach = max(abs(vs[0]), abs(vs[vs.size - 1])) * math.sqrt(units[4].max())
+        far = math.hypot(gx - x0, gy - y0) - reach > scale + FAR_MARGIN
+        best = _score_pick(codes, weights, raw, admissible, k, heading, samples, t, theta0,
+                           points, gx, gy, scale, far, max_speed, ax, ay, path_cap)
+    low = clearance[best, 0]
+    for p in range(nt):
+        track[p, 0] = points[0, best, p]
+        track[p, 1] = points[1, best, p]
+        track[p, 2] = theta0 + samples[best, 1] * t[p]
+        low = min(low, clearance[best, p])
+    out[1] = low
+    return best
+
+
+@njit(cache=True)
+def _score_pick(codes: np.ndarray, weights: np.ndarray, raw: np.ndarray,
+                admissible: np.ndarray, k: np.ndarray, heading: np.ndarray,
+                samples: np.ndarray, t: np.ndarray, theta0: float, points: np.ndarray,
+                gx: float, gy: float, scale: float, far: bool, max_speed: float, ax: float,
+                ay: float, path_cap: float) -> int:
+    """Row ``i`` of ``raw`` the scores of the critic ``codes[i]`` of the ``admissible``
+    samples (:mod:`.critics`: the heading towards ``(gx, gy)``, its points and their bearing
+    ``atan2(dy, dx)``, unsearched when ``far``: :func:`~.kernels.heading_points_into`; the
+    velocity, the path alignment with the segment ``a -> g``; the
+    clearance critic's row is :func:`_circles_and_rows`'s); then :func:`~.kernels.choose` with
+    ``weights`` over the ``admissible`` samples."""
+    rows = np.flatnonzero(admissible)
+    x, y = points[0], points[1]
+    v, w = samples[:, 0], samples[:, 1]
+    dy, dx, weight = heading[0], heading[1], heading[2]
     for c in range(codes.size):
         out = raw[c]
         code = codes[c]
         if code == HEADING:
-            heading_finish_into(bearing, k, weight, w, t, theta0, out)
+            heading_points_into(x, y, gx, gy, scale, rows, far, k, dy, dx, weight)
+            for i in rows:
+                dy[i] = math.atan2(dy[i], dx[i])  # the bearing
+            heading_finish_into(dy, k, weight, w, t, theta0, rows, out)
         elif code == VELOCITY:
-            for i in range(n):
+            for i in rows:
                 out[i] = min(max(v[i] / max_speed, 0.0), 1.0)
         elif code == PATH_ALIGN:
-            path_scores_into(x, y, ax, ay, gx, gy, path_cap, out)
+            path_scores_into(x, y, ax, ay, gx, gy, path_cap, rows, out)
     return choose(raw, weights, admissible)
+
+
+@njit(cache=True)
+def command(ws: np.ndarray, values: np.ndarray, stride: int, height: int, ox: float, oy: float,
+            res: float, refined: int, cells: np.ndarray, obs: np.ndarray, kept: np.ndarray,
+            vs: np.ndarray, t: np.ndarray, units: np.ndarray, x0: float, y0: float,
+            theta0: float, band: float, points: np.ndarray, samples: np.ndarray,
+            active: np.ndarray, radius: float, sim_step: float, decel: float,
+            yaw_decel: float, admissible: np.ndarray, codes: np.ndarray, weights: np.ndarray,
+            raw: np.ndarray, clearance_row: int, k: np.ndarray, heading: np.ndarray,
+            gx: float, gy: float, scale: float, full: float, lowered: float, error: float,
+            cap: float, max_speed: float, ax: float, ay: float, path_cap: float,
+            v_brake: float, w_brake: float, track: np.ndarray, out: np.ndarray) -> int:
+    """The whole step: :func:`rollout_static` (the yaw rates ``ws``, the lookup ``values`` ..
+    ``cells``), then, unless it finds points to refine (then :data:`REFINE`),
+    :func:`admissible_pick` with the arguments from ``obs`` on (its result)."""
+    if rollout_static(vs, ws, t, x0, y0, theta0, values, stride, height, ox, oy, res,
+                      refined, radius, 0.5 * sim_step, units, samples, points, cells):
+        return REFINE
+    return admissible_pick(obs, kept, vs, t, units, x0, y0, theta0, band, points, samples,
+                           active, radius, sim_step, decel, yaw_decel, admissible, codes,
+                           weights, raw, clearance_row, k, heading, gx, gy, scale, full,
+                           lowered, error, cap, max_speed, ax, ay, path_cap, v_brake, w_brake,
+                           track, out)

@@ -34,8 +34,7 @@ class DynamicWindow:
 
     def braking(self) -> tuple[float, float]:
         """Maximal braking: ``v`` and ``omega`` as close to zero as the window allows."""
-        return (float(np.clip(0.0, self.v_lo, self.v_hi)),
-                float(np.clip(0.0, self.w_lo, self.w_hi)))
+        return min(max(0.0, self.v_lo), self.v_hi), min(max(0.0, self.w_lo), self.w_hi)
 
 
 def reachable(c: float, accel: float, decel: float, dt: float) -> tuple[float, float]:
