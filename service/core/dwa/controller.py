@@ -26,12 +26,16 @@ One control step:
    first in sample order (``v`` then ``omega`` ascending) on ties. With no admissible sample
    the command is the maximal braking inside the window and ``last.n_admissible == 0``.
 
-Per step the numeric work is three numba kernel calls (:mod:`.step`) on arrays the controller
-allocates once (:class:`~.step.StepBuffers`): the arcs with the static bound and its near-wall
-test; the sensed circles with the half steps, ``Va`` and the heading critic's points; the
-critics' scores, their normalisation and the pick; numpy's own trigonometry between them. A
-critic other than the four default ones is asked for its scores itself (:meth:`Critic.score`).
-The diagnostics (:attr:`DWAController.last`) are copies: the buffers belong to the next step.
+Per step the numeric work is one numba kernel call (:func:`~.step.command`) on arrays the
+controller allocates once (:class:`~.step.StepBuffers`): the arcs with the static bound and its
+near-wall test, the sensed circles, the half steps and ``Va``, the critics' scores of the
+admissible samples, their normalisation and the pick; beside a wall two, the refinement
+between them. A sample the static bound alone rules out is never scored nor given the sensed
+circles (they only lower the bound: it stays out; with none admissible, the braking sample's
+clearance is completed). A critic other than the four default ones is asked for its scores
+itself (:meth:`Critic.score`). The key-point tracking is one kernel call too
+(:func:`~.kernels.advance_key_point`). The diagnostics (:attr:`DWAController.last`) are
+copies: the buffers belong to the next step.
 """
 
 from __future__ import annotations
@@ -44,7 +48,7 @@ import numpy as np
 
 from ..grid import GridMap
 from ..types import Obstacle, RobotState, Twist
-from .costmap import StaticClearance, obstacle_array, segment_is_clear
+from .costmap import StaticClearance, obstacle_array
 from .critics import Critic, CriticBatch, band, default_critics, fused_codes
 from .kernels import choose
 from .options import DWAOptions
@@ -192,9 +196,8 @@ class DWAController:
         tracker = self._tracker
         obs = obstacle_array(obstacles)
         position = np.array([state.x, state.y])
-        sight_radius = o.robot_radius + o.safety_margin
-        tracker.advance(position, o.switching_radius,
-                        lambda a, b: segment_is_clear(self._static, obs, a, b, sight_radius))
+        tracker.advance(position, o.switching_radius, self._static, obs,
+                        o.robot_radius + o.safety_margin)
 
         window = dynamic_window(state.v, state.omega, o)
         sampled = self._goal_capped(window, position, tracker)

@@ -33,11 +33,10 @@ from numba import njit
 from ..grid import GridMap
 from ..types import Obstacle
 from .kernels import (
-    circles_clear,
     grid_clearance,
+    in_sight,
     lookup,
     lower_to_circles,
-    segment_clear,
 )
 
 CORNER_ERROR = (np.sqrt(2.0) - 1.0) / 2.0  # cells
@@ -135,15 +134,6 @@ class StaticClearance:
             out = np.minimum(out, np.maximum(gap.min(axis=1), 0.0))
         return out
 
-    def segment_clear(self, a: np.ndarray, b: np.ndarray, n: int, margin: float,
-                      radius: float) -> bool:
-        """Whether the bound less ``margin`` [m] is at least ``radius`` [m] at ``n >= 2`` evenly
-        spaced points from world ``a`` to ``b`` (``(2,)``)."""
-        return segment_clear(self._values, self._stride, self._height, *self._origin,
-                             self.resolution, float(a[0]), float(a[1]), float(b[0]),
-                             float(b[1]), n, margin, radius)
-
-
 @njit(cache=True)
 def exact_distance(occupied: np.ndarray, ox: float, oy: float, res: float, x: np.ndarray,
                    y: np.ndarray, reach: float, out: np.ndarray) -> None:
@@ -222,11 +212,7 @@ def segment_is_clear(static: StaticClearance, obs: np.ndarray, a: np.ndarray, b:
                      radius: float) -> bool:
     """Whether a disc of ``radius`` [m] can slide from ``a`` to ``b`` (world ``(2,)``) keeping
     clear of the static obstacles (points every half cell, the half spacing subtracted) and of
-    the sensed circles at their current positions (exact segment-circle distance)."""
-    length = float(np.hypot(b[0] - a[0], b[1] - a[1]))
-    n = max(2, math.ceil(length / (0.5 * static.resolution)) + 1)
-    spacing = length / (n - 1)
-    if not static.segment_clear(a, b, n, 0.5 * spacing, radius):
-        return False
-    return obs.shape[0] == 0 or circles_clear(obs, float(a[0]), float(a[1]), float(b[0]),
-                                              float(b[1]), radius)
+    the sensed circles at their current positions (exact segment-circle distance):
+    :func:`~.kernels.in_sight`."""
+    return in_sight(*static.lookup_args, obs, float(a[0]), float(a[1]), float(b[0]),
+                    float(b[1]), radius)

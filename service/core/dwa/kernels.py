@@ -72,6 +72,45 @@ def segment_clear(values: np.ndarray, stride: int, height: int, ox: float, oy: f
 
 
 @njit(cache=True)
+def in_sight(values: np.ndarray, stride: int, height: int, ox: float, oy: float, res: float,
+             obs: np.ndarray, ax: float, ay: float, bx: float, by: float,
+             radius: float) -> bool:
+    """Whether a disc of ``radius`` [m] slides from ``a`` to ``b`` clear of the static bound
+    (:func:`segment_clear` at points every half cell, the half spacing subtracted) and of the
+    circles ``x, y, r`` of ``obs`` ``(m, >= 3)`` (:func:`circles_clear`)."""
+    length = np.hypot(bx - ax, by - ay)
+    n = max(2, math.ceil(length / (0.5 * res)) + 1)
+    spacing = length / (n - 1)
+    if not segment_clear(values, stride, height, ox, oy, res, ax, ay, bx, by, n,
+                         0.5 * spacing, radius):
+        return False
+    return obs.shape[0] == 0 or circles_clear(obs, ax, ay, bx, by, radius)
+
+
+@njit(cache=True)
+def advance_key_point(path: np.ndarray, index: int, anchor: np.ndarray, px: float, py: float,
+                      switching_radius: float, values: np.ndarray, stride: int, height: int,
+                      ox: float, oy: float, res: float, obs: np.ndarray, radius: float) -> int:
+    """The loop of :meth:`~.tracking.KeyPointTracker.advance` for a robot at ``(px, py)``:
+    from key point ``index`` of ``path`` ``(N, 2)`` on, the next one takes over while the
+    robot is within ``switching_radius`` of the current one (``anchor`` becomes it) or the
+    next one is :func:`in_sight` (``anchor`` becomes the robot's position); returns the
+    index, ``anchor`` ``(2,)`` written in place when it changed."""
+    last = path.shape[0] - 1
+    while index < last:
+        gx, gy = path[index, 0], path[index, 1]
+        if np.hypot(gx - px, gy - py) <= switching_radius:
+            anchor[0], anchor[1] = gx, gy
+        elif in_sight(values, stride, height, ox, oy, res, obs, px, py, path[index + 1, 0],
+                      path[index + 1, 1], radius):
+            anchor[0], anchor[1] = px, py
+        else:
+            break
+        index += 1
+    return index
+
+
+@njit(cache=True)
 def grid_clearance(clr: np.ndarray, occupied: np.ndarray, ox: float, oy: float, res: float,
                    px: np.ndarray, py: np.ndarray, out: np.ndarray) -> None:
     """:meth:`~service.core.grid.GridMap.clearance_at` of the world points ``px``, ``py``
@@ -364,20 +403,37 @@ def arcs_into(vs: np.ndarray, ws: np.ndarray, t: np.ndarray, sin_h: np.ndarray,
               uy: np.ndarray, v: np.ndarray, w: np.ndarray, x: np.ndarray, y: np.ndarray
               ) -> None:
     """:func:`arcs` into the caller's ``ux``, ``uy``, ``v``, ``w``, ``x``, ``y``."""
-    nv, nw, nt = vs.size, ws.size, t.size
-    for j in range(nw):
+    nv, nw = vs.size, ws.size
+    arc_units_into(ws, t, sin_h, cos_h, c0, s0, ux, uy)
+    for i in range(nv):
+        for j in range(nw):
+            arc_into(vs, ws, i, j, ux, uy, x0, y0, v, w, x, y)
+
+
+@njit(cache=True)
+def arc_units_into(ws: np.ndarray, t: np.ndarray, sin_h: np.ndarray, cos_h: np.ndarray,
+                   c0: float, s0: float, ux: np.ndarray, uy: np.ndarray) -> None:
+    """The unit-speed displacements ``ux``, ``uy`` ``(nw, T)`` of :func:`arcs`."""
+    for j in range(ws.size):
         scale = 2.0 / ws[j] if ws[j] != 0.0 else 1.0
-        for k in range(nt):
+        for k in range(t.size):
             chord = sin_h[j, k] * scale if ws[j] != 0.0 else t[k]
             ux[j, k] = chord * (c0 * cos_h[j, k] - s0 * sin_h[j, k])
             uy[j, k] = chord * (s0 * cos_h[j, k] + c0 * sin_h[j, k])
-    for i in range(nv):
-        for j in range(nw):
-            row = i * nw + j
-            v[row], w[row] = vs[i], ws[j]
-            for k in range(nt):
-                x[row, k] = vs[i] * ux[j, k] + x0
-                y[row, k] = vs[i] * uy[j, k] + y0
+
+
+@njit(cache=True, inline="always")
+def arc_into(vs: np.ndarray, ws: np.ndarray, i: int, j: int, ux: np.ndarray, uy: np.ndarray,
+             x0: float, y0: float, v: np.ndarray, w: np.ndarray, x: np.ndarray,
+             y: np.ndarray) -> int:
+    """Sample ``(vs[i], ws[j])`` of :func:`arcs` into its row of ``v`` .. ``y``; returns the
+    row."""
+    row = i * ws.size + j
+    v[row], w[row] = vs[i], ws[j]
+    for k in range(ux.shape[1]):
+        x[row, k] = vs[i] * ux[j, k] + x0
+        y[row, k] = vs[i] * uy[j, k] + y0
+    return row
 
 
 @njit(cache=True)

@@ -31,7 +31,8 @@ from numba import njit
 
 from .kernels import (
     any_near,
-    arcs_into,
+    arc_into,
+    arc_units_into,
     choose,
     circles_in_reach,
     clearance_score_of,
@@ -58,7 +59,7 @@ class StepBuffers:
     units: np.ndarray  # (6, nw, T): sin and cos of omega t / 2, ux, uy, |u|^2 and its inverse
     samples: np.ndarray  # (n, 2): every sample's v, omega
     points: np.ndarray  # (4, n, T): x, y, the clearance, the moving circles' clearance
-    cells: np.ndarray  # (n T,): the static lookup's cell indices (floats)
+    cells: np.ndarray  # (T,): the static lookup's cell indices of a row (floats)
     admissible: np.ndarray  # (n,) bool
     active: np.ndarray  # (n,) bool: the samples the static bound does not rule out
     kept: np.ndarray  # (m,) bool: the circles in reach, grown with the obstacles
@@ -72,7 +73,7 @@ class StepBuffers:
     def of(cls, options: DWAOptions, critics: int) -> StepBuffers:
         nw, n, t = options.w_samples, options.n_samples, options.horizon_steps
         return cls(units=np.empty((6, nw, t)), samples=np.empty((n, 2)),
-                   points=np.empty((4, n, t)), cells=np.empty(n * t),
+                   points=np.empty((4, n, t)), cells=np.empty(t),
                    admissible=np.empty(n, dtype=np.bool_), active=np.empty(n, dtype=np.bool_),
                    kept=np.empty(0, dtype=np.bool_), k=np.empty(n, dtype=np.int64),
                    heading=np.empty((3, n)), raw=np.empty((critics, n)),
@@ -125,10 +126,13 @@ def rollout_static(vs: np.ndarray, ws: np.ndarray, t: np.ndarray, x0: float, y0:
             cos_h[j, k] = math.cos(h * t[k])
     v, w = samples[:, 0], samples[:, 1]
     x, y, clearance = points[0], points[1], points[2]
-    arcs_into(vs, ws, t, sin_h, cos_h, math.cos(theta0), math.sin(theta0), x0, y0, units[2],
-              units[3], v, w, x, y)
-    lookup_into(values, stride, height, ox, oy, res, x.reshape(x.size), y.reshape(y.size),
-                clearance.reshape(clearance.size), cells)
+    ux, uy = units[2], units[3]
+    arc_units_into(ws, t, sin_h, cos_h, math.cos(theta0), math.sin(theta0), ux, uy)
+    for i in range(vs.size):  # row by row: the row's points stay in the first-level cache
+        for j in range(ws.size):
+            row = arc_into(vs, ws, i, j, ux, uy, x0, y0, v, w, x, y)
+            lookup_into(values, stride, height, ox, oy, res, x[row], y[row], clearance[row],
+                        cells)
     return any_near(clearance, refined, radius, half, v)
 
 

@@ -11,9 +11,10 @@ critic pulls towards the line the robot can actually follow).
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
+
+from .costmap import StaticClearance
+from .kernels import advance_key_point
 
 
 class KeyPointTracker:
@@ -32,15 +33,17 @@ class KeyPointTracker:
     def on_last(self) -> bool:
         return self.index == len(self.path) - 1
 
-    def advance(self, position: np.ndarray, switching_radius: float,
-                in_sight: Callable[[np.ndarray, np.ndarray], bool]) -> int:
-        """Move the local goal forward for a robot at ``position``; return the current index."""
-        while not self.on_last:
-            if np.hypot(*(self.goal - position)) <= switching_radius:
-                self.anchor = self.goal.copy()
-            elif in_sight(position, self.path[self.index + 1]):
-                self.anchor = position.copy()
-            else:
-                break
-            self.index += 1
+    def advance(self, position: np.ndarray, switching_radius: float, static: StaticClearance,
+                obs: np.ndarray, radius: float) -> int:
+        """Move the local goal forward for a robot at ``position``, the next key point in clear
+        sight when a disc of ``radius`` slides to it past ``static`` and the circles of ``obs``
+        (:func:`~.kernels.advance_key_point`); return the current index."""
+        if self.on_last:
+            return self.index
+        anchor = self.anchor.copy()  # a new array when it moves: the old one may be held
+        index = int(advance_key_point(self.path, self.index, anchor, float(position[0]),
+                                      float(position[1]), switching_radius,
+                                      *static.lookup_args, obs, radius))
+        if index != self.index:
+            self.index, self.anchor = index, anchor
         return self.index
