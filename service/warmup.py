@@ -117,7 +117,8 @@ def beside_wall(grid: GridMap) -> None:
     refinement, with the second half of the step's kernel called on its own
     (:func:`~service.core.dwa.step.admissible_pick`)."""
     controller = DWAController(grid, DWAOptions(dt=0.1))
-    for sensed in ([], _as_report([Obstacle(5.0, 1.0, 0.1)])):
+    reports: tuple[Sequence[Obstacle], ...] = ([], _as_report([Obstacle(5.0, 1.0, 0.1)]))
+    for sensed in reports:
         controller.new_path(np.array([[5.78, 2.0], [5.78, 6.5]]))
         controller.compute_command(RobotState(5.78, 2.0, math.pi / 2), sensed)
 

@@ -279,7 +279,9 @@ class DWAController:
                 o.switching_radius, full, lowered, error, o.clearance_cap, o.max_speed,
                 float(anchor[0]), float(anchor[1]), o.path_distance_cap, *window.braking(),
                 b.track, b.out)
-        best = int(command(ws, *self._static.lookup_args, self._refined, b.cells, *pick))
+        values, stride, height, ox, oy, res = self._static.lookup_args
+        best = int(command(ws, values, stride, height, ox, oy, res, self._refined, b.cells,
+                           *pick))
         if best == REFINE:
             self._refine(state)
             best = int(admissible_pick(*pick))

@@ -68,36 +68,23 @@ class StepBuffers:
     raw: np.ndarray  # (k, n): every critic's scores
     track: np.ndarray  # (T, 3): the chosen trajectory
     out: np.ndarray  # (2,): admissible samples, the chosen one's smallest clearance
+    v: np.ndarray  # views: the samples' v and omega, the points' x, y and clearance
+    w: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    clearance: np.ndarray
 
     @classmethod
     def of(cls, options: DWAOptions, critics: int) -> StepBuffers:
         nw, n, t = options.w_samples, options.n_samples, options.horizon_steps
-        return cls(units=np.empty((6, nw, t)), samples=np.empty((n, 2)),
-                   points=np.empty((4, n, t)), cells=np.empty(t),
-                   admissible=np.empty(n, dtype=np.bool_), active=np.empty(n, dtype=np.bool_),
-                   kept=np.empty(0, dtype=np.bool_), k=np.empty(n, dtype=np.int64),
-                   heading=np.empty((3, n)), raw=np.empty((critics, n)),
-                   track=np.empty((t, 3)), out=np.empty(2))
-
-    @property
-    def v(self) -> np.ndarray:
-        return self.samples[:, 0]
-
-    @property
-    def w(self) -> np.ndarray:
-        return self.samples[:, 1]
-
-    @property
-    def x(self) -> np.ndarray:
-        return self.points[0]
-
-    @property
-    def y(self) -> np.ndarray:
-        return self.points[1]
-
-    @property
-    def clearance(self) -> np.ndarray:
-        return self.points[2]
+        samples, points = np.empty((n, 2)), np.empty((4, n, t))
+        return cls(units=np.empty((6, nw, t)), samples=samples, points=points,
+                   cells=np.empty(t), admissible=np.empty(n, dtype=np.bool_),
+                   active=np.empty(n, dtype=np.bool_), kept=np.empty(0, dtype=np.bool_),
+                   k=np.empty(n, dtype=np.int64), heading=np.empty((3, n)),
+                   raw=np.empty((critics, n)), track=np.empty((t, 3)), out=np.empty(2),
+                   v=samples[:, 0], w=samples[:, 1], x=points[0, :, :], y=points[1, :, :],
+                   clearance=points[2, :, :])
 
     def with_circles(self, m: int) -> StepBuffers:
         """These buffers with room for ``m`` sensed circles' flags (the same when there is)."""
