@@ -18,8 +18,9 @@ from service.core.dwa.kernels import (
     any_near,
     best_admissible,
     choose,
-    circle_clearance,
     circles_clear,
+    circles_in_reach,
+    lower_to_circles_kept,
     pairwise_sum,
 )
 from service.core.dwa.rollout import Rollouts, horizon_times, rollout
@@ -58,14 +59,20 @@ def point_segment_distance(p: np.ndarray, a: np.ndarray, d: np.ndarray) -> np.nd
 def obstacle_clearance(obs: np.ndarray, rolls: Rollouts, x0: float, y0: float,
                        band: float = np.inf, out: np.ndarray | None = None,
                        moving: bool | None = None) -> np.ndarray:
-    """:func:`circle_clearance` of the rollouts (``inf`` where no circle is nearer than
-    ``band``, or ``out`` lowered in place); ``moving``: only the circles with a velocity
-    (``True``) or only those without (``False``); ``None``: all."""
+    """:func:`circles_in_reach` and :func:`lower_to_circles_kept` of the rollouts (``inf``
+    where no circle is nearer than ``band``, or ``out`` lowered in place); ``moving``: only the
+    circles with a velocity (``True``) or only those without (``False``); ``None``: all."""
     result = np.full((rolls.n, rolls.t.size), np.inf) if out is None else out
-    if obs.shape[0]:
-        circle_clearance(np.ascontiguousarray(obs, dtype=float), rolls.vs, rolls.t, rolls.ux,
-                         rolls.uy, float(x0), float(y0), float(band),
-                         0 if moving is None else 2 if moving else 1, result)
+    obs = np.ascontiguousarray(obs, dtype=float)
+    uu, inv_uu = np.empty_like(rolls.ux), np.empty_like(rolls.ux)
+    kept = np.empty(obs.shape[0], dtype=np.bool_)
+    circles_in_reach(obs, rolls.vs, rolls.t, rolls.ux, rolls.uy, float(x0), float(y0),
+                     float(band), uu, inv_uu, kept)
+    if moving is not None:
+        kept &= np.any(obs[:, 3:5] != 0.0, axis=1) == moving
+    lower_to_circles_kept(obs, kept, rolls.vs, rolls.t, rolls.ux, rolls.uy, float(x0),
+                          float(y0), float(band), uu, inv_uu, np.ones(rolls.n, dtype=np.bool_),
+                          result)
     return result
 
 

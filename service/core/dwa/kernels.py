@@ -138,30 +138,14 @@ def grid_clearance(clr: np.ndarray, occupied: np.ndarray, ox: float, oy: float, 
 
 
 @njit(cache=True)
-def circle_clearance(obs: np.ndarray, vs: np.ndarray, t: np.ndarray, ux: np.ndarray,
-                     uy: np.ndarray, x0: float, y0: float, band: float, which: int,
-                     out: np.ndarray) -> None:
-    """The distance [m] from every rollout point (``vs.size * ws.size`` rows, ``v`` major, of
-    ``T`` points, from ``(x0, y0)``: :func:`arcs`) to the nearest sensed circle ``x, y, r, vx,
-    vy`` of ``obs`` ``(m, 5)`` at that point's time: ``out`` ``(n, T)`` lowered to it in place
-    where a circle is nearer than ``band`` [m] (the caller's "far enough": beyond it nothing
-    is written); ``which``: the circles taken, all (0), the still ones (1) or the moving ones
-    (2). :func:`circles_in_reach` then :func:`lower_to_circles_kept` on every row."""
-    nw, nt, m = ux.shape[0], t.size, obs.shape[0]
-    uu, inv_uu, kept = np.empty((nw, nt)), np.empty((nw, nt)), np.empty(m, dtype=np.bool_)
-    circles_in_reach(obs, vs, t, ux, uy, x0, y0, band, uu, inv_uu, kept)
-    for c in range(m):
-        moving = obs[c, 3] != 0.0 or obs[c, 4] != 0.0
-        kept[c] = kept[c] and (which == 0 or moving == (which == 2))
-    lower_to_circles_kept(obs, kept, vs, t, ux, uy, x0, y0, band, uu, inv_uu,
-                          np.ones(out.shape[0], dtype=np.bool_), out)
-
-
-@njit(cache=True)
 def circles_in_reach(obs: np.ndarray, vs: np.ndarray, t: np.ndarray, ux: np.ndarray,
                      uy: np.ndarray, x0: float, y0: float, band: float, uu: np.ndarray,
                      inv_uu: np.ndarray, kept: np.ndarray) -> None:
-    """The first culling stage of :func:`circle_clearance`, exact: ``kept[c]`` whether circle
+    """The distance [m] from every rollout point (``vs.size * ws.size`` rows, ``v`` major, of
+    ``T`` points, from ``(x0, y0)``: :func:`arcs`) to the nearest sensed circle ``x, y, r, vx,
+    vy`` of ``obs`` ``(m, 5)`` at that point's time is this and :func:`lower_to_circles_kept`,
+    which writes it where a circle is nearer than ``band`` [m] (the caller's "far enough").
+    Culling is exact and in two stages; this is the first: ``kept[c]`` whether circle
     ``c``'s swept segment over the horizon comes within ``band`` plus the farthest rollout
     point from the robot; ``uu``, ``inv_uu`` ``(nw, T)``: ``|u|^2`` of every unit-speed
     displacement and its inverse (0 for ``u = 0``), for :func:`lower_to_circles_kept`."""
@@ -191,7 +175,7 @@ def lower_to_circles_kept(obs: np.ndarray, kept: np.ndarray, vs: np.ndarray, t: 
                           ux: np.ndarray, uy: np.ndarray, x0: float, y0: float, band: float,
                           uu: np.ndarray, inv_uu: np.ndarray, active: np.ndarray,
                           out: np.ndarray) -> None:
-    """The second culling stage of :func:`circle_clearance` and the distances: for the
+    """The second culling stage of :func:`circles_in_reach` and the distances: for the
     ``kept`` circles, in their order, the ``active`` rows of ``out`` lowered in place. The
     points of one ``omega`` column ``j`` at one time ``t_k`` lie on the segment ``v u_jk``,
     ``v`` in ``[vs[0], vs[-1]]`` (relative to the robot), so with the circle's centre ``q``
