@@ -137,7 +137,7 @@ def _lowest_product(a_lo: float, a_hi: float, b_lo: float, b_hi: float) -> float
     return min(a_lo * b_lo, a_lo * b_hi, a_hi * b_lo, a_hi * b_hi)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def conflict(ax: float, ay: float, pa: np.ndarray, sa: np.ndarray, ta: np.ndarray,
              ua: np.ndarray, na: np.ndarray, boxes_a: np.ndarray, bx: float, by: float,
              pb: np.ndarray, sb: np.ndarray, tb: np.ndarray, ub: np.ndarray,
@@ -293,9 +293,17 @@ def hold(points: np.ndarray, s: np.ndarray, route: np.ndarray, gap: float) -> fl
     """How far [m] along a stretch (``points``, their ``s``) a footprint drives before it comes
     within ``gap`` [m] of a ``route`` ``(m, 2)`` (of those of its points within the stretch's
     box grown by ``gap``); 0 when it is there at the first sample, ``s[-1]`` when never."""
+    scratch = np.empty((2, route.shape[0]), dtype=np.int64)
+    return _hold(points, s, route, gap, scratch[0], scratch[1])
+
+
+@njit(cache=True, inline="always")
+def _hold(points: np.ndarray, s: np.ndarray, route: np.ndarray, gap: float, near: np.ndarray,
+          here: np.ndarray) -> float:
+    """:func:`hold` with ``near`` and ``here``, two scratch arrays of at least the route's
+    length (one allocation for all the holds of an update)."""
     lo_x, lo_y = points[:, 0].min() - gap, points[:, 1].min() - gap
     hi_x, hi_y = points[:, 0].max() + gap, points[:, 1].max() + gap
-    near = np.empty(route.shape[0], dtype=np.int64)
     m = 0
     for k in range(route.shape[0]):
         x, y = route[k, 0], route[k, 1]
@@ -308,7 +316,6 @@ def hold(points: np.ndarray, s: np.ndarray, route: np.ndarray, gap: float) -> fl
         if math.hypot(route[near[k], 0] - points[0, 0], route[near[k], 1] - points[0, 1]) < gap:
             return 0.0
     reach = gap + _PRUNE
-    here = np.empty(m, dtype=np.int64)
     for c0 in range(0, points.shape[0], CHUNK):  # CHUNK samples at a time, in order
         c1 = min(c0 + CHUNK, points.shape[0])
         x_lo, y_lo = points[c0:c1, 0].min() - reach, points[c0:c1, 1].min() - reach
@@ -335,11 +342,12 @@ def holds(radius: np.ndarray, rank: np.ndarray, off: np.ndarray, points: np.ndar
     """:func:`hold` of each loser's stretch (for its winner's radius) against its winner's
     route (``route[i]``: its first samples), the gap their radii plus ``margin`` [m]."""
     out = np.empty(losers.shape[0])
+    scratch = np.empty((2, route.max() if route.shape[0] else 0), dtype=np.int64)
     for q in range(losers.shape[0]):
         a, b = losers[q], winners[q]
         a0, a1 = off[a], off[a] + length[rank[b], a]
-        out[q] = hold(points[a0:a1], s[a0:a1], points[off[b]:off[b] + route[b]],
-                      radius[a] + radius[b] + margin)
+        out[q] = _hold(points[a0:a1], s[a0:a1], points[off[b]:off[b] + route[b]],
+                       radius[a] + radius[b] + margin, scratch[0], scratch[1])
     return out
 
 
