@@ -62,7 +62,6 @@ from pathlib import Path
 
 import httpx
 import numpy as np
-from pydantic_core import to_json
 
 from bench import loadgen, processes
 from bench.planners import corner_endpoints, random_map
@@ -340,7 +339,7 @@ def _thread_cpu(pid: int) -> dict[int, float]:
 
 def _small_plan_cpu() -> float:
     """[ms] CPU time of the small-map plan and its response body in process (the planner with
-    the request's options, then the JSON of :func:`service.convert.plan_response_body`): what
+    the request's options, then its JSON, :func:`service.convert.plan_response_json`): what
     the service cannot save whatever its HTTP layer does."""
     grid, options = load_map(SMALL_MAP), PlanOptions(robot_radius=0, safety_margin=0)
     start, goal = _small_endpoints()
@@ -348,7 +347,7 @@ def _small_plan_cpu() -> float:
 
     def answer() -> bytes:
         found = core_plan(grid, start, goal, **kwargs)
-        return to_json(convert.plan_response_body(found, "x", convert.footprint(options)))
+        return convert.plan_response_json(found, "x", convert.footprint(options))
 
     for _ in range(20):  # warm: the map's fields and tables
         answer()

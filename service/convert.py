@@ -12,10 +12,12 @@ from __future__ import annotations
 
 import base64
 import math
+from collections.abc import Callable
 from datetime import UTC, datetime
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from pydantic_core import to_json
 
 from schemas import (
     MapInfo,
@@ -156,21 +158,22 @@ def _stats(stats: CorePathStats) -> dict[str, float | int | None]:
 
 
 def plan_response_body(result: PlanResult, map_id: str | None,
-                       planned_for: tuple[float, float] | None = None) -> dict[str, Any]:
+                       planned_for: tuple[float, float] | None = None,
+                       points: Callable[[np.ndarray], Any] = _points) -> dict[str, Any]:
     """A core :class:`PlanResult` -> the JSON-ready body of a :class:`schemas.PlanResponse`
     (lengths [m], angles [rad], times [ms]; an infinite clearance as ``None``;
-    ``planned_for``: the ``(robot_radius, safety_margin)`` [m] it was planned for). Plain dicts,
-    because building a model per path point costs more than the rest of the request;
-    :func:`plan_response` validates the same body into the model."""
+    ``planned_for``: the ``(robot_radius, safety_margin)`` [m] it was planned for; ``points``
+    writes a polyline). Plain dicts, because building a model per path point costs more than
+    the rest of the request; :func:`plan_response` validates the same body into the model."""
     radius, margin = planned_for if planned_for is not None else (None, None)
     return {
         "robot_radius": radius,
         "safety_margin": margin,
         "planner": result.planner,
         "map_id": map_id,
-        "path": _points(result.path),
-        "key_points": _points(result.key_points),
-        "smoothed": _points(result.smoothed),
+        "path": points(result.path),
+        "key_points": points(result.key_points),
+        "smoothed": points(result.smoothed),
         "raw_length": result.raw_length,
         "smoothed_length": result.smoothed_length,
         "length": result.raw_length,  # deprecated alias, removed in 0.2
@@ -184,6 +187,34 @@ def plan_response_body(result: PlanResult, map_id: str | None,
         "search_time_ms": result.search_time * 1e3,
         "postprocess_time_ms": result.postprocess_time * 1e3,
     }
+
+
+def _points_json(points: np.ndarray) -> bytes:
+    """``to_json(_points(points))``, written from the array's nested list (``[[x,y],...]``,
+    which holds no ``{``, ``}`` nor ``:``) by three byte replacements: a tenth of the cost of
+    building and encoding a dict per point, the same bytes (the same float writer)."""
+    pairs = to_json(points.tolist())
+    if pairs == b"[]":
+        return pairs
+    return (b'[{"x":' + pairs[2:-2].replace(b"],[", b"\0").replace(b",", b',"y":')
+            .replace(b"\0", b'},{"x":') + b"}]")
+
+
+def plan_response_json(result: PlanResult, map_id: str | None,
+                       planned_for: tuple[float, float] | None = None) -> bytes:
+    """``to_json(plan_response_body(...))``, the same bytes with the polylines written by
+    :func:`_points_json`: each is first a marker string (a NUL and its index: no map id nor
+    planner name holds a NUL), replaced in the encoded body."""
+    polylines: list[bytes] = []
+
+    def held(points: np.ndarray) -> str:
+        polylines.append(_points_json(points))
+        return f"\0{len(polylines) - 1}"
+
+    out = to_json(plan_response_body(result, map_id, planned_for, held))
+    for i, written in enumerate(polylines):
+        out = out.replace(to_json(f"\0{i}"), written, 1)
+    return out
 
 
 def plan_response(result: PlanResult, map_id: str | None,

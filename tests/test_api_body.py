@@ -100,3 +100,25 @@ def test_the_openapi_document_is_the_one_of_a_model_parameter() -> None:
     paths = list(doc["paths"])
     assert paths[0] == "/healthz"
     assert paths.index("/v1/maps") < paths.index("/v1/plan") < paths.index("/v1/defaults")
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_plan_body_is_written_as_the_dicts_would_be(seed: int) -> None:
+    """``plan_response_json`` (polylines written from their arrays) gives the very bytes of
+    ``to_json(plan_response_body(...))``, one-point paths and unlimited clearance included."""
+    import numpy as np
+    from pydantic_core import to_json
+
+    from service import convert
+    from service.core import GridMap, plan
+
+    rng = np.random.default_rng(seed)
+    data = np.where(rng.random((40, 50)) < 0.1 * (seed % 3), 100, 0).astype(np.int8)
+    data[0, 0] = data[-1, -1] = 0
+    grid = GridMap(data, 0.05 + 0.1 * seed, (rng.normal(), -rng.random(), 0.0))
+    start = grid.cells_to_world(np.array([[0.0, 0.0]]))[0]
+    goal = start if seed == 1 else grid.cells_to_world(np.array([[49.0, 39.0]]))[0]
+    result = plan(grid, tuple(start), tuple(goal), any_angle=seed % 2 == 0)
+    for map_id, planned_for in (("5f3a" * 6, (0.2, 0.05)), (None, None)):
+        assert convert.plan_response_json(result, map_id, planned_for) == to_json(
+            convert.plan_response_body(result, map_id, planned_for))

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import contextlib
+import os
 from collections.abc import AsyncIterator, Callable, Sequence
 from contextlib import AbstractAsyncContextManager
 from typing import Any
 
 from fastapi import APIRouter, FastAPI
 from fastapi.routing import APIRoute
+from fastapi.telemetry import TelemetryConfig
 
 from schemas import PlanRequest
 from service.settings import Settings
@@ -41,6 +43,21 @@ def make_store(settings: Settings) -> MapStore:
         assert settings.database_url is not None  # the settings check it
         return PostgresMapStore(settings.database_url, pool_size=settings.database_pool_size)
     return SqliteMapStore(settings.store_path)
+
+
+OTEL_AUTO = "FASTAPI_OTEL_AUTO_CONFIGURE"
+"""FastAPI's variable asking it to configure OpenTelemetry (``true``): then its telemetry is on."""
+
+
+def fastapi_telemetry() -> TelemetryConfig:
+    """FastAPI's OpenTelemetry spans, metrics and logs: off, unless ``FASTAPI_OTEL_AUTO_CONFIGURE``
+    is ``true``. The service's metrics are its own (``/metrics``, :mod:`.metrics`); on,
+    FastAPI asks the three OpenTelemetry providers per request whether one is configured (each
+    a read of the environment), about 20 us of a request's event-loop time, which exports
+    nothing unless an OpenTelemetry SDK is set up."""
+    if os.getenv(OTEL_AUTO, "").lower() == "true":
+        return {}
+    return {"tracing": False, "metrics": False, "logs": False}
 
 
 def in_order(doc: dict[str, Any], routers: Sequence[APIRouter]) -> dict[str, Any]:
@@ -89,6 +106,7 @@ def create_app(settings: Settings | None = None, *, store: MapStore | None = Non
                     "application/problem+json body with a stable `code`.",
         lifespan=lifespan,
         docs_url=None, redoc_url=None,  # self-hosted below (install_docs)
+        telemetry=fastapi_telemetry(),
     )
     app.state.runtime = runtime
     app.state.auth = auth

@@ -202,6 +202,8 @@ class BearerAuth(HTTPBearer):
     def check(self, request: Request) -> Principal:
         """The caller if it holds every one of ``scopes``; raises the 401 or 403 otherwise."""
         auth: Authenticator = request.app.state.auth
+        if not auth.enabled:
+            return OPEN  # every scope; no header parsed
         principal = auth.authenticate(request.headers.get("authorization"))
         missing = [s for s in self.scopes if s not in principal.scopes]
         if missing:

@@ -16,7 +16,14 @@ from typing import Any, TypeVar
 from anyio import to_thread
 from starlette.types import Receive
 
-from service.core import CancelToken, GridMap, PlanningError, PlanResult, plan
+from service.core import (
+    CancelToken,
+    GridMap,
+    GridPlanner,
+    PlannerOptions,
+    PlanningError,
+    PlanResult,
+)
 from service.settings import Settings
 from service.store import (
     MapCache,
@@ -31,6 +38,10 @@ from .metrics import Metrics
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
+PLANNERS_KEPT = 64
+"""Distinct (planner, options) pairs whose :class:`GridPlanner` is kept (all dropped when one
+more comes): clients send a handful, and building one (the options' checks) costs a small
+map's plan about 3 % of its CPU."""
 
 
 def _settle(done: asyncio.Future[Any], outcome: tuple[bool, Any]) -> None:
@@ -81,6 +92,7 @@ class PlanningRuntime:
         self.cache = MapCache(settings.map_cache_cells, settings.map_cache_bytes,
                               measured=settings.workers + settings.plan_queue)
         self.planner_warm = False
+        self._planners: dict[tuple[Any, ...], GridPlanner] = {}
         self._pool: ThreadPoolExecutor | None = None
         self._warming: asyncio.Task[None] | None = None
         self.plans = Slots(settings.workers + settings.plan_queue)
@@ -236,6 +248,20 @@ class PlanningRuntime:
         self.cache.discard(map_id)
 
     # ---------------------------------------------------------------- planning
+    def planner(self, name: str, options: dict[str, Any]) -> GridPlanner:
+        """The :class:`GridPlanner` ``name`` with ``options`` (what :func:`service.core.plan`
+        builds per call, raising its errors), kept per distinct pair: a plan's options are
+        checked once, not per request. The key holds each value's type, so ``1`` and ``True``
+        never share an entry."""
+        key = (name, *((k, type(v), v) for k, v in options.items()))
+        found = self._planners.get(key)
+        if found is None:
+            found = GridPlanner(name, PlannerOptions.from_kwargs(**options))
+            if len(self._planners) >= PLANNERS_KEPT:
+                self._planners.clear()
+            self._planners[key] = found
+        return found
+
     async def plan(self, grid: GridMap | str, start: tuple[float, float],
                    goal: tuple[float, float], planner: str, options: dict[str, Any],
                    deadline: float, encode: Callable[[PlanResult], T],
@@ -249,8 +275,8 @@ class PlanningRuntime:
         token = CancelToken(deadline)
 
         def call(on: GridMap | str) -> tuple[PlanResult, T]:
-            found = plan(self.load_grid(on) if isinstance(on, str) else on, start, goal,
-                         planner=planner, cancel=token, **options)
+            found = self.planner(planner, options).plan(
+                self.load_grid(on) if isinstance(on, str) else on, start, goal, token)
             return found, encode(found)
 
         watcher = None

@@ -5,7 +5,6 @@ from __future__ import annotations
 import time
 
 from fastapi import APIRouter, Request, Response
-from pydantic_core import to_json
 
 from schemas import ErrorCode, PlanRequest, PlanResponse
 from service import convert
@@ -86,7 +85,7 @@ async def plan(request: Request) -> Response:
     map_id, planned_for = req.map_id, convert.footprint(req.options)
 
     def encode(result: PlanResult) -> bytes:
-        return to_json(convert.plan_response_body(result, map_id, planned_for))
+        return convert.plan_response_json(result, map_id, planned_for)
 
     body = await runtime.plan(grid, convert.point(req.start), convert.point(req.goal),
                               req.planner, convert.planner_options(req.options),
