@@ -40,6 +40,21 @@ same plans in process.
    429s back to back and an accepted plan waits for the loop between its hops (parse, worker,
    answer); the bare FastAPI route's ratio in the same run is that floor of the framework.
 
+   The bound a closed loop puts on that ratio (Little's law): ``C`` connections that each send
+   their next request when the last is answered hold ``C`` requests in the service at all
+   times, so the mean latency over all answers, 429s included, is ``C / answers per s``. The
+   event loop serves them about in arrival order, a plan no sooner than the 429s ahead of it,
+   so the p99 of the 2xx at 64 connections is at least ``64 / answers per s``: at the 3x
+   target and a one-connection p99 of 1.5 ms that takes 14 000 answers per s, about 70 us of
+   server CPU per answer, less than uvicorn's h11 protocol alone spends on one (the bare
+   FastAPI route's ratio, 40-50x, is that floor). The bench prints the floor next to the
+   closed-loop rows. The open-loop rows offer a fixed rate instead
+   (:func:`bench.loadgen.run_open`; :data:`OPEN_LOAD` times the route's best 2xx/s, over 64
+   connections), as
+   clients that do not wait for each other do: the excess is shed as 429 and the admitted
+   plans wait behind at most the plan queue, which is what the shedding delivers; the ratio
+   target is checked on them too (labelled open loop), the closed-loop rows kept.
+
 The targets are printed after the table (:mod:`bench.targets`); the exit status is 1 when one
 is not met.
 """
@@ -86,6 +101,9 @@ SMALL_MAP = MOVINGAI / "den312d.map"
 BIG_SIDE, BIG_SEED = 1000, 23
 GEN_CONNECTIONS, GEN_SECONDS = (1, 8, 64, 256), 4.0
 P99_RATIO_TARGET = 3.0
+OPEN_LOAD, OPEN_CONNECTIONS = (1.5, 3.0), 64
+"""Offered rates of the open-loop runs, in multiples of the route's capacity, and their
+connections (those of the p99 target)."""
 """p99 of the accepted plans under load / the one-client p99 (here and in ``bench load``)."""
 THROUGHPUT_SHARE_TARGET = 50.0
 """[%] stored-map plans per second against the bare FastAPI route's."""
@@ -400,11 +418,14 @@ def _generator(targets: Targets) -> None:
         return
     results: dict[str, list[loadgen.LoadRun]] = {}
     cpu: dict[str, tuple[float, float]] = {}
+    offered: dict[str, list[loadgen.LoadRun]] = {}
     with tempfile.TemporaryDirectory() as data_dir, \
             _server(data_dir, pin=True) as (url, pid):
         for label, (target_url, method, body) in _generator_routes(url).items():
             results[label] = loadgen.sweep(target_url, GEN_CONNECTIONS, GEN_SECONDS,
                                            method=method, body=body)
+            if label.startswith("POST /v1/plan"):
+                offered[label] = _open_loop(target_url, body, results[label])
             if label in (SMALL_LABEL, "GET /healthz"):
                 cpu[label] = _cpu_per_answer(pid, target_url, method, body)
     with _bare_server() as (bare, pid):
@@ -431,22 +452,44 @@ def _generator(targets: Targets) -> None:
                   f"{r.accepted_rate:>7.0f} {r.percentile(50) * 1e3:>7.2f} "
                   f"{r.percentile(99) * 1e3:>7.2f} {r.percentile(99.9) * 1e3:>8.2f} "
                   f"{r.shed:>6} {r.shed_share:>5.1f} {r.errors:>6}")
+    _print_open_loop(offered)
     def p99_ratio(label: str) -> tuple[float, float, float, float]:
         by = {r.connections: r for r in results[label]}
-        one, many = by[1].percentile(99), by[64].percentile(99)
-        return many / one, many, one, by[64].shed_share
+        one, many = by[1].percentile(99), by[OPEN_CONNECTIONS].percentile(99)
+        return many / one, many, one, by[OPEN_CONNECTIONS].shed_share
 
     floor = p99_ratio("bare FastAPI POST /v1/plan")[0]
+    print(f"\nThe closed loop's floor (Little's law: {OPEN_CONNECTIONS} connections each "
+          f"waiting for its answer, mean latency = {OPEN_CONNECTIONS} / answers per s, 429s "
+          "included):")
+    for label, runs in results.items():
+        by = {r.connections: r for r in runs}
+        if label.startswith(("POST /v1/plan", "bare FastAPI POST")):
+            mean = OPEN_CONNECTIONS / by[OPEN_CONNECTIONS].rate
+            print(f"  {label:<42} {OPEN_CONNECTIONS} / {by[OPEN_CONNECTIONS].rate:.0f} per s = "
+                  f"{mean * 1e3:.1f} ms mean, {mean / by[1].percentile(99):.1f}x the "
+                  "one-connection p99")
     for label in results:
         if label.startswith("POST /v1/plan"):
             ratio, many, one, share = p99_ratio(label)
-            targets.check(f"{label}: p99 of the 2xx at 64 connections / at 1 ({many * 1e3:.1f} "
-                          f"/ {one * 1e3:.1f} ms; {share:.0f} % of the answers at 64 were 429; "
-                          f"the bare FastAPI route: {floor:.1f}x)", ratio, "<=",
-                          P99_RATIO_TARGET, "x")
-    errors = sum(r.errors for label, runs in results.items() if not label.startswith("bare")
-                 for r in runs)
-    targets.check("service routes, every connection count: 5xx (or other non-2xx, non-429) "
+            targets.check(f"{label}, closed loop: p99 of the 2xx at {OPEN_CONNECTIONS} "
+                          f"connections / at 1 ({many * 1e3:.1f} / {one * 1e3:.1f} ms; "
+                          f"{share:.0f} % of the answers at {OPEN_CONNECTIONS} were 429; the "
+                          f"bare FastAPI route: {floor:.1f}x)", ratio, "<=", P99_RATIO_TARGET,
+                          "x")
+            one_run = next(r for r in results[label] if r.connections == 1)
+            for run in offered.get(label, []):
+                many = run.percentile(99)
+                assert run.offered is not None
+                targets.check(f"{label}, open loop at {run.offered:.0f} per s offered over "
+                              f"{OPEN_CONNECTIONS} connections: p99 of the 2xx / the closed "
+                              f"loop's at 1 connection ({many * 1e3:.1f} / {one * 1e3:.1f} ms; "
+                              f"{run.shed_share:.0f} % 429)", many / one_run.percentile(99),
+                              "<=", P99_RATIO_TARGET, "x")
+    errors = sum(r.errors for label, runs in (*results.items(), *offered.items())
+                 if not label.startswith("bare") for r in runs)
+    targets.check("service routes, every connection count and offered rate: 5xx (or other "
+                  "non-2xx, non-429) "
                   "answers, timeouts and failed connections", errors, "<=", 0)
     _print_cpu(cpu, _small_plan_cpu())
     small = max(r.accepted_rate for r in results[SMALL_LABEL])
@@ -454,6 +497,32 @@ def _generator(targets: Targets) -> None:
     targets.check(f"stored-map plan throughput / bare FastAPI route's, best connection count "
                   f"({small:.0f} / {bare_rate:.0f} per s)", 100 * small / bare_rate, ">=",
                   THROUGHPUT_SHARE_TARGET, "%")
+
+
+def _open_loop(url: str, body: bytes | None, closed: list[loadgen.LoadRun]
+               ) -> list[loadgen.LoadRun]:
+    """Runs at ``OPEN_LOAD`` times the route's capacity (its best 2xx/s of the closed loop)
+    offered over ``OPEN_CONNECTIONS`` connections, each about ``GEN_SECONDS`` long."""
+    capacity = max(r.accepted_rate for r in closed)
+    return [loadgen.run_open(url, OPEN_CONNECTIONS,
+                             max(int(capacity * load * GEN_SECONDS), loadgen.MIN_REQUESTS),
+                             capacity * load, method="POST", body=body) for load in OPEN_LOAD]
+
+
+def _print_open_loop(offered: dict[str, list[loadgen.LoadRun]]) -> None:
+    loads = " and ".join(f"{load:g}" for load in OPEN_LOAD)
+    print(f"\nOpen loop (a fixed offered rate, {loads} times the route's best 2xx/s above, over "
+          f"{OPEN_CONNECTIONS} connections: {loadgen.GENERATOR} -q, {loadgen.OPEN_GROUP} "
+          "connections a process, the processes started evenly apart; latencies of the 2xx "
+          "answers):")
+    print(f"{'route':<42} {'offered/s':>9} {'sent':>6} {'answers/s':>9} {'2xx/s':>7} "
+          f"{'p50 ms':>7} {'p99 ms':>7} {'p99.9 ms':>8} {'429':>6} {'429 %':>5} {'errors':>6}")
+    for label, runs in offered.items():
+        for r in runs:
+            print(f"{label:<42} {r.offered or 0:>9.0f} {r.sent:>6} {r.rate:>9.0f} "
+                  f"{r.accepted_rate:>7.0f} {r.percentile(50) * 1e3:>7.2f} "
+                  f"{r.percentile(99) * 1e3:>7.2f} {r.percentile(99.9) * 1e3:>8.2f} "
+                  f"{r.shed:>6} {r.shed_share:>5.1f} {r.errors:>6}")
 
 
 def _print_cpu(cpu: dict[str, tuple[float, float]], in_process: float) -> None:

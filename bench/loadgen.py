@@ -4,7 +4,7 @@
 percentiles of the accepted requests apart from the shed ones; it leaves out requests that failed
 (refused, reset, timed out), so every run sends a fixed number of requests (``-n``) and the
 missing lines are the errors. :func:`run` sizes that number from the rate of the previous run to
-last about ``seconds``.
+last about ``seconds``. :func:`run_open` offers a fixed rate instead (an open loop).
 
 Pinning: on a machine with at least two cores the server runs on core 0 (:func:`pinned`) and the
 generator on core 1 (``taskset``), so their CPU time does not mix; with one core both share it
@@ -30,6 +30,8 @@ TIMEOUT_S = 10
 """[s] hey's per-request timeout: a request slower than this counts as an error."""
 MIN_REQUESTS = 100
 """Requests of a run at the least (the slow routes: a few seconds at one connection)."""
+OPEN_GROUP = 4
+"""Connections of one hey process of an open-loop run (:func:`run_open`)."""
 
 
 def available() -> bool:
@@ -54,6 +56,7 @@ class LoadRun:
     seconds: float                # [s] from the first request sent to the last answer
     accepted_latency: np.ndarray  # [s] of the 2xx answers
     statuses: dict[int, int]      # answers per HTTP status
+    offered: float | None = None  # [1/s] the rate limit of an open-loop run (``None``: closed)
 
     @property
     def answered(self) -> int:
@@ -103,22 +106,72 @@ def _parse(text: str, connections: int, sent: int) -> LoadRun:
                    {int(v): int(c) for v, c in zip(values, counts, strict=True)})
 
 
+def _command(url: str, connections: int, requests: int, method: str, body_file: str | None,
+             rate: float | None = None) -> list[str]:
+    command = [GENERATOR, "-n", str(requests), "-c", str(connections), "-t", str(TIMEOUT_S),
+               "-cpus", "1", "-o", "csv", "-m", method]
+    if body_file is not None:
+        command += ["-T", "application/json", "-D", body_file]
+    if rate is not None:
+        command += ["-q", f"{rate / connections:.6g}"]
+    return pinned([*command, url], GENERATOR_CORE)
+
+
 def run(url: str, connections: int, requests: int, *, method: str = "GET",
         body: bytes | None = None) -> LoadRun:
     """``requests`` requests (rounded down to a multiple of ``connections``, at least one per
     connection: hey gives each connection ``-n / -c`` of them) to ``url`` over ``connections``
-    connections, the generator pinned to its core."""
+    connections, each sending its next request as soon as the last is answered (a closed
+    loop), the generator pinned to its core."""
     requests = max(requests // connections, 1) * connections
-    command = [GENERATOR, "-n", str(requests), "-c", str(connections), "-t", str(TIMEOUT_S),
-               "-cpus", "1", "-o", "csv", "-m", method]
     with tempfile.NamedTemporaryFile(suffix=".json") as body_file:
         if body is not None:
             body_file.write(body)
             body_file.flush()
-            command += ["-T", "application/json", "-D", body_file.name]
-        out = subprocess.run(pinned([*command, url], GENERATOR_CORE), capture_output=True,
-                             text=True, check=True, timeout=requests * TIMEOUT_S + 60).stdout
+        out = subprocess.run(
+            _command(url, connections, requests, method, body_file.name if body else None),
+            capture_output=True, text=True, check=True,
+            timeout=requests * TIMEOUT_S + 60).stdout
     return _parse(out, connections, requests)
+
+
+def run_open(url: str, connections: int, requests: int, rate: float, *, method: str = "GET",
+             body: bytes | None = None) -> LoadRun:
+    """``requests`` requests to ``url`` offered at ``rate`` [1/s] over ``connections``
+    connections: an open loop while the answers come faster than a connection's turn.
+    ``hey -q`` gives each of its connections a clock ticking at ``-q`` per second, all started
+    together, so one hey would send its connections' requests in bursts of ``connections``;
+    here ``connections / OPEN_GROUP`` hey processes of ``OPEN_GROUP`` connections each start
+    ``OPEN_GROUP / rate`` seconds apart, so the requests arrive evenly, ``OPEN_GROUP`` at a
+    time (fewer than the plan slots)."""
+    groups = max(connections // OPEN_GROUP, 1)
+    per_group = max(requests // (groups * OPEN_GROUP), 1) * OPEN_GROUP
+    with tempfile.NamedTemporaryFile(suffix=".json") as body_file:
+        if body is not None:
+            body_file.write(body)
+            body_file.flush()
+        command = _command(url, OPEN_GROUP, per_group, method, body_file.name if body else None,
+                           rate / groups)
+        started = []
+        for g in range(groups):
+            delay = g * OPEN_GROUP / rate
+            started.append((delay, subprocess.Popen(
+                ["sh", "-c", f'sleep {delay:.6f} && exec "$@"', "sh", *command],
+                stdout=subprocess.PIPE, text=True)))
+        parts = []
+        for delay, proc in started:
+            out, _ = proc.communicate(timeout=per_group * TIMEOUT_S + 60)
+            if proc.returncode:
+                raise subprocess.CalledProcessError(proc.returncode, command)
+            parts.append(_parse(out, OPEN_GROUP, per_group))
+            parts[-1] = LoadRun(0, 0, parts[-1].seconds + delay, parts[-1].accepted_latency,
+                                parts[-1].statuses)
+    statuses: dict[int, int] = {}
+    for part in parts:
+        for status, n in part.statuses.items():
+            statuses[status] = statuses.get(status, 0) + n
+    return LoadRun(groups * OPEN_GROUP, groups * per_group, max(p.seconds for p in parts),
+                   np.concatenate([p.accepted_latency for p in parts]), statuses, rate)
 
 
 def sweep(url: str, connections: tuple[int, ...], seconds: float, *, method: str = "GET",
