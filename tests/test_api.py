@@ -499,3 +499,37 @@ def test_a_direct_route_refuses_an_endpoint_with_fastapi_parameters() -> None:
     route = next(r for r in router.routes if isinstance(r, APIRoute))
     with pytest.raises(TypeError, match="takes the Request alone"):
         DirectRoute(FastAPI(), route, {})
+
+
+def test_fastapi_telemetry_is_off_unless_its_variable_asks(monkeypatch: pytest.MonkeyPatch
+                                                           ) -> None:
+    """FastAPI's OpenTelemetry checks cost every request; the service runs them only when
+    ``FASTAPI_OTEL_AUTO_CONFIGURE=true`` asks for OpenTelemetry."""
+    from service.api.app import OTEL_AUTO, fastapi_telemetry
+
+    monkeypatch.delenv(OTEL_AUTO, raising=False)
+    assert fastapi_telemetry() == {"tracing": False, "metrics": False, "logs": False}
+    assert create_app(Settings(store="memory"))._native_telemetry.enabled() is False
+    monkeypatch.setenv(OTEL_AUTO, "True")
+    assert fastapi_telemetry() == {}
+
+
+def test_the_runtime_keeps_one_planner_per_planner_and_options() -> None:
+    """The same (planner, options) gets the same checked GridPlanner; a value of another type
+    (``1`` for ``True``) or another planner is another entry; bad options raise every time."""
+    from service.api.metrics import Metrics
+    from service.api.runtime import PLANNERS_KEPT, PlanningRuntime
+    from service.core import InvalidOptions
+    from service.store import MemoryMapStore
+
+    runtime = PlanningRuntime(Settings(store="memory"), MemoryMapStore(), Metrics())
+    first = runtime.planner("jps", {"weight": 1.0, "floyd": True})
+    assert runtime.planner("jps", {"weight": 1.0, "floyd": True}) is first
+    assert runtime.planner("jps", {"weight": 1.0, "floyd": 1}) is not first
+    assert runtime.planner("astar", {"weight": 1.0, "floyd": True}).name == "astar"
+    for _ in range(2):
+        with pytest.raises(InvalidOptions):
+            runtime.planner("jps", {"weight": 0.5})
+    for k in range(PLANNERS_KEPT + 1):  # bounded: the oldest are dropped
+        runtime.planner("jps", {"weight": 1.0 + k})
+    assert len(runtime._planners) <= PLANNERS_KEPT

@@ -32,3 +32,11 @@ def test_a_run_without_answers_has_no_latency() -> None:
     run = _parse(HEADER + "\n", connections=1, sent=5)
     assert run.errors == 5 and run.answered == 0 and run.rate == 0.0
     assert run.percentile(99) != run.percentile(99)  # nan
+
+
+def test_an_open_loop_gives_each_connection_its_share_of_the_rate() -> None:
+    from bench.loadgen import _command
+
+    command = _command("http://h/x", 4, 100, "POST", "/b.json", rate=50.0)
+    assert command[command.index("-q") + 1] == "12.5"
+    assert "-q" not in _command("http://h/x", 4, 100, "GET", None)
