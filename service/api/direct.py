@@ -5,9 +5,10 @@ exception middleware, its exit-stack middleware, the router (each route's path t
 and the route's request handler (dependencies solved, even none, the endpoint run in its
 context); together about as much event-loop CPU as a small map's plan. :class:`DirectRoute`,
 the app's innermost middleware, runs a route whose endpoint takes the ``Request`` alone and
-answers a ``Response`` straight from there, with the app's own exception handlers (every
-answer the same, errors included, and the route stays in the OpenAPI document and in FastAPI's
-router, which serves its other methods as before: 405).
+answers a ``Response`` straight from there, with the app's own exception handlers, picked as
+Starlette's exception middleware picks them (every answer the same, errors included, and the
+route stays in the OpenAPI document and in FastAPI's router, which serves its other methods
+as before: 405).
 
 Measured (h13-http, load 22-28 on 2 cores): the den312d stored-map plan's server CPU per answer
 0.91x the tree before (paired: both servers on core 0, ``hey`` on core 1, 12 alternating
@@ -21,7 +22,7 @@ from collections.abc import Awaitable, Callable, Mapping
 from typing import Any
 
 from fastapi.routing import APIRoute
-from starlette.middleware.exceptions import ExceptionMiddleware
+from starlette.exceptions import HTTPException
 from starlette.requests import Request
 from starlette.responses import Response
 from starlette.types import ASGIApp, Receive, Scope, Send
@@ -46,9 +47,10 @@ class DirectRoute:
         self.path = route.path
         self.methods = frozenset(route.methods or ())
         self.endpoint: Callable[[Request], Awaitable[Response]] = route.endpoint
-        self._handled = ExceptionMiddleware(
-            self._answer, handlers={k: v for k, v in handlers.items()
-                                    if k not in (500, Exception)})
+        self._status_handlers = {k: v for k, v in handlers.items()
+                                 if isinstance(k, int) and k != 500}
+        self._error_handlers = {k: v for k, v in handlers.items()
+                                if isinstance(k, type) and k is not Exception}
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if (scope["type"] != "http" or scope["path"] != self.path
@@ -58,8 +60,21 @@ class DirectRoute:
         scope["route"] = self.route
         scope["endpoint"] = self.endpoint
         scope["path_params"] = {}
-        await self._handled(scope, receive, send)
-
-    async def _answer(self, scope: Scope, receive: Receive, send: Send) -> None:
-        response = await self.endpoint(Request(scope, receive, send))
+        request = Request(scope, receive, send)
+        try:
+            response = await self.endpoint(request)
+        except Exception as exc:
+            handler = self._handler(exc)
+            if handler is None:
+                raise
+            response = await handler(request, exc)
+            exc.__traceback__ = None  # as Starlette: a reused exception keeps no traceback
         await response(scope, receive, send)
+
+    def _handler(self, exc: Exception) -> Callable[..., Any] | None:
+        """The app's handler of ``exc`` as Starlette's exception middleware picks it: an
+        ``HTTPException``'s status first, then the nearest class of its MRO."""
+        if isinstance(exc, HTTPException) and exc.status_code in self._status_handlers:
+            return self._status_handlers[exc.status_code]
+        return next((self._error_handlers[c] for c in type(exc).__mro__
+                     if c in self._error_handlers), None)
