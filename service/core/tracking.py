@@ -66,8 +66,8 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 from numba import njit
-from scipy.optimize import linear_sum_assignment
 
+from .assignment import assign
 from .errors import InvalidOptions
 from .options import check_numbers
 
@@ -414,231 +414,269 @@ def _correct_positions(x: np.ndarray, p: np.ndarray, z: np.ndarray, var: np.ndar
     return x, p
 
 
+@njit(cache=True)
+def _update(returns: np.ndarray, t: float, previous: float, dt: float, q: np.ndarray,
+            state: tuple[np.ndarray, ...], next_id: int, params: tuple[float, ...],
+            fit_returns: int) -> tuple[tuple[np.ndarray, ...], int, np.ndarray]:
+    """:meth:`Tracker.update` in one kernel (module docstring, steps 1-4): the tracker's
+    ``state`` (its arrays, in :meth:`Tracker._state`'s order, updated in place where the
+    tracks stay) after the report ``returns`` ``(N, 5)`` at ``t`` [s] (``previous``: the
+    previous report's time, ``dt`` [s] since it, ``q`` the process noise over ``dt``), the next
+    id and each return's track. The numpy version's operations per track and cluster, in its
+    order (the Kalman updates of the tracks that take a reported velocity and of those that do
+    not are the same kernels on the same gathered rows)."""
+    ids, x, p, xp, pp, extents, moving, since, anchor, z, seen, fitted, ever = state
+    (gap, gate, position_var, velocity_var, initial_var, velocity_gate, moving_speed,
+     static_speed, confirm_time, moving_distance, release_time, max_extent, fit_depth,
+     expire_after) = params
+    m, n = ids.size, returns.shape[0]
+    if dt != 0.0 and m > 0:
+        _predict_states(x, p, dt, q)
+        _predict_states(xp, pp, dt, q)
+    rx, ry, rr = returns[:, 0].copy(), returns[:, 1].copy(), returns[:, 2].copy()
+    k = 0
+    label = np.zeros(n, dtype=np.int64)
+    centroid, extent = np.zeros((0, 2)), np.zeros(0)
+    velocity, cfit = np.zeros((0, 2)), np.zeros(0, dtype=np.bool_)
+    if n > 0:
+        k, label = _components(rx, ry, rr, gap, gap + 2.0 * rr.max())
+        centroid, extent, velocity, cfit = _cluster_stats(
+            rx, ry, rr, returns[:, 3].copy(), returns[:, 4].copy(), label, k, max_extent,
+            fit_returns, fit_depth)
+    has_velocity = False
+    for i in range(n):
+        if returns[i, 3] != 0.0 or returns[i, 4] != 0.0:
+            has_velocity = True
+            break
+    # merged clusters: claimed by two tracks or more (their tracks coast)
+    merged = np.zeros(k, dtype=np.bool_)
+    claim = np.full(m, -1, dtype=np.int64)
+    radius = np.empty(m)
+    for i in range(m):
+        radius[i] = extents[i].max()
+    if m > 0 and n > 0:
+        claim = _claims(x[:, 0].copy(), x[:, 1].copy(), radius + gap, rx, ry, rr, label)
+        claims = np.zeros(k, dtype=np.int64)
+        for i in range(m):
+            if claim[i] >= 0:
+                claims[claim[i]] += 1
+        merged = claims >= 2
+    coasting = np.zeros(m, dtype=np.bool_)
+    for i in range(m):
+        coasting[i] = claim[i] >= 0 and merged[claim[i]]
+    # association: the gated minimal-sum assignment
+    rows, cols = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    if m > 0 and k > 0:
+        d = np.empty((m, k))
+        for i in range(m):
+            reach = gate + min(np.hypot(x[i, 2], x[i, 3]) * (t - seen[i]), gate)
+            for c in range(k):
+                dist = np.hypot(x[i, 0] - centroid[c, 0], x[i, 1] - centroid[c, 1])
+                d[i, c] = dist if dist <= reach and not merged[c] and not coasting[i] \
+                    else _NO_MATCH
+        pair_rows, pair_cols = assign(d)
+        ok = np.zeros(pair_rows.size, dtype=np.bool_)
+        for s in range(pair_rows.size):
+            ok[s] = d[pair_rows[s], pair_cols[s]] < _NO_MATCH
+        rows, cols = pair_rows[ok], pair_cols[ok]
+    # the first fit after centroids: moved to the fitted centre (static ones start over)
+    for s in range(rows.size):
+        r, c = rows[s], cols[s]
+        if ever[r] or not cfit[c]:
+            continue
+        anchor[r, 0] += centroid[c, 0] - z[r, 0]
+        anchor[r, 1] += centroid[c, 1] - z[r, 1]
+        z[r, 0], z[r, 1] = centroid[c, 0], centroid[c, 1]
+        speed = np.hypot(x[r, 2], x[r, 3])
+        x[r, 0], x[r, 1] = centroid[c, 0], centroid[c, 1]
+        xp[r, 0], xp[r, 1] = centroid[c, 0], centroid[c, 1]
+        if not moving[r] and speed <= moving_speed:
+            for f in (x, xp):
+                f[r, 2], f[r, 3] = 0.0, 0.0
+            for cov in (p, pp):
+                cov[r] = 0.0
+                cov[r, 0, 0], cov[r, 1, 1] = position_var, position_var
+                cov[r, 2, 2], cov[r, 3, 3] = initial_var, initial_var
+            since[r] = t
+            anchor[r, 0], anchor[r, 1] = centroid[c, 0], centroid[c, 1]
+    # the measurements' variances; which reported velocities the positions-only filter passes
+    h = rows.size
+    agree = np.zeros(h, dtype=np.bool_)
+    var = np.empty(h)
+    for s in range(h):
+        r, c = rows[s], cols[s]
+        if has_velocity:
+            e0, e1 = velocity[c, 0] - xp[r, 2], velocity[c, 1] - xp[r, 3]
+            s00, s01 = pp[r, 2, 2] + velocity_var, pp[r, 2, 3] + 0.0
+            s10, s11 = pp[r, 3, 2] + 0.0, pp[r, 3, 3] + velocity_var
+            det = s00 * s11 - s01 * s10
+            agree[s] = (e0 * (s11 * e0 - s01 * e1) + e1 * (s00 * e1 - s10 * e0)) / det \
+                <= velocity_gate
+        change = extent[c] - extents[r, -1]
+        var[s] = position_var + change * change
+        if not cfit[c]:
+            hidden = max(radius[r] - extent[c], 0.0)
+            side = 0.5 * radius[r]
+            var[s] += hidden * hidden + (side * side if ever[r] else 0.0)
+        ever[r] = ever[r] or cfit[c]
+        fitted[r] = cfit[c]
+    for with_velocity in (True, False):
+        use = agree if with_velocity else ~agree
+        some_rows, some_cols = rows[use], cols[use]
+        zs = np.empty((some_rows.size, 4))
+        for s in range(some_rows.size):
+            zs[s, 0], zs[s, 1] = centroid[some_cols[s], 0], centroid[some_cols[s], 1]
+            zs[s, 2], zs[s, 3] = velocity[some_cols[s], 0], velocity[some_cols[s], 1]
+        xs, ps = x[some_rows], p[some_rows]
+        if with_velocity:
+            _correct_states(xs, ps, zs, var[use], velocity_var)
+        else:
+            _correct_positions(xs, ps, zs[:, :2].copy(), var[use])
+        x[some_rows], p[some_rows] = xs, ps
+    zs = np.empty((h, 2))
+    for s in range(h):
+        zs[s, 0], zs[s, 1] = centroid[cols[s], 0], centroid[cols[s], 1]
+    xs, ps = xp[rows], pp[rows]
+    _correct_positions(xs, ps, zs, var)
+    xp[rows], pp[rows] = xs, ps
+    for s in range(h):
+        r, c = rows[s], cols[s]
+        extents[r, :-1] = extents[r, 1:].copy()
+        extents[r, -1] = extent[c]
+        if not moving[r] and t - seen[r] > (0.5 if seen[r] < previous else 1.0) * confirm_time:
+            since[r] = t  # re-acquired after a gap: its motion must show anew
+            anchor[r, 0], anchor[r, 1] = centroid[c, 0], centroid[c, 1]
+        seen[r] = t
+        z[r, 0], z[r, 1] = centroid[c, 0], centroid[c, 1]
+    for i in range(m):
+        if coasting[i]:
+            seen[i] = t
+    # new tracks: the clusters neither merged nor matched
+    free = ~merged
+    free[cols] = False
+    new = np.flatnonzero(free)
+    b, total = new.size, m + new.size
+    track_of_cluster = np.full(k, -1, dtype=np.int64)
+    track_of_cluster[cols] = rows
+    track_of_cluster[new] = m + np.arange(b)
+    if b > 0:
+        ids = np.concatenate((ids, next_id + np.arange(b)))
+        next_id += b
+        x, p, xp, pp = _grown(x, b), _grown(p, b), _grown(xp, b), _grown(pp, b)
+        extents, anchor, z = _grown(extents, b), _grown(anchor, b), _grown(z, b)
+        moving, since, seen = _grown(moving, b), _grown(since, b), _grown(seen, b)
+        fitted, ever = _grown(fitted, b), _grown(ever, b)
+        speed_var = velocity_var if has_velocity else initial_var
+        for s in range(b):
+            i, c = m + s, new[s]
+            x[i, 0], x[i, 1] = centroid[c, 0], centroid[c, 1]
+            x[i, 2], x[i, 3] = (velocity[c, 0], velocity[c, 1]) if has_velocity else (0.0, 0.0)
+            xp[i, 0], xp[i, 1], xp[i, 2], xp[i, 3] = centroid[c, 0], centroid[c, 1], 0.0, 0.0
+            p[i], pp[i] = 0.0, 0.0
+            p[i, 0, 0], p[i, 1, 1], p[i, 2, 2], p[i, 3, 3] = \
+                position_var, position_var, speed_var, speed_var
+            pp[i, 0, 0], pp[i, 1, 1], pp[i, 2, 2], pp[i, 3, 3] = \
+                position_var, position_var, initial_var, initial_var
+            extents[i] = 0.0
+            extents[i, -1] = extent[c]
+            moving[i], since[i], seen[i] = False, t, t
+            anchor[i, 0], anchor[i, 1] = centroid[c, 0], centroid[c, 1]
+            z[i, 0], z[i, 1] = centroid[c, 0], centroid[c, 1]
+            fitted[i], ever[i] = cfit[c], cfit[c]
+    matched = np.zeros(total, dtype=np.bool_)
+    matched[rows] = True
+    matched[m:] = True  # the new tracks: measured now
+    widest = np.empty(total)
+    for i in range(total):
+        widest[i] = extents[i].max()
+    _classify_tracks(x, p, widest, moving, since, anchor, z, matched, t, moving_speed,
+                     static_speed, confirm_time, release_time, moving_distance, max_extent)
+    track_of = track_of_cluster[label]
+    for i in range(n):  # each return of a merged cluster to the nearest track claiming it
+        if not merged[label[i]]:
+            continue
+        best, nearest = np.inf, -1
+        for j in range(m):
+            if claim[j] < 0:
+                continue
+            if nearest < 0:
+                nearest = j  # argmin's first when none is nearer than infinity
+            if claim[j] != label[i]:
+                continue
+            dist = np.hypot(returns[i, 0] - x[j, 0], returns[i, 1] - x[j, 1])
+            if dist < best:
+                best, nearest = dist, j
+        track_of[i] = nearest
+    keep = t - seen <= expire_after
+    if not keep.all():
+        index = np.cumsum(keep) - 1
+        for i in range(n):
+            track_of[i] = index[track_of[i]]
+        ids, x, p, xp, pp = ids[keep], x[keep], p[keep], xp[keep], pp[keep]
+        extents, moving, since, seen = extents[keep], moving[keep], since[keep], seen[keep]
+        anchor, z, fitted, ever = anchor[keep], z[keep], fitted[keep], ever[keep]
+    return (ids, x, p, xp, pp, extents, moving, since, anchor, z, seen, fitted, ever), \
+        next_id, track_of
+
+
+@njit(cache=True)
+def _grown(a: np.ndarray, extra: int) -> np.ndarray:
+    """``a`` with ``extra`` rows more (left as they come) at its end."""
+    out = np.empty((a.shape[0] + extra, *a.shape[1:]), dtype=a.dtype)
+    out[:a.shape[0]] = a
+    return out
+
+
 class Tracker:
     """Tracks the obstacles of successive reports (module docstring); one per obstacle stream."""
 
     def __init__(self, options: TrackerOptions | None = None) -> None:
         self.options = o = options or TrackerOptions()
+        self._params = tuple(float(v) for v in (
+            o.cluster_gap, o.gate, o.position_std ** 2, o.velocity_std ** 2,
+            o.initial_speed_std ** 2, o.velocity_gate, o.moving_speed, o.static_speed,
+            o.confirm_time, o.moving_distance, o.release_time, o.max_mover_extent, o.fit_depth,
+            o.expire_after))  # floats (one compiled kernel whatever the options' types)
         self._next_id = 0
         self._t: float | None = None
-        self._id = np.zeros(0, dtype=np.int64)
-        self._x = np.zeros((0, 4))
-        self._p = np.zeros((0, 4, 4))
-        self._xp = np.zeros((0, 4))  # the positions-only filter (the check of reported velocities)
-        self._pp = np.zeros((0, 4, 4))
-        self._extents = np.zeros((0, o.extent_memory))
-        self._moving = np.zeros(0, dtype=bool)
-        self._since = np.zeros(0)  # when the speed last crossed to the other side of the class
-        self._anchor = np.zeros((0, 2))  # a static track's measured position when last slow
-        self._z = np.zeros((0, 2))  # each track's last measured position
-        self._seen = np.zeros(0)
-        self._fitted = np.zeros(0, dtype=bool)  # whether the last measurement was a fitted centre
-        self._ever_fitted = np.zeros(0, dtype=bool)
+        self._state: tuple[np.ndarray, ...] = (
+            np.zeros(0, dtype=np.int64),  # id
+            np.zeros((0, 4)), np.zeros((0, 4, 4)),  # the filter's states and covariances
+            np.zeros((0, 4)), np.zeros((0, 4, 4)),  # the positions-only filter's (the check
+            np.zeros((0, o.extent_memory)),  # of reported velocities); the last extents
+            np.zeros(0, dtype=bool),  # moving
+            np.zeros(0),  # since: when the speed last crossed to the other side of the class
+            np.zeros((0, 2)),  # anchor: a static track's measured position when last slow
+            np.zeros((0, 2)),  # each track's last measured position
+            np.zeros(0),  # seen: the time last matched
+            np.zeros(0, dtype=bool),  # whether the last measurement was a fitted centre
+            np.zeros(0, dtype=bool),  # whether any was
+        )
         self.tracks = self._tracks(np.zeros(0, dtype=np.int64))
 
     def update(self, returns: np.ndarray, t: float) -> Tracks:
         """Take the report ``returns`` ``(N, 5)`` (``x, y, radius, vx, vy`` [m, m/s], finite)
-        sensed at ``t`` [s] (not before the previous report's time) and return the tracks."""
-        o = self.options
-        returns = np.asarray(returns, dtype=float).reshape(-1, 5)
-        if len(returns) == 0 and len(self._id) == 0:  # nothing seen, nothing tracked: the
-            self._t = t  # same (empty) tracks at the new time, without the two dozen array
-            self.tracks = replace(self.tracks, t=t)  # calls of the full update
+        sensed at ``t`` [s] (not before the previous report's time) and return the tracks
+        (one kernel, :func:`_update`)."""
+        returns = np.ascontiguousarray(np.asarray(returns, dtype=float).reshape(-1, 5))
+        if len(returns) == 0 and len(self._state[0]) == 0:  # nothing seen, nothing tracked:
+            self._t = t  # the same (empty) tracks at the new time
+            self.tracks = replace(self.tracks, t=t)
             return self.tracks
         previous = -math.inf if self._t is None else self._t
         dt = 0.0 if self._t is None else max(0.0, t - self._t)
         self._t = t
-        self._predict(dt)
-        c = cluster(returns, o.cluster_gap, o.max_mover_extent, o.fit_returns, o.fit_depth)
-        has_velocity = bool(np.any(returns[:, 3:5] != 0.0))
-        merged, claim = self._merges(returns, c)
-        coasting = claim >= 0  # the tracks in a merged cluster
-        coasting[coasting] = merged[claim[coasting]]
-        rows, cols = self._associate(c.centroid, t, merged, coasting)
-        better = ~self._ever_fitted[rows] & c.fitted[cols]  # the first fit after centroids
-        self._reanchor(rows[better], c.centroid[cols[better]])
-        agree = self._agrees(rows, c.velocity[cols]) if has_velocity else np.zeros(len(rows), bool)
-        var = o.position_std ** 2 + (c.extent[cols] - self._extents[rows, -1]) ** 2
-        radius = self._extents[rows].max(axis=1)
-        unseen = np.maximum(radius - c.extent[cols], 0.0) ** 2 \
-            + np.where(self._ever_fitted[rows], (0.5 * radius) ** 2, 0.0)
-        var += np.where(c.fitted[cols], 0.0, unseen)
-        self._ever_fitted[rows] |= c.fitted[cols]
-        self._fitted[rows] = c.fitted[cols]
-        for use, vel in ((agree, c.velocity[cols]), (~agree, None)):
-            r = rows[use]
-            self._x[r], self._p[r] = self._correct(self._x[r], self._p[r], c.centroid[cols[use]],
-                                                   var[use], None if vel is None else vel[use])
-        self._xp[rows], self._pp[rows] = self._correct(self._xp[rows], self._pp[rows],
-                                                       c.centroid[cols], var, None)
-        self._extents[rows] = np.column_stack([self._extents[rows, 1:], c.extent[cols]])
-        missed = self._seen[rows] < previous  # missing from the previous update
-        gap = ~self._moving[rows] & \
-            (t - self._seen[rows] > np.where(missed, 0.5, 1.0) * o.confirm_time)
-        self._since[rows[gap]] = t  # re-acquired after a gap: its motion must show anew
-        self._anchor[rows[gap]] = c.centroid[cols[gap]]
-        self._seen[rows] = t
-        self._z[rows] = c.centroid[cols]
-        self._seen[coasting] = t
-        free = ~merged
-        free[cols] = False
-        new = np.flatnonzero(free)
-        track_of_cluster = np.full(len(c.extent), -1, dtype=np.int64)
-        track_of_cluster[cols] = rows
-        track_of_cluster[new] = len(self._id) + np.arange(len(new))
-        self._birth(c.centroid[new], c.velocity[new] if has_velocity else None, c.extent[new], t)
-        self._fitted = np.concatenate([self._fitted, c.fitted[new]])
-        self._ever_fitted = np.concatenate([self._ever_fitted, c.fitted[new]])
-        matched = np.zeros(len(self._id), dtype=bool)
-        matched[rows] = True
-        matched[len(matched) - len(new):] = True  # the new tracks: measured now
-        self._classify(t, matched)
-        track_of = track_of_cluster[c.label]
-        inside = merged[c.label]
-        if inside.any():  # each return of a merged cluster to the nearest track claiming it
-            mine = np.flatnonzero(claim >= 0)
-            d = np.hypot(*(returns[inside, None, :2] - self._x[None, mine, :2]).transpose(2, 0, 1))
-            d[claim[mine][None, :] != c.label[inside][:, None]] = np.inf
-            track_of[inside] = mine[np.argmin(d, axis=1)]
-        keep = t - self._seen <= o.expire_after
-        if not keep.all():
-            index = np.cumsum(keep) - 1
-            track_of = index[track_of]
-            self._drop(keep)
+        q = _q(dt, self.options.acceleration_std) if dt else np.zeros((4, 4))
+        self._state, self._next_id, track_of = _update(
+            returns, float(t), float(previous), float(dt), q, self._state, self._next_id,
+            self._params, int(self.options.fit_returns))
         self.tracks = self._tracks(track_of)
         return self.tracks
 
-    # ------------------------------------------------------------ filter
-    def _predict(self, dt: float) -> None:
-        if dt == 0.0 or len(self._id) == 0:
-            return
-        q = _q(dt, self.options.acceleration_std)
-        for x, p in ((self._x, self._p), (self._xp, self._pp)):
-            _predict_states(x, p, dt, q)
-
-    def _merges(self, returns: np.ndarray, c: Clusters) -> tuple[np.ndarray, np.ndarray]:
-        """Which clusters ``(K,)`` are merged (claimed by two tracks or more), and the cluster
-        each track claims ``(M,)`` (``-1``: none): the one of the return nearest to its
-        predicted position, when that return is within the track's radius plus
-        ``cluster_gap``."""
-        merged = np.zeros(len(c.extent), dtype=bool)
-        claim = np.full(len(self._id), -1, dtype=np.int64)
-        if len(self._id) == 0 or len(returns) == 0:
-            return merged, claim
-        claim = _claims(np.ascontiguousarray(self._x[:, 0]), np.ascontiguousarray(self._x[:, 1]),
-                        self._extents.max(axis=1) + self.options.cluster_gap,
-                        np.ascontiguousarray(returns[:, 0]), np.ascontiguousarray(returns[:, 1]),
-                        np.ascontiguousarray(returns[:, 2]), c.label)
-        merged = np.bincount(claim[claim >= 0], minlength=len(c.extent)) >= 2
-        return merged, claim
-
-    def _associate(self, centroid: np.ndarray, t: float, merged: np.ndarray,
-                   coasting: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Matched track rows and cluster columns (gated minimal-sum assignment); the
-        ``merged`` clusters and the ``coasting`` tracks that claim them are left out."""
-        if len(self._id) == 0 or len(centroid) == 0:
-            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-        d = np.hypot(self._x[:, None, 0] - centroid[None, :, 0],
-                     self._x[:, None, 1] - centroid[None, :, 1])
-        speed = np.hypot(self._x[:, 2], self._x[:, 3])
-        base = self.options.gate
-        gate = base + np.minimum(speed * (t - self._seen), base)
-        d = np.where(d <= gate[:, None], d, _NO_MATCH)
-        d[:, merged] = _NO_MATCH
-        d[coasting] = _NO_MATCH
-        rows, cols = linear_sum_assignment(d)
-        ok = d[rows, cols] < _NO_MATCH
-        return rows[ok], cols[ok]
-
-    def _reanchor(self, rows: np.ndarray, z: np.ndarray) -> None:
-        """Move the tracks ``rows`` to the positions ``z`` ``(k, 2)`` (a measurement that
-        changed kind, see the module docstring); the static ones start their velocity over."""
-        if len(rows) == 0:
-            return
-        o = self.options
-        self._anchor[rows] += z - self._z[rows]  # the change of kind is no travel
-        self._z[rows] = z
-        speed = np.hypot(self._x[rows, 2], self._x[rows, 3])
-        self._x[rows, :2] = z
-        self._xp[rows, :2] = z
-        restart = rows[~self._moving[rows] & (speed <= o.moving_speed)]
-        p = np.diag([o.position_std ** 2] * 2 + [o.initial_speed_std ** 2] * 2)
-        for x, cov in ((self._x, self._p), (self._xp, self._pp)):
-            x[restart, 2:] = 0.0
-            cov[restart] = p
-        self._since[restart] = self._t
-        self._anchor[restart] = z[~self._moving[rows] & (speed <= o.moving_speed)]
-
-    def _agrees(self, rows: np.ndarray, z_vel: np.ndarray) -> np.ndarray:
-        """Whether each reported velocity passes the ``velocity_gate`` of its track's
-        positions-only filter."""
-        innovation = z_vel - self._xp[rows, 2:]
-        s = self._pp[rows, 2:, 2:] + np.eye(2) * self.options.velocity_std ** 2
-        det = s[:, 0, 0] * s[:, 1, 1] - s[:, 0, 1] * s[:, 1, 0]
-        e0, e1 = innovation[:, 0], innovation[:, 1]  # S^-1 in closed form
-        d2 = (e0 * (s[:, 1, 1] * e0 - s[:, 0, 1] * e1) + e1 * (s[:, 0, 0] * e1 - s[:, 1, 0] * e0)) \
-            / det
-        return np.asarray(d2 <= self.options.velocity_gate)
-
-    def _correct(self, x: np.ndarray, p: np.ndarray, z_pos: np.ndarray, var: np.ndarray,
-                 z_vel: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-        """The Kalman update of states ``x`` ``(k, 4)``, covariances ``p`` ``(k, 4, 4)`` with
-        the positions ``z_pos`` of variances ``var`` ``(k,)`` [m^2] and, if given, the
-        velocities ``z_vel``."""
-        if len(x) == 0:
-            return x, p
-        o = self.options
-        if z_vel is None:
-            return _correct_positions(np.ascontiguousarray(x), np.ascontiguousarray(p),
-                                      np.ascontiguousarray(z_pos), np.ascontiguousarray(var))
-        return _correct_states(np.ascontiguousarray(x), np.ascontiguousarray(p),
-                               np.column_stack([z_pos, z_vel]), np.ascontiguousarray(var),
-                               o.velocity_std ** 2)
-
-    def _birth(self, centroid: np.ndarray, velocity: np.ndarray | None, extent: np.ndarray,
-               t: float) -> None:
-        o = self.options
-        k = len(centroid)
-        if k == 0:
-            return
-        v = np.zeros((k, 2)) if velocity is None else velocity
-        v_std = o.initial_speed_std if velocity is None else o.velocity_std
-        p = np.diag([o.position_std ** 2] * 2 + [v_std ** 2] * 2)
-        self._id = np.concatenate([self._id, self._next_id + np.arange(k)])
-        self._next_id += k
-        self._x = np.vstack([self._x, np.column_stack([centroid, v])])
-        self._p = np.concatenate([self._p, np.broadcast_to(p, (k, 4, 4))])
-        self._xp = np.vstack([self._xp, np.column_stack([centroid, np.zeros((k, 2))])])
-        pp = np.diag([o.position_std ** 2] * 2 + [o.initial_speed_std ** 2] * 2)
-        self._pp = np.concatenate([self._pp, np.broadcast_to(pp, (k, 4, 4))])
-        extents = np.zeros((k, o.extent_memory))
-        extents[:, -1] = extent
-        self._extents = np.vstack([self._extents, extents])
-        self._moving = np.concatenate([self._moving, np.zeros(k, dtype=bool)])
-        self._since = np.concatenate([self._since, np.full(k, t)])
-        self._anchor = np.vstack([self._anchor, centroid])
-        self._z = np.vstack([self._z, centroid])
-        self._seen = np.concatenate([self._seen, np.full(k, t)])
-
-    def _classify(self, t: float, matched: np.ndarray) -> None:
-        """The hysteresis of the module docstring, for every track; only a track ``matched``
-        in this report can turn moving (a coasting one moves by its own estimate alone)."""
-        o = self.options
-        _classify_tracks(self._x, self._p, self._extents.max(axis=1), self._moving, self._since,
-                         self._anchor, self._z, matched, t, o.moving_speed, o.static_speed,
-                         o.confirm_time, o.release_time, o.moving_distance, o.max_mover_extent)
-
-    def _drop(self, keep: np.ndarray) -> None:
-        self._id, self._x, self._p = self._id[keep], self._x[keep], self._p[keep]
-        self._xp, self._pp = self._xp[keep], self._pp[keep]
-        self._extents, self._moving = self._extents[keep], self._moving[keep]
-        self._since, self._seen = self._since[keep], self._seen[keep]
-        self._anchor, self._z = self._anchor[keep], self._z[keep]
-        self._fitted, self._ever_fitted = self._fitted[keep], self._ever_fitted[keep]
-
     def _tracks(self, track_of: np.ndarray) -> Tracks:
-        std = np.sqrt(np.maximum(0.5 * (self._p[:, 2, 2] + self._p[:, 3, 3]), 0.0))
-        return Tracks(t=-math.inf if self._t is None else self._t, id=self._id.copy(),
-                      position=self._x[:, :2].copy(), velocity=self._x[:, 2:].copy(),
-                      speed_std=std, radius=self._extents.max(axis=1), moving=self._moving.copy(),
-                      seen=self._seen.copy(), track_of=track_of)
+        ids, x, p, _, _, extents, moving, _, _, _, seen, _, _ = self._state
+        std = np.sqrt(np.maximum(0.5 * (p[:, 2, 2] + p[:, 3, 3]), 0.0))
+        return Tracks(t=-math.inf if self._t is None else self._t, id=ids.copy(),
+                      position=x[:, :2].copy(), velocity=x[:, 2:].copy(), speed_std=std,
+                      radius=extents.max(axis=1), moving=moving.copy(), seen=seen.copy(),
+                      track_of=track_of)
