@@ -46,7 +46,7 @@ from service.core.dwa import DWAOptions
 from service.core.dwa.costmap import PointClearance, StaticClearance
 from service.core.dwa.kernels import circles_clear
 from service.core.nav.memory import Returns
-from service.core.nav.movers import _in_the_way
+from service.core.nav.movers import _first_hit, _in_the_way
 from service.core.nav.navigator import FusionNavigator
 from service.core.traffic import Agent, TrafficScheduler, find_conflict, hold_distance
 from service.core.traffic_kernels import neighbours
@@ -83,6 +83,9 @@ def warm_up() -> None:
     # the evasion's choice of the mover in the way (the warm-up's drive meets none head-on)
     zero = np.zeros(1)
     _in_the_way(zero, zero, zero, zero, zero, 0.0, 0.5, 0.2, 0.1, np.ones(1, dtype=bool), 1.0)
+    circles = np.zeros((1, 5))  # the evasion's check of the stop (a mover's circle near: the
+    circles.flags.writeable = False  # navigator's read-only circles)
+    _first_hit(*START, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, circles, 0.3, 0.5, 3.0, 0.5, 1.0, 1.0, 1.5)
     traffic(grid)
 
 

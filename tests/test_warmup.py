@@ -56,5 +56,5 @@ def test_nothing_compiles_after_the_warm_up() -> None:
     assert "service.core.dwa.step.rollout_bounds" in report["warmed"]  # every DWA step's
     assert "service.core.search._search_chunk" in report["warmed"]
     assert "service.core.search.astar_chunk" in report["warmed"]  # classic A*
-    assert "service.core.tracking._correct_states" in report["warmed"]  # reports with velocities
+    assert "service.core.tracking._update" in report["warmed"]  # the tracker (one kernel)
     assert report["new"] == {}, f"compiled after service.warmup.warm_up(): {report['new']}"

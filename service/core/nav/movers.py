@@ -413,34 +413,60 @@ def stop_hit(state: RobotState, command: Twist, movers: np.ndarray, ids: np.ndar
     can get by turning towards it has no speed left to get away once the track shows the
     turn. A driving command keeps the constant-velocity line (a robot under way still has
     its escapes; grown for every command, or until an escape ends, the discs kept the robot
-    evading: 9 seeds a row up to 1.9x and collisions, README)."""
-    grown = float(reach(np.array([horizon]), accel, REACH_TIME)[0]) \
-        if command.linear_x == 0.0 else 0.0
-    near = _within(state, max(abs(state.v), abs(command.linear_x)), movers,
-                   o.robot_radius + margin + grown, horizon)
+    evading: 9 seeds a row up to 1.9x and collisions, README). One kernel
+    (:func:`_first_hit`)."""
+    if len(movers) == 0:
+        return None
+    j, t = _first_hit(state.x, state.y, state.theta, state.v, state.omega,
+                      command.linear_x, command.angular_z, o.dt,
+                      np.ascontiguousarray(movers, dtype=float), o.robot_radius + margin,
+                      accel, horizon, o.max_accel, o.max_decel, o.max_yaw_accel,
+                      o.max_yaw_decel)
+    return None if j < 0 else (int(ids[j]), t)
+
+
+@njit(cache=True)
+def _first_hit(x0: float, y0: float, theta0: float, v0: float, w0: float, v: float, w: float,
+               period: float, movers: np.ndarray, need: float, accel: float, horizon: float,
+               max_accel: float, max_decel: float, max_yaw_accel: float,
+               max_yaw_decel: float) -> tuple[int, float]:
+    """:func:`stop_hit`'s first mover (its row; ``-1``: none) and time [s]. Only the movers
+    that can come within ``need`` (and the reachable disc) of the robot within ``horizon`` at
+    all are predicted: the robot driving no faster than the faster of its current and the
+    commanded speed (ramping towards a command and braking never exceed it), each mover at its
+    own speed, both straight at each other. Then the robot's centres every ``EVADE_STEP``
+    (:func:`_ramps`, :func:`_path`: as :func:`_trajectories`) against each mover's circle
+    moved at its velocity, time by time, mover by mover (the numpy version's operations)."""
+    grown = 0.0
+    if v == 0.0:
+        g = min(horizon, REACH_TIME)
+        grown = 0.5 * accel * (g * g)
+    speed = max(abs(v0), abs(v))
+    near = np.zeros(movers.shape[0], dtype=np.bool_)
+    for j in range(movers.shape[0]):
+        gap = np.hypot(movers[j, 0] - x0, movers[j, 1] - y0) - movers[j, 2]
+        closing = (speed + np.hypot(movers[j, 3], movers[j, 4])) * horizon
+        near[j] = gap - closing < need + grown + 1e-9
     if not near.any():
-        return None
-    movers, ids = movers[near], ids[near]
-    t, x, y = _trajectories(state, np.array([command.linear_x]), np.array([command.angular_z]),
-                            np.array([o.dt]), o, horizon)
-    grow = reach(t, accel, REACH_TIME) if command.linear_x == 0.0 else np.zeros_like(t)
-    hit = _mover_gap(t, x, y, movers)[0] - grow[:, None] < o.robot_radius + margin
-    if not hit.any():
-        return None
-    k, j = np.unravel_index(np.argmax(hit), hit.shape)  # first time, then first mover
-    return int(ids[j]), float(t[k])
-
-
-def _within(state: RobotState, speed: float, movers: np.ndarray, need: float,
-            horizon: float) -> np.ndarray:
-    """Which movers ``(K, 5)`` can come within ``need`` [m] of the robot within ``horizon``
-    [s] at all: the robot driving no faster than ``speed`` [m/s] (ramping towards a command
-    and braking never exceed the faster of the current and the commanded speed), each mover
-    at its own speed, both straight at each other. The others need no prediction (the same
-    answers, for fewer movers)."""
-    gap = np.hypot(movers[:, 0] - state.x, movers[:, 1] - state.y) - movers[:, 2]
-    closing = (speed + np.hypot(movers[:, 3], movers[:, 4])) * horizon
-    return np.asarray(gap - closing < need + 1e-9)
+        return -1, 0.0
+    t = EVADE_STEP * np.arange(0, math.ceil(horizon / EVADE_STEP - 1e-9) + 1)
+    hold = np.full(1, period)
+    vs = _ramps(v0, np.full(1, v), max_accel, max_decel, t, hold)
+    ws = _ramps(w0, np.full(1, w), max_yaw_accel, max_yaw_decel, t, hold)
+    x, y = _path(x0, y0, theta0, vs, ws, EVADE_STEP)
+    for k in range(t.size):
+        grow = 0.0
+        if v == 0.0:
+            g = min(t[k], REACH_TIME)
+            grow = 0.5 * accel * (g * g)
+        for j in range(movers.shape[0]):
+            if not near[j]:
+                continue
+            mx = movers[j, 0] + movers[j, 3] * t[k]
+            my = movers[j, 1] + movers[j, 4] * t[k]
+            if np.hypot(x[0, k] - mx, y[0, k] - my) - movers[j, 2] - grow < need:
+                return j, t[k]
+    return -1, 0.0
 
 
 def reach(t: np.ndarray, accel: float, until: float) -> np.ndarray:
