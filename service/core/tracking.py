@@ -20,13 +20,14 @@ One :meth:`Tracker.update` per report, all in arrays:
    centroid is the less certain the less of the track's radius its cluster covers (partly hidden),
    and by half the radius more once the track has had fits (it lies on the side the sensor sees).
 2. Associate: every track is predicted to the report's time and the clusters are assigned to the
-   tracks by the smallest total centroid distance (``scipy.optimize.linear_sum_assignment``), a
-   pair farther apart than ``gate`` [m] (plus the distance the track's speed covers since it was
-   last seen, at most ``gate`` more) being no match. An unmatched cluster starts a track; an
-   unmatched track coasts on its prediction and is dropped after ``expire_after`` [s] unseen. Two
-   tracks whose predictions both fall on one cluster (two movers passing close, a mover by a box)
-   are merged there: neither takes that cluster's centroid, which is neither's, both coast through
-   it (counted as seen) and each of its returns belongs to the nearer one.
+   tracks by the smallest total centroid distance (the algorithm of
+   ``scipy.optimize.linear_sum_assignment``), a pair farther apart than ``gate`` [m] (plus the
+   distance the track's speed covers since it was last seen, at most ``gate`` more) being no match.
+   An unmatched cluster starts a track; an unmatched track coasts on its prediction and is dropped
+   after ``expire_after`` [s] unseen. Two tracks whose predictions both fall on one cluster (two
+   movers passing close, a mover by a box) are merged there: neither takes that cluster's centroid,
+   which is neither's, both coast through it (counted as seen) and each of its returns belongs to
+   the nearer one.
 3. Filter: a constant-velocity Kalman filter per track (state ``x, y, vx, vy``, white-noise
    acceleration of ``acceleration_std``). The measurement is the cluster's position, of standard
    deviation ``position_std`` plus (in quadrature) how much its extent changed since the track's
@@ -51,12 +52,13 @@ One :meth:`Tracker.update` per report, all in arrays:
    radius exceeds ``max_mover_extent`` [m] is a structure (a wall the map does not have, seen from
    another side as the robot moves) and is never moving.
 
-Choices: the loops over returns and tracks (cluster statistics and fits, claims of merged
-clusters, the Kalman prediction and updates, the hysteresis) are numba kernels, the rest numpy
-over all tracks at once (``tests/test_tracking_reference.py`` holds them to the earlier numpy
-version's outputs); ids are integers counting up from 0 per tracker; a track's ``radius`` is
-the largest extent of its last ``extent_memory`` clusters (a mover seen from one side shows a
-smaller arc than it is).
+Choices: an update is one numba kernel (:func:`_update`) over all returns and tracks (the
+cluster statistics and fits, claims of merged clusters, the assignment,
+:func:`service.core.assignment.assign`: scipy's, ported; the Kalman prediction and updates, the
+hysteresis), no Python per track or cluster (``tests/test_tracking_reference.py`` holds it to
+the earlier numpy version's outputs); ids are integers counting up from 0 per tracker; a
+track's ``radius`` is the largest extent of its last ``extent_memory`` clusters (a mover seen
+from one side shows a smaller arc than it is).
 """
 
 from __future__ import annotations
@@ -71,7 +73,7 @@ from .assignment import assign
 from .errors import InvalidOptions
 from .options import check_numbers
 
-_NO_MATCH = 1e9  # cost of a gated-out pair (linear_sum_assignment needs finite costs)
+_NO_MATCH = 1e9  # cost of a gated-out pair (the assignment needs finite costs)
 
 
 @dataclass(frozen=True)
