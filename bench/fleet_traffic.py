@@ -26,7 +26,9 @@ costs with the fleet's sum of travel times to the pick faces (continuous robots 
 and turn against a discrete solver: a reference, not a like-for-like race). The peer is
 ``pymapf``'s prioritized planning with space-time A*: its LaCAM and PIBT return no solution for
 this instance within their 10 s limit (one-cell aisles). A last row times
-the coordination alone for 50 robots on one map (a 50-robot circle a third of the way in).
+the coordination alone for 50 robots on one map (a 50-robot circle a third of the way in),
+with the robots standing and with each moving robot advanced by its speed x the period between
+updates (the target's figure).
 
 Targets (issue 20): 100 % arrival, 0 contacts, 0 deadlocks and no wait above 15 s in every
 scenario; mean travel time / solo <= 1.20x for the 8-robot circle, <= 1.30x for 16, <= 1.45x
@@ -389,21 +391,48 @@ def coordination_scene(n: int = 50) -> tuple[GridMap, list[Agent]]:
     return grid, agents
 
 
-def coordination_cost(n: int = 50, repeat: int = 10) -> dict[str, float]:
+PERIOD = 0.1
+"""[s] the control period of :func:`coordination_cost`'s updates."""
+
+
+def advanced(agents: Sequence[Agent], dt: float) -> list[Agent]:
+    """``agents`` one control period ``dt`` [s] on: each moving robot (navigating, ``v > 0``)
+    ``v dt`` further towards its next waypoint (at most to it), its distance remaining less."""
+    out = []
+    for a in agents:
+        if a.navigating and a.v > 0.0:
+            assert a.path is not None
+            (gx, gy), step = a.path[0], a.v * dt
+            d = math.hypot(gx - a.x, gy - a.y)
+            f = min(step / d, 1.0) if d > 0.0 else 0.0
+            a = Agent(a.robot_id, a.x + (gx - a.x) * f, a.y + (gy - a.y) * f, a.theta, a.v,
+                      a.radius, a.path, a.speed, max(a.distance_remaining - step, 0.0))
+        out.append(a)
+    return out
+
+
+def coordination_cost(n: int = 50, repeat: int = 10) -> dict[str, dict[str, float]]:
     """Median wall time [ms] of one coordination update for the ``n`` robots of
-    :func:`coordination_scene`, per method."""
-    grid, agents = coordination_scene(n)
-    out = {}
-    for method, scheduler in (("yield", TrafficScheduler(grid.clearance_at)),
-                              ("timed", TimedTrafficScheduler(grid.clearance_at))):
-        times = []
-        for k in range(repeat):
-            t0 = time.perf_counter()
-            scheduler.update(agents, 0.1 * k)
-            times.append(time.perf_counter() - t0)
-        out[method] = float(np.median(times)) * 1e3
-    print(f"coordination for {n} robots on one map (median of {repeat} updates): " +
-          ", ".join(f"{m} {ms:.1f} ms" for m, ms in out.items()), flush=True)
+    :func:`coordination_scene`, per method, ``static`` (the same agents at every update: the
+    plan's reuse of unchanged routes applies) and ``moving`` (each moving robot advanced by
+    its speed x ``PERIOD`` between updates, as in a control tick: the target's figure)."""
+    grid, start = coordination_scene(n)
+    out: dict[str, dict[str, float]] = {}
+    for method, make in (("yield", TrafficScheduler), ("timed", TimedTrafficScheduler)):
+        out[method] = {}
+        for scene in ("static", "moving"):
+            scheduler, agents, times = make(grid.clearance_at), start, []
+            for k in range(repeat):
+                t0 = time.perf_counter()
+                scheduler.update(agents, PERIOD * k)
+                times.append(time.perf_counter() - t0)
+                if scene == "moving":
+                    agents = advanced(agents, PERIOD)
+            out[method][scene] = float(np.median(times)) * 1e3
+    print(f"coordination for {n} robots on one map (median of {repeat} updates, static / "
+          f"moving {PERIOD * 1e3:.0f} ms apart): " +
+          ", ".join(f"{m} {ms['static']:.1f} / {ms['moving']:.1f} ms" for m, ms in out.items()),
+          flush=True)
     return out
 
 
@@ -469,8 +498,8 @@ def main(argv: Sequence[str] = ()) -> int:
         sixteen = [r.time_ratio for r in mine if r.name.endswith("random goals 16")]
         targets.check(f"{method}: mean travel time / solo, 16 random goals (worst map)",
                       max(sixteen) if sixteen else None, "<=", 1.15, "x")
-        targets.check(f"{method}: coordination per period, 50 robots", cost[method], "<=", 5,
-                      "ms")
+        targets.check(f"{method}: coordination per period, 50 robots moving",
+                      cost[method]["moving"], "<=", 5, "ms")
     targets.print()
     return targets.exit_code()
 

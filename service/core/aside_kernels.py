@@ -23,21 +23,29 @@ from .reservation_kernels import clear_of
 BAND = 0.5
 """[m] the first band of distance whose candidates are sorted and tried (then twice as far,
 and so on)."""
+FIRST = 20
+"""Grid steps (0.1 m) either side of the robot that :func:`aside_spot` is asked for first
+(its answer is then the whole grid's where it says so; else the caller asks for the whole)."""
 
 
 @njit(cache=True)
-def aside_spot(x: float, y: float, n: int, clear: np.ndarray, need: float, room: float,
-               me: int, at: np.ndarray, radius: np.ndarray, gap: float, home_gap: float,
-               samples: np.ndarray, owner: np.ndarray, skip: int, off: float) -> int:
+def aside_spot(x: float, y: float, n: int, full: int, clear: np.ndarray, need: float,
+               room: float, me: int, at: np.ndarray, radius: np.ndarray, gap: float,
+               home_gap: float, samples: np.ndarray, owner: np.ndarray, skip: int, off: float
+               ) -> tuple[int, bool]:
     """The step aside of the robot ``me`` of ``at`` ``(m, 2)`` (every robot's place; its
-    ``radius``) standing at ``(x, y)``: the index of the nearest point of the ``2n + 1``
-    square grid 0.1 m apart round it (``clear``: the map's clearance there, row-major) that
-    it reaches without squeezing past the others (passable where ``clear >= need``, not
-    within ``radius[me] + radius[b] + gap`` of another robot ``b``, nor, for one nearer,
-    within its distance less ``home_gap``), where ``clear >= room`` and off the route
-    ``samples`` (``owner``: their robot; ``skip``'s excepted) by ``off`` [m]
-    (:func:`nearest_aside`); -1: none. The grid, the gaps and the distances are those the
-    numpy code it replaces computed, in the same operations."""
+    ``radius``) standing at ``(x, y)``: the index of the nearest point of the ``2 full + 1``
+    square grid 0.1 m apart round it that it reaches without squeezing past the others
+    (passable where the map's clearance ``>= need``, not within ``radius[me] + radius[b] +
+    gap`` of another robot ``b``, nor, for one nearer, within its distance less
+    ``home_gap``), where the clearance ``>= room`` and off the route ``samples`` (``owner``:
+    their robot; ``skip``'s excepted) by ``off`` [m] (:func:`nearest_aside`); -1: none.
+    Searched on the inner ``2n + 1`` square only (``clear``: the map's clearance there,
+    row-major), and returns whether that is the whole grid's answer: it is nearer than any
+    point outside the square, and no point nearer (or as near) that the square's fill does
+    not reach would be a spot (the whole grid's fill might reach it round the outside);
+    ``n == full``: always. The grid, the gaps and the distances are those the numpy code it
+    replaces computed, in the same operations."""
     axis = np.arange(-n, n + 1) * 0.1
     px, py = x + axis, y + axis
     w = 2 * n + 1
@@ -55,7 +63,14 @@ def aside_spot(x: float, y: float, n: int, clear: np.ndarray, need: float, room:
     for iy in range(w):
         for ix in range(w):
             d[iy * w + ix] = np.hypot(px[ix] - x, py[iy] - y)
-    return nearest_aside(px, py, passable, roomy, d, samples[owner != skip], off)
+    routes = samples[owner != skip]
+    reached = _reachable(passable, n, n)
+    best = _nearest(px, py, reached & roomy, d, routes, off, np.inf)
+    exact = n == full or (best >= 0 and d[best] < (n + 1) * 0.1 - 1e-6 and _nearest(
+        px, py, passable & ~reached & roomy, d, routes, off, d[best] + 1e-9) < 0)
+    if best < 0:
+        return -1, exact
+    return (best // w + full - n) * (2 * full + 1) + best % w + full - n, exact
 
 
 @njit(cache=True)
@@ -91,8 +106,16 @@ def nearest_aside(px: np.ndarray, py: np.ndarray, passable: np.ndarray, roomy: n
     (4-connected to the grid's centre through ``passable``), ``roomy`` and not nearer than
     ``gap`` [m] to one of ``centres`` ``(m, 2)`` (the route samples); -1: none."""
     h, w = passable.shape
-    ok = _reachable(passable, h // 2, w // 2) & roomy
-    candidates = np.flatnonzero(ok.ravel())
+    return _nearest(px, py, _reachable(passable, h // 2, w // 2) & roomy, d, centres, gap,
+                    np.inf)
+
+
+@njit(cache=True)
+def _nearest(px: np.ndarray, py: np.ndarray, ok: np.ndarray, d: np.ndarray,
+             centres: np.ndarray, gap: float, limit: float) -> int:
+    """:func:`nearest_aside` of the points ``ok`` (reachable and roomy) within ``limit`` [m]."""
+    w = ok.shape[1]
+    candidates = np.flatnonzero(ok.ravel() & (d <= limit))
     if candidates.size == 0:
         return -1
     # the samples that can come within gap of the grid, in buckets wider than gap

@@ -34,10 +34,16 @@ def conflicts(points: np.ndarray, tangent: np.ndarray, narrow: np.ndarray, owner
     nx = int((points[:, 0].max() - x0) / reach) + 1
     ny = int((points[:, 1].max() - y0) / reach) + 1
     cell = np.empty(n, dtype=np.int64)
+    first = np.zeros(nx * ny + 1, dtype=np.int64)
     for u in range(n):
         cell[u] = int((points[u, 1] - y0) / reach) * nx + int((points[u, 0] - x0) / reach)
-    by_cell = np.argsort(cell)
-    first = np.searchsorted(cell[by_cell], np.arange(nx * ny + 1))
+        first[cell[u] + 1] += 1
+    first = np.cumsum(first)
+    fill = first[:-1].copy()
+    by_cell = np.empty(n, dtype=np.int64)  # ascending in each cell: a route's samples together
+    for u in range(n):
+        by_cell[fill[cell[u]]] = u
+        fill[cell[u]] += 1
     x, y = points[by_cell, 0].copy(), points[by_cell, 1].copy()  # in cell order
     tx, ty = tangent[by_cell, 0].copy(), tangent[by_cell, 1].copy()
     own, thin, cross, cone = owner[by_cell], narrow[by_cell], crossing[by_cell], head_on[by_cell]

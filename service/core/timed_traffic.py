@@ -78,6 +78,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
+from .aside_kernels import FIRST as ASIDE_FIRST
 from .aside_kernels import aside_spot
 from .options import Checked
 from .reservations import Planner, ReservationOptions, Route, Timing
@@ -287,7 +288,7 @@ class TimedTrafficScheduler:
     _planner: Planner = field(init=False)  # keeps the latest routes' conflicts
     _routes: dict[str, Route] = field(default_factory=dict)
     _order: list[str] = field(default_factory=list)
-    _aside_clear: dict[tuple[float, float], np.ndarray] = field(default_factory=dict)
+    _aside_clear: dict[tuple[float, float, int], np.ndarray] = field(default_factory=dict)
     timings: dict[str, Timing] = field(default_factory=dict)
     """The latest update's timing of every navigating robot (read-only)."""
 
@@ -475,15 +476,7 @@ class TimedTrafficScheduler:
         (but ``skip``'s: its own) and off the others, in no narrow passage (where the others
         find room to pass it): :func:`~service.core.aside_kernels.aside_spot`."""
         o = self.options
-        n = int(o.aside_reach / 0.1)
-        clear = self._aside_clear.get((agent.x, agent.y))
-        if clear is None:  # the map is static: a robot standing where it stood, the same
-            if len(self._aside_clear) >= ASIDE_MEMO:
-                self._aside_clear.clear()
-            axis = np.arange(-n, n + 1) * 0.1
-            gx, gy = np.meshgrid(agent.x + axis, agent.y + axis)
-            clear = self._aside_clear[(agent.x, agent.y)] = self.clearance(
-                np.column_stack([gx.ravel(), gy.ravel()]))
+        full = int(o.aside_reach / 0.1)
         me = crowd.index[agent.robot_id]
         skipped = crowd.routes.get(skip, -1) if skip is not None else -1
         widths = np.delete(crowd.route_radius, skipped) if skipped >= 0 else crowd.route_radius
@@ -491,14 +484,25 @@ class TimedTrafficScheduler:
         if widths.size:
             off = (agent.radius + float(widths.max()) + 2.0 * o.margin
                    + o.reservations.crossing_margin + o.reservations.confined_margin)
-        best = aside_spot(agent.x, agent.y, n, clear, agent.radius + o.margin,
-                          agent.radius + 2.0 * crowd.widest + o.margin, me, crowd.at,
-                          crowd.radius, 2.0 * o.margin, HOME_GAP, crowd.samples, crowd.owner,
-                          skipped, off)
+        for n in sorted({min(ASIDE_FIRST, full), full}):  # the near square first
+            clear = self._aside_clear.get((agent.x, agent.y, n))
+            if clear is None:  # the map is static: a robot standing where it stood, the same
+                if len(self._aside_clear) >= ASIDE_MEMO:
+                    self._aside_clear.clear()
+                axis = np.arange(-n, n + 1) * 0.1
+                gx, gy = np.meshgrid(agent.x + axis, agent.y + axis)
+                clear = self._aside_clear[(agent.x, agent.y, n)] = self.clearance(
+                    np.column_stack([gx.ravel(), gy.ravel()]))
+            best, exact = aside_spot(
+                agent.x, agent.y, n, full, clear, agent.radius + o.margin,
+                agent.radius + 2.0 * crowd.widest + o.margin, me, crowd.at, crowd.radius,
+                2.0 * o.margin, HOME_GAP, crowd.samples, crowd.owner, skipped, off)
+            if exact:
+                break
         if best < 0:
             return None
-        w = 2 * n + 1
-        return (agent.x + (best % w - n) * 0.1, agent.y + (best // w - n) * 0.1)
+        w = 2 * full + 1
+        return (agent.x + (best % w - full) * 0.1, agent.y + (best // w - full) * 0.1)
 
     def _crowd(self, agents: Sequence[Agent]) -> _Crowd:
         """The robots and the latest routes as :meth:`_aside` reads them (made once per
