@@ -33,7 +33,7 @@ updates (the target's figure).
 Targets (issue 20): 100 % arrival, 0 contacts, 0 deadlocks and no wait above 15 s in every
 scenario; mean travel time / solo <= 1.20x for the 8-robot circle, <= 1.30x for 16, <= 1.45x
 for 32, <= 1.15x for 16 random goals (worst map), <= 1.30x for the 32-robot warehouse, <= 1.05x
-for the corner swap and the head-on corridor; coordination <= 5 ms per period for 50 robots.
+for the corner swap and the head-on corridor; coordination <= 5 ms per period for 50 robots moving.
 Each is checked for every method run. In simulated time no period can be missed; ``bench
 fleet`` and ``bench zenoh`` measure the periods missed by the real service.
 """

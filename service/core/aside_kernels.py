@@ -11,7 +11,10 @@ against the route samples of its neighbourhood only (a bucket grid wider than th
 first one clear of them is the answer. The comparisons are those of the search it replaces
 (``hypot(dx, dy) < gap`` per sample, the same distances), so the same spot comes out; the work
 is the candidates tried, not every sample's window. :func:`aside_spot` is the whole search of
-one robot (the grid, the others' discs, the distances) in one call."""
+one robot (the grid, the others' discs, the distances) in one call, on the ``FIRST`` square
+round it first: the map's clearance is asked for the whole grid only where the near square's
+answer might not be the whole grid's (a robot moving between two updates is asked afresh each
+time: in the 50-robot scene of ``bench fleet-traffic``, 1,681 points instead of 6,561)."""
 
 from __future__ import annotations
 

@@ -487,12 +487,20 @@ class TimedTrafficScheduler:
         for n in sorted({min(ASIDE_FIRST, full), full}):  # the near square first
             clear = self._aside_clear.get((agent.x, agent.y, n))
             if clear is None:  # the map is static: a robot standing where it stood, the same
+                inner = self._aside_clear.get((agent.x, agent.y, ASIDE_FIRST))
                 if len(self._aside_clear) >= ASIDE_MEMO:
                     self._aside_clear.clear()
                 axis = np.arange(-n, n + 1) * 0.1
                 gx, gy = np.meshgrid(agent.x + axis, agent.y + axis)
-                clear = self._aside_clear[(agent.x, agent.y, n)] = self.clearance(
-                    np.column_stack([gx.ravel(), gy.ravel()]))
+                points = np.column_stack([gx.ravel(), gy.ravel()])
+                clear = np.empty(len(points))
+                known = np.zeros((2 * n + 1, 2 * n + 1), dtype=bool)
+                if inner is not None and n > ASIDE_FIRST:  # the near square's, asked already
+                    k = n - ASIDE_FIRST
+                    known[k:-k, k:-k] = True
+                    clear[known.ravel()] = inner
+                clear[~known.ravel()] = self.clearance(points[~known.ravel()])
+                self._aside_clear[(agent.x, agent.y, n)] = clear
             best, exact = aside_spot(
                 agent.x, agent.y, n, full, clear, agent.radius + o.margin,
                 agent.radius + 2.0 * crowd.widest + o.margin, me, crowd.at, crowd.radius,
