@@ -21,14 +21,6 @@ from service.warmup import warm_up
 
 log = logging.getLogger(__name__)
 
-SWITCH_INTERVAL = 0.0005
-"""[s] the worker's GIL switch interval (Python's default: 5 ms). Zenoh delivers each sample by
-calling its Python callback on its receiving thread, which must take the GIL from the control
-loop: at the default the loop, busy on a loaded host, hands it over about every 5 ms, so a
-worker hearing every robot's odometry and obstacle reports (100 robots: 2,000 samples/s) takes
-in at most about 200 a second and the rest queue until the odometry is stale; at 0.5 ms about
-2,000."""
-
 
 def _stop_on_eof(stream: IO[bytes], stop: threading.Event) -> None:
     stream.read()  # returns when the front closes the pipe or dies
@@ -57,7 +49,6 @@ def run(settings: Settings, stop: threading.Event) -> None:
 def main(argv: Sequence[str]) -> int:
     """``python -m service.worker INDEX``: the settings as JSON on the first line of stdin."""
     settings = Settings.model_validate_json(sys.stdin.buffer.readline())
-    sys.setswitchinterval(SWITCH_INTERVAL)
     logging.config.dictConfig(log_config(settings.log_level))
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
