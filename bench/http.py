@@ -444,14 +444,10 @@ def _generator(targets: Targets) -> None:
           "(FUSIONNAV_PLAN_QUEUE); latencies of the 2xx answers; "
           f"errors: no answer within {loadgen.TIMEOUT_S} s, refused or reset, or an answer "
           "neither 2xx nor 429):")
-    print(f"{'route':<42} {'conns':>5} {'sent':>6} {'answers/s':>9} {'2xx/s':>7} "
-          f"{'p50 ms':>7} {'p99 ms':>7} {'p99.9 ms':>8} {'429':>6} {'429 %':>5} {'errors':>6}")
+    print(f"{'route':<42} {'conns':>5} {RUN_HEAD}")
     for label, runs in results.items():
         for r in runs:
-            print(f"{label:<42} {r.connections:>5} {r.sent:>6} {r.rate:>9.0f} "
-                  f"{r.accepted_rate:>7.0f} {r.percentile(50) * 1e3:>7.2f} "
-                  f"{r.percentile(99) * 1e3:>7.2f} {r.percentile(99.9) * 1e3:>8.2f} "
-                  f"{r.shed:>6} {r.shed_share:>5.1f} {r.errors:>6}")
+            print(f"{label:<42} {r.connections:>5} {_run_columns(r)}")
     _print_open_loop(offered)
     def p99_ratio(label: str) -> tuple[float, float, float, float]:
         by = {r.connections: r for r in results[label]}
@@ -515,14 +511,22 @@ def _print_open_loop(offered: dict[str, list[loadgen.LoadRun]]) -> None:
           f"{OPEN_CONNECTIONS} connections: {loadgen.GENERATOR} -q, {loadgen.OPEN_GROUP} "
           "connections a process, the processes started evenly apart; latencies of the 2xx "
           "answers):")
-    print(f"{'route':<42} {'offered/s':>9} {'sent':>6} {'answers/s':>9} {'2xx/s':>7} "
-          f"{'p50 ms':>7} {'p99 ms':>7} {'p99.9 ms':>8} {'429':>6} {'429 %':>5} {'errors':>6}")
+    print(f"{'route':<42} {'offered/s':>9} {RUN_HEAD}")
     for label, runs in offered.items():
         for r in runs:
-            print(f"{label:<42} {r.offered or 0:>9.0f} {r.sent:>6} {r.rate:>9.0f} "
-                  f"{r.accepted_rate:>7.0f} {r.percentile(50) * 1e3:>7.2f} "
-                  f"{r.percentile(99) * 1e3:>7.2f} {r.percentile(99.9) * 1e3:>8.2f} "
-                  f"{r.shed:>6} {r.shed_share:>5.1f} {r.errors:>6}")
+            print(f"{label:<42} {r.offered or 0:>9.0f} {_run_columns(r)}")
+
+
+RUN_HEAD = (f"{'sent':>6} {'answers/s':>9} {'2xx/s':>7} {'p50 ms':>7} {'p99 ms':>7} "
+            f"{'p99.9 ms':>8} {'429':>6} {'429 %':>5} {'errors':>6}")
+"""The columns of a load run that the closed-loop and open-loop tables share."""
+
+
+def _run_columns(r: loadgen.LoadRun) -> str:
+    """One load run's columns under :data:`RUN_HEAD`."""
+    return (f"{r.sent:>6} {r.rate:>9.0f} {r.accepted_rate:>7.0f} "
+            f"{r.percentile(50) * 1e3:>7.2f} {r.percentile(99) * 1e3:>7.2f} "
+            f"{r.percentile(99.9) * 1e3:>8.2f} {r.shed:>6} {r.shed_share:>5.1f} {r.errors:>6}")
 
 
 def _print_cpu(cpu: dict[str, tuple[float, float]], in_process: float) -> None:
