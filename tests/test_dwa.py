@@ -10,8 +10,9 @@ import pytest
 
 from service.core import GridMap, InvalidOptions, Obstacle, RobotState
 from service.core.dwa import DWAController, DWADiagnostics, DWAOptions, dynamic_window
-from service.core.dwa.costmap import StaticClearance, segment_is_clear
+from service.core.dwa.costmap import StaticClearance
 from service.core.dwa.critics import band
+from service.core.dwa.kernels import in_sight
 from service.core.dwa.rollout import horizon_times, rollout
 from service.core.dwa.window import reachable, sample_velocities
 from service.sim import DiffDriveSim, SimOptions
@@ -354,6 +355,14 @@ def test_key_points_advance_on_clear_sight() -> None:
     ctl.compute_command(RobotState(1.0, 1.0, 0.0), [Obstacle(2.0, 2.0, 0.3)])
     assert ctl.current_index == 1
     assert ctl.last is not None and ctl.last.local_goal == (3.0, 1.0)
+
+
+def segment_is_clear(static: StaticClearance, obs: np.ndarray, a: np.ndarray, b: np.ndarray,
+                     radius: float) -> bool:
+    """Whether a disc of ``radius`` [m] slides from ``a`` to ``b`` clear of the static bound and
+    of ``obs``: the key-point tracker's line-of-sight kernel."""
+    return in_sight(*static.lookup_args, obs, float(a[0]), float(a[1]), float(b[0]),
+                    float(b[1]), radius)
 
 
 def test_key_points_wait_for_the_switching_radius_behind_a_corner() -> None:

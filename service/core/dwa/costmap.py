@@ -34,7 +34,6 @@ from ..grid import GridMap
 from ..types import Obstacle
 from .kernels import (
     grid_clearance,
-    in_sight,
     lookup,
     lower_to_circles,
 )
@@ -207,12 +206,3 @@ def finite_circles(arr: np.ndarray) -> np.ndarray:
         out[i, 2] = max(out[i, 2], 0.0)
     return out
 
-
-def segment_is_clear(static: StaticClearance, obs: np.ndarray, a: np.ndarray, b: np.ndarray,
-                     radius: float) -> bool:
-    """Whether a disc of ``radius`` [m] can slide from ``a`` to ``b`` (world ``(2,)``) keeping
-    clear of the static obstacles (points every half cell, the half spacing subtracted) and of
-    the sensed circles at their current positions (exact segment-circle distance):
-    :func:`~.kernels.in_sight`."""
-    return in_sight(*static.lookup_args, obs, float(a[0]), float(a[1]), float(b[0]),
-                    float(b[1]), radius)
