@@ -17,8 +17,9 @@ real session; and the clearance lookup of the fleet's traffic rule
 these are the service's own types, not a stand-in. The exact wall distance DWA reads beside a
 wall (:meth:`~service.core.dwa.costmap.StaticClearance.exact_at`) and the bound at the robot
 while its band is relieved (:meth:`~service.core.dwa.costmap.StaticClearance.at`) are called once
-directly: the warm-up's drive never parks beside one; so is the evasion's choice of a mover in
-the way (:func:`~service.core.nav.movers.aside`), which it never meets. ``tests/test_warmup.py``
+directly: the warm-up's drive never parks beside one; so are the navigator's kernels for movers
+and remembered returns near (:mod:`~service.core.nav.movers`: aside, yield speed, what DWA sees;
+the blocked path, the seen-through rays), which it never meets. ``tests/test_warmup.py``
 checks that a full navigation with re-planning and plans on the shipped map compile nothing
 more after this.
 """
@@ -45,8 +46,9 @@ from service.core import (
 from service.core.dwa import DWAController, DWAOptions
 from service.core.dwa.costmap import PointClearance, StaticClearance
 from service.core.dwa.kernels import circles_clear
-from service.core.nav.memory import Returns
-from service.core.nav.movers import _first_hit, _in_the_way
+from service.core.nav.follow import _blocked
+from service.core.nav.memory import Returns, _passed
+from service.core.nav.movers import _aside_frame, _crossers, _first_hit, _view
 from service.core.nav.navigator import FusionNavigator
 from service.core.traffic import Agent, TrafficScheduler, find_conflict, hold_distance
 from service.core.traffic_kernels import neighbours
@@ -81,11 +83,15 @@ def warm_up() -> None:
     beside_wall(grid)
     static.at(x, y)  # the robot's own bound, while DWA's band is relieved (after an escape)
     circles_clear(np.zeros((1, 5)), *START, *GOAL, 0.25)  # key-point sight past a sensed circle
-    # the evasion's choice of the mover in the way (the warm-up's drive meets none head-on)
-    zero = np.zeros(1)
-    _in_the_way(zero, zero, zero, zero, zero, 0.0, 0.5, 0.2, 0.1, np.ones(1, dtype=bool), 1.0)
-    circles = np.zeros((1, 5))  # the evasion's check of the stop (a mover's circle near: the
-    circles.flags.writeable = False  # navigator's read-only circles)
+    circles = np.zeros((1, 5))  # the navigator's movers near (its read-only circles): the
+    circles.flags.writeable = False  # aside's mover in the way, the crossers, what DWA sees,
+    _aside_frame(*START, *START, *GOAL, circles, 0.5, 0.2, 0.1, np.ones(1, dtype=bool), 1.0)
+    _crossers(*START, *START, *GOAL, circles, 0.5, 0.3)  # the check of the stop (below)
+    _view(np.zeros((1, 5)), np.zeros((1, 2)), np.zeros(1), np.ones(1, dtype=bool), 0.3, circles)
+    remembered = np.zeros((1, 3))  # the memory's read-only circles: the blocked path, the rays
+    remembered.flags.writeable = False
+    _blocked(*START, np.array([GOAL]), remembered, 0.3)
+    _passed(remembered, np.zeros((1, 2)), *START, 0.025, 0.05)
     _first_hit(*START, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, circles, 0.3, 0.5, 3.0, 0.5, 1.0, 1.0, 1.5)
     traffic(grid)
 

@@ -1,7 +1,8 @@
-"""The navigator's numba loops give the array versions' values to the bit: :func:`aside`'s
-choice of the mover in the way (:func:`service.core.nav.movers._in_the_way`) and the memory's
-seen-through rays (:func:`service.core.nav.memory._passed`), on random scenes against the
-array versions below."""
+"""The navigator's numba loops give the array versions' choices: :func:`aside`'s mover in the
+way and its offset (:func:`service.core.nav.movers._aside_frame`: the products along and across
+the segment as plain sums, not numpy's fused ones, so the offset may differ in its last bits)
+and the memory's seen-through rays (:func:`service.core.nav.memory._passed`), on random scenes
+against the array versions below."""
 
 from __future__ import annotations
 
@@ -87,7 +88,8 @@ def test_aside_is_the_array_version(seed: int) -> None:
         moving = rng.random(k) < 0.7 if rng.random() < 0.5 else None
         side = float(rng.choice([-1.0, 1.0]))
         got = aside(state, anchor, goal, found, grid, DWA, side, moving)
-        assert got == aside_reference(state, anchor, goal, found, grid, DWA, side, moving)
+        assert got == pytest.approx(aside_reference(state, anchor, goal, found, grid, DWA, side,
+                                                    moving), rel=0.0, abs=1e-12)
         shifted += got != 0.0
     assert shifted > 20  # the scenes shift the path often enough to compare the choice
 

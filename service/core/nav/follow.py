@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from ..types import RobotState
 from .codes import NavReason
@@ -43,15 +44,8 @@ class Route:
         to the end)."""
         if len(circles) == 0:
             return False
-        rest = np.vstack([[state.x, state.y], self.waypoints[min(index, len(self.waypoints) - 1):]])
-        a, b = rest[:-1], rest[1:]
-        ab = b - a
-        length2 = np.maximum((ab ** 2).sum(axis=1), 1e-12)
-        rel = circles[:, None, :2] - a[None, :, :]
-        t = np.clip((rel * ab[None]).sum(axis=2) / length2, 0.0, 1.0)
-        nearest = a[None] + t[..., None] * ab[None]
-        gap = np.hypot(*(circles[:, None, :2] - nearest).transpose(2, 0, 1)) - circles[:, 2:3]
-        return bool((gap < clearance).any())
+        return bool(_blocked(state.x, state.y, self.waypoints[min(index, len(self.waypoints) - 1):],
+                             np.ascontiguousarray(circles, dtype=float), clearance))
 
     def heading(self, state: RobotState, radius: float, index: int = 1) -> float:
         """Bearing to the first waypoint from ``index`` on (the current key point) farther than
@@ -64,6 +58,24 @@ class Route:
         ahead = np.nonzero(d > radius)[0]
         i = int(ahead[0]) if ahead.size else len(rest) - 1
         return math.atan2(rest[i, 1] - state.y, rest[i, 0] - state.x)
+
+
+@njit(cache=True)
+def _blocked(x: float, y: float, rest: np.ndarray, circles: np.ndarray,
+             clearance: float) -> bool:
+    """:meth:`Route.blocked_by`: whether a circle ``(N, 3+)`` comes nearer than ``clearance``
+    [m] to the polyline from ``(x, y)`` through the waypoints ``rest`` ``(M, 2)`` (each point
+    projected onto each segment, clipped to its ends; the first hit ends the search)."""
+    for s in range(rest.shape[0]):
+        ax, ay = (x, y) if s == 0 else (rest[s - 1, 0], rest[s - 1, 1])
+        bx, by = rest[s, 0] - ax, rest[s, 1] - ay
+        length2 = max(bx * bx + by * by, 1e-12)
+        for i in range(circles.shape[0]):
+            rx, ry = circles[i, 0] - ax, circles[i, 1] - ay
+            t = min(max((rx * bx + ry * by) / length2, 0.0), 1.0)
+            if math.hypot(rx - t * bx, ry - t * by) - circles[i, 2] < clearance:
+                return True
+    return False
 
 
 class RotationShim:

@@ -226,10 +226,8 @@ class ObstacleMemory:
         re-plans from ``now``, module docstring)."""
         if not self.cells or len(returns) == 0:
             return
-        ray = returns - (state.x, state.y)
-        rel = self.circles()[:, :2] - (state.x, state.y)
-        passed = _passed(rel, ray, rel @ ray.T, 0.5 * self.control.resolution,
-                         self.control.resolution)
+        passed = _passed(self.circles(), returns, state.x, state.y,
+                         0.5 * self.control.resolution, self.control.resolution)
         if not passed.any():
             return
         keys = list(self.cells)
@@ -241,21 +239,22 @@ class ObstacleMemory:
 
 
 @njit(cache=True)
-def _passed(rel: np.ndarray, ray: np.ndarray, dots: np.ndarray, half: float,
+def _passed(remembered: np.ndarray, returns: np.ndarray, x: float, y: float, half: float,
             cell: float) -> np.ndarray:
-    """Which remembered returns (``rel`` ``(M, 2)`` from the robot) a ray ``(N, 2)`` passes
-    within ``half`` [m] across and more than ``cell`` [m] before its end (``dots``: ``rel @
-    ray.T``, numpy's, so the values are the array version's to the bit)."""
-    m, n = dots.shape
+    """Which ``remembered`` returns ``(M, 2+)`` a ray from ``(x, y)`` to one of ``returns``
+    ``(N, 2)`` passes within ``half`` [m] across and more than ``cell`` [m] before its end."""
+    m, n = remembered.shape[0], returns.shape[0]
     out = np.zeros(m, dtype=np.bool_)
     for j in range(n):
-        length = math.hypot(ray[j, 0], ray[j, 1])
+        rx, ry = returns[j, 0] - x, returns[j, 1] - y
+        length = math.hypot(rx, ry)
         scale = max(length, 1e-12)
         for i in range(m):
             if out[i]:
                 continue
-            along = dots[i, j] / scale
-            across = abs(rel[i, 0] * ray[j, 1] - rel[i, 1] * ray[j, 0]) / scale
+            px, py = remembered[i, 0] - x, remembered[i, 1] - y
+            along = (px * rx + py * ry) / scale
+            across = abs(px * ry - py * rx) / scale
             out[i] = across < half and along > 0 and along < length - cell
     return out
 

@@ -81,7 +81,8 @@ class MoverWatch:
         self.margin = margin
         self.forgotten = 0  # remembered returns forgotten because their track turned moving
         self._report_at: float | None = None
-        self._cache: dict[bool, tuple[tuple[Tracks, float, bool], np.ndarray]] = {}
+        # the tracks and time predicted to, every track's circles, the moving ones' (or None)
+        self._cache: tuple[Tracks, float, np.ndarray, np.ndarray | None] | None = None
 
     @property
     def tracks(self) -> Tracks:
@@ -93,19 +94,18 @@ class MoverWatch:
         (``None``: no usable report), remember the static ones (``probe``: their probe points)
         and return what the controller sees (static returns at rest, then the moving tracks
         predicted to ``now``) with the same as circles ``(K, 5)`` for the guard."""
-        if report_at is not None and report_at != self._report_at and \
-                (self._report_at is None or report_at > self._report_at):
+        updated = report_at is not None and report_at != self._report_at and \
+            (self._report_at is None or report_at > self._report_at)
+        if updated and report_at is not None:
             self._report_at = report_at
-            self.tracker.update(returns, report_at)
-            tracks = self.tracks
+            tracks = self.tracker.update(returns, report_at)
             self.forgotten += memory.forget_tracks(tracks.id[tracks.moving])
-            moving = self._moving(returns)
+        tracks = self.tracks
+        moving, circles = _view(returns, tracks.position, tracks.radius, tracks.moving,
+                                self.tracker.options.cluster_gap, self.circles(now))
+        if updated:
             track = tracks.id[tracks.track_of] if len(tracks) else np.full(len(returns), -1)
             memory.remember(probe[~moving], returns[~moving, 2], now, track[~moving])
-        else:
-            moving = self._moving(returns)
-        static = np.column_stack([returns[~moving, :3], np.zeros((int((~moving).sum()), 2))])
-        circles = np.vstack([static, self.circles(now)])
         return Returns(circles), circles
 
     def circles(self, now: float) -> np.ndarray:
@@ -120,27 +120,48 @@ class MoverWatch:
         return self._predicted(now, False)
 
     def _predicted(self, now: float, moving_only: bool) -> np.ndarray:
+        """Every track predicted once per step (tracks and time); the moving ones its rows."""
         tracks = self.tracks
-        key = (tracks, now, moving_only)
-        cached = self._cache.get(moving_only)
-        if cached is not None and cached[0][0] is tracks and cached[0][1:] == key[1:]:
-            return cached[1]
-        circles = tracks.circles_at(now, moving_only) if len(tracks) else np.zeros((0, 5))
-        circles[:, 2] += self.margin
-        circles.flags.writeable = False
-        self._cache[moving_only] = (key, circles)
-        return circles
+        cached = self._cache
+        if cached is None or cached[0] is not tracks or cached[1] != now:
+            every = tracks.circles_at(now, False) if len(tracks) else np.zeros((0, 5))
+            every[:, 2] += self.margin
+            every.flags.writeable = False
+            cached = self._cache = (tracks, now, every, None)
+        if not moving_only:
+            return cached[2]
+        moving = cached[3]
+        if moving is None:
+            moving = cached[2][tracks.moving] if len(tracks) else cached[2]
+            moving.flags.writeable = False
+            self._cache = (*cached[:3], moving)
+        return moving
 
-    def _moving(self, returns: np.ndarray) -> np.ndarray:
-        """Which ``returns`` lie on a moving track (at the report's time)."""
-        tracks = self.tracks
-        if len(returns) == 0 or not tracks.moving.any():
-            return np.zeros(len(returns), dtype=bool)
-        centre = tracks.position[tracks.moving]
-        reach = tracks.radius[tracks.moving] + self.tracker.options.cluster_gap
-        d = np.hypot(returns[:, None, 0] - centre[None, :, 0],
-                     returns[:, None, 1] - centre[None, :, 1])
-        return np.asarray((d - returns[:, 2:3] <= reach[None, :]).any(axis=1))
+
+@njit(cache=True)
+def _view(returns: np.ndarray, position: np.ndarray, radius: np.ndarray, moving: np.ndarray,
+          gap: float, movers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Which ``returns`` ``(N, 5)`` lie on a moving track (within its ``radius`` + ``gap`` of
+    its ``position`` at the report's time, the tracks' arrays ``(M,)``, ``(M, 2)``) and what
+    the controller sees: the others at rest, then the moving tracks' circles ``movers``
+    ``(K, 5)``."""
+    n = returns.shape[0]
+    on = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        for k in range(position.shape[0]):
+            if moving[k] and np.hypot(returns[i, 0] - position[k, 0],
+                                      returns[i, 1] - position[k, 1]) - returns[i, 2] \
+                    <= radius[k] + gap:
+                on[i] = True
+                break
+    out = np.zeros((n - on.sum() + movers.shape[0], 5))
+    row = 0
+    for i in range(n):
+        if not on[i]:
+            out[row, :3] = returns[i, :3]
+            row += 1
+    out[row:] = movers
+    return on, out
 
 
 def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.ndarray,
@@ -185,33 +206,59 @@ def aside(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers: np.nd
     all); only a head-on one counts before (a static track's velocity estimate, briefly high,
     shifted the line on the static scenes of ``bench navigation`` otherwise).
     """
-    d = goal - anchor
-    length = float(np.hypot(*d))
-    if len(movers) == 0 or length < 1e-9:
+    if len(movers) == 0:
         return 0.0
-    u = d / length
-    rel = movers[:, :2] - np.array([state.x, state.y])
-    along = rel @ u
-    if not ((along > 0.0) & (along < HEAD_ON_REACH)).any():  # none ahead: none in the way
-        return 0.0
-    n = np.array([-u[1], u[0]])
-    lateral = (movers[:, :2] - anchor) @ n
-    closing, sideways = -(movers[:, 3:5] @ u), movers[:, 3:5] @ n
-    robot = float((np.array([state.x, state.y]) - anchor) @ n)
-    known = np.ones(len(movers), dtype=bool) if moving is None else np.asarray(moving, bool)
-    j, line, need, side = _in_the_way(along, lateral, closing, sideways,
-                                      np.ascontiguousarray(movers[:, 2]), robot, o.max_speed,
-                                      o.robot_radius, 2.0 * o.safety_margin, known, side)
+    known = np.ones(len(movers), dtype=np.bool_) if moving is None else \
+        np.asarray(moving, dtype=np.bool_)
+    j, along, line, need, side, robot, ux, uy = _aside_frame(
+        state.x, state.y, float(anchor[0]), float(anchor[1]), float(goal[0]), float(goal[1]),
+        movers, o.max_speed, o.robot_radius, 2.0 * o.safety_margin, known, side)
     if j < 0:
         return 0.0
+    u, n = np.array([ux, uy]), np.array([-uy, ux])
     here = np.array([state.x, state.y]) - robot * n
-    probes = np.array([here, here + 0.5 * along[j] * u])
+    probes = np.array([here, here + 0.5 * along * u])
     room = o.robot_radius + o.safety_margin
     offsets = line + np.concatenate([side * need * ASIDE_FRACTIONS,
                                      -side * need * ASIDE_FRACTIONS])  # in the order tried
     points = (probes[None, :, :] + offsets[:, None, None] * n).reshape(-1, 2)
     fits = np.flatnonzero(grid.clearance_at(points).reshape(len(offsets), 2).min(axis=1) >= room)
     return float(offsets[fits[0]]) if len(fits) else 0.0
+
+
+@njit(cache=True)
+def _aside_frame(x: float, y: float, ax: float, ay: float, gx: float, gy: float,
+                 movers: np.ndarray, max_speed: float, radius: float, margins: float,
+                 known: np.ndarray, side: float
+                 ) -> tuple[int, float, float, float, float, float, float, float]:
+    """:func:`aside`'s movers ``(K, 5)`` in the frame of the segment ``(ax, ay) -> (gx, gy)``
+    from the robot at ``(x, y)`` and the choice of :func:`_in_the_way`: the mover's row (``-1``:
+    none in the way, also when none is ahead within ``HEAD_ON_REACH`` or the segment is
+    shorter than 1e-9 m), its distance along, line, ``need`` and side, the robot's offset and
+    the segment's unit vector."""
+    dx, dy = gx - ax, gy - ay
+    length = math.hypot(dx, dy)
+    if length < 1e-9:
+        return -1, 0.0, 0.0, 0.0, side, 0.0, 0.0, 0.0
+    ux, uy = dx / length, dy / length
+    k = movers.shape[0]
+    along = np.empty(k)
+    ahead = False
+    for j in range(k):
+        along[j] = (movers[j, 0] - x) * ux + (movers[j, 1] - y) * uy
+        ahead = ahead or 0.0 < along[j] < HEAD_ON_REACH
+    if not ahead:  # none ahead: none in the way
+        return -1, 0.0, 0.0, 0.0, side, 0.0, ux, uy
+    lateral, closing, sideways = np.empty(k), np.empty(k), np.empty(k)
+    for j in range(k):
+        lateral[j] = -(movers[j, 0] - ax) * uy + (movers[j, 1] - ay) * ux
+        closing[j] = -(movers[j, 3] * ux + movers[j, 4] * uy)
+        sideways[j] = -movers[j, 3] * uy + movers[j, 4] * ux
+    robot = -(x - ax) * uy + (y - ay) * ux
+    j, line, need, side = _in_the_way(along, lateral, closing, sideways,
+                                      np.ascontiguousarray(movers[:, 2]), robot, max_speed,
+                                      radius, margins, known, side)
+    return j, along[j] if j >= 0 else 0.0, line, need, side, robot, ux, uy
 
 
 @njit(cache=True)
@@ -279,30 +326,14 @@ def yield_speed(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers:
     left to :func:`aside` (passing in front) and DWA: limiting the speed for it as well made
     the robot slow down into the way of a mover it would have passed in front of (crossing
     velocities seed 2: 1.34x)."""
-    d = goal - anchor
-    length = float(np.hypot(*d))
-    if len(movers) == 0 or length < 1e-9:
+    if len(movers) == 0:
         return None
-    u = d / length
-    n = np.array([-u[1], u[0]])
-    here = np.array([state.x, state.y])
-    rel = movers[:, :2] - here
-    along = rel @ u
-    if not ((along > 0.0) & (along < HEAD_ON_REACH)).any():  # no crosser ahead
-        return None
-    closing, sideways = -(movers[:, 3:5] @ u), movers[:, 3:5] @ n
-    drift = np.abs(sideways)
-    need = movers[:, 2] + o.robot_radius + o.safety_margin
-    towards = (rel @ n) * np.sign(sideways)  # to the robot's line, negative while it comes
-    rate = np.maximum(drift, 1e-9)
-    leave = (need - towards) / rate  # [s] until its circle has left the line
-    enter = np.maximum(-towards - need, 0.0) / rate  # [s] until it comes within need of it
-    level = along - closing * enter  # where along the segment it does
-    crossers = ((drift >= DRIFT_SPEED) & (closing > -FOLLOW_SPEED) & (np.abs(closing) < drift)
-                & (along > 0.0)
-                & (along < HEAD_ON_REACH) & (leave > 0.0) & (enter * o.max_speed < level))
+    crossers, leave, ux, uy = _crossers(state.x, state.y, float(anchor[0]), float(anchor[1]),
+                                        float(goal[0]), float(goal[1]), movers, o.max_speed,
+                                        o.robot_radius + o.safety_margin)
     if not crossers.any():
         return None
+    u = np.array([ux, uy])
     c = movers[crossers]
     until = min(float(leave[crossers].max()), YIELD_TIME)
     t = EVADE_STEP * np.arange(0, math.ceil(until / EVADE_STEP) + 1)
@@ -319,6 +350,43 @@ def yield_speed(state: RobotState, anchor: np.ndarray, goal: np.ndarray, movers:
     if clear[-1] or not clear.any():
         return None
     return float(speeds[np.flatnonzero(clear).max()])
+
+
+@njit(cache=True)
+def _crossers(x: float, y: float, ax: float, ay: float, gx: float, gy: float,
+              movers: np.ndarray, max_speed: float, room: float
+              ) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """:func:`yield_speed`'s crossers among the movers ``(K, 5)`` that get to the line of the
+    robot at ``(x, y)`` along ``(ax, ay) -> (gx, gy)`` first (``room``: ``robot_radius +
+    safety_margin``), the time [s] until each one's circle has left the line, and the
+    segment's unit vector; none when the segment is shorter than 1e-9 m or no mover is ahead
+    within ``HEAD_ON_REACH``."""
+    k = movers.shape[0]
+    crossers = np.zeros(k, dtype=np.bool_)
+    leave = np.zeros(k)
+    dx, dy = gx - ax, gy - ay
+    length = math.hypot(dx, dy)
+    if length < 1e-9:
+        return crossers, leave, 0.0, 0.0
+    ux, uy = dx / length, dy / length
+    for j in range(k):
+        rx, ry = movers[j, 0] - x, movers[j, 1] - y
+        along = rx * ux + ry * uy
+        if not 0.0 < along < HEAD_ON_REACH:
+            continue
+        closing = -(movers[j, 3] * ux + movers[j, 4] * uy)
+        sideways = -movers[j, 3] * uy + movers[j, 4] * ux
+        drift = abs(sideways)
+        need = movers[j, 2] + room
+        sign = 1.0 if sideways > 0.0 else -1.0 if sideways < 0.0 else 0.0
+        towards = (-rx * uy + ry * ux) * sign  # to the robot's line, negative while it comes
+        rate = max(drift, 1e-9)
+        leave[j] = (need - towards) / rate  # [s] until its circle has left the line
+        enter = max(-towards - need, 0.0) / rate  # [s] until it comes within need of it
+        level = along - closing * enter  # where along the segment it does
+        crossers[j] = drift >= DRIFT_SPEED and closing > -FOLLOW_SPEED and \
+            abs(closing) < drift and leave[j] > 0.0 and enter * max_speed < level
+    return crossers, leave, ux, uy
 
 
 def escape(state: RobotState, movers: np.ndarray, ids: np.ndarray, grid: GridMap,
