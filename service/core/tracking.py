@@ -290,11 +290,29 @@ class Tracks:
     def __len__(self) -> int:
         return len(self.id)
 
-    def circles_at(self, t: float, moving_only: bool = True) -> np.ndarray:
-        """``(K, 5)`` ``x, y, radius, vx, vy`` of the (moving) tracks predicted to ``t`` [s]."""
-        keep = self.moving if moving_only else np.ones(len(self), dtype=bool)
-        p = self.position[keep] + self.velocity[keep] * (t - self.t)
-        return np.column_stack([p, self.radius[keep], self.velocity[keep]])
+    def circles_at(self, t: float, grow: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """``(M, 5)`` ``x, y, radius + grow, vx, vy`` of every track predicted to ``t`` [s],
+        and the moving tracks' rows of it (one kernel, :func:`_circles`)."""
+        return _circles(self.position, self.velocity, self.radius, self.moving, t - self.t,
+                        grow)
+
+
+@njit(cache=True)
+def _circles(position: np.ndarray, velocity: np.ndarray, radius: np.ndarray,
+             moving: np.ndarray, dt: float, grow: float) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`Tracks.circles_at`: each track moved ``dt`` [s] at its velocity."""
+    every = np.empty((position.shape[0], 5))
+    moved = np.empty((int(moving.sum()), 5))
+    row = 0
+    for i in range(position.shape[0]):
+        every[i, 0] = position[i, 0] + velocity[i, 0] * dt
+        every[i, 1] = position[i, 1] + velocity[i, 1] * dt
+        every[i, 2] = radius[i] + grow
+        every[i, 3], every[i, 4] = velocity[i, 0], velocity[i, 1]
+        if moving[i]:
+            moved[row] = every[i]
+            row += 1
+    return every, moved
 
 
 def _q(dt: float, sigma: float) -> np.ndarray:

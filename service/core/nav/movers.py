@@ -81,8 +81,8 @@ class MoverWatch:
         self.margin = margin
         self.forgotten = 0  # remembered returns forgotten because their track turned moving
         self._report_at: float | None = None
-        # the tracks and time predicted to, every track's circles, the moving ones' (or None)
-        self._cache: tuple[Tracks, float, np.ndarray, np.ndarray | None] | None = None
+        # the tracks and time predicted to, every track's circles, the moving ones'
+        self._cache: tuple[Tracks, float, np.ndarray, np.ndarray] | None = None
 
     @property
     def tracks(self) -> Tracks:
@@ -120,22 +120,15 @@ class MoverWatch:
         return self._predicted(now, False)
 
     def _predicted(self, now: float, moving_only: bool) -> np.ndarray:
-        """Every track predicted once per step (tracks and time); the moving ones its rows."""
+        """Every track and the moving ones, predicted once per step (tracks and time)."""
         tracks = self.tracks
         cached = self._cache
         if cached is None or cached[0] is not tracks or cached[1] != now:
-            every = tracks.circles_at(now, False) if len(tracks) else np.zeros((0, 5))
-            every[:, 2] += self.margin
-            every.flags.writeable = False
-            cached = self._cache = (tracks, now, every, None)
-        if not moving_only:
-            return cached[2]
-        moving = cached[3]
-        if moving is None:
-            moving = cached[2][tracks.moving] if len(tracks) else cached[2]
-            moving.flags.writeable = False
-            self._cache = (*cached[:3], moving)
-        return moving
+            every, moving = tracks.circles_at(now, self.margin) if len(tracks) else \
+                (np.zeros((0, 5)), np.zeros((0, 5)))
+            every.flags.writeable = moving.flags.writeable = False
+            cached = self._cache = (tracks, now, every, moving)
+        return cached[3] if moving_only else cached[2]
 
 
 @njit(cache=True)
