@@ -265,7 +265,8 @@ def _in_the_way(along: np.ndarray, lateral: np.ndarray, closing: np.ndarray,
     ``margins``: ``2 safety_margin``): the nearest ahead (the first of equals), its line and
     ``need``, and the side to try first (``side`` unless it drifts); ``-1`` when none is in
     the way. The array version's operations per mover (the products along and across the
-    segment stay numpy's, so the values are the same to the bit)."""
+    segment are :func:`_aside_frame`'s plain sums: numpy's fused ones differ in the last
+    bits, tests/test_nav_kernels.py)."""
     best, j_best = math.inf, -1
     line_best, need_best, side_best = 0.0, 0.0, side
     for j in range(along.size):
