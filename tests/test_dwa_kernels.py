@@ -352,7 +352,8 @@ def reference_command(ctl: DWAController) -> Callable[..., int]:
     references, for ``ctl`` (with critics it asks): the rollouts, the bounds and ``Va`` into its
     buffers, the critics then asked (:data:`ASKED`)."""
     def run(ws: np.ndarray, values: np.ndarray, stride: int, height: int, ox: float, oy: float,
-            res: float, refined: int, cells: np.ndarray, obs: np.ndarray, kept: np.ndarray,
+            res: float, refined: int, cells: np.ndarray, blocks: np.ndarray, block: int,
+            bounds: np.ndarray, skipped: np.ndarray, obs: np.ndarray, kept: np.ndarray,
             vs: np.ndarray, t: np.ndarray, units: np.ndarray, x0: float, y0: float,
             theta0: float, *rest: object) -> int:
         b = ctl._buffers
@@ -374,7 +375,7 @@ def test_the_controller_chooses_the_reference_command(monkeypatch: pytest.Monkey
     grid, options = GridMap(data, 0.1), DWAOptions()
     asked = [Asked(c) for c in default_critics(options)]
     path = np.array([[1.0, 1.0], [9.0, 9.0]])
-    checked = 0
+    checked = skipped = 0
     for _ in range(200):
         x, y = rng.uniform(0.5, 9.5, 2)
         state = RobotState(x, y, rng.uniform(-np.pi, np.pi), rng.uniform(0.0, 0.5),
@@ -399,7 +400,9 @@ def test_the_controller_chooses_the_reference_command(monkeypatch: pytest.Monkey
             assert fused.last.min_clearance == other.last.min_clearance
         assert fused.last is not None
         checked += fused.last.n_admissible < fused.last.n_samples
+        skipped += bool(fused._buffers.skipped.any())  # its static lookup bounded in places
     assert checked > 20  # cases where obstacles made samples inadmissible
+    assert skipped > 20
 
 
 @pytest.mark.parametrize("n", [0, 1, 7, 8, 9, 127, 128, 129, 255, 400, 1000, 4099])

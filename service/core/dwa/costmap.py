@@ -41,6 +41,7 @@ from .kernels import (
 CORNER_ERROR = (np.sqrt(2.0) - 1.0) / 2.0  # cells
 PESSIMISM = (3.0 * np.sqrt(2.0) - 1.0) / 2.0  # cells: how far below the true distance a bound is
 MAX_LOOKUP_CELLS = 8_000_000
+BLOCK = 8  # fine cells: the side of a block of :attr:`StaticClearance.blocks`
 
 
 def supersampling(grid: GridMap, lookup_resolution: float) -> int:
@@ -73,6 +74,7 @@ class StaticClearance:
             np.minimum(fine.clearance, to_edge * res) - CORNER_ERROR * res, 0.0)
         padded[1:-1, 1:-1][fine.occupied] = 0.0
         self._values = padded.ravel()
+        self._blocks = block_minima(padded, BLOCK)
         self._stride = fine.width + 2
         self._height = fine.height
         self._origin = (float(grid.origin[0]), float(grid.origin[1]))
@@ -93,6 +95,7 @@ class StaticClearance:
         lower_to_circles(values.reshape(-1, self._stride), *self._origin, self.resolution,
                          np.ascontiguousarray(circles, dtype=float).reshape(-1, 3), float(reach))
         out._values = values
+        out._blocks = block_minima(values.reshape(-1, self._stride), BLOCK)
         out._circles = np.vstack([self._circles, np.asarray(circles, dtype=float).reshape(-1, 3)])
         return out
 
@@ -116,6 +119,14 @@ class StaticClearance:
         resolution."""
         return (self._values, self._stride, self._height, self._origin[0], self._origin[1],
                 self.resolution)
+
+    @property
+    def blocks(self) -> np.ndarray:
+        """The smallest value of the padded lookup in each block of ``BLOCK x BLOCK`` cells
+        (row ``r // BLOCK``, column ``c // BLOCK`` of padded cell ``(r, c)``): a bound of every
+        point whose nearest cell centre lies in the blocks of a box, read in a few values
+        (:func:`~.step.rollout_static`'s skipped lookups)."""
+        return self._blocks
 
     def exact_at(self, x: np.ndarray, y: np.ndarray, reach: float) -> np.ndarray:
         """The exact distance [m] from world points ``x``, ``y`` (1-D) to the obstacle
@@ -159,6 +170,21 @@ def exact_distance(occupied: np.ndarray, ox: float, oy: float, res: float, x: np
                     if d < best:
                         best = d
         out[i] = best * res
+
+
+@njit(cache=True)
+def block_minima(padded: np.ndarray, block: int) -> np.ndarray:
+    """The minimum of ``padded`` ``(h, w)`` over each ``block x block`` square (the last ones
+    cut at the edges): ``(ceil(h / block), ceil(w / block))``."""
+    h, w = padded.shape
+    out = np.full(((h + block - 1) // block, (w + block - 1) // block), np.inf)
+    for r in range(h):
+        br = r // block
+        for c in range(w):
+            bc = c // block
+            if padded[r, c] < out[br, bc]:
+                out[br, bc] = padded[r, c]
+    return out
 
 
 class PointClearance:

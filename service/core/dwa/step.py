@@ -48,6 +48,7 @@ HEADING, CLEARANCE, VELOCITY, PATH_ALIGN = 0, 1, 2, 3  # the default critics' co
 REFINE = -2  # :func:`command`: the static bound has points to refine (beside a wall)
 ASKED = -1  # :func:`admissible_pick` without codes: the critics are asked by the controller
 FAR_MARGIN = 1e-6  # [m] more than the rounding of any rollout point's distance from the robot
+CHUNK = 6  # rollout points: :func:`rollout_static` bounds the lookup of this many at a time
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,6 +63,8 @@ class StepBuffers:
     cells: np.ndarray  # (T,): the static lookup's cell indices of a row (floats)
     admissible: np.ndarray  # (n,) bool
     active: np.ndarray  # (n,) bool: the samples the static bound does not rule out
+    skipped: np.ndarray  # (n,) bool: the rows with points whose lookup was skipped
+    bounds: np.ndarray  # (nw, ceil(T / CHUNK)): the bound of each yaw rate's chunk of points
     kept: np.ndarray  # (m,) bool: the circles in reach, grown with the obstacles
     k: np.ndarray  # (n,) int64, and the three below: the heading critic's points
     heading: np.ndarray  # (3, n): dy, dx, weight
@@ -80,7 +83,9 @@ class StepBuffers:
         samples, points = np.empty((n, 2)), np.empty((4, n, t))
         return cls(units=np.empty((6, nw, t)), samples=samples, points=points,
                    cells=np.empty(t), admissible=np.empty(n, dtype=np.bool_),
-                   active=np.empty(n, dtype=np.bool_), kept=np.empty(0, dtype=np.bool_),
+                   active=np.empty(n, dtype=np.bool_), skipped=np.zeros(n, dtype=np.bool_),
+                   bounds=np.empty((nw, -(-t // CHUNK))),
+                   kept=np.empty(0, dtype=np.bool_),
                    k=np.empty(n, dtype=np.int64), heading=np.empty((3, n)),
                    raw=np.empty((critics, n)), track=np.empty((t, 3)), out=np.empty(2),
                    v=samples[:, 0], w=samples[:, 1], x=points[0, :, :], y=points[1, :, :],
@@ -94,17 +99,60 @@ class StepBuffers:
                               if name != "kept"}, kept=np.empty(2 * m, dtype=np.bool_))
 
 
+@njit(cache=True, inline="always")
+def _box(x: np.ndarray, y: np.ndarray, row: int, k0: int, k1: int
+         ) -> tuple[float, float, float, float]:
+    """The bounding box ``xlo, xhi, ylo, yhi`` of points ``k0 .. k1 - 1`` of ``row``."""
+    xlo = xhi = x[row, k0]
+    ylo = yhi = y[row, k0]
+    for k in range(k0 + 1, k1):
+        xlo, xhi = min(xlo, x[row, k]), max(xhi, x[row, k])
+        ylo, yhi = min(ylo, y[row, k]), max(yhi, y[row, k])
+    return xlo, xhi, ylo, yhi
+
+
+@njit(cache=True, inline="always")
+def _bound(blocks: np.ndarray, block: int, stride: int, height: int, ox: float, oy: float,
+           res: float, xlo: float, xhi: float, ylo: float, yhi: float, floor: float) -> float:
+    """A lower bound of :func:`~.kernels.lookup` at every point of the box ``[xlo, xhi] x
+    [ylo, yhi]``, or ``-inf`` once it is below ``floor``: the nearest cell centres of the
+    box's points (the lookup's own rounding and clipping, monotone in ``x`` and ``y``) lie in
+    the box's corner cells' range, each value there is no less than the minimum of its
+    ``blocks`` (:attr:`~.costmap.StaticClearance.blocks`) and a point is within ``res /
+    sqrt(2)`` of its centre."""
+    hi_x, hi_y = stride - 2.0, float(height)
+    c0 = int(min(max(np.rint((xlo - ox) / res - 0.5), -1.0), hi_x) + 1.0) // block
+    c1 = int(min(max(np.rint((xhi - ox) / res - 0.5), -1.0), hi_x) + 1.0) // block
+    r0 = int(min(max(np.rint((ylo - oy) / res - 0.5), -1.0), hi_y) + 1.0) // block
+    r1 = int(min(max(np.rint((yhi - oy) / res - 0.5), -1.0), hi_y) + 1.0) // block
+    low = np.inf
+    for r in range(r0, r1 + 1):
+        for c in range(c0, c1 + 1):
+            low = min(low, blocks[r, c])
+        if low - res < floor:
+            return -np.inf
+    return low - res
+
+
 @njit(cache=True)
 def rollout_static(vs: np.ndarray, ws: np.ndarray, t: np.ndarray, x0: float, y0: float,
                    theta0: float, values: np.ndarray, stride: int, height: int, ox: float,
                    oy: float, res: float, refined: int, radius: float, half: float,
                    units: np.ndarray, samples: np.ndarray, points: np.ndarray,
-                   cells: np.ndarray) -> bool:
+                   cells: np.ndarray, blocks: np.ndarray, block: int, floor: float,
+                   bounds: np.ndarray, skipped: np.ndarray) -> bool:
     """The sin and cos of ``omega t / 2`` into ``units`` (numpy's ``0.5 omega`` times ``t``),
     :func:`~.kernels.arcs` into ``units``, ``samples`` and ``points`` (``x``, ``y``), the
     static bound of the points into ``points[2]`` (:func:`~.kernels.lookup`, the flat padded
     lookup ``values``), and whether any of the first ``refined`` points of a row is below
-    ``radius + half |v|`` (:func:`~.kernels.any_near`: the near-wall test)."""
+    ``radius + half |v|`` (:func:`~.kernels.any_near`: the near-wall test).
+
+    The lookup is skipped where ``blocks`` (:func:`_bound`) bound it at ``floor`` or more,
+    ``CHUNK`` points at a time (one box for the points of every ``v`` of a yaw rate, else
+    one per row): those points get the bound instead, and their row is flagged in
+    ``skipped``. A caller whose decision does not tell values above ``floor`` apart passes
+    it (:func:`command`), others ``inf`` (every point looked up); with points to refine,
+    every point is looked up (the controller's refinement reads them)."""
     sin_h, cos_h = units[0], units[1]
     for j in range(ws.size):
         h = 0.5 * ws[j]
@@ -115,12 +163,49 @@ def rollout_static(vs: np.ndarray, ws: np.ndarray, t: np.ndarray, x0: float, y0:
     x, y, clearance = points[0], points[1], points[2]
     ux, uy = units[2], units[3]
     arc_units_into(ws, t, sin_h, cos_h, math.cos(theta0), math.sin(theta0), ux, uy)
-    for i in range(vs.size):  # row by row: the row's points stay in the first-level cache
-        for j in range(ws.size):
+    nv, nw, nt = vs.size, ws.size, t.size
+    skipped[:] = False
+    if floor == np.inf:
+        for i in range(nv):  # row by row: the row's points stay in the first-level cache
+            for j in range(nw):
+                row = arc_into(vs, ws, i, j, ux, uy, x0, y0, v, w, x, y)
+                lookup_into(values, stride, height, ox, oy, res, x[row], y[row],
+                            clearance[row], cells)
+        return any_near(clearance, refined, radius, half, v)
+    for j in range(nw):  # the bound of each CHUNK of a yaw rate's points, every v
+        first = arc_into(vs, ws, 0, j, ux, uy, x0, y0, v, w, x, y)  # the box's corners
+        last = arc_into(vs, ws, nv - 1, j, ux, uy, x0, y0, v, w, x, y)
+        for c in range(bounds.shape[1]):
+            k0, k1 = c * CHUNK, min((c + 1) * CHUNK, nt)
+            xlo, xhi, ylo, yhi = _box(x, y, first, k0, k1)
+            xlo2, xhi2, ylo2, yhi2 = _box(x, y, last, k0, k1)
+            bounds[j, c] = _bound(blocks, block, stride, height, ox, oy, res, min(xlo, xlo2),
+                                  max(xhi, xhi2), min(ylo, ylo2), max(yhi, yhi2), floor)
+    for i in range(nv):  # row by row: the row's points stay in the first-level cache
+        for j in range(nw):
             row = arc_into(vs, ws, i, j, ux, uy, x0, y0, v, w, x, y)
-            lookup_into(values, stride, height, ox, oy, res, x[row], y[row], clearance[row],
-                        cells)
-    return any_near(clearance, refined, radius, half, v)
+            start = 0  # the first point of the run of chunks still to look up
+            for c in range(bounds.shape[1]):
+                k0, k1 = c * CHUNK, min((c + 1) * CHUNK, nt)
+                here = bounds[j, c]
+                if here >= floor:
+                    if start < k0:
+                        lookup_into(values, stride, height, ox, oy, res, x[row, start:k0],
+                                    y[row, start:k0], clearance[row, start:k0], cells)
+                    for k in range(k0, k1):
+                        clearance[row, k] = here
+                    skipped[row] = True
+                    start = k1
+            if start < nt:
+                lookup_into(values, stride, height, ox, oy, res, x[row, start:],
+                            y[row, start:], clearance[row, start:], cells)
+    if not any_near(clearance, refined, radius, half, v):
+        return False
+    for row in range(skipped.size):  # the refinement reads every point
+        if skipped[row]:
+            lookup_into(values, stride, height, ox, oy, res, x[row], y[row], clearance[row], cells)
+            skipped[row] = False
+    return True
 
 
 @njit(cache=True, inline="always")
@@ -317,7 +402,8 @@ def _score_pick(codes: np.ndarray, weights: np.ndarray, raw: np.ndarray,
 
 @njit(cache=True)
 def command(ws: np.ndarray, values: np.ndarray, stride: int, height: int, ox: float, oy: float,
-            res: float, refined: int, cells: np.ndarray, obs: np.ndarray, kept: np.ndarray,
+            res: float, refined: int, cells: np.ndarray, blocks: np.ndarray, block: int,
+            bounds: np.ndarray, skipped: np.ndarray, obs: np.ndarray, kept: np.ndarray,
             vs: np.ndarray, t: np.ndarray, units: np.ndarray, x0: float, y0: float,
             theta0: float, band: float, points: np.ndarray, samples: np.ndarray,
             active: np.ndarray, radius: float, sim_step: float, decel: float,
@@ -327,13 +413,53 @@ def command(ws: np.ndarray, values: np.ndarray, stride: int, height: int, ox: fl
             cap: float, max_speed: float, ax: float, ay: float, path_cap: float,
             v_brake: float, w_brake: float, track: np.ndarray, out: np.ndarray) -> int:
     """The whole step: :func:`rollout_static` (the yaw rates ``ws``, the lookup ``values`` ..
-    ``cells``), then, unless it finds points to refine (then :data:`REFINE`),
-    :func:`admissible_pick` with the arguments from ``obs`` on (its result)."""
+    ``skipped``), then, unless it finds points to refine (then :data:`REFINE`),
+    :func:`admissible_pick` with the arguments from ``obs`` on (its result).
+
+    With the default critics and the full band, the static bound is looked up only where it
+    may be below ``full + cap`` once the half step is off: above that a point is no contact
+    and its value changes no score (the clearance critic's first point below the band, its
+    smallest value capped at the band plus ``cap``); the rows the bound stands in for are
+    looked up anew if chosen (:func:`_exact_row`), so the reported smallest clearance is the
+    exact one. Beside a wall, with the band relieved (its test compares a row's first and
+    last points) or asked critics, every point is looked up."""
+    skip = codes.size > 0 and lowered >= full
+    speed = max(abs(vs[0]), abs(vs[vs.size - 1]))
+    floor = full + cap + 0.5 * sim_step * speed + FAR_MARGIN if skip else np.inf
     if rollout_static(vs, ws, t, x0, y0, theta0, values, stride, height, ox, oy, res,
-                      refined, radius, 0.5 * sim_step, units, samples, points, cells):
+                      refined, radius, 0.5 * sim_step, units, samples, points, cells, blocks,
+                      block, floor, bounds, skipped):
         return REFINE
-    return admissible_pick(obs, kept, vs, t, units, x0, y0, theta0, band, points, samples,
+    best = admissible_pick(obs, kept, vs, t, units, x0, y0, theta0, band, points, samples,
                            active, radius, sim_step, decel, yaw_decel, admissible, codes,
                            weights, raw, clearance_row, k, heading, gx, gy, scale, full,
                            lowered, error, cap, max_speed, ax, ay, path_cap, v_brake, w_brake,
                            track, out)
+    if best >= 0 and skipped[best]:
+        _exact_row(best, values, stride, height, ox, oy, res, cells, obs, kept, vs, t, units,
+                   x0, y0, band, points, samples, active, radius, sim_step, decel, yaw_decel,
+                   admissible, raw, clearance_row, full, lowered, error, cap, out)
+    return best
+
+
+@njit(cache=True)
+def _exact_row(best: int, values: np.ndarray, stride: int, height: int, ox: float, oy: float,
+               res: float, cells: np.ndarray, obs: np.ndarray, kept: np.ndarray,
+               vs: np.ndarray, t: np.ndarray, units: np.ndarray, x0: float, y0: float,
+               band: float, points: np.ndarray, samples: np.ndarray, active: np.ndarray,
+               radius: float, sim_step: float, decel: float, yaw_decel: float,
+               admissible: np.ndarray, raw: np.ndarray, clearance_row: int, full: float,
+               lowered: float, error: float, cap: float, out: np.ndarray) -> None:
+    """The chosen row ``best`` as :func:`command` computes it with every point looked up:
+    its static bound, circles and half steps (:func:`_circles_and_rows` on that row alone,
+    which rewrites its ``Va`` and clearance score with the same values) and its smallest
+    clearance into ``out[1]``."""
+    clearance = points[2]
+    lookup_into(values, stride, height, ox, oy, res, points[0, best], points[1, best],
+                clearance[best], cells)
+    active[:] = False
+    active[best] = True
+    scores = raw[clearance_row] if clearance_row >= 0 else raw[0, :0]
+    _circles_and_rows(obs, kept, vs, t, units, x0, y0, band, points, samples, active, radius,
+                      sim_step, decel, yaw_decel, admissible, scores, full, lowered, error, cap)
+    out[1] = clearance[best].min()
