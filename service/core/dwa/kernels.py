@@ -250,21 +250,23 @@ def heading_points(x: np.ndarray, y: np.ndarray, gx: float, gy: float, scale: fl
     n = x.shape[0]
     k = np.empty(n, dtype=np.int64)
     dy, dx, weight = np.empty(n), np.empty(n), np.empty(n)
-    heading_points_into(x, y, gx, gy, scale, np.arange(n), False, k, dy, dx, weight)
+    heading_points_into(x, y, gx, gy, scale, np.arange(n), np.ones(1, dtype=np.bool_), k,
+                        dy, dx, weight)
     return k, dy, dx, weight
 
 
 @njit(cache=True)
 def heading_points_into(x: np.ndarray, y: np.ndarray, gx: float, gy: float, scale: float,
-                        rows: np.ndarray, far: bool, k: np.ndarray, dy: np.ndarray,
+                        rows: np.ndarray, near: np.ndarray, k: np.ndarray, dy: np.ndarray,
                         dx: np.ndarray, weight: np.ndarray) -> None:
     """:func:`heading_points` of the ``rows`` (indices) into the caller's ``k`` (int64),
-    ``dy``, ``dx``, ``weight`` ``(n,)``; ``far``: the caller knows that no point comes within
-    ``scale`` of the key point (each rollout is judged at its end, unsearched)."""
-    nt = x.shape[1]
+    ``dy``, ``dx``, ``weight`` ``(n,)``; ``near`` ``(m,)`` bool: row ``i`` is searched only
+    if ``near[i % m]`` (the caller knows that no point of the others comes within ``scale``
+    of the key point: each is judged at its end, unsearched)."""
+    nt, m = x.shape[1], near.size
     for i in rows:
         best, index = np.inf, 0  # the first point nearest to the key point
-        for p in range(nt if not far else 0):
+        for p in range(nt if near[i % m] else 0):
             ex = gx - x[i, p]
             ey = gy - y[i, p]
             d = ex * ex + ey * ey

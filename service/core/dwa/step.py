@@ -357,7 +357,8 @@ def admissible_pick(obs: np.ndarray, kept: np.ndarray, vs: np.ndarray, t: np.nda
         reach = max(abs(vs[0]), abs(vs[vs.size - 1])) * math.sqrt(units[4].max())
         far = math.hypot(gx - x0, gy - y0) - reach > scale + FAR_MARGIN
         best = _score_pick(codes, weights, raw, admissible, k, heading, samples, t, theta0,
-                           points, gx, gy, scale, far, max_speed, ax, ay, path_cap)
+                           points, gx, gy, scale, far, max_speed, ax, ay, path_cap,
+                           units.shape[1])
     low = clearance[best, 0]
     for p in range(nt):
         track[p, 0] = points[0, best, p]
@@ -373,10 +374,11 @@ def _score_pick(codes: np.ndarray, weights: np.ndarray, raw: np.ndarray,
                 admissible: np.ndarray, k: np.ndarray, heading: np.ndarray,
                 samples: np.ndarray, t: np.ndarray, theta0: float, points: np.ndarray,
                 gx: float, gy: float, scale: float, far: bool, max_speed: float, ax: float,
-                ay: float, path_cap: float) -> int:
+                ay: float, path_cap: float, nw: int) -> int:
     """Row ``i`` of ``raw`` the scores of the critic ``codes[i]`` of the ``admissible``
     samples (:mod:`.critics`: the heading towards ``(gx, gy)``, its points and their bearing
-    ``atan2(dy, dx)``, unsearched when ``far``: :func:`~.kernels.heading_points_into`; the
+    ``atan2(dy, dx)``, searched only on the yaw rates :func:`_near_columns` finds near:
+    :func:`~.kernels.heading_points_into`; the
     velocity, the path alignment with the segment ``a -> g``; the
     clearance critic's row is :func:`_circles_and_rows`'s); then :func:`~.kernels.choose` with
     ``weights`` over the ``admissible`` samples."""
@@ -388,7 +390,8 @@ def _score_pick(codes: np.ndarray, weights: np.ndarray, raw: np.ndarray,
         out = raw[c]
         code = codes[c]
         if code == HEADING:
-            heading_points_into(x, y, gx, gy, scale, rows, far, k, dy, dx, weight)
+            near = _near_columns(x, y, nw, gx, gy, scale, far)
+            heading_points_into(x, y, gx, gy, scale, rows, near, k, dy, dx, weight)
             for i in rows:
                 dy[i] = math.atan2(dy[i], dx[i])  # the bearing
             heading_finish_into(dy, k, weight, w, t, theta0, rows, out)
@@ -398,6 +401,34 @@ def _score_pick(codes: np.ndarray, weights: np.ndarray, raw: np.ndarray,
         elif code == PATH_ALIGN:
             path_scores_into(x, y, ax, ay, gx, gy, path_cap, rows, out)
     return choose(raw, weights, admissible)
+
+
+@njit(cache=True)
+def _near_columns(x: np.ndarray, y: np.ndarray, nw: int, gx: float, gy: float, scale: float,
+                  far: bool) -> np.ndarray:
+    """Per yaw rate ``j`` (rows ``i nw + j`` of ``x``, ``y``), whether a point of its rows may
+    come within ``scale`` of the key point ``(gx, gy)`` (none when ``far``): at each time the
+    rows' points lie on the segment from the slowest row's to the fastest's (``v`` times the
+    same unit displacement, plus the start), and one is near only where that segment is
+    within ``scale + FAR_MARGIN``."""
+    near = np.zeros(nw, dtype=np.bool_)
+    if far:
+        return near
+    n, nt = x.shape
+    reach = scale + FAR_MARGIN
+    for j in range(nw):
+        a, b = j, n - nw + j
+        for p in range(nt):
+            ax, ay = x[a, p], y[a, p]
+            dx, dy = x[b, p] - ax, y[b, p] - ay
+            rx, ry = gx - ax, gy - ay
+            dd = dx * dx + dy * dy
+            s = min(max((rx * dx + ry * dy) / (dd if dd > 0 else 1.0), 0.0), 1.0)
+            ex, ey = rx - s * dx, ry - s * dy
+            if ex * ex + ey * ey < reach * reach:
+                near[j] = True
+                break
+    return near
 
 
 @njit(cache=True)
