@@ -352,7 +352,7 @@ def reference_command(ctl: DWAController) -> Callable[..., int]:
     references, for ``ctl`` (with critics it asks): the rollouts, the bounds and ``Va`` into its
     buffers, the critics then asked (:data:`ASKED`)."""
     def run(ws: np.ndarray, values: np.ndarray, stride: int, height: int, ox: float, oy: float,
-            res: float, refined: int, cells: np.ndarray, blocks: np.ndarray, block: int,
+            res: float, refined: int, cells: np.ndarray, blocks: np.ndarray,
             bounds: np.ndarray, skipped: np.ndarray, obs: np.ndarray, kept: np.ndarray,
             vs: np.ndarray, t: np.ndarray, units: np.ndarray, x0: float, y0: float,
             theta0: float, *rest: object) -> int:

@@ -48,7 +48,7 @@ import numpy as np
 
 from ..grid import GridMap
 from ..types import Obstacle, RobotState, Twist
-from .costmap import BLOCK, StaticClearance, obstacle_array
+from .costmap import StaticClearance, obstacle_array
 from .critics import Critic, CriticBatch, band, default_critics, fused_codes
 from .kernels import choose
 from .options import DWAOptions
@@ -281,7 +281,7 @@ class DWAController:
                 b.track, b.out)
         values, stride, height, ox, oy, res = self._static.lookup_args
         best = int(command(ws, values, stride, height, ox, oy, res, self._refined, b.cells,
-                           self._static.blocks, BLOCK, b.bounds, b.skipped, *pick))
+                           self._static.blocks, b.bounds, b.skipped, *pick))
         if best == REFINE:
             self._refine(state)
             best = int(admissible_pick(*pick))

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from .costmap import BLOCK
 from .kernels import (
     any_near,
     arc_into,
@@ -112,7 +113,7 @@ def _box(x: np.ndarray, y: np.ndarray, row: int, k0: int, k1: int
 
 
 @njit(cache=True, inline="always")
-def _bound(blocks: np.ndarray, block: int, stride: int, height: int, ox: float, oy: float,
+def _bound(blocks: np.ndarray, stride: int, height: int, ox: float, oy: float,
            res: float, xlo: float, xhi: float, ylo: float, yhi: float, floor: float) -> float:
     """A lower bound of :func:`~.kernels.lookup` at every point of the box ``[xlo, xhi] x
     [ylo, yhi]``, or ``-inf`` once it is below ``floor``: the nearest cell centres of the
@@ -121,10 +122,10 @@ def _bound(blocks: np.ndarray, block: int, stride: int, height: int, ox: float, 
     ``blocks`` (:attr:`~.costmap.StaticClearance.blocks`) and a point is within ``res /
     sqrt(2)`` of its centre."""
     hi_x, hi_y = stride - 2.0, float(height)
-    c0 = int(min(max(np.rint((xlo - ox) / res - 0.5), -1.0), hi_x) + 1.0) // block
-    c1 = int(min(max(np.rint((xhi - ox) / res - 0.5), -1.0), hi_x) + 1.0) // block
-    r0 = int(min(max(np.rint((ylo - oy) / res - 0.5), -1.0), hi_y) + 1.0) // block
-    r1 = int(min(max(np.rint((yhi - oy) / res - 0.5), -1.0), hi_y) + 1.0) // block
+    c0 = int(min(max(np.rint((xlo - ox) / res - 0.5), -1.0), hi_x) + 1.0) // BLOCK
+    c1 = int(min(max(np.rint((xhi - ox) / res - 0.5), -1.0), hi_x) + 1.0) // BLOCK
+    r0 = int(min(max(np.rint((ylo - oy) / res - 0.5), -1.0), hi_y) + 1.0) // BLOCK
+    r1 = int(min(max(np.rint((yhi - oy) / res - 0.5), -1.0), hi_y) + 1.0) // BLOCK
     low = np.inf
     for r in range(r0, r1 + 1):
         for c in range(c0, c1 + 1):
@@ -139,7 +140,7 @@ def rollout_static(vs: np.ndarray, ws: np.ndarray, t: np.ndarray, x0: float, y0:
                    theta0: float, values: np.ndarray, stride: int, height: int, ox: float,
                    oy: float, res: float, refined: int, radius: float, half: float,
                    units: np.ndarray, samples: np.ndarray, points: np.ndarray,
-                   cells: np.ndarray, blocks: np.ndarray, block: int, floor: float,
+                   cells: np.ndarray, blocks: np.ndarray, floor: float,
                    bounds: np.ndarray, skipped: np.ndarray) -> bool:
     """The sin and cos of ``omega t / 2`` into ``units`` (numpy's ``0.5 omega`` times ``t``),
     :func:`~.kernels.arcs` into ``units``, ``samples`` and ``points`` (``x``, ``y``), the
@@ -179,7 +180,7 @@ def rollout_static(vs: np.ndarray, ws: np.ndarray, t: np.ndarray, x0: float, y0:
             k0, k1 = c * CHUNK, min((c + 1) * CHUNK, nt)
             xlo, xhi, ylo, yhi = _box(x, y, first, k0, k1)
             xlo2, xhi2, ylo2, yhi2 = _box(x, y, last, k0, k1)
-            bounds[j, c] = _bound(blocks, block, stride, height, ox, oy, res, min(xlo, xlo2),
+            bounds[j, c] = _bound(blocks, stride, height, ox, oy, res, min(xlo, xlo2),
                                   max(xhi, xhi2), min(ylo, ylo2), max(yhi, yhi2), floor)
     for i in range(nv):  # row by row: the row's points stay in the first-level cache
         for j in range(nw):
@@ -433,7 +434,7 @@ def _near_columns(x: np.ndarray, y: np.ndarray, nw: int, gx: float, gy: float, s
 
 @njit(cache=True)
 def command(ws: np.ndarray, values: np.ndarray, stride: int, height: int, ox: float, oy: float,
-            res: float, refined: int, cells: np.ndarray, blocks: np.ndarray, block: int,
+            res: float, refined: int, cells: np.ndarray, blocks: np.ndarray,
             bounds: np.ndarray, skipped: np.ndarray, obs: np.ndarray, kept: np.ndarray,
             vs: np.ndarray, t: np.ndarray, units: np.ndarray, x0: float, y0: float,
             theta0: float, band: float, points: np.ndarray, samples: np.ndarray,
@@ -459,7 +460,7 @@ def command(ws: np.ndarray, values: np.ndarray, stride: int, height: int, ox: fl
     floor = full + cap + 0.5 * sim_step * speed + FAR_MARGIN if skip else np.inf
     if rollout_static(vs, ws, t, x0, y0, theta0, values, stride, height, ox, oy, res,
                       refined, radius, 0.5 * sim_step, units, samples, points, cells, blocks,
-                      block, floor, bounds, skipped):
+                      floor, bounds, skipped):
         return REFINE
     best = admissible_pick(obs, kept, vs, t, units, x0, y0, theta0, band, points, samples,
                            active, radius, sim_step, decel, yaw_decel, admissible, codes,
