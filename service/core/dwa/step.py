@@ -19,6 +19,10 @@ computed on a host whose numpy has its own loops may differ in the last bit (the
 test's ``SCORE_TOLERANCE``). What went against the three kernel calls before: their numba
 dispatches and the numpy calls between them, the circles and critics of the samples the
 static bound already rules out, the moving circles' pass when none reaches the horizon.
+Against the one call (round 15): the static lookups of points that a few block minima bound
+above the band plus the clearance cap (no decision tells their values apart, :func:`command`),
+and the heading critic's nearest-point search on yaw rates that pass nowhere near the key point
+(:func:`_near_columns`).
 """
 
 from __future__ import annotations
