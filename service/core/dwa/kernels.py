@@ -181,10 +181,14 @@ def lower_to_circles_kept(obs: np.ndarray, kept: np.ndarray, vs: np.ndarray, t: 
     ``v`` in ``[vs[0], vs[-1]]`` (relative to the robot), so with the circle's centre ``q``
     relative to the robot the squared distance is ``v^2 |u|^2 - 2 v u.q + |q|^2``: a circle
     farther than ``band`` from the whole segment is left out for that column (exact), the
-    remaining (column, circle) pairs are evaluated per rollout point. The numpy version's
+    remaining (column, circle) pairs are evaluated per rollout point (columns without an
+    ``active`` row are left out: nothing to write). The numpy version's
     floating-point operations in the same order (so the same values), and no temporaries."""
     nv, nw, nt, m = vs.size, ux.shape[0], t.size, obs.shape[0]
     v_lo, v_hi = vs[0], vs[nv - 1]
+    columns = np.zeros(nw, dtype=np.bool_)  # the yaw rates with an active row
+    for row in range(active.size):
+        columns[row % nw] = columns[row % nw] or active[row]
     for c in range(m):
         if not kept[c]:
             continue
@@ -196,6 +200,8 @@ def lower_to_circles_kept(obs: np.ndarray, kept: np.ndarray, vs: np.ndarray, t: 
             qy = oy - y0 + t[k] * vy
             qq = qx * qx + qy * qy
             for j in range(nw):
+                if not columns[j]:
+                    continue
                 dot = qx * ux[j, k] + qy * uy[j, k]
                 s = min(max(dot * inv_uu[j, k], v_lo), v_hi)
                 ex, ey = qx - s * ux[j, k], qy - s * uy[j, k]
