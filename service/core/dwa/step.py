@@ -456,9 +456,10 @@ def command(ws: np.ndarray, values: np.ndarray, stride: int, height: int, ox: fl
     may be below ``full + cap`` once the half step is off: above that a point is no contact
     and its value changes no score (the clearance critic's first point below the band, its
     smallest value capped at the band plus ``cap``); the rows the bound stands in for are
-    looked up anew if chosen (:func:`_exact_row`), so the reported smallest clearance is the
-    exact one. Beside a wall, with the band relieved (its test compares a row's first and
-    last points) or asked critics, every point is looked up."""
+    looked up anew if chosen and its smallest clearance may be one of the bounds (a value
+    below ``floor`` less its half step is none: :func:`_exact_row`), so the reported smallest
+    clearance is the exact one. Beside a wall, with the band relieved (its test compares a
+    row's first and last points) or asked critics, every point is looked up."""
     skip = codes.size > 0 and lowered >= full
     speed = max(abs(vs[0]), abs(vs[vs.size - 1]))
     floor = full + cap + 0.5 * sim_step * speed + FAR_MARGIN if skip else np.inf
@@ -471,7 +472,7 @@ def command(ws: np.ndarray, values: np.ndarray, stride: int, height: int, ox: fl
                            weights, raw, clearance_row, k, heading, gx, gy, scale, full,
                            lowered, error, cap, max_speed, ax, ay, path_cap, v_brake, w_brake,
                            track, out)
-    if best >= 0 and skipped[best]:
+    if best >= 0 and skipped[best] and out[1] >= floor - 0.5 * sim_step * abs(samples[best, 0]):
         _exact_row(best, values, stride, height, ox, oy, res, cells, obs, kept, vs, t, units,
                    x0, y0, band, points, samples, active, radius, sim_step, decel, yaw_decel,
                    admissible, raw, clearance_row, full, lowered, error, cap, out)
