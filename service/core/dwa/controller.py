@@ -281,7 +281,7 @@ class DWAController:
                 b.track, b.out)
         values, stride, height, ox, oy, res = self._static.lookup_args
         best = int(command(ws, values, stride, height, ox, oy, res, self._refined, b.cells,
-                           *pick))
+                           self._static.blocks, b.bounds, b.skipped, *pick))
         if best == REFINE:
             self._refine(state)
             best = int(admissible_pick(*pick))

@@ -181,10 +181,14 @@ def lower_to_circles_kept(obs: np.ndarray, kept: np.ndarray, vs: np.ndarray, t: 
     ``v`` in ``[vs[0], vs[-1]]`` (relative to the robot), so with the circle's centre ``q``
     relative to the robot the squared distance is ``v^2 |u|^2 - 2 v u.q + |q|^2``: a circle
     farther than ``band`` from the whole segment is left out for that column (exact), the
-    remaining (column, circle) pairs are evaluated per rollout point. The numpy version's
+    remaining (column, circle) pairs are evaluated per rollout point (columns without an
+    ``active`` row are left out: nothing to write). The numpy version's
     floating-point operations in the same order (so the same values), and no temporaries."""
     nv, nw, nt, m = vs.size, ux.shape[0], t.size, obs.shape[0]
     v_lo, v_hi = vs[0], vs[nv - 1]
+    columns = np.zeros(nw, dtype=np.bool_)  # the yaw rates with an active row
+    for row in range(active.size):
+        columns[row % nw] = columns[row % nw] or active[row]
     for c in range(m):
         if not kept[c]:
             continue
@@ -196,6 +200,8 @@ def lower_to_circles_kept(obs: np.ndarray, kept: np.ndarray, vs: np.ndarray, t: 
             qy = oy - y0 + t[k] * vy
             qq = qx * qx + qy * qy
             for j in range(nw):
+                if not columns[j]:
+                    continue
                 dot = qx * ux[j, k] + qy * uy[j, k]
                 s = min(max(dot * inv_uu[j, k], v_lo), v_hi)
                 ex, ey = qx - s * ux[j, k], qy - s * uy[j, k]
@@ -250,21 +256,23 @@ def heading_points(x: np.ndarray, y: np.ndarray, gx: float, gy: float, scale: fl
     n = x.shape[0]
     k = np.empty(n, dtype=np.int64)
     dy, dx, weight = np.empty(n), np.empty(n), np.empty(n)
-    heading_points_into(x, y, gx, gy, scale, np.arange(n), False, k, dy, dx, weight)
+    heading_points_into(x, y, gx, gy, scale, np.arange(n), np.ones(1, dtype=np.bool_), k,
+                        dy, dx, weight)
     return k, dy, dx, weight
 
 
 @njit(cache=True)
 def heading_points_into(x: np.ndarray, y: np.ndarray, gx: float, gy: float, scale: float,
-                        rows: np.ndarray, far: bool, k: np.ndarray, dy: np.ndarray,
+                        rows: np.ndarray, near: np.ndarray, k: np.ndarray, dy: np.ndarray,
                         dx: np.ndarray, weight: np.ndarray) -> None:
     """:func:`heading_points` of the ``rows`` (indices) into the caller's ``k`` (int64),
-    ``dy``, ``dx``, ``weight`` ``(n,)``; ``far``: the caller knows that no point comes within
-    ``scale`` of the key point (each rollout is judged at its end, unsearched)."""
-    nt = x.shape[1]
+    ``dy``, ``dx``, ``weight`` ``(n,)``; ``near`` ``(m,)`` bool: row ``i`` is searched only
+    if ``near[i % m]`` (the caller knows that no point of the others comes within ``scale``
+    of the key point: each is judged at its end, unsearched)."""
+    nt, m = x.shape[1], near.size
     for i in rows:
         best, index = np.inf, 0  # the first point nearest to the key point
-        for p in range(nt if not far else 0):
+        for p in range(nt if near[i % m] else 0):
             ex = gx - x[i, p]
             ey = gy - y[i, p]
             d = ex * ex + ey * ey
