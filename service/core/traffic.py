@@ -180,7 +180,8 @@ class Stretches:
     of radius ``radii[r]`` [m] its stretch is the first ``length[r, i]`` of them, and
     ``narrow[r]`` ``(N,)`` says which lie in a narrow passage; its route (the part
     :func:`hold_distance` reads) the first ``route[i]``. ``radius`` ``(n,)`` [m] and ``rank``
-    ``(n,)`` (the row of ``radii`` of each one's radius) of the robots themselves."""
+    ``(n,)`` (the row of ``radii`` of each one's radius), ``xy`` ``(n, 2)`` [m] and nominal
+    ``speed`` ``(n,)`` [m/s] of the robots themselves."""
 
     radii: np.ndarray
     radius: np.ndarray
@@ -193,6 +194,8 @@ class Stretches:
     narrow: np.ndarray
     length: np.ndarray
     route: np.ndarray
+    xy: np.ndarray
+    speed: np.ndarray
 
     def stretch(self, i: int, r: int) -> Stretch:
         """Robot ``i``'s stretch for a partner of radius ``radii[r]`` (views)."""
@@ -213,22 +216,19 @@ def stretches(agents: Sequence[Agent], clearance: Clearance, radii: Sequence[flo
     resampling is one kernel call; ``clearance`` is asked once for the samples within every
     robot's lookahead and once for the rest of those that end in a passage."""
     n = len(agents)
-    paths = [np.asarray(a.path, dtype=float) for a in agents]
+    paths = [np.asarray(a.path, dtype=float).reshape(-1, 2) for a in agents]
     path_off = np.zeros(n + 1, dtype=np.int64)
     path_off[1:] = np.cumsum([len(p) for p in paths])
-    path = np.concatenate(paths).reshape(-1, 2) if paths else np.zeros((0, 2))
-    start = np.array([(a.x, a.y) for a in agents], dtype=float).reshape(-1, 2)
-    speed = np.maximum(np.array([a.speed for a in agents], dtype=float), 1e-3)
+    path = np.concatenate(paths) if paths else np.zeros((0, 2))
+    rows = np.array([(a.x, a.y, a.speed, a.radius) for a in agents], dtype=float).reshape(-1, 4)
+    start, nominal, radius = (np.ascontiguousarray(rows[:, :2]),  # built once per update
+                              np.ascontiguousarray(rows[:, 2]), np.ascontiguousarray(rows[:, 3]))
+    speed = np.maximum(nominal, 1e-3)
     reach = options.lookahead * speed
-    points, s, tangent, off, route, end = kernels.resample(
+    points, s, tangent, off, route, end, t, owner, goal = kernels.resample(
         start, path, path_off,
-        reach + options.max_passage, options.max_passage, options.spacing, reach)
+        reach + options.max_passage, options.max_passage, options.spacing, reach, speed)
     size = np.diff(off)
-    owner = np.repeat(np.arange(n), size)
-    ahead = path_off[1:] > path_off[:-1]  # the goal: the path's last point, else the start
-    goal = start.copy()
-    goal[ahead] = path[path_off[1:][ahead] - 1]
-    radius = np.array([a.radius for a in agents], dtype=float)
     radii_arr = np.unique(np.asarray(radii, dtype=float))
     narrow = np.zeros((len(radii_arr), len(s)), dtype=bool)
     length = np.empty((len(radii_arr), n), dtype=np.int64)
@@ -263,7 +263,7 @@ def stretches(agents: Sequence[Agent], clearance: Clearance, radii: Sequence[flo
             ext = ext[narrow[r, begin + more - 1] & (stop < off[ext + 1])]
             block *= 2
     return Stretches(radii_arr, radius, np.searchsorted(radii_arr, radius), off, points, s,
-                     s / speed[owner], tangent, narrow, length, route)
+                     t, tangent, narrow, length, route, start, nominal)
 
 
 _BLOCK = 16
@@ -477,6 +477,9 @@ class TrafficScheduler:
     memory: float = 2.0
     _winners: PairMemory = field(default_factory=lambda: PairMemory())
     _deadlocks: DeadlockBreaker = field(init=False)
+    _ids: list[str] = field(default_factory=list)  # the robots of :meth:`_ranks`' arrays
+    _order: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    _code: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     def __post_init__(self) -> None:
         self._deadlocks = DeadlockBreaker(self.options.deadlock_timeout,
@@ -513,12 +516,10 @@ class TrafficScheduler:
         rows of ``moving`` of every loser and its winner, from the conflicts of all candidate
         pairs."""
         o = self.options
-        xy = np.array([(a.x, a.y) for a in moving], dtype=float).reshape(-1, 2)
-        speed = np.array([a.speed for a in moving], dtype=float)
         pairs = _candidates(packed, o)
         kind, s_a, s_b = kernels.conflicts(
-            xy, packed.radius, speed, packed.rank, packed.off, packed.points, packed.s,
-            packed.t, packed.tangent, packed.narrow, packed.length, pairs, o.margin,
+            packed.xy, packed.radius, packed.speed, packed.rank, packed.off, packed.points,
+            packed.s, packed.t, packed.tangent, packed.narrow, packed.length, pairs, o.margin,
             o.crossing_window)
         hit = kind != kernels.NONE
         pairs, kind, s_a, s_b = pairs[hit], kind[hit], s_a[hit], s_b[hit]
@@ -560,15 +561,15 @@ class TrafficScheduler:
         pair's winner while their conflict lasts, else :func:`priority` (distance remaining,
         id). Every pair's winner is remembered at ``now``."""
         ids = [a.robot_id for a in moving]
-        ahead = np.array([rid in self._deadlocks.right_of_way for rid in ids], dtype=bool)
+        rights = self._deadlocks.right_of_way
+        ahead = np.array([rid in rights for rid in ids], dtype=bool) if rights else \
+            np.zeros(len(ids), dtype=bool)
         remaining = np.array([a.distance_remaining for a in moving], dtype=float)
-        order = np.empty(len(ids), dtype=np.int64)  # the rank of each id
-        order[sorted(range(len(ids)), key=ids.__getitem__)] = np.arange(len(ids))
+        order, code = self._ranks(ids)
         ni, nj, di, dj = ~inside_i, ~inside_j, remaining[i], remaining[j]
         out = np.where(ni != nj, ni < nj,
                        np.where(di != dj, di > dj, order[i] < order[j])).astype(np.int64)
         memory = self._winners
-        code = memory.numbers(ids)
         keys = memory.pairs(code[i], code[j])
         kept = memory.get(keys)
         ai, aj = ahead[i], ahead[j]
@@ -580,6 +581,15 @@ class TrafficScheduler:
         decided = out >= 0
         memory.put(keys[decided], np.where(out == 1, code[i], code[j])[decided], now)
         return out
+
+    def _ranks(self, ids: list[str]) -> tuple[np.ndarray, np.ndarray]:
+        """The rank of each of ``ids`` in sorted order and its :meth:`PairMemory.numbers`,
+        kept while the robots of the updates are the same."""
+        if self._ids != ids:
+            order = np.empty(len(ids), dtype=np.int64)
+            order[sorted(range(len(ids)), key=ids.__getitem__)] = np.arange(len(ids))
+            self._ids, self._order, self._code = ids, order, self._winners.numbers(ids)
+        return self._order, self._code
 
     def _obstructions(self, moving: list[Agent], agents: Sequence[Agent], packed: Stretches
                       ) -> dict[str, set[str]]:

@@ -28,15 +28,17 @@ _PRUNE = 1e-9  # [m] slack of the bounding-box tests that skip point pairs (neve
 
 @njit(cache=True, nogil=True)
 def resample(start: np.ndarray, path: np.ndarray, path_off: np.ndarray, length: np.ndarray,
-             route_length: float, spacing: float, reach: np.ndarray
+             route_length: float, spacing: float, reach: np.ndarray, speed: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                        np.ndarray]:
+                        np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Every robot's polyline (``start[i]``, then ``path[path_off[i]:path_off[i + 1]]``)
     sampled every ``spacing`` [m] up to ``length[i]`` [m] (segments shorter than 1e-9 m
     dropped; one sample, tangent ``(1, 0)``, when none is left). Returns the samples ``points``
     ``(N, 2)``, their distance ``s`` along it and unit ``tangent`` ``(N, 2)``, the offsets
     ``off`` ``(n + 1,)``, per robot the samples within ``route_length`` [m] (``route``) and
-    how many lie within ``reach[i]`` [m] (``end``, at least 1)."""
+    how many lie within ``reach[i]`` [m] (``end``, at least 1); per sample its arrival time
+    ``t`` at ``speed[i]`` [m/s] (``s / speed``) and its robot (``owner``), and per robot its
+    ``goal`` ``(n, 2)``: its path's last point, else its start."""
     n = start.shape[0]
     m = path.shape[0]
     seg_a = np.empty((m, 2))  # the kept segments of every robot: from seg_a along seg_u
@@ -72,14 +74,21 @@ def resample(start: np.ndarray, path: np.ndarray, path_off: np.ndarray, length: 
         off[i + 1] = off[i] + count[i]
     points = np.empty((off[n], 2))
     s = np.empty(off[n])
+    t = np.empty(off[n])
+    owner = np.empty(off[n], dtype=np.int64)
     tangent = np.empty((off[n], 2))
     end = np.empty(n, dtype=np.int64)
+    goal = start.copy()
     for i in range(n):
         o, f, segments = off[i], first[i], first[i + 1] - first[i]
+        owner[o:off[i + 1]] = i
+        if path_off[i + 1] > path_off[i]:
+            goal[i, 0], goal[i, 1] = path[path_off[i + 1] - 1, 0], path[path_off[i + 1] - 1, 1]
         within = 0
         if segments == 0:
             points[o, 0], points[o, 1] = start[i, 0], start[i, 1]
             s[o] = 0.0
+            t[o] = 0.0 / speed[i]
             tangent[o, 0], tangent[o, 1] = 1.0, 0.0
             end[i] = 1
             continue
@@ -94,10 +103,11 @@ def resample(start: np.ndarray, path: np.ndarray, path_off: np.ndarray, length: 
             points[o + j, 1] = seg_a[f + g, 1] + seg_u[f + g, 1] * along
             tangent[o + j, 0], tangent[o + j, 1] = seg_u[f + g, 0], seg_u[f + g, 1]
             s[o + j] = sj
+            t[o + j] = sj / speed[i]
             if sj <= reach[i]:
                 within += 1
         end[i] = max(within, 1)
-    return points, s, tangent, off, routes, end
+    return points, s, tangent, off, routes, end, t, owner, goal
 
 
 CHUNK = 8

@@ -110,7 +110,7 @@ def advance_key_point(path: np.ndarray, index: int, anchor: np.ndarray, px: floa
     return index
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def grid_clearance(clr: np.ndarray, occupied: np.ndarray, ox: float, oy: float, res: float,
                    px: np.ndarray, py: np.ndarray, out: np.ndarray) -> None:
     """:meth:`~service.core.grid.GridMap.clearance_at` of the world points ``px``, ``py``
