@@ -14,7 +14,9 @@ clearance lookups as one numba loop per call (what the service uses,
 :meth:`~service.core.grid.GridMap.clearance_at`.
 Targets: <= 5 ms per tick at 200 robots, and (the coordination cost of the fleet-traffic issue)
 at 50. The tick's CPU time is printed beside its wall time: on this shared machine the wall time
-includes the waits for a core.
+includes the waits for a core. So is the rule's CPU time outside its numba kernels (``KERNELS``,
+which release the GIL): the Python and numpy around them, for which the rule's update beside the
+control loop holds the GIL.
 """
 
 from __future__ import annotations
@@ -22,14 +24,17 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Callable
+from typing import cast
 
 import numpy as np
 
 from bench.simfleet import spread_missions, warehouse
+from bench.stepcost import timed
 from bench.targets import Targets
 from service.control.fleet import MapFleet
 from service.core import GridMap, RobotState
-from service.core.dwa import DWAOptions
+from service.core import traffic_kernels as kernels
+from service.core.dwa import DWAOptions, costmap
 from service.core.dwa.costmap import PointClearance
 from service.core.nav.navigator import FusionNavigator
 from service.core.traffic import Agent, TrafficOptions, TrafficScheduler, route_of
@@ -43,6 +48,10 @@ TARGETS = {50: "fleet view + traffic rule per tick, 50 robots on one map (issue 
            200: "fleet view + traffic rule per tick, 200 robots on one map"}
 PERIOD = 0.1  # [s]
 LATTICE = 100  # missions of bench.simfleet that fit its lattice with distinct starts, goals
+KERNELS = ((kernels, ("resample", "unknown", "narrow_flags", "through", "boxes", "overlapping",
+                      "conflicts", "holds", "obstructions")), (costmap, ("grid_clearance",)))
+"""The nogil kernels the rule's update calls (none of them called from another kernel: the
+bench wraps them in Python to time them)."""
 
 
 def missions(count: int) -> list[tuple[tuple[float, float, float], tuple[float, float]]]:
@@ -88,25 +97,34 @@ def agents_at(planned: list[tuple[np.ndarray, float]], s: float) -> list[Agent]:
 
 
 def tick_ms(configs: list[list[Agent]], clearance: Callable[[np.ndarray], np.ndarray],
-            reach: float, horizon: float) -> tuple[float, float, float]:
+            reach: float, horizon: float) -> tuple[float, float, float, float]:
     """Median [ms] over ``configs`` of the view (arrays, tree, every robot's neighbours) and of
-    one traffic update with ``clearance``, wall time; and the median CPU time of the whole
-    tick (this thread's: on a loaded machine, less of the other processes' share in it)."""
+    one traffic update with ``clearance``, wall time; the median CPU time of the whole
+    tick (this thread's: on a loaded machine, less of the other processes' share in it); and
+    the median CPU time of the update outside ``KERNELS`` (the time it holds the GIL)."""
     scheduler = TrafficScheduler(clearance, TrafficOptions())
-    views, rules, cpus = [], [], []
-    for k, agents in enumerate(configs):
-        c0, t0 = time.thread_time(), time.perf_counter()
-        fleet = MapFleet.of({a.robot_id: a for a in agents})
-        for a in agents:
-            fleet.others(a.robot_id, (a.x, a.y), reach, horizon)
-        t1 = time.perf_counter()
-        scheduler.update(agents, k * PERIOD)
-        t2, c2 = time.perf_counter(), time.thread_time()
-        views.append(t1 - t0)
-        rules.append(t2 - t1)
-        cpus.append(c2 - c0)
+    views, rules, cpus, held = [], [], [], []
+    spent = {"kernels": 0.0}
+    undo = [timed(spent, cast(type, module), name, "kernels")
+            for module, names in KERNELS for name in names]
+    try:
+        for k, agents in enumerate(configs):
+            c0, t0 = time.thread_time(), time.perf_counter()
+            fleet = MapFleet.of({a.robot_id: a for a in agents})
+            for a in agents:
+                fleet.others(a.robot_id, (a.x, a.y), reach, horizon)
+            t1, c1, k1 = time.perf_counter(), time.thread_time(), spent["kernels"]
+            scheduler.update(agents, k * PERIOD)
+            t2, c2 = time.perf_counter(), time.thread_time()
+            views.append(t1 - t0)
+            rules.append(t2 - t1)
+            cpus.append(c2 - c0)
+            held.append(c2 - c1 - (spent["kernels"] - k1))
+    finally:
+        for restore in undo:
+            restore()
     return (1e3 * float(np.median(views)), 1e3 * float(np.median(rules)),
-            1e3 * float(np.median(cpus)))
+            1e3 * float(np.median(cpus)), 1e3 * float(np.median(held)))
 
 
 def main() -> int:
@@ -116,18 +134,18 @@ def main() -> int:
     print(f"fleet view + traffic rule per tick, spread scenario on one map, median of {TICKS} "
           f"configurations; load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     print(f"{'robots':>7}{'view [ms]':>11}{'rule [ms]':>11}{'tick [ms]':>11}"
-          f"{'tick CPU [ms]':>15}{'rule, numpy clearance [ms]':>28}{'tick, numpy [ms]':>18}",
-          flush=True)
+          f"{'tick CPU [ms]':>15}{'rule GIL CPU [ms]':>19}{'rule, numpy clearance [ms]':>28}"
+          f"{'tick, numpy [ms]':>18}", flush=True)
     targets = Targets()
     fast = PointClearance(grid)
     for n in COUNTS:
         planned = routes(grid, n)
         configs = [agents_at(planned, k * ADVANCE) for k in range(TICKS)]
         tick_ms(configs[:1], fast, reach, o.predict_time)  # compile and warm the caches
-        view, rule, cpu = tick_ms(configs, fast, reach, o.predict_time)
-        _, peer, _ = tick_ms(configs, grid.clearance_at, reach, o.predict_time)
-        print(f"{n:>7}{view:>11.2f}{rule:>11.2f}{view + rule:>11.2f}{cpu:>15.2f}{peer:>28.2f}"
-              f"{view + peer:>18.2f}", flush=True)
+        view, rule, cpu, held = tick_ms(configs, fast, reach, o.predict_time)
+        _, peer, _, _ = tick_ms(configs, grid.clearance_at, reach, o.predict_time)
+        print(f"{n:>7}{view:>11.2f}{rule:>11.2f}{view + rule:>11.2f}{cpu:>15.2f}{held:>19.2f}"
+              f"{peer:>28.2f}{view + peer:>18.2f}", flush=True)
         if n in TARGETS:
             targets.check(TARGETS[n], view + rule, "<=", TARGET_MS, "ms")
     targets.print()
