@@ -34,6 +34,7 @@ import argparse
 import contextlib
 import dataclasses
 import functools
+import gc
 import math
 import signal
 import threading
@@ -61,6 +62,7 @@ from link.keys import KeySpace
 from schemas.robot import Odometry, Pose2D, SensedObstacle, SensedObstacles
 from service.control import ControlOptions, ControlPlane
 from service.control.fleet import FleetTraffic, FleetView
+from service.control.loop import ControlLoop, PassStats
 from service.control.session import CommandChannel, NavigationSession
 from service.control.simtime import ManualClock, ManualPool
 from service.core import GridMap, Twist
@@ -132,6 +134,43 @@ def timed(spent: dict[str, float], owner: type, name: str, label: str,
 Sense = Callable[[dict[str, list[float]], int], dict[str, list[SensedObstacle]]]
 """The obstacle reports of a period: robot poses ``[x, y, theta, v, omega]`` and the period's
 number -> the robots that report this period and what each reports."""
+
+
+@contextlib.contextmanager
+def collections(spent: dict[str, float], passing: list[bool]) -> Any:
+    """While open, the garbage collections into ``spent``: their count and thread CPU [s],
+    apart for those that ran while ``passing[0]`` (inside a control loop pass: :func:`passing`)
+    and between."""
+    started = [0.0]
+
+    def on(phase: str, info: dict[str, int]) -> None:
+        if phase == "start":
+            started[0] = time.thread_time()
+            return
+        where = "in passes" if passing[0] else "between passes"
+        spent[f"gc {where}"] += 1
+        spent[f"gc {where} cpu"] += time.thread_time() - started[0]
+
+    gc.callbacks.append(on)
+    try:
+        yield
+    finally:
+        gc.callbacks.remove(on)
+
+
+def passing(loop: ControlLoop, flag: list[bool]) -> None:
+    """``flag[0]`` true while ``loop`` is inside a pass (its ``_pass``, within
+    :meth:`~ControlLoop.step_once`'s bookkeeping)."""
+    real = loop._pass
+
+    def inside() -> PassStats:
+        flag[0] = True
+        try:
+            return real()
+        finally:
+            flag[0] = False
+
+    loop._pass = inside  # type: ignore[method-assign]
 
 
 def spread_sensing(poses: dict[str, list[float]], tick: int) -> dict[str, list[SensedObstacle]]:
@@ -226,10 +265,12 @@ def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS,
         return stepped
 
     spent: dict[str, float] = defaultdict(float)
+    inside = [False]
+    passing(plane.loop, inside)
     undo = [timed(spent, *part, calls=f"{part[2]} calls") for part in PARTS]
     undo += [timed(spent, *part, calls=calls) for *part, calls in COUNTED]
     try:
-        with plane, contextlib.ExitStack() as stack:
+        with plane, contextlib.ExitStack() as stack, collections(spent, inside):
             if watched:
                 watcher = processes.start_ready(["-m", "bench.stepcost", "watch", "--connect",
                                                  endpoint], "the watcher")
@@ -275,6 +316,9 @@ def run(robots: int = ROBOTS, aware: bool = True, ticks: int = TICKS,
           f"robot's odometry -> command {(fleet + steps_ms) / phases:.3f} (per pass); then "
           f"the statuses, routes and records {settle:.3f}, the fleet gathered ahead "
           f"{ahead:.3f}")
+    print("garbage collections per tick: " + ", ".join(
+        f"{where} {spent[f'gc {where}'] / ticks:.2f} ({1e3 * spent[f'gc {where} cpu'] / ticks:.3f}"
+        " ms)" for where in ("in passes", "between passes")))
 
 
 def modes(sessions: list[NavigationSession]) -> dict[str, int]:

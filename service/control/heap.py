@@ -18,11 +18,21 @@ and freezing before that left about 50,000 of numba's objects (its dispatchers' 
 cffi's parser) for every later full collection to traverse, 15-35 ms of the collecting
 thread's CPU each on this project's 2-core machine, a few times a minute (``bench zenoh
 spread``, 50 robots); the service's warm-up (:mod:`service.warmup`) runs beside the HTTP
-front's start, so its loop started before it ended."""
+front's start, so its loop started before it ended.
+
+The collections that remain (of the young generations, and of the objects made since the
+freeze) are held off the control loop's passes (:func:`collections_held`): a collection stops
+every thread, and one that a pass's allocations trigger in the middle of the pass delays the
+command of every robot still to be stepped in it (a pile-up pass of 50 robots allocates enough
+for several young collections, and a collection of generation 1 or 2 takes tens of ms). Held,
+the collection that fell due runs at the first allocation after the pass, between two passes,
+where no robot's command waits for it but the next pass's."""
 
 from __future__ import annotations
 
+import contextlib
 import gc
+from collections.abc import Iterator
 
 
 def freeze_heap() -> int:
@@ -33,3 +43,19 @@ def freeze_heap() -> int:
     gc.collect()
     gc.freeze()
     return gc.get_freeze_count()
+
+
+@contextlib.contextmanager
+def collections_held(hold: bool = True) -> Iterator[None]:
+    """No automatic garbage collection while inside (with ``hold``; ``gc.disable``), the one
+    due, if any, at the first allocation after (module docstring). Left as it is when
+    collection was off on entry (another control loop holding it, or the program's choice): the
+    one who turned it off turns it on."""
+    held = hold and gc.isenabled()
+    if held:
+        gc.disable()
+    try:
+        yield
+    finally:
+        if held:
+            gc.enable()

@@ -61,6 +61,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 from .fleet import FleetTraffic
+from .heap import collections_held
 from .session import NavigationSession, SessionTiming
 
 log = logging.getLogger(__name__)
@@ -116,13 +117,16 @@ class LoopCosts:
 class ControlLoop:
     """Steps the sessions :meth:`add`-ed to it at ``timing``'s rate on one thread
     (:meth:`start`), or pass by pass (:meth:`step_once`) in simulated time; ``fleet``: the
-    fleet views to bring up to date before stepping (``None``: fleet awareness off)."""
+    fleet views to bring up to date before stepping (``None``: fleet awareness off);
+    ``hold_collections``: no automatic garbage collection during a pass
+    (:func:`~service.control.heap.collections_held`)."""
 
     def __init__(self, timing: SessionTiming, *, fleet: FleetTraffic | None = None,
                  clock: Callable[[], float] = time.monotonic,
-                 idle: threading.Event | None = None) -> None:
+                 idle: threading.Event | None = None, hold_collections: bool = True) -> None:
         self.timing = timing
         self.fleet = fleet
+        self.hold_collections = hold_collections
         self.clock = clock
         self.wake = threading.Event()
         self.idle = idle or threading.Event()  # set between passes (:mod:`.replans`)
@@ -180,10 +184,11 @@ class ControlLoop:
     def step_once(self) -> PassStats:
         """One pass at the clock's time: end lost robots, refresh the fleet views of the maps
         with a due robot, step the due robots (module docstring); :attr:`idle` is clear
-        meanwhile."""
+        meanwhile, and the garbage collector held off (with ``hold_collections``)."""
         self.idle.clear()
         try:
-            return self._pass()
+            with collections_held(self.hold_collections):
+                return self._pass()
         finally:
             self.idle.set()
 

@@ -63,6 +63,8 @@ class ControlOptions:
     freeze_heap: when the first navigation of a plane that drives its loop starts, move the
     objects alive then out of the garbage collector's reach, once per process, so that a full
     collection does not stop every robot's control for a period (:mod:`service.control.heap`);
+    hold_collections: no automatic garbage collection during a control loop's pass, the one
+    due run between passes (:func:`service.control.heap.collections_held`);
     status_interval: the longest time between two published statuses of a navigation [s] (any
     change of what it says goes out at once: :mod:`service.control.session`);
     switch_interval: the interpreter's GIL switch interval [s] while the control loop runs
@@ -80,6 +82,7 @@ class ControlOptions:
     fleet_awareness: bool = True
     plan_workers: int = 2
     freeze_heap: bool = True
+    hold_collections: bool = True
     status_interval: float = 0.5
     switch_interval: float | None = 0.0005
 
@@ -155,7 +158,8 @@ class ControlPlane:
         self.drive_loop = drive_loop
         self.loop = ControlLoop(self.options.timing, clock=clock,
                                 fleet=self.fleet if self.options.fleet_awareness else None,
-                                idle=self._idle)
+                                idle=self._idle,
+                                hold_collections=self.options.hold_collections)
         self.registry.listener = self.loop.notify
 
     # ------------------------------------------------------------------ life
