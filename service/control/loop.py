@@ -47,6 +47,10 @@ within ``1.2 * period`` of the last step, it steps on the latest it has, so comm
 at the control rate. A step triggered by fresh odometry records its odometry-in -> command-out
 delay (``reaction``); a period with no command (a gap above ``1.5 * period``) counts as missed.
 
+No automatic garbage collection runs inside a pass (``hold_collections``: one a pass's
+allocations trigger would stop every robot still to be stepped in it; it runs right after the
+pass: :mod:`.heap`).
+
 In simulated time, make the plane with ``drive_loop=False`` and call :meth:`step_once` with the
 plane's clock advanced by hand.
 """

@@ -604,12 +604,13 @@ class NavigationSession:
                 self.navigator.counts.replans, self.missed)
 
     def _clearance(self, state: RobotState, obstacles: Sequence[Obstacle]) -> float:
-        """The footprint's distance [m] to the map and ``obstacles`` at ``state``."""
+        """The footprint's distance [m] to the map and ``obstacles`` at ``state`` (a return
+        of NaN ignored: ``np.fmin``, as ``np.nanmin`` without its Python, ~40 us a call)."""
         clearance = _map_clearance(self.navigator.grid, state.x, state.y)
         if len(obstacles):
             c = circle_array(obstacles)
             gaps = np.hypot(c[:, 0] - state.x, c[:, 1] - state.y) - c[:, 2]
-            clearance = min(clearance, float(np.nanmin(gaps, initial=np.inf)))
+            clearance = min(clearance, float(np.fmin.reduce(gaps, initial=np.inf)))
         return clearance - self.radius
 
     def _record_state(self, state: RobotState, clearance: float) -> None:
