@@ -14,9 +14,16 @@ is the candidates tried, not every sample's window. :func:`aside_spot` is the wh
 one robot (the grid, the others' discs, the distances) in one call, on the ``FIRST`` square
 round it first: the map's clearance is asked for the whole grid only where the near square's
 answer might not be the whole grid's (a robot moving between two updates is asked afresh each
-time: in the 50-robot scene of ``bench fleet-traffic``, 1,681 points instead of 6,561)."""
+time: in the 50-robot scene of ``bench fleet-traffic``, 1,681 points instead of 6,561).
+:class:`RoomySquares` spares the grid's clearance where a few probes prove every point of it
+roomy (open space): the search then reads the same answers (every point passable, every point
+roomy) from a constant."""
 
 from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
@@ -29,6 +36,38 @@ and so on)."""
 FIRST = 20
 """Grid steps (0.1 m) either side of the robot that :func:`aside_spot` is asked for first
 (its answer is then the whole grid's where it says so; else the caller asks for the whole)."""
+PROBE = 1.0
+"""[m] spacing of :class:`RoomySquares`' probes."""
+LIPSCHITZ = 1.5
+"""[m per m] how fast the map's clearance falls at most between two points inside the map:
+1 for a distance (the ``Clearance`` contract), sqrt(2) for the bilinear interpolation of a
+grid's distances (``GridMap.clearance_at``), with room to spare."""
+
+
+@dataclass
+class RoomySquares:
+    """Whether the map's ``clearance`` is at least ``room`` [m] at every point of a square
+    round a place (:meth:`__call__`), from probes on a lattice ``PROBE`` apart in the map's
+    frame, each asked once (the map is static for the scheduler's life)."""
+
+    clearance: Callable[[np.ndarray], np.ndarray]
+    _known: dict[tuple[int, int], float] = field(default_factory=dict)
+
+    def __call__(self, x: float, y: float, half: float, room: float) -> bool:
+        """Whether every point within ``half`` [m] of ``(x, y)`` (in both axes) has the
+        clearance ``room`` [m]: every probe of the lattice's cells that cover that square
+        has more than that plus ``LIPSCHITZ`` x half a cell's diagonal (every point lies
+        within that of one), and more than 0, inside the map (so is the whole square:
+        ``GridMap.clearance_at`` is 0 outside it). ``False`` says nothing."""
+        xs = range(math.floor((x - half) / PROBE), math.ceil((x + half) / PROBE) + 1)
+        ys = range(math.floor((y - half) / PROBE), math.ceil((y + half) / PROBE) + 1)
+        keys = [(i, j) for j in ys for i in xs]
+        missing = [k for k in keys if k not in self._known]
+        if missing:
+            found = self.clearance(np.array(missing, dtype=float) * PROBE)
+            self._known.update(zip(missing, found.tolist(), strict=True))
+        least = room + LIPSCHITZ * PROBE * math.sqrt(0.5)
+        return all(self._known[k] > least for k in keys)
 
 
 @njit(cache=True)

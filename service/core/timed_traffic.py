@@ -79,7 +79,7 @@ import numpy as np
 from scipy import ndimage
 
 from .aside_kernels import FIRST as ASIDE_FIRST
-from .aside_kernels import aside_spot
+from .aside_kernels import RoomySquares, aside_spot
 from .options import Checked
 from .reservations import Planner, ReservationOptions, Route, Timing
 from .roundabouts import Roundabouts
@@ -289,6 +289,7 @@ class TimedTrafficScheduler:
     _routes: dict[str, Route] = field(default_factory=dict)
     _order: list[str] = field(default_factory=list)
     _aside_clear: dict[tuple[float, float, int], np.ndarray] = field(default_factory=dict)
+    _roomy: RoomySquares = field(init=False)  # where a step aside's grid is all roomy
     timings: dict[str, Timing] = field(default_factory=dict)
     """The latest update's timing of every navigating robot (read-only)."""
 
@@ -298,6 +299,7 @@ class TimedTrafficScheduler:
         self._stretch = self.options.stretch
         self._planner = Planner(self.options.reservations)
         self._open = OpenSpace(self.clearance, self.options.open_width)
+        self._roomy = RoomySquares(self.clearance)
         self._roundabouts = Roundabouts(self._open, self.options.roundabout_crowd,
                                         self.options.roundabout_spacing,
                                         self.options.roundabout_radius)
@@ -484,8 +486,11 @@ class TimedTrafficScheduler:
         if widths.size:
             off = (agent.radius + float(widths.max()) + 2.0 * o.margin
                    + o.reservations.crossing_margin + o.reservations.confined_margin)
+        room = agent.radius + 2.0 * crowd.widest + o.margin  # need: radius + margin, less
         for n in sorted({min(ASIDE_FIRST, full), full}):  # the near square first
             clear = self._aside_clear.get((agent.x, agent.y, n))
+            if clear is None and self._roomy(agent.x, agent.y, n * 0.1, room):
+                clear = np.full((2 * n + 1) ** 2, np.inf)  # roomy everywhere (not kept)
             if clear is None:  # the map is static: a robot standing where it stood, the same
                 inner = self._aside_clear.get((agent.x, agent.y, ASIDE_FIRST))
                 if len(self._aside_clear) >= ASIDE_MEMO:
@@ -502,9 +507,8 @@ class TimedTrafficScheduler:
                 clear[~known.ravel()] = self.clearance(points[~known.ravel()])
                 self._aside_clear[(agent.x, agent.y, n)] = clear
             best, exact = aside_spot(
-                agent.x, agent.y, n, full, clear, agent.radius + o.margin,
-                agent.radius + 2.0 * crowd.widest + o.margin, me, crowd.at, crowd.radius,
-                2.0 * o.margin, HOME_GAP, crowd.samples, crowd.owner, skipped, off)
+                agent.x, agent.y, n, full, clear, agent.radius + o.margin, room, me, crowd.at,
+                crowd.radius, 2.0 * o.margin, HOME_GAP, crowd.samples, crowd.owner, skipped, off)
             if exact:
                 break
         if best < 0:
