@@ -21,13 +21,16 @@ def conflicts(points: np.ndarray, tangent: np.ndarray, narrow: np.ndarray, owner
               radius: np.ndarray, parked: np.ndarray, margin: float, crossing: np.ndarray,
               head_on: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per sample ``u`` (CSR: ``start[u]:start[u + 1]``) the samples ``other`` of the other
-    robots it conflicts with: closer than ``r_a + r_b + margin``, plus the larger of the two
-    samples' ``crossing`` margins [m] where the two cross; not both parked; ``close``: without
-    the crossing margin; ``passable``: head-on (the cosine between the two directions below
-    the lower of the two samples' ``head_on``) where neither is narrow; ``crosses``: the two
-    cross (neither the same way nor head-on). Each pair is found once, from a grid of cells
-    as wide as the largest such gap."""
+    """Per sample ``u`` (CSR: ``start[u]:start[u + 1]``, ascending) the samples ``other`` of
+    the other robots it conflicts with: closer than ``r_a + r_b + margin``, plus the larger of
+    the two samples' ``crossing`` margins [m] where the two cross; not both parked;
+    ``close``: without the crossing margin; ``passable``: head-on (the cosine between the two
+    directions below the lower of the two samples' ``head_on``) where neither is narrow;
+    ``crosses``: the two cross (neither the same way nor head-on). Each pair ``u < v`` is
+    found once, from ``u`` (in ascending order) among the later samples of the cells round
+    its own in a grid of cells as wide as the largest such gap; each row lists its earlier
+    others first (the pairs by ``u``), then its later ones (that list's transpose): the plan
+    reads the others' timings in memory order."""
     n = points.shape[0]
     reach = 2.0 * radius.max() + margin + crossing.max()
     x0, y0 = points[:, 0].min(), points[:, 1].min()
@@ -50,49 +53,61 @@ def conflicts(points: np.ndarray, tangent: np.ndarray, narrow: np.ndarray, owner
     rad, still = radius[own], parked[own]
     size = 0  # the candidate pairs: at most as many found
     for c in range(nx * ny):
-        for d in _forward(c, nx, ny):
-            m = first[c + 1] - first[c]
-            size += m * (m - 1) // 2 if d == c else m * (first[d + 1] - first[d])
-    pu = np.empty(size, dtype=np.int32)
-    pv = np.empty(size, dtype=np.int32)
-    flags = np.empty(size, dtype=np.int8)  # 1: close, 2: passable, 4: crosses
+        gy, gx = c // nx, c % nx
+        for hy in range(max(gy - 1, 0), min(gy + 2, ny)):
+            for hx in range(max(gx - 1, 0), min(gx + 2, nx)):
+                size += (first[c + 1] - first[c]) * (first[hy * nx + hx + 1] - first[hy * nx + hx])
+    pu = np.empty(size // 2, dtype=np.int64)  # the pairs u < v, by u
+    pv = np.empty(size // 2, dtype=np.int64)
+    flags = np.empty(size // 2, dtype=np.int8)  # 1: close, 2: passable, 4: crosses
+    count = np.zeros(n + 1, dtype=np.int64)
+    earlier = np.zeros(n, dtype=np.int64)  # per sample: its others before it
+    after = first[:-1].copy()  # per cell: its first sample after the current u
     found = 0
     far = (reach + 1e-9) ** 2  # no pair beyond (squared)
-    for c in range(nx * ny):
-        for d in _forward(c, nx, ny):
-            for p in range(first[c], first[c + 1]):
-                ou, xp, yp = own[p], x[p], y[p]
-                for q in range(first[d] if d != c else p + 1, first[d + 1]):
+    for u in range(n):
+        gy, gx = cell[u] // nx, cell[u] % nx
+        ou, xp, yp, txp, typ = owner[u], points[u, 0], points[u, 1], tangent[u, 0], tangent[u, 1]
+        for hy in range(max(gy - 1, 0), min(gy + 2, ny)):
+            for hx in range(max(gx - 1, 0), min(gx + 2, nx)):
+                d = hy * nx + hx
+                lo = after[d]
+                while lo < first[d + 1] and by_cell[lo] <= u:
+                    lo += 1
+                after[d] = lo
+                for q in range(lo, first[d + 1]):
                     ex, ey = xp - x[q], yp - y[q]
                     d2 = ex * ex + ey * ey
-                    if d2 >= far or own[q] == ou or (still[p] and still[q]):
+                    if d2 >= far or own[q] == ou or (parked[ou] and still[q]):
                         continue
                     gap = math.sqrt(d2)
-                    cos = tx[p] * tx[q] + ty[p] * ty[q]
-                    near = rad[p] + rad[q] + margin
-                    lim = min(cone[p], cone[q])
+                    cos = txp * tx[q] + typ * ty[q]
+                    near = radius[ou] + rad[q] + margin
+                    lim = min(head_on[u], cone[q])
                     crosses = lim < cos < SAME_WAY
-                    if gap >= near + (max(cross[p], cross[q]) if crosses else 0.0):
+                    if gap >= near + (max(crossing[u], cross[q]) if crosses else 0.0):
                         continue
-                    pu[found], pv[found] = p, q
-                    flags[found] = (gap < near) + 2 * (cos < lim and not thin[p]
+                    v = by_cell[q]
+                    pu[found], pv[found] = u, v
+                    flags[found] = (gap < near) + 2 * (cos < lim and not narrow[u]
                                                        and not thin[q]) + 4 * crosses
+                    count[u + 1] += 1
+                    count[v + 1] += 1
+                    earlier[v] += 1
                     found += 1
-    count = np.zeros(n + 1, dtype=np.int64)
-    for f in range(found):
-        pu[f], pv[f] = by_cell[pu[f]], by_cell[pv[f]]
-        count[pu[f] + 1] += 1
-        count[pv[f] + 1] += 1
     start = np.cumsum(count)
-    fill = start[:n].copy()
     other = np.empty(2 * found, dtype=np.int64)
     kind = np.empty(2 * found, dtype=np.int8)
-    for p in range(found):
-        u, v = pu[p], pv[p]
-        ku, kv = fill[u], fill[v]
-        other[ku], other[kv] = v, u
-        kind[ku] = kind[kv] = flags[p]
-        fill[u], fill[v] = ku + 1, kv + 1
+    fill = start[:n].copy()
+    for f in range(found):  # the earlier others of each v, by u: ascending
+        v = pv[f]
+        other[fill[v]], kind[fill[v]] = pu[f], flags[f]
+        fill[v] += 1
+    for v in range(n):  # the later ones of each u: the transpose, by v ascending
+        for k in range(start[v], start[v] + earlier[v]):
+            u = other[k]
+            other[fill[u]], kind[fill[u]] = v, kind[k]
+            fill[u] += 1
     return start, other, (kind & 1) != 0, (kind & 2) != 0, (kind & 4) != 0
 
 
@@ -204,19 +219,6 @@ def boxes(offset: np.ndarray, s: np.ndarray, confined: np.ndarray, start: np.nda
                 eu[k], ev[k] = u, v
                 k += 1
     return eu, ev, inside
-
-
-@njit(cache=True)
-def _forward(c: int, nx: int, ny: int) -> list[int]:
-    """Cell ``c`` and its neighbours after it (of an ``nx`` x ``ny`` grid, row-major): each
-    pair of neighbouring cells once."""
-    gy, gx = c // nx, c % nx
-    out = [c]
-    for dy, dx in ((0, 1), (1, -1), (1, 0), (1, 1)):
-        hy, hx = gy + dy, gx + dx
-        if hy < ny and 0 <= hx < nx:
-            out.append(hy * nx + hx)
-    return out
 
 
 @njit(cache=True)
@@ -546,23 +548,3 @@ def plan(order: np.ndarray, offset: np.ndarray, s: np.ndarray, narrow: np.ndarra
         leave[a:a + reach + 1] = out_leave[a:a + reach + 1]
         at += 1
     return order, out_arrive, out_leave, result, release
-
-
-@njit(cache=True)
-def in_order(start: np.ndarray, other: np.ndarray, close: np.ndarray, passable: np.ndarray
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The conflicts (CSR, each pair both ways with the same flags, as :func:`conflicts` and
-    the crossing boxes give them) with each sample's others in ascending order: its
-    transpose, which is itself listed row by row (the plan then reads the others' timings in
-    memory order)."""
-    fill = start[:-1].copy()
-    out = np.empty_like(other)
-    near = np.empty_like(close)
-    past = np.empty_like(passable)
-    for u in range(start.size - 1):
-        for e in range(start[u], start[u + 1]):
-            v = other[e]
-            k = fill[v]
-            out[k], near[k], past[k] = u, close[e], passable[e]
-            fill[v] = k + 1
-    return out, near, past

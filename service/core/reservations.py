@@ -228,14 +228,13 @@ class Planner:
     id either way), so the conflicting sample pairs are a function of the routes alone, and
     called again with the same routes (every route's samples and fields equal: robots
     standing still between two control periods, in any priority order) it plans without
-    finding them again; the first plan that reuses them lists each sample's others in
-    ascending order (the timings read in memory order: the plan kernel 3.9 -> 2.9 ms in the
-    50-robot scene). Any route changed: they are found afresh."""
+    finding them again. Any route changed: they are found afresh (each sample's others in
+    ascending order, :func:`~service.core.reservation_kernels.conflicts`: the timings read in
+    memory order, the plan kernel 3.9 -> 2.9 ms in the 50-robot scene)."""
 
     options: ReservationOptions = ReservationOptions()
     _key: tuple[np.ndarray, ...] = ()
     _conflicts: tuple[np.ndarray, ...] = ()
-    _in_order: bool = False  # each sample's others ascending (kernels.in_order)
 
     def __call__(self, routes: Sequence[Route]) -> dict[str, Timing]:
         """The timings of ``routes`` (:func:`plan`)."""
@@ -248,11 +247,6 @@ class Planner:
         if not (len(key) == len(self._key) and all(
                 np.array_equal(a, b) for a, b in zip(key, self._key, strict=True))):
             self._conflicts, self._key = _conflicts(stacked, self.options), key
-            self._in_order = False
-        elif not self._in_order:  # kept: listed in order once, for the plans that reuse them
-            start, other, close, passable, inside = self._conflicts
-            self._conflicts = (start, *kernels.in_order(start, other, close, passable), inside)
-            self._in_order = True
         start, other, close, passable, inside = self._conflicts
         place = np.empty(len(routes), dtype=np.int64)
         place[by_id] = np.arange(len(routes))
@@ -345,12 +339,14 @@ def _conflicts(stacked: _Stacked, options: ReservationOptions) -> tuple[np.ndarr
 def _with_pairs(start: np.ndarray, other: np.ndarray, close: np.ndarray, passable: np.ndarray,
                 eu: np.ndarray, ev: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The conflicts (CSR, as :func:`~service.core.reservation_kernels.conflicts` gives them)
-    with the pairs ``(eu[k], ev[k])`` added both ways (neither close nor passable)."""
+    """The conflicts (CSR, as :func:`~service.core.reservation_kernels.conflicts` gives them:
+    each row ascending) with the pairs ``(eu[k], ev[k])`` added both ways (neither close nor
+    passable; each row still ascending, a pair found already first)."""
     n = start.size - 1
     rows = np.concatenate([np.repeat(np.arange(n), np.diff(start)), eu, ev])
-    by_row = np.argsort(rows, kind="stable")
+    others = np.concatenate([other, ev, eu])
+    by_row = np.argsort(rows * n + others, kind="stable")
     added = np.zeros(2 * eu.size, dtype=bool)
     return (np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))]).astype(np.int64),
-            np.concatenate([other, ev, eu])[by_row], np.concatenate([close, added])[by_row],
+            others[by_row], np.concatenate([close, added])[by_row],
             np.concatenate([passable, added])[by_row])
