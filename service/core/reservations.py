@@ -260,14 +260,14 @@ class Planner:
             np.arange(len(routes)), start, other, close, passable,
             o.time_margin, o.time_growth, o.wait_min, o.replan_budget)
         out = {}
-        offset = stacked.offset
-        for i in order.tolist():
-            reach, wait, blocker, passage, feasible, promoted = result[i].tolist()
-            sl = slice(offset[i], offset[i + 1])
+        offset, rows, released = stacked.offset.tolist(), result.tolist(), release.tolist()
+        for i in order.tolist():  # views of this plan's own arrays
+            reach, wait, blocker, passage, feasible, promoted = rows[i]
+            a, b = offset[i], offset[i + 1]
             out[mine[i].robot_id] = Timing(
-                mine[i].robot_id, arrive[sl].copy(), leave[sl].copy(), reach,
+                mine[i].robot_id, arrive[a:b], leave[a:b], reach,
                 None if wait < 0 else wait, None if blocker < 0 else mine[blocker].robot_id,
-                bool(passage), bool(feasible), bool(promoted), float(release[i]))
+                bool(passage), bool(feasible), bool(promoted), released[i])
         return out
 
 
