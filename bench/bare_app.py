@@ -1,6 +1,8 @@
 """The floor of the framework for ``bench http``: a bare FastAPI app served by uvicorn with the
-settings ``fusionnav serve`` uses (no middleware, no store, no planner), run as
-``python -m bench.bare_app PORT``. That includes the HTTP protocol: the service's h11 protocol
+settings ``fusionnav serve`` uses (no middleware of its own, no store, no planner), run as
+``python -m bench.bare_app PORT``. That includes FastAPI's telemetry setting (off unless
+``FASTAPI_OTEL_AUTO_CONFIGURE`` is ``true``, :func:`service.api.app.fastapi_telemetry`: on, it
+costs every request about 20 us) and the HTTP protocol: the service's h11 protocol
 with its request timeout (:mod:`service.api.connections`) and its connection and header limits,
 not uvicorn's default (httptools, cheaper per request), so the two differ only by the app.
 
@@ -15,12 +17,13 @@ import sys
 import uvicorn
 from fastapi import FastAPI, Request
 
+from service.api.app import fastapi_telemetry
 from service.api.connections import request_timeout_protocol
 from service.api.logs import log_config
 from service.cli.serve import SHUTDOWN_GRACE
 from service.settings import Settings
 
-app = FastAPI()
+app = FastAPI(telemetry=fastapi_telemetry())
 
 
 @app.post("/v1/plan")

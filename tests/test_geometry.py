@@ -17,7 +17,7 @@ from service.core.lineofsight import (
     segment_is_free,
     segments_are_free,
 )
-from service.core.metrics import path_stats
+from service.core.metrics import PathMeter, Polylines, path_stats
 
 SETTINGS = settings(max_examples=300, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])
@@ -269,6 +269,22 @@ def test_min_clearance_of_long_staircases_and_straight_runs(seed: int) -> None:
         expected = reference_clearance(grid.occupied, grid.world_to_grid(world)) * 0.1
         assert path_stats(grid, world).min_clearance == pytest.approx(expected, rel=1e-9,
                                                                       abs=1e-12)
+
+
+@pytest.mark.parametrize("free", [False, True])
+def test_a_plans_polylines_measured_at_once_as_one_by_one(free: bool) -> None:
+    rng = np.random.default_rng(7)
+    occ = np.zeros((30, 30), bool) if free else rng.random((30, 30)) < 0.1
+    grid = GridMap(np.where(occ, 100, 0).astype(np.int8), resolution=0.05, origin=(1.0, -2.0, 0.0))
+    raw = np.cumsum(rng.choice([[1, 0], [1, 1], [0, 1]], size=20), axis=0).astype(float)
+    key = raw[::4] + rng.uniform(-0.4, 0.4, size=(5, 2))
+    lines = Polylines.of(grid, (raw, key, key.copy(), raw[:1]))  # a repeat, a single point
+    meter = PathMeter(grid)
+    got = meter.measure(lines)
+    for part, on_grid, stats in zip(lines.parts(), (raw, key, key, raw[:1]), got, strict=True):
+        assert part.tobytes() == grid.cells_to_world(on_grid).tobytes()
+        assert stats == meter.stats(grid.cells_to_world(on_grid), on_grid)
+    assert got[1] == got[2] and (got[0].min_clearance == math.inf) == free
 
 
 def test_min_clearance_is_zero_when_touching_a_face_or_corner() -> None:

@@ -20,6 +20,7 @@ if the piece touches it).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from functools import cached_property
@@ -28,7 +29,7 @@ import numpy as np
 from numba import njit
 
 from .grid import GridMap
-from .lineofsight import as_points, drop_collinear, frozen, segment_touches_box
+from .lineofsight import drop_collinear, frozen, segment_touches_box
 from .result import PathStats
 
 _HEADING_TOL = 1e-9  # [rad]
@@ -270,36 +271,106 @@ def _shape(pts: np.ndarray) -> tuple[float, int, float]:
     return length, turns, angle
 
 
+@njit(cache=True, nogil=True)
+def _same_rows(pts: np.ndarray, a: int, b: int, c: int, d: int) -> bool:
+    """Whether rows ``a:b`` and ``c:d`` of ``pts`` hold the same points."""
+    if b - a != d - c:
+        return False
+    for k in range(b - a):
+        if pts[a + k, 0] != pts[c + k, 0] or pts[a + k, 1] != pts[c + k, 1]:
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _measure(occ: np.ndarray, dist: np.ndarray, res: float, world: np.ndarray,
+             on_grid: np.ndarray, ends: np.ndarray, clear: bool) -> np.ndarray:
+    """``(K, 4)`` rows ``(length, turns, turning angle, min clearance [m])`` of the K polylines
+    ``world[ends[i]:ends[i + 1]]`` (their grid coordinates: the same rows of ``on_grid``), in one
+    call: a polyline equal to an earlier one (a plan's smoothed path is often its key points)
+    copies that row; without ``clear`` (a map without obstacles) the clearance is ``inf``."""
+    count = ends.shape[0] - 1
+    out = np.empty((count, 4))
+    for i in range(count):
+        a, b = ends[i], ends[i + 1]
+        earlier = -1
+        for j in range(i):
+            if _same_rows(world, ends[j], ends[j + 1], a, b) and \
+                    _same_rows(on_grid, ends[j], ends[j + 1], a, b):
+                earlier = j
+                break
+        if earlier >= 0:
+            out[i] = out[earlier]
+            continue
+        length, turns, angle = _shape(world[a:b])
+        out[i, 0] = length
+        out[i, 1] = turns
+        out[i, 2] = angle
+        out[i, 3] = (min_clearance_cells(occ, dist, res, on_grid[a:b]) * res if clear
+                     else np.inf)
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class PathMeter:
     """:class:`PathStats` of polylines on one ``grid``: the obstacle arrays for the clearance
-    are looked up once for every polyline measured (a plan measures three)."""
+    are looked up once, and a plan's three polylines are measured in one kernel call
+    (:meth:`measure`)."""
 
     grid: GridMap
 
     @cached_property
-    def _obstacles(self) -> tuple[np.ndarray, np.ndarray] | None:
+    def _obstacles(self) -> tuple[np.ndarray, np.ndarray, bool]:
         g = self.grid
         if not g.occupied.any():
-            return None
-        return frozen(g.occupied, np.bool_), frozen(g.centre_distance, np.float64)
+            return _NO_OCC, _NO_DIST, False
+        return frozen(g.occupied, np.bool_), frozen(g.centre_distance, np.float64), True
+
+    def _stats(self, world: np.ndarray, on_grid: np.ndarray, ends: np.ndarray
+               ) -> list[PathStats]:
+        occ, dist, clear = self._obstacles
+        rows = _measure(occ, dist, self.grid.resolution, world, on_grid, ends, clear).tolist()
+        return [PathStats(length=length, turns=int(turns), turning_angle=angle,
+                          min_clearance=clearance) for length, turns, angle, clearance in rows]
 
     def stats(self, points: np.ndarray, grid_points: np.ndarray | None = None) -> PathStats:
         """:class:`PathStats` of the world polyline ``points`` ``(N, 2)`` [m]; ``grid_points``:
         the same polyline in grid coordinates, when the caller has it (spares the conversion)."""
-        pts = as_points(points)
+        pts = np.array(points, dtype=np.float64).reshape(-1, 2)  # writable: one kernel type
         if len(pts) == 0:
             raise ValueError("path_stats needs at least one point")
-        length, turns, angle = _shape(pts)
-        obstacles = self._obstacles
-        if obstacles is None:
-            clearance = math.inf
-        else:
-            on_grid = self.grid.world_to_grid(pts) if grid_points is None else grid_points
-            cells = min_clearance_cells(*obstacles, self.grid.resolution, as_points(on_grid))
-            clearance = float(cells) * self.grid.resolution
-        return PathStats(length=length, turns=turns, turning_angle=angle,
-                         min_clearance=clearance)
+        on_grid = self.grid.world_to_grid(pts) if grid_points is None else grid_points
+        return self._stats(pts, np.array(on_grid, dtype=np.float64).reshape(-1, 2),
+                           np.array([0, len(pts)]))[0]
+
+    def measure(self, lines: Polylines) -> list[PathStats]:
+        """:class:`PathStats` of each of ``lines`` (on this meter's grid), in one kernel call."""
+        return self._stats(lines.world, lines.on_grid, lines.ends)
+
+
+@dataclass(frozen=True, eq=False)
+class Polylines:
+    """Non-empty polylines in grid coordinates (``on_grid``, stacked) and in world coordinates
+    [m] (``world``, :meth:`GridMap.cells_to_world <service.core.grid.GridMap.cells_to_world>`),
+    polyline ``i`` in rows ``ends[i]:ends[i + 1]``: one conversion for a plan's three, and one
+    :meth:`PathMeter.measure` call."""
+
+    on_grid: np.ndarray
+    world: np.ndarray
+    ends: np.ndarray
+
+    @classmethod
+    def of(cls, grid: GridMap, polylines: tuple[np.ndarray, ...]) -> Polylines:
+        on_grid = np.concatenate(polylines, dtype=np.float64).reshape(-1, 2)
+        ends = [0]
+        for p in polylines:
+            ends.append(ends[-1] + len(p))
+        return cls(on_grid, grid.cells_to_world(on_grid), np.array(ends))
+
+    def parts(self) -> list[np.ndarray]:
+        """The world points of each polyline (views of ``world``)."""
+        ends = self.ends.tolist()
+        return [self.world[a:b] for a, b in itertools.pairwise(ends)]
 
 
 def path_stats(grid: GridMap, points: np.ndarray) -> PathStats:

@@ -38,7 +38,7 @@ from .floyd import floyd_shorten
 from .grid import GridMap
 from .jps import jps_grid
 from .keypoints import select_key_points
-from .metrics import PathMeter, SafeDistance
+from .metrics import PathMeter, Polylines, SafeDistance
 from .options import PlannerOptions
 from .result import PlanResult
 from .search import astar_grid
@@ -117,18 +117,19 @@ class GridPlanner:
         smooth = floyd_shorten(blocked, key, safety) if opts.floyd else key
         if self.name == "jps" and opts.any_angle:
             smooth = tauten(blocked, smooth, safety)
-        path_w, key_w, smooth_w = (grid.cells_to_world(p) for p in (raw, key, smooth))
+        lines = Polylines.of(grid, (raw, key, smooth))
+        path_w, key_w, smooth_w = lines.parts()
         t2 = time.perf_counter()
-        meter = PathMeter(grid)
+        stats = PathMeter(grid).measure(lines)
         return PlanResult(
             planner=self.name,
             cells=outcome.cells,
             path=path_w,
             key_points=key_w,
             smoothed=smooth_w,
-            path_stats=meter.stats(path_w, raw),
-            key_points_stats=meter.stats(key_w, key),
-            smoothed_stats=meter.stats(smooth_w, smooth),
+            path_stats=stats[0],
+            key_points_stats=stats[1],
+            smoothed_stats=stats[2],
             expanded=outcome.expanded,
             fallback=outcome.fallback,
             search_time=t1 - t0,
