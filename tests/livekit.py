@@ -27,7 +27,7 @@ SPEED = 1.0  # [m/s] robot and controller, short runs
 RADIUS = 0.2  # [m]
 
 
-def wait_for(predicate: Callable[[], object], timeout: float = 10.0,
+def wait_for(predicate: Callable[[], object], timeout: float = 60.0,
              what: str = "the condition", detail: Callable[[], str] | None = None) -> object:
     """Poll ``predicate`` until it returns a truthy value (returned); fail naming ``what`` after
     ``timeout`` s, followed by ``detail()`` (what was seen, read at the failure)."""

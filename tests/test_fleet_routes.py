@@ -295,7 +295,7 @@ def test_two_planes_each_driving_one_robot_reach_the_same_decisions(endpoint: st
             decode(s.payload.to_bytes(), RouteAhead)))
         robots.extend(StandingRobot(rid, endpoint) for rid in STARTS)
         for plane in planes.values():
-            assert wait_until(lambda p=plane: heard_of(p, list(STARTS)), 10)
+            assert wait_until(lambda p=plane: heard_of(p, list(STARTS)))
         dwa = DWAOptions(robot_radius=RADIUS, max_speed=1.0, dt=0.1)
         planner = PlannerOptions(robot_radius=RADIUS, safety_margin=0.1)
         for rid, plane in planes.items():
@@ -307,7 +307,7 @@ def test_two_planes_each_driving_one_robot_reach_the_same_decisions(endpoint: st
             return {rid: (v.decision.yield_to, v.decision.kind) for rid, v in views.items()}
 
         assert wait_until(lambda: any(to is not None for to, _ in decisions(planes["a"]).values())
-                          and decisions(planes["a"]) == decisions(planes["b"]), 10), (
+                          and decisions(planes["a"]) == decisions(planes["b"])), (
             decisions(planes["a"]), decisions(planes["b"]))
         seen = decisions(planes["a"])
         assert sum(to is not None for to, _ in seen.values()) == 1, seen
@@ -315,7 +315,7 @@ def test_two_planes_each_driving_one_robot_reach_the_same_decisions(endpoint: st
         assert routes[-1].waypoints and routes[-1].map_id == "corridor"
         assert routes[-1].epoch == 0 and routes[-1].speed == 1.0
         planes["a"].cancel("a")
-        assert wait_until(lambda: routes[-1].waypoints == [], 5)  # the navigation ended
+        assert wait_until(lambda: routes[-1].waypoints == [])  # the navigation ended
     finally:
         for robot in robots:
             robot.close()

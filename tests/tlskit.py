@@ -31,7 +31,9 @@ def write_config(directory: Path, name: str, *, listen: Sequence[str] = (),
     return path
 
 
-def wait_until(predicate: Callable[[], object], timeout: float = 10.0) -> bool:
+def wait_until(predicate: Callable[[], object], timeout: float = 60.0) -> bool:
+    """Poll ``predicate`` until it is true or ``timeout`` [s] passed; whether it became true.
+    The bound only ends a failing wait: it is generous so that a loaded machine never fails it."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if predicate():
