@@ -67,6 +67,7 @@ def _collections_in_a_pass(hold: bool) -> tuple[list[bool], list[int], bool]:
     pass (their generations) and whether it is on after the pass."""
     import gc
 
+    from bench.stepcost import passing
     from link.config import ZenohSettings, free_tcp_port
     from service.control import ControlOptions, ControlPlane
     from service.control.simtime import ManualClock, ManualPool
@@ -99,16 +100,7 @@ def _collections_in_a_pass(hold: bool) -> tuple[list[bool], list[int], bool]:
             step(now, arrived)
 
         session.step = garbage  # type: ignore[method-assign]
-        real_pass = plane.loop._pass
-
-        def timed_pass() -> object:
-            in_pass[0] = True
-            try:
-                return real_pass()
-            finally:
-                in_pass[0] = False
-
-        plane.loop._pass = timed_pass  # type: ignore[method-assign,assignment]
+        passing(plane.loop, in_pass)
         bench.move(PERIOD)
         clock.now += PERIOD
         bench.odometry("r0")
