@@ -33,8 +33,10 @@ from .reservation_kernels import clear_of
 BAND = 0.5
 """[m] the first band of distance whose candidates are sorted and tried (then twice as far,
 and so on)."""
+SPACING = 0.1
+"""[m] between two points of the step-aside grid (:func:`aside_spot`)."""
 FIRST = 20
-"""Grid steps (0.1 m) either side of the robot that :func:`aside_spot` is asked for first
+"""Grid steps (``SPACING``) either side of the robot that :func:`aside_spot` is asked for first
 (its answer is then the whole grid's where it says so; else the caller asks for the whole)."""
 PROBE = 1.0
 """[m] spacing of :class:`RoomySquares`' probes."""
@@ -88,7 +90,7 @@ def aside_spot(x: float, y: float, n: int, full: int, clear: np.ndarray, need: f
     not reach would be a spot (the whole grid's fill might reach it round the outside);
     ``n == full``: always. The grid, the gaps and the distances are those the numpy code it
     replaces computed, in the same operations."""
-    axis = np.arange(-n, n + 1) * 0.1
+    axis = np.arange(-n, n + 1) * SPACING
     px, py = x + axis, y + axis
     w = 2 * n + 1
     passable = (clear >= need).reshape(w, w)
@@ -108,7 +110,7 @@ def aside_spot(x: float, y: float, n: int, full: int, clear: np.ndarray, need: f
     routes = samples[owner != skip]
     reached = _reachable(passable, n, n)
     best = _nearest(px, py, reached & roomy, d, routes, off, np.inf)
-    exact = n == full or (best >= 0 and d[best] < (n + 1) * 0.1 - 1e-6 and _nearest(
+    exact = n == full or (best >= 0 and d[best] < (n + 1) * SPACING - 1e-6 and _nearest(
         px, py, passable & ~reached & roomy, d, routes, off, d[best] + 1e-9) < 0)
     if best < 0:
         return -1, exact

@@ -79,6 +79,7 @@ import numpy as np
 from scipy import ndimage
 
 from .aside_kernels import FIRST as ASIDE_FIRST
+from .aside_kernels import SPACING as ASIDE_SPACING
 from .aside_kernels import RoomySquares, aside_spot
 from .options import Checked
 from .reservations import Planner, ReservationOptions, Route, Timing
@@ -478,7 +479,7 @@ class TimedTrafficScheduler:
         (but ``skip``'s: its own) and off the others, in no narrow passage (where the others
         find room to pass it): :func:`~service.core.aside_kernels.aside_spot`."""
         o = self.options
-        full = int(o.aside_reach / 0.1)
+        full = int(o.aside_reach / ASIDE_SPACING)
         me = crowd.index[agent.robot_id]
         skipped = crowd.routes.get(skip, -1) if skip is not None else -1
         widths = np.delete(crowd.route_radius, skipped) if skipped >= 0 else crowd.route_radius
@@ -489,13 +490,13 @@ class TimedTrafficScheduler:
         room = agent.radius + 2.0 * crowd.widest + o.margin  # need: radius + margin, less
         for n in sorted({min(ASIDE_FIRST, full), full}):  # the near square first
             clear = self._aside_clear.get((agent.x, agent.y, n))
-            if clear is None and self._roomy(agent.x, agent.y, n * 0.1, room):
+            if clear is None and self._roomy(agent.x, agent.y, n * ASIDE_SPACING, room):
                 clear = np.full((2 * n + 1) ** 2, np.inf)  # roomy everywhere (not kept)
             if clear is None:  # the map is static: a robot standing where it stood, the same
                 inner = self._aside_clear.get((agent.x, agent.y, ASIDE_FIRST))
                 if len(self._aside_clear) >= ASIDE_MEMO:
                     self._aside_clear.clear()
-                axis = np.arange(-n, n + 1) * 0.1
+                axis = np.arange(-n, n + 1) * ASIDE_SPACING
                 gx, gy = np.meshgrid(agent.x + axis, agent.y + axis)
                 points = np.column_stack([gx.ravel(), gy.ravel()])
                 clear = np.empty(len(points))
@@ -514,7 +515,8 @@ class TimedTrafficScheduler:
         if best < 0:
             return None
         w = 2 * full + 1
-        return (agent.x + (best % w - full) * 0.1, agent.y + (best // w - full) * 0.1)
+        return (agent.x + (best % w - full) * ASIDE_SPACING,
+                agent.y + (best // w - full) * ASIDE_SPACING)
 
     def _crowd(self, agents: Sequence[Agent]) -> _Crowd:
         """The robots and the latest routes as :meth:`_aside` reads them (made once per
